@@ -1,0 +1,52 @@
+cmake_minimum_required(VERSION 3.22)
+project(reachcast VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# Debian's ROS1 CMake configs probe Python; the default python3 on PATH here is another
+# interpreter without the ROS modules, so pin the system one.
+set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "System Python with Debian's ROS modules")
+set(PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "System Python with Debian's ROS modules")
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+option(REACHCAST_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(REACHCAST_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(rosbag REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ROSMSGS REQUIRED IMPORTED_TARGET sensor_msgs std_msgs)
+
+# Where the setup step puts MediaPipe's npm package (canonical face geometry).
+set(REACHCAST_MEDIAPIPE_DIR "${PROJECT_SOURCE_DIR}/third_party/mediapipe/node_modules/@mediapipe/face_mesh"
+    CACHE PATH "Folder of the @mediapipe/face_mesh npm package")
+
+include(cmake/ReachcastHelpers.cmake)
+if(REACHCAST_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+endif()
+
+add_subdirectory(src/core)
+add_subdirectory(src/io)
+add_subdirectory(src/sim)
+add_subdirectory(src/app)
+if(REACHCAST_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Installs every build, run and test dependency of reachcast from Debian 12's archive.
+# Idempotent: packages already present are skipped by apt. Needs root (or sudo).
+set -euo pipefail
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+PKGS=(
+  # toolchain
+  build-essential cmake ninja-build ccache pkg-config git
+  # networks (LibTorch) and a fast BLAS for it; gloo headers for c10d
+  libtorch-dev libgloo-dev libopenblas0-openmp
+  # images, kinematics, CLI, JSON, logging
+  libopencv-dev libeigen3-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
+  # statistics distributions
+  libboost-math-dev
+  # ROS1 recordings and the live node
+  librosbag-dev libroscpp-dev libroslz4-dev libsensor-msgs-dev libstd-msgs-dev
+  libvisualization-msgs-dev libdiagnostic-msgs-dev
+  # tests and benchmarks
+  libgtest-dev libgmock-dev libbenchmark-dev
+  # independent oracles used by tests (Debian's /usr/bin/python3)
+  python3-rosbag python3-roslaunch python3-roslz4 python3-sensor-msgs python3-std-msgs python3-numpy python3-scipy python3-statsmodels python3-sklearn python3-torch
+)
+# npm (for MediaPipe's canonical face geometry) comes from Debian only where no Node.js is present:
+# a machine with another Node.js build conflicts with Debian's npm package.
+command -v npm >/dev/null 2>&1 || PKGS+=(npm)
+export DEBIAN_FRONTEND=noninteractive
+missing=()
+for p in "${PKGS[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "[install-deps] installing ${#missing[@]} packages: ${missing[*]}"
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+else
+  echo "[install-deps] all ${#PKGS[@]} Debian packages present"
+fi

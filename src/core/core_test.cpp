@@ -1,0 +1,75 @@
+#include <gtest/gtest.h>
+
+#include "reachcast/core/error.h"
+#include "reachcast/core/region.h"
+#include "reachcast/core/samples.h"
+#include "reachcast/core/time.h"
+
+namespace reachcast {
+namespace {
+
+TEST(Region, NamesRoundTripInClassOrder) {
+  const char* names[] = {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"};
+  for (int i = 0; i < kNumRegions; ++i) {
+    Region r = RegionFromIndex(i);
+    EXPECT_EQ(RegionToString(r), names[i]);
+    EXPECT_EQ(RegionFromString(names[i]), r);
+    EXPECT_EQ(RegionFromString(std::to_string(i)), r);
+    EXPECT_EQ(RegionIndex(AllRegions()[i]), i);
+  }
+  EXPECT_EQ(RegionFromString("br"), Region::BR);
+  EXPECT_FALSE(RegionFromString("XX").has_value());
+  EXPECT_FALSE(RegionFromString("9").has_value());
+  EXPECT_EQ(RegionRow(Region::CR), 1);
+  EXPECT_EQ(RegionColumn(Region::CR), 2);
+}
+
+TEST(Time, ExactDecimalSecondsRoundTrip) {
+  const TimeNs values[] = {0, 1, 999999999, 1700000000123456789LL, -1500000000LL};
+  for (TimeNs t : values) {
+    TimeNs back = 0;
+    ASSERT_TRUE(ParseSecondsExact(FormatSecondsExact(t), &back)) << t;
+    EXPECT_EQ(back, t);
+  }
+  TimeNs v = 0;
+  EXPECT_TRUE(ParseSecondsExact("12.5", &v));
+  EXPECT_EQ(v, 12'500'000'000LL);
+  EXPECT_FALSE(ParseSecondsExact("1.2345678901", &v));
+  EXPECT_FALSE(ParseSecondsExact("abc", &v));
+  EXPECT_FALSE(ParseSecondsExact("", &v));
+}
+
+TEST(InputError, NamesFileFieldAndValue) {
+  InputError e("a.bag", "/imu/data.linear_acceleration.x", "nan", "not a finite number");
+  std::string what = e.what();
+  EXPECT_NE(what.find("a.bag"), std::string::npos);
+  EXPECT_NE(what.find("linear_acceleration.x"), std::string::npos);
+  EXPECT_NE(what.find("'nan'"), std::string::npos);
+}
+
+TEST(MergeImu, HoldsLatestMagAndPressure) {
+  std::vector<ImuReading> imu(3);
+  imu[0].stamp = 10;
+  imu[1].stamp = 20;
+  imu[2].stamp = 30;
+  imu[1].accel = {1, 2, 3};
+  std::vector<MagReading> mag(2);
+  mag[0].stamp = 12;
+  mag[0].field_t = {1e-6, 0, 0};
+  mag[1].stamp = 25;
+  mag[1].field_t = {2e-6, 0, 0};
+  std::vector<PressureReading> p(1);
+  p[0].stamp = 5;
+  p[0].pascal = 97000;
+  auto s = MergeImu(imu, mag, p);
+  ASSERT_EQ(s.size(), 3u);
+  EXPECT_DOUBLE_EQ(s[0].channels[6], 1e-6);  // before the first mag: the first one
+  EXPECT_DOUBLE_EQ(s[1].channels[6], 1e-6);
+  EXPECT_DOUBLE_EQ(s[2].channels[6], 2e-6);
+  EXPECT_DOUBLE_EQ(s[1].channels[1], 2);
+  EXPECT_DOUBLE_EQ(s[2].channels[9], 97000);
+  EXPECT_TRUE(MergeImu(imu, {}, p).empty());
+}
+
+}  // namespace
+}  // namespace reachcast

@@ -1,0 +1,127 @@
+#include "reachcast/io/annotations.h"
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "reachcast/core/error.h"
+
+namespace reachcast {
+
+void WriteFileAtomic(const std::string& path, const std::string& content) {
+  const std::string tmp = path + ".partial";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw InputError(path, "", "", "cannot create file");
+    out << content;
+    out.flush();
+    if (!out) throw InputError(path, "", "", "write failed (disk full?)");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw InputError(path, "", "", "cannot move the file into place: " + ec.message());
+}
+
+void WriteAnnotations(const std::string& path, const std::vector<Annotation>& rows) {
+  std::ostringstream s;
+  s << "bag,participant,set,trial,target,cue_s,onset_s,end_s\n";
+  for (const Annotation& a : rows) {
+    s << a.bag << ',' << a.participant << ',' << a.set << ',' << a.trial << ',' << RegionToString(a.target) << ','
+      << FormatSecondsExact(a.cue) << ',' << FormatSecondsExact(a.onset) << ',' << FormatSecondsExact(a.end) << '\n';
+  }
+  WriteFileAtomic(path, s.str());
+}
+
+namespace {
+std::vector<std::string> SplitCsv(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : line) {
+    if (c == ',') {
+      out.push_back(cur);
+      cur.clear();
+    } else if (c != '\r') {
+      cur.push_back(c);
+    }
+  }
+  out.push_back(cur);
+  for (auto& f : out) {
+    while (!f.empty() && f.front() == ' ') f.erase(f.begin());
+    while (!f.empty() && f.back() == ' ') f.pop_back();
+  }
+  return out;
+}
+}  // namespace
+
+std::vector<Annotation> ReadAnnotations(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, "", "", "cannot open annotation file");
+  std::string line;
+  if (!std::getline(in, line)) throw InputError(path, "header", "", "empty annotation file");
+  const std::vector<std::string> header = SplitCsv(line);
+  std::map<std::string, size_t> col;
+  for (size_t i = 0; i < header.size(); ++i) col[header[i]] = i;
+  const bool ns = col.count("onset_ns") > 0;
+  const char* time_cols_s[] = {"cue_s", "onset_s", "end_s"};
+  const char* time_cols_ns[] = {"cue_ns", "onset_ns", "end_ns"};
+  for (const char* c : {"bag", "participant", "set", "trial", "target"}) {
+    if (!col.count(c)) throw InputError(path, "header", line, std::string("missing column '") + c + "'");
+  }
+  for (int k = 0; k < 3; ++k) {
+    const char* c = ns ? time_cols_ns[k] : time_cols_s[k];
+    if (!col.count(c)) throw InputError(path, "header", line, std::string("missing column '") + c + "'");
+  }
+  std::vector<Annotation> rows;
+  int lineno = 1;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (line.empty() || line == "\r") continue;
+    const std::vector<std::string> f = SplitCsv(line);
+    if (f.size() != header.size()) {
+      throw InputError(path, "line " + std::to_string(lineno), line,
+                       "has " + std::to_string(f.size()) + " fields, the header " + std::to_string(header.size()));
+    }
+    auto field = [&](const std::string& name) -> const std::string& { return f[col.at(name)]; };
+    auto where = [&](const std::string& name) { return "line " + std::to_string(lineno) + " column " + name; };
+    auto integer = [&](const std::string& name) {
+      const std::string& v = field(name);
+      try {
+        size_t used = 0;
+        long long x = std::stoll(v, &used);
+        if (used != v.size()) throw std::invalid_argument(v);
+        return x;
+      } catch (const std::exception&) {
+        throw InputError(path, where(name), v, "not an integer");
+      }
+    };
+    auto time = [&](int k) {
+      const std::string name = ns ? time_cols_ns[k] : time_cols_s[k];
+      if (ns) return static_cast<TimeNs>(integer(name));
+      TimeNs t = 0;
+      if (!ParseSecondsExact(field(name), &t)) {
+        throw InputError(path, where(name), field(name), "not a decimal number of seconds (at most 9 fraction digits)");
+      }
+      return t;
+    };
+    Annotation a;
+    a.bag = field("bag");
+    if (a.bag.empty()) throw InputError(path, where("bag"), "", "empty recording name");
+    a.participant = static_cast<int>(integer("participant"));
+    a.set = static_cast<int>(integer("set"));
+    a.trial = static_cast<int>(integer("trial"));
+    auto r = RegionFromString(field("target"));
+    if (!r) throw InputError(path, where("target"), field("target"), "not a region name (TL TC TR CL C CR BL BC BR)");
+    a.target = *r;
+    a.cue = time(0);
+    a.onset = time(1);
+    a.end = time(2);
+    if (a.end <= a.onset) {
+      throw InputError(path, where(ns ? "end_ns" : "end_s"), field(ns ? "end_ns" : "end_s"), "end must come after onset");
+    }
+    rows.push_back(a);
+  }
+  return rows;
+}
+
+}  // namespace reachcast

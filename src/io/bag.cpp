@@ -1,0 +1,266 @@
+#include "reachcast/io/bag.h"
+
+#include <rosbag/bag.h>
+#include <rosbag/exceptions.h>
+#include <rosbag/view.h>
+#include <ros/exception.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <map>
+#include <set>
+
+#include "msg_conversion.h"
+#include "reachcast/core/error.h"
+
+namespace fs = std::filesystem;
+
+namespace reachcast {
+
+std::string BagCompressionToString(BagCompression c) { return c == BagCompression::kLZ4 ? "lz4" : "none"; }
+
+std::optional<BagCompression> BagCompressionFromString(const std::string& s) {
+  if (s == "lz4") return BagCompression::kLZ4;
+  if (s == "none") return BagCompression::kNone;
+  return std::nullopt;
+}
+
+// ---------------------------------------------------------------- writing
+
+struct BagWriter::Impl {
+  std::string path, partial;
+  BagWriterOptions options;
+  rosbag::Bag bag;
+  bool open = false;
+
+  template <typename M>
+  void Put(const std::string& topic, TimeNs stamp, const M& msg) {
+    RC_CHECK(open, "BagWriter used after Close()");
+    ros::Time t;
+    t.fromNSec(static_cast<uint64_t>(stamp));
+    bag.write(topic, t, msg);
+  }
+};
+
+BagWriter::BagWriter(const std::string& path, const BagWriterOptions& options) : impl_(new Impl) {
+  std::string err;
+  if (!options.topics.IsValid(&err)) throw InputError(path, "topics", "", err);
+  impl_->path = path;
+  impl_->partial = path + ".partial";
+  impl_->options = options;
+  try {
+    impl_->bag.open(impl_->partial, rosbag::bagmode::Write);
+  } catch (const rosbag::BagException& e) {
+    throw InputError(path, "", "", std::string("cannot create bag: ") + e.what());
+  }
+  impl_->bag.setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
+                                                                         : rosbag::compression::Uncompressed);
+  impl_->bag.setChunkThreshold(options.chunk_threshold_bytes);
+  impl_->open = true;
+}
+
+BagWriter::~BagWriter() {
+  if (impl_ && impl_->open) {
+    try {
+      Close();
+    } catch (...) {
+    }
+  }
+}
+
+void BagWriter::Write(const CameraIntrinsics& info) {
+  impl_->Put(impl_->options.topics.depth_info, info.stamp, ToRosCameraInfo(info));
+}
+void BagWriter::Write(const DepthFrame& frame) {
+  impl_->Put(impl_->options.topics.depth, frame.stamp, ToRosImage(frame));
+}
+void BagWriter::Write(const FaceMesh& mesh) { impl_->Put(impl_->options.topics.face, mesh.stamp, ToRosFaceCloud(mesh)); }
+void BagWriter::Write(const ImuReading& imu) { impl_->Put(impl_->options.topics.imu, imu.stamp, ToRosImu(imu)); }
+void BagWriter::Write(const MagReading& mag) { impl_->Put(impl_->options.topics.mag, mag.stamp, ToRosMag(mag)); }
+void BagWriter::Write(const PressureReading& p) {
+  impl_->Put(impl_->options.topics.pressure, p.stamp, ToRosPressure(p));
+}
+void BagWriter::Write(const CueEvent& cue) {
+  std_msgs::String msg;
+  msg.data = CueToJson(cue);
+  impl_->Put(impl_->options.topics.cue, cue.stamp, msg);
+}
+
+void BagWriter::Close() {
+  if (!impl_->open) return;
+  impl_->bag.close();
+  impl_->open = false;
+  std::error_code ec;
+  fs::rename(impl_->partial, impl_->path, ec);
+  if (ec) throw InputError(impl_->path, "", "", "cannot move the finished bag into place: " + ec.message());
+}
+
+// ---------------------------------------------------------------- reading
+
+namespace {
+
+enum class Stream { kDepth, kDepthInfo, kFace, kImu, kMag, kPressure, kCue };
+
+struct Wanted {
+  Stream stream;
+  std::string key;  // topic map key, for messages
+  std::string topic;
+  std::string type;
+};
+
+std::vector<Wanted> WantedTopics(const BagReadOptions& o) {
+  std::vector<Wanted> w;
+  if (o.depth) {
+    w.push_back({Stream::kDepth, "depth", o.topics.depth, "sensor_msgs/Image"});
+    w.push_back({Stream::kDepthInfo, "depth_info", o.topics.depth_info, "sensor_msgs/CameraInfo"});
+  }
+  if (o.face) w.push_back({Stream::kFace, "face", o.topics.face, "sensor_msgs/PointCloud2"});
+  if (o.imu) {
+    w.push_back({Stream::kImu, "imu", o.topics.imu, "sensor_msgs/Imu"});
+    w.push_back({Stream::kMag, "mag", o.topics.mag, "sensor_msgs/MagneticField"});
+    w.push_back({Stream::kPressure, "pressure", o.topics.pressure, "sensor_msgs/FluidPressure"});
+  }
+  if (o.cues) w.push_back({Stream::kCue, "cue", o.topics.cue, "std_msgs/String"});
+  return w;
+}
+
+void OpenForReading(rosbag::Bag& bag, const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw InputError(path, "", "", "no such file");
+  if (fs::is_directory(path, ec)) throw InputError(path, "", "", "is a folder, not a bag file");
+  try {
+    bag.open(path, rosbag::bagmode::Read);
+  } catch (const rosbag::BagUnindexedException&) {
+    throw InputError(path, "index", "missing",
+                     "the bag is truncated or was not closed (no index); the file was left untouched: "
+                     "'rosbag reindex' on a copy recovers the messages it holds");
+  } catch (const rosbag::BagIOException& e) {
+    throw InputError(path, "index", "unreadable",
+                     std::string("the bag is truncated (it ends before its index) or unreadable; the file was left "
+                                 "untouched: 'rosbag reindex' on a copy recovers the messages it holds (") +
+                         e.what() + ")");
+  } catch (const rosbag::BagFormatException& e) {
+    throw InputError(path, "format", "", std::string("not a ROS bag (format 2.0) or corrupt: ") + e.what());
+  } catch (const rosbag::BagException& e) {
+    throw InputError(path, "", "", std::string("cannot read bag: ") + e.what());
+  }
+}
+
+}  // namespace
+
+void VisitBag(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor) {
+  std::string err;
+  if (!options.topics.IsValid(&err)) throw InputError(path, "topics", "", err);
+  rosbag::Bag bag;
+  OpenForReading(bag, path);
+  const std::vector<Wanted> wanted = WantedTopics(options);
+  try {
+    // Check every requested topic exists with the right type before delivering anything.
+    rosbag::View all(bag);
+    std::map<std::string, std::string> present;
+    for (const rosbag::ConnectionInfo* c : all.getConnections()) present[c->topic] = c->datatype;
+    std::map<std::string, Stream> by_topic;
+    for (const Wanted& w : wanted) {
+      auto it = present.find(w.topic);
+      if (it == present.end()) {
+        std::string list;
+        for (const auto& [t, ty] : present) list += (list.empty() ? "" : ", ") + t;
+        throw InputError(path, "topics." + w.key, w.topic,
+                         "no such topic in the bag (topics present: " + (list.empty() ? "none" : list) +
+                             "); map the recording's names with a topic map file");
+      }
+      if (it->second != w.type) {
+        throw InputError(path, "topics." + w.key, w.topic, "has type " + it->second + ", expected " + w.type);
+      }
+      by_topic[w.topic] = w.stream;
+    }
+    std::vector<std::string> topics;
+    for (const Wanted& w : wanted) topics.push_back(w.topic);
+    ros::Time begin = ros::TIME_MIN, end = ros::TIME_MAX;
+    if (options.begin > 0) begin.fromNSec(static_cast<uint64_t>(options.begin));
+    if (options.end < std::numeric_limits<TimeNs>::max()) end.fromNSec(static_cast<uint64_t>(std::max<TimeNs>(options.end, 0)));
+    rosbag::View view(bag, rosbag::TopicQuery(topics), begin, end);
+    for (const rosbag::MessageInstance& m : view) {
+      const MsgContext ctx{path, m.getTopic()};
+      switch (by_topic.at(m.getTopic())) {
+        case Stream::kDepth: visitor.OnDepth(FromRosImage(*m.instantiate<sensor_msgs::Image>(), ctx)); break;
+        case Stream::kDepthInfo:
+          visitor.OnDepthInfo(FromRosCameraInfo(*m.instantiate<sensor_msgs::CameraInfo>(), ctx));
+          break;
+        case Stream::kFace: visitor.OnFace(FromRosFaceCloud(*m.instantiate<sensor_msgs::PointCloud2>(), ctx)); break;
+        case Stream::kImu: visitor.OnImu(FromRosImu(*m.instantiate<sensor_msgs::Imu>(), ctx)); break;
+        case Stream::kMag: visitor.OnMag(FromRosMag(*m.instantiate<sensor_msgs::MagneticField>(), ctx)); break;
+        case Stream::kPressure:
+          visitor.OnPressure(FromRosPressure(*m.instantiate<sensor_msgs::FluidPressure>(), ctx));
+          break;
+        case Stream::kCue: {
+          auto s = m.instantiate<std_msgs::String>();
+          visitor.OnCue(CueFromJson(s->data, static_cast<TimeNs>(m.getTime().toNSec()), ctx));
+          break;
+        }
+      }
+    }
+  } catch (const InputError&) {
+    throw;
+  } catch (const rosbag::BagException& e) {
+    throw InputError(path, "", "", std::string("corrupt bag (a chunk or record could not be read): ") + e.what());
+  } catch (const ros::Exception& e) {
+    throw InputError(path, "", "", std::string("corrupt message data: ") + e.what());
+  } catch (const std::bad_alloc&) {
+    throw InputError(path, "", "", "corrupt bag: a record claims an impossible size");
+  } catch (const std::exception& e) {
+    throw InputError(path, "", "", std::string("cannot read bag: ") + e.what());
+  }
+}
+
+namespace {
+struct Collector : RecordingVisitor {
+  Recording* r;
+  explicit Collector(Recording* rec) : r(rec) {}
+  void OnDepthInfo(CameraIntrinsics&& v) override { r->depth_info.push_back(std::move(v)); }
+  void OnDepth(DepthFrame&& v) override { r->depth.push_back(std::move(v)); }
+  void OnFace(FaceMesh&& v) override { r->face.push_back(std::move(v)); }
+  void OnImu(ImuReading&& v) override { r->imu.push_back(v); }
+  void OnMag(MagReading&& v) override { r->mag.push_back(v); }
+  void OnPressure(PressureReading&& v) override { r->pressure.push_back(v); }
+  void OnCue(CueEvent&& v) override { r->cues.push_back(v); }
+};
+}  // namespace
+
+Recording ReadBag(const std::string& path, const BagReadOptions& options) {
+  Recording rec;
+  rec.source = path;
+  Collector c(&rec);
+  VisitBag(path, options, c);
+  return rec;
+}
+
+BagSummary SummarizeBag(const std::string& path) {
+  rosbag::Bag bag;
+  OpenForReading(bag, path);
+  BagSummary s;
+  s.path = path;
+  s.file_bytes = fs::file_size(path);
+  try {
+    rosbag::View view(bag);
+    std::map<std::string, BagTopicSummary> topics;
+    for (const rosbag::ConnectionInfo* c : view.getConnections()) {
+      auto& t = topics[c->topic];
+      t.topic = c->topic;
+      t.type = c->datatype;
+    }
+    for (auto& [name, t] : topics) {
+      t.count = rosbag::View(bag, rosbag::TopicQuery(name)).size();
+      s.topics.push_back(t);
+    }
+    if (view.size() > 0) {
+      s.begin = static_cast<TimeNs>(view.getBeginTime().toNSec());
+      s.end = static_cast<TimeNs>(view.getEndTime().toNSec());
+    }
+  } catch (const rosbag::BagException& e) {
+    throw InputError(path, "", "", std::string("corrupt bag: ") + e.what());
+  }
+  return s;
+}
+
+}  // namespace reachcast

@@ -1,0 +1,40 @@
+// The annotation file: one row per motion, human-readable CSV.
+//
+//   bag,participant,set,trial,target,cue_s,onset_s,end_s
+//   p01_s1.bag,1,1,1,TL,1700000006.000000000,1700000006.412345678,1700000007.987654321
+//
+// Times are seconds on the bag's clock (ROS time), written with exactly 9 fraction digits so
+// that they convert to nanoseconds without rounding; files with the columns cue_ns, onset_ns,
+// end_ns (integers) are read too. Definitions (study.md section 5): onset = the hand resting
+// on the knee begins to move; end = the extended arm starts to retract at the reaching position.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "reachcast/core/region.h"
+#include "reachcast/core/time.h"
+
+namespace reachcast {
+
+struct Annotation {
+  std::string bag;  // file name of the recording, relative to the annotation file's folder
+  int participant = 0;
+  int set = 0;
+  int trial = 0;
+  Region target = Region::C;
+  TimeNs cue = 0;
+  TimeNs onset = 0;
+  TimeNs end = 0;
+
+  double DurationSeconds() const { return ToSeconds(end - onset); }
+};
+
+void WriteAnnotations(const std::string& path, const std::vector<Annotation>& rows);
+// InputError names the file, line and column of anything malformed.
+std::vector<Annotation> ReadAnnotations(const std::string& path);
+
+// Writes a file through a temporary sibling and a rename, so readers never see half a file.
+void WriteFileAtomic(const std::string& path, const std::string& content);
+
+}  // namespace reachcast

@@ -1,0 +1,96 @@
+// Reading and writing recordings as ROS1 bags (format 2.0) through Debian's rosbag library.
+// Messages map to our samples in msg_conversion.h; every problem with a bag or a message is
+// an InputError naming the file, the topic and stamp, the field and the value.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "reachcast/core/samples.h"
+#include "reachcast/io/topic_map.h"
+
+namespace reachcast {
+
+enum class BagCompression { kNone, kLZ4 };
+std::string BagCompressionToString(BagCompression c);
+std::optional<BagCompression> BagCompressionFromString(const std::string& s);
+
+struct BagWriterOptions {
+  TopicMap topics;
+  // LZ4 by default: BZ2 (rosbag's other choice) is far too slow to read back.
+  BagCompression compression = BagCompression::kLZ4;
+  uint32_t chunk_threshold_bytes = 768 * 1024;
+};
+
+// Writes to PATH.partial and renames to PATH on Close(), so a crash never leaves a bag that
+// looks complete. Message stamps are used as bag times.
+class BagWriter {
+ public:
+  BagWriter(const std::string& path, const BagWriterOptions& options);
+  ~BagWriter();  // closes if Close() was not called
+  BagWriter(const BagWriter&) = delete;
+  BagWriter& operator=(const BagWriter&) = delete;
+
+  void Write(const CameraIntrinsics& info);
+  void Write(const DepthFrame& frame);
+  void Write(const FaceMesh& mesh);
+  void Write(const ImuReading& imu);
+  void Write(const MagReading& mag);
+  void Write(const PressureReading& p);
+  void Write(const CueEvent& cue);
+  void Close();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Which streams to read, and a time range on message stamps (inclusive).
+struct BagReadOptions {
+  TopicMap topics;
+  bool depth = true;  // image and camera_info
+  bool face = true;
+  bool imu = true;  // imu, mag and pressure
+  bool cues = true;
+  TimeNs begin = std::numeric_limits<TimeNs>::min();
+  TimeNs end = std::numeric_limits<TimeNs>::max();
+};
+
+// Receives a bag's messages, converted, in bag-time order.
+class RecordingVisitor {
+ public:
+  virtual ~RecordingVisitor() = default;
+  virtual void OnDepthInfo(CameraIntrinsics&&) {}
+  virtual void OnDepth(DepthFrame&&) {}
+  virtual void OnFace(FaceMesh&&) {}
+  virtual void OnImu(ImuReading&&) {}
+  virtual void OnMag(MagReading&&) {}
+  virtual void OnPressure(PressureReading&&) {}
+  virtual void OnCue(CueEvent&&) {}
+};
+
+// Streams without holding the bag in memory. A requested stream whose topic is absent, or has
+// another message type, is an InputError before any message is delivered.
+void VisitBag(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor);
+
+// Reads the requested streams into memory.
+Recording ReadBag(const std::string& path, const BagReadOptions& options = {});
+
+struct BagTopicSummary {
+  std::string topic;
+  std::string type;
+  uint64_t count = 0;
+};
+struct BagSummary {
+  std::string path;
+  std::vector<BagTopicSummary> topics;
+  TimeNs begin = 0, end = 0;
+  uint64_t file_bytes = 0;
+};
+BagSummary SummarizeBag(const std::string& path);
+
+}  // namespace reachcast

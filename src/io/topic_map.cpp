@@ -1,0 +1,82 @@
+#include "reachcast/io/topic_map.h"
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <utility>
+#include <vector>
+
+#include "reachcast/core/error.h"
+
+namespace reachcast {
+namespace {
+
+std::vector<std::pair<const char*, std::string TopicMap::*>> Fields() {
+  return {{"depth", &TopicMap::depth}, {"depth_info", &TopicMap::depth_info}, {"imu", &TopicMap::imu},
+          {"mag", &TopicMap::mag},     {"pressure", &TopicMap::pressure},     {"face", &TopicMap::face},
+          {"cue", &TopicMap::cue}};
+}
+
+bool ValidName(const std::string& n) {
+  if (n.size() < 2 || n[0] != '/') return false;
+  for (char c : n) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '/')) return false;
+  }
+  return n.find("//") == std::string::npos && n.back() != '/';
+}
+
+}  // namespace
+
+bool TopicMap::IsValid(std::string* error) const {
+  std::set<std::string> seen;
+  for (const auto& [key, member] : Fields()) {
+    const std::string& name = this->*member;
+    if (!ValidName(name)) {
+      if (error) *error = std::string("topics.") + key + " = '" + name + "': not a ROS topic name (e.g. /imu/data)";
+      return false;
+    }
+    if (!seen.insert(name).second) {
+      if (error) *error = std::string("topics.") + key + " = '" + name + "': the same topic is mapped twice";
+      return false;
+    }
+  }
+  return true;
+}
+
+TopicMap TopicMap::FromJsonFile(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, "", "", "cannot open topic map file");
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path, "", "", std::string("not valid JSON: ") + e.what());
+  }
+  if (!j.is_object()) throw InputError(path, "", "", "a topic map is a JSON object {\"imu\": \"/imu/data\", ...}");
+  TopicMap map;
+  auto fields = Fields();
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    bool known = false;
+    for (const auto& [key, member] : fields) {
+      if (it.key() != key) continue;
+      known = true;
+      if (!it.value().is_string()) throw InputError(path, it.key(), it.value().dump(), "topic names are strings");
+      map.*member = it.value().get<std::string>();
+    }
+    if (!known) {
+      throw InputError(path, it.key(), it.value().dump(),
+                       "unknown key (known: depth, depth_info, imu, mag, pressure, face, cue)");
+    }
+  }
+  std::string err;
+  if (!map.IsValid(&err)) throw InputError(path, "", "", err);
+  return map;
+}
+
+std::string TopicMap::ToJson() const {
+  nlohmann::json j;
+  for (const auto& [key, member] : Fields()) j[key] = this->*member;
+  return j.dump(2);
+}
+
+}  // namespace reachcast

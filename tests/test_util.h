@@ -1,0 +1,57 @@
+// Shared helpers for reachcast's tests: scratch folders, running tools, tolerances.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace reachcast::testing_util {
+
+// A fresh folder under the build tree, removed when the test passes.
+class ScratchDir {
+ public:
+  explicit ScratchDir(const std::string& name) {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    path_ = std::filesystem::path(REACHCAST_BINARY_DIR) / "test_scratch" /
+            (std::string(info ? info->test_suite_name() : "t") + "." + (info ? info->name() : "t") + "." + name);
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~ScratchDir() {
+    if (!::testing::Test::HasFailure()) std::filesystem::remove_all(path_);
+  }
+  std::string operator/(const std::string& file) const { return (path_ / file).string(); }
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+// Runs a shell command; returns its exit status and captures stdout.
+inline int RunCommand(const std::string& cmd, std::string* out) {
+  std::array<char, 4096> buf{};
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return -1;
+  std::string s;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) s.append(buf.data(), n);
+  int status = pclose(p);
+  if (out) *out = s;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+inline std::string SourcePath(const std::string& rel) { return std::string(REACHCAST_SOURCE_DIR) + "/" + rel; }
+
+inline std::string ReadFileBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+}  // namespace reachcast::testing_util
