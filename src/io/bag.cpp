@@ -250,7 +250,21 @@ BagSummary SummarizeBag(const std::string& path) {
       t.type = c->datatype;
     }
     for (auto& [name, t] : topics) {
-      t.count = rosbag::View(bag, rosbag::TopicQuery(name)).size();
+      rosbag::View tv(bag, rosbag::TopicQuery(name));
+      t.count = tv.size();
+      // Intervals from the index alone: no message is deserialised.
+      std::vector<double> gaps;
+      ros::Time prev;
+      bool first = true;
+      for (const rosbag::MessageInstance& m : tv) {
+        if (!first) gaps.push_back((m.getTime() - prev).toSec());
+        prev = m.getTime();
+        first = false;
+      }
+      if (!gaps.empty()) {
+        std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
+        t.median_interval_s = gaps[gaps.size() / 2];
+      }
       s.topics.push_back(t);
     }
     if (view.size() > 0) {

@@ -1,1 +1,11 @@
+reachcast_add_library(reachcast_sim
+  SOURCES duration_model.cpp lab.cpp participant.cpp schedule.cpp body.cpp imu_model.cpp
+          depth_renderer.cpp face_model.cpp simulator.cpp
+  DEPS reachcast_core reachcast_io Eigen3::Eigen
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+target_compile_definitions(reachcast_sim PRIVATE
+  REACHCAST_MEDIAPIPE_DIR="${REACHCAST_MEDIAPIPE_DIR}"
+  REACHCAST_VERSION="${PROJECT_VERSION}")
 
+reachcast_add_test(sim_test SOURCES sim_test.cpp
+  DEPS reachcast_sim reachcast_io reachcast_core nlohmann_json::nlohmann_json)

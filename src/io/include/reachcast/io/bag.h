@@ -84,6 +84,7 @@ struct BagTopicSummary {
   std::string topic;
   std::string type;
   uint64_t count = 0;
+  double median_interval_s = 0;  // between consecutive messages (bag time); 0 with fewer than 2
 };
 struct BagSummary {
   std::string path;

@@ -1,0 +1,78 @@
+#include <cstdio>
+#include <memory>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "commands.h"
+#include "reachcast/core/error.h"
+#include "reachcast/io/bag.h"
+
+namespace reachcast::app {
+namespace {
+
+// Writes the depth frame nearest to `at` (seconds after the bag's start) as a colour PNG,
+// with the face landmarks of the nearest face frame drawn on it when there are any.
+void ExportDepthPng(const std::string& bag, double at, const std::string& png) {
+  const BagSummary s = SummarizeBag(bag);
+  BagReadOptions o;
+  o.imu = o.cues = false;
+  o.begin = s.begin + SecondsToNs(at) - SecondsToNs(0.5);
+  o.end = s.begin + SecondsToNs(at) + SecondsToNs(0.5);
+  Recording r = ReadBag(bag, o);
+  if (r.depth.empty()) throw InputError(bag, "--at", std::to_string(at), "no depth frame within 0.5 s of this time");
+  const TimeNs want = s.begin + SecondsToNs(at);
+  auto nearest = [&](const auto& v) {
+    size_t best = 0;
+    for (size_t i = 0; i < v.size(); ++i) {
+      if (std::llabs(v[i].stamp - want) < std::llabs(v[best].stamp - want)) best = i;
+    }
+    return best;
+  };
+  const DepthFrame& f = r.depth[nearest(r.depth)];
+  cv::Mat mm(f.height, f.width, CV_16UC1, const_cast<uint16_t*>(f.depth_mm.data()));
+  cv::Mat scaled, colour;
+  mm.convertTo(scaled, CV_8UC1, 255.0 / 3000.0);
+  cv::applyColorMap(scaled, colour, cv::COLORMAP_TURBO);
+  colour.setTo(cv::Scalar(0, 0, 0), mm == 0);
+  if (!r.face.empty()) {
+    const FaceMesh& m = r.face[nearest(r.face)];
+    // Landmarks are in colour-camera coordinates; the demo rig's cameras share a centre, so
+    // scale by the two cameras' focal lengths (documented approximation for a quick look).
+    if (m.detected() && !r.depth_info.empty()) {
+      const CameraIntrinsics& d = r.depth_info.front();
+      const double cfx = 640.0, cfy = 636.3, ccx = 639.5, ccy = 359.5;  // colour camera of the simulator
+      for (int i = 0; i < kFaceLandmarks; ++i) {
+        const double px = m.xyz[3 * i] * 1280.0 - 0.5, py = m.xyz[3 * i + 1] * 720.0 - 0.5;
+        const double u = (px - ccx) / cfx * d.fx + d.cx, v = (py - ccy) / cfy * d.fy + d.cy;
+        cv::circle(colour, cv::Point(static_cast<int>(u), static_cast<int>(v)), 0, cv::Scalar(255, 255, 255), -1);
+      }
+    }
+  }
+  if (!cv::imwrite(png, colour)) throw InputError(png, "", "", "cannot write PNG");
+  std::printf("wrote %s (depth frame at %.3f s)\n", png.c_str(), ToSeconds(f.stamp - s.begin));
+}
+
+}  // namespace
+
+void AddBagInfoCommand(CLI::App& app) {
+  auto path = std::make_shared<std::string>();
+  auto png = std::make_shared<std::string>();
+  auto at = std::make_shared<double>(0.0);
+  CLI::App* cmd = app.add_subcommand("bag-info", "topics, message counts and rates of a recording");
+  cmd->add_option("bag", *path, "a ROS bag")->required();
+  cmd->add_option("--depth-png", *png, "also write the depth frame nearest to --at as a colour PNG");
+  cmd->add_option("--at", *at, "seconds after the bag's first message, for --depth-png")->capture_default_str();
+  cmd->callback([path, png, at] {
+    const BagSummary s = SummarizeBag(*path);
+    const double span = ToSeconds(s.end - s.begin);
+    std::printf("%s: %.1f MB, %.2f s (%s .. %s)\n", s.path.c_str(), s.file_bytes / 1e6, span,
+                FormatSecondsExact(s.begin).c_str(), FormatSecondsExact(s.end).c_str());
+    for (const auto& t : s.topics) {
+      std::printf("  %-24s %-28s %8llu msgs  %7.2f Hz (median interval)\n", t.topic.c_str(), t.type.c_str(),
+                  static_cast<unsigned long long>(t.count), t.median_interval_s > 0 ? 1.0 / t.median_interval_s : 0.0);
+    }
+    if (!png->empty()) ExportDepthPng(*path, *at, *png);
+  });
+}
+
+}  // namespace reachcast::app

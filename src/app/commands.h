@@ -1,0 +1,13 @@
+// The reachcast command's subcommands. Each Add* declares its flags once (with help and
+// defaults) and binds them to the component's Options struct; the callback does the work.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace reachcast::app {
+
+void AddSimulateCommand(CLI::App& app);
+void AddDemoCommand(CLI::App& app);
+void AddBagInfoCommand(CLI::App& app);
+
+}  // namespace reachcast::app

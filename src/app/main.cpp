@@ -1,0 +1,25 @@
+// reachcast: predicts, early in a seated reach, which of nine shelf cells the hand goes to.
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+
+#include "commands.h"
+#include "reachcast/core/error.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"reachcast: early prediction of reaching targets (Takase & Yamazaki), end to end"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION);
+  reachcast::app::AddDemoCommand(app);
+  reachcast::app::AddSimulateCommand(app);
+  reachcast::app::AddBagInfoCommand(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const reachcast::InputError& e) {
+    std::fprintf(stderr, "reachcast: error: %s\n", e.what());
+    return 2;
+  }
+  return 0;
+}

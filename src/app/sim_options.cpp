@@ -1,0 +1,53 @@
+#include "sim_options.h"
+
+#include <spdlog/spdlog.h>
+
+#include "reachcast/core/error.h"
+#include "reachcast/io/topic_map.h"
+
+namespace reachcast::app {
+
+void AddSimFlags(CLI::App* cmd, SimFlags* f) {
+  sim::SimConfig& c = f->config;
+  cmd->add_option("--participants", c.participants, "virtual participants")->capture_default_str();
+  cmd->add_option("--sets", c.sets, "sets of 36 trials per participant")->capture_default_str();
+  cmd->add_option("--seed", c.seed, "seed: the same seed gives the same bytes")->capture_default_str();
+  cmd->add_option("--depth-mode", f->depth_mode,
+                  "nfov_unbinned (640x576, the paper's) or nfov_binned (320x288, 4x smaller)")
+      ->capture_default_str();
+  cmd->add_option("--depth-recording", f->depth_recording,
+                  "trials (depth only from before the cue to after the motion) or continuous")
+      ->capture_default_str();
+  cmd->add_option("--compression", f->compression, "bag chunk compression: lz4 or none")->capture_default_str();
+  cmd->add_option("--threads", c.threads, "bags simulated in parallel")->capture_default_str();
+  cmd->add_option("--mediapipe-dir", c.mediapipe_dir,
+                  "folder of the @mediapipe/face_mesh npm package (default: the one the setup step installed)");
+  cmd->add_option("--topic-map", f->topic_map, "JSON file with other topic names");
+}
+
+void ResolveSimFlags(SimFlags* f) {
+  auto mode = sim::DepthModeFromString(f->depth_mode);
+  if (!mode) throw InputError("command line", "--depth-mode", f->depth_mode, "expected nfov_unbinned or nfov_binned");
+  f->config.depth_mode = *mode;
+  auto rec = sim::DepthRecordingFromString(f->depth_recording);
+  if (!rec) throw InputError("command line", "--depth-recording", f->depth_recording, "expected trials or continuous");
+  f->config.depth_recording = *rec;
+  auto comp = BagCompressionFromString(f->compression);
+  if (!comp) throw InputError("command line", "--compression", f->compression, "expected lz4 or none");
+  f->config.compression = *comp;
+  if (!f->topic_map.empty()) f->config.topics = TopicMap::FromJsonFile(f->topic_map);
+  std::string err;
+  if (!f->config.IsValid(&err)) throw InputError("command line", "", "", err);
+}
+
+sim::SimSummary RunStudyWithProgress(const sim::SimConfig& config, const std::string& out) {
+  spdlog::info("simulating {} participants x {} sets (seed {}) into {}", config.participants, config.sets, config.seed,
+               out);
+  auto summary = sim::RunStudy(config, out, [](int done, int total, const sim::BagResult& b) {
+    spdlog::info("[{}/{}] {}: {} trials, {:.0f} s, {:.1f} MB, {:.1f}x real time", done, total, b.file, b.trials,
+                 b.stream_seconds, b.bytes / 1e6, b.stream_seconds / std::max(1e-9, b.wall_seconds));
+  });
+  return summary;
+}
+
+}  // namespace reachcast::app

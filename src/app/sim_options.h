@@ -1,0 +1,25 @@
+// Flags of the simulator, shared by `simulate` and `demo`.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <string>
+
+#include "reachcast/sim/simulator.h"
+
+namespace reachcast::app {
+
+struct SimFlags {
+  sim::SimConfig config;
+  std::string depth_mode = "nfov_unbinned";
+  std::string depth_recording = "trials";
+  std::string compression = "lz4";
+  std::string topic_map;
+};
+
+void AddSimFlags(CLI::App* cmd, SimFlags* f);
+// Copies the string flags into the config; InputError naming the flag on a bad value.
+void ResolveSimFlags(SimFlags* f);
+// Runs the study with a progress line per bag, and prints the summary.
+sim::SimSummary RunStudyWithProgress(const sim::SimConfig& config, const std::string& out);
+
+}  // namespace reachcast::app

@@ -1,0 +1,61 @@
+// The protocol of one set (study.md section 2) for one participant: 36 trials (each region
+// 4 times) in random order, each with a 3 s countdown, the cue, the reaction, the reach, a
+// brief hold, the retraction and a pause. Every time is absolute, on the recording's clock.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <vector>
+
+#include "reachcast/core/region.h"
+#include "reachcast/core/time.h"
+#include "reachcast/sim/duration_model.h"
+#include "reachcast/sim/lab.h"
+#include "reachcast/sim/participant.h"
+
+namespace reachcast::sim {
+
+struct ProtocolOptions {
+  int repeats_per_region = 4;      // per set (36 trials)
+  double countdown_s = 3.0;
+  double pause_after_return_s = 0.8;  // from the hand back on the knee to the next countdown
+  double lead_in_s = 1.0;             // recording before the first countdown
+  double lead_out_s = 1.0;            // and after the last return
+};
+
+struct Trial {
+  int index = 1;  // 1-based in the set
+  Region target = Region::C;
+  TimeNs countdown_start = 0, cue = 0;
+  // Continuous (true) times of the motion, seconds after the cue converted to ns.
+  TimeNs gaze_on = 0;      // eyes start towards the cell
+  TimeNs head_on = 0;      // head starts turning
+  TimeNs onset = 0;        // the hand leaves the knee
+  TimeNs arrive = 0;       // the hand comes to rest at the cell
+  TimeNs end = 0;          // the retraction starts (study.md section 5)
+  TimeNs back = 0;         // the hand is back on the knee
+  double head_turn_s = 0.4;
+  bool slow_final_approach = false;
+  // Motion parameters of this trial.
+  Eigen::Vector3d wrist_start, wrist_target, wrist_return;
+  Eigen::Vector3d lean;  // shoulder displacement at the cell
+  double lift = 0, bow = 0;
+  double swivel_rest = 0, swivel_cell = 0;
+  double roll_cell = 0;
+  double head_yaw = 0, head_pitch = 0;  // head angles at the cell (rad)
+};
+
+struct SetSchedule {
+  int participant = 1;
+  int set = 1;
+  TimeNs begin = 0, end = 0;  // the recording's span
+  std::vector<Trial> trials;
+};
+
+// Head angles (yaw left-positive, pitch up-positive) that point the face at a point.
+void LookAngles(const Eigen::Vector3d& from, const Eigen::Vector3d& to, double* yaw, double* pitch);
+
+// Plans one set. start: clock time of the recording's first instant.
+SetSchedule PlanSet(const Participant& p, int set, TimeNs start, const Lab& lab, const DurationModel& durations,
+                    const ProtocolOptions& options, uint64_t seed);
+
+}  // namespace reachcast::sim

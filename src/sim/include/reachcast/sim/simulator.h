@@ -1,0 +1,92 @@
+// The virtual study: runs the protocol with virtual participants and writes what a real
+// session would: one ROS bag per participant and set, annotations.csv and study.json.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "reachcast/io/annotations.h"
+#include "reachcast/io/bag.h"
+#include "reachcast/sim/depth_renderer.h"
+#include "reachcast/sim/face_model.h"
+#include "reachcast/sim/imu_model.h"
+#include "reachcast/sim/participant.h"
+#include "reachcast/sim/schedule.h"
+
+namespace reachcast::sim {
+
+// Depth frames for the whole set, or only around each trial (from before the cue to after
+// the end of the motion); the IMU, face and cue streams are always continuous.
+enum class DepthRecording { kContinuous, kTrials };
+std::string DepthRecordingToString(DepthRecording r);
+std::optional<DepthRecording> DepthRecordingFromString(const std::string& s);
+
+struct SimConfig {
+  int participants = 6;  // the paper's cohort
+  int sets = 7;          // per participant
+  uint64_t seed = 1;
+  DepthMode depth_mode = DepthMode::kNfovUnbinned;
+  DepthRecording depth_recording = DepthRecording::kTrials;
+  double depth_before_cue_s = 1.0;
+  double depth_after_end_s = 0.5;
+  BagCompression compression = BagCompression::kLZ4;
+  int threads = 2;
+  TimeNs start_time = 1'700'000'000LL * kNsPerSecond;  // first session's clock
+  std::string mediapipe_dir;  // empty: DefaultMediaPipeDir()
+  TopicMap topics;
+  double sigma_speed = 0.06;  // SD of log speed between participants
+  ProtocolOptions protocol;
+  ImuNoise imu;
+  DepthArtefacts depth;
+  FaceOptions face;
+
+  bool IsValid(std::string* error) const;
+  std::string ToJson() const;  // the full configuration, for the manifest
+};
+
+// Everything the protocol decides before any sensor is simulated (cheap: no rendering).
+struct StudyPlan {
+  Lab lab;
+  std::vector<Participant> cohort;
+  std::vector<SetSchedule> sets;  // participant-major
+};
+StudyPlan PlanStudy(const SimConfig& config);
+
+// Frame-accurate annotation of a trial, as an annotator marks it on the camera frames: the
+// first frame at or after the true onset and the first at or after the start of the retraction.
+Annotation Annotate(const Trial& trial, const SetSchedule& set, TimeNs first_frame, const std::string& bag);
+
+struct BagResult {
+  std::string file;  // relative to the output folder
+  int participant = 0, set = 0, trials = 0;
+  uint64_t bytes = 0;
+  double stream_seconds = 0;  // recording span
+  double wall_seconds = 0;    // time to simulate and write it (one thread)
+  uint64_t depth_frames = 0, face_frames = 0, faces_missed = 0, imu_samples = 0, cues = 0;
+};
+
+struct SimSummary {
+  std::string out_dir;
+  std::vector<BagResult> bags;
+  std::vector<Annotation> annotations;
+  double wall_seconds = 0;
+  double RealTimeFactorPerCore() const;  // recording seconds per second of one core
+  uint64_t TotalBytes() const;
+  std::string BriefReport() const;
+};
+
+using ProgressFn = std::function<void(int done, int total, const BagResult& last)>;
+
+// Runs the whole study into out_dir (created if needed). InputError for a bad configuration
+// or a missing face geometry; existing files of the same names are replaced atomically.
+SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const ProgressFn& progress = {});
+
+// Simulates one set into a bag (used by RunStudy; exposed for tests).
+BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set_index, const FaceGeometry& face,
+                      const std::string& out_dir, std::vector<Annotation>* annotations);
+
+std::string BagFileName(int participant, int set);
+
+}  // namespace reachcast::sim
