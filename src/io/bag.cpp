@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <map>
+#include <mutex>
 #include <set>
 
 #include "msg_conversion.h"
@@ -16,6 +17,45 @@
 namespace fs = std::filesystem;
 
 namespace reachcast {
+
+namespace {
+// rosbag::Bag::open and close load and unload the encryptor plugin through class_loader,
+// which is not thread-safe: bags opened from several threads at once fail with "no factory
+// exists for rosbag::NoEncryptor". Serialise those two calls (reading and writing messages
+// stay parallel).
+std::mutex& BagOpenMutex() {
+  static std::mutex m;
+  return m;
+}
+
+// A rosbag::Bag whose construction (it builds a pluginlib class loader), open, close and
+// destruction hold BagOpenMutex.
+class SafeBag {
+ public:
+  SafeBag() {
+    std::lock_guard<std::mutex> lock(BagOpenMutex());
+    bag_ = std::make_unique<rosbag::Bag>();
+  }
+  ~SafeBag() {
+    std::lock_guard<std::mutex> lock(BagOpenMutex());
+    bag_.reset();
+  }
+  SafeBag(const SafeBag&) = delete;
+  SafeBag& operator=(const SafeBag&) = delete;
+  void Open(const std::string& path, uint32_t mode) {
+    std::lock_guard<std::mutex> lock(BagOpenMutex());
+    bag_->open(path, mode);
+  }
+  void Close() {
+    std::lock_guard<std::mutex> lock(BagOpenMutex());
+    bag_->close();
+  }
+  rosbag::Bag& get() { return *bag_; }
+
+ private:
+  std::unique_ptr<rosbag::Bag> bag_;
+};
+}  // namespace
 
 std::string BagCompressionToString(BagCompression c) { return c == BagCompression::kLZ4 ? "lz4" : "none"; }
 
@@ -30,7 +70,7 @@ std::optional<BagCompression> BagCompressionFromString(const std::string& s) {
 struct BagWriter::Impl {
   std::string path, partial;
   BagWriterOptions options;
-  rosbag::Bag bag;
+  SafeBag bag;
   bool open = false;
 
   template <typename M>
@@ -38,7 +78,7 @@ struct BagWriter::Impl {
     RC_CHECK(open, "BagWriter used after Close()");
     ros::Time t;
     t.fromNSec(static_cast<uint64_t>(stamp));
-    bag.write(topic, t, msg);
+    bag.get().write(topic, t, msg);
   }
 };
 
@@ -49,13 +89,13 @@ BagWriter::BagWriter(const std::string& path, const BagWriterOptions& options) :
   impl_->partial = path + ".partial";
   impl_->options = options;
   try {
-    impl_->bag.open(impl_->partial, rosbag::bagmode::Write);
+    impl_->bag.Open(impl_->partial, rosbag::bagmode::Write);
   } catch (const rosbag::BagException& e) {
     throw InputError(path, "", "", std::string("cannot create bag: ") + e.what());
   }
-  impl_->bag.setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
+  impl_->bag.get().setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
                                                                          : rosbag::compression::Uncompressed);
-  impl_->bag.setChunkThreshold(options.chunk_threshold_bytes);
+  impl_->bag.get().setChunkThreshold(options.chunk_threshold_bytes);
   impl_->open = true;
 }
 
@@ -88,7 +128,7 @@ void BagWriter::Write(const CueEvent& cue) {
 
 void BagWriter::Close() {
   if (!impl_->open) return;
-  impl_->bag.close();
+  impl_->bag.Close();
   impl_->open = false;
   std::error_code ec;
   fs::rename(impl_->partial, impl_->path, ec);
@@ -124,12 +164,12 @@ std::vector<Wanted> WantedTopics(const BagReadOptions& o) {
   return w;
 }
 
-void OpenForReading(rosbag::Bag& bag, const std::string& path) {
+void OpenForReading(SafeBag& bag, const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError(path, "", "", "no such file");
   if (fs::is_directory(path, ec)) throw InputError(path, "", "", "is a folder, not a bag file");
   try {
-    bag.open(path, rosbag::bagmode::Read);
+    bag.Open(path, rosbag::bagmode::Read);
   } catch (const rosbag::BagUnindexedException&) {
     throw InputError(path, "index", "missing",
                      "the bag is truncated or was not closed (no index); the file was left untouched: "
@@ -151,8 +191,9 @@ void OpenForReading(rosbag::Bag& bag, const std::string& path) {
 void VisitBag(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor) {
   std::string err;
   if (!options.topics.IsValid(&err)) throw InputError(path, "topics", "", err);
-  rosbag::Bag bag;
-  OpenForReading(bag, path);
+  SafeBag safe;
+  OpenForReading(safe, path);
+  rosbag::Bag& bag = safe.get();
   const std::vector<Wanted> wanted = WantedTopics(options);
   try {
     // Check every requested topic exists with the right type before delivering anything.
@@ -236,8 +277,9 @@ Recording ReadBag(const std::string& path, const BagReadOptions& options) {
 }
 
 BagSummary SummarizeBag(const std::string& path) {
-  rosbag::Bag bag;
-  OpenForReading(bag, path);
+  SafeBag safe;
+  OpenForReading(safe, path);
+  rosbag::Bag& bag = safe.get();
   BagSummary s;
   s.path = path;
   s.file_bytes = fs::file_size(path);
