@@ -36,6 +36,7 @@ pkg_check_modules(ROSMSGS REQUIRED IMPORTED_TARGET sensor_msgs std_msgs)
 set(REACHCAST_MEDIAPIPE_DIR "${PROJECT_SOURCE_DIR}/third_party/mediapipe/node_modules/@mediapipe/face_mesh"
     CACHE PATH "Folder of the @mediapipe/face_mesh npm package")
 
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 include(cmake/ReachcastHelpers.cmake)
 if(REACHCAST_BUILD_TESTS)
   enable_testing()

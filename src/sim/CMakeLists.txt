@@ -3,6 +3,8 @@ reachcast_add_library(reachcast_sim
           depth_renderer.cpp face_model.cpp simulator.cpp
   DEPS reachcast_core reachcast_io Eigen3::Eigen
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
+# The renderer's per-pixel loops are written to vectorise; -O3 lets GCC do it.
+set_source_files_properties(depth_renderer.cpp PROPERTIES COMPILE_OPTIONS "-O3")
 target_compile_definitions(reachcast_sim PRIVATE
   REACHCAST_MEDIAPIPE_DIR="${REACHCAST_MEDIAPIPE_DIR}"
   REACHCAST_VERSION="${PROJECT_VERSION}")

@@ -165,10 +165,13 @@ DepthRenderer::DepthRenderer(const PinholeCamera& camera, const Lab& lab, const 
       rays_[static_cast<size_t>(v) * cam_.width + u] = d.normalized();
     }
   }
-  normals_.resize(kNormalTable);
-  for (float& n : normals_) n = static_cast<float>(rng_.Normal());
-  uniforms_.resize(kUniformTable);
-  for (float& u : uniforms_) u = static_cast<float>(rng_.Uniform());
+  // Tables padded by one image row so that a row never wraps around their end.
+  normals_.resize(kNormalTable + static_cast<size_t>(cam_.width));
+  for (size_t i = 0; i < kNormalTable; ++i) normals_[i] = static_cast<float>(rng_.Normal());
+  std::copy(normals_.begin(), normals_.begin() + cam_.width, normals_.begin() + kNormalTable);
+  uniforms_.resize(kUniformTable + static_cast<size_t>(cam_.width));
+  for (size_t i = 0; i < kUniformTable; ++i) uniforms_[i] = static_cast<float>(rng_.Uniform());
+  std::copy(uniforms_.begin(), uniforms_.begin() + cam_.width, uniforms_.begin() + kUniformTable);
   background_.assign(rays_.size(), kInf);
 }
 
@@ -204,13 +207,41 @@ void DepthRenderer::Raster(const Capsule& c, std::vector<float>* z) const {
     v0 = std::max(v0, static_cast<int>(std::floor(vmin - pad_v)));
     v1 = std::min(v1, static_cast<int>(std::ceil(vmax + pad_v)));
   }
+  // The ray-capsule test of RayCapsule, specialised: float, with everything that does not
+  // depend on the pixel computed once per capsule.
+  const Eigen::Vector3f a = c.a.cast<float>(), b = c.b.cast<float>();
+  const Eigen::Vector3f ba = b - a, oa = -a, ob = -b;
+  const float baba = ba.dot(ba), baoa = ba.dot(oa), oaoa = oa.dot(oa), obob = ob.dot(ob);
+  const float r2 = static_cast<float>(c.r * c.r);
+  const bool sphere = baba < 1e-12f;
+  const float cc = baba * oaoa - baoa * baoa - r2 * baba;
   for (int v = v0; v <= v1; ++v) {
+    const size_t row = static_cast<size_t>(v) * cam_.width;
     for (int u = u0; u <= u1; ++u) {
-      const size_t i = static_cast<size_t>(v) * cam_.width + u;
-      const Eigen::Vector3d rd = rays_[i].cast<double>();
-      const double t = RayCapsule(rd, c);
-      if (t <= 0.0) continue;
-      const float depth = static_cast<float>(t * rd.z());
+      const size_t i = row + u;
+      const Eigen::Vector3f& rd = rays_[i];
+      const float rdoa = rd.dot(oa);
+      float t = -1.f;
+      if (sphere) {
+        const float h = rdoa * rdoa - (oaoa - r2);
+        if (h >= 0.f) t = -rdoa - std::sqrt(h);
+      } else {
+        const float bard = ba.dot(rd);
+        const float aa = baba - bard * bard;
+        const float bb = baba * rdoa - baoa * bard;
+        const float h = bb * bb - aa * cc;
+        if (h < 0.f) continue;
+        t = (-bb - std::sqrt(h)) / aa;
+        const float y = baoa + t * bard;
+        if (!(y > 0.f && y < baba)) {  // the end caps
+          const bool at_a = y <= 0.f;
+          const float b2 = at_a ? rdoa : rd.dot(ob);
+          const float h2 = b2 * b2 - ((at_a ? oaoa : obob) - r2);
+          t = h2 > 0.f ? -b2 - std::sqrt(h2) : -1.f;
+        }
+      }
+      if (t <= 0.f) continue;
+      const float depth = t * rd.z();
       if (depth < (*z)[i]) (*z)[i] = depth;
     }
   }
@@ -226,37 +257,49 @@ void DepthRenderer::Render(const std::vector<Capsule>& world_capsules, TimeNs st
   out->depth_mm.assign(z_.size(), 0);
   const int w = cam_.width, h = cam_.height;
   const float lo = static_cast<float>(cam_.min_range), hi = static_cast<float>(cam_.max_range);
+  const float a0 = static_cast<float>(art_.noise_mm_at_0), a2 = static_cast<float>(art_.noise_mm_per_m2);
+  const float jump_t = static_cast<float>(art_.edge_jump_m);
+  const float p_inv = static_cast<float>(art_.edge_invalid_p), p_fly = static_cast<float>(art_.edge_flying_p);
+  const float p_keep = 1.0f - static_cast<float>(art_.random_invalid_p);
+  auto to_mm = [&](float z, float n) {
+    const float mm = z * 1000.f + (a0 + a2 * z * z) * n;
+    return static_cast<uint16_t>(std::clamp(mm + 0.5f, 1.0f, 65535.0f));  // round half up
+  };
   for (int v = 0; v < h; ++v) {
     const size_t noff = rng_.Bits() & (kNormalTable - 1);
     const size_t uoff = rng_.Bits() & (kUniformTable - 1);
     const float* row = z_.data() + static_cast<size_t>(v) * w;
+    const float* below = v + 1 < h ? row + w : row;
     uint16_t* dst = out->depth_mm.data() + static_cast<size_t>(v) * w;
+    // Pass 1, branch-free: range gate and distance-dependent noise.
+    const float* nrow = normals_.data() + noff;
+    const float* urow = uniforms_.data() + uoff;
     for (int u = 0; u < w; ++u) {
-      float z = row[u];
-      if (!(z >= lo && z <= hi)) continue;  // out of the operating range (or nothing): 0
-      const float ur = uniforms_[(uoff + static_cast<size_t>(u)) & (kUniformTable - 1)];
-      // Edges: compare with the right and lower neighbours.
-      float nb = z, jump = 0.f;
-      if (u + 1 < w && std::abs(row[u + 1] - z) > jump) {
-        jump = std::abs(row[u + 1] - z);
-        nb = row[u + 1];
-      }
-      if (v + 1 < h && std::abs(row[u + w] - z) > jump) {
-        jump = std::abs(row[u + w] - z);
-        nb = row[u + w];
-      }
-      if (jump > art_.edge_jump_m) {
-        if (ur < art_.edge_invalid_p) continue;
-        if (ur < art_.edge_invalid_p + art_.edge_flying_p && std::isfinite(nb)) {
-          const float mix = (ur - static_cast<float>(art_.edge_invalid_p)) / static_cast<float>(art_.edge_flying_p);
-          z += (nb - z) * mix;
-        }
-      } else if (ur > 1.0f - static_cast<float>(art_.random_invalid_p)) {
+      const float z = row[u];
+      const bool valid = z >= lo && z <= hi;
+      dst[u] = valid ? to_mm(z, nrow[u]) : 0;
+    }
+    // Pass 2, sparse: depth edges (no reading, or a flying pixel between the two surfaces)
+    // and random dropouts.
+    for (int u = 0; u < w; ++u) {
+      if (dst[u] == 0) continue;
+      const float z = row[u];
+      const float zr = u + 1 < w ? row[u + 1] : z, zb = below[u];
+      const float jr = std::abs(zr - z), jb = std::abs(zb - z);
+      const float ur = urow[u];
+      if (!(jr > jump_t || jb > jump_t)) {
+        if (ur > p_keep) dst[u] = 0;
         continue;
       }
-      const float sd_mm = static_cast<float>(art_.noise_mm_at_0 + art_.noise_mm_per_m2 * z * z);
-      const float mm = z * 1000.f + sd_mm * normals_[(noff + static_cast<size_t>(u)) & (kNormalTable - 1)];
-      dst[u] = static_cast<uint16_t>(std::clamp(std::lround(mm), 1L, 65535L));
+      if (ur < p_inv) {
+        dst[u] = 0;
+        continue;
+      }
+      const float nb = jb > jr ? zb : zr;
+      if (ur < p_inv + p_fly && std::isfinite(nb)) {
+        const float zf = z + (nb - z) * ((ur - p_inv) / p_fly);
+        dst[u] = to_mm(zf, nrow[u]);
+      }
     }
   }
 }
