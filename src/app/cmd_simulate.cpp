@@ -17,7 +17,7 @@ void AddSimulateCommand(CLI::App& app) {
   cmd->callback([flags, out] {
     ResolveSimFlags(flags.get());
     const sim::SimSummary s = RunStudyWithProgress(flags->config, *out);
-    std::printf("%s\n", s.BriefReport().c_str());
+    if (!flags->config.schedule_only) std::printf("%s\n", s.BriefReport().c_str());
     std::printf("wrote %s/annotations.csv (%zu motions) and %s/study.json\n", out->c_str(), s.annotations.size(),
                 out->c_str());
   });

@@ -23,6 +23,8 @@ void AddSimFlags(CLI::App* cmd, SimFlags* f) {
   cmd->add_option("--mediapipe-dir", c.mediapipe_dir,
                   "folder of the @mediapipe/face_mesh npm package (default: the one the setup step installed)");
   cmd->add_option("--topic-map", f->topic_map, "JSON file with other topic names");
+  cmd->add_flag("--schedule-only", c.schedule_only,
+                "write only annotations.csv and study.json (the protocol's timing), no bags");
 }
 
 void ResolveSimFlags(SimFlags* f) {

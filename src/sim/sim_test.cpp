@@ -451,6 +451,22 @@ TEST(Simulator, BagsHoldEveryStreamAtItsRateAndTheAnnotationsFit) {
   EXPECT_EQ(ReadAnnotations(dir / "annotations.csv").size(), 9u);
 }
 
+TEST(Simulator, ScheduleOnlyGivesTheSameAnnotationsAsAFullRun) {
+  ScratchDir dir("sched");
+  SimConfig c;
+  c.participants = 1;
+  c.sets = 1;
+  c.protocol.repeats_per_region = 1;
+  c.depth_mode = DepthMode::kNfovBinned;
+  RunStudy(c, dir / "full");
+  c.schedule_only = true;
+  const SimSummary s = RunStudy(c, dir / "plan");
+  EXPECT_TRUE(s.bags.empty());
+  EXPECT_FALSE(std::filesystem::exists(dir / "plan/p01_s1.bag"));
+  EXPECT_EQ(testing_util::ReadFileBytes(dir / "full/annotations.csv"),
+            testing_util::ReadFileBytes(dir / "plan/annotations.csv"));
+}
+
 TEST(SimConfig, BadValuesNameTheField) {
   SimConfig c;
   c.participants = 0;

@@ -61,6 +61,7 @@ std::string SimConfig::ToJson() const {
   j["compression"] = BagCompressionToString(compression);
   j["start_time"] = FormatSecondsExact(start_time);
   j["sigma_speed"] = sigma_speed;
+  j["schedule_only"] = schedule_only;
   j["topics"] = nlohmann::json::parse(topics.ToJson());
   j["protocol"] = {{"repeats_per_region", protocol.repeats_per_region},
                    {"countdown_s", protocol.countdown_s},
@@ -115,6 +116,11 @@ TimeNs FirstFrameAtOrAfter(TimeNs first, TimeNs t) {
 }
 }  // namespace
 
+TimeNs FirstCameraFrame(const SimConfig& config, const SetSchedule& set) {
+  Rng rng(DeriveSeed(config.seed, {6, static_cast<uint64_t>(set.participant), static_cast<uint64_t>(set.set)}));
+  return set.begin + static_cast<TimeNs>(rng.Uniform(0, 1e9 / kCameraHz));
+}
+
 Annotation Annotate(const Trial& trial, const SetSchedule& set, TimeNs first_frame, const std::string& bag) {
   Annotation a;
   a.bag = bag;
@@ -148,8 +154,7 @@ BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set
   DepthRenderer depth(depth_cam, lab, config.depth, DeriveSeed(config.seed, {4, pid, sid}));
   depth.SetStaticScene(StaticScene(p, lab));
   FaceMeshModel face(geometry, PinholeCamera::Colour(), lab, config.face, DeriveSeed(config.seed, {5, pid, sid}));
-  Rng clock_rng(DeriveSeed(config.seed, {6, pid, sid}));
-  const TimeNs first_frame = sched.begin + static_cast<TimeNs>(clock_rng.Uniform(0, 1e9 / kCameraHz));
+  const TimeNs first_frame = FirstCameraFrame(config, sched);
 
   BagWriterOptions wo;
   wo.topics = config.topics;
@@ -304,7 +309,7 @@ SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const P
   std::string err;
   if (!config.IsValid(&err)) throw InputError("simulate", "config", "", err);
   const std::string mp_dir = config.mediapipe_dir.empty() ? DefaultMediaPipeDir() : config.mediapipe_dir;
-  const FaceGeometry geometry = LoadMediaPipeFaceGeometry(mp_dir);
+  const FaceGeometry geometry = config.schedule_only ? FaceGeometry{} : LoadMediaPipeFaceGeometry(mp_dir);
   std::error_code ec;
   fs::create_directories(out_dir, ec);
   if (ec) throw InputError(out_dir, "", "", "cannot create the output folder: " + ec.message());
@@ -312,6 +317,18 @@ SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const P
   const StudyPlan plan = PlanStudy(config);
   SimSummary summary;
   summary.out_dir = out_dir;
+  if (config.schedule_only) {
+    for (const SetSchedule& set : plan.sets) {
+      const TimeNs first = FirstCameraFrame(config, set);
+      for (const Trial& tr : set.trials) {
+        summary.annotations.push_back(Annotate(tr, set, first, BagFileName(set.participant, set.set)));
+      }
+    }
+    WriteAnnotations((fs::path(out_dir) / "annotations.csv").string(), summary.annotations);
+    summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    WriteFileAtomic((fs::path(out_dir) / "study.json").string(), ManifestJson(config, plan, summary, "none"));
+    return summary;
+  }
   summary.bags.resize(plan.sets.size());
   std::vector<std::vector<Annotation>> ann(plan.sets.size());
   std::atomic<size_t> next{0};

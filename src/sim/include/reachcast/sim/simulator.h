@@ -37,6 +37,9 @@ struct SimConfig {
   std::string mediapipe_dir;  // empty: DefaultMediaPipeDir()
   TopicMap topics;
   double sigma_speed = 0.06;  // SD of log speed between participants
+  // Write only annotations.csv and study.json: the protocol's schedule, no sensor streams
+  // (the annotations are the same as those of a full run with the same seed).
+  bool schedule_only = false;
   ProtocolOptions protocol;
   ImuNoise imu;
   DepthArtefacts depth;
@@ -88,5 +91,8 @@ BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set
                       const std::string& out_dir, std::vector<Annotation>* annotations);
 
 std::string BagFileName(int participant, int set);
+
+// Clock time of a set's first camera frame (its phase against the IMU is random per set).
+TimeNs FirstCameraFrame(const SimConfig& config, const SetSchedule& set);
 
 }  // namespace reachcast::sim
