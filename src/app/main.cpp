@@ -13,6 +13,8 @@ int main(int argc, char** argv) {
   reachcast::app::AddDemoCommand(app);
   reachcast::app::AddSimulateCommand(app);
   reachcast::app::AddBagInfoCommand(app);
+  reachcast::app::AddExtractCommand(app);
+  reachcast::app::AddOnsetsCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

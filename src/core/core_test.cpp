@@ -71,5 +71,47 @@ TEST(MergeImu, HoldsLatestMagAndPressure) {
   EXPECT_TRUE(MergeImu(imu, {}, p).empty());
 }
 
+TEST(ImuJoiner, StreamingEqualsMergeImuWhateverTheArrivalOrder) {
+  std::vector<ImuReading> imu;
+  std::vector<MagReading> mag;
+  std::vector<PressureReading> p;
+  for (int k = 0; k < 50; ++k) {
+    ImuReading r;
+    r.stamp = 1000 + 10 * k;
+    r.accel = {double(k), 0, 9.8};
+    imu.push_back(r);
+    if (k % 2 == 0) {  // field at half the rate, pressure at a quarter, offset stamps
+      MagReading m;
+      m.stamp = r.stamp + 3;
+      m.field_t = {1e-6 * k, 0, 0};
+      mag.push_back(m);
+    }
+    if (k % 4 == 1) {
+      PressureReading q;
+      q.stamp = r.stamp - 2;
+      q.pascal = 97000 + k;
+      p.push_back(q);
+    }
+  }
+  const std::vector<ImuSample> batch = MergeImu(imu, mag, p);
+  ImuJoiner j(100);
+  std::vector<ImuSample> streamed;
+  size_t im = 0, ip = 0;
+  ImuSample s;
+  for (const ImuReading& r : imu) {  // Imu first, the others as their stamps come due
+    j.AddImu(r);
+    while (im < mag.size() && mag[im].stamp <= r.stamp + 5) j.AddMag(mag[im++]);
+    while (ip < p.size() && p[ip].stamp <= r.stamp + 5) j.AddPressure(p[ip++]);
+    while (j.Pop(&s)) streamed.push_back(s);
+  }
+  j.Flush();
+  while (j.Pop(&s)) streamed.push_back(s);
+  ASSERT_EQ(streamed.size(), batch.size());
+  for (size_t i = 0; i < batch.size(); ++i) {
+    EXPECT_EQ(streamed[i].stamp, batch[i].stamp);
+    EXPECT_EQ(streamed[i].channels, batch[i].channels) << i;
+  }
+}
+
 }  // namespace
 }  // namespace reachcast

@@ -24,4 +24,63 @@ std::vector<ImuSample> MergeImu(const std::vector<ImuReading>& imu, const std::v
   return out;
 }
 
+void ImuJoiner::AddImu(const ImuReading& r) { pending_.push_back(r); }
+
+void ImuJoiner::AddMag(const MagReading& m) {
+  if (!have_mag_) first_mag_ = m;
+  have_mag_ = true;
+  mags_.push_back(m);
+}
+
+void ImuJoiner::AddPressure(const PressureReading& p) {
+  if (!have_press_) first_press_ = p;
+  have_press_ = true;
+  press_.push_back(p);
+}
+
+bool ImuJoiner::Ready(bool flushing) const {
+  if (pending_.empty() || !have_mag_ || !have_press_) return false;
+  const TimeNs t = pending_.front().stamp;
+  if (flushing || pending_.size() > max_pending_) return true;
+  return mags_.back().stamp >= t && press_.back().stamp >= t;
+}
+
+ImuSample ImuJoiner::Complete(const ImuReading& r) const {
+  // Latest at or before the stamp, else the first one ever seen (as MergeImu).
+  const MagReading* m = &first_mag_;
+  for (const MagReading& x : mags_) {
+    if (x.stamp <= r.stamp) m = &x;
+  }
+  const PressureReading* p = &first_press_;
+  for (const PressureReading& x : press_) {
+    if (x.stamp <= r.stamp) p = &x;
+  }
+  ImuSample s;
+  s.stamp = r.stamp;
+  for (int k = 0; k < 3; ++k) {
+    s.channels[k] = r.accel[k];
+    s.channels[3 + k] = r.gyro[k];
+    s.channels[6 + k] = m->field_t[k];
+  }
+  s.channels[9] = p->pascal;
+  return s;
+}
+
+bool ImuJoiner::Pop(ImuSample* out) {
+  while (Ready(flushing_)) {
+    done_.push_back(Complete(pending_.front()));
+    pending_.erase(pending_.begin());
+    // Keep one held value at or before the next pending stamp.
+    const TimeNs next = pending_.empty() ? done_.back().stamp : pending_.front().stamp;
+    while (mags_.size() > 1 && mags_[1].stamp <= next) mags_.erase(mags_.begin());
+    while (press_.size() > 1 && press_[1].stamp <= next) press_.erase(press_.begin());
+  }
+  if (done_.empty()) return false;
+  *out = done_.front();
+  done_.erase(done_.begin());
+  return true;
+}
+
+void ImuJoiner::Flush() { flushing_ = true; }
+
 }  // namespace reachcast

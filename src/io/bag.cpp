@@ -201,8 +201,13 @@ void VisitBag(const std::string& path, const BagReadOptions& options, RecordingV
     std::map<std::string, std::string> present;
     for (const rosbag::ConnectionInfo* c : all.getConnections()) present[c->topic] = c->datatype;
     std::map<std::string, Stream> by_topic;
+    std::vector<std::string> topics;
     for (const Wanted& w : wanted) {
       auto it = present.find(w.topic);
+      if (it == present.end() && options.tolerate_missing) {
+        if (options.missing) options.missing->push_back(w.key);
+        continue;
+      }
       if (it == present.end()) {
         std::string list;
         for (const auto& [t, ty] : present) list += (list.empty() ? "" : ", ") + t;
@@ -214,13 +219,24 @@ void VisitBag(const std::string& path, const BagReadOptions& options, RecordingV
         throw InputError(path, "topics." + w.key, w.topic, "has type " + it->second + ", expected " + w.type);
       }
       by_topic[w.topic] = w.stream;
+      topics.push_back(w.topic);
     }
-    std::vector<std::string> topics;
-    for (const Wanted& w : wanted) topics.push_back(w.topic);
-    ros::Time begin = ros::TIME_MIN, end = ros::TIME_MAX;
-    if (options.begin > 0) begin.fromNSec(static_cast<uint64_t>(options.begin));
-    if (options.end < std::numeric_limits<TimeNs>::max()) end.fromNSec(static_cast<uint64_t>(std::max<TimeNs>(options.end, 0)));
-    rosbag::View view(bag, rosbag::TopicQuery(topics), begin, end);
+    if (topics.empty()) return;
+    auto to_ros = [](TimeNs t, const ros::Time& fallback) {
+      if (t <= 0 || t == std::numeric_limits<TimeNs>::max()) return fallback;
+      ros::Time r;
+      r.fromNSec(static_cast<uint64_t>(t));
+      return r;
+    };
+    rosbag::View view;
+    if (options.ranges.empty()) {
+      view.addQuery(bag, rosbag::TopicQuery(topics), to_ros(options.begin, ros::TIME_MIN),
+                    to_ros(options.end, ros::TIME_MAX));
+    } else {
+      for (const auto& [b, e] : options.ranges) {
+        view.addQuery(bag, rosbag::TopicQuery(topics), to_ros(b, ros::TIME_MIN), to_ros(e, ros::TIME_MAX));
+      }
+    }
     for (const rosbag::MessageInstance& m : view) {
       const MsgContext ctx{path, m.getTopic()};
       switch (by_topic.at(m.getTopic())) {

@@ -98,4 +98,33 @@ struct Recording {
 std::vector<ImuSample> MergeImu(const std::vector<ImuReading>& imu, const std::vector<MagReading>& mag,
                                 const std::vector<PressureReading>& pressure);
 
+// MergeImu, incrementally, for streams that arrive message by message: an Imu reading is
+// completed once magnetic field and pressure messages stamped at or after it have arrived
+// (then the held values are exactly MergeImu's), or, when those streams lag, after
+// max_pending further readings with the values at hand.
+class ImuJoiner {
+ public:
+  explicit ImuJoiner(size_t max_pending = 10) : max_pending_(max_pending) {}
+  void AddImu(const ImuReading& r);
+  void AddMag(const MagReading& m);
+  void AddPressure(const PressureReading& p);
+  // Next completed sample, in stamp order of the Imu stream.
+  bool Pop(ImuSample* out);
+  // End of the streams: completes what is pending (if any field and pressure were seen).
+  void Flush();
+
+ private:
+  bool Ready(bool flushing) const;
+  ImuSample Complete(const ImuReading& r) const;
+  size_t max_pending_;
+  std::vector<ImuReading> pending_;
+  std::vector<MagReading> mags_;        // recent, stamp order
+  std::vector<PressureReading> press_;  // recent, stamp order
+  std::vector<ImuSample> done_;
+  MagReading first_mag_{};
+  PressureReading first_press_{};
+  bool have_mag_ = false, have_press_ = false;
+  bool flushing_ = false;
+};
+
 }  // namespace reachcast

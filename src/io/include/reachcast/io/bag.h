@@ -58,6 +58,13 @@ struct BagReadOptions {
   bool cues = true;
   TimeNs begin = std::numeric_limits<TimeNs>::min();
   TimeNs end = std::numeric_limits<TimeNs>::max();
+  // When not empty: read only these (non-overlapping, inclusive) stamp ranges instead of
+  // [begin, end]; chunks outside them are not decompressed.
+  std::vector<std::pair<TimeNs, TimeNs>> ranges;
+  // Requested streams whose topics are absent are skipped instead of an error; their
+  // topic-map keys are appended to *missing when given.
+  bool tolerate_missing = false;
+  std::vector<std::string>* missing = nullptr;
 };
 
 // Receives a bag's messages, converted, in bag-time order.

@@ -1,0 +1,103 @@
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <memory>
+
+#include "commands.h"
+#include "reachcast/core/error.h"
+#include "reachcast/dataset/extract.h"
+
+namespace reachcast::app {
+
+namespace {
+struct ExtractFlags {
+  dataset::ExtractOptions options;
+  std::string out;
+  std::string window = "0.5s";
+  std::string onset = "annotated";
+  std::string topic_map;
+  bool no_depth = false;
+};
+
+// "0.5s" / "0.5" (seconds) or "40%" (fraction of the motion).
+void ParseWindow(const std::string& text, features::FeatureOptions* f) {
+  try {
+    size_t used = 0;
+    if (!text.empty() && text.back() == '%') {
+      const double pct = std::stod(text.substr(0, text.size() - 1), &used);
+      if (used != text.size() - 1) throw std::invalid_argument(text);
+      f->window_fraction = pct / 100.0;
+      return;
+    }
+    const std::string num = !text.empty() && text.back() == 's' ? text.substr(0, text.size() - 1) : text;
+    f->window_s = std::stod(num, &used);
+    if (used != num.size()) throw std::invalid_argument(text);
+    f->window_fraction = 0;
+  } catch (const std::exception&) {
+    throw InputError("command line", "--window", text, "expected seconds (0.5s) or a share of the motion (40%)");
+  }
+}
+}  // namespace
+
+void ResolveExtract(ExtractFlags* f) {
+  ParseWindow(f->window, &f->options.features);
+  if (f->onset == "annotated") {
+    f->options.onset = dataset::OnsetSource::kAnnotated;
+  } else if (f->onset == "detected") {
+    f->options.onset = dataset::OnsetSource::kDetected;
+  } else {
+    throw InputError("command line", "--onset", f->onset, "expected annotated or detected");
+  }
+  if (!f->topic_map.empty()) f->options.topics = TopicMap::FromJsonFile(f->topic_map);
+  f->options.depth = !f->no_depth;
+  std::string err;
+  if (!f->options.IsValid(&err)) throw InputError("command line", "", "", err);
+}
+
+void AddExtractCommand(CLI::App& app) {
+  auto f = std::make_shared<ExtractFlags>();
+  CLI::App* cmd = app.add_subcommand("extract", "recordings + annotations -> dataset cache (features per motion)");
+  cmd->add_option("--recordings", f->options.recordings, "folder of the bags and annotations.csv")->required();
+  cmd->add_option("--annotations", f->options.annotations, "annotation file (default: RECORDINGS/annotations.csv)");
+  cmd->add_option("--out", f->out, "dataset folder")->required();
+  cmd->add_option("--window", f->window, "window after onset: seconds (0.5s) or share of the motion (40%)")
+      ->capture_default_str();
+  cmd->add_option("--onset", f->onset, "annotated (the paper's way) or detected (online, from the IMU)")
+      ->capture_default_str();
+  cmd->add_option("--topic-map", f->topic_map, "JSON file with other topic names");
+  cmd->add_flag("--no-depth", f->no_depth, "leave out the depth modality (much smaller and faster)");
+  cmd->add_flag("--allow-missing", f->options.allow_missing,
+                "a recording without a modality's topic: mark that modality missing instead of an error");
+  cmd->add_option("--split-seed", f->options.split_seed, "seed of the paper's random test split")->capture_default_str();
+  cmd->add_option("--threads", f->options.threads, "bags extracted in parallel")->capture_default_str();
+  cmd->callback([f] {
+    ResolveExtract(f.get());
+    spdlog::info("extracting {} -> {} (window {}, onset {})", f->options.recordings, f->out, f->window, f->onset);
+    const auto s = dataset::ExtractDataset(f->options, f->out, [](size_t done, size_t total, const std::string& bag) {
+      spdlog::info("[{}/{}] {}", done, total, bag);
+    });
+    std::printf("%s\n", s.BriefReport().c_str());
+  });
+}
+
+void AddOnsetsCommand(CLI::App& app) {
+  auto rec = std::make_shared<std::string>();
+  auto ann = std::make_shared<std::string>();
+  auto opt = std::make_shared<features::OnsetOptions>();
+  CLI::App* cmd = app.add_subcommand("onsets", "online onset detection from the IMU, measured against the annotations");
+  cmd->add_option("--recordings", *rec, "folder of the bags and annotations.csv")->required();
+  cmd->add_option("--annotations", *ann, "annotation file (default: RECORDINGS/annotations.csv)");
+  cmd->add_option("--accel-threshold", opt->accel_threshold, "m/s^2 from the resting baseline")->capture_default_str();
+  cmd->add_option("--gyro-threshold", opt->gyro_threshold, "rad/s from the resting baseline")->capture_default_str();
+  cmd->callback([rec, ann, opt] {
+    std::string err;
+    if (!opt->IsValid(&err)) throw InputError("command line", "", "", err);
+    const auto e = dataset::EvaluateOnsetDetector(*rec, *ann, *opt, TopicMap{});
+    std::printf("onsets: %zu annotated, %zu matched, %zu misses, %zu false starts\n", e.annotated, e.matched, e.misses,
+                e.false_starts);
+    std::printf("detected - annotated: median |error| %.1f ms, 95th percentile %.1f ms, median %.1f ms\n",
+                e.median_abs_ms, e.p95_abs_ms, e.median_signed_ms);
+  });
+}
+
+}  // namespace reachcast::app

@@ -1,0 +1,291 @@
+#include "reachcast/dataset/dataset.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "reachcast/core/error.h"
+#include "reachcast/io/annotations.h"
+#include "reachcast/core/rng.h"
+
+namespace fs = std::filesystem;
+
+namespace reachcast::dataset {
+namespace {
+
+const char* kModalities[3] = {"face", "imu", "depth"};
+
+struct Moments {
+  std::vector<double> sum, sq;
+  std::vector<uint64_t> n;
+  explicit Moments(size_t k = 0) : sum(k, 0.0), sq(k, 0.0), n(k, 0) {}
+  void Add(size_t k, double v) {
+    sum[k] += v;
+    sq[k] += v * v;
+    ++n[k];
+  }
+  double Mean(size_t k) const { return n[k] ? sum[k] / n[k] : 0.0; }
+  double Sd(size_t k) const {
+    if (n[k] < 2) return 1.0;
+    const double m = Mean(k);
+    const double v = std::max(0.0, sq[k] / n[k] - m * m);
+    return v > 0 ? std::sqrt(v) : 1.0;
+  }
+};
+
+nlohmann::ordered_json StreamJson(const StreamRef& s) {
+  return {{"present", s.present}, {"offset", s.offset}, {"rows", s.rows}, {"missing", s.missing}, {"gaps", s.gaps}};
+}
+
+StreamRef StreamFromJson(const nlohmann::json& j, const std::string& file, const std::string& field) {
+  StreamRef s;
+  try {
+    s.present = j.at("present").get<bool>();
+    s.offset = j.at("offset").get<uint64_t>();
+    s.rows = j.at("rows").get<int>();
+    s.missing = j.value("missing", 0);
+    s.gaps = j.value("gaps", 0);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(file, field, j.dump(), std::string("malformed stream reference: ") + e.what());
+  }
+  return s;
+}
+
+}  // namespace
+
+struct DatasetWriter::Impl {
+  std::string dir;
+  DatasetInfo info;
+  std::ofstream files[3];
+  uint64_t offsets[3] = {0, 0, 0};
+  Moments imu, face, depth;
+  int train_motions = 0;
+};
+
+DatasetWriter::DatasetWriter(const std::string& dir, DatasetInfo info) : impl_(new Impl) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw InputError(dir, "", "", "cannot create the dataset folder: " + ec.message());
+  impl_->dir = dir;
+  impl_->info = std::move(info);
+  impl_->info.dir = dir;
+  impl_->info.motions.clear();
+  for (int k = 0; k < 3; ++k) {
+    const std::string path = (fs::path(dir) / (std::string(kModalities[k]) + ".f32.partial")).string();
+    impl_->files[k].open(path, std::ios::binary | std::ios::trunc);
+    if (!impl_->files[k]) throw InputError(path, "", "", "cannot create file");
+  }
+  impl_->imu = Moments(static_cast<size_t>(impl_->info.imu_channels));
+  impl_->face = Moments(3);
+  impl_->depth = Moments(1);
+}
+
+DatasetWriter::~DatasetWriter() { delete impl_; }
+
+void DatasetWriter::Add(MotionEntry m, const std::vector<float>& face, const std::vector<float>& imu,
+                        const std::vector<float>& depth) {
+  Impl& d = *impl_;
+  const std::vector<float>* rows[3] = {&face, &imu, &depth};
+  StreamRef* refs[3] = {&m.face, &m.imu, &m.depth};
+  const int sizes[3] = {d.info.face_size, d.info.imu_size, d.info.depth_size};
+  for (int k = 0; k < 3; ++k) {
+    if (!refs[k]->present) continue;
+    RC_CHECK(rows[k]->size() == static_cast<size_t>(refs[k]->rows) * sizes[k], "rows do not match the stream ref");
+    refs[k]->offset = d.offsets[k];
+    d.files[k].write(reinterpret_cast<const char*>(rows[k]->data()), static_cast<std::streamsize>(rows[k]->size() * 4));
+    if (!d.files[k]) throw InputError(d.dir, kModalities[k], "", "write failed (disk full?)");
+    d.offsets[k] += rows[k]->size();
+  }
+  if (m.split == "train") {
+    ++d.train_motions;
+    const int c = d.info.imu_channels;
+    for (int r = 0; m.imu.present && r < m.imu.rows; ++r) {
+      const float* row = imu.data() + static_cast<size_t>(r) * d.info.imu_size;
+      if (std::all_of(row, row + c, [](float v) { return v == 0.0f; })) continue;  // a gap row
+      for (int k = 0; k < c; ++k) d.imu.Add(static_cast<size_t>(k), row[k]);
+    }
+    for (int r = 0; m.face.present && r < m.face.rows; ++r) {
+      const float* row = face.data() + static_cast<size_t>(r) * d.info.face_size;
+      const int coords = d.info.face_size - 1;
+      if (std::all_of(row, row + coords, [](float v) { return v == 0.0f; })) continue;  // no face
+      for (int k = 0; k < coords; ++k) d.face.Add(static_cast<size_t>(k % 3), row[k]);
+    }
+    for (int r = 0; m.depth.present && r < m.depth.rows; ++r) {
+      const float* row = depth.data() + static_cast<size_t>(r) * d.info.depth_size;
+      for (int k = 0; k < d.info.depth_size - 1; ++k) {
+        if (row[k] > 0.0f) d.depth.Add(0, row[k]);
+      }
+    }
+  }
+  d.info.motions.push_back(std::move(m));
+}
+
+DatasetInfo DatasetWriter::Finish() {
+  Impl& d = *impl_;
+  for (int k = 0; k < 3; ++k) {
+    d.files[k].close();
+    const fs::path from = fs::path(d.dir) / (std::string(kModalities[k]) + ".f32.partial");
+    fs::rename(from, fs::path(d.dir) / (std::string(kModalities[k]) + ".f32"));
+  }
+  Normalization& n = d.info.normalization;
+  n = Normalization{};
+  for (int k = 0; k < d.info.imu_channels; ++k) {
+    n.imu_mean.push_back(d.imu.Mean(static_cast<size_t>(k)));
+    n.imu_sd.push_back(d.imu.Sd(static_cast<size_t>(k)));
+  }
+  for (size_t k = 0; k < 3; ++k) {
+    n.face_mean.push_back(d.face.Mean(k));
+    n.face_sd.push_back(d.face.Sd(k));
+  }
+  n.depth_mean = d.depth.Mean(0);
+  n.depth_sd = d.depth.Sd(0);
+  n.motions = d.train_motions;
+
+  nlohmann::ordered_json norm = {{"computed_on", "train split only"},
+                                 {"motions", n.motions},
+                                 {"imu_mean", n.imu_mean},
+                                 {"imu_sd", n.imu_sd},
+                                 {"face_mean_xyz", n.face_mean},
+                                 {"face_sd_xyz", n.face_sd},
+                                 {"depth_mean_m", n.depth_mean},
+                                 {"depth_sd_m", n.depth_sd}};
+  WriteFileAtomic((fs::path(d.dir) / "normalization.json").string(), norm.dump(2) + "\n");
+
+  nlohmann::ordered_json j;
+  j["format"] = "reachcast-dataset";
+  j["format_version"] = 1;
+  j["created_by"] = d.info.created_by;
+  j["classes"] = d.info.classes;
+  j["window"] = d.info.window;
+  j["split_seed"] = d.info.split_seed;
+  j["feature_sizes"] = {{"face", d.info.face_size}, {"imu", d.info.imu_size}, {"depth", d.info.depth_size}};
+  j["imu_channels"] = d.info.imu_channels;
+  j["depth_image"] = {{"width", d.info.depth_width}, {"height", d.info.depth_height}, {"units", "metres, 0 = no reading"}};
+  j["files"] = {{"face", "face.f32"}, {"imu", "imu.f32"}, {"depth", "depth.f32"}, {"normalization", "normalization.json"}};
+  j["row_layout"] = "float32 little-endian; each row is the feature vector of one sample, its last value the elapsed "
+                    "time since onset in seconds";
+  j["motions"] = nlohmann::json::array();
+  for (const MotionEntry& m : d.info.motions) {
+    j["motions"].push_back({{"id", m.id},
+                            {"participant", m.participant},
+                            {"set", m.set},
+                            {"trial", m.trial},
+                            {"label", m.label},
+                            {"class", d.info.classes.at(static_cast<size_t>(m.label))},
+                            {"source", m.source},
+                            {"split", m.split},
+                            {"cue", FormatSecondsExact(m.cue)},
+                            {"onset", FormatSecondsExact(m.onset)},
+                            {"onset_source", m.onset_source},
+                            {"annotated_onset", FormatSecondsExact(m.annotated_onset)},
+                            {"end", FormatSecondsExact(m.end)},
+                            {"duration_s", m.duration_s},
+                            {"window_s", m.window_s},
+                            {"window_begin", FormatSecondsExact(m.onset)},
+                            {"window_end", FormatSecondsExact(m.onset + SecondsToNs(m.window_s))},
+                            {"face", StreamJson(m.face)},
+                            {"imu", StreamJson(m.imu)},
+                            {"depth", StreamJson(m.depth)},
+                            {"depth_crop", {m.crop[0], m.crop[1], m.crop[2], m.crop[3]}}});
+  }
+  WriteFileAtomic((fs::path(d.dir) / "dataset.json").string(), j.dump(1) + "\n");
+  return d.info;
+}
+
+DatasetInfo LoadDatasetInfo(const std::string& dir) {
+  const std::string path = (fs::path(dir) / "dataset.json").string();
+  std::ifstream in(path);
+  if (!in) throw InputError(path, "", "", "no dataset manifest here (run `reachcast extract` or `reachcast import`)");
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path, "", "", std::string("not valid JSON: ") + e.what());
+  }
+  DatasetInfo info;
+  info.dir = dir;
+  try {
+    if (j.at("format").get<std::string>() != "reachcast-dataset") throw InputError(path, "format", j["format"].dump(), "not a reachcast dataset");
+    info.classes = j.at("classes").get<std::vector<std::string>>();
+    info.face_size = j.at("feature_sizes").at("face").get<int>();
+    info.imu_size = j.at("feature_sizes").at("imu").get<int>();
+    info.depth_size = j.at("feature_sizes").at("depth").get<int>();
+    info.imu_channels = j.at("imu_channels").get<int>();
+    info.depth_width = j.at("depth_image").at("width").get<int>();
+    info.depth_height = j.at("depth_image").at("height").get<int>();
+    info.window = j.value("window", "");
+    info.split_seed = j.value("split_seed", 0ULL);
+    info.created_by = j.value("created_by", "");
+    for (const auto& m : j.at("motions")) {
+      MotionEntry e;
+      e.id = m.at("id").get<std::string>();
+      e.participant = m.at("participant").get<int>();
+      e.set = m.value("set", 0);
+      e.trial = m.value("trial", 0);
+      e.label = m.at("label").get<int>();
+      if (e.label < 0 || e.label >= static_cast<int>(info.classes.size())) {
+        throw InputError(path, "motions[" + e.id + "].label", std::to_string(e.label), "outside the class list");
+      }
+      e.source = m.value("source", "");
+      e.split = m.value("split", "train");
+      auto t = [&](const char* key) {
+        TimeNs v = 0;
+        if (m.contains(key) && !ParseSecondsExact(m[key].get<std::string>(), &v)) {
+          throw InputError(path, std::string("motions[") + e.id + "]." + key, m[key].dump(), "not seconds");
+        }
+        return v;
+      };
+      e.cue = t("cue");
+      e.onset = t("onset");
+      e.annotated_onset = t("annotated_onset");
+      e.end = t("end");
+      e.onset_source = m.value("onset_source", "annotated");
+      e.duration_s = m.value("duration_s", 0.0);
+      e.window_s = m.value("window_s", 0.0);
+      e.face = StreamFromJson(m.at("face"), path, "motions[" + e.id + "].face");
+      e.imu = StreamFromJson(m.at("imu"), path, "motions[" + e.id + "].imu");
+      e.depth = StreamFromJson(m.at("depth"), path, "motions[" + e.id + "].depth");
+      if (m.contains("depth_crop")) {
+        for (int k = 0; k < 4; ++k) e.crop[k] = m["depth_crop"][k].get<int>();
+      }
+      info.motions.push_back(e);
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path, "", "", std::string("malformed manifest: ") + e.what());
+  }
+  return info;
+}
+
+std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, const std::string& modality) {
+  const StreamRef& s = modality == "face" ? m.face : modality == "imu" ? m.imu : m.depth;
+  const int size = modality == "face" ? info.face_size : modality == "imu" ? info.imu_size : info.depth_size;
+  std::vector<float> out;
+  if (!s.present) return out;
+  const std::string path = (fs::path(info.dir) / (modality + ".f32")).string();
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "", "", "missing dataset file");
+  out.resize(static_cast<size_t>(s.rows) * size);
+  in.seekg(static_cast<std::streamoff>(s.offset * 4));
+  in.read(reinterpret_cast<char*>(out.data()), static_cast<std::streamsize>(out.size() * 4));
+  if (!in) throw InputError(path, "motion " + m.id, std::to_string(s.offset), "file ends before this motion's rows");
+  return out;
+}
+
+void AssignPaperSplit(std::vector<MotionEntry>* motions, int num_classes, uint64_t seed) {
+  const size_t n = motions->size();
+  const double fraction = 197.0 / 1538.0;
+  // Per class, shuffle its motions and send the first round(size * fraction) to test.
+  Rng rng(DeriveSeed(seed, {11}));
+  std::vector<std::vector<size_t>> by_class(static_cast<size_t>(std::max(1, num_classes)));
+  for (size_t i = 0; i < n; ++i) by_class.at(static_cast<size_t>((*motions)[i].label)).push_back(i);
+  for (auto& idx : by_class) {
+    for (size_t i = idx.size(); i > 1; --i) std::swap(idx[i - 1], idx[rng.Below(i)]);
+    const size_t test = static_cast<size_t>(std::lround(idx.size() * fraction));
+    for (size_t i = 0; i < idx.size(); ++i) (*motions)[idx[i]].split = i < test ? "test" : "train";
+  }
+}
+
+}  // namespace reachcast::dataset

@@ -1,0 +1,318 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include "reachcast/core/error.h"
+#include "reachcast/dataset/dataset.h"
+#include "reachcast/dataset/extract.h"
+#include "reachcast/features/features.h"
+#include "reachcast/features/onset.h"
+#include "reachcast/io/bag.h"
+#include "reachcast/sim/simulator.h"
+#include "test_util.h"
+
+namespace reachcast::dataset {
+namespace {
+
+using testing_util::ScratchDir;
+
+// One simulated participant and set (9 trials, binned depth), shared by the tests.
+const std::string& Recordings() {
+  // One per test process (CTest runs the tests of this file in parallel processes).
+  static const std::string dir = [] {
+    const std::string d = std::string(REACHCAST_BINARY_DIR) + "/test_scratch/dataset_fixture_" + std::to_string(getpid());
+    static struct Cleanup {
+      std::string path;
+      ~Cleanup() { std::filesystem::remove_all(path); }
+    } cleanup{d};
+    sim::SimConfig c;
+    c.participants = 1;
+    c.sets = 1;
+    c.seed = 5;
+    c.protocol.repeats_per_region = 1;
+    c.depth_mode = sim::DepthMode::kNfovBinned;
+    sim::RunStudy(c, d);
+    return d;
+  }();
+  return dir;
+}
+
+ExtractOptions Options() {
+  ExtractOptions o;
+  o.recordings = Recordings();
+  return o;
+}
+
+TEST(Features, ShapesAndElapsedTimeColumns) {
+  ScratchDir dir("ds");
+  const ExtractSummary s = ExtractDataset(Options(), dir / "ds");
+  EXPECT_EQ(s.motions, 9u);
+  const DatasetInfo info = LoadDatasetInfo(dir / "ds");
+  EXPECT_EQ(info.face_size, 1405);
+  EXPECT_EQ(info.imu_size, 11);
+  EXPECT_EQ(info.depth_size, 256 * 188 + 1);
+  EXPECT_EQ(info.classes.size(), 9u);
+  ASSERT_EQ(info.motions.size(), 9u);
+  for (const MotionEntry& m : info.motions) {
+    EXPECT_EQ(m.face.rows, 7);  // 0.5 s = 7 camera frames and 50 IMU samples
+    EXPECT_EQ(m.depth.rows, 7);
+    EXPECT_EQ(m.imu.rows, 50);
+    const auto face = ReadRows(info, m, "face");
+    const auto imu = ReadRows(info, m, "imu");
+    const auto depth = ReadRows(info, m, "depth");
+    ASSERT_EQ(face.size(), 7u * 1405);
+    ASSERT_EQ(imu.size(), 50u * 11);
+    ASSERT_EQ(depth.size(), 7u * (256 * 188 + 1));
+    for (int r = 0; r < 7; ++r) {
+      const float t = face[r * 1405 + 1404];
+      EXPECT_NEAR(t, r / 15.0, 0.01) << m.id;  // the annotated onset is a camera frame
+      EXPECT_EQ(depth[static_cast<size_t>(r) * (256 * 188 + 1) + 256 * 188], t);
+    }
+    for (int r = 0; r < 50; ++r) {
+      const float t = imu[r * 11 + 10];
+      EXPECT_GE(t, r * 0.01 - 0.0005);
+      EXPECT_LT(t, r * 0.01 + 0.0105);
+      // Specific force about 1 g at the start of the motion (the hand already speeding up:
+      // the annotated onset is up to a frame after the true one).
+      if (r == 0) EXPECT_NEAR(std::sqrt(imu[0] * imu[0] + imu[1] * imu[1] + imu[2] * imu[2]), 9.8, 1.5);
+    }
+    // Depth in metres, the user around 1.2 m from the camera.
+    int valid = 0;
+    double sum = 0;
+    for (int i = 0; i < 256 * 188; ++i) {
+      if (depth[i] > 0) {
+        ++valid;
+        sum += depth[i];
+      }
+    }
+    EXPECT_GT(valid, 256 * 188 / 2);
+    EXPECT_GT(sum / valid, 0.6);
+    EXPECT_LT(sum / valid, 3.0);
+  }
+  // The paper's split: 197/1538 of each class held out (here round(1 * 0.128) = 0).
+  EXPECT_EQ(s.train + s.test, 9u);
+}
+
+TEST(Features, ZeroRowsForMissedFacesKeepTheirElapsedTime) {
+  features::FeatureOptions o;
+  const TimeNs onset = 1'000'000'000;
+  features::WindowAssembler w(o, onset, 0.5, false);
+  for (int k = 0; k < 7; ++k) {
+    FaceMesh m;
+    m.stamp = onset + k * 66'666'667;
+    if (k != 3) m.xyz.assign(468 * 3, 0.25f);
+    w.AddFace(m);
+  }
+  const features::MotionFeatures f = w.Finish();
+  EXPECT_EQ(f.face_missing, 1);
+  EXPECT_EQ(f.face_gaps, 0);
+  for (int i = 0; i < 1404; ++i) EXPECT_EQ(f.face[3 * 1405 + i], 0.0f);
+  EXPECT_NEAR(f.face[3 * 1405 + 1404], 0.2, 1e-6);
+  EXPECT_EQ(f.face[2 * 1405 + 7], 0.25f);
+}
+
+TEST(Features, GapsInAStreamBecomeZeroRowsInTheirSlots) {
+  features::FeatureOptions o;
+  const TimeNs onset = 5'000'000'000;
+  features::WindowAssembler w(o, onset, 0.5, false);
+  for (int k = 0; k < 60; ++k) {
+    if (k >= 10 && k < 13) continue;  // a 30 ms stall of the IMU
+    ImuSample s;
+    s.stamp = onset + 2'000'000 + k * 10'000'000;
+    s.channels.fill(1.0);
+    w.AddImu(s);
+  }
+  // Out of order arrival of the camera stream is accepted.
+  for (int k : {1, 0, 2, 4, 3, 5, 6}) {
+    FaceMesh m;
+    m.stamp = onset + k * 66'666'667;
+    m.xyz.assign(468 * 3, 0.5f);
+    w.AddFace(m);
+  }
+  EXPECT_TRUE(w.Complete());
+  const features::MotionFeatures f = w.Finish();
+  EXPECT_EQ(f.imu_gaps, 3);
+  for (int r = 10; r < 13; ++r) {
+    EXPECT_EQ(f.imu[r * 11], 0.0f);
+    EXPECT_NEAR(f.imu[r * 11 + 10], 0.002 + r * 0.01, 1e-6);
+  }
+  EXPECT_EQ(f.imu[13 * 11], 1.0f);
+  for (int r = 0; r < 7; ++r) EXPECT_NEAR(f.face[r * 1405 + 1404], r / 15.0, 1e-6);
+}
+
+TEST(Features, CropIsCentredOnTheUser) {
+  features::FeatureOptions o;
+  DepthFrame f;
+  f.width = 640;
+  f.height = 576;
+  f.depth_mm.assign(640 * 576, 3000);  // wall at 3 m
+  // A person: a block at 1.2 m, right of the image centre, plus a thin near rail.
+  for (int y = 100; y < 560; ++y)
+    for (int x = 250; x < 450; ++x) f.depth_mm[y * 640 + x] = 1200;
+  for (int x = 0; x < 640; ++x) f.depth_mm[300 * 640 + x] = 700;
+  const features::CropBox b = FindUserCrop(f, o);
+  EXPECT_TRUE(b.found);
+  EXPECT_EQ(b.width, 512);
+  EXPECT_EQ(b.height, 376);
+  EXPECT_NEAR(b.x + b.width / 2.0, 350, 1);  // centred on the block, the rail ignored
+  EXPECT_NEAR(b.y + b.height / 2.0, 330, 1);
+  std::vector<float> out(o.DepthFeatureSize());
+  DepthFeature(f, b, 0, o, out.data());
+  EXPECT_NEAR(out[94 * 256 + 128], 1.2f, 1e-4);  // the crop's centre is the person
+}
+
+// The same messages, fed one at a time in another order than the bag's, give the very
+// features that extraction wrote.
+TEST(Features, OfflineExtractionEqualsFrameByFrameAssembly) {
+  ScratchDir dir("ds");
+  ExtractDataset(Options(), dir / "ds");
+  const DatasetInfo info = LoadDatasetInfo(dir / "ds");
+  const Recording rec = ReadBag(Recordings() + "/p01_s1.bag");
+  features::FeatureOptions fo;
+  for (const MotionEntry& m : info.motions) {
+    features::WindowAssembler w(fo, m.onset, 0.5);
+    // Camera streams newest first, then the IMU joined message by message.
+    for (auto it = rec.depth.rbegin(); it != rec.depth.rend(); ++it) w.AddDepth(*it);
+    for (auto it = rec.face.rbegin(); it != rec.face.rend(); ++it) w.AddFace(*it);
+    ImuJoiner j;
+    ImuSample s;
+    for (size_t i = 0; i < rec.imu.size(); ++i) {
+      j.AddImu(rec.imu[i]);
+      j.AddMag(rec.mag[i]);
+      j.AddPressure(rec.pressure[i]);
+      while (j.Pop(&s)) w.AddImu(s);
+    }
+    EXPECT_TRUE(w.Complete());
+    const features::MotionFeatures f = w.Finish();
+    EXPECT_EQ(f.face, ReadRows(info, m, "face")) << m.id;
+    EXPECT_EQ(f.imu, ReadRows(info, m, "imu")) << m.id;
+    EXPECT_EQ(f.depth, ReadRows(info, m, "depth")) << m.id;
+  }
+}
+
+TEST(Onset, DetectorErrorOnASeededStudy) {
+  const auto e = EvaluateOnsetDetector(Recordings(), "", features::OnsetOptions{}, TopicMap{});
+  EXPECT_EQ(e.annotated, 9u);
+  EXPECT_EQ(e.misses, 0u);
+  EXPECT_LE(e.false_starts, 1u);
+  // Annotations sit on the first camera frame at or after the true onset (0-67 ms late), the
+  // detector reacts within tens of ms: errors stay within about a frame.
+  EXPECT_LT(e.median_abs_ms, 70.0);
+  EXPECT_LT(e.p95_abs_ms, 100.0);
+}
+
+TEST(Onset, OnlineDetectorUsesOnlyThePast) {
+  // A synthetic stream: rest, then a ramp of acceleration.
+  std::vector<ImuSample> s;
+  for (int k = 0; k < 200; ++k) {
+    ImuSample x;
+    x.stamp = k * 10'000'000LL;
+    x.channels = {0, 0, 9.8, 0, 0, 0, 0, 0, 0, 97000};
+    if (k >= 120) x.channels[1] = 0.1 * (k - 119);  // motion starts at sample 120 (1.2 s)
+    s.push_back(x);
+  }
+  features::OnsetDetector d;
+  std::optional<TimeNs> found;
+  int found_at = -1;
+  for (int k = 0; k < 200 && !found; ++k) {
+    found = d.Add(s[k]);
+    found_at = k;
+  }
+  ASSERT_TRUE(found.has_value());
+  EXPECT_GT(found_at, 120);  // decided after the motion began
+  EXPECT_LE(std::llabs(*found - 1'190'000'000LL), 20'000'000LL);  // dated back to its start
+}
+
+TEST(Extract, MissingStreamIsAnErrorOrMarkedMissing) {
+  ScratchDir dir("missing");
+  // Copy the fixture's bag without its face topic.
+  const Recording rec = ReadBag(Recordings() + "/p01_s1.bag");
+  {
+    BagWriter w(dir / "p01_s1.bag", BagWriterOptions{});
+    for (size_t i = 0; i < rec.depth.size(); ++i) {
+      w.Write(rec.depth_info[i]);
+      w.Write(rec.depth[i]);
+    }
+    for (size_t i = 0; i < rec.imu.size(); ++i) {
+      w.Write(rec.imu[i]);
+      w.Write(rec.mag[i]);
+      w.Write(rec.pressure[i]);
+    }
+    for (const CueEvent& c : rec.cues) w.Write(c);
+    w.Close();
+  }
+  std::filesystem::copy_file(Recordings() + "/annotations.csv", dir / "annotations.csv");
+  ExtractOptions o;
+  o.recordings = dir.path().string();
+  try {
+    ExtractDataset(o, dir / "ds");
+    FAIL() << "expected an error for the missing face topic";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.field(), "topics.face");
+    EXPECT_NE(e.file().find("p01_s1.bag"), std::string::npos);
+  }
+  o.allow_missing = true;
+  const ExtractSummary s = ExtractDataset(o, dir / "ds");
+  ASSERT_EQ(s.missing.size(), 1u);
+  const DatasetInfo info = LoadDatasetInfo(dir / "ds");
+  for (const MotionEntry& m : info.motions) {
+    EXPECT_FALSE(m.face.present);
+    EXPECT_TRUE(m.imu.present);
+    EXPECT_TRUE(ReadRows(info, m, "face").empty());
+  }
+}
+
+TEST(Dataset, NormalisationComesFromTheTrainingSplitOnly) {
+  ScratchDir dir("norm");
+  ExtractOptions o = Options();
+  o.depth = false;
+  ExtractDataset(o, dir / "ds");
+  DatasetInfo info = LoadDatasetInfo(dir / "ds");
+  // Rewrite with half the motions held out, and check the mean against a direct computation.
+  std::vector<MotionEntry> motions = info.motions;
+  DatasetInfo fresh = info;
+  DatasetWriter w(dir / "ds2", fresh);
+  double sum = 0;
+  int n = 0;
+  for (size_t i = 0; i < motions.size(); ++i) {
+    MotionEntry m = motions[i];
+    m.split = i % 2 ? "test" : "train";
+    const auto imu = ReadRows(info, motions[i], "imu");
+    if (m.split == "train") {
+      for (int r = 0; r < m.imu.rows; ++r) sum += imu[r * 11 + 9], ++n;  // pressure
+    }
+    w.Add(m, ReadRows(info, motions[i], "face"), imu, {});
+  }
+  const DatasetInfo done = w.Finish();
+  EXPECT_NEAR(done.normalization.imu_mean[9], sum / n, 1e-6);
+  EXPECT_EQ(done.normalization.motions, 5);
+  std::ifstream in(dir / "ds2/normalization.json");
+  nlohmann::json j;
+  in >> j;
+  EXPECT_EQ(j["computed_on"], "train split only");
+}
+
+TEST(Dataset, PaperSplitIsStratifiedAndSeeded) {
+  std::vector<MotionEntry> m(1538);
+  for (size_t i = 0; i < m.size(); ++i) m[i].label = static_cast<int>(i % 9);
+  AssignPaperSplit(&m, 9, 1);
+  std::map<int, int> test;
+  int total = 0;
+  for (const auto& e : m) {
+    if (e.split == "test") ++test[e.label], ++total;
+  }
+  EXPECT_NEAR(total, 197, 5);
+  for (auto& [c, n] : test) EXPECT_NEAR(n, 197.0 / 9, 1.5);
+  std::vector<MotionEntry> again(m.size());
+  for (size_t i = 0; i < m.size(); ++i) again[i].label = m[i].label;
+  AssignPaperSplit(&again, 9, 1);
+  for (size_t i = 0; i < m.size(); ++i) EXPECT_EQ(again[i].split, m[i].split);
+}
+
+}  // namespace
+}  // namespace reachcast::dataset

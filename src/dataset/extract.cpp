@@ -1,0 +1,366 @@
+#include "reachcast/dataset/extract.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include "reachcast/core/error.h"
+#include "reachcast/io/bag.h"
+
+namespace fs = std::filesystem;
+
+namespace reachcast::dataset {
+
+using features::MotionFeatures;
+using features::WindowAssembler;
+
+std::string MotionId(int participant, int set, int trial) {
+  char buf[48];
+  std::snprintf(buf, sizeof(buf), "p%02d_s%d_t%02d", participant, set, trial);
+  return buf;
+}
+
+bool ExtractOptions::IsValid(std::string* error) const {
+  if (recordings.empty()) {
+    if (error) *error = "recordings = '': a folder of bags is required";
+    return false;
+  }
+  if (threads < 1 || threads > 64) {
+    if (error) *error = "threads = '" + std::to_string(threads) + "': must be 1..64";
+    return false;
+  }
+  return features.IsValid(error) && onset_options.IsValid(error) && topics.IsValid(error);
+}
+
+namespace {
+
+// IMU stream of a whole bag, joined to 10 channels.
+struct ImuCollector : RecordingVisitor {
+  ImuJoiner joiner;
+  std::vector<ImuSample> samples;
+  void Drain() {
+    ImuSample s;
+    while (joiner.Pop(&s)) samples.push_back(s);
+  }
+  void OnImu(ImuReading&& r) override {
+    joiner.AddImu(r);
+    Drain();
+  }
+  void OnMag(MagReading&& m) override {
+    joiner.AddMag(m);
+    Drain();
+  }
+  void OnPressure(PressureReading&& p) override {
+    joiner.AddPressure(p);
+    Drain();
+  }
+};
+
+std::vector<ImuSample> ReadImuStream(const std::string& bag, const TopicMap& topics) {
+  BagReadOptions o;
+  o.topics = topics;
+  o.depth = o.face = o.cues = false;
+  ImuCollector c;
+  VisitBag(bag, o, c);
+  c.joiner.Flush();
+  c.Drain();
+  return c.samples;
+}
+
+// Matches annotated onsets to detections (nearest within 0.3 s, each detection used once).
+std::vector<std::optional<TimeNs>> MatchDetections(const std::vector<TimeNs>& annotated,
+                                                   const std::vector<TimeNs>& detected) {
+  std::vector<std::optional<TimeNs>> out(annotated.size());
+  std::vector<bool> used(detected.size(), false);
+  const TimeNs tol = SecondsToNs(0.3);
+  for (size_t a = 0; a < annotated.size(); ++a) {
+    size_t best = detected.size();
+    for (size_t i = 0; i < detected.size(); ++i) {
+      if (used[i] || std::llabs(detected[i] - annotated[a]) > tol) continue;
+      if (best == detected.size() || std::llabs(detected[i] - annotated[a]) < std::llabs(detected[best] - annotated[a])) {
+        best = i;
+      }
+    }
+    if (best < detected.size()) {
+      used[best] = true;
+      out[a] = detected[best];
+    }
+  }
+  return out;
+}
+
+// Routes a bag's messages to the assemblers of the motions whose windows they fall in.
+struct Router : RecordingVisitor {
+  std::vector<WindowAssembler>* windows;
+  std::vector<TimeNs> begins, ends;  // per window, with a margin for late streams
+  ImuJoiner joiner;
+  explicit Router(std::vector<WindowAssembler>* w) : windows(w) {}
+  template <typename F>
+  void ForWindows(TimeNs t, F f) {
+    for (size_t i = 0; i < windows->size(); ++i) {
+      if (t >= begins[i] && t <= ends[i]) f((*windows)[i]);
+    }
+  }
+  void DrainImu() {
+    ImuSample s;
+    while (joiner.Pop(&s)) ForWindows(s.stamp, [&](WindowAssembler& w) { w.AddImu(s); });
+  }
+  void OnFace(FaceMesh&& m) override {
+    ForWindows(m.stamp, [&](WindowAssembler& w) { w.AddFace(m); });
+  }
+  void OnDepth(DepthFrame&& f) override {
+    ForWindows(f.stamp, [&](WindowAssembler& w) { w.AddDepth(f); });
+  }
+  void OnImu(ImuReading&& r) override {
+    joiner.AddImu(r);
+    DrainImu();
+  }
+  void OnMag(MagReading&& m) override {
+    joiner.AddMag(m);
+    DrainImu();
+  }
+  void OnPressure(PressureReading&& p) override {
+    joiner.AddPressure(p);
+    DrainImu();
+  }
+};
+
+struct BagJob {
+  std::string bag;
+  std::vector<Annotation> rows;
+};
+
+struct BagOutput {
+  std::vector<MotionEntry> entries;
+  std::vector<MotionFeatures> features;
+  std::vector<std::string> missing;
+  std::vector<TimeNs> annotated, detected;
+  double span_s = 0;
+};
+
+BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<std::string, std::string>& splits,
+                     const std::vector<std::string>& classes) {
+  BagOutput out;
+  const std::string path = (fs::path(o.recordings) / job.bag).string();
+  std::vector<TimeNs> onsets;
+  for (const Annotation& a : job.rows) onsets.push_back(a.onset);
+  std::vector<std::optional<TimeNs>> chosen(onsets.begin(), onsets.end());
+  if (o.onset == OnsetSource::kDetected) {
+    const std::vector<ImuSample> imu = ReadImuStream(path, o.topics);
+    out.detected = features::DetectOnsets(imu, o.onset_options);
+    out.annotated = onsets;
+    chosen = MatchDetections(onsets, out.detected);
+  }
+  std::vector<WindowAssembler> windows;
+  std::vector<size_t> which;  // annotation index per window
+  BagReadOptions ro;
+  ro.topics = o.topics;
+  ro.depth = o.depth;
+  ro.cues = false;
+  ro.tolerate_missing = o.allow_missing;
+  ro.missing = &out.missing;
+  for (size_t i = 0; i < job.rows.size(); ++i) {
+    if (!chosen[i]) continue;  // a miss of the detector: no motion
+    const Annotation& a = job.rows[i];
+    const double w = features::WindowSeconds(o.features, a.DurationSeconds());
+    windows.emplace_back(o.features, *chosen[i], w, o.depth);
+    which.push_back(i);
+  }
+  Router router(&windows);
+  for (size_t k = 0; k < windows.size(); ++k) {
+    router.begins.push_back(*chosen[which[k]] - SecondsToNs(0.05));
+    router.ends.push_back(windows[k].window_end() + SecondsToNs(0.2));
+    ro.ranges.emplace_back(router.begins.back(), router.ends.back());
+  }
+  // Merge overlapping ranges (windows of long fractions can touch).
+  std::sort(ro.ranges.begin(), ro.ranges.end());
+  std::vector<std::pair<TimeNs, TimeNs>> merged;
+  for (const auto& r : ro.ranges) {
+    if (!merged.empty() && r.first <= merged.back().second) {
+      merged.back().second = std::max(merged.back().second, r.second);
+    } else {
+      merged.push_back(r);
+    }
+  }
+  ro.ranges = merged;
+  if (!windows.empty()) VisitBag(path, ro, router);
+  const BagSummary bs = SummarizeBag(path);
+  out.span_s = ToSeconds(bs.end - bs.begin);
+  router.joiner.Flush();
+  router.DrainImu();
+  const bool has_face = std::find(out.missing.begin(), out.missing.end(), "face") == out.missing.end();
+  const bool has_imu = std::find(out.missing.begin(), out.missing.end(), "imu") == out.missing.end() &&
+                       std::find(out.missing.begin(), out.missing.end(), "mag") == out.missing.end() &&
+                       std::find(out.missing.begin(), out.missing.end(), "pressure") == out.missing.end();
+  const bool has_depth = o.depth && std::find(out.missing.begin(), out.missing.end(), "depth") == out.missing.end();
+  for (size_t k = 0; k < windows.size(); ++k) {
+    const Annotation& a = job.rows[which[k]];
+    MotionFeatures f = windows[k].Finish();
+    MotionEntry e;
+    e.id = MotionId(a.participant, a.set, a.trial);
+    e.participant = a.participant;
+    e.set = a.set;
+    e.trial = a.trial;
+    const std::string cls(RegionToString(a.target));
+    e.label = static_cast<int>(std::find(classes.begin(), classes.end(), cls) - classes.begin());
+    e.source = job.bag;
+    e.cue = a.cue;
+    e.onset = *chosen[which[k]];
+    e.annotated_onset = a.onset;
+    e.end = a.end;
+    e.onset_source = o.onset == OnsetSource::kDetected ? "detected" : "annotated";
+    e.duration_s = a.DurationSeconds();
+    e.window_s = ToSeconds(windows[k].window_end() - e.onset);
+    e.split = splits.at(e.id);
+    e.face = {has_face, 0, f.face_frames, f.face_missing, f.face_gaps};
+    e.imu = {has_imu, 0, f.imu_samples, 0, f.imu_gaps};
+    e.depth = {has_depth, 0, has_depth ? f.depth_frames : 0, 0, f.depth_gaps};
+    e.crop[0] = f.crop.x;
+    e.crop[1] = f.crop.y;
+    e.crop[2] = f.crop.width;
+    e.crop[3] = f.crop.height;
+    if (!has_face) f.face.clear();
+    if (!has_imu) f.imu.clear();
+    if (!has_depth) f.depth.clear();
+    out.entries.push_back(e);
+    out.features.push_back(std::move(f));
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string ExtractSummary::BriefReport() const {
+  char buf[512];
+  int n = std::snprintf(buf, sizeof(buf), "%zu motions (%zu train, %zu test) from %zu bags into %s in %.1f s (%.0fx real time)",
+                        motions, train, test, bags, out.c_str(), seconds, seconds > 0 ? recording_seconds / seconds : 0.0);
+  std::string s(buf, static_cast<size_t>(n));
+  if (detected) {
+    std::snprintf(buf, sizeof(buf),
+                  "\nonset detection vs annotation: %zu of %zu matched, %zu misses, %zu false starts; |error| median %.1f ms, "
+                  "p95 %.1f ms (signed median %.1f ms)",
+                  onsets.matched, onsets.annotated, onsets.misses, onsets.false_starts, onsets.median_abs_ms,
+                  onsets.p95_abs_ms, onsets.median_signed_ms);
+    s += buf;
+  }
+  for (const std::string& m : missing) s += "\nmissing modality (marked missing): " + m;
+  return s;
+}
+
+ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, const ExtractProgress& progress) {
+  std::string err;
+  if (!o.IsValid(&err)) throw InputError("extract", "options", "", err);
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string ann_path = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
+  const std::vector<Annotation> rows = ReadAnnotations(ann_path);
+  if (rows.empty()) throw InputError(ann_path, "", "", "no motions in the annotation file");
+  std::vector<std::string> classes;
+  for (Region r : AllRegions()) classes.emplace_back(RegionToString(r));
+
+  // Split first (on all annotated motions), so normalisation sees training data only.
+  std::vector<MotionEntry> all;
+  for (const Annotation& a : rows) {
+    MotionEntry e;
+    e.id = MotionId(a.participant, a.set, a.trial);
+    e.label = RegionIndex(a.target);
+    all.push_back(e);
+  }
+  AssignPaperSplit(&all, static_cast<int>(classes.size()), o.split_seed);
+  std::map<std::string, std::string> splits;
+  for (const MotionEntry& e : all) {
+    if (!splits.emplace(e.id, e.split).second) throw InputError(ann_path, "motion", e.id, "appears twice");
+  }
+
+  std::vector<BagJob> jobs;
+  std::map<std::string, size_t> job_of;
+  for (const Annotation& a : rows) {
+    auto it = job_of.find(a.bag);
+    if (it == job_of.end()) {
+      it = job_of.emplace(a.bag, jobs.size()).first;
+      jobs.push_back({a.bag, {}});
+    }
+    jobs[it->second].rows.push_back(a);
+  }
+  for (auto& j : jobs) {
+    std::sort(j.rows.begin(), j.rows.end(), [](const Annotation& x, const Annotation& y) { return x.onset < y.onset; });
+  }
+
+  const features::FeatureOptions& fo = o.features;
+  DatasetInfo info;
+  info.classes = classes;
+  info.face_size = features::kFaceFeature;
+  info.imu_size = features::kImuFeature;
+  info.imu_channels = kImuChannels;
+  info.depth_size = fo.DepthFeatureSize();
+  info.depth_width = fo.depth_width;
+  info.depth_height = fo.depth_height;
+  info.window = fo.window_fraction > 0 ? std::to_string(static_cast<int>(std::lround(fo.window_fraction * 100))) +
+                                             " % of the motion"
+                                       : std::to_string(fo.window_s) + " s";
+  info.split_seed = o.split_seed;
+  info.created_by = "reachcast extract (onset " + std::string(o.onset == OnsetSource::kDetected ? "detected" : "annotated") + ")";
+  DatasetWriter writer(out, info);
+
+  ExtractSummary summary;
+  summary.out = out;
+  summary.annotated = rows.size();
+  summary.bags = jobs.size();
+  summary.detected = o.onset == OnsetSource::kDetected;
+  std::vector<TimeNs> all_annotated, all_detected;
+  // Bags in parallel, written in order, a batch of `threads` at a time (bounded memory).
+  for (size_t start = 0; start < jobs.size(); start += static_cast<size_t>(o.threads)) {
+    const size_t stop = std::min(jobs.size(), start + static_cast<size_t>(o.threads));
+    std::vector<BagOutput> outs(stop - start);
+    std::vector<std::exception_ptr> errors(stop - start);
+    std::vector<std::thread> pool;
+    for (size_t i = start; i < stop; ++i) {
+      pool.emplace_back([&, i] {
+        try {
+          outs[i - start] = ExtractBag(o, jobs[i], splits, classes);
+        } catch (...) {
+          errors[i - start] = std::current_exception();
+        }
+      });
+    }
+    for (auto& t : pool) t.join();
+    for (auto& e : errors) {
+      if (e) std::rethrow_exception(e);
+    }
+    for (size_t i = start; i < stop; ++i) {
+      BagOutput& b = outs[i - start];
+      for (const std::string& m : b.missing) summary.missing.push_back(jobs[i].bag + ": " + m);
+      for (size_t k = 0; k < b.entries.size(); ++k) {
+        writer.Add(b.entries[k], b.features[k].face, b.features[k].imu, b.features[k].depth);
+        ++summary.motions;
+      }
+      // Detections of one bag can only match its own annotations: evaluate per bag, pool.
+      if (summary.detected) features::Pool(&summary.onsets, features::EvaluateOnsets(b.annotated, b.detected));
+      summary.recording_seconds += b.span_s;
+      if (progress) progress(i + 1, jobs.size(), jobs[i].bag);
+    }
+  }
+  const DatasetInfo done = writer.Finish();
+  for (const MotionEntry& m : done.motions) (m.split == "test" ? summary.test : summary.train)++;
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return summary;
+}
+
+features::OnsetEvaluation EvaluateOnsetDetector(const std::string& recordings, const std::string& annotations,
+                                                const features::OnsetOptions& o, const TopicMap& topics) {
+  const std::string ann_path = annotations.empty() ? (fs::path(recordings) / "annotations.csv").string() : annotations;
+  std::map<std::string, std::vector<TimeNs>> by_bag;
+  for (const Annotation& a : ReadAnnotations(ann_path)) by_bag[a.bag].push_back(a.onset);
+  features::OnsetEvaluation total;
+  for (auto& [bag, onsets] : by_bag) {
+    const auto imu = ReadImuStream((fs::path(recordings) / bag).string(), topics);
+    features::Pool(&total, features::EvaluateOnsets(onsets, features::DetectOnsets(imu, o)));
+  }
+  return total;
+}
+
+}  // namespace reachcast::dataset

@@ -1,0 +1,91 @@
+// The dataset cache: the features of every motion, written once from the recordings and
+// loaded without parsing bags again.
+//
+//   DATASET/dataset.json        manifest: classes, window, feature sizes, per motion its
+//                               identity, timing, split and where its rows are
+//   DATASET/face.f32            float32 little-endian rows of 1405 (face_frames per motion)
+//   DATASET/imu.f32             rows of channels + 1 (imu_samples per motion)
+//   DATASET/depth.f32           rows of width * height + 1 (depth_frames per motion)
+//   DATASET/normalization.json  per-channel mean and SD over the training split only
+//
+// Flat files: each can be memory-mapped; a motion's rows start at its recorded offset (in
+// floats). Class names, class count and channel counts come from the manifest, never from
+// constants (the nine regions are the default, not an assumption).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "reachcast/core/time.h"
+
+namespace reachcast::dataset {
+
+struct StreamRef {
+  bool present = false;
+  uint64_t offset = 0;  // in floats, into the modality's file
+  int rows = 0;
+  int missing = 0;  // face: frames without a face; others: 0
+  int gaps = 0;     // samples absent from the stream, zero rows
+};
+
+struct MotionEntry {
+  std::string id;  // "p01_s1_t03"
+  int participant = 0, set = 0, trial = 0;
+  int label = 0;  // index into classes
+  std::string source;  // recording it came from
+  TimeNs cue = 0, onset = 0, annotated_onset = 0, end = 0;
+  std::string onset_source = "annotated";  // or "detected"
+  double duration_s = 0;  // annotated onset to end
+  double window_s = 0;
+  std::string split = "train";  // "train" or "test"
+  StreamRef face, imu, depth;
+  int crop[4] = {0, 0, 0, 0};  // depth crop x, y, width, height in the source image
+};
+
+struct Normalization {
+  std::vector<double> imu_mean, imu_sd;    // per IMU channel (elapsed time excluded)
+  std::vector<double> face_mean, face_sd;  // per coordinate x, y, z over all landmarks of detected faces
+  double depth_mean = 0, depth_sd = 1;     // over valid (non-zero) depth pixels
+  int motions = 0;                         // how many training motions they come from
+};
+
+struct DatasetInfo {
+  std::string dir;
+  std::vector<std::string> classes;
+  int face_size = 0, imu_size = 0, depth_size = 0;  // floats per row (elapsed time included)
+  int depth_width = 0, depth_height = 0;
+  int imu_channels = 0;
+  std::string window;  // human-readable: "0.5 s" or "40 % of the motion"
+  uint64_t split_seed = 0;
+  std::string created_by;
+  std::vector<MotionEntry> motions;
+  Normalization normalization;
+};
+
+// Append-only writer of the three flat files and, on Finish, the manifests.
+class DatasetWriter {
+ public:
+  DatasetWriter(const std::string& dir, DatasetInfo info);
+  ~DatasetWriter();
+  // Rows are copied; the entry's offsets are filled in.
+  void Add(MotionEntry entry, const std::vector<float>& face, const std::vector<float>& imu,
+           const std::vector<float>& depth);
+  // Computes the normalisation over the training split and writes the manifests.
+  DatasetInfo Finish();
+
+ private:
+  struct Impl;
+  Impl* impl_;
+};
+
+// Reads the manifests (InputError on anything malformed, naming the field).
+DatasetInfo LoadDatasetInfo(const std::string& dir);
+// Reads one motion's rows of a modality ("face", "imu" or "depth").
+std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, const std::string& modality);
+
+// The paper's random split (study.md section 8): a held-out test set of round(n * 197/1538)
+// motions, stratified by class, seeded; the rest is training data.
+void AssignPaperSplit(std::vector<MotionEntry>* motions, int num_classes, uint64_t seed);
+
+}  // namespace reachcast::dataset

@@ -1,0 +1,56 @@
+// Recordings -> dataset: cuts each annotated motion out of its bag (onset from the
+// annotation, the paper's way, or detected online from the IMU) and writes its features.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "reachcast/dataset/dataset.h"
+#include "reachcast/features/features.h"
+#include "reachcast/features/onset.h"
+#include "reachcast/io/annotations.h"
+#include "reachcast/io/topic_map.h"
+
+namespace reachcast::dataset {
+
+enum class OnsetSource { kAnnotated, kDetected };
+
+struct ExtractOptions {
+  std::string recordings;   // folder of the bags
+  std::string annotations;  // default: RECORDINGS/annotations.csv
+  features::FeatureOptions features;
+  OnsetSource onset = OnsetSource::kAnnotated;
+  features::OnsetOptions onset_options;
+  TopicMap topics;
+  bool depth = true;           // extract the depth modality (the largest)
+  bool allow_missing = false;  // a recording without a modality's topic: mark it missing instead of an error
+  uint64_t split_seed = 1;
+  int threads = 2;
+  bool IsValid(std::string* error) const;
+};
+
+struct ExtractSummary {
+  std::string out;
+  size_t motions = 0, annotated = 0, bags = 0;
+  size_t train = 0, test = 0;
+  std::vector<std::string> missing;  // "bag: modality" for modalities marked missing
+  bool detected = false;
+  features::OnsetEvaluation onsets;  // when detected: against the annotations
+  double seconds = 0;
+  double recording_seconds = 0;  // span of the bags read
+  std::string BriefReport() const;
+};
+
+using ExtractProgress = std::function<void(size_t done, size_t total, const std::string& bag)>;
+ExtractSummary ExtractDataset(const ExtractOptions& options, const std::string& out, const ExtractProgress& progress = {});
+
+// Online onset detection over each bag's IMU stream, evaluated against the annotations
+// (no dataset written).
+features::OnsetEvaluation EvaluateOnsetDetector(const std::string& recordings, const std::string& annotations,
+                                                const features::OnsetOptions& o, const TopicMap& topics);
+
+// Motion id "p01_s1_t03".
+std::string MotionId(int participant, int set, int trial);
+
+}  // namespace reachcast::dataset

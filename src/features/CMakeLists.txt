@@ -1,0 +1,5 @@
+reachcast_add_library(reachcast_features
+  SOURCES features.cpp onset.cpp
+  DEPS reachcast_core
+  PRIVATE_DEPS ${OpenCV_LIBS})
+target_include_directories(reachcast_features SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -1,0 +1,201 @@
+#include "reachcast/features/features.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace reachcast::features {
+
+bool FeatureOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& f, double v, const std::string& why) {
+    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    return false;
+  };
+  if (window_fraction < 0 || window_fraction > 1) return fail("window_fraction", window_fraction, "must be 0..1");
+  if (window_fraction == 0 && !(window_s > 0 && window_s <= 10)) return fail("window_s", window_s, "must be in (0, 10] s");
+  if (depth_width < 8 || depth_height < 8) return fail("depth_width", depth_width, "the depth image is at least 8 x 8");
+  if (!(crop_width_fraction > 0.05 && crop_width_fraction <= 1)) {
+    return fail("crop_width_fraction", crop_width_fraction, "must be in (0.05, 1]");
+  }
+  if (!(user_band_m > 0)) return fail("user_band_m", user_band_m, "must be positive");
+  return true;
+}
+
+double WindowSeconds(const FeatureOptions& o, double motion_duration_s) {
+  return o.window_fraction > 0 ? o.window_fraction * motion_duration_s : o.window_s;
+}
+int CameraFramesInWindow(const FeatureOptions& o, double w) {
+  return std::max(1, static_cast<int>(std::floor(w * o.camera_hz + 1e-9)));
+}
+int ImuSamplesInWindow(const FeatureOptions& o, double w) {
+  return std::max(1, static_cast<int>(std::floor(w * o.imu_hz + 1e-9)));
+}
+
+void FaceFeature(const FaceMesh& mesh, TimeNs onset, float* out) {
+  if (mesh.detected()) {
+    std::copy(mesh.xyz.begin(), mesh.xyz.end(), out);
+  } else {
+    std::fill(out, out + kFaceLandmarks * 3, 0.0f);
+  }
+  out[kFaceLandmarks * 3] = static_cast<float>(ToSeconds(mesh.stamp - onset));
+}
+
+void ImuFeature(const ImuSample& s, TimeNs onset, float* out) {
+  for (int k = 0; k < kImuChannels; ++k) out[k] = static_cast<float>(s.channels[k]);
+  out[kImuChannels] = static_cast<float>(ToSeconds(s.stamp - onset));
+}
+
+CropBox FindUserCrop(const DepthFrame& f, const FeatureOptions& o) {
+  CropBox box;
+  box.width = std::min(f.width, std::max(1, static_cast<int>(std::lround(o.crop_width_fraction * f.width))));
+  box.height = std::min(f.height, static_cast<int>(std::lround(box.width * double(o.depth_height) / o.depth_width)));
+  if (box.height == f.height) box.width = std::min(f.width, static_cast<int>(std::lround(box.height * double(o.depth_width) / o.depth_height)));
+  // Median depth of the central region: the person sits in front of the camera.
+  std::vector<uint16_t> centre;
+  for (int y = f.height / 5; y < f.height * 4 / 5; ++y) {
+    for (int x = f.width / 4; x < f.width * 3 / 4; ++x) {
+      if (uint16_t d = f.at(x, y)) centre.push_back(d);
+    }
+  }
+  double cx = 0.5 * f.width, cy = 0.5 * f.height;
+  if (!centre.empty()) {
+    std::nth_element(centre.begin(), centre.begin() + centre.size() / 2, centre.end());
+    const double median = centre[centre.size() / 2];
+    const double band = o.user_band_m * 1000.0;
+    double sx = 0, sy = 0, n = 0;
+    for (int y = 0; y < f.height; ++y) {
+      for (int x = 0; x < f.width; ++x) {
+        const uint16_t d = f.at(x, y);
+        if (d && std::abs(d - median) < band) {
+          sx += x;
+          sy += y;
+          n += 1;
+        }
+      }
+    }
+    if (n > 0) {
+      cx = sx / n;
+      cy = sy / n;
+      box.found = true;
+    }
+  }
+  box.x = std::clamp(static_cast<int>(std::lround(cx - 0.5 * box.width)), 0, f.width - box.width);
+  box.y = std::clamp(static_cast<int>(std::lround(cy - 0.5 * box.height)), 0, f.height - box.height);
+  return box;
+}
+
+void DepthFeature(const DepthFrame& f, const CropBox& crop, TimeNs onset, const FeatureOptions& o, float* out) {
+  // A frame of another size than the one the crop was found on gets its own crop.
+  const CropBox box = crop.x + crop.width <= f.width && crop.y + crop.height <= f.height && crop.width > 0
+                          ? crop
+                          : FindUserCrop(f, o);
+  const cv::Mat mm(f.height, f.width, CV_16UC1, const_cast<uint16_t*>(f.depth_mm.data()));
+  cv::Mat metres;
+  mm(cv::Rect(box.x, box.y, box.width, box.height)).convertTo(metres, CV_32F, 1e-3);
+  cv::Mat dst(o.depth_height, o.depth_width, CV_32F, out);
+  const bool same = box.width == o.depth_width && box.height == o.depth_height;
+  if (same) {
+    metres.copyTo(dst);
+  } else {
+    cv::resize(metres, dst, dst.size(), 0, 0, cv::INTER_AREA);
+  }
+  out[o.depth_width * o.depth_height] = static_cast<float>(ToSeconds(f.stamp - onset));
+}
+
+WindowAssembler::WindowAssembler(const FeatureOptions& o, TimeNs onset, double window_s, bool want_depth)
+    : o_(o), onset_(onset), want_depth_(want_depth) {
+  n_cam_ = CameraFramesInWindow(o, window_s);
+  n_imu_ = ImuSamplesInWindow(o, window_s);
+  end_ = onset + SecondsToNs(window_s);
+}
+
+namespace {
+template <typename T>
+void Insert(std::vector<T>* v, T&& x, size_t max) {
+  auto it = std::upper_bound(v->begin(), v->end(), x.stamp, [](TimeNs t, const T& e) { return t < e.stamp; });
+  if (it != v->begin() && std::prev(it)->stamp == x.stamp) return;  // duplicate
+  v->insert(it, std::move(x));
+  if (v->size() > max) v->pop_back();
+}
+}  // namespace
+
+void WindowAssembler::AddFace(const FaceMesh& m) {
+  last_face_ = std::max(last_face_, m.stamp);
+  if (m.stamp < onset_) return;
+  Insert(&face_, FaceMesh(m), static_cast<size_t>(n_cam_));
+}
+void WindowAssembler::AddDepth(const DepthFrame& f) {
+  last_depth_ = std::max(last_depth_, f.stamp);
+  if (!want_depth_ || f.stamp < onset_) return;
+  Insert(&depth_, DepthFrame(f), static_cast<size_t>(n_cam_));
+}
+void WindowAssembler::AddImu(const ImuSample& s) {
+  last_imu_ = std::max(last_imu_, s.stamp);
+  if (s.stamp < onset_) return;
+  Insert(&imu_, ImuSample(s), static_cast<size_t>(n_imu_));
+}
+
+bool WindowAssembler::Complete() const {
+  const TimeNs cam_due = onset_ + SecondsToNs((n_cam_ + 0.5) / o_.camera_hz);
+  const TimeNs imu_due = onset_ + SecondsToNs((n_imu_ + 0.5) / o_.imu_hz);
+  const bool face = static_cast<int>(face_.size()) == n_cam_ || last_face_ >= cam_due;
+  const bool depth = !want_depth_ || static_cast<int>(depth_.size()) == n_cam_ || last_depth_ >= cam_due;
+  const bool imu = static_cast<int>(imu_.size()) == n_imu_ || last_imu_ >= imu_due;
+  return face && depth && imu;
+}
+
+namespace {
+// Slots of a stream: the samples that arrived, in stamp order, with zero rows where the
+// stream skipped a sample (a gap of more than 1.5 periods) and at the end when short.
+template <typename T, typename Fill, typename Zero>
+int Lay(const std::vector<T>& got, int n, double hz, TimeNs onset, int size, std::vector<float>* out, Fill fill,
+        Zero zero) {
+  out->assign(static_cast<size_t>(n) * size, 0.0f);
+  const TimeNs period = SecondsToNs(1.0 / hz);
+  int gaps = 0;
+  size_t i = 0;
+  TimeNs expect = onset;  // the first sample is due within one period after onset
+  for (int slot = 0; slot < n; ++slot) {
+    float* row = out->data() + static_cast<size_t>(slot) * size;
+    const TimeNs limit = (slot == 0 ? expect + period : expect) + period / 2;
+    if (i < got.size() && got[i].stamp < limit) {
+      fill(got[i], row);
+      expect = got[i].stamp + period;
+      ++i;
+    } else {
+      zero(expect, row);
+      expect += period;
+      ++gaps;
+    }
+  }
+  return gaps;
+}
+}  // namespace
+
+MotionFeatures WindowAssembler::Finish() const {
+  MotionFeatures m;
+  m.face_frames = m.depth_frames = n_cam_;
+  m.imu_samples = n_imu_;
+  m.face_gaps = Lay(
+      face_, n_cam_, o_.camera_hz, onset_, kFaceFeature, &m.face,
+      [&](const FaceMesh& f, float* row) { FaceFeature(f, onset_, row); },
+      [&](TimeNs t, float* row) { row[kFaceFeature - 1] = static_cast<float>(ToSeconds(t - onset_)); });
+  for (const FaceMesh& f : face_) m.face_missing += !f.detected();
+  m.imu_gaps = Lay(
+      imu_, n_imu_, o_.imu_hz, onset_, kImuFeature, &m.imu, [&](const ImuSample& s, float* row) { ImuFeature(s, onset_, row); },
+      [&](TimeNs t, float* row) { row[kImuFeature - 1] = static_cast<float>(ToSeconds(t - onset_)); });
+  if (want_depth_) {
+    const int size = o_.DepthFeatureSize();
+    if (!depth_.empty()) m.crop = FindUserCrop(depth_.front(), o_);
+    m.depth_gaps = Lay(
+        depth_, n_cam_, o_.camera_hz, onset_, size, &m.depth,
+        [&](const DepthFrame& f, float* row) { DepthFeature(f, m.crop, onset_, o_, row); },
+        [&](TimeNs t, float* row) { row[size - 1] = static_cast<float>(ToSeconds(t - onset_)); });
+  } else {
+    m.depth_frames = 0;
+  }
+  return m;
+}
+
+}  // namespace reachcast::features

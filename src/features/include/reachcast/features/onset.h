@@ -1,0 +1,61 @@
+// Online detection of motion onset (the paper's stated future work): the wrist IMU leaving
+// rest. Uses only past samples. The detector learns the resting baseline (specific force and
+// angular rate, which include the sensor's biases) while the hand lies on the knee; a motion
+// starts when the deviation from that baseline stays above threshold for a few samples; the
+// onset is then dated back to the last sample whose deviation was below a quarter of the
+// threshold. After a detection it re-arms only once the hand has rested again.
+#pragma once
+
+#include <deque>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "reachcast/core/samples.h"
+
+namespace reachcast::features {
+
+struct OnsetOptions {
+  double rest_s = 0.5;              // rest needed to (re)arm, and the baseline's span
+  double rest_accel = 0.15;         // m/s^2: deviation that still counts as rest
+  double rest_gyro = 0.10;          // rad/s
+  double accel_threshold = 0.6;     // m/s^2 from the baseline
+  double gyro_threshold = 0.35;     // rad/s from the baseline
+  int confirm_samples = 3;          // consecutive samples above threshold
+  double backtrack_fraction = 0.25; // date the onset back to where activity was below this share
+  bool IsValid(std::string* error) const;
+};
+
+class OnsetDetector {
+ public:
+  explicit OnsetDetector(const OnsetOptions& o = {});
+  // Feeds one sample (stamp order); returns the onset stamp when a motion is detected now.
+  std::optional<TimeNs> Add(const ImuSample& s);
+  bool armed() const { return armed_; }
+
+ private:
+  double Activity(const ImuSample& s) const;
+  OnsetOptions o_;
+  std::deque<ImuSample> history_;  // the last rest_s + a margin
+  bool armed_ = false;
+  double base_[6] = {0, 0, 0, 0, 0, 0};
+  int above_ = 0;
+};
+
+// Runs the detector over a whole stream.
+std::vector<TimeNs> DetectOnsets(const std::vector<ImuSample>& samples, const OnsetOptions& o = {});
+
+// Error of detected onsets against annotated ones.
+struct OnsetEvaluation {
+  size_t annotated = 0, matched = 0, misses = 0, false_starts = 0;
+  double median_abs_ms = 0, p95_abs_ms = 0, median_signed_ms = 0;  // detected - annotated
+  std::vector<double> errors_ms;  // per matched motion
+};
+// A detection matches the annotation it is nearest to within +-max_offset_s; annotations
+// without one are misses, detections matching none are false starts.
+OnsetEvaluation EvaluateOnsets(const std::vector<TimeNs>& annotated, const std::vector<TimeNs>& detected,
+                               double max_offset_s = 0.3);
+// Adds b's counts and errors to a and recomputes the quantiles (pooling recordings).
+void Pool(OnsetEvaluation* a, const OnsetEvaluation& b);
+
+}  // namespace reachcast::features
