@@ -11,5 +11,6 @@ void AddDemoCommand(CLI::App& app);
 void AddBagInfoCommand(CLI::App& app);
 void AddExtractCommand(CLI::App& app);
 void AddOnsetsCommand(CLI::App& app);
+void AddAnalyzeCommand(CLI::App& app);
 
 }  // namespace reachcast::app

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddBagInfoCommand(app);
   reachcast::app::AddExtractCommand(app);
   reachcast::app::AddOnsetsCommand(app);
+  reachcast::app::AddAnalyzeCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
