@@ -9,51 +9,13 @@
 #include <memory>
 
 #include "commands.h"
+#include "reachcast/analysis/analysis.h"
+#include "reachcast/dataset/extract.h"
 #include "reachcast/io/bag.h"
-#include "reachcast/sim/duration_model.h"
 #include "sim_options.h"
 
 namespace reachcast::app {
 namespace {
-
-struct Moments {
-  size_t n = 0;
-  double mean = 0, sd = 0, min = 0, max = 0;
-};
-
-Moments Describe(std::vector<double> v) {
-  Moments m;
-  m.n = v.size();
-  if (v.empty()) return m;
-  double s = 0;
-  for (double x : v) s += x;
-  m.mean = s / v.size();
-  double q = 0;
-  for (double x : v) q += (x - m.mean) * (x - m.mean);
-  m.sd = v.size() > 1 ? std::sqrt(q / (v.size() - 1)) : 0.0;
-  m.min = *std::min_element(v.begin(), v.end());
-  m.max = *std::max_element(v.begin(), v.end());
-  return m;
-}
-
-void PrintDurations(const std::vector<Annotation>& rows) {
-  std::map<int, std::vector<double>> by_region;
-  std::vector<double> all;
-  for (const Annotation& a : rows) {
-    by_region[RegionIndex(a.target)].push_back(a.DurationSeconds());
-    all.push_back(a.DurationSeconds());
-  }
-  std::printf("\nReaching time (onset -> end, annotated on camera frames), seconds; paper's Table 1 in brackets\n");
-  std::printf("  %-3s %4s  %-14s %-14s %-14s %-14s\n", "", "N", "mean", "SD", "min", "max");
-  for (Region r : AllRegions()) {
-    const Moments m = Describe(by_region[RegionIndex(r)]);
-    const sim::RegionTiming& p = sim::PaperTable1()[RegionIndex(r)];
-    std::printf("  %-3s %4zu  %5.2f [%5.2f]  %5.3f [%5.3f]  %5.2f [%5.2f]  %5.2f [%5.2f]\n",
-                std::string(RegionToString(r)).c_str(), m.n, m.mean, p.mean, m.sd, p.sd, m.min, p.min, m.max, p.max);
-  }
-  const Moments m = Describe(all);
-  std::printf("  all %4zu  %5.2f [ 1.47]\n", m.n, m.mean);
-}
 
 void PrintStreams(const std::string& bag) {
   const BagSummary s = SummarizeBag(bag);
@@ -88,7 +50,6 @@ void AddDemoCommand(CLI::App& app) {
     std::printf("\nTrials per region:");
     for (Region r : AllRegions()) std::printf(" %s %d", std::string(RegionToString(r)).c_str(), per_region[RegionIndex(r)]);
     std::printf("\n");
-    PrintDurations(s.annotations);
     if (!s.bags.empty()) PrintStreams((fs::path(rec) / s.bags.front().file).string());
     std::printf("\nWrote:\n");
     for (const auto& b : s.bags) {
@@ -97,6 +58,34 @@ void AddDemoCommand(CLI::App& app) {
     }
     std::printf("  %s/annotations.csv  %zu motions\n  %s/study.json\n", rec.c_str(), s.annotations.size(), rec.c_str());
     std::printf("\n%s\n", s.BriefReport().c_str());
+
+    // Segmentation and features: the dataset cache, onsets from the annotations.
+    const std::string ds = (fs::path(*out) / "dataset").string();
+    dataset::ExtractOptions eo;
+    eo.recordings = rec;
+    eo.threads = flags->config.threads;
+    std::printf("\nExtracting the dataset (0.5 s windows after the annotated onset) into %s\n", ds.c_str());
+    const auto es = dataset::ExtractDataset(eo, ds);
+    std::printf("%s\n", es.BriefReport().c_str());
+    const auto onsets = dataset::EvaluateOnsetDetector(rec, "", features::OnsetOptions{}, eo.topics);
+    std::printf("online onset detector (IMU) vs annotations: %zu/%zu found, %zu false starts, |error| median %.0f ms, "
+                "p95 %.0f ms\n",
+                onsets.matched, onsets.annotated, onsets.false_starts, onsets.median_abs_ms, onsets.p95_abs_ms);
+
+    // Motion analysis.
+    const std::string an = (fs::path(*out) / "analysis").string();
+    analysis::AnalyzeOptions ao;
+    ao.recordings = rec;
+    ao.sad_per_motion = false;
+    const auto ar = analysis::RunAnalysis(ao, an);
+    std::printf("\nMotion analysis (%s): Table 1 of this study, seconds\n%s%s\n", an.c_str(), ar.Table1Text().c_str(),
+                ar.AnovaLine().c_str());
+    std::printf("  [paper, over 1538 motions: F(8, 1529) = 19.87, p < .001; region means TL 1.56 TC 1.56 TR 1.58 CL 1.45 "
+                "C 1.42 CR 1.48 BL 1.44 BC 1.33 BR 1.37, all 1.47]\n");
+    int rejected = 0;
+    for (const auto& p : ar.tukey.pairs) rejected += p.reject;
+    std::printf("Tukey HSD: %d of %zu region pairs differ at p < 0.05\n", rejected, ar.tukey.pairs.size());
+    std::printf("figures: %s/reaching_times.png, tukey_shelf.png, sad_all.png, sad_by_region.png\n", an.c_str());
   });
 }
 
