@@ -6,6 +6,7 @@
 #include "commands.h"
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
+#include "reachcast/dataset/import.h"
 
 namespace reachcast::app {
 
@@ -18,6 +19,8 @@ struct ExtractFlags {
   std::string topic_map;
   bool no_depth = false;
 };
+
+}  // namespace
 
 // "0.5s" / "0.5" (seconds) or "40%" (fraction of the motion).
 void ParseWindow(const std::string& text, features::FeatureOptions* f) {
@@ -37,7 +40,6 @@ void ParseWindow(const std::string& text, features::FeatureOptions* f) {
     throw InputError("command line", "--window", text, "expected seconds (0.5s) or a share of the motion (40%)");
   }
 }
-}  // namespace
 
 void ResolveExtract(ExtractFlags* f) {
   ParseWindow(f->window, &f->options.features);
@@ -97,6 +99,27 @@ void AddOnsetsCommand(CLI::App& app) {
                 e.false_starts);
     std::printf("detected - annotated: median |error| %.1f ms, 95th percentile %.1f ms, median %.1f ms\n",
                 e.median_abs_ms, e.p95_abs_ms, e.median_signed_ms);
+  });
+}
+
+}  // namespace reachcast::app
+
+namespace reachcast::app {
+
+void AddImportCommand(CLI::App& app) {
+  auto o = std::make_shared<dataset::ImportOptions>();
+  auto out = std::make_shared<std::string>();
+  auto window = std::make_shared<std::string>("0.5s");
+  CLI::App* cmd = app.add_subcommand("import", "plain files of already-segmented motions (any shelf, any sensors) -> dataset");
+  cmd->add_option("--from", o->from, "folder with labels.csv, imu/, optional landmarks/ and depth/ (docs/formats.md)")
+      ->required();
+  cmd->add_option("--out", *out, "dataset folder")->required();
+  cmd->add_option("--window", *window, "window after onset in seconds (0.5s)")->capture_default_str();
+  cmd->add_option("--split-seed", o->split_seed, "seed of the paper's random test split")->capture_default_str();
+  cmd->callback([o, out, window] {
+    ParseWindow(*window, &o->features);
+    const auto s = dataset::ImportDataset(*o, *out);
+    std::printf("imported %s into %s\n", s.BriefReport().c_str(), out->c_str());
   });
 }
 

@@ -12,5 +12,6 @@ void AddBagInfoCommand(CLI::App& app);
 void AddExtractCommand(CLI::App& app);
 void AddOnsetsCommand(CLI::App& app);
 void AddAnalyzeCommand(CLI::App& app);
+void AddImportCommand(CLI::App& app);
 
 }  // namespace reachcast::app

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddExtractCommand(app);
   reachcast::app::AddOnsetsCommand(app);
   reachcast::app::AddAnalyzeCommand(app);
+  reachcast::app::AddImportCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -10,6 +10,8 @@
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/dataset.h"
 #include "reachcast/dataset/extract.h"
+#include "reachcast/dataset/import.h"
+#include <opencv2/imgcodecs.hpp>
 #include "reachcast/features/features.h"
 #include "reachcast/features/onset.h"
 #include "reachcast/io/bag.h"
@@ -312,6 +314,92 @@ TEST(Dataset, PaperSplitIsStratifiedAndSeeded) {
   for (size_t i = 0; i < m.size(); ++i) again[i].label = m[i].label;
   AssignPaperSplit(&again, 9, 1);
   for (size_t i = 0; i < m.size(); ++i) EXPECT_EQ(again[i].split, m[i].split);
+}
+
+// A lab with a two-drawer cabinet, a 4-channel wrist sensor, a 5-point pose tracker and a
+// depth camera writes plain files; every later stage takes classes and sizes from the dataset.
+void WritePlainFiles(const std::filesystem::path& d) {
+  namespace fs = std::filesystem;
+  fs::create_directories(d / "imu");
+  fs::create_directories(d / "landmarks");
+  std::ofstream(d / "classes.txt") << "upper\nlower\n";
+  std::ofstream labels(d / "labels.csv");
+  labels << "motion_id,participant,class,onset\n";
+  for (int m = 0; m < 8; ++m) {
+    const std::string id = "m" + std::to_string(m);
+    const double onset = 10.0 + m;
+    labels << id << "," << (m % 2 + 1) << "," << (m % 2 ? "lower" : "upper") << "," << onset << "\n";
+    std::ofstream imu(d / "imu" / (id + ".csv"));
+    imu << "timestamp,ax,ay,az,gz\n";
+    for (int k = -5; k < 80; ++k) imu << onset + k * 0.01 << "," << k << ",0,9.8," << m << "\n";
+    std::ofstream lm(d / "landmarks" / (id + ".csv"));
+    lm << "timestamp";
+    for (int p = 0; p < 5; ++p) lm << ",x" << p << ",y" << p << ",z" << p;
+    lm << "\n";
+    for (int k = 0; k < 10; ++k) {
+      lm << onset + k * 0.1;
+      if (k == 2) {
+        lm << "\n";  // no detection in this frame
+        continue;
+      }
+      for (int p = 0; p < 15; ++p) lm << "," << 0.1 * p;
+      lm << "\n";
+    }
+    fs::create_directories(d / "depth" / id);
+    for (int k = 0; k < 3; ++k) {
+      cv::Mat img(120, 160, CV_16UC1, cv::Scalar(2500));
+      img(cv::Rect(60, 20, 40, 90)).setTo(1100);
+      char name[32];
+      std::snprintf(name, sizeof(name), "%.3f.png", onset + 0.2 * k);
+      cv::imwrite((d / "depth" / id / name).string(), img);
+    }
+  }
+}
+
+TEST(Import, AnyClassesAndChannelCountsFromPlainFiles) {
+  ScratchDir dir("import");
+  WritePlainFiles(dir.path() / "lab");
+  ImportOptions o;
+  o.from = (dir.path() / "lab").string();
+  const ImportSummary s = ImportDataset(o, dir / "ds");
+  EXPECT_EQ(s.motions, 8u);
+  EXPECT_EQ(s.classes, (std::vector<std::string>{"upper", "lower"}));
+  EXPECT_EQ(s.imu_channels, 4);
+  EXPECT_EQ(s.landmarks, 5);
+  const DatasetInfo info = LoadDatasetInfo(dir / "ds");
+  EXPECT_EQ(info.classes.size(), 2u);
+  EXPECT_EQ(info.imu_size, 5);
+  EXPECT_EQ(info.face_size, 16);
+  for (const MotionEntry& m : info.motions) {
+    EXPECT_EQ(m.imu.rows, 50);  // samples in [onset, onset + 0.5 s)
+    EXPECT_EQ(m.face.rows, 5);
+    EXPECT_EQ(m.face.missing, 1);
+    EXPECT_EQ(m.depth.rows, 3);
+    const auto imu = ReadRows(info, m, "imu");
+    EXPECT_FLOAT_EQ(imu[0], 0.0f);  // channel ax at onset
+    EXPECT_NEAR(imu[4], 0.0f, 1e-6);  // elapsed
+    EXPECT_NEAR(imu[5 * 49 + 4], 0.49f, 1e-5);
+    const auto face = ReadRows(info, m, "face");
+    for (int k = 0; k < 15; ++k) EXPECT_EQ(face[2 * 16 + k], 0.0f);
+    const auto depth = ReadRows(info, m, "depth");
+    EXPECT_NEAR(depth[94 * 256 + 128], 1.1f, 1e-4);  // centred on the near block
+  }
+}
+
+TEST(Import, BadFilesNameTheFileAndField) {
+  ScratchDir dir("import");
+  WritePlainFiles(dir.path() / "lab");
+  std::ofstream(dir.path() / "lab" / "imu" / "m3.csv") << "timestamp,ax,ay,az,gz\n10.0,1,2,x,4\n";
+  ImportOptions o;
+  o.from = (dir.path() / "lab").string();
+  try {
+    ImportDataset(o, dir / "ds");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(e.file().find("m3.csv"), std::string::npos);
+    EXPECT_EQ(e.field(), "line 2 column az");
+    EXPECT_EQ(e.value(), "x");
+  }
 }
 
 }  // namespace

@@ -1,0 +1,283 @@
+#include "reachcast/dataset/import.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "reachcast/core/error.h"
+
+namespace fs = std::filesystem;
+
+namespace reachcast::dataset {
+namespace {
+
+std::vector<std::string> Split(const std::string& line) {
+  std::vector<std::string> f;
+  std::string cur;
+  for (char c : line) {
+    if (c == ',') {
+      f.push_back(cur);
+      cur.clear();
+    } else if (c != '\r') {
+      cur.push_back(c);
+    }
+  }
+  f.push_back(cur);
+  return f;
+}
+
+TimeNs Seconds(const std::string& text, const std::string& file, const std::string& field) {
+  TimeNs t = 0;
+  if (!ParseSecondsExact(text, &t)) throw InputError(file, field, text, "not a decimal number of seconds");
+  return t;
+}
+
+double Number(const std::string& text, const std::string& file, const std::string& field) {
+  try {
+    size_t used = 0;
+    const double v = std::stod(text, &used);
+    if (used != text.size() || !std::isfinite(v)) throw std::invalid_argument(text);
+    return v;
+  } catch (const std::exception&) {
+    throw InputError(file, field, text, "not a finite number");
+  }
+}
+
+// A table of timestamped rows: header names the columns after the first.
+struct Table {
+  std::vector<std::string> columns;
+  std::vector<TimeNs> t;
+  std::vector<std::vector<double>> rows;  // empty row = no detection (landmarks)
+};
+
+Table ReadTable(const std::string& path, bool allow_empty_rows) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, "", "", "cannot open");
+  Table tb;
+  std::string line;
+  if (!std::getline(in, line)) throw InputError(path, "header", "", "empty file");
+  tb.columns = Split(line);
+  if (tb.columns.size() < 2) throw InputError(path, "header", line, "needs timestamp and at least one column");
+  tb.columns.erase(tb.columns.begin());
+  int n = 1;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.empty() || line == "\r") continue;
+    const auto f = Split(line);
+    const std::string where = "line " + std::to_string(n);
+    tb.t.push_back(Seconds(f[0], path, where + " timestamp"));
+    std::vector<double> row;
+    const bool empty = f.size() == 1 || std::all_of(f.begin() + 1, f.end(), [](const std::string& x) { return x.empty(); });
+    if (!(empty && allow_empty_rows)) {
+      if (f.size() != tb.columns.size() + 1) {
+        throw InputError(path, where, line.substr(0, 60),
+                         "has " + std::to_string(f.size()) + " fields, the header " + std::to_string(tb.columns.size() + 1));
+      }
+      for (size_t k = 1; k < f.size(); ++k) row.push_back(Number(f[k], path, where + " column " + tb.columns[k - 1]));
+    }
+    if (!tb.t.empty() && tb.t.size() > 1 && tb.t.back() < tb.t[tb.t.size() - 2]) {
+      throw InputError(path, where + " timestamp", f[0], "timestamps must not decrease");
+    }
+    tb.rows.push_back(std::move(row));
+  }
+  return tb;
+}
+
+}  // namespace
+
+std::string ImportSummary::BriefReport() const {
+  std::ostringstream s;
+  s << motions << " motions, " << classes.size() << " classes (";
+  for (size_t i = 0; i < classes.size(); ++i) s << (i ? " " : "") << classes[i];
+  s << "), " << imu_channels << " IMU channels, " << landmarks << " landmarks, depth " << (depth ? "yes" : "no");
+  return s.str();
+}
+
+ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
+  std::string err;
+  if (!o.features.IsValid(&err)) throw InputError("import", "options", "", err);
+  if (o.features.window_fraction > 0) {
+    throw InputError("import", "--window", "", "plain-file imports take a window in seconds");
+  }
+  const fs::path from(o.from);
+  const std::string labels = (from / "labels.csv").string();
+  std::ifstream in(labels);
+  if (!in) throw InputError(labels, "", "", "no labels.csv in the import folder");
+  std::string line;
+  std::getline(in, line);
+  const auto header = Split(line);
+  std::map<std::string, size_t> col;
+  for (size_t i = 0; i < header.size(); ++i) col[header[i]] = i;
+  for (const char* c : {"motion_id", "participant", "class", "onset"}) {
+    if (!col.count(c)) throw InputError(labels, "header", line, std::string("missing column '") + c + "'");
+  }
+  struct Row {
+    std::string id, cls;
+    int participant;
+    TimeNs onset, end;
+  };
+  std::vector<Row> rows;
+  int n = 1;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.empty() || line == "\r") continue;
+    const auto f = Split(line);
+    const std::string where = "line " + std::to_string(n);
+    if (f.size() != header.size()) throw InputError(labels, where, line, "field count differs from the header");
+    Row r;
+    r.id = f[col["motion_id"]];
+    r.cls = f[col["class"]];
+    if (r.id.empty() || r.id.find('/') != std::string::npos) throw InputError(labels, where + " motion_id", r.id, "not a file name");
+    r.participant = static_cast<int>(Number(f[col["participant"]], labels, where + " participant"));
+    r.onset = Seconds(f[col["onset"]], labels, where + " onset");
+    r.end = col.count("end") ? Seconds(f[col["end"]], labels, where + " end") : 0;
+    rows.push_back(r);
+  }
+  if (rows.empty()) throw InputError(labels, "", "", "no motions");
+
+  // Classes: classes.txt, else order of first appearance.
+  std::vector<std::string> classes;
+  if (std::ifstream cf((from / "classes.txt").string()); cf) {
+    while (std::getline(cf, line)) {
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      if (!line.empty()) classes.push_back(line);
+    }
+  }
+  const bool listed = !classes.empty();
+  for (const Row& r : rows) {
+    if (std::find(classes.begin(), classes.end(), r.cls) != classes.end()) continue;
+    if (listed) throw InputError(labels, "class", r.cls, "not in classes.txt");
+    classes.push_back(r.cls);
+  }
+
+  ImportSummary summary;
+  summary.classes = classes;
+  const features::FeatureOptions& fo = o.features;
+  const TimeNs window = SecondsToNs(fo.window_s);
+  // Shapes from the first motion's files.
+  const Table first_imu = ReadTable((from / "imu" / (rows[0].id + ".csv")).string(), false);
+  summary.imu_channels = static_cast<int>(first_imu.columns.size());
+  const bool has_landmarks = fs::exists(from / "landmarks");
+  if (has_landmarks) {
+    const Table lm = ReadTable((from / "landmarks" / (rows[0].id + ".csv")).string(), true);
+    if (lm.columns.size() % 3) {
+      throw InputError((from / "landmarks" / (rows[0].id + ".csv")).string(), "header", std::to_string(lm.columns.size()),
+                       "landmark columns come in x, y, z triples");
+    }
+    summary.landmarks = static_cast<int>(lm.columns.size() / 3);
+  }
+  summary.depth = fs::exists(from / "depth");
+
+  DatasetInfo info;
+  info.classes = classes;
+  info.imu_channels = summary.imu_channels;
+  info.imu_size = summary.imu_channels + 1;
+  info.face_size = summary.landmarks * 3 + 1;
+  info.depth_width = fo.depth_width;
+  info.depth_height = fo.depth_height;
+  info.depth_size = fo.DepthFeatureSize();
+  info.window = std::to_string(fo.window_s) + " s";
+  info.split_seed = o.split_seed;
+  info.created_by = "reachcast import from " + o.from;
+  std::vector<MotionEntry> entries;
+  for (const Row& r : rows) {
+    MotionEntry e;
+    e.id = r.id;
+    e.participant = r.participant;
+    e.label = static_cast<int>(std::find(classes.begin(), classes.end(), r.cls) - classes.begin());
+    entries.push_back(e);
+  }
+  AssignPaperSplit(&entries, static_cast<int>(classes.size()), o.split_seed);
+  DatasetWriter writer(out, info);
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const Row& r = rows[i];
+    MotionEntry e = entries[i];
+    e.source = o.from;
+    e.onset = e.annotated_onset = r.onset;
+    e.end = r.end;
+    e.duration_s = r.end > r.onset ? ToSeconds(r.end - r.onset) : 0.0;
+    e.window_s = fo.window_s;
+    std::vector<float> imu, face, depth;
+    const std::string imu_path = (from / "imu" / (r.id + ".csv")).string();
+    const Table t = ReadTable(imu_path, false);
+    if (static_cast<int>(t.columns.size()) != summary.imu_channels) {
+      throw InputError(imu_path, "header", std::to_string(t.columns.size()),
+                       "channel count differs from the first motion's (" + std::to_string(summary.imu_channels) + ")");
+    }
+    for (size_t k = 0; k < t.t.size(); ++k) {
+      if (t.t[k] < r.onset || t.t[k] >= r.onset + window) continue;
+      for (double v : t.rows[k]) imu.push_back(static_cast<float>(v));
+      imu.push_back(static_cast<float>(ToSeconds(t.t[k] - r.onset)));
+      ++e.imu.rows;
+    }
+    e.imu.present = true;
+    if (has_landmarks) {
+      const std::string lp = (from / "landmarks" / (r.id + ".csv")).string();
+      const Table lm = ReadTable(lp, true);
+      if (static_cast<int>(lm.columns.size()) != summary.landmarks * 3) {
+        throw InputError(lp, "header", std::to_string(lm.columns.size()), "landmark count differs from the first motion's");
+      }
+      for (size_t k = 0; k < lm.t.size(); ++k) {
+        if (lm.t[k] < r.onset || lm.t[k] >= r.onset + window) continue;
+        if (lm.rows[k].empty()) {
+          face.insert(face.end(), static_cast<size_t>(summary.landmarks) * 3, 0.0f);
+          ++e.face.missing;
+        } else {
+          for (double v : lm.rows[k]) face.push_back(static_cast<float>(v));
+        }
+        face.push_back(static_cast<float>(ToSeconds(lm.t[k] - r.onset)));
+        ++e.face.rows;
+      }
+      e.face.present = true;
+    }
+    if (summary.depth) {
+      const fs::path dir = from / "depth" / r.id;
+      std::vector<std::pair<TimeNs, fs::path>> frames;
+      if (fs::exists(dir)) {
+        for (const auto& f : fs::directory_iterator(dir)) {
+          if (f.path().extension() != ".png") continue;
+          frames.emplace_back(Seconds(f.path().stem().string(), f.path().string(), "file name"), f.path());
+        }
+      }
+      std::sort(frames.begin(), frames.end());
+      features::CropBox crop;
+      bool have_crop = false;
+      for (const auto& [ts, p] : frames) {
+        if (ts < r.onset || ts >= r.onset + window) continue;
+        const cv::Mat img = cv::imread(p.string(), cv::IMREAD_UNCHANGED);
+        if (img.empty() || img.type() != CV_16UC1) {
+          throw InputError(p.string(), "encoding", img.empty() ? "unreadable" : std::to_string(img.type()),
+                           "depth frames must be single-channel 16-bit PNGs in millimetres");
+        }
+        DepthFrame f;
+        f.stamp = ts;
+        f.width = img.cols;
+        f.height = img.rows;
+        f.depth_mm.assign(img.begin<uint16_t>(), img.end<uint16_t>());
+        if (!have_crop) {
+          crop = features::FindUserCrop(f, fo);
+          have_crop = true;
+        }
+        const size_t at = depth.size();
+        depth.resize(at + static_cast<size_t>(info.depth_size));
+        features::DepthFeature(f, crop, r.onset, fo, depth.data() + at);
+        ++e.depth.rows;
+      }
+      e.depth.present = true;
+      e.crop[0] = crop.x;
+      e.crop[1] = crop.y;
+      e.crop[2] = crop.width;
+      e.crop[3] = crop.height;
+    }
+    writer.Add(e, face, imu, depth);
+    ++summary.motions;
+  }
+  writer.Finish();
+  return summary;
+}
+
+}  // namespace reachcast::dataset
