@@ -39,13 +39,17 @@ bool ExtractOptions::IsValid(std::string* error) const {
 
 namespace {
 
-// IMU stream of a whole bag, joined to 10 channels.
-struct ImuCollector : RecordingVisitor {
+// Joins a bag's three IMU topics into 10-channel samples as their messages arrive.
+struct JoinedImuVisitor : RecordingVisitor {
   ImuJoiner joiner;
-  std::vector<ImuSample> samples;
+  virtual void OnSample(const ImuSample& s) = 0;
   void Drain() {
     ImuSample s;
-    while (joiner.Pop(&s)) samples.push_back(s);
+    while (joiner.Pop(&s)) OnSample(s);
+  }
+  void Finish() {
+    joiner.Flush();
+    Drain();
   }
   void OnImu(ImuReading&& r) override {
     joiner.AddImu(r);
@@ -61,14 +65,19 @@ struct ImuCollector : RecordingVisitor {
   }
 };
 
+// The IMU stream of a whole bag.
+struct ImuCollector : JoinedImuVisitor {
+  std::vector<ImuSample> samples;
+  void OnSample(const ImuSample& s) override { samples.push_back(s); }
+};
+
 std::vector<ImuSample> ReadImuStream(const std::string& bag, const TopicMap& topics) {
   BagReadOptions o;
   o.topics = topics;
   o.depth = o.face = o.cues = false;
   ImuCollector c;
   VisitBag(bag, o, c);
-  c.joiner.Flush();
-  c.Drain();
+  c.Finish();
   return c.samples;
 }
 
@@ -95,10 +104,9 @@ std::vector<std::optional<TimeNs>> MatchDetections(const std::vector<TimeNs>& an
 }
 
 // Routes a bag's messages to the assemblers of the motions whose windows they fall in.
-struct Router : RecordingVisitor {
+struct Router : JoinedImuVisitor {
   std::vector<WindowAssembler>* windows;
   std::vector<TimeNs> begins, ends;  // per window, with a margin for late streams
-  ImuJoiner joiner;
   explicit Router(std::vector<WindowAssembler>* w) : windows(w) {}
   template <typename F>
   void ForWindows(TimeNs t, F f) {
@@ -106,27 +114,14 @@ struct Router : RecordingVisitor {
       if (t >= begins[i] && t <= ends[i]) f((*windows)[i]);
     }
   }
-  void DrainImu() {
-    ImuSample s;
-    while (joiner.Pop(&s)) ForWindows(s.stamp, [&](WindowAssembler& w) { w.AddImu(s); });
+  void OnSample(const ImuSample& s) override {
+    ForWindows(s.stamp, [&](WindowAssembler& w) { w.AddImu(s); });
   }
   void OnFace(FaceMesh&& m) override {
     ForWindows(m.stamp, [&](WindowAssembler& w) { w.AddFace(m); });
   }
   void OnDepth(DepthFrame&& f) override {
     ForWindows(f.stamp, [&](WindowAssembler& w) { w.AddDepth(f); });
-  }
-  void OnImu(ImuReading&& r) override {
-    joiner.AddImu(r);
-    DrainImu();
-  }
-  void OnMag(MagReading&& m) override {
-    joiner.AddMag(m);
-    DrainImu();
-  }
-  void OnPressure(PressureReading&& p) override {
-    joiner.AddPressure(p);
-    DrainImu();
   }
 };
 
@@ -191,8 +186,7 @@ BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<
   if (!windows.empty()) VisitBag(path, ro, router);
   const BagSummary bs = SummarizeBag(path);
   out.span_s = ToSeconds(bs.end - bs.begin);
-  router.joiner.Flush();
-  router.DrainImu();
+  router.Finish();
   const bool has_face = std::find(out.missing.begin(), out.missing.end(), "face") == out.missing.end();
   const bool has_imu = std::find(out.missing.begin(), out.missing.end(), "imu") == out.missing.end() &&
                        std::find(out.missing.begin(), out.missing.end(), "mag") == out.missing.end() &&

@@ -9,26 +9,12 @@
 #include <sstream>
 
 #include "reachcast/core/error.h"
+#include "reachcast/io/csv.h"
 
 namespace fs = std::filesystem;
 
 namespace reachcast::dataset {
 namespace {
-
-std::vector<std::string> Split(const std::string& line) {
-  std::vector<std::string> f;
-  std::string cur;
-  for (char c : line) {
-    if (c == ',') {
-      f.push_back(cur);
-      cur.clear();
-    } else if (c != '\r') {
-      cur.push_back(c);
-    }
-  }
-  f.push_back(cur);
-  return f;
-}
 
 TimeNs Seconds(const std::string& text, const std::string& file, const std::string& field) {
   TimeNs t = 0;
@@ -55,20 +41,15 @@ struct Table {
 };
 
 Table ReadTable(const std::string& path, bool allow_empty_rows) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path, "", "", "cannot open");
+  CsvReader csv(path);
   Table tb;
-  std::string line;
-  if (!std::getline(in, line)) throw InputError(path, "header", "", "empty file");
-  tb.columns = Split(line);
-  if (tb.columns.size() < 2) throw InputError(path, "header", line, "needs timestamp and at least one column");
+  tb.columns = csv.header();
+  if (tb.columns.size() < 2) throw InputError(path, "header", csv.header_line(), "needs timestamp and at least one column");
   tb.columns.erase(tb.columns.begin());
-  int n = 1;
-  while (std::getline(in, line)) {
-    ++n;
-    if (line.empty() || line == "\r") continue;
-    const auto f = Split(line);
-    const std::string where = "line " + std::to_string(n);
+  std::vector<std::string> f;
+  while (csv.Next(&f)) {
+    const std::string& line = csv.text();
+    const std::string where = "line " + std::to_string(csv.line());
     tb.t.push_back(Seconds(f[0], path, where + " timestamp"));
     std::vector<double> row;
     const bool empty = f.size() == 1 || std::all_of(f.begin() + 1, f.end(), [](const std::string& x) { return x.empty(); });
@@ -105,11 +86,10 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
   }
   const fs::path from(o.from);
   const std::string labels = (from / "labels.csv").string();
-  std::ifstream in(labels);
-  if (!in) throw InputError(labels, "", "", "no labels.csv in the import folder");
-  std::string line;
-  std::getline(in, line);
-  const auto header = Split(line);
+  if (!fs::exists(labels)) throw InputError(labels, "", "", "no labels.csv in the import folder");
+  CsvReader csv(labels);
+  const std::string line = csv.header_line();
+  const auto& header = csv.header();
   std::map<std::string, size_t> col;
   for (size_t i = 0; i < header.size(); ++i) col[header[i]] = i;
   for (const char* c : {"motion_id", "participant", "class", "onset"}) {
@@ -121,13 +101,10 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
     TimeNs onset, end;
   };
   std::vector<Row> rows;
-  int n = 1;
-  while (std::getline(in, line)) {
-    ++n;
-    if (line.empty() || line == "\r") continue;
-    const auto f = Split(line);
-    const std::string where = "line " + std::to_string(n);
-    if (f.size() != header.size()) throw InputError(labels, where, line, "field count differs from the header");
+  std::vector<std::string> f;
+  while (csv.Next(&f)) {
+    const std::string where = "line " + std::to_string(csv.line());
+    if (f.size() != header.size()) throw InputError(labels, where, csv.text(), "field count differs from the header");
     Row r;
     r.id = f[col["motion_id"]];
     r.cls = f[col["class"]];
@@ -142,9 +119,10 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
   // Classes: classes.txt, else order of first appearance.
   std::vector<std::string> classes;
   if (std::ifstream cf((from / "classes.txt").string()); cf) {
-    while (std::getline(cf, line)) {
-      if (!line.empty() && line.back() == '\r') line.pop_back();
-      if (!line.empty()) classes.push_back(line);
+    std::string name;
+    while (std::getline(cf, name)) {
+      if (!name.empty() && name.back() == '\r') name.pop_back();
+      if (!name.empty()) classes.push_back(name);
     }
   }
   const bool listed = !classes.empty();

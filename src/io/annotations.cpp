@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "reachcast/core/error.h"
+#include "reachcast/io/csv.h"
 
 namespace reachcast {
 
@@ -33,33 +34,10 @@ void WriteAnnotations(const std::string& path, const std::vector<Annotation>& ro
   WriteFileAtomic(path, s.str());
 }
 
-namespace {
-std::vector<std::string> SplitCsv(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cur;
-  for (char c : line) {
-    if (c == ',') {
-      out.push_back(cur);
-      cur.clear();
-    } else if (c != '\r') {
-      cur.push_back(c);
-    }
-  }
-  out.push_back(cur);
-  for (auto& f : out) {
-    while (!f.empty() && f.front() == ' ') f.erase(f.begin());
-    while (!f.empty() && f.back() == ' ') f.pop_back();
-  }
-  return out;
-}
-}  // namespace
-
 std::vector<Annotation> ReadAnnotations(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path, "", "", "cannot open annotation file");
-  std::string line;
-  if (!std::getline(in, line)) throw InputError(path, "header", "", "empty annotation file");
-  const std::vector<std::string> header = SplitCsv(line);
+  CsvReader csv(path);
+  const std::string& line = csv.header_line();
+  const std::vector<std::string>& header = csv.header();
   std::map<std::string, size_t> col;
   for (size_t i = 0; i < header.size(); ++i) col[header[i]] = i;
   const bool ns = col.count("onset_ns") > 0;
@@ -73,13 +51,11 @@ std::vector<Annotation> ReadAnnotations(const std::string& path) {
     if (!col.count(c)) throw InputError(path, "header", line, std::string("missing column '") + c + "'");
   }
   std::vector<Annotation> rows;
-  int lineno = 1;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (line.empty() || line == "\r") continue;
-    const std::vector<std::string> f = SplitCsv(line);
+  std::vector<std::string> f;
+  while (csv.Next(&f)) {
+    const int lineno = csv.line();
     if (f.size() != header.size()) {
-      throw InputError(path, "line " + std::to_string(lineno), line,
+      throw InputError(path, "line " + std::to_string(lineno), csv.text(),
                        "has " + std::to_string(f.size()) + " fields, the header " + std::to_string(header.size()));
     }
     auto field = [&](const std::string& name) -> const std::string& { return f[col.at(name)]; };
