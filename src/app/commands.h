@@ -13,5 +13,6 @@ void AddExtractCommand(CLI::App& app);
 void AddOnsetsCommand(CLI::App& app);
 void AddAnalyzeCommand(CLI::App& app);
 void AddImportCommand(CLI::App& app);
+void AddModelCommand(CLI::App& app);
 
 }  // namespace reachcast::app

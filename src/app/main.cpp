@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddOnsetsCommand(app);
   reachcast::app::AddAnalyzeCommand(app);
   reachcast::app::AddImportCommand(app);
+  reachcast::app::AddModelCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

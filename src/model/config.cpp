@@ -1,0 +1,172 @@
+#include "reachcast/model/config.h"
+
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "reachcast/core/error.h"
+
+namespace reachcast::model {
+
+bool ModelConfig::IsPreset(const std::string& name) { return name == "paper" || name == "compact"; }
+
+ModelConfig ModelConfig::Preset(const std::string& name) {
+  RC_CHECK(IsPreset(name), "unknown preset " + name);
+  ModelConfig c;
+  c.preset = name;
+  if (name == "compact") {
+    c.face_hidden = 32;
+    c.face_heads = 4;
+    c.imu_hidden = 32;
+    c.imu_heads = 4;
+    c.depth_input_pool = 4;  // 256 x 188 -> 64 x 47
+    c.conv1_filters = 4;
+    c.conv1_kernel = 4;
+    c.pool1_h = 2;
+    c.pool1_w = 3;
+    c.conv2_filters = 8;
+    c.conv2_kernel = 2;
+    c.pool2_h = 2;
+    c.pool2_w = 2;
+    c.depth_latent = 63;
+    c.depth_lstm_hidden = 64;
+    c.classifier_hidden = {128, 64, 32};
+  }
+  return c;
+}
+
+bool ModelConfig::SetModalities(const std::string& list, std::string* error) {
+  face = imu = depth = false;
+  std::stringstream s(list);
+  std::string m;
+  while (std::getline(s, m, ',')) {
+    if (m == "face") {
+      face = true;
+    } else if (m == "imu" || m == "motion") {
+      imu = true;
+    } else if (m == "depth") {
+      depth = true;
+    } else {
+      if (error) *error = "modalities = '" + list + "': unknown modality '" + m + "' (face, imu, depth)";
+      return false;
+    }
+  }
+  if (!face && !imu && !depth) {
+    if (error) *error = "modalities = '" + list + "': at least one of face, imu, depth";
+    return false;
+  }
+  return true;
+}
+
+std::string ModelConfig::Modalities() const {
+  std::string s;
+  for (auto [on, name] : {std::pair{face, "face"}, std::pair{imu, "imu"}, std::pair{depth, "depth"}}) {
+    if (on) s += (s.empty() ? "" : ",") + std::string(name);
+  }
+  return s;
+}
+
+int ModelConfig::DepthFlatten() const {
+  int h = depth_height / depth_input_pool, w = depth_width / depth_input_pool;
+  h = (h - conv1_kernel + 1) / pool1_h;
+  w = (w - conv1_kernel + 1) / pool1_w;
+  h = (h - conv2_kernel + 1) / pool2_h;
+  w = (w - conv2_kernel + 1) / pool2_w;
+  return h > 0 && w > 0 ? conv2_filters * h * w : 0;
+}
+
+int ModelConfig::FusionWidth() const {
+  return (face ? 2 * face_hidden : 0) + (imu ? 2 * imu_hidden : 0) + (depth ? depth_lstm_hidden : 0);
+}
+
+bool ModelConfig::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& f, long long v, const std::string& why) {
+    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    return false;
+  };
+  if (num_classes < 2) return fail("num_classes", num_classes, "at least 2");
+  if (face && (2 * face_hidden) % face_heads) return fail("face_heads", face_heads, "must divide 2 x face_hidden");
+  if (imu && (2 * imu_hidden) % imu_heads) return fail("imu_heads", imu_heads, "must divide 2 x imu_hidden");
+  if (depth && DepthFlatten() <= 0) return fail("conv kernels", conv1_kernel, "too large for the depth image");
+  if (classifier_hidden.size() != classifier_dropout.size()) {
+    return fail("classifier_dropout", static_cast<long long>(classifier_dropout.size()), "one per hidden layer");
+  }
+  if (face_in < 2 || imu_in < 2) return fail("inputs", std::min(face_in, imu_in), "rows hold features + elapsed time");
+  return true;
+}
+
+std::string ModelConfig::ToJson() const {
+  nlohmann::ordered_json j = {{"preset", preset},
+                              {"modalities", Modalities()},
+                              {"num_classes", num_classes},
+                              {"face_in", face_in},
+                              {"imu_in", imu_in},
+                              {"depth_width", depth_width},
+                              {"depth_height", depth_height},
+                              {"face_hidden", face_hidden},
+                              {"face_heads", face_heads},
+                              {"imu_hidden", imu_hidden},
+                              {"imu_heads", imu_heads},
+                              {"depth_input_pool", depth_input_pool},
+                              {"conv1", {conv1_filters, conv1_kernel, pool1_h, pool1_w}},
+                              {"conv2", {conv2_filters, conv2_kernel, pool2_h, pool2_w}},
+                              {"conv_dropout", conv_dropout},
+                              {"depth_latent", depth_latent},
+                              {"depth_lstm_hidden", depth_lstm_hidden},
+                              {"classifier_hidden", classifier_hidden},
+                              {"classifier_dropout", classifier_dropout}};
+  return j.dump(2);
+}
+
+ModelConfig ModelConfig::FromJson(const std::string& text) {
+  ModelConfig c;
+  try {
+    const auto j = nlohmann::json::parse(text);
+    c.preset = j.at("preset");
+    std::string err;
+    if (!c.SetModalities(j.at("modalities"), &err)) throw InputError("model config", "modalities", "", err);
+    c.num_classes = j.at("num_classes");
+    c.face_in = j.at("face_in");
+    c.imu_in = j.at("imu_in");
+    c.depth_width = j.at("depth_width");
+    c.depth_height = j.at("depth_height");
+    c.face_hidden = j.at("face_hidden");
+    c.face_heads = j.at("face_heads");
+    c.imu_hidden = j.at("imu_hidden");
+    c.imu_heads = j.at("imu_heads");
+    c.depth_input_pool = j.at("depth_input_pool");
+    auto c1 = j.at("conv1"), c2 = j.at("conv2");
+    c.conv1_filters = c1[0], c.conv1_kernel = c1[1], c.pool1_h = c1[2], c.pool1_w = c1[3];
+    c.conv2_filters = c2[0], c.conv2_kernel = c2[1], c.pool2_h = c2[2], c.pool2_w = c2[3];
+    c.conv_dropout = j.at("conv_dropout");
+    c.depth_latent = j.at("depth_latent");
+    c.depth_lstm_hidden = j.at("depth_lstm_hidden");
+    c.classifier_hidden = j.at("classifier_hidden").get<std::vector<int>>();
+    c.classifier_dropout = j.at("classifier_dropout").get<std::vector<double>>();
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError("model config", "", "", std::string("malformed: ") + e.what());
+  }
+  return c;
+}
+
+std::string ModelInfo::Report() const {
+  std::ostringstream s;
+  char b[200];
+  std::snprintf(b, sizeof(b), "  %-12s %15s %15s %9s\n", "part", "parameters", "paper", "ratio");
+  s << b;
+  for (const BranchCount& c : branches) {
+    if (c.paper > 0) {
+      std::snprintf(b, sizeof(b), "  %-12s %15lld %15lld %8.3fx\n", c.name.c_str(), c.ours, c.paper,
+                    static_cast<double>(c.ours) / c.paper);
+    } else {
+      std::snprintf(b, sizeof(b), "  %-12s %15lld %15s %9s\n", c.name.c_str(), c.ours, "-", "");
+    }
+    s << b;
+  }
+  std::snprintf(b, sizeof(b), "  %.3g FLOPs per prediction (batch 1), %.1f MB of float32 weights\n",
+                flops_per_prediction, weight_bytes / 1e6);
+  s << b;
+  return s.str();
+}
+
+}  // namespace reachcast::model

@@ -1,0 +1,63 @@
+// The paper's networks in LibTorch (study.md section 7; choices in docs/model.md):
+// face and motion branches are a bidirectional LSTM followed by multi-head self-attention
+// (mean-pooled over time); the depth branch runs the paper's CNN (Table 2) on every frame,
+// joins the frame's elapsed time to its latent vector and runs an LSTM over the frames;
+// the late-fusion classifier concatenates the branch outputs. A model with one modality is
+// that branch with its own classifier (the unimodal baselines).
+#pragma once
+
+#include <torch/torch.h>
+
+#include "reachcast/model/config.h"
+
+namespace reachcast::model {
+
+// A batch of windows, rows as the dataset stores them (elapsed time last in each row).
+struct Batch {
+  torch::Tensor face;   // [B, T_cam, face_in]
+  torch::Tensor imu;    // [B, T_imu, imu_in]
+  torch::Tensor depth;  // [B, T_cam, H * W + 1]
+  torch::Tensor labels;  // [B] int64
+};
+
+struct SequenceBranchImpl : torch::nn::Module {
+  SequenceBranchImpl(int input, int hidden, int heads);
+  torch::Tensor forward(const torch::Tensor& x);  // [B, T, input] -> [B, 2 hidden]
+  torch::nn::LSTM lstm{nullptr};
+  torch::nn::MultiheadAttention attention{nullptr};
+};
+TORCH_MODULE(SequenceBranch);
+
+struct DepthBranchImpl : torch::nn::Module {
+  explicit DepthBranchImpl(const ModelConfig& c);
+  torch::Tensor forward(const torch::Tensor& rows);  // [B, T, H*W+1] -> [B, lstm hidden]
+  // The per-frame part (CNN + latent), for work done as each frame arrives.
+  torch::Tensor Frame(const torch::Tensor& images);  // [N, 1, H, W] -> [N, latent]
+  ModelConfig c;
+  torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};
+  torch::nn::MaxPool2d pool1{nullptr}, pool2{nullptr};
+  torch::nn::Dropout drop{nullptr};
+  torch::nn::Linear fc{nullptr};
+  torch::nn::LSTM lstm{nullptr};
+};
+TORCH_MODULE(DepthBranch);
+
+struct ReachNetImpl : torch::nn::Module {
+  explicit ReachNetImpl(const ModelConfig& c);
+  // Logits [B, num_classes].
+  torch::Tensor forward(const Batch& b);
+  // Normalisation of the inputs (from the training split), saved with the model.
+  void SetNormalization(const std::vector<double>& imu_mean, const std::vector<double>& imu_sd,
+                        const std::vector<double>& face_mean, const std::vector<double>& face_sd, double depth_mean,
+                        double depth_sd);
+  ModelConfig config;
+  SequenceBranch face{nullptr}, imu{nullptr};
+  DepthBranch depth{nullptr};
+  torch::nn::Sequential classifier{nullptr};
+  torch::Tensor imu_mean, imu_sd, face_mean, face_sd, depth_stats;
+};
+TORCH_MODULE(ReachNet);
+
+long long CountParameters(torch::nn::Module& m);
+
+}  // namespace reachcast::model

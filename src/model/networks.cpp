@@ -1,0 +1,163 @@
+#include "reachcast/model/networks.h"
+
+#include "reachcast/core/error.h"
+
+namespace reachcast::model {
+
+namespace nn = torch::nn;
+
+long long CountParameters(nn::Module& m) {
+  long long n = 0;
+  for (const auto& p : m.parameters()) n += p.numel();
+  return n;
+}
+
+SequenceBranchImpl::SequenceBranchImpl(int input, int hidden, int heads) {
+  lstm = register_module("lstm", nn::LSTM(nn::LSTMOptions(input, hidden).batch_first(true).bidirectional(true)));
+  attention = register_module("attention", nn::MultiheadAttention(nn::MultiheadAttentionOptions(2 * hidden, heads)));
+}
+
+torch::Tensor SequenceBranchImpl::forward(const torch::Tensor& x) {
+  auto h = std::get<0>(lstm->forward(x));  // [B, T, 2H]
+  auto t = h.transpose(0, 1);              // [T, B, 2H]: MultiheadAttention is sequence-first
+  auto a = std::get<0>(attention->forward(t, t, t));
+  return a.mean(0);  // [B, 2H]: mean over time
+}
+
+DepthBranchImpl::DepthBranchImpl(const ModelConfig& cfg) : c(cfg) {
+  conv1 = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(1, c.conv1_filters, c.conv1_kernel).stride(1)));
+  pool1 = register_module("pool1", nn::MaxPool2d(nn::MaxPool2dOptions({c.pool1_h, c.pool1_w})));
+  conv2 = register_module("conv2", nn::Conv2d(nn::Conv2dOptions(c.conv1_filters, c.conv2_filters, c.conv2_kernel).stride(1)));
+  pool2 = register_module("pool2", nn::MaxPool2d(nn::MaxPool2dOptions({c.pool2_h, c.pool2_w})));
+  drop = register_module("drop", nn::Dropout(c.conv_dropout));
+  fc = register_module("fc", nn::Linear(c.DepthFlatten(), c.depth_latent));
+  lstm = register_module("lstm", nn::LSTM(nn::LSTMOptions(c.depth_latent + 1, c.depth_lstm_hidden).batch_first(true)));
+}
+
+torch::Tensor DepthBranchImpl::Frame(const torch::Tensor& images) {
+  auto x = images;
+  if (c.depth_input_pool > 1) x = torch::avg_pool2d(x, c.depth_input_pool);
+  x = drop(pool1(torch::relu(conv1(x))));
+  x = drop(pool2(torch::relu(conv2(x))));
+  return torch::relu(fc(x.flatten(1)));
+}
+
+torch::Tensor DepthBranchImpl::forward(const torch::Tensor& rows) {
+  const int64_t b = rows.size(0), t = rows.size(1), hw = static_cast<int64_t>(c.depth_width) * c.depth_height;
+  auto images = rows.narrow(2, 0, hw).reshape({b * t, 1, c.depth_height, c.depth_width});
+  auto elapsed = rows.narrow(2, hw, 1);  // [B, T, 1]
+  auto latent = Frame(images).reshape({b, t, c.depth_latent});
+  auto seq = torch::cat({latent, elapsed}, 2);
+  auto out = lstm->forward(seq);
+  return std::get<0>(std::get<1>(out)).squeeze(0);  // last hidden state [B, hidden]
+}
+
+ReachNetImpl::ReachNetImpl(const ModelConfig& c) : config(c) {
+  std::string err;
+  RC_CHECK(c.IsValid(&err), err);
+  if (c.face) face = register_module("face", SequenceBranch(c.face_in, c.face_hidden, c.face_heads));
+  if (c.imu) imu = register_module("imu", SequenceBranch(c.imu_in, c.imu_hidden, c.imu_heads));
+  if (c.depth) depth = register_module("depth", DepthBranch(c));
+  nn::Sequential head;
+  int in = c.FusionWidth();
+  for (size_t i = 0; i < c.classifier_hidden.size(); ++i) {
+    head->push_back(nn::Linear(in, c.classifier_hidden[i]));
+    head->push_back(nn::Functional(torch::relu));
+    head->push_back(nn::Dropout(c.classifier_dropout[i]));
+    in = c.classifier_hidden[i];
+  }
+  head->push_back(nn::Linear(in, c.num_classes));
+  classifier = register_module("classifier", head);
+  const int imu_ch = c.imu_in - 1;
+  imu_mean = register_buffer("imu_mean", torch::zeros({imu_ch}));
+  imu_sd = register_buffer("imu_sd", torch::ones({imu_ch}));
+  face_mean = register_buffer("face_mean", torch::zeros({3}));
+  face_sd = register_buffer("face_sd", torch::ones({3}));
+  depth_stats = register_buffer("depth_stats", torch::tensor({0.0f, 1.0f}));
+}
+
+void ReachNetImpl::SetNormalization(const std::vector<double>& im, const std::vector<double>& is,
+                                    const std::vector<double>& fm, const std::vector<double>& fs, double dm, double ds) {
+  torch::NoGradGuard g;
+  auto t = [](const std::vector<double>& v) { return torch::tensor(std::vector<float>(v.begin(), v.end())); };
+  if (!im.empty()) imu_mean.copy_(t(im));
+  if (!is.empty()) imu_sd.copy_(t(is));
+  if (!fm.empty()) face_mean.copy_(t(fm));
+  if (!fs.empty()) face_sd.copy_(t(fs));
+  depth_stats.copy_(torch::tensor({static_cast<float>(dm), static_cast<float>(ds)}));
+}
+
+torch::Tensor ReachNetImpl::forward(const Batch& b) {
+  std::vector<torch::Tensor> parts;
+  if (config.face) {
+    // Standardise detected landmarks per coordinate; frames without a face stay zero.
+    const int64_t coords = config.face_in - 1;
+    auto xyz = b.face.narrow(2, 0, coords);
+    auto present = (xyz.abs().sum(2, true) > 0).to(xyz.dtype());
+    auto shape = xyz.sizes().vec();
+    auto n = ((xyz.reshape({shape[0], shape[1], coords / 3, 3}) - face_mean) / face_sd).reshape(shape) * present;
+    parts.push_back(face(torch::cat({n, b.face.narrow(2, coords, 1)}, 2)));
+  }
+  if (config.imu) {
+    const int64_t ch = config.imu_in - 1;
+    auto x = (b.imu.narrow(2, 0, ch) - imu_mean) / imu_sd;
+    parts.push_back(imu(torch::cat({x, b.imu.narrow(2, ch, 1)}, 2)));
+  }
+  if (config.depth) {
+    const int64_t hw = static_cast<int64_t>(config.depth_width) * config.depth_height;
+    auto d = b.depth.narrow(2, 0, hw);
+    auto valid = (d > 0).to(d.dtype());
+    auto x = (d - depth_stats[0]) / depth_stats[1] * valid;
+    parts.push_back(depth(torch::cat({x, b.depth.narrow(2, hw, 1)}, 2)));
+  }
+  return classifier->forward(torch::cat(parts, 1));
+}
+
+namespace {
+double LstmMacs(int in, int hidden, int steps, int directions) {
+  return static_cast<double>(directions) * steps * 4.0 * hidden * (in + hidden);
+}
+double AttentionMacs(int e, int t) { return 4.0 * t * e * e + 2.0 * t * t * e; }
+}  // namespace
+
+ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
+  ModelInfo info;
+  ReachNet net(c);
+  long long total = CountParameters(*net);
+  double macs = 0;
+  auto add = [&](const std::string& name, nn::Module* m, long long paper) {
+    info.branches.push_back({name, m ? CountParameters(*m) : 0, paper});
+  };
+  const bool paper = c.preset == "paper";
+  if (c.face) {
+    add("face", net->face.ptr().get(), paper ? 44554241 : 0);
+    macs += LstmMacs(c.face_in, c.face_hidden, frames, 2) + AttentionMacs(2 * c.face_hidden, frames);
+  }
+  if (c.imu) {
+    add("motion", net->imu.ptr().get(), paper ? 2139137 : 0);
+    macs += LstmMacs(c.imu_in, c.imu_hidden, samples, 2) + AttentionMacs(2 * c.imu_hidden, samples);
+  }
+  if (c.depth) {
+    add("depth", net->depth.ptr().get(), paper ? 204509720 : 0);
+    int h = c.depth_height / c.depth_input_pool, w = c.depth_width / c.depth_input_pool;
+    const int h1 = h - c.conv1_kernel + 1, w1 = w - c.conv1_kernel + 1;
+    double per_frame = static_cast<double>(h1) * w1 * c.conv1_filters * c.conv1_kernel * c.conv1_kernel;
+    const int h2 = h1 / c.pool1_h - c.conv2_kernel + 1, w2 = w1 / c.pool1_w - c.conv2_kernel + 1;
+    per_frame += static_cast<double>(h2) * w2 * c.conv2_filters * c.conv1_filters * c.conv2_kernel * c.conv2_kernel;
+    per_frame += static_cast<double>(c.DepthFlatten()) * c.depth_latent;
+    macs += frames * per_frame + LstmMacs(c.depth_latent + 1, c.depth_lstm_hidden, frames, 1);
+  }
+  add("classifier", net->classifier.ptr().get(), 0);
+  int in = c.FusionWidth();
+  for (int hdim : c.classifier_hidden) {
+    macs += static_cast<double>(in) * hdim;
+    in = hdim;
+  }
+  macs += static_cast<double>(in) * c.num_classes;
+  info.branches.push_back({"total", total, paper && c.face && c.imu && c.depth ? 282930211 : 0});
+  info.flops_per_prediction = 2.0 * macs;
+  info.weight_bytes = 4.0 * total;
+  return info;
+}
+
+}  // namespace reachcast::model
