@@ -1,0 +1,76 @@
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "reachcast/core/rng.h"
+#include "reachcast/train/metrics.h"
+#include "test_util.h"
+
+namespace reachcast::train {
+namespace {
+
+TEST(Metrics, EveryMetricEqualsScikitLearn) {
+  Rng rng(3);
+  std::vector<int> truth, pred;
+  for (int i = 0; i < 300; ++i) {
+    const int t = static_cast<int>(rng.Below(9));
+    int p = t;
+    const double u = rng.Uniform();
+    if (u < 0.25) p = (t / 3) * 3 + static_cast<int>(rng.Below(3));  // same row
+    else if (u < 0.4) p = static_cast<int>(rng.Below(9));
+    if (p == 8 && u < 0.7) p = 7;  // class 8 rarely predicted
+    truth.push_back(t);
+    pred.push_back(p);
+  }
+  const std::vector<std::string> names = {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"};
+  const Metrics m = Evaluate(truth, pred, names);
+  testing_util::ScratchDir dir("sk");
+  std::ostringstream code;
+  code << "import json\nfrom sklearn.metrics import accuracy_score, precision_recall_fscore_support, confusion_matrix\n"
+       << "t=[";
+  for (int x : truth) code << x << ",";
+  code << "]\np=[";
+  for (int x : pred) code << x << ",";
+  code << "]\npr,rc,f1,sup=precision_recall_fscore_support(t,p,labels=list(range(9)),zero_division=0)\n"
+       << "mp,mr,mf,_=precision_recall_fscore_support(t,p,labels=list(range(9)),average='macro',zero_division=0)\n"
+       << "cm=confusion_matrix(t,p,labels=list(range(9)))\n"
+       << "import numpy as np\novr=np.mean([accuracy_score(np.array(t)==c, np.array(p)==c) for c in range(9)])\n"
+       << "print(json.dumps({'acc':accuracy_score(t,p),'mp':mp,'mr':mr,'mf':mf,'pr':pr.tolist(),'rc':rc.tolist(),"
+       << "'f1':f1.tolist(),'cm':cm.tolist(),'ovr':float(ovr),"
+       << "'col':accuracy_score([x%3 for x in t],[x%3 for x in p]),'row':accuracy_score([x//3 for x in t],[x//3 for x in p])}))\n";
+  std::ofstream(dir / "sk.py") << code.str();
+  std::string out;
+  ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + (dir / "sk.py"), &out), 0) << out;
+  const auto r = nlohmann::json::parse(out);
+  EXPECT_NEAR(m.top1, r["acc"].get<double>(), 1e-12);
+  EXPECT_NEAR(m.macro_precision, r["mp"].get<double>(), 1e-12);
+  EXPECT_NEAR(m.macro_recall, r["mr"].get<double>(), 1e-12);
+  EXPECT_NEAR(m.macro_f1, r["mf"].get<double>(), 1e-12);
+  EXPECT_NEAR(m.ovr_accuracy, r["ovr"].get<double>(), 1e-12);
+  EXPECT_NEAR(m.ovr_accuracy, 1.0 - 2.0 * (1.0 - m.top1) / 9.0, 1e-12);  // the identity of study.md
+  EXPECT_NEAR(m.column_accuracy, r["col"].get<double>(), 1e-12);
+  EXPECT_NEAR(m.row_accuracy, r["row"].get<double>(), 1e-12);
+  for (int c = 0; c < 9; ++c) {
+    EXPECT_NEAR(m.classes[c].precision, r["pr"][c].get<double>(), 1e-12);
+    EXPECT_NEAR(m.classes[c].recall, r["rc"][c].get<double>(), 1e-12);
+    EXPECT_NEAR(m.classes[c].f1, r["f1"][c].get<double>(), 1e-12);
+    for (int p = 0; p < 9; ++p) EXPECT_EQ(m.confusion[c][p], r["cm"][c][p].get<int>());
+  }
+  // The paper's confusion view: each predicted column sums to 100 %.
+  for (int p = 0; p < 9; ++p) {
+    double s = 0;
+    for (int t = 0; t < 9; ++t) s += m.precision_pct[t][p];
+    EXPECT_NEAR(s, 100.0, 1e-9);
+  }
+}
+
+TEST(Metrics, MeanAndSdOverFolds) {
+  const MeanSd s = Summarize({0.5, 0.7, 0.6});
+  EXPECT_NEAR(s.mean, 0.6, 1e-12);
+  EXPECT_NEAR(s.sd, 0.1, 1e-12);
+}
+
+}  // namespace
+}  // namespace reachcast::train
