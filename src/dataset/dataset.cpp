@@ -256,6 +256,27 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
   } catch (const nlohmann::json::exception& e) {
     throw InputError(path, "", "", std::string("malformed manifest: ") + e.what());
   }
+  const std::string npath = (fs::path(dir) / "normalization.json").string();
+  std::ifstream nin(npath);
+  if (!nin) throw InputError(npath, "", "", "missing: the dataset's normalisation statistics");
+  try {
+    nlohmann::json n;
+    nin >> n;
+    Normalization& z = info.normalization;
+    z.imu_mean = n.at("imu_mean").get<std::vector<double>>();
+    z.imu_sd = n.at("imu_sd").get<std::vector<double>>();
+    z.face_mean = n.at("face_mean_xyz").get<std::vector<double>>();
+    z.face_sd = n.at("face_sd_xyz").get<std::vector<double>>();
+    z.depth_mean = n.at("depth_mean_m").get<double>();
+    z.depth_sd = n.at("depth_sd_m").get<double>();
+    z.motions = n.at("motions").get<int>();
+    if (static_cast<int>(z.imu_mean.size()) != info.imu_channels || z.imu_sd.size() != z.imu_mean.size()) {
+      throw InputError(npath, "imu_mean", std::to_string(z.imu_mean.size()),
+                       "one per IMU channel (" + std::to_string(info.imu_channels) + ")");
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(npath, "", "", std::string("malformed: ") + e.what());
+  }
   return info;
 }
 

@@ -292,6 +292,9 @@ TEST(Dataset, NormalisationComesFromTheTrainingSplitOnly) {
   }
   const DatasetInfo done = w.Finish();
   EXPECT_NEAR(done.normalization.imu_mean[9], sum / n, 1e-6);
+  const DatasetInfo loaded = LoadDatasetInfo(dir / "ds2");  // read back with the manifest
+  EXPECT_NEAR(loaded.normalization.imu_mean[9], sum / n, 1e-6);
+  EXPECT_EQ(loaded.normalization.imu_sd.size(), 10u);
   EXPECT_EQ(done.normalization.motions, 5);
   std::ifstream in(dir / "ds2/normalization.json");
   nlohmann::json j;

@@ -1,0 +1,218 @@
+#include "reachcast/train/trainer.h"
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "reachcast/core/error.h"
+#include "reachcast/core/rng.h"
+#include "reachcast/train/metrics.h"
+
+namespace fs = std::filesystem;
+
+namespace reachcast::train {
+
+bool TrainOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& f, double v, const std::string& why) {
+    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    return false;
+  };
+  if (epochs < 1) return fail("epochs", epochs, "at least 1");
+  if (batch_size < 1) return fail("batch_size", batch_size, "at least 1");
+  if (!(learning_rate > 0)) return fail("learning_rate", learning_rate, "must be positive");
+  if (!(weight_decay >= 0)) return fail("weight_decay", weight_decay, "must be >= 0");
+  if (patience < 1) return fail("patience", patience, "at least 1");
+  if (!(val_fraction > 0 && val_fraction < 0.5)) return fail("val_fraction", val_fraction, "must be in (0, 0.5)");
+  if (threads < 1) return fail("threads", threads, "at least 1");
+  return true;
+}
+
+TensorSet TensorSet::Select(const std::vector<int64_t>& rows) const {
+  TensorSet s;
+  const auto idx = torch::tensor(rows, torch::kLong);
+  auto pick = [&](const torch::Tensor& t) { return t.defined() ? t.index_select(0, idx) : t; };
+  s.data.face = pick(data.face);
+  s.data.imu = pick(data.imu);
+  s.data.depth = pick(data.depth);
+  s.data.labels = pick(data.labels);
+  for (int64_t r : rows) s.motions.push_back(motions[static_cast<size_t>(r)]);
+  return s;
+}
+
+TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const model::ModelConfig& c) {
+  TensorSet s;
+  s.motions = motions;
+  std::vector<int64_t> labels;
+  auto load = [&](const std::string& modality, int size) {
+    std::vector<float> all;
+    int rows = -1;
+    for (size_t i : motions) {
+      const dataset::MotionEntry& m = info.motions[i];
+      const dataset::StreamRef& ref = modality == "face" ? m.face : modality == "imu" ? m.imu : m.depth;
+      if (!ref.present) {
+        throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + modality, "missing",
+                         "the model needs this modality; train with --modalities without it");
+      }
+      if (rows >= 0 && ref.rows != rows) {
+        throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + modality + ".rows",
+                         std::to_string(ref.rows), "differs from the other motions' " + std::to_string(rows) +
+                                                       " (windows by fraction of the motion are not batched yet)");
+      }
+      rows = ref.rows;
+      const auto r = dataset::ReadRows(info, m, modality);
+      all.insert(all.end(), r.begin(), r.end());
+    }
+    return torch::from_blob(all.data(), {static_cast<int64_t>(motions.size()), rows, size}, torch::kFloat).clone();
+  };
+  if (c.face) s.data.face = load("face", info.face_size);
+  if (c.imu) s.data.imu = load("imu", info.imu_size);
+  if (c.depth) s.data.depth = load("depth", info.depth_size);
+  for (size_t i : motions) labels.push_back(info.motions[i].label);
+  s.data.labels = torch::tensor(labels, torch::kLong);
+  return s;
+}
+
+std::vector<int> StratifiedFolds(const std::vector<int>& labels, int k, uint64_t seed) {
+  Rng rng(DeriveSeed(seed, {21}));
+  std::map<int, std::vector<size_t>> by;
+  for (size_t i = 0; i < labels.size(); ++i) by[labels[i]].push_back(i);
+  std::vector<int> fold(labels.size(), 0);
+  int next = 0;
+  for (auto& [label, idx] : by) {
+    for (size_t i = idx.size(); i > 1; --i) std::swap(idx[i - 1], idx[rng.Below(i)]);
+    for (size_t i : idx) fold[i] = next++ % k;  // round-robin keeps every fold stratified
+  }
+  return fold;
+}
+
+torch::Tensor PredictProbabilities(model::ReachNet& net, const TensorSet& s, int batch_size) {
+  torch::NoGradGuard guard;
+  net->eval();
+  std::vector<torch::Tensor> out;
+  for (int64_t b = 0; b < s.size(); b += batch_size) {
+    std::vector<int64_t> rows;
+    for (int64_t i = b; i < std::min(s.size(), b + batch_size); ++i) rows.push_back(i);
+    out.push_back(torch::softmax(net->forward(s.Select(rows).data), 1));
+  }
+  return out.empty() ? torch::empty({0, net->config.num_classes}) : torch::cat(out, 0);
+}
+
+namespace {
+
+double MacroF1(model::ReachNet& net, const TensorSet& s) {
+  const auto p = PredictProbabilities(net, s).argmax(1);
+  std::vector<int> truth, pred;
+  for (int64_t i = 0; i < s.size(); ++i) {
+    truth.push_back(static_cast<int>(s.data.labels[i].item<int64_t>()));
+    pred.push_back(static_cast<int>(p[i].item<int64_t>()));
+  }
+  return Evaluate(truth, pred, std::vector<std::string>(static_cast<size_t>(net->config.num_classes), "")).macro_f1;
+}
+
+void SaveAtomically(const std::string& path, const std::function<void(const std::string&)>& save) {
+  const std::string tmp = path + ".partial";
+  save(tmp);
+  fs::rename(tmp, path);
+}
+
+}  // namespace
+
+TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train, const TensorSet& val,
+                  const dataset::Normalization& norm, const std::string& checkpoint, const EpochFn& on_epoch) {
+  std::string err;
+  if (!o.IsValid(&err)) throw InputError("train", "options", "", err);
+  if (train.size() == 0) throw InputError("train", "motions", "0", "no training motions");
+  torch::set_num_threads(o.threads);
+  torch::manual_seed(o.seed);
+  TrainResult r;
+  r.net = model::ReachNet(config);
+  r.net->SetNormalization(norm.imu_mean, norm.imu_sd, norm.face_mean, norm.face_sd, norm.depth_mean, norm.depth_sd);
+  torch::optim::Adam opt(r.net->parameters(),
+                         torch::optim::AdamOptions(o.learning_rate).weight_decay(o.weight_decay));
+  // Class weights: inverse frequency in the training motions, mean 1.
+  auto counts = torch::bincount(train.data.labels, {}, config.num_classes).to(torch::kFloat).clamp_min(1);
+  auto weights = (1.0 / counts);
+  weights = weights * (config.num_classes / weights.sum());
+
+  int start = 1, since_best = 0;
+  const std::string model_path = checkpoint + ".model.pt", opt_path = checkpoint + ".optim.pt",
+                    best_path = checkpoint + ".best.pt", state_path = checkpoint + ".json";
+  model::ReachNet best = model::ReachNet(config);
+  if (!checkpoint.empty() && fs::exists(state_path)) {
+    std::ifstream in(state_path);
+    nlohmann::json st;
+    in >> st;
+    torch::load(r.net, model_path);
+    torch::load(opt, opt_path);
+    torch::load(best, best_path);
+    start = st.at("epoch").get<int>() + 1;
+    r.best_epoch = st.at("best_epoch");
+    r.best_val_macro_f1 = st.at("best_val_macro_f1");
+    since_best = st.at("since_best");
+    for (const auto& e : st.at("log")) r.log.push_back({e[0], e[1], e[2], e[3]});
+    r.resumed = true;
+  }
+  Rng rng(DeriveSeed(o.seed, {31}));
+  for (int epoch = 1; epoch < start; ++epoch) {  // replay the shuffles of finished epochs
+    for (int64_t i = train.size(); i > 1; --i) rng.Below(static_cast<uint64_t>(i));
+  }
+  for (int epoch = start; epoch <= o.epochs && since_best < o.patience; ++epoch) {
+    const auto t0 = std::chrono::steady_clock::now();
+    // Dropout's generator, seeded per epoch so that a resumed run draws what an uninterrupted one would.
+    torch::manual_seed(DeriveSeed(o.seed, {41, static_cast<uint64_t>(epoch)}) >> 1);
+    r.net->train();
+    std::vector<int64_t> order(static_cast<size_t>(train.size()));
+    for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
+    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.Below(i)]);
+    double loss_sum = 0;
+    int batches = 0;
+    for (size_t b = 0; b < order.size(); b += static_cast<size_t>(o.batch_size)) {
+      std::vector<int64_t> rows(order.begin() + static_cast<long>(b),
+                                order.begin() + static_cast<long>(std::min(order.size(), b + o.batch_size)));
+      const TensorSet batch = train.Select(rows);
+      opt.zero_grad();
+      auto loss = torch::nn::functional::cross_entropy(r.net->forward(batch.data), batch.data.labels,
+                                                       torch::nn::functional::CrossEntropyFuncOptions().weight(weights));
+      loss.backward();
+      opt.step();
+      loss_sum += loss.item<double>();
+      ++batches;
+    }
+    EpochLog e;
+    e.epoch = epoch;
+    e.loss = loss_sum / std::max(1, batches);
+    e.val_macro_f1 = val.size() ? MacroF1(r.net, val) : 0.0;
+    e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    r.log.push_back(e);
+    if (e.val_macro_f1 > r.best_val_macro_f1) {
+      r.best_val_macro_f1 = e.val_macro_f1;
+      r.best_epoch = epoch;
+      since_best = 0;
+      torch::NoGradGuard g;
+      auto src = r.net->named_parameters(), dst = best->named_parameters();
+      for (auto& p : src) dst[p.key()].copy_(p.value());
+      auto sb = r.net->named_buffers(), db = best->named_buffers();
+      for (auto& p : sb) db[p.key()].copy_(p.value());
+    } else {
+      ++since_best;
+    }
+    if (on_epoch) on_epoch(e);
+    if (!checkpoint.empty()) {
+      SaveAtomically(model_path, [&](const std::string& p) { torch::save(r.net, p); });
+      SaveAtomically(opt_path, [&](const std::string& p) { torch::save(opt, p); });
+      SaveAtomically(best_path, [&](const std::string& p) { torch::save(best, p); });
+      nlohmann::json st = {{"epoch", epoch}, {"best_epoch", r.best_epoch}, {"best_val_macro_f1", r.best_val_macro_f1},
+                           {"since_best", since_best}, {"config", nlohmann::json::parse(config.ToJson())},
+                           {"log", nlohmann::json::array()}};
+      for (const auto& l : r.log) st["log"].push_back({l.epoch, l.loss, l.val_macro_f1, l.seconds});
+      SaveAtomically(state_path, [&](const std::string& p) { std::ofstream(p) << st.dump(1); });
+    }
+  }
+  r.net = best;  // the epoch with the best validation macro-F1
+  r.net->eval();
+  return r;
+}
+
+}  // namespace reachcast::train

@@ -1,0 +1,126 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <unistd.h>
+
+#include "reachcast/core/error.h"
+#include "reachcast/dataset/extract.h"
+#include "reachcast/sim/simulator.h"
+#include "reachcast/train/metrics.h"
+#include "reachcast/train/trainer.h"
+#include "test_util.h"
+
+namespace reachcast::train {
+namespace {
+
+using testing_util::ScratchDir;
+
+// A small simulated dataset without depth (fast): 2 participants x 1 set.
+const dataset::DatasetInfo& Data() {
+  static const dataset::DatasetInfo info = [] {
+    const std::string d = std::string(REACHCAST_BINARY_DIR) + "/test_scratch/trainer_fixture_" + std::to_string(getpid());
+    static struct Cleanup {
+      std::string path;
+      ~Cleanup() { std::filesystem::remove_all(path); }
+    } cleanup{d};
+    sim::SimConfig c;
+    c.participants = 2;
+    c.sets = 1;
+    c.seed = 9;
+    c.depth_mode = sim::DepthMode::kNfovBinned;
+    sim::RunStudy(c, d + "/rec");
+    dataset::ExtractOptions o;
+    o.recordings = d + "/rec";
+    o.depth = false;
+    dataset::ExtractDataset(o, d + "/ds");
+    return dataset::LoadDatasetInfo(d + "/ds");
+  }();
+  return info;
+}
+
+model::ModelConfig Compact(const std::string& modalities) {
+  model::ModelConfig c = model::ModelConfig::Preset("compact");
+  std::string err;
+  EXPECT_TRUE(c.SetModalities(modalities, &err));
+  return c;
+}
+
+struct Split {
+  TensorSet train, val;
+};
+Split MakeSplit(const model::ModelConfig& c) {
+  std::vector<size_t> tr, va;
+  for (size_t i = 0; i < Data().motions.size(); ++i) (i % 5 == 0 ? va : tr).push_back(i);
+  return {LoadTensors(Data(), tr, c), LoadTensors(Data(), va, c)};
+}
+
+TEST(Trainer, SameSeedSameModelOnCpu) {
+  const auto c = Compact("imu");
+  const Split s = MakeSplit(c);
+  TrainOptions o;
+  o.epochs = 3;
+  const TrainResult a = Train(c, o, s.train, s.val, Data().normalization);
+  const TrainResult b = Train(c, o, s.train, s.val, Data().normalization);
+  ASSERT_EQ(a.log.size(), 3u);
+  for (size_t i = 0; i < a.log.size(); ++i) EXPECT_EQ(a.log[i].loss, b.log[i].loss);
+  auto na = a.net, nb = b.net;
+  EXPECT_TRUE(torch::equal(PredictProbabilities(na, s.val), PredictProbabilities(nb, s.val)));
+}
+
+TEST(Trainer, ResumesAfterAnInterruptionAsIfUninterrupted) {
+  ScratchDir dir("ckpt");
+  const auto c = Compact("face,imu");
+  const Split s = MakeSplit(c);
+  TrainOptions o;
+  o.epochs = 4;
+  o.patience = 100;
+  const TrainResult full = Train(c, o, s.train, s.val, Data().normalization);
+  o.epochs = 2;  // "interrupted" after two epochs
+  Train(c, o, s.train, s.val, Data().normalization, dir / "run");
+  EXPECT_TRUE(std::filesystem::exists(dir / "run.model.pt"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "run.model.pt.partial"));
+  o.epochs = 4;
+  const TrainResult resumed = Train(c, o, s.train, s.val, Data().normalization, dir / "run");
+  EXPECT_TRUE(resumed.resumed);
+  ASSERT_EQ(resumed.log.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) EXPECT_NEAR(resumed.log[i].loss, full.log[i].loss, 1e-6) << i;
+}
+
+TEST(Trainer, LossFallsAndMetricsAreComputed) {
+  const auto c = Compact("imu");
+  const Split s = MakeSplit(c);
+  TrainOptions o;
+  o.epochs = 20;
+  o.batch_size = 8;
+  o.learning_rate = 3e-3;
+  o.patience = 100;
+  const TrainResult r = Train(c, o, s.train, s.val, Data().normalization);
+  EXPECT_LT(r.log.back().loss, r.log.front().loss - 0.1);
+  auto net = r.net;
+  const auto p = PredictProbabilities(net, s.train).argmax(1);
+  std::vector<int> truth, pred;
+  for (int64_t i = 0; i < s.train.size(); ++i) {
+    truth.push_back(static_cast<int>(s.train.data.labels[i].item<int64_t>()));
+    pred.push_back(static_cast<int>(p[i].item<int64_t>()));
+  }
+  const Metrics m = Evaluate(truth, pred, Data().classes);
+  EXPECT_GT(m.top1, 1.0 / 9.0);  // it fits its training data better than chance
+}
+
+TEST(Trainer, FoldsAreStratified) {
+  std::vector<int> labels;
+  for (int i = 0; i < 90; ++i) labels.push_back(i % 9);
+  const auto f = StratifiedFolds(labels, 10, 1);
+  std::vector<std::vector<int>> count(10, std::vector<int>(9, 0));
+  for (size_t i = 0; i < labels.size(); ++i) ++count[f[i]][labels[i]];
+  for (int k = 0; k < 10; ++k)
+    for (int c = 0; c < 9; ++c) EXPECT_EQ(count[k][c], 1);
+}
+
+TEST(Trainer, MissingModalityIsAClearError) {
+  const auto c = Compact("depth");  // the fixture has no depth
+  EXPECT_THROW(LoadTensors(Data(), {0, 1}, c), InputError);
+}
+
+}  // namespace
+}  // namespace reachcast::train
