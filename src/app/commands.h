@@ -14,5 +14,6 @@ void AddOnsetsCommand(CLI::App& app);
 void AddAnalyzeCommand(CLI::App& app);
 void AddImportCommand(CLI::App& app);
 void AddModelCommand(CLI::App& app);
+void AddTrainCommand(CLI::App& app);
 
 }  // namespace reachcast::app

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddAnalyzeCommand(app);
   reachcast::app::AddImportCommand(app);
   reachcast::app::AddModelCommand(app);
+  reachcast::app::AddTrainCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -7,7 +7,10 @@
 #include "reachcast/dataset/extract.h"
 #include "reachcast/sim/simulator.h"
 #include "reachcast/train/metrics.h"
+#include "reachcast/train/run.h"
 #include "reachcast/train/trainer.h"
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include "test_util.h"
 
 namespace reachcast::train {
@@ -105,6 +108,30 @@ TEST(Trainer, LossFallsAndMetricsAreComputed) {
   }
   const Metrics m = Evaluate(truth, pred, Data().classes);
   EXPECT_GT(m.top1, 1.0 / 9.0);  // it fits its training data better than chance
+}
+
+TEST(Protocol, CrossValidationThenTestWritesTheRun) {
+  ScratchDir dir("run");
+  RunOptions o;
+  o.dataset = Data().dir;
+  o.modalities = "imu";
+  o.folds = 2;
+  o.train.epochs = 2;
+  const RunSummary s = RunProtocol(o, dir / "run");
+  EXPECT_EQ(s.folds.size(), 2u);
+  EXPECT_GT(s.test.n, 0);
+  EXPECT_NEAR(s.test.ovr_accuracy, 1.0 - 2.0 * (1.0 - s.test.top1) / 9.0, 1e-12);
+  for (const char* f : {"metrics.json", "predictions.csv", "cv_folds.csv", "model.pt", "run.json"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir / (std::string("run/") + f))) << f;
+  }
+  nlohmann::json j;
+  std::ifstream(dir / "run/metrics.json") >> j;
+  EXPECT_EQ(j["test"]["n"].get<int>(), s.test.n);
+  EXPECT_TRUE(j["test"].contains("ovr_accuracy_paper"));
+  std::ifstream p(dir / "run/predictions.csv");
+  std::string header;
+  std::getline(p, header);
+  EXPECT_EQ(header, "motion_id,participant,true,predicted,p_TL,p_TC,p_TR,p_CL,p_C,p_CR,p_BL,p_BC,p_BR");
 }
 
 TEST(Trainer, FoldsAreStratified) {

@@ -1,0 +1,34 @@
+// The paper's evaluation protocol on a dataset: 10-fold cross-validation on the training
+// split, then a model fit on the whole training split and tested on the held-out test split.
+// Writes RUN/metrics.json, RUN/predictions.csv, RUN/cv_folds.csv, RUN/model.pt, RUN/run.json.
+#pragma once
+
+#include <functional>
+#include <string>
+
+#include "reachcast/model/config.h"
+#include "reachcast/train/metrics.h"
+#include "reachcast/train/trainer.h"
+
+namespace reachcast::train {
+
+struct RunOptions {
+  std::string dataset;
+  std::string preset = "compact";
+  std::string modalities = "face,imu,depth";
+  int folds = 10;  // 0 or 1: no cross-validation
+  TrainOptions train;
+};
+
+struct RunSummary {
+  std::vector<Metrics> folds;
+  Metrics test;
+  MeanSd cv_top1, cv_ovr, cv_macro_f1, cv_macro_precision, cv_macro_recall;
+  double seconds = 0;
+  std::string Report() const;
+};
+
+using LogFn = std::function<void(const std::string&)>;
+RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log = {});
+
+}  // namespace reachcast::train

@@ -1,0 +1,171 @@
+#include "reachcast/train/run.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "reachcast/core/error.h"
+#include "reachcast/io/annotations.h"
+
+namespace fs = std::filesystem;
+
+namespace reachcast::train {
+namespace {
+
+std::vector<int> Labels(const dataset::DatasetInfo& info, const std::vector<size_t>& idx) {
+  std::vector<int> l;
+  for (size_t i : idx) l.push_back(info.motions[i].label);
+  return l;
+}
+
+// Fits on `fit` with a stratified inner validation part for early stopping.
+TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& c, const TrainOptions& o,
+                const std::vector<size_t>& fit, const std::string& checkpoint, const LogFn& log, const std::string& tag) {
+  const int k = std::max(2, static_cast<int>(std::lround(1.0 / o.val_fraction)));
+  const std::vector<int> inner = StratifiedFolds(Labels(info, fit), k, o.seed + 7);
+  std::vector<size_t> tr, va;
+  for (size_t i = 0; i < fit.size(); ++i) (inner[i] == 0 ? va : tr).push_back(fit[i]);
+  const TensorSet train = LoadTensors(info, tr, c), val = LoadTensors(info, va, c);
+  return Train(c, o, train, val, info.normalization, checkpoint, [&](const EpochLog& e) {
+    if (!log) return;
+    char b[160];
+    std::snprintf(b, sizeof(b), "%s epoch %d: loss %.4f, validation macro-F1 %.3f, %.1f s", tag.c_str(), e.epoch, e.loss,
+                  e.val_macro_f1, e.seconds);
+    log(b);
+  });
+}
+
+Metrics Test(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainResult& r,
+             const std::vector<size_t>& idx, torch::Tensor* probs) {
+  const TensorSet s = LoadTensors(info, idx, c);
+  *probs = PredictProbabilities(r.net, s);
+  const auto pred = probs->argmax(1);
+  std::vector<int> truth = Labels(info, idx), p;
+  for (int64_t i = 0; i < s.size(); ++i) p.push_back(static_cast<int>(pred[i].item<int64_t>()));
+  return Evaluate(truth, p, info.classes);
+}
+
+}  // namespace
+
+std::string RunSummary::Report() const {
+  std::ostringstream s;
+  char b[256];
+  if (!folds.empty()) {
+    std::snprintf(b, sizeof(b),
+                  "cross-validation (%zu folds): top-1 %.3f +- %.3f, one-vs-rest (paper's) %.3f +- %.3f, macro-F1 %.3f +- "
+                  "%.3f, precision %.3f, recall %.3f\n",
+                  folds.size(), cv_top1.mean, cv_top1.sd, cv_ovr.mean, cv_ovr.sd, cv_macro_f1.mean, cv_macro_f1.sd,
+                  cv_macro_precision.mean, cv_macro_recall.mean);
+    s << b;
+  }
+  std::snprintf(b, sizeof(b),
+                "test split (%d motions): top-1 %.3f, one-vs-rest (paper's) %.3f, macro-F1 %.3f, precision %.3f, recall "
+                "%.3f",
+                test.n, test.top1, test.ovr_accuracy, test.macro_f1, test.macro_precision, test.macro_recall);
+  s << b;
+  if (test.column_accuracy >= 0) {
+    std::snprintf(b, sizeof(b), ", column %.3f, row %.3f", test.column_accuracy, test.row_accuracy);
+    s << b;
+  }
+  return s.str();
+}
+
+RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!model::ModelConfig::IsPreset(o.preset)) throw InputError("train", "--preset", o.preset, "expected paper or compact");
+  model::ModelConfig c = model::ModelConfig::Preset(o.preset);
+  std::string err;
+  if (!c.SetModalities(o.modalities, &err)) throw InputError("train", "--modalities", o.modalities, err);
+  if (o.folds < 0 || o.folds == 1 || o.folds > 50) throw InputError("train", "--folds", std::to_string(o.folds), "0 or 2..50");
+  const dataset::DatasetInfo info = dataset::LoadDatasetInfo(o.dataset);
+  c.num_classes = static_cast<int>(info.classes.size());
+  c.face_in = info.face_size;
+  c.imu_in = info.imu_size;
+  c.depth_width = info.depth_width;
+  c.depth_height = info.depth_height;
+  if (!c.IsValid(&err)) throw InputError("train", "model", "", err);
+  std::vector<size_t> train_idx, test_idx;
+  for (size_t i = 0; i < info.motions.size(); ++i) (info.motions[i].split == "test" ? test_idx : train_idx).push_back(i);
+  if (test_idx.empty()) throw InputError(o.dataset, "split", "", "the dataset has no test motions");
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) throw InputError(out, "", "", "cannot create the run folder: " + ec.message());
+
+  RunSummary s;
+  std::ostringstream cv;
+  cv << "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
+  if (o.folds >= 2) {
+    const std::vector<int> fold = StratifiedFolds(Labels(info, train_idx), o.folds, o.train.seed);
+    std::vector<double> t1, ovr, f1, pr, rc;
+    for (int f = 0; f < o.folds; ++f) {
+      std::vector<size_t> fit, held;
+      for (size_t i = 0; i < train_idx.size(); ++i) (fold[i] == f ? held : fit).push_back(train_idx[i]);
+      if (held.empty()) continue;
+      TrainResult r = Fit(info, c, o.train, fit, (fs::path(out) / ("fold" + std::to_string(f + 1))).string(), log,
+                          "fold " + std::to_string(f + 1) + "/" + std::to_string(o.folds));
+      torch::Tensor probs;
+      const Metrics m = Test(info, c, r, held, &probs);
+      s.folds.push_back(m);
+      t1.push_back(m.top1);
+      ovr.push_back(m.ovr_accuracy);
+      f1.push_back(m.macro_f1);
+      pr.push_back(m.macro_precision);
+      rc.push_back(m.macro_recall);
+      cv << f + 1 << ',' << m.n << ',' << m.top1 << ',' << m.ovr_accuracy << ',' << m.macro_precision << ','
+         << m.macro_recall << ',' << m.macro_f1 << '\n';
+      if (log) log("fold " + std::to_string(f + 1) + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
+    }
+    s.cv_top1 = Summarize(t1);
+    s.cv_ovr = Summarize(ovr);
+    s.cv_macro_f1 = Summarize(f1);
+    s.cv_macro_precision = Summarize(pr);
+    s.cv_macro_recall = Summarize(rc);
+  }
+  WriteFileAtomic((fs::path(out) / "cv_folds.csv").string(), cv.str());
+
+  TrainResult final_fit = Fit(info, c, o.train, train_idx, (fs::path(out) / "final").string(), log, "final");
+  torch::Tensor probs;
+  s.test = Test(info, c, final_fit, test_idx, &probs);
+  {
+    const std::string tmp = (fs::path(out) / "model.pt.partial").string();
+    torch::save(final_fit.net, tmp);
+    fs::rename(tmp, fs::path(out) / "model.pt");
+  }
+  std::ostringstream pcsv;
+  pcsv << "motion_id,participant,true,predicted";
+  for (const auto& n : info.classes) pcsv << ",p_" << n;
+  pcsv << '\n';
+  const auto pred = probs.argmax(1);
+  for (size_t i = 0; i < test_idx.size(); ++i) {
+    const auto& m = info.motions[test_idx[i]];
+    pcsv << m.id << ',' << m.participant << ',' << info.classes[m.label] << ','
+         << info.classes[pred[static_cast<int64_t>(i)].item<int64_t>()];
+    for (int k = 0; k < c.num_classes; ++k) pcsv << ',' << probs[static_cast<int64_t>(i)][k].item<float>();
+    pcsv << '\n';
+  }
+  WriteFileAtomic((fs::path(out) / "predictions.csv").string(), pcsv.str());
+  nlohmann::ordered_json j;
+  j["protocol"] = "paper: stratified random test split of the dataset; " + std::to_string(o.folds) +
+                  "-fold cross-validation on the training split";
+  j["dataset"] = o.dataset;
+  j["model"] = nlohmann::json::parse(c.ToJson());
+  j["seed"] = o.train.seed;
+  j["test"] = nlohmann::json::parse(s.test.ToJson());
+  j["cv"] = {{"folds", s.folds.size()},
+             {"top1", {s.cv_top1.mean, s.cv_top1.sd}},
+             {"ovr_accuracy_paper", {s.cv_ovr.mean, s.cv_ovr.sd}},
+             {"macro_f1", {s.cv_macro_f1.mean, s.cv_macro_f1.sd}},
+             {"macro_precision", {s.cv_macro_precision.mean, s.cv_macro_precision.sd}},
+             {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
+  WriteFileAtomic((fs::path(out) / "metrics.json").string(), j.dump(2) + "\n");
+  nlohmann::ordered_json run = {{"model", nlohmann::json::parse(c.ToJson())}, {"classes", info.classes},
+                                {"best_epoch", final_fit.best_epoch}, {"weights", "model.pt"}};
+  WriteFileAtomic((fs::path(out) / "run.json").string(), run.dump(2) + "\n");
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return s;
+}
+
+}  // namespace reachcast::train
