@@ -16,6 +16,8 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--out", *out, "run folder")->required();
   cmd->add_option("--preset", o->preset, "paper or compact")->capture_default_str();
   cmd->add_option("--modalities", o->modalities, "face,imu,depth or a subset (a unimodal baseline)")->capture_default_str();
+  cmd->add_option("--protocol", o->protocol, "paper (test split + k-fold CV) or lopo (leave one participant out)")
+      ->capture_default_str();
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split (0: none)")->capture_default_str();
   cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
   cmd->add_option("--batch-size", o->train.batch_size, "motions per step")->capture_default_str();
@@ -26,8 +28,8 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
   cmd->callback([o, out] {
     const auto s = train::RunProtocol(*o, *out, [](const std::string& line) { spdlog::info("{}", line); });
-    std::printf("%s\nwrote %s/metrics.json, predictions.csv, cv_folds.csv, model.pt (%.0f s)\n", s.Report().c_str(),
-                out->c_str(), s.seconds);
+    std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), out->c_str(),
+                s.protocol == "lopo" ? "lopo.csv" : "predictions.csv, cv_folds.csv, model.pt", s.seconds);
   });
 }
 

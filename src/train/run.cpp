@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -53,6 +54,19 @@ Metrics Test(const dataset::DatasetInfo& info, const model::ModelConfig& c, Trai
 std::string RunSummary::Report() const {
   std::ostringstream s;
   char b[256];
+  if (protocol == "lopo") {
+    for (size_t i = 0; i < folds.size(); ++i) {
+      std::snprintf(b, sizeof(b), "participant %d left out (%d motions): top-1 %.3f, one-vs-rest %.3f, macro-F1 %.3f\n",
+                    fold_participants[i], folds[i].n, folds[i].top1, folds[i].ovr_accuracy, folds[i].macro_f1);
+      s << b;
+    }
+    std::snprintf(b, sizeof(b),
+                  "leave-one-participant-out (%zu participants): top-1 %.3f +- %.3f, one-vs-rest (paper's) %.3f +- %.3f, "
+                  "macro-F1 %.3f +- %.3f",
+                  folds.size(), cv_top1.mean, cv_top1.sd, cv_ovr.mean, cv_ovr.sd, cv_macro_f1.mean, cv_macro_f1.sd);
+    s << b;
+    return s.str();
+  }
   if (!folds.empty()) {
     std::snprintf(b, sizeof(b),
                   "cross-validation (%zu folds): top-1 %.3f +- %.3f, one-vs-rest (paper's) %.3f +- %.3f, macro-F1 %.3f +- "
@@ -89,14 +103,65 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   if (!c.IsValid(&err)) throw InputError("train", "model", "", err);
   std::vector<size_t> train_idx, test_idx;
   for (size_t i = 0; i < info.motions.size(); ++i) (info.motions[i].split == "test" ? test_idx : train_idx).push_back(i);
-  if (test_idx.empty()) throw InputError(o.dataset, "split", "", "the dataset has no test motions");
+  if (test_idx.empty() && o.protocol == "paper") throw InputError(o.dataset, "split", "", "the dataset has no test motions");
   std::error_code ec;
   fs::create_directories(out, ec);
   if (ec) throw InputError(out, "", "", "cannot create the run folder: " + ec.message());
 
   RunSummary s;
+  s.protocol = o.protocol;
   std::ostringstream cv;
   cv << "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
+  if (o.protocol == "lopo") {
+    std::map<int, std::vector<size_t>> by_participant;
+    for (size_t i = 0; i < info.motions.size(); ++i) by_participant[info.motions[i].participant].push_back(i);
+    if (by_participant.size() < 2) throw InputError(o.dataset, "participants", "1", "leave-one-out needs two or more");
+    std::vector<double> t1, ovr, f1, pr, rc;
+    std::ostringstream lp;
+    lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
+    for (const auto& [pid, held] : by_participant) {
+      std::vector<size_t> fit;
+      for (size_t i = 0; i < info.motions.size(); ++i) {
+        if (info.motions[i].participant != pid) fit.push_back(i);
+      }
+      TrainResult r = Fit(info, c, o.train, fit, (fs::path(out) / ("lopo_p" + std::to_string(pid))).string(), log,
+                          "participant " + std::to_string(pid) + " out");
+      torch::Tensor probs;
+      const Metrics m = Test(info, c, r, held, &probs);
+      s.folds.push_back(m);
+      s.fold_participants.push_back(pid);
+      t1.push_back(m.top1);
+      ovr.push_back(m.ovr_accuracy);
+      f1.push_back(m.macro_f1);
+      pr.push_back(m.macro_precision);
+      rc.push_back(m.macro_recall);
+      lp << pid << ',' << m.n << ',' << m.top1 << ',' << m.ovr_accuracy << ',' << m.macro_precision << ','
+         << m.macro_recall << ',' << m.macro_f1 << '\n';
+    }
+    s.cv_top1 = Summarize(t1);
+    s.cv_ovr = Summarize(ovr);
+    s.cv_macro_f1 = Summarize(f1);
+    s.cv_macro_precision = Summarize(pr);
+    s.cv_macro_recall = Summarize(rc);
+    WriteFileAtomic((fs::path(out) / "lopo.csv").string(), lp.str());
+    nlohmann::ordered_json j;
+    j["protocol"] = "leave one participant out";
+    j["dataset"] = o.dataset;
+    j["model"] = nlohmann::json::parse(c.ToJson());
+    j["participants"] = nlohmann::json::array();
+    for (size_t i = 0; i < s.folds.size(); ++i) {
+      j["participants"].push_back({{"participant", s.fold_participants[i]}, {"metrics", nlohmann::json::parse(s.folds[i].ToJson())}});
+    }
+    j["mean_sd"] = {{"top1", {s.cv_top1.mean, s.cv_top1.sd}},
+                    {"ovr_accuracy_paper", {s.cv_ovr.mean, s.cv_ovr.sd}},
+                    {"macro_f1", {s.cv_macro_f1.mean, s.cv_macro_f1.sd}},
+                    {"macro_precision", {s.cv_macro_precision.mean, s.cv_macro_precision.sd}},
+                    {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
+    WriteFileAtomic((fs::path(out) / "metrics.json").string(), j.dump(2) + "\n");
+    s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return s;
+  }
+  if (o.protocol != "paper") throw InputError("train", "--protocol", o.protocol, "expected paper or lopo");
   if (o.folds >= 2) {
     const std::vector<int> fold = StratifiedFolds(Labels(info, train_idx), o.folds, o.train.seed);
     std::vector<double> t1, ovr, f1, pr, rc;

@@ -134,6 +134,22 @@ TEST(Protocol, CrossValidationThenTestWritesTheRun) {
   EXPECT_EQ(header, "motion_id,participant,true,predicted,p_TL,p_TC,p_TR,p_CL,p_C,p_CR,p_BL,p_BC,p_BR");
 }
 
+TEST(Protocol, LeaveOneParticipantOut) {
+  ScratchDir dir("lopo");
+  RunOptions o;
+  o.dataset = Data().dir;
+  o.modalities = "imu";
+  o.protocol = "lopo";
+  o.train.epochs = 2;
+  const RunSummary s = RunProtocol(o, dir / "run");
+  ASSERT_EQ(s.folds.size(), 2u);  // the fixture's two participants
+  EXPECT_EQ(s.fold_participants, (std::vector<int>{1, 2}));
+  EXPECT_EQ(s.folds[0].n + s.folds[1].n, static_cast<int>(Data().motions.size()));
+  EXPECT_TRUE(std::filesystem::exists(dir / "run/lopo.csv"));
+  o.protocol = "bogus";
+  EXPECT_THROW(RunProtocol(o, dir / "run2"), InputError);
+}
+
 TEST(Trainer, FoldsAreStratified) {
   std::vector<int> labels;
   for (int i = 0; i < 90; ++i) labels.push_back(i % 9);

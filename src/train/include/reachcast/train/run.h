@@ -17,11 +17,16 @@ struct RunOptions {
   std::string preset = "compact";
   std::string modalities = "face,imu,depth";
   int folds = 10;  // 0 or 1: no cross-validation
+  // "paper": the random test split + k-fold CV on the rest; "lopo": leave one participant
+  // out (a robot meets users it was not trained on), every motion used.
+  std::string protocol = "paper";
   TrainOptions train;
 };
 
 struct RunSummary {
-  std::vector<Metrics> folds;
+  std::string protocol = "paper";
+  std::vector<Metrics> folds;  // paper: CV folds; lopo: one per participant
+  std::vector<int> fold_participants;  // lopo
   Metrics test;
   MeanSd cv_top1, cv_ovr, cv_macro_f1, cv_macro_precision, cv_macro_recall;
   double seconds = 0;
