@@ -148,6 +148,11 @@ void WritePng(const std::string& out, const std::string& name, const cv::Mat& m,
 
 }  // namespace
 
+void WriteConfusionFigure(const std::vector<std::string>& names, const std::vector<std::vector<int>>& counts,
+                          const std::vector<std::vector<double>>& pct, const std::string& path) {
+  if (!cv::imwrite(path, ConfusionFigure(names, counts, pct))) throw InputError(path, "", "", "cannot write PNG");
+}
+
 AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& out) {
   const std::string ann = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
   const std::vector<Annotation> rows = ReadAnnotations(ann);

@@ -75,6 +75,17 @@ TEST(Analysis, WritesTablesAndFiguresFromRecordings) {
   EXPECT_EQ(tk["pairs"].size(), 36u);
 }
 
+TEST(Analysis, ConfusionFigureIsWritten) {
+  ScratchDir dir("cm");
+  const std::vector<std::string> names = {"a", "b", "c"};
+  WriteConfusionFigure(names, {{3, 1, 0}, {0, 2, 0}, {1, 0, 4}}, {{75, 33.3, 0}, {0, 66.7, 0}, {25, 0, 100}}, dir / "cm.png");
+  const cv::Mat m = cv::imread(dir / "cm.png");
+  EXPECT_GT(m.cols, 3 * 64);
+  EXPECT_THROW(WriteConfusionFigure(names, {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}, {{100, 0, 0}, {0, 100, 0}, {0, 0, 100}},
+                                    "/nonexistent/dir/cm.png"),
+               InputError);
+}
+
 TEST(Analysis, ARegionWithoutMotionsIsAClearError) {
   std::vector<Annotation> rows(3);
   for (auto& a : rows) {

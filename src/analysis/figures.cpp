@@ -108,6 +108,31 @@ cv::Mat SadFigure(const cv::Mat& sad_mm, const std::string& title, double max_mm
   return out;
 }
 
+cv::Mat ConfusionFigure(const std::vector<std::string>& names, const std::vector<std::vector<int>>& counts,
+                        const std::vector<std::vector<double>>& pct) {
+  const int k = static_cast<int>(names.size()), cell = 64, left = 70, top = 70;
+  cv::Mat m(top + k * cell + 20, left + k * cell + 20, CV_8UC3, kWhite);
+  Text(m, "confusion: rows true, columns predicted; % of each predicted column", {10, 22}, 0.5);
+  for (int j = 0; j < k; ++j) Text(m, names[j], {left + j * cell + 18, top - 10}, 0.5);
+  for (int i = 0; i < k; ++i) {
+    Text(m, names[i], {12, top + i * cell + 38}, 0.5);
+    for (int j = 0; j < k; ++j) {
+      const double p = pct[i][j] / 100.0;
+      // White to deep blue with the share.
+      const cv::Scalar c(255 - 90 * p, 255 - 200 * p, 255 - 230 * p);
+      const cv::Point p0(left + j * cell, top + i * cell);
+      cv::rectangle(m, p0, p0 + cv::Point(cell - 2, cell - 2), c, cv::FILLED);
+      if (i == j) cv::rectangle(m, p0, p0 + cv::Point(cell - 2, cell - 2), kBlack, 1);
+      const cv::Scalar ink = p > 0.55 ? kWhite : kBlack;
+      Text(m, std::to_string(counts[i][j]), p0 + cv::Point(6, 24), 0.5, ink);
+      char b[16];
+      std::snprintf(b, sizeof(b), "%.0f%%", pct[i][j]);
+      Text(m, b, p0 + cv::Point(6, 48), 0.45, ink);
+    }
+  }
+  return m;
+}
+
 cv::Mat Montage(const std::vector<cv::Mat>& tiles, int cols) {
   if (tiles.empty()) return {};
   const int tw = tiles[0].cols, th = tiles[0].rows;

@@ -18,6 +18,9 @@ cv::Mat BoxPlotFigure(const std::vector<std::string>& names, const std::vector<s
 cv::Mat TukeyShelfFigure(const std::vector<std::string>& names, const stats::TukeyResult& t);
 // A SAD image (float, millimetres) as a colour map with a scale note.
 cv::Mat SadFigure(const cv::Mat& sad_mm, const std::string& title, double max_mm);
+// Confusion matrix heatmap (cell colour: % of the predicted column; text: count and %).
+cv::Mat ConfusionFigure(const std::vector<std::string>& names, const std::vector<std::vector<int>>& counts,
+                        const std::vector<std::vector<double>>& pct);
 // Tiles images into rows x cols with captions.
 cv::Mat Montage(const std::vector<cv::Mat>& tiles, int cols);
 

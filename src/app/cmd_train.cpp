@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "commands.h"
+#include "reachcast/analysis/analysis.h"
 #include "reachcast/train/run.h"
 
 namespace reachcast::app {
@@ -28,6 +29,11 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
   cmd->callback([o, out] {
     const auto s = train::RunProtocol(*o, *out, [](const std::string& line) { spdlog::info("{}", line); });
+    if (s.protocol == "paper") {
+      std::vector<std::string> names;
+      for (const auto& c : s.test.classes) names.push_back(c.name);
+      analysis::WriteConfusionFigure(names, s.test.confusion, s.test.precision_pct, *out + "/confusion.png");
+    }
     std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), out->c_str(),
                 s.protocol == "lopo" ? "lopo.csv" : "predictions.csv, cv_folds.csv, model.pt", s.seconds);
   });

@@ -38,6 +38,12 @@ struct AnalysisResult {
 // Statistics of annotated durations (no bags needed).
 AnalysisResult AnalyzeDurations(const std::vector<Annotation>& rows, double alpha = 0.05);
 
+// A confusion matrix as a PNG: rows true, columns predicted, each cell its count and the
+// percentage of its predicted column (the paper's view); a 3 x 3 shelf inset per predicted
+// class when there are nine classes. InputError when the file cannot be written.
+void WriteConfusionFigure(const std::vector<std::string>& names, const std::vector<std::vector<int>>& counts,
+                          const std::vector<std::vector<double>>& precision_pct, const std::string& path);
+
 // Everything, written into out_dir.
 AnalysisResult RunAnalysis(const AnalyzeOptions& options, const std::string& out_dir);
 
