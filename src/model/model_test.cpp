@@ -1,6 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <nlohmann/json.hpp>
+
 #include "reachcast/model/networks.h"
+#include "test_util.h"
 
 namespace reachcast::model {
 namespace {
@@ -49,6 +53,49 @@ TEST(Model, ConfigRoundTripsThroughJson) {
   ASSERT_TRUE(c.SetModalities("face,depth", &err));
   const ModelConfig back = ModelConfig::FromJson(c.ToJson());
   EXPECT_EQ(back.ToJson(), c.ToJson());
+}
+
+// The weights the C++ code saves load in Python's torch, and an independent Python
+// implementation of the same network gives the same logits.
+TEST(Model, PythonTorchReadsTheWeightsAndAgreesOnTheLogits) {
+  testing_util::ScratchDir dir("py");
+  torch::manual_seed(3);
+  ModelConfig c = ModelConfig::Preset("compact");
+  ReachNet net(c);
+  net->SetNormalization(std::vector<double>(10, 0.5), std::vector<double>(10, 2.0), {0.5, 0.5, 0.0}, {0.1, 0.1, 0.05},
+                        1.2, 0.4);
+  net->eval();
+  Batch b;
+  b.face = torch::rand({3, 7, c.face_in});
+  b.face[1][2].zero_();  // a frame without a face
+  b.imu = torch::randn({3, 50, c.imu_in});
+  b.depth = torch::rand({3, 7, c.depth_width * c.depth_height + 1}) * 3.0;
+  torch::Tensor logits;
+  {
+    torch::NoGradGuard g;
+    logits = net->forward(b);
+  }
+  torch::save(net, dir / "model.pt");
+  std::ofstream(dir / "config.json") << c.ToJson();
+  nlohmann::json shapes;
+  for (auto [name, t] : {std::pair<std::string, torch::Tensor>{"face", b.face}, {"imu", b.imu}, {"depth", b.depth}}) {
+    shapes[name] = t.sizes().vec();
+    auto ct = t.contiguous();
+    std::ofstream(dir / (name + ".f32"), std::ios::binary)
+        .write(reinterpret_cast<const char*>(ct.data_ptr<float>()), static_cast<std::streamsize>(ct.numel() * 4));
+  }
+  std::ofstream(dir / "shapes.json") << shapes.dump();
+  std::string out;
+  ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") +
+                                         " logits " + (dir / "config.json") + " " + (dir / "model.pt") + " " +
+                                         dir.path().string(),
+                                     &out),
+            0)
+      << out;
+  const auto ref = nlohmann::json::parse(out);
+  ASSERT_EQ(ref.size(), 3u);
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 9; ++k) EXPECT_NEAR(logits[i][k].item<float>(), ref[i][k].get<float>(), 1e-4) << i << "," << k;
 }
 
 }  // namespace

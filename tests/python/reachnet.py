@@ -1,0 +1,137 @@
+#!/usr/bin/python3
+"""Independent implementation of reachcast's ReachNet in Python torch (Debian's python3-torch).
+
+Loads the weights that reachcast's C++ code saved (torch::save writes a TorchScript archive
+that torch.jit.load reads: parameters and buffers) and runs the same forward pass:
+
+  reachnet.py logits CONFIG.json MODEL.pt INPUT_DIR   prints the logits as JSON
+
+INPUT_DIR holds face.f32 / imu.f32 / depth.f32 (float32, C order) and shapes.json.
+"""
+import json
+import os
+import sys
+
+import numpy as np
+import torch
+import torch.nn as nn
+
+
+class SequenceBranch(nn.Module):
+    def __init__(self, inp, hidden, heads):
+        super().__init__()
+        self.lstm = nn.LSTM(inp, hidden, batch_first=True, bidirectional=True)
+        self.attention = nn.MultiheadAttention(2 * hidden, heads)
+
+    def forward(self, x):
+        h, _ = self.lstm(x)
+        t = h.transpose(0, 1)
+        a, _ = self.attention(t, t, t)
+        return a.mean(0)
+
+
+class DepthBranch(nn.Module):
+    def __init__(self, c):
+        super().__init__()
+        self.c = c
+        c1, c2 = c["conv1"], c["conv2"]
+        self.conv1 = nn.Conv2d(1, c1[0], c1[1])
+        self.pool1 = nn.MaxPool2d((c1[2], c1[3]))
+        self.conv2 = nn.Conv2d(c1[0], c2[0], c2[1])
+        self.pool2 = nn.MaxPool2d((c2[2], c2[3]))
+        h, w = c["depth_height"] // c["depth_input_pool"], c["depth_width"] // c["depth_input_pool"]
+        h, w = (h - c1[1] + 1) // c1[2], (w - c1[1] + 1) // c1[3]
+        h, w = (h - c2[1] + 1) // c2[2], (w - c2[1] + 1) // c2[3]
+        self.fc = nn.Linear(c2[0] * h * w, c["depth_latent"])
+        self.lstm = nn.LSTM(c["depth_latent"] + 1, c["depth_lstm_hidden"], batch_first=True)
+
+    def forward(self, rows):
+        c = self.c
+        b, t = rows.shape[0], rows.shape[1]
+        hw = c["depth_width"] * c["depth_height"]
+        x = rows[:, :, :hw].reshape(b * t, 1, c["depth_height"], c["depth_width"])
+        if c["depth_input_pool"] > 1:
+            x = torch.nn.functional.avg_pool2d(x, c["depth_input_pool"])
+        x = self.pool1(torch.relu(self.conv1(x)))
+        x = self.pool2(torch.relu(self.conv2(x)))
+        latent = torch.relu(self.fc(x.flatten(1))).reshape(b, t, -1)
+        _, (h, _) = self.lstm(torch.cat([latent, rows[:, :, hw:]], 2))
+        return h.squeeze(0)
+
+
+class ReachNet(nn.Module):
+    def __init__(self, c):
+        super().__init__()
+        self.c = c
+        mods = c["modalities"].split(",")
+        self.use = mods
+        if "face" in mods:
+            self.face = SequenceBranch(c["face_in"], c["face_hidden"], c["face_heads"])
+        if "imu" in mods:
+            self.imu = SequenceBranch(c["imu_in"], c["imu_hidden"], c["imu_heads"])
+        if "depth" in mods:
+            self.depth = DepthBranch(c)
+        width = (2 * c["face_hidden"] if "face" in mods else 0) + (2 * c["imu_hidden"] if "imu" in mods else 0) + \
+                (c["depth_lstm_hidden"] if "depth" in mods else 0)
+        layers = []
+        for h, p in zip(c["classifier_hidden"], c["classifier_dropout"]):
+            layers += [nn.Linear(width, h), nn.ReLU(), nn.Dropout(p)]
+            width = h
+        layers.append(nn.Linear(width, c["num_classes"]))
+        self.classifier = nn.Sequential(*layers)
+        self.register_buffer("imu_mean", torch.zeros(c["imu_in"] - 1))
+        self.register_buffer("imu_sd", torch.ones(c["imu_in"] - 1))
+        self.register_buffer("face_mean", torch.zeros(3))
+        self.register_buffer("face_sd", torch.ones(3))
+        self.register_buffer("depth_stats", torch.tensor([0.0, 1.0]))
+
+    def forward(self, face, imu, depth):
+        parts = []
+        if "face" in self.use:
+            k = self.c["face_in"] - 1
+            xyz = face[:, :, :k]
+            present = (xyz.abs().sum(2, keepdim=True) > 0).float()
+            n = ((xyz.reshape(xyz.shape[0], xyz.shape[1], k // 3, 3) - self.face_mean) / self.face_sd).reshape(xyz.shape)
+            parts.append(self.face(torch.cat([n * present, face[:, :, k:]], 2)))
+        if "imu" in self.use:
+            k = self.c["imu_in"] - 1
+            parts.append(self.imu(torch.cat([(imu[:, :, :k] - self.imu_mean) / self.imu_sd, imu[:, :, k:]], 2)))
+        if "depth" in self.use:
+            hw = self.c["depth_width"] * self.c["depth_height"]
+            d = depth[:, :, :hw]
+            x = (d - self.depth_stats[0]) / self.depth_stats[1] * (d > 0).float()
+            parts.append(self.depth(torch.cat([x, depth[:, :, hw:]], 2)))
+        return self.classifier(torch.cat(parts, 1))
+
+
+def load(config_path, model_path):
+    c = json.load(open(config_path))
+    net = ReachNet(c)
+    saved = torch.jit.load(model_path)
+    state = {k: v for k, v in saved.named_parameters()}
+    state.update({k: v for k, v in saved.named_buffers()})
+    # The C++ Sequential names its children 0, 1, ... as Python does; Functional(relu) holds no weights.
+    missing = net.load_state_dict(state, strict=True)
+    net.eval()
+    return net
+
+
+def main():
+    _, cmd, config_path, model_path, inputs = sys.argv
+    assert cmd == "logits"
+    net = load(config_path, model_path)
+    shapes = json.load(open(os.path.join(inputs, "shapes.json")))
+    t = {}
+    for name in ("face", "imu", "depth"):
+        if name in shapes:
+            a = np.fromfile(os.path.join(inputs, name + ".f32"), dtype="<f4").reshape(shapes[name])
+            t[name] = torch.from_numpy(a)
+        else:
+            t[name] = None
+    with torch.no_grad():
+        out = net(t["face"], t["imu"], t["depth"])
+    json.dump(out.tolist(), sys.stdout)
+
+
+if __name__ == "__main__":
+    main()
