@@ -39,4 +39,27 @@ void AddTrainCommand(CLI::App& app) {
   });
 }
 
+void AddEvaluateCommand(CLI::App& app) {
+  auto run = std::make_shared<std::string>();
+  auto ds = std::make_shared<std::string>();
+  auto split = std::make_shared<std::string>("test");
+  auto out = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand("evaluate", "a trained run on a dataset's split: predictions.csv and metrics.json");
+  cmd->add_option("--run", *run, "run folder (reachcast train)")->required();
+  cmd->add_option("--dataset", *ds, "dataset (default: the one the run was trained on)");
+  cmd->add_option("--split", *split, "test, train or all")->capture_default_str();
+  cmd->add_option("--out", *out, "output folder (default: RUN/eval_SPLIT)");
+  cmd->callback([run, ds, split, out] {
+    const std::string dir = out->empty() ? *run + "/eval_" + *split : *out;
+    const auto m = train::EvaluateRun(*run, *ds, *split, dir);
+    std::printf("%d motions: top-1 %.3f, one-vs-rest (paper's) %.3f, macro-F1 %.3f, precision %.3f, recall %.3f\n", m.n,
+                m.top1, m.ovr_accuracy, m.macro_f1, m.macro_precision, m.macro_recall);
+    if (m.column_accuracy >= 0) std::printf("column %.3f, row %.3f\n", m.column_accuracy, m.row_accuracy);
+    std::vector<std::string> names;
+    for (const auto& c : m.classes) names.push_back(c.name);
+    analysis::WriteConfusionFigure(names, m.confusion, m.precision_pct, dir + "/confusion.png");
+    std::printf("wrote %s/predictions.csv, metrics.json, confusion.png\n", dir.c_str());
+  });
+}
+
 }  // namespace reachcast::app

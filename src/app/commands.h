@@ -15,5 +15,6 @@ void AddAnalyzeCommand(CLI::App& app);
 void AddImportCommand(CLI::App& app);
 void AddModelCommand(CLI::App& app);
 void AddTrainCommand(CLI::App& app);
+void AddEvaluateCommand(CLI::App& app);
 
 }  // namespace reachcast::app

@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddImportCommand(app);
   reachcast::app::AddModelCommand(app);
   reachcast::app::AddTrainCommand(app);
+  reachcast::app::AddEvaluateCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

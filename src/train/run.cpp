@@ -49,7 +49,74 @@ Metrics Test(const dataset::DatasetInfo& info, const model::ModelConfig& c, Trai
   return Evaluate(truth, p, info.classes);
 }
 
+void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs,
+                      const std::string& path) {
+  std::ostringstream pcsv;
+  pcsv << "motion_id,participant,true,predicted";
+  for (const auto& n : info.classes) pcsv << ",p_" << n;
+  pcsv << '\n';
+  const auto pred = probs.argmax(1);
+  for (size_t i = 0; i < idx.size(); ++i) {
+    const auto& m = info.motions[idx[i]];
+    pcsv << m.id << ',' << m.participant << ',' << info.classes[m.label] << ','
+         << info.classes[pred[static_cast<int64_t>(i)].item<int64_t>()];
+    for (int64_t k = 0; k < probs.size(1); ++k) pcsv << ',' << probs[static_cast<int64_t>(i)][k].item<float>();
+    pcsv << '\n';
+  }
+  WriteFileAtomic(path, pcsv.str());
+}
+
 }  // namespace
+
+Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, const std::string& split,
+                    const std::string& out) {
+  const std::string rj = (fs::path(run) / "run.json").string();
+  std::ifstream in(rj);
+  if (!in) throw InputError(rj, "", "", "not a run folder (no run.json; `reachcast train` writes one)");
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(rj, "", "", std::string("not valid JSON: ") + e.what());
+  }
+  const model::ModelConfig c = model::ModelConfig::FromJson(j.at("model").dump());
+  const std::string ds = dataset_dir.empty() ? j.value("dataset", "") : dataset_dir;
+  const dataset::DatasetInfo info = dataset::LoadDatasetInfo(ds);
+  if (info.classes != j.at("classes").get<std::vector<std::string>>()) {
+    throw InputError(ds + "/dataset.json", "classes", "", "differ from the classes the model was trained on");
+  }
+  if (info.face_size != c.face_in || info.imu_size != c.imu_in || info.depth_width != c.depth_width ||
+      info.depth_height != c.depth_height) {
+    throw InputError(ds + "/dataset.json", "feature_sizes", "", "differ from the model's inputs");
+  }
+  if (split != "test" && split != "train" && split != "all") {
+    throw InputError("evaluate", "--split", split, "expected test, train or all");
+  }
+  std::vector<size_t> idx;
+  for (size_t i = 0; i < info.motions.size(); ++i) {
+    if (split == "all" || info.motions[i].split == split) idx.push_back(i);
+  }
+  if (idx.empty()) throw InputError(ds, "split", split, "no motions in this split");
+  TrainResult r;
+  r.net = model::ReachNet(c);
+  try {
+    torch::load(r.net, (fs::path(run) / "model.pt").string());
+  } catch (const c10::Error& e) {
+    throw InputError((fs::path(run) / "model.pt").string(), "", "", std::string("cannot load the model: ") + e.what_without_backtrace());
+  }
+  torch::Tensor probs;
+  const Metrics m = Test(info, c, r, idx, &probs);
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  WritePredictions(info, idx, probs, (fs::path(out) / "predictions.csv").string());
+  nlohmann::ordered_json mj;
+  mj["run"] = run;
+  mj["dataset"] = ds;
+  mj["split"] = split;
+  mj["metrics"] = nlohmann::json::parse(m.ToJson());
+  WriteFileAtomic((fs::path(out) / "metrics.json").string(), mj.dump(2) + "\n");
+  return m;
+}
 
 std::string RunSummary::Report() const {
   std::ostringstream s;
@@ -199,19 +266,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
     torch::save(final_fit.net, tmp);
     fs::rename(tmp, fs::path(out) / "model.pt");
   }
-  std::ostringstream pcsv;
-  pcsv << "motion_id,participant,true,predicted";
-  for (const auto& n : info.classes) pcsv << ",p_" << n;
-  pcsv << '\n';
-  const auto pred = probs.argmax(1);
-  for (size_t i = 0; i < test_idx.size(); ++i) {
-    const auto& m = info.motions[test_idx[i]];
-    pcsv << m.id << ',' << m.participant << ',' << info.classes[m.label] << ','
-         << info.classes[pred[static_cast<int64_t>(i)].item<int64_t>()];
-    for (int k = 0; k < c.num_classes; ++k) pcsv << ',' << probs[static_cast<int64_t>(i)][k].item<float>();
-    pcsv << '\n';
-  }
-  WriteFileAtomic((fs::path(out) / "predictions.csv").string(), pcsv.str());
+  WritePredictions(info, test_idx, probs, (fs::path(out) / "predictions.csv").string());
   nlohmann::ordered_json j;
   j["protocol"] = "paper: stratified random test split of the dataset; " + std::to_string(o.folds) +
                   "-fold cross-validation on the training split";
@@ -227,6 +282,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
              {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
   WriteFileAtomic((fs::path(out) / "metrics.json").string(), j.dump(2) + "\n");
   nlohmann::ordered_json run = {{"model", nlohmann::json::parse(c.ToJson())}, {"classes", info.classes},
+                                {"dataset", o.dataset},
                                 {"best_epoch", final_fit.best_epoch}, {"weights", "model.pt"}};
   WriteFileAtomic((fs::path(out) / "run.json").string(), run.dump(2) + "\n");
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

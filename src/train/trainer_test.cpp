@@ -132,6 +132,12 @@ TEST(Protocol, CrossValidationThenTestWritesTheRun) {
   std::string header;
   std::getline(p, header);
   EXPECT_EQ(header, "motion_id,participant,true,predicted,p_TL,p_TC,p_TR,p_CL,p_C,p_CR,p_BL,p_BC,p_BR");
+  // The saved run evaluates to the same test metrics.
+  const Metrics again = EvaluateRun(dir / "run", "", "test", dir / "eval");
+  EXPECT_EQ(again.confusion, s.test.confusion);
+  EXPECT_DOUBLE_EQ(again.macro_f1, s.test.macro_f1);
+  EXPECT_EQ(testing_util::ReadFileBytes(dir / "eval/predictions.csv"), testing_util::ReadFileBytes(dir / "run/predictions.csv"));
+  EXPECT_THROW(EvaluateRun(dir / "nothing", "", "test", dir / "e2"), InputError);
 }
 
 TEST(Protocol, LeaveOneParticipantOut) {

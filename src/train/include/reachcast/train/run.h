@@ -36,4 +36,8 @@ struct RunSummary {
 using LogFn = std::function<void(const std::string&)>;
 RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log = {});
 
+// Loads RUN/run.json + RUN/model.pt and evaluates the motions of a dataset's split ("test",
+// "train" or "all"); writes OUT/predictions.csv and OUT/metrics.json.
+Metrics EvaluateRun(const std::string& run, const std::string& dataset, const std::string& split, const std::string& out);
+
 }  // namespace reachcast::train
