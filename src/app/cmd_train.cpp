@@ -1,10 +1,13 @@
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
+#include <sstream>
 
 #include "commands.h"
 #include "reachcast/analysis/analysis.h"
+#include "reachcast/io/annotations.h"
 #include "reachcast/train/run.h"
 
 namespace reachcast::app {
@@ -59,6 +62,57 @@ void AddEvaluateCommand(CLI::App& app) {
     for (const auto& c : m.classes) names.push_back(c.name);
     analysis::WriteConfusionFigure(names, m.confusion, m.precision_pct, dir + "/confusion.png");
     std::printf("wrote %s/predictions.csv, metrics.json, confusion.png\n", dir.c_str());
+  });
+}
+
+}  // namespace reachcast::app
+
+namespace reachcast::app {
+
+void AddCompareCommand(CLI::App& app) {
+  auto o = std::make_shared<train::RunOptions>();
+  auto out = std::make_shared<std::string>();
+  auto models = std::make_shared<std::string>("face;imu;depth;face,imu,depth");
+  o->folds = 10;
+  CLI::App* cmd = app.add_subcommand("compare", "the paper's comparison: unimodal baselines and the fusion model, same protocol");
+  cmd->add_option("--dataset", o->dataset, "dataset folder")->required();
+  cmd->add_option("--out", *out, "output folder (one run folder per model + comparison.csv)")->required();
+  cmd->add_option("--models", *models, "modality sets separated by ';'")->capture_default_str();
+  cmd->add_option("--preset", o->preset, "paper or compact")->capture_default_str();
+  cmd->add_option("--folds", o->folds, "cross-validation folds on the training split")->capture_default_str();
+  cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
+  cmd->add_option("--seed", o->train.seed, "seed")->capture_default_str();
+  cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
+  cmd->callback([o, out, models] {
+    std::ostringstream csv;
+    csv << "model,cv_top1,cv_top1_sd,cv_ovr_accuracy,cv_macro_f1,cv_macro_f1_sd,cv_macro_precision,cv_macro_recall,"
+           "test_top1,test_ovr_accuracy,test_macro_f1,test_macro_precision,test_macro_recall,test_column_accuracy\n";
+    std::vector<std::pair<std::string, train::RunSummary>> rows;
+    std::stringstream list(*models);
+    std::string m;
+    while (std::getline(list, m, ';')) {
+      train::RunOptions r = *o;
+      r.modalities = m;
+      std::string name = m;
+      std::replace(name.begin(), name.end(), ',', '+');
+      spdlog::info("model {}", name);
+      const auto s = train::RunProtocol(r, *out + "/" + name, [](const std::string& line) { spdlog::debug("{}", line); });
+      rows.emplace_back(name, s);
+      csv << name << ',' << s.cv_top1.mean << ',' << s.cv_top1.sd << ',' << s.cv_ovr.mean << ',' << s.cv_macro_f1.mean
+          << ',' << s.cv_macro_f1.sd << ',' << s.cv_macro_precision.mean << ',' << s.cv_macro_recall.mean << ','
+          << s.test.top1 << ',' << s.test.ovr_accuracy << ',' << s.test.macro_f1 << ',' << s.test.macro_precision << ','
+          << s.test.macro_recall << ',' << s.test.column_accuracy << '\n';
+    }
+    WriteFileAtomic(*out + "/comparison.csv", csv.str());
+    std::printf("%-16s | %-21s %-9s %-9s | %-6s %-9s %-6s %-6s\n", "model", "CV top-1", "CV OvR", "CV F1", "test", "test OvR",
+                "F1", "column");
+    for (const auto& [name, s] : rows) {
+      std::printf("%-16s | %.3f +- %.3f        %.3f     %.3f     | %.3f  %.3f     %.3f  %.3f\n", name.c_str(),
+                  s.cv_top1.mean, s.cv_top1.sd, s.cv_ovr.mean, s.cv_macro_f1.mean, s.test.top1, s.test.ovr_accuracy,
+                  s.test.macro_f1, s.test.column_accuracy);
+    }
+    std::printf("(top-1 is ordinary accuracy; OvR is the paper's one-vs-rest average = 1 - 2 (1 - top-1) / K)\n");
+    std::printf("wrote %s/comparison.csv\n", out->c_str());
   });
 }
 

@@ -16,5 +16,6 @@ void AddImportCommand(CLI::App& app);
 void AddModelCommand(CLI::App& app);
 void AddTrainCommand(CLI::App& app);
 void AddEvaluateCommand(CLI::App& app);
+void AddCompareCommand(CLI::App& app);
 
 }  // namespace reachcast::app

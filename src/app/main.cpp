@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddModelCommand(app);
   reachcast::app::AddTrainCommand(app);
   reachcast::app::AddEvaluateCommand(app);
+  reachcast::app::AddCompareCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
