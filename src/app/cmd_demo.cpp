@@ -12,6 +12,7 @@
 #include "reachcast/analysis/analysis.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/io/bag.h"
+#include "reachcast/train/run.h"
 #include "sim_options.h"
 
 namespace reachcast::app {
@@ -86,6 +87,28 @@ void AddDemoCommand(CLI::App& app) {
     for (const auto& p : ar.tukey.pairs) rejected += p.reject;
     std::printf("Tukey HSD: %d of %zu region pairs differ at p < 0.05\n", rejected, ar.tukey.pairs.size());
     std::printf("figures: %s/reaching_times.png, tukey_shelf.png, sad_all.png, sad_by_region.png\n", an.c_str());
+
+    // Networks: the compact preset, each modality alone and fused, under the paper's protocol
+    // (demo settings: 5 folds, at most 20 epochs, to stay within a few minutes on 2 cores).
+    std::printf("\nTraining the compact models (5-fold CV on the training split, then the test split)\n");
+    std::printf("%-16s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", "CV top-1", "CV OvR", "CV F1", "test", "OvR",
+                "F1", "column");
+    for (const char* m : {"face", "imu", "depth", "face,imu,depth"}) {
+      train::RunOptions ro;
+      ro.dataset = ds;
+      ro.modalities = m;
+      ro.folds = 5;
+      ro.train.epochs = 20;
+      ro.train.threads = flags->config.threads;
+      std::string name = m;
+      std::replace(name.begin(), name.end(), ',', '+');
+      const auto r = train::RunProtocol(ro, (fs::path(*out) / "runs" / name).string());
+      std::printf("%-16s | %.3f +- %.3f   %.3f   %.3f   | %.3f  %.3f   %.3f  %.3f\n", name.c_str(), r.cv_top1.mean,
+                  r.cv_top1.sd, r.cv_ovr.mean, r.cv_macro_f1.mean, r.test.top1, r.test.ovr_accuracy, r.test.macro_f1,
+                  r.test.column_accuracy);
+    }
+    std::printf("(top-1: ordinary accuracy; OvR: the paper's one-vs-rest average = 1 - 2 (1 - top-1) / 9)\n");
+    std::printf("runs in %s/runs\n", out->c_str());
   });
 }
 
