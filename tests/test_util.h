@@ -9,6 +9,8 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <unistd.h>
+#include <vector>
 
 namespace reachcast::testing_util {
 
@@ -31,6 +33,21 @@ class ScratchDir {
  private:
   std::filesystem::path path_;
 };
+
+// A folder for a fixture shared by the tests of one process (CTest runs the tests of a file
+// in parallel processes), removed when the process ends.
+inline std::string ProcessFixtureDir(const std::string& name) {
+  const std::string d =
+      std::string(REACHCAST_BINARY_DIR) + "/test_scratch/" + name + "_" + std::to_string(::getpid());
+  static struct Cleanup {
+    std::vector<std::string> paths;
+    ~Cleanup() {
+      for (const auto& p : paths) std::filesystem::remove_all(p);
+    }
+  } cleanup;
+  cleanup.paths.push_back(d);
+  return d;
+}
 
 // Runs a shell command; returns its exit status and captures stdout.
 inline int RunCommand(const std::string& cmd, std::string* out) {

@@ -27,11 +27,7 @@ using testing_util::ScratchDir;
 const std::string& Recordings() {
   // One per test process (CTest runs the tests of this file in parallel processes).
   static const std::string dir = [] {
-    const std::string d = std::string(REACHCAST_BINARY_DIR) + "/test_scratch/dataset_fixture_" + std::to_string(getpid());
-    static struct Cleanup {
-      std::string path;
-      ~Cleanup() { std::filesystem::remove_all(path); }
-    } cleanup{d};
+    const std::string d = testing_util::ProcessFixtureDir("dataset_fixture");
     sim::SimConfig c;
     c.participants = 1;
     c.sets = 1;

@@ -66,6 +66,32 @@ void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t
   WriteFileAtomic(path, pcsv.str());
 }
 
+// Collects per-fold metrics into the summary's means and SDs.
+struct FoldStats {
+  std::vector<double> top1, ovr, f1, precision, recall;
+  void Add(const Metrics& m) {
+    top1.push_back(m.top1);
+    ovr.push_back(m.ovr_accuracy);
+    f1.push_back(m.macro_f1);
+    precision.push_back(m.macro_precision);
+    recall.push_back(m.macro_recall);
+  }
+  void Into(RunSummary* s) const {
+    s->cv_top1 = Summarize(top1);
+    s->cv_ovr = Summarize(ovr);
+    s->cv_macro_f1 = Summarize(f1);
+    s->cv_macro_precision = Summarize(precision);
+    s->cv_macro_recall = Summarize(recall);
+  }
+};
+
+std::string MetricsCsvRow(const std::string& key, const Metrics& m) {
+  std::ostringstream r;
+  r << key << ',' << m.n << ',' << m.top1 << ',' << m.ovr_accuracy << ',' << m.macro_precision << ',' << m.macro_recall
+    << ',' << m.macro_f1 << '\n';
+  return r.str();
+}
+
 }  // namespace
 
 Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, const std::string& split,
@@ -183,7 +209,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
     std::map<int, std::vector<size_t>> by_participant;
     for (size_t i = 0; i < info.motions.size(); ++i) by_participant[info.motions[i].participant].push_back(i);
     if (by_participant.size() < 2) throw InputError(o.dataset, "participants", "1", "leave-one-out needs two or more");
-    std::vector<double> t1, ovr, f1, pr, rc;
+    FoldStats stats;
     std::ostringstream lp;
     lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
     for (const auto& [pid, held] : by_participant) {
@@ -197,19 +223,10 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
       const Metrics m = Test(info, c, r, held, &probs);
       s.folds.push_back(m);
       s.fold_participants.push_back(pid);
-      t1.push_back(m.top1);
-      ovr.push_back(m.ovr_accuracy);
-      f1.push_back(m.macro_f1);
-      pr.push_back(m.macro_precision);
-      rc.push_back(m.macro_recall);
-      lp << pid << ',' << m.n << ',' << m.top1 << ',' << m.ovr_accuracy << ',' << m.macro_precision << ','
-         << m.macro_recall << ',' << m.macro_f1 << '\n';
+      stats.Add(m);
+      lp << MetricsCsvRow(std::to_string(pid), m);
     }
-    s.cv_top1 = Summarize(t1);
-    s.cv_ovr = Summarize(ovr);
-    s.cv_macro_f1 = Summarize(f1);
-    s.cv_macro_precision = Summarize(pr);
-    s.cv_macro_recall = Summarize(rc);
+    stats.Into(&s);
     WriteFileAtomic((fs::path(out) / "lopo.csv").string(), lp.str());
     nlohmann::ordered_json j;
     j["protocol"] = "leave one participant out";
@@ -231,7 +248,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   if (o.protocol != "paper") throw InputError("train", "--protocol", o.protocol, "expected paper or lopo");
   if (o.folds >= 2) {
     const std::vector<int> fold = StratifiedFolds(Labels(info, train_idx), o.folds, o.train.seed);
-    std::vector<double> t1, ovr, f1, pr, rc;
+    FoldStats stats;
     for (int f = 0; f < o.folds; ++f) {
       std::vector<size_t> fit, held;
       for (size_t i = 0; i < train_idx.size(); ++i) (fold[i] == f ? held : fit).push_back(train_idx[i]);
@@ -241,20 +258,11 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
       torch::Tensor probs;
       const Metrics m = Test(info, c, r, held, &probs);
       s.folds.push_back(m);
-      t1.push_back(m.top1);
-      ovr.push_back(m.ovr_accuracy);
-      f1.push_back(m.macro_f1);
-      pr.push_back(m.macro_precision);
-      rc.push_back(m.macro_recall);
-      cv << f + 1 << ',' << m.n << ',' << m.top1 << ',' << m.ovr_accuracy << ',' << m.macro_precision << ','
-         << m.macro_recall << ',' << m.macro_f1 << '\n';
+      stats.Add(m);
+      cv << MetricsCsvRow(std::to_string(f + 1), m);
       if (log) log("fold " + std::to_string(f + 1) + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
     }
-    s.cv_top1 = Summarize(t1);
-    s.cv_ovr = Summarize(ovr);
-    s.cv_macro_f1 = Summarize(f1);
-    s.cv_macro_precision = Summarize(pr);
-    s.cv_macro_recall = Summarize(rc);
+    stats.Into(&s);
   }
   WriteFileAtomic((fs::path(out) / "cv_folds.csv").string(), cv.str());
 

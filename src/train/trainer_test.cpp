@@ -21,11 +21,7 @@ using testing_util::ScratchDir;
 // A small simulated dataset without depth (fast): 2 participants x 1 set.
 const dataset::DatasetInfo& Data() {
   static const dataset::DatasetInfo info = [] {
-    const std::string d = std::string(REACHCAST_BINARY_DIR) + "/test_scratch/trainer_fixture_" + std::to_string(getpid());
-    static struct Cleanup {
-      std::string path;
-      ~Cleanup() { std::filesystem::remove_all(path); }
-    } cleanup{d};
+    const std::string d = testing_util::ProcessFixtureDir("trainer_fixture");
     sim::SimConfig c;
     c.participants = 2;
     c.sets = 1;
