@@ -81,28 +81,6 @@ std::vector<ImuSample> ReadImuStream(const std::string& bag, const TopicMap& top
   return c.samples;
 }
 
-// Matches annotated onsets to detections (nearest within 0.3 s, each detection used once).
-std::vector<std::optional<TimeNs>> MatchDetections(const std::vector<TimeNs>& annotated,
-                                                   const std::vector<TimeNs>& detected) {
-  std::vector<std::optional<TimeNs>> out(annotated.size());
-  std::vector<bool> used(detected.size(), false);
-  const TimeNs tol = SecondsToNs(0.3);
-  for (size_t a = 0; a < annotated.size(); ++a) {
-    size_t best = detected.size();
-    for (size_t i = 0; i < detected.size(); ++i) {
-      if (used[i] || std::llabs(detected[i] - annotated[a]) > tol) continue;
-      if (best == detected.size() || std::llabs(detected[i] - annotated[a]) < std::llabs(detected[best] - annotated[a])) {
-        best = i;
-      }
-    }
-    if (best < detected.size()) {
-      used[best] = true;
-      out[a] = detected[best];
-    }
-  }
-  return out;
-}
-
 // Routes a bag's messages to the assemblers of the motions whose windows they fall in.
 struct Router : JoinedImuVisitor {
   std::vector<WindowAssembler>* windows;
@@ -149,7 +127,8 @@ BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<
     const std::vector<ImuSample> imu = ReadImuStream(path, o.topics);
     out.detected = features::DetectOnsets(imu, o.onset_options);
     out.annotated = onsets;
-    chosen = MatchDetections(onsets, out.detected);
+    const auto match = features::MatchOnsets(onsets, out.detected);
+    for (size_t i = 0; i < onsets.size(); ++i) chosen[i] = match[i] ? std::optional<TimeNs>(out.detected[*match[i]]) : std::nullopt;
   }
   std::vector<WindowAssembler> windows;
   std::vector<size_t> which;  // annotation index per window

@@ -114,27 +114,40 @@ void Quantiles(OnsetEvaluation* e) {
 }
 }  // namespace
 
-OnsetEvaluation EvaluateOnsets(const std::vector<TimeNs>& annotated, const std::vector<TimeNs>& detected,
-                               double max_offset_s) {
-  OnsetEvaluation e;
-  e.annotated = annotated.size();
+std::vector<std::optional<size_t>> MatchOnsets(const std::vector<TimeNs>& annotated, const std::vector<TimeNs>& detected,
+                                               double max_offset_s) {
   const TimeNs tol = SecondsToNs(max_offset_s);
+  std::vector<std::optional<size_t>> out(annotated.size());
   std::vector<bool> used(detected.size(), false);
-  for (TimeNs a : annotated) {
+  for (size_t k = 0; k < annotated.size(); ++k) {
+    const TimeNs a = annotated[k];
     size_t best = detected.size();
     for (size_t i = 0; i < detected.size(); ++i) {
       if (used[i] || std::llabs(detected[i] - a) > tol) continue;
       if (best == detected.size() || std::llabs(detected[i] - a) < std::llabs(detected[best] - a)) best = i;
     }
-    if (best == detected.size()) {
+    if (best < detected.size()) {
+      used[best] = true;
+      out[k] = best;
+    }
+  }
+  return out;
+}
+
+OnsetEvaluation EvaluateOnsets(const std::vector<TimeNs>& annotated, const std::vector<TimeNs>& detected,
+                               double max_offset_s) {
+  OnsetEvaluation e;
+  e.annotated = annotated.size();
+  const auto match = MatchOnsets(annotated, detected, max_offset_s);
+  for (size_t k = 0; k < annotated.size(); ++k) {
+    if (!match[k]) {
       ++e.misses;
       continue;
     }
-    used[best] = true;
     ++e.matched;
-    e.errors_ms.push_back(ToSeconds(detected[best] - a) * 1e3);
+    e.errors_ms.push_back(ToSeconds(detected[*match[k]] - annotated[k]) * 1e3);
   }
-  e.false_starts = static_cast<size_t>(std::count(used.begin(), used.end(), false));
+  e.false_starts = detected.size() - e.matched;
   Quantiles(&e);
   return e;
 }

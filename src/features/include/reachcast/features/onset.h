@@ -51,7 +51,12 @@ struct OnsetEvaluation {
   double median_abs_ms = 0, p95_abs_ms = 0, median_signed_ms = 0;  // detected - annotated
   std::vector<double> errors_ms;  // per matched motion
 };
-// A detection matches the annotation it is nearest to within +-max_offset_s; annotations
+// For each annotated onset, in order, the index of the nearest still unused detection within
+// +-max_offset_s (each detection is used once), or nothing.
+std::vector<std::optional<size_t>> MatchOnsets(const std::vector<TimeNs>& annotated, const std::vector<TimeNs>& detected,
+                                               double max_offset_s = 0.3);
+
+// A detection matches as MatchOnsets decides; annotations
 // without one are misses, detections matching none are false starts.
 OnsetEvaluation EvaluateOnsets(const std::vector<TimeNs>& annotated, const std::vector<TimeNs>& detected,
                                double max_offset_s = 0.3);
