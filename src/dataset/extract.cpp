@@ -163,8 +163,8 @@ BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<
   }
   ro.ranges = merged;
   if (!windows.empty()) VisitBag(path, ro, router);
-  const BagSummary bs = SummarizeBag(path);
-  out.span_s = ToSeconds(bs.end - bs.begin);
+  const auto [first, last] = BagTimeRange(path);
+  out.span_s = ToSeconds(last - first);
   router.Finish();
   const bool has_face = std::find(out.missing.begin(), out.missing.end(), "face") == out.missing.end();
   const bool has_imu = std::find(out.missing.begin(), out.missing.end(), "imu") == out.missing.end() &&

@@ -292,6 +292,18 @@ Recording ReadBag(const std::string& path, const BagReadOptions& options) {
   return rec;
 }
 
+std::pair<TimeNs, TimeNs> BagTimeRange(const std::string& path) {
+  SafeBag safe;
+  OpenForReading(safe, path);
+  try {
+    rosbag::View view(safe.get());
+    if (view.size() == 0) return {0, 0};
+    return {static_cast<TimeNs>(view.getBeginTime().toNSec()), static_cast<TimeNs>(view.getEndTime().toNSec())};
+  } catch (const rosbag::BagException& e) {
+    throw InputError(path, "", "", std::string("corrupt bag: ") + e.what());
+  }
+}
+
 BagSummary SummarizeBag(const std::string& path) {
   SafeBag safe;
   OpenForReading(safe, path);

@@ -100,5 +100,7 @@ struct BagSummary {
   uint64_t file_bytes = 0;
 };
 BagSummary SummarizeBag(const std::string& path);
+// First and last message time of a bag, from its index (cheaper than SummarizeBag).
+std::pair<TimeNs, TimeNs> BagTimeRange(const std::string& path);
 
 }  // namespace reachcast
