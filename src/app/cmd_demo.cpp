@@ -91,23 +91,14 @@ void AddDemoCommand(CLI::App& app) {
     // Networks: the compact preset, each modality alone and fused, under the paper's protocol
     // (demo settings: 5 folds, at most 20 epochs, to stay within a few minutes on 2 cores).
     std::printf("\nTraining the compact models (5-fold CV on the training split, then the test split)\n");
-    std::printf("%-16s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", "CV top-1", "CV OvR", "CV F1", "test", "OvR",
-                "F1", "column");
-    for (const char* m : {"face", "imu", "depth", "face,imu,depth"}) {
-      train::RunOptions ro;
-      ro.dataset = ds;
-      ro.modalities = m;
-      ro.folds = 5;
-      ro.train.epochs = 20;
-      ro.train.threads = flags->config.threads;
-      std::string name = m;
-      std::replace(name.begin(), name.end(), ',', '+');
-      const auto r = train::RunProtocol(ro, (fs::path(*out) / "runs" / name).string());
-      std::printf("%-16s | %.3f +- %.3f   %.3f   %.3f   | %.3f  %.3f   %.3f  %.3f\n", name.c_str(), r.cv_top1.mean,
-                  r.cv_top1.sd, r.cv_ovr.mean, r.cv_macro_f1.mean, r.test.top1, r.test.ovr_accuracy, r.test.macro_f1,
-                  r.test.column_accuracy);
-    }
-    std::printf("(top-1: ordinary accuracy; OvR: the paper's one-vs-rest average = 1 - 2 (1 - top-1) / 9)\n");
+    train::RunOptions ro;
+    ro.dataset = ds;
+    ro.folds = 5;
+    ro.train.epochs = 20;
+    ro.train.threads = flags->config.threads;
+    const auto rows =
+        train::RunComparison(ro, {"face", "imu", "depth", "face,imu,depth"}, (fs::path(*out) / "runs").string());
+    std::printf("%s", train::ComparisonTable(rows).c_str());
     std::printf("runs in %s/runs\n", out->c_str());
   });
 }

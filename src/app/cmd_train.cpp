@@ -1,13 +1,11 @@
 #include <spdlog/spdlog.h>
 
-#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <sstream>
 
 #include "commands.h"
 #include "reachcast/analysis/analysis.h"
-#include "reachcast/io/annotations.h"
 #include "reachcast/train/run.h"
 
 namespace reachcast::app {
@@ -84,35 +82,17 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--seed", o->train.seed, "seed")->capture_default_str();
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
   cmd->callback([o, out, models] {
-    std::ostringstream csv;
-    csv << "model,cv_top1,cv_top1_sd,cv_ovr_accuracy,cv_macro_f1,cv_macro_f1_sd,cv_macro_precision,cv_macro_recall,"
-           "test_top1,test_ovr_accuracy,test_macro_f1,test_macro_precision,test_macro_recall,test_column_accuracy\n";
-    std::vector<std::pair<std::string, train::RunSummary>> rows;
+    std::vector<std::string> sets;
     std::stringstream list(*models);
-    std::string m;
-    while (std::getline(list, m, ';')) {
-      train::RunOptions r = *o;
-      r.modalities = m;
-      std::string name = m;
-      std::replace(name.begin(), name.end(), ',', '+');
-      spdlog::info("model {}", name);
-      const auto s = train::RunProtocol(r, *out + "/" + name, [](const std::string& line) { spdlog::debug("{}", line); });
-      rows.emplace_back(name, s);
-      csv << name << ',' << s.cv_top1.mean << ',' << s.cv_top1.sd << ',' << s.cv_ovr.mean << ',' << s.cv_macro_f1.mean
-          << ',' << s.cv_macro_f1.sd << ',' << s.cv_macro_precision.mean << ',' << s.cv_macro_recall.mean << ','
-          << s.test.top1 << ',' << s.test.ovr_accuracy << ',' << s.test.macro_f1 << ',' << s.test.macro_precision << ','
-          << s.test.macro_recall << ',' << s.test.column_accuracy << '\n';
-    }
-    WriteFileAtomic(*out + "/comparison.csv", csv.str());
-    std::printf("%-16s | %-21s %-9s %-9s | %-6s %-9s %-6s %-6s\n", "model", "CV top-1", "CV OvR", "CV F1", "test", "test OvR",
-                "F1", "column");
-    for (const auto& [name, s] : rows) {
-      std::printf("%-16s | %.3f +- %.3f        %.3f     %.3f     | %.3f  %.3f     %.3f  %.3f\n", name.c_str(),
-                  s.cv_top1.mean, s.cv_top1.sd, s.cv_ovr.mean, s.cv_macro_f1.mean, s.test.top1, s.test.ovr_accuracy,
-                  s.test.macro_f1, s.test.column_accuracy);
-    }
-    std::printf("(top-1 is ordinary accuracy; OvR is the paper's one-vs-rest average = 1 - 2 (1 - top-1) / K)\n");
-    std::printf("wrote %s/comparison.csv\n", out->c_str());
+    for (std::string m; std::getline(list, m, ';');) sets.push_back(m);
+    const auto rows = train::RunComparison(*o, sets, *out, [](const std::string& line) {
+      if (line.rfind("model ", 0) == 0) {
+        spdlog::info("{}", line);  // one line per model; the epochs at debug level
+      } else {
+        spdlog::debug("{}", line);
+      }
+    });
+    std::printf("%swrote %s/comparison.csv\n", train::ComparisonTable(rows).c_str(), out->c_str());
   });
 }
 

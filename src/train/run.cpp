@@ -1,5 +1,6 @@
 #include "reachcast/train/run.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -142,6 +143,46 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
   mj["metrics"] = nlohmann::json::parse(m.ToJson());
   WriteFileAtomic((fs::path(out) / "metrics.json").string(), mj.dump(2) + "\n");
   return m;
+}
+
+std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<std::string>& sets,
+                                         const std::string& out, const LogFn& log) {
+  std::ostringstream csv;
+  csv << "model,cv_top1,cv_top1_sd,cv_ovr_accuracy,cv_macro_f1,cv_macro_f1_sd,cv_macro_precision,cv_macro_recall,"
+         "test_top1,test_ovr_accuracy,test_macro_f1,test_macro_precision,test_macro_recall,test_column_accuracy\n";
+  std::vector<ComparisonRow> rows;
+  for (const std::string& m : sets) {
+    RunOptions r = base;
+    r.modalities = m;
+    std::string name = m;
+    std::replace(name.begin(), name.end(), ',', '+');
+    if (log) log("model " + name);
+    const RunSummary s = RunProtocol(r, (fs::path(out) / name).string(), log);
+    rows.push_back({name, s});
+    csv << name << ',' << s.cv_top1.mean << ',' << s.cv_top1.sd << ',' << s.cv_ovr.mean << ',' << s.cv_macro_f1.mean << ','
+        << s.cv_macro_f1.sd << ',' << s.cv_macro_precision.mean << ',' << s.cv_macro_recall.mean << ',' << s.test.top1
+        << ',' << s.test.ovr_accuracy << ',' << s.test.macro_f1 << ',' << s.test.macro_precision << ','
+        << s.test.macro_recall << ',' << s.test.column_accuracy << '\n';
+  }
+  WriteFileAtomic((fs::path(out) / "comparison.csv").string(), csv.str());
+  return rows;
+}
+
+std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
+  std::ostringstream s;
+  char b[256];
+  std::snprintf(b, sizeof(b), "%-16s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", "CV top-1", "CV OvR", "CV F1",
+                "test", "OvR", "F1", "column");
+  s << b;
+  for (const ComparisonRow& r : rows) {
+    const RunSummary& x = r.summary;
+    std::snprintf(b, sizeof(b), "%-16s | %.3f +- %.3f   %.3f   %.3f   | %.3f  %.3f   %.3f  %.3f\n", r.name.c_str(),
+                  x.cv_top1.mean, x.cv_top1.sd, x.cv_ovr.mean, x.cv_macro_f1.mean, x.test.top1, x.test.ovr_accuracy,
+                  x.test.macro_f1, x.test.column_accuracy);
+    s << b;
+  }
+  s << "(top-1: ordinary accuracy; OvR: the paper's one-vs-rest average = 1 - 2 (1 - top-1) / K)\n";
+  return s.str();
 }
 
 std::string RunSummary::Report() const {

@@ -36,6 +36,17 @@ struct RunSummary {
 using LogFn = std::function<void(const std::string&)>;
 RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log = {});
 
+// The paper's comparison: the same protocol for several modality sets ("face", "imu",
+// "face,imu,depth", ...), each into OUT/<name> (name: the set with '+'), and
+// OUT/comparison.csv. Table() renders the rows for a terminal.
+struct ComparisonRow {
+  std::string name;
+  RunSummary summary;
+};
+std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<std::string>& modality_sets,
+                                         const std::string& out, const LogFn& log = {});
+std::string ComparisonTable(const std::vector<ComparisonRow>& rows);
+
 // Loads RUN/run.json + RUN/model.pt and evaluates the motions of a dataset's split ("test",
 // "train" or "all"); writes OUT/predictions.csv and OUT/metrics.json.
 Metrics EvaluateRun(const std::string& run, const std::string& dataset, const std::string& split, const std::string& out);
