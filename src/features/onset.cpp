@@ -1,5 +1,7 @@
 #include "reachcast/features/onset.h"
 
+#include "reachcast/stats/stats.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -97,14 +99,7 @@ std::vector<TimeNs> DetectOnsets(const std::vector<ImuSample>& samples, const On
 }
 
 namespace {
-double Quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const double pos = q * (v.size() - 1);
-  const size_t lo = static_cast<size_t>(std::floor(pos));
-  const size_t hi = std::min(v.size() - 1, lo + 1);
-  return v[lo] + (pos - lo) * (v[hi] - v[lo]);
-}
+using stats::Quantile;
 void Quantiles(OnsetEvaluation* e) {
   std::vector<double> abs_e;
   for (double x : e->errors_ms) abs_e.push_back(std::abs(x));

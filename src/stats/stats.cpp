@@ -30,6 +30,15 @@ Descriptive Describe(std::vector<double> v) {
   return d;
 }
 
+double Quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double pos = std::clamp(q, 0.0, 1.0) * (v.size() - 1);
+  const size_t lo = static_cast<size_t>(std::floor(pos));
+  const size_t hi = std::min(v.size() - 1, lo + 1);
+  return v[lo] + (pos - lo) * (v[hi] - v[lo]);
+}
+
 AnovaResult OneWayAnova(const std::vector<std::vector<double>>& groups) {
   RC_CHECK(groups.size() >= 2, "ANOVA needs at least two groups");
   AnovaResult r;

@@ -57,6 +57,13 @@ TEST(Describe, Table1Columns) {
   EXPECT_NEAR(d.sd, std::sqrt(5.0 / 3.0), 1e-12);
 }
 
+TEST(Quantile, InterpolatesLikeNumpy) {
+  EXPECT_DOUBLE_EQ(Quantile({3.0, 1.0, 2.0, 4.0}, 0.5), 2.5);
+  EXPECT_DOUBLE_EQ(Quantile({1.0, 2.0, 3.0, 4.0, 5.0}, 0.95), 4.8);  // numpy.quantile: 4.8
+  EXPECT_DOUBLE_EQ(Quantile({7.0}, 0.3), 7.0);
+  EXPECT_DOUBLE_EQ(Quantile({}, 0.5), 0.0);
+}
+
 TEST(StudentizedRange, MatchesScipyIncludingTheFarTail) {
   const std::vector<std::tuple<double, int, double>> cases = {
       {3.5, 9, 1529}, {4.39, 9, 1529}, {6.0, 9, 1529}, {8.0, 9, 1529}, {1.0, 9, 30},

@@ -15,6 +15,10 @@ struct Descriptive {
 };
 Descriptive Describe(std::vector<double> values);
 
+// Quantile q in [0, 1] with linear interpolation between order statistics (numpy's default);
+// 0 for no values.
+double Quantile(std::vector<double> values, double q);
+
 struct AnovaResult {
   double f = 0;
   int df_between = 0, df_within = 0;
