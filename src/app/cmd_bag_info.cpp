@@ -67,10 +67,7 @@ void AddBagInfoCommand(CLI::App& app) {
     const double span = ToSeconds(s.end - s.begin);
     std::printf("%s: %.1f MB, %.2f s (%s .. %s)\n", s.path.c_str(), s.file_bytes / 1e6, span,
                 FormatSecondsExact(s.begin).c_str(), FormatSecondsExact(s.end).c_str());
-    for (const auto& t : s.topics) {
-      std::printf("  %-24s %-28s %8llu msgs  %7.2f Hz (median interval)\n", t.topic.c_str(), t.type.c_str(),
-                  static_cast<unsigned long long>(t.count), t.median_interval_s > 0 ? 1.0 / t.median_interval_s : 0.0);
-    }
+    std::printf("%s  (rates from the median interval between messages)\n", s.TopicTable().c_str());
     if (!png->empty()) ExportDepthPng(*path, *at, *png);
   });
 }

@@ -22,10 +22,7 @@ void PrintStreams(const std::string& bag) {
   const BagSummary s = SummarizeBag(bag);
   std::printf("\nStreams in %s (%.1f MB, %.1f s)\n", std::filesystem::path(bag).filename().c_str(), s.file_bytes / 1e6,
               ToSeconds(s.end - s.begin));
-  for (const auto& t : s.topics) {
-    std::printf("  %-24s %-28s %7llu msgs  %6.2f Hz\n", t.topic.c_str(), t.type.c_str(),
-                static_cast<unsigned long long>(t.count), t.median_interval_s > 0 ? 1.0 / t.median_interval_s : 0.0);
-  }
+  std::printf("%s", s.TopicTable().c_str());
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <ros/exception.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <map>
 #include <mutex>
@@ -290,6 +291,17 @@ Recording ReadBag(const std::string& path, const BagReadOptions& options) {
   Collector c(&rec);
   VisitBag(path, options, c);
   return rec;
+}
+
+std::string BagSummary::TopicTable() const {
+  std::string out;
+  char b[256];
+  for (const auto& t : topics) {
+    std::snprintf(b, sizeof(b), "  %-24s %-28s %8llu msgs  %7.2f Hz\n", t.topic.c_str(), t.type.c_str(),
+                  static_cast<unsigned long long>(t.count), t.median_interval_s > 0 ? 1.0 / t.median_interval_s : 0.0);
+    out += b;
+  }
+  return out;
 }
 
 std::pair<TimeNs, TimeNs> BagTimeRange(const std::string& path) {

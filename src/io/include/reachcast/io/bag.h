@@ -98,6 +98,8 @@ struct BagSummary {
   std::vector<BagTopicSummary> topics;
   TimeNs begin = 0, end = 0;
   uint64_t file_bytes = 0;
+  // One line per topic: name, type, count, rate from the median interval.
+  std::string TopicTable() const;
 };
 BagSummary SummarizeBag(const std::string& path);
 // First and last message time of a bag, from its index (cheaper than SummarizeBag).
