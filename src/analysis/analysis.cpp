@@ -12,6 +12,7 @@
 #include "reachcast/core/error.h"
 #include "reachcast/io/bag.h"
 #include "reachcast/sim/duration_model.h"
+#include "reachcast/io/files.h"
 
 namespace fs = std::filesystem;
 

@@ -8,8 +8,8 @@
 #include <nlohmann/json.hpp>
 
 #include "reachcast/core/error.h"
-#include "reachcast/io/annotations.h"
 #include "reachcast/core/rng.h"
+#include "reachcast/io/files.h"
 
 namespace fs = std::filesystem;
 

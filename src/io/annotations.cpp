@@ -7,22 +7,9 @@
 
 #include "reachcast/core/error.h"
 #include "reachcast/io/csv.h"
+#include "reachcast/io/files.h"
 
 namespace reachcast {
-
-void WriteFileAtomic(const std::string& path, const std::string& content) {
-  const std::string tmp = path + ".partial";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw InputError(path, "", "", "cannot create file");
-    out << content;
-    out.flush();
-    if (!out) throw InputError(path, "", "", "write failed (disk full?)");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw InputError(path, "", "", "cannot move the file into place: " + ec.message());
-}
 
 void WriteAnnotations(const std::string& path, const std::vector<Annotation>& rows) {
   std::ostringstream s;

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "reachcast/core/error.h"
+#include "reachcast/io/files.h"
 
 #ifndef REACHCAST_VERSION
 #define REACHCAST_VERSION "0.0.0"

@@ -10,7 +10,7 @@
 #include <sstream>
 
 #include "reachcast/core/error.h"
-#include "reachcast/io/annotations.h"
+#include "reachcast/io/files.h"
 
 namespace fs = std::filesystem;
 

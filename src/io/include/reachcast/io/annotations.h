@@ -34,7 +34,4 @@ void WriteAnnotations(const std::string& path, const std::vector<Annotation>& ro
 // InputError names the file, line and column of anything malformed.
 std::vector<Annotation> ReadAnnotations(const std::string& path);
 
-// Writes a file through a temporary sibling and a rename, so readers never see half a file.
-void WriteFileAtomic(const std::string& path, const std::string& content);
-
 }  // namespace reachcast
