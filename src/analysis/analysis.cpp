@@ -154,6 +154,30 @@ void WriteConfusionFigure(const std::vector<std::string>& names, const std::vect
   if (!cv::imwrite(path, ConfusionFigure(names, counts, pct))) throw InputError(path, "", "", "cannot write PNG");
 }
 
+void WriteEarlyFigure(const std::string& score, const std::vector<Curve>& by_time, const std::vector<Curve>& by_fraction,
+                      const std::string& path) {
+  auto series = [](const std::vector<Curve>& curves, double* lo, double* hi) {
+    std::vector<Series> s;
+    *lo = 1e9;
+    *hi = -1e9;
+    for (const Curve& c : curves) {
+      s.push_back({c.name, c.x, c.y});
+      for (double x : c.x) *lo = std::min(*lo, x), *hi = std::max(*hi, x);
+    }
+    if (*lo > *hi) *lo = 0, *hi = 1;
+    return s;
+  };
+  double t0, t1, f0, f1;
+  const auto st = series(by_time, &t0, &t1), sf = series(by_fraction, &f0, &f1);
+  const cv::Mat a = LineChart(score + " against the time observed after onset", "observed time after onset, s", score,
+                              st, 0.0, t1);
+  const cv::Mat b = LineChart(score + " against the share of the motion observed", "fraction of the motion completed",
+                              score, sf, 0.0, 1.0);
+  cv::Mat m;
+  cv::hconcat(a, b, m);
+  if (!cv::imwrite(path, m)) throw InputError(path, "", "", "cannot write PNG");
+}
+
 AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& out) {
   const std::string ann = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
   const std::vector<Annotation> rows = ReadAnnotations(ann);

@@ -128,6 +128,50 @@ cv::Mat ConfusionFigure(const std::vector<std::string>& names, const std::vector
   return m;
 }
 
+cv::Mat LineChart(const std::string& title, const std::string& x_label, const std::string& y_label,
+                  const std::vector<Series>& series, double x_min, double x_max) {
+  const int w = 640, h = 420, left = 60, right = 150, top = 40, bottom = 50;
+  cv::Mat m(h, w, CV_8UC3, kWhite);
+  if (!(x_max > x_min)) x_max = x_min + 1;
+  auto px = [&](double x) { return static_cast<int>(std::lround(left + (w - left - right) * (x - x_min) / (x_max - x_min))); };
+  auto py = [&](double y) { return static_cast<int>(std::lround(top + (h - top - bottom) * (1.0 - y))); };
+  for (int i = 0; i <= 10; ++i) {
+    const double y = i / 10.0;
+    cv::line(m, {left, py(y)}, {w - right, py(y)}, i % 5 == 0 ? kGrey : kLight, 1);
+    if (i % 2 == 0) {
+      char b[16];
+      std::snprintf(b, sizeof(b), "%.1f", y);
+      Text(m, b, {left - 32, py(y) + 5}, 0.42);
+    }
+  }
+  const double span = x_max - x_min;
+  const double tick = span > 2.5 ? 0.5 : span > 1.2 ? 0.25 : 0.1;
+  for (double x = std::ceil(x_min / tick) * tick; x <= x_max + 1e-9; x += tick) {
+    cv::line(m, {px(x), h - bottom}, {px(x), h - bottom + 5}, kBlack, 1);
+    char b[16];
+    std::snprintf(b, sizeof(b), "%.2g", x);
+    Text(m, b, {px(x) - 10, h - bottom + 20}, 0.42);
+  }
+  cv::rectangle(m, {left, top}, {w - right, h - bottom}, kBlack, 1);
+  Text(m, title, {left, 26}, 0.55, kBlack, 1);
+  Text(m, x_label, {left + (w - left - right) / 2 - 60, h - 10}, 0.45);
+  Text(m, y_label, {4, top - 8}, 0.42);
+  const cv::Scalar palette[] = {{200, 90, 20}, {40, 140, 40}, {40, 40, 210}, {30, 30, 30}, {160, 60, 160}, {20, 160, 200}};
+  for (size_t k = 0; k < series.size(); ++k) {
+    const cv::Scalar c = palette[k % 6];
+    const Series& s = series[k];
+    for (size_t i = 0; i < s.x.size(); ++i) {
+      const cv::Point p(px(s.x[i]), py(std::clamp(s.y[i], 0.0, 1.0)));
+      cv::circle(m, p, 3, c, cv::FILLED, cv::LINE_AA);
+      if (i > 0) cv::line(m, {px(s.x[i - 1]), py(std::clamp(s.y[i - 1], 0.0, 1.0))}, p, c, 2, cv::LINE_AA);
+    }
+    const int ly = top + 16 + 22 * static_cast<int>(k);
+    cv::line(m, {w - right + 10, ly - 4}, {w - right + 30, ly - 4}, c, 2, cv::LINE_AA);
+    Text(m, s.name, {w - right + 36, ly}, 0.42);
+  }
+  return m;
+}
+
 cv::Mat Montage(const std::vector<cv::Mat>& tiles, int cols) {
   if (tiles.empty()) return {};
   const int tw = tiles[0].cols, th = tiles[0].rows;

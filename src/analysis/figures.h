@@ -21,6 +21,13 @@ cv::Mat SadFigure(const cv::Mat& sad_mm, const std::string& title, double max_mm
 // Confusion matrix heatmap (cell colour: % of the predicted column; text: count and %).
 cv::Mat ConfusionFigure(const std::vector<std::string>& names, const std::vector<std::vector<int>>& counts,
                         const std::vector<std::vector<double>>& pct);
+// A line chart: one curve per series (x ascending), y from 0 to 1, a legend.
+struct Series {
+  std::string name;
+  std::vector<double> x, y;
+};
+cv::Mat LineChart(const std::string& title, const std::string& x_label, const std::string& y_label,
+                  const std::vector<Series>& series, double x_min, double x_max);
 // Tiles images into rows x cols with captions.
 cv::Mat Montage(const std::vector<cv::Mat>& tiles, int cols);
 

@@ -6,9 +6,21 @@
 
 #include "commands.h"
 #include "reachcast/analysis/analysis.h"
+#include "reachcast/train/early.h"
 #include "reachcast/train/run.h"
 
 namespace reachcast::app {
+namespace {
+
+void AddWindowFlags(CLI::App* cmd, train::RunOptions* o) {
+  cmd->add_option("--observe", o->observe_s,
+                  "seconds after onset the decision sees (0: the dataset's whole window; the paper: 0.5)")
+      ->capture_default_str();
+  cmd->add_flag("--anytime", o->train.anytime,
+                "train on random prefixes of the stored window (one model for every observed time; early prediction)");
+}
+
+}  // namespace
 
 void AddTrainCommand(CLI::App& app) {
   auto o = std::make_shared<train::RunOptions>();
@@ -23,11 +35,13 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split (0: none)")->capture_default_str();
   cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
   cmd->add_option("--batch-size", o->train.batch_size, "motions per step")->capture_default_str();
-  cmd->add_option("--lr", o->train.learning_rate, "Adam learning rate")->capture_default_str();
+  cmd->add_option("--lr", o->train.learning_rate, "Adam learning rate (0: the preset's)")->capture_default_str();
+  cmd->add_option("--min-epochs", o->train.min_epochs, "epochs before early stopping may stop")->capture_default_str();
   cmd->add_option("--patience", o->train.patience, "early stopping: epochs without a better validation macro-F1")
       ->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed (deterministic on CPU)")->capture_default_str();
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
+  AddWindowFlags(cmd, o.get());
   cmd->callback([o, out] {
     const auto s = train::RunProtocol(*o, *out, [](const std::string& line) { spdlog::info("{}", line); });
     if (s.protocol == "paper") {
@@ -81,18 +95,50 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed")->capture_default_str();
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
-  cmd->callback([o, out, models] {
+  AddWindowFlags(cmd, o.get());
+  auto early = std::make_shared<bool>(false);
+  cmd->add_flag("--early", *early, "also each model's early-prediction curves on the test split");
+  cmd->callback([o, out, models, early] {
     std::vector<std::string> sets;
     std::stringstream list(*models);
     for (std::string m; std::getline(list, m, ';');) sets.push_back(m);
-    const auto rows = train::RunComparison(*o, sets, *out, [](const std::string& line) {
-      if (line.rfind("model ", 0) == 0) {
-        spdlog::info("{}", line);  // one line per model; the epochs at debug level
-      } else {
-        spdlog::debug("{}", line);
-      }
-    });
-    std::printf("%swrote %s/comparison.csv\n", train::ComparisonTable(rows).c_str(), out->c_str());
+    const train::EarlyOptions eo;
+    const auto rows = train::RunComparison(
+        *o, sets, *out,
+        [](const std::string& line) {
+          if (line.rfind("model ", 0) == 0) {
+            spdlog::info("{}", line);  // one line per model; the epochs at debug level
+          } else {
+            spdlog::debug("{}", line);
+          }
+        },
+        *early ? &eo : nullptr);
+    std::printf("%s%swrote %s/comparison.csv\n", train::ComparisonTable(rows).c_str(),
+                train::EarlyComparisonTable(rows).c_str(), out->c_str());
+  });
+}
+
+}  // namespace reachcast::app
+
+namespace reachcast::app {
+
+void AddEarlyCommand(CLI::App& app) {
+  auto run = std::make_shared<std::string>();
+  auto ds = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  auto o = std::make_shared<train::EarlyOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "early", "early-prediction curves of a trained run on the test split: accuracy against observed time and "
+               "fraction of the motion, confidence stopping");
+  cmd->add_option("--run", *run, "run folder (reachcast train)")->required();
+  cmd->add_option("--dataset", *ds, "dataset with windows as long as the motions (default: the run's)");
+  cmd->add_option("--out", *out, "output folder (default: RUN/early)");
+  cmd->add_option("--step", o->step_s, "time axis step, seconds")->capture_default_str();
+  cmd->callback([run, ds, out, o] {
+    const std::string dir = out->empty() ? *run + "/early" : *out;
+    const auto r = train::EarlyRun(*run, *ds, dir, *o);
+    std::printf("%swrote %s/early_time.csv, early_fraction.csv, early_stopping.csv, early.json, early.png\n",
+                r.Table().c_str(), dir.c_str());
   });
 }
 

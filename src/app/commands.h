@@ -17,5 +17,6 @@ void AddModelCommand(CLI::App& app);
 void AddTrainCommand(CLI::App& app);
 void AddEvaluateCommand(CLI::App& app);
 void AddCompareCommand(CLI::App& app);
+void AddEarlyCommand(CLI::App& app);
 
 }  // namespace reachcast::app

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddTrainCommand(app);
   reachcast::app::AddEvaluateCommand(app);
   reachcast::app::AddCompareCommand(app);
+  reachcast::app::AddEarlyCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -163,6 +163,7 @@ DatasetInfo DatasetWriter::Finish() {
   j["split_seed"] = d.info.split_seed;
   j["feature_sizes"] = {{"face", d.info.face_size}, {"imu", d.info.imu_size}, {"depth", d.info.depth_size}};
   j["imu_channels"] = d.info.imu_channels;
+  j["rates_hz"] = {{"camera", d.info.camera_hz}, {"imu", d.info.imu_hz}};
   j["depth_image"] = {{"width", d.info.depth_width}, {"height", d.info.depth_height}, {"units", "metres, 0 = no reading"}};
   j["files"] = {{"face", "face.f32"}, {"imu", "imu.f32"}, {"depth", "depth.f32"}, {"normalization", "normalization.json"}};
   j["row_layout"] = "float32 little-endian; each row is the feature vector of one sample, its last value the elapsed "
@@ -217,6 +218,13 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
     info.depth_width = j.at("depth_image").at("width").get<int>();
     info.depth_height = j.at("depth_image").at("height").get<int>();
     info.window = j.value("window", "");
+    if (j.contains("rates_hz")) {
+      info.camera_hz = j["rates_hz"].at("camera").get<double>();
+      info.imu_hz = j["rates_hz"].at("imu").get<double>();
+      if (!(info.camera_hz > 0) || !(info.imu_hz > 0)) {
+        throw InputError(path, "rates_hz", j["rates_hz"].dump(), "rates must be positive");
+      }
+    }
     info.split_seed = j.value("split_seed", 0ULL);
     info.created_by = j.value("created_by", "");
     for (const auto& m : j.at("motions")) {

@@ -158,6 +158,8 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
   info.depth_width = fo.depth_width;
   info.depth_height = fo.depth_height;
   info.depth_size = fo.DepthFeatureSize();
+  info.camera_hz = fo.camera_hz;
+  info.imu_hz = fo.imu_hz;
   info.window = std::to_string(fo.window_s) + " s";
   info.split_seed = o.split_seed;
   info.created_by = "reachcast import from " + o.from;

@@ -31,6 +31,11 @@ ModelConfig ModelConfig::Preset(const std::string& name) {
     c.depth_latent = 63;
     c.depth_lstm_hidden = 64;
     c.classifier_hidden = {128, 64, 32};
+    // The paper's rates (0.6 / 0.4 / 0.2) belong to layers of 1024 / 256 / 64 units; at 128 /
+    // 64 / 32 they leave the depth model on its initial plateau (loss ln 9 after 80 epochs,
+    // docs/model.md), so the compact preset drops less.
+    c.classifier_dropout = {0.2, 0.1, 0.0};
+    c.conv_dropout = 0.1;
   }
   return c;
 }

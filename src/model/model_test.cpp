@@ -3,6 +3,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "reachcast/core/error.h"
+#include "reachcast/model/export.h"
 #include "reachcast/model/networks.h"
 #include "test_util.h"
 
@@ -96,6 +98,70 @@ TEST(Model, PythonTorchReadsTheWeightsAndAgreesOnTheLogits) {
   ASSERT_EQ(ref.size(), 3u);
   for (int i = 0; i < 3; ++i)
     for (int k = 0; k < 9; ++k) EXPECT_NEAR(logits[i][k].item<float>(), ref[i][k].get<float>(), 1e-4) << i << "," << k;
+}
+
+// The TorchScript artefact gives the C++ network's logits in LibTorch (torch::jit::load) and
+// in Python's torch (torch.jit.load, none of our code), for the fusion model and a unimodal one.
+TEST(Model, ExportedTorchScriptAgreesInLibTorchAndPython) {
+  for (const std::string mods : {"face,imu,depth", "imu"}) {
+    testing_util::ScratchDir dir("ts");
+    torch::manual_seed(5);
+    ModelConfig c = ModelConfig::Preset("compact");
+    std::string err;
+    ASSERT_TRUE(c.SetModalities(mods, &err));
+    ReachNet net(c);
+    net->SetNormalization(std::vector<double>(10, 0.3), std::vector<double>(10, 1.5), {0.5, 0.4, 0.0}, {0.1, 0.1, 0.05},
+                          1.1, 0.5);
+    net->eval();
+    Batch b;
+    if (c.face) b.face = torch::rand({2, 5, c.face_in});
+    b.imu = torch::randn({2, 37, c.imu_in});
+    if (c.depth) b.depth = torch::rand({2, 5, c.depth_width * c.depth_height + 1}) * 3.0;
+    torch::Tensor logits;
+    {
+      torch::NoGradGuard g;
+      logits = net->forward(b);
+    }
+    const std::vector<std::string> classes = {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"};
+    const std::string path = dir / "reachnet.ts.pt";
+    ExportTorchScript(net, classes, path);
+    ScriptedReachNet loaded(path);
+    EXPECT_EQ(loaded.classes(), classes);
+    EXPECT_EQ(loaded.config().ToJson(), c.ToJson());
+    const torch::Tensor scripted = loaded.Logits(b);
+    EXPECT_LT((scripted - logits).abs().max().item<float>(), 1e-4) << mods;
+
+    nlohmann::json shapes;
+    for (auto [name, t] : {std::pair<std::string, torch::Tensor>{"face", b.face}, {"imu", b.imu}, {"depth", b.depth}}) {
+      if (!t.defined()) continue;
+      shapes[name] = t.sizes().vec();
+      auto ct = t.contiguous();
+      std::ofstream(dir / (name + ".f32"), std::ios::binary)
+          .write(reinterpret_cast<const char*>(ct.data_ptr<float>()), static_cast<std::streamsize>(ct.numel() * 4));
+    }
+    std::ofstream(dir / "shapes.json") << shapes.dump();
+    std::string out;
+    ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") +
+                                           " scripted " + path + " " + dir.path().string(),
+                                       &out),
+              0)
+        << out;
+    const auto ref = nlohmann::json::parse(out);
+    EXPECT_EQ(ref["classes"].get<std::vector<std::string>>(), classes);
+    for (int i = 0; i < 2; ++i)
+      for (int k = 0; k < 9; ++k) EXPECT_NEAR(logits[i][k].item<float>(), ref["logits"][i][k].get<float>(), 1e-4) << mods;
+  }
+}
+
+TEST(Model, LoadingSomethingElseAsAnArtefactNamesTheFile) {
+  testing_util::ScratchDir dir("ts_bad");
+  std::ofstream(dir / "junk.pt") << "not a zip";
+  try {
+    ScriptedReachNet m(dir / "junk.pt");
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("junk.pt"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

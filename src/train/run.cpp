@@ -9,7 +9,9 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "reachcast/analysis/analysis.h"
 #include "reachcast/core/error.h"
+#include "reachcast/train/early.h"
 #include "reachcast/io/files.h"
 
 namespace fs = std::filesystem;
@@ -24,13 +26,19 @@ std::vector<int> Labels(const dataset::DatasetInfo& info, const std::vector<size
 }
 
 // Fits on `fit` with a stratified inner validation part for early stopping.
-TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& c, const TrainOptions& o,
-                const std::vector<size_t>& fit, const std::string& checkpoint, const LogFn& log, const std::string& tag) {
+TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainOptions o,
+                const std::vector<size_t>& fit, const std::string& checkpoint, const LogFn& log, const std::string& tag,
+                Observation limit) {
+  o.camera_hz = info.camera_hz;
+  o.imu_hz = info.imu_hz;
   const int k = std::max(2, static_cast<int>(std::lround(1.0 / o.val_fraction)));
   const std::vector<int> inner = StratifiedFolds(Labels(info, fit), k, o.seed + 7);
   std::vector<size_t> tr, va;
   for (size_t i = 0; i < fit.size(); ++i) (inner[i] == 0 ? va : tr).push_back(fit[i]);
-  const TensorSet train = LoadTensors(info, tr, c), val = LoadTensors(info, va, c);
+  // An anytime model learns from every prefix of the stored window; a fixed-window model
+  // sees the evaluation window only.
+  if (o.anytime) limit = Observation{};
+  const TensorSet train = LoadTensors(info, tr, c, limit), val = LoadTensors(info, va, c, limit);
   return Train(c, o, train, val, info.normalization, checkpoint, [&](const EpochLog& e) {
     if (!log) return;
     char b[160];
@@ -41,8 +49,8 @@ TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& c, c
 }
 
 Metrics Test(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainResult& r,
-             const std::vector<size_t>& idx, torch::Tensor* probs) {
-  const TensorSet s = LoadTensors(info, idx, c);
+             const std::vector<size_t>& idx, torch::Tensor* probs, Observation limit) {
+  const TensorSet s = LoadTensors(info, idx, c, limit);
   *probs = PredictProbabilities(r.net, s);
   const auto pred = probs->argmax(1);
   std::vector<int> truth = Labels(info, idx), p;
@@ -95,8 +103,7 @@ std::string MetricsCsvRow(const std::string& key, const Metrics& m) {
 
 }  // namespace
 
-Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, const std::string& split,
-                    const std::string& out) {
+LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
   const std::string rj = (fs::path(run) / "run.json").string();
   std::ifstream in(rj);
   if (!in) throw InputError(rj, "", "", "not a run folder (no run.json; `reachcast train` writes one)");
@@ -106,16 +113,41 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
   } catch (const nlohmann::json::exception& e) {
     throw InputError(rj, "", "", std::string("not valid JSON: ") + e.what());
   }
-  const model::ModelConfig c = model::ModelConfig::FromJson(j.at("model").dump());
-  const std::string ds = dataset_dir.empty() ? j.value("dataset", "") : dataset_dir;
-  const dataset::DatasetInfo info = dataset::LoadDatasetInfo(ds);
-  if (info.classes != j.at("classes").get<std::vector<std::string>>()) {
-    throw InputError(ds + "/dataset.json", "classes", "", "differ from the classes the model was trained on");
+  LoadedRun r;
+  r.dir = run;
+  try {
+    r.config = model::ModelConfig::FromJson(j.at("model").dump());
+    r.dataset_dir = dataset_dir.empty() ? j.value("dataset", "") : dataset_dir;
+    r.observe_s = j.value("observe_s", 0.0);
+    r.anytime = j.value("anytime", false);
+    r.info = dataset::LoadDatasetInfo(r.dataset_dir);
+    if (r.info.classes != j.at("classes").get<std::vector<std::string>>()) {
+      throw InputError(r.dataset_dir + "/dataset.json", "classes", "", "differ from the classes the model was trained on");
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(rj, "", "", std::string("malformed run manifest: ") + e.what());
   }
-  if (info.face_size != c.face_in || info.imu_size != c.imu_in || info.depth_width != c.depth_width ||
-      info.depth_height != c.depth_height) {
-    throw InputError(ds + "/dataset.json", "feature_sizes", "", "differ from the model's inputs");
+  const model::ModelConfig& c = r.config;
+  if (r.info.face_size != c.face_in || r.info.imu_size != c.imu_in || r.info.depth_width != c.depth_width ||
+      r.info.depth_height != c.depth_height) {
+    throw InputError(r.dataset_dir + "/dataset.json", "feature_sizes", "", "differ from the model's inputs");
   }
+  r.net = model::ReachNet(c);
+  try {
+    torch::load(r.net, (fs::path(run) / "model.pt").string());
+  } catch (const c10::Error& e) {
+    throw InputError((fs::path(run) / "model.pt").string(), "", "", std::string("cannot load the model: ") + e.what_without_backtrace());
+  }
+  r.net->eval();
+  return r;
+}
+
+Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, const std::string& split,
+                    const std::string& out) {
+  LoadedRun lr = LoadRun(run, dataset_dir);
+  const dataset::DatasetInfo& info = lr.info;
+  const model::ModelConfig& c = lr.config;
+  const std::string& ds = lr.dataset_dir;
   if (split != "test" && split != "train" && split != "all") {
     throw InputError("evaluate", "--split", split, "expected test, train or all");
   }
@@ -125,14 +157,10 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
   }
   if (idx.empty()) throw InputError(ds, "split", split, "no motions in this split");
   TrainResult r;
-  r.net = model::ReachNet(c);
-  try {
-    torch::load(r.net, (fs::path(run) / "model.pt").string());
-  } catch (const c10::Error& e) {
-    throw InputError((fs::path(run) / "model.pt").string(), "", "", std::string("cannot load the model: ") + e.what_without_backtrace());
-  }
+  r.net = lr.net;
   torch::Tensor probs;
-  const Metrics m = Test(info, c, r, idx, &probs);
+  const double observe = lr.observe_s;
+  const Metrics m = Test(info, c, r, idx, &probs, observe > 0 ? ObserveSeconds(info, observe) : Observation{});
   std::error_code ec;
   fs::create_directories(out, ec);
   WritePredictions(info, idx, probs, (fs::path(out) / "predictions.csv").string());
@@ -146,7 +174,7 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
 }
 
 std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<std::string>& sets,
-                                         const std::string& out, const LogFn& log) {
+                                         const std::string& out, const LogFn& log, const EarlyOptions* early) {
   std::ostringstream csv;
   csv << "model,cv_top1,cv_top1_sd,cv_ovr_accuracy,cv_macro_f1,cv_macro_f1_sd,cv_macro_precision,cv_macro_recall,"
          "test_top1,test_ovr_accuracy,test_macro_f1,test_macro_precision,test_macro_recall,test_column_accuracy\n";
@@ -158,14 +186,85 @@ std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vect
     std::replace(name.begin(), name.end(), ',', '+');
     if (log) log("model " + name);
     const RunSummary s = RunProtocol(r, (fs::path(out) / name).string(), log);
-    rows.push_back({name, s});
+    rows.push_back({name, s, {}});
+    if (early) {
+      rows.back().early = EarlyRun((fs::path(out) / name).string(), "", (fs::path(out) / name / "early").string(), *early);
+    }
     csv << name << ',' << s.cv_top1.mean << ',' << s.cv_top1.sd << ',' << s.cv_ovr.mean << ',' << s.cv_macro_f1.mean << ','
         << s.cv_macro_f1.sd << ',' << s.cv_macro_precision.mean << ',' << s.cv_macro_recall.mean << ',' << s.test.top1
         << ',' << s.test.ovr_accuracy << ',' << s.test.macro_f1 << ',' << s.test.macro_precision << ','
         << s.test.macro_recall << ',' << s.test.column_accuracy << '\n';
   }
   WriteFileAtomic((fs::path(out) / "comparison.csv").string(), csv.str());
+  if (early) WriteEarlyComparison(rows, out);
   return rows;
+}
+
+void WriteEarlyComparison(const std::vector<ComparisonRow>& rows, const std::string& out) {
+  std::vector<analysis::Curve> top1_t, top1_f, col_t, col_f;
+  std::ostringstream csv;
+  csv << "model,axis,at,n,mean_observed_s,top1,macro_f1,column_accuracy,row_accuracy\n";
+  for (const ComparisonRow& r : rows) {
+    if (r.early.by_time.empty()) continue;
+    analysis::Curve a{r.name, {}, {}}, b{r.name, {}, {}}, c{r.name, {}, {}}, d{r.name, {}, {}};
+    for (const EarlyPoint& p : r.early.by_time) {
+      csv << r.name << ",time," << (p.at < 0 ? std::string("full") : std::to_string(p.at)) << ',' << p.n << ','
+          << p.mean_observed_s << ',' << p.top1 << ',' << p.macro_f1 << ',' << p.column_accuracy << ',' << p.row_accuracy
+          << '\n';
+      if (p.at < 0) continue;
+      a.x.push_back(p.at), a.y.push_back(p.top1);
+      c.x.push_back(p.at), c.y.push_back(p.column_accuracy);
+    }
+    for (const EarlyPoint& p : r.early.by_fraction) {
+      csv << r.name << ",fraction," << p.at << ',' << p.n << ',' << p.mean_observed_s << ',' << p.top1 << ','
+          << p.macro_f1 << ',' << p.column_accuracy << ',' << p.row_accuracy << '\n';
+      b.x.push_back(p.at), b.y.push_back(p.top1);
+      d.x.push_back(p.at), d.y.push_back(p.column_accuracy);
+    }
+    top1_t.push_back(a), top1_f.push_back(b), col_t.push_back(c), col_f.push_back(d);
+  }
+  WriteFileAtomic((fs::path(out) / "early_comparison.csv").string(), csv.str());
+  analysis::WriteEarlyFigure("top-1 accuracy", top1_t, top1_f, (fs::path(out) / "early_top1.png").string());
+  analysis::WriteEarlyFigure("column accuracy", col_t, col_f, (fs::path(out) / "early_column.png").string());
+}
+
+std::string EarlyComparisonTable(const std::vector<ComparisonRow>& rows) {
+  std::ostringstream s;
+  char b[256];
+  if (rows.empty() || rows.front().early.by_time.empty()) return "";
+  s << "early prediction, top-1 accuracy on the test split against the time observed after onset\n";
+  std::snprintf(b, sizeof(b), "%-16s", "observed");
+  s << b;
+  for (const EarlyPoint& p : rows.front().early.by_time) {
+    if (p.at < 0) {
+      std::snprintf(b, sizeof(b), "   full");
+    } else {
+      std::snprintf(b, sizeof(b), " %5.1fs", p.at);
+    }
+    s << b;
+  }
+  s << '\n';
+  for (const ComparisonRow& r : rows) {
+    std::snprintf(b, sizeof(b), "%-16s", r.name.c_str());
+    s << b;
+    for (const EarlyPoint& p : r.early.by_time) {
+      std::snprintf(b, sizeof(b), "  %.3f", p.top1);
+      s << b;
+    }
+    s << '\n';
+  }
+  s << "confidence stopping (threshold: accuracy / earliness / harmonic mean)\n";
+  for (const ComparisonRow& r : rows) {
+    std::snprintf(b, sizeof(b), "%-16s", r.name.c_str());
+    s << b;
+    for (const StoppingPoint& p : r.early.stopping) {
+      if (p.threshold != 0.7 && p.threshold != 0.9 && p.threshold != 0.99) continue;
+      std::snprintf(b, sizeof(b), "  %.2f: %.3f / %.2f / %.3f", p.threshold, p.accuracy, p.earliness, p.harmonic_mean);
+      s << b;
+    }
+    s << '\n';
+  }
+  return s.str();
 }
 
 std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
@@ -235,6 +334,8 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   c.depth_width = info.depth_width;
   c.depth_height = info.depth_height;
   if (!c.IsValid(&err)) throw InputError("train", "model", "", err);
+  if (!(o.observe_s >= 0)) throw InputError("train", "--observe", std::to_string(o.observe_s), "must be >= 0 seconds");
+  const Observation limit = o.observe_s > 0 ? ObserveSeconds(info, o.observe_s) : Observation{};
   std::vector<size_t> train_idx, test_idx;
   for (size_t i = 0; i < info.motions.size(); ++i) (info.motions[i].split == "test" ? test_idx : train_idx).push_back(i);
   if (test_idx.empty() && o.protocol == "paper") throw InputError(o.dataset, "split", "", "the dataset has no test motions");
@@ -259,9 +360,9 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
         if (info.motions[i].participant != pid) fit.push_back(i);
       }
       TrainResult r = Fit(info, c, o.train, fit, (fs::path(out) / ("lopo_p" + std::to_string(pid))).string(), log,
-                          "participant " + std::to_string(pid) + " out");
+                          "participant " + std::to_string(pid) + " out", limit);
       torch::Tensor probs;
-      const Metrics m = Test(info, c, r, held, &probs);
+      const Metrics m = Test(info, c, r, held, &probs, limit);
       s.folds.push_back(m);
       s.fold_participants.push_back(pid);
       stats.Add(m);
@@ -295,9 +396,9 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
       for (size_t i = 0; i < train_idx.size(); ++i) (fold[i] == f ? held : fit).push_back(train_idx[i]);
       if (held.empty()) continue;
       TrainResult r = Fit(info, c, o.train, fit, (fs::path(out) / ("fold" + std::to_string(f + 1))).string(), log,
-                          "fold " + std::to_string(f + 1) + "/" + std::to_string(o.folds));
+                          "fold " + std::to_string(f + 1) + "/" + std::to_string(o.folds), limit);
       torch::Tensor probs;
-      const Metrics m = Test(info, c, r, held, &probs);
+      const Metrics m = Test(info, c, r, held, &probs, limit);
       s.folds.push_back(m);
       stats.Add(m);
       cv << MetricsCsvRow(std::to_string(f + 1), m);
@@ -307,9 +408,9 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   }
   WriteFileAtomic((fs::path(out) / "cv_folds.csv").string(), cv.str());
 
-  TrainResult final_fit = Fit(info, c, o.train, train_idx, (fs::path(out) / "final").string(), log, "final");
+  TrainResult final_fit = Fit(info, c, o.train, train_idx, (fs::path(out) / "final").string(), log, "final", limit);
   torch::Tensor probs;
-  s.test = Test(info, c, final_fit, test_idx, &probs);
+  s.test = Test(info, c, final_fit, test_idx, &probs, limit);
   {
     const std::string tmp = (fs::path(out) / "model.pt.partial").string();
     torch::save(final_fit.net, tmp);
@@ -331,7 +432,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
              {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
   WriteFileAtomic((fs::path(out) / "metrics.json").string(), j.dump(2) + "\n");
   nlohmann::ordered_json run = {{"model", nlohmann::json::parse(c.ToJson())}, {"classes", info.classes},
-                                {"dataset", o.dataset},
+                                {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime},
                                 {"best_epoch", final_fit.best_epoch}, {"weights", "model.pt"}};
   WriteFileAtomic((fs::path(out) / "run.json").string(), run.dump(2) + "\n");
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -1,6 +1,7 @@
 #include "reachcast/train/trainer.h"
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -21,12 +22,46 @@ bool TrainOptions::IsValid(std::string* error) const {
   };
   if (epochs < 1) return fail("epochs", epochs, "at least 1");
   if (batch_size < 1) return fail("batch_size", batch_size, "at least 1");
-  if (!(learning_rate > 0)) return fail("learning_rate", learning_rate, "must be positive");
+  if (!(learning_rate >= 0)) return fail("learning_rate", learning_rate, "must be positive (0: the preset's)");
+  if (min_epochs < 0) return fail("min_epochs", min_epochs, "must be >= 0");
   if (!(weight_decay >= 0)) return fail("weight_decay", weight_decay, "must be >= 0");
   if (patience < 1) return fail("patience", patience, "at least 1");
   if (!(val_fraction > 0 && val_fraction < 0.5)) return fail("val_fraction", val_fraction, "must be in (0, 0.5)");
   if (threads < 1) return fail("threads", threads, "at least 1");
+  if (anytime && !(anytime_min_s > 0)) return fail("anytime_min_s", anytime_min_s, "must be positive");
+  if (!(camera_hz > 0) || !(imu_hz > 0)) return fail("camera_hz/imu_hz", camera_hz, "rates must be positive");
   return true;
+}
+
+Observation ObserveSeconds(double seconds, double camera_hz, double imu_hz) {
+  Observation o;
+  o.camera_rows = std::max(1, static_cast<int>(std::floor(seconds * camera_hz + 1e-9)));
+  o.imu_rows = std::max(1, static_cast<int>(std::floor(seconds * imu_hz + 1e-9)));
+  return o;
+}
+
+Observation ObserveSeconds(const dataset::DatasetInfo& info, double seconds) {
+  return ObserveSeconds(seconds, info.camera_hz, info.imu_hz);
+}
+
+int64_t TensorSet::camera_rows() const {
+  if (data.face.defined()) return data.face.size(1);
+  return data.depth.defined() ? data.depth.size(1) : 0;
+}
+
+int64_t TensorSet::imu_rows() const { return data.imu.defined() ? data.imu.size(1) : 0; }
+
+TensorSet TensorSet::Prefix(Observation o) const {
+  TensorSet s = *this;
+  auto cut = [](torch::Tensor& t, int rows) {
+    if (!t.defined() || rows <= 0) return;
+    RC_CHECK(rows <= t.size(1), "prefix of " + std::to_string(rows) + " rows from windows of " + std::to_string(t.size(1)));
+    t = t.narrow(1, 0, rows);
+  };
+  cut(s.data.face, o.camera_rows);
+  cut(s.data.depth, o.camera_rows);
+  cut(s.data.imu, o.imu_rows);
+  return s;
 }
 
 TensorSet TensorSet::Select(const std::vector<int64_t>& rows) const {
@@ -41,13 +76,15 @@ TensorSet TensorSet::Select(const std::vector<int64_t>& rows) const {
   return s;
 }
 
-TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const model::ModelConfig& c) {
+TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const model::ModelConfig& c,
+                      Observation limit) {
   TensorSet s;
   s.motions = motions;
   std::vector<int64_t> labels;
   auto load = [&](const std::string& modality, int size) {
     std::vector<float> all;
     int rows = -1;
+    const int keep = modality == "imu" ? limit.imu_rows : limit.camera_rows;
     for (size_t i : motions) {
       const dataset::MotionEntry& m = info.motions[i];
       const dataset::StreamRef& ref = modality == "face" ? m.face : modality == "imu" ? m.imu : m.depth;
@@ -60,10 +97,17 @@ TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t
                          std::to_string(ref.rows), "differs from the other motions' " + std::to_string(rows) +
                                                        " (windows by fraction of the motion are not batched yet)");
       }
+      if (keep > ref.rows) {
+        throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + modality + ".rows",
+                         std::to_string(ref.rows), "fewer rows than the " + std::to_string(keep) +
+                                                       " asked for (extract a longer --window)");
+      }
       rows = ref.rows;
       const auto r = dataset::ReadRows(info, m, modality);
-      all.insert(all.end(), r.begin(), r.end());
+      const size_t take = static_cast<size_t>(keep > 0 ? keep : rows) * static_cast<size_t>(size);
+      all.insert(all.end(), r.begin(), r.begin() + static_cast<long>(take));
     }
+    if (keep > 0) rows = keep;
     return torch::from_blob(all.data(), {static_cast<int64_t>(motions.size()), rows, size}, torch::kFloat).clone();
   };
   if (c.face) s.data.face = load("face", info.face_size);
@@ -130,7 +174,9 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   r.net = model::ReachNet(config);
   r.net->SetNormalization(norm.imu_mean, norm.imu_sd, norm.face_mean, norm.face_sd, norm.depth_mean, norm.depth_sd);
   torch::optim::Adam opt(r.net->parameters(),
-                         torch::optim::AdamOptions(o.learning_rate).weight_decay(o.weight_decay));
+                         torch::optim::AdamOptions(o.learning_rate > 0 ? o.learning_rate
+                                                   : config.preset == "compact" ? 3e-3 : 1e-3)
+                             .weight_decay(o.weight_decay));
   // Class weights: inverse frequency in the training motions, mean 1.
   auto counts = torch::bincount(train.data.labels, {}, config.num_classes).to(torch::kFloat).clamp_min(1);
   auto weights = (1.0 / counts);
@@ -158,11 +204,12 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   for (int epoch = 1; epoch < start; ++epoch) {  // replay the shuffles of finished epochs
     for (int64_t i = train.size(); i > 1; --i) rng.Below(static_cast<uint64_t>(i));
   }
-  for (int epoch = start; epoch <= o.epochs && since_best < o.patience; ++epoch) {
+  for (int epoch = start; epoch <= o.epochs && (since_best < o.patience || epoch <= o.min_epochs); ++epoch) {
     const auto t0 = std::chrono::steady_clock::now();
     // Dropout's generator, seeded per epoch so that a resumed run draws what an uninterrupted one would.
     torch::manual_seed(DeriveSeed(o.seed, {41, static_cast<uint64_t>(epoch)}) >> 1);
     r.net->train();
+    Rng prefix_rng(DeriveSeed(o.seed, {51, static_cast<uint64_t>(epoch)}));
     std::vector<int64_t> order(static_cast<size_t>(train.size()));
     for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
     for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.Below(i)]);
@@ -171,7 +218,19 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     for (size_t b = 0; b < order.size(); b += static_cast<size_t>(o.batch_size)) {
       std::vector<int64_t> rows(order.begin() + static_cast<long>(b),
                                 order.begin() + static_cast<long>(std::min(order.size(), b + o.batch_size)));
-      const TensorSet batch = train.Select(rows);
+      TensorSet batch;
+      if (!o.anytime) {
+        batch = train.Select(rows);
+      } else {
+        const double horizon = std::max(static_cast<double>(train.camera_rows()) / o.camera_hz,
+                                        static_cast<double>(train.imu_rows()) / o.imu_hz);
+        const double lo = std::min(o.anytime_min_s, horizon);
+        const double t = lo + (horizon - lo) * prefix_rng.Uniform();
+        Observation ob = ObserveSeconds(t, o.camera_hz, o.imu_hz);
+        ob.camera_rows = std::min<int>(ob.camera_rows, static_cast<int>(train.camera_rows()));
+        ob.imu_rows = std::min<int>(ob.imu_rows, static_cast<int>(train.imu_rows()));
+        batch = train.Prefix(ob).Select(rows);  // cut first: copies only the rows used
+      }
       opt.zero_grad();
       auto loss = torch::nn::functional::cross_entropy(r.net->forward(batch.data), batch.data.labels,
                                                        torch::nn::functional::CrossEntropyFuncOptions().weight(weights));
@@ -183,7 +242,19 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     EpochLog e;
     e.epoch = epoch;
     e.loss = loss_sum / std::max(1, batches);
-    e.val_macro_f1 = val.size() ? MacroF1(r.net, val) : 0.0;
+    if (val.size() && o.anytime) {
+      // Anytime models are judged on the mean over four prefixes (a quarter of the window up to all of it).
+      double sum = 0;
+      for (int q = 1; q <= 4; ++q) {
+        Observation ob;
+        ob.camera_rows = std::max<int>(1, static_cast<int>(val.camera_rows() * q / 4));
+        ob.imu_rows = std::max<int>(1, static_cast<int>(val.imu_rows() * q / 4));
+        sum += MacroF1(r.net, val.Prefix(ob));
+      }
+      e.val_macro_f1 = sum / 4;
+    } else {
+      e.val_macro_f1 = val.size() ? MacroF1(r.net, val) : 0.0;
+    }
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     r.log.push_back(e);
     if (e.val_macro_f1 > r.best_val_macro_f1) {

@@ -6,6 +6,7 @@
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/sim/simulator.h"
+#include "reachcast/train/early.h"
 #include "reachcast/train/metrics.h"
 #include "reachcast/train/run.h"
 #include "reachcast/train/trainer.h"
@@ -33,6 +34,21 @@ const dataset::DatasetInfo& Data() {
     o.depth = false;
     dataset::ExtractDataset(o, d + "/ds");
     return dataset::LoadDatasetInfo(d + "/ds");
+  }();
+  return info;
+}
+
+// The same recordings with windows as long as the motions (early prediction).
+const dataset::DatasetInfo& LongData() {
+  static const dataset::DatasetInfo info = [] {
+    const std::string d = testing_util::ProcessFixtureDir("trainer_fixture");
+    Data();  // the recordings
+    dataset::ExtractOptions o;
+    o.recordings = d + "/rec";
+    o.depth = false;
+    o.features.window_s = 2.6;
+    dataset::ExtractDataset(o, d + "/ds_long");
+    return dataset::LoadDatasetInfo(d + "/ds_long");
   }();
   return info;
 }
@@ -165,6 +181,98 @@ TEST(Trainer, FoldsAreStratified) {
 TEST(Trainer, MissingModalityIsAClearError) {
   const auto c = Compact("depth");  // the fixture has no depth
   EXPECT_THROW(LoadTensors(Data(), {0, 1}, c), InputError);
+}
+
+// The first 0.5 s of a long window are exactly the 0.5 s window (so one long extraction
+// serves the paper's window, early prediction and anytime training).
+TEST(Early, PrefixOfALongWindowIsTheShortWindow) {
+  const model::ModelConfig c = Compact("face,imu");
+  ASSERT_EQ(LongData().motions.size(), Data().motions.size());
+  std::vector<size_t> idx = {0, 3, 7};
+  const TensorSet shortw = LoadTensors(Data(), idx, c);
+  const TensorSet longw = LoadTensors(LongData(), idx, c);
+  EXPECT_EQ(longw.camera_rows(), 39);
+  EXPECT_EQ(longw.imu_rows(), 260);
+  const TensorSet cut = LoadTensors(LongData(), idx, c, ObserveSeconds(LongData(), 0.5));
+  EXPECT_TRUE(torch::equal(cut.data.imu, shortw.data.imu));
+  EXPECT_TRUE(torch::equal(cut.data.face, shortw.data.face));
+  EXPECT_TRUE(torch::equal(longw.Prefix(ObserveSeconds(LongData(), 0.5)).data.imu, shortw.data.imu));
+  // Asking for more than is stored is an error naming the rows.
+  EXPECT_THROW(LoadTensors(Data(), idx, c, ObserveSeconds(Data(), 1.0)), InputError);
+}
+
+// The curves and the stopping rule agree with each other: a threshold nothing reaches
+// decides every motion at its end (the full-motion point), a threshold everything reaches
+// decides at the first step (the first point of the time axis).
+TEST(Early, CurvesAndStoppingRuleAreConsistent) {
+  const model::ModelConfig c = Compact("imu");
+  std::vector<size_t> tr, te;
+  for (size_t i = 0; i < LongData().motions.size(); ++i) (i % 4 == 0 ? te : tr).push_back(i);
+  TrainOptions o;
+  o.epochs = 3;
+  o.min_epochs = 0;
+  o.anytime = true;
+  const TensorSet train = LoadTensors(LongData(), tr, c);
+  TrainResult r = Train(c, o, train, TensorSet{}, LongData().normalization);
+  EarlyOptions eo;
+  eo.thresholds = {1e-6, 1.0};
+  const EarlyResult e = EvaluateEarly(r.net, LongData(), te, eo);
+  ASSERT_GE(e.by_time.size(), 3u);
+  EXPECT_DOUBLE_EQ(e.by_time.front().at, 0.1);
+  EXPECT_EQ(e.by_time.back().at, -1);  // the full motion
+  EXPECT_EQ(e.cut, 0);
+  for (const EarlyPoint& p : e.by_time) EXPECT_EQ(p.n, static_cast<int>(te.size()));
+  ASSERT_EQ(e.by_fraction.size(), 10u);
+  EXPECT_DOUBLE_EQ(e.by_fraction.back().top1, e.by_time.back().top1);  // 100 % of the motion = the full motion
+  double first_earliness = 0, mean_duration = 0;
+  for (size_t i : te) {
+    first_earliness += 0.1 / LongData().motions[i].duration_s;
+    mean_duration += LongData().motions[i].duration_s;
+  }
+  first_earliness /= static_cast<double>(te.size());
+  mean_duration /= static_cast<double>(te.size());
+  const StoppingPoint& eager = e.stopping[0];
+  const StoppingPoint& never = e.stopping[1];
+  EXPECT_DOUBLE_EQ(eager.accuracy, e.by_time.front().top1);
+  EXPECT_NEAR(eager.earliness, first_earliness, 1e-12);
+  EXPECT_EQ(eager.at_full, 0);
+  EXPECT_EQ(never.at_full, static_cast<int>(te.size()));
+  EXPECT_DOUBLE_EQ(never.accuracy, e.by_time.back().top1);
+  EXPECT_NEAR(never.earliness, 1.0, 1e-12);
+  EXPECT_NEAR(never.mean_decision_s, mean_duration, 1e-9);
+  EXPECT_NEAR(never.harmonic_mean, 0.0, 1e-12);
+  ScratchDir dir("early");
+  e.Write(dir / "out");
+  for (const char* f : {"early_time.csv", "early_fraction.csv", "early_stopping.csv", "early.json"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir / (std::string("out/") + f))) << f;
+  }
+}
+
+// The protocol with an anytime model evaluated at the paper's 0.5 s, then its early curves
+// from the saved run.
+TEST(Early, AnytimeRunAtThePapersWindowThenItsCurves) {
+  ScratchDir dir("anytime");
+  RunOptions o;
+  o.dataset = LongData().dir;
+  o.modalities = "imu";
+  o.folds = 0;
+  o.observe_s = 0.5;
+  o.train.epochs = 2;
+  o.train.anytime = true;
+  const RunSummary s = RunProtocol(o, dir / "run");
+  const Metrics again = EvaluateRun(dir / "run", "", "test", dir / "eval");
+  EXPECT_EQ(again.confusion, s.test.confusion);  // evaluated at 0.5 s again, from run.json
+  const EarlyResult e = EarlyRun(dir / "run", "", dir / "run/early");
+  EXPECT_TRUE(std::filesystem::exists(dir / "run/early/early.png"));
+  // The 0.5 s point of the curve is the protocol's test result.
+  bool found = false;
+  for (const EarlyPoint& p : e.by_time) {
+    if (std::abs(p.at - 0.5) < 1e-9) {
+      found = true;
+      EXPECT_DOUBLE_EQ(p.top1, s.test.top1);
+    }
+  }
+  EXPECT_TRUE(found);
 }
 
 }  // namespace

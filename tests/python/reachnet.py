@@ -5,6 +5,8 @@ Loads the weights that reachcast's C++ code saved (torch::save writes a TorchScr
 that torch.jit.load reads: parameters and buffers) and runs the same forward pass:
 
   reachnet.py logits CONFIG.json MODEL.pt INPUT_DIR   prints the logits as JSON
+  reachnet.py scripted EXPORT.pt INPUT_DIR            runs `reachcast export`'s TorchScript module
+                                                      (torch.jit.load, no code of ours) and prints its logits
 
 INPUT_DIR holds face.f32 / imu.f32 / depth.f32 (float32, C order) and shapes.json.
 """
@@ -116,7 +118,27 @@ def load(config_path, model_path):
     return net
 
 
+def read_inputs(inputs):
+    shapes = json.load(open(os.path.join(inputs, "shapes.json")))
+    t = {}
+    for name in ("face", "imu", "depth"):
+        if name in shapes:
+            a = np.fromfile(os.path.join(inputs, name + ".f32"), dtype="<f4").reshape(shapes[name])
+            t[name] = torch.from_numpy(a)
+        else:
+            t[name] = torch.empty(0)
+    return t
+
+
 def main():
+    if sys.argv[1] == "scripted":
+        _, _, export_path, inputs = sys.argv
+        m = torch.jit.load(export_path)
+        t = read_inputs(inputs)
+        with torch.no_grad():
+            out = m(t["face"], t["imu"], t["depth"])
+        json.dump({"logits": out.tolist(), "classes": json.loads(m.reachcast_classes)}, sys.stdout)
+        return
     _, cmd, config_path, model_path, inputs = sys.argv
     assert cmd == "logits"
     net = load(config_path, model_path)

@@ -44,6 +44,15 @@ AnalysisResult AnalyzeDurations(const std::vector<Annotation>& rows, double alph
 void WriteConfusionFigure(const std::vector<std::string>& names, const std::vector<std::vector<int>>& counts,
                           const std::vector<std::vector<double>>& precision_pct, const std::string& path);
 
+// Early-prediction curves as a PNG: a panel of a score against the observed time after
+// onset (seconds) and one against the fraction of the motion completed, a curve per model.
+struct Curve {
+  std::string name;
+  std::vector<double> x, y;
+};
+void WriteEarlyFigure(const std::string& score_name, const std::vector<Curve>& by_time,
+                      const std::vector<Curve>& by_fraction, const std::string& path);
+
 // Everything, written into out_dir.
 AnalysisResult RunAnalysis(const AnalyzeOptions& options, const std::string& out_dir);
 

@@ -56,6 +56,9 @@ struct DatasetInfo {
   int face_size = 0, imu_size = 0, depth_size = 0;  // floats per row (elapsed time included)
   int depth_width = 0, depth_height = 0;
   int imu_channels = 0;
+  // Nominal stream rates of the windows (row counts of a window of t seconds are
+  // floor(t x rate), as features::CameraFramesInWindow): 15 and 100 Hz in the study.
+  double camera_hz = 15.0, imu_hz = 100.0;
   std::string window;  // human-readable: "0.5 s" or "40 % of the motion"
   uint64_t split_seed = 0;
   std::string created_by;

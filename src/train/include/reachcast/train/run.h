@@ -7,6 +7,7 @@
 #include <string>
 
 #include "reachcast/model/config.h"
+#include "reachcast/train/early.h"
 #include "reachcast/train/metrics.h"
 #include "reachcast/train/trainer.h"
 
@@ -20,6 +21,10 @@ struct RunOptions {
   // "paper": the random test split + k-fold CV on the rest; "lopo": leave one participant
   // out (a robot meets users it was not trained on), every motion used.
   std::string protocol = "paper";
+  // Seconds after onset the models see (0: the dataset's whole window). A dataset
+  // extracted with a long window serves every shorter one: its first rows are the shorter
+  // window exactly.
+  double observe_s = 0;
   TrainOptions train;
 };
 
@@ -39,13 +44,31 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
 // The paper's comparison: the same protocol for several modality sets ("face", "imu",
 // "face,imu,depth", ...), each into OUT/<name> (name: the set with '+'), and
 // OUT/comparison.csv. Table() renders the rows for a terminal.
+// With early options, each model's early-prediction curves on the test split too
+// (OUT/<name>/early/, OUT/early_comparison.csv, OUT/early_top1.png, OUT/early_column.png).
 struct ComparisonRow {
   std::string name;
   RunSummary summary;
+  EarlyResult early;  // empty without early options
 };
 std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<std::string>& modality_sets,
-                                         const std::string& out, const LogFn& log = {});
+                                         const std::string& out, const LogFn& log = {},
+                                         const EarlyOptions* early = nullptr);
 std::string ComparisonTable(const std::vector<ComparisonRow>& rows);
+std::string EarlyComparisonTable(const std::vector<ComparisonRow>& rows);
+void WriteEarlyComparison(const std::vector<ComparisonRow>& rows, const std::string& out);
+
+// A trained run loaded back: RUN/run.json + RUN/model.pt, checked against the dataset
+// (the run's own dataset when `dataset` is empty). InputError names the file and field.
+struct LoadedRun {
+  std::string dir, dataset_dir;
+  model::ModelConfig config;
+  model::ReachNet net{nullptr};
+  dataset::DatasetInfo info;
+  double observe_s = 0;
+  bool anytime = false;
+};
+LoadedRun LoadRun(const std::string& run, const std::string& dataset);
 
 // Loads RUN/run.json + RUN/model.pt and evaluates the motions of a dataset's split ("test",
 // "train" or "all"); writes OUT/predictions.csv and OUT/metrics.json.

@@ -16,24 +16,45 @@ namespace reachcast::train {
 struct TrainOptions {
   int epochs = 40;
   int batch_size = 16;
-  double learning_rate = 1e-3;
+  double learning_rate = 0;     // 0: the preset's (compact 3e-3, paper 1e-3)
   double weight_decay = 1e-4;
   int patience = 8;             // epochs without a better validation macro-F1 before stopping
+  int min_epochs = 20;          // no early stop before (small models sit on a plateau first)
   double val_fraction = 0.15;   // of the training motions, stratified, for early stopping
   uint64_t seed = 1;
   int threads = 2;
+  // Anytime training (for early prediction): every batch is cut to a random observed time
+  // drawn uniformly from [anytime_min_s, the stored window], so that one model predicts
+  // from any prefix of the motion. Rates convert seconds into rows (the dataset's).
+  bool anytime = false;
+  double anytime_min_s = 0.1;
+  double camera_hz = 15.0, imu_hz = 100.0;
   bool IsValid(std::string* error) const;
 };
+
+// How much of a window is observed: its first camera rows and IMU rows (0: all stored).
+struct Observation {
+  int camera_rows = 0, imu_rows = 0;
+};
+// The rows of the first `seconds` after onset: floor(seconds x rate), at least one each.
+Observation ObserveSeconds(double seconds, double camera_hz, double imu_hz);
+Observation ObserveSeconds(const dataset::DatasetInfo& info, double seconds);
 
 // The windows of some motions as tensors (rows as stored).
 struct TensorSet {
   model::Batch data;
   std::vector<size_t> motions;  // indices into the dataset's motions
   int64_t size() const { return data.labels.defined() ? data.labels.size(0) : 0; }
+  int64_t camera_rows() const;
+  int64_t imu_rows() const;
   TensorSet Select(const std::vector<int64_t>& rows) const;
+  // The first rows of every window (views; rows beyond those stored are an error).
+  TensorSet Prefix(Observation o) const;
 };
-// InputError when a modality is absent or motions differ in row counts.
-TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const model::ModelConfig& c);
+// InputError when a modality is absent, motions differ in row counts or hold fewer rows
+// than `limit` asks for. Only the first `limit` rows of each window are kept.
+TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const model::ModelConfig& c,
+                      Observation limit = {});
 
 struct EpochLog {
   int epoch = 0;

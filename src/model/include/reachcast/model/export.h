@@ -1,0 +1,48 @@
+// The deployment artefact: a trained ReachNet as a TorchScript module that LibTorch
+// (torch::jit::load) and Python's torch (torch.jit.load) both run without our code.
+//
+// LibTorch's C++ frontend cannot trace or script a C++ module, so the exporter writes the
+// network's forward pass as TorchScript source (docs/model.md), compiles it with
+// torch::jit::Module::define and attaches the trained weights and the normalisation as
+// parameters and buffers. The module's forward(face, imu, depth) takes the window rows as
+// the dataset stores them ([B, T, features], elapsed time last; an absent modality's
+// argument is ignored and may be an empty tensor) and returns the logits [B, K]. Its
+// attributes `reachcast_config` (the model configuration, JSON) and `reachcast_classes`
+// (JSON list) describe it.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "reachcast/model/networks.h"
+
+namespace torch::jit {
+struct Module;
+}
+
+namespace reachcast::model {
+
+// The TorchScript source of the configuration's forward pass (what the module compiles).
+std::string TorchScriptSource(const ModelConfig& c);
+
+// Writes the module (atomically: PATH.partial, then renamed). InputError when unwritable.
+void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, const std::string& path);
+
+// A loaded artefact with its configuration; InputError naming the file when it is not one.
+class ScriptedReachNet {
+ public:
+  explicit ScriptedReachNet(const std::string& path);
+  ~ScriptedReachNet();
+  ScriptedReachNet(const ScriptedReachNet&) = delete;
+  ScriptedReachNet& operator=(const ScriptedReachNet&) = delete;
+  torch::Tensor Logits(const Batch& b);
+  const ModelConfig& config() const { return config_; }
+  const std::vector<std::string>& classes() const { return classes_; }
+
+ private:
+  std::unique_ptr<torch::jit::Module> module_;
+  ModelConfig config_;
+  std::vector<std::string> classes_;
+};
+
+}  // namespace reachcast::model
