@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "reachcast/analysis/analysis.h"
+#include "reachcast/analysis/report.h"
 #include "reachcast/core/error.h"
 #include "reachcast/sim/simulator.h"
 #include "test_util.h"
@@ -94,6 +95,44 @@ TEST(Analysis, ARegionWithoutMotionsIsAClearError) {
     a.end = kNsPerSecond;
   }
   EXPECT_THROW(AnalyzeDurations(rows), InputError);
+}
+
+// The report embeds every figure it finds (no external references), writes the tables out
+// and names what it expected but did not find.
+TEST(Report, OnePageWithEmbeddedFiguresAndTables) {
+  ScratchDir dir("report");
+  namespace fs = std::filesystem;
+  fs::create_directories(dir / "runs/imu/early");
+  fs::create_directories(dir / "analysis");
+  const std::vector<std::string> names = {"A", "B", "C"};
+  WriteConfusionFigure(names, {{3, 1, 0}, {0, 2, 0}, {1, 0, 4}}, {{75, 33.3, 0}, {0, 66.7, 0}, {25, 0, 100}},
+                       dir / "runs/imu/confusion.png");
+  WriteEarlyFigure("top-1", {{"imu", {0.1, 0.2}, {0.3, 0.5}}}, {{"imu", {0.5, 1.0}, {0.4, 0.6}}},
+                   dir / "runs/imu/early/early.png");
+  std::ofstream(dir / "runs/imu/metrics.json")
+      << R"({"test": {"n": 11, "top1": 0.8181, "ovr_accuracy_paper": 0.8787, "macro_f1": 0.8, "classes": [{"name": "A", "support": 4, "precision": 0.75, "recall": 0.75, "f1": 0.75}]},
+             "cv": {"folds": 2, "top1": [0.5, 0.1], "ovr_accuracy_paper": [0.6, 0.1], "macro_f1": [0.4, 0.1]}})";
+  std::ofstream(dir / "runs/imu/cv_folds.csv") << "fold,n,top1\n1,5,0.4\n2,6,0.6\n";
+  std::ofstream(dir / "runs/comparison.csv") << "model,test_top1\nimu,0.8181\n";
+  std::ofstream(dir / "analysis/table1.csv") << "region,n,mean\nA,3,1.5\n";
+  const ReportSummary s = WriteReport(ReportOptions{dir / "runs", "", "test report"}, dir / "r.html");
+  const std::string html = testing_util::ReadFileBytes(dir / "r.html");
+  EXPECT_EQ(s.figures, 2);
+  size_t embedded = 0;
+  for (size_t at = html.find("data:image/png;base64,"); at != std::string::npos;
+       at = html.find("data:image/png;base64,", at + 1)) {
+    ++embedded;
+  }
+  EXPECT_EQ(embedded, 2u);
+  EXPECT_EQ(html.find("src=\"http"), std::string::npos);
+  EXPECT_NE(html.find("0.818"), std::string::npos);       // the test top-1, 3 decimals
+  EXPECT_NE(html.find("<td>imu</td>"), std::string::npos);  // the comparison table
+  EXPECT_NE(html.find("one-vs-rest"), std::string::npos);
+  // Analysis figures and the early tables were not there: named, not silently dropped.
+  bool named = false;
+  for (const auto& m : s.missing) named |= m.find("reaching_times.png") != std::string::npos;
+  EXPECT_TRUE(named);
+  EXPECT_THROW(WriteReport(ReportOptions{dir / "analysis", "", "x"}, dir / "bad.html"), InputError);
 }
 
 }  // namespace

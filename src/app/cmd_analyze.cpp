@@ -5,6 +5,7 @@
 
 #include "commands.h"
 #include "reachcast/analysis/analysis.h"
+#include "reachcast/analysis/report.h"
 #include "reachcast/core/error.h"
 
 namespace reachcast::app {
@@ -35,6 +36,27 @@ void AddAnalyzeCommand(CLI::App& app) {
     for (const auto& p : r.tukey.pairs) rejected += p.reject;
     std::printf("Tukey HSD: %d of %zu pairs differ at p < %.2f\n", rejected, r.tukey.pairs.size(), o->alpha);
     std::printf("wrote %zu files into %s (SAD images of %d motions)\n", r.files.size(), out->c_str(), r.sad_motions);
+  });
+}
+
+}  // namespace reachcast::app
+
+namespace reachcast::app {
+
+void AddReportCommand(CLI::App& app) {
+  auto o = std::make_shared<analysis::ReportOptions>();
+  auto out = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand("report", "one self-contained HTML page of the analysis and the evaluation");
+  cmd->add_option("--run", o->run, "run folder (reachcast train) or comparison folder (reachcast compare / demo)")
+      ->required();
+  cmd->add_option("--analysis", o->analysis, "reachcast analyze output (default: RUN/../analysis when present)");
+  cmd->add_option("--out", *out, "HTML file (default: RUN/report.html)");
+  cmd->add_option("--title", o->title, "page title")->capture_default_str();
+  cmd->callback([o, out] {
+    const std::string path = out->empty() ? o->run + "/report.html" : *out;
+    const auto s = analysis::WriteReport(*o, path);
+    std::printf("wrote %s (%d figures, %d tables, self-contained)\n", path.c_str(), s.figures, s.tables);
+    for (const auto& m : s.missing) std::printf("  not found, left out: %s\n", m.c_str());
   });
 }
 

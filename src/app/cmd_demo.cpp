@@ -2,6 +2,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -10,6 +11,7 @@
 
 #include "commands.h"
 #include "reachcast/analysis/analysis.h"
+#include "reachcast/analysis/report.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/io/bag.h"
 #include "reachcast/train/run.h"
@@ -30,13 +32,18 @@ void PrintStreams(const std::string& bag) {
 void AddDemoCommand(CLI::App& app) {
   auto flags = std::make_shared<SimFlags>();
   auto out = std::make_shared<std::string>("reachcast_demo");
-  flags->config.participants = 3;
+  auto folds = std::make_shared<int>(5);
+  auto epochs = std::make_shared<int>(25);
+  flags->config.participants = 4;
   flags->config.sets = 1;
   flags->depth_mode = "nfov_binned";
   CLI::App* cmd = app.add_subcommand("demo", "the main job, end to end, on a small simulated study");
   cmd->add_option("--out", *out, "output folder")->capture_default_str();
+  cmd->add_option("--folds", *folds, "cross-validation folds on the training split")->capture_default_str();
+  cmd->add_option("--epochs", *epochs, "maximum training epochs per fit")->capture_default_str();
   AddSimFlags(cmd, flags.get());
-  cmd->callback([flags, out] {
+  cmd->callback([flags, out, folds, epochs] {
+    const auto t_start = std::chrono::steady_clock::now();
     ResolveSimFlags(flags.get());
     namespace fs = std::filesystem;
     const std::string rec = (fs::path(*out) / "recordings").string();
@@ -57,12 +64,18 @@ void AddDemoCommand(CLI::App& app) {
     std::printf("  %s/annotations.csv  %zu motions\n  %s/study.json\n", rec.c_str(), s.annotations.size(), rec.c_str());
     std::printf("\n%s\n", s.BriefReport().c_str());
 
-    // Segmentation and features: the dataset cache, onsets from the annotations.
+    // Segmentation and features: the dataset cache, onsets from the annotations. The
+    // windows run past the longest motion, so that one dataset serves the paper's 0.5 s
+    // window (its first rows), anytime training and the early-prediction curves.
     const std::string ds = (fs::path(*out) / "dataset").string();
     dataset::ExtractOptions eo;
     eo.recordings = rec;
     eo.threads = flags->config.threads;
-    std::printf("\nExtracting the dataset (0.5 s windows after the annotated onset) into %s\n", ds.c_str());
+    double longest = 0;
+    for (const Annotation& a : s.annotations) longest = std::max(longest, a.DurationSeconds());
+    eo.features.window_s = std::ceil((longest + 0.1) * 10.0) / 10.0;
+    std::printf("\nExtracting the dataset (%.1f s windows after the annotated onset: the longest motion is %.2f s) into %s\n",
+                eo.features.window_s, longest, ds.c_str());
     const auto es = dataset::ExtractDataset(eo, ds);
     std::printf("%s\n", es.BriefReport().c_str());
     const auto onsets = dataset::EvaluateOnsetDetector(rec, "", features::OnsetOptions{}, eo.topics);
@@ -86,17 +99,41 @@ void AddDemoCommand(CLI::App& app) {
     std::printf("figures: %s/reaching_times.png, tukey_shelf.png, sad_all.png, sad_by_region.png\n", an.c_str());
 
     // Networks: the compact preset, each modality alone and fused, under the paper's protocol
-    // (demo settings: 5 folds, at most 20 epochs, to stay within a few minutes on 2 cores).
-    std::printf("\nTraining the compact models (5-fold CV on the training split, then the test split)\n");
+    // (demo settings: fewer folds and epochs than the paper's 10-fold run, to stay within
+    // minutes on 2 cores). Anytime models: trained on random prefixes, judged at 0.5 s.
+    std::printf("\nTraining the compact models (%d-fold CV on the training split, then the test split; anytime "
+                "training, decisions at the paper's 0.5 s)\n",
+                *folds);
     train::RunOptions ro;
     ro.dataset = ds;
-    ro.folds = 5;
-    ro.train.epochs = 20;
+    ro.folds = *folds;
+    ro.observe_s = 0.5;
+    ro.train.anytime = true;
+    ro.train.epochs = *epochs;
+    ro.train.min_epochs = std::min(20, *epochs);
     ro.train.threads = flags->config.threads;
-    const auto rows =
-        train::RunComparison(ro, {"face", "imu", "depth", "face,imu,depth"}, (fs::path(*out) / "runs").string());
-    std::printf("%s", train::ComparisonTable(rows).c_str());
-    std::printf("runs in %s/runs\n", out->c_str());
+    const train::EarlyOptions early;
+    const std::string runs = (fs::path(*out) / "runs").string();
+    const auto rows = train::RunComparison(
+        ro, {"face", "imu", "depth", "face,imu,depth"}, runs,
+        [](const std::string& line) {
+          if (line.rfind("model ", 0) == 0) spdlog::info("{}", line);
+        },
+        &early);
+    std::printf("\n%s\n%s", train::ComparisonTable(rows).c_str(), train::EarlyComparisonTable(rows).c_str());
+    for (const auto& r : rows) {
+      if (r.name == "face+imu+depth") std::printf("\nthe fusion model in full:\n%s", r.early.Table().c_str());
+    }
+    analysis::ReportOptions rep;
+    rep.run = runs;
+    rep.analysis = an;
+    rep.title = "reachcast demo: a simulated study";
+    const auto rs = analysis::WriteReport(rep, (fs::path(*out) / "report.html").string());
+    std::printf("\nruns in %s (each with model.pt and the TorchScript artefact reachnet.ts.pt)\n"
+                "report: %s (%d figures, %d tables, self-contained)\n",
+                runs.c_str(), rs.path.c_str(), rs.figures, rs.tables);
+    std::printf("demo finished in %.0f s\n",
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
   });
 }
 

@@ -4,6 +4,8 @@
 #include "commands.h"
 #include "reachcast/core/error.h"
 #include "reachcast/model/config.h"
+#include "reachcast/model/export.h"
+#include "reachcast/train/run.h"
 
 namespace reachcast::app {
 
@@ -12,6 +14,19 @@ void AddModelCommand(CLI::App& app) {
   auto modalities = std::make_shared<std::string>("face,imu,depth");
   CLI::App* cmd = app.add_subcommand("model", "the networks");
   CLI::App* info = cmd->add_subcommand("info", "parameter counts next to the paper's, FLOPs per prediction");
+  CLI::App* exp = cmd->add_subcommand("export", "a trained run as TorchScript (LibTorch and Python torch load it)");
+  auto run = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  exp->add_option("--run", *run, "run folder (reachcast train)")->required();
+  exp->add_option("--out", *out, "output file (default: RUN/reachnet.ts.pt)");
+  exp->callback([run, out] {
+    train::LoadedRun r = train::LoadRun(*run, "");
+    const std::string path = out->empty() ? *run + "/reachnet.ts.pt" : *out;
+    model::ExportTorchScript(r.net, r.info.classes, path);
+    std::printf("wrote %s: forward(face, imu, depth) -> logits [B, %zu]; classes and configuration attached\n"
+                "  python: m = torch.jit.load('%s'); m(face, imu, depth)\n",
+                path.c_str(), r.info.classes.size(), path.c_str());
+  });
   cmd->require_subcommand(1);
   info->add_option("--preset", *preset, "paper or compact")->capture_default_str();
   info->add_option("--modalities", *modalities, "face,imu,depth or a subset (a unimodal baseline)")->capture_default_str();

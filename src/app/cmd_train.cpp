@@ -5,7 +5,6 @@
 #include <sstream>
 
 #include "commands.h"
-#include "reachcast/analysis/analysis.h"
 #include "reachcast/train/early.h"
 #include "reachcast/train/run.h"
 
@@ -42,15 +41,25 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--seed", o->train.seed, "seed (deterministic on CPU)")->capture_default_str();
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
   AddWindowFlags(cmd, o.get());
+  cmd->add_option("--only-fold", o->only_fold, "fit this cross-validation fold alone (an independent job; 1-based)");
+  auto& d = o->train.distributed;
+  cmd->add_option("--world-size", d.world_size, "data-parallel processes (Gloo all-reduce of gradients)")
+      ->capture_default_str();
+  cmd->add_option("--rank", d.rank, "this process's rank, 0..world-size-1")->capture_default_str();
+  cmd->add_option("--master", d.master, "host:port of rank 0's rendezvous store")->capture_default_str();
+  cmd->add_option("--dist-timeout", d.timeout_s, "seconds to wait for the other ranks")->capture_default_str();
   cmd->callback([o, out] {
-    const auto s = train::RunProtocol(*o, *out, [](const std::string& line) { spdlog::info("{}", line); });
-    if (s.protocol == "paper") {
-      std::vector<std::string> names;
-      for (const auto& c : s.test.classes) names.push_back(c.name);
-      analysis::WriteConfusionFigure(names, s.test.confusion, s.test.precision_pct, *out + "/confusion.png");
+    // Ranks other than 0 hold the same model; they write beside rank 0's folder, never into it.
+    const std::string dir =
+        o->train.distributed.rank > 0 ? *out + "_rank" + std::to_string(o->train.distributed.rank) : *out;
+    const auto s = train::RunProtocol(*o, dir, [](const std::string& line) { spdlog::info("{}", line); });
+    if (o->only_fold > 0) {
+      std::printf("fold %d: %s\nwrote its checkpoint into %s; run without --only-fold to complete the protocol\n",
+                  o->only_fold, s.Report().c_str(), dir.c_str());
+      return;
     }
-    std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), out->c_str(),
-                s.protocol == "lopo" ? "lopo.csv" : "predictions.csv, cv_folds.csv, model.pt", s.seconds);
+    std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), dir.c_str(),
+                s.protocol == "lopo" ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png, model.pt, reachnet.ts.pt", s.seconds);
   });
 }
 
@@ -70,9 +79,6 @@ void AddEvaluateCommand(CLI::App& app) {
     std::printf("%d motions: top-1 %.3f, one-vs-rest (paper's) %.3f, macro-F1 %.3f, precision %.3f, recall %.3f\n", m.n,
                 m.top1, m.ovr_accuracy, m.macro_f1, m.macro_precision, m.macro_recall);
     if (m.column_accuracy >= 0) std::printf("column %.3f, row %.3f\n", m.column_accuracy, m.row_accuracy);
-    std::vector<std::string> names;
-    for (const auto& c : m.classes) names.push_back(c.name);
-    analysis::WriteConfusionFigure(names, m.confusion, m.precision_pct, dir + "/confusion.png");
     std::printf("wrote %s/predictions.csv, metrics.json, confusion.png\n", dir.c_str());
   });
 }

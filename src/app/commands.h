@@ -18,5 +18,6 @@ void AddTrainCommand(CLI::App& app);
 void AddEvaluateCommand(CLI::App& app);
 void AddCompareCommand(CLI::App& app);
 void AddEarlyCommand(CLI::App& app);
+void AddReportCommand(CLI::App& app);
 
 }  // namespace reachcast::app

@@ -4,9 +4,11 @@
 #include <cstdio>
 
 #include "commands.h"
+#include "reachcast/core/allocator.h"
 #include "reachcast/core/error.h"
 
 int main(int argc, char** argv) {
+  reachcast::KeepLargeAllocationsOnTheHeap();  // tensor-heavy commands: see allocator.h
   CLI::App app{"reachcast: early prediction of reaching targets (Takase & Yamazaki), end to end"};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION);
@@ -22,6 +24,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddEvaluateCommand(app);
   reachcast::app::AddCompareCommand(app);
   reachcast::app::AddEarlyCommand(app);
+  reachcast::app::AddReportCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

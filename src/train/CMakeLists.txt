@@ -1,5 +1,5 @@
 reachcast_add_library(reachcast_train
-  SOURCES metrics.cpp trainer.cpp run.cpp early.cpp
+  SOURCES metrics.cpp trainer.cpp run.cpp early.cpp distributed.cpp
   DEPS reachcast_core reachcast_io reachcast_dataset reachcast_model
   PRIVATE_DEPS reachcast_analysis nlohmann_json::nlohmann_json)
 reachcast_add_test(metrics_test SOURCES metrics_test.cpp DEPS reachcast_train nlohmann_json::nlohmann_json)

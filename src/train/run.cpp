@@ -13,6 +13,7 @@
 #include "reachcast/core/error.h"
 #include "reachcast/train/early.h"
 #include "reachcast/io/files.h"
+#include "reachcast/model/export.h"
 
 namespace fs = std::filesystem;
 
@@ -164,6 +165,7 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
   std::error_code ec;
   fs::create_directories(out, ec);
   WritePredictions(info, idx, probs, (fs::path(out) / "predictions.csv").string());
+  analysis::WriteConfusionFigure(info.classes, m.confusion, m.precision_pct, (fs::path(out) / "confusion.png").string());
   nlohmann::ordered_json mj;
   mj["run"] = run;
   mj["dataset"] = ds;
@@ -391,7 +393,11 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   if (o.folds >= 2) {
     const std::vector<int> fold = StratifiedFolds(Labels(info, train_idx), o.folds, o.train.seed);
     FoldStats stats;
+    if (o.only_fold < 0 || o.only_fold > o.folds) {
+      throw InputError("train", "--only-fold", std::to_string(o.only_fold), "must be 1.." + std::to_string(o.folds));
+    }
     for (int f = 0; f < o.folds; ++f) {
+      if (o.only_fold > 0 && f + 1 != o.only_fold) continue;
       std::vector<size_t> fit, held;
       for (size_t i = 0; i < train_idx.size(); ++i) (fold[i] == f ? held : fit).push_back(train_idx[i]);
       if (held.empty()) continue;
@@ -405,6 +411,13 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
       if (log) log("fold " + std::to_string(f + 1) + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
     }
     stats.Into(&s);
+    if (o.only_fold > 0) {
+      WriteFileAtomic((fs::path(out) / ("fold" + std::to_string(o.only_fold) + "_metrics.csv")).string(), cv.str());
+      s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      return s;  // one independent fold job: the full run reuses its checkpoint
+    }
+  } else if (o.only_fold > 0) {
+    throw InputError("train", "--only-fold", std::to_string(o.only_fold), "needs --folds 2 or more");
   }
   WriteFileAtomic((fs::path(out) / "cv_folds.csv").string(), cv.str());
 
@@ -416,7 +429,11 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
     torch::save(final_fit.net, tmp);
     fs::rename(tmp, fs::path(out) / "model.pt");
   }
+  // The deployment artefact beside the weights (reachcast model export writes it again on demand).
+  model::ExportTorchScript(final_fit.net, info.classes, (fs::path(out) / "reachnet.ts.pt").string());
   WritePredictions(info, test_idx, probs, (fs::path(out) / "predictions.csv").string());
+  analysis::WriteConfusionFigure(info.classes, s.test.confusion, s.test.precision_pct,
+                                 (fs::path(out) / "confusion.png").string());
   nlohmann::ordered_json j;
   j["protocol"] = "paper: stratified random test split of the dataset; " + std::to_string(o.folds) +
                   "-fold cross-validation on the training split";
@@ -433,7 +450,8 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   WriteFileAtomic((fs::path(out) / "metrics.json").string(), j.dump(2) + "\n");
   nlohmann::ordered_json run = {{"model", nlohmann::json::parse(c.ToJson())}, {"classes", info.classes},
                                 {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime},
-                                {"best_epoch", final_fit.best_epoch}, {"weights", "model.pt"}};
+                                {"best_epoch", final_fit.best_epoch}, {"weights", "model.pt"},
+                                {"torchscript", "reachnet.ts.pt"}};
   WriteFileAtomic((fs::path(out) / "run.json").string(), run.dump(2) + "\n");
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return s;

@@ -30,6 +30,11 @@ bool TrainOptions::IsValid(std::string* error) const {
   if (threads < 1) return fail("threads", threads, "at least 1");
   if (anytime && !(anytime_min_s > 0)) return fail("anytime_min_s", anytime_min_s, "must be positive");
   if (!(camera_hz > 0) || !(imu_hz > 0)) return fail("camera_hz/imu_hz", camera_hz, "rates must be positive");
+  std::string derr;
+  if (!distributed.IsValid(&derr)) {
+    if (error) *error = "distributed." + derr;
+    return false;
+  }
   return true;
 }
 
@@ -173,6 +178,15 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   TrainResult r;
   r.net = model::ReachNet(config);
   r.net->SetNormalization(norm.imu_mean, norm.imu_sd, norm.face_mean, norm.face_sd, norm.depth_mean, norm.depth_sd);
+  std::unique_ptr<ProcessGroup> group;
+  if (o.distributed.enabled()) {
+    group = std::make_unique<ProcessGroup>(o.distributed);
+    std::vector<torch::Tensor> params;
+    torch::NoGradGuard g;
+    for (auto& p : r.net->parameters()) params.push_back(p.data());
+    group->BroadcastInPlace(params);  // every rank starts from rank 0's weights
+  }
+  const bool writes = !group || group->rank() == 0;
   torch::optim::Adam opt(r.net->parameters(),
                          torch::optim::AdamOptions(o.learning_rate > 0 ? o.learning_rate
                                                    : config.preset == "compact" ? 3e-3 : 1e-3)
@@ -231,10 +245,28 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
         ob.imu_rows = std::min<int>(ob.imu_rows, static_cast<int>(train.imu_rows()));
         batch = train.Prefix(ob).Select(rows);  // cut first: copies only the rows used
       }
+      if (group) {
+        // This rank's share of the batch: rows rank, rank + world, ...
+        std::vector<int64_t> mine;
+        for (int64_t i = group->rank(); i < batch.size(); i += group->world_size()) mine.push_back(i);
+        if (mine.empty()) mine.push_back(0);  // a last batch smaller than the world: repeat a row
+        batch = batch.Select(mine);
+      }
       opt.zero_grad();
       auto loss = torch::nn::functional::cross_entropy(r.net->forward(batch.data), batch.data.labels,
                                                        torch::nn::functional::CrossEntropyFuncOptions().weight(weights));
       loss.backward();
+      if (group) {
+        std::vector<torch::Tensor> grads;
+        for (auto& p : r.net->parameters()) {
+          if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+          grads.push_back(p.grad());
+        }
+        group->AverageInPlace(grads);
+        std::vector<torch::Tensor> l{loss.detach().reshape({1}).clone()};
+        group->AverageInPlace(l);
+        loss = l[0].squeeze();
+      }
       opt.step();
       loss_sum += loss.item<double>();
       ++batches;
@@ -270,7 +302,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
       ++since_best;
     }
     if (on_epoch) on_epoch(e);
-    if (!checkpoint.empty()) {
+    if (!checkpoint.empty() && writes) {
       SaveAtomically(model_path, [&](const std::string& p) { torch::save(r.net, p); });
       SaveAtomically(opt_path, [&](const std::string& p) { torch::save(opt, p); });
       SaveAtomically(best_path, [&](const std::string& p) { torch::save(best, p); });

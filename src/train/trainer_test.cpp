@@ -3,6 +3,8 @@
 #include <filesystem>
 #include <unistd.h>
 
+#include <thread>
+
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/sim/simulator.h"
@@ -273,6 +275,50 @@ TEST(Early, AnytimeRunAtThePapersWindowThenItsCurves) {
     }
   }
   EXPECT_TRUE(found);
+}
+
+// Data-parallel training: two processes on loopback, gradients all-reduced by Gloo. Each
+// rank trains on half of every batch; only the all-reduce can keep their weights equal,
+// and a single process trained alike ends elsewhere.
+TEST(Distributed, TwoProcessesOnLoopbackStayIdentical) {
+  ScratchDir dir("ddp");
+  const std::string bin = std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast";
+  const int port = 20000 + static_cast<int>(getpid() % 20000);
+  auto cmd = [&](int world, int rank, const std::string& out) {
+    return bin + " train --dataset " + Data().dir + " --modalities imu --folds 0 --epochs 3 --min-epochs 0" +
+           " --threads 1 --world-size " + std::to_string(world) + " --rank " + std::to_string(rank) +
+           " --master 127.0.0.1:" + std::to_string(port) + " --out " + out + " 2>&1";
+  };
+  std::string out0, out1, single;
+  int rc0 = -1, rc1 = -1;
+  std::thread a([&] { rc0 = testing_util::RunCommand(cmd(2, 0, dir / "run"), &out0); });
+  std::thread b([&] { rc1 = testing_util::RunCommand(cmd(2, 1, dir / "run"), &out1); });
+  a.join();
+  b.join();
+  ASSERT_EQ(rc0, 0) << out0;
+  ASSERT_EQ(rc1, 0) << out1;
+  ASSERT_EQ(testing_util::RunCommand(cmd(1, 0, dir / "single"), &single), 0) << single;
+  model::ModelConfig c = Compact("imu");
+  auto load = [&](const std::string& path) {
+    model::ReachNet net(c);
+    torch::load(net, path);
+    return net;
+  };
+  model::ReachNet r0 = load(dir / "run/model.pt"), r1 = load(dir / "run_rank1/model.pt"), one = load(dir / "single/model.pt");
+  auto p0 = r0->named_parameters(), p1 = r1->named_parameters(), ps = one->named_parameters();
+  double max_rank_gap = 0, max_single_gap = 0;
+  for (const auto& p : p0) {
+    max_rank_gap = std::max(max_rank_gap, (p.value() - p1[p.key()]).abs().max().item<double>());
+    max_single_gap = std::max(max_single_gap, (p.value() - ps[p.key()]).abs().max().item<double>());
+  }
+  EXPECT_EQ(max_rank_gap, 0.0);
+  EXPECT_GT(max_single_gap, 1e-6);
+  // A rank that cannot reach the others stops with the address named.
+  std::string lone;
+  const std::string bad = bin + " train --dataset " + Data().dir + " --modalities imu --folds 0 --epochs 1" +
+                          " --world-size 2 --rank 1 --master 127.0.0.1:1 --dist-timeout 3 --out " + (dir / "lone");
+  EXPECT_NE(testing_util::RunCommand("timeout 100 " + bad + " 2>&1", &lone), 0);
+  EXPECT_NE(lone.find("--master"), std::string::npos) << lone;
 }
 
 }  // namespace

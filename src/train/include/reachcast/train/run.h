@@ -25,6 +25,10 @@ struct RunOptions {
   // extracted with a long window serves every shorter one: its first rows are the shorter
   // window exactly.
   double observe_s = 0;
+  // Cross-validation folds as independent jobs: only_fold = k (1-based) fits fold k alone
+  // (its checkpoint RUN/fold<k>.*) and stops; a later run without it finds the finished
+  // folds' checkpoints, reuses them and completes the protocol.
+  int only_fold = 0;
   TrainOptions train;
 };
 

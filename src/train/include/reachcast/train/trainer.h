@@ -10,6 +10,7 @@
 
 #include "reachcast/dataset/dataset.h"
 #include "reachcast/model/networks.h"
+#include "reachcast/train/distributed.h"
 
 namespace reachcast::train {
 
@@ -29,6 +30,8 @@ struct TrainOptions {
   bool anytime = false;
   double anytime_min_s = 0.1;
   double camera_hz = 15.0, imu_hz = 100.0;
+  // Data-parallel across processes (distributed.h); world size 1: one process.
+  DistributedOptions distributed;
   bool IsValid(std::string* error) const;
 };
 
