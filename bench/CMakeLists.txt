@@ -1,4 +1,4 @@
 add_executable(sim_bench sim_bench.cpp)
 target_link_libraries(sim_bench PRIVATE reachcast_sim reachcast_io reachcast_core benchmark::benchmark)
 add_executable(model_bench model_bench.cpp)
-target_link_libraries(model_bench PRIVATE reachcast_model benchmark::benchmark)
+target_link_libraries(model_bench PRIVATE reachcast_model reachcast_core nlohmann_json::nlohmann_json)

@@ -1,58 +1,123 @@
-// Inference and training-step cost of the networks (batch 1 and 32), CPU, LibTorch.
-// The Python peer on the same weights and inputs: bench/python_peer.py (scripts/bench-models.sh
-// runs both side by side, since this machine's speed drifts).
-#include <benchmark/benchmark.h>
-#include <torch/torch.h>
+// Cost of the networks on this machine's CPU, LibTorch: inference per motion (batch 1 and
+// batched, eager and the TorchScript artefact), training throughput (motions per second of
+// Adam steps), peak memory. Writes the weights it measured so that the Python peer
+// (bench/python_peer.py) runs the very same network; scripts/bench-models.sh runs both side
+// by side (this machine's speed drifts: compare ratios from one run).
+//
+//   model_bench --preset compact|paper --out DIR [--reps N] [--train-steps N]
+//
+// prints one JSON object (times in ms, medians over the repetitions).
+#include <sys/resource.h>
 
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "reachcast/core/allocator.h"
+#include "reachcast/model/export.h"
 #include "reachcast/model/networks.h"
 
-namespace reachcast::model {
 namespace {
+
+using reachcast::model::Batch;
+using reachcast::model::ModelConfig;
+using reachcast::model::ReachNet;
 
 Batch Inputs(const ModelConfig& c, int b) {
   Batch x;
   x.face = torch::rand({b, 7, c.face_in});
   x.imu = torch::randn({b, 50, c.imu_in});
-  x.depth = torch::rand({b, 7, c.depth_width * c.depth_height + 1});
-  x.labels = torch::zeros({b}, torch::kLong);
+  x.depth = torch::rand({b, 7, c.depth_width * c.depth_height + 1}) * 3.0;
+  x.labels = torch::randint(0, c.num_classes, {b}, torch::kLong);
   return x;
 }
 
-void BM_Inference(benchmark::State& state, const std::string& preset) {
-  torch::set_num_threads(static_cast<int>(state.range(1)));
+template <typename F>
+double MedianMs(int reps, F&& f) {
+  for (int i = 0; i < std::min(3, reps); ++i) f();  // warm-up
+  std::vector<double> t;
+  for (int i = 0; i < reps; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+double PeakRssMb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss / 1024.0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  reachcast::KeepLargeAllocationsOnTheHeap();
+  std::string preset = "compact", out;
+  int reps = 50, train_steps = 20;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--preset")) preset = argv[i + 1];
+    else if (!std::strcmp(argv[i], "--out")) out = argv[i + 1];
+    else if (!std::strcmp(argv[i], "--reps")) reps = std::stoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--train-steps")) train_steps = std::stoi(argv[i + 1]);
+  }
+  if (out.empty() || !ModelConfig::IsPreset(preset) || reps < 1 || train_steps < 1) {
+    std::fprintf(stderr, "usage: model_bench --preset compact|paper --out DIR [--reps N] [--train-steps N]\n");
+    return 2;
+  }
+  std::filesystem::create_directories(out);
   torch::manual_seed(1);
   const ModelConfig c = ModelConfig::Preset(preset);
   ReachNet net(c);
   net->eval();
-  const Batch x = Inputs(c, static_cast<int>(state.range(0)));
-  c10::InferenceMode guard;
-  for (int i = 0; i < 3; ++i) net->forward(x);  // warm-up, as the Python peer does
-  for (auto _ : state) benchmark::DoNotOptimize(net->forward(x));
-  state.SetItemsProcessed(state.iterations() * state.range(0));
-  state.SetLabel(preset + ", motions/s = items_per_second");
-}
-BENCHMARK_CAPTURE(BM_Inference, compact, std::string("compact"))->Args({1, 1})->Args({32, 2})->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Inference, paper, std::string("paper"))->Args({1, 2})->Unit(benchmark::kMillisecond)->Iterations(10);
-
-void BM_TrainStep(benchmark::State& state) {
-  torch::set_num_threads(2);
-  torch::manual_seed(1);
-  const ModelConfig c = ModelConfig::Preset("compact");
-  ReachNet net(c);
-  torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(1e-3));
-  const Batch x = Inputs(c, 16);
-  for (auto _ : state) {
-    opt.zero_grad();
-    auto loss = torch::nn::functional::cross_entropy(net->forward(x), x.labels);
-    loss.backward();
-    opt.step();
+  nlohmann::ordered_json r;
+  r["preset"] = preset;
+  r["parameters"] = reachcast::model::CountParameters(*net);
+  r["torch_threads_default"] = torch::get_num_threads();
+  // The weights and a batch-1 input for the Python peer.
+  torch::save(net, out + "/model.pt");
+  std::ofstream(out + "/config.json") << c.ToJson();
+  reachcast::model::ExportTorchScript(net, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"}, out + "/reachnet.ts.pt");
+  const Batch one = Inputs(c, 1), many = Inputs(c, 32);
+  reachcast::model::WriteBatchFiles(one, out);
+  {
+    c10::InferenceMode guard;
+    torch::set_num_threads(1);
+    r["infer_batch1_threads1_ms"] = MedianMs(reps, [&] { net->forward(one); });
+    torch::set_num_threads(2);
+    r["infer_batch1_threads2_ms"] = MedianMs(reps, [&] { net->forward(one); });
+    r["infer_batch32_threads2_ms"] = MedianMs(std::max(3, reps / 10), [&] { net->forward(many); });
+    r["infer_batch32_threads2_ms_per_motion"] = r["infer_batch32_threads2_ms"].get<double>() / 32.0;
   }
-  state.SetItemsProcessed(state.iterations() * 16);
-  state.SetLabel("compact, batch 16, motions/s = items_per_second");
+  {
+    reachcast::model::ScriptedReachNet scripted(out + "/reachnet.ts.pt");
+    torch::set_num_threads(1);
+    r["torchscript_batch1_threads1_ms"] = MedianMs(reps, [&] { scripted.Logits(one); });
+  }
+  r["peak_rss_mb_after_inference"] = PeakRssMb();
+  {
+    torch::set_num_threads(2);
+    net->train();
+    torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(1e-3));
+    const Batch b = Inputs(c, 16);
+    const double ms = MedianMs(train_steps, [&] {
+      opt.zero_grad();
+      auto loss = torch::nn::functional::cross_entropy(net->forward(b), b.labels);
+      loss.backward();
+      opt.step();
+    });
+    r["train_step_batch16_threads2_ms"] = ms;
+    r["train_motions_per_s"] = 16.0 / (ms / 1000.0);
+  }
+  r["peak_rss_mb"] = PeakRssMb();
+  std::printf("%s\n", r.dump().c_str());
+  return 0;
 }
-BENCHMARK(BM_TrainStep)->Unit(benchmark::kMillisecond);
-
-}  // namespace
-}  // namespace reachcast::model
-
-BENCHMARK_MAIN();

@@ -130,7 +130,7 @@ cv::Mat ConfusionFigure(const std::vector<std::string>& names, const std::vector
 
 cv::Mat LineChart(const std::string& title, const std::string& x_label, const std::string& y_label,
                   const std::vector<Series>& series, double x_min, double x_max) {
-  const int w = 640, h = 420, left = 60, right = 150, top = 40, bottom = 50;
+  const int w = 640, h = 430, left = 60, right = 150, top = 50, bottom = 50;
   cv::Mat m(h, w, CV_8UC3, kWhite);
   if (!(x_max > x_min)) x_max = x_min + 1;
   auto px = [&](double x) { return static_cast<int>(std::lround(left + (w - left - right) * (x - x_min) / (x_max - x_min))); };
@@ -153,7 +153,7 @@ cv::Mat LineChart(const std::string& title, const std::string& x_label, const st
     Text(m, b, {px(x) - 10, h - bottom + 20}, 0.42);
   }
   cv::rectangle(m, {left, top}, {w - right, h - bottom}, kBlack, 1);
-  Text(m, title, {left, 26}, 0.55, kBlack, 1);
+  Text(m, title, {left, 20}, 0.55, kBlack, 1);
   Text(m, x_label, {left + (w - left - right) / 2 - 60, h - 10}, 0.45);
   Text(m, y_label, {4, top - 8}, 0.42);
   const cv::Scalar palette[] = {{200, 90, 20}, {40, 140, 40}, {40, 40, 210}, {30, 30, 30}, {160, 60, 160}, {20, 160, 200}};

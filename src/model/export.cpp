@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -149,6 +150,22 @@ void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, c
   std::error_code ec;
   fs::rename(tmp, path, ec);
   if (ec) throw InputError(path, "", "", "cannot move the module into place: " + ec.message());
+}
+
+void WriteBatchFiles(const Batch& b, const std::string& dir) {
+  nlohmann::json shapes = nlohmann::json::object();
+  for (auto [name, t] : {std::pair<std::string, torch::Tensor>{"face", b.face}, {"imu", b.imu}, {"depth", b.depth}}) {
+    if (!t.defined()) continue;
+    shapes[name] = t.sizes().vec();
+    const auto ct = t.to(torch::kFloat).contiguous().cpu();
+    const std::string path = (fs::path(dir) / (name + ".f32")).string();
+    std::ofstream f(path, std::ios::binary);
+    f.write(reinterpret_cast<const char*>(ct.data_ptr<float>()), static_cast<std::streamsize>(ct.numel() * 4));
+    if (!f) throw InputError(path, "", "", "cannot write");
+  }
+  std::ofstream f((fs::path(dir) / "shapes.json").string());
+  f << shapes.dump();
+  if (!f) throw InputError((fs::path(dir) / "shapes.json").string(), "", "", "cannot write");
 }
 
 ScriptedReachNet::ScriptedReachNet(const std::string& path) {

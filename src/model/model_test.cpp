@@ -79,14 +79,7 @@ TEST(Model, PythonTorchReadsTheWeightsAndAgreesOnTheLogits) {
   }
   torch::save(net, dir / "model.pt");
   std::ofstream(dir / "config.json") << c.ToJson();
-  nlohmann::json shapes;
-  for (auto [name, t] : {std::pair<std::string, torch::Tensor>{"face", b.face}, {"imu", b.imu}, {"depth", b.depth}}) {
-    shapes[name] = t.sizes().vec();
-    auto ct = t.contiguous();
-    std::ofstream(dir / (name + ".f32"), std::ios::binary)
-        .write(reinterpret_cast<const char*>(ct.data_ptr<float>()), static_cast<std::streamsize>(ct.numel() * 4));
-  }
-  std::ofstream(dir / "shapes.json") << shapes.dump();
+  WriteBatchFiles(b, dir.path().string());
   std::string out;
   ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") +
                                          " logits " + (dir / "config.json") + " " + (dir / "model.pt") + " " +
@@ -131,15 +124,7 @@ TEST(Model, ExportedTorchScriptAgreesInLibTorchAndPython) {
     const torch::Tensor scripted = loaded.Logits(b);
     EXPECT_LT((scripted - logits).abs().max().item<float>(), 1e-4) << mods;
 
-    nlohmann::json shapes;
-    for (auto [name, t] : {std::pair<std::string, torch::Tensor>{"face", b.face}, {"imu", b.imu}, {"depth", b.depth}}) {
-      if (!t.defined()) continue;
-      shapes[name] = t.sizes().vec();
-      auto ct = t.contiguous();
-      std::ofstream(dir / (name + ".f32"), std::ios::binary)
-          .write(reinterpret_cast<const char*>(ct.data_ptr<float>()), static_cast<std::streamsize>(ct.numel() * 4));
-    }
-    std::ofstream(dir / "shapes.json") << shapes.dump();
+    WriteBatchFiles(b, dir.path().string());
     std::string out;
     ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") +
                                            " scripted " + path + " " + dir.path().string(),

@@ -321,5 +321,31 @@ TEST(Distributed, TwoProcessesOnLoopbackStayIdentical) {
   EXPECT_NE(lone.find("--master"), std::string::npos) << lone;
 }
 
+// A cross-validation fold run as an independent job leaves its checkpoint; the full run
+// then reuses it (no further writes to it) and completes the protocol.
+TEST(Protocol, FoldsAsIndependentJobs) {
+  ScratchDir dir("folds");
+  RunOptions o;
+  o.dataset = Data().dir;
+  o.modalities = "imu";
+  o.folds = 2;
+  o.train.epochs = 2;
+  o.only_fold = 2;
+  const RunSummary one = RunProtocol(o, dir / "run");
+  EXPECT_EQ(one.folds.size(), 1u);
+  EXPECT_TRUE(std::filesystem::exists(dir / "run/fold2.model.pt"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "run/fold1.model.pt"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "run/model.pt"));
+  const auto stamp = std::filesystem::last_write_time(dir / "run/fold2.model.pt");
+  o.only_fold = 0;
+  const RunSummary all = RunProtocol(o, dir / "run");
+  EXPECT_EQ(all.folds.size(), 2u);
+  EXPECT_EQ(std::filesystem::last_write_time(dir / "run/fold2.model.pt"), stamp);  // reused, not retrained
+  EXPECT_EQ(all.folds[1].confusion, one.folds[0].confusion);
+  EXPECT_TRUE(std::filesystem::exists(dir / "run/model.pt"));
+  o.only_fold = 3;
+  EXPECT_THROW(RunProtocol(o, dir / "run"), InputError);
+}
+
 }  // namespace
 }  // namespace reachcast::train

@@ -142,14 +142,7 @@ def main():
     _, cmd, config_path, model_path, inputs = sys.argv
     assert cmd == "logits"
     net = load(config_path, model_path)
-    shapes = json.load(open(os.path.join(inputs, "shapes.json")))
-    t = {}
-    for name in ("face", "imu", "depth"):
-        if name in shapes:
-            a = np.fromfile(os.path.join(inputs, name + ".f32"), dtype="<f4").reshape(shapes[name])
-            t[name] = torch.from_numpy(a)
-        else:
-            t[name] = None
+    t = read_inputs(inputs)
     with torch.no_grad():
         out = net(t["face"], t["imu"], t["depth"])
     json.dump(out.tolist(), sys.stdout)

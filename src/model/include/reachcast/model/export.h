@@ -28,6 +28,11 @@ std::string TorchScriptSource(const ModelConfig& c);
 // Writes the module (atomically: PATH.partial, then renamed). InputError when unwritable.
 void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, const std::string& path);
 
+// A batch as files another program (Python's torch, numpy) reads without our code:
+// DIR/<modality>.f32 (float32 little-endian, C order) for each defined tensor and
+// DIR/shapes.json ({"face": [B, T, F], ...}).
+void WriteBatchFiles(const Batch& b, const std::string& dir);
+
 // A loaded artefact with its configuration; InputError naming the file when it is not one.
 class ScriptedReachNet {
  public:
