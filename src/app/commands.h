@@ -19,5 +19,6 @@ void AddEvaluateCommand(CLI::App& app);
 void AddCompareCommand(CLI::App& app);
 void AddEarlyCommand(CLI::App& app);
 void AddReportCommand(CLI::App& app);
+void AddReplayCommand(CLI::App& app);
 
 }  // namespace reachcast::app

@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddCompareCommand(app);
   reachcast::app::AddEarlyCommand(app);
   reachcast::app::AddReportCommand(app);
+  reachcast::app::AddReplayCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

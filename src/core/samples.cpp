@@ -1,5 +1,7 @@
 #include "reachcast/core/samples.h"
 
+#include <algorithm>
+
 namespace reachcast {
 
 std::vector<ImuSample> MergeImu(const std::vector<ImuReading>& imu, const std::vector<MagReading>& mag,
@@ -24,18 +26,28 @@ std::vector<ImuSample> MergeImu(const std::vector<ImuReading>& imu, const std::v
   return out;
 }
 
-void ImuJoiner::AddImu(const ImuReading& r) { pending_.push_back(r); }
+namespace {
+// Streams can arrive a little out of order: each list is kept in stamp order (a message in
+// order is appended, as before).
+template <typename T>
+void InsertByStamp(std::vector<T>* v, const T& x) {
+  auto at = std::upper_bound(v->begin(), v->end(), x, [](const T& a, const T& b) { return a.stamp < b.stamp; });
+  v->insert(at, x);
+}
+}  // namespace
+
+void ImuJoiner::AddImu(const ImuReading& r) { InsertByStamp(&pending_, r); }
 
 void ImuJoiner::AddMag(const MagReading& m) {
   if (!have_mag_) first_mag_ = m;
   have_mag_ = true;
-  mags_.push_back(m);
+  InsertByStamp(&mags_, m);
 }
 
 void ImuJoiner::AddPressure(const PressureReading& p) {
   if (!have_press_) first_press_ = p;
   have_press_ = true;
-  press_.push_back(p);
+  InsertByStamp(&press_, p);
 }
 
 bool ImuJoiner::Ready(bool flushing) const {

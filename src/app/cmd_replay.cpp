@@ -1,0 +1,57 @@
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+
+#include "commands.h"
+#include "reachcast/core/error.h"
+#include "reachcast/realtime/replay.h"
+
+namespace reachcast::app {
+
+void AddReplayCommand(CLI::App& app) {
+  auto o = std::make_shared<realtime::ReplayOptions>();
+  auto out = std::make_shared<std::string>();
+  auto run = std::make_shared<std::string>();
+  auto fast = std::make_shared<bool>(false);
+  auto onset = std::make_shared<std::string>("annotated");
+  auto refine = std::make_shared<std::string>();
+  auto topic_map = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand(
+      "replay", "recorded bags through the streaming predictor: decisions, latency, grace time per motion");
+  cmd->add_option("--recordings", o->recordings, "folder of the bags and annotations.csv")->required();
+  cmd->add_option("--model", *run, "run folder (its reachnet.ts.pt) or a TorchScript artefact")->required();
+  cmd->add_option("--out", *out, "output folder (default: RECORDINGS/../replay)");
+  cmd->add_flag("--realtime", o->realtime, "keep the recording's timing (default: as fast as possible)");
+  cmd->add_flag("--fast", *fast, "as fast as possible (the default)");
+  cmd->add_option("--onset", *onset, "annotated (as the offline evaluation) or detected (the online detector)")
+      ->capture_default_str();
+  cmd->add_option("--window", o->predictor.features.window_s, "seconds after onset of the first decision")
+      ->capture_default_str();
+  cmd->add_option("--refine", *refine, "further decisions at these observed times, e.g. 0.8,1.1 (anytime models)");
+  cmd->add_option("--threads", o->threads, "LibTorch threads")->capture_default_str();
+  cmd->add_option("--topic-map", *topic_map, "JSON file with other topic names");
+  cmd->callback([o, out, run, fast, onset, refine, topic_map] {
+    if (*fast && o->realtime) throw InputError("command line", "--fast", "", "give --realtime or --fast, not both");
+    if (*onset != "annotated" && *onset != "detected") {
+      throw InputError("command line", "--onset", *onset, "expected annotated or detected");
+    }
+    o->annotated_onsets = *onset == "annotated";
+    std::stringstream list(*refine);
+    for (std::string v; std::getline(list, v, ',');) {
+      try {
+        o->predictor.refine_s.push_back(std::stod(v));
+      } catch (const std::exception&) {
+        throw InputError("command line", "--refine", *refine, "expected seconds separated by commas");
+      }
+    }
+    if (!topic_map->empty()) o->topics = TopicMap::FromJsonFile(*topic_map);
+    const bool folder = std::filesystem::is_directory(*run);
+    o->model = folder ? *run + "/reachnet.ts.pt" : *run;
+    const std::string dir = out->empty() ? (std::filesystem::path(o->recordings).parent_path() / "replay").string() : *out;
+    const auto s = realtime::Replay(*o, dir);
+    std::printf("%s\nwrote %s/replay.csv and replay.json\n", s.Report().c_str(), dir.c_str());
+  });
+}
+
+}  // namespace reachcast::app

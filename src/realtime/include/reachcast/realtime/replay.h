@@ -1,0 +1,51 @@
+// Bag replay through the streaming predictor: every recording of a folder, message by
+// message in bag-time order, with its original timing (realtime) or as fast as possible.
+// Per motion: onset, decision time, decision and the latency breakdown measured as the
+// paper measured it (from the moment the window's last input is in, to the decision), and
+// the grace time left to the robot (motion end minus decision time).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "reachcast/io/annotations.h"
+#include "reachcast/io/topic_map.h"
+#include "reachcast/realtime/predictor.h"
+
+namespace reachcast::realtime {
+
+struct ReplayOptions {
+  std::string recordings;   // bags + annotations.csv
+  std::string annotations;  // default RECORDINGS/annotations.csv
+  std::string model;        // TorchScript artefact (RUN/reachnet.ts.pt)
+  TopicMap topics;
+  bool realtime = false;    // sleep to the recording's timing
+  bool annotated_onsets = true;  // onsets from the annotations (as the offline evaluation); else the detector's
+  int threads = 1;          // LibTorch threads
+  PredictorOptions predictor;
+};
+
+struct ReplayRow {
+  Annotation motion;
+  std::string id;
+  bool decided = false;
+  Decision first;                 // the decision at the predictor's window
+  std::vector<Decision> refined;  // anytime refinements
+  double decision_s = 0;          // after onset, stream time: window closed + total latency
+  double grace_s = 0;             // motion end minus decision time
+};
+
+struct ReplaySummary {
+  std::vector<ReplayRow> rows;
+  LatencySummary total, convert, infer;
+  double grace_mean_s = 0, grace_min_s = 0;
+  int decided = 0, correct = 0, partial = 0, unmatched_decisions = 0;
+  PredictorCounters counters;
+  double seconds = 0, stream_seconds = 0;
+  std::string Report() const;
+};
+
+// Writes OUT/replay.csv (per motion) and OUT/replay.json (the summary).
+ReplaySummary Replay(const ReplayOptions& options, const std::string& out);
+
+}  // namespace reachcast::realtime

@@ -1,0 +1,313 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "reachcast/core/error.h"
+#include "reachcast/dataset/extract.h"
+#include "reachcast/io/csv.h"
+#include "reachcast/model/export.h"
+#include "reachcast/realtime/predictor.h"
+#include "reachcast/realtime/replay.h"
+#include "reachcast/sim/simulator.h"
+#include "reachcast/train/run.h"
+#include "test_util.h"
+
+namespace reachcast::realtime {
+namespace {
+
+using testing_util::ScratchDir;
+
+// A randomly initialised compact fusion model as a TorchScript artefact.
+std::shared_ptr<model::ScriptedReachNet> RandomModel(const std::string& dir) {
+  static std::shared_ptr<model::ScriptedReachNet> m = [&] {
+    torch::manual_seed(11);
+    model::ReachNet net(model::ModelConfig::Preset("compact"));
+    net->eval();
+    const std::string path = dir + "/random.ts.pt";
+    model::ExportTorchScript(net, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"}, path);
+    return std::make_shared<model::ScriptedReachNet>(path);
+  }();
+  return m;
+}
+
+// Synthetic streams: camera (face + depth) at 15 Hz, IMU (with field and pressure) at
+// 100 Hz; each message's content is a function of its stamp, so that any delivery order
+// carries the same data.
+enum Kind { kFace, kDepth, kImu };
+struct Msg {
+  Kind kind;
+  TimeNs t;
+};
+
+std::vector<Msg> Session(double seconds, TimeNs t0 = SecondsToNs(100.0)) {
+  std::vector<Msg> m;
+  for (int i = 0; i * (1.0 / 15) < seconds; ++i) {
+    const TimeNs t = t0 + SecondsToNs(i / 15.0);
+    m.push_back({kFace, t});
+    m.push_back({kDepth, t + SecondsToNs(0.002)});
+  }
+  for (int i = 0; i * 0.01 < seconds; ++i) m.push_back({kImu, t0 + SecondsToNs(i * 0.01)});
+  std::stable_sort(m.begin(), m.end(), [](const Msg& a, const Msg& b) { return a.t < b.t; });
+  return m;
+}
+
+void Deliver(StreamingPredictor& p, const Msg& m) {
+  std::mt19937 rng(static_cast<uint32_t>(m.t / 1000));
+  std::uniform_real_distribution<float> u(0, 1);
+  if (m.kind == kFace) {
+    FaceMesh f;
+    f.stamp = m.t;
+    f.xyz.resize(kFaceLandmarks * 3);
+    for (float& v : f.xyz) v = 0.3f + 0.4f * u(rng);
+    p.AddFace(f);
+  } else if (m.kind == kDepth) {
+    DepthFrame d;
+    d.stamp = m.t;
+    d.width = 320;
+    d.height = 288;
+    d.depth_mm.assign(320 * 288, 2500);
+    for (int y = 80; y < 220; ++y)
+      for (int x = 120; x < 200; ++x) d.depth_mm[static_cast<size_t>(y) * 320 + x] = static_cast<uint16_t>(1400 + 200 * u(rng));
+    p.AddDepth(d);
+  } else {
+    ImuReading r;
+    r.stamp = m.t;
+    for (int k = 0; k < 3; ++k) r.accel[k] = u(rng), r.gyro[k] = u(rng) - 0.5;
+    r.accel[2] += 9.8;
+    MagReading g;
+    g.stamp = m.t;
+    g.field_t = {2e-5, 1e-5, -4e-5};
+    PressureReading pr;
+    pr.stamp = m.t;
+    pr.pascal = 101325 + u(rng);
+    p.AddMag(g);
+    p.AddPressure(pr);
+    p.AddImu(r);
+  }
+}
+
+PredictorOptions Options() {
+  PredictorOptions o;
+  o.detect_onsets = false;
+  return o;
+}
+
+std::vector<Decision> Stream(StreamingPredictor& p, const std::vector<Msg>& msgs, TimeNs onset) {
+  std::vector<Decision> out;
+  bool announced = false;
+  for (const Msg& m : msgs) {
+    if (!announced && m.t >= onset) {
+      p.SetOnset(onset);
+      announced = true;
+    }
+    Deliver(p, m);
+    for (auto& d : p.Poll()) out.push_back(d);
+  }
+  for (auto& d : p.Flush()) out.push_back(d);
+  return out;
+}
+
+const TimeNs kOnset = SecondsToNs(101.0);
+
+TEST(Predictor, DecidesOnceTheWindowIsInWithMarginals) {
+  ScratchDir dir("rt1");
+  StreamingPredictor p(RandomModel(dir.path().string()), Options());
+  const auto d = Stream(p, Session(2.5), kOnset);
+  ASSERT_EQ(d.size(), 1u);
+  EXPECT_EQ(d[0].onset, kOnset);
+  EXPECT_FALSE(d[0].partial);
+  EXPECT_EQ(d[0].gaps, 0);
+  // Decided as soon as every stream moved past 0.5 s, long before the session ended.
+  EXPECT_LT(ToSeconds(d[0].last_input - kOnset), 0.6);
+  float sum = 0, col = 0, row = 0;
+  for (int k = 0; k < 9; ++k) sum += d[0].probabilities[k];
+  for (int k = 0; k < 3; ++k) col += d[0].column[k], row += d[0].row[k];
+  EXPECT_NEAR(sum, 1.0f, 1e-5);
+  EXPECT_NEAR(col, 1.0f, 1e-5);
+  EXPECT_NEAR(row, 1.0f, 1e-5);
+  EXPECT_EQ(d[0].confidence, *std::max_element(d[0].probabilities.begin(), d[0].probabilities.end()));
+  EXPECT_GT(d[0].total_ms, 0);
+}
+
+// Streams that are not aligned: the camera streams arrive 0.25 s behind the IMU, and
+// inside the window neighbouring messages of each stream swap places. The decision is the
+// one of the ordered streams.
+TEST(Predictor, LateAndOutOfOrderStreamsGiveTheSameDecision) {
+  ScratchDir dir("rt2");
+  const auto msgs = Session(2.5);
+  StreamingPredictor a(RandomModel(dir.path().string()), Options());
+  const auto in_order = Stream(a, msgs, kOnset);
+  struct Timed {
+    TimeNs arrival;
+    Msg m;
+  };
+  std::vector<Timed> t;
+  for (const Msg& m : msgs) t.push_back({m.kind == kImu ? m.t : m.t + SecondsToNs(0.25), m});
+  std::stable_sort(t.begin(), t.end(), [](const Timed& x, const Timed& y) { return x.arrival < y.arrival; });
+  std::vector<Msg> order;
+  for (const Timed& x : t) order.push_back(x.m);
+  // Swap neighbours of the same stream inside the window, not the window's last sample.
+  for (Kind k : {kFace, kDepth, kImu}) {
+    std::vector<size_t> at;
+    for (size_t i = 0; i < order.size(); ++i) {
+      if (order[i].kind == k && order[i].t >= kOnset && order[i].t < kOnset + SecondsToNs(0.4)) at.push_back(i);
+    }
+    for (size_t j = 0; j + 1 < at.size(); j += 2) std::swap(order[at[j]], order[at[j + 1]]);
+  }
+  StreamingPredictor b(RandomModel(dir.path().string()), Options());
+  std::vector<Decision> out;
+  b.SetOnset(kOnset);
+  for (const Msg& m : order) {
+    Deliver(b, m);
+    for (auto& d : b.Poll()) out.push_back(d);
+  }
+  ASSERT_EQ(out.size(), 1u);
+  ASSERT_EQ(in_order.size(), 1u);
+  EXPECT_EQ(out[0].probabilities, in_order[0].probabilities);
+  EXPECT_FALSE(out[0].partial);
+  EXPECT_EQ(b.counters().late_dropped, 0);
+}
+
+TEST(Predictor, DroppedFrameBecomesAGapAndMissingModalityIsPartial) {
+  ScratchDir dir("rt3");
+  auto msgs = Session(2.5);
+  // Drop the third depth frame of the window.
+  int seen = 0;
+  msgs.erase(std::remove_if(msgs.begin(), msgs.end(),
+                            [&](const Msg& m) { return m.kind == kDepth && m.t >= kOnset && ++seen == 3; }),
+             msgs.end());
+  StreamingPredictor p(RandomModel(dir.path().string()), Options());
+  const auto d = Stream(p, msgs, kOnset);
+  ASSERT_EQ(d.size(), 1u);
+  EXPECT_EQ(d[0].gaps, 1);
+  EXPECT_FALSE(d[0].partial);
+  // No face stream at all: decided once the others are stall_s past the window, padded.
+  auto no_face = Session(2.5);
+  no_face.erase(std::remove_if(no_face.begin(), no_face.end(), [](const Msg& m) { return m.kind == kFace; }),
+                no_face.end());
+  StreamingPredictor q(RandomModel(dir.path().string()), Options());
+  const auto e = Stream(q, no_face, kOnset);
+  ASSERT_EQ(e.size(), 1u);
+  EXPECT_TRUE(e[0].partial);
+  EXPECT_GE(ToSeconds(e[0].last_input - kOnset), 0.5 + Options().stall_s - 0.02);
+}
+
+TEST(Predictor, StallThenBurstAndLateMessagesAreCounted) {
+  ScratchDir dir("rt4");
+  // The depth stream stalls inside the window and its backlog bursts in 0.6 s later.
+  const auto msgs = Session(3.0);
+  std::vector<Msg> stalled, backlog;
+  for (const Msg& m : msgs) {
+    const bool held = m.kind == kDepth && m.t >= kOnset + SecondsToNs(0.2) && m.t < kOnset + SecondsToNs(1.2);
+    (held ? backlog : stalled).push_back(m);
+  }
+  std::vector<Msg> order;
+  bool burst = false;
+  for (const Msg& m : stalled) {
+    if (!burst && m.t >= kOnset + SecondsToNs(1.2)) {
+      order.insert(order.end(), backlog.begin(), backlog.end());
+      burst = true;
+    }
+    order.push_back(m);
+  }
+  StreamingPredictor p(RandomModel(dir.path().string()), Options());
+  std::vector<Decision> out;
+  p.SetOnset(kOnset);
+  for (const Msg& m : order) {
+    Deliver(p, m);
+    for (auto& d : p.Poll()) out.push_back(d);
+  }
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].partial);  // did not wait for the stalled stream beyond stall_s
+  EXPECT_GT(p.counters().late_dropped, 0);  // the burst's in-window frames came after the decision
+}
+
+TEST(Predictor, ClockJumpClearsAndRecovers) {
+  ScratchDir dir("rt5");
+  StreamingPredictor p(RandomModel(dir.path().string()), Options());
+  auto first = Session(1.2);
+  for (const Msg& m : first) Deliver(p, m);
+  p.SetOnset(kOnset);  // a window is pending when the clock jumps back 90 s
+  const TimeNs t1 = SecondsToNs(10.0);
+  const auto later = Session(2.5, t1);
+  std::vector<Decision> out;
+  bool announced = false;
+  for (const Msg& m : later) {
+    if (!announced && m.t >= t1 + SecondsToNs(1.0)) {
+      p.SetOnset(t1 + SecondsToNs(1.0));
+      announced = true;
+    }
+    Deliver(p, m);
+    for (auto& d : p.Poll()) out.push_back(d);
+  }
+  EXPECT_EQ(p.counters().clock_jumps, 1);
+  ASSERT_EQ(out.size(), 1u);  // the pending window was dropped, the new motion decided
+  EXPECT_EQ(out[0].onset, t1 + SecondsToNs(1.0));
+  EXPECT_FALSE(out[0].partial);
+}
+
+TEST(Predictor, RefinementsAndBadOptions) {
+  ScratchDir dir("rt6");
+  PredictorOptions o = Options();
+  o.refine_s = {0.8, 1.1};
+  StreamingPredictor p(RandomModel(dir.path().string()), o);
+  const auto d = Stream(p, Session(3.0), kOnset);
+  ASSERT_EQ(d.size(), 3u);
+  EXPECT_EQ(d[0].refinement, 0);
+  EXPECT_EQ(d[2].refinement, 2);
+  EXPECT_DOUBLE_EQ(d[2].observed_s, 1.1);
+  o.refine_s = {0.3};
+  EXPECT_THROW(StreamingPredictor(RandomModel(dir.path().string()), o), InputError);
+}
+
+// Replay gives the offline evaluation's predictions for the same motions, and its latency.
+TEST(Replay, DecisionsEqualTheOfflineEvaluation) {
+  ScratchDir dir("replay");
+  const std::string d = dir.path().string();
+  sim::SimConfig c;
+  c.participants = 1;
+  c.sets = 1;
+  c.seed = 5;
+  c.depth_mode = sim::DepthMode::kNfovBinned;
+  sim::RunStudy(c, d + "/rec");
+  dataset::ExtractOptions eo;
+  eo.recordings = d + "/rec";
+  dataset::ExtractDataset(eo, d + "/ds");
+  train::RunOptions ro;
+  ro.dataset = d + "/ds";
+  ro.folds = 0;
+  ro.train.epochs = 2;
+  ro.train.min_epochs = 0;
+  train::RunProtocol(ro, d + "/run");
+  train::EvaluateRun(d + "/run", "", "all", d + "/eval");
+  ReplayOptions o;
+  o.recordings = d + "/rec";
+  o.model = d + "/run/reachnet.ts.pt";
+  const ReplaySummary s = Replay(o, d + "/replay");
+  EXPECT_EQ(s.decided, 36);
+  EXPECT_EQ(s.partial, 0);
+  EXPECT_EQ(s.unmatched_decisions, 0);
+  EXPECT_EQ(s.total.n, 36u);
+  EXPECT_GT(s.grace_mean_s, 0.3);
+  std::map<std::string, std::vector<std::string>> offline;
+  {
+    CsvReader r(d + "/eval/predictions.csv");
+    std::vector<std::string> row;
+    while (r.Next(&row)) offline[row[0]] = row;
+  }
+  ASSERT_EQ(offline.size(), 36u);
+  for (const ReplayRow& r : s.rows) {
+    ASSERT_TRUE(r.decided) << r.id;
+    const auto& off = offline.at(r.id);
+    EXPECT_EQ(r.first.region, off[3]) << r.id;
+    for (size_t k = 0; k < 9; ++k) EXPECT_NEAR(r.first.probabilities[k], std::stod(off[4 + k]), 1e-5) << r.id;
+  }
+  EXPECT_TRUE(std::filesystem::exists(d + "/replay/replay.csv"));
+  EXPECT_TRUE(std::filesystem::exists(d + "/replay/replay.json"));
+}
+
+}  // namespace
+}  // namespace reachcast::realtime

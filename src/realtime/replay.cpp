@@ -1,0 +1,235 @@
+#include "reachcast/realtime/replay.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "reachcast/core/error.h"
+#include "reachcast/dataset/extract.h"
+#include "reachcast/features/onset.h"
+#include "reachcast/io/bag.h"
+#include "reachcast/io/files.h"
+#include "reachcast/model/export.h"
+
+namespace fs = std::filesystem;
+
+namespace reachcast::realtime {
+namespace {
+
+// Feeds one bag's messages to the predictor, announcing annotated onsets as the stream
+// reaches them, and collects the decisions.
+struct Feeder : RecordingVisitor {
+  StreamingPredictor* p;
+  std::vector<TimeNs> onsets;  // to announce (sorted); empty with the detector
+  size_t next = 0;
+  bool realtime = false;
+  TimeNs first_stamp = 0;
+  std::chrono::steady_clock::time_point start;
+  std::vector<Decision> decisions;
+
+  void Before(TimeNs t) {
+    if (realtime) {
+      if (first_stamp == 0) {
+        first_stamp = t;
+        start = std::chrono::steady_clock::now();
+      }
+      const auto due = start + std::chrono::nanoseconds(t - first_stamp);
+      std::this_thread::sleep_until(due);
+    }
+    while (next < onsets.size() && onsets[next] <= t) p->SetOnset(onsets[next++]);
+  }
+  void After() {
+    for (Decision& d : p->Poll()) decisions.push_back(std::move(d));
+  }
+  void OnDepth(DepthFrame&& f) override {
+    Before(f.stamp);
+    p->AddDepth(f);
+    After();
+  }
+  void OnFace(FaceMesh&& m) override {
+    Before(m.stamp);
+    p->AddFace(m);
+    After();
+  }
+  void OnImu(ImuReading&& r) override {
+    Before(r.stamp);
+    p->AddImu(r);
+    After();
+  }
+  void OnMag(MagReading&& m) override {
+    Before(m.stamp);
+    p->AddMag(m);
+    After();
+  }
+  void OnPressure(PressureReading&& x) override {
+    Before(x.stamp);
+    p->AddPressure(x);
+    After();
+  }
+};
+
+}  // namespace
+
+ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string ann = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
+  const std::vector<Annotation> rows = ReadAnnotations(ann);
+  if (rows.empty()) throw InputError(ann, "", "", "no motions in the annotation file");
+  if (o.threads < 1) throw InputError("replay", "--threads", std::to_string(o.threads), "at least 1");
+  torch::set_num_threads(o.threads);
+  auto model = std::make_shared<model::ScriptedReachNet>(o.model);
+  std::map<std::string, std::vector<Annotation>> by_bag;
+  for (const Annotation& a : rows) by_bag[a.bag].push_back(a);
+  ReplaySummary s;
+  std::vector<double> total, convert, infer, grace;
+  for (auto& [bag, motions] : by_bag) {
+    std::sort(motions.begin(), motions.end(), [](const Annotation& a, const Annotation& b) { return a.onset < b.onset; });
+    PredictorOptions po = o.predictor;
+    po.detect_onsets = !o.annotated_onsets;
+    StreamingPredictor predictor(model, po);
+    Feeder f;
+    f.p = &predictor;
+    f.realtime = o.realtime;
+    if (o.annotated_onsets) {
+      for (const Annotation& a : motions) f.onsets.push_back(a.onset);
+    }
+    BagReadOptions ro;
+    ro.topics = o.topics;
+    ro.cues = false;
+    ro.depth = model->config().depth;
+    ro.face = model->config().face;
+    VisitBag((fs::path(o.recordings) / bag).string(), ro, f);
+    for (Decision& d : predictor.Flush()) f.decisions.push_back(std::move(d));
+    const PredictorCounters& c = predictor.counters();
+    s.counters.messages += c.messages;
+    s.counters.late_dropped += c.late_dropped;
+    s.counters.clock_jumps += c.clock_jumps;
+    s.counters.onsets_detected += c.onsets_detected;
+    s.counters.onsets_ignored += c.onsets_ignored;
+    // Decisions to motions: by onset (exact with annotated onsets; nearest within 0.3 s
+    // with detected ones).
+    std::vector<TimeNs> annotated, decided;
+    std::vector<const Decision*> firsts;
+    for (const Decision& d : f.decisions) {
+      if (d.refinement == 0) {
+        decided.push_back(d.onset);
+        firsts.push_back(&d);
+      }
+    }
+    for (const Annotation& a : motions) annotated.push_back(a.onset);
+    const auto match = features::MatchOnsets(annotated, decided, 0.3);
+    std::vector<bool> used(decided.size(), false);
+    for (size_t i = 0; i < motions.size(); ++i) {
+      ReplayRow r;
+      r.motion = motions[i];
+      r.id = dataset::MotionId(motions[i].participant, motions[i].set, motions[i].trial);
+      if (match[i]) {
+        const size_t k = *match[i];
+        used[k] = true;
+        r.decided = true;
+        r.first = *firsts[k];
+        for (const Decision& d : f.decisions) {
+          if (d.refinement > 0 && d.onset == r.first.onset) r.refined.push_back(d);
+        }
+        r.decision_s = ToSeconds(r.first.last_input - motions[i].onset) + r.first.total_ms / 1000.0;
+        r.grace_s = ToSeconds(motions[i].end - motions[i].onset) - r.decision_s;
+        ++s.decided;
+        s.correct += r.first.region == RegionToString(motions[i].target);
+        s.partial += r.first.partial;
+        total.push_back(r.first.total_ms);
+        convert.push_back(r.first.convert_ms);
+        infer.push_back(r.first.infer_ms);
+        grace.push_back(r.grace_s);
+      }
+      s.rows.push_back(std::move(r));
+    }
+    for (bool u : used) s.unmatched_decisions += !u;
+    s.stream_seconds += ToSeconds(motions.back().end - motions.front().cue);
+  }
+  s.total = SummarizeLatency(total);
+  s.convert = SummarizeLatency(convert);
+  s.infer = SummarizeLatency(infer);
+  if (!grace.empty()) {
+    double sum = 0;
+    for (double g : grace) sum += g;
+    s.grace_mean_s = sum / static_cast<double>(grace.size());
+    s.grace_min_s = *std::min_element(grace.begin(), grace.end());
+  }
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) throw InputError(out, "", "", "cannot create the output folder: " + ec.message());
+  std::ostringstream csv;
+  csv << "motion_id,participant,true,decided,onset_s,window_closed_s,decision_s,grace_s,predicted,confidence,"
+         "partial,gaps,convert_ms,infer_ms,total_ms";
+  for (const auto& c : model->classes()) csv << ",p_" << c;
+  csv << ",refined\n";
+  for (const ReplayRow& r : s.rows) {
+    csv << r.id << ',' << r.motion.participant << ',' << RegionToString(r.motion.target) << ',' << r.decided << ','
+        << FormatSecondsExact(r.motion.onset);
+    if (!r.decided) {
+      csv << ",,,,,,,,,,";
+      for (size_t k = 0; k < model->classes().size(); ++k) csv << ',';
+      csv << ",\n";
+      continue;
+    }
+    const Decision& d = r.first;
+    csv << ',' << FormatSecondsExact(d.last_input) << ',' << r.decision_s << ',' << r.grace_s << ',' << d.region << ','
+        << d.confidence << ',' << d.partial << ',' << d.gaps << ',' << d.convert_ms << ',' << d.infer_ms << ','
+        << d.total_ms;
+    for (float p : d.probabilities) csv << ',' << p;
+    csv << ',';
+    for (size_t k = 0; k < r.refined.size(); ++k) {
+      csv << (k ? " " : "") << r.refined[k].observed_s << "s:" << r.refined[k].region;
+    }
+    csv << '\n';
+  }
+  WriteFileAtomic((fs::path(out) / "replay.csv").string(), csv.str());
+  auto lat = [](const LatencySummary& l) {
+    return nlohmann::json{{"n", l.n}, {"mean", l.mean}, {"sd", l.sd}, {"p50", l.p50}, {"p99", l.p99}, {"max", l.max}};
+  };
+  nlohmann::ordered_json j;
+  j["recordings"] = o.recordings;
+  j["model"] = o.model;
+  j["mode"] = o.realtime ? "realtime" : "fast";
+  j["onsets"] = o.annotated_onsets ? "annotated" : "detected";
+  j["window_s"] = o.predictor.features.window_s;
+  j["motions"] = s.rows.size();
+  j["decided"] = s.decided;
+  j["correct"] = s.correct;
+  j["partial"] = s.partial;
+  j["unmatched_decisions"] = s.unmatched_decisions;
+  j["latency_ms"] = {{"total", lat(s.total)}, {"convert", lat(s.convert)}, {"infer", lat(s.infer)}};
+  j["grace_s"] = {{"mean", s.grace_mean_s}, {"min", s.grace_min_s}};
+  j["counters"] = {{"messages", s.counters.messages}, {"late_dropped", s.counters.late_dropped},
+                   {"clock_jumps", s.counters.clock_jumps}, {"onsets_detected", s.counters.onsets_detected},
+                   {"onsets_ignored", s.counters.onsets_ignored}};
+  j["seconds"] = s.seconds;
+  WriteFileAtomic((fs::path(out) / "replay.json").string(), j.dump(2) + "\n");
+  return s;
+}
+
+std::string ReplaySummary::Report() const {
+  char b[512];
+  std::snprintf(b, sizeof(b),
+                "%zu motions, %d decided (%d correct, %d partial), %d decisions matching no motion\n"
+                "latency, window closed to decision (ms): mean %.2f, SD %.2f, p50 %.2f, p99 %.2f, max %.2f\n"
+                "  conversion and trimming: mean %.2f, p99 %.2f; inference: mean %.2f, p99 %.2f\n"
+                "grace time left to the robot (motion end - decision): mean %.3f s, min %.3f s\n"
+                "  [paper: 8.6 ms mean, 3.6 SD, 22 ms max over 100 inputs (RTX A5000, TensorRT); grace about 0.96 s]\n"
+                "messages %ld, late %ld, clock jumps %ld; %.1f s of recording replayed in %.1f s",
+                rows.size(), decided, correct, partial, unmatched_decisions, total.mean, total.sd, total.p50, total.p99,
+                total.max, convert.mean, convert.p99, infer.mean, infer.p99, grace_mean_s, grace_min_s,
+                counters.messages, counters.late_dropped, counters.clock_jumps, stream_seconds, seconds);
+  return b;
+}
+
+}  // namespace reachcast::realtime
