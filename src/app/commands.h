@@ -20,5 +20,6 @@ void AddCompareCommand(CLI::App& app);
 void AddEarlyCommand(CLI::App& app);
 void AddReportCommand(CLI::App& app);
 void AddReplayCommand(CLI::App& app);
+void AddNodeCommand(CLI::App& app);
 
 }  // namespace reachcast::app

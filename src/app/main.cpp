@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddEarlyCommand(app);
   reachcast::app::AddReportCommand(app);
   reachcast::app::AddReplayCommand(app);
+  reachcast::app::AddNodeCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,39 @@
+// The live ROS node (roscpp): subscribes to the topic map's streams, runs the streaming
+// predictor and publishes every decision (docs/realtime.md, "The live node"):
+//   ~decision       std_msgs/String, JSON: stamp, onset, region, confidence, the
+//                   probabilities by region name, column and row marginals, latency
+//   ~probabilities  std_msgs/Float32MultiArray: the probabilities, dim label = the class
+//                   names in order, comma-separated
+//   ~shelf          visualization_msgs/MarkerArray: the 3 x 3 shelf, each cell shaded by
+//                   its probability, for rviz
+//   /diagnostics    diagnostic_msgs/DiagnosticArray once a second: stream ages, counters
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "reachcast/io/topic_map.h"
+#include "reachcast/realtime/predictor.h"
+
+namespace reachcast::rosnode {
+
+struct NodeOptions {
+  std::string model;      // TorchScript artefact (or a run folder holding reachnet.ts.pt)
+  std::string topic_map;  // JSON file; empty: the defaults
+  std::string frame_id = "shelf";
+  double stale_s = 1.0;   // a stream silent this long is reported stale
+  int threads = 1;
+  realtime::PredictorOptions predictor;
+};
+
+// Reads the node's private parameters once (~model, ~window, ~refine, ~stall, ~threads,
+// ~topic_map, ~frame_id) and checks them; InputError names the parameter and its value.
+NodeOptions ReadNodeParameters();
+
+// Runs until ROS shuts down. ros::init must have been called.
+void RunNode(const NodeOptions& o);
+
+// The decision as the JSON the node publishes.
+std::string DecisionJson(const realtime::Decision& d, const std::vector<std::string>& classes);
+
+}  // namespace reachcast::rosnode

@@ -1,0 +1,152 @@
+// The live node end to end: a ROS master on loopback, `reachcast node`, a simulated bag
+// played into it by Debian's `rosbag play`, and the decisions that come out, checked
+// against the replay of the same bag (same stamps, same detector, same model).
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+#include <std_msgs/String.h>
+#include <diagnostic_msgs/DiagnosticArray.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "reachcast/core/region.h"
+#include "reachcast/core/time.h"
+#include "reachcast/dataset/extract.h"
+#include "reachcast/realtime/replay.h"
+#include "reachcast/sim/simulator.h"
+#include "reachcast/train/run.h"
+#include "test_util.h"
+
+namespace reachcast::rosnode {
+namespace {
+
+// A child process in its own process group, killed with its children at the end.
+struct Child {
+  pid_t pid = -1;
+  explicit Child(const std::string& cmd) {
+    pid = fork();
+    if (pid == 0) {
+      setpgid(0, 0);
+      execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+  }
+  ~Child() {
+    if (pid > 0) {
+      kill(-pid, SIGINT);
+      for (int i = 0; i < 50 && waitpid(pid, nullptr, WNOHANG) == 0; ++i) usleep(100000);
+      kill(-pid, SIGKILL);
+      waitpid(pid, nullptr, 0);
+    }
+  }
+};
+
+TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
+  testing_util::ScratchDir dir("rosnode");
+  const std::string d = dir.path().string();
+  // A small study and a model (the test checks the plumbing, not the accuracy).
+  sim::SimConfig c;
+  c.participants = 1;
+  c.sets = 1;
+  c.seed = 8;
+  c.depth_mode = sim::DepthMode::kNfovBinned;
+  const sim::SimSummary study = sim::RunStudy(c, d + "/rec");
+  dataset::ExtractOptions eo;
+  eo.recordings = d + "/rec";
+  dataset::ExtractDataset(eo, d + "/ds");
+  train::RunOptions ro;
+  ro.dataset = d + "/ds";
+  ro.folds = 0;
+  ro.train.epochs = 1;
+  ro.train.min_epochs = 0;
+  train::RunProtocol(ro, d + "/run");
+  realtime::ReplayOptions rp;
+  rp.recordings = d + "/rec";
+  rp.model = d + "/run/reachnet.ts.pt";
+  rp.annotated_onsets = false;
+  const realtime::ReplaySummary replay = realtime::Replay(rp, d + "/replay");
+  std::map<TimeNs, const realtime::Decision*> by_onset;
+  for (const auto& r : replay.rows) {
+    if (r.decided) by_onset[r.first.onset] = &r.first;
+  }
+  ASSERT_GT(by_onset.size(), 10u);
+
+  const int port = 21000 + static_cast<int>(getpid() % 20000);
+  const std::string uri = "http://127.0.0.1:" + std::to_string(port);
+  setenv("ROS_MASTER_URI", uri.c_str(), 1);
+  setenv("ROS_IP", "127.0.0.1", 1);
+  setenv("ROS_HOME", d.c_str(), 1);
+  Child master("exec roscore -p " + std::to_string(port) + " > " + d + "/roscore.log 2>&1");
+  int argc = 1;
+  char name[] = "reachcast_test";
+  char* argv[] = {name, nullptr};
+  ros::init(argc, argv, "reachcast_test", ros::init_options::NoSigintHandler | ros::init_options::AnonymousName);
+  for (int i = 0; i < 300 && !ros::master::check(); ++i) usleep(100000);
+  ASSERT_TRUE(ros::master::check()) << "no ROS master at " << uri;
+
+  // A bad parameter stops the node with a message that names it.
+  std::string out;
+  EXPECT_EQ(testing_util::RunCommand(std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast node __name:=bad 2>&1", &out),
+            2);
+  EXPECT_NE(out.find("/bad/model"), std::string::npos) << out;
+  EXPECT_EQ(testing_util::RunCommand(std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast node __name:=bad2 _model:=" +
+                                         d + "/run _window:=0.1 _refine:=[0.05] 2>&1",
+                                     &out),
+            2);
+  EXPECT_NE(out.find("refine"), std::string::npos) << out;
+
+  ros::NodeHandle nh;
+  std::mutex mu;
+  std::vector<nlohmann::json> got;
+  int diagnostics = 0;
+  ros::Subscriber sub = nh.subscribe<std_msgs::String>("/reachcast_node/decision", 100, [&](const std_msgs::StringConstPtr& m) {
+    std::lock_guard<std::mutex> l(mu);
+    got.push_back(nlohmann::json::parse(m->data));
+  });
+  ros::Subscriber dsub = nh.subscribe<diagnostic_msgs::DiagnosticArray>(
+      "/diagnostics", 10, [&](const diagnostic_msgs::DiagnosticArrayConstPtr& m) {
+        std::lock_guard<std::mutex> l(mu);
+        for (const auto& s : m->status) diagnostics += s.name == "reachcast: predictor";
+      });
+  ros::AsyncSpinner spinner(1);
+  spinner.start();
+  Child node(std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast node __name:=reachcast_node _model:=" + d + "/run > " +
+             d + "/node.log 2>&1");
+  for (int i = 0; i < 300 && sub.getNumPublishers() == 0; ++i) usleep(100000);
+  ASSERT_GT(sub.getNumPublishers(), 0u) << testing_util::ReadFileBytes(d + "/node.log");
+  usleep(1500000);  // the node's subscriptions to the sensor topics settle
+  // 60 s of the recording at 4x.
+  const std::string bag = d + "/rec/" + study.bags.at(0).file;
+  ASSERT_EQ(testing_util::RunCommand("rosbag play -q -r 4 -u 60 " + bag + " 2>&1", &out), 0) << out;
+  usleep(2500000);
+  spinner.stop();
+  std::lock_guard<std::mutex> l(mu);
+  EXPECT_GT(diagnostics, 0);
+  ASSERT_GE(got.size(), 4u) << testing_util::ReadFileBytes(d + "/node.log");
+  int matched = 0;
+  for (const auto& j : got) {
+    TimeNs onset = 0;
+    ASSERT_TRUE(ParseSecondsExact(j.at("onset").get<std::string>(), &onset));
+    const auto it = by_onset.find(onset);
+    if (it == by_onset.end()) continue;  // a motion cut by the 60 s limit, or a start the replay matched to none
+    ++matched;
+    EXPECT_EQ(j.at("region").get<std::string>(), it->second->region);
+    for (size_t k = 0; k < 9; ++k) {
+      const std::string region(RegionToString(AllRegions()[k]));
+      EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second->probabilities[k], 1e-5);
+    }
+  }
+  EXPECT_GE(matched, 4);
+  std::printf("node: %zu decisions, %d matched to the replay\n", got.size(), matched);
+}
+
+}  // namespace
+}  // namespace reachcast::rosnode
