@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "reachcast/core/allocator.h"
+#include "reachcast/model/config.h"
 #include "reachcast/model/export.h"
 #include "reachcast/model/networks.h"
 
@@ -118,6 +119,27 @@ int main(int argc, char** argv) {
     r["train_motions_per_s"] = 16.0 / (ms / 1000.0);
   }
   r["peak_rss_mb"] = PeakRssMb();
+  {
+    // The physical floor of one decision on this machine, one thread: the FLOPs it must do
+    // at the measured matrix-multiply rate, and the weight bytes it must touch at the
+    // measured memory bandwidth.
+    torch::set_num_threads(1);
+    c10::InferenceMode guard;
+    const auto a = torch::rand({1024, 1024}), b = torch::rand({1024, 1024});
+    const double mm_ms = MedianMs(10, [&] { torch::mm(a, b); });
+    const double gflops = 2.0 * 1024 * 1024 * 1024 / (mm_ms / 1000.0) / 1e9;
+    const auto big = torch::rand({64 * 1024 * 1024});  // 256 MB
+    auto dst = torch::empty_like(big);
+    const double copy_ms = MedianMs(5, [&] { dst.copy_(big); });
+    const double gbs = 2.0 * big.numel() * 4 / (copy_ms / 1000.0) / 1e9;  // read + write
+    const reachcast::model::ModelInfo info = reachcast::model::DescribeModel(c);
+    r["machine_gflops_1thread"] = gflops;
+    r["machine_memory_gb_per_s"] = gbs;
+    r["flops_per_decision"] = info.flops_per_prediction;
+    r["weight_bytes"] = info.weight_bytes;
+    r["floor_compute_ms"] = info.flops_per_prediction / (gflops * 1e9) * 1000.0;
+    r["floor_memory_ms"] = info.weight_bytes / (gbs * 1e9) * 1000.0;
+  }
   std::printf("%s\n", r.dump().c_str());
   return 0;
 }

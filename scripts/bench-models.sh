@@ -33,5 +33,9 @@ rows = [("infer_batch1_threads1_ms", "inference, batch 1, 1 thread, ms"),
 for k, name in rows:
     print(f"  {name:44s} {c[k]:10.2f} {p[k]:10.2f} {p[k] / c[k]:11.2f} {q[k]:10.2f} {q[k] / c[k]:7.2f}")
 print("  (Py, heap: the same Python peer with MALLOC_MMAP_THRESHOLD_/MALLOC_TRIM_THRESHOLD_ = 1 GiB)")
+print(f"  floor of one decision, one thread: {c['flops_per_decision']:.3g} FLOPs at {c['machine_gflops_1thread']:.1f} "
+      f"GFLOP/s (matrix multiply) = {c['floor_compute_ms']:.3f} ms; {c['weight_bytes'] / 1e6:.1f} MB of weights at "
+      f"{c['machine_memory_gb_per_s']:.1f} GB/s = {c['floor_memory_ms']:.3f} ms; measured batch 1: "
+      f"{c['infer_batch1_threads1_ms']:.2f} ms ({c['infer_batch1_threads1_ms'] / max(c['floor_compute_ms'], c['floor_memory_ms']):.0f}x the floor)")
 PY
 done

@@ -18,6 +18,8 @@ PKGS=(
   libvisualization-msgs-dev libdiagnostic-msgs-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
+  # the protocol window's test runs under a virtual X server
+  xvfb xauth
   # independent oracles used by tests (Debian's /usr/bin/python3)
   python3-rosbag python3-roslaunch python3-roslz4 python3-sensor-msgs python3-std-msgs python3-numpy python3-scipy python3-statsmodels python3-sklearn python3-torch
 )

@@ -21,5 +21,6 @@ void AddEarlyCommand(CLI::App& app);
 void AddReportCommand(CLI::App& app);
 void AddReplayCommand(CLI::App& app);
 void AddNodeCommand(CLI::App& app);
+void AddProtocolCommand(CLI::App& app);
 
 }  // namespace reachcast::app

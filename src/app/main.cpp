@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddReportCommand(app);
   reachcast::app::AddReplayCommand(app);
   reachcast::app::AddNodeCommand(app);
+  reachcast::app::AddProtocolCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

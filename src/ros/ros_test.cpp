@@ -28,26 +28,7 @@
 namespace reachcast::rosnode {
 namespace {
 
-// A child process in its own process group, killed with its children at the end.
-struct Child {
-  pid_t pid = -1;
-  explicit Child(const std::string& cmd) {
-    pid = fork();
-    if (pid == 0) {
-      setpgid(0, 0);
-      execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
-      _exit(127);
-    }
-  }
-  ~Child() {
-    if (pid > 0) {
-      kill(-pid, SIGINT);
-      for (int i = 0; i < 50 && waitpid(pid, nullptr, WNOHANG) == 0; ++i) usleep(100000);
-      kill(-pid, SIGKILL);
-      waitpid(pid, nullptr, 0);
-    }
-  }
-};
+using Child = testing_util::Background;
 
 TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
   testing_util::ScratchDir dir("rosnode");

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "reachcast/core/region.h"
+#include "reachcast/core/rng.h"
 #include "reachcast/core/time.h"
 #include "reachcast/sim/duration_model.h"
 #include "reachcast/sim/lab.h"
@@ -53,6 +54,12 @@ struct SetSchedule {
 
 // Head angles (yaw left-positive, pitch up-positive) that point the face at a point.
 void LookAngles(const Eigen::Vector3d& from, const Eigen::Vector3d& to, double* yaw, double* pitch);
+
+// The generator of one set's schedule, and the set's shuffled targets drawn first from it
+// (each region repeats_per_region times). A real session (`reachcast protocol`) shows the
+// targets the simulator would for the same seed, participant and set.
+Rng SetRng(uint64_t seed, int participant, int set);
+std::vector<Region> TargetOrder(Rng* rng, int repeats_per_region);
 
 // Plans one set. start: clock time of the recording's first instant.
 SetSchedule PlanSet(const Participant& p, int set, TimeNs start, const Lab& lab, const DurationModel& durations,

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Decision latency, window closed to decision, side by side in one run: the C++ streaming
+# predictor (reachcast replay, one thread) and the same model run the straightforward way
+# in Python torch on the same inputs (bench/python_latency_peer.py).
+#   scripts/bench-latency.sh RECORDINGS DATASET RUN [PAPER_TS]
+# e.g. after `reachcast demo`: scripts/bench-latency.sh reachcast_demo/recordings
+#        reachcast_demo/dataset "reachcast_demo/runs/face+imu+depth"
+# PAPER_TS (optional): a paper-preset TorchScript artefact (model_bench writes one) whose
+# replay latency is reported next to the paper's 8.6 ms mean / 22 ms max.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+rec="$1"; ds="$2"; run="$3"; paper="${4:-}"
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+./build/bin/reachcast replay --recordings "$rec" --model "$run" --out "$tmp/cpp" --threads 1 > /dev/null
+/usr/bin/python3 bench/python_latency_peer.py "$ds" "$run" "$tmp/cpp/replay.csv" > "$tmp/py.json"
+if [ -n "$paper" ]; then
+  ./build/bin/reachcast replay --recordings "$rec" --model "$paper" --out "$tmp/paper" --threads 2 > /dev/null
+fi
+/usr/bin/python3 - "$tmp/cpp/replay.json" "$tmp/py.json" "$tmp/paper/replay.json" <<'PY'
+import json, os, sys
+c = json.load(open(sys.argv[1]))["latency_ms"]["total"]
+p = json.load(open(sys.argv[2]))
+print(f"decision latency over {c['n']} motions, ms (window closed to decision, one thread)")
+print(f"  {'':26s} {'mean':>7s} {'SD':>7s} {'p50':>7s} {'p99':>7s} {'max':>7s}")
+for name, x in (("C++ streaming predictor", c), ("Python, straightforward", p)):
+    print(f"  {name:26s} {x['mean']:7.2f} {x['sd']:7.2f} {x['p50']:7.2f} {x['p99']:7.2f} {x['max']:7.2f}")
+print(f"  Python / C++: mean {p['mean'] / c['mean']:.2f}x, p99 {p['p99'] / c['p99']:.2f}x; "
+      f"decisions agreeing: {p['agree_with_replay']}/{p['n']}")
+if os.path.exists(sys.argv[3]):
+    q = json.load(open(sys.argv[3]))["latency_ms"]["total"]
+    print(f"  paper preset (2 threads): mean {q['mean']:.1f}, SD {q['sd']:.1f}, p99 {q['p99']:.1f}, max {q['max']:.1f} "
+          f"[paper: 8.6 mean, 3.6 SD, 22 max on an RTX A5000 with TensorRT]")
+PY

@@ -1,0 +1,44 @@
+// The study's protocol for a real session (study.md section 2): the seeded schedule of one
+// participant's set, shown full screen (OpenCV highgui): a 3-second countdown, then the
+// target cell on the 3 x 3 layout. Each cue is published on the cue topic
+// (std_msgs/String, the JSON the simulator writes) so that `rosbag record` of a real session
+// yields the bag the simulator writes, and it is written to the annotation file's cue column
+// (onset and end stay empty until the motions are annotated).
+// Keys: space pauses and resumes, q or Esc aborts (what was shown is kept).
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "reachcast/core/region.h"
+
+namespace reachcast::rosnode {
+
+struct ProtocolSessionOptions {
+  int participant = 1, set = 1;
+  uint64_t seed = 1;                 // the study's seed: the simulator's schedule for the same seed
+  int repeats_per_region = 4;        // 36 trials
+  int max_trials = 0;                // 0: all
+  double countdown_s = 3.0;
+  double show_s = 4.0;               // target on screen after the cue, before the next countdown
+  std::string out;                   // annotation file (CSV); empty: none
+  std::string screenshot;            // PNG of the first cue's screen; empty: none
+  bool fullscreen = true;
+  bool ros = true;                   // publish the cues (needs a ROS master)
+  std::string cue_topic = "/experiment/cue";
+  int width = 1280, height = 720;
+  bool IsValid(std::string* error) const;
+};
+
+struct ProtocolSessionResult {
+  int shown = 0;
+  bool aborted = false;
+};
+
+// The screen: the 3 x 3 layout, the target cell filled when `target_shown`, a caption.
+cv::Mat ProtocolScreen(int width, int height, Region target, bool target_shown, const std::string& caption);
+
+// Runs the session in a window; ros::init must have been called when options.ros.
+ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& options);
+
+}  // namespace reachcast::rosnode

@@ -1,0 +1,140 @@
+#include "reachcast/ros/protocol.h"
+
+#include <ros/ros.h>
+#include <std_msgs/String.h>
+
+#include <chrono>
+#include <opencv2/highgui.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "msg_conversion.h"
+#include "reachcast/core/error.h"
+#include "reachcast/io/files.h"
+#include "reachcast/sim/schedule.h"
+
+namespace reachcast::rosnode {
+
+bool ProtocolSessionOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& f, double v, const std::string& why) {
+    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    return false;
+  };
+  if (participant < 1 || participant > 999) return fail("participant", participant, "must be 1..999");
+  if (set < 1 || set > 99) return fail("set", set, "must be 1..99");
+  if (repeats_per_region < 1) return fail("repeats_per_region", repeats_per_region, "at least 1");
+  if (max_trials < 0) return fail("max_trials", max_trials, "must be >= 0");
+  if (!(countdown_s >= 0 && countdown_s <= 30)) return fail("countdown_s", countdown_s, "must be 0..30 s");
+  if (!(show_s > 0 && show_s <= 60)) return fail("show_s", show_s, "must be in (0, 60] s");
+  if (width < 320 || height < 240) return fail("width/height", width, "at least 320 x 240");
+  return true;
+}
+
+cv::Mat ProtocolScreen(int width, int height, Region target, bool target_shown, const std::string& caption) {
+  cv::Mat m(height, width, CV_8UC3, cv::Scalar(25, 25, 25));
+  const int side = std::min(width, height) * 3 / 4 / 3;
+  const int x0 = (width - 3 * side) / 2, y0 = (height - 3 * side) / 2 + height / 20;
+  const int t = RegionIndex(target);
+  for (int k = 0; k < 9; ++k) {
+    const cv::Rect cell(x0 + (k % 3) * side + 4, y0 + (k / 3) * side + 4, side - 8, side - 8);
+    if (target_shown && k == t) cv::rectangle(m, cell, cv::Scalar(40, 200, 255), cv::FILLED);
+    cv::rectangle(m, cell, cv::Scalar(200, 200, 200), 2);
+  }
+  int base = 0;
+  const double scale = height / 600.0;
+  const cv::Size sz = cv::getTextSize(caption, cv::FONT_HERSHEY_SIMPLEX, scale, 2, &base);
+  cv::putText(m, caption, {(width - sz.width) / 2, y0 - side / 6}, cv::FONT_HERSHEY_SIMPLEX, scale,
+              cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
+  return m;
+}
+
+namespace {
+
+TimeNs Now(bool ros) {
+  if (ros) return static_cast<TimeNs>(::ros::Time::now().toNSec());
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
+ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
+  std::string err;
+  if (!o.IsValid(&err)) throw InputError("protocol", "options", "", err);
+  Rng rng = sim::SetRng(o.seed, o.participant, o.set);
+  const std::vector<Region> order = sim::TargetOrder(&rng, o.repeats_per_region);
+  const int n = o.max_trials > 0 ? std::min<int>(o.max_trials, static_cast<int>(order.size())) : static_cast<int>(order.size());
+  std::unique_ptr<::ros::NodeHandle> nh;
+  ::ros::Publisher pub;
+  if (o.ros) {
+    nh = std::make_unique<::ros::NodeHandle>();
+    pub = nh->advertise<std_msgs::String>(o.cue_topic, 50, true);
+  }
+  const std::string win = "reachcast protocol";
+  cv::namedWindow(win, cv::WINDOW_NORMAL);
+  cv::resizeWindow(win, o.width, o.height);
+  if (o.fullscreen) cv::setWindowProperty(win, cv::WND_PROP_FULLSCREEN, cv::WINDOW_FULLSCREEN);
+  char bag[64];
+  std::snprintf(bag, sizeof(bag), "p%02d_s%d.bag", o.participant, o.set);
+  std::ostringstream csv;
+  csv << "bag,participant,set,trial,target,cue_s,onset_s,end_s\n";
+  ProtocolSessionResult r;
+  bool paused = false, shot = false;
+  using Clock = std::chrono::steady_clock;
+  // Shows `screen` for `seconds` (longer while paused); false when aborted.
+  auto show = [&](const cv::Mat& screen, double seconds) {
+    const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+    auto deadline = until;
+    while (Clock::now() < deadline || paused) {
+      cv::Mat frame = screen;
+      if (paused) {
+        frame = screen.clone();
+        cv::putText(frame, "paused (space to resume)", {20, 40}, cv::FONT_HERSHEY_SIMPLEX, 1.0, cv::Scalar(0, 0, 255), 2);
+      }
+      cv::imshow(win, frame);
+      const auto before = Clock::now();
+      const int key = cv::waitKey(20);
+      if (key == 'q' || key == 27) return false;
+      if (key == ' ') paused = !paused;
+      if (paused) deadline += Clock::now() - before;  // the pause does not eat the trial's time
+      if (o.ros && !::ros::ok()) return false;
+    }
+    return true;
+  };
+  for (int i = 0; i < n && !r.aborted; ++i) {
+    const Region target = order[static_cast<size_t>(i)];
+    const TimeNs countdown_start = Now(o.ros);
+    for (int c = static_cast<int>(std::ceil(o.countdown_s)); c >= 1 && !r.aborted; --c) {
+      const double step = std::min(1.0, o.countdown_s - (std::ceil(o.countdown_s) - c));
+      r.aborted = !show(ProtocolScreen(o.width, o.height, target, false, std::to_string(c)), step);
+    }
+    if (r.aborted) break;
+    CueEvent cue;
+    cue.stamp = cue.cue_time = Now(o.ros);
+    cue.participant = o.participant;
+    cue.set = o.set;
+    cue.trial = i + 1;
+    cue.target = target;
+    cue.countdown_start = countdown_start;
+    if (o.ros) {
+      std_msgs::String m;
+      m.data = CueToJson(cue);
+      pub.publish(m);
+    }
+    csv << bag << ',' << o.participant << ',' << o.set << ',' << cue.trial << ',' << RegionToString(target) << ','
+        << FormatSecondsExact(cue.cue_time) << ",,\n";
+    const cv::Mat screen = ProtocolScreen(o.width, o.height, target, true, "reach: " + std::string(RegionToString(target)));
+    if (!shot && !o.screenshot.empty()) {
+      if (!cv::imwrite(o.screenshot, screen)) throw InputError(o.screenshot, "", "", "cannot write the screenshot");
+      shot = true;
+    }
+    ++r.shown;
+    r.aborted = !show(screen, o.show_s);
+  }
+  cv::destroyWindow(win);
+  if (!o.out.empty()) WriteFileAtomic(o.out, csv.str());
+  return r;
+}
+
+}  // namespace reachcast::rosnode

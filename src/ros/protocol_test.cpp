@@ -1,0 +1,128 @@
+// `reachcast protocol` under a virtual X server (Xvfb) with a ROS master on loopback: the
+// window shows the target on the 3 x 3 layout (read back from the X server's framebuffer),
+// the cues come out on /experiment/cue as the simulator writes them, and the annotation
+// file holds the seeded schedule's targets in order.
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+#include <std_msgs/String.h>
+
+#include <cstdint>
+#include <fstream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+
+#include "reachcast/io/csv.h"
+#include "reachcast/ros/protocol.h"
+#include "reachcast/sim/schedule.h"
+#include "test_util.h"
+
+namespace reachcast::rosnode {
+namespace {
+
+using testing_util::Background;
+
+uint32_t Be32(const std::string& b, size_t at) {
+  return (static_cast<uint32_t>(static_cast<uint8_t>(b[at])) << 24) |
+         (static_cast<uint32_t>(static_cast<uint8_t>(b[at + 1])) << 16) |
+         (static_cast<uint32_t>(static_cast<uint8_t>(b[at + 2])) << 8) | static_cast<uint8_t>(b[at + 3]);
+}
+
+// Pixels of the target colour (RGB 255, 200, 40) in Xvfb's framebuffer file (XWD, 32 bpp).
+long TargetPixels(const std::string& xwd) {
+  if (xwd.size() < 100) return -1;
+  const uint32_t header = Be32(xwd, 0), width = Be32(xwd, 16), height = Be32(xwd, 20), bpp = Be32(xwd, 44);
+  const uint32_t line = Be32(xwd, 48), ncolors = Be32(xwd, 76), byte_order = Be32(xwd, 28);
+  if (bpp != 32) return -1;
+  const size_t data = header + static_cast<size_t>(ncolors) * 12;
+  long n = 0;
+  for (uint32_t y = 0; y < height; ++y) {
+    for (uint32_t x = 0; x < width; ++x) {
+      const size_t at = data + static_cast<size_t>(y) * line + static_cast<size_t>(x) * 4;
+      if (at + 4 > xwd.size()) return n;
+      // LSB first: B, G, R, pad.
+      const uint8_t b0 = static_cast<uint8_t>(xwd[at]), b1 = static_cast<uint8_t>(xwd[at + 1]),
+                    b2 = static_cast<uint8_t>(xwd[at + 2]), b3 = static_cast<uint8_t>(xwd[at + 3]);
+      const uint8_t r = byte_order == 0 ? b2 : b1, g = byte_order == 0 ? b1 : b2, b = byte_order == 0 ? b0 : b3;
+      n += r > 240 && g > 185 && g < 215 && b < 60;
+    }
+  }
+  return n;
+}
+
+TEST(ProtocolWindow, UnderXvfbPublishesTheSeededCues) {
+  testing_util::ScratchDir dir("protocol");
+  const std::string d = dir.path().string();
+  const int display = 50 + static_cast<int>(getpid() % 200);
+  Background x("exec Xvfb :" + std::to_string(display) + " -screen 0 1280x720x24 -fbdir " + d + " -nolisten tcp > " + d +
+               "/xvfb.log 2>&1");
+  const int port = 22000 + static_cast<int>(getpid() % 20000);
+  const std::string uri = "http://127.0.0.1:" + std::to_string(port);
+  setenv("ROS_MASTER_URI", uri.c_str(), 1);
+  setenv("ROS_IP", "127.0.0.1", 1);
+  setenv("ROS_HOME", d.c_str(), 1);
+  setenv("DISPLAY", (":" + std::to_string(display)).c_str(), 1);
+  setenv("QT_QPA_PLATFORM", "xcb", 1);
+  Background master("exec roscore -p " + std::to_string(port) + " > " + d + "/roscore.log 2>&1");
+  int argc = 1;
+  char name[] = "protocol_test";
+  char* argv[] = {name, nullptr};
+  ros::init(argc, argv, "protocol_test", ros::init_options::NoSigintHandler | ros::init_options::AnonymousName);
+  for (int i = 0; i < 300 && !ros::master::check(); ++i) usleep(100000);
+  ASSERT_TRUE(ros::master::check());
+  ros::NodeHandle nh;
+  std::mutex mu;
+  std::vector<nlohmann::json> cues;
+  ros::Subscriber sub = nh.subscribe<std_msgs::String>("/experiment/cue", 50, [&](const std_msgs::StringConstPtr& m) {
+    std::lock_guard<std::mutex> l(mu);
+    cues.push_back(nlohmann::json::parse(m->data));
+  });
+  ros::AsyncSpinner spinner(1);
+  spinner.start();
+
+  Background session(std::string(REACHCAST_BINARY_DIR) +
+                     "/bin/reachcast protocol --participant 2 --set 3 --seed 7 --trials 3 --countdown 1 --show 2 --out " +
+                     d + "/annotations.csv --screenshot " + d + "/cue.png > " + d + "/protocol.log 2>&1");
+  // While the first target is on screen (1 s countdown, then 2 s), read the X framebuffer.
+  long lit = -1;
+  for (int i = 0; i < 80 && lit <= 0; ++i) {
+    usleep(100000);
+    lit = TargetPixels(testing_util::ReadFileBytes(d + "/Xvfb_screen0"));
+  }
+  EXPECT_GT(lit, 2000) << testing_util::ReadFileBytes(d + "/protocol.log");
+  ASSERT_EQ(session.Wait(), 0) << testing_util::ReadFileBytes(d + "/protocol.log");
+  usleep(500000);
+  spinner.stop();
+
+  Rng rng = sim::SetRng(7, 2, 3);
+  const std::vector<Region> order = sim::TargetOrder(&rng, 4);
+  std::lock_guard<std::mutex> l(mu);
+  ASSERT_EQ(cues.size(), 3u);
+  CsvReader csv(d + "/annotations.csv");
+  EXPECT_EQ(csv.header_line(), "bag,participant,set,trial,target,cue_s,onset_s,end_s");
+  std::vector<std::string> row;
+  for (int i = 0; i < 3; ++i) {
+    const std::string target(RegionToString(order[static_cast<size_t>(i)]));
+    EXPECT_EQ(cues[static_cast<size_t>(i)].at("target").get<std::string>(), target);
+    EXPECT_EQ(cues[static_cast<size_t>(i)].at("trial").get<int>(), i + 1);
+    ASSERT_TRUE(csv.Next(&row));
+    EXPECT_EQ(row[0], "p02_s3.bag");
+    EXPECT_EQ(row[4], target);
+    EXPECT_EQ(row[5], cues[static_cast<size_t>(i)].at("cue_time").get<std::string>());
+  }
+  EXPECT_FALSE(csv.Next(&row));
+  EXPECT_TRUE(std::filesystem::exists(d + "/cue.png"));
+}
+
+TEST(ProtocolWindow, ScreenShowsTheTargetCell) {
+  const cv::Mat a = ProtocolScreen(640, 480, Region::TL, true, "reach: TL");
+  const cv::Mat b = ProtocolScreen(640, 480, Region::TL, false, "3");
+  EXPECT_GT(cv::norm(a, b, cv::NORM_L1), 1e5);
+  ProtocolSessionOptions o;
+  o.participant = 0;
+  std::string err;
+  EXPECT_FALSE(o.IsValid(&err));
+  EXPECT_NE(err.find("participant"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace reachcast::rosnode
