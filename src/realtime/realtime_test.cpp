@@ -13,6 +13,7 @@
 #include "reachcast/realtime/replay.h"
 #include "reachcast/sim/simulator.h"
 #include "reachcast/train/run.h"
+#include "small_study.h"
 #include "test_util.h"
 
 namespace reachcast::realtime {
@@ -267,21 +268,7 @@ TEST(Predictor, RefinementsAndBadOptions) {
 TEST(Replay, DecisionsEqualTheOfflineEvaluation) {
   ScratchDir dir("replay");
   const std::string d = dir.path().string();
-  sim::SimConfig c;
-  c.participants = 1;
-  c.sets = 1;
-  c.seed = 5;
-  c.depth_mode = sim::DepthMode::kNfovBinned;
-  sim::RunStudy(c, d + "/rec");
-  dataset::ExtractOptions eo;
-  eo.recordings = d + "/rec";
-  dataset::ExtractDataset(eo, d + "/ds");
-  train::RunOptions ro;
-  ro.dataset = d + "/ds";
-  ro.folds = 0;
-  ro.train.epochs = 2;
-  ro.train.min_epochs = 0;
-  train::RunProtocol(ro, d + "/run");
+  testing_util::SmallStudyWithModel(d, 5, 2);
   train::EvaluateRun(d + "/run", "", "all", d + "/eval");
   ReplayOptions o;
   o.recordings = d + "/rec";

@@ -23,6 +23,7 @@
 #include "reachcast/realtime/replay.h"
 #include "reachcast/sim/simulator.h"
 #include "reachcast/train/run.h"
+#include "small_study.h"
 #include "test_util.h"
 
 namespace reachcast::rosnode {
@@ -34,21 +35,7 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
   testing_util::ScratchDir dir("rosnode");
   const std::string d = dir.path().string();
   // A small study and a model (the test checks the plumbing, not the accuracy).
-  sim::SimConfig c;
-  c.participants = 1;
-  c.sets = 1;
-  c.seed = 8;
-  c.depth_mode = sim::DepthMode::kNfovBinned;
-  const sim::SimSummary study = sim::RunStudy(c, d + "/rec");
-  dataset::ExtractOptions eo;
-  eo.recordings = d + "/rec";
-  dataset::ExtractDataset(eo, d + "/ds");
-  train::RunOptions ro;
-  ro.dataset = d + "/ds";
-  ro.folds = 0;
-  ro.train.epochs = 1;
-  ro.train.min_epochs = 0;
-  train::RunProtocol(ro, d + "/run");
+  const sim::SimSummary study = testing_util::SmallStudyWithModel(d, 8, 1);
   realtime::ReplayOptions rp;
   rp.recordings = d + "/rec";
   rp.model = d + "/run/reachnet.ts.pt";
