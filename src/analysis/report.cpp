@@ -118,16 +118,10 @@ class Page {
   ReportSummary* s_;
 };
 
+// Null when the file is not there (the page names it as missing).
 nlohmann::json ReadJson(const fs::path& p) {
-  std::ifstream in(p);
-  nlohmann::json j;
-  if (!in) return j;
-  try {
-    in >> j;
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(p.string(), "", "", std::string("not valid JSON: ") + e.what());
-  }
-  return j;
+  if (!fs::exists(p)) return nlohmann::json();
+  return ReadJsonFile(p.string(), "cannot open");
 }
 
 std::string Num(const nlohmann::json& j, const char* key) {

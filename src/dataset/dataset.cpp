@@ -198,14 +198,8 @@ DatasetInfo DatasetWriter::Finish() {
 
 DatasetInfo LoadDatasetInfo(const std::string& dir) {
   const std::string path = (fs::path(dir) / "dataset.json").string();
-  std::ifstream in(path);
-  if (!in) throw InputError(path, "", "", "no dataset manifest here (run `reachcast extract` or `reachcast import`)");
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(path, "", "", std::string("not valid JSON: ") + e.what());
-  }
+  const nlohmann::json j =
+      ReadJsonFile(path, "no dataset manifest here (run `reachcast extract` or `reachcast import`)");
   DatasetInfo info;
   info.dir = dir;
   try {

@@ -1,7 +1,7 @@
 reachcast_add_library(reachcast_io
   SOURCES topic_map.cpp bag.cpp msg_conversion.cpp annotations.cpp csv.cpp files.cpp
-  DEPS reachcast_core
-  PRIVATE_DEPS nlohmann_json::nlohmann_json ${rosbag_LIBRARIES} PkgConfig::ROSMSGS)
+  DEPS reachcast_core nlohmann_json::nlohmann_json
+  PRIVATE_DEPS ${rosbag_LIBRARIES} PkgConfig::ROSMSGS)
 target_include_directories(reachcast_io SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS})
 
 reachcast_add_test(io_test SOURCES io_test.cpp

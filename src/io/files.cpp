@@ -21,4 +21,16 @@ void WriteFileAtomic(const std::string& path, const std::string& content) {
   if (ec) throw InputError(path, "", "", "cannot move the file into place: " + ec.message());
 }
 
+nlohmann::json ReadJsonFile(const std::string& path, const std::string& if_missing) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, "", "", if_missing);
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path, "", "", std::string("not valid JSON: ") + e.what());
+  }
+  return j;
+}
+
 }  // namespace reachcast

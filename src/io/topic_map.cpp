@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "reachcast/core/error.h"
+#include "reachcast/io/files.h"
 
 namespace reachcast {
 namespace {
@@ -44,14 +45,7 @@ bool TopicMap::IsValid(std::string* error) const {
 }
 
 TopicMap TopicMap::FromJsonFile(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path, "", "", "cannot open topic map file");
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(path, "", "", std::string("not valid JSON: ") + e.what());
-  }
+  const nlohmann::json j = ReadJsonFile(path, "cannot open topic map file");
   if (!j.is_object()) throw InputError(path, "", "", "a topic map is a JSON object {\"imu\": \"/imu/data\", ...}");
   TopicMap map;
   auto fields = Fields();

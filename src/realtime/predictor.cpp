@@ -128,26 +128,28 @@ void StreamingPredictor::OnImuSample(const ImuSample& s) {
   }
 }
 
+void StreamingPredictor::DrainJoiner() {
+  ImuSample s;
+  while (joiner_.Pop(&s)) OnImuSample(s);
+}
+
 void StreamingPredictor::AddImu(const ImuReading& r) {
   Observe(r.stamp);
   CountLate(r.stamp, false);
   joiner_.AddImu(r);
-  ImuSample s;
-  while (joiner_.Pop(&s)) OnImuSample(s);
+  DrainJoiner();
 }
 
 void StreamingPredictor::AddMag(const MagReading& m) {
   Observe(m.stamp);
   joiner_.AddMag(m);
-  ImuSample s;
-  while (joiner_.Pop(&s)) OnImuSample(s);
+  DrainJoiner();
 }
 
 void StreamingPredictor::AddPressure(const PressureReading& p) {
   Observe(p.stamp);
   joiner_.AddPressure(p);
-  ImuSample s;
-  while (joiner_.Pop(&s)) OnImuSample(s);
+  DrainJoiner();
 }
 
 void StreamingPredictor::SetOnset(TimeNs onset) { StartWindows(onset); }
@@ -249,26 +251,19 @@ std::vector<Decision> StreamingPredictor::Poll() { return Collect(false); }
 
 std::vector<Decision> StreamingPredictor::Flush() {
   joiner_.Flush();
-  ImuSample s;
-  while (joiner_.Pop(&s)) OnImuSample(s);
+  DrainJoiner();
   return Collect(true);
 }
 
 LatencySummary SummarizeLatency(const std::vector<double>& ms) {
+  const stats::Descriptive d = stats::Describe(ms);
   LatencySummary s;
-  s.n = ms.size();
-  if (ms.empty()) return s;
-  std::vector<double> v = ms;
-  std::sort(v.begin(), v.end());
-  double sum = 0;
-  for (double x : v) sum += x;
-  s.mean = sum / static_cast<double>(v.size());
-  double ss = 0;
-  for (double x : v) ss += (x - s.mean) * (x - s.mean);
-  s.sd = v.size() > 1 ? std::sqrt(ss / static_cast<double>(v.size() - 1)) : 0.0;
-  s.p50 = stats::Quantile(v, 0.5);
-  s.p99 = stats::Quantile(v, 0.99);
-  s.max = v.back();
+  s.n = d.n;
+  s.mean = d.mean;
+  s.sd = d.sd;
+  s.p50 = d.median;
+  s.p99 = stats::Quantile(ms, 0.99);
+  s.max = d.max;
   return s;
 }
 

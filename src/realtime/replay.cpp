@@ -17,6 +17,7 @@
 #include "reachcast/io/bag.h"
 #include "reachcast/io/files.h"
 #include "reachcast/model/export.h"
+#include "reachcast/stats/stats.h"
 
 namespace fs = std::filesystem;
 
@@ -156,12 +157,9 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   s.total = SummarizeLatency(total);
   s.convert = SummarizeLatency(convert);
   s.infer = SummarizeLatency(infer);
-  if (!grace.empty()) {
-    double sum = 0;
-    for (double g : grace) sum += g;
-    s.grace_mean_s = sum / static_cast<double>(grace.size());
-    s.grace_min_s = *std::min_element(grace.begin(), grace.end());
-  }
+  const stats::Descriptive g = stats::Describe(grace);
+  s.grace_mean_s = g.mean;
+  s.grace_min_s = g.min;
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   std::error_code ec;

@@ -106,14 +106,7 @@ std::string MetricsCsvRow(const std::string& key, const Metrics& m) {
 
 LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
   const std::string rj = (fs::path(run) / "run.json").string();
-  std::ifstream in(rj);
-  if (!in) throw InputError(rj, "", "", "not a run folder (no run.json; `reachcast train` writes one)");
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(rj, "", "", std::string("not valid JSON: ") + e.what());
-  }
+  const nlohmann::json j = ReadJsonFile(rj, "not a run folder (no run.json; `reachcast train` writes one)");
   LoadedRun r;
   r.dir = run;
   try {

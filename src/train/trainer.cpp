@@ -215,6 +215,10 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     r.resumed = true;
   }
   Rng rng(DeriveSeed(o.seed, {31}));
+  // Anytime prefixes are drawn from [anytime_lo, horizon]: the stored window, in seconds.
+  const double horizon = std::max(static_cast<double>(train.camera_rows()) / o.camera_hz,
+                                  static_cast<double>(train.imu_rows()) / o.imu_hz);
+  const double anytime_lo = std::min(o.anytime_min_s, horizon);
   for (int epoch = 1; epoch < start; ++epoch) {  // replay the shuffles of finished epochs
     for (int64_t i = train.size(); i > 1; --i) rng.Below(static_cast<uint64_t>(i));
   }
@@ -236,10 +240,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
       if (!o.anytime) {
         batch = train.Select(rows);
       } else {
-        const double horizon = std::max(static_cast<double>(train.camera_rows()) / o.camera_hz,
-                                        static_cast<double>(train.imu_rows()) / o.imu_hz);
-        const double lo = std::min(o.anytime_min_s, horizon);
-        const double t = lo + (horizon - lo) * prefix_rng.Uniform();
+        const double t = anytime_lo + (horizon - anytime_lo) * prefix_rng.Uniform();
         Observation ob = ObserveSeconds(t, o.camera_hz, o.imu_hz);
         ob.camera_rows = std::min<int>(ob.camera_rows, static_cast<int>(train.camera_rows()));
         ob.imu_rows = std::min<int>(ob.imu_rows, static_cast<int>(train.imu_rows()));

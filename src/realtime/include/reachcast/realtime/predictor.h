@@ -98,6 +98,7 @@ class StreamingPredictor {
   void Observe(TimeNs stamp);
   void CountLate(TimeNs stamp, bool camera);
   void OnImuSample(const ImuSample& s);
+  void DrainJoiner();  // the joined IMU samples that are complete, to OnImuSample
   void StartWindows(TimeNs onset);
   Decision Decide(Pending& p);
   std::vector<Decision> Collect(bool flushing);
