@@ -139,6 +139,10 @@ int main(int argc, char** argv) {
     r["weight_bytes"] = info.weight_bytes;
     r["floor_compute_ms"] = info.flops_per_prediction / (gflops * 1e9) * 1000.0;
     r["floor_memory_ms"] = info.weight_bytes / (gbs * 1e9) * 1000.0;
+    r["streamed_decision_flops"] = info.decision_flops;
+    r["streamed_decision_weight_bytes"] = info.decision_weight_bytes;
+    r["streamed_floor_compute_ms"] = info.decision_flops / (gflops * 1e9) * 1000.0;
+    r["streamed_floor_memory_ms"] = info.decision_weight_bytes / (gbs * 1e9) * 1000.0;
   }
   std::printf("%s\n", r.dump().c_str());
   return 0;

@@ -37,5 +37,8 @@ print(f"  floor of one decision, one thread: {c['flops_per_decision']:.3g} FLOPs
       f"GFLOP/s (matrix multiply) = {c['floor_compute_ms']:.3f} ms; {c['weight_bytes'] / 1e6:.1f} MB of weights at "
       f"{c['machine_memory_gb_per_s']:.1f} GB/s = {c['floor_memory_ms']:.3f} ms; measured batch 1: "
       f"{c['infer_batch1_threads1_ms']:.2f} ms ({c['infer_batch1_threads1_ms'] / max(c['floor_compute_ms'], c['floor_memory_ms']):.0f}x the floor)")
+print(f"  floor of the streaming decision (the per-input work done on arrival): {c['streamed_decision_flops']:.3g} FLOPs "
+      f"= {c['streamed_floor_compute_ms']:.3f} ms; {c['streamed_decision_weight_bytes'] / 1e6:.1f} MB of weights = "
+      f"{c['streamed_floor_memory_ms']:.3f} ms (measured: scripts/bench-latency.sh)")
 PY
 done

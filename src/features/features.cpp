@@ -146,52 +146,115 @@ bool WindowAssembler::Complete() const {
 }
 
 namespace {
-// Slots of a stream: the samples that arrived, in stamp order, with zero rows where the
-// stream skipped a sample (a gap of more than 1.5 periods) and at the end when short.
-template <typename T, typename Fill, typename Zero>
-int Lay(const std::vector<T>& got, int n, double hz, TimeNs onset, int size, std::vector<float>* out, Fill fill,
-        Zero zero) {
-  out->assign(static_cast<size_t>(n) * size, 0.0f);
+// Slots of a stream: the samples that arrived, in stamp order, with a gap (index -1) where the
+// stream skipped a sample (more than 1.5 periods) and at the end when short. Each slot has
+// its sample's stamp, or for a gap the stamp it was due.
+struct Slot {
+  int index;
+  TimeNs stamp;
+};
+template <typename T>
+std::vector<Slot> Slots(const std::vector<T>& got, int n, double hz, TimeNs onset) {
+  std::vector<Slot> slots;
+  slots.reserve(static_cast<size_t>(n));
   const TimeNs period = SecondsToNs(1.0 / hz);
-  int gaps = 0;
   size_t i = 0;
   TimeNs expect = onset;  // the first sample is due within one period after onset
   for (int slot = 0; slot < n; ++slot) {
-    float* row = out->data() + static_cast<size_t>(slot) * size;
     const TimeNs limit = (slot == 0 ? expect + period : expect) + period / 2;
     if (i < got.size() && got[i].stamp < limit) {
-      fill(got[i], row);
+      slots.push_back({static_cast<int>(i), got[i].stamp});
       expect = got[i].stamp + period;
       ++i;
     } else {
-      zero(expect, row);
+      slots.push_back({-1, expect});
       expect += period;
+    }
+  }
+  return slots;
+}
+
+// Rows from slots (zero rows with the due elapsed time for gaps); returns the gaps and, in
+// *settled, the slots up to the last one a sample filled.
+template <typename T, typename Fill>
+int Lay(const std::vector<T>& got, int n, double hz, TimeNs onset, int size, std::vector<float>* out, Fill fill,
+        int* settled = nullptr) {
+  out->assign(static_cast<size_t>(n) * size, 0.0f);
+  int gaps = 0, last = 0;
+  const std::vector<Slot> slots = Slots(got, n, hz, onset);
+  for (int k = 0; k < n; ++k) {
+    float* row = out->data() + static_cast<size_t>(k) * size;
+    if (slots[k].index >= 0) {
+      fill(got[static_cast<size_t>(slots[k].index)], row);
+      last = k + 1;
+    } else {
+      row[size - 1] = static_cast<float>(ToSeconds(slots[k].stamp - onset));
       ++gaps;
     }
   }
+  if (settled) *settled = last;
   return gaps;
 }
 }  // namespace
 
-MotionFeatures WindowAssembler::Finish() const {
+int WindowAssembler::FaceRows(std::vector<float>* out, int* gaps) const {
+  int settled = 0;
+  const int g = Lay(
+      face_, n_cam_, o_.camera_hz, onset_, kFaceFeature, out, [&](const FaceMesh& f, float* row) { FaceFeature(f, onset_, row); },
+      &settled);
+  if (gaps) *gaps = g;
+  return settled;
+}
+
+int WindowAssembler::ImuRows(std::vector<float>* out, int* gaps) const {
+  int settled = 0;
+  const int g = Lay(
+      imu_, n_imu_, o_.imu_hz, onset_, kImuFeature, out, [&](const ImuSample& s, float* row) { ImuFeature(s, onset_, row); },
+      &settled);
+  if (gaps) *gaps = g;
+  return settled;
+}
+
+CropBox WindowAssembler::Crop() const {
+  if (depth_.empty()) return CropBox();
+  if (!crop_valid_ || crop_stamp_ != depth_.front().stamp) {
+    crop_ = FindUserCrop(depth_.front(), o_);
+    crop_stamp_ = depth_.front().stamp;
+    crop_valid_ = true;
+  }
+  return crop_;
+}
+
+std::vector<WindowAssembler::DepthSlot> WindowAssembler::DepthSlots() const {
+  std::vector<DepthSlot> out;
+  if (!want_depth_) return out;
+  for (const Slot& s : Slots(depth_, n_cam_, o_.camera_hz, onset_)) {
+    out.push_back({s.index >= 0 ? &depth_[static_cast<size_t>(s.index)] : nullptr,
+                   static_cast<float>(ToSeconds(s.stamp - onset_))});
+  }
+  return out;
+}
+
+bool WindowAssembler::HasDepth(TimeNs stamp) const {
+  auto it = std::lower_bound(depth_.begin(), depth_.end(), stamp, [](const DepthFrame& e, TimeNs t) { return e.stamp < t; });
+  return it != depth_.end() && it->stamp == stamp;
+}
+
+MotionFeatures WindowAssembler::Finish(bool depth_pixels) const {
   MotionFeatures m;
   m.face_frames = m.depth_frames = n_cam_;
   m.imu_samples = n_imu_;
-  m.face_gaps = Lay(
-      face_, n_cam_, o_.camera_hz, onset_, kFaceFeature, &m.face,
-      [&](const FaceMesh& f, float* row) { FaceFeature(f, onset_, row); },
-      [&](TimeNs t, float* row) { row[kFaceFeature - 1] = static_cast<float>(ToSeconds(t - onset_)); });
+  FaceRows(&m.face, &m.face_gaps);
   for (const FaceMesh& f : face_) m.face_missing += !f.detected();
-  m.imu_gaps = Lay(
-      imu_, n_imu_, o_.imu_hz, onset_, kImuFeature, &m.imu, [&](const ImuSample& s, float* row) { ImuFeature(s, onset_, row); },
-      [&](TimeNs t, float* row) { row[kImuFeature - 1] = static_cast<float>(ToSeconds(t - onset_)); });
+  ImuRows(&m.imu, &m.imu_gaps);
   if (want_depth_) {
-    const int size = o_.DepthFeatureSize();
-    if (!depth_.empty()) m.crop = FindUserCrop(depth_.front(), o_);
-    m.depth_gaps = Lay(
-        depth_, n_cam_, o_.camera_hz, onset_, size, &m.depth,
-        [&](const DepthFrame& f, float* row) { DepthFeature(f, m.crop, onset_, o_, row); },
-        [&](TimeNs t, float* row) { row[size - 1] = static_cast<float>(ToSeconds(t - onset_)); });
+    m.crop = Crop();
+    if (depth_pixels) {
+      m.depth_gaps = Lay(depth_, n_cam_, o_.camera_hz, onset_, o_.DepthFeatureSize(), &m.depth,
+                         [&](const DepthFrame& f, float* row) { DepthFeature(f, m.crop, onset_, o_, row); });
+    } else {
+      for (const DepthSlot& s : DepthSlots()) m.depth_gaps += s.frame == nullptr;
+    }
   } else {
     m.depth_frames = 0;
   }

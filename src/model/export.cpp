@@ -23,30 +23,39 @@ std::string Attr(std::string key) {
   return key;
 }
 
-std::string LstmParams(const std::string& prefix, bool bidirectional) {
+// The four LSTM parameters of one direction, as torch.lstm takes them.
+std::string LstmParams(const std::string& prefix, bool reverse) {
   std::string s = "[";
   const char* names[] = {"weight_ih_l0", "weight_hh_l0", "bias_ih_l0", "bias_hh_l0"};
-  for (int dir = 0; dir < (bidirectional ? 2 : 1); ++dir) {
-    for (const char* n : names) {
-      if (s.size() > 1) s += ", ";
-      s += "self." + prefix + "_lstm_" + n + (dir ? "_reverse" : "");
-    }
+  for (const char* n : names) {
+    if (s.size() > 1) s += ", ";
+    s += "self." + prefix + "_lstm_" + n + (reverse ? "_reverse" : "");
   }
   return s + "]";
 }
 
-// A sequence branch: bidirectional LSTM, multi-head self-attention written out (the
-// arithmetic of torch.nn.MultiheadAttention without masks), mean over time.
-std::string SequenceMethod(const std::string& name, int hidden, int heads) {
+// A sequence branch in the pieces the streaming predictor calls (docs/realtime.md):
+//   <name>_fwd(x, h, c) -> (out, h, c): the forward direction of the bidirectional LSTM over
+//       prepared rows, resumable from a state, so it can run as the rows arrive;
+//   <name>_finish(x, fwd): the reverse direction over the whole window (torch.lstm's own
+//       bidirectional layer runs it on the flipped sequence, as here), multi-head self-
+//       attention written out (torch.nn.MultiheadAttention's arithmetic without masks) and
+//       the mean over time;
+//   branch_<name>(x): both, from a zero state.
+std::string SequenceMethods(const std::string& name, int hidden, int heads) {
   const int e = 2 * hidden, hd = e / heads;
   std::ostringstream s;
   s.precision(17);
-  s << "def branch_" << name << "(self, x):\n"
+  s << "def " << name << "_fwd(self, x, h, c):\n"
+    << "    out = torch.lstm(x, [h, c], " << LstmParams(name, false) << ", True, 1, 0.0, False, False, True)\n"
+    << "    return out[0], out[1], out[2]\n\n"
+    << "def " << name << "_finish(self, x, fwd):\n"
     << "    b = x.size(0)\n"
     << "    t = x.size(1)\n"
-    << "    h0 = x.new_zeros([2, b, " << hidden << "])\n"
-    << "    out = torch.lstm(x, [h0, h0], " << LstmParams(name, true) << ", True, 1, 0.0, False, True, True)\n"
-    << "    seq = out[0].transpose(0, 1)\n"
+    << "    h0 = x.new_zeros([1, b, " << hidden << "])\n"
+    << "    rev = torch.lstm(x.flip([1]), [h0, h0], " << LstmParams(name, true)
+    << ", True, 1, 0.0, False, False, True)[0].flip([1])\n"
+    << "    seq = torch.cat([fwd, rev], 2).transpose(0, 1)\n"
     << "    qkv = torch.linear(seq, self." << name << "_attention_in_proj_weight, self." << name
     << "_attention_in_proj_bias)\n"
     << "    q = qkv.narrow(2, 0, " << e << ").contiguous().view([t, b * " << heads << ", " << hd << "]).transpose(0, 1)\n"
@@ -58,17 +67,24 @@ std::string SequenceMethod(const std::string& name, int hidden, int heads) {
     << "    a = torch.bmm(w, v).transpose(0, 1).contiguous().view([t, b, " << e << "])\n"
     << "    a = torch.linear(a, self." << name << "_attention_out_proj_weight, self." << name
     << "_attention_out_proj_bias)\n"
-    << "    return a.mean(0)\n";
+    << "    return a.mean(0)\n\n"
+    << "def branch_" << name << "(self, x):\n"
+    << "    h0 = x.new_zeros([1, x.size(0), " << hidden << "])\n"
+    << "    f = self." << name << "_fwd(x, h0, h0)\n"
+    << "    return self." << name << "_finish(x, f[0])\n";
   return s.str();
 }
 
-std::string DepthMethod(const ModelConfig& c) {
+// The depth branch in pieces: depth_frames(pixels) [N, H*W] metres -> [N, latent]
+// (normalisation, the CNN and the fully connected layer: one frame's work), depth_fwd(x, h, c)
+// -> (out, h, c), the LSTM over rows [latent, elapsed] resumable from a state (both run as
+// each frame arrives), and depth_finish(latents [B, T, latent], elapsed [B, T, 1]) -> the
+// LSTM's last hidden state, from a zero state.
+std::string DepthMethods(const ModelConfig& c) {
   std::ostringstream s;
-  const int hw = c.depth_width * c.depth_height;
-  s << "def branch_depth(self, rows):\n"
-    << "    b = rows.size(0)\n"
-    << "    t = rows.size(1)\n"
-    << "    x = rows.narrow(2, 0, " << hw << ").reshape([b * t, 1, " << c.depth_height << ", " << c.depth_width << "])\n";
+  s << "def depth_frames(self, pixels):\n"
+    << "    dn = (pixels - self.depth_stats[0]) / self.depth_stats[1] * (pixels > 0).type_as(pixels)\n"
+    << "    x = dn.reshape([pixels.size(0), 1, " << c.depth_height << ", " << c.depth_width << "])\n";
   if (c.depth_input_pool > 1) {
     s << "    x = torch.avg_pool2d(x, [" << c.depth_input_pool << ", " << c.depth_input_pool << "])\n";
   }
@@ -76,12 +92,13 @@ std::string DepthMethod(const ModelConfig& c) {
     << ", " << c.pool1_w << "])\n"
     << "    x = torch.max_pool2d(torch.relu(torch.conv2d(x, self.depth_conv2_weight, self.depth_conv2_bias)), [" << c.pool2_h
     << ", " << c.pool2_w << "])\n"
-    << "    latent = torch.relu(torch.linear(x.flatten(1), self.depth_fc_weight, self.depth_fc_bias)).reshape([b, t, "
-    << c.depth_latent << "])\n"
-    << "    seq = torch.cat([latent, rows.narrow(2, " << hw << ", 1)], 2)\n"
-    << "    h0 = rows.new_zeros([1, b, " << c.depth_lstm_hidden << "])\n"
-    << "    out = torch.lstm(seq, [h0, h0], " << LstmParams("depth", false) << ", True, 1, 0.0, False, False, True)\n"
-    << "    return out[1].squeeze(0)\n";
+    << "    return torch.relu(torch.linear(x.flatten(1), self.depth_fc_weight, self.depth_fc_bias))\n\n"
+    << "def depth_fwd(self, x, h, c):\n"
+    << "    out = torch.lstm(x, [h, c], " << LstmParams("depth", false) << ", True, 1, 0.0, False, False, True)\n"
+    << "    return out[0], out[1], out[2]\n\n"
+    << "def depth_finish(self, latents, elapsed):\n"
+    << "    h0 = latents.new_zeros([1, latents.size(0), " << c.depth_lstm_hidden << "])\n"
+    << "    return self.depth_fwd(torch.cat([latents, elapsed], 2), h0, h0)[1].squeeze(0)\n";
   return s.str();
 }
 
@@ -89,38 +106,54 @@ std::string DepthMethod(const ModelConfig& c) {
 
 std::string TorchScriptSource(const ModelConfig& c) {
   std::ostringstream s;
-  if (c.face) s << SequenceMethod("face", c.face_hidden, c.face_heads) << "\n";
-  if (c.imu) s << SequenceMethod("imu", c.imu_hidden, c.imu_heads) << "\n";
-  if (c.depth) s << DepthMethod(c) << "\n";
-  s << "def forward(self, face, imu, depth):\n"
-    << "    parts = []\n";
   if (c.face) {
     const int k = c.face_in - 1;
-    s << "    xyz = face.narrow(2, 0, " << k << ")\n"
+    s << SequenceMethods("face", c.face_hidden, c.face_heads) << "\n"
+      << "def face_prepare(self, face):\n"
+      << "    xyz = face.narrow(2, 0, " << k << ")\n"
       << "    present = (xyz.abs().sum(2, True) > 0).type_as(xyz)\n"
       << "    n = ((xyz.reshape([xyz.size(0), xyz.size(1), " << k / 3 << ", 3]) - self.face_mean) / self.face_sd)"
       << ".reshape([xyz.size(0), xyz.size(1), " << k << "]) * present\n"
-      << "    parts.append(self.branch_face(torch.cat([n, face.narrow(2, " << k << ", 1)], 2)))\n";
+      << "    return torch.cat([n, face.narrow(2, " << k << ", 1)], 2)\n\n";
   }
   if (c.imu) {
     const int k = c.imu_in - 1;
-    s << "    m = (imu.narrow(2, 0, " << k << ") - self.imu_mean) / self.imu_sd\n"
-      << "    parts.append(self.branch_imu(torch.cat([m, imu.narrow(2, " << k << ", 1)], 2)))\n";
+    s << SequenceMethods("imu", c.imu_hidden, c.imu_heads) << "\n"
+      << "def imu_prepare(self, imu):\n"
+      << "    m = (imu.narrow(2, 0, " << k << ") - self.imu_mean) / self.imu_sd\n"
+      << "    return torch.cat([m, imu.narrow(2, " << k << ", 1)], 2)\n\n";
   }
-  if (c.depth) {
-    const int hw = c.depth_width * c.depth_height;
-    s << "    d = depth.narrow(2, 0, " << hw << ")\n"
-      << "    dn = (d - self.depth_stats[0]) / self.depth_stats[1] * (d > 0).type_as(d)\n"
-      << "    parts.append(self.branch_depth(torch.cat([dn, depth.narrow(2, " << hw << ", 1)], 2)))\n";
-  }
-  s << "    x = torch.cat(parts, 1)\n";
+  if (c.depth) s << DepthMethods(c) << "\n";
   // The classifier: Linear, ReLU, Dropout (identity at inference) repeated, then Linear.
+  s << "def classify(self, x):\n";
   size_t layer = 0;
   for (size_t i = 0; i < c.classifier_hidden.size(); ++i, layer += 3) {
     s << "    x = torch.relu(torch.linear(x, self.classifier_" << layer << "_weight, self.classifier_" << layer
       << "_bias))\n";
   }
-  s << "    return torch.linear(x, self.classifier_" << layer << "_weight, self.classifier_" << layer << "_bias)\n";
+  s << "    return torch.linear(x, self.classifier_" << layer << "_weight, self.classifier_" << layer << "_bias)\n\n";
+
+  s << "def forward(self, face, imu, depth):\n"
+    << "    parts = []\n";
+  if (c.face) s << "    parts.append(self.branch_face(self.face_prepare(face)))\n";
+  if (c.imu) s << "    parts.append(self.branch_imu(self.imu_prepare(imu)))\n";
+  if (c.depth) {
+    const int hw = c.depth_width * c.depth_height;
+    s << "    b = depth.size(0)\n"
+      << "    t = depth.size(1)\n"
+      << "    latents = self.depth_frames(depth.narrow(2, 0, " << hw << ").reshape([b * t, " << hw << "]))\n"
+      << "    parts.append(self.depth_finish(latents.reshape([b, t, " << c.depth_latent << "]), depth.narrow(2, " << hw
+      << ", 1)))\n";
+  }
+  s << "    return self.classify(torch.cat(parts, 1))\n\n";
+  // The streaming predictor's decision: the pieces that need the whole window, from what
+  // ran as the inputs arrived (an absent modality's arguments are ignored).
+  s << "def forward_streamed(self, face_x, face_fwd, imu_x, imu_fwd, depth_h):\n"
+    << "    parts = []\n";
+  if (c.face) s << "    parts.append(self.face_finish(face_x, face_fwd))\n";
+  if (c.imu) s << "    parts.append(self.imu_finish(imu_x, imu_fwd))\n";
+  if (c.depth) s << "    parts.append(depth_h.squeeze(0))\n";
+  s << "    return self.classify(torch.cat(parts, 1))\n";
   return s.str();
 }
 
@@ -185,14 +218,51 @@ ScriptedReachNet::ScriptedReachNet(const std::string& path) {
     throw InputError(path, "reachcast_classes", module_->attr("reachcast_classes").toStringRef(), e.what());
   }
   module_->eval();
+  for (const char* method : {"forward_streamed", "classify"}) {
+    if (!module_->find_method(method)) {
+      throw InputError(path, method, "",
+                       "the artefact predates the streaming methods; export it again (reachcast model export)");
+    }
+  }
 }
 
 ScriptedReachNet::~ScriptedReachNet() = default;
 
+namespace {
+torch::Tensor OrEmpty(const torch::Tensor& t) { return t.defined() ? t : torch::empty({0}); }
+}  // namespace
+
+torch::Tensor ScriptedReachNet::Prepare(const std::string& branch, const torch::Tensor& rows) {
+  torch::NoGradGuard guard;
+  return module_->get_method(branch + "_prepare")({rows}).toTensor();
+}
+
+ScriptedReachNet::Recurrent ScriptedReachNet::Forward(const std::string& branch, const torch::Tensor& x,
+                                                      const torch::Tensor& h, const torch::Tensor& c) {
+  torch::NoGradGuard guard;
+  const int hidden = branch == "face" ? config_.face_hidden : branch == "imu" ? config_.imu_hidden : config_.depth_lstm_hidden;
+  const torch::Tensor h0 = h.defined() ? h : torch::zeros({1, 1, hidden});
+  const torch::Tensor c0 = c.defined() ? c : torch::zeros({1, 1, hidden});
+  const auto t = module_->get_method(branch + "_fwd")({x, h0, c0}).toTuple();
+  return {t->elements()[0].toTensor(), t->elements()[1].toTensor(), t->elements()[2].toTensor()};
+}
+
+torch::Tensor ScriptedReachNet::DepthFrames(const torch::Tensor& pixels) {
+  torch::NoGradGuard guard;
+  return module_->get_method("depth_frames")({pixels}).toTensor();
+}
+
+torch::Tensor ScriptedReachNet::LogitsStreamed(const Streamed& s) {
+  torch::NoGradGuard guard;
+  return module_
+      ->get_method("forward_streamed")({OrEmpty(s.face_x), OrEmpty(s.face_fwd), OrEmpty(s.imu_x), OrEmpty(s.imu_fwd),
+                                        OrEmpty(s.depth_h)})
+      .toTensor();
+}
+
 torch::Tensor ScriptedReachNet::Logits(const Batch& b) {
   torch::NoGradGuard guard;
-  auto arg = [](const torch::Tensor& t) { return t.defined() ? t : torch::empty({0}); };
-  return module_->forward({arg(b.face), arg(b.imu), arg(b.depth)}).toTensor();
+  return module_->forward({OrEmpty(b.face), OrEmpty(b.imu), OrEmpty(b.depth)}).toTensor();
 }
 
 }  // namespace reachcast::model

@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <torch/script.h>
 
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -135,6 +136,76 @@ TEST(Model, ExportedTorchScriptAgreesInLibTorchAndPython) {
     EXPECT_EQ(ref["classes"].get<std::vector<std::string>>(), classes);
     for (int i = 0; i < 2; ++i)
       for (int k = 0; k < 9; ++k) EXPECT_NEAR(logits[i][k].item<float>(), ref["logits"][i][k].get<float>(), 1e-4) << mods;
+  }
+}
+
+// The streaming predictor's pieces (each depth frame's latent on its own and the depth LSTM
+// resumed frame by frame, the forward LSTM direction of the sequence branches resumed over
+// chunks of rows, then forward_streamed) give forward()'s logits.
+TEST(Model, StreamedPiecesGiveTheWholeWindowLogits) {
+  testing_util::ScratchDir dir("ts_stream");
+  torch::manual_seed(8);
+  const ModelConfig c = ModelConfig::Preset("compact");
+  ReachNet net(c);
+  net->SetNormalization(std::vector<double>(10, 0.2), std::vector<double>(10, 1.3), {0.5, 0.4, 0.0}, {0.1, 0.1, 0.05},
+                        1.1, 0.5);
+  net->eval();
+  const std::string path = dir / "reachnet.ts.pt";
+  ExportTorchScript(net, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"}, path);
+  ScriptedReachNet m(path);
+  const int hw = c.depth_width * c.depth_height;
+  Batch b;
+  b.face = torch::rand({1, 7, c.face_in});
+  b.face[0][3].zero_();  // a frame without a face
+  b.imu = torch::randn({1, 50, c.imu_in});
+  b.depth = torch::rand({1, 7, hw + 1}) * 3.0;
+  const torch::Tensor whole = m.Logits(b);
+  ScriptedReachNet::Streamed s;
+  for (auto [branch, rows] : {std::pair<std::string, torch::Tensor>{"face", b.face}, {"imu", b.imu}}) {
+    std::vector<torch::Tensor> xs, outs;
+    torch::Tensor h, cc;
+    // Chunks of 1, 2, 3, ... rows, as arrivals and bursts give them.
+    for (int64_t at = 0, n = 1; at < rows.size(1); at += n, ++n) {
+      const int64_t k = std::min<int64_t>(n, rows.size(1) - at);
+      const torch::Tensor x = m.Prepare(branch, rows.narrow(1, at, k));
+      auto r = m.Forward(branch, x, h, cc);
+      xs.push_back(x);
+      outs.push_back(r.out);
+      h = r.h;
+      cc = r.c;
+    }
+    (branch == "face" ? s.face_x : s.imu_x) = torch::cat(xs, 1);
+    (branch == "face" ? s.face_fwd : s.imu_fwd) = torch::cat(outs, 1);
+  }
+  torch::Tensor h, cc;
+  for (int t = 0; t < 7; ++t) {
+    const torch::Tensor latent = m.DepthFrames(b.depth[0][t].narrow(0, 0, hw).unsqueeze(0));
+    const torch::Tensor row = torch::cat({latent, b.depth[0][t].narrow(0, hw, 1).unsqueeze(0)}, 1).unsqueeze(0);
+    auto r = m.Forward("depth", row, h, cc);
+    h = r.h;
+    cc = r.c;
+  }
+  s.depth_h = h;
+  const torch::Tensor streamed = m.LogitsStreamed(s);
+  EXPECT_LT((streamed - whole).abs().max().item<float>(), 1e-5);
+  EXPECT_GT(whole.abs().max().item<float>(), 1e-3);  // not trivially zero
+}
+
+// An artefact without the streaming methods (one exported before them) is refused with
+// the remedy named.
+TEST(Model, AnArtefactWithoutTheStreamingMethodsSaysToExportAgain) {
+  testing_util::ScratchDir dir("ts_old");
+  torch::jit::Module old("reachcast.ReachNet");
+  old.register_attribute("reachcast_config", c10::StringType::get(), ModelConfig::Preset("compact").ToJson());
+  old.register_attribute("reachcast_classes", c10::StringType::get(), std::string("[\"TL\"]"));
+  old.define("def forward(self, face, imu, depth):\n    return imu\n");
+  old.save(dir / "old.ts.pt");
+  try {
+    ScriptedReachNet m(dir / "old.ts.pt");
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("old.ts.pt"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("export it again"), std::string::npos) << e.what();
   }
 }
 

@@ -129,13 +129,23 @@ ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
     info.branches.push_back({name, m ? CountParameters(*m) : 0, paper});
   };
   const bool paper = c.preset == "paper";
+  // The streaming predictor's decision (what is left once the inputs are in): the reverse
+  // LSTM direction and the attention of each sequence branch, and the classifier.
+  double decision_macs = 0, decision_params = 0;
+  auto sequence = [&](int in, int hidden, int steps) {
+    const double attention = AttentionMacs(2 * hidden, steps);
+    macs += LstmMacs(in, hidden, steps, 2) + attention;
+    decision_macs += LstmMacs(in, hidden, steps, 1) + attention;
+    const double e = 2.0 * hidden;
+    decision_params += 4.0 * hidden * (in + hidden) + 8.0 * hidden + 4.0 * e * e + 4.0 * e;
+  };
   if (c.face) {
     add("face", net->face.ptr().get(), paper ? 44554241 : 0);
-    macs += LstmMacs(c.face_in, c.face_hidden, frames, 2) + AttentionMacs(2 * c.face_hidden, frames);
+    sequence(c.face_in, c.face_hidden, frames);
   }
   if (c.imu) {
     add("motion", net->imu.ptr().get(), paper ? 2139137 : 0);
-    macs += LstmMacs(c.imu_in, c.imu_hidden, samples, 2) + AttentionMacs(2 * c.imu_hidden, samples);
+    sequence(c.imu_in, c.imu_hidden, samples);
   }
   if (c.depth) {
     add("depth", net->depth.ptr().get(), paper ? 204509720 : 0);
@@ -149,11 +159,17 @@ ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
   }
   add("classifier", net->classifier.ptr().get(), 0);
   int in = c.FusionWidth();
+  double classifier_macs = 0;
   for (int hdim : c.classifier_hidden) {
-    macs += static_cast<double>(in) * hdim;
+    classifier_macs += static_cast<double>(in) * hdim;
     in = hdim;
   }
-  macs += static_cast<double>(in) * c.num_classes;
+  classifier_macs += static_cast<double>(in) * c.num_classes;
+  macs += classifier_macs;
+  decision_macs += classifier_macs;
+  decision_params += static_cast<double>(CountParameters(*net->classifier));
+  info.decision_flops = 2.0 * decision_macs;
+  info.decision_weight_bytes = 4.0 * decision_params;
   info.branches.push_back({"total", total, paper && c.face && c.imu && c.depth ? 282930211 : 0});
   info.flops_per_prediction = 2.0 * macs;
   info.weight_bytes = 4.0 * total;

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdlib>
 
+#include <torch/torch.h>
+
 #include "reachcast/core/error.h"
 #include "reachcast/model/export.h"
 #include "reachcast/stats/stats.h"
@@ -28,6 +30,21 @@ bool PredictorOptions::IsValid(std::string* error) const {
   return features.IsValid(error) && onset.IsValid(error);
 }
 
+// One sequence branch's forward LSTM direction, run as the window's rows arrive: the rows
+// consumed so far and, per chunk of rows run together, the prepared input, the outputs and
+// the state after it.
+struct StreamingPredictor::Sequence {
+  int width = 0;
+  int done = 0;             // rows run
+  std::vector<float> rows;  // those rows, raw (done x width)
+  struct Chunk {
+    int end;
+    torch::Tensor x, out, h, c;
+  };
+  std::vector<Chunk> chunks;
+  std::vector<float> laid;  // scratch: the window's rows as laid now
+};
+
 struct StreamingPredictor::Pending {
   Pending(const features::FeatureOptions& o, TimeNs on, double w, int k, bool depth)
       : onset(on), window_s(w), refinement(k), assembler(o, on, w, depth) {}
@@ -35,6 +52,7 @@ struct StreamingPredictor::Pending {
   double window_s;
   int refinement;
   features::WindowAssembler assembler;
+  Sequence face, imu, depth;  // depth: the LSTM over [latent, elapsed] rows
 };
 
 StreamingPredictor::StreamingPredictor(std::shared_ptr<model::ScriptedReachNet> model, const PredictorOptions& o)
@@ -46,22 +64,55 @@ StreamingPredictor::StreamingPredictor(std::shared_ptr<model::ScriptedReachNet> 
   want_face_ = c.face;
   want_imu_ = c.imu;
   want_depth_ = c.depth;
-  // TorchScript's profiling executor optimises the graph over the first calls: run them
-  // now, on inputs of the window's shapes, not on the first motion.
-  model::Batch warm;
-  const int n_cam = features::CameraFramesInWindow(o_.features, o_.features.window_s);
-  const int n_imu = features::ImuSamplesInWindow(o_.features, o_.features.window_s);
-  if (c.face) warm.face = torch::zeros({1, n_cam, c.face_in});
-  if (c.imu) warm.imu = torch::zeros({1, n_imu, c.imu_in});
-  if (c.depth) warm.depth = torch::zeros({1, n_cam, c.depth_width * c.depth_height + 1});
-  for (int i = 0; i < 3; ++i) model_->Logits(warm);
+  if (c.depth) {
+    const torch::Tensor z = model_->DepthFrames(torch::zeros({1, c.depth_width * c.depth_height})).contiguous();
+    zero_latent_.assign(z.data_ptr<float>(), z.data_ptr<float>() + z.numel());
+  }
+  Warm();
 }
 
+// TorchScript's profiling executor optimises each method over its first calls: make them
+// now, with the shapes of a window, not on the first motion.
+void StreamingPredictor::Warm() {
+  const auto& c = model_->config();
+  for (int round = 0; round < 3; ++round) {
+    Pending p(o_.features, 0, o_.features.window_s, 0, want_depth_);
+    const int n_cam = features::CameraFramesInWindow(o_.features, p.window_s);
+    const int n_imu = features::ImuSamplesInWindow(o_.features, p.window_s);
+    model::ScriptedReachNet::Streamed s;
+    auto run = [&](Sequence* q, const std::string& branch, int n, int width, torch::Tensor* x, torch::Tensor* fwd) {
+      q->laid.assign(static_cast<size_t>(n) * width, 0.0f);
+      for (int k = 0; k < n; ++k) {
+        q->laid[static_cast<size_t>(k + 1) * width - 1] = 0.01f * static_cast<float>(k + 1);
+        Advance(q, branch, q->laid, k + 1, width);
+      }
+      std::vector<torch::Tensor> xs, outs;
+      for (const auto& ch : q->chunks) {
+        xs.push_back(ch.x);
+        outs.push_back(ch.out);
+      }
+      *x = torch::cat(xs, 1);
+      *fwd = torch::cat(outs, 1);
+    };
+    if (c.face) run(&p.face, "face", n_cam, c.face_in, &s.face_x, &s.face_fwd);
+    if (c.imu) run(&p.imu, "imu", n_imu, c.imu_in, &s.imu_x, &s.imu_fwd);
+    if (c.depth) {
+      for (int k = 0; k < 2; ++k) model_->DepthFrames(torch::zeros({1, c.depth_width * c.depth_height}));
+      torch::Tensor x, fwd;
+      run(&p.depth, "depth", n_cam, c.depth_latent + 1, &x, &fwd);
+      s.depth_h = p.depth.chunks.back().h;
+    }
+    model_->LogitsStreamed(s);
+  }
+  counters_ = PredictorCounters();
+}
 StreamingPredictor::~StreamingPredictor() = default;
 
 const std::vector<std::string>& StreamingPredictor::classes() const { return model_->classes(); }
 
 void StreamingPredictor::Observe(TimeNs t) {
+  arrived_ = std::chrono::steady_clock::now();
+  arrived_since_poll_ = true;
   ++counters_.messages;
   const TimeNs jump = SecondsToNs(o_.jump_s);
   if (seen_ && (t < newest_ - jump || t > newest_ + jump)) {
@@ -73,6 +124,7 @@ void StreamingPredictor::Observe(TimeNs t) {
     pending_.clear();
     decided_onsets_.clear();
     closed_.clear();
+    latents_.clear();
     detector_ = features::OnsetDetector(o_.onset);
     joiner_ = ImuJoiner();
     newest_ = newest_face_ = newest_depth_ = newest_imu_ = t;
@@ -97,29 +149,134 @@ void StreamingPredictor::CountLate(TimeNs t, bool camera) {
   }
 }
 
+namespace {
+double MsSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+}  // namespace
+
+void StreamingPredictor::Advance(Sequence* s, const std::string& branch, const std::vector<float>& rows, int upto,
+                                 int width) {
+  s->width = width;
+  // Rows already run that no longer match (an out-of-order arrival filled a gap, or came
+  // before them): back to the last chunk before the first change.
+  const size_t w = static_cast<size_t>(width);
+  int same = 0;
+  const int limit = std::min(s->done, upto);
+  while (same < limit && std::equal(rows.begin() + same * w, rows.begin() + (same + 1) * w, s->rows.begin() + same * w)) {
+    ++same;
+  }
+  if (same < s->done) {
+    while (!s->chunks.empty() && s->chunks.back().end > same) s->chunks.pop_back();
+    const int back = s->chunks.empty() ? 0 : s->chunks.back().end;
+    counters_.recomputed += s->done - back;
+    s->done = back;
+    s->rows.resize(back * w);
+  }
+  if (upto <= s->done) return;
+  s->rows.insert(s->rows.end(), rows.begin() + s->done * w, rows.begin() + upto * w);
+  const torch::Tensor raw =
+      torch::from_blob(const_cast<float*>(rows.data()) + s->done * w, {1, upto - s->done, width}, torch::kFloat);
+  Sequence::Chunk ch;
+  ch.end = upto;
+  ch.x = branch == "depth" ? raw.clone() : model_->Prepare(branch, raw);
+  const torch::Tensor h = s->chunks.empty() ? torch::Tensor() : s->chunks.back().h;
+  const torch::Tensor c = s->chunks.empty() ? torch::Tensor() : s->chunks.back().c;
+  auto r = model_->Forward(branch, ch.x, h, c);
+  ch.out = r.out;
+  ch.h = r.h;
+  ch.c = r.c;
+  s->chunks.push_back(std::move(ch));
+  s->done = upto;
+}
+
+void StreamingPredictor::AdvanceFace(Pending& p) {
+  const int settled = p.assembler.FaceRows(&p.face.laid);
+  Advance(&p.face, "face", p.face.laid, settled, features::kFaceFeature);
+}
+
+void StreamingPredictor::AdvanceImu(Pending& p) {
+  const int settled = p.assembler.ImuRows(&p.imu.laid);
+  Advance(&p.imu, "imu", p.imu.laid, settled, features::kImuFeature);
+}
+
+const std::vector<float>& StreamingPredictor::Latent(const DepthFrame& f, const features::CropBox& crop) {
+  const std::array<long long, 5> key = {f.stamp, crop.x, crop.y, crop.width, crop.height};
+  auto it = latents_.find(key);
+  if (it != latents_.end()) return it->second;
+  const features::FeatureOptions& fo = o_.features;
+  scratch_.resize(static_cast<size_t>(fo.DepthFeatureSize()));
+  features::DepthFeature(f, crop, f.stamp, fo, scratch_.data());
+  const torch::Tensor pixels =
+      torch::from_blob(scratch_.data(), {1, fo.depth_width * fo.depth_height}, torch::kFloat);
+  const torch::Tensor z = model_->DepthFrames(pixels).contiguous();
+  return latents_.emplace(key, std::vector<float>(z.data_ptr<float>(), z.data_ptr<float>() + z.numel())).first->second;
+}
+
+int StreamingPredictor::DepthRows(Pending& p, std::vector<float>* rows, int* at_decision) {
+  const features::CropBox crop = p.assembler.Crop();
+  const auto slots = p.assembler.DepthSlots();
+  const size_t latent = zero_latent_.size(), width = latent + 1;
+  rows->assign(slots.size() * width, 0.0f);
+  int settled = 0;
+  for (size_t k = 0; k < slots.size(); ++k) {
+    float* row = rows->data() + k * width;
+    if (const DepthFrame* f = slots[k].frame) {
+      if (at_decision) *at_decision += latents_.count({f->stamp, crop.x, crop.y, crop.width, crop.height}) == 0;
+      const std::vector<float>& z = Latent(*f, crop);
+      std::copy(z.begin(), z.end(), row);
+      settled = static_cast<int>(k) + 1;
+    } else {
+      std::copy(zero_latent_.begin(), zero_latent_.end(), row);
+    }
+    row[latent] = slots[k].elapsed;
+  }
+  return settled;
+}
+
+void StreamingPredictor::AdvanceDepth(Pending& p) {
+  const int settled = DepthRows(p, &p.depth.laid, nullptr);
+  Advance(&p.depth, "depth", p.depth.laid, settled, static_cast<int>(zero_latent_.size()) + 1);
+}
+
 void StreamingPredictor::AddFace(const FaceMesh& m) {
+  const bool open = !pending_.empty();
   Observe(m.stamp);
   CountLate(m.stamp, true);
   newest_face_ = std::max(newest_face_, m.stamp);
   face_.push_back(m);
   Trim(&face_, newest_ - SecondsToNs(o_.keep_s));
-  for (auto& p : pending_) p->assembler.AddFace(m);
+  for (auto& p : pending_) {
+    p->assembler.AddFace(m);
+    if (want_face_ && m.stamp >= p->onset) AdvanceFace(*p);
+  }
+  if (o_.record_work && (open || !pending_.empty())) work_.face.push_back(MsSince(arrived_));
 }
 
 void StreamingPredictor::AddDepth(const DepthFrame& f) {
+  const bool open = !pending_.empty();
   Observe(f.stamp);
   CountLate(f.stamp, true);
   newest_depth_ = std::max(newest_depth_, f.stamp);
   depth_.push_back(f);
-  Trim(&depth_, newest_ - SecondsToNs(o_.keep_s));
-  for (auto& p : pending_) p->assembler.AddDepth(f);
+  const TimeNs cutoff = newest_ - SecondsToNs(o_.keep_s);
+  Trim(&depth_, cutoff);
+  while (!latents_.empty() && latents_.begin()->first[0] < cutoff) latents_.erase(latents_.begin());
+  for (auto& p : pending_) {
+    p->assembler.AddDepth(f);
+    if (want_depth_ && p->assembler.HasDepth(f.stamp)) AdvanceDepth(*p);
+  }
+  if (o_.record_work && (open || !pending_.empty())) work_.depth.push_back(MsSince(arrived_));
 }
 
 void StreamingPredictor::OnImuSample(const ImuSample& s) {
   newest_imu_ = std::max(newest_imu_, s.stamp);
   imu_.push_back(s);
   Trim(&imu_, newest_ - SecondsToNs(o_.keep_s));
-  for (auto& p : pending_) p->assembler.AddImu(s);
+  for (auto& p : pending_) {
+    p->assembler.AddImu(s);
+    if (want_imu_ && s.stamp >= p->onset) AdvanceImu(*p);
+  }
   if (o_.detect_onsets) {
     if (const auto onset = detector_.Add(s)) {
       ++counters_.onsets_detected;
@@ -134,10 +291,12 @@ void StreamingPredictor::DrainJoiner() {
 }
 
 void StreamingPredictor::AddImu(const ImuReading& r) {
+  const bool open = !pending_.empty();
   Observe(r.stamp);
   CountLate(r.stamp, false);
   joiner_.AddImu(r);
   DrainJoiner();
+  if (o_.record_work && (open || !pending_.empty())) work_.imu.push_back(MsSince(arrived_));
 }
 
 void StreamingPredictor::AddMag(const MagReading& m) {
@@ -172,6 +331,10 @@ void StreamingPredictor::StartWindows(TimeNs onset) {
     for (const auto& m : face_) p->assembler.AddFace(m);
     for (const auto& f : depth_) p->assembler.AddDepth(f);
     for (const auto& s : imu_) p->assembler.AddImu(s);
+    // What arrived before the onset was known runs now, not at the decision.
+    if (want_face_) AdvanceFace(*p);
+    if (want_imu_) AdvanceImu(*p);
+    if (want_depth_) AdvanceDepth(*p);
     pending_.push_back(std::move(p));
   }
 }
@@ -179,6 +342,8 @@ void StreamingPredictor::StartWindows(TimeNs onset) {
 Decision StreamingPredictor::Decide(Pending& p) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
+  // The clock starts when the window's last input came in: the latest Add call's entry.
+  const auto start = arrived_since_poll_ ? arrived_ : t0;
   Decision d;
   d.onset = p.onset;
   d.observed_s = p.window_s;
@@ -195,19 +360,34 @@ Decision StreamingPredictor::Decide(Pending& p) {
                        p.onset + SecondsToNs((n_imu - 0.5) / fo.imu_hz)});
   }
   if (closed_.size() > 64) closed_.erase(closed_.begin());
-  const features::MotionFeatures f = p.assembler.Finish();
+  const features::MotionFeatures f = p.assembler.Finish(/*depth_pixels=*/false);
   d.gaps = f.face_gaps + f.depth_gaps + f.imu_gaps;
   d.face_missing = f.face_missing;
   const auto& c = model_->config();
-  model::Batch b;
-  auto rows = [](const std::vector<float>& v, int n, int width) {
-    return torch::from_blob(const_cast<float*>(v.data()), {1, n, width}, torch::kFloat);
-  };
-  if (c.face) b.face = rows(f.face, f.face_frames, c.face_in);
-  if (c.imu) b.imu = rows(f.imu, f.imu_samples, c.imu_in);
-  if (c.depth) b.depth = rows(f.depth, f.depth_frames, c.depth_width * c.depth_height + 1);
+  model::ScriptedReachNet::Streamed s;
   const auto t1 = Clock::now();
-  const torch::Tensor probs = torch::softmax(model_->Logits(b), 1).contiguous();
+  // What is left of the network: the rows not run yet (trailing gaps, a rerun after an
+  // out-of-order arrival), the depth frames not seen on arrival, then the decision.
+  auto finish = [&](Sequence* q, const std::string& branch, const std::vector<float>& rows, int n, int width,
+                    torch::Tensor* x, torch::Tensor* fwd) {
+    Advance(q, branch, rows, n, width);
+    std::vector<torch::Tensor> xs, outs;
+    for (const auto& ch : q->chunks) {
+      xs.push_back(ch.x);
+      outs.push_back(ch.out);
+    }
+    *x = xs.size() == 1 ? xs[0] : torch::cat(xs, 1);
+    *fwd = outs.size() == 1 ? outs[0] : torch::cat(outs, 1);
+  };
+  if (c.face) finish(&p.face, "face", f.face, f.face_frames, c.face_in, &s.face_x, &s.face_fwd);
+  if (c.imu) finish(&p.imu, "imu", f.imu, f.imu_samples, c.imu_in, &s.imu_x, &s.imu_fwd);
+  if (c.depth) {
+    std::vector<float> depth_rows;
+    DepthRows(p, &depth_rows, &d.depth_at_decision);
+    Advance(&p.depth, "depth", depth_rows, f.depth_frames, static_cast<int>(zero_latent_.size()) + 1);
+    s.depth_h = p.depth.chunks.back().h;
+  }
+  const torch::Tensor probs = torch::softmax(model_->LogitsStreamed(s), 1).contiguous();
   const auto t2 = Clock::now();
   const float* pp = probs.data_ptr<float>();
   d.probabilities.assign(pp, pp + probs.size(1));
@@ -222,9 +402,10 @@ Decision StreamingPredictor::Decide(Pending& p) {
       }
     }
   }
+  d.arrival_ms = std::chrono::duration<double, std::milli>(t0 - start).count();
   d.convert_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
   d.infer_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
-  d.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  d.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
   return d;
 }
 
@@ -244,6 +425,7 @@ std::vector<Decision> StreamingPredictor::Collect(bool flushing) {
   std::sort(out.begin(), out.end(), [](const Decision& a, const Decision& b) {
     return a.onset != b.onset ? a.onset < b.onset : a.refinement < b.refinement;
   });
+  arrived_since_poll_ = false;
   return out;
 }
 

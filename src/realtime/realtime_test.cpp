@@ -170,6 +170,12 @@ TEST(Predictor, LateAndOutOfOrderStreamsGiveTheSameDecision) {
   EXPECT_EQ(out[0].probabilities, in_order[0].probabilities);
   EXPECT_FALSE(out[0].partial);
   EXPECT_EQ(b.counters().late_dropped, 0);
+  // In order, every depth frame's CNN and every forward LSTM row ran on arrival; out of
+  // order, the swapped rows were caught and rerun.
+  EXPECT_EQ(in_order[0].depth_at_decision, 0);
+  EXPECT_EQ(a.counters().recomputed, 0);
+  EXPECT_GT(b.counters().recomputed, 0);
+  EXPECT_EQ(out[0].depth_at_decision, 0);
 }
 
 TEST(Predictor, DroppedFrameBecomesAGapAndMissingModalityIsPartial) {

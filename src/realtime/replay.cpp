@@ -89,11 +89,13 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   std::map<std::string, std::vector<Annotation>> by_bag;
   for (const Annotation& a : rows) by_bag[a.bag].push_back(a);
   ReplaySummary s;
-  std::vector<double> total, convert, infer, grace;
+  std::vector<double> total, arrival, convert, infer, grace;
+  ArrivalWork work;
   for (auto& [bag, motions] : by_bag) {
     std::sort(motions.begin(), motions.end(), [](const Annotation& a, const Annotation& b) { return a.onset < b.onset; });
     PredictorOptions po = o.predictor;
     po.detect_onsets = !o.annotated_onsets;
+    po.record_work = true;
     StreamingPredictor predictor(model, po);
     Feeder f;
     f.p = &predictor;
@@ -114,6 +116,11 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
     s.counters.clock_jumps += c.clock_jumps;
     s.counters.onsets_detected += c.onsets_detected;
     s.counters.onsets_ignored += c.onsets_ignored;
+    s.counters.recomputed += c.recomputed;
+    const ArrivalWork& w = predictor.work_ms();
+    work.face.insert(work.face.end(), w.face.begin(), w.face.end());
+    work.depth.insert(work.depth.end(), w.depth.begin(), w.depth.end());
+    work.imu.insert(work.imu.end(), w.imu.begin(), w.imu.end());
     // Decisions to motions: by onset (exact with annotated onsets; nearest within 0.3 s
     // with detected ones).
     std::vector<TimeNs> annotated, decided;
@@ -145,6 +152,7 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
         s.correct += r.first.region == RegionToString(motions[i].target);
         s.partial += r.first.partial;
         total.push_back(r.first.total_ms);
+        arrival.push_back(r.first.arrival_ms);
         convert.push_back(r.first.convert_ms);
         infer.push_back(r.first.infer_ms);
         grace.push_back(r.grace_s);
@@ -155,7 +163,13 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
     s.stream_seconds += ToSeconds(motions.back().end - motions.front().cue);
   }
   s.total = SummarizeLatency(total);
+  s.arrival = SummarizeLatency(arrival);
   s.convert = SummarizeLatency(convert);
+  if (!work.face.empty()) s.face_work = SummarizeLatency(work.face);
+  if (!work.depth.empty()) s.depth_work = SummarizeLatency(work.depth);
+  if (!work.imu.empty()) s.imu_work = SummarizeLatency(work.imu);
+  s.camera_period_ms = 1000.0 / o.predictor.features.camera_hz;
+  s.imu_period_ms = 1000.0 / o.predictor.features.imu_hz;
   s.infer = SummarizeLatency(infer);
   const stats::Descriptive g = stats::Describe(grace);
   s.grace_mean_s = g.mean;
@@ -167,22 +181,22 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   if (ec) throw InputError(out, "", "", "cannot create the output folder: " + ec.message());
   std::ostringstream csv;
   csv << "motion_id,participant,true,decided,onset_s,window_closed_s,decision_s,grace_s,predicted,confidence,"
-         "partial,gaps,convert_ms,infer_ms,total_ms";
+         "partial,gaps,depth_at_decision,arrival_ms,convert_ms,infer_ms,total_ms";
   for (const auto& c : model->classes()) csv << ",p_" << c;
   csv << ",refined\n";
   for (const ReplayRow& r : s.rows) {
     csv << r.id << ',' << r.motion.participant << ',' << RegionToString(r.motion.target) << ',' << r.decided << ','
         << FormatSecondsExact(r.motion.onset);
     if (!r.decided) {
-      csv << ",,,,,,,,,,";
+      csv << ",,,,,,,,,,,,";
       for (size_t k = 0; k < model->classes().size(); ++k) csv << ',';
       csv << ",\n";
       continue;
     }
     const Decision& d = r.first;
     csv << ',' << FormatSecondsExact(d.last_input) << ',' << r.decision_s << ',' << r.grace_s << ',' << d.region << ','
-        << d.confidence << ',' << d.partial << ',' << d.gaps << ',' << d.convert_ms << ',' << d.infer_ms << ','
-        << d.total_ms;
+        << d.confidence << ',' << d.partial << ',' << d.gaps << ',' << d.depth_at_decision << ',' << d.arrival_ms << ','
+        << d.convert_ms << ',' << d.infer_ms << ',' << d.total_ms;
     for (float p : d.probabilities) csv << ',' << p;
     csv << ',';
     for (size_t k = 0; k < r.refined.size(); ++k) {
@@ -205,28 +219,43 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   j["correct"] = s.correct;
   j["partial"] = s.partial;
   j["unmatched_decisions"] = s.unmatched_decisions;
-  j["latency_ms"] = {{"total", lat(s.total)}, {"convert", lat(s.convert)}, {"infer", lat(s.infer)}};
+  j["latency_ms"] = {{"total", lat(s.total)},
+                     {"arrival", lat(s.arrival)},
+                     {"convert", lat(s.convert)},
+                     {"infer", lat(s.infer)}};
+  j["arrival_work_ms"] = {{"face", lat(s.face_work)},
+                          {"depth", lat(s.depth_work)},
+                          {"imu", lat(s.imu_work)},
+                          {"camera_period", s.camera_period_ms},
+                          {"imu_period", s.imu_period_ms}};
   j["grace_s"] = {{"mean", s.grace_mean_s}, {"min", s.grace_min_s}};
   j["counters"] = {{"messages", s.counters.messages}, {"late_dropped", s.counters.late_dropped},
                    {"clock_jumps", s.counters.clock_jumps}, {"onsets_detected", s.counters.onsets_detected},
-                   {"onsets_ignored", s.counters.onsets_ignored}};
+                   {"onsets_ignored", s.counters.onsets_ignored}, {"recomputed_rows", s.counters.recomputed}};
   j["seconds"] = s.seconds;
   WriteFileAtomic((fs::path(out) / "replay.json").string(), j.dump(2) + "\n");
   return s;
 }
 
 std::string ReplaySummary::Report() const {
-  char b[512];
+  char b[1536];
+  const double camera_work = face_work.p99 + depth_work.p99;
   std::snprintf(b, sizeof(b),
                 "%zu motions, %d decided (%d correct, %d partial), %d decisions matching no motion\n"
-                "latency, window closed to decision (ms): mean %.2f, SD %.2f, p50 %.2f, p99 %.2f, max %.2f\n"
-                "  conversion and trimming: mean %.2f, p99 %.2f; inference: mean %.2f, p99 %.2f\n"
+                "latency, window's last input in to decision (ms): mean %.2f, SD %.2f, p50 %.2f, p99 %.2f, max %.2f\n"
+                "  that input's arrival work: mean %.2f, p99 %.2f; conversion and trimming: mean %.2f, p99 %.2f;\n"
+                "  the rest of the network: mean %.2f, p99 %.2f\n"
+                "arrival work per message (ms, p99 / max): face %.2f / %.2f, depth %.2f / %.2f (camera period %.1f: %s),\n"
+                "  imu %.2f / %.2f (period %.1f: %s)\n"
                 "grace time left to the robot (motion end - decision): mean %.3f s, min %.3f s\n"
                 "  [paper: 8.6 ms mean, 3.6 SD, 22 ms max over 100 inputs (RTX A5000, TensorRT); grace about 0.96 s]\n"
-                "messages %ld, late %ld, clock jumps %ld; %.1f s of recording replayed in %.1f s",
+                "messages %ld, late %ld, clock jumps %ld, rows rerun %ld; %.1f s of recording replayed in %.1f s",
                 rows.size(), decided, correct, partial, unmatched_decisions, total.mean, total.sd, total.p50, total.p99,
-                total.max, convert.mean, convert.p99, infer.mean, infer.p99, grace_mean_s, grace_min_s,
-                counters.messages, counters.late_dropped, counters.clock_jumps, stream_seconds, seconds);
+                total.max, arrival.mean, arrival.p99, convert.mean, convert.p99, infer.mean, infer.p99, face_work.p99,
+                face_work.max, depth_work.p99, depth_work.max, camera_period_ms,
+                camera_work < camera_period_ms ? "keeps up" : "falls behind", imu_work.p99, imu_work.max, imu_period_ms,
+                imu_work.p99 < imu_period_ms ? "keeps up" : "falls behind", grace_mean_s, grace_min_s, counters.messages,
+                counters.late_dropped, counters.clock_jumps, counters.recomputed, stream_seconds, seconds);
   return b;
 }
 

@@ -82,8 +82,27 @@ class WindowAssembler {
   // Every stream has all its samples, or has moved past the window.
   bool Complete() const;
   TimeNs window_end() const { return end_; }
-  // Builds the features from what arrived (pads what is missing).
-  MotionFeatures Finish() const;
+  // Builds the features from what arrived (pads what is missing). Without depth_pixels the
+  // depth rows are left out (depth stays empty; DepthSlots has the frames for them).
+  MotionFeatures Finish(bool depth_pixels = true) const;
+
+  // Pieces of Finish for work done as messages arrive (the streaming predictor):
+  // the face or IMU rows laid as Finish lays them, returning how many leading slots are
+  // settled (up to the last slot a sample filled; an out-of-order arrival can still change
+  // a gap among them, so callers compare rows, not counts); *gaps: the zero rows.
+  int FaceRows(std::vector<float>* out, int* gaps = nullptr) const;
+  int ImuRows(std::vector<float>* out, int* gaps = nullptr) const;
+  // The depth slots: the frame that fills each (nullptr: a gap, a zero row) and its elapsed
+  // seconds. The pointers stay valid until the next AddDepth.
+  struct DepthSlot {
+    const DepthFrame* frame;
+    float elapsed;
+  };
+  std::vector<DepthSlot> DepthSlots() const;
+  // The crop, found on the window's first depth frame (the default box before one arrived).
+  CropBox Crop() const;
+  // The window holds a depth frame with this stamp.
+  bool HasDepth(TimeNs stamp) const;
 
  private:
   FeatureOptions o_;
@@ -94,6 +113,9 @@ class WindowAssembler {
   std::vector<DepthFrame> depth_;
   std::vector<ImuSample> imu_;
   TimeNs last_face_ = 0, last_depth_ = 0, last_imu_ = 0;
+  mutable CropBox crop_;  // Crop()'s cache, for the first frame's stamp
+  mutable TimeNs crop_stamp_ = 0;
+  mutable bool crop_valid_ = false;
 };
 
 }  // namespace reachcast::features

@@ -54,6 +54,9 @@ struct ModelInfo {
   std::vector<BranchCount> branches;  // face, motion, depth, classifier, total
   double flops_per_prediction = 0;    // multiply-adds x 2, batch 1, the default window
   double weight_bytes = 0;
+  // The streaming predictor's decision, once the per-input work ran as inputs arrived
+  // (docs/realtime.md): the reverse LSTM directions, attention and the classifier.
+  double decision_flops = 0, decision_weight_bytes = 0;
   std::string Report() const;
 };
 

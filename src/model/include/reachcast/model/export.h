@@ -41,6 +41,27 @@ class ScriptedReachNet {
   ScriptedReachNet(const ScriptedReachNet&) = delete;
   ScriptedReachNet& operator=(const ScriptedReachNet&) = delete;
   torch::Tensor Logits(const Batch& b);
+
+  // The pieces the streaming predictor runs as inputs arrive, and its decision (the module's
+  // methods, docs/realtime.md). Artefacts exported before them lack them: the constructor
+  // then throws an InputError that says to export again.
+  // Sequence branches ("face", "imu"): rows [1, n, F] as the dataset stores them -> the
+  // model's input (Prepare). Forward: the forward direction of the branch's LSTM ("face",
+  // "imu"; "depth": its one LSTM, over rows [latent, elapsed]) over input rows [1, n, F]
+  // from state (h, c), each [1, 1, hidden] (undefined: zeros).
+  torch::Tensor Prepare(const std::string& branch, const torch::Tensor& rows);
+  struct Recurrent {
+    torch::Tensor out, h, c;  // [1, n, hidden], the state after the last row
+  };
+  Recurrent Forward(const std::string& branch, const torch::Tensor& x, const torch::Tensor& h, const torch::Tensor& c);
+  // Depth: pixels [N, H*W] in metres (0 = no reading) -> latent vectors [N, latent].
+  torch::Tensor DepthFrames(const torch::Tensor& pixels);
+  // The decision from those pieces: prepared rows and forward outputs per sequence branch,
+  // the depth LSTM's state h after the window's last frame; an absent modality's are ignored.
+  struct Streamed {
+    torch::Tensor face_x, face_fwd, imu_x, imu_fwd, depth_h;
+  };
+  torch::Tensor LogitsStreamed(const Streamed& s);
   const ModelConfig& config() const { return config_; }
   const std::vector<std::string>& classes() const { return classes_; }
 

@@ -9,6 +9,15 @@
 // out: the class probabilities, the top region, the column and row marginals, a confidence.
 // With refine_s, anytime models give refined decisions as more of the motion arrives.
 //
+// Work that depends on one input only runs as that input arrives (docs/realtime.md): each
+// depth frame's CNN (its latent vector, cached by stamp and crop), and for the face and IMU
+// branches the input normalisation and the forward direction of the bidirectional LSTM,
+// resumed row by row, and the depth LSTM frame by frame over the cached latents. At the
+// decision what needs the whole window is left: the reverse direction and the attention of
+// the sequence branches, and the classifier. An
+// out-of-order arrival that changes rows already run is caught by comparing rows: the
+// forward direction is rerun from before the change (counted in recomputed).
+//
 // Defined behaviour in the stream:
 // - out of order within a stream: accepted (each stamp decides its slot);
 // - a dropped frame: its slot is a zero row (counted in the decision's gaps);
@@ -20,7 +29,10 @@
 //   and pending windows are cleared, the detector re-armed (clock_jumps counts them).
 #pragma once
 
+#include <array>
+#include <chrono>
 #include <deque>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -44,6 +56,7 @@ struct PredictorOptions {
   double keep_s = 3.0;                // history kept before the newest stamp
   double stall_s = 0.3;               // waiting for a silent stream past the window's end
   double jump_s = 5.0;                // a stamp this far from the newest: a clock jump
+  bool record_work = false;           // keep each message's arrival work time (work_ms())
   bool IsValid(std::string* error) const;
 };
 
@@ -62,14 +75,24 @@ struct Decision {
   bool partial = false;       // decided without a stalled or absent stream
   int gaps = 0;               // zero rows for samples absent from the streams
   int face_missing = 0;
-  // Latency, measured from the moment the window's last input is in (wall clock):
+  int depth_at_decision = 0;  // depth frames whose CNN ran at the decision (not on arrival)
+  // Latency, measured from the moment the window's last input is in (wall clock: the entry
+  // of the Add call that brought it; 0 for arrival_ms when the window was decided by Flush):
+  double arrival_ms = 0;      // that input's own work on arrival (its CNN or LSTM step)
   double convert_ms = 0;      // features and trimming into the model's input
-  double infer_ms = 0;        // the network
-  double total_ms = 0;
+  double infer_ms = 0;        // the network: what is left of it
+  double total_ms = 0;        // all of it, input in to decision out
 };
 
 struct PredictorCounters {
   long messages = 0, late_dropped = 0, clock_jumps = 0, onsets_detected = 0, onsets_ignored = 0;
+  long recomputed = 0;  // forward-direction rows rerun after an out-of-order arrival
+};
+
+// Wall time of each message's arrival work (ms), by stream (record_work): the messages
+// that met an open window (the others have no model work to do).
+struct ArrivalWork {
+  std::vector<double> face, depth, imu;
 };
 
 class StreamingPredictor {
@@ -91,10 +114,21 @@ class StreamingPredictor {
   std::vector<Decision> Flush();
 
   const PredictorCounters& counters() const { return counters_; }
+  const ArrivalWork& work_ms() const { return work_; }
   const std::vector<std::string>& classes() const;
 
  private:
   struct Pending;
+  struct Sequence;
+  void Advance(Sequence* s, const std::string& branch, const std::vector<float>& rows, int upto, int width);
+  void AdvanceFace(Pending& p);
+  void AdvanceImu(Pending& p);
+  void AdvanceDepth(Pending& p);
+  // The depth LSTM's rows [latent, elapsed] per slot; returns the settled count; counts in
+  // *at_decision the latents not computed before.
+  int DepthRows(Pending& p, std::vector<float>* rows, int* at_decision);
+  const std::vector<float>& Latent(const DepthFrame& f, const features::CropBox& crop);
+  void Warm();
   void Observe(TimeNs stamp);
   void CountLate(TimeNs stamp, bool camera);
   void OnImuSample(const ImuSample& s);
@@ -121,6 +155,13 @@ class StreamingPredictor {
   std::vector<Decision> ready_;
   PredictorCounters counters_;
   bool want_face_, want_imu_, want_depth_;
+  // Depth latents by (frame stamp, crop x, y, width, height), shared by every window.
+  std::map<std::array<long long, 5>, std::vector<float>> latents_;
+  std::vector<float> zero_latent_;  // a gap's (a zero row's) latent
+  std::vector<float> scratch_;      // one depth row
+  std::chrono::steady_clock::time_point arrived_;  // entry of the latest Add call
+  bool arrived_since_poll_ = false;
+  ArrivalWork work_;
 };
 
 // Summary statistics of latencies (ms): mean, SD, quantiles, max.

@@ -37,7 +37,11 @@ struct ReplayRow {
 
 struct ReplaySummary {
   std::vector<ReplayRow> rows;
-  LatencySummary total, convert, infer;
+  LatencySummary total, arrival, convert, infer;
+  // Each message's work on arrival (its depth CNN, its LSTM step), by stream, against the
+  // stream's period: the predictor keeps up while this stays under it.
+  LatencySummary face_work, depth_work, imu_work;
+  double camera_period_ms = 0, imu_period_ms = 0;
   double grace_mean_s = 0, grace_min_s = 0;
   int decided = 0, correct = 0, partial = 0, unmatched_decisions = 0;
   PredictorCounters counters;
