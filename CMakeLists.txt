@@ -39,6 +39,9 @@ pkg_check_modules(ROSNODEMSGS REQUIRED IMPORTED_TARGET visualization_msgs diagno
 # Where the setup step puts MediaPipe's npm package (canonical face geometry).
 set(REACHCAST_MEDIAPIPE_DIR "${PROJECT_SOURCE_DIR}/third_party/mediapipe/node_modules/@mediapipe/face_mesh"
     CACHE PATH "Folder of the @mediapipe/face_mesh npm package")
+# Where the setup step puts the face detector and landmark models it extracts from it.
+set(REACHCAST_FACEMESH_MODELS_DIR "${PROJECT_SOURCE_DIR}/third_party/mediapipe/models"
+    CACHE PATH "Folder of face_detection_short_range.tflite and face_landmark.tflite")
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 include(cmake/ReachcastHelpers.cmake)
@@ -56,6 +59,7 @@ add_subdirectory(src/dataset)
 add_subdirectory(src/analysis)
 add_subdirectory(src/model)
 add_subdirectory(src/train)
+add_subdirectory(src/facemesh)
 add_subdirectory(src/realtime)
 add_subdirectory(src/ros)
 add_subdirectory(src/app)

@@ -17,4 +17,23 @@ if ! have; then
   echo "fetch-assets: $data does not have the expected SHA-256 $want" >&2
   exit 1
 fi
-echo "[fetch-assets] @mediapipe/face_mesh present, assets verified"
+# The face detector and the face landmark model, out of the packed assets at the byte ranges
+# the package's loader lists, each checked by its SHA-256.
+models=$dir/models
+mkdir -p "$models"
+loader=$dir/node_modules/@mediapipe/face_mesh/face_mesh_solution_packed_assets_loader.js
+extract() {  # NAME SHA256
+  local name="$1" sum="$2" range start end
+  if [ -f "$models/$name" ] && [ "$(sha256sum "$models/$name" | cut -d' ' -f1)" = "$sum" ]; then return; fi
+  range=$(grep -o "\"filename\": *\"[^\"]*/$name\", *\"start\": *[0-9]*, *\"end\": *[0-9]*" "$loader" | grep -o '[0-9]*, *"end": *[0-9]*$' | tr -dc '0-9 ')
+  start=$(echo "$range" | awk '{print $1}'); end=$(echo "$range" | awk '{print $2}')
+  [ -n "$start" ] && [ -n "$end" ] || { echo "fetch-assets: $name is not listed in $loader" >&2; exit 1; }
+  dd if="$data" of="$models/$name.partial" bs=64K iflag=skip_bytes,count_bytes skip="$start" count=$((end - start)) status=none
+  if [ "$(sha256sum "$models/$name.partial" | cut -d' ' -f1)" != "$sum" ]; then
+    echo "fetch-assets: $name does not have the expected SHA-256 $sum" >&2; rm -f "$models/$name.partial"; exit 1
+  fi
+  mv "$models/$name.partial" "$models/$name"
+}
+extract face_detection_short_range.tflite 3bc182eb9f33925d9e58b5c8d59308a760f4adea8f282370e428c51212c26633
+extract face_landmark.tflite c603fa6149219a3e9487dc9abd7a0c24474c77263273d24868378cdf40aa26d1
+echo "[fetch-assets] @mediapipe/face_mesh present, assets and face models verified"

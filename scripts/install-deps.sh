@@ -9,6 +9,8 @@ PKGS=(
   build-essential cmake ninja-build ccache pkg-config git
   # networks (LibTorch) and a fast BLAS for it; gloo headers for c10d
   libtorch-dev libgloo-dev libopenblas0-openmp
+  # TFLite models (MediaPipe's face mesh) read with flatbuffers
+  flatbuffers-compiler libflatbuffers-dev
   # images, kinematics, CLI, JSON, logging
   libopencv-dev libeigen3-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # statistics distributions
@@ -16,8 +18,8 @@ PKGS=(
   # ROS1 recordings and the live node
   librosbag-dev libroscpp-dev libroslz4-dev libsensor-msgs-dev libstd-msgs-dev
   libvisualization-msgs-dev libdiagnostic-msgs-dev
-  # tests and benchmarks
-  libgtest-dev libgmock-dev libbenchmark-dev
+  # tests and benchmarks (opencv-doc: the face images of the face mesh golden test)
+  libgtest-dev libgmock-dev libbenchmark-dev opencv-doc
   # the protocol window's test runs under a virtual X server
   xvfb xauth
   # independent oracles used by tests (Debian's /usr/bin/python3)

@@ -1,4 +1,4 @@
-add_executable(reachcast main.cpp sim_options.cpp cmd_simulate.cpp cmd_demo.cpp cmd_bag_info.cpp cmd_extract.cpp cmd_analyze.cpp cmd_model.cpp cmd_train.cpp cmd_replay.cpp cmd_node.cpp)
-target_link_libraries(reachcast PRIVATE reachcast_ros reachcast_realtime reachcast_train reachcast_model reachcast_analysis reachcast_dataset reachcast_features reachcast_stats reachcast_sim reachcast_io reachcast_core CLI11::CLI11 spdlog::spdlog fmt::fmt ${OpenCV_LIBS})
+add_executable(reachcast main.cpp sim_options.cpp cmd_simulate.cpp cmd_demo.cpp cmd_bag_info.cpp cmd_extract.cpp cmd_analyze.cpp cmd_model.cpp cmd_train.cpp cmd_replay.cpp cmd_node.cpp cmd_facemesh.cpp)
+target_link_libraries(reachcast PRIVATE reachcast_facemesh reachcast_ros reachcast_realtime reachcast_train reachcast_model reachcast_analysis reachcast_dataset reachcast_features reachcast_stats reachcast_sim reachcast_io reachcast_core CLI11::CLI11 spdlog::spdlog fmt::fmt ${OpenCV_LIBS})
 target_compile_definitions(reachcast PRIVATE REACHCAST_VERSION="${PROJECT_VERSION}")
 target_include_directories(reachcast SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})

@@ -22,5 +22,6 @@ void AddReportCommand(CLI::App& app);
 void AddReplayCommand(CLI::App& app);
 void AddNodeCommand(CLI::App& app);
 void AddProtocolCommand(CLI::App& app);
+void AddFacemeshCommand(CLI::App& app);
 
 }  // namespace reachcast::app

@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddReplayCommand(app);
   reachcast::app::AddNodeCommand(app);
   reachcast::app::AddProtocolCommand(app);
+  reachcast::app::AddFacemeshCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,62 @@
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "commands.h"
+#include "reachcast/core/error.h"
+#include "reachcast/facemesh/face_mesh.h"
+#include "reachcast/io/files.h"
+
+namespace reachcast::app {
+
+void AddFacemeshCommand(CLI::App& app) {
+  struct Args {
+    std::string image, out;
+    facemesh::FaceMeshOptions o = facemesh::DefaultFaceMeshOptions();
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "facemesh", "MediaPipe's 468 face landmarks from a colour image, on MediaPipe's own models (docs/facemesh.md)");
+  cmd->add_option("--image", a->image, "image file (PNG, JPEG, ...)")->required();
+  cmd->add_option("--out", a->out, "landmarks JSON (default: print it)");
+  cmd->add_option("--detector", a->o.detector, "face_detection_short_range.tflite")->capture_default_str();
+  cmd->add_option("--landmarks", a->o.landmarks, "face_landmark.tflite")->capture_default_str();
+  cmd->add_option("--min-detection", a->o.min_detection_confidence, "detection score threshold")->capture_default_str();
+  cmd->add_option("--min-presence", a->o.min_presence, "face-present probability threshold")->capture_default_str();
+  cmd->callback([a] {
+    const cv::Mat bgr = cv::imread(a->image, cv::IMREAD_COLOR);
+    if (bgr.empty()) throw InputError(a->image, "", "", "cannot read the image (missing, or not an image OpenCV decodes)");
+    cv::Mat rgb;
+    cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+    a->o.tracking = false;
+    facemesh::FaceMesher mesher(a->o);
+    const auto t0 = std::chrono::steady_clock::now();
+    const facemesh::FaceMeshResult r = mesher.Process(rgb);
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    nlohmann::ordered_json j;
+    j["image"] = a->image;
+    j["width"] = rgb.cols;
+    j["height"] = rgb.rows;
+    j["found"] = r.found;
+    j["detection_score"] = r.detection_score;
+    j["presence"] = r.presence;
+    j["roi"] = {{"x_center", r.roi.x_center}, {"y_center", r.roi.y_center}, {"width", r.roi.width},
+                {"height", r.roi.height}, {"rotation", r.roi.rotation}};
+    nlohmann::json pts = nlohmann::json::array();
+    for (size_t i = 0; i + 2 < r.xyz.size(); i += 3) pts.push_back({r.xyz[i], r.xyz[i + 1], r.xyz[i + 2]});
+    j["landmarks"] = pts;  // normalised: x by width, y by height, z on the scale of x
+    j["milliseconds"] = ms;
+    if (a->out.empty()) {
+      std::printf("%s\n", j.dump().c_str());
+    } else {
+      WriteFileAtomic(a->out, j.dump(1) + "\n");
+      std::printf("%s: %s (presence %.3f) in %.1f ms; wrote %s\n", a->image.c_str(), r.found ? "face" : "no face",
+                  r.presence, ms, a->out.c_str());
+    }
+  });
+}
+
+}  // namespace reachcast::app

@@ -1,0 +1,262 @@
+#include "reachcast/facemesh/face_mesh.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <opencv2/imgproc.hpp>
+
+#include "reachcast/core/error.h"
+
+namespace reachcast::facemesh {
+
+namespace {
+constexpr int kDetectorSize = 128, kLandmarkSize = 192, kBoxes = 896, kCoords = 16;
+constexpr float kRoiScale = 1.5f;
+
+float NormalizeRadians(float a) { return a - 2.0f * static_cast<float>(M_PI) * std::floor((a + static_cast<float>(M_PI)) / (2.0f * static_cast<float>(M_PI))); }
+
+// The rect of a box with the rotation of the vector between two keypoints (pixels), made
+// square on its long side and scaled (MediaPipe's DetectionsToRects + RectTransformation).
+FaceRoi Roi(float xmin, float ymin, float w, float h, float x0, float y0, float x1, float y1, int width, int height) {
+  FaceRoi r;
+  r.x_center = xmin + w / 2;
+  r.y_center = ymin + h / 2;
+  r.rotation = NormalizeRadians(0.0f - std::atan2(-(y1 - y0) * height, (x1 - x0) * width));
+  const float long_side = std::max(w * width, h * height);
+  r.width = long_side / width * kRoiScale;
+  r.height = long_side / height * kRoiScale;
+  return r;
+}
+
+float Iou(const FaceDetection& a, const FaceDetection& b) {
+  const float x0 = std::max(a.xmin, b.xmin), y0 = std::max(a.ymin, b.ymin);
+  const float x1 = std::min(a.xmin + a.width, b.xmin + b.width), y1 = std::min(a.ymin + a.height, b.ymin + b.height);
+  const float inter = std::max(0.0f, x1 - x0) * std::max(0.0f, y1 - y0);
+  const float uni = a.width * a.height + b.width * b.height - inter;
+  return uni > 0 ? inter / uni : 0.0f;
+}
+
+// An RGB image sampled through an affine map (destination -> source, OpenCV pixel centres),
+// bilinear, as float32 in [0, 1].
+cv::Mat Sample(const cv::Mat& rgb, const cv::Matx23d& m, int size, int border) {
+  cv::Mat f, out;
+  rgb.convertTo(f, CV_32FC3, 1.0 / 255.0);
+  cv::warpAffine(f, out, m, cv::Size(size, size), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, border, cv::Scalar::all(0));
+  return out;
+}
+
+torch::Tensor Nhwc(const cv::Mat& f32) {
+  return torch::from_blob(const_cast<float*>(f32.ptr<float>()), {1, f32.rows, f32.cols, 3}, torch::kFloat).clone();
+}
+
+std::string EnvOr(const char* name, const std::string& fallback) {
+  const char* v = std::getenv(name);
+  return v && *v ? std::string(v) : fallback;
+}
+}  // namespace
+
+bool FaceMeshOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& f, double v) {
+    if (error) *error = f + " = '" + std::to_string(v) + "': must be in [0, 1]";
+    return false;
+  };
+  if (!(min_detection_confidence >= 0 && min_detection_confidence <= 1)) {
+    return fail("min_detection_confidence", min_detection_confidence);
+  }
+  if (!(min_presence >= 0 && min_presence <= 1)) return fail("min_presence", min_presence);
+  return true;
+}
+
+FaceMeshOptions DefaultFaceMeshOptions() {
+  FaceMeshOptions o;
+  const std::string dir = EnvOr("REACHCAST_FACEMESH_MODELS", REACHCAST_FACEMESH_MODELS_DIR);
+  o.detector = dir + "/face_detection_short_range.tflite";
+  o.landmarks = dir + "/face_landmark.tflite";
+  return o;
+}
+
+std::vector<std::array<float, 2>> FaceDetectorAnchors() {
+  // SSD anchors: 4 layers, strides 8, 16, 16, 16, aspect ratio 1 plus the interpolated one
+  // (2 anchors per layer and cell), offset 0.5, fixed anchor size; layers of one stride share
+  // their cells.
+  const int strides[] = {8, 16, 16, 16};
+  std::vector<std::array<float, 2>> a;
+  for (int layer = 0; layer < 4;) {
+    int last = layer, per_cell = 0;
+    while (last < 4 && strides[last] == strides[layer]) {
+      per_cell += 2;
+      ++last;
+    }
+    const int fm = (kDetectorSize + strides[layer] - 1) / strides[layer];
+    for (int y = 0; y < fm; ++y) {
+      for (int x = 0; x < fm; ++x) {
+        for (int k = 0; k < per_cell; ++k) a.push_back({(x + 0.5f) / fm, (y + 0.5f) / fm});
+      }
+    }
+    layer = last;
+  }
+  return a;
+}
+
+std::vector<FaceDetection> WeightedNms(std::vector<FaceDetection> d, float iou) {
+  std::stable_sort(d.begin(), d.end(), [](const FaceDetection& a, const FaceDetection& b) { return a.score > b.score; });
+  std::vector<FaceDetection> out;
+  while (!d.empty()) {
+    const FaceDetection top = d.front();
+    std::vector<FaceDetection> rest;
+    FaceDetection w;
+    float total = 0;
+    for (const FaceDetection& c : d) {
+      if (Iou(top, c) > iou) {
+        total += c.score;
+        w.xmin += c.score * c.xmin;
+        w.ymin += c.score * c.ymin;
+        w.width += c.score * (c.xmin + c.width);   // x max for now
+        w.height += c.score * (c.ymin + c.height);  // y max for now
+        for (size_t k = 0; k < w.keypoints.size(); ++k) w.keypoints[k] += c.score * c.keypoints[k];
+      } else {
+        rest.push_back(c);
+      }
+    }
+    FaceDetection r = top;
+    if (total > 0) {
+      r.xmin = w.xmin / total;
+      r.ymin = w.ymin / total;
+      r.width = w.width / total - r.xmin;
+      r.height = w.height / total - r.ymin;
+      for (size_t k = 0; k < w.keypoints.size(); ++k) r.keypoints[k] = w.keypoints[k] / total;
+    }
+    out.push_back(r);
+    d = std::move(rest);
+  }
+  return out;
+}
+
+FaceRoi RoiFromDetection(const FaceDetection& d, int width, int height) {
+  return Roi(d.xmin, d.ymin, d.width, d.height, d.keypoints[0], d.keypoints[1], d.keypoints[2], d.keypoints[3], width,
+             height);
+}
+
+FaceRoi RoiFromLandmarks(const std::vector<float>& xyz, int width, int height) {
+  RC_CHECK(xyz.size() == static_cast<size_t>(468 * 3), "468 landmarks expected");
+  float x0 = 1e9f, y0 = 1e9f, x1 = -1e9f, y1 = -1e9f;
+  for (size_t i = 0; i < 468; ++i) {
+    x0 = std::min(x0, xyz[3 * i]);
+    x1 = std::max(x1, xyz[3 * i]);
+    y0 = std::min(y0, xyz[3 * i + 1]);
+    y1 = std::max(y1, xyz[3 * i + 1]);
+  }
+  // Rotation from the outer eye corners (landmarks 33 and 263).
+  return Roi(x0, y0, x1 - x0, y1 - y0, xyz[3 * 33], xyz[3 * 33 + 1], xyz[3 * 263], xyz[3 * 263 + 1], width, height);
+}
+
+FaceMesher::FaceMesher(const FaceMeshOptions& o) : o_(o) {
+  std::string err;
+  if (!o_.IsValid(&err)) throw InputError("facemesh", "options", "", err);
+  detector_ = std::make_unique<TfliteModel>(o_.detector);
+  landmarks_ = std::make_unique<TfliteModel>(o_.landmarks);
+  auto expect = [](const TfliteModel& m, const std::vector<int>& input, const std::vector<std::string>& outputs) {
+    if (m.inputs().size() != 1 || m.inputs()[0].shape != input) {
+      throw InputError(m.path(), "inputs", m.inputs().empty() ? "none" : m.inputs()[0].name,
+                       "not the expected model (input of another shape)");
+    }
+    for (const std::string& name : outputs) {
+      const bool has = std::any_of(m.outputs().begin(), m.outputs().end(), [&](const auto& t) { return t.name == name; });
+      if (!has) throw InputError(m.path(), "outputs", name, "the model has no output of this name");
+    }
+  };
+  expect(*detector_, {1, kDetectorSize, kDetectorSize, 3}, {"regressors", "classificators"});
+  expect(*landmarks_, {1, kLandmarkSize, kLandmarkSize, 3}, {"conv2d_21", "conv2d_31"});
+  anchors_ = FaceDetectorAnchors();
+}
+
+std::vector<FaceDetection> FaceMesher::Detect(const cv::Mat& rgb) const {
+  RC_CHECK(rgb.type() == CV_8UC3 && !rgb.empty(), "an 8-bit RGB image is expected");
+  const int w = rgb.cols, h = rgb.rows;
+  // Letterbox: the whole image, its long side to 128, centred, black around it.
+  const double s = std::max(w, h) / static_cast<double>(kDetectorSize);
+  const cv::Matx23d m(s, 0, w / 2.0 - 0.5 + (0.5 - kDetectorSize / 2.0) * s, 0, s,
+                      h / 2.0 - 0.5 + (0.5 - kDetectorSize / 2.0) * s);
+  const torch::Tensor input = Nhwc(Sample(rgb, m, kDetectorSize, cv::BORDER_CONSTANT)) * 2.0 - 1.0;
+  const auto out = detector_->Run({input});
+  const torch::Tensor reg = out.at("regressors").reshape({kBoxes, kCoords}).contiguous();
+  const torch::Tensor cls = out.at("classificators").reshape({kBoxes}).contiguous();
+  const float* r = reg.data_ptr<float>();
+  const float* c = cls.data_ptr<float>();
+  // Letterbox padding, normalised, to map back to the image.
+  const float pad_x = static_cast<float>((std::max(w, h) - w) / (2.0 * std::max(w, h)));
+  const float pad_y = static_cast<float>((std::max(w, h) - h) / (2.0 * std::max(w, h)));
+  auto unbox_x = [&](float x) { return (x - pad_x) / (1 - 2 * pad_x); };
+  auto unbox_y = [&](float y) { return (y - pad_y) / (1 - 2 * pad_y); };
+  std::vector<FaceDetection> found;
+  for (int i = 0; i < kBoxes; ++i) {
+    const float score = 1.0f / (1.0f + std::exp(-std::clamp(c[i], -100.0f, 100.0f)));
+    if (score < o_.min_detection_confidence) continue;
+    const float* b = r + static_cast<size_t>(i) * kCoords;
+    const float ax = anchors_[static_cast<size_t>(i)][0], ay = anchors_[static_cast<size_t>(i)][1];
+    const float xc = b[0] / kDetectorSize + ax, yc = b[1] / kDetectorSize + ay;
+    const float bw = b[2] / kDetectorSize, bh = b[3] / kDetectorSize;
+    FaceDetection d;
+    d.score = score;
+    d.xmin = unbox_x(xc - bw / 2);
+    d.ymin = unbox_y(yc - bh / 2);
+    d.width = bw / (1 - 2 * pad_x);
+    d.height = bh / (1 - 2 * pad_y);
+    for (int k = 0; k < 6; ++k) {
+      d.keypoints[2 * k] = unbox_x(b[4 + 2 * k] / kDetectorSize + ax);
+      d.keypoints[2 * k + 1] = unbox_y(b[5 + 2 * k] / kDetectorSize + ay);
+    }
+    found.push_back(d);
+  }
+  return WeightedNms(std::move(found), 0.3f);
+}
+
+FaceMeshResult FaceMesher::Landmarks(const cv::Mat& rgb, const FaceRoi& roi) const {
+  RC_CHECK(rgb.type() == CV_8UC3 && !rgb.empty(), "an 8-bit RGB image is expected");
+  const double w = roi.width * rgb.cols, h = roi.height * rgb.rows;
+  const double cx = roi.x_center * rgb.cols, cy = roi.y_center * rgb.rows;
+  const double cs = std::cos(roi.rotation), sn = std::sin(roi.rotation);
+  const double a = cs * w / kLandmarkSize, b = -sn * h / kLandmarkSize;
+  const double c = sn * w / kLandmarkSize, d = cs * h / kLandmarkSize;
+  const double o = 0.5 - kLandmarkSize / 2.0;
+  const cv::Matx23d m(a, b, cx - 0.5 + o * (a + b), c, d, cy - 0.5 + o * (c + d));
+  const auto out = landmarks_->Run({Nhwc(Sample(rgb, m, kLandmarkSize, cv::BORDER_REPLICATE))});
+  FaceMeshResult res;
+  res.roi = roi;
+  res.presence = 1.0f / (1.0f + std::exp(-out.at("conv2d_31").reshape({1}).item<float>()));
+  res.found = res.presence >= o_.min_presence;
+  const torch::Tensor raw = out.at("conv2d_21").reshape({468, 3}).contiguous();
+  const float* p = raw.data_ptr<float>();
+  res.xyz.resize(468 * 3);
+  for (int i = 0; i < 468; ++i) {
+    const float x = p[3 * i] / kLandmarkSize - 0.5f, y = p[3 * i + 1] / kLandmarkSize - 0.5f;
+    const float z = p[3 * i + 2] / kLandmarkSize;
+    res.xyz[3 * i] = static_cast<float>(cs * x - sn * y) * roi.width + roi.x_center;
+    res.xyz[3 * i + 1] = static_cast<float>(sn * x + cs * y) * roi.height + roi.y_center;
+    res.xyz[3 * i + 2] = z * roi.width;
+  }
+  if (!res.found) res.xyz.clear();
+  return res;
+}
+
+FaceMeshResult FaceMesher::Process(const cv::Mat& rgb) {
+  if (o_.tracking && previous_) {
+    FaceMeshResult r = Landmarks(rgb, *previous_);
+    if (r.found) {
+      r.tracked = true;
+      previous_ = RoiFromLandmarks(r.xyz, rgb.cols, rgb.rows);
+      return r;
+    }
+    previous_.reset();
+  }
+  const std::vector<FaceDetection> d = Detect(rgb);
+  if (d.empty()) return FaceMeshResult();
+  FaceMeshResult r = Landmarks(rgb, RoiFromDetection(d.front(), rgb.cols, rgb.rows));
+  r.detection_score = d.front().score;
+  if (r.found && o_.tracking) previous_ = RoiFromLandmarks(r.xyz, rgb.cols, rgb.rows);
+  return r;
+}
+
+}  // namespace reachcast::facemesh

@@ -1,0 +1,175 @@
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "reachcast/core/error.h"
+#include "reachcast/facemesh/face_mesh.h"
+#include "reachcast/facemesh/tflite.h"
+#include "test_util.h"
+
+namespace reachcast::facemesh {
+namespace {
+
+std::string ModelPath(const std::string& name) { return std::string(REACHCAST_FACEMESH_MODELS_DIR) + "/" + name; }
+
+TEST(Tflite, ReadsTheLandmarkModelWithItsInputsOutputsAndOperators) {
+  TfliteModel m(ModelPath("face_landmark.tflite"));
+  ASSERT_EQ(m.inputs().size(), 1u);
+  EXPECT_EQ(m.inputs()[0].name, "input_1");
+  EXPECT_EQ(m.inputs()[0].shape, (std::vector<int>{1, 192, 192, 3}));
+  std::map<std::string, std::vector<int>> outs;
+  for (const auto& o : m.outputs()) outs[o.name] = o.shape;
+  EXPECT_EQ(outs["conv2d_21"], (std::vector<int>{1, 1, 1, 1404}));
+  EXPECT_EQ(outs["conv2d_31"], (std::vector<int>{1, 1, 1, 1}));
+  for (const auto& [op, n] : m.OperatorCounts()) std::printf("  %s x %d\n", op.c_str(), n);
+  const auto r = m.Run({torch::zeros({1, 192, 192, 3})});
+  EXPECT_EQ(r.at("conv2d_21").sizes().vec(), (std::vector<int64_t>{1, 1, 1, 1404}));
+}
+
+TEST(Tflite, ReadsTheDetector) {
+  TfliteModel m(ModelPath("face_detection_short_range.tflite"));
+  ASSERT_EQ(m.inputs().size(), 1u);
+  EXPECT_EQ(m.inputs()[0].shape, (std::vector<int>{1, 128, 128, 3}));
+  std::map<std::string, std::vector<int>> outs;
+  for (const auto& o : m.outputs()) outs[o.name] = o.shape;
+  EXPECT_EQ(outs["regressors"], (std::vector<int>{1, 896, 16}));
+  EXPECT_EQ(outs["classificators"], (std::vector<int>{1, 896, 1}));
+  for (const auto& [op, n] : m.OperatorCounts()) std::printf("  %s x %d\n", op.c_str(), n);
+  const auto r = m.Run({torch::zeros({1, 128, 128, 3})});
+  EXPECT_EQ(r.at("regressors").sizes().vec(), (std::vector<int64_t>{1, 896, 16}));
+}
+
+cv::Mat ReadRgb(const std::string& path) {
+  const cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
+  cv::Mat rgb;
+  if (!bgr.empty()) cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return rgb;
+}
+
+FaceMeshOptions Options() {
+  FaceMeshOptions o;
+  o.detector = ModelPath("face_detection_short_range.tflite");
+  o.landmarks = ModelPath("face_landmark.tflite");
+  o.tracking = false;
+  return o;
+}
+
+// MediaPipe's own landmarks for images that Debian's opencv-doc ships, produced once by
+// tools/mediapipe-reference (MediaPipe in headless Chromium): ours match them to a mean
+// error under 0.5 px and a maximum under 2 px.
+TEST(FaceMesh, MatchesMediaPipeOnTheGoldenImages) {
+  std::ifstream f(testing_util::SourcePath("tests/data/facemesh/mediapipe_landmarks.json"));
+  ASSERT_TRUE(f) << "golden file missing";
+  const auto golden = nlohmann::json::parse(f);
+  ASSERT_GE(golden["images"].size(), 3u);
+  FaceMesher mesher(Options());
+  for (const auto& im : golden["images"]) {
+    const std::string file = im["file"];
+    const cv::Mat rgb = ReadRgb(file);
+    ASSERT_FALSE(rgb.empty()) << file << " (installed by opencv-doc)";
+    ASSERT_EQ(rgb.cols, im["width"].get<int>());
+    ASSERT_EQ(rgb.rows, im["height"].get<int>());
+    ASSERT_EQ(im["faces"].size(), 1u);
+    const auto& ref = im["faces"][0];
+    const FaceMeshResult r = mesher.Process(rgb);
+    ASSERT_TRUE(r.found) << file;
+    ASSERT_EQ(r.xyz.size(), 468u * 3);
+    double sum = 0, worst = 0;
+    for (size_t i = 0; i < 468; ++i) {
+      const double dx = (r.xyz[3 * i] - ref[i][0].get<double>()) * rgb.cols;
+      const double dy = (r.xyz[3 * i + 1] - ref[i][1].get<double>()) * rgb.rows;
+      const double e = std::hypot(dx, dy);
+      sum += e;
+      worst = std::max(worst, e);
+    }
+    const double mean = sum / 468;
+    std::printf("  %s: mean %.3f px, max %.3f px\n", file.c_str(), mean, worst);
+    EXPECT_LT(mean, 0.5) << file;
+    EXPECT_LT(worst, 2.0) << file;
+  }
+}
+
+// A frame of the tracked stream: the second frame's region comes from the first frame's
+// landmarks and gives nearly the same mesh; an image without a face gives "no face" and
+// resets tracking.
+TEST(FaceMesh, TracksFromThePreviousLandmarksAndReportsNoFace) {
+  const cv::Mat rgb = ReadRgb("/usr/share/doc/opencv-doc/opencv4/html/face_swapped.jpg");
+  ASSERT_FALSE(rgb.empty());
+  FaceMeshOptions o = Options();
+  o.tracking = true;
+  FaceMesher mesher(o);
+  const FaceMeshResult first = mesher.Process(rgb);
+  ASSERT_TRUE(first.found);
+  EXPECT_FALSE(first.tracked);
+  const FaceMeshResult second = mesher.Process(rgb);
+  ASSERT_TRUE(second.found);
+  EXPECT_TRUE(second.tracked);
+  double mean = 0;
+  for (size_t i = 0; i < 468; ++i) {
+    mean += std::hypot((first.xyz[3 * i] - second.xyz[3 * i]) * rgb.cols,
+                       (first.xyz[3 * i + 1] - second.xyz[3 * i + 1]) * rgb.rows) / 468;
+  }
+  EXPECT_LT(mean, 3.0);
+  const cv::Mat blank(360, 640, CV_8UC3, cv::Scalar(90, 90, 90));
+  const FaceMeshResult none = mesher.Process(blank);
+  EXPECT_FALSE(none.found);
+  EXPECT_TRUE(none.xyz.empty());
+  EXPECT_FALSE(mesher.Process(rgb).tracked);  // detected again, not tracked
+}
+
+TEST(FaceMesh, AnchorsAndWeightedSuppression) {
+  const auto a = FaceDetectorAnchors();
+  ASSERT_EQ(a.size(), 896u);
+  EXPECT_FLOAT_EQ(a[0][0], 0.5f / 16);
+  EXPECT_FLOAT_EQ(a[1][0], 0.5f / 16);  // two anchors per cell at stride 8
+  EXPECT_FLOAT_EQ(a[512][0], 0.5f / 8);  // then stride 16: six per cell
+  EXPECT_FLOAT_EQ(a[895][1], 7.5f / 8);
+  FaceDetection d1, d2, d3;
+  d1.xmin = 0.1f, d1.ymin = 0.1f, d1.width = d1.height = 0.2f, d1.score = 0.9f;
+  d2 = d1;
+  d2.xmin = 0.12f, d2.score = 0.6f;
+  d3 = d1;
+  d3.xmin = 0.7f, d3.score = 0.8f;
+  const auto out = WeightedNms({d2, d3, d1}, 0.3f);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_FLOAT_EQ(out[0].score, 0.9f);
+  EXPECT_NEAR(out[0].xmin, (0.9 * 0.1 + 0.6 * 0.12) / 1.5, 1e-6);  // score-weighted
+  EXPECT_FLOAT_EQ(out[1].xmin, 0.7f);
+}
+
+TEST(Tflite, BadFilesAndInputsAreNamed) {
+  testing_util::ScratchDir dir("tflite_bad");
+  auto expect = [](const std::function<void()>& f, const std::string& what) {
+    try {
+      f();
+      ADD_FAILURE() << "no error for " << what;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  std::ofstream(dir / "junk.tflite") << "not a model at all";
+  expect([&] { TfliteModel m(dir / "junk.tflite"); }, "TFL3");
+  // A truncated model: the identifier is there, the flatbuffer is not whole.
+  {
+    std::ifstream in(ModelPath("face_detection_short_range.tflite"), std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::ofstream(dir / "cut.tflite", std::ios::binary) << bytes.substr(0, bytes.size() / 3);
+  }
+  expect([&] { TfliteModel m(dir / "cut.tflite"); }, "cut.tflite");
+  expect([&] { TfliteModel m(dir / "missing.tflite"); }, "missing.tflite");
+  TfliteModel m(ModelPath("face_detection_short_range.tflite"));
+  expect([&] { m.Run({torch::zeros({1, 64, 64, 3})}); }, "inputs[input].shape");
+  // The landmark model in the detector's place.
+  FaceMeshOptions o = Options();
+  o.detector = ModelPath("face_landmark.tflite");
+  expect([&] { FaceMesher f(o); }, "face_landmark.tflite");
+}
+
+}  // namespace
+}  // namespace reachcast::facemesh

@@ -1,0 +1,57 @@
+// A TensorFlow Lite model (.tflite flatbuffer) run on LibTorch: the reader (Debian's
+// flatbuffers library, with code flatc generates from tflite_subset.fbs) and an interpreter
+// of the operators that MediaPipe's face detector and face landmark model use (docs/facemesh.md):
+// CONV_2D, DEPTHWISE_CONV_2D (a grouped convolution), PRELU, ADD, MAX_POOL_2D, PAD, RELU,
+// RELU6, RESHAPE, CONCATENATION and DEQUANTIZE (float16 weights expanded once, at load).
+//
+// Activations stay NCHW inside (weights OHWI -> OIHW, 1HWC -> C1HW once, at load); inputs
+// and outputs are in the model's own layout (NHWC for images). TensorFlow's SAME padding is
+// asymmetric for even kernels and strides (the extra row and column after), as here.
+// A file that is not a TFLite model, an operator or a tensor type outside the set, or an
+// input of the wrong shape is an InputError naming the file, the operator or tensor and the
+// value.
+#pragma once
+
+#include <torch/types.h>
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace reachcast::facemesh {
+
+struct TfliteTensorInfo {
+  std::string name;
+  std::vector<int> shape;
+  int type = 0;  // TFLite's TensorType (0 FLOAT32, 1 FLOAT16, 2 INT32, ...)
+};
+
+class TfliteModel {
+ public:
+  explicit TfliteModel(const std::string& path);
+  ~TfliteModel();
+  TfliteModel(const TfliteModel&) = delete;
+  TfliteModel& operator=(const TfliteModel&) = delete;
+
+  const std::string& path() const { return path_; }
+  const std::vector<TfliteTensorInfo>& inputs() const { return inputs_; }
+  const std::vector<TfliteTensorInfo>& outputs() const { return outputs_; }
+  // Operator names in execution order (e.g. "CONV_2D"), and how many of each.
+  std::map<std::string, int> OperatorCounts() const;
+
+  // Runs the graph on float32 inputs of the declared shapes (in the model's layout); returns
+  // the outputs by tensor name.
+  std::map<std::string, torch::Tensor> Run(const std::vector<torch::Tensor>& inputs) const;
+
+ private:
+  struct Impl;
+  std::string path_;
+  std::vector<TfliteTensorInfo> inputs_, outputs_;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The TFLite name of a builtin operator code ("CONV_2D"), or "BUILTIN_<n>".
+std::string TfliteOperatorName(int code);
+
+}  // namespace reachcast::facemesh

@@ -1,0 +1,440 @@
+#include "reachcast/facemesh/tflite.h"
+
+#include <torch/torch.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include "reachcast/core/error.h"
+#include "tflite_subset_generated.h"
+
+namespace fs = std::filesystem;
+namespace schema = reachcast::tflite_schema;
+
+namespace reachcast::facemesh {
+
+namespace {
+// TFLite's BuiltinOperator codes of the operators run here.
+enum Op : int {
+  kAdd = 0,
+  kConcatenation = 2,
+  kConv2d = 3,
+  kDepthwiseConv2d = 4,
+  kDequantize = 6,
+  kMaxPool2d = 17,
+  kRelu = 19,
+  kRelu6 = 21,
+  kReshape = 22,
+  kCustom = 32,
+  kPad = 34,
+  kPrelu = 54,
+};
+enum Type : int { kFloat32 = 0, kFloat16 = 1, kInt32 = 2 };
+
+const char* TypeName(int t) {
+  static const char* names[] = {"FLOAT32", "FLOAT16", "INT32", "UINT8", "INT64",  "STRING", "BOOL",
+                                "INT16",   "COMPLEX64", "INT8", "FLOAT64", "COMPLEX128", "UINT64"};
+  return t >= 0 && t < 13 ? names[t] : "UNKNOWN";
+}
+}  // namespace
+
+std::string TfliteOperatorName(int code) {
+  switch (code) {
+    case kAdd: return "ADD";
+    case 1: return "AVERAGE_POOL_2D";
+    case kConcatenation: return "CONCATENATION";
+    case kConv2d: return "CONV_2D";
+    case kDepthwiseConv2d: return "DEPTHWISE_CONV_2D";
+    case kDequantize: return "DEQUANTIZE";
+    case 9: return "FULLY_CONNECTED";
+    case 14: return "LOGISTIC";
+    case kMaxPool2d: return "MAX_POOL_2D";
+    case 18: return "MUL";
+    case kRelu: return "RELU";
+    case kRelu6: return "RELU6";
+    case kReshape: return "RESHAPE";
+    case 23: return "RESIZE_BILINEAR";
+    case 25: return "SOFTMAX";
+    case 28: return "TANH";
+    case kCustom: return "CUSTOM";
+    case kPad: return "PAD";
+    case 39: return "TRANSPOSE";
+    case 40: return "MEAN";
+    case 41: return "SUB";
+    case kPrelu: return "PRELU";
+    default: return "BUILTIN_" + std::to_string(code);
+  }
+}
+
+// One operator, ready to run.
+struct Step {
+  int op = 0;
+  int index = 0;  // position in the graph, for messages
+  std::vector<int> in, out;
+  int padding = 0, stride_h = 1, stride_w = 1, dilation_h = 1, dilation_w = 1, filter_h = 1, filter_w = 1;
+  int activation = 0, axis = 0, groups = 1;
+  torch::Tensor weight, bias;  // convolutions (OIHW), PRELU's alpha (NCHW-broadcastable)
+  std::vector<int64_t> pads;   // PAD, in constant_pad_nd's order for NCHW
+};
+
+struct TfliteModel::Impl {
+  std::vector<TfliteTensorInfo> tensors;
+  std::vector<torch::Tensor> constants;  // by tensor index; undefined for activations
+  std::vector<int> inputs, outputs;
+  std::vector<Step> steps;
+  std::map<std::string, int> counts;
+};
+
+namespace {
+
+std::string ReadBytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw InputError(path, "", "", "cannot open the model file");
+  std::string s((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  return s;
+}
+
+std::vector<int64_t> Shape(const TfliteTensorInfo& t) { return std::vector<int64_t>(t.shape.begin(), t.shape.end()); }
+
+// TensorFlow's SAME padding along one axis: (before, after), the extra one after.
+std::pair<int64_t, int64_t> SamePad(int64_t in, int64_t kernel, int64_t stride, int64_t dilation) {
+  const int64_t out = (in + stride - 1) / stride;
+  const int64_t total = std::max<int64_t>((out - 1) * stride + (kernel - 1) * dilation + 1 - in, 0);
+  return {total / 2, total - total / 2};
+}
+
+torch::Tensor Activate(const torch::Tensor& x, int f, const std::string& where) {
+  switch (f) {
+    case 0: return x;
+    case 1: return torch::relu(x);
+    case 2: return torch::clamp(x, -1.0, 1.0);
+    case 3: return torch::clamp(x, 0.0, 6.0);
+    case 4: return torch::tanh(x);
+    default: throw InputError(where, "fused_activation_function", std::to_string(f), "not supported");
+  }
+}
+
+// NHWC <-> NCHW for 4-D tensors.
+torch::Tensor ToNchw(const torch::Tensor& t) { return t.dim() == 4 ? t.permute({0, 3, 1, 2}).contiguous() : t; }
+torch::Tensor ToNhwc(const torch::Tensor& t) { return t.dim() == 4 ? t.permute({0, 2, 3, 1}).contiguous() : t; }
+// An NHWC axis of a 4-D tensor as the NCHW axis.
+int NchwAxis(int axis) {
+  static const int map[] = {0, 2, 3, 1};
+  return map[axis];
+}
+
+}  // namespace
+
+TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make_unique<Impl>()) {
+  if (!fs::exists(path)) throw InputError(path, "", "", "no such model file");
+  const std::string bytes = ReadBytes(path);
+  const auto* data = reinterpret_cast<const uint8_t*>(bytes.data());
+  if (bytes.size() < 8 || !schema::ModelBufferHasIdentifier(data)) {
+    throw InputError(path, "file_identifier", bytes.size() >= 8 ? bytes.substr(4, 4) : "",
+                     "not a TensorFlow Lite model (expected the identifier TFL3)");
+  }
+  flatbuffers::Verifier verifier(data, bytes.size());
+  if (!schema::VerifyModelBuffer(verifier)) {
+    throw InputError(path, "", "", "a TensorFlow Lite file whose flatbuffer fails verification (truncated or corrupt)");
+  }
+  const schema::Model* model = schema::GetModel(data);
+  if (!model->subgraphs() || model->subgraphs()->size() == 0) throw InputError(path, "subgraphs", "0", "no subgraph");
+  const schema::SubGraph* g = model->subgraphs()->Get(0);
+  if (!g->tensors() || !g->operators() || !g->inputs() || !g->outputs()) {
+    throw InputError(path, "subgraphs[0]", "", "missing tensors, operators, inputs or outputs");
+  }
+  Impl& m = *impl_;
+  const auto* buffers = model->buffers();
+  const int n_tensors = static_cast<int>(g->tensors()->size());
+  m.tensors.resize(static_cast<size_t>(n_tensors));
+  m.constants.resize(static_cast<size_t>(n_tensors));
+  for (int i = 0; i < n_tensors; ++i) {
+    const schema::Tensor* t = g->tensors()->Get(static_cast<flatbuffers::uoffset_t>(i));
+    TfliteTensorInfo& info = m.tensors[static_cast<size_t>(i)];
+    info.name = t->name() ? t->name()->str() : "tensor_" + std::to_string(i);
+    if (t->shape()) info.shape.assign(t->shape()->begin(), t->shape()->end());
+    info.type = t->type();
+    const uint32_t b = t->buffer();
+    if (b == 0 || !buffers || b >= buffers->size()) continue;
+    const auto* d = buffers->Get(b)->data();
+    if (!d || d->size() == 0) continue;
+    int64_t count = 1;
+    for (int s : info.shape) count *= s;
+    const size_t width = info.type == kFloat32 || info.type == kInt32 ? 4 : info.type == kFloat16 ? 2 : 0;
+    if (width == 0) {
+      throw InputError(path, "tensors[" + info.name + "].type", TypeName(info.type),
+                       "constant tensors of this type are not supported (FLOAT32, FLOAT16, INT32)");
+    }
+    if (d->size() != static_cast<size_t>(count) * width) {
+      throw InputError(path, "tensors[" + info.name + "].buffer", std::to_string(d->size()) + " bytes",
+                       "does not hold the shape's " + std::to_string(count) + " values");
+    }
+    const auto dtype = info.type == kFloat32 ? torch::kFloat : info.type == kInt32 ? torch::kInt : torch::kHalf;
+    m.constants[static_cast<size_t>(i)] =
+        torch::from_blob(const_cast<uint8_t*>(d->data()), Shape(info), dtype).clone();
+  }
+  m.inputs.assign(g->inputs()->begin(), g->inputs()->end());
+  m.outputs.assign(g->outputs()->begin(), g->outputs()->end());
+  for (int i : m.inputs) inputs_.push_back(m.tensors.at(static_cast<size_t>(i)));
+  for (int i : m.outputs) outputs_.push_back(m.tensors.at(static_cast<size_t>(i)));
+  for (const auto& in : inputs_) {
+    if (in.type != kFloat32) {
+      throw InputError(path, "inputs[" + in.name + "].type", TypeName(in.type), "only FLOAT32 inputs are supported");
+    }
+  }
+
+  const auto* codes = model->operator_codes();
+  for (flatbuffers::uoffset_t k = 0; k < g->operators()->size(); ++k) {
+    const schema::Operator* o = g->operators()->Get(k);
+    if (!codes || o->opcode_index() >= codes->size()) {
+      throw InputError(path, "operators[" + std::to_string(k) + "].opcode_index", std::to_string(o->opcode_index()),
+                       "outside the operator codes");
+    }
+    const schema::OperatorCode* oc = codes->Get(o->opcode_index());
+    const int code = std::max<int>(oc->deprecated_builtin_code(), oc->builtin_code());
+    Step s;
+    s.op = code;
+    s.index = static_cast<int>(k);
+    if (o->inputs()) s.in.assign(o->inputs()->begin(), o->inputs()->end());
+    if (o->outputs()) s.out.assign(o->outputs()->begin(), o->outputs()->end());
+    const std::string where = "operators[" + std::to_string(k) + "]";
+    for (int t : s.in) {
+      if (t >= n_tensors) throw InputError(path, where + ".inputs", std::to_string(t), "no such tensor");
+    }
+    for (int t : s.out) {
+      if (t < 0 || t >= n_tensors) throw InputError(path, where + ".outputs", std::to_string(t), "no such tensor");
+    }
+    auto need = [&](size_t n_in) {
+      if (s.in.size() < n_in || s.out.empty()) {
+        throw InputError(path, where, TfliteOperatorName(code), "too few inputs or outputs");
+      }
+    };
+    auto constant = [&](int t) -> torch::Tensor {
+      const torch::Tensor& c = m.constants.at(static_cast<size_t>(t));
+      if (!c.defined()) {
+        throw InputError(path, where, m.tensors[static_cast<size_t>(t)].name, "expected a constant (weights) tensor");
+      }
+      return c.scalar_type() == torch::kHalf ? c.to(torch::kFloat) : c;
+    };
+    switch (code) {
+      case kDequantize: {
+        need(1);
+        // Float16 weights: expanded once, here.
+        m.constants[static_cast<size_t>(s.out[0])] = constant(s.in[0]).to(torch::kFloat);
+        ++m.counts[TfliteOperatorName(code)];
+        continue;
+      }
+      case kConv2d:
+      case kDepthwiseConv2d: {
+        need(2);
+        const torch::Tensor w = constant(s.in[1]);
+        if (w.dim() != 4) throw InputError(path, where + ".weights", std::to_string(w.dim()) + "-D", "expected 4-D");
+        if (code == kConv2d) {
+          const auto* opt = o->builtin_options_as_Conv2DOptions();
+          if (!opt) throw InputError(path, where + ".builtin_options", "", "CONV_2D without Conv2DOptions");
+          s.padding = opt->padding();
+          s.stride_h = opt->stride_h();
+          s.stride_w = opt->stride_w();
+          s.dilation_h = opt->dilation_h_factor();
+          s.dilation_w = opt->dilation_w_factor();
+          s.activation = opt->fused_activation_function();
+          s.weight = w.permute({0, 3, 1, 2}).contiguous();  // OHWI -> OIHW
+        } else {
+          const auto* opt = o->builtin_options_as_DepthwiseConv2DOptions();
+          if (!opt) throw InputError(path, where + ".builtin_options", "", "DEPTHWISE_CONV_2D without its options");
+          s.padding = opt->padding();
+          s.stride_h = opt->stride_h();
+          s.stride_w = opt->stride_w();
+          s.dilation_h = opt->dilation_h_factor();
+          s.dilation_w = opt->dilation_w_factor();
+          s.activation = opt->fused_activation_function();
+          const auto& in_shape = m.tensors[static_cast<size_t>(s.in[0])].shape;
+          if (in_shape.size() != 4) throw InputError(path, where + ".input", "", "expected a 4-D input");
+          s.groups = in_shape[3];
+          s.weight = w.permute({3, 0, 1, 2}).contiguous();  // 1HWC -> C1HW
+        }
+        s.filter_h = static_cast<int>(s.weight.size(2));
+        s.filter_w = static_cast<int>(s.weight.size(3));
+        if (s.in.size() > 2 && s.in[2] >= 0) s.bias = constant(s.in[2]).reshape({-1});
+        break;
+      }
+      case kMaxPool2d: {
+        need(1);
+        const auto* opt = o->builtin_options_as_Pool2DOptions();
+        if (!opt) throw InputError(path, where + ".builtin_options", "", "MAX_POOL_2D without Pool2DOptions");
+        s.padding = opt->padding();
+        s.stride_h = opt->stride_h();
+        s.stride_w = opt->stride_w();
+        s.filter_h = opt->filter_height();
+        s.filter_w = opt->filter_width();
+        s.activation = opt->fused_activation_function();
+        break;
+      }
+      case kAdd: {
+        need(2);
+        if (const auto* opt = o->builtin_options_as_AddOptions()) s.activation = opt->fused_activation_function();
+        break;
+      }
+      case kConcatenation: {
+        need(1);
+        if (const auto* opt = o->builtin_options_as_ConcatenationOptions()) {
+          s.axis = opt->axis();
+          s.activation = opt->fused_activation_function();
+        }
+        break;
+      }
+      case kPad: {
+        need(2);
+        const torch::Tensor p = constant(s.in[1]).to(torch::kLong);
+        if (p.dim() != 2 || p.size(1) != 2) throw InputError(path, where + ".paddings", "", "expected [rank, 2]");
+        const auto a = p.accessor<int64_t, 2>();
+        if (p.size(0) == 4) {
+          // NHWC paddings -> constant_pad_nd on NCHW: W, H, C, N (last dimension first).
+          for (int axis : {2, 1, 3, 0}) {
+            s.pads.push_back(a[axis][0]);
+            s.pads.push_back(a[axis][1]);
+          }
+        } else {
+          for (int64_t axis = p.size(0) - 1; axis >= 0; --axis) {
+            s.pads.push_back(a[axis][0]);
+            s.pads.push_back(a[axis][1]);
+          }
+        }
+        break;
+      }
+      case kPrelu: {
+        need(2);
+        torch::Tensor alpha = constant(s.in[1]);
+        while (alpha.dim() < 4) alpha = alpha.unsqueeze(0);
+        s.weight = alpha.permute({0, 3, 1, 2}).contiguous();  // NHWC-broadcastable -> NCHW
+        break;
+      }
+      case kRelu:
+      case kRelu6:
+      case kReshape:
+        need(1);
+        break;
+      case kCustom:
+        throw InputError(path, where, oc->custom_code() ? oc->custom_code()->str() : "CUSTOM",
+                         "custom operators are not supported");
+      default:
+        throw InputError(path, where, TfliteOperatorName(code),
+                         "operator not supported (supported: ADD, CONCATENATION, CONV_2D, DEPTHWISE_CONV_2D, "
+                         "DEQUANTIZE, MAX_POOL_2D, PAD, PRELU, RELU, RELU6, RESHAPE)");
+    }
+    ++m.counts[TfliteOperatorName(code)];
+    m.steps.push_back(std::move(s));
+  }
+}
+
+TfliteModel::~TfliteModel() = default;
+
+std::map<std::string, int> TfliteModel::OperatorCounts() const { return impl_->counts; }
+
+std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::Tensor>& inputs) const {
+  const Impl& m = *impl_;
+  torch::NoGradGuard no_grad;
+  if (inputs.size() != m.inputs.size()) {
+    throw InputError(path_, "inputs", std::to_string(inputs.size()),
+                     "the model takes " + std::to_string(m.inputs.size()) + " input(s)");
+  }
+  // Values by tensor index; 4-D activations are NCHW.
+  std::vector<torch::Tensor> v(m.tensors.size());
+  for (size_t k = 0; k < inputs.size(); ++k) {
+    const TfliteTensorInfo& info = m.tensors[static_cast<size_t>(m.inputs[k])];
+    const auto want = Shape(info);
+    if (inputs[k].sizes().vec() != want) {
+      throw InputError(path_, "inputs[" + info.name + "].shape", c10::str(inputs[k].sizes()),
+                       "the model expects " + c10::str(c10::IntArrayRef(want)));
+    }
+    v[static_cast<size_t>(m.inputs[k])] = ToNchw(inputs[k].to(torch::kFloat));
+  }
+  auto get = [&](int t) -> torch::Tensor {
+    const torch::Tensor& x = v[static_cast<size_t>(t)];
+    if (x.defined()) return x;
+    const torch::Tensor& c = m.constants[static_cast<size_t>(t)];
+    RC_CHECK(c.defined(), "tensor " + m.tensors[static_cast<size_t>(t)].name + " used before it was computed");
+    return ToNchw(c.scalar_type() == torch::kHalf ? c.to(torch::kFloat) : c);
+  };
+  for (const Step& s : m.steps) {
+    const std::string where = path_ + ": operators[" + std::to_string(s.index) + "]";
+    torch::Tensor y;
+    switch (s.op) {
+      case kConv2d:
+      case kDepthwiseConv2d: {
+        torch::Tensor x = get(s.in[0]);
+        int64_t ph = 0, pw = 0;
+        if (s.padding == 0) {  // SAME
+          const auto h = SamePad(x.size(2), s.filter_h, s.stride_h, s.dilation_h);
+          const auto w = SamePad(x.size(3), s.filter_w, s.stride_w, s.dilation_w);
+          if (h.first == h.second && w.first == w.second) {
+            ph = h.first;
+            pw = w.first;
+          } else {
+            x = torch::constant_pad_nd(x, {w.first, w.second, h.first, h.second});
+          }
+        }
+        y = torch::conv2d(x, s.weight, s.bias, {s.stride_h, s.stride_w}, {ph, pw}, {s.dilation_h, s.dilation_w},
+                          s.op == kDepthwiseConv2d ? s.groups : 1);
+        y = Activate(y, s.activation, where);
+        break;
+      }
+      case kMaxPool2d: {
+        torch::Tensor x = get(s.in[0]);
+        if (s.padding == 0) {
+          const auto h = SamePad(x.size(2), s.filter_h, s.stride_h, 1);
+          const auto w = SamePad(x.size(3), s.filter_w, s.stride_w, 1);
+          if (h.first || h.second || w.first || w.second) {
+            x = torch::constant_pad_nd(x, {w.first, w.second, h.first, h.second},
+                                       -std::numeric_limits<float>::infinity());
+          }
+        }
+        y = Activate(torch::max_pool2d(x, {s.filter_h, s.filter_w}, {s.stride_h, s.stride_w}), s.activation, where);
+        break;
+      }
+      case kAdd:
+        y = Activate(get(s.in[0]) + get(s.in[1]), s.activation, where);
+        break;
+      case kPrelu: {
+        const torch::Tensor x = get(s.in[0]);
+        y = torch::where(x >= 0, x, x * s.weight);
+        break;
+      }
+      case kRelu:
+        y = torch::relu(get(s.in[0]));
+        break;
+      case kRelu6:
+        y = torch::clamp(get(s.in[0]), 0.0, 6.0);
+        break;
+      case kPad:
+        y = torch::constant_pad_nd(get(s.in[0]), s.pads);
+        break;
+      case kReshape: {
+        // Reshape in the model's layout: back to NHWC, reshape, NCHW again if 4-D.
+        const auto& shape = m.tensors[static_cast<size_t>(s.out[0])].shape;
+        y = ToNchw(ToNhwc(get(s.in[0])).reshape(std::vector<int64_t>(shape.begin(), shape.end())));
+        break;
+      }
+      case kConcatenation: {
+        std::vector<torch::Tensor> xs;
+        for (int t : s.in) xs.push_back(get(t));
+        const int64_t rank = xs[0].dim();
+        int axis = s.axis < 0 ? static_cast<int>(s.axis + rank) : s.axis;
+        if (rank == 4) axis = NchwAxis(axis);
+        y = Activate(torch::cat(xs, axis), s.activation, where);
+        break;
+      }
+      default:
+        RC_CHECK(false, where + ": operator " + TfliteOperatorName(s.op) + " has no kernel");
+    }
+    v[static_cast<size_t>(s.out[0])] = y;
+  }
+  std::map<std::string, torch::Tensor> out;
+  for (int t : m.outputs) out[m.tensors[static_cast<size_t>(t)].name] = ToNhwc(get(t));
+  return out;
+}
+
+}  // namespace reachcast::facemesh
