@@ -8,25 +8,54 @@
 #include "commands.h"
 #include "reachcast/core/error.h"
 #include "reachcast/facemesh/face_mesh.h"
+#include "reachcast/io/bag.h"
 #include "reachcast/io/files.h"
+#include "reachcast/io/topic_map.h"
 
 namespace reachcast::app {
 
 void AddFacemeshCommand(CLI::App& app) {
   struct Args {
-    std::string image, out;
+    std::string image, bag, out, topics_file, colour_topic;
     facemesh::FaceMeshOptions o = facemesh::DefaultFaceMeshOptions();
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
       "facemesh", "MediaPipe's 468 face landmarks from a colour image, on MediaPipe's own models (docs/facemesh.md)");
-  cmd->add_option("--image", a->image, "image file (PNG, JPEG, ...)")->required();
-  cmd->add_option("--out", a->out, "landmarks JSON (default: print it)");
+  auto* image = cmd->add_option("--image", a->image, "image file (PNG, JPEG, ...)");
+  auto* bag = cmd->add_option("--bag", a->bag, "a recording with a colour stream: writes --out, a copy with the face mesh stream");
+  image->excludes(bag);
+  cmd->add_option("--out", a->out, "landmarks JSON (default: print it); with --bag the output bag (required)");
+  cmd->add_option("--topic-map", a->topics_file, "JSON file with other topic names (colour, face)");
+  cmd->add_option("--colour-topic", a->colour_topic, "colour image topic (default: the topic map's, /rgb/image_raw)");
   cmd->add_option("--detector", a->o.detector, "face_detection_short_range.tflite")->capture_default_str();
   cmd->add_option("--landmarks", a->o.landmarks, "face_landmark.tflite")->capture_default_str();
   cmd->add_option("--min-detection", a->o.min_detection_confidence, "detection score threshold")->capture_default_str();
   cmd->add_option("--min-presence", a->o.min_presence, "face-present probability threshold")->capture_default_str();
   cmd->callback([a] {
+    if (a->image.empty() == a->bag.empty()) throw InputError("command line", "--image/--bag", "", "give one of them");
+    if (!a->bag.empty()) {
+      if (a->out.empty()) throw InputError("command line", "--out", "", "--bag needs the output bag");
+      const TopicMap topics = a->topics_file.empty() ? TopicMap() : TopicMap::FromJsonFile(a->topics_file);
+      const std::string colour = a->colour_topic.empty() ? topics.colour : a->colour_topic;
+      a->o.tracking = true;
+      facemesh::FaceMesher mesher(a->o);
+      double ms = 0;
+      const AddFacesSummary s = AddFaceMeshesToBag(a->bag, a->out, colour, topics, [&](const ColourImage& c) {
+        const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
+        const auto t0 = std::chrono::steady_clock::now();
+        const facemesh::FaceMeshResult r = mesher.Process(rgb);
+        ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        FaceMesh f;
+        f.stamp = c.stamp;
+        f.xyz = r.xyz;
+        return f;
+      });
+      std::printf("%s: %ld colour frames, %ld with a face, %.1f ms per frame; %ld messages copied; wrote %s (%s)\n",
+                  a->bag.c_str(), s.colour_frames, s.faces, s.colour_frames ? ms / s.colour_frames : 0.0, s.messages,
+                  a->out.c_str(), topics.face.c_str());
+      return;
+    }
     const cv::Mat bgr = cv::imread(a->image, cv::IMREAD_COLOR);
     if (bgr.empty()) throw InputError(a->image, "", "", "cannot read the image (missing, or not an image OpenCV decodes)");
     cv::Mat rgb;

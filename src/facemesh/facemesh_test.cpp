@@ -11,6 +11,7 @@
 #include "reachcast/core/error.h"
 #include "reachcast/facemesh/face_mesh.h"
 #include "reachcast/facemesh/tflite.h"
+#include "reachcast/io/bag.h"
 #include "test_util.h"
 
 namespace reachcast::facemesh {
@@ -121,6 +122,65 @@ TEST(FaceMesh, TracksFromThePreviousLandmarksAndReportsNoFace) {
   EXPECT_FALSE(none.found);
   EXPECT_TRUE(none.xyz.empty());
   EXPECT_FALSE(mesher.Process(rgb).tracked);  // detected again, not tracked
+}
+
+// A recording with a colour stream (bgra8, as the Azure Kinect driver publishes it) and no
+// face mesh: `facemesh --bag`'s function writes a copy with the face mesh stream, one mesh per
+// colour frame with its stamp, every other message kept.
+TEST(FaceMesh, AddsTheFaceStreamToACopyOfARecording) {
+  testing_util::ScratchDir dir("facemesh_bag");
+  const cv::Mat face = ReadRgb("/usr/share/doc/opencv-doc/opencv4/html/face_swapped.jpg");
+  ASSERT_FALSE(face.empty());
+  cv::Mat frame(480, 640, CV_8UC3, cv::Scalar(100, 100, 100));
+  face.copyTo(frame(cv::Rect(160, 80, face.cols, face.rows)));
+  const TopicMap topics;
+  const std::string in = dir / "colour.bag", out = dir / "with_faces.bag";
+  {
+    BagWriterOptions wo;
+    BagWriter w(in, wo);
+    for (int k = 0; k < 4; ++k) {
+      ColourImage c;
+      c.stamp = SecondsToNs(10.0 + k / 15.0);
+      c.width = frame.cols;
+      c.height = frame.rows;
+      c.rgb.assign(frame.data, frame.data + frame.total() * 3);
+      w.Write(topics.colour, c, "bgra8");
+      ImuReading r;
+      r.stamp = c.stamp + SecondsToNs(0.001);
+      r.accel = {0, 0, 9.81};
+      w.Write(r);
+    }
+    w.Close();
+  }
+  FaceMeshOptions o = Options();
+  o.tracking = true;
+  FaceMesher mesher(o);
+  const AddFacesSummary s = AddFaceMeshesToBag(in, out, topics.colour, topics, [&](const ColourImage& c) {
+    const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
+    FaceMesh f;
+    f.xyz = mesher.Process(rgb).xyz;
+    return f;
+  });
+  EXPECT_EQ(s.colour_frames, 4);
+  EXPECT_EQ(s.faces, 4);
+  EXPECT_EQ(s.messages, 8);
+  BagReadOptions ro;
+  ro.depth = ro.cues = false;
+  ro.tolerate_missing = true;
+  const Recording r = ReadBag(out, ro);
+  ASSERT_EQ(r.face.size(), 4u);
+  EXPECT_EQ(r.imu.size(), 4u);
+  FaceMesher still(Options());
+  const FaceMeshResult first = still.Process(frame);
+  for (size_t k = 0; k < 4; ++k) {
+    EXPECT_EQ(r.face[k].stamp, SecondsToNs(10.0 + k / 15.0));
+    ASSERT_TRUE(r.face[k].detected());
+  }
+  for (size_t i = 0; i < 468 * 3; ++i) ASSERT_NEAR(r.face[0].xyz[i], first.xyz[i], 1e-6);
+  // The output already has faces: a second pass is refused.
+  EXPECT_THROW(AddFaceMeshesToBag(out, dir / "again.bag", topics.colour, topics,
+                                  [](const ColourImage&) { return FaceMesh(); }),
+               InputError);
 }
 
 TEST(FaceMesh, AnchorsAndWeightedSuppression) {

@@ -126,6 +126,18 @@ int NchwAxis(int axis) {
   return map[axis];
 }
 
+// The options both convolutions share.
+template <typename Options>
+void ConvOptions(const Options* opt, const std::string& path, const std::string& where, Step* s) {
+  if (!opt) throw InputError(path, where + ".builtin_options", "", "a convolution without its options");
+  s->padding = opt->padding();
+  s->stride_h = opt->stride_h();
+  s->stride_w = opt->stride_w();
+  s->dilation_h = opt->dilation_h_factor();
+  s->dilation_w = opt->dilation_w_factor();
+  s->activation = opt->fused_activation_function();
+}
+
 }  // namespace
 
 TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make_unique<Impl>()) {
@@ -233,24 +245,10 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
         const torch::Tensor w = constant(s.in[1]);
         if (w.dim() != 4) throw InputError(path, where + ".weights", std::to_string(w.dim()) + "-D", "expected 4-D");
         if (code == kConv2d) {
-          const auto* opt = o->builtin_options_as_Conv2DOptions();
-          if (!opt) throw InputError(path, where + ".builtin_options", "", "CONV_2D without Conv2DOptions");
-          s.padding = opt->padding();
-          s.stride_h = opt->stride_h();
-          s.stride_w = opt->stride_w();
-          s.dilation_h = opt->dilation_h_factor();
-          s.dilation_w = opt->dilation_w_factor();
-          s.activation = opt->fused_activation_function();
+          ConvOptions(o->builtin_options_as_Conv2DOptions(), path, where, &s);
           s.weight = w.permute({0, 3, 1, 2}).contiguous();  // OHWI -> OIHW
         } else {
-          const auto* opt = o->builtin_options_as_DepthwiseConv2DOptions();
-          if (!opt) throw InputError(path, where + ".builtin_options", "", "DEPTHWISE_CONV_2D without its options");
-          s.padding = opt->padding();
-          s.stride_h = opt->stride_h();
-          s.stride_w = opt->stride_w();
-          s.dilation_h = opt->dilation_h_factor();
-          s.dilation_w = opt->dilation_w_factor();
-          s.activation = opt->fused_activation_function();
+          ConvOptions(o->builtin_options_as_DepthwiseConv2DOptions(), path, where, &s);
           const auto& in_shape = m.tensors[static_cast<size_t>(s.in[0])].shape;
           if (in_shape.size() != 4) throw InputError(path, where + ".input", "", "expected a 4-D input");
           s.groups = in_shape[3];

@@ -127,6 +127,31 @@ void BagWriter::Write(const CueEvent& cue) {
   impl_->Put(impl_->options.topics.cue, cue.stamp, msg);
 }
 
+void BagWriter::Write(const std::string& topic, const ColourImage& image, const std::string& encoding) {
+  const size_t n = static_cast<size_t>(image.width) * image.height;
+  RC_CHECK(image.rgb.size() == n * 3, "colour image data does not match its size");
+  sensor_msgs::Image msg;
+  msg.header.stamp.fromNSec(static_cast<uint64_t>(image.stamp));
+  msg.header.frame_id = "rgb_camera_link";
+  msg.width = static_cast<uint32_t>(image.width);
+  msg.height = static_cast<uint32_t>(image.height);
+  msg.encoding = encoding;
+  const int channels = encoding == "rgba8" || encoding == "bgra8" ? 4 : 3;
+  RC_CHECK(encoding == "rgb8" || encoding == "bgr8" || channels == 4, "colour encoding " + encoding);
+  const bool bgr = encoding[0] == 'b';
+  msg.step = static_cast<uint32_t>(image.width * channels);
+  msg.data.resize(n * static_cast<size_t>(channels));
+  for (size_t i = 0; i < n; ++i) {
+    const uint8_t* p = &image.rgb[3 * i];
+    uint8_t* q = &msg.data[static_cast<size_t>(channels) * i];
+    q[0] = bgr ? p[2] : p[0];
+    q[1] = p[1];
+    q[2] = bgr ? p[0] : p[2];
+    if (channels == 4) q[3] = 255;
+  }
+  impl_->Put(topic, image.stamp, msg);
+}
+
 void BagWriter::Close() {
   if (!impl_->open) return;
   impl_->bag.Close();
@@ -356,6 +381,77 @@ BagSummary SummarizeBag(const std::string& path) {
   } catch (const rosbag::BagException& e) {
     throw InputError(path, "", "", std::string("corrupt bag: ") + e.what());
   }
+  return s;
+}
+
+}  // namespace reachcast
+
+namespace reachcast {
+
+AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out, const std::string& colour_topic,
+                                   const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh) {
+  if (!fs::exists(in)) throw InputError(in, "", "", "no such bag");
+  SafeBag src;
+  try {
+    src.Open(in, rosbag::bagmode::Read);
+  } catch (const rosbag::BagException& e) {
+    throw InputError(in, "", "", std::string("cannot read the bag: ") + e.what());
+  }
+  AddFacesSummary s;
+  bool has_colour = false;
+  {
+    rosbag::View all(src.get());
+    for (const rosbag::ConnectionInfo* c : all.getConnections()) {
+      if (c->topic == topics.face) {
+        throw InputError(in, "topic", topics.face, "the bag already has a face mesh stream; refusing to add another");
+      }
+      if (c->topic == colour_topic) {
+        if (c->datatype != "sensor_msgs/Image") {
+          throw InputError(in, colour_topic, c->datatype, "the colour topic must carry sensor_msgs/Image");
+        }
+        has_colour = true;
+      }
+    }
+  }
+  if (!has_colour) throw InputError(in, "topic", colour_topic, "no such topic in the bag (the colour stream)");
+  const std::string partial = out + ".partial";
+  {
+    SafeBag dst;
+    try {
+      dst.Open(partial, rosbag::bagmode::Write);
+    } catch (const rosbag::BagException& e) {
+      throw InputError(out, "", "", std::string("cannot create the bag: ") + e.what());
+    }
+    dst.get().setCompression(rosbag::compression::LZ4);
+    try {
+      rosbag::View view(src.get());
+      for (const rosbag::MessageInstance& m : view) {
+        dst.get().write(m.getTopic(), m.getTime(), m, m.getConnectionHeader());
+        ++s.messages;
+        if (m.getTopic() != colour_topic) continue;
+        const auto img = m.instantiate<sensor_msgs::Image>();
+        if (!img) throw InputError(in, colour_topic, m.getDataType(), "not a sensor_msgs/Image");
+        FaceMesh f = mesh(FromRosColourImage(*img, {in, colour_topic}));
+        f.stamp = static_cast<TimeNs>(img->header.stamp.toNSec());
+        ++s.colour_frames;
+        s.faces += f.detected();
+        dst.get().write(topics.face, m.getTime(), ToRosFaceCloud(f));
+      }
+    } catch (const rosbag::BagException& e) {
+      dst.Close();
+      fs::remove(partial);
+      throw InputError(in, "", "", std::string("cannot read the bag (truncated or corrupt?): ") + e.what());
+    } catch (...) {
+      dst.Close();
+      fs::remove(partial);
+      throw;
+    }
+    dst.Close();
+  }
+  src.Close();
+  std::error_code ec;
+  fs::rename(partial, out, ec);
+  if (ec) throw InputError(out, "", "", "cannot move the finished bag into place: " + ec.message());
   return s;
 }
 

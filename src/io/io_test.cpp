@@ -290,6 +290,45 @@ TEST(BagErrors, WrongImageEncoding) {
   EXPECT_NE(e.field().find("/depth/image_raw"), std::string::npos);
 }
 
+// Adding face meshes to a copy of a recording: the colour stream's encoding and the face
+// topic's absence are checked, and nothing is left behind on an error.
+TEST(BagErrors, AddingFacesChecksTheColourStream) {
+  ScratchDir dir("bad");
+  const TopicMap topics;
+  auto none = [](const ColourImage&) { return FaceMesh(); };
+  {
+    RawBag b(dir / "yuv.bag");
+    sensor_msgs::Image img;
+    img.header.stamp.fromNSec(1000);
+    img.width = 4;
+    img.height = 2;
+    img.encoding = "yuv422";
+    img.step = 8;
+    img.data.assign(16, 0);
+    b.Put(topics.colour, img);
+    const std::string path = b.Close();
+    auto e = ExpectInputError([&] { AddFaceMeshesToBag(path, dir / "out.bag", topics.colour, topics, none); });
+    EXPECT_EQ(e.value(), "yuv422");
+    EXPECT_NE(e.field().find(topics.colour), std::string::npos);
+    EXPECT_FALSE(std::filesystem::exists(dir / "out.bag"));
+    EXPECT_FALSE(std::filesystem::exists(dir / "out.bag.partial"));
+  }
+  {
+    RawBag b(dir / "noface.bag");
+    b.Put("/depth/camera_info", ToRosCameraInfo(MakeRecording().depth_info[0]));
+    const std::string path = b.Close();
+    auto e = ExpectInputError([&] { AddFaceMeshesToBag(path, dir / "out.bag", topics.colour, topics, none); });
+    EXPECT_EQ(e.value(), topics.colour);  // no colour stream
+  }
+  {
+    RawBag b(dir / "hasface.bag");
+    b.Put(topics.face, ToRosFaceCloud(MakeRecording().face[0]));
+    const std::string path = b.Close();
+    auto e = ExpectInputError([&] { AddFaceMeshesToBag(path, dir / "out.bag", topics.colour, topics, none); });
+    EXPECT_EQ(e.value(), topics.face);  // already has faces
+  }
+}
+
 TEST(BagErrors, ImageSizeThatDoesNotMatchItsStep) {
   ScratchDir dir("bad");
   RawBag b(dir / "step.bag");

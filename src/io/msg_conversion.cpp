@@ -323,4 +323,40 @@ CueEvent CueFromJson(const std::string& text, TimeNs stamp, const MsgContext& ct
   return c;
 }
 
+ColourImage FromRosColourImage(const sensor_msgs::Image& msg, const MsgContext& ctx) {
+  const std::string& file = ctx.file;
+  const std::string& topic = ctx.topic;
+  const std::string& e = msg.encoding;
+  const int channels = e == "rgb8" || e == "bgr8" ? 3 : e == "rgba8" || e == "bgra8" ? 4 : e == "mono8" ? 1 : 0;
+  if (channels == 0) {
+    throw InputError(file, topic + " encoding", e, "a colour image must be rgb8, bgr8, rgba8, bgra8 or mono8");
+  }
+  const size_t row = static_cast<size_t>(msg.width) * channels;
+  if (msg.width == 0 || msg.height == 0 || msg.step < row || msg.data.size() < static_cast<size_t>(msg.step) * msg.height) {
+    throw InputError(file, topic + " data", std::to_string(msg.data.size()) + " bytes",
+                     "does not hold a " + std::to_string(msg.width) + " x " + std::to_string(msg.height) + " " + e +
+                         " image (step " + std::to_string(msg.step) + ")");
+  }
+  ColourImage c;
+  c.stamp = static_cast<TimeNs>(msg.header.stamp.toNSec());
+  c.width = static_cast<int>(msg.width);
+  c.height = static_cast<int>(msg.height);
+  c.rgb.resize(static_cast<size_t>(c.width) * c.height * 3);
+  const bool bgr = e[0] == 'b';
+  for (uint32_t y = 0; y < msg.height; ++y) {
+    const uint8_t* src = &msg.data[static_cast<size_t>(y) * msg.step];
+    uint8_t* dst = &c.rgb[static_cast<size_t>(y) * msg.width * 3];
+    for (uint32_t x = 0; x < msg.width; ++x, src += channels, dst += 3) {
+      if (channels == 1) {
+        dst[0] = dst[1] = dst[2] = src[0];
+      } else {
+        dst[0] = bgr ? src[2] : src[0];
+        dst[1] = src[1];
+        dst[2] = bgr ? src[0] : src[2];
+      }
+    }
+  }
+  return c;
+}
+
 }  // namespace reachcast

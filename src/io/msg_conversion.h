@@ -14,6 +14,7 @@
 #include <string>
 
 #include "reachcast/core/samples.h"
+#include "reachcast/io/bag.h"
 
 namespace reachcast {
 
@@ -24,6 +25,9 @@ struct MsgContext {
 };
 
 sensor_msgs::Image ToRosImage(const DepthFrame& frame);
+// A colour image (rgb8, bgr8, rgba8, bgra8 or mono8) as RGB; InputError naming the file,
+// topic and encoding otherwise, or when the data does not hold the image.
+ColourImage FromRosColourImage(const sensor_msgs::Image& msg, const MsgContext& ctx);
 // Accepts 16UC1 / mono16 (millimetres) and 32FC1 (metres; NaN, inf, <= 0 -> 0 = no reading).
 DepthFrame FromRosImage(const sensor_msgs::Image& msg, const MsgContext& ctx);
 

@@ -14,7 +14,7 @@ namespace {
 
 std::vector<std::pair<const char*, std::string TopicMap::*>> Fields() {
   return {{"depth", &TopicMap::depth}, {"depth_info", &TopicMap::depth_info}, {"imu", &TopicMap::imu},
-          {"mag", &TopicMap::mag},     {"pressure", &TopicMap::pressure},     {"face", &TopicMap::face},
+          {"mag", &TopicMap::mag},     {"pressure", &TopicMap::pressure},     {"face", &TopicMap::face}, {"colour", &TopicMap::colour},
           {"cue", &TopicMap::cue}};
 }
 
@@ -59,7 +59,7 @@ TopicMap TopicMap::FromJsonFile(const std::string& path) {
     }
     if (!known) {
       throw InputError(path, it.key(), it.value().dump(),
-                       "unknown key (known: depth, depth_info, imu, mag, pressure, face, cue)");
+                       "unknown key (known: depth, depth_info, imu, mag, pressure, face, colour, cue)");
     }
   }
   std::string err;

@@ -3,7 +3,7 @@
 reachcast_add_library(reachcast_ros
   SOURCES node.cpp protocol.cpp
   DEPS reachcast_realtime reachcast_model reachcast_io reachcast_core
-  PRIVATE_DEPS reachcast_sim nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs opencv_highgui ${roscpp_LIBRARIES} PkgConfig::ROSMSGS PkgConfig::ROSNODEMSGS)
+  PRIVATE_DEPS reachcast_facemesh reachcast_sim nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs opencv_highgui ${roscpp_LIBRARIES} PkgConfig::ROSMSGS PkgConfig::ROSNODEMSGS)
 target_include_directories(reachcast_ros SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 target_include_directories(reachcast_ros SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_include_directories(reachcast_ros PRIVATE ${PROJECT_SOURCE_DIR}/src/io)
@@ -11,7 +11,7 @@ target_link_libraries(reachcast_ros PUBLIC ${roscpp_LIBRARIES})
 
 reachcast_add_test(ros_test SOURCES ros_test.cpp
   DEPS reachcast_ros reachcast_realtime reachcast_train reachcast_dataset reachcast_sim nlohmann_json::nlohmann_json
-       ${roscpp_LIBRARIES} PkgConfig::ROSMSGS LABELS slow TIMEOUT 600)
+       ${roscpp_LIBRARIES} PkgConfig::ROSMSGS opencv_core opencv_imgcodecs LABELS slow TIMEOUT 600)
 target_include_directories(ros_test SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 
 reachcast_add_test(protocol_test SOURCES protocol_test.cpp

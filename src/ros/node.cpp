@@ -13,6 +13,7 @@
 
 #include "msg_conversion.h"
 #include "reachcast/core/error.h"
+#include "reachcast/facemesh/face_mesh.h"
 #include "reachcast/model/export.h"
 
 namespace reachcast::rosnode {
@@ -65,6 +66,11 @@ NodeOptions ReadNodeParameters() {
   pn.param("threads", o.threads, o.threads);
   pn.param("topic_map", o.topic_map, o.topic_map);
   pn.param("frame_id", o.frame_id, o.frame_id);
+  pn.param("facemesh", o.facemesh, o.facemesh);
+  pn.param("facemesh_models", o.facemesh_models, o.facemesh_models);
+  if (!o.facemesh_models.empty() && !std::filesystem::is_directory(o.facemesh_models)) {
+    throw bad("facemesh_models", o.facemesh_models, "no such folder");
+  }
   std::string onset = "detected";
   pn.param("onset", onset, onset);
   if (onset != "detected") throw bad("onset", onset, "a live node detects onsets itself: only 'detected'");
@@ -174,13 +180,40 @@ void RunNode(const NodeOptions& o) {
       last_depth = wall();
     });
   });
-  auto s_face = nh.subscribe<sensor_msgs::PointCloud2>(topics.face, q, [&](const sensor_msgs::PointCloud2ConstPtr& m) {
-    if (!model->config().face) return;
-    guarded([&] {
-      predictor.AddFace(FromRosFaceCloud(*m, {"live", topics.face}));
-      last_face = wall();
+  ros::Subscriber s_face, s_colour;
+  ros::Publisher pub_face;
+  std::unique_ptr<facemesh::FaceMesher> mesher;
+  if (o.facemesh) {
+    facemesh::FaceMeshOptions fo = facemesh::DefaultFaceMeshOptions();
+    if (!o.facemesh_models.empty()) {
+      fo.detector = o.facemesh_models + "/face_detection_short_range.tflite";
+      fo.landmarks = o.facemesh_models + "/face_landmark.tflite";
+    }
+    mesher = std::make_unique<facemesh::FaceMesher>(fo);
+    pub_face = nh.advertise<sensor_msgs::PointCloud2>(topics.face, 50);
+    s_colour = nh.subscribe<sensor_msgs::Image>(topics.colour, 30, [&](const sensor_msgs::ImageConstPtr& m) {
+      guarded([&] {
+        const ColourImage c = FromRosColourImage(*m, {"live", topics.colour});
+        const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
+        FaceMesh f;
+        f.stamp = c.stamp;
+        f.xyz = mesher->Process(rgb).xyz;
+        sensor_msgs::PointCloud2 cloud = ToRosFaceCloud(f);
+        cloud.header.frame_id = m->header.frame_id;
+        pub_face.publish(cloud);
+        if (model->config().face) predictor.AddFace(f);
+        last_face = wall();
+      });
     });
-  });
+  } else {
+    s_face = nh.subscribe<sensor_msgs::PointCloud2>(topics.face, q, [&](const sensor_msgs::PointCloud2ConstPtr& m) {
+      if (!model->config().face) return;
+      guarded([&] {
+        predictor.AddFace(FromRosFaceCloud(*m, {"live", topics.face}));
+        last_face = wall();
+      });
+    });
+  }
   auto s_imu = nh.subscribe<sensor_msgs::Imu>(topics.imu, q, [&](const sensor_msgs::ImuConstPtr& m) {
     guarded([&] {
       predictor.AddImu(FromRosImu(*m, {"live", topics.imu}));
@@ -229,7 +262,8 @@ void RunNode(const NodeOptions& o) {
     pub_diag.publish(a);
   });
   ROS_INFO("reachcast node: model %s, window %.2f s, listening on %s, %s, %s", o.model.c_str(),
-           o.predictor.features.window_s, topics.imu.c_str(), topics.face.c_str(), topics.depth.c_str());
+           o.predictor.features.window_s, topics.imu.c_str(), o.facemesh ? topics.colour.c_str() : topics.face.c_str(),
+           topics.depth.c_str());
   ros::spin();
 }
 

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 #include <ros/ros.h>
 #include <std_msgs/String.h>
+#include <sensor_msgs/Image.h>
+#include <sensor_msgs/PointCloud2.h>
 #include <diagnostic_msgs/DiagnosticArray.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -15,6 +17,7 @@
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <thread>
 
 #include "reachcast/core/region.h"
@@ -96,24 +99,80 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
   ASSERT_EQ(testing_util::RunCommand("rosbag play -q -r 4 -u 60 " + bag + " 2>&1", &out), 0) << out;
   usleep(2500000);
   spinner.stop();
-  std::lock_guard<std::mutex> l(mu);
-  EXPECT_GT(diagnostics, 0);
-  ASSERT_GE(got.size(), 4u) << testing_util::ReadFileBytes(d + "/node.log");
-  int matched = 0;
-  for (const auto& j : got) {
-    TimeNs onset = 0;
-    ASSERT_TRUE(ParseSecondsExact(j.at("onset").get<std::string>(), &onset));
-    const auto it = by_onset.find(onset);
-    if (it == by_onset.end()) continue;  // a motion cut by the 60 s limit, or a start the replay matched to none
-    ++matched;
-    EXPECT_EQ(j.at("region").get<std::string>(), it->second->region);
-    for (size_t k = 0; k < 9; ++k) {
-      const std::string region(RegionToString(AllRegions()[k]));
-      EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second->probabilities[k], 1e-5);
+  sub.shutdown();
+  dsub.shutdown();
+  {
+    std::lock_guard<std::mutex> l(mu);
+    EXPECT_GT(diagnostics, 0);
+    ASSERT_GE(got.size(), 4u) << testing_util::ReadFileBytes(d + "/node.log");
+    int matched = 0;
+    for (const auto& j : got) {
+      TimeNs onset = 0;
+      ASSERT_TRUE(ParseSecondsExact(j.at("onset").get<std::string>(), &onset));
+      const auto it = by_onset.find(onset);
+      if (it == by_onset.end()) continue;  // a motion cut by the 60 s limit, or a start the replay matched to none
+      ++matched;
+      EXPECT_EQ(j.at("region").get<std::string>(), it->second->region);
+      for (size_t k = 0; k < 9; ++k) {
+        const std::string region(RegionToString(AllRegions()[k]));
+        EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second->probabilities[k], 1e-5);
+      }
     }
+    EXPECT_GE(matched, 4);
+    std::printf("node: %zu decisions, %d matched to the replay\n", got.size(), matched);
   }
-  EXPECT_GE(matched, 4);
-  std::printf("node: %zu decisions, %d matched to the replay\n", got.size(), matched);
+  node.Stop();
+
+  // The node computing face meshes itself from the colour topic (~facemesh): each colour
+  // image (bgra8, as the Azure Kinect driver sends it) comes back as a mesh on the face
+  // topic, with the image's stamp.
+  const cv::Mat bgr = cv::imread("/usr/share/doc/opencv-doc/opencv4/html/face_swapped.jpg", cv::IMREAD_COLOR);
+  ASSERT_FALSE(bgr.empty());
+  std::mutex mesh_mu;
+  std::vector<sensor_msgs::PointCloud2> meshes;
+  ros::Subscriber msub = nh.subscribe<sensor_msgs::PointCloud2>(
+      "/face_mesh/landmarks", 10, [&](const sensor_msgs::PointCloud2ConstPtr& m) {
+        std::lock_guard<std::mutex> ml(mesh_mu);
+        meshes.push_back(*m);
+      });
+  ros::Publisher colour = nh.advertise<sensor_msgs::Image>("/rgb/image_raw", 10);
+  ros::AsyncSpinner spinner2(1);
+  spinner2.start();
+  Child mesh_node(std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast node __name:=mesh_node _facemesh:=true _model:=" +
+                  d + "/run > " + d + "/mesh_node.log 2>&1");
+  for (int i = 0; i < 300 && (msub.getNumPublishers() == 0 || colour.getNumSubscribers() == 0); ++i) usleep(100000);
+  ASSERT_GT(colour.getNumSubscribers(), 0u) << testing_util::ReadFileBytes(d + "/mesh_node.log");
+  usleep(500000);
+  for (int k = 0; k < 3; ++k) {
+    sensor_msgs::Image img;
+    img.header.stamp.fromNSec(static_cast<uint64_t>(SecondsToNs(50.0 + k / 15.0)));
+    img.width = static_cast<uint32_t>(bgr.cols);
+    img.height = static_cast<uint32_t>(bgr.rows);
+    img.encoding = "bgra8";
+    img.step = img.width * 4;
+    img.data.resize(static_cast<size_t>(img.step) * img.height);
+    for (size_t p = 0; p < bgr.total(); ++p) {
+      for (int ch = 0; ch < 3; ++ch) img.data[4 * p + ch] = bgr.data[3 * p + ch];
+      img.data[4 * p + 3] = 255;
+    }
+    colour.publish(img);
+    usleep(200000);
+  }
+  for (int i = 0; i < 100; ++i) {
+    {
+      std::lock_guard<std::mutex> ml(mesh_mu);
+      if (meshes.size() >= 3) break;
+    }
+    usleep(100000);
+  }
+  spinner2.stop();
+  mesh_node.Stop();
+  std::lock_guard<std::mutex> ml(mesh_mu);
+  ASSERT_EQ(meshes.size(), 3u) << testing_util::ReadFileBytes(d + "/mesh_node.log");
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(static_cast<TimeNs>(meshes[k].header.stamp.toNSec()), SecondsToNs(50.0 + k / 15.0));
+    EXPECT_EQ(static_cast<int>(meshes[k].width * meshes[k].height), 468);  // a face in every frame
+  }
 }
 
 }  // namespace

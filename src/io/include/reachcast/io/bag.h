@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -18,6 +19,13 @@ namespace reachcast {
 enum class BagCompression { kNone, kLZ4 };
 std::string BagCompressionToString(BagCompression c);
 std::optional<BagCompression> BagCompressionFromString(const std::string& s);
+
+// A colour image as 8-bit RGB, row-major.
+struct ColourImage {
+  TimeNs stamp = 0;  // the message header's stamp
+  int width = 0, height = 0;
+  std::vector<uint8_t> rgb;  // width * height * 3
+};
 
 struct BagWriterOptions {
   TopicMap topics;
@@ -42,6 +50,9 @@ class BagWriter {
   void Write(const MagReading& mag);
   void Write(const PressureReading& p);
   void Write(const CueEvent& cue);
+  // A colour image (sensor_msgs/Image) on a topic of its own, in the given encoding (rgb8,
+  // bgr8, rgba8 or bgra8: the Azure Kinect driver's colour stream is bgra8).
+  void Write(const std::string& topic, const ColourImage& image, const std::string& encoding = "rgb8");
   void Close();
 
  private:
@@ -86,6 +97,21 @@ void VisitBag(const std::string& path, const BagReadOptions& options, RecordingV
 
 // Reads the requested streams into memory.
 Recording ReadBag(const std::string& path, const BagReadOptions& options = {});
+
+// Face meshes computed from a recording's colour stream, added to a copy of it.
+struct AddFacesSummary {
+  long messages = 0;       // copied from the input
+  long colour_frames = 0;  // images on the colour topic
+  long faces = 0;          // meshes with a face (the others are written empty: no face)
+};
+// Copies every message of IN into OUT (LZ4; written to OUT.partial and renamed when whole),
+// and for each image on colour_topic writes the face mesh `mesh` returns for it on
+// topics.face, stamped with the image's stamp, at the image's bag time. InputError (naming
+// the file, topic and value): IN unreadable, no colour_topic in it, IN already has a
+// topics.face stream, an image encoding other than rgb8, bgr8, rgba8, bgra8, mono8, or an
+// image whose data does not match its size.
+AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out, const std::string& colour_topic,
+                                   const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh);
 
 struct BagTopicSummary {
   std::string topic;

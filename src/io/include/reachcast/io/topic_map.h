@@ -14,6 +14,7 @@ struct TopicMap {
   std::string mag = "/imu/mag";                   // sensor_msgs/MagneticField
   std::string pressure = "/imu/pressure";         // sensor_msgs/FluidPressure
   std::string face = "/face_mesh/landmarks";      // sensor_msgs/PointCloud2, 468 x (x,y,z) float32
+  std::string colour = "/rgb/image_raw";          // sensor_msgs/Image, bgra8 (reachcast facemesh --bag reads it)
   std::string cue = "/experiment/cue";            // std_msgs/String, JSON event
 
   // Each name must be a valid ROS graph resource name starting with '/', and names distinct.

@@ -23,11 +23,17 @@ struct NodeOptions {
   std::string frame_id = "shelf";
   double stale_s = 1.0;   // a stream silent this long is reported stale
   int threads = 1;
+  // Face meshes computed in the node from the colour topic (docs/facemesh.md) instead of
+  // taken from the face topic; each is also published on the face topic, so that
+  // `rosbag record` keeps it.
+  bool facemesh = false;
+  std::string facemesh_models;  // folder of the two .tflite files; empty: the setup step's
   realtime::PredictorOptions predictor;
 };
 
 // Reads the node's private parameters once (~model, ~window, ~refine, ~stall, ~threads,
-// ~topic_map, ~frame_id) and checks them; InputError names the parameter and its value.
+// ~topic_map, ~frame_id, ~facemesh, ~facemesh_models) and checks them; InputError names the
+// parameter and its value.
 NodeOptions ReadNodeParameters();
 
 // Runs until ROS shuts down. ros::init must have been called.
