@@ -14,4 +14,5 @@ target_compile_definitions(reachcast_facemesh PRIVATE REACHCAST_FACEMESH_MODELS_
 reachcast_add_test(facemesh_test SOURCES facemesh_test.cpp DEPS reachcast_facemesh reachcast_io nlohmann_json::nlohmann_json)
 if(TARGET facemesh_test)
   target_compile_definitions(facemesh_test PRIVATE REACHCAST_FACEMESH_MODELS_DIR="${REACHCAST_FACEMESH_MODELS_DIR}")
+  target_include_directories(facemesh_test PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 endif()

@@ -13,6 +13,7 @@
 #include "reachcast/facemesh/tflite.h"
 #include "reachcast/io/bag.h"
 #include "test_util.h"
+#include "tflite_subset_generated.h"
 
 namespace reachcast::facemesh {
 namespace {
@@ -201,6 +202,80 @@ TEST(FaceMesh, AnchorsAndWeightedSuppression) {
   EXPECT_FLOAT_EQ(out[0].score, 0.9f);
   EXPECT_NEAR(out[0].xmin, (0.9 * 0.1 + 0.6 * 0.12) / 1.5, 1e-6);  // score-weighted
   EXPECT_FLOAT_EQ(out[1].xmin, 0.7f);
+}
+
+namespace fb = reachcast::tflite_schema;
+
+// A one-operator model written with flatbuffers' builder: input tensor 0 [1, 4, 4, 1], weights
+// tensor 1 (buffer 1) when given, output tensor 2.
+std::string OneOperatorModel(const std::string& path, int code, const std::string& custom,
+                             const std::vector<float>& weights, const std::vector<int>& weight_shape,
+                             const std::vector<int>& out_shape, int stride = 1) {
+  flatbuffers::FlatBufferBuilder b;
+  std::vector<flatbuffers::Offset<fb::Tensor>> tensors;
+  const std::vector<int> in_shape = {1, 4, 4, 1};
+  tensors.push_back(fb::CreateTensorDirect(b, &in_shape, 0, 0, "input"));
+  tensors.push_back(fb::CreateTensorDirect(b, &weight_shape, 0, weights.empty() ? 0 : 1, "weights"));
+  tensors.push_back(fb::CreateTensorDirect(b, &out_shape, 0, 0, "output"));
+  const std::vector<int> op_in = weights.empty() ? std::vector<int>{0} : std::vector<int>{0, 1, -1};
+  const std::vector<int> op_out = {2};
+  flatbuffers::Offset<void> options = 0;
+  auto type = fb::BuiltinOptions_NONE;
+  if (code == 3) {
+    options = fb::CreateConv2DOptions(b, 0 /* SAME */, stride, stride, 0).Union();
+    type = fb::BuiltinOptions_Conv2DOptions;
+  }
+  std::vector<flatbuffers::Offset<fb::Operator>> ops = {
+      fb::CreateOperator(b, 0, b.CreateVector(op_in), b.CreateVector(op_out), type, options)};
+  const std::vector<int> g_in = {0}, g_out = {2};
+  std::vector<flatbuffers::Offset<fb::SubGraph>> graphs = {fb::CreateSubGraphDirect(b, &tensors, &g_in, &g_out, &ops)};
+  std::vector<flatbuffers::Offset<fb::OperatorCode>> codes = {
+      fb::CreateOperatorCode(b, static_cast<int8_t>(code), custom.empty() ? 0 : b.CreateString(custom), 1, code)};
+  const auto* bytes = reinterpret_cast<const uint8_t*>(weights.data());
+  std::vector<flatbuffers::Offset<fb::Buffer>> buffers = {
+      fb::CreateBuffer(b), fb::CreateBuffer(b, b.CreateVector(bytes, weights.size() * 4))};
+  fb::FinishModelBuffer(b, fb::CreateModel(b, 3, b.CreateVector(codes), b.CreateVector(graphs), 0, b.CreateVector(buffers)));
+  std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(b.GetBufferPointer()), b.GetSize());
+  return path;
+}
+
+// TensorFlow's SAME padding for a 3 x 3 kernel at stride 2 on 4 x 4: 0 rows and columns
+// before, 1 after, so output (0, 0) covers input rows and columns 0..2.
+TEST(Tflite, SamePaddingIsAsymmetricAsInTensorFlow) {
+  testing_util::ScratchDir dir("tflite_same");
+  std::vector<float> w(9);
+  for (int k = 0; k < 9; ++k) w[static_cast<size_t>(k)] = static_cast<float>(k + 1);
+  TfliteModel m(OneOperatorModel(dir / "conv.tflite", 3, "", w, {1, 3, 3, 1}, {1, 2, 2, 1}, 2));
+  torch::Tensor x = torch::arange(16, torch::kFloat).reshape({1, 4, 4, 1});
+  const torch::Tensor y = m.Run({x}).at("output");
+  ASSERT_EQ(y.sizes().vec(), (std::vector<int64_t>{1, 2, 2, 1}));
+  auto at = [&](int r, int c) { return (r < 4 && c < 4) ? static_cast<float>(4 * r + c) : 0.0f; };
+  for (int oy = 0; oy < 2; ++oy) {
+    for (int ox = 0; ox < 2; ++ox) {
+      float want = 0;
+      for (int ky = 0; ky < 3; ++ky)
+        for (int kx = 0; kx < 3; ++kx) want += w[static_cast<size_t>(3 * ky + kx)] * at(2 * oy + ky, 2 * ox + kx);
+      EXPECT_FLOAT_EQ(y[0][oy][ox][0].item<float>(), want) << oy << "," << ox;
+    }
+  }
+}
+
+TEST(Tflite, UnsupportedOperatorsAreNamed) {
+  testing_util::ScratchDir dir("tflite_ops");
+  try {
+    TfliteModel m(OneOperatorModel(dir / "softmax.tflite", 25, "", {}, {1}, {1, 4, 4, 1}));
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.value(), "SOFTMAX");
+    EXPECT_NE(std::string(e.what()).find("operators[0]"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not supported"), std::string::npos) << e.what();
+  }
+  try {
+    TfliteModel m(OneOperatorModel(dir / "custom.tflite", 32, "Landmarks2TransformMatrix", {}, {1}, {1, 4, 4, 1}));
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.value(), "Landmarks2TransformMatrix");
+  }
 }
 
 TEST(Tflite, BadFilesAndInputsAreNamed) {
