@@ -38,12 +38,19 @@ float Iou(const FaceDetection& a, const FaceDetection& b) {
   return uni > 0 ? inter / uni : 0.0f;
 }
 
-// An RGB image sampled through an affine map (destination -> source, OpenCV pixel centres),
-// bilinear, as float32 in [0, 1].
-cv::Mat Sample(const cv::Mat& rgb, const cv::Matx23d& m, int size, int border) {
-  cv::Mat f, out;
+// An 8-bit RGB image as float32 in [0, 1] (once per frame: detection and landmarks share it).
+cv::Mat ToFloat(const cv::Mat& rgb) {
+  RC_CHECK(rgb.type() == CV_8UC3 && !rgb.empty(), "an 8-bit RGB image is expected");
+  cv::Mat f;
   rgb.convertTo(f, CV_32FC3, 1.0 / 255.0);
-  cv::warpAffine(f, out, m, cv::Size(size, size), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, border, cv::Scalar::all(0));
+  return f;
+}
+
+// A float RGB image sampled through an affine map (destination -> source, OpenCV pixel
+// centres), bilinear.
+cv::Mat Sample(const cv::Mat& f32, const cv::Matx23d& m, int size, int border) {
+  cv::Mat out;
+  cv::warpAffine(f32, out, m, cv::Size(size, size), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, border, cv::Scalar::all(0));
   return out;
 }
 
@@ -172,14 +179,19 @@ FaceMesher::FaceMesher(const FaceMeshOptions& o) : o_(o) {
   anchors_ = FaceDetectorAnchors();
 }
 
-std::vector<FaceDetection> FaceMesher::Detect(const cv::Mat& rgb) const {
-  RC_CHECK(rgb.type() == CV_8UC3 && !rgb.empty(), "an 8-bit RGB image is expected");
-  const int w = rgb.cols, h = rgb.rows;
+std::vector<FaceDetection> FaceMesher::Detect(const cv::Mat& rgb) const { return DetectFloat(ToFloat(rgb)); }
+
+FaceMeshResult FaceMesher::Landmarks(const cv::Mat& rgb, const FaceRoi& roi) const {
+  return LandmarksFloat(ToFloat(rgb), roi);
+}
+
+std::vector<FaceDetection> FaceMesher::DetectFloat(const cv::Mat& image) const {
+  const int w = image.cols, h = image.rows;
   // Letterbox: the whole image, its long side to 128, centred, black around it.
   const double s = std::max(w, h) / static_cast<double>(kDetectorSize);
   const cv::Matx23d m(s, 0, w / 2.0 - 0.5 + (0.5 - kDetectorSize / 2.0) * s, 0, s,
                       h / 2.0 - 0.5 + (0.5 - kDetectorSize / 2.0) * s);
-  const torch::Tensor input = Nhwc(Sample(rgb, m, kDetectorSize, cv::BORDER_CONSTANT)) * 2.0 - 1.0;
+  const torch::Tensor input = Nhwc(Sample(image, m, kDetectorSize, cv::BORDER_CONSTANT)) * 2.0 - 1.0;
   const auto out = detector_->Run({input});
   const torch::Tensor reg = out.at("regressors").reshape({kBoxes, kCoords}).contiguous();
   const torch::Tensor cls = out.at("classificators").reshape({kBoxes}).contiguous();
@@ -213,16 +225,15 @@ std::vector<FaceDetection> FaceMesher::Detect(const cv::Mat& rgb) const {
   return WeightedNms(std::move(found), 0.3f);
 }
 
-FaceMeshResult FaceMesher::Landmarks(const cv::Mat& rgb, const FaceRoi& roi) const {
-  RC_CHECK(rgb.type() == CV_8UC3 && !rgb.empty(), "an 8-bit RGB image is expected");
-  const double w = roi.width * rgb.cols, h = roi.height * rgb.rows;
-  const double cx = roi.x_center * rgb.cols, cy = roi.y_center * rgb.rows;
+FaceMeshResult FaceMesher::LandmarksFloat(const cv::Mat& image, const FaceRoi& roi) const {
+  const double w = roi.width * image.cols, h = roi.height * image.rows;
+  const double cx = roi.x_center * image.cols, cy = roi.y_center * image.rows;
   const double cs = std::cos(roi.rotation), sn = std::sin(roi.rotation);
   const double a = cs * w / kLandmarkSize, b = -sn * h / kLandmarkSize;
   const double c = sn * w / kLandmarkSize, d = cs * h / kLandmarkSize;
   const double o = 0.5 - kLandmarkSize / 2.0;
   const cv::Matx23d m(a, b, cx - 0.5 + o * (a + b), c, d, cy - 0.5 + o * (c + d));
-  const auto out = landmarks_->Run({Nhwc(Sample(rgb, m, kLandmarkSize, cv::BORDER_REPLICATE))});
+  const auto out = landmarks_->Run({Nhwc(Sample(image, m, kLandmarkSize, cv::BORDER_REPLICATE))});
   FaceMeshResult res;
   res.roi = roi;
   res.presence = 1.0f / (1.0f + std::exp(-out.at("conv2d_31").reshape({1}).item<float>()));
@@ -242,8 +253,9 @@ FaceMeshResult FaceMesher::Landmarks(const cv::Mat& rgb, const FaceRoi& roi) con
 }
 
 FaceMeshResult FaceMesher::Process(const cv::Mat& rgb) {
+  const cv::Mat image = ToFloat(rgb);
   if (o_.tracking && previous_) {
-    FaceMeshResult r = Landmarks(rgb, *previous_);
+    FaceMeshResult r = LandmarksFloat(image, *previous_);
     if (r.found) {
       r.tracked = true;
       previous_ = RoiFromLandmarks(r.xyz, rgb.cols, rgb.rows);
@@ -251,9 +263,9 @@ FaceMeshResult FaceMesher::Process(const cv::Mat& rgb) {
     }
     previous_.reset();
   }
-  const std::vector<FaceDetection> d = Detect(rgb);
+  const std::vector<FaceDetection> d = DetectFloat(image);
   if (d.empty()) return FaceMeshResult();
-  FaceMeshResult r = Landmarks(rgb, RoiFromDetection(d.front(), rgb.cols, rgb.rows));
+  FaceMeshResult r = LandmarksFloat(image, RoiFromDetection(d.front(), rgb.cols, rgb.rows));
   r.detection_score = d.front().score;
   if (r.found && o_.tracking) previous_ = RoiFromLandmarks(r.xyz, rgb.cols, rgb.rows);
   return r;

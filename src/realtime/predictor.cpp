@@ -34,7 +34,6 @@ bool PredictorOptions::IsValid(std::string* error) const {
 // consumed so far and, per chunk of rows run together, the prepared input, the outputs and
 // the state after it.
 struct StreamingPredictor::Sequence {
-  int width = 0;
   int done = 0;             // rows run
   std::vector<float> rows;  // those rows, raw (done x width)
   struct Chunk {
@@ -43,6 +42,16 @@ struct StreamingPredictor::Sequence {
   };
   std::vector<Chunk> chunks;
   std::vector<float> laid;  // scratch: the window's rows as laid now
+  // The prepared rows and the forward outputs of all chunks, [1, done, ...].
+  void Stacked(torch::Tensor* x, torch::Tensor* fwd) const {
+    std::vector<torch::Tensor> xs, outs;
+    for (const auto& ch : chunks) {
+      xs.push_back(ch.x);
+      outs.push_back(ch.out);
+    }
+    *x = xs.size() == 1 ? xs[0] : torch::cat(xs, 1);
+    *fwd = outs.size() == 1 ? outs[0] : torch::cat(outs, 1);
+  }
 };
 
 struct StreamingPredictor::Pending {
@@ -86,13 +95,7 @@ void StreamingPredictor::Warm() {
         q->laid[static_cast<size_t>(k + 1) * width - 1] = 0.01f * static_cast<float>(k + 1);
         Advance(q, branch, q->laid, k + 1, width);
       }
-      std::vector<torch::Tensor> xs, outs;
-      for (const auto& ch : q->chunks) {
-        xs.push_back(ch.x);
-        outs.push_back(ch.out);
-      }
-      *x = torch::cat(xs, 1);
-      *fwd = torch::cat(outs, 1);
+      q->Stacked(x, fwd);
     };
     if (c.face) run(&p.face, "face", n_cam, c.face_in, &s.face_x, &s.face_fwd);
     if (c.imu) run(&p.imu, "imu", n_imu, c.imu_in, &s.imu_x, &s.imu_fwd);
@@ -150,14 +153,18 @@ void StreamingPredictor::CountLate(TimeNs t, bool camera) {
 }
 
 namespace {
-double MsSince(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+std::array<long long, 5> LatentKey(TimeNs stamp, const features::CropBox& crop) {
+  return {stamp, crop.x, crop.y, crop.width, crop.height};
 }
 }  // namespace
 
+void StreamingPredictor::RecordWork(std::vector<double>* log, bool was_open) {
+  if (!o_.record_work || !(was_open || !pending_.empty())) return;
+  log->push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - arrived_).count());
+}
+
 void StreamingPredictor::Advance(Sequence* s, const std::string& branch, const std::vector<float>& rows, int upto,
                                  int width) {
-  s->width = width;
   // Rows already run that no longer match (an out-of-order arrival filled a gap, or came
   // before them): back to the last chunk before the first change.
   const size_t w = static_cast<size_t>(width);
@@ -200,10 +207,11 @@ void StreamingPredictor::AdvanceImu(Pending& p) {
   Advance(&p.imu, "imu", p.imu.laid, settled, features::kImuFeature);
 }
 
-const std::vector<float>& StreamingPredictor::Latent(const DepthFrame& f, const features::CropBox& crop) {
-  const std::array<long long, 5> key = {f.stamp, crop.x, crop.y, crop.width, crop.height};
+const std::vector<float>& StreamingPredictor::Latent(const DepthFrame& f, const features::CropBox& crop, int* computed) {
+  const auto key = LatentKey(f.stamp, crop);
   auto it = latents_.find(key);
   if (it != latents_.end()) return it->second;
+  if (computed) ++*computed;
   const features::FeatureOptions& fo = o_.features;
   scratch_.resize(static_cast<size_t>(fo.DepthFeatureSize()));
   features::DepthFeature(f, crop, f.stamp, fo, scratch_.data());
@@ -222,8 +230,7 @@ int StreamingPredictor::DepthRows(Pending& p, std::vector<float>* rows, int* at_
   for (size_t k = 0; k < slots.size(); ++k) {
     float* row = rows->data() + k * width;
     if (const DepthFrame* f = slots[k].frame) {
-      if (at_decision) *at_decision += latents_.count({f->stamp, crop.x, crop.y, crop.width, crop.height}) == 0;
-      const std::vector<float>& z = Latent(*f, crop);
+      const std::vector<float>& z = Latent(*f, crop, at_decision);
       std::copy(z.begin(), z.end(), row);
       settled = static_cast<int>(k) + 1;
     } else {
@@ -250,7 +257,7 @@ void StreamingPredictor::AddFace(const FaceMesh& m) {
     p->assembler.AddFace(m);
     if (want_face_ && m.stamp >= p->onset) AdvanceFace(*p);
   }
-  if (o_.record_work && (open || !pending_.empty())) work_.face.push_back(MsSince(arrived_));
+  RecordWork(&work_.face, open);
 }
 
 void StreamingPredictor::AddDepth(const DepthFrame& f) {
@@ -266,7 +273,7 @@ void StreamingPredictor::AddDepth(const DepthFrame& f) {
     p->assembler.AddDepth(f);
     if (want_depth_ && p->assembler.HasDepth(f.stamp)) AdvanceDepth(*p);
   }
-  if (o_.record_work && (open || !pending_.empty())) work_.depth.push_back(MsSince(arrived_));
+  RecordWork(&work_.depth, open);
 }
 
 void StreamingPredictor::OnImuSample(const ImuSample& s) {
@@ -296,7 +303,7 @@ void StreamingPredictor::AddImu(const ImuReading& r) {
   CountLate(r.stamp, false);
   joiner_.AddImu(r);
   DrainJoiner();
-  if (o_.record_work && (open || !pending_.empty())) work_.imu.push_back(MsSince(arrived_));
+  RecordWork(&work_.imu, open);
 }
 
 void StreamingPredictor::AddMag(const MagReading& m) {
@@ -371,13 +378,7 @@ Decision StreamingPredictor::Decide(Pending& p) {
   auto finish = [&](Sequence* q, const std::string& branch, const std::vector<float>& rows, int n, int width,
                     torch::Tensor* x, torch::Tensor* fwd) {
     Advance(q, branch, rows, n, width);
-    std::vector<torch::Tensor> xs, outs;
-    for (const auto& ch : q->chunks) {
-      xs.push_back(ch.x);
-      outs.push_back(ch.out);
-    }
-    *x = xs.size() == 1 ? xs[0] : torch::cat(xs, 1);
-    *fwd = outs.size() == 1 ? outs[0] : torch::cat(outs, 1);
+    q->Stacked(x, fwd);
   };
   if (c.face) finish(&p.face, "face", f.face, f.face_frames, c.face_in, &s.face_x, &s.face_fwd);
   if (c.imu) finish(&p.imu, "imu", f.imu, f.imu_samples, c.imu_in, &s.imu_x, &s.imu_fwd);

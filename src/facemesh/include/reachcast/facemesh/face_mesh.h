@@ -64,6 +64,9 @@ class FaceMesher {
   void Reset() { previous_.reset(); }
 
  private:
+  // The same on the frame as float32 RGB in [0, 1].
+  std::vector<FaceDetection> DetectFloat(const cv::Mat& image) const;
+  FaceMeshResult LandmarksFloat(const cv::Mat& image, const FaceRoi& roi) const;
   FaceMeshOptions o_;
   std::unique_ptr<TfliteModel> detector_, landmarks_;
   std::vector<std::array<float, 2>> anchors_;

@@ -125,9 +125,12 @@ class StreamingPredictor {
   void AdvanceImu(Pending& p);
   void AdvanceDepth(Pending& p);
   // The depth LSTM's rows [latent, elapsed] per slot; returns the settled count; counts in
-  // *at_decision the latents not computed before.
+  // *at_decision the latents not computed before (nullptr: not counted).
   int DepthRows(Pending& p, std::vector<float>* rows, int* at_decision);
-  const std::vector<float>& Latent(const DepthFrame& f, const features::CropBox& crop);
+  // A depth frame's latent for a crop, from the cache or computed now (counted in *computed).
+  const std::vector<float>& Latent(const DepthFrame& f, const features::CropBox& crop, int* computed = nullptr);
+  // The arrival work of the Add call under way, when record_work and a window was or is open.
+  void RecordWork(std::vector<double>* log, bool was_open);
   void Warm();
   void Observe(TimeNs stamp);
   void CountLate(TimeNs stamp, bool camera);
