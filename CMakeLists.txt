@@ -35,6 +35,11 @@ find_package(Boost 1.74 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ROSMSGS REQUIRED IMPORTED_TARGET sensor_msgs std_msgs)
 pkg_check_modules(ROSNODEMSGS REQUIRED IMPORTED_TARGET visualization_msgs diagnostic_msgs)
+# ROS 2 recordings: MCAP chunk compression, CRC-32, rosbag2's metadata.yaml
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+find_package(ZLIB REQUIRED)
+find_package(yaml-cpp REQUIRED)
 
 # Where the setup step puts MediaPipe's npm package (canonical face geometry).
 set(REACHCAST_MEDIAPIPE_DIR "${PROJECT_SOURCE_DIR}/third_party/mediapipe/node_modules/@mediapipe/face_mesh"

@@ -37,3 +37,12 @@ extract() {  # NAME SHA256
 extract face_detection_short_range.tflite 3bc182eb9f33925d9e58b5c8d59308a760f4adea8f282370e428c51212c26633
 extract face_landmark.tflite c603fa6149219a3e9487dc9abd7a0c24474c77263273d24868378cdf40aa26d1
 echo "[fetch-assets] @mediapipe/face_mesh present, assets and face models verified"
+# The tests' independent MCAP/CDR oracle: Foxglove's readers and writers (tests/mcap_oracle),
+# exactly as pinned by its package-lock.json.
+oracle=tests/mcap_oracle
+if ! [ -f "$oracle/node_modules/@mcap/core/package.json" ] || ! [ -f "$oracle/node_modules/@foxglove/rosmsg2-serialization/package.json" ] ||
+   ! [ -f "$oracle/node_modules/@foxglove/wasm-zstd/package.json" ]; then
+  echo "[fetch-assets] npm ci in $oracle"
+  npm ci --prefix "$oracle" --no-audit --no-fund --loglevel=error
+fi
+echo "[fetch-assets] MCAP oracle (@mcap/core, @foxglove/rosmsg2-serialization) present"

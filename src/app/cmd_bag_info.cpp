@@ -1,10 +1,14 @@
+#include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <map>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "commands.h"
 #include "reachcast/core/error.h"
+#include "reachcast/io/annotations.h"
 #include "reachcast/io/bag.h"
 
 namespace reachcast::app {
@@ -59,7 +63,7 @@ void AddBagInfoCommand(CLI::App& app) {
   auto png = std::make_shared<std::string>();
   auto at = std::make_shared<double>(0.0);
   CLI::App* cmd = app.add_subcommand("bag-info", "topics, message counts and rates of a recording");
-  cmd->add_option("bag", *path, "a ROS bag")->required();
+  cmd->add_option("bag", *path, "a ROS 1 bag, or a rosbag2 folder or .mcap file")->required();
   cmd->add_option("--depth-png", *png, "also write the depth frame nearest to --at as a colour PNG");
   cmd->add_option("--at", *at, "seconds after the bag's first message, for --depth-png")->capture_default_str();
   cmd->callback([path, png, at] {
@@ -69,6 +73,100 @@ void AddBagInfoCommand(CLI::App& app) {
                 FormatSecondsExact(s.begin).c_str(), FormatSecondsExact(s.end).c_str());
     std::printf("%s  (rates from the median interval between messages)\n", s.TopicTable().c_str());
     if (!png->empty()) ExportDepthPng(*path, *at, *png);
+  });
+}
+
+}  // namespace reachcast::app
+
+namespace reachcast::app {
+namespace {
+
+std::string StemOf(const std::string& recording) {
+  const std::filesystem::path p(recording);
+  return p.extension() == ".bag" || p.extension() == ".mcap" ? p.stem().string() : p.filename().string();
+}
+
+// A study folder (annotations.csv beside its recordings): every recording converted, the
+// annotations rewritten with the new names, study.json copied.
+void ConvertStudy(const std::string& in, const std::string& out, const ConvertOptions& o) {
+  namespace fs = std::filesystem;
+  std::vector<Annotation> rows = ReadAnnotations((fs::path(in) / "annotations.csv").string());
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) throw InputError(out, "", ec.message(), "cannot create the output folder");
+  std::map<std::string, std::string> renamed;
+  for (Annotation& a : rows) {
+    auto it = renamed.find(a.bag);
+    if (it == renamed.end()) {
+      const std::string name = RecordingFileName(StemOf(a.bag), o.to);
+      const auto t0 = std::chrono::steady_clock::now();
+      const ConvertSummary s = ConvertRecording((fs::path(in) / a.bag).string(), (fs::path(out) / name).string(), o);
+      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::printf("%s -> %s: %llu messages, %.1f MB -> %.1f MB in %.1f s\n", a.bag.c_str(), name.c_str(),
+                  static_cast<unsigned long long>(s.messages), s.in_bytes / 1e6, s.out_bytes / 1e6, secs);
+      for (const std::string& k : s.skipped) std::printf("  skipped %s\n", k.c_str());
+      it = renamed.emplace(a.bag, name).first;
+    }
+    a.bag = it->second;
+  }
+  WriteAnnotations((fs::path(out) / "annotations.csv").string(), rows);
+  if (fs::exists(fs::path(in) / "study.json")) {
+    fs::copy_file(fs::path(in) / "study.json", fs::path(out) / "study.json", fs::copy_options::overwrite_existing, ec);
+    if (ec) throw InputError((fs::path(out) / "study.json").string(), "", ec.message(), "cannot copy study.json");
+  }
+  std::printf("wrote %zu recordings and annotations.csv (%zu motions) into %s\n", renamed.size(), rows.size(), out.c_str());
+}
+
+}  // namespace
+
+void AddConvertCommand(CLI::App& app) {
+  struct Flags {
+    std::string in, out, to, compression = "lz4";
+    bool skip_unknown = false;
+  };
+  auto f = std::make_shared<Flags>();
+  CLI::App* cmd = app.add_subcommand(
+      "convert", "convert recordings between ROS 1 bags and ROS 2 rosbag2 MCAP, keeping stamps and payload bytes");
+  cmd->add_option("in", f->in, "a ROS 1 bag, a rosbag2 folder or .mcap file, or a study folder (annotations.csv)")
+      ->required();
+  cmd->add_option("out", f->out, "where to write: a .bag, a rosbag2 folder (or NAME.mcap), or a study folder")
+      ->required();
+  cmd->add_option("--to", f->to, "ros1 or mcap (default: the other format than the input's)");
+  cmd->add_option("--compression", f->compression, "chunk compression: lz4 or none (zstd too for mcap)")
+      ->capture_default_str();
+  cmd->add_flag("--skip-unknown", f->skip_unknown, "leave out topics whose types are not the study's (listed)");
+  cmd->callback([f] {
+    namespace fs = std::filesystem;
+    ConvertOptions o;
+    auto comp = BagCompressionFromString(f->compression);
+    if (!comp) throw InputError("command line", "--compression", f->compression, "expected lz4, zstd or none");
+    o.compression = *comp;
+    o.skip_unknown = f->skip_unknown;
+    const bool study = fs::is_directory(f->in) && fs::exists(fs::path(f->in) / "annotations.csv");
+    if (!f->to.empty()) {
+      auto to = RecordingFormatFromString(f->to);
+      if (!to) throw InputError("command line", "--to", f->to, "expected ros1 or mcap");
+      o.to = *to;
+    } else if (study) {
+      const std::vector<Annotation> rows = ReadAnnotations((fs::path(f->in) / "annotations.csv").string());
+      if (rows.empty()) throw InputError(f->in + "/annotations.csv", "", "", "no motions listed");
+      o.to = DetectRecordingFormat((fs::path(f->in) / rows.front().bag).string()) == RecordingFormat::kRos1
+                 ? RecordingFormat::kMcap
+                 : RecordingFormat::kRos1;
+    } else {
+      o.to = DetectRecordingFormat(f->in) == RecordingFormat::kRos1 ? RecordingFormat::kMcap : RecordingFormat::kRos1;
+    }
+    if (study) {
+      ConvertStudy(f->in, f->out, o);
+      return;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const ConvertSummary s = ConvertRecording(f->in, f->out, o);
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("%s (%s) -> %s (%s): %llu messages, %.1f MB -> %.1f MB in %.1f s\n", f->in.c_str(),
+                RecordingFormatToString(s.from).c_str(), f->out.c_str(), RecordingFormatToString(o.to).c_str(),
+                static_cast<unsigned long long>(s.messages), s.in_bytes / 1e6, s.out_bytes / 1e6, secs);
+    for (const std::string& k : s.skipped) std::printf("  skipped %s\n", k.c_str());
   });
 }
 

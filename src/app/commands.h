@@ -9,6 +9,7 @@ namespace reachcast::app {
 void AddSimulateCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
 void AddBagInfoCommand(CLI::App& app);
+void AddConvertCommand(CLI::App& app);
 void AddExtractCommand(CLI::App& app);
 void AddOnsetsCommand(CLI::App& app);
 void AddAnalyzeCommand(CLI::App& app);

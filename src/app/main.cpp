@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   reachcast::app::AddDemoCommand(app);
   reachcast::app::AddSimulateCommand(app);
   reachcast::app::AddBagInfoCommand(app);
+  reachcast::app::AddConvertCommand(app);
   reachcast::app::AddExtractCommand(app);
   reachcast::app::AddOnsetsCommand(app);
   reachcast::app::AddAnalyzeCommand(app);

@@ -18,7 +18,11 @@ void AddSimFlags(CLI::App* cmd, SimFlags* f) {
   cmd->add_option("--depth-recording", f->depth_recording,
                   "trials (depth only from before the cue to after the motion) or continuous")
       ->capture_default_str();
-  cmd->add_option("--compression", f->compression, "bag chunk compression: lz4 or none")->capture_default_str();
+  cmd->add_option("--compression", f->compression, "chunk compression: lz4 or none (zstd too with --format mcap)")
+      ->capture_default_str();
+  cmd->add_option("--format", f->format,
+                  "ros1 (one .bag per set) or mcap (one rosbag2 folder per set, as ROS 2 records)")
+      ->capture_default_str();
   cmd->add_option("--threads", c.threads, "bags simulated in parallel")->capture_default_str();
   cmd->add_option("--mediapipe-dir", c.mediapipe_dir,
                   "folder of the @mediapipe/face_mesh npm package (default: the one the setup step installed)");
@@ -35,8 +39,11 @@ void ResolveSimFlags(SimFlags* f) {
   if (!rec) throw InputError("command line", "--depth-recording", f->depth_recording, "expected trials or continuous");
   f->config.depth_recording = *rec;
   auto comp = BagCompressionFromString(f->compression);
-  if (!comp) throw InputError("command line", "--compression", f->compression, "expected lz4 or none");
+  if (!comp) throw InputError("command line", "--compression", f->compression, "expected lz4, zstd or none");
   f->config.compression = *comp;
+  auto format = RecordingFormatFromString(f->format);
+  if (!format) throw InputError("command line", "--format", f->format, "expected ros1 or mcap");
+  f->config.format = *format;
   if (!f->topic_map.empty()) f->config.topics = TopicMap::FromJsonFile(f->topic_map);
   std::string err;
   if (!f->config.IsValid(&err)) throw InputError("command line", "", "", err);

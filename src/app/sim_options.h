@@ -13,6 +13,7 @@ struct SimFlags {
   std::string depth_mode = "nfov_unbinned";
   std::string depth_recording = "trials";
   std::string compression = "lz4";
+  std::string format = "ros1";
   std::string topic_map;
 };
 

@@ -265,6 +265,50 @@ TEST(Extract, MissingStreamIsAnErrorOrMarkedMissing) {
   }
 }
 
+// The same simulated study written as ROS 1 bags and as rosbag2 MCAP folders gives the same
+// dataset: every feature file byte for byte, the manifest up to the recordings' names.
+TEST(Extract, Ros1AndMcapRecordingsGiveTheSameDatasetByteForByte) {
+  ScratchDir dir("formats");
+  sim::SimConfig c;
+  c.participants = 1;
+  c.sets = 1;
+  c.seed = 5;
+  c.protocol.repeats_per_region = 1;
+  c.depth_mode = sim::DepthMode::kNfovBinned;
+  c.format = RecordingFormat::kMcap;
+  c.compression = BagCompression::kZstd;
+  sim::RunStudy(c, dir / "mcap");
+  ASSERT_TRUE(std::filesystem::is_directory(dir / "mcap/p01_s1"));
+  ASSERT_TRUE(std::filesystem::exists(dir / "mcap/p01_s1/metadata.yaml"));
+  ExtractDataset(Options(), dir / "ds_ros1");
+  ExtractOptions o;
+  o.recordings = dir / "mcap";
+  ExtractDataset(o, dir / "ds_mcap");
+  size_t files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir / "ds_ros1")) {
+    const std::string name = e.path().filename().string();
+    const std::string a = testing_util::ReadFileBytes(e.path().string());
+    const std::string b = testing_util::ReadFileBytes(dir / ("ds_mcap/" + name));
+    if (name == "dataset.json") {
+      nlohmann::json ja = nlohmann::json::parse(a), jb = nlohmann::json::parse(b);
+      // Only the recordings' names and folder may differ.
+      std::string ta = ja.dump(), tb = jb.dump();
+      auto replace_all = [](std::string& s, const std::string& from, const std::string& to) {
+        for (size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
+      };
+      replace_all(ta, "p01_s1.bag", "p01_s1");
+      replace_all(ta, Recordings(), "REC");
+      replace_all(tb, dir / "mcap", "REC");
+      EXPECT_EQ(ta, tb);
+    } else {
+      EXPECT_TRUE(a == b) << name << " differs";
+      EXPECT_FALSE(a.empty()) << name;
+    }
+    ++files;
+  }
+  EXPECT_GE(files, 4u);
+}
+
 TEST(Dataset, NormalisationComesFromTheTrainingSplitOnly) {
   ScratchDir dir("norm");
   ExtractOptions o = Options();

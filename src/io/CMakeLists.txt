@@ -1,9 +1,14 @@
 reachcast_add_library(reachcast_io
   SOURCES topic_map.cpp bag.cpp msg_conversion.cpp annotations.cpp csv.cpp files.cpp
+          mcap.cpp cdr.cpp rosbag2.cpp
   DEPS reachcast_core nlohmann_json::nlohmann_json
-  PRIVATE_DEPS ${rosbag_LIBRARIES} PkgConfig::ROSMSGS)
+  PRIVATE_DEPS ${rosbag_LIBRARIES} PkgConfig::ROSMSGS PkgConfig::LZ4 PkgConfig::ZSTD ZLIB::ZLIB yaml-cpp)
 target_include_directories(reachcast_io SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS})
 
 reachcast_add_test(io_test SOURCES io_test.cpp
   DEPS reachcast_io reachcast_core nlohmann_json::nlohmann_json ${rosbag_LIBRARIES} PkgConfig::ROSMSGS)
 target_include_directories(io_test SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS})
+
+reachcast_add_test(mcap_test SOURCES mcap_test.cpp
+  DEPS reachcast_io reachcast_core nlohmann_json::nlohmann_json ${rosbag_LIBRARIES} PkgConfig::ROSMSGS yaml-cpp)
+target_include_directories(mcap_test SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS})

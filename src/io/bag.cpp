@@ -11,59 +11,146 @@
 #include <map>
 #include <mutex>
 #include <set>
+#include <cctype>
+#include <cerrno>
+#include <cstring>
 
-#include "msg_conversion.h"
+#include "reachcast/io/mcap.h"
+
+#include "recording_internal.h"
 #include "reachcast/core/error.h"
 
 namespace fs = std::filesystem;
 
 namespace reachcast {
 
-namespace {
-// rosbag::Bag::open and close load and unload the encryptor plugin through class_loader,
-// which is not thread-safe: bags opened from several threads at once fail with "no factory
-// exists for rosbag::NoEncryptor". Serialise those two calls (reading and writing messages
-// stay parallel).
+namespace recording {
+
 std::mutex& BagOpenMutex() {
   static std::mutex m;
   return m;
 }
 
-// A rosbag::Bag whose construction (it builds a pluginlib class loader), open, close and
-// destruction hold BagOpenMutex.
-class SafeBag {
- public:
-  SafeBag() {
-    std::lock_guard<std::mutex> lock(BagOpenMutex());
-    bag_ = std::make_unique<rosbag::Bag>();
-  }
-  ~SafeBag() {
-    std::lock_guard<std::mutex> lock(BagOpenMutex());
-    bag_.reset();
-  }
-  SafeBag(const SafeBag&) = delete;
-  SafeBag& operator=(const SafeBag&) = delete;
-  void Open(const std::string& path, uint32_t mode) {
-    std::lock_guard<std::mutex> lock(BagOpenMutex());
-    bag_->open(path, mode);
-  }
-  void Close() {
-    std::lock_guard<std::mutex> lock(BagOpenMutex());
-    bag_->close();
-  }
-  rosbag::Bag& get() { return *bag_; }
+SafeBag::SafeBag() {
+  std::lock_guard<std::mutex> lock(BagOpenMutex());
+  bag_ = std::make_unique<rosbag::Bag>();
+}
+SafeBag::~SafeBag() {
+  std::lock_guard<std::mutex> lock(BagOpenMutex());
+  bag_.reset();
+}
+void SafeBag::Open(const std::string& path, uint32_t mode) {
+  std::lock_guard<std::mutex> lock(BagOpenMutex());
+  bag_->open(path, mode);
+}
+void SafeBag::Close() {
+  std::lock_guard<std::mutex> lock(BagOpenMutex());
+  bag_->close();
+}
 
- private:
-  std::unique_ptr<rosbag::Bag> bag_;
-};
-}  // namespace
+std::vector<Wanted> WantedTopics(const BagReadOptions& o) {
+  std::vector<Wanted> w;
+  if (o.depth) {
+    w.push_back({Stream::kDepth, "depth", o.topics.depth, "sensor_msgs/Image"});
+    w.push_back({Stream::kDepthInfo, "depth_info", o.topics.depth_info, "sensor_msgs/CameraInfo"});
+  }
+  if (o.face) w.push_back({Stream::kFace, "face", o.topics.face, "sensor_msgs/PointCloud2"});
+  if (o.imu) {
+    w.push_back({Stream::kImu, "imu", o.topics.imu, "sensor_msgs/Imu"});
+    w.push_back({Stream::kMag, "mag", o.topics.mag, "sensor_msgs/MagneticField"});
+    w.push_back({Stream::kPressure, "pressure", o.topics.pressure, "sensor_msgs/FluidPressure"});
+  }
+  if (o.cues) w.push_back({Stream::kCue, "cue", o.topics.cue, "std_msgs/String"});
+  return w;
+}
 
-std::string BagCompressionToString(BagCompression c) { return c == BagCompression::kLZ4 ? "lz4" : "none"; }
+std::map<std::string, Stream> ResolveTopics(const std::string& path, const BagReadOptions& options,
+                                            const std::map<std::string, std::string>& present, bool ros2) {
+  std::map<std::string, Stream> by_topic;
+  for (const Wanted& w : WantedTopics(options)) {
+    auto it = present.find(w.topic);
+    if (it == present.end() && options.tolerate_missing) {
+      if (options.missing) options.missing->push_back(w.key);
+      continue;
+    }
+    if (it == present.end()) {
+      std::string list;
+      for (const auto& [t, ty] : present) list += (list.empty() ? "" : ", ") + t;
+      throw InputError(path, "topics." + w.key, w.topic,
+                       std::string("no such topic in the ") + (ros2 ? "recording" : "bag") +
+                           " (topics present: " + (list.empty() ? "none" : list) +
+                           "); map the recording's names with a topic map file");
+    }
+    const std::string expected = ros2 ? cdr::Ros2Name(w.ros1_type) : w.ros1_type;
+    if (it->second != expected) {
+      throw InputError(path, "topics." + w.key, w.topic, "has type " + it->second + ", expected " + expected);
+    }
+    by_topic[w.topic] = w.stream;
+  }
+  return by_topic;
+}
+
+std::vector<std::pair<TimeNs, TimeNs>> ReadRanges(const BagReadOptions& o) {
+  if (!o.ranges.empty()) return o.ranges;
+  return {{o.begin, o.end}};
+}
+
+}  // namespace recording
+
+using recording::SafeBag;
+using recording::Stream;
+
+std::string BagCompressionToString(BagCompression c) {
+  return c == BagCompression::kLZ4 ? "lz4" : c == BagCompression::kZstd ? "zstd" : "none";
+}
 
 std::optional<BagCompression> BagCompressionFromString(const std::string& s) {
   if (s == "lz4") return BagCompression::kLZ4;
+  if (s == "zstd") return BagCompression::kZstd;
   if (s == "none") return BagCompression::kNone;
   return std::nullopt;
+}
+
+std::string RecordingFormatToString(RecordingFormat f) { return f == RecordingFormat::kMcap ? "mcap" : "ros1"; }
+
+std::optional<RecordingFormat> RecordingFormatFromString(const std::string& s) {
+  if (s == "ros1") return RecordingFormat::kRos1;
+  if (s == "mcap") return RecordingFormat::kMcap;
+  return std::nullopt;
+}
+
+std::string RecordingFileName(const std::string& stem, RecordingFormat f) {
+  return f == RecordingFormat::kMcap ? stem : stem + ".bag";
+}
+
+RecordingFormat DetectRecordingFormat(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw InputError(path, "", "", "no such file or folder");
+  if (fs::is_directory(path, ec)) {
+    Rosbag2Files(path);  // InputError when the folder holds no MCAP recording
+    return RecordingFormat::kMcap;
+  }
+  if (HasMcapMagic(path)) return RecordingFormat::kMcap;
+  FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw InputError(path, "", std::strerror(errno), "cannot open the recording");
+  char head[13] = {0};
+  const size_t n = std::fread(head, 1, sizeof(head), f);
+  std::fclose(f);
+  if (n == sizeof(head) && std::memcmp(head, "#ROSBAG V2.0\n", 13) == 0) return RecordingFormat::kRos1;
+  std::string shown;
+  for (size_t i = 0; i < n && i < 8; ++i) shown += std::isprint(static_cast<unsigned char>(head[i])) ? head[i] : '.';
+  throw InputError(path, "format", shown,
+                   "neither a ROS 1 bag (#ROSBAG V2.0) nor an MCAP file (rosbag2) nor a rosbag2 folder");
+}
+
+uint64_t RecordingBytes(const std::string& path) {
+  std::error_code ec;
+  if (!fs::is_directory(path, ec)) return fs::file_size(path, ec);
+  uint64_t total = 0;
+  for (const auto& e : fs::recursive_directory_iterator(path, ec)) {
+    if (e.is_regular_file(ec)) total += e.file_size(ec);
+  }
+  return total;
 }
 
 // ---------------------------------------------------------------- writing
@@ -71,15 +158,25 @@ std::optional<BagCompression> BagCompressionFromString(const std::string& s) {
 struct BagWriter::Impl {
   std::string path, partial;
   BagWriterOptions options;
-  SafeBag bag;
+  std::unique_ptr<SafeBag> bag;              // ROS 1
+  std::unique_ptr<Rosbag2Writer> rosbag2;    // MCAP
   bool open = false;
 
   template <typename M>
   void Put(const std::string& topic, TimeNs stamp, const M& msg) {
     RC_CHECK(open, "BagWriter used after Close()");
+    if (rosbag2) {
+      rosbag2->Write(topic, stamp, msg);
+      return;
+    }
     ros::Time t;
     t.fromNSec(static_cast<uint64_t>(stamp));
-    bag.get().write(topic, t, msg);
+    try {
+      bag->get().write(topic, t, msg);
+    } catch (const rosbag::BagException& e) {
+      throw InputError(path, topic, FormatSecondsExact(stamp),
+                       std::string("cannot write the bag (disk full or not writable?): ") + e.what());
+    }
   }
 };
 
@@ -89,14 +186,23 @@ BagWriter::BagWriter(const std::string& path, const BagWriterOptions& options) :
   impl_->path = path;
   impl_->partial = path + ".partial";
   impl_->options = options;
+  if (options.format == RecordingFormat::kMcap) {
+    impl_->rosbag2 = std::make_unique<Rosbag2Writer>(path, options.compression, options.chunk_threshold_bytes);
+    impl_->open = true;
+    return;
+  }
+  if (options.compression == BagCompression::kZstd) {
+    throw InputError(path, "compression", "zstd", "ROS 1 bags are compressed with lz4 or none (zstd is for MCAP)");
+  }
+  impl_->bag = std::make_unique<SafeBag>();
   try {
-    impl_->bag.Open(impl_->partial, rosbag::bagmode::Write);
+    impl_->bag->Open(impl_->partial, rosbag::bagmode::Write);
   } catch (const rosbag::BagException& e) {
     throw InputError(path, "", "", std::string("cannot create bag: ") + e.what());
   }
-  impl_->bag.get().setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
-                                                                         : rosbag::compression::Uncompressed);
-  impl_->bag.get().setChunkThreshold(options.chunk_threshold_bytes);
+  impl_->bag->get().setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
+                                                                          : rosbag::compression::Uncompressed);
+  impl_->bag->get().setChunkThreshold(options.chunk_threshold_bytes);
   impl_->open = true;
 }
 
@@ -154,8 +260,18 @@ void BagWriter::Write(const std::string& topic, const ColourImage& image, const 
 
 void BagWriter::Close() {
   if (!impl_->open) return;
-  impl_->bag.Close();
   impl_->open = false;
+  if (impl_->rosbag2) {
+    impl_->rosbag2->Close();
+    return;
+  }
+  try {
+    impl_->bag->Close();
+  } catch (const rosbag::BagException& e) {
+    std::error_code ec;
+    fs::remove(impl_->partial, ec);
+    throw InputError(impl_->path, "", "", std::string("cannot finish the bag (disk full?): ") + e.what());
+  }
   std::error_code ec;
   fs::rename(impl_->partial, impl_->path, ec);
   if (ec) throw InputError(impl_->path, "", "", "cannot move the finished bag into place: " + ec.message());
@@ -164,31 +280,6 @@ void BagWriter::Close() {
 // ---------------------------------------------------------------- reading
 
 namespace {
-
-enum class Stream { kDepth, kDepthInfo, kFace, kImu, kMag, kPressure, kCue };
-
-struct Wanted {
-  Stream stream;
-  std::string key;  // topic map key, for messages
-  std::string topic;
-  std::string type;
-};
-
-std::vector<Wanted> WantedTopics(const BagReadOptions& o) {
-  std::vector<Wanted> w;
-  if (o.depth) {
-    w.push_back({Stream::kDepth, "depth", o.topics.depth, "sensor_msgs/Image"});
-    w.push_back({Stream::kDepthInfo, "depth_info", o.topics.depth_info, "sensor_msgs/CameraInfo"});
-  }
-  if (o.face) w.push_back({Stream::kFace, "face", o.topics.face, "sensor_msgs/PointCloud2"});
-  if (o.imu) {
-    w.push_back({Stream::kImu, "imu", o.topics.imu, "sensor_msgs/Imu"});
-    w.push_back({Stream::kMag, "mag", o.topics.mag, "sensor_msgs/MagneticField"});
-    w.push_back({Stream::kPressure, "pressure", o.topics.pressure, "sensor_msgs/FluidPressure"});
-  }
-  if (o.cues) w.push_back({Stream::kCue, "cue", o.topics.cue, "std_msgs/String"});
-  return w;
-}
 
 void OpenForReading(SafeBag& bag, const std::string& path) {
   std::error_code ec;
@@ -217,36 +308,21 @@ void OpenForReading(SafeBag& bag, const std::string& path) {
 void VisitBag(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor) {
   std::string err;
   if (!options.topics.IsValid(&err)) throw InputError(path, "topics", "", err);
+  if (DetectRecordingFormat(path) == RecordingFormat::kMcap) {
+    VisitRosbag2(path, options, visitor);
+    return;
+  }
   SafeBag safe;
   OpenForReading(safe, path);
   rosbag::Bag& bag = safe.get();
-  const std::vector<Wanted> wanted = WantedTopics(options);
   try {
     // Check every requested topic exists with the right type before delivering anything.
     rosbag::View all(bag);
     std::map<std::string, std::string> present;
     for (const rosbag::ConnectionInfo* c : all.getConnections()) present[c->topic] = c->datatype;
-    std::map<std::string, Stream> by_topic;
+    const std::map<std::string, Stream> by_topic = recording::ResolveTopics(path, options, present, false);
     std::vector<std::string> topics;
-    for (const Wanted& w : wanted) {
-      auto it = present.find(w.topic);
-      if (it == present.end() && options.tolerate_missing) {
-        if (options.missing) options.missing->push_back(w.key);
-        continue;
-      }
-      if (it == present.end()) {
-        std::string list;
-        for (const auto& [t, ty] : present) list += (list.empty() ? "" : ", ") + t;
-        throw InputError(path, "topics." + w.key, w.topic,
-                         "no such topic in the bag (topics present: " + (list.empty() ? "none" : list) +
-                             "); map the recording's names with a topic map file");
-      }
-      if (it->second != w.type) {
-        throw InputError(path, "topics." + w.key, w.topic, "has type " + it->second + ", expected " + w.type);
-      }
-      by_topic[w.topic] = w.stream;
-      topics.push_back(w.topic);
-    }
+    for (const auto& [t, stream] : by_topic) topics.push_back(t);
     if (topics.empty()) return;
     auto to_ros = [](TimeNs t, const ros::Time& fallback) {
       if (t <= 0 || t == std::numeric_limits<TimeNs>::max()) return fallback;
@@ -255,33 +331,13 @@ void VisitBag(const std::string& path, const BagReadOptions& options, RecordingV
       return r;
     };
     rosbag::View view;
-    if (options.ranges.empty()) {
-      view.addQuery(bag, rosbag::TopicQuery(topics), to_ros(options.begin, ros::TIME_MIN),
-                    to_ros(options.end, ros::TIME_MAX));
-    } else {
-      for (const auto& [b, e] : options.ranges) {
-        view.addQuery(bag, rosbag::TopicQuery(topics), to_ros(b, ros::TIME_MIN), to_ros(e, ros::TIME_MAX));
-      }
+    for (const auto& [b, e] : recording::ReadRanges(options)) {
+      view.addQuery(bag, rosbag::TopicQuery(topics), to_ros(b, ros::TIME_MIN), to_ros(e, ros::TIME_MAX));
     }
     for (const rosbag::MessageInstance& m : view) {
       const MsgContext ctx{path, m.getTopic()};
-      switch (by_topic.at(m.getTopic())) {
-        case Stream::kDepth: visitor.OnDepth(FromRosImage(*m.instantiate<sensor_msgs::Image>(), ctx)); break;
-        case Stream::kDepthInfo:
-          visitor.OnDepthInfo(FromRosCameraInfo(*m.instantiate<sensor_msgs::CameraInfo>(), ctx));
-          break;
-        case Stream::kFace: visitor.OnFace(FromRosFaceCloud(*m.instantiate<sensor_msgs::PointCloud2>(), ctx)); break;
-        case Stream::kImu: visitor.OnImu(FromRosImu(*m.instantiate<sensor_msgs::Imu>(), ctx)); break;
-        case Stream::kMag: visitor.OnMag(FromRosMag(*m.instantiate<sensor_msgs::MagneticField>(), ctx)); break;
-        case Stream::kPressure:
-          visitor.OnPressure(FromRosPressure(*m.instantiate<sensor_msgs::FluidPressure>(), ctx));
-          break;
-        case Stream::kCue: {
-          auto s = m.instantiate<std_msgs::String>();
-          visitor.OnCue(CueFromJson(s->data, static_cast<TimeNs>(m.getTime().toNSec()), ctx));
-          break;
-        }
-      }
+      auto get = [&m](auto tag) { return *m.instantiate<decltype(tag)>(); };
+      recording::Deliver(by_topic.at(m.getTopic()), ctx, static_cast<TimeNs>(m.getTime().toNSec()), get, visitor);
     }
   } catch (const InputError&) {
     throw;
@@ -330,6 +386,7 @@ std::string BagSummary::TopicTable() const {
 }
 
 std::pair<TimeNs, TimeNs> BagTimeRange(const std::string& path) {
+  if (DetectRecordingFormat(path) == RecordingFormat::kMcap) return Rosbag2TimeRange(path);
   SafeBag safe;
   OpenForReading(safe, path);
   try {
@@ -342,6 +399,7 @@ std::pair<TimeNs, TimeNs> BagTimeRange(const std::string& path) {
 }
 
 BagSummary SummarizeBag(const std::string& path) {
+  if (DetectRecordingFormat(path) == RecordingFormat::kMcap) return SummarizeRosbag2(path);
   SafeBag safe;
   OpenForReading(safe, path);
   rosbag::Bag& bag = safe.get();
@@ -391,6 +449,7 @@ namespace reachcast {
 AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out, const std::string& colour_topic,
                                    const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh) {
   if (!fs::exists(in)) throw InputError(in, "", "", "no such bag");
+  if (DetectRecordingFormat(in) == RecordingFormat::kMcap) return AddFaceMeshesToRosbag2(in, out, colour_topic, topics, mesh);
   SafeBag src;
   try {
     src.Open(in, rosbag::bagmode::Read);

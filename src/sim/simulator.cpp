@@ -45,6 +45,9 @@ bool SimConfig::IsValid(std::string* error) const {
   }
   if (!(sigma_speed >= 0 && sigma_speed < 0.3)) return fail("sigma_speed", std::to_string(sigma_speed), "must be 0..0.3");
   if (start_time <= 0) return fail("start_time", std::to_string(start_time), "must be a positive ROS time");
+  if (compression == BagCompression::kZstd && format == RecordingFormat::kRos1) {
+    return fail("compression", "zstd", "ROS 1 bags take lz4 or none (zstd is for --format mcap)");
+  }
   std::string terr;
   if (!topics.IsValid(&terr)) return fail("topics", "", terr);
   return true;
@@ -60,6 +63,7 @@ std::string SimConfig::ToJson() const {
   j["depth_before_cue_s"] = depth_before_cue_s;
   j["depth_after_end_s"] = depth_after_end_s;
   j["compression"] = BagCompressionToString(compression);
+  j["format"] = RecordingFormatToString(format);
   j["start_time"] = FormatSecondsExact(start_time);
   j["sigma_speed"] = sigma_speed;
   j["schedule_only"] = schedule_only;
@@ -100,10 +104,10 @@ StudyPlan PlanStudy(const SimConfig& config) {
   return plan;
 }
 
-std::string BagFileName(int participant, int set) {
+std::string BagFileName(int participant, int set, RecordingFormat format) {
   char buf[32];
-  std::snprintf(buf, sizeof(buf), "p%02d_s%d.bag", participant, set);
-  return buf;
+  std::snprintf(buf, sizeof(buf), "p%02d_s%d", participant, set);
+  return RecordingFileName(buf, format);
 }
 
 namespace {
@@ -143,7 +147,7 @@ BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set
   const Lab& lab = plan.lab;
   const uint64_t pid = static_cast<uint64_t>(p.id), sid = static_cast<uint64_t>(sched.set);
   BagResult res;
-  res.file = BagFileName(p.id, sched.set);
+  res.file = BagFileName(p.id, sched.set, config.format);
   res.participant = p.id;
   res.set = sched.set;
   res.trials = static_cast<int>(sched.trials.size());
@@ -160,6 +164,7 @@ BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set
   BagWriterOptions wo;
   wo.topics = config.topics;
   wo.compression = config.compression;
+  wo.format = config.format;
   BagWriter writer((fs::path(out_dir) / res.file).string(), wo);
 
   auto depth_wanted = [&](TimeNs t) {
@@ -220,7 +225,7 @@ BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set
   }
   writer.Close();
   for (const Trial& tr : sched.trials) annotations->push_back(Annotate(tr, sched, first_frame, res.file));
-  res.bytes = fs::file_size(fs::path(out_dir) / res.file);
+  res.bytes = RecordingBytes((fs::path(out_dir) / res.file).string());
   res.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return res;
 }
@@ -322,7 +327,7 @@ SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const P
     for (const SetSchedule& set : plan.sets) {
       const TimeNs first = FirstCameraFrame(config, set);
       for (const Trial& tr : set.trials) {
-        summary.annotations.push_back(Annotate(tr, set, first, BagFileName(set.participant, set.set)));
+        summary.annotations.push_back(Annotate(tr, set, first, BagFileName(set.participant, set.set, config.format)));
       }
     }
     WriteAnnotations((fs::path(out_dir) / "annotations.csv").string(), summary.annotations);

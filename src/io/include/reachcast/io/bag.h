@@ -1,6 +1,8 @@
-// Reading and writing recordings as ROS1 bags (format 2.0) through Debian's rosbag library.
-// Messages map to our samples in msg_conversion.h; every problem with a bag or a message is
-// an InputError naming the file, the topic and stamp, the field and the value.
+// Reading and writing recordings: ROS 1 bags (format 2.0, through Debian's rosbag library) and
+// ROS 2 rosbag2 recordings in MCAP (mcap.h, messages in CDR). Every function here takes
+// either, chosen by what the path holds (DetectRecordingFormat). Messages map to our samples
+// in msg_conversion.h; every problem with a recording or a message is an InputError naming
+// the file, the topic and stamp, the field and the value.
 #pragma once
 
 #include <cstdint>
@@ -16,9 +18,24 @@
 
 namespace reachcast {
 
-enum class BagCompression { kNone, kLZ4 };
+// ROS 1 bags: none or LZ4; MCAP also Zstandard.
+enum class BagCompression { kNone, kLZ4, kZstd };
 std::string BagCompressionToString(BagCompression c);
 std::optional<BagCompression> BagCompressionFromString(const std::string& s);
+
+// A ROS 1 bag, or a rosbag2 recording in MCAP: a folder with metadata.yaml and NAME_0.mcap
+// (what `ros2 bag record -s mcap` writes) or a bare .mcap file.
+enum class RecordingFormat { kRos1, kMcap };
+std::string RecordingFormatToString(RecordingFormat f);  // ros1 | mcap
+std::optional<RecordingFormat> RecordingFormatFromString(const std::string& s);
+// What PATH holds, by its content (a ROS 1 bag's "#ROSBAG V2.0" line, MCAP's magic, a
+// rosbag2 folder); InputError naming the path when it is none of them.
+RecordingFormat DetectRecordingFormat(const std::string& path);
+// The file (or folder) name of a recording called stem: stem.bag, or stem for rosbag2.
+std::string RecordingFileName(const std::string& stem, RecordingFormat f);
+// The MCAP files of a rosbag2 recording (a folder: from its metadata.yaml, else its *.mcap
+// files in name order; a file: itself). InputError naming the folder when it has none.
+std::vector<std::string> Rosbag2Files(const std::string& path);
 
 // A colour image as 8-bit RGB, row-major.
 struct ColourImage {
@@ -29,13 +46,15 @@ struct ColourImage {
 
 struct BagWriterOptions {
   TopicMap topics;
+  RecordingFormat format = RecordingFormat::kRos1;
   // LZ4 by default: BZ2 (rosbag's other choice) is far too slow to read back.
   BagCompression compression = BagCompression::kLZ4;
   uint32_t chunk_threshold_bytes = 768 * 1024;
 };
 
 // Writes to PATH.partial and renames to PATH on Close(), so a crash never leaves a bag that
-// looks complete. Message stamps are used as bag times.
+// looks complete. Message stamps are used as bag times (MCAP: log and publish times). With
+// format kMcap, PATH is a rosbag2 folder (or a bare file when it ends in .mcap).
 class BagWriter {
  public:
   BagWriter(const std::string& path, const BagWriterOptions& options);
@@ -104,7 +123,8 @@ struct AddFacesSummary {
   long colour_frames = 0;  // images on the colour topic
   long faces = 0;          // meshes with a face (the others are written empty: no face)
 };
-// Copies every message of IN into OUT (LZ4; written to OUT.partial and renamed when whole),
+// Copies every message of IN into OUT (LZ4; written to OUT.partial and renamed when whole; OUT
+// has IN's format: a rosbag2 recording's messages are copied byte for byte),
 // and for each image on colour_topic writes the face mesh `mesh` returns for it on
 // topics.face, stamped with the image's stamp, at the image's bag time. InputError (naming
 // the file, topic and value): IN unreadable, no colour_topic in it, IN already has a
@@ -127,8 +147,30 @@ struct BagSummary {
   // One line per topic: name, type, count, rate from the median interval.
   std::string TopicTable() const;
 };
-BagSummary SummarizeBag(const std::string& path);
+BagSummary SummarizeBag(const std::string& path);  // types as the file names them
 // First and last message time of a bag, from its index (cheaper than SummarizeBag).
 std::pair<TimeNs, TimeNs> BagTimeRange(const std::string& path);
+
+// Converts a recording between the formats (ROS 1 bag <-> rosbag2 MCAP), message by message:
+// the same topics, record times and stamps, and the payloads' bytes (image data, clouds,
+// strings); ROS 1's header.seq has no ROS 2 counterpart (written as 0). Types other than the
+// study's (sensor_msgs Image, CompressedImage, CameraInfo, Imu, MagneticField,
+// FluidPressure, PointCloud2, std_msgs String) are an InputError naming the topic and type,
+// or skipped and listed when skip_unknown.
+struct ConvertOptions {
+  RecordingFormat to = RecordingFormat::kMcap;
+  BagCompression compression = BagCompression::kLZ4;
+  bool skip_unknown = false;
+};
+struct ConvertSummary {
+  RecordingFormat from = RecordingFormat::kRos1;
+  uint64_t messages = 0;
+  std::vector<std::string> skipped;  // "topic (type): N messages"
+  uint64_t in_bytes = 0, out_bytes = 0;
+};
+ConvertSummary ConvertRecording(const std::string& in, const std::string& out, const ConvertOptions& options);
+
+// Bytes a recording takes on disk (a folder: its files).
+uint64_t RecordingBytes(const std::string& path);
 
 }  // namespace reachcast

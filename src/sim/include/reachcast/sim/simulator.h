@@ -32,6 +32,8 @@ struct SimConfig {
   double depth_before_cue_s = 1.0;
   double depth_after_end_s = 0.5;
   BagCompression compression = BagCompression::kLZ4;
+  // ROS 1 bags (p01_s1.bag) or rosbag2 MCAP folders (p01_s1/ with metadata.yaml).
+  RecordingFormat format = RecordingFormat::kRos1;
   int threads = 2;
   TimeNs start_time = 1'700'000'000LL * kNsPerSecond;  // first session's clock
   std::string mediapipe_dir;  // empty: DefaultMediaPipeDir()
@@ -90,7 +92,8 @@ SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const P
 BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set_index, const FaceGeometry& face,
                       const std::string& out_dir, std::vector<Annotation>* annotations);
 
-std::string BagFileName(int participant, int set);
+// The recording's name: p01_s1.bag, or p01_s1 (a rosbag2 folder) for MCAP.
+std::string BagFileName(int participant, int set, RecordingFormat format = RecordingFormat::kRos1);
 
 // Clock time of a set's first camera frame (its phase against the IMU is random per set).
 TimeNs FirstCameraFrame(const SimConfig& config, const SetSchedule& set);

@@ -1,0 +1,341 @@
+#include "cdr.h"
+
+#include <cstring>
+
+#include "reachcast/core/error.h"
+
+namespace reachcast {
+namespace cdr {
+
+namespace {
+
+const std::string kSep = "\n" + std::string(80, '=') + "\n";
+
+// ROS 2 definitions (Humble and later; the fields are the same in every release since Foxy).
+const char* kTimeMsg = "int32 sec\nuint32 nanosec\n";
+const char* kHeaderMsg = "builtin_interfaces/Time stamp\nstring frame_id\n";
+const char* kVector3Msg = "float64 x\nfloat64 y\nfloat64 z\n";
+const char* kQuaternionMsg = "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n";
+
+std::string Dep(const char* name, const char* text) { return kSep + "MSG: " + name + "\n" + text; }
+std::string HeaderDeps() { return Dep("std_msgs/Header", kHeaderMsg) + Dep("builtin_interfaces/Time", kTimeMsg); }
+
+// Writes CDR fields; the same Fields() functions drive the reader and the writer.
+class Writer {
+ public:
+  Writer() : b_{0x00, 0x01, 0x00, 0x00} {}
+  std::vector<uint8_t> Take() { return std::move(b_); }
+  template <typename T>
+  void Prim(const T& v, const char*) {
+    while ((b_.size() - 4) % sizeof(T) != 0) b_.push_back(0);
+    uint8_t raw[sizeof(T)];
+    std::memcpy(raw, &v, sizeof(T));
+    b_.insert(b_.end(), raw, raw + sizeof(T));
+  }
+  void Str(const std::string& s, const char* f) {
+    Prim<uint32_t>(static_cast<uint32_t>(s.size() + 1), f);
+    b_.insert(b_.end(), s.begin(), s.end());
+    b_.push_back(0);
+  }
+  template <typename V>
+  void Seq(const V& v, const char* f) {  // sequence of primitives
+    Prim<uint32_t>(static_cast<uint32_t>(v.size()), f);
+    for (const auto& x : v) Prim(x, f);
+  }
+  void Blob(const std::vector<uint8_t>& v, const char* f) {
+    Prim<uint32_t>(static_cast<uint32_t>(v.size()), f);
+    b_.insert(b_.end(), v.begin(), v.end());
+  }
+  template <typename A>
+  void Arr(const A& a, const char* f) {
+    for (const auto& x : a) Prim(x, f);
+  }
+  template <typename V, typename F>
+  void Structs(const V& v, const char* f, F&& each) {
+    Prim<uint32_t>(static_cast<uint32_t>(v.size()), f);
+    for (const auto& x : v) each(*this, const_cast<typename V::value_type&>(x));
+  }
+
+ private:
+  std::vector<uint8_t> b_;
+};
+
+class Reader {
+ public:
+  Reader(const uint8_t* p, size_t n, const std::string& file, const std::string& where)
+      : p_(p), n_(n), file_(file), where_(where) {
+    if (n < 4) Fail("encapsulation", std::to_string(n) + " bytes", "too short for a CDR payload");
+    if (p[0] != 0 || (p[1] != 0 && p[1] != 1)) {
+      char b[16];
+      std::snprintf(b, sizeof(b), "0x%02x%02x", p[0], p[1]);
+      Fail("encapsulation", b, "not plain CDR (0x0000 big-endian or 0x0001 little-endian)");
+    }
+    swap_ = p[1] == 0;
+    pos_ = 4;
+  }
+  [[noreturn]] void Fail(const std::string& field, const std::string& value, const std::string& problem) const {
+    throw InputError(file_, where_ + " " + field, value, problem);
+  }
+  void Need(uint64_t k, const char* f) const {
+    if (k > n_ - pos_) {
+      Fail(f, std::to_string(k) + " bytes at byte " + std::to_string(pos_),
+           "past the end of the CDR payload (" + std::to_string(n_) + " bytes): truncated or not this message type");
+    }
+  }
+  template <typename T>
+  void Prim(T& v, const char* f) {
+    while ((pos_ - 4) % sizeof(T) != 0 && pos_ < n_) ++pos_;
+    Need(sizeof(T), f);
+    uint8_t raw[sizeof(T)];
+    std::memcpy(raw, p_ + pos_, sizeof(T));
+    if (swap_) {
+      for (size_t i = 0; i < sizeof(T) / 2; ++i) std::swap(raw[i], raw[sizeof(T) - 1 - i]);
+    }
+    std::memcpy(&v, raw, sizeof(T));
+    pos_ += sizeof(T);
+  }
+  uint32_t Count(const char* f, size_t element_bytes) {
+    uint32_t n = 0;
+    Prim(n, f);
+    // Each element takes at least element_bytes: a count the payload cannot hold is refused
+    // before anything is allocated.
+    if (static_cast<uint64_t>(n) * element_bytes > n_ - pos_) {
+      Fail(f, std::to_string(n) + " elements", "more than the payload's remaining " + std::to_string(n_ - pos_) + " bytes hold");
+    }
+    return n;
+  }
+  void Str(std::string& s, const char* f) {
+    const uint32_t n = Count(f, 1);
+    const char* q = reinterpret_cast<const char*>(p_ + pos_);
+    pos_ += n;
+    s.assign(q, n > 0 && q[n - 1] == '\0' ? n - 1 : n);
+  }
+  template <typename V>
+  void Seq(V& v, const char* f) {
+    const uint32_t n = Count(f, sizeof(typename V::value_type));
+    v.resize(n);
+    for (auto& x : v) Prim(x, f);
+  }
+  void Blob(std::vector<uint8_t>& v, const char* f) {
+    const uint32_t n = Count(f, 1);
+    v.assign(p_ + pos_, p_ + pos_ + n);
+    pos_ += n;
+  }
+  template <typename A>
+  void Arr(A& a, const char* f) {
+    for (auto& x : a) Prim(x, f);
+  }
+  template <typename V, typename F>
+  void Structs(V& v, const char* f, F&& each) {
+    const uint32_t n = Count(f, 4);
+    v.resize(n);
+    for (auto& x : v) each(*this, x);
+  }
+
+ private:
+  const uint8_t* p_;
+  size_t n_;
+  size_t pos_ = 0;
+  bool swap_ = false;
+  const std::string& file_;
+  const std::string& where_;
+};
+
+template <typename IO>
+void TimeFields(IO& io, ros::Time& t) {
+  int32_t sec = static_cast<int32_t>(t.sec);
+  uint32_t nsec = t.nsec;
+  io.Prim(sec, "header.stamp.sec");
+  io.Prim(nsec, "header.stamp.nanosec");
+  t.sec = static_cast<uint32_t>(sec);
+  t.nsec = nsec;
+}
+
+template <typename IO>
+void HeaderFields(IO& io, std_msgs::Header& h) {
+  TimeFields(io, h.stamp);
+  io.Str(h.frame_id, "header.frame_id");
+}
+
+template <typename IO>
+void Vec3(IO& io, geometry_msgs::Vector3& v, const char* f) {
+  io.Prim(v.x, f);
+  io.Prim(v.y, f);
+  io.Prim(v.z, f);
+}
+
+template <typename IO>
+void Fields(IO& io, sensor_msgs::Image& m) {
+  HeaderFields(io, m.header);
+  io.Prim(m.height, "height");
+  io.Prim(m.width, "width");
+  io.Str(m.encoding, "encoding");
+  io.Prim(m.is_bigendian, "is_bigendian");
+  io.Prim(m.step, "step");
+  io.Blob(m.data, "data");
+}
+
+template <typename IO>
+void Fields(IO& io, sensor_msgs::CompressedImage& m) {
+  HeaderFields(io, m.header);
+  io.Str(m.format, "format");
+  io.Blob(m.data, "data");
+}
+
+template <typename IO>
+void Fields(IO& io, sensor_msgs::CameraInfo& m) {
+  HeaderFields(io, m.header);
+  io.Prim(m.height, "height");
+  io.Prim(m.width, "width");
+  io.Str(m.distortion_model, "distortion_model");
+  io.Seq(m.D, "d");
+  io.Arr(m.K, "k");
+  io.Arr(m.R, "r");
+  io.Arr(m.P, "p");
+  io.Prim(m.binning_x, "binning_x");
+  io.Prim(m.binning_y, "binning_y");
+  io.Prim(m.roi.x_offset, "roi.x_offset");
+  io.Prim(m.roi.y_offset, "roi.y_offset");
+  io.Prim(m.roi.height, "roi.height");
+  io.Prim(m.roi.width, "roi.width");
+  io.Prim(m.roi.do_rectify, "roi.do_rectify");
+}
+
+template <typename IO>
+void Fields(IO& io, sensor_msgs::Imu& m) {
+  HeaderFields(io, m.header);
+  io.Prim(m.orientation.x, "orientation.x");
+  io.Prim(m.orientation.y, "orientation.y");
+  io.Prim(m.orientation.z, "orientation.z");
+  io.Prim(m.orientation.w, "orientation.w");
+  io.Arr(m.orientation_covariance, "orientation_covariance");
+  Vec3(io, m.angular_velocity, "angular_velocity");
+  io.Arr(m.angular_velocity_covariance, "angular_velocity_covariance");
+  Vec3(io, m.linear_acceleration, "linear_acceleration");
+  io.Arr(m.linear_acceleration_covariance, "linear_acceleration_covariance");
+}
+
+template <typename IO>
+void Fields(IO& io, sensor_msgs::MagneticField& m) {
+  HeaderFields(io, m.header);
+  Vec3(io, m.magnetic_field, "magnetic_field");
+  io.Arr(m.magnetic_field_covariance, "magnetic_field_covariance");
+}
+
+template <typename IO>
+void Fields(IO& io, sensor_msgs::FluidPressure& m) {
+  HeaderFields(io, m.header);
+  io.Prim(m.fluid_pressure, "fluid_pressure");
+  io.Prim(m.variance, "variance");
+}
+
+template <typename IO>
+void Fields(IO& io, sensor_msgs::PointCloud2& m) {
+  HeaderFields(io, m.header);
+  io.Prim(m.height, "height");
+  io.Prim(m.width, "width");
+  io.Structs(m.fields, "fields", [](IO& s, sensor_msgs::PointField& f) {
+    s.Str(f.name, "fields.name");
+    s.Prim(f.offset, "fields.offset");
+    s.Prim(f.datatype, "fields.datatype");
+    s.Prim(f.count, "fields.count");
+  });
+  io.Prim(m.is_bigendian, "is_bigendian");
+  io.Prim(m.point_step, "point_step");
+  io.Prim(m.row_step, "row_step");
+  io.Blob(m.data, "data");
+  io.Prim(m.is_dense, "is_dense");
+}
+
+template <typename IO>
+void Fields(IO& io, std_msgs::String& m) {
+  io.Str(m.data, "data");
+}
+
+}  // namespace
+
+#define REACHCAST_CDR_SCHEMA(M, text)                 \
+  const std::string& Type<M>::Schema() {              \
+    static const std::string s = text;                \
+    return s;                                         \
+  }
+
+REACHCAST_CDR_SCHEMA(sensor_msgs::Image,
+                     std::string("std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\n"
+                                 "uint8 is_bigendian\nuint32 step\nuint8[] data\n") +
+                         HeaderDeps())
+REACHCAST_CDR_SCHEMA(sensor_msgs::CompressedImage,
+                     std::string("std_msgs/Header header\nstring format\nuint8[] data\n") + HeaderDeps())
+REACHCAST_CDR_SCHEMA(sensor_msgs::CameraInfo,
+                     std::string("std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\n"
+                                 "float64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\n"
+                                 "uint32 binning_y\nsensor_msgs/RegionOfInterest roi\n") +
+                         HeaderDeps() +
+                         Dep("sensor_msgs/RegionOfInterest",
+                             "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"))
+REACHCAST_CDR_SCHEMA(sensor_msgs::Imu,
+                     std::string("std_msgs/Header header\ngeometry_msgs/Quaternion orientation\n"
+                                 "float64[9] orientation_covariance\ngeometry_msgs/Vector3 angular_velocity\n"
+                                 "float64[9] angular_velocity_covariance\ngeometry_msgs/Vector3 linear_acceleration\n"
+                                 "float64[9] linear_acceleration_covariance\n") +
+                         HeaderDeps() + Dep("geometry_msgs/Quaternion", kQuaternionMsg) +
+                         Dep("geometry_msgs/Vector3", kVector3Msg))
+REACHCAST_CDR_SCHEMA(sensor_msgs::MagneticField,
+                     std::string("std_msgs/Header header\ngeometry_msgs/Vector3 magnetic_field\n"
+                                 "float64[9] magnetic_field_covariance\n") +
+                         HeaderDeps() + Dep("geometry_msgs/Vector3", kVector3Msg))
+REACHCAST_CDR_SCHEMA(sensor_msgs::FluidPressure,
+                     std::string("std_msgs/Header header\nfloat64 fluid_pressure\nfloat64 variance\n") + HeaderDeps())
+REACHCAST_CDR_SCHEMA(sensor_msgs::PointCloud2,
+                     std::string("std_msgs/Header header\nuint32 height\nuint32 width\nsensor_msgs/PointField[] fields\n"
+                                 "bool is_bigendian\nuint32 point_step\nuint32 row_step\nuint8[] data\nbool is_dense\n") +
+                         HeaderDeps() +
+                         Dep("sensor_msgs/PointField",
+                             "uint8 INT8 = 1\nuint8 UINT8 = 2\nuint8 INT16 = 3\nuint8 UINT16 = 4\nuint8 INT32 = 5\n"
+                             "uint8 UINT32 = 6\nuint8 FLOAT32 = 7\nuint8 FLOAT64 = 8\n"
+                             "string name\nuint32 offset\nuint8 datatype\nuint32 count\n"))
+REACHCAST_CDR_SCHEMA(std_msgs::String, std::string("string data\n"))
+#undef REACHCAST_CDR_SCHEMA
+
+std::string Ros2Name(const std::string& ros1) {
+  std::string out;
+  WithType(ros1, [&](auto m) { out = Type<decltype(m)>::kRos2; });
+  return out;
+}
+
+std::string Ros1Name(const std::string& ros2) {
+  std::string out;
+  WithType(ros2, [&](auto m) { out = Type<decltype(m)>::kRos1; });
+  return out;
+}
+
+template <typename M>
+std::vector<uint8_t> Encode(const M& msg) {
+  Writer w;
+  Fields(w, const_cast<M&>(msg));
+  return w.Take();
+}
+
+template <typename M>
+M Decode(const uint8_t* data, size_t size, const std::string& file, const std::string& where) {
+  Reader r(data, size, file, where);
+  M m;
+  Fields(r, m);
+  return m;
+}
+
+#define REACHCAST_CDR_INSTANTIATE(M)              \
+  template std::vector<uint8_t> Encode<M>(const M&); \
+  template M Decode<M>(const uint8_t*, size_t, const std::string&, const std::string&);
+REACHCAST_CDR_INSTANTIATE(sensor_msgs::Image)
+REACHCAST_CDR_INSTANTIATE(sensor_msgs::CompressedImage)
+REACHCAST_CDR_INSTANTIATE(sensor_msgs::CameraInfo)
+REACHCAST_CDR_INSTANTIATE(sensor_msgs::Imu)
+REACHCAST_CDR_INSTANTIATE(sensor_msgs::MagneticField)
+REACHCAST_CDR_INSTANTIATE(sensor_msgs::FluidPressure)
+REACHCAST_CDR_INSTANTIATE(sensor_msgs::PointCloud2)
+REACHCAST_CDR_INSTANTIATE(std_msgs::String)
+#undef REACHCAST_CDR_INSTANTIATE
+
+}  // namespace cdr
+}  // namespace reachcast

@@ -1,0 +1,91 @@
+// ROS 2's CDR serialisation (XCDR1, as rmw_fastrtps writes it into rosbag2 files) of the
+// study's message types, on the ROS 1 message structs that io already converts to samples:
+// one in-memory form of each message, two wire formats. io's private header, shared with ros.
+//
+// The rules: a 4-byte encapsulation header (0x00 0x01 = little-endian CDR, 0x00 0x00 =
+// big-endian; options 0x00 0x00), then the fields in definition order, each primitive aligned
+// to its own size counted from the end of the header; strings as a uint32 length that counts a
+// terminating NUL, the bytes and the NUL; sequences as a uint32 count and the elements; fixed
+// arrays without a count. builtin_interfaces/Time is int32 sec + uint32 nanosec (ROS 1's
+// header.seq has no counterpart and reads back as 0).
+#pragma once
+
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/CompressedImage.h>
+#include <sensor_msgs/FluidPressure.h>
+#include <sensor_msgs/Image.h>
+#include <sensor_msgs/Imu.h>
+#include <sensor_msgs/MagneticField.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <std_msgs/String.h>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace reachcast {
+namespace cdr {
+
+// The names ROS 2 gives a type ("sensor_msgs/msg/Image") and its schema as rosbag2 stores it
+// (encoding ros2msg: the definition, then each dependency after a line of 80 '=' and
+// "MSG: package/Type").
+template <typename M>
+struct Type;
+
+#define REACHCAST_CDR_TYPE(M, ros1, ros2)               \
+  template <>                                           \
+  struct Type<M> {                                      \
+    static constexpr const char* kRos1 = ros1;          \
+    static constexpr const char* kRos2 = ros2;          \
+    static const std::string& Schema();                 \
+  };
+REACHCAST_CDR_TYPE(sensor_msgs::Image, "sensor_msgs/Image", "sensor_msgs/msg/Image")
+REACHCAST_CDR_TYPE(sensor_msgs::CompressedImage, "sensor_msgs/CompressedImage", "sensor_msgs/msg/CompressedImage")
+REACHCAST_CDR_TYPE(sensor_msgs::CameraInfo, "sensor_msgs/CameraInfo", "sensor_msgs/msg/CameraInfo")
+REACHCAST_CDR_TYPE(sensor_msgs::Imu, "sensor_msgs/Imu", "sensor_msgs/msg/Imu")
+REACHCAST_CDR_TYPE(sensor_msgs::MagneticField, "sensor_msgs/MagneticField", "sensor_msgs/msg/MagneticField")
+REACHCAST_CDR_TYPE(sensor_msgs::FluidPressure, "sensor_msgs/FluidPressure", "sensor_msgs/msg/FluidPressure")
+REACHCAST_CDR_TYPE(sensor_msgs::PointCloud2, "sensor_msgs/PointCloud2", "sensor_msgs/msg/PointCloud2")
+REACHCAST_CDR_TYPE(std_msgs::String, "std_msgs/String", "std_msgs/msg/String")
+#undef REACHCAST_CDR_TYPE
+
+// Calls f(M{}) for the study type named (ROS 1 or ROS 2 name); false when it is not one.
+template <typename F>
+bool WithType(const std::string& name, F&& f) {
+  auto is = [&](auto tag) {
+    using M = decltype(tag);
+    return name == Type<M>::kRos1 || name == Type<M>::kRos2;
+  };
+#define REACHCAST_CDR_TRY(M) \
+  if (is(M{})) {             \
+    f(M{});                  \
+    return true;             \
+  }
+  REACHCAST_CDR_TRY(sensor_msgs::Image)
+  REACHCAST_CDR_TRY(sensor_msgs::CompressedImage)
+  REACHCAST_CDR_TRY(sensor_msgs::CameraInfo)
+  REACHCAST_CDR_TRY(sensor_msgs::Imu)
+  REACHCAST_CDR_TRY(sensor_msgs::MagneticField)
+  REACHCAST_CDR_TRY(sensor_msgs::FluidPressure)
+  REACHCAST_CDR_TRY(sensor_msgs::PointCloud2)
+  REACHCAST_CDR_TRY(std_msgs::String)
+#undef REACHCAST_CDR_TRY
+  return false;
+}
+
+// The ROS 2 name of a ROS 1 type name or the reverse; empty when it is not a study type.
+std::string Ros2Name(const std::string& ros1);
+std::string Ros1Name(const std::string& ros2);
+
+// Little-endian CDR with its encapsulation header.
+template <typename M>
+std::vector<uint8_t> Encode(const M& msg);
+
+// Decodes a CDR payload (either byte order). InputError naming file, where (topic and time)
+// and the field when the bytes do not hold the message (truncated, a length past the end, an
+// unknown encapsulation). Trailing padding is allowed.
+template <typename M>
+M Decode(const uint8_t* data, size_t size, const std::string& file, const std::string& where);
+
+}  // namespace cdr
+}  // namespace reachcast

@@ -1,0 +1,113 @@
+// What the two recording formats (ROS 1 bags in bag.cpp, rosbag2 MCAP in rosbag2.cpp) share:
+// the streams a read asks for, the check of their topics against a file, the conversion of
+// one message into a sample, and rosbag's thread-safe opening. io's private header.
+#pragma once
+
+#include <rosbag/bag.h>
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "cdr.h"
+#include "msg_conversion.h"
+#include "reachcast/io/bag.h"
+
+namespace reachcast {
+namespace recording {
+
+// rosbag::Bag::open and close load and unload the encryptor plugin through class_loader,
+// which is not thread-safe: bags opened from several threads at once fail with "no factory
+// exists for rosbag::NoEncryptor". SafeBag serialises construction, open, close and
+// destruction under one mutex (reading and writing messages stay parallel).
+std::mutex& BagOpenMutex();
+class SafeBag {
+ public:
+  SafeBag();
+  ~SafeBag();
+  SafeBag(const SafeBag&) = delete;
+  SafeBag& operator=(const SafeBag&) = delete;
+  void Open(const std::string& path, uint32_t mode);
+  void Close();
+  rosbag::Bag& get() { return *bag_; }
+
+ private:
+  std::unique_ptr<rosbag::Bag> bag_;
+};
+
+enum class Stream { kDepth, kDepthInfo, kFace, kImu, kMag, kPressure, kCue };
+
+struct Wanted {
+  Stream stream;
+  std::string key;  // topic map key, for messages
+  std::string topic;
+  std::string ros1_type;
+};
+std::vector<Wanted> WantedTopics(const BagReadOptions& o);
+
+// Checks every requested topic against the file's topics (topic -> type as the file names
+// it: ROS 1 names, or ROS 2 names when ros2) and returns the streams to read by topic. The
+// InputErrors of a missing topic or a wrong type; missing topics are recorded and skipped
+// when the options tolerate them.
+std::map<std::string, Stream> ResolveTopics(const std::string& path, const BagReadOptions& options,
+                                            const std::map<std::string, std::string>& present, bool ros2);
+
+// Converts one message of stream s and hands it to the visitor. get(M{}) returns the message
+// as the ROS 1 struct M (deserialised from whichever wire format); bag_time is its record time.
+template <typename Get>
+void Deliver(Stream s, const MsgContext& ctx, TimeNs bag_time, Get&& get, RecordingVisitor& visitor) {
+  switch (s) {
+    case Stream::kDepth: visitor.OnDepth(FromRosImage(get(sensor_msgs::Image{}), ctx)); break;
+    case Stream::kDepthInfo: visitor.OnDepthInfo(FromRosCameraInfo(get(sensor_msgs::CameraInfo{}), ctx)); break;
+    case Stream::kFace: visitor.OnFace(FromRosFaceCloud(get(sensor_msgs::PointCloud2{}), ctx)); break;
+    case Stream::kImu: visitor.OnImu(FromRosImu(get(sensor_msgs::Imu{}), ctx)); break;
+    case Stream::kMag: visitor.OnMag(FromRosMag(get(sensor_msgs::MagneticField{}), ctx)); break;
+    case Stream::kPressure: visitor.OnPressure(FromRosPressure(get(sensor_msgs::FluidPressure{}), ctx)); break;
+    case Stream::kCue: visitor.OnCue(CueFromJson(get(std_msgs::String{}).data, bag_time, ctx)); break;
+  }
+}
+
+// The stamp ranges of a read (the options' ranges, or [begin, end]).
+std::vector<std::pair<TimeNs, TimeNs>> ReadRanges(const BagReadOptions& o);
+
+}  // namespace recording
+
+// The rosbag2 (MCAP) side of bag.h's functions; bag.cpp dispatches to them by format.
+void VisitRosbag2(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor);
+BagSummary SummarizeRosbag2(const std::string& path);
+std::pair<TimeNs, TimeNs> Rosbag2TimeRange(const std::string& path);
+AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string& out, const std::string& colour_topic,
+                                       const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh);
+
+// Writes a rosbag2 recording: a folder PATH with PATH's name + "_0.mcap" and metadata.yaml,
+// or, when PATH ends in ".mcap", that one file. Built under PATH.partial and moved into
+// place whole on Close(); an unclosed writer removes what it wrote.
+class Rosbag2Writer {
+ public:
+  Rosbag2Writer(const std::string& path, BagCompression compression, uint64_t chunk_bytes);
+  ~Rosbag2Writer();
+  Rosbag2Writer(const Rosbag2Writer&) = delete;
+  Rosbag2Writer& operator=(const Rosbag2Writer&) = delete;
+
+  template <typename M>
+  void Write(const std::string& topic, TimeNs log_time, const M& msg);
+  // A serialised message on a topic of the given type and schema (ros2msg).
+  void WriteRaw(const std::string& topic, const std::string& type, const std::string& schema, TimeNs log_time,
+                TimeNs publish_time, const uint8_t* data, size_t size,
+                const std::map<std::string, std::string>& channel_metadata = {});
+  void Close();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+template <typename M>
+void Rosbag2Writer::Write(const std::string& topic, TimeNs log_time, const M& msg) {
+  const std::vector<uint8_t> b = cdr::Encode(msg);
+  WriteRaw(topic, cdr::Type<M>::kRos2, cdr::Type<M>::Schema(), log_time, log_time, b.data(), b.size());
+}
+
+}  // namespace reachcast

@@ -1,0 +1,538 @@
+// ROS 2 recordings: rosbag2's MCAP storage (a folder with metadata.yaml and NAME_0.mcap, or a
+// bare .mcap file), messages in CDR (cdr.h), and the conversion to and from ROS 1 bags.
+#include <rosbag/exceptions.h>
+#include <rosbag/view.h>
+#include <ros/exception.h>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <set>
+
+#include "reachcast/core/error.h"
+#include "reachcast/io/files.h"
+#include "reachcast/io/mcap.h"
+#include "recording_internal.h"
+
+namespace fs = std::filesystem;
+
+namespace reachcast {
+
+namespace {
+
+// The QoS rosbag2 records for a sensor topic when the publisher's is unknown (reliable,
+// volatile, infinite deadline and lifespan), as the YAML list it stores per topic.
+const char* kOfferedQos =
+    "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n"
+    "    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n"
+    "  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false";
+
+McapCompression ToMcap(BagCompression c) {
+  switch (c) {
+    case BagCompression::kLZ4: return McapCompression::kLZ4;
+    case BagCompression::kZstd: return McapCompression::kZstd;
+    case BagCompression::kNone: break;
+  }
+  return McapCompression::kNone;
+}
+
+bool EndsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+// Natural order of rosbag2's split files: NAME_2.mcap before NAME_10.mcap.
+bool SplitOrder(const std::string& a, const std::string& b) {
+  auto index = [](const std::string& s) {
+    const std::string stem = fs::path(s).stem().string();
+    const size_t u = stem.rfind('_');
+    if (u == std::string::npos) return -1L;
+    try {
+      return std::stol(stem.substr(u + 1));
+    } catch (...) {
+      return -1L;
+    }
+  };
+  const long ia = index(a), ib = index(b);
+  return ia != ib ? ia < ib : a < b;
+}
+
+uint64_t ToLogTime(TimeNs t) { return t <= 0 ? 0 : static_cast<uint64_t>(t); }
+
+}  // namespace
+
+std::vector<std::string> Rosbag2Files(const std::string& path) {
+  std::error_code ec;
+  if (!fs::is_directory(path, ec)) return {path};
+  const fs::path dir(path);
+  std::vector<std::string> files;
+  const fs::path meta = dir / "metadata.yaml";
+  if (fs::exists(meta, ec)) {
+    YAML::Node root;
+    try {
+      root = YAML::LoadFile(meta.string());
+    } catch (const YAML::Exception& e) {
+      throw InputError(meta.string(), "", "", std::string("not valid YAML: ") + e.what());
+    }
+    const YAML::Node info = root["rosbag2_bagfile_information"];
+    if (!info || !info.IsMap()) {
+      throw InputError(meta.string(), "rosbag2_bagfile_information", "missing", "not a rosbag2 metadata file");
+    }
+    const std::string storage = info["storage_identifier"] ? info["storage_identifier"].as<std::string>("") : "";
+    if (storage != "mcap") {
+      throw InputError(meta.string(), "storage_identifier", storage,
+                       "only rosbag2's mcap storage is read (convert an sqlite3 recording with `ros2 bag convert`)");
+    }
+    if (info["compression_format"] && !info["compression_format"].as<std::string>("").empty()) {
+      throw InputError(meta.string(), "compression_format", info["compression_format"].as<std::string>(""),
+                       "rosbag2's file-level compression is not read; MCAP's own chunk compression is");
+    }
+    const YAML::Node rel = info["relative_file_paths"];
+    if (!rel || !rel.IsSequence() || rel.size() == 0) {
+      throw InputError(meta.string(), "relative_file_paths", "missing", "lists no files");
+    }
+    for (const YAML::Node& n : rel) {
+      const std::string name = n.as<std::string>("");
+      // Older rosbag2 releases wrote the paths with the folder's name in front.
+      fs::path p = dir / name;
+      if (!fs::exists(p, ec) && fs::exists(dir.parent_path() / name, ec)) p = dir.parent_path() / name;
+      if (!fs::exists(p, ec)) p = dir / fs::path(name).filename();
+      if (!fs::exists(p, ec)) {
+        throw InputError(meta.string(), "relative_file_paths", name, "no such file beside metadata.yaml");
+      }
+      files.push_back(p.string());
+    }
+    return files;
+  }
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (e.is_regular_file(ec) && e.path().extension() == ".mcap") files.push_back(e.path().string());
+  }
+  if (files.empty()) {
+    throw InputError(path, "", "", "a folder without metadata.yaml or .mcap files: not a rosbag2 recording");
+  }
+  std::sort(files.begin(), files.end(), SplitOrder);
+  return files;
+}
+
+// ---------------------------------------------------------------- writing
+
+struct Rosbag2Writer::Impl {
+  std::string path;     // the recording: a folder, or a file ending in .mcap
+  std::string staging;  // PATH.partial (a folder) when path is a folder
+  std::string mcap;     // the MCAP file being written (its own .partial until closed)
+  bool folder = false;
+  std::unique_ptr<McapWriter> writer;
+  struct Topic {
+    uint16_t channel;
+    std::string type;
+    uint64_t count = 0;
+  };
+  std::map<std::string, Topic> topics;
+  std::map<std::string, uint16_t> schemas;  // by type name
+  uint64_t messages = 0, first = 0, last = 0;
+  bool open = false;
+
+  void Abandon() {
+    writer.reset();  // removes its partial file
+    std::error_code ec;
+    if (folder) fs::remove_all(staging, ec);
+    open = false;
+  }
+
+  std::string MetadataYaml() const {
+    YAML::Emitter y;
+    const uint64_t duration = messages > 0 ? last - first : 0;
+    auto nanos = [&](const char* key, uint64_t v) {
+      y << YAML::Key << key << YAML::Value << YAML::BeginMap;
+      y << YAML::Key << (std::string(key) == "duration" ? "nanoseconds" : "nanoseconds_since_epoch") << YAML::Value << v;
+      y << YAML::EndMap;
+    };
+    const std::string file = fs::path(mcap).filename().string();
+    y << YAML::BeginMap << YAML::Key << "rosbag2_bagfile_information" << YAML::Value << YAML::BeginMap;
+    y << YAML::Key << "version" << YAML::Value << 5;
+    y << YAML::Key << "storage_identifier" << YAML::Value << "mcap";
+    nanos("duration", duration);
+    nanos("starting_time", first);
+    y << YAML::Key << "message_count" << YAML::Value << messages;
+    y << YAML::Key << "topics_with_message_count" << YAML::Value << YAML::BeginSeq;
+    for (const auto& [name, t] : topics) {
+      y << YAML::BeginMap << YAML::Key << "topic_metadata" << YAML::Value << YAML::BeginMap;
+      y << YAML::Key << "name" << YAML::Value << name;
+      y << YAML::Key << "type" << YAML::Value << t.type;
+      y << YAML::Key << "serialization_format" << YAML::Value << "cdr";
+      y << YAML::Key << "offered_qos_profiles" << YAML::Value << YAML::DoubleQuoted << kOfferedQos;
+      y << YAML::EndMap;
+      y << YAML::Key << "message_count" << YAML::Value << t.count << YAML::EndMap;
+    }
+    y << YAML::EndSeq;
+    y << YAML::Key << "compression_format" << YAML::Value << YAML::DoubleQuoted << "";
+    y << YAML::Key << "compression_mode" << YAML::Value << YAML::DoubleQuoted << "";
+    y << YAML::Key << "relative_file_paths" << YAML::Value << YAML::BeginSeq << file << YAML::EndSeq;
+    y << YAML::Key << "files" << YAML::Value << YAML::BeginSeq << YAML::BeginMap;
+    y << YAML::Key << "path" << YAML::Value << file;
+    nanos("starting_time", first);
+    nanos("duration", duration);
+    y << YAML::Key << "message_count" << YAML::Value << messages;
+    y << YAML::EndMap << YAML::EndSeq;
+    y << YAML::EndMap << YAML::EndMap;
+    return std::string(y.c_str()) + "\n";
+  }
+};
+
+Rosbag2Writer::Rosbag2Writer(const std::string& path, BagCompression compression, uint64_t chunk_bytes)
+    : impl_(new Impl) {
+  Impl& w = *impl_;
+  w.path = path;
+  w.folder = !EndsWith(path, ".mcap");
+  std::error_code ec;
+  if (w.folder) {
+    w.staging = path + ".partial";
+    fs::remove_all(w.staging, ec);
+    if (!fs::create_directories(w.staging, ec) || ec) {
+      throw InputError(path, "", ec ? ec.message() : "exists",
+                       "cannot create the rosbag2 folder's staging folder " + w.staging);
+    }
+    w.mcap = (fs::path(w.staging) / (fs::path(path).filename().string() + "_0.mcap")).string();
+  } else {
+    w.mcap = path;
+  }
+  McapWriterOptions o;
+  o.profile = "ros2";
+  o.library = "reachcast rosbag2 writer";
+  o.compression = ToMcap(compression);
+  o.chunk_size = chunk_bytes;
+  try {
+    w.writer = std::make_unique<McapWriter>(w.mcap, o);
+  } catch (...) {
+    if (w.folder) fs::remove_all(w.staging, ec);
+    throw;
+  }
+  w.open = true;
+}
+
+Rosbag2Writer::~Rosbag2Writer() {
+  if (impl_ && impl_->open) impl_->Abandon();
+}
+
+void Rosbag2Writer::WriteRaw(const std::string& topic, const std::string& type, const std::string& schema,
+                             TimeNs log_time, TimeNs publish_time, const uint8_t* data, size_t size,
+                             const std::map<std::string, std::string>& channel_metadata) {
+  Impl& w = *impl_;
+  RC_CHECK(w.open, "Rosbag2Writer used after Close()");
+  try {
+    auto it = w.topics.find(topic);
+    if (it == w.topics.end()) {
+      auto s = w.schemas.find(type);
+      if (s == w.schemas.end()) s = w.schemas.emplace(type, w.writer->AddSchema(type, "ros2msg", schema)).first;
+      std::map<std::string, std::string> meta = channel_metadata;
+      if (!meta.count("offered_qos_profiles")) meta["offered_qos_profiles"] = kOfferedQos;
+      it = w.topics.emplace(topic, Impl::Topic{w.writer->AddChannel(s->second, topic, "cdr", meta), type}).first;
+    } else if (it->second.type != type) {
+      throw InputError(w.path, topic, type, "the topic already carries " + it->second.type);
+    }
+    const uint64_t t = ToLogTime(log_time);
+    w.writer->Write(it->second.channel, t, ToLogTime(publish_time), data, size);
+    ++it->second.count;
+    w.first = w.messages == 0 ? t : std::min(w.first, t);
+    w.last = w.messages == 0 ? t : std::max(w.last, t);
+    ++w.messages;
+  } catch (...) {
+    w.Abandon();
+    throw;
+  }
+}
+
+void Rosbag2Writer::Close() {
+  Impl& w = *impl_;
+  if (!w.open) return;
+  try {
+    w.writer->Close();
+    w.writer.reset();
+    if (!w.folder) {
+      w.open = false;
+      return;
+    }
+    WriteFileAtomic((fs::path(w.staging) / "metadata.yaml").string(), w.MetadataYaml());
+    // Replace an earlier recording of the same name only once the new one is whole.
+    std::error_code ec;
+    const std::string old = w.path + ".old";
+    fs::remove_all(old, ec);
+    const bool had = fs::exists(w.path, ec);
+    if (had) fs::rename(w.path, old, ec);
+    if (ec) throw InputError(w.path, "rename", ec.message(), "cannot move the earlier recording aside");
+    fs::rename(w.staging, w.path, ec);
+    if (ec) {
+      if (had) fs::rename(old, w.path);
+      throw InputError(w.path, "rename", ec.message(), "cannot move the finished rosbag2 folder into place");
+    }
+    if (had) fs::remove_all(old, ec);
+    w.open = false;
+  } catch (...) {
+    w.Abandon();
+    throw;
+  }
+}
+
+// ---------------------------------------------------------------- reading
+
+namespace {
+
+struct Files {
+  std::vector<std::unique_ptr<McapReader>> readers;
+};
+
+Files OpenAll(const std::string& path) {
+  Files f;
+  for (const std::string& file : Rosbag2Files(path)) {
+    f.readers.push_back(std::make_unique<McapReader>(file));
+  }
+  return f;
+}
+
+// topic -> schema name (the ROS 2 type), over every file; a topic with two types or a
+// channel not in CDR is an InputError.
+std::map<std::string, std::string> TopicTypes(const Files& files) {
+  std::map<std::string, std::string> present;
+  for (const auto& r : files.readers) {
+    for (const auto& [id, ch] : r->channels()) {
+      auto s = r->schemas().find(ch.schema_id);
+      const std::string type = s == r->schemas().end() ? "" : s->second.name;
+      auto [it, fresh] = present.emplace(ch.topic, type);
+      if (!fresh && it->second != type) {
+        throw InputError(r->path(), "channel " + std::to_string(id) + " (" + ch.topic + ")", type,
+                         "the topic also carries " + it->second);
+      }
+    }
+  }
+  return present;
+}
+
+}  // namespace
+
+void VisitRosbag2(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor) {
+  const Files files = OpenAll(path);
+  const std::map<std::string, recording::Stream> by_topic =
+      recording::ResolveTopics(path, options, TopicTypes(files), true);
+  if (by_topic.empty()) return;
+  std::vector<std::pair<uint64_t, uint64_t>> ranges;
+  for (const auto& [b, e] : recording::ReadRanges(options)) {
+    if (e < 0 || e < b) continue;
+    ranges.emplace_back(ToLogTime(b), static_cast<uint64_t>(e));
+  }
+  if (ranges.empty()) return;
+  for (const auto& r : files.readers) {
+    std::set<uint16_t> channels;
+    std::map<uint16_t, recording::Stream> stream_of;
+    for (const auto& [id, ch] : r->channels()) {
+      auto it = by_topic.find(ch.topic);
+      if (it == by_topic.end()) continue;
+      if (ch.message_encoding != "cdr") {
+        throw InputError(r->path(), "channel " + std::to_string(id) + " (" + ch.topic + ") message_encoding",
+                         ch.message_encoding, "ROS 2 messages are read in cdr");
+      }
+      channels.insert(id);
+      stream_of[id] = it->second;
+    }
+    if (channels.empty()) continue;
+    r->ReadMessages(channels, ranges, [&](const McapMessageView& m) {
+      const McapChannel& ch = r->channels().at(m.channel_id);
+      const MsgContext ctx{r->path(), ch.topic};
+      const TimeNs t = static_cast<TimeNs>(std::min<uint64_t>(m.log_time, std::numeric_limits<TimeNs>::max()));
+      auto get = [&](auto tag) {
+        return cdr::Decode<decltype(tag)>(m.data, m.size, r->path(), ch.topic + " @ " + FormatSecondsExact(t));
+      };
+      recording::Deliver(stream_of.at(m.channel_id), ctx, t, get, visitor);
+    });
+  }
+}
+
+BagSummary SummarizeRosbag2(const std::string& path) {
+  const Files files = OpenAll(path);
+  BagSummary s;
+  s.path = path;
+  s.file_bytes = RecordingBytes(path);
+  std::map<std::string, std::vector<uint64_t>> times;
+  std::map<std::string, BagTopicSummary> topics;
+  bool any = false;
+  for (const auto& r : files.readers) {
+    for (const auto& [id, ch] : r->channels()) {
+      BagTopicSummary& t = topics[ch.topic];
+      t.topic = ch.topic;
+      auto sc = r->schemas().find(ch.schema_id);
+      t.type = sc == r->schemas().end() ? "" : sc->second.name;
+      std::vector<uint64_t> lt = r->LogTimes(id);
+      t.count += lt.size();
+      auto& all = times[ch.topic];
+      all.insert(all.end(), lt.begin(), lt.end());
+    }
+    const McapStatistics& st = r->statistics();
+    if (st.message_count > 0) {
+      const TimeNs b = static_cast<TimeNs>(st.message_start_time), e = static_cast<TimeNs>(st.message_end_time);
+      s.begin = any ? std::min(s.begin, b) : b;
+      s.end = any ? std::max(s.end, e) : e;
+      any = true;
+    }
+  }
+  for (auto& [name, t] : topics) {
+    std::vector<uint64_t>& lt = times[name];
+    std::sort(lt.begin(), lt.end());
+    std::vector<double> gaps;
+    for (size_t i = 1; i < lt.size(); ++i) gaps.push_back(static_cast<double>(lt[i] - lt[i - 1]) * 1e-9);
+    if (!gaps.empty()) {
+      std::nth_element(gaps.begin(), gaps.begin() + static_cast<long>(gaps.size() / 2), gaps.end());
+      t.median_interval_s = gaps[gaps.size() / 2];
+    }
+    s.topics.push_back(t);
+  }
+  return s;
+}
+
+std::pair<TimeNs, TimeNs> Rosbag2TimeRange(const std::string& path) {
+  const Files files = OpenAll(path);
+  bool any = false;
+  TimeNs b = 0, e = 0;
+  for (const auto& r : files.readers) {
+    const McapStatistics& st = r->statistics();
+    if (st.message_count == 0) continue;
+    b = any ? std::min(b, static_cast<TimeNs>(st.message_start_time)) : static_cast<TimeNs>(st.message_start_time);
+    e = any ? std::max(e, static_cast<TimeNs>(st.message_end_time)) : static_cast<TimeNs>(st.message_end_time);
+    any = true;
+  }
+  return {b, e};
+}
+
+AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string& out, const std::string& colour_topic,
+                                       const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh) {
+  const Files files = OpenAll(in);
+  const std::map<std::string, std::string> present = TopicTypes(files);
+  if (present.count(topics.face)) {
+    throw InputError(in, "topic", topics.face, "the recording already has a face mesh stream; refusing to add another");
+  }
+  auto colour = present.find(colour_topic);
+  if (colour == present.end()) throw InputError(in, "topic", colour_topic, "no such topic in the recording (the colour stream)");
+  if (colour->second != cdr::Type<sensor_msgs::Image>::kRos2) {
+    throw InputError(in, colour_topic, colour->second, "the colour topic must carry sensor_msgs/msg/Image");
+  }
+  AddFacesSummary s;
+  Rosbag2Writer w(out, BagCompression::kLZ4, 768 * 1024);
+  for (const auto& r : files.readers) {
+    r->ReadMessages({}, {}, [&](const McapMessageView& m) {
+      const McapChannel& ch = r->channels().at(m.channel_id);
+      const McapSchema& sc = r->schemas().at(ch.schema_id);
+      w.WriteRaw(ch.topic, sc.name, sc.data, static_cast<TimeNs>(m.log_time), static_cast<TimeNs>(m.publish_time),
+                 m.data, m.size, ch.metadata);
+      ++s.messages;
+      if (ch.topic != colour_topic) return;
+      const std::string where = ch.topic + " @ " + FormatSecondsExact(static_cast<TimeNs>(m.log_time));
+      const auto img = cdr::Decode<sensor_msgs::Image>(m.data, m.size, r->path(), where);
+      FaceMesh f = mesh(FromRosColourImage(img, {r->path(), colour_topic}));
+      f.stamp = static_cast<TimeNs>(img.header.stamp.toNSec());
+      ++s.colour_frames;
+      s.faces += f.detected();
+      w.Write(topics.face, static_cast<TimeNs>(m.log_time), ToRosFaceCloud(f));
+    });
+  }
+  w.Close();
+  return s;
+}
+
+// ---------------------------------------------------------------- conversion
+
+ConvertSummary ConvertRecording(const std::string& in, const std::string& out, const ConvertOptions& options) {
+  ConvertSummary s;
+  s.from = DetectRecordingFormat(in);
+  s.in_bytes = RecordingBytes(in);
+  std::error_code ec;
+  if (fs::equivalent(in, out, ec)) throw InputError(out, "", "", "the output is the input; choose another path");
+  std::map<std::string, uint64_t> skipped;  // "topic (type)"
+  auto unknown = [&](const std::string& file, const std::string& topic, const std::string& type) {
+    if (!options.skip_unknown) {
+      throw InputError(file, topic, type,
+                       "not one of the study's message types, so it cannot be converted; --skip-unknown leaves such "
+                       "topics out");
+    }
+    ++skipped[topic + " (" + type + ")"];
+  };
+  if (s.from == RecordingFormat::kRos1 && options.to == RecordingFormat::kMcap) {
+    recording::SafeBag bag;
+    try {
+      bag.Open(in, rosbag::bagmode::Read);
+    } catch (const rosbag::BagException& e) {
+      throw InputError(in, "", "", std::string("cannot read the bag (truncated or corrupt?): ") + e.what());
+    }
+    Rosbag2Writer w(out, options.compression, 768 * 1024);
+    try {
+      rosbag::View view(bag.get());
+      for (const rosbag::MessageInstance& m : view) {
+        const TimeNs t = static_cast<TimeNs>(m.getTime().toNSec());
+        const bool known = cdr::WithType(m.getDataType(), [&](auto tag) {
+          using M = decltype(tag);
+          w.Write(m.getTopic(), t, *m.instantiate<M>());
+        });
+        if (!known) unknown(in, m.getTopic(), m.getDataType());
+        s.messages += known;
+      }
+    } catch (const rosbag::BagException& e) {
+      throw InputError(in, "", "", std::string("cannot read the bag (truncated or corrupt?): ") + e.what());
+    } catch (const ros::Exception& e) {
+      throw InputError(in, "", "", std::string("corrupt message data: ") + e.what());
+    }
+    w.Close();
+  } else if (s.from == RecordingFormat::kMcap && options.to == RecordingFormat::kRos1) {
+    if (options.compression == BagCompression::kZstd) {
+      throw InputError(out, "compression", "zstd", "ROS 1 bags are compressed with lz4 or none");
+    }
+    const Files files = OpenAll(in);
+    const std::string partial = out + ".partial";
+    {
+      recording::SafeBag bag;
+      try {
+        bag.Open(partial, rosbag::bagmode::Write);
+      } catch (const rosbag::BagException& e) {
+        throw InputError(out, "", "", std::string("cannot create the bag: ") + e.what());
+      }
+      bag.get().setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
+                                                                        : rosbag::compression::Uncompressed);
+      try {
+        for (const auto& r : files.readers) {
+          r->ReadMessages({}, {}, [&](const McapMessageView& m) {
+            const McapChannel& ch = r->channels().at(m.channel_id);
+            auto sc = r->schemas().find(ch.schema_id);
+            const std::string type = sc == r->schemas().end() ? "" : sc->second.name;
+            ros::Time t;
+            t.fromNSec(m.log_time);
+            const std::string where = ch.topic + " @ " + FormatSecondsExact(static_cast<TimeNs>(m.log_time));
+            const bool known = ch.message_encoding == "cdr" && cdr::WithType(type, [&](auto tag) {
+                                 using M = decltype(tag);
+                                 bag.get().write(ch.topic, t, cdr::Decode<M>(m.data, m.size, r->path(), where));
+                               });
+            if (!known) unknown(r->path(), ch.topic, type + " in " + ch.message_encoding);
+            s.messages += known;
+          });
+        }
+        bag.Close();
+      } catch (const rosbag::BagException& e) {
+        fs::remove(partial, ec);
+        throw InputError(out, "", "", std::string("cannot write the bag (disk full?): ") + e.what());
+      } catch (...) {
+        fs::remove(partial, ec);
+        throw;
+      }
+    }
+    fs::rename(partial, out, ec);
+    if (ec) {
+      fs::remove(partial, ec);
+      throw InputError(out, "rename", ec.message(), "cannot move the finished bag into place");
+    }
+  } else {
+    throw InputError(in, "format", RecordingFormatToString(s.from),
+                     "is already the format asked for (" + RecordingFormatToString(options.to) + ")");
+  }
+  for (const auto& [k, n] : skipped) s.skipped.push_back(k + ": " + std::to_string(n) + " messages");
+  s.out_bytes = RecordingBytes(out);
+  return s;
+}
+
+}  // namespace reachcast
