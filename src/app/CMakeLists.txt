@@ -2,3 +2,7 @@ add_executable(reachcast main.cpp sim_options.cpp cmd_simulate.cpp cmd_demo.cpp 
 target_link_libraries(reachcast PRIVATE reachcast_facemesh reachcast_ros reachcast_realtime reachcast_train reachcast_model reachcast_analysis reachcast_dataset reachcast_features reachcast_stats reachcast_sim reachcast_io reachcast_core CLI11::CLI11 spdlog::spdlog fmt::fmt ${OpenCV_LIBS})
 target_compile_definitions(reachcast PRIVATE REACHCAST_VERSION="${PROJECT_VERSION}")
 target_include_directories(reachcast SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
+
+# The recording commands end to end (the executable above, run as a user would).
+reachcast_add_test(recordings_cli_test SOURCES recordings_cli_test.cpp DEPS reachcast_core LABELS slow TIMEOUT 600)
+add_dependencies(recordings_cli_test reachcast)

@@ -1,7 +1,5 @@
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <map>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -81,40 +79,11 @@ void AddBagInfoCommand(CLI::App& app) {
 namespace reachcast::app {
 namespace {
 
-std::string StemOf(const std::string& recording) {
-  const std::filesystem::path p(recording);
-  return p.extension() == ".bag" || p.extension() == ".mcap" ? p.stem().string() : p.filename().string();
-}
-
-// A study folder (annotations.csv beside its recordings): every recording converted, the
-// annotations rewritten with the new names, study.json copied.
-void ConvertStudy(const std::string& in, const std::string& out, const ConvertOptions& o) {
-  namespace fs = std::filesystem;
-  std::vector<Annotation> rows = ReadAnnotations((fs::path(in) / "annotations.csv").string());
-  std::error_code ec;
-  fs::create_directories(out, ec);
-  if (ec) throw InputError(out, "", ec.message(), "cannot create the output folder");
-  std::map<std::string, std::string> renamed;
-  for (Annotation& a : rows) {
-    auto it = renamed.find(a.bag);
-    if (it == renamed.end()) {
-      const std::string name = RecordingFileName(StemOf(a.bag), o.to);
-      const auto t0 = std::chrono::steady_clock::now();
-      const ConvertSummary s = ConvertRecording((fs::path(in) / a.bag).string(), (fs::path(out) / name).string(), o);
-      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      std::printf("%s -> %s: %llu messages, %.1f MB -> %.1f MB in %.1f s\n", a.bag.c_str(), name.c_str(),
-                  static_cast<unsigned long long>(s.messages), s.in_bytes / 1e6, s.out_bytes / 1e6, secs);
-      for (const std::string& k : s.skipped) std::printf("  skipped %s\n", k.c_str());
-      it = renamed.emplace(a.bag, name).first;
-    }
-    a.bag = it->second;
-  }
-  WriteAnnotations((fs::path(out) / "annotations.csv").string(), rows);
-  if (fs::exists(fs::path(in) / "study.json")) {
-    fs::copy_file(fs::path(in) / "study.json", fs::path(out) / "study.json", fs::copy_options::overwrite_existing, ec);
-    if (ec) throw InputError((fs::path(out) / "study.json").string(), "", ec.message(), "cannot copy study.json");
-  }
-  std::printf("wrote %zu recordings and annotations.csv (%zu motions) into %s\n", renamed.size(), rows.size(), out.c_str());
+void PrintConversion(const std::string& in, const std::string& out, const ConvertSummary& s) {
+  std::printf("%s (%s) -> %s: %llu messages, %.1f MB -> %.1f MB in %.1f s\n", in.c_str(),
+              RecordingFormatToString(s.from).c_str(), out.c_str(), static_cast<unsigned long long>(s.messages),
+              s.in_bytes / 1e6, s.out_bytes / 1e6, s.seconds);
+  for (const std::string& k : s.skipped) std::printf("  skipped %s\n", k.c_str());
 }
 
 }  // namespace
@@ -157,16 +126,12 @@ void AddConvertCommand(CLI::App& app) {
       o.to = DetectRecordingFormat(f->in) == RecordingFormat::kRos1 ? RecordingFormat::kMcap : RecordingFormat::kRos1;
     }
     if (study) {
-      ConvertStudy(f->in, f->out, o);
+      const auto done = ConvertStudy(f->in, f->out, o, [](const std::string& in, const std::string& out,
+                                                          const ConvertSummary& s) { PrintConversion(in, out, s); });
+      std::printf("wrote %zu recordings and annotations.csv into %s\n", done.size(), f->out.c_str());
       return;
     }
-    const auto t0 = std::chrono::steady_clock::now();
-    const ConvertSummary s = ConvertRecording(f->in, f->out, o);
-    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::printf("%s (%s) -> %s (%s): %llu messages, %.1f MB -> %.1f MB in %.1f s\n", f->in.c_str(),
-                RecordingFormatToString(s.from).c_str(), f->out.c_str(), RecordingFormatToString(o.to).c_str(),
-                static_cast<unsigned long long>(s.messages), s.in_bytes / 1e6, s.out_bytes / 1e6, secs);
-    for (const std::string& k : s.skipped) std::printf("  skipped %s\n", k.c_str());
+    PrintConversion(f->in, f->out, ConvertRecording(f->in, f->out, o));
   });
 }
 

@@ -6,6 +6,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -13,6 +14,7 @@
 #include <set>
 
 #include "reachcast/core/error.h"
+#include "reachcast/io/annotations.h"
 #include "reachcast/io/files.h"
 #include "reachcast/io/mcap.h"
 #include "recording_internal.h"
@@ -441,6 +443,7 @@ AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string&
 // ---------------------------------------------------------------- conversion
 
 ConvertSummary ConvertRecording(const std::string& in, const std::string& out, const ConvertOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
   ConvertSummary s;
   s.from = DetectRecordingFormat(in);
   s.in_bytes = RecordingBytes(in);
@@ -532,7 +535,39 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
   }
   for (const auto& [k, n] : skipped) s.skipped.push_back(k + ": " + std::to_string(n) + " messages");
   s.out_bytes = RecordingBytes(out);
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return s;
+}
+
+std::vector<ConvertSummary> ConvertStudy(
+    const std::string& in_dir, const std::string& out_dir, const ConvertOptions& options,
+    const std::function<void(const std::string&, const std::string&, const ConvertSummary&)>& done) {
+  std::vector<Annotation> rows = ReadAnnotations((fs::path(in_dir) / "annotations.csv").string());
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) throw InputError(out_dir, "", ec.message(), "cannot create the output folder");
+  std::map<std::string, std::string> renamed;
+  std::vector<ConvertSummary> out;
+  for (Annotation& a : rows) {
+    auto it = renamed.find(a.bag);
+    if (it == renamed.end()) {
+      const fs::path p(a.bag);
+      const std::string stem =
+          p.extension() == ".bag" || p.extension() == ".mcap" ? p.stem().string() : p.filename().string();
+      const std::string name = RecordingFileName(stem, options.to);
+      out.push_back(ConvertRecording((fs::path(in_dir) / a.bag).string(), (fs::path(out_dir) / name).string(), options));
+      if (done) done(a.bag, name, out.back());
+      it = renamed.emplace(a.bag, name).first;
+    }
+    a.bag = it->second;
+  }
+  WriteAnnotations((fs::path(out_dir) / "annotations.csv").string(), rows);
+  const fs::path study = fs::path(in_dir) / "study.json";
+  if (fs::exists(study, ec)) {
+    fs::copy_file(study, fs::path(out_dir) / "study.json", fs::copy_options::overwrite_existing, ec);
+    if (ec) throw InputError((fs::path(out_dir) / "study.json").string(), "", ec.message(), "cannot copy study.json");
+  }
+  return out;
 }
 
 }  // namespace reachcast

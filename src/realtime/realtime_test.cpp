@@ -14,6 +14,7 @@
 #include "reachcast/sim/simulator.h"
 #include "reachcast/train/run.h"
 #include "small_study.h"
+#include "reachcast/io/bag.h"
 #include "test_util.h"
 
 namespace reachcast::realtime {
@@ -300,6 +301,19 @@ TEST(Replay, DecisionsEqualTheOfflineEvaluation) {
   }
   EXPECT_TRUE(std::filesystem::exists(d + "/replay/replay.csv"));
   EXPECT_TRUE(std::filesystem::exists(d + "/replay/replay.json"));
+  // The same study as a ROS 2 recording (rosbag2 MCAP) replays to the same decisions.
+  ConvertOptions co;
+  co.to = RecordingFormat::kMcap;
+  ConvertStudy(d + "/rec", d + "/rec_mcap", co);
+  o.recordings = d + "/rec_mcap";
+  const ReplaySummary m = Replay(o, d + "/replay_mcap");
+  ASSERT_EQ(m.rows.size(), s.rows.size());
+  EXPECT_EQ(m.decided, 36);
+  for (size_t i = 0; i < m.rows.size(); ++i) {
+    EXPECT_EQ(m.rows[i].id, s.rows[i].id);
+    EXPECT_EQ(m.rows[i].first.region, s.rows[i].first.region) << s.rows[i].id;
+    EXPECT_EQ(m.rows[i].first.probabilities, s.rows[i].first.probabilities) << s.rows[i].id;
+  }
 }
 
 }  // namespace

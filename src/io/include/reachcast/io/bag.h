@@ -167,8 +167,16 @@ struct ConvertSummary {
   uint64_t messages = 0;
   std::vector<std::string> skipped;  // "topic (type): N messages"
   uint64_t in_bytes = 0, out_bytes = 0;
+  double seconds = 0;  // wall time
 };
 ConvertSummary ConvertRecording(const std::string& in, const std::string& out, const ConvertOptions& options);
+
+// A study folder (annotations.csv beside its recordings) converted into OUT: every recording
+// the annotations name (p01_s1.bag <-> p01_s1), annotations.csv with the new names, and
+// study.json copied. Calls done(in name, out name, summary) after each recording.
+std::vector<ConvertSummary> ConvertStudy(
+    const std::string& in_dir, const std::string& out_dir, const ConvertOptions& options,
+    const std::function<void(const std::string&, const std::string&, const ConvertSummary&)>& done = {});
 
 // Bytes a recording takes on disk (a folder: its files).
 uint64_t RecordingBytes(const std::string& path);

@@ -1,0 +1,110 @@
+// The recording commands as a user runs them, on a ROS 1 study and the same study recorded
+// as ROS 2 (rosbag2 MCAP): simulate --format, bag-info, convert, extract, onsets, analyze,
+// and the errors of a truncated MCAP file and of bad flags.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "test_util.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using reachcast::testing_util::ReadFileBytes;
+using reachcast::testing_util::RunCommand;
+using reachcast::testing_util::ScratchDir;
+
+std::string Reachcast(const std::string& args) { return std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast " + args; }
+
+int Cli(const std::string& args, std::string* out) { return RunCommand(Reachcast(args) + " 2>&1", out); }
+
+// bag-info's topic lines (after the first line, which names the file and its size), spaces
+// squeezed, ROS 2 type names ("sensor_msgs/msg/Image") written as ROS 1's when ros2.
+std::string TopicTable(const std::string& info, bool ros2) {
+  std::string t = info.substr(info.find('\n'));
+  if (ros2) {
+    for (size_t at = t.find("/msg/"); at != std::string::npos; at = t.find("/msg/", at)) t.replace(at, 5, "/");
+  }
+  std::string r;
+  for (char c : t) {
+    if (c == ' ' && !r.empty() && r.back() == ' ') continue;
+    r += c;
+  }
+  return r;
+}
+
+TEST(RecordingsCli, Ros2StudyWorksLikeARos1Study) {
+  ScratchDir dir("cli");
+  const std::string d = dir.path().string();
+  const std::string sim = " --participants 1 --sets 1 --seed 3 --depth-mode nfov_binned";
+  std::string out;
+  ASSERT_EQ(Cli("simulate --out " + d + "/ros1" + sim, &out), 0) << out;
+  ASSERT_EQ(Cli("simulate --out " + d + "/mcap --format mcap --compression zstd" + sim, &out), 0) << out;
+  ASSERT_TRUE(fs::exists(d + "/mcap/p01_s1/metadata.yaml"));
+  ASSERT_TRUE(fs::exists(d + "/mcap/p01_s1/p01_s1_0.mcap"));
+  EXPECT_NE(ReadFileBytes(d + "/mcap/annotations.csv").find("\np01_s1,1,1,"), std::string::npos);
+  // The same annotations but for the recordings' names.
+  std::string ann = ReadFileBytes(d + "/ros1/annotations.csv");
+  for (size_t at = ann.find("p01_s1.bag"); at != std::string::npos; at = ann.find("p01_s1.bag")) ann.replace(at, 10, "p01_s1");
+  EXPECT_EQ(ann, ReadFileBytes(d + "/mcap/annotations.csv"));
+
+  ASSERT_EQ(Cli("bag-info " + d + "/mcap/p01_s1", &out), 0) << out;
+  EXPECT_NE(out.find("sensor_msgs/msg/Image"), std::string::npos) << out;
+  EXPECT_NE(out.find("15.00 Hz"), std::string::npos) << out;
+  std::string ros1_info;
+  ASSERT_EQ(Cli("bag-info " + d + "/ros1/p01_s1.bag", &ros1_info), 0) << ros1_info;
+  // The same topics, counts and rates as the bag, under ROS 2's type names.
+  EXPECT_EQ(TopicTable(out, true), TopicTable(ros1_info, false));
+
+  // convert: a study folder to MCAP (LZ4), and back.
+  ASSERT_EQ(Cli("convert " + d + "/ros1 " + d + "/conv", &out), 0) << out;
+  EXPECT_TRUE(fs::is_directory(d + "/conv/p01_s1"));
+  EXPECT_EQ(ann, ReadFileBytes(d + "/conv/annotations.csv"));
+  ASSERT_EQ(Cli("convert " + d + "/conv " + d + "/back --to ros1", &out), 0) << out;
+  EXPECT_EQ(ReadFileBytes(d + "/ros1/annotations.csv"), ReadFileBytes(d + "/back/annotations.csv"));
+  std::string back_info;
+  ASSERT_EQ(Cli("bag-info " + d + "/back/p01_s1.bag", &back_info), 0) << back_info;
+  EXPECT_EQ(TopicTable(back_info, false), TopicTable(ros1_info, false));
+
+  // extract, onsets and analyze give the same results on both formats.
+  for (const std::string f : {"ros1", "mcap"}) {
+    ASSERT_EQ(Cli("extract --recordings " + d + "/" + f + " --out " + d + "/ds_" + f, &out), 0) << out;
+    ASSERT_EQ(Cli("analyze --no-sad --recordings " + d + "/" + f + " --out " + d + "/an_" + f, &out), 0) << out;
+  }
+  for (const auto& e : fs::directory_iterator(d + "/ds_ros1")) {
+    if (e.path().filename() == "dataset.json") continue;
+    EXPECT_TRUE(ReadFileBytes(e.path().string()) == ReadFileBytes(d + "/ds_mcap/" + e.path().filename().string()))
+        << e.path();
+  }
+  std::string on1, on2;
+  ASSERT_EQ(Cli("onsets --recordings " + d + "/ros1", &on1), 0) << on1;
+  ASSERT_EQ(Cli("onsets --recordings " + d + "/mcap", &on2), 0) << on2;
+  EXPECT_NE(on2.find("median"), std::string::npos) << on2;
+  for (const auto& e : fs::directory_iterator(d + "/an_ros1")) {
+    if (e.path().extension() != ".csv") continue;
+    EXPECT_EQ(ReadFileBytes(e.path().string()), ReadFileBytes(d + "/an_mcap/" + e.path().filename().string()))
+        << e.path();
+  }
+
+  // A truncated MCAP file: exit status 2, one message naming the file and the footer.
+  const std::string cut = d + "/cut.mcap";
+  {
+    const std::string bytes = ReadFileBytes(d + "/mcap/p01_s1/p01_s1_0.mcap");
+    std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 3);
+  }
+  EXPECT_EQ(Cli("bag-info " + cut, &out), 2) << out;
+  EXPECT_NE(out.find(cut), std::string::npos) << out;
+  EXPECT_NE(out.find("footer"), std::string::npos) << out;
+  EXPECT_NE(out.find("truncated"), std::string::npos) << out;
+  // Bad flags.
+  EXPECT_EQ(Cli("simulate --out " + d + "/z --compression zstd" + sim, &out), 2) << out;
+  EXPECT_NE(out.find("zstd"), std::string::npos) << out;
+  EXPECT_EQ(Cli("simulate --out " + d + "/z --format ros3" + sim, &out), 2) << out;
+  EXPECT_NE(out.find("--format"), std::string::npos) << out;
+  EXPECT_EQ(Cli("convert " + d + "/ros1/p01_s1.bag " + d + "/x.bag --to ros1", &out), 2) << out;
+  EXPECT_FALSE(fs::exists(d + "/z"));
+}
+
+}  // namespace
