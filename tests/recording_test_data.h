@@ -5,10 +5,23 @@
 
 #include <string>
 
+#include "reachcast/core/error.h"
 #include "reachcast/core/samples.h"
 #include "reachcast/io/bag.h"
 
 namespace reachcast::testing_util {
+
+// Runs f and returns the InputError it throws (a test failure when it throws none).
+template <typename F>
+InputError ExpectInputError(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no InputError";
+  return InputError("", "", "", "");
+}
 
 inline constexpr TimeNs kTestT0 = 1700000000LL * kNsPerSecond;
 

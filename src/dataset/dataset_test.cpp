@@ -23,18 +23,23 @@ namespace {
 
 using testing_util::ScratchDir;
 
-// One simulated participant and set (9 trials, binned depth), shared by the tests.
+// One simulated participant and set (9 trials, binned depth).
+sim::SimConfig FixtureConfig() {
+  sim::SimConfig c;
+  c.participants = 1;
+  c.sets = 1;
+  c.seed = 5;
+  c.protocol.repeats_per_region = 1;
+  c.depth_mode = sim::DepthMode::kNfovBinned;
+  return c;
+}
+
+// The fixture study, shared by the tests.
 const std::string& Recordings() {
   // One per test process (CTest runs the tests of this file in parallel processes).
   static const std::string dir = [] {
     const std::string d = testing_util::ProcessFixtureDir("dataset_fixture");
-    sim::SimConfig c;
-    c.participants = 1;
-    c.sets = 1;
-    c.seed = 5;
-    c.protocol.repeats_per_region = 1;
-    c.depth_mode = sim::DepthMode::kNfovBinned;
-    sim::RunStudy(c, d);
+    sim::RunStudy(FixtureConfig(), d);
     return d;
   }();
   return dir;
@@ -269,12 +274,7 @@ TEST(Extract, MissingStreamIsAnErrorOrMarkedMissing) {
 // dataset: every feature file byte for byte, the manifest up to the recordings' names.
 TEST(Extract, Ros1AndMcapRecordingsGiveTheSameDatasetByteForByte) {
   ScratchDir dir("formats");
-  sim::SimConfig c;
-  c.participants = 1;
-  c.sets = 1;
-  c.seed = 5;
-  c.protocol.repeats_per_region = 1;
-  c.depth_mode = sim::DepthMode::kNfovBinned;
+  sim::SimConfig c = FixtureConfig();
   c.format = RecordingFormat::kMcap;
   c.compression = BagCompression::kZstd;
   sim::RunStudy(c, dir / "mcap");

@@ -113,16 +113,7 @@ TEST(TopicMap, BadFilesNameKeyAndValue) {
 
 // ---------------------------------------------------------------- bad input
 
-template <typename F>
-InputError ExpectInputError(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e;
-  }
-  ADD_FAILURE() << "no InputError";
-  return InputError("", "", "", "");
-}
+using testing_util::ExpectInputError;
 
 TEST(BagErrors, MissingFile) {
   auto e = ExpectInputError([] { ReadBag("/nonexistent/x.bag"); });

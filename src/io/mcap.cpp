@@ -166,6 +166,15 @@ std::map<uint16_t, uint64_t> U16U64Map(Cursor c) {
   return m;
 }
 
+// Counts one message into the statistics (times: the first message sets both ends).
+void CountMessage(McapStatistics* s, uint16_t channel, uint64_t log_time) {
+  const bool first = s->message_count == 0;
+  s->message_start_time = first ? log_time : std::min(s->message_start_time, log_time);
+  s->message_end_time = first ? log_time : std::max(s->message_end_time, log_time);
+  ++s->message_count;
+  ++s->channel_message_counts[channel];
+}
+
 // ---------------------------------------------------------------- writing helpers
 
 class Bytes {
@@ -306,7 +315,6 @@ struct McapWriter::Impl {
   std::vector<McapChannel> channels;
   std::vector<uint32_t> sequences;
   McapStatistics stats;
-  bool any_message = false;
   // The open chunk.
   std::vector<uint8_t> chunk;
   uint64_t chunk_start = 0, chunk_end = 0;
@@ -510,12 +518,7 @@ void McapWriter::Write(uint16_t channel_id, uint64_t log_time, uint64_t publish_
   }
   w.chunk_start = std::min(w.chunk_start, log_time);
   w.chunk_end = std::max(w.chunk_end, log_time);
-  McapStatistics& s = w.stats;
-  s.message_start_time = w.any_message ? std::min(s.message_start_time, log_time) : log_time;
-  s.message_end_time = w.any_message ? std::max(s.message_end_time, log_time) : log_time;
-  w.any_message = true;
-  ++s.message_count;
-  ++s.channel_message_counts[channel_id];
+  CountMessage(&w.stats, channel_id, log_time);
   if (w.chunk.size() >= w.options.chunk_size) w.FlushChunk();
 }
 
@@ -611,6 +614,17 @@ struct McapReader::Impl {
   std::vector<ChunkInfo> chunks;  // sorted by start time
 
   Where At(uint8_t op, uint64_t offset) const { return Where{&path, RecordAt(op, offset)}; }
+
+  // Keeps a schema or channel record (wherever it stands: summary, data section, chunk).
+  void Register(uint8_t op, Cursor& c) {
+    if (op == kSchema) {
+      McapSchema s = ParseSchema(c);
+      schemas[s.id] = std::move(s);
+    } else if (op == kChannel) {
+      McapChannel ch = ParseChannel(c);
+      channels[ch.id] = std::move(ch);
+    }
+  }
 
   // Reads the record header at offset: opcode and content length, checked against limit.
   std::pair<uint8_t, uint64_t> RecordHeader(const uint8_t* p, size_t avail, uint64_t offset, uint64_t limit) const {
@@ -738,16 +752,8 @@ struct McapReader::Impl {
       auto [op, len] = RecordHeader(p + off, static_cast<size_t>(n - off), base + off, base + n);
       Cursor c(p + off + 9, static_cast<size_t>(len), At(op, base + off));
       switch (op) {
-        case kSchema: {
-          McapSchema s = ParseSchema(c);
-          schemas[s.id] = std::move(s);
-          break;
-        }
-        case kChannel: {
-          McapChannel ch = ParseChannel(c);
-          channels[ch.id] = std::move(ch);
-          break;
-        }
+        case kSchema:
+        case kChannel: Register(op, c); break;
         case kStatistics: ParseStatistics(c); break;
         case kChunkIndex: chunks.push_back(ParseChunkIndex(c, base)); break;
         default: break;  // attachment and metadata indexes, summary offsets: not needed here
@@ -772,12 +778,8 @@ struct McapReader::Impl {
         }
         const std::vector<uint8_t> body = file->Read(off + 9, op == kMessage ? 22 : len, RecordAt(op, off));
         Cursor c(body.data(), body.size(), At(op, off));
-        if (op == kSchema) {
-          McapSchema s = ParseSchema(c);
-          schemas[s.id] = std::move(s);
-        } else if (op == kChannel) {
-          McapChannel ch = ParseChannel(c);
-          channels[ch.id] = std::move(ch);
+        if (op == kSchema || op == kChannel) {
+          Register(op, c);
         } else if (op == kMessage) {
           ChunkInfo ci;
           ci.loose = true;
@@ -794,15 +796,7 @@ struct McapReader::Impl {
           ci.offset = off;
           ci.length = 9 + len;
           // Schemas and channels may live inside chunks only.
-          ForEachChunkRecord(ci, [&](uint8_t rop, Cursor& rc, uint64_t) {
-            if (rop == kSchema) {
-              McapSchema s = ParseSchema(rc);
-              schemas[s.id] = std::move(s);
-            } else if (rop == kChannel) {
-              McapChannel ch = ParseChannel(rc);
-              channels[ch.id] = std::move(ch);
-            }
-          });
+          ForEachChunkRecord(ci, [&](uint8_t rop, Cursor& rc, uint64_t) { Register(rop, rc); });
           chunks.push_back(ci);
         }
       }
@@ -902,19 +896,13 @@ struct McapReader::Impl {
     stats = McapStatistics();
     stats.schema_count = static_cast<uint16_t>(schemas.size());
     stats.channel_count = static_cast<uint32_t>(channels.size());
-    bool first = true;
     for (const ChunkInfo& ci : chunks) {
       if (!ci.loose) ++stats.chunk_count;
       ForEachChunkRecord(ci, [&](uint8_t op, Cursor& c, uint64_t) {
         if (op != kMessage) return;
         const uint16_t ch = c.U16("channel_id");
         c.U32("sequence");
-        const uint64_t t = c.U64("log_time");
-        ++stats.message_count;
-        ++stats.channel_message_counts[ch];
-        stats.message_start_time = first ? t : std::min(stats.message_start_time, t);
-        stats.message_end_time = first ? t : std::max(stats.message_end_time, t);
-        first = false;
+        CountMessage(&stats, ch, c.U64("log_time"));
       });
     }
   }

@@ -34,16 +34,7 @@ std::vector<uint8_t> Payload(int k, size_t n) {
   return p;
 }
 
-template <typename F>
-InputError ExpectInputError(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e;
-  }
-  ADD_FAILURE() << "no InputError";
-  return InputError("", "", "", "");
-}
+using testing_util::ExpectInputError;
 
 void WriteBytes(const std::string& path, const std::string& bytes) {
   std::ofstream(path, std::ios::binary) << bytes;
