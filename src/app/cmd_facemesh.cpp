@@ -23,9 +23,12 @@ void AddFacemeshCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "facemesh", "MediaPipe's 468 face landmarks from a colour image, on MediaPipe's own models (docs/facemesh.md)");
   auto* image = cmd->add_option("--image", a->image, "image file (PNG, JPEG, ...)");
-  auto* bag = cmd->add_option("--bag", a->bag, "a recording with a colour stream: writes --out, a copy with the face mesh stream");
+  auto* bag = cmd->add_option(
+      "--bag", a->bag,
+      "a recording (ROS 1 bag or rosbag2) with a colour stream: writes --out, a copy with the face mesh stream");
   image->excludes(bag);
-  cmd->add_option("--out", a->out, "landmarks JSON (default: print it); with --bag the output bag (required)");
+  cmd->add_option("--out", a->out,
+                  "landmarks JSON (default: print it); with --bag the output recording, in the input's format (required)");
   cmd->add_option("--topic-map", a->topics_file, "JSON file with other topic names (colour, face)");
   cmd->add_option("--colour-topic", a->colour_topic, "colour image topic (default: the topic map's, /rgb/image_raw)");
   cmd->add_option("--detector", a->o.detector, "face_detection_short_range.tflite")->capture_default_str();

@@ -407,6 +407,11 @@ std::pair<TimeNs, TimeNs> Rosbag2TimeRange(const std::string& path) {
 
 AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string& out, const std::string& colour_topic,
                                        const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh) {
+  if (EndsWith(out, ".bag")) {
+    throw InputError(out, "output", out,
+                     "the input is a rosbag2 recording, and so is the copy: name a folder or a .mcap file "
+                     "(reachcast convert turns it into a ROS 1 bag afterwards)");
+  }
   const Files files = OpenAll(in);
   const std::map<std::string, std::string> present = TopicTypes(files);
   if (present.count(topics.face)) {
