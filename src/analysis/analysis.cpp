@@ -142,16 +142,21 @@ void WriteCsvAndJson(const AnalysisResult& r, const std::string& out, std::vecto
 }
 
 void WritePng(const std::string& out, const std::string& name, const cv::Mat& m, std::vector<std::string>* files) {
-  const std::string path = (fs::path(out) / name).string();
-  if (!cv::imwrite(path, m)) throw InputError(path, "", "", "cannot write PNG");
+  WritePngFile((fs::path(out) / name).string(), m);
   files->push_back(name);
 }
 
 }  // namespace
 
+void WritePngFile(const std::string& path, const cv::Mat& image) {
+  std::vector<uchar> png;
+  if (!cv::imencode(".png", image, png)) throw InputError(path, "encode", "png", "OpenCV cannot encode the image");
+  WriteFileAtomic(path, std::string(png.begin(), png.end()));
+}
+
 void WriteConfusionFigure(const std::vector<std::string>& names, const std::vector<std::vector<int>>& counts,
                           const std::vector<std::vector<double>>& pct, const std::string& path) {
-  if (!cv::imwrite(path, ConfusionFigure(names, counts, pct))) throw InputError(path, "", "", "cannot write PNG");
+  WritePngFile(path, ConfusionFigure(names, counts, pct));
 }
 
 void WriteEarlyFigure(const std::string& score, const std::vector<Curve>& by_time, const std::vector<Curve>& by_fraction,
@@ -175,17 +180,17 @@ void WriteEarlyFigure(const std::string& score, const std::vector<Curve>& by_tim
                               score, sf, 0.0, 1.0);
   cv::Mat m;
   cv::hconcat(a, b, m);
-  if (!cv::imwrite(path, m)) throw InputError(path, "", "", "cannot write PNG");
+  WritePngFile(path, m);
 }
 
 AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& out) {
   const std::string ann = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
   const std::vector<Annotation> rows = ReadAnnotations(ann);
-  if (rows.empty()) throw InputError(ann, "", "", "no motions in the annotation file");
+  if (rows.empty()) throw InputError(ann, "rows", "0", "no motions in the annotation file");
   AnalysisResult r = AnalyzeDurations(rows, o.alpha);
   std::error_code ec;
   fs::create_directories(out, ec);
-  if (ec) throw InputError(out, "", "", "cannot create the output folder: " + ec.message());
+  if (ec) throw InputError(out, "mkdir", ec.message(), "cannot create the output folder");
   WriteCsvAndJson(r, out, &r.files);
 
   std::vector<std::vector<double>> groups(kNumRegions);

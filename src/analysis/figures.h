@@ -31,4 +31,7 @@ cv::Mat LineChart(const std::string& title, const std::string& x_label, const st
 // Tiles images into rows x cols with captions.
 cv::Mat Montage(const std::vector<cv::Mat>& tiles, int cols);
 
+// Encodes an image as PNG and writes it atomically (core/atomic_file.h).
+void WritePngFile(const std::string& path, const cv::Mat& image);
+
 }  // namespace reachcast::analysis

@@ -183,7 +183,7 @@ ReportSummary WriteReport(const ReportOptions& o, const std::string& path) {
   const fs::path run(o.run);
   const bool comparison = fs::exists(run / "comparison.csv");
   if (!comparison && !fs::exists(run / "metrics.json")) {
-    throw InputError(o.run, "", "", "neither a run (metrics.json) nor a comparison (comparison.csv)");
+    throw InputError(o.run, "folder", "no metrics.json, no comparison.csv", "neither a run nor a comparison");
   }
   fs::path an = o.analysis.empty() ? run.parent_path() / "analysis" : fs::path(o.analysis);
   ReportSummary s;

@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "commands.h"
+#include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/annotations.h"
 #include "reachcast/io/bag.h"
@@ -50,7 +51,9 @@ void ExportDepthPng(const std::string& bag, double at, const std::string& png) {
       }
     }
   }
-  if (!cv::imwrite(png, colour)) throw InputError(png, "", "", "cannot write PNG");
+  std::vector<uchar> bytes;
+  if (!cv::imencode(".png", colour, bytes)) throw InputError(png, "encode", "png", "OpenCV cannot encode the image");
+  WriteFileAtomic(png, std::string(bytes.begin(), bytes.end()));
   std::printf("wrote %s (depth frame at %.3f s)\n", png.c_str(), ToSeconds(f.stamp - s.begin));
 }
 
@@ -118,7 +121,7 @@ void AddConvertCommand(CLI::App& app) {
       o.to = *to;
     } else if (study) {
       const std::vector<Annotation> rows = ReadAnnotations((fs::path(f->in) / "annotations.csv").string());
-      if (rows.empty()) throw InputError(f->in + "/annotations.csv", "", "", "no motions listed");
+      if (rows.empty()) throw InputError(f->in + "/annotations.csv", "rows", "0", "no motions listed");
       o.to = DetectRecordingFormat((fs::path(f->in) / rows.front().bag).string()) == RecordingFormat::kRos1
                  ? RecordingFormat::kMcap
                  : RecordingFormat::kRos1;

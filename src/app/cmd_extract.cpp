@@ -53,7 +53,7 @@ void ResolveExtract(ExtractFlags* f) {
   if (!f->topic_map.empty()) f->options.topics = TopicMap::FromJsonFile(f->topic_map);
   f->options.depth = !f->no_depth;
   std::string err;
-  if (!f->options.IsValid(&err)) throw InputError("command line", "", "", err);
+  if (!f->options.IsValid(&err)) throw InvalidSetting("command line", err);
 }
 
 void AddExtractCommand(CLI::App& app) {
@@ -93,7 +93,7 @@ void AddOnsetsCommand(CLI::App& app) {
   cmd->add_option("--gyro-threshold", opt->gyro_threshold, "rad/s from the resting baseline")->capture_default_str();
   cmd->callback([rec, ann, opt] {
     std::string err;
-    if (!opt->IsValid(&err)) throw InputError("command line", "", "", err);
+    if (!opt->IsValid(&err)) throw InvalidSetting("command line", err);
     const auto e = dataset::EvaluateOnsetDetector(*rec, *ann, *opt, TopicMap{});
     std::printf("onsets: %zu annotated, %zu matched, %zu misses, %zu false starts\n", e.annotated, e.matched, e.misses,
                 e.false_starts);

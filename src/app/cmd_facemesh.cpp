@@ -60,7 +60,7 @@ void AddFacemeshCommand(CLI::App& app) {
       return;
     }
     const cv::Mat bgr = cv::imread(a->image, cv::IMREAD_COLOR);
-    if (bgr.empty()) throw InputError(a->image, "", "", "cannot read the image (missing, or not an image OpenCV decodes)");
+    if (bgr.empty()) throw InputError(a->image, "image", "unreadable", "missing, or not an image OpenCV decodes");
     cv::Mat rgb;
     cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
     a->o.tracking = false;

@@ -2,6 +2,8 @@
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
+#include <filesystem>
+#include <new>
 
 #include "commands.h"
 #include "reachcast/core/allocator.h"
@@ -35,6 +37,19 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   } catch (const reachcast::InputError& e) {
+    std::fprintf(stderr, "reachcast: error: %s\n", e.what());
+    return 2;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "reachcast: error: out of memory (an input claims an impossible size, or the job needs more "
+                         "memory than this machine has)\n");
+    return 2;
+  } catch (const std::filesystem::filesystem_error& e) {
+    std::fprintf(stderr, "reachcast: error: %s: %s (%s)\n", e.path1().string().c_str(), e.code().message().c_str(),
+                 e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    // Anything a library throws that was not turned into an InputError where it happened
+    // (LibTorch, OpenCV, the standard library): still one line and status 2, never a signal.
     std::fprintf(stderr, "reachcast: error: %s\n", e.what());
     return 2;
   }

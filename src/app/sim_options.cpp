@@ -46,7 +46,7 @@ void ResolveSimFlags(SimFlags* f) {
   f->config.format = *format;
   if (!f->topic_map.empty()) f->config.topics = TopicMap::FromJsonFile(f->topic_map);
   std::string err;
-  if (!f->config.IsValid(&err)) throw InputError("command line", "", "", err);
+  if (!f->config.IsValid(&err)) throw InvalidSetting("command line", err);
 }
 
 sim::SimSummary RunStudyWithProgress(const sim::SimConfig& config, const std::string& out) {

@@ -1,6 +1,8 @@
 #include "reachcast/dataset/dataset.h"
 
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -57,7 +59,8 @@ StreamRef StreamFromJson(const nlohmann::json& j, const std::string& file, const
 }  // namespace
 
 struct DatasetWriter::Impl {
-  std::string dir;
+  std::string dir;                       // the dataset's folder, once finished
+  std::unique_ptr<AtomicDirectory> out;  // built under DIR.partial until then
   DatasetInfo info;
   std::ofstream files[3];
   uint64_t offsets[3] = {0, 0, 0};
@@ -66,17 +69,20 @@ struct DatasetWriter::Impl {
 };
 
 DatasetWriter::DatasetWriter(const std::string& dir, DatasetInfo info) : impl_(new Impl) {
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) throw InputError(dir, "", "", "cannot create the dataset folder: " + ec.message());
+  // An earlier dataset of the same name is replaced whole, and only once this one is finished.
+  impl_->out = std::make_unique<AtomicDirectory>(
+      dir, [](const std::string& p) { return fs::exists(fs::path(p) / "dataset.json"); });
   impl_->dir = dir;
   impl_->info = std::move(info);
   impl_->info.dir = dir;
   impl_->info.motions.clear();
   for (int k = 0; k < 3; ++k) {
-    const std::string path = (fs::path(dir) / (std::string(kModalities[k]) + ".f32.partial")).string();
+    const std::string path = *impl_->out / (std::string(kModalities[k]) + ".f32");
+    errno = 0;
     impl_->files[k].open(path, std::ios::binary | std::ios::trunc);
-    if (!impl_->files[k]) throw InputError(path, "", "", "cannot create file");
+    if (!impl_->files[k]) {
+      throw InputError(path, "create", errno ? std::strerror(errno) : "failed", "cannot create the dataset file");
+    }
   }
   impl_->imu = Moments(static_cast<size_t>(impl_->info.imu_channels));
   impl_->face = Moments(3);
@@ -95,8 +101,12 @@ void DatasetWriter::Add(MotionEntry m, const std::vector<float>& face, const std
     if (!refs[k]->present) continue;
     RC_CHECK(rows[k]->size() == static_cast<size_t>(refs[k]->rows) * sizes[k], "rows do not match the stream ref");
     refs[k]->offset = d.offsets[k];
+    errno = 0;
     d.files[k].write(reinterpret_cast<const char*>(rows[k]->data()), static_cast<std::streamsize>(rows[k]->size() * 4));
-    if (!d.files[k]) throw InputError(d.dir, kModalities[k], "", "write failed (disk full?)");
+    if (!d.files[k]) {
+      throw InputError(*d.out / (std::string(kModalities[k]) + ".f32"), "write", errno ? std::strerror(errno) : "failed",
+                       "cannot write the dataset (disk full?); nothing was left behind");
+    }
     d.offsets[k] += rows[k]->size();
   }
   if (m.split == "train") {
@@ -126,9 +136,12 @@ void DatasetWriter::Add(MotionEntry m, const std::vector<float>& face, const std
 DatasetInfo DatasetWriter::Finish() {
   Impl& d = *impl_;
   for (int k = 0; k < 3; ++k) {
+    errno = 0;
     d.files[k].close();
-    const fs::path from = fs::path(d.dir) / (std::string(kModalities[k]) + ".f32.partial");
-    fs::rename(from, fs::path(d.dir) / (std::string(kModalities[k]) + ".f32"));
+    if (!d.files[k]) {
+      throw InputError(*d.out / (std::string(kModalities[k]) + ".f32"), "close", errno ? std::strerror(errno) : "failed",
+                       "cannot write the dataset (disk full?); nothing was left behind");
+    }
   }
   Normalization& n = d.info.normalization;
   n = Normalization{};
@@ -152,7 +165,7 @@ DatasetInfo DatasetWriter::Finish() {
                                  {"face_sd_xyz", n.face_sd},
                                  {"depth_mean_m", n.depth_mean},
                                  {"depth_sd_m", n.depth_sd}};
-  WriteFileAtomic((fs::path(d.dir) / "normalization.json").string(), norm.dump(2) + "\n");
+  WriteFileAtomic(*d.out / "normalization.json", norm.dump(2) + "\n");
 
   nlohmann::ordered_json j;
   j["format"] = "reachcast-dataset";
@@ -192,7 +205,8 @@ DatasetInfo DatasetWriter::Finish() {
                             {"depth", StreamJson(m.depth)},
                             {"depth_crop", {m.crop[0], m.crop[1], m.crop[2], m.crop[3]}}});
   }
-  WriteFileAtomic((fs::path(d.dir) / "dataset.json").string(), j.dump(1) + "\n");
+  WriteFileAtomic(*d.out / "dataset.json", j.dump(1) + "\n");
+  d.out->Commit();
   return d.info;
 }
 
@@ -256,11 +270,11 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
       info.motions.push_back(e);
     }
   } catch (const nlohmann::json::exception& e) {
-    throw InputError(path, "", "", std::string("malformed manifest: ") + e.what());
+    throw InputError(path, "json", e.what(), "malformed dataset manifest");
   }
   const std::string npath = (fs::path(dir) / "normalization.json").string();
   std::ifstream nin(npath);
-  if (!nin) throw InputError(npath, "", "", "missing: the dataset's normalisation statistics");
+  if (!nin) throw InputError(npath, "file", "missing", "the dataset's normalisation statistics are missing");
   try {
     nlohmann::json n;
     nin >> n;
@@ -277,7 +291,7 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
                        "one per IMU channel (" + std::to_string(info.imu_channels) + ")");
     }
   } catch (const nlohmann::json::exception& e) {
-    throw InputError(npath, "", "", std::string("malformed: ") + e.what());
+    throw InputError(npath, "json", e.what(), "malformed normalisation statistics");
   }
   return info;
 }
@@ -289,7 +303,7 @@ std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, const
   if (!s.present) return out;
   const std::string path = (fs::path(info.dir) / (modality + ".f32")).string();
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path, "", "", "missing dataset file");
+  if (!in) throw InputError(path, "file", "missing", "a dataset file is missing");
   out.resize(static_cast<size_t>(s.rows) * size);
   in.seekg(static_cast<std::streamoff>(s.offset * 4));
   in.read(reinterpret_cast<char*>(out.data()), static_cast<std::streamsize>(out.size() * 4));

@@ -227,11 +227,11 @@ std::string ExtractSummary::BriefReport() const {
 
 ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, const ExtractProgress& progress) {
   std::string err;
-  if (!o.IsValid(&err)) throw InputError("extract", "options", "", err);
+  if (!o.IsValid(&err)) throw InvalidSetting("extract", err);
   const auto t0 = std::chrono::steady_clock::now();
   const std::string ann_path = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
   const std::vector<Annotation> rows = ReadAnnotations(ann_path);
-  if (rows.empty()) throw InputError(ann_path, "", "", "no motions in the annotation file");
+  if (rows.empty()) throw InputError(ann_path, "rows", "0", "no motions in the annotation file");
   std::vector<std::string> classes;
   for (Region r : AllRegions()) classes.emplace_back(RegionToString(r));
 

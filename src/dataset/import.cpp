@@ -80,13 +80,13 @@ std::string ImportSummary::BriefReport() const {
 
 ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
   std::string err;
-  if (!o.features.IsValid(&err)) throw InputError("import", "options", "", err);
+  if (!o.features.IsValid(&err)) throw InvalidSetting("import", err);
   if (o.features.window_fraction > 0) {
     throw InputError("import", "--window", "", "plain-file imports take a window in seconds");
   }
   const fs::path from(o.from);
   const std::string labels = (from / "labels.csv").string();
-  if (!fs::exists(labels)) throw InputError(labels, "", "", "no labels.csv in the import folder");
+  if (!fs::exists(labels)) throw InputError(labels, "file", "missing", "no labels.csv in the import folder");
   CsvReader csv(labels);
   const std::string line = csv.header_line();
   const auto& header = csv.header();
@@ -114,7 +114,7 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
     r.end = col.count("end") ? Seconds(f[col["end"]], labels, where + " end") : 0;
     rows.push_back(r);
   }
-  if (rows.empty()) throw InputError(labels, "", "", "no motions");
+  if (rows.empty()) throw InputError(labels, "rows", "0", "no motions");
 
   // Classes: classes.txt, else order of first appearance.
   std::vector<std::string> classes;

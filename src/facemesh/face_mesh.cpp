@@ -161,7 +161,7 @@ FaceRoi RoiFromLandmarks(const std::vector<float>& xyz, int width, int height) {
 
 FaceMesher::FaceMesher(const FaceMeshOptions& o) : o_(o) {
   std::string err;
-  if (!o_.IsValid(&err)) throw InputError("facemesh", "options", "", err);
+  if (!o_.IsValid(&err)) throw InvalidSetting("facemesh", err);
   detector_ = std::make_unique<TfliteModel>(o_.detector);
   landmarks_ = std::make_unique<TfliteModel>(o_.landmarks);
   auto expect = [](const TfliteModel& m, const std::vector<int>& input, const std::vector<std::string>& outputs) {

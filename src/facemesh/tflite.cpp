@@ -92,7 +92,7 @@ namespace {
 
 std::string ReadBytes(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
-  if (!f) throw InputError(path, "", "", "cannot open the model file");
+  if (!f) throw InputError(path, "file", std::strerror(errno), "cannot open the model file");
   std::string s((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
   return s;
 }
@@ -141,7 +141,7 @@ void ConvOptions(const Options* opt, const std::string& path, const std::string&
 }  // namespace
 
 TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make_unique<Impl>()) {
-  if (!fs::exists(path)) throw InputError(path, "", "", "no such model file");
+  if (!fs::exists(path)) throw InputError(path, "file", "missing", "no such model file");
   const std::string bytes = ReadBytes(path);
   const auto* data = reinterpret_cast<const uint8_t*>(bytes.data());
   if (bytes.size() < 8 || !schema::ModelBufferHasIdentifier(data)) {
@@ -150,7 +150,7 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
   }
   flatbuffers::Verifier verifier(data, bytes.size());
   if (!schema::VerifyModelBuffer(verifier)) {
-    throw InputError(path, "", "", "a TensorFlow Lite file whose flatbuffer fails verification (truncated or corrupt)");
+    throw InputError(path, "flatbuffer", "fails verification", "a TensorFlow Lite file that is truncated or corrupt");
   }
   const schema::Model* model = schema::GetModel(data);
   if (!model->subgraphs() || model->subgraphs()->size() == 0) throw InputError(path, "subgraphs", "0", "no subgraph");

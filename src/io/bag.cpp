@@ -18,6 +18,7 @@
 #include "reachcast/io/mcap.h"
 
 #include "recording_internal.h"
+#include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 
 namespace fs = std::filesystem;
@@ -125,7 +126,7 @@ std::string RecordingFileName(const std::string& stem, RecordingFormat f) {
 
 RecordingFormat DetectRecordingFormat(const std::string& path) {
   std::error_code ec;
-  if (!fs::exists(path, ec)) throw InputError(path, "", "", "no such file or folder");
+  if (!fs::exists(path, ec)) throw InputError(path, "file", "missing", "no such file or folder");
   if (fs::is_directory(path, ec)) {
     Rosbag2Files(path);  // InputError when the folder holds no MCAP recording
     return RecordingFormat::kMcap;
@@ -182,9 +183,9 @@ struct BagWriter::Impl {
 
 BagWriter::BagWriter(const std::string& path, const BagWriterOptions& options) : impl_(new Impl) {
   std::string err;
-  if (!options.topics.IsValid(&err)) throw InputError(path, "topics", "", err);
+  if (!options.topics.IsValid(&err)) throw InvalidSetting(path, err);
   impl_->path = path;
-  impl_->partial = path + ".partial";
+  impl_->partial = PartialPath(path);
   impl_->options = options;
   if (options.format == RecordingFormat::kMcap) {
     impl_->rosbag2 = std::make_unique<Rosbag2Writer>(path, options.compression, options.chunk_threshold_bytes);
@@ -198,7 +199,7 @@ BagWriter::BagWriter(const std::string& path, const BagWriterOptions& options) :
   try {
     impl_->bag->Open(impl_->partial, rosbag::bagmode::Write);
   } catch (const rosbag::BagException& e) {
-    throw InputError(path, "", "", std::string("cannot create bag: ") + e.what());
+    throw InputError(path, "create", e.what(), "cannot create the bag");
   }
   impl_->bag->get().setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
                                                                           : rosbag::compression::Uncompressed);
@@ -207,12 +208,20 @@ BagWriter::BagWriter(const std::string& path, const BagWriterOptions& options) :
 }
 
 BagWriter::~BagWriter() {
-  if (impl_ && impl_->open) {
-    try {
-      Close();
-    } catch (...) {
-    }
+  // A writer destroyed without Close() (an error or exception on the way) leaves nothing
+  // behind: a bag cut short must never look complete.
+  if (!impl_ || !impl_->open) return;
+  impl_->open = false;
+  if (impl_->rosbag2) {
+    impl_->rosbag2.reset();  // removes what it wrote
+    return;
   }
+  try {
+    impl_->bag->Close();
+  } catch (...) {
+  }
+  std::error_code ec;
+  fs::remove(impl_->partial, ec);
 }
 
 void BagWriter::Write(const CameraIntrinsics& info) {
@@ -270,11 +279,9 @@ void BagWriter::Close() {
   } catch (const rosbag::BagException& e) {
     std::error_code ec;
     fs::remove(impl_->partial, ec);
-    throw InputError(impl_->path, "", "", std::string("cannot finish the bag (disk full?): ") + e.what());
+    throw InputError(impl_->path, "close", e.what(), "cannot finish the bag (disk full?); nothing was left behind");
   }
-  std::error_code ec;
-  fs::rename(impl_->partial, impl_->path, ec);
-  if (ec) throw InputError(impl_->path, "", "", "cannot move the finished bag into place: " + ec.message());
+  CommitAtomic(impl_->partial, impl_->path);
 }
 
 // ---------------------------------------------------------------- reading
@@ -283,8 +290,8 @@ namespace {
 
 void OpenForReading(SafeBag& bag, const std::string& path) {
   std::error_code ec;
-  if (!fs::exists(path, ec)) throw InputError(path, "", "", "no such file");
-  if (fs::is_directory(path, ec)) throw InputError(path, "", "", "is a folder, not a bag file");
+  if (!fs::exists(path, ec)) throw InputError(path, "file", "missing", "no such file");
+  if (fs::is_directory(path, ec)) throw InputError(path, "file", "a folder", "is a folder, not a bag file");
   try {
     bag.Open(path, rosbag::bagmode::Read);
   } catch (const rosbag::BagUnindexedException&) {
@@ -299,7 +306,7 @@ void OpenForReading(SafeBag& bag, const std::string& path) {
   } catch (const rosbag::BagFormatException& e) {
     throw InputError(path, "format", "", std::string("not a ROS bag (format 2.0) or corrupt: ") + e.what());
   } catch (const rosbag::BagException& e) {
-    throw InputError(path, "", "", std::string("cannot read bag: ") + e.what());
+    throw InputError(path, "bag", e.what(), "cannot read the bag");
   }
 }
 
@@ -307,7 +314,7 @@ void OpenForReading(SafeBag& bag, const std::string& path) {
 
 void VisitBag(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor) {
   std::string err;
-  if (!options.topics.IsValid(&err)) throw InputError(path, "topics", "", err);
+  if (!options.topics.IsValid(&err)) throw InvalidSetting(path, err);
   if (DetectRecordingFormat(path) == RecordingFormat::kMcap) {
     VisitRosbag2(path, options, visitor);
     return;
@@ -342,13 +349,13 @@ void VisitBag(const std::string& path, const BagReadOptions& options, RecordingV
   } catch (const InputError&) {
     throw;
   } catch (const rosbag::BagException& e) {
-    throw InputError(path, "", "", std::string("corrupt bag (a chunk or record could not be read): ") + e.what());
+    throw InputError(path, "chunk", e.what(), "corrupt bag (a chunk or record could not be read)");
   } catch (const ros::Exception& e) {
-    throw InputError(path, "", "", std::string("corrupt message data: ") + e.what());
+    throw InputError(path, "message", e.what(), "corrupt message data");
   } catch (const std::bad_alloc&) {
-    throw InputError(path, "", "", "corrupt bag: a record claims an impossible size");
+    throw InputError(path, "record size", "impossible", "corrupt bag: a record claims more memory than there is");
   } catch (const std::exception& e) {
-    throw InputError(path, "", "", std::string("cannot read bag: ") + e.what());
+    throw InputError(path, "bag", e.what(), "cannot read the bag");
   }
 }
 
@@ -394,7 +401,7 @@ std::pair<TimeNs, TimeNs> BagTimeRange(const std::string& path) {
     if (view.size() == 0) return {0, 0};
     return {static_cast<TimeNs>(view.getBeginTime().toNSec()), static_cast<TimeNs>(view.getEndTime().toNSec())};
   } catch (const rosbag::BagException& e) {
-    throw InputError(path, "", "", std::string("corrupt bag: ") + e.what());
+    throw InputError(path, "index", e.what(), "corrupt bag");
   }
 }
 
@@ -437,7 +444,7 @@ BagSummary SummarizeBag(const std::string& path) {
       s.end = static_cast<TimeNs>(view.getEndTime().toNSec());
     }
   } catch (const rosbag::BagException& e) {
-    throw InputError(path, "", "", std::string("corrupt bag: ") + e.what());
+    throw InputError(path, "index", e.what(), "corrupt bag");
   }
   return s;
 }
@@ -448,13 +455,13 @@ namespace reachcast {
 
 AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out, const std::string& colour_topic,
                                    const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh) {
-  if (!fs::exists(in)) throw InputError(in, "", "", "no such bag");
+  if (!fs::exists(in)) throw InputError(in, "file", "missing", "no such recording");
   if (DetectRecordingFormat(in) == RecordingFormat::kMcap) return AddFaceMeshesToRosbag2(in, out, colour_topic, topics, mesh);
   SafeBag src;
   try {
     src.Open(in, rosbag::bagmode::Read);
   } catch (const rosbag::BagException& e) {
-    throw InputError(in, "", "", std::string("cannot read the bag: ") + e.what());
+    throw InputError(in, "bag", e.what(), "cannot read the bag");
   }
   AddFacesSummary s;
   bool has_colour = false;
@@ -473,13 +480,13 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
     }
   }
   if (!has_colour) throw InputError(in, "topic", colour_topic, "no such topic in the bag (the colour stream)");
-  const std::string partial = out + ".partial";
+  const std::string partial = PartialPath(out);
   {
     SafeBag dst;
     try {
       dst.Open(partial, rosbag::bagmode::Write);
     } catch (const rosbag::BagException& e) {
-      throw InputError(out, "", "", std::string("cannot create the bag: ") + e.what());
+      throw InputError(out, "create", e.what(), "cannot create the bag");
     }
     dst.get().setCompression(rosbag::compression::LZ4);
     try {
@@ -499,7 +506,7 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
     } catch (const rosbag::BagException& e) {
       dst.Close();
       fs::remove(partial);
-      throw InputError(in, "", "", std::string("cannot read the bag (truncated or corrupt?): ") + e.what());
+      throw InputError(in, "bag", e.what(), "cannot read the bag (truncated or corrupt?)");
     } catch (...) {
       dst.Close();
       fs::remove(partial);
@@ -508,9 +515,7 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
     dst.Close();
   }
   src.Close();
-  std::error_code ec;
-  fs::rename(partial, out, ec);
-  if (ec) throw InputError(out, "", "", "cannot move the finished bag into place: " + ec.message());
+  CommitAtomic(partial, out);
   return s;
 }
 

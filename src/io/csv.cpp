@@ -1,5 +1,8 @@
 #include "reachcast/io/csv.h"
 
+#include <cerrno>
+#include <cstring>
+
 #include "reachcast/core/error.h"
 
 namespace reachcast {
@@ -24,7 +27,7 @@ std::vector<std::string> SplitCsvLine(const std::string& line) {
 }
 
 CsvReader::CsvReader(const std::string& path) : path_(path), in_(path) {
-  if (!in_) throw InputError(path, "", "", "cannot open file");
+  if (!in_) throw InputError(path, "file", errno ? std::strerror(errno) : "unreadable", "cannot open the file");
   if (!std::getline(in_, header_line_)) throw InputError(path, "header", "", "empty file");
   if (!header_line_.empty() && header_line_.back() == '\r') header_line_.pop_back();
   header_ = SplitCsvLine(header_line_);

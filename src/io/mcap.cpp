@@ -11,12 +11,10 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <filesystem>
 #include <queue>
 
+#include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
-
-namespace fs = std::filesystem;
 
 namespace reachcast {
 
@@ -325,7 +323,8 @@ struct McapWriter::Impl {
 
   [[noreturn]] void WriteFailed(const char* what) {
     const int err = errno;
-    throw InputError(path, what, std::strerror(err), "cannot write the MCAP file (disk full or not writable?)");
+    throw InputError(path, what, std::strerror(err),
+                     "cannot write the MCAP file (disk full or not writable?); nothing was left behind");
   }
 
   // Writes bytes to the file; the CRC of the data section covers everything up to data end.
@@ -446,7 +445,7 @@ struct McapWriter::Impl {
 
 McapWriter::McapWriter(const std::string& path, const McapWriterOptions& options) : impl_(new Impl) {
   impl_->path = path;
-  impl_->partial = path + ".partial";
+  impl_->partial = PartialPath(path);
   impl_->options = options;
   impl_->file = std::fopen(impl_->partial.c_str(), "wb");
   if (!impl_->file) {
@@ -528,7 +527,6 @@ void McapWriter::Close() {
   try {
     w.Finish();
     if (std::fflush(w.file) != 0) w.WriteFailed("flush");
-    if (::fsync(fileno(w.file)) != 0) w.WriteFailed("fsync");
   } catch (...) {
     std::fclose(w.file);
     std::remove(w.partial.c_str());
@@ -540,12 +538,7 @@ void McapWriter::Close() {
     std::remove(w.partial.c_str());
     throw InputError(w.path, "close", std::strerror(errno), "cannot write the MCAP file (disk full?)");
   }
-  std::error_code ec;
-  fs::rename(w.partial, w.path, ec);
-  if (ec) {
-    std::remove(w.partial.c_str());
-    throw InputError(w.path, "rename", ec.message(), "cannot move the finished MCAP file into place");
-  }
+  CommitAtomic(w.partial, w.path);
 }
 
 const McapStatistics& McapWriter::statistics() const { return impl_->stats; }

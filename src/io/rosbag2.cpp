@@ -13,6 +13,7 @@
 #include <limits>
 #include <set>
 
+#include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/annotations.h"
 #include "reachcast/io/files.h"
@@ -76,7 +77,7 @@ std::vector<std::string> Rosbag2Files(const std::string& path) {
     try {
       root = YAML::LoadFile(meta.string());
     } catch (const YAML::Exception& e) {
-      throw InputError(meta.string(), "", "", std::string("not valid YAML: ") + e.what());
+      throw InputError(meta.string(), "yaml", e.what(), "not valid YAML");
     }
     const YAML::Node info = root["rosbag2_bagfile_information"];
     if (!info || !info.IsMap()) {
@@ -112,7 +113,7 @@ std::vector<std::string> Rosbag2Files(const std::string& path) {
     if (e.is_regular_file(ec) && e.path().extension() == ".mcap") files.push_back(e.path().string());
   }
   if (files.empty()) {
-    throw InputError(path, "", "", "a folder without metadata.yaml or .mcap files: not a rosbag2 recording");
+    throw InputError(path, "folder", "no metadata.yaml, no .mcap", "not a rosbag2 recording");
   }
   std::sort(files.begin(), files.end(), SplitOrder);
   return files;
@@ -121,10 +122,9 @@ std::vector<std::string> Rosbag2Files(const std::string& path) {
 // ---------------------------------------------------------------- writing
 
 struct Rosbag2Writer::Impl {
-  std::string path;     // the recording: a folder, or a file ending in .mcap
-  std::string staging;  // PATH.partial (a folder) when path is a folder
-  std::string mcap;     // the MCAP file being written (its own .partial until closed)
-  bool folder = false;
+  std::string path;  // the recording: a folder, or a file ending in .mcap
+  std::string mcap;  // the MCAP file being written (its own .partial until closed)
+  std::unique_ptr<AtomicDirectory> folder;  // PATH.partial/ until closed, for a folder
   std::unique_ptr<McapWriter> writer;
   struct Topic {
     uint16_t channel;
@@ -138,8 +138,7 @@ struct Rosbag2Writer::Impl {
 
   void Abandon() {
     writer.reset();  // removes its partial file
-    std::error_code ec;
-    if (folder) fs::remove_all(staging, ec);
+    folder.reset();  // removes the staging folder
     open = false;
   }
 
@@ -151,7 +150,7 @@ struct Rosbag2Writer::Impl {
       y << YAML::Key << (std::string(key) == "duration" ? "nanoseconds" : "nanoseconds_since_epoch") << YAML::Value << v;
       y << YAML::EndMap;
     };
-    const std::string file = fs::path(mcap).filename().string();
+    const std::string file = fs::path(mcap).filename().string();  // relative to the folder
     y << YAML::BeginMap << YAML::Key << "rosbag2_bagfile_information" << YAML::Value << YAML::BeginMap;
     y << YAML::Key << "version" << YAML::Value << 5;
     y << YAML::Key << "storage_identifier" << YAML::Value << "mcap";
@@ -187,16 +186,17 @@ Rosbag2Writer::Rosbag2Writer(const std::string& path, BagCompression compression
     : impl_(new Impl) {
   Impl& w = *impl_;
   w.path = path;
-  w.folder = !EndsWith(path, ".mcap");
-  std::error_code ec;
-  if (w.folder) {
-    w.staging = path + ".partial";
-    fs::remove_all(w.staging, ec);
-    if (!fs::create_directories(w.staging, ec) || ec) {
-      throw InputError(path, "", ec ? ec.message() : "exists",
-                       "cannot create the rosbag2 folder's staging folder " + w.staging);
-    }
-    w.mcap = (fs::path(w.staging) / (fs::path(path).filename().string() + "_0.mcap")).string();
+  if (!EndsWith(path, ".mcap")) {
+    // An earlier recording of the same name is replaced whole once this one is finished.
+    w.folder = std::make_unique<AtomicDirectory>(path, [](const std::string& p) {
+      std::error_code ec;
+      if (fs::exists(fs::path(p) / "metadata.yaml", ec)) return true;
+      for (const auto& e : fs::directory_iterator(p, ec)) {
+        if (e.path().extension() != ".mcap") return false;
+      }
+      return true;
+    });
+    w.mcap = *w.folder / (fs::path(path).filename().string() + "_0.mcap");
   } else {
     w.mcap = path;
   }
@@ -205,12 +205,7 @@ Rosbag2Writer::Rosbag2Writer(const std::string& path, BagCompression compression
   o.library = "reachcast rosbag2 writer";
   o.compression = ToMcap(compression);
   o.chunk_size = chunk_bytes;
-  try {
-    w.writer = std::make_unique<McapWriter>(w.mcap, o);
-  } catch (...) {
-    if (w.folder) fs::remove_all(w.staging, ec);
-    throw;
-  }
+  w.writer = std::make_unique<McapWriter>(w.mcap, o);  // on failure the folder's destructor cleans up
   w.open = true;
 }
 
@@ -252,24 +247,10 @@ void Rosbag2Writer::Close() {
   try {
     w.writer->Close();
     w.writer.reset();
-    if (!w.folder) {
-      w.open = false;
-      return;
+    if (w.folder) {
+      WriteFileAtomic(*w.folder / "metadata.yaml", w.MetadataYaml());
+      w.folder->Commit();
     }
-    WriteFileAtomic((fs::path(w.staging) / "metadata.yaml").string(), w.MetadataYaml());
-    // Replace an earlier recording of the same name only once the new one is whole.
-    std::error_code ec;
-    const std::string old = w.path + ".old";
-    fs::remove_all(old, ec);
-    const bool had = fs::exists(w.path, ec);
-    if (had) fs::rename(w.path, old, ec);
-    if (ec) throw InputError(w.path, "rename", ec.message(), "cannot move the earlier recording aside");
-    fs::rename(w.staging, w.path, ec);
-    if (ec) {
-      if (had) fs::rename(old, w.path);
-      throw InputError(w.path, "rename", ec.message(), "cannot move the finished rosbag2 folder into place");
-    }
-    if (had) fs::remove_all(old, ec);
     w.open = false;
   } catch (...) {
     w.Abandon();
@@ -453,7 +434,7 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
   s.from = DetectRecordingFormat(in);
   s.in_bytes = RecordingBytes(in);
   std::error_code ec;
-  if (fs::equivalent(in, out, ec)) throw InputError(out, "", "", "the output is the input; choose another path");
+  if (fs::equivalent(in, out, ec)) throw InputError(out, "output", in, "the output is the input; choose another path");
   std::map<std::string, uint64_t> skipped;  // "topic (type)"
   auto unknown = [&](const std::string& file, const std::string& topic, const std::string& type) {
     if (!options.skip_unknown) {
@@ -468,7 +449,7 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
     try {
       bag.Open(in, rosbag::bagmode::Read);
     } catch (const rosbag::BagException& e) {
-      throw InputError(in, "", "", std::string("cannot read the bag (truncated or corrupt?): ") + e.what());
+      throw InputError(in, "bag", e.what(), "cannot read the bag (truncated or corrupt?)");
     }
     Rosbag2Writer w(out, options.compression, 768 * 1024);
     try {
@@ -483,9 +464,9 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
         s.messages += known;
       }
     } catch (const rosbag::BagException& e) {
-      throw InputError(in, "", "", std::string("cannot read the bag (truncated or corrupt?): ") + e.what());
+      throw InputError(in, "bag", e.what(), "cannot read the bag (truncated or corrupt?)");
     } catch (const ros::Exception& e) {
-      throw InputError(in, "", "", std::string("corrupt message data: ") + e.what());
+      throw InputError(in, "message", e.what(), "corrupt message data");
     }
     w.Close();
   } else if (s.from == RecordingFormat::kMcap && options.to == RecordingFormat::kRos1) {
@@ -493,13 +474,13 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
       throw InputError(out, "compression", "zstd", "ROS 1 bags are compressed with lz4 or none");
     }
     const Files files = OpenAll(in);
-    const std::string partial = out + ".partial";
+    const std::string partial = PartialPath(out);
     {
       recording::SafeBag bag;
       try {
         bag.Open(partial, rosbag::bagmode::Write);
       } catch (const rosbag::BagException& e) {
-        throw InputError(out, "", "", std::string("cannot create the bag: ") + e.what());
+        throw InputError(out, "create", e.what(), "cannot create the bag");
       }
       bag.get().setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
                                                                         : rosbag::compression::Uncompressed);
@@ -523,17 +504,13 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
         bag.Close();
       } catch (const rosbag::BagException& e) {
         fs::remove(partial, ec);
-        throw InputError(out, "", "", std::string("cannot write the bag (disk full?): ") + e.what());
+        throw InputError(out, "write", e.what(), "cannot write the bag (disk full?); nothing was left behind");
       } catch (...) {
         fs::remove(partial, ec);
         throw;
       }
     }
-    fs::rename(partial, out, ec);
-    if (ec) {
-      fs::remove(partial, ec);
-      throw InputError(out, "rename", ec.message(), "cannot move the finished bag into place");
-    }
+    CommitAtomic(partial, out);
   } else {
     throw InputError(in, "format", RecordingFormatToString(s.from),
                      "is already the format asked for (" + RecordingFormatToString(options.to) + ")");

@@ -46,7 +46,7 @@ bool TopicMap::IsValid(std::string* error) const {
 
 TopicMap TopicMap::FromJsonFile(const std::string& path) {
   const nlohmann::json j = ReadJsonFile(path, "cannot open topic map file");
-  if (!j.is_object()) throw InputError(path, "", "", "a topic map is a JSON object {\"imu\": \"/imu/data\", ...}");
+  if (!j.is_object()) throw InputError(path, "json", j.type_name(), "a topic map is a JSON object {\"imu\": \"/imu/data\", ...}");
   TopicMap map;
   auto fields = Fields();
   for (auto it = j.begin(); it != j.end(); ++it) {
@@ -63,7 +63,7 @@ TopicMap TopicMap::FromJsonFile(const std::string& path) {
     }
   }
   std::string err;
-  if (!map.IsValid(&err)) throw InputError(path, "", "", err);
+  if (!map.IsValid(&err)) throw InvalidSetting(path, err);
   return map;
 }
 

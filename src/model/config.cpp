@@ -129,7 +129,7 @@ ModelConfig ModelConfig::FromJson(const std::string& text) {
     const auto j = nlohmann::json::parse(text);
     c.preset = j.at("preset");
     std::string err;
-    if (!c.SetModalities(j.at("modalities"), &err)) throw InputError("model config", "modalities", "", err);
+    if (!c.SetModalities(j.at("modalities"), &err)) throw InvalidSetting("model config", err, "modalities");
     c.num_classes = j.at("num_classes");
     c.face_in = j.at("face_in");
     c.imu_in = j.at("imu_in");
@@ -149,7 +149,7 @@ ModelConfig ModelConfig::FromJson(const std::string& text) {
     c.classifier_hidden = j.at("classifier_hidden").get<std::vector<int>>();
     c.classifier_dropout = j.at("classifier_dropout").get<std::vector<double>>();
   } catch (const nlohmann::json::exception& e) {
-    throw InputError("model config", "", "", std::string("malformed: ") + e.what());
+    throw InputError("model config", "json", e.what(), "malformed model configuration");
   }
   return c;
 }

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 
 namespace fs = std::filesystem;
@@ -174,15 +175,13 @@ void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, c
     RC_CHECK(false, std::string("TorchScript compilation of the exported network failed: ") + e.what_without_backtrace());
   }
   m.eval();
-  const std::string tmp = path + ".partial";
-  try {
-    m.save(tmp);
-  } catch (const c10::Error& e) {
-    throw InputError(path, "", "", std::string("cannot write the TorchScript module: ") + e.what_without_backtrace());
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw InputError(path, "", "", "cannot move the module into place: " + ec.message());
+  WriteFileAtomic(path, [&](std::ostream& o) {
+    try {
+      m.save(o);
+    } catch (const c10::Error& e) {
+      throw InputError(path, "save", e.what_without_backtrace(), "cannot write the TorchScript module");
+    }
+  });
 }
 
 void WriteBatchFiles(const Batch& b, const std::string& dir) {
@@ -191,22 +190,19 @@ void WriteBatchFiles(const Batch& b, const std::string& dir) {
     if (!t.defined()) continue;
     shapes[name] = t.sizes().vec();
     const auto ct = t.to(torch::kFloat).contiguous().cpu();
-    const std::string path = (fs::path(dir) / (name + ".f32")).string();
-    std::ofstream f(path, std::ios::binary);
-    f.write(reinterpret_cast<const char*>(ct.data_ptr<float>()), static_cast<std::streamsize>(ct.numel() * 4));
-    if (!f) throw InputError(path, "", "", "cannot write");
+    WriteFileAtomic((fs::path(dir) / (name + ".f32")).string(), [&](std::ostream& f) {
+      f.write(reinterpret_cast<const char*>(ct.data_ptr<float>()), static_cast<std::streamsize>(ct.numel() * 4));
+    });
   }
-  std::ofstream f((fs::path(dir) / "shapes.json").string());
-  f << shapes.dump();
-  if (!f) throw InputError((fs::path(dir) / "shapes.json").string(), "", "", "cannot write");
+  WriteFileAtomic((fs::path(dir) / "shapes.json").string(), shapes.dump());
 }
 
 ScriptedReachNet::ScriptedReachNet(const std::string& path) {
-  if (!fs::exists(path)) throw InputError(path, "", "", "no such file");
+  if (!fs::exists(path)) throw InputError(path, "file", "missing", "no such file");
   try {
     module_ = std::make_unique<torch::jit::Module>(torch::jit::load(path));
   } catch (const c10::Error& e) {
-    throw InputError(path, "", "", std::string("not a TorchScript module: ") + e.what_without_backtrace());
+    throw InputError(path, "module", e.what_without_backtrace(), "not a TorchScript module");
   }
   if (!module_->hasattr("reachcast_config") || !module_->hasattr("reachcast_classes")) {
     throw InputError(path, "reachcast_config", "", "a TorchScript module, but not one `reachcast export` wrote");

@@ -67,7 +67,7 @@ struct StreamingPredictor::Pending {
 StreamingPredictor::StreamingPredictor(std::shared_ptr<model::ScriptedReachNet> model, const PredictorOptions& o)
     : model_(std::move(model)), o_(o), detector_(o.onset) {
   std::string err;
-  if (!o_.IsValid(&err)) throw InputError("predictor", "options", "", err);
+  if (!o_.IsValid(&err)) throw InvalidSetting("predictor", err);
   RC_CHECK(model_ != nullptr, "no model");
   const auto& c = model_->config();
   want_face_ = c.face;

@@ -82,7 +82,7 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   const auto t0 = std::chrono::steady_clock::now();
   const std::string ann = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
   const std::vector<Annotation> rows = ReadAnnotations(ann);
-  if (rows.empty()) throw InputError(ann, "", "", "no motions in the annotation file");
+  if (rows.empty()) throw InputError(ann, "rows", "0", "no motions in the annotation file");
   if (o.threads < 1) throw InputError("replay", "--threads", std::to_string(o.threads), "at least 1");
   torch::set_num_threads(o.threads);
   auto model = std::make_shared<model::ScriptedReachNet>(o.model);
@@ -178,7 +178,7 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
 
   std::error_code ec;
   fs::create_directories(out, ec);
-  if (ec) throw InputError(out, "", "", "cannot create the output folder: " + ec.message());
+  if (ec) throw InputError(out, "mkdir", ec.message(), "cannot create the output folder");
   std::ostringstream csv;
   csv << "motion_id,participant,true,decided,onset_s,window_closed_s,decision_s,grace_s,predicted,confidence,"
          "partial,gaps,depth_at_decision,arrival_ms,convert_ms,infer_ms,total_ms";

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "msg_conversion.h"
+#include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/files.h"
 #include "reachcast/sim/schedule.h"
@@ -61,7 +62,7 @@ TimeNs Now(bool ros) {
 
 ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
   std::string err;
-  if (!o.IsValid(&err)) throw InputError("protocol", "options", "", err);
+  if (!o.IsValid(&err)) throw InvalidSetting("protocol", err);
   Rng rng = sim::SetRng(o.seed, o.participant, o.set);
   const std::vector<Region> order = sim::TargetOrder(&rng, o.repeats_per_region);
   const int n = o.max_trials > 0 ? std::min<int>(o.max_trials, static_cast<int>(order.size())) : static_cast<int>(order.size());
@@ -126,7 +127,9 @@ ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
         << FormatSecondsExact(cue.cue_time) << ",,\n";
     const cv::Mat screen = ProtocolScreen(o.width, o.height, target, true, "reach: " + std::string(RegionToString(target)));
     if (!shot && !o.screenshot.empty()) {
-      if (!cv::imwrite(o.screenshot, screen)) throw InputError(o.screenshot, "", "", "cannot write the screenshot");
+      std::vector<uchar> png;
+      if (!cv::imencode(".png", screen, png)) throw InputError(o.screenshot, "encode", "png", "cannot encode the screenshot");
+      WriteFileAtomic(o.screenshot, std::string(png.begin(), png.end()));
       shot = true;
     }
     ++r.shown;

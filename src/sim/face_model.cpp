@@ -120,8 +120,8 @@ FaceGeometry LoadMediaPipeFaceGeometry(const std::string& package_dir) {
   const std::string hint =
       "; the setup step installs the npm package @mediapipe/face_mesh (scripts/setup.sh, or "
       "'npm ci --prefix third_party/mediapipe'), or point REACHCAST_MEDIAPIPE_DIR or --mediapipe-dir at it";
-  if (!fs::exists(loader)) throw InputError(loader, "", "", "MediaPipe face mesh package not found" + hint);
-  if (!fs::exists(data)) throw InputError(data, "", "", "MediaPipe face mesh package not found" + hint);
+  if (!fs::exists(loader)) throw InputError(loader, "file", "missing", "MediaPipe face mesh package not found" + hint);
+  if (!fs::exists(data)) throw InputError(data, "file", "missing", "MediaPipe face mesh package not found" + hint);
   const std::string js = ReadAll(loader);
   const std::regex entry(std::string("\"filename\"\\s*:\\s*\"[^\"]*") + kGeometryFile +
                          "\"\\s*,\\s*\"start\"\\s*:\\s*([0-9]+)\\s*,\\s*\"end\"\\s*:\\s*([0-9]+)");

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/files.h"
 
@@ -313,12 +314,16 @@ std::string ManifestJson(const SimConfig& config, const StudyPlan& plan, const S
 
 SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const ProgressFn& progress) {
   std::string err;
-  if (!config.IsValid(&err)) throw InputError("simulate", "config", "", err);
+  if (!config.IsValid(&err)) throw InvalidSetting("simulate", err);
   const std::string mp_dir = config.mediapipe_dir.empty() ? DefaultMediaPipeDir() : config.mediapipe_dir;
   const FaceGeometry geometry = config.schedule_only ? FaceGeometry{} : LoadMediaPipeFaceGeometry(mp_dir);
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec) throw InputError(out_dir, "", "", "cannot create the output folder: " + ec.message());
+  // The study is one output: built under OUT.partial and moved into place whole when every
+  // recording, the annotations and the manifest are written (an earlier study of the same
+  // name is replaced only then; a failed or killed run leaves nothing that looks complete).
+  AtomicDirectory out(out_dir, [](const std::string& p) {
+    return fs::exists(fs::path(p) / "study.json") || fs::exists(fs::path(p) / "annotations.csv");
+  });
+  const std::string stage = out.staging();
   const auto t0 = std::chrono::steady_clock::now();
   const StudyPlan plan = PlanStudy(config);
   SimSummary summary;
@@ -330,9 +335,10 @@ SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const P
         summary.annotations.push_back(Annotate(tr, set, first, BagFileName(set.participant, set.set, config.format)));
       }
     }
-    WriteAnnotations((fs::path(out_dir) / "annotations.csv").string(), summary.annotations);
+    WriteAnnotations((fs::path(stage) / "annotations.csv").string(), summary.annotations);
     summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    WriteFileAtomic((fs::path(out_dir) / "study.json").string(), ManifestJson(config, plan, summary, "none"));
+    WriteFileAtomic((fs::path(stage) / "study.json").string(), ManifestJson(config, plan, summary, "none"));
+    out.Commit();
     return summary;
   }
   summary.bags.resize(plan.sets.size());
@@ -344,7 +350,7 @@ SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const P
   auto worker = [&] {
     for (size_t i = next++; i < plan.sets.size(); i = next++) {
       try {
-        summary.bags[i] = SimulateSet(config, plan, i, geometry, out_dir, &ann[i]);
+        summary.bags[i] = SimulateSet(config, plan, i, geometry, stage, &ann[i]);
         std::lock_guard<std::mutex> lock(mu);
         ++done;
         if (progress) progress(done, static_cast<int>(plan.sets.size()), summary.bags[i]);
@@ -361,9 +367,10 @@ SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const P
   for (auto& th : pool) th.join();
   if (failure) std::rethrow_exception(failure);
   for (auto& a : ann) summary.annotations.insert(summary.annotations.end(), a.begin(), a.end());
-  WriteAnnotations((fs::path(out_dir) / "annotations.csv").string(), summary.annotations);
+  WriteAnnotations((fs::path(stage) / "annotations.csv").string(), summary.annotations);
   summary.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  WriteFileAtomic((fs::path(out_dir) / "study.json").string(), ManifestJson(config, plan, summary, geometry.source));
+  WriteFileAtomic((fs::path(stage) / "study.json").string(), ManifestJson(config, plan, summary, geometry.source));
+  out.Commit();
   return summary;
 }
 

@@ -36,7 +36,7 @@ struct ProcessGroup::Impl {
 
 ProcessGroup::ProcessGroup(const DistributedOptions& o) : impl_(std::make_unique<Impl>()) {
   std::string err;
-  if (!o.IsValid(&err)) throw InputError("distributed training", "options", "", err);
+  if (!o.IsValid(&err)) throw InvalidSetting("distributed training", err);
   const auto colon = o.master.rfind(':');
   const std::string host = o.master.substr(0, colon);
   c10d::TCPStoreOptions so;

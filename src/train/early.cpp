@@ -83,7 +83,7 @@ Observation Clamp(Observation o, const TensorSet& s) {
 EarlyResult EvaluateEarly(model::ReachNet& net, const dataset::DatasetInfo& info, const std::vector<size_t>& motions,
                           const EarlyOptions& o) {
   std::string err;
-  if (!o.IsValid(&err)) throw InputError("early", "options", "", err);
+  if (!o.IsValid(&err)) throw InvalidSetting("early", err);
   if (motions.empty()) throw InputError(info.dir, "motions", "0", "no motions to evaluate");
   const TensorSet all = LoadTensors(info, motions, net->config);
   EarlyResult r;
@@ -216,7 +216,7 @@ std::string EarlyResult::Table() const {
 void EarlyResult::Write(const std::string& out) const {
   std::error_code ec;
   fs::create_directories(out, ec);
-  if (ec) throw InputError(out, "", "", "cannot create the output folder: " + ec.message());
+  if (ec) throw InputError(out, "mkdir", ec.message(), "cannot create the output folder");
   auto points = [](const std::vector<EarlyPoint>& v, const std::string& key) {
     std::ostringstream c;
     c << key << ",n,mean_observed_s,top1,macro_f1,column_accuracy,row_accuracy\n";

@@ -119,7 +119,7 @@ LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
       throw InputError(r.dataset_dir + "/dataset.json", "classes", "", "differ from the classes the model was trained on");
     }
   } catch (const nlohmann::json::exception& e) {
-    throw InputError(rj, "", "", std::string("malformed run manifest: ") + e.what());
+    throw InputError(rj, "json", e.what(), "malformed run manifest");
   }
   const model::ModelConfig& c = r.config;
   if (r.info.face_size != c.face_in || r.info.imu_size != c.imu_in || r.info.depth_width != c.depth_width ||
@@ -130,7 +130,7 @@ LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
   try {
     torch::load(r.net, (fs::path(run) / "model.pt").string());
   } catch (const c10::Error& e) {
-    throw InputError((fs::path(run) / "model.pt").string(), "", "", std::string("cannot load the model: ") + e.what_without_backtrace());
+    throw InputError((fs::path(run) / "model.pt").string(), "weights", e.what_without_backtrace(), "cannot load the model");
   }
   r.net->eval();
   return r;
@@ -328,7 +328,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   c.imu_in = info.imu_size;
   c.depth_width = info.depth_width;
   c.depth_height = info.depth_height;
-  if (!c.IsValid(&err)) throw InputError("train", "model", "", err);
+  if (!c.IsValid(&err)) throw InvalidSetting("train", err, "model");
   if (!(o.observe_s >= 0)) throw InputError("train", "--observe", std::to_string(o.observe_s), "must be >= 0 seconds");
   const Observation limit = o.observe_s > 0 ? ObserveSeconds(info, o.observe_s) : Observation{};
   std::vector<size_t> train_idx, test_idx;
@@ -336,7 +336,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   if (test_idx.empty() && o.protocol == "paper") throw InputError(o.dataset, "split", "", "the dataset has no test motions");
   std::error_code ec;
   fs::create_directories(out, ec);
-  if (ec) throw InputError(out, "", "", "cannot create the run folder: " + ec.message());
+  if (ec) throw InputError(out, "mkdir", ec.message(), "cannot create the run folder");
 
   RunSummary s;
   s.protocol = o.protocol;
@@ -417,11 +417,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   TrainResult final_fit = Fit(info, c, o.train, train_idx, (fs::path(out) / "final").string(), log, "final", limit);
   torch::Tensor probs;
   s.test = Test(info, c, final_fit, test_idx, &probs, limit);
-  {
-    const std::string tmp = (fs::path(out) / "model.pt.partial").string();
-    torch::save(final_fit.net, tmp);
-    fs::rename(tmp, fs::path(out) / "model.pt");
-  }
+  WriteFileAtomic((fs::path(out) / "model.pt").string(), [&](std::ostream& o) { torch::save(final_fit.net, o); });
   // The deployment artefact beside the weights (reachcast model export writes it again on demand).
   model::ExportTorchScript(final_fit.net, info.classes, (fs::path(out) / "reachnet.ts.pt").string());
   WritePredictions(info, test_idx, probs, (fs::path(out) / "predictions.csv").string());

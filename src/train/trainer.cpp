@@ -7,7 +7,9 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
+#include "reachcast/io/files.h"
 #include "reachcast/core/rng.h"
 #include "reachcast/train/metrics.h"
 
@@ -160,18 +162,13 @@ double MacroF1(model::ReachNet& net, const TensorSet& s) {
   return Evaluate(truth, pred, std::vector<std::string>(static_cast<size_t>(net->config.num_classes), "")).macro_f1;
 }
 
-void SaveAtomically(const std::string& path, const std::function<void(const std::string&)>& save) {
-  const std::string tmp = path + ".partial";
-  save(tmp);
-  fs::rename(tmp, path);
-}
 
 }  // namespace
 
 TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train, const TensorSet& val,
                   const dataset::Normalization& norm, const std::string& checkpoint, const EpochFn& on_epoch) {
   std::string err;
-  if (!o.IsValid(&err)) throw InputError("train", "options", "", err);
+  if (!o.IsValid(&err)) throw InvalidSetting("train", err);
   if (train.size() == 0) throw InputError("train", "motions", "0", "no training motions");
   torch::set_num_threads(o.threads);
   torch::manual_seed(o.seed);
@@ -197,16 +194,21 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   weights = weights * (config.num_classes / weights.sum());
 
   int start = 1, since_best = 0;
-  const std::string model_path = checkpoint + ".model.pt", opt_path = checkpoint + ".optim.pt",
-                    best_path = checkpoint + ".best.pt", state_path = checkpoint + ".json";
+  // One checkpoint folder (model, optimizer, best model, state), replaced whole after each
+  // epoch, so a kill at any moment leaves the previous epoch's checkpoint intact.
+  const std::string ckpt = checkpoint + ".ckpt";
+  auto in_ckpt = [&](const char* name) { return (fs::path(ckpt) / name).string(); };
   model::ReachNet best = model::ReachNet(config);
-  if (!checkpoint.empty() && fs::exists(state_path)) {
-    std::ifstream in(state_path);
-    nlohmann::json st;
-    in >> st;
-    torch::load(r.net, model_path);
-    torch::load(opt, opt_path);
-    torch::load(best, best_path);
+  if (!checkpoint.empty() && fs::exists(in_ckpt("state.json"))) {
+    const nlohmann::json st = ReadJsonFile(in_ckpt("state.json"), "cannot read the checkpoint's state");
+    try {
+      torch::load(r.net, in_ckpt("model.pt"));
+      torch::load(opt, in_ckpt("optim.pt"));
+      torch::load(best, in_ckpt("best.pt"));
+    } catch (const c10::Error& e) {
+      throw InputError(ckpt, "model.pt", "", std::string("cannot load the checkpoint (of another network?): ") +
+                                                  e.what_without_backtrace());
+    }
     start = st.at("epoch").get<int>() + 1;
     r.best_epoch = st.at("best_epoch");
     r.best_val_macro_f1 = st.at("best_val_macro_f1");
@@ -304,14 +306,16 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     }
     if (on_epoch) on_epoch(e);
     if (!checkpoint.empty() && writes) {
-      SaveAtomically(model_path, [&](const std::string& p) { torch::save(r.net, p); });
-      SaveAtomically(opt_path, [&](const std::string& p) { torch::save(opt, p); });
-      SaveAtomically(best_path, [&](const std::string& p) { torch::save(best, p); });
+      AtomicDirectory out(ckpt, [](const std::string& p) { return fs::exists(fs::path(p) / "state.json"); });
+      WriteFileAtomic(out / "model.pt", [&](std::ostream& o) { torch::save(r.net, o); });
+      WriteFileAtomic(out / "optim.pt", [&](std::ostream& o) { torch::save(opt, o); });
+      WriteFileAtomic(out / "best.pt", [&](std::ostream& o) { torch::save(best, o); });
       nlohmann::json st = {{"epoch", epoch}, {"best_epoch", r.best_epoch}, {"best_val_macro_f1", r.best_val_macro_f1},
                            {"since_best", since_best}, {"config", nlohmann::json::parse(config.ToJson())},
                            {"log", nlohmann::json::array()}};
       for (const auto& l : r.log) st["log"].push_back({l.epoch, l.loss, l.val_macro_f1, l.seconds});
-      SaveAtomically(state_path, [&](const std::string& p) { std::ofstream(p) << st.dump(1); });
+      WriteFileAtomic(out / "state.json", st.dump(1));
+      out.Commit();
     }
   }
   r.net = best;  // the epoch with the best validation macro-F1

@@ -94,8 +94,9 @@ TEST(Trainer, ResumesAfterAnInterruptionAsIfUninterrupted) {
   const TrainResult full = Train(c, o, s.train, s.val, Data().normalization);
   o.epochs = 2;  // "interrupted" after two epochs
   Train(c, o, s.train, s.val, Data().normalization, dir / "run");
-  EXPECT_TRUE(std::filesystem::exists(dir / "run.model.pt"));
-  EXPECT_FALSE(std::filesystem::exists(dir / "run.model.pt.partial"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "run.ckpt/model.pt"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "run.ckpt/state.json"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "run.ckpt.partial"));
   o.epochs = 4;
   const TrainResult resumed = Train(c, o, s.train, s.val, Data().normalization, dir / "run");
   EXPECT_TRUE(resumed.resumed);
@@ -333,14 +334,14 @@ TEST(Protocol, FoldsAsIndependentJobs) {
   o.only_fold = 2;
   const RunSummary one = RunProtocol(o, dir / "run");
   EXPECT_EQ(one.folds.size(), 1u);
-  EXPECT_TRUE(std::filesystem::exists(dir / "run/fold2.model.pt"));
-  EXPECT_FALSE(std::filesystem::exists(dir / "run/fold1.model.pt"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "run/fold2.ckpt/model.pt"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "run/fold1.ckpt/model.pt"));
   EXPECT_FALSE(std::filesystem::exists(dir / "run/model.pt"));
-  const auto stamp = std::filesystem::last_write_time(dir / "run/fold2.model.pt");
+  const auto stamp = std::filesystem::last_write_time(dir / "run/fold2.ckpt/model.pt");
   o.only_fold = 0;
   const RunSummary all = RunProtocol(o, dir / "run");
   EXPECT_EQ(all.folds.size(), 2u);
-  EXPECT_EQ(std::filesystem::last_write_time(dir / "run/fold2.model.pt"), stamp);  // reused, not retrained
+  EXPECT_EQ(std::filesystem::last_write_time(dir / "run/fold2.ckpt/model.pt"), stamp);  // reused, not retrained
   EXPECT_EQ(all.folds[1].confusion, one.folds[0].confusion);
   EXPECT_TRUE(std::filesystem::exists(dir / "run/model.pt"));
   o.only_fold = 3;

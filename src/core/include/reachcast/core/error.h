@@ -22,6 +22,12 @@ class InputError : public std::runtime_error {
   std::string file_, field_, value_, problem_;
 };
 
+// The InputError for a failed IsValid(): options report "field = 'value': problem", which
+// becomes the error's field, value and problem (prefix + field; the whole text as the problem
+// when it has another shape).
+InputError InvalidSetting(const std::string& file, const std::string& validation_message,
+                          const std::string& field_prefix = "");
+
 [[noreturn]] void CheckFailed(const char* expr, const char* file, int line, const std::string& msg);
 
 }  // namespace reachcast

@@ -4,11 +4,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-namespace reachcast {
+#include "reachcast/core/atomic_file.h"  // WriteFileAtomic and the other atomic outputs
 
-// Writes a file through a temporary sibling (PATH.partial) and a rename, so readers never
-// see half a file. InputError naming the path when it cannot be written.
-void WriteFileAtomic(const std::string& path, const std::string& content);
+namespace reachcast {
 
 // Parses a JSON file. InputError naming the path: `if_missing` when it cannot be opened,
 // "not valid JSON: ..." when it does not parse.

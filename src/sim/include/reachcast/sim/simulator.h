@@ -84,8 +84,10 @@ struct SimSummary {
 
 using ProgressFn = std::function<void(int done, int total, const BagResult& last)>;
 
-// Runs the whole study into out_dir (created if needed). InputError for a bad configuration
-// or a missing face geometry; existing files of the same names are replaced atomically.
+// Runs the whole study into out_dir, built under out_dir.partial and moved into place whole at
+// the end (an earlier study there is replaced only then; a folder with other contents is
+// refused). InputError for a bad configuration, a missing face geometry, or an output that
+// cannot be written (nothing is left behind then).
 SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const ProgressFn& progress = {});
 
 // Simulates one set into a bag (used by RunStudy; exposed for tests).
