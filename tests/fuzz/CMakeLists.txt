@@ -1,0 +1,52 @@
+# Fuzz targets: one per reader of outside data (recordings of both formats, CDR and ROS 1
+# payloads, TFLite models, annotations, import folders and their depth PNGs, dataset and run
+# manifests, topic maps). Always built: a replay of each target's corpus (tests/fuzz/corpus,
+# the seeds and every input that once crashed) runs in CTest. With REACHCAST_FUZZ=ON (clang,
+# scripts/fuzz.sh) each target is also built as a libFuzzer executable fuzz_<target>.
+set(_io_private ${PROJECT_SOURCE_DIR}/src/io)
+set(_targets recording cdr ros1_payload tflite annotations topic_map dataset import depth_png run_manifest)
+set(_deps_recording reachcast_io)
+set(_deps_cdr reachcast_io ${rosbag_LIBRARIES} PkgConfig::ROSMSGS)
+set(_deps_ros1_payload reachcast_io ${rosbag_LIBRARIES} PkgConfig::ROSMSGS)
+set(_deps_tflite reachcast_facemesh ${TORCH_LIBRARIES})
+set(_deps_annotations reachcast_io)
+set(_deps_topic_map reachcast_io)
+set(_deps_dataset reachcast_dataset)
+set(_deps_import reachcast_dataset ${OpenCV_LIBS})
+set(_deps_depth_png reachcast_dataset)
+set(_deps_run_manifest reachcast_train)
+foreach(t ${_targets})
+  add_executable(fuzz_replay_${t} fuzz_${t}.cpp replay_main.cpp)
+  target_link_libraries(fuzz_replay_${t} PRIVATE ${_deps_${t}} reachcast_core)
+  target_include_directories(fuzz_replay_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${_io_private})
+  target_include_directories(fuzz_replay_${t} SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS})
+  if(REACHCAST_BUILD_TESTS)
+    set(_inputs ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
+    if(t STREQUAL "tflite")
+      list(APPEND _inputs ${REACHCAST_FACEMESH_MODELS_DIR})  # MediaPipe's two models, from the setup step
+    endif()
+    add_test(NAME FuzzCorpus.${t} COMMAND fuzz_replay_${t} ${_inputs} WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+    set(_timeout 120)
+    if(REACHCAST_TIMEOUT_SCALE)
+      math(EXPR _timeout "${_timeout} * ${REACHCAST_TIMEOUT_SCALE}")
+    endif()
+    set_tests_properties(FuzzCorpus.${t} PROPERTIES LABELS unit TIMEOUT ${_timeout})
+  endif()
+  if(REACHCAST_FUZZ)
+    add_executable(fuzz_${t} fuzz_${t}.cpp)
+    target_link_libraries(fuzz_${t} PRIVATE ${_deps_${t}} reachcast_core)
+    target_include_directories(fuzz_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${_io_private})
+    target_include_directories(fuzz_${t} SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS})
+    target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
+  endif()
+endforeach()
+
+# The seed writer (scripts/fuzz.sh --seeds); it reuses the tests' recording (GoogleTest).
+if(NOT REACHCAST_BUILD_TESTS)
+  return()
+endif()
+add_executable(fuzz_seeds fuzz_seeds.cpp)
+target_link_libraries(fuzz_seeds PRIVATE reachcast_io reachcast_model reachcast_core ${rosbag_LIBRARIES}
+                      PkgConfig::ROSMSGS ${OpenCV_LIBS} GTest::gtest)
+target_include_directories(fuzz_seeds PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${_io_private} ${PROJECT_SOURCE_DIR}/tests)
+target_include_directories(fuzz_seeds SYSTEM PRIVATE ${rosbag_INCLUDE_DIRS})
