@@ -183,14 +183,16 @@ void WriteEarlyFigure(const std::string& score, const std::vector<Curve>& by_tim
   WritePngFile(path, m);
 }
 
-AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& out) {
+AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& final_out) {
   const std::string ann = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
   const std::vector<Annotation> rows = ReadAnnotations(ann);
   if (rows.empty()) throw InputError(ann, "rows", "0", "no motions in the annotation file");
   AnalysisResult r = AnalyzeDurations(rows, o.alpha);
+  // One output: built under OUT.partial, the folder appears whole (an earlier analysis there
+  // is replaced then).
+  AtomicDirectory dir(final_out, [](const std::string& p) { return fs::exists(fs::path(p) / "table1.csv"); });
+  const std::string& out = dir.staging();
   std::error_code ec;
-  fs::create_directories(out, ec);
-  if (ec) throw InputError(out, "mkdir", ec.message(), "cannot create the output folder");
   WriteCsvAndJson(r, out, &r.files);
 
   std::vector<std::vector<double>> groups(kNumRegions);
@@ -256,6 +258,7 @@ AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& out) {
       WritePng(out, "sad_by_region.png", Montage(tiles, 3), &r.files);
     }
   }
+  dir.Commit();
   return r;
 }
 

@@ -6,3 +6,7 @@ target_include_directories(reachcast SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 # The recording commands end to end (the executable above, run as a user would).
 reachcast_add_test(recordings_cli_test SOURCES recordings_cli_test.cpp DEPS reachcast_core LABELS slow TIMEOUT 600)
 add_dependencies(recordings_cli_test reachcast)
+
+# Every writing command on a full disk and a read-only folder (needs root for tmpfs mounts).
+reachcast_add_test(faults_cli_test SOURCES faults_cli_test.cpp DEPS reachcast_core LABELS slow TIMEOUT 900)
+add_dependencies(faults_cli_test reachcast)

@@ -138,4 +138,18 @@ void AtomicDirectory::Commit() {
   committed_ = true;
 }
 
+OutputFolder::OutputFolder(std::string path) : path_(std::move(path)) {
+  std::error_code ec;
+  created_ = !fs::exists(path_, ec);
+  errno = 0;
+  fs::create_directories(path_, ec);
+  if (ec || !fs::is_directory(path_, ec)) Fail(path_, "mkdir", ec ? ec.value() : errno);
+}
+
+OutputFolder::~OutputFolder() {
+  if (keep_ || !created_) return;
+  std::error_code ec;
+  if (fs::is_empty(path_, ec)) fs::remove(path_, ec);
+}
+
 }  // namespace reachcast

@@ -32,12 +32,33 @@ std::mutex& BagOpenMutex() {
   return m;
 }
 
+namespace {
+// rosbag::Bag::close() writes the index; when that write fails (a full disk) it throws with
+// the file still open, and ~Bag() would call close() again and throw from a destructor, which
+// ends the process. Such a bag is kept here instead, never destroyed (its file descriptor is
+// released at exit); the caller reports the failure and removes the partial file.
+void Park(std::unique_ptr<rosbag::Bag> bag) {
+  static auto* parked = new std::vector<std::unique_ptr<rosbag::Bag>>;
+  parked->push_back(std::move(bag));
+}
+}  // namespace
+
 SafeBag::SafeBag() {
   std::lock_guard<std::mutex> lock(BagOpenMutex());
   bag_ = std::make_unique<rosbag::Bag>();
 }
 SafeBag::~SafeBag() {
   std::lock_guard<std::mutex> lock(BagOpenMutex());
+  if (bag_ && bag_->isOpen()) {
+    try {
+      bag_->close();
+    } catch (...) {
+    }
+    if (bag_->isOpen()) {
+      Park(std::move(bag_));
+      return;
+    }
+  }
   bag_.reset();
 }
 void SafeBag::Open(const std::string& path, uint32_t mode) {
@@ -46,7 +67,25 @@ void SafeBag::Open(const std::string& path, uint32_t mode) {
 }
 void SafeBag::Close() {
   std::lock_guard<std::mutex> lock(BagOpenMutex());
-  bag_->close();
+  try {
+    bag_->close();
+  } catch (...) {
+    if (bag_->isOpen()) {
+      Park(std::move(bag_));
+      bag_ = std::make_unique<rosbag::Bag>();
+    }
+    throw;
+  }
+}
+
+void OpenForWriting(SafeBag& bag, const std::string& partial, const std::string& final_path) {
+  try {
+    bag.Open(partial, rosbag::bagmode::Write);
+  } catch (const rosbag::BagException& e) {
+    std::error_code ec;
+    fs::remove(partial, ec);
+    throw InputError(final_path, "create", e.what(), "cannot create the bag");
+  }
 }
 
 std::vector<Wanted> WantedTopics(const BagReadOptions& o) {
@@ -196,11 +235,7 @@ BagWriter::BagWriter(const std::string& path, const BagWriterOptions& options) :
     throw InputError(path, "compression", "zstd", "ROS 1 bags are compressed with lz4 or none (zstd is for MCAP)");
   }
   impl_->bag = std::make_unique<SafeBag>();
-  try {
-    impl_->bag->Open(impl_->partial, rosbag::bagmode::Write);
-  } catch (const rosbag::BagException& e) {
-    throw InputError(path, "create", e.what(), "cannot create the bag");
-  }
+  recording::OpenForWriting(*impl_->bag, impl_->partial, path);
   impl_->bag->get().setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
                                                                           : rosbag::compression::Uncompressed);
   impl_->bag->get().setChunkThreshold(options.chunk_threshold_bytes);
@@ -483,16 +518,28 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
   const std::string partial = PartialPath(out);
   {
     SafeBag dst;
-    try {
-      dst.Open(partial, rosbag::bagmode::Write);
-    } catch (const rosbag::BagException& e) {
-      throw InputError(out, "create", e.what(), "cannot create the bag");
-    }
+    recording::OpenForWriting(dst, partial, out);
     dst.get().setCompression(rosbag::compression::LZ4);
+    // On any failure the partial copy goes (its close may fail too on a full disk).
+    auto abandon = [&] {
+      try {
+        dst.Close();
+      } catch (...) {
+      }
+      std::error_code ec;
+      fs::remove(partial, ec);
+    };
+    auto put = [&](auto&&... args) {
+      try {
+        dst.get().write(args...);
+      } catch (const rosbag::BagException& e) {
+        throw InputError(out, "write", e.what(), "cannot write the copy (disk full?); nothing was left behind");
+      }
+    };
     try {
       rosbag::View view(src.get());
       for (const rosbag::MessageInstance& m : view) {
-        dst.get().write(m.getTopic(), m.getTime(), m, m.getConnectionHeader());
+        put(m.getTopic(), m.getTime(), m, m.getConnectionHeader());
         ++s.messages;
         if (m.getTopic() != colour_topic) continue;
         const auto img = m.instantiate<sensor_msgs::Image>();
@@ -501,18 +548,21 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
         f.stamp = static_cast<TimeNs>(img->header.stamp.toNSec());
         ++s.colour_frames;
         s.faces += f.detected();
-        dst.get().write(topics.face, m.getTime(), ToRosFaceCloud(f));
+        put(topics.face, m.getTime(), ToRosFaceCloud(f));
       }
     } catch (const rosbag::BagException& e) {
-      dst.Close();
-      fs::remove(partial);
+      abandon();
       throw InputError(in, "bag", e.what(), "cannot read the bag (truncated or corrupt?)");
     } catch (...) {
-      dst.Close();
-      fs::remove(partial);
+      abandon();
       throw;
     }
-    dst.Close();
+    try {
+      dst.Close();
+    } catch (const rosbag::BagException& e) {
+      abandon();
+      throw InputError(out, "close", e.what(), "cannot finish the copy (disk full?); nothing was left behind");
+    }
   }
   src.Close();
   CommitAtomic(partial, out);

@@ -37,6 +37,10 @@ class SafeBag {
   std::unique_ptr<rosbag::Bag> bag_;
 };
 
+// Opens PATH.partial for writing a bag that will become `final_path`; on failure the partial
+// file goes and an InputError names the final path.
+void OpenForWriting(SafeBag& bag, const std::string& partial, const std::string& final_path);
+
 enum class Stream { kDepth, kDepthInfo, kFace, kImu, kMag, kPressure, kCue };
 
 struct Wanted {

@@ -477,11 +477,7 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
     const std::string partial = PartialPath(out);
     {
       recording::SafeBag bag;
-      try {
-        bag.Open(partial, rosbag::bagmode::Write);
-      } catch (const rosbag::BagException& e) {
-        throw InputError(out, "create", e.what(), "cannot create the bag");
-      }
+      recording::OpenForWriting(bag, partial, out);
       bag.get().setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
                                                                         : rosbag::compression::Uncompressed);
       try {
@@ -525,9 +521,9 @@ std::vector<ConvertSummary> ConvertStudy(
     const std::string& in_dir, const std::string& out_dir, const ConvertOptions& options,
     const std::function<void(const std::string&, const std::string&, const ConvertSummary&)>& done) {
   std::vector<Annotation> rows = ReadAnnotations((fs::path(in_dir) / "annotations.csv").string());
+  // The converted study is one output, moved into place whole.
+  AtomicDirectory stage(out_dir, [](const std::string& p) { return fs::exists(fs::path(p) / "annotations.csv"); });
   std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec) throw InputError(out_dir, "", ec.message(), "cannot create the output folder");
   std::map<std::string, std::string> renamed;
   std::vector<ConvertSummary> out;
   for (Annotation& a : rows) {
@@ -537,18 +533,19 @@ std::vector<ConvertSummary> ConvertStudy(
       const std::string stem =
           p.extension() == ".bag" || p.extension() == ".mcap" ? p.stem().string() : p.filename().string();
       const std::string name = RecordingFileName(stem, options.to);
-      out.push_back(ConvertRecording((fs::path(in_dir) / a.bag).string(), (fs::path(out_dir) / name).string(), options));
+      out.push_back(ConvertRecording((fs::path(in_dir) / a.bag).string(), stage / name, options));
       if (done) done(a.bag, name, out.back());
       it = renamed.emplace(a.bag, name).first;
     }
     a.bag = it->second;
   }
-  WriteAnnotations((fs::path(out_dir) / "annotations.csv").string(), rows);
+  WriteAnnotations(stage / "annotations.csv", rows);
   const fs::path study = fs::path(in_dir) / "study.json";
   if (fs::exists(study, ec)) {
-    fs::copy_file(study, fs::path(out_dir) / "study.json", fs::copy_options::overwrite_existing, ec);
-    if (ec) throw InputError((fs::path(out_dir) / "study.json").string(), "", ec.message(), "cannot copy study.json");
+    fs::copy_file(study, stage / "study.json", fs::copy_options::overwrite_existing, ec);
+    if (ec) throw InputError(stage / "study.json", "copy", ec.message(), "cannot copy study.json");
   }
+  stage.Commit();
   return out;
 }
 

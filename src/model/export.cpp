@@ -175,13 +175,15 @@ void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, c
     RC_CHECK(false, std::string("TorchScript compilation of the exported network failed: ") + e.what_without_backtrace());
   }
   m.eval();
-  WriteFileAtomic(path, [&](std::ostream& o) {
-    try {
-      m.save(o);
-    } catch (const c10::Error& e) {
-      throw InputError(path, "save", e.what_without_backtrace(), "cannot write the TorchScript module");
-    }
-  });
+  // Serialised in memory first: LibTorch's zip writer throws from its destructor when the
+  // stream it writes to fails (a full disk), which would end the process.
+  std::ostringstream mem;
+  try {
+    m.save(mem);
+  } catch (const c10::Error& e) {
+    throw InputError(path, "save", e.what_without_backtrace(), "cannot serialise the TorchScript module");
+  }
+  WriteFileAtomic(path, mem.str());
 }
 
 void WriteBatchFiles(const Batch& b, const std::string& dir) {

@@ -11,6 +11,7 @@
 #include <sstream>
 #include <thread>
 
+#include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/features/onset.h"
@@ -176,9 +177,8 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   s.grace_min_s = g.min;
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  std::error_code ec;
-  fs::create_directories(out, ec);
-  if (ec) throw InputError(out, "mkdir", ec.message(), "cannot create the output folder");
+  // One output: the folder appears whole (an earlier replay there is replaced then).
+  AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "replay.json"); });
   std::ostringstream csv;
   csv << "motion_id,participant,true,decided,onset_s,window_closed_s,decision_s,grace_s,predicted,confidence,"
          "partial,gaps,depth_at_decision,arrival_ms,convert_ms,infer_ms,total_ms";
@@ -204,7 +204,7 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
     }
     csv << '\n';
   }
-  WriteFileAtomic((fs::path(out) / "replay.csv").string(), csv.str());
+  WriteFileAtomic(dir / "replay.csv", csv.str());
   auto lat = [](const LatencySummary& l) {
     return nlohmann::json{{"n", l.n}, {"mean", l.mean}, {"sd", l.sd}, {"p50", l.p50}, {"p99", l.p99}, {"max", l.max}};
   };
@@ -233,7 +233,8 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
                    {"clock_jumps", s.counters.clock_jumps}, {"onsets_detected", s.counters.onsets_detected},
                    {"onsets_ignored", s.counters.onsets_ignored}, {"recomputed_rows", s.counters.recomputed}};
   j["seconds"] = s.seconds;
-  WriteFileAtomic((fs::path(out) / "replay.json").string(), j.dump(2) + "\n");
+  WriteFileAtomic(dir / "replay.json", j.dump(2) + "\n");
+  dir.Commit();
   return s;
 }
 

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "reachcast/analysis/analysis.h"
+#include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/files.h"
 #include "reachcast/train/metrics.h"
@@ -216,7 +217,7 @@ std::string EarlyResult::Table() const {
 void EarlyResult::Write(const std::string& out) const {
   std::error_code ec;
   fs::create_directories(out, ec);
-  if (ec) throw InputError(out, "mkdir", ec.message(), "cannot create the output folder");
+  if (ec) throw InputError(out, "mkdir", ec.message(), "cannot create the output folder");  // atomic: EarlyRun stages it
   auto points = [](const std::vector<EarlyPoint>& v, const std::string& key) {
     std::ostringstream c;
     c << key << ",n,mean_observed_s,top1,macro_f1,column_accuracy,row_accuracy\n";
@@ -271,7 +272,9 @@ EarlyResult EarlyRun(const std::string& run, const std::string& dataset, const s
   }
   if (test.empty()) throw InputError(lr.dataset_dir, "split", "test", "no test motions");
   EarlyResult r = EvaluateEarly(lr.net, lr.info, test, o);
-  r.Write(out);
+  // One output: the folder appears whole (an earlier one there is replaced then).
+  AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "early.json"); });
+  r.Write(dir.staging());
   std::vector<analysis::Curve> t(3), f(3);
   const char* names[] = {"top-1", "macro-F1", "column"};
   for (int k = 0; k < 3; ++k) t[k].name = f[k].name = names[k];
@@ -286,7 +289,8 @@ EarlyResult EarlyRun(const std::string& run, const std::string& dataset, const s
     f[1].x.push_back(p.at), f[1].y.push_back(p.macro_f1);
     f[2].x.push_back(p.at), f[2].y.push_back(p.column_accuracy);
   }
-  analysis::WriteEarlyFigure("score (" + r.model + ")", t, f, (fs::path(out) / "early.png").string());
+  analysis::WriteEarlyFigure("score (" + r.model + ")", t, f, dir / "early.png");
+  dir.Commit();
   return r;
 }
 

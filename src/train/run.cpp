@@ -155,16 +155,17 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
   torch::Tensor probs;
   const double observe = lr.observe_s;
   const Metrics m = Test(info, c, r, idx, &probs, observe > 0 ? ObserveSeconds(info, observe) : Observation{});
-  std::error_code ec;
-  fs::create_directories(out, ec);
-  WritePredictions(info, idx, probs, (fs::path(out) / "predictions.csv").string());
-  analysis::WriteConfusionFigure(info.classes, m.confusion, m.precision_pct, (fs::path(out) / "confusion.png").string());
+  // One output: the folder appears whole (an earlier evaluation there is replaced then).
+  AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "metrics.json"); });
+  WritePredictions(info, idx, probs, dir / "predictions.csv");
+  analysis::WriteConfusionFigure(info.classes, m.confusion, m.precision_pct, dir / "confusion.png");
   nlohmann::ordered_json mj;
   mj["run"] = run;
   mj["dataset"] = ds;
   mj["split"] = split;
   mj["metrics"] = nlohmann::json::parse(m.ToJson());
-  WriteFileAtomic((fs::path(out) / "metrics.json").string(), mj.dump(2) + "\n");
+  WriteFileAtomic(dir / "metrics.json", mj.dump(2) + "\n");
+  dir.Commit();
   return m;
 }
 
@@ -334,9 +335,9 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   std::vector<size_t> train_idx, test_idx;
   for (size_t i = 0; i < info.motions.size(); ++i) (info.motions[i].split == "test" ? test_idx : train_idx).push_back(i);
   if (test_idx.empty() && o.protocol == "paper") throw InputError(o.dataset, "split", "", "the dataset has no test motions");
-  std::error_code ec;
-  fs::create_directories(out, ec);
-  if (ec) throw InputError(out, "mkdir", ec.message(), "cannot create the run folder");
+  // Each output is written atomically; checkpoints survive a failure for a later resume, and
+  // a run folder this run created is removed again if the run fails before writing anything.
+  OutputFolder folder(out);
 
   RunSummary s;
   s.protocol = o.protocol;
@@ -380,6 +381,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
                     {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
     WriteFileAtomic((fs::path(out) / "metrics.json").string(), j.dump(2) + "\n");
     s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    folder.Keep();
     return s;
   }
   if (o.protocol != "paper") throw InputError("train", "--protocol", o.protocol, "expected paper or lopo");
@@ -407,6 +409,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
     if (o.only_fold > 0) {
       WriteFileAtomic((fs::path(out) / ("fold" + std::to_string(o.only_fold) + "_metrics.csv")).string(), cv.str());
       s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      folder.Keep();
       return s;  // one independent fold job: the full run reuses its checkpoint
     }
   } else if (o.only_fold > 0) {
@@ -417,7 +420,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   TrainResult final_fit = Fit(info, c, o.train, train_idx, (fs::path(out) / "final").string(), log, "final", limit);
   torch::Tensor probs;
   s.test = Test(info, c, final_fit, test_idx, &probs, limit);
-  WriteFileAtomic((fs::path(out) / "model.pt").string(), [&](std::ostream& o) { torch::save(final_fit.net, o); });
+  WriteFileAtomic((fs::path(out) / "model.pt").string(), model::Serialized(final_fit.net));
   // The deployment artefact beside the weights (reachcast model export writes it again on demand).
   model::ExportTorchScript(final_fit.net, info.classes, (fs::path(out) / "reachnet.ts.pt").string());
   WritePredictions(info, test_idx, probs, (fs::path(out) / "predictions.csv").string());
@@ -443,6 +446,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
                                 {"torchscript", "reachnet.ts.pt"}};
   WriteFileAtomic((fs::path(out) / "run.json").string(), run.dump(2) + "\n");
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  folder.Keep();
   return s;
 }
 

@@ -307,9 +307,9 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     if (on_epoch) on_epoch(e);
     if (!checkpoint.empty() && writes) {
       AtomicDirectory out(ckpt, [](const std::string& p) { return fs::exists(fs::path(p) / "state.json"); });
-      WriteFileAtomic(out / "model.pt", [&](std::ostream& o) { torch::save(r.net, o); });
-      WriteFileAtomic(out / "optim.pt", [&](std::ostream& o) { torch::save(opt, o); });
-      WriteFileAtomic(out / "best.pt", [&](std::ostream& o) { torch::save(best, o); });
+      WriteFileAtomic(out / "model.pt", model::Serialized(r.net));
+      WriteFileAtomic(out / "optim.pt", model::Serialized(opt));
+      WriteFileAtomic(out / "best.pt", model::Serialized(best));
       nlohmann::json st = {{"epoch", epoch}, {"best_epoch", r.best_epoch}, {"best_val_macro_f1", r.best_val_macro_f1},
                            {"since_best", since_best}, {"config", nlohmann::json::parse(config.ToJson())},
                            {"log", nlohmann::json::array()}};

@@ -48,4 +48,21 @@ class AtomicDirectory {
   bool committed_ = false;
 };
 
+// A folder that outputs are written into one by one (each atomically), with what must survive
+// a failure inside it (a run's checkpoints): created if missing; when the work fails before
+// Keep(), a folder this object created is removed again if it is still empty, so a failed
+// command leaves nothing behind.
+class OutputFolder {
+ public:
+  explicit OutputFolder(std::string path);  // InputError naming the path when it cannot be made
+  ~OutputFolder();
+  OutputFolder(const OutputFolder&) = delete;
+  OutputFolder& operator=(const OutputFolder&) = delete;
+  void Keep() { keep_ = true; }
+
+ private:
+  std::string path_;
+  bool created_ = false, keep_ = false;
+};
+
 }  // namespace reachcast

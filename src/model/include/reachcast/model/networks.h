@@ -8,6 +8,9 @@
 
 #include <torch/torch.h>
 
+#include <sstream>
+#include <string>
+
 #include "reachcast/model/config.h"
 
 namespace reachcast::model {
@@ -59,5 +62,15 @@ struct ReachNetImpl : torch::nn::Module {
 TORCH_MODULE(ReachNet);
 
 long long CountParameters(torch::nn::Module& m);
+
+// What torch::save writes, as bytes, serialised in memory: outputs are then written atomically
+// (core/atomic_file.h), and a failing disk never reaches LibTorch's zip writer, which throws
+// from its destructor when its stream fails and so would end the process.
+template <typename T>
+std::string Serialized(const T& value) {
+  std::ostringstream s;
+  torch::save(value, s);
+  return s.str();
+}
 
 }  // namespace reachcast::model
