@@ -95,6 +95,13 @@ class Background {
     pid_ = -1;
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
+  // kill -9 of the command and its children, as a power cut or the OOM killer would.
+  void Kill() {
+    if (pid_ <= 0) return;
+    kill(-pid_, SIGKILL);
+    waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+  }
   void Stop() {
     if (pid_ <= 0) return;
     kill(-pid_, SIGINT);

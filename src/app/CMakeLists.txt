@@ -10,3 +10,7 @@ add_dependencies(recordings_cli_test reachcast)
 # Every writing command on a full disk and a read-only folder (needs root for tmpfs mounts).
 reachcast_add_test(faults_cli_test SOURCES faults_cli_test.cpp DEPS reachcast_core LABELS slow TIMEOUT 900)
 add_dependencies(faults_cli_test reachcast)
+
+# kill -9 during the long commands: nothing half-written, a clean rerun (train resumes).
+reachcast_add_test(interrupted_cli_test SOURCES interrupted_cli_test.cpp DEPS reachcast_core LABELS slow TIMEOUT 900)
+add_dependencies(interrupted_cli_test reachcast)
