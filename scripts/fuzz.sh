@@ -38,7 +38,7 @@ results="$BUILD_DIR/fuzz-results.txt"
 : > "$results"
 run_one() {
   local t=$1 work="$BUILD_DIR/corpus/$1" log="$BUILD_DIR/fuzz-$1.log"
-  mkdir -p "$work"
+  mkdir -p "$work" "tests/fuzz/corpus/$t"
   local seeds=("tests/fuzz/corpus/$t")
   [ "$t" = tflite ] && seeds+=(third_party/mediapipe/models)
   # -rss_limit_mb: no input may need more than 2 GiB; -timeout: none may take more than 10 s.

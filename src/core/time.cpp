@@ -3,6 +3,7 @@
 #include <cctype>
 #include <cinttypes>
 #include <cstdio>
+#include <limits>
 
 namespace reachcast {
 
@@ -39,6 +40,7 @@ bool ParseSecondsExact(const std::string& text, TimeNs* out) {
   if (digits == 0 && frac_digits == 0) return false;
   if (i != text.size()) return false;
   for (int k = frac_digits; k < 9; ++k) frac *= 10;
+  if (whole > (std::numeric_limits<int64_t>::max() - frac) / kNsPerSecond) return false;  // beyond int64 ns
   const int64_t ns = whole * kNsPerSecond + frac;
   *out = negative ? -ns : ns;
   return true;

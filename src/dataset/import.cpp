@@ -16,6 +16,40 @@ namespace fs = std::filesystem;
 namespace reachcast::dataset {
 namespace {
 
+// True when s is well-formed UTF-8 (no overlong forms, no surrogates, at most U+10FFFF).
+bool ValidUtf8(const std::string& s) {
+  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+  const size_t n = s.size();
+  for (size_t i = 0; i < n;) {
+    const unsigned c = p[i];
+    size_t len = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xE ? 3 : (c >> 3) == 0x1E ? 4 : 0;
+    if (len == 0 || i + len > n) return false;
+    uint32_t cp = len == 1 ? c : len == 2 ? (c & 0x1F) : len == 3 ? (c & 0x0F) : (c & 0x07);
+    for (size_t k = 1; k < len; ++k) {
+      if ((p[i + k] >> 6) != 0x2) return false;
+      cp = (cp << 6) | (p[i + k] & 0x3F);
+    }
+    if ((len == 2 && cp < 0x80) || (len == 3 && cp < 0x800) || (len == 4 && cp < 0x10000) || cp > 0x10FFFF ||
+        (cp >= 0xD800 && cp <= 0xDFFF)) {
+      return false;
+    }
+    i += len;
+  }
+  return true;
+}
+
+// The first bytes of a name, in hex, for an error message.
+std::string Hex(const std::string& s) {
+  std::string out;
+  char b[4];
+  for (size_t i = 0; i < s.size() && i < 16; ++i) {
+    std::snprintf(b, sizeof(b), "%02x", static_cast<unsigned char>(s[i]));
+    out += b;
+  }
+  return out + (s.size() > 16 ? "..." : "");
+}
+
+
 TimeNs Seconds(const std::string& text, const std::string& file, const std::string& field) {
   TimeNs t = 0;
   if (!ParseSecondsExact(text, &t)) throw InputError(file, field, text, "not a decimal number of seconds");
@@ -108,6 +142,9 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
     Row r;
     r.id = f[col["motion_id"]];
     r.cls = f[col["class"]];
+    // Names go into the dataset's JSON manifest, which holds UTF-8 only.
+    if (!ValidUtf8(r.id)) throw InputError(labels, where + " motion_id", Hex(r.id), "not valid UTF-8");
+    if (!ValidUtf8(r.cls)) throw InputError(labels, where + " class", Hex(r.cls), "not valid UTF-8");
     if (r.id.empty() || r.id.find('/') != std::string::npos) throw InputError(labels, where + " motion_id", r.id, "not a file name");
     r.participant = static_cast<int>(Number(f[col["participant"]], labels, where + " participant"));
     r.onset = Seconds(f[col["onset"]], labels, where + " onset");
@@ -122,6 +159,10 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
     std::string name;
     while (std::getline(cf, name)) {
       if (!name.empty() && name.back() == '\r') name.pop_back();
+      if (!ValidUtf8(name)) {
+        throw InputError((from / "classes.txt").string(), "class " + std::to_string(classes.size() + 1), Hex(name),
+                         "not valid UTF-8");
+      }
       if (!name.empty()) classes.push_back(name);
     }
   }

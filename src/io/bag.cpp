@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <mutex>
 #include <set>
@@ -323,10 +324,85 @@ void BagWriter::Close() {
 
 namespace {
 
+// Walks a bag's top-level records (format 2.0: header length, header fields, data length,
+// data) and checks every length against the file, and every chunk's uncompressed size
+// against what its compression can give, before rosbag sees the file: rosbag allocates from
+// these fields as they come (a flipped bit asks it for 4 GiB).
+void CheckBagRecords(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "file", std::strerror(errno), "cannot open the bag");
+  in.seekg(0, std::ios::end);
+  const uint64_t size = static_cast<uint64_t>(in.tellg());
+  char magic[13];
+  in.seekg(0);
+  if (!in.read(magic, 13) || std::memcmp(magic, "#ROSBAG V2.0\n", 13) != 0) return;  // rosbag names it
+  auto u32 = [](const char* p) {
+    uint32_t v;
+    std::memcpy(&v, p, 4);
+    return v;
+  };
+  const auto truncated = [&](uint64_t at, const std::string& what) {
+    return InputError(path, "index", "unreadable",
+                      "the bag is truncated (a record at byte " + std::to_string(at) + " runs past the end: " + what +
+                          ") or corrupt; the file was left untouched: 'rosbag reindex' on a copy recovers the "
+                          "messages it holds");
+  };
+  constexpr uint64_t kMaxChunk = uint64_t{1} << 30;
+  uint64_t pos = 13;
+  std::string header;
+  while (pos < size) {
+    char len[4];
+    if (size - pos < 4) throw truncated(pos, "header length");
+    in.seekg(static_cast<std::streamoff>(pos));
+    in.read(len, 4);
+    const uint64_t header_len = u32(len);
+    if (header_len > size - pos - 4) throw truncated(pos, "header of " + std::to_string(header_len) + " bytes");
+    header.resize(header_len);
+    in.read(header.data(), static_cast<std::streamsize>(header_len));
+    if (size - pos - 4 - header_len < 4) throw truncated(pos, "data length");
+    in.read(len, 4);
+    const uint64_t data_len = u32(len);
+    const uint64_t data_at = pos + 8 + header_len;
+    if (data_len > size - data_at) throw truncated(pos, "data of " + std::to_string(data_len) + " bytes");
+    // Header fields: length, name=value.
+    char op = 0;
+    std::string compression;
+    uint64_t chunk_size = 0;
+    for (size_t f = 0; f + 4 <= header.size();) {
+      const uint64_t n = u32(&header[f]);
+      if (n > header.size() - f - 4) {
+        throw InputError(path, "record at byte " + std::to_string(pos) + " header field", std::to_string(n) + " bytes",
+                         "longer than its header: the bag is corrupt");
+      }
+      const std::string field = header.substr(f + 4, static_cast<size_t>(n));
+      const size_t eq = field.find('=');
+      if (eq != std::string::npos) {
+        const std::string name = field.substr(0, eq), value = field.substr(eq + 1);
+        if (name == "op" && value.size() == 1) op = value[0];
+        if (name == "compression") compression = value;
+        if (name == "size" && value.size() == 4) chunk_size = u32(value.data());
+      }
+      f += 4 + static_cast<size_t>(n);
+    }
+    if (op == 0x05) {  // chunk: rosbag allocates `size` to decompress it
+      const bool ok = compression == "none"  ? chunk_size == data_len
+                      : compression == "lz4" ? chunk_size <= data_len * 255 + 4096
+                                             : chunk_size <= kMaxChunk;
+      if (!ok || chunk_size > kMaxChunk) {
+        throw InputError(path, "chunk at byte " + std::to_string(pos) + " size", std::to_string(chunk_size),
+                         "more than its " + std::to_string(data_len) + " bytes of " + compression +
+                             " data can hold: the bag is corrupt");
+      }
+    }
+    pos = data_at + data_len;
+  }
+}
+
 void OpenForReading(SafeBag& bag, const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError(path, "file", "missing", "no such file");
   if (fs::is_directory(path, ec)) throw InputError(path, "file", "a folder", "is a folder, not a bag file");
+  CheckBagRecords(path);
   try {
     bag.Open(path, rosbag::bagmode::Read);
   } catch (const rosbag::BagUnindexedException&) {
@@ -376,10 +452,19 @@ void VisitBag(const std::string& path, const BagReadOptions& options, RecordingV
     for (const auto& [b, e] : recording::ReadRanges(options)) {
       view.addQuery(bag, rosbag::TopicQuery(topics), to_ros(b, ros::TIME_MIN), to_ros(e, ros::TIME_MAX));
     }
+    std::vector<uint8_t> raw;
     for (const rosbag::MessageInstance& m : view) {
       const MsgContext ctx{path, m.getTopic()};
-      auto get = [&m](auto tag) { return *m.instantiate<decltype(tag)>(); };
-      recording::Deliver(by_topic.at(m.getTopic()), ctx, static_cast<TimeNs>(m.getTime().toNSec()), get, visitor);
+      const TimeNs t = static_cast<TimeNs>(m.getTime().toNSec());
+      // The payload is decoded by our own bounded reader (cdr.h, ROS 1 mode) rather than
+      // roscpp's, which sizes a vector from a corrupt length before checking it.
+      raw.resize(m.size());
+      ros::serialization::OStream out(raw.data(), static_cast<uint32_t>(raw.size()));
+      m.write(out);
+      auto get = [&](auto tag) {
+        return cdr::DecodeRos1<decltype(tag)>(raw.data(), raw.size(), path, m.getTopic() + " @ " + FormatSecondsExact(t));
+      };
+      recording::Deliver(by_topic.at(m.getTopic()), ctx, t, get, visitor);
     }
   } catch (const InputError&) {
     throw;

@@ -1,6 +1,7 @@
 #include "cdr.h"
 
 #include <cstring>
+#include <type_traits>
 
 #include "reachcast/core/error.h"
 
@@ -60,10 +61,13 @@ class Writer {
   std::vector<uint8_t> b_;
 };
 
+// Reads CDR, or (ros1) ROS 1's serialisation: the same fields, little-endian, unaligned, no
+// encapsulation header, strings without their NUL, and header.seq before the stamp.
 class Reader {
  public:
-  Reader(const uint8_t* p, size_t n, const std::string& file, const std::string& where)
-      : p_(p), n_(n), file_(file), where_(where) {
+  Reader(const uint8_t* p, size_t n, const std::string& file, const std::string& where, bool ros1 = false)
+      : p_(p), n_(n), file_(file), where_(where), ros1_(ros1) {
+    if (ros1) return;
     if (n < 4) Fail("encapsulation", std::to_string(n) + " bytes", "too short for a CDR payload");
     if (p[0] != 0 || (p[1] != 0 && p[1] != 1)) {
       char b[16];
@@ -82,9 +86,10 @@ class Reader {
            "past the end of the CDR payload (" + std::to_string(n_) + " bytes): truncated or not this message type");
     }
   }
+  bool ros1() const { return ros1_; }
   template <typename T>
   void Prim(T& v, const char* f) {
-    while ((pos_ - 4) % sizeof(T) != 0 && pos_ < n_) ++pos_;
+    while (!ros1_ && (pos_ - 4) % sizeof(T) != 0 && pos_ < n_) ++pos_;
     Need(sizeof(T), f);
     uint8_t raw[sizeof(T)];
     std::memcpy(raw, p_ + pos_, sizeof(T));
@@ -108,7 +113,7 @@ class Reader {
     const uint32_t n = Count(f, 1);
     const char* q = reinterpret_cast<const char*>(p_ + pos_);
     pos_ += n;
-    s.assign(q, n > 0 && q[n - 1] == '\0' ? n - 1 : n);
+    s.assign(q, !ros1_ && n > 0 && q[n - 1] == '\0' ? n - 1 : n);
   }
   template <typename V>
   void Seq(V& v, const char* f) {
@@ -139,6 +144,7 @@ class Reader {
   bool swap_ = false;
   const std::string& file_;
   const std::string& where_;
+  bool ros1_ = false;
 };
 
 template <typename IO>
@@ -153,6 +159,9 @@ void TimeFields(IO& io, ros::Time& t) {
 
 template <typename IO>
 void HeaderFields(IO& io, std_msgs::Header& h) {
+  if constexpr (std::is_same_v<IO, Reader>) {
+    if (io.ros1()) io.Prim(h.seq, "header.seq");
+  }
   TimeFields(io, h.stamp);
   io.Str(h.frame_id, "header.frame_id");
 }
@@ -324,9 +333,18 @@ M Decode(const uint8_t* data, size_t size, const std::string& file, const std::s
   return m;
 }
 
+template <typename M>
+M DecodeRos1(const uint8_t* data, size_t size, const std::string& file, const std::string& where) {
+  Reader r(data, size, file, where, true);
+  M m;
+  Fields(r, m);
+  return m;
+}
+
 #define REACHCAST_CDR_INSTANTIATE(M)              \
   template std::vector<uint8_t> Encode<M>(const M&); \
-  template M Decode<M>(const uint8_t*, size_t, const std::string&, const std::string&);
+  template M Decode<M>(const uint8_t*, size_t, const std::string&, const std::string&); \
+  template M DecodeRos1<M>(const uint8_t*, size_t, const std::string&, const std::string&);
 REACHCAST_CDR_INSTANTIATE(sensor_msgs::Image)
 REACHCAST_CDR_INSTANTIATE(sensor_msgs::CompressedImage)
 REACHCAST_CDR_INSTANTIATE(sensor_msgs::CameraInfo)

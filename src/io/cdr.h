@@ -87,5 +87,11 @@ std::vector<uint8_t> Encode(const M& msg);
 template <typename M>
 M Decode(const uint8_t* data, size_t size, const std::string& file, const std::string& where);
 
+// ROS 1's serialisation of the same types (a bag's message data), read with the same checks:
+// every length against what the payload holds before anything is allocated (roscpp's own
+// deserialiser sizes a vector from its length field before it checks it).
+template <typename M>
+M DecodeRos1(const uint8_t* data, size_t size, const std::string& file, const std::string& where);
+
 }  // namespace cdr
 }  // namespace reachcast
