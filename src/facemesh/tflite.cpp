@@ -354,7 +354,10 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
     const torch::Tensor& x = v[static_cast<size_t>(t)];
     if (x.defined()) return x;
     const torch::Tensor& c = m.constants[static_cast<size_t>(t)];
-    RC_CHECK(c.defined(), "tensor " + m.tensors[static_cast<size_t>(t)].name + " used before it was computed");
+    if (!c.defined()) {  // a graph whose operators are out of order, or an output nothing computes
+      throw InputError(path_, "tensors[" + std::to_string(t) + "] (" + m.tensors[static_cast<size_t>(t)].name + ")",
+                       "never computed", "used before any operator computes it and it holds no data: a corrupt graph");
+    }
     return ToNchw(c.scalar_type() == torch::kHalf ? c.to(torch::kFloat) : c);
   };
   for (const Step& s : m.steps) {
