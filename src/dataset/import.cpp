@@ -146,7 +146,12 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
     if (!ValidUtf8(r.id)) throw InputError(labels, where + " motion_id", Hex(r.id), "not valid UTF-8");
     if (!ValidUtf8(r.cls)) throw InputError(labels, where + " class", Hex(r.cls), "not valid UTF-8");
     if (r.id.empty() || r.id.find('/') != std::string::npos) throw InputError(labels, where + " motion_id", r.id, "not a file name");
-    r.participant = static_cast<int>(Number(f[col["participant"]], labels, where + " participant"));
+    const double participant = Number(f[col["participant"]], labels, where + " participant");
+    if (participant != std::floor(participant) || participant < 0 || participant > 1e6) {
+      throw InputError(labels, where + " participant", f[col["participant"]],
+                       "a participant number is a whole number 0..1000000");
+    }
+    r.participant = static_cast<int>(participant);
     r.onset = Seconds(f[col["onset"]], labels, where + " onset");
     r.end = col.count("end") ? Seconds(f[col["end"]], labels, where + " end") : 0;
     rows.push_back(r);

@@ -1,6 +1,8 @@
 #include "reachcast/model/config.h"
 
+#include <algorithm>
 #include <cstdio>
+#include <utility>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -89,7 +91,28 @@ bool ModelConfig::IsValid(std::string* error) const {
     if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
     return false;
   };
-  if (num_classes < 2) return fail("num_classes", num_classes, "at least 2");
+  if (num_classes < 2 || num_classes > 10000) return fail("num_classes", num_classes, "must be 2..10000");
+  // Sizes from a file (a run's manifest, an artefact) are bounded before any layer is made.
+  constexpr int kMaxWidth = 1 << 16;
+  const std::pair<const char*, int> sizes[] = {
+      {"face_hidden", face_hidden}, {"face_heads", face_heads}, {"imu_hidden", imu_hidden}, {"imu_heads", imu_heads},
+      {"depth_input_pool", depth_input_pool}, {"conv1_filters", conv1_filters}, {"conv1_kernel", conv1_kernel},
+      {"pool1_h", pool1_h}, {"pool1_w", pool1_w}, {"conv2_filters", conv2_filters}, {"conv2_kernel", conv2_kernel},
+      {"pool2_h", pool2_h}, {"pool2_w", pool2_w}, {"depth_latent", depth_latent},
+      {"depth_lstm_hidden", depth_lstm_hidden}, {"depth_width", depth_width}, {"depth_height", depth_height}};
+  for (const auto& [name, v] : sizes) {
+    if (v < 1 || v > kMaxWidth) return fail(name, v, "must be 1..65536");
+  }
+  if (face_in > (1 << 24) || imu_in > (1 << 24)) return fail("inputs", std::max(face_in, imu_in), "at most 2^24 features");
+  for (int h : classifier_hidden) {
+    if (h < 1 || h > kMaxWidth) return fail("classifier_hidden", h, "must be 1..65536");
+  }
+  for (double d : classifier_dropout) {
+    if (!(d >= 0 && d < 1)) return fail("classifier_dropout", static_cast<long long>(d * 100), "percent must be 0..99");
+  }
+  if (!(conv_dropout >= 0 && conv_dropout < 1)) {
+    return fail("conv_dropout", static_cast<long long>(conv_dropout * 100), "percent must be 0..99");
+  }
   if (face && (2 * face_hidden) % face_heads) return fail("face_heads", face_heads, "must divide 2 x face_hidden");
   if (imu && (2 * imu_hidden) % imu_heads) return fail("imu_heads", imu_heads, "must divide 2 x imu_hidden");
   if (depth && DepthFlatten() <= 0) return fail("conv kernels", conv1_kernel, "too large for the depth image");

@@ -122,6 +122,8 @@ LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
     throw InputError(rj, "json", e.what(), "malformed run manifest");
   }
   const model::ModelConfig& c = r.config;
+  std::string err;
+  if (!c.IsValid(&err)) throw InvalidSetting(rj, err, "model");
   if (r.info.face_size != c.face_in || r.info.imu_size != c.imu_in || r.info.depth_width != c.depth_width ||
       r.info.depth_height != c.depth_height) {
     throw InputError(r.dataset_dir + "/dataset.json", "feature_sizes", "", "differ from the model's inputs");
