@@ -126,6 +126,17 @@ int NchwAxis(int axis) {
   return map[axis];
 }
 
+// Strides, dilations and pooling windows come from the file: each must be at least 1 (a zero
+// stride would divide by zero in the padding).
+void CheckWindow(const std::string& path, const std::string& where, const Step& s) {
+  const std::pair<const char*, int> v[] = {{"stride_h", s.stride_h},     {"stride_w", s.stride_w},
+                                           {"dilation_h", s.dilation_h}, {"dilation_w", s.dilation_w},
+                                           {"filter_h", s.filter_h},     {"filter_w", s.filter_w}};
+  for (const auto& [name, x] : v) {
+    if (x < 1 || x > 4096) throw InputError(path, where + ".builtin_options." + name, std::to_string(x), "must be 1..4096");
+  }
+}
+
 // The options both convolutions share.
 template <typename Options>
 void ConvOptions(const Options* opt, const std::string& path, const std::string& where, Step* s) {
@@ -136,6 +147,7 @@ void ConvOptions(const Options* opt, const std::string& path, const std::string&
   s->dilation_h = opt->dilation_h_factor();
   s->dilation_w = opt->dilation_w_factor();
   s->activation = opt->fused_activation_function();
+  CheckWindow(path, where, *s);
 }
 
 }  // namespace
@@ -269,6 +281,7 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
         s.filter_h = opt->filter_height();
         s.filter_w = opt->filter_width();
         s.activation = opt->fused_activation_function();
+        CheckWindow(path, where, s);
         break;
       }
       case kAdd: {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <limits>
 #include <utility>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -146,6 +147,22 @@ std::string ModelConfig::ToJson() const {
   return j.dump(2);
 }
 
+namespace {
+// A whole number of int range from a configuration (a file's): anything else (a float, 1e78,
+// text) is an InputError naming the key, never a conversion.
+int Int(const nlohmann::json& v, const std::string& key) {
+  if (!v.is_number_integer() || v.get<int64_t>() < std::numeric_limits<int>::min() ||
+      v.get<int64_t>() > std::numeric_limits<int>::max()) {
+    throw InputError("model config", key, v.dump(), "must be a whole number");
+  }
+  return static_cast<int>(v.get<int64_t>());
+}
+double Real(const nlohmann::json& v, const std::string& key) {
+  if (!v.is_number()) throw InputError("model config", key, v.dump(), "must be a number");
+  return v.get<double>();
+}
+}  // namespace
+
 ModelConfig ModelConfig::FromJson(const std::string& text) {
   ModelConfig c;
   try {
@@ -153,24 +170,29 @@ ModelConfig ModelConfig::FromJson(const std::string& text) {
     c.preset = j.at("preset");
     std::string err;
     if (!c.SetModalities(j.at("modalities"), &err)) throw InvalidSetting("model config", err, "modalities");
-    c.num_classes = j.at("num_classes");
-    c.face_in = j.at("face_in");
-    c.imu_in = j.at("imu_in");
-    c.depth_width = j.at("depth_width");
-    c.depth_height = j.at("depth_height");
-    c.face_hidden = j.at("face_hidden");
-    c.face_heads = j.at("face_heads");
-    c.imu_hidden = j.at("imu_hidden");
-    c.imu_heads = j.at("imu_heads");
-    c.depth_input_pool = j.at("depth_input_pool");
-    auto c1 = j.at("conv1"), c2 = j.at("conv2");
-    c.conv1_filters = c1[0], c.conv1_kernel = c1[1], c.pool1_h = c1[2], c.pool1_w = c1[3];
-    c.conv2_filters = c2[0], c.conv2_kernel = c2[1], c.pool2_h = c2[2], c.pool2_w = c2[3];
-    c.conv_dropout = j.at("conv_dropout");
-    c.depth_latent = j.at("depth_latent");
-    c.depth_lstm_hidden = j.at("depth_lstm_hidden");
-    c.classifier_hidden = j.at("classifier_hidden").get<std::vector<int>>();
-    c.classifier_dropout = j.at("classifier_dropout").get<std::vector<double>>();
+    auto get = [&](const char* key) { return Int(j.at(key), key); };
+    c.num_classes = get("num_classes");
+    c.face_in = get("face_in");
+    c.imu_in = get("imu_in");
+    c.depth_width = get("depth_width");
+    c.depth_height = get("depth_height");
+    c.face_hidden = get("face_hidden");
+    c.face_heads = get("face_heads");
+    c.imu_hidden = get("imu_hidden");
+    c.imu_heads = get("imu_heads");
+    c.depth_input_pool = get("depth_input_pool");
+    const auto &c1 = j.at("conv1"), &c2 = j.at("conv2");
+    c.conv1_filters = Int(c1.at(0), "conv1[0]"), c.conv1_kernel = Int(c1.at(1), "conv1[1]");
+    c.pool1_h = Int(c1.at(2), "conv1[2]"), c.pool1_w = Int(c1.at(3), "conv1[3]");
+    c.conv2_filters = Int(c2.at(0), "conv2[0]"), c.conv2_kernel = Int(c2.at(1), "conv2[1]");
+    c.pool2_h = Int(c2.at(2), "conv2[2]"), c.pool2_w = Int(c2.at(3), "conv2[3]");
+    c.conv_dropout = Real(j.at("conv_dropout"), "conv_dropout");
+    c.depth_latent = get("depth_latent");
+    c.depth_lstm_hidden = get("depth_lstm_hidden");
+    c.classifier_hidden.clear();
+    for (const auto& v : j.at("classifier_hidden")) c.classifier_hidden.push_back(Int(v, "classifier_hidden"));
+    c.classifier_dropout.clear();
+    for (const auto& v : j.at("classifier_dropout")) c.classifier_dropout.push_back(Real(v, "classifier_dropout"));
   } catch (const nlohmann::json::exception& e) {
     throw InputError("model config", "json", e.what(), "malformed model configuration");
   }
