@@ -398,6 +398,10 @@ void CheckBagRecords(const std::string& path) {
   }
 }
 
+}  // namespace
+
+namespace recording {
+
 void OpenForReading(SafeBag& bag, const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError(path, "file", "missing", "no such file");
@@ -421,7 +425,9 @@ void OpenForReading(SafeBag& bag, const std::string& path) {
   }
 }
 
-}  // namespace
+}  // namespace recording
+
+using recording::OpenForReading;
 
 void VisitBag(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor) {
   std::string err;
@@ -455,16 +461,8 @@ void VisitBag(const std::string& path, const BagReadOptions& options, RecordingV
     std::vector<uint8_t> raw;
     for (const rosbag::MessageInstance& m : view) {
       const MsgContext ctx{path, m.getTopic()};
-      const TimeNs t = static_cast<TimeNs>(m.getTime().toNSec());
-      // The payload is decoded by our own bounded reader (cdr.h, ROS 1 mode) rather than
-      // roscpp's, which sizes a vector from a corrupt length before checking it.
-      raw.resize(m.size());
-      ros::serialization::OStream out(raw.data(), static_cast<uint32_t>(raw.size()));
-      m.write(out);
-      auto get = [&](auto tag) {
-        return cdr::DecodeRos1<decltype(tag)>(raw.data(), raw.size(), path, m.getTopic() + " @ " + FormatSecondsExact(t));
-      };
-      recording::Deliver(by_topic.at(m.getTopic()), ctx, t, get, visitor);
+      auto get = [&](auto tag) { return recording::Decode<decltype(tag)>(m, path, &raw); };
+      recording::Deliver(by_topic.at(m.getTopic()), ctx, static_cast<TimeNs>(m.getTime().toNSec()), get, visitor);
     }
   } catch (const InputError&) {
     throw;
@@ -575,14 +573,9 @@ namespace reachcast {
 
 AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out, const std::string& colour_topic,
                                    const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh) {
-  if (!fs::exists(in)) throw InputError(in, "file", "missing", "no such recording");
   if (DetectRecordingFormat(in) == RecordingFormat::kMcap) return AddFaceMeshesToRosbag2(in, out, colour_topic, topics, mesh);
   SafeBag src;
-  try {
-    src.Open(in, rosbag::bagmode::Read);
-  } catch (const rosbag::BagException& e) {
-    throw InputError(in, "bag", e.what(), "cannot read the bag");
-  }
+  OpenForReading(src, in);
   AddFacesSummary s;
   bool has_colour = false;
   {
@@ -623,14 +616,14 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
     };
     try {
       rosbag::View view(src.get());
+      std::vector<uint8_t> raw;
       for (const rosbag::MessageInstance& m : view) {
         put(m.getTopic(), m.getTime(), m, m.getConnectionHeader());
         ++s.messages;
         if (m.getTopic() != colour_topic) continue;
-        const auto img = m.instantiate<sensor_msgs::Image>();
-        if (!img) throw InputError(in, colour_topic, m.getDataType(), "not a sensor_msgs/Image");
-        FaceMesh f = mesh(FromRosColourImage(*img, {in, colour_topic}));
-        f.stamp = static_cast<TimeNs>(img->header.stamp.toNSec());
+        const auto img = recording::Decode<sensor_msgs::Image>(m, in, &raw);
+        FaceMesh f = mesh(FromRosColourImage(img, {in, colour_topic}));
+        f.stamp = static_cast<TimeNs>(img.header.stamp.toNSec());
         ++s.colour_frames;
         s.faces += f.detected();
         put(topics.face, m.getTime(), ToRosFaceCloud(f));

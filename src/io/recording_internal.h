@@ -4,6 +4,8 @@
 #pragma once
 
 #include <rosbag/bag.h>
+#include <rosbag/message_instance.h>
+#include <ros/serialization.h>
 
 #include <map>
 #include <memory>
@@ -40,6 +42,22 @@ class SafeBag {
 // Opens PATH.partial for writing a bag that will become `final_path`; on failure the partial
 // file goes and an InputError names the final path.
 void OpenForWriting(SafeBag& bag, const std::string& partial, const std::string& final_path);
+
+// Opens a ROS 1 bag for reading, after checking its records' lengths against the file; the
+// InputErrors of a missing, truncated, unindexed or corrupt bag.
+void OpenForReading(SafeBag& bag, const std::string& path);
+
+// A bag message as the ROS 1 struct M, decoded by the bounded reader (cdr.h, ROS 1 mode)
+// rather than roscpp's, which sizes a vector from a corrupt length before checking it.
+// scratch holds the payload's bytes between calls.
+template <typename M>
+M Decode(const rosbag::MessageInstance& m, const std::string& path, std::vector<uint8_t>* scratch) {
+  scratch->resize(m.size());
+  ros::serialization::OStream out(scratch->data(), static_cast<uint32_t>(scratch->size()));
+  m.write(out);
+  return cdr::DecodeRos1<M>(scratch->data(), scratch->size(), path,
+                            m.getTopic() + " @ " + FormatSecondsExact(static_cast<TimeNs>(m.getTime().toNSec())));
+}
 
 enum class Stream { kDepth, kDepthInfo, kFace, kImu, kMag, kPressure, kCue };
 

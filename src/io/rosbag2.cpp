@@ -404,7 +404,7 @@ AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string&
     throw InputError(in, colour_topic, colour->second, "the colour topic must carry sensor_msgs/msg/Image");
   }
   AddFacesSummary s;
-  Rosbag2Writer w(out, BagCompression::kLZ4, 768 * 1024);
+  Rosbag2Writer w(out, BagCompression::kLZ4, BagWriterOptions{}.chunk_threshold_bytes);
   for (const auto& r : files.readers) {
     r->ReadMessages({}, {}, [&](const McapMessageView& m) {
       const McapChannel& ch = r->channels().at(m.channel_id);
@@ -446,19 +446,15 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
   };
   if (s.from == RecordingFormat::kRos1 && options.to == RecordingFormat::kMcap) {
     recording::SafeBag bag;
-    try {
-      bag.Open(in, rosbag::bagmode::Read);
-    } catch (const rosbag::BagException& e) {
-      throw InputError(in, "bag", e.what(), "cannot read the bag (truncated or corrupt?)");
-    }
-    Rosbag2Writer w(out, options.compression, 768 * 1024);
+    recording::OpenForReading(bag, in);
+    Rosbag2Writer w(out, options.compression, BagWriterOptions{}.chunk_threshold_bytes);
     try {
       rosbag::View view(bag.get());
+      std::vector<uint8_t> raw;
       for (const rosbag::MessageInstance& m : view) {
         const TimeNs t = static_cast<TimeNs>(m.getTime().toNSec());
         const bool known = cdr::WithType(m.getDataType(), [&](auto tag) {
-          using M = decltype(tag);
-          w.Write(m.getTopic(), t, *m.instantiate<M>());
+          w.Write(m.getTopic(), t, recording::Decode<decltype(tag)>(m, in, &raw));
         });
         if (!known) unknown(in, m.getTopic(), m.getDataType());
         s.messages += known;
