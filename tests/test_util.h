@@ -95,6 +95,13 @@ class Background {
     pid_ = -1;
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
+  // Whether the command is still running (it has not ended by itself or by a signal).
+  bool Running() {
+    if (pid_ <= 0) return false;
+    int status = 0;
+    return waitpid(pid_, &status, WNOHANG) == 0;
+  }
+  pid_t pid() const { return pid_; }
   // kill -9 of the command and its children, as a power cut or the OOM killer would.
   void Kill() {
     if (pid_ <= 0) return;

@@ -16,6 +16,9 @@ void AddNodeCommand(CLI::App& app) {
               "Parameters as ROS private parameters, e.g. _model:=RUN/reachnet.ts.pt _window:=0.5");
   cmd->allow_extras();
   cmd->callback([cmd] {
+    // The node's log (rosconsole writes to stdout) reaches a file or journal line by line,
+    // not in 4 KiB blocks lost when the node is killed.
+    std::setvbuf(stdout, nullptr, _IOLBF, 0);
     std::vector<std::string> args = cmd->remaining();
     std::vector<char*> argv;
     std::string name = "reachcast";

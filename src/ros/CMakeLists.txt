@@ -3,7 +3,7 @@
 reachcast_add_library(reachcast_ros
   SOURCES node.cpp protocol.cpp
   DEPS reachcast_realtime reachcast_model reachcast_io reachcast_core
-  PRIVATE_DEPS reachcast_facemesh reachcast_sim nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs opencv_highgui ${roscpp_LIBRARIES} PkgConfig::ROSMSGS PkgConfig::ROSNODEMSGS)
+  PRIVATE_DEPS reachcast_facemesh reachcast_sim nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt opencv_core opencv_imgproc opencv_imgcodecs opencv_highgui ${roscpp_LIBRARIES} PkgConfig::ROSMSGS PkgConfig::ROSNODEMSGS)
 target_include_directories(reachcast_ros SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 target_include_directories(reachcast_ros SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_include_directories(reachcast_ros PRIVATE ${PROJECT_SOURCE_DIR}/src/io)

@@ -1,15 +1,21 @@
 #include "reachcast/ros/node.h"
 
 #include <diagnostic_msgs/DiagnosticArray.h>
+#include <ros/master.h>
+#include <ros/network.h>
 #include <ros/ros.h>
+#include <ros/xmlrpc_manager.h>
+#include <xmlrpcpp/XmlRpcClient.h>
 #include <std_msgs/Float32MultiArray.h>
 #include <std_msgs/String.h>
 #include <torch/torch.h>
 #include <visualization_msgs/MarkerArray.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
 
 #include "msg_conversion.h"
 #include "reachcast/core/error.h"
@@ -122,9 +128,115 @@ visualization_msgs::MarkerArray Shelf(const realtime::Decision& d, const std::ve
   return a;
 }
 
+// One call to this node's own Slave API (the XML-RPC interface every ROS node serves, which
+// the master calls): its payload, or false.
+bool CallSelf(const char* method, XmlRpc::XmlRpcValue& args, XmlRpc::XmlRpcValue* payload) {
+  std::string host;
+  uint32_t port = 0;
+  if (!ros::network::splitURI(ros::XMLRPCManager::instance()->getServerURI(), host, port)) return false;
+  XmlRpc::XmlRpcClient client(host.c_str(), static_cast<int>(port), "/");
+  XmlRpc::XmlRpcValue result;
+  const bool ok = client.execute(method, args, result) && !client.isFault() &&
+                  result.getType() == XmlRpc::XmlRpcValue::TypeArray && result.size() == 3 &&
+                  result[0].getType() == XmlRpc::XmlRpcValue::TypeInt && static_cast<int>(result[0]) == 1;
+  client.close();
+  if (ok) *payload = result[2];
+  return ok;
+}
+
+bool IsString(const XmlRpc::XmlRpcValue& v) { return v.getType() == XmlRpc::XmlRpcValue::TypeString; }
+
+// Which master answers: its process id and the /run_id roslaunch gives each roscore; empty
+// while none answers. A restarted master differs in both.
+std::string MasterIdentity() {
+  XmlRpc::XmlRpcValue args, result, payload;
+  args[0] = ros::this_node::getName();
+  if (!ros::master::execute("getPid", args, result, payload, false) ||
+      payload.getType() != XmlRpc::XmlRpcValue::TypeInt) {
+    return "";
+  }
+  std::string run_id;
+  ros::param::get("/run_id", run_id);
+  return "pid " + std::to_string(static_cast<int>(payload)) + (run_id.empty() ? "" : ", run_id " + run_id);
+}
+
 }  // namespace
 
+int RegisterWithMaster() {
+  // roscpp registers topics once, when they are advertised or subscribed, and never again:
+  // a restarted master knows nothing of this node. Every publication and subscription is
+  // registered again through the master's API, as roscpp itself does at advertise() and
+  // subscribe(), and each subscription is told of the publishers the new master knows,
+  // together with those it is still connected to (a driver that kept publishing while the
+  // master was away), so that no live connection is dropped.
+  const std::string me = ros::this_node::getName();
+  const std::string uri = ros::XMLRPCManager::instance()->getServerURI();
+  XmlRpc::XmlRpcValue self;
+  self[0] = me;
+  XmlRpc::XmlRpcValue pubs, subs, bus;
+  if (!CallSelf("getPublications", self, &pubs) || !CallSelf("getSubscriptions", self, &subs) ||
+      !CallSelf("getBusInfo", self, &bus)) {
+    return -1;
+  }
+  int registered = 0;
+  auto each = [](XmlRpc::XmlRpcValue& list, auto&& f) {
+    if (list.getType() != XmlRpc::XmlRpcValue::TypeArray) return;
+    for (int i = 0; i < list.size(); ++i) {
+      XmlRpc::XmlRpcValue& e = list[i];
+      if (e.getType() == XmlRpc::XmlRpcValue::TypeArray && e.size() >= 2 && IsString(e[0]) && IsString(e[1])) {
+        f(static_cast<std::string>(e[0]), static_cast<std::string>(e[1]), e);
+      }
+    }
+  };
+  each(pubs, [&](const std::string& topic, const std::string& type, XmlRpc::XmlRpcValue&) {
+    XmlRpc::XmlRpcValue args, result, payload;
+    args[0] = me;
+    args[1] = topic;
+    args[2] = type;
+    args[3] = uri;
+    if (ros::master::execute("registerPublisher", args, result, payload, false)) ++registered;
+  });
+  each(subs, [&](const std::string& topic, const std::string& type, XmlRpc::XmlRpcValue&) {
+    XmlRpc::XmlRpcValue args, result, payload;
+    args[0] = me;
+    args[1] = topic;
+    args[2] = type;
+    args[3] = uri;
+    if (!ros::master::execute("registerSubscriber", args, result, payload, false)) return;
+    ++registered;
+    std::vector<std::string> publishers;
+    if (payload.getType() == XmlRpc::XmlRpcValue::TypeArray) {
+      for (int i = 0; i < payload.size(); ++i) {
+        if (IsString(payload[i])) publishers.push_back(payload[i]);
+      }
+    }
+    // getBusInfo rows: [id, publisher's URI, direction, transport, topic, connected, ...].
+    if (bus.getType() == XmlRpc::XmlRpcValue::TypeArray) {
+      for (int i = 0; i < bus.size(); ++i) {
+        XmlRpc::XmlRpcValue& c = bus[i];
+        if (c.getType() == XmlRpc::XmlRpcValue::TypeArray && c.size() >= 5 && IsString(c[1]) && IsString(c[2]) &&
+            IsString(c[4]) && static_cast<std::string>(c[2]) == "i" && static_cast<std::string>(c[4]) == topic) {
+          const std::string p = c[1];
+          if (std::find(publishers.begin(), publishers.end(), p) == publishers.end()) publishers.push_back(p);
+        }
+      }
+    }
+    XmlRpc::XmlRpcValue update, ignored;
+    update[0] = std::string("/master");
+    update[1] = topic;
+    update[2].setSize(static_cast<int>(publishers.size()));
+    for (size_t i = 0; i < publishers.size(); ++i) update[2][static_cast<int>(i)] = publishers[i];
+    CallSelf("publisherUpdate", update, &ignored);
+  });
+  return registered;
+}
+
 void RunNode(const NodeOptions& o) {
+  // The node's own messages go through spdlog, as every other command's do, not rosconsole:
+  // in Debian's build, a logger that code outside roscpp creates in rosconsole's log4cxx
+  // backend never prints (and listing the loggers crashes inside log4cxx), so the node's
+  // rosconsole messages were lost.
+  spdlog::flush_on(spdlog::level::info);
   torch::set_num_threads(o.threads);
   const TopicMap topics = o.topic_map.empty() ? TopicMap{} : TopicMap::FromJsonFile(o.topic_map);
   auto model = std::make_shared<model::ScriptedReachNet>(o.model);
@@ -135,8 +247,9 @@ void RunNode(const NodeOptions& o) {
   ros::Publisher pub_shelf = pn.advertise<visualization_msgs::MarkerArray>("shelf", 5, true);
   ros::Publisher pub_diag = nh.advertise<diagnostic_msgs::DiagnosticArray>("/diagnostics", 5);
   const auto& classes = model->classes();
-  long published = 0, bad_messages = 0;
+  long published = 0, bad_messages = 0, master_restarts = 0;
   std::string last_error;
+  TimeNs last_warned = 0;
   TimeNs last_face = 0, last_depth = 0, last_imu = 0;  // wall clock of the last message per stream
 
   auto publish = [&] {
@@ -156,8 +269,8 @@ void RunNode(const NodeOptions& o) {
       pub_probs.publish(p);
       pub_shelf.publish(Shelf(d, classes, o.frame_id));
       ++published;
-      ROS_INFO("decision %s (%.2f) at %.2f s after onset, %.2f ms", d.region.c_str(), d.confidence, d.observed_s,
-               d.total_ms);
+      spdlog::info("decision {} ({:.2f}) at {:.2f} s after onset, {:.2f} ms", d.region, d.confidence, d.observed_s,
+                   d.total_ms);
     }
   };
   auto wall = [] { return static_cast<TimeNs>(ros::WallTime::now().toNSec()); };
@@ -169,7 +282,11 @@ void RunNode(const NodeOptions& o) {
     } catch (const InputError& e) {
       ++bad_messages;
       last_error = e.what();
-      ROS_WARN_THROTTLE(5.0, "%s", e.what());
+      const TimeNs now = wall();
+      if (now - last_warned > SecondsToNs(5.0)) {  // at most one line per 5 s
+        spdlog::warn("{}", e.what());
+        last_warned = now;
+      }
     }
   };
   const std::size_t q = 1000;  // replayed bags arrive in bursts: keep them all
@@ -257,13 +374,41 @@ void RunNode(const NodeOptions& o) {
     kv("clock_jumps", std::to_string(c.clock_jumps));
     kv("onsets_detected", std::to_string(c.onsets_detected));
     kv("bad_messages", std::to_string(bad_messages));
+    kv("master_restarts", std::to_string(master_restarts));
     if (!last_error.empty()) kv("last_error", last_error);
     a.status.push_back(s);
     pub_diag.publish(a);
   });
-  ROS_INFO("reachcast node: model %s, window %.2f s, listening on %s, %s, %s", o.model.c_str(),
-           o.predictor.features.window_s, topics.imu.c_str(), o.facemesh ? topics.colour.c_str() : topics.face.c_str(),
-           topics.depth.c_str());
+  // The master is watched: when it comes back after a restart (a new process), the node
+  // registers again and goes on; while it is away, connections already made keep working.
+  std::string run_id = MasterIdentity();
+  bool master_up = true;
+  ros::WallTimer watch = nh.createWallTimer(ros::WallDuration(1.0), [&](const ros::WallTimerEvent&) {
+    if (!ros::master::check()) {
+      if (master_up) spdlog::warn("the ROS master at {} is gone; waiting for it", ros::master::getURI());
+      master_up = false;
+      return;
+    }
+    std::string id = MasterIdentity();
+    if (id.empty()) return;
+    const bool was_up = master_up;
+    master_up = true;
+    if (run_id.empty()) run_id = id;  // not known at start
+    if (id == run_id) {
+      if (!was_up) spdlog::info("the ROS master is reachable again");
+      return;
+    }
+    run_id = id;
+    ++master_restarts;
+    const int n = RegisterWithMaster();
+    if (n < 0) {
+      spdlog::error("the ROS master restarted ({}) and this node could not read its own registrations", id);
+    } else {
+      spdlog::info("the ROS master restarted ({}): {} topics registered again", id, n);
+    }
+  });
+  spdlog::info("reachcast node: model {}, window {:.2f} s, listening on {}, {}, {}", o.model,
+               o.predictor.features.window_s, topics.imu, o.facemesh ? topics.colour : topics.face, topics.depth);
   ros::spin();
 }
 

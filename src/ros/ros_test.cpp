@@ -2,6 +2,7 @@
 // played into it by Debian's `rosbag play`, and the decisions that come out, checked
 // against the replay of the same bag (same stamps, same detector, same model).
 #include <gtest/gtest.h>
+#include <ros/master.h>
 #include <ros/ros.h>
 #include <std_msgs/String.h>
 #include <sensor_msgs/Image.h>
@@ -105,7 +106,7 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
     std::lock_guard<std::mutex> l(mu);
     EXPECT_GT(diagnostics, 0);
     ASSERT_GE(got.size(), 4u) << testing_util::ReadFileBytes(d + "/node.log");
-    int matched = 0;
+    int matched = 0, partial = 0;
     for (const auto& j : got) {
       TimeNs onset = 0;
       ASSERT_TRUE(ParseSecondsExact(j.at("onset").get<std::string>(), &onset));
@@ -113,14 +114,75 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
       if (it == by_onset.end()) continue;  // a motion cut by the 60 s limit, or a start the replay matched to none
       ++matched;
       EXPECT_EQ(j.at("region").get<std::string>(), it->second->region);
+      // A decision the node took without waiting for a stream that lagged (partial: on a
+      // loaded machine, one topic's messages may trail another's by more than ~stall) sees
+      // a window the replay did not; the others are the same computation.
+      if (j.at("partial").get<bool>() != it->second->partial) {
+        ++partial;
+        continue;
+      }
       for (size_t k = 0; k < 9; ++k) {
         const std::string region(RegionToString(AllRegions()[k]));
-        EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second->probabilities[k], 1e-5);
+        EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second->probabilities[k], 1e-5)
+            << j.dump() << " gaps " << it->second->gaps;
       }
     }
     EXPECT_GE(matched, 4);
-    std::printf("node: %zu decisions, %d matched to the replay\n", got.size(), matched);
+    EXPECT_LE(partial, matched / 2);
+    std::printf("node: %zu decisions, %d matched to the replay, %d of them partial\n", got.size(), matched, partial);
   }
+
+  // The master dies under the running node and comes back (a new roscore, so a new
+  // /run_id): the node keeps running, registers again by itself and decides on from a new
+  // player. This process registers again the simple way, by subscribing anew.
+  {
+    // The master process itself is killed (roscore starts it in a session of its own), then
+    // roscore is stopped, which takes its rosout node down.
+    XmlRpc::XmlRpcValue args, result, payload;
+    args[0] = ros::this_node::getName();
+    ASSERT_TRUE(ros::master::execute("getPid", args, result, payload, false));
+    ASSERT_EQ(kill(static_cast<pid_t>(static_cast<int>(payload)), SIGKILL), 0);
+  }
+  master.Stop();
+  for (int i = 0; i < 50 && ros::master::check(); ++i) usleep(100000);
+  ASSERT_FALSE(ros::master::check());
+  usleep(2500000);  // the node notices
+  ASSERT_TRUE(node.Running()) << testing_util::ReadFileBytes(d + "/node.log");
+  Child master2("exec roscore -p " + std::to_string(port) + " > " + d + "/roscore2.log 2>&1");
+  for (int i = 0; i < 300 && !ros::master::check(); ++i) usleep(100000);
+  ASSERT_TRUE(ros::master::check()) << "no ROS master after the restart";
+  std::vector<nlohmann::json> after;
+  ros::Subscriber sub2 = nh.subscribe<std_msgs::String>("/reachcast_node/decision", 100, [&](const std_msgs::StringConstPtr& m) {
+    std::lock_guard<std::mutex> l(mu);
+    after.push_back(nlohmann::json::parse(m->data));
+  });
+  ros::AsyncSpinner spinner_after(1);
+  spinner_after.start();
+  // The node's publication reaches this new subscription only once the node has registered
+  // it with the new master.
+  for (int i = 0; i < 300 && sub2.getNumPublishers() == 0; ++i) usleep(100000);
+  ASSERT_GT(sub2.getNumPublishers(), 0u) << testing_util::ReadFileBytes(d + "/node.log");
+  usleep(1500000);
+  ASSERT_EQ(testing_util::RunCommand("rosbag play -q -r 4 -s 60 -u 50 " + bag + " 2>&1", &out), 0) << out;
+  usleep(2500000);
+  spinner_after.stop();
+  sub2.shutdown();
+  {
+    std::lock_guard<std::mutex> l(mu);
+    ASSERT_GE(after.size(), 2u) << testing_util::ReadFileBytes(d + "/node.log");
+    int matched = 0;
+    for (const auto& j : after) {
+      TimeNs onset = 0;
+      ASSERT_TRUE(ParseSecondsExact(j.at("onset").get<std::string>(), &onset));
+      const auto it = by_onset.find(onset);
+      if (it == by_onset.end()) continue;
+      ++matched;
+      EXPECT_EQ(j.at("region").get<std::string>(), it->second->region);
+    }
+    EXPECT_GE(matched, 2);
+    std::printf("after the master restarted: %zu decisions, %d matched to the replay\n", after.size(), matched);
+  }
+  EXPECT_NE(testing_util::ReadFileBytes(d + "/node.log").find("registered again"), std::string::npos);
   node.Stop();
 
   // The node computing face meshes itself from the colour topic (~facemesh): each colour

@@ -39,6 +39,12 @@ NodeOptions ReadNodeParameters();
 // Runs until ROS shuts down. ros::init must have been called.
 void RunNode(const NodeOptions& o);
 
+// Registers every publication and subscription of this process again with the master, as
+// after a master restart (roscpp registers only once); the count registered, -1 if the
+// node's own registrations could not be read. The node calls it when the master's /run_id
+// changes.
+int RegisterWithMaster();
+
 // The decision as the JSON the node publishes.
 std::string DecisionJson(const realtime::Decision& d, const std::vector<std::string>& classes);
 
