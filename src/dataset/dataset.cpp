@@ -68,7 +68,7 @@ struct DatasetWriter::Impl {
   int train_motions = 0;
 };
 
-DatasetWriter::DatasetWriter(const std::string& dir, DatasetInfo info) : impl_(new Impl) {
+DatasetWriter::DatasetWriter(const std::string& dir, DatasetInfo info) : impl_(std::make_unique<Impl>()) {
   // An earlier dataset of the same name is replaced whole, and only once this one is finished.
   impl_->out = std::make_unique<AtomicDirectory>(
       dir, [](const std::string& p) { return fs::exists(fs::path(p) / "dataset.json"); });
@@ -89,7 +89,7 @@ DatasetWriter::DatasetWriter(const std::string& dir, DatasetInfo info) : impl_(n
   impl_->depth = Moments(1);
 }
 
-DatasetWriter::~DatasetWriter() { delete impl_; }
+DatasetWriter::~DatasetWriter() = default;
 
 void DatasetWriter::Add(MotionEntry m, const std::vector<float>& face, const std::vector<float>& imu,
                         const std::vector<float>& depth) {

@@ -146,8 +146,9 @@ bool CallSelf(const char* method, XmlRpc::XmlRpcValue& args, XmlRpc::XmlRpcValue
 
 bool IsString(const XmlRpc::XmlRpcValue& v) { return v.getType() == XmlRpc::XmlRpcValue::TypeString; }
 
-// Which master answers: its process id and the /run_id roslaunch gives each roscore; empty
-// while none answers. A restarted master differs in both.
+// Which master answers: its process id (a restarted master is a new process; roslaunch's
+// /run_id is set a moment after the master starts, and a bare rosmaster has none); empty
+// while none answers.
 std::string MasterIdentity() {
   XmlRpc::XmlRpcValue args, result, payload;
   args[0] = ros::this_node::getName();
@@ -155,9 +156,7 @@ std::string MasterIdentity() {
       payload.getType() != XmlRpc::XmlRpcValue::TypeInt) {
     return "";
   }
-  std::string run_id;
-  ros::param::get("/run_id", run_id);
-  return "pid " + std::to_string(static_cast<int>(payload)) + (run_id.empty() ? "" : ", run_id " + run_id);
+  return "pid " + std::to_string(static_cast<int>(payload));
 }
 
 }  // namespace
@@ -381,7 +380,7 @@ void RunNode(const NodeOptions& o) {
   });
   // The master is watched: when it comes back after a restart (a new process), the node
   // registers again and goes on; while it is away, connections already made keep working.
-  std::string run_id = MasterIdentity();
+  std::string master_id = MasterIdentity();
   bool master_up = true;
   ros::WallTimer watch = nh.createWallTimer(ros::WallDuration(1.0), [&](const ros::WallTimerEvent&) {
     if (!ros::master::check()) {
@@ -393,18 +392,21 @@ void RunNode(const NodeOptions& o) {
     if (id.empty()) return;
     const bool was_up = master_up;
     master_up = true;
-    if (run_id.empty()) run_id = id;  // not known at start
-    if (id == run_id) {
+    if (master_id.empty()) master_id = id;  // not known at start
+    if (id == master_id) {
       if (!was_up) spdlog::info("the ROS master is reachable again");
       return;
     }
-    run_id = id;
+    master_id = id;
     ++master_restarts;
     const int n = RegisterWithMaster();
     if (n < 0) {
       spdlog::error("the ROS master restarted ({}) and this node could not read its own registrations", id);
     } else {
-      spdlog::info("the ROS master restarted ({}): {} topics registered again", id, n);
+      std::string run_id;
+      ros::param::get("/run_id", run_id);
+      spdlog::info("the ROS master restarted ({}{}): {} topics registered again", id,
+                   run_id.empty() ? "" : ", run_id " + run_id, n);
     }
   });
   spdlog::info("reachcast node: model {}, window {:.2f} s, listening on {}, {}, {}", o.model,
