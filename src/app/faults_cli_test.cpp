@@ -1,6 +1,7 @@
 // Every writing command on a full disk and on a read-only folder, as a user meets them: exit
 // status 2 (never a signal), one last line "reachcast: error: ..." naming the output, and
-// nothing left behind on the filesystem it could not write. Needs root (mount -t tmpfs): on a
+// nothing left behind on the filesystem it could not write; and the same in a folder the user
+// may not write (run as nobody). Needs root (mount -t tmpfs, setpriv): on a
 // machine where that is refused the test is skipped and says so.
 #include <gtest/gtest.h>
 #include <sys/mount.h>
@@ -115,12 +116,26 @@ TEST(FaultsCli, FullDiskAndReadOnlyFolderExitTwoAndLeaveNothing) {
       {"convert", "convert " + d + "/rec OUT/converted"},
       {"analyze", "analyze --no-sad --recordings " + d + "/rec --out OUT/analysis"},
   };
-  for (const std::string where : {"full", "ro"}) {
+  // "denied": a folder the user may not write (root's, mode 0755), the commands run as
+  // nobody (EACCES; root itself is never refused by permissions).
+  const std::string denied = m + "/denied";
+  fs::create_directories(denied);
+  fs::permissions(denied, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
+                              fs::perms::others_read | fs::perms::others_exec);
+  struct Cleanup {
+    std::string dir;
+    ~Cleanup() {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    }
+  } cleanup{denied};
+  const std::string as_nobody = "setpriv --reuid=65534 --regid=65534 --clear-groups ";
+  for (const std::string where : {"full", "ro", "denied"}) {
     const std::string target = m + "/" + where;
     for (const auto& [name, args] : commands) {
       std::string cmd = args;
       for (size_t at = cmd.find("OUT"); at != std::string::npos; at = cmd.find("OUT")) cmd.replace(at, 3, target);
-      const int rc = RunCommand(Bin() + cmd + " 2>&1", &out);
+      const int rc = RunCommand((where == "denied" ? as_nobody : "") + Bin() + cmd + " 2>&1", &out);
       EXPECT_EQ(rc, 2) << name << " on " << where << ":\n" << out;
       const std::string last = LastLine(out);
       std::printf("%-15s on %-4s -> exit %d: %s\n", name.c_str(), where.c_str(), rc, last.c_str());
@@ -133,6 +148,22 @@ TEST(FaultsCli, FullDiskAndReadOnlyFolderExitTwoAndLeaveNothing) {
                                 << (left.empty() ? "" : left[0]);
       for (const std::string& p : left) fs::remove_all(p);
     }
+  }
+
+  // An input gone between the study's listing and its reading (a bag the annotations name,
+  // deleted or moved away): exit 2, the error names the bag, no output is left.
+  fs::copy(d + "/rec", d + "/gone", fs::copy_options::recursive);
+  for (const auto& e : fs::directory_iterator(d + "/gone")) {
+    if (e.path().extension() == ".bag") fs::remove(e.path());
+  }
+  fs::create_directories(d + "/gone_out");
+  for (const std::string args : {"extract --recordings " + d + "/gone --out " + d + "/gone_out/ds",
+                                 "replay --recordings " + d + "/gone --model " + d + "/run --out " + d + "/gone_out/rp",
+                                 "convert " + d + "/gone " + d + "/gone_out/conv"}) {
+    const int rc = RunCommand(Bin() + args + " 2>&1", &out);
+    EXPECT_EQ(rc, 2) << args << ":\n" << out;
+    EXPECT_NE(LastLine(out).find(d + "/gone/p01_s1.bag"), std::string::npos) << args << ":\n" << out;
+    EXPECT_TRUE(LeftBehind(d + "/gone_out").empty()) << args;
   }
 }
 
