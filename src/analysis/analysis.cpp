@@ -1,4 +1,5 @@
 #include "reachcast/analysis/analysis.h"
+#include "reachcast/core/json_text.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -117,12 +118,12 @@ void WriteCsvAndJson(const AnalysisResult& r, const std::string& out, std::vecto
   WriteFileAtomic((fs::path(out) / "table1.csv").string(), t1.str());
   nlohmann::ordered_json t1j = {{"unit", "seconds, annotated onset to end"}, {"regions", j1},
                                 {"all", {{"n", r.all.n}, {"mean", r.all.mean}, {"sd", r.all.sd}}}};
-  WriteFileAtomic((fs::path(out) / "table1.json").string(), t1j.dump(2) + "\n");
+  WriteFileAtomic((fs::path(out) / "table1.json").string(), JsonText(t1j, (fs::path(out) / "table1.json").string(), 2) + "\n");
   nlohmann::ordered_json a = {{"test", "one-way ANOVA of reaching time across regions"},
                               {"F", r.anova.f}, {"df_between", r.anova.df_between}, {"df_within", r.anova.df_within},
                               {"p", r.anova.p}, {"ss_between", r.anova.ss_between}, {"ss_within", r.anova.ss_within},
                               {"paper", {{"F", 19.87}, {"df_between", 8}, {"df_within", 1529}, {"p", "< .001"}}}};
-  WriteFileAtomic((fs::path(out) / "anova.json").string(), a.dump(2) + "\n");
+  WriteFileAtomic((fs::path(out) / "anova.json").string(), JsonText(a, (fs::path(out) / "anova.json").string(), 2) + "\n");
   std::ostringstream tk;
   tk << "group1,group2,meandiff_s,p_adj,lower_s,upper_s,reject\n";
   nlohmann::ordered_json tj = nlohmann::json::array();
@@ -137,7 +138,7 @@ void WriteCsvAndJson(const AnalysisResult& r, const std::string& out, std::vecto
   WriteFileAtomic((fs::path(out) / "tukey.csv").string(), tk.str());
   nlohmann::ordered_json tkj = {{"alpha", r.tukey.alpha}, {"q_critical", r.tukey.q_critical}, {"pairs", tj},
                                 {"note", "meandiff = mean(group1) - mean(group2); Tukey-Kramer; p from the studentized range"}};
-  WriteFileAtomic((fs::path(out) / "tukey.json").string(), tkj.dump(2) + "\n");
+  WriteFileAtomic((fs::path(out) / "tukey.json").string(), JsonText(tkj, (fs::path(out) / "tukey.json").string(), 2) + "\n");
   for (const char* f : {"table1.csv", "table1.json", "anova.json", "tukey.csv", "tukey.json"}) files->push_back(f);
 }
 

@@ -7,6 +7,7 @@
 
 #include "commands.h"
 #include "reachcast/core/error.h"
+#include "reachcast/core/json_text.h"
 #include "reachcast/facemesh/face_mesh.h"
 #include "reachcast/io/bag.h"
 #include "reachcast/io/files.h"
@@ -82,9 +83,9 @@ void AddFacemeshCommand(CLI::App& app) {
     j["landmarks"] = pts;  // normalised: x by width, y by height, z on the scale of x
     j["milliseconds"] = ms;
     if (a->out.empty()) {
-      std::printf("%s\n", j.dump().c_str());
+      std::printf("%s\n", JsonText(j, "standard output").c_str());
     } else {
-      WriteFileAtomic(a->out, j.dump(1) + "\n");
+      WriteFileAtomic(a->out, JsonText(j, a->out, 1) + "\n");
       std::printf("%s: %s (presence %.3f) in %.1f ms; wrote %s\n", a->image.c_str(), r.found ? "face" : "no face",
                   r.presence, ms, a->out.c_str());
     }

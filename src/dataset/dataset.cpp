@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "reachcast/core/error.h"
+#include "reachcast/core/json_text.h"
 #include "reachcast/core/rng.h"
 #include "reachcast/io/files.h"
 
@@ -165,7 +166,7 @@ DatasetInfo DatasetWriter::Finish() {
                                  {"face_sd_xyz", n.face_sd},
                                  {"depth_mean_m", n.depth_mean},
                                  {"depth_sd_m", n.depth_sd}};
-  WriteFileAtomic(*d.out / "normalization.json", norm.dump(2) + "\n");
+  WriteFileAtomic(*d.out / "normalization.json", JsonText(norm, d.dir + "/normalization.json", 2) + "\n");
 
   nlohmann::ordered_json j;
   j["format"] = "reachcast-dataset";
@@ -205,7 +206,7 @@ DatasetInfo DatasetWriter::Finish() {
                             {"depth", StreamJson(m.depth)},
                             {"depth_crop", {m.crop[0], m.crop[1], m.crop[2], m.crop[3]}}});
   }
-  WriteFileAtomic(*d.out / "dataset.json", j.dump(1) + "\n");
+  WriteFileAtomic(*d.out / "dataset.json", JsonText(j, d.dir + "/dataset.json", 1) + "\n");
   d.out->Commit();
   return d.info;
 }

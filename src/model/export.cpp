@@ -1,4 +1,5 @@
 #include "reachcast/model/export.h"
+#include "reachcast/core/json_text.h"
 
 #include <torch/script.h>
 
@@ -196,7 +197,7 @@ void WriteBatchFiles(const Batch& b, const std::string& dir) {
       f.write(reinterpret_cast<const char*>(ct.data_ptr<float>()), static_cast<std::streamsize>(ct.numel() * 4));
     });
   }
-  WriteFileAtomic((fs::path(dir) / "shapes.json").string(), shapes.dump());
+  WriteFileAtomic((fs::path(dir) / "shapes.json").string(), JsonText(shapes, (fs::path(dir) / "shapes.json").string()));
 }
 
 ScriptedReachNet::ScriptedReachNet(const std::string& path) {

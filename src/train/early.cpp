@@ -1,4 +1,5 @@
 #include "reachcast/train/early.h"
+#include "reachcast/core/json_text.h"
 
 #include <algorithm>
 #include <cmath>
@@ -261,7 +262,7 @@ void EarlyResult::Write(const std::string& out) const {
   };
   j["by_time"] = json_points(by_time);
   j["by_fraction"] = json_points(by_fraction);
-  WriteFileAtomic((fs::path(out) / "early.json").string(), j.dump(2) + "\n");
+  WriteFileAtomic((fs::path(out) / "early.json").string(), JsonText(j, (fs::path(out) / "early.json").string(), 2) + "\n");
 }
 
 EarlyResult EarlyRun(const std::string& run, const std::string& dataset, const std::string& out, const EarlyOptions& o) {

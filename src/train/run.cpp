@@ -1,4 +1,5 @@
 #include "reachcast/train/run.h"
+#include "reachcast/core/json_text.h"
 
 #include <algorithm>
 #include <chrono>
@@ -166,7 +167,7 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
   mj["dataset"] = ds;
   mj["split"] = split;
   mj["metrics"] = nlohmann::json::parse(m.ToJson());
-  WriteFileAtomic(dir / "metrics.json", mj.dump(2) + "\n");
+  WriteFileAtomic(dir / "metrics.json", JsonText(mj, (dir / "metrics.json").string(), 2) + "\n");
   dir.Commit();
   return m;
 }
@@ -381,7 +382,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
                     {"macro_f1", {s.cv_macro_f1.mean, s.cv_macro_f1.sd}},
                     {"macro_precision", {s.cv_macro_precision.mean, s.cv_macro_precision.sd}},
                     {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
-    WriteFileAtomic((fs::path(out) / "metrics.json").string(), j.dump(2) + "\n");
+    WriteFileAtomic((fs::path(out) / "metrics.json").string(), JsonText(j, (fs::path(out) / "metrics.json").string(), 2) + "\n");
     s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     folder.Keep();
     return s;
@@ -441,12 +442,12 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
              {"macro_f1", {s.cv_macro_f1.mean, s.cv_macro_f1.sd}},
              {"macro_precision", {s.cv_macro_precision.mean, s.cv_macro_precision.sd}},
              {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
-  WriteFileAtomic((fs::path(out) / "metrics.json").string(), j.dump(2) + "\n");
+  WriteFileAtomic((fs::path(out) / "metrics.json").string(), JsonText(j, (fs::path(out) / "metrics.json").string(), 2) + "\n");
   nlohmann::ordered_json run = {{"model", nlohmann::json::parse(c.ToJson())}, {"classes", info.classes},
                                 {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime},
                                 {"best_epoch", final_fit.best_epoch}, {"weights", "model.pt"},
                                 {"torchscript", "reachnet.ts.pt"}};
-  WriteFileAtomic((fs::path(out) / "run.json").string(), run.dump(2) + "\n");
+  WriteFileAtomic((fs::path(out) / "run.json").string(), JsonText(run, (fs::path(out) / "run.json").string(), 2) + "\n");
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   folder.Keep();
   return s;
