@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include "reachcast/core/error.h"
+#include "reachcast/core/json_text.h"
 #include "reachcast/core/region.h"
 #include "reachcast/core/samples.h"
 #include "reachcast/core/time.h"
@@ -45,6 +46,20 @@ TEST(InputError, NamesFileFieldAndValue) {
   EXPECT_NE(what.find("a.bag"), std::string::npos);
   EXPECT_NE(what.find("linear_acceleration.x"), std::string::npos);
   EXPECT_NE(what.find("'nan'"), std::string::npos);
+}
+
+TEST(JsonText, ANameThatIsNotUtf8IsAnInputErrorNamingTheFile) {
+  nlohmann::ordered_json j;
+  j["recordings"] = "/data/caf\xe9";  // Latin-1, as an old file system may hold it
+  try {
+    JsonText(j, "OUT/replay.json", 2);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), "OUT/replay.json");
+    EXPECT_NE(std::string(e.what()).find("UTF-8"), std::string::npos) << e.what();
+  }
+  j["recordings"] = "/data/caf\xc3\xa9";
+  EXPECT_EQ(JsonText(j, "OUT/replay.json"), "{\"recordings\":\"/data/caf\xc3\xa9\"}");
 }
 
 TEST(MergeImu, HoldsLatestMagAndPressure) {

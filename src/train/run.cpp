@@ -167,7 +167,7 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
   mj["dataset"] = ds;
   mj["split"] = split;
   mj["metrics"] = nlohmann::json::parse(m.ToJson());
-  WriteFileAtomic(dir / "metrics.json", JsonText(mj, (dir / "metrics.json").string(), 2) + "\n");
+  WriteFileAtomic(dir / "metrics.json", JsonText(mj, dir / "metrics.json", 2) + "\n");
   dir.Commit();
   return m;
 }

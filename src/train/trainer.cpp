@@ -315,7 +315,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
                            {"since_best", since_best}, {"config", nlohmann::json::parse(config.ToJson())},
                            {"log", nlohmann::json::array()}};
       for (const auto& l : r.log) st["log"].push_back({l.epoch, l.loss, l.val_macro_f1, l.seconds});
-      WriteFileAtomic(out / "state.json", JsonText(st, (out / "state.json").string(), 1));
+      WriteFileAtomic(out / "state.json", JsonText(st, out / "state.json", 1));
       out.Commit();
     }
   }
