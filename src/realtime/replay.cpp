@@ -234,7 +234,7 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
                    {"clock_jumps", s.counters.clock_jumps}, {"onsets_detected", s.counters.onsets_detected},
                    {"onsets_ignored", s.counters.onsets_ignored}, {"recomputed_rows", s.counters.recomputed}};
   j["seconds"] = s.seconds;
-  WriteFileAtomic(dir / "replay.json", JsonText(j, (dir / "replay.json").string(), 2) + "\n");
+  WriteFileAtomic(dir / "replay.json", JsonText(j, dir / "replay.json", 2) + "\n");
   dir.Commit();
   return s;
 }
