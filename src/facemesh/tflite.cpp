@@ -185,8 +185,17 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
     if (b == 0 || !buffers || b >= buffers->size()) continue;
     const auto* d = buffers->Get(b)->data();
     if (!d || d->size() == 0) continue;
+    // The count never passes the buffer's size before a factor (< 2^31) is applied, so it
+    // cannot overflow; a larger count cannot match the buffer anyway.
     int64_t count = 1;
-    for (int s : info.shape) count *= s;
+    for (int s : info.shape) {
+      if (s < 0) {
+        throw InputError(path, "tensors[" + info.name + "].shape", std::to_string(s),
+                         "a constant tensor's dimensions are not negative");
+      }
+      count *= s;
+      if (count > static_cast<int64_t>(d->size())) break;
+    }
     const size_t width = info.type == kFloat32 || info.type == kInt32 ? 4 : info.type == kFloat16 ? 2 : 0;
     if (width == 0) {
       throw InputError(path, "tensors[" + info.name + "].type", TypeName(info.type),
