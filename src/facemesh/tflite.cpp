@@ -385,6 +385,10 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
   for (const Step& s : m.steps) {
     const std::string where = path_ + ": operators[" + std::to_string(s.index) + "]";
     torch::Tensor y;
+    // Shapes that the file's header allowed but an operator cannot take (a concatenation of
+    // tensors that differ outside the axis, a reshape to another count) surface as LibTorch
+    // errors: they are the model file's fault, named as such.
+    try {
     switch (s.op) {
       case kConv2d:
       case kDepthwiseConv2d: {
@@ -452,6 +456,12 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
       }
       default:
         RC_CHECK(false, where + ": operator " + TfliteOperatorName(s.op) + " has no kernel");
+    }
+    } catch (const c10::Error& e) {
+      std::string shapes;
+      for (int t : s.in) shapes += (shapes.empty() ? "" : " ") + m.tensors[static_cast<size_t>(t)].name;
+      throw InputError(path_, "operators[" + std::to_string(s.index) + "] (" + TfliteOperatorName(s.op) + ")",
+                       "inputs " + shapes, std::string("its tensors' shapes do not fit it: ") + e.what_without_backtrace());
     }
     v[static_cast<size_t>(s.out[0])] = y;
   }
