@@ -211,6 +211,14 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
   }
   m.inputs.assign(g->inputs()->begin(), g->inputs()->end());
   m.outputs.assign(g->outputs()->begin(), g->outputs()->end());
+  for (const auto* list : {&m.inputs, &m.outputs}) {
+    for (int i : *list) {
+      if (i < 0 || i >= n_tensors) {
+        throw InputError(path, list == &m.inputs ? "subgraphs[0].inputs" : "subgraphs[0].outputs", std::to_string(i),
+                         "not one of the graph's " + std::to_string(n_tensors) + " tensors");
+      }
+    }
+  }
   for (int i : m.inputs) inputs_.push_back(m.tensors.at(static_cast<size_t>(i)));
   for (int i : m.outputs) outputs_.push_back(m.tensors.at(static_cast<size_t>(i)));
   for (const auto& in : inputs_) {
