@@ -219,8 +219,8 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
       }
     }
   }
-  for (int i : m.inputs) inputs_.push_back(m.tensors.at(static_cast<size_t>(i)));
-  for (int i : m.outputs) outputs_.push_back(m.tensors.at(static_cast<size_t>(i)));
+  for (int i : m.inputs) inputs_.push_back(m.tensors[static_cast<size_t>(i)]);
+  for (int i : m.outputs) outputs_.push_back(m.tensors[static_cast<size_t>(i)]);
   for (const auto& in : inputs_) {
     if (in.type != kFloat32) {
       throw InputError(path, "inputs[" + in.name + "].type", TypeName(in.type), "only FLOAT32 inputs are supported");
@@ -254,7 +254,8 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
       }
     };
     auto constant = [&](int t) -> torch::Tensor {
-      const torch::Tensor& c = m.constants.at(static_cast<size_t>(t));
+      if (t < 0) throw InputError(path, where, "tensor " + std::to_string(t), "expected a constant (weights) tensor, got none");
+      const torch::Tensor& c = m.constants[static_cast<size_t>(t)];
       if (!c.defined()) {
         throw InputError(path, where, m.tensors[static_cast<size_t>(t)].name, "expected a constant (weights) tensor");
       }
@@ -381,6 +382,7 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
     v[static_cast<size_t>(m.inputs[k])] = ToNchw(inputs[k].to(torch::kFloat));
   }
   auto get = [&](int t) -> torch::Tensor {
+    if (t < 0) throw InputError(path_, "tensors[" + std::to_string(t) + "]", "absent", "an operator needs this input");
     const torch::Tensor& x = v[static_cast<size_t>(t)];
     if (x.defined()) return x;
     const torch::Tensor& c = m.constants[static_cast<size_t>(t)];
