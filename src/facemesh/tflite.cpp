@@ -17,6 +17,9 @@ namespace schema = reachcast::tflite_schema;
 namespace reachcast::facemesh {
 
 namespace {
+
+// LibTorch's messages carry a backtrace after the first line.
+std::string FirstLine(const std::string& s) { return s.substr(0, s.find('\n')); }
 // TFLite's BuiltinOperator codes of the operators run here.
 enum Op : int {
   kAdd = 0,
@@ -467,11 +470,13 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
       default:
         RC_CHECK(false, where + ": operator " + TfliteOperatorName(s.op) + " has no kernel");
     }
-    } catch (const c10::Error& e) {
+    } catch (const InputError&) {
+      throw;
+    } catch (const std::exception& e) {  // c10::Error, and the std::runtime_error of a bad reshape
       std::string shapes;
       for (int t : s.in) shapes += (shapes.empty() ? "" : " ") + m.tensors[static_cast<size_t>(t)].name;
       throw InputError(path_, "operators[" + std::to_string(s.index) + "] (" + TfliteOperatorName(s.op) + ")",
-                       "inputs " + shapes, std::string("its tensors' shapes do not fit it: ") + e.what_without_backtrace());
+                       "inputs " + shapes, std::string("its tensors' shapes do not fit it: ") + FirstLine(e.what()));
     }
     v[static_cast<size_t>(s.out[0])] = y;
   }
