@@ -183,26 +183,28 @@ int RegisterWithMaster() {
     for (int i = 0; i < list.size(); ++i) {
       XmlRpc::XmlRpcValue& e = list[i];
       if (e.getType() == XmlRpc::XmlRpcValue::TypeArray && e.size() >= 2 && IsString(e[0]) && IsString(e[1])) {
-        f(static_cast<std::string>(e[0]), static_cast<std::string>(e[1]), e);
+        f(static_cast<std::string>(e[0]), static_cast<std::string>(e[1]));
       }
     }
   };
-  each(pubs, [&](const std::string& topic, const std::string& type, XmlRpc::XmlRpcValue&) {
-    XmlRpc::XmlRpcValue args, result, payload;
+  // The master API's register calls: (caller_id, topic, type, caller_api).
+  auto reg = [&](const char* method, const std::string& topic, const std::string& type, XmlRpc::XmlRpcValue* payload) {
+    XmlRpc::XmlRpcValue args, result;
     args[0] = me;
     args[1] = topic;
     args[2] = type;
     args[3] = uri;
-    if (ros::master::execute("registerPublisher", args, result, payload, false)) ++registered;
+    const bool ok = ros::master::execute(method, args, result, *payload, false);
+    registered += ok;
+    return ok;
+  };
+  each(pubs, [&](const std::string& topic, const std::string& type) {
+    XmlRpc::XmlRpcValue subscribers;
+    reg("registerPublisher", topic, type, &subscribers);
   });
-  each(subs, [&](const std::string& topic, const std::string& type, XmlRpc::XmlRpcValue&) {
-    XmlRpc::XmlRpcValue args, result, payload;
-    args[0] = me;
-    args[1] = topic;
-    args[2] = type;
-    args[3] = uri;
-    if (!ros::master::execute("registerSubscriber", args, result, payload, false)) return;
-    ++registered;
+  each(subs, [&](const std::string& topic, const std::string& type) {
+    XmlRpc::XmlRpcValue payload;
+    if (!reg("registerSubscriber", topic, type, &payload)) return;
     std::vector<std::string> publishers;
     if (payload.getType() == XmlRpc::XmlRpcValue::TypeArray) {
       for (int i = 0; i < payload.size(); ++i) {
@@ -383,13 +385,12 @@ void RunNode(const NodeOptions& o) {
   std::string master_id = MasterIdentity();
   bool master_up = true;
   ros::WallTimer watch = nh.createWallTimer(ros::WallDuration(1.0), [&](const ros::WallTimerEvent&) {
-    if (!ros::master::check()) {
+    const std::string id = MasterIdentity();  // getPid, the call ros::master::check() makes
+    if (id.empty()) {
       if (master_up) spdlog::warn("the ROS master at {} is gone; waiting for it", ros::master::getURI());
       master_up = false;
       return;
     }
-    std::string id = MasterIdentity();
-    if (id.empty()) return;
     const bool was_up = master_up;
     master_up = true;
     if (master_id.empty()) master_id = id;  // not known at start
