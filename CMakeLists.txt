@@ -40,6 +40,7 @@ pkg_check_modules(ROSNODEMSGS REQUIRED IMPORTED_TARGET visualization_msgs diagno
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 find_package(ZLIB REQUIRED)
+find_package(PNG REQUIRED)
 find_package(yaml-cpp REQUIRED)
 
 # Where the setup step puts MediaPipe's npm package (canonical face geometry).

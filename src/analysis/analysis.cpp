@@ -3,10 +3,10 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "figures.h"
@@ -14,6 +14,7 @@
 #include "reachcast/io/bag.h"
 #include "reachcast/sim/duration_model.h"
 #include "reachcast/io/files.h"
+#include "reachcast/io/png.h"
 
 namespace fs = std::filesystem;
 
@@ -150,9 +151,19 @@ void WritePng(const std::string& out, const std::string& name, const cv::Mat& m,
 }  // namespace
 
 void WritePngFile(const std::string& path, const cv::Mat& image) {
-  std::vector<uchar> png;
-  if (!cv::imencode(".png", image, png)) throw InputError(path, "encode", "png", "OpenCV cannot encode the image");
-  WriteFileAtomic(path, std::string(png.begin(), png.end()));
+  const int depth = image.depth();
+  if (image.dims != 2 || (depth != CV_8U && depth != CV_16U)) {
+    throw InputError(path, "image type", std::to_string(image.type()), "a PNG holds 8- or 16-bit unsigned samples");
+  }
+  PngImage png;
+  png.width = image.cols;
+  png.height = image.rows;
+  png.channels = image.channels();
+  png.bit_depth = depth == CV_8U ? 8 : 16;
+  const size_t row = image.cols * image.elemSize();
+  png.pixels.resize(row * image.rows);
+  for (int y = 0; y < image.rows; ++y) std::memcpy(png.pixels.data() + row * y, image.ptr(y), row);
+  WriteFileAtomic(path, EncodePng(png, path));
 }
 
 void WriteConfusionFigure(const std::vector<std::string>& names, const std::vector<std::vector<int>>& counts,

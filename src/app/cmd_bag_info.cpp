@@ -1,7 +1,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "commands.h"
@@ -9,6 +8,7 @@
 #include "reachcast/core/error.h"
 #include "reachcast/io/annotations.h"
 #include "reachcast/io/bag.h"
+#include "reachcast/io/png.h"
 
 namespace reachcast::app {
 namespace {
@@ -51,9 +51,12 @@ void ExportDepthPng(const std::string& bag, double at, const std::string& png) {
       }
     }
   }
-  std::vector<uchar> bytes;
-  if (!cv::imencode(".png", colour, bytes)) throw InputError(png, "encode", "png", "OpenCV cannot encode the image");
-  WriteFileAtomic(png, std::string(bytes.begin(), bytes.end()));
+  PngImage image;
+  image.width = colour.cols;
+  image.height = colour.rows;
+  image.channels = 3;
+  image.pixels.assign(colour.data, colour.data + colour.total() * colour.elemSize());  // CV_8UC3, continuous
+  WriteFileAtomic(png, EncodePng(image, png));
   std::printf("wrote %s (depth frame at %.3f s)\n", png.c_str(), ToSeconds(f.stamp - s.begin));
 }
 

@@ -21,8 +21,7 @@ void AddFacemeshCommand(CLI::App& app) {
     facemesh::FaceMeshOptions o = facemesh::DefaultFaceMeshOptions();
   };
   auto a = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand(
-      "facemesh", "MediaPipe's 468 face landmarks from a colour image, on MediaPipe's own models (docs/facemesh.md)");
+  CLI::App* cmd = app.add_subcommand("facemesh", NetworkCommandDescription("facemesh"));
   auto* image = cmd->add_option("--image", a->image, "image file (PNG, JPEG, ...)");
   auto* bag = cmd->add_option(
       "--bag", a->bag,

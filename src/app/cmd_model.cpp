@@ -12,7 +12,7 @@ namespace reachcast::app {
 void AddModelCommand(CLI::App& app) {
   auto preset = std::make_shared<std::string>("paper");
   auto modalities = std::make_shared<std::string>("face,imu,depth");
-  CLI::App* cmd = app.add_subcommand("model", "the networks");
+  CLI::App* cmd = app.add_subcommand("model", NetworkCommandDescription("model"));
   CLI::App* info = cmd->add_subcommand("info", "parameter counts next to the paper's, FLOPs per prediction");
   CLI::App* exp = cmd->add_subcommand("export", "a trained run as TorchScript (LibTorch and Python torch load it)");
   auto run = std::make_shared<std::string>();

@@ -11,9 +11,7 @@
 namespace reachcast::app {
 
 void AddNodeCommand(CLI::App& app) {
-  CLI::App* cmd = app.add_subcommand(
-      "node", "the live ROS node: subscribes to the recording topics, publishes decisions (docs/realtime.md). "
-              "Parameters as ROS private parameters, e.g. _model:=RUN/reachnet.ts.pt _window:=0.5");
+  CLI::App* cmd = app.add_subcommand("node", NetworkCommandDescription("node"));
   cmd->allow_extras();
   cmd->callback([cmd] {
     // The node's log (rosconsole writes to stdout) reaches a file or journal line by line,
@@ -45,9 +43,7 @@ void AddProtocolCommand(CLI::App& app) {
   auto o = std::make_shared<rosnode::ProtocolSessionOptions>();
   auto windowed = std::make_shared<bool>(false);
   auto no_ros = std::make_shared<bool>(false);
-  CLI::App* cmd = app.add_subcommand(
-      "protocol", "run the study's seeded schedule for a real participant: full-screen countdown and target, cues "
-                  "published on /experiment/cue (space: pause/resume, q or Esc: abort)");
+  CLI::App* cmd = app.add_subcommand("protocol", NetworkCommandDescription("protocol"));
   cmd->add_option("--participant", o->participant, "participant number")->required();
   cmd->add_option("--set", o->set, "set number")->required();
   cmd->add_option("--seed", o->seed, "the study's seed (the simulator's schedule for the same seed)")->capture_default_str();

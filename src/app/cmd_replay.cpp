@@ -17,8 +17,7 @@ void AddReplayCommand(CLI::App& app) {
   auto onset = std::make_shared<std::string>("annotated");
   auto refine = std::make_shared<std::string>();
   auto topic_map = std::make_shared<std::string>();
-  CLI::App* cmd = app.add_subcommand(
-      "replay", "recorded bags through the streaming predictor: decisions, latency, grace time per motion");
+  CLI::App* cmd = app.add_subcommand("replay", NetworkCommandDescription("replay"));
   cmd->add_option("--recordings", o->recordings, "folder of the bags and annotations.csv")->required();
   cmd->add_option("--model", *run, "run folder (its reachnet.ts.pt) or a TorchScript artefact")->required();
   cmd->add_option("--out", *out, "output folder (default: RECORDINGS/../replay)");

@@ -24,7 +24,7 @@ void AddWindowFlags(CLI::App* cmd, train::RunOptions* o) {
 void AddTrainCommand(CLI::App& app) {
   auto o = std::make_shared<train::RunOptions>();
   auto out = std::make_shared<std::string>();
-  CLI::App* cmd = app.add_subcommand("train", "cross-validation on the training split, then the test split (the paper's protocol)");
+  CLI::App* cmd = app.add_subcommand("train", NetworkCommandDescription("train"));
   cmd->add_option("--dataset", o->dataset, "dataset folder (reachcast extract or import)")->required();
   cmd->add_option("--out", *out, "run folder")->required();
   cmd->add_option("--preset", o->preset, "paper or compact")->capture_default_str();
@@ -68,7 +68,7 @@ void AddEvaluateCommand(CLI::App& app) {
   auto ds = std::make_shared<std::string>();
   auto split = std::make_shared<std::string>("test");
   auto out = std::make_shared<std::string>();
-  CLI::App* cmd = app.add_subcommand("evaluate", "a trained run on a dataset's split: predictions.csv and metrics.json");
+  CLI::App* cmd = app.add_subcommand("evaluate", NetworkCommandDescription("evaluate"));
   cmd->add_option("--run", *run, "run folder (reachcast train)")->required();
   cmd->add_option("--dataset", *ds, "dataset (default: the one the run was trained on)");
   cmd->add_option("--split", *split, "test, train or all")->capture_default_str();
@@ -92,7 +92,7 @@ void AddCompareCommand(CLI::App& app) {
   auto out = std::make_shared<std::string>();
   auto models = std::make_shared<std::string>("face;imu;depth;face,imu,depth");
   o->folds = 10;
-  CLI::App* cmd = app.add_subcommand("compare", "the paper's comparison: unimodal baselines and the fusion model, same protocol");
+  CLI::App* cmd = app.add_subcommand("compare", NetworkCommandDescription("compare"));
   cmd->add_option("--dataset", o->dataset, "dataset folder")->required();
   cmd->add_option("--out", *out, "output folder (one run folder per model + comparison.csv)")->required();
   cmd->add_option("--models", *models, "modality sets separated by ';'")->capture_default_str();
@@ -133,9 +133,7 @@ void AddEarlyCommand(CLI::App& app) {
   auto ds = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   auto o = std::make_shared<train::EarlyOptions>();
-  CLI::App* cmd = app.add_subcommand(
-      "early", "early-prediction curves of a trained run on the test split: accuracy against observed time and "
-               "fraction of the motion, confidence stopping");
+  CLI::App* cmd = app.add_subcommand("early", NetworkCommandDescription("early"));
   cmd->add_option("--run", *run, "run folder (reachcast train)")->required();
   cmd->add_option("--dataset", *ds, "dataset with windows as long as the motions (default: the run's)");
   cmd->add_option("--out", *out, "output folder (default: RUN/early)");

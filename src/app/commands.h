@@ -4,7 +4,29 @@
 
 #include <CLI/CLI.hpp>
 
+#include <string_view>
+
 namespace reachcast::app {
+
+// The commands that run networks (LibTorch) live in a second executable, reachcast-nn,
+// beside reachcast: loading LibTorch takes most of a second, and the commands that read,
+// simulate and analyse recordings should start at once. reachcast lists these commands
+// in its help with the descriptions below and hands them, arguments as given, to
+// reachcast-nn (exec: same process, same pid, same exit status).
+struct NetworkCommand {
+  const char* name;
+  const char* description;
+};
+extern const NetworkCommand kNetworkCommands[];
+extern const int kNetworkCommandCount;
+
+// The description of the network command NAME (std::logic_error if NAME is not one).
+const char* NetworkCommandDescription(std::string_view name);
+// Whether NAME is a network command.
+bool IsNetworkCommand(std::string_view name);
+// Replaces this process by reachcast-nn from this executable's folder with ARGV as given;
+// returns only by throwing InputError (reachcast-nn missing or not executable).
+[[noreturn]] void ExecNetworkCommands(char** argv);
 
 void AddSimulateCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);

@@ -9,33 +9,50 @@
 #include "reachcast/core/allocator.h"
 #include "reachcast/core/error.h"
 
+// Built twice: as reachcast, which runs the commands that need no network and hands the
+// others to reachcast-nn (commands.h), and as reachcast-nn, which runs all of them.
 int main(int argc, char** argv) {
-  reachcast::KeepLargeAllocationsOnTheHeap();  // tensor-heavy commands: see allocator.h
-  CLI::App app{"reachcast: early prediction of reaching targets (Takase & Yamazaki), end to end"};
-  app.require_subcommand(1);
-  app.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION);
-  reachcast::app::AddDemoCommand(app);
-  reachcast::app::AddSimulateCommand(app);
-  reachcast::app::AddBagInfoCommand(app);
-  reachcast::app::AddConvertCommand(app);
-  reachcast::app::AddExtractCommand(app);
-  reachcast::app::AddOnsetsCommand(app);
-  reachcast::app::AddAnalyzeCommand(app);
-  reachcast::app::AddImportCommand(app);
-  reachcast::app::AddModelCommand(app);
-  reachcast::app::AddTrainCommand(app);
-  reachcast::app::AddEvaluateCommand(app);
-  reachcast::app::AddCompareCommand(app);
-  reachcast::app::AddEarlyCommand(app);
-  reachcast::app::AddReportCommand(app);
-  reachcast::app::AddReplayCommand(app);
-  reachcast::app::AddNodeCommand(app);
-  reachcast::app::AddProtocolCommand(app);
-  reachcast::app::AddFacemeshCommand(app);
+  namespace app = reachcast::app;
+  CLI::App cli{"reachcast: early prediction of reaching targets (Takase & Yamazaki), end to end"};
+  cli.require_subcommand(1);
+  cli.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION);
+  reachcast::KeepLargeAllocationsOnTheHeap();  // tensor- and image-heavy commands: see allocator.h
+#if REACHCAST_NETWORKS
+  app::AddDemoCommand(cli);
+#endif
+  app::AddSimulateCommand(cli);
+  app::AddBagInfoCommand(cli);
+  app::AddConvertCommand(cli);
+  app::AddExtractCommand(cli);
+  app::AddOnsetsCommand(cli);
+  app::AddAnalyzeCommand(cli);
+  app::AddImportCommand(cli);
+#if REACHCAST_NETWORKS
+  app::AddModelCommand(cli);
+  app::AddTrainCommand(cli);
+  app::AddEvaluateCommand(cli);
+  app::AddCompareCommand(cli);
+  app::AddEarlyCommand(cli);
+#endif
+  app::AddReportCommand(cli);
+#if REACHCAST_NETWORKS
+  app::AddReplayCommand(cli);
+  app::AddNodeCommand(cli);
+  app::AddProtocolCommand(cli);
+  app::AddFacemeshCommand(cli);
+#else
+  // Listed in the help; their own flags and help come from reachcast-nn.
+  for (int i = 0; i < app::kNetworkCommandCount; ++i) {
+    cli.add_subcommand(app::kNetworkCommands[i].name, app::kNetworkCommands[i].description);
+  }
+#endif
   try {
-    app.parse(argc, argv);
+#if !REACHCAST_NETWORKS
+    if (argc > 1 && app::IsNetworkCommand(argv[1])) app::ExecNetworkCommands(argv);
+#endif
+    cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    return cli.exit(e);
   } catch (const reachcast::InputError& e) {
     std::fprintf(stderr, "reachcast: error: %s\n", e.what());
     return 2;

@@ -108,3 +108,30 @@ TEST(RecordingsCli, Ros2StudyWorksLikeARos1Study) {
 }
 
 }  // namespace
+
+// reachcast lists the network commands and hands them to reachcast-nn with their arguments,
+// exit status included; a missing reachcast-nn is one clear line, status 2.
+TEST(RecordingsCli, NetworkCommandsRunInReachcastNn) {
+  std::string out;
+  ASSERT_EQ(Cli("--help", &out), 0) << out;
+  for (const char* c : {"demo", "train", "replay", "node", "facemesh", "simulate", "bag-info"}) {
+    EXPECT_NE(out.find(std::string("  ") + c), std::string::npos) << c << " missing from:\n" << out;
+  }
+  ASSERT_EQ(Cli("train --help", &out), 0) << out;
+  EXPECT_NE(out.find("--dataset"), std::string::npos) << out;
+  EXPECT_NE(out.find("--preset"), std::string::npos) << out;
+  ASSERT_EQ(Cli("model info --preset compact", &out), 0) << out;
+  EXPECT_NE(out.find("param"), std::string::npos) << out;
+  // A bad flag of a network command: CLI11's own status from reachcast-nn, passed through.
+  EXPECT_NE(Cli("train --dataset d --out r --no-such-flag", &out), 0);
+  EXPECT_NE(out.find("--no-such-flag"), std::string::npos) << out;
+
+  // reachcast alone in a folder: its own commands run, the network ones say what is missing.
+  ScratchDir dir("cli-alone");
+  const fs::path alone = dir.path() / "reachcast";
+  fs::copy_file(std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast", alone);
+  ASSERT_EQ(RunCommand(alone.string() + " --version 2>&1", &out), 0) << out;
+  EXPECT_EQ(RunCommand(alone.string() + " train --help 2>&1", &out), 2) << out;
+  EXPECT_NE(out.find("reachcast-nn"), std::string::npos) << out;
+  EXPECT_NE(out.find("No such file"), std::string::npos) << out;
+}

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -11,10 +12,12 @@
 #include "reachcast/dataset/dataset.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/dataset/import.h"
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include "reachcast/features/features.h"
 #include "reachcast/features/onset.h"
 #include "reachcast/io/bag.h"
+#include "reachcast/io/png.h"
 #include "reachcast/sim/simulator.h"
 #include "test_util.h"
 
@@ -447,3 +450,50 @@ TEST(Import, BadFilesNameTheFileAndField) {
 
 }  // namespace
 }  // namespace reachcast::dataset
+
+// The PNG codec (libpng) against OpenCV's as the oracle: the same pixels both ways, for the
+// 16-bit depth frames an import reads and the 8-bit colour figures the commands write.
+TEST(Png, SamePixelsAsOpenCvBothWays) {
+  cv::Mat depth(37, 53, CV_16UC1);
+  for (int y = 0; y < depth.rows; ++y)
+    for (int x = 0; x < depth.cols; ++x) depth.at<uint16_t>(y, x) = static_cast<uint16_t>(y * 1543 + x * 97 + 3);
+  cv::Mat bgr(21, 34, CV_8UC3);
+  cv::randu(bgr, cv::Scalar::all(0), cv::Scalar::all(256));
+  for (const cv::Mat& m : {depth, bgr}) {
+    std::vector<uchar> cv_png;
+    ASSERT_TRUE(cv::imencode(".png", m, cv_png));
+    const reachcast::PngImage ours = reachcast::DecodePng(std::string(cv_png.begin(), cv_png.end()), "cv.png");
+    ASSERT_EQ(ours.width, m.cols);
+    ASSERT_EQ(ours.height, m.rows);
+    ASSERT_EQ(ours.channels, m.channels());
+    ASSERT_EQ(ours.bit_depth, m.depth() == CV_16U ? 16 : 8);
+    ASSERT_EQ(ours.pixels.size(), m.total() * m.elemSize());
+    EXPECT_EQ(std::memcmp(ours.pixels.data(), m.data, ours.pixels.size()), 0);
+
+    const std::string encoded = reachcast::EncodePng(ours, "ours.png");
+    const cv::Mat back = cv::imdecode(std::vector<uchar>(encoded.begin(), encoded.end()), cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(back.type(), m.type());
+    EXPECT_EQ(cv::norm(back, m, cv::NORM_INF), 0.0);
+  }
+}
+
+TEST(Png, BrokenFilesNameTheFile) {
+  reachcast::PngImage im;
+  im.width = 8;
+  im.height = 4;
+  im.bit_depth = 16;
+  im.pixels.assign(8 * 4 * 2, 7);
+  const std::string png = reachcast::EncodePng(im, "x.png");
+  EXPECT_EQ(reachcast::DecodePng(png, "x.png").pixels, im.pixels);
+  for (size_t cut : {size_t{4}, size_t{30}, png.size() / 2, png.size() - 5}) {
+    try {
+      reachcast::DecodePng(png.substr(0, cut), "frame.png");
+      ADD_FAILURE() << "a PNG cut at " << cut << " of " << png.size() << " bytes decoded";
+    } catch (const reachcast::InputError& e) {
+      EXPECT_EQ(e.file(), "frame.png");
+    }
+  }
+  EXPECT_THROW(reachcast::DecodePng("GIF89a not a png at all", "frame.png"), reachcast::InputError);
+  im.pixels.pop_back();
+  EXPECT_THROW(reachcast::EncodePng(im, "x.png"), reachcast::InputError);
+}

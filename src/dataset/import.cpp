@@ -2,14 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "reachcast/core/error.h"
 #include "reachcast/io/csv.h"
+#include "reachcast/io/files.h"
+#include "reachcast/io/png.h"
 
 namespace fs = std::filesystem;
 
@@ -274,16 +276,18 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
       bool have_crop = false;
       for (const auto& [ts, p] : frames) {
         if (ts < r.onset || ts >= r.onset + window) continue;
-        const cv::Mat img = cv::imread(p.string(), cv::IMREAD_UNCHANGED);
-        if (img.empty() || img.type() != CV_16UC1) {
-          throw InputError(p.string(), "encoding", img.empty() ? "unreadable" : std::to_string(img.type()),
+        const PngImage img = DecodePng(ReadWholeFile(p.string()), p.string());
+        if (img.channels != 1 || img.bit_depth != 16) {
+          throw InputError(p.string(), "encoding",
+                           std::to_string(img.channels) + " channel(s) of " + std::to_string(img.bit_depth) + " bits",
                            "depth frames must be single-channel 16-bit PNGs in millimetres");
         }
         DepthFrame f;
         f.stamp = ts;
-        f.width = img.cols;
-        f.height = img.rows;
-        f.depth_mm.assign(img.begin<uint16_t>(), img.end<uint16_t>());
+        f.width = img.width;
+        f.height = img.height;
+        f.depth_mm.resize(static_cast<size_t>(img.width) * img.height);
+        std::memcpy(f.depth_mm.data(), img.pixels.data(), img.pixels.size());
         if (!have_crop) {
           crop = features::FindUserCrop(f, fo);
           have_crop = true;

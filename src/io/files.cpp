@@ -4,6 +4,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include "reachcast/core/error.h"
 
@@ -19,6 +20,14 @@ nlohmann::json ReadJsonFile(const std::string& path, const std::string& if_missi
     throw InputError(path, "json", e.what(), "not valid JSON");
   }
   return j;
+}
+
+std::string ReadWholeFile(const std::string& path, const std::string& if_missing) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "file", errno ? std::strerror(errno) : "unreadable", if_missing);
+  std::string s((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw InputError(path, "file", std::strerror(errno), "read failed");
+  return s;
 }
 
 }  // namespace reachcast

@@ -12,4 +12,8 @@ namespace reachcast {
 // "not valid JSON: ..." when it does not parse.
 nlohmann::json ReadJsonFile(const std::string& path, const std::string& if_missing);
 
+// A whole file's bytes. InputError naming the path: `if_missing` when it cannot be opened,
+// "read failed" on a read error.
+std::string ReadWholeFile(const std::string& path, const std::string& if_missing = "cannot be opened");
+
 }  // namespace reachcast

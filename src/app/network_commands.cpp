@@ -1,0 +1,60 @@
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+
+#include "commands.h"
+#include "reachcast/core/error.h"
+
+namespace reachcast::app {
+
+const NetworkCommand kNetworkCommands[] = {
+    {"demo", "the main job, end to end, on a small simulated study"},
+    {"model", "the networks"},
+    {"train", "cross-validation on the training split, then the test split (the paper's protocol)"},
+    {"evaluate", "a trained run on a dataset's split: predictions.csv and metrics.json"},
+    {"compare", "the paper's comparison: unimodal baselines and the fusion model, same protocol"},
+    {"early",
+     "early-prediction curves of a trained run on the test split: accuracy against observed time and fraction of "
+     "the motion, confidence stopping"},
+    {"replay", "recorded bags through the streaming predictor: decisions, latency, grace time per motion"},
+    {"node",
+     "the live ROS node: subscribes to the recording topics, publishes decisions (docs/realtime.md). Parameters as "
+     "ROS private parameters, e.g. _model:=RUN/reachnet.ts.pt _window:=0.5"},
+    {"protocol",
+     "run the study's seeded schedule for a real participant: full-screen countdown and target, cues published on "
+     "/experiment/cue (space: pause/resume, q or Esc: abort)"},
+    {"facemesh", "MediaPipe's 468 face landmarks from a colour image, on MediaPipe's own models (docs/facemesh.md)"},
+};
+const int kNetworkCommandCount = static_cast<int>(sizeof(kNetworkCommands) / sizeof(kNetworkCommands[0]));
+
+const char* NetworkCommandDescription(std::string_view name) {
+  for (int i = 0; i < kNetworkCommandCount; ++i) {
+    if (name == kNetworkCommands[i].name) return kNetworkCommands[i].description;
+  }
+  throw std::logic_error("not a network command: " + std::string(name));
+}
+
+bool IsNetworkCommand(std::string_view name) {
+  for (int i = 0; i < kNetworkCommandCount; ++i) {
+    if (name == kNetworkCommands[i].name) return true;
+  }
+  return false;
+}
+
+void ExecNetworkCommands(char** argv) {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) throw InputError("/proc/self/exe", "path", "", "cannot find this executable's folder: " + ec.message());
+  const std::string nn = (self.parent_path() / "reachcast-nn").string();
+  ::execv(nn.c_str(), argv);
+  const int err = errno;
+  throw InputError(nn, "executable", argv[1] ? argv[1] : "",
+                   std::string("the network commands run in reachcast-nn beside reachcast, which cannot be started (") +
+                       std::strerror(err) + "); build it: cmake --build build --target reachcast-nn");
+}
+
+}  // namespace reachcast::app
