@@ -11,6 +11,7 @@
 
 #include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
+#include "direct.h"
 
 namespace fs = std::filesystem;
 
@@ -223,9 +224,8 @@ ScriptedReachNet::ScriptedReachNet(const std::string& path) {
                        "the artefact predates the streaming methods; export it again (reachcast model export)");
     }
   }
+  LoadDirect();
 }
-
-ScriptedReachNet::~ScriptedReachNet() = default;
 
 namespace {
 torch::Tensor OrEmpty(const torch::Tensor& t) { return t.defined() ? t : torch::empty({0}); }

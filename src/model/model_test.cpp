@@ -176,6 +176,15 @@ TEST(Model, StreamedPiecesGiveTheWholeWindowLogits) {
     }
     (branch == "face" ? s.face_x : s.imu_x) = torch::cat(xs, 1);
     (branch == "face" ? s.face_fwd : s.imu_fwd) = torch::cat(outs, 1);
+    // The direct decision's arrival work, chunk by chunk as well.
+    std::vector<torch::Tensor> rev_in, qkv;
+    for (size_t i = 0; i < xs.size(); ++i) {
+      const auto p = m.Project(branch, xs[i], outs[i]);
+      rev_in.push_back(p.rev_in);
+      qkv.push_back(p.qkv);
+    }
+    (branch == "face" ? s.face_rev_in : s.imu_rev_in) = torch::cat(rev_in, 0);
+    (branch == "face" ? s.face_qkv : s.imu_qkv) = torch::cat(qkv, 0);
   }
   torch::Tensor h, cc;
   for (int t = 0; t < 7; ++t) {
@@ -188,6 +197,9 @@ TEST(Model, StreamedPiecesGiveTheWholeWindowLogits) {
   s.depth_h = h;
   const torch::Tensor streamed = m.LogitsStreamed(s);
   EXPECT_LT((streamed - whole).abs().max().item<float>(), 1e-5);
+  const torch::Tensor direct = m.LogitsDirect(s);
+  ASSERT_EQ(direct.sizes(), whole.sizes());
+  EXPECT_LT((direct - whole).abs().max().item<float>(), 1e-5);
   EXPECT_GT(whole.abs().max().item<float>(), 1e-3);  // not trivially zero
 }
 

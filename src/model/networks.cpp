@@ -129,15 +129,17 @@ ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
     info.branches.push_back({name, m ? CountParameters(*m) : 0, paper});
   };
   const bool paper = c.preset == "paper";
-  // The streaming predictor's decision (what is left once the inputs are in): the reverse
-  // LSTM direction and the attention of each sequence branch, and the classifier.
+  // The streaming predictor's decision (what is left once the inputs are in: export.h's
+  // LogitsDirect): per sequence branch the reverse recurrence (W_hh h, a step per row), the
+  // reverse half of the q/k/v projection, the attention and the output projection of its
+  // time mean; then the classifier. (The rows' input projections ran on arrival.)
   double decision_macs = 0, decision_params = 0;
   auto sequence = [&](int in, int hidden, int steps) {
     const double attention = AttentionMacs(2 * hidden, steps);
     macs += LstmMacs(in, hidden, steps, 2) + attention;
-    decision_macs += LstmMacs(in, hidden, steps, 1) + attention;
-    const double e = 2.0 * hidden;
-    decision_params += 4.0 * hidden * (in + hidden) + 8.0 * hidden + 4.0 * e * e + 4.0 * e;
+    const double h = hidden, e = 2.0 * hidden;
+    decision_macs += steps * 4.0 * h * h + steps * 3.0 * e * h + 2.0 * steps * steps * e + e * e;
+    decision_params += 4.0 * h * h + 4.0 * h + 3.0 * e * h + 3.0 * e + e * e + e;
   };
   if (c.face) {
     add("face", net->face.ptr().get(), paper ? 44554241 : 0);

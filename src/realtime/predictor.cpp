@@ -39,18 +39,19 @@ struct StreamingPredictor::Sequence {
   struct Chunk {
     int end;
     torch::Tensor x, out, h, c;
+    torch::Tensor rev_in, qkv;  // the direct decision's per-row projections (face, imu)
   };
   std::vector<Chunk> chunks;
   std::vector<float> laid;  // scratch: the window's rows as laid now
-  // The prepared rows and the forward outputs of all chunks, [1, done, ...].
-  void Stacked(torch::Tensor* x, torch::Tensor* fwd) const {
-    std::vector<torch::Tensor> xs, outs;
+  // The per-row projections of all chunks, [done, ...].
+  void Stacked(torch::Tensor* rev_in, torch::Tensor* qkv) const {
+    std::vector<torch::Tensor> rs, qs;
     for (const auto& ch : chunks) {
-      xs.push_back(ch.x);
-      outs.push_back(ch.out);
+      rs.push_back(ch.rev_in);
+      qs.push_back(ch.qkv);
     }
-    *x = xs.size() == 1 ? xs[0] : torch::cat(xs, 1);
-    *fwd = outs.size() == 1 ? outs[0] : torch::cat(outs, 1);
+    *rev_in = rs.size() == 1 ? rs[0] : torch::cat(rs, 0);
+    *qkv = qs.size() == 1 ? qs[0] : torch::cat(qs, 0);
   }
 };
 
@@ -89,23 +90,27 @@ void StreamingPredictor::Warm() {
     const int n_cam = features::CameraFramesInWindow(o_.features, p.window_s);
     const int n_imu = features::ImuSamplesInWindow(o_.features, p.window_s);
     model::ScriptedReachNet::Streamed s;
-    auto run = [&](Sequence* q, const std::string& branch, int n, int width, torch::Tensor* x, torch::Tensor* fwd) {
+    auto run = [&](Sequence* q, const std::string& branch, int n, int width) {
       q->laid.assign(static_cast<size_t>(n) * width, 0.0f);
       for (int k = 0; k < n; ++k) {
         q->laid[static_cast<size_t>(k + 1) * width - 1] = 0.01f * static_cast<float>(k + 1);
         Advance(q, branch, q->laid, k + 1, width);
       }
-      q->Stacked(x, fwd);
     };
-    if (c.face) run(&p.face, "face", n_cam, c.face_in, &s.face_x, &s.face_fwd);
-    if (c.imu) run(&p.imu, "imu", n_imu, c.imu_in, &s.imu_x, &s.imu_fwd);
+    if (c.face) {
+      run(&p.face, "face", n_cam, c.face_in);
+      p.face.Stacked(&s.face_rev_in, &s.face_qkv);
+    }
+    if (c.imu) {
+      run(&p.imu, "imu", n_imu, c.imu_in);
+      p.imu.Stacked(&s.imu_rev_in, &s.imu_qkv);
+    }
     if (c.depth) {
       for (int k = 0; k < 2; ++k) model_->DepthFrames(torch::zeros({1, c.depth_width * c.depth_height}));
-      torch::Tensor x, fwd;
-      run(&p.depth, "depth", n_cam, c.depth_latent + 1, &x, &fwd);
+      run(&p.depth, "depth", n_cam, c.depth_latent + 1);
       s.depth_h = p.depth.chunks.back().h;
     }
-    model_->LogitsStreamed(s);
+    model_->LogitsDirect(s);
   }
   counters_ = PredictorCounters();
 }
@@ -193,6 +198,11 @@ void StreamingPredictor::Advance(Sequence* s, const std::string& branch, const s
   ch.out = r.out;
   ch.h = r.h;
   ch.c = r.c;
+  if (branch != "depth") {
+    auto pj = model_->Project(branch, ch.x, ch.out);
+    ch.rev_in = std::move(pj.rev_in);
+    ch.qkv = std::move(pj.qkv);
+  }
   s->chunks.push_back(std::move(ch));
   s->done = upto;
 }
@@ -376,19 +386,19 @@ Decision StreamingPredictor::Decide(Pending& p) {
   // What is left of the network: the rows not run yet (trailing gaps, a rerun after an
   // out-of-order arrival), the depth frames not seen on arrival, then the decision.
   auto finish = [&](Sequence* q, const std::string& branch, const std::vector<float>& rows, int n, int width,
-                    torch::Tensor* x, torch::Tensor* fwd) {
+                    torch::Tensor* rev_in, torch::Tensor* qkv) {
     Advance(q, branch, rows, n, width);
-    q->Stacked(x, fwd);
+    q->Stacked(rev_in, qkv);
   };
-  if (c.face) finish(&p.face, "face", f.face, f.face_frames, c.face_in, &s.face_x, &s.face_fwd);
-  if (c.imu) finish(&p.imu, "imu", f.imu, f.imu_samples, c.imu_in, &s.imu_x, &s.imu_fwd);
+  if (c.face) finish(&p.face, "face", f.face, f.face_frames, c.face_in, &s.face_rev_in, &s.face_qkv);
+  if (c.imu) finish(&p.imu, "imu", f.imu, f.imu_samples, c.imu_in, &s.imu_rev_in, &s.imu_qkv);
   if (c.depth) {
     std::vector<float> depth_rows;
     DepthRows(p, &depth_rows, &d.depth_at_decision);
     Advance(&p.depth, "depth", depth_rows, f.depth_frames, static_cast<int>(zero_latent_.size()) + 1);
     s.depth_h = p.depth.chunks.back().h;
   }
-  const torch::Tensor probs = torch::softmax(model_->LogitsStreamed(s), 1).contiguous();
+  const torch::Tensor probs = torch::softmax(model_->LogitsDirect(s), 1).contiguous();
   const auto t2 = Clock::now();
   const float* pp = probs.data_ptr<float>();
   d.probabilities.assign(pp, pp + probs.size(1));

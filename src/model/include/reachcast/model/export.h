@@ -11,6 +11,7 @@
 // (JSON list) describe it.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -60,13 +61,37 @@ class ScriptedReachNet {
   // the depth LSTM's state h after the window's last frame; an absent modality's are ignored.
   struct Streamed {
     torch::Tensor face_x, face_fwd, imu_x, imu_fwd, depth_h;
+    // For LogitsDirect: Project's outputs of every row, in order, per sequence branch.
+    torch::Tensor face_rev_in, face_qkv, imu_rev_in, imu_qkv;
   };
+  // The module's forward_streamed (TorchScript, as Python's torch runs it).
   torch::Tensor LogitsStreamed(const Streamed& s);
+
+  // The decision the predictor takes (docs/realtime.md): the same arithmetic as
+  // forward_streamed, direct on ATen and BLAS with the weights laid out once at load, and
+  // with everything that depends on one row only moved to that row's arrival (Project): the
+  // reverse direction's input projection (W_ih x + b_ih + b_hh) and the attention's
+  // q/k/v projection of the forward direction's output (W_in[:, :H] fwd + b_in). What is left
+  // for the decision: the reverse recurrence (W_hh h), the reverse half of the q/k/v
+  // projection, the attention itself, the output projection of its time mean (the mean of a
+  // linear map is the map of the mean) and the classifier.
+  struct Projected {
+    torch::Tensor rev_in, qkv;  // [n, 4 hidden], [n, 3 * 2 hidden]
+  };
+  Projected Project(const std::string& branch, const torch::Tensor& x, const torch::Tensor& fwd);
+  torch::Tensor LogitsDirect(const Streamed& s);
   const ModelConfig& config() const { return config_; }
   const std::vector<std::string>& classes() const { return classes_; }
 
  private:
+  void LoadDirect();
+
+ public:
+  struct Direct;  // the direct decision's weights (direct.cpp)
+
+ private:
   std::unique_ptr<torch::jit::Module> module_;
+  std::unique_ptr<Direct> direct_;
   ModelConfig config_;
   std::vector<std::string> classes_;
 };

@@ -11,10 +11,12 @@
 //
 // Work that depends on one input only runs as that input arrives (docs/realtime.md): each
 // depth frame's CNN (its latent vector, cached by stamp and crop), and for the face and IMU
-// branches the input normalisation and the forward direction of the bidirectional LSTM,
-// resumed row by row, and the depth LSTM frame by frame over the cached latents. At the
-// decision what needs the whole window is left: the reverse direction and the attention of
-// the sequence branches, and the classifier. An
+// branches the input normalisation, the forward direction of the bidirectional LSTM,
+// resumed row by row, the reverse direction's input projection of the row and the
+// attention's q/k/v projection of its forward output; the depth LSTM runs frame by frame over
+// the cached latents. At the decision what needs the whole window is left (the model's
+// LogitsDirect): the reverse recurrence, the reverse half of the q/k/v projection, the
+// attention, and the classifier. An
 // out-of-order arrival that changes rows already run is caught by comparing rows: the
 // forward direction is rerun from before the change (counted in recomputed).
 //
