@@ -10,7 +10,7 @@
 namespace reachcast {
 namespace {
 
-constexpr png_uint_32 kMaxSide = 16384;
+constexpr png_uint_32 kMaxSide = 8192;  // a 4-channel 16-bit image at most 512 MB
 
 // libpng reports errors through a callback that must not return. Throwing through libpng's C
 // frames is not safe, so the callback longjmps back to the caller, which turns the message
@@ -38,7 +38,7 @@ std::string EncodePng(const PngImage& im, const std::string& name) {
   if (im.width <= 0 || im.height <= 0 || static_cast<png_uint_32>(im.width) > kMaxSide ||
       static_cast<png_uint_32>(im.height) > kMaxSide) {
     throw InputError(name, "size", std::to_string(im.width) + "x" + std::to_string(im.height),
-                     "an image to write as PNG must be 1..16384 pixels on each side");
+                     "an image to write as PNG must be 1..8192 pixels on each side");
   }
   if (im.channels != 1 && im.channels != 3 && im.channels != 4) {
     throw InputError(name, "channels", std::to_string(im.channels), "must be 1, 3 or 4");

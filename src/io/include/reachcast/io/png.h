@@ -23,7 +23,7 @@ std::string EncodePng(const PngImage& image, const std::string& name);
 // Decodes a PNG file as stored (grey, grey+alpha expanded to channels 2, RGB as BGR, RGBA as
 // BGRA; palette images expanded to BGR; bit depths below 8 expanded to 8). InputError naming
 // `name` for anything that is not a whole, valid PNG or that claims more than
-// 16384 x 16384 pixels.
+// 8192 x 8192 pixels.
 PngImage DecodePng(const std::string& bytes, const std::string& name);
 
 }  // namespace reachcast
