@@ -31,14 +31,14 @@ bool PredictorOptions::IsValid(std::string* error) const {
 }
 
 // One sequence branch's forward LSTM direction, run as the window's rows arrive: the rows
-// consumed so far and, per chunk of rows run together, the prepared input, the outputs and
-// the state after it.
+// consumed so far and, per chunk of rows run together, the state after it and the rows'
+// projections for the decision (ScriptedReachNet::Project).
 struct StreamingPredictor::Sequence {
   int done = 0;             // rows run
   std::vector<float> rows;  // those rows, raw (done x width)
   struct Chunk {
     int end;
-    torch::Tensor x, out, h, c;
+    torch::Tensor h, c;         // the state after the chunk's last row
     torch::Tensor rev_in, qkv;  // the direct decision's per-row projections (face, imu)
   };
   std::vector<Chunk> chunks;
@@ -191,15 +191,16 @@ void StreamingPredictor::Advance(Sequence* s, const std::string& branch, const s
       torch::from_blob(const_cast<float*>(rows.data()) + s->done * w, {1, upto - s->done, width}, torch::kFloat);
   Sequence::Chunk ch;
   ch.end = upto;
-  ch.x = branch == "depth" ? raw.clone() : model_->Prepare(branch, raw);
+  // The prepared rows and the forward outputs are needed here only: what the decision takes
+  // from them (Project) is kept.
+  const torch::Tensor x = branch == "depth" ? raw : model_->Prepare(branch, raw);
   const torch::Tensor h = s->chunks.empty() ? torch::Tensor() : s->chunks.back().h;
   const torch::Tensor c = s->chunks.empty() ? torch::Tensor() : s->chunks.back().c;
-  auto r = model_->Forward(branch, ch.x, h, c);
-  ch.out = r.out;
-  ch.h = r.h;
-  ch.c = r.c;
+  auto r = model_->Forward(branch, x, h, c);
+  ch.h = std::move(r.h);
+  ch.c = std::move(r.c);
   if (branch != "depth") {
-    auto pj = model_->Project(branch, ch.x, ch.out);
+    auto pj = model_->Project(branch, x, r.out);
     ch.rev_in = std::move(pj.rev_in);
     ch.qkv = std::move(pj.qkv);
   }
