@@ -17,9 +17,8 @@ int main(int argc, char** argv) {
   cli.require_subcommand(1);
   cli.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION);
   reachcast::KeepLargeAllocationsOnTheHeap();  // tensor- and image-heavy commands: see allocator.h
-#if REACHCAST_NETWORKS
-  app::AddDemoCommand(cli);
-#endif
+  // The commands that need no network, then the network commands (or, in reachcast, their
+  // names, for the help: their own flags and help come from reachcast-nn).
   app::AddSimulateCommand(cli);
   app::AddBagInfoCommand(cli);
   app::AddConvertCommand(cli);
@@ -27,21 +26,19 @@ int main(int argc, char** argv) {
   app::AddOnsetsCommand(cli);
   app::AddAnalyzeCommand(cli);
   app::AddImportCommand(cli);
+  app::AddReportCommand(cli);
 #if REACHCAST_NETWORKS
+  app::AddDemoCommand(cli);
   app::AddModelCommand(cli);
   app::AddTrainCommand(cli);
   app::AddEvaluateCommand(cli);
   app::AddCompareCommand(cli);
   app::AddEarlyCommand(cli);
-#endif
-  app::AddReportCommand(cli);
-#if REACHCAST_NETWORKS
   app::AddReplayCommand(cli);
   app::AddNodeCommand(cli);
   app::AddProtocolCommand(cli);
   app::AddFacemeshCommand(cli);
 #else
-  // Listed in the help; their own flags and help come from reachcast-nn.
   for (int i = 0; i < app::kNetworkCommandCount; ++i) {
     cli.add_subcommand(app::kNetworkCommands[i].name, app::kNetworkCommands[i].description);
   }

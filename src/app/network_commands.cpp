@@ -31,19 +31,21 @@ const NetworkCommand kNetworkCommands[] = {
 };
 const int kNetworkCommandCount = static_cast<int>(sizeof(kNetworkCommands) / sizeof(kNetworkCommands[0]));
 
-const char* NetworkCommandDescription(std::string_view name) {
+namespace {
+const NetworkCommand* Find(std::string_view name) {
   for (int i = 0; i < kNetworkCommandCount; ++i) {
-    if (name == kNetworkCommands[i].name) return kNetworkCommands[i].description;
+    if (name == kNetworkCommands[i].name) return &kNetworkCommands[i];
   }
+  return nullptr;
+}
+}  // namespace
+
+const char* NetworkCommandDescription(std::string_view name) {
+  if (const NetworkCommand* c = Find(name)) return c->description;
   throw std::logic_error("not a network command: " + std::string(name));
 }
 
-bool IsNetworkCommand(std::string_view name) {
-  for (int i = 0; i < kNetworkCommandCount; ++i) {
-    if (name == kNetworkCommands[i].name) return true;
-  }
-  return false;
-}
+bool IsNetworkCommand(std::string_view name) { return Find(name) != nullptr; }
 
 void ExecNetworkCommands(char** argv) {
   std::error_code ec;
