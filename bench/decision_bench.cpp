@@ -14,6 +14,7 @@
 
 #include <torch/torch.h>
 
+#include "bench_util.h"
 #include "reachcast/core/allocator.h"
 #include "reachcast/model/export.h"
 #include "reachcast/model/networks.h"
@@ -59,20 +60,8 @@ int main(int argc, char** argv) {
   double mean = 0;
   for (double v : ms) mean += v / ms.size();
   // The floor, on this machine, one thread.
-  torch::set_num_threads(1);
-  const auto a = torch::rand({1024, 1024}), b = torch::rand({1024, 1024});
-  torch::mm(a, b);
-  const auto t0 = std::chrono::steady_clock::now();
-  for (int i = 0; i < 5; ++i) torch::mm(a, b);
-  const double mm_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 5;
-  const double gflops = 2.0 * 1024 * 1024 * 1024 / mm_s / 1e9;
-  const auto big = torch::rand({32 * 1024 * 1024});
-  auto dst = torch::empty_like(big);
-  dst.copy_(big);
-  const auto t1 = std::chrono::steady_clock::now();
-  for (int i = 0; i < 3; ++i) dst.copy_(big);
-  const double copy_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count() / 3;
-  const double gbs = 2.0 * big.numel() * 4 / copy_s / 1e9;
+  const auto rates = reachcast::bench::MeasureMachineRates();
+  const double gflops = rates.gflops, gbs = rates.gb_per_s;
   const auto info = reachcast::model::DescribeModel(c, frames, samples);
   nlohmann::ordered_json r;
   r["preset"] = c.preset;

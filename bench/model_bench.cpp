@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_util.h"
 #include "reachcast/core/allocator.h"
 #include "reachcast/model/config.h"
 #include "reachcast/model/export.h"
@@ -26,6 +27,7 @@
 
 namespace {
 
+using reachcast::bench::MedianMs;
 using reachcast::model::Batch;
 using reachcast::model::ModelConfig;
 using reachcast::model::ReachNet;
@@ -37,19 +39,6 @@ Batch Inputs(const ModelConfig& c, int b) {
   x.depth = torch::rand({b, 7, c.depth_width * c.depth_height + 1}) * 3.0;
   x.labels = torch::randint(0, c.num_classes, {b}, torch::kLong);
   return x;
-}
-
-template <typename F>
-double MedianMs(int reps, F&& f) {
-  for (int i = 0; i < std::min(3, reps); ++i) f();  // warm-up
-  std::vector<double> t;
-  for (int i = 0; i < reps; ++i) {
-    const auto t0 = std::chrono::steady_clock::now();
-    f();
-    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-  }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
 }
 
 double PeakRssMb() {
@@ -123,15 +112,8 @@ int main(int argc, char** argv) {
     // The physical floor of one decision on this machine, one thread: the FLOPs it must do
     // at the measured matrix-multiply rate, and the weight bytes it must touch at the
     // measured memory bandwidth.
-    torch::set_num_threads(1);
-    c10::InferenceMode guard;
-    const auto a = torch::rand({1024, 1024}), b = torch::rand({1024, 1024});
-    const double mm_ms = MedianMs(10, [&] { torch::mm(a, b); });
-    const double gflops = 2.0 * 1024 * 1024 * 1024 / (mm_ms / 1000.0) / 1e9;
-    const auto big = torch::rand({64 * 1024 * 1024});  // 256 MB
-    auto dst = torch::empty_like(big);
-    const double copy_ms = MedianMs(5, [&] { dst.copy_(big); });
-    const double gbs = 2.0 * big.numel() * 4 / (copy_ms / 1000.0) / 1e9;  // read + write
+    const auto rates = reachcast::bench::MeasureMachineRates();
+    const double gflops = rates.gflops, gbs = rates.gb_per_s;
     const reachcast::model::ModelInfo info = reachcast::model::DescribeModel(c);
     r["machine_gflops_1thread"] = gflops;
     r["machine_memory_gb_per_s"] = gbs;
