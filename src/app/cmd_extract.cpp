@@ -22,10 +22,14 @@ struct ExtractFlags {
 
 }  // namespace
 
-// "0.5s" / "0.5" (seconds) or "40%" (fraction of the motion).
+// "0.5s" / "0.5" (seconds), "40%" (fraction of the motion) or "end" (the whole motion, 100%).
 void ParseWindow(const std::string& text, features::FeatureOptions* f) {
   try {
     size_t used = 0;
+    if (text == "end") {
+      f->window_fraction = 1.0;
+      return;
+    }
     if (!text.empty() && text.back() == '%') {
       const double pct = std::stod(text.substr(0, text.size() - 1), &used);
       if (used != text.size() - 1) throw std::invalid_argument(text);
@@ -37,7 +41,7 @@ void ParseWindow(const std::string& text, features::FeatureOptions* f) {
     if (used != num.size()) throw std::invalid_argument(text);
     f->window_fraction = 0;
   } catch (const std::exception&) {
-    throw InputError("command line", "--window", text, "expected seconds (0.5s) or a share of the motion (40%)");
+    throw InputError("command line", "--window", text, "expected seconds (0.5s), a share of the motion (40%) or end (onset to end)");
   }
 }
 
@@ -111,10 +115,11 @@ void AddImportCommand(CLI::App& app) {
   auto out = std::make_shared<std::string>();
   auto window = std::make_shared<std::string>("0.5s");
   CLI::App* cmd = app.add_subcommand("import", "plain files of already-segmented motions (any shelf, any sensors) -> dataset");
-  cmd->add_option("--from", o->from, "folder with labels.csv, imu/, optional landmarks/ and depth/ (docs/formats.md)")
+  cmd->add_option("--from", o->from, "folder with labels.csv and any of imu/, landmarks/, depth/ (docs/formats.md)")
       ->required();
   cmd->add_option("--out", *out, "dataset folder")->required();
-  cmd->add_option("--window", *window, "window after onset in seconds (0.5s)")->capture_default_str();
+  cmd->add_option("--window", *window, "window after onset: seconds (0.5s), share of the motion (40%) or end")
+      ->capture_default_str();
   cmd->add_option("--split-seed", o->split_seed, "seed of the paper's random test split")->capture_default_str();
   cmd->callback([o, out, window] {
     ParseWindow(*window, &o->features);

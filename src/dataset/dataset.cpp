@@ -40,7 +40,10 @@ struct Moments {
 };
 
 nlohmann::ordered_json StreamJson(const StreamRef& s) {
-  return {{"present", s.present}, {"offset", s.offset}, {"rows", s.rows}, {"missing", s.missing}, {"gaps", s.gaps}};
+  nlohmann::ordered_json j = {
+      {"present", s.present}, {"offset", s.offset}, {"rows", s.rows}, {"missing", s.missing}, {"gaps", s.gaps}};
+  if (s.filled) j["filled"] = s.filled;
+  return j;
 }
 
 StreamRef StreamFromJson(const nlohmann::json& j, const std::string& file, const std::string& field) {
@@ -51,6 +54,7 @@ StreamRef StreamFromJson(const nlohmann::json& j, const std::string& file, const
     s.rows = j.at("rows").get<int>();
     s.missing = j.value("missing", 0);
     s.gaps = j.value("gaps", 0);
+    s.filled = j.value("filled", 0);
   } catch (const nlohmann::json::exception& e) {
     throw InputError(file, field, j.dump(), std::string("malformed stream reference: ") + e.what());
   }
@@ -134,6 +138,12 @@ void DatasetWriter::Add(MotionEntry m, const std::vector<float>& face, const std
   d.info.motions.push_back(std::move(m));
 }
 
+void DatasetWriter::SetRates(double camera_hz, double imu_hz) {
+  RC_CHECK(camera_hz > 0 && imu_hz > 0, "stream rates must be positive");
+  impl_->info.camera_hz = camera_hz;
+  impl_->info.imu_hz = imu_hz;
+}
+
 DatasetInfo DatasetWriter::Finish() {
   Impl& d = *impl_;
   for (int k = 0; k < 3; ++k) {
@@ -184,7 +194,7 @@ DatasetInfo DatasetWriter::Finish() {
                     "time since onset in seconds";
   j["motions"] = nlohmann::json::array();
   for (const MotionEntry& m : d.info.motions) {
-    j["motions"].push_back({{"id", m.id},
+    nlohmann::ordered_json motion = {{"id", m.id},
                             {"participant", m.participant},
                             {"set", m.set},
                             {"trial", m.trial},
@@ -204,7 +214,10 @@ DatasetInfo DatasetWriter::Finish() {
                             {"face", StreamJson(m.face)},
                             {"imu", StreamJson(m.imu)},
                             {"depth", StreamJson(m.depth)},
-                            {"depth_crop", {m.crop[0], m.crop[1], m.crop[2], m.crop[3]}}});
+                            {"depth_crop", {m.crop[0], m.crop[1], m.crop[2], m.crop[3]}}};
+    // An imported participant named by text ("P7") keeps the name beside its number.
+    if (m.ParticipantName() != std::to_string(m.participant)) motion["participant_name"] = m.participant_name;
+    j["motions"].push_back(std::move(motion));
   }
   WriteFileAtomic(*d.out / "dataset.json", JsonText(j, d.dir + "/dataset.json", 1) + "\n");
   d.out->Commit();
@@ -240,6 +253,7 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
       MotionEntry e;
       e.id = m.at("id").get<std::string>();
       e.participant = m.at("participant").get<int>();
+      e.participant_name = m.value("participant_name", "");
       e.set = m.value("set", 0);
       e.trial = m.value("trial", 0);
       e.label = m.at("label").get<int>();

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
@@ -445,6 +446,90 @@ TEST(Import, BadFilesNameTheFileAndField) {
     EXPECT_NE(e.file().find("m3.csv"), std::string::npos);
     EXPECT_EQ(e.field(), "line 2 column az");
     EXPECT_EQ(e.value(), "x");
+  }
+}
+
+// A landmarks-only study as real labs have them: participants named by text, a tracker
+// that misses points (0, 0, 0), 30 Hz stamps with jitter, motions of different lengths.
+TEST(Import, LandmarksOnlyWithTextIdsMissedPointsAndMeasuredRates) {
+  ScratchDir dir("import");
+  const std::filesystem::path d = dir.path() / "lab";
+  std::filesystem::create_directories(d / "landmarks");
+  std::ofstream labels(d / "labels.csv");
+  labels << "motion_id,participant,class,onset,end\n";
+  const char* people[] = {"P7", "A", "s3"};
+  for (int m = 0; m < 9; ++m) {
+    const std::string id = "r" + std::to_string(m);
+    const double onset = 1.0, end = 1.3 + 0.1 * (m % 3);
+    labels << id << "," << people[m % 3] << "," << (m % 2 ? "far" : "near") << "," << onset << "," << end << "\n";
+    std::ofstream lm(d / "landmarks" / (id + ".csv"));
+    lm << "timestamp,x0,y0,z0,x1,y1,z1\n";
+    for (int k = 0; k < 40; ++k) {
+      const double t = 0.7 + k / 30.0 + (k % 2 ? 0.002 : -0.002);
+      lm << t << "," << 100 + k << "," << 50 << ",0,";
+      if (k == 10 || k == 11) {
+        lm << "0,0,0\n";  // point 1 missed
+      } else {
+        lm << 200 + k << ",60,0\n";
+      }
+    }
+  }
+  labels.close();
+  ImportOptions o;
+  o.from = d.string();
+  o.features.window_fraction = 1.0;  // onset to end
+  const ImportSummary s = ImportDataset(o, dir / "ds");
+  EXPECT_EQ(s.motions, 9u);
+  EXPECT_EQ(s.participants, 3u);
+  EXPECT_EQ(s.imu_channels, 0);
+  EXPECT_EQ(s.landmarks, 2);
+  EXPECT_NEAR(s.camera_hz, 30.0, 2.0);
+  const DatasetInfo info = LoadDatasetInfo(dir / "ds");
+  EXPECT_NEAR(info.camera_hz, s.camera_hz, 1e-9);
+  EXPECT_EQ(info.motions[0].ParticipantName(), "P7");
+  EXPECT_EQ(info.motions[1].ParticipantName(), "A");
+  EXPECT_EQ(info.motions[0].participant, info.motions[3].participant);
+  EXPECT_NE(info.motions[0].participant, info.motions[1].participant);
+  std::set<int> rows;
+  for (const MotionEntry& m : info.motions) {
+    EXPECT_FALSE(m.imu.present);
+    EXPECT_FALSE(m.depth.present);
+    rows.insert(m.face.rows);
+    // Frames from t = 1.0 (k = 9) on: k = 10 and 11 missed point 1, filled from k = 9.
+    EXPECT_EQ(m.face.filled, 2);
+    const auto face = ReadRows(info, m, "face");
+    const int w = 7;
+    EXPECT_FLOAT_EQ(face[0 * w + 0], 109.0f);
+    EXPECT_FLOAT_EQ(face[1 * w + 3], 209.0f);
+    EXPECT_FLOAT_EQ(face[2 * w + 3], 209.0f);
+    EXPECT_FLOAT_EQ(face[3 * w + 3], 212.0f);
+  }
+  EXPECT_EQ(rows.size(), 3u);  // 0.3, 0.4 and 0.5 s of motion
+}
+
+TEST(Import, AMotionWithoutItsFileIsNamed) {
+  ScratchDir dir("import");
+  WritePlainFiles(dir.path() / "lab");
+  std::filesystem::remove(dir.path() / "lab" / "landmarks" / "m5.csv");
+  ImportOptions o;
+  o.from = (dir.path() / "lab").string();
+  try {
+    ImportDataset(o, dir / "ds");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(e.file().find("m5.csv"), std::string::npos);
+    EXPECT_EQ(e.value(), "missing");
+    EXPECT_NE(std::string(e.what()).find("motion 'm5'"), std::string::npos);
+  }
+  // No modality folder at all.
+  std::filesystem::remove_all(dir.path() / "lab" / "imu");
+  std::filesystem::remove_all(dir.path() / "lab" / "landmarks");
+  std::filesystem::remove_all(dir.path() / "lab" / "depth");
+  try {
+    ImportDataset(o, dir / "ds");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.field(), "modalities");
   }
 }
 

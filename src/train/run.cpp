@@ -69,7 +69,7 @@ void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t
   const auto pred = probs.argmax(1);
   for (size_t i = 0; i < idx.size(); ++i) {
     const auto& m = info.motions[idx[i]];
-    pcsv << m.id << ',' << m.participant << ',' << info.classes[m.label] << ','
+    pcsv << m.id << ',' << m.ParticipantName() << ',' << info.classes[m.label] << ','
          << info.classes[pred[static_cast<int64_t>(i)].item<int64_t>()];
     for (int64_t k = 0; k < probs.size(1); ++k) pcsv << ',' << probs[static_cast<int64_t>(i)][k].item<float>();
     pcsv << '\n';
@@ -358,14 +358,15 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
       for (size_t i = 0; i < info.motions.size(); ++i) {
         if (info.motions[i].participant != pid) fit.push_back(i);
       }
+      const std::string name = info.motions[held.front()].ParticipantName();
       TrainResult r = Fit(info, c, o.train, fit, (fs::path(out) / ("lopo_p" + std::to_string(pid))).string(), log,
-                          "participant " + std::to_string(pid) + " out", limit);
+                          "participant " + name + " out", limit);
       torch::Tensor probs;
       const Metrics m = Test(info, c, r, held, &probs, limit);
       s.folds.push_back(m);
       s.fold_participants.push_back(pid);
       stats.Add(m);
-      lp << MetricsCsvRow(std::to_string(pid), m);
+      lp << MetricsCsvRow(name, m);
     }
     stats.Into(&s);
     WriteFileAtomic((fs::path(out) / "lopo.csv").string(), lp.str());

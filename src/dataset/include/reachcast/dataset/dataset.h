@@ -28,11 +28,15 @@ struct StreamRef {
   int rows = 0;
   int missing = 0;  // face: frames without a face; others: 0
   int gaps = 0;     // samples absent from the stream, zero rows
+  int filled = 0;   // landmark points a tracker missed, filled from the nearest frame (imports)
 };
 
 struct MotionEntry {
+  // The participant's name: participant_name, else the number as text.
+  std::string ParticipantName() const { return participant_name.empty() ? std::to_string(participant) : participant_name; }
   std::string id;  // "p01_s1_t03"
   int participant = 0, set = 0, trial = 0;
+  std::string participant_name;  // as the source names them ("7", "P7", "A"); empty: the number
   int label = 0;  // index into classes
   std::string source;  // recording it came from
   TimeNs cue = 0, onset = 0, annotated_onset = 0, end = 0;
@@ -75,6 +79,8 @@ class DatasetWriter {
   // Rows are copied; the entry's offsets are filled in.
   void Add(MotionEntry entry, const std::vector<float>& face, const std::vector<float>& imu,
            const std::vector<float>& depth);
+  // The windows' stream rates, when they are known only once every motion was read.
+  void SetRates(double camera_hz, double imu_hz);
   // Computes the normalisation over the training split and writes the manifests.
   DatasetInfo Finish();
 
