@@ -42,6 +42,13 @@ pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 find_package(ZLIB REQUIRED)
 find_package(PNG REQUIRED)
 find_package(yaml-cpp REQUIRED)
+# The classical baseline: XGBoost's C API (libxgboost-dev). Found by hand: Debian's package
+# config also imports the `xgboost` command-line program, which libxgboost-dev lacks.
+find_path(XGBOOST_INCLUDE_DIR xgboost/c_api.h REQUIRED)
+find_library(XGBOOST_LIBRARY xgboost REQUIRED)
+add_library(xgboost::xgboost UNKNOWN IMPORTED)
+set_target_properties(xgboost::xgboost PROPERTIES IMPORTED_LOCATION "${XGBOOST_LIBRARY}"
+  INTERFACE_INCLUDE_DIRECTORIES "${XGBOOST_INCLUDE_DIR}")
 
 # Where the setup step puts MediaPipe's npm package (canonical face geometry).
 set(REACHCAST_MEDIAPIPE_DIR "${PROJECT_SOURCE_DIR}/third_party/mediapipe/node_modules/@mediapipe/face_mesh"

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "commands.h"
+#include "reachcast/train/baseline.h"
 #include "reachcast/train/early.h"
 #include "reachcast/train/run.h"
 
@@ -63,6 +64,30 @@ void AddTrainCommand(CLI::App& app) {
   });
 }
 
+void AddBaselineCommand(CLI::App& app) {
+  auto o = std::make_shared<train::BaselineOptions>();
+  auto out = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand("baseline", NetworkCommandDescription("baseline"));
+  cmd->add_option("--dataset", o->dataset, "dataset folder (reachcast extract or import)")->required();
+  cmd->add_option("--out", *out, "output folder")->required();
+  cmd->add_option("--modalities", o->modalities, "face,imu,depth or a subset")->capture_default_str();
+  cmd->add_option("--protocol", o->protocol, "paper (test split + k-fold CV) or lopo (leave one participant out)")
+      ->capture_default_str();
+  cmd->add_option("--folds", o->folds, "cross-validation folds on the training split (0: none)")->capture_default_str();
+  cmd->add_option("--observe", o->observe_s, "seconds after onset the trees see (0: the dataset's whole window)")
+      ->capture_default_str();
+  cmd->add_option("--rounds", o->rounds, "boosting rounds")->capture_default_str();
+  cmd->add_option("--max-depth", o->max_depth, "tree depth")->capture_default_str();
+  cmd->add_option("--eta", o->eta, "learning rate")->capture_default_str();
+  cmd->add_option("--seed", o->seed, "seed (the same folds as train with this seed)")->capture_default_str();
+  cmd->add_option("--threads", o->threads, "XGBoost threads")->capture_default_str();
+  cmd->callback([o, out] {
+    const auto s = train::RunBaseline(*o, *out, [](const std::string& line) { spdlog::info("{}", line); });
+    std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), out->c_str(),
+                s.protocol == "lopo" ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png", s.seconds);
+  });
+}
+
 void AddEvaluateCommand(CLI::App& app) {
   auto run = std::make_shared<std::string>();
   auto ds = std::make_shared<std::string>();
@@ -104,7 +129,12 @@ void AddCompareCommand(CLI::App& app) {
   AddWindowFlags(cmd, o.get());
   auto early = std::make_shared<bool>(false);
   cmd->add_flag("--early", *early, "also each model's early-prediction curves on the test split");
-  cmd->callback([o, out, models, early] {
+  auto no_baseline = std::make_shared<bool>(false);
+  cmd->add_flag("--no-baseline", *no_baseline, "leave out the gradient-boosted trees beside each network");
+  cmd->add_option("--protocol", o->protocol, "paper (test split + k-fold CV) or lopo (leave one participant out)")
+      ->capture_default_str();
+  cmd->callback([o, out, models, early, no_baseline] {
+    o->with_baseline = !*no_baseline;
     std::vector<std::string> sets;
     std::stringstream list(*models);
     for (std::string m; std::getline(list, m, ';');) sets.push_back(m);

@@ -40,6 +40,7 @@ void AddModelCommand(CLI::App& app);
 void AddTrainCommand(CLI::App& app);
 void AddEvaluateCommand(CLI::App& app);
 void AddCompareCommand(CLI::App& app);
+void AddBaselineCommand(CLI::App& app);
 void AddEarlyCommand(CLI::App& app);
 void AddReportCommand(CLI::App& app);
 void AddReplayCommand(CLI::App& app);

@@ -33,6 +33,7 @@ int main(int argc, char** argv) {
   app::AddTrainCommand(cli);
   app::AddEvaluateCommand(cli);
   app::AddCompareCommand(cli);
+  app::AddBaselineCommand(cli);
   app::AddEarlyCommand(cli);
   app::AddReplayCommand(cli);
   app::AddNodeCommand(cli);

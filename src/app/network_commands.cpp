@@ -16,7 +16,8 @@ const NetworkCommand kNetworkCommands[] = {
     {"model", "the networks"},
     {"train", "cross-validation on the training split, then the test split (the paper's protocol)"},
     {"evaluate", "a trained run on a dataset's split: predictions.csv and metrics.json"},
-    {"compare", "the paper's comparison: unimodal baselines and the fusion model, same protocol"},
+    {"compare", "the paper's comparison: unimodal baselines and the fusion model, same protocol, beside gradient-boosted trees"},
+    {"baseline", "the classical peer: gradient-boosted trees (XGBoost) on the same windows, folds and metrics"},
     {"early",
      "early-prediction curves of a trained run on the test split: accuracy against observed time and fraction of "
      "the motion, confidence stopping"},

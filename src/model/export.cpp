@@ -74,7 +74,38 @@ std::string SequenceMethods(const std::string& name, int hidden, int heads) {
     << "def branch_" << name << "(self, x):\n"
     << "    h0 = x.new_zeros([1, x.size(0), " << hidden << "])\n"
     << "    f = self." << name << "_fwd(x, h0, h0)\n"
-    << "    return self." << name << "_finish(x, f[0])\n";
+    << "    return self." << name << "_finish(x, f[0])\n\n"
+    // Windows padded at the end, each `lengths` rows long (networks.cpp's masked path): the
+    // reverse direction runs on each window reversed within its length, the padding is
+    // masked as keys and left out of the time mean.
+    << "def branch_" << name << "_masked(self, x, lengths):\n"
+    << "    b = x.size(0)\n"
+    << "    t = x.size(1)\n"
+    << "    steps = torch.arange(t).unsqueeze(0)\n"
+    << "    n = lengths.unsqueeze(1)\n"
+    << "    valid = steps < n\n"
+    << "    gi = torch.where(valid, n - 1 - steps, steps.expand_as(valid)).unsqueeze(2)\n"
+    << "    h0 = x.new_zeros([1, b, " << hidden << "])\n"
+    << "    fwd = torch.lstm(x, [h0, h0], " << LstmParams(name, false) << ", True, 1, 0.0, False, False, True)[0]\n"
+    << "    xr = x.gather(1, gi.expand([b, t, x.size(2)]))\n"
+    << "    rev = torch.lstm(xr, [h0, h0], " << LstmParams(name, true)
+    << ", True, 1, 0.0, False, False, True)[0].gather(1, gi.expand([b, t, " << hidden << "]))\n"
+    << "    seq = torch.cat([fwd, rev], 2).transpose(0, 1)\n"
+    << "    qkv = torch.linear(seq, self." << name << "_attention_in_proj_weight, self." << name
+    << "_attention_in_proj_bias)\n"
+    << "    q = qkv.narrow(2, 0, " << e << ").contiguous().view([t, b * " << heads << ", " << hd << "]).transpose(0, 1)\n"
+    << "    k = qkv.narrow(2, " << e << ", " << e << ").contiguous().view([t, b * " << heads << ", " << hd
+    << "]).transpose(0, 1)\n"
+    << "    v = qkv.narrow(2, " << 2 * e << ", " << e << ").contiguous().view([t, b * " << heads << ", " << hd
+    << "]).transpose(0, 1)\n"
+    << "    scores = torch.bmm(q * " << 1.0 / std::sqrt(static_cast<double>(hd)) << ", k.transpose(1, 2))\n"
+    << "    keys = valid.logical_not().repeat_interleave(" << heads << ", 0).unsqueeze(1)\n"
+    << "    w = torch.softmax(scores.masked_fill(keys, float('-inf')), -1)\n"
+    << "    a = torch.bmm(w, v).transpose(0, 1).contiguous().view([t, b, " << e << "])\n"
+    << "    a = torch.linear(a, self." << name << "_attention_out_proj_weight, self." << name
+    << "_attention_out_proj_bias)\n"
+    << "    m = valid.transpose(0, 1).unsqueeze(2).type_as(a)\n"
+    << "    return (a * m).sum(0) / lengths.unsqueeze(1).type_as(a)\n";
   return s.str();
 }
 
@@ -101,7 +132,12 @@ std::string DepthMethods(const ModelConfig& c) {
     << "    return out[0], out[1], out[2]\n\n"
     << "def depth_finish(self, latents, elapsed):\n"
     << "    h0 = latents.new_zeros([1, latents.size(0), " << c.depth_lstm_hidden << "])\n"
-    << "    return self.depth_fwd(torch.cat([latents, elapsed], 2), h0, h0)[1].squeeze(0)\n";
+    << "    return self.depth_fwd(torch.cat([latents, elapsed], 2), h0, h0)[1].squeeze(0)\n\n"
+    << "def depth_finish_masked(self, latents, elapsed, lengths):\n"
+    << "    h0 = latents.new_zeros([1, latents.size(0), " << c.depth_lstm_hidden << "])\n"
+    << "    out = self.depth_fwd(torch.cat([latents, elapsed], 2), h0, h0)[0]\n"
+    << "    last = (lengths - 1).view([-1, 1, 1]).expand([out.size(0), 1, out.size(2)])\n"
+    << "    return out.gather(1, last).squeeze(1)\n";
   return s.str();
 }
 
@@ -149,6 +185,21 @@ std::string TorchScriptSource(const ModelConfig& c) {
       << ", 1)))\n";
   }
   s << "    return self.classify(torch.cat(parts, 1))\n\n";
+  // Windows of different lengths, padded at the end (Batch's lengths, one per window and
+  // modality; an absent modality's are ignored).
+  s << "def forward_lengths(self, face, imu, depth, face_lengths, imu_lengths, depth_lengths):\n"
+    << "    parts = []\n";
+  if (c.face) s << "    parts.append(self.branch_face_masked(self.face_prepare(face), face_lengths))\n";
+  if (c.imu) s << "    parts.append(self.branch_imu_masked(self.imu_prepare(imu), imu_lengths))\n";
+  if (c.depth) {
+    const int hw = c.depth_width * c.depth_height;
+    s << "    b = depth.size(0)\n"
+      << "    t = depth.size(1)\n"
+      << "    latents = self.depth_frames(depth.narrow(2, 0, " << hw << ").reshape([b * t, " << hw << "]))\n"
+      << "    parts.append(self.depth_finish_masked(latents.reshape([b, t, " << c.depth_latent << "]), depth.narrow(2, "
+      << hw << ", 1), depth_lengths))\n";
+  }
+  s << "    return self.classify(torch.cat(parts, 1))\n\n";
   // The streaming predictor's decision: the pieces that need the whole window, from what
   // ran as the inputs arrived (an absent modality's arguments are ignored).
   s << "def forward_streamed(self, face_x, face_fwd, imu_x, imu_fwd, depth_h):\n"
@@ -190,6 +241,12 @@ void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, c
 
 void WriteBatchFiles(const Batch& b, const std::string& dir) {
   nlohmann::json shapes = nlohmann::json::object();
+  for (auto [name, t] : {std::pair<std::string, torch::Tensor>{"face", b.face_lengths}, {"imu", b.imu_lengths},
+                         {"depth", b.depth_lengths}}) {
+    if (!t.defined()) continue;
+    const auto v = t.to(torch::kLong).contiguous().cpu();
+    shapes["lengths"][name] = std::vector<int64_t>(v.data_ptr<int64_t>(), v.data_ptr<int64_t>() + v.numel());
+  }
   for (auto [name, t] : {std::pair<std::string, torch::Tensor>{"face", b.face}, {"imu", b.imu}, {"depth", b.depth}}) {
     if (!t.defined()) continue;
     shapes[name] = t.sizes().vec();
@@ -201,7 +258,7 @@ void WriteBatchFiles(const Batch& b, const std::string& dir) {
   WriteFileAtomic((fs::path(dir) / "shapes.json").string(), JsonText(shapes, (fs::path(dir) / "shapes.json").string()));
 }
 
-ScriptedReachNet::ScriptedReachNet(const std::string& path) {
+ScriptedReachNet::ScriptedReachNet(const std::string& path) : path_(path) {
   if (!fs::exists(path)) throw InputError(path, "file", "missing", "no such file");
   try {
     module_ = std::make_unique<torch::jit::Module>(torch::jit::load(path));
@@ -261,7 +318,28 @@ torch::Tensor ScriptedReachNet::LogitsStreamed(const Streamed& s) {
 
 torch::Tensor ScriptedReachNet::Logits(const Batch& b) {
   torch::NoGradGuard guard;
-  return module_->forward({OrEmpty(b.face), OrEmpty(b.imu), OrEmpty(b.depth)}).toTensor();
+  const torch::Tensor* data[3] = {&b.face, &b.imu, &b.depth};
+  const torch::Tensor* given[3] = {&b.face_lengths, &b.imu_lengths, &b.depth_lengths};
+  torch::Tensor lengths[3];
+  bool padded = false;
+  for (int k = 0; k < 3; ++k) {
+    if (!data[k]->defined() || data[k]->numel() == 0) continue;
+    lengths[k] = NormalizeLengths(*given[k], data[k]->size(1));
+    padded = padded || lengths[k].defined();
+  }
+  if (!padded) return module_->forward({OrEmpty(b.face), OrEmpty(b.imu), OrEmpty(b.depth)}).toTensor();
+  if (!module_->find_method("forward_lengths")) {
+    throw InputError(path_, "forward_lengths", "", "the artefact predates windows of different lengths; export it again");
+  }
+  for (int k = 0; k < 3; ++k) {
+    if (!lengths[k].defined() && data[k]->defined() && data[k]->numel() > 0) {
+      lengths[k] = torch::full({data[k]->size(0)}, data[k]->size(1), torch::kLong);
+    }
+  }
+  return module_
+      ->get_method("forward_lengths")({OrEmpty(b.face), OrEmpty(b.imu), OrEmpty(b.depth), OrEmpty(lengths[0]),
+                                       OrEmpty(lengths[1]), OrEmpty(lengths[2])})
+      .toTensor();
 }
 
 }  // namespace reachcast::model

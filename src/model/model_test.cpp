@@ -94,6 +94,75 @@ TEST(Model, PythonTorchReadsTheWeightsAndAgreesOnTheLogits) {
     for (int k = 0; k < 9; ++k) EXPECT_NEAR(logits[i][k].item<float>(), ref[i][k].get<float>(), 1e-4) << i << "," << k;
 }
 
+// Windows of different lengths, padded at the end: each gets the logits it gets alone, in
+// the C++ network, in the exported TorchScript (LibTorch and Python's torch.jit.load) and in
+// the independent Python implementation (torch's packed sequences and key padding mask);
+// the padding gets no gradient.
+TEST(Model, PaddedWindowsGetTheLogitsTheyGetAlone) {
+  testing_util::ScratchDir dir("pad");
+  torch::manual_seed(11);
+  ModelConfig c = ModelConfig::Preset("compact");
+  ReachNet net(c);
+  net->SetNormalization(std::vector<double>(10, 0.2), std::vector<double>(10, 1.5), {0.5, 0.4, 0.0}, {0.1, 0.1, 0.05},
+                        1.1, 0.5);
+  net->eval();
+  const std::vector<int64_t> cam = {7, 4, 1}, imu = {50, 31, 12};
+  Batch b;
+  b.face = torch::rand({3, 7, c.face_in});
+  b.imu = torch::randn({3, 50, c.imu_in});
+  b.depth = torch::rand({3, 7, c.depth_width * c.depth_height + 1}) * 3.0;
+  b.face_lengths = torch::tensor(cam, torch::kLong);
+  b.depth_lengths = torch::tensor(std::vector<int64_t>{7, 3, 2}, torch::kLong);
+  b.imu_lengths = torch::tensor(imu, torch::kLong);
+  torch::Tensor padded, alone = torch::zeros({3, 9});
+  {
+    torch::NoGradGuard g;
+    padded = net->forward(b);
+    for (int64_t i = 0; i < 3; ++i) {
+      Batch one;
+      one.face = b.face.narrow(0, i, 1).narrow(1, 0, cam[static_cast<size_t>(i)]);
+      one.imu = b.imu.narrow(0, i, 1).narrow(1, 0, imu[static_cast<size_t>(i)]);
+      one.depth = b.depth.narrow(0, i, 1).narrow(1, 0, b.depth_lengths[i].item<int64_t>());
+      alone[i] = net->forward(one)[0];
+    }
+  }
+  EXPECT_LT((padded - alone).abs().max().item<float>(), 1e-5);
+  // The padding does not reach the loss.
+  net->train();
+  Batch g = b;
+  g.imu = b.imu.clone().set_requires_grad(true);
+  g.face = b.face.clone().set_requires_grad(true);
+  torch::manual_seed(1);
+  net->forward(g).sum().backward();
+  net->eval();
+  EXPECT_EQ(g.imu.grad()[1].narrow(0, 31, 19).abs().max().item<float>(), 0.0f);
+  EXPECT_EQ(g.face.grad()[2].narrow(0, 1, 6).abs().max().item<float>(), 0.0f);
+  EXPECT_GT(g.imu.grad()[1].narrow(0, 0, 31).abs().max().item<float>(), 0.0f);
+
+  const std::vector<std::string> classes = {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"};
+  const std::string path = dir / "reachnet.ts.pt";
+  ExportTorchScript(net, classes, path);
+  ScriptedReachNet loaded(path);
+  EXPECT_LT((loaded.Logits(b) - alone).abs().max().item<float>(), 1e-5);
+
+  torch::save(net, dir / "model.pt");
+  std::ofstream(dir / "config.json") << c.ToJson();
+  WriteBatchFiles(b, dir.path().string());
+  for (const std::string mode : {"logits", "scripted"}) {
+    std::string out;
+    const std::string args = mode == "logits" ? (dir / "config.json") + " " + (dir / "model.pt") : path;
+    ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") + " " +
+                                           mode + " " + args + " " + dir.path().string(),
+                                       &out),
+              0)
+        << out;
+    auto ref = nlohmann::json::parse(out);
+    if (mode == "scripted") ref = ref["logits"];
+    for (int i = 0; i < 3; ++i)
+      for (int k = 0; k < 9; ++k) EXPECT_NEAR(alone[i][k].item<float>(), ref[i][k].get<float>(), 1e-4) << mode << i;
+  }
+}
+
 // The TorchScript artefact gives the C++ network's logits in LibTorch (torch::jit::load) and
 // in Python's torch (torch.jit.load, none of our code), for the fusion model and a unimodal one.
 TEST(Model, ExportedTorchScriptAgreesInLibTorchAndPython) {

@@ -17,11 +17,62 @@ SequenceBranchImpl::SequenceBranchImpl(int input, int hidden, int heads) {
   attention = register_module("attention", nn::MultiheadAttention(nn::MultiheadAttentionOptions(2 * hidden, heads)));
 }
 
-torch::Tensor SequenceBranchImpl::forward(const torch::Tensor& x) {
-  auto h = std::get<0>(lstm->forward(x));  // [B, T, 2H]
-  auto t = h.transpose(0, 1);              // [T, B, 2H]: MultiheadAttention is sequence-first
-  auto a = std::get<0>(attention->forward(t, t, t));
-  return a.mean(0);  // [B, 2H]: mean over time
+torch::Tensor NormalizeLengths(const torch::Tensor& lengths, int64_t rows) {
+  if (!lengths.defined()) return lengths;
+  RC_CHECK(lengths.dim() == 1 && lengths.numel() > 0, "window lengths must be a [B] tensor");
+  const int64_t lo = lengths.min().item<int64_t>(), hi = lengths.max().item<int64_t>();
+  RC_CHECK(lo >= 1 && hi <= rows, "window lengths must be in 1.." + std::to_string(rows) + ", got " +
+                                      std::to_string(lo) + ".." + std::to_string(hi));
+  return lo == rows ? torch::Tensor() : lengths;
+}
+
+namespace {
+
+// Index [B, T] that reverses each window's first `length` rows in place and leaves its
+// padding where it is (its own inverse), and the mask of the valid rows.
+std::pair<torch::Tensor, torch::Tensor> ReverseWithin(const torch::Tensor& lengths, int64_t t) {
+  const auto steps = torch::arange(t, lengths.options()).unsqueeze(0);  // [1, T]
+  const auto len = lengths.unsqueeze(1);                                 // [B, 1]
+  const auto valid = steps < len;                                        // [B, T]
+  return {torch::where(valid, len - 1 - steps, steps.expand_as(valid)), valid};
+}
+
+torch::Tensor GatherRows(const torch::Tensor& x, const torch::Tensor& index) {
+  return x.gather(1, index.unsqueeze(2).expand({x.size(0), x.size(1), x.size(2)}));
+}
+
+// One direction of a one-layer LSTM (torch.lstm on that direction's four parameters).
+torch::Tensor LstmDirection(torch::nn::LSTM& lstm, const torch::Tensor& x, bool reverse, bool train) {
+  const auto p = lstm->named_parameters(false);
+  const std::string sfx = reverse ? "_reverse" : "";
+  const int64_t hidden = lstm->options.hidden_size();
+  const auto h0 = torch::zeros({1, x.size(0), hidden}, x.options());
+  return std::get<0>(torch::lstm(x, {h0, h0},
+                                 {p["weight_ih_l0" + sfx], p["weight_hh_l0" + sfx], p["bias_ih_l0" + sfx],
+                                  p["bias_hh_l0" + sfx]},
+                                 true, 1, 0.0, train, false, true));
+}
+
+}  // namespace
+
+torch::Tensor SequenceBranchImpl::forward(const torch::Tensor& x, const torch::Tensor& lengths) {
+  if (!lengths.defined()) {
+    auto h = std::get<0>(lstm->forward(x));  // [B, T, 2H]
+    auto t = h.transpose(0, 1);              // [T, B, 2H]: MultiheadAttention is sequence-first
+    auto a = std::get<0>(attention->forward(t, t, t));
+    return a.mean(0);  // [B, 2H]: mean over time
+  }
+  // Padded windows: the forward direction's outputs at a window's rows do not depend on
+  // what follows them; the reverse direction runs on each window reversed within its length
+  // (so it starts at the window's last row) and is put back in order; the attention masks
+  // the padding as keys, and the mean is over each window's own rows.
+  const auto [rev_index, valid] = ReverseWithin(lengths, x.size(1));
+  const auto fwd = LstmDirection(lstm, x, false, is_training());
+  const auto rev = GatherRows(LstmDirection(lstm, GatherRows(x, rev_index), true, is_training()), rev_index);
+  const auto t = torch::cat({fwd, rev}, 2).transpose(0, 1);  // [T, B, 2H]
+  const auto a = std::get<0>(attention->forward(t, t, t, valid.logical_not()));
+  const auto w = valid.transpose(0, 1).unsqueeze(2).to(a.dtype());  // [T, B, 1]
+  return (a * w).sum(0) / lengths.unsqueeze(1).to(a.dtype());
 }
 
 DepthBranchImpl::DepthBranchImpl(const ModelConfig& cfg) : c(cfg) {
@@ -42,14 +93,18 @@ torch::Tensor DepthBranchImpl::Frame(const torch::Tensor& images) {
   return torch::relu(fc(x.flatten(1)));
 }
 
-torch::Tensor DepthBranchImpl::forward(const torch::Tensor& rows) {
+torch::Tensor DepthBranchImpl::forward(const torch::Tensor& rows, const torch::Tensor& lengths) {
   const int64_t b = rows.size(0), t = rows.size(1), hw = static_cast<int64_t>(c.depth_width) * c.depth_height;
   auto images = rows.narrow(2, 0, hw).reshape({b * t, 1, c.depth_height, c.depth_width});
   auto elapsed = rows.narrow(2, hw, 1);  // [B, T, 1]
   auto latent = Frame(images).reshape({b, t, c.depth_latent});
   auto seq = torch::cat({latent, elapsed}, 2);
   auto out = lstm->forward(seq);
-  return std::get<0>(std::get<1>(out)).squeeze(0);  // last hidden state [B, hidden]
+  if (!lengths.defined()) return std::get<0>(std::get<1>(out)).squeeze(0);  // last hidden state [B, hidden]
+  // Padded windows: the output after each window's own last row.
+  const auto& all = std::get<0>(out);  // [B, T, hidden]
+  const auto last = (lengths - 1).view({b, 1, 1}).expand({b, 1, all.size(2)});
+  return all.gather(1, last).squeeze(1);
 }
 
 ReachNetImpl::ReachNetImpl(const ModelConfig& c) : config(c) {
@@ -96,19 +151,20 @@ torch::Tensor ReachNetImpl::forward(const Batch& b) {
     auto present = (xyz.abs().sum(2, true) > 0).to(xyz.dtype());
     auto shape = xyz.sizes().vec();
     auto n = ((xyz.reshape({shape[0], shape[1], coords / 3, 3}) - face_mean) / face_sd).reshape(shape) * present;
-    parts.push_back(face(torch::cat({n, b.face.narrow(2, coords, 1)}, 2)));
+    parts.push_back(face(torch::cat({n, b.face.narrow(2, coords, 1)}, 2), NormalizeLengths(b.face_lengths, b.face.size(1))));
   }
   if (config.imu) {
     const int64_t ch = config.imu_in - 1;
     auto x = (b.imu.narrow(2, 0, ch) - imu_mean) / imu_sd;
-    parts.push_back(imu(torch::cat({x, b.imu.narrow(2, ch, 1)}, 2)));
+    parts.push_back(imu(torch::cat({x, b.imu.narrow(2, ch, 1)}, 2), NormalizeLengths(b.imu_lengths, b.imu.size(1))));
   }
   if (config.depth) {
     const int64_t hw = static_cast<int64_t>(config.depth_width) * config.depth_height;
     auto d = b.depth.narrow(2, 0, hw);
     auto valid = (d > 0).to(d.dtype());
     auto x = (d - depth_stats[0]) / depth_stats[1] * valid;
-    parts.push_back(depth(torch::cat({x, b.depth.narrow(2, hw, 1)}, 2)));
+    parts.push_back(
+        depth(torch::cat({x, b.depth.narrow(2, hw, 1)}, 2), NormalizeLengths(b.depth_lengths, b.depth.size(1))));
   }
   return classifier->forward(torch::cat(parts, 1));
 }

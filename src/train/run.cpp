@@ -15,17 +15,20 @@
 #include "reachcast/train/early.h"
 #include "reachcast/io/files.h"
 #include "reachcast/model/export.h"
+#include "protocol_util.h"
+#include "reachcast/train/baseline.h"
 
 namespace fs = std::filesystem;
 
 namespace reachcast::train {
-namespace {
 
 std::vector<int> Labels(const dataset::DatasetInfo& info, const std::vector<size_t>& idx) {
   std::vector<int> l;
   for (size_t i : idx) l.push_back(info.motions[i].label);
   return l;
 }
+
+namespace {
 
 // Fits on `fit` with a stratified inner validation part for early stopping.
 TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainOptions o,
@@ -60,6 +63,8 @@ Metrics Test(const dataset::DatasetInfo& info, const model::ModelConfig& c, Trai
   return Evaluate(truth, p, info.classes);
 }
 
+}  // namespace
+
 void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs,
                       const std::string& path) {
   std::ostringstream pcsv;
@@ -77,24 +82,21 @@ void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t
   WriteFileAtomic(path, pcsv.str());
 }
 
-// Collects per-fold metrics into the summary's means and SDs.
-struct FoldStats {
-  std::vector<double> top1, ovr, f1, precision, recall;
-  void Add(const Metrics& m) {
-    top1.push_back(m.top1);
-    ovr.push_back(m.ovr_accuracy);
-    f1.push_back(m.macro_f1);
-    precision.push_back(m.macro_precision);
-    recall.push_back(m.macro_recall);
-  }
-  void Into(RunSummary* s) const {
-    s->cv_top1 = Summarize(top1);
-    s->cv_ovr = Summarize(ovr);
-    s->cv_macro_f1 = Summarize(f1);
-    s->cv_macro_precision = Summarize(precision);
-    s->cv_macro_recall = Summarize(recall);
-  }
-};
+void FoldStats::Add(const Metrics& m) {
+  top1.push_back(m.top1);
+  ovr.push_back(m.ovr_accuracy);
+  f1.push_back(m.macro_f1);
+  precision.push_back(m.macro_precision);
+  recall.push_back(m.macro_recall);
+}
+
+void FoldStats::Into(RunSummary* s) const {
+  s->cv_top1 = Summarize(top1);
+  s->cv_ovr = Summarize(ovr);
+  s->cv_macro_f1 = Summarize(f1);
+  s->cv_macro_precision = Summarize(precision);
+  s->cv_macro_recall = Summarize(recall);
+}
 
 std::string MetricsCsvRow(const std::string& key, const Metrics& m) {
   std::ostringstream r;
@@ -103,7 +105,12 @@ std::string MetricsCsvRow(const std::string& key, const Metrics& m) {
   return r.str();
 }
 
-}  // namespace
+Metrics EvaluateProbabilities(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs) {
+  const auto pred = probs.argmax(1);
+  std::vector<int> p;
+  for (int64_t i = 0; i < probs.size(0); ++i) p.push_back(static_cast<int>(pred[i].item<int64_t>()));
+  return Evaluate(Labels(info, idx), p, info.classes);
+}
 
 LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
   const std::string rj = (fs::path(run) / "run.json").string();
@@ -185,14 +192,35 @@ std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vect
     std::replace(name.begin(), name.end(), ',', '+');
     if (log) log("model " + name);
     const RunSummary s = RunProtocol(r, (fs::path(out) / name).string(), log);
-    rows.push_back({name, s, {}});
+    rows.push_back({name, false, s, {}});
     if (early) {
       rows.back().early = EarlyRun((fs::path(out) / name).string(), "", (fs::path(out) / name / "early").string(), *early);
     }
-    csv << name << ',' << s.cv_top1.mean << ',' << s.cv_top1.sd << ',' << s.cv_ovr.mean << ',' << s.cv_macro_f1.mean << ','
-        << s.cv_macro_f1.sd << ',' << s.cv_macro_precision.mean << ',' << s.cv_macro_recall.mean << ',' << s.test.top1
-        << ',' << s.test.ovr_accuracy << ',' << s.test.macro_f1 << ',' << s.test.macro_precision << ','
-        << s.test.macro_recall << ',' << s.test.column_accuracy << '\n';
+    auto row = [&](const std::string& label, const RunSummary& x) {
+      csv << label << ',' << x.cv_top1.mean << ',' << x.cv_top1.sd << ',' << x.cv_ovr.mean << ',' << x.cv_macro_f1.mean
+          << ',' << x.cv_macro_f1.sd << ',' << x.cv_macro_precision.mean << ',' << x.cv_macro_recall.mean << ','
+          << x.test.top1 << ',' << x.test.ovr_accuracy << ',' << x.test.macro_f1 << ',' << x.test.macro_precision << ','
+          << x.test.macro_recall << ',' << x.test.column_accuracy << '\n';
+    };
+    row(name, s);
+    if (base.with_baseline) {
+      BaselineOptions b;
+      b.dataset = base.dataset;
+      b.protocol = base.protocol;
+      b.modalities = m;
+      b.folds = base.folds;
+      b.observe_s = base.observe_s;
+      b.seed = base.train.seed;
+      b.threads = base.train.threads;
+      if (log) log("model xgboost " + name);
+      const RunSummary t = RunBaseline(b, (fs::path(out) / ("xgboost_" + name)).string(), log);
+      ComparisonRow br;
+      br.name = "xgboost " + name;
+      br.baseline = true;
+      br.summary = t;
+      rows.push_back(br);
+      row("xgboost " + name, t);
+    }
   }
   WriteFileAtomic((fs::path(out) / "comparison.csv").string(), csv.str());
   if (early) WriteEarlyComparison(rows, out);
@@ -244,6 +272,7 @@ std::string EarlyComparisonTable(const std::vector<ComparisonRow>& rows) {
   }
   s << '\n';
   for (const ComparisonRow& r : rows) {
+    if (r.early.by_time.empty()) continue;
     std::snprintf(b, sizeof(b), "%-16s", r.name.c_str());
     s << b;
     for (const EarlyPoint& p : r.early.by_time) {
@@ -254,6 +283,7 @@ std::string EarlyComparisonTable(const std::vector<ComparisonRow>& rows) {
   }
   s << "confidence stopping (threshold: accuracy / earliness / harmonic mean)\n";
   for (const ComparisonRow& r : rows) {
+    if (r.early.by_time.empty()) continue;
     std::snprintf(b, sizeof(b), "%-16s", r.name.c_str());
     s << b;
     for (const StoppingPoint& p : r.early.stopping) {
@@ -269,17 +299,18 @@ std::string EarlyComparisonTable(const std::vector<ComparisonRow>& rows) {
 std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
   std::ostringstream s;
   char b[256];
-  std::snprintf(b, sizeof(b), "%-16s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", "CV top-1", "CV OvR", "CV F1",
+  std::snprintf(b, sizeof(b), "%-22s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", "CV top-1", "CV OvR", "CV F1",
                 "test", "OvR", "F1", "column");
   s << b;
   for (const ComparisonRow& r : rows) {
     const RunSummary& x = r.summary;
-    std::snprintf(b, sizeof(b), "%-16s | %.3f +- %.3f   %.3f   %.3f   | %.3f  %.3f   %.3f  %.3f\n", r.name.c_str(),
+    std::snprintf(b, sizeof(b), "%-22s | %.3f +- %.3f   %.3f   %.3f   | %.3f  %.3f   %.3f  %.3f\n", r.name.c_str(),
                   x.cv_top1.mean, x.cv_top1.sd, x.cv_ovr.mean, x.cv_macro_f1.mean, x.test.top1, x.test.ovr_accuracy,
                   x.test.macro_f1, x.test.column_accuracy);
     s << b;
   }
-  s << "(top-1: ordinary accuracy; OvR: the paper's one-vs-rest average = 1 - 2 (1 - top-1) / K)\n";
+  s << "(top-1: ordinary accuracy; OvR: the paper's one-vs-rest average = 1 - 2 (1 - top-1) / K; xgboost: gradient-"
+       "boosted trees on the same windows and folds)\n";
   return s.str();
 }
 
@@ -319,6 +350,41 @@ std::string RunSummary::Report() const {
   return s.str();
 }
 
+ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, const std::string& protocol, int folds, uint64_t seed) {
+  ProtocolPlan plan;
+  if (protocol == "lopo") {
+    std::map<int, std::vector<size_t>> by_participant;
+    for (size_t i = 0; i < info.motions.size(); ++i) by_participant[info.motions[i].participant].push_back(i);
+    if (by_participant.size() < 2) {
+      throw InputError(info.dir, "participants", std::to_string(by_participant.size()), "leave-one-out needs two or more");
+    }
+    for (const auto& [pid, held] : by_participant) {
+      EvalFold f;
+      f.participant = pid;
+      f.name = info.motions[held.front()].ParticipantName();
+      f.held = held;
+      for (size_t i = 0; i < info.motions.size(); ++i) {
+        if (info.motions[i].participant != pid) f.fit.push_back(i);
+      }
+      plan.folds.push_back(std::move(f));
+    }
+    return plan;
+  }
+  if (protocol != "paper") throw InputError("train", "--protocol", protocol, "expected paper or lopo");
+  for (size_t i = 0; i < info.motions.size(); ++i) (info.motions[i].split == "test" ? plan.test : plan.train).push_back(i);
+  if (plan.test.empty()) throw InputError(info.dir, "split", "", "the dataset has no test motions");
+  if (folds >= 2) {
+    const std::vector<int> fold = StratifiedFolds(Labels(info, plan.train), folds, seed);
+    for (int f = 0; f < folds; ++f) {
+      EvalFold e;
+      e.name = std::to_string(f + 1);
+      for (size_t i = 0; i < plan.train.size(); ++i) (fold[i] == f ? e.held : e.fit).push_back(plan.train[i]);
+      plan.folds.push_back(std::move(e));
+    }
+  }
+  return plan;
+}
+
 RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log) {
   const auto t0 = std::chrono::steady_clock::now();
   if (!model::ModelConfig::IsPreset(o.preset)) throw InputError("train", "--preset", o.preset, "expected paper or compact");
@@ -335,9 +401,13 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   if (!c.IsValid(&err)) throw InvalidSetting("train", err, "model");
   if (!(o.observe_s >= 0)) throw InputError("train", "--observe", std::to_string(o.observe_s), "must be >= 0 seconds");
   const Observation limit = o.observe_s > 0 ? ObserveSeconds(info, o.observe_s) : Observation{};
-  std::vector<size_t> train_idx, test_idx;
-  for (size_t i = 0; i < info.motions.size(); ++i) (info.motions[i].split == "test" ? test_idx : train_idx).push_back(i);
-  if (test_idx.empty() && o.protocol == "paper") throw InputError(o.dataset, "split", "", "the dataset has no test motions");
+  if (o.protocol == "paper" && o.only_fold > 0 && o.folds < 2) {
+    throw InputError("train", "--only-fold", std::to_string(o.only_fold), "needs --folds 2 or more");
+  }
+  if (o.only_fold < 0 || (o.folds >= 2 && o.only_fold > o.folds)) {
+    throw InputError("train", "--only-fold", std::to_string(o.only_fold), "must be 1.." + std::to_string(o.folds));
+  }
+  const ProtocolPlan plan = PlanProtocol(info, o.protocol, o.folds, o.train.seed);
   // Each output is written atomically; checkpoints survive a failure for a later resume, and
   // a run folder this run created is removed again if the run fails before writing anything.
   OutputFolder folder(out);
@@ -347,26 +417,18 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   std::ostringstream cv;
   cv << "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
   if (o.protocol == "lopo") {
-    std::map<int, std::vector<size_t>> by_participant;
-    for (size_t i = 0; i < info.motions.size(); ++i) by_participant[info.motions[i].participant].push_back(i);
-    if (by_participant.size() < 2) throw InputError(o.dataset, "participants", "1", "leave-one-out needs two or more");
     FoldStats stats;
     std::ostringstream lp;
     lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
-    for (const auto& [pid, held] : by_participant) {
-      std::vector<size_t> fit;
-      for (size_t i = 0; i < info.motions.size(); ++i) {
-        if (info.motions[i].participant != pid) fit.push_back(i);
-      }
-      const std::string name = info.motions[held.front()].ParticipantName();
-      TrainResult r = Fit(info, c, o.train, fit, (fs::path(out) / ("lopo_p" + std::to_string(pid))).string(), log,
-                          "participant " + name + " out", limit);
+    for (const EvalFold& f : plan.folds) {
+      TrainResult r = Fit(info, c, o.train, f.fit, (fs::path(out) / ("lopo_p" + std::to_string(f.participant))).string(),
+                          log, "participant " + f.name + " out", limit);
       torch::Tensor probs;
-      const Metrics m = Test(info, c, r, held, &probs, limit);
+      const Metrics m = Test(info, c, r, f.held, &probs, limit);
       s.folds.push_back(m);
-      s.fold_participants.push_back(pid);
+      s.fold_participants.push_back(f.participant);
       stats.Add(m);
-      lp << MetricsCsvRow(name, m);
+      lp << MetricsCsvRow(f.name, m);
     }
     stats.Into(&s);
     WriteFileAtomic((fs::path(out) / "lopo.csv").string(), lp.str());
@@ -388,26 +450,22 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
     folder.Keep();
     return s;
   }
-  if (o.protocol != "paper") throw InputError("train", "--protocol", o.protocol, "expected paper or lopo");
-  if (o.folds >= 2) {
-    const std::vector<int> fold = StratifiedFolds(Labels(info, train_idx), o.folds, o.train.seed);
+  const std::vector<size_t>& train_idx = plan.train;
+  const std::vector<size_t>& test_idx = plan.test;
+  if (!plan.folds.empty()) {
     FoldStats stats;
-    if (o.only_fold < 0 || o.only_fold > o.folds) {
-      throw InputError("train", "--only-fold", std::to_string(o.only_fold), "must be 1.." + std::to_string(o.folds));
-    }
-    for (int f = 0; f < o.folds; ++f) {
-      if (o.only_fold > 0 && f + 1 != o.only_fold) continue;
-      std::vector<size_t> fit, held;
-      for (size_t i = 0; i < train_idx.size(); ++i) (fold[i] == f ? held : fit).push_back(train_idx[i]);
-      if (held.empty()) continue;
-      TrainResult r = Fit(info, c, o.train, fit, (fs::path(out) / ("fold" + std::to_string(f + 1))).string(), log,
-                          "fold " + std::to_string(f + 1) + "/" + std::to_string(o.folds), limit);
+    for (size_t f = 0; f < plan.folds.size(); ++f) {
+      const EvalFold& fold = plan.folds[f];
+      if (o.only_fold > 0 && static_cast<int>(f) + 1 != o.only_fold) continue;
+      if (fold.held.empty()) continue;
+      TrainResult r = Fit(info, c, o.train, fold.fit, (fs::path(out) / ("fold" + fold.name)).string(), log,
+                          "fold " + fold.name + "/" + std::to_string(o.folds), limit);
       torch::Tensor probs;
-      const Metrics m = Test(info, c, r, held, &probs, limit);
+      const Metrics m = Test(info, c, r, fold.held, &probs, limit);
       s.folds.push_back(m);
       stats.Add(m);
-      cv << MetricsCsvRow(std::to_string(f + 1), m);
-      if (log) log("fold " + std::to_string(f + 1) + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
+      cv << MetricsCsvRow(fold.name, m);
+      if (log) log("fold " + fold.name + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
     }
     stats.Into(&s);
     if (o.only_fold > 0) {
@@ -416,8 +474,6 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
       folder.Keep();
       return s;  // one independent fold job: the full run reuses its checkpoint
     }
-  } else if (o.only_fold > 0) {
-    throw InputError("train", "--only-fold", std::to_string(o.only_fold), "needs --folds 2 or more");
   }
   WriteFileAtomic((fs::path(out) / "cv_folds.csv").string(), cv.str());
 

@@ -61,14 +61,15 @@ int64_t TensorSet::imu_rows() const { return data.imu.defined() ? data.imu.size(
 
 TensorSet TensorSet::Prefix(Observation o) const {
   TensorSet s = *this;
-  auto cut = [](torch::Tensor& t, int rows) {
+  auto cut = [](torch::Tensor& t, torch::Tensor& lengths, int rows) {
     if (!t.defined() || rows <= 0) return;
     RC_CHECK(rows <= t.size(1), "prefix of " + std::to_string(rows) + " rows from windows of " + std::to_string(t.size(1)));
     t = t.narrow(1, 0, rows);
+    if (lengths.defined()) lengths = model::NormalizeLengths(lengths.clamp_max(rows), rows);
   };
-  cut(s.data.face, o.camera_rows);
-  cut(s.data.depth, o.camera_rows);
-  cut(s.data.imu, o.imu_rows);
+  cut(s.data.face, s.data.face_lengths, o.camera_rows);
+  cut(s.data.depth, s.data.depth_lengths, o.camera_rows);
+  cut(s.data.imu, s.data.imu_lengths, o.imu_rows);
   return s;
 }
 
@@ -80,8 +81,26 @@ TensorSet TensorSet::Select(const std::vector<int64_t>& rows) const {
   s.data.imu = pick(data.imu);
   s.data.depth = pick(data.depth);
   s.data.labels = pick(data.labels);
+  // The selected windows are cut to the longest of them, and lengths that say nothing dropped.
+  auto lengths = [&](torch::Tensor& t, const torch::Tensor& all, torch::Tensor* out) {
+    if (!all.defined() || !t.defined() || rows.empty()) return;
+    *out = all.index_select(0, idx);
+    const int64_t longest = out->max().item<int64_t>();
+    if (longest < t.size(1)) t = t.narrow(1, 0, longest);
+    *out = model::NormalizeLengths(*out, t.size(1));
+  };
+  lengths(s.data.face, data.face_lengths, &s.data.face_lengths);
+  lengths(s.data.imu, data.imu_lengths, &s.data.imu_lengths);
+  lengths(s.data.depth, data.depth_lengths, &s.data.depth_lengths);
   for (int64_t r : rows) s.motions.push_back(motions[static_cast<size_t>(r)]);
   return s;
+}
+
+int64_t TensorSet::Rows(size_t i, const std::string& modality) const {
+  const torch::Tensor& t = modality == "face" ? data.face : modality == "imu" ? data.imu : data.depth;
+  const torch::Tensor& l = modality == "face" ? data.face_lengths : modality == "imu" ? data.imu_lengths : data.depth_lengths;
+  if (!t.defined()) return 0;
+  return l.defined() ? l[static_cast<int64_t>(i)].item<int64_t>() : t.size(1);
 }
 
 TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const model::ModelConfig& c,
@@ -89,10 +108,12 @@ TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t
   TensorSet s;
   s.motions = motions;
   std::vector<int64_t> labels;
-  auto load = [&](const std::string& modality, int size) {
-    std::vector<float> all;
-    int rows = -1;
+  // Windows of different lengths are padded with zero rows to the longest one (cut to the
+  // observation asked for) and their lengths kept.
+  auto load = [&](const std::string& modality, int size, torch::Tensor* lengths) {
     const int keep = modality == "imu" ? limit.imu_rows : limit.camera_rows;
+    std::vector<int64_t> rows;
+    int longest = 0;
     for (size_t i : motions) {
       const dataset::MotionEntry& m = info.motions[i];
       const dataset::StreamRef& ref = modality == "face" ? m.face : modality == "imu" ? m.imu : m.depth;
@@ -100,27 +121,31 @@ TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t
         throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + modality, "missing",
                          "the model needs this modality; train with --modalities without it");
       }
-      if (rows >= 0 && ref.rows != rows) {
-        throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + modality + ".rows",
-                         std::to_string(ref.rows), "differs from the other motions' " + std::to_string(rows) +
-                                                       " (windows by fraction of the motion are not batched yet)");
+      if (ref.rows < 1) {
+        throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + modality + ".rows", "0",
+                         "an empty window");
       }
-      if (keep > ref.rows) {
-        throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + modality + ".rows",
-                         std::to_string(ref.rows), "fewer rows than the " + std::to_string(keep) +
-                                                       " asked for (extract a longer --window)");
-      }
-      rows = ref.rows;
-      const auto r = dataset::ReadRows(info, m, modality);
-      const size_t take = static_cast<size_t>(keep > 0 ? keep : rows) * static_cast<size_t>(size);
-      all.insert(all.end(), r.begin(), r.begin() + static_cast<long>(take));
+      rows.push_back(keep > 0 ? std::min(ref.rows, keep) : ref.rows);
+      longest = std::max(longest, ref.rows);
     }
-    if (keep > 0) rows = keep;
-    return torch::from_blob(all.data(), {static_cast<int64_t>(motions.size()), rows, size}, torch::kFloat).clone();
+    if (keep > longest) {
+      throw InputError(info.dir + "/dataset.json", modality + " rows", std::to_string(longest),
+                       "the longest window holds fewer rows than the " + std::to_string(keep) +
+                           " asked for (extract a longer --window)");
+    }
+    const int64_t width = *std::max_element(rows.begin(), rows.end());
+    std::vector<float> all(motions.size() * static_cast<size_t>(width) * static_cast<size_t>(size), 0.0f);
+    for (size_t j = 0; j < motions.size(); ++j) {
+      const auto r = dataset::ReadRows(info, info.motions[motions[j]], modality);
+      std::copy(r.begin(), r.begin() + static_cast<long>(rows[j] * size),
+                all.begin() + static_cast<long>(j * static_cast<size_t>(width) * static_cast<size_t>(size)));
+    }
+    *lengths = model::NormalizeLengths(torch::tensor(rows, torch::kLong), width);
+    return torch::from_blob(all.data(), {static_cast<int64_t>(motions.size()), width, size}, torch::kFloat).clone();
   };
-  if (c.face) s.data.face = load("face", info.face_size);
-  if (c.imu) s.data.imu = load("imu", info.imu_size);
-  if (c.depth) s.data.depth = load("depth", info.depth_size);
+  if (c.face) s.data.face = load("face", info.face_size, &s.data.face_lengths);
+  if (c.imu) s.data.imu = load("imu", info.imu_size, &s.data.imu_lengths);
+  if (c.depth) s.data.depth = load("depth", info.depth_size, &s.data.depth_lengths);
   for (size_t i : motions) labels.push_back(info.motions[i].label);
   s.data.labels = torch::tensor(labels, torch::kLong);
   return s;

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <unistd.h>
 
@@ -8,6 +10,7 @@
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/sim/simulator.h"
+#include "reachcast/train/baseline.h"
 #include "reachcast/train/early.h"
 #include "reachcast/train/metrics.h"
 #include "reachcast/train/run.h"
@@ -123,6 +126,97 @@ TEST(Trainer, LossFallsAndMetricsAreComputed) {
   }
   const Metrics m = Evaluate(truth, pred, Data().classes);
   EXPECT_GT(m.top1, 1.0 / 9.0);  // it fits its training data better than chance
+}
+
+// Windows of 40 % of each motion differ in length; they are padded and masked, train, and
+// each window's probabilities in a padded batch are those it gets alone.
+TEST(Trainer, FractionWindowsOfDifferentLengthsTrain) {
+  const std::string d = testing_util::ProcessFixtureDir("trainer_fixture");
+  Data();  // the recordings
+  dataset::ExtractOptions eo;
+  eo.recordings = d + "/rec";
+  eo.depth = false;
+  eo.features.window_fraction = 0.4;
+  dataset::ExtractDataset(eo, d + "/ds_fraction");
+  const dataset::DatasetInfo info = dataset::LoadDatasetInfo(d + "/ds_fraction");
+  const auto c = Compact("face,imu");
+  std::vector<size_t> tr, va;
+  for (size_t i = 0; i < info.motions.size(); ++i) (i % 5 == 0 ? va : tr).push_back(i);
+  const TensorSet train = LoadTensors(info, tr, c), val = LoadTensors(info, va, c);
+  ASSERT_TRUE(train.data.imu_lengths.defined());
+  EXPECT_LT(train.data.imu_lengths.min().item<int64_t>(), train.data.imu_lengths.max().item<int64_t>());
+  TrainOptions o;
+  o.epochs = 6;
+  o.min_epochs = 6;
+  o.patience = 100;
+  TrainResult r = Train(c, o, train, val, info.normalization);
+  ASSERT_EQ(r.log.size(), 6u);
+  for (const EpochLog& e : r.log) EXPECT_TRUE(std::isfinite(e.loss));
+  EXPECT_LT(r.log.back().loss, r.log.front().loss);
+  const torch::Tensor batched = PredictProbabilities(r.net, val, 64);
+  for (int64_t i = 0; i < val.size(); i += 3) {
+    const torch::Tensor one = PredictProbabilities(r.net, val.Select({i}), 1);
+    EXPECT_LT((one[0] - batched[i]).abs().max().item<float>(), 1e-5) << i;
+  }
+}
+
+// The classical peer's features: rows a shorter window lacks are missing (NaN), summaries
+// are over the window's own rows.
+TEST(Baseline, FeaturesOfWindowsOfDifferentLengths) {
+  model::ModelConfig c = Compact("imu");
+  c.imu_in = 3;  // two channels + elapsed
+  TensorSet s;
+  s.data.imu = torch::zeros({2, 4, 3});
+  for (int64_t r = 0; r < 4; ++r) {
+    s.data.imu[0][r][0] = static_cast<float>(r);      // 0 1 2 3
+    s.data.imu[1][r][0] = static_cast<float>(10 * r);  // 0 10 | padding
+    s.data.imu[0][r][2] = s.data.imu[1][r][2] = 0.01f * static_cast<float>(r);
+  }
+  s.data.imu[1][2][0] = 99.0f;  // padding: must not be read
+  s.data.imu_lengths = torch::tensor(std::vector<int64_t>{4, 2}, torch::kLong);
+  s.data.labels = torch::tensor(std::vector<int64_t>{0, 1}, torch::kLong);
+  const FeatureMatrix f = BaselineFeatures(s, c);
+  ASSERT_EQ(f.rows, 2u);
+  // 4 rows x 3 channels, then 5 summaries x 3 channels.
+  ASSERT_EQ(f.cols, 4u * 3 + 5 * 3);
+  auto col = [&](const std::string& name) {
+    const auto it = std::find(f.names.begin(), f.names.end(), name);
+    EXPECT_NE(it, f.names.end()) << name;
+    return static_cast<size_t>(it - f.names.begin());
+  };
+  EXPECT_EQ(f.values[col("imu.row3.ch0")], 3.0f);
+  EXPECT_TRUE(std::isnan(f.values[f.cols + col("imu.row2.ch0")]));
+  EXPECT_EQ(f.values[f.cols + col("imu.row1.ch0")], 10.0f);
+  EXPECT_FLOAT_EQ(f.values[col("imu.ch0.mean")], 1.5f);
+  EXPECT_FLOAT_EQ(f.values[f.cols + col("imu.ch0.mean")], 5.0f);
+  EXPECT_FLOAT_EQ(f.values[f.cols + col("imu.ch0.max")], 10.0f);
+  EXPECT_FLOAT_EQ(f.values[f.cols + col("imu.ch0.last_minus_first")], 10.0f);
+}
+
+// Trees on the same folds and metrics as the networks: they learn the simulated IMU windows.
+TEST(Baseline, LearnsOnThePapersProtocolAndWritesItsFiles) {
+  ScratchDir dir("baseline");
+  BaselineOptions o;
+  o.dataset = Data().dir;
+  o.modalities = "imu";
+  o.folds = 2;
+  o.rounds = 30;
+  const RunSummary s = RunBaseline(o, dir / "xgb");
+  EXPECT_EQ(s.folds.size(), 2u);
+  EXPECT_GT(s.test.n, 0);
+  EXPECT_GT(s.test.top1, 0.3);  // chance: 1/9
+  for (const char* f : {"metrics.json", "predictions.csv", "cv_folds.csv", "confusion.png"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir.path() / "xgb" / f)) << f;
+  }
+  // Same seed, same result.
+  const RunSummary again = RunBaseline(o, dir / "xgb2");
+  EXPECT_EQ(again.test.top1, s.test.top1);
+  o.protocol = "lopo";
+  const RunSummary l = RunBaseline(o, dir / "xgb_lopo");
+  EXPECT_EQ(l.folds.size(), 2u);  // two participants
+  EXPECT_TRUE(std::filesystem::exists(dir.path() / "xgb_lopo/lopo.csv"));
+  o.rounds = 0;
+  EXPECT_THROW(RunBaseline(o, dir / "bad"), InputError);
 }
 
 TEST(Protocol, CrossValidationThenTestWritesTheRun) {

@@ -25,11 +25,20 @@ class SequenceBranch(nn.Module):
         self.lstm = nn.LSTM(inp, hidden, batch_first=True, bidirectional=True)
         self.attention = nn.MultiheadAttention(2 * hidden, heads)
 
-    def forward(self, x):
-        h, _ = self.lstm(x)
+    def forward(self, x, lengths=None):
+        if lengths is None:
+            h, _ = self.lstm(x)
+            t = h.transpose(0, 1)
+            a, _ = self.attention(t, t, t)
+            return a.mean(0)
+        # Padded windows, through torch's own packed sequences and key padding mask.
+        packed = nn.utils.rnn.pack_padded_sequence(x, lengths, batch_first=True, enforce_sorted=False)
+        h, _ = nn.utils.rnn.pad_packed_sequence(self.lstm(packed)[0], batch_first=True, total_length=x.shape[1])
+        pad = torch.arange(x.shape[1]).unsqueeze(0) >= lengths.unsqueeze(1)
         t = h.transpose(0, 1)
-        a, _ = self.attention(t, t, t)
-        return a.mean(0)
+        a, _ = self.attention(t, t, t, key_padding_mask=pad)
+        keep = (~pad).transpose(0, 1).unsqueeze(2).float()
+        return (a * keep).sum(0) / lengths.unsqueeze(1).float()
 
 
 class DepthBranch(nn.Module):
@@ -47,7 +56,7 @@ class DepthBranch(nn.Module):
         self.fc = nn.Linear(c2[0] * h * w, c["depth_latent"])
         self.lstm = nn.LSTM(c["depth_latent"] + 1, c["depth_lstm_hidden"], batch_first=True)
 
-    def forward(self, rows):
+    def forward(self, rows, lengths=None):
         c = self.c
         b, t = rows.shape[0], rows.shape[1]
         hw = c["depth_width"] * c["depth_height"]
@@ -57,7 +66,10 @@ class DepthBranch(nn.Module):
         x = self.pool1(torch.relu(self.conv1(x)))
         x = self.pool2(torch.relu(self.conv2(x)))
         latent = torch.relu(self.fc(x.flatten(1))).reshape(b, t, -1)
-        _, (h, _) = self.lstm(torch.cat([latent, rows[:, :, hw:]], 2))
+        seq = torch.cat([latent, rows[:, :, hw:]], 2)
+        if lengths is not None:
+            seq = nn.utils.rnn.pack_padded_sequence(seq, lengths, batch_first=True, enforce_sorted=False)
+        _, (h, _) = self.lstm(seq)
         return h.squeeze(0)
 
 
@@ -87,22 +99,24 @@ class ReachNet(nn.Module):
         self.register_buffer("face_sd", torch.ones(3))
         self.register_buffer("depth_stats", torch.tensor([0.0, 1.0]))
 
-    def forward(self, face, imu, depth):
+    def forward(self, face, imu, depth, lengths=None):
+        lengths = lengths or {}
         parts = []
         if "face" in self.use:
             k = self.c["face_in"] - 1
             xyz = face[:, :, :k]
             present = (xyz.abs().sum(2, keepdim=True) > 0).float()
             n = ((xyz.reshape(xyz.shape[0], xyz.shape[1], k // 3, 3) - self.face_mean) / self.face_sd).reshape(xyz.shape)
-            parts.append(self.face(torch.cat([n * present, face[:, :, k:]], 2)))
+            parts.append(self.face(torch.cat([n * present, face[:, :, k:]], 2), lengths.get("face")))
         if "imu" in self.use:
             k = self.c["imu_in"] - 1
-            parts.append(self.imu(torch.cat([(imu[:, :, :k] - self.imu_mean) / self.imu_sd, imu[:, :, k:]], 2)))
+            parts.append(self.imu(torch.cat([(imu[:, :, :k] - self.imu_mean) / self.imu_sd, imu[:, :, k:]], 2),
+                                  lengths.get("imu")))
         if "depth" in self.use:
             hw = self.c["depth_width"] * self.c["depth_height"]
             d = depth[:, :, :hw]
             x = (d - self.depth_stats[0]) / self.depth_stats[1] * (d > 0).float()
-            parts.append(self.depth(torch.cat([x, depth[:, :, hw:]], 2)))
+            parts.append(self.depth(torch.cat([x, depth[:, :, hw:]], 2), lengths.get("depth")))
         return self.classifier(torch.cat(parts, 1))
 
 
@@ -127,6 +141,7 @@ def read_inputs(inputs):
             t[name] = torch.from_numpy(a)
         else:
             t[name] = torch.empty(0)
+    t["lengths"] = {k: torch.tensor(v, dtype=torch.long) for k, v in shapes.get("lengths", {}).items()}
     return t
 
 
@@ -136,7 +151,13 @@ def main():
         m = torch.jit.load(export_path)
         t = read_inputs(inputs)
         with torch.no_grad():
-            out = m(t["face"], t["imu"], t["depth"])
+            if t["lengths"]:
+                full = {k: torch.full((t[k].shape[0],), t[k].shape[1], dtype=torch.long) if t[k].numel() else torch.empty(0)
+                        for k in ("face", "imu", "depth")}
+                full.update(t["lengths"])
+                out = m.forward_lengths(t["face"], t["imu"], t["depth"], full["face"], full["imu"], full["depth"])
+            else:
+                out = m(t["face"], t["imu"], t["depth"])
         json.dump({"logits": out.tolist(), "classes": json.loads(m.reachcast_classes)}, sys.stdout)
         return
     _, cmd, config_path, model_path, inputs = sys.argv
@@ -144,7 +165,7 @@ def main():
     net = load(config_path, model_path)
     t = read_inputs(inputs)
     with torch.no_grad():
-        out = net(t["face"], t["imu"], t["depth"])
+        out = net(t["face"], t["imu"], t["depth"], t["lengths"] or None)
     json.dump(out.tolist(), sys.stdout)
 
 

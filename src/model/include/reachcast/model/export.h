@@ -41,6 +41,7 @@ class ScriptedReachNet {
   ~ScriptedReachNet();
   ScriptedReachNet(const ScriptedReachNet&) = delete;
   ScriptedReachNet& operator=(const ScriptedReachNet&) = delete;
+  // forward, or forward_lengths when the batch holds windows of different lengths.
   torch::Tensor Logits(const Batch& b);
 
   // The pieces the streaming predictor runs as inputs arrive, and its decision (the module's
@@ -90,6 +91,7 @@ class ScriptedReachNet {
   struct Direct;  // the direct decision's weights (direct.cpp)
 
  private:
+  std::string path_;
   std::unique_ptr<torch::jit::Module> module_;
   std::unique_ptr<Direct> direct_;
   ModelConfig config_;

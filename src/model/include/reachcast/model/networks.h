@@ -16,16 +16,27 @@
 namespace reachcast::model {
 
 // A batch of windows, rows as the dataset stores them (elapsed time last in each row).
+// Windows of different lengths are padded at the end to the longest; their lengths say how
+// many rows each one holds, and the networks ignore the rest (masks in the attention and
+// the time mean, each window's own last step in the LSTMs): a padded window gets the logits
+// it gets alone.
 struct Batch {
   torch::Tensor face;   // [B, T_cam, face_in]
   torch::Tensor imu;    // [B, T_imu, imu_in]
   torch::Tensor depth;  // [B, T_cam, H * W + 1]
   torch::Tensor labels;  // [B] int64
+  // [B] int64, each in 1..T; undefined: every window holds all T rows.
+  torch::Tensor face_lengths, imu_lengths, depth_lengths;
 };
+
+// Lengths that say nothing (every window full) are dropped, so that uniform batches take
+// the unmasked path.
+torch::Tensor NormalizeLengths(const torch::Tensor& lengths, int64_t rows);
 
 struct SequenceBranchImpl : torch::nn::Module {
   SequenceBranchImpl(int input, int hidden, int heads);
-  torch::Tensor forward(const torch::Tensor& x);  // [B, T, input] -> [B, 2 hidden]
+  // [B, T, input] -> [B, 2 hidden]; lengths [B] (undefined: all T).
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& lengths = {});
   torch::nn::LSTM lstm{nullptr};
   torch::nn::MultiheadAttention attention{nullptr};
 };
@@ -33,7 +44,8 @@ TORCH_MODULE(SequenceBranch);
 
 struct DepthBranchImpl : torch::nn::Module {
   explicit DepthBranchImpl(const ModelConfig& c);
-  torch::Tensor forward(const torch::Tensor& rows);  // [B, T, H*W+1] -> [B, lstm hidden]
+  // [B, T, H*W+1] -> [B, lstm hidden]: the hidden state after each window's last row.
+  torch::Tensor forward(const torch::Tensor& rows, const torch::Tensor& lengths = {});
   // The per-frame part (CNN + latent), for work done as each frame arrives.
   torch::Tensor Frame(const torch::Tensor& images);  // [N, 1, H, W] -> [N, latent]
   ModelConfig c;

@@ -29,6 +29,8 @@ struct RunOptions {
   // (its checkpoint RUN/fold<k>.*) and stops; a later run without it finds the finished
   // folds' checkpoints, reuses them and completes the protocol.
   int only_fold = 0;
+  // In a comparison: each modality set's classical peer (baseline.h) beside its network.
+  bool with_baseline = true;
   TrainOptions train;
 };
 
@@ -45,13 +47,30 @@ struct RunSummary {
 using LogFn = std::function<void(const std::string&)>;
 RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log = {});
 
+// The folds a protocol evaluates on, the one place they are drawn (the networks and the
+// classical baseline use the same): paper: `folds` stratified folds of the training split
+// (seeded) and the final fit on the whole training split, tested on the test split; lopo:
+// one fold per participant, every motion used.
+struct EvalFold {
+  std::string name;     // "1".. for CV folds, the participant's name for lopo
+  int participant = 0;  // lopo
+  std::vector<size_t> fit, held;
+};
+struct ProtocolPlan {
+  std::vector<EvalFold> folds;
+  std::vector<size_t> train, test;  // paper
+};
+ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, const std::string& protocol, int folds, uint64_t seed);
+
 // The paper's comparison: the same protocol for several modality sets ("face", "imu",
 // "face,imu,depth", ...), each into OUT/<name> (name: the set with '+'), and
-// OUT/comparison.csv. Table() renders the rows for a terminal.
+// OUT/comparison.csv, each beside its classical peer (OUT/xgboost_<name>, baseline.h) unless
+// base.with_baseline is false. Table() renders the rows for a terminal.
 // With early options, each model's early-prediction curves on the test split too
 // (OUT/<name>/early/, OUT/early_comparison.csv, OUT/early_top1.png, OUT/early_column.png).
 struct ComparisonRow {
   std::string name;
+  bool baseline = false;  // gradient-boosted trees (OUT/xgboost_<name>), not a network
   RunSummary summary;
   EarlyResult early;  // empty without early options
 };

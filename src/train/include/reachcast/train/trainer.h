@@ -50,12 +50,17 @@ struct TensorSet {
   int64_t size() const { return data.labels.defined() ? data.labels.size(0) : 0; }
   int64_t camera_rows() const;
   int64_t imu_rows() const;
+  // Some windows, cut to the longest of them.
   TensorSet Select(const std::vector<int64_t>& rows) const;
-  // The first rows of every window (views; rows beyond those stored are an error).
+  // The first rows of every window (views; rows beyond those stored are an error); a
+  // shorter window keeps all it has.
   TensorSet Prefix(Observation o) const;
+  // The rows window i holds of a modality ("face", "imu", "depth").
+  int64_t Rows(size_t i, const std::string& modality) const;
 };
-// InputError when a modality is absent, motions differ in row counts or hold fewer rows
-// than `limit` asks for. Only the first `limit` rows of each window are kept.
+// Windows of different lengths are padded at the end and their lengths kept (model::Batch).
+// InputError when a modality is absent or a window empty, or when the longest window holds
+// fewer rows than `limit` asks for. Only the first `limit` rows of each window are kept.
 TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const model::ModelConfig& c,
                       Observation limit = {});
 

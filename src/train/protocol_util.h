@@ -1,0 +1,35 @@
+// Pieces of the evaluation protocol shared by the networks' runs (run.cpp) and the
+// classical baseline (baseline.cpp), so both write the same files the same way.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <string>
+#include <vector>
+
+#include "reachcast/dataset/dataset.h"
+#include "reachcast/train/metrics.h"
+#include "reachcast/train/run.h"
+
+namespace reachcast::train {
+
+std::vector<int> Labels(const dataset::DatasetInfo& info, const std::vector<size_t>& idx);
+
+// Per-fold metrics into the summary's means and SDs.
+struct FoldStats {
+  std::vector<double> top1, ovr, f1, precision, recall;
+  void Add(const Metrics& m);
+  void Into(RunSummary* s) const;
+};
+
+// fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1
+std::string MetricsCsvRow(const std::string& key, const Metrics& m);
+
+// motion_id,participant,true,predicted,p_<class>...
+void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs,
+                      const std::string& path);
+
+// The metrics of class probabilities [N, K] of the motions idx.
+Metrics EvaluateProbabilities(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs);
+
+}  // namespace reachcast::train
