@@ -120,7 +120,10 @@ bool ModelConfig::IsValid(std::string* error) const {
   if (classifier_hidden.size() != classifier_dropout.size()) {
     return fail("classifier_dropout", static_cast<long long>(classifier_dropout.size()), "one per hidden layer");
   }
-  if (face_in < 2 || imu_in < 2) return fail("inputs", std::min(face_in, imu_in), "rows hold features + elapsed time");
+  // An absent modality's size is kept (a dataset without IMU has 1) but not used.
+  if (face && face_in < 2) return fail("face_in", face_in, "rows hold features + elapsed time");
+  if (imu && imu_in < 2) return fail("imu_in", imu_in, "rows hold features + elapsed time");
+  if (face_in < 1 || imu_in < 1) return fail("inputs", std::min(face_in, imu_in), "at least the elapsed time");
   return true;
 }
 
@@ -137,6 +140,7 @@ std::string ModelConfig::ToJson() const {
                               {"imu_hidden", imu_hidden},
                               {"imu_heads", imu_heads},
                               {"depth_input_pool", depth_input_pool},
+                              {"depth_relative", depth_relative},
                               {"conv1", {conv1_filters, conv1_kernel, pool1_h, pool1_w}},
                               {"conv2", {conv2_filters, conv2_kernel, pool2_h, pool2_w}},
                               {"conv_dropout", conv_dropout},
@@ -181,6 +185,7 @@ ModelConfig ModelConfig::FromJson(const std::string& text) {
     c.imu_hidden = get("imu_hidden");
     c.imu_heads = get("imu_heads");
     c.depth_input_pool = get("depth_input_pool");
+    c.depth_relative = j.value("depth_relative", false);
     const auto &c1 = j.at("conv1"), &c2 = j.at("conv2");
     c.conv1_filters = Int(c1.at(0), "conv1[0]"), c.conv1_kernel = Int(c1.at(1), "conv1[1]");
     c.pool1_h = Int(c1.at(2), "conv1[2]"), c.pool1_w = Int(c1.at(3), "conv1[3]");

@@ -118,7 +118,14 @@ std::string DepthMethods(const ModelConfig& c) {
   std::ostringstream s;
   s << "def depth_frames(self, pixels):\n"
     << "    dn = (pixels - self.depth_stats[0]) / self.depth_stats[1] * (pixels > 0).type_as(pixels)\n"
-    << "    x = dn.reshape([pixels.size(0), 1, " << c.depth_height << ", " << c.depth_width << "])\n";
+    << "    return self.depth_cnn(dn)\n\n"
+    // The change from the window's first frame (ModelConfig::depth_relative): first is that
+    // frame's pixels, [1, H*W] or one per row.
+    << "def depth_frames_relative(self, pixels, first):\n"
+    << "    both = (pixels > 0).type_as(pixels) * (first > 0).type_as(pixels)\n"
+    << "    return self.depth_cnn((pixels - first) / self.depth_stats[1] * both)\n\n"
+    << "def depth_cnn(self, dn):\n"
+    << "    x = dn.reshape([dn.size(0), 1, " << c.depth_height << ", " << c.depth_width << "])\n";
   if (c.depth_input_pool > 1) {
     s << "    x = torch.avg_pool2d(x, [" << c.depth_input_pool << ", " << c.depth_input_pool << "])\n";
   }
@@ -180,7 +187,11 @@ std::string TorchScriptSource(const ModelConfig& c) {
     const int hw = c.depth_width * c.depth_height;
     s << "    b = depth.size(0)\n"
       << "    t = depth.size(1)\n"
-      << "    latents = self.depth_frames(depth.narrow(2, 0, " << hw << ").reshape([b * t, " << hw << "]))\n"
+      << "    pixels = depth.narrow(2, 0, " << hw << ")\n"
+      << (c.depth_relative ? "    latents = self.depth_frames_relative(pixels.reshape([b * t, " + std::to_string(hw) +
+                                 "]), pixels.narrow(1, 0, 1).expand([b, t, " + std::to_string(hw) + "]).reshape([b * t, " +
+                                 std::to_string(hw) + "]))\n"
+                           : "    latents = self.depth_frames(pixels.reshape([b * t, " + std::to_string(hw) + "]))\n")
       << "    parts.append(self.depth_finish(latents.reshape([b, t, " << c.depth_latent << "]), depth.narrow(2, " << hw
       << ", 1)))\n";
   }
@@ -195,7 +206,11 @@ std::string TorchScriptSource(const ModelConfig& c) {
     const int hw = c.depth_width * c.depth_height;
     s << "    b = depth.size(0)\n"
       << "    t = depth.size(1)\n"
-      << "    latents = self.depth_frames(depth.narrow(2, 0, " << hw << ").reshape([b * t, " << hw << "]))\n"
+      << "    pixels = depth.narrow(2, 0, " << hw << ")\n"
+      << (c.depth_relative ? "    latents = self.depth_frames_relative(pixels.reshape([b * t, " + std::to_string(hw) +
+                                 "]), pixels.narrow(1, 0, 1).expand([b, t, " + std::to_string(hw) + "]).reshape([b * t, " +
+                                 std::to_string(hw) + "]))\n"
+                           : "    latents = self.depth_frames(pixels.reshape([b * t, " + std::to_string(hw) + "]))\n")
       << "    parts.append(self.depth_finish_masked(latents.reshape([b, t, " << c.depth_latent << "]), depth.narrow(2, "
       << hw << ", 1), depth_lengths))\n";
   }
@@ -303,9 +318,11 @@ ScriptedReachNet::Recurrent ScriptedReachNet::Forward(const std::string& branch,
   return {t->elements()[0].toTensor(), t->elements()[1].toTensor(), t->elements()[2].toTensor()};
 }
 
-torch::Tensor ScriptedReachNet::DepthFrames(const torch::Tensor& pixels) {
+torch::Tensor ScriptedReachNet::DepthFrames(const torch::Tensor& pixels, const torch::Tensor& first) {
   torch::NoGradGuard guard;
-  return module_->get_method("depth_frames")({pixels}).toTensor();
+  if (!config_.depth_relative) return module_->get_method("depth_frames")({pixels}).toTensor();
+  return module_->get_method("depth_frames_relative")({pixels, first.defined() ? first : torch::zeros_like(pixels)})
+      .toTensor();
 }
 
 torch::Tensor ScriptedReachNet::LogitsStreamed(const Streamed& s) {

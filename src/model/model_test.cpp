@@ -257,7 +257,8 @@ TEST(Model, StreamedPiecesGiveTheWholeWindowLogits) {
   }
   torch::Tensor h, cc;
   for (int t = 0; t < 7; ++t) {
-    const torch::Tensor latent = m.DepthFrames(b.depth[0][t].narrow(0, 0, hw).unsqueeze(0));
+    const torch::Tensor latent =
+        m.DepthFrames(b.depth[0][t].narrow(0, 0, hw).unsqueeze(0), b.depth[0][0].narrow(0, 0, hw).unsqueeze(0));
     const torch::Tensor row = torch::cat({latent, b.depth[0][t].narrow(0, hw, 1).unsqueeze(0)}, 1).unsqueeze(0);
     auto r = m.Forward("depth", row, h, cc);
     h = r.h;

@@ -163,6 +163,10 @@ torch::Tensor ReachNetImpl::forward(const Batch& b) {
     auto d = b.depth.narrow(2, 0, hw);
     auto valid = (d > 0).to(d.dtype());
     auto x = (d - depth_stats[0]) / depth_stats[1] * valid;
+    if (config.depth_relative) {
+      // The change from the window's first frame, where both frames have a reading.
+      x = (x - x.narrow(1, 0, 1)) * valid * valid.narrow(1, 0, 1);
+    }
     parts.push_back(
         depth(torch::cat({x, b.depth.narrow(2, hw, 1)}, 2), NormalizeLengths(b.depth_lengths, b.depth.size(1))));
   }

@@ -158,8 +158,8 @@ void StreamingPredictor::CountLate(TimeNs t, bool camera) {
 }
 
 namespace {
-std::array<long long, 5> LatentKey(TimeNs stamp, const features::CropBox& crop) {
-  return {stamp, crop.x, crop.y, crop.width, crop.height};
+std::array<long long, 6> LatentKey(TimeNs stamp, TimeNs first, const features::CropBox& crop) {
+  return {stamp, first, crop.x, crop.y, crop.width, crop.height};
 }
 }  // namespace
 
@@ -218,17 +218,29 @@ void StreamingPredictor::AdvanceImu(Pending& p) {
   Advance(&p.imu, "imu", p.imu.laid, settled, features::kImuFeature);
 }
 
-const std::vector<float>& StreamingPredictor::Latent(const DepthFrame& f, const features::CropBox& crop, int* computed) {
-  const auto key = LatentKey(f.stamp, crop);
+const std::vector<float>& StreamingPredictor::Latent(const DepthFrame& f, const DepthFrame* first,
+                                                     const features::CropBox& crop, int* computed) {
+  const bool relative = model_->config().depth_relative;
+  const auto key = LatentKey(f.stamp, relative && first ? first->stamp : -1, crop);
   auto it = latents_.find(key);
   if (it != latents_.end()) return it->second;
   if (computed) ++*computed;
   const features::FeatureOptions& fo = o_.features;
+  const int64_t hw = static_cast<int64_t>(fo.depth_width) * fo.depth_height;
   scratch_.resize(static_cast<size_t>(fo.DepthFeatureSize()));
   features::DepthFeature(f, crop, f.stamp, fo, scratch_.data());
-  const torch::Tensor pixels =
-      torch::from_blob(scratch_.data(), {1, fo.depth_width * fo.depth_height}, torch::kFloat);
-  const torch::Tensor z = model_->DepthFrames(pixels).contiguous();
+  const torch::Tensor pixels = torch::from_blob(scratch_.data(), {1, hw}, torch::kFloat);
+  torch::Tensor reference;
+  if (relative && first) {
+    const auto fk = LatentKey(first->stamp, -1, crop);
+    if (fk != first_key_ || first_pixels_.empty()) {
+      first_pixels_.resize(static_cast<size_t>(fo.DepthFeatureSize()));
+      features::DepthFeature(*first, crop, first->stamp, fo, first_pixels_.data());
+      first_key_ = fk;
+    }
+    reference = torch::from_blob(first_pixels_.data(), {1, hw}, torch::kFloat);
+  }
+  const torch::Tensor z = model_->DepthFrames(pixels, reference).contiguous();
   return latents_.emplace(key, std::vector<float>(z.data_ptr<float>(), z.data_ptr<float>() + z.numel())).first->second;
 }
 
@@ -241,7 +253,7 @@ int StreamingPredictor::DepthRows(Pending& p, std::vector<float>* rows, int* at_
   for (size_t k = 0; k < slots.size(); ++k) {
     float* row = rows->data() + k * width;
     if (const DepthFrame* f = slots[k].frame) {
-      const std::vector<float>& z = Latent(*f, crop, at_decision);
+      const std::vector<float>& z = Latent(*f, slots.empty() ? nullptr : slots[0].frame, crop, at_decision);
       std::copy(z.begin(), z.end(), row);
       settled = static_cast<int>(k) + 1;
     } else {

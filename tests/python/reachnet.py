@@ -115,7 +115,10 @@ class ReachNet(nn.Module):
         if "depth" in self.use:
             hw = self.c["depth_width"] * self.c["depth_height"]
             d = depth[:, :, :hw]
-            x = (d - self.depth_stats[0]) / self.depth_stats[1] * (d > 0).float()
+            valid = (d > 0).float()
+            x = (d - self.depth_stats[0]) / self.depth_stats[1] * valid
+            if self.c.get("depth_relative", False):
+                x = (x - x[:, :1]) * valid * valid[:, :1]
             parts.append(self.depth(torch.cat([x, depth[:, :, hw:]], 2), lengths.get("depth")))
         return self.classifier(torch.cat(parts, 1))
 

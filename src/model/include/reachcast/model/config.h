@@ -22,6 +22,11 @@ struct ModelConfig {
   // Depth branch: optional input average pooling, the paper's two conv blocks, a fully
   // connected layer to the frame's latent vector (+ elapsed time), an LSTM over frames.
   int depth_input_pool = 1;
+  // Each frame as its change from the window's first frame (pixels valid in both, 0
+  // elsewhere) instead of as it is: the static scene dominates raw frames and leaves the
+  // branch on its initial plateau (docs/model.md). Both presets; artefacts without the key
+  // predate it (false).
+  bool depth_relative = true;
   int conv1_filters = 8, conv1_kernel = 16, pool1_h = 2, pool1_w = 3;
   int conv2_filters = 16, conv2_kernel = 8, pool2_h = 8, pool2_w = 8;
   double conv_dropout = 0.25;

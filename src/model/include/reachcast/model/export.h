@@ -56,8 +56,10 @@ class ScriptedReachNet {
     torch::Tensor out, h, c;  // [1, n, hidden], the state after the last row
   };
   Recurrent Forward(const std::string& branch, const torch::Tensor& x, const torch::Tensor& h, const torch::Tensor& c);
-  // Depth: pixels [N, H*W] in metres (0 = no reading) -> latent vectors [N, latent].
-  torch::Tensor DepthFrames(const torch::Tensor& pixels);
+  // Depth: pixels [N, H*W] in metres (0 = no reading) -> latent vectors [N, latent]. A
+  // depth_relative model takes each frame's change from `first`, the window's first frame
+  // ([1, H*W]; undefined: not there yet, which leaves no valid pixel).
+  torch::Tensor DepthFrames(const torch::Tensor& pixels, const torch::Tensor& first = {});
   // The decision from those pieces: prepared rows and forward outputs per sequence branch,
   // the depth LSTM's state h after the window's last frame; an absent modality's are ignored.
   struct Streamed {

@@ -129,8 +129,11 @@ class StreamingPredictor {
   // The depth LSTM's rows [latent, elapsed] per slot; returns the settled count; counts in
   // *at_decision the latents not computed before (nullptr: not counted).
   int DepthRows(Pending& p, std::vector<float>* rows, int* at_decision);
-  // A depth frame's latent for a crop, from the cache or computed now (counted in *computed).
-  const std::vector<float>& Latent(const DepthFrame& f, const features::CropBox& crop, int* computed = nullptr);
+  // A depth frame's latent for a crop (and, for a depth_relative model, the window's first
+  // frame, nullptr while it has not arrived), from the cache or computed now (counted in
+  // *computed).
+  const std::vector<float>& Latent(const DepthFrame& f, const DepthFrame* first, const features::CropBox& crop,
+                                   int* computed = nullptr);
   // The arrival work of the Add call under way, when record_work and a window was or is open.
   void RecordWork(std::vector<double>* log, bool was_open);
   void Warm();
@@ -160,8 +163,11 @@ class StreamingPredictor {
   std::vector<Decision> ready_;
   PredictorCounters counters_;
   bool want_face_, want_imu_, want_depth_;
-  // Depth latents by (frame stamp, crop x, y, width, height), shared by every window.
-  std::map<std::array<long long, 5>, std::vector<float>> latents_;
+  // Depth latents by (frame stamp, first frame's stamp or -1, crop x, y, width, height),
+  // shared by every window.
+  std::map<std::array<long long, 6>, std::vector<float>> latents_;
+  std::array<long long, 6> first_key_{};  // the first frame whose pixels first_pixels_ holds
+  std::vector<float> first_pixels_;
   std::vector<float> zero_latent_;  // a gap's (a zero row's) latent
   std::vector<float> scratch_;      // one depth row
   std::chrono::steady_clock::time_point arrived_;  // entry of the latest Add call
