@@ -40,6 +40,9 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--patience", o->train.patience, "early stopping: epochs without a better validation macro-F1")
       ->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed (deterministic on CPU)")->capture_default_str();
+  cmd->add_option("--modality-dropout", o->train.modality_dropout,
+                  "fusion: probability of dropping each branch per training sample")
+      ->capture_default_str();
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
   AddWindowFlags(cmd, o.get());
   cmd->add_option("--only-fold", o->only_fold, "fit this cross-validation fold alone (an independent job; 1-based)");
@@ -125,6 +128,9 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split")->capture_default_str();
   cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed")->capture_default_str();
+  cmd->add_option("--modality-dropout", o->train.modality_dropout,
+                  "fusion: probability of dropping each branch per training sample")
+      ->capture_default_str();
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
   AddWindowFlags(cmd, o.get());
   auto early = std::make_shared<bool>(false);

@@ -36,6 +36,29 @@ TEST(Model, CompactFusionForwardAndBackward) {
   for (const auto& p : net->parameters()) EXPECT_TRUE(p.grad().defined());
 }
 
+// Modality dropout acts in training only, and never drops every branch of a sample.
+TEST(Model, ModalityDropoutTrainsOnlyAndKeepsABranch) {
+  torch::manual_seed(2);
+  ModelConfig c = ModelConfig::Preset("compact");
+  std::string err;
+  ASSERT_TRUE(c.SetModalities("face,imu", &err));
+  c.classifier_dropout = {0.0, 0.0, 0.0};
+  ReachNet net(c);
+  Batch b;
+  b.face = torch::rand({64, 7, c.face_in});
+  b.imu = torch::rand({64, 50, c.imu_in});
+  net->eval();
+  const torch::Tensor plain = net->forward(b).detach();
+  net->modality_dropout = 0.99;
+  EXPECT_TRUE(torch::equal(net->forward(b).detach(), plain));  // eval: no dropout
+  net->train();
+  const torch::Tensor dropped = net->forward(b).detach();
+  // With both branches dropped the classifier would see zeros: its output for zeros.
+  const torch::Tensor zeros = net->classifier->forward(torch::zeros({1, c.FusionWidth()})).detach();
+  EXPECT_GT((dropped - plain).abs().max().item<float>(), 1e-4);
+  for (int64_t i = 0; i < 64; ++i) EXPECT_GT((dropped[i] - zeros[0]).abs().max().item<float>(), 1e-6) << i;
+}
+
 TEST(Model, UnimodalBaselinesHaveOnlyTheirBranch) {
   ModelConfig c = ModelConfig::Preset("compact");
   std::string err;

@@ -170,6 +170,17 @@ torch::Tensor ReachNetImpl::forward(const Batch& b) {
     parts.push_back(
         depth(torch::cat({x, b.depth.narrow(2, hw, 1)}, 2), NormalizeLengths(b.depth_lengths, b.depth.size(1))));
   }
+  if (is_training() && modality_dropout > 0 && parts.size() > 1) {
+    const int64_t b = parts[0].size(0), n = static_cast<int64_t>(parts.size());
+    auto keep = torch::rand({b, n}) >= modality_dropout;
+    // A sample that lost every branch keeps one, drawn uniformly.
+    const auto none = keep.sum(1) == 0;
+    const auto pick = torch::randint(n, {b}, torch::kLong);
+    keep = keep.logical_or(torch::one_hot(pick, n).to(torch::kBool).logical_and(none.unsqueeze(1)));
+    for (int64_t k = 0; k < n; ++k) {
+      parts[static_cast<size_t>(k)] = parts[static_cast<size_t>(k)] * keep.select(1, k).unsqueeze(1).to(parts[0].dtype());
+    }
+  }
   return classifier->forward(torch::cat(parts, 1));
 }
 

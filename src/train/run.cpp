@@ -501,7 +501,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
              {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
   WriteFileAtomic((fs::path(out) / "metrics.json").string(), JsonText(j, (fs::path(out) / "metrics.json").string(), 2) + "\n");
   nlohmann::ordered_json run = {{"model", nlohmann::json::parse(c.ToJson())}, {"classes", info.classes},
-                                {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime},
+                                {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime}, {"modality_dropout", o.train.modality_dropout},
                                 {"best_epoch", final_fit.best_epoch}, {"weights", "model.pt"},
                                 {"torchscript", "reachnet.ts.pt"}};
   WriteFileAtomic((fs::path(out) / "run.json").string(), JsonText(run, (fs::path(out) / "run.json").string(), 2) + "\n");

@@ -28,6 +28,7 @@ bool TrainOptions::IsValid(std::string* error) const {
   if (!(learning_rate >= 0)) return fail("learning_rate", learning_rate, "must be positive (0: the preset's)");
   if (min_epochs < 0) return fail("min_epochs", min_epochs, "must be >= 0");
   if (!(weight_decay >= 0)) return fail("weight_decay", weight_decay, "must be >= 0");
+  if (!(modality_dropout >= 0 && modality_dropout < 1)) return fail("modality_dropout", modality_dropout, "must be in [0, 1)");
   if (patience < 1) return fail("patience", patience, "at least 1");
   if (!(val_fraction > 0 && val_fraction < 0.5)) return fail("val_fraction", val_fraction, "must be in (0, 0.5)");
   if (threads < 1) return fail("threads", threads, "at least 1");
@@ -201,6 +202,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   TrainResult r;
   r.net = model::ReachNet(config);
   r.net->SetNormalization(norm.imu_mean, norm.imu_sd, norm.face_mean, norm.face_sd, norm.depth_mean, norm.depth_sd);
+  r.net->modality_dropout = o.modality_dropout;
   std::unique_ptr<ProcessGroup> group;
   if (o.distributed.enabled()) {
     group = std::make_unique<ProcessGroup>(o.distributed);

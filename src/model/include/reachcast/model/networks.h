@@ -66,6 +66,10 @@ struct ReachNetImpl : torch::nn::Module {
                         const std::vector<double>& face_mean, const std::vector<double>& face_sd, double depth_mean,
                         double depth_sd);
   ModelConfig config;
+  // Training only: each branch's output is zeroed for a sample with this probability (at
+  // least one branch kept), so that the fusion classifier learns to decide from every branch
+  // alone as well as together (ModDrop). A training option, not part of the model.
+  double modality_dropout = 0.0;
   SequenceBranch face{nullptr}, imu{nullptr};
   DepthBranch depth{nullptr};
   torch::nn::Sequential classifier{nullptr};

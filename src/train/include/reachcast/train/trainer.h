@@ -19,6 +19,9 @@ struct TrainOptions {
   int batch_size = 16;
   double learning_rate = 0;     // 0: the preset's (compact 3e-3, paper 1e-3)
   double weight_decay = 1e-4;
+  // Fusion models: probability of dropping each branch's output per sample in training
+  // (ReachNet::modality_dropout); ignored by single-branch models.
+  double modality_dropout = 0.0;
   int patience = 8;             // epochs without a better validation macro-F1 before stopping
   int min_epochs = 20;          // no early stop before (small models sit on a plateau first)
   double val_fraction = 0.15;   // of the training motions, stratified, for early stopping
