@@ -19,7 +19,9 @@ PKGS=(
   librosbag-dev libroscpp-dev libroslz4-dev libsensor-msgs-dev libstd-msgs-dev
   libvisualization-msgs-dev libdiagnostic-msgs-dev
   # ROS 2 recordings: MCAP chunks (LZ4, Zstandard, CRC-32 from zlib), rosbag2 metadata.yaml
-  liblz4-dev libzstd-dev zlib1g-dev libpng-dev libyaml-cpp-dev libxgboost-dev
+  liblz4-dev libzstd-dev zlib1g-dev libpng-dev libyaml-cpp-dev
+  # the classical baseline (gradient-boosted trees, XGBoost's C API)
+  libxgboost-dev
   # tests and benchmarks (opencv-doc: the face images of the face mesh golden test)
   libgtest-dev libgmock-dev libbenchmark-dev opencv-doc
   # the protocol window's test runs under a virtual X server
