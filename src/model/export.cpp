@@ -45,10 +45,36 @@ std::string LstmParams(const std::string& prefix, bool reverse) {
 //       attention written out (torch.nn.MultiheadAttention's arithmetic without masks) and
 //       the mean over time;
 //   branch_<name>(x): both, from a zero state.
-std::string SequenceMethods(const std::string& name, int hidden, int heads) {
+// The multi-head self-attention over the two directions' outputs fwd and rev ([B, T, H]
+// each), written out as torch.nn.MultiheadAttention computes it, into `a` [T, B, 2H]; with
+// `masked`, keys where `valid` [B, T] is false are left out.
+std::string Attention(const std::string& name, int hidden, int heads, bool masked) {
   const int e = 2 * hidden, hd = e / heads;
   std::ostringstream s;
   s.precision(17);
+  s << "    seq = torch.cat([fwd, rev], 2).transpose(0, 1)\n"
+    << "    qkv = torch.linear(seq, self." << name << "_attention_in_proj_weight, self." << name
+    << "_attention_in_proj_bias)\n"
+    << "    q = qkv.narrow(2, 0, " << e << ").contiguous().view([t, b * " << heads << ", " << hd << "]).transpose(0, 1)\n"
+    << "    k = qkv.narrow(2, " << e << ", " << e << ").contiguous().view([t, b * " << heads << ", " << hd
+    << "]).transpose(0, 1)\n"
+    << "    v = qkv.narrow(2, " << 2 * e << ", " << e << ").contiguous().view([t, b * " << heads << ", " << hd
+    << "]).transpose(0, 1)\n";
+  if (masked) {
+    s << "    scores = torch.bmm(q * " << 1.0 / std::sqrt(static_cast<double>(hd)) << ", k.transpose(1, 2))\n"
+      << "    keys = valid.logical_not().repeat_interleave(" << heads << ", 0).unsqueeze(1)\n"
+      << "    w = torch.softmax(scores.masked_fill(keys, float('-inf')), -1)\n";
+  } else {
+    s << "    w = torch.softmax(torch.bmm(q * " << 1.0 / std::sqrt(static_cast<double>(hd)) << ", k.transpose(1, 2)), -1)\n";
+  }
+  s << "    a = torch.bmm(w, v).transpose(0, 1).contiguous().view([t, b, " << e << "])\n"
+    << "    a = torch.linear(a, self." << name << "_attention_out_proj_weight, self." << name
+    << "_attention_out_proj_bias)\n";
+  return s.str();
+}
+
+std::string SequenceMethods(const std::string& name, int hidden, int heads) {
+  std::ostringstream s;
   s << "def " << name << "_fwd(self, x, h, c):\n"
     << "    out = torch.lstm(x, [h, c], " << LstmParams(name, false) << ", True, 1, 0.0, False, False, True)\n"
     << "    return out[0], out[1], out[2]\n\n"
@@ -58,19 +84,7 @@ std::string SequenceMethods(const std::string& name, int hidden, int heads) {
     << "    h0 = x.new_zeros([1, b, " << hidden << "])\n"
     << "    rev = torch.lstm(x.flip([1]), [h0, h0], " << LstmParams(name, true)
     << ", True, 1, 0.0, False, False, True)[0].flip([1])\n"
-    << "    seq = torch.cat([fwd, rev], 2).transpose(0, 1)\n"
-    << "    qkv = torch.linear(seq, self." << name << "_attention_in_proj_weight, self." << name
-    << "_attention_in_proj_bias)\n"
-    << "    q = qkv.narrow(2, 0, " << e << ").contiguous().view([t, b * " << heads << ", " << hd << "]).transpose(0, 1)\n"
-    << "    k = qkv.narrow(2, " << e << ", " << e << ").contiguous().view([t, b * " << heads << ", " << hd
-    << "]).transpose(0, 1)\n"
-    << "    v = qkv.narrow(2, " << 2 * e << ", " << e << ").contiguous().view([t, b * " << heads << ", " << hd
-    << "]).transpose(0, 1)\n"
-    << "    w = torch.softmax(torch.bmm(q * " << 1.0 / std::sqrt(static_cast<double>(hd)) << ", k.transpose(1, 2)), -1)\n"
-    << "    a = torch.bmm(w, v).transpose(0, 1).contiguous().view([t, b, " << e << "])\n"
-    << "    a = torch.linear(a, self." << name << "_attention_out_proj_weight, self." << name
-    << "_attention_out_proj_bias)\n"
-    << "    return a.mean(0)\n\n"
+    << Attention(name, hidden, heads, false) << "    return a.mean(0)\n\n"
     << "def branch_" << name << "(self, x):\n"
     << "    h0 = x.new_zeros([1, x.size(0), " << hidden << "])\n"
     << "    f = self." << name << "_fwd(x, h0, h0)\n"
@@ -90,21 +104,7 @@ std::string SequenceMethods(const std::string& name, int hidden, int heads) {
     << "    xr = x.gather(1, gi.expand([b, t, x.size(2)]))\n"
     << "    rev = torch.lstm(xr, [h0, h0], " << LstmParams(name, true)
     << ", True, 1, 0.0, False, False, True)[0].gather(1, gi.expand([b, t, " << hidden << "]))\n"
-    << "    seq = torch.cat([fwd, rev], 2).transpose(0, 1)\n"
-    << "    qkv = torch.linear(seq, self." << name << "_attention_in_proj_weight, self." << name
-    << "_attention_in_proj_bias)\n"
-    << "    q = qkv.narrow(2, 0, " << e << ").contiguous().view([t, b * " << heads << ", " << hd << "]).transpose(0, 1)\n"
-    << "    k = qkv.narrow(2, " << e << ", " << e << ").contiguous().view([t, b * " << heads << ", " << hd
-    << "]).transpose(0, 1)\n"
-    << "    v = qkv.narrow(2, " << 2 * e << ", " << e << ").contiguous().view([t, b * " << heads << ", " << hd
-    << "]).transpose(0, 1)\n"
-    << "    scores = torch.bmm(q * " << 1.0 / std::sqrt(static_cast<double>(hd)) << ", k.transpose(1, 2))\n"
-    << "    keys = valid.logical_not().repeat_interleave(" << heads << ", 0).unsqueeze(1)\n"
-    << "    w = torch.softmax(scores.masked_fill(keys, float('-inf')), -1)\n"
-    << "    a = torch.bmm(w, v).transpose(0, 1).contiguous().view([t, b, " << e << "])\n"
-    << "    a = torch.linear(a, self." << name << "_attention_out_proj_weight, self." << name
-    << "_attention_out_proj_bias)\n"
-    << "    m = valid.transpose(0, 1).unsqueeze(2).type_as(a)\n"
+    << Attention(name, hidden, heads, true) << "    m = valid.transpose(0, 1).unsqueeze(2).type_as(a)\n"
     << "    return (a * m).sum(0) / lengths.unsqueeze(1).type_as(a)\n";
   return s.str();
 }
@@ -148,6 +148,21 @@ std::string DepthMethods(const ModelConfig& c) {
   return s.str();
 }
 
+// Every frame's latent vector of a batch of depth rows `depth` [B, T, H*W + 1], as
+// `latents` [B * T, latent] (from each frame's change against the window's first frame for
+// a depth_relative model).
+std::string DepthLatents(const ModelConfig& c) {
+  const std::string hw = std::to_string(c.depth_width * c.depth_height);
+  std::string s = "    b = depth.size(0)\n"
+                  "    t = depth.size(1)\n"
+                  "    pixels = depth.narrow(2, 0, " + hw + ")\n";
+  if (c.depth_relative) {
+    return s + "    latents = self.depth_frames_relative(pixels.reshape([b * t, " + hw +
+           "]), pixels.narrow(1, 0, 1).expand([b, t, " + hw + "]).reshape([b * t, " + hw + "]))\n";
+  }
+  return s + "    latents = self.depth_frames(pixels.reshape([b * t, " + hw + "]))\n";
+}
+
 }  // namespace
 
 std::string TorchScriptSource(const ModelConfig& c) {
@@ -185,13 +200,7 @@ std::string TorchScriptSource(const ModelConfig& c) {
   if (c.imu) s << "    parts.append(self.branch_imu(self.imu_prepare(imu)))\n";
   if (c.depth) {
     const int hw = c.depth_width * c.depth_height;
-    s << "    b = depth.size(0)\n"
-      << "    t = depth.size(1)\n"
-      << "    pixels = depth.narrow(2, 0, " << hw << ")\n"
-      << (c.depth_relative ? "    latents = self.depth_frames_relative(pixels.reshape([b * t, " + std::to_string(hw) +
-                                 "]), pixels.narrow(1, 0, 1).expand([b, t, " + std::to_string(hw) + "]).reshape([b * t, " +
-                                 std::to_string(hw) + "]))\n"
-                           : "    latents = self.depth_frames(pixels.reshape([b * t, " + std::to_string(hw) + "]))\n")
+    s << DepthLatents(c)
       << "    parts.append(self.depth_finish(latents.reshape([b, t, " << c.depth_latent << "]), depth.narrow(2, " << hw
       << ", 1)))\n";
   }
@@ -204,13 +213,7 @@ std::string TorchScriptSource(const ModelConfig& c) {
   if (c.imu) s << "    parts.append(self.branch_imu_masked(self.imu_prepare(imu), imu_lengths))\n";
   if (c.depth) {
     const int hw = c.depth_width * c.depth_height;
-    s << "    b = depth.size(0)\n"
-      << "    t = depth.size(1)\n"
-      << "    pixels = depth.narrow(2, 0, " << hw << ")\n"
-      << (c.depth_relative ? "    latents = self.depth_frames_relative(pixels.reshape([b * t, " + std::to_string(hw) +
-                                 "]), pixels.narrow(1, 0, 1).expand([b, t, " + std::to_string(hw) + "]).reshape([b * t, " +
-                                 std::to_string(hw) + "]))\n"
-                           : "    latents = self.depth_frames(pixels.reshape([b * t, " + std::to_string(hw) + "]))\n")
+    s << DepthLatents(c)
       << "    parts.append(self.depth_finish_masked(latents.reshape([b, t, " << c.depth_latent << "]), depth.narrow(2, "
       << hw << ", 1), depth_lengths))\n";
   }

@@ -12,6 +12,12 @@
 namespace reachcast::model {
 namespace {
 
+// tests/python/reachnet.py (the independent Python implementation) with these arguments.
+int RunReachnetPy(const std::string& args, std::string* out) {
+  return testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") + " " + args,
+                                  out);
+}
+
 TEST(Model, PaperFaceBranchHasTheStatedLayerSizes) {
   ModelConfig c = ModelConfig::Preset("paper");
   SequenceBranch face(c.face_in, c.face_hidden, c.face_heads);
@@ -105,10 +111,7 @@ TEST(Model, PythonTorchReadsTheWeightsAndAgreesOnTheLogits) {
   std::ofstream(dir / "config.json") << c.ToJson();
   WriteBatchFiles(b, dir.path().string());
   std::string out;
-  ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") +
-                                         " logits " + (dir / "config.json") + " " + (dir / "model.pt") + " " +
-                                         dir.path().string(),
-                                     &out),
+  ASSERT_EQ(RunReachnetPy("logits " + (dir / "config.json") + " " + (dir / "model.pt") + " " + dir.path().string(), &out),
             0)
       << out;
   const auto ref = nlohmann::json::parse(out);
@@ -174,10 +177,7 @@ TEST(Model, PaddedWindowsGetTheLogitsTheyGetAlone) {
   for (const std::string mode : {"logits", "scripted"}) {
     std::string out;
     const std::string args = mode == "logits" ? (dir / "config.json") + " " + (dir / "model.pt") : path;
-    ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") + " " +
-                                           mode + " " + args + " " + dir.path().string(),
-                                       &out),
-              0)
+    ASSERT_EQ(RunReachnetPy(mode + " " + args + " " + dir.path().string(), &out), 0)
         << out;
     auto ref = nlohmann::json::parse(out);
     if (mode == "scripted") ref = ref["logits"];
@@ -219,10 +219,7 @@ TEST(Model, ExportedTorchScriptAgreesInLibTorchAndPython) {
 
     WriteBatchFiles(b, dir.path().string());
     std::string out;
-    ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") +
-                                           " scripted " + path + " " + dir.path().string(),
-                                       &out),
-              0)
+    ASSERT_EQ(RunReachnetPy("scripted " + path + " " + dir.path().string(), &out), 0)
         << out;
     const auto ref = nlohmann::json::parse(out);
     EXPECT_EQ(ref["classes"].get<std::vector<std::string>>(), classes);

@@ -244,11 +244,7 @@ RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const L
   model::ModelConfig c = model::ModelConfig::Preset("compact");
   if (!c.SetModalities(o.modalities, &err)) throw InputError("baseline", "--modalities", o.modalities, err);
   const dataset::DatasetInfo info = dataset::LoadDatasetInfo(o.dataset);
-  c.num_classes = static_cast<int>(info.classes.size());
-  c.face_in = info.face_size;
-  c.imu_in = info.imu_size;
-  c.depth_width = info.depth_width;
-  c.depth_height = info.depth_height;
+  FitToDataset(&c, info);
   const Observation limit = o.observe_s > 0 ? ObserveSeconds(info, o.observe_s) : Observation{};
   const ProtocolPlan plan = PlanProtocol(info, o.protocol, o.folds, o.seed);
   // Every motion's features once; folds pick their rows.
@@ -324,12 +320,9 @@ RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const L
     analysis::WriteConfusionFigure(info.classes, s.test.confusion, s.test.precision_pct, dir / "confusion.png");
     j["test"] = nlohmann::json::parse(s.test.ToJson());
   }
-  j[o.protocol == "lopo" ? "mean_sd" : "cv"] = {{"folds", s.folds.size()},
-                                                {"top1", {s.cv_top1.mean, s.cv_top1.sd}},
-                                                {"ovr_accuracy_paper", {s.cv_ovr.mean, s.cv_ovr.sd}},
-                                                {"macro_f1", {s.cv_macro_f1.mean, s.cv_macro_f1.sd}},
-                                                {"macro_precision", {s.cv_macro_precision.mean, s.cv_macro_precision.sd}},
-                                                {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
+  auto& means = j[o.protocol == "lopo" ? "mean_sd" : "cv"];
+  means = {{"folds", s.folds.size()}};
+  means.update(FoldMeansJson(s));
   WriteFileAtomic(dir / "metrics.json", JsonText(j, dir / "metrics.json", 2) + "\n");
   dir.Commit();
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -4,10 +4,13 @@
 
 #include <torch/torch.h>
 
+#include <nlohmann/json.hpp>
+
 #include <string>
 #include <vector>
 
 #include "reachcast/dataset/dataset.h"
+#include "reachcast/model/config.h"
 #include "reachcast/train/metrics.h"
 #include "reachcast/train/run.h"
 
@@ -15,12 +18,19 @@ namespace reachcast::train {
 
 std::vector<int> Labels(const dataset::DatasetInfo& info, const std::vector<size_t>& idx);
 
+// The dataset's class count, row widths and depth image size into a model configuration.
+void FitToDataset(model::ModelConfig* c, const dataset::DatasetInfo& info);
+
 // Per-fold metrics into the summary's means and SDs.
 struct FoldStats {
   std::vector<double> top1, ovr, f1, precision, recall;
   void Add(const Metrics& m);
   void Into(RunSummary* s) const;
 };
+
+// The folds' means and SDs (top1, ovr_accuracy_paper, macro_f1, macro_precision,
+// macro_recall: [mean, SD] each), as metrics.json holds them.
+nlohmann::ordered_json FoldMeansJson(const RunSummary& s);
 
 // fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1
 std::string MetricsCsvRow(const std::string& key, const Metrics& m);

@@ -82,6 +82,22 @@ void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t
   WriteFileAtomic(path, pcsv.str());
 }
 
+void FitToDataset(model::ModelConfig* c, const dataset::DatasetInfo& info) {
+  c->num_classes = static_cast<int>(info.classes.size());
+  c->face_in = info.face_size;
+  c->imu_in = info.imu_size;
+  c->depth_width = info.depth_width;
+  c->depth_height = info.depth_height;
+}
+
+nlohmann::ordered_json FoldMeansJson(const RunSummary& s) {
+  return {{"top1", {s.cv_top1.mean, s.cv_top1.sd}},
+          {"ovr_accuracy_paper", {s.cv_ovr.mean, s.cv_ovr.sd}},
+          {"macro_f1", {s.cv_macro_f1.mean, s.cv_macro_f1.sd}},
+          {"macro_precision", {s.cv_macro_precision.mean, s.cv_macro_precision.sd}},
+          {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
+}
+
 void FoldStats::Add(const Metrics& m) {
   top1.push_back(m.top1);
   ovr.push_back(m.ovr_accuracy);
@@ -393,11 +409,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   if (!c.SetModalities(o.modalities, &err)) throw InputError("train", "--modalities", o.modalities, err);
   if (o.folds < 0 || o.folds == 1 || o.folds > 50) throw InputError("train", "--folds", std::to_string(o.folds), "0 or 2..50");
   const dataset::DatasetInfo info = dataset::LoadDatasetInfo(o.dataset);
-  c.num_classes = static_cast<int>(info.classes.size());
-  c.face_in = info.face_size;
-  c.imu_in = info.imu_size;
-  c.depth_width = info.depth_width;
-  c.depth_height = info.depth_height;
+  FitToDataset(&c, info);
   if (!c.IsValid(&err)) throw InvalidSetting("train", err, "model");
   if (!(o.observe_s >= 0)) throw InputError("train", "--observe", std::to_string(o.observe_s), "must be >= 0 seconds");
   const Observation limit = o.observe_s > 0 ? ObserveSeconds(info, o.observe_s) : Observation{};
@@ -440,11 +452,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
     for (size_t i = 0; i < s.folds.size(); ++i) {
       j["participants"].push_back({{"participant", s.fold_participants[i]}, {"metrics", nlohmann::json::parse(s.folds[i].ToJson())}});
     }
-    j["mean_sd"] = {{"top1", {s.cv_top1.mean, s.cv_top1.sd}},
-                    {"ovr_accuracy_paper", {s.cv_ovr.mean, s.cv_ovr.sd}},
-                    {"macro_f1", {s.cv_macro_f1.mean, s.cv_macro_f1.sd}},
-                    {"macro_precision", {s.cv_macro_precision.mean, s.cv_macro_precision.sd}},
-                    {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
+    j["mean_sd"] = FoldMeansJson(s);
     WriteFileAtomic((fs::path(out) / "metrics.json").string(), JsonText(j, (fs::path(out) / "metrics.json").string(), 2) + "\n");
     s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     folder.Keep();
@@ -493,12 +501,8 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   j["model"] = nlohmann::json::parse(c.ToJson());
   j["seed"] = o.train.seed;
   j["test"] = nlohmann::json::parse(s.test.ToJson());
-  j["cv"] = {{"folds", s.folds.size()},
-             {"top1", {s.cv_top1.mean, s.cv_top1.sd}},
-             {"ovr_accuracy_paper", {s.cv_ovr.mean, s.cv_ovr.sd}},
-             {"macro_f1", {s.cv_macro_f1.mean, s.cv_macro_f1.sd}},
-             {"macro_precision", {s.cv_macro_precision.mean, s.cv_macro_precision.sd}},
-             {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
+  j["cv"] = {{"folds", s.folds.size()}};
+  j["cv"].update(FoldMeansJson(s));
   WriteFileAtomic((fs::path(out) / "metrics.json").string(), JsonText(j, (fs::path(out) / "metrics.json").string(), 2) + "\n");
   nlohmann::ordered_json run = {{"model", nlohmann::json::parse(c.ToJson())}, {"classes", info.classes},
                                 {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime}, {"modality_dropout", o.train.modality_dropout},

@@ -97,13 +97,6 @@ TensorSet TensorSet::Select(const std::vector<int64_t>& rows) const {
   return s;
 }
 
-int64_t TensorSet::Rows(size_t i, const std::string& modality) const {
-  const torch::Tensor& t = modality == "face" ? data.face : modality == "imu" ? data.imu : data.depth;
-  const torch::Tensor& l = modality == "face" ? data.face_lengths : modality == "imu" ? data.imu_lengths : data.depth_lengths;
-  if (!t.defined()) return 0;
-  return l.defined() ? l[static_cast<int64_t>(i)].item<int64_t>() : t.size(1);
-}
-
 TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const model::ModelConfig& c,
                       Observation limit) {
   TensorSet s;

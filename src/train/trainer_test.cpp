@@ -43,18 +43,22 @@ const dataset::DatasetInfo& Data() {
   return info;
 }
 
+// Data()'s recordings extracted again with other windows, into ds_<name>.
+dataset::DatasetInfo ExtractAgain(const std::string& name, double window_s, double window_fraction) {
+  const std::string d = testing_util::ProcessFixtureDir("trainer_fixture");
+  Data();  // the recordings
+  dataset::ExtractOptions o;
+  o.recordings = d + "/rec";
+  o.depth = false;
+  o.features.window_s = window_s;
+  o.features.window_fraction = window_fraction;
+  dataset::ExtractDataset(o, d + "/ds_" + name);
+  return dataset::LoadDatasetInfo(d + "/ds_" + name);
+}
+
 // The same recordings with windows as long as the motions (early prediction).
 const dataset::DatasetInfo& LongData() {
-  static const dataset::DatasetInfo info = [] {
-    const std::string d = testing_util::ProcessFixtureDir("trainer_fixture");
-    Data();  // the recordings
-    dataset::ExtractOptions o;
-    o.recordings = d + "/rec";
-    o.depth = false;
-    o.features.window_s = 2.6;
-    dataset::ExtractDataset(o, d + "/ds_long");
-    return dataset::LoadDatasetInfo(d + "/ds_long");
-  }();
+  static const dataset::DatasetInfo info = ExtractAgain("long", 2.6, 0.0);
   return info;
 }
 
@@ -68,10 +72,11 @@ model::ModelConfig Compact(const std::string& modalities) {
 struct Split {
   TensorSet train, val;
 };
-Split MakeSplit(const model::ModelConfig& c) {
+// Every fifth motion for validation.
+Split MakeSplit(const model::ModelConfig& c, const dataset::DatasetInfo& info = Data()) {
   std::vector<size_t> tr, va;
-  for (size_t i = 0; i < Data().motions.size(); ++i) (i % 5 == 0 ? va : tr).push_back(i);
-  return {LoadTensors(Data(), tr, c), LoadTensors(Data(), va, c)};
+  for (size_t i = 0; i < info.motions.size(); ++i) (i % 5 == 0 ? va : tr).push_back(i);
+  return {LoadTensors(info, tr, c), LoadTensors(info, va, c)};
 }
 
 TEST(Trainer, SameSeedSameModelOnCpu) {
@@ -131,18 +136,10 @@ TEST(Trainer, LossFallsAndMetricsAreComputed) {
 // Windows of 40 % of each motion differ in length; they are padded and masked, train, and
 // each window's probabilities in a padded batch are those it gets alone.
 TEST(Trainer, FractionWindowsOfDifferentLengthsTrain) {
-  const std::string d = testing_util::ProcessFixtureDir("trainer_fixture");
-  Data();  // the recordings
-  dataset::ExtractOptions eo;
-  eo.recordings = d + "/rec";
-  eo.depth = false;
-  eo.features.window_fraction = 0.4;
-  dataset::ExtractDataset(eo, d + "/ds_fraction");
-  const dataset::DatasetInfo info = dataset::LoadDatasetInfo(d + "/ds_fraction");
+  const dataset::DatasetInfo info = ExtractAgain("fraction", 0.5, 0.4);
   const auto c = Compact("face,imu");
-  std::vector<size_t> tr, va;
-  for (size_t i = 0; i < info.motions.size(); ++i) (i % 5 == 0 ? va : tr).push_back(i);
-  const TensorSet train = LoadTensors(info, tr, c), val = LoadTensors(info, va, c);
+  const Split split = MakeSplit(c, info);
+  const TensorSet &train = split.train, &val = split.val;
   ASSERT_TRUE(train.data.imu_lengths.defined());
   EXPECT_LT(train.data.imu_lengths.min().item<int64_t>(), train.data.imu_lengths.max().item<int64_t>());
   TrainOptions o;

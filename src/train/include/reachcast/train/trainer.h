@@ -58,8 +58,6 @@ struct TensorSet {
   // The first rows of every window (views; rows beyond those stored are an error); a
   // shorter window keeps all it has.
   TensorSet Prefix(Observation o) const;
-  // The rows window i holds of a modality ("face", "imu", "depth").
-  int64_t Rows(size_t i, const std::string& modality) const;
 };
 // Windows of different lengths are padded at the end and their lengths kept (model::Batch).
 // InputError when a modality is absent or a window empty, or when the longest window holds
