@@ -20,6 +20,18 @@ void AddWindowFlags(CLI::App* cmd, train::RunOptions* o) {
                 "train on random prefixes of the stored window (one model for every observed time; early prediction)");
 }
 
+// The training recipe's options, the same for train and compare (docs/model.md).
+void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
+  cmd->add_option("--modality-dropout", o->train.modality_dropout,
+                  "fusion: probability of dropping each branch per training sample")
+      ->capture_default_str();
+  cmd->add_flag("--face-relative", o->face_relative, "landmarks as displacements from the window's first row");
+  cmd->add_flag("--augment", o->train.augment,
+                "augment training windows (speed +-10 %, onset +-30 ms, excursions +-10 %, noise 0.05 SD)");
+  cmd->add_flag("--recipe-search", o->recipe_search,
+                "choose face-relative, augmentation and fusion modality dropout per fit on its inner validation part");
+}
+
 }  // namespace
 
 void AddTrainCommand(CLI::App& app) {
@@ -40,9 +52,7 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--patience", o->train.patience, "early stopping: epochs without a better validation macro-F1")
       ->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed (deterministic on CPU)")->capture_default_str();
-  cmd->add_option("--modality-dropout", o->train.modality_dropout,
-                  "fusion: probability of dropping each branch per training sample")
-      ->capture_default_str();
+  AddRecipeFlags(cmd, o.get());
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
   AddWindowFlags(cmd, o.get());
   cmd->add_option("--only-fold", o->only_fold, "fit this cross-validation fold alone (an independent job; 1-based)");
@@ -128,9 +138,7 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split")->capture_default_str();
   cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed")->capture_default_str();
-  cmd->add_option("--modality-dropout", o->train.modality_dropout,
-                  "fusion: probability of dropping each branch per training sample")
-      ->capture_default_str();
+  AddRecipeFlags(cmd, o.get());
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
   AddWindowFlags(cmd, o.get());
   auto early = std::make_shared<bool>(false);

@@ -1,13 +1,36 @@
 // reachcast: predicts, early in a seated reach, which of nine shelf cells the hand goes to.
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <string>
 #include <filesystem>
 #include <new>
 
 #include "commands.h"
 #include "reachcast/core/allocator.h"
 #include "reachcast/core/error.h"
+
+namespace {
+
+// `reachcast` with no arguments: its commands, one line each (the first sentence of each
+// description), as git lists its own; exit status 1.
+int ListCommands(const CLI::App& cli) {
+  std::printf("usage: reachcast <command> [options]   (reachcast <command> --help: its options)\n\n");
+  const auto commands = cli.get_subcommands([](const CLI::App*) { return true; });
+  size_t width = 0;
+  for (const CLI::App* c : commands) width = std::max(width, c->get_name().size());
+  for (const CLI::App* c : commands) {
+    std::string d = c->get_description();
+    const size_t stop = d.find(". ");
+    if (stop != std::string::npos) d.resize(stop);
+    std::printf("   %-*s  %s\n", static_cast<int>(width), c->get_name().c_str(), d.c_str());
+  }
+  std::printf("\nStart with `reachcast demo --out demo_out` (a simulated study, end to end; README.md).\n");
+  return 1;
+}
+
+}  // namespace
 
 // Built twice: as reachcast, which runs the commands that need no network and hands the
 // others to reachcast-nn (commands.h), and as reachcast-nn, which runs all of them.
@@ -44,6 +67,7 @@ int main(int argc, char** argv) {
     cli.add_subcommand(app::kNetworkCommands[i].name, app::kNetworkCommands[i].description);
   }
 #endif
+  if (argc == 1) return ListCommands(cli);
   try {
 #if !REACHCAST_NETWORKS
     if (argc > 1 && app::IsNetworkCommand(argv[1])) app::ExecNetworkCommands(argv);

@@ -126,6 +126,13 @@ TEST(RecordingsCli, NetworkCommandsRunInReachcastNn) {
   EXPECT_NE(Cli("train --dataset d --out r --no-such-flag", &out), 0);
   EXPECT_NE(out.find("--no-such-flag"), std::string::npos) << out;
 
+  // No arguments: every command, one line each, status 1 (as git).
+  EXPECT_EQ(Cli("", &out), 1) << out;
+  for (const char* c : {"simulate", "bag-info", "import", "demo", "train", "compare", "baseline", "replay", "node"}) {
+    EXPECT_NE(out.find(std::string("   ") + c + " "), std::string::npos) << c << " missing from:\n" << out;
+  }
+  EXPECT_EQ(out.find("Parameters as ROS"), std::string::npos) << out;  // the first sentence only
+
   // reachcast alone in a folder: its own commands run, the network ones say what is missing.
   ScratchDir dir("cli-alone");
   const fs::path alone = dir.path() / "reachcast";

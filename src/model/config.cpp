@@ -141,6 +141,7 @@ std::string ModelConfig::ToJson() const {
                               {"imu_heads", imu_heads},
                               {"depth_input_pool", depth_input_pool},
                               {"depth_relative", depth_relative},
+                              {"face_relative", face_relative},
                               {"conv1", {conv1_filters, conv1_kernel, pool1_h, pool1_w}},
                               {"conv2", {conv2_filters, conv2_kernel, pool2_h, pool2_w}},
                               {"conv_dropout", conv_dropout},
@@ -186,6 +187,7 @@ ModelConfig ModelConfig::FromJson(const std::string& text) {
     c.imu_heads = get("imu_heads");
     c.depth_input_pool = get("depth_input_pool");
     c.depth_relative = j.value("depth_relative", false);
+    c.face_relative = j.value("face_relative", false);
     const auto &c1 = j.at("conv1"), &c2 = j.at("conv2");
     c.conv1_filters = Int(c1.at(0), "conv1[0]"), c.conv1_kernel = Int(c1.at(1), "conv1[1]");
     c.pool1_h = Int(c1.at(2), "conv1[2]"), c.pool1_w = Int(c1.at(3), "conv1[3]");

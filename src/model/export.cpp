@@ -170,12 +170,26 @@ std::string TorchScriptSource(const ModelConfig& c) {
   if (c.face) {
     const int k = c.face_in - 1;
     s << SequenceMethods("face", c.face_hidden, c.face_heads) << "\n"
-      << "def face_prepare(self, face):\n"
-      << "    xyz = face.narrow(2, 0, " << k << ")\n"
-      << "    present = (xyz.abs().sum(2, True) > 0).type_as(xyz)\n"
-      << "    n = ((xyz.reshape([xyz.size(0), xyz.size(1), " << k / 3 << ", 3]) - self.face_mean) / self.face_sd)"
-      << ".reshape([xyz.size(0), xyz.size(1), " << k << "]) * present\n"
-      << "    return torch.cat([n, face.narrow(2, " << k << ", 1)], 2)\n\n";
+      << "def face_prepare(self, face):\n";
+    if (c.face_relative) {
+      // The window's first row with landmarks as the reference (networks.cpp).
+      s << "    present = (face.narrow(2, 0, " << k << ").abs().sum(2) > 0).type_as(face)\n"
+        << "    i = present.argmax(1).view([-1, 1, 1]).expand([face.size(0), 1, face.size(2)])\n"
+        << "    return self.face_prepare_from(face, face.gather(1, i))\n\n"
+        // Rows as they arrive, against a reference row `first` [B, 1, face_in] given by the
+        // caller (the streaming predictor holds the window's first row with landmarks).
+        << "def face_prepare_from(self, face, first):\n"
+        << "    xyz = face.narrow(2, 0, " << k << ")\n"
+        << "    present = (xyz.abs().sum(2, True) > 0).type_as(xyz)\n"
+        << "    d = (xyz - first.narrow(2, 0, " << k << ")).reshape([xyz.size(0), xyz.size(1), " << k / 3 << ", 3])\n"
+        << "    n = (d / self.face_sd).reshape([xyz.size(0), xyz.size(1), " << k << "]) * present\n";
+    } else {
+      s << "    xyz = face.narrow(2, 0, " << k << ")\n"
+        << "    present = (xyz.abs().sum(2, True) > 0).type_as(xyz)\n"
+        << "    n = ((xyz.reshape([xyz.size(0), xyz.size(1), " << k / 3 << ", 3]) - self.face_mean) / self.face_sd)"
+        << ".reshape([xyz.size(0), xyz.size(1), " << k << "]) * present\n";
+    }
+    s << "    return torch.cat([n, face.narrow(2, " << k << ", 1)], 2)\n\n";
   }
   if (c.imu) {
     const int k = c.imu_in - 1;
@@ -306,8 +320,13 @@ namespace {
 torch::Tensor OrEmpty(const torch::Tensor& t) { return t.defined() ? t : torch::empty({0}); }
 }  // namespace
 
-torch::Tensor ScriptedReachNet::Prepare(const std::string& branch, const torch::Tensor& rows) {
+torch::Tensor ScriptedReachNet::Prepare(const std::string& branch, const torch::Tensor& rows,
+                                        const torch::Tensor& first) {
   torch::NoGradGuard guard;
+  if (branch == "face" && config_.face_relative) {
+    RC_CHECK(first.defined(), "a face_relative model's rows need the window's first row with landmarks");
+    return module_->get_method("face_prepare_from")({rows, first}).toTensor();
+  }
   return module_->get_method(branch + "_prepare")({rows}).toTensor();
 }
 

@@ -120,14 +120,24 @@ TEST(Model, PythonTorchReadsTheWeightsAndAgreesOnTheLogits) {
     for (int k = 0; k < 9; ++k) EXPECT_NEAR(logits[i][k].item<float>(), ref[i][k].get<float>(), 1e-4) << i << "," << k;
 }
 
+void PaddedWindowsAlone(bool relative);
+
 // Windows of different lengths, padded at the end: each gets the logits it gets alone, in
 // the C++ network, in the exported TorchScript (LibTorch and Python's torch.jit.load) and in
 // the independent Python implementation (torch's packed sequences and key padding mask);
 // the padding gets no gradient.
 TEST(Model, PaddedWindowsGetTheLogitsTheyGetAlone) {
+  for (const bool relative : {false, true}) {
+    SCOPED_TRACE(relative ? "face_relative" : "face positions");
+    PaddedWindowsAlone(relative);
+  }
+}
+
+void PaddedWindowsAlone(bool relative) {
   testing_util::ScratchDir dir("pad");
   torch::manual_seed(11);
   ModelConfig c = ModelConfig::Preset("compact");
+  c.face_relative = relative;
   ReachNet net(c);
   net->SetNormalization(std::vector<double>(10, 0.2), std::vector<double>(10, 1.5), {0.5, 0.4, 0.0}, {0.1, 0.1, 0.05},
                         1.1, 0.5);
@@ -135,6 +145,7 @@ TEST(Model, PaddedWindowsGetTheLogitsTheyGetAlone) {
   const std::vector<int64_t> cam = {7, 4, 1}, imu = {50, 31, 12};
   Batch b;
   b.face = torch::rand({3, 7, c.face_in});
+  b.face[1][0].narrow(0, 0, c.face_in - 1).zero_();  // no landmarks in the first frame: the reference is the next
   b.imu = torch::randn({3, 50, c.imu_in});
   b.depth = torch::rand({3, 7, c.depth_width * c.depth_height + 1}) * 3.0;
   b.face_lengths = torch::tensor(cam, torch::kLong);
@@ -231,10 +242,20 @@ TEST(Model, ExportedTorchScriptAgreesInLibTorchAndPython) {
 // The streaming predictor's pieces (each depth frame's latent on its own and the depth LSTM
 // resumed frame by frame, the forward LSTM direction of the sequence branches resumed over
 // chunks of rows, then forward_streamed) give forward()'s logits.
+void StreamedPiecesWhole(bool relative);
+
 TEST(Model, StreamedPiecesGiveTheWholeWindowLogits) {
+  for (const bool relative : {false, true}) {
+    SCOPED_TRACE(relative ? "face_relative" : "face positions");
+    StreamedPiecesWhole(relative);
+  }
+}
+
+void StreamedPiecesWhole(bool relative) {
   testing_util::ScratchDir dir("ts_stream");
   torch::manual_seed(8);
-  const ModelConfig c = ModelConfig::Preset("compact");
+  ModelConfig c = ModelConfig::Preset("compact");
+  c.face_relative = relative;
   ReachNet net(c);
   net->SetNormalization(std::vector<double>(10, 0.2), std::vector<double>(10, 1.3), {0.5, 0.4, 0.0}, {0.1, 0.1, 0.05},
                         1.1, 0.5);
@@ -246,9 +267,11 @@ TEST(Model, StreamedPiecesGiveTheWholeWindowLogits) {
   Batch b;
   b.face = torch::rand({1, 7, c.face_in});
   b.face[0][3].zero_();  // a frame without a face
+  b.face[0][0].narrow(0, 0, c.face_in - 1).zero_();  // nor in the first: a face_relative model's reference is row 1
   b.imu = torch::randn({1, 50, c.imu_in});
   b.depth = torch::rand({1, 7, hw + 1}) * 3.0;
   const torch::Tensor whole = m.Logits(b);
+  EXPECT_LT((whole - net->forward(b)).abs().max().item<float>(), 1e-5);
   ScriptedReachNet::Streamed s;
   for (auto [branch, rows] : {std::pair<std::string, torch::Tensor>{"face", b.face}, {"imu", b.imu}}) {
     std::vector<torch::Tensor> xs, outs;
@@ -256,7 +279,7 @@ TEST(Model, StreamedPiecesGiveTheWholeWindowLogits) {
     // Chunks of 1, 2, 3, ... rows, as arrivals and bursts give them.
     for (int64_t at = 0, n = 1; at < rows.size(1); at += n, ++n) {
       const int64_t k = std::min<int64_t>(n, rows.size(1) - at);
-      const torch::Tensor x = m.Prepare(branch, rows.narrow(1, at, k));
+      const torch::Tensor x = m.Prepare(branch, rows.narrow(1, at, k), rows.narrow(1, 1, 1));
       auto r = m.Forward(branch, x, h, cc);
       xs.push_back(x);
       outs.push_back(r.out);

@@ -150,7 +150,14 @@ torch::Tensor ReachNetImpl::forward(const Batch& b) {
     auto xyz = b.face.narrow(2, 0, coords);
     auto present = (xyz.abs().sum(2, true) > 0).to(xyz.dtype());
     auto shape = xyz.sizes().vec();
-    auto n = ((xyz.reshape({shape[0], shape[1], coords / 3, 3}) - face_mean) / face_sd).reshape(shape) * present;
+    torch::Tensor n;
+    if (config.face_relative) {
+      // Displacement from the window's first row with landmarks (argmax: the first of equal maxima).
+      const auto first = xyz.gather(1, present.squeeze(2).argmax(1).view({-1, 1, 1}).expand({shape[0], 1, coords}));
+      n = ((xyz - first).reshape({shape[0], shape[1], coords / 3, 3}) / face_sd).reshape(shape) * present;
+    } else {
+      n = ((xyz.reshape({shape[0], shape[1], coords / 3, 3}) - face_mean) / face_sd).reshape(shape) * present;
+    }
     parts.push_back(face(torch::cat({n, b.face.narrow(2, coords, 1)}, 2), NormalizeLengths(b.face_lengths, b.face.size(1))));
   }
   if (config.imu) {

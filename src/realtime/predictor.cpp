@@ -193,7 +193,20 @@ void StreamingPredictor::Advance(Sequence* s, const std::string& branch, const s
   ch.end = upto;
   // The prepared rows and the forward outputs are needed here only: what the decision takes
   // from them (Project) is kept.
-  const torch::Tensor x = branch == "depth" ? raw : model_->Prepare(branch, raw);
+  torch::Tensor first;
+  if (branch == "face" && model_->config().face_relative) {
+    // The window's first row with landmarks (zeros while none has come): rows before it are
+    // all zero, so their prepared rows are zero whatever the reference.
+    first = torch::zeros({1, 1, width});
+    for (int k = 0; k < upto; ++k) {
+      const float* row = rows.data() + k * w;
+      if (std::any_of(row, row + w - 1, [](float v) { return v != 0.0f; })) {
+        first = torch::from_blob(const_cast<float*>(row), {1, 1, width}, torch::kFloat);
+        break;
+      }
+    }
+  }
+  const torch::Tensor x = branch == "depth" ? raw : model_->Prepare(branch, raw, first);
   const torch::Tensor h = s->chunks.empty() ? torch::Tensor() : s->chunks.back().h;
   const torch::Tensor c = s->chunks.empty() ? torch::Tensor() : s->chunks.back().c;
   auto r = model_->Forward(branch, x, h, c);

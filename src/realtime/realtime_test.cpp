@@ -23,15 +23,23 @@ namespace {
 using testing_util::ScratchDir;
 
 // A randomly initialised compact fusion model as a TorchScript artefact.
-std::shared_ptr<model::ScriptedReachNet> RandomModel(const std::string& dir) {
-  static std::shared_ptr<model::ScriptedReachNet> m = [&] {
+// face_relative: landmarks as displacements from the window's first row with landmarks.
+std::shared_ptr<model::ScriptedReachNet> RandomModel(const std::string& dir, bool face_relative = false) {
+  auto make = [&] {
     torch::manual_seed(11);
-    model::ReachNet net(model::ModelConfig::Preset("compact"));
+    model::ModelConfig c = model::ModelConfig::Preset("compact");
+    c.face_relative = face_relative;
+    model::ReachNet net(c);
     net->eval();
-    const std::string path = dir + "/random.ts.pt";
+    const std::string path = dir + (face_relative ? "/random_relative.ts.pt" : "/random.ts.pt");
     model::ExportTorchScript(net, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"}, path);
     return std::make_shared<model::ScriptedReachNet>(path);
-  }();
+  };
+  if (face_relative) {
+    static std::shared_ptr<model::ScriptedReachNet> relative = make();
+    return relative;
+  }
+  static std::shared_ptr<model::ScriptedReachNet> m = make();
   return m;
 }
 
@@ -137,10 +145,21 @@ TEST(Predictor, DecidesOnceTheWindowIsInWithMarginals) {
 // Streams that are not aligned: the camera streams arrive 0.25 s behind the IMU, and
 // inside the window neighbouring messages of each stream swap places. The decision is the
 // one of the ordered streams.
+void LateAndOutOfOrder(bool face_relative);
+
+// Also for a face_relative model, whose every face row depends on the window's first one:
+// the first two face rows arrive swapped.
 TEST(Predictor, LateAndOutOfOrderStreamsGiveTheSameDecision) {
+  for (const bool relative : {false, true}) {
+    SCOPED_TRACE(relative ? "face_relative" : "face positions");
+    LateAndOutOfOrder(relative);
+  }
+}
+
+void LateAndOutOfOrder(bool face_relative) {
   ScratchDir dir("rt2");
   const auto msgs = Session(2.5);
-  StreamingPredictor a(RandomModel(dir.path().string()), Options());
+  StreamingPredictor a(RandomModel(dir.path().string(), face_relative), Options());
   const auto in_order = Stream(a, msgs, kOnset);
   struct Timed {
     TimeNs arrival;
@@ -159,7 +178,7 @@ TEST(Predictor, LateAndOutOfOrderStreamsGiveTheSameDecision) {
     }
     for (size_t j = 0; j + 1 < at.size(); j += 2) std::swap(order[at[j]], order[at[j + 1]]);
   }
-  StreamingPredictor b(RandomModel(dir.path().string()), Options());
+  StreamingPredictor b(RandomModel(dir.path().string(), face_relative), Options());
   std::vector<Decision> out;
   b.SetOnset(kOnset);
   for (const Msg& m : order) {

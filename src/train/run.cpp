@@ -31,9 +31,9 @@ std::vector<int> Labels(const dataset::DatasetInfo& info, const std::vector<size
 namespace {
 
 // Fits on `fit` with a stratified inner validation part for early stopping.
-TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainOptions o,
-                const std::vector<size_t>& fit, const std::string& checkpoint, const LogFn& log, const std::string& tag,
-                Observation limit) {
+TrainResult FitOnce(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainOptions o,
+                    const std::vector<size_t>& fit, const std::string& checkpoint, const LogFn& log, const std::string& tag,
+                    Observation limit) {
   o.camera_hz = info.camera_hz;
   o.imu_hz = info.imu_hz;
   const int k = std::max(2, static_cast<int>(std::lround(1.0 / o.val_fraction)));
@@ -51,6 +51,77 @@ TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& c, T
                   e.val_macro_f1, e.seconds);
     log(b);
   });
+}
+
+// What a fit was trained with, as run.json and metrics.json record it.
+struct Recipe {
+  bool face_relative = false, augment = false;
+  double modality_dropout = 0;
+  nlohmann::ordered_json trials = nlohmann::json::array();  // the search's steps (empty without one)
+  nlohmann::ordered_json Json() const {
+    nlohmann::ordered_json j = {{"face_relative", face_relative},
+                                {"augment", augment},
+                                {"modality_dropout", modality_dropout}};
+    if (!trials.empty()) j["chosen_by"] = "inner validation macro-F1", j["trials"] = trials;
+    return j;
+  }
+};
+
+// One fit with the run's options, or (recipe_search) the greedy search over the recipe's
+// changes, each judged on the fit's own inner validation part; the best fit is returned.
+TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& base, const RunOptions& o,
+                const std::vector<size_t>& fit, const std::string& checkpoint, const LogFn& log, const std::string& tag,
+                Observation limit, Recipe* chosen) {
+  Recipe cur;
+  cur.face_relative = base.face && o.face_relative;
+  cur.augment = o.train.augment;
+  cur.modality_dropout = o.train.modality_dropout;
+  auto run = [&](const Recipe& r, const std::string& suffix) {
+    model::ModelConfig c = base;
+    c.face_relative = r.face_relative;
+    TrainOptions t = o.train;
+    t.augment = r.augment;
+    t.modality_dropout = r.modality_dropout;
+    return FitOnce(info, c, t, fit, checkpoint.empty() ? checkpoint : checkpoint + suffix, log, tag + suffix, limit);
+  };
+  TrainResult best = run(cur, "");
+  if (!o.recipe_search) {
+    *chosen = cur;
+    return best;
+  }
+  cur.trials.push_back({{"change", "none"}, {"val_macro_f1", best.best_val_macro_f1}, {"kept", true}});
+  const int branches = int(base.face) + int(base.imu) + int(base.depth);
+  struct Change {
+    const char* name;
+    bool applies;
+    std::function<void(Recipe*)> apply;
+  };
+  const std::vector<Change> changes = {
+      {"face_relative", base.face && !cur.face_relative, [](Recipe* r) { r->face_relative = true; }},
+      {"augment", !cur.augment, [](Recipe* r) { r->augment = true; }},
+      {"modality_dropout", branches > 1 && cur.modality_dropout == 0, [](Recipe* r) { r->modality_dropout = 0.3; }},
+  };
+  for (const Change& ch : changes) {
+    if (!ch.applies) continue;
+    Recipe next = cur;
+    ch.apply(&next);
+    TrainResult r = run(next, std::string("+") + ch.name);
+    const bool keep = r.best_val_macro_f1 > best.best_val_macro_f1;
+    cur.trials.push_back({{"change", ch.name}, {"val_macro_f1", r.best_val_macro_f1}, {"kept", keep}});
+    if (log) {
+      char b[200];
+      std::snprintf(b, sizeof(b), "%s recipe: + %s: validation macro-F1 %.3f against %.3f, %s", tag.c_str(), ch.name,
+                    r.best_val_macro_f1, best.best_val_macro_f1, keep ? "kept" : "not kept");
+      log(b);
+    }
+    if (keep) {
+      next.trials = cur.trials;
+      cur = next;
+      best = std::move(r);
+    }
+  }
+  *chosen = cur;
+  return best;
 }
 
 Metrics Test(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainResult& r,
@@ -430,11 +501,14 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   cv << "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
   if (o.protocol == "lopo") {
     FoldStats stats;
+    std::vector<nlohmann::ordered_json> recipes;
     std::ostringstream lp;
     lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
     for (const EvalFold& f : plan.folds) {
-      TrainResult r = Fit(info, c, o.train, f.fit, (fs::path(out) / ("lopo_p" + std::to_string(f.participant))).string(),
-                          log, "participant " + f.name + " out", limit);
+      Recipe recipe;
+      TrainResult r = Fit(info, c, o, f.fit, (fs::path(out) / ("lopo_p" + std::to_string(f.participant))).string(), log,
+                          "participant " + f.name + " out", limit, &recipe);
+      recipes.push_back(recipe.Json());
       torch::Tensor probs;
       const Metrics m = Test(info, c, r, f.held, &probs, limit);
       s.folds.push_back(m);
@@ -450,7 +524,9 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
     j["model"] = nlohmann::json::parse(c.ToJson());
     j["participants"] = nlohmann::json::array();
     for (size_t i = 0; i < s.folds.size(); ++i) {
-      j["participants"].push_back({{"participant", s.fold_participants[i]}, {"metrics", nlohmann::json::parse(s.folds[i].ToJson())}});
+      j["participants"].push_back({{"participant", s.fold_participants[i]},
+                                   {"recipe", recipes[i]},
+                                   {"metrics", nlohmann::json::parse(s.folds[i].ToJson())}});
     }
     j["mean_sd"] = FoldMeansJson(s);
     WriteFileAtomic((fs::path(out) / "metrics.json").string(), JsonText(j, (fs::path(out) / "metrics.json").string(), 2) + "\n");
@@ -460,14 +536,17 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   }
   const std::vector<size_t>& train_idx = plan.train;
   const std::vector<size_t>& test_idx = plan.test;
+  std::vector<nlohmann::ordered_json> recipes;
   if (!plan.folds.empty()) {
     FoldStats stats;
     for (size_t f = 0; f < plan.folds.size(); ++f) {
       const EvalFold& fold = plan.folds[f];
       if (o.only_fold > 0 && static_cast<int>(f) + 1 != o.only_fold) continue;
       if (fold.held.empty()) continue;
-      TrainResult r = Fit(info, c, o.train, fold.fit, (fs::path(out) / ("fold" + fold.name)).string(), log,
-                          "fold " + fold.name + "/" + std::to_string(o.folds), limit);
+      Recipe recipe;
+      TrainResult r = Fit(info, c, o, fold.fit, (fs::path(out) / ("fold" + fold.name)).string(), log,
+                          "fold " + fold.name + "/" + std::to_string(o.folds), limit, &recipe);
+      recipes.push_back(recipe.Json());
       torch::Tensor probs;
       const Metrics m = Test(info, c, r, fold.held, &probs, limit);
       s.folds.push_back(m);
@@ -485,7 +564,10 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   }
   WriteFileAtomic((fs::path(out) / "cv_folds.csv").string(), cv.str());
 
-  TrainResult final_fit = Fit(info, c, o.train, train_idx, (fs::path(out) / "final").string(), log, "final", limit);
+  Recipe final_recipe;
+  TrainResult final_fit =
+      Fit(info, c, o, train_idx, (fs::path(out) / "final").string(), log, "final", limit, &final_recipe);
+  const model::ModelConfig& fc = final_fit.net->config;  // the chosen recipe's
   torch::Tensor probs;
   s.test = Test(info, c, final_fit, test_idx, &probs, limit);
   WriteFileAtomic((fs::path(out) / "model.pt").string(), model::Serialized(final_fit.net));
@@ -498,14 +580,17 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   j["protocol"] = "paper: stratified random test split of the dataset; " + std::to_string(o.folds) +
                   "-fold cross-validation on the training split";
   j["dataset"] = o.dataset;
-  j["model"] = nlohmann::json::parse(c.ToJson());
+  j["model"] = nlohmann::json::parse(fc.ToJson());
   j["seed"] = o.train.seed;
+  j["recipe"] = final_recipe.Json();
   j["test"] = nlohmann::json::parse(s.test.ToJson());
   j["cv"] = {{"folds", s.folds.size()}};
   j["cv"].update(FoldMeansJson(s));
+  if (!recipes.empty()) j["cv"]["recipes"] = recipes;
   WriteFileAtomic((fs::path(out) / "metrics.json").string(), JsonText(j, (fs::path(out) / "metrics.json").string(), 2) + "\n");
-  nlohmann::ordered_json run = {{"model", nlohmann::json::parse(c.ToJson())}, {"classes", info.classes},
-                                {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime}, {"modality_dropout", o.train.modality_dropout},
+  nlohmann::ordered_json run = {{"model", nlohmann::json::parse(fc.ToJson())}, {"classes", info.classes},
+                                {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime},
+                                {"modality_dropout", final_recipe.modality_dropout}, {"recipe", final_recipe.Json()},
                                 {"best_epoch", final_fit.best_epoch}, {"weights", "model.pt"},
                                 {"torchscript", "reachnet.ts.pt"}};
   WriteFileAtomic((fs::path(out) / "run.json").string(), JsonText(run, (fs::path(out) / "run.json").string(), 2) + "\n");

@@ -13,6 +13,7 @@
 #include "reachcast/io/files.h"
 #include "reachcast/core/rng.h"
 #include "reachcast/train/metrics.h"
+#include "augment.h"
 
 namespace fs = std::filesystem;
 
@@ -34,6 +35,7 @@ bool TrainOptions::IsValid(std::string* error) const {
   if (threads < 1) return fail("threads", threads, "at least 1");
   if (anytime && !(anytime_min_s > 0)) return fail("anytime_min_s", anytime_min_s, "must be positive");
   if (!(camera_hz > 0) || !(imu_hz > 0)) return fail("camera_hz/imu_hz", camera_hz, "rates must be positive");
+  if (augment && !augmentation.IsValid(error)) return false;
   std::string derr;
   if (!distributed.IsValid(&derr)) {
     if (error) *error = "distributed." + derr;
@@ -172,6 +174,26 @@ torch::Tensor PredictProbabilities(model::ReachNet& net, const TensorSet& s, int
 
 namespace {
 
+// The spread of landmark displacements from each window's first row with landmarks, per
+// coordinate x, y, z, over the rows with landmarks (a face_relative model's scale: the
+// dataset's spread of positions includes where each person sits).
+std::vector<double> RelativeFaceSd(const model::Batch& b) {
+  const int64_t B = b.face.size(0), T = b.face.size(1), coords = b.face.size(2) - 1;
+  const auto xyz = b.face.narrow(2, 0, coords);
+  auto present = xyz.abs().sum(2) > 0;
+  const auto first = xyz.gather(1, present.to(torch::kInt).argmax(1).view({-1, 1, 1}).expand({B, 1, coords}));
+  if (b.face_lengths.defined()) present = present.logical_and(torch::arange(T).unsqueeze(0) < b.face_lengths.unsqueeze(1));
+  const auto d = (xyz - first).reshape({B * T, coords / 3, 3}).index({present.reshape({B * T})}).reshape({-1, 3});
+  std::vector<double> sd(3, 1.0);
+  if (d.size(0) < 2) return sd;
+  const auto s = d.to(torch::kDouble).std(0);
+  for (int64_t k = 0; k < 3; ++k) {
+    const double v = s[k].item<double>();
+    if (std::isfinite(v) && v > 1e-9) sd[static_cast<size_t>(k)] = v;
+  }
+  return sd;
+}
+
 double MacroF1(model::ReachNet& net, const TensorSet& s) {
   const auto p = PredictProbabilities(net, s).argmax(1);
   std::vector<int> truth, pred;
@@ -194,7 +216,9 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   torch::manual_seed(o.seed);
   TrainResult r;
   r.net = model::ReachNet(config);
-  r.net->SetNormalization(norm.imu_mean, norm.imu_sd, norm.face_mean, norm.face_sd, norm.depth_mean, norm.depth_sd);
+  r.net->SetNormalization(norm.imu_mean, norm.imu_sd, norm.face_mean,
+                          config.face && config.face_relative ? RelativeFaceSd(train.data) : norm.face_sd,
+                          norm.depth_mean, norm.depth_sd);
   r.net->modality_dropout = o.modality_dropout;
   std::unique_ptr<ProcessGroup> group;
   if (o.distributed.enabled()) {
@@ -251,6 +275,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     torch::manual_seed(DeriveSeed(o.seed, {41, static_cast<uint64_t>(epoch)}) >> 1);
     r.net->train();
     Rng prefix_rng(DeriveSeed(o.seed, {51, static_cast<uint64_t>(epoch)}));
+    Rng augment_rng(DeriveSeed(o.seed, {61, static_cast<uint64_t>(epoch)}));
     std::vector<int64_t> order(static_cast<size_t>(train.size()));
     for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
     for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.Below(i)]);
@@ -268,6 +293,9 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
         ob.camera_rows = std::min<int>(ob.camera_rows, static_cast<int>(train.camera_rows()));
         ob.imu_rows = std::min<int>(ob.imu_rows, static_cast<int>(train.imu_rows()));
         batch = train.Prefix(ob).Select(rows);  // cut first: copies only the rows used
+      }
+      if (o.augment) {
+        batch.data = Augment(batch.data, o.augmentation, norm, o.camera_hz, o.imu_hz, &augment_rng);
       }
       if (group) {
         // This rank's share of the batch: rows rank, rank + world, ...

@@ -262,6 +262,73 @@ TEST(Protocol, LeaveOneParticipantOut) {
   EXPECT_THROW(RunProtocol(o, dir / "run2"), InputError);
 }
 
+// The recipe search tries each change on the fit's own validation part, keeps a change only
+// when it raises the validation macro-F1, and records every step; the exported model is
+// the chosen recipe's.
+TEST(Protocol, RecipeSearchChoosesOnValidationAndRecordsIt) {
+  ScratchDir dir("recipe");
+  RunOptions o;
+  o.dataset = Data().dir;
+  o.modalities = "face,imu";
+  o.folds = 0;
+  o.train.epochs = 2;
+  o.train.min_epochs = 0;
+  o.recipe_search = true;
+  const RunSummary s = RunProtocol(o, dir / "run");
+  EXPECT_GT(s.test.n, 0);
+  nlohmann::json m, run;
+  std::ifstream(dir / "run/metrics.json") >> m;
+  std::ifstream(dir / "run/run.json") >> run;
+  const auto& r = m.at("recipe");
+  EXPECT_EQ(r.at("chosen_by"), "inner validation macro-F1");
+  const auto& trials = r.at("trials");
+  ASSERT_EQ(trials.size(), 4u) << r.dump();
+  std::vector<std::string> changes;
+  for (const auto& t : trials) changes.push_back(t.at("change"));
+  EXPECT_EQ(changes, (std::vector<std::string>{"none", "face_relative", "augment", "modality_dropout"}));
+  // Each change kept exactly when it beat the best so far.
+  double best = trials[0].at("val_macro_f1");
+  bool relative = false, augment = false;
+  double dropout = 0;
+  for (size_t i = 1; i < trials.size(); ++i) {
+    const double v = trials[i].at("val_macro_f1");
+    EXPECT_EQ(trials[i].at("kept").get<bool>(), v > best) << r.dump();
+    if (v > best) {
+      best = v;
+      if (changes[i] == "face_relative") relative = true;
+      if (changes[i] == "augment") augment = true;
+      if (changes[i] == "modality_dropout") dropout = 0.3;
+    }
+  }
+  EXPECT_EQ(r.at("face_relative").get<bool>(), relative);
+  EXPECT_EQ(r.at("augment").get<bool>(), augment);
+  EXPECT_DOUBLE_EQ(r.at("modality_dropout").get<double>(), dropout);
+  EXPECT_EQ(run.at("model").at("face_relative").get<bool>(), relative);
+  EXPECT_EQ(run.at("recipe"), r);
+  // The saved run is the chosen recipe's model: it evaluates to the same test metrics.
+  const Metrics again = EvaluateRun(dir / "run", "", "test", dir / "eval");
+  EXPECT_EQ(again.confusion, s.test.confusion);
+}
+
+// Augmented training is seeded as the rest: the same run twice gives the same model, and
+// not the model of unaugmented training.
+TEST(Trainer, AugmentedTrainingIsReproducible) {
+  const auto c = Compact("face,imu");
+  const Split sp = MakeSplit(c);
+  TrainOptions o;
+  o.epochs = 2;
+  o.min_epochs = 0;
+  o.augment = true;
+  auto weights = [&](const TrainOptions& t) {
+    TrainResult r = Train(c, t, sp.train, sp.val, Data().normalization);
+    return r.net->classifier->parameters().front().clone();
+  };
+  const torch::Tensor a = weights(o), b = weights(o);
+  EXPECT_TRUE(torch::equal(a, b));
+  o.augment = false;
+  EXPECT_FALSE(torch::equal(a, weights(o)));
+}
+
 TEST(Trainer, FoldsAreStratified) {
   std::vector<int> labels;
   for (int i = 0; i < 90; ++i) labels.push_back(i % 9);

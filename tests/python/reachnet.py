@@ -106,7 +106,14 @@ class ReachNet(nn.Module):
             k = self.c["face_in"] - 1
             xyz = face[:, :, :k]
             present = (xyz.abs().sum(2, keepdim=True) > 0).float()
-            n = ((xyz.reshape(xyz.shape[0], xyz.shape[1], k // 3, 3) - self.face_mean) / self.face_sd).reshape(xyz.shape)
+            if self.c.get("face_relative", False):
+                # Displacement from each window's first row with landmarks.
+                first = torch.stack([w[int(torch.nonzero(p[:, 0])[0])] if p.any() else torch.zeros_like(w[0])
+                                     for w, p in zip(xyz, present)]).unsqueeze(1)
+                d = xyz - first
+                n = (d.reshape(xyz.shape[0], xyz.shape[1], k // 3, 3) / self.face_sd).reshape(xyz.shape)
+            else:
+                n = ((xyz.reshape(xyz.shape[0], xyz.shape[1], k // 3, 3) - self.face_mean) / self.face_sd).reshape(xyz.shape)
             parts.append(self.face(torch.cat([n * present, face[:, :, k:]], 2), lengths.get("face")))
         if "imu" in self.use:
             k = self.c["imu_in"] - 1

@@ -15,6 +15,11 @@ struct ModelConfig {
   int num_classes = 9;
   // Inputs (from the dataset): features per row, elapsed time included.
   int face_in = 1405, imu_in = 11;
+  // Each landmark as its displacement from the window's first frame with landmarks (the
+  // first row whose coordinates are not all zero) instead of its position: what a reach
+  // does, not where the person sits. Rows without landmarks stay zero. Off in both presets;
+  // `train --relative face` or the recipe search turns it on (docs/model.md).
+  bool face_relative = false;
   int depth_width = 256, depth_height = 188;
   // Sequence branches: bidirectional LSTM (hidden per direction) + multi-head self-attention.
   int face_hidden = 1024, face_heads = 8;

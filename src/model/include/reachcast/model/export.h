@@ -51,7 +51,9 @@ class ScriptedReachNet {
   // model's input (Prepare). Forward: the forward direction of the branch's LSTM ("face",
   // "imu"; "depth": its one LSTM, over rows [latent, elapsed]) over input rows [1, n, F]
   // from state (h, c), each [1, 1, hidden] (undefined: zeros).
-  torch::Tensor Prepare(const std::string& branch, const torch::Tensor& rows);
+  // A face_relative model's face rows also need `first` [1, 1, F]: the window's first row
+  // with landmarks (zeros while none has come; such rows give zeros whatever it is).
+  torch::Tensor Prepare(const std::string& branch, const torch::Tensor& rows, const torch::Tensor& first = {});
   struct Recurrent {
     torch::Tensor out, h, c;  // [1, n, hidden], the state after the last row
   };

@@ -31,6 +31,13 @@ struct RunOptions {
   int only_fold = 0;
   // In a comparison: each modality set's classical peer (baseline.h) beside its network.
   bool with_baseline = true;
+  // Landmarks as displacements from the window's first row (ModelConfig::face_relative).
+  bool face_relative = false;
+  // The training recipe chosen per fit on its inner validation part only (never the held-out
+  // motions): from the options above, each of face_relative, augmentation and (fusion)
+  // modality dropout 0.3 is tried in turn and kept when the validation macro-F1 rises.
+  // Each fold's choice is in metrics.json, the final fit's in run.json.
+  bool recipe_search = false;
   TrainOptions train;
 };
 

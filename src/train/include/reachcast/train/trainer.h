@@ -14,6 +14,17 @@
 
 namespace reachcast::train {
 
+// Training-time augmentation (TrainOptions::augment; augment.cpp): each motion replayed a
+// little faster or slower from a slightly shifted onset (the same for all its modalities),
+// its landmark and IMU excursions from the window's first row scaled, and noise added.
+struct AugmentOptions {
+  double stretch = 0.1;   // speed factor drawn from [1 - stretch, 1 + stretch]
+  double shift_s = 0.03;  // onset moved by up to this many seconds either way
+  double scale = 0.1;     // excursions from the first row scaled by [1 - scale, 1 + scale]
+  double noise = 0.05;    // Gaussian noise, in units of each channel's normalisation SD
+  bool IsValid(std::string* error) const;
+};
+
 struct TrainOptions {
   int epochs = 40;
   int batch_size = 16;
@@ -22,6 +33,8 @@ struct TrainOptions {
   // Fusion models: probability of dropping each branch's output per sample in training
   // (ReachNet::modality_dropout); ignored by single-branch models.
   double modality_dropout = 0.0;
+  bool augment = false;
+  AugmentOptions augmentation;
   int patience = 8;             // epochs without a better validation macro-F1 before stopping
   int min_epochs = 20;          // no early stop before (small models sit on a plateau first)
   double val_fraction = 0.15;   // of the training motions, stratified, for early stopping
