@@ -10,6 +10,7 @@
 #include <memory>
 
 #include "commands.h"
+#include "reachcast/core/progress.h"
 #include "reachcast/analysis/analysis.h"
 #include "reachcast/analysis/report.h"
 #include "reachcast/dataset/extract.h"
@@ -76,7 +77,12 @@ void AddDemoCommand(CLI::App& app) {
     eo.features.window_s = std::ceil((longest + 0.1) * 10.0) / 10.0;
     std::printf("\nExtracting the dataset (%.1f s windows after the annotated onset: the longest motion is %.2f s) into %s\n",
                 eo.features.window_s, longest, ds.c_str());
-    const auto es = dataset::ExtractDataset(eo, ds);
+    std::unique_ptr<ProgressLine> xp;
+    const auto es = dataset::ExtractDataset(eo, ds, [&xp](size_t done, size_t total, const std::string& bag) {
+      if (!xp) xp = std::make_unique<ProgressLine>("extract", total, "bags");
+      xp->Update(done, bag);
+    });
+    if (xp) xp->Finish();
     std::printf("%s\n", es.BriefReport().c_str());
     const auto onsets = dataset::EvaluateOnsetDetector(rec, "", features::OnsetOptions{}, eo.topics);
     std::printf("online onset detector (IMU) vs annotations: %zu/%zu found, %zu false starts, |error| median %.0f ms, "
@@ -114,12 +120,19 @@ void AddDemoCommand(CLI::App& app) {
     ro.train.threads = flags->config.threads;
     const train::EarlyOptions early;
     const std::string runs = (fs::path(*out) / "runs").string();
+    ProgressLine progress("training", 0, "");  // on a terminal: the latest epoch, in place
     const auto rows = train::RunComparison(
         ro, {"face", "imu", "depth", "face,imu,depth"}, runs,
-        [](const std::string& line) {
-          if (line.rfind("model ", 0) == 0) spdlog::info("{}", line);
+        [&progress](const std::string& line) {
+          if (line.rfind("model ", 0) == 0) {
+            progress.Finish();
+            spdlog::info("{}", line);
+          } else {
+            progress.Update(0, line);
+          }
         },
         &early);
+    progress.Finish();
     std::printf("\n%s\n%s", train::ComparisonTable(rows).c_str(), train::EarlyComparisonTable(rows).c_str());
     for (const auto& r : rows) {
       if (r.name == "face+imu+depth") std::printf("\nthe fusion model in full:\n%s", r.early.Table().c_str());

@@ -5,6 +5,7 @@
 
 #include "commands.h"
 #include "reachcast/core/error.h"
+#include "reachcast/core/progress.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/dataset/import.h"
 
@@ -79,9 +80,16 @@ void AddExtractCommand(CLI::App& app) {
   cmd->callback([f] {
     ResolveExtract(f.get());
     spdlog::info("extracting {} -> {} (window {}, onset {})", f->options.recordings, f->out, f->window, f->onset);
-    const auto s = dataset::ExtractDataset(f->options, f->out, [](size_t done, size_t total, const std::string& bag) {
+    std::unique_ptr<ProgressLine> progress;
+    const auto s = dataset::ExtractDataset(f->options, f->out, [&progress](size_t done, size_t total, const std::string& bag) {
+      if (!progress) progress = std::make_unique<ProgressLine>("extract", total, "bags");
+      if (progress->enabled()) {  // a terminal: one line rewritten in place
+        progress->Update(done, bag);
+        return;
+      }
       spdlog::info("[{}/{}] {}", done, total, bag);
     });
+    if (progress) progress->Finish();
     std::printf("%s\n", s.BriefReport().c_str());
   });
 }

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "commands.h"
+#include "reachcast/core/progress.h"
 #include "reachcast/train/baseline.h"
 #include "reachcast/train/early.h"
 #include "reachcast/train/run.h"
@@ -153,16 +154,21 @@ void AddCompareCommand(CLI::App& app) {
     std::stringstream list(*models);
     for (std::string m; std::getline(list, m, ';');) sets.push_back(m);
     const train::EarlyOptions eo;
+    // One line per model; the epochs at debug level, and on a terminal as a progress line.
+    ProgressLine progress("compare", 0, "");
     const auto rows = train::RunComparison(
         *o, sets, *out,
-        [](const std::string& line) {
+        [&progress](const std::string& line) {
           if (line.rfind("model ", 0) == 0) {
-            spdlog::info("{}", line);  // one line per model; the epochs at debug level
+            progress.Finish();
+            spdlog::info("{}", line);
           } else {
             spdlog::debug("{}", line);
+            progress.Update(0, line);
           }
         },
         *early ? &eo : nullptr);
+    progress.Finish();
     std::printf("%s%swrote %s/comparison.csv\n", train::ComparisonTable(rows).c_str(),
                 train::EarlyComparisonTable(rows).c_str(), out->c_str());
   });

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include "reachcast/core/error.h"
+#include "reachcast/core/progress.h"
 #include "reachcast/io/topic_map.h"
 
 namespace reachcast::app {
@@ -52,10 +53,17 @@ void ResolveSimFlags(SimFlags* f) {
 sim::SimSummary RunStudyWithProgress(const sim::SimConfig& config, const std::string& out) {
   spdlog::info("simulating {} participants x {} sets (seed {}) into {}", config.participants, config.sets, config.seed,
                out);
-  auto summary = sim::RunStudy(config, out, [](int done, int total, const sim::BagResult& b) {
+  ProgressLine progress("simulate", static_cast<size_t>(config.participants) * static_cast<size_t>(config.sets), "bags");
+  progress.Update(0);
+  auto summary = sim::RunStudy(config, out, [&progress](int done, int total, const sim::BagResult& b) {
+    if (progress.enabled()) {  // a terminal: one line rewritten in place
+      progress.Update(static_cast<size_t>(done), b.file);
+      return;
+    }
     spdlog::info("[{}/{}] {}: {} trials, {:.0f} s, {:.1f} MB, {:.1f}x real time", done, total, b.file, b.trials,
                  b.stream_seconds, b.bytes / 1e6, b.stream_seconds / std::max(1e-9, b.wall_seconds));
   });
+  progress.Finish();
   return summary;
 }
 

@@ -2,6 +2,7 @@
 
 #include "reachcast/core/error.h"
 #include "reachcast/core/json_text.h"
+#include "reachcast/core/progress.h"
 #include "reachcast/core/region.h"
 #include "reachcast/core/samples.h"
 #include "reachcast/core/time.h"
@@ -126,6 +127,16 @@ TEST(ImuJoiner, StreamingEqualsMergeImuWhateverTheArrivalOrder) {
     EXPECT_EQ(streamed[i].stamp, batch[i].stamp);
     EXPECT_EQ(streamed[i].channels, batch[i].channels) << i;
   }
+}
+
+// The progress line's text: done of total, rate, time left; elapsed only without a total.
+TEST(ProgressLine, SaysWhatIsDoneTheRateAndTheTimeLeft) {
+  EXPECT_EQ(ProgressLine::Text("extract", 3, 12, "bags", 7.2, "p01_s2.bag"),
+            "extract: 3/12 bags, 0.42 bags/s, ~22 s left, p01_s2.bag");
+  EXPECT_EQ(ProgressLine::Text("simulate", 0, 12, "bags", 0.0, ""), "simulate: 0/12 bags");
+  EXPECT_EQ(ProgressLine::Text("simulate", 12, 12, "bags", 60.0, ""), "simulate: 12/12 bags, 0.20 bags/s");
+  EXPECT_EQ(ProgressLine::Text("replay", 1, 1000, "motions", 6.0, ""), "replay: 1/1000 motions, 0.17 motions/s, ~1.7 h left");
+  EXPECT_EQ(ProgressLine::Text("compare", 0, 0, "", 125.0, "imu: epoch 3"), "compare: 2 min, imu: epoch 3");
 }
 
 }  // namespace

@@ -14,6 +14,7 @@
 
 #include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
+#include "reachcast/core/progress.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/features/onset.h"
 #include "reachcast/io/bag.h"
@@ -93,7 +94,10 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   ReplaySummary s;
   std::vector<double> total, arrival, convert, infer, grace;
   ArrivalWork work;
+  ProgressLine progress("replay", by_bag.size(), "bags");  // on a terminal only
+  size_t bags_done = 0;
   for (auto& [bag, motions] : by_bag) {
+    progress.Update(bags_done++, bag);
     std::sort(motions.begin(), motions.end(), [](const Annotation& a, const Annotation& b) { return a.onset < b.onset; });
     PredictorOptions po = o.predictor;
     po.detect_onsets = !o.annotated_onsets;

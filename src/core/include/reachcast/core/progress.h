@@ -1,0 +1,36 @@
+// A progress line for long steps (simulate, extract, replay, training in compare and demo):
+// what is done of how much, the rate and the time left, rewritten in place on standard
+// error at most five times a second. Quiet when standard error is not a terminal (logs and
+// CI keep their ordinary one-line-per-step messages).
+#pragma once
+
+#include <chrono>
+#include <cstddef>
+#include <string>
+
+namespace reachcast {
+
+class ProgressLine {
+ public:
+  // total 0: unknown (the line then shows the elapsed time and the latest detail only).
+  ProgressLine(std::string what, size_t total, std::string unit);
+  ~ProgressLine();
+  ProgressLine(const ProgressLine&) = delete;
+  ProgressLine& operator=(const ProgressLine&) = delete;
+  bool enabled() const { return enabled_; }
+  void Update(size_t done, const std::string& detail = "");
+  void Finish();  // ends the line (the destructor does too)
+
+  // The line's text after `elapsed_s` seconds, e.g. "extract: 3/12 bags, 0.40 bags/s, ~23 s
+  // left, p01_s2.bag".
+  static std::string Text(const std::string& what, size_t done, size_t total, const std::string& unit,
+                          double elapsed_s, const std::string& detail);
+
+ private:
+  std::string what_, unit_;
+  size_t total_ = 0;
+  bool enabled_ = false, shown_ = false;
+  std::chrono::steady_clock::time_point start_, last_;
+};
+
+}  // namespace reachcast

@@ -1,0 +1,72 @@
+#include "reachcast/core/progress.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+
+namespace reachcast {
+
+ProgressLine::ProgressLine(std::string what, size_t total, std::string unit)
+    : what_(std::move(what)), unit_(std::move(unit)), total_(total), enabled_(isatty(STDERR_FILENO) == 1) {
+  start_ = last_ = std::chrono::steady_clock::now();
+}
+
+ProgressLine::~ProgressLine() { Finish(); }
+
+namespace {
+std::string Duration(double s) {
+  char b[32];
+  if (s < 90) {
+    std::snprintf(b, sizeof(b), "%.0f s", s);
+  } else if (s < 5400) {
+    std::snprintf(b, sizeof(b), "%.0f min", s / 60);
+  } else {
+    std::snprintf(b, sizeof(b), "%.1f h", s / 3600);
+  }
+  return b;
+}
+}  // namespace
+
+std::string ProgressLine::Text(const std::string& what, size_t done, size_t total, const std::string& unit,
+                               double elapsed_s, const std::string& detail) {
+  std::string s = what + ": ";
+  char b[96];
+  if (total > 0) {
+    std::snprintf(b, sizeof(b), "%zu/%zu %s", done, total, unit.c_str());
+    s += b;
+    if (done > 0 && elapsed_s > 0) {
+      const double rate = static_cast<double>(done) / elapsed_s;
+      std::snprintf(b, sizeof(b), ", %.2f %s/s", rate, unit.c_str());
+      s += b;
+      if (done < total) s += ", ~" + Duration(static_cast<double>(total - done) / rate) + " left";
+    }
+  } else {
+    s += Duration(elapsed_s);
+  }
+  if (!detail.empty()) s += ", " + detail;
+  return s;
+}
+
+void ProgressLine::Update(size_t done, const std::string& detail) {
+  if (!enabled_) return;
+  const auto now = std::chrono::steady_clock::now();
+  if (shown_ && done < total_ && now - last_ < std::chrono::milliseconds(200)) return;
+  last_ = now;
+  std::string line = Text(what_, done, total_, unit_, std::chrono::duration<double>(now - start_).count(), detail);
+  if (line.size() > 150) line.resize(150);
+  // \r and clear to the end of the line: the line is rewritten in place.
+  std::fprintf(stderr, "\r%s\033[K", line.c_str());
+  std::fflush(stderr);
+  shown_ = true;
+}
+
+void ProgressLine::Finish() {
+  if (enabled_ && shown_) {
+    std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  }
+  shown_ = false;
+}
+
+}  // namespace reachcast
