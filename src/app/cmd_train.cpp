@@ -23,12 +23,21 @@ void AddWindowFlags(CLI::App* cmd, train::RunOptions* o) {
 
 // The training recipe's options, the same for train and compare (docs/model.md).
 void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
+  cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
+  cmd->add_option("--batch-size", o->train.batch_size, "motions per step")->capture_default_str();
+  cmd->add_option("--lr", o->train.learning_rate, "Adam learning rate (0: the preset's)")->capture_default_str();
+  cmd->add_flag("--cosine", o->train.cosine_schedule, "cosine annealing of the learning rate to 0 at --epochs");
+  cmd->add_option("--min-epochs", o->train.min_epochs, "epochs before early stopping may stop")->capture_default_str();
+  cmd->add_option("--patience", o->train.patience, "early stopping: epochs without a better validation macro-F1")
+      ->capture_default_str();
   cmd->add_option("--modality-dropout", o->train.modality_dropout,
                   "fusion: probability of dropping each branch per training sample")
       ->capture_default_str();
   cmd->add_flag("--face-relative", o->face_relative, "landmarks as displacements from the window's first row");
   cmd->add_flag("--augment", o->train.augment,
                 "augment training windows (speed +-10 %, onset +-30 ms, excursions +-10 %, noise 0.05 SD)");
+  cmd->add_option("--validation", o->validation,
+                  "inner validation part: motions or participants (whole people; default: participants for lopo)");
   cmd->add_flag("--recipe-search", o->recipe_search,
                 "choose face-relative, augmentation and fusion modality dropout per fit on its inner validation part");
 }
@@ -46,12 +55,6 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--protocol", o->protocol, "paper (test split + k-fold CV) or lopo (leave one participant out)")
       ->capture_default_str();
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split (0: none)")->capture_default_str();
-  cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
-  cmd->add_option("--batch-size", o->train.batch_size, "motions per step")->capture_default_str();
-  cmd->add_option("--lr", o->train.learning_rate, "Adam learning rate (0: the preset's)")->capture_default_str();
-  cmd->add_option("--min-epochs", o->train.min_epochs, "epochs before early stopping may stop")->capture_default_str();
-  cmd->add_option("--patience", o->train.patience, "early stopping: epochs without a better validation macro-F1")
-      ->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed (deterministic on CPU)")->capture_default_str();
   AddRecipeFlags(cmd, o.get());
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
@@ -137,7 +140,6 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--models", *models, "modality sets separated by ';'")->capture_default_str();
   cmd->add_option("--preset", o->preset, "paper or compact")->capture_default_str();
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split")->capture_default_str();
-  cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed")->capture_default_str();
   AddRecipeFlags(cmd, o.get());
   cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();

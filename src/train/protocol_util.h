@@ -18,6 +18,13 @@ namespace reachcast::train {
 
 std::vector<int> Labels(const dataset::DatasetInfo& info, const std::vector<size_t>& idx);
 
+// The inner validation part of `fit` (early stopping, the recipe search): a stratified
+// val_fraction of its motions, or (by_participant, when `fit` has three or more
+// participants) that share of its participants, whole and seeded, so that the fit is judged
+// on people it has not seen.
+void InnerSplit(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, const TrainOptions& o,
+                bool by_participant, std::vector<size_t>* tr, std::vector<size_t>* va);
+
 // The dataset's class count, row widths and depth image size into a model configuration.
 void FitToDataset(model::ModelConfig* c, const dataset::DatasetInfo& info);
 

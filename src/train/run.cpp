@@ -12,6 +12,7 @@
 
 #include "reachcast/analysis/analysis.h"
 #include "reachcast/core/error.h"
+#include "reachcast/core/rng.h"
 #include "reachcast/train/early.h"
 #include "reachcast/io/files.h"
 #include "reachcast/model/export.h"
@@ -28,18 +29,38 @@ std::vector<int> Labels(const dataset::DatasetInfo& info, const std::vector<size
   return l;
 }
 
-namespace {
-
-// Fits on `fit` with a stratified inner validation part for early stopping.
-TrainResult FitOnce(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainOptions o,
-                    const std::vector<size_t>& fit, const std::string& checkpoint, const LogFn& log, const std::string& tag,
-                    Observation limit) {
-  o.camera_hz = info.camera_hz;
-  o.imu_hz = info.imu_hz;
+void InnerSplit(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, const TrainOptions& o,
+                bool by_participant, std::vector<size_t>* tr, std::vector<size_t>* va) {
+  std::vector<int> people;
+  for (size_t i : fit) people.push_back(info.motions[i].participant);
+  std::sort(people.begin(), people.end());
+  people.erase(std::unique(people.begin(), people.end()), people.end());
+  if (by_participant && people.size() >= 3) {
+    Rng rng(DeriveSeed(o.seed, {71}));
+    for (size_t i = people.size(); i > 1; --i) std::swap(people[i - 1], people[rng.Below(i)]);
+    const size_t n = std::max<size_t>(1, static_cast<size_t>(std::lround(o.val_fraction * people.size())));
+    const std::vector<int> held(people.begin(), people.begin() + static_cast<long>(n));
+    for (size_t i : fit) {
+      const bool out = std::find(held.begin(), held.end(), info.motions[i].participant) != held.end();
+      (out ? va : tr)->push_back(i);
+    }
+    return;
+  }
   const int k = std::max(2, static_cast<int>(std::lround(1.0 / o.val_fraction)));
   const std::vector<int> inner = StratifiedFolds(Labels(info, fit), k, o.seed + 7);
+  for (size_t i = 0; i < fit.size(); ++i) (inner[i] == 0 ? va : tr)->push_back(fit[i]);
+}
+
+namespace {
+
+// Fits on `fit` with an inner validation part (InnerSplit) for early stopping.
+TrainResult FitOnce(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainOptions o,
+                    const std::vector<size_t>& fit, bool by_participant, const std::string& checkpoint,
+                    const LogFn& log, const std::string& tag, Observation limit) {
+  o.camera_hz = info.camera_hz;
+  o.imu_hz = info.imu_hz;
   std::vector<size_t> tr, va;
-  for (size_t i = 0; i < fit.size(); ++i) (inner[i] == 0 ? va : tr).push_back(fit[i]);
+  InnerSplit(info, fit, o, by_participant, &tr, &va);
   // An anytime model learns from every prefix of the stored window; a fixed-window model
   // sees the evaluation window only.
   if (o.anytime) limit = Observation{};
@@ -55,13 +76,15 @@ TrainResult FitOnce(const dataset::DatasetInfo& info, const model::ModelConfig& 
 
 // What a fit was trained with, as run.json and metrics.json record it.
 struct Recipe {
-  bool face_relative = false, augment = false;
-  double modality_dropout = 0;
+  bool face_relative = false, augment = false, cosine = false;
+  double modality_dropout = 0, learning_rate = 0;  // 0: the preset's
   nlohmann::ordered_json trials = nlohmann::json::array();  // the search's steps (empty without one)
   nlohmann::ordered_json Json() const {
     nlohmann::ordered_json j = {{"face_relative", face_relative},
                                 {"augment", augment},
-                                {"modality_dropout", modality_dropout}};
+                                {"modality_dropout", modality_dropout},
+                                {"learning_rate", learning_rate},
+                                {"cosine_schedule", cosine}};
     if (!trials.empty()) j["chosen_by"] = "inner validation macro-F1", j["trials"] = trials;
     return j;
   }
@@ -76,13 +99,16 @@ TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& base
   cur.face_relative = base.face && o.face_relative;
   cur.augment = o.train.augment;
   cur.modality_dropout = o.train.modality_dropout;
+  cur.learning_rate = o.train.learning_rate;
+  cur.cosine = o.train.cosine_schedule;
   auto run = [&](const Recipe& r, const std::string& suffix) {
     model::ModelConfig c = base;
     c.face_relative = r.face_relative;
     TrainOptions t = o.train;
     t.augment = r.augment;
     t.modality_dropout = r.modality_dropout;
-    return FitOnce(info, c, t, fit, checkpoint.empty() ? checkpoint : checkpoint + suffix, log, tag + suffix, limit);
+    return FitOnce(info, c, t, fit, o.ValidationByParticipant(), checkpoint.empty() ? checkpoint : checkpoint + suffix,
+                   log, tag + suffix, limit);
   };
   TrainResult best = run(cur, "");
   if (!o.recipe_search) {
@@ -490,6 +516,9 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   if (o.only_fold < 0 || (o.folds >= 2 && o.only_fold > o.folds)) {
     throw InputError("train", "--only-fold", std::to_string(o.only_fold), "must be 1.." + std::to_string(o.folds));
   }
+  if (o.validation != "" && o.validation != "motions" && o.validation != "participants") {
+    throw InputError("train", "--validation", o.validation, "expected motions or participants");
+  }
   const ProtocolPlan plan = PlanProtocol(info, o.protocol, o.folds, o.train.seed);
   // Each output is written atomically; checkpoints survive a failure for a later resume, and
   // a run folder this run created is removed again if the run fails before writing anything.
@@ -520,6 +549,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
     WriteFileAtomic((fs::path(out) / "lopo.csv").string(), lp.str());
     nlohmann::ordered_json j;
     j["protocol"] = "leave one participant out";
+    j["validation"] = o.ValidationByParticipant() ? "participants" : "motions";
     j["dataset"] = o.dataset;
     j["model"] = nlohmann::json::parse(c.ToJson());
     j["participants"] = nlohmann::json::array();
@@ -583,6 +613,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   j["model"] = nlohmann::json::parse(fc.ToJson());
   j["seed"] = o.train.seed;
   j["recipe"] = final_recipe.Json();
+  j["validation"] = o.ValidationByParticipant() ? "participants" : "motions";
   j["test"] = nlohmann::json::parse(s.test.ToJson());
   j["cv"] = {{"folds", s.folds.size()}};
   j["cv"].update(FoldMeansJson(s));

@@ -229,10 +229,8 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     group->BroadcastInPlace(params);  // every rank starts from rank 0's weights
   }
   const bool writes = !group || group->rank() == 0;
-  torch::optim::Adam opt(r.net->parameters(),
-                         torch::optim::AdamOptions(o.learning_rate > 0 ? o.learning_rate
-                                                   : config.preset == "compact" ? 3e-3 : 1e-3)
-                             .weight_decay(o.weight_decay));
+  const double lr0 = o.learning_rate > 0 ? o.learning_rate : config.preset == "compact" ? 3e-3 : 1e-3;
+  torch::optim::Adam opt(r.net->parameters(), torch::optim::AdamOptions(lr0).weight_decay(o.weight_decay));
   // Class weights: inverse frequency in the training motions, mean 1.
   auto counts = torch::bincount(train.data.labels, {}, config.num_classes).to(torch::kFloat).clamp_min(1);
   auto weights = (1.0 / counts);
@@ -273,6 +271,11 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     const auto t0 = std::chrono::steady_clock::now();
     // Dropout's generator, seeded per epoch so that a resumed run draws what an uninterrupted one would.
     torch::manual_seed(DeriveSeed(o.seed, {41, static_cast<uint64_t>(epoch)}) >> 1);
+    if (o.cosine_schedule) {
+      // A function of the epoch alone, so a resumed run sets what an uninterrupted one would.
+      const double lr = 0.5 * lr0 * (1 + std::cos(M_PI * (epoch - 1) / std::max(1, o.epochs)));
+      for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
+    }
     r.net->train();
     Rng prefix_rng(DeriveSeed(o.seed, {51, static_cast<uint64_t>(epoch)}));
     Rng augment_rng(DeriveSeed(o.seed, {61, static_cast<uint64_t>(epoch)}));

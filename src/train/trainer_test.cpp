@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <unistd.h>
 
+#include <set>
 #include <thread>
 
 #include "reachcast/core/error.h"
@@ -18,6 +19,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include "test_util.h"
+#include "protocol_util.h"
 
 namespace reachcast::train {
 namespace {
@@ -327,6 +329,36 @@ TEST(Trainer, AugmentedTrainingIsReproducible) {
   EXPECT_TRUE(torch::equal(a, b));
   o.augment = false;
   EXPECT_FALSE(torch::equal(a, weights(o)));
+}
+
+// Validation by participant holds out whole people (15 % of them, at least one); with fewer
+// than three participants it falls back to a stratified share of the motions.
+TEST(Trainer, ValidationByParticipantHoldsOutWholePeople) {
+  dataset::DatasetInfo info;
+  for (int p = 1; p <= 7; ++p) {
+    for (int k = 0; k < 12; ++k) {
+      dataset::MotionEntry m;
+      m.participant = p;
+      m.label = k % 3;
+      info.motions.push_back(m);
+    }
+  }
+  std::vector<size_t> fit;
+  for (size_t i = 0; i < info.motions.size(); ++i) fit.push_back(i);
+  TrainOptions o;
+  std::vector<size_t> tr, va;
+  InnerSplit(info, fit, o, true, &tr, &va);
+  EXPECT_EQ(tr.size() + va.size(), fit.size());
+  std::set<int> held;
+  for (size_t i : va) held.insert(info.motions[i].participant);
+  EXPECT_EQ(held.size(), 1u);
+  EXPECT_EQ(va.size(), 12u);
+  for (size_t i : tr) EXPECT_EQ(held.count(info.motions[i].participant), 0u);
+  // Two participants: motions, stratified.
+  std::vector<size_t> two(fit.begin(), fit.begin() + 24), tr2, va2;
+  InnerSplit(info, two, o, true, &tr2, &va2);
+  EXPECT_EQ(va2.size(), 4u);  // 24 motions round-robin over 7 stratified folds: the first holds 4
+  EXPECT_EQ(tr2.size() + va2.size(), 24u);
 }
 
 TEST(Trainer, FoldsAreStratified) {

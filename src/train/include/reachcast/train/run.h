@@ -38,6 +38,13 @@ struct RunOptions {
   // modality dropout 0.3 is tried in turn and kept when the validation macro-F1 rises.
   // Each fold's choice is in metrics.json, the final fit's in run.json.
   bool recipe_search = false;
+  // The inner validation part (early stopping, the recipe search): "motions" (a stratified
+  // 15 % of the fitting motions), "participants" (15 % of the fitting participants, whole;
+  // needs three or more, else motions) or "" (participants for lopo, motions for paper).
+  std::string validation;
+  bool ValidationByParticipant() const {
+    return validation == "participants" || (validation.empty() && protocol == "lopo");
+  }
   TrainOptions train;
 };
 
