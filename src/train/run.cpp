@@ -107,6 +107,8 @@ TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& base
     TrainOptions t = o.train;
     t.augment = r.augment;
     t.modality_dropout = r.modality_dropout;
+    t.learning_rate = r.learning_rate;
+    t.cosine_schedule = r.cosine;
     return FitOnce(info, c, t, fit, o.ValidationByParticipant(), checkpoint.empty() ? checkpoint : checkpoint + suffix,
                    log, tag + suffix, limit);
   };
@@ -117,35 +119,57 @@ TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& base
   }
   cur.trials.push_back({{"change", "none"}, {"val_macro_f1", best.best_val_macro_f1}, {"kept", true}});
   const int branches = int(base.face) + int(base.imu) + int(base.depth);
+  // The slow schedule: a third of the preset's learning rate, annealed to 0 (positions
+  // relative to the first row sit on the initial plateau at the compact preset's 3e-3).
+  const double preset_lr = base.preset == "compact" ? 3e-3 : 1e-3;
+  auto slow = [&](Recipe* r) {
+    r->learning_rate = (r->learning_rate > 0 ? r->learning_rate : preset_lr) / 3;
+    r->cosine = true;
+  };
   struct Change {
-    const char* name;
-    bool applies;
+    std::string name;
     std::function<void(Recipe*)> apply;
   };
-  const std::vector<Change> changes = {
-      {"face_relative", base.face && !cur.face_relative, [](Recipe* r) { r->face_relative = true; }},
-      {"augment", !cur.augment, [](Recipe* r) { r->augment = true; }},
-      {"modality_dropout", branches > 1 && cur.modality_dropout == 0, [](Recipe* r) { r->modality_dropout = 0.3; }},
-  };
-  for (const Change& ch : changes) {
-    if (!ch.applies) continue;
-    Recipe next = cur;
-    ch.apply(&next);
-    TrainResult r = run(next, std::string("+") + ch.name);
-    const bool keep = r.best_val_macro_f1 > best.best_val_macro_f1;
-    cur.trials.push_back({{"change", ch.name}, {"val_macro_f1", r.best_val_macro_f1}, {"kept", keep}});
-    if (log) {
-      char b[200];
-      std::snprintf(b, sizeof(b), "%s recipe: + %s: validation macro-F1 %.3f against %.3f, %s", tag.c_str(), ch.name,
-                    r.best_val_macro_f1, best.best_val_macro_f1, keep ? "kept" : "not kept");
-      log(b);
-    }
-    if (keep) {
-      next.trials = cur.trials;
-      cur = next;
-      best = std::move(r);
-    }
+  // Stages, each a set of alternatives to what is kept so far; the best of them (by the inner
+  // validation macro-F1) is kept when it beats the current recipe. The schedule and the
+  // representation are chosen together: each needs the other.
+  std::vector<std::vector<Change>> stages;
+  std::vector<Change> first;
+  if (!cur.cosine) first.push_back({"slow_cosine_lr", slow});
+  if (base.face && !cur.face_relative) {
+    first.push_back({"face_relative", [](Recipe* r) { r->face_relative = true; }});
+    if (!cur.cosine) first.push_back({"slow_cosine_lr+face_relative", [&](Recipe* r) { slow(r), r->face_relative = true; }});
   }
+  stages.push_back(first);
+  if (!cur.augment) stages.push_back({{"augment", [](Recipe* r) { r->augment = true; }}});
+  if (branches > 1 && cur.modality_dropout == 0) {
+    stages.push_back({{"modality_dropout", [](Recipe* r) { r->modality_dropout = 0.3; }}});
+  }
+  nlohmann::ordered_json trials = cur.trials;
+  for (const auto& stage : stages) {
+    const Recipe from = cur;
+    const double to_beat = best.best_val_macro_f1;
+    size_t kept = 0;  // the trial kept in this stage, 0: none
+    for (const Change& ch : stage) {
+      Recipe next = from;
+      ch.apply(&next);
+      TrainResult r = run(next, "+" + ch.name);
+      trials.push_back({{"change", ch.name}, {"val_macro_f1", r.best_val_macro_f1}, {"kept", false}});
+      if (log) {
+        char b[200];
+        std::snprintf(b, sizeof(b), "%s recipe: + %s: validation macro-F1 %.3f against %.3f", tag.c_str(),
+                      ch.name.c_str(), r.best_val_macro_f1, to_beat);
+        log(b);
+      }
+      if (r.best_val_macro_f1 > best.best_val_macro_f1) {
+        kept = trials.size() - 1;
+        cur = next;
+        best = std::move(r);
+      }
+    }
+    if (kept > 0) trials[kept]["kept"] = true;
+  }
+  cur.trials = trials;
   *chosen = cur;
   return best;
 }

@@ -267,7 +267,10 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   for (int epoch = 1; epoch < start; ++epoch) {  // replay the shuffles of finished epochs
     for (int64_t i = train.size(); i > 1; --i) rng.Below(static_cast<uint64_t>(i));
   }
-  for (int epoch = start; epoch <= o.epochs && (since_best < o.patience || epoch <= o.min_epochs); ++epoch) {
+  // A cosine schedule runs to its end (stopping early would leave the rate high); the best
+  // epoch on validation is still the one kept.
+  for (int epoch = start; epoch <= o.epochs && (since_best < o.patience || epoch <= o.min_epochs || o.cosine_schedule);
+       ++epoch) {
     const auto t0 = std::chrono::steady_clock::now();
     // Dropout's generator, seeded per epoch so that a resumed run draws what an uninterrupted one would.
     torch::manual_seed(DeriveSeed(o.seed, {41, static_cast<uint64_t>(epoch)}) >> 1);

@@ -284,25 +284,35 @@ TEST(Protocol, RecipeSearchChoosesOnValidationAndRecordsIt) {
   const auto& r = m.at("recipe");
   EXPECT_EQ(r.at("chosen_by"), "inner validation macro-F1");
   const auto& trials = r.at("trials");
-  ASSERT_EQ(trials.size(), 4u) << r.dump();
+  ASSERT_EQ(trials.size(), 6u) << r.dump();
   std::vector<std::string> changes;
   for (const auto& t : trials) changes.push_back(t.at("change"));
-  EXPECT_EQ(changes, (std::vector<std::string>{"none", "face_relative", "augment", "modality_dropout"}));
-  // Each change kept exactly when it beat the best so far.
+  // Stage 1: the schedule and the representation together; then augmentation; then (fusion)
+  // modality dropout.
+  EXPECT_EQ(changes, (std::vector<std::string>{"none", "slow_cosine_lr", "face_relative", "slow_cosine_lr+face_relative",
+                                               "augment", "modality_dropout"}));
+  // Per stage, the best alternative is kept when it beats the best before the stage.
   double best = trials[0].at("val_macro_f1");
-  bool relative = false, augment = false;
+  bool relative = false, augment = false, cosine = false;
   double dropout = 0;
-  for (size_t i = 1; i < trials.size(); ++i) {
-    const double v = trials[i].at("val_macro_f1");
-    EXPECT_EQ(trials[i].at("kept").get<bool>(), v > best) << r.dump();
-    if (v > best) {
-      best = v;
-      if (changes[i] == "face_relative") relative = true;
-      if (changes[i] == "augment") augment = true;
-      if (changes[i] == "modality_dropout") dropout = 0.3;
+  for (const std::vector<size_t>& stage : {std::vector<size_t>{1, 2, 3}, {4}, {5}}) {
+    size_t top = stage[0];
+    for (size_t i : stage) {
+      if (trials[i].at("val_macro_f1").get<double>() > trials[top].at("val_macro_f1").get<double>()) top = i;
     }
+    const bool beat = trials[top].at("val_macro_f1").get<double>() > best;
+    for (size_t i : stage) EXPECT_EQ(trials[i].at("kept").get<bool>(), beat && i == top) << r.dump();
+    if (!beat) continue;
+    best = trials[top].at("val_macro_f1");
+    const std::string& c = changes[top];
+    if (c.find("face_relative") != std::string::npos) relative = true;
+    if (c.find("slow_cosine_lr") != std::string::npos) cosine = true;
+    if (c == "augment") augment = true;
+    if (c == "modality_dropout") dropout = 0.3;
   }
   EXPECT_EQ(r.at("face_relative").get<bool>(), relative);
+  EXPECT_EQ(r.at("cosine_schedule").get<bool>(), cosine);
+  EXPECT_DOUBLE_EQ(r.at("learning_rate").get<double>(), cosine ? 1e-3 : 0.0);
   EXPECT_EQ(r.at("augment").get<bool>(), augment);
   EXPECT_DOUBLE_EQ(r.at("modality_dropout").get<double>(), dropout);
   EXPECT_EQ(run.at("model").at("face_relative").get<bool>(), relative);

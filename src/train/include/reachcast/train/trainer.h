@@ -30,7 +30,8 @@ struct TrainOptions {
   int batch_size = 16;
   double learning_rate = 0;     // 0: the preset's (compact 3e-3, paper 1e-3)
   // Cosine annealing of the learning rate from its value at epoch 1 to 0 after `epochs`
-  // (a stable last stretch on small data); false: constant.
+  // (a stable last stretch on small data), every epoch run (no early stop; the best epoch on
+  // validation is kept); false: constant.
   bool cosine_schedule = false;
   double weight_decay = 1e-4;
   // Fusion models: probability of dropping each branch's output per sample in training
