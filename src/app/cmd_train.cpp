@@ -37,7 +37,7 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_flag("--augment", o->train.augment,
                 "augment training windows (speed +-10 %, onset +-30 ms, excursions +-10 %, noise 0.05 SD)");
   cmd->add_option("--validation", o->validation,
-                  "inner validation part: motions or participants (whole people; default: participants for lopo)");
+                  "inner validation part: motions (default) or participants (whole people)");
   cmd->add_flag("--recipe-search", o->recipe_search,
                 "choose face-relative, augmentation and fusion modality dropout per fit on its inner validation part");
 }

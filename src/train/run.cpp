@@ -441,9 +441,16 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
   s << b;
   for (const ComparisonRow& r : rows) {
     const RunSummary& x = r.summary;
-    std::snprintf(b, sizeof(b), "%-22s | %.3f +- %.3f   %.3f   %.3f   | %.3f  %.3f   %.3f  %.3f\n", r.name.c_str(),
-                  x.cv_top1.mean, x.cv_top1.sd, x.cv_ovr.mean, x.cv_macro_f1.mean, x.test.top1, x.test.ovr_accuracy,
-                  x.test.macro_f1, x.test.column_accuracy);
+    char cv[64];
+    std::snprintf(cv, sizeof(cv), "%-32s", "-");  // no cross-validation (--folds 0)
+    if (!x.folds.empty()) {
+      std::snprintf(cv, sizeof(cv), "%.3f +- %.3f   %.3f   %.3f  ", x.cv_top1.mean, x.cv_top1.sd, x.cv_ovr.mean,
+                    x.cv_macro_f1.mean);
+    }
+    char column[16] = "-";  // classes that are not the shelf's nine cells have no column
+    if (x.test.column_accuracy >= 0) std::snprintf(column, sizeof(column), "%.3f", x.test.column_accuracy);
+    std::snprintf(b, sizeof(b), "%-22s | %s | %.3f  %.3f   %.3f  %s\n", r.name.c_str(), cv, x.test.top1,
+                  x.test.ovr_accuracy, x.test.macro_f1, column);
     s << b;
   }
   s << "(top-1: ordinary accuracy; OvR: the paper's one-vs-rest average = 1 - 2 (1 - top-1) / K; xgboost: gradient-"

@@ -218,13 +218,19 @@ TEST(Baseline, LearnsOnThePapersProtocolAndWritesItsFiles) {
   EXPECT_THROW(RunBaseline(o, dir / "bad"), InputError);
 }
 
-TEST(Protocol, CrossValidationThenTestWritesTheRun) {
-  ScratchDir dir("run");
+// A short run of the protocol on the fixture: these modalities, these CV folds, 2 epochs.
+RunOptions ShortRun(const std::string& modalities, int folds) {
   RunOptions o;
   o.dataset = Data().dir;
-  o.modalities = "imu";
-  o.folds = 2;
+  o.modalities = modalities;
+  o.folds = folds;
   o.train.epochs = 2;
+  return o;
+}
+
+TEST(Protocol, CrossValidationThenTestWritesTheRun) {
+  ScratchDir dir("run");
+  RunOptions o = ShortRun("imu", 2);
   const RunSummary s = RunProtocol(o, dir / "run");
   EXPECT_EQ(s.folds.size(), 2u);
   EXPECT_GT(s.test.n, 0);
@@ -264,16 +270,12 @@ TEST(Protocol, LeaveOneParticipantOut) {
   EXPECT_THROW(RunProtocol(o, dir / "run2"), InputError);
 }
 
-// The recipe search tries each change on the fit's own validation part, keeps a change only
-// when it raises the validation macro-F1, and records every step; the exported model is
-// the chosen recipe's.
+// The recipe search tries each stage's alternatives on the fit's own validation part, keeps
+// the best only when it raises the validation macro-F1, and records every step; the
+// exported model is the chosen recipe's.
 TEST(Protocol, RecipeSearchChoosesOnValidationAndRecordsIt) {
   ScratchDir dir("recipe");
-  RunOptions o;
-  o.dataset = Data().dir;
-  o.modalities = "face,imu";
-  o.folds = 0;
-  o.train.epochs = 2;
+  RunOptions o = ShortRun("face,imu", 0);
   o.train.min_epochs = 0;
   o.recipe_search = true;
   const RunSummary s = RunProtocol(o, dir / "run");

@@ -39,12 +39,11 @@ struct RunOptions {
   // Each fold's choice is in metrics.json, the final fit's in run.json.
   bool recipe_search = false;
   // The inner validation part (early stopping, the recipe search): "motions" (a stratified
-  // 15 % of the fitting motions), "participants" (15 % of the fitting participants, whole;
-  // needs three or more, else motions) or "" (participants for lopo, motions for paper).
+  // 15 % of the fitting motions; "" says the same) or "participants" (15 % of the fitting
+  // participants, whole; needs three or more, else motions). docs/model.md has what each did
+  // on real recordings.
   std::string validation;
-  bool ValidationByParticipant() const {
-    return validation == "participants" || (validation.empty() && protocol == "lopo");
-  }
+  bool ValidationByParticipant() const { return validation == "participants"; }
   TrainOptions train;
 };
 
