@@ -90,7 +90,7 @@ struct Recipe {
   }
 };
 
-// One fit with the run's options, or (recipe_search) the greedy search over the recipe's
+// One fit with the run's options, or (recipe_search) the staged search over the recipe's
 // changes, each judged on the fit's own inner validation part; the best fit is returned.
 TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& base, const RunOptions& o,
                 const std::vector<size_t>& fit, const std::string& checkpoint, const LogFn& log, const std::string& tag,
@@ -121,9 +121,8 @@ TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& base
   const int branches = int(base.face) + int(base.imu) + int(base.depth);
   // The slow schedule: a third of the preset's learning rate, annealed to 0 (positions
   // relative to the first row sit on the initial plateau at the compact preset's 3e-3).
-  const double preset_lr = base.preset == "compact" ? 3e-3 : 1e-3;
   auto slow = [&](Recipe* r) {
-    r->learning_rate = (r->learning_rate > 0 ? r->learning_rate : preset_lr) / 3;
+    r->learning_rate = (r->learning_rate > 0 ? r->learning_rate : PresetLearningRate(base)) / 3;
     r->cosine = true;
   };
   struct Change {

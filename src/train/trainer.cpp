@@ -44,6 +44,8 @@ bool TrainOptions::IsValid(std::string* error) const {
   return true;
 }
 
+double PresetLearningRate(const model::ModelConfig& c) { return c.preset == "compact" ? 3e-3 : 1e-3; }
+
 Observation ObserveSeconds(double seconds, double camera_hz, double imu_hz) {
   Observation o;
   o.camera_rows = std::max(1, static_cast<int>(std::floor(seconds * camera_hz + 1e-9)));
@@ -229,7 +231,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     group->BroadcastInPlace(params);  // every rank starts from rank 0's weights
   }
   const bool writes = !group || group->rank() == 0;
-  const double lr0 = o.learning_rate > 0 ? o.learning_rate : config.preset == "compact" ? 3e-3 : 1e-3;
+  const double lr0 = o.learning_rate > 0 ? o.learning_rate : PresetLearningRate(config);
   torch::optim::Adam opt(r.net->parameters(), torch::optim::AdamOptions(lr0).weight_decay(o.weight_decay));
   // Class weights: inverse frequency in the training motions, mean 1.
   auto counts = torch::bincount(train.data.labels, {}, config.num_classes).to(torch::kFloat).clamp_min(1);

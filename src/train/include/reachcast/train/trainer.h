@@ -55,6 +55,10 @@ struct TrainOptions {
   bool IsValid(std::string* error) const;
 };
 
+// The Adam learning rate a preset trains with when TrainOptions::learning_rate is 0: compact
+// 3e-3, paper 1e-3.
+double PresetLearningRate(const model::ModelConfig& c);
+
 // How much of a window is observed: its first camera rows and IMU rows (0: all stored).
 struct Observation {
   int camera_rows = 0, imu_rows = 0;
