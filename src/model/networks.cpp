@@ -17,6 +17,13 @@ SequenceBranchImpl::SequenceBranchImpl(int input, int hidden, int heads) {
   attention = register_module("attention", nn::MultiheadAttention(nn::MultiheadAttentionOptions(2 * hidden, heads)));
 }
 
+torch::Tensor FirstRowWithReading(const torch::Tensor& values) {
+  const auto present = values.abs().sum(2) > 0;
+  // argmax returns the first of equal maxima: the first row with a reading.
+  const auto at = present.to(torch::kInt).argmax(1).view({-1, 1, 1});
+  return values.gather(1, at.expand({values.size(0), 1, values.size(2)}));
+}
+
 torch::Tensor NormalizeLengths(const torch::Tensor& lengths, int64_t rows) {
   if (!lengths.defined()) return lengths;
   RC_CHECK(lengths.dim() == 1 && lengths.numel() > 0, "window lengths must be a [B] tensor");
@@ -152,9 +159,8 @@ torch::Tensor ReachNetImpl::forward(const Batch& b) {
     auto shape = xyz.sizes().vec();
     torch::Tensor n;
     if (config.face_relative) {
-      // Displacement from the window's first row with landmarks (argmax: the first of equal maxima).
-      const auto first = xyz.gather(1, present.squeeze(2).argmax(1).view({-1, 1, 1}).expand({shape[0], 1, coords}));
-      n = ((xyz - first).reshape({shape[0], shape[1], coords / 3, 3}) / face_sd).reshape(shape) * present;
+      // Displacement from the window's first row with landmarks.
+      n = ((xyz - FirstRowWithReading(xyz)).reshape({shape[0], shape[1], coords / 3, 3}) / face_sd).reshape(shape) * present;
     } else {
       n = ((xyz.reshape({shape[0], shape[1], coords / 3, 3}) - face_mean) / face_sd).reshape(shape) * present;
     }

@@ -82,7 +82,7 @@ void ScaleAndNoise(torch::Tensor& y, const std::vector<Draw>& d, const std::vect
   const int64_t B = y.size(0), T = y.size(1), F = y.size(2), C = F - 1;
   torch::Tensor v = y.narrow(2, 0, C);
   const torch::Tensor present = Present(y);
-  const torch::Tensor first = v.gather(1, present.to(torch::kInt).argmax(1).view({-1, 1, 1}).expand({B, 1, C}));
+  const torch::Tensor first = model::FirstRowWithReading(v);
   std::vector<float> g;
   for (const Draw& e : d) g.push_back(static_cast<float>(e.gain));
   const torch::Tensor gain = torch::from_blob(g.data(), {B, 1, 1}, torch::kFloat).clone();

@@ -183,7 +183,7 @@ std::vector<double> RelativeFaceSd(const model::Batch& b) {
   const int64_t B = b.face.size(0), T = b.face.size(1), coords = b.face.size(2) - 1;
   const auto xyz = b.face.narrow(2, 0, coords);
   auto present = xyz.abs().sum(2) > 0;
-  const auto first = xyz.gather(1, present.to(torch::kInt).argmax(1).view({-1, 1, 1}).expand({B, 1, coords}));
+  const auto first = model::FirstRowWithReading(xyz);
   if (b.face_lengths.defined()) present = present.logical_and(torch::arange(T).unsqueeze(0) < b.face_lengths.unsqueeze(1));
   const auto d = (xyz - first).reshape({B * T, coords / 3, 3}).index({present.reshape({B * T})}).reshape({-1, 3});
   std::vector<double> sd(3, 1.0);

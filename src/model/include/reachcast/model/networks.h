@@ -32,6 +32,9 @@ struct Batch {
 // Lengths that say nothing (every window full) are dropped, so that uniform batches take
 // the unmasked path.
 torch::Tensor NormalizeLengths(const torch::Tensor& lengths, int64_t rows);
+// Each window's first row with a reading: values [B, T, C] (no elapsed-time column) ->
+// [B, 1, C], the first row whose values are not all zero (row 0 when none is).
+torch::Tensor FirstRowWithReading(const torch::Tensor& values);
 
 struct SequenceBranchImpl : torch::nn::Module {
   SequenceBranchImpl(int input, int hidden, int heads);
