@@ -8,7 +8,7 @@ target_link_libraries(reachcast_cli PUBLIC reachcast_analysis reachcast_dataset 
                       opencv_core opencv_imgproc)
 target_include_directories(reachcast_cli SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 
-add_executable(reachcast-nn main.cpp cmd_demo.cpp cmd_model.cpp cmd_train.cpp cmd_replay.cpp cmd_node.cpp
+add_executable(reachcast-nn main.cpp cmd_demo.cpp cmd_calibrate.cpp cmd_model.cpp cmd_train.cpp cmd_replay.cpp cmd_node.cpp
                cmd_facemesh.cpp)
 target_link_libraries(reachcast-nn PRIVATE reachcast_cli reachcast_facemesh reachcast_ros reachcast_realtime
                       reachcast_train reachcast_model)

@@ -5,13 +5,13 @@
 #include <sstream>
 
 #include "commands.h"
+#include "train_flags.h"
 #include "reachcast/core/progress.h"
 #include "reachcast/train/baseline.h"
 #include "reachcast/train/early.h"
 #include "reachcast/train/run.h"
 
 namespace reachcast::app {
-namespace {
 
 void AddWindowFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_option("--observe", o->observe_s,
@@ -41,8 +41,6 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_flag("--recipe-search", o->recipe_search,
                 "choose face-relative, augmentation and fusion modality dropout per fit on its inner validation part");
 }
-
-}  // namespace
 
 void AddTrainCommand(CLI::App& app) {
   auto o = std::make_shared<train::RunOptions>();

@@ -30,6 +30,7 @@ bool IsNetworkCommand(std::string_view name);
 
 void AddSimulateCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
+void AddCalibrateCommand(CLI::App& app);
 void AddBagInfoCommand(CLI::App& app);
 void AddConvertCommand(CLI::App& app);
 void AddExtractCommand(CLI::App& app);

@@ -52,6 +52,7 @@ int main(int argc, char** argv) {
   app::AddReportCommand(cli);
 #if REACHCAST_NETWORKS
   app::AddDemoCommand(cli);
+  app::AddCalibrateCommand(cli);
   app::AddModelCommand(cli);
   app::AddTrainCommand(cli);
   app::AddEvaluateCommand(cli);

@@ -13,6 +13,9 @@ namespace reachcast::app {
 
 const NetworkCommand kNetworkCommands[] = {
     {"demo", "the main job, end to end, on a small simulated study"},
+    {"calibrate",
+     "the simulator against the paper: a study at the paper's scale, Table 1, and every model on the paper's "
+     "protocol beside Table 3 (OUT/calibration.md)"},
     {"model", "the networks"},
     {"train", "cross-validation on the training split, then the test split (the paper's protocol)"},
     {"evaluate", "a trained run on a dataset's split: predictions.csv and metrics.json"},

@@ -24,6 +24,9 @@ void AddSimFlags(CLI::App* cmd, SimFlags* f) {
   cmd->add_option("--format", f->format,
                   "ros1 (one .bag per set) or mcap (one rosbag2 folder per set, as ROS 2 records)")
       ->capture_default_str();
+  cmd->add_option("--difficulty", f->difficulty,
+                  "paper (people and sensors vary as in a real study, docs/simulator.md) or easy (the tidy study)")
+      ->capture_default_str();
   cmd->add_option("--threads", c.threads, "bags simulated in parallel")->capture_default_str();
   cmd->add_option("--mediapipe-dir", c.mediapipe_dir,
                   "folder of the @mediapipe/face_mesh npm package (default: the one the setup step installed)");
@@ -45,6 +48,9 @@ void ResolveSimFlags(SimFlags* f) {
   auto format = RecordingFormatFromString(f->format);
   if (!format) throw InputError("command line", "--format", f->format, "expected ros1 or mcap");
   f->config.format = *format;
+  auto difficulty = sim::DifficultyFromString(f->difficulty);
+  if (!difficulty) throw InputError("command line", "--difficulty", f->difficulty, "expected paper or easy");
+  f->config.SetDifficulty(*difficulty);
   if (!f->topic_map.empty()) f->config.topics = TopicMap::FromJsonFile(f->topic_map);
   std::string err;
   if (!f->config.IsValid(&err)) throw InvalidSetting("command line", err);

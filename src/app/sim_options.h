@@ -14,6 +14,7 @@ struct SimFlags {
   std::string depth_recording = "trials";
   std::string compression = "lz4";
   std::string format = "ros1";
+  std::string difficulty = "paper";
   std::string topic_map;
 };
 

@@ -27,9 +27,11 @@ namespace {
 
 using testing_util::ScratchDir;
 
-// One simulated participant and set (9 trials, binned depth).
+// One simulated participant and set (9 trials, binned depth), of the tidy study: the
+// extraction's mechanics are checked against annotations within a frame of the true onset.
 sim::SimConfig FixtureConfig() {
   sim::SimConfig c;
+  c.SetDifficulty(sim::Difficulty::kEasy);
   c.participants = 1;
   c.sets = 1;
   c.seed = 5;
@@ -211,6 +213,43 @@ TEST(Onset, DetectorErrorOnASeededStudy) {
   // detector reacts within tens of ms: errors stay within about a frame.
   EXPECT_LT(e.median_abs_ms, 70.0);
   EXPECT_LT(e.p95_abs_ms, 100.0);
+}
+
+TEST(Onset, AStillArmAtTheShelfDoesNotReArmTheDetector) {
+  // Rest on the knee, a reach, the arm still at the shelf for a second (a slow final approach:
+  // the forearm tilted, the sensor 25 cm higher), the retraction, rest on the knee, a reach.
+  std::vector<ImuSample> s;
+  TimeNs t = 0;
+  auto add = [&](double seconds, std::array<double, 3> g, double pressure, bool moving) {
+    for (int k = 0; k < static_cast<int>(seconds * 100); ++k, t += 10'000'000LL) {
+      ImuSample x;
+      x.stamp = t;
+      x.channels = {g[0], g[1], g[2], 0, 0, 0, 30e-6, 0, 30e-6, pressure};
+      if (moving) {
+        x.channels[0] += 2.0 * std::sin(k * 0.1);
+        x.channels[3] += 1.0 * std::sin(k * 0.1);
+      }
+      s.push_back(x);
+    }
+  };
+  const std::array<double, 3> knee{0.3, 0.0, 9.8}, shelf{6.9, 0.0, 6.9};  // 45 deg apart
+  add(1.0, knee, 97000, false);
+  add(0.6, knee, 97000, true);      // the reach (onset at 1.0 s)
+  add(1.0, shelf, 96997, false);    // still at the shelf
+  add(0.6, shelf, 96997, true);     // the retraction
+  add(1.0, knee, 97000.1, false);   // back on the knee
+  add(0.6, knee, 97000.1, true);    // the next reach (onset at 4.2 s)
+  features::OnsetOptions no_check;
+  no_check.posture_check = false;
+  EXPECT_EQ(features::DetectOnsets(s, no_check).size(), 3u);  // the retraction taken for an onset
+  const auto onsets = features::DetectOnsets(s, features::OnsetOptions{});
+  ASSERT_EQ(onsets.size(), 2u);
+  EXPECT_NEAR(ToSeconds(onsets[0]), 1.0, 0.05);
+  EXPECT_NEAR(ToSeconds(onsets[1]), 4.2, 0.05);
+  // A still posture held longer than rest_relearn_s becomes the rest posture.
+  features::OnsetOptions quick;
+  quick.rest_relearn_s = 0.3;
+  EXPECT_EQ(features::DetectOnsets(s, quick).size(), 3u);
 }
 
 TEST(Onset, OnlineDetectorUsesOnlyThePast) {

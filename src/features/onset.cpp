@@ -19,6 +19,12 @@ bool OnsetOptions::IsValid(std::string* error) const {
   if (!(gyro_threshold > 0)) return fail("gyro_threshold", gyro_threshold);
   if (confirm_samples < 1) return fail("confirm_samples", confirm_samples);
   if (!(backtrack_fraction > 0 && backtrack_fraction < 1)) return fail("backtrack_fraction", backtrack_fraction);
+  if (!(rest_tilt_deg > 0 && rest_tilt_deg < 180)) {
+    if (error) *error = "rest_tilt_deg = '" + std::to_string(rest_tilt_deg) + "': must be 0..180";
+    return false;
+  }
+  if (!(rest_pressure_pa > 0)) return fail("rest_pressure_pa", rest_pressure_pa);
+  if (!(rest_relearn_s > 0)) return fail("rest_relearn_s", rest_relearn_s);
   return true;
 }
 
@@ -33,6 +39,31 @@ double OnsetDetector::Activity(const ImuSample& s) const {
   return std::max(std::sqrt(da) / o_.accel_threshold, std::sqrt(dg) / o_.gyro_threshold);
 }
 
+bool OnsetDetector::RestPosture(const double* mean, TimeNs now) {
+  // Means of the still span: channels 0-2 specific force, 9 pressure (0 when not recorded).
+  double g[3] = {mean[0], mean[1], mean[2]};
+  const double n = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+  if (n < 1e-6) return true;  // no specific force: nothing to judge by
+  for (double& x : g) x /= n;
+  const double pressure = mean[9];
+  auto learn = [&] {
+    std::copy(g, g + 3, gravity_);
+    pressure_ = pressure;
+    have_posture_ = true;
+    other_still_since_ = -1;
+    return true;
+  };
+  if (!o_.posture_check || !have_posture_) return learn();
+  const double cos_tilt = g[0] * gravity_[0] + g[1] * gravity_[1] + g[2] * gravity_[2];
+  const bool same_tilt = cos_tilt >= std::cos(o_.rest_tilt_deg * M_PI / 180.0);
+  const bool same_height = !std::isfinite(pressure) || !std::isfinite(pressure_) ||
+                           std::abs(pressure - pressure_) <= o_.rest_pressure_pa;
+  if (same_tilt && same_height) return learn();  // follows slow drift (weather, strap)
+  if (other_still_since_ < 0) other_still_since_ = now;
+  if (now - other_still_since_ >= SecondsToNs(o_.rest_relearn_s)) return learn();
+  return false;
+}
+
 std::optional<TimeNs> OnsetDetector::Add(const ImuSample& s) {
   history_.push_back(s);
   const TimeNs span = SecondsToNs(o_.rest_s);
@@ -40,11 +71,11 @@ std::optional<TimeNs> OnsetDetector::Add(const ImuSample& s) {
   if (!armed_) {
     // At rest when every sample of the last rest_s stays near their mean.
     if (history_.front().stamp > s.stamp - span) return std::nullopt;
-    double mean[6] = {0, 0, 0, 0, 0, 0};
+    double mean[kImuChannels] = {};
     int n = 0;
     for (const ImuSample& h : history_) {
       if (h.stamp < s.stamp - span) continue;
-      for (int k = 0; k < 6; ++k) mean[k] += h.channels[k];
+      for (int k = 0; k < kImuChannels; ++k) mean[k] += h.channels[k];
       ++n;
     }
     for (double& m : mean) m /= n;
@@ -61,7 +92,8 @@ std::optional<TimeNs> OnsetDetector::Add(const ImuSample& s) {
         break;
       }
     }
-    if (rest) {
+    if (!rest) other_still_since_ = -1;
+    if (rest && RestPosture(mean, s.stamp)) {
       std::copy(mean, mean + 6, base_);
       armed_ = true;
       above_ = 0;

@@ -55,27 +55,37 @@ BodyState BodyModel::At(TimeNs t) const {
   b.trial = i;
   Eigen::Vector3d wrist = i < 0 ? s_.trials.front().wrist_start : s_.trials[i].wrist_start;
   double swivel = p_.elbow_swivel_rad, roll = 0.0, head_w = 0.0;
-  double yaw_cell = yaw0_, pitch_cell = pitch0_;
+  double head_yaw = 0.0, head_pitch = 0.0;  // from the display's direction
   double moving = 0.0;  // 1 while the arm is off the knee
   if (i >= 0) {
     const Trial& tr = s_.trials[i];
     const double sec = ToSeconds(t - tr.onset);
     const double d_move = ToSeconds(tr.arrive - tr.onset);
     const double ret = ToSeconds(tr.back - tr.end);
-    yaw_cell = tr.head_yaw;
-    pitch_cell = tr.head_pitch;
     const Eigen::Vector3d path = tr.wrist_target - tr.wrist_start;
     const Eigen::Vector3d e = path.normalized();
     Eigen::Vector3d up = Eigen::Vector3d::UnitZ() - e.z() * e;
     up.normalize();
     const Eigen::Vector3d side = e.cross(up);
     if (t >= tr.onset && t < tr.arrive) {
-      double s = MinimumJerk(sec / d_move);
+      // Normalised time, warped so that peak speed comes at the trial's share of the movement.
+      auto tau = [&](double span) {
+        const double x = std::clamp(sec / span, 0.0, 1.0);
+        return tr.speed_skew == 0.0 ? x : x + tr.speed_skew * x * (1.0 - x);
+      };
+      double s = MinimumJerk(tau(d_move));
       if (tr.slow_final_approach) {
         // Most of the path in 70 % of the time, the last 10 % crawled in without a stop.
-        s = 0.9 * MinimumJerk(sec / (0.7 * d_move)) + 0.1 * MinimumJerk(sec / d_move);
+        s = 0.9 * MinimumJerk(tau(0.7 * d_move)) + 0.1 * MinimumJerk(tau(d_move));
       }
       wrist = tr.wrist_start + path * s + std::sin(M_PI * s) * (tr.lift * up + tr.bow * side);
+      if (tr.hand_switch_s > 0) {
+        // Planned to the first cell; a second sub-movement from the switch on adds the way
+        // from there to the cell (Flash & Henis 1991), ending with the first.
+        const Eigen::Vector3d first = tr.wrist_first - tr.wrist_start;
+        wrist += (first - path) * s;
+        wrist += (path - first) * MinimumJerk((sec - tr.hand_switch_s) / (d_move - tr.hand_switch_s));
+      }
       b.lean = tr.lean * MinimumJerk(sec / d_move);
       swivel = tr.swivel_rest + (tr.swivel_cell - tr.swivel_rest) * s;
       roll = tr.roll_cell * MinimumJerk(sec / (0.8 * d_move));
@@ -97,10 +107,21 @@ BodyState BodyModel::At(TimeNs t) const {
     } else if (t >= tr.back) {
       wrist = tr.wrist_return;
     }
-    // Head: turns towards the cell, back to the display once the retraction starts.
+    // Head: turns towards the cell (first towards a neighbouring one when the gaze went there
+    // first, then on to the cell), back to the display once the retraction starts.
     if (t >= tr.head_on) head_w = MinimumJerk(ToSeconds(t - tr.head_on) / tr.head_turn_s);
+    double fix_w = 0.0;
+    if (tr.head_correct > tr.head_on && t >= tr.head_correct) {
+      fix_w = MinimumJerk(ToSeconds(t - tr.head_correct) / tr.head_turn_s);
+    }
     const TimeNs head_back = tr.end + 100 * kNsPerMillisecond;
-    if (t >= head_back) head_w *= 1.0 - MinimumJerk(ToSeconds(t - head_back) / 0.5);
+    if (t >= head_back) {
+      const double back_w = 1.0 - MinimumJerk(ToSeconds(t - head_back) / 0.5);
+      head_w *= back_w;
+      fix_w *= back_w;
+    }
+    head_yaw = (tr.first_yaw - yaw0_) * head_w + (tr.head_yaw - tr.first_yaw) * fix_w;
+    head_pitch = (tr.first_pitch - pitch0_) * head_w + (tr.head_pitch - tr.first_pitch) * fix_w;
   }
   // Physiological tremor (8-12 Hz, tens of micrometres) while the arm is unsupported.
   const double ts = ToSeconds(t - s_.begin);
@@ -124,8 +145,8 @@ BodyState BodyModel::At(TimeNs t) const {
   // Hand: along the forearm, flexed a little downwards, 80 % of its length to the fingertips.
   b.hand_tip = b.wrist + 0.8 * p_.hand * (0.94 * x - 0.34 * z).normalized();
 
-  b.yaw = yaw0_ + (yaw_cell - yaw0_) * head_w;
-  b.pitch = pitch0_ + (pitch_cell - pitch0_) * head_w;
+  b.yaw = yaw0_ + head_yaw;
+  b.pitch = pitch0_ + head_pitch;
   b.head = Eigen::AngleAxisd(b.yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(b.pitch, Eigen::Vector3d::UnitX());
   b.head_centre = p_.head_centre + 1.15 * b.lean;
   return b;

@@ -60,10 +60,10 @@ CameraIntrinsics PinholeCamera::Intrinsics(TimeNs stamp, const std::string& fram
 std::vector<Capsule> StaticScene(const Participant& p, const Lab& lab) {
   std::vector<Capsule> c;
   // Legs and feet.
-  c.push_back({p.hip_right, p.knee_right, 0.075});
-  c.push_back({p.hip_left, p.knee_left, 0.075});
-  c.push_back({p.knee_right, p.ankle_right, 0.05});
-  c.push_back({p.knee_left, p.ankle_left, 0.05});
+  c.push_back({p.hip_right, p.knee_right, 0.075 * p.girth});
+  c.push_back({p.hip_left, p.knee_left, 0.075 * p.girth});
+  c.push_back({p.knee_right, p.ankle_right, 0.05 * p.girth});
+  c.push_back({p.knee_left, p.ankle_left, 0.05 * p.girth});
   c.push_back({p.ankle_right, p.ankle_right + Eigen::Vector3d(0, 0.20, -0.02), 0.04});
   c.push_back({p.ankle_left, p.ankle_left + Eigen::Vector3d(0, 0.20, -0.02), 0.04});
   // Chair: seat front edge, backrest posts and top rail, legs.
@@ -94,7 +94,8 @@ std::vector<Capsule> StaticScene(const Participant& p, const Lab& lab) {
 }
 
 std::vector<Capsule> RightArmCapsules(const Participant& p, const BodyState& b) {
-  return {{b.shoulder, b.elbow, 0.045}, {b.elbow, b.wrist, 0.035}, {b.wrist, b.hand_tip, 0.03}};
+  const double g = p.girth;
+  return {{b.shoulder, b.elbow, 0.045 * g}, {b.elbow, b.wrist, 0.035 * g}, {b.wrist, b.hand_tip, 0.03 * g}};
 }
 
 std::vector<Capsule> BodyCapsules(const Participant& p, const BodyState& b) {
@@ -103,12 +104,17 @@ std::vector<Capsule> BodyCapsules(const Participant& p, const BodyState& b) {
   const double hip_z = p.hip_right.z();
   const double sh_z = p.shoulder_right.z();
   const double sh_y = p.shoulder_right.y();
+  const double g = p.girth;
+  // Where the participant sits on the chair (the hips' midpoint; 0 in the tidy study).
+  const double mx = 0.5 * (p.hip_right.x() + p.hip_left.x()), my = 0.5 * (p.hip_right.y() + p.hip_left.y());
+  const double mxs = 0.5 * (p.shoulder_right.x() + p.shoulder_left.x());
   // Pelvis and trunk (two capsules side by side make a broad torso).
-  c.push_back({p.hip_left + Eigen::Vector3d(0, -0.02, 0.03), p.hip_right + Eigen::Vector3d(0, -0.02, 0.03), 0.11});
+  c.push_back({p.hip_left + Eigen::Vector3d(0, -0.02, 0.03), p.hip_right + Eigen::Vector3d(0, -0.02, 0.03), 0.11 * g});
   for (double x : {-0.075, 0.075}) {
-    c.push_back({{x, -0.02, hip_z + 0.06}, Eigen::Vector3d(x * 1.1, sh_y - 0.01, sh_z - 0.07) + l, 0.105});
+    c.push_back({{x + mx, -0.02 + my, hip_z + 0.06}, Eigen::Vector3d(x * 1.1 + mxs, sh_y - 0.01, sh_z - 0.07) + l,
+                 0.105 * g});
   }
-  c.push_back({p.shoulder_left + l, p.shoulder_right + l, 0.06});
+  c.push_back({p.shoulder_left + l, p.shoulder_right + l, 0.06 * g});
   c.push_back({p.neck_base + l, b.head_centre - Eigen::Vector3d(0, 0.01, 0.06), 0.05});
   // Head: a sphere slightly forward of the rotation centre.
   const Eigen::Vector3d head = b.head_centre + b.head * Eigen::Vector3d(0, 0.012, 0);
@@ -121,9 +127,9 @@ std::vector<Capsule> BodyCapsules(const Participant& p, const BodyState& b) {
   const Eigen::Vector3d le = SolveElbow(ls, &w, p.upper_arm, p.forearm, 0.3);
   Eigen::Vector3d le_mirror = le;
   le_mirror.x() = ls.x() - (le.x() - ls.x());  // elbow out to the left side
-  c.push_back({ls, le_mirror, 0.045});
-  c.push_back({le_mirror, w, 0.035});
-  c.push_back({w, w + Eigen::Vector3d(0, 0.8 * p.hand, -0.02), 0.03});
+  c.push_back({ls, le_mirror, 0.045 * g});
+  c.push_back({le_mirror, w, 0.035 * g});
+  c.push_back({w, w + Eigen::Vector3d(0, 0.8 * p.hand, -0.02), 0.03 * g});
   return c;
 }
 

@@ -14,9 +14,42 @@ Eigen::Matrix3d SmallRotation(Rng& rng, double sd_rad) {
   return Eigen::AngleAxisd(a, w / a).toRotationMatrix();
 }
 
+// The paper difficulty's habits (docs/simulator.md "Variability"), from their own stream.
+void DrawVariableHabits(const Variability& v, uint64_t seed, Participant* p) {
+  Rng rng(seed);
+  constexpr double kDeg = M_PI / 180.0;
+  p->eye_head_model = true;
+  p->eye_only_range_rad = rng.Uniform(v.eye_only_range_deg_min, v.eye_only_range_deg_max) * kDeg;
+  p->head_gain = rng.Uniform(v.head_gain_min, v.head_gain_max);
+  p->head_latency_s = rng.TruncatedNormal(0.0, v.head_latency_sd_s, -0.05, 0.15);
+  p->wrong_first_p = rng.Uniform(0.0, v.wrong_first_p_max);
+  p->peak_velocity = rng.TruncatedNormal(v.peak_velocity_mean, v.peak_velocity_person_sd, 0.35, 0.55);
+  p->girth = rng.TruncatedNormal(1.0, v.girth_cv, 0.75, 1.3);
+  p->vertical_head = rng.Uniform(v.vertical_head_min, v.vertical_head_max);
+  // The strap turned round the forearm (sensor x along it).
+  const double roll = rng.Normal(0.0, v.strap_roll_sd_deg * kDeg);
+  p->imu_misalignment = Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()).toRotationMatrix() * p->imu_misalignment;
+}
+
 }  // namespace
 
-std::vector<Participant> MakeCohort(int n, uint64_t seed, const Lab& lab, double sigma_speed) {
+Participant SeatedForSet(const Participant& p, int set, uint64_t seed, const Variability& v) {
+  if (!v.enabled) return p;
+  Rng rng(DeriveSeed(seed, {9, static_cast<uint64_t>(p.id), static_cast<uint64_t>(set)}));
+  Participant s = p;
+  const Eigen::Vector3d seat(rng.Normal(0, v.seat_shift_sd_m), rng.Normal(0, v.seat_shift_sd_m), 0.0);
+  const Eigen::Vector3d slouch(0.0, rng.Normal(0, v.slouch_sd_m), 0.0);
+  const Eigen::Vector3d rest(rng.Normal(0, v.rest_shift_sd_m), rng.Normal(0, v.rest_shift_sd_m), 0.0);
+  for (Eigen::Vector3d* q : {&s.hip_right, &s.hip_left, &s.knee_right, &s.knee_left, &s.ankle_right, &s.ankle_left,
+                             &s.wrist_rest}) {
+    *q += seat;
+  }
+  for (Eigen::Vector3d* q : {&s.shoulder_right, &s.shoulder_left, &s.neck_base, &s.head_centre}) *q += seat + slouch;
+  s.wrist_rest += rest;
+  return s;
+}
+
+std::vector<Participant> MakeCohort(int n, uint64_t seed, const Lab& lab, double sigma_speed, const Variability& v) {
   std::vector<Participant> cohort;
   std::vector<double> speed_z;
   for (int i = 0; i < n; ++i) {
@@ -75,6 +108,7 @@ std::vector<Participant> MakeCohort(int n, uint64_t seed, const Lab& lab, double
     p.accel_bias = {rng.Normal(0, 0.02), rng.Normal(0, 0.02), rng.Normal(0, 0.02)};          // m/s^2
     p.gyro_bias = {rng.Normal(0, 0.0015), rng.Normal(0, 0.0015), rng.Normal(0, 0.0015)};     // rad/s
     p.hard_iron = {rng.Normal(0, 2e-6), rng.Normal(0, 2e-6), rng.Normal(0, 2e-6)};           // tesla
+    if (v.enabled) DrawVariableHabits(v, DeriveSeed(seed, {8, static_cast<uint64_t>(i + 1)}), &p);
     cohort.push_back(p);
   }
   // Centre and scale the speed habits over the cohort (duration_model.h).

@@ -159,19 +159,27 @@ TEST(Kinematics, ElbowKeepsSegmentLengths) {
 }
 
 TEST(Kinematics, HandPathIsSmoothAndStartsByLifting) {
+  for (Difficulty d : {Difficulty::kEasy, Difficulty::kPaper}) {
+  SCOPED_TRACE(DifficultyToString(d));
   SimConfig c;
   c.participants = 1;
   c.sets = 1;
+  c.SetDifficulty(d);
   const StudyPlan plan = PlanStudy(c);
-  BodyModel body(plan.cohort[0], plan.sets[0], plan.lab);
+  BodyModel body(plan.SeatedIn(0), plan.sets[0], plan.lab);
+  double lifting = 0;  // mean share of the first 150 ms that goes upwards
   for (const Trial& t : plan.sets[0].trials) {
     const BodyState b0 = body.At(t.onset);
     const BodyState b1 = body.At(t.onset + 150 * kNsPerMillisecond);
     const Eigen::Vector3d early = b1.wrist - b0.wrist;
     const Eigen::Vector3d chord = t.wrist_target - t.wrist_start;
-    // The hand first lifts off the knee: the first 150 ms go mostly upwards.
-    EXPECT_GT(early.z() / early.norm(), 0.5) << RegionToString(t.target);
-    EXPECT_GT(early.z() / early.norm(), chord.z() / chord.norm() - 0.05) << RegionToString(t.target);
+    lifting += early.z() / early.norm() / 36.0;
+    // The hand first lifts off the knee: the first 150 ms go mostly upwards (in the tidy
+    // study every time; real people lift some reaches less, and correct some in flight).
+    if (d == Difficulty::kEasy) {
+      EXPECT_GT(early.z() / early.norm(), 0.5) << RegionToString(t.target);
+      EXPECT_GT(early.z() / early.norm(), chord.z() / chord.norm() - 0.05) << RegionToString(t.target);
+    }
     // Bell-shaped speed: peak in the middle third of the movement, near zero at its ends.
     const TimeNs dur = t.arrive - t.onset;
     double vmax = 0, tmax = 0;
@@ -185,11 +193,14 @@ TEST(Kinematics, HandPathIsSmoothAndStartsByLifting) {
     }
     EXPECT_GT(vmax, 0.3);
     EXPECT_LT(vmax, 3.0);
-    if (!t.slow_final_approach) {
-      EXPECT_GT(tmax, 0.3);
+    if (!t.slow_final_approach && t.hand_switch_s == 0) {  // one sub-movement
+      // (earlier in some paper trials: peak speed at 35-60 % of the time, and a high lift)
+      EXPECT_GT(tmax, d == Difficulty::kEasy ? 0.3 : 0.25);
       EXPECT_LT(tmax, 0.7);
     }
     EXPECT_NEAR((body.At(t.arrive).wrist - t.wrist_target).norm(), 0.0, 0.01);
+  }
+  EXPECT_GT(lifting, 0.6);
   }
 }
 
@@ -198,11 +209,12 @@ struct OneSet {
   SimConfig config;
   StudyPlan plan;
   std::unique_ptr<BodyModel> body;
-  OneSet() {
+  explicit OneSet(Difficulty d = Difficulty::kPaper) {
     config.participants = 1;
     config.sets = 1;
+    config.SetDifficulty(d);
     plan = PlanStudy(config);
-    body = std::make_unique<BodyModel>(plan.cohort[0], plan.sets[0], plan.lab);
+    body = std::make_unique<BodyModel>(plan.SeatedIn(0), plan.sets[0], plan.lab);
   }
   const Trial& trial(int i) const { return plan.sets[0].trials[static_cast<size_t>(i)]; }
 };
@@ -242,7 +254,7 @@ TEST(ImuPhysics, IntegratedRateMatchesTheWristsOrientationChange) {
       const double a = w.norm() * ToSeconds(dt);
       if (a > 0) r = r * Eigen::AngleAxisd(a, w.normalized()).toRotationMatrix();
     }
-    const Participant& pp = s.plan.cohort[0];
+    const Participant& pp = s.plan.SeatedIn(0);
     const Eigen::Matrix3d truth = ImuPose(s.body->At(t.onset), pp).rotation.transpose() * ImuPose(s.body->At(t.arrive), pp).rotation;
     const double err = Eigen::AngleAxisd(r.transpose() * truth).angle();
     const double total = Eigen::AngleAxisd(truth).angle();
@@ -267,8 +279,8 @@ TEST(ImuPhysics, PressureFallsAsTheHandRises) {
 }
 
 TEST(DepthGeometry, HandPixelDepthMatchesItsPosition) {
-  OneSet s;
-  const Participant& p = s.plan.cohort[0];
+  OneSet s(Difficulty::kEasy);  // the renderer's geometry (the same for both difficulties)
+  const Participant& p = s.plan.SeatedIn(0);
   const PinholeCamera cam = PinholeCamera::Depth(DepthMode::kNfovUnbinned);
   DepthRenderer r(cam, s.plan.lab, DepthArtefacts{}, 3);
   r.SetStaticScene(StaticScene(p, s.plan.lab));
@@ -337,8 +349,8 @@ TEST(DepthGeometry, OutOfRangeAndEdgesReadZero) {
 }
 
 TEST(FaceMesh, LandmarksInsideTheImageAndTurningTowardsTheCuedSide) {
-  OneSet s;
-  const Participant& p = s.plan.cohort[0];
+  OneSet s(Difficulty::kEasy);  // every tidy participant turns the head (some paper ones hardly do)
+  const Participant& p = s.plan.SeatedIn(0);
   FaceMeshModel face(Face(), PinholeCamera::Colour(), s.plan.lab, FaceOptions{}, 11);
   double left_turn = 0, right_turn = 0;
   int nl = 0, nr = 0, detected = 0;
@@ -380,7 +392,7 @@ TEST(FaceMesh, LandmarksInsideTheImageAndTurningTowardsTheCuedSide) {
 
 TEST(FaceMesh, ArmInFrontOfTheFaceMeansNoDetection) {
   OneSet s;
-  const Participant& p = s.plan.cohort[0];
+  const Participant& p = s.plan.SeatedIn(0);
   FaceMeshModel face(Face(), PinholeCamera::Colour(), s.plan.lab, FaceOptions{}, 11);
   BodyState b = s.body->At(s.trial(0).cue);
   // Put the forearm right between the camera and the face.
@@ -478,6 +490,74 @@ TEST(SimConfig, BadValuesNameTheField) {
   EXPECT_FALSE(c.IsValid(&err));
   EXPECT_NE(err.find("depth_before_cue_s"), std::string::npos);
   EXPECT_THROW(RunStudy(c, "/tmp/never"), InputError);
+  c = SimConfig{};
+  c.variability.head_gain_max = 2.0;
+  EXPECT_FALSE(c.IsValid(&err));
+  EXPECT_NE(err.find("variability.head_gain_max = '2.0"), std::string::npos) << err;
+  c = SimConfig{};
+  c.variability.annotation_sd_s = -0.01;
+  EXPECT_FALSE(c.IsValid(&err));
+  EXPECT_NE(err.find("variability.annotation_sd_s"), std::string::npos) << err;
+}
+
+TEST(Variability, TheEasyStudyIsTheTidyModelAndThePaperOneVaries) {
+  SimConfig easy;
+  easy.SetDifficulty(Difficulty::kEasy);
+  const StudyPlan e = PlanStudy(easy);
+  for (const Participant& p : e.cohort) EXPECT_FALSE(p.eye_head_model);
+  for (size_t k = 0; k < e.sets.size(); ++k) {
+    const Participant& p = e.cohort[static_cast<size_t>(e.sets[k].participant - 1)];
+    EXPECT_EQ(e.SeatedIn(k).wrist_rest, p.wrist_rest);
+    EXPECT_EQ(e.SeatedIn(k).head_centre, p.head_centre);
+    for (const Trial& t : e.sets[k].trials) {
+      EXPECT_EQ(t.first_look, t.target);
+      EXPECT_EQ(t.first_yaw, t.head_yaw);
+      EXPECT_EQ(t.head_correct, t.head_on);
+      EXPECT_EQ(t.hand_switch_s, 0.0);
+      EXPECT_EQ(t.speed_skew, 0.0);
+      EXPECT_EQ(t.annotation_onset_error_s, 0.0);
+    }
+  }
+
+  SimConfig paper;  // the default
+  EXPECT_EQ(paper.difficulty, Difficulty::kPaper);
+  const StudyPlan q = PlanStudy(paper);
+  // The same people and the same targets: only the variability differs.
+  ASSERT_EQ(q.sets.size(), e.sets.size());
+  EXPECT_EQ(q.cohort[0].stature, e.cohort[0].stature);
+  EXPECT_EQ(q.sets[3].trials[7].target, e.sets[3].trials[7].target);
+  int wrong = 0, hand_corrected = 0, still_head = 0, trials = 0;
+  std::vector<double> onset_err;
+  for (size_t k = 0; k < q.sets.size(); ++k) {
+    const Participant& p = q.SeatedIn(k);
+    EXPECT_TRUE(p.eye_head_model);
+    EXPECT_GE(p.eye_only_range_rad, paper.variability.eye_only_range_deg_min * M_PI / 180.0 - 1e-12);
+    EXPECT_LE(p.eye_only_range_rad, paper.variability.eye_only_range_deg_max * M_PI / 180.0 + 1e-12);
+    double yaw0 = 0, pitch0 = 0;
+    LookAngles(p.head_centre, q.lab.display_position, &yaw0, &pitch0);
+    for (const Trial& t : q.sets[k].trials) {
+      ++trials;
+      wrong += t.first_look != t.target;
+      if (t.first_look == t.target) EXPECT_EQ(t.first_yaw, t.head_yaw);
+      hand_corrected += t.hand_switch_s > 0;
+      still_head += t.head_yaw == yaw0 && t.head_pitch == pitch0;  // the eyes alone
+      onset_err.push_back(t.annotation_onset_error_s);
+      EXPECT_GT(t.head_on, t.cue);
+      EXPECT_LT(t.hand_switch_s, ToSeconds(t.arrive - t.onset));
+    }
+  }
+  EXPECT_EQ(trials, 1512);
+  // Each participant looks first at a neighbouring cell in up to wrong_first_p_max of the trials.
+  EXPECT_GT(wrong, 15);
+  EXPECT_LT(wrong, paper.variability.wrong_first_p_max * trials);
+  EXPECT_GT(hand_corrected, 0);
+  EXPECT_LE(hand_corrected, wrong);
+  EXPECT_GT(still_head, 0);  // small gaze shifts inside someone's eye-only range
+  EXPECT_NEAR(Mean(onset_err), 0.0, 0.005);
+  EXPECT_NEAR(Sd(onset_err), paper.variability.annotation_sd_s, 0.005);
+  // People sit differently in each set.
+  EXPECT_NE(q.SeatedIn(0).wrist_rest, q.SeatedIn(1).wrist_rest);
+  EXPECT_NE(q.SeatedIn(0).head_centre, q.SeatedIn(1).head_centre);
 }
 
 }  // namespace

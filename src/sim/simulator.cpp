@@ -27,6 +27,11 @@ std::optional<DepthRecording> DepthRecordingFromString(const std::string& s) {
   return std::nullopt;
 }
 
+void SimConfig::SetDifficulty(Difficulty d) {
+  difficulty = d;
+  variability = VariabilityFor(d);
+}
+
 bool SimConfig::IsValid(std::string* error) const {
   auto fail = [&](const std::string& field, const std::string& value, const std::string& why) {
     if (error) *error = field + " = '" + value + "': " + why;
@@ -51,6 +56,10 @@ bool SimConfig::IsValid(std::string* error) const {
   }
   std::string terr;
   if (!topics.IsValid(&terr)) return fail("topics", "", terr);
+  if (!variability.IsValid(&terr)) {
+    if (error) *error = terr;
+    return false;
+  }
   return true;
 }
 
@@ -67,6 +76,34 @@ std::string SimConfig::ToJson() const {
   j["format"] = RecordingFormatToString(format);
   j["start_time"] = FormatSecondsExact(start_time);
   j["sigma_speed"] = sigma_speed;
+  j["difficulty"] = DifficultyToString(difficulty);
+  const Variability& v = variability;
+  if (v.enabled) {
+    j["variability"] = {{"eye_only_range_deg", {v.eye_only_range_deg_min, v.eye_only_range_deg_max}},
+                        {"head_gain", {v.head_gain_min, v.head_gain_max}},
+                        {"head_gain_trial_cv", v.head_gain_trial_cv},
+                        {"vertical_head", {v.vertical_head_min, v.vertical_head_max}},
+                        {"head_latency_sd_s", v.head_latency_sd_s},
+                        {"wrong_first_p_max", v.wrong_first_p_max},
+                        {"gaze_correction_s", {v.gaze_correction_s_min, v.gaze_correction_s_max}},
+                        {"hand_correction_s", {v.hand_correction_s_min, v.hand_correction_s_max}},
+                        {"seat_shift_sd_m", v.seat_shift_sd_m},
+                        {"slouch_sd_m", v.slouch_sd_m},
+                        {"rest_shift_sd_m", v.rest_shift_sd_m},
+                        {"rest_trial_sd_m", v.rest_trial_sd_m},
+                        {"lift_extra_cv", v.lift_extra_cv},
+                        {"bow_extra_sd_m", v.bow_extra_sd_m},
+                        {"peak_velocity_mean", v.peak_velocity_mean},
+                        {"peak_velocity_person_sd", v.peak_velocity_person_sd},
+                        {"peak_velocity_trial_sd", v.peak_velocity_trial_sd},
+                        {"girth_cv", v.girth_cv},
+                        {"strap_roll_sd_deg", v.strap_roll_sd_deg},
+                        {"face_jitter_px", v.face_jitter_px},
+                        {"face_frame_jitter_px", v.face_frame_jitter_px},
+                        {"annotation_sd_s", v.annotation_sd_s}};
+  } else {
+    j["variability"] = nullptr;
+  }
   j["schedule_only"] = schedule_only;
   j["topics"] = nlohmann::json::parse(topics.ToJson());
   j["protocol"] = {{"repeats_per_region", protocol.repeats_per_region},
@@ -92,14 +129,16 @@ std::string SimConfig::ToJson() const {
 
 StudyPlan PlanStudy(const SimConfig& config) {
   StudyPlan plan;
-  plan.cohort = MakeCohort(config.participants, config.seed, plan.lab, config.sigma_speed);
+  plan.cohort = MakeCohort(config.participants, config.seed, plan.lab, config.sigma_speed, config.variability);
   const DurationModel durations(config.sigma_speed);
   for (const Participant& p : plan.cohort) {
     for (int set = 1; set <= config.sets; ++set) {
       // One session per participant per day, sets 10 minutes apart.
       const TimeNs start = config.start_time + static_cast<TimeNs>(p.id - 1) * 86400 * kNsPerSecond +
                            static_cast<TimeNs>(set - 1) * 600 * kNsPerSecond;
-      plan.sets.push_back(PlanSet(p, set, start, plan.lab, durations, config.protocol, config.seed));
+      plan.seated.push_back(SeatedForSet(p, set, config.seed, config.variability));
+      plan.sets.push_back(PlanSet(plan.seated.back(), set, start, plan.lab, durations, config.protocol, config.seed,
+                                  config.variability));
     }
   }
   return plan;
@@ -135,8 +174,8 @@ Annotation Annotate(const Trial& trial, const SetSchedule& set, TimeNs first_fra
   a.trial = trial.index;
   a.target = trial.target;
   a.cue = trial.cue;
-  a.onset = FirstFrameAtOrAfter(first_frame, trial.onset);
-  a.end = FirstFrameAtOrAfter(first_frame, trial.end);
+  a.onset = FirstFrameAtOrAfter(first_frame, trial.onset + SecondsToNs(trial.annotation_onset_error_s));
+  a.end = FirstFrameAtOrAfter(first_frame, trial.end + SecondsToNs(trial.annotation_end_error_s));
   return a;
 }
 
@@ -144,7 +183,7 @@ BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set
                       const std::string& out_dir, std::vector<Annotation>* annotations) {
   const auto t_start = std::chrono::steady_clock::now();
   const SetSchedule& sched = plan.sets[set_index];
-  const Participant& p = plan.cohort[static_cast<size_t>(sched.participant - 1)];
+  const Participant& p = plan.SeatedIn(set_index);
   const Lab& lab = plan.lab;
   const uint64_t pid = static_cast<uint64_t>(p.id), sid = static_cast<uint64_t>(sched.set);
   BagResult res;
@@ -159,7 +198,12 @@ BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set
   const PinholeCamera depth_cam = PinholeCamera::Depth(config.depth_mode);
   DepthRenderer depth(depth_cam, lab, config.depth, DeriveSeed(config.seed, {4, pid, sid}));
   depth.SetStaticScene(StaticScene(p, lab));
-  FaceMeshModel face(geometry, PinholeCamera::Colour(), lab, config.face, DeriveSeed(config.seed, {5, pid, sid}));
+  FaceOptions face_options = config.face;
+  if (config.variability.enabled) {
+    face_options.jitter_px = config.variability.face_jitter_px;
+    face_options.frame_jitter_px = config.variability.face_frame_jitter_px;
+  }
+  FaceMeshModel face(geometry, PinholeCamera::Colour(), lab, face_options, DeriveSeed(config.seed, {5, pid, sid}));
   const TimeNs first_frame = FirstCameraFrame(config, sched);
 
   BagWriterOptions wo;
@@ -292,6 +336,17 @@ std::string ManifestJson(const SimConfig& config, const StudyPlan& plan, const S
                                  {"speed_factor", p.speed_factor},
                                  {"reaction_time_s", p.reaction_time_s},
                                  {"head_fraction", p.head_fraction}});
+    if (p.eye_head_model) {
+      auto& q = j["participants"].back();
+      q["head_fraction"] = nullptr;  // the eye-only range and the head gain decide instead
+      q["eye_only_range_deg"] = p.eye_only_range_rad * 180.0 / M_PI;
+      q["head_gain"] = p.head_gain;
+      q["vertical_head"] = p.vertical_head;
+      q["head_latency_s"] = p.head_latency_s;
+      q["wrong_first_p"] = p.wrong_first_p;
+      q["peak_velocity"] = p.peak_velocity;
+      q["girth"] = p.girth;
+    }
   }
   j["bags"] = nlohmann::json::array();
   for (const BagResult& b : s.bags) {

@@ -4,7 +4,9 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "reachcast/core/error.h"
 #include "reachcast/core/rng.h"
+#include "reachcast/train/calibration.h"
 #include "reachcast/train/metrics.h"
 #include "test_util.h"
 
@@ -70,6 +72,62 @@ TEST(Metrics, MeanAndSdOverFolds) {
   const MeanSd s = Summarize({0.5, 0.7, 0.6});
   EXPECT_NEAR(s.mean, 0.6, 1e-12);
   EXPECT_NEAR(s.sd, 0.1, 1e-12);
+}
+
+TEST(Calibration, TableSetsOursBesideThePapersAndJudgesTheTarget) {
+  // Cross-validated macro-F1 per model (the test split differs, to see which one is used).
+  auto row = [](const std::string& name, double cv_f1, double test_f1, bool trees) {
+    ComparisonRow r;
+    r.name = name;
+    r.baseline = trees;
+    r.summary.folds.resize(10);
+    r.summary.cv_macro_f1 = {cv_f1, 0.02};
+    r.summary.cv_macro_precision = {cv_f1 + 0.01, 0.02};
+    r.summary.cv_macro_recall = {cv_f1 - 0.01, 0.02};
+    r.summary.cv_top1 = {cv_f1, 0.02};
+    r.summary.cv_ovr = {1 - 2 * (1 - cv_f1) / 9, 0.01};
+    r.summary.test.macro_f1 = test_f1;
+    return r;
+  };
+  std::vector<ComparisonRow> rows = {row("face", 0.55, 0.9, false),           row("xgboost face", 0.5, 0.5, true),
+                                     row("imu", 0.70, 0.1, false),            row("depth", 0.60, 0.1, false),
+                                     row("face+imu+depth", 0.72, 0.1, false), row("imu,depth", 0.99, 0.9, false)};
+  rows[1].name = "face";  // the trees carry the model's name, flagged as baseline
+  Calibration c = Calibrate(rows);
+  ASSERT_EQ(c.rows.size(), 4u);
+  EXPECT_EQ(c.rows[0].model, "face");
+  EXPECT_DOUBLE_EQ(c.rows[0].macro_f1, 0.55);  // the CV mean, not the test split
+  EXPECT_DOUBLE_EQ(c.rows[0].baseline_macro_f1, 0.5);
+  EXPECT_DOUBLE_EQ(c.rows[0].paper.macro_f1, 0.59);
+  EXPECT_TRUE(c.rows[0].from_cv);
+  EXPECT_TRUE(c.all_within);  // 0.04, 0.04, 0.04, 0.03 from 0.59, 0.66, 0.64, 0.69
+  EXPECT_TRUE(c.fusion_best);
+  const std::string md = c.Markdown();
+  EXPECT_NE(md.find("| fusion | 0.69 / 0.720 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| face | 0.59 / 0.550 |"), std::string::npos) << md;
+  const auto j = nlohmann::json::parse(c.Json());
+  EXPECT_EQ(j["models"].size(), 4u);
+  EXPECT_EQ(j["models"][1]["model"], "imu");
+  EXPECT_DOUBLE_EQ(j["models"][1]["paper"]["macro_f1"].get<double>(), 0.66);
+  // Beyond the tolerance, or fusion below a branch, and the verdicts say so.
+  rows[2].summary.cv_macro_f1.mean = 0.80;
+  c = Calibrate(rows);
+  EXPECT_FALSE(c.all_within);
+  EXPECT_FALSE(c.rows[1].Within(0.07));
+  EXPECT_FALSE(c.fusion_best);
+  // Without cross-validation the test split is ours.
+  for (auto& r : rows) r.summary.folds.clear();
+  c = Calibrate(rows);
+  EXPECT_FALSE(c.rows[0].from_cv);
+  EXPECT_DOUBLE_EQ(c.rows[0].macro_f1, 0.9);
+  // A comparison without one of the four models is refused, naming it.
+  rows.erase(rows.begin() + 3);
+  try {
+    Calibrate(rows);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("depth"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

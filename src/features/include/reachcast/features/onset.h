@@ -23,6 +23,15 @@ struct OnsetOptions {
   double gyro_threshold = 0.35;     // rad/s from the baseline
   int confirm_samples = 3;          // consecutive samples above threshold
   double backtrack_fraction = 0.25; // date the onset back to where activity was below this share
+  // Rest check before re-arming: a still arm counts as rest only in the posture of the hand on
+  // the knee (the first rest of the recording), judged by the gravity direction in the sensor
+  // frame and the pressure (the sensor's height). A still arm at the shelf (a slow approach,
+  // a long hold) does not re-arm, so its retraction is not taken for an onset. A still posture
+  // that lasts longer than rest_relearn_s becomes the new rest posture (the person moved).
+  bool posture_check = true;
+  double rest_tilt_deg = 20.0;      // gravity direction from the knee posture's
+  double rest_pressure_pa = 1.5;    // pressure from the knee posture's (about 13 cm of height)
+  double rest_relearn_s = 5.0;
   bool IsValid(std::string* error) const;
 };
 
@@ -35,11 +44,18 @@ class OnsetDetector {
 
  private:
   double Activity(const ImuSample& s) const;
+  // Whether a still span with these channel means is the hand resting on the knee.
+  bool RestPosture(const double* mean, TimeNs now);
   OnsetOptions o_;
   std::deque<ImuSample> history_;  // the last rest_s + a margin
   bool armed_ = false;
   double base_[6] = {0, 0, 0, 0, 0, 0};
   int above_ = 0;
+  // The knee posture: gravity direction in the sensor frame and pressure, from the last rest.
+  bool have_posture_ = false;
+  double gravity_[3] = {0, 0, 1};
+  double pressure_ = 0;
+  TimeNs other_still_since_ = -1;  // a still span in another posture began here
 };
 
 // Runs the detector over a whole stream.

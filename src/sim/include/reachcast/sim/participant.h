@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "reachcast/sim/lab.h"
+#include "reachcast/sim/variability.h"
 
 namespace reachcast::sim {
 
@@ -42,6 +43,16 @@ struct Participant {
   double return_duration_s = 1.1;
   double lean_gain = 1.0;
 
+  // Habits of the paper difficulty (variability.h); the values here leave the tidy model as is.
+  bool eye_head_model = false;      // the head joins a gaze shift only beyond the eye-only range
+  double eye_only_range_rad = 0.0;
+  double head_gain = 1.0;           // share of the gaze beyond the eye-only range
+  double vertical_head = 1.0;       // the head's gain on vertical gaze, relative to horizontal
+  double head_latency_s = 0.0;      // extra delay of the head after the eyes
+  double wrong_first_p = 0.0;       // probability of a first gaze at a neighbouring cell
+  double peak_velocity = 0.5;       // fraction of the movement time at peak hand speed
+  double girth = 1.0;               // limb and trunk radii, relative
+
   // IMU mounting: sensor frame relative to the nominal dorsal-wrist mount.
   Eigen::Matrix3d imu_misalignment = Eigen::Matrix3d::Identity();
   Eigen::Vector3d accel_bias, gyro_bias, hard_iron;
@@ -49,6 +60,14 @@ struct Participant {
 
 // n participants drawn from the study's population (able-bodied right-handed adults aged
 // 22-25, both sexes). Speed habits are centred and scaled over the cohort (duration_model.h).
-std::vector<Participant> MakeCohort(int n, uint64_t seed, const Lab& lab, double sigma_speed);
+// The variability's habits come from their own random streams, so the easy study's draws
+// are those of the tidy model.
+std::vector<Participant> MakeCohort(int n, uint64_t seed, const Lab& lab, double sigma_speed,
+                                    const Variability& variability = Variability::Easy());
+
+// The participant as seated in one set: the whole body shifted on the chair, the shoulders
+// forward or back, the hand's rest on the thigh moved (the participant itself when the
+// variability is off).
+Participant SeatedForSet(const Participant& p, int set, uint64_t seed, const Variability& variability);
 
 }  // namespace reachcast::sim

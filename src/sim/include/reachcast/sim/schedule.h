@@ -12,6 +12,7 @@
 #include "reachcast/sim/duration_model.h"
 #include "reachcast/sim/lab.h"
 #include "reachcast/sim/participant.h"
+#include "reachcast/sim/variability.h"
 
 namespace reachcast::sim {
 
@@ -43,6 +44,19 @@ struct Trial {
   double swivel_rest = 0, swivel_cell = 0;
   double roll_cell = 0;
   double head_yaw = 0, head_pitch = 0;  // head angles at the cell (rad)
+  // A first gaze at a neighbouring cell (the paper difficulty): the head turns towards
+  // first_yaw/first_pitch, then from head_correct on to the cell; the hand heads for
+  // wrist_first and from hand_switch_s after the onset a second minimum-jerk sub-movement takes
+  // it to the cell (Flash & Henis 1991). Otherwise first = cell and nothing is corrected.
+  Region first_look = Region::C;  // the cell the gaze went to first (the target but for a correction)
+  double first_yaw = 0, first_pitch = 0;
+  TimeNs head_correct = 0;
+  Eigen::Vector3d wrist_first;
+  double hand_switch_s = 0;
+  // The reach's normalised time runs as tau + skew tau (1 - tau): peak speed earlier when > 0.
+  double speed_skew = 0.0;
+  // The annotator's error on onset and end, before they snap to a camera frame (s).
+  double annotation_onset_error_s = 0, annotation_end_error_s = 0;
 };
 
 struct SetSchedule {
@@ -61,8 +75,10 @@ void LookAngles(const Eigen::Vector3d& from, const Eigen::Vector3d& to, double* 
 Rng SetRng(uint64_t seed, int participant, int set);
 std::vector<Region> TargetOrder(Rng* rng, int repeats_per_region);
 
-// Plans one set. start: clock time of the recording's first instant.
+// Plans one set. start: clock time of the recording's first instant. p: the participant as
+// seated in this set. The variability's trial draws come from their own stream, so the easy
+// study's schedule is that of the tidy model.
 SetSchedule PlanSet(const Participant& p, int set, TimeNs start, const Lab& lab, const DurationModel& durations,
-                    const ProtocolOptions& options, uint64_t seed);
+                    const ProtocolOptions& options, uint64_t seed, const Variability& variability = Variability::Easy());
 
 }  // namespace reachcast::sim

@@ -14,6 +14,7 @@
 #include "reachcast/sim/imu_model.h"
 #include "reachcast/sim/participant.h"
 #include "reachcast/sim/schedule.h"
+#include "reachcast/sim/variability.h"
 
 namespace reachcast::sim {
 
@@ -39,6 +40,11 @@ struct SimConfig {
   std::string mediapipe_dir;  // empty: DefaultMediaPipeDir()
   TopicMap topics;
   double sigma_speed = 0.06;  // SD of log speed between participants
+  // How much people and sensors vary (variability.h): the paper difficulty by default, the
+  // tidy study with easy. SetDifficulty sets both.
+  Difficulty difficulty = Difficulty::kPaper;
+  Variability variability;
+  void SetDifficulty(Difficulty d);
   // Write only annotations.csv and study.json: the protocol's schedule, no sensor streams
   // (the annotations are the same as those of a full run with the same seed).
   bool schedule_only = false;
@@ -56,11 +62,14 @@ struct StudyPlan {
   Lab lab;
   std::vector<Participant> cohort;
   std::vector<SetSchedule> sets;  // participant-major
+  std::vector<Participant> seated;  // per set: the participant as seated in it (SeatedForSet)
+  const Participant& SeatedIn(size_t set_index) const { return seated[set_index]; }
 };
 StudyPlan PlanStudy(const SimConfig& config);
 
 // Frame-accurate annotation of a trial, as an annotator marks it on the camera frames: the
-// first frame at or after the true onset and the first at or after the start of the retraction.
+// first frame at or after the true onset and the first at or after the start of the retraction
+// (each moved first by the trial's annotation error, zero in the easy study).
 Annotation Annotate(const Trial& trial, const SetSchedule& set, TimeNs first_frame, const std::string& bag);
 
 struct BagResult {

@@ -1,0 +1,160 @@
+// The simulator's calibration against the paper, rerunnable by anyone: a simulated study at
+// the paper's scale (the paper difficulty by default), its Table 1 and ANOVA, the onset
+// detector's false starts, and every model on the paper's protocol (0.5 s windows from the
+// annotated onsets, the test split and k-fold cross-validation on the rest) beside Table 3.
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "commands.h"
+#include "reachcast/analysis/analysis.h"
+#include "reachcast/core/atomic_file.h"
+#include "reachcast/core/error.h"
+#include "reachcast/core/progress.h"
+#include "reachcast/dataset/extract.h"
+#include "reachcast/io/annotations.h"
+#include "reachcast/sim/duration_model.h"
+#include "reachcast/train/calibration.h"
+#include "reachcast/train/run.h"
+#include "sim_options.h"
+#include "train_flags.h"
+
+namespace reachcast::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CalibrateFlags {
+  SimFlags sim;
+  train::RunOptions run;
+  std::string out;
+  double tolerance = 0.07;
+  bool reuse = false;
+};
+
+// The study's recordings: simulated, or (with --reuse) the ones already there.
+std::vector<Annotation> Study(const CalibrateFlags& f, const std::string& rec) {
+  if (f.reuse && fs::exists(fs::path(rec) / "study.json")) {
+    spdlog::info("reusing the study in {}", rec);
+    return ReadAnnotations((fs::path(rec) / "annotations.csv").string());
+  }
+  const sim::SimSummary s = RunStudyWithProgress(f.sim.config, rec);
+  std::printf("%s\n", s.BriefReport().c_str());
+  return s.annotations;
+}
+
+void Dataset(const CalibrateFlags& f, const std::string& rec, const std::string& ds) {
+  if (f.reuse && fs::exists(fs::path(ds) / "dataset.json")) {
+    spdlog::info("reusing the dataset in {}", ds);
+    return;
+  }
+  dataset::ExtractOptions eo;
+  eo.recordings = rec;
+  eo.threads = f.sim.config.threads;
+  eo.features.window_s = 0.5;  // the paper's window, from the annotated onsets
+  std::unique_ptr<ProgressLine> xp;
+  const auto es = dataset::ExtractDataset(eo, ds, [&xp](size_t done, size_t total, const std::string& bag) {
+    if (!xp) xp = std::make_unique<ProgressLine>("extract", total, "bags");
+    xp->Update(done, bag);
+  });
+  if (xp) xp->Finish();
+  std::printf("%s\n", es.BriefReport().c_str());
+}
+
+// Table 1 of the study beside the paper's, as Markdown.
+std::string Table1(const analysis::AnalysisResult& a) {
+  std::string s = "| region | mean ours [paper] | SD ours [paper] | min ours [paper] | max ours [paper] |\n"
+                  "|---|---|---|---|---|\n";
+  char b[256];
+  for (size_t i = 0; i < a.classes.size() && i < sim::PaperTable1().size(); ++i) {
+    const auto& d = a.table[i];
+    const auto& p = sim::PaperTable1()[i];
+    std::snprintf(b, sizeof(b), "| %s | %.3f [%.2f] | %.3f [%.3f] | %.3f [%.3f] | %.3f [%.2f] |\n", a.classes[i].c_str(),
+                  d.mean, p.mean, d.sd, p.sd, d.min, p.min, d.max, p.max);
+    s += b;
+  }
+  std::snprintf(b, sizeof(b), "\nAll motions %.3f s [1.47]. %s [paper: F(8, 1529) = 19.87].\n", a.all.mean,
+                a.AnovaLine().c_str());
+  return s + b;
+}
+
+}  // namespace
+
+void AddCalibrateCommand(CLI::App& app) {
+  auto f = std::make_shared<CalibrateFlags>();
+  f->sim.depth_mode = "nfov_binned";  // the features crop and downsample either way; 4x smaller bags
+  CLI::App* cmd = app.add_subcommand("calibrate", NetworkCommandDescription("calibrate"));
+  cmd->add_option("--out", f->out, "output folder: study/, dataset/, runs/, calibration.md, calibration.json")
+      ->required();
+  AddSimFlags(cmd, &f->sim);
+  cmd->add_option("--preset", f->run.preset, "paper or compact")->capture_default_str();
+  cmd->add_option("--folds", f->run.folds, "cross-validation folds on the training split (the paper: 10; 0: none)")
+      ->capture_default_str();
+  cmd->add_option("--seed-train", f->run.train.seed, "training seed")->capture_default_str();
+  AddRecipeFlags(cmd, &f->run);
+  cmd->add_option("--tolerance", f->tolerance, "how close each model's macro-F1 must come to the paper's")
+      ->capture_default_str();
+  cmd->add_flag("--reuse", f->reuse, "keep OUT/study and OUT/dataset when they are there (a rerun after training only)");
+  cmd->callback([f] {
+    const auto t0 = std::chrono::steady_clock::now();
+    ResolveSimFlags(&f->sim);
+    if (!(f->tolerance > 0 && f->tolerance < 1)) {
+      throw InputError("command line", "--tolerance", std::to_string(f->tolerance), "must be between 0 and 1");
+    }
+    const std::string rec = (fs::path(f->out) / "study").string();
+    const std::string ds = (fs::path(f->out) / "dataset").string();
+    const std::string runs = (fs::path(f->out) / "runs").string();
+    fs::create_directories(f->out);
+    std::printf("reachcast calibrate: %d participants x %d sets, difficulty %s, seed %llu, into %s\n",
+                f->sim.config.participants, f->sim.config.sets, sim::DifficultyToString(f->sim.config.difficulty).c_str(),
+                static_cast<unsigned long long>(f->sim.config.seed), f->out.c_str());
+    const std::vector<Annotation> annotations = Study(*f, rec);
+    const analysis::AnalysisResult timing = analysis::AnalyzeDurations(annotations);
+    const auto onsets = dataset::EvaluateOnsetDetector(rec, "", features::OnsetOptions{}, TopicMap{});
+    Dataset(*f, rec, ds);
+
+    f->run.dataset = ds;
+    f->run.train.threads = f->sim.config.threads;
+    ProgressLine progress("training", 0, "");
+    const auto rows = train::RunComparison(f->run, {"face", "imu", "depth", "face,imu,depth"}, runs,
+                                           [&progress](const std::string& line) {
+                                             if (line.rfind("model ", 0) == 0) {
+                                               progress.Finish();
+                                               spdlog::info("{}", line);
+                                             } else {
+                                               progress.Update(0, line);
+                                             }
+                                           });
+    progress.Finish();
+    const train::Calibration c = train::Calibrate(rows, f->tolerance);
+
+    char head[1024];
+    std::snprintf(head, sizeof(head),
+                  "# Calibration of the simulated study against the paper\n\n"
+                  "`reachcast calibrate --out %s --participants %d --sets %d --seed %llu --difficulty %s --preset %s "
+                  "--folds %d --epochs %d`\n\n"
+                  "%zu motions; 0.5 s windows from the annotated onsets; the paper's split and %d-fold "
+                  "cross-validation on its training part. Took %.0f s.\n\n## Table 3 (per model)\n\n",
+                  f->out.c_str(), f->sim.config.participants, f->sim.config.sets,
+                  static_cast<unsigned long long>(f->sim.config.seed),
+                  sim::DifficultyToString(f->sim.config.difficulty).c_str(), f->run.preset.c_str(), f->run.folds,
+                  f->run.train.epochs, annotations.size(), f->run.folds,
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    char onset_line[256];
+    std::snprintf(onset_line, sizeof(onset_line),
+                  "\n## Onset detector (IMU) against the annotations\n\n%zu of %zu found, %zu false starts, "
+                  "|error| median %.0f ms, 95th percentile %.0f ms.\n",
+                  onsets.matched, onsets.annotated, onsets.false_starts, onsets.median_abs_ms, onsets.p95_abs_ms);
+    const std::string md =
+        std::string(head) + c.Markdown() + "\n## Table 1 (reaching times, seconds)\n\n" + Table1(timing) + onset_line;
+    WriteFileAtomic((fs::path(f->out) / "calibration.md").string(), md);
+    WriteFileAtomic((fs::path(f->out) / "calibration.json").string(), c.Json());
+    std::printf("\n%s\nwrote %s/calibration.md and calibration.json\n", md.c_str(), f->out.c_str());
+  });
+}
+
+}  // namespace reachcast::app

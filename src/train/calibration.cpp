@@ -1,0 +1,114 @@
+#include "reachcast/train/calibration.h"
+
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "reachcast/core/error.h"
+
+namespace reachcast::train {
+
+const std::vector<PaperScores>& PaperTable3() {
+  // Takase & Yamazaki, Table 3 (as quoted in the calibration issue): macro-F1, precision,
+  // recall, one-vs-rest accuracy.
+  static const std::vector<PaperScores> t = {{"face", 0.59, 0.60, 0.59, 0.91},
+                                             {"imu", 0.66, 0.66, 0.68, 0.93},
+                                             {"depth", 0.64, 0.65, 0.64, 0.92},
+                                             {"face+imu+depth", 0.69, 0.69, 0.69, 0.93}};
+  return t;
+}
+
+bool CalibrationRow::Within(double tolerance) const { return std::abs(macro_f1 - paper.macro_f1) <= tolerance + 1e-12; }
+
+Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance) {
+  Calibration c;
+  c.tolerance = tolerance;
+  for (const PaperScores& p : PaperTable3()) {
+    const ComparisonRow* net = nullptr;
+    const ComparisonRow* trees = nullptr;
+    for (const ComparisonRow& r : rows) {
+      if (r.name != p.model) continue;
+      (r.baseline ? trees : net) = &r;
+    }
+    if (!net) throw InputError("comparison", "model", p.model, "missing: the calibration needs face, imu, depth and fusion");
+    CalibrationRow row;
+    row.model = p.model;
+    row.paper = p;
+    const RunSummary& s = net->summary;
+    row.from_cv = !s.folds.empty();
+    row.test_macro_f1 = s.test.macro_f1;
+    if (row.from_cv) {
+      row.macro_f1 = s.cv_macro_f1.mean;
+      row.precision = s.cv_macro_precision.mean;
+      row.recall = s.cv_macro_recall.mean;
+      row.ovr_accuracy = s.cv_ovr.mean;
+      row.top1 = s.cv_top1.mean;
+    } else {
+      row.macro_f1 = s.test.macro_f1;
+      row.precision = s.test.macro_precision;
+      row.recall = s.test.macro_recall;
+      row.ovr_accuracy = s.test.ovr_accuracy;
+      row.top1 = s.test.top1;
+    }
+    if (trees) row.baseline_macro_f1 = trees->summary.folds.empty() ? trees->summary.test.macro_f1
+                                                                     : trees->summary.cv_macro_f1.mean;
+    c.rows.push_back(row);
+  }
+  c.all_within = true;
+  for (const CalibrationRow& r : c.rows) c.all_within = c.all_within && r.Within(tolerance);
+  const CalibrationRow& fusion = c.rows.back();
+  c.fusion_best = true;
+  for (size_t i = 0; i + 1 < c.rows.size(); ++i) c.fusion_best = c.fusion_best && fusion.macro_f1 >= c.rows[i].macro_f1;
+  return c;
+}
+
+std::string Calibration::Markdown() const {
+  std::string s;
+  char buf[512];
+  const bool cv = !rows.empty() && rows.front().from_cv;
+  std::snprintf(buf, sizeof(buf),
+                "Macro-averaged over the 9 classes, one class against the rest; ours: the %s.\n\n"
+                "| model | macro-F1 paper / ours | precision paper / ours | recall paper / ours | one-vs-rest "
+                "accuracy paper / ours | top-1 ours | test macro-F1 | trees macro-F1 | within %.2f |\n"
+                "|---|---|---|---|---|---|---|---|---|\n",
+                cv ? "cross-validation mean" : "test split (no cross-validation)", tolerance);
+  s += buf;
+  for (const CalibrationRow& r : rows) {
+    char trees[32] = "-";
+    if (r.baseline_macro_f1 >= 0) std::snprintf(trees, sizeof(trees), "%.3f", r.baseline_macro_f1);
+    std::snprintf(buf, sizeof(buf), "| %s | %.2f / %.3f | %.2f / %.3f | %.2f / %.3f | %.2f / %.3f | %.3f | %.3f | %s | %s |\n",
+                  r.model == "face+imu+depth" ? "fusion" : r.model.c_str(), r.paper.macro_f1, r.macro_f1,
+                  r.paper.precision, r.precision, r.paper.recall, r.recall, r.paper.ovr_accuracy, r.ovr_accuracy,
+                  r.top1, r.test_macro_f1, trees, r.Within(tolerance) ? "yes" : "no");
+    s += buf;
+  }
+  std::snprintf(buf, sizeof(buf), "\nEvery model within %.2f of the paper's macro-F1: %s. Fusion the best of the four: %s.\n",
+                tolerance, all_within ? "yes" : "no", fusion_best ? "yes" : "no");
+  s += buf;
+  return s;
+}
+
+std::string Calibration::Json() const {
+  nlohmann::ordered_json j;
+  j["tolerance"] = tolerance;
+  j["all_within"] = all_within;
+  j["fusion_best"] = fusion_best;
+  j["models"] = nlohmann::json::array();
+  for (const CalibrationRow& r : rows) {
+    nlohmann::ordered_json m;
+    m["model"] = r.model;
+    m["from_cv"] = r.from_cv;
+    m["paper"] = {{"macro_f1", r.paper.macro_f1},
+                  {"precision", r.paper.precision},
+                  {"recall", r.paper.recall},
+                  {"ovr_accuracy", r.paper.ovr_accuracy}};
+    m["ours"] = {{"macro_f1", r.macro_f1}, {"precision", r.precision},         {"recall", r.recall},
+                 {"ovr_accuracy", r.ovr_accuracy}, {"top1", r.top1}, {"test_macro_f1", r.test_macro_f1}};
+    if (r.baseline_macro_f1 >= 0) m["trees_macro_f1"] = r.baseline_macro_f1;
+    m["within"] = r.Within(tolerance);
+    j["models"].push_back(m);
+  }
+  return j.dump(2) + "\n";
+}
+
+}  // namespace reachcast::train

@@ -1,0 +1,45 @@
+// The simulator's calibration against the paper's results: each model's macro-averaged
+// scores on the paper's protocol beside the paper's Table 3, and whether the calibration
+// target holds (every model within a tolerance of the paper's macro-F1, fusion the best).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "reachcast/train/run.h"
+
+namespace reachcast::train {
+
+// One row of the paper's Table 3 (0.5 s windows, macro-averaged over the 9 classes, one
+// class against the rest; "accuracy" is the one-vs-rest accuracy).
+struct PaperScores {
+  std::string model;  // the comparison's name: face, imu, depth, face+imu+depth
+  double macro_f1, precision, recall, ovr_accuracy;
+};
+const std::vector<PaperScores>& PaperTable3();
+
+struct CalibrationRow {
+  std::string model;
+  PaperScores paper;
+  // Ours: the cross-validation mean when there was cross-validation, else the test split.
+  double macro_f1 = 0, precision = 0, recall = 0, ovr_accuracy = 0, top1 = 0;
+  double test_macro_f1 = 0;
+  double baseline_macro_f1 = -1;  // the trees on the same folds (-1: not run)
+  bool from_cv = false;
+  bool Within(double tolerance) const;
+};
+
+struct Calibration {
+  std::vector<CalibrationRow> rows;
+  double tolerance = 0.07;
+  bool all_within = false;
+  bool fusion_best = false;  // fusion's macro-F1 at or above every single modality's
+  std::string Markdown() const;
+  std::string Json() const;  // the same figures, for scripts
+};
+
+// From a comparison of the four models (face, imu, depth, face+imu+depth); rows of other
+// models are left out, InputError when one of the four is missing.
+Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance = 0.07);
+
+}  // namespace reachcast::train
