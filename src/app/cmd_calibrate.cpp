@@ -34,6 +34,7 @@ struct CalibrateFlags {
   std::string out;
   double tolerance = 0.07;
   bool reuse = false;
+  bool face_positions = false;
 };
 
 // The study's recordings: simulated, or (with --reuse) the ones already there.
@@ -87,6 +88,10 @@ std::string Table1(const analysis::AnalysisResult& a) {
 void AddCalibrateCommand(CLI::App& app) {
   auto f = std::make_shared<CalibrateFlags>();
   f->sim.depth_mode = "nfov_binned";  // the features crop and downsample either way; 4x smaller bags
+  // Landmarks relative to the window's first row: in the paper difficulty people sit
+  // differently in each set, and the compact face branch does not learn from raw positions
+  // there (test macro-F1 0.21 against 0.70 relative, docs/simulator.md).
+  f->run.face_relative = true;
   CLI::App* cmd = app.add_subcommand("calibrate", NetworkCommandDescription("calibrate"));
   cmd->add_option("--out", f->out, "output folder: study/, dataset/, runs/, calibration.md, calibration.json")
       ->required();
@@ -98,10 +103,12 @@ void AddCalibrateCommand(CLI::App& app) {
   AddRecipeFlags(cmd, &f->run);
   cmd->add_option("--tolerance", f->tolerance, "how close each model's macro-F1 must come to the paper's")
       ->capture_default_str();
+  cmd->add_flag("--face-positions", f->face_positions, "raw landmark positions instead of relative ones");
   cmd->add_flag("--reuse", f->reuse, "keep OUT/study and OUT/dataset when they are there (a rerun after training only)");
   cmd->callback([f] {
     const auto t0 = std::chrono::steady_clock::now();
     ResolveSimFlags(&f->sim);
+    if (f->face_positions) f->run.face_relative = false;
     if (!(f->tolerance > 0 && f->tolerance < 1)) {
       throw InputError("command line", "--tolerance", std::to_string(f->tolerance), "must be between 0 and 1");
     }
@@ -132,17 +139,19 @@ void AddCalibrateCommand(CLI::App& app) {
     progress.Finish();
     const train::Calibration c = train::Calibrate(rows, f->tolerance);
 
+    const std::string cv = f->run.folds >= 2 ? std::to_string(f->run.folds) + "-fold cross-validation on its training part"
+                                             : "no cross-validation (judged on the test split alone)";
     char head[1024];
     std::snprintf(head, sizeof(head),
                   "# Calibration of the simulated study against the paper\n\n"
                   "`reachcast calibrate --out %s --participants %d --sets %d --seed %llu --difficulty %s --preset %s "
-                  "--folds %d --epochs %d`\n\n"
-                  "%zu motions; 0.5 s windows from the annotated onsets; the paper's split and %d-fold "
-                  "cross-validation on its training part. Took %.0f s.\n\n## Table 3 (per model)\n\n",
+                  "--folds %d --epochs %d%s%s`\n\n"
+                  "%zu motions; 0.5 s windows from the annotated onsets; the paper's split, %s. Took %.0f s.\n\n"
+                  "## Table 3 (per model)\n\n",
                   f->out.c_str(), f->sim.config.participants, f->sim.config.sets,
                   static_cast<unsigned long long>(f->sim.config.seed),
                   sim::DifficultyToString(f->sim.config.difficulty).c_str(), f->run.preset.c_str(), f->run.folds,
-                  f->run.train.epochs, annotations.size(), f->run.folds,
+                  f->run.train.epochs, f->run.recipe_search ? " --recipe-search" : "", f->run.face_relative ? "" : " --face-positions", annotations.size(), cv.c_str(),
                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     char onset_line[256];
     std::snprintf(onset_line, sizeof(onset_line),

@@ -115,6 +115,9 @@ void AddDemoCommand(CLI::App& app) {
     ro.folds = *folds;
     ro.observe_s = 0.5;
     ro.train.anytime = true;
+    // Landmarks relative to the window's first row: the paper difficulty seats people
+    // differently in each set, and raw positions do not train there (docs/simulator.md).
+    ro.face_relative = true;
     ro.train.epochs = *epochs;
     ro.train.min_epochs = std::min(20, *epochs);
     ro.train.threads = flags->config.threads;

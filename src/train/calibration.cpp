@@ -27,8 +27,10 @@ Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance) 
     const ComparisonRow* net = nullptr;
     const ComparisonRow* trees = nullptr;
     for (const ComparisonRow& r : rows) {
-      if (r.name != p.model) continue;
-      (r.baseline ? trees : net) = &r;
+      // The trees' rows are named "xgboost <model>" (run.h).
+      if (r.baseline ? (r.name == "xgboost " + p.model || r.name == p.model) : r.name == p.model) {
+        (r.baseline ? trees : net) = &r;
+      }
     }
     if (!net) throw InputError("comparison", "model", p.model, "missing: the calibration needs face, imu, depth and fusion");
     CalibrationRow row;

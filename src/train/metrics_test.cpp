@@ -92,7 +92,6 @@ TEST(Calibration, TableSetsOursBesideThePapersAndJudgesTheTarget) {
   std::vector<ComparisonRow> rows = {row("face", 0.55, 0.9, false),           row("xgboost face", 0.5, 0.5, true),
                                      row("imu", 0.70, 0.1, false),            row("depth", 0.60, 0.1, false),
                                      row("face+imu+depth", 0.72, 0.1, false), row("imu,depth", 0.99, 0.9, false)};
-  rows[1].name = "face";  // the trees carry the model's name, flagged as baseline
   Calibration c = Calibrate(rows);
   ASSERT_EQ(c.rows.size(), 4u);
   EXPECT_EQ(c.rows[0].model, "face");

@@ -20,8 +20,8 @@ struct Variability {
   // Gaze and head (per participant, then per trial). The head joins a gaze shift only beyond
   // an eye-only range that differs widely between people ("head movers" and "non-movers",
   // Fuller 1992; Stahl 1999), and then takes part of the rest.
-  double eye_only_range_deg_min = 5.0, eye_only_range_deg_max = 25.0;
-  double head_gain_min = 0.4, head_gain_max = 0.9;  // share of the gaze beyond the eye-only range
+  double eye_only_range_deg_min = 5.0, eye_only_range_deg_max = 30.0;
+  double head_gain_min = 0.3, head_gain_max = 0.9;  // share of the gaze beyond the eye-only range
   double head_gain_trial_cv = 0.35;                 // trial-to-trial, relative
   // The head takes less of vertical gaze shifts than of horizontal ones (Freedman & Sparks
   // 1997): its gain on the vertical part, relative to the horizontal, per participant.
