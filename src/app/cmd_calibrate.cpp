@@ -57,13 +57,7 @@ void Dataset(const CalibrateFlags& f, const std::string& rec, const std::string&
   eo.recordings = rec;
   eo.threads = f.sim.config.threads;
   eo.features.window_s = 0.5;  // the paper's window, from the annotated onsets
-  std::unique_ptr<ProgressLine> xp;
-  const auto es = dataset::ExtractDataset(eo, ds, [&xp](size_t done, size_t total, const std::string& bag) {
-    if (!xp) xp = std::make_unique<ProgressLine>("extract", total, "bags");
-    xp->Update(done, bag);
-  });
-  if (xp) xp->Finish();
-  std::printf("%s\n", es.BriefReport().c_str());
+  ExtractWithProgress(eo, ds);
 }
 
 // Table 1 of the study beside the paper's, as Markdown.
@@ -127,15 +121,8 @@ void AddCalibrateCommand(CLI::App& app) {
     f->run.dataset = ds;
     f->run.train.threads = f->sim.config.threads;
     ProgressLine progress("training", 0, "");
-    const auto rows = train::RunComparison(f->run, {"face", "imu", "depth", "face,imu,depth"}, runs,
-                                           [&progress](const std::string& line) {
-                                             if (line.rfind("model ", 0) == 0) {
-                                               progress.Finish();
-                                               spdlog::info("{}", line);
-                                             } else {
-                                               progress.Update(0, line);
-                                             }
-                                           });
+    const auto rows =
+        train::RunComparison(f->run, {"face", "imu", "depth", "face,imu,depth"}, runs, TrainingLog(&progress));
     progress.Finish();
     const train::Calibration c = train::Calibrate(rows, f->tolerance);
 

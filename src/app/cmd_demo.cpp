@@ -17,6 +17,7 @@
 #include "reachcast/io/bag.h"
 #include "reachcast/train/run.h"
 #include "sim_options.h"
+#include "train_flags.h"
 
 namespace reachcast::app {
 namespace {
@@ -77,13 +78,7 @@ void AddDemoCommand(CLI::App& app) {
     eo.features.window_s = std::ceil((longest + 0.1) * 10.0) / 10.0;
     std::printf("\nExtracting the dataset (%.1f s windows after the annotated onset: the longest motion is %.2f s) into %s\n",
                 eo.features.window_s, longest, ds.c_str());
-    std::unique_ptr<ProgressLine> xp;
-    const auto es = dataset::ExtractDataset(eo, ds, [&xp](size_t done, size_t total, const std::string& bag) {
-      if (!xp) xp = std::make_unique<ProgressLine>("extract", total, "bags");
-      xp->Update(done, bag);
-    });
-    if (xp) xp->Finish();
-    std::printf("%s\n", es.BriefReport().c_str());
+    ExtractWithProgress(eo, ds);
     const auto onsets = dataset::EvaluateOnsetDetector(rec, "", features::OnsetOptions{}, eo.topics);
     std::printf("online onset detector (IMU) vs annotations: %zu/%zu found, %zu false starts, |error| median %.0f ms, "
                 "p95 %.0f ms\n",
@@ -124,17 +119,8 @@ void AddDemoCommand(CLI::App& app) {
     const train::EarlyOptions early;
     const std::string runs = (fs::path(*out) / "runs").string();
     ProgressLine progress("training", 0, "");  // on a terminal: the latest epoch, in place
-    const auto rows = train::RunComparison(
-        ro, {"face", "imu", "depth", "face,imu,depth"}, runs,
-        [&progress](const std::string& line) {
-          if (line.rfind("model ", 0) == 0) {
-            progress.Finish();
-            spdlog::info("{}", line);
-          } else {
-            progress.Update(0, line);
-          }
-        },
-        &early);
+    const auto rows =
+        train::RunComparison(ro, {"face", "imu", "depth", "face,imu,depth"}, runs, TrainingLog(&progress), &early);
     progress.Finish();
     std::printf("\n%s\n%s", train::ComparisonTable(rows).c_str(), train::EarlyComparisonTable(rows).c_str());
     for (const auto& r : rows) {

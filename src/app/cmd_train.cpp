@@ -21,6 +21,18 @@ void AddWindowFlags(CLI::App* cmd, train::RunOptions* o) {
                 "train on random prefixes of the stored window (one model for every observed time; early prediction)");
 }
 
+train::LogFn TrainingLog(ProgressLine* progress, bool debug_epochs) {
+  return [progress, debug_epochs](const std::string& line) {
+    if (line.rfind("model ", 0) == 0) {
+      progress->Finish();
+      spdlog::info("{}", line);
+      return;
+    }
+    if (debug_epochs) spdlog::debug("{}", line);
+    progress->Update(0, line);
+  };
+}
+
 // The training recipe's options, the same for train and compare (docs/model.md).
 void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
@@ -156,18 +168,7 @@ void AddCompareCommand(CLI::App& app) {
     const train::EarlyOptions eo;
     // One line per model; the epochs at debug level, and on a terminal as a progress line.
     ProgressLine progress("compare", 0, "");
-    const auto rows = train::RunComparison(
-        *o, sets, *out,
-        [&progress](const std::string& line) {
-          if (line.rfind("model ", 0) == 0) {
-            progress.Finish();
-            spdlog::info("{}", line);
-          } else {
-            spdlog::debug("{}", line);
-            progress.Update(0, line);
-          }
-        },
-        *early ? &eo : nullptr);
+    const auto rows = train::RunComparison(*o, sets, *out, TrainingLog(&progress, true), *early ? &eo : nullptr);
     progress.Finish();
     std::printf("%s%swrote %s/comparison.csv\n", train::ComparisonTable(rows).c_str(),
                 train::EarlyComparisonTable(rows).c_str(), out->c_str());

@@ -2,6 +2,9 @@
 
 #include <spdlog/spdlog.h>
 
+#include <cstdio>
+#include <memory>
+
 #include "reachcast/core/error.h"
 #include "reachcast/core/progress.h"
 #include "reachcast/io/topic_map.h"
@@ -71,6 +74,17 @@ sim::SimSummary RunStudyWithProgress(const sim::SimConfig& config, const std::st
   });
   progress.Finish();
   return summary;
+}
+
+dataset::ExtractSummary ExtractWithProgress(const dataset::ExtractOptions& options, const std::string& out) {
+  std::unique_ptr<ProgressLine> xp;
+  const auto es = dataset::ExtractDataset(options, out, [&xp](size_t done, size_t total, const std::string& bag) {
+    if (!xp) xp = std::make_unique<ProgressLine>("extract", total, "bags");
+    xp->Update(done, bag);
+  });
+  if (xp) xp->Finish();
+  std::printf("%s\n", es.BriefReport().c_str());
+  return es;
 }
 
 }  // namespace reachcast::app

@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <string>
 
+#include "reachcast/dataset/extract.h"
 #include "reachcast/sim/simulator.h"
 
 namespace reachcast::app {
@@ -23,5 +24,7 @@ void AddSimFlags(CLI::App* cmd, SimFlags* f);
 void ResolveSimFlags(SimFlags* f);
 // Runs the study with a progress line per bag, and prints the summary.
 sim::SimSummary RunStudyWithProgress(const sim::SimConfig& config, const std::string& out);
+// Extracts a dataset with a progress line per bag (on a terminal), and prints the summary.
+dataset::ExtractSummary ExtractWithProgress(const dataset::ExtractOptions& options, const std::string& out);
 
 }  // namespace reachcast::app
