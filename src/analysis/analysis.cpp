@@ -123,7 +123,11 @@ void WriteCsvAndJson(const AnalysisResult& r, const std::string& out, std::vecto
   nlohmann::ordered_json a = {{"test", "one-way ANOVA of reaching time across regions"},
                               {"F", r.anova.f}, {"df_between", r.anova.df_between}, {"df_within", r.anova.df_within},
                               {"p", r.anova.p}, {"ss_between", r.anova.ss_between}, {"ss_within", r.anova.ss_within},
-                              {"paper", {{"F", 19.87}, {"df_between", 8}, {"df_within", 1529}, {"p", "< .001"}}}};
+                              {"paper",
+                               {{"F", sim::PaperAnova::kF},
+                                {"df_between", sim::PaperAnova::kDfBetween},
+                                {"df_within", sim::PaperAnova::kDfWithin},
+                                {"p", "< .001"}}}};
   WriteFileAtomic((fs::path(out) / "anova.json").string(), JsonText(a, (fs::path(out) / "anova.json").string(), 2) + "\n");
   std::ostringstream tk;
   tk << "group1,group2,meandiff_s,p_adj,lower_s,upper_s,reject\n";

@@ -72,8 +72,9 @@ std::string Table1(const analysis::AnalysisResult& a) {
                   d.mean, p.mean, d.sd, p.sd, d.min, p.min, d.max, p.max);
     s += b;
   }
-  std::snprintf(b, sizeof(b), "\nAll motions %.3f s [1.47]. %s [paper: F(8, 1529) = 19.87].\n", a.all.mean,
-                a.AnovaLine().c_str());
+  std::snprintf(b, sizeof(b), "\nAll motions %.3f s [%.2f]. %s [paper: F(%d, %d) = %.2f].\n", a.all.mean,
+                sim::PaperAnova::kAllMean, a.AnovaLine().c_str(), sim::PaperAnova::kDfBetween,
+                sim::PaperAnova::kDfWithin, sim::PaperAnova::kF);
   return s + b;
 }
 
@@ -111,7 +112,7 @@ void AddCalibrateCommand(CLI::App& app) {
     const std::string runs = (fs::path(f->out) / "runs").string();
     fs::create_directories(f->out);
     std::printf("reachcast calibrate: %d participants x %d sets, difficulty %s, seed %llu, into %s\n",
-                f->sim.config.participants, f->sim.config.sets, sim::DifficultyToString(f->sim.config.difficulty).c_str(),
+                f->sim.config.participants, f->sim.config.sets, sim::DifficultyToString(f->sim.config.difficulty()).c_str(),
                 static_cast<unsigned long long>(f->sim.config.seed), f->out.c_str());
     const std::vector<Annotation> annotations = Study(*f, rec);
     const analysis::AnalysisResult timing = analysis::AnalyzeDurations(annotations);
@@ -137,7 +138,7 @@ void AddCalibrateCommand(CLI::App& app) {
                   "## Table 3 (per model)\n\n",
                   f->out.c_str(), f->sim.config.participants, f->sim.config.sets,
                   static_cast<unsigned long long>(f->sim.config.seed),
-                  sim::DifficultyToString(f->sim.config.difficulty).c_str(), f->run.preset.c_str(), f->run.folds,
+                  sim::DifficultyToString(f->sim.config.difficulty()).c_str(), f->run.preset.c_str(), f->run.folds,
                   f->run.train.epochs, f->run.recipe_search ? " --recipe-search" : "", f->run.face_relative ? "" : " --face-positions", annotations.size(), cv.c_str(),
                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     char onset_line[256];

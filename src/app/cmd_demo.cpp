@@ -15,6 +15,7 @@
 #include "reachcast/analysis/report.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/io/bag.h"
+#include "reachcast/sim/duration_model.h"
 #include "reachcast/train/run.h"
 #include "sim_options.h"
 #include "train_flags.h"
@@ -92,8 +93,13 @@ void AddDemoCommand(CLI::App& app) {
     const auto ar = analysis::RunAnalysis(ao, an);
     std::printf("\nMotion analysis (%s): Table 1 of this study, seconds\n%s%s\n", an.c_str(), ar.Table1Text().c_str(),
                 ar.AnovaLine().c_str());
-    std::printf("  [paper, over 1538 motions: F(8, 1529) = 19.87, p < .001; region means TL 1.56 TC 1.56 TR 1.58 CL 1.45 "
-                "C 1.42 CR 1.48 BL 1.44 BC 1.33 BR 1.37, all 1.47]\n");
+    std::printf("  [paper, over %d motions: F(%d, %d) = %.2f, p < .001; region means",
+                sim::PaperAnova::kDfWithin + sim::PaperAnova::kDfBetween + 1, sim::PaperAnova::kDfBetween,
+                sim::PaperAnova::kDfWithin, sim::PaperAnova::kF);
+    for (Region r : AllRegions()) {
+      std::printf(" %s %.2f", std::string(RegionToString(r)).c_str(), sim::PaperTable1()[RegionIndex(r)].mean);
+    }
+    std::printf(", all %.2f]\n", sim::PaperAnova::kAllMean);
     int rejected = 0;
     for (const auto& p : ar.tukey.pairs) rejected += p.reject;
     std::printf("Tukey HSD: %d of %zu region pairs differ at p < 0.05\n", rejected, ar.tukey.pairs.size());

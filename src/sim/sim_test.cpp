@@ -520,7 +520,7 @@ TEST(Variability, TheEasyStudyIsTheTidyModelAndThePaperOneVaries) {
   }
 
   SimConfig paper;  // the default
-  EXPECT_EQ(paper.difficulty, Difficulty::kPaper);
+  EXPECT_EQ(paper.difficulty(), Difficulty::kPaper);
   const StudyPlan q = PlanStudy(paper);
   // The same people and the same targets: only the variability differs.
   ASSERT_EQ(q.sets.size(), e.sets.size());

@@ -27,11 +27,6 @@ std::optional<DepthRecording> DepthRecordingFromString(const std::string& s) {
   return std::nullopt;
 }
 
-void SimConfig::SetDifficulty(Difficulty d) {
-  difficulty = d;
-  variability = VariabilityFor(d);
-}
-
 bool SimConfig::IsValid(std::string* error) const {
   auto fail = [&](const std::string& field, const std::string& value, const std::string& why) {
     if (error) *error = field + " = '" + value + "': " + why;
@@ -76,7 +71,7 @@ std::string SimConfig::ToJson() const {
   j["format"] = RecordingFormatToString(format);
   j["start_time"] = FormatSecondsExact(start_time);
   j["sigma_speed"] = sigma_speed;
-  j["difficulty"] = DifficultyToString(difficulty);
+  j["difficulty"] = DifficultyToString(difficulty());
   const Variability& v = variability;
   if (v.enabled) {
     j["variability"] = {{"eye_only_range_deg", {v.eye_only_range_deg_min, v.eye_only_range_deg_max}},

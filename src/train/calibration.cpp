@@ -27,8 +27,7 @@ Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance) 
     const ComparisonRow* net = nullptr;
     const ComparisonRow* trees = nullptr;
     for (const ComparisonRow& r : rows) {
-      // The trees' rows are named "xgboost <model>" (run.h).
-      if (r.baseline ? (r.name == "xgboost " + p.model || r.name == p.model) : r.name == p.model) {
+      if (r.name == (r.baseline ? BaselineRowName(p.model) : p.model)) {
         (r.baseline ? trees : net) = &r;
       }
     }

@@ -348,14 +348,14 @@ std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vect
       b.observe_s = base.observe_s;
       b.seed = base.train.seed;
       b.threads = base.train.threads;
-      if (log) log("model xgboost " + name);
+      if (log) log("model " + BaselineRowName(name));
       const RunSummary t = RunBaseline(b, (fs::path(out) / ("xgboost_" + name)).string(), log);
       ComparisonRow br;
-      br.name = "xgboost " + name;
+      br.name = BaselineRowName(name);
       br.baseline = true;
       br.summary = t;
       rows.push_back(br);
-      row("xgboost " + name, t);
+      row(br.name, t);
     }
   }
   WriteFileAtomic((fs::path(out) / "comparison.csv").string(), csv.str());

@@ -27,6 +27,12 @@ struct RegionTiming {  // one row of Table 1, seconds
 };
 // The paper's Table 1, in class order.
 const std::array<RegionTiming, kNumRegions>& PaperTable1();
+// The paper's one-way ANOVA of reaching time across the regions, and the mean of all motions.
+struct PaperAnova {
+  static constexpr double kF = 19.87;
+  static constexpr int kDfBetween = 8, kDfWithin = 1529;
+  static constexpr double kAllMean = 1.47;  // seconds
+};
 
 struct DurationParams {
   double shift = 0;

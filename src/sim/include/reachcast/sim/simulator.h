@@ -41,10 +41,10 @@ struct SimConfig {
   TopicMap topics;
   double sigma_speed = 0.06;  // SD of log speed between participants
   // How much people and sensors vary (variability.h): the paper difficulty by default, the
-  // tidy study with easy. SetDifficulty sets both.
-  Difficulty difficulty = Difficulty::kPaper;
+  // tidy study with easy (SetDifficulty); the difficulty is what the variability says.
   Variability variability;
-  void SetDifficulty(Difficulty d);
+  void SetDifficulty(Difficulty d) { variability = VariabilityFor(d); }
+  Difficulty difficulty() const { return variability.enabled ? Difficulty::kPaper : Difficulty::kEasy; }
   // Write only annotations.csv and study.json: the protocol's schedule, no sensor streams
   // (the annotations are the same as those of a full run with the same seed).
   bool schedule_only = false;

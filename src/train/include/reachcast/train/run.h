@@ -87,6 +87,8 @@ struct ComparisonRow {
   RunSummary summary;
   EarlyResult early;  // empty without early options
 };
+// The name of a modality set's classical peer in a comparison ("xgboost face").
+inline std::string BaselineRowName(const std::string& name) { return "xgboost " + name; }
 std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<std::string>& modality_sets,
                                          const std::string& out, const LogFn& log = {},
                                          const EarlyOptions* early = nullptr);
