@@ -65,6 +65,7 @@ if(REACHCAST_BUILD_TESTS)
 endif()
 
 add_subdirectory(src/core)
+add_subdirectory(src/study)
 add_subdirectory(src/io)
 add_subdirectory(src/sim)
 add_subdirectory(src/stats)
@@ -77,6 +78,16 @@ add_subdirectory(src/facemesh)
 add_subdirectory(src/realtime)
 add_subdirectory(src/ros)
 add_subdirectory(src/app)
+# docs/architecture.md's table of the layers' dependencies is generated from the build;
+# the test fails when the doc and the build disagree.
+include(cmake/LayerDependencies.cmake)
+reachcast_write_layer_table(${PROJECT_BINARY_DIR}/layer_table.md)
+if(REACHCAST_BUILD_TESTS)
+  add_test(NAME Docs.ArchitectureMatchesTheBuild
+           COMMAND ${CMAKE_COMMAND} -DTABLE=${PROJECT_BINARY_DIR}/layer_table.md
+                   -DDOC=${PROJECT_SOURCE_DIR}/docs/architecture.md -P ${PROJECT_SOURCE_DIR}/cmake/LayerDependencies.cmake)
+  set_tests_properties(Docs.ArchitectureMatchesTheBuild PROPERTIES LABELS unit)
+endif()
 add_subdirectory(tests/fuzz)
 if(REACHCAST_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)

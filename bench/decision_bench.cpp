@@ -38,15 +38,15 @@ int main(int argc, char** argv) {
   ScriptedReachNet m(argv[1]);
   const auto& c = m.config();
   ScriptedReachNet::Streamed s;
-  auto sequence = [&](const std::string& branch, int rows, int width, torch::Tensor* rev_in, torch::Tensor* qkv) {
+  auto sequence = [&](reachcast::model::Branch branch, int rows, int width, torch::Tensor* rev_in, torch::Tensor* qkv) {
     const torch::Tensor x = m.Prepare(branch, torch::rand({1, rows, width}));
     const auto f = m.Forward(branch, x, torch::Tensor(), torch::Tensor());
     const auto p = m.Project(branch, x, f.out);
     *rev_in = p.rev_in;
     *qkv = p.qkv;
   };
-  if (c.face) sequence("face", frames, c.face_in, &s.face_rev_in, &s.face_qkv);
-  if (c.imu) sequence("imu", samples, c.imu_in, &s.imu_rev_in, &s.imu_qkv);
+  if (c.face) sequence(reachcast::model::Branch::kFace, frames, c.face_in, &s.face_rev_in, &s.face_qkv);
+  if (c.imu) sequence(reachcast::model::Branch::kImu, samples, c.imu_in, &s.imu_rev_in, &s.imu_qkv);
   if (c.depth) s.depth_h = torch::rand({1, 1, c.depth_lstm_hidden});
   for (int i = 0; i < 5; ++i) m.LogitsDirect(s);
   std::vector<double> ms;
@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
   const double gflops = rates.gflops, gbs = rates.gb_per_s;
   const auto info = reachcast::model::DescribeModel(c, frames, samples);
   nlohmann::ordered_json r;
-  r["preset"] = c.preset;
+  r["preset"] = std::string(reachcast::model::PresetName(c.preset));
   r["threads"] = threads;
   r["decisions"] = n;
   r["mean_ms"] = mean;

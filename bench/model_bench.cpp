@@ -59,13 +59,13 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--reps")) reps = std::stoi(argv[i + 1]);
     else if (!std::strcmp(argv[i], "--train-steps")) train_steps = std::stoi(argv[i + 1]);
   }
-  if (out.empty() || !ModelConfig::IsPreset(preset) || reps < 1 || train_steps < 1) {
+  if (out.empty() || !reachcast::model::PresetFromName(preset) || reps < 1 || train_steps < 1) {
     std::fprintf(stderr, "usage: model_bench --preset compact|paper --out DIR [--reps N] [--train-steps N]\n");
     return 2;
   }
   std::filesystem::create_directories(out);
   torch::manual_seed(1);
-  const ModelConfig c = ModelConfig::Preset(preset);
+  const ModelConfig c = ModelConfig::For(*reachcast::model::PresetFromName(preset));
   ReachNet net(c);
   net->eval();
   nlohmann::ordered_json r;

@@ -19,7 +19,7 @@ struct Fixture {
     config.participants = 1;
     config.sets = 1;
     plan = PlanStudy(config);
-    body = std::make_unique<BodyModel>(plan.cohort[0], plan.sets[0], plan.lab);
+    body = std::make_unique<BodyModel>(plan.cohort[0], plan.sets[0], plan.lab, config.seed);
   }
   TimeNs Mid(size_t k) const {
     const Trial& t = plan.sets[0].trials[k % plan.sets[0].trials.size()];

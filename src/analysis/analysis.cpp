@@ -12,7 +12,7 @@
 #include "figures.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/bag.h"
-#include "reachcast/sim/duration_model.h"
+#include "reachcast/study/facts.h"
 #include "reachcast/io/files.h"
 #include "reachcast/io/png.h"
 
@@ -111,7 +111,7 @@ void WriteCsvAndJson(const AnalysisResult& r, const std::string& out, std::vecto
     std::snprintf(b, sizeof(b), "%s,%zu,%.6f,%.6f,%.6f,%.6f,%.6f\n", r.classes[i].c_str(), d.n, d.mean, d.median, d.max,
                   d.min, d.sd);
     t1 << b;
-    const sim::RegionTiming& p = sim::PaperTable1()[i];
+    const study::RegionTiming& p = study::PaperTable1()[i];
     j1.push_back({{"region", r.classes[i]}, {"n", d.n}, {"mean", d.mean}, {"median", d.median}, {"max", d.max},
                   {"min", d.min}, {"sd", d.sd},
                   {"paper", {{"n", p.n}, {"mean", p.mean}, {"median", p.median}, {"max", p.max}, {"min", p.min}, {"sd", p.sd}}}});
@@ -124,9 +124,9 @@ void WriteCsvAndJson(const AnalysisResult& r, const std::string& out, std::vecto
                               {"F", r.anova.f}, {"df_between", r.anova.df_between}, {"df_within", r.anova.df_within},
                               {"p", r.anova.p}, {"ss_between", r.anova.ss_between}, {"ss_within", r.anova.ss_within},
                               {"paper",
-                               {{"F", sim::PaperAnova::kF},
-                                {"df_between", sim::PaperAnova::kDfBetween},
-                                {"df_within", sim::PaperAnova::kDfWithin},
+                               {{"F", study::PaperAnova::kF},
+                                {"df_between", study::PaperAnova::kDfBetween},
+                                {"df_within", study::PaperAnova::kDfWithin},
                                 {"p", "< .001"}}}};
   WriteFileAtomic((fs::path(out) / "anova.json").string(), JsonText(a, (fs::path(out) / "anova.json").string(), 2) + "\n");
   std::ostringstream tk;
@@ -214,7 +214,7 @@ AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& final_out
   std::vector<std::vector<double>> groups(kNumRegions);
   for (const Annotation& a : rows) groups[RegionIndex(a.target)].push_back(a.DurationSeconds());
   std::vector<double> paper;
-  for (const auto& p : sim::PaperTable1()) paper.push_back(p.mean);
+  for (const auto& p : study::PaperTable1()) paper.push_back(p.mean);
   WritePng(out, "reaching_times.png", BoxPlotFigure(r.classes, groups, paper, "Reaching time by region"), &r.files);
   WritePng(out, "tukey_shelf.png", TukeyShelfFigure(r.classes, r.tukey), &r.files);
 

@@ -18,6 +18,7 @@
 #include "reachcast/dataset/extract.h"
 #include "reachcast/io/annotations.h"
 #include "reachcast/sim/duration_model.h"
+#include "reachcast/study/facts.h"
 #include "reachcast/train/calibration.h"
 #include "reachcast/train/run.h"
 #include "sim_options.h"
@@ -65,16 +66,16 @@ std::string Table1(const analysis::AnalysisResult& a) {
   std::string s = "| region | mean ours [paper] | SD ours [paper] | min ours [paper] | max ours [paper] |\n"
                   "|---|---|---|---|---|\n";
   char b[256];
-  for (size_t i = 0; i < a.classes.size() && i < sim::PaperTable1().size(); ++i) {
+  for (size_t i = 0; i < a.classes.size() && i < study::PaperTable1().size(); ++i) {
     const auto& d = a.table[i];
-    const auto& p = sim::PaperTable1()[i];
+    const auto& p = study::PaperTable1()[i];
     std::snprintf(b, sizeof(b), "| %s | %.3f [%.2f] | %.3f [%.3f] | %.3f [%.3f] | %.3f [%.2f] |\n", a.classes[i].c_str(),
                   d.mean, p.mean, d.sd, p.sd, d.min, p.min, d.max, p.max);
     s += b;
   }
   std::snprintf(b, sizeof(b), "\nAll motions %.3f s [%.2f]. %s [paper: F(%d, %d) = %.2f].\n", a.all.mean,
-                sim::PaperAnova::kAllMean, a.AnovaLine().c_str(), sim::PaperAnova::kDfBetween,
-                sim::PaperAnova::kDfWithin, sim::PaperAnova::kF);
+                study::PaperAnova::kAllMean, a.AnovaLine().c_str(), study::PaperAnova::kDfBetween,
+                study::PaperAnova::kDfWithin, study::PaperAnova::kF);
   return s + b;
 }
 
@@ -91,7 +92,7 @@ void AddCalibrateCommand(CLI::App& app) {
   cmd->add_option("--out", f->out, "output folder: study/, dataset/, runs/, calibration.md, calibration.json")
       ->required();
   AddSimFlags(cmd, &f->sim);
-  cmd->add_option("--preset", f->run.preset, "paper or compact")->capture_default_str();
+  AddPresetFlag(cmd, &f->run.preset);
   cmd->add_option("--folds", f->run.folds, "cross-validation folds on the training split (the paper: 10; 0: none)")
       ->capture_default_str();
   cmd->add_option("--seed-train", f->run.train.seed, "training seed")->capture_default_str();
@@ -123,7 +124,7 @@ void AddCalibrateCommand(CLI::App& app) {
     f->run.train.threads = f->sim.config.threads;
     ProgressLine progress("training", 0, "");
     const auto rows =
-        train::RunComparison(f->run, {"face", "imu", "depth", "face,imu,depth"}, runs, TrainingLog(&progress));
+        train::RunComparison(f->run, train::PaperModels(), runs, TrainingLog(&progress));
     progress.Finish();
     const train::Calibration c = train::Calibrate(rows, f->tolerance);
 
@@ -138,7 +139,7 @@ void AddCalibrateCommand(CLI::App& app) {
                   "## Table 3 (per model)\n\n",
                   f->out.c_str(), f->sim.config.participants, f->sim.config.sets,
                   static_cast<unsigned long long>(f->sim.config.seed),
-                  sim::DifficultyToString(f->sim.config.difficulty()).c_str(), f->run.preset.c_str(), f->run.folds,
+                  sim::DifficultyToString(f->sim.config.difficulty()).c_str(), std::string(model::PresetName(f->run.preset)).c_str(), f->run.folds,
                   f->run.train.epochs, f->run.recipe_search ? " --recipe-search" : "", f->run.face_relative ? "" : " --face-positions", annotations.size(), cv.c_str(),
                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     char onset_line[256];

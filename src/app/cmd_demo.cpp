@@ -16,6 +16,7 @@
 #include "reachcast/dataset/extract.h"
 #include "reachcast/io/bag.h"
 #include "reachcast/sim/duration_model.h"
+#include "reachcast/study/facts.h"
 #include "reachcast/train/run.h"
 #include "sim_options.h"
 #include "train_flags.h"
@@ -94,12 +95,12 @@ void AddDemoCommand(CLI::App& app) {
     std::printf("\nMotion analysis (%s): Table 1 of this study, seconds\n%s%s\n", an.c_str(), ar.Table1Text().c_str(),
                 ar.AnovaLine().c_str());
     std::printf("  [paper, over %d motions: F(%d, %d) = %.2f, p < .001; region means",
-                sim::PaperAnova::kDfWithin + sim::PaperAnova::kDfBetween + 1, sim::PaperAnova::kDfBetween,
-                sim::PaperAnova::kDfWithin, sim::PaperAnova::kF);
+                study::PaperAnova::kDfWithin + study::PaperAnova::kDfBetween + 1, study::PaperAnova::kDfBetween,
+                study::PaperAnova::kDfWithin, study::PaperAnova::kF);
     for (Region r : AllRegions()) {
-      std::printf(" %s %.2f", std::string(RegionToString(r)).c_str(), sim::PaperTable1()[RegionIndex(r)].mean);
+      std::printf(" %s %.2f", std::string(RegionToString(r)).c_str(), study::PaperTable1()[RegionIndex(r)].mean);
     }
-    std::printf(", all %.2f]\n", sim::PaperAnova::kAllMean);
+    std::printf(", all %.2f]\n", study::PaperAnova::kAllMean);
     int rejected = 0;
     for (const auto& p : ar.tukey.pairs) rejected += p.reject;
     std::printf("Tukey HSD: %d of %zu region pairs differ at p < 0.05\n", rejected, ar.tukey.pairs.size());
@@ -126,7 +127,7 @@ void AddDemoCommand(CLI::App& app) {
     const std::string runs = (fs::path(*out) / "runs").string();
     ProgressLine progress("training", 0, "");  // on a terminal: the latest epoch, in place
     const auto rows =
-        train::RunComparison(ro, {"face", "imu", "depth", "face,imu,depth"}, runs, TrainingLog(&progress), &early);
+        train::RunComparison(ro, train::PaperModels(), runs, TrainingLog(&progress), &early);
     progress.Finish();
     std::printf("\n%s\n%s", train::ComparisonTable(rows).c_str(), train::EarlyComparisonTable(rows).c_str());
     for (const auto& r : rows) {

@@ -2,6 +2,7 @@
 #include <memory>
 
 #include "commands.h"
+#include "train_flags.h"
 #include "reachcast/core/error.h"
 #include "reachcast/model/config.h"
 #include "reachcast/model/export.h"
@@ -10,8 +11,8 @@
 namespace reachcast::app {
 
 void AddModelCommand(CLI::App& app) {
-  auto preset = std::make_shared<std::string>("paper");
-  auto modalities = std::make_shared<std::string>("face,imu,depth");
+  auto preset = std::make_shared<model::Preset>(model::Preset::kPaper);
+  auto modalities = std::make_shared<model::ModalitySet>();
   CLI::App* cmd = app.add_subcommand("model", NetworkCommandDescription("model"));
   CLI::App* info = cmd->add_subcommand("info", "parameter counts next to the paper's, FLOPs per prediction");
   CLI::App* exp = cmd->add_subcommand("export", "a trained run as TorchScript (LibTorch and Python torch load it)");
@@ -28,17 +29,15 @@ void AddModelCommand(CLI::App& app) {
                 path.c_str(), r.info.classes.size(), path.c_str());
   });
   cmd->require_subcommand(1);
-  info->add_option("--preset", *preset, "paper or compact")->capture_default_str();
-  info->add_option("--modalities", *modalities, "face,imu,depth or a subset (a unimodal baseline)")->capture_default_str();
+  AddPresetFlag(info, preset.get());
+  AddModalitiesFlag(info, modalities.get(), "face,imu,depth or a subset (a unimodal baseline)");
   info->callback([preset, modalities] {
-    if (!model::ModelConfig::IsPreset(*preset)) throw InputError("command line", "--preset", *preset, "expected paper or compact");
-    model::ModelConfig c = model::ModelConfig::Preset(*preset);
-    std::string err;
-    if (!c.SetModalities(*modalities, &err)) throw InputError("command line", "--modalities", *modalities, err);
+    model::ModelConfig c = model::ModelConfig::For(*preset);
+    c.SetModalities(*modalities);
     const model::ModelInfo m = model::DescribeModel(c);
-    std::printf("preset %s, modalities %s, window 7 camera frames + 50 IMU samples\n%s", preset->c_str(),
-                c.Modalities().c_str(), m.Report().c_str());
-    if (*preset == "paper") {
+    std::printf("preset %s, modalities %s, window 7 camera frames + 50 IMU samples\n%s",
+                std::string(model::PresetName(*preset)).c_str(), c.Modalities().Text().c_str(), m.Report().c_str());
+    if (*preset == model::Preset::kPaper) {
       std::printf("  (the paper's counts cannot all hold at once: see docs/model.md)\n");
     }
   });

@@ -13,6 +13,30 @@
 
 namespace reachcast::app {
 
+CLI::Option* AddPresetFlag(CLI::App* cmd, model::Preset* p) {
+  return cmd
+      ->add_option_function<std::string>(
+          "--preset", [p](const std::string& v) { *p = model::ParsePreset(v, "command line", "--preset"); },
+          "paper or compact")
+      ->default_str(std::string(model::PresetName(*p)));
+}
+
+CLI::Option* AddModalitiesFlag(CLI::App* cmd, model::ModalitySet* m, const std::string& help) {
+  return cmd
+      ->add_option_function<std::string>(
+          "--modalities", [m](const std::string& v) { *m = model::ParseModalities(v, "command line", "--modalities"); },
+          help)
+      ->default_str(m->Text());
+}
+
+CLI::Option* AddProtocolFlag(CLI::App* cmd, train::Protocol* p) {
+  return cmd
+      ->add_option_function<std::string>(
+          "--protocol", [p](const std::string& v) { *p = train::ParseProtocol(v, "command line", "--protocol"); },
+          "paper (test split + k-fold CV) or lopo (leave one participant out)")
+      ->default_str(std::string(train::ProtocolName(*p)));
+}
+
 void AddWindowFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_option("--observe", o->observe_s,
                   "seconds after onset the decision sees (0: the dataset's whole window; the paper: 0.5)")
@@ -48,8 +72,10 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_flag("--face-relative", o->face_relative, "landmarks as displacements from the window's first row");
   cmd->add_flag("--augment", o->train.augment,
                 "augment training windows (speed +-10 %, onset +-30 ms, excursions +-10 %, noise 0.05 SD)");
-  cmd->add_option("--validation", o->validation,
-                  "inner validation part: motions (default) or participants (whole people)");
+  cmd->add_option_function<std::string>(
+      "--validation",
+      [o](const std::string& v) { o->validation = train::ParseValidation(v, "command line", "--validation"); },
+      "inner validation part: motions (default) or participants (whole people)");
   cmd->add_flag("--recipe-search", o->recipe_search,
                 "choose face-relative, augmentation and fusion modality dropout per fit on its inner validation part");
 }
@@ -60,10 +86,9 @@ void AddTrainCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("train", NetworkCommandDescription("train"));
   cmd->add_option("--dataset", o->dataset, "dataset folder (reachcast extract or import)")->required();
   cmd->add_option("--out", *out, "run folder")->required();
-  cmd->add_option("--preset", o->preset, "paper or compact")->capture_default_str();
-  cmd->add_option("--modalities", o->modalities, "face,imu,depth or a subset (a unimodal baseline)")->capture_default_str();
-  cmd->add_option("--protocol", o->protocol, "paper (test split + k-fold CV) or lopo (leave one participant out)")
-      ->capture_default_str();
+  AddPresetFlag(cmd, &o->preset);
+  AddModalitiesFlag(cmd, &o->modalities, "face,imu,depth or a subset (a unimodal baseline)");
+  AddProtocolFlag(cmd, &o->protocol);
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split (0: none)")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed (deterministic on CPU)")->capture_default_str();
   AddRecipeFlags(cmd, o.get());
@@ -87,7 +112,7 @@ void AddTrainCommand(CLI::App& app) {
       return;
     }
     std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), dir.c_str(),
-                s.protocol == "lopo" ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png, model.pt, reachnet.ts.pt", s.seconds);
+                s.protocol == train::Protocol::kLopo ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png, model.pt, reachnet.ts.pt", s.seconds);
   });
 }
 
@@ -97,9 +122,8 @@ void AddBaselineCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("baseline", NetworkCommandDescription("baseline"));
   cmd->add_option("--dataset", o->dataset, "dataset folder (reachcast extract or import)")->required();
   cmd->add_option("--out", *out, "output folder")->required();
-  cmd->add_option("--modalities", o->modalities, "face,imu,depth or a subset")->capture_default_str();
-  cmd->add_option("--protocol", o->protocol, "paper (test split + k-fold CV) or lopo (leave one participant out)")
-      ->capture_default_str();
+  AddModalitiesFlag(cmd, &o->modalities, "face,imu,depth or a subset");
+  AddProtocolFlag(cmd, &o->protocol);
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split (0: none)")->capture_default_str();
   cmd->add_option("--observe", o->observe_s, "seconds after onset the trees see (0: the dataset's whole window)")
       ->capture_default_str();
@@ -111,7 +135,7 @@ void AddBaselineCommand(CLI::App& app) {
   cmd->callback([o, out] {
     const auto s = train::RunBaseline(*o, *out, [](const std::string& line) { spdlog::info("{}", line); });
     std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), out->c_str(),
-                s.protocol == "lopo" ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png", s.seconds);
+                s.protocol == train::Protocol::kLopo ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png", s.seconds);
   });
 }
 
@@ -148,7 +172,7 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--dataset", o->dataset, "dataset folder")->required();
   cmd->add_option("--out", *out, "output folder (one run folder per model + comparison.csv)")->required();
   cmd->add_option("--models", *models, "modality sets separated by ';'")->capture_default_str();
-  cmd->add_option("--preset", o->preset, "paper or compact")->capture_default_str();
+  AddPresetFlag(cmd, &o->preset);
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed")->capture_default_str();
   AddRecipeFlags(cmd, o.get());
@@ -158,13 +182,12 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_flag("--early", *early, "also each model's early-prediction curves on the test split");
   auto no_baseline = std::make_shared<bool>(false);
   cmd->add_flag("--no-baseline", *no_baseline, "leave out the gradient-boosted trees beside each network");
-  cmd->add_option("--protocol", o->protocol, "paper (test split + k-fold CV) or lopo (leave one participant out)")
-      ->capture_default_str();
+  AddProtocolFlag(cmd, &o->protocol);
   cmd->callback([o, out, models, early, no_baseline] {
     o->with_baseline = !*no_baseline;
-    std::vector<std::string> sets;
+    std::vector<model::ModalitySet> sets;
     std::stringstream list(*models);
-    for (std::string m; std::getline(list, m, ';');) sets.push_back(m);
+    for (std::string m; std::getline(list, m, ';');) sets.push_back(model::ParseModalities(m, "command line", "--models"));
     const train::EarlyOptions eo;
     // One line per model; the epochs at debug level, and on a terminal as a progress line.
     ProgressLine progress("compare", 0, "");

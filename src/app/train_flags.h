@@ -9,6 +9,11 @@
 
 namespace reachcast::app {
 
+// --preset, --modalities and --protocol as their types; a bad value is an InputError naming
+// the flag and the value (status 2), like every other bad input.
+CLI::Option* AddPresetFlag(CLI::App* cmd, model::Preset* p);
+CLI::Option* AddModalitiesFlag(CLI::App* cmd, model::ModalitySet* m, const std::string& help);
+CLI::Option* AddProtocolFlag(CLI::App* cmd, train::Protocol* p);
 void AddWindowFlags(CLI::App* cmd, train::RunOptions* o);
 void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o);
 // A comparison's log: each model's line logged, the epochs on the progress line (a terminal)

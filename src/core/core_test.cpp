@@ -1,9 +1,13 @@
 #include <gtest/gtest.h>
 
+#include <set>
+#include <string_view>
+
 #include "reachcast/core/error.h"
 #include "reachcast/core/json_text.h"
 #include "reachcast/core/progress.h"
 #include "reachcast/core/region.h"
+#include "reachcast/core/rng.h"
 #include "reachcast/core/samples.h"
 #include "reachcast/core/time.h"
 
@@ -24,6 +28,21 @@ TEST(Region, NamesRoundTripInClassOrder) {
   EXPECT_FALSE(RegionFromString("9").has_value());
   EXPECT_EQ(RegionRow(Region::CR), 1);
   EXPECT_EQ(RegionColumn(Region::CR), 2);
+}
+
+TEST(Rng, EveryStreamHasItsOwnIdNameAndSeed) {
+  std::set<uint64_t> ids, seeds;
+  std::set<std::string_view> names;
+  for (Stream s : AllStreams()) {
+    EXPECT_TRUE(ids.insert(static_cast<uint64_t>(s)).second) << StreamName(s);
+    EXPECT_TRUE(names.insert(StreamName(s)).second) << StreamName(s);
+    EXPECT_TRUE(seeds.insert(StreamSeed(7, s, {1, 2})).second) << StreamName(s);
+    // A stream's seed is the id first on the path: the seeds of earlier versions stay.
+    EXPECT_EQ(StreamSeed(7, s, {1, 2}), DeriveSeed(7, {static_cast<uint64_t>(s), 1, 2}));
+    EXPECT_NE(StreamSeed(7, s), StreamSeed(8, s));
+  }
+  EXPECT_EQ(ids.size(), 17u);
+  EXPECT_EQ(StreamName(Stream::kSchedule), "schedule");
 }
 
 TEST(Time, ExactDecimalSecondsRoundTrip) {

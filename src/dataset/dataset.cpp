@@ -330,7 +330,7 @@ void AssignPaperSplit(std::vector<MotionEntry>* motions, int num_classes, uint64
   const size_t n = motions->size();
   const double fraction = 197.0 / 1538.0;
   // Per class, shuffle its motions and send the first round(size * fraction) to test.
-  Rng rng(DeriveSeed(seed, {11}));
+  Rng rng(StreamSeed(seed, Stream::kSplit));
   std::vector<std::vector<size_t>> by_class(static_cast<size_t>(std::max(1, num_classes)));
   for (size_t i = 0; i < n; ++i) by_class.at(static_cast<size_t>((*motions)[i].label)).push_back(i);
   for (auto& idx : by_class) {

@@ -19,12 +19,6 @@ namespace reachcast::dataset {
 using features::MotionFeatures;
 using features::WindowAssembler;
 
-std::string MotionId(int participant, int set, int trial) {
-  char buf[48];
-  std::snprintf(buf, sizeof(buf), "p%02d_s%d_t%02d", participant, set, trial);
-  return buf;
-}
-
 bool ExtractOptions::IsValid(std::string* error) const {
   if (recordings.empty()) {
     if (error) *error = "recordings = '': a folder of bags is required";

@@ -44,36 +44,12 @@ const char* TypeName(int t) {
 }
 }  // namespace
 
-std::string TfliteOperatorName(int code) {
-  switch (code) {
-    case kAdd: return "ADD";
-    case 1: return "AVERAGE_POOL_2D";
-    case kConcatenation: return "CONCATENATION";
-    case kConv2d: return "CONV_2D";
-    case kDepthwiseConv2d: return "DEPTHWISE_CONV_2D";
-    case kDequantize: return "DEQUANTIZE";
-    case 9: return "FULLY_CONNECTED";
-    case 14: return "LOGISTIC";
-    case kMaxPool2d: return "MAX_POOL_2D";
-    case 18: return "MUL";
-    case kRelu: return "RELU";
-    case kRelu6: return "RELU6";
-    case kReshape: return "RESHAPE";
-    case 23: return "RESIZE_BILINEAR";
-    case 25: return "SOFTMAX";
-    case 28: return "TANH";
-    case kCustom: return "CUSTOM";
-    case kPad: return "PAD";
-    case 39: return "TRANSPOSE";
-    case 40: return "MEAN";
-    case 41: return "SUB";
-    case kPrelu: return "PRELU";
-    default: return "BUILTIN_" + std::to_string(code);
-  }
-}
+namespace {
 
 // One operator, ready to run.
+struct OperatorKernel;
 struct Step {
+  const OperatorKernel* kernel = nullptr;
   int op = 0;
   int index = 0;  // position in the graph, for messages
   std::vector<int> in, out;
@@ -83,13 +59,18 @@ struct Step {
   std::vector<int64_t> pads;   // PAD, in constant_pad_nd's order for NCHW
 };
 
-struct TfliteModel::Impl {
+// The loaded graph: its tensors, the constants' data, its ends and its steps.
+struct Graph {
   std::vector<TfliteTensorInfo> tensors;
   std::vector<torch::Tensor> constants;  // by tensor index; undefined for activations
   std::vector<int> inputs, outputs;
   std::vector<Step> steps;
   std::map<std::string, int> counts;
 };
+
+}  // namespace
+
+struct TfliteModel::Impl : Graph {};
 
 namespace {
 
@@ -153,11 +134,221 @@ void ConvOptions(const Options* opt, const std::string& path, const std::string&
   CheckWindow(path, where, *s);
 }
 
-}  // namespace
+// What an operator's preparation at load time sees: the file, the operator and its place,
+// and the graph's tensors and constants (DEQUANTIZE writes its expanded constant there).
+struct LoadContext {
+  const std::string& path;
+  const std::string& where;
+  const schema::Operator* op;
+  Graph& m;
+  // A constant (weights) input, float16 expanded; InputError when the tensor holds no data.
+  torch::Tensor Constant(int t) const {
+    if (t < 0) throw InputError(path, where, "tensor " + std::to_string(t), "expected a constant (weights) tensor, got none");
+    const torch::Tensor& c = m.constants[static_cast<size_t>(t)];
+    if (!c.defined()) {
+      throw InputError(path, where, m.tensors[static_cast<size_t>(t)].name, "expected a constant (weights) tensor");
+    }
+    return c.scalar_type() == torch::kHalf ? c.to(torch::kFloat) : c;
+  }
+};
 
-TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make_unique<Impl>()) {
-  if (!fs::exists(path)) throw InputError(path, "file", "missing", "no such model file");
-  const std::string bytes = ReadBytes(path);
+// What a kernel sees when the graph runs: the values computed so far (NCHW for 4-D).
+struct RunContext {
+  const std::string& path;
+  const std::string& where;
+  const Graph& m;
+  const std::vector<torch::Tensor>& values;
+  torch::Tensor Get(int t) const {
+    if (t < 0) throw InputError(path, "tensors[" + std::to_string(t) + "]", "absent", "an operator needs this input");
+    const torch::Tensor& x = values[static_cast<size_t>(t)];
+    if (x.defined()) return x;
+    const torch::Tensor& c = m.constants[static_cast<size_t>(t)];
+    if (!c.defined()) {  // a graph whose operators are out of order, or an output nothing computes
+      throw InputError(path, "tensors[" + std::to_string(t) + "] (" + m.tensors[static_cast<size_t>(t)].name + ")",
+                       "never computed", "used before any operator computes it and it holds no data: a corrupt graph");
+    }
+    return ToNchw(c.scalar_type() == torch::kHalf ? c.to(torch::kFloat) : c);
+  }
+};
+
+// The operators run here, one row each: the TFLite code and name, the inputs it needs, what
+// it prepares at load (options and weights, checked against the file; false: folded into the
+// constants, no step runs) and its kernel. Adding an operator is adding a row.
+struct OperatorKernel {
+  int code;
+  const char* name;
+  size_t min_inputs;
+  bool (*load)(const LoadContext&, Step*);
+  torch::Tensor (*run)(const RunContext&, const Step&);
+};
+
+bool NothingToLoad(const LoadContext&, Step*) { return true; }
+
+bool LoadConvolution(const LoadContext& c, Step* s) {
+  const torch::Tensor w = c.Constant(s->in[1]);
+  if (w.dim() != 4) throw InputError(c.path, c.where + ".weights", std::to_string(w.dim()) + "-D", "expected 4-D");
+  if (s->op == kConv2d) {
+    ConvOptions(c.op->builtin_options_as_Conv2DOptions(), c.path, c.where, s);
+    s->weight = w.permute({0, 3, 1, 2}).contiguous();  // OHWI -> OIHW
+  } else {
+    ConvOptions(c.op->builtin_options_as_DepthwiseConv2DOptions(), c.path, c.where, s);
+    const auto& in_shape = c.m.tensors[static_cast<size_t>(s->in[0])].shape;
+    if (in_shape.size() != 4) throw InputError(c.path, c.where + ".input", "", "expected a 4-D input");
+    s->groups = in_shape[3];
+    s->weight = w.permute({3, 0, 1, 2}).contiguous();  // 1HWC -> C1HW
+  }
+  s->filter_h = static_cast<int>(s->weight.size(2));
+  s->filter_w = static_cast<int>(s->weight.size(3));
+  if (s->in.size() > 2 && s->in[2] >= 0) s->bias = c.Constant(s->in[2]).reshape({-1});
+  return true;
+}
+
+torch::Tensor RunConvolution(const RunContext& c, const Step& s) {
+  torch::Tensor x = c.Get(s.in[0]);
+  int64_t ph = 0, pw = 0;
+  if (s.padding == 0) {  // SAME
+    const auto h = SamePad(x.size(2), s.filter_h, s.stride_h, s.dilation_h);
+    const auto w = SamePad(x.size(3), s.filter_w, s.stride_w, s.dilation_w);
+    if (h.first == h.second && w.first == w.second) {
+      ph = h.first;
+      pw = w.first;
+    } else {
+      x = torch::constant_pad_nd(x, {w.first, w.second, h.first, h.second});
+    }
+  }
+  const torch::Tensor y = torch::conv2d(x, s.weight, s.bias, {s.stride_h, s.stride_w}, {ph, pw},
+                                        {s.dilation_h, s.dilation_w}, s.op == kDepthwiseConv2d ? s.groups : 1);
+  return Activate(y, s.activation, c.where);
+}
+
+bool LoadMaxPool(const LoadContext& c, Step* s) {
+  const auto* opt = c.op->builtin_options_as_Pool2DOptions();
+  if (!opt) throw InputError(c.path, c.where + ".builtin_options", "", "MAX_POOL_2D without Pool2DOptions");
+  s->padding = opt->padding();
+  s->stride_h = opt->stride_h();
+  s->stride_w = opt->stride_w();
+  s->filter_h = opt->filter_height();
+  s->filter_w = opt->filter_width();
+  s->activation = opt->fused_activation_function();
+  CheckWindow(c.path, c.where, *s);
+  return true;
+}
+
+torch::Tensor RunMaxPool(const RunContext& c, const Step& s) {
+  torch::Tensor x = c.Get(s.in[0]);
+  if (s.padding == 0) {
+    const auto h = SamePad(x.size(2), s.filter_h, s.stride_h, 1);
+    const auto w = SamePad(x.size(3), s.filter_w, s.stride_w, 1);
+    if (h.first || h.second || w.first || w.second) {
+      x = torch::constant_pad_nd(x, {w.first, w.second, h.first, h.second}, -std::numeric_limits<float>::infinity());
+    }
+  }
+  return Activate(torch::max_pool2d(x, {s.filter_h, s.filter_w}, {s.stride_h, s.stride_w}), s.activation, c.where);
+}
+
+bool LoadAdd(const LoadContext& c, Step* s) {
+  if (const auto* opt = c.op->builtin_options_as_AddOptions()) s->activation = opt->fused_activation_function();
+  return true;
+}
+
+torch::Tensor RunAdd(const RunContext& c, const Step& s) {
+  return Activate(c.Get(s.in[0]) + c.Get(s.in[1]), s.activation, c.where);
+}
+
+bool LoadConcatenation(const LoadContext& c, Step* s) {
+  if (const auto* opt = c.op->builtin_options_as_ConcatenationOptions()) {
+    s->axis = opt->axis();
+    s->activation = opt->fused_activation_function();
+  }
+  return true;
+}
+
+torch::Tensor RunConcatenation(const RunContext& c, const Step& s) {
+  std::vector<torch::Tensor> xs;
+  for (int t : s.in) xs.push_back(c.Get(t));
+  const int64_t rank = xs[0].dim();
+  int axis = s.axis < 0 ? static_cast<int>(s.axis + rank) : s.axis;
+  if (rank == 4) axis = NchwAxis(axis);
+  return Activate(torch::cat(xs, axis), s.activation, c.where);
+}
+
+bool LoadPad(const LoadContext& c, Step* s) {
+  const torch::Tensor p = c.Constant(s->in[1]).to(torch::kLong);
+  if (p.dim() != 2 || p.size(1) != 2) throw InputError(c.path, c.where + ".paddings", "", "expected [rank, 2]");
+  const auto a = p.accessor<int64_t, 2>();
+  if (p.size(0) == 4) {
+    // NHWC paddings -> constant_pad_nd on NCHW: W, H, C, N (last dimension first).
+    for (int axis : {2, 1, 3, 0}) {
+      s->pads.push_back(a[axis][0]);
+      s->pads.push_back(a[axis][1]);
+    }
+  } else {
+    for (int64_t axis = p.size(0) - 1; axis >= 0; --axis) {
+      s->pads.push_back(a[axis][0]);
+      s->pads.push_back(a[axis][1]);
+    }
+  }
+  return true;
+}
+
+torch::Tensor RunPad(const RunContext& c, const Step& s) { return torch::constant_pad_nd(c.Get(s.in[0]), s.pads); }
+
+bool LoadPrelu(const LoadContext& c, Step* s) {
+  torch::Tensor alpha = c.Constant(s->in[1]);
+  while (alpha.dim() < 4) alpha = alpha.unsqueeze(0);
+  s->weight = alpha.permute({0, 3, 1, 2}).contiguous();  // NHWC-broadcastable -> NCHW
+  return true;
+}
+
+torch::Tensor RunPrelu(const RunContext& c, const Step& s) {
+  const torch::Tensor x = c.Get(s.in[0]);
+  return torch::where(x >= 0, x, x * s.weight);
+}
+
+torch::Tensor RunRelu(const RunContext& c, const Step& s) { return torch::relu(c.Get(s.in[0])); }
+torch::Tensor RunRelu6(const RunContext& c, const Step& s) { return torch::clamp(c.Get(s.in[0]), 0.0, 6.0); }
+
+torch::Tensor RunReshape(const RunContext& c, const Step& s) {
+  // Reshape in the model's layout: back to NHWC, reshape, NCHW again if 4-D.
+  const auto& shape = c.m.tensors[static_cast<size_t>(s.out[0])].shape;
+  return ToNchw(ToNhwc(c.Get(s.in[0])).reshape(std::vector<int64_t>(shape.begin(), shape.end())));
+}
+
+// Float16 weights: expanded once, at load, into the constant the next operators read.
+bool LoadDequantize(const LoadContext& c, Step* s) {
+  c.m.constants[static_cast<size_t>(s->out[0])] = c.Constant(s->in[0]).to(torch::kFloat);
+  return false;
+}
+
+const OperatorKernel kOperators[] = {
+    {kAdd, "ADD", 2, LoadAdd, RunAdd},
+    {kConcatenation, "CONCATENATION", 1, LoadConcatenation, RunConcatenation},
+    {kConv2d, "CONV_2D", 2, LoadConvolution, RunConvolution},
+    {kDepthwiseConv2d, "DEPTHWISE_CONV_2D", 2, LoadConvolution, RunConvolution},
+    {kDequantize, "DEQUANTIZE", 1, LoadDequantize, nullptr},
+    {kMaxPool2d, "MAX_POOL_2D", 1, LoadMaxPool, RunMaxPool},
+    {kPad, "PAD", 2, LoadPad, RunPad},
+    {kPrelu, "PRELU", 2, LoadPrelu, RunPrelu},
+    {kRelu, "RELU", 1, NothingToLoad, RunRelu},
+    {kRelu6, "RELU6", 1, NothingToLoad, RunRelu6},
+    {kReshape, "RESHAPE", 1, NothingToLoad, RunReshape},
+};
+
+const OperatorKernel* FindOperator(int code) {
+  for (const OperatorKernel& k : kOperators) {
+    if (k.code == code) return &k;
+  }
+  return nullptr;
+}
+
+std::string SupportedOperators() {
+  std::string s;
+  for (const OperatorKernel& k : kOperators) s += (s.empty() ? "" : ", ") + std::string(k.name);
+  return s;
+}
+
+// The file read and verified as a TFLite flatbuffer with a first subgraph.
+const schema::SubGraph* VerifiedGraph(const std::string& path, const std::string& bytes, const schema::Model** model) {
   const auto* data = reinterpret_cast<const uint8_t*>(bytes.data());
   if (bytes.size() < 8 || !schema::ModelBufferHasIdentifier(data)) {
     throw InputError(path, "file_identifier", bytes.size() >= 8 ? bytes.substr(4, 4) : "",
@@ -167,20 +358,24 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
   if (!schema::VerifyModelBuffer(verifier)) {
     throw InputError(path, "flatbuffer", "fails verification", "a TensorFlow Lite file that is truncated or corrupt");
   }
-  const schema::Model* model = schema::GetModel(data);
-  if (!model->subgraphs() || model->subgraphs()->size() == 0) throw InputError(path, "subgraphs", "0", "no subgraph");
-  const schema::SubGraph* g = model->subgraphs()->Get(0);
+  *model = schema::GetModel(data);
+  if (!(*model)->subgraphs() || (*model)->subgraphs()->size() == 0) throw InputError(path, "subgraphs", "0", "no subgraph");
+  const schema::SubGraph* g = (*model)->subgraphs()->Get(0);
   if (!g->tensors() || !g->operators() || !g->inputs() || !g->outputs()) {
     throw InputError(path, "subgraphs[0]", "", "missing tensors, operators, inputs or outputs");
   }
-  Impl& m = *impl_;
+  return g;
+}
+
+// Every tensor's name, shape and type, and the data of those that hold a buffer.
+void LoadTensors(const std::string& path, const schema::Model* model, const schema::SubGraph* g, Graph* m) {
   const auto* buffers = model->buffers();
   const int n_tensors = static_cast<int>(g->tensors()->size());
-  m.tensors.resize(static_cast<size_t>(n_tensors));
-  m.constants.resize(static_cast<size_t>(n_tensors));
+  m->tensors.resize(static_cast<size_t>(n_tensors));
+  m->constants.resize(static_cast<size_t>(n_tensors));
   for (int i = 0; i < n_tensors; ++i) {
     const schema::Tensor* t = g->tensors()->Get(static_cast<flatbuffers::uoffset_t>(i));
-    TfliteTensorInfo& info = m.tensors[static_cast<size_t>(i)];
+    TfliteTensorInfo& info = m->tensors[static_cast<size_t>(i)];
     info.name = t->name() ? t->name()->str() : "tensor_" + std::to_string(i);
     if (t->shape()) info.shape.assign(t->shape()->begin(), t->shape()->end());
     info.type = t->type();
@@ -209,27 +404,30 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
                        "does not hold the shape's " + std::to_string(count) + " values");
     }
     const auto dtype = info.type == kFloat32 ? torch::kFloat : info.type == kInt32 ? torch::kInt : torch::kHalf;
-    m.constants[static_cast<size_t>(i)] =
+    m->constants[static_cast<size_t>(i)] =
         torch::from_blob(const_cast<uint8_t*>(d->data()), Shape(info), dtype).clone();
   }
-  m.inputs.assign(g->inputs()->begin(), g->inputs()->end());
-  m.outputs.assign(g->outputs()->begin(), g->outputs()->end());
-  for (const auto* list : {&m.inputs, &m.outputs}) {
+}
+
+// The graph's inputs and outputs, checked to be its tensors.
+void LoadGraphEnds(const std::string& path, const schema::SubGraph* g, Graph* m) {
+  const int n_tensors = static_cast<int>(m->tensors.size());
+  m->inputs.assign(g->inputs()->begin(), g->inputs()->end());
+  m->outputs.assign(g->outputs()->begin(), g->outputs()->end());
+  for (const auto* list : {&m->inputs, &m->outputs}) {
     for (int i : *list) {
       if (i < 0 || i >= n_tensors) {
-        throw InputError(path, list == &m.inputs ? "subgraphs[0].inputs" : "subgraphs[0].outputs", std::to_string(i),
+        throw InputError(path, list == &m->inputs ? "subgraphs[0].inputs" : "subgraphs[0].outputs", std::to_string(i),
                          "not one of the graph's " + std::to_string(n_tensors) + " tensors");
       }
     }
   }
-  for (int i : m.inputs) inputs_.push_back(m.tensors[static_cast<size_t>(i)]);
-  for (int i : m.outputs) outputs_.push_back(m.tensors[static_cast<size_t>(i)]);
-  for (const auto& in : inputs_) {
-    if (in.type != kFloat32) {
-      throw InputError(path, "inputs[" + in.name + "].type", TypeName(in.type), "only FLOAT32 inputs are supported");
-    }
-  }
+}
 
+// Each operator found in the table, its tensors checked and its row's preparation run.
+void LoadOperators(const std::string& path, const schema::Model* model, const schema::SubGraph* g,
+                   Graph* m) {
+  const int n_tensors = static_cast<int>(m->tensors.size());
   const auto* codes = model->operator_codes();
   for (flatbuffers::uoffset_t k = 0; k < g->operators()->size(); ++k) {
     const schema::Operator* o = g->operators()->Get(k);
@@ -251,115 +449,54 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
     for (int t : s.out) {
       if (t < 0 || t >= n_tensors) throw InputError(path, where + ".outputs", std::to_string(t), "no such tensor");
     }
-    auto need = [&](size_t n_in) {
-      if (s.in.size() < n_in || s.out.empty()) {
-        throw InputError(path, where, TfliteOperatorName(code), "too few inputs or outputs");
-      }
-    };
-    auto constant = [&](int t) -> torch::Tensor {
-      if (t < 0) throw InputError(path, where, "tensor " + std::to_string(t), "expected a constant (weights) tensor, got none");
-      const torch::Tensor& c = m.constants[static_cast<size_t>(t)];
-      if (!c.defined()) {
-        throw InputError(path, where, m.tensors[static_cast<size_t>(t)].name, "expected a constant (weights) tensor");
-      }
-      return c.scalar_type() == torch::kHalf ? c.to(torch::kFloat) : c;
-    };
-    switch (code) {
-      case kDequantize: {
-        need(1);
-        // Float16 weights: expanded once, here.
-        m.constants[static_cast<size_t>(s.out[0])] = constant(s.in[0]).to(torch::kFloat);
-        ++m.counts[TfliteOperatorName(code)];
-        continue;
-      }
-      case kConv2d:
-      case kDepthwiseConv2d: {
-        need(2);
-        const torch::Tensor w = constant(s.in[1]);
-        if (w.dim() != 4) throw InputError(path, where + ".weights", std::to_string(w.dim()) + "-D", "expected 4-D");
-        if (code == kConv2d) {
-          ConvOptions(o->builtin_options_as_Conv2DOptions(), path, where, &s);
-          s.weight = w.permute({0, 3, 1, 2}).contiguous();  // OHWI -> OIHW
-        } else {
-          ConvOptions(o->builtin_options_as_DepthwiseConv2DOptions(), path, where, &s);
-          const auto& in_shape = m.tensors[static_cast<size_t>(s.in[0])].shape;
-          if (in_shape.size() != 4) throw InputError(path, where + ".input", "", "expected a 4-D input");
-          s.groups = in_shape[3];
-          s.weight = w.permute({3, 0, 1, 2}).contiguous();  // 1HWC -> C1HW
-        }
-        s.filter_h = static_cast<int>(s.weight.size(2));
-        s.filter_w = static_cast<int>(s.weight.size(3));
-        if (s.in.size() > 2 && s.in[2] >= 0) s.bias = constant(s.in[2]).reshape({-1});
-        break;
-      }
-      case kMaxPool2d: {
-        need(1);
-        const auto* opt = o->builtin_options_as_Pool2DOptions();
-        if (!opt) throw InputError(path, where + ".builtin_options", "", "MAX_POOL_2D without Pool2DOptions");
-        s.padding = opt->padding();
-        s.stride_h = opt->stride_h();
-        s.stride_w = opt->stride_w();
-        s.filter_h = opt->filter_height();
-        s.filter_w = opt->filter_width();
-        s.activation = opt->fused_activation_function();
-        CheckWindow(path, where, s);
-        break;
-      }
-      case kAdd: {
-        need(2);
-        if (const auto* opt = o->builtin_options_as_AddOptions()) s.activation = opt->fused_activation_function();
-        break;
-      }
-      case kConcatenation: {
-        need(1);
-        if (const auto* opt = o->builtin_options_as_ConcatenationOptions()) {
-          s.axis = opt->axis();
-          s.activation = opt->fused_activation_function();
-        }
-        break;
-      }
-      case kPad: {
-        need(2);
-        const torch::Tensor p = constant(s.in[1]).to(torch::kLong);
-        if (p.dim() != 2 || p.size(1) != 2) throw InputError(path, where + ".paddings", "", "expected [rank, 2]");
-        const auto a = p.accessor<int64_t, 2>();
-        if (p.size(0) == 4) {
-          // NHWC paddings -> constant_pad_nd on NCHW: W, H, C, N (last dimension first).
-          for (int axis : {2, 1, 3, 0}) {
-            s.pads.push_back(a[axis][0]);
-            s.pads.push_back(a[axis][1]);
-          }
-        } else {
-          for (int64_t axis = p.size(0) - 1; axis >= 0; --axis) {
-            s.pads.push_back(a[axis][0]);
-            s.pads.push_back(a[axis][1]);
-          }
-        }
-        break;
-      }
-      case kPrelu: {
-        need(2);
-        torch::Tensor alpha = constant(s.in[1]);
-        while (alpha.dim() < 4) alpha = alpha.unsqueeze(0);
-        s.weight = alpha.permute({0, 3, 1, 2}).contiguous();  // NHWC-broadcastable -> NCHW
-        break;
-      }
-      case kRelu:
-      case kRelu6:
-      case kReshape:
-        need(1);
-        break;
-      case kCustom:
-        throw InputError(path, where, oc->custom_code() ? oc->custom_code()->str() : "CUSTOM",
-                         "custom operators are not supported");
-      default:
-        throw InputError(path, where, TfliteOperatorName(code),
-                         "operator not supported (supported: ADD, CONCATENATION, CONV_2D, DEPTHWISE_CONV_2D, "
-                         "DEQUANTIZE, MAX_POOL_2D, PAD, PRELU, RELU, RELU6, RESHAPE)");
+    if (code == kCustom) {
+      throw InputError(path, where, oc->custom_code() ? oc->custom_code()->str() : "CUSTOM",
+                       "custom operators are not supported");
     }
-    ++m.counts[TfliteOperatorName(code)];
-    m.steps.push_back(std::move(s));
+    s.kernel = FindOperator(code);
+    if (!s.kernel) {
+      throw InputError(path, where, TfliteOperatorName(code), "operator not supported (supported: " + SupportedOperators() + ")");
+    }
+    if (s.in.size() < s.kernel->min_inputs || s.out.empty()) {
+      throw InputError(path, where, TfliteOperatorName(code), "too few inputs or outputs");
+    }
+    const bool runs = s.kernel->load(LoadContext{path, where, o, *m}, &s);
+    ++m->counts[s.kernel->name];
+    if (runs) m->steps.push_back(std::move(s));
   }
+}
+
+}  // namespace
+
+std::string TfliteOperatorName(int code) {
+  if (const OperatorKernel* k = FindOperator(code)) return k->name;
+  // Builtin operators this interpreter does not run, named in its messages.
+  static const std::pair<int, const char*> kOthers[] = {
+      {1, "AVERAGE_POOL_2D"}, {9, "FULLY_CONNECTED"}, {14, "LOGISTIC"}, {18, "MUL"},       {23, "RESIZE_BILINEAR"},
+      {25, "SOFTMAX"},        {28, "TANH"},           {kCustom, "CUSTOM"}, {39, "TRANSPOSE"}, {40, "MEAN"},
+      {41, "SUB"}};
+  for (const auto& [c, name] : kOthers) {
+    if (c == code) return name;
+  }
+  return "BUILTIN_" + std::to_string(code);
+}
+
+TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make_unique<Impl>()) {
+  if (!fs::exists(path)) throw InputError(path, "file", "missing", "no such model file");
+  const std::string bytes = ReadBytes(path);
+  const schema::Model* model = nullptr;
+  const schema::SubGraph* g = VerifiedGraph(path, bytes, &model);
+  Impl& m = *impl_;
+  LoadTensors(path, model, g, &m);
+  LoadGraphEnds(path, g, &m);
+  for (int i : m.inputs) inputs_.push_back(m.tensors[static_cast<size_t>(i)]);
+  for (int i : m.outputs) outputs_.push_back(m.tensors[static_cast<size_t>(i)]);
+  for (const auto& in : inputs_) {
+    if (in.type != kFloat32) {
+      throw InputError(path, "inputs[" + in.name + "].type", TypeName(in.type), "only FLOAT32 inputs are supported");
+    }
+  }
+  LoadOperators(path, model, g, &m);
 }
 
 TfliteModel::~TfliteModel() = default;
@@ -384,92 +521,13 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
     }
     v[static_cast<size_t>(m.inputs[k])] = ToNchw(inputs[k].to(torch::kFloat));
   }
-  auto get = [&](int t) -> torch::Tensor {
-    if (t < 0) throw InputError(path_, "tensors[" + std::to_string(t) + "]", "absent", "an operator needs this input");
-    const torch::Tensor& x = v[static_cast<size_t>(t)];
-    if (x.defined()) return x;
-    const torch::Tensor& c = m.constants[static_cast<size_t>(t)];
-    if (!c.defined()) {  // a graph whose operators are out of order, or an output nothing computes
-      throw InputError(path_, "tensors[" + std::to_string(t) + "] (" + m.tensors[static_cast<size_t>(t)].name + ")",
-                       "never computed", "used before any operator computes it and it holds no data: a corrupt graph");
-    }
-    return ToNchw(c.scalar_type() == torch::kHalf ? c.to(torch::kFloat) : c);
-  };
   for (const Step& s : m.steps) {
     const std::string where = path_ + ": operators[" + std::to_string(s.index) + "]";
-    torch::Tensor y;
     // Shapes that the file's header allowed but an operator cannot take (a concatenation of
     // tensors that differ outside the axis, a reshape to another count) surface as LibTorch
     // errors: they are the model file's fault, named as such.
     try {
-    switch (s.op) {
-      case kConv2d:
-      case kDepthwiseConv2d: {
-        torch::Tensor x = get(s.in[0]);
-        int64_t ph = 0, pw = 0;
-        if (s.padding == 0) {  // SAME
-          const auto h = SamePad(x.size(2), s.filter_h, s.stride_h, s.dilation_h);
-          const auto w = SamePad(x.size(3), s.filter_w, s.stride_w, s.dilation_w);
-          if (h.first == h.second && w.first == w.second) {
-            ph = h.first;
-            pw = w.first;
-          } else {
-            x = torch::constant_pad_nd(x, {w.first, w.second, h.first, h.second});
-          }
-        }
-        y = torch::conv2d(x, s.weight, s.bias, {s.stride_h, s.stride_w}, {ph, pw}, {s.dilation_h, s.dilation_w},
-                          s.op == kDepthwiseConv2d ? s.groups : 1);
-        y = Activate(y, s.activation, where);
-        break;
-      }
-      case kMaxPool2d: {
-        torch::Tensor x = get(s.in[0]);
-        if (s.padding == 0) {
-          const auto h = SamePad(x.size(2), s.filter_h, s.stride_h, 1);
-          const auto w = SamePad(x.size(3), s.filter_w, s.stride_w, 1);
-          if (h.first || h.second || w.first || w.second) {
-            x = torch::constant_pad_nd(x, {w.first, w.second, h.first, h.second},
-                                       -std::numeric_limits<float>::infinity());
-          }
-        }
-        y = Activate(torch::max_pool2d(x, {s.filter_h, s.filter_w}, {s.stride_h, s.stride_w}), s.activation, where);
-        break;
-      }
-      case kAdd:
-        y = Activate(get(s.in[0]) + get(s.in[1]), s.activation, where);
-        break;
-      case kPrelu: {
-        const torch::Tensor x = get(s.in[0]);
-        y = torch::where(x >= 0, x, x * s.weight);
-        break;
-      }
-      case kRelu:
-        y = torch::relu(get(s.in[0]));
-        break;
-      case kRelu6:
-        y = torch::clamp(get(s.in[0]), 0.0, 6.0);
-        break;
-      case kPad:
-        y = torch::constant_pad_nd(get(s.in[0]), s.pads);
-        break;
-      case kReshape: {
-        // Reshape in the model's layout: back to NHWC, reshape, NCHW again if 4-D.
-        const auto& shape = m.tensors[static_cast<size_t>(s.out[0])].shape;
-        y = ToNchw(ToNhwc(get(s.in[0])).reshape(std::vector<int64_t>(shape.begin(), shape.end())));
-        break;
-      }
-      case kConcatenation: {
-        std::vector<torch::Tensor> xs;
-        for (int t : s.in) xs.push_back(get(t));
-        const int64_t rank = xs[0].dim();
-        int axis = s.axis < 0 ? static_cast<int>(s.axis + rank) : s.axis;
-        if (rank == 4) axis = NchwAxis(axis);
-        y = Activate(torch::cat(xs, axis), s.activation, where);
-        break;
-      }
-      default:
-        RC_CHECK(false, where + ": operator " + TfliteOperatorName(s.op) + " has no kernel");
-    }
+      v[static_cast<size_t>(s.out[0])] = s.kernel->run(RunContext{path_, where, m, v}, s);
     } catch (const InputError&) {
       throw;
     } catch (const std::exception& e) {  // c10::Error, and the std::runtime_error of a bad reshape
@@ -478,10 +536,10 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
       throw InputError(path_, "operators[" + std::to_string(s.index) + "] (" + TfliteOperatorName(s.op) + ")",
                        "inputs " + shapes, std::string("its tensors' shapes do not fit it: ") + FirstLine(e.what()));
     }
-    v[static_cast<size_t>(s.out[0])] = y;
   }
+  const RunContext outputs{path_, path_, m, v};
   std::map<std::string, torch::Tensor> out;
-  for (int t : m.outputs) out[m.tensors[static_cast<size_t>(t)].name] = ToNhwc(get(t));
+  for (int t : m.outputs) out[m.tensors[static_cast<size_t>(t)].name] = ToNhwc(outputs.Get(t));
   return out;
 }
 

@@ -1,5 +1,6 @@
 #include "reachcast/io/annotations.h"
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -19,6 +20,12 @@ void WriteAnnotations(const std::string& path, const std::vector<Annotation>& ro
       << FormatSecondsExact(a.cue) << ',' << FormatSecondsExact(a.onset) << ',' << FormatSecondsExact(a.end) << '\n';
   }
   WriteFileAtomic(path, s.str());
+}
+
+std::string MotionId(int participant, int set, int trial) {
+  char buf[48];
+  std::snprintf(buf, sizeof(buf), "p%02d_s%d_t%02d", participant, set, trial);
+  return buf;
 }
 
 std::vector<Annotation> ReadAnnotations(const std::string& path) {

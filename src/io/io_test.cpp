@@ -6,7 +6,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "msg_conversion.h"
+#include "reachcast/io/msg_conversion.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/annotations.h"
 #include "reachcast/io/bag.h"

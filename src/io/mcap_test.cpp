@@ -15,7 +15,7 @@
 #include <random>
 
 #include "cdr.h"
-#include "msg_conversion.h"
+#include "reachcast/io/msg_conversion.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/bag.h"
 #include "reachcast/io/mcap.h"

@@ -1,4 +1,4 @@
-#include "msg_conversion.h"
+#include "reachcast/io/msg_conversion.h"
 
 #include <cmath>
 #include <cstring>

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "cdr.h"
-#include "msg_conversion.h"
+#include "reachcast/io/msg_conversion.h"
 #include "reachcast/io/bag.h"
 
 namespace reachcast {

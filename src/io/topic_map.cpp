@@ -67,10 +67,10 @@ TopicMap TopicMap::FromJsonFile(const std::string& path) {
   return map;
 }
 
-std::string TopicMap::ToJson() const {
+nlohmann::ordered_json TopicMap::ToJson() const {
   nlohmann::json j;
   for (const auto& [key, member] : Fields()) j[key] = this->*member;
-  return j.dump(2);
+  return j;
 }
 
 }  // namespace reachcast

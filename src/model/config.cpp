@@ -11,13 +11,86 @@
 
 namespace reachcast::model {
 
-bool ModelConfig::IsPreset(const std::string& name) { return name == "paper" || name == "compact"; }
+std::string_view BranchName(Branch b) {
+  switch (b) {
+    case Branch::kFace: return "face";
+    case Branch::kImu: return "imu";
+    case Branch::kDepth: return "depth";
+  }
+  RC_CHECK(false, "unknown branch");
+  return {};
+}
 
-ModelConfig ModelConfig::Preset(const std::string& name) {
-  RC_CHECK(IsPreset(name), "unknown preset " + name);
+bool ModalitySet::Has(Branch b) const {
+  switch (b) {
+    case Branch::kFace: return face;
+    case Branch::kImu: return imu;
+    case Branch::kDepth: return depth;
+  }
+  return false;
+}
+
+std::string ModalitySet::Text(char sep) const {
+  std::string s;
+  for (Branch b : kAllBranches) {
+    if (Has(b)) s += (s.empty() ? "" : std::string(1, sep)) + std::string(BranchName(b));
+  }
+  return s;
+}
+
+bool ModalitySet::Parse(const std::string& list, ModalitySet* out, std::string* error) {
+  ModalitySet m{false, false, false};
+  std::string entry;
+  for (size_t i = 0; i <= list.size(); ++i) {
+    if (i < list.size() && list[i] != ',' && list[i] != '+') {
+      entry += list[i];
+      continue;
+    }
+    if (entry == "face") {
+      m.face = true;
+    } else if (entry == "imu" || entry == "motion") {
+      m.imu = true;
+    } else if (entry == "depth") {
+      m.depth = true;
+    } else {
+      if (error) *error = "modalities = '" + list + "': unknown modality '" + entry + "' (face, imu, depth)";
+      return false;
+    }
+    entry.clear();
+  }
+  if (m.Count() == 0) {
+    if (error) *error = "modalities = '" + list + "': at least one of face, imu, depth";
+    return false;
+  }
+  *out = m;
+  return true;
+}
+
+ModalitySet ParseModalities(const std::string& list, const std::string& source, const std::string& field) {
+  ModalitySet m;
+  std::string err;
+  if (!ModalitySet::Parse(list, &m, &err)) throw InputError(source, field, list, err);
+  return m;
+}
+
+std::string_view PresetName(Preset p) { return p == Preset::kPaper ? "paper" : "compact"; }
+
+std::optional<Preset> PresetFromName(std::string_view name) {
+  if (name == "compact") return Preset::kCompact;
+  if (name == "paper") return Preset::kPaper;
+  return std::nullopt;
+}
+
+Preset ParsePreset(const std::string& name, const std::string& source, const std::string& field) {
+  const std::optional<Preset> p = PresetFromName(name);
+  if (!p) throw InputError(source, field, name, "expected paper or compact");
+  return *p;
+}
+
+ModelConfig ModelConfig::For(model::Preset p) {
   ModelConfig c;
-  c.preset = name;
-  if (name == "compact") {
+  c.preset = p;
+  if (p == model::Preset::kCompact) {
     c.face_hidden = 32;
     c.face_heads = 4;
     c.imu_hidden = 32;
@@ -43,36 +116,13 @@ ModelConfig ModelConfig::Preset(const std::string& name) {
   return c;
 }
 
-bool ModelConfig::SetModalities(const std::string& list, std::string* error) {
-  face = imu = depth = false;
-  std::stringstream s(list);
-  std::string m;
-  while (std::getline(s, m, ',')) {
-    if (m == "face") {
-      face = true;
-    } else if (m == "imu" || m == "motion") {
-      imu = true;
-    } else if (m == "depth") {
-      depth = true;
-    } else {
-      if (error) *error = "modalities = '" + list + "': unknown modality '" + m + "' (face, imu, depth)";
-      return false;
-    }
-  }
-  if (!face && !imu && !depth) {
-    if (error) *error = "modalities = '" + list + "': at least one of face, imu, depth";
-    return false;
-  }
-  return true;
+void ModelConfig::SetModalities(const ModalitySet& m) {
+  face = m.face;
+  imu = m.imu;
+  depth = m.depth;
 }
 
-std::string ModelConfig::Modalities() const {
-  std::string s;
-  for (auto [on, name] : {std::pair{face, "face"}, std::pair{imu, "imu"}, std::pair{depth, "depth"}}) {
-    if (on) s += (s.empty() ? "" : ",") + std::string(name);
-  }
-  return s;
-}
+ModalitySet ModelConfig::Modalities() const { return ModalitySet{face, imu, depth}; }
 
 int ModelConfig::DepthFlatten() const {
   int h = depth_height / depth_input_pool, w = depth_width / depth_input_pool;
@@ -127,9 +177,9 @@ bool ModelConfig::IsValid(std::string* error) const {
   return true;
 }
 
-std::string ModelConfig::ToJson() const {
-  nlohmann::ordered_json j = {{"preset", preset},
-                              {"modalities", Modalities()},
+nlohmann::ordered_json ModelConfig::ToJson() const {
+  nlohmann::ordered_json j = {{"preset", std::string(PresetName(preset))},
+                              {"modalities", Modalities().Text()},
                               {"num_classes", num_classes},
                               {"face_in", face_in},
                               {"imu_in", imu_in},
@@ -149,7 +199,7 @@ std::string ModelConfig::ToJson() const {
                               {"depth_lstm_hidden", depth_lstm_hidden},
                               {"classifier_hidden", classifier_hidden},
                               {"classifier_dropout", classifier_dropout}};
-  return j.dump(2);
+  return j;
 }
 
 namespace {
@@ -169,12 +219,25 @@ double Real(const nlohmann::json& v, const std::string& key) {
 }  // namespace
 
 ModelConfig ModelConfig::FromJson(const std::string& text) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError("model config", "json", e.what(), "malformed model configuration");
+  }
+  return FromJson(j);
+}
+
+ModelConfig ModelConfig::FromJson(const nlohmann::json& j) {
   ModelConfig c;
   try {
-    const auto j = nlohmann::json::parse(text);
-    c.preset = j.at("preset");
+    c.preset = ParsePreset(j.at("preset").get<std::string>(), "model config", "preset");
     std::string err;
-    if (!c.SetModalities(j.at("modalities"), &err)) throw InvalidSetting("model config", err, "modalities");
+    ModalitySet m;
+    if (!ModalitySet::Parse(j.at("modalities").get<std::string>(), &m, &err)) {
+      throw InvalidSetting("model config", err, "modalities");
+    }
+    c.SetModalities(m);
     auto get = [&](const char* key) { return Int(j.at(key), key); };
     c.num_classes = get("num_classes");
     c.face_in = get("face_in");

@@ -137,7 +137,7 @@ void ScriptedReachNet::LoadDirect() {
   }
 }
 
-ScriptedReachNet::Projected ScriptedReachNet::Project(const std::string& branch, const torch::Tensor& x,
+ScriptedReachNet::Projected ScriptedReachNet::Project(Branch branch, const torch::Tensor& x,
                                                       const torch::Tensor& fwd) {
   torch::NoGradGuard guard;
   const Direct::Sequence& w = direct_->Get(branch);

@@ -21,9 +21,9 @@ struct ScriptedReachNet::Direct {
   };
   Sequence face, imu;
   std::vector<std::pair<torch::Tensor, torch::Tensor>> classifier;  // (W [out, in], b [out])
-  const Sequence& Get(const std::string& branch) const {
-    RC_CHECK(branch == "face" || branch == "imu", "not a sequence branch: " + branch);
-    return branch == "face" ? face : imu;
+  const Sequence& Get(Branch branch) const {
+    RC_CHECK(branch != Branch::kDepth, "not a sequence branch: depth");
+    return branch == Branch::kFace ? face : imu;
   }
 };
 

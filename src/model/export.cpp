@@ -252,7 +252,7 @@ void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, c
   for (const auto& b : net->named_buffers()) {
     if (b.value().defined()) m.register_buffer(Attr(b.key()), b.value().detach().cpu().clone());
   }
-  m.register_attribute("reachcast_config", c10::StringType::get(), net->config.ToJson());
+  m.register_attribute("reachcast_config", c10::StringType::get(), net->config.ToJson().dump(2));
   m.register_attribute("reachcast_classes", c10::StringType::get(), nlohmann::json(classes).dump());
   try {
     m.define(TorchScriptSource(net->config));
@@ -307,7 +307,7 @@ ScriptedReachNet::ScriptedReachNet(const std::string& path) : path_(path) {
     throw InputError(path, "reachcast_classes", module_->attr("reachcast_classes").toStringRef(), e.what());
   }
   module_->eval();
-  for (const char* method : {"forward_streamed", "classify"}) {
+  for (const std::string& method : StreamingMethods(config_)) {
     if (!module_->find_method(method)) {
       throw InputError(path, method, "",
                        "the artefact predates the streaming methods; export it again (reachcast model export)");
@@ -320,23 +320,38 @@ namespace {
 torch::Tensor OrEmpty(const torch::Tensor& t) { return t.defined() ? t : torch::empty({0}); }
 }  // namespace
 
-torch::Tensor ScriptedReachNet::Prepare(const std::string& branch, const torch::Tensor& rows,
-                                        const torch::Tensor& first) {
+std::vector<std::string> ScriptedReachNet::StreamingMethods(const ModelConfig& c) {
+  std::vector<std::string> m = {"forward_streamed", "classify"};
+  for (Branch b : kAllBranches) {
+    if (!c.Modalities().Has(b)) continue;
+    const std::string name(BranchName(b));
+    if (b != Branch::kDepth) m.push_back(name + "_prepare");
+    m.push_back(name + "_fwd");
+  }
+  if (c.face && c.face_relative) m.push_back("face_prepare_from");
+  if (c.depth) m.push_back(c.depth_relative ? "depth_frames_relative" : "depth_frames");
+  return m;
+}
+
+torch::Tensor ScriptedReachNet::Prepare(Branch branch, const torch::Tensor& rows, const torch::Tensor& first) {
   torch::NoGradGuard guard;
-  if (branch == "face" && config_.face_relative) {
+  RC_CHECK(branch != Branch::kDepth, "depth rows need no preparation");
+  if (branch == Branch::kFace && config_.face_relative) {
     RC_CHECK(first.defined(), "a face_relative model's rows need the window's first row with landmarks");
     return module_->get_method("face_prepare_from")({rows, first}).toTensor();
   }
-  return module_->get_method(branch + "_prepare")({rows}).toTensor();
+  return module_->get_method(std::string(BranchName(branch)) + "_prepare")({rows}).toTensor();
 }
 
-ScriptedReachNet::Recurrent ScriptedReachNet::Forward(const std::string& branch, const torch::Tensor& x,
-                                                      const torch::Tensor& h, const torch::Tensor& c) {
+ScriptedReachNet::Recurrent ScriptedReachNet::Forward(Branch branch, const torch::Tensor& x, const torch::Tensor& h,
+                                                      const torch::Tensor& c) {
   torch::NoGradGuard guard;
-  const int hidden = branch == "face" ? config_.face_hidden : branch == "imu" ? config_.imu_hidden : config_.depth_lstm_hidden;
+  const int hidden = branch == Branch::kFace  ? config_.face_hidden
+                     : branch == Branch::kImu ? config_.imu_hidden
+                                              : config_.depth_lstm_hidden;
   const torch::Tensor h0 = h.defined() ? h : torch::zeros({1, 1, hidden});
   const torch::Tensor c0 = c.defined() ? c : torch::zeros({1, 1, hidden});
-  const auto t = module_->get_method(branch + "_fwd")({x, h0, c0}).toTuple();
+  const auto t = module_->get_method(std::string(BranchName(branch)) + "_fwd")({x, h0, c0}).toTuple();
   return {t->elements()[0].toTensor(), t->elements()[1].toTensor(), t->elements()[2].toTensor()};
 }
 

@@ -19,7 +19,7 @@ int RunReachnetPy(const std::string& args, std::string* out) {
 }
 
 TEST(Model, PaperFaceBranchHasTheStatedLayerSizes) {
-  ModelConfig c = ModelConfig::Preset("paper");
+  ModelConfig c = ModelConfig::For(Preset::kPaper);
   SequenceBranch face(c.face_in, c.face_hidden, c.face_heads);
   // BiLSTM 1405 -> 2 x 1024 and 8-head attention over 2048: 19,914,752 + 16,785,408.
   EXPECT_EQ(CountParameters(*face), 36700160);
@@ -28,7 +28,7 @@ TEST(Model, PaperFaceBranchHasTheStatedLayerSizes) {
 
 TEST(Model, CompactFusionForwardAndBackward) {
   torch::manual_seed(1);
-  ModelConfig c = ModelConfig::Preset("compact");
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
   ReachNet net(c);
   Batch b;
   b.face = torch::rand({2, 7, c.face_in});
@@ -45,9 +45,9 @@ TEST(Model, CompactFusionForwardAndBackward) {
 // Modality dropout acts in training only, and never drops every branch of a sample.
 TEST(Model, ModalityDropoutTrainsOnlyAndKeepsABranch) {
   torch::manual_seed(2);
-  ModelConfig c = ModelConfig::Preset("compact");
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
   std::string err;
-  ASSERT_TRUE(c.SetModalities("face,imu", &err));
+  c.SetModalities(ParseModalities("face,imu"));
   c.classifier_dropout = {0.0, 0.0, 0.0};
   ReachNet net(c);
   Batch b;
@@ -66,24 +66,25 @@ TEST(Model, ModalityDropoutTrainsOnlyAndKeepsABranch) {
 }
 
 TEST(Model, UnimodalBaselinesHaveOnlyTheirBranch) {
-  ModelConfig c = ModelConfig::Preset("compact");
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
   std::string err;
-  ASSERT_TRUE(c.SetModalities("imu", &err));
+  c.SetModalities(ParseModalities("imu"));
   ReachNet net(c);
   EXPECT_FALSE(net->face);
   EXPECT_FALSE(net->depth);
   Batch b;
   b.imu = torch::rand({3, 50, c.imu_in});
   EXPECT_EQ(net->forward(b).size(0), 3);
-  EXPECT_FALSE(c.SetModalities("imu,sound", &err));
+  ModalitySet bad;
+  EXPECT_FALSE(ModalitySet::Parse("imu,sound", &bad, &err));
   EXPECT_NE(err.find("sound"), std::string::npos);
 }
 
 TEST(Model, ConfigRoundTripsThroughJson) {
-  ModelConfig c = ModelConfig::Preset("compact");
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
   std::string err;
-  ASSERT_TRUE(c.SetModalities("face,depth", &err));
-  const ModelConfig back = ModelConfig::FromJson(c.ToJson());
+  c.SetModalities(ParseModalities("face,depth"));
+  const ModelConfig back = ModelConfig::FromJson(c.ToJson().dump());
   EXPECT_EQ(back.ToJson(), c.ToJson());
 }
 
@@ -92,7 +93,7 @@ TEST(Model, ConfigRoundTripsThroughJson) {
 TEST(Model, PythonTorchReadsTheWeightsAndAgreesOnTheLogits) {
   testing_util::ScratchDir dir("py");
   torch::manual_seed(3);
-  ModelConfig c = ModelConfig::Preset("compact");
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
   ReachNet net(c);
   net->SetNormalization(std::vector<double>(10, 0.5), std::vector<double>(10, 2.0), {0.5, 0.5, 0.0}, {0.1, 0.1, 0.05},
                         1.2, 0.4);
@@ -136,7 +137,7 @@ TEST(Model, PaddedWindowsGetTheLogitsTheyGetAlone) {
 void PaddedWindowsAlone(bool relative) {
   testing_util::ScratchDir dir("pad");
   torch::manual_seed(11);
-  ModelConfig c = ModelConfig::Preset("compact");
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
   c.face_relative = relative;
   ReachNet net(c);
   net->SetNormalization(std::vector<double>(10, 0.2), std::vector<double>(10, 1.5), {0.5, 0.4, 0.0}, {0.1, 0.1, 0.05},
@@ -203,9 +204,9 @@ TEST(Model, ExportedTorchScriptAgreesInLibTorchAndPython) {
   for (const std::string mods : {"face,imu,depth", "imu"}) {
     testing_util::ScratchDir dir("ts");
     torch::manual_seed(5);
-    ModelConfig c = ModelConfig::Preset("compact");
+    ModelConfig c = ModelConfig::For(Preset::kCompact);
     std::string err;
-    ASSERT_TRUE(c.SetModalities(mods, &err));
+    c.SetModalities(ParseModalities(mods));
     ReachNet net(c);
     net->SetNormalization(std::vector<double>(10, 0.3), std::vector<double>(10, 1.5), {0.5, 0.4, 0.0}, {0.1, 0.1, 0.05},
                           1.1, 0.5);
@@ -254,7 +255,7 @@ TEST(Model, StreamedPiecesGiveTheWholeWindowLogits) {
 void StreamedPiecesWhole(bool relative) {
   testing_util::ScratchDir dir("ts_stream");
   torch::manual_seed(8);
-  ModelConfig c = ModelConfig::Preset("compact");
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
   c.face_relative = relative;
   ReachNet net(c);
   net->SetNormalization(std::vector<double>(10, 0.2), std::vector<double>(10, 1.3), {0.5, 0.4, 0.0}, {0.1, 0.1, 0.05},
@@ -273,7 +274,7 @@ void StreamedPiecesWhole(bool relative) {
   const torch::Tensor whole = m.Logits(b);
   EXPECT_LT((whole - net->forward(b)).abs().max().item<float>(), 1e-5);
   ScriptedReachNet::Streamed s;
-  for (auto [branch, rows] : {std::pair<std::string, torch::Tensor>{"face", b.face}, {"imu", b.imu}}) {
+  for (auto [branch, rows] : {std::pair<Branch, torch::Tensor>{Branch::kFace, b.face}, {Branch::kImu, b.imu}}) {
     std::vector<torch::Tensor> xs, outs;
     torch::Tensor h, cc;
     // Chunks of 1, 2, 3, ... rows, as arrivals and bursts give them.
@@ -286,8 +287,8 @@ void StreamedPiecesWhole(bool relative) {
       h = r.h;
       cc = r.c;
     }
-    (branch == "face" ? s.face_x : s.imu_x) = torch::cat(xs, 1);
-    (branch == "face" ? s.face_fwd : s.imu_fwd) = torch::cat(outs, 1);
+    (branch == Branch::kFace ? s.face_x : s.imu_x) = torch::cat(xs, 1);
+    (branch == Branch::kFace ? s.face_fwd : s.imu_fwd) = torch::cat(outs, 1);
     // The direct decision's arrival work, chunk by chunk as well.
     std::vector<torch::Tensor> rev_in, qkv;
     for (size_t i = 0; i < xs.size(); ++i) {
@@ -295,15 +296,15 @@ void StreamedPiecesWhole(bool relative) {
       rev_in.push_back(p.rev_in);
       qkv.push_back(p.qkv);
     }
-    (branch == "face" ? s.face_rev_in : s.imu_rev_in) = torch::cat(rev_in, 0);
-    (branch == "face" ? s.face_qkv : s.imu_qkv) = torch::cat(qkv, 0);
+    (branch == Branch::kFace ? s.face_rev_in : s.imu_rev_in) = torch::cat(rev_in, 0);
+    (branch == Branch::kFace ? s.face_qkv : s.imu_qkv) = torch::cat(qkv, 0);
   }
   torch::Tensor h, cc;
   for (int t = 0; t < 7; ++t) {
     const torch::Tensor latent =
         m.DepthFrames(b.depth[0][t].narrow(0, 0, hw).unsqueeze(0), b.depth[0][0].narrow(0, 0, hw).unsqueeze(0));
     const torch::Tensor row = torch::cat({latent, b.depth[0][t].narrow(0, hw, 1).unsqueeze(0)}, 1).unsqueeze(0);
-    auto r = m.Forward("depth", row, h, cc);
+    auto r = m.Forward(Branch::kDepth, row, h, cc);
     h = r.h;
     cc = r.c;
   }
@@ -321,7 +322,7 @@ void StreamedPiecesWhole(bool relative) {
 TEST(Model, AnArtefactWithoutTheStreamingMethodsSaysToExportAgain) {
   testing_util::ScratchDir dir("ts_old");
   torch::jit::Module old("reachcast.ReachNet");
-  old.register_attribute("reachcast_config", c10::StringType::get(), ModelConfig::Preset("compact").ToJson());
+  old.register_attribute("reachcast_config", c10::StringType::get(), ModelConfig::For(Preset::kCompact).ToJson().dump());
   old.register_attribute("reachcast_classes", c10::StringType::get(), std::string("[\"TL\"]"));
   old.define("def forward(self, face, imu, depth):\n    return imu\n");
   old.save(dir / "old.ts.pt");

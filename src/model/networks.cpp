@@ -212,7 +212,7 @@ ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
   auto add = [&](const std::string& name, nn::Module* m, long long paper) {
     info.branches.push_back({name, m ? CountParameters(*m) : 0, paper});
   };
-  const bool paper = c.preset == "paper";
+  const bool paper = c.preset == Preset::kPaper;
   // The streaming predictor's decision (what is left once the inputs are in: export.h's
   // LogitsDirect): per sequence branch the reverse recurrence (W_hh h, a step per row), the
   // reverse half of the q/k/v projection, the attention and the output projection of its

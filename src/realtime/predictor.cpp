@@ -1,6 +1,10 @@
 #include "reachcast/realtime/predictor.h"
 
 #include <algorithm>
+#include <optional>
+#include <map>
+#include <deque>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -9,7 +13,6 @@
 
 #include "reachcast/core/error.h"
 #include "reachcast/model/export.h"
-#include "reachcast/stats/stats.h"
 
 namespace reachcast::realtime {
 
@@ -30,10 +33,75 @@ bool PredictorOptions::IsValid(std::string* error) const {
   return features.IsValid(error) && onset.IsValid(error);
 }
 
+// Everything the predictor holds, and its steps.
+struct StreamingPredictor::Impl {
+  Impl(std::shared_ptr<model::ScriptedReachNet> model, const PredictorOptions& o);
+  void AddFace(const FaceMesh& m);
+  void AddDepth(const DepthFrame& f);
+  void AddImu(const ImuReading& r);
+  void AddMag(const MagReading& m);
+  void AddPressure(const PressureReading& p);
+  std::vector<Decision> Flush();
+
+  struct Pending;
+  struct Sequence;
+  void Advance(Sequence* s, model::Branch branch, const std::vector<float>& rows, int upto, int width);
+  void AdvanceFace(Pending& p);
+  void AdvanceImu(Pending& p);
+  void AdvanceDepth(Pending& p);
+  // The depth LSTM's rows [latent, elapsed] per slot; returns the settled count; counts in
+  // *at_decision the latents not computed before (nullptr: not counted).
+  int DepthRows(Pending& p, std::vector<float>* rows, int* at_decision);
+  // A depth frame's latent for a crop (and, for a depth_relative model, the window's first
+  // frame, nullptr while it has not arrived), from the cache or computed now (counted in
+  // *computed).
+  const std::vector<float>& Latent(const DepthFrame& f, const DepthFrame* first, const features::CropBox& crop,
+                                   int* computed = nullptr);
+  // The arrival work of the Add call under way, when record_work and a window was or is open.
+  void RecordWork(std::vector<double>* log, bool was_open);
+  void Warm();
+  void Observe(TimeNs stamp);
+  void CountLate(TimeNs stamp, bool camera);
+  void OnImuSample(const ImuSample& s);
+  void DrainJoiner();  // the joined IMU samples that are complete, to OnImuSample
+  void StartWindows(TimeNs onset);
+  Decision Decide(Pending& p);
+  std::vector<Decision> Collect(bool flushing);
+
+  std::shared_ptr<model::ScriptedReachNet> model_;
+  PredictorOptions o_;
+  features::OnsetDetector detector_;
+  ImuJoiner joiner_;
+  std::deque<FaceMesh> face_;
+  std::deque<DepthFrame> depth_;
+  std::deque<ImuSample> imu_;
+  TimeNs newest_ = 0, newest_face_ = 0, newest_depth_ = 0, newest_imu_ = 0;
+  bool seen_ = false;
+  std::vector<std::unique_ptr<Pending>> pending_;
+  std::vector<TimeNs> decided_onsets_;  // onsets with windows (recent), to ignore duplicates
+  struct ClosedWindow {
+    TimeNs onset, camera_until, imu_until;
+  };
+  std::vector<ClosedWindow> closed_;  // decided windows (recent): inputs for their slots are late
+  std::vector<Decision> ready_;
+  PredictorCounters counters_;
+  bool want_face_, want_imu_, want_depth_;
+  // Depth latents by (frame stamp, first frame's stamp or -1, crop x, y, width, height),
+  // shared by every window.
+  std::map<std::array<long long, 6>, std::vector<float>> latents_;
+  std::array<long long, 6> first_key_{};  // the first frame whose pixels first_pixels_ holds
+  std::vector<float> first_pixels_;
+  std::vector<float> zero_latent_;  // a gap's (a zero row's) latent
+  std::vector<float> scratch_;      // one depth row
+  std::chrono::steady_clock::time_point arrived_;  // entry of the latest Add call
+  bool arrived_since_poll_ = false;
+  ArrivalWork work_;
+};
+
 // One sequence branch's forward LSTM direction, run as the window's rows arrive: the rows
 // consumed so far and, per chunk of rows run together, the state after it and the rows'
 // projections for the decision (ScriptedReachNet::Project).
-struct StreamingPredictor::Sequence {
+struct StreamingPredictor::Impl::Sequence {
   int done = 0;             // rows run
   std::vector<float> rows;  // those rows, raw (done x width)
   struct Chunk {
@@ -55,7 +123,7 @@ struct StreamingPredictor::Sequence {
   }
 };
 
-struct StreamingPredictor::Pending {
+struct StreamingPredictor::Impl::Pending {
   Pending(const features::FeatureOptions& o, TimeNs on, double w, int k, bool depth)
       : onset(on), window_s(w), refinement(k), assembler(o, on, w, depth) {}
   TimeNs onset;
@@ -65,7 +133,7 @@ struct StreamingPredictor::Pending {
   Sequence face, imu, depth;  // depth: the LSTM over [latent, elapsed] rows
 };
 
-StreamingPredictor::StreamingPredictor(std::shared_ptr<model::ScriptedReachNet> model, const PredictorOptions& o)
+StreamingPredictor::Impl::Impl(std::shared_ptr<model::ScriptedReachNet> model, const PredictorOptions& o)
     : model_(std::move(model)), o_(o), detector_(o.onset) {
   std::string err;
   if (!o_.IsValid(&err)) throw InvalidSetting("predictor", err);
@@ -83,14 +151,14 @@ StreamingPredictor::StreamingPredictor(std::shared_ptr<model::ScriptedReachNet> 
 
 // TorchScript's profiling executor optimises each method over its first calls: make them
 // now, with the shapes of a window, not on the first motion.
-void StreamingPredictor::Warm() {
+void StreamingPredictor::Impl::Warm() {
   const auto& c = model_->config();
   for (int round = 0; round < 3; ++round) {
     Pending p(o_.features, 0, o_.features.window_s, 0, want_depth_);
     const int n_cam = features::CameraFramesInWindow(o_.features, p.window_s);
     const int n_imu = features::ImuSamplesInWindow(o_.features, p.window_s);
     model::ScriptedReachNet::Streamed s;
-    auto run = [&](Sequence* q, const std::string& branch, int n, int width) {
+    auto run = [&](Sequence* q, model::Branch branch, int n, int width) {
       q->laid.assign(static_cast<size_t>(n) * width, 0.0f);
       for (int k = 0; k < n; ++k) {
         q->laid[static_cast<size_t>(k + 1) * width - 1] = 0.01f * static_cast<float>(k + 1);
@@ -98,27 +166,24 @@ void StreamingPredictor::Warm() {
       }
     };
     if (c.face) {
-      run(&p.face, "face", n_cam, c.face_in);
+      run(&p.face, model::Branch::kFace, n_cam, c.face_in);
       p.face.Stacked(&s.face_rev_in, &s.face_qkv);
     }
     if (c.imu) {
-      run(&p.imu, "imu", n_imu, c.imu_in);
+      run(&p.imu, model::Branch::kImu, n_imu, c.imu_in);
       p.imu.Stacked(&s.imu_rev_in, &s.imu_qkv);
     }
     if (c.depth) {
       for (int k = 0; k < 2; ++k) model_->DepthFrames(torch::zeros({1, c.depth_width * c.depth_height}));
-      run(&p.depth, "depth", n_cam, c.depth_latent + 1);
+      run(&p.depth, model::Branch::kDepth, n_cam, c.depth_latent + 1);
       s.depth_h = p.depth.chunks.back().h;
     }
     model_->LogitsDirect(s);
   }
   counters_ = PredictorCounters();
 }
-StreamingPredictor::~StreamingPredictor() = default;
 
-const std::vector<std::string>& StreamingPredictor::classes() const { return model_->classes(); }
-
-void StreamingPredictor::Observe(TimeNs t) {
+void StreamingPredictor::Impl::Observe(TimeNs t) {
   arrived_ = std::chrono::steady_clock::now();
   arrived_since_poll_ = true;
   ++counters_.messages;
@@ -148,7 +213,7 @@ void Trim(std::deque<T>* d, TimeNs cutoff) {
 }
 }  // namespace
 
-void StreamingPredictor::CountLate(TimeNs t, bool camera) {
+void StreamingPredictor::Impl::CountLate(TimeNs t, bool camera) {
   for (const ClosedWindow& w : closed_) {
     if (t >= w.onset && t < (camera ? w.camera_until : w.imu_until)) {
       ++counters_.late_dropped;
@@ -163,12 +228,12 @@ std::array<long long, 6> LatentKey(TimeNs stamp, TimeNs first, const features::C
 }
 }  // namespace
 
-void StreamingPredictor::RecordWork(std::vector<double>* log, bool was_open) {
+void StreamingPredictor::Impl::RecordWork(std::vector<double>* log, bool was_open) {
   if (!o_.record_work || !(was_open || !pending_.empty())) return;
   log->push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - arrived_).count());
 }
 
-void StreamingPredictor::Advance(Sequence* s, const std::string& branch, const std::vector<float>& rows, int upto,
+void StreamingPredictor::Impl::Advance(Sequence* s, model::Branch branch, const std::vector<float>& rows, int upto,
                                  int width) {
   // Rows already run that no longer match (an out-of-order arrival filled a gap, or came
   // before them): back to the last chunk before the first change.
@@ -194,7 +259,7 @@ void StreamingPredictor::Advance(Sequence* s, const std::string& branch, const s
   // The prepared rows and the forward outputs are needed here only: what the decision takes
   // from them (Project) is kept.
   torch::Tensor first;
-  if (branch == "face" && model_->config().face_relative) {
+  if (branch == model::Branch::kFace && model_->config().face_relative) {
     // The window's first row with landmarks (zeros while none has come): rows before it are
     // all zero, so their prepared rows are zero whatever the reference.
     first = torch::zeros({1, 1, width});
@@ -206,13 +271,13 @@ void StreamingPredictor::Advance(Sequence* s, const std::string& branch, const s
       }
     }
   }
-  const torch::Tensor x = branch == "depth" ? raw : model_->Prepare(branch, raw, first);
+  const torch::Tensor x = branch == model::Branch::kDepth ? raw : model_->Prepare(branch, raw, first);
   const torch::Tensor h = s->chunks.empty() ? torch::Tensor() : s->chunks.back().h;
   const torch::Tensor c = s->chunks.empty() ? torch::Tensor() : s->chunks.back().c;
   auto r = model_->Forward(branch, x, h, c);
   ch.h = std::move(r.h);
   ch.c = std::move(r.c);
-  if (branch != "depth") {
+  if (branch != model::Branch::kDepth) {
     auto pj = model_->Project(branch, x, r.out);
     ch.rev_in = std::move(pj.rev_in);
     ch.qkv = std::move(pj.qkv);
@@ -221,17 +286,17 @@ void StreamingPredictor::Advance(Sequence* s, const std::string& branch, const s
   s->done = upto;
 }
 
-void StreamingPredictor::AdvanceFace(Pending& p) {
+void StreamingPredictor::Impl::AdvanceFace(Pending& p) {
   const int settled = p.assembler.FaceRows(&p.face.laid);
-  Advance(&p.face, "face", p.face.laid, settled, features::kFaceFeature);
+  Advance(&p.face, model::Branch::kFace, p.face.laid, settled, features::kFaceFeature);
 }
 
-void StreamingPredictor::AdvanceImu(Pending& p) {
+void StreamingPredictor::Impl::AdvanceImu(Pending& p) {
   const int settled = p.assembler.ImuRows(&p.imu.laid);
-  Advance(&p.imu, "imu", p.imu.laid, settled, features::kImuFeature);
+  Advance(&p.imu, model::Branch::kImu, p.imu.laid, settled, features::kImuFeature);
 }
 
-const std::vector<float>& StreamingPredictor::Latent(const DepthFrame& f, const DepthFrame* first,
+const std::vector<float>& StreamingPredictor::Impl::Latent(const DepthFrame& f, const DepthFrame* first,
                                                      const features::CropBox& crop, int* computed) {
   const bool relative = model_->config().depth_relative;
   const auto key = LatentKey(f.stamp, relative && first ? first->stamp : -1, crop);
@@ -257,7 +322,7 @@ const std::vector<float>& StreamingPredictor::Latent(const DepthFrame& f, const 
   return latents_.emplace(key, std::vector<float>(z.data_ptr<float>(), z.data_ptr<float>() + z.numel())).first->second;
 }
 
-int StreamingPredictor::DepthRows(Pending& p, std::vector<float>* rows, int* at_decision) {
+int StreamingPredictor::Impl::DepthRows(Pending& p, std::vector<float>* rows, int* at_decision) {
   const features::CropBox crop = p.assembler.Crop();
   const auto slots = p.assembler.DepthSlots();
   const size_t latent = zero_latent_.size(), width = latent + 1;
@@ -277,12 +342,12 @@ int StreamingPredictor::DepthRows(Pending& p, std::vector<float>* rows, int* at_
   return settled;
 }
 
-void StreamingPredictor::AdvanceDepth(Pending& p) {
+void StreamingPredictor::Impl::AdvanceDepth(Pending& p) {
   const int settled = DepthRows(p, &p.depth.laid, nullptr);
-  Advance(&p.depth, "depth", p.depth.laid, settled, static_cast<int>(zero_latent_.size()) + 1);
+  Advance(&p.depth, model::Branch::kDepth, p.depth.laid, settled, static_cast<int>(zero_latent_.size()) + 1);
 }
 
-void StreamingPredictor::AddFace(const FaceMesh& m) {
+void StreamingPredictor::Impl::AddFace(const FaceMesh& m) {
   const bool open = !pending_.empty();
   Observe(m.stamp);
   CountLate(m.stamp, true);
@@ -296,7 +361,7 @@ void StreamingPredictor::AddFace(const FaceMesh& m) {
   RecordWork(&work_.face, open);
 }
 
-void StreamingPredictor::AddDepth(const DepthFrame& f) {
+void StreamingPredictor::Impl::AddDepth(const DepthFrame& f) {
   const bool open = !pending_.empty();
   Observe(f.stamp);
   CountLate(f.stamp, true);
@@ -312,7 +377,7 @@ void StreamingPredictor::AddDepth(const DepthFrame& f) {
   RecordWork(&work_.depth, open);
 }
 
-void StreamingPredictor::OnImuSample(const ImuSample& s) {
+void StreamingPredictor::Impl::OnImuSample(const ImuSample& s) {
   newest_imu_ = std::max(newest_imu_, s.stamp);
   imu_.push_back(s);
   Trim(&imu_, newest_ - SecondsToNs(o_.keep_s));
@@ -328,12 +393,12 @@ void StreamingPredictor::OnImuSample(const ImuSample& s) {
   }
 }
 
-void StreamingPredictor::DrainJoiner() {
+void StreamingPredictor::Impl::DrainJoiner() {
   ImuSample s;
   while (joiner_.Pop(&s)) OnImuSample(s);
 }
 
-void StreamingPredictor::AddImu(const ImuReading& r) {
+void StreamingPredictor::Impl::AddImu(const ImuReading& r) {
   const bool open = !pending_.empty();
   Observe(r.stamp);
   CountLate(r.stamp, false);
@@ -342,21 +407,19 @@ void StreamingPredictor::AddImu(const ImuReading& r) {
   RecordWork(&work_.imu, open);
 }
 
-void StreamingPredictor::AddMag(const MagReading& m) {
+void StreamingPredictor::Impl::AddMag(const MagReading& m) {
   Observe(m.stamp);
   joiner_.AddMag(m);
   DrainJoiner();
 }
 
-void StreamingPredictor::AddPressure(const PressureReading& p) {
+void StreamingPredictor::Impl::AddPressure(const PressureReading& p) {
   Observe(p.stamp);
   joiner_.AddPressure(p);
   DrainJoiner();
 }
 
-void StreamingPredictor::SetOnset(TimeNs onset) { StartWindows(onset); }
-
-void StreamingPredictor::StartWindows(TimeNs onset) {
+void StreamingPredictor::Impl::StartWindows(TimeNs onset) {
   // One motion, one set of windows: a second onset within 0.3 s of one already taken (the
   // detector and an annotation, say) is ignored.
   for (TimeNs d : decided_onsets_) {
@@ -382,7 +445,7 @@ void StreamingPredictor::StartWindows(TimeNs onset) {
   }
 }
 
-Decision StreamingPredictor::Decide(Pending& p) {
+Decision StreamingPredictor::Impl::Decide(Pending& p) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
   // The clock starts when the window's last input came in: the latest Add call's entry.
@@ -411,17 +474,17 @@ Decision StreamingPredictor::Decide(Pending& p) {
   const auto t1 = Clock::now();
   // What is left of the network: the rows not run yet (trailing gaps, a rerun after an
   // out-of-order arrival), the depth frames not seen on arrival, then the decision.
-  auto finish = [&](Sequence* q, const std::string& branch, const std::vector<float>& rows, int n, int width,
+  auto finish = [&](Sequence* q, model::Branch branch, const std::vector<float>& rows, int n, int width,
                     torch::Tensor* rev_in, torch::Tensor* qkv) {
     Advance(q, branch, rows, n, width);
     q->Stacked(rev_in, qkv);
   };
-  if (c.face) finish(&p.face, "face", f.face, f.face_frames, c.face_in, &s.face_rev_in, &s.face_qkv);
-  if (c.imu) finish(&p.imu, "imu", f.imu, f.imu_samples, c.imu_in, &s.imu_rev_in, &s.imu_qkv);
+  if (c.face) finish(&p.face, model::Branch::kFace, f.face, f.face_frames, c.face_in, &s.face_rev_in, &s.face_qkv);
+  if (c.imu) finish(&p.imu, model::Branch::kImu, f.imu, f.imu_samples, c.imu_in, &s.imu_rev_in, &s.imu_qkv);
   if (c.depth) {
     std::vector<float> depth_rows;
     DepthRows(p, &depth_rows, &d.depth_at_decision);
-    Advance(&p.depth, "depth", depth_rows, f.depth_frames, static_cast<int>(zero_latent_.size()) + 1);
+    Advance(&p.depth, model::Branch::kDepth, depth_rows, f.depth_frames, static_cast<int>(zero_latent_.size()) + 1);
     s.depth_h = p.depth.chunks.back().h;
   }
   const torch::Tensor probs = torch::softmax(model_->LogitsDirect(s), 1).contiguous();
@@ -446,7 +509,7 @@ Decision StreamingPredictor::Decide(Pending& p) {
   return d;
 }
 
-std::vector<Decision> StreamingPredictor::Collect(bool flushing) {
+std::vector<Decision> StreamingPredictor::Impl::Collect(bool flushing) {
   std::vector<Decision> out;
   const TimeNs stall = SecondsToNs(o_.stall_s);
   for (auto it = pending_.begin(); it != pending_.end();) {
@@ -466,24 +529,25 @@ std::vector<Decision> StreamingPredictor::Collect(bool flushing) {
   return out;
 }
 
-std::vector<Decision> StreamingPredictor::Poll() { return Collect(false); }
-
-std::vector<Decision> StreamingPredictor::Flush() {
+std::vector<Decision> StreamingPredictor::Impl::Flush() {
   joiner_.Flush();
   DrainJoiner();
   return Collect(true);
 }
 
-LatencySummary SummarizeLatency(const std::vector<double>& ms) {
-  const stats::Descriptive d = stats::Describe(ms);
-  LatencySummary s;
-  s.n = d.n;
-  s.mean = d.mean;
-  s.sd = d.sd;
-  s.p50 = d.median;
-  s.p99 = stats::Quantile(ms, 0.99);
-  s.max = d.max;
-  return s;
-}
+StreamingPredictor::StreamingPredictor(std::shared_ptr<model::ScriptedReachNet> model, const PredictorOptions& o)
+    : impl_(std::make_unique<Impl>(std::move(model), o)) {}
+StreamingPredictor::~StreamingPredictor() = default;
+void StreamingPredictor::AddFace(const FaceMesh& m) { impl_->AddFace(m); }
+void StreamingPredictor::AddDepth(const DepthFrame& f) { impl_->AddDepth(f); }
+void StreamingPredictor::AddImu(const ImuReading& r) { impl_->AddImu(r); }
+void StreamingPredictor::AddMag(const MagReading& m) { impl_->AddMag(m); }
+void StreamingPredictor::AddPressure(const PressureReading& p) { impl_->AddPressure(p); }
+void StreamingPredictor::SetOnset(TimeNs onset) { impl_->StartWindows(onset); }
+std::vector<Decision> StreamingPredictor::Poll() { return impl_->Collect(false); }
+std::vector<Decision> StreamingPredictor::Flush() { return impl_->Flush(); }
+const PredictorCounters& StreamingPredictor::counters() const { return impl_->counters_; }
+const ArrivalWork& StreamingPredictor::work_ms() const { return impl_->work_; }
+const std::vector<std::string>& StreamingPredictor::classes() const { return impl_->model_->classes(); }
 
 }  // namespace reachcast::realtime

@@ -27,7 +27,7 @@ using testing_util::ScratchDir;
 std::shared_ptr<model::ScriptedReachNet> RandomModel(const std::string& dir, bool face_relative = false) {
   auto make = [&] {
     torch::manual_seed(11);
-    model::ModelConfig c = model::ModelConfig::Preset("compact");
+    model::ModelConfig c = model::ModelConfig::For(model::Preset::kCompact);
     c.face_relative = face_relative;
     model::ReachNet net(c);
     net->eval();

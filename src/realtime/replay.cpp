@@ -15,8 +15,8 @@
 #include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/progress.h"
-#include "reachcast/dataset/extract.h"
 #include "reachcast/features/onset.h"
+#include "reachcast/io/annotations.h"
 #include "reachcast/io/bag.h"
 #include "reachcast/io/files.h"
 #include "reachcast/model/export.h"
@@ -81,120 +81,121 @@ struct Feeder : RecordingVisitor {
 
 }  // namespace
 
-ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const std::string ann = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
-  const std::vector<Annotation> rows = ReadAnnotations(ann);
-  if (rows.empty()) throw InputError(ann, "rows", "0", "no motions in the annotation file");
-  if (o.threads < 1) throw InputError("replay", "--threads", std::to_string(o.threads), "at least 1");
-  torch::set_num_threads(o.threads);
-  auto model = std::make_shared<model::ScriptedReachNet>(o.model);
-  std::map<std::string, std::vector<Annotation>> by_bag;
-  for (const Annotation& a : rows) by_bag[a.bag].push_back(a);
-  ReplaySummary s;
+namespace {
+
+// The latencies gathered over every bag, summarised at the end.
+struct ReplayLatencies {
   std::vector<double> total, arrival, convert, infer, grace;
   ArrivalWork work;
-  ProgressLine progress("replay", by_bag.size(), "bags");  // on a terminal only
-  size_t bags_done = 0;
-  for (auto& [bag, motions] : by_bag) {
-    progress.Update(bags_done++, bag);
-    std::sort(motions.begin(), motions.end(), [](const Annotation& a, const Annotation& b) { return a.onset < b.onset; });
-    PredictorOptions po = o.predictor;
-    po.detect_onsets = !o.annotated_onsets;
-    po.record_work = true;
-    StreamingPredictor predictor(model, po);
-    Feeder f;
-    f.p = &predictor;
-    f.realtime = o.realtime;
-    if (o.annotated_onsets) {
-      for (const Annotation& a : motions) f.onsets.push_back(a.onset);
-    }
-    BagReadOptions ro;
-    ro.topics = o.topics;
-    ro.cues = false;
-    ro.depth = model->config().depth;
-    ro.face = model->config().face;
-    VisitBag((fs::path(o.recordings) / bag).string(), ro, f);
-    for (Decision& d : predictor.Flush()) f.decisions.push_back(std::move(d));
-    const PredictorCounters& c = predictor.counters();
-    s.counters.messages += c.messages;
-    s.counters.late_dropped += c.late_dropped;
-    s.counters.clock_jumps += c.clock_jumps;
-    s.counters.onsets_detected += c.onsets_detected;
-    s.counters.onsets_ignored += c.onsets_ignored;
-    s.counters.recomputed += c.recomputed;
-    const ArrivalWork& w = predictor.work_ms();
-    work.face.insert(work.face.end(), w.face.begin(), w.face.end());
-    work.depth.insert(work.depth.end(), w.depth.begin(), w.depth.end());
-    work.imu.insert(work.imu.end(), w.imu.begin(), w.imu.end());
-    // Decisions to motions: by onset (exact with annotated onsets; nearest within 0.3 s
-    // with detected ones).
-    std::vector<TimeNs> annotated, decided;
-    std::vector<const Decision*> firsts;
-    for (const Decision& d : f.decisions) {
-      if (d.refinement == 0) {
-        decided.push_back(d.onset);
-        firsts.push_back(&d);
-      }
-    }
-    for (const Annotation& a : motions) annotated.push_back(a.onset);
-    const auto match = features::MatchOnsets(annotated, decided, 0.3);
-    std::vector<bool> used(decided.size(), false);
-    for (size_t i = 0; i < motions.size(); ++i) {
-      ReplayRow r;
-      r.motion = motions[i];
-      r.id = dataset::MotionId(motions[i].participant, motions[i].set, motions[i].trial);
-      if (match[i]) {
-        const size_t k = *match[i];
-        used[k] = true;
-        r.decided = true;
-        r.first = *firsts[k];
-        for (const Decision& d : f.decisions) {
-          if (d.refinement > 0 && d.onset == r.first.onset) r.refined.push_back(d);
-        }
-        r.decision_s = ToSeconds(r.first.last_input - motions[i].onset) + r.first.total_ms / 1000.0;
-        r.grace_s = ToSeconds(motions[i].end - motions[i].onset) - r.decision_s;
-        ++s.decided;
-        s.correct += r.first.region == RegionToString(motions[i].target);
-        s.partial += r.first.partial;
-        total.push_back(r.first.total_ms);
-        arrival.push_back(r.first.arrival_ms);
-        convert.push_back(r.first.convert_ms);
-        infer.push_back(r.first.infer_ms);
-        grace.push_back(r.grace_s);
-      }
-      s.rows.push_back(std::move(r));
-    }
-    for (bool u : used) s.unmatched_decisions += !u;
-    s.stream_seconds += ToSeconds(motions.back().end - motions.front().cue);
-  }
-  s.total = SummarizeLatency(total);
-  s.arrival = SummarizeLatency(arrival);
-  s.convert = SummarizeLatency(convert);
-  if (!work.face.empty()) s.face_work = SummarizeLatency(work.face);
-  if (!work.depth.empty()) s.depth_work = SummarizeLatency(work.depth);
-  if (!work.imu.empty()) s.imu_work = SummarizeLatency(work.imu);
-  s.camera_period_ms = 1000.0 / o.predictor.features.camera_hz;
-  s.imu_period_ms = 1000.0 / o.predictor.features.imu_hz;
-  s.infer = SummarizeLatency(infer);
-  const stats::Descriptive g = stats::Describe(grace);
-  s.grace_mean_s = g.mean;
-  s.grace_min_s = g.min;
-  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+};
 
-  // One output: the folder appears whole (an earlier replay there is replaced then).
-  AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "replay.json"); });
+// One bag streamed through a fresh predictor; its decisions, its counters and arrival work
+// added to the summary's.
+std::vector<Decision> ReplayBag(const std::shared_ptr<model::ScriptedReachNet>& model, const ReplayOptions& o,
+                                const std::string& bag, const std::vector<Annotation>& motions, ReplaySummary* s,
+                                ReplayLatencies* lat) {
+  PredictorOptions po = o.predictor;
+  po.detect_onsets = !o.annotated_onsets;
+  po.record_work = true;
+  StreamingPredictor predictor(model, po);
+  Feeder f;
+  f.p = &predictor;
+  f.realtime = o.realtime;
+  if (o.annotated_onsets) {
+    for (const Annotation& a : motions) f.onsets.push_back(a.onset);
+  }
+  BagReadOptions ro;
+  ro.topics = o.topics;
+  ro.cues = false;
+  ro.depth = model->config().depth;
+  ro.face = model->config().face;
+  VisitBag((fs::path(o.recordings) / bag).string(), ro, f);
+  for (Decision& d : predictor.Flush()) f.decisions.push_back(std::move(d));
+  const PredictorCounters& c = predictor.counters();
+  s->counters.messages += c.messages;
+  s->counters.late_dropped += c.late_dropped;
+  s->counters.clock_jumps += c.clock_jumps;
+  s->counters.onsets_detected += c.onsets_detected;
+  s->counters.onsets_ignored += c.onsets_ignored;
+  s->counters.recomputed += c.recomputed;
+  const ArrivalWork& w = predictor.work_ms();
+  lat->work.face.insert(lat->work.face.end(), w.face.begin(), w.face.end());
+  lat->work.depth.insert(lat->work.depth.end(), w.depth.begin(), w.depth.end());
+  lat->work.imu.insert(lat->work.imu.end(), w.imu.begin(), w.imu.end());
+  return std::move(f.decisions);
+}
+
+// A bag's decisions to its motions, by onset (exact with annotated onsets; nearest within
+// 0.3 s with detected ones): a row per motion, its latencies gathered.
+void MatchDecisions(const std::vector<Annotation>& motions, const std::vector<Decision>& decisions, ReplaySummary* s,
+                    ReplayLatencies* lat) {
+  std::vector<TimeNs> annotated, decided;
+  std::vector<const Decision*> firsts;
+  for (const Decision& d : decisions) {
+    if (d.refinement == 0) {
+      decided.push_back(d.onset);
+      firsts.push_back(&d);
+    }
+  }
+  for (const Annotation& a : motions) annotated.push_back(a.onset);
+  const auto match = features::MatchOnsets(annotated, decided, 0.3);
+  std::vector<bool> used(decided.size(), false);
+  for (size_t i = 0; i < motions.size(); ++i) {
+    ReplayRow r;
+    r.motion = motions[i];
+    r.id = MotionId(motions[i].participant, motions[i].set, motions[i].trial);
+    if (match[i]) {
+      const size_t k = *match[i];
+      used[k] = true;
+      r.decided = true;
+      r.first = *firsts[k];
+      for (const Decision& d : decisions) {
+        if (d.refinement > 0 && d.onset == r.first.onset) r.refined.push_back(d);
+      }
+      r.decision_s = ToSeconds(r.first.last_input - motions[i].onset) + r.first.total_ms / 1000.0;
+      r.grace_s = ToSeconds(motions[i].end - motions[i].onset) - r.decision_s;
+      ++s->decided;
+      s->correct += r.first.region == RegionToString(motions[i].target);
+      s->partial += r.first.partial;
+      lat->total.push_back(r.first.total_ms);
+      lat->arrival.push_back(r.first.arrival_ms);
+      lat->convert.push_back(r.first.convert_ms);
+      lat->infer.push_back(r.first.infer_ms);
+      lat->grace.push_back(r.grace_s);
+    }
+    s->rows.push_back(std::move(r));
+  }
+  for (bool u : used) s->unmatched_decisions += !u;
+}
+
+void Summarize(const ReplayLatencies& lat, const ReplayOptions& o, ReplaySummary* s) {
+  s->total = stats::SummarizeLatency(lat.total);
+  s->arrival = stats::SummarizeLatency(lat.arrival);
+  s->convert = stats::SummarizeLatency(lat.convert);
+  if (!lat.work.face.empty()) s->face_work = stats::SummarizeLatency(lat.work.face);
+  if (!lat.work.depth.empty()) s->depth_work = stats::SummarizeLatency(lat.work.depth);
+  if (!lat.work.imu.empty()) s->imu_work = stats::SummarizeLatency(lat.work.imu);
+  s->camera_period_ms = 1000.0 / o.predictor.features.camera_hz;
+  s->imu_period_ms = 1000.0 / o.predictor.features.imu_hz;
+  s->infer = stats::SummarizeLatency(lat.infer);
+  const stats::Descriptive g = stats::Describe(lat.grace);
+  s->grace_mean_s = g.mean;
+  s->grace_min_s = g.min;
+}
+
+// OUT/replay.csv: a row per motion, its decision and probabilities.
+std::string ReplayCsv(const ReplaySummary& s, const std::vector<std::string>& classes) {
   std::ostringstream csv;
   csv << "motion_id,participant,true,decided,onset_s,window_closed_s,decision_s,grace_s,predicted,confidence,"
          "partial,gaps,depth_at_decision,arrival_ms,convert_ms,infer_ms,total_ms";
-  for (const auto& c : model->classes()) csv << ",p_" << c;
+  for (const auto& c : classes) csv << ",p_" << c;
   csv << ",refined\n";
   for (const ReplayRow& r : s.rows) {
     csv << r.id << ',' << r.motion.participant << ',' << RegionToString(r.motion.target) << ',' << r.decided << ','
         << FormatSecondsExact(r.motion.onset);
     if (!r.decided) {
       csv << ",,,,,,,,,,,,";
-      for (size_t k = 0; k < model->classes().size(); ++k) csv << ',';
+      for (size_t k = 0; k < classes.size(); ++k) csv << ',';
       csv << ",\n";
       continue;
     }
@@ -209,8 +210,12 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
     }
     csv << '\n';
   }
-  WriteFileAtomic(dir / "replay.csv", csv.str());
-  auto lat = [](const LatencySummary& l) {
+  return csv.str();
+}
+
+// OUT/replay.json: the options, the counts, the latencies and the counters.
+nlohmann::ordered_json ReplayJson(const ReplaySummary& s, const ReplayOptions& o) {
+  auto lat = [](const stats::LatencySummary& l) {
     return nlohmann::json{{"n", l.n}, {"mean", l.mean}, {"sd", l.sd}, {"p50", l.p50}, {"p99", l.p99}, {"max", l.max}};
   };
   nlohmann::ordered_json j;
@@ -238,7 +243,39 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
                    {"clock_jumps", s.counters.clock_jumps}, {"onsets_detected", s.counters.onsets_detected},
                    {"onsets_ignored", s.counters.onsets_ignored}, {"recomputed_rows", s.counters.recomputed}};
   j["seconds"] = s.seconds;
-  WriteFileAtomic(dir / "replay.json", JsonText(j, dir / "replay.json", 2) + "\n");
+  return j;
+}
+
+}  // namespace
+
+ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string ann = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
+  const std::vector<Annotation> rows = ReadAnnotations(ann);
+  if (rows.empty()) throw InputError(ann, "rows", "0", "no motions in the annotation file");
+  if (o.threads < 1) throw InputError("replay", "--threads", std::to_string(o.threads), "at least 1");
+  torch::set_num_threads(o.threads);
+  auto model = std::make_shared<model::ScriptedReachNet>(o.model);
+  std::map<std::string, std::vector<Annotation>> by_bag;
+  for (const Annotation& a : rows) by_bag[a.bag].push_back(a);
+  ReplaySummary s;
+  ReplayLatencies lat;
+  ProgressLine progress("replay", by_bag.size(), "bags");  // on a terminal only
+  size_t bags_done = 0;
+  for (auto& [bag, motions] : by_bag) {
+    progress.Update(bags_done++, bag);
+    std::sort(motions.begin(), motions.end(), [](const Annotation& a, const Annotation& b) { return a.onset < b.onset; });
+    const std::vector<Decision> decisions = ReplayBag(model, o, bag, motions, &s, &lat);
+    MatchDecisions(motions, decisions, &s, &lat);
+    s.stream_seconds += ToSeconds(motions.back().end - motions.front().cue);
+  }
+  Summarize(lat, o, &s);
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  // One output: the folder appears whole (an earlier replay there is replaced then).
+  AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "replay.json"); });
+  WriteFileAtomic(dir / "replay.csv", ReplayCsv(s, model->classes()));
+  WriteFileAtomic(dir / "replay.json", JsonText(ReplayJson(s, o), dir / "replay.json", 2) + "\n");
   dir.Commit();
   return s;
 }

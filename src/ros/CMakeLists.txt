@@ -1,12 +1,11 @@
-# The live node: the only layer besides io that includes ROS headers (it shares io's
-# message converters, msg_conversion.h).
+# The live node: the only layer besides io that includes ROS headers (it uses io's public
+# message converters, reachcast/io/msg_conversion.h).
 reachcast_add_library(reachcast_ros
   SOURCES node.cpp protocol.cpp
-  DEPS reachcast_realtime reachcast_model reachcast_io reachcast_core
-  PRIVATE_DEPS reachcast_facemesh reachcast_sim nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt opencv_core opencv_imgproc opencv_imgcodecs opencv_highgui ${roscpp_LIBRARIES} PkgConfig::ROSMSGS PkgConfig::ROSNODEMSGS)
+  DEPS reachcast_realtime reachcast_model reachcast_io reachcast_study reachcast_core
+  PRIVATE_DEPS reachcast_facemesh nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt opencv_core opencv_imgproc opencv_imgcodecs opencv_highgui ${roscpp_LIBRARIES} PkgConfig::ROSMSGS PkgConfig::ROSNODEMSGS)
 target_include_directories(reachcast_ros SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 target_include_directories(reachcast_ros SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
-target_include_directories(reachcast_ros PRIVATE ${PROJECT_SOURCE_DIR}/src/io)
 target_link_libraries(reachcast_ros PUBLIC ${roscpp_LIBRARIES})
 
 reachcast_add_test(ros_test SOURCES ros_test.cpp
@@ -15,6 +14,6 @@ reachcast_add_test(ros_test SOURCES ros_test.cpp
 target_include_directories(ros_test SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 
 reachcast_add_test(protocol_test SOURCES protocol_test.cpp
-  DEPS reachcast_ros reachcast_sim reachcast_io nlohmann_json::nlohmann_json ${roscpp_LIBRARIES} PkgConfig::ROSMSGS
+  DEPS reachcast_ros reachcast_study reachcast_io nlohmann_json::nlohmann_json ${roscpp_LIBRARIES} PkgConfig::ROSMSGS
        opencv_core opencv_imgproc opencv_imgcodecs LABELS slow TIMEOUT 300)
 target_include_directories(protocol_test SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})

@@ -17,7 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
-#include "msg_conversion.h"
+#include "reachcast/io/msg_conversion.h"
 #include "reachcast/core/error.h"
 #include "reachcast/facemesh/face_mesh.h"
 #include "reachcast/model/export.h"
@@ -232,32 +232,120 @@ int RegisterWithMaster() {
   return registered;
 }
 
-void RunNode(const NodeOptions& o) {
-  // The node's own messages go through spdlog, as every other command's do, not rosconsole:
-  // in Debian's build, a logger that code outside roscpp creates in rosconsole's log4cxx
-  // backend never prints (and listing the loggers crashes inside log4cxx), so the node's
-  // rosconsole messages were lost.
-  spdlog::flush_on(spdlog::level::info);
-  torch::set_num_threads(o.threads);
-  const TopicMap topics = o.topic_map.empty() ? TopicMap{} : TopicMap::FromJsonFile(o.topic_map);
-  auto model = std::make_shared<model::ScriptedReachNet>(o.model);
-  realtime::StreamingPredictor predictor(model, o.predictor);
-  ros::NodeHandle nh, pn("~");
-  ros::Publisher pub_json = pn.advertise<std_msgs::String>("decision", 50);
-  ros::Publisher pub_probs = pn.advertise<std_msgs::Float32MultiArray>("probabilities", 50);
-  ros::Publisher pub_shelf = pn.advertise<visualization_msgs::MarkerArray>("shelf", 5, true);
-  ros::Publisher pub_diag = nh.advertise<diagnostic_msgs::DiagnosticArray>("/diagnostics", 5);
-  const auto& classes = model->classes();
-  long published = 0, bad_messages = 0, master_restarts = 0;
-  std::string last_error;
-  TimeNs last_warned = 0;
-  TimeNs last_face = 0, last_depth = 0, last_imu = 0;  // wall clock of the last message per stream
+namespace {
 
-  auto publish = [&] {
-    for (const realtime::Decision& d : predictor.Poll()) {
+// The live node: the predictor between the sensor subscriptions and the decision topics, with
+// the diagnostics and the master watch. Each callback is one named method.
+class LiveNode {
+ public:
+  explicit LiveNode(const NodeOptions& o)
+      : o_(o),
+        topics_(o.topic_map.empty() ? TopicMap{} : TopicMap::FromJsonFile(o.topic_map)),
+        model_(std::make_shared<model::ScriptedReachNet>(o.model)),
+        predictor_(model_, o.predictor),
+        pn_("~") {
+    pub_json_ = pn_.advertise<std_msgs::String>("decision", 50);
+    pub_probs_ = pn_.advertise<std_msgs::Float32MultiArray>("probabilities", 50);
+    pub_shelf_ = pn_.advertise<visualization_msgs::MarkerArray>("shelf", 5, true);
+    pub_diag_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("/diagnostics", 5);
+    Subscribe();
+    diag_ = nh_.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { PublishDiagnostics(); });
+    // The master is watched: when it comes back after a restart (a new process), the node
+    // registers again and goes on; while it is away, connections already made keep working.
+    master_id_ = MasterIdentity();
+    watch_ = nh_.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { WatchMaster(); });
+  }
+
+  const TopicMap& topics() const { return topics_; }
+
+ private:
+  static TimeNs Wall() { return static_cast<TimeNs>(ros::WallTime::now().toNSec()); }
+
+  void Subscribe() {
+    const std::size_t q = 1000;  // replayed bags arrive in bursts: keep them all
+    s_depth_ = nh_.subscribe<sensor_msgs::Image>(topics_.depth, q, [this](const sensor_msgs::ImageConstPtr& m) {
+      if (!model_->config().depth) return;
+      Guarded([&] {
+        predictor_.AddDepth(FromRosImage(*m, {"live", topics_.depth}));
+        last_depth_ = Wall();
+      });
+    });
+    if (o_.facemesh) {
+      SubscribeColour();
+    } else {
+      s_face_ = nh_.subscribe<sensor_msgs::PointCloud2>(topics_.face, q, [this](const sensor_msgs::PointCloud2ConstPtr& m) {
+        if (!model_->config().face) return;
+        Guarded([&] {
+          predictor_.AddFace(FromRosFaceCloud(*m, {"live", topics_.face}));
+          last_face_ = Wall();
+        });
+      });
+    }
+    s_imu_ = nh_.subscribe<sensor_msgs::Imu>(topics_.imu, q, [this](const sensor_msgs::ImuConstPtr& m) {
+      Guarded([&] {
+        predictor_.AddImu(FromRosImu(*m, {"live", topics_.imu}));
+        last_imu_ = Wall();
+      });
+    });
+    s_mag_ = nh_.subscribe<sensor_msgs::MagneticField>(topics_.mag, q, [this](const sensor_msgs::MagneticFieldConstPtr& m) {
+      Guarded([&] { predictor_.AddMag(FromRosMag(*m, {"live", topics_.mag})); });
+    });
+    s_press_ = nh_.subscribe<sensor_msgs::FluidPressure>(topics_.pressure, q,
+                                                         [this](const sensor_msgs::FluidPressureConstPtr& m) {
+      Guarded([&] { predictor_.AddPressure(FromRosPressure(*m, {"live", topics_.pressure})); });
+    });
+  }
+
+  // --facemesh: the colour camera's images through the face mesh, republished as the face
+  // cloud and fed to the predictor.
+  void SubscribeColour() {
+    facemesh::FaceMeshOptions fo = facemesh::DefaultFaceMeshOptions();
+    if (!o_.facemesh_models.empty()) {
+      fo.detector = o_.facemesh_models + "/face_detection_short_range.tflite";
+      fo.landmarks = o_.facemesh_models + "/face_landmark.tflite";
+    }
+    mesher_ = std::make_unique<facemesh::FaceMesher>(fo);
+    pub_face_ = nh_.advertise<sensor_msgs::PointCloud2>(topics_.face, 50);
+    s_colour_ = nh_.subscribe<sensor_msgs::Image>(topics_.colour, 30, [this](const sensor_msgs::ImageConstPtr& m) {
+      Guarded([&] {
+        const ColourImage c = FromRosColourImage(*m, {"live", topics_.colour});
+        const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
+        FaceMesh f;
+        f.stamp = c.stamp;
+        f.xyz = mesher_->Process(rgb).xyz;
+        sensor_msgs::PointCloud2 cloud = ToRosFaceCloud(f);
+        cloud.header.frame_id = m->header.frame_id;
+        pub_face_.publish(cloud);
+        if (model_->config().face) predictor_.AddFace(f);
+        last_face_ = Wall();
+      });
+    });
+  }
+
+  // A message's work, then the decisions it completed. A malformed message is reported and
+  // skipped; the node keeps running.
+  template <typename F>
+  void Guarded(F&& f) {
+    try {
+      f();
+      Publish();
+    } catch (const InputError& e) {
+      ++bad_messages_;
+      last_error_ = e.what();
+      const TimeNs now = Wall();
+      if (now - last_warned_ > SecondsToNs(5.0)) {  // at most one line per 5 s
+        spdlog::warn("{}", e.what());
+        last_warned_ = now;
+      }
+    }
+  }
+
+  void Publish() {
+    const auto& classes = model_->classes();
+    for (const realtime::Decision& d : predictor_.Poll()) {
       std_msgs::String s;
       s.data = DecisionJson(d, classes);
-      pub_json.publish(s);
+      pub_json_.publish(s);
       std_msgs::Float32MultiArray p;
       std_msgs::MultiArrayDimension dim;
       std::string names;
@@ -267,98 +355,28 @@ void RunNode(const NodeOptions& o) {
       dim.stride = dim.size;
       p.layout.dim.push_back(dim);
       p.data = d.probabilities;
-      pub_probs.publish(p);
-      pub_shelf.publish(Shelf(d, classes, o.frame_id));
-      ++published;
+      pub_probs_.publish(p);
+      pub_shelf_.publish(Shelf(d, classes, o_.frame_id));
+      ++published_;
       spdlog::info("decision {} ({:.2f}) at {:.2f} s after onset, {:.2f} ms", d.region, d.confidence, d.observed_s,
                    d.total_ms);
     }
-  };
-  auto wall = [] { return static_cast<TimeNs>(ros::WallTime::now().toNSec()); };
-  // A malformed message is reported and skipped; the node keeps running.
-  auto guarded = [&](auto&& f) {
-    try {
-      f();
-      publish();
-    } catch (const InputError& e) {
-      ++bad_messages;
-      last_error = e.what();
-      const TimeNs now = wall();
-      if (now - last_warned > SecondsToNs(5.0)) {  // at most one line per 5 s
-        spdlog::warn("{}", e.what());
-        last_warned = now;
-      }
-    }
-  };
-  const std::size_t q = 1000;  // replayed bags arrive in bursts: keep them all
-  auto s_depth = nh.subscribe<sensor_msgs::Image>(topics.depth, q, [&](const sensor_msgs::ImageConstPtr& m) {
-    if (!model->config().depth) return;
-    guarded([&] {
-      predictor.AddDepth(FromRosImage(*m, {"live", topics.depth}));
-      last_depth = wall();
-    });
-  });
-  ros::Subscriber s_face, s_colour;
-  ros::Publisher pub_face;
-  std::unique_ptr<facemesh::FaceMesher> mesher;
-  if (o.facemesh) {
-    facemesh::FaceMeshOptions fo = facemesh::DefaultFaceMeshOptions();
-    if (!o.facemesh_models.empty()) {
-      fo.detector = o.facemesh_models + "/face_detection_short_range.tflite";
-      fo.landmarks = o.facemesh_models + "/face_landmark.tflite";
-    }
-    mesher = std::make_unique<facemesh::FaceMesher>(fo);
-    pub_face = nh.advertise<sensor_msgs::PointCloud2>(topics.face, 50);
-    s_colour = nh.subscribe<sensor_msgs::Image>(topics.colour, 30, [&](const sensor_msgs::ImageConstPtr& m) {
-      guarded([&] {
-        const ColourImage c = FromRosColourImage(*m, {"live", topics.colour});
-        const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
-        FaceMesh f;
-        f.stamp = c.stamp;
-        f.xyz = mesher->Process(rgb).xyz;
-        sensor_msgs::PointCloud2 cloud = ToRosFaceCloud(f);
-        cloud.header.frame_id = m->header.frame_id;
-        pub_face.publish(cloud);
-        if (model->config().face) predictor.AddFace(f);
-        last_face = wall();
-      });
-    });
-  } else {
-    s_face = nh.subscribe<sensor_msgs::PointCloud2>(topics.face, q, [&](const sensor_msgs::PointCloud2ConstPtr& m) {
-      if (!model->config().face) return;
-      guarded([&] {
-        predictor.AddFace(FromRosFaceCloud(*m, {"live", topics.face}));
-        last_face = wall();
-      });
-    });
   }
-  auto s_imu = nh.subscribe<sensor_msgs::Imu>(topics.imu, q, [&](const sensor_msgs::ImuConstPtr& m) {
-    guarded([&] {
-      predictor.AddImu(FromRosImu(*m, {"live", topics.imu}));
-      last_imu = wall();
-    });
-  });
-  auto s_mag = nh.subscribe<sensor_msgs::MagneticField>(topics.mag, q, [&](const sensor_msgs::MagneticFieldConstPtr& m) {
-    guarded([&] { predictor.AddMag(FromRosMag(*m, {"live", topics.mag})); });
-  });
-  auto s_press = nh.subscribe<sensor_msgs::FluidPressure>(topics.pressure, q,
-                                                          [&](const sensor_msgs::FluidPressureConstPtr& m) {
-    guarded([&] { predictor.AddPressure(FromRosPressure(*m, {"live", topics.pressure})); });
-  });
-  ros::WallTimer diag = nh.createWallTimer(ros::WallDuration(1.0), [&](const ros::WallTimerEvent&) {
+
+  void PublishDiagnostics() {
     diagnostic_msgs::DiagnosticArray a;
     a.header.stamp = ros::Time::now();
     diagnostic_msgs::DiagnosticStatus s;
     s.name = "reachcast: predictor";
-    s.hardware_id = o.model;
-    const TimeNs now = wall();
+    s.hardware_id = o_.model;
+    const TimeNs now = Wall();
     std::vector<std::string> stale;
     auto check = [&](const char* name, TimeNs last, bool wanted) {
-      if (wanted && (last == 0 || now - last > SecondsToNs(o.stale_s))) stale.push_back(name);
+      if (wanted && (last == 0 || now - last > SecondsToNs(o_.stale_s))) stale.push_back(name);
     };
-    check("face", last_face, model->config().face);
-    check("depth", last_depth, model->config().depth);
-    check("imu", last_imu, true);
+    check("face", last_face_, model_->config().face);
+    check("depth", last_depth_, model_->config().depth);
+    check("imu", last_imu_, true);
     s.level = stale.empty() ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
     s.message = stale.empty() ? "streams live" : "stale or absent: ";
     for (size_t i = 0; i < stale.size(); ++i) s.message += (i ? ", " : "") + stale[i];
@@ -368,38 +386,35 @@ void RunNode(const NodeOptions& o) {
       x.value = v;
       s.values.push_back(x);
     };
-    const auto& c = predictor.counters();
-    kv("decisions", std::to_string(published));
+    const auto& c = predictor_.counters();
+    kv("decisions", std::to_string(published_));
     kv("messages", std::to_string(c.messages));
     kv("late_dropped", std::to_string(c.late_dropped));
     kv("clock_jumps", std::to_string(c.clock_jumps));
     kv("onsets_detected", std::to_string(c.onsets_detected));
-    kv("bad_messages", std::to_string(bad_messages));
-    kv("master_restarts", std::to_string(master_restarts));
-    if (!last_error.empty()) kv("last_error", last_error);
+    kv("bad_messages", std::to_string(bad_messages_));
+    kv("master_restarts", std::to_string(master_restarts_));
+    if (!last_error_.empty()) kv("last_error", last_error_);
     a.status.push_back(s);
-    pub_diag.publish(a);
-  });
-  // The master is watched: when it comes back after a restart (a new process), the node
-  // registers again and goes on; while it is away, connections already made keep working.
-  std::string master_id = MasterIdentity();
-  bool master_up = true;
-  ros::WallTimer watch = nh.createWallTimer(ros::WallDuration(1.0), [&](const ros::WallTimerEvent&) {
+    pub_diag_.publish(a);
+  }
+
+  void WatchMaster() {
     const std::string id = MasterIdentity();  // getPid, the call ros::master::check() makes
     if (id.empty()) {
-      if (master_up) spdlog::warn("the ROS master at {} is gone; waiting for it", ros::master::getURI());
-      master_up = false;
+      if (master_up_) spdlog::warn("the ROS master at {} is gone; waiting for it", ros::master::getURI());
+      master_up_ = false;
       return;
     }
-    const bool was_up = master_up;
-    master_up = true;
-    if (master_id.empty()) master_id = id;  // not known at start
-    if (id == master_id) {
+    const bool was_up = master_up_;
+    master_up_ = true;
+    if (master_id_.empty()) master_id_ = id;  // not known at start
+    if (id == master_id_) {
       if (!was_up) spdlog::info("the ROS master is reachable again");
       return;
     }
-    master_id = id;
-    ++master_restarts;
+    master_id_ = id;
+    ++master_restarts_;
     const int n = RegisterWithMaster();
     if (n < 0) {
       spdlog::error("the ROS master restarted ({}) and this node could not read its own registrations", id);
@@ -409,9 +424,38 @@ void RunNode(const NodeOptions& o) {
       spdlog::info("the ROS master restarted ({}{}): {} topics registered again", id,
                    run_id.empty() ? "" : ", run_id " + run_id, n);
     }
-  });
+  }
+
+  const NodeOptions& o_;
+  const TopicMap topics_;
+  std::shared_ptr<model::ScriptedReachNet> model_;
+  realtime::StreamingPredictor predictor_;
+  ros::NodeHandle nh_, pn_;
+  ros::Publisher pub_json_, pub_probs_, pub_shelf_, pub_diag_, pub_face_;
+  ros::Subscriber s_depth_, s_face_, s_colour_, s_imu_, s_mag_, s_press_;
+  ros::WallTimer diag_, watch_;
+  std::unique_ptr<facemesh::FaceMesher> mesher_;
+  long published_ = 0, bad_messages_ = 0, master_restarts_ = 0;
+  std::string last_error_;
+  TimeNs last_warned_ = 0;
+  TimeNs last_face_ = 0, last_depth_ = 0, last_imu_ = 0;  // wall clock of the last message per stream
+  std::string master_id_;
+  bool master_up_ = true;
+};
+
+}  // namespace
+
+void RunNode(const NodeOptions& o) {
+  // The node's own messages go through spdlog, as every other command's do, not rosconsole:
+  // in Debian's build, a logger that code outside roscpp creates in rosconsole's log4cxx
+  // backend never prints (and listing the loggers crashes inside log4cxx), so the node's
+  // rosconsole messages were lost.
+  spdlog::flush_on(spdlog::level::info);
+  torch::set_num_threads(o.threads);
+  LiveNode node(o);
   spdlog::info("reachcast node: model {}, window {:.2f} s, listening on {}, {}, {}", o.model,
-               o.predictor.features.window_s, topics.imu, o.facemesh ? topics.colour : topics.face, topics.depth);
+               o.predictor.features.window_s, node.topics().imu, o.facemesh ? node.topics().colour : node.topics().face,
+               node.topics().depth);
   ros::spin();
 }
 

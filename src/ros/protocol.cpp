@@ -9,11 +9,11 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
-#include "msg_conversion.h"
+#include "reachcast/io/msg_conversion.h"
 #include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/files.h"
-#include "reachcast/sim/schedule.h"
+#include "reachcast/study/facts.h"
 
 namespace reachcast::rosnode {
 
@@ -63,8 +63,8 @@ TimeNs Now(bool ros) {
 ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
   std::string err;
   if (!o.IsValid(&err)) throw InvalidSetting("protocol", err);
-  Rng rng = sim::SetRng(o.seed, o.participant, o.set);
-  const std::vector<Region> order = sim::TargetOrder(&rng, o.repeats_per_region);
+  Rng rng = study::SetRng(o.seed, o.participant, o.set);
+  const std::vector<Region> order = study::TargetOrder(&rng, o.repeats_per_region);
   const int n = o.max_trials > 0 ? std::min<int>(o.max_trials, static_cast<int>(order.size())) : static_cast<int>(order.size());
   std::unique_ptr<::ros::NodeHandle> nh;
   ::ros::Publisher pub;

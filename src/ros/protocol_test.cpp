@@ -13,7 +13,7 @@
 
 #include "reachcast/io/csv.h"
 #include "reachcast/ros/protocol.h"
-#include "reachcast/sim/schedule.h"
+#include "reachcast/study/facts.h"
 #include "test_util.h"
 
 namespace reachcast::rosnode {
@@ -93,8 +93,8 @@ TEST(ProtocolWindow, UnderXvfbPublishesTheSeededCues) {
   usleep(500000);
   spinner.stop();
 
-  Rng rng = sim::SetRng(7, 2, 3);
-  const std::vector<Region> order = sim::TargetOrder(&rng, 4);
+  Rng rng = study::SetRng(7, 2, 3);
+  const std::vector<Region> order = study::TargetOrder(&rng, 4);
   std::lock_guard<std::mutex> l(mu);
   ASSERT_EQ(cues.size(), 3u);
   CsvReader csv(d + "/annotations.csv");

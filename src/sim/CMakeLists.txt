@@ -1,7 +1,7 @@
 reachcast_add_library(reachcast_sim
   SOURCES duration_model.cpp lab.cpp participant.cpp schedule.cpp body.cpp imu_model.cpp
           depth_renderer.cpp face_model.cpp simulator.cpp variability.cpp
-  DEPS reachcast_core reachcast_io Eigen3::Eigen
+  DEPS reachcast_core reachcast_study reachcast_io Eigen3::Eigen
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
 # The renderer's per-pixel loops are written to vectorise; -O3 lets GCC do it.
 set_source_files_properties(depth_renderer.cpp PROPERTIES COMPILE_OPTIONS "-O3")

@@ -36,9 +36,9 @@ Eigen::Vector3d SolveElbow(const Eigen::Vector3d& s, Eigen::Vector3d* w, double 
   return centre + r * (std::cos(swivel) * u + std::sin(swivel) * v);
 }
 
-BodyModel::BodyModel(const Participant& p, const SetSchedule& s, const Lab& lab) : p_(p), s_(s) {
+BodyModel::BodyModel(const Participant& p, const SetSchedule& s, const Lab& lab, uint64_t seed) : p_(p), s_(s) {
   LookAngles(p.head_centre, lab.display_position, &yaw0_, &pitch0_);
-  Rng rng(DeriveSeed(static_cast<uint64_t>(p.id), {7, static_cast<uint64_t>(s.set)}));
+  Rng rng(StreamSeed(seed, Stream::kTremor, {static_cast<uint64_t>(p.id), static_cast<uint64_t>(s.set)}));
   tremor_phase_ = {rng.Uniform(0, 2 * M_PI), rng.Uniform(0, 2 * M_PI), rng.Uniform(0, 2 * M_PI)};
 }
 

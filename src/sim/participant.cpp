@@ -35,7 +35,7 @@ void DrawVariableHabits(const Variability& v, uint64_t seed, Participant* p) {
 
 Participant SeatedForSet(const Participant& p, int set, uint64_t seed, const Variability& v) {
   if (!v.enabled) return p;
-  Rng rng(DeriveSeed(seed, {9, static_cast<uint64_t>(p.id), static_cast<uint64_t>(set)}));
+  Rng rng(StreamSeed(seed, Stream::kSeating, {static_cast<uint64_t>(p.id), static_cast<uint64_t>(set)}));
   Participant s = p;
   const Eigen::Vector3d seat(rng.Normal(0, v.seat_shift_sd_m), rng.Normal(0, v.seat_shift_sd_m), 0.0);
   const Eigen::Vector3d slouch(0.0, rng.Normal(0, v.slouch_sd_m), 0.0);
@@ -53,7 +53,7 @@ std::vector<Participant> MakeCohort(int n, uint64_t seed, const Lab& lab, double
   std::vector<Participant> cohort;
   std::vector<double> speed_z;
   for (int i = 0; i < n; ++i) {
-    Rng rng(DeriveSeed(seed, {1, static_cast<uint64_t>(i + 1)}));
+    Rng rng(StreamSeed(seed, Stream::kParticipants, {static_cast<uint64_t>(i + 1)}));
     Participant p;
     p.id = i + 1;
     // Japanese adults aged 20-24 (both sexes pooled): mean about 1.65 m, SD about 0.08 m.
@@ -108,7 +108,7 @@ std::vector<Participant> MakeCohort(int n, uint64_t seed, const Lab& lab, double
     p.accel_bias = {rng.Normal(0, 0.02), rng.Normal(0, 0.02), rng.Normal(0, 0.02)};          // m/s^2
     p.gyro_bias = {rng.Normal(0, 0.0015), rng.Normal(0, 0.0015), rng.Normal(0, 0.0015)};     // rad/s
     p.hard_iron = {rng.Normal(0, 2e-6), rng.Normal(0, 2e-6), rng.Normal(0, 2e-6)};           // tesla
-    if (v.enabled) DrawVariableHabits(v, DeriveSeed(seed, {8, static_cast<uint64_t>(i + 1)}), &p);
+    if (v.enabled) DrawVariableHabits(v, StreamSeed(seed, Stream::kHabits, {static_cast<uint64_t>(i + 1)}), &p);
     cohort.push_back(p);
   }
   // Centre and scale the speed habits over the cohort (duration_model.h).

@@ -124,29 +124,15 @@ void AddVariability(const Participant& p, const Lab& lab, const Variability& v, 
 
 }  // namespace
 
-Rng SetRng(uint64_t seed, int participant, int set) {
-  return Rng(DeriveSeed(seed, {2, static_cast<uint64_t>(participant), static_cast<uint64_t>(set)}));
-}
-
-std::vector<Region> TargetOrder(Rng* rng, int repeats_per_region) {
-  std::vector<Region> order;
-  for (int k = 0; k < repeats_per_region; ++k) {
-    for (Region r : AllRegions()) order.push_back(r);
-  }
-  // Fisher-Yates with our own generator (std::shuffle differs between libraries).
-  for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng->Below(i)]);
-  return order;
-}
-
 SetSchedule PlanSet(const Participant& p, int set, TimeNs start, const Lab& lab, const DurationModel& durations,
                     const ProtocolOptions& o, uint64_t seed, const Variability& v) {
-  Rng rng = SetRng(seed, p.id, set);
-  Rng vrng(DeriveSeed(seed, {10, static_cast<uint64_t>(p.id), static_cast<uint64_t>(set)}));
+  Rng rng = study::SetRng(seed, p.id, set);
+  Rng vrng(StreamSeed(seed, Stream::kTrialVariability, {static_cast<uint64_t>(p.id), static_cast<uint64_t>(set)}));
   SetSchedule s;
   s.participant = p.id;
   s.set = set;
   s.begin = start;
-  const std::vector<Region> order = TargetOrder(&rng, o.repeats_per_region);
+  const std::vector<Region> order = study::TargetOrder(&rng, o.repeats_per_region);
 
   double t = o.lead_in_s;  // seconds after start
   auto at = [start](double sec) { return start + SecondsToNs(sec); };

@@ -71,7 +71,7 @@ TEST(DurationModel, MomentsMatchTable1) {
   for (Region r : AllRegions()) {
     std::vector<double> d;
     for (int i = 0; i < 200000; ++i) d.push_back(m.Sample(r, std::exp(0.06 * rng.Normal()), rng));
-    const RegionTiming& t = PaperTable1()[RegionIndex(r)];
+    const study::RegionTiming& t = study::PaperTable1()[RegionIndex(r)];
     EXPECT_NEAR(Mean(d), t.mean, 0.01) << RegionToString(r);
     // Bounding to [0.9 min, 1.1 max] trims BR's exponential tail: its SD falls about 0.011 short.
     EXPECT_NEAR(Sd(d), t.sd, 0.015) << RegionToString(r);
@@ -94,7 +94,7 @@ TEST(Calibration, ReachingTimesMatchTable1OnTheDefaultStudy) {
   size_t total = 0;
   for (Region r : AllRegions()) {
     const auto& v = d[r];
-    const RegionTiming& t = PaperTable1()[RegionIndex(r)];
+    const study::RegionTiming& t = study::PaperTable1()[RegionIndex(r)];
     total += v.size();
     EXPECT_EQ(v.size(), 6u * 7u * 4u);
     EXPECT_NEAR(Mean(v), t.mean, 0.05) << RegionToString(r);
@@ -166,7 +166,7 @@ TEST(Kinematics, HandPathIsSmoothAndStartsByLifting) {
   c.sets = 1;
   c.SetDifficulty(d);
   const StudyPlan plan = PlanStudy(c);
-  BodyModel body(plan.SeatedIn(0), plan.sets[0], plan.lab);
+  BodyModel body(plan.SeatedIn(0), plan.sets[0], plan.lab, c.seed);
   double lifting = 0;  // mean share of the first 150 ms that goes upwards
   for (const Trial& t : plan.sets[0].trials) {
     const BodyState b0 = body.At(t.onset);
@@ -214,7 +214,7 @@ struct OneSet {
     config.sets = 1;
     config.SetDifficulty(d);
     plan = PlanStudy(config);
-    body = std::make_unique<BodyModel>(plan.SeatedIn(0), plan.sets[0], plan.lab);
+    body = std::make_unique<BodyModel>(plan.SeatedIn(0), plan.sets[0], plan.lab, config.seed);
   }
   const Trial& trial(int i) const { return plan.sets[0].trials[static_cast<size_t>(i)]; }
 };

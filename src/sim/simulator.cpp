@@ -58,7 +58,7 @@ bool SimConfig::IsValid(std::string* error) const {
   return true;
 }
 
-std::string SimConfig::ToJson() const {
+nlohmann::ordered_json SimConfig::ToJson() const {
   nlohmann::ordered_json j;
   j["participants"] = participants;
   j["sets"] = sets;
@@ -100,7 +100,7 @@ std::string SimConfig::ToJson() const {
     j["variability"] = nullptr;
   }
   j["schedule_only"] = schedule_only;
-  j["topics"] = nlohmann::json::parse(topics.ToJson());
+  j["topics"] = topics.ToJson();
   j["protocol"] = {{"repeats_per_region", protocol.repeats_per_region},
                    {"countdown_s", protocol.countdown_s},
                    {"pause_after_return_s", protocol.pause_after_return_s},
@@ -119,7 +119,7 @@ std::string SimConfig::ToJson() const {
                {"max_pitch_deg", face.max_pitch_deg},
                {"occluded_miss_fraction", face.occluded_miss_fraction},
                {"random_miss_p", face.random_miss_p}};
-  return j.dump(2);
+  return j;
 }
 
 StudyPlan PlanStudy(const SimConfig& config) {
@@ -157,7 +157,7 @@ TimeNs FirstFrameAtOrAfter(TimeNs first, TimeNs t) {
 }  // namespace
 
 TimeNs FirstCameraFrame(const SimConfig& config, const SetSchedule& set) {
-  Rng rng(DeriveSeed(config.seed, {6, static_cast<uint64_t>(set.participant), static_cast<uint64_t>(set.set)}));
+  Rng rng(StreamSeed(config.seed, Stream::kFirstFrame, {static_cast<uint64_t>(set.participant), static_cast<uint64_t>(set.set)}));
   return set.begin + static_cast<TimeNs>(rng.Uniform(0, 1e9 / kCameraHz));
 }
 
@@ -188,17 +188,17 @@ BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set
   res.trials = static_cast<int>(sched.trials.size());
   res.stream_seconds = ToSeconds(sched.end - sched.begin);
 
-  BodyModel body(p, sched, lab);
-  ImuModel imu(body, lab, config.imu, DeriveSeed(config.seed, {3, pid, sid}), sched.begin);
+  BodyModel body(p, sched, lab, config.seed);
+  ImuModel imu(body, lab, config.imu, StreamSeed(config.seed, Stream::kImu, {pid, sid}), sched.begin);
   const PinholeCamera depth_cam = PinholeCamera::Depth(config.depth_mode);
-  DepthRenderer depth(depth_cam, lab, config.depth, DeriveSeed(config.seed, {4, pid, sid}));
+  DepthRenderer depth(depth_cam, lab, config.depth, StreamSeed(config.seed, Stream::kDepth, {pid, sid}));
   depth.SetStaticScene(StaticScene(p, lab));
   FaceOptions face_options = config.face;
   if (config.variability.enabled) {
     face_options.jitter_px = config.variability.face_jitter_px;
     face_options.frame_jitter_px = config.variability.face_frame_jitter_px;
   }
-  FaceMeshModel face(geometry, PinholeCamera::Colour(), lab, face_options, DeriveSeed(config.seed, {5, pid, sid}));
+  FaceMeshModel face(geometry, PinholeCamera::Colour(), lab, face_options, StreamSeed(config.seed, Stream::kFaceMesh, {pid, sid}));
   const TimeNs first_frame = FirstCameraFrame(config, sched);
 
   BagWriterOptions wo;
@@ -315,7 +315,7 @@ std::string ManifestJson(const SimConfig& config, const StudyPlan& plan, const S
   j["software"] = {{"name", "reachcast"}, {"version", REACHCAST_VERSION}};
   j["kind"] = "simulated study";
   j["seed"] = config.seed;
-  j["config"] = nlohmann::json::parse(config.ToJson());
+  j["config"] = config.ToJson();
   j["face_geometry"] = geometry_source;
   const PinholeCamera dc = PinholeCamera::Depth(config.depth_mode);
   j["streams"] = {{"depth", {{"rate_hz", 15}, {"width", dc.width}, {"height", dc.height}, {"encoding", "16UC1"}}},

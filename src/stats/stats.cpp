@@ -195,4 +195,16 @@ TukeyResult TukeyHsd(const std::vector<std::vector<double>>& groups, double alph
   return r;
 }
 
+LatencySummary SummarizeLatency(const std::vector<double>& values) {
+  const Descriptive d = Describe(values);
+  LatencySummary s;
+  s.n = d.n;
+  s.mean = d.mean;
+  s.sd = d.sd;
+  s.p50 = d.median;
+  s.p99 = Quantile(values, 0.99);
+  s.max = d.max;
+  return s;
+}
+
 }  // namespace reachcast::stats

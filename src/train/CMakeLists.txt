@@ -1,6 +1,6 @@
 reachcast_add_library(reachcast_train
   SOURCES metrics.cpp trainer.cpp augment.cpp run.cpp early.cpp distributed.cpp baseline.cpp calibration.cpp
-  DEPS reachcast_core reachcast_io reachcast_dataset reachcast_model
+  DEPS reachcast_core reachcast_study reachcast_io reachcast_dataset reachcast_model
   PRIVATE_DEPS reachcast_analysis nlohmann_json::nlohmann_json xgboost::xgboost)
 reachcast_add_test(augment_test SOURCES augment_test.cpp DEPS reachcast_train)
 reachcast_add_test(metrics_test SOURCES metrics_test.cpp DEPS reachcast_train nlohmann_json::nlohmann_json)

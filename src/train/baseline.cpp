@@ -241,8 +241,8 @@ RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const L
   const auto t0 = std::chrono::steady_clock::now();
   std::string err;
   if (!o.IsValid(&err)) throw InvalidSetting("baseline", err);
-  model::ModelConfig c = model::ModelConfig::Preset("compact");
-  if (!c.SetModalities(o.modalities, &err)) throw InputError("baseline", "--modalities", o.modalities, err);
+  model::ModelConfig c = model::ModelConfig::For(model::Preset::kCompact);
+  c.SetModalities(o.modalities);
   const dataset::DatasetInfo info = dataset::LoadDatasetInfo(o.dataset);
   FitToDataset(&c, info);
   const Observation limit = o.observe_s > 0 ? ObserveSeconds(info, o.observe_s) : Observation{};
@@ -276,14 +276,14 @@ RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const L
   s.protocol = o.protocol;
   FoldStats stats;
   std::ostringstream folds_csv;
-  folds_csv << (o.protocol == "lopo" ? "participant" : "fold")
+  folds_csv << (o.protocol == Protocol::kLopo ? "participant" : "fold")
             << ",n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
   nlohmann::ordered_json j;
   int major = 0, minor = 0, patch = 0;
   XGBoostVersion(&major, &minor, &patch);
   j["model"] = "gradient-boosted trees (XGBoost " + std::to_string(major) + "." + std::to_string(minor) + "." +
                std::to_string(patch) + ")";
-  j["modalities"] = c.Modalities();
+  j["modalities"] = c.Modalities().Text();
   j["dataset"] = o.dataset;
   j["observe_s"] = o.observe_s;
   j["features"] = features.cols;
@@ -294,23 +294,23 @@ RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const L
     torch::Tensor probs;
     const Metrics m = evaluate(f.fit, f.held, &probs);
     s.folds.push_back(m);
-    if (o.protocol == "lopo") s.fold_participants.push_back(f.participant);
+    if (o.protocol == Protocol::kLopo) s.fold_participants.push_back(f.participant);
     stats.Add(m);
     folds_csv << MetricsCsvRow(f.name, m);
     if (log) {
-      log((o.protocol == "lopo" ? "participant " + f.name + " out" : "fold " + f.name) + ": top-1 " +
+      log((o.protocol == Protocol::kLopo ? "participant " + f.name + " out" : "fold " + f.name) + ": top-1 " +
           std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
     }
   }
   stats.Into(&s);
-  j["protocol"] = o.protocol == "lopo" ? "leave one participant out"
+  j["protocol"] = o.protocol == Protocol::kLopo ? "leave one participant out"
                                        : "paper: stratified random test split of the dataset; " + std::to_string(o.folds) +
                                              "-fold cross-validation on the training split";
-  if (o.protocol == "lopo") {
+  if (o.protocol == Protocol::kLopo) {
     WriteFileAtomic(dir / "lopo.csv", folds_csv.str());
     j["participants"] = nlohmann::json::array();
     for (size_t i = 0; i < s.folds.size(); ++i) {
-      j["participants"].push_back({{"participant", plan.folds[i].name}, {"metrics", nlohmann::json::parse(s.folds[i].ToJson())}});
+      j["participants"].push_back({{"participant", plan.folds[i].name}, {"metrics", s.folds[i].ToJson()}});
     }
   } else {
     WriteFileAtomic(dir / "cv_folds.csv", folds_csv.str());
@@ -318,9 +318,9 @@ RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const L
     s.test = evaluate(plan.train, plan.test, &probs);
     WritePredictions(info, plan.test, probs, dir / "predictions.csv");
     analysis::WriteConfusionFigure(info.classes, s.test.confusion, s.test.precision_pct, dir / "confusion.png");
-    j["test"] = nlohmann::json::parse(s.test.ToJson());
+    j["test"] = s.test.ToJson();
   }
-  auto& means = j[o.protocol == "lopo" ? "mean_sd" : "cv"];
+  auto& means = j[o.protocol == Protocol::kLopo ? "mean_sd" : "cv"];
   means = {{"folds", s.folds.size()}};
   means.update(FoldMeansJson(s));
   WriteFileAtomic(dir / "metrics.json", JsonText(j, dir / "metrics.json", 2) + "\n");

@@ -8,22 +8,12 @@
 
 namespace reachcast::train {
 
-const std::vector<PaperScores>& PaperTable3() {
-  // Takase & Yamazaki, Table 3 (as quoted in the calibration issue): macro-F1, precision,
-  // recall, one-vs-rest accuracy.
-  static const std::vector<PaperScores> t = {{"face", 0.59, 0.60, 0.59, 0.91},
-                                             {"imu", 0.66, 0.66, 0.68, 0.93},
-                                             {"depth", 0.64, 0.65, 0.64, 0.92},
-                                             {"face+imu+depth", 0.69, 0.69, 0.69, 0.93}};
-  return t;
-}
-
 bool CalibrationRow::Within(double tolerance) const { return std::abs(macro_f1 - paper.macro_f1) <= tolerance + 1e-12; }
 
 Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance) {
   Calibration c;
   c.tolerance = tolerance;
-  for (const PaperScores& p : PaperTable3()) {
+  for (const study::PaperScores& p : study::PaperTable3()) {
     const ComparisonRow* net = nullptr;
     const ComparisonRow* trees = nullptr;
     for (const ComparisonRow& r : rows) {

@@ -89,7 +89,7 @@ EarlyResult EvaluateEarly(model::ReachNet& net, const dataset::DatasetInfo& info
   if (motions.empty()) throw InputError(info.dir, "motions", "0", "no motions to evaluate");
   const TensorSet all = LoadTensors(info, motions, net->config);
   EarlyResult r;
-  r.model = net->config.Modalities();
+  r.model = net->config.Modalities().Text();
   r.motions = static_cast<int>(motions.size());
   // The stored window: what the rows hold, in seconds (the longer of the two streams' spans).
   r.horizon_s = std::max(all.camera_rows() > 0 ? static_cast<double>(all.camera_rows()) / info.camera_hz : 0.0,

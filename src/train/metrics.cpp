@@ -73,7 +73,7 @@ MeanSd Summarize(const std::vector<double>& v) {
   return s;
 }
 
-std::string Metrics::ToJson() const {
+nlohmann::ordered_json Metrics::ToJson() const {
   nlohmann::ordered_json j;
   j["n"] = n;
   j["top1_accuracy"] = top1;
@@ -93,7 +93,7 @@ std::string Metrics::ToJson() const {
   }
   j["confusion_counts"] = confusion;
   j["confusion_precision_pct"] = precision_pct;
-  return j.dump(2);
+  return j;
 }
 
 }  // namespace reachcast::train

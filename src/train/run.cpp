@@ -36,7 +36,7 @@ void InnerSplit(const dataset::DatasetInfo& info, const std::vector<size_t>& fit
   std::sort(people.begin(), people.end());
   people.erase(std::unique(people.begin(), people.end()), people.end());
   if (by_participant && people.size() >= 3) {
-    Rng rng(DeriveSeed(o.seed, {71}));
+    Rng rng(StreamSeed(o.seed, Stream::kValidationPeople));
     for (size_t i = people.size(); i > 1; --i) std::swap(people[i - 1], people[rng.Below(i)]);
     const size_t n = std::max<size_t>(1, static_cast<size_t>(std::lround(o.val_fraction * people.size())));
     const std::vector<int> held(people.begin(), people.begin() + static_cast<long>(n));
@@ -254,7 +254,7 @@ LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
   LoadedRun r;
   r.dir = run;
   try {
-    r.config = model::ModelConfig::FromJson(j.at("model").dump());
+    r.config = model::ModelConfig::FromJson(j.at("model"));
     r.dataset_dir = dataset_dir.empty() ? j.value("dataset", "") : dataset_dir;
     r.observe_s = j.value("observe_s", 0.0);
     r.anytime = j.value("anytime", false);
@@ -309,23 +309,22 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
   mj["run"] = run;
   mj["dataset"] = ds;
   mj["split"] = split;
-  mj["metrics"] = nlohmann::json::parse(m.ToJson());
+  mj["metrics"] = m.ToJson();
   WriteFileAtomic(dir / "metrics.json", JsonText(mj, dir / "metrics.json", 2) + "\n");
   dir.Commit();
   return m;
 }
 
-std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<std::string>& sets,
+std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<model::ModalitySet>& sets,
                                          const std::string& out, const LogFn& log, const EarlyOptions* early) {
   std::ostringstream csv;
   csv << "model,cv_top1,cv_top1_sd,cv_ovr_accuracy,cv_macro_f1,cv_macro_f1_sd,cv_macro_precision,cv_macro_recall,"
          "test_top1,test_ovr_accuracy,test_macro_f1,test_macro_precision,test_macro_recall,test_column_accuracy\n";
   std::vector<ComparisonRow> rows;
-  for (const std::string& m : sets) {
+  for (const model::ModalitySet& m : sets) {
     RunOptions r = base;
     r.modalities = m;
-    std::string name = m;
-    std::replace(name.begin(), name.end(), ',', '+');
+    const std::string name = m.Text('+');
     if (log) log("model " + name);
     const RunSummary s = RunProtocol(r, (fs::path(out) / name).string(), log);
     rows.push_back({name, false, s, {}});
@@ -460,7 +459,7 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
 std::string RunSummary::Report() const {
   std::ostringstream s;
   char b[256];
-  if (protocol == "lopo") {
+  if (protocol == Protocol::kLopo) {
     for (size_t i = 0; i < folds.size(); ++i) {
       std::snprintf(b, sizeof(b), "participant %d left out (%d motions): top-1 %.3f, one-vs-rest %.3f, macro-F1 %.3f\n",
                     fold_participants[i], folds[i].n, folds[i].top1, folds[i].ovr_accuracy, folds[i].macro_f1);
@@ -493,9 +492,29 @@ std::string RunSummary::Report() const {
   return s.str();
 }
 
-ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, const std::string& protocol, int folds, uint64_t seed) {
+std::vector<model::ModalitySet> PaperModels() {
+  return {{true, false, false}, {false, true, false}, {false, false, true}, {true, true, true}};
+}
+
+std::string_view ProtocolName(Protocol p) { return p == Protocol::kLopo ? "lopo" : "paper"; }
+
+Protocol ParseProtocol(const std::string& name, const std::string& source, const std::string& field) {
+  if (name == "paper") return Protocol::kPaper;
+  if (name == "lopo") return Protocol::kLopo;
+  throw InputError(source, field, name, "expected paper or lopo");
+}
+
+std::string_view ValidationName(Validation v) { return v == Validation::kParticipants ? "participants" : "motions"; }
+
+Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field) {
+  if (name.empty() || name == "motions") return Validation::kMotions;
+  if (name == "participants") return Validation::kParticipants;
+  throw InputError(source, field, name, "expected motions or participants");
+}
+
+ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, Protocol protocol, int folds, uint64_t seed) {
   ProtocolPlan plan;
-  if (protocol == "lopo") {
+  if (protocol == Protocol::kLopo) {
     std::map<int, std::vector<size_t>> by_participant;
     for (size_t i = 0; i < info.motions.size(); ++i) by_participant[info.motions[i].participant].push_back(i);
     if (by_participant.size() < 2) {
@@ -513,7 +532,6 @@ ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, const std::string& p
     }
     return plan;
   }
-  if (protocol != "paper") throw InputError("train", "--protocol", protocol, "expected paper or lopo");
   for (size_t i = 0; i < info.motions.size(); ++i) (info.motions[i].split == "test" ? plan.test : plan.train).push_back(i);
   if (plan.test.empty()) throw InputError(info.dir, "split", "", "the dataset has no test motions");
   if (folds >= 2) {
@@ -528,133 +546,159 @@ ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, const std::string& p
   return plan;
 }
 
-RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log) {
-  const auto t0 = std::chrono::steady_clock::now();
-  if (!model::ModelConfig::IsPreset(o.preset)) throw InputError("train", "--preset", o.preset, "expected paper or compact");
-  model::ModelConfig c = model::ModelConfig::Preset(o.preset);
-  std::string err;
-  if (!c.SetModalities(o.modalities, &err)) throw InputError("train", "--modalities", o.modalities, err);
+namespace {
+
+// What every step of a protocol run shares: the options, the dataset, the fitted model
+// configuration, the window limit and the folds.
+struct ProtocolRun {
+  const RunOptions& o;
+  const std::string& out;
+  const LogFn& log;
+  dataset::DatasetInfo info;
+  model::ModelConfig c;
+  Observation limit;
+  ProtocolPlan plan;
+  std::string Path(const std::string& name) const { return (fs::path(out) / name).string(); }
+};
+
+// Step 1: the options checked against each other and the dataset, the model fitted to it.
+ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, const LogFn& log) {
   if (o.folds < 0 || o.folds == 1 || o.folds > 50) throw InputError("train", "--folds", std::to_string(o.folds), "0 or 2..50");
-  const dataset::DatasetInfo info = dataset::LoadDatasetInfo(o.dataset);
-  FitToDataset(&c, info);
-  if (!c.IsValid(&err)) throw InvalidSetting("train", err, "model");
   if (!(o.observe_s >= 0)) throw InputError("train", "--observe", std::to_string(o.observe_s), "must be >= 0 seconds");
-  const Observation limit = o.observe_s > 0 ? ObserveSeconds(info, o.observe_s) : Observation{};
-  if (o.protocol == "paper" && o.only_fold > 0 && o.folds < 2) {
+  if (o.protocol == Protocol::kPaper && o.only_fold > 0 && o.folds < 2) {
     throw InputError("train", "--only-fold", std::to_string(o.only_fold), "needs --folds 2 or more");
   }
   if (o.only_fold < 0 || (o.folds >= 2 && o.only_fold > o.folds)) {
     throw InputError("train", "--only-fold", std::to_string(o.only_fold), "must be 1.." + std::to_string(o.folds));
   }
-  if (o.validation != "" && o.validation != "motions" && o.validation != "participants") {
-    throw InputError("train", "--validation", o.validation, "expected motions or participants");
-  }
-  const ProtocolPlan plan = PlanProtocol(info, o.protocol, o.folds, o.train.seed);
-  // Each output is written atomically; checkpoints survive a failure for a later resume, and
-  // a run folder this run created is removed again if the run fails before writing anything.
-  OutputFolder folder(out);
+  ProtocolRun r{o, out, log, dataset::LoadDatasetInfo(o.dataset), model::ModelConfig::For(o.preset), {}, {}};
+  r.c.SetModalities(o.modalities);
+  FitToDataset(&r.c, r.info);
+  std::string err;
+  if (!r.c.IsValid(&err)) throw InvalidSetting("train", err, "model");
+  r.limit = o.observe_s > 0 ? ObserveSeconds(r.info, o.observe_s) : Observation{};
+  r.plan = PlanProtocol(r.info, o.protocol, o.folds, o.train.seed);
+  return r;
+}
 
-  RunSummary s;
-  s.protocol = o.protocol;
+// One fold: fit on its motions, test on the held ones.
+Metrics FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::string& checkpoint, const std::string& tag,
+                       nlohmann::ordered_json* recipe_json) {
+  Recipe recipe;
+  TrainResult r = Fit(p.info, p.c, p.o, f.fit, p.Path(checkpoint), p.log, tag, p.limit, &recipe);
+  *recipe_json = recipe.Json();
+  torch::Tensor probs;
+  return Test(p.info, p.c, r, f.held, &probs, p.limit);
+}
+
+// Leave one participant out: a fold per participant, OUT/lopo.csv and OUT/metrics.json.
+void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
+  FoldStats stats;
+  std::vector<nlohmann::ordered_json> recipes(p.plan.folds.size());
+  std::ostringstream lp;
+  lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
+  for (size_t i = 0; i < p.plan.folds.size(); ++i) {
+    const EvalFold& f = p.plan.folds[i];
+    const Metrics m = FitAndTestFold(p, f, "lopo_p" + std::to_string(f.participant), "participant " + f.name + " out",
+                                     &recipes[i]);
+    s->folds.push_back(m);
+    s->fold_participants.push_back(f.participant);
+    stats.Add(m);
+    lp << MetricsCsvRow(f.name, m);
+  }
+  stats.Into(s);
+  WriteFileAtomic(p.Path("lopo.csv"), lp.str());
+  nlohmann::ordered_json j;
+  j["protocol"] = "leave one participant out";
+  j["validation"] = std::string(ValidationName(p.o.validation));
+  j["dataset"] = p.o.dataset;
+  j["model"] = p.c.ToJson();
+  j["participants"] = nlohmann::json::array();
+  for (size_t i = 0; i < s->folds.size(); ++i) {
+    j["participants"].push_back(
+        {{"participant", s->fold_participants[i]}, {"recipe", recipes[i]}, {"metrics", s->folds[i].ToJson()}});
+  }
+  j["mean_sd"] = FoldMeansJson(*s);
+  WriteFileAtomic(p.Path("metrics.json"), JsonText(j, p.Path("metrics.json"), 2) + "\n");
+}
+
+// The paper's cross-validation folds on the training split (or the one --only-fold asks
+// for); OUT/cv_folds.csv, or OUT/fold<k>_metrics.csv for an independent fold job.
+void RunCrossValidation(const ProtocolRun& p, RunSummary* s, std::vector<nlohmann::ordered_json>* recipes) {
   std::ostringstream cv;
   cv << "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
-  if (o.protocol == "lopo") {
-    FoldStats stats;
-    std::vector<nlohmann::ordered_json> recipes;
-    std::ostringstream lp;
-    lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
-    for (const EvalFold& f : plan.folds) {
-      Recipe recipe;
-      TrainResult r = Fit(info, c, o, f.fit, (fs::path(out) / ("lopo_p" + std::to_string(f.participant))).string(), log,
-                          "participant " + f.name + " out", limit, &recipe);
-      recipes.push_back(recipe.Json());
-      torch::Tensor probs;
-      const Metrics m = Test(info, c, r, f.held, &probs, limit);
-      s.folds.push_back(m);
-      s.fold_participants.push_back(f.participant);
-      stats.Add(m);
-      lp << MetricsCsvRow(f.name, m);
-    }
-    stats.Into(&s);
-    WriteFileAtomic((fs::path(out) / "lopo.csv").string(), lp.str());
-    nlohmann::ordered_json j;
-    j["protocol"] = "leave one participant out";
-    j["validation"] = o.ValidationByParticipant() ? "participants" : "motions";
-    j["dataset"] = o.dataset;
-    j["model"] = nlohmann::json::parse(c.ToJson());
-    j["participants"] = nlohmann::json::array();
-    for (size_t i = 0; i < s.folds.size(); ++i) {
-      j["participants"].push_back({{"participant", s.fold_participants[i]},
-                                   {"recipe", recipes[i]},
-                                   {"metrics", nlohmann::json::parse(s.folds[i].ToJson())}});
-    }
-    j["mean_sd"] = FoldMeansJson(s);
-    WriteFileAtomic((fs::path(out) / "metrics.json").string(), JsonText(j, (fs::path(out) / "metrics.json").string(), 2) + "\n");
-    s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    folder.Keep();
-    return s;
+  FoldStats stats;
+  for (size_t f = 0; f < p.plan.folds.size(); ++f) {
+    const EvalFold& fold = p.plan.folds[f];
+    if (p.o.only_fold > 0 && static_cast<int>(f) + 1 != p.o.only_fold) continue;
+    if (fold.held.empty()) continue;
+    recipes->emplace_back();
+    const Metrics m = FitAndTestFold(p, fold, "fold" + fold.name, "fold " + fold.name + "/" + std::to_string(p.o.folds),
+                                     &recipes->back());
+    s->folds.push_back(m);
+    stats.Add(m);
+    cv << MetricsCsvRow(fold.name, m);
+    if (p.log) p.log("fold " + fold.name + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
   }
-  const std::vector<size_t>& train_idx = plan.train;
-  const std::vector<size_t>& test_idx = plan.test;
-  std::vector<nlohmann::ordered_json> recipes;
-  if (!plan.folds.empty()) {
-    FoldStats stats;
-    for (size_t f = 0; f < plan.folds.size(); ++f) {
-      const EvalFold& fold = plan.folds[f];
-      if (o.only_fold > 0 && static_cast<int>(f) + 1 != o.only_fold) continue;
-      if (fold.held.empty()) continue;
-      Recipe recipe;
-      TrainResult r = Fit(info, c, o, fold.fit, (fs::path(out) / ("fold" + fold.name)).string(), log,
-                          "fold " + fold.name + "/" + std::to_string(o.folds), limit, &recipe);
-      recipes.push_back(recipe.Json());
-      torch::Tensor probs;
-      const Metrics m = Test(info, c, r, fold.held, &probs, limit);
-      s.folds.push_back(m);
-      stats.Add(m);
-      cv << MetricsCsvRow(fold.name, m);
-      if (log) log("fold " + fold.name + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
-    }
-    stats.Into(&s);
-    if (o.only_fold > 0) {
-      WriteFileAtomic((fs::path(out) / ("fold" + std::to_string(o.only_fold) + "_metrics.csv")).string(), cv.str());
-      s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      folder.Keep();
-      return s;  // one independent fold job: the full run reuses its checkpoint
-    }
-  }
-  WriteFileAtomic((fs::path(out) / "cv_folds.csv").string(), cv.str());
+  if (!p.plan.folds.empty()) stats.Into(s);
+  const std::string name =
+      p.o.only_fold > 0 ? "fold" + std::to_string(p.o.only_fold) + "_metrics.csv" : std::string("cv_folds.csv");
+  WriteFileAtomic(p.Path(name), cv.str());
+}
 
+// The final fit on the whole training split, tested on the test split: the weights, the
+// TorchScript artefact, predictions, the confusion figure, metrics.json and run.json.
+void RunFinalFit(const ProtocolRun& p, RunSummary* s, const std::vector<nlohmann::ordered_json>& recipes) {
+  const RunOptions& o = p.o;
   Recipe final_recipe;
-  TrainResult final_fit =
-      Fit(info, c, o, train_idx, (fs::path(out) / "final").string(), log, "final", limit, &final_recipe);
+  TrainResult final_fit = Fit(p.info, p.c, o, p.plan.train, p.Path("final"), p.log, "final", p.limit, &final_recipe);
   const model::ModelConfig& fc = final_fit.net->config;  // the chosen recipe's
   torch::Tensor probs;
-  s.test = Test(info, c, final_fit, test_idx, &probs, limit);
-  WriteFileAtomic((fs::path(out) / "model.pt").string(), model::Serialized(final_fit.net));
+  s->test = Test(p.info, p.c, final_fit, p.plan.test, &probs, p.limit);
+  WriteFileAtomic(p.Path("model.pt"), model::Serialized(final_fit.net));
   // The deployment artefact beside the weights (reachcast model export writes it again on demand).
-  model::ExportTorchScript(final_fit.net, info.classes, (fs::path(out) / "reachnet.ts.pt").string());
-  WritePredictions(info, test_idx, probs, (fs::path(out) / "predictions.csv").string());
-  analysis::WriteConfusionFigure(info.classes, s.test.confusion, s.test.precision_pct,
-                                 (fs::path(out) / "confusion.png").string());
+  model::ExportTorchScript(final_fit.net, p.info.classes, p.Path("reachnet.ts.pt"));
+  WritePredictions(p.info, p.plan.test, probs, p.Path("predictions.csv"));
+  analysis::WriteConfusionFigure(p.info.classes, s->test.confusion, s->test.precision_pct, p.Path("confusion.png"));
   nlohmann::ordered_json j;
   j["protocol"] = "paper: stratified random test split of the dataset; " + std::to_string(o.folds) +
                   "-fold cross-validation on the training split";
   j["dataset"] = o.dataset;
-  j["model"] = nlohmann::json::parse(fc.ToJson());
+  j["model"] = fc.ToJson();
   j["seed"] = o.train.seed;
   j["recipe"] = final_recipe.Json();
-  j["validation"] = o.ValidationByParticipant() ? "participants" : "motions";
-  j["test"] = nlohmann::json::parse(s.test.ToJson());
-  j["cv"] = {{"folds", s.folds.size()}};
-  j["cv"].update(FoldMeansJson(s));
+  j["validation"] = std::string(ValidationName(o.validation));
+  j["test"] = s->test.ToJson();
+  j["cv"] = {{"folds", s->folds.size()}};
+  j["cv"].update(FoldMeansJson(*s));
   if (!recipes.empty()) j["cv"]["recipes"] = recipes;
-  WriteFileAtomic((fs::path(out) / "metrics.json").string(), JsonText(j, (fs::path(out) / "metrics.json").string(), 2) + "\n");
-  nlohmann::ordered_json run = {{"model", nlohmann::json::parse(fc.ToJson())}, {"classes", info.classes},
+  WriteFileAtomic(p.Path("metrics.json"), JsonText(j, p.Path("metrics.json"), 2) + "\n");
+  nlohmann::ordered_json run = {{"model", fc.ToJson()}, {"classes", p.info.classes},
                                 {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime},
                                 {"modality_dropout", final_recipe.modality_dropout}, {"recipe", final_recipe.Json()},
                                 {"best_epoch", final_fit.best_epoch}, {"weights", "model.pt"},
                                 {"torchscript", "reachnet.ts.pt"}};
-  WriteFileAtomic((fs::path(out) / "run.json").string(), JsonText(run, (fs::path(out) / "run.json").string(), 2) + "\n");
+  WriteFileAtomic(p.Path("run.json"), JsonText(run, p.Path("run.json"), 2) + "\n");
+}
+
+}  // namespace
+
+RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const ProtocolRun p = PrepareProtocolRun(o, out, log);
+  // Each output is written atomically; checkpoints survive a failure for a later resume, and
+  // a run folder this run created is removed again if the run fails before writing anything.
+  OutputFolder folder(out);
+  RunSummary s;
+  s.protocol = o.protocol;
+  if (o.protocol == Protocol::kLopo) {
+    RunLeaveOneOut(p, &s);
+  } else {
+    std::vector<nlohmann::ordered_json> recipes;
+    RunCrossValidation(p, &s, &recipes);
+    // One independent fold job stops here: the full run reuses its checkpoint.
+    if (o.only_fold == 0) RunFinalFit(p, &s, recipes);
+  }
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   folder.Keep();
   return s;

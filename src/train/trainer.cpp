@@ -44,7 +44,7 @@ bool TrainOptions::IsValid(std::string* error) const {
   return true;
 }
 
-double PresetLearningRate(const model::ModelConfig& c) { return c.preset == "compact" ? 3e-3 : 1e-3; }
+double PresetLearningRate(const model::ModelConfig& c) { return c.preset == model::Preset::kCompact ? 3e-3 : 1e-3; }
 
 Observation ObserveSeconds(double seconds, double camera_hz, double imu_hz) {
   Observation o;
@@ -150,7 +150,7 @@ TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t
 }
 
 std::vector<int> StratifiedFolds(const std::vector<int>& labels, int k, uint64_t seed) {
-  Rng rng(DeriveSeed(seed, {21}));
+  Rng rng(StreamSeed(seed, Stream::kFolds));
   std::map<int, std::vector<size_t>> by;
   for (size_t i = 0; i < labels.size(); ++i) by[labels[i]].push_back(i);
   std::vector<int> fold(labels.size(), 0);
@@ -209,6 +209,150 @@ double MacroF1(model::ReachNet& net, const TensorSet& s) {
 
 }  // namespace
 
+namespace {
+
+// The checkpoint of a run: one folder (model, optimizer, best model, state) replaced whole
+// after each epoch, so a kill at any moment leaves the previous epoch's checkpoint intact.
+struct Checkpoint {
+  std::string dir;  // empty: none
+  std::string In(const char* name) const { return (fs::path(dir) / name).string(); }
+  bool Exists() const { return !dir.empty() && fs::exists(In("state.json")); }
+
+  // Loads a finished epoch's state into r, opt and best; returns the epoch to start from.
+  int Resume(TrainResult* r, torch::optim::Adam* opt, model::ReachNet* best, int* since_best) const {
+    const nlohmann::json st = ReadJsonFile(In("state.json"), "cannot read the checkpoint's state");
+    try {
+      torch::load(r->net, In("model.pt"));
+      torch::load(*opt, In("optim.pt"));
+      torch::load(*best, In("best.pt"));
+    } catch (const c10::Error& e) {
+      throw InputError(dir, "model.pt", "", std::string("cannot load the checkpoint (of another network?): ") +
+                                                e.what_without_backtrace());
+    }
+    r->best_epoch = st.at("best_epoch");
+    r->best_val_macro_f1 = st.at("best_val_macro_f1");
+    *since_best = st.at("since_best");
+    for (const auto& e : st.at("log")) r->log.push_back({e[0], e[1], e[2], e[3]});
+    r->resumed = true;
+    return st.at("epoch").get<int>() + 1;
+  }
+
+  void Write(int epoch, const TrainResult& r, torch::optim::Adam& opt, const model::ReachNet& best, int since_best,
+             const model::ModelConfig& config) const {
+    AtomicDirectory out(dir, [](const std::string& p) { return fs::exists(fs::path(p) / "state.json"); });
+    WriteFileAtomic(out / "model.pt", model::Serialized(r.net));
+    WriteFileAtomic(out / "optim.pt", model::Serialized(opt));
+    WriteFileAtomic(out / "best.pt", model::Serialized(best));
+    nlohmann::json st = {{"epoch", epoch}, {"best_epoch", r.best_epoch}, {"best_val_macro_f1", r.best_val_macro_f1},
+                         {"since_best", since_best}, {"config", config.ToJson()},
+                         {"log", nlohmann::json::array()}};
+    for (const auto& l : r.log) st["log"].push_back({l.epoch, l.loss, l.val_macro_f1, l.seconds});
+    WriteFileAtomic(out / "state.json", JsonText(st, out / "state.json", 1));
+    out.Commit();
+  }
+};
+
+// The network for a run: its normalisation (relative landmarks scaled by their own SD over
+// the training windows) and its modality dropout.
+model::ReachNet NewNetwork(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train,
+                           const dataset::Normalization& norm) {
+  model::ReachNet net(config);
+  net->SetNormalization(norm.imu_mean, norm.imu_sd, norm.face_mean,
+                        config.face && config.face_relative ? RelativeFaceSd(train.data) : norm.face_sd,
+                        norm.depth_mean, norm.depth_sd);
+  net->modality_dropout = o.modality_dropout;
+  return net;
+}
+
+// Class weights: inverse frequency in the training motions, mean 1.
+torch::Tensor ClassWeights(const TensorSet& train, int num_classes) {
+  auto counts = torch::bincount(train.data.labels, {}, num_classes).to(torch::kFloat).clamp_min(1);
+  auto weights = (1.0 / counts);
+  return weights * (num_classes / weights.sum());
+}
+
+// The epoch's batches draw from these, in this order, so that a resumed run draws what an
+// uninterrupted one would.
+struct EpochDraws {
+  Rng prefix, augment;
+  EpochDraws(uint64_t seed, int epoch)
+      : prefix(StreamSeed(seed, Stream::kPrefix, {static_cast<uint64_t>(epoch)})),
+        augment(StreamSeed(seed, Stream::kAugment, {static_cast<uint64_t>(epoch)})) {}
+};
+
+// One batch of training motions: these rows, an anytime prefix of them, augmented, and this
+// rank's share of it when the training is data-parallel.
+TensorSet TrainingBatch(const TensorSet& train, const std::vector<int64_t>& rows, const TrainOptions& o,
+                        const dataset::Normalization& norm, double anytime_lo, double horizon,
+                        const ProcessGroup* group, EpochDraws* draws) {
+  TensorSet batch;
+  if (!o.anytime) {
+    batch = train.Select(rows);
+  } else {
+    const double t = anytime_lo + (horizon - anytime_lo) * draws->prefix.Uniform();
+    Observation ob = ObserveSeconds(t, o.camera_hz, o.imu_hz);
+    ob.camera_rows = std::min<int>(ob.camera_rows, static_cast<int>(train.camera_rows()));
+    ob.imu_rows = std::min<int>(ob.imu_rows, static_cast<int>(train.imu_rows()));
+    batch = train.Prefix(ob).Select(rows);  // cut first: copies only the rows used
+  }
+  if (o.augment) batch.data = Augment(batch.data, o.augmentation, norm, o.camera_hz, o.imu_hz, &draws->augment);
+  if (group) {
+    // This rank's share of the batch: rows rank, rank + world, ...
+    std::vector<int64_t> mine;
+    for (int64_t i = group->rank(); i < batch.size(); i += group->world_size()) mine.push_back(i);
+    if (mine.empty()) mine.push_back(0);  // a last batch smaller than the world: repeat a row
+    batch = batch.Select(mine);
+  }
+  return batch;
+}
+
+// One optimiser step on a batch (gradients averaged over the ranks); returns the loss.
+double TrainStep(model::ReachNet& net, torch::optim::Adam& opt, const TensorSet& batch, const torch::Tensor& weights,
+                 ProcessGroup* group) {
+  opt.zero_grad();
+  auto loss = torch::nn::functional::cross_entropy(net->forward(batch.data), batch.data.labels,
+                                                   torch::nn::functional::CrossEntropyFuncOptions().weight(weights));
+  loss.backward();
+  if (group) {
+    std::vector<torch::Tensor> grads;
+    for (auto& p : net->parameters()) {
+      if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+      grads.push_back(p.grad());
+    }
+    group->AverageInPlace(grads);
+    std::vector<torch::Tensor> l{loss.detach().reshape({1}).clone()};
+    group->AverageInPlace(l);
+    loss = l[0].squeeze();
+  }
+  opt.step();
+  return loss.item<double>();
+}
+
+// The validation macro-F1 that picks the epoch; anytime models are judged on the mean over
+// four prefixes (a quarter of the window up to all of it).
+double ValidationMacroF1(model::ReachNet& net, const TensorSet& val, bool anytime) {
+  if (!val.size()) return 0.0;
+  if (!anytime) return MacroF1(net, val);
+  double sum = 0;
+  for (int q = 1; q <= 4; ++q) {
+    Observation ob;
+    ob.camera_rows = std::max<int>(1, static_cast<int>(val.camera_rows() * q / 4));
+    ob.imu_rows = std::max<int>(1, static_cast<int>(val.imu_rows() * q / 4));
+    sum += MacroF1(net, val.Prefix(ob));
+  }
+  return sum / 4;
+}
+
+void CopyWeights(const model::ReachNet& from, model::ReachNet& to) {
+  torch::NoGradGuard g;
+  auto src = from->named_parameters(), dst = to->named_parameters();
+  for (auto& p : src) dst[p.key()].copy_(p.value());
+  auto sb = from->named_buffers(), db = to->named_buffers();
+  for (auto& p : sb) db[p.key()].copy_(p.value());
+}
+
+}  // namespace
+
 TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train, const TensorSet& val,
                   const dataset::Normalization& norm, const std::string& checkpoint, const EpochFn& on_epoch) {
   std::string err;
@@ -217,11 +361,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   torch::set_num_threads(o.threads);
   torch::manual_seed(o.seed);
   TrainResult r;
-  r.net = model::ReachNet(config);
-  r.net->SetNormalization(norm.imu_mean, norm.imu_sd, norm.face_mean,
-                          config.face && config.face_relative ? RelativeFaceSd(train.data) : norm.face_sd,
-                          norm.depth_mean, norm.depth_sd);
-  r.net->modality_dropout = o.modality_dropout;
+  r.net = NewNetwork(config, o, train, norm);
   std::unique_ptr<ProcessGroup> group;
   if (o.distributed.enabled()) {
     group = std::make_unique<ProcessGroup>(o.distributed);
@@ -233,41 +373,19 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   const bool writes = !group || group->rank() == 0;
   const double lr0 = o.learning_rate > 0 ? o.learning_rate : PresetLearningRate(config);
   torch::optim::Adam opt(r.net->parameters(), torch::optim::AdamOptions(lr0).weight_decay(o.weight_decay));
-  // Class weights: inverse frequency in the training motions, mean 1.
-  auto counts = torch::bincount(train.data.labels, {}, config.num_classes).to(torch::kFloat).clamp_min(1);
-  auto weights = (1.0 / counts);
-  weights = weights * (config.num_classes / weights.sum());
+  const torch::Tensor weights = ClassWeights(train, config.num_classes);
 
   int start = 1, since_best = 0;
-  // One checkpoint folder (model, optimizer, best model, state), replaced whole after each
-  // epoch, so a kill at any moment leaves the previous epoch's checkpoint intact.
-  const std::string ckpt = checkpoint + ".ckpt";
-  auto in_ckpt = [&](const char* name) { return (fs::path(ckpt) / name).string(); };
+  const Checkpoint ckpt{checkpoint.empty() ? "" : checkpoint + ".ckpt"};
   model::ReachNet best = model::ReachNet(config);
-  if (!checkpoint.empty() && fs::exists(in_ckpt("state.json"))) {
-    const nlohmann::json st = ReadJsonFile(in_ckpt("state.json"), "cannot read the checkpoint's state");
-    try {
-      torch::load(r.net, in_ckpt("model.pt"));
-      torch::load(opt, in_ckpt("optim.pt"));
-      torch::load(best, in_ckpt("best.pt"));
-    } catch (const c10::Error& e) {
-      throw InputError(ckpt, "model.pt", "", std::string("cannot load the checkpoint (of another network?): ") +
-                                                  e.what_without_backtrace());
-    }
-    start = st.at("epoch").get<int>() + 1;
-    r.best_epoch = st.at("best_epoch");
-    r.best_val_macro_f1 = st.at("best_val_macro_f1");
-    since_best = st.at("since_best");
-    for (const auto& e : st.at("log")) r.log.push_back({e[0], e[1], e[2], e[3]});
-    r.resumed = true;
-  }
-  Rng rng(DeriveSeed(o.seed, {31}));
+  if (ckpt.Exists()) start = ckpt.Resume(&r, &opt, &best, &since_best);
+  Rng order_rng(StreamSeed(o.seed, Stream::kEpochOrder));
   // Anytime prefixes are drawn from [anytime_lo, horizon]: the stored window, in seconds.
   const double horizon = std::max(static_cast<double>(train.camera_rows()) / o.camera_hz,
                                   static_cast<double>(train.imu_rows()) / o.imu_hz);
   const double anytime_lo = std::min(o.anytime_min_s, horizon);
   for (int epoch = 1; epoch < start; ++epoch) {  // replay the shuffles of finished epochs
-    for (int64_t i = train.size(); i > 1; --i) rng.Below(static_cast<uint64_t>(i));
+    for (int64_t i = train.size(); i > 1; --i) order_rng.Below(static_cast<uint64_t>(i));
   }
   // A cosine schedule runs to its end (stopping early would leave the rate high); the best
   // epoch on validation is still the one kept.
@@ -275,105 +393,42 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
        ++epoch) {
     const auto t0 = std::chrono::steady_clock::now();
     // Dropout's generator, seeded per epoch so that a resumed run draws what an uninterrupted one would.
-    torch::manual_seed(DeriveSeed(o.seed, {41, static_cast<uint64_t>(epoch)}) >> 1);
+    torch::manual_seed(StreamSeed(o.seed, Stream::kTorchGenerator, {static_cast<uint64_t>(epoch)}) >> 1);
     if (o.cosine_schedule) {
       // A function of the epoch alone, so a resumed run sets what an uninterrupted one would.
       const double lr = 0.5 * lr0 * (1 + std::cos(M_PI * (epoch - 1) / std::max(1, o.epochs)));
       for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
     }
     r.net->train();
-    Rng prefix_rng(DeriveSeed(o.seed, {51, static_cast<uint64_t>(epoch)}));
-    Rng augment_rng(DeriveSeed(o.seed, {61, static_cast<uint64_t>(epoch)}));
+    EpochDraws draws(o.seed, epoch);
     std::vector<int64_t> order(static_cast<size_t>(train.size()));
     for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
-    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.Below(i)]);
+    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[order_rng.Below(i)]);
     double loss_sum = 0;
     int batches = 0;
     for (size_t b = 0; b < order.size(); b += static_cast<size_t>(o.batch_size)) {
-      std::vector<int64_t> rows(order.begin() + static_cast<long>(b),
-                                order.begin() + static_cast<long>(std::min(order.size(), b + o.batch_size)));
-      TensorSet batch;
-      if (!o.anytime) {
-        batch = train.Select(rows);
-      } else {
-        const double t = anytime_lo + (horizon - anytime_lo) * prefix_rng.Uniform();
-        Observation ob = ObserveSeconds(t, o.camera_hz, o.imu_hz);
-        ob.camera_rows = std::min<int>(ob.camera_rows, static_cast<int>(train.camera_rows()));
-        ob.imu_rows = std::min<int>(ob.imu_rows, static_cast<int>(train.imu_rows()));
-        batch = train.Prefix(ob).Select(rows);  // cut first: copies only the rows used
-      }
-      if (o.augment) {
-        batch.data = Augment(batch.data, o.augmentation, norm, o.camera_hz, o.imu_hz, &augment_rng);
-      }
-      if (group) {
-        // This rank's share of the batch: rows rank, rank + world, ...
-        std::vector<int64_t> mine;
-        for (int64_t i = group->rank(); i < batch.size(); i += group->world_size()) mine.push_back(i);
-        if (mine.empty()) mine.push_back(0);  // a last batch smaller than the world: repeat a row
-        batch = batch.Select(mine);
-      }
-      opt.zero_grad();
-      auto loss = torch::nn::functional::cross_entropy(r.net->forward(batch.data), batch.data.labels,
-                                                       torch::nn::functional::CrossEntropyFuncOptions().weight(weights));
-      loss.backward();
-      if (group) {
-        std::vector<torch::Tensor> grads;
-        for (auto& p : r.net->parameters()) {
-          if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
-          grads.push_back(p.grad());
-        }
-        group->AverageInPlace(grads);
-        std::vector<torch::Tensor> l{loss.detach().reshape({1}).clone()};
-        group->AverageInPlace(l);
-        loss = l[0].squeeze();
-      }
-      opt.step();
-      loss_sum += loss.item<double>();
+      const std::vector<int64_t> rows(order.begin() + static_cast<long>(b),
+                                      order.begin() + static_cast<long>(std::min(order.size(), b + o.batch_size)));
+      const TensorSet batch = TrainingBatch(train, rows, o, norm, anytime_lo, horizon, group.get(), &draws);
+      loss_sum += TrainStep(r.net, opt, batch, weights, group.get());
       ++batches;
     }
     EpochLog e;
     e.epoch = epoch;
     e.loss = loss_sum / std::max(1, batches);
-    if (val.size() && o.anytime) {
-      // Anytime models are judged on the mean over four prefixes (a quarter of the window up to all of it).
-      double sum = 0;
-      for (int q = 1; q <= 4; ++q) {
-        Observation ob;
-        ob.camera_rows = std::max<int>(1, static_cast<int>(val.camera_rows() * q / 4));
-        ob.imu_rows = std::max<int>(1, static_cast<int>(val.imu_rows() * q / 4));
-        sum += MacroF1(r.net, val.Prefix(ob));
-      }
-      e.val_macro_f1 = sum / 4;
-    } else {
-      e.val_macro_f1 = val.size() ? MacroF1(r.net, val) : 0.0;
-    }
+    e.val_macro_f1 = ValidationMacroF1(r.net, val, o.anytime);
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     r.log.push_back(e);
     if (e.val_macro_f1 > r.best_val_macro_f1) {
       r.best_val_macro_f1 = e.val_macro_f1;
       r.best_epoch = epoch;
       since_best = 0;
-      torch::NoGradGuard g;
-      auto src = r.net->named_parameters(), dst = best->named_parameters();
-      for (auto& p : src) dst[p.key()].copy_(p.value());
-      auto sb = r.net->named_buffers(), db = best->named_buffers();
-      for (auto& p : sb) db[p.key()].copy_(p.value());
+      CopyWeights(r.net, best);
     } else {
       ++since_best;
     }
     if (on_epoch) on_epoch(e);
-    if (!checkpoint.empty() && writes) {
-      AtomicDirectory out(ckpt, [](const std::string& p) { return fs::exists(fs::path(p) / "state.json"); });
-      WriteFileAtomic(out / "model.pt", model::Serialized(r.net));
-      WriteFileAtomic(out / "optim.pt", model::Serialized(opt));
-      WriteFileAtomic(out / "best.pt", model::Serialized(best));
-      nlohmann::json st = {{"epoch", epoch}, {"best_epoch", r.best_epoch}, {"best_val_macro_f1", r.best_val_macro_f1},
-                           {"since_best", since_best}, {"config", nlohmann::json::parse(config.ToJson())},
-                           {"log", nlohmann::json::array()}};
-      for (const auto& l : r.log) st["log"].push_back({l.epoch, l.loss, l.val_macro_f1, l.seconds});
-      WriteFileAtomic(out / "state.json", JsonText(st, out / "state.json", 1));
-      out.Commit();
-    }
+    if (!ckpt.dir.empty() && writes) ckpt.Write(epoch, r, opt, best, since_best, config);
   }
   r.net = best;  // the epoch with the best validation macro-F1
   r.net->eval();

@@ -65,9 +65,9 @@ const dataset::DatasetInfo& LongData() {
 }
 
 model::ModelConfig Compact(const std::string& modalities) {
-  model::ModelConfig c = model::ModelConfig::Preset("compact");
+  model::ModelConfig c = model::ModelConfig::For(model::Preset::kCompact);
   std::string err;
-  EXPECT_TRUE(c.SetModalities(modalities, &err));
+  c.SetModalities(model::ParseModalities(modalities));
   return c;
 }
 
@@ -197,7 +197,7 @@ TEST(Baseline, LearnsOnThePapersProtocolAndWritesItsFiles) {
   ScratchDir dir("baseline");
   BaselineOptions o;
   o.dataset = Data().dir;
-  o.modalities = "imu";
+  o.modalities = model::ParseModalities("imu");
   o.folds = 2;
   o.rounds = 30;
   const RunSummary s = RunBaseline(o, dir / "xgb");
@@ -210,7 +210,7 @@ TEST(Baseline, LearnsOnThePapersProtocolAndWritesItsFiles) {
   // Same seed, same result.
   const RunSummary again = RunBaseline(o, dir / "xgb2");
   EXPECT_EQ(again.test.top1, s.test.top1);
-  o.protocol = "lopo";
+  o.protocol = Protocol::kLopo;
   const RunSummary l = RunBaseline(o, dir / "xgb_lopo");
   EXPECT_EQ(l.folds.size(), 2u);  // two participants
   EXPECT_TRUE(std::filesystem::exists(dir.path() / "xgb_lopo/lopo.csv"));
@@ -222,7 +222,7 @@ TEST(Baseline, LearnsOnThePapersProtocolAndWritesItsFiles) {
 RunOptions ShortRun(const std::string& modalities, int folds) {
   RunOptions o;
   o.dataset = Data().dir;
-  o.modalities = modalities;
+  o.modalities = model::ParseModalities(modalities);
   o.folds = folds;
   o.train.epochs = 2;
   return o;
@@ -258,16 +258,15 @@ TEST(Protocol, LeaveOneParticipantOut) {
   ScratchDir dir("lopo");
   RunOptions o;
   o.dataset = Data().dir;
-  o.modalities = "imu";
-  o.protocol = "lopo";
+  o.modalities = model::ParseModalities("imu");
+  o.protocol = Protocol::kLopo;
   o.train.epochs = 2;
   const RunSummary s = RunProtocol(o, dir / "run");
   ASSERT_EQ(s.folds.size(), 2u);  // the fixture's two participants
   EXPECT_EQ(s.fold_participants, (std::vector<int>{1, 2}));
   EXPECT_EQ(s.folds[0].n + s.folds[1].n, static_cast<int>(Data().motions.size()));
   EXPECT_TRUE(std::filesystem::exists(dir / "run/lopo.csv"));
-  o.protocol = "bogus";
-  EXPECT_THROW(RunProtocol(o, dir / "run2"), InputError);
+  EXPECT_THROW(ParseProtocol("bogus", "train", "--protocol"), InputError);
 }
 
 // The recipe search tries each stage's alternatives on the fit's own validation part, keeps
@@ -459,7 +458,7 @@ TEST(Early, AnytimeRunAtThePapersWindowThenItsCurves) {
   ScratchDir dir("anytime");
   RunOptions o;
   o.dataset = LongData().dir;
-  o.modalities = "imu";
+  o.modalities = model::ParseModalities("imu");
   o.folds = 0;
   o.observe_s = 0.5;
   o.train.epochs = 2;
@@ -530,7 +529,7 @@ TEST(Protocol, FoldsAsIndependentJobs) {
   ScratchDir dir("folds");
   RunOptions o;
   o.dataset = Data().dir;
-  o.modalities = "imu";
+  o.modalities = model::ParseModalities("imu");
   o.folds = 2;
   o.train.epochs = 2;
   o.only_fold = 2;

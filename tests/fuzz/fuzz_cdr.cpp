@@ -2,7 +2,7 @@
 // to a sample with the checks the readers apply.
 #include "cdr.h"
 #include "fuzz_util.h"
-#include "msg_conversion.h"
+#include "reachcast/io/msg_conversion.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace reachcast;

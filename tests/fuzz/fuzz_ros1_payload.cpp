@@ -3,7 +3,7 @@
 // sample with the readers' checks.
 #include "cdr.h"
 #include "fuzz_util.h"
-#include "msg_conversion.h"
+#include "reachcast/io/msg_conversion.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace reachcast;

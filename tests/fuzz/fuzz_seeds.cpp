@@ -7,11 +7,12 @@
 
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "cdr.h"
 #include "dataset_seed.h"
-#include "msg_conversion.h"
+#include "reachcast/io/msg_conversion.h"
 #include "reachcast/model/config.h"
 #include "recording_test_data.h"
 
@@ -100,14 +101,14 @@ int main(int argc, char** argv) {
   Put("dataset", "dataset.json", fuzz::kDatasetJson);
   Put("dataset", "normalization.json", fuzz::kNormalizationJson);
   // A compact network for the dataset target's two-class dataset (face 4, IMU 3, depth 2 x 2).
-  model::ModelConfig c = model::ModelConfig::Preset("compact");
+  model::ModelConfig c = model::ModelConfig::For(model::Preset::kCompact);
   c.num_classes = 2;
   c.face_in = 4;
   c.imu_in = 3;
   c.depth = false;
   c.depth_width = c.depth_height = 2;
   Put("run_manifest", "run.json",
-      std::string(R"({"model": )") + c.ToJson() +
+      std::string(R"({"model": )") + c.ToJson().dump(2) +
           R"(, "classes": ["a","b"], "dataset": "", "observe_s": 0.5, "anytime": false, "best_epoch": 3,
  "weights": "model.pt", "torchscript": "reachnet.ts.pt"})");
   fs::remove_all(tmp);

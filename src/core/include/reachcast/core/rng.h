@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <initializer_list>
 #include <random>
+#include <string_view>
 
 namespace reachcast {
 
@@ -22,6 +23,40 @@ inline uint64_t DeriveSeed(uint64_t seed, std::initializer_list<uint64_t> path) 
   for (uint64_t p : path) s = SplitMix64(s ^ SplitMix64(p + 0x632BE59BD9B4E019ULL));
   return s;
 }
+
+// The registry of named random streams: every stream in the project is one of these, derived
+// from the study's (or the run's) seed and the stream's id, then a path (participant, set,
+// epoch). The ids are fixed forever: a stream keeps its id so that a seed gives the same
+// study and the same training in every version; a new stream takes a new id.
+enum class Stream : uint64_t {
+  // The simulator (the study seed).
+  kParticipants = 1,       // body measures and habits of each participant
+  kSchedule = 2,           // a set's target order and trial timing (shared with `protocol`)
+  kImu = 3,                // IMU noise, bias and drift of a set
+  kDepth = 4,              // depth noise and invalid pixels of a set
+  kFaceMesh = 5,           // face-mesh jitter and dropouts of a set
+  kFirstFrame = 6,         // the phase of a set's first camera frame
+  kTremor = 7,             // physiological tremor phase of a set
+  kHabits = 8,             // the paper difficulty's per-participant habits
+  kSeating = 9,            // the paper difficulty's per-set seating
+  kTrialVariability = 10,  // the paper difficulty's per-trial draws
+  // The dataset and training (the run's seed).
+  kSplit = 11,             // the paper's test split
+  kFolds = 21,             // the stratified cross-validation folds
+  kEpochOrder = 31,        // the order of the training motions, epoch after epoch
+  kTorchGenerator = 41,    // LibTorch's generator, reseeded each epoch (dropout)
+  kPrefix = 51,            // the anytime training's prefix lengths, per epoch
+  kAugment = 61,           // augmentation, per epoch
+  kValidationPeople = 71,  // which people validate under --validation participants
+};
+
+// "participants", "schedule", ...: the name a manifest or a log uses for a stream.
+std::string_view StreamName(Stream s);
+// Every registered stream, in id order.
+std::initializer_list<Stream> AllStreams();
+
+// The seed of a stream: DeriveSeed(seed, {id, path...}).
+uint64_t StreamSeed(uint64_t seed, Stream stream, std::initializer_list<uint64_t> path = {});
 
 class Rng {
  public:

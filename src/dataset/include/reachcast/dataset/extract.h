@@ -50,7 +50,4 @@ ExtractSummary ExtractDataset(const ExtractOptions& options, const std::string& 
 features::OnsetEvaluation EvaluateOnsetDetector(const std::string& recordings, const std::string& annotations,
                                                 const features::OnsetOptions& o, const TopicMap& topics);
 
-// Motion id "p01_s1_t03".
-std::string MotionId(int participant, int set, int trial);
-
 }  // namespace reachcast::dataset

@@ -30,6 +30,9 @@ struct Annotation {
   double DurationSeconds() const { return ToSeconds(end - onset); }
 };
 
+// The motion's id in a dataset and a replay: "p01_s1_t03".
+std::string MotionId(int participant, int set, int trial);
+
 void WriteAnnotations(const std::string& path, const std::vector<Annotation>& rows);
 // InputError names the file, line and column of anything malformed.
 std::vector<Annotation> ReadAnnotations(const std::string& path);

@@ -3,6 +3,7 @@
 // a JSON file with any subset of the keys maps recordings that use other names.
 #pragma once
 
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 
 namespace reachcast {
@@ -23,7 +24,7 @@ struct TopicMap {
   // Reads {"depth": "/k4a/depth/image_raw", ...}; unknown keys and bad names are InputErrors
   // naming the file and key.
   static TopicMap FromJsonFile(const std::string& path);
-  std::string ToJson() const;
+  nlohmann::ordered_json ToJson() const;  // an object (keys in a stable order); .dump(2) for text
 };
 
 }  // namespace reachcast

@@ -4,13 +4,46 @@
 //   compact: the same architecture small enough to train on 2 CPU cores in minutes
 #pragma once
 
+#include <nlohmann/json_fwd.hpp>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace reachcast::model {
 
+// The network's three branches, one per modality.
+enum class Branch { kFace, kImu, kDepth };
+inline constexpr Branch kAllBranches[] = {Branch::kFace, Branch::kImu, Branch::kDepth};
+std::string_view BranchName(Branch b);  // "face", "imu", "depth"
+
+// A set of modalities: one is a unimodal model, all three the paper's fusion.
+struct ModalitySet {
+  bool face = true, imu = true, depth = true;
+  bool Has(Branch b) const;
+  int Count() const { return int(face) + int(imu) + int(depth); }
+  // "face,imu,depth" (sep ','), "face+imu" (sep '+'): the branches in order.
+  std::string Text(char sep = ',') const;
+  // From "face,imu" or "face+imu" ("motion" is a name for imu); false and *error naming the
+  // list and the bad entry when an entry is unknown or the set is empty.
+  static bool Parse(const std::string& list, ModalitySet* out, std::string* error);
+  bool operator==(const ModalitySet& o) const { return face == o.face && imu == o.imu && depth == o.depth; }
+  bool operator!=(const ModalitySet& o) const { return !(*this == o); }
+};
+
+// ModalitySet::Parse, or an InputError naming the source, the field and the list.
+ModalitySet ParseModalities(const std::string& list, const std::string& source = "modalities",
+                            const std::string& field = "modalities");
+
+// The two sizes of the network (docs/model.md).
+enum class Preset { kCompact, kPaper };
+std::string_view PresetName(Preset p);  // "compact", "paper"
+std::optional<Preset> PresetFromName(std::string_view name);
+// PresetFromName, or an InputError naming the source, the field and the value.
+Preset ParsePreset(const std::string& name, const std::string& source, const std::string& field);
+
 struct ModelConfig {
-  std::string preset = "compact";
+  model::Preset preset = model::Preset::kCompact;
   bool face = true, imu = true, depth = true;  // modalities (one = a unimodal baseline)
   int num_classes = 9;
   // Inputs (from the dataset): features per row, elapsed time included.
@@ -41,17 +74,16 @@ struct ModelConfig {
   std::vector<int> classifier_hidden = {1024, 256, 64};
   std::vector<double> classifier_dropout = {0.6, 0.4, 0.2};
 
-  static ModelConfig Preset(const std::string& name);  // RC_CHECK on an unknown name; use IsPreset first
-  static bool IsPreset(const std::string& name);
-  // "face,imu,depth" -> flags; false with an error naming the bad entry.
-  bool SetModalities(const std::string& list, std::string* error);
-  std::string Modalities() const;
+  static ModelConfig For(model::Preset p);
+  void SetModalities(const ModalitySet& m);
+  ModalitySet Modalities() const;
   bool IsValid(std::string* error) const;
   // Flattened size of the depth CNN's output for the configured image.
   int DepthFlatten() const;
   int FusionWidth() const;
-  std::string ToJson() const;
+  nlohmann::ordered_json ToJson() const;  // an object (keys in a stable order); .dump(2) for text
   static ModelConfig FromJson(const std::string& json);
+  static ModelConfig FromJson(const nlohmann::json& j);
 };
 
 struct BranchCount {

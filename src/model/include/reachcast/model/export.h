@@ -45,19 +45,20 @@ class ScriptedReachNet {
   torch::Tensor Logits(const Batch& b);
 
   // The pieces the streaming predictor runs as inputs arrive, and its decision (the module's
-  // methods, docs/realtime.md). Artefacts exported before them lack them: the constructor
-  // then throws an InputError that says to export again.
+  // methods, docs/realtime.md). The constructor checks that the artefact has every method
+  // its configuration calls (StreamingMethods); artefacts exported before them lack them, and
+  // the constructor then throws an InputError that names the method and says to export again.
   // Sequence branches ("face", "imu"): rows [1, n, F] as the dataset stores them -> the
   // model's input (Prepare). Forward: the forward direction of the branch's LSTM ("face",
   // "imu"; "depth": its one LSTM, over rows [latent, elapsed]) over input rows [1, n, F]
   // from state (h, c), each [1, 1, hidden] (undefined: zeros).
   // A face_relative model's face rows also need `first` [1, 1, F]: the window's first row
   // with landmarks (zeros while none has come; such rows give zeros whatever it is).
-  torch::Tensor Prepare(const std::string& branch, const torch::Tensor& rows, const torch::Tensor& first = {});
+  torch::Tensor Prepare(Branch branch, const torch::Tensor& rows, const torch::Tensor& first = {});
   struct Recurrent {
     torch::Tensor out, h, c;  // [1, n, hidden], the state after the last row
   };
-  Recurrent Forward(const std::string& branch, const torch::Tensor& x, const torch::Tensor& h, const torch::Tensor& c);
+  Recurrent Forward(Branch branch, const torch::Tensor& x, const torch::Tensor& h, const torch::Tensor& c);
   // Depth: pixels [N, H*W] in metres (0 = no reading) -> latent vectors [N, latent]. A
   // depth_relative model takes each frame's change from `first`, the window's first frame
   // ([1, H*W]; undefined: not there yet, which leaves no valid pixel).
@@ -83,9 +84,11 @@ class ScriptedReachNet {
   struct Projected {
     torch::Tensor rev_in, qkv;  // [n, 4 hidden], [n, 3 * 2 hidden]
   };
-  Projected Project(const std::string& branch, const torch::Tensor& x, const torch::Tensor& fwd);
+  Projected Project(Branch branch, const torch::Tensor& x, const torch::Tensor& fwd);
   torch::Tensor LogitsDirect(const Streamed& s);
   const ModelConfig& config() const { return config_; }
+  // The TorchScript methods the pieces above call for this configuration, by branch.
+  static std::vector<std::string> StreamingMethods(const ModelConfig& c);
   const std::vector<std::string>& classes() const { return classes_; }
 
  private:

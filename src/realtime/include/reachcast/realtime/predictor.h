@@ -31,17 +31,13 @@
 //   and pending windows are cleared, the detector re-armed (clock_jumps counts them).
 #pragma once
 
-#include <array>
-#include <chrono>
-#include <deque>
-#include <map>
 #include <memory>
-#include <optional>
 #include <string>
 #include <vector>
 
 #include "reachcast/core/samples.h"
 #include "reachcast/features/features.h"
+#include "reachcast/model/config.h"
 #include "reachcast/features/onset.h"
 
 namespace reachcast::model {
@@ -115,71 +111,13 @@ class StreamingPredictor {
   // End of the streams: every pending window is decided with what arrived.
   std::vector<Decision> Flush();
 
-  const PredictorCounters& counters() const { return counters_; }
-  const ArrivalWork& work_ms() const { return work_; }
+  const PredictorCounters& counters() const;
+  const ArrivalWork& work_ms() const;
   const std::vector<std::string>& classes() const;
 
  private:
-  struct Pending;
-  struct Sequence;
-  void Advance(Sequence* s, const std::string& branch, const std::vector<float>& rows, int upto, int width);
-  void AdvanceFace(Pending& p);
-  void AdvanceImu(Pending& p);
-  void AdvanceDepth(Pending& p);
-  // The depth LSTM's rows [latent, elapsed] per slot; returns the settled count; counts in
-  // *at_decision the latents not computed before (nullptr: not counted).
-  int DepthRows(Pending& p, std::vector<float>* rows, int* at_decision);
-  // A depth frame's latent for a crop (and, for a depth_relative model, the window's first
-  // frame, nullptr while it has not arrived), from the cache or computed now (counted in
-  // *computed).
-  const std::vector<float>& Latent(const DepthFrame& f, const DepthFrame* first, const features::CropBox& crop,
-                                   int* computed = nullptr);
-  // The arrival work of the Add call under way, when record_work and a window was or is open.
-  void RecordWork(std::vector<double>* log, bool was_open);
-  void Warm();
-  void Observe(TimeNs stamp);
-  void CountLate(TimeNs stamp, bool camera);
-  void OnImuSample(const ImuSample& s);
-  void DrainJoiner();  // the joined IMU samples that are complete, to OnImuSample
-  void StartWindows(TimeNs onset);
-  Decision Decide(Pending& p);
-  std::vector<Decision> Collect(bool flushing);
-
-  std::shared_ptr<model::ScriptedReachNet> model_;
-  PredictorOptions o_;
-  features::OnsetDetector detector_;
-  ImuJoiner joiner_;
-  std::deque<FaceMesh> face_;
-  std::deque<DepthFrame> depth_;
-  std::deque<ImuSample> imu_;
-  TimeNs newest_ = 0, newest_face_ = 0, newest_depth_ = 0, newest_imu_ = 0;
-  bool seen_ = false;
-  std::vector<std::unique_ptr<Pending>> pending_;
-  std::vector<TimeNs> decided_onsets_;  // onsets with windows (recent), to ignore duplicates
-  struct ClosedWindow {
-    TimeNs onset, camera_until, imu_until;
-  };
-  std::vector<ClosedWindow> closed_;  // decided windows (recent): inputs for their slots are late
-  std::vector<Decision> ready_;
-  PredictorCounters counters_;
-  bool want_face_, want_imu_, want_depth_;
-  // Depth latents by (frame stamp, first frame's stamp or -1, crop x, y, width, height),
-  // shared by every window.
-  std::map<std::array<long long, 6>, std::vector<float>> latents_;
-  std::array<long long, 6> first_key_{};  // the first frame whose pixels first_pixels_ holds
-  std::vector<float> first_pixels_;
-  std::vector<float> zero_latent_;  // a gap's (a zero row's) latent
-  std::vector<float> scratch_;      // one depth row
-  std::chrono::steady_clock::time_point arrived_;  // entry of the latest Add call
-  bool arrived_since_poll_ = false;
-  ArrivalWork work_;
+  struct Impl;  // the buffers, pending windows, caches and the steps (predictor.cpp)
+  std::unique_ptr<Impl> impl_;
 };
-
-// Summary statistics of latencies (ms): mean, SD, quantiles, max.
-struct LatencySummary {
-  size_t n = 0;
-  double mean = 0, sd = 0, p50 = 0, p99 = 0, max = 0;
-};
-LatencySummary SummarizeLatency(const std::vector<double>& ms);
 
 }  // namespace reachcast::realtime

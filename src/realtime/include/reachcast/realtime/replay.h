@@ -11,6 +11,7 @@
 #include "reachcast/io/annotations.h"
 #include "reachcast/io/topic_map.h"
 #include "reachcast/realtime/predictor.h"
+#include "reachcast/stats/stats.h"
 
 namespace reachcast::realtime {
 
@@ -37,10 +38,10 @@ struct ReplayRow {
 
 struct ReplaySummary {
   std::vector<ReplayRow> rows;
-  LatencySummary total, arrival, convert, infer;
+  stats::LatencySummary total, arrival, convert, infer;
   // Each message's work on arrival (its depth CNN, its LSTM step), by stream, against the
   // stream's period: the predictor keeps up while this stays under it.
-  LatencySummary face_work, depth_work, imu_work;
+  stats::LatencySummary face_work, depth_work, imu_work;
   double camera_period_ms = 0, imu_period_ms = 0;
   double grace_mean_s = 0, grace_min_s = 0;
   int decided = 0, correct = 0, partial = 0, unmatched_decisions = 0;

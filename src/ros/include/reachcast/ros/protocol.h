@@ -11,15 +11,16 @@
 #include <string>
 
 #include "reachcast/core/region.h"
+#include "reachcast/study/facts.h"
 
 namespace reachcast::rosnode {
 
 struct ProtocolSessionOptions {
   int participant = 1, set = 1;
   uint64_t seed = 1;                 // the study's seed: the simulator's schedule for the same seed
-  int repeats_per_region = 4;        // 36 trials
+  int repeats_per_region = study::kRepeatsPerRegion;  // 36 trials
   int max_trials = 0;                // 0: all
-  double countdown_s = 3.0;
+  double countdown_s = study::kCountdownS;
   double show_s = 4.0;               // target on screen after the cue, before the next countdown
   std::string out;                   // annotation file (CSV); empty: none
   std::string screenshot;            // PNG of the first cue's screen; empty: none

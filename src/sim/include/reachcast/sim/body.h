@@ -26,7 +26,8 @@ double MinimumJerk(double tau);  // 10 t^3 - 15 t^4 + 6 t^5 on [0, 1], clamped
 
 class BodyModel {
  public:
-  BodyModel(const Participant& p, const SetSchedule& s, const Lab& lab);
+  // seed: the study seed (the tremor phase of each set is its own stream).
+  BodyModel(const Participant& p, const SetSchedule& s, const Lab& lab, uint64_t seed);
   BodyState At(TimeNs t) const;
   const Participant& participant() const { return p_; }
 

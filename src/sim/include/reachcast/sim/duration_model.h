@@ -1,5 +1,5 @@
 // Reaching durations (onset to the start of the retraction) per region, calibrated to the
-// paper's Table 1 (study.md section 4). See docs/simulator.md "Reaching durations".
+// paper's Table 1 (study.md section 4; study::PaperTable1 in study/facts.h). See docs/simulator.md "Reaching durations".
 //
 // D = f_p * (shift_r + Y + T), where
 //   f_p     = exp(sigma_p * u_p): the participant's speed habit; u_p is standard normal, centred
@@ -18,21 +18,9 @@
 
 #include "reachcast/core/region.h"
 #include "reachcast/sim/rng.h"
+#include "reachcast/study/facts.h"
 
 namespace reachcast::sim {
-
-struct RegionTiming {  // one row of Table 1, seconds
-  int n;
-  double mean, median, max, min, sd;
-};
-// The paper's Table 1, in class order.
-const std::array<RegionTiming, kNumRegions>& PaperTable1();
-// The paper's one-way ANOVA of reaching time across the regions, and the mean of all motions.
-struct PaperAnova {
-  static constexpr double kF = 19.87;
-  static constexpr int kDfBetween = 8, kDfWithin = 1529;
-  static constexpr double kAllMean = 1.47;  // seconds
-};
 
 struct DurationParams {
   double shift = 0;

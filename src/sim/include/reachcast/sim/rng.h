@@ -5,6 +5,8 @@
 
 namespace reachcast::sim {
 using reachcast::DeriveSeed;
+using reachcast::Stream;
+using reachcast::StreamSeed;
 using reachcast::Rng;
 using reachcast::SplitMix64;
 }  // namespace reachcast::sim

@@ -17,8 +17,8 @@
 namespace reachcast::sim {
 
 struct ProtocolOptions {
-  int repeats_per_region = 4;      // per set (36 trials)
-  double countdown_s = 3.0;
+  int repeats_per_region = study::kRepeatsPerRegion;  // per set (36 trials)
+  double countdown_s = study::kCountdownS;
   double pause_after_return_s = 0.8;  // from the hand back on the knee to the next countdown
   double lead_in_s = 1.0;             // recording before the first countdown
   double lead_out_s = 1.0;            // and after the last return
@@ -69,13 +69,7 @@ struct SetSchedule {
 // Head angles (yaw left-positive, pitch up-positive) that point the face at a point.
 void LookAngles(const Eigen::Vector3d& from, const Eigen::Vector3d& to, double* yaw, double* pitch);
 
-// The generator of one set's schedule, and the set's shuffled targets drawn first from it
-// (each region repeats_per_region times). A real session (`reachcast protocol`) shows the
-// targets the simulator would for the same seed, participant and set.
-Rng SetRng(uint64_t seed, int participant, int set);
-std::vector<Region> TargetOrder(Rng* rng, int repeats_per_region);
-
-// Plans one set. start: clock time of the recording's first instant. p: the participant as
+// Plans one set; its targets come first from study::SetRng (study/facts.h). start: clock time of the recording's first instant. p: the participant as
 // seated in this set. The variability's trial draws come from their own stream, so the easy
 // study's schedule is that of the tidy model.
 SetSchedule PlanSet(const Participant& p, int set, TimeNs start, const Lab& lab, const DurationModel& durations,

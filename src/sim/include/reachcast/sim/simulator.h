@@ -2,6 +2,7 @@
 // session would: one ROS bag per participant and set, annotations.csv and study.json.
 #pragma once
 
+#include <nlohmann/json_fwd.hpp>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -15,6 +16,7 @@
 #include "reachcast/sim/participant.h"
 #include "reachcast/sim/schedule.h"
 #include "reachcast/sim/variability.h"
+#include "reachcast/study/facts.h"
 
 namespace reachcast::sim {
 
@@ -25,8 +27,8 @@ std::string DepthRecordingToString(DepthRecording r);
 std::optional<DepthRecording> DepthRecordingFromString(const std::string& s);
 
 struct SimConfig {
-  int participants = 6;  // the paper's cohort
-  int sets = 7;          // per participant
+  int participants = study::kParticipants;  // the paper's cohort
+  int sets = study::kSetsPerParticipant;    // per participant
   uint64_t seed = 1;
   DepthMode depth_mode = DepthMode::kNfovUnbinned;
   DepthRecording depth_recording = DepthRecording::kTrials;
@@ -54,7 +56,7 @@ struct SimConfig {
   FaceOptions face;
 
   bool IsValid(std::string* error) const;
-  std::string ToJson() const;  // the full configuration, for the manifest
+  nlohmann::ordered_json ToJson() const;  // an object (keys in a stable order); .dump(2) for text  // the full configuration, for the manifest
 };
 
 // Everything the protocol decides before any sensor is simulated (cheap: no rendering).

@@ -19,6 +19,13 @@ Descriptive Describe(std::vector<double> values);
 // 0 for no values.
 double Quantile(std::vector<double> values, double q);
 
+// Latencies (ms, or any unit): count, mean, SD, median, 99th percentile and maximum.
+struct LatencySummary {
+  size_t n = 0;
+  double mean = 0, sd = 0, p50 = 0, p99 = 0, max = 0;
+};
+LatencySummary SummarizeLatency(const std::vector<double>& values);
+
 struct AnovaResult {
   double f = 0;
   int df_between = 0, df_within = 0;

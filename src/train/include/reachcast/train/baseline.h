@@ -23,8 +23,8 @@ namespace reachcast::train {
 
 struct BaselineOptions {
   std::string dataset;
-  std::string protocol = "paper";  // or "lopo"
-  std::string modalities = "face,imu,depth";
+  Protocol protocol = Protocol::kPaper;
+  model::ModalitySet modalities;
   int folds = 10;
   double observe_s = 0;  // seconds after onset the trees see (0: the dataset's whole window)
   uint64_t seed = 1;

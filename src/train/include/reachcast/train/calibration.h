@@ -6,21 +6,15 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/study/facts.h"
 #include "reachcast/train/run.h"
 
 namespace reachcast::train {
 
-// One row of the paper's Table 3 (0.5 s windows, macro-averaged over the 9 classes, one
-// class against the rest; "accuracy" is the one-vs-rest accuracy).
-struct PaperScores {
-  std::string model;  // the comparison's name: face, imu, depth, face+imu+depth
-  double macro_f1, precision, recall, ovr_accuracy;
-};
-const std::vector<PaperScores>& PaperTable3();
-
+// The paper's Table 3 is the study layer's (study::PaperTable3 in study/facts.h).
 struct CalibrationRow {
   std::string model;
-  PaperScores paper;
+  study::PaperScores paper;
   // Ours: the cross-validation mean when there was cross-validation, else the test split.
   double macro_f1 = 0, precision = 0, recall = 0, ovr_accuracy = 0, top1 = 0;
   double test_macro_f1 = 0;

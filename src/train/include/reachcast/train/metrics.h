@@ -3,6 +3,7 @@
 // 1 - 2 (1 - top1) / K: always reported next to the ordinary top-1 accuracy, labelled.
 #pragma once
 
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <vector>
 
@@ -25,7 +26,7 @@ struct Metrics {
   // Shelf layouts (9 classes in the 3 x 3 order): accuracy of the column (left / centre /
   // right) and of the row (top / middle / bottom) decisions; -1 otherwise.
   double column_accuracy = -1, row_accuracy = -1;
-  std::string ToJson() const;
+  nlohmann::ordered_json ToJson() const;  // an object (keys in a stable order); .dump(2) for text
 };
 
 // Undefined precision (a class never predicted) counts as 0, as scikit-learn's zero_division=0.

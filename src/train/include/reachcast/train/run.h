@@ -13,14 +13,27 @@
 
 namespace reachcast::train {
 
+// The evaluation protocol. kPaper: the random test split + k-fold CV on the rest; kLopo:
+// leave one participant out (a robot meets users it was not trained on), every motion used.
+enum class Protocol { kPaper, kLopo };
+std::string_view ProtocolName(Protocol p);  // "paper", "lopo"
+// "paper" or "lopo", else an InputError naming the source, field and value.
+Protocol ParseProtocol(const std::string& name, const std::string& source, const std::string& field);
+
+// The inner validation part of each fit (early stopping, the recipe search): a stratified
+// 15 % of the fitting motions, or 15 % of the fitting participants, whole (needs three or
+// more, else motions). docs/model.md has what each did on real recordings.
+enum class Validation { kMotions, kParticipants };
+std::string_view ValidationName(Validation v);  // "motions", "participants"
+// "motions" ("" says the same) or "participants", else an InputError.
+Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field);
+
 struct RunOptions {
   std::string dataset;
-  std::string preset = "compact";
-  std::string modalities = "face,imu,depth";
+  model::Preset preset = model::Preset::kCompact;
+  model::ModalitySet modalities;  // all three: the fusion
   int folds = 10;  // 0 or 1: no cross-validation
-  // "paper": the random test split + k-fold CV on the rest; "lopo": leave one participant
-  // out (a robot meets users it was not trained on), every motion used.
-  std::string protocol = "paper";
+  Protocol protocol = Protocol::kPaper;
   // Seconds after onset the models see (0: the dataset's whole window). A dataset
   // extracted with a long window serves every shorter one: its first rows are the shorter
   // window exactly.
@@ -38,17 +51,13 @@ struct RunOptions {
   // modality dropout 0.3 is tried in turn and kept when the validation macro-F1 rises.
   // Each fold's choice is in metrics.json, the final fit's in run.json.
   bool recipe_search = false;
-  // The inner validation part (early stopping, the recipe search): "motions" (a stratified
-  // 15 % of the fitting motions; "" says the same) or "participants" (15 % of the fitting
-  // participants, whole; needs three or more, else motions). docs/model.md has what each did
-  // on real recordings.
-  std::string validation;
-  bool ValidationByParticipant() const { return validation == "participants"; }
+  Validation validation = Validation::kMotions;
+  bool ValidationByParticipant() const { return validation == Validation::kParticipants; }
   TrainOptions train;
 };
 
 struct RunSummary {
-  std::string protocol = "paper";
+  Protocol protocol = Protocol::kPaper;
   std::vector<Metrics> folds;  // paper: CV folds; lopo: one per participant
   std::vector<int> fold_participants;  // lopo
   Metrics test;
@@ -73,10 +82,10 @@ struct ProtocolPlan {
   std::vector<EvalFold> folds;
   std::vector<size_t> train, test;  // paper
 };
-ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, const std::string& protocol, int folds, uint64_t seed);
+ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, Protocol protocol, int folds, uint64_t seed);
 
-// The paper's comparison: the same protocol for several modality sets ("face", "imu",
-// "face,imu,depth", ...), each into OUT/<name> (name: the set with '+'), and
+// The paper's comparison: the same protocol for several modality sets (face, imu,
+// face+imu+depth, ...), each into OUT/<name> (name: the set with '+'), and
 // OUT/comparison.csv, each beside its classical peer (OUT/xgboost_<name>, baseline.h) unless
 // base.with_baseline is false. Table() renders the rows for a terminal.
 // With early options, each model's early-prediction curves on the test split too
@@ -87,9 +96,11 @@ struct ComparisonRow {
   RunSummary summary;
   EarlyResult early;  // empty without early options
 };
+// The paper's four models (Table 3): face, imu, depth alone, and their fusion.
+std::vector<model::ModalitySet> PaperModels();
 // The name of a modality set's classical peer in a comparison ("xgboost face").
 inline std::string BaselineRowName(const std::string& name) { return "xgboost " + name; }
-std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<std::string>& modality_sets,
+std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<model::ModalitySet>& modality_sets,
                                          const std::string& out, const LogFn& log = {},
                                          const EarlyOptions* early = nullptr);
 std::string ComparisonTable(const std::vector<ComparisonRow>& rows);

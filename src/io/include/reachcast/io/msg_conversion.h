@@ -1,6 +1,8 @@
 // Converters between ROS messages and reachcast samples: the one place that knows both.
 // The From* functions validate the message and throw InputError naming the context (file,
 // topic, stamp), the field and the value.
+// It is public for the live node (ros), the one layer besides io that includes ROS headers;
+// including it needs the ROS message headers (sensor_msgs, std_msgs) on the include path.
 #pragma once
 
 #include <sensor_msgs/CameraInfo.h>
