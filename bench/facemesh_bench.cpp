@@ -4,13 +4,15 @@
 // default) scaled to 360 x 360 in it. Prints, as JSON and a line each: detection + landmarks
 // (a frame without a track: MediaPipe's static mode), landmarks from the previous frame's
 // region (a tracked frame), their rates in frames per second against the 15 Hz face stream,
-// and the image preparation share.
+// the image preparation share, and each graph's arithmetic (MFLOP) beside its time and the
+// floor one thread's matrix-product rate sets.
 #include <torch/torch.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -19,6 +21,7 @@
 
 #include "reachcast/core/allocator.h"
 #include "reachcast/facemesh/face_mesh.h"
+#include "reachcast/facemesh/tflite.h"
 
 namespace {
 double MedianMs(int n, const std::function<void()>& f) {
@@ -68,8 +71,28 @@ int main(int argc, char** argv) {
     cv::Mat f;
     rgb.convertTo(f, CV_32FC3, 1.0 / 255.0);
   });
+  // Each graph alone on a zero input of its shape: its arithmetic beside its time, and the
+  // floor that arithmetic sets at one thread's matrix-product rate (float32 GEMM, 512^3).
+  const torch::Tensor ga = torch::rand({512, 512}), gb = torch::rand({512, 512});
+  const double gemm_ms = MedianMs(frames, [&] { torch::mm(ga, gb); });
+  const double gflops = 2.0 * 512 * 512 * 512 / (gemm_ms * 1e6);
+  nlohmann::ordered_json graphs;
+  for (const std::string& path : {o.detector, o.landmarks}) {
+    const reachcast::facemesh::TfliteModel m(path);
+    std::vector<int64_t> shape(m.inputs()[0].shape.begin(), m.inputs()[0].shape.end());
+    const torch::Tensor x = torch::zeros(shape);
+    m.Run({x});
+    const double ms = MedianMs(frames, [&] { m.Run({x}); });
+    const double floor_ms = m.Flops() / (gflops * 1e6);
+    const std::string name = std::filesystem::path(path).stem().string();
+    graphs[name] = {{"mflop", m.Flops() / 1e6}, {"ms", ms}, {"floor_ms", floor_ms}, {"times_floor", ms / floor_ms}};
+    std::printf("%s: %.1f MFLOP, %.2f ms (%.1f GFLOP/s), floor %.2f ms at %.0f GFLOP/s: %.1fx the floor\n", name.c_str(),
+                m.Flops() / 1e6, ms, m.Flops() / (ms * 1e6), floor_ms, gflops, ms / floor_ms);
+  }
   nlohmann::ordered_json j;
   j["frame"] = "1280x720, one face (360x360)";
+  j["gemm_gflops_1_thread"] = gflops;
+  j["graphs"] = graphs;
   j["threads"] = 1;
   j["found_every_frame"] = found;
   j["detect_and_landmarks_ms"] = detect_ms;

@@ -260,6 +260,24 @@ TEST(Tflite, SamePaddingIsAsymmetricAsInTensorFlow) {
   }
 }
 
+// The arithmetic of a graph from its declared shapes: a 3 x 3 convolution at stride 2 on
+// 4 x 4 x 1 has 2 x 2 outputs of 9 multiply-adds each (no bias): 72 operations. The face
+// models are almost all convolutions.
+TEST(Tflite, CountsTheArithmeticOfEachOperator) {
+  testing_util::ScratchDir dir("tflite_flops");
+  TfliteModel conv(OneOperatorModel(dir / "conv.tflite", 3, "", std::vector<float>(9, 1.0f), {1, 3, 3, 1}, {1, 2, 2, 1}, 2));
+  EXPECT_DOUBLE_EQ(conv.Flops(), 72.0);
+  EXPECT_DOUBLE_EQ(conv.FlopsByOperator().at("CONV_2D"), 72.0);
+  for (const char* name : {"face_landmark.tflite", "face_detection_short_range.tflite"}) {
+    TfliteModel m(ModelPath(name));
+    const auto by = m.FlopsByOperator();
+    const double convs = by.at("CONV_2D") + by.at("DEPTHWISE_CONV_2D");
+    std::printf("  %s: %.1f MFLOP per run, %.1f %% in convolutions\n", name, m.Flops() / 1e6, 100 * convs / m.Flops());
+    EXPECT_GT(m.Flops(), 1e7) << name;
+    EXPECT_GT(convs / m.Flops(), 0.9) << name;
+  }
+}
+
 TEST(Tflite, UnsupportedOperatorsAreNamed) {
   testing_util::ScratchDir dir("tflite_ops");
   try {

@@ -173,14 +173,38 @@ struct RunContext {
 
 // The operators run here, one row each: the TFLite code and name, the inputs it needs, what
 // it prepares at load (options and weights, checked against the file; false: folded into the
-// constants, no step runs) and its kernel. Adding an operator is adding a row.
+// constants, no step runs), its kernel, and its arithmetic (floating-point operations, a
+// multiply-add counted as two, from the shapes the file declares). Adding an operator is
+// adding a row.
 struct OperatorKernel {
   int code;
   const char* name;
   size_t min_inputs;
   bool (*load)(const LoadContext&, Step*);
   torch::Tensor (*run)(const RunContext&, const Step&);
+  double (*flops)(const Graph&, const Step&);
 };
+
+// The element count of a tensor the file declares (0 when a dimension is unknown).
+double Elements(const Graph& g, int t) {
+  if (t < 0) return 0;
+  double n = 1;
+  for (int d : g.tensors[static_cast<size_t>(t)].shape) {
+    if (d < 0) return 0;
+    n *= d;
+  }
+  return n;
+}
+double Output(const Graph& g, const Step& s) { return Elements(g, s.out[0]); }
+double NoArithmetic(const Graph&, const Step&) { return 0; }  // data movement only
+double OnePerOutput(const Graph& g, const Step& s) { return Output(g, s); }
+// Each output: a multiply-add over its window of inputs (Cin / groups x kh x kw), then the bias.
+double ConvolutionFlops(const Graph& g, const Step& s) {
+  const double per_group_in = static_cast<double>(s.weight.size(1));  // OIHW: I is Cin / groups
+  return Output(g, s) * (2.0 * per_group_in * s.filter_h * s.filter_w + (s.bias.defined() ? 1 : 0));
+}
+double MaxPoolFlops(const Graph& g, const Step& s) { return Output(g, s) * s.filter_h * s.filter_w; }
+double PreluFlops(const Graph& g, const Step& s) { return 2 * Output(g, s); }  // compare, multiply
 
 bool NothingToLoad(const LoadContext&, Step*) { return true; }
 
@@ -321,17 +345,17 @@ bool LoadDequantize(const LoadContext& c, Step* s) {
 }
 
 const OperatorKernel kOperators[] = {
-    {kAdd, "ADD", 2, LoadAdd, RunAdd},
-    {kConcatenation, "CONCATENATION", 1, LoadConcatenation, RunConcatenation},
-    {kConv2d, "CONV_2D", 2, LoadConvolution, RunConvolution},
-    {kDepthwiseConv2d, "DEPTHWISE_CONV_2D", 2, LoadConvolution, RunConvolution},
-    {kDequantize, "DEQUANTIZE", 1, LoadDequantize, nullptr},
-    {kMaxPool2d, "MAX_POOL_2D", 1, LoadMaxPool, RunMaxPool},
-    {kPad, "PAD", 2, LoadPad, RunPad},
-    {kPrelu, "PRELU", 2, LoadPrelu, RunPrelu},
-    {kRelu, "RELU", 1, NothingToLoad, RunRelu},
-    {kRelu6, "RELU6", 1, NothingToLoad, RunRelu6},
-    {kReshape, "RESHAPE", 1, NothingToLoad, RunReshape},
+    {kAdd, "ADD", 2, LoadAdd, RunAdd, OnePerOutput},
+    {kConcatenation, "CONCATENATION", 1, LoadConcatenation, RunConcatenation, NoArithmetic},
+    {kConv2d, "CONV_2D", 2, LoadConvolution, RunConvolution, ConvolutionFlops},
+    {kDepthwiseConv2d, "DEPTHWISE_CONV_2D", 2, LoadConvolution, RunConvolution, ConvolutionFlops},
+    {kDequantize, "DEQUANTIZE", 1, LoadDequantize, nullptr, NoArithmetic},
+    {kMaxPool2d, "MAX_POOL_2D", 1, LoadMaxPool, RunMaxPool, MaxPoolFlops},
+    {kPad, "PAD", 2, LoadPad, RunPad, NoArithmetic},
+    {kPrelu, "PRELU", 2, LoadPrelu, RunPrelu, PreluFlops},
+    {kRelu, "RELU", 1, NothingToLoad, RunRelu, OnePerOutput},
+    {kRelu6, "RELU6", 1, NothingToLoad, RunRelu6, OnePerOutput},
+    {kReshape, "RESHAPE", 1, NothingToLoad, RunReshape, NoArithmetic},
 };
 
 const OperatorKernel* FindOperator(int code) {
@@ -502,6 +526,18 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
 TfliteModel::~TfliteModel() = default;
 
 std::map<std::string, int> TfliteModel::OperatorCounts() const { return impl_->counts; }
+
+std::map<std::string, double> TfliteModel::FlopsByOperator() const {
+  std::map<std::string, double> f;
+  for (const Step& s : impl_->steps) f[s.kernel->name] += s.kernel->flops(*impl_, s);
+  return f;
+}
+
+double TfliteModel::Flops() const {
+  double total = 0;
+  for (const auto& [name, f] : FlopsByOperator()) total += f;
+  return total;
+}
 
 std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::Tensor>& inputs) const {
   const Impl& m = *impl_;

@@ -39,6 +39,11 @@ class TfliteModel {
   const std::vector<TfliteTensorInfo>& outputs() const { return outputs_; }
   // Operator names in execution order (e.g. "CONV_2D"), and how many of each.
   std::map<std::string, int> OperatorCounts() const;
+  // The graph's arithmetic, floating-point operations per run (a multiply-add counted as
+  // two), from the shapes the file declares: in all and by operator. Data movement (PAD,
+  // RESHAPE, CONCATENATION) counts none.
+  double Flops() const;
+  std::map<std::string, double> FlopsByOperator() const;
 
   // Runs the graph on float32 inputs of the declared shapes (in the model's layout); returns
   // the outputs by tensor name.
