@@ -223,12 +223,13 @@ bool LoadConvolution(const LoadContext& c, Step* s) {
   }
   s->filter_h = static_cast<int>(s->weight.size(2));
   s->filter_w = static_cast<int>(s->weight.size(3));
+  s->weight = s->weight.contiguous(torch::MemoryFormat::ChannelsLast);
   if (s->in.size() > 2 && s->in[2] >= 0) s->bias = c.Constant(s->in[2]).reshape({-1});
   return true;
 }
 
 torch::Tensor RunConvolution(const RunContext& c, const Step& s) {
-  torch::Tensor x = c.Get(s.in[0]);
+  torch::Tensor x = c.Get(s.in[0]).contiguous(torch::MemoryFormat::ChannelsLast);
   int64_t ph = 0, pw = 0;
   if (s.padding == 0) {  // SAME
     const auto h = SamePad(x.size(2), s.filter_h, s.stride_h, s.dilation_h);
@@ -321,11 +322,19 @@ bool LoadPrelu(const LoadContext& c, Step* s) {
   torch::Tensor alpha = c.Constant(s->in[1]);
   while (alpha.dim() < 4) alpha = alpha.unsqueeze(0);
   s->weight = alpha.permute({0, 3, 1, 2}).contiguous();  // NHWC-broadcastable -> NCHW
+  // Slopes per channel only ([1, C, 1, 1]): kept as the vector ATen's prelu takes (in bias,
+  // which PRELU has no other use for).
+  if (s->weight.dim() == 4 && s->weight.size(2) == 1 && s->weight.size(3) == 1 && s->weight.size(1) > 1) {
+    s->bias = s->weight.reshape({-1}).contiguous();
+  }
   return true;
 }
 
 torch::Tensor RunPrelu(const RunContext& c, const Step& s) {
   const torch::Tensor x = c.Get(s.in[0]);
+  // One slope per channel (MediaPipe's models): ATen's PReLU kernel, one pass; otherwise
+  // (slopes per position too) the same arithmetic written out.
+  if (s.bias.defined()) return torch::prelu(x, s.bias);
   return torch::where(x >= 0, x, x * s.weight);
 }
 

@@ -4,7 +4,8 @@
 // CONV_2D, DEPTHWISE_CONV_2D (a grouped convolution), PRELU, ADD, MAX_POOL_2D, PAD, RELU,
 // RELU6, RESHAPE, CONCATENATION and DEQUANTIZE (float16 weights expanded once, at load).
 //
-// Activations stay NCHW inside (weights OHWI -> OIHW, 1HWC -> C1HW once, at load); inputs
+// Activations are indexed NCHW inside (weights OHWI -> OIHW, 1HWC -> C1HW once, at load) and
+// the convolutions run channels-last in memory (oneDNN's layout, no reorder per call); inputs
 // and outputs are in the model's own layout (NHWC for images). TensorFlow's SAME padding is
 // asymmetric for even kernels and strides (the extra row and column after), as here.
 // A file that is not a TFLite model, an operator or a tensor type outside the set, or an
