@@ -122,6 +122,13 @@ TEST(RecordingsCli, NetworkCommandsRunInReachcastNn) {
   EXPECT_NE(out.find("--preset"), std::string::npos) << out;
   ASSERT_EQ(Cli("model info --preset compact", &out), 0) << out;
   EXPECT_NE(out.find("param"), std::string::npos) << out;
+  // Typed flags: a bad value is status 2 and one line naming the flag and the value.
+  for (const char* bad : {"--preset bogus", "--modalities face,sound", "--protocol loso", "--validation people"}) {
+    EXPECT_EQ(Cli(std::string("train --dataset d --out r ") + bad, &out), 2) << bad << ": " << out;
+    const std::string flag(bad, std::string(bad).find(' '));
+    const std::string value(std::string(bad).substr(flag.size() + 1));
+    EXPECT_NE(out.find(flag + " = '" + value + "'"), std::string::npos) << out;
+  }
   // A bad flag of a network command: CLI11's own status from reachcast-nn, passed through.
   EXPECT_NE(Cli("train --dataset d --out r --no-such-flag", &out), 0);
   EXPECT_NE(out.find("--no-such-flag"), std::string::npos) << out;

@@ -53,13 +53,13 @@ bool ModalitySet::Parse(const std::string& list, ModalitySet* out, std::string* 
     } else if (entry == "depth") {
       m.depth = true;
     } else {
-      if (error) *error = "modalities = '" + list + "': unknown modality '" + entry + "' (face, imu, depth)";
+      if (error) *error = "unknown modality '" + entry + "' (face, imu, depth)";
       return false;
     }
     entry.clear();
   }
   if (m.Count() == 0) {
-    if (error) *error = "modalities = '" + list + "': at least one of face, imu, depth";
+    if (error) *error = "at least one of face, imu, depth";
     return false;
   }
   *out = m;
@@ -234,9 +234,8 @@ ModelConfig ModelConfig::FromJson(const nlohmann::json& j) {
     c.preset = ParsePreset(j.at("preset").get<std::string>(), "model config", "preset");
     std::string err;
     ModalitySet m;
-    if (!ModalitySet::Parse(j.at("modalities").get<std::string>(), &m, &err)) {
-      throw InvalidSetting("model config", err, "modalities");
-    }
+    const std::string list = j.at("modalities").get<std::string>();
+    if (!ModalitySet::Parse(list, &m, &err)) throw InputError("model config", "modalities", list, err);
     c.SetModalities(m);
     auto get = [&](const char* key) { return Int(j.at(key), key); };
     c.num_classes = get("num_classes");

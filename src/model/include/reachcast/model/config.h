@@ -25,7 +25,7 @@ struct ModalitySet {
   // "face,imu,depth" (sep ','), "face+imu" (sep '+'): the branches in order.
   std::string Text(char sep = ',') const;
   // From "face,imu" or "face+imu" ("motion" is a name for imu); false and *error naming the
-  // list and the bad entry when an entry is unknown or the set is empty.
+  // bad entry when an entry is unknown or the set is empty.
   static bool Parse(const std::string& list, ModalitySet* out, std::string* error);
   bool operator==(const ModalitySet& o) const { return face == o.face && imu == o.imu && depth == o.depth; }
   bool operator!=(const ModalitySet& o) const { return !(*this == o); }
