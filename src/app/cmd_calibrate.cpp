@@ -17,7 +17,6 @@
 #include "reachcast/core/progress.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/io/annotations.h"
-#include "reachcast/sim/duration_model.h"
 #include "reachcast/study/facts.h"
 #include "reachcast/train/calibration.h"
 #include "reachcast/train/run.h"

@@ -15,7 +15,6 @@
 #include "reachcast/analysis/report.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/io/bag.h"
-#include "reachcast/sim/duration_model.h"
 #include "reachcast/study/facts.h"
 #include "reachcast/train/run.h"
 #include "sim_options.h"

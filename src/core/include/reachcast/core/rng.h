@@ -1,6 +1,7 @@
-// Deterministic random streams (simulator, splits, training). Nothing random is global: every stream is
-// derived from the study seed and a path of integers (participant, set, stream id), so that
-// the same seed gives the same bytes whatever the number of threads.
+// Deterministic random streams (simulator, splits, training). Nothing random is global: every
+// stream is one of the registry below (Stream), derived from the study's or the run's seed,
+// the stream's id and a path of integers (participant, set, epoch) by StreamSeed, so that the
+// same seed gives the same bytes whatever the number of threads.
 #pragma once
 
 #include <cmath>
