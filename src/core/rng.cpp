@@ -39,9 +39,8 @@ std::string_view StreamName(Stream s) {
 }
 
 uint64_t StreamSeed(uint64_t seed, Stream stream, std::initializer_list<uint64_t> path) {
-  uint64_t s = SplitMix64(seed);
-  s = SplitMix64(s ^ SplitMix64(static_cast<uint64_t>(stream) + 0x632BE59BD9B4E019ULL));
-  for (uint64_t p : path) s = SplitMix64(s ^ SplitMix64(p + 0x632BE59BD9B4E019ULL));
+  uint64_t s = DeriveSeed(seed, {static_cast<uint64_t>(stream)});
+  for (uint64_t p : path) s = SeedStep(s, p);
   return s;
 }
 

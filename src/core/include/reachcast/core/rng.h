@@ -19,9 +19,12 @@ inline uint64_t SplitMix64(uint64_t x) {
   return x ^ (x >> 31);
 }
 
+// One step down a seed's path: the seed after the path entry p.
+inline uint64_t SeedStep(uint64_t s, uint64_t p) { return SplitMix64(s ^ SplitMix64(p + 0x632BE59BD9B4E019ULL)); }
+
 inline uint64_t DeriveSeed(uint64_t seed, std::initializer_list<uint64_t> path) {
   uint64_t s = SplitMix64(seed);
-  for (uint64_t p : path) s = SplitMix64(s ^ SplitMix64(p + 0x632BE59BD9B4E019ULL));
+  for (uint64_t p : path) s = SeedStep(s, p);
   return s;
 }
 

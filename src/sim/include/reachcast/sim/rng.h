@@ -4,7 +4,6 @@
 #include "reachcast/core/rng.h"
 
 namespace reachcast::sim {
-using reachcast::DeriveSeed;
 using reachcast::Stream;
 using reachcast::StreamSeed;
 using reachcast::Rng;

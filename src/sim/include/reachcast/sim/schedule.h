@@ -69,8 +69,8 @@ struct SetSchedule {
 // Head angles (yaw left-positive, pitch up-positive) that point the face at a point.
 void LookAngles(const Eigen::Vector3d& from, const Eigen::Vector3d& to, double* yaw, double* pitch);
 
-// Plans one set; its targets come first from study::SetRng (study/facts.h). start: clock time of the recording's first instant. p: the participant as
-// seated in this set. The variability's trial draws come from their own stream, so the easy
+// Plans one set; its targets come first from study::SetRng (study/facts.h). start: clock
+// time of the recording's first instant. p: the participant as seated in this set. The variability's trial draws come from their own stream, so the easy
 // study's schedule is that of the tidy model.
 SetSchedule PlanSet(const Participant& p, int set, TimeNs start, const Lab& lab, const DurationModel& durations,
                     const ProtocolOptions& options, uint64_t seed, const Variability& variability = Variability::Easy());

@@ -56,7 +56,8 @@ struct SimConfig {
   FaceOptions face;
 
   bool IsValid(std::string* error) const;
-  nlohmann::ordered_json ToJson() const;  // an object (keys in a stable order); .dump(2) for text  // the full configuration, for the manifest
+  // The full configuration, for the manifest: an object (keys in a stable order).
+  nlohmann::ordered_json ToJson() const;
 };
 
 // Everything the protocol decides before any sensor is simulated (cheap: no rendering).
