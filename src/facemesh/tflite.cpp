@@ -49,12 +49,11 @@ namespace {
 // One operator, ready to run.
 struct OperatorKernel;
 struct Step {
-  const OperatorKernel* kernel = nullptr;
-  int op = 0;
+  const OperatorKernel* kernel = nullptr;  // its row in the table: the operator's code and name
   int index = 0;  // position in the graph, for messages
   std::vector<int> in, out;
   int padding = 0, stride_h = 1, stride_w = 1, dilation_h = 1, dilation_w = 1, filter_h = 1, filter_w = 1;
-  int activation = 0, axis = 0, groups = 1;
+  int activation = 0, axis = 0, groups = 1;  // groups: the input's channels for DEPTHWISE_CONV_2D
   torch::Tensor weight, bias;  // convolutions (OIHW), PRELU's alpha (NCHW-broadcastable)
   std::vector<int64_t> pads;   // PAD, in constant_pad_nd's order for NCHW
 };
@@ -140,6 +139,7 @@ struct LoadContext {
   const std::string& path;
   const std::string& where;
   const schema::Operator* op;
+  int code;  // the operator's builtin code (CONV_2D and DEPTHWISE_CONV_2D share a row's functions)
   Graph& m;
   // A constant (weights) input, float16 expanded; InputError when the tensor holds no data.
   torch::Tensor Constant(int t) const {
@@ -211,7 +211,7 @@ bool NothingToLoad(const LoadContext&, Step*) { return true; }
 bool LoadConvolution(const LoadContext& c, Step* s) {
   const torch::Tensor w = c.Constant(s->in[1]);
   if (w.dim() != 4) throw InputError(c.path, c.where + ".weights", std::to_string(w.dim()) + "-D", "expected 4-D");
-  if (s->op == kConv2d) {
+  if (c.code == kConv2d) {
     ConvOptions(c.op->builtin_options_as_Conv2DOptions(), c.path, c.where, s);
     s->weight = w.permute({0, 3, 1, 2}).contiguous();  // OHWI -> OIHW
   } else {
@@ -242,7 +242,7 @@ torch::Tensor RunConvolution(const RunContext& c, const Step& s) {
     }
   }
   const torch::Tensor y = torch::conv2d(x, s.weight, s.bias, {s.stride_h, s.stride_w}, {ph, pw},
-                                        {s.dilation_h, s.dilation_w}, s.op == kDepthwiseConv2d ? s.groups : 1);
+                                        {s.dilation_h, s.dilation_w}, s.groups);
   return Activate(y, s.activation, c.where);
 }
 
@@ -471,7 +471,6 @@ void LoadOperators(const std::string& path, const schema::Model* model, const sc
     const schema::OperatorCode* oc = codes->Get(o->opcode_index());
     const int code = std::max<int>(oc->deprecated_builtin_code(), oc->builtin_code());
     Step s;
-    s.op = code;
     s.index = static_cast<int>(k);
     if (o->inputs()) s.in.assign(o->inputs()->begin(), o->inputs()->end());
     if (o->outputs()) s.out.assign(o->outputs()->begin(), o->outputs()->end());
@@ -493,7 +492,7 @@ void LoadOperators(const std::string& path, const schema::Model* model, const sc
     if (s.in.size() < s.kernel->min_inputs || s.out.empty()) {
       throw InputError(path, where, TfliteOperatorName(code), "too few inputs or outputs");
     }
-    const bool runs = s.kernel->load(LoadContext{path, where, o, *m}, &s);
+    const bool runs = s.kernel->load(LoadContext{path, where, o, code, *m}, &s);
     ++m->counts[s.kernel->name];
     if (runs) m->steps.push_back(std::move(s));
   }
@@ -578,7 +577,7 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
     } catch (const std::exception& e) {  // c10::Error, and the std::runtime_error of a bad reshape
       std::string shapes;
       for (int t : s.in) shapes += (shapes.empty() ? "" : " ") + m.tensors[static_cast<size_t>(t)].name;
-      throw InputError(path_, "operators[" + std::to_string(s.index) + "] (" + TfliteOperatorName(s.op) + ")",
+      throw InputError(path_, "operators[" + std::to_string(s.index) + "] (" + s.kernel->name + ")",
                        "inputs " + shapes, std::string("its tensors' shapes do not fit it: ") + FirstLine(e.what()));
     }
   }
