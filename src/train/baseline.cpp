@@ -303,9 +303,7 @@ RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const L
     }
   }
   stats.Into(&s);
-  j["protocol"] = o.protocol == Protocol::kLopo ? "leave one participant out"
-                                       : "paper: stratified random test split of the dataset; " + std::to_string(o.folds) +
-                                             "-fold cross-validation on the training split";
+  j["protocol"] = ProtocolDescription(o.protocol, o.folds);
   if (o.protocol == Protocol::kLopo) {
     WriteFileAtomic(dir / "lopo.csv", folds_csv.str());
     j["participants"] = nlohmann::json::array();

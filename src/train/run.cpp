@@ -504,6 +504,12 @@ Protocol ParseProtocol(const std::string& name, const std::string& source, const
   throw InputError(source, field, name, "expected paper or lopo");
 }
 
+std::string ProtocolDescription(Protocol p, int folds) {
+  if (p == Protocol::kLopo) return "leave one participant out";
+  return "paper: stratified random test split of the dataset; " + std::to_string(folds) +
+         "-fold cross-validation on the training split";
+}
+
 std::string_view ValidationName(Validation v) { return v == Validation::kParticipants ? "participants" : "motions"; }
 
 Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field) {
@@ -609,7 +615,7 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
   stats.Into(s);
   WriteFileAtomic(p.Path("lopo.csv"), lp.str());
   nlohmann::ordered_json j;
-  j["protocol"] = "leave one participant out";
+  j["protocol"] = ProtocolDescription(Protocol::kLopo, p.o.folds);
   j["validation"] = std::string(ValidationName(p.o.validation));
   j["dataset"] = p.o.dataset;
   j["model"] = p.c.ToJson();
@@ -661,8 +667,7 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const std::vector<nlohmann
   WritePredictions(p.info, p.plan.test, probs, p.Path("predictions.csv"));
   analysis::WriteConfusionFigure(p.info.classes, s->test.confusion, s->test.precision_pct, p.Path("confusion.png"));
   nlohmann::ordered_json j;
-  j["protocol"] = "paper: stratified random test split of the dataset; " + std::to_string(o.folds) +
-                  "-fold cross-validation on the training split";
+  j["protocol"] = ProtocolDescription(Protocol::kPaper, o.folds);
   j["dataset"] = o.dataset;
   j["model"] = fc.ToJson();
   j["seed"] = o.train.seed;

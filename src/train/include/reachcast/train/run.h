@@ -19,6 +19,8 @@ enum class Protocol { kPaper, kLopo };
 std::string_view ProtocolName(Protocol p);  // "paper", "lopo"
 // "paper" or "lopo", else an InputError naming the source, field and value.
 Protocol ParseProtocol(const std::string& name, const std::string& source, const std::string& field);
+// The protocol as metrics.json describes it, for the networks and the trees alike.
+std::string ProtocolDescription(Protocol p, int folds);
 
 // The inner validation part of each fit (early stopping, the recipe search): a stratified
 // 15 % of the fitting motions, or 15 % of the fitting participants, whole (needs three or
