@@ -13,27 +13,30 @@
 
 namespace reachcast::app {
 
+namespace {
+// A flag whose text one of the Parse* functions turns into its type: a bad value is their
+// InputError, naming the flag.
+template <typename T>
+CLI::Option* AddParsedFlag(CLI::App* cmd, const std::string& flag, T* value,
+                           T (*parse)(const std::string&, const std::string&, const std::string&),
+                           const std::string& help) {
+  return cmd->add_option_function<std::string>(
+      flag, [value, parse, flag](const std::string& v) { *value = parse(v, "command line", flag); }, help);
+}
+}  // namespace
+
 CLI::Option* AddPresetFlag(CLI::App* cmd, model::Preset* p) {
-  return cmd
-      ->add_option_function<std::string>(
-          "--preset", [p](const std::string& v) { *p = model::ParsePreset(v, "command line", "--preset"); },
-          "paper or compact")
+  return AddParsedFlag(cmd, "--preset", p, model::ParsePreset, "paper or compact")
       ->default_str(std::string(model::PresetName(*p)));
 }
 
 CLI::Option* AddModalitiesFlag(CLI::App* cmd, model::ModalitySet* m, const std::string& help) {
-  return cmd
-      ->add_option_function<std::string>(
-          "--modalities", [m](const std::string& v) { *m = model::ParseModalities(v, "command line", "--modalities"); },
-          help)
-      ->default_str(m->Text());
+  return AddParsedFlag(cmd, "--modalities", m, model::ParseModalities, help)->default_str(m->Text());
 }
 
 CLI::Option* AddProtocolFlag(CLI::App* cmd, train::Protocol* p) {
-  return cmd
-      ->add_option_function<std::string>(
-          "--protocol", [p](const std::string& v) { *p = train::ParseProtocol(v, "command line", "--protocol"); },
-          "paper (test split + k-fold CV) or lopo (leave one participant out)")
+  return AddParsedFlag(cmd, "--protocol", p, train::ParseProtocol,
+                       "paper (test split + k-fold CV) or lopo (leave one participant out)")
       ->default_str(std::string(train::ProtocolName(*p)));
 }
 
@@ -72,10 +75,8 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_flag("--face-relative", o->face_relative, "landmarks as displacements from the window's first row");
   cmd->add_flag("--augment", o->train.augment,
                 "augment training windows (speed +-10 %, onset +-30 ms, excursions +-10 %, noise 0.05 SD)");
-  cmd->add_option_function<std::string>(
-      "--validation",
-      [o](const std::string& v) { o->validation = train::ParseValidation(v, "command line", "--validation"); },
-      "inner validation part: motions (default) or participants (whole people)");
+  AddParsedFlag(cmd, "--validation", &o->validation, train::ParseValidation,
+                "inner validation part: motions (default) or participants (whole people)");
   cmd->add_flag("--recipe-search", o->recipe_search,
                 "choose face-relative, augmentation and fusion modality dropout per fit on its inner validation part");
 }
