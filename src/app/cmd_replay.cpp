@@ -17,6 +17,7 @@ void AddReplayCommand(CLI::App& app) {
   auto onset = std::make_shared<std::string>("annotated");
   auto refine = std::make_shared<std::string>();
   auto topic_map = std::make_shared<std::string>();
+  auto no_lock = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("replay", NetworkCommandDescription("replay"));
   cmd->add_option("--recordings", o->recordings, "folder of the bags and annotations.csv")->required();
   cmd->add_option("--model", *run, "run folder (its reachnet.ts.pt) or a TorchScript artefact")->required();
@@ -30,7 +31,11 @@ void AddReplayCommand(CLI::App& app) {
   cmd->add_option("--refine", *refine, "further decisions at these observed times, e.g. 0.8,1.1 (anytime models)");
   cmd->add_option("--threads", o->threads, "LibTorch threads")->capture_default_str();
   cmd->add_option("--topic-map", *topic_map, "JSON file with other topic names");
-  cmd->callback([o, out, run, fast, onset, refine, topic_map] {
+  cmd->add_flag("--no-lock-memory", *no_lock,
+                "do not lock the process's pages in RAM (by default mlockall, so that no decision waits on a page "
+                "the kernel reclaimed)");
+  cmd->callback([o, out, run, fast, onset, refine, topic_map, no_lock] {
+    o->lock_memory = !*no_lock;
     if (*fast && o->realtime) throw InputError("command line", "--fast", "", "give --realtime or --fast, not both");
     if (*onset != "annotated" && *onset != "detected") {
       throw InputError("command line", "--onset", *onset, "expected annotated or detected");

@@ -1,12 +1,38 @@
 #include "reachcast/core/allocator.h"
 
 #include <malloc.h>
+#include <sys/mman.h>
+#include <sys/resource.h>
+
+#include <cerrno>
+#include <cstring>
+#include <string>
 
 namespace reachcast {
 
 void KeepLargeAllocationsOnTheHeap() {
   mallopt(M_MMAP_THRESHOLD, 1 << 30);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
+}
+
+std::string LockMemory() {
+  rlimit limit{};
+  if (getrlimit(RLIMIT_MEMLOCK, &limit) != 0) return std::string("memory not locked: getrlimit: ") + std::strerror(errno);
+  const bool unlimited = limit.rlim_cur == RLIM_INFINITY;
+  const int flags = unlimited ? (MCL_CURRENT | MCL_FUTURE) : MCL_CURRENT;
+  if (mlockall(flags) != 0) {
+    const int err = errno;
+    const std::string lim = unlimited ? "unlimited" : std::to_string(limit.rlim_cur / 1024) + " KiB";
+    return "memory not locked (mlockall: " + std::string(std::strerror(err)) + "; RLIMIT_MEMLOCK " + lim +
+           "): a page the kernel reclaims can delay a decision; `ulimit -l unlimited` or CAP_IPC_LOCK allows it";
+  }
+  return unlimited ? "memory locked (mlockall: current and future pages)"
+                   : "memory locked (mlockall: the pages mapped now; RLIMIT_MEMLOCK is finite, later ones are not)";
+}
+
+long MajorPageFaults() {
+  rusage u{};
+  return getrusage(RUSAGE_SELF, &u) == 0 ? u.ru_majflt : -1;
 }
 
 }  // namespace reachcast

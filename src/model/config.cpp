@@ -285,7 +285,9 @@ std::string ModelInfo::Report() const {
   std::snprintf(b, sizeof(b), "  %.3g FLOPs per prediction (batch 1), %.1f MB of float32 weights\n",
                 flops_per_prediction, weight_bytes / 1e6);
   s << b;
-  std::snprintf(b, sizeof(b), "  streaming decision (after the per-input work): %.3g FLOPs, %.1f MB of weights\n",
+  std::snprintf(b, sizeof(b),
+                "  streaming decision (the window's last IMU sample closes it; the rest ran on arrival): %.3g FLOPs, "
+                "%.1f MB of weights\n",
                 decision_flops, decision_weight_bytes / 1e6);
   s << b;
   return s.str();

@@ -5,7 +5,10 @@
 #include <immintrin.h>
 #include <torch/script.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <vector>
 
 #include "direct.h"
 #include "reachcast/core/error.h"
@@ -19,107 +22,277 @@ torch::Tensor Param(torch::jit::Module& m, const std::string& name) {
   return m.attr(name).toTensor().detach().to(torch::kFloat).contiguous();
 }
 
-ScriptedReachNet::Direct::Sequence LoadSequence(torch::jit::Module& m, const std::string& name, int hidden, int heads) {
+ScriptedReachNet::Direct::Lstm LoadLstm(torch::jit::Module& m, const std::string& name, int hidden, bool reverse) {
+  ScriptedReachNet::Direct::Lstm l;
+  const std::string p = name + "_lstm_", r = reverse ? "_reverse" : "";
+  l.hidden = hidden;
+  l.w_ih = Param(m, p + "weight_ih_l0" + r);
+  l.w_hh = Param(m, p + "weight_hh_l0" + r);
+  l.b = Param(m, p + "bias_ih_l0" + r) + Param(m, p + "bias_hh_l0" + r);
+  return l;
+}
+
+// W1's columns [at, at + width) times W: the product in double, so that folding the layers
+// costs no more than float32 rounding of the result.
+torch::Tensor Fold(const torch::Tensor& w1, int64_t at, int64_t width, const torch::Tensor& w) {
+  return at::matmul(w1.narrow(1, at, width).to(torch::kDouble), w.to(torch::kDouble)).to(torch::kFloat).contiguous();
+}
+
+ScriptedReachNet::Direct::Sequence LoadSequence(torch::jit::Module& m, const std::string& name, int hidden, int heads,
+                                                const torch::Tensor& w1, int64_t at) {
   ScriptedReachNet::Direct::Sequence s;
   s.hidden = hidden;
   s.heads = heads;
-  const std::string l = name + "_lstm_";
-  s.w_ih_rev = Param(m, l + "weight_ih_l0_reverse");
-  s.b_rev = Param(m, l + "bias_ih_l0_reverse") + Param(m, l + "bias_hh_l0_reverse");
-  s.w_hh_rev = Param(m, l + "weight_hh_l0_reverse");
+  s.fwd = LoadLstm(m, name, hidden, false);
+  s.rev = LoadLstm(m, name, hidden, true);
   const torch::Tensor w_in = Param(m, name + "_attention_in_proj_weight");  // [3E, E]: forward half, reverse half
   s.w_qkv_fwd = w_in.narrow(1, 0, hidden).contiguous();
   s.w_qkv_rev = w_in.narrow(1, hidden, hidden).contiguous();
   s.b_qkv = Param(m, name + "_attention_in_proj_bias");
-  s.w_out = Param(m, name + "_attention_out_proj_weight");
-  s.b_out = Param(m, name + "_attention_out_proj_bias");
+  s.w_fused = Fold(w1, at, 2 * hidden, Param(m, name + "_attention_out_proj_weight"));
+  s.b_fused = Fold(w1, at, 2 * hidden, Param(m, name + "_attention_out_proj_bias").unsqueeze(1)).reshape({-1});
   return s;
 }
 
 inline float Sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
 
+// e^x for 8 floats: Cephes' single-precision scheme (x = n ln 2 + r, a degree-5 polynomial
+// in r, times 2^n), within 2 ulp of expf over [-87, 88]; clamped outside.
+__attribute__((target("avx2,fma"))) inline __m256 Exp8(__m256 x) {
+  x = _mm256_min_ps(_mm256_max_ps(x, _mm256_set1_ps(-87.0f)), _mm256_set1_ps(88.0f));
+  const __m256 n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
+                                   _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693359375f), x);
+  r = _mm256_fnmadd_ps(n, _mm256_set1_ps(-2.12194440e-4f), r);
+  __m256 p = _mm256_set1_ps(1.9875691500e-4f);
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.3981999507e-3f));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(8.3334519073e-3f));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(4.1665795894e-2f));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.6666665459e-1f));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(5.0000001201e-1f));
+  p = _mm256_fmadd_ps(p, _mm256_mul_ps(r, r), _mm256_add_ps(r, _mm256_set1_ps(1.0f)));
+  const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
+  return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
+}
+__attribute__((target("avx2,fma"))) inline __m256 Sigmoid8(__m256 x) {
+  const __m256 one = _mm256_set1_ps(1.0f);
+  return _mm256_div_ps(one, _mm256_add_ps(one, Exp8(_mm256_sub_ps(_mm256_setzero_ps(), x))));
+}
+// tanh x = 2 sigmoid(2x) - 1
+__attribute__((target("avx2,fma"))) inline __m256 Tanh8(__m256 x) {
+  const __m256 two = _mm256_set1_ps(2.0f);
+  return _mm256_fmsub_ps(two, Sigmoid8(_mm256_mul_ps(two, x)), _mm256_set1_ps(1.0f));
+}
+
+// The LSTM cell from its gates g [4H] (input, forget, cell, output, PyTorch's order):
+// c = f c + i tanh(g_c), h = o tanh(c), in place; eight lanes at a time with AVX2 (the
+// transcendentals were most of a small layer's step), the rest one by one.
+__attribute__((target("avx2,fma"))) void CellAvx2(const float* g, int64_t h_len, float* h, float* c, int64_t* done) {
+  int64_t j = 0;
+  for (; j + 8 <= h_len; j += 8) {
+    const __m256 i = Sigmoid8(_mm256_loadu_ps(g + j)), f = Sigmoid8(_mm256_loadu_ps(g + h_len + j)),
+                 gg = Tanh8(_mm256_loadu_ps(g + 2 * h_len + j)), o = Sigmoid8(_mm256_loadu_ps(g + 3 * h_len + j));
+    const __m256 cj = _mm256_fmadd_ps(f, _mm256_loadu_ps(c + j), _mm256_mul_ps(i, gg));
+    _mm256_storeu_ps(c + j, cj);
+    _mm256_storeu_ps(h + j, _mm256_mul_ps(o, Tanh8(cj)));
+  }
+  *done = j;
+}
+
+void Cell(const float* g, int64_t h_len, float* h, float* c) {
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  int64_t j = 0;
+  if (avx2) CellAvx2(g, h_len, h, c, &j);
+  for (; j < h_len; ++j) {
+    const float i = Sigmoid(g[j]), f = Sigmoid(g[h_len + j]), gg = std::tanh(g[2 * h_len + j]),
+                o = Sigmoid(g[3 * h_len + j]);
+    c[j] = f * c[j] + i * gg;
+    h[j] = o * std::tanh(c[j]);
+  }
+}
+
 // out[t, i] = bias + sum_j x[t, j] w[i, j] for t < n <= 8 rows of x, i in [begin, end): the
-// weight matrix is read once, row by row, against all rows of x held in L1, with AVX2 and
-// FMA. (BLAS's sgemm packs the whole weight matrix for so few rows: 5 ms for 7 rows by a
-// 6144 x 1024 matrix here, where reading it once takes 0.8 ms.)
+// weight matrix is read once, R rows at a time, against all rows of x held in L1, with AVX2
+// and FMA. (BLAS's sgemm packs the whole weight matrix for so few rows: 5 ms for 7 rows by a
+// 6144 x 1024 matrix here, where reading it once takes 0.8 ms.) R weight rows at once give
+// R x N independent accumulators: with one row of x, a single chain of FMAs would wait on
+// each one's latency and read a third of what the memory delivers.
+template <int N>
+constexpr int WeightRowsAtOnce() {
+  return N == 1 ? 8 : N == 2 ? 4 : N <= 4 ? 2 : 1;
+}
+
+__attribute__((target("avx2,fma"))) inline float Sum8(__m256 a) {
+  const __m128 lo = _mm256_castps256_ps128(a), hi = _mm256_extractf128_ps(a, 1);
+  __m128 v = _mm_add_ps(lo, hi);
+  v = _mm_add_ps(v, _mm_movehl_ps(v, v));
+  v = _mm_add_ss(v, _mm_movehdup_ps(v));
+  return _mm_cvtss_f32(v);
+}
+
+template <int N, int R>
+__attribute__((target("avx2,fma"))) inline void WeightRows(const float* x, int64_t k, const float* w, int64_t m,
+                                                           const float* bias, bool bias_rows, float* out, int64_t i) {
+  const int64_t k8 = k / 8 * 8;
+  __m256 acc[R][N];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r) {
+#pragma GCC unroll 8
+    for (int t = 0; t < N; ++t) acc[r][t] = _mm256_setzero_ps();
+  }
+  for (int64_t j = 0; j < k8; j += 8) {
+#pragma GCC unroll 8  // the accumulators stay in registers
+    for (int t = 0; t < N; ++t) {
+      const __m256 xv = _mm256_loadu_ps(x + t * k + j);
+#pragma GCC unroll 8
+      for (int r = 0; r < R; ++r) acc[r][t] = _mm256_fmadd_ps(_mm256_loadu_ps(w + (i + r) * k + j), xv, acc[r][t]);
+    }
+  }
+  for (int r = 0; r < R; ++r) {
+    const float* wi = w + (i + r) * k;
+    for (int t = 0; t < N; ++t) {
+      float sum = Sum8(acc[r][t]);
+      for (int64_t j = k8; j < k; ++j) sum += wi[j] * x[t * k + j];
+      out[t * m + i + r] = sum + (bias_rows ? bias[t * m + i + r] : bias[i + r]);
+    }
+  }
+}
+
 template <int N>
 __attribute__((target("avx2,fma"))) void FewRowsAvx2(const float* x, int64_t k, const float* w, int64_t m,
                                                      const float* bias, bool bias_rows, float* out, int64_t begin,
                                                      int64_t end) {
-  const int64_t k8 = k / 8 * 8;
-  for (int64_t i = begin; i < end; ++i) {
-    const float* wi = w + i * k;
-    __m256 acc[N];
+  constexpr int R = WeightRowsAtOnce<N>();
+  int64_t i = begin;
+  for (; i + R <= end; i += R) WeightRows<N, R>(x, k, w, m, bias, bias_rows, out, i);
+  for (; i < end; ++i) WeightRows<N, 1>(x, k, w, m, bias, bias_rows, out, i);
+}
+
+// The same with AVX-512 (32 registers: more accumulators, half the instructions), where the
+// processor has it.
+template <int N>
+constexpr int WeightRowsAtOnce512() {
+  return N == 1 ? 8 : N == 2 ? 4 : N <= 4 ? 3 : 2;
+}
+
+template <int N, int R>
+__attribute__((target("avx512f"))) inline void WeightRows512(const float* x, int64_t k, const float* w, int64_t m,
+                                                             const float* bias, bool bias_rows, float* out, int64_t i) {
+  const int64_t k16 = k / 16 * 16;
+  __m512 acc[R][N];
 #pragma GCC unroll 8
-    for (int t = 0; t < N; ++t) acc[t] = _mm256_setzero_ps();
-    for (int64_t j = 0; j < k8; j += 8) {
-      const __m256 wv = _mm256_loadu_ps(wi + j);
-#pragma GCC unroll 8  // the accumulators stay in registers
-      for (int t = 0; t < N; ++t) acc[t] = _mm256_fmadd_ps(wv, _mm256_loadu_ps(x + t * k + j), acc[t]);
-    }
+  for (int r = 0; r < R; ++r) {
+#pragma GCC unroll 8
+    for (int t = 0; t < N; ++t) acc[r][t] = _mm512_setzero_ps();
+  }
+  for (int64_t j = 0; j < k16; j += 16) {
+    __m512 wv[R];
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) wv[r] = _mm512_loadu_ps(w + (i + r) * k + j);
+#pragma GCC unroll 8
     for (int t = 0; t < N; ++t) {
-      const __m128 lo = _mm256_castps256_ps128(acc[t]), hi = _mm256_extractf128_ps(acc[t], 1);
-      __m128 v = _mm_add_ps(lo, hi);
-      v = _mm_add_ps(v, _mm_movehl_ps(v, v));
-      v = _mm_add_ss(v, _mm_movehdup_ps(v));
-      float sum = _mm_cvtss_f32(v);
-      for (int64_t j = k8; j < k; ++j) sum += wi[j] * x[t * k + j];
-      out[t * m + i] = sum + (bias_rows ? bias[t * m + i] : bias[i]);
+      const __m512 xv = _mm512_loadu_ps(x + t * k + j);
+#pragma GCC unroll 8
+      for (int r = 0; r < R; ++r) acc[r][t] = _mm512_fmadd_ps(wv[r], xv, acc[r][t]);
     }
   }
+  for (int r = 0; r < R; ++r) {
+    const float* wi = w + (i + r) * k;
+    for (int t = 0; t < N; ++t) {
+      alignas(64) float lanes[16];
+      _mm512_store_ps(lanes, acc[r][t]);
+      float sum = 0.0f;
+      for (float v : lanes) sum += v;
+      for (int64_t j = k16; j < k; ++j) sum += wi[j] * x[t * k + j];
+      out[t * m + i + r] = sum + (bias_rows ? bias[t * m + i + r] : bias[i + r]);
+    }
+  }
+}
+
+template <int N>
+__attribute__((target("avx512f"))) void FewRowsAvx512(const float* x, int64_t k, const float* w, int64_t m,
+                                                      const float* bias, bool bias_rows, float* out, int64_t begin,
+                                                      int64_t end) {
+  constexpr int R = WeightRowsAtOnce512<N>();
+  int64_t i = begin;
+  for (; i + R <= end; i += R) WeightRows512<N, R>(x, k, w, m, bias, bias_rows, out, i);
+  for (; i < end; ++i) WeightRows512<N, 1>(x, k, w, m, bias, bias_rows, out, i);
 }
 
 using FewRowsKernel = void (*)(const float*, int64_t, const float*, int64_t, const float*, bool, float*, int64_t,
                                int64_t);
 constexpr FewRowsKernel kFewRows[] = {nullptr,         FewRowsAvx2<1>, FewRowsAvx2<2>, FewRowsAvx2<3>, FewRowsAvx2<4>,
                                       FewRowsAvx2<5>, FewRowsAvx2<6>, FewRowsAvx2<7>, FewRowsAvx2<8>};
+constexpr FewRowsKernel kFewRows512[] = {nullptr,           FewRowsAvx512<1>, FewRowsAvx512<2>,
+                                         FewRowsAvx512<3>, FewRowsAvx512<4>, FewRowsAvx512<5>,
+                                         FewRowsAvx512<6>, FewRowsAvx512<7>, FewRowsAvx512<8>};
 
-// bias + x w^T for x [n, k], w [m, k], bias [m] or [n, m]: the few-rows kernel where it
-// applies (n <= 8, AVX2 and FMA present), else BLAS through ATen.
-torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& bias) {
+// out [n, m] = bias + x w^T for x [n, k], w [m, k], bias [m] (or [n, m] with bias_rows), all
+// contiguous float32: the few-rows kernel where it applies (n <= 8, AVX-512 or AVX2 and FMA
+// present; RC_NO_AVX512 set in the environment keeps it on AVX2),
+// split over the intra-op threads only where a part has enough work to pay for the hand-off,
+// else BLAS through ATen.
+void LinearInto(const float* x, int64_t n, int64_t k, const float* w, int64_t m, const float* bias, bool bias_rows,
+                float* out) {
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  const int64_t n = x.size(0), k = x.size(1), m = w.size(0);
-  if (!avx2 || n > 8 || n == 0) return at::addmm(bias, x, w.t());
-  const torch::Tensor xc = x.contiguous(), bc = bias.contiguous();
+  if (!avx2 || n > 8 || n == 0) {
+    auto wrap = [](const float* p, at::IntArrayRef sizes) {
+      return torch::from_blob(const_cast<float*>(p), sizes, torch::kFloat);
+    };
+    torch::Tensor o = wrap(out, {n, m});
+    const torch::Tensor b = bias_rows ? wrap(bias, {n, m}) : wrap(bias, {m});
+    at::addmm_out(o, b, wrap(x, {n, k}), wrap(w, {m, k}).t());
+    return;
+  }
+  static const bool avx512 = std::getenv("RC_NO_AVX512") == nullptr && __builtin_cpu_supports("avx512f");
+  const FewRowsKernel kernel = avx512 ? kFewRows512[n] : kFewRows[n];
+  // At least about 256 K multiply-adds per part (a part's hand-off costs a few microseconds).
+  const int64_t grain = std::max<int64_t>(8, (int64_t{1} << 18) / (n * k));
+  at::parallel_for(0, m, grain, [&](int64_t begin, int64_t end) { kernel(x, k, w, m, bias, bias_rows, out, begin, end); });
+}
+
+torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& bias) {
+  const torch::Tensor xc = x.contiguous().to(torch::kFloat), bc = bias.contiguous();
+  const int64_t n = xc.size(0), k = xc.size(1), m = w.size(0);
   torch::Tensor out = torch::empty({n, m});
-  const float* xp = xc.data_ptr<float>();
-  const float* wp = w.data_ptr<float>();
-  const float* bp = bc.data_ptr<float>();
-  float* op = out.data_ptr<float>();
-  const bool rows = bc.dim() == 2;
-  const FewRowsKernel kernel = kFewRows[n];
-  at::parallel_for(0, m, 256, [&](int64_t begin, int64_t end) { kernel(xp, k, wp, m, bp, rows, op, begin, end); });
+  LinearInto(xc.data_ptr<float>(), n, k, w.data_ptr<float>(), m, bc.data_ptr<float>(), bc.dim() == 2,
+             out.data_ptr<float>());
   return out;
 }
 
-// The reverse direction from the rows' input projections, the attention and its time mean
-// through the output projection: [2 hidden].
+// One LSTM direction over the rows of gates_in [T, 4H] (W_ih x + b, computed for all rows
+// at once), from (h, c) [H] each, updated in place, forwards or backwards in time; each
+// step's h into out [T, H]. PyTorch's gate order: input, forget, cell, output.
+void Recur(const ScriptedReachNet::Direct::Lstm& w, const torch::Tensor& gates_in, bool backwards, float* h, float* c,
+           float* out) {
+  const int64_t t_len = gates_in.size(0), h_len = w.hidden;
+  std::vector<float> gates(static_cast<size_t>(4 * h_len));
+  const float* gi = gates_in.data_ptr<float>();
+  const float* whh = w.w_hh.data_ptr<float>();
+  for (int64_t step = 0; step < t_len; ++step) {
+    const int64_t t = backwards ? t_len - 1 - step : step;
+    LinearInto(h, 1, h_len, whh, 4 * h_len, gi + t * 4 * h_len, false, gates.data());
+    Cell(gates.data(), h_len, h, c);
+    std::copy(h, h + h_len, out + t * h_len);
+  }
+}
+
+// The reverse direction from the rows' input projections, the attention, and its time mean
+// through the output projection folded into the classifier's first layer: [L1].
 torch::Tensor FinishSequence(const ScriptedReachNet::Direct::Sequence& w, const torch::Tensor& rev_in,
                              const torch::Tensor& qkv_fwd) {
   const int64_t t_len = rev_in.size(0), h_len = w.hidden, e = 2 * h_len, hd = e / w.heads;
+  const torch::Tensor gates_in = rev_in.contiguous();
   torch::Tensor rev = torch::empty({t_len, h_len});
-  torch::Tensor h = torch::zeros({h_len}), c = torch::zeros({h_len}), gates = torch::empty({4 * h_len});
-  float* hp = h.data_ptr<float>();
-  float* cp = c.data_ptr<float>();
-  const float* g = gates.data_ptr<float>();
-  for (int64_t t = t_len - 1; t >= 0; --t) {
-    // gates = (W_ih x_t + b_ih + b_hh) + W_hh h; PyTorch's gate order: input, forget, cell, output.
-    at::addmv_out(gates, rev_in[t], w.w_hh_rev, h);
-    for (int64_t j = 0; j < h_len; ++j) {
-      const float i = Sigmoid(g[j]), f = Sigmoid(g[h_len + j]), gg = std::tanh(g[2 * h_len + j]),
-                  o = Sigmoid(g[3 * h_len + j]);
-      cp[j] = f * cp[j] + i * gg;
-      hp[j] = o * std::tanh(cp[j]);
-    }
-    std::copy(hp, hp + h_len, rev.data_ptr<float>() + t * h_len);
-  }
+  std::vector<float> h(static_cast<size_t>(h_len), 0.0f), c(static_cast<size_t>(h_len), 0.0f);
+  Recur(w.rev, gates_in, /*backwards=*/true, h.data(), c.data(), rev.data_ptr<float>());
   const torch::Tensor qkv = Linear(rev, w.w_qkv_rev, qkv_fwd);  // [T, 3E]
   auto heads = [&](int64_t part) { return qkv.narrow(1, part * e, e).reshape({t_len, w.heads, hd}).transpose(0, 1); };
   const torch::Tensor q = heads(0) * (1.0 / std::sqrt(static_cast<double>(hd))), k = heads(1), v = heads(2);
   const torch::Tensor weights = at::softmax(at::bmm(q, k.transpose(1, 2)), -1);  // [heads, T, T]
   // mean_t sum_s w[t, s] v[s] = sum_s (mean_t w[t, s]) v[s]
-  const torch::Tensor mean = at::bmm(weights.mean(1, true), v).reshape({e});  // [E]
-  return at::addmv(w.b_out, w.w_out, mean);
+  const torch::Tensor mean = at::bmm(weights.mean(1, true), v).reshape({1, e});  // [1, E]
+  return Linear(mean, w.w_fused, w.b_fused).reshape({-1});
 }
 
 }  // namespace
@@ -129,12 +302,42 @@ ScriptedReachNet::~ScriptedReachNet() = default;
 void ScriptedReachNet::LoadDirect() {
   direct_ = std::make_unique<Direct>();
   torch::jit::Module& m = *module_;
-  if (config_.face) direct_->face = LoadSequence(m, "face", config_.face_hidden, config_.face_heads);
-  if (config_.imu) direct_->imu = LoadSequence(m, "imu", config_.imu_hidden, config_.imu_heads);
   for (size_t i = 0, layer = 0; i <= config_.classifier_hidden.size(); ++i, layer += 3) {
     const std::string n = "classifier_" + std::to_string(layer) + "_";
     direct_->classifier.emplace_back(Param(m, n + "weight"), Param(m, n + "bias"));
   }
+  // The branches' columns of the classifier's first layer, in the fusion's order.
+  const torch::Tensor& w1 = direct_->classifier.front().first;
+  int64_t at = 0;
+  if (config_.face) {
+    direct_->face = LoadSequence(m, "face", config_.face_hidden, config_.face_heads, w1, at);
+    at += 2 * config_.face_hidden;
+  }
+  if (config_.imu) {
+    direct_->imu = LoadSequence(m, "imu", config_.imu_hidden, config_.imu_heads, w1, at);
+    at += 2 * config_.imu_hidden;
+  }
+  if (config_.depth) {
+    direct_->depth = LoadLstm(m, "depth", config_.depth_lstm_hidden, false);
+    direct_->w_depth = w1.narrow(1, at, config_.depth_lstm_hidden).contiguous();
+    at += config_.depth_lstm_hidden;
+  }
+  RC_CHECK(at == w1.size(1), "the classifier's first layer takes " + std::to_string(w1.size(1)) +
+                                 " inputs, the branches give " + std::to_string(at));
+}
+
+ScriptedReachNet::Recurrent ScriptedReachNet::Forward(Branch branch, const torch::Tensor& x, const torch::Tensor& h,
+                                                      const torch::Tensor& c) {
+  torch::NoGradGuard guard;
+  const Direct::Lstm& w = direct_->Forward(branch);
+  const int64_t n = x.size(1), h_len = w.hidden;
+  const torch::Tensor gates_in = Linear(x.reshape({n, x.size(2)}), w.w_ih, w.b);  // [n, 4H]
+  Recurrent r;
+  r.out = torch::empty({1, n, h_len});
+  r.h = h.defined() ? h.to(torch::kFloat).contiguous().clone().reshape({1, 1, h_len}) : torch::zeros({1, 1, h_len});
+  r.c = c.defined() ? c.to(torch::kFloat).contiguous().clone().reshape({1, 1, h_len}) : torch::zeros({1, 1, h_len});
+  Recur(w, gates_in, /*backwards=*/false, r.h.data_ptr<float>(), r.c.data_ptr<float>(), r.out.data_ptr<float>());
+  return r;
 }
 
 ScriptedReachNet::Projected ScriptedReachNet::Project(Branch branch, const torch::Tensor& x,
@@ -142,19 +345,30 @@ ScriptedReachNet::Projected ScriptedReachNet::Project(Branch branch, const torch
   torch::NoGradGuard guard;
   const Direct::Sequence& w = direct_->Get(branch);
   const torch::Tensor x2 = x.reshape({-1, x.size(-1)}), f2 = fwd.reshape({-1, fwd.size(-1)});
-  return {Linear(x2, w.w_ih_rev, w.b_rev), Linear(f2, w.w_qkv_fwd, w.b_qkv)};
+  return {Linear(x2, w.rev.w_ih, w.rev.b), Linear(f2, w.w_qkv_fwd, w.b_qkv)};
+}
+
+torch::Tensor ScriptedReachNet::SequenceContribution(Branch branch, const torch::Tensor& rev_in,
+                                                     const torch::Tensor& qkv) {
+  torch::NoGradGuard guard;
+  return FinishSequence(direct_->Get(branch), rev_in, qkv);
+}
+
+torch::Tensor ScriptedReachNet::DepthContribution(const torch::Tensor& h) {
+  torch::NoGradGuard guard;
+  const torch::Tensor zero = torch::zeros({direct_->w_depth.size(0)});
+  return Linear(h.reshape({1, -1}), direct_->w_depth, zero).reshape({-1});
 }
 
 torch::Tensor ScriptedReachNet::LogitsDirect(const Streamed& s) {
   torch::NoGradGuard guard;
-  std::vector<torch::Tensor> parts;
-  if (config_.face) parts.push_back(FinishSequence(direct_->face, s.face_rev_in, s.face_qkv));
-  if (config_.imu) parts.push_back(FinishSequence(direct_->imu, s.imu_rev_in, s.imu_qkv));
-  if (config_.depth) parts.push_back(s.depth_h.reshape({-1}));
-  torch::Tensor x = parts.size() == 1 ? parts[0] : at::cat(parts, 0);
-  for (size_t i = 0; i < direct_->classifier.size(); ++i) {
+  torch::Tensor x = direct_->classifier.front().second.clone();
+  if (config_.face) x += s.face_part.defined() ? s.face_part : SequenceContribution(Branch::kFace, s.face_rev_in, s.face_qkv);
+  if (config_.imu) x += s.imu_part.defined() ? s.imu_part : SequenceContribution(Branch::kImu, s.imu_rev_in, s.imu_qkv);
+  if (config_.depth) x += s.depth_part.defined() ? s.depth_part : DepthContribution(s.depth_h);
+  for (size_t i = 1; i < direct_->classifier.size(); ++i) {
+    x.relu_();
     x = at::addmv(direct_->classifier[i].second, direct_->classifier[i].first, x);
-    if (i + 1 < direct_->classifier.size()) x.relu_();
   }
   return x.unsqueeze(0);
 }

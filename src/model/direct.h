@@ -12,18 +12,30 @@
 namespace reachcast::model {
 
 struct ScriptedReachNet::Direct {
+  // One direction of an LSTM layer: gates = W_ih x + (b_ih + b_hh) + W_hh h.
+  struct Lstm {
+    int hidden = 0;
+    torch::Tensor w_ih, b;  // [4H, in], b_ih + b_hh [4H]
+    torch::Tensor w_hh;     // [4H, H]
+  };
   struct Sequence {
     int hidden = 0, heads = 0;
-    torch::Tensor w_ih_rev, b_rev;  // [4H, in], b_ih + b_hh [4H]
-    torch::Tensor w_hh_rev;         // [4H, H]
+    Lstm fwd, rev;
     torch::Tensor w_qkv_fwd, w_qkv_rev, b_qkv;  // the in-projection's columns by direction: [3E, H] each, [3E]
-    torch::Tensor w_out, b_out;                 // [E, E], [E]
+    // The output projection folded into the classifier's first layer (nothing nonlinear lies
+    // between them): W1[:, branch] W_out [L1, E] and W1[:, branch] b_out [L1].
+    torch::Tensor w_fused, b_fused;
   };
   Sequence face, imu;
+  Lstm depth;
+  torch::Tensor w_depth;  // W1[:, depth] [L1, depth hidden]
   std::vector<std::pair<torch::Tensor, torch::Tensor>> classifier;  // (W [out, in], b [out])
   const Sequence& Get(Branch branch) const {
     RC_CHECK(branch != Branch::kDepth, "not a sequence branch: depth");
     return branch == Branch::kFace ? face : imu;
+  }
+  const Lstm& Forward(Branch branch) const {
+    return branch == Branch::kDepth ? depth : Get(branch).fwd;
   }
 };
 

@@ -343,18 +343,6 @@ torch::Tensor ScriptedReachNet::Prepare(Branch branch, const torch::Tensor& rows
   return module_->get_method(std::string(BranchName(branch)) + "_prepare")({rows}).toTensor();
 }
 
-ScriptedReachNet::Recurrent ScriptedReachNet::Forward(Branch branch, const torch::Tensor& x, const torch::Tensor& h,
-                                                      const torch::Tensor& c) {
-  torch::NoGradGuard guard;
-  const int hidden = branch == Branch::kFace  ? config_.face_hidden
-                     : branch == Branch::kImu ? config_.imu_hidden
-                                              : config_.depth_lstm_hidden;
-  const torch::Tensor h0 = h.defined() ? h : torch::zeros({1, 1, hidden});
-  const torch::Tensor c0 = c.defined() ? c : torch::zeros({1, 1, hidden});
-  const auto t = module_->get_method(std::string(BranchName(branch)) + "_fwd")({x, h0, c0}).toTuple();
-  return {t->elements()[0].toTensor(), t->elements()[1].toTensor(), t->elements()[2].toTensor()};
-}
-
 torch::Tensor ScriptedReachNet::DepthFrames(const torch::Tensor& pixels, const torch::Tensor& first) {
   torch::NoGradGuard guard;
   if (!config_.depth_relative) return module_->get_method("depth_frames")({pixels}).toTensor();

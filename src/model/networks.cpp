@@ -213,25 +213,30 @@ ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
     info.branches.push_back({name, m ? CountParameters(*m) : 0, paper});
   };
   const bool paper = c.preset == Preset::kPaper;
-  // The streaming predictor's decision (what is left once the inputs are in: export.h's
-  // LogitsDirect): per sequence branch the reverse recurrence (W_hh h, a step per row), the
-  // reverse half of the q/k/v projection, the attention and the output projection of its
-  // time mean; then the classifier. (The rows' input projections ran on arrival.)
+  // The streaming predictor's decision when the IMU's last sample closes the window (export.h's
+  // LogitsDirect; the face and depth contributions ran when their windows completed, the
+  // rows' input projections on arrival): the IMU's reverse recurrence (W_hh h, a step per
+  // row), the reverse half of its q/k/v projection, the attention, its time mean through
+  // the output projection folded into the classifier's first layer, then the classifier's
+  // other layers. (Without an IMU branch a camera frame closes the window, and the camera
+  // branches' contributions are the decision's.)
   double decision_macs = 0, decision_params = 0;
-  auto sequence = [&](int in, int hidden, int steps) {
+  const double l1 = c.classifier_hidden.empty() ? c.num_classes : c.classifier_hidden.front();
+  auto sequence = [&](int in, int hidden, int steps, bool at_decision) {
     const double attention = AttentionMacs(2 * hidden, steps);
     macs += LstmMacs(in, hidden, steps, 2) + attention;
+    if (!at_decision) return;
     const double h = hidden, e = 2.0 * hidden;
-    decision_macs += steps * 4.0 * h * h + steps * 3.0 * e * h + 2.0 * steps * steps * e + e * e;
-    decision_params += 4.0 * h * h + 4.0 * h + 3.0 * e * h + 3.0 * e + e * e + e;
+    decision_macs += steps * 4.0 * h * h + steps * 3.0 * e * h + 2.0 * steps * steps * e + l1 * e;
+    decision_params += 4.0 * h * h + 4.0 * h + 3.0 * e * h + 3.0 * e + l1 * e + l1;
   };
   if (c.face) {
     add("face", net->face.ptr().get(), paper ? 44554241 : 0);
-    sequence(c.face_in, c.face_hidden, frames);
+    sequence(c.face_in, c.face_hidden, frames, !c.imu);
   }
   if (c.imu) {
     add("motion", net->imu.ptr().get(), paper ? 2139137 : 0);
-    sequence(c.imu_in, c.imu_hidden, samples);
+    sequence(c.imu_in, c.imu_hidden, samples, true);
   }
   if (c.depth) {
     add("depth", net->depth.ptr().get(), paper ? 204509720 : 0);
@@ -242,6 +247,10 @@ ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
     per_frame += static_cast<double>(h2) * w2 * c.conv2_filters * c.conv1_filters * c.conv2_kernel * c.conv2_kernel;
     per_frame += static_cast<double>(c.DepthFlatten()) * c.depth_latent;
     macs += frames * per_frame + LstmMacs(c.depth_latent + 1, c.depth_lstm_hidden, frames, 1);
+    if (!c.imu) {  // a camera frame closes the window: the depth contribution is the decision's
+      decision_macs += l1 * c.depth_lstm_hidden;
+      decision_params += l1 * c.depth_lstm_hidden;
+    }
   }
   add("classifier", net->classifier.ptr().get(), 0);
   int in = c.FusionWidth();
@@ -252,8 +261,9 @@ ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
   }
   classifier_macs += static_cast<double>(in) * c.num_classes;
   macs += classifier_macs;
-  decision_macs += classifier_macs;
-  decision_params += static_cast<double>(CountParameters(*net->classifier));
+  // The first layer's share is the branches' (above); the other layers run at the decision.
+  decision_macs += classifier_macs - static_cast<double>(c.FusionWidth()) * l1;
+  decision_params += static_cast<double>(CountParameters(*net->classifier)) - (c.FusionWidth() + 1.0) * l1;
   info.decision_flops = 2.0 * decision_macs;
   info.decision_weight_bytes = 4.0 * decision_params;
   info.branches.push_back({"total", total, paper && c.face && c.imu && c.depth ? 282930211 : 0});

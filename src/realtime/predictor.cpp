@@ -49,6 +49,8 @@ struct StreamingPredictor::Impl {
   void AdvanceFace(Pending& p);
   void AdvanceImu(Pending& p);
   void AdvanceDepth(Pending& p);
+  // The branch's contribution, once `rows` (the window's count) have been run and it is not known yet.
+  void Contribute(Sequence* s, model::Branch branch, int rows);
   // The depth LSTM's rows [latent, elapsed] per slot; returns the settled count; counts in
   // *at_decision the latents not computed before (nullptr: not counted).
   int DepthRows(Pending& p, std::vector<float>* rows, int* at_decision);
@@ -110,6 +112,9 @@ struct StreamingPredictor::Impl::Sequence {
     torch::Tensor rev_in, qkv;  // the direct decision's per-row projections (face, imu)
   };
   std::vector<Chunk> chunks;
+  // The branch's contribution to the classifier (ScriptedReachNet::SequenceContribution,
+  // DepthContribution), computed once the window's rows are all in; cleared when they change.
+  torch::Tensor part;
   std::vector<float> laid;  // scratch: the window's rows as laid now
   // The per-row projections of all chunks, [done, ...].
   void Stacked(torch::Tensor* rev_in, torch::Tensor* qkv) const {
@@ -167,16 +172,19 @@ void StreamingPredictor::Impl::Warm() {
     };
     if (c.face) {
       run(&p.face, model::Branch::kFace, n_cam, c.face_in);
-      p.face.Stacked(&s.face_rev_in, &s.face_qkv);
+      Contribute(&p.face, model::Branch::kFace, n_cam);
+      s.face_part = p.face.part;
     }
     if (c.imu) {
       run(&p.imu, model::Branch::kImu, n_imu, c.imu_in);
-      p.imu.Stacked(&s.imu_rev_in, &s.imu_qkv);
+      Contribute(&p.imu, model::Branch::kImu, n_imu);
+      s.imu_part = p.imu.part;
     }
     if (c.depth) {
       for (int k = 0; k < 2; ++k) model_->DepthFrames(torch::zeros({1, c.depth_width * c.depth_height}));
       run(&p.depth, model::Branch::kDepth, n_cam, c.depth_latent + 1);
-      s.depth_h = p.depth.chunks.back().h;
+      Contribute(&p.depth, model::Branch::kDepth, n_cam);
+      s.depth_part = p.depth.part;
     }
     model_->LogitsDirect(s);
   }
@@ -244,6 +252,7 @@ void StreamingPredictor::Impl::Advance(Sequence* s, model::Branch branch, const 
     ++same;
   }
   if (same < s->done) {
+    s->part = torch::Tensor();
     while (!s->chunks.empty() && s->chunks.back().end > same) s->chunks.pop_back();
     const int back = s->chunks.empty() ? 0 : s->chunks.back().end;
     counters_.recomputed += s->done - back;
@@ -251,6 +260,7 @@ void StreamingPredictor::Impl::Advance(Sequence* s, model::Branch branch, const 
     s->rows.resize(back * w);
   }
   if (upto <= s->done) return;
+  s->part = torch::Tensor();
   s->rows.insert(s->rows.end(), rows.begin() + s->done * w, rows.begin() + upto * w);
   const torch::Tensor raw =
       torch::from_blob(const_cast<float*>(rows.data()) + s->done * w, {1, upto - s->done, width}, torch::kFloat);
@@ -286,14 +296,27 @@ void StreamingPredictor::Impl::Advance(Sequence* s, model::Branch branch, const 
   s->done = upto;
 }
 
+void StreamingPredictor::Impl::Contribute(Sequence* s, model::Branch branch, int rows) {
+  if (s->done < rows || s->part.defined() || s->chunks.empty()) return;
+  if (branch == model::Branch::kDepth) {
+    s->part = model_->DepthContribution(s->chunks.back().h);
+    return;
+  }
+  torch::Tensor rev_in, qkv;
+  s->Stacked(&rev_in, &qkv);
+  s->part = model_->SequenceContribution(branch, rev_in, qkv);
+}
+
 void StreamingPredictor::Impl::AdvanceFace(Pending& p) {
   const int settled = p.assembler.FaceRows(&p.face.laid);
   Advance(&p.face, model::Branch::kFace, p.face.laid, settled, features::kFaceFeature);
+  Contribute(&p.face, model::Branch::kFace, features::CameraFramesInWindow(o_.features, p.window_s));
 }
 
 void StreamingPredictor::Impl::AdvanceImu(Pending& p) {
   const int settled = p.assembler.ImuRows(&p.imu.laid);
   Advance(&p.imu, model::Branch::kImu, p.imu.laid, settled, features::kImuFeature);
+  Contribute(&p.imu, model::Branch::kImu, features::ImuSamplesInWindow(o_.features, p.window_s));
 }
 
 const std::vector<float>& StreamingPredictor::Impl::Latent(const DepthFrame& f, const DepthFrame* first,
@@ -345,6 +368,7 @@ int StreamingPredictor::Impl::DepthRows(Pending& p, std::vector<float>* rows, in
 void StreamingPredictor::Impl::AdvanceDepth(Pending& p) {
   const int settled = DepthRows(p, &p.depth.laid, nullptr);
   Advance(&p.depth, model::Branch::kDepth, p.depth.laid, settled, static_cast<int>(zero_latent_.size()) + 1);
+  Contribute(&p.depth, model::Branch::kDepth, features::CameraFramesInWindow(o_.features, p.window_s));
 }
 
 void StreamingPredictor::Impl::AddFace(const FaceMesh& m) {
@@ -474,18 +498,20 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
   const auto t1 = Clock::now();
   // What is left of the network: the rows not run yet (trailing gaps, a rerun after an
   // out-of-order arrival), the depth frames not seen on arrival, then the decision.
+  // A branch whose window was complete before has its contribution ready (Contribute).
   auto finish = [&](Sequence* q, model::Branch branch, const std::vector<float>& rows, int n, int width,
-                    torch::Tensor* rev_in, torch::Tensor* qkv) {
+                    torch::Tensor* part) {
     Advance(q, branch, rows, n, width);
-    q->Stacked(rev_in, qkv);
+    Contribute(q, branch, n);
+    *part = q->part;
   };
-  if (c.face) finish(&p.face, model::Branch::kFace, f.face, f.face_frames, c.face_in, &s.face_rev_in, &s.face_qkv);
-  if (c.imu) finish(&p.imu, model::Branch::kImu, f.imu, f.imu_samples, c.imu_in, &s.imu_rev_in, &s.imu_qkv);
+  if (c.face) finish(&p.face, model::Branch::kFace, f.face, f.face_frames, c.face_in, &s.face_part);
+  if (c.imu) finish(&p.imu, model::Branch::kImu, f.imu, f.imu_samples, c.imu_in, &s.imu_part);
   if (c.depth) {
     std::vector<float> depth_rows;
     DepthRows(p, &depth_rows, &d.depth_at_decision);
-    Advance(&p.depth, model::Branch::kDepth, depth_rows, f.depth_frames, static_cast<int>(zero_latent_.size()) + 1);
-    s.depth_h = p.depth.chunks.back().h;
+    finish(&p.depth, model::Branch::kDepth, depth_rows, f.depth_frames, static_cast<int>(zero_latent_.size()) + 1,
+           &s.depth_part);
   }
   const torch::Tensor probs = torch::softmax(model_->LogitsDirect(s), 1).contiguous();
   const auto t2 = Clock::now();

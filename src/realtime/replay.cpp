@@ -1,4 +1,6 @@
 #include "reachcast/realtime/replay.h"
+
+#include "reachcast/core/allocator.h"
 #include "reachcast/core/json_text.h"
 
 #include <torch/torch.h>
@@ -242,6 +244,8 @@ nlohmann::ordered_json ReplayJson(const ReplaySummary& s, const ReplayOptions& o
   j["counters"] = {{"messages", s.counters.messages}, {"late_dropped", s.counters.late_dropped},
                    {"clock_jumps", s.counters.clock_jumps}, {"onsets_detected", s.counters.onsets_detected},
                    {"onsets_ignored", s.counters.onsets_ignored}, {"recomputed_rows", s.counters.recomputed}};
+  j["memory"] = s.memory;
+  j["major_page_faults"] = s.major_faults;
   j["seconds"] = s.seconds;
   return j;
 }
@@ -259,6 +263,8 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   std::map<std::string, std::vector<Annotation>> by_bag;
   for (const Annotation& a : rows) by_bag[a.bag].push_back(a);
   ReplaySummary s;
+  if (o.lock_memory) s.memory = LockMemory();
+  const long faults_before = MajorPageFaults();
   ReplayLatencies lat;
   ProgressLine progress("replay", by_bag.size(), "bags");  // on a terminal only
   size_t bags_done = 0;
@@ -270,6 +276,7 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
     s.stream_seconds += ToSeconds(motions.back().end - motions.front().cue);
   }
   Summarize(lat, o, &s);
+  s.major_faults = faults_before < 0 ? -1 : MajorPageFaults() - faults_before;
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   // One output: the folder appears whole (an earlier replay there is replaced then).
@@ -292,14 +299,15 @@ std::string ReplaySummary::Report() const {
                 "  imu %.2f / %.2f (period %.1f: %s)\n"
                 "grace time left to the robot (motion end - decision): mean %.3f s, min %.3f s\n"
                 "  [paper: 8.6 ms mean, 3.6 SD, 22 ms max over 100 inputs (RTX A5000, TensorRT); grace about 0.96 s]\n"
-                "messages %ld, late %ld, clock jumps %ld, rows rerun %ld; %.1f s of recording replayed in %.1f s",
+                "messages %ld, late %ld, clock jumps %ld, rows rerun %ld; %.1f s of recording replayed in %.1f s; "
+                "major page faults %ld",
                 rows.size(), decided, correct, partial, unmatched_decisions, total.mean, total.sd, total.p50, total.p99,
                 total.max, arrival.mean, arrival.p99, convert.mean, convert.p99, infer.mean, infer.p99, face_work.p99,
                 face_work.max, depth_work.p99, depth_work.max, camera_period_ms,
                 camera_work < camera_period_ms ? "keeps up" : "falls behind", imu_work.p99, imu_work.max, imu_period_ms,
                 imu_work.p99 < imu_period_ms ? "keeps up" : "falls behind", grace_mean_s, grace_min_s, counters.messages,
-                counters.late_dropped, counters.clock_jumps, counters.recomputed, stream_seconds, seconds);
-  return b;
+                counters.late_dropped, counters.clock_jumps, counters.recomputed, stream_seconds, seconds, major_faults);
+  return memory.empty() ? std::string(b) : std::string(b) + "\n" + memory;
 }
 
 }  // namespace reachcast::realtime

@@ -1,3 +1,4 @@
+#include "reachcast/core/allocator.h"
 #include "reachcast/ros/node.h"
 
 #include <diagnostic_msgs/DiagnosticArray.h>
@@ -70,6 +71,7 @@ NodeOptions ReadNodeParameters() {
   pn.param("stall", o.predictor.stall_s, o.predictor.stall_s);
   pn.param("stale", o.stale_s, o.stale_s);
   pn.param("threads", o.threads, o.threads);
+  pn.param("lock_memory", o.lock_memory, o.lock_memory);
   pn.param("topic_map", o.topic_map, o.topic_map);
   pn.param("frame_id", o.frame_id, o.frame_id);
   pn.param("facemesh", o.facemesh, o.facemesh);
@@ -453,6 +455,7 @@ void RunNode(const NodeOptions& o) {
   spdlog::flush_on(spdlog::level::info);
   torch::set_num_threads(o.threads);
   LiveNode node(o);
+  if (o.lock_memory) spdlog::info("{}", LockMemory());  // after the model is loaded: its pages are mapped now
   spdlog::info("reachcast node: model {}, window {:.2f} s, listening on {}, {}, {}", o.model,
                o.predictor.features.window_s, node.topics().imu, o.facemesh ? node.topics().colour : node.topics().face,
                node.topics().depth);

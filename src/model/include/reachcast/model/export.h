@@ -51,7 +51,9 @@ class ScriptedReachNet {
   // Sequence branches ("face", "imu"): rows [1, n, F] as the dataset stores them -> the
   // model's input (Prepare). Forward: the forward direction of the branch's LSTM ("face",
   // "imu"; "depth": its one LSTM, over rows [latent, elapsed]) over input rows [1, n, F]
-  // from state (h, c), each [1, 1, hidden] (undefined: zeros).
+  // from state (h, c), each [1, 1, hidden] (undefined: zeros); the artefact's <branch>_fwd
+  // arithmetic, run directly (the few-rows kernel of direct.cpp: BLAS packs a whole weight
+  // matrix even for one row).
   // A face_relative model's face rows also need `first` [1, 1, F]: the window's first row
   // with landmarks (zeros while none has come; such rows give zeros whatever it is).
   torch::Tensor Prepare(Branch branch, const torch::Tensor& rows, const torch::Tensor& first = {});
@@ -69,6 +71,9 @@ class ScriptedReachNet {
     torch::Tensor face_x, face_fwd, imu_x, imu_fwd, depth_h;
     // For LogitsDirect: Project's outputs of every row, in order, per sequence branch.
     torch::Tensor face_rev_in, face_qkv, imu_rev_in, imu_qkv;
+    // For LogitsDirect: a branch's contribution when it is already known (the branch's
+    // window was complete before the decision); undefined: computed from the pieces above.
+    torch::Tensor face_part, imu_part, depth_part;
   };
   // The module's forward_streamed (TorchScript, as Python's torch runs it).
   torch::Tensor LogitsStreamed(const Streamed& s);
@@ -77,14 +82,21 @@ class ScriptedReachNet {
   // forward_streamed, direct on ATen and BLAS with the weights laid out once at load, and
   // with everything that depends on one row only moved to that row's arrival (Project): the
   // reverse direction's input projection (W_ih x + b_ih + b_hh) and the attention's
-  // q/k/v projection of the forward direction's output (W_in[:, :H] fwd + b_in). What is left
-  // for the decision: the reverse recurrence (W_hh h), the reverse half of the q/k/v
-  // projection, the attention itself, the output projection of its time mean (the mean of a
-  // linear map is the map of the mean) and the classifier.
+  // q/k/v projection of the forward direction's output (W_in[:, :H] fwd + b_in).
+  // A branch's contribution to the classifier's first layer (W1[:, branch] times its
+  // output, no bias) needs its own rows only, so the predictor computes it as soon as the
+  // branch's window is complete (SequenceContribution, DepthContribution): the reverse
+  // recurrence (W_hh h), the reverse half of the q/k/v projection, the attention itself and
+  // its time mean (the mean of a linear map is the map of the mean) through the output
+  // projection folded into W1 at load. What is left for the decision is the branches not
+  // complete before it (the IMU's, usually: its last sample closes the window), the sum,
+  // and the classifier's other layers.
   struct Projected {
     torch::Tensor rev_in, qkv;  // [n, 4 hidden], [n, 3 * 2 hidden]
   };
   Projected Project(Branch branch, const torch::Tensor& x, const torch::Tensor& fwd);
+  torch::Tensor SequenceContribution(Branch branch, const torch::Tensor& rev_in, const torch::Tensor& qkv);  // [L1]
+  torch::Tensor DepthContribution(const torch::Tensor& h);                                                   // [L1]
   torch::Tensor LogitsDirect(const Streamed& s);
   const ModelConfig& config() const { return config_; }
   // The TorchScript methods the pieces above call for this configuration, by branch.

@@ -23,6 +23,7 @@ struct ReplayOptions {
   bool realtime = false;    // sleep to the recording's timing
   bool annotated_onsets = true;  // onsets from the annotations (as the offline evaluation); else the detector's
   int threads = 1;          // LibTorch threads
+  bool lock_memory = false;  // mlockall once the model is loaded (core/allocator.h's LockMemory)
   PredictorOptions predictor;
 };
 
@@ -47,6 +48,8 @@ struct ReplaySummary {
   int decided = 0, correct = 0, partial = 0, unmatched_decisions = 0;
   PredictorCounters counters;
   double seconds = 0, stream_seconds = 0;
+  std::string memory;      // what LockMemory did ("" when not asked)
+  long major_faults = -1;  // major page faults during the replay, after the model was loaded
   std::string Report() const;
 };
 

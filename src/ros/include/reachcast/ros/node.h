@@ -23,6 +23,7 @@ struct NodeOptions {
   std::string frame_id = "shelf";
   double stale_s = 1.0;   // a stream silent this long is reported stale
   int threads = 1;
+  bool lock_memory = true;  // mlockall once the model is loaded (core/allocator.h's LockMemory)
   // Face meshes computed in the node from the colour topic (docs/facemesh.md) instead of
   // taken from the face topic; each is also published on the face topic, so that
   // `rosbag record` keeps it.
@@ -31,7 +32,7 @@ struct NodeOptions {
   realtime::PredictorOptions predictor;
 };
 
-// Reads the node's private parameters once (~model, ~window, ~refine, ~stall, ~threads,
+// Reads the node's private parameters once (~model, ~window, ~refine, ~stall, ~threads, ~lock_memory,
 // ~topic_map, ~frame_id, ~facemesh, ~facemesh_models) and checks them; InputError names the
 // parameter and its value.
 NodeOptions ReadNodeParameters();
