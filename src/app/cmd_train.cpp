@@ -79,6 +79,9 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
                 "inner validation part: motions (default) or participants (whole people)");
   cmd->add_flag("--recipe-search", o->recipe_search,
                 "choose face-relative, augmentation and fusion modality dropout per fit on its inner validation part");
+  AddParsedFlag(cmd, "--device", &o->train.device, train::ParseDevice,
+                "where the networks train: cpu, or cuda / cuda:N with a CUDA build of LibTorch (Debian's is CPU only)")
+      ->default_str(o->train.device);
 }
 
 void AddTrainCommand(CLI::App& app) {

@@ -123,7 +123,9 @@ TEST(RecordingsCli, NetworkCommandsRunInReachcastNn) {
   ASSERT_EQ(Cli("model info --preset compact", &out), 0) << out;
   EXPECT_NE(out.find("param"), std::string::npos) << out;
   // Typed flags: a bad value is status 2 and one line naming the flag and the value.
-  for (const char* bad : {"--preset bogus", "--modalities face,sound", "--protocol loso", "--validation people"}) {
+  // (--device cuda: Debian's LibTorch has no CUDA, so it is refused here, with the reason.)
+  for (const char* bad : {"--preset bogus", "--modalities face,sound", "--protocol loso", "--validation people",
+                          "--device tpu", "--device cuda"}) {
     EXPECT_EQ(Cli(std::string("train --dataset d --out r ") + bad, &out), 2) << bad << ": " << out;
     const std::string flag(bad, std::string(bad).find(' '));
     const std::string value(std::string(bad).substr(flag.size() + 1));

@@ -6,6 +6,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <fstream>
 #include <string>
 
 namespace reachcast {
@@ -15,10 +16,28 @@ void KeepLargeAllocationsOnTheHeap() {
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
 }
 
+namespace {
+// Whether the process holds CAP_IPC_LOCK (bit 14 of /proc/self/status's CapEff), which lifts
+// the locked-memory limit.
+bool CanLockWithoutLimit() {
+  std::ifstream status("/proc/self/status");
+  for (std::string line; std::getline(status, line);) {
+    if (line.rfind("CapEff:", 0) == 0) {
+      try {
+        return (std::stoull(line.substr(7), nullptr, 16) >> 14) & 1ULL;
+      } catch (const std::exception&) {
+        return false;
+      }
+    }
+  }
+  return false;
+}
+}  // namespace
+
 std::string LockMemory() {
   rlimit limit{};
   if (getrlimit(RLIMIT_MEMLOCK, &limit) != 0) return std::string("memory not locked: getrlimit: ") + std::strerror(errno);
-  const bool unlimited = limit.rlim_cur == RLIM_INFINITY;
+  const bool unlimited = limit.rlim_cur == RLIM_INFINITY || CanLockWithoutLimit();
   const int flags = unlimited ? (MCL_CURRENT | MCL_FUTURE) : MCL_CURRENT;
   if (mlockall(flags) != 0) {
     const int err = errno;

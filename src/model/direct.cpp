@@ -318,6 +318,17 @@ void ScriptedReachNet::LoadDirect() {
     at += 2 * config_.imu_hidden;
   }
   if (config_.depth) {
+    Direct& d = *direct_;
+    d.conv1_w = Param(m, "depth_conv1_weight").contiguous(at::MemoryFormat::ChannelsLast);
+    d.conv1_b = Param(m, "depth_conv1_bias");
+    d.conv2_w = Param(m, "depth_conv2_weight").contiguous(at::MemoryFormat::ChannelsLast);
+    d.conv2_b = Param(m, "depth_conv2_bias");
+    d.fc_w = Param(m, "depth_fc_weight");
+    d.fc_b = Param(m, "depth_fc_bias");
+    RC_CHECK(m.hasattr("depth_stats"), "the artefact has no depth_stats");
+    const torch::Tensor stats = m.attr("depth_stats").toTensor().to(torch::kFloat).contiguous();
+    d.depth_mean = stats[0].item<float>();
+    d.depth_sd = stats[1].item<float>();
     direct_->depth = LoadLstm(m, "depth", config_.depth_lstm_hidden, false);
     direct_->w_depth = w1.narrow(1, at, config_.depth_lstm_hidden).contiguous();
     at += config_.depth_lstm_hidden;
@@ -338,6 +349,29 @@ ScriptedReachNet::Recurrent ScriptedReachNet::Forward(Branch branch, const torch
   r.c = c.defined() ? c.to(torch::kFloat).contiguous().clone().reshape({1, 1, h_len}) : torch::zeros({1, 1, h_len});
   Recur(w, gates_in, /*backwards=*/false, r.h.data_ptr<float>(), r.c.data_ptr<float>(), r.out.data_ptr<float>());
   return r;
+}
+
+torch::Tensor ScriptedReachNet::DepthFrames(const torch::Tensor& pixels, const torch::Tensor& first) {
+  // The artefact's depth_frames / depth_frames_relative and depth_cnn, direct: the max
+  // pooling in channels-last order (5x faster than ATen's planar kernel for the 2 x 3
+  // window here), the ReLU after it (they commute), the fully connected layer through the
+  // few-rows kernel.
+  torch::NoGradGuard guard;
+  const Direct& d = *direct_;
+  const torch::Tensor p = pixels.to(torch::kFloat);
+  torch::Tensor x;
+  if (config_.depth_relative) {
+    const torch::Tensor f = first.defined() ? first.to(torch::kFloat) : torch::zeros_like(p);
+    x = (p - f) / d.depth_sd * ((p > 0).logical_and(f > 0)).to(torch::kFloat);
+  } else {
+    x = (p - d.depth_mean) / d.depth_sd * (p > 0).to(torch::kFloat);
+  }
+  x = x.reshape({p.size(0), 1, config_.depth_height, config_.depth_width});
+  if (config_.depth_input_pool > 1) x = at::avg_pool2d(x, {config_.depth_input_pool, config_.depth_input_pool});
+  x = x.contiguous(at::MemoryFormat::ChannelsLast);
+  x = at::max_pool2d(at::conv2d(x, d.conv1_w, d.conv1_b), {config_.pool1_h, config_.pool1_w}).relu_();
+  x = at::max_pool2d(at::conv2d(x, d.conv2_w, d.conv2_b), {config_.pool2_h, config_.pool2_w}).relu_();
+  return Linear(x.contiguous().flatten(1), d.fc_w, d.fc_b).relu_();
 }
 
 ScriptedReachNet::Projected ScriptedReachNet::Project(Branch branch, const torch::Tensor& x,

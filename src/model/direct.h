@@ -28,6 +28,10 @@ struct ScriptedReachNet::Direct {
   };
   Sequence face, imu;
   Lstm depth;
+  // The depth CNN (Table 2): convolutions [out, in, k, k] and their biases, the fully
+  // connected layer [latent, flatten], the normalisation (mean, sd).
+  torch::Tensor conv1_w, conv1_b, conv2_w, conv2_b, fc_w, fc_b;
+  float depth_mean = 0, depth_sd = 1;
   torch::Tensor w_depth;  // W1[:, depth] [L1, depth hidden]
   std::vector<std::pair<torch::Tensor, torch::Tensor>> classifier;  // (W [out, in], b [out])
   const Sequence& Get(Branch branch) const {

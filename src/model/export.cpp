@@ -343,13 +343,6 @@ torch::Tensor ScriptedReachNet::Prepare(Branch branch, const torch::Tensor& rows
   return module_->get_method(std::string(BranchName(branch)) + "_prepare")({rows}).toTensor();
 }
 
-torch::Tensor ScriptedReachNet::DepthFrames(const torch::Tensor& pixels, const torch::Tensor& first) {
-  torch::NoGradGuard guard;
-  if (!config_.depth_relative) return module_->get_method("depth_frames")({pixels}).toTensor();
-  return module_->get_method("depth_frames_relative")({pixels, first.defined() ? first : torch::zeros_like(pixels)})
-      .toTensor();
-}
-
 torch::Tensor ScriptedReachNet::LogitsStreamed(const Streamed& s) {
   torch::NoGradGuard guard;
   return module_

@@ -257,6 +257,7 @@ void StreamedPiecesWhole(bool relative) {
   torch::manual_seed(8);
   ModelConfig c = ModelConfig::For(Preset::kCompact);
   c.face_relative = relative;
+  c.depth_relative = !relative;  // both depth inputs, each with one face input
   ReachNet net(c);
   net->SetNormalization(std::vector<double>(10, 0.2), std::vector<double>(10, 1.3), {0.5, 0.4, 0.0}, {0.1, 0.1, 0.05},
                         1.1, 0.5);

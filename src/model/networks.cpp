@@ -6,6 +6,24 @@ namespace reachcast::model {
 
 namespace nn = torch::nn;
 
+Batch Batch::To(const torch::Device& device) const {
+  auto to = [&](const torch::Tensor& t) { return t.defined() ? t.to(device) : t; };
+  Batch b;
+  b.face = to(face);
+  b.imu = to(imu);
+  b.depth = to(depth);
+  b.labels = to(labels);
+  b.face_lengths = to(face_lengths);
+  b.imu_lengths = to(imu_lengths);
+  b.depth_lengths = to(depth_lengths);
+  return b;
+}
+
+torch::Device ModuleDevice(torch::nn::Module& m) {
+  const auto p = m.parameters();
+  return p.empty() ? torch::Device(torch::kCPU) : p.front().device();
+}
+
 long long CountParameters(nn::Module& m) {
   long long n = 0;
   for (const auto& p : m.parameters()) n += p.numel();
@@ -185,11 +203,13 @@ torch::Tensor ReachNetImpl::forward(const Batch& b) {
   }
   if (is_training() && modality_dropout > 0 && parts.size() > 1) {
     const int64_t b = parts[0].size(0), n = static_cast<int64_t>(parts.size());
+    // Drawn on the CPU's generator whatever the device, so that a run draws the same on each.
     auto keep = torch::rand({b, n}) >= modality_dropout;
     // A sample that lost every branch keeps one, drawn uniformly.
     const auto none = keep.sum(1) == 0;
     const auto pick = torch::randint(n, {b}, torch::kLong);
-    keep = keep.logical_or(torch::one_hot(pick, n).to(torch::kBool).logical_and(none.unsqueeze(1)));
+    keep = keep.logical_or(torch::one_hot(pick, n).to(torch::kBool).logical_and(none.unsqueeze(1)))
+               .to(parts[0].device());
     for (int64_t k = 0; k < n; ++k) {
       parts[static_cast<size_t>(k)] = parts[static_cast<size_t>(k)] * keep.select(1, k).unsqueeze(1).to(parts[0].dtype());
     }

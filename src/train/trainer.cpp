@@ -1,6 +1,8 @@
 #include "reachcast/train/trainer.h"
 #include "reachcast/core/json_text.h"
 
+#include <torch/cuda.h>
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -19,6 +21,29 @@ namespace fs = std::filesystem;
 
 namespace reachcast::train {
 
+std::string DeviceProblem(const std::string& device, bool distributed) {
+  try {
+    const torch::Device d(device);
+    if (!d.is_cpu() && !d.is_cuda()) return "expected cpu, cuda or cuda:N";
+    if (d.is_cuda() && !torch::cuda::is_available()) {
+      return "no CUDA device (this LibTorch was built without CUDA or sees no GPU; Debian's libtorch is built for "
+             "the CPU only)";
+    }
+    if (d.is_cuda() && d.has_index() && d.index() >= static_cast<int>(torch::cuda::device_count())) {
+      return "there are " + std::to_string(torch::cuda::device_count()) + " CUDA devices";
+    }
+    if (!d.is_cpu() && distributed) return "data-parallel training (Gloo) runs on the CPU";
+  } catch (const c10::Error&) {
+    return "expected cpu, cuda or cuda:N";
+  }
+  return "";
+}
+
+std::string ParseDevice(const std::string& text, const std::string& file, const std::string& field) {
+  if (const std::string why = DeviceProblem(text, false); !why.empty()) throw InputError(file, field, text, why);
+  return text;
+}
+
 bool TrainOptions::IsValid(std::string* error) const {
   auto fail = [&](const std::string& f, double v, const std::string& why) {
     if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
@@ -36,6 +61,10 @@ bool TrainOptions::IsValid(std::string* error) const {
   if (anytime && !(anytime_min_s > 0)) return fail("anytime_min_s", anytime_min_s, "must be positive");
   if (!(camera_hz > 0) || !(imu_hz > 0)) return fail("camera_hz/imu_hz", camera_hz, "rates must be positive");
   if (augment && !augmentation.IsValid(error)) return false;
+  if (const std::string why = DeviceProblem(device, distributed.enabled()); !why.empty()) {
+    if (error) *error = "device = '" + device + "': " + why;
+    return false;
+  }
   std::string derr;
   if (!distributed.IsValid(&derr)) {
     if (error) *error = "distributed." + derr;
@@ -165,11 +194,12 @@ std::vector<int> StratifiedFolds(const std::vector<int>& labels, int k, uint64_t
 torch::Tensor PredictProbabilities(model::ReachNet& net, const TensorSet& s, int batch_size) {
   torch::NoGradGuard guard;
   net->eval();
+  const torch::Device device = model::ModuleDevice(*net);
   std::vector<torch::Tensor> out;
   for (int64_t b = 0; b < s.size(); b += batch_size) {
     std::vector<int64_t> rows;
     for (int64_t i = b; i < std::min(s.size(), b + batch_size); ++i) rows.push_back(i);
-    out.push_back(torch::softmax(net->forward(s.Select(rows).data), 1));
+    out.push_back(torch::softmax(net->forward(s.Select(rows).data.To(device)), 1).cpu());
   }
   return out.empty() ? torch::empty({0, net->config.num_classes}) : torch::cat(out, 0);
 }
@@ -310,7 +340,8 @@ TensorSet TrainingBatch(const TensorSet& train, const std::vector<int64_t>& rows
 double TrainStep(model::ReachNet& net, torch::optim::Adam& opt, const TensorSet& batch, const torch::Tensor& weights,
                  ProcessGroup* group) {
   opt.zero_grad();
-  auto loss = torch::nn::functional::cross_entropy(net->forward(batch.data), batch.data.labels,
+  const model::Batch on = batch.data.To(model::ModuleDevice(*net));
+  auto loss = torch::nn::functional::cross_entropy(net->forward(on), on.labels,
                                                    torch::nn::functional::CrossEntropyFuncOptions().weight(weights));
   loss.backward();
   if (group) {
@@ -362,6 +393,8 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   torch::manual_seed(o.seed);
   TrainResult r;
   r.net = NewNetwork(config, o, train, norm);
+  const torch::Device device(o.device);
+  r.net->to(device);  // before the optimiser takes the parameters
   std::unique_ptr<ProcessGroup> group;
   if (o.distributed.enabled()) {
     group = std::make_unique<ProcessGroup>(o.distributed);
@@ -373,11 +406,12 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   const bool writes = !group || group->rank() == 0;
   const double lr0 = o.learning_rate > 0 ? o.learning_rate : PresetLearningRate(config);
   torch::optim::Adam opt(r.net->parameters(), torch::optim::AdamOptions(lr0).weight_decay(o.weight_decay));
-  const torch::Tensor weights = ClassWeights(train, config.num_classes);
+  const torch::Tensor weights = ClassWeights(train, config.num_classes).to(device);
 
   int start = 1, since_best = 0;
   const Checkpoint ckpt{checkpoint.empty() ? "" : checkpoint + ".ckpt"};
   model::ReachNet best = model::ReachNet(config);
+  best->to(device);
   if (ckpt.Exists()) start = ckpt.Resume(&r, &opt, &best, &since_best);
   Rng order_rng(StreamSeed(o.seed, Stream::kEpochOrder));
   // Anytime prefixes are drawn from [anytime_lo, horizon]: the stored window, in seconds.
@@ -431,6 +465,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     if (!ckpt.dir.empty() && writes) ckpt.Write(epoch, r, opt, best, since_best, config);
   }
   r.net = best;  // the epoch with the best validation macro-F1
+  r.net->to(torch::kCPU);
   r.net->eval();
   return r;
 }

@@ -14,7 +14,7 @@ void KeepLargeAllocationsOnTheHeap();
 // Keeps the process's pages in RAM (mlockall), so that a decision never waits on a page the
 // kernel took back (memory reclaim such as DAMON's, or swap) and faults in again from disk:
 // the likely cause of the rare 50-300 ms decisions seen on a shared VM. Where the locked-
-// memory limit (RLIMIT_MEMLOCK) is unlimited (root, CAP_IPC_LOCK, `ulimit -l unlimited`),
+// memory limit (RLIMIT_MEMLOCK) is unlimited or lifted (`ulimit -l unlimited`, CAP_IPC_LOCK),
 // the pages mapped later are locked too; under a finite limit only those mapped now, and
 // only when they fit (a finite limit with MCL_FUTURE would make later allocations fail).
 // Call it after the model is loaded. Returns one line for the log: what was locked, or why

@@ -27,6 +27,8 @@ struct Batch {
   torch::Tensor labels;  // [B] int64
   // [B] int64, each in 1..T; undefined: every window holds all T rows.
   torch::Tensor face_lengths, imu_lengths, depth_lengths;
+  // The same batch on another device (the network's: training on a GPU takes CPU batches).
+  Batch To(const torch::Device& device) const;
 };
 
 // Lengths that say nothing (every window full) are dropped, so that uniform batches take
@@ -81,6 +83,8 @@ struct ReachNetImpl : torch::nn::Module {
 TORCH_MODULE(ReachNet);
 
 long long CountParameters(torch::nn::Module& m);
+// The device a module's parameters are on (the CPU for one without parameters).
+torch::Device ModuleDevice(torch::nn::Module& m);
 
 // What torch::save writes, as bytes, serialised in memory: outputs are then written atomically
 // (core/atomic_file.h), and a failing disk never reaches LibTorch's zip writer, which throws

@@ -44,6 +44,10 @@ struct TrainOptions {
   double val_fraction = 0.15;   // of the training motions, stratified, for early stopping
   uint64_t seed = 1;
   int threads = 2;
+  // Where the network trains: "cpu", or "cuda" / "cuda:N" with a LibTorch built with CUDA
+  // (Debian's is not: there IsValid says so). Batches are assembled (and augmented) on the
+  // CPU and moved; the trained network comes back on the CPU.
+  std::string device = "cpu";
   // Anytime training (for early prediction): every batch is cut to a random observed time
   // drawn uniformly from [anytime_min_s, the stored window], so that one model predicts
   // from any prefix of the motion. Rates convert seconds into rows (the dataset's).
@@ -54,6 +58,12 @@ struct TrainOptions {
   DistributedOptions distributed;
   bool IsValid(std::string* error) const;
 };
+
+// Why a device name cannot be trained on here ("" when it can): cpu, or cuda / cuda:N with
+// a LibTorch built with CUDA and a GPU present; not with data-parallel training (Gloo, CPU).
+std::string DeviceProblem(const std::string& device, bool distributed);
+// The device name, checked; InputError naming FILE, FIELD and the text otherwise.
+std::string ParseDevice(const std::string& text, const std::string& file, const std::string& field);
 
 // The Adam learning rate a preset trains with when TrainOptions::learning_rate is 0: compact
 // 3e-3, paper 1e-3.
