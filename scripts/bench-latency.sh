@@ -6,7 +6,8 @@
 # e.g. after `reachcast demo`: scripts/bench-latency.sh reachcast_demo/recordings
 #        reachcast_demo/dataset "reachcast_demo/runs/face+imu+depth"
 # PAPER_TS (optional): a paper-preset TorchScript artefact (model_bench writes one) whose
-# replay latency is reported next to the paper's 8.6 ms mean / 22 ms max.
+# replay latency is reported next to the paper's 8.6 ms mean / 22 ms max, with its decisions
+# checked against the artefact's whole-window forward in Python (bench/artefact_agreement.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 rec="$1"; ds="$2"; run="$3"; paper="${4:-}"
@@ -16,8 +17,10 @@ trap 'rm -rf "$tmp"' EXIT
 /usr/bin/python3 bench/python_latency_peer.py "$ds" "$run" "$tmp/cpp/replay.csv" > "$tmp/py.json"
 if [ -n "$paper" ]; then
   ./build/bin/reachcast replay --recordings "$rec" --model "$paper" --out "$tmp/paper" --threads 2 > /dev/null
+  # The paper preset's decisions against its whole-window forward in Python torch (same rows).
+  /usr/bin/python3 bench/artefact_agreement.py "$ds" "$paper" "$tmp/paper/replay.csv" > "$tmp/paper_agree.json"
 fi
-/usr/bin/python3 - "$tmp/cpp/replay.json" "$tmp/py.json" "$tmp/paper/replay.json" <<'PY'
+/usr/bin/python3 - "$tmp/cpp/replay.json" "$tmp/py.json" "$tmp/paper/replay.json" "$tmp/paper_agree.json" <<'PY'
 import json, os, sys
 c = json.load(open(sys.argv[1]))["latency_ms"]["total"]
 p = json.load(open(sys.argv[2]))
@@ -41,4 +44,7 @@ if os.path.exists(sys.argv[3]):
     print(f"  paper preset (2 threads): mean {q['mean']:.1f}, SD {q['sd']:.1f}, p99 {q['p99']:.1f}, max {q['max']:.1f} "
           f"[paper: 8.6 mean, 3.6 SD, 22 max on an RTX A5000 with TensorRT]")
     work(sys.argv[3], "paper preset (2 threads)")
+    a = json.load(open(sys.argv[4]))
+    print(f"  paper preset against its whole-window forward (Python torch): regions {a['regions_agreeing']}/{a['n']}, "
+          f"largest probability difference {a['max_abs_probability_difference']:.1e}")
 PY

@@ -368,9 +368,12 @@ torch::Tensor ScriptedReachNet::DepthFrames(const torch::Tensor& pixels, const t
   }
   x = x.reshape({p.size(0), 1, config_.depth_height, config_.depth_width});
   if (config_.depth_input_pool > 1) x = at::avg_pool2d(x, {config_.depth_input_pool, config_.depth_input_pool});
-  x = x.contiguous(at::MemoryFormat::ChannelsLast);
-  x = at::max_pool2d(at::conv2d(x, d.conv1_w, d.conv1_b), {config_.pool1_h, config_.pool1_w}).relu_();
-  x = at::max_pool2d(at::conv2d(x, d.conv2_w, d.conv2_b), {config_.pool2_h, config_.pool2_w}).relu_();
+  // (One input channel: the convolution's output comes back planar, so it is laid out
+  // channels-last before the pooling.)
+  x = at::conv2d(x, d.conv1_w, d.conv1_b).contiguous(at::MemoryFormat::ChannelsLast);
+  x = at::max_pool2d(x, {config_.pool1_h, config_.pool1_w}).relu_();
+  x = at::conv2d(x, d.conv2_w, d.conv2_b).contiguous(at::MemoryFormat::ChannelsLast);
+  x = at::max_pool2d(x, {config_.pool2_h, config_.pool2_w}).relu_();
   return Linear(x.contiguous().flatten(1), d.fc_w, d.fc_b).relu_();
 }
 
