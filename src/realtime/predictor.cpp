@@ -310,7 +310,6 @@ void StreamingPredictor::Impl::Contribute(Sequence* s, model::Branch branch, int
 void StreamingPredictor::Impl::AdvanceFace(Pending& p) {
   const int settled = p.assembler.FaceRows(&p.face.laid);
   Advance(&p.face, model::Branch::kFace, p.face.laid, settled, features::kFaceFeature);
-  Contribute(&p.face, model::Branch::kFace, features::CameraFramesInWindow(o_.features, p.window_s));
 }
 
 void StreamingPredictor::Impl::AdvanceImu(Pending& p) {
@@ -368,7 +367,6 @@ int StreamingPredictor::Impl::DepthRows(Pending& p, std::vector<float>* rows, in
 void StreamingPredictor::Impl::AdvanceDepth(Pending& p) {
   const int settled = DepthRows(p, &p.depth.laid, nullptr);
   Advance(&p.depth, model::Branch::kDepth, p.depth.laid, settled, static_cast<int>(zero_latent_.size()) + 1);
-  Contribute(&p.depth, model::Branch::kDepth, features::CameraFramesInWindow(o_.features, p.window_s));
 }
 
 void StreamingPredictor::Impl::AddFace(const FaceMesh& m) {
@@ -408,6 +406,12 @@ void StreamingPredictor::Impl::OnImuSample(const ImuSample& s) {
   for (auto& p : pending_) {
     p->assembler.AddImu(s);
     if (want_imu_ && s.stamp >= p->onset) AdvanceImu(*p);
+    // The camera branches' contributions once their windows are complete: here, in the next
+    // IMU sample's work (every 10 ms), not in the camera frame's, which already carries the
+    // frame's CNN and LSTM steps; the decision computes any still missing.
+    const int n_cam = features::CameraFramesInWindow(o_.features, p->window_s);
+    if (want_face_) Contribute(&p->face, model::Branch::kFace, n_cam);
+    if (want_depth_) Contribute(&p->depth, model::Branch::kDepth, n_cam);
   }
   if (o_.detect_onsets) {
     if (const auto onset = detector_.Add(s)) {

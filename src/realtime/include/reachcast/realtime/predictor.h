@@ -15,10 +15,10 @@
 // resumed row by row, the reverse direction's input projection of the row and the
 // attention's q/k/v projection of its forward output; the depth LSTM runs frame by frame over
 // the cached latents. A branch's contribution to the classifier needs its own window only:
-// it is computed as soon as that window is complete (the face and depth windows close with
-// their last camera frame, before the IMU's last sample): the reverse recurrence, the
-// reverse half of the q/k/v projection, the attention, and the output projection folded
-// into the classifier's first layer. At the decision what is left is the branches not
+// it is computed once that window is complete (the face and depth windows close with their
+// last camera frame, before the IMU's last sample; their contributions run in the next IMU
+// sample's work): the reverse recurrence, the reverse half of the q/k/v projection, the
+// attention, and the output projection folded into the classifier's first layer. At the decision what is left is the branches not
 // complete before it (the model's LogitsDirect) and the classifier's other layers. An
 // out-of-order arrival that changes rows already run is caught by comparing rows: the
 // forward direction is rerun from before the change (counted in recomputed), and the
