@@ -17,35 +17,27 @@ import sys
 import numpy as np
 import torch
 
+sys.path.insert(0, os.path.dirname(__file__))
+from dataset_windows import DatasetWindows  # noqa: E402
+
 
 def main():
     ds, artefact, replay_csv = sys.argv[1:4]
     window = float(sys.argv[4]) if len(sys.argv) > 4 else 0.5
     torch.set_num_threads(2)
-    info = json.load(open(os.path.join(ds, "dataset.json")))
-    rates = info.get("rates_hz", {"camera": 15.0, "imu": 100.0})
-    n_cam = max(1, int(window * rates["camera"] + 1e-9))
-    n_imu = max(1, int(window * rates["imu"] + 1e-9))
-    sizes = info["feature_sizes"]
-    files = {k: np.memmap(os.path.join(ds, k + ".f32"), dtype="<f4", mode="r") for k in ("face", "imu", "depth")}
-    motions = {m["id"]: m for m in info["motions"]}
+    windows = DatasetWindows(ds, window)
     net = torch.jit.load(artefact)
     net.eval()
     classes = json.loads(net.reachcast_classes)
     rows = [r for r in csv.DictReader(open(replay_csv)) if r["decided"] == "1"]
     agree, worst, n = 0, 0.0, 0
 
-    def window_rows(m, k, n_rows):
-        ref = m[k]
-        return np.array(files[k][ref["offset"]:ref["offset"] + n_rows * sizes[k]]).reshape(n_rows, sizes[k])
-
     with torch.no_grad():
         for b in range(0, len(rows), 16):
             batch = rows[b:b + 16]
-            ms = [motions[r["motion_id"]] for r in batch]
-            face = torch.from_numpy(np.stack([window_rows(m, "face", n_cam) for m in ms]))
-            imu = torch.from_numpy(np.stack([window_rows(m, "imu", n_imu) for m in ms]))
-            depth = torch.from_numpy(np.stack([window_rows(m, "depth", n_cam) for m in ms]))
+            ids = [r["motion_id"] for r in batch]
+            face, imu, depth = (torch.from_numpy(np.stack([windows.rows_of(i, k) for i in ids]))
+                                for k in ("face", "imu", "depth"))
             p = torch.softmax(net(face, imu, depth), 1).numpy()
             for r, q in zip(batch, p):
                 replay = np.array([float(r["p_" + c]) for c in classes])

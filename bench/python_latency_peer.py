@@ -19,20 +19,16 @@ import numpy as np
 import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests", "python"))
+sys.path.insert(0, os.path.dirname(__file__))
 import reachnet  # noqa: E402
+from dataset_windows import DatasetWindows  # noqa: E402
 
 
 def main():
     ds, run, replay_csv = sys.argv[1:4]
     window = float(sys.argv[4]) if len(sys.argv) > 4 else 0.5
     torch.set_num_threads(1)
-    info = json.load(open(os.path.join(ds, "dataset.json")))
-    rates = info.get("rates_hz", {"camera": 15.0, "imu": 100.0})
-    n_cam = max(1, int(window * rates["camera"] + 1e-9))
-    n_imu = max(1, int(window * rates["imu"] + 1e-9))
-    sizes = info["feature_sizes"]
-    files = {k: np.memmap(os.path.join(ds, k + ".f32"), dtype="<f4", mode="r") for k in ("face", "imu", "depth")}
-    motions = {m["id"]: m for m in info["motions"]}
+    windows = DatasetWindows(ds, window)
     cfg = json.load(open(os.path.join(run, "run.json")))["model"]
     cfg_path = os.path.join(run, "_peer_config.json")
     json.dump(cfg, open(cfg_path, "w"))
@@ -42,16 +38,8 @@ def main():
     rows = [r for r in csv.DictReader(open(replay_csv)) if r["decided"] == "1"]
     with torch.no_grad():
         for r in rows:
-            m = motions[r["motion_id"]]
-
-            def window_rows(k, n_rows):
-                ref = m[k]
-                return files[k][ref["offset"]:ref["offset"] + n_rows * sizes[k]]
-
             t0 = time.perf_counter()
-            face = torch.from_numpy(np.array(window_rows("face", n_cam)).reshape(1, n_cam, sizes["face"]))
-            imu = torch.from_numpy(np.array(window_rows("imu", n_imu)).reshape(1, n_imu, sizes["imu"]))
-            depth = torch.from_numpy(np.array(window_rows("depth", n_cam)).reshape(1, n_cam, sizes["depth"]))
+            face, imu, depth = (torch.from_numpy(windows.rows_of(r["motion_id"], k)[None]) for k in ("face", "imu", "depth"))
             p = torch.softmax(net(face, imu, depth), 1)[0]
             times.append((time.perf_counter() - t0) * 1e3)
             n += 1

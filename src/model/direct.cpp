@@ -130,6 +130,15 @@ __attribute__((target("avx2,fma"))) inline float Sum8(__m256 a) {
   return _mm_cvtss_f32(v);
 }
 
+// out[t, i] from the vector part of the sum: plus the columns from `from` on one by one, plus
+// the bias.
+inline void Store(float sum, const float* x, int64_t k, const float* w, int64_t m, const float* bias, bool bias_rows,
+                  float* out, int64_t i, int t, int64_t from) {
+  const float* wi = w + i * k;
+  for (int64_t j = from; j < k; ++j) sum += wi[j] * x[t * k + j];
+  out[t * m + i] = sum + (bias_rows ? bias[t * m + i] : bias[i]);
+}
+
 template <int N, int R>
 __attribute__((target("avx2,fma"))) inline void WeightRows(const float* x, int64_t k, const float* w, int64_t m,
                                                            const float* bias, bool bias_rows, float* out, int64_t i) {
@@ -149,12 +158,7 @@ __attribute__((target("avx2,fma"))) inline void WeightRows(const float* x, int64
     }
   }
   for (int r = 0; r < R; ++r) {
-    const float* wi = w + (i + r) * k;
-    for (int t = 0; t < N; ++t) {
-      float sum = Sum8(acc[r][t]);
-      for (int64_t j = k8; j < k; ++j) sum += wi[j] * x[t * k + j];
-      out[t * m + i + r] = sum + (bias_rows ? bias[t * m + i + r] : bias[i + r]);
-    }
+    for (int t = 0; t < N; ++t) Store(Sum8(acc[r][t]), x, k, w, m, bias, bias_rows, out, i + r, t, k8);
   }
 }
 
@@ -197,14 +201,12 @@ __attribute__((target("avx512f"))) inline void WeightRows512(const float* x, int
     }
   }
   for (int r = 0; r < R; ++r) {
-    const float* wi = w + (i + r) * k;
     for (int t = 0; t < N; ++t) {
       alignas(64) float lanes[16];
       _mm512_store_ps(lanes, acc[r][t]);
       float sum = 0.0f;
       for (float v : lanes) sum += v;
-      for (int64_t j = k16; j < k; ++j) sum += wi[j] * x[t * k + j];
-      out[t * m + i + r] = sum + (bias_rows ? bias[t * m + i + r] : bias[i + r]);
+      Store(sum, x, k, w, m, bias, bias_rows, out, i + r, t, k16);
     }
   }
 }
