@@ -41,7 +41,8 @@ std::string LockMemory() {
   const int flags = unlimited ? (MCL_CURRENT | MCL_FUTURE) : MCL_CURRENT;
   if (mlockall(flags) != 0) {
     const int err = errno;
-    const std::string lim = unlimited ? "unlimited" : std::to_string(limit.rlim_cur / 1024) + " KiB";
+    const std::string lim =
+        limit.rlim_cur == RLIM_INFINITY ? "unlimited" : std::to_string(limit.rlim_cur / 1024) + " KiB";
     return "memory not locked (mlockall: " + std::string(std::strerror(err)) + "; RLIMIT_MEMLOCK " + lim +
            "): a page the kernel reclaims can delay a decision; `ulimit -l unlimited` or CAP_IPC_LOCK allows it";
   }

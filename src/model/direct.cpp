@@ -56,6 +56,12 @@ ScriptedReachNet::Direct::Sequence LoadSequence(torch::jit::Module& m, const std
 
 inline float Sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
 
+// Whether the processor runs the AVX2 and FMA paths below (checked once).
+bool HasAvx2Fma() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
+
 // e^x for 8 floats: Cephes' single-precision scheme (x = n ln 2 + r, a degree-5 polynomial
 // in r, times 2^n), within 2 ulp of expf over [-87, 88]; clamped outside.
 __attribute__((target("avx2,fma"))) inline __m256 Exp8(__m256 x) {
@@ -100,9 +106,8 @@ __attribute__((target("avx2,fma"))) void CellAvx2(const float* g, int64_t h_len,
 }
 
 void Cell(const float* g, int64_t h_len, float* h, float* c) {
-  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   int64_t j = 0;
-  if (avx2) CellAvx2(g, h_len, h, c, &j);
+  if (HasAvx2Fma()) CellAvx2(g, h_len, h, c, &j);
   for (; j < h_len; ++j) {
     const float i = Sigmoid(g[j]), f = Sigmoid(g[h_len + j]), gg = std::tanh(g[2 * h_len + j]),
                 o = Sigmoid(g[3 * h_len + j]);
@@ -236,8 +241,7 @@ constexpr FewRowsKernel kFewRows512[] = {nullptr,           FewRowsAvx512<1>, Fe
 // else BLAS through ATen.
 void LinearInto(const float* x, int64_t n, int64_t k, const float* w, int64_t m, const float* bias, bool bias_rows,
                 float* out) {
-  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  if (!avx2 || n > 8 || n == 0) {
+  if (!HasAvx2Fma() || n > 8 || n == 0) {
     auto wrap = [](const float* p, at::IntArrayRef sizes) {
       return torch::from_blob(const_cast<float*>(p), sizes, torch::kFloat);
     };
@@ -327,12 +331,11 @@ void ScriptedReachNet::LoadDirect() {
     d.conv2_b = Param(m, "depth_conv2_bias");
     d.fc_w = Param(m, "depth_fc_weight");
     d.fc_b = Param(m, "depth_fc_bias");
-    RC_CHECK(m.hasattr("depth_stats"), "the artefact has no depth_stats");
-    const torch::Tensor stats = m.attr("depth_stats").toTensor().to(torch::kFloat).contiguous();
+    const torch::Tensor stats = Param(m, "depth_stats");
     d.depth_mean = stats[0].item<float>();
     d.depth_sd = stats[1].item<float>();
-    direct_->depth = LoadLstm(m, "depth", config_.depth_lstm_hidden, false);
-    direct_->w_depth = w1.narrow(1, at, config_.depth_lstm_hidden).contiguous();
+    d.depth = LoadLstm(m, "depth", config_.depth_lstm_hidden, false);
+    d.w_depth = w1.narrow(1, at, config_.depth_lstm_hidden).contiguous();
     at += config_.depth_lstm_hidden;
   }
   RC_CHECK(at == w1.size(1), "the classifier's first layer takes " + std::to_string(w1.size(1)) +

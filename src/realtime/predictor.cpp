@@ -1,7 +1,6 @@
 #include "reachcast/realtime/predictor.h"
 
 #include <algorithm>
-#include <optional>
 #include <map>
 #include <deque>
 #include <array>
@@ -85,7 +84,6 @@ struct StreamingPredictor::Impl {
     TimeNs onset, camera_until, imu_until;
   };
   std::vector<ClosedWindow> closed_;  // decided windows (recent): inputs for their slots are late
-  std::vector<Decision> ready_;
   PredictorCounters counters_;
   bool want_face_, want_imu_, want_depth_;
   // Depth latents by (frame stamp, first frame's stamp or -1, crop x, y, width, height),
@@ -154,7 +152,8 @@ StreamingPredictor::Impl::Impl(std::shared_ptr<model::ScriptedReachNet> model, c
   Warm();
 }
 
-// TorchScript's profiling executor optimises each method over its first calls: make them
+// The first calls of each piece are slow (TorchScript's profiling executor optimises the
+// preparation methods over their first calls; buffers and thread pools start): make them
 // now, with the shapes of a window, not on the first motion.
 void StreamingPredictor::Impl::Warm() {
   const auto& c = model_->config();

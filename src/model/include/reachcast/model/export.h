@@ -45,9 +45,11 @@ class ScriptedReachNet {
   torch::Tensor Logits(const Batch& b);
 
   // The pieces the streaming predictor runs as inputs arrive, and its decision (the module's
-  // methods, docs/realtime.md). The constructor checks that the artefact has every method
-  // its configuration calls (StreamingMethods); artefacts exported before them lack them, and
-  // the constructor then throws an InputError that names the method and says to export again.
+  // streaming methods, docs/realtime.md; Prepare calls them, the other pieces run their
+  // arithmetic directly on the module's weights). The constructor checks that the artefact
+  // has every streaming method of its configuration (StreamingMethods); artefacts exported
+  // before them lack them, and the constructor then throws an InputError that names the
+  // method and says to export again.
   // Sequence branches ("face", "imu"): rows [1, n, F] as the dataset stores them -> the
   // model's input (Prepare). Forward: the forward direction of the branch's LSTM ("face",
   // "imu"; "depth": its one LSTM, over rows [latent, elapsed]) over input rows [1, n, F]
@@ -99,7 +101,8 @@ class ScriptedReachNet {
   torch::Tensor DepthContribution(const torch::Tensor& h);                                                   // [L1]
   torch::Tensor LogitsDirect(const Streamed& s);
   const ModelConfig& config() const { return config_; }
-  // The TorchScript methods the pieces above call for this configuration, by branch.
+  // The artefact's streaming methods for this configuration, by branch: those the pieces
+  // above call or run directly, and Python's torch.jit.load runs.
   static std::vector<std::string> StreamingMethods(const ModelConfig& c);
   const std::vector<std::string>& classes() const { return classes_; }
 
