@@ -70,10 +70,10 @@ int main(int argc, char** argv) {
   net->eval();
   nlohmann::ordered_json r;
   r["preset"] = preset;
-  r["parameters"] = reachcast::model::CountParameters(*net);
+  r["parameters"] = net->CountParameters();
   r["torch_threads_default"] = torch::get_num_threads();
   // The weights and a batch-1 input for the Python peer.
-  torch::save(net, out + "/model.pt");
+  std::ofstream(out + "/model.pt", std::ios::binary) << net->Serialized();
   std::ofstream(out + "/config.json") << c.ToJson();
   reachcast::model::ExportTorchScript(net, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"}, out + "/reachnet.ts.pt");
   const Batch one = Inputs(c, 1), many = Inputs(c, 32);

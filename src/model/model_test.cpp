@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 #include <torch/script.h>
 
+#include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -20,9 +21,10 @@ int RunReachnetPy(const std::string& args, std::string* out) {
 
 TEST(Model, PaperFaceBranchHasTheStatedLayerSizes) {
   ModelConfig c = ModelConfig::For(Preset::kPaper);
-  SequenceBranch face(c.face_in, c.face_hidden, c.face_heads);
+  c.SetModalities(ParseModalities("face"));
+  ReachNet net(c);
   // BiLSTM 1405 -> 2 x 1024 and 8-head attention over 2048: 19,914,752 + 16,785,408.
-  EXPECT_EQ(CountParameters(*face), 36700160);
+  EXPECT_EQ(net->CountParameters("face_"), 36700160);
   EXPECT_EQ(c.DepthFlatten(), 1296);  // the stated CNN on 256 x 188: 16 x 9 x 9, not 25,088
 }
 
@@ -60,7 +62,8 @@ TEST(Model, ModalityDropoutTrainsOnlyAndKeepsABranch) {
   net->train();
   const torch::Tensor dropped = net->forward(b).detach();
   // With both branches dropped the classifier would see zeros: its output for zeros.
-  const torch::Tensor zeros = net->classifier->forward(torch::zeros({1, c.FusionWidth()})).detach();
+  const torch::Tensor zeros =
+      net->module().get_method("classify")({torch::zeros({1, c.FusionWidth()})}).toTensor().detach();
   EXPECT_GT((dropped - plain).abs().max().item<float>(), 1e-4);
   for (int64_t i = 0; i < 64; ++i) EXPECT_GT((dropped[i] - zeros[0]).abs().max().item<float>(), 1e-6) << i;
 }
@@ -70,8 +73,13 @@ TEST(Model, UnimodalBaselinesHaveOnlyTheirBranch) {
   std::string err;
   c.SetModalities(ParseModalities("imu"));
   ReachNet net(c);
-  EXPECT_FALSE(net->face);
-  EXPECT_FALSE(net->depth);
+  EXPECT_EQ(net->CountParameters("face_"), 0);
+  EXPECT_EQ(net->CountParameters("depth_"), 0);
+  EXPECT_GT(net->CountParameters("imu_"), 0);
+  // The definition for this configuration: no method of the other branches.
+  EXPECT_EQ(TorchScriptSource(c).find("face_prepare"), std::string::npos);
+  EXPECT_EQ(TorchScriptSource(c).find("depth_cnn"), std::string::npos);
+  EXPECT_NE(TorchScriptSource(c).find("def imu_fwd"), std::string::npos);
   Batch b;
   b.imu = torch::rand({3, 50, c.imu_in});
   EXPECT_EQ(net->forward(b).size(0), 3);
@@ -108,7 +116,7 @@ TEST(Model, PythonTorchReadsTheWeightsAndAgreesOnTheLogits) {
     torch::NoGradGuard g;
     logits = net->forward(b);
   }
-  torch::save(net, dir / "model.pt");
+  std::ofstream(dir / "model.pt", std::ios::binary) << net->Serialized();
   std::ofstream(dir / "config.json") << c.ToJson();
   WriteBatchFiles(b, dir.path().string());
   std::string out;
@@ -183,7 +191,7 @@ void PaddedWindowsAlone(bool relative) {
   ScriptedReachNet loaded(path);
   EXPECT_LT((loaded.Logits(b) - alone).abs().max().item<float>(), 1e-5);
 
-  torch::save(net, dir / "model.pt");
+  std::ofstream(dir / "model.pt", std::ios::binary) << net->Serialized();
   std::ofstream(dir / "config.json") << c.ToJson();
   WriteBatchFiles(b, dir.path().string());
   for (const std::string mode : {"logits", "scripted"}) {
@@ -333,6 +341,85 @@ TEST(Model, AnArtefactWithoutTheStreamingMethodsSaysToExportAgain) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("old.ts.pt"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("export it again"), std::string::npos) << e.what();
+  }
+}
+
+// A new network's parameters are those LibTorch's own layers (nn::LSTM,
+// nn::MultiheadAttention, nn::Conv2d, nn::Linear) get from the same seed, bit for bit.
+TEST(Model, ParametersStartAsLibTorchsLayersStartThem) {
+  namespace nn = torch::nn;
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
+  c.SetModalities(ParseModalities("imu,depth"));
+  torch::manual_seed(21);
+  ReachNet net(c);
+  torch::manual_seed(21);
+  nn::LSTM lstm(nn::LSTMOptions(c.imu_in, c.imu_hidden).batch_first(true).bidirectional(true));
+  nn::MultiheadAttention attention(nn::MultiheadAttentionOptions(2 * c.imu_hidden, c.imu_heads));
+  nn::Conv2d conv1(nn::Conv2dOptions(1, c.conv1_filters, c.conv1_kernel));
+  nn::Conv2d conv2(nn::Conv2dOptions(c.conv1_filters, c.conv2_filters, c.conv2_kernel));
+  nn::Linear fc(c.DepthFlatten(), c.depth_latent);
+  nn::LSTM depth_lstm(nn::LSTMOptions(c.depth_latent + 1, c.depth_lstm_hidden).batch_first(true));
+  std::vector<std::pair<std::string, nn::Module*>> layers = {{"imu_lstm", lstm.ptr().get()},
+                                                             {"imu_attention", attention.ptr().get()},
+                                                             {"depth_conv1", conv1.ptr().get()},
+                                                             {"depth_conv2", conv2.ptr().get()},
+                                                             {"depth_fc", fc.ptr().get()},
+                                                             {"depth_lstm", depth_lstm.ptr().get()}};
+  std::vector<nn::Linear> head;
+  int in = c.FusionWidth();
+  for (size_t i = 0; i <= c.classifier_hidden.size(); ++i) {
+    const int out = i < c.classifier_hidden.size() ? c.classifier_hidden[i] : c.num_classes;
+    head.emplace_back(in, out);
+    in = out;
+  }
+  for (size_t i = 0; i < head.size(); ++i) layers.push_back({"classifier_" + std::to_string(3 * i), head[i].ptr().get()});
+  size_t compared = 0;
+  for (const auto& [prefix, layer] : layers) {
+    for (const auto& p : layer->named_parameters()) {
+      if (!p.value().defined()) continue;
+      std::string name = prefix + "_" + p.key();
+      std::replace(name.begin(), name.end(), '.', '_');
+      ASSERT_TRUE(net->module().hasattr(name)) << name;
+      EXPECT_TRUE(torch::equal(net->module().attr(name).toTensor(), p.value())) << name;
+      ++compared;
+    }
+  }
+  EXPECT_EQ(static_cast<long long>(compared), static_cast<long long>(net->parameters().size()));
+}
+
+// A checkpoint or model.pt that torch::save wrote from the C++ modules of earlier versions
+// is refused with the remedy named; a saved network loads back equal.
+TEST(Model, OldCheckpointsAreRefusedAndSavedNetworksLoadBack) {
+  testing_util::ScratchDir dir("ckpt");
+  torch::nn::Linear old(3, 2);
+  torch::save(old, dir / "model.pt");
+  try {
+    ReachNetImpl::Load(dir / "model.pt");
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("model.pt"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("train again"), std::string::npos) << e.what();
+  }
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
+  c.SetModalities(ParseModalities("imu"));
+  ReachNet net(c);
+  std::ofstream(dir / "new.pt", std::ios::binary) << net->Serialized();
+  const auto back = ReachNetImpl::Load(dir / "new.pt");
+  EXPECT_EQ(back->config.ToJson(), c.ToJson());
+  Batch b;
+  b.imu = torch::randn({2, 20, c.imu_in});
+  net->eval();
+  back->eval();
+  torch::NoGradGuard g;
+  EXPECT_TRUE(torch::equal(net->forward(b), back->forward(b)));
+  ModelConfig other = c;
+  other.imu_hidden = c.imu_hidden / 2;
+  ReachNet small(other);
+  try {
+    small->CopyFrom(*back, "new.pt");
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("imu_lstm_weight_ih_l0"), std::string::npos) << e.what();
   }
 }
 

@@ -1,10 +1,16 @@
 #include "reachcast/model/networks.h"
 
+#include <torch/csrc/jit/runtime/graph_executor.h>
+
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
 #include "reachcast/core/error.h"
 
-namespace reachcast::model {
+namespace fs = std::filesystem;
 
-namespace nn = torch::nn;
+namespace reachcast::model {
 
 Batch Batch::To(const torch::Device& device) const {
   auto to = [&](const torch::Tensor& t) { return t.defined() ? t.to(device) : t; };
@@ -17,22 +23,6 @@ Batch Batch::To(const torch::Device& device) const {
   b.imu_lengths = to(imu_lengths);
   b.depth_lengths = to(depth_lengths);
   return b;
-}
-
-torch::Device ModuleDevice(torch::nn::Module& m) {
-  const auto p = m.parameters();
-  return p.empty() ? torch::Device(torch::kCPU) : p.front().device();
-}
-
-long long CountParameters(nn::Module& m) {
-  long long n = 0;
-  for (const auto& p : m.parameters()) n += p.numel();
-  return n;
-}
-
-SequenceBranchImpl::SequenceBranchImpl(int input, int hidden, int heads) {
-  lstm = register_module("lstm", nn::LSTM(nn::LSTMOptions(input, hidden).batch_first(true).bidirectional(true)));
-  attention = register_module("attention", nn::MultiheadAttention(nn::MultiheadAttentionOptions(2 * hidden, heads)));
 }
 
 torch::Tensor FirstRowWithReading(const torch::Tensor& values) {
@@ -52,169 +42,259 @@ torch::Tensor NormalizeLengths(const torch::Tensor& lengths, int64_t rows) {
 }
 
 namespace {
+torch::Tensor OrEmpty(const torch::Tensor& t) { return t.defined() ? t : torch::empty({0}); }
+}  // namespace
 
-// Index [B, T] that reverses each window's first `length` rows in place and leaves its
-// padding where it is (its own inverse), and the mask of the valid rows.
-std::pair<torch::Tensor, torch::Tensor> ReverseWithin(const torch::Tensor& lengths, int64_t t) {
-  const auto steps = torch::arange(t, lengths.options()).unsqueeze(0);  // [1, T]
-  const auto len = lengths.unsqueeze(1);                                 // [B, 1]
-  const auto valid = steps < len;                                        // [B, T]
-  return {torch::where(valid, len - 1 - steps, steps.expand_as(valid)), valid};
+torch::Tensor ForwardBatch(torch::jit::Module& module, const Batch& b, const std::string& source) {
+  const torch::Tensor* data[3] = {&b.face, &b.imu, &b.depth};
+  const torch::Tensor* given[3] = {&b.face_lengths, &b.imu_lengths, &b.depth_lengths};
+  torch::Tensor lengths[3];
+  bool padded = false;
+  for (int k = 0; k < 3; ++k) {
+    if (!data[k]->defined() || data[k]->numel() == 0) continue;
+    lengths[k] = NormalizeLengths(*given[k], data[k]->size(1));
+    padded = padded || lengths[k].defined();
+  }
+  if (!padded) return module.forward({OrEmpty(b.face), OrEmpty(b.imu), OrEmpty(b.depth)}).toTensor();
+  if (!module.find_method("forward_lengths")) {
+    throw InputError(source, "forward_lengths", "", "the artefact predates windows of different lengths; export it again");
+  }
+  for (int k = 0; k < 3; ++k) {
+    if (!lengths[k].defined() && data[k]->defined() && data[k]->numel() > 0) {
+      lengths[k] = torch::full({data[k]->size(0)}, data[k]->size(1), torch::TensorOptions(torch::kLong).device(data[k]->device()));
+    }
+  }
+  return module
+      .get_method("forward_lengths")({OrEmpty(b.face), OrEmpty(b.imu), OrEmpty(b.depth), OrEmpty(lengths[0]),
+                                      OrEmpty(lengths[1]), OrEmpty(lengths[2])})
+      .toTensor();
 }
 
-torch::Tensor GatherRows(const torch::Tensor& x, const torch::Tensor& index) {
-  return x.gather(1, index.unsqueeze(2).expand({x.size(0), x.size(1), x.size(2)}));
+namespace {
+
+// The parameters as LibTorch's layers create and initialise them (their reset_parameters),
+// drawing from torch's generator in the order the layers were constructed, and registered
+// under the names of the definition (layer path with '_' for '.') in the order the layers'
+// named_parameters() list them.
+class Initializer {
+ public:
+  explicit Initializer(torch::jit::Module* m) : m_(m) {}
+
+  // nn::Linear and nn::Conv2d: Kaiming-uniform weights (a = sqrt 5), biases uniform in
+  // +-1/sqrt(fan_in).
+  std::pair<torch::Tensor, torch::Tensor> LinearLike(std::vector<int64_t> weight_shape) {
+    auto w = torch::empty(weight_shape), b = torch::empty({weight_shape[0]});
+    torch::nn::init::kaiming_uniform_(w, std::sqrt(5));
+    const int64_t fan_in = std::get<0>(torch::nn::init::_calculate_fan_in_and_fan_out(w));
+    const auto bound = 1 / std::sqrt(fan_in);
+    torch::nn::init::uniform_(b, -bound, bound);
+    return {w, b};
+  }
+  void Linear(const std::string& name, int64_t in, int64_t out) { Register(name, LinearLike({out, in})); }
+  void Conv2d(const std::string& name, int64_t in, int64_t out, int64_t kernel) {
+    Register(name, LinearLike({out, in, kernel, kernel}));
+  }
+  // nn::LSTM, one layer: every parameter uniform in +-1/sqrt(hidden), direction by direction.
+  void Lstm(const std::string& name, int64_t in, int64_t hidden, bool bidirectional) {
+    const double stdv = 1.0 / std::sqrt(static_cast<double>(hidden));
+    for (const std::string& sfx : {std::string(), std::string("_reverse")}) {
+      if (!sfx.empty() && !bidirectional) break;
+      const std::pair<const char*, std::vector<int64_t>> shapes[] = {
+          {"weight_ih_l0", {4 * hidden, in}}, {"weight_hh_l0", {4 * hidden, hidden}},
+          {"bias_ih_l0", {4 * hidden}}, {"bias_hh_l0", {4 * hidden}}};
+      for (const auto& [param, shape] : shapes) {
+        auto t = torch::empty(shape);
+        t.uniform_(-stdv, stdv);
+        Parameter(name + "_" + param + sfx, t);
+      }
+    }
+  }
+  // nn::MultiheadAttention: its output projection is a Linear made first (drawn, then its
+  // bias zeroed); the input projection Xavier-uniform with a zero bias.
+  void Attention(const std::string& name, int64_t embed) {
+    auto out = LinearLike({embed, embed});
+    auto in_w = torch::empty({3 * embed, embed}), in_b = torch::empty({3 * embed});
+    torch::nn::init::xavier_uniform_(in_w);
+    torch::nn::init::constant_(in_b, 0.0);
+    torch::nn::init::constant_(out.second, 0.0);
+    Parameter(name + "_in_proj_weight", in_w);
+    Parameter(name + "_in_proj_bias", in_b);
+    Register(name + "_out_proj", out);
+  }
+
+ private:
+  void Register(const std::string& name, const std::pair<torch::Tensor, torch::Tensor>& wb) {
+    Parameter(name + "_weight", wb.first);
+    Parameter(name + "_bias", wb.second);
+  }
+  void Parameter(const std::string& name, const torch::Tensor& t) {
+    m_->register_parameter(name, t.set_requires_grad(true), false);
+  }
+  torch::jit::Module* m_;
+};
+
+std::string ShapeText(at::IntArrayRef shape) {
+  std::string s = "[";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
+  return s + "]";
 }
 
-// One direction of a one-layer LSTM (torch.lstm on that direction's four parameters).
-torch::Tensor LstmDirection(torch::nn::LSTM& lstm, const torch::Tensor& x, bool reverse, bool train) {
-  const auto p = lstm->named_parameters(false);
-  const std::string sfx = reverse ? "_reverse" : "";
-  const int64_t hidden = lstm->options.hidden_size();
-  const auto h0 = torch::zeros({1, x.size(0), hidden}, x.options());
-  return std::get<0>(torch::lstm(x, {h0, h0},
-                                 {p["weight_ih_l0" + sfx], p["weight_hh_l0" + sfx], p["bias_ih_l0" + sfx],
-                                  p["bias_hh_l0" + sfx]},
-                                 true, 1, 0.0, train, false, true));
+void Attribute(torch::jit::Module* m, const std::string& name, int64_t v) {
+  m->register_attribute(name, c10::IntType::get(), v);
+}
+void Attribute(torch::jit::Module* m, const std::string& name, double v) {
+  m->register_attribute(name, c10::FloatType::get(), v);
+}
+void Attribute(torch::jit::Module* m, const std::string& name, std::vector<int64_t> v) {
+  m->register_attribute(name, c10::ListType::ofInts(), c10::List<int64_t>(v));
 }
 
 }  // namespace
 
-torch::Tensor SequenceBranchImpl::forward(const torch::Tensor& x, const torch::Tensor& lengths) {
-  if (!lengths.defined()) {
-    auto h = std::get<0>(lstm->forward(x));  // [B, T, 2H]
-    auto t = h.transpose(0, 1);              // [T, B, 2H]: MultiheadAttention is sequence-first
-    auto a = std::get<0>(attention->forward(t, t, t));
-    return a.mean(0);  // [B, 2H]: mean over time
-  }
-  // Padded windows: the forward direction's outputs at a window's rows do not depend on
-  // what follows them; the reverse direction runs on each window reversed within its length
-  // (so it starts at the window's last row) and is put back in order; the attention masks
-  // the padding as keys, and the mean is over each window's own rows.
-  const auto [rev_index, valid] = ReverseWithin(lengths, x.size(1));
-  const auto fwd = LstmDirection(lstm, x, false, is_training());
-  const auto rev = GatherRows(LstmDirection(lstm, GatherRows(x, rev_index), true, is_training()), rev_index);
-  const auto t = torch::cat({fwd, rev}, 2).transpose(0, 1);  // [T, B, 2H]
-  const auto a = std::get<0>(attention->forward(t, t, t, valid.logical_not()));
-  const auto w = valid.transpose(0, 1).unsqueeze(2).to(a.dtype());  // [T, B, 1]
-  return (a * w).sum(0) / lengths.unsqueeze(1).to(a.dtype());
-}
-
-DepthBranchImpl::DepthBranchImpl(const ModelConfig& cfg) : c(cfg) {
-  conv1 = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(1, c.conv1_filters, c.conv1_kernel).stride(1)));
-  pool1 = register_module("pool1", nn::MaxPool2d(nn::MaxPool2dOptions({c.pool1_h, c.pool1_w})));
-  conv2 = register_module("conv2", nn::Conv2d(nn::Conv2dOptions(c.conv1_filters, c.conv2_filters, c.conv2_kernel).stride(1)));
-  pool2 = register_module("pool2", nn::MaxPool2d(nn::MaxPool2dOptions({c.pool2_h, c.pool2_w})));
-  drop = register_module("drop", nn::Dropout(c.conv_dropout));
-  fc = register_module("fc", nn::Linear(c.DepthFlatten(), c.depth_latent));
-  lstm = register_module("lstm", nn::LSTM(nn::LSTMOptions(c.depth_latent + 1, c.depth_lstm_hidden).batch_first(true)));
-}
-
-torch::Tensor DepthBranchImpl::Frame(const torch::Tensor& images) {
-  auto x = images;
-  if (c.depth_input_pool > 1) x = torch::avg_pool2d(x, c.depth_input_pool);
-  x = drop(pool1(torch::relu(conv1(x))));
-  x = drop(pool2(torch::relu(conv2(x))));
-  return torch::relu(fc(x.flatten(1)));
-}
-
-torch::Tensor DepthBranchImpl::forward(const torch::Tensor& rows, const torch::Tensor& lengths) {
-  const int64_t b = rows.size(0), t = rows.size(1), hw = static_cast<int64_t>(c.depth_width) * c.depth_height;
-  auto images = rows.narrow(2, 0, hw).reshape({b * t, 1, c.depth_height, c.depth_width});
-  auto elapsed = rows.narrow(2, hw, 1);  // [B, T, 1]
-  auto latent = Frame(images).reshape({b, t, c.depth_latent});
-  auto seq = torch::cat({latent, elapsed}, 2);
-  auto out = lstm->forward(seq);
-  if (!lengths.defined()) return std::get<0>(std::get<1>(out)).squeeze(0);  // last hidden state [B, hidden]
-  // Padded windows: the output after each window's own last row.
-  const auto& all = std::get<0>(out);  // [B, T, hidden]
-  const auto last = (lengths - 1).view({b, 1, 1}).expand({b, 1, all.size(2)});
-  return all.gather(1, last).squeeze(1);
-}
-
-ReachNetImpl::ReachNetImpl(const ModelConfig& c) : config(c) {
+ReachNetImpl::ReachNetImpl(const ModelConfig& c) : config(c), module_("reachcast.ReachNet") {
   std::string err;
   RC_CHECK(c.IsValid(&err), err);
-  if (c.face) face = register_module("face", SequenceBranch(c.face_in, c.face_hidden, c.face_heads));
-  if (c.imu) imu = register_module("imu", SequenceBranch(c.imu_in, c.imu_hidden, c.imu_heads));
-  if (c.depth) depth = register_module("depth", DepthBranch(c));
-  nn::Sequential head;
+  torch::NoGradGuard no_grad;
+  module_.register_attribute("training", c10::BoolType::get(), true);  // a new module trains, as nn::Module's
+  Initializer init(&module_);
+  auto sequence = [&](const std::string& name, int in, int hidden, int heads) {
+    init.Lstm(name + "_lstm", in, hidden, true);
+    init.Attention(name + "_attention", 2 * hidden);
+    Attribute(&module_, name + "_heads", static_cast<int64_t>(heads));
+    // torch.nn.MultiheadAttention's query scale, 1/sqrt(head size), in double.
+    Attribute(&module_, name + "_attention_scale", 1.0 / std::sqrt(static_cast<double>(2 * hidden / heads)));
+  };
+  if (c.face) sequence("face", c.face_in, c.face_hidden, c.face_heads);
+  if (c.imu) sequence("imu", c.imu_in, c.imu_hidden, c.imu_heads);
+  if (c.depth) {
+    init.Conv2d("depth_conv1", 1, c.conv1_filters, c.conv1_kernel);
+    init.Conv2d("depth_conv2", c.conv1_filters, c.conv2_filters, c.conv2_kernel);
+    init.Linear("depth_fc", c.DepthFlatten(), c.depth_latent);
+    init.Lstm("depth_lstm", c.depth_latent + 1, c.depth_lstm_hidden, false);
+    Attribute(&module_, "depth_height", static_cast<int64_t>(c.depth_height));
+    Attribute(&module_, "depth_width", static_cast<int64_t>(c.depth_width));
+    Attribute(&module_, "depth_input_pool", static_cast<int64_t>(c.depth_input_pool));
+    Attribute(&module_, "depth_pool1", std::vector<int64_t>{c.pool1_h, c.pool1_w});
+    Attribute(&module_, "depth_pool2", std::vector<int64_t>{c.pool2_h, c.pool2_w});
+    Attribute(&module_, "depth_conv_dropout", c.conv_dropout);
+  }
+  // The classifier as the Sequential it was: Linear, ReLU, Dropout per hidden layer (indices
+  // 0, 3, 6, ...), then the output Linear.
   int in = c.FusionWidth();
   for (size_t i = 0; i < c.classifier_hidden.size(); ++i) {
-    head->push_back(nn::Linear(in, c.classifier_hidden[i]));
-    head->push_back(nn::Functional(torch::relu));
-    head->push_back(nn::Dropout(c.classifier_dropout[i]));
+    init.Linear("classifier_" + std::to_string(3 * i), in, c.classifier_hidden[i]);
+    Attribute(&module_, "classifier_" + std::to_string(3 * i) + "_dropout", c.classifier_dropout[i]);
     in = c.classifier_hidden[i];
   }
-  head->push_back(nn::Linear(in, c.num_classes));
-  classifier = register_module("classifier", head);
-  const int imu_ch = c.imu_in - 1;
-  imu_mean = register_buffer("imu_mean", torch::zeros({imu_ch}));
-  imu_sd = register_buffer("imu_sd", torch::ones({imu_ch}));
-  face_mean = register_buffer("face_mean", torch::zeros({3}));
-  face_sd = register_buffer("face_sd", torch::ones({3}));
-  depth_stats = register_buffer("depth_stats", torch::tensor({0.0f, 1.0f}));
+  init.Linear("classifier_" + std::to_string(3 * c.classifier_hidden.size()), in, c.num_classes);
+  const int64_t imu_ch = c.imu_in - 1;
+  module_.register_buffer("imu_mean", torch::zeros({imu_ch}));
+  module_.register_buffer("imu_sd", torch::ones({imu_ch}));
+  module_.register_buffer("face_mean", torch::zeros({3}));
+  module_.register_buffer("face_sd", torch::ones({3}));
+  module_.register_buffer("depth_stats", torch::tensor({0.0f, 1.0f}));
+  Attribute(&module_, "modality_dropout", 0.0);
+  module_.register_attribute("reachcast_config", c10::StringType::get(), c.ToJson().dump(2));
+  module_.register_attribute("reachcast_classes", c10::StringType::get(), std::string("[]"));
+  try {
+    module_.define(TorchScriptSource(c));
+  } catch (const c10::Error& e) {
+    RC_CHECK(false, std::string("TorchScript compilation of the network (src/model/reachnet.py) failed: ") +
+                        e.what_without_backtrace());
+  }
+}
+
+std::shared_ptr<ReachNetImpl> ReachNetImpl::Load(const std::string& path) {
+  if (!fs::exists(path)) throw InputError(path, "file", "missing", "no such file");
+  torch::jit::Module m;
+  try {
+    m = torch::jit::load(path, torch::kCPU);
+  } catch (const c10::Error& e) {
+    throw InputError(path, "module", e.what_without_backtrace(), "not a saved reachcast network");
+  }
+  if (!m.hasattr("reachcast_config")) {
+    throw InputError(path, "reachcast_config", "",
+                     "a LibTorch archive without the network's configuration: written by a reachcast older than the "
+                     "network's single definition (src/model/reachnet.py); train again (a run's reachnet.ts.pt still "
+                     "replays)");
+  }
+  if (!m.find_method("fuse") || !m.hasattr("modality_dropout")) {
+    throw InputError(path, "fuse", "",
+                     "a network exported before its single definition (src/model/reachnet.py); train again");
+  }
+  ModelConfig c = ModelConfig::FromJson(m.attr("reachcast_config").toStringRef());
+  for (const auto& p : m.parameters()) p.set_requires_grad(true);
+  return std::shared_ptr<ReachNetImpl>(new ReachNetImpl(std::move(m), std::move(c)));
+}
+
+torch::Tensor ReachNetImpl::forward(const Batch& b) {
+  // The plain interpreter: the graph executor's optimisations would re-profile and
+  // specialise for every new window length, and add nothing to what ATen's operators cost.
+  torch::jit::GraphOptimizerEnabledGuard plain(false);
+  module_.setattr("modality_dropout", modality_dropout);
+  return ForwardBatch(module_, b, "network");
 }
 
 void ReachNetImpl::SetNormalization(const std::vector<double>& im, const std::vector<double>& is,
                                     const std::vector<double>& fm, const std::vector<double>& fs, double dm, double ds) {
   torch::NoGradGuard g;
   auto t = [](const std::vector<double>& v) { return torch::tensor(std::vector<float>(v.begin(), v.end())); };
-  if (!im.empty()) imu_mean.copy_(t(im));
-  if (!is.empty()) imu_sd.copy_(t(is));
-  if (!fm.empty()) face_mean.copy_(t(fm));
-  if (!fs.empty()) face_sd.copy_(t(fs));
-  depth_stats.copy_(torch::tensor({static_cast<float>(dm), static_cast<float>(ds)}));
+  auto set = [&](const char* name, const torch::Tensor& v) { module_.attr(name).toTensor().copy_(v); };
+  if (!im.empty()) set("imu_mean", t(im));
+  if (!is.empty()) set("imu_sd", t(is));
+  if (!fm.empty()) set("face_mean", t(fm));
+  if (!fs.empty()) set("face_sd", t(fs));
+  set("depth_stats", torch::tensor({static_cast<float>(dm), static_cast<float>(ds)}));
 }
 
-torch::Tensor ReachNetImpl::forward(const Batch& b) {
-  std::vector<torch::Tensor> parts;
-  if (config.face) {
-    // Standardise detected landmarks per coordinate; frames without a face stay zero.
-    const int64_t coords = config.face_in - 1;
-    auto xyz = b.face.narrow(2, 0, coords);
-    auto present = (xyz.abs().sum(2, true) > 0).to(xyz.dtype());
-    auto shape = xyz.sizes().vec();
-    torch::Tensor n;
-    if (config.face_relative) {
-      // Displacement from the window's first row with landmarks.
-      n = ((xyz - FirstRowWithReading(xyz)).reshape({shape[0], shape[1], coords / 3, 3}) / face_sd).reshape(shape) * present;
-    } else {
-      n = ((xyz.reshape({shape[0], shape[1], coords / 3, 3}) - face_mean) / face_sd).reshape(shape) * present;
+std::vector<torch::Tensor> ReachNetImpl::parameters() const {
+  std::vector<torch::Tensor> out;
+  for (const auto& p : module_.parameters()) out.push_back(p);
+  return out;
+}
+
+long long ReachNetImpl::CountParameters(const std::string& prefix) const {
+  long long n = 0;
+  for (const auto& p : module_.named_parameters()) {
+    if (p.name.compare(0, prefix.size(), prefix) == 0) n += p.value.numel();
+  }
+  return n;
+}
+
+void ReachNetImpl::train(bool on) { module_.train(on); }
+bool ReachNetImpl::is_training() const { return module_.is_training(); }
+void ReachNetImpl::to(const torch::Device& device) { module_.to(device); }
+
+torch::Device ReachNetImpl::device() const {
+  for (const auto& p : module_.parameters()) return p.device();
+  return torch::kCPU;
+}
+
+void ReachNetImpl::CopyFrom(const ReachNetImpl& other, const std::string& source) {
+  torch::NoGradGuard g;
+  auto copy = [&](const std::string& name, torch::Tensor dst) {
+    if (!other.module_.hasattr(name)) throw InputError(source, name, "", "missing: a network of another configuration");
+    const torch::Tensor src = other.module_.attr(name).toTensor();
+    if (!src.sizes().equals(dst.sizes())) {
+      throw InputError(source, name, ShapeText(src.sizes()), "a network of another configuration (expected " +
+                                                                 ShapeText(dst.sizes()) + ")");
     }
-    parts.push_back(face(torch::cat({n, b.face.narrow(2, coords, 1)}, 2), NormalizeLengths(b.face_lengths, b.face.size(1))));
+    dst.copy_(src);
+  };
+  for (const auto& p : module_.named_parameters()) copy(p.name, p.value);
+  for (const auto& b : module_.named_buffers()) copy(b.name, b.value);
+}
+
+std::string ReachNetImpl::Serialized() const {
+  // LibTorch's zip writer throws from its destructor when the stream it writes to fails (a
+  // full disk), which would end the process: in memory first, then written atomically.
+  std::ostringstream mem;
+  try {
+    module_.save(mem);
+  } catch (const c10::Error& e) {
+    throw InputError("network", "save", e.what_without_backtrace(), "cannot serialise the TorchScript module");
   }
-  if (config.imu) {
-    const int64_t ch = config.imu_in - 1;
-    auto x = (b.imu.narrow(2, 0, ch) - imu_mean) / imu_sd;
-    parts.push_back(imu(torch::cat({x, b.imu.narrow(2, ch, 1)}, 2), NormalizeLengths(b.imu_lengths, b.imu.size(1))));
-  }
-  if (config.depth) {
-    const int64_t hw = static_cast<int64_t>(config.depth_width) * config.depth_height;
-    auto d = b.depth.narrow(2, 0, hw);
-    auto valid = (d > 0).to(d.dtype());
-    auto x = (d - depth_stats[0]) / depth_stats[1] * valid;
-    if (config.depth_relative) {
-      // The change from the window's first frame, where both frames have a reading.
-      x = (x - x.narrow(1, 0, 1)) * valid * valid.narrow(1, 0, 1);
-    }
-    parts.push_back(
-        depth(torch::cat({x, b.depth.narrow(2, hw, 1)}, 2), NormalizeLengths(b.depth_lengths, b.depth.size(1))));
-  }
-  if (is_training() && modality_dropout > 0 && parts.size() > 1) {
-    const int64_t b = parts[0].size(0), n = static_cast<int64_t>(parts.size());
-    // Drawn on the CPU's generator whatever the device, so that a run draws the same on each.
-    auto keep = torch::rand({b, n}) >= modality_dropout;
-    // A sample that lost every branch keeps one, drawn uniformly.
-    const auto none = keep.sum(1) == 0;
-    const auto pick = torch::randint(n, {b}, torch::kLong);
-    keep = keep.logical_or(torch::one_hot(pick, n).to(torch::kBool).logical_and(none.unsqueeze(1)))
-               .to(parts[0].device());
-    for (int64_t k = 0; k < n; ++k) {
-      parts[static_cast<size_t>(k)] = parts[static_cast<size_t>(k)] * keep.select(1, k).unsqueeze(1).to(parts[0].dtype());
-    }
-  }
-  return classifier->forward(torch::cat(parts, 1));
+  return mem.str();
 }
 
 namespace {
@@ -227,10 +307,10 @@ double AttentionMacs(int e, int t) { return 4.0 * t * e * e + 2.0 * t * t * e; }
 ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
   ModelInfo info;
   ReachNet net(c);
-  long long total = CountParameters(*net);
+  long long total = net->CountParameters();
   double macs = 0;
-  auto add = [&](const std::string& name, nn::Module* m, long long paper) {
-    info.branches.push_back({name, m ? CountParameters(*m) : 0, paper});
+  auto add = [&](const std::string& name, const std::string& prefix, long long paper) {
+    info.branches.push_back({name, net->CountParameters(prefix), paper});
   };
   const bool paper = c.preset == Preset::kPaper;
   // The streaming predictor's decision when the IMU's last sample closes the window (export.h's
@@ -251,15 +331,15 @@ ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
     decision_params += 4.0 * h * h + 4.0 * h + 3.0 * e * h + 3.0 * e + l1 * e + l1;
   };
   if (c.face) {
-    add("face", net->face.ptr().get(), paper ? 44554241 : 0);
+    add("face", "face_", paper ? 44554241 : 0);
     sequence(c.face_in, c.face_hidden, frames, !c.imu);
   }
   if (c.imu) {
-    add("motion", net->imu.ptr().get(), paper ? 2139137 : 0);
+    add("motion", "imu_", paper ? 2139137 : 0);
     sequence(c.imu_in, c.imu_hidden, samples, true);
   }
   if (c.depth) {
-    add("depth", net->depth.ptr().get(), paper ? 204509720 : 0);
+    add("depth", "depth_", paper ? 204509720 : 0);
     int h = c.depth_height / c.depth_input_pool, w = c.depth_width / c.depth_input_pool;
     const int h1 = h - c.conv1_kernel + 1, w1 = w - c.conv1_kernel + 1;
     double per_frame = static_cast<double>(h1) * w1 * c.conv1_filters * c.conv1_kernel * c.conv1_kernel;
@@ -272,7 +352,7 @@ ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
       decision_params += l1 * c.depth_lstm_hidden;
     }
   }
-  add("classifier", net->classifier.ptr().get(), 0);
+  add("classifier", "classifier_", 0);
   int in = c.FusionWidth();
   double classifier_macs = 0;
   for (int hdim : c.classifier_hidden) {
@@ -283,7 +363,7 @@ ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
   macs += classifier_macs;
   // The first layer's share is the branches' (above); the other layers run at the decision.
   decision_macs += classifier_macs - static_cast<double>(c.FusionWidth()) * l1;
-  decision_params += static_cast<double>(CountParameters(*net->classifier)) - (c.FusionWidth() + 1.0) * l1;
+  decision_params += static_cast<double>(net->CountParameters("classifier_")) - (c.FusionWidth() + 1.0) * l1;
   info.decision_flops = 2.0 * decision_macs;
   info.decision_weight_bytes = 4.0 * decision_params;
   info.branches.push_back({"total", total, paper && c.face && c.imu && c.depth ? 282930211 : 0});

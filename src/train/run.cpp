@@ -272,11 +272,10 @@ LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
       r.info.depth_height != c.depth_height) {
     throw InputError(r.dataset_dir + "/dataset.json", "feature_sizes", "", "differ from the model's inputs");
   }
-  r.net = model::ReachNet(c);
-  try {
-    torch::load(r.net, (fs::path(run) / "model.pt").string());
-  } catch (const c10::Error& e) {
-    throw InputError((fs::path(run) / "model.pt").string(), "weights", e.what_without_backtrace(), "cannot load the model");
+  const std::string weights = (fs::path(run) / "model.pt").string();
+  r.net = model::ReachNet(model::ReachNetImpl::Load(weights));
+  if (r.net->config.ToJson() != c.ToJson()) {
+    throw InputError(weights, "reachcast_config", "", "differs from the model in " + rj);
   }
   r.net->eval();
   return r;
@@ -661,7 +660,7 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const std::vector<nlohmann
   const model::ModelConfig& fc = final_fit.net->config;  // the chosen recipe's
   torch::Tensor probs;
   s->test = Test(p.info, p.c, final_fit, p.plan.test, &probs, p.limit);
-  WriteFileAtomic(p.Path("model.pt"), model::Serialized(final_fit.net));
+  WriteFileAtomic(p.Path("model.pt"), final_fit.net->Serialized());
   // The deployment artefact beside the weights (reachcast model export writes it again on demand).
   model::ExportTorchScript(final_fit.net, p.info.classes, p.Path("reachnet.ts.pt"));
   WritePredictions(p.info, p.plan.test, probs, p.Path("predictions.csv"));

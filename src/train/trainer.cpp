@@ -194,7 +194,7 @@ std::vector<int> StratifiedFolds(const std::vector<int>& labels, int k, uint64_t
 torch::Tensor PredictProbabilities(model::ReachNet& net, const TensorSet& s, int batch_size) {
   torch::NoGradGuard guard;
   net->eval();
-  const torch::Device device = model::ModuleDevice(*net);
+  const torch::Device device = net->device();
   std::vector<torch::Tensor> out;
   for (int64_t b = 0; b < s.size(); b += batch_size) {
     std::vector<int64_t> rows;
@@ -251,12 +251,12 @@ struct Checkpoint {
   // Loads a finished epoch's state into r, opt and best; returns the epoch to start from.
   int Resume(TrainResult* r, torch::optim::Adam* opt, model::ReachNet* best, int* since_best) const {
     const nlohmann::json st = ReadJsonFile(In("state.json"), "cannot read the checkpoint's state");
+    r->net->CopyFrom(*model::ReachNetImpl::Load(In("model.pt")), In("model.pt"));
+    (*best)->CopyFrom(*model::ReachNetImpl::Load(In("best.pt")), In("best.pt"));
     try {
-      torch::load(r->net, In("model.pt"));
       torch::load(*opt, In("optim.pt"));
-      torch::load(*best, In("best.pt"));
     } catch (const c10::Error& e) {
-      throw InputError(dir, "model.pt", "", std::string("cannot load the checkpoint (of another network?): ") +
+      throw InputError(In("optim.pt"), "optimizer", "", std::string("cannot load the checkpoint (of another network?): ") +
                                                 e.what_without_backtrace());
     }
     r->best_epoch = st.at("best_epoch");
@@ -270,9 +270,9 @@ struct Checkpoint {
   void Write(int epoch, const TrainResult& r, torch::optim::Adam& opt, const model::ReachNet& best, int since_best,
              const model::ModelConfig& config) const {
     AtomicDirectory out(dir, [](const std::string& p) { return fs::exists(fs::path(p) / "state.json"); });
-    WriteFileAtomic(out / "model.pt", model::Serialized(r.net));
+    WriteFileAtomic(out / "model.pt", r.net->Serialized());
     WriteFileAtomic(out / "optim.pt", model::Serialized(opt));
-    WriteFileAtomic(out / "best.pt", model::Serialized(best));
+    WriteFileAtomic(out / "best.pt", best->Serialized());
     nlohmann::json st = {{"epoch", epoch}, {"best_epoch", r.best_epoch}, {"best_val_macro_f1", r.best_val_macro_f1},
                          {"since_best", since_best}, {"config", config.ToJson()},
                          {"log", nlohmann::json::array()}};
@@ -340,7 +340,7 @@ TensorSet TrainingBatch(const TensorSet& train, const std::vector<int64_t>& rows
 double TrainStep(model::ReachNet& net, torch::optim::Adam& opt, const TensorSet& batch, const torch::Tensor& weights,
                  ProcessGroup* group) {
   opt.zero_grad();
-  const model::Batch on = batch.data.To(model::ModuleDevice(*net));
+  const model::Batch on = batch.data.To(net->device());
   auto loss = torch::nn::functional::cross_entropy(net->forward(on), on.labels,
                                                    torch::nn::functional::CrossEntropyFuncOptions().weight(weights));
   loss.backward();
@@ -372,14 +372,6 @@ double ValidationMacroF1(model::ReachNet& net, const TensorSet& val, bool anytim
     sum += MacroF1(net, val.Prefix(ob));
   }
   return sum / 4;
-}
-
-void CopyWeights(const model::ReachNet& from, model::ReachNet& to) {
-  torch::NoGradGuard g;
-  auto src = from->named_parameters(), dst = to->named_parameters();
-  for (auto& p : src) dst[p.key()].copy_(p.value());
-  auto sb = from->named_buffers(), db = to->named_buffers();
-  for (auto& p : sb) db[p.key()].copy_(p.value());
 }
 
 }  // namespace
@@ -457,7 +449,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
       r.best_val_macro_f1 = e.val_macro_f1;
       r.best_epoch = epoch;
       since_best = 0;
-      CopyWeights(r.net, best);
+      best->CopyFrom(*r.net);
     } else {
       ++since_best;
     }

@@ -334,7 +334,7 @@ TEST(Trainer, AugmentedTrainingIsReproducible) {
   o.augment = true;
   auto weights = [&](const TrainOptions& t) {
     TrainResult r = Train(c, t, sp.train, sp.val, Data().normalization);
-    return r.net->classifier->parameters().front().clone();
+    return r.net->module().attr("classifier_0_weight").toTensor().clone();
   };
   const torch::Tensor a = weights(o), b = weights(o);
   EXPECT_TRUE(torch::equal(a, b));
@@ -501,17 +501,16 @@ TEST(Distributed, TwoProcessesOnLoopbackStayIdentical) {
   ASSERT_EQ(rc1, 0) << out1;
   ASSERT_EQ(testing_util::RunCommand(cmd(1, 0, dir / "single"), &single), 0) << single;
   model::ModelConfig c = Compact("imu");
-  auto load = [&](const std::string& path) {
-    model::ReachNet net(c);
-    torch::load(net, path);
-    return net;
-  };
-  model::ReachNet r0 = load(dir / "run/model.pt"), r1 = load(dir / "run_rank1/model.pt"), one = load(dir / "single/model.pt");
-  auto p0 = r0->named_parameters(), p1 = r1->named_parameters(), ps = one->named_parameters();
+  auto load = [&](const std::string& path) { return model::ReachNetImpl::Load(path); };
+  const auto r0 = load(dir / "run/model.pt"), r1 = load(dir / "run_rank1/model.pt"), one = load(dir / "single/model.pt");
+  EXPECT_EQ(r0->config.ToJson(), c.ToJson());
   double max_rank_gap = 0, max_single_gap = 0;
-  for (const auto& p : p0) {
-    max_rank_gap = std::max(max_rank_gap, (p.value() - p1[p.key()]).abs().max().item<double>());
-    max_single_gap = std::max(max_single_gap, (p.value() - ps[p.key()]).abs().max().item<double>());
+  for (const auto& p : r0->module().named_parameters()) {
+    const auto gap = [&](const model::ReachNetImpl& other) {
+      return (p.value - other.module().attr(p.name).toTensor()).abs().max().item<double>();
+    };
+    max_rank_gap = std::max(max_rank_gap, gap(*r1));
+    max_single_gap = std::max(max_single_gap, gap(*one));
   }
   EXPECT_EQ(max_rank_gap, 0.0);
   EXPECT_GT(max_single_gap, 1e-6);

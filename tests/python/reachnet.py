@@ -1,8 +1,9 @@
 #!/usr/bin/python3
 """Independent implementation of reachcast's ReachNet in Python torch (Debian's python3-torch).
 
-Loads the weights that reachcast's C++ code saved (torch::save writes a TorchScript archive
-that torch.jit.load reads: parameters and buffers) and runs the same forward pass:
+Loads the weights that reachcast's C++ code saved (a TorchScript module, src/model/reachnet.py,
+that torch.jit.load reads: parameters and buffers) into torch.nn layers and runs the same
+forward pass with them:
 
   reachnet.py logits CONFIG.json MODEL.pt INPUT_DIR   prints the logits as JSON
   reachnet.py scripted EXPORT.pt INPUT_DIR            runs `reachcast export`'s TorchScript module
@@ -134,9 +135,13 @@ def load(config_path, model_path):
     c = json.load(open(config_path))
     net = ReachNet(c)
     saved = torch.jit.load(model_path)
-    state = {k: v for k, v in saved.named_parameters()}
-    state.update({k: v for k, v in saved.named_buffers()})
-    # The C++ Sequential names its children 0, 1, ... as Python does; Functional(relu) holds no weights.
+    tensors = {k: v for k, v in saved.named_parameters()}
+    tensors.update({k: v for k, v in saved.named_buffers()})
+    # The saved module names each tensor by its layer path with '_' for '.' (src/model/reachnet.py);
+    # the classifier's layers keep the indices of a Sequential (0, 3, 6, ...), as here.
+    state = {k: tensors[k.replace(".", "_")] for k in net.state_dict()}
+    if len(state) != len(tensors):
+        raise SystemExit("model.pt holds %d tensors, this network %d" % (len(tensors), len(state)))
     missing = net.load_state_dict(state, strict=True)
     net.eval()
     return net

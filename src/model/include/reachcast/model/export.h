@@ -1,10 +1,10 @@
 // The deployment artefact: a trained ReachNet as a TorchScript module that LibTorch
 // (torch::jit::load) and Python's torch (torch.jit.load) both run without our code.
 //
-// LibTorch's C++ frontend cannot trace or script a C++ module, so the exporter writes the
-// network's forward pass as TorchScript source (docs/model.md), compiles it with
-// torch::jit::Module::define and attaches the trained weights and the normalisation as
-// parameters and buffers. The module's forward(face, imu, depth) takes the window rows as
+// The network is a TorchScript module already (src/model/reachnet.py, its one definition,
+// compiled with the weights and the normalisation as parameters and buffers; networks.h), so
+// the artefact is that module as it is, on the CPU, in inference mode, with the class names
+// (docs/model.md). The module's forward(face, imu, depth) takes the window rows as
 // the dataset stores them ([B, T, features], elapsed time last; an absent modality's
 // argument is ignored and may be an empty tensor) and returns the logits [B, K]. Its
 // attributes `reachcast_config` (the model configuration, JSON) and `reachcast_classes`
@@ -22,9 +22,6 @@ struct Module;
 }
 
 namespace reachcast::model {
-
-// The TorchScript source of the configuration's forward pass (what the module compiles).
-std::string TorchScriptSource(const ModelConfig& c);
 
 // Writes the module (atomically: PATH.partial, then renamed). InputError when unwritable.
 void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, const std::string& path);

@@ -1,11 +1,14 @@
-// The paper's networks in LibTorch (study.md section 7; choices in docs/model.md):
-// face and motion branches are a bidirectional LSTM followed by multi-head self-attention
-// (mean-pooled over time); the depth branch runs the paper's CNN (Table 2) on every frame,
-// joins the frame's elapsed time to its latent vector and runs an LSTM over the frames;
-// the late-fusion classifier concatenates the branch outputs. A model with one modality is
-// that branch with its own classifier (the unimodal baselines).
+// The paper's networks (study.md section 7; choices in docs/model.md), defined once as
+// TorchScript source in src/model/reachnet.py: face and motion branches are a bidirectional
+// LSTM followed by multi-head self-attention (mean-pooled over time); the depth branch runs
+// the paper's CNN (Table 2) on every frame, joins the frame's elapsed time to its latent
+// vector and runs an LSTM over the frames; the late-fusion classifier concatenates the
+// branch outputs. A model with one modality is that branch with its own classifier (the
+// unimodal baselines). This header is the typed C++ side: the batch, the network handle
+// that training and evaluation use, and the helpers around them.
 #pragma once
 
+#include <torch/script.h>
 #include <torch/torch.h>
 
 #include <sstream>
@@ -38,53 +41,77 @@ torch::Tensor NormalizeLengths(const torch::Tensor& lengths, int64_t rows);
 // [B, 1, C], the first row whose values are not all zero (row 0 when none is).
 torch::Tensor FirstRowWithReading(const torch::Tensor& values);
 
-struct SequenceBranchImpl : torch::nn::Module {
-  SequenceBranchImpl(int input, int hidden, int heads);
-  // [B, T, input] -> [B, 2 hidden]; lengths [B] (undefined: all T).
-  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& lengths = {});
-  torch::nn::LSTM lstm{nullptr};
-  torch::nn::MultiheadAttention attention{nullptr};
-};
-TORCH_MODULE(SequenceBranch);
+// The TorchScript source of the network for a configuration: src/model/reachnet.py, the
+// network's one definition, with its directives applied (definition.cpp).
+std::string TorchScriptSource(const ModelConfig& c);
 
-struct DepthBranchImpl : torch::nn::Module {
-  explicit DepthBranchImpl(const ModelConfig& c);
-  // [B, T, H*W+1] -> [B, lstm hidden]: the hidden state after each window's last row.
-  torch::Tensor forward(const torch::Tensor& rows, const torch::Tensor& lengths = {});
-  // The per-frame part (CNN + latent), for work done as each frame arrives.
-  torch::Tensor Frame(const torch::Tensor& images);  // [N, 1, H, W] -> [N, latent]
-  ModelConfig c;
-  torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};
-  torch::nn::MaxPool2d pool1{nullptr}, pool2{nullptr};
-  torch::nn::Dropout drop{nullptr};
-  torch::nn::Linear fc{nullptr};
-  torch::nn::LSTM lstm{nullptr};
-};
-TORCH_MODULE(DepthBranch);
+// Logits [B, K] of a batch through a module of that definition: its forward, or
+// forward_lengths when the batch holds windows of different lengths. `source` names the
+// module in errors (an artefact that predates forward_lengths).
+torch::Tensor ForwardBatch(torch::jit::Module& module, const Batch& b, const std::string& source);
 
-struct ReachNetImpl : torch::nn::Module {
+// The network: a TorchScript module compiled from the one definition, holding the weights
+// and the normalisation, trained through autograd and saved as it is (the checkpoint, the
+// run's model.pt and the deployment artefact are the same format). ReachNet is the shared
+// handle (as LibTorch's module holders: copies share the network).
+class ReachNetImpl {
+ public:
+  // A new network: the definition compiled for `c`, its parameters initialised as LibTorch's
+  // layers (nn::LSTM, nn::MultiheadAttention, nn::Conv2d, nn::Linear) initialise theirs,
+  // with the same draws from torch's generator in the same order.
   explicit ReachNetImpl(const ModelConfig& c);
-  // Logits [B, num_classes].
+  // A saved network (Serialized's bytes in a file). InputError naming the file when it is
+  // not one; a file LibTorch's torch::save wrote from the C++ modules of earlier versions is
+  // refused with the remedy (train again).
+  static std::shared_ptr<ReachNetImpl> Load(const std::string& path);
+
+  // Logits [B, num_classes]; autograd records it unless the caller turned gradients off.
   torch::Tensor forward(const Batch& b);
   // Normalisation of the inputs (from the training split), saved with the model.
   void SetNormalization(const std::vector<double>& imu_mean, const std::vector<double>& imu_sd,
                         const std::vector<double>& face_mean, const std::vector<double>& face_sd, double depth_mean,
                         double depth_sd);
+  std::vector<torch::Tensor> parameters() const;
+  // Parameters whose name starts with `prefix` ("face_", "imu_", "depth_", "classifier_").
+  long long CountParameters(const std::string& prefix = "") const;
+  void train(bool on = true);
+  void eval() { train(false); }
+  bool is_training() const;
+  void to(const torch::Device& device);
+  torch::Device device() const;
+  // The weights and buffers of another network of the same configuration, copied in place
+  // (an optimiser holding these parameters keeps them). InputError naming `source` when the
+  // other lacks one of them.
+  void CopyFrom(const ReachNetImpl& other, const std::string& source = "network");
+  // The module's bytes (what Load reads), serialised in memory so that outputs are written
+  // atomically.
+  std::string Serialized() const;
+  torch::jit::Module& module() { return module_; }
+  const torch::jit::Module& module() const { return module_; }
+
   ModelConfig config;
   // Training only: each branch's output is zeroed for a sample with this probability (at
   // least one branch kept), so that the fusion classifier learns to decide from every branch
   // alone as well as together (ModDrop). A training option, not part of the model.
   double modality_dropout = 0.0;
-  SequenceBranch face{nullptr}, imu{nullptr};
-  DepthBranch depth{nullptr};
-  torch::nn::Sequential classifier{nullptr};
-  torch::Tensor imu_mean, imu_sd, face_mean, face_sd, depth_stats;
-};
-TORCH_MODULE(ReachNet);
 
-long long CountParameters(torch::nn::Module& m);
-// The device a module's parameters are on (the CPU for one without parameters).
-torch::Device ModuleDevice(torch::nn::Module& m);
+ private:
+  ReachNetImpl(torch::jit::Module m, ModelConfig c) : config(std::move(c)), module_(std::move(m)) {}
+  torch::jit::Module module_;
+};
+
+class ReachNet {
+ public:
+  ReachNet(std::nullptr_t) {}
+  explicit ReachNet(const ModelConfig& c) : impl_(std::make_shared<ReachNetImpl>(c)) {}
+  explicit ReachNet(std::shared_ptr<ReachNetImpl> impl) : impl_(std::move(impl)) {}
+  ReachNetImpl* operator->() const { return impl_.get(); }
+  ReachNetImpl& operator*() const { return *impl_; }
+  explicit operator bool() const { return impl_ != nullptr; }
+
+ private:
+  std::shared_ptr<ReachNetImpl> impl_;
+};
 
 // What torch::save writes, as bytes, serialised in memory: outputs are then written atomically
 // (core/atomic_file.h), and a failing disk never reaches LibTorch's zip writer, which throws
