@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include "reachcast/core/error.h"
@@ -414,29 +415,20 @@ std::string ImportSummary::BriefReport() const {
   return s.str();
 }
 
-ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
-  std::string err;
-  if (!o.features.IsValid(&err)) throw InvalidSetting("import", err);
-  const fs::path from(o.from);
-  const std::string labels = (from / "labels.csv").string();
-  const std::vector<LabelRow> rows = ReadLabels(labels);
-  const std::vector<std::string> classes = ReadClasses(from, rows, labels);
-  const std::vector<int> participants = ParticipantNumbers(rows);
-  const features::FeatureOptions& fo = o.features;
-  if (fo.window_fraction > 0) {
-    for (const LabelRow& r : rows) {
-      if (!r.has_end) {
-        throw InputError(labels, "motion " + r.id + " end", "", "a window as a share of the motion needs each motion's end");
-      }
+namespace {
+
+// A window as a share of the motion needs each motion's end.
+void RequireEnds(const std::vector<LabelRow>& rows, const features::FeatureOptions& fo, const std::string& labels) {
+  if (fo.window_fraction <= 0) return;
+  for (const LabelRow& r : rows) {
+    if (!r.has_end) {
+      throw InputError(labels, "motion " + r.id + " end", "", "a window as a share of the motion needs each motion's end");
     }
   }
-  const Layout layout = FindLayout(from, rows[0]);
+}
 
-  ImportSummary summary;
-  summary.classes = classes;
-  summary.imu_channels = layout.imu_channels;
-  summary.landmarks = layout.points;
-  summary.depth = layout.depth;
+DatasetInfo ImportedInfo(const ImportOptions& o, const Layout& layout, const std::vector<std::string>& classes) {
+  const features::FeatureOptions& fo = o.features;
   DatasetInfo info;
   info.classes = classes;
   info.imu_channels = layout.imu_channels;
@@ -450,8 +442,13 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
                                        : std::to_string(fo.window_s) + " s";
   info.split_seed = o.split_seed;
   info.created_by = "reachcast import from " + o.from;
+  return info;
+}
+
+// One entry per labelled motion (id, participant, class), split as the paper splits.
+std::vector<MotionEntry> SplitEntries(const std::vector<LabelRow>& rows, const std::vector<int>& participants,
+                                      const std::vector<std::string>& classes, uint64_t split_seed) {
   std::vector<MotionEntry> entries;
-  std::map<int, int> people;
   for (size_t i = 0; i < rows.size(); ++i) {
     MotionEntry e;
     e.id = rows[i].id;
@@ -459,45 +456,74 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
     e.participant_name = rows[i].participant;
     e.label = static_cast<int>(std::find(classes.begin(), classes.end(), rows[i].cls) - classes.begin());
     entries.push_back(e);
-    ++people[e.participant];
   }
-  summary.participants = people.size();
-  AssignPaperSplit(&entries, static_cast<int>(classes.size()), o.split_seed);
+  AssignPaperSplit(&entries, static_cast<int>(classes.size()), split_seed);
+  return entries;
+}
+
+struct ImportRates {
+  RateMeter camera, imu;
+};
+
+// One motion's files, cut to its window, into the dataset.
+void ImportMotion(const ImportOptions& o, const Layout& layout, const DatasetInfo& info, const LabelRow& r,
+                  MotionEntry e, ImportRates* rates, DatasetWriter* writer, ImportSummary* summary) {
+  const fs::path from(o.from);
+  e.source = o.from;
+  e.onset = e.annotated_onset = r.onset;
+  e.end = r.end;
+  e.duration_s = r.has_end ? ToSeconds(r.end - r.onset) : 0.0;
+  e.window_s = features::WindowSeconds(o.features, e.duration_s);
+  const Window w{r.onset, r.onset + SecondsToNs(e.window_s)};
+  std::vector<float> imu, face, depth;
+  if (layout.imu) {
+    const std::string path = MotionFile(from, "imu", r);
+    ImportImu(path, layout, w, &rates->imu, &e, &imu);
+    RequireRows(e.imu, "IMU", r.id, path);
+  }
+  if (layout.landmarks) {
+    const std::string path = MotionFile(from, "landmarks", r);
+    ImportLandmarks(path, layout, w, &rates->camera, &e, &face);
+    RequireRows(e.face, "landmark", r.id, path);
+  }
+  if (layout.depth) {
+    const std::string path = MotionFile(from, "depth", r);
+    ImportDepth(path, o.features, info.depth_size, w, layout.landmarks ? nullptr : &rates->camera, &e, &depth);
+    RequireRows(e.depth, "depth", r.id, path);
+  }
+  summary->filled_points += static_cast<size_t>(e.face.filled);
+  writer->Add(e, face, imu, depth);
+  ++summary->motions;
+}
+
+}  // namespace
+
+ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
+  std::string err;
+  if (!o.features.IsValid(&err)) throw InvalidSetting("import", err);
+  const fs::path from(o.from);
+  const std::string labels = (from / "labels.csv").string();
+  const std::vector<LabelRow> rows = ReadLabels(labels);
+  const std::vector<std::string> classes = ReadClasses(from, rows, labels);
+  const std::vector<int> participants = ParticipantNumbers(rows);
+  RequireEnds(rows, o.features, labels);
+  const Layout layout = FindLayout(from, rows[0]);
+
+  ImportSummary summary;
+  summary.classes = classes;
+  summary.imu_channels = layout.imu_channels;
+  summary.landmarks = layout.points;
+  summary.depth = layout.depth;
+  summary.participants = std::set<int>(participants.begin(), participants.end()).size();
+  const DatasetInfo info = ImportedInfo(o, layout, classes);
+  const std::vector<MotionEntry> entries = SplitEntries(rows, participants, classes, o.split_seed);
   DatasetWriter writer(out, info);
-  RateMeter camera_rate, imu_rate;
-  for (size_t i = 0; i < rows.size(); ++i) {
-    const LabelRow& r = rows[i];
-    MotionEntry e = entries[i];
-    e.source = o.from;
-    e.onset = e.annotated_onset = r.onset;
-    e.end = r.end;
-    e.duration_s = r.has_end ? ToSeconds(r.end - r.onset) : 0.0;
-    e.window_s = features::WindowSeconds(fo, e.duration_s);
-    const Window w{r.onset, r.onset + SecondsToNs(e.window_s)};
-    std::vector<float> imu, face, depth;
-    if (layout.imu) {
-      const std::string path = MotionFile(from, "imu", r);
-      ImportImu(path, layout, w, &imu_rate, &e, &imu);
-      RequireRows(e.imu, "IMU", r.id, path);
-    }
-    if (layout.landmarks) {
-      const std::string path = MotionFile(from, "landmarks", r);
-      ImportLandmarks(path, layout, w, &camera_rate, &e, &face);
-      RequireRows(e.face, "landmark", r.id, path);
-    }
-    if (layout.depth) {
-      const std::string path = MotionFile(from, "depth", r);
-      ImportDepth(path, fo, info.depth_size, w, layout.landmarks ? nullptr : &camera_rate, &e, &depth);
-      RequireRows(e.depth, "depth", r.id, path);
-    }
-    summary.filled_points += static_cast<size_t>(e.face.filled);
-    writer.Add(e, face, imu, depth);
-    ++summary.motions;
-  }
+  ImportRates rates;
+  for (size_t i = 0; i < rows.size(); ++i) ImportMotion(o, layout, info, rows[i], entries[i], &rates, &writer, &summary);
   // Rates measured from the stamps (the median spacing), not assumed: they turn seconds
   // into rows wherever a later stage observes part of a window.
-  summary.camera_hz = camera_rate.Hz() > 0 ? camera_rate.Hz() : fo.camera_hz;
-  summary.imu_hz = imu_rate.Hz() > 0 ? imu_rate.Hz() : fo.imu_hz;
+  summary.camera_hz = rates.camera.Hz() > 0 ? rates.camera.Hz() : o.features.camera_hz;
+  summary.imu_hz = rates.imu.Hz() > 0 ? rates.imu.Hz() : o.features.imu_hz;
   writer.SetRates(summary.camera_hz, summary.imu_hz);
   writer.Finish();
   return summary;

@@ -374,6 +374,49 @@ double ValidationMacroF1(model::ReachNet& net, const TensorSet& val, bool anytim
   return sum / 4;
 }
 
+// Every rank starts from rank 0's weights.
+void StartFromRankZero(model::ReachNet& net, ProcessGroup* group) {
+  std::vector<torch::Tensor> params;
+  torch::NoGradGuard g;
+  for (auto& p : net->parameters()) params.push_back(p.data());
+  group->BroadcastInPlace(params);
+}
+
+// The cosine schedule's rate: a function of the epoch alone, so a resumed run sets what an
+// uninterrupted one would.
+void SetCosineRate(torch::optim::Adam* opt, double lr0, int epoch, int epochs) {
+  const double lr = 0.5 * lr0 * (1 + std::cos(M_PI * (epoch - 1) / std::max(1, epochs)));
+  for (auto& g : opt->param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
+}
+
+// One pass over the training motions in this epoch's shuffled order (drawn from
+// order_rng): the mean loss of its batches.
+double TrainEpoch(model::ReachNet& net, torch::optim::Adam& opt, const TensorSet& train, const TrainOptions& o,
+                  const dataset::Normalization& norm, const torch::Tensor& weights, int epoch, Rng* order_rng,
+                  ProcessGroup* group) {
+  // Dropout's generator, seeded per epoch so that a resumed run draws what an uninterrupted one would.
+  torch::manual_seed(StreamSeed(o.seed, Stream::kTorchGenerator, {static_cast<uint64_t>(epoch)}) >> 1);
+  // Anytime prefixes are drawn from [anytime_lo, horizon]: the stored window, in seconds.
+  const double horizon = std::max(static_cast<double>(train.camera_rows()) / o.camera_hz,
+                                  static_cast<double>(train.imu_rows()) / o.imu_hz);
+  const double anytime_lo = std::min(o.anytime_min_s, horizon);
+  net->train();
+  EpochDraws draws(o.seed, epoch);
+  std::vector<int64_t> order(static_cast<size_t>(train.size()));
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
+  for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[order_rng->Below(i)]);
+  double loss_sum = 0;
+  int batches = 0;
+  for (size_t b = 0; b < order.size(); b += static_cast<size_t>(o.batch_size)) {
+    const std::vector<int64_t> rows(order.begin() + static_cast<long>(b),
+                                    order.begin() + static_cast<long>(std::min(order.size(), b + o.batch_size)));
+    const TensorSet batch = TrainingBatch(train, rows, o, norm, anytime_lo, horizon, group, &draws);
+    loss_sum += TrainStep(net, opt, batch, weights, group);
+    ++batches;
+  }
+  return loss_sum / std::max(1, batches);
+}
+
 }  // namespace
 
 TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train, const TensorSet& val,
@@ -390,10 +433,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   std::unique_ptr<ProcessGroup> group;
   if (o.distributed.enabled()) {
     group = std::make_unique<ProcessGroup>(o.distributed);
-    std::vector<torch::Tensor> params;
-    torch::NoGradGuard g;
-    for (auto& p : r.net->parameters()) params.push_back(p.data());
-    group->BroadcastInPlace(params);  // every rank starts from rank 0's weights
+    StartFromRankZero(r.net, group.get());
   }
   const bool writes = !group || group->rank() == 0;
   const double lr0 = o.learning_rate > 0 ? o.learning_rate : PresetLearningRate(config);
@@ -406,10 +446,6 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   best->to(device);
   if (ckpt.Exists()) start = ckpt.Resume(&r, &opt, &best, &since_best);
   Rng order_rng(StreamSeed(o.seed, Stream::kEpochOrder));
-  // Anytime prefixes are drawn from [anytime_lo, horizon]: the stored window, in seconds.
-  const double horizon = std::max(static_cast<double>(train.camera_rows()) / o.camera_hz,
-                                  static_cast<double>(train.imu_rows()) / o.imu_hz);
-  const double anytime_lo = std::min(o.anytime_min_s, horizon);
   for (int epoch = 1; epoch < start; ++epoch) {  // replay the shuffles of finished epochs
     for (int64_t i = train.size(); i > 1; --i) order_rng.Below(static_cast<uint64_t>(i));
   }
@@ -418,30 +454,10 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   for (int epoch = start; epoch <= o.epochs && (since_best < o.patience || epoch <= o.min_epochs || o.cosine_schedule);
        ++epoch) {
     const auto t0 = std::chrono::steady_clock::now();
-    // Dropout's generator, seeded per epoch so that a resumed run draws what an uninterrupted one would.
-    torch::manual_seed(StreamSeed(o.seed, Stream::kTorchGenerator, {static_cast<uint64_t>(epoch)}) >> 1);
-    if (o.cosine_schedule) {
-      // A function of the epoch alone, so a resumed run sets what an uninterrupted one would.
-      const double lr = 0.5 * lr0 * (1 + std::cos(M_PI * (epoch - 1) / std::max(1, o.epochs)));
-      for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
-    }
-    r.net->train();
-    EpochDraws draws(o.seed, epoch);
-    std::vector<int64_t> order(static_cast<size_t>(train.size()));
-    for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
-    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[order_rng.Below(i)]);
-    double loss_sum = 0;
-    int batches = 0;
-    for (size_t b = 0; b < order.size(); b += static_cast<size_t>(o.batch_size)) {
-      const std::vector<int64_t> rows(order.begin() + static_cast<long>(b),
-                                      order.begin() + static_cast<long>(std::min(order.size(), b + o.batch_size)));
-      const TensorSet batch = TrainingBatch(train, rows, o, norm, anytime_lo, horizon, group.get(), &draws);
-      loss_sum += TrainStep(r.net, opt, batch, weights, group.get());
-      ++batches;
-    }
+    if (o.cosine_schedule) SetCosineRate(&opt, lr0, epoch, o.epochs);
     EpochLog e;
     e.epoch = epoch;
-    e.loss = loss_sum / std::max(1, batches);
+    e.loss = TrainEpoch(r.net, opt, train, o, norm, weights, epoch, &order_rng, group.get());
     e.val_macro_f1 = ValidationMacroF1(r.net, val, o.anytime);
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     r.log.push_back(e);
