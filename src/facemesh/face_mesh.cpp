@@ -54,8 +54,44 @@ cv::Mat Sample(const cv::Mat& f32, const cv::Matx23d& m, int size, int border) {
   return out;
 }
 
+// The pixels as a [1, H, W, 3] tensor over the image's memory (valid while the image is).
 torch::Tensor Nhwc(const cv::Mat& f32) {
-  return torch::from_blob(const_cast<float*>(f32.ptr<float>()), {1, f32.rows, f32.cols, 3}, torch::kFloat).clone();
+  RC_CHECK(f32.isContinuous(), "a continuous image is expected");
+  return torch::from_blob(const_cast<float*>(f32.ptr<float>()), {1, f32.rows, f32.cols, 3}, torch::kFloat);
+}
+
+// The landmark model's crop of a frame: the affine map from its 192 x 192 input to the
+// frame's pixels (OpenCV pixel centres), for warpAffine's WARP_INVERSE_MAP.
+cv::Matx23d LandmarkCrop(const FaceRoi& roi, cv::Size frame) {
+  const double w = roi.width * frame.width, h = roi.height * frame.height;
+  const double cx = roi.x_center * frame.width, cy = roi.y_center * frame.height;
+  const double cs = std::cos(roi.rotation), sn = std::sin(roi.rotation);
+  const double a = cs * w / kLandmarkSize, b = -sn * h / kLandmarkSize;
+  const double c = sn * w / kLandmarkSize, d = cs * h / kLandmarkSize;
+  const double o = 0.5 - kLandmarkSize / 2.0;
+  return cv::Matx23d(a, b, cx - 0.5 + o * (a + b), c, d, cy - 0.5 + o * (c + d));
+}
+
+// The frame's pixels that the crop's bilinear samples read (two pixels of margin), within
+// the frame: where the crop runs past the frame's edge, the rectangle ends at that edge, so
+// that the replicated border is the frame's. Empty when the crop misses the frame.
+cv::Rect CropSource(const cv::Matx23d& m, cv::Size frame) {
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const double u : {0.0, kLandmarkSize - 1.0}) {
+    for (const double v : {0.0, kLandmarkSize - 1.0}) {
+      const double x = m(0, 0) * u + m(0, 1) * v + m(0, 2), y = m(1, 0) * u + m(1, 1) * v + m(1, 2);
+      x0 = std::min(x0, x);
+      x1 = std::max(x1, x);
+      y0 = std::min(y0, y);
+      y1 = std::max(y1, y);
+    }
+  }
+  if (!(std::isfinite(x0) && std::isfinite(x1) && std::isfinite(y0) && std::isfinite(y1))) return {};
+  const int left = static_cast<int>(std::clamp(std::floor(x0) - 2, 0.0, static_cast<double>(frame.width)));
+  const int top = static_cast<int>(std::clamp(std::floor(y0) - 2, 0.0, static_cast<double>(frame.height)));
+  const int right = static_cast<int>(std::clamp(std::ceil(x1) + 3, 0.0, static_cast<double>(frame.width)));
+  const int bottom = static_cast<int>(std::clamp(std::ceil(y1) + 3, 0.0, static_cast<double>(frame.height)));
+  return cv::Rect(left, top, std::max(0, right - left), std::max(0, bottom - top));
 }
 
 std::string EnvOr(const char* name, const std::string& fallback) {
@@ -182,7 +218,14 @@ FaceMesher::FaceMesher(const FaceMeshOptions& o) : o_(o) {
 std::vector<FaceDetection> FaceMesher::Detect(const cv::Mat& rgb) const { return DetectFloat(ToFloat(rgb)); }
 
 FaceMeshResult FaceMesher::Landmarks(const cv::Mat& rgb, const FaceRoi& roi) const {
-  return LandmarksFloat(ToFloat(rgb), roi);
+  RC_CHECK(rgb.type() == CV_8UC3 && !rgb.empty(), "an 8-bit RGB image is expected");
+  // Only the pixels the crop reads, as float: the same values where it samples (the
+  // conversion is per pixel), a fraction of the frame's conversion.
+  const cv::Rect source = CropSource(LandmarkCrop(roi, rgb.size()), rgb.size());
+  if (source.area() == 0 || source.area() == rgb.rows * rgb.cols) {
+    return LandmarksFloat(ToFloat(rgb), roi, {0, 0}, rgb.size());
+  }
+  return LandmarksFloat(ToFloat(rgb(source)), roi, source.tl(), rgb.size());
 }
 
 std::vector<FaceDetection> FaceMesher::DetectFloat(const cv::Mat& image) const {
@@ -191,7 +234,8 @@ std::vector<FaceDetection> FaceMesher::DetectFloat(const cv::Mat& image) const {
   const double s = std::max(w, h) / static_cast<double>(kDetectorSize);
   const cv::Matx23d m(s, 0, w / 2.0 - 0.5 + (0.5 - kDetectorSize / 2.0) * s, 0, s,
                       h / 2.0 - 0.5 + (0.5 - kDetectorSize / 2.0) * s);
-  const torch::Tensor input = Nhwc(Sample(image, m, kDetectorSize, cv::BORDER_CONSTANT)) * 2.0 - 1.0;
+  const cv::Mat pixels = Sample(image, m, kDetectorSize, cv::BORDER_CONSTANT);
+  const torch::Tensor input = Nhwc(pixels) * 2.0 - 1.0;
   const auto out = detector_->Run({input});
   const torch::Tensor reg = out.at("regressors").reshape({kBoxes, kCoords}).contiguous();
   const torch::Tensor cls = out.at("classificators").reshape({kBoxes}).contiguous();
@@ -225,15 +269,14 @@ std::vector<FaceDetection> FaceMesher::DetectFloat(const cv::Mat& image) const {
   return WeightedNms(std::move(found), 0.3f);
 }
 
-FaceMeshResult FaceMesher::LandmarksFloat(const cv::Mat& image, const FaceRoi& roi) const {
-  const double w = roi.width * image.cols, h = roi.height * image.rows;
-  const double cx = roi.x_center * image.cols, cy = roi.y_center * image.rows;
+FaceMeshResult FaceMesher::LandmarksFloat(const cv::Mat& image, const FaceRoi& roi, cv::Point origin,
+                                          cv::Size frame) const {
+  cv::Matx23d m = LandmarkCrop(roi, frame);
+  m(0, 2) -= origin.x;
+  m(1, 2) -= origin.y;
   const double cs = std::cos(roi.rotation), sn = std::sin(roi.rotation);
-  const double a = cs * w / kLandmarkSize, b = -sn * h / kLandmarkSize;
-  const double c = sn * w / kLandmarkSize, d = cs * h / kLandmarkSize;
-  const double o = 0.5 - kLandmarkSize / 2.0;
-  const cv::Matx23d m(a, b, cx - 0.5 + o * (a + b), c, d, cy - 0.5 + o * (c + d));
-  const auto out = landmarks_->Run({Nhwc(Sample(image, m, kLandmarkSize, cv::BORDER_REPLICATE))});
+  const cv::Mat input = Sample(image, m, kLandmarkSize, cv::BORDER_REPLICATE);
+  const auto out = landmarks_->Run({Nhwc(input)});
   FaceMeshResult res;
   res.roi = roi;
   res.presence = 1.0f / (1.0f + std::exp(-out.at("conv2d_31").reshape({1}).item<float>()));
@@ -253,9 +296,8 @@ FaceMeshResult FaceMesher::LandmarksFloat(const cv::Mat& image, const FaceRoi& r
 }
 
 FaceMeshResult FaceMesher::Process(const cv::Mat& rgb) {
-  const cv::Mat image = ToFloat(rgb);
   if (o_.tracking && previous_) {
-    FaceMeshResult r = LandmarksFloat(image, *previous_);
+    FaceMeshResult r = Landmarks(rgb, *previous_);
     if (r.found) {
       r.tracked = true;
       previous_ = RoiFromLandmarks(r.xyz, rgb.cols, rgb.rows);
@@ -263,9 +305,10 @@ FaceMeshResult FaceMesher::Process(const cv::Mat& rgb) {
     }
     previous_.reset();
   }
+  const cv::Mat image = ToFloat(rgb);
   const std::vector<FaceDetection> d = DetectFloat(image);
   if (d.empty()) return FaceMeshResult();
-  FaceMeshResult r = LandmarksFloat(image, RoiFromDetection(d.front(), rgb.cols, rgb.rows));
+  FaceMeshResult r = LandmarksFloat(image, RoiFromDetection(d.front(), rgb.cols, rgb.rows), {0, 0}, rgb.size());
   r.detection_score = d.front().score;
   if (r.found && o_.tracking) previous_ = RoiFromLandmarks(r.xyz, rgb.cols, rgb.rows);
   return r;

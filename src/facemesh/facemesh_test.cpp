@@ -2,6 +2,7 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <nlohmann/json.hpp>
@@ -275,6 +276,50 @@ TEST(Tflite, CountsTheArithmeticOfEachOperator) {
     std::printf("  %s: %.1f MFLOP per run, %.1f %% in convolutions\n", name, m.Flops() / 1e6, 100 * convs / m.Flops());
     EXPECT_GT(m.Flops(), 1e7) << name;
     EXPECT_GT(convs / m.Flops(), 0.9) << name;
+  }
+}
+
+// The residual blocks' ADD and PRELU (and the channel PAD before them) run as one step:
+// the outputs are those of the operators one by one, bit for bit, and fewer steps run.
+TEST(Tflite, FusedAddAndPreluGiveTheOperatorsOwnValues) {
+  const std::string path = ModelPath("face_landmark.tflite");
+  const TfliteModel fused(path);
+  setenv("RC_TFLITE_NO_FUSION", "1", 1);
+  const TfliteModel plain(path);
+  unsetenv("RC_TFLITE_NO_FUSION");
+  EXPECT_EQ(fused.OperatorCounts(), plain.OperatorCounts());  // the file's operators, counted as the file has them
+  EXPECT_DOUBLE_EQ(fused.Flops(), plain.Flops());
+  EXPECT_GT(fused.FlopsByOperator().count("ADD+PRELU"), 0u);
+  torch::manual_seed(4);
+  const torch::Tensor x = torch::rand({1, 192, 192, 3}) * 2 - 1;
+  const auto a = fused.Run({x}), b = plain.Run({x});
+  ASSERT_EQ(a.size(), b.size());
+  for (const auto& [name, value] : b) {
+    EXPECT_TRUE(torch::equal(a.at(name), value)) << name;
+    EXPECT_GT(value.abs().max().item<float>(), 0.0f) << name;
+  }
+}
+
+// A tracked frame converts only the pixels its crop reads: the landmarks are those of the
+// whole frame's conversion, bit for bit, with the face in the middle of the frame and with
+// its crop running past the frame's top edge (the replicated border is the frame's).
+TEST(FaceMesh, TheCropsPixelsGiveTheWholeFramesLandmarks) {
+  const cv::Mat face = ReadRgb("/usr/share/doc/opencv-doc/opencv4/html/face_swapped.jpg");
+  ASSERT_FALSE(face.empty());
+  cv::Mat scaled;
+  cv::resize(face, scaled, cv::Size(360, 360), 0, 0, cv::INTER_AREA);
+  FaceMeshOptions o = Options();
+  o.tracking = false;
+  FaceMesher mesher(o);
+  for (const cv::Point at : {cv::Point(460, 180), cv::Point(10, 0)}) {
+    cv::Mat frame(720, 1280, CV_8UC3, cv::Scalar(110, 120, 130));
+    scaled.copyTo(frame(cv::Rect(at.x, at.y, 360, 360)));
+    const FaceMeshResult whole = mesher.Process(frame);  // detection, then the whole frame's pixels
+    ASSERT_TRUE(whole.found) << at;
+    if (at.y == 0) EXPECT_LT(whole.roi.y_center - whole.roi.height / 2, 0.0f);  // the crop runs past the top
+    const FaceMeshResult crop = mesher.Landmarks(frame, whole.roi);
+    ASSERT_TRUE(crop.found) << at;
+    EXPECT_EQ(crop.xyz, whole.xyz) << at;
   }
 }
 

@@ -2,7 +2,11 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
+#include <immintrin.h>
+
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -56,6 +60,7 @@ struct Step {
   int activation = 0, axis = 0, groups = 1;  // groups: the input's channels for DEPTHWISE_CONV_2D
   torch::Tensor weight, bias;  // convolutions (OIHW), PRELU's alpha (NCHW-broadcastable)
   std::vector<int64_t> pads;   // PAD, in constant_pad_nd's order for NCHW
+  std::vector<int> release;    // values no later step reads, dropped after this one runs
 };
 
 // The loaded graph: its tensors, the constants' data, its ends and its steps.
@@ -100,8 +105,9 @@ torch::Tensor Activate(const torch::Tensor& x, int f, const std::string& where) 
   }
 }
 
-// NHWC <-> NCHW for 4-D tensors.
-torch::Tensor ToNchw(const torch::Tensor& t) { return t.dim() == 4 ? t.permute({0, 3, 1, 2}).contiguous() : t; }
+// NHWC <-> NCHW for 4-D tensors. To NCHW: a view, whose memory is channels-last when the
+// NHWC tensor is contiguous (what the convolutions take without a copy).
+torch::Tensor ToNchw(const torch::Tensor& t) { return t.dim() == 4 ? t.permute({0, 3, 1, 2}) : t; }
 torch::Tensor ToNhwc(const torch::Tensor& t) { return t.dim() == 4 ? t.permute({0, 2, 3, 1}).contiguous() : t; }
 // An NHWC axis of a 4-D tensor as the NCHW axis.
 int NchwAxis(int axis) {
@@ -338,6 +344,68 @@ torch::Tensor RunPrelu(const RunContext& c, const Step& s) {
   return torch::where(x >= 0, x, x * s.weight);
 }
 
+// prelu(a + b) over rows of `channels` values (pixels of a channels-last tensor), b's rows
+// `narrow` long (zeros after). Branch-free: max(v, 0) + w min(v, 0) is v for v > 0 and w v
+// otherwise, exactly, one of the two terms being zero (the signs of activations are not
+// predictable, and a branch per value costs more than the arithmetic).
+void AddPreluRowsPlain(const float* a, const float* b, const float* w, float* out, int64_t rows, int64_t channels,
+                       int64_t narrow) {
+  for (int64_t p = 0; p < rows; ++p, a += channels, b += narrow, out += channels) {
+    for (int64_t k = 0; k < channels; ++k) {
+      const float v = a[k] + (k < narrow ? b[k] : 0.0f);
+      out[k] = std::max(v, 0.0f) + w[k] * std::min(v, 0.0f);
+    }
+  }
+}
+
+__attribute__((target("avx2"))) void AddPreluRowsAvx2(const float* a, const float* b, const float* w, float* out,
+                                                      int64_t rows, int64_t channels, int64_t narrow) {
+  const __m256 zero = _mm256_setzero_ps();
+  for (int64_t p = 0; p < rows; ++p, a += channels, b += narrow, out += channels) {
+    int64_t k = 0;
+    for (; k + 8 <= channels; k += 8) {
+      __m256 v = _mm256_loadu_ps(a + k);
+      if (k + 8 <= narrow) v = _mm256_add_ps(v, _mm256_loadu_ps(b + k));
+      else if (k < narrow) break;  // a row of b ending inside this block: the plain loop below
+      else v = _mm256_add_ps(v, zero);
+      const __m256 neg = _mm256_mul_ps(_mm256_loadu_ps(w + k), _mm256_min_ps(v, zero));
+      _mm256_storeu_ps(out + k, _mm256_add_ps(_mm256_max_ps(v, zero), neg));
+    }
+    for (; k < channels; ++k) {
+      const float v = a[k] + (k < narrow ? b[k] : 0.0f);
+      out[k] = std::max(v, 0.0f) + w[k] * std::min(v, 0.0f);
+    }
+  }
+}
+
+void AddPreluRows(const float* a, const float* b, const float* w, float* out, int64_t rows, int64_t channels,
+                  int64_t narrow) {
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  (avx2 ? AddPreluRowsAvx2 : AddPreluRowsPlain)(a, b, w, out, rows, channels, narrow);
+}
+
+// ADD then PRELU (one slope per channel), fused: prelu(a + b) in one pass over the
+// channels-last values, the values of ATen's add and prelu (v = a + b; v > 0 ? v : w v).
+// b may hold fewer channels than a: a channel PAD (zeros after) folded into the ADD.
+// Any other shapes take ATen's operators.
+torch::Tensor RunAddPrelu(const RunContext& c, const Step& s) {
+  const torch::Tensor a = c.Get(s.in[0]).contiguous(torch::MemoryFormat::ChannelsLast);
+  const torch::Tensor b = c.Get(s.in[1]).contiguous(torch::MemoryFormat::ChannelsLast);
+  const int64_t channels = a.dim() == 4 ? a.size(1) : 0;
+  const bool fits = a.dim() == 4 && b.dim() == 4 && a.scalar_type() == torch::kFloat &&
+                    b.scalar_type() == torch::kFloat && a.size(0) == b.size(0) && a.size(2) == b.size(2) &&
+                    a.size(3) == b.size(3) && b.size(1) <= channels && s.bias.numel() == channels;
+  if (!fits) {
+    const torch::Tensor padded =
+        b.dim() == 4 && b.size(1) < channels ? torch::constant_pad_nd(b, {0, 0, 0, 0, 0, channels - b.size(1)}) : b;
+    return torch::prelu(a + padded, s.bias);
+  }
+  torch::Tensor out = torch::empty_like(a, torch::MemoryFormat::ChannelsLast);
+  AddPreluRows(a.data_ptr<float>(), b.data_ptr<float>(), s.bias.data_ptr<float>(), out.data_ptr<float>(),
+               a.size(0) * a.size(2) * a.size(3), channels, b.size(1));
+  return out;
+}
+
 torch::Tensor RunRelu(const RunContext& c, const Step& s) { return torch::relu(c.Get(s.in[0])); }
 torch::Tensor RunRelu6(const RunContext& c, const Step& s) { return torch::clamp(c.Get(s.in[0]), 0.0, 6.0); }
 
@@ -378,6 +446,90 @@ std::string SupportedOperators() {
   std::string s;
   for (const OperatorKernel& k : kOperators) s += (s.empty() ? "" : ", ") + std::string(k.name);
   return s;
+}
+
+double AddPreluFlops(const Graph& g, const Step& s) { return 3 * Output(g, s); }  // add, compare, multiply
+// Not an operator of the file: what FuseAddPrelu makes of an ADD and the PRELU after it.
+const OperatorKernel kAddPrelu = {-1, "ADD+PRELU", 2, nullptr, RunAddPrelu, AddPreluFlops};
+
+// How many steps read each tensor (the graph's outputs count as one more reader).
+std::vector<int> Readers(const Graph& m) {
+  std::vector<int> n(m.tensors.size(), 0);
+  for (const Step& s : m.steps) {
+    for (int t : s.in) {
+      if (t >= 0) ++n[static_cast<size_t>(t)];
+    }
+  }
+  for (int t : m.outputs) ++n[static_cast<size_t>(t)];
+  return n;
+}
+
+// A PAD of channels only (zeros after the last one) of a 4-D tensor.
+bool PadsChannelsOnly(const Step& s) {
+  if (s.kernel->code != kPad || s.pads.size() != 8) return false;
+  for (size_t i = 0; i < 8; ++i) {
+    if (i != 5 && s.pads[i] != 0) return false;
+  }
+  return s.pads[5] > 0;
+}
+
+// ADD (no fused activation) followed by the PRELU that alone reads its sum, with one slope
+// per channel, becomes one ADD+PRELU step (the residual blocks of MediaPipe's models end so);
+// a channel PAD whose result only that ADD reads is folded in as well. Each merge leaves the
+// values and the arithmetic as they were, and saves a pass over the activations.
+void FuseAddPrelu(Graph* m) {
+  std::vector<int> readers = Readers(*m);
+  std::vector<Step> fused;
+  std::vector<int> produced_by(m->tensors.size(), -1);  // index in `fused`
+  for (size_t i = 0; i < m->steps.size(); ++i) {
+    Step& s = m->steps[i];
+    const bool merge = s.kernel->code == kAdd && s.activation == 0 && s.in.size() == 2 && i + 1 < m->steps.size() &&
+                       m->steps[i + 1].kernel->code == kPrelu && m->steps[i + 1].bias.defined() &&
+                       m->steps[i + 1].in[0] == s.out[0] && readers[static_cast<size_t>(s.out[0])] == 1 &&
+                       m->tensors[static_cast<size_t>(s.out[0])].shape.size() == 4;
+    if (!merge) {
+      for (int t : s.out) produced_by[static_cast<size_t>(t)] = static_cast<int>(fused.size());
+      fused.push_back(std::move(s));
+      continue;
+    }
+    Step& prelu = m->steps[i + 1];
+    // A channel PAD just before, whose result only this ADD reads: its input taken instead,
+    // second (the kernel pads it).
+    for (int k = 0; k < 2; ++k) {
+      const int t = s.in[static_cast<size_t>(k)];
+      const int from = t >= 0 ? produced_by[static_cast<size_t>(t)] : -1;
+      if (from < 0 || static_cast<size_t>(from) + 1 != fused.size() || readers[static_cast<size_t>(t)] != 1 ||
+          !PadsChannelsOnly(fused.back())) {
+        continue;
+      }
+      s.in[static_cast<size_t>(k)] = fused.back().in[0];
+      fused.pop_back();
+      if (k == 0) std::swap(s.in[0], s.in[1]);
+      break;
+    }
+    s.kernel = &kAddPrelu;
+    s.bias = prelu.bias;
+    s.out = prelu.out;
+    ++i;
+    for (int t : s.out) produced_by[static_cast<size_t>(t)] = static_cast<int>(fused.size());
+    fused.push_back(std::move(s));
+  }
+  m->steps = std::move(fused);
+}
+
+// Each value dropped after the last step that reads it (the graph's outputs are kept), so
+// that the allocator hands its memory, still in cache, to the next operators.
+void PlanReleases(Graph* m) {
+  std::vector<int> last(m->tensors.size(), -1);
+  for (size_t i = 0; i < m->steps.size(); ++i) {
+    for (int t : m->steps[i].in) {
+      if (t >= 0 && !m->constants[static_cast<size_t>(t)].defined()) last[static_cast<size_t>(t)] = static_cast<int>(i);
+    }
+  }
+  for (int t : m->outputs) last[static_cast<size_t>(t)] = -1;
+  for (size_t t = 0; t < last.size(); ++t) {
+    if (last[t] >= 0) m->steps[static_cast<size_t>(last[t])].release.push_back(static_cast<int>(t));
+  }
 }
 
 // The file read and verified as a TFLite flatbuffer with a first subgraph.
@@ -529,6 +681,9 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
     }
   }
   LoadOperators(path, model, g, &m);
+  // RC_TFLITE_NO_FUSION=1: each operator as the file has it (the fusion's test compares).
+  if (!std::getenv("RC_TFLITE_NO_FUSION")) FuseAddPrelu(&m);
+  PlanReleases(&m);
 }
 
 TfliteModel::~TfliteModel() = default;
@@ -567,6 +722,13 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
   }
   for (const Step& s : m.steps) {
     const std::string where = path_ + ": operators[" + std::to_string(s.index) + "]";
+    struct Release {  // after the step, also when it throws
+      const Step& s;
+      std::vector<torch::Tensor>& v;
+      ~Release() {
+        for (int t : s.release) v[static_cast<size_t>(t)].reset();
+      }
+    } release{s, v};
     // Shapes that the file's header allowed but an operator cannot take (a concatenation of
     // tensors that differ outside the axis, a reshape to another count) surface as LibTorch
     // errors: they are the model file's fault, named as such.

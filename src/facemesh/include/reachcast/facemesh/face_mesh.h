@@ -64,9 +64,11 @@ class FaceMesher {
   void Reset() { previous_.reset(); }
 
  private:
-  // The same on the frame as float32 RGB in [0, 1].
+  // Detection on the frame as float32 RGB in [0, 1].
   std::vector<FaceDetection> DetectFloat(const cv::Mat& image) const;
-  FaceMeshResult LandmarksFloat(const cv::Mat& image, const FaceRoi& roi) const;
+  // Landmarks from float32 RGB pixels: `image` holds the frame's pixels from `origin` on (the
+  // whole frame, or the part of it that the ROI's crop reads), `frame` is the frame's size.
+  FaceMeshResult LandmarksFloat(const cv::Mat& image, const FaceRoi& roi, cv::Point origin, cv::Size frame) const;
   FaceMeshOptions o_;
   std::unique_ptr<TfliteModel> detector_, landmarks_;
   std::vector<std::array<float, 2>> anchors_;
