@@ -380,7 +380,8 @@ __attribute__((target("avx2"))) void AddPreluRowsAvx2(const float* a, const floa
 
 void AddPreluRows(const float* a, const float* b, const float* w, float* out, int64_t rows, int64_t channels,
                   int64_t narrow) {
-  static const bool avx2 = __builtin_cpu_supports("avx2");
+  // RC_NO_AVX2=1: the plain loop on any CPU (its test, Tflite.FusedStepsOnThePlainLoop).
+  static const bool avx2 = __builtin_cpu_supports("avx2") && !std::getenv("RC_NO_AVX2");
   (avx2 ? AddPreluRowsAvx2 : AddPreluRowsPlain)(a, b, w, out, rows, channels, narrow);
 }
 
