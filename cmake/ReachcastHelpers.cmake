@@ -38,3 +38,19 @@ function(reachcast_add_test name)
     PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT}
     DISCOVERY_TIMEOUT 60)
 endfunction()
+
+# reachcast_add_test_variant(NAME EXECUTABLE FILTER ENVIRONMENT VAR=VALUE)
+#   One test of a GoogleTest executable again under an environment variable (a code path the
+#   machine would not take otherwise: a plainer kernel than its CPU allows).
+function(reachcast_add_test_variant name executable filter)
+  if(NOT REACHCAST_BUILD_TESTS)
+    return()
+  endif()
+  cmake_parse_arguments(ARG "" "" "ENVIRONMENT" ${ARGN})
+  set(timeout 300)
+  if(REACHCAST_TIMEOUT_SCALE)
+    math(EXPR timeout "${timeout} * ${REACHCAST_TIMEOUT_SCALE}")
+  endif()
+  add_test(NAME ${name} COMMAND ${executable} --gtest_filter=${filter} WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "${ARG_ENVIRONMENT}" LABELS unit TIMEOUT ${timeout})
+endfunction()

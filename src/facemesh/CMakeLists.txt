@@ -12,14 +12,9 @@ reachcast_add_library(reachcast_facemesh
 target_include_directories(reachcast_facemesh PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 target_compile_definitions(reachcast_facemesh PRIVATE REACHCAST_FACEMESH_MODELS_DIR="${REACHCAST_FACEMESH_MODELS_DIR}")
 reachcast_add_test(facemesh_test SOURCES facemesh_test.cpp DEPS reachcast_facemesh reachcast_io nlohmann_json::nlohmann_json)
-if(REACHCAST_BUILD_TESTS)
-  # The fused ADD+PRELU step's plain loop (tflite.cpp), on machines whose AVX2 path the other
-  # tests take: the fused graph against the operators one by one again, AVX2 switched off.
-  add_test(NAME Tflite.FusedStepsOnThePlainLoop
-           COMMAND facemesh_test --gtest_filter=Tflite.FusedAddAndPreluGiveTheOperatorsOwnValues
-           WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
-  set_tests_properties(Tflite.FusedStepsOnThePlainLoop PROPERTIES ENVIRONMENT RC_NO_AVX2=1 LABELS unit TIMEOUT 300)
-endif()
+# The fused ADD+PRELU step's plain loop (tflite.cpp), on machines whose AVX2 path the other
+# tests take: the fused graph against the operators one by one again, AVX2 switched off.
+reachcast_add_test_variant(Tflite.FusedStepsOnThePlainLoop facemesh_test Tflite.FusedAddAndPreluGiveTheOperatorsOwnValues ENVIRONMENT RC_NO_AVX2=1)
 if(TARGET facemesh_test)
   target_compile_definitions(facemesh_test PRIVATE REACHCAST_FACEMESH_MODELS_DIR="${REACHCAST_FACEMESH_MODELS_DIR}")
   target_include_directories(facemesh_test PRIVATE ${CMAKE_CURRENT_BINARY_DIR})

@@ -10,11 +10,6 @@ reachcast_add_library(reachcast_model
   DEPS reachcast_core ${TORCH_LIBRARIES}
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
 reachcast_add_test(model_test SOURCES model_test.cpp DEPS reachcast_model nlohmann_json::nlohmann_json)
-if(REACHCAST_BUILD_TESTS)
-  # The few-rows kernel's AVX2 path (direct.cpp), on machines whose AVX-512 path the other
-  # tests take: the streamed pieces against the whole window again, AVX-512 switched off.
-  add_test(NAME Model.StreamedPiecesOnTheAvx2Kernel
-           COMMAND model_test --gtest_filter=Model.StreamedPiecesGiveTheWholeWindowLogits
-           WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
-  set_tests_properties(Model.StreamedPiecesOnTheAvx2Kernel PROPERTIES ENVIRONMENT RC_NO_AVX512=1 LABELS unit TIMEOUT 300)
-endif()
+# The few-rows kernel's AVX2 path (direct.cpp), on machines whose AVX-512 path the other
+# tests take: the streamed pieces against the whole window again, AVX-512 switched off.
+reachcast_add_test_variant(Model.StreamedPiecesOnTheAvx2Kernel model_test Model.StreamedPiecesGiveTheWholeWindowLogits ENVIRONMENT RC_NO_AVX512=1)
