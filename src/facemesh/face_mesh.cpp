@@ -221,11 +221,12 @@ FaceMeshResult FaceMesher::Landmarks(const cv::Mat& rgb, const FaceRoi& roi) con
   RC_CHECK(rgb.type() == CV_8UC3 && !rgb.empty(), "an 8-bit RGB image is expected");
   // Only the pixels the crop reads, as float: the same values where it samples (the
   // conversion is per pixel), a fraction of the frame's conversion.
-  const cv::Rect source = CropSource(LandmarkCrop(roi, rgb.size()), rgb.size());
-  if (source.area() == 0 || source.area() == rgb.rows * rgb.cols) {
-    return LandmarksFloat(ToFloat(rgb), roi, {0, 0}, rgb.size());
-  }
-  return LandmarksFloat(ToFloat(rgb(source)), roi, source.tl(), rgb.size());
+  cv::Matx23d crop = LandmarkCrop(roi, rgb.size());
+  const cv::Rect source = CropSource(crop, rgb.size());
+  if (source.area() == 0 || source.area() == rgb.rows * rgb.cols) return LandmarksFloat(ToFloat(rgb), roi, crop);
+  crop(0, 2) -= source.x;
+  crop(1, 2) -= source.y;
+  return LandmarksFloat(ToFloat(rgb(source)), roi, crop);
 }
 
 std::vector<FaceDetection> FaceMesher::DetectFloat(const cv::Mat& image) const {
@@ -269,11 +270,7 @@ std::vector<FaceDetection> FaceMesher::DetectFloat(const cv::Mat& image) const {
   return WeightedNms(std::move(found), 0.3f);
 }
 
-FaceMeshResult FaceMesher::LandmarksFloat(const cv::Mat& image, const FaceRoi& roi, cv::Point origin,
-                                          cv::Size frame) const {
-  cv::Matx23d m = LandmarkCrop(roi, frame);
-  m(0, 2) -= origin.x;
-  m(1, 2) -= origin.y;
+FaceMeshResult FaceMesher::LandmarksFloat(const cv::Mat& image, const FaceRoi& roi, const cv::Matx23d& m) const {
   const double cs = std::cos(roi.rotation), sn = std::sin(roi.rotation);
   const cv::Mat input = Sample(image, m, kLandmarkSize, cv::BORDER_REPLICATE);
   const auto out = landmarks_->Run({Nhwc(input)});
@@ -308,7 +305,8 @@ FaceMeshResult FaceMesher::Process(const cv::Mat& rgb) {
   const cv::Mat image = ToFloat(rgb);
   const std::vector<FaceDetection> d = DetectFloat(image);
   if (d.empty()) return FaceMeshResult();
-  FaceMeshResult r = LandmarksFloat(image, RoiFromDetection(d.front(), rgb.cols, rgb.rows), {0, 0}, rgb.size());
+  const FaceRoi roi = RoiFromDetection(d.front(), rgb.cols, rgb.rows);
+  FaceMeshResult r = LandmarksFloat(image, roi, LandmarkCrop(roi, rgb.size()));
   r.detection_score = d.front().score;
   if (r.found && o_.tracking) previous_ = RoiFromLandmarks(r.xyz, rgb.cols, rgb.rows);
   return r;

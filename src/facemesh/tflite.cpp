@@ -348,13 +348,19 @@ torch::Tensor RunPrelu(const RunContext& c, const Step& s) {
 // `narrow` long (zeros after). Branch-free: max(v, 0) + w min(v, 0) is v for v > 0 and w v
 // otherwise, exactly, one of the two terms being zero (the signs of activations are not
 // predictable, and a branch per value costs more than the arithmetic).
+// One row's values from channel `from` on.
+inline void AddPreluTail(const float* a, const float* b, const float* w, float* out, int64_t from, int64_t channels,
+                         int64_t narrow) {
+  for (int64_t k = from; k < channels; ++k) {
+    const float v = a[k] + (k < narrow ? b[k] : 0.0f);
+    out[k] = std::max(v, 0.0f) + w[k] * std::min(v, 0.0f);
+  }
+}
+
 void AddPreluRowsPlain(const float* a, const float* b, const float* w, float* out, int64_t rows, int64_t channels,
                        int64_t narrow) {
   for (int64_t p = 0; p < rows; ++p, a += channels, b += narrow, out += channels) {
-    for (int64_t k = 0; k < channels; ++k) {
-      const float v = a[k] + (k < narrow ? b[k] : 0.0f);
-      out[k] = std::max(v, 0.0f) + w[k] * std::min(v, 0.0f);
-    }
+    AddPreluTail(a, b, w, out, 0, channels, narrow);
   }
 }
 
@@ -371,10 +377,7 @@ __attribute__((target("avx2"))) void AddPreluRowsAvx2(const float* a, const floa
       const __m256 neg = _mm256_mul_ps(_mm256_loadu_ps(w + k), _mm256_min_ps(v, zero));
       _mm256_storeu_ps(out + k, _mm256_add_ps(_mm256_max_ps(v, zero), neg));
     }
-    for (; k < channels; ++k) {
-      const float v = a[k] + (k < narrow ? b[k] : 0.0f);
-      out[k] = std::max(v, 0.0f) + w[k] * std::min(v, 0.0f);
-    }
+    AddPreluTail(a, b, w, out, k, channels, narrow);
   }
 }
 
@@ -723,13 +726,6 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
   }
   for (const Step& s : m.steps) {
     const std::string where = path_ + ": operators[" + std::to_string(s.index) + "]";
-    struct Release {  // after the step, also when it throws
-      const Step& s;
-      std::vector<torch::Tensor>& v;
-      ~Release() {
-        for (int t : s.release) v[static_cast<size_t>(t)].reset();
-      }
-    } release{s, v};
     // Shapes that the file's header allowed but an operator cannot take (a concatenation of
     // tensors that differ outside the axis, a reshape to another count) surface as LibTorch
     // errors: they are the model file's fault, named as such.
@@ -743,6 +739,7 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
       throw InputError(path_, "operators[" + std::to_string(s.index) + "] (" + s.kernel->name + ")",
                        "inputs " + shapes, std::string("its tensors' shapes do not fit it: ") + FirstLine(e.what()));
     }
+    for (int t : s.release) v[static_cast<size_t>(t)].reset();
   }
   const RunContext outputs{path_, path_, m, v};
   std::map<std::string, torch::Tensor> out;

@@ -14,6 +14,12 @@ namespace {
 
 bool StartsWith(const std::string& s, const std::string& prefix) { return s.compare(0, prefix.size(), prefix) == 0; }
 
+// A line of nothing but a comment (any indentation).
+bool IsComment(const std::string& line) {
+  const size_t at = line.find_first_not_of(' ');
+  return at != std::string::npos && line[at] == '#';
+}
+
 class Expander {
  public:
   Expander(const ModelConfig& c, const std::string& text) : c_(c) {
@@ -22,7 +28,8 @@ class Expander {
   }
 
   std::string Run() {
-    std::string out = Block(true, {}, "");
+    // {classifier_out}: the output layer's index in the Sequential it was, everywhere.
+    std::string out = Block(true, {{"classifier_out", std::to_string(3 * c_.classifier_hidden.size())}}, "");
     RC_CHECK(i_ == lines_.size(), "reachnet.py line " + std::to_string(i_) + ": a directive closes nothing");
     return out;
   }
@@ -53,10 +60,8 @@ class Expander {
     return items;
   }
 
-  std::string Substitute(std::string line, const Names& names) const {
-    Names all = names;
-    all["classifier_out"] = std::to_string(3 * c_.classifier_hidden.size());
-    for (const auto& [key, value] : all) {
+  static std::string Substitute(std::string line, const Names& names) {
+    for (const auto& [key, value] : names) {
       const std::string token = "{" + key + "}";
       for (size_t at = line.find(token); at != std::string::npos; at = line.find(token, at + value.size())) {
         line.replace(at, token.size(), value);
@@ -94,8 +99,8 @@ class Expander {
           inner[var] = item;
           out += Block(emit, inner, "#end");
         }
-      } else if (emit && line.find_first_not_of(' ') != std::string::npos && line[line.find_first_not_of(' ')] == '#') {
-        continue;  // a comment: for the reader of reachnet.py, not for the compiler
+      } else if (emit && IsComment(line)) {
+        continue;  // for the reader of reachnet.py, not for the compiler
       } else if (emit) {
         out += Substitute(line, names) + "\n";
       }

@@ -12,6 +12,7 @@
 #include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "direct.h"
+#include "module_file.h"
 
 namespace fs = std::filesystem;
 
@@ -26,15 +27,7 @@ void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, c
   m.setattr("reachcast_classes", nlohmann::json(classes).dump());
   m.setattr("modality_dropout", 0.0);
   m.eval();
-  // Serialised in memory first: LibTorch's zip writer throws from its destructor when the
-  // stream it writes to fails (a full disk), which would end the process.
-  std::ostringstream mem;
-  try {
-    m.save(mem);
-  } catch (const c10::Error& e) {
-    throw InputError(path, "save", e.what_without_backtrace(), "cannot serialise the TorchScript module");
-  }
-  WriteFileAtomic(path, mem.str());
+  WriteFileAtomic(path, ModuleBytes(m, path));
 }
 
 void WriteBatchFiles(const Batch& b, const std::string& dir) {
@@ -57,12 +50,7 @@ void WriteBatchFiles(const Batch& b, const std::string& dir) {
 }
 
 ScriptedReachNet::ScriptedReachNet(const std::string& path) : path_(path) {
-  if (!fs::exists(path)) throw InputError(path, "file", "missing", "no such file");
-  try {
-    module_ = std::make_unique<torch::jit::Module>(torch::jit::load(path));
-  } catch (const c10::Error& e) {
-    throw InputError(path, "module", e.what_without_backtrace(), "not a TorchScript module");
-  }
+  module_ = std::make_unique<torch::jit::Module>(LoadModuleFile(path, "a TorchScript module"));
   if (!module_->hasattr("reachcast_config") || !module_->hasattr("reachcast_classes")) {
     throw InputError(path, "reachcast_config", "", "a TorchScript module, but not one `reachcast export` wrote");
   }
@@ -81,10 +69,6 @@ ScriptedReachNet::ScriptedReachNet(const std::string& path) : path_(path) {
   }
   LoadDirect();
 }
-
-namespace {
-torch::Tensor OrEmpty(const torch::Tensor& t) { return t.defined() ? t : torch::empty({0}); }
-}  // namespace
 
 std::vector<std::string> ScriptedReachNet::StreamingMethods(const ModelConfig& c) {
   std::vector<std::string> m = {"forward_streamed", "classify"};

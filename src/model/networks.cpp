@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "reachcast/core/error.h"
+#include "module_file.h"
 
 namespace fs = std::filesystem;
 
@@ -41,9 +42,24 @@ torch::Tensor NormalizeLengths(const torch::Tensor& lengths, int64_t rows) {
   return lo == rows ? torch::Tensor() : lengths;
 }
 
-namespace {
-torch::Tensor OrEmpty(const torch::Tensor& t) { return t.defined() ? t : torch::empty({0}); }
-}  // namespace
+torch::jit::Module LoadModuleFile(const std::string& path, const std::string& what) {
+  if (!fs::exists(path)) throw InputError(path, "file", "missing", "no such file");
+  try {
+    return torch::jit::load(path, torch::kCPU);
+  } catch (const c10::Error& e) {
+    throw InputError(path, "module", e.what_without_backtrace(), "not " + what);
+  }
+}
+
+std::string ModuleBytes(const torch::jit::Module& m, const std::string& target) {
+  std::ostringstream mem;
+  try {
+    m.save(mem);
+  } catch (const c10::Error& e) {
+    throw InputError(target, "save", e.what_without_backtrace(), "cannot serialise the TorchScript module");
+  }
+  return mem.str();
+}
 
 torch::Tensor ForwardBatch(torch::jit::Module& module, const Batch& b, const std::string& source) {
   const torch::Tensor* data[3] = {&b.face, &b.imu, &b.depth};
@@ -133,12 +149,6 @@ class Initializer {
   torch::jit::Module* m_;
 };
 
-std::string ShapeText(at::IntArrayRef shape) {
-  std::string s = "[";
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
-  return s + "]";
-}
-
 void Attribute(torch::jit::Module* m, const std::string& name, int64_t v) {
   m->register_attribute(name, c10::IntType::get(), v);
 }
@@ -205,13 +215,7 @@ ReachNetImpl::ReachNetImpl(const ModelConfig& c) : config(c), module_("reachcast
 }
 
 std::shared_ptr<ReachNetImpl> ReachNetImpl::Load(const std::string& path) {
-  if (!fs::exists(path)) throw InputError(path, "file", "missing", "no such file");
-  torch::jit::Module m;
-  try {
-    m = torch::jit::load(path, torch::kCPU);
-  } catch (const c10::Error& e) {
-    throw InputError(path, "module", e.what_without_backtrace(), "not a saved reachcast network");
-  }
+  torch::jit::Module m = LoadModuleFile(path, "a saved reachcast network");
   if (!m.hasattr("reachcast_config")) {
     throw InputError(path, "reachcast_config", "",
                      "a LibTorch archive without the network's configuration: written by a reachcast older than the "
@@ -276,8 +280,8 @@ void ReachNetImpl::CopyFrom(const ReachNetImpl& other, const std::string& source
     if (!other.module_.hasattr(name)) throw InputError(source, name, "", "missing: a network of another configuration");
     const torch::Tensor src = other.module_.attr(name).toTensor();
     if (!src.sizes().equals(dst.sizes())) {
-      throw InputError(source, name, ShapeText(src.sizes()), "a network of another configuration (expected " +
-                                                                 ShapeText(dst.sizes()) + ")");
+      throw InputError(source, name, c10::str(src.sizes()),
+                       "a network of another configuration (expected " + c10::str(dst.sizes()) + ")");
     }
     dst.copy_(src);
   };
@@ -285,17 +289,7 @@ void ReachNetImpl::CopyFrom(const ReachNetImpl& other, const std::string& source
   for (const auto& b : module_.named_buffers()) copy(b.name, b.value);
 }
 
-std::string ReachNetImpl::Serialized() const {
-  // LibTorch's zip writer throws from its destructor when the stream it writes to fails (a
-  // full disk), which would end the process: in memory first, then written atomically.
-  std::ostringstream mem;
-  try {
-    module_.save(mem);
-  } catch (const c10::Error& e) {
-    throw InputError("network", "save", e.what_without_backtrace(), "cannot serialise the TorchScript module");
-  }
-  return mem.str();
-}
+std::string ReachNetImpl::Serialized() const { return ModuleBytes(module_, "network"); }
 
 namespace {
 double LstmMacs(int in, int hidden, int steps, int directions) {

@@ -66,9 +66,9 @@ class FaceMesher {
  private:
   // Detection on the frame as float32 RGB in [0, 1].
   std::vector<FaceDetection> DetectFloat(const cv::Mat& image) const;
-  // Landmarks from float32 RGB pixels: `image` holds the frame's pixels from `origin` on (the
-  // whole frame, or the part of it that the ROI's crop reads), `frame` is the frame's size.
-  FaceMeshResult LandmarksFloat(const cv::Mat& image, const FaceRoi& roi, cv::Point origin, cv::Size frame) const;
+  // Landmarks of the ROI from float32 RGB pixels (the whole frame, or the part of it that the
+  // crop reads); `crop` maps the landmark model's input to `image`'s pixels.
+  FaceMeshResult LandmarksFloat(const cv::Mat& image, const FaceRoi& roi, const cv::Matx23d& crop) const;
   FaceMeshOptions o_;
   std::unique_ptr<TfliteModel> detector_, landmarks_;
   std::vector<std::array<float, 2>> anchors_;
