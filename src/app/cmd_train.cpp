@@ -76,7 +76,8 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_flag("--augment", o->train.augment,
                 "augment training windows (speed +-10 %, onset +-30 ms, excursions +-10 %, noise 0.05 SD)");
   AddParsedFlag(cmd, "--validation", &o->validation, train::ParseValidation,
-                "inner validation part: motions (default) or participants (whole people)");
+                "inner validation part: motions (default), participants (whole people), or participant-folds "
+                "(the recipe search scores each recipe on 3 inner folds of whole people)");
   cmd->add_flag("--recipe-search", o->recipe_search,
                 "choose face-relative, augmentation and fusion modality dropout per fit on its inner validation part");
   AddParsedFlag(cmd, "--device", &o->train.device, train::ParseDevice,

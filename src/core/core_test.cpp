@@ -1,8 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <set>
+#include <thread>
 #include <string_view>
 
+#include "reachcast/core/cpu_clock.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/json_text.h"
 #include "reachcast/core/progress.h"
@@ -156,6 +159,29 @@ TEST(ProgressLine, SaysWhatIsDoneTheRateAndTheTimeLeft) {
   EXPECT_EQ(ProgressLine::Text("simulate", 12, 12, "bags", 60.0, ""), "simulate: 12/12 bags, 0.20 bags/s");
   EXPECT_EQ(ProgressLine::Text("replay", 1, 1000, "motions", 6.0, ""), "replay: 1/1000 motions, 0.17 motions/s, ~1.7 h left");
   EXPECT_EQ(ProgressLine::Text("compare", 0, 0, "", 125.0, "imu: epoch 3"), "compare: 2 min, imu: epoch 3");
+}
+
+// The thread's CPU clock advances with its own work and not while it sleeps; the process's
+// involuntary switches and the host's steal time only grow.
+TEST(CpuClock, CountsTheThreadsWorkNotItsSleep) {
+  const CpuClock a = ReadCpuClock();
+  const auto wall0 = std::chrono::steady_clock::now();
+  volatile double sink = 0;
+  CpuClock b = a;
+  // Work until the thread itself has run 5 ms (however long the machine makes that take).
+  while (b.thread_cpu_ns - a.thread_cpu_ns < 5000000) {
+    for (int i = 0; i < 10000; ++i) sink = sink + 1e-9 * i;
+    b = ReadCpuClock();
+    ASSERT_LT(std::chrono::steady_clock::now() - wall0, std::chrono::seconds(60)) << "the thread's CPU clock does not advance";
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  const CpuClock c = ReadCpuClock();
+  EXPECT_LT(c.thread_cpu_ns - b.thread_cpu_ns, 25000000) << "a 50 ms sleep counted as the thread's CPU time";
+  EXPECT_GE(c.involuntary_switches, a.involuntary_switches);
+  const double s0 = HostStealSeconds();
+  const double s1 = HostStealSeconds();
+  ASSERT_GE(s0, 0) << "/proc/stat's steal column unreadable";
+  EXPECT_GE(s1, s0);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 
 #include <torch/torch.h>
 
+#include "reachcast/core/cpu_clock.h"
 #include "reachcast/core/error.h"
 #include "reachcast/model/export.h"
 
@@ -94,6 +95,7 @@ struct StreamingPredictor::Impl {
   std::vector<float> zero_latent_;  // a gap's (a zero row's) latent
   std::vector<float> scratch_;      // one depth row
   std::chrono::steady_clock::time_point arrived_;  // entry of the latest Add call
+  CpuClock arrived_cpu_;                           // and the scheduler's counters then
   bool arrived_since_poll_ = false;
   ArrivalWork work_;
 };
@@ -192,6 +194,7 @@ void StreamingPredictor::Impl::Warm() {
 
 void StreamingPredictor::Impl::Observe(TimeNs t) {
   arrived_ = std::chrono::steady_clock::now();
+  arrived_cpu_ = ReadCpuClock();
   arrived_since_poll_ = true;
   ++counters_.messages;
   const TimeNs jump = SecondsToNs(o_.jump_s);
@@ -477,6 +480,7 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
   const auto t0 = Clock::now();
   // The clock starts when the window's last input came in: the latest Add call's entry.
   const auto start = arrived_since_poll_ ? arrived_ : t0;
+  const CpuClock start_cpu = arrived_since_poll_ ? arrived_cpu_ : ReadCpuClock();
   Decision d;
   d.onset = p.onset;
   d.observed_s = p.window_s;
@@ -535,6 +539,9 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
   d.convert_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
   d.infer_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
   d.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  const CpuClock end_cpu = ReadCpuClock();
+  d.cpu_ms = static_cast<double>(end_cpu.thread_cpu_ns - start_cpu.thread_cpu_ns) / 1e6;
+  d.preemptions = end_cpu.involuntary_switches - start_cpu.involuntary_switches;
   return d;
 }
 

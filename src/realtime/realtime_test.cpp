@@ -140,6 +140,11 @@ TEST(Predictor, DecidesOnceTheWindowIsInWithMarginals) {
   EXPECT_NEAR(row, 1.0f, 1e-5);
   EXPECT_EQ(d[0].confidence, *std::max_element(d[0].probabilities.begin(), d[0].probabilities.end()));
   EXPECT_GT(d[0].total_ms, 0);
+  // The deciding thread's CPU time is part of the same span; it cannot exceed the wall time
+  // (a microsecond between the two clocks' reads allowed).
+  EXPECT_GT(d[0].cpu_ms, 0);
+  EXPECT_LE(d[0].cpu_ms, d[0].total_ms + 0.05);
+  EXPECT_GE(d[0].preemptions, 0);
 }
 
 // Streams that are not aligned: the camera streams arrive 0.25 s behind the IMU, and

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "reachcast/core/atomic_file.h"
+#include "reachcast/core/cpu_clock.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/progress.h"
 #include "reachcast/features/onset.h"
@@ -87,7 +88,7 @@ namespace {
 
 // The latencies gathered over every bag, summarised at the end.
 struct ReplayLatencies {
-  std::vector<double> total, arrival, convert, infer, grace;
+  std::vector<double> total, arrival, convert, infer, grace, cpu;
   ArrivalWork work;
 };
 
@@ -163,6 +164,7 @@ void MatchDecisions(const std::vector<Annotation>& motions, const std::vector<De
       lat->arrival.push_back(r.first.arrival_ms);
       lat->convert.push_back(r.first.convert_ms);
       lat->infer.push_back(r.first.infer_ms);
+      lat->cpu.push_back(r.first.cpu_ms);
       lat->grace.push_back(r.grace_s);
     }
     s->rows.push_back(std::move(r));
@@ -180,6 +182,17 @@ void Summarize(const ReplayLatencies& lat, const ReplayOptions& o, ReplaySummary
   s->camera_period_ms = 1000.0 / o.predictor.features.camera_hz;
   s->imu_period_ms = 1000.0 / o.predictor.features.imu_hz;
   s->infer = stats::SummarizeLatency(lat.infer);
+  s->cpu = stats::SummarizeLatency(lat.cpu);
+  // The slowest decisions, with what the scheduler did in them.
+  std::vector<size_t> decided;
+  for (size_t i = 0; i < s->rows.size(); ++i) {
+    if (s->rows[i].decided) decided.push_back(i);
+  }
+  const size_t n = std::min<size_t>(decided.size(), 5);
+  const auto& rows = s->rows;
+  std::partial_sort(decided.begin(), decided.begin() + static_cast<std::ptrdiff_t>(n), decided.end(),
+                    [&](size_t a, size_t b) { return rows[a].first.total_ms > rows[b].first.total_ms; });
+  s->slowest.assign(decided.begin(), decided.begin() + static_cast<std::ptrdiff_t>(n));
   const stats::Descriptive g = stats::Describe(lat.grace);
   s->grace_mean_s = g.mean;
   s->grace_min_s = g.min;
@@ -189,14 +202,14 @@ void Summarize(const ReplayLatencies& lat, const ReplayOptions& o, ReplaySummary
 std::string ReplayCsv(const ReplaySummary& s, const std::vector<std::string>& classes) {
   std::ostringstream csv;
   csv << "motion_id,participant,true,decided,onset_s,window_closed_s,decision_s,grace_s,predicted,confidence,"
-         "partial,gaps,depth_at_decision,arrival_ms,convert_ms,infer_ms,total_ms";
+         "partial,gaps,depth_at_decision,arrival_ms,convert_ms,infer_ms,total_ms,cpu_ms,preemptions";
   for (const auto& c : classes) csv << ",p_" << c;
   csv << ",refined\n";
   for (const ReplayRow& r : s.rows) {
     csv << r.id << ',' << r.motion.participant << ',' << RegionToString(r.motion.target) << ',' << r.decided << ','
         << FormatSecondsExact(r.motion.onset);
     if (!r.decided) {
-      csv << ",,,,,,,,,,,,";
+      csv << ",,,,,,,,,,,,,,";
       for (size_t k = 0; k < classes.size(); ++k) csv << ',';
       csv << ",\n";
       continue;
@@ -204,7 +217,7 @@ std::string ReplayCsv(const ReplaySummary& s, const std::vector<std::string>& cl
     const Decision& d = r.first;
     csv << ',' << FormatSecondsExact(d.last_input) << ',' << r.decision_s << ',' << r.grace_s << ',' << d.region << ','
         << d.confidence << ',' << d.partial << ',' << d.gaps << ',' << d.depth_at_decision << ',' << d.arrival_ms << ','
-        << d.convert_ms << ',' << d.infer_ms << ',' << d.total_ms;
+        << d.convert_ms << ',' << d.infer_ms << ',' << d.total_ms << ',' << d.cpu_ms << ',' << d.preemptions;
     for (float p : d.probabilities) csv << ',' << p;
     csv << ',';
     for (size_t k = 0; k < r.refined.size(); ++k) {
@@ -234,7 +247,18 @@ nlohmann::ordered_json ReplayJson(const ReplaySummary& s, const ReplayOptions& o
   j["latency_ms"] = {{"total", lat(s.total)},
                      {"arrival", lat(s.arrival)},
                      {"convert", lat(s.convert)},
-                     {"infer", lat(s.infer)}};
+                     {"infer", lat(s.infer)},
+                     {"deciding_thread_cpu", lat(s.cpu)}};
+  nlohmann::json slowest = nlohmann::json::array();
+  for (size_t i : s.slowest) {
+    const ReplayRow& r = s.rows[i];
+    slowest.push_back({{"motion_id", r.id}, {"total_ms", r.first.total_ms}, {"arrival_ms", r.first.arrival_ms},
+                       {"infer_ms", r.first.infer_ms}, {"cpu_ms", r.first.cpu_ms}, {"preemptions", r.first.preemptions}});
+  }
+  j["slowest"] = slowest;
+  j["scheduler"] = {{"involuntary_switches", s.involuntary_switches},
+                    {"host_steal_s", s.host_steal_s},
+                    {"host_steal_share", s.host_steal_share}};
   j["arrival_work_ms"] = {{"face", lat(s.face_work)},
                           {"depth", lat(s.depth_work)},
                           {"imu", lat(s.imu_work)},
@@ -265,6 +289,8 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   ReplaySummary s;
   if (o.lock_memory) s.memory = LockMemory();
   const long faults_before = MajorPageFaults();
+  const CpuClock clock_before = ReadCpuClock();
+  const double steal_before = HostStealSeconds();
   ReplayLatencies lat;
   ProgressLine progress("replay", by_bag.size(), "bags");  // on a terminal only
   size_t bags_done = 0;
@@ -278,6 +304,13 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   Summarize(lat, o, &s);
   s.major_faults = faults_before < 0 ? -1 : MajorPageFaults() - faults_before;
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  s.involuntary_switches = ReadCpuClock().involuntary_switches - clock_before.involuntary_switches;
+  const double steal_after = HostStealSeconds();
+  if (steal_before >= 0 && steal_after >= 0) {
+    s.host_steal_s = steal_after - steal_before;
+    const unsigned cpus = std::max(1u, std::thread::hardware_concurrency());
+    s.host_steal_share = s.seconds > 0 ? s.host_steal_s / (s.seconds * cpus) : 0;
+  }
 
   // One output: the folder appears whole (an earlier replay there is replaced then).
   AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "replay.json"); });
@@ -286,6 +319,14 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   dir.Commit();
   return s;
 }
+
+namespace {
+std::string TwoDecimals(double v) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.2f", v);
+  return b;
+}
+}  // namespace
 
 std::string ReplaySummary::Report() const {
   char b[1536];
@@ -307,7 +348,20 @@ std::string ReplaySummary::Report() const {
                 camera_work < camera_period_ms ? "keeps up" : "falls behind", imu_work.p99, imu_work.max, imu_period_ms,
                 imu_work.p99 < imu_period_ms ? "keeps up" : "falls behind", grace_mean_s, grace_min_s, counters.messages,
                 counters.late_dropped, counters.clock_jumps, counters.recomputed, stream_seconds, seconds, major_faults);
-  return memory.empty() ? std::string(b) : std::string(b) + "\n" + memory;
+  std::string text(b);
+  // Where the slowest decisions' time went: on the deciding thread's CPU, or off it.
+  text += "\nthe deciding thread's own CPU time (ms): p99 " + TwoDecimals(cpu.p99) + ", max " + TwoDecimals(cpu.max) +
+          "; the slowest decisions (total / CPU ms, preemptions):";
+  for (size_t i : slowest) {
+    const Decision& d = rows[i].first;
+    text += " " + rows[i].id + " " + TwoDecimals(d.total_ms) + " / " + TwoDecimals(d.cpu_ms) + ", " +
+            std::to_string(d.preemptions) + ";";
+  }
+  text += "\nscheduler over the replay: " + std::to_string(involuntary_switches) + " involuntary context switches";
+  if (host_steal_s >= 0) {
+    text += ", host steal " + TwoDecimals(host_steal_s) + " s (" + TwoDecimals(100 * host_steal_share) + " % of the CPUs' time)";
+  }
+  return memory.empty() ? text : text + "\n" + memory;
 }
 
 }  // namespace reachcast::realtime

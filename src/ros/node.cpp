@@ -43,7 +43,9 @@ std::string DecisionJson(const realtime::Decision& d, const std::vector<std::str
   j["partial"] = d.partial;
   j["gaps"] = d.gaps;
   j["latency_ms"] = {
-      {"arrival", d.arrival_ms}, {"convert", d.convert_ms}, {"infer", d.infer_ms}, {"total", d.total_ms}};
+      {"arrival", d.arrival_ms}, {"convert", d.convert_ms}, {"infer", d.infer_ms}, {"total", d.total_ms},
+      {"cpu", d.cpu_ms}};
+  j["preemptions"] = d.preemptions;
   return j.dump();
 }
 

@@ -25,6 +25,14 @@ std::vector<int> Labels(const dataset::DatasetInfo& info, const std::vector<size
 void InnerSplit(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, const TrainOptions& o,
                 bool by_participant, std::vector<size_t>* tr, std::vector<size_t>* va);
 
+// Inner folds: (training part, validation part) each.
+using InnerFolds = std::vector<std::pair<std::vector<size_t>, std::vector<size_t>>>;
+
+// `fit` in k inner folds of whole participants (seeded, as even as the people allow): each
+// fold's validation part is its people's motions, its training part everyone else's. Empty
+// when `fit` has fewer than three participants. The recipe search's participant folds.
+InnerFolds ParticipantFolds(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, int k, uint64_t seed);
+
 // The dataset's class count, row widths and depth image size into a model configuration.
 void FitToDataset(model::ModelConfig* c, const dataset::DatasetInfo& info);
 

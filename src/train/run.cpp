@@ -8,6 +8,7 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "reachcast/analysis/analysis.h"
@@ -51,16 +52,34 @@ void InnerSplit(const dataset::DatasetInfo& info, const std::vector<size_t>& fit
   for (size_t i = 0; i < fit.size(); ++i) (inner[i] == 0 ? va : tr)->push_back(fit[i]);
 }
 
+InnerFolds ParticipantFolds(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, int k, uint64_t seed) {
+  std::vector<int> people;
+  for (size_t i : fit) people.push_back(info.motions[i].participant);
+  std::sort(people.begin(), people.end());
+  people.erase(std::unique(people.begin(), people.end()), people.end());
+  InnerFolds folds;
+  if (people.size() < 3) return folds;
+  Rng rng(StreamSeed(seed, Stream::kValidationPeople));
+  for (size_t i = people.size(); i > 1; --i) std::swap(people[i - 1], people[rng.Below(i)]);
+  const size_t groups = std::min(people.size(), static_cast<size_t>(std::max(2, k)));
+  std::map<int, size_t> group_of;
+  for (size_t i = 0; i < people.size(); ++i) group_of[people[i]] = i % groups;
+  folds.resize(groups);
+  for (size_t i : fit) {
+    const size_t g = group_of[info.motions[i].participant];
+    for (size_t f = 0; f < groups; ++f) (f == g ? folds[f].second : folds[f].first).push_back(i);
+  }
+  return folds;
+}
+
 namespace {
 
-// Fits on `fit` with an inner validation part (InnerSplit) for early stopping.
-TrainResult FitOnce(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainOptions o,
-                    const std::vector<size_t>& fit, bool by_participant, const std::string& checkpoint,
-                    const LogFn& log, const std::string& tag, Observation limit) {
+// Fits on tr, stopping early on va's validation macro-F1.
+TrainResult FitOnSplit(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainOptions o,
+                       const std::vector<size_t>& tr, const std::vector<size_t>& va, const std::string& checkpoint,
+                       const LogFn& log, const std::string& tag, Observation limit) {
   o.camera_hz = info.camera_hz;
   o.imu_hz = info.imu_hz;
-  std::vector<size_t> tr, va;
-  InnerSplit(info, fit, o, by_participant, &tr, &va);
   // An anytime model learns from every prefix of the stored window; a fixed-window model
   // sees the evaluation window only.
   if (o.anytime) limit = Observation{};
@@ -74,18 +93,28 @@ TrainResult FitOnce(const dataset::DatasetInfo& info, const model::ModelConfig& 
   });
 }
 
+// Fits on `fit` with an inner validation part (InnerSplit) for early stopping.
+TrainResult FitOnce(const dataset::DatasetInfo& info, const model::ModelConfig& c, const TrainOptions& o,
+                    const std::vector<size_t>& fit, bool by_participant, const std::string& checkpoint,
+                    const LogFn& log, const std::string& tag, Observation limit) {
+  std::vector<size_t> tr, va;
+  InnerSplit(info, fit, o, by_participant, &tr, &va);
+  return FitOnSplit(info, c, o, tr, va, checkpoint, log, tag, limit);
+}
+
 // What a fit was trained with, as run.json and metrics.json record it.
 struct Recipe {
   bool face_relative = false, augment = false, cosine = false;
   double modality_dropout = 0, learning_rate = 0;  // 0: the preset's
   nlohmann::ordered_json trials = nlohmann::json::array();  // the search's steps (empty without one)
+  std::string chosen_by;  // what judged the trials
   nlohmann::ordered_json Json() const {
     nlohmann::ordered_json j = {{"face_relative", face_relative},
                                 {"augment", augment},
                                 {"modality_dropout", modality_dropout},
                                 {"learning_rate", learning_rate},
                                 {"cosine_schedule", cosine}};
-    if (!trials.empty()) j["chosen_by"] = "inner validation macro-F1", j["trials"] = trials;
+    if (!trials.empty()) j["chosen_by"] = chosen_by, j["trials"] = trials;
     return j;
   }
 };
@@ -101,23 +130,54 @@ TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& base
   cur.modality_dropout = o.train.modality_dropout;
   cur.learning_rate = o.train.learning_rate;
   cur.cosine = o.train.cosine_schedule;
+  // A recipe as the network's configuration and the training options.
+  auto with = [&](const Recipe& r, model::ModelConfig* c, TrainOptions* t) {
+    *c = base;
+    c->face_relative = r.face_relative;
+    *t = o.train;
+    t->augment = r.augment;
+    t->modality_dropout = r.modality_dropout;
+    t->learning_rate = r.learning_rate;
+    t->cosine_schedule = r.cosine;
+  };
   auto run = [&](const Recipe& r, const std::string& suffix) {
-    model::ModelConfig c = base;
-    c.face_relative = r.face_relative;
-    TrainOptions t = o.train;
-    t.augment = r.augment;
-    t.modality_dropout = r.modality_dropout;
-    t.learning_rate = r.learning_rate;
-    t.cosine_schedule = r.cosine;
+    model::ModelConfig c;
+    TrainOptions t;
+    with(r, &c, &t);
     return FitOnce(info, c, t, fit, o.ValidationByParticipant(), checkpoint.empty() ? checkpoint : checkpoint + suffix,
                    log, tag + suffix, limit);
   };
-  TrainResult best = run(cur, "");
   if (!o.recipe_search) {
     *chosen = cur;
-    return best;
+    return run(cur, "");
   }
-  cur.trials.push_back({{"change", "none"}, {"val_macro_f1", best.best_val_macro_f1}, {"kept", true}});
+  // A recipe's score: the validation macro-F1 of its fit on `fit` (which is kept), or
+  // (participant folds) the mean over inner folds of whole people, each fitted without its
+  // people and judged on them: what the recipe does for people it has not seen. Then only
+  // the chosen recipe is fitted on the whole of `fit`, at the end.
+  const InnerFolds people_folds = o.validation == Validation::kParticipantFolds
+                                     ? ParticipantFolds(info, fit, kInnerParticipantFolds, o.train.seed)
+                                     : InnerFolds{};
+  auto score = [&](const Recipe& r, const std::string& suffix, std::optional<TrainResult>* whole) {
+    if (people_folds.empty()) {
+      *whole = run(r, suffix);
+      return (*whole)->best_val_macro_f1;
+    }
+    model::ModelConfig c;
+    TrainOptions t;
+    with(r, &c, &t);
+    double sum = 0;
+    for (size_t g = 0; g < people_folds.size(); ++g) {
+      const std::string gs = suffix + ".people" + std::to_string(g + 1);
+      sum += FitOnSplit(info, c, t, people_folds[g].first, people_folds[g].second,
+                        checkpoint.empty() ? checkpoint : checkpoint + gs, log, tag + gs, limit)
+                 .best_val_macro_f1;
+    }
+    return sum / static_cast<double>(people_folds.size());
+  };
+  std::optional<TrainResult> best;
+  double best_score = score(cur, "", &best);
+  cur.trials.push_back({{"change", "none"}, {"val_macro_f1", best_score}, {"kept", true}});
   const int branches = int(base.face) + int(base.imu) + int(base.depth);
   // The slow schedule: a third of the preset's learning rate, annealed to 0 (positions
   // relative to the first row sit on the initial plateau at the compact preset's 3e-3).
@@ -147,30 +207,36 @@ TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& base
   nlohmann::ordered_json trials = cur.trials;
   for (const auto& stage : stages) {
     const Recipe from = cur;
-    const double to_beat = best.best_val_macro_f1;
+    const double to_beat = best_score;
     size_t kept = 0;  // the trial kept in this stage, 0: none
     for (const Change& ch : stage) {
       Recipe next = from;
       ch.apply(&next);
-      TrainResult r = run(next, "+" + ch.name);
-      trials.push_back({{"change", ch.name}, {"val_macro_f1", r.best_val_macro_f1}, {"kept", false}});
+      std::optional<TrainResult> r;
+      const double sc = score(next, "+" + ch.name, &r);
+      trials.push_back({{"change", ch.name}, {"val_macro_f1", sc}, {"kept", false}});
       if (log) {
         char b[200];
         std::snprintf(b, sizeof(b), "%s recipe: + %s: validation macro-F1 %.3f against %.3f", tag.c_str(),
-                      ch.name.c_str(), r.best_val_macro_f1, to_beat);
+                      ch.name.c_str(), sc, to_beat);
         log(b);
       }
-      if (r.best_val_macro_f1 > best.best_val_macro_f1) {
+      if (sc > best_score) {
         kept = trials.size() - 1;
         cur = next;
         best = std::move(r);
+        best_score = sc;
       }
     }
     if (kept > 0) trials[kept]["kept"] = true;
   }
   cur.trials = trials;
+  cur.chosen_by = people_folds.empty() ? "inner validation macro-F1"
+                                       : "mean validation macro-F1 over " + std::to_string(people_folds.size()) +
+                                             " inner folds of whole participants";
   *chosen = cur;
-  return best;
+  if (!best) best = run(cur, ".chosen");
+  return std::move(*best);
 }
 
 Metrics Test(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainResult& r,
@@ -509,12 +575,23 @@ std::string ProtocolDescription(Protocol p, int folds) {
          "-fold cross-validation on the training split";
 }
 
-std::string_view ValidationName(Validation v) { return v == Validation::kParticipants ? "participants" : "motions"; }
+std::string_view ValidationName(Validation v) {
+  switch (v) {
+    case Validation::kParticipants:
+      return "participants";
+    case Validation::kParticipantFolds:
+      return "participant-folds";
+    case Validation::kMotions:
+      break;
+  }
+  return "motions";
+}
 
 Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field) {
   if (name.empty() || name == "motions") return Validation::kMotions;
   if (name == "participants") return Validation::kParticipants;
-  throw InputError(source, field, name, "expected motions or participants");
+  if (name == "participant-folds") return Validation::kParticipantFolds;
+  throw InputError(source, field, name, "expected motions, participants or participant-folds");
 }
 
 ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, Protocol protocol, int folds, uint64_t seed) {

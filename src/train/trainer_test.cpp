@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <unistd.h>
 
+#include <map>
 #include <set>
 #include <thread>
 
@@ -323,6 +324,40 @@ TEST(Protocol, RecipeSearchChoosesOnValidationAndRecordsIt) {
   EXPECT_EQ(again.confusion, s.test.confusion);
 }
 
+// With participant folds the search scores each recipe on inner folds of whole people (the
+// fixture's motions dealt to four people here), fits only the chosen recipe on the whole
+// training part, and records what judged it; the exported model is that fit.
+TEST(Protocol, RecipeSearchOnParticipantFoldsJudgesOnUnseenPeople) {
+  ScratchDir dir("recipe_people");
+  std::filesystem::copy(Data().dir, dir / "ds", std::filesystem::copy_options::recursive);
+  nlohmann::json ds;
+  std::ifstream(dir / "ds/dataset.json") >> ds;
+  for (auto& m : ds.at("motions")) {
+    m["participant"] = (m.at("participant").get<int>() - 1) * 2 + m.at("trial").get<int>() % 2 + 1;
+  }
+  std::ofstream(dir / "ds/dataset.json") << ds.dump(1);
+  RunOptions o = ShortRun("imu", 0);
+  o.dataset = dir / "ds";
+  o.train.min_epochs = 0;
+  o.recipe_search = true;
+  o.validation = Validation::kParticipantFolds;
+  const RunSummary s = RunProtocol(o, dir / "run");
+  nlohmann::json m, run;
+  std::ifstream(dir / "run/metrics.json") >> m;
+  std::ifstream(dir / "run/run.json") >> run;
+  const auto& r = m.at("recipe");
+  EXPECT_EQ(r.at("chosen_by"), "mean validation macro-F1 over 3 inner folds of whole participants") << r.dump();
+  std::vector<std::string> changes;
+  for (const auto& t : r.at("trials")) changes.push_back(t.at("change"));
+  EXPECT_EQ(changes, (std::vector<std::string>{"none", "slow_cosine_lr", "augment"}));
+  EXPECT_EQ(m.at("validation"), "participant-folds");
+  EXPECT_EQ(run.at("recipe"), r);
+  const Metrics again = EvaluateRun(dir / "run", "", "test", dir / "eval");
+  EXPECT_EQ(again.confusion, s.test.confusion);
+  EXPECT_EQ(ParseValidation("participant-folds", "train", "--validation"), Validation::kParticipantFolds);
+  EXPECT_THROW(ParseValidation("people", "train", "--validation"), InputError);
+}
+
 // Augmented training is seeded as the rest: the same run twice gives the same model, and
 // not the model of unaugmented training.
 TEST(Trainer, AugmentedTrainingIsReproducible) {
@@ -370,6 +405,40 @@ TEST(Trainer, ValidationByParticipantHoldsOutWholePeople) {
   InnerSplit(info, two, o, true, &tr2, &va2);
   EXPECT_EQ(va2.size(), 4u);  // 24 motions round-robin over 7 stratified folds: the first holds 4
   EXPECT_EQ(tr2.size() + va2.size(), 24u);
+}
+
+// Participant folds: every person's motions in exactly one validation part, never in that
+// fold's training part; seven people in groups of 3, 2 and 2; fewer than three: none.
+TEST(Trainer, ParticipantFoldsHoldEachPersonOutOnce) {
+  dataset::DatasetInfo info;
+  for (int p = 1; p <= 7; ++p) {
+    for (int k = 0; k < 6; ++k) {
+      dataset::MotionEntry m;
+      m.participant = p;
+      m.label = k % 3;
+      info.motions.push_back(m);
+    }
+  }
+  std::vector<size_t> fit;
+  for (size_t i = 0; i < info.motions.size(); ++i) fit.push_back(i);
+  const InnerFolds folds = ParticipantFolds(info, fit, 3, 1);
+  ASSERT_EQ(folds.size(), 3u);
+  std::map<int, int> held_in;
+  std::multiset<size_t> group_sizes;
+  for (const auto& [tr, va] : folds) {
+    EXPECT_EQ(tr.size() + va.size(), fit.size());
+    std::set<int> people;
+    for (size_t i : va) people.insert(info.motions[i].participant);
+    for (size_t i : tr) EXPECT_EQ(people.count(info.motions[i].participant), 0u);
+    for (int p : people) ++held_in[p];
+    group_sizes.insert(people.size());
+  }
+  EXPECT_EQ(held_in.size(), 7u);
+  for (const auto& [p, n] : held_in) EXPECT_EQ(n, 1) << "participant " << p;
+  EXPECT_EQ(group_sizes, (std::multiset<size_t>{2, 2, 3}));
+  EXPECT_EQ(ParticipantFolds(info, fit, 3, 1), folds);  // seeded
+  const std::vector<size_t> two(fit.begin(), fit.begin() + 12);
+  EXPECT_TRUE(ParticipantFolds(info, two, 3, 1).empty());
 }
 
 TEST(Trainer, FoldsAreStratified) {

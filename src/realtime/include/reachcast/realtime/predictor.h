@@ -84,6 +84,11 @@ struct Decision {
   double convert_ms = 0;      // features and trimming into the model's input
   double infer_ms = 0;        // the network: what is left of it
   double total_ms = 0;        // all of it, input in to decision out
+  // Over the same span: the deciding thread's own CPU time, and how often the scheduler took
+  // a CPU from the process (involuntary context switches, every thread). total_ms far above
+  // cpu_ms with preemptions > 0: the time went to another process or the host, not the work.
+  double cpu_ms = 0;
+  long preemptions = 0;
 };
 
 struct PredictorCounters {

@@ -40,6 +40,8 @@ struct ReplayRow {
 struct ReplaySummary {
   std::vector<ReplayRow> rows;
   stats::LatencySummary total, arrival, convert, infer;
+  stats::LatencySummary cpu;  // the deciding thread's CPU time over total's span
+  std::vector<size_t> slowest;  // rows' indices: the decisions of largest total, slowest first
   // Each message's work on arrival (its depth CNN, its LSTM step), by stream, against the
   // stream's period: the predictor keeps up while this stays under it.
   stats::LatencySummary face_work, depth_work, imu_work;
@@ -50,6 +52,9 @@ struct ReplaySummary {
   double seconds = 0, stream_seconds = 0;
   std::string memory;      // what LockMemory did ("" when not asked)
   long major_faults = -1;  // major page faults during the replay, after the model was loaded
+  long involuntary_switches = 0;  // the process's, over the replay
+  double host_steal_s = -1;       // the host's steal time over the replay, all CPUs (-1: unknown)
+  double host_steal_share = 0;    // as a share of the CPUs' time
   std::string Report() const;
 };
 

@@ -24,10 +24,15 @@ std::string ProtocolDescription(Protocol p, int folds);
 
 // The inner validation part of each fit (early stopping, the recipe search): a stratified
 // 15 % of the fitting motions, or 15 % of the fitting participants, whole (needs three or
-// more, else motions). docs/model.md has what each did on real recordings.
-enum class Validation { kMotions, kParticipants };
-std::string_view ValidationName(Validation v);  // "motions", "participants"
-// "motions" ("" says the same) or "participants", else an InputError.
+// more, else motions). kParticipantFolds: each fit stops early on motions, and the recipe
+// search scores a recipe by the mean validation macro-F1 over kInnerParticipantFolds inner
+// folds of whole participants (needs three or more, else the fit's own score): the choice is
+// made on people the recipe was not fitted on, as leave one participant out judges it.
+// docs/model.md has what each did on real recordings.
+enum class Validation { kMotions, kParticipants, kParticipantFolds };
+constexpr int kInnerParticipantFolds = 3;
+std::string_view ValidationName(Validation v);  // "motions", "participants", "participant-folds"
+// "motions" ("" says the same), "participants" or "participant-folds", else an InputError.
 Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field);
 
 struct RunOptions {
