@@ -300,6 +300,106 @@ TEST(Tflite, FusedAddAndPreluGiveTheOperatorsOwnValues) {
   }
 }
 
+// A one-convolution model: input [1, h, w, cin], weights [o, kh, kw, i] (OHWI, or 1HWC for
+// DEPTHWISE_CONV_2D, code 4), a bias, SAME (0) or VALID (1) padding, a stride, a dilation;
+// or (MAX_POOL_2D, code 17) a kh x kw pooling window on the input alone.
+std::string ConvolutionModel(const std::string& path, int code, const std::vector<int>& in_shape,
+                             const std::vector<int>& weight_shape, int padding, int stride, int dilation,
+                             const std::vector<int>& out_shape, uint64_t seed) {
+  flatbuffers::FlatBufferBuilder b;
+  const int cout = code == 4 || code == 17 ? weight_shape[3] : weight_shape[0];
+  std::vector<float> w(static_cast<size_t>(weight_shape[0] * weight_shape[1] * weight_shape[2] * weight_shape[3]));
+  std::vector<float> bias(static_cast<size_t>(cout));
+  uint64_t r = seed;
+  auto next = [&] {
+    r = r * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<float>((r >> 40) % 2001) / 1000.0f - 1.0f;
+  };
+  for (float& x : w) x = next();
+  for (float& x : bias) x = next();
+  const std::vector<int> bias_shape = {cout};
+  std::vector<flatbuffers::Offset<fb::Tensor>> tensors = {
+      fb::CreateTensorDirect(b, &in_shape, 0, 0, "input"), fb::CreateTensorDirect(b, &weight_shape, 0, 1, "weights"),
+      fb::CreateTensorDirect(b, &bias_shape, 0, 2, "bias"), fb::CreateTensorDirect(b, &out_shape, 0, 0, "output")};
+  const std::vector<int> op_in = code == 17 ? std::vector<int>{0} : std::vector<int>{0, 1, 2}, op_out = {3};
+  flatbuffers::Offset<void> options;
+  fb::BuiltinOptions type;
+  if (code == 17) {
+    options = fb::CreatePool2DOptions(b, static_cast<int8_t>(padding), stride, stride, weight_shape[2], weight_shape[1])
+                  .Union();
+    type = fb::BuiltinOptions_Pool2DOptions;
+  } else if (code == 4) {
+    options = fb::CreateDepthwiseConv2DOptions(b, static_cast<int8_t>(padding), stride, stride, 1, 0, dilation, dilation)
+                  .Union();
+    type = fb::BuiltinOptions_DepthwiseConv2DOptions;
+  } else {
+    options = fb::CreateConv2DOptions(b, static_cast<int8_t>(padding), stride, stride, 0, dilation, dilation).Union();
+    type = fb::BuiltinOptions_Conv2DOptions;
+  }
+  std::vector<flatbuffers::Offset<fb::Operator>> ops = {
+      fb::CreateOperator(b, 0, b.CreateVector(op_in), b.CreateVector(op_out), type, options)};
+  const std::vector<int> g_in = {0}, g_out = {3};
+  std::vector<flatbuffers::Offset<fb::SubGraph>> graphs = {fb::CreateSubGraphDirect(b, &tensors, &g_in, &g_out, &ops)};
+  std::vector<flatbuffers::Offset<fb::OperatorCode>> codes = {
+      fb::CreateOperatorCode(b, static_cast<int8_t>(code), 0, 1, code)};
+  std::vector<flatbuffers::Offset<fb::Buffer>> buffers = {
+      fb::CreateBuffer(b), fb::CreateBuffer(b, b.CreateVector(reinterpret_cast<const uint8_t*>(w.data()), w.size() * 4)),
+      fb::CreateBuffer(b, b.CreateVector(reinterpret_cast<const uint8_t*>(bias.data()), bias.size() * 4))};
+  fb::FinishModelBuffer(b, fb::CreateModel(b, 3, b.CreateVector(codes), b.CreateVector(graphs), 0, b.CreateVector(buffers)));
+  std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(b.GetBufferPointer()), b.GetSize());
+  return path;
+}
+
+// The operators run direct (3x3 depthwise convolutions and max pooling on AVX2 and FMA, 1x1
+// convolutions as one matrix product) give ATen's values (RC_TFLITE_ATEN=1) to float
+// rounding (max pooling exactly): channel counts that leave a partial vector, odd sizes,
+// SAME padding that is asymmetric at stride 2, VALID, a dilation; then both face models on
+// a random input, every output.
+TEST(Tflite, DirectConvolutionsGiveATensValues) {
+  testing_util::ScratchDir dir("tflite_direct");
+  struct Case {
+    int code, h, w, cin, cout, k, padding, stride, dilation;
+  };
+  const Case cases[] = {{4, 7, 9, 13, 13, 3, 0, 1, 1}, {4, 8, 10, 21, 21, 3, 0, 2, 1}, {4, 9, 7, 8, 8, 3, 1, 2, 1},
+                        {4, 11, 12, 5, 5, 3, 0, 1, 2}, {4, 6, 6, 32, 32, 3, 0, 2, 1}, {3, 5, 7, 13, 5, 1, 0, 1, 1},
+                        {3, 4, 4, 24, 40, 1, 1, 1, 1}, {17, 8, 8, 20, 20, 2, 0, 2, 1},
+                        {17, 7, 9, 11, 11, 3, 0, 2, 1}, {17, 7, 9, 11, 11, 2, 1, 2, 1}};
+  auto out_size = [](int in, const Case& c) {
+    return c.padding == 0 ? (in + c.stride - 1) / c.stride : (in - (c.k - 1) * c.dilation - 1) / c.stride + 1;
+  };
+  int n = 0;
+  for (const Case& c : cases) {
+    const std::vector<int> weights =
+        c.code == 3 ? std::vector<int>{c.cout, c.k, c.k, c.cin} : std::vector<int>{1, c.k, c.k, c.cin};
+    const std::string path = ConvolutionModel(dir / ("conv" + std::to_string(n++) + ".tflite"), c.code,
+                                              {1, c.h, c.w, c.cin}, weights, c.padding, c.stride, c.dilation,
+                                              {1, out_size(c.h, c), out_size(c.w, c), c.cout}, 7 + n);
+    const TfliteModel direct(path);
+    setenv("RC_TFLITE_ATEN", "1", 1);
+    const TfliteModel aten(path);
+    unsetenv("RC_TFLITE_ATEN");
+    torch::manual_seed(n);
+    const torch::Tensor x = torch::rand({1, c.h, c.w, c.cin}) * 2 - 1;
+    const torch::Tensor a = direct.Run({x}).at("output"), b = aten.Run({x}).at("output");
+    ASSERT_EQ(a.sizes(), b.sizes()) << path;
+    EXPECT_LE((a - b).abs().max().item<float>(), c.code == 17 ? 0.0f : 1e-5f) << path;
+  }
+  for (const char* name : {"face_landmark.tflite", "face_detection_short_range.tflite"}) {
+    const TfliteModel direct(ModelPath(name));
+    setenv("RC_TFLITE_ATEN", "1", 1);
+    const TfliteModel aten(ModelPath(name));
+    unsetenv("RC_TFLITE_ATEN");
+    const auto& input = direct.inputs()[0];
+    torch::manual_seed(5);
+    const torch::Tensor x = torch::rand(std::vector<int64_t>(input.shape.begin(), input.shape.end())) * 2 - 1;
+    const auto a = direct.Run({x}), b = aten.Run({x});
+    for (const auto& [out, value] : b) {
+      const float scale = std::max(1.0f, value.abs().max().item<float>());
+      EXPECT_LE((a.at(out) - value).abs().max().item<float>(), 1e-5f * scale) << name << " " << out;
+    }
+  }
+}
+
 // A tracked frame converts only the pixels its crop reads: the landmarks are those of the
 // whole frame's conversion, bit for bit, with the face in the middle of the frame and with
 // its crop running past the frame's top edge (the replicated border is the frame's).

@@ -61,6 +61,9 @@ struct Step {
   torch::Tensor weight, bias;  // convolutions (OIHW), PRELU's alpha (NCHW-broadcastable)
   std::vector<int64_t> pads;   // PAD, in constant_pad_nd's order for NCHW
   std::vector<int> release;    // values no later step reads, dropped after this one runs
+  torch::Tensor taps;          // DEPTHWISE_CONV_2D 3x3 run direct: the weights as [3 x 3, C]
+  torch::Tensor pointwise;     // CONV_2D 1x1, stride 1, run as one GEMM: the weights as [Cin, Cout]
+  bool direct = false;         // MAX_POOL_2D: our AVX2 loop (DirectKernels)
 };
 
 // The loaded graph: its tensors, the constants' data, its ends and its steps.
@@ -214,6 +217,134 @@ double PreluFlops(const Graph& g, const Step& s) { return 2 * Output(g, s); }  /
 
 bool NothingToLoad(const LoadContext&, Step*) { return true; }
 
+// RC_TFLITE_ATEN set: every operator through ATen's (the reference the direct paths are
+// tested against). Otherwise 1x1 convolutions run as one matrix product, and on CPUs with
+// AVX2 and FMA 3x3 depthwise convolutions and max pooling run our own loops
+// (DepthwiseRows3x3, MaxPoolRows). Read when a model loads.
+bool AtenOnly() { return std::getenv("RC_TFLITE_ATEN") != nullptr; }
+bool DirectKernels() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && !AtenOnly(); }
+
+// A 3x3 depthwise convolution on channels-last float32 values [n, h, w, ch], into out
+// [n, oh, ow, ch]: bias + the nine taps, zeros outside the input (TensorFlow's padding: pt
+// rows before, pl columns before), AVX2 over 8 channels at a time (the last block masked),
+// the block's taps held in registers. oneDNN takes 20-70 us a call whatever the size, most
+// of these small layers' time; this is what they compute. Each output is its bias, then one
+// FMA per tap in row-major tap order, taps outside the input left out (the order oneDNN's
+// kernel sums in: the values have come out bit for bit the same).
+template <bool kFull>
+__attribute__((target("avx2,fma"))) inline __m256 LoadBlock(const float* p, __m256i m) {
+  return kFull ? _mm256_loadu_ps(p) : _mm256_maskload_ps(p, m);
+}
+template <bool kFull>
+__attribute__((target("avx2,fma"))) inline void StoreBlock(float* p, __m256i m, __m256 v) {
+  if (kFull) {
+    _mm256_storeu_ps(p, v);
+  } else {
+    _mm256_maskstore_ps(p, m, v);
+  }
+}
+
+struct DepthwiseShape {
+  int64_t h, w, ch, sh, sw, dh, dw, pt, pl, oh, ow;
+};
+
+// One output's block: the taps whose row is inside the input (ky_valid) and, when checked,
+// whose column is.
+template <bool kFull>
+__attribute__((target("avx2,fma"))) inline void DepthwiseOne3x3(const float* const rows[3], const int ky_valid[3],
+                                                                const DepthwiseShape& d, const __m256 tap[9],
+                                                                __m256 start, __m256i m, int64_t ox, bool checked,
+                                                                float* orow) {
+  __m256 acc = start;
+  for (int ky = 0; ky < 3; ++ky) {
+    if (!ky_valid[ky]) continue;
+    for (int kx = 0; kx < 3; ++kx) {
+      const int64_t ix = ox * d.sw - d.pl + kx * d.dw;
+      if (checked && (ix < 0 || ix >= d.w)) continue;
+      acc = _mm256_fmadd_ps(tap[ky * 3 + kx], LoadBlock<kFull>(rows[ky] + ix * d.ch, m), acc);
+    }
+  }
+  StoreBlock<kFull>(orow + ox * d.ch, m, acc);
+}
+
+// One image's one block of 8 channels (from c0; mask m when fewer are left).
+template <bool kFull>
+__attribute__((target("avx2,fma"))) void DepthwiseBlock3x3(const float* xb, const DepthwiseShape& d, const __m256 tap[9],
+                                                           __m256 start, __m256i m, int64_t c0, float* ob) {
+  const int64_t ch = d.ch;
+  // The columns whose three taps all fall inside the input.
+  const int64_t ox_lo = std::min(d.ow, (d.pl + d.sw - 1) / d.sw);
+  const int64_t ox_hi = d.w - 1 - 2 * d.dw + d.pl >= 0 ? std::min(d.ow, (d.w - 1 - 2 * d.dw + d.pl) / d.sw + 1) : 0;
+  for (int64_t oy = 0; oy < d.oh; ++oy) {
+    const float* rows[3];
+    int ky_valid[3];
+    for (int ky = 0; ky < 3; ++ky) {
+      const int64_t iy = oy * d.sh - d.pt + ky * d.dh;
+      ky_valid[ky] = iy >= 0 && iy < d.h;
+      rows[ky] = xb + (ky_valid[ky] ? iy : 0) * d.w * ch + c0;
+    }
+    float* orow = ob + oy * d.ow * ch + c0;
+    int64_t ox = 0;
+    for (; ox < std::min(ox_lo, d.ow); ++ox) DepthwiseOne3x3<kFull>(rows, ky_valid, d, tap, start, m, ox, true, orow);
+    if (d.sw == 1 && d.dw == 1) {
+      // Four outputs at a time: each input column loaded once for the three outputs it feeds.
+      for (; ox + 4 <= ox_hi; ox += 4) {
+        __m256 acc[4] = {start, start, start, start};
+        for (int ky = 0; ky < 3; ++ky) {
+          if (!ky_valid[ky]) continue;
+          const float* r = rows[ky] + (ox - d.pl) * ch;
+          __m256 in[6];
+          for (int j = 0; j < 6; ++j) in[j] = LoadBlock<kFull>(r + j * ch, m);
+          for (int kx = 0; kx < 3; ++kx) {
+            for (int j = 0; j < 4; ++j) acc[j] = _mm256_fmadd_ps(tap[ky * 3 + kx], in[j + kx], acc[j]);
+          }
+        }
+        for (int j = 0; j < 4; ++j) StoreBlock<kFull>(orow + (ox + j) * ch, m, acc[j]);
+      }
+    }
+    for (; ox < ox_hi; ++ox) DepthwiseOne3x3<kFull>(rows, ky_valid, d, tap, start, m, ox, false, orow);
+    for (; ox < d.ow; ++ox) DepthwiseOne3x3<kFull>(rows, ky_valid, d, tap, start, m, ox, true, orow);
+  }
+}
+
+__attribute__((target("avx2,fma"))) void DepthwiseRows3x3(const float* x, int64_t n, const DepthwiseShape& d,
+                                                          const float* taps, const float* bias, float* out) {
+  for (int64_t b = 0; b < n; ++b) {
+    const float* xb = x + b * d.h * d.w * d.ch;
+    float* ob = out + b * d.oh * d.ow * d.ch;
+    for (int64_t c0 = 0; c0 < d.ch; c0 += 8) {
+      const int left = static_cast<int>(std::min<int64_t>(8, d.ch - c0));
+      const __m256i m = _mm256_cmpgt_epi32(_mm256_set1_epi32(left), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+      __m256 tap[9];
+      for (int k = 0; k < 9; ++k) tap[k] = _mm256_maskload_ps(taps + k * d.ch + c0, m);
+      const __m256 start = bias ? _mm256_maskload_ps(bias + c0, m) : _mm256_setzero_ps();
+      if (left == 8) {
+        DepthwiseBlock3x3<true>(xb, d, tap, start, m, c0, ob);
+      } else {
+        DepthwiseBlock3x3<false>(xb, d, tap, start, m, c0, ob);
+      }
+    }
+  }
+}
+
+// The step's 3x3 depthwise convolution, direct, on x (NCHW sizes, channels-last memory).
+torch::Tensor RunDepthwise3x3(const torch::Tensor& x, const Step& s) {
+  const int64_t n = x.size(0), ch = x.size(1), h = x.size(2), w = x.size(3);
+  std::pair<int64_t, int64_t> ph{0, 0}, pw{0, 0};
+  if (s.padding == 0) {  // SAME
+    ph = SamePad(h, 3, s.stride_h, s.dilation_h);
+    pw = SamePad(w, 3, s.stride_w, s.dilation_w);
+  }
+  const int64_t oh = (h + ph.first + ph.second - (2 * s.dilation_h + 1)) / s.stride_h + 1;
+  const int64_t ow = (w + pw.first + pw.second - (2 * s.dilation_w + 1)) / s.stride_w + 1;
+  if (oh < 1 || ow < 1) throw InputError("DEPTHWISE_CONV_2D", "input", c10::str(x.sizes()), "smaller than the 3x3 window");
+  torch::Tensor out = torch::empty({n, ch, oh, ow}, x.options().memory_format(torch::MemoryFormat::ChannelsLast));
+  const DepthwiseShape d{h, w, ch, s.stride_h, s.stride_w, s.dilation_h, s.dilation_w, ph.first, pw.first, oh, ow};
+  DepthwiseRows3x3(x.data_ptr<float>(), n, d, s.taps.data_ptr<float>(),
+                   s.bias.defined() ? s.bias.data_ptr<float>() : nullptr, out.data_ptr<float>());
+  return out;
+}
+
 bool LoadConvolution(const LoadContext& c, Step* s) {
   const torch::Tensor w = c.Constant(s->in[1]);
   if (w.dim() != 4) throw InputError(c.path, c.where + ".weights", std::to_string(w.dim()) + "-D", "expected 4-D");
@@ -229,6 +360,13 @@ bool LoadConvolution(const LoadContext& c, Step* s) {
   }
   s->filter_h = static_cast<int>(s->weight.size(2));
   s->filter_w = static_cast<int>(s->weight.size(3));
+  if (c.code == kDepthwiseConv2d && s->filter_h == 3 && s->filter_w == 3 && DirectKernels()) {
+    s->taps = s->weight.reshape({s->weight.size(0), 9}).t().contiguous();
+  }
+  if (c.code == kConv2d && s->filter_h == 1 && s->filter_w == 1 && s->stride_h == 1 && s->stride_w == 1 &&
+      !AtenOnly()) {
+    s->pointwise = s->weight.reshape({s->weight.size(0), s->weight.size(1)}).t().contiguous();
+  }
   s->weight = s->weight.contiguous(torch::MemoryFormat::ChannelsLast);
   if (s->in.size() > 2 && s->in[2] >= 0) s->bias = c.Constant(s->in[2]).reshape({-1});
   return true;
@@ -236,6 +374,23 @@ bool LoadConvolution(const LoadContext& c, Step* s) {
 
 torch::Tensor RunConvolution(const RunContext& c, const Step& s) {
   torch::Tensor x = c.Get(s.in[0]).contiguous(torch::MemoryFormat::ChannelsLast);
+  if (s.taps.defined() && x.scalar_type() == torch::kFloat && x.dim() == 4 && x.size(1) == s.taps.size(1)) {
+    return Activate(RunDepthwise3x3(x, s), s.activation, c.where);
+  }
+  if (s.pointwise.defined() && x.scalar_type() == torch::kFloat && x.dim() == 4 && x.size(1) == s.pointwise.size(0)) {
+    // A 1x1 convolution over channels-last pixels is one product [N H W, Cin] x [Cin, Cout]
+    // (ATen would take its im2col path here: one thread, batch 1, a 1x1 kernel).
+    const int64_t n = x.size(0), h = x.size(2), w = x.size(3), cout = s.pointwise.size(1);
+    torch::Tensor out = torch::empty({n, cout, h, w}, x.options().memory_format(torch::MemoryFormat::ChannelsLast));
+    torch::Tensor rows = torch::from_blob(out.data_ptr<float>(), {n * h * w, cout}, x.options());
+    const torch::Tensor in = torch::from_blob(x.data_ptr<float>(), {n * h * w, x.size(1)}, x.options());
+    if (s.bias.defined()) {
+      at::addmm_out(rows, s.bias, in, s.pointwise);
+    } else {
+      at::mm_out(rows, in, s.pointwise);
+    }
+    return Activate(out, s.activation, c.where);
+  }
   int64_t ph = 0, pw = 0;
   if (s.padding == 0) {  // SAME
     const auto h = SamePad(x.size(2), s.filter_h, s.stride_h, s.dilation_h);
@@ -262,11 +417,63 @@ bool LoadMaxPool(const LoadContext& c, Step* s) {
   s->filter_w = opt->filter_width();
   s->activation = opt->fused_activation_function();
   CheckWindow(c.path, c.where, *s);
+  s->direct = DirectKernels();
   return true;
+}
+
+// Max pooling on channels-last float32 values [n, h, w, ch] into [n, oh, ow, ch], AVX2 over
+// 8 channels at a time (the last block masked): the window's largest value, positions
+// outside the input (TensorFlow's SAME padding: pt rows and pl columns before) left out, as
+// the -infinity padding of ATen's path leaves them. Exact: a maximum rounds nothing.
+__attribute__((target("avx2"))) void MaxPoolRows(const float* x, int64_t n, int64_t h, int64_t w, int64_t ch,
+                                                 int64_t fh, int64_t fw, int64_t sh, int64_t sw, int64_t pt,
+                                                 int64_t pl, float* out, int64_t oh, int64_t ow) {
+  const __m256 lowest = _mm256_set1_ps(-std::numeric_limits<float>::infinity());
+  for (int64_t b = 0; b < n; ++b) {
+    const float* xb = x + b * h * w * ch;
+    float* ob = out + b * oh * ow * ch;
+    for (int64_t oy = 0; oy < oh; ++oy) {
+      const int64_t y0 = std::max<int64_t>(0, oy * sh - pt), y1 = std::min<int64_t>(h, oy * sh - pt + fh);
+      for (int64_t ox = 0; ox < ow; ++ox) {
+        const int64_t x0 = std::max<int64_t>(0, ox * sw - pl), x1 = std::min<int64_t>(w, ox * sw - pl + fw);
+        float* o = ob + (oy * ow + ox) * ch;
+        for (int64_t c0 = 0; c0 < ch; c0 += 8) {
+          const int left = static_cast<int>(std::min<int64_t>(8, ch - c0));
+          const __m256i m = _mm256_cmpgt_epi32(_mm256_set1_epi32(left), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+          __m256 acc = lowest;
+          for (int64_t iy = y0; iy < y1; ++iy) {
+            for (int64_t ix = x0; ix < x1; ++ix) {
+              acc = _mm256_max_ps(_mm256_maskload_ps(xb + (iy * w + ix) * ch + c0, m), acc);
+            }
+          }
+          _mm256_maskstore_ps(o + c0, m, acc);
+        }
+      }
+    }
+  }
 }
 
 torch::Tensor RunMaxPool(const RunContext& c, const Step& s) {
   torch::Tensor x = c.Get(s.in[0]);
+  if (s.direct && x.scalar_type() == torch::kFloat && x.dim() == 4) {
+    x = x.contiguous(torch::MemoryFormat::ChannelsLast);
+    const int64_t n = x.size(0), ch = x.size(1), h = x.size(2), w = x.size(3);
+    std::pair<int64_t, int64_t> ph{0, 0}, pw{0, 0};
+    if (s.padding == 0) {
+      ph = SamePad(h, s.filter_h, s.stride_h, 1);
+      pw = SamePad(w, s.filter_w, s.stride_w, 1);
+    }
+    const int64_t oh = (h + ph.first + ph.second - s.filter_h) / s.stride_h + 1;
+    const int64_t ow = (w + pw.first + pw.second - s.filter_w) / s.stride_w + 1;
+    // A window wholly in the padding (a filter no larger than its padding) keeps ATen's path.
+    if (oh >= 1 && ow >= 1 && ph.first < s.filter_h && pw.first < s.filter_w && ph.second < s.filter_h &&
+        pw.second < s.filter_w) {
+      torch::Tensor out = torch::empty({n, ch, oh, ow}, x.options().memory_format(torch::MemoryFormat::ChannelsLast));
+      MaxPoolRows(x.data_ptr<float>(), n, h, w, ch, s.filter_h, s.filter_w, s.stride_h, s.stride_w, ph.first, pw.first,
+                  out.data_ptr<float>(), oh, ow);
+      return Activate(out, s.activation, c.where);
+    }
+  }
   if (s.padding == 0) {
     const auto h = SamePad(x.size(2), s.filter_h, s.stride_h, 1);
     const auto w = SamePad(x.size(3), s.filter_w, s.stride_w, 1);
@@ -748,3 +955,4 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
 }
 
 }  // namespace reachcast::facemesh
+
