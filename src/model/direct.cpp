@@ -6,6 +6,7 @@
 #include <torch/script.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <vector>
@@ -234,6 +235,13 @@ constexpr FewRowsKernel kFewRows512[] = {nullptr,           FewRowsAvx512<1>, Fe
                                          FewRowsAvx512<3>, FewRowsAvx512<4>, FewRowsAvx512<5>,
                                          FewRowsAvx512<6>, FewRowsAvx512<7>, FewRowsAvx512<8>};
 
+// The few-rows kernel for n rows of x (1..8): AVX-512 where the CPU has it (RC_NO_AVX512 set
+// in the environment keeps AVX2), else AVX2 and FMA (the caller checks HasAvx2Fma).
+FewRowsKernel FewRows(int64_t n) {
+  static const bool avx512 = std::getenv("RC_NO_AVX512") == nullptr && __builtin_cpu_supports("avx512f");
+  return avx512 ? kFewRows512[n] : kFewRows[n];
+}
+
 // out [n, m] = bias + x w^T for x [n, k], w [m, k], bias [m] (or [n, m] with bias_rows), all
 // contiguous float32: the few-rows kernel where it applies (n <= 8, AVX-512 or AVX2 and FMA
 // present; RC_NO_AVX512 set in the environment keeps it on AVX2),
@@ -250,8 +258,7 @@ void LinearInto(const float* x, int64_t n, int64_t k, const float* w, int64_t m,
     at::addmm_out(o, b, wrap(x, {n, k}), wrap(w, {m, k}).t());
     return;
   }
-  static const bool avx512 = std::getenv("RC_NO_AVX512") == nullptr && __builtin_cpu_supports("avx512f");
-  const FewRowsKernel kernel = avx512 ? kFewRows512[n] : kFewRows[n];
+  const FewRowsKernel kernel = FewRows(n);
   // At least about 256 K multiply-adds per part (a part's hand-off costs a few microseconds).
   const int64_t grain = std::max<int64_t>(8, (int64_t{1} << 18) / (n * k));
   at::parallel_for(0, m, grain, [&](int64_t begin, int64_t end) { kernel(x, k, w, m, bias, bias_rows, out, begin, end); });
@@ -266,12 +273,78 @@ torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& w, const torch
   return out;
 }
 
+// Whether a recurrence of t_len steps and hidden size h_len runs in two halves of its units
+// on two threads (RecurHalves): where one step's product is too small for LinearInto to split
+// (H <= 256, e.g. the paper preset's IMU branch: 4H x H = 1 MB of W_hh, read 50 times by the
+// reverse pass at the decision), large enough to pay for a hand-off per step (H >= 128), over
+// enough steps to pay for starting the two (8; a row on arrival stays on one thread), with
+// two intra-op threads and the few-rows kernel. RC_NO_RECUR_HALVES set in the environment
+// keeps one thread (read at each call: the test compares the two).
+bool RecurInHalves(int64_t t_len, int64_t h_len) {
+  return t_len >= 8 && h_len >= 128 && h_len <= 256 && h_len % 16 == 0 && HasAvx2Fma() &&
+         at::get_num_threads() >= 2 && !at::in_parallel_region() && std::getenv("RC_NO_RECUR_HALVES") == nullptr;
+}
+
+// The recurrence in two halves of the hidden units, [0, H/2) and [H/2, H): each step, a half
+// is its four gates' rows of W_hh h (the rows that half's cell update reads) and that update,
+// so each thread reads half of W_hh (a core's L2 holds it) and no thread waits inside a step.
+// A step's halves are claimed, not assigned: a thread does its own half, then the other if
+// no thread has taken it, and waits only for a half another running thread holds. So one
+// thread alone (a team of one, a late second thread) does every half itself and nothing
+// deadlocks. h is double-buffered across steps. The values are those of one thread: the same
+// kernel, the same sums per row.
+void RecurHalves(const ScriptedReachNet::Direct::Lstm& w, const torch::Tensor& gates_in, bool backwards, float* h,
+                 float* c, float* out) {
+  const int64_t t_len = gates_in.size(0), h_len = w.hidden, half = h_len / 2;
+  const float* gi = gates_in.data_ptr<float>();
+  const float* whh = w.w_hh.data_ptr<float>();
+  std::vector<float> gates(static_cast<size_t>(4 * h_len)), buffers(static_cast<size_t>(2 * h_len));
+  std::copy(h, h + h_len, buffers.begin());
+  std::vector<std::atomic<int>> claimed(static_cast<size_t>(2 * t_len)), done(static_cast<size_t>(t_len));
+  for (auto& a : claimed) a.store(0, std::memory_order_relaxed);
+  for (auto& a : done) a.store(0, std::memory_order_relaxed);
+  const FewRowsKernel kernel = FewRows(1);
+  auto run_half = [&](int64_t step, int part) {
+    const int64_t t = backwards ? t_len - 1 - step : step;
+    const float* h_in = buffers.data() + (step % 2) * h_len;
+    float* h_out = buffers.data() + ((step + 1) % 2) * h_len;
+    const int64_t u0 = part * half;
+    float local[4 * 128];
+    for (int q = 0; q < 4; ++q) {
+      const int64_t begin = q * h_len + u0;
+      kernel(h_in, h_len, whh, 4 * h_len, gi + t * 4 * h_len, false, gates.data(), begin, begin + half);
+      std::copy(gates.data() + begin, gates.data() + begin + half, local + q * half);
+    }
+    Cell(local, half, h_out + u0, c + u0);
+    std::copy(h_out + u0, h_out + u0 + half, out + t * h_len + u0);
+  };
+  auto worker = [&](int preferred) {
+    for (int64_t step = 0; step < t_len; ++step) {
+      if (step > 0) {
+        while (done[static_cast<size_t>(step - 1)].load(std::memory_order_acquire) < 2) _mm_pause();
+      }
+      for (int part : {preferred, 1 - preferred}) {
+        if (claimed[static_cast<size_t>(2 * step + part)].exchange(1, std::memory_order_acq_rel) == 0) {
+          run_half(step, part);
+          done[static_cast<size_t>(step)].fetch_add(1, std::memory_order_release);
+        }
+      }
+    }
+  };
+  at::parallel_for(0, 2, 1, [&](int64_t begin, int64_t) { worker(static_cast<int>(begin)); });
+  std::copy(buffers.begin() + (t_len % 2) * h_len, buffers.begin() + (t_len % 2) * h_len + h_len, h);
+}
+
 // One LSTM direction over the rows of gates_in [T, 4H] (W_ih x + b, computed for all rows
 // at once), from (h, c) [H] each, updated in place, forwards or backwards in time; each
 // step's h into out [T, H]. PyTorch's gate order: input, forget, cell, output.
 void Recur(const ScriptedReachNet::Direct::Lstm& w, const torch::Tensor& gates_in, bool backwards, float* h, float* c,
            float* out) {
   const int64_t t_len = gates_in.size(0), h_len = w.hidden;
+  if (RecurInHalves(t_len, h_len)) {
+    RecurHalves(w, gates_in, backwards, h, c, out);
+    return;
+  }
   std::vector<float> gates(static_cast<size_t>(4 * h_len));
   const float* gi = gates_in.data_ptr<float>();
   const float* whh = w.w_hh.data_ptr<float>();

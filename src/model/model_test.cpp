@@ -326,6 +326,46 @@ void StreamedPiecesWhole(bool relative) {
   EXPECT_GT(whole.abs().max().item<float>(), 1e-3);  // not trivially zero
 }
 
+// A recurrence of 128 to 256 units over many rows (the paper preset's IMU reverse pass at
+// the decision) runs in two halves on two threads: the same values as one thread, bit for
+// bit (RC_NO_RECUR_HALVES=1), and the whole window's logits.
+TEST(Model, ARecurrenceInHalvesGivesOneThreadsValues) {
+  testing_util::ScratchDir dir("ts_halves");
+  const int threads = torch::get_num_threads();
+  torch::set_num_threads(2);
+  torch::manual_seed(11);
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
+  c.SetModalities(ParseModalities("imu"));
+  c.imu_hidden = 128;
+  ReachNet net(c);
+  net->eval();
+  const std::string path = dir / "reachnet.ts.pt";
+  ExportTorchScript(net, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"}, path);
+  ScriptedReachNet m(path);
+  Batch b;
+  b.imu = torch::randn({1, 50, c.imu_in});
+  const torch::Tensor x = m.Prepare(Branch::kImu, b.imu, b.imu.narrow(1, 0, 1));
+  const auto fwd = m.Forward(Branch::kImu, x, torch::Tensor(), torch::Tensor());
+  const auto p = m.Project(Branch::kImu, x, fwd.out);
+  const torch::Tensor halves = m.SequenceContribution(Branch::kImu, p.rev_in, p.qkv);
+  setenv("RC_NO_RECUR_HALVES", "1", 1);
+  const torch::Tensor one = m.SequenceContribution(Branch::kImu, p.rev_in, p.qkv);
+  const auto fwd_one = m.Forward(Branch::kImu, x, torch::Tensor(), torch::Tensor());
+  unsetenv("RC_NO_RECUR_HALVES");
+  auto differs = [](const torch::Tensor& a, const torch::Tensor& b) { return (a - b).abs().max().item<float>(); };
+  EXPECT_TRUE(torch::equal(halves, one)) << "largest difference " << differs(halves, one);
+  // The forward pass over 50 rows too.
+  EXPECT_TRUE(torch::equal(fwd.out, fwd_one.out)) << "largest difference " << differs(fwd.out, fwd_one.out);
+  EXPECT_TRUE(torch::equal(fwd.h, fwd_one.h)) << "largest difference " << differs(fwd.h, fwd_one.h);
+  ScriptedReachNet::Streamed s;
+  s.imu_x = x;
+  s.imu_fwd = fwd.out;
+  s.imu_rev_in = p.rev_in;
+  s.imu_qkv = p.qkv;
+  EXPECT_LT((m.LogitsDirect(s) - m.Logits(b)).abs().max().item<float>(), 1e-5);
+  torch::set_num_threads(threads);
+}
+
 // An artefact without the streaming methods (one exported before them) is refused with
 // the remedy named.
 TEST(Model, AnArtefactWithoutTheStreamingMethodsSaysToExportAgain) {

@@ -120,7 +120,8 @@ struct Recipe {
 };
 
 // One fit with the run's options, or (recipe_search) the staged search over the recipe's
-// changes, each judged on the fit's own inner validation part; the best fit is returned.
+// changes, each judged on the fit's own inner validation part (or, participant folds, on
+// inner folds of whole people); the chosen recipe's fit on `fit` is returned.
 TrainResult Fit(const dataset::DatasetInfo& info, const model::ModelConfig& base, const RunOptions& o,
                 const std::vector<size_t>& fit, const std::string& checkpoint, const LogFn& log, const std::string& tag,
                 Observation limit, Recipe* chosen) {
