@@ -377,20 +377,27 @@ TEST(Trainer, AugmentedTrainingIsReproducible) {
   EXPECT_FALSE(torch::equal(a, weights(o)));
 }
 
-// Validation by participant holds out whole people (15 % of them, at least one); with fewer
-// than three participants it falls back to a stratified share of the motions.
-TEST(Trainer, ValidationByParticipantHoldsOutWholePeople) {
+// Seven participants with `each` motions apiece (labels 0, 1, 2 in turn), and all of them as
+// the fitting motions.
+dataset::DatasetInfo SevenPeople(int each, std::vector<size_t>* fit) {
   dataset::DatasetInfo info;
   for (int p = 1; p <= 7; ++p) {
-    for (int k = 0; k < 12; ++k) {
+    for (int k = 0; k < each; ++k) {
       dataset::MotionEntry m;
       m.participant = p;
       m.label = k % 3;
       info.motions.push_back(m);
     }
   }
+  for (size_t i = 0; i < info.motions.size(); ++i) fit->push_back(i);
+  return info;
+}
+
+// Validation by participant holds out whole people (15 % of them, at least one); with fewer
+// than three participants it falls back to a stratified share of the motions.
+TEST(Trainer, ValidationByParticipantHoldsOutWholePeople) {
   std::vector<size_t> fit;
-  for (size_t i = 0; i < info.motions.size(); ++i) fit.push_back(i);
+  const dataset::DatasetInfo info = SevenPeople(12, &fit);
   TrainOptions o;
   std::vector<size_t> tr, va;
   InnerSplit(info, fit, o, true, &tr, &va);
@@ -410,17 +417,8 @@ TEST(Trainer, ValidationByParticipantHoldsOutWholePeople) {
 // Participant folds: every person's motions in exactly one validation part, never in that
 // fold's training part; seven people in groups of 3, 2 and 2; fewer than three: none.
 TEST(Trainer, ParticipantFoldsHoldEachPersonOutOnce) {
-  dataset::DatasetInfo info;
-  for (int p = 1; p <= 7; ++p) {
-    for (int k = 0; k < 6; ++k) {
-      dataset::MotionEntry m;
-      m.participant = p;
-      m.label = k % 3;
-      info.motions.push_back(m);
-    }
-  }
   std::vector<size_t> fit;
-  for (size_t i = 0; i < info.motions.size(); ++i) fit.push_back(i);
+  const dataset::DatasetInfo info = SevenPeople(6, &fit);
   const InnerFolds folds = ParticipantFolds(info, fit, 3, 1);
   ASSERT_EQ(folds.size(), 3u);
   std::map<int, int> held_in;
