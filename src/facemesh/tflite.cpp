@@ -231,6 +231,33 @@ bool DirectKernels() { return __builtin_cpu_supports("avx2") && __builtin_cpu_su
 // of these small layers' time; this is what they compute. Each output is its bias, then one
 // FMA per tap in row-major tap order, taps outside the input left out (the order oneDNN's
 // kernel sums in: the values have come out bit for bit the same).
+// The first `left` of 8 lanes (1..8), for AVX2's masked loads and stores of a partial block.
+__attribute__((target("avx2"))) inline __m256i LaneMask(int left) {
+  return _mm256_cmpgt_epi32(_mm256_set1_epi32(left), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+}
+
+// A sliding window's placement on an h x w input: the padding before each axis (TensorFlow's
+// SAME, the extra one after; none for VALID), the output's size, and whether some window
+// would lie wholly in the padding (a filter no larger than its padding).
+struct Placement {
+  int64_t pt = 0, pl = 0, oh = 0, ow = 0;
+  bool window_in_padding = false;
+};
+Placement Place(const Step& s, int64_t h, int64_t w, int64_t dilation_h, int64_t dilation_w) {
+  std::pair<int64_t, int64_t> ph{0, 0}, pw{0, 0};
+  if (s.padding == 0) {  // SAME
+    ph = SamePad(h, s.filter_h, s.stride_h, dilation_h);
+    pw = SamePad(w, s.filter_w, s.stride_w, dilation_w);
+  }
+  Placement p;
+  p.pt = ph.first;
+  p.pl = pw.first;
+  p.oh = (h + ph.first + ph.second - ((s.filter_h - 1) * dilation_h + 1)) / s.stride_h + 1;
+  p.ow = (w + pw.first + pw.second - ((s.filter_w - 1) * dilation_w + 1)) / s.stride_w + 1;
+  p.window_in_padding = std::max(ph.first, ph.second) >= s.filter_h || std::max(pw.first, pw.second) >= s.filter_w;
+  return p;
+}
+
 template <bool kFull>
 __attribute__((target("avx2,fma"))) inline __m256 LoadBlock(const float* p, __m256i m) {
   return kFull ? _mm256_loadu_ps(p) : _mm256_maskload_ps(p, m);
@@ -314,7 +341,7 @@ __attribute__((target("avx2,fma"))) void DepthwiseRows3x3(const float* x, int64_
     float* ob = out + b * d.oh * d.ow * d.ch;
     for (int64_t c0 = 0; c0 < d.ch; c0 += 8) {
       const int left = static_cast<int>(std::min<int64_t>(8, d.ch - c0));
-      const __m256i m = _mm256_cmpgt_epi32(_mm256_set1_epi32(left), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+      const __m256i m = LaneMask(left);
       __m256 tap[9];
       for (int k = 0; k < 9; ++k) tap[k] = _mm256_maskload_ps(taps + k * d.ch + c0, m);
       const __m256 start = bias ? _mm256_maskload_ps(bias + c0, m) : _mm256_setzero_ps();
@@ -330,16 +357,12 @@ __attribute__((target("avx2,fma"))) void DepthwiseRows3x3(const float* x, int64_
 // The step's 3x3 depthwise convolution, direct, on x (NCHW sizes, channels-last memory).
 torch::Tensor RunDepthwise3x3(const torch::Tensor& x, const Step& s) {
   const int64_t n = x.size(0), ch = x.size(1), h = x.size(2), w = x.size(3);
-  std::pair<int64_t, int64_t> ph{0, 0}, pw{0, 0};
-  if (s.padding == 0) {  // SAME
-    ph = SamePad(h, 3, s.stride_h, s.dilation_h);
-    pw = SamePad(w, 3, s.stride_w, s.dilation_w);
+  const Placement p = Place(s, h, w, s.dilation_h, s.dilation_w);
+  if (p.oh < 1 || p.ow < 1) {
+    throw InputError("DEPTHWISE_CONV_2D", "input", c10::str(x.sizes()), "smaller than the 3x3 window");
   }
-  const int64_t oh = (h + ph.first + ph.second - (2 * s.dilation_h + 1)) / s.stride_h + 1;
-  const int64_t ow = (w + pw.first + pw.second - (2 * s.dilation_w + 1)) / s.stride_w + 1;
-  if (oh < 1 || ow < 1) throw InputError("DEPTHWISE_CONV_2D", "input", c10::str(x.sizes()), "smaller than the 3x3 window");
-  torch::Tensor out = torch::empty({n, ch, oh, ow}, x.options().memory_format(torch::MemoryFormat::ChannelsLast));
-  const DepthwiseShape d{h, w, ch, s.stride_h, s.stride_w, s.dilation_h, s.dilation_w, ph.first, pw.first, oh, ow};
+  torch::Tensor out = torch::empty({n, ch, p.oh, p.ow}, x.options().memory_format(torch::MemoryFormat::ChannelsLast));
+  const DepthwiseShape d{h, w, ch, s.stride_h, s.stride_w, s.dilation_h, s.dilation_w, p.pt, p.pl, p.oh, p.ow};
   DepthwiseRows3x3(x.data_ptr<float>(), n, d, s.taps.data_ptr<float>(),
                    s.bias.defined() ? s.bias.data_ptr<float>() : nullptr, out.data_ptr<float>());
   return out;
@@ -439,7 +462,7 @@ __attribute__((target("avx2"))) void MaxPoolRows(const float* x, int64_t n, int6
         float* o = ob + (oy * ow + ox) * ch;
         for (int64_t c0 = 0; c0 < ch; c0 += 8) {
           const int left = static_cast<int>(std::min<int64_t>(8, ch - c0));
-          const __m256i m = _mm256_cmpgt_epi32(_mm256_set1_epi32(left), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+          const __m256i m = LaneMask(left);
           __m256 acc = lowest;
           for (int64_t iy = y0; iy < y1; ++iy) {
             for (int64_t ix = x0; ix < x1; ++ix) {
@@ -458,19 +481,12 @@ torch::Tensor RunMaxPool(const RunContext& c, const Step& s) {
   if (s.direct && x.scalar_type() == torch::kFloat && x.dim() == 4) {
     x = x.contiguous(torch::MemoryFormat::ChannelsLast);
     const int64_t n = x.size(0), ch = x.size(1), h = x.size(2), w = x.size(3);
-    std::pair<int64_t, int64_t> ph{0, 0}, pw{0, 0};
-    if (s.padding == 0) {
-      ph = SamePad(h, s.filter_h, s.stride_h, 1);
-      pw = SamePad(w, s.filter_w, s.stride_w, 1);
-    }
-    const int64_t oh = (h + ph.first + ph.second - s.filter_h) / s.stride_h + 1;
-    const int64_t ow = (w + pw.first + pw.second - s.filter_w) / s.stride_w + 1;
-    // A window wholly in the padding (a filter no larger than its padding) keeps ATen's path.
-    if (oh >= 1 && ow >= 1 && ph.first < s.filter_h && pw.first < s.filter_w && ph.second < s.filter_h &&
-        pw.second < s.filter_w) {
-      torch::Tensor out = torch::empty({n, ch, oh, ow}, x.options().memory_format(torch::MemoryFormat::ChannelsLast));
-      MaxPoolRows(x.data_ptr<float>(), n, h, w, ch, s.filter_h, s.filter_w, s.stride_h, s.stride_w, ph.first, pw.first,
-                  out.data_ptr<float>(), oh, ow);
+    const Placement p = Place(s, h, w, 1, 1);
+    // A window wholly in the padding keeps ATen's path.
+    if (p.oh >= 1 && p.ow >= 1 && !p.window_in_padding) {
+      torch::Tensor out = torch::empty({n, ch, p.oh, p.ow}, x.options().memory_format(torch::MemoryFormat::ChannelsLast));
+      MaxPoolRows(x.data_ptr<float>(), n, h, w, ch, s.filter_h, s.filter_w, s.stride_h, s.stride_w, p.pt, p.pl,
+                  out.data_ptr<float>(), p.oh, p.ow);
       return Activate(out, s.activation, c.where);
     }
   }
