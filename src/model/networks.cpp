@@ -2,6 +2,7 @@
 
 #include <torch/csrc/jit/runtime/graph_executor.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -200,8 +201,11 @@ ReachNetImpl::ReachNetImpl(const ModelConfig& c) : config(c), module_("reachcast
   const int64_t imu_ch = c.imu_in - 1;
   module_.register_buffer("imu_mean", torch::zeros({imu_ch}));
   module_.register_buffer("imu_sd", torch::ones({imu_ch}));
-  module_.register_buffer("face_mean", torch::zeros({3}));
-  module_.register_buffer("face_sd", torch::ones({3}));
+  // Per landmark and coordinate [landmarks, 3] (broadcast over the rows' landmarks; models
+  // saved before held [3], per coordinate only, which broadcast the same way).
+  const int64_t landmarks = std::max<int64_t>(1, (c.face_in - 1) / 3);
+  module_.register_buffer("face_mean", torch::zeros({landmarks, 3}));
+  module_.register_buffer("face_sd", torch::ones({landmarks, 3}));
   module_.register_buffer("depth_stats", torch::tensor({0.0f, 1.0f}));
   Attribute(&module_, "modality_dropout", 0.0);
   module_.register_attribute("reachcast_config", c10::StringType::get(), c.ToJson().dump(2));
@@ -246,8 +250,21 @@ void ReachNetImpl::SetNormalization(const std::vector<double>& im, const std::ve
   auto set = [&](const char* name, const torch::Tensor& v) { module_.attr(name).toTensor().copy_(v); };
   if (!im.empty()) set("imu_mean", t(im));
   if (!is.empty()) set("imu_sd", t(is));
-  if (!fm.empty()) set("face_mean", t(fm));
-  if (!fs.empty()) set("face_sd", t(fs));
+  // Landmarks: 3 values repeated for every landmark, or 3 per landmark.
+  auto face = [&](const char* name, const std::vector<double>& v) {
+    if (v.empty()) return;
+    torch::Tensor dst = module_.attr(name).toTensor();
+    if (v.size() == 3) {
+      dst.copy_(t(v).view({1, 3}).expand_as(dst));
+    } else if (static_cast<int64_t>(v.size()) == dst.numel()) {
+      dst.copy_(t(v).view_as(dst));
+    } else {
+      throw InputError("normalization", name, std::to_string(v.size()) + " values",
+                       "expected 3 (x, y, z) or 3 per landmark (" + std::to_string(dst.numel()) + ")");
+    }
+  };
+  face("face_mean", fm);
+  face("face_sd", fs);
   set("depth_stats", torch::tensor({static_cast<float>(dm), static_cast<float>(ds)}));
 }
 

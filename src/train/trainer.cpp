@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <tuple>
 #include <nlohmann/json.hpp>
 
 #include "reachcast/core/atomic_file.h"
@@ -226,6 +227,32 @@ std::vector<double> RelativeFaceSd(const model::Batch& b) {
   return sd;
 }
 
+// The mean and spread of every landmark coordinate (x, y, z of landmark 0, then 1, ...)
+// over the training windows' rows with landmarks: a positions model's scale. The dataset's
+// per-axis figures pool all landmarks, so they hold the face's own extent (each landmark sits
+// several of those SDs from the mean, and what a reach changes is a small part of the input);
+// per coordinate, the head's turn is what varies. A coordinate that does not vary keeps the
+// dataset's SD for its axis.
+std::pair<std::vector<double>, std::vector<double>> PerLandmarkFaceStats(const model::Batch& b,
+                                                                          const std::vector<double>& axis_sd) {
+  const int64_t B = b.face.size(0), T = b.face.size(1), coords = b.face.size(2) - 1;
+  const auto xyz = b.face.narrow(2, 0, coords);
+  auto present = xyz.abs().sum(2) > 0;
+  if (b.face_lengths.defined()) present = present.logical_and(torch::arange(T).unsqueeze(0) < b.face_lengths.unsqueeze(1));
+  const auto rows = xyz.reshape({B * T, coords}).index({present.reshape({B * T})}).to(torch::kDouble);
+  std::vector<double> mean(static_cast<size_t>(coords), 0.0), sd(static_cast<size_t>(coords), 1.0);
+  for (int64_t k = 0; k < coords; ++k) sd[static_cast<size_t>(k)] = axis_sd.size() == 3 ? axis_sd[k % 3] : 1.0;
+  if (rows.size(0) < 2) return {mean, sd};
+  const auto m = rows.mean(0).contiguous(), s = rows.std(0).contiguous();
+  const double* mp = m.data_ptr<double>();
+  const double* sp = s.data_ptr<double>();
+  for (int64_t k = 0; k < coords; ++k) {
+    if (std::isfinite(mp[k])) mean[static_cast<size_t>(k)] = mp[k];
+    if (std::isfinite(sp[k]) && sp[k] > 1e-9) sd[static_cast<size_t>(k)] = sp[k];
+  }
+  return {mean, sd};
+}
+
 double MacroF1(model::ReachNet& net, const TensorSet& s) {
   const auto p = PredictProbabilities(net, s).argmax(1);
   std::vector<int> truth, pred;
@@ -282,14 +309,19 @@ struct Checkpoint {
   }
 };
 
-// The network for a run: its normalisation (relative landmarks scaled by their own SD over
-// the training windows) and its modality dropout.
+// The network for a run: its normalisation (landmark positions per landmark coordinate,
+// relative landmarks scaled by their own SD per axis, both over the training windows) and
+// its modality dropout.
 model::ReachNet NewNetwork(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train,
                            const dataset::Normalization& norm) {
   model::ReachNet net(config);
-  net->SetNormalization(norm.imu_mean, norm.imu_sd, norm.face_mean,
-                        config.face && config.face_relative ? RelativeFaceSd(train.data) : norm.face_sd,
-                        norm.depth_mean, norm.depth_sd);
+  std::vector<double> face_mean = norm.face_mean, face_sd = norm.face_sd;
+  if (config.face && config.face_relative) {
+    face_sd = RelativeFaceSd(train.data);
+  } else if (config.face) {
+    std::tie(face_mean, face_sd) = PerLandmarkFaceStats(train.data, norm.face_sd);
+  }
+  net->SetNormalization(norm.imu_mean, norm.imu_sd, face_mean, face_sd, norm.depth_mean, norm.depth_sd);
   net->modality_dropout = o.modality_dropout;
   return net;
 }

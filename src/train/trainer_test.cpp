@@ -115,6 +115,45 @@ TEST(Trainer, ResumesAfterAnInterruptionAsIfUninterrupted) {
   for (size_t i = 0; i < 4; ++i) EXPECT_NEAR(resumed.log[i].loss, full.log[i].loss, 1e-6) << i;
 }
 
+// Landmark positions are standardised per landmark coordinate over the training rows with
+// landmarks (the dataset's per-axis figures pool the face's own extent); relative landmarks
+// keep one SD per axis, of the displacements.
+TEST(Trainer, LandmarkPositionsAreStandardisedPerLandmarkCoordinate) {
+  auto c = Compact("face");
+  const Split s = MakeSplit(c);
+  TrainOptions o;
+  o.epochs = 1;
+  const TrainResult r = Train(c, o, s.train, s.val, Data().normalization);
+  const auto mean = r.net->module().attr("face_mean").toTensor().to(torch::kDouble);
+  const auto sd = r.net->module().attr("face_sd").toTensor().to(torch::kDouble);
+  const int64_t coords = c.face_in - 1;
+  ASSERT_EQ(mean.sizes(), (std::vector<int64_t>{coords / 3, 3}));
+  const auto& f = s.train.data.face;
+  const auto rows = f.narrow(2, 0, coords).reshape({-1, coords});
+  const auto present = rows.abs().sum(1) > 0;
+  const auto used = rows.index({present}).to(torch::kDouble);
+  ASSERT_GT(used.size(0), 10);
+  EXPECT_LT((mean.reshape({-1}) - used.mean(0)).abs().max().item<double>(), 1e-6);
+  EXPECT_LT(((sd.reshape({-1}) - used.std(0)).abs() / used.std(0)).max().item<double>(), 1e-4);
+  // Landmarks differ: one SD for all of them would not be these.
+  EXPECT_GT(sd.max().item<double>(), 1.5 * sd.min().item<double>());
+
+  c.face_relative = true;
+  const TrainResult rel = Train(c, o, s.train, s.val, Data().normalization);
+  const auto rsd = rel.net->module().attr("face_sd").toTensor();
+  for (int64_t k = 0; k < 3; ++k) {
+    EXPECT_TRUE(torch::equal(rsd.select(1, k), rsd.select(1, k)[0].expand({coords / 3}))) << "axis " << k;
+  }
+  // A normalisation of another size is refused with what it expected.
+  model::ReachNet n(Compact("face"));
+  try {
+    n->SetNormalization({}, {}, {0, 0}, {1, 1}, 0, 1);
+    FAIL() << "accepted 2 values";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("face_mean"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Trainer, LossFallsAndMetricsAreComputed) {
   const auto c = Compact("imu");
   const Split s = MakeSplit(c);

@@ -139,6 +139,9 @@ def load(config_path, model_path):
     tensors.update({k: v for k, v in saved.named_buffers()})
     # The saved module names each tensor by its layer path with '_' for '.' (src/model/reachnet.py);
     # the classifier's layers keep the indices of a Sequential (0, 3, 6, ...), as here.
+    # The landmarks' normalisation as saved: [landmarks, 3] (or [3] in models saved before).
+    for name in ("face_mean", "face_sd"):
+        net.register_buffer(name, tensors[name].clone())
     state = {k: tensors[k.replace(".", "_")] for k in net.state_dict()}
     if len(state) != len(tensors):
         raise SystemExit("model.pt holds %d tensors, this network %d" % (len(tensors), len(state)))

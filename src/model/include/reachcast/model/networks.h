@@ -67,7 +67,9 @@ class ReachNetImpl {
 
   // Logits [B, num_classes]; autograd records it unless the caller turned gradients off.
   torch::Tensor forward(const Batch& b);
-  // Normalisation of the inputs (from the training split), saved with the model.
+  // Normalisation of the inputs (from the training split), saved with the model. Landmarks:
+  // face_mean and face_sd hold 3 values (per coordinate x, y, z, the same for every
+  // landmark) or 3 per landmark (x, y, z of landmark 0, then landmark 1, ...).
   void SetNormalization(const std::vector<double>& imu_mean, const std::vector<double>& imu_sd,
                         const std::vector<double>& face_mean, const std::vector<double>& face_sd, double depth_mean,
                         double depth_sd);
