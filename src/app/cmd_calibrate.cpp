@@ -83,9 +83,10 @@ std::string Table1(const analysis::AnalysisResult& a) {
 void AddCalibrateCommand(CLI::App& app) {
   auto f = std::make_shared<CalibrateFlags>();
   f->sim.depth_mode = "nfov_binned";  // the features crop and downsample either way; 4x smaller bags
-  // Landmarks relative to the window's first row: in the paper difficulty people sit
-  // differently in each set, and the compact face branch does not learn from raw positions
-  // there (test macro-F1 0.21 against 0.70 relative, docs/simulator.md).
+  // Landmarks relative to the window's first row, as in the calibration run of
+  // docs/simulator.md. Raw positions did not learn then (test macro-F1 0.21), standardised
+  // per axis; standardised per landmark coordinate (since) they do (0.67 against 0.54 in one
+  // run, docs/model.md): the calibration has not been run again with them (--face-positions).
   f->run.face_relative = true;
   CLI::App* cmd = app.add_subcommand("calibrate", NetworkCommandDescription("calibrate"));
   cmd->add_option("--out", f->out, "output folder: study/, dataset/, runs/, calibration.md, calibration.json")
