@@ -16,13 +16,16 @@
 
 namespace reachcast::testing_util {
 
-// A fresh folder under the build tree, removed when the test passes.
+// A fresh folder under the build tree, removed when the test passes. Its name holds the
+// process id: a test's variants (reachcast_add_test_variant: the same test under another
+// environment) run at the same time in other processes and must not share it.
 class ScratchDir {
  public:
   explicit ScratchDir(const std::string& name) {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
     path_ = std::filesystem::path(REACHCAST_BINARY_DIR) / "test_scratch" /
-            (std::string(info ? info->test_suite_name() : "t") + "." + (info ? info->name() : "t") + "." + name);
+            (std::string(info ? info->test_suite_name() : "t") + "." + (info ? info->name() : "t") + "." + name +
+             "_" + std::to_string(::getpid()));
     std::filesystem::remove_all(path_);
     std::filesystem::create_directories(path_);
   }

@@ -115,7 +115,7 @@ model::Batch Augment(const model::Batch& b, const AugmentOptions& o, const datas
   torch::NoGradGuard guard;
   if (b.face.defined() && b.face.numel() > 0) {
     out.face = Resample(b.face, &out.face_lengths, d, camera_hz, false);
-    ScaleAndNoise(out.face, d, norm.face_sd, o.noise);  // face_sd: per x, y, z, repeated per landmark
+    ScaleAndNoise(out.face, d, norm.face_sd, o.noise);  // the network's: per landmark coordinate, or per axis
   }
   if (b.imu.defined() && b.imu.numel() > 0) {
     out.imu = Resample(b.imu, &out.imu_lengths, d, imu_hz, false);

@@ -309,19 +309,10 @@ struct Checkpoint {
   }
 };
 
-// The network for a run: its normalisation (landmark positions per landmark coordinate,
-// relative landmarks scaled by their own SD per axis, both over the training windows) and
-// its modality dropout.
-model::ReachNet NewNetwork(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train,
-                           const dataset::Normalization& norm) {
+// The network for a run: its normalisation (RunNormalization) and its modality dropout.
+model::ReachNet NewNetwork(const model::ModelConfig& config, const TrainOptions& o, const dataset::Normalization& n) {
   model::ReachNet net(config);
-  std::vector<double> face_mean = norm.face_mean, face_sd = norm.face_sd;
-  if (config.face && config.face_relative) {
-    face_sd = RelativeFaceSd(train.data);
-  } else if (config.face) {
-    std::tie(face_mean, face_sd) = PerLandmarkFaceStats(train.data, norm.face_sd);
-  }
-  net->SetNormalization(norm.imu_mean, norm.imu_sd, face_mean, face_sd, norm.depth_mean, norm.depth_sd);
+  net->SetNormalization(n.imu_mean, n.imu_sd, n.face_mean, n.face_sd, n.depth_mean, n.depth_sd);
   net->modality_dropout = o.modality_dropout;
   return net;
 }
@@ -451,6 +442,17 @@ double TrainEpoch(model::ReachNet& net, torch::optim::Adam& opt, const TensorSet
 
 }  // namespace
 
+dataset::Normalization RunNormalization(const model::ModelConfig& config, const TensorSet& train,
+                                        const dataset::Normalization& norm) {
+  dataset::Normalization n = norm;
+  if (config.face && config.face_relative) {
+    n.face_sd = RelativeFaceSd(train.data);
+  } else if (config.face) {
+    std::tie(n.face_mean, n.face_sd) = PerLandmarkFaceStats(train.data, norm.face_sd);
+  }
+  return n;
+}
+
 TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train, const TensorSet& val,
                   const dataset::Normalization& norm, const std::string& checkpoint, const EpochFn& on_epoch) {
   std::string err;
@@ -459,7 +461,9 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   torch::set_num_threads(o.threads);
   torch::manual_seed(o.seed);
   TrainResult r;
-  r.net = NewNetwork(config, o, train, norm);
+  // The network's scale is also the unit of the augmentation's noise.
+  const dataset::Normalization scale = RunNormalization(config, train, norm);
+  r.net = NewNetwork(config, o, scale);
   const torch::Device device(o.device);
   r.net->to(device);  // before the optimiser takes the parameters
   std::unique_ptr<ProcessGroup> group;
@@ -489,7 +493,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     if (o.cosine_schedule) SetCosineRate(&opt, lr0, epoch, o.epochs);
     EpochLog e;
     e.epoch = epoch;
-    e.loss = TrainEpoch(r.net, opt, train, o, norm, weights, epoch, &order_rng, group.get());
+    e.loss = TrainEpoch(r.net, opt, train, o, scale, weights, epoch, &order_rng, group.get());
     e.val_macro_f1 = ValidationMacroF1(r.net, val, o.anytime);
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     r.log.push_back(e);

@@ -17,6 +17,7 @@
 #include "reachcast/train/metrics.h"
 #include "reachcast/train/run.h"
 #include "reachcast/train/trainer.h"
+#include "augment.h"
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include "test_util.h"
@@ -151,6 +152,41 @@ TEST(Trainer, LandmarkPositionsAreStandardisedPerLandmarkCoordinate) {
     FAIL() << "accepted 2 values";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("face_mean"), std::string::npos) << e.what();
+  }
+}
+
+// The augmentation's noise is in the network's own units: noise 0.5 moves every landmark
+// coordinate by half of the SD the network divides it by (per landmark coordinate for
+// positions, per axis for relative landmarks), not by half of the dataset's pooled per-axis SD.
+TEST(Trainer, AugmentationNoiseIsInTheNetworksUnits) {
+  for (bool relative : {false, true}) {
+    auto c = Compact("face");
+    c.face_relative = relative;
+    const Split s = MakeSplit(c);
+    TrainOptions o;
+    o.epochs = 1;
+    const TrainResult r = Train(c, o, s.train, s.val, Data().normalization);
+    const auto net_sd = r.net->module().attr("face_sd").toTensor().to(torch::kDouble).reshape({-1});
+    const dataset::Normalization n = RunNormalization(c, s.train, Data().normalization);
+    ASSERT_EQ(static_cast<int64_t>(n.face_sd.size()), relative ? 3 : net_sd.size(0));
+    for (int64_t k = 0; k < net_sd.size(0); ++k) {
+      ASSERT_NEAR(n.face_sd[static_cast<size_t>(k) % n.face_sd.size()], net_sd[k].item<double>(), 1e-6) << k;
+    }
+    AugmentOptions a;
+    a.stretch = 0;
+    a.shift_s = 0;
+    a.scale = 0;
+    a.noise = 0.5;
+    Rng rng(7);
+    const model::Batch& b = s.train.data;
+    const model::Batch out = Augment(b, a, n, 15, 100, &rng);
+    const int64_t coords = c.face_in - 1;
+    const auto present = b.face.narrow(2, 0, coords).abs().sum(2) > 0;
+    const auto moved = (out.face - b.face).narrow(2, 0, coords).reshape({-1, coords}).index({present.reshape({-1})});
+    ASSERT_GT(moved.size(0), 100);
+    const auto in_units = (moved.to(torch::kDouble).std(0) / net_sd);
+    EXPECT_NEAR(in_units.mean().item<double>(), 0.5, 0.02) << (relative ? "relative" : "positions");
+    EXPECT_LT((in_units - 0.5).abs().max().item<double>(), 0.15) << (relative ? "relative" : "positions");
   }
 }
 

@@ -21,7 +21,7 @@ struct AugmentOptions {
   double stretch = 0.1;   // speed factor drawn from [1 - stretch, 1 + stretch]
   double shift_s = 0.03;  // onset moved by up to this many seconds either way
   double scale = 0.1;     // excursions from the first row scaled by [1 - scale, 1 + scale]
-  double noise = 0.05;    // Gaussian noise, in units of each channel's normalisation SD
+  double noise = 0.05;    // Gaussian noise, in units of the network's SD per channel (RunNormalization)
   bool IsValid(std::string* error) const;
 };
 
@@ -110,6 +110,13 @@ struct TrainResult {
 };
 
 using EpochFn = std::function<void(const EpochLog&)>;
+
+// The normalisation a network trained on `train` gets, and the unit of the augmentation's
+// noise: the dataset's, with the landmarks' figures replaced by the run's own (positions:
+// mean and SD per landmark coordinate over the training rows with landmarks; relative
+// landmarks: one SD per axis of the displacements from the window's first row).
+dataset::Normalization RunNormalization(const model::ModelConfig& config, const TensorSet& train,
+                                        const dataset::Normalization& norm);
 
 // Trains on `train`, stopping early on `val`. With a checkpoint path, the state is saved
 // after every epoch (atomically) and an existing checkpoint is resumed.
