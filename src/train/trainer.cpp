@@ -207,15 +207,23 @@ torch::Tensor PredictProbabilities(model::ReachNet& net, const TensorSet& s, int
 
 namespace {
 
+// [B, T]: the rows of each window, inside its length, that hold landmarks (any coordinate
+// non-zero).
+torch::Tensor RowsWithLandmarks(const model::Batch& b) {
+  const int64_t T = b.face.size(1);
+  const auto present = b.face.narrow(2, 0, b.face.size(2) - 1).abs().sum(2) > 0;
+  if (!b.face_lengths.defined()) return present;
+  return present.logical_and(torch::arange(T).unsqueeze(0) < b.face_lengths.unsqueeze(1));
+}
+
 // The spread of landmark displacements from each window's first row with landmarks, per
 // coordinate x, y, z, over the rows with landmarks (a face_relative model's scale: the
 // dataset's spread of positions includes where each person sits).
 std::vector<double> RelativeFaceSd(const model::Batch& b) {
   const int64_t B = b.face.size(0), T = b.face.size(1), coords = b.face.size(2) - 1;
   const auto xyz = b.face.narrow(2, 0, coords);
-  auto present = xyz.abs().sum(2) > 0;
+  const auto present = RowsWithLandmarks(b);
   const auto first = model::FirstRowWithReading(xyz);
-  if (b.face_lengths.defined()) present = present.logical_and(torch::arange(T).unsqueeze(0) < b.face_lengths.unsqueeze(1));
   const auto d = (xyz - first).reshape({B * T, coords / 3, 3}).index({present.reshape({B * T})}).reshape({-1, 3});
   std::vector<double> sd(3, 1.0);
   if (d.size(0) < 2) return sd;
@@ -237,8 +245,7 @@ std::pair<std::vector<double>, std::vector<double>> PerLandmarkFaceStats(const m
                                                                           const std::vector<double>& axis_sd) {
   const int64_t B = b.face.size(0), T = b.face.size(1), coords = b.face.size(2) - 1;
   const auto xyz = b.face.narrow(2, 0, coords);
-  auto present = xyz.abs().sum(2) > 0;
-  if (b.face_lengths.defined()) present = present.logical_and(torch::arange(T).unsqueeze(0) < b.face_lengths.unsqueeze(1));
+  const auto present = RowsWithLandmarks(b);
   const auto rows = xyz.reshape({B * T, coords}).index({present.reshape({B * T})}).to(torch::kDouble);
   std::vector<double> mean(static_cast<size_t>(coords), 0.0), sd(static_cast<size_t>(coords), 1.0);
   for (int64_t k = 0; k < coords; ++k) sd[static_cast<size_t>(k)] = axis_sd.size() == 3 ? axis_sd[k % 3] : 1.0;
