@@ -34,6 +34,7 @@ struct CalibrateFlags {
   std::string out;
   double tolerance = 0.07;
   bool reuse = false;
+  std::string models = "face,imu,depth,fusion";
 };
 
 // The study's recordings: simulated, or (with --reuse) the ones already there.
@@ -98,9 +99,16 @@ void AddCalibrateCommand(CLI::App& app) {
   cmd->add_option("--tolerance", f->tolerance, "how close each model's macro-F1 must come to the paper's")
       ->capture_default_str();
   cmd->add_flag("--reuse", f->reuse, "keep OUT/study and OUT/dataset when they are there (a rerun after training only)");
+  cmd->add_option("--models", f->models,
+                  "the models to train, a subset of face,imu,depth,fusion (the others are reported as not run; "
+                  "the paper preset's depth and fusion take too long for 2 CPU cores)")
+      ->capture_default_str();
   cmd->callback([f] {
     const auto t0 = std::chrono::steady_clock::now();
     ResolveSimFlags(&f->sim);
+    const std::vector<std::string> models = train::ParseCalibrationModels(f->models, "command line", "--models");
+    std::vector<model::ModalitySet> sets;
+    for (const std::string& m : models) sets.push_back(train::CalibrationModalities(m));
     if (!(f->tolerance > 0 && f->tolerance < 1)) {
       throw InputError("command line", "--tolerance", std::to_string(f->tolerance), "must be between 0 and 1");
     }
@@ -119,10 +127,9 @@ void AddCalibrateCommand(CLI::App& app) {
     f->run.dataset = ds;
     f->run.train.threads = f->sim.config.threads;
     ProgressLine progress("training", 0, "");
-    const auto rows =
-        train::RunComparison(f->run, train::PaperModels(), runs, TrainingLog(&progress));
+    const auto rows = train::RunComparison(f->run, sets, runs, TrainingLog(&progress));
     progress.Finish();
-    const train::Calibration c = train::Calibrate(rows, f->tolerance);
+    const train::Calibration c = train::Calibrate(rows, f->tolerance, models);
 
     const std::string cv = f->run.folds >= 2 ? std::to_string(f->run.folds) + "-fold cross-validation on its training part"
                                              : "no cross-validation (judged on the test split alone)";
@@ -130,7 +137,7 @@ void AddCalibrateCommand(CLI::App& app) {
     std::snprintf(head, sizeof(head),
                   "# Calibration of the simulated study against the paper\n\n"
                   "`reachcast calibrate --out %s --participants %d --sets %d --seed %llu --difficulty %s --preset %s "
-                  "--folds %d --epochs %d%s%s%s%s`\n\n"
+                  "--folds %d --epochs %d%s%s%s%s%s`\n\n"
                   "%zu motions; 0.5 s windows from the annotated onsets; the paper's split, %s. Took %.0f s.\n\n"
                   "## Table 3 (per model)\n\n",
                   f->out.c_str(), f->sim.config.participants, f->sim.config.sets,
@@ -139,6 +146,7 @@ void AddCalibrateCommand(CLI::App& app) {
                   f->run.train.epochs, f->run.recipe_search ? " --recipe-search" : "", f->run.face_relative ? " --face-relative" : "",
                   f->run.face_per_frame ? " --face-per-frame" : "",
                   f->run.depth_input_pool > 0 ? (" --depth-pool " + std::to_string(f->run.depth_input_pool)).c_str() : "",
+                  models.size() < study::PaperTable3().size() ? (" --models " + f->models).c_str() : "",
                   annotations.size(), cv.c_str(),
                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     char onset_line[256];

@@ -4,17 +4,66 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <sstream>
+
 #include "reachcast/core/error.h"
 
 namespace reachcast::train {
 
+std::vector<std::string> ParseCalibrationModels(const std::string& list, const std::string& source,
+                                                const std::string& field) {
+  std::vector<std::string> asked;
+  std::stringstream in(list);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    const std::string name = item == "fusion" ? "face+imu+depth" : item;
+    bool known = false;
+    for (const study::PaperScores& p : study::PaperTable3()) known = known || p.model == name;
+    if (!known) {
+      throw InputError(source, field, list, "'" + item + "' is not one of face, imu, depth, fusion");
+    }
+    if (std::find(asked.begin(), asked.end(), name) != asked.end()) {
+      throw InputError(source, field, list, "'" + item + "' is named twice");
+    }
+    asked.push_back(name);
+  }
+  if (asked.empty()) throw InputError(source, field, list, "names no model: give a subset of face, imu, depth, fusion");
+  std::vector<std::string> ordered;  // Table 3's order
+  for (const study::PaperScores& p : study::PaperTable3()) {
+    if (std::find(asked.begin(), asked.end(), p.model) != asked.end()) ordered.push_back(p.model);
+  }
+  return ordered;
+}
+
+model::ModalitySet CalibrationModalities(const std::string& model) {
+  return model::ParseModalities(model, "calibration", "model");
+}
+
+std::vector<std::string> Calibration::NotRun() const {
+  std::vector<std::string> out;
+  for (const CalibrationRow& r : rows) {
+    if (!r.ran) out.push_back(r.model == "face+imu+depth" ? "fusion" : r.model);
+  }
+  return out;
+}
+
 bool CalibrationRow::Within(double tolerance) const { return std::abs(macro_f1 - paper.macro_f1) <= tolerance + 1e-12; }
 
-Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance) {
+Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance, const std::vector<std::string>& models) {
   Calibration c;
   c.tolerance = tolerance;
   std::vector<const Metrics*> tests;  // each model's network on the test split, in the table's order
   for (const study::PaperScores& p : study::PaperTable3()) {
+    if (!models.empty() && std::find(models.begin(), models.end(), p.model) == models.end()) {
+      CalibrationRow row;
+      row.model = p.model;
+      row.paper = p;
+      row.ran = false;
+      c.rows.push_back(row);
+      tests.push_back(nullptr);
+      continue;
+    }
     const ComparisonRow* net = nullptr;
     const ComparisonRow* trees = nullptr;
     for (const ComparisonRow& r : rows) {
@@ -22,7 +71,11 @@ Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance) 
         (r.baseline ? trees : net) = &r;
       }
     }
-    if (!net) throw InputError("comparison", "model", p.model, "missing: the calibration needs face, imu, depth and fusion");
+    if (!net) {
+      throw InputError("comparison", "model", p.model,
+                       models.empty() ? "missing: the calibration needs face, imu, depth and fusion"
+                                      : "missing: the calibration was asked for it");
+    }
     tests.push_back(&net->summary.test);
     CalibrationRow row;
     row.model = p.model;
@@ -51,6 +104,7 @@ Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance) 
   // split: the same motions in the same order, one protocol plan for the whole comparison.
   for (size_t i = 0; i + 1 < tests.size(); ++i) {
     for (size_t j = i + 1; j + 1 < tests.size(); ++j) {
+      if (!tests[i] || !tests[j]) continue;  // not run
       const Metrics &x = *tests[i], &y = *tests[j];
       if (x.truth.empty() || x.truth != y.truth) continue;  // Evaluate keeps as many predictions
       SharedErrors e;
@@ -69,10 +123,12 @@ Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance) 
     }
   }
   c.all_within = true;
-  for (const CalibrationRow& r : c.rows) c.all_within = c.all_within && r.Within(tolerance);
+  for (const CalibrationRow& r : c.rows) c.all_within = c.all_within && r.ran && r.Within(tolerance);
   const CalibrationRow& fusion = c.rows.back();
-  c.fusion_best = true;
-  for (size_t i = 0; i + 1 < c.rows.size(); ++i) c.fusion_best = c.fusion_best && fusion.macro_f1 >= c.rows[i].macro_f1;
+  c.fusion_best = fusion.ran;
+  for (size_t i = 0; i + 1 < c.rows.size(); ++i) {
+    if (c.rows[i].ran) c.fusion_best = c.fusion_best && fusion.macro_f1 >= c.rows[i].macro_f1;
+  }
   return c;
 }
 
@@ -88,17 +144,40 @@ std::string Calibration::Markdown() const {
                 cv ? "cross-validation mean" : "test split (no cross-validation)", tolerance);
   s += buf;
   for (const CalibrationRow& r : rows) {
+    const char* name = r.model == "face+imu+depth" ? "fusion" : r.model.c_str();
+    if (!r.ran) {
+      std::snprintf(buf, sizeof(buf), "| %s | %.2f / not run | %.2f / - | %.2f / - | %.2f / - | - | - | - | - |\n", name,
+                    r.paper.macro_f1, r.paper.precision, r.paper.recall, r.paper.ovr_accuracy);
+      s += buf;
+      continue;
+    }
     char trees[32] = "-";
     if (r.baseline_macro_f1 >= 0) std::snprintf(trees, sizeof(trees), "%.3f", r.baseline_macro_f1);
     std::snprintf(buf, sizeof(buf), "| %s | %.2f / %.3f | %.2f / %.3f | %.2f / %.3f | %.2f / %.3f | %.3f | %.3f | %s | %s |\n",
-                  r.model == "face+imu+depth" ? "fusion" : r.model.c_str(), r.paper.macro_f1, r.macro_f1,
+                  name, r.paper.macro_f1, r.macro_f1,
                   r.paper.precision, r.precision, r.paper.recall, r.recall, r.paper.ovr_accuracy, r.ovr_accuracy,
                   r.top1, r.test_macro_f1, trees, r.Within(tolerance) ? "yes" : "no");
     s += buf;
   }
-  std::snprintf(buf, sizeof(buf), "\nEvery model within %.2f of the paper's macro-F1: %s. Fusion the best of the four: %s.\n",
-                tolerance, all_within ? "yes" : "no", fusion_best ? "yes" : "no");
-  s += buf;
+  const std::vector<std::string> skipped = NotRun();
+  if (skipped.empty()) {
+    std::snprintf(buf, sizeof(buf), "\nEvery model within %.2f of the paper's macro-F1: %s. Fusion the best of the four: %s.\n",
+                  tolerance, all_within ? "yes" : "no", fusion_best ? "yes" : "no");
+    s += buf;
+  } else {
+    std::string list;
+    for (const std::string& m : skipped) list += (list.empty() ? "" : ", ") + m;
+    bool ran_within = true;
+    for (const CalibrationRow& r : rows) ran_within = ran_within && (!r.ran || r.Within(tolerance));
+    std::snprintf(buf, sizeof(buf),
+                  "\nNot run: %s, so the target (every model within %.2f, fusion the best) is not judged. The models "
+                  "that ran within %.2f of the paper's macro-F1: %s.%s\n",
+                  list.c_str(), tolerance, tolerance, ran_within ? "yes" : "no",
+                  rows.back().ran ? (fusion_best ? " Fusion at or above the single models that ran: yes."
+                                                 : " Fusion at or above the single models that ran: no.")
+                                  : "");
+    s += buf;
+  }
   if (!shared.empty()) {
     std::snprintf(buf, sizeof(buf),
                   "\n## Errors shared between the modalities (test split, %d motions)\n\n"
@@ -125,15 +204,21 @@ std::string Calibration::Json() const {
   for (const CalibrationRow& r : rows) {
     nlohmann::ordered_json m;
     m["model"] = r.model;
+    m["ran"] = r.ran;
     m["from_cv"] = r.from_cv;
     m["paper"] = {{"macro_f1", r.paper.macro_f1},
                   {"precision", r.paper.precision},
                   {"recall", r.paper.recall},
                   {"ovr_accuracy", r.paper.ovr_accuracy}};
-    m["ours"] = {{"macro_f1", r.macro_f1}, {"precision", r.precision},         {"recall", r.recall},
-                 {"ovr_accuracy", r.ovr_accuracy}, {"top1", r.top1}, {"test_macro_f1", r.test_macro_f1}};
-    if (r.baseline_macro_f1 >= 0) m["trees_macro_f1"] = r.baseline_macro_f1;
-    m["within"] = r.Within(tolerance);
+    if (r.ran) {
+      m["ours"] = {{"macro_f1", r.macro_f1}, {"precision", r.precision},         {"recall", r.recall},
+                   {"ovr_accuracy", r.ovr_accuracy}, {"top1", r.top1}, {"test_macro_f1", r.test_macro_f1}};
+      if (r.baseline_macro_f1 >= 0) m["trees_macro_f1"] = r.baseline_macro_f1;
+      m["within"] = r.Within(tolerance);
+    } else {
+      m["ours"] = nullptr;
+      m["within"] = nullptr;
+    }
     j["models"].push_back(m);
   }
   j["shared_errors"] = nlohmann::json::array();

@@ -155,6 +155,43 @@ TEST(Calibration, TableSetsOursBesideThePapersAndJudgesTheTarget) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("depth"), std::string::npos) << e.what();
   }
+  // Asked for a subset (calibrate --models), the others are kept as not run and the target is
+  // not judged; fusion is compared with the single models that ran.
+  const std::vector<std::string> asked = ParseCalibrationModels("fusion,imu,face", "command line", "--models");
+  ASSERT_EQ(asked, (std::vector<std::string>{"face", "imu", "face+imu+depth"}));
+  c = Calibrate(rows, 0.07, asked);
+  ASSERT_EQ(c.rows.size(), 4u);
+  EXPECT_FALSE(c.rows[2].ran);
+  EXPECT_EQ(c.rows[2].model, "depth");
+  EXPECT_EQ(c.NotRun(), (std::vector<std::string>{"depth"}));
+  EXPECT_FALSE(c.all_within);
+  EXPECT_FALSE(c.fusion_best);  // the test split's: the face 0.9 above fusion's 0.1
+  EXPECT_NE(c.Markdown().find("| depth | 0.64 / not run |"), std::string::npos) << c.Markdown();
+  EXPECT_NE(c.Markdown().find("Not run: depth, so the target"), std::string::npos) << c.Markdown();
+  EXPECT_TRUE(nlohmann::json::parse(c.Json())["models"][2]["ours"].is_null());
+  EXPECT_FALSE(nlohmann::json::parse(c.Json())["models"][2]["ran"].get<bool>());
+  EXPECT_EQ(CalibrationModalities("face+imu+depth").Count(), 3);
+  EXPECT_TRUE(CalibrationModalities("imu").imu);
+  c = Calibrate(rows, 0.07, {"imu", "face+imu+depth"});
+  EXPECT_TRUE(c.fusion_best);  // 0.1 against the IMU's 0.1: the face did not run
+  EXPECT_NE(c.Markdown().find("Fusion at or above the single models that ran: yes."), std::string::npos) << c.Markdown();
+  c = Calibrate(rows, 0.07, {"face", "imu"});
+  EXPECT_FALSE(c.fusion_best);  // fusion did not run
+  // A model asked for but missing from the comparison, and bad lists, are named.
+  for (const std::string& list : {"face,gaze", "face,face", ""}) {
+    try {
+      ParseCalibrationModels(list, "command line", "--models");
+      FAIL() << "no error for '" << list << "'";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--models"), std::string::npos) << e.what();
+    }
+  }
+  try {
+    Calibrate(rows, 0.07, {"depth"});
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("asked for"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

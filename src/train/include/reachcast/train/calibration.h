@@ -20,6 +20,7 @@ struct CalibrationRow {
   double test_macro_f1 = 0;
   double baseline_macro_f1 = -1;  // the trees on the same folds (-1: not run)
   bool from_cv = false;
+  bool ran = true;  // false: not asked for (calibrate --models), no figures
   bool Within(double tolerance) const;
 };
 
@@ -38,14 +39,27 @@ struct Calibration {
   // Per pair of the single modalities, on the test split (empty when a run has none).
   std::vector<SharedErrors> shared;
   double tolerance = 0.07;
-  bool all_within = false;
-  bool fusion_best = false;  // fusion's macro-F1 at or above every single modality's
+  bool all_within = false;   // every one of the four ran and is within the tolerance
+  bool fusion_best = false;  // fusion ran, and its macro-F1 is at or above every single modality's that ran
+  std::vector<std::string> NotRun() const;  // the models asked to be left out, in the table's order
   std::string Markdown() const;
   std::string Json() const;  // the same figures, for scripts
 };
 
-// From a comparison of the four models (face, imu, depth, face+imu+depth); rows of other
-// models are left out, InputError when one of the four is missing.
-Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance = 0.07);
+// The models a calibration runs, from a list of "face", "imu", "depth" and "fusion" (in any
+// order, each once): the comparison's names (fusion is "face+imu+depth") in Table 3's order.
+// InputError naming the source, the field and the list when an entry is unknown, repeated or
+// the list is empty. The paper preset's depth branch does not train at the paper's scale on
+// 2 CPU cores in hours (docs/simulator.md), so `calibrate --preset paper` runs a subset.
+std::vector<std::string> ParseCalibrationModels(const std::string& list, const std::string& source,
+                                                const std::string& field);
+// The modality set a calibration model name trains (fusion: all three).
+model::ModalitySet CalibrationModalities(const std::string& model);
+
+// From a comparison of the models of `models` (the comparison's names; empty: all four of
+// face, imu, depth, face+imu+depth); rows of other models are left out, the four that are not
+// in `models` are kept as not run, InputError when one of `models` is missing.
+Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance = 0.07,
+                      const std::vector<std::string>& models = {});
 
 }  // namespace reachcast::train
