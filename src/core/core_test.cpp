@@ -44,7 +44,7 @@ TEST(Rng, EveryStreamHasItsOwnIdNameAndSeed) {
     EXPECT_EQ(StreamSeed(7, s, {1, 2}), DeriveSeed(7, {static_cast<uint64_t>(s), 1, 2}));
     EXPECT_NE(StreamSeed(7, s), StreamSeed(8, s));
   }
-  EXPECT_EQ(ids.size(), 17u);
+  EXPECT_EQ(ids.size(), 18u);
   EXPECT_EQ(StreamName(Stream::kSchedule), "schedule");
 }
 

@@ -10,7 +10,7 @@ std::initializer_list<Stream> AllStreams() {
       Stream::kFaceMesh,     Stream::kFirstFrame, Stream::kTremor,      Stream::kHabits,
       Stream::kSeating,      Stream::kTrialVariability, Stream::kSplit, Stream::kFolds,
       Stream::kEpochOrder,   Stream::kTorchGenerator,   Stream::kPrefix, Stream::kAugment,
-      Stream::kValidationPeople};
+      Stream::kValidationPeople, Stream::kRestart};
   return kAll;
 }
 
@@ -33,6 +33,7 @@ std::string_view StreamName(Stream s) {
     case Stream::kPrefix: return "prefix";
     case Stream::kAugment: return "augment";
     case Stream::kValidationPeople: return "validation_people";
+    case Stream::kRestart: return "restart";
   }
   RC_CHECK(false, "unregistered random stream");
   return {};

@@ -791,7 +791,8 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const std::vector<nlohmann
   nlohmann::ordered_json run = {{"model", fc.ToJson()}, {"classes", p.info.classes},
                                 {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime},
                                 {"modality_dropout", final_recipe.modality_dropout}, {"recipe", final_recipe.Json()},
-                                {"best_epoch", final_fit.best_epoch}, {"weights", "model.pt"},
+                                {"best_epoch", final_fit.best_epoch},
+                                {"plateau_restarts", final_fit.restarts}, {"weights", "model.pt"},
                                 {"torchscript", "reachnet.ts.pt"}};
   WriteFileAtomic(p.Path("run.json"), JsonText(run, p.Path("run.json"), 2) + "\n");
 }

@@ -10,6 +10,7 @@
 #include <map>
 #include <tuple>
 #include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
 
 #include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
@@ -57,6 +58,7 @@ bool TrainOptions::IsValid(std::string* error) const {
   if (!(weight_decay >= 0)) return fail("weight_decay", weight_decay, "must be >= 0");
   if (!(modality_dropout >= 0 && modality_dropout < 1)) return fail("modality_dropout", modality_dropout, "must be in [0, 1)");
   if (patience < 1) return fail("patience", patience, "at least 1");
+  if (plateau_restarts < 0) return fail("plateau_restarts", plateau_restarts, "must be >= 0");
   if (!(val_fraction > 0 && val_fraction < 0.5)) return fail("val_fraction", val_fraction, "must be in (0, 0.5)");
   if (threads < 1) return fail("threads", threads, "at least 1");
   if (anytime && !(anytime_min_s > 0)) return fail("anytime_min_s", anytime_min_s, "must be positive");
@@ -281,6 +283,11 @@ struct Checkpoint {
   std::string dir;  // empty: none
   std::string In(const char* name) const { return (fs::path(dir) / name).string(); }
   bool Exists() const { return !dir.empty() && fs::exists(In("state.json")); }
+  // The attempt (0: the first initialisation) the checkpoint belongs to.
+  int Attempt() const {
+    const nlohmann::json st = ReadJsonFile(In("state.json"), "cannot read the checkpoint's state");
+    return st.value("attempt", 0);
+  }
 
   // Loads a finished epoch's state into r, opt and best; returns the epoch to start from.
   int Resume(TrainResult* r, torch::optim::Adam* opt, model::ReachNet* best, int* since_best) const {
@@ -302,13 +309,13 @@ struct Checkpoint {
   }
 
   void Write(int epoch, const TrainResult& r, torch::optim::Adam& opt, const model::ReachNet& best, int since_best,
-             const model::ModelConfig& config) const {
+             const model::ModelConfig& config, int attempt) const {
     AtomicDirectory out(dir, [](const std::string& p) { return fs::exists(fs::path(p) / "state.json"); });
     WriteFileAtomic(out / "model.pt", r.net->Serialized());
     WriteFileAtomic(out / "optim.pt", model::Serialized(opt));
     WriteFileAtomic(out / "best.pt", best->Serialized());
     nlohmann::json st = {{"epoch", epoch}, {"best_epoch", r.best_epoch}, {"best_val_macro_f1", r.best_val_macro_f1},
-                         {"since_best", since_best}, {"config", config.ToJson()},
+                         {"since_best", since_best}, {"attempt", attempt}, {"config", config.ToJson()},
                          {"log", nlohmann::json::array()}};
     for (const auto& l : r.log) st["log"].push_back({l.epoch, l.loss, l.val_macro_f1, l.seconds});
     WriteFileAtomic(out / "state.json", JsonText(st, out / "state.json", 1));
@@ -494,12 +501,23 @@ dataset::Normalization AugmentationUnits(const model::ModelConfig& config, const
   return n;
 }
 
-TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train, const TensorSet& val,
-                  const dataset::Normalization& norm, const std::string& checkpoint, const EpochFn& on_epoch) {
-  std::string err;
-  if (!o.IsValid(&err)) throw InvalidSetting("train", err);
-  if (train.size() == 0) throw InputError("train", "motions", "0", "no training motions");
-  torch::set_num_threads(o.threads);
+namespace {
+
+// Whether a fit's training loss never went below 0.99 ln(classes): the initial plateau, where
+// the network outputs the class prior whatever the input.
+bool NeverLeftPlateau(const std::vector<EpochLog>& log, int num_classes) {
+  const double plateau = 0.99 * std::log(static_cast<double>(num_classes));
+  for (const EpochLog& e : log) {
+    if (!(e.loss >= plateau)) return false;
+  }
+  return !log.empty();
+}
+
+// One initialisation's fit (Train). With may_give_up, a fit still on the initial plateau at
+// epoch min_epochs stops there and sets *stuck. resume: continue the checkpoint's epochs.
+TrainResult TrainAttempt(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train,
+                         const TensorSet& val, const dataset::Normalization& norm, const std::string& checkpoint,
+                         const EpochFn& on_epoch, int attempt, bool resume, bool may_give_up, bool* stuck) {
   torch::manual_seed(o.seed);
   TrainResult r;
   // The network's scale is also the unit of the augmentation's noise (in the recordings'
@@ -523,7 +541,7 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   const Checkpoint ckpt{checkpoint.empty() ? "" : checkpoint + ".ckpt"};
   model::ReachNet best = model::ReachNet(config);
   best->to(device);
-  if (ckpt.Exists()) start = ckpt.Resume(&r, &opt, &best, &since_best);
+  if (resume && ckpt.Exists()) start = ckpt.Resume(&r, &opt, &best, &since_best);
   Rng order_rng(StreamSeed(o.seed, Stream::kEpochOrder));
   for (int epoch = 1; epoch < start; ++epoch) {  // replay the shuffles of finished epochs
     for (int64_t i = train.size(); i > 1; --i) order_rng.Below(static_cast<uint64_t>(i));
@@ -549,12 +567,45 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
       ++since_best;
     }
     if (on_epoch) on_epoch(e);
-    if (!ckpt.dir.empty() && writes) ckpt.Write(epoch, r, opt, best, since_best, config);
+    if (!ckpt.dir.empty() && writes) ckpt.Write(epoch, r, opt, best, since_best, config, attempt);
+    if (may_give_up && epoch >= o.min_epochs && NeverLeftPlateau(r.log, config.num_classes)) {
+      *stuck = true;
+      break;
+    }
   }
   r.net = best;  // the epoch with the best validation macro-F1
   r.net->to(torch::kCPU);
   r.net->eval();
   return r;
+}
+
+}  // namespace
+
+TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train, const TensorSet& val,
+                  const dataset::Normalization& norm, const std::string& checkpoint, const EpochFn& on_epoch) {
+  std::string err;
+  if (!o.IsValid(&err)) throw InvalidSetting("train", err);
+  if (train.size() == 0) throw InputError("train", "motions", "0", "no training motions");
+  torch::set_num_threads(o.threads);
+  // A checkpoint continues the attempt it was written by (the same seed, the same draws).
+  const Checkpoint ckpt{checkpoint.empty() ? "" : checkpoint + ".ckpt"};
+  int attempt = ckpt.Exists() ? ckpt.Attempt() : 0;
+  bool resume = true;
+  for (;; ++attempt, resume = false) {
+    TrainOptions oa = o;
+    if (attempt > 0) oa.seed = StreamSeed(o.seed, Stream::kRestart, {static_cast<uint64_t>(attempt)});
+    const bool may_give_up = attempt < o.plateau_restarts && o.min_epochs >= 1 && !o.distributed.enabled();
+    bool stuck = false;
+    TrainResult r = TrainAttempt(config, oa, train, val, norm, checkpoint, on_epoch, attempt, resume, may_give_up, &stuck);
+    if (!stuck) {
+      r.restarts = attempt;
+      return r;
+    }
+    spdlog::warn("training loss {:.4f} after {} epochs: still on the initial plateau (0.99 ln {} = {:.4f}); starting "
+                 "over from a new initialisation ({} of at most {})",
+                 r.log.back().loss, r.log.size(), config.num_classes, 0.99 * std::log(double(config.num_classes)),
+                 attempt + 1, o.plateau_restarts);
+  }
 }
 
 }  // namespace reachcast::train

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <unistd.h>
 
 #include <map>
@@ -114,6 +115,42 @@ TEST(Trainer, ResumesAfterAnInterruptionAsIfUninterrupted) {
   EXPECT_TRUE(resumed.resumed);
   ASSERT_EQ(resumed.log.size(), 4u);
   for (size_t i = 0; i < 4; ++i) EXPECT_NEAR(resumed.log[i].loss, full.log[i].loss, 1e-6) << i;
+}
+
+// A fit whose training loss never leaves the initial plateau (here: a learning rate too small
+// to move it) by epoch min_epochs starts over from a new initialisation, at most
+// plateau_restarts times; the last attempt runs its course, and its checkpoint says which it is.
+TEST(Trainer, AFitStillOnTheInitialPlateauStartsOverFromANewInitialisation) {
+  ScratchDir dir("plateau");
+  const auto c = Compact("imu");
+  const Split s = MakeSplit(c);
+  TrainOptions o;
+  o.epochs = 3;
+  o.min_epochs = 2;
+  o.patience = 100;
+  o.learning_rate = 1e-12;
+  const TrainResult stuck = Train(c, o, s.train, s.val, Data().normalization, dir / "run");
+  EXPECT_EQ(stuck.restarts, 2);
+  ASSERT_EQ(stuck.log.size(), 3u);  // the last attempt's epochs
+  for (const EpochLog& e : stuck.log) EXPECT_GE(e.loss, 0.99 * std::log(9.0));
+  const auto state = nlohmann::json::parse(std::ifstream(dir / "run.ckpt/state.json"));
+  EXPECT_EQ(state.at("attempt").get<int>(), 2);
+  // Another initialisation: not the first attempt's network.
+  o.plateau_restarts = 0;
+  const TrainResult once = Train(c, o, s.train, s.val, Data().normalization);
+  EXPECT_EQ(once.restarts, 0);
+  auto a = stuck.net, b = once.net;
+  EXPECT_FALSE(torch::equal(PredictProbabilities(a, s.val), PredictProbabilities(b, s.val)));
+  // A fit that learns is not started over.
+  o = TrainOptions{};
+  o.epochs = 6;
+  o.min_epochs = 6;  // this fixture's IMU network leaves the plateau by its fifth epoch
+  const TrainResult learns = Train(c, o, s.train, s.val, Data().normalization);
+  EXPECT_EQ(learns.restarts, 0);
+  ASSERT_EQ(learns.log.size(), 6u);
+  EXPECT_LT(learns.log.back().loss, 0.99 * std::log(9.0));
+  o.plateau_restarts = -1;
+  EXPECT_THROW(Train(c, o, s.train, s.val, Data().normalization), InputError);
 }
 
 // Landmark positions are standardised per landmark coordinate over the training rows with

@@ -52,6 +52,7 @@ enum class Stream : uint64_t {
   kPrefix = 51,            // the anytime training's prefix lengths, per epoch
   kAugment = 61,           // augmentation, per epoch
   kValidationPeople = 71,  // which people validate under --validation participants
+  kRestart = 81,           // a new initialisation after a fit stayed on the initial plateau
 };
 
 // "participants", "schedule", ...: the name a manifest or a log uses for a stream.

@@ -49,8 +49,8 @@ struct Calibration {
 // The models a calibration runs, from a list of "face", "imu", "depth" and "fusion" (in any
 // order, each once): the comparison's names (fusion is "face+imu+depth") in Table 3's order.
 // InputError naming the source, the field and the list when an entry is unknown, repeated or
-// the list is empty. The paper preset's depth branch does not train at the paper's scale on
-// 2 CPU cores in hours (docs/simulator.md), so `calibrate --preset paper` runs a subset.
+// the list is empty. The paper preset's depth and fusion networks take hours each at the
+// paper's scale on 2 CPU cores (docs/simulator.md), so `calibrate --preset paper` runs a subset.
 std::vector<std::string> ParseCalibrationModels(const std::string& list, const std::string& source,
                                                 const std::string& field);
 // The modality set a calibration model name trains (fusion: all three).

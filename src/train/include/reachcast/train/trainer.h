@@ -41,6 +41,11 @@ struct TrainOptions {
   AugmentOptions augmentation;
   int patience = 8;             // epochs without a better validation macro-F1 before stopping
   int min_epochs = 20;          // no early stop before (small models sit on a plateau first)
+  // A fit whose training loss has not once gone below 0.99 ln(classes) by epoch min_epochs
+  // never left the initial plateau (the depth branch does so from some initialisations:
+  // docs/model.md); it starts over from a new initialisation (seed StreamSeed(seed, restart,
+  // {attempt})), at most this many times. 0: never. Not with distributed training.
+  int plateau_restarts = 2;
   double val_fraction = 0.15;   // of the training motions, stratified, for early stopping
   uint64_t seed = 1;
   int threads = 2;
@@ -107,6 +112,7 @@ struct TrainResult {
   int best_epoch = 0;
   double best_val_macro_f1 = -1;
   bool resumed = false;
+  int restarts = 0;  // new initialisations after the initial plateau (TrainOptions::plateau_restarts)
 };
 
 using EpochFn = std::function<void(const EpochLog&)>;
