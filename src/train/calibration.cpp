@@ -11,13 +11,19 @@
 
 namespace reachcast::train {
 
+namespace {
+// The comparison names fusion by its modalities; the calibration's tables and flags say "fusion".
+constexpr const char* kFusion = "face+imu+depth";
+std::string TableName(const std::string& model) { return model == kFusion ? "fusion" : model; }
+}  // namespace
+
 std::vector<std::string> ParseCalibrationModels(const std::string& list, const std::string& source,
                                                 const std::string& field) {
   std::vector<std::string> asked;
   std::stringstream in(list);
   std::string item;
   while (std::getline(in, item, ',')) {
-    const std::string name = item == "fusion" ? "face+imu+depth" : item;
+    const std::string name = item == "fusion" ? kFusion : item;
     bool known = false;
     for (const study::PaperScores& p : study::PaperTable3()) known = known || p.model == name;
     if (!known) {
@@ -43,7 +49,7 @@ model::ModalitySet CalibrationModalities(const std::string& model) {
 std::vector<std::string> Calibration::NotRun() const {
   std::vector<std::string> out;
   for (const CalibrationRow& r : rows) {
-    if (!r.ran) out.push_back(r.model == "face+imu+depth" ? "fusion" : r.model);
+    if (!r.ran) out.push_back(TableName(r.model));
   }
   return out;
 }
@@ -144,7 +150,8 @@ std::string Calibration::Markdown() const {
                 cv ? "cross-validation mean" : "test split (no cross-validation)", tolerance);
   s += buf;
   for (const CalibrationRow& r : rows) {
-    const char* name = r.model == "face+imu+depth" ? "fusion" : r.model.c_str();
+    const std::string table_name = TableName(r.model);
+    const char* name = table_name.c_str();
     if (!r.ran) {
       std::snprintf(buf, sizeof(buf), "| %s | %.2f / not run | %.2f / - | %.2f / - | %.2f / - | - | - | - | - |\n", name,
                     r.paper.macro_f1, r.paper.precision, r.paper.recall, r.paper.ovr_accuracy);
@@ -169,13 +176,13 @@ std::string Calibration::Markdown() const {
     for (const std::string& m : skipped) list += (list.empty() ? "" : ", ") + m;
     bool ran_within = true;
     for (const CalibrationRow& r : rows) ran_within = ran_within && (!r.ran || r.Within(tolerance));
+    const std::string fusion_line =
+        rows.back().ran ? std::string(" Fusion at or above the single models that ran: ") + (fusion_best ? "yes." : "no.")
+                        : "";
     std::snprintf(buf, sizeof(buf),
                   "\nNot run: %s, so the target (every model within %.2f, fusion the best) is not judged. The models "
                   "that ran within %.2f of the paper's macro-F1: %s.%s\n",
-                  list.c_str(), tolerance, tolerance, ran_within ? "yes" : "no",
-                  rows.back().ran ? (fusion_best ? " Fusion at or above the single models that ran: yes."
-                                                 : " Fusion at or above the single models that ran: no.")
-                                  : "");
+                  list.c_str(), tolerance, tolerance, ran_within ? "yes" : "no", fusion_line.c_str());
     s += buf;
   }
   if (!shared.empty()) {

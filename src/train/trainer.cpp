@@ -503,27 +503,28 @@ dataset::Normalization AugmentationUnits(const model::ModelConfig& config, const
 
 namespace {
 
-// Whether a fit's training loss never went below 0.99 ln(classes): the initial plateau, where
-// the network outputs the class prior whatever the input.
+// The training loss of the initial plateau, where the network outputs the class prior
+// whatever the input: 0.99 ln(classes).
+double PlateauLoss(int num_classes) { return 0.99 * std::log(static_cast<double>(num_classes)); }
+
+// Whether a fit's training loss never went below PlateauLoss.
 bool NeverLeftPlateau(const std::vector<EpochLog>& log, int num_classes) {
-  const double plateau = 0.99 * std::log(static_cast<double>(num_classes));
+  const double plateau = PlateauLoss(num_classes);
   for (const EpochLog& e : log) {
     if (!(e.loss >= plateau)) return false;
   }
   return !log.empty();
 }
 
-// One initialisation's fit (Train). With may_give_up, a fit still on the initial plateau at
-// epoch min_epochs stops there and sets *stuck. resume: continue the checkpoint's epochs.
+// One initialisation's fit (Train): the network's normalisation `scale` and the augmentation's
+// noise unit are the run's, whatever the attempt. With may_give_up, a fit still on the initial
+// plateau at epoch min_epochs stops there and sets *stuck. resume: continue the checkpoint's epochs.
 TrainResult TrainAttempt(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train,
-                         const TensorSet& val, const dataset::Normalization& norm, const std::string& checkpoint,
-                         const EpochFn& on_epoch, int attempt, bool resume, bool may_give_up, bool* stuck) {
+                         const TensorSet& val, const dataset::Normalization& scale,
+                         const dataset::Normalization& noise_unit, const Checkpoint& ckpt, const EpochFn& on_epoch,
+                         int attempt, bool resume, bool may_give_up, bool* stuck) {
   torch::manual_seed(o.seed);
   TrainResult r;
-  // The network's scale is also the unit of the augmentation's noise (in the recordings'
-  // units, where the network takes landmarks in each row's own reference).
-  const dataset::Normalization scale = RunNormalization(config, train, norm);
-  const dataset::Normalization noise_unit = AugmentationUnits(config, train, scale);
   r.net = NewNetwork(config, o, scale);
   const torch::Device device(o.device);
   r.net->to(device);  // before the optimiser takes the parameters
@@ -538,7 +539,6 @@ TrainResult TrainAttempt(const model::ModelConfig& config, const TrainOptions& o
   const torch::Tensor weights = ClassWeights(train, config.num_classes).to(device);
 
   int start = 1, since_best = 0;
-  const Checkpoint ckpt{checkpoint.empty() ? "" : checkpoint + ".ckpt"};
   model::ReachNet best = model::ReachNet(config);
   best->to(device);
   if (resume && ckpt.Exists()) start = ckpt.Resume(&r, &opt, &best, &since_best);
@@ -587,6 +587,10 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
   if (!o.IsValid(&err)) throw InvalidSetting("train", err);
   if (train.size() == 0) throw InputError("train", "motions", "0", "no training motions");
   torch::set_num_threads(o.threads);
+  // The network's scale is also the unit of the augmentation's noise (in the recordings'
+  // units, where the network takes landmarks in each row's own reference).
+  const dataset::Normalization scale = RunNormalization(config, train, norm);
+  const dataset::Normalization noise_unit = AugmentationUnits(config, train, scale);
   // A checkpoint continues the attempt it was written by (the same seed, the same draws).
   const Checkpoint ckpt{checkpoint.empty() ? "" : checkpoint + ".ckpt"};
   int attempt = ckpt.Exists() ? ckpt.Attempt() : 0;
@@ -596,15 +600,16 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
     if (attempt > 0) oa.seed = StreamSeed(o.seed, Stream::kRestart, {static_cast<uint64_t>(attempt)});
     const bool may_give_up = attempt < o.plateau_restarts && o.min_epochs >= 1 && !o.distributed.enabled();
     bool stuck = false;
-    TrainResult r = TrainAttempt(config, oa, train, val, norm, checkpoint, on_epoch, attempt, resume, may_give_up, &stuck);
+    TrainResult r =
+        TrainAttempt(config, oa, train, val, scale, noise_unit, ckpt, on_epoch, attempt, resume, may_give_up, &stuck);
     if (!stuck) {
       r.restarts = attempt;
       return r;
     }
     spdlog::warn("training loss {:.4f} after {} epochs: still on the initial plateau (0.99 ln {} = {:.4f}); starting "
                  "over from a new initialisation ({} of at most {})",
-                 r.log.back().loss, r.log.size(), config.num_classes, 0.99 * std::log(double(config.num_classes)),
-                 attempt + 1, o.plateau_restarts);
+                 r.log.back().loss, r.log.size(), config.num_classes, PlateauLoss(config.num_classes), attempt + 1,
+                 o.plateau_restarts);
   }
 }
 
