@@ -21,6 +21,7 @@
 
 #include "bench_util.h"
 #include "reachcast/core/allocator.h"
+#include "reachcast/features/features.h"
 #include "reachcast/model/config.h"
 #include "reachcast/model/export.h"
 #include "reachcast/model/networks.h"
@@ -65,7 +66,10 @@ int main(int argc, char** argv) {
   }
   std::filesystem::create_directories(out);
   torch::manual_seed(1);
-  const ModelConfig c = ModelConfig::For(*reachcast::model::PresetFromName(preset));
+  ModelConfig c = ModelConfig::For(*reachcast::model::PresetFromName(preset));
+  // The artefact replays on recordings as `reachcast replay` crops them (the default rule),
+  // so scripts/bench-latency.sh can time it; its random weights cost what trained ones do.
+  c.depth_crop = reachcast::features::DepthCropRule(reachcast::features::FeatureOptions{});
   ReachNet net(c);
   net->eval();
   nlohmann::ordered_json r;

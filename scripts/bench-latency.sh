@@ -1,18 +1,50 @@
 #!/usr/bin/env bash
-# Decision latency, window closed to decision, side by side in one run: the C++ streaming
-# predictor (reachcast replay, one thread) and the same model run the straightforward way
-# in Python torch on the same inputs (bench/python_latency_peer.py).
-#   scripts/bench-latency.sh RECORDINGS DATASET RUN [PAPER_TS]
-# e.g. after `reachcast demo`: scripts/bench-latency.sh reachcast_demo/recordings
-#        reachcast_demo/dataset "reachcast_demo/runs/face+imu+depth"
-# PAPER_TS (optional): a paper-preset TorchScript artefact (model_bench writes one) whose
-# replay latency is reported next to the paper's 8.6 ms mean / 22 ms max, with its decisions
-# checked against the artefact's whole-window forward in Python (bench/artefact_agreement.py).
+# Decision latency, window closed to decision, side by side in one run.
+#
+#   scripts/bench-latency.sh [--load N] [--rate R] [--threads "1 2"] RECORDINGS DATASET RUN [PAPER_TS]
+#
+# Always: the C++ streaming predictor (reachcast replay, one thread, as fast as possible) and
+# the same model run the straightforward way in Python torch on the same inputs
+# (bench/python_latency_peer.py), with each stream's arrival work against its period.
+# PAPER_TS (optional): a paper-preset TorchScript artefact; its replay latency is reported next
+# to the paper's 8.6 ms mean / 22 ms max, with its decisions checked against the artefact's
+# whole-window forward in Python (bench/artefact_agreement.py). Without PAPER_TS, --load makes
+# one with random weights (build/bin/model_bench --preset paper: they cost what trained ones do).
+# --load N: the paper preset replayed quiet and then with N busy processes beside it (a robot
+# computer also runs perception, planning and ROS), for each thread count of --threads, paced
+# by the recording's stamps at --rate R (default 2) as the paper measured it ("recorded data
+# replayed with its timestamps"), every replay with the deciding threads' default scheduling
+# (real-time where permitted: run as root or with an rtprio limit to measure that; the table
+# says what each got).
+# e.g. after `reachcast demo`: scripts/bench-latency.sh --load 2 demo_out/recordings
+#        demo_out/dataset "demo_out/runs/face+imu+depth"
 set -euo pipefail
 cd "$(dirname "$0")/.."
+load=0; rate=2; thread_counts="1 2"
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --load) load="$2"; shift 2 ;;
+    --rate) rate="$2"; shift 2 ;;
+    --threads) thread_counts="$2"; shift 2 ;;
+    --) shift; break ;;
+    -*) echo "bench-latency.sh: unknown option $1" >&2; exit 2 ;;
+    *) break ;;
+  esac
+done
+if [ $# -lt 3 ]; then
+  echo "usage: scripts/bench-latency.sh [--load N] [--rate R] [--threads \"1 2\"] RECORDINGS DATASET RUN [PAPER_TS]" >&2
+  exit 2
+fi
+case "$load" in ''|*[!0-9]*) echo "bench-latency.sh: --load takes a count of busy processes, not '$load'" >&2; exit 2 ;; esac
 rec="$1"; ds="$2"; run="$3"; paper="${4:-}"
 tmp="$(mktemp -d)"
-trap 'rm -rf "$tmp"' EXIT
+busy=()
+stop_busy() { for p in "${busy[@]}"; do kill "$p" 2>/dev/null || true; done; busy=(); }
+trap 'stop_busy; rm -rf "$tmp"' EXIT
+if [ -z "$paper" ] && [ "$load" -gt 0 ]; then
+  ./build/bin/model_bench --preset paper --out "$tmp/paper_model" --reps 1 --train-steps 1 > /dev/null
+  paper="$tmp/paper_model/reachnet.ts.pt"
+fi
 ./build/bin/reachcast replay --recordings "$rec" --model "$run" --out "$tmp/cpp" --threads 1 > /dev/null
 /usr/bin/python3 bench/python_latency_peer.py "$ds" "$run" "$tmp/cpp/replay.csv" > "$tmp/py.json"
 if [ -n "$paper" ]; then
@@ -20,7 +52,20 @@ if [ -n "$paper" ]; then
   # The paper preset's decisions against its whole-window forward in Python torch (same rows).
   /usr/bin/python3 bench/artefact_agreement.py "$ds" "$paper" "$tmp/paper/replay.csv" > "$tmp/paper_agree.json"
 fi
-/usr/bin/python3 - "$tmp/cpp/replay.json" "$tmp/py.json" "$tmp/paper/replay.json" "$tmp/paper_agree.json" <<'PY'
+# Quiet, then with `load` busy processes, per thread count: one replay each, paced.
+loaded_runs=()
+if [ "$load" -gt 0 ]; then
+  for t in $thread_counts; do
+    for n in 0 "$load"; do
+      for ((i = 0; i < n; i++)); do (while :; do :; done) & busy+=($!); done
+      ./build/bin/reachcast replay --recordings "$rec" --model "$paper" --out "$tmp/load_${t}_${n}" --threads "$t" \
+        --realtime --rate "$rate" > /dev/null
+      stop_busy
+      loaded_runs+=("$t:$n:$tmp/load_${t}_${n}/replay.json")
+    done
+  done
+fi
+/usr/bin/python3 - "$tmp/cpp/replay.json" "$tmp/py.json" "$tmp/paper/replay.json" "$tmp/paper_agree.json" "$rate" "${loaded_runs[@]}" <<'PY'
 import json, os, sys
 c = json.load(open(sys.argv[1]))["latency_ms"]["total"]
 p = json.load(open(sys.argv[2]))
@@ -47,4 +92,20 @@ if os.path.exists(sys.argv[3]):
     a = json.load(open(sys.argv[4]))
     print(f"  paper preset against its whole-window forward (Python torch): regions {a['regions_agreeing']}/{a['n']}, "
           f"largest probability difference {a['max_abs_probability_difference']:.1e}")
+runs = {}
+for spec in sys.argv[6:]:
+    t, n, path = spec.split(":", 2)
+    runs[(int(t), int(n))] = json.load(open(path))
+if runs:
+    print(f"paper preset under load, paced replay at {sys.argv[5]}x the recording's timing, ms "
+          "(quiet, then with the busy processes; the same run)")
+    print(f"  {'threads':>7s} {'busy':>4s} {'mean':>7s} {'p99':>7s} {'max':>7s} {'CPU p99':>8s}  loaded p99 / quiet p99   scheduling")
+    for (t, n), j in sorted(runs.items()):
+        x = j["latency_ms"]["total"]
+        cpu = j["latency_ms"]["deciding_thread_cpu"]
+        ratio = ""
+        if n > 0 and (t, 0) in runs:
+            ratio = f"{x['p99'] / runs[(t, 0)]['latency_ms']['total']['p99']:.2f}x"
+        print(f"  {j.get('threads', t):7d} {n:4d} {x['mean']:7.2f} {x['p99']:7.2f} {x['max']:7.2f} {cpu['p99']:8.2f}  "
+              f"{ratio:>22s}   {j.get('scheduling', '')}")
 PY

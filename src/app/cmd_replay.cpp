@@ -5,9 +5,27 @@
 
 #include "commands.h"
 #include "reachcast/core/error.h"
+#include "reachcast/core/scheduling.h"
 #include "reachcast/realtime/replay.h"
 
 namespace reachcast::app {
+
+namespace {
+// --scheduling and --priority: the deciding threads' scheduling (core/scheduling.h).
+void AddSchedulingOptions(CLI::App* cmd, SchedulingOptions* o) {
+  auto name = std::make_shared<std::string>(SchedulingName(o->policy));
+  cmd->add_option("--scheduling", *name,
+                  std::string("the deciding threads' scheduling: ") + SchedulingNames() +
+                      " (auto: SCHED_FIFO where permitted, else nice; with --fast nice only)")
+      ->capture_default_str()
+      ->each([o, name](const std::string& v) {
+        const auto s = SchedulingFromName(v);
+        if (!s) throw InputError("command line", "--scheduling", v, std::string("expected ") + SchedulingNames());
+        o->policy = *s;
+      });
+  cmd->add_option("--priority", o->priority, "SCHED_FIFO priority of the deciding threads (1..99)")->capture_default_str();
+}
+}  // namespace
 
 void AddReplayCommand(CLI::App& app) {
   auto o = std::make_shared<realtime::ReplayOptions>();
@@ -24,12 +42,17 @@ void AddReplayCommand(CLI::App& app) {
   cmd->add_option("--out", *out, "output folder (default: RECORDINGS/../replay)");
   cmd->add_flag("--realtime", o->realtime, "keep the recording's timing (default: as fast as possible)");
   cmd->add_flag("--fast", *fast, "as fast as possible (the default)");
+  cmd->add_option("--rate", o->rate, "with --realtime: play the recording's timing this many times faster")
+      ->capture_default_str();
   cmd->add_option("--onset", *onset, "annotated (as the offline evaluation) or detected (the online detector)")
       ->capture_default_str();
   cmd->add_option("--window", o->predictor.features.window_s, "seconds after onset of the first decision")
       ->capture_default_str();
   cmd->add_option("--refine", *refine, "further decisions at these observed times, e.g. 0.8,1.1 (anytime models)");
-  cmd->add_option("--threads", o->threads, "LibTorch threads")->capture_default_str();
+  cmd->add_option("--threads", o->threads,
+                  "LibTorch threads; 0: two with real-time scheduling, else one (robust on a busy machine)")
+      ->capture_default_str();
+  AddSchedulingOptions(cmd, &o->scheduling);
   cmd->add_option("--topic-map", *topic_map, "JSON file with other topic names");
   cmd->add_flag("--no-lock-memory", *no_lock,
                 "do not lock the process's pages in RAM (by default mlockall, so that no decision waits on a page "

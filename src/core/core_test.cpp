@@ -12,6 +12,7 @@
 #include "reachcast/core/region.h"
 #include "reachcast/core/rng.h"
 #include "reachcast/core/samples.h"
+#include "reachcast/core/scheduling.h"
 #include "reachcast/core/time.h"
 
 namespace reachcast {
@@ -231,6 +232,43 @@ TEST(CpuClock, CountsTheThreadsWorkNotItsSleep) {
   const double s1 = HostStealSeconds();
   ASSERT_GE(s0, 0) << "/proc/stat's steal column unreadable";
   EXPECT_GE(s1, s0);
+}
+
+// Scheduling policies by name both ways; bad options named; what a thread gets is what it
+// then runs with, whatever this machine permits (root gets SCHED_FIFO, a user without an
+// rtprio limit nice or nothing), each in its own thread so the test's own stays as it was.
+TEST(Scheduling, NamesRoundTripAndAThreadRunsWithWhatItWasGranted) {
+  for (Scheduling s : {Scheduling::kAuto, Scheduling::kRealtime, Scheduling::kNice, Scheduling::kNormal}) {
+    EXPECT_EQ(SchedulingFromName(SchedulingName(s)), s);
+  }
+  EXPECT_FALSE(SchedulingFromName("fifo"));
+  std::string err;
+  SchedulingOptions bad;
+  bad.priority = 0;
+  EXPECT_FALSE(bad.IsValid(&err));
+  EXPECT_NE(err.find("priority = '0'"), std::string::npos) << err;
+  bad = SchedulingOptions{};
+  bad.nice = -21;
+  EXPECT_FALSE(bad.IsValid(&err));
+  for (Scheduling policy : {Scheduling::kNormal, Scheduling::kNice, Scheduling::kAuto, Scheduling::kRealtime}) {
+    SchedulingResult r;
+    std::string now;
+    std::thread t([&] {
+      SchedulingOptions o;
+      o.policy = policy;
+      o.nice = 5;  // permitted to every user: raising one's own nice value
+      r = ApplyScheduling(o);
+      now = CurrentScheduling();
+    });
+    t.join();
+    EXPECT_FALSE(r.text.empty());
+    if (r.got == Scheduling::kRealtime) EXPECT_EQ(now, "SCHED_FIFO 10") << r.text;
+    if (r.got == Scheduling::kNice) EXPECT_EQ(now, "SCHED_OTHER nice 5") << r.text;
+    if (r.got == Scheduling::kNormal) EXPECT_EQ(now.rfind("SCHED_OTHER", 0), 0u) << r.text;
+    if (policy == Scheduling::kNormal) EXPECT_EQ(r.got, Scheduling::kNormal);
+    if (policy == Scheduling::kNice) EXPECT_EQ(r.got, Scheduling::kNice) << r.text;   // nice 5 is always permitted
+    if (policy == Scheduling::kAuto) EXPECT_NE(r.got, Scheduling::kNormal) << r.text;  // at worst nice 5
+  }
 }
 
 }  // namespace

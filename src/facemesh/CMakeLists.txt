@@ -7,7 +7,7 @@ add_custom_command(
   DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tflite_subset.fbs
   COMMENT "flatc: TFLite schema subset")
 reachcast_add_library(reachcast_facemesh
-  SOURCES tflite.cpp face_mesh.cpp ${TFLITE_GENERATED}
+  SOURCES tflite.cpp tflite_bounds.cpp face_mesh.cpp ${TFLITE_GENERATED}
   DEPS reachcast_core ${TORCH_LIBRARIES} ${OpenCV_LIBS})
 target_include_directories(reachcast_facemesh PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 target_compile_definitions(reachcast_facemesh PRIVATE REACHCAST_FACEMESH_MODELS_DIR="${REACHCAST_FACEMESH_MODELS_DIR}")

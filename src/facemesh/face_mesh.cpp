@@ -151,8 +151,11 @@ std::vector<FaceDetection> WeightedNms(std::vector<FaceDetection> d, float iou) 
     std::vector<FaceDetection> rest;
     FaceDetection w;
     float total = 0;
-    for (const FaceDetection& c : d) {
-      if (Iou(top, c) > iou) {
+    // The top detection is always in its own cluster, whatever its overlap with itself says
+    // (a box of NaN or no area overlaps nothing): every pass removes at least one.
+    for (size_t i = 0; i < d.size(); ++i) {
+      const FaceDetection& c = d[i];
+      if (i == 0 || Iou(top, c) > iou) {
         total += c.score;
         w.xmin += c.score * c.xmin;
         w.ymin += c.score * c.ymin;
@@ -200,18 +203,27 @@ FaceMesher::FaceMesher(const FaceMeshOptions& o) : o_(o) {
   if (!o_.IsValid(&err)) throw InvalidSetting("facemesh", err);
   detector_ = std::make_unique<TfliteModel>(o_.detector);
   landmarks_ = std::make_unique<TfliteModel>(o_.landmarks);
-  auto expect = [](const TfliteModel& m, const std::vector<int>& input, const std::vector<std::string>& outputs) {
+  // The outputs by name and size (the interpreter has checked at load that the declared
+  // shapes are what the graph computes, so these are the sizes a run returns).
+  auto expect = [](const TfliteModel& m, const std::vector<int>& input,
+                   const std::vector<std::pair<std::string, int64_t>>& outputs) {
     if (m.inputs().size() != 1 || m.inputs()[0].shape != input) {
       throw InputError(m.path(), "inputs", m.inputs().empty() ? "none" : m.inputs()[0].name,
                        "not the expected model (input of another shape)");
     }
-    for (const std::string& name : outputs) {
-      const bool has = std::any_of(m.outputs().begin(), m.outputs().end(), [&](const auto& t) { return t.name == name; });
-      if (!has) throw InputError(m.path(), "outputs", name, "the model has no output of this name");
+    for (const auto& [name, size] : outputs) {
+      const auto t = std::find_if(m.outputs().begin(), m.outputs().end(), [&](const auto& o) { return o.name == name; });
+      if (t == m.outputs().end()) throw InputError(m.path(), "outputs", name, "the model has no output of this name");
+      int64_t n = 1;
+      for (int d : t->shape) n *= d;
+      if (n != size) {
+        throw InputError(m.path(), "outputs[" + name + "].shape", std::to_string(n) + " values",
+                         "the face mesh reads " + std::to_string(size));
+      }
     }
   };
-  expect(*detector_, {1, kDetectorSize, kDetectorSize, 3}, {"regressors", "classificators"});
-  expect(*landmarks_, {1, kLandmarkSize, kLandmarkSize, 3}, {"conv2d_21", "conv2d_31"});
+  expect(*detector_, {1, kDetectorSize, kDetectorSize, 3}, {{"regressors", kBoxes * kCoords}, {"classificators", kBoxes}});
+  expect(*landmarks_, {1, kLandmarkSize, kLandmarkSize, 3}, {{"conv2d_21", 468 * 3}, {"conv2d_31", 1}});
   anchors_ = FaceDetectorAnchors();
 }
 
@@ -250,7 +262,7 @@ std::vector<FaceDetection> FaceMesher::DetectFloat(const cv::Mat& image) const {
   std::vector<FaceDetection> found;
   for (int i = 0; i < kBoxes; ++i) {
     const float score = 1.0f / (1.0f + std::exp(-std::clamp(c[i], -100.0f, 100.0f)));
-    if (score < o_.min_detection_confidence) continue;
+    if (!(score >= o_.min_detection_confidence)) continue;  // NaN from a corrupt model too
     const float* b = r + static_cast<size_t>(i) * kCoords;
     const float ax = anchors_[static_cast<size_t>(i)][0], ay = anchors_[static_cast<size_t>(i)][1];
     const float xc = b[0] / kDetectorSize + ax, yc = b[1] / kDetectorSize + ay;
@@ -265,7 +277,11 @@ std::vector<FaceDetection> FaceMesher::DetectFloat(const cv::Mat& image) const {
       d.keypoints[2 * k] = unbox_x(b[4 + 2 * k] / kDetectorSize + ax);
       d.keypoints[2 * k + 1] = unbox_y(b[5 + 2 * k] / kDetectorSize + ay);
     }
-    found.push_back(d);
+    // A box a corrupt model made (not finite, or of no area) is no detection.
+    bool finite = std::isfinite(d.xmin) && std::isfinite(d.ymin) && d.width > 0 && d.height > 0 &&
+                  std::isfinite(d.width) && std::isfinite(d.height);
+    for (float k : d.keypoints) finite = finite && std::isfinite(k);
+    if (finite) found.push_back(d);
   }
   return WeightedNms(std::move(found), 0.3f);
 }

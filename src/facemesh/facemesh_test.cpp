@@ -205,13 +205,26 @@ TEST(FaceMesh, AnchorsAndWeightedSuppression) {
   EXPECT_FLOAT_EQ(out[1].xmin, 0.7f);
 }
 
+// Boxes of no area or of NaN (what a corrupt detector gives) overlap nothing, not even
+// themselves: each still leaves the list, so the suppression ends (it looped, growing its
+// output, on a mutated detector model).
+TEST(FaceMesh, SuppressionEndsOnBoxesOfNoAreaOrNaN) {
+  FaceDetection empty, nan;
+  empty.score = 0.9f;
+  nan.xmin = std::nanf("");
+  nan.width = nan.height = 0.2f;
+  nan.score = 0.8f;
+  const auto out = WeightedNms({empty, nan, empty}, 0.3f);
+  EXPECT_EQ(out.size(), 3u);
+}
+
 namespace fb = reachcast::tflite_schema;
 
 // A one-operator model written with flatbuffers' builder: input tensor 0 [1, 4, 4, 1], weights
 // tensor 1 (buffer 1) when given, output tensor 2.
 std::string OneOperatorModel(const std::string& path, int code, const std::string& custom,
                              const std::vector<float>& weights, const std::vector<int>& weight_shape,
-                             const std::vector<int>& out_shape, int stride = 1) {
+                             const std::vector<int>& out_shape, int stride = 1, int dilation = 1) {
   flatbuffers::FlatBufferBuilder b;
   std::vector<flatbuffers::Offset<fb::Tensor>> tensors;
   const std::vector<int> in_shape = {1, 4, 4, 1};
@@ -223,7 +236,7 @@ std::string OneOperatorModel(const std::string& path, int code, const std::strin
   flatbuffers::Offset<void> options = 0;
   auto type = fb::BuiltinOptions_NONE;
   if (code == 3) {
-    options = fb::CreateConv2DOptions(b, 0 /* SAME */, stride, stride, 0).Union();
+    options = fb::CreateConv2DOptions(b, 0 /* SAME */, stride, stride, 0, dilation, dilation).Union();
     type = fb::BuiltinOptions_Conv2DOptions;
   }
   std::vector<flatbuffers::Offset<fb::Operator>> ops = {
@@ -467,6 +480,71 @@ TEST(Tflite, BadFilesAndInputsAreNamed) {
   FaceMeshOptions o = Options();
   o.detector = ModelPath("face_landmark.tflite");
   expect([&] { FaceMesher f(o); }, "face_landmark.tflite");
+}
+
+// The limits on what a model may make the interpreter do are ten times what MediaPipe's own
+// face models need, so that no face model meets them.
+TEST(Tflite, MediaPipesModelsNeedATenthOfTheLimits) {
+  const TfliteLimits limits;
+  for (const char* name : {"face_landmark.tflite", "face_detection_short_range.tflite"}) {
+    const TfliteModel m(ModelPath(name));
+    const TfliteWork& w = m.work();
+    std::printf("  %s: tensors %.2f MB, largest temporary %.2f MB, %.1f M operations\n", name, w.tensor_bytes / 1e6,
+                w.scratch_bytes / 1e6, w.operations / 1e6);
+    EXPECT_LE(w.tensor_bytes, limits.max_tensor_bytes / 10) << name;
+    EXPECT_LE(w.scratch_bytes, limits.max_scratch_bytes / 10) << name;
+    EXPECT_LE(w.operations, limits.max_operations / 10) << name;
+    EXPECT_GE(w.operations, m.Flops()) << name;  // arithmetic, and the values moved
+  }
+}
+
+// Every operator's output shape is computed from its inputs when the model loads, and a file
+// that declares another is refused, naming the operator, the tensor and both shapes.
+TEST(Tflite, ADeclaredShapeTheOperatorDoesNotComputeIsRefused) {
+  testing_util::ScratchDir dir("tflite_shapes");
+  try {
+    TfliteModel m(OneOperatorModel(dir / "conv.tflite", 3, "", std::vector<float>(9, 1.0f), {1, 3, 3, 1}, {1, 3, 3, 1}, 2));
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("operators[0] (CONV_2D).outputs[0] tensors[2] (output)"), std::string::npos)
+        << e.what();
+    EXPECT_EQ(e.value(), "[1, 3, 3, 1]");
+    EXPECT_NE(std::string(e.what()).find("computes [1, 2, 2, 1]"), std::string::npos) << e.what();
+  }
+  // Weights for two input channels on a one-channel input.
+  try {
+    TfliteModel m(OneOperatorModel(dir / "channels.tflite", 3, "", std::vector<float>(18, 1.0f), {1, 3, 3, 2}, {1, 4, 4, 1}));
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("operators[0] (CONV_2D).inputs[1]"), std::string::npos) << e.what();
+  }
+}
+
+// Work beyond the limits is refused at load, before anything runs: a dilation that makes the
+// SAME padding's copy 256 MB (what mutated face models did: minutes and gigabytes), and any
+// graph past lowered limits, each naming what passes them.
+TEST(Tflite, WorkBeyondTheLimitsIsRefusedBeforeItRuns) {
+  testing_util::ScratchDir dir("tflite_limits");
+  const std::string conv = OneOperatorModel(dir / "conv.tflite", 3, "", std::vector<float>(9, 1.0f), {1, 3, 3, 1}, {1, 4, 4, 1});
+  EXPECT_NO_THROW(TfliteModel{conv});
+  auto refused = [](const std::function<void()>& f, const std::string& what) {
+    try {
+      f();
+      ADD_FAILURE() << "no error for " << what;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  const std::string dilated =
+      OneOperatorModel(dir / "dilated.tflite", 3, "", std::vector<float>(9, 1.0f), {1, 3, 3, 1}, {1, 4, 4, 1}, 1, 4000);
+  refused([&] { TfliteModel m(dilated); }, "operators[0] (CONV_2D).inputs[0]");
+  refused([&] { TfliteModel m(dilated); }, "its temporary");
+  TfliteLimits few;
+  few.max_operations = 100;  // the convolution is 16 x (2 x 9 + 1) = 304
+  refused([&] { TfliteModel m(conv, few); }, "the graph's operations reach");
+  TfliteLimits small;
+  small.max_tensor_bytes = 100;  // weights 36 bytes, input 64, output 64
+  refused([&] { TfliteModel m(conv, small); }, "beyond the limit of");
 }
 
 }  // namespace

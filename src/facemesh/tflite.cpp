@@ -13,6 +13,7 @@
 #include <limits>
 
 #include "reachcast/core/error.h"
+#include "tflite_graph.h"
 #include "tflite_subset_generated.h"
 
 namespace fs = std::filesystem;
@@ -20,61 +21,17 @@ namespace schema = reachcast::tflite_schema;
 
 namespace reachcast::facemesh {
 
+using namespace tflite_internal;
+
 namespace {
 
 // LibTorch's messages carry a backtrace after the first line.
 std::string FirstLine(const std::string& s) { return s.substr(0, s.find('\n')); }
-// TFLite's BuiltinOperator codes of the operators run here.
-enum Op : int {
-  kAdd = 0,
-  kConcatenation = 2,
-  kConv2d = 3,
-  kDepthwiseConv2d = 4,
-  kDequantize = 6,
-  kMaxPool2d = 17,
-  kRelu = 19,
-  kRelu6 = 21,
-  kReshape = 22,
-  kCustom = 32,
-  kPad = 34,
-  kPrelu = 54,
-};
-enum Type : int { kFloat32 = 0, kFloat16 = 1, kInt32 = 2 };
-
 const char* TypeName(int t) {
   static const char* names[] = {"FLOAT32", "FLOAT16", "INT32", "UINT8", "INT64",  "STRING", "BOOL",
                                 "INT16",   "COMPLEX64", "INT8", "FLOAT64", "COMPLEX128", "UINT64"};
   return t >= 0 && t < 13 ? names[t] : "UNKNOWN";
 }
-}  // namespace
-
-namespace {
-
-// One operator, ready to run.
-struct OperatorKernel;
-struct Step {
-  const OperatorKernel* kernel = nullptr;  // its row in the table: the operator's code and name
-  int index = 0;  // position in the graph, for messages
-  std::vector<int> in, out;
-  int padding = 0, stride_h = 1, stride_w = 1, dilation_h = 1, dilation_w = 1, filter_h = 1, filter_w = 1;
-  int activation = 0, axis = 0, groups = 1;  // groups: the input's channels for DEPTHWISE_CONV_2D
-  torch::Tensor weight, bias;  // convolutions (OIHW), PRELU's alpha (NCHW-broadcastable)
-  std::vector<int64_t> pads;   // PAD, in constant_pad_nd's order for NCHW
-  std::vector<int> release;    // values no later step reads, dropped after this one runs
-  torch::Tensor taps;          // DEPTHWISE_CONV_2D 3x3 run direct: the weights as [3 x 3, C]
-  torch::Tensor pointwise;     // CONV_2D 1x1, stride 1, run as one GEMM: the weights as [Cin, Cout]
-  bool direct = false;         // MAX_POOL_2D: our AVX2 loop (DirectKernels)
-};
-
-// The loaded graph: its tensors, the constants' data, its ends and its steps.
-struct Graph {
-  std::vector<TfliteTensorInfo> tensors;
-  std::vector<torch::Tensor> constants;  // by tensor index; undefined for activations
-  std::vector<int> inputs, outputs;
-  std::vector<Step> steps;
-  std::map<std::string, int> counts;
-};
-
 }  // namespace
 
 struct TfliteModel::Impl : Graph {};
@@ -89,13 +46,6 @@ std::string ReadBytes(const std::string& path) {
 }
 
 std::vector<int64_t> Shape(const TfliteTensorInfo& t) { return std::vector<int64_t>(t.shape.begin(), t.shape.end()); }
-
-// TensorFlow's SAME padding along one axis: (before, after), the extra one after.
-std::pair<int64_t, int64_t> SamePad(int64_t in, int64_t kernel, int64_t stride, int64_t dilation) {
-  const int64_t out = (in + stride - 1) / stride;
-  const int64_t total = std::max<int64_t>((out - 1) * stride + (kernel - 1) * dilation + 1 - in, 0);
-  return {total / 2, total - total / 2};
-}
 
 torch::Tensor Activate(const torch::Tensor& x, int f, const std::string& where) {
   switch (f) {
@@ -141,6 +91,12 @@ void ConvOptions(const Options* opt, const std::string& path, const std::string&
   s->activation = opt->fused_activation_function();
   CheckWindow(path, where, *s);
 }
+
+}  // namespace
+
+// The kernels' table and what its functions see: named (tflite_graph.h's Step points into
+// the table), defined here only.
+namespace tflite_internal {
 
 // What an operator's preparation at load time sees: the file, the operator and its place,
 // and the graph's tensors and constants (DEQUANTIZE writes its expanded constant there).
@@ -194,6 +150,10 @@ struct OperatorKernel {
   double (*flops)(const Graph&, const Step&);
 };
 
+}  // namespace tflite_internal
+
+namespace {
+
 // The element count of a tensor the file declares (0 when a dimension is unknown).
 double Elements(const Graph& g, int t) {
   if (t < 0) return 0;
@@ -234,28 +194,6 @@ bool DirectKernels() { return __builtin_cpu_supports("avx2") && __builtin_cpu_su
 // The first `left` of 8 lanes (1..8), for AVX2's masked loads and stores of a partial block.
 __attribute__((target("avx2"))) inline __m256i LaneMask(int left) {
   return _mm256_cmpgt_epi32(_mm256_set1_epi32(left), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
-}
-
-// A sliding window's placement on an h x w input: the padding before each axis (TensorFlow's
-// SAME, the extra one after; none for VALID), the output's size, and whether some window
-// would lie wholly in the padding (a filter no larger than its padding).
-struct Placement {
-  int64_t pt = 0, pl = 0, oh = 0, ow = 0;
-  bool window_in_padding = false;
-};
-Placement Place(const Step& s, int64_t h, int64_t w, int64_t dilation_h, int64_t dilation_w) {
-  std::pair<int64_t, int64_t> ph{0, 0}, pw{0, 0};
-  if (s.padding == 0) {  // SAME
-    ph = SamePad(h, s.filter_h, s.stride_h, dilation_h);
-    pw = SamePad(w, s.filter_w, s.stride_w, dilation_w);
-  }
-  Placement p;
-  p.pt = ph.first;
-  p.pl = pw.first;
-  p.oh = (h + ph.first + ph.second - ((s.filter_h - 1) * dilation_h + 1)) / s.stride_h + 1;
-  p.ow = (w + pw.first + pw.second - ((s.filter_w - 1) * dilation_w + 1)) / s.stride_w + 1;
-  p.window_in_padding = std::max(ph.first, ph.second) >= s.filter_h || std::max(pw.first, pw.second) >= s.filter_w;
-  return p;
 }
 
 template <bool kFull>
@@ -892,7 +830,11 @@ std::string TfliteOperatorName(int code) {
   return "BUILTIN_" + std::to_string(code);
 }
 
-TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make_unique<Impl>()) {
+int tflite_internal::StepCode(const Step& s) { return s.kernel->code; }
+const char* tflite_internal::StepName(const Step& s) { return s.kernel->name; }
+
+TfliteModel::TfliteModel(const std::string& path, const TfliteLimits& limits)
+    : path_(path), impl_(std::make_unique<Impl>()) {
   if (!fs::exists(path)) throw InputError(path, "file", "missing", "no such model file");
   const std::string bytes = ReadBytes(path);
   const schema::Model* model = nullptr;
@@ -908,6 +850,7 @@ TfliteModel::TfliteModel(const std::string& path) : path_(path), impl_(std::make
     }
   }
   LoadOperators(path, model, g, &m);
+  work_ = CheckGraph(path, m, limits);
   // RC_TFLITE_NO_FUSION=1: each operator as the file has it (the fusion's test compares).
   if (!std::getenv("RC_TFLITE_NO_FUSION")) FuseAddPrelu(&m);
   PlanReleases(&m);

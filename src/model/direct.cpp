@@ -5,8 +5,13 @@
 #include <immintrin.h>
 #include <torch/script.h>
 
+#include <linux/futex.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <vector>
@@ -14,9 +19,41 @@
 #include "direct.h"
 #include "reachcast/core/error.h"
 
+// ThreadSanitizer (scripts/test-sanitized.sh --thread) does not see libgomp's own
+// synchronisation (Debian's libgomp is not instrumented), so each parallel region's fork and
+// join are told to it (ParallelFor); the claims and hand-offs inside are our atomics, which it
+// sees.
+#if defined(__SANITIZE_THREAD__)
+#define RC_TSAN 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define RC_TSAN 1
+#endif
+#endif
+#ifdef RC_TSAN
+#include <sanitizer/tsan_interface.h>
+#endif
+
 namespace reachcast::model {
 
 namespace {
+
+// at::parallel_for, with the region's fork and join made visible to ThreadSanitizer.
+template <typename F>
+void ParallelFor(int64_t begin, int64_t end, int64_t grain, const F& f) {
+#ifdef RC_TSAN
+  char fork = 0, join = 0;
+  __tsan_release(&fork);
+  at::parallel_for(begin, end, grain, [&](int64_t b, int64_t e) {
+    __tsan_acquire(&fork);
+    f(b, e);
+    __tsan_release(&join);
+  });
+  __tsan_acquire(&join);
+#else
+  at::parallel_for(begin, end, grain, f);
+#endif
+}
 
 torch::Tensor Param(torch::jit::Module& m, const std::string& name) {
   RC_CHECK(m.hasattr(name), "the artefact has no " + name);
@@ -261,7 +298,7 @@ void LinearInto(const float* x, int64_t n, int64_t k, const float* w, int64_t m,
   const FewRowsKernel kernel = FewRows(n);
   // At least about 256 K multiply-adds per part (a part's hand-off costs a few microseconds).
   const int64_t grain = std::max<int64_t>(8, (int64_t{1} << 18) / (n * k));
-  at::parallel_for(0, m, grain, [&](int64_t begin, int64_t end) { kernel(x, k, w, m, bias, bias_rows, out, begin, end); });
+  ParallelFor(0, m, grain, [&](int64_t begin, int64_t end) { kernel(x, k, w, m, bias, bias_rows, out, begin, end); });
 }
 
 torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& bias) {
@@ -283,6 +320,38 @@ torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& w, const torch
 bool RecurInHalves(int64_t t_len, int64_t h_len) {
   return t_len >= 8 && h_len >= 128 && h_len <= 256 && h_len % 16 == 0 && HasAvx2Fma() &&
          at::get_num_threads() >= 2 && !at::in_parallel_region() && std::getenv("RC_NO_RECUR_HALVES") == nullptr;
+}
+
+// A step's two halves done: the waiting thread spins a little (a half takes microseconds, and
+// a partner that is running hands over within that), then sleeps on the futex, so that a
+// partner the scheduler took off its core is not kept from it by a spinning thread (on a busy
+// machine the two may share one core) and the wait costs no CPU. Publish wakes the sleepers.
+// Sequentially consistent on both counters, so a sleeper is never missed (Dekker's pairing).
+void AwaitBoth(std::atomic<int>& done, std::atomic<int>& sleepers) {
+  constexpr auto kSpin = std::chrono::microseconds(50);
+  const auto until = std::chrono::steady_clock::now() + kSpin;
+  for (int i = 0;; ++i) {
+    if (done.load(std::memory_order_acquire) >= 2) return;
+    _mm_pause();
+    if (i % 64 == 63 && std::chrono::steady_clock::now() > until) break;
+  }
+  sleepers.fetch_add(1, std::memory_order_seq_cst);
+  for (;;) {
+    const int seen = done.load(std::memory_order_seq_cst);
+    if (seen >= 2) break;
+    // Returns at once if `done` is no longer `seen`; a spurious wake loops.
+    syscall(SYS_futex, reinterpret_cast<int*>(&done), FUTEX_WAIT_PRIVATE, seen, nullptr, nullptr, 0);
+  }
+  sleepers.fetch_sub(1, std::memory_order_seq_cst);
+}
+
+static_assert(sizeof(std::atomic<int>) == sizeof(int), "the futex waits on the atomic's own int");
+
+void Publish(std::atomic<int>& done, std::atomic<int>& sleepers) {
+  done.fetch_add(1, std::memory_order_seq_cst);
+  if (sleepers.load(std::memory_order_seq_cst) > 0) {
+    syscall(SYS_futex, reinterpret_cast<int*>(&done), FUTEX_WAKE_PRIVATE, INT32_MAX, nullptr, nullptr, 0);
+  }
 }
 
 // The recurrence in two halves of the hidden units, [0, H/2) and [H/2, H): each step, a half
@@ -318,20 +387,19 @@ void RecurHalves(const ScriptedReachNet::Direct::Lstm& w, const torch::Tensor& g
     Cell(local, half, h_out + u0, c + u0);
     std::copy(h_out + u0, h_out + u0 + half, out + t * h_len + u0);
   };
+  std::atomic<int> sleepers{0};
   auto worker = [&](int preferred) {
     for (int64_t step = 0; step < t_len; ++step) {
-      if (step > 0) {
-        while (done[static_cast<size_t>(step - 1)].load(std::memory_order_acquire) < 2) _mm_pause();
-      }
+      if (step > 0) AwaitBoth(done[static_cast<size_t>(step - 1)], sleepers);
       for (int part : {preferred, 1 - preferred}) {
         if (claimed[static_cast<size_t>(2 * step + part)].exchange(1, std::memory_order_acq_rel) == 0) {
           run_half(step, part);
-          done[static_cast<size_t>(step)].fetch_add(1, std::memory_order_release);
+          Publish(done[static_cast<size_t>(step)], sleepers);
         }
       }
     }
   };
-  at::parallel_for(0, 2, 1, [&](int64_t begin, int64_t) { worker(static_cast<int>(begin)); });
+  ParallelFor(0, 2, 1, [&](int64_t begin, int64_t) { worker(static_cast<int>(begin)); });
   std::copy(buffers.begin() + (t_len % 2) * h_len, buffers.begin() + (t_len % 2) * h_len + h_len, h);
 }
 

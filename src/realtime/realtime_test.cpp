@@ -10,6 +10,7 @@
 #include "reachcast/dataset/extract.h"
 #include "reachcast/io/csv.h"
 #include "reachcast/model/export.h"
+#include "reachcast/realtime/latency_watch.h"
 #include "reachcast/realtime/predictor.h"
 #include "reachcast/realtime/replay.h"
 #include "reachcast/sim/simulator.h"
@@ -123,6 +124,38 @@ std::vector<Decision> Stream(StreamingPredictor& p, const std::vector<Msg>& msgs
 }
 
 const TimeNs kOnset = SecondsToNs(101.0);
+
+// A decision is stretched by the host when it was preempted and spent well over its own CPU
+// time off the CPU; each diagnostics period reports its own decisions and the slowest.
+TEST(LatencyWatch, CountsTheDecisionsTheHostStretched) {
+  auto d = [](double total, double cpu, long preemptions) {
+    Decision x;
+    x.total_ms = total;
+    x.cpu_ms = cpu;
+    x.preemptions = preemptions;
+    return x;
+  };
+  EXPECT_FALSE(LatencyWatch::Stretched(d(2.0, 1.9, 3)));   // its own work
+  EXPECT_FALSE(LatencyWatch::Stretched(d(9.0, 2.0, 0)));   // no preemption: waited for something else
+  EXPECT_FALSE(LatencyWatch::Stretched(d(0.9, 0.5, 1)));   // off the CPU under 0.5 ms
+  EXPECT_TRUE(LatencyWatch::Stretched(d(7.0, 2.0, 2)));
+  LatencyWatch w;
+  w.Add(d(2.0, 1.9, 0));
+  w.Add(d(7.0, 2.0, 2));
+  LatencyWatch::Period p = w.Take();
+  EXPECT_EQ(p.decisions, 2);
+  EXPECT_EQ(p.stretched, 1);
+  EXPECT_DOUBLE_EQ(p.max_total_ms, 7.0);
+  EXPECT_DOUBLE_EQ(p.max_cpu_ms, 2.0);
+  EXPECT_EQ(p.preemptions, 2);
+  EXPECT_NE(LatencyWatch::Describe(p).find("stretched by the host: 1 of 2"), std::string::npos);
+  w.Add(d(2.0, 1.9, 0));
+  p = w.Take();
+  EXPECT_EQ(p.decisions, 1);
+  EXPECT_EQ(p.stretched, 0);
+  EXPECT_EQ(w.decisions(), 3);
+  EXPECT_EQ(w.stretched(), 1);
+}
 
 TEST(Predictor, DecidesOnceTheWindowIsInWithMarginals) {
   ScratchDir dir("rt1");

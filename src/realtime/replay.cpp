@@ -23,6 +23,7 @@
 #include "reachcast/io/bag.h"
 #include "reachcast/io/files.h"
 #include "reachcast/model/export.h"
+#include "reachcast/model/threads.h"
 #include "reachcast/stats/stats.h"
 
 namespace fs = std::filesystem;
@@ -37,6 +38,7 @@ struct Feeder : RecordingVisitor {
   std::vector<TimeNs> onsets;  // to announce (sorted); empty with the detector
   size_t next = 0;
   bool realtime = false;
+  double rate = 1.0;
   TimeNs first_stamp = 0;
   std::chrono::steady_clock::time_point start;
   std::vector<Decision> decisions;
@@ -47,7 +49,7 @@ struct Feeder : RecordingVisitor {
         first_stamp = t;
         start = std::chrono::steady_clock::now();
       }
-      const auto due = start + std::chrono::nanoseconds(t - first_stamp);
+      const auto due = start + std::chrono::nanoseconds(static_cast<int64_t>(static_cast<double>(t - first_stamp) / rate));
       std::this_thread::sleep_until(due);
     }
     while (next < onsets.size() && onsets[next] <= t) p->SetOnset(onsets[next++]);
@@ -104,6 +106,7 @@ std::vector<Decision> ReplayBag(const std::shared_ptr<model::ScriptedReachNet>& 
   Feeder f;
   f.p = &predictor;
   f.realtime = o.realtime;
+  f.rate = o.rate;
   if (o.annotated_onsets) {
     for (const Annotation& a : motions) f.onsets.push_back(a.onset);
   }
@@ -237,6 +240,7 @@ nlohmann::ordered_json ReplayJson(const ReplaySummary& s, const ReplayOptions& o
   j["recordings"] = o.recordings;
   j["model"] = o.model;
   j["mode"] = o.realtime ? "realtime" : "fast";
+  if (o.realtime) j["rate"] = o.rate;
   j["onsets"] = o.annotated_onsets ? "annotated" : "detected";
   j["window_s"] = o.predictor.features.window_s;
   j["motions"] = s.rows.size();
@@ -269,6 +273,8 @@ nlohmann::ordered_json ReplayJson(const ReplaySummary& s, const ReplayOptions& o
                    {"clock_jumps", s.counters.clock_jumps}, {"onsets_detected", s.counters.onsets_detected},
                    {"onsets_ignored", s.counters.onsets_ignored}, {"recomputed_rows", s.counters.recomputed}};
   j["memory"] = s.memory;
+  j["threads"] = s.threads;
+  j["scheduling"] = s.scheduling;
   j["major_page_faults"] = s.major_faults;
   j["seconds"] = s.seconds;
   return j;
@@ -276,17 +282,29 @@ nlohmann::ordered_json ReplayJson(const ReplaySummary& s, const ReplayOptions& o
 
 }  // namespace
 
+namespace {
+// The deciding threads: their count and scheduling (ReplayOptions::threads, ::scheduling).
+int StartDecisionThreads(const ReplayOptions& o, std::string* text) {
+  SchedulingOptions so = o.scheduling;
+  if (!o.realtime && so.policy == Scheduling::kAuto) so.policy = Scheduling::kNice;
+  return model::StartDecisionThreads(o.threads, so, text);
+}
+}  // namespace
+
 ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   const auto t0 = std::chrono::steady_clock::now();
   const std::string ann = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
   const std::vector<Annotation> rows = ReadAnnotations(ann);
   if (rows.empty()) throw InputError(ann, "rows", "0", "no motions in the annotation file");
-  if (o.threads < 1) throw InputError("replay", "--threads", std::to_string(o.threads), "at least 1");
-  torch::set_num_threads(o.threads);
+  if (o.threads < 0) throw InputError("replay", "--threads", std::to_string(o.threads), "0 (auto) or more");
+  std::string why;
+  if (!o.scheduling.IsValid(&why)) throw InvalidSetting("replay", why);
+  if (!(o.rate > 0 && o.rate <= 1000)) throw InputError("replay", "--rate", std::to_string(o.rate), "must be in (0, 1000]");
   auto model = std::make_shared<model::ScriptedReachNet>(o.model);
+  ReplaySummary s;
+  s.threads = StartDecisionThreads(o, &s.scheduling);
   std::map<std::string, std::vector<Annotation>> by_bag;
   for (const Annotation& a : rows) by_bag[a.bag].push_back(a);
-  ReplaySummary s;
   if (o.lock_memory) s.memory = LockMemory();
   const long faults_before = MajorPageFaults();
   const CpuClock clock_before = ReadCpuClock();
@@ -361,6 +379,7 @@ std::string ReplaySummary::Report() const {
   if (host_steal_s >= 0) {
     text += ", host steal " + TwoDecimals(host_steal_s) + " s (" + TwoDecimals(100 * host_steal_share) + " % of the CPUs' time)";
   }
+  text += "\n" + std::to_string(threads) + " thread" + (threads == 1 ? "" : "s") + ", " + scheduling;
   return memory.empty() ? text : text + "\n" + memory;
 }
 

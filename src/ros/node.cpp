@@ -22,6 +22,8 @@
 #include "reachcast/core/error.h"
 #include "reachcast/facemesh/face_mesh.h"
 #include "reachcast/model/export.h"
+#include "reachcast/model/threads.h"
+#include "reachcast/realtime/latency_watch.h"
 
 namespace reachcast::rosnode {
 
@@ -73,6 +75,14 @@ NodeOptions ReadNodeParameters() {
   pn.param("stall", o.predictor.stall_s, o.predictor.stall_s);
   pn.param("stale", o.stale_s, o.stale_s);
   pn.param("threads", o.threads, o.threads);
+  std::string scheduling = SchedulingName(o.scheduling.policy);
+  pn.param("scheduling", scheduling, scheduling);
+  if (const auto policy = SchedulingFromName(scheduling)) {
+    o.scheduling.policy = *policy;
+  } else {
+    throw bad("scheduling", scheduling, std::string("expected ") + SchedulingNames());
+  }
+  pn.param("priority", o.scheduling.priority, o.scheduling.priority);
   pn.param("lock_memory", o.lock_memory, o.lock_memory);
   pn.param("topic_map", o.topic_map, o.topic_map);
   pn.param("frame_id", o.frame_id, o.frame_id);
@@ -84,7 +94,10 @@ NodeOptions ReadNodeParameters() {
   std::string onset = "detected";
   pn.param("onset", onset, onset);
   if (onset != "detected") throw bad("onset", onset, "a live node detects onsets itself: only 'detected'");
-  if (o.threads < 1 || o.threads > 64) throw bad("threads", std::to_string(o.threads), "must be 1..64");
+  if (o.threads < 0 || o.threads > 64) throw bad("threads", std::to_string(o.threads), "must be 0 (auto) .. 64");
+  if (o.scheduling.priority < 1 || o.scheduling.priority > 99) {
+    throw bad("priority", std::to_string(o.scheduling.priority), "SCHED_FIFO priorities are 1..99");
+  }
   if (!(o.stale_s > 0)) throw bad("stale", std::to_string(o.stale_s), "must be positive seconds");
   std::string err;
   if (!o.predictor.IsValid(&err)) throw bad("window/refine/stall", "", err);
@@ -362,6 +375,7 @@ class LiveNode {
       pub_probs_.publish(p);
       pub_shelf_.publish(Shelf(d, classes, o_.frame_id));
       ++published_;
+      watch_latency_.Add(d);
       spdlog::info("decision {} ({:.2f}) at {:.2f} s after onset, {:.2f} ms", d.region, d.confidence, d.observed_s,
                    d.total_ms);
     }
@@ -381,9 +395,12 @@ class LiveNode {
     check("face", last_face_, model_->config().face);
     check("depth", last_depth_, model_->config().depth);
     check("imu", last_imu_, true);
-    s.level = stale.empty() ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
+    const realtime::LatencyWatch::Period lat = watch_latency_.Take();
+    const bool stretched = lat.stretched > 0;
+    s.level = stale.empty() && !stretched ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
     s.message = stale.empty() ? "streams live" : "stale or absent: ";
     for (size_t i = 0; i < stale.size(); ++i) s.message += (i ? ", " : "") + stale[i];
+    if (stretched) s.message += "; " + realtime::LatencyWatch::Describe(lat);
     auto kv = [&](const std::string& k, const std::string& v) {
       diagnostic_msgs::KeyValue x;
       x.key = k;
@@ -398,6 +415,14 @@ class LiveNode {
     kv("onsets_detected", std::to_string(c.onsets_detected));
     kv("bad_messages", std::to_string(bad_messages_));
     kv("master_restarts", std::to_string(master_restarts_));
+    kv("threads", std::to_string(o_.threads));
+    kv("scheduling", scheduling_);
+    kv("decisions_stretched", std::to_string(watch_latency_.stretched()));
+    if (lat.decisions > 0) {
+      kv("slowest_decision_ms", std::to_string(lat.max_total_ms));
+      kv("slowest_decision_cpu_ms", std::to_string(lat.max_cpu_ms));
+      kv("preemptions", std::to_string(lat.preemptions));
+    }
     if (!last_error_.empty()) kv("last_error", last_error_);
     a.status.push_back(s);
     pub_diag_.publish(a);
@@ -430,6 +455,11 @@ class LiveNode {
     }
   }
 
+ public:
+  std::string scheduling_;  // what the deciding threads got (RunNode sets it)
+
+ private:
+  realtime::LatencyWatch watch_latency_;
   const NodeOptions& o_;
   const TopicMap topics_;
   std::shared_ptr<model::ScriptedReachNet> model_;
@@ -455,8 +485,12 @@ void RunNode(const NodeOptions& o) {
   // backend never prints (and listing the loggers crashes inside log4cxx), so the node's
   // rosconsole messages were lost.
   spdlog::flush_on(spdlog::level::info);
-  torch::set_num_threads(o.threads);
-  LiveNode node(o);
+  NodeOptions run = o;
+  std::string scheduling;
+  run.threads = model::StartDecisionThreads(o.threads, o.scheduling, &scheduling);
+  spdlog::info("{} thread{}, {}", run.threads, run.threads == 1 ? "" : "s", scheduling);
+  LiveNode node(run);
+  node.scheduling_ = scheduling;
   if (o.lock_memory) spdlog::info("{}", LockMemory());  // after the model is loaded: its pages are mapped now
   spdlog::info("reachcast node: model {}, window {:.2f} s, listening on {}, {}, {}", o.model,
                o.predictor.features.window_s, node.topics().imu, o.facemesh ? node.topics().colour : node.topics().face,

@@ -8,7 +8,7 @@ set(_targets recording cdr ros1_payload tflite annotations topic_map dataset imp
 set(_deps_recording reachcast_io)
 set(_deps_cdr reachcast_io ${rosbag_LIBRARIES} PkgConfig::ROSMSGS)
 set(_deps_ros1_payload reachcast_io ${rosbag_LIBRARIES} PkgConfig::ROSMSGS)
-set(_deps_tflite reachcast_facemesh ${TORCH_LIBRARIES})
+set(_deps_tflite reachcast_facemesh ${TORCH_LIBRARIES} ${OpenCV_LIBS})
 set(_deps_annotations reachcast_io)
 set(_deps_topic_map reachcast_io)
 set(_deps_dataset reachcast_dataset)

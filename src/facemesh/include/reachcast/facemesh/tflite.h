@@ -28,9 +28,33 @@ struct TfliteTensorInfo {
   int type = 0;  // TFLite's TensorType (0 FLOAT32, 1 FLOAT16, 2 INT32, ...)
 };
 
+// What running a graph once needs, from the shapes its operators compute.
+struct TfliteWork {
+  double tensor_bytes = 0;   // every value the graph computes, its inputs and its constants
+  double scratch_bytes = 0;  // the largest temporary one operator makes (a padded copy, im2col)
+  double operations = 0;     // arithmetic (a multiply-add counted as two) and values moved
+};
+
+// Bounds on what one model file may make the interpreter do, checked when it loads, before
+// anything runs: ten times what MediaPipe's face models need (the larger of the detector's
+// and the landmark model's figure, as CheckGraph counts them: docs/facemesh.md;
+// Tflite.MediaPipesModelsNeedATenthOfTheLimits). A model beyond them is refused, naming the
+// tensor or operator that passes the limit.
+struct TfliteLimits {
+  // MediaPipe 0.10's face models: tensors 10.5 MB (detector) and 17.0 MB (landmarks), the
+  // largest temporary 1.23 MB (detector) and 1.0 MB, operations 64.4 M and 74.3 M.
+  static constexpr double kFaceModelTensorBytes = 17.1e6;
+  static constexpr double kFaceModelScratchBytes = 1.25e6;
+  static constexpr double kFaceModelOperations = 75e6;
+  double max_tensor_bytes = 10 * kFaceModelTensorBytes;
+  double max_scratch_bytes = 10 * kFaceModelScratchBytes;
+  double max_operations = 10 * kFaceModelOperations;
+};
+
 class TfliteModel {
  public:
-  explicit TfliteModel(const std::string& path);
+  // Reads, verifies and checks the model (every operator's shapes, the work against limits).
+  explicit TfliteModel(const std::string& path, const TfliteLimits& limits = TfliteLimits());
   ~TfliteModel();
   TfliteModel(const TfliteModel&) = delete;
   TfliteModel& operator=(const TfliteModel&) = delete;
@@ -45,6 +69,8 @@ class TfliteModel {
   // RESHAPE, CONCATENATION) counts none.
   double Flops() const;
   std::map<std::string, double> FlopsByOperator() const;
+  // What one run needs (memory and operations), as checked against the limits at load.
+  const TfliteWork& work() const { return work_; }
 
   // Runs the graph on float32 inputs of the declared shapes (in the model's layout); returns
   // the outputs by tensor name.
@@ -54,6 +80,7 @@ class TfliteModel {
   struct Impl;
   std::string path_;
   std::vector<TfliteTensorInfo> inputs_, outputs_;
+  TfliteWork work_;
   std::unique_ptr<Impl> impl_;
 };
 

@@ -10,6 +10,7 @@
 
 #include "reachcast/io/annotations.h"
 #include "reachcast/io/topic_map.h"
+#include "reachcast/core/scheduling.h"
 #include "reachcast/realtime/predictor.h"
 #include "reachcast/stats/stats.h"
 
@@ -21,8 +22,15 @@ struct ReplayOptions {
   std::string model;        // TorchScript artefact (RUN/reachnet.ts.pt)
   TopicMap topics;
   bool realtime = false;    // sleep to the recording's timing
+  double rate = 1.0;        // with realtime: the recording's timing sped up this many times (ros2 bag play --rate)
   bool annotated_onsets = true;  // onsets from the annotations (as the offline evaluation); else the detector's
-  int threads = 1;          // LibTorch threads
+  // LibTorch threads; 0 (auto): two where the deciding threads got real-time scheduling
+  // (they then hold their latency on a busy machine), else one (two threads that share busy
+  // cores with other processes wait on each other: docs/realtime.md).
+  int threads = 0;
+  // The deciding threads' scheduling (core/scheduling.h). As fast as possible (not realtime),
+  // auto asks for nice only: a SCHED_FIFO thread that never sleeps would starve the machine.
+  SchedulingOptions scheduling;
   bool lock_memory = false;  // mlockall once the model is loaded (core/allocator.h's LockMemory)
   PredictorOptions predictor;
 };
@@ -51,6 +59,8 @@ struct ReplaySummary {
   PredictorCounters counters;
   double seconds = 0, stream_seconds = 0;
   std::string memory;      // what LockMemory did ("" when not asked)
+  std::string scheduling;  // what the deciding threads got (ScheduleDecisionThreads)
+  int threads = 1;         // LibTorch threads it ran on
   long major_faults = -1;  // major page faults during the replay, after the model was loaded
   long involuntary_switches = 0;  // the process's, over the replay
   double host_steal_s = -1;       // the host's steal time over the replay, all CPUs (-1: unknown)

@@ -6,12 +6,15 @@
 //                   names in order, comma-separated
 //   ~shelf          visualization_msgs/MarkerArray: the 3 x 3 shelf, each cell shaded by
 //                   its probability, for rviz
-//   /diagnostics    diagnostic_msgs/DiagnosticArray once a second: stream ages, counters
+//   /diagnostics    diagnostic_msgs/DiagnosticArray once a second: stream ages, counters, the
+//                   deciding threads' scheduling, and whether the host stretches decisions
+//                   (wall time far above the thread's CPU time, with preemptions: WARN)
 #pragma once
 
 #include <string>
 #include <vector>
 
+#include "reachcast/core/scheduling.h"
 #include "reachcast/io/topic_map.h"
 #include "reachcast/realtime/predictor.h"
 
@@ -22,7 +25,10 @@ struct NodeOptions {
   std::string topic_map;  // JSON file; empty: the defaults
   std::string frame_id = "shelf";
   double stale_s = 1.0;   // a stream silent this long is reported stale
-  int threads = 1;
+  // LibTorch threads; 0 (auto): two where the deciding threads got real-time scheduling,
+  // else one (docs/realtime.md: two threads sharing busy cores wait on each other).
+  int threads = 0;
+  SchedulingOptions scheduling;  // the deciding threads' (core/scheduling.h): auto tries SCHED_FIFO
   bool lock_memory = true;  // mlockall once the model is loaded (core/allocator.h's LockMemory)
   // Face meshes computed in the node from the colour topic (docs/facemesh.md) instead of
   // taken from the face topic; each is also published on the face topic, so that
@@ -32,9 +38,9 @@ struct NodeOptions {
   realtime::PredictorOptions predictor;
 };
 
-// Reads the node's private parameters once (~model, ~window, ~refine, ~stall, ~threads, ~lock_memory,
-// ~topic_map, ~frame_id, ~facemesh, ~facemesh_models) and checks them; InputError names the
-// parameter and its value.
+// Reads the node's private parameters once (~model, ~window, ~refine, ~stall, ~threads,
+// ~scheduling, ~priority, ~lock_memory, ~topic_map, ~frame_id, ~facemesh, ~facemesh_models) and
+// checks them; InputError names the parameter and its value.
 NodeOptions ReadNodeParameters();
 
 // Runs until ROS shuts down. ros::init must have been called.
