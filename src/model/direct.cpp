@@ -19,10 +19,11 @@
 #include "direct.h"
 #include "reachcast/core/error.h"
 
-// ThreadSanitizer (scripts/test-sanitized.sh --thread) does not see libgomp's own
-// synchronisation (Debian's libgomp is not instrumented), so each parallel region's fork and
-// join are told to it (ParallelFor); the claims and hand-offs inside are our atomics, which it
-// sees.
+// ThreadSanitizer (scripts/test-sanitized.sh --thread) does not see libgomp's own fork and
+// join (Debian's libgomp is not instrumented), so under it each parallel region's parts run
+// on threads of their own, started and joined (ParallelFor): what runs inside the regions,
+// the recurrence's claims and hand-offs among it, is then checked as it runs in production,
+// on two threads at once.
 #if defined(__SANITIZE_THREAD__)
 #define RC_TSAN 1
 #elif defined(__has_feature)
@@ -31,25 +32,31 @@
 #endif
 #endif
 #ifdef RC_TSAN
-#include <sanitizer/tsan_interface.h>
+#include <thread>
 #endif
 
 namespace reachcast::model {
 
 namespace {
 
-// at::parallel_for, with the region's fork and join made visible to ThreadSanitizer.
+// at::parallel_for; under ThreadSanitizer the same parts (the intra-op thread count, at
+// least `grain` each) on std::threads.
 template <typename F>
 void ParallelFor(int64_t begin, int64_t end, int64_t grain, const F& f) {
 #ifdef RC_TSAN
-  char fork = 0, join = 0;
-  __tsan_release(&fork);
-  at::parallel_for(begin, end, grain, [&](int64_t b, int64_t e) {
-    __tsan_acquire(&fork);
-    f(b, e);
-    __tsan_release(&join);
-  });
-  __tsan_acquire(&join);
+  const int64_t parts = std::min<int64_t>(at::get_num_threads(), (end - begin + grain - 1) / grain);
+  if (parts <= 1) {
+    f(begin, end);
+    return;
+  }
+  const int64_t chunk = (end - begin + parts - 1) / parts;
+  std::vector<std::thread> others;
+  for (int64_t t = 1; t < parts; ++t) {
+    const int64_t b = begin + t * chunk;
+    if (b < end) others.emplace_back([&f, b, end, chunk] { f(b, std::min(end, b + chunk)); });
+  }
+  f(begin, std::min(end, begin + chunk));
+  for (std::thread& t : others) t.join();
 #else
   at::parallel_for(begin, end, grain, f);
 #endif

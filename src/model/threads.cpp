@@ -15,12 +15,19 @@ namespace reachcast::model {
 
 void OnEveryIntraOpThread(const std::function<void()>& f) {
   const int n = at::get_num_threads();
+#if defined(__SANITIZE_THREAD__)
+  // ThreadSanitizer does not see libgomp's fork and join (direct.cpp runs its regions on
+  // std::threads there): the calling thread alone.
+  (void)n;
+  f();
+#else
   if (n <= 1) {
     f();
     return;
   }
 #pragma omp parallel num_threads(n)
   { f(); }
+#endif
 }
 
 SchedulingResult ScheduleDecisionThreads(const SchedulingOptions& o) {
