@@ -116,6 +116,9 @@ void AddDemoCommand(CLI::App& app) {
     ro.folds = *folds;
     ro.observe_s = 0.5;
     ro.train.anytime = true;
+    // Each modality set deploys what validation on folds of whole participants supports: the
+    // network, the gradient-boosted trees or their blend (train --model auto).
+    ro.model = train::ModelChoice::kAuto;
     // Landmarks relative to the window's first row: the demo's anytime training on its small
     // study was measured with them (docs/simulator.md), not with positions standardised per
     // landmark coordinate (train's and calibrate's default since).
@@ -138,7 +141,7 @@ void AddDemoCommand(CLI::App& app) {
     rep.analysis = an;
     rep.title = "reachcast demo: a simulated study";
     const auto rs = analysis::WriteReport(rep, (fs::path(*out) / "report.html").string());
-    std::printf("\nruns in %s (each with model.pt and the TorchScript artefact reachnet.ts.pt)\n"
+    std::printf("\nruns in %s (each with its deployed model, reachnet.ts.pt: network, trees or blend; model.pt where a network)\n"
                 "report: %s (%d figures, %d tables, self-contained)\n",
                 runs.c_str(), rs.path.c_str(), rs.figures, rs.tables);
     std::printf("demo finished in %.0f s\n",

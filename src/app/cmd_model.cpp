@@ -1,11 +1,15 @@
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 
 #include "commands.h"
 #include "train_flags.h"
 #include "reachcast/core/error.h"
 #include "reachcast/model/config.h"
+#include "reachcast/model/deploy.h"
 #include "reachcast/model/export.h"
+#include "reachcast/core/atomic_file.h"
+#include "reachcast/io/files.h"
 #include "reachcast/train/run.h"
 
 namespace reachcast::app {
@@ -21,9 +25,30 @@ void AddModelCommand(CLI::App& app) {
   exp->add_option("--run", *run, "run folder (reachcast train)")->required();
   exp->add_option("--out", *out, "output file (default: RUN/reachnet.ts.pt)");
   exp->callback([run, out] {
-    train::LoadedRun r = train::LoadRun(*run, "");
     const std::string path = out->empty() ? *run + "/reachnet.ts.pt" : *out;
-    model::ExportTorchScript(r.net, r.info.classes, path);
+    const std::string deployed = *run + "/reachnet.ts.pt";
+    if (std::filesystem::exists(deployed)) {
+      // The run's deployed artefact (network, trees or blend, with its window), checked by
+      // loading it, then written where asked.
+      const model::DeployedModel m(deployed);
+      if (std::filesystem::absolute(path).lexically_normal() != std::filesystem::absolute(deployed).lexically_normal()) {
+        WriteFileAtomic(path, ReadWholeFile(deployed));
+      }
+      std::printf("wrote %s: the run's deployed model (%s, trained on %.2f s windows), classes and configuration "
+                  "attached\n",
+                  path.c_str(), std::string(model::DeployKindName(m.info().kind)).c_str(), m.info().window_s);
+      if (m.info().HasNetwork()) {
+        std::printf("  python: m = torch.jit.load('%s'); m(face, imu, depth) -> logits [B, %zu]%s\n", path.c_str(),
+                    m.classes().size(), m.info().HasTrees() ? " (the network's part of the blend)" : "");
+      }
+      return;
+    }
+    // A run from before the deployed artefact: its network, with the window from run.json.
+    train::LoadedRun r = train::LoadRun(*run, "");
+    if (!r.net) throw InputError(*run + "/run.json", "deployed", "trees", "the run has no network and no artefact");
+    model::DeployInfo info;
+    info.window_s = r.observe_s;
+    model::ExportTorchScript(r.net, r.info.classes, path, info);
     std::printf("wrote %s: forward(face, imu, depth) -> logits [B, %zu]; classes and configuration attached\n"
                 "  python: m = torch.jit.load('%s'); m(face, imu, depth)\n",
                 path.c_str(), r.info.classes.size(), path.c_str());

@@ -46,8 +46,10 @@ void AddReplayCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--onset", *onset, "annotated (as the offline evaluation) or detected (the online detector)")
       ->capture_default_str();
-  cmd->add_option("--window", o->predictor.features.window_s, "seconds after onset of the first decision")
-      ->capture_default_str();
+  CLI::Option* window = cmd->add_option(
+      "--window", o->window_s,
+      "seconds after onset of the first decision (default: the window the model was trained on; another is "
+      "marked off-window)");
   cmd->add_option("--refine", *refine, "further decisions at these observed times, e.g. 0.8,1.1 (anytime models)");
   cmd->add_option("--threads", o->threads,
                   "LibTorch threads; 0: two with real-time scheduling, else one (robust on a busy machine)")
@@ -57,8 +59,9 @@ void AddReplayCommand(CLI::App& app) {
   cmd->add_flag("--no-lock-memory", *no_lock,
                 "do not lock the process's pages in RAM (by default mlockall, so that no decision waits on a page "
                 "the kernel reclaimed)");
-  cmd->callback([o, out, run, fast, onset, refine, topic_map, no_lock] {
+  cmd->callback([o, out, run, fast, onset, refine, topic_map, no_lock, window] {
     o->lock_memory = !*no_lock;
+    o->window_on_purpose = window->count() > 0;
     if (*fast && o->realtime) throw InputError("command line", "--fast", "", "give --realtime or --fast, not both");
     if (*onset != "annotated" && *onset != "detected") {
       throw InputError("command line", "--onset", *onset, "expected annotated or detected");

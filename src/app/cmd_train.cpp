@@ -62,6 +62,11 @@ train::LogFn TrainingLog(ProgressLine* progress, bool debug_epochs) {
 
 // The training recipe's options, the same for train and compare (docs/model.md).
 void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
+  o->model = train::ModelChoice::kAuto;  // the commands' default
+  AddParsedFlag(cmd, "--model", &o->model, train::ParseModelChoice,
+                "what to deploy: auto (the network, the gradient-boosted trees or their blend, chosen by validation "
+                "on folds of whole participants), network, trees or blend")
+      ->default_str(std::string(train::ModelChoiceName(o->model)));
   cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
   cmd->add_option("--batch-size", o->train.batch_size, "motions per step")->capture_default_str();
   cmd->add_option("--lr", o->train.learning_rate, "Adam learning rate (0: the preset's)")->capture_default_str();
@@ -123,7 +128,7 @@ void AddTrainCommand(CLI::App& app) {
       return;
     }
     std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), dir.c_str(),
-                s.protocol == train::Protocol::kLopo ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png, model.pt, reachnet.ts.pt", s.seconds);
+                s.protocol == train::Protocol::kLopo ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png, reachnet.ts.pt", s.seconds);
   });
 }
 

@@ -211,7 +211,9 @@ FaceMesher::FaceMesher(const FaceMeshOptions& o) : o_(o) {
       throw InputError(m.path(), "inputs", m.inputs().empty() ? "none" : m.inputs()[0].name,
                        "not the expected model (input of another shape)");
     }
-    for (const auto& [name, size] : outputs) {
+    for (const auto& wanted : outputs) {
+      const std::string& name = wanted.first;  // a named variable: lambdas cannot capture structured bindings in C++17
+      const int64_t size = wanted.second;
       const auto t = std::find_if(m.outputs().begin(), m.outputs().end(), [&](const auto& o) { return o.name == name; });
       if (t == m.outputs().end()) throw InputError(m.path(), "outputs", name, "the model has no output of this name");
       int64_t n = 1;

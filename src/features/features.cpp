@@ -144,8 +144,9 @@ void DepthFeature(const DepthFrame& f, const CropBox& crop, TimeNs onset, const 
   out[o.depth_width * o.depth_height] = static_cast<float>(ToSeconds(f.stamp - onset));
 }
 
-WindowAssembler::WindowAssembler(const FeatureOptions& o, TimeNs onset, double window_s, bool want_depth)
-    : o_(o), onset_(onset), want_depth_(want_depth) {
+WindowAssembler::WindowAssembler(const FeatureOptions& o, TimeNs onset, double window_s, bool want_depth,
+                                 bool want_face, bool want_imu)
+    : o_(o), onset_(onset), want_depth_(want_depth), want_face_(want_face), want_imu_(want_imu) {
   n_cam_ = CameraFramesInWindow(o, window_s);
   n_imu_ = ImuSamplesInWindow(o, window_s);
   end_ = onset + SecondsToNs(window_s);
@@ -180,9 +181,9 @@ void WindowAssembler::AddImu(const ImuSample& s) {
 bool WindowAssembler::Complete() const {
   const TimeNs cam_due = onset_ + SecondsToNs((n_cam_ + 0.5) / o_.camera_hz);
   const TimeNs imu_due = onset_ + SecondsToNs((n_imu_ + 0.5) / o_.imu_hz);
-  const bool face = static_cast<int>(face_.size()) == n_cam_ || last_face_ >= cam_due;
+  const bool face = !want_face_ || static_cast<int>(face_.size()) == n_cam_ || last_face_ >= cam_due;
   const bool depth = !want_depth_ || static_cast<int>(depth_.size()) == n_cam_ || last_depth_ >= cam_due;
-  const bool imu = static_cast<int>(imu_.size()) == n_imu_ || last_imu_ >= imu_due;
+  const bool imu = !want_imu_ || static_cast<int>(imu_.size()) == n_imu_ || last_imu_ >= imu_due;
   return face && depth && imu;
 }
 

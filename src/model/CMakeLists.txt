@@ -6,9 +6,9 @@ file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/reachnet_source.cpp
      CONTENT "// Generated from src/model/reachnet.py by src/model/CMakeLists.txt: edit that file.\n#include \"definition.h\"\nnamespace reachcast::model {\nconst char* const kReachNetSource = R\"reachnet(@REACHNET_SOURCE@)reachnet\";\n}  // namespace reachcast::model\n"
      @ONLY)
 reachcast_add_library(reachcast_model
-  SOURCES config.cpp definition.cpp networks.cpp export.cpp direct.cpp threads.cpp ${CMAKE_CURRENT_BINARY_DIR}/reachnet_source.cpp
+  SOURCES config.cpp definition.cpp networks.cpp export.cpp direct.cpp threads.cpp trees.cpp deploy.cpp ${CMAKE_CURRENT_BINARY_DIR}/reachnet_source.cpp
   DEPS reachcast_core ${TORCH_LIBRARIES}
-  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS nlohmann_json::nlohmann_json xgboost::xgboost)
 # direct.cpp splits its products over the intra-op threads with at::parallel_for, a header
 # template: without OpenMP in this translation unit its `#pragma omp parallel` is ignored and
 # every part runs on the calling thread. LibTorch's own OpenMP runtime (libgomp) serves it.

@@ -17,17 +17,10 @@
 namespace fs = std::filesystem;
 
 namespace reachcast::model {
-void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, const std::string& path) {
-  torch::NoGradGuard guard;
-  // The network's own module, copied (with a type of its own, so that the trained network
-  // is left as it is), on the CPU, without gradients, in inference mode, with the classes.
-  torch::jit::Module m = net->module().clone();
-  m.to(torch::kCPU);
-  for (const auto& p : m.parameters()) p.set_requires_grad(false);
-  m.setattr("reachcast_classes", nlohmann::json(classes).dump());
-  m.setattr("modality_dropout", 0.0);
-  m.eval();
-  WriteFileAtomic(path, ModuleBytes(m, path));
+void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, const std::string& path,
+                       const DeployInfo& info) {
+  RC_CHECK(info.kind == DeployKind::kNetwork, "ExportTorchScript writes a network; ExportDeployed the others");
+  ExportDeployed(&net, nullptr, net->config, classes, info, path);
 }
 
 void WriteBatchFiles(const Batch& b, const std::string& dir) {
@@ -49,8 +42,11 @@ void WriteBatchFiles(const Batch& b, const std::string& dir) {
   WriteFileAtomic((fs::path(dir) / "shapes.json").string(), JsonText(shapes, (fs::path(dir) / "shapes.json").string()));
 }
 
-ScriptedReachNet::ScriptedReachNet(const std::string& path) : path_(path) {
-  module_ = std::make_unique<torch::jit::Module>(LoadModuleFile(path, "a TorchScript module"));
+ScriptedReachNet::ScriptedReachNet(const std::string& path)
+    : ScriptedReachNet(std::make_unique<torch::jit::Module>(LoadModuleFile(path, "a TorchScript module")), path) {}
+
+ScriptedReachNet::ScriptedReachNet(std::unique_ptr<torch::jit::Module> module, const std::string& path)
+    : path_(path), module_(std::move(module)) {
   if (!module_->hasattr("reachcast_config") || !module_->hasattr("reachcast_classes")) {
     throw InputError(path, "reachcast_config", "", "a TorchScript module, but not one `reachcast export` wrote");
   }

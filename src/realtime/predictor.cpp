@@ -12,6 +12,7 @@
 
 #include "reachcast/core/cpu_clock.h"
 #include "reachcast/core/error.h"
+#include "reachcast/model/deploy.h"
 #include "reachcast/model/export.h"
 
 namespace reachcast::realtime {
@@ -33,9 +34,25 @@ bool PredictorOptions::IsValid(std::string* error) const {
   return features.IsValid(error) && onset.IsValid(error);
 }
 
+namespace {
+// One window's features as a batch of one, as the dataset stores them (the trees' input).
+torch::Tensor Rows(const std::vector<float>& v, int rows) {
+  if (v.empty() || rows <= 0) return {};
+  const int64_t width = static_cast<int64_t>(v.size()) / rows;
+  return torch::from_blob(const_cast<float*>(v.data()), {1, rows, width}, torch::kFloat).clone();
+}
+model::Batch WindowBatch(const features::MotionFeatures& f) {
+  model::Batch b;
+  b.face = Rows(f.face, f.face_frames);
+  b.imu = Rows(f.imu, f.imu_samples);
+  b.depth = Rows(f.depth, f.depth_frames);
+  return b;
+}
+}  // namespace
+
 // Everything the predictor holds, and its steps.
 struct StreamingPredictor::Impl {
-  Impl(std::shared_ptr<model::ScriptedReachNet> model, const PredictorOptions& o);
+  Impl(std::shared_ptr<const model::DeployedModel> model, const PredictorOptions& o);
   void AddFace(const FaceMesh& m);
   void AddDepth(const DepthFrame& f);
   void AddImu(const ImuReading& r);
@@ -70,7 +87,8 @@ struct StreamingPredictor::Impl {
   Decision Decide(Pending& p);
   std::vector<Decision> Collect(bool flushing);
 
-  std::shared_ptr<model::ScriptedReachNet> model_;
+  std::shared_ptr<const model::DeployedModel> deployed_;
+  std::shared_ptr<model::ScriptedReachNet> model_;  // the network (network, blend); null for trees
   PredictorOptions o_;
   features::OnsetDetector detector_;
   ImuJoiner joiner_;
@@ -87,7 +105,9 @@ struct StreamingPredictor::Impl {
   };
   std::vector<ClosedWindow> closed_;  // decided windows (recent): inputs for their slots are late
   PredictorCounters counters_;
-  bool want_face_, want_imu_, want_depth_;
+  bool want_face_, want_imu_, want_depth_;  // the streams the model reads (the windows assemble them)
+  bool net_face_, net_imu_, net_depth_;     // and those the network runs on as they arrive
+  bool tree_depth_ = false;                 // the trees read depth pixels (Finish with them)
   // Depth latents by (frame stamp, first frame's stamp or -1, crop x, y, width, height),
   // shared by every window.
   std::map<std::array<long long, 6>, std::vector<float>> latents_;
@@ -130,8 +150,8 @@ struct StreamingPredictor::Impl::Sequence {
 };
 
 struct StreamingPredictor::Impl::Pending {
-  Pending(const features::FeatureOptions& o, TimeNs on, double w, int k, bool depth)
-      : onset(on), window_s(w), refinement(k), assembler(o, on, w, depth) {}
+  Pending(const features::FeatureOptions& o, TimeNs on, double w, int k, bool depth, bool face = true, bool imu = true)
+      : onset(on), window_s(w), refinement(k), assembler(o, on, w, depth, face, imu) {}
   TimeNs onset;
   double window_s;
   int refinement;
@@ -148,22 +168,27 @@ size_t JoinerPending(const PredictorOptions& o) {
 }
 }  // namespace
 
-StreamingPredictor::Impl::Impl(std::shared_ptr<model::ScriptedReachNet> model, const PredictorOptions& o)
-    : model_(std::move(model)), o_(o), detector_(o.onset), joiner_(JoinerPending(o)) {
+StreamingPredictor::Impl::Impl(std::shared_ptr<const model::DeployedModel> model, const PredictorOptions& o)
+    : deployed_(std::move(model)), o_(o), detector_(o.onset), joiner_(JoinerPending(o)) {
   std::string err;
   if (!o_.IsValid(&err)) throw InvalidSetting("predictor", err);
-  RC_CHECK(model_ != nullptr, "no model");
-  const auto& c = model_->config();
+  RC_CHECK(deployed_ != nullptr, "no model");
+  model_ = deployed_->network();
+  const auto& c = deployed_->config();
   want_face_ = c.face;
   want_imu_ = c.imu;
   want_depth_ = c.depth;
+  net_face_ = model_ && c.face;
+  net_imu_ = model_ && c.imu;
+  net_depth_ = model_ && c.depth;
+  tree_depth_ = deployed_->trees() && deployed_->trees()->spec().depth;
   const std::string crop = c.depth ? features::DepthCropRule(o_.features) : std::string();
   if (!c.DepthCropMatches(crop)) {
-    throw InputError(model_->path(), "depth_crop", model::ModelConfig::DepthCropText(c.depth_crop),
+    throw InputError(deployed_->path(), "depth_crop", model::ModelConfig::DepthCropText(c.depth_crop),
                      "the model learnt from depth frames cropped by another rule than this predictor's (" + crop +
                          "): extract the dataset again and train again");
   }
-  if (c.depth) {
+  if (net_depth_) {
     const torch::Tensor z = model_->DepthFrames(torch::zeros({1, c.depth_width * c.depth_height})).contiguous();
     zero_latent_.assign(z.data_ptr<float>(), z.data_ptr<float>() + z.numel());
   }
@@ -174,9 +199,18 @@ StreamingPredictor::Impl::Impl(std::shared_ptr<model::ScriptedReachNet> model, c
 // preparation methods over their first calls; buffers and thread pools start): make them
 // now, with the shapes of a window, not on the first motion.
 void StreamingPredictor::Impl::Warm() {
+  if (deployed_->trees()) {
+    // The trees' first prediction allocates XGBoost's buffers.
+    Pending p(o_.features, 0, o_.features.window_s, 0, want_depth_, want_face_, want_imu_);
+    for (int round = 0; round < 3; ++round) deployed_->trees()->Predict(WindowBatch(p.assembler.Finish(tree_depth_)));
+  }
+  if (!model_) {
+    counters_ = PredictorCounters();
+    return;
+  }
   const auto& c = model_->config();
   for (int round = 0; round < 3; ++round) {
-    Pending p(o_.features, 0, o_.features.window_s, 0, want_depth_);
+    Pending p(o_.features, 0, o_.features.window_s, 0, want_depth_, want_face_, want_imu_);
     const int n_cam = features::CameraFramesInWindow(o_.features, p.window_s);
     const int n_imu = features::ImuSamplesInWindow(o_.features, p.window_s);
     model::ScriptedReachNet::Streamed s;
@@ -397,7 +431,7 @@ void StreamingPredictor::Impl::AddFace(const FaceMesh& m) {
   Trim(&face_, newest_ - SecondsToNs(o_.keep_s));
   for (auto& p : pending_) {
     p->assembler.AddFace(m);
-    if (want_face_ && m.stamp >= p->onset) AdvanceFace(*p);
+    if (net_face_ && m.stamp >= p->onset) AdvanceFace(*p);
   }
   RecordWork(&work_.face, open);
 }
@@ -413,7 +447,7 @@ void StreamingPredictor::Impl::AddDepth(const DepthFrame& f) {
   while (!latents_.empty() && latents_.begin()->first[0] < cutoff) latents_.erase(latents_.begin());
   for (auto& p : pending_) {
     p->assembler.AddDepth(f);
-    if (want_depth_ && p->assembler.HasDepth(f.stamp)) AdvanceDepth(*p);
+    if (net_depth_ && p->assembler.HasDepth(f.stamp)) AdvanceDepth(*p);
   }
   RecordWork(&work_.depth, open);
 }
@@ -424,13 +458,13 @@ void StreamingPredictor::Impl::OnImuSample(const ImuSample& s) {
   Trim(&imu_, newest_ - SecondsToNs(o_.keep_s));
   for (auto& p : pending_) {
     p->assembler.AddImu(s);
-    if (want_imu_ && s.stamp >= p->onset) AdvanceImu(*p);
+    if (net_imu_ && s.stamp >= p->onset) AdvanceImu(*p);
     // The camera branches' contributions once their windows are complete: here, in the next
     // IMU sample's work (every 10 ms), not in the camera frame's, which already carries the
     // frame's CNN and LSTM steps; the decision computes any still missing.
     const int n_cam = features::CameraFramesInWindow(o_.features, p->window_s);
-    if (want_face_) Contribute(&p->face, model::Branch::kFace, n_cam);
-    if (want_depth_) Contribute(&p->depth, model::Branch::kDepth, n_cam);
+    if (net_face_) Contribute(&p->face, model::Branch::kFace, n_cam);
+    if (net_depth_) Contribute(&p->depth, model::Branch::kDepth, n_cam);
   }
   if (o_.detect_onsets) {
     if (const auto onset = detector_.Add(s)) {
@@ -487,14 +521,14 @@ void StreamingPredictor::Impl::StartWindows(TimeNs onset) {
   std::vector<double> windows = {o_.features.window_s};
   windows.insert(windows.end(), o_.refine_s.begin(), o_.refine_s.end());
   for (size_t k = 0; k < windows.size(); ++k) {
-    auto p = std::make_unique<Pending>(o_.features, onset, windows[k], static_cast<int>(k), want_depth_);
+    auto p = std::make_unique<Pending>(o_.features, onset, windows[k], static_cast<int>(k), want_depth_, want_face_, want_imu_);
     for (const auto& m : face_) p->assembler.AddFace(m);
     for (const auto& f : depth_) p->assembler.AddDepth(f);
     for (const auto& s : imu_) p->assembler.AddImu(s);
     // What arrived before the onset was known runs now, not at the decision.
-    if (want_face_) AdvanceFace(*p);
-    if (want_imu_) AdvanceImu(*p);
-    if (want_depth_) AdvanceDepth(*p);
+    if (net_face_) AdvanceFace(*p);
+    if (net_imu_) AdvanceImu(*p);
+    if (net_depth_) AdvanceDepth(*p);
     pending_.push_back(std::move(p));
   }
 }
@@ -509,6 +543,13 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
   d.onset = p.onset;
   d.observed_s = p.window_s;
   d.refinement = p.refinement;
+  {
+    const model::DeployInfo& info = deployed_->info();
+    const bool trained = info.window_s > 0 && std::fabs(p.window_s - info.window_s) < 1e-6;
+    const bool anytime = info.anytime_max_s > 0 && p.window_s >= info.anytime_min_s - 1e-6 &&
+                         p.window_s <= info.anytime_max_s + 1e-6;
+    d.off_window = info.window_s > 0 && !trained && !anytime;
+  }
   d.window_end = p.assembler.window_end();
   d.last_input = newest_;
   d.partial = !p.assembler.Complete();
@@ -527,10 +568,11 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
     }
   }
   if (closed_.size() > 64) closed_.erase(closed_.begin());
-  const features::MotionFeatures f = p.assembler.Finish(/*depth_pixels=*/false);
+  // Depth pixels only for trees that read them (the network's depth rows are its latents).
+  const features::MotionFeatures f = p.assembler.Finish(/*depth_pixels=*/tree_depth_);
   d.gaps = f.face_gaps + f.depth_gaps + f.imu_gaps;
   d.face_missing = f.face_missing;
-  const auto& c = model_->config();
+  const auto& c = deployed_->config();
   model::ScriptedReachNet::Streamed s;
   const auto t1 = Clock::now();
   // What is left of the network: the rows not run yet (trailing gaps, a rerun after an
@@ -542,20 +584,24 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
     Contribute(q, branch, n);
     *part = q->part;
   };
-  if (c.face) finish(&p.face, model::Branch::kFace, f.face, f.face_frames, c.face_in, &s.face_part);
-  if (c.imu) finish(&p.imu, model::Branch::kImu, f.imu, f.imu_samples, c.imu_in, &s.imu_part);
-  if (c.depth) {
+  if (net_face_) finish(&p.face, model::Branch::kFace, f.face, f.face_frames, c.face_in, &s.face_part);
+  if (net_imu_) finish(&p.imu, model::Branch::kImu, f.imu, f.imu_samples, c.imu_in, &s.imu_part);
+  if (net_depth_) {
     std::vector<float> depth_rows;
     DepthRows(p, &depth_rows, &d.depth_at_decision);
     finish(&p.depth, model::Branch::kDepth, depth_rows, f.depth_frames, static_cast<int>(zero_latent_.size()) + 1,
            &s.depth_part);
   }
-  const torch::Tensor probs = torch::softmax(model_->LogitsDirect(s), 1).contiguous();
+  torch::Tensor net_probs;
+  if (model_) net_probs = torch::softmax(model_->LogitsDirect(s), 1);
+  // Trees and blend: the trees on the window's features, computed now from its rows.
+  const torch::Tensor probs =
+      (deployed_->trees() ? deployed_->Combine(net_probs, WindowBatch(f)) : net_probs).to(torch::kFloat).contiguous();
   const auto t2 = Clock::now();
   const float* pp = probs.data_ptr<float>();
   d.probabilities.assign(pp, pp + probs.size(1));
   d.top = static_cast<int>(std::max_element(d.probabilities.begin(), d.probabilities.end()) - d.probabilities.begin());
-  d.region = model_->classes().at(static_cast<size_t>(d.top));
+  d.region = deployed_->classes().at(static_cast<size_t>(d.top));
   d.confidence = d.probabilities[static_cast<size_t>(d.top)];
   if (d.probabilities.size() == 9) {
     for (int i = 0; i < 3; ++i) {
@@ -601,7 +647,7 @@ std::vector<Decision> StreamingPredictor::Impl::Flush() {
   return Collect(true);
 }
 
-StreamingPredictor::StreamingPredictor(std::shared_ptr<model::ScriptedReachNet> model, const PredictorOptions& o)
+StreamingPredictor::StreamingPredictor(std::shared_ptr<const model::DeployedModel> model, const PredictorOptions& o)
     : impl_(std::make_unique<Impl>(std::move(model), o)) {}
 StreamingPredictor::~StreamingPredictor() = default;
 void StreamingPredictor::AddFace(const FaceMesh& m) { impl_->AddFace(m); }
@@ -614,6 +660,6 @@ std::vector<Decision> StreamingPredictor::Poll() { return impl_->Collect(false);
 std::vector<Decision> StreamingPredictor::Flush() { return impl_->Flush(); }
 const PredictorCounters& StreamingPredictor::counters() const { return impl_->counters_; }
 const ArrivalWork& StreamingPredictor::work_ms() const { return impl_->work_; }
-const std::vector<std::string>& StreamingPredictor::classes() const { return impl_->model_->classes(); }
+const std::vector<std::string>& StreamingPredictor::classes() const { return impl_->deployed_->classes(); }
 
 }  // namespace reachcast::realtime

@@ -9,6 +9,7 @@
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/io/csv.h"
+#include "reachcast/model/deploy.h"
 #include "reachcast/model/export.h"
 #include "reachcast/realtime/latency_watch.h"
 #include "reachcast/realtime/predictor.h"
@@ -26,7 +27,7 @@ using testing_util::ScratchDir;
 
 // A randomly initialised compact fusion model as a TorchScript artefact.
 // face_relative: landmarks as displacements from the window's first row with landmarks.
-std::shared_ptr<model::ScriptedReachNet> RandomModel(const std::string& dir, bool face_relative = false) {
+std::shared_ptr<const model::DeployedModel> RandomModel(const std::string& dir, bool face_relative = false) {
   auto make = [&] {
     torch::manual_seed(11);
     model::ModelConfig c = model::ModelConfig::For(model::Preset::kCompact);
@@ -36,13 +37,13 @@ std::shared_ptr<model::ScriptedReachNet> RandomModel(const std::string& dir, boo
     net->eval();
     const std::string path = dir + (face_relative ? "/random_relative.ts.pt" : "/random.ts.pt");
     model::ExportTorchScript(net, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"}, path);
-    return std::make_shared<model::ScriptedReachNet>(path);
+    return std::make_shared<const model::DeployedModel>(path);
   };
   if (face_relative) {
-    static std::shared_ptr<model::ScriptedReachNet> relative = make();
+    static std::shared_ptr<const model::DeployedModel> relative = make();
     return relative;
   }
-  static std::shared_ptr<model::ScriptedReachNet> m = make();
+  static std::shared_ptr<const model::DeployedModel> m = make();
   return m;
 }
 
@@ -385,7 +386,7 @@ TEST(Predictor, ADepthModelOfAnotherCropRuleIsRefused) {
   const std::string path = dir.path().string() + "/old_crop.ts.pt";
   model::ExportTorchScript(net, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"}, path);
   try {
-    StreamingPredictor p(std::make_shared<model::ScriptedReachNet>(path), Options());
+    StreamingPredictor p(std::make_shared<const model::DeployedModel>(path), Options());
     FAIL() << "a model of another crop rule was accepted";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("depth_crop"), std::string::npos) << e.what();
@@ -399,7 +400,7 @@ TEST(Predictor, ADepthModelOfAnotherCropRuleIsRefused) {
   model::ReachNet no_depth(c);
   no_depth->eval();
   model::ExportTorchScript(no_depth, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"}, path);
-  EXPECT_NO_THROW(StreamingPredictor(std::make_shared<model::ScriptedReachNet>(path), Options()));
+  EXPECT_NO_THROW(StreamingPredictor(std::make_shared<const model::DeployedModel>(path), Options()));
 }
 
 // Replay gives the offline evaluation's predictions for the same motions, and its latency.
@@ -444,6 +445,65 @@ TEST(Replay, DecisionsEqualTheOfflineEvaluation) {
     EXPECT_EQ(m.rows[i].id, s.rows[i].id);
     EXPECT_EQ(m.rows[i].first.region, s.rows[i].first.region) << s.rows[i].id;
     EXPECT_EQ(m.rows[i].first.probabilities, s.rows[i].first.probabilities) << s.rows[i].id;
+  }
+}
+
+// A trees or a blend artefact replays, through the streaming predictor, to the offline
+// evaluation's decisions on the same windows (the trees' features from the rows as they came);
+// a window other than the trained one is refused, naming both, unless asked for on purpose,
+// and then every decision is marked off the window.
+TEST(Replay, TreesAndBlendDecideAsTheOfflineEvaluationAtTheirWindow) {
+  ScratchDir dir("replay_trees");
+  const std::string d = dir.path().string();
+  testing_util::SmallStudyWithModel(d, 6, 2, train::ModelChoice::kTrees);
+  train::RunOptions ro;
+  ro.dataset = d + "/ds";
+  ro.folds = 0;
+  ro.train.epochs = 2;
+  ro.train.min_epochs = 0;
+  ro.model = train::ModelChoice::kBlend;
+  train::RunProtocol(ro, d + "/blend");
+  for (const std::string run : {d + "/run", d + "/blend"}) {
+    const model::DeployedModel m(run + "/reachnet.ts.pt");
+    EXPECT_EQ(m.info().kind, run == d + "/run" ? model::DeployKind::kTrees : model::DeployKind::kBlend);
+    EXPECT_DOUBLE_EQ(m.info().window_s, 0.5);
+    train::EvaluateRun(run, "", "all", run + "/eval");
+    ReplayOptions o;
+    o.recordings = d + "/rec";
+    o.model = run + "/reachnet.ts.pt";
+    const ReplaySummary s = Replay(o, run + "/replay");
+    EXPECT_EQ(s.decided, 36) << run;
+    EXPECT_EQ(s.partial, 0) << run;
+    EXPECT_EQ(s.deployed, run == d + "/run" ? "trees" : "blend");
+    EXPECT_FALSE(s.off_window);
+    std::map<std::string, std::vector<std::string>> offline;
+    CsvReader r(run + "/eval/predictions.csv");
+    std::vector<std::string> row;
+    while (r.Next(&row)) offline[row[0]] = row;
+    ASSERT_EQ(offline.size(), 36u);
+    for (const ReplayRow& x : s.rows) {
+      ASSERT_TRUE(x.decided) << x.id;
+      EXPECT_FALSE(x.first.off_window);
+      const auto& off = offline.at(x.id);
+      EXPECT_EQ(x.first.region, off[3]) << run << " " << x.id;
+      for (size_t k = 0; k < 9; ++k) EXPECT_NEAR(x.first.probabilities[k], std::stod(off[4 + k]), 1e-5) << x.id;
+    }
+    // Another window: refused, naming both, unless on purpose.
+    o.window_s = 0.4;
+    try {
+      Replay(o, run + "/replay_other");
+      ADD_FAILURE() << "a window other than the trained one was accepted";
+    } catch (const InputError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("0.400 s"), std::string::npos) << what;
+      EXPECT_NE(what.find("0.500 s"), std::string::npos) << what;
+      EXPECT_NE(what.find(o.model), std::string::npos) << what;
+    }
+    EXPECT_FALSE(std::filesystem::exists(run + "/replay_other"));
+    o.window_on_purpose = true;
+    const ReplaySummary other = Replay(o, run + "/replay_other");
+    EXPECT_TRUE(other.off_window);
+    for (const ReplayRow& x : other.rows) EXPECT_TRUE(x.first.off_window) << x.id;
   }
 }
 

@@ -22,6 +22,7 @@
 #include "reachcast/io/annotations.h"
 #include "reachcast/io/bag.h"
 #include "reachcast/io/files.h"
+#include "reachcast/model/deploy.h"
 #include "reachcast/model/export.h"
 #include "reachcast/model/threads.h"
 #include "reachcast/stats/stats.h"
@@ -96,7 +97,7 @@ struct ReplayLatencies {
 
 // One bag streamed through a fresh predictor; its decisions, its counters and arrival work
 // added to the summary's.
-std::vector<Decision> ReplayBag(const std::shared_ptr<model::ScriptedReachNet>& model, const ReplayOptions& o,
+std::vector<Decision> ReplayBag(const std::shared_ptr<const model::DeployedModel>& model, const ReplayOptions& o,
                                 const std::string& bag, const std::vector<Annotation>& motions, ReplaySummary* s,
                                 ReplayLatencies* lat) {
   PredictorOptions po = o.predictor;
@@ -207,14 +208,14 @@ std::string ReplayCsv(const ReplaySummary& s, const std::vector<std::string>& cl
   csv << "motion_id,participant,true,decided,onset_s,window_closed_s,decision_s,grace_s,predicted,confidence,"
          "partial,gaps,depth_at_decision,arrival_ms,convert_ms,infer_ms,total_ms,cpu_ms,preemptions";
   for (const auto& c : classes) csv << ",p_" << c;
-  csv << ",refined\n";
+  csv << ",refined,off_window\n";
   for (const ReplayRow& r : s.rows) {
     csv << r.id << ',' << r.motion.participant << ',' << RegionToString(r.motion.target) << ',' << r.decided << ','
         << FormatSecondsExact(r.motion.onset);
     if (!r.decided) {
       csv << ",,,,,,,,,,,,,,";
       for (size_t k = 0; k < classes.size(); ++k) csv << ',';
-      csv << ",\n";
+      csv << ",,\n";
       continue;
     }
     const Decision& d = r.first;
@@ -226,7 +227,7 @@ std::string ReplayCsv(const ReplaySummary& s, const std::vector<std::string>& cl
     for (size_t k = 0; k < r.refined.size(); ++k) {
       csv << (k ? " " : "") << r.refined[k].observed_s << "s:" << r.refined[k].region;
     }
-    csv << '\n';
+    csv << ',' << d.off_window << '\n';
   }
   return csv.str();
 }
@@ -243,6 +244,9 @@ nlohmann::ordered_json ReplayJson(const ReplaySummary& s, const ReplayOptions& o
   if (o.realtime) j["rate"] = o.rate;
   j["onsets"] = o.annotated_onsets ? "annotated" : "detected";
   j["window_s"] = o.predictor.features.window_s;
+  j["deployed"] = s.deployed;
+  j["trained_window_s"] = s.trained_window_s;
+  j["off_window"] = s.off_window;
   j["motions"] = s.rows.size();
   j["decided"] = s.decided;
   j["correct"] = s.correct;
@@ -291,7 +295,8 @@ int StartDecisionThreads(const ReplayOptions& o, std::string* text) {
 }
 }  // namespace
 
-ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
+ReplaySummary Replay(const ReplayOptions& options, const std::string& out) {
+  ReplayOptions o = options;
   const auto t0 = std::chrono::steady_clock::now();
   const std::string ann = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
   const std::vector<Annotation> rows = ReadAnnotations(ann);
@@ -300,8 +305,13 @@ ReplaySummary Replay(const ReplayOptions& o, const std::string& out) {
   std::string why;
   if (!o.scheduling.IsValid(&why)) throw InvalidSetting("replay", why);
   if (!(o.rate > 0 && o.rate <= 1000)) throw InputError("replay", "--rate", std::to_string(o.rate), "must be in (0, 1000]");
-  auto model = std::make_shared<model::ScriptedReachNet>(o.model);
+  auto model = std::make_shared<const model::DeployedModel>(o.model);
   ReplaySummary s;
+  // The window: the artefact's, or one given on purpose (its decisions marked off-window).
+  o.predictor.features.window_s =
+      model::DeployedWindow(model->info(), o.model, o.window_s, o.window_on_purpose, &s.off_window);
+  s.deployed = std::string(model::DeployKindName(model->info().kind));
+  s.trained_window_s = model->info().window_s;
   s.threads = StartDecisionThreads(o, &s.scheduling);
   std::map<std::string, std::vector<Annotation>> by_bag;
   for (const Annotation& a : rows) by_bag[a.bag].push_back(a);

@@ -21,6 +21,7 @@
 #include "reachcast/io/msg_conversion.h"
 #include "reachcast/core/error.h"
 #include "reachcast/facemesh/face_mesh.h"
+#include "reachcast/model/deploy.h"
 #include "reachcast/model/export.h"
 #include "reachcast/model/threads.h"
 #include "reachcast/realtime/latency_watch.h"
@@ -43,6 +44,7 @@ std::string DecisionJson(const realtime::Decision& d, const std::vector<std::str
     j["row"] = {{"top", d.row[0]}, {"middle", d.row[1]}, {"bottom", d.row[2]}};
   }
   j["partial"] = d.partial;
+  j["off_window"] = d.off_window;
   j["gaps"] = d.gaps;
   j["latency_ms"] = {
       {"arrival", d.arrival_ms}, {"convert", d.convert_ms}, {"infer", d.infer_ms}, {"total", d.total_ms},
@@ -62,9 +64,16 @@ NodeOptions ReadNodeParameters() {
   }
   if (std::filesystem::is_directory(o.model)) o.model += "/reachnet.ts.pt";
   if (!std::filesystem::exists(o.model)) throw bad("model", o.model, "no such file");
-  double window = o.predictor.features.window_s;
-  pn.param("window", window, window);
-  o.predictor.features.window_s = window;
+  // The window: the artefact's unless ~window is given (on purpose: decisions off the
+  // trained window are then marked so, model::DeployedWindow).
+  if (pn.hasParam("window")) {
+    if (!pn.getParam("window", o.window_s)) {
+      std::string text;
+      pn.getParam("window", text);
+      throw bad("window", text, "expected seconds");
+    }
+    o.window_on_purpose = true;
+  }
   std::vector<double> refine;
   if (pn.hasParam("refine") && !pn.getParam("refine", refine)) {
     std::string text;
@@ -100,7 +109,9 @@ NodeOptions ReadNodeParameters() {
   }
   if (!(o.stale_s > 0)) throw bad("stale", std::to_string(o.stale_s), "must be positive seconds");
   std::string err;
-  if (!o.predictor.IsValid(&err)) throw bad("window/refine/stall", "", err);
+  realtime::PredictorOptions check = o.predictor;
+  if (o.window_on_purpose) check.features.window_s = o.window_s;  // else the artefact's, checked at load
+  if (!check.IsValid(&err)) throw bad("window/refine/stall", "", err);
   return o;
 }
 
@@ -258,8 +269,8 @@ class LiveNode {
   explicit LiveNode(const NodeOptions& o)
       : o_(o),
         topics_(o.topic_map.empty() ? TopicMap{} : TopicMap::FromJsonFile(o.topic_map)),
-        model_(std::make_shared<model::ScriptedReachNet>(o.model)),
-        predictor_(model_, o.predictor),
+        model_(std::make_shared<const model::DeployedModel>(o.model)),
+        predictor_(model_, AtWindow(o, *model_)),
         pn_("~") {
     pub_json_ = pn_.advertise<std_msgs::String>("decision", 50);
     pub_probs_ = pn_.advertise<std_msgs::Float32MultiArray>("probabilities", 50);
@@ -274,8 +285,19 @@ class LiveNode {
   }
 
   const TopicMap& topics() const { return topics_; }
+  double window_s() const { return o_.window_on_purpose ? o_.window_s : model_->info().window_s; }
+  const model::DeployInfo& deployed() const { return model_->info(); }
 
  private:
+  // The predictor's options at the window the node decides at (model::DeployedWindow).
+  static realtime::PredictorOptions AtWindow(const NodeOptions& o, const model::DeployedModel& m) {
+    realtime::PredictorOptions p = o.predictor;
+    bool off = false;
+    p.features.window_s = model::DeployedWindow(m.info(), m.path(), o.window_on_purpose ? o.window_s : 0,
+                                                 o.window_on_purpose, &off);
+    return p;
+  }
+
   static TimeNs Wall() { return static_cast<TimeNs>(ros::WallTime::now().toNSec()); }
 
   void Subscribe() {
@@ -462,7 +484,7 @@ class LiveNode {
   realtime::LatencyWatch watch_latency_;
   const NodeOptions& o_;
   const TopicMap topics_;
-  std::shared_ptr<model::ScriptedReachNet> model_;
+  std::shared_ptr<const model::DeployedModel> model_;
   realtime::StreamingPredictor predictor_;
   ros::NodeHandle nh_, pn_;
   ros::Publisher pub_json_, pub_probs_, pub_shelf_, pub_diag_, pub_face_;
@@ -492,8 +514,9 @@ void RunNode(const NodeOptions& o) {
   LiveNode node(run);
   node.scheduling_ = scheduling;
   if (o.lock_memory) spdlog::info("{}", LockMemory());  // after the model is loaded: its pages are mapped now
-  spdlog::info("reachcast node: model {}, window {:.2f} s, listening on {}, {}, {}", o.model,
-               o.predictor.features.window_s, node.topics().imu, o.facemesh ? node.topics().colour : node.topics().face,
+  spdlog::info("reachcast node: model {} ({}, trained on {:.2f} s), window {:.2f} s{}, listening on {}, {}, {}",
+               o.model, model::DeployKindName(node.deployed().kind), node.deployed().window_s, node.window_s(),
+               o.window_on_purpose && std::abs(node.window_s() - node.deployed().window_s) > 1e-6 ? " (off the trained window)" : "", node.topics().imu, o.facemesh ? node.topics().colour : node.topics().face,
                node.topics().depth);
   ros::spin();
 }

@@ -82,9 +82,10 @@ TEST(ProtocolWindow, UnderXvfbPublishesTheSeededCues) {
   Background session(std::string(REACHCAST_BINARY_DIR) +
                      "/bin/reachcast protocol --participant 2 --set 3 --seed 7 --trials 3 --countdown 1 --show 2 --out " +
                      d + "/annotations.csv --screenshot " + d + "/cue.png > " + d + "/protocol.log 2>&1");
-  // While the first target is on screen (1 s countdown, then 2 s), read the X framebuffer.
+  // While the first target is on screen (1 s countdown, then 2 s), read the X framebuffer
+  // (again while it is being drawn: a read can catch a frame half painted on a busy machine).
   long lit = -1;
-  for (int i = 0; i < 80 && lit <= 0; ++i) {
+  for (int i = 0; i < 80 && lit <= 2000; ++i) {
     usleep(100000);
     lit = TargetPixels(testing_util::ReadFileBytes(d + "/Xvfb_screen0"));
   }

@@ -13,6 +13,7 @@
 #include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/files.h"
+#include "reachcast/model/deploy.h"
 #include "reachcast/train/metrics.h"
 #include "reachcast/train/run.h"
 #include "reachcast/train/trainer.h"
@@ -41,16 +42,16 @@ namespace {
 
 // Probabilities of every motion observed as far as its own Observation says; motions with
 // the same row counts are batched together.
-torch::Tensor ProbabilitiesAt(model::ReachNet& net, const TensorSet& all, const std::vector<Observation>& obs,
-                              int batch_size) {
+torch::Tensor ProbabilitiesAt(const SetProbabilities& probabilities, int classes, const TensorSet& all,
+                              const std::vector<Observation>& obs) {
   std::map<std::pair<int, int>, std::vector<int64_t>> groups;
   for (size_t i = 0; i < obs.size(); ++i) groups[{obs[i].camera_rows, obs[i].imu_rows}].push_back(static_cast<int64_t>(i));
-  torch::Tensor out = torch::zeros({all.size(), net->config.num_classes});
+  torch::Tensor out = torch::zeros({all.size(), classes});
   for (const auto& [key, rows] : groups) {
     Observation o;
     o.camera_rows = key.first;
     o.imu_rows = key.second;
-    const torch::Tensor p = PredictProbabilities(net, all.Prefix(o).Select(rows), batch_size);
+    const torch::Tensor p = probabilities(all.Prefix(o).Select(rows)).to(torch::kFloat);
     out.index_copy_(0, torch::tensor(rows, torch::kLong), p);
   }
   return out;
@@ -84,12 +85,18 @@ Observation Clamp(Observation o, const TensorSet& s) {
 
 EarlyResult EvaluateEarly(model::ReachNet& net, const dataset::DatasetInfo& info, const std::vector<size_t>& motions,
                           const EarlyOptions& o) {
+  return EvaluateEarly([&](const TensorSet& s) { return PredictProbabilities(net, s, o.batch_size); }, net->config, info,
+                       motions, o);
+}
+
+EarlyResult EvaluateEarly(const SetProbabilities& probabilities, const model::ModelConfig& config,
+                          const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const EarlyOptions& o) {
   std::string err;
   if (!o.IsValid(&err)) throw InvalidSetting("early", err);
   if (motions.empty()) throw InputError(info.dir, "motions", "0", "no motions to evaluate");
-  const TensorSet all = LoadTensors(info, motions, net->config);
+  const TensorSet all = LoadTensors(info, motions, config);
   EarlyResult r;
-  r.model = net->config.Modalities().Text();
+  r.model = config.Modalities().Text();
   r.motions = static_cast<int>(motions.size());
   // The stored window: what the rows hold, in seconds (the longer of the two streams' spans).
   r.horizon_s = std::max(all.camera_rows() > 0 ? static_cast<double>(all.camera_rows()) / info.camera_hz : 0.0,
@@ -124,16 +131,16 @@ EarlyResult EvaluateEarly(model::ReachNet& net, const dataset::DatasetInfo& info
   for (double t : grid) {
     std::vector<double> seen(n);
     for (size_t i = 0; i < n; ++i) seen[i] = std::min(t, full[i]);
-    grid_probs.push_back(ProbabilitiesAt(net, all, observe(seen), o.batch_size));
+    grid_probs.push_back(ProbabilitiesAt(probabilities, config.num_classes, all, observe(seen)));
     r.by_time.push_back(Score(grid_probs.back(), truth, info.classes, t, mean(seen)));
   }
-  const torch::Tensor full_probs = ProbabilitiesAt(net, all, observe(full), o.batch_size);
+  const torch::Tensor full_probs = ProbabilitiesAt(probabilities, config.num_classes, all, observe(full));
   r.by_time.push_back(Score(full_probs, truth, info.classes, -1, mean(full)));
 
   for (double f : o.fractions) {
     std::vector<double> seen(n);
     for (size_t i = 0; i < n; ++i) seen[i] = std::min(f * duration[i], r.horizon_s);
-    r.by_fraction.push_back(Score(ProbabilitiesAt(net, all, observe(seen), o.batch_size), truth, info.classes, f,
+    r.by_fraction.push_back(Score(ProbabilitiesAt(probabilities, config.num_classes, all, observe(seen)), truth, info.classes, f,
                                   mean(seen)));
   }
 
@@ -272,7 +279,22 @@ EarlyResult EarlyRun(const std::string& run, const std::string& dataset, const s
     if (lr.info.motions[i].split == "test") test.push_back(i);
   }
   if (test.empty()) throw InputError(lr.dataset_dir, "split", "test", "no test motions");
-  EarlyResult r = EvaluateEarly(lr.net, lr.info, test, o);
+  // The deployed model (network, trees or blend), as evaluate and replay run it.
+  const model::DeployedModel deployed((fs::path(run) / "reachnet.ts.pt").string());
+  const int batch = o.batch_size;
+  EarlyResult r = EvaluateEarly(
+      [&](const TensorSet& s) {
+        torch::NoGradGuard guard;
+        std::vector<torch::Tensor> parts;
+        for (int64_t b = 0; b < s.size(); b += batch) {
+          std::vector<int64_t> rows;
+          for (int64_t i = b; i < std::min<int64_t>(s.size(), b + batch); ++i) rows.push_back(i);
+          parts.push_back(deployed.Probabilities(s.Select(rows).data));
+        }
+        return torch::cat(parts, 0);
+      },
+      deployed.config(), lr.info, test, o);
+  r.model += " (" + std::string(model::DeployKindName(deployed.info().kind)) + ")";
   // One output: the folder appears whole (an earlier one there is replaced then).
   AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "early.json"); });
   r.Write(dir.staging());

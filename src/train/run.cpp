@@ -16,9 +16,11 @@
 #include "reachcast/core/rng.h"
 #include "reachcast/train/early.h"
 #include "reachcast/io/files.h"
+#include "reachcast/model/deploy.h"
 #include "reachcast/model/export.h"
 #include "protocol_util.h"
 #include "reachcast/train/baseline.h"
+#include "candidates.h"
 
 namespace fs = std::filesystem;
 
@@ -362,6 +364,8 @@ LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
   }
   CheckDepthCrop(c, r.info, r.dataset_dir);
   const std::string weights = (fs::path(run) / "model.pt").string();
+  // A run that deployed the trees alone has no network weights.
+  if (j.value("deployed", "network") == "trees" && !fs::exists(weights)) return r;
   r.net = model::ReachNet(model::ReachNetImpl::Load(weights));
   if (r.net->config.ToJson() != c.ToJson()) {
     throw InputError(weights, "reachcast_config", "", "differs from the model in " + rj);
@@ -372,10 +376,21 @@ LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
 
 Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, const std::string& split,
                     const std::string& out) {
-  LoadedRun lr = LoadRun(run, dataset_dir);
-  const dataset::DatasetInfo& info = lr.info;
-  const model::ModelConfig& c = lr.config;
-  const std::string& ds = lr.dataset_dir;
+  // The deployed model as the artefact holds it (network, trees or blend), on the run's window.
+  const std::string rj = (fs::path(run) / "run.json").string();
+  const nlohmann::json j = ReadJsonFile(rj, "not a run folder (no run.json; `reachcast train` writes one)");
+  const std::string ds = dataset_dir.empty() ? j.value("dataset", "") : dataset_dir;
+  const dataset::DatasetInfo info = dataset::LoadDatasetInfo(ds);
+  const model::DeployedModel deployed((fs::path(run) / "reachnet.ts.pt").string());
+  const model::ModelConfig& c = deployed.config();
+  if (info.classes != deployed.classes()) {
+    throw InputError(ds + "/dataset.json", "classes", "", "differ from the classes the model was trained on");
+  }
+  if ((c.face && info.face_size != c.face_in) || (c.imu && info.imu_size != c.imu_in) ||
+      (c.depth && (info.depth_width != c.depth_width || info.depth_height != c.depth_height))) {
+    throw InputError(ds + "/dataset.json", "feature_sizes", "", "differ from the model's inputs");
+  }
+  CheckDepthCrop(c, info, ds);
   if (split != "test" && split != "train" && split != "all") {
     throw InputError("evaluate", "--split", split, "expected test, train or all");
   }
@@ -384,11 +399,11 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
     if (split == "all" || info.motions[i].split == split) idx.push_back(i);
   }
   if (idx.empty()) throw InputError(ds, "split", split, "no motions in this split");
-  TrainResult r;
-  r.net = lr.net;
-  torch::Tensor probs;
-  const double observe = lr.observe_s;
-  const Metrics m = Test(info, c, r, idx, &probs, observe > 0 ? ObserveSeconds(info, observe) : Observation{});
+  const double observe = j.value("observe_s", 0.0);
+  const TensorSet s = LoadTensors(info, idx, c, observe > 0 ? ObserveSeconds(info, observe) : Observation{});
+  torch::NoGradGuard guard;
+  const torch::Tensor probs = deployed.Probabilities(s.data);
+  const Metrics m = EvaluateProbabilities(info, idx, probs);
   // One output: the folder appears whole (an earlier evaluation there is replaced then).
   AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "metrics.json"); });
   WritePredictions(info, idx, probs, dir / "predictions.csv");
@@ -397,6 +412,7 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
   mj["run"] = run;
   mj["dataset"] = ds;
   mj["split"] = split;
+  mj["deployed"] = std::string(model::DeployKindName(deployed.info().kind));
   mj["metrics"] = m.ToJson();
   WriteFileAtomic(dir / "metrics.json", JsonText(mj, dir / "metrics.json", 2) + "\n");
   dir.Commit();
@@ -528,8 +544,9 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
   std::snprintf(b, sizeof(b), "%-22s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", lopo ? "LOPO top-1" : "CV top-1",
                 lopo ? "OvR" : "CV OvR", lopo ? "F1" : "CV F1", "test", "OvR", "F1", "column");
   s << b;
-  for (const ComparisonRow& r : rows) {
-    const RunSummary& x = r.summary;
+  const int k = rows.empty() || rows.front().summary.test.n == 0 ? 9 : static_cast<int>(rows.front().summary.test.confusion.size());
+  auto ovr = [k](double top1) { return k > 0 ? 1.0 - 2.0 * (1.0 - top1) / k : 0.0; };
+  auto line = [&](const std::string& name, const RunSummary& x) {
     char cv[64];
     std::snprintf(cv, sizeof(cv), "%-32s", "-");  // no cross-validation (--folds 0)
     if (!x.folds.empty()) {
@@ -539,15 +556,62 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
     char column[16] = "-";  // classes that are not the shelf's nine cells have no column
     if (x.test.column_accuracy >= 0) std::snprintf(column, sizeof(column), "%.3f", x.test.column_accuracy);
     if (x.test.n > 0) {
-      std::snprintf(b, sizeof(b), "%-22s | %s | %.3f  %.3f   %.3f  %s\n", r.name.c_str(), cv, x.test.top1,
+      std::snprintf(b, sizeof(b), "%-22s | %s | %.3f  %.3f   %.3f  %s\n", name.c_str(), cv, x.test.top1,
                     x.test.ovr_accuracy, x.test.macro_f1, column);
     } else {
-      std::snprintf(b, sizeof(b), "%-22s | %s | -      -       -      -\n", r.name.c_str(), cv);  // no test split
+      std::snprintf(b, sizeof(b), "%-22s | %s | -      -       -      -\n", name.c_str(), cv);  // no test split
     }
     s << b;
+  };
+  bool chose = false;
+  for (const ComparisonRow& r : rows) {
+    const RunSummary& x = r.summary;
+    line(x.deployed.empty() || r.baseline ? r.name : r.name + " (deployed)", x);
+    // The candidates the run fitted and chose among, each on the same folds and test split.
+    for (const CandidateSummary& c : x.candidates) {
+      RunSummary cs;
+      cs.protocol = x.protocol;
+      cs.folds = c.folds;
+      cs.cv_top1 = c.cv_top1;
+      cs.cv_macro_f1 = c.cv_macro_f1;
+      cs.cv_ovr = {ovr(c.cv_top1.mean), 0};
+      cs.test = c.test;
+      const bool deployed = x.protocol != Protocol::kLopo && x.deployed == c.name;
+      line(std::string(deployed ? "  * " : "    ") + c.name, cs);
+      chose = true;
+    }
+    if (!x.candidates.empty() && x.protocol == Protocol::kLopo) s << "    deployed per participant: " << x.deployed << '\n';
   }
   s << "(top-1: ordinary accuracy; OvR: the paper's one-vs-rest average = 1 - 2 (1 - top-1) / K; xgboost: gradient-"
        "boosted trees on the same windows and folds)\n";
+  if (chose) {
+    s << "(under each model its candidates: the network, the gradient-boosted trees and their blend; * the one "
+         "deployed, chosen by validation on folds of whole participants of the training split, not by the test split)\n";
+  }
+  return s.str();
+}
+
+std::string RunSummary::CandidatesReport() const {
+  std::ostringstream s;
+  char b[256];
+  if (candidates.empty()) return "";
+  s << "candidates (" << (protocol == Protocol::kLopo ? "per left-out participant" : "cross-validation; test split")
+    << ", top-1 / macro-F1):";
+  for (const CandidateSummary& c : candidates) {
+    s << ' ' << c.name;
+    if (!c.folds.empty()) {
+      std::snprintf(b, sizeof(b), " %s %.3f / %.3f", protocol == Protocol::kLopo ? "LOPO" : "CV", c.cv_top1.mean,
+                    c.cv_macro_f1.mean);
+      s << b;
+    }
+    if (c.test.n > 0) {
+      std::snprintf(b, sizeof(b), "%s test %.3f / %.3f", c.folds.empty() ? "" : ",", c.test.top1, c.test.macro_f1);
+      s << b;
+    }
+    s << ';';
+  }
+  s << "\ndeployed: " << deployed;
+  if (!deployed_reason.empty()) s << " (" << deployed_reason << ")";
   return s.str();
 }
 
@@ -565,6 +629,7 @@ std::string RunSummary::Report() const {
                   "macro-F1 %.3f +- %.3f",
                   folds.size(), cv_top1.mean, cv_top1.sd, cv_ovr.mean, cv_ovr.sd, cv_macro_f1.mean, cv_macro_f1.sd);
     s << b;
+    if (!candidates.empty()) s << '\n' << CandidatesReport();
     return s.str();
   }
   if (!folds.empty()) {
@@ -584,6 +649,7 @@ std::string RunSummary::Report() const {
     std::snprintf(b, sizeof(b), ", column %.3f, row %.3f", test.column_accuracy, test.row_accuracy);
     s << b;
   }
+  if (!candidates.empty()) s << '\n' << CandidatesReport();
   return s.str();
 }
 
@@ -661,7 +727,7 @@ ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, Protocol protocol, i
 namespace {
 
 // What every step of a protocol run shares: the options, the dataset, the fitted model
-// configuration, the window limit and the folds.
+// configuration, the window limit, the folds, and the trees' features (when the run fits them).
 struct ProtocolRun {
   const RunOptions& o;
   const std::string& out;
@@ -670,6 +736,8 @@ struct ProtocolRun {
   model::ModelConfig c;
   Observation limit;
   ProtocolPlan plan;
+  TreeData trees;
+  bool fits_network = true, fits_trees = true;
   std::string Path(const std::string& name) const { return (fs::path(out) / name).string(); }
 };
 
@@ -683,7 +751,7 @@ ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, cons
   if (o.only_fold < 0 || (o.folds >= 2 && o.only_fold > o.folds)) {
     throw InputError("train", "--only-fold", std::to_string(o.only_fold), "must be 1.." + std::to_string(o.folds));
   }
-  ProtocolRun r{o, out, log, dataset::LoadDatasetInfo(o.dataset), model::ModelConfig::For(o.preset), {}, {}};
+  ProtocolRun r{o, out, log, dataset::LoadDatasetInfo(o.dataset), model::ModelConfig::For(o.preset), {}, {}, {}};
   r.c.SetModalities(o.modalities);
   if (o.depth_input_pool < 0 || o.depth_input_pool > 16) {
     throw InputError("train", "--depth-pool", std::to_string(o.depth_input_pool), "must be 1..16 (0: the preset's)");
@@ -694,110 +762,357 @@ ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, cons
   if (!r.c.IsValid(&err)) throw InvalidSetting("train", err, "model");
   r.limit = o.observe_s > 0 ? ObserveSeconds(r.info, o.observe_s) : Observation{};
   r.plan = PlanProtocol(r.info, o.protocol, o.folds, o.train.seed);
+  r.fits_network = o.model != ModelChoice::kTrees;
+  r.fits_trees = o.model != ModelChoice::kNetwork;
+  if (r.fits_trees) {
+    // The trees see the landmarks as the network's recipe starts (per frame or not).
+    model::ModelConfig tc = r.c;
+    tc.face_per_frame = r.c.face && o.face_per_frame;
+    r.trees = PrepareTrees(r.info, tc, r.limit, o.train.seed, o.train.threads);
+  }
   return r;
 }
 
-// One fold: fit on its motions, test on the held ones.
-Metrics FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::string& checkpoint, const std::string& tag,
-                       nlohmann::ordered_json* recipe_json) {
-  Recipe recipe;
-  TrainResult r = Fit(p.info, p.c, p.o, f.fit, p.Path(checkpoint), p.log, tag, p.limit, &recipe);
-  *recipe_json = recipe.Json();
-  torch::Tensor probs;
-  return Test(p.info, p.c, r, f.held, &probs, p.limit);
+// One fold's candidates on its held motions, and what it deployed.
+struct FoldResult {
+  Choice choice;
+  CandidateProbs held;       // each candidate's probabilities of the held motions
+  torch::Tensor deployed;    // the chosen candidate's
+  Metrics metrics;           // the deployed model's on the held motions
+  nlohmann::ordered_json recipe;  // the network's
+  TrainResult net;           // the fits, for the final export
+  model::TreeModel trees;
+};
+
+// The candidates' probabilities of the motions each validation fold of `fit` holds out, each
+// fitted on the rest (the network with the run's recipe: a recipe search is not repeated in
+// every validation fold), in the order of the folds' motions (*motions).
+CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& fit, const std::string& checkpoint,
+                               const std::string& tag, std::vector<size_t>* motions, std::string* by) {
+  const ValidationFolds vf = CandidateFolds(p.info, fit, p.o.train.seed);
+  *by = vf.by;
+  RunOptions inner = p.o;
+  inner.recipe_search = false;
+  std::vector<torch::Tensor> net, trees;
+  for (size_t g = 0; g < vf.folds.size(); ++g) {
+    const auto& [tr, va] = vf.folds[g];
+    const std::string gs = ".val" + std::to_string(g + 1);
+    if (p.fits_network) {
+      Recipe recipe;
+      TrainResult r = Fit(p.info, p.c, inner, tr, checkpoint.empty() ? checkpoint : checkpoint + gs, p.log, tag + gs,
+                          p.limit, &recipe);
+      net.push_back(PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit)));
+    }
+    if (p.fits_trees) trees.push_back(FitTrees(p.trees, p.info, tr).Predict(p.trees.features.Rows(va)));
+    motions->insert(motions->end(), va.begin(), va.end());
+  }
+  CandidateProbs v;
+  if (!net.empty()) v.network = torch::cat(net, 0);
+  if (!trees.empty()) v.trees = torch::cat(trees, 0);
+  return v;
 }
 
-// Leave one participant out: a fold per participant, OUT/lopo.csv and OUT/metrics.json.
+// The deployed probabilities of a choice.
+torch::Tensor Deployed(const CandidateProbs& c, const Choice& choice) {
+  switch (choice.kind) {
+    case model::DeployKind::kNetwork: return c.network;
+    case model::DeployKind::kTrees: return c.trees;
+    case model::DeployKind::kBlend: return Blend(c, choice.network_weight);
+  }
+  return c.network;
+}
+
+// The choice without validation folds: a forced network or trees (nothing to weigh).
+bool NeedsValidation(ModelChoice m) { return m == ModelChoice::kAuto || m == ModelChoice::kBlend; }
+
+// One fold: the candidates fitted on its motions and tested on the held ones; with `choose`,
+// the deployed one chosen on validation folds of its own motions (else the caller chooses).
+FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::string& checkpoint, const std::string& tag,
+                          bool choose) {
+  FoldResult r;
+  if (choose && NeedsValidation(p.o.model)) {
+    std::vector<size_t> motions;
+    std::string by;
+    const CandidateProbs v = ValidationProbs(p, f.fit, p.Path(checkpoint), tag, &motions, &by);
+    r.choice = ChooseCandidate(p.info, motions, v, p.o.model, by);
+  } else {
+    r.choice.kind = p.o.model == ModelChoice::kTrees ? model::DeployKind::kTrees : model::DeployKind::kNetwork;
+    r.choice.forced = p.o.model != ModelChoice::kAuto;
+    r.choice.reason = r.choice.forced ? "--model " + std::string(ModelChoiceName(p.o.model)) : "";
+  }
+  if (p.fits_network) {
+    Recipe recipe;
+    r.net = Fit(p.info, p.c, p.o, f.fit, p.Path(checkpoint), p.log, tag, p.limit, &recipe);
+    r.recipe = recipe.Json();
+    r.held.network = PredictProbabilities(r.net.net, LoadTensors(p.info, f.held, p.c, p.limit));
+  }
+  if (p.fits_trees) {
+    r.trees = FitTrees(p.trees, p.info, f.fit);
+    r.held.trees = r.trees.Predict(p.trees.features.Rows(f.held));
+  }
+  if (choose) {
+    r.deployed = Deployed(r.held, r.choice);
+    r.metrics = EvaluateProbabilities(p.info, f.held, r.deployed);
+  }
+  return r;
+}
+
+// Each candidate's metrics over the folds (the blend's at each fold's own weight, or at
+// `weight` when the folds do not choose), and on the test split.
+struct CandidateTally {
+  std::map<std::string, FoldStats> stats;
+  std::map<std::string, std::vector<Metrics>> folds;
+  void Add(const dataset::DatasetInfo& info, const std::vector<size_t>& held, const CandidateProbs& c, double weight) {
+    auto add = [&](const std::string& name, const torch::Tensor& probs) {
+      if (!probs.defined()) return;
+      const Metrics m = EvaluateProbabilities(info, held, probs);
+      stats[name].Add(m);
+      folds[name].push_back(m);
+    };
+    add("network", c.network);
+    add("trees", c.trees);
+    if (c.network.defined() && c.trees.defined()) add("blend", Blend(c, weight));
+  }
+  void Into(RunSummary* s, const std::map<std::string, Metrics>& test) const {
+    for (const char* name : {"network", "trees", "blend"}) {
+      const auto it = folds.find(name);
+      const auto t = test.find(name);
+      if (it == folds.end() && t == test.end()) continue;
+      CandidateSummary c;
+      c.name = name;
+      if (it != folds.end()) {
+        c.folds = it->second;
+        RunSummary tmp;
+        stats.at(name).Into(&tmp);
+        c.cv_top1 = tmp.cv_top1;
+        c.cv_macro_f1 = tmp.cv_macro_f1;
+      }
+      if (t != test.end()) c.test = t->second;
+      s->candidates.push_back(c);
+    }
+  }
+};
+
+nlohmann::ordered_json CandidatesJson(const RunSummary& s) {
+  nlohmann::ordered_json j = nlohmann::json::object();
+  for (const CandidateSummary& c : s.candidates) {
+    nlohmann::ordered_json x;
+    if (!c.folds.empty()) {
+      x["folds"] = {{"top1", {c.cv_top1.mean, c.cv_top1.sd}}, {"macro_f1", {c.cv_macro_f1.mean, c.cv_macro_f1.sd}}};
+    }
+    if (c.test.n > 0) x["test"] = {{"top1", c.test.top1}, {"macro_f1", c.test.macro_f1}};
+    j[c.name] = x;
+  }
+  return j;
+}
+
+// Leave one participant out: a fold per participant, each choosing its deployed model on
+// validation folds of the other participants; OUT/lopo.csv and OUT/metrics.json.
 void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
   FoldStats stats;
-  std::vector<nlohmann::ordered_json> recipes(p.plan.folds.size());
+  CandidateTally tally;
+  std::vector<nlohmann::ordered_json> recipes(p.plan.folds.size()), choices(p.plan.folds.size());
+  std::map<std::string, int> chosen;
   std::ostringstream lp;
-  lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
+  lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1,deployed\n";
   for (size_t i = 0; i < p.plan.folds.size(); ++i) {
     const EvalFold& f = p.plan.folds[i];
-    const Metrics m = FitAndTestFold(p, f, "lopo_p" + std::to_string(f.participant), "participant " + f.name + " out",
-                                     &recipes[i]);
-    s->folds.push_back(m);
+    const FoldResult r = FitAndTestFold(p, f, "lopo_p" + std::to_string(f.participant), "participant " + f.name + " out",
+                                        /*choose=*/true);
+    recipes[i] = r.recipe;
+    choices[i] = r.choice.ToJson();
+    ++chosen[std::string(model::DeployKindName(r.choice.kind))];
+    tally.Add(p.info, f.held, r.held, r.choice.network_weight);
+    s->folds.push_back(r.metrics);
     s->fold_participants.push_back(f.participant);
-    stats.Add(m);
-    lp << MetricsCsvRow(f.name, m);
+    stats.Add(r.metrics);
+    std::string row = MetricsCsvRow(f.name, r.metrics);
+    row.pop_back();
+    lp << row << ',' << model::DeployKindName(r.choice.kind) << '\n';
+    if (p.log) {
+      p.log("participant " + f.name + " out: deployed " + std::string(model::DeployKindName(r.choice.kind)) +
+            ", top-1 " + std::to_string(r.metrics.top1) + ", macro-F1 " + std::to_string(r.metrics.macro_f1));
+    }
   }
   stats.Into(s);
+  tally.Into(s, {});
+  for (const auto& [kind, n] : chosen) s->deployed += (s->deployed.empty() ? "" : ", ") + kind + " " + std::to_string(n);
+  s->deployed_reason = "chosen per left-out participant on validation folds of the others";
   WriteFileAtomic(p.Path("lopo.csv"), lp.str());
   nlohmann::ordered_json j;
   j["protocol"] = ProtocolDescription(Protocol::kLopo, p.o.folds);
+  j["model_choice"] = std::string(ModelChoiceName(p.o.model));
   j["validation"] = std::string(ValidationName(p.o.validation));
   j["dataset"] = p.o.dataset;
   j["model"] = p.c.ToJson();
+  j["deployed"] = s->deployed;
   j["participants"] = nlohmann::json::array();
   for (size_t i = 0; i < s->folds.size(); ++i) {
-    j["participants"].push_back(
-        {{"participant", s->fold_participants[i]}, {"recipe", recipes[i]}, {"metrics", s->folds[i].ToJson()}});
+    j["participants"].push_back({{"participant", s->fold_participants[i]},
+                                 {"choice", choices[i]},
+                                 {"recipe", recipes[i]},
+                                 {"metrics", s->folds[i].ToJson()}});
   }
   j["mean_sd"] = FoldMeansJson(*s);
+  j["candidates"] = CandidatesJson(*s);
   WriteFileAtomic(p.Path("metrics.json"), JsonText(j, p.Path("metrics.json"), 2) + "\n");
 }
 
 // The paper's cross-validation folds on the training split (or the one --only-fold asks
-// for); OUT/cv_folds.csv, or OUT/fold<k>_metrics.csv for an independent fold job.
-void RunCrossValidation(const ProtocolRun& p, RunSummary* s, std::vector<nlohmann::ordered_json>* recipes) {
-  std::ostringstream cv;
-  cv << "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
-  FoldStats stats;
+// for): each fold's candidates, kept for the deployed model's cross-validation figures once
+// the final fit has chosen it.
+struct CrossValidation {
+  std::vector<const EvalFold*> folds;
+  std::vector<CandidateProbs> held;
+  std::vector<nlohmann::ordered_json> recipes;
+};
+CrossValidation RunCrossValidationFits(const ProtocolRun& p) {
+  CrossValidation cv;
   for (size_t f = 0; f < p.plan.folds.size(); ++f) {
     const EvalFold& fold = p.plan.folds[f];
     if (p.o.only_fold > 0 && static_cast<int>(f) + 1 != p.o.only_fold) continue;
     if (fold.held.empty()) continue;
-    recipes->emplace_back();
-    const Metrics m = FitAndTestFold(p, fold, "fold" + fold.name, "fold " + fold.name + "/" + std::to_string(p.o.folds),
-                                     &recipes->back());
-    s->folds.push_back(m);
-    stats.Add(m);
-    cv << MetricsCsvRow(fold.name, m);
-    if (p.log) p.log("fold " + fold.name + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
+    FoldResult r = FitAndTestFold(p, fold, "fold" + fold.name, "fold " + fold.name + "/" + std::to_string(p.o.folds),
+                                  /*choose=*/false);
+    cv.folds.push_back(&fold);
+    cv.held.push_back(r.held);
+    cv.recipes.push_back(r.recipe);
   }
-  if (!p.plan.folds.empty()) stats.Into(s);
-  const std::string name =
-      p.o.only_fold > 0 ? "fold" + std::to_string(p.o.only_fold) + "_metrics.csv" : std::string("cv_folds.csv");
-  WriteFileAtomic(p.Path(name), cv.str());
+  return cv;
 }
 
-// The final fit on the whole training split, tested on the test split: the weights, the
-// TorchScript artefact, predictions, the confusion figure, metrics.json and run.json.
-void RunFinalFit(const ProtocolRun& p, RunSummary* s, const std::vector<nlohmann::ordered_json>& recipes) {
+// The deployed model's folds (OUT/cv_folds.csv, or OUT/fold<k>_metrics.csv for an
+// independent fold job) and every candidate's.
+void WriteCrossValidation(const ProtocolRun& p, const CrossValidation& cv, const Choice& choice, RunSummary* s,
+                          CandidateTally* tally) {
+  std::ostringstream csv;
+  csv << "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
+  FoldStats stats;
+  for (size_t i = 0; i < cv.folds.size(); ++i) {
+    const Metrics m = EvaluateProbabilities(p.info, cv.folds[i]->held, Deployed(cv.held[i], choice));
+    s->folds.push_back(m);
+    stats.Add(m);
+    tally->Add(p.info, cv.folds[i]->held, cv.held[i], choice.network_weight);
+    csv << MetricsCsvRow(cv.folds[i]->name, m);
+    if (p.log) {
+      p.log("fold " + cv.folds[i]->name + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
+    }
+  }
+  if (!cv.folds.empty()) stats.Into(s);
+  const std::string name =
+      p.o.only_fold > 0 ? "fold" + std::to_string(p.o.only_fold) + "_metrics.csv" : std::string("cv_folds.csv");
+  WriteFileAtomic(p.Path(name), csv.str());
+}
+
+// The window the deployed model was trained on: --observe, else the dataset's when every
+// motion has the same (a fixed-seconds window), else 0 (windows that follow the motion).
+double TrainedWindow(const ProtocolRun& p) {
+  if (p.o.observe_s > 0) return p.o.observe_s;
+  double w = -1;
+  for (const dataset::MotionEntry& m : p.info.motions) {
+    if (w < 0) w = m.window_s;
+    if (std::fabs(m.window_s - w) > 1e-6) return 0;
+  }
+  return std::max(0.0, w);
+}
+
+// The final fit on the whole training split, its deployed model chosen on validation folds of
+// whole participants of the training split, tested on the test split: the weights, the
+// deployed artefact, predictions, the confusion figure, metrics.json and run.json.
+void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv) {
   const RunOptions& o = p.o;
-  Recipe final_recipe;
-  TrainResult final_fit = Fit(p.info, p.c, o, p.plan.train, p.Path("final"), p.log, "final", p.limit, &final_recipe);
-  const model::ModelConfig& fc = final_fit.net->config;  // the chosen recipe's
-  torch::Tensor probs;
-  s->test = Test(p.info, p.c, final_fit, p.plan.test, &probs, p.limit);
-  WriteFileAtomic(p.Path("model.pt"), final_fit.net->Serialized());
-  // The deployment artefact beside the weights (reachcast model export writes it again on demand).
-  model::ExportTorchScript(final_fit.net, p.info.classes, p.Path("reachnet.ts.pt"));
-  WritePredictions(p.info, p.plan.test, probs, p.Path("predictions.csv"));
+  EvalFold final_fold;
+  final_fold.name = "final";
+  final_fold.fit = p.plan.train;
+  final_fold.held = p.plan.test;
+  FoldResult r = FitAndTestFold(p, final_fold, "final", "final", /*choose=*/true);
+  s->test = r.metrics;
+  s->deployed = std::string(model::DeployKindName(r.choice.kind));
+  s->deployed_reason = r.choice.reason;
+  CandidateTally tally;
+  WriteCrossValidation(p, cv, r.choice, s, &tally);
+  std::map<std::string, Metrics> test;
+  if (r.held.network.defined()) test["network"] = EvaluateProbabilities(p.info, p.plan.test, r.held.network);
+  if (r.held.trees.defined()) test["trees"] = EvaluateProbabilities(p.info, p.plan.test, r.held.trees);
+  if (r.held.network.defined() && r.held.trees.defined()) {
+    test["blend"] = EvaluateProbabilities(p.info, p.plan.test, Blend(r.held, r.choice.network_weight));
+  }
+  tally.Into(s, test);
+
+  model::DeployInfo deploy;
+  deploy.kind = r.choice.kind;
+  deploy.network_weight = r.choice.kind == model::DeployKind::kBlend ? r.choice.network_weight : 1.0;
+  deploy.window_s = TrainedWindow(p);
+  if (o.train.anytime) {
+    deploy.anytime_min_s = o.train.anytime_min_s;
+    for (const dataset::MotionEntry& m : p.info.motions) deploy.anytime_max_s = std::max(deploy.anytime_max_s, m.window_s);
+  }
+  deploy.trees_features = p.trees.spec;
+  deploy.chosen = r.choice.ToJson();
+  deploy.chosen["candidates"] = CandidatesJson(*s);
+  model::ModelConfig fc = r.net.net ? r.net.net->config : p.c;  // the chosen recipe's
+  if (r.net.net) WriteFileAtomic(p.Path("model.pt"), r.net.net->Serialized());
+  model::ExportDeployed(r.net.net ? &r.net.net : nullptr, r.trees.defined() ? &r.trees : nullptr, fc, p.info.classes,
+                        deploy, p.Path("reachnet.ts.pt"));
+  WritePredictions(p.info, p.plan.test, r.deployed, p.Path("predictions.csv"));
   analysis::WriteConfusionFigure(p.info.classes, s->test.confusion, s->test.precision_pct, p.Path("confusion.png"));
   nlohmann::ordered_json j;
   j["protocol"] = ProtocolDescription(Protocol::kPaper, o.folds);
   j["dataset"] = o.dataset;
   j["model"] = fc.ToJson();
   j["seed"] = o.train.seed;
-  j["recipe"] = final_recipe.Json();
+  j["model_choice"] = std::string(ModelChoiceName(o.model));
+  j["deployed"] = r.choice.ToJson();
+  j["candidates"] = CandidatesJson(*s);
+  j["recipe"] = r.recipe;
   j["validation"] = std::string(ValidationName(o.validation));
   j["test"] = s->test.ToJson();
   j["cv"] = {{"folds", s->folds.size()}};
   j["cv"].update(FoldMeansJson(*s));
-  if (!recipes.empty()) j["cv"]["recipes"] = recipes;
+  if (!cv.recipes.empty()) j["cv"]["recipes"] = cv.recipes;
   WriteFileAtomic(p.Path("metrics.json"), JsonText(j, p.Path("metrics.json"), 2) + "\n");
-  nlohmann::ordered_json run = {{"model", fc.ToJson()}, {"classes", p.info.classes},
-                                {"dataset", o.dataset}, {"observe_s", o.observe_s}, {"anytime", o.train.anytime},
-                                {"modality_dropout", final_recipe.modality_dropout}, {"recipe", final_recipe.Json()},
-                                {"best_epoch", final_fit.best_epoch},
-                                {"plateau_restarts", final_fit.restarts}, {"weights", "model.pt"},
+  nlohmann::ordered_json run = {{"model", fc.ToJson()},
+                                {"classes", p.info.classes},
+                                {"dataset", o.dataset},
+                                {"observe_s", o.observe_s},
+                                {"window_s", deploy.window_s},
+                                {"anytime", o.train.anytime},
+                                {"deployed", std::string(model::DeployKindName(r.choice.kind))},
+                                {"choice", r.choice.ToJson()},
+                                {"modality_dropout", r.net.net ? r.recipe.value("modality_dropout", 0.0) : 0.0},
+                                {"recipe", r.recipe},
+                                {"best_epoch", r.net.best_epoch},
+                                {"plateau_restarts", r.net.restarts},
                                 {"torchscript", "reachnet.ts.pt"}};
+  if (r.net.net) run["weights"] = "model.pt";
   WriteFileAtomic(p.Path("run.json"), JsonText(run, p.Path("run.json"), 2) + "\n");
 }
 
 }  // namespace
+
+std::string_view ModelChoiceName(ModelChoice m) {
+  switch (m) {
+    case ModelChoice::kNetwork: return "network";
+    case ModelChoice::kTrees: return "trees";
+    case ModelChoice::kBlend: return "blend";
+    case ModelChoice::kAuto: break;
+  }
+  return "auto";
+}
+
+ModelChoice ParseModelChoice(const std::string& name, const std::string& source, const std::string& field) {
+  for (ModelChoice m : {ModelChoice::kAuto, ModelChoice::kNetwork, ModelChoice::kTrees, ModelChoice::kBlend}) {
+    if (ModelChoiceName(m) == name) return m;
+  }
+  throw InputError(source, field, name, "expected auto, network, trees or blend");
+}
+
+const CandidateSummary* RunSummary::Candidate(const std::string& name) const {
+  for (const CandidateSummary& c : candidates) {
+    if (c.name == name) return &c;
+  }
+  return nullptr;
+}
 
 RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -810,10 +1125,17 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   if (o.protocol == Protocol::kLopo) {
     RunLeaveOneOut(p, &s);
   } else {
-    std::vector<nlohmann::ordered_json> recipes;
-    RunCrossValidation(p, &s, &recipes);
-    // One independent fold job stops here: the full run reuses its checkpoint.
-    if (o.only_fold == 0) RunFinalFit(p, &s, recipes);
+    const CrossValidation cv = RunCrossValidationFits(p);
+    if (o.only_fold == 0) {
+      RunFinalFit(p, &s, cv);
+    } else {
+      // One independent fold job stops here (the full run reuses its checkpoint): the fold's
+      // candidates, the network's as the deployed one's stand-in.
+      Choice network;
+      network.kind = p.fits_network ? model::DeployKind::kNetwork : model::DeployKind::kTrees;
+      CandidateTally tally;
+      WriteCrossValidation(p, cv, network, &s, &tally);
+    }
   }
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   folder.Keep();

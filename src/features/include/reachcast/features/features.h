@@ -85,7 +85,10 @@ struct MotionFeatures {
 // its expected elapsed time. The depth crop is found on the first depth frame of the window.
 class WindowAssembler {
  public:
-  WindowAssembler(const FeatureOptions& o, TimeNs onset, double window_s, bool want_depth = true);
+  // want_*: the streams the window waits for (a stream the model does not read is not
+  // waited for; its rows are still laid from what arrives).
+  WindowAssembler(const FeatureOptions& o, TimeNs onset, double window_s, bool want_depth = true, bool want_face = true,
+                  bool want_imu = true);
   void AddFace(const FaceMesh& m);
   void AddDepth(const DepthFrame& f);
   void AddImu(const ImuSample& s);
@@ -118,7 +121,7 @@ class WindowAssembler {
   FeatureOptions o_;
   TimeNs onset_, end_;
   int n_cam_, n_imu_;
-  bool want_depth_;
+  bool want_depth_, want_face_ = true, want_imu_ = true;
   std::vector<FaceMesh> face_;
   std::vector<DepthFrame> depth_;
   std::vector<ImuSample> imu_;

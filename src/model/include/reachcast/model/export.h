@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/model/deploy.h"
 #include "reachcast/model/networks.h"
 
 namespace torch::jit {
@@ -23,8 +24,10 @@ struct Module;
 
 namespace reachcast::model {
 
-// Writes the module (atomically: PATH.partial, then renamed). InputError when unwritable.
-void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, const std::string& path);
+// Writes the module (atomically: PATH.partial, then renamed), with the deployment description
+// of a network (deploy.h: the window it was trained on, ...). InputError when unwritable.
+void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, const std::string& path,
+                       const DeployInfo& info = DeployInfo());
 
 // A batch as files another program (Python's torch, numpy) reads without our code:
 // DIR/<modality>.f32 (float32 little-endian, C order) for each defined tensor and
@@ -35,6 +38,8 @@ void WriteBatchFiles(const Batch& b, const std::string& dir);
 class ScriptedReachNet {
  public:
   explicit ScriptedReachNet(const std::string& path);
+  // A module already loaded from `path` (DeployedModel reads the file once).
+  ScriptedReachNet(std::unique_ptr<torch::jit::Module> module, const std::string& path);
   ~ScriptedReachNet();
   ScriptedReachNet(const ScriptedReachNet&) = delete;
   ScriptedReachNet& operator=(const ScriptedReachNet&) = delete;

@@ -47,7 +47,7 @@
 #include "reachcast/features/onset.h"
 
 namespace reachcast::model {
-class ScriptedReachNet;
+class DeployedModel;
 }
 
 namespace reachcast::realtime {
@@ -68,6 +68,9 @@ struct Decision {
   TimeNs onset = 0;
   double observed_s = 0;      // window length
   int refinement = 0;         // 0: the first decision, then 1, 2, ... for refine_s
+  // Decided at a window the model was not trained on (a window given on purpose, or a
+  // refinement outside an anytime model's range): the artefact's window_s and anytime_s.
+  bool off_window = false;
   TimeNs window_end = 0;      // stamp of the window's end
   TimeNs last_input = 0;      // newest stamp seen when the window closed
   std::vector<float> probabilities;
@@ -106,8 +109,10 @@ struct ArrivalWork {
 
 class StreamingPredictor {
  public:
-  // The model: a TorchScript artefact (reachcast model export / RUN/reachnet.ts.pt).
-  StreamingPredictor(std::shared_ptr<model::ScriptedReachNet> model, const PredictorOptions& o);
+  // The model: the deployed artefact (RUN/reachnet.ts.pt: a network, trees or a blend,
+  // model/deploy.h). The network's work runs as its inputs arrive; the trees' features are
+  // the window's rows, computed at the decision.
+  StreamingPredictor(std::shared_ptr<const model::DeployedModel> model, const PredictorOptions& o);
   ~StreamingPredictor();
 
   void AddFace(const FaceMesh& m);

@@ -32,6 +32,12 @@ struct ReplayOptions {
   // auto asks for nice only: a SCHED_FIFO thread that never sleeps would starve the machine.
   SchedulingOptions scheduling;
   bool lock_memory = false;  // mlockall once the model is loaded (core/allocator.h's LockMemory)
+  // The first decision's window (s): 0, the one the artefact was trained on (its
+  // reachcast_deploy.window_s); another is refused, naming both, unless window_on_purpose
+  // (--window given), and its decisions are then marked off_window. predictor's window_s
+  // is set from it.
+  double window_s = 0;
+  bool window_on_purpose = false;
   PredictorOptions predictor;
 };
 
@@ -61,6 +67,9 @@ struct ReplaySummary {
   std::string memory;      // what LockMemory did ("" when not asked)
   std::string scheduling;  // what the deciding threads got (ScheduleDecisionThreads)
   int threads = 1;         // LibTorch threads it ran on
+  std::string deployed;    // the artefact's kind: network, trees or blend
+  double trained_window_s = 0;  // the window it was trained on (0: not recorded)
+  bool off_window = false;      // decided at another window, on purpose
   long major_faults = -1;  // major page faults during the replay, after the model was loaded
   long involuntary_switches = 0;  // the process's, over the replay
   double host_steal_s = -1;       // the host's steal time over the replay, all CPUs (-1: unknown)

@@ -35,7 +35,11 @@ struct NodeOptions {
   // `rosbag record` keeps it.
   bool facemesh = false;
   std::string facemesh_models;  // folder of the two .tflite files; empty: the setup step's
-  realtime::PredictorOptions predictor;
+  // The first decision's window (~window): given, on purpose, a window other than the
+  // artefact's is decided at and its decisions marked off_window; not given, the artefact's.
+  double window_s = 0;
+  bool window_on_purpose = false;
+  realtime::PredictorOptions predictor;  // its window_s is set from the above at load
 };
 
 // Reads the node's private parameters once (~model, ~window, ~refine, ~stall, ~threads,

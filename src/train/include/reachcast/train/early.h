@@ -13,13 +13,18 @@
 // --window 2.6s); motions longer than the stored window are cut at it and counted.
 #pragma once
 
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "reachcast/dataset/dataset.h"
 
+namespace at {
+class Tensor;  // torch::Tensor (kept out of this header: <torch/torch.h> is costly to compile)
+}
 namespace reachcast::model {
 class ReachNet;
+struct ModelConfig;
 }
 
 namespace reachcast::train {
@@ -64,6 +69,12 @@ struct EarlyResult {
 // Evaluates `net` on the given motions (their full stored windows are loaded).
 EarlyResult EvaluateEarly(model::ReachNet& net, const dataset::DatasetInfo& info, const std::vector<size_t>& motions,
                           const EarlyOptions& o = {});
+// The same for any model: `probabilities` of a set of windows [N, K] (the deployed model of
+// a run: network, trees or blend); `config` says which modalities and inputs it reads.
+struct TensorSet;
+using SetProbabilities = std::function<at::Tensor(const TensorSet&)>;
+EarlyResult EvaluateEarly(const SetProbabilities& probabilities, const model::ModelConfig& config,
+                          const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const EarlyOptions& o = {});
 
 // The curves of a trained run (RUN/run.json + RUN/model.pt) on a dataset's test split (the
 // run's dataset by default), written into OUT with a figure (early.png).

@@ -35,8 +35,20 @@ std::string_view ValidationName(Validation v);  // "motions", "participants", "p
 // "motions" ("" says the same), "participants" or "participant-folds", else an InputError.
 Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field);
 
+// What `train` deploys (docs/model.md, "The deployed model"): kAuto chooses among the
+// network, the gradient-boosted trees and their blend by validation on folds of whole
+// participants inside each fit's motions; the others force one (a blend's weight still comes
+// from validation).
+enum class ModelChoice { kAuto, kNetwork, kTrees, kBlend };
+std::string_view ModelChoiceName(ModelChoice m);  // "auto", "network", "trees", "blend"
+ModelChoice ParseModelChoice(const std::string& name, const std::string& source, const std::string& field);
+
 struct RunOptions {
   std::string dataset;
+  // The commands (train, compare, calibrate, demo) default to kAuto (--model auto); a caller of
+  // the library gets the network alone unless it asks (auto fits three more networks per
+  // choice, on the validation folds).
+  ModelChoice model = ModelChoice::kNetwork;
   model::Preset preset = model::Preset::kCompact;
   model::ModalitySet modalities;  // all three: the fusion
   int folds = 10;  // 0 or 1: no cross-validation
@@ -68,14 +80,31 @@ struct RunOptions {
   TrainOptions train;
 };
 
+// One candidate's scores in a run: per fold and on the test split.
+struct CandidateSummary {
+  std::string name;  // "network", "trees", "blend"
+  std::vector<Metrics> folds;
+  Metrics test;
+  MeanSd cv_top1, cv_macro_f1;
+};
+
 struct RunSummary {
   Protocol protocol = Protocol::kPaper;
+  // The deployed model's (what --model chose, per fold where the protocol chooses per fold):
   std::vector<Metrics> folds;  // paper: CV folds; lopo: one per participant
   std::vector<int> fold_participants;  // lopo
   Metrics test;
   MeanSd cv_top1, cv_ovr, cv_macro_f1, cv_macro_precision, cv_macro_recall;
+  // Every candidate fitted, and what was deployed: the final fit's choice (paper), or how
+  // often each kind was chosen over the folds (lopo, "network 3, trees 5").
+  std::vector<CandidateSummary> candidates;
+  std::string deployed;
+  std::string deployed_reason;
   double seconds = 0;
   std::string Report() const;
+  // The candidates' scores and what was deployed, why (two lines; "" without candidates).
+  std::string CandidatesReport() const;
+  const CandidateSummary* Candidate(const std::string& name) const;
 };
 
 using LogFn = std::function<void(const std::string&)>;
@@ -124,7 +153,7 @@ void WriteEarlyComparison(const std::vector<ComparisonRow>& rows, const std::str
 struct LoadedRun {
   std::string dir, dataset_dir;
   model::ModelConfig config;
-  model::ReachNet net{nullptr};
+  model::ReachNet net{nullptr};  // the network's weights (model.pt); null for a run that deployed trees
   dataset::DatasetInfo info;
   double observe_s = 0;
   bool anytime = false;

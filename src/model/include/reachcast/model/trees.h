@@ -1,0 +1,96 @@
+// Gradient-boosted trees (XGBoost's C API) as a model of their own: the classical peer every
+// comparison shows beside the networks (`reachcast baseline`), and a model `train` may deploy
+// (docs/model.md, "The deployed model"). The trees read a window's features, per modality:
+//   - the window flattened: its rows in time order (at most 64, evenly spaced when there are
+//     more), every channel of each row including the elapsed time; rows a window does not
+//     have are missing values (NaN, which the trees route natively);
+//   - landmarks: at most 32 points (evenly spaced in the tracker's order) per row, and the
+//     mean of all points per coordinate; with face_per_frame each row's landmarks in their own
+//     reference first (LandmarksInOwnFrame), as such a network takes them;
+//   - depth: each frame area-averaged to 16 x 12 blocks, and the last frame minus the first;
+//   - per channel of the IMU and the landmarks (the chosen points and the mean), over the
+//     window's own rows: mean, SD, minimum, maximum and last minus first.
+// The rows of each modality are laid out to the count the trees were fitted with (rows),
+// so a live window and a dataset's padded batch give the same columns.
+#pragma once
+
+#include <memory>
+#include <nlohmann/json_fwd.hpp>
+#include <string>
+#include <vector>
+
+#include "reachcast/model/networks.h"
+
+namespace reachcast::model {
+
+// What the features of a window are made of: the modalities, the rows of each (the window's
+// slots as the trees were fitted; 0 for an absent modality), the input sizes.
+struct TreeFeatureSpec {
+  bool face = false, imu = false, depth = false;
+  bool face_per_frame = false;
+  int face_rows = 0, imu_rows = 0, depth_rows = 0;
+  int face_in = 0, imu_in = 0, depth_width = 0, depth_height = 0;
+  // The spec of a model configuration's modalities and inputs, with a batch's row counts.
+  static TreeFeatureSpec For(const ModelConfig& c, const Batch& b);
+  nlohmann::ordered_json ToJson() const;
+  static TreeFeatureSpec FromJson(const nlohmann::json& j, const std::string& file);
+};
+
+// The feature matrix [N, F] of a set of windows (row-major), and each column's name.
+struct FeatureMatrix {
+  std::vector<float> values;
+  size_t rows = 0, cols = 0;
+  std::vector<std::string> names;
+  // The rows idx of this matrix, in that order.
+  FeatureMatrix Rows(const std::vector<size_t>& idx) const;
+};
+// The windows' features; each modality's rows padded (missing) or cut to the spec's count.
+FeatureMatrix TreeFeatures(const Batch& b, const TreeFeatureSpec& spec);
+
+// XGBoost's parameters (its common defaults for small tabular data; nothing tuned on a test
+// split): multi:softprob, hist, inverse-frequency class weights (as the networks' loss).
+struct TreeParams {
+  int rounds = 200;  // boosting rounds (one tree per class each)
+  int max_depth = 4;
+  double eta = 0.1;
+  double subsample = 0.8, colsample = 0.5;
+  uint64_t seed = 1;
+  int threads = 2;
+  bool IsValid(std::string* error) const;
+  nlohmann::ordered_json ToJson() const;
+};
+
+// A fitted booster with the spec of its features. Predict is safe from one thread at a time
+// per model (XGBoost's prediction is thread-safe, our buffers are not shared).
+class TreeModel {
+ public:
+  TreeModel();
+  ~TreeModel();
+  TreeModel(TreeModel&&) noexcept;
+  TreeModel& operator=(TreeModel&&) noexcept;
+
+  static TreeModel Fit(const FeatureMatrix& x, const std::vector<int>& labels, int classes, const TreeParams& p,
+                       const TreeFeatureSpec& spec);
+  // From the bytes Bytes() wrote (XGBoost's UBJSON model); InputError naming `file` when they
+  // are not a booster of `classes` classes.
+  static TreeModel FromBytes(const std::string& bytes, const TreeFeatureSpec& spec, int classes,
+                             const std::string& file);
+  std::string Bytes() const;
+
+  bool defined() const { return booster_ != nullptr; }
+  const TreeFeatureSpec& spec() const { return spec_; }
+  int classes() const { return classes_; }
+  // Class probabilities [N, K].
+  torch::Tensor Predict(const FeatureMatrix& x) const;
+  torch::Tensor Predict(const Batch& b) const { return Predict(TreeFeatures(b, spec_)); }
+
+ private:
+  void* booster_ = nullptr;  // BoosterHandle
+  TreeFeatureSpec spec_;
+  int classes_ = 0;
+};
+
+// The XGBoost library's version, "1.7.4".
+std::string XGBoostVersionText();
+
+}  // namespace reachcast::model

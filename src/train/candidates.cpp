@@ -1,0 +1,143 @@
+// The deployed model's candidates and the choice among them (candidates.h): a file of its own
+// because the choice is the one place that decides what a user deploys, and it must judge on
+// people the candidates were not fitted on, as leave one participant out does.
+#include "candidates.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "reachcast/core/error.h"
+
+namespace reachcast::train {
+
+torch::Tensor Blend(const CandidateProbs& p, double network_weight) {
+  return (p.network * network_weight + p.trees * (1.0 - network_weight)).contiguous();
+}
+
+namespace {
+
+// a better than b on validation: macro-F1, then top-1.
+bool Better(const Metrics& a, const Metrics& b) {
+  if (a.macro_f1 != b.macro_f1) return a.macro_f1 > b.macro_f1 + 1e-12;
+  return a.top1 > b.top1 + 1e-12;
+}
+
+nlohmann::ordered_json Scores(const Metrics& m) {
+  if (m.n == 0) return nullptr;
+  return {{"top1", m.top1}, {"macro_f1", m.macro_f1}};
+}
+
+std::string Text(const Metrics& m) {
+  char b[64];
+  std::snprintf(b, sizeof(b), "%.3f / %.3f", m.top1, m.macro_f1);
+  return b;
+}
+
+}  // namespace
+
+nlohmann::ordered_json Choice::ToJson() const {
+  nlohmann::ordered_json j;
+  j["deployed"] = std::string(model::DeployKindName(kind));
+  if (kind == model::DeployKind::kBlend) j["network_weight"] = network_weight;
+  j["forced"] = forced;
+  j["validation"] = validation;
+  j["validation_scores"] = {{"network", Scores(val_network)}, {"trees", Scores(val_trees)}, {"blend", Scores(val_blend)}};
+  j["reason"] = reason;
+  return j;
+}
+
+Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const CandidateProbs& val,
+                       ModelChoice forced, const std::string& validation) {
+  Choice c;
+  c.validation = validation;
+  c.forced = forced != ModelChoice::kAuto;
+  if (val.network.defined()) c.val_network = EvaluateProbabilities(info, motions, val.network);
+  if (val.trees.defined()) c.val_trees = EvaluateProbabilities(info, motions, val.trees);
+  if (val.network.defined() && val.trees.defined()) {
+    // The blend's weight: the best of 0.1 .. 0.9 on validation (the nearest to 0.5 on a tie).
+    for (int k = 1; k <= 9; ++k) {
+      const double w = 0.1 * k;
+      const Metrics m = EvaluateProbabilities(info, motions, Blend(val, w));
+      const bool nearer = std::fabs(w - 0.5) < std::fabs(c.network_weight - 0.5);
+      if (c.val_blend.n == 0 || Better(m, c.val_blend) || (!Better(c.val_blend, m) && nearer)) {
+        c.val_blend = m;
+        c.network_weight = w;
+      }
+    }
+  }
+  switch (forced) {
+    case ModelChoice::kNetwork:
+      c.kind = model::DeployKind::kNetwork;
+      c.reason = "--model network";
+      return c;
+    case ModelChoice::kTrees:
+      c.kind = model::DeployKind::kTrees;
+      c.reason = "--model trees";
+      return c;
+    case ModelChoice::kBlend:
+      RC_CHECK(c.val_blend.n > 0, "a forced blend needs both candidates' validation");
+      c.kind = model::DeployKind::kBlend;
+      c.reason = "--model blend (weight from validation)";
+      return c;
+    case ModelChoice::kAuto:
+      break;
+  }
+  RC_CHECK(c.val_trees.n > 0 && c.val_network.n > 0, "the choice needs both candidates' validation");
+  c.kind = model::DeployKind::kTrees;
+  const Metrics* best = &c.val_trees;
+  if (Better(c.val_blend, *best)) {
+    c.kind = model::DeployKind::kBlend;
+    best = &c.val_blend;
+  }
+  if (Better(c.val_network, *best)) {
+    c.kind = model::DeployKind::kNetwork;
+    best = &c.val_network;
+  }
+  char w[32];
+  std::snprintf(w, sizeof(w), "%.1f", c.network_weight);
+  c.reason = "highest validation macro-F1 (then top-1) on " + validation + ": network " + Text(c.val_network) +
+             ", trees " + Text(c.val_trees) + ", blend (network weight " + w + ") " + Text(c.val_blend) +
+             " (top-1 / macro-F1)";
+  return c;
+}
+
+TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig& c, Observation limit, uint64_t seed,
+                      int threads) {
+  std::vector<size_t> all(info.motions.size());
+  for (size_t i = 0; i < all.size(); ++i) all[i] = i;
+  const TensorSet windows = LoadTensors(info, all, c, limit);
+  TreeData t;
+  t.spec = model::TreeFeatureSpec::For(c, windows.data);
+  t.features = model::TreeFeatures(windows.data, t.spec);
+  t.params.seed = seed;
+  t.params.threads = std::max(1, threads);
+  return t;
+}
+
+model::TreeModel FitTrees(const TreeData& t, const dataset::DatasetInfo& info, const std::vector<size_t>& fit) {
+  return model::TreeModel::Fit(t.features.Rows(fit), Labels(info, fit), static_cast<int>(info.classes.size()), t.params,
+                               t.spec);
+}
+
+ValidationFolds CandidateFolds(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, uint64_t seed) {
+  ValidationFolds v;
+  v.folds = ParticipantFolds(info, fit, kInnerParticipantFolds, seed);
+  if (!v.folds.empty()) {
+    v.by = std::to_string(v.folds.size()) + " folds of whole participants";
+    return v;
+  }
+  // Fewer than three participants: stratified folds of the motions (people are then seen in
+  // fitting and validation both; the choice says so).
+  const std::vector<int> fold = StratifiedFolds(Labels(info, fit), kInnerParticipantFolds, seed + 11);
+  v.folds.resize(kInnerParticipantFolds);
+  for (size_t i = 0; i < fit.size(); ++i) {
+    for (int g = 0; g < kInnerParticipantFolds; ++g) {
+      (fold[i] == g ? v.folds[static_cast<size_t>(g)].second : v.folds[static_cast<size_t>(g)].first).push_back(fit[i]);
+    }
+  }
+  v.by = std::to_string(kInnerParticipantFolds) + " stratified folds of motions (fewer than three participants)";
+  return v;
+}
+
+}  // namespace reachcast::train

@@ -1,0 +1,66 @@
+// The candidates a fit chooses its deployed model from (docs/model.md, "The deployed model"):
+// the network, the gradient-boosted trees and their blend, judged on validation folds of whole
+// participants inside the fit's own motions. Internal to the train layer (run.cpp).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "protocol_util.h"
+#include "reachcast/model/deploy.h"
+#include "reachcast/model/trees.h"
+#include "reachcast/train/metrics.h"
+#include "reachcast/train/run.h"
+
+namespace reachcast::train {
+
+// Class probabilities [N, K] of the same motions by each candidate; undefined where a
+// candidate was not fitted.
+struct CandidateProbs {
+  torch::Tensor network, trees;
+};
+
+// p = w network + (1 - w) trees.
+torch::Tensor Blend(const CandidateProbs& p, double network_weight);
+
+// What was chosen, from which validation scores.
+struct Choice {
+  model::DeployKind kind = model::DeployKind::kNetwork;
+  double network_weight = 1.0;  // blend's
+  bool forced = false;          // --model network|trees|blend
+  Metrics val_network, val_trees, val_blend;  // on the validation motions (empty where not fitted)
+  std::string validation;  // how the validation motions were held out
+  std::string reason;
+  nlohmann::ordered_json ToJson() const;
+};
+
+// The blend weights tried (0.1 .. 0.9) and the choice: the candidate with the highest
+// validation macro-F1 (top-1 breaks a tie; the trees first, then the blend, then the network
+// only when strictly better). `forced` other than kAuto takes that kind (a blend still gets its
+// weight from validation).
+Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const CandidateProbs& val,
+                       ModelChoice forced, const std::string& validation);
+
+// The trees' features of every motion of the dataset (at the run's window), once per run.
+struct TreeData {
+  model::TreeFeatureSpec spec;
+  model::FeatureMatrix features;
+  model::TreeParams params;
+};
+TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig& c, Observation limit, uint64_t seed,
+                      int threads);
+model::TreeModel FitTrees(const TreeData& t, const dataset::DatasetInfo& info, const std::vector<size_t>& fit);
+
+// How a fit part's validation folds hold motions out: kInnerParticipantFolds folds of whole
+// participants (ParticipantFolds), or, with fewer than three participants, as many stratified
+// folds of motions.
+struct ValidationFolds {
+  InnerFolds folds;
+  std::string by;  // "3 folds of whole participants", ...
+};
+ValidationFolds CandidateFolds(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, uint64_t seed);
+
+}  // namespace reachcast::train
