@@ -241,4 +241,105 @@ std::string Calibration::Json() const {
   return j.dump(2) + "\n";
 }
 
+namespace {
+// Mean and SD (n - 1; 0 for one value).
+std::pair<double, double> MeanSdOf(const std::vector<double>& v) {
+  if (v.empty()) return {0, 0};
+  double m = 0;
+  for (double x : v) m += x;
+  m /= static_cast<double>(v.size());
+  double ss = 0;
+  for (double x : v) ss += (x - m) * (x - m);
+  return {m, v.size() > 1 ? std::sqrt(ss / static_cast<double>(v.size() - 1)) : 0.0};
+}
+}  // namespace
+
+std::string CohortCalibration::Markdown() const {
+  std::string s;
+  char buf[512];
+  if (cohorts.empty()) return s;
+  std::string seed_list;
+  for (uint64_t v : seeds) seed_list += (seed_list.empty() ? "" : ", ") + std::to_string(v);
+  const double tol = cohorts.front().tolerance;
+  std::snprintf(buf, sizeof(buf),
+                "%zu cohorts (simulator seeds %s), each simulated, extracted and trained on its own. Macro-F1, "
+                "ours as mean +- SD over the cohorts (each cohort's: %s).\n\n"
+                "| model | paper | ours, mean +- SD | per cohort | trees, mean +- SD | within %.2f |\n"
+                "|---|---|---|---|---|---|\n",
+                cohorts.size(), seed_list.c_str(),
+                cohorts.front().rows.empty() || cohorts.front().rows.front().from_cv ? "the cross-validation mean"
+                                                                                     : "the test split",
+                tol);
+  s += buf;
+  const size_t models = cohorts.front().rows.size();
+  for (size_t i = 0; i < models; ++i) {
+    const CalibrationRow& first = cohorts.front().rows[i];
+    const std::string name = TableName(first.model);
+    if (!first.ran) {
+      std::snprintf(buf, sizeof(buf), "| %s | %.2f | not run | - | - | - |\n", name.c_str(), first.paper.macro_f1);
+      s += buf;
+      continue;
+    }
+    std::vector<double> ours, trees;
+    std::string per;
+    int within = 0;
+    for (const Calibration& c : cohorts) {
+      const CalibrationRow& r = c.rows.at(i);
+      ours.push_back(r.macro_f1);
+      if (r.baseline_macro_f1 >= 0) trees.push_back(r.baseline_macro_f1);
+      within += r.Within(tol);
+      std::snprintf(buf, sizeof(buf), "%s%.3f", per.empty() ? "" : " / ", r.macro_f1);
+      per += buf;
+    }
+    const auto [m, sd] = MeanSdOf(ours);
+    char tr[48] = "-";
+    if (!trees.empty()) {
+      const auto [tm, tsd] = MeanSdOf(trees);
+      std::snprintf(tr, sizeof(tr), "%.3f +- %.3f", tm, tsd);
+    }
+    std::snprintf(buf, sizeof(buf), "| %s | %.2f | %.3f +- %.3f | %s | %s | %d of %zu |\n", name.c_str(),
+                  first.paper.macro_f1, m, sd, per.c_str(), tr, within, cohorts.size());
+    s += buf;
+  }
+  int fusion_best = 0, all_within = 0;
+  for (const Calibration& c : cohorts) {
+    fusion_best += c.fusion_best;
+    all_within += c.all_within;
+  }
+  std::snprintf(buf, sizeof(buf),
+                "\nEvery model within %.2f of the paper's macro-F1 in %d of %zu cohorts; fusion the best in %d of %zu.\n",
+                tol, all_within, cohorts.size(), fusion_best, cohorts.size());
+  s += buf;
+  return s;
+}
+
+std::string CohortCalibration::Json() const {
+  nlohmann::ordered_json j;
+  j["seeds"] = seeds;
+  nlohmann::ordered_json models = nlohmann::ordered_json::object();
+  if (!cohorts.empty()) {
+    for (size_t i = 0; i < cohorts.front().rows.size(); ++i) {
+      const CalibrationRow& first = cohorts.front().rows[i];
+      if (!first.ran) continue;
+      std::vector<double> ours, trees;
+      for (const Calibration& c : cohorts) {
+        ours.push_back(c.rows.at(i).macro_f1);
+        if (c.rows.at(i).baseline_macro_f1 >= 0) trees.push_back(c.rows.at(i).baseline_macro_f1);
+      }
+      const auto [m, sd] = MeanSdOf(ours);
+      nlohmann::ordered_json x = {{"paper_macro_f1", first.paper.macro_f1}, {"macro_f1", ours}, {"mean", m}, {"sd", sd}};
+      if (!trees.empty()) {
+        const auto [tm, tsd] = MeanSdOf(trees);
+        x["trees"] = {{"macro_f1", trees}, {"mean", tm}, {"sd", tsd}};
+      }
+      models[TableName(first.model)] = x;
+    }
+  }
+  j["models"] = models;
+  nlohmann::json each = nlohmann::json::array();
+  for (const Calibration& c : cohorts) each.push_back(nlohmann::json::parse(c.Json()));
+  j["cohorts"] = each;
+  return j.dump(2) + "\n";
+}
+
 }  // namespace reachcast::train

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <tuple>
+
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -72,6 +74,36 @@ TEST(Metrics, MeanAndSdOverFolds) {
   const MeanSd s = Summarize({0.5, 0.7, 0.6});
   EXPECT_NEAR(s.mean, 0.6, 1e-12);
   EXPECT_NEAR(s.sd, 0.1, 1e-12);
+}
+
+// Several cohorts: each model's macro-F1 as mean and SD over them, per cohort, and in how many
+// cohorts it is within the tolerance (face: only 0.600 is within 0.07 of 0.59).
+TEST(Calibration, CohortsGiveEachModelsMeanAndSd) {
+  auto cohort = [](double face, double fusion) {
+    Calibration c;
+    for (const auto& [name, f1, paper] : {std::tuple<std::string, double, double>{"face", face, 0.59},
+                                          {"face+imu+depth", fusion, 0.69}}) {
+      CalibrationRow r;
+      r.model = name;
+      r.paper.macro_f1 = paper;
+      r.macro_f1 = f1;
+      r.from_cv = true;
+      c.rows.push_back(r);
+    }
+    c.fusion_best = fusion >= face;
+    return c;
+  };
+  CohortCalibration all;
+  all.seeds = {1, 2, 3};
+  all.cohorts = {cohort(0.5, 0.7), cohort(0.6, 0.8), cohort(0.7, 0.6)};
+  const std::string md = all.Markdown();
+  EXPECT_NE(md.find("| face | 0.59 | 0.600 +- 0.100 | 0.500 / 0.600 / 0.700 | - | 1 of 3 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| fusion | 0.69 | 0.700 +- 0.100 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("fusion the best in 2 of 3"), std::string::npos) << md;
+  const auto j = nlohmann::json::parse(all.Json());
+  EXPECT_NEAR(j["models"]["face"]["mean"].get<double>(), 0.6, 1e-12);
+  EXPECT_NEAR(j["models"]["face"]["sd"].get<double>(), 0.1, 1e-12);
+  EXPECT_EQ(j["cohorts"].size(), 3u);
 }
 
 TEST(Calibration, TableSetsOursBesideThePapersAndJudgesTheTarget) {

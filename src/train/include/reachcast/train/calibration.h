@@ -56,6 +56,17 @@ std::vector<std::string> ParseCalibrationModels(const std::string& list, const s
 // The modality set a calibration model name trains (fusion: all three).
 model::ModalitySet CalibrationModalities(const std::string& model);
 
+// Calibrations of several simulated cohorts (calibrate --seeds 1,2,3: one study per seed):
+// each model's macro-F1 as mean and SD over the cohorts beside Table 3, per cohort, and in how
+// many cohorts each model is within the tolerance and fusion the best. A simulator change is
+// judged on this, not on one cohort.
+struct CohortCalibration {
+  std::vector<uint64_t> seeds;
+  std::vector<Calibration> cohorts;  // in the seeds' order
+  std::string Markdown() const;
+  std::string Json() const;
+};
+
 // From a comparison of the models of `models` (the comparison's names; empty: all four of
 // face, imu, depth, face+imu+depth); rows of other models are left out, the four that are not
 // in `models` are kept as not run, InputError when one of `models` is missing.
