@@ -27,7 +27,7 @@ torch::jit::Module TreesCarrier() {
   torch::jit::Module m("__torch__.reachcast.Trees");
   m.define(R"(
 def forward(self, face: Tensor, imu: Tensor, depth: Tensor) -> Tensor:
-    assert False, "this reachcast artefact holds gradient-boosted trees (its reachcast_trees attribute, XGBoost UBJSON): run it with reachcast replay, the live nodes or reachcast.Predictor"
+    assert False, "this reachcast artefact holds gradient-boosted trees (its reachcast_trees attribute, XGBoost UBJSON): run it with reachcast evaluate, replay or node"
     return face
 )");
   return m;

@@ -3,6 +3,7 @@ reachcast_add_library(reachcast_train
   DEPS reachcast_core reachcast_study reachcast_io reachcast_dataset reachcast_model
   PRIVATE_DEPS reachcast_analysis nlohmann_json::nlohmann_json xgboost::xgboost spdlog::spdlog fmt::fmt)
 reachcast_add_test(augment_test SOURCES augment_test.cpp DEPS reachcast_train)
+reachcast_add_test(candidates_test SOURCES candidates_test.cpp DEPS reachcast_train)
 reachcast_add_test(metrics_test SOURCES metrics_test.cpp DEPS reachcast_train nlohmann_json::nlohmann_json)
 reachcast_add_test(trainer_test SOURCES trainer_test.cpp
   DEPS reachcast_train reachcast_dataset reachcast_sim reachcast_model LABELS slow TIMEOUT 600)

@@ -26,13 +26,7 @@ bool BaselineOptions::IsValid(std::string* error) const {
   };
   if (folds < 0 || folds == 1 || folds > 50) return fail("folds", folds, "0 or 2..50");
   if (!(observe_s >= 0)) return fail("observe_s", observe_s, "must be >= 0 seconds");
-  if (threads < 1) return fail("threads", threads, "at least 1");
-  if (rounds < 1 || rounds > 10000) return fail("rounds", rounds, "1..10000");
-  if (max_depth < 1 || max_depth > 16) return fail("max_depth", max_depth, "1..16");
-  if (!(eta > 0 && eta <= 1)) return fail("eta", eta, "must be in (0, 1]");
-  if (!(subsample > 0 && subsample <= 1)) return fail("subsample", subsample, "must be in (0, 1]");
-  if (!(colsample > 0 && colsample <= 1)) return fail("colsample", colsample, "must be in (0, 1]");
-  return true;
+  return Params().IsValid(error);  // the trees' own parameters, checked where they are defined
 }
 
 FeatureMatrix BaselineFeatures(const TensorSet& s, const model::ModelConfig& c) {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <tuple>
 
 #include "reachcast/core/error.h"
 
@@ -43,12 +44,37 @@ nlohmann::ordered_json Choice::ToJson() const {
   j["forced"] = forced;
   j["validation"] = validation;
   j["validation_scores"] = {{"network", Scores(val_network)}, {"trees", Scores(val_trees)}, {"blend", Scores(val_blend)}};
+  if (!std::isnan(network_gain)) {
+    j["gain_over_trees"] = {{"blend", {{"mean", blend_gain}, {"se", blend_gain_se}}},
+                            {"network", {{"mean", network_gain}, {"se", network_gain_se}}}};
+  }
   j["reason"] = reason;
   return j;
 }
 
+namespace {
+// The mean and standard error over folds of candidate's macro-F1 minus the trees', each fold
+// scored on its own motions.
+std::pair<double, double> GainOverTrees(const dataset::DatasetInfo& info, const std::vector<size_t>& motions,
+                                        const torch::Tensor& candidate, const torch::Tensor& trees,
+                                        const std::vector<size_t>& fold_sizes) {
+  std::vector<double> d;
+  size_t at = 0;
+  for (size_t n : fold_sizes) {
+    const std::vector<size_t> m(motions.begin() + static_cast<std::ptrdiff_t>(at),
+                                motions.begin() + static_cast<std::ptrdiff_t>(at + n));
+    const auto rows = torch::arange(static_cast<int64_t>(at), static_cast<int64_t>(at + n), torch::kLong);
+    d.push_back(EvaluateProbabilities(info, m, candidate.index_select(0, rows)).macro_f1 -
+                EvaluateProbabilities(info, m, trees.index_select(0, rows)).macro_f1);
+    at += n;
+  }
+  const MeanSd s = Summarize(d);
+  return {s.mean, d.size() > 1 ? s.sd / std::sqrt(static_cast<double>(d.size())) : 0.0};
+}
+}  // namespace
+
 Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const CandidateProbs& val,
-                       ModelChoice forced, const std::string& validation) {
+                       ModelChoice forced, const std::string& validation, const std::vector<size_t>& fold_sizes) {
   Choice c;
   c.validation = validation;
   c.forced = forced != ModelChoice::kAuto;
@@ -84,13 +110,24 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
       break;
   }
   RC_CHECK(c.val_trees.n > 0 && c.val_network.n > 0, "the choice needs both candidates' validation");
+  size_t total = 0;
+  for (size_t n : fold_sizes) total += n;
+  const bool by_folds = fold_sizes.size() > 1 && total == motions.size();
+  // A candidate replaces the trees only when better by more than a standard error per fold.
+  auto clearly_better = [&](const torch::Tensor& probs, double* gain, double* se) {
+    if (!by_folds) return true;
+    std::tie(*gain, *se) = GainOverTrees(info, motions, probs, val.trees, fold_sizes);
+    return *gain > *se;
+  };
+  const bool blend_ok = clearly_better(Blend(val, c.network_weight), &c.blend_gain, &c.blend_gain_se);
+  const bool network_ok = clearly_better(val.network, &c.network_gain, &c.network_gain_se);
   c.kind = model::DeployKind::kTrees;
   const Metrics* best = &c.val_trees;
-  if (Better(c.val_blend, *best)) {
+  if (blend_ok && Better(c.val_blend, *best)) {
     c.kind = model::DeployKind::kBlend;
     best = &c.val_blend;
   }
-  if (Better(c.val_network, *best)) {
+  if (network_ok && Better(c.val_network, *best)) {
     c.kind = model::DeployKind::kNetwork;
     best = &c.val_network;
   }
@@ -99,6 +136,14 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
   c.reason = "highest validation macro-F1 (then top-1) on " + validation + ": network " + Text(c.val_network) +
              ", trees " + Text(c.val_trees) + ", blend (network weight " + w + ") " + Text(c.val_blend) +
              " (top-1 / macro-F1)";
+  if (by_folds) {
+    char g[200];
+    std::snprintf(g, sizeof(g),
+                  "; over the trees per fold, macro-F1 gain (mean, standard error): blend %+.3f (%.3f), network %+.3f "
+                  "(%.3f); one replaces the trees only above one standard error",
+                  c.blend_gain, c.blend_gain_se, c.network_gain, c.network_gain_se);
+    c.reason += g;
+  }
   return c;
 }
 

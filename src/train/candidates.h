@@ -5,6 +5,7 @@
 
 #include <torch/torch.h>
 
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -33,16 +34,24 @@ struct Choice {
   bool forced = false;          // --model network|trees|blend
   Metrics val_network, val_trees, val_blend;  // on the validation motions (empty where not fitted)
   std::string validation;  // how the validation motions were held out
+  // Per candidate other than the trees: the mean and standard error over the validation folds
+  // of its macro-F1 minus the trees' (the one-standard-error rule); NaN where not computed.
+  double blend_gain = NAN, blend_gain_se = NAN, network_gain = NAN, network_gain_se = NAN;
   std::string reason;
   nlohmann::ordered_json ToJson() const;
 };
 
-// The blend weights tried (0.1 .. 0.9) and the choice: the candidate with the highest
-// validation macro-F1 (top-1 breaks a tie; the trees first, then the blend, then the network
-// only when strictly better). `forced` other than kAuto takes that kind (a blend still gets its
-// weight from validation).
+// The blend weights tried (0.1 .. 0.9) and the choice. The trees are the reference (the
+// cheapest and fastest to decide); the blend or the network replaces them only when it is
+// better by more than one standard error: its macro-F1 minus the trees', per validation fold
+// (`fold_sizes`: the motions of each fold, in `motions`' order), must average above the
+// standard error of that mean (the one-standard-error rule of model selection, Hastie,
+// Tibshirani & Friedman, The Elements of Statistical Learning, 7.10). Among those that pass,
+// the highest validation macro-F1 over all folds (top-1 breaks a tie). With one fold the
+// differences have no spread: the highest macro-F1 alone. `forced` other than kAuto takes that
+// kind (a blend still gets its weight from validation).
 Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const CandidateProbs& val,
-                       ModelChoice forced, const std::string& validation);
+                       ModelChoice forced, const std::string& validation, const std::vector<size_t>& fold_sizes = {});
 
 // The trees' features of every motion of the dataset (at the run's window), once per run.
 struct TreeData {

@@ -786,9 +786,11 @@ struct FoldResult {
 
 // The candidates' probabilities of the motions each validation fold of `fit` holds out, each
 // fitted on the rest (the network with the run's recipe: a recipe search is not repeated in
-// every validation fold), in the order of the folds' motions (*motions).
+// every validation fold), in the order of the folds' motions (*motions; *fold_sizes: each
+// fold's count).
 CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& fit, const std::string& checkpoint,
-                               const std::string& tag, std::vector<size_t>* motions, std::string* by) {
+                               const std::string& tag, std::vector<size_t>* motions, std::string* by,
+                               std::vector<size_t>* fold_sizes) {
   const ValidationFolds vf = CandidateFolds(p.info, fit, p.o.train.seed);
   *by = vf.by;
   RunOptions inner = p.o;
@@ -805,6 +807,7 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
     }
     if (p.fits_trees) trees.push_back(FitTrees(p.trees, p.info, tr).Predict(p.trees.features.Rows(va)));
     motions->insert(motions->end(), va.begin(), va.end());
+    fold_sizes->push_back(va.size());
   }
   CandidateProbs v;
   if (!net.empty()) v.network = torch::cat(net, 0);
@@ -833,8 +836,9 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
   if (choose && NeedsValidation(p.o.model)) {
     std::vector<size_t> motions;
     std::string by;
-    const CandidateProbs v = ValidationProbs(p, f.fit, p.Path(checkpoint), tag, &motions, &by);
-    r.choice = ChooseCandidate(p.info, motions, v, p.o.model, by);
+    std::vector<size_t> sizes;
+    const CandidateProbs v = ValidationProbs(p, f.fit, p.Path(checkpoint), tag, &motions, &by, &sizes);
+    r.choice = ChooseCandidate(p.info, motions, v, p.o.model, by, sizes);
   } else {
     r.choice.kind = p.o.model == ModelChoice::kTrees ? model::DeployKind::kTrees : model::DeployKind::kNetwork;
     r.choice.forced = p.o.model != ModelChoice::kAuto;
