@@ -541,7 +541,7 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
   char b[256];
   // Leave one participant out has folds of people and no test split.
   const bool lopo = !rows.empty() && rows.front().summary.protocol == Protocol::kLopo;
-  std::snprintf(b, sizeof(b), "%-22s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", lopo ? "LOPO top-1" : "CV top-1",
+  std::snprintf(b, sizeof(b), "%-26s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", lopo ? "LOPO top-1" : "CV top-1",
                 lopo ? "OvR" : "CV OvR", lopo ? "F1" : "CV F1", "test", "OvR", "F1", "column");
   s << b;
   const int k = rows.empty() || rows.front().summary.test.n == 0 ? 9 : static_cast<int>(rows.front().summary.test.confusion.size());
@@ -556,10 +556,10 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
     char column[16] = "-";  // classes that are not the shelf's nine cells have no column
     if (x.test.column_accuracy >= 0) std::snprintf(column, sizeof(column), "%.3f", x.test.column_accuracy);
     if (x.test.n > 0) {
-      std::snprintf(b, sizeof(b), "%-22s | %s | %.3f  %.3f   %.3f  %s\n", name.c_str(), cv, x.test.top1,
+      std::snprintf(b, sizeof(b), "%-26s | %s | %.3f  %.3f   %.3f  %s\n", name.c_str(), cv, x.test.top1,
                     x.test.ovr_accuracy, x.test.macro_f1, column);
     } else {
-      std::snprintf(b, sizeof(b), "%-22s | %s | -      -       -      -\n", name.c_str(), cv);  // no test split
+      std::snprintf(b, sizeof(b), "%-26s | %s | -      -       -      -\n", name.c_str(), cv);  // no test split
     }
     s << b;
   };

@@ -12,6 +12,7 @@
 
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
+#include "reachcast/model/deploy.h"
 #include "reachcast/sim/simulator.h"
 #include "reachcast/train/baseline.h"
 #include "reachcast/train/early.h"
@@ -397,6 +398,41 @@ RunOptions ShortRun(const std::string& modalities, int folds) {
   o.folds = folds;
   o.train.epochs = 2;
   return o;
+}
+
+// --model auto: the network, the trees and their blend fitted, one chosen on validation folds
+// of the training split; every candidate's scores and the reason recorded, and the artefact
+// holds what the run says it deployed, at the window it was trained on.
+TEST(Protocol, AutoChoosesAmongTheCandidatesAndRecordsWhy) {
+  ScratchDir dir("auto");
+  RunOptions o = ShortRun("imu", 2);
+  o.observe_s = 0.5;
+  o.model = ModelChoice::kAuto;
+  const RunSummary s = RunProtocol(o, dir / "run");
+  ASSERT_EQ(s.candidates.size(), 3u);
+  for (const char* name : {"network", "trees", "blend"}) {
+    const CandidateSummary* c = s.Candidate(name);
+    ASSERT_NE(c, nullptr) << name;
+    EXPECT_EQ(c->folds.size(), 2u) << name;
+    EXPECT_EQ(c->test.n, s.test.n) << name;
+  }
+  ASSERT_NE(s.Candidate(s.deployed), nullptr) << s.deployed;
+  // The deployed model's test figures are its candidate's.
+  EXPECT_DOUBLE_EQ(s.Candidate(s.deployed)->test.macro_f1, s.test.macro_f1);
+  EXPECT_NE(s.Report().find("deployed: " + s.deployed), std::string::npos) << s.Report();
+  nlohmann::json m;
+  std::ifstream(dir / "run/metrics.json") >> m;
+  EXPECT_EQ(m["model_choice"], "auto");
+  EXPECT_EQ(m["deployed"]["deployed"], s.deployed);
+  EXPECT_FALSE(m["deployed"]["reason"].get<std::string>().empty());
+  EXPECT_TRUE(m["deployed"].contains("gain_over_trees")) << m["deployed"].dump();
+  EXPECT_EQ(m["candidates"].size(), 3u);
+  const model::DeployedModel a(dir / "run/reachnet.ts.pt");
+  EXPECT_EQ(std::string(model::DeployKindName(a.info().kind)), s.deployed);
+  EXPECT_DOUBLE_EQ(a.info().window_s, 0.5);
+  EXPECT_EQ(std::filesystem::exists(dir / "run/model.pt"), a.info().HasNetwork());
+  // evaluate runs the artefact: the test split's figures again.
+  EXPECT_EQ(EvaluateRun(dir / "run", "", "test", dir / "eval").confusion, s.test.confusion);
 }
 
 TEST(Protocol, CrossValidationThenTestWritesTheRun) {
