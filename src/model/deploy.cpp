@@ -103,6 +103,13 @@ DeployInfo DeployInfo::FromJson(const nlohmann::json& j, const std::string& file
   return d;
 }
 
+bool DeployInfo::TrainedOn(double window) const { return window_s > 0 && std::fabs(window - window_s) < 1e-6; }
+
+bool DeployInfo::Covers(double window) const {
+  return TrainedOn(window) ||
+         (window_s > 0 && anytime_max_s > 0 && window >= anytime_min_s - 1e-6 && window <= anytime_max_s + 1e-6);
+}
+
 void ExportDeployed(ReachNet* net, const TreeModel* trees, const ModelConfig& config,
                     const std::vector<std::string>& classes, const DeployInfo& info, const std::string& path) {
   torch::NoGradGuard guard;
@@ -197,8 +204,7 @@ double DeployedWindow(const DeployInfo& info, const std::string& file, double as
                      "the artefact does not say which window it was trained on: export it again (reachcast model "
                      "export --run RUN), or give the window to decide at (--window)");
   }
-  const bool trained = info.window_s > 0 && std::fabs(asked - info.window_s) < 1e-6;
-  if (trained) return asked;
+  if (info.TrainedOn(asked)) return asked;
   if (!on_purpose) {
     throw InputError(file, "window", Seconds(asked),
                      info.window_s > 0 ? "the model was trained on windows of " + Seconds(info.window_s) +

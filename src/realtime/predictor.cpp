@@ -543,13 +543,7 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
   d.onset = p.onset;
   d.observed_s = p.window_s;
   d.refinement = p.refinement;
-  {
-    const model::DeployInfo& info = deployed_->info();
-    const bool trained = info.window_s > 0 && std::fabs(p.window_s - info.window_s) < 1e-6;
-    const bool anytime = info.anytime_max_s > 0 && p.window_s >= info.anytime_min_s - 1e-6 &&
-                         p.window_s <= info.anytime_max_s + 1e-6;
-    d.off_window = info.window_s > 0 && !trained && !anytime;
-  }
+  d.off_window = deployed_->info().window_s > 0 && !deployed_->info().Covers(p.window_s);
   d.window_end = p.assembler.window_end();
   d.last_input = newest_;
   d.partial = !p.assembler.Complete();

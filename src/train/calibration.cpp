@@ -241,19 +241,6 @@ std::string Calibration::Json() const {
   return j.dump(2) + "\n";
 }
 
-namespace {
-// Mean and SD (n - 1; 0 for one value).
-std::pair<double, double> MeanSdOf(const std::vector<double>& v) {
-  if (v.empty()) return {0, 0};
-  double m = 0;
-  for (double x : v) m += x;
-  m /= static_cast<double>(v.size());
-  double ss = 0;
-  for (double x : v) ss += (x - m) * (x - m);
-  return {m, v.size() > 1 ? std::sqrt(ss / static_cast<double>(v.size() - 1)) : 0.0};
-}
-}  // namespace
-
 std::string CohortCalibration::Markdown() const {
   std::string s;
   char buf[512];
@@ -291,14 +278,14 @@ std::string CohortCalibration::Markdown() const {
       std::snprintf(buf, sizeof(buf), "%s%.3f", per.empty() ? "" : " / ", r.macro_f1);
       per += buf;
     }
-    const auto [m, sd] = MeanSdOf(ours);
+    const MeanSd o = Summarize(ours);
     char tr[48] = "-";
     if (!trees.empty()) {
-      const auto [tm, tsd] = MeanSdOf(trees);
-      std::snprintf(tr, sizeof(tr), "%.3f +- %.3f", tm, tsd);
+      const MeanSd t = Summarize(trees);
+      std::snprintf(tr, sizeof(tr), "%.3f +- %.3f", t.mean, t.sd);
     }
     std::snprintf(buf, sizeof(buf), "| %s | %.2f | %.3f +- %.3f | %s | %s | %d of %zu |\n", name.c_str(),
-                  first.paper.macro_f1, m, sd, per.c_str(), tr, within, cohorts.size());
+                  first.paper.macro_f1, o.mean, o.sd, per.c_str(), tr, within, cohorts.size());
     s += buf;
   }
   int fusion_best = 0, all_within = 0;
@@ -326,11 +313,11 @@ std::string CohortCalibration::Json() const {
         ours.push_back(c.rows.at(i).macro_f1);
         if (c.rows.at(i).baseline_macro_f1 >= 0) trees.push_back(c.rows.at(i).baseline_macro_f1);
       }
-      const auto [m, sd] = MeanSdOf(ours);
-      nlohmann::ordered_json x = {{"paper_macro_f1", first.paper.macro_f1}, {"macro_f1", ours}, {"mean", m}, {"sd", sd}};
+      const MeanSd o = Summarize(ours);
+      nlohmann::ordered_json x = {{"paper_macro_f1", first.paper.macro_f1}, {"macro_f1", ours}, {"mean", o.mean}, {"sd", o.sd}};
       if (!trees.empty()) {
-        const auto [tm, tsd] = MeanSdOf(trees);
-        x["trees"] = {{"macro_f1", trees}, {"mean", tm}, {"sd", tsd}};
+        const MeanSd t = Summarize(trees);
+        x["trees"] = {{"macro_f1", trees}, {"mean", t.mean}, {"sd", t.sd}};
       }
       models[TableName(first.model)] = x;
     }

@@ -544,8 +544,6 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
   std::snprintf(b, sizeof(b), "%-26s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", lopo ? "LOPO top-1" : "CV top-1",
                 lopo ? "OvR" : "CV OvR", lopo ? "F1" : "CV F1", "test", "OvR", "F1", "column");
   s << b;
-  const int k = rows.empty() || rows.front().summary.test.n == 0 ? 9 : static_cast<int>(rows.front().summary.test.confusion.size());
-  auto ovr = [k](double top1) { return k > 0 ? 1.0 - 2.0 * (1.0 - top1) / k : 0.0; };
   auto line = [&](const std::string& name, const RunSummary& x) {
     char cv[64];
     std::snprintf(cv, sizeof(cv), "%-32s", "-");  // no cross-validation (--folds 0)
@@ -574,7 +572,7 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
       cs.folds = c.folds;
       cs.cv_top1 = c.cv_top1;
       cs.cv_macro_f1 = c.cv_macro_f1;
-      cs.cv_ovr = {ovr(c.cv_top1.mean), 0};
+      cs.cv_ovr = c.cv_ovr;
       cs.test = c.test;
       const bool deployed = x.protocol != Protocol::kLopo && x.deployed == c.name;
       line(std::string(deployed ? "  * " : "    ") + c.name, cs);
@@ -863,19 +861,24 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
 
 // Each candidate's metrics over the folds (the blend's at each fold's own weight, or at
 // `weight` when the folds do not choose), and on the test split.
+// Each fitted candidate's metrics on the held motions (the blend's at `weight`), by name.
+std::map<std::string, Metrics> CandidateMetrics(const dataset::DatasetInfo& info, const std::vector<size_t>& held,
+                                                const CandidateProbs& c, double weight) {
+  std::map<std::string, Metrics> m;
+  if (c.network.defined()) m["network"] = EvaluateProbabilities(info, held, c.network);
+  if (c.trees.defined()) m["trees"] = EvaluateProbabilities(info, held, c.trees);
+  if (c.network.defined() && c.trees.defined()) m["blend"] = EvaluateProbabilities(info, held, Blend(c, weight));
+  return m;
+}
+
 struct CandidateTally {
   std::map<std::string, FoldStats> stats;
   std::map<std::string, std::vector<Metrics>> folds;
   void Add(const dataset::DatasetInfo& info, const std::vector<size_t>& held, const CandidateProbs& c, double weight) {
-    auto add = [&](const std::string& name, const torch::Tensor& probs) {
-      if (!probs.defined()) return;
-      const Metrics m = EvaluateProbabilities(info, held, probs);
+    for (const auto& [name, m] : CandidateMetrics(info, held, c, weight)) {
       stats[name].Add(m);
       folds[name].push_back(m);
-    };
-    add("network", c.network);
-    add("trees", c.trees);
-    if (c.network.defined() && c.trees.defined()) add("blend", Blend(c, weight));
+    }
   }
   void Into(RunSummary* s, const std::map<std::string, Metrics>& test) const {
     for (const char* name : {"network", "trees", "blend"}) {
@@ -889,6 +892,7 @@ struct CandidateTally {
         RunSummary tmp;
         stats.at(name).Into(&tmp);
         c.cv_top1 = tmp.cv_top1;
+        c.cv_ovr = tmp.cv_ovr;
         c.cv_macro_f1 = tmp.cv_macro_f1;
       }
       if (t != test.end()) c.test = t->second;
@@ -1035,13 +1039,7 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv)
   s->deployed_reason = r.choice.reason;
   CandidateTally tally;
   WriteCrossValidation(p, cv, r.choice, s, &tally);
-  std::map<std::string, Metrics> test;
-  if (r.held.network.defined()) test["network"] = EvaluateProbabilities(p.info, p.plan.test, r.held.network);
-  if (r.held.trees.defined()) test["trees"] = EvaluateProbabilities(p.info, p.plan.test, r.held.trees);
-  if (r.held.network.defined() && r.held.trees.defined()) {
-    test["blend"] = EvaluateProbabilities(p.info, p.plan.test, Blend(r.held, r.choice.network_weight));
-  }
-  tally.Into(s, test);
+  tally.Into(s, CandidateMetrics(p.info, p.plan.test, r.held, r.choice.network_weight));
 
   model::DeployInfo deploy;
   deploy.kind = r.choice.kind;

@@ -43,6 +43,10 @@ struct DeployInfo {
   double anytime_min_s = 0, anytime_max_s = 0;
   TreeFeatureSpec trees_features;  // trees and blend: what the trees' columns are made of
   nlohmann::ordered_json chosen = nlohmann::json::object();  // the candidates' scores, and why
+  // A window (s) is the one trained on; or, for an anytime model, within the prefixes it
+  // learnt from. False for an artefact that does not record its window.
+  bool TrainedOn(double window) const;
+  bool Covers(double window) const;
   bool HasNetwork() const { return kind != DeployKind::kTrees; }
   bool HasTrees() const { return kind != DeployKind::kNetwork; }
   nlohmann::ordered_json ToJson() const;

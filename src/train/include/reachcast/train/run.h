@@ -85,7 +85,7 @@ struct CandidateSummary {
   std::string name;  // "network", "trees", "blend"
   std::vector<Metrics> folds;
   Metrics test;
-  MeanSd cv_top1, cv_macro_f1;
+  MeanSd cv_top1, cv_ovr, cv_macro_f1;
 };
 
 struct RunSummary {
