@@ -27,23 +27,26 @@ void AddModelCommand(CLI::App& app) {
   exp->callback([run, out] {
     const std::string path = out->empty() ? *run + "/reachnet.ts.pt" : *out;
     const std::string deployed = *run + "/reachnet.ts.pt";
-    if (std::filesystem::exists(deployed)) {
-      // The run's deployed artefact (network, trees or blend, with its window), checked by
-      // loading it, then written where asked.
-      const model::DeployedModel m(deployed);
+    // The run's deployed artefact (network, trees or blend, with its window), checked by
+    // loading it, then written where asked. One from before artefacts described what they
+    // deploy is exported again below, from the weights, with the window run.json gives.
+    std::unique_ptr<model::DeployedModel> m;
+    if (std::filesystem::exists(deployed)) m = std::make_unique<model::DeployedModel>(deployed);
+    if (m && m->described()) {
       if (std::filesystem::absolute(path).lexically_normal() != std::filesystem::absolute(deployed).lexically_normal()) {
         WriteFileAtomic(path, ReadWholeFile(deployed));
       }
       std::printf("wrote %s: the run's deployed model (%s, trained on %.2f s windows), classes and configuration "
                   "attached\n",
-                  path.c_str(), std::string(model::DeployKindName(m.info().kind)).c_str(), m.info().window_s);
-      if (m.info().HasNetwork()) {
+                  path.c_str(), std::string(model::DeployKindName(m->info().kind)).c_str(), m->info().window_s);
+      if (m->info().HasNetwork()) {
         std::printf("  python: m = torch.jit.load('%s'); m(face, imu, depth) -> logits [B, %zu]%s\n", path.c_str(),
-                    m.classes().size(), m.info().HasTrees() ? " (the network's part of the blend)" : "");
+                    m->classes().size(), m->info().HasTrees() ? " (the network's part of the blend)" : "");
       }
       return;
     }
-    // A run from before the deployed artefact: its network, with the window from run.json.
+    // A run from before the artefact described itself: its network, with the window from
+    // run.json (--observe; 0, not recorded, when the run took the dataset's).
     train::LoadedRun r = train::LoadRun(*run, "");
     if (!r.net) throw InputError(*run + "/run.json", "deployed", "trees", "the run has no network and no artefact");
     model::DeployInfo info;

@@ -148,7 +148,8 @@ DeployedModel::DeployedModel(const std::string& path) : path_(path) {
   if (!module->hasattr("reachcast_config") || !module->hasattr("reachcast_classes")) {
     throw InputError(path, "reachcast_config", "", "a TorchScript module, but not one `reachcast export` wrote");
   }
-  if (module->hasattr(kDeployAttr)) {
+  described_ = module->hasattr(kDeployAttr);
+  if (described_) {
     const std::string text = module->attr(kDeployAttr).toStringRef();
     try {
       info_ = DeployInfo::FromJson(nlohmann::json::parse(text), path);

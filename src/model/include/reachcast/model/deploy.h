@@ -68,6 +68,9 @@ class DeployedModel {
 
   const std::string& path() const { return path_; }
   const DeployInfo& info() const { return info_; }
+  // The artefact carries its deployment description (reachcast_deploy); false for one
+  // exported before it did (a network, its window unknown).
+  bool described() const { return described_; }
   const ModelConfig& config() const { return config_; }
   const std::vector<std::string>& classes() const { return classes_; }
   // The network (network, blend), the trees (trees, blend); null where there is none.
@@ -83,6 +86,7 @@ class DeployedModel {
  private:
   std::string path_;
   DeployInfo info_;
+  bool described_ = false;
   ModelConfig config_;
   std::vector<std::string> classes_;
   std::shared_ptr<ScriptedReachNet> network_;
