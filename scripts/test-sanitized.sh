@@ -19,14 +19,18 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/install-deps.sh
 ./scripts/fetch-assets.sh
+# A sanitized build folder: $1 the folder, $2 the -fsanitize list, $3 the per-test timeout
+# scale (sanitized code runs slower), $4 further compile flags.
+configure() {
+  cmake -S . -B "$1" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DREACHCAST_BUILD_BENCHMARKS=OFF \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g -fsanitize=$2 ${4:+$4 }-fno-omit-frame-pointer" \
+    -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=$2" -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=$2" \
+    -DREACHCAST_TIMEOUT_SCALE="$3" >/dev/null
+}
 if [ "${1:-}" = "--thread" ]; then
   repeat=${2:-500}
   BUILD_DIR=${BUILD_DIR:-build-tsan}
-  flags="-O1 -g -fsanitize=thread -fno-omit-frame-pointer"
-  cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DREACHCAST_BUILD_BENCHMARKS=OFF \
-    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$flags" \
-    -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=thread" -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=thread" \
-    -DREACHCAST_TIMEOUT_SCALE=8 >/dev/null
+  configure "$BUILD_DIR" thread 8
   cmake --build "$BUILD_DIR" -j "$(nproc)" --target model_test realtime_test ros_test core_test reachcast reachcast-nn
   export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/sanitizers/tsan.supp"
   # The threaded paths on two threads (the tests set their own counts where they compare).
@@ -43,11 +47,7 @@ if [ "${1:-}" = "--thread" ]; then
   exit 0
 fi
 BUILD_DIR=${BUILD_DIR:-build-asan}
-flags="-O1 -g -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
-cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DREACHCAST_BUILD_BENCHMARKS=OFF \
-  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$flags" \
-  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" \
-  -DREACHCAST_TIMEOUT_SCALE=4 >/dev/null
+configure "$BUILD_DIR" address,undefined 4 -fno-sanitize-recover=undefined
 cmake --build "$BUILD_DIR" -j "$(nproc)"
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1:detect_stack_use_after_return=0"
 export LSAN_OPTIONS="suppressions=$PWD/tests/sanitizers/lsan.supp:print_suppressions=0"
