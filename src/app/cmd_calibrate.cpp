@@ -167,6 +167,7 @@ void AddCalibrateCommand(CLI::App& app) {
                   "over them beside Table 3 (a simulator change is judged on several cohorts, not one)");
   // The paper's networks are what the calibration matches: the network alone unless --model asks.
   f->run.model = train::ModelChoice::kNetwork;
+  cmd->get_option("--model")->default_str(std::string(train::ModelChoiceName(f->run.model)));
   cmd->callback([f, seeds] {
     const auto t0 = std::chrono::steady_clock::now();
     ResolveSimFlags(&f->sim);

@@ -104,11 +104,9 @@ NodeOptions ReadNodeParameters() {
   pn.param("onset", onset, onset);
   if (onset != "detected") throw bad("onset", onset, "a live node detects onsets itself: only 'detected'");
   if (o.threads < 0 || o.threads > 64) throw bad("threads", std::to_string(o.threads), "must be 0 (auto) .. 64");
-  if (o.scheduling.priority < 1 || o.scheduling.priority > 99) {
-    throw bad("priority", std::to_string(o.scheduling.priority), "SCHED_FIFO priorities are 1..99");
-  }
   if (!(o.stale_s > 0)) throw bad("stale", std::to_string(o.stale_s), "must be positive seconds");
   std::string err;
+  if (!o.scheduling.IsValid(&err)) throw bad("priority", std::to_string(o.scheduling.priority), err);
   realtime::PredictorOptions check = o.predictor;
   if (o.window_on_purpose) check.features.window_s = o.window_s;  // else the artefact's, checked at load
   if (!check.IsValid(&err)) throw bad("window/refine/stall", "", err);
@@ -516,7 +514,7 @@ void RunNode(const NodeOptions& o) {
   if (o.lock_memory) spdlog::info("{}", LockMemory());  // after the model is loaded: its pages are mapped now
   spdlog::info("reachcast node: model {} ({}, trained on {:.2f} s), window {:.2f} s{}, listening on {}, {}, {}",
                o.model, model::DeployKindName(node.deployed().kind), node.deployed().window_s, node.window_s(),
-               o.window_on_purpose && std::abs(node.window_s() - node.deployed().window_s) > 1e-6 ? " (off the trained window)" : "", node.topics().imu, o.facemesh ? node.topics().colour : node.topics().face,
+               o.window_on_purpose && !node.deployed().TrainedOn(node.window_s()) ? " (off the trained window)" : "", node.topics().imu, o.facemesh ? node.topics().colour : node.topics().face,
                node.topics().depth);
   ros::spin();
 }
