@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
-project(reachcast VERSION 0.1.0 LANGUAGES CXX)
+project(reachcast VERSION 0.1.0 LANGUAGES C CXX)  # C: the test types Cyclone DDS's idlc generates
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -42,6 +42,14 @@ pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 find_package(ZLIB REQUIRED)
 find_package(PNG REQUIRED)
 find_package(yaml-cpp REQUIRED)
+# ROS 2's wire without a ROS 2 installation: Fast DDS (ROS 2's default middleware) for the
+# node, play and record; Cyclone DDS (the other implementation ROS 2 ships) only for the test
+# that checks the node against it.
+find_package(fastrtps 2.9 REQUIRED)
+find_package(fastcdr REQUIRED)
+if(REACHCAST_BUILD_TESTS)
+  find_package(CycloneDDS 0.10 REQUIRED)
+endif()
 # The classical baseline: XGBoost's C API (libxgboost-dev). Found by hand: Debian's package
 # config also imports the `xgboost` command-line program, which libxgboost-dev lacks.
 find_path(XGBOOST_INCLUDE_DIR xgboost/c_api.h REQUIRED)

@@ -20,6 +20,9 @@ PKGS=(
   libvisualization-msgs-dev libdiagnostic-msgs-dev
   # ROS 2 recordings: MCAP chunks (LZ4, Zstandard, CRC-32 from zlib), rosbag2 metadata.yaml
   liblz4-dev libzstd-dev zlib1g-dev libpng-dev libyaml-cpp-dev
+  # ROS 2's wire without a ROS 2 installation: Fast DDS (the node, play, record) and Cyclone
+  # DDS with its IDL compiler (the interop test's independent peer)
+  libfastrtps-dev libfastcdr-dev cyclonedds-dev cyclonedds-tools
   # the classical baseline (gradient-boosted trees, XGBoost's C API)
   libxgboost-dev
   # tests and benchmarks (opencv-doc: the face images of the face mesh golden test)

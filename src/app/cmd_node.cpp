@@ -1,5 +1,6 @@
 #include <ros/ros.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 
@@ -7,13 +8,26 @@
 #include "reachcast/core/error.h"
 #include "reachcast/ros/node.h"
 #include "reachcast/ros/protocol.h"
+#include "reachcast/ros/ros2.h"
 
 namespace reachcast::app {
 
 void AddNodeCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("node", NetworkCommandDescription("node"));
   cmd->allow_extras();
+  cmd->prefix_command();  // everything after `node` is ROS's: remappings, or --ros-args
   cmd->callback([cmd] {
+    std::vector<std::string> ros_args = cmd->remaining();
+    if (std::find(ros_args.begin(), ros_args.end(), "--ros-args") != ros_args.end()) {
+      // ROS 2: `reachcast node --ros-args -p model:=RUN -r __node:=reachcast`.
+      std::setvbuf(stdout, nullptr, _IOLBF, 0);
+      if (ros_args.front() != "--ros-args") {
+        throw InputError("command line", "node", ros_args.front(),
+                         "ROS 1 arguments (name:=value) and ROS 2's --ros-args do not mix: give one");
+      }
+      rosnode::RunRos2Node(rosnode::ReadRos2Node(ros_args));
+      return;
+    }
     // The node's log (rosconsole writes to stdout) reaches a file or journal line by line,
     // not in 4 KiB blocks lost when the node is killed.
     std::setvbuf(stdout, nullptr, _IOLBF, 0);
@@ -55,9 +69,13 @@ void AddProtocolCommand(CLI::App& app) {
   cmd->add_option("--cue-topic", o->cue_topic, "topic of the cue events")->capture_default_str();
   cmd->add_flag("--windowed", *windowed, "a window instead of full screen");
   cmd->add_flag("--no-ros", *no_ros, "do not publish the cues (no ROS master needed)");
+  cmd->add_flag("--ros2", o->ros2,
+                "publish the cues on ROS 2 (DDS: ROS_DOMAIN_ID, ROS_LOCALHOST_ONLY) instead of ROS 1");
   cmd->callback([o, windowed, no_ros] {
     o->fullscreen = !*windowed;
-    o->ros = !*no_ros;
+    o->ros = !*no_ros && !o->ros2;
+    if (o->ros2 && *no_ros) throw InputError("command line", "--ros2", "--no-ros", "give one of them");
+    if (o->ros2) o->domain = ros2::DomainOptions::FromEnvironment();
     if (o->ros) {
       int argc = 1;
       char name[] = "reachcast_protocol";
@@ -71,6 +89,45 @@ void AddProtocolCommand(CLI::App& app) {
     const auto r = rosnode::RunProtocolSession(*o);
     std::printf("%d trials shown%s%s%s\n", r.shown, r.aborted ? " (aborted)" : "",
                 o->out.empty() ? "" : ", cues written to ", o->out.c_str());
+  });
+}
+
+}  // namespace reachcast::app
+
+namespace reachcast::app {
+
+void AddPlayCommand(CLI::App& app) {
+  auto o = std::make_shared<rosnode::PlayOptions>();
+  auto best_effort = std::make_shared<bool>(false);
+  CLI::App* cmd = app.add_subcommand("play", NetworkCommandDescription("play"));
+  cmd->add_option("recording", o->recording, "ROS 1 bag, rosbag2 folder or .mcap file")->required()->check(CLI::ExistingPath);
+  cmd->add_option("--rate,-r", o->rate, "times the recording's own timing")->capture_default_str();
+  cmd->add_flag("--loop,-l", o->loop, "play again from the start until stopped");
+  cmd->add_option("--delay,-d", o->delay_s, "seconds between making the writers and the first message (discovery)")
+      ->capture_default_str();
+  cmd->add_option("--start", o->start_s, "start this many seconds into the recording")->capture_default_str();
+  cmd->add_option("--duration", o->duration_s, "play this many seconds of it (0: to the end)")->capture_default_str();
+  cmd->add_option("--topics", o->topics, "only these topics");
+  cmd->add_flag("--best-effort", *best_effort, "best-effort writers (default: reliable, keep last 1000)");
+  cmd->callback([o, best_effort] {
+    o->reliable = !*best_effort;
+    const rosnode::PlaySummary s = rosnode::Play(*o, ros2::DomainOptions::FromEnvironment());
+    std::printf("played %ld messages in %.1f s (%ld pass%s)\n", s.messages, s.seconds, s.loops, s.loops == 1 ? "" : "es");
+    for (const auto& k : s.skipped) std::printf("  not played (not a study type): %s\n", k.c_str());
+  });
+}
+
+void AddRecordCommand(CLI::App& app) {
+  auto o = std::make_shared<rosnode::RecordOptions>();
+  CLI::App* cmd = app.add_subcommand("record", NetworkCommandDescription("record"));
+  cmd->add_option("--out,-o", o->out, "rosbag2 folder (or .mcap file) to write")->required();
+  cmd->add_option("--node", o->node, "the node whose outputs to record")->capture_default_str();
+  cmd->add_option("--topics", o->topics, "further topics (their types as the graph announces them)");
+  cmd->add_option("--duration", o->duration_s, "seconds to record (0: until Ctrl-C)")->capture_default_str();
+  cmd->callback([o] {
+    const rosnode::RecordSummary s = rosnode::Record(*o, ros2::DomainOptions::FromEnvironment());
+    std::printf("recorded %llu messages into %s\n", static_cast<unsigned long long>(s.messages), o->out.c_str());
+    for (const auto& t : s.topics) std::printf("  %s\n", t.c_str());
   });
 }
 

@@ -47,6 +47,8 @@ void AddReportCommand(CLI::App& app);
 void AddReplayCommand(CLI::App& app);
 void AddNodeCommand(CLI::App& app);
 void AddProtocolCommand(CLI::App& app);
+void AddPlayCommand(CLI::App& app);
+void AddRecordCommand(CLI::App& app);
 void AddFacemeshCommand(CLI::App& app);
 
 }  // namespace reachcast::app

@@ -62,6 +62,8 @@ int main(int argc, char** argv) {
   app::AddReplayCommand(cli);
   app::AddNodeCommand(cli);
   app::AddProtocolCommand(cli);
+  app::AddPlayCommand(cli);
+  app::AddRecordCommand(cli);
   app::AddFacemeshCommand(cli);
 #else
   for (int i = 0; i < app::kNetworkCommandCount; ++i) {

@@ -26,8 +26,11 @@ const NetworkCommand kNetworkCommands[] = {
      "the motion, confidence stopping"},
     {"replay", "recorded bags through the streaming predictor: decisions, latency, grace time per motion"},
     {"node",
-     "the live ROS node: subscribes to the recording topics, publishes decisions (docs/realtime.md). Parameters as "
-     "ROS private parameters, e.g. _model:=RUN/reachnet.ts.pt _window:=0.5"},
+     "the live ROS node: subscribes to the recording topics, publishes decisions (docs/realtime.md). ROS 1: "
+     "parameters as private parameters, e.g. _model:=RUN _window:=0.5; ROS 2 (DDS, no ROS 2 installation "
+     "needed): --ros-args -p model:=RUN -p window:=0.5"},
+    {"play", "plays a ROS 1 bag or rosbag2 recording onto ROS 2's wire with its timing, as ros2 bag play does"},
+    {"record", "records the ROS 2 node's outputs (and any topics listed) into a rosbag2 MCAP folder"},
     {"protocol",
      "run the study's seeded schedule for a real participant: full-screen countdown and target, cues published on "
      "/experiment/cue (space: pause/resume, q or Esc: abort)"},

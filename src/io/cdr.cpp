@@ -1,5 +1,6 @@
 #include "cdr.h"
 
+#include <array>
 #include <cstring>
 #include <type_traits>
 
@@ -25,6 +26,7 @@ std::string HeaderDeps() { return Dep("std_msgs/Header", kHeaderMsg) + Dep("buil
 class Writer {
  public:
   Writer() : b_{0x00, 0x01, 0x00, 0x00} {}
+  bool ros1() const { return false; }
   std::vector<uint8_t> Take() { return std::move(b_); }
   template <typename T>
   void Prim(const T& v, const char*) {
@@ -261,6 +263,92 @@ void Fields(IO& io, std_msgs::String& m) {
   io.Str(m.data, "data");
 }
 
+template <typename IO>
+void Fields(IO& io, std_msgs::Float32MultiArray& m) {
+  io.Structs(m.layout.dim, "layout.dim", [](IO& s, std_msgs::MultiArrayDimension& d) {
+    s.Str(d.label, "layout.dim.label");
+    s.Prim(d.size, "layout.dim.size");
+    s.Prim(d.stride, "layout.dim.stride");
+  });
+  io.Prim(m.layout.data_offset, "layout.data_offset");
+  io.Seq(m.data, "data");
+}
+
+template <typename IO, typename P>
+void Point(IO& io, P& p, const char* f) {
+  io.Prim(p.x, f);
+  io.Prim(p.y, f);
+  io.Prim(p.z, f);
+}
+
+template <typename IO>
+void Colour(IO& io, std_msgs::ColorRGBA& c, const char* f) {
+  io.Prim(c.r, f);
+  io.Prim(c.g, f);
+  io.Prim(c.b, f);
+  io.Prim(c.a, f);
+}
+
+template <typename IO>
+void Fields(IO& io, visualization_msgs::Marker& m) {
+  HeaderFields(io, m.header);
+  io.Str(m.ns, "markers.ns");
+  io.Prim(m.id, "markers.id");
+  io.Prim(m.type, "markers.type");
+  io.Prim(m.action, "markers.action");
+  Point(io, m.pose.position, "markers.pose.position");
+  io.Prim(m.pose.orientation.x, "markers.pose.orientation");
+  io.Prim(m.pose.orientation.y, "markers.pose.orientation");
+  io.Prim(m.pose.orientation.z, "markers.pose.orientation");
+  io.Prim(m.pose.orientation.w, "markers.pose.orientation");
+  Point(io, m.scale, "markers.scale");
+  Colour(io, m.color, "markers.color");
+  io.Prim(m.lifetime.sec, "markers.lifetime.sec");
+  uint32_t nsec = static_cast<uint32_t>(m.lifetime.nsec);
+  io.Prim(nsec, "markers.lifetime.nanosec");
+  m.lifetime.nsec = static_cast<int32_t>(nsec);
+  io.Prim(m.frame_locked, "markers.frame_locked");
+  io.Structs(m.points, "markers.points", [](IO& s, geometry_msgs::Point& p) { Point(s, p, "markers.points"); });
+  io.Structs(m.colors, "markers.colors", [](IO& s, std_msgs::ColorRGBA& c) { Colour(s, c, "markers.colors"); });
+  if (!io.ros1()) {  // ROS 2 only: a texture and a mesh file, which the node leaves empty
+    std::string texture_resource;
+    io.Str(texture_resource, "markers.texture_resource");
+    sensor_msgs::CompressedImage texture;
+    Fields(io, texture);
+    std::vector<std::array<float, 2>> uv;
+    io.Structs(uv, "markers.uv_coordinates", [](IO& s, std::array<float, 2>& c) { s.Arr(c, "markers.uv_coordinates"); });
+  }
+  io.Str(m.text, "markers.text");
+  io.Str(m.mesh_resource, "markers.mesh_resource");
+  if (!io.ros1()) {
+    std::string filename;
+    std::vector<uint8_t> data;
+    io.Str(filename, "markers.mesh_file.filename");
+    io.Blob(data, "markers.mesh_file.data");
+  }
+  io.Prim(m.mesh_use_embedded_materials, "markers.mesh_use_embedded_materials");
+}
+
+template <typename IO>
+void Fields(IO& io, visualization_msgs::MarkerArray& m) {
+  io.Structs(m.markers, "markers", [](IO& s, visualization_msgs::Marker& k) { Fields(s, k); });
+}
+
+template <typename IO>
+void Fields(IO& io, diagnostic_msgs::DiagnosticArray& m) {
+  HeaderFields(io, m.header);
+  io.Structs(m.status, "status", [](IO& s, diagnostic_msgs::DiagnosticStatus& d) {
+    s.Prim(d.level, "status.level");
+    s.Str(d.name, "status.name");
+    s.Str(d.message, "status.message");
+    s.Str(d.hardware_id, "status.hardware_id");
+    s.Structs(d.values, "status.values", [](IO& t, diagnostic_msgs::KeyValue& kv) {
+      t.Str(kv.key, "status.values.key");
+      t.Str(kv.value, "status.values.value");
+    });
+  });
+}
+
 }  // namespace
 
 #define REACHCAST_CDR_SCHEMA(M, text)                 \
@@ -304,6 +392,38 @@ REACHCAST_CDR_SCHEMA(sensor_msgs::PointCloud2,
                              "uint8 UINT32 = 6\nuint8 FLOAT32 = 7\nuint8 FLOAT64 = 8\n"
                              "string name\nuint32 offset\nuint8 datatype\nuint32 count\n"))
 REACHCAST_CDR_SCHEMA(std_msgs::String, std::string("string data\n"))
+REACHCAST_CDR_SCHEMA(std_msgs::Float32MultiArray,
+                     std::string("std_msgs/MultiArrayLayout layout\nfloat32[] data\n") +
+                         Dep("std_msgs/MultiArrayLayout", "std_msgs/MultiArrayDimension[] dim\nuint32 data_offset\n") +
+                         Dep("std_msgs/MultiArrayDimension", "string label\nuint32 size\nuint32 stride\n"))
+REACHCAST_CDR_SCHEMA(visualization_msgs::MarkerArray,
+                     std::string("visualization_msgs/Marker[] markers\n") +
+                         Dep("visualization_msgs/Marker",
+                             "int32 ARROW=0\nint32 CUBE=1\nint32 SPHERE=2\nint32 CYLINDER=3\nint32 LINE_STRIP=4\n"
+                             "int32 LINE_LIST=5\nint32 CUBE_LIST=6\nint32 SPHERE_LIST=7\nint32 POINTS=8\n"
+                             "int32 TEXT_VIEW_FACING=9\nint32 MESH_RESOURCE=10\nint32 TRIANGLE_LIST=11\n"
+                             "int32 ARROW_STRIP=12\nint32 ADD=0\nint32 MODIFY=0\nint32 DELETE=2\nint32 DELETEALL=3\n"
+                             "std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\n"
+                             "geometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\n"
+                             "builtin_interfaces/Duration lifetime\nbool frame_locked\ngeometry_msgs/Point[] points\n"
+                             "std_msgs/ColorRGBA[] colors\nstring texture_resource\nsensor_msgs/CompressedImage texture\n"
+                             "visualization_msgs/UVCoordinate[] uv_coordinates\nstring text\nstring mesh_resource\n"
+                             "visualization_msgs/MeshFile mesh_file\nbool mesh_use_embedded_materials\n") +
+                         HeaderDeps() +
+                         Dep("geometry_msgs/Pose", "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n") +
+                         Dep("geometry_msgs/Point", kVector3Msg) + Dep("geometry_msgs/Quaternion", kQuaternionMsg) +
+                         Dep("geometry_msgs/Vector3", kVector3Msg) +
+                         Dep("std_msgs/ColorRGBA", "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n") +
+                         Dep("builtin_interfaces/Duration", kTimeMsg) +
+                         Dep("sensor_msgs/CompressedImage", "std_msgs/Header header\nstring format\nuint8[] data\n") +
+                         Dep("visualization_msgs/UVCoordinate", "float32 u\nfloat32 v\n") +
+                         Dep("visualization_msgs/MeshFile", "string filename\nuint8[] data\n"))
+REACHCAST_CDR_SCHEMA(diagnostic_msgs::DiagnosticArray,
+                     std::string("std_msgs/Header header\ndiagnostic_msgs/DiagnosticStatus[] status\n") + HeaderDeps() +
+                         Dep("diagnostic_msgs/DiagnosticStatus",
+                             "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\nbyte level\nstring name\n"
+                             "string message\nstring hardware_id\ndiagnostic_msgs/KeyValue[] values\n") +
+                         Dep("diagnostic_msgs/KeyValue", "string key\nstring value\n"))
 #undef REACHCAST_CDR_SCHEMA
 
 std::string Ros2Name(const std::string& ros1) {
@@ -353,6 +473,9 @@ REACHCAST_CDR_INSTANTIATE(sensor_msgs::MagneticField)
 REACHCAST_CDR_INSTANTIATE(sensor_msgs::FluidPressure)
 REACHCAST_CDR_INSTANTIATE(sensor_msgs::PointCloud2)
 REACHCAST_CDR_INSTANTIATE(std_msgs::String)
+REACHCAST_CDR_INSTANTIATE(std_msgs::Float32MultiArray)
+REACHCAST_CDR_INSTANTIATE(visualization_msgs::MarkerArray)
+REACHCAST_CDR_INSTANTIATE(diagnostic_msgs::DiagnosticArray)
 #undef REACHCAST_CDR_INSTANTIATE
 
 }  // namespace cdr

@@ -17,7 +17,10 @@
 #include <sensor_msgs/Imu.h>
 #include <sensor_msgs/MagneticField.h>
 #include <sensor_msgs/PointCloud2.h>
+#include <diagnostic_msgs/DiagnosticArray.h>
+#include <std_msgs/Float32MultiArray.h>
 #include <std_msgs/String.h>
+#include <visualization_msgs/MarkerArray.h>
 
 #include <cstdint>
 #include <string>
@@ -47,6 +50,11 @@ REACHCAST_CDR_TYPE(sensor_msgs::MagneticField, "sensor_msgs/MagneticField", "sen
 REACHCAST_CDR_TYPE(sensor_msgs::FluidPressure, "sensor_msgs/FluidPressure", "sensor_msgs/msg/FluidPressure")
 REACHCAST_CDR_TYPE(sensor_msgs::PointCloud2, "sensor_msgs/PointCloud2", "sensor_msgs/msg/PointCloud2")
 REACHCAST_CDR_TYPE(std_msgs::String, "std_msgs/String", "std_msgs/msg/String")
+// The live node's outputs. A ROS 2 Marker has fields ROS 1's lacks (texture_resource, texture,
+// uv_coordinates, mesh_file): written empty, and skipped when read into the ROS 1 struct.
+REACHCAST_CDR_TYPE(std_msgs::Float32MultiArray, "std_msgs/Float32MultiArray", "std_msgs/msg/Float32MultiArray")
+REACHCAST_CDR_TYPE(visualization_msgs::MarkerArray, "visualization_msgs/MarkerArray", "visualization_msgs/msg/MarkerArray")
+REACHCAST_CDR_TYPE(diagnostic_msgs::DiagnosticArray, "diagnostic_msgs/DiagnosticArray", "diagnostic_msgs/msg/DiagnosticArray")
 #undef REACHCAST_CDR_TYPE
 
 // Calls f(M{}) for the study type named (ROS 1 or ROS 2 name); false when it is not one.
@@ -69,6 +77,9 @@ bool WithType(const std::string& name, F&& f) {
   REACHCAST_CDR_TRY(sensor_msgs::FluidPressure)
   REACHCAST_CDR_TRY(sensor_msgs::PointCloud2)
   REACHCAST_CDR_TRY(std_msgs::String)
+  REACHCAST_CDR_TRY(std_msgs::Float32MultiArray)
+  REACHCAST_CDR_TRY(visualization_msgs::MarkerArray)
+  REACHCAST_CDR_TRY(diagnostic_msgs::DiagnosticArray)
 #undef REACHCAST_CDR_TRY
   return false;
 }

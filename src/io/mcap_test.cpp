@@ -294,6 +294,53 @@ TEST(Cdr, EveryStudyTypeRoundTripsAndBigEndianDecodes) {
   EXPECT_EQ(mag.magnetic_field.y, -2.5e-5);
 }
 
+// The live node's outputs: the same struct back from ROS 2's CDR (whose Marker has texture and
+// mesh-file fields ROS 1's lacks: written empty, skipped on reading) and from ROS 1's
+// serialisation. The ROS 2 interop test (ros2_test) checks the CDR against Cyclone DDS.
+TEST(Cdr, TheNodesOutputsRoundTripInBothWireFormats) {
+  visualization_msgs::MarkerArray a;
+  for (int k = 0; k < 2; ++k) {
+    visualization_msgs::Marker m;
+    m.header.frame_id = "shelf";
+    m.header.stamp.sec = 7;
+    m.ns = "cells";
+    m.id = k;
+    m.type = visualization_msgs::Marker::TEXT_VIEW_FACING;
+    m.pose.position.y = 0.35 * k;
+    m.pose.orientation.w = 1;
+    m.scale.z = 0.06;
+    m.color.r = 0.5f;
+    m.color.a = 1;
+    m.lifetime.nsec = 5;
+    m.points.resize(static_cast<size_t>(k));
+    m.text = "TL 40%";
+    a.markers.push_back(m);
+  }
+  const auto b = cdr::Encode(a);
+  EXPECT_EQ(cdr::Decode<visualization_msgs::MarkerArray>(b.data(), b.size(), "f", "w"), a);
+  std::vector<uint8_t> r1(ros::serialization::serializationLength(a));
+  ros::serialization::OStream os(r1.data(), static_cast<uint32_t>(r1.size()));
+  ros::serialization::serialize(os, a);
+  EXPECT_EQ(cdr::DecodeRos1<visualization_msgs::MarkerArray>(r1.data(), r1.size(), "f", "w"), a);
+  diagnostic_msgs::DiagnosticArray d;
+  d.status.resize(1);
+  d.status[0].level = diagnostic_msgs::DiagnosticStatus::WARN;
+  d.status[0].name = "reachcast: predictor";
+  d.status[0].values.resize(2);
+  d.status[0].values[1].key = "decisions";
+  d.status[0].values[1].value = "3";
+  const auto db = cdr::Encode(d);
+  EXPECT_EQ(cdr::Decode<diagnostic_msgs::DiagnosticArray>(db.data(), db.size(), "f", "w"), d);
+  std_msgs::Float32MultiArray p;
+  p.layout.dim.resize(1);
+  p.layout.dim[0].label = "TL,TC";
+  p.layout.dim[0].size = p.layout.dim[0].stride = 2;
+  p.data = {0.25f, 0.75f};
+  const auto pb = cdr::Encode(p);
+  EXPECT_EQ(cdr::Decode<std_msgs::Float32MultiArray>(pb.data(), pb.size(), "f", "w"), p);
+  EXPECT_EQ(cdr::Ros1Name("visualization_msgs/msg/MarkerArray"), "visualization_msgs/MarkerArray");
+}
+
 TEST(Cdr, ShortOrLyingPayloadsNameTheField) {
   const sensor_msgs::Image img = ToRosImage(testing_util::MakeTestRecording().depth[0]);
   std::vector<uint8_t> b = cdr::Encode(img);

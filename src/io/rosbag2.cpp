@@ -426,6 +426,74 @@ AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string&
   return s;
 }
 
+// ---------------------------------------------------------------- serialised messages
+
+void VisitSerialized(const std::string& path, const std::function<bool(const SerializedMessage&)>& f,
+                     std::map<std::string, uint64_t>* skipped) {
+  if (DetectRecordingFormat(path) == RecordingFormat::kMcap) {
+    const Files files = OpenAll(path);
+    bool go = true;
+    for (const auto& r : files.readers) {
+      if (!go) break;
+      r->ReadMessages({}, {}, [&](const McapMessageView& m) {
+        if (!go) return;
+        const McapChannel& ch = r->channels().at(m.channel_id);
+        auto sc = r->schemas().find(ch.schema_id);
+        const std::string type = sc == r->schemas().end() ? "" : sc->second.name;
+        if (ch.message_encoding != "cdr") {
+          if (skipped) ++(*skipped)[ch.topic + " (" + type + " in " + ch.message_encoding + ")"];
+          return;
+        }
+        go = f(SerializedMessage{ch.topic, type, static_cast<TimeNs>(m.log_time), m.data, m.size});
+      });
+    }
+    return;
+  }
+  recording::SafeBag bag;
+  recording::OpenForReading(bag, path);
+  try {
+    rosbag::View view(bag.get());
+    std::vector<uint8_t> raw;
+    for (const rosbag::MessageInstance& m : view) {
+      const TimeNs t = static_cast<TimeNs>(m.getTime().toNSec());
+      bool go = true;
+      const bool known = cdr::WithType(m.getDataType(), [&](auto tag) {
+        using M = decltype(tag);
+        const std::vector<uint8_t> b = cdr::Encode(recording::Decode<M>(m, path, &raw));
+        const std::string type = cdr::Type<M>::kRos2;
+        go = f(SerializedMessage{m.getTopic(), type, t, b.data(), b.size()});
+      });
+      if (!known && skipped) ++(*skipped)[m.getTopic() + " (" + m.getDataType() + ")"];
+      if (!go) break;
+    }
+  } catch (const rosbag::BagException& e) {
+    throw InputError(path, "bag", e.what(), "cannot read the bag (truncated or corrupt?)");
+  } catch (const ros::Exception& e) {
+    throw InputError(path, "message", e.what(), "corrupt message data");
+  }
+}
+
+struct SerializedWriter::Impl {
+  Rosbag2Writer w;
+  uint64_t messages = 0;
+  Impl(const std::string& path, BagCompression c) : w(path, c, BagWriterOptions{}.chunk_threshold_bytes) {}
+};
+
+SerializedWriter::SerializedWriter(const std::string& path, BagCompression compression)
+    : impl_(std::make_unique<Impl>(path, compression)) {}
+SerializedWriter::~SerializedWriter() = default;
+
+void SerializedWriter::Write(const std::string& topic, const std::string& ros2_type, TimeNs log_time, const uint8_t* data,
+                             size_t size) {
+  std::string schema;
+  cdr::WithType(ros2_type, [&](auto tag) { schema = cdr::Type<decltype(tag)>::Schema(); });
+  impl_->w.WriteRaw(topic, ros2_type, schema, log_time, log_time, data, size);
+  ++impl_->messages;
+}
+
+uint64_t SerializedWriter::messages() const { return impl_->messages; }
+void SerializedWriter::Close() { impl_->w.Close(); }
+
 // ---------------------------------------------------------------- conversion
 
 ConvertSummary ConvertRecording(const std::string& in, const std::string& out, const ConvertOptions& options) {

@@ -20,11 +20,10 @@
 
 #include "reachcast/io/msg_conversion.h"
 #include "reachcast/core/error.h"
-#include "reachcast/facemesh/face_mesh.h"
 #include "reachcast/model/deploy.h"
 #include "reachcast/model/export.h"
 #include "reachcast/model/threads.h"
-#include "reachcast/realtime/latency_watch.h"
+#include "live_core.h"
 
 namespace reachcast::rosnode {
 
@@ -53,56 +52,61 @@ std::string DecisionJson(const realtime::Decision& d, const std::vector<std::str
   return j.dump();
 }
 
-NodeOptions ReadNodeParameters() {
-  ros::NodeHandle pn("~");
+NodeOptions ReadNodeParameters(const NodeParameters& p) {
   NodeOptions o;
-  auto bad = [](const std::string& name, const std::string& value, const std::string& why) {
-    return InputError("ROS parameters", ros::this_node::getName() + "/" + name, value, why);
+  auto bad = [&](const std::string& name, const std::string& value, const std::string& why) {
+    return InputError("ROS parameters", p.Where(name), value, why);
   };
-  if (!pn.getParam("model", o.model) || o.model.empty()) {
+  static const std::vector<std::string> known = {
+      "model", "window", "refine", "stall", "stale", "threads", "scheduling", "priority", "lock_memory", "topic_map",
+      "frame_id", "facemesh", "facemesh_models", "onset", "sensor_qos", "use_sim_time"};
+  for (const std::string& name : p.Given()) {
+    if (std::find(known.begin(), known.end(), name) == known.end()) {
+      std::string list;
+      for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
+      throw bad(name, "", "not a parameter of this node (" + list + ")");
+    }
+  }
+  if (!p.Get("model", &o.model) || o.model.empty()) {
     throw bad("model", "", "required: the TorchScript artefact (RUN/reachnet.ts.pt) or its run folder");
   }
   if (std::filesystem::is_directory(o.model)) o.model += "/reachnet.ts.pt";
   if (!std::filesystem::exists(o.model)) throw bad("model", o.model, "no such file");
-  // The window: the artefact's unless ~window is given (on purpose: decisions off the
+  // The window: the artefact's unless window is given (on purpose: decisions off the
   // trained window are then marked so, model::DeployedWindow).
-  if (pn.hasParam("window")) {
-    if (!pn.getParam("window", o.window_s)) {
-      std::string text;
-      pn.getParam("window", text);
-      throw bad("window", text, "expected seconds");
-    }
-    o.window_on_purpose = true;
-  }
+  o.window_on_purpose = p.Get("window", &o.window_s);
   std::vector<double> refine;
-  if (pn.hasParam("refine") && !pn.getParam("refine", refine)) {
-    std::string text;
-    pn.getParam("refine", text);
-    throw bad("refine", text, "expected a list of seconds, e.g. [0.8, 1.1]");
-  }
+  p.Get("refine", &refine);
   o.predictor.refine_s = refine;
-  pn.param("stall", o.predictor.stall_s, o.predictor.stall_s);
-  pn.param("stale", o.stale_s, o.stale_s);
-  pn.param("threads", o.threads, o.threads);
+  p.Get("stall", &o.predictor.stall_s);
+  p.Get("stale", &o.stale_s);
+  p.Get("threads", &o.threads);
   std::string scheduling = SchedulingName(o.scheduling.policy);
-  pn.param("scheduling", scheduling, scheduling);
+  p.Get("scheduling", &scheduling);
   if (const auto policy = SchedulingFromName(scheduling)) {
     o.scheduling.policy = *policy;
   } else {
     throw bad("scheduling", scheduling, std::string("expected ") + SchedulingNames());
   }
-  pn.param("priority", o.scheduling.priority, o.scheduling.priority);
-  pn.param("lock_memory", o.lock_memory, o.lock_memory);
-  pn.param("topic_map", o.topic_map, o.topic_map);
-  pn.param("frame_id", o.frame_id, o.frame_id);
-  pn.param("facemesh", o.facemesh, o.facemesh);
-  pn.param("facemesh_models", o.facemesh_models, o.facemesh_models);
+  p.Get("priority", &o.scheduling.priority);
+  p.Get("lock_memory", &o.lock_memory);
+  p.Get("topic_map", &o.topic_map);
+  p.Get("frame_id", &o.frame_id);
+  p.Get("facemesh", &o.facemesh);
+  p.Get("facemesh_models", &o.facemesh_models);
   if (!o.facemesh_models.empty() && !std::filesystem::is_directory(o.facemesh_models)) {
     throw bad("facemesh_models", o.facemesh_models, "no such folder");
   }
   std::string onset = "detected";
-  pn.param("onset", onset, onset);
+  p.Get("onset", &onset);
   if (onset != "detected") throw bad("onset", onset, "a live node detects onsets itself: only 'detected'");
+  std::string qos = "sensor_data";
+  p.Get("sensor_qos", &qos);
+  if (qos != "sensor_data" && qos != "reliable") throw bad("sensor_qos", qos, "expected sensor_data or reliable");
+  o.sensor_reliable = qos == "reliable";
+  bool sim_time = false;
+  p.Get("use_sim_time", &sim_time);
+  if (sim_time) throw bad("use_sim_time", "true", "the node decides on the messages' own stamps: no clock is needed");
   if (o.threads < 0 || o.threads > 64) throw bad("threads", std::to_string(o.threads), "must be 0 (auto) .. 64");
   if (!(o.stale_s > 0)) throw bad("stale", std::to_string(o.stale_s), "must be positive seconds");
   std::string err;
@@ -115,44 +119,43 @@ NodeOptions ReadNodeParameters() {
 
 namespace {
 
-visualization_msgs::MarkerArray Shelf(const realtime::Decision& d, const std::vector<std::string>& classes,
-                                      const std::string& frame) {
-  visualization_msgs::MarkerArray a;
-  const ros::Time now = ros::Time::now();
-  for (size_t k = 0; k < d.probabilities.size() && k < 9; ++k) {
-    const double p = d.probabilities[k];
-    const int row = static_cast<int>(k) / 3, col = static_cast<int>(k) % 3;
-    visualization_msgs::Marker m;
-    m.header.frame_id = frame;
-    m.header.stamp = now;
-    m.ns = "cells";
-    m.id = static_cast<int>(k);
-    m.type = visualization_msgs::Marker::CUBE;
-    m.action = visualization_msgs::Marker::ADD;
-    m.pose.position.x = 0.0;
-    m.pose.position.y = 0.35 * (1 - col);  // left is +y when facing the shelf along +x
-    m.pose.position.z = 0.35 * (2 - row);
-    m.pose.orientation.w = 1.0;
-    m.scale.x = 0.05;
-    m.scale.y = m.scale.z = 0.32;
-    m.color.r = static_cast<float>(p);
-    m.color.g = 0.2f;
-    m.color.b = static_cast<float>(1 - p);
-    m.color.a = static_cast<float>(0.25 + 0.75 * p);
-    a.markers.push_back(m);
-    visualization_msgs::Marker t = m;
-    t.ns = "labels";
-    t.type = visualization_msgs::Marker::TEXT_VIEW_FACING;
-    t.pose.position.x = -0.05;
-    t.scale.z = 0.06;
-    t.color.r = t.color.g = t.color.b = t.color.a = 1.0f;
-    char b[48];
-    std::snprintf(b, sizeof(b), "%s %.0f%%", k < classes.size() ? classes[k].c_str() : "?", 100 * p);
-    t.text = b;
-    a.markers.push_back(t);
+// ROS 1's parameter server: the node's private parameters.
+class Ros1Parameters : public NodeParameters {
+ public:
+  std::string Where(const std::string& name) const override { return ros::this_node::getName() + "/" + name; }
+  bool Has(const std::string& name) const override { return pn_.hasParam(name); }
+  bool Get(const std::string& name, std::string* v) const override { return Typed(name, v, "a string"); }
+  bool Get(const std::string& name, double* v) const override {
+    int i = 0;
+    if (pn_.hasParam(name) && !pn_.getParam(name, *v) && pn_.getParam(name, i)) {  // _window:=1 is an int
+      *v = i;
+      return true;
+    }
+    return Typed(name, v, "seconds");
   }
-  return a;
-}
+  bool Get(const std::string& name, int* v) const override { return Typed(name, v, "an integer"); }
+  bool Get(const std::string& name, bool* v) const override { return Typed(name, v, "true or false"); }
+  bool Get(const std::string& name, std::vector<double>* v) const override {
+    return Typed(name, v, "a list of seconds, e.g. [0.8, 1.1]");
+  }
+
+ private:
+  template <typename T>
+  bool Typed(const std::string& name, T* v, const char* expected) const {
+    if (!pn_.hasParam(name)) return false;
+    if (pn_.getParam(name, *v)) return true;
+    XmlRpc::XmlRpcValue raw;
+    pn_.getParam(name, raw);
+    throw InputError("ROS parameters", Where(name), raw.toXml(), std::string("expected ") + expected);
+  }
+  ros::NodeHandle pn_{"~"};
+};
+
+}  // namespace
+
+NodeOptions ReadNodeParameters() { return ReadNodeParameters(Ros1Parameters()); }
+
+namespace {
 
 // One call to this node's own Slave API (the XML-RPC interface every ROS node serves, which
 // the master calls): its payload, or false.
@@ -260,192 +263,60 @@ int RegisterWithMaster() {
 
 namespace {
 
-// The live node: the predictor between the sensor subscriptions and the decision topics, with
-// the diagnostics and the master watch. Each callback is one named method.
+// The ROS 1 node: LiveCore between roscpp's subscriptions and publications, with the master
+// watch.
 class LiveNode {
  public:
   explicit LiveNode(const NodeOptions& o)
-      : o_(o),
-        topics_(o.topic_map.empty() ? TopicMap{} : TopicMap::FromJsonFile(o.topic_map)),
-        model_(std::make_shared<const model::DeployedModel>(o.model)),
-        predictor_(model_, AtWindow(o, *model_)),
-        pn_("~") {
+      : core_(o, [] { return ros::Time::now(); }, [this](const DecisionMessages& m) { Publish(m); }), pn_("~") {
     pub_json_ = pn_.advertise<std_msgs::String>("decision", 50);
     pub_probs_ = pn_.advertise<std_msgs::Float32MultiArray>("probabilities", 50);
     pub_shelf_ = pn_.advertise<visualization_msgs::MarkerArray>("shelf", 5, true);
     pub_diag_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("/diagnostics", 5);
     Subscribe();
-    diag_ = nh_.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { PublishDiagnostics(); });
+    diag_ = nh_.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) {
+      pub_diag_.publish(core_.Diagnostics({{"master_restarts", std::to_string(master_restarts_)}}));
+    });
     // The master is watched: when it comes back after a restart (a new process), the node
     // registers again and goes on; while it is away, connections already made keep working.
     master_id_ = MasterIdentity();
     watch_ = nh_.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { WatchMaster(); });
   }
 
-  const TopicMap& topics() const { return topics_; }
-  double window_s() const { return o_.window_on_purpose ? o_.window_s : model_->info().window_s; }
-  const model::DeployInfo& deployed() const { return model_->info(); }
+  LiveCore& core() { return core_; }
 
  private:
-  // The predictor's options at the window the node decides at (model::DeployedWindow).
-  static realtime::PredictorOptions AtWindow(const NodeOptions& o, const model::DeployedModel& m) {
-    realtime::PredictorOptions p = o.predictor;
-    bool off = false;
-    p.features.window_s = model::DeployedWindow(m.info(), m.path(), o.window_on_purpose ? o.window_s : 0,
-                                                 o.window_on_purpose, &off);
-    return p;
-  }
-
-  static TimeNs Wall() { return static_cast<TimeNs>(ros::WallTime::now().toNSec()); }
-
   void Subscribe() {
     const std::size_t q = 1000;  // replayed bags arrive in bursts: keep them all
-    s_depth_ = nh_.subscribe<sensor_msgs::Image>(topics_.depth, q, [this](const sensor_msgs::ImageConstPtr& m) {
-      if (!model_->config().depth) return;
-      Guarded([&] {
-        predictor_.AddDepth(FromRosImage(*m, {"live", topics_.depth}));
-        last_depth_ = Wall();
-      });
+    const TopicMap& t = core_.topics();
+    s_depth_ = nh_.subscribe<sensor_msgs::Image>(t.depth, q, [this](const sensor_msgs::ImageConstPtr& m) {
+      core_.Depth([&] { return *m; });
     });
-    if (o_.facemesh) {
-      SubscribeColour();
+    if (core_.options().facemesh) {
+      pub_face_ = nh_.advertise<sensor_msgs::PointCloud2>(t.face, 50);
+      s_colour_ = nh_.subscribe<sensor_msgs::Image>(t.colour, 30, [this](const sensor_msgs::ImageConstPtr& m) {
+        if (const auto cloud = core_.Colour([&] { return *m; })) pub_face_.publish(*cloud);
+      });
     } else {
-      s_face_ = nh_.subscribe<sensor_msgs::PointCloud2>(topics_.face, q, [this](const sensor_msgs::PointCloud2ConstPtr& m) {
-        if (!model_->config().face) return;
-        Guarded([&] {
-          predictor_.AddFace(FromRosFaceCloud(*m, {"live", topics_.face}));
-          last_face_ = Wall();
-        });
+      s_face_ = nh_.subscribe<sensor_msgs::PointCloud2>(t.face, q, [this](const sensor_msgs::PointCloud2ConstPtr& m) {
+        core_.Face([&] { return *m; });
       });
     }
-    s_imu_ = nh_.subscribe<sensor_msgs::Imu>(topics_.imu, q, [this](const sensor_msgs::ImuConstPtr& m) {
-      Guarded([&] {
-        predictor_.AddImu(FromRosImu(*m, {"live", topics_.imu}));
-        last_imu_ = Wall();
-      });
+    s_imu_ = nh_.subscribe<sensor_msgs::Imu>(t.imu, q, [this](const sensor_msgs::ImuConstPtr& m) {
+      core_.Imu([&] { return *m; });
     });
-    s_mag_ = nh_.subscribe<sensor_msgs::MagneticField>(topics_.mag, q, [this](const sensor_msgs::MagneticFieldConstPtr& m) {
-      Guarded([&] { predictor_.AddMag(FromRosMag(*m, {"live", topics_.mag})); });
+    s_mag_ = nh_.subscribe<sensor_msgs::MagneticField>(t.mag, q, [this](const sensor_msgs::MagneticFieldConstPtr& m) {
+      core_.Mag([&] { return *m; });
     });
-    s_press_ = nh_.subscribe<sensor_msgs::FluidPressure>(topics_.pressure, q,
-                                                         [this](const sensor_msgs::FluidPressureConstPtr& m) {
-      Guarded([&] { predictor_.AddPressure(FromRosPressure(*m, {"live", topics_.pressure})); });
+    s_press_ = nh_.subscribe<sensor_msgs::FluidPressure>(t.pressure, q, [this](const sensor_msgs::FluidPressureConstPtr& m) {
+      core_.Pressure([&] { return *m; });
     });
   }
 
-  // --facemesh: the colour camera's images through the face mesh, republished as the face
-  // cloud and fed to the predictor.
-  void SubscribeColour() {
-    facemesh::FaceMeshOptions fo = facemesh::DefaultFaceMeshOptions();
-    if (!o_.facemesh_models.empty()) {
-      fo.detector = o_.facemesh_models + "/face_detection_short_range.tflite";
-      fo.landmarks = o_.facemesh_models + "/face_landmark.tflite";
-    }
-    mesher_ = std::make_unique<facemesh::FaceMesher>(fo);
-    pub_face_ = nh_.advertise<sensor_msgs::PointCloud2>(topics_.face, 50);
-    s_colour_ = nh_.subscribe<sensor_msgs::Image>(topics_.colour, 30, [this](const sensor_msgs::ImageConstPtr& m) {
-      Guarded([&] {
-        const ColourImage c = FromRosColourImage(*m, {"live", topics_.colour});
-        const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
-        FaceMesh f;
-        f.stamp = c.stamp;
-        f.xyz = mesher_->Process(rgb).xyz;
-        sensor_msgs::PointCloud2 cloud = ToRosFaceCloud(f);
-        cloud.header.frame_id = m->header.frame_id;
-        pub_face_.publish(cloud);
-        if (model_->config().face) predictor_.AddFace(f);
-        last_face_ = Wall();
-      });
-    });
-  }
-
-  // A message's work, then the decisions it completed. A malformed message is reported and
-  // skipped; the node keeps running.
-  template <typename F>
-  void Guarded(F&& f) {
-    try {
-      f();
-      Publish();
-    } catch (const InputError& e) {
-      ++bad_messages_;
-      last_error_ = e.what();
-      const TimeNs now = Wall();
-      if (now - last_warned_ > SecondsToNs(5.0)) {  // at most one line per 5 s
-        spdlog::warn("{}", e.what());
-        last_warned_ = now;
-      }
-    }
-  }
-
-  void Publish() {
-    const auto& classes = model_->classes();
-    for (const realtime::Decision& d : predictor_.Poll()) {
-      std_msgs::String s;
-      s.data = DecisionJson(d, classes);
-      pub_json_.publish(s);
-      std_msgs::Float32MultiArray p;
-      std_msgs::MultiArrayDimension dim;
-      std::string names;
-      for (size_t k = 0; k < classes.size(); ++k) names += (k ? "," : "") + classes[k];
-      dim.label = names;
-      dim.size = static_cast<uint32_t>(d.probabilities.size());
-      dim.stride = dim.size;
-      p.layout.dim.push_back(dim);
-      p.data = d.probabilities;
-      pub_probs_.publish(p);
-      pub_shelf_.publish(Shelf(d, classes, o_.frame_id));
-      ++published_;
-      watch_latency_.Add(d);
-      spdlog::info("decision {} ({:.2f}) at {:.2f} s after onset, {:.2f} ms", d.region, d.confidence, d.observed_s,
-                   d.total_ms);
-    }
-  }
-
-  void PublishDiagnostics() {
-    diagnostic_msgs::DiagnosticArray a;
-    a.header.stamp = ros::Time::now();
-    diagnostic_msgs::DiagnosticStatus s;
-    s.name = "reachcast: predictor";
-    s.hardware_id = o_.model;
-    const TimeNs now = Wall();
-    std::vector<std::string> stale;
-    auto check = [&](const char* name, TimeNs last, bool wanted) {
-      if (wanted && (last == 0 || now - last > SecondsToNs(o_.stale_s))) stale.push_back(name);
-    };
-    check("face", last_face_, model_->config().face);
-    check("depth", last_depth_, model_->config().depth);
-    check("imu", last_imu_, true);
-    const realtime::LatencyWatch::Period lat = watch_latency_.Take();
-    const bool stretched = lat.stretched > 0;
-    s.level = stale.empty() && !stretched ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
-    s.message = stale.empty() ? "streams live" : "stale or absent: ";
-    for (size_t i = 0; i < stale.size(); ++i) s.message += (i ? ", " : "") + stale[i];
-    if (stretched) s.message += "; " + realtime::LatencyWatch::Describe(lat);
-    auto kv = [&](const std::string& k, const std::string& v) {
-      diagnostic_msgs::KeyValue x;
-      x.key = k;
-      x.value = v;
-      s.values.push_back(x);
-    };
-    const auto& c = predictor_.counters();
-    kv("decisions", std::to_string(published_));
-    kv("messages", std::to_string(c.messages));
-    kv("late_dropped", std::to_string(c.late_dropped));
-    kv("clock_jumps", std::to_string(c.clock_jumps));
-    kv("onsets_detected", std::to_string(c.onsets_detected));
-    kv("bad_messages", std::to_string(bad_messages_));
-    kv("master_restarts", std::to_string(master_restarts_));
-    kv("threads", std::to_string(o_.threads));
-    kv("scheduling", scheduling_);
-    kv("decisions_stretched", std::to_string(watch_latency_.stretched()));
-    if (lat.decisions > 0) {
-      kv("slowest_decision_ms", std::to_string(lat.max_total_ms));
-      kv("slowest_decision_cpu_ms", std::to_string(lat.max_cpu_ms));
-      kv("preemptions", std::to_string(lat.preemptions));
-    }
-    if (!last_error_.empty()) kv("last_error", last_error_);
-    a.status.push_back(s);
-    pub_diag_.publish(a);
+  void Publish(const DecisionMessages& m) {
+    pub_json_.publish(m.json);
+    pub_probs_.publish(m.probabilities);
+    pub_shelf_.publish(m.shelf);
   }
 
   void WatchMaster() {
@@ -475,24 +346,12 @@ class LiveNode {
     }
   }
 
- public:
-  std::string scheduling_;  // what the deciding threads got (RunNode sets it)
-
- private:
-  realtime::LatencyWatch watch_latency_;
-  const NodeOptions& o_;
-  const TopicMap topics_;
-  std::shared_ptr<const model::DeployedModel> model_;
-  realtime::StreamingPredictor predictor_;
+  LiveCore core_;
   ros::NodeHandle nh_, pn_;
   ros::Publisher pub_json_, pub_probs_, pub_shelf_, pub_diag_, pub_face_;
   ros::Subscriber s_depth_, s_face_, s_colour_, s_imu_, s_mag_, s_press_;
   ros::WallTimer diag_, watch_;
-  std::unique_ptr<facemesh::FaceMesher> mesher_;
-  long published_ = 0, bad_messages_ = 0, master_restarts_ = 0;
-  std::string last_error_;
-  TimeNs last_warned_ = 0;
-  TimeNs last_face_ = 0, last_depth_ = 0, last_imu_ = 0;  // wall clock of the last message per stream
+  long master_restarts_ = 0;
   std::string master_id_;
   bool master_up_ = true;
 };
@@ -510,12 +369,9 @@ void RunNode(const NodeOptions& o) {
   run.threads = model::StartDecisionThreads(o.threads, o.scheduling, &scheduling);
   spdlog::info("{} thread{}, {}", run.threads, run.threads == 1 ? "" : "s", scheduling);
   LiveNode node(run);
-  node.scheduling_ = scheduling;
+  node.core().scheduling = scheduling;
   if (o.lock_memory) spdlog::info("{}", LockMemory());  // after the model is loaded: its pages are mapped now
-  spdlog::info("reachcast node: model {} ({}, trained on {:.2f} s), window {:.2f} s{}, listening on {}, {}, {}",
-               o.model, model::DeployKindName(node.deployed().kind), node.deployed().window_s, node.window_s(),
-               o.window_on_purpose && !node.deployed().TrainedOn(node.window_s()) ? " (off the trained window)" : "", node.topics().imu, o.facemesh ? node.topics().colour : node.topics().face,
-               node.topics().depth);
+  spdlog::info("{}", node.core().StartLine("ROS 1"));
   ros::spin();
 }
 

@@ -1,6 +1,9 @@
 #include "reachcast/ros/protocol.h"
 
 #include <ros/ros.h>
+
+#include "cdr.h"
+#include "reachcast/ros/dds.h"
 #include <std_msgs/String.h>
 
 #include <chrono>
@@ -72,6 +75,16 @@ ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
     nh = std::make_unique<::ros::NodeHandle>();
     pub = nh->advertise<std_msgs::String>(o.cue_topic, 50, true);
   }
+  // ROS 2: the cues on the DDS wire, reliable and transient local (a recorder started late
+  // still gets the session's cues, as ROS 1's latched topic gives the last).
+  std::unique_ptr<ros2::Participant> dds;
+  std::shared_ptr<ros2::Participant::Writer> cue_writer;
+  if (o.ros2) {
+    ros2::DomainOptions d = o.domain;
+    if (d.node_name == "reachcast") d.node_name = "reachcast_protocol";
+    dds = std::make_unique<ros2::Participant>(d);
+    cue_writer = dds->Advertise(o.cue_topic, cdr::Type<std_msgs::String>::kRos2, ros2::Qos{true, true, false, 50});
+  }
   const std::string win = "reachcast protocol";
   cv::namedWindow(win, cv::WINDOW_NORMAL);
   cv::resizeWindow(win, o.width, o.height);
@@ -118,10 +131,11 @@ ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
     cue.trial = i + 1;
     cue.target = target;
     cue.countdown_start = countdown_start;
-    if (o.ros) {
+    if (o.ros || o.ros2) {
       std_msgs::String m;
       m.data = CueToJson(cue);
-      pub.publish(m);
+      if (o.ros) pub.publish(m);
+      if (cue_writer) cue_writer->Write(cdr::Encode(m));
     }
     csv << bag << ',' << o.participant << ',' << o.set << ',' << cue.trial << ',' << RegionToString(target) << ','
         << FormatSecondsExact(cue.cue_time) << ",,\n";

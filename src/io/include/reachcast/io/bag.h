@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -177,6 +178,39 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
 std::vector<ConvertSummary> ConvertStudy(
     const std::string& in_dir, const std::string& out_dir, const ConvertOptions& options,
     const std::function<void(const std::string&, const std::string&, const ConvertSummary&)>& done = {});
+
+// A recording's messages as ROS 2 puts them on the wire (CDR with its encapsulation header),
+// in record-time order within each file: a rosbag2 recording's payloads as stored, a ROS 1
+// bag's study types converted (the others are skipped and counted in *skipped as
+// "topic (type)"). `play` reads recordings through it. Returning false from f stops the read.
+struct SerializedMessage {
+  const std::string& topic;
+  const std::string& type;  // ROS 2 name: sensor_msgs/msg/Imu
+  TimeNs log_time;          // the record time
+  const uint8_t* data;
+  size_t size;
+};
+void VisitSerialized(const std::string& path, const std::function<bool(const SerializedMessage&)>& f,
+                     std::map<std::string, uint64_t>* skipped = nullptr);
+
+// Writes serialised messages into a rosbag2 recording (a folder, or a file ending .mcap),
+// with each study type's schema (ros2msg; an empty schema for other types). Built under
+// PATH.partial and moved into place whole on Close(): `record` loses nothing it closed.
+class SerializedWriter {
+ public:
+  SerializedWriter(const std::string& path, BagCompression compression = BagCompression::kLZ4);
+  ~SerializedWriter();
+  SerializedWriter(const SerializedWriter&) = delete;
+  SerializedWriter& operator=(const SerializedWriter&) = delete;
+  // InputError naming the topic when it already carries another type.
+  void Write(const std::string& topic, const std::string& ros2_type, TimeNs log_time, const uint8_t* data, size_t size);
+  uint64_t messages() const;
+  void Close();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 // Bytes a recording takes on disk (a folder: its files).
 uint64_t RecordingBytes(const std::string& path);

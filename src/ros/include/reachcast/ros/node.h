@@ -40,12 +40,35 @@ struct NodeOptions {
   double window_s = 0;
   bool window_on_purpose = false;
   realtime::PredictorOptions predictor;  // its window_s is set from the above at load
+  // ROS 2: the sensor subscriptions' QoS. sensor_data (best effort, as rclcpp's
+  // SensorDataQoS: matches every camera and IMU driver) or reliable (keep all: a played
+  // recording arrives whole, but a best-effort driver does not match it).
+  bool sensor_reliable = false;
 };
 
-// Reads the node's private parameters once (~model, ~window, ~refine, ~stall, ~threads,
-// ~scheduling, ~priority, ~lock_memory, ~topic_map, ~frame_id, ~facemesh, ~facemesh_models) and
-// checks them; InputError names the parameter and its value.
-NodeOptions ReadNodeParameters();
+// The node's parameters wherever they come from: ROS 1's parameter server (~name) or ROS 2's
+// command line (--ros-args -p name:=value).
+class NodeParameters {
+ public:
+  virtual ~NodeParameters() = default;
+  virtual std::string Where(const std::string& name) const = 0;  // "/reachcast/window"
+  virtual bool Has(const std::string& name) const = 0;
+  // False when absent; an InputError naming the parameter when its value has another type.
+  virtual bool Get(const std::string& name, std::string* v) const = 0;
+  virtual bool Get(const std::string& name, double* v) const = 0;
+  virtual bool Get(const std::string& name, int* v) const = 0;
+  virtual bool Get(const std::string& name, bool* v) const = 0;
+  virtual bool Get(const std::string& name, std::vector<double>* v) const = 0;
+  // Every parameter given, where the source can list them (ROS 2's); one the node does not
+  // know is refused, so that a typo is not silently a default.
+  virtual std::vector<std::string> Given() const { return {}; }
+};
+
+// Reads the node's parameters once (model, window, refine, stall, stale, threads, scheduling,
+// priority, lock_memory, topic_map, frame_id, facemesh, facemesh_models, onset; ROS 2 also
+// sensor_qos) and checks them; InputError names the parameter and its value.
+NodeOptions ReadNodeParameters(const NodeParameters& p);
+NodeOptions ReadNodeParameters();  // ROS 1: the node's private parameters (~name)
 
 // Runs until ROS shuts down. ros::init must have been called.
 void RunNode(const NodeOptions& o);

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "reachcast/core/region.h"
+#include "reachcast/ros/dds.h"
 #include "reachcast/study/facts.h"
 
 namespace reachcast::rosnode {
@@ -25,7 +26,9 @@ struct ProtocolSessionOptions {
   std::string out;                   // annotation file (CSV); empty: none
   std::string screenshot;            // PNG of the first cue's screen; empty: none
   bool fullscreen = true;
-  bool ros = true;                   // publish the cues (needs a ROS master)
+  bool ros = true;                   // publish the cues on ROS 1 (needs a ROS master)
+  bool ros2 = false;                 // publish the cues on ROS 2's wire (DDS, dds.h)
+  ros2::DomainOptions domain;        // ROS 2's domain (from the environment)
   std::string cue_topic = "/experiment/cue";
   int width = 1280, height = 720;
   bool IsValid(std::string* error) const;

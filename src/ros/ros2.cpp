@@ -1,0 +1,404 @@
+#include "reachcast/ros/ros2.h"
+
+#include <signal.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <map>
+#include <set>
+#include <thread>
+
+#include <spdlog/spdlog.h>
+
+#include "cdr.h"
+#include "live_core.h"
+#include "reachcast/core/allocator.h"
+#include "reachcast/core/error.h"
+#include "reachcast/io/bag.h"
+#include "reachcast/model/threads.h"
+
+namespace reachcast::rosnode {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// SIGINT and SIGTERM end the node, play and record through a flag the loops look at (at
+// least every 100 ms): what was recorded is closed, not lost.
+std::atomic<bool> g_signalled{false};
+void OnSignal(int) { g_signalled.store(true); }
+void CatchSignals() {
+  g_signalled.store(false);
+  struct sigaction sa {};
+  sa.sa_handler = OnSignal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+bool Stopping(const std::atomic<bool>* stop) { return g_signalled.load() || (stop && stop->load()); }
+
+TimeNs WallNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+ros::Time WallStamp() {
+  ros::Time t;
+  t.fromNSec(static_cast<uint64_t>(WallNs()));
+  return t;
+}
+
+// ROS 2's parameters as --ros-args gave them, read by type as ROS 2 reads them (YAML
+// scalars): 0.5 is a double, 2 an integer (a double where one is asked for), true a bool,
+// [0.8, 1.1] a list, anything else a string (quotes removed).
+class Ros2Parameters : public NodeParameters {
+ public:
+  Ros2Parameters(const ros2::RosArgs& a, std::string node) : node_(std::move(node)) {
+    for (const auto& [k, v] : a.params) values_[k] = v;
+  }
+  std::string Where(const std::string& name) const override { return node_ + " parameter " + name; }
+  bool Has(const std::string& name) const override { return values_.count(name) > 0; }
+  bool Get(const std::string& name, std::string* v) const override {
+    const std::string* t = Text(name);
+    if (!t) return false;
+    std::string s = *t;
+    if (s.size() >= 2 && (s.front() == '"' || s.front() == '\'') && s.back() == s.front()) s = s.substr(1, s.size() - 2);
+    *v = s;
+    return true;
+  }
+  bool Get(const std::string& name, double* v) const override {
+    const std::string* t = Text(name);
+    if (!t) return false;
+    if (!Number(*t, v)) throw Wrong(name, *t, "seconds (a number)");
+    return true;
+  }
+  bool Get(const std::string& name, int* v) const override {
+    const std::string* t = Text(name);
+    if (!t) return false;
+    char* end = nullptr;
+    const long x = std::strtol(t->c_str(), &end, 10);
+    if (t->empty() || *end != '\0' || x < -1000000 || x > 1000000) throw Wrong(name, *t, "an integer");
+    *v = static_cast<int>(x);
+    return true;
+  }
+  bool Get(const std::string& name, bool* v) const override {
+    const std::string* t = Text(name);
+    if (!t) return false;
+    if (*t == "true" || *t == "True") {
+      *v = true;
+    } else if (*t == "false" || *t == "False") {
+      *v = false;
+    } else {
+      throw Wrong(name, *t, "true or false");
+    }
+    return true;
+  }
+  bool Get(const std::string& name, std::vector<double>* v) const override {
+    const std::string* t = Text(name);
+    if (!t) return false;
+    if (t->size() < 2 || t->front() != '[' || t->back() != ']') throw Wrong(name, *t, "a list of seconds, e.g. [0.8, 1.1]");
+    v->clear();
+    const std::string body = t->substr(1, t->size() - 2);
+    size_t start = 0;
+    while (start < body.size()) {
+      size_t comma = body.find(',', start);
+      if (comma == std::string::npos) comma = body.size();
+      std::string item = body.substr(start, comma - start);
+      item.erase(0, item.find_first_not_of(' '));
+      item.erase(item.find_last_not_of(' ') + 1);
+      double x = 0;
+      if (!Number(item, &x)) throw Wrong(name, *t, "a list of seconds, e.g. [0.8, 1.1]");
+      v->push_back(x);
+      start = comma + 1;
+    }
+    return true;
+  }
+  std::vector<std::string> Given() const override {
+    std::vector<std::string> out;
+    for (const auto& [k, v] : values_) out.push_back(k);
+    return out;
+  }
+
+ private:
+  const std::string* Text(const std::string& name) const {
+    auto it = values_.find(name);
+    return it == values_.end() ? nullptr : &it->second;
+  }
+  static bool Number(const std::string& s, double* v) {
+    char* end = nullptr;
+    *v = std::strtod(s.c_str(), &end);
+    return !s.empty() && *end == '\0' && std::isfinite(*v);
+  }
+  InputError Wrong(const std::string& name, const std::string& value, const std::string& expected) const {
+    return InputError("ROS parameters", Where(name), value, "expected " + expected);
+  }
+  std::string node_;
+  std::map<std::string, std::string> values_;
+};
+
+std::string NodePath(const ros2::DomainOptions& d) {
+  return (d.node_namespace == "/" ? "" : d.node_namespace) + "/" + d.node_name;
+}
+
+// Decodes a CDR payload on a topic into the ROS 1 struct M; InputError names the topic,
+// the field and the bytes when the payload does not hold an M.
+template <typename M>
+std::function<M()> Reading(const std::vector<uint8_t>& b, const std::string& topic, TimeNs t) {
+  return [&b, &topic, t] { return cdr::Decode<M>(b.data(), b.size(), "ROS 2 topic", topic + " @ " + FormatSecondsExact(t)); };
+}
+
+template <typename M>
+std::string TypeOf() {
+  return cdr::Type<M>::kRos2;
+}
+
+// The ROS 2 node: LiveCore between DDS subscriptions and DDS writers.
+class Ros2Node {
+ public:
+  Ros2Node(const NodeOptions& o, const ros2::DomainOptions& d, const ros2::RosArgs& args)
+      : core_(o, WallStamp, [this](const DecisionMessages& m) { Publish(m); }), dds_(d), args_(args) {
+    const std::string me = NodePath(d);
+    const ros2::Qos out = ros2::Qos::Default();
+    json_ = dds_.Advertise(me + "/decision", TypeOf<std_msgs::String>(), out);
+    probs_ = dds_.Advertise(me + "/probabilities", TypeOf<std_msgs::Float32MultiArray>(), out);
+    shelf_ = dds_.Advertise(me + "/shelf", TypeOf<visualization_msgs::MarkerArray>(), ros2::Qos::Latched());
+    diag_ = dds_.Advertise("/diagnostics", TypeOf<diagnostic_msgs::DiagnosticArray>(), out);
+    Subscribe(o);
+  }
+
+  LiveCore& core() { return core_; }
+  ros2::Participant& dds() { return dds_; }
+
+  void PublishDiagnostics() {
+    diag_->Write(cdr::Encode(core_.Diagnostics({{"middleware", "ROS 2, " + dds_.Describe()},
+                                               {"queue_dropped", std::to_string(dds_.Dropped())}})));
+  }
+
+ private:
+  void Subscribe(const NodeOptions& o) {
+    ros2::Qos in = ros2::Qos::SensorData();
+    if (o.sensor_reliable) in = {true, false, true, 1000};
+    const TopicMap& t = core_.topics();
+    auto topic = [&](const std::string& name) { return args_.Remap(name); };
+    const std::string depth = topic(t.depth), face = topic(t.face), imu = topic(t.imu), mag = topic(t.mag),
+                      pressure = topic(t.pressure), colour = topic(t.colour);
+    if (core_.wants_depth()) {
+      dds_.Subscribe(depth, TypeOf<sensor_msgs::Image>(), in, [this, depth](const std::vector<uint8_t>& b, TimeNs ts) {
+        core_.Depth(Reading<sensor_msgs::Image>(b, depth, ts));
+      });
+    }
+    if (o.facemesh) {
+      face_ = dds_.Advertise(face, TypeOf<sensor_msgs::PointCloud2>(), ros2::Qos::Default());
+      dds_.Subscribe(colour, TypeOf<sensor_msgs::Image>(), in, [this, colour](const std::vector<uint8_t>& b, TimeNs ts) {
+        if (const auto cloud = core_.Colour(Reading<sensor_msgs::Image>(b, colour, ts))) face_->Write(cdr::Encode(*cloud));
+      });
+    } else if (core_.wants_face()) {
+      dds_.Subscribe(face, TypeOf<sensor_msgs::PointCloud2>(), in, [this, face](const std::vector<uint8_t>& b, TimeNs ts) {
+        core_.Face(Reading<sensor_msgs::PointCloud2>(b, face, ts));
+      });
+    }
+    dds_.Subscribe(imu, TypeOf<sensor_msgs::Imu>(), in, [this, imu](const std::vector<uint8_t>& b, TimeNs ts) {
+      core_.Imu(Reading<sensor_msgs::Imu>(b, imu, ts));
+    });
+    dds_.Subscribe(mag, TypeOf<sensor_msgs::MagneticField>(), in, [this, mag](const std::vector<uint8_t>& b, TimeNs ts) {
+      core_.Mag(Reading<sensor_msgs::MagneticField>(b, mag, ts));
+    });
+    dds_.Subscribe(pressure, TypeOf<sensor_msgs::FluidPressure>(), in,
+                   [this, pressure](const std::vector<uint8_t>& b, TimeNs ts) {
+                     core_.Pressure(Reading<sensor_msgs::FluidPressure>(b, pressure, ts));
+                   });
+  }
+
+  void Publish(const DecisionMessages& m) {
+    json_->Write(cdr::Encode(m.json));
+    probs_->Write(cdr::Encode(m.probabilities));
+    shelf_->Write(cdr::Encode(m.shelf));
+  }
+
+  LiveCore core_;
+  ros2::Participant dds_;
+  ros2::RosArgs args_;
+  std::shared_ptr<ros2::Participant::Writer> json_, probs_, shelf_, diag_, face_;
+};
+
+}  // namespace
+
+Ros2NodeSetup ReadRos2Node(const std::vector<std::string>& args) {
+  Ros2NodeSetup s;
+  s.args = ros2::RosArgs::Parse(args);
+  s.domain = ros2::DomainOptions::FromEnvironment();
+  if (!s.args.node_name.empty()) s.domain.node_name = s.args.node_name;
+  if (!s.args.node_namespace.empty()) s.domain.node_namespace = s.args.node_namespace;
+  std::string err;
+  if (!s.domain.IsValid(&err)) throw InvalidSetting("--ros-args", err);
+  s.node = ReadNodeParameters(Ros2Parameters(s.args, NodePath(s.domain)));
+  return s;
+}
+
+void RunRos2Node(const Ros2NodeSetup& setup, const std::atomic<bool>* stop) {
+  CatchSignals();
+  spdlog::flush_on(spdlog::level::info);
+  NodeOptions run = setup.node;
+  std::string scheduling;
+  run.threads = model::StartDecisionThreads(setup.node.threads, setup.node.scheduling, &scheduling);
+  spdlog::info("{} thread{}, {}", run.threads, run.threads == 1 ? "" : "s", scheduling);
+  Ros2Node node(run, setup.domain, setup.args);
+  node.core().scheduling = scheduling;
+  if (setup.node.lock_memory) spdlog::info("{}", LockMemory());
+  spdlog::info("{}", node.core().StartLine(node.dds().Describe()));
+  auto next = Clock::now() + std::chrono::seconds(1);
+  while (!Stopping(stop)) {
+    node.dds().Spin(std::min(next, Clock::now() + std::chrono::milliseconds(100)));
+    if (Clock::now() >= next) {
+      node.PublishDiagnostics();
+      next += std::chrono::seconds(1);
+      if (next < Clock::now()) next = Clock::now() + std::chrono::seconds(1);
+    }
+  }
+  spdlog::info("reachcast node: stopping");
+}
+
+// ---------------------------------------------------------------- play
+
+bool PlayOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& e) {
+    if (error) *error = e;
+    return false;
+  };
+  if (!(rate > 0) || rate > 1000) return fail("rate = '" + std::to_string(rate) + "': must be > 0 and <= 1000");
+  if (!(delay_s >= 0) || delay_s > 600) return fail("delay = '" + std::to_string(delay_s) + "': 0 .. 600 seconds");
+  if (!(start_s >= 0)) return fail("start = '" + std::to_string(start_s) + "': must be >= 0");
+  if (!(duration_s >= 0)) return fail("duration = '" + std::to_string(duration_s) + "': must be >= 0 (0: to the end)");
+  return true;
+}
+
+PlaySummary Play(const PlayOptions& o, const ros2::DomainOptions& domain, const std::atomic<bool>* stop) {
+  std::string err;
+  if (!o.IsValid(&err)) throw InvalidSetting(o.recording, err);
+  CatchSignals();
+  const auto [first, last] = BagTimeRange(o.recording);
+  // Topics and types first (one pass over the index would do for a bag; a pass over the
+  // messages' headers is what every format allows).
+  std::map<std::string, std::string> types;
+  std::map<std::string, uint64_t> skipped;
+  VisitSerialized(o.recording, [&](const SerializedMessage& m) {
+    types.emplace(m.topic, m.type);
+    return true;
+  }, &skipped);
+  for (const std::string& t : o.topics) {
+    if (!types.count(t)) throw InputError(o.recording, "topic", t, "not in the recording (reachcast bag-info lists its topics)");
+  }
+  ros2::DomainOptions d = domain;
+  if (d.node_name == "reachcast") d.node_name = "reachcast_play";
+  ros2::Participant dds(d);
+  const ros2::Qos qos = o.reliable ? ros2::Qos{true, false, false, 1000} : ros2::Qos::SensorData();
+  std::map<std::string, std::shared_ptr<ros2::Participant::Writer>> writers;
+  for (const auto& [topic, type] : types) {
+    if (o.topics.empty() || std::find(o.topics.begin(), o.topics.end(), topic) != o.topics.end()) {
+      writers[topic] = dds.Advertise(topic, type, qos);
+    }
+  }
+  spdlog::info("play {}: {} topics on {}, {} at {}x", o.recording, writers.size(), dds.Describe(), qos.Describe(), o.rate);
+  const auto wait_until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.delay_s));
+  while (Clock::now() < wait_until && !Stopping(stop)) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  PlaySummary s;
+  const auto t_start = Clock::now();
+  const TimeNs begin = first + SecondsToNs(o.start_s);
+  const TimeNs end = o.duration_s > 0 ? begin + SecondsToNs(o.duration_s) : last;
+  do {
+    const auto loop_start = Clock::now();
+    VisitSerialized(o.recording, [&](const SerializedMessage& m) {
+      if (Stopping(stop)) return false;
+      if (m.log_time < begin) return true;
+      if (m.log_time > end) return false;
+      auto w = writers.find(m.topic);
+      if (w == writers.end()) return true;
+      const auto due = loop_start + std::chrono::duration_cast<Clock::duration>(
+                                        std::chrono::duration<double>(ToSeconds(m.log_time - begin) / o.rate));
+      while (Clock::now() < due) {
+        if (Stopping(stop)) return false;
+        std::this_thread::sleep_until(std::min(due, Clock::now() + std::chrono::milliseconds(100)));
+      }
+      w->second->Write(std::vector<uint8_t>(m.data, m.data + m.size));
+      ++s.messages;
+      return true;
+    });
+    ++s.loops;
+  } while (o.loop && !Stopping(stop));
+  s.seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
+  for (const auto& [k, n] : skipped) s.skipped.push_back(k + ": " + std::to_string(n));
+  return s;
+}
+
+// ---------------------------------------------------------------- record
+
+bool RecordOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& e) {
+    if (error) *error = e;
+    return false;
+  };
+  if (out.empty()) return fail("out = '': name the rosbag2 folder to write");
+  if (node.empty() || node[0] != '/') return fail("node = '" + node + "': the node's full name, e.g. /reachcast");
+  if (!(duration_s >= 0)) return fail("duration = '" + std::to_string(duration_s) + "': must be >= 0 (0: until Ctrl-C)");
+  for (const auto& t : topics) {
+    if (t.empty() || t[0] != '/') return fail("topics = '" + t + "': full topic names, starting with '/'");
+  }
+  return true;
+}
+
+RecordSummary Record(const RecordOptions& o, const ros2::DomainOptions& domain, const std::atomic<bool>* stop) {
+  std::string err;
+  if (!o.IsValid(&err)) throw InvalidSetting(o.out, err);
+  CatchSignals();
+  SerializedWriter out(o.out);
+  ros2::DomainOptions d = domain;
+  if (d.node_name == "reachcast") d.node_name = "reachcast_record";
+  ros2::Participant dds(d);
+  std::map<std::string, uint64_t> counts;
+  std::map<std::string, std::string> types;
+  auto take = [&](const std::string& topic, const std::string& type, const ros2::Qos& q) {
+    types[topic] = type;
+    dds.Subscribe(topic, type, q, [&out, &counts, topic, type](const std::vector<uint8_t>& b, TimeNs) {
+      out.Write(topic, type, WallNs(), b.data(), b.size());
+      ++counts[topic];
+    });
+  };
+  const ros2::Qos reliable{true, false, true, 1000};
+  take(o.node + "/decision", TypeOf<std_msgs::String>(), reliable);
+  take(o.node + "/probabilities", TypeOf<std_msgs::Float32MultiArray>(), reliable);
+  take(o.node + "/shelf", TypeOf<visualization_msgs::MarkerArray>(), ros2::Qos{true, true, true, 1000});
+  take("/diagnostics", TypeOf<diagnostic_msgs::DiagnosticArray>(), reliable);
+  // Further topics: subscribed once the graph says which type they carry (best effort, which
+  // matches every writer).
+  std::set<std::string> waiting(o.topics.begin(), o.topics.end());
+  const auto t0 = Clock::now();
+  spdlog::info("record into {}: {} and {} more topic(s), on {}", o.out, o.node, o.topics.size(), dds.Describe());
+  while (!Stopping(stop) && (o.duration_s <= 0 || std::chrono::duration<double>(Clock::now() - t0).count() < o.duration_s)) {
+    dds.Spin(Clock::now() + std::chrono::milliseconds(100));
+    if (waiting.empty()) continue;
+    for (const auto& [topic, type] : dds.DiscoveredTopics()) {
+      if (waiting.erase(topic) && !types.count(topic)) {
+        if (type.find('/') == std::string::npos) {
+          spdlog::warn("{}: type {} is not a ROS 2 type; not recorded", topic, type);
+          continue;
+        }
+        take(topic, type, ros2::Qos{false, false, true, 1000});
+        spdlog::info("recording {} ({})", topic, type);
+      }
+    }
+  }
+  dds.SpinSome();
+  for (const auto& t : waiting) spdlog::warn("{}: no writer announced it; nothing recorded", t);
+  RecordSummary s;
+  s.messages = out.messages();
+  for (const auto& [topic, n] : counts) s.topics.push_back(topic + " (" + types[topic] + "): " + std::to_string(n));
+  if (s.messages > 0) {
+    out.Close();
+  } else {
+    spdlog::warn("nothing arrived: no recording written at {}", o.out);
+  }
+  return s;
+}
+
+}  // namespace reachcast::rosnode

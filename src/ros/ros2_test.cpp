@@ -1,0 +1,375 @@
+// The ROS 2 node end to end, checked by the other DDS implementation: `reachcast node
+// --ros-args` runs on Fast DDS; this test's publisher and subscriber run on Cyclone DDS with
+// the message types compiled by Cyclone's idlc from ROS 2's definitions (tests/ros2_idl), so
+// that they meet the node only through ROS 2's names (rt/..., pkg::msg::dds_::T_), ROS 2's
+// CDR and DDS discovery. The recording is played at 4x and the node's decisions must equal
+// the replay's of the same recording. Both implementations run unicast on 127.0.0.1 with
+// multicast off, so nothing leaves the loopback interface.
+#include <gtest/gtest.h>
+#include <dds/dds.h>
+extern "C" {
+#include "ros2_types.h"  // Cyclone idlc's C, from tests/ros2_idl/ros2_types.idl
+}
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <sstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "cdr.h"
+#include "reachcast/core/region.h"
+#include "reachcast/core/time.h"
+#include "reachcast/io/bag.h"
+#include "reachcast/realtime/replay.h"
+#include "reachcast/ros/dds.h"
+#include "reachcast/sim/simulator.h"
+#include "small_study.h"
+#include "test_util.h"
+
+namespace reachcast::rosnode {
+namespace {
+
+using Child = testing_util::Background;
+
+// Cyclone DDS on loopback only: one interface (127.0.0.1), no multicast, unicast discovery
+// of the participant indices 0 .. 32 on 127.0.0.1.
+std::string CycloneLoopback() {
+  return "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/></Interfaces>"
+         "<AllowMulticast>false</AllowMulticast></General>"
+         "<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>"
+         "<Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>";
+}
+
+char* Dup(const std::string& s) {
+  char* p = static_cast<char*>(dds_alloc(s.size() + 1));
+  std::memcpy(p, s.c_str(), s.size() + 1);
+  return p;
+}
+
+template <typename Seq, typename V>
+void Fill(Seq& seq, const V& v) {
+  using T = std::remove_pointer_t<decltype(seq._buffer)>;
+  seq._length = seq._maximum = static_cast<uint32_t>(v.size());
+  seq._buffer = static_cast<T*>(dds_alloc(sizeof(T) * std::max<size_t>(1, v.size())));
+  seq._release = true;
+  for (size_t i = 0; i < v.size(); ++i) seq._buffer[i] = static_cast<T>(v[i]);
+}
+
+void Header(std_msgs_msg_dds__Header_& h, const std_msgs::Header& r) {
+  h.stamp.sec = static_cast<int32_t>(r.stamp.sec);
+  h.stamp.nanosec = r.stamp.nsec;
+  h.frame_id = Dup(r.frame_id);
+}
+
+// A Cyclone participant and its topics: writers of the recording's types, readers of the
+// node's outputs.
+class Cyclone {
+ public:
+  // The first participant of a domain in this process configures it; later ones join it.
+  explicit Cyclone(int domain, bool first = true) {
+    if (first) domain_ = dds_create_domain(static_cast<dds_domainid_t>(domain), CycloneLoopback().c_str());
+    participant_ = dds_create_participant(static_cast<dds_domainid_t>(domain), nullptr, nullptr);
+  }
+  ~Cyclone() {
+    if (participant_ > 0) dds_delete(participant_);
+    if (domain_ > 0) dds_delete(domain_);
+  }
+  bool ok() const { return domain_ >= 0 && participant_ > 0; }
+
+  dds_entity_t Writer(const dds_topic_descriptor_t* desc, const std::string& topic) {
+    dds_qos_t* q = dds_create_qos();
+    dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
+    dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1000);
+    dds_data_representation_id_t xcdr1 = DDS_DATA_REPRESENTATION_XCDR1;
+    dds_qset_data_representation(q, 1, &xcdr1);
+    const dds_entity_t t = dds_create_topic(participant_, desc, topic.c_str(), nullptr, nullptr);
+    const dds_entity_t w = dds_create_writer(participant_, t, q, nullptr);
+    dds_delete_qos(q);
+    return w;
+  }
+  dds_entity_t Reader(const dds_topic_descriptor_t* desc, const std::string& topic, bool transient_local = false) {
+    dds_qos_t* q = dds_create_qos();
+    dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
+    dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
+    if (transient_local) dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
+    dds_data_representation_id_t xcdr1 = DDS_DATA_REPRESENTATION_XCDR1;
+    dds_qset_data_representation(q, 1, &xcdr1);
+    const dds_entity_t t = dds_create_topic(participant_, desc, topic.c_str(), nullptr, nullptr);
+    const dds_entity_t r = dds_create_reader(participant_, t, q, nullptr);
+    dds_delete_qos(q);
+    return r;
+  }
+  static int Matched(dds_entity_t e, bool writer) {
+    if (writer) {
+      dds_publication_matched_status_t s;
+      return dds_get_publication_matched_status(e, &s) == DDS_RETCODE_OK ? static_cast<int>(s.current_count) : -1;
+    }
+    dds_subscription_matched_status_t s;
+    return dds_get_subscription_matched_status(e, &s) == DDS_RETCODE_OK ? static_cast<int>(s.current_count) : -1;
+  }
+  // Takes every sample waiting on r into f (as the generated C type T).
+  template <typename T, typename F>
+  static int Take(dds_entity_t r, F&& f) {
+    int n = 0;
+    for (;;) {
+      void* samples[16] = {};
+      dds_sample_info_t info[16];
+      const dds_return_t k = dds_take(r, samples, info, 16, 16);
+      if (k <= 0) break;
+      for (int i = 0; i < k; ++i) {
+        if (info[i].valid_data) {
+          f(*static_cast<const T*>(samples[i]));
+          ++n;
+        }
+      }
+      dds_return_loan(r, samples, k);
+    }
+    return n;
+  }
+
+ private:
+  dds_entity_t domain_ = 0, participant_ = 0;
+};
+
+TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
+  testing_util::ScratchDir dir("ros2node");
+  const std::string d = dir.path().string();
+  const sim::SimSummary study = testing_util::SmallStudyWithModel(d, 8, 1);
+  realtime::ReplayOptions rp;
+  rp.recordings = d + "/rec";
+  rp.model = d + "/run/reachnet.ts.pt";
+  rp.annotated_onsets = false;
+  const realtime::ReplaySummary replay = realtime::Replay(rp, d + "/replay");
+  std::map<TimeNs, const realtime::Decision*> by_onset;
+  for (const auto& r : replay.rows) {
+    if (r.decided) by_onset[r.first.onset] = &r.first;
+  }
+  ASSERT_GT(by_onset.size(), 10u);
+
+  // A domain of this test's own, and loopback only, for the node and for Cyclone.
+  const int domain = 1 + static_cast<int>(getpid() % 200);
+  setenv("ROS_DOMAIN_ID", std::to_string(domain).c_str(), 1);
+  setenv("ROS_LOCALHOST_ONLY", "1", 1);
+  const std::string bin = std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast";
+  std::string out;
+  // Bad input stops the node with a message naming what is wrong.
+  EXPECT_EQ(testing_util::RunCommand(bin + " node --ros-args -p model:=" + d + "/run -p windw:=0.5 2>&1", &out), 2);
+  EXPECT_NE(out.find("windw"), std::string::npos) << out;
+  EXPECT_EQ(testing_util::RunCommand(bin + " node --ros-args -p model:=" + d + "/run -p window:=half 2>&1", &out), 2);
+  EXPECT_NE(out.find("window"), std::string::npos) << out;
+  EXPECT_EQ(testing_util::RunCommand("ROS_DOMAIN_ID=300 " + bin + " node --ros-args -p model:=" + d + "/run 2>&1", &out), 2);
+  EXPECT_NE(out.find("ROS_DOMAIN_ID"), std::string::npos) << out;
+
+  Cyclone cy(domain);
+  ASSERT_TRUE(cy.ok());
+  const dds_entity_t decisions = cy.Reader(&std_msgs_msg_dds__String__desc, "rt/reachcast_node/decision");
+  const dds_entity_t probs = cy.Reader(&std_msgs_msg_dds__Float32MultiArray__desc, "rt/reachcast_node/probabilities");
+  const dds_entity_t shelf = cy.Reader(&visualization_msgs_msg_dds__MarkerArray__desc, "rt/reachcast_node/shelf", true);
+  const dds_entity_t diag = cy.Reader(&diagnostic_msgs_msg_dds__DiagnosticArray__desc, "rt/diagnostics");
+  const dds_entity_t graph = cy.Reader(&rmw_dds_common_msg_dds__ParticipantEntitiesInfo__desc, "ros_discovery_info", true);
+  const TopicMap topics;
+  const dds_entity_t w_depth = cy.Writer(&sensor_msgs_msg_dds__Image__desc, "rt" + topics.depth);
+  const dds_entity_t w_face = cy.Writer(&sensor_msgs_msg_dds__PointCloud2__desc, "rt" + topics.face);
+  const dds_entity_t w_imu = cy.Writer(&sensor_msgs_msg_dds__Imu__desc, "rt" + topics.imu);
+  const dds_entity_t w_mag = cy.Writer(&sensor_msgs_msg_dds__MagneticField__desc, "rt" + topics.mag);
+  const dds_entity_t w_press = cy.Writer(&sensor_msgs_msg_dds__FluidPressure__desc, "rt" + topics.pressure);
+  for (dds_entity_t e : {decisions, probs, shelf, diag, graph, w_depth, w_face, w_imu, w_mag, w_press}) ASSERT_GT(e, 0);
+
+  Child node(bin + " node --ros-args -p model:=" + d + "/run -p sensor_qos:=reliable -r __node:=reachcast_node > " + d +
+             "/node.log 2>&1");
+  auto wait = [&](auto&& ready, double seconds) {
+    for (int i = 0; i < seconds * 20 && !ready(); ++i) usleep(50000);
+    return ready();
+  };
+  ASSERT_TRUE(wait([&] { return Cyclone::Matched(decisions, false) > 0; }, 60)) << testing_util::ReadFileBytes(d + "/node.log");
+  ASSERT_TRUE(wait([&] { return Cyclone::Matched(w_imu, true) > 0 && Cyclone::Matched(w_mag, true) > 0; }, 30))
+      << testing_util::ReadFileBytes(d + "/node.log");
+  usleep(500000);
+
+  // The node in ROS 2's graph: its name and namespace on ros_discovery_info.
+  std::vector<std::string> nodes;
+  wait([&] {
+    Cyclone::Take<rmw_dds_common_msg_dds__ParticipantEntitiesInfo_>(graph, [&](const auto& p) {
+      for (uint32_t i = 0; i < p.node_entities_info_seq._length; ++i) {
+        const auto& n = p.node_entities_info_seq._buffer[i];
+        nodes.push_back(std::string(n.node_namespace) + " " + n.node_name + " " + std::to_string(n.reader_gid_seq._length) +
+                        " readers " + std::to_string(n.writer_gid_seq._length) + " writers");
+      }
+    });
+    return !nodes.empty();
+  }, 10);
+  ASSERT_FALSE(nodes.empty());
+  EXPECT_EQ(nodes.back().rfind("/ reachcast_node ", 0), 0u) << nodes.back();
+
+  // 60 s of the first recording at 4x, each message converted into Cyclone's C type.
+  const std::string rec = d + "/rec/" + study.bags.at(0).file;
+  const auto [first, last] = BagTimeRange(rec);
+  const auto t0 = std::chrono::steady_clock::now();
+  long sent = 0;
+  VisitSerialized(rec, [&](const SerializedMessage& m) {
+    if (m.log_time - first > SecondsToNs(60.0)) return false;
+    std::this_thread::sleep_until(t0 + std::chrono::nanoseconds((m.log_time - first) / 4));
+    const std::string where = m.topic;
+    if (m.topic == topics.imu) {
+      const auto r = cdr::Decode<sensor_msgs::Imu>(m.data, m.size, rec, where);
+      sensor_msgs_msg_dds__Imu_ s{};
+      Header(s.header, r.header);
+      s.orientation = {r.orientation.x, r.orientation.y, r.orientation.z, r.orientation.w};
+      s.angular_velocity = {r.angular_velocity.x, r.angular_velocity.y, r.angular_velocity.z};
+      s.linear_acceleration = {r.linear_acceleration.x, r.linear_acceleration.y, r.linear_acceleration.z};
+      for (int k = 0; k < 9; ++k) {
+        s.orientation_covariance[k] = r.orientation_covariance[k];
+        s.angular_velocity_covariance[k] = r.angular_velocity_covariance[k];
+        s.linear_acceleration_covariance[k] = r.linear_acceleration_covariance[k];
+      }
+      EXPECT_EQ(dds_write(w_imu, &s), DDS_RETCODE_OK);
+      dds_sample_free(&s, &sensor_msgs_msg_dds__Imu__desc, DDS_FREE_CONTENTS);
+    } else if (m.topic == topics.mag) {
+      const auto r = cdr::Decode<sensor_msgs::MagneticField>(m.data, m.size, rec, where);
+      sensor_msgs_msg_dds__MagneticField_ s{};
+      Header(s.header, r.header);
+      s.magnetic_field = {r.magnetic_field.x, r.magnetic_field.y, r.magnetic_field.z};
+      for (int k = 0; k < 9; ++k) s.magnetic_field_covariance[k] = r.magnetic_field_covariance[k];
+      EXPECT_EQ(dds_write(w_mag, &s), DDS_RETCODE_OK);
+      dds_sample_free(&s, &sensor_msgs_msg_dds__MagneticField__desc, DDS_FREE_CONTENTS);
+    } else if (m.topic == topics.pressure) {
+      const auto r = cdr::Decode<sensor_msgs::FluidPressure>(m.data, m.size, rec, where);
+      sensor_msgs_msg_dds__FluidPressure_ s{};
+      Header(s.header, r.header);
+      s.fluid_pressure = r.fluid_pressure;
+      s.variance = r.variance;
+      EXPECT_EQ(dds_write(w_press, &s), DDS_RETCODE_OK);
+      dds_sample_free(&s, &sensor_msgs_msg_dds__FluidPressure__desc, DDS_FREE_CONTENTS);
+    } else if (m.topic == topics.depth) {
+      const auto r = cdr::Decode<sensor_msgs::Image>(m.data, m.size, rec, where);
+      sensor_msgs_msg_dds__Image_ s{};
+      Header(s.header, r.header);
+      s.height = r.height;
+      s.width = r.width;
+      s.encoding = Dup(r.encoding);
+      s.is_bigendian = r.is_bigendian;
+      s.step = r.step;
+      Fill(s.data, r.data);
+      EXPECT_EQ(dds_write(w_depth, &s), DDS_RETCODE_OK);
+      dds_sample_free(&s, &sensor_msgs_msg_dds__Image__desc, DDS_FREE_CONTENTS);
+    } else if (m.topic == topics.face) {
+      const auto r = cdr::Decode<sensor_msgs::PointCloud2>(m.data, m.size, rec, where);
+      sensor_msgs_msg_dds__PointCloud2_ s{};
+      Header(s.header, r.header);
+      s.height = r.height;
+      s.width = r.width;
+      s.fields._length = s.fields._maximum = static_cast<uint32_t>(r.fields.size());
+      s.fields._buffer = static_cast<sensor_msgs_msg_dds__PointField_*>(
+          dds_alloc(sizeof(sensor_msgs_msg_dds__PointField_) * std::max<size_t>(1, r.fields.size())));
+      s.fields._release = true;
+      for (size_t k = 0; k < r.fields.size(); ++k) {
+        s.fields._buffer[k] = {Dup(r.fields[k].name), r.fields[k].offset, r.fields[k].datatype, r.fields[k].count};
+      }
+      s.is_bigendian = r.is_bigendian;
+      s.point_step = r.point_step;
+      s.row_step = r.row_step;
+      Fill(s.data, r.data);
+      s.is_dense = r.is_dense;
+      EXPECT_EQ(dds_write(w_face, &s), DDS_RETCODE_OK);
+      dds_sample_free(&s, &sensor_msgs_msg_dds__PointCloud2__desc, DDS_FREE_CONTENTS);
+    } else {
+      return true;
+    }
+    ++sent;
+    return true;
+  });
+  std::printf("Cyclone DDS sent %ld messages in %.1f s\n", sent,
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  usleep(3000000);
+
+  std::vector<nlohmann::json> got;
+  Cyclone::Take<std_msgs_msg_dds__String_>(decisions, [&](const auto& s) { got.push_back(nlohmann::json::parse(s.data)); });
+  std::vector<std::vector<float>> prob_rows;
+  std::string labels;
+  Cyclone::Take<std_msgs_msg_dds__Float32MultiArray_>(probs, [&](const auto& p) {
+    prob_rows.emplace_back(p.data._buffer, p.data._buffer + p.data._length);
+    if (p.layout.dim._length == 1) labels = p.layout.dim._buffer[0].label;
+  });
+  int shelves = 0, markers = 0;
+  std::string first_ns, first_text;
+  Cyclone::Take<visualization_msgs_msg_dds__MarkerArray_>(shelf, [&](const auto& a) {
+    ++shelves;
+    markers = static_cast<int>(a.markers._length);
+    if (a.markers._length > 1) {
+      first_ns = a.markers._buffer[0].ns;
+      first_text = a.markers._buffer[1].text;
+    }
+  });
+  int predictor_status = 0;
+  Cyclone::Take<diagnostic_msgs_msg_dds__DiagnosticArray_>(diag, [&](const auto& a) {
+    for (uint32_t i = 0; i < a.status._length; ++i) predictor_status += std::string(a.status._buffer[i].name) == "reachcast: predictor";
+  });
+  EXPECT_GT(predictor_status, 0);
+  ASSERT_GE(got.size(), 4u) << testing_util::ReadFileBytes(d + "/node.log");
+  EXPECT_EQ(prob_rows.size(), got.size());
+  EXPECT_GE(shelves, 1);
+  EXPECT_EQ(markers, 18);  // a cell and its label for each of the nine regions
+  EXPECT_EQ(first_ns, "cells");
+  EXPECT_NE(first_text.find('%'), std::string::npos) << first_text;
+  EXPECT_EQ(labels.substr(0, 3), "TL,") << labels;
+  int matched = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    const nlohmann::json& j = got[i];
+    TimeNs onset = 0;
+    ASSERT_TRUE(ParseSecondsExact(j.at("onset").get<std::string>(), &onset));
+    if (i < prob_rows.size()) {
+      for (size_t k = 0; k < 9 && k < prob_rows[i].size(); ++k) {
+        EXPECT_NEAR(prob_rows[i][k], j.at("probabilities").at(std::string(RegionToString(AllRegions()[k]))).get<double>(), 1e-6);
+      }
+    }
+    const auto it = by_onset.find(onset);
+    if (it == by_onset.end()) continue;  // a motion cut by the 60 s limit
+    ++matched;
+    // Reliable delivery and the recording's own stamps: the same windows as the replay.
+    EXPECT_EQ(j.at("partial").get<bool>(), it->second->partial) << j.dump();
+    EXPECT_EQ(j.at("region").get<std::string>(), it->second->region);
+    for (size_t k = 0; k < 9; ++k) {
+      const std::string region(RegionToString(AllRegions()[k]));
+      EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second->probabilities[k], 1e-5) << j.dump();
+    }
+  }
+  EXPECT_GE(matched, 4);
+  std::printf("ROS 2 node: %zu decisions, %d matched to the replay; graph: %s\n", got.size(), matched, nodes.back().c_str());
+
+  // Bad input on the wire: a writer of another type on the IMU topic (a second Cyclone
+  // participant), and a payload whose string length runs past its end (written raw by
+  // reachcast's own DDS layer). The node names the topic and types or the field, counts the
+  // bad message and keeps deciding.
+  {
+    Cyclone other(domain, false);
+    ASSERT_TRUE(other.ok());
+    const dds_entity_t wrong = other.Writer(&sensor_msgs_msg_dds__MagneticField__desc, "rt" + topics.imu);
+    ASSERT_GT(wrong, 0);
+    ros2::DomainOptions o = ros2::DomainOptions::FromEnvironment();
+    o.node_name = "liar";
+    ros2::Participant liar(o);
+    auto w = liar.Advertise(topics.pressure, "sensor_msgs/msg/FluidPressure", ros2::Qos::Default());
+    ASSERT_TRUE(wait([&] { return w->Matched() > 0; }, 20));
+    std::vector<uint8_t> lie = {0x00, 0x01, 0x00, 0x00, 0, 0, 0, 0, 0, 0, 0, 0, 0xff, 0xff, 0x00, 0x00};  // frame_id of 65535 bytes
+    w->Write(lie);
+    usleep(2500000);
+  }
+  ASSERT_TRUE(node.Running()) << testing_util::ReadFileBytes(d + "/node.log");
+  node.Stop();
+  const std::string log = testing_util::ReadFileBytes(d + "/node.log");
+  EXPECT_NE(log.find("sensor_msgs/msg/MagneticField"), std::string::npos) << log;
+  EXPECT_NE(log.find(topics.imu), std::string::npos);
+  EXPECT_NE(log.find("header.frame_id"), std::string::npos) << log;
+  EXPECT_NE(log.find(topics.pressure), std::string::npos);
+  std::istringstream lines(log);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.find("[warning]") != std::string::npos) std::printf("node: %s\n", line.c_str());
+  }
+}
+
+}  // namespace
+}  // namespace reachcast::rosnode
