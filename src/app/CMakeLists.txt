@@ -29,7 +29,7 @@ if(REACHCAST_BUILD_TESTS)
 endif()
 
 # The recording commands end to end (the executable above, run as a user would).
-reachcast_add_test(recordings_cli_test SOURCES recordings_cli_test.cpp DEPS reachcast_core LABELS slow TIMEOUT 600)
+reachcast_add_test(recordings_cli_test SOURCES recordings_cli_test.cpp DEPS reachcast_io reachcast_core LABELS slow TIMEOUT 600)
 add_dependencies(recordings_cli_test reachcast)
 
 # Every writing command on a full disk and a read-only folder (needs root for tmpfs mounts).

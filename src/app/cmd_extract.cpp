@@ -6,6 +6,7 @@
 #include "commands.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/progress.h"
+#include "reachcast/dataset/annotate.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/dataset/import.h"
 
@@ -133,6 +134,26 @@ void AddImportCommand(CLI::App& app) {
     ParseWindow(*window, &o->features);
     const auto s = dataset::ImportDataset(*o, *out);
     std::printf("imported %s into %s\n", s.BriefReport().c_str(), out->c_str());
+  });
+}
+
+}  // namespace reachcast::app
+
+namespace reachcast::app {
+
+void AddAnnotateCommand(CLI::App& app) {
+  auto o = std::make_shared<dataset::AnnotateOptions>();
+  auto topic_map = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand(
+      "annotate", "fills the empty onset_s and end_s of a session's annotation file from its wrist IMU, marked detected "
+                  "for review; a person's values are kept");
+  cmd->add_option("--recordings", o->recordings, "the session's folder: recordings and annotations.csv")->required();
+  cmd->add_option("--annotations", o->annotations, "annotation file (default: RECORDINGS/annotations.csv)");
+  cmd->add_option("--out", o->out, "write here instead of back into the annotation file");
+  cmd->add_option("--topic-map", *topic_map, "JSON file with other topic names");
+  cmd->callback([o, topic_map] {
+    if (!topic_map->empty()) o->topics = TopicMap::FromJsonFile(*topic_map);
+    std::printf("%s\n", dataset::Annotate(*o).Report().c_str());
   });
 }
 

@@ -34,6 +34,7 @@ void AddCalibrateCommand(CLI::App& app);
 void AddBagInfoCommand(CLI::App& app);
 void AddConvertCommand(CLI::App& app);
 void AddExtractCommand(CLI::App& app);
+void AddAnnotateCommand(CLI::App& app);
 void AddOnsetsCommand(CLI::App& app);
 void AddAnalyzeCommand(CLI::App& app);
 void AddImportCommand(CLI::App& app);

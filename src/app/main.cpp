@@ -46,6 +46,7 @@ int main(int argc, char** argv) {
   app::AddBagInfoCommand(cli);
   app::AddConvertCommand(cli);
   app::AddExtractCommand(cli);
+  app::AddAnnotateCommand(cli);
   app::AddOnsetsCommand(cli);
   app::AddAnalyzeCommand(cli);
   app::AddImportCommand(cli);

@@ -3,10 +3,14 @@
 // and the errors of a truncated MCAP file and of bad flags.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
 
+#include "reachcast/io/annotations.h"
+#include "reachcast/io/bag.h"
 #include "test_util.h"
 
 namespace {
@@ -151,3 +155,93 @@ TEST(RecordingsCli, NetworkCommandsRunInReachcastNn) {
   EXPECT_NE(out.find("reachcast-nn"), std::string::npos) << out;
   EXPECT_NE(out.find("No such file"), std::string::npos) << out;
 }
+
+namespace {
+
+// A lab's own session, as `reachcast protocol` leaves it: the annotation file has each cue and
+// empty onsets and ends, and the wrist IMU is 6-axis (no magnetometer, no barometer). Extract
+// refuses it naming annotate; annotate fills the onsets and ends (marked detected) and keeps
+// what a person entered; extract and train then work, and the dataset and the model record
+// the IMU channels they hold.
+TEST(RecordingsCli, AProtocolSessionOfASixAxisImuGoesThroughAnnotateExtractAndTrain) {
+  ScratchDir dir("session");
+  const std::string d = dir.path().string();
+  std::string out;
+  ASSERT_EQ(Cli("simulate --out " + d + "/sim --participants 2 --sets 1 --seed 5 --depth-mode nfov_binned", &out), 0) << out;
+  fs::create_directories(d + "/session");
+  // The recordings without depth and without the field and pressure topics, as a 6-axis IMU
+  // records them.
+  for (const char* bag : {"p01_s1.bag", "p02_s1.bag"}) {
+    const reachcast::Recording r = reachcast::ReadBag(d + "/sim/" + bag);
+    reachcast::BagWriter w(d + "/session/" + bag, {});
+    for (const auto& x : r.face) w.Write(x);
+    for (const auto& x : r.imu) w.Write(x);
+    for (const auto& x : r.cues) w.Write(x);
+    w.Close();
+  }
+  // The annotation file as the protocol writes it: cues, onset and end empty; one onset a
+  // person entered (the simulator's own) is kept.
+  std::vector<reachcast::Annotation> rows = reachcast::ReadAnnotations(d + "/sim/annotations.csv");
+  const reachcast::TimeNs person_onset = rows[3].onset;
+  for (size_t i = 0; i < rows.size(); ++i) {
+    rows[i].has_onset = i == 3;
+    rows[i].has_end = false;
+  }
+  reachcast::WriteAnnotations(d + "/session/annotations.csv", rows);
+  EXPECT_EQ(ReadFileBytes(d + "/session/annotations.csv").find("detected"), std::string::npos);
+  ASSERT_EQ(Cli("extract --recordings " + d + "/session --out " + d + "/ds0 --no-depth", &out), 2) << out;
+  EXPECT_NE(out.find("reachcast annotate"), std::string::npos) << out;
+  EXPECT_NE(out.find("onset_s"), std::string::npos) << out;
+
+  ASSERT_EQ(Cli("annotate --recordings " + d + "/session", &out), 0) << out;
+  std::printf("%s", out.c_str());
+  const std::vector<reachcast::Annotation> filled = reachcast::ReadAnnotations(d + "/session/annotations.csv");
+  ASSERT_EQ(filled.size(), rows.size());
+  EXPECT_EQ(filled[3].onset, person_onset);
+  EXPECT_EQ(filled[3].detected, "end");
+  int both = 0;
+  for (const auto& a : filled) both += a.detected == "onset+end";
+  EXPECT_GE(both, static_cast<int>(rows.size()) - 6);  // a few may stay empty (nothing detected)
+
+  // Against the simulator's annotations (the medians over the motions filled whole).
+  const std::vector<reachcast::Annotation> truth = reachcast::ReadAnnotations(d + "/sim/annotations.csv");
+  std::vector<double> onset_err, end_err;
+  for (size_t i = 0; i < filled.size(); ++i) {
+    if (filled[i].detected == "onset+end") {
+      onset_err.push_back(std::abs(reachcast::ToSeconds(filled[i].onset - truth[i].onset)));
+      end_err.push_back(std::abs(reachcast::ToSeconds(filled[i].end - truth[i].end)));
+    }
+  }
+  std::sort(onset_err.begin(), onset_err.end());
+  std::sort(end_err.begin(), end_err.end());
+  ASSERT_FALSE(onset_err.empty());
+  std::printf("annotate against the simulator: onset median |error| %.0f ms, end %.0f ms (%zu motions)\n",
+              1000 * onset_err[onset_err.size() / 2], 1000 * end_err[end_err.size() / 2], onset_err.size());
+  EXPECT_LT(onset_err[onset_err.size() / 2], 0.1);
+  EXPECT_LT(end_err[end_err.size() / 2], 0.25);
+
+  ASSERT_EQ(Cli("extract --recordings " + d + "/session --out " + d + "/ds --no-depth", &out), 0) << out;
+  EXPECT_NE(ReadFileBytes(d + "/ds/dataset.json").find("\"imu_groups\": \"accel,gyro\""), std::string::npos);
+  ASSERT_EQ(Cli("train --dataset " + d + "/ds --out " + d + "/run --modalities imu --folds 0 --epochs 2 --min-epochs 0 "
+                "--model network --threads 1",
+                &out),
+            0)
+      << out;
+  ASSERT_TRUE(fs::exists(d + "/run/reachnet.ts.pt")) << out;
+  // The 6-axis model on 9-axis recordings: the field and pressure are left out, as in training.
+  ASSERT_EQ(Cli("replay --recordings " + d + "/sim --model " + d + "/run --out " + d + "/replay_sim --fast", &out), 0)
+      << out;
+  // A model of a 9-axis IMU refuses the 6-axis recordings, naming the channels they lack.
+  ASSERT_EQ(Cli("extract --recordings " + d + "/sim --out " + d + "/ds9 --no-depth", &out), 0) << out;
+  EXPECT_NE(ReadFileBytes(d + "/ds9/dataset.json").find("\"imu_groups\": \"accel,gyro,mag,pressure\""), std::string::npos);
+  ASSERT_EQ(Cli("train --dataset " + d + "/ds9 --out " + d + "/run9 --modalities imu --folds 0 --epochs 1 --min-epochs 0 "
+                "--model network --threads 1",
+                &out),
+            0)
+      << out;
+  EXPECT_EQ(Cli("replay --recordings " + d + "/session --model " + d + "/run9 --out " + d + "/replay9 --fast", &out), 2)
+      << out;
+  EXPECT_NE(out.find("mag (/imu/mag), pressure (/imu/pressure)"), std::string::npos) << out;
+}
+
+}  // namespace

@@ -7,7 +7,7 @@ namespace reachcast {
 std::vector<ImuSample> MergeImu(const std::vector<ImuReading>& imu, const std::vector<MagReading>& mag,
                                 const std::vector<PressureReading>& pressure) {
   std::vector<ImuSample> out;
-  if (imu.empty() || mag.empty() || pressure.empty()) return out;
+  if (imu.empty()) return out;
   out.reserve(imu.size());
   size_t im = 0, ip = 0;
   for (const ImuReading& r : imu) {
@@ -18,12 +18,53 @@ std::vector<ImuSample> MergeImu(const std::vector<ImuReading>& imu, const std::v
     for (int k = 0; k < 3; ++k) {
       s.channels[k] = r.accel[k];
       s.channels[3 + k] = r.gyro[k];
-      s.channels[6 + k] = mag[im].field_t[k];
+      s.channels[6 + k] = mag.empty() ? 0.0 : mag[im].field_t[k];
     }
-    s.channels[9] = pressure[ip].pascal;
+    s.channels[9] = pressure.empty() ? 0.0 : pressure[ip].pascal;
     out.push_back(s);
   }
   return out;
+}
+
+namespace {
+const std::pair<unsigned, const char*> kGroupNames[] = {
+    {kImuAccel, "accel"}, {kImuGyro, "gyro"}, {kImuMag, "mag"}, {kImuPressure, "pressure"}};
+}
+
+std::string ImuGroupsToString(unsigned groups) {
+  std::string s;
+  for (const auto& [g, name] : kGroupNames) {
+    if (groups & g) s += (s.empty() ? "" : ",") + std::string(name);
+  }
+  return s;
+}
+
+std::optional<unsigned> ImuGroupsFromString(const std::string& text) {
+  unsigned groups = 0;
+  size_t start = 0;
+  while (start <= text.size()) {
+    size_t comma = text.find(',', start);
+    if (comma == std::string::npos) comma = text.size();
+    const std::string name = text.substr(start, comma - start);
+    bool known = false;
+    for (const auto& [g, n] : kGroupNames) {
+      if (name == n) {
+        groups |= g;
+        known = true;
+      }
+    }
+    if (!known) return std::nullopt;
+    start = comma + 1;
+  }
+  if ((groups & kImuSixAxis) != kImuSixAxis) return std::nullopt;
+  return groups;
+}
+
+void KeepImuGroups(ImuSample* s, unsigned groups) {
+  if (!(groups & kImuAccel)) s->channels[0] = s->channels[1] = s->channels[2] = 0;
+  if (!(groups & kImuGyro)) s->channels[3] = s->channels[4] = s->channels[5] = 0;
+  if (!(groups & kImuMag)) s->channels[6] = s->channels[7] = s->channels[8] = 0;
+  if (!(groups & kImuPressure)) s->channels[9] = 0;
 }
 
 namespace {
@@ -51,10 +92,10 @@ void ImuJoiner::AddPressure(const PressureReading& p) {
 }
 
 bool ImuJoiner::Ready(bool flushing) const {
-  if (pending_.empty() || !have_mag_ || !have_press_) return false;
+  if (pending_.empty() || (want_mag_ && !have_mag_) || (want_press_ && !have_press_)) return false;
   const TimeNs t = pending_.front().stamp;
   if (flushing || pending_.size() > max_pending_) return true;
-  return mags_.back().stamp >= t && press_.back().stamp >= t;
+  return (!want_mag_ || mags_.back().stamp >= t) && (!want_press_ || press_.back().stamp >= t);
 }
 
 ImuSample ImuJoiner::Complete(const ImuReading& r) const {
@@ -72,9 +113,9 @@ ImuSample ImuJoiner::Complete(const ImuReading& r) const {
   for (int k = 0; k < 3; ++k) {
     s.channels[k] = r.accel[k];
     s.channels[3 + k] = r.gyro[k];
-    s.channels[6 + k] = m->field_t[k];
+    s.channels[6 + k] = want_mag_ ? m->field_t[k] : 0.0;
   }
-  s.channels[9] = p->pascal;
+  s.channels[9] = want_press_ ? p->pascal : 0.0;
   return s;
 }
 
@@ -82,7 +123,7 @@ bool ImuJoiner::Pop(ImuSample* out, bool* held) {
   while (Ready(flushing_)) {
     // At the streams' end nothing more can come: what is at hand is MergeImu's.
     const TimeNs t = pending_.front().stamp;
-    done_held_.push_back(!flushing_ && (mags_.back().stamp < t || press_.back().stamp < t));
+    done_held_.push_back(!flushing_ && ((want_mag_ && mags_.back().stamp < t) || (want_press_ && press_.back().stamp < t)));
     done_.push_back(Complete(pending_.front()));
     pending_.erase(pending_.begin());
     // Keep one held value at or before the next pending stamp.

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "reachcast/core/error.h"
+#include "reachcast/core/samples.h"
 #include "reachcast/core/json_text.h"
 #include "reachcast/core/rng.h"
 #include "reachcast/io/files.h"
@@ -187,6 +188,7 @@ DatasetInfo DatasetWriter::Finish() {
   j["split_seed"] = d.info.split_seed;
   j["feature_sizes"] = {{"face", d.info.face_size}, {"imu", d.info.imu_size}, {"depth", d.info.depth_size}};
   j["imu_channels"] = d.info.imu_channels;
+  j["imu_groups"] = d.info.imu_groups;
   j["rates_hz"] = {{"camera", d.info.camera_hz}, {"imu", d.info.imu_hz}};
   j["depth_image"] = {{"width", d.info.depth_width}, {"height", d.info.depth_height}, {"units", "metres, 0 = no reading"}};
   if (!d.info.depth_crop.empty()) j["depth_image"]["crop"] = d.info.depth_crop;
@@ -238,6 +240,10 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
     info.imu_size = j.at("feature_sizes").at("imu").get<int>();
     info.depth_size = j.at("feature_sizes").at("depth").get<int>();
     info.imu_channels = j.at("imu_channels").get<int>();
+    info.imu_groups = j.value("imu_groups", std::string("accel,gyro,mag,pressure"));
+    if (!reachcast::ImuGroupsFromString(info.imu_groups)) {
+      throw InputError(path, "imu_groups", info.imu_groups, "expected IMU channel groups, e.g. accel,gyro,mag,pressure");
+    }
     info.depth_width = j.at("depth_image").at("width").get<int>();
     info.depth_height = j.at("depth_image").at("height").get<int>();
     info.depth_crop = j.at("depth_image").value("crop", "");

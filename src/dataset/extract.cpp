@@ -35,6 +35,7 @@ namespace {
 
 // Joins a bag's three IMU topics into 10-channel samples as their messages arrive.
 struct JoinedImuVisitor : RecordingVisitor {
+  explicit JoinedImuVisitor(unsigned groups) : joiner(10, groups) {}
   ImuJoiner joiner;
   virtual void OnSample(const ImuSample& s) = 0;
   void Drain() {
@@ -61,25 +62,41 @@ struct JoinedImuVisitor : RecordingVisitor {
 
 // The IMU stream of a whole bag.
 struct ImuCollector : JoinedImuVisitor {
+  using JoinedImuVisitor::JoinedImuVisitor;
   std::vector<ImuSample> samples;
   void OnSample(const ImuSample& s) override { samples.push_back(s); }
 };
 
-std::vector<ImuSample> ReadImuStream(const std::string& bag, const TopicMap& topics) {
+}  // namespace
+
+unsigned RecordingImuGroups(const std::string& path, const TopicMap& topics) {
+  unsigned groups = 0;
+  for (const BagTopicSummary& t : SummarizeBag(path).topics) {
+    if (t.topic == topics.imu) groups |= kImuSixAxis;
+    if (t.topic == topics.mag) groups |= kImuMag;
+    if (t.topic == topics.pressure) groups |= kImuPressure;
+  }
+  return (groups & kImuSixAxis) ? groups : 0;
+}
+
+std::vector<ImuSample> ReadImuStream(const std::string& bag, const TopicMap& topics, unsigned groups) {
+  if (groups == 0) groups = RecordingImuGroups(bag, topics);
   BagReadOptions o;
   o.topics = topics;
   o.depth = o.face = o.cues = false;
-  ImuCollector c;
+  ImuCollector c(groups == 0 ? kImuAllGroups : groups);
   VisitBag(bag, o, c);
   c.Finish();
   return c.samples;
 }
 
+namespace {
+
 // Routes a bag's messages to the assemblers of the motions whose windows they fall in.
 struct Router : JoinedImuVisitor {
   std::vector<WindowAssembler>* windows;
   std::vector<TimeNs> begins, ends;  // per window, with a margin for late streams
-  explicit Router(std::vector<WindowAssembler>* w) : windows(w) {}
+  Router(std::vector<WindowAssembler>* w, unsigned groups) : JoinedImuVisitor(groups), windows(w) {}
   template <typename F>
   void ForWindows(TimeNs t, F f) {
     for (size_t i = 0; i < windows->size(); ++i) {
@@ -110,15 +127,16 @@ struct BagOutput {
   double span_s = 0;
 };
 
+// imu_groups: the dataset's (the groups every recording has); the others are left zero.
 BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<std::string, std::string>& splits,
-                     const std::vector<std::string>& classes) {
+                     const std::vector<std::string>& classes, unsigned imu_groups) {
   BagOutput out;
   const std::string path = (fs::path(o.recordings) / job.bag).string();
   std::vector<TimeNs> onsets;
   for (const Annotation& a : job.rows) onsets.push_back(a.onset);
   std::vector<std::optional<TimeNs>> chosen(onsets.begin(), onsets.end());
   if (o.onset == OnsetSource::kDetected) {
-    const std::vector<ImuSample> imu = ReadImuStream(path, o.topics);
+    const std::vector<ImuSample> imu = ReadImuStream(path, o.topics, imu_groups);
     out.detected = features::DetectOnsets(imu, o.onset_options);
     out.annotated = onsets;
     const auto match = features::MatchOnsets(onsets, out.detected);
@@ -139,7 +157,7 @@ BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<
     windows.emplace_back(o.features, *chosen[i], w, o.depth);
     which.push_back(i);
   }
-  Router router(&windows);
+  Router router(&windows, imu_groups);
   for (size_t k = 0; k < windows.size(); ++k) {
     router.begins.push_back(*chosen[which[k]] - SecondsToNs(0.05));
     router.ends.push_back(windows[k].window_end() + SecondsToNs(0.2));
@@ -161,9 +179,11 @@ BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<
   out.span_s = ToSeconds(last - first);
   router.Finish();
   const bool has_face = std::find(out.missing.begin(), out.missing.end(), "face") == out.missing.end();
-  const bool has_imu = std::find(out.missing.begin(), out.missing.end(), "imu") == out.missing.end() &&
-                       std::find(out.missing.begin(), out.missing.end(), "mag") == out.missing.end() &&
-                       std::find(out.missing.begin(), out.missing.end(), "pressure") == out.missing.end();
+  // The IMU branch needs acceleration and angular rate; field and pressure are optional.
+  const bool has_imu = std::find(out.missing.begin(), out.missing.end(), "imu") == out.missing.end();
+  out.missing.erase(std::remove_if(out.missing.begin(), out.missing.end(),
+                                   [](const std::string& m) { return m == "mag" || m == "pressure"; }),
+                    out.missing.end());
   const bool has_depth = o.depth && std::find(out.missing.begin(), out.missing.end(), "depth") == out.missing.end();
   for (size_t k = 0; k < windows.size(); ++k) {
     const Annotation& a = job.rows[which[k]];
@@ -257,8 +277,17 @@ ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, c
     std::sort(j.rows.begin(), j.rows.end(), [](const Annotation& x, const Annotation& y) { return x.onset < y.onset; });
   }
 
+  // The IMU channel groups every recording with an IMU has (a 6-axis IMU: no field, no
+  // pressure): the dataset holds those, the others are zero in every motion.
+  unsigned imu_groups = kImuAllGroups;
+  for (const BagJob& j : jobs) {
+    const unsigned g = RecordingImuGroups((fs::path(o.recordings) / j.bag).string(), o.topics);
+    if (g) imu_groups &= g;
+  }
+
   const features::FeatureOptions& fo = o.features;
   DatasetInfo info;
+  info.imu_groups = ImuGroupsToString(imu_groups);
   info.classes = classes;
   info.face_size = features::kFaceFeature;
   info.imu_size = features::kImuFeature;
@@ -291,7 +320,7 @@ ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, c
     for (size_t i = start; i < stop; ++i) {
       pool.emplace_back([&, i] {
         try {
-          outs[i - start] = ExtractBag(o, jobs[i], splits, classes);
+          outs[i - start] = ExtractBag(o, jobs[i], splits, classes, imu_groups);
         } catch (...) {
           errors[i - start] = std::current_exception();
         }

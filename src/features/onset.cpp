@@ -188,4 +188,75 @@ void Pool(OnsetEvaluation* a, const OnsetEvaluation& b) {
   Quantiles(a);
 }
 
+std::optional<TimeNs> DetectEnd(const std::vector<ImuSample>& samples, TimeNs onset, TimeNs limit, const OnsetOptions& o) {
+  auto at = [&](TimeNs t) {
+    return static_cast<size_t>(std::lower_bound(samples.begin(), samples.end(), t,
+                                                [](const ImuSample& s, TimeNs x) { return s.stamp < x; }) -
+                               samples.begin());
+  };
+  // The gyroscope's bias: its mean over the rest before the onset.
+  double bias[3] = {0, 0, 0};
+  const size_t r0 = at(onset - SecondsToNs(o.rest_s)), r1 = at(onset);
+  for (size_t i = r0; i < r1; ++i) {
+    for (int k = 0; k < 3; ++k) bias[k] += samples[i].channels[3 + k] / static_cast<double>(r1 - r0);
+  }
+  auto rate = [&](const ImuSample& s) {
+    double g = 0;
+    for (int k = 0; k < 3; ++k) g += (s.channels[3 + k] - bias[k]) * (s.channels[3 + k] - bias[k]);
+    return std::sqrt(g);
+  };
+  const size_t n = at(limit);
+  // The hold at the cell: a span of confirm_samples + 2 readings whose angular rate is within
+  // rest_gyro of rest and whose specific force stays within 2 rest_accel of its mean (the
+  // approach decelerates with a changing acceleration; the hand at rest has none), no earlier
+  // than 0.2 s after the onset (the shortest reach).
+  const size_t span = static_cast<size_t>(o.confirm_samples) + 2;
+  auto still = [&](size_t i) {
+    double mean[3] = {0, 0, 0};
+    for (size_t j = i; j < i + span; ++j) {
+      if (rate(samples[j]) >= o.rest_gyro) return false;
+      for (int k = 0; k < 3; ++k) mean[k] += samples[j].channels[k] / static_cast<double>(span);
+    }
+    for (size_t j = i; j < i + span; ++j) {
+      double d = 0;
+      for (int k = 0; k < 3; ++k) d += (samples[j].channels[k] - mean[k]) * (samples[j].channels[k] - mean[k]);
+      if (std::sqrt(d) >= 2 * o.rest_accel) return false;
+    }
+    return true;
+  };
+  size_t hold = n;
+  for (size_t i = at(onset + SecondsToNs(0.2)); i + span <= n; ++i) {
+    if (still(i)) {
+      hold = i;
+      break;
+    }
+  }
+  if (hold >= n) return std::nullopt;
+  double base[3] = {0, 0, 0};
+  for (size_t i = hold; i < hold + span; ++i) {
+    for (int k = 0; k < 3; ++k) base[k] += samples[i].channels[k] / static_cast<double>(span);
+  }
+  auto deviation = [&](const ImuSample& s) {
+    double da = 0;
+    for (int k = 0; k < 3; ++k) da += (s.channels[k] - base[k]) * (s.channels[k] - base[k]);
+    return std::sqrt(da);
+  };
+  auto activity = [&](const ImuSample& s) {
+    return std::max(deviation(s) / o.accel_threshold, rate(s) / o.gyro_threshold);
+  };
+  // The retraction: the first reading off the hold's rest (specific force 2 rest_accel from
+  // the hold's, or angular rate rest_gyro from rest) that the onset thresholds confirm within
+  // the next 0.1 s (confirm_samples readings above them).
+  const TimeNs confirm_within = SecondsToNs(0.1);
+  for (size_t i = hold + span; i < n; ++i) {
+    if (deviation(samples[i]) < 2 * o.rest_accel && rate(samples[i]) < o.rest_gyro) continue;
+    int above = 0;
+    for (size_t j = i; j < n && samples[j].stamp <= samples[i].stamp + confirm_within; ++j) {
+      above = activity(samples[j]) >= 1.0 ? above + 1 : 0;
+      if (above >= o.confirm_samples) return samples[i].stamp;
+    }
+  }
+  return std::nullopt;
+}
+
 }  // namespace reachcast::features

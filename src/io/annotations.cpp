@@ -1,5 +1,6 @@
 #include "reachcast/io/annotations.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -14,10 +15,14 @@ namespace reachcast {
 
 void WriteAnnotations(const std::string& path, const std::vector<Annotation>& rows) {
   std::ostringstream s;
-  s << "bag,participant,set,trial,target,cue_s,onset_s,end_s\n";
+  const bool marks = std::any_of(rows.begin(), rows.end(), [](const Annotation& a) { return !a.detected.empty(); });
+  s << "bag,participant,set,trial,target,cue_s,onset_s,end_s" << (marks ? ",detected" : "") << "\n";
   for (const Annotation& a : rows) {
     s << a.bag << ',' << a.participant << ',' << a.set << ',' << a.trial << ',' << RegionToString(a.target) << ','
-      << FormatSecondsExact(a.cue) << ',' << FormatSecondsExact(a.onset) << ',' << FormatSecondsExact(a.end) << '\n';
+      << FormatSecondsExact(a.cue) << ',' << (a.has_onset ? FormatSecondsExact(a.onset) : "") << ','
+      << (a.has_end ? FormatSecondsExact(a.end) : "");
+    if (marks) s << ',' << a.detected;
+    s << '\n';
   }
   WriteFileAtomic(path, s.str());
 }
@@ -28,7 +33,7 @@ std::string MotionId(int participant, int set, int trial) {
   return buf;
 }
 
-std::vector<Annotation> ReadAnnotations(const std::string& path) {
+std::vector<Annotation> ReadAnnotations(const std::string& path, bool allow_unannotated) {
   CsvReader csv(path);
   const std::string& line = csv.header_line();
   const std::vector<std::string>& header = csv.header();
@@ -84,9 +89,24 @@ std::vector<Annotation> ReadAnnotations(const std::string& path) {
     if (!r) throw InputError(path, where("target"), field("target"), "not a region name (TL TC TR CL C CR BL BC BR)");
     a.target = *r;
     a.cue = time(0);
-    a.onset = time(1);
-    a.end = time(2);
-    if (a.end <= a.onset) {
+    auto annotated = [&](int k, bool* has) -> TimeNs {
+      const std::string name = ns ? time_cols_ns[k] : time_cols_s[k];
+      *has = !field(name).empty();
+      if (*has) return time(k);
+      if (!allow_unannotated) {
+        throw InputError(path, where(name), "",
+                         "empty: this motion is not annotated yet (reachcast annotate --recordings DIR fills onset and "
+                         "end from the recording, marked for review)");
+      }
+      return 0;
+    };
+    a.onset = annotated(1, &a.has_onset);
+    a.end = annotated(2, &a.has_end);
+    if (col.count("detected")) a.detected = field("detected");
+    if (!a.detected.empty() && a.detected != "onset" && a.detected != "end" && a.detected != "onset+end") {
+      throw InputError(path, where("detected"), a.detected, "expected empty, onset, end or onset+end");
+    }
+    if (a.has_onset && a.has_end && a.end <= a.onset) {
       throw InputError(path, where(ns ? "end_ns" : "end_s"), field(ns ? "end_ns" : "end_s"), "end must come after onset");
     }
     rows.push_back(a);

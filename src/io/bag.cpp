@@ -98,8 +98,8 @@ std::vector<Wanted> WantedTopics(const BagReadOptions& o) {
   if (o.face) w.push_back({Stream::kFace, "face", o.topics.face, "sensor_msgs/PointCloud2"});
   if (o.imu) {
     w.push_back({Stream::kImu, "imu", o.topics.imu, "sensor_msgs/Imu"});
-    w.push_back({Stream::kMag, "mag", o.topics.mag, "sensor_msgs/MagneticField"});
-    w.push_back({Stream::kPressure, "pressure", o.topics.pressure, "sensor_msgs/FluidPressure"});
+    w.push_back({Stream::kMag, "mag", o.topics.mag, "sensor_msgs/MagneticField", true});
+    w.push_back({Stream::kPressure, "pressure", o.topics.pressure, "sensor_msgs/FluidPressure", true});
   }
   if (o.cues) w.push_back({Stream::kCue, "cue", o.topics.cue, "std_msgs/String"});
   return w;
@@ -110,7 +110,7 @@ std::map<std::string, Stream> ResolveTopics(const std::string& path, const BagRe
   std::map<std::string, Stream> by_topic;
   for (const Wanted& w : WantedTopics(options)) {
     auto it = present.find(w.topic);
-    if (it == present.end() && options.tolerate_missing) {
+    if (it == present.end() && (options.tolerate_missing || w.optional)) {
       if (options.missing) options.missing->push_back(w.key);
       continue;
     }

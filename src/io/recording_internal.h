@@ -66,6 +66,7 @@ struct Wanted {
   std::string key;  // topic map key, for messages
   std::string topic;
   std::string ros1_type;
+  bool optional = false;  // a 6-axis IMU has no field or pressure topic: absent is no error
 };
 std::vector<Wanted> WantedTopics(const BagReadOptions& o);
 

@@ -1,5 +1,7 @@
 #include "reachcast/model/config.h"
 
+#include "reachcast/core/samples.h"
+
 #include <algorithm>
 #include <cstdio>
 #include <limits>
@@ -207,7 +209,13 @@ nlohmann::ordered_json ModelConfig::ToJson() const {
                               {"classifier_hidden", classifier_hidden},
                               {"classifier_dropout", classifier_dropout}};
   if (depth) j["depth_crop"] = depth_crop;  // how the frames it learnt from were cropped
+  if (imu && !imu_groups.empty()) j["imu_groups"] = imu_groups;
   return j;
+}
+
+unsigned ModelConfig::ImuGroups() const {
+  if (imu_groups.empty()) return kImuAllGroups;
+  return ImuGroupsFromString(imu_groups).value_or(kImuAllGroups);
 }
 
 namespace {
@@ -270,6 +278,12 @@ ModelConfig ModelConfig::FromJson(const nlohmann::json& j) {
       throw InputError("model config", "depth_crop", j.at("depth_crop").dump(), "must be text");
     }
     c.depth_crop = j.value("depth_crop", "");
+    if (j.contains("imu_groups") &&
+        (!j.at("imu_groups").is_string() || !ImuGroupsFromString(j.at("imu_groups").get<std::string>()))) {
+      throw InputError("model config", "imu_groups", j.at("imu_groups").dump(),
+                       "expected IMU channel groups, e.g. \"accel,gyro,mag,pressure\"");
+    }
+    c.imu_groups = j.value("imu_groups", "");
     const auto &c1 = j.at("conv1"), &c2 = j.at("conv2");
     c.conv1_filters = Int(c1.at(0), "conv1[0]"), c.conv1_kernel = Int(c1.at(1), "conv1[1]");
     c.pool1_h = Int(c1.at(2), "conv1[2]"), c.pool1_w = Int(c1.at(3), "conv1[3]");

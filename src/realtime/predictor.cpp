@@ -169,7 +169,7 @@ size_t JoinerPending(const PredictorOptions& o) {
 }  // namespace
 
 StreamingPredictor::Impl::Impl(std::shared_ptr<const model::DeployedModel> model, const PredictorOptions& o)
-    : deployed_(std::move(model)), o_(o), detector_(o.onset), joiner_(JoinerPending(o)) {
+    : deployed_(std::move(model)), o_(o), detector_(o.onset), joiner_(JoinerPending(o), deployed_->config().ImuGroups()) {
   std::string err;
   if (!o_.IsValid(&err)) throw InvalidSetting("predictor", err);
   RC_CHECK(deployed_ != nullptr, "no model");
@@ -259,7 +259,7 @@ void StreamingPredictor::Impl::Observe(TimeNs t) {
     closed_.clear();
     latents_.clear();
     detector_ = features::OnsetDetector(o_.onset);
-    joiner_ = ImuJoiner(JoinerPending(o_));
+    joiner_ = ImuJoiner(JoinerPending(o_), deployed_->config().ImuGroups());
     held_.clear();
     newest_ = newest_face_ = newest_depth_ = newest_imu_ = t;
   }

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <set>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -95,6 +96,24 @@ struct ReplayLatencies {
   ArrivalWork work;
 };
 
+// A model that reads the field or pressure refuses a recording without them (a 6-axis IMU),
+// naming the channels and their topics.
+void CheckImuChannels(const model::DeployedModel& m, const std::string& path, const TopicMap& t) {
+  if (!m.config().imu) return;
+  const unsigned want = m.config().ImuGroups();
+  std::set<std::string> present;
+  for (const BagTopicSummary& x : SummarizeBag(path).topics) present.insert(x.topic);
+  std::string lacking;
+  if ((want & kImuMag) && !present.count(t.mag)) lacking += "mag (" + t.mag + ")";
+  if ((want & kImuPressure) && !present.count(t.pressure)) lacking += (lacking.empty() ? "" : ", ") + ("pressure (" + t.pressure + ")");
+  if (!lacking.empty()) {
+    throw InputError(path, "IMU channels", lacking,
+                     "the model (" + m.path() + ") reads these IMU channels (it learnt from " + ImuGroupsToString(want) +
+                         "), which the recording lacks: train a model on recordings of this IMU (a 6-axis IMU's dataset "
+                         "holds accel,gyro)");
+  }
+}
+
 // One bag streamed through a fresh predictor; its decisions, its counters and arrival work
 // added to the summary's.
 std::vector<Decision> ReplayBag(const std::shared_ptr<const model::DeployedModel>& model, const ReplayOptions& o,
@@ -111,6 +130,7 @@ std::vector<Decision> ReplayBag(const std::shared_ptr<const model::DeployedModel
   if (o.annotated_onsets) {
     for (const Annotation& a : motions) f.onsets.push_back(a.onset);
   }
+  CheckImuChannels(*model, (fs::path(o.recordings) / bag).string(), o.topics);
   BagReadOptions ro;
   ro.topics = o.topics;
   ro.cues = false;

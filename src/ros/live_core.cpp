@@ -126,13 +126,28 @@ void LiveCore::Imu(const std::function<sensor_msgs::Imu()>& read) {
     predictor_.AddImu(FromRosImu(read(), {"live", topics_.imu}));
     last_imu_ = Wall();
   });
+  // A model of field or pressure channels cannot decide on a 6-axis IMU: said once, by name.
+  if (++imu_messages_ == 300 && model_->config().imu && lacking_.empty()) {
+    const unsigned want = model_->config().ImuGroups();
+    if ((want & kImuMag) && !mag_seen_) lacking_ += "mag (" + topics_.mag + ")";
+    if ((want & kImuPressure) && !pressure_seen_) lacking_ += (lacking_.empty() ? "" : ", ") + ("pressure (" + topics_.pressure + ")");
+    if (!lacking_.empty()) {
+      spdlog::error("{}", InputError(o_.model, "IMU channels", lacking_,
+                                     "the model reads these IMU channels (it learnt from " + ImuGroupsToString(want) +
+                                         "), and 300 IMU readings came without them: no decision can be made; train "
+                                         "a model on recordings of this IMU (a 6-axis IMU's dataset holds accel,gyro)")
+                              .what());
+    }
+  }
 }
 
 void LiveCore::Mag(const std::function<sensor_msgs::MagneticField()>& read) {
+  mag_seen_ = true;
   Guarded([&] { predictor_.AddMag(FromRosMag(read(), {"live", topics_.mag})); });
 }
 
 void LiveCore::Pressure(const std::function<sensor_msgs::FluidPressure()>& read) {
+  pressure_seen_ = true;
   Guarded([&] { predictor_.AddPressure(FromRosPressure(read(), {"live", topics_.pressure})); });
 }
 
@@ -194,6 +209,10 @@ diagnostic_msgs::DiagnosticArray LiveCore::Diagnostics(const std::vector<std::pa
   s.level = stale.empty() && !stretched ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
   s.message = stale.empty() ? "streams live" : "stale or absent: ";
   for (size_t i = 0; i < stale.size(); ++i) s.message += (i ? ", " : "") + stale[i];
+  if (!lacking_.empty()) {
+    s.level = diagnostic_msgs::DiagnosticStatus::ERROR;
+    s.message = "the model reads IMU channels no message brings: " + lacking_;
+  }
   if (stretched) s.message += "; " + realtime::LatencyWatch::Describe(lat);
   auto kv = [&](const std::string& k, const std::string& v) {
     diagnostic_msgs::KeyValue x;

@@ -91,6 +91,11 @@ class LiveCore {
   std::string last_error_;
   TimeNs last_warned_ = 0;
   TimeNs last_face_ = 0, last_depth_ = 0, last_imu_ = 0;  // wall clock of the last message per stream
+  // The IMU channels the model reads that no message has brought (a 6-axis IMU under a model
+  // of a 9-axis one): named in an error once 3 s of IMU readings came without them.
+  long imu_messages_ = 0;
+  bool mag_seen_ = false, pressure_seen_ = false;
+  std::string lacking_;
 };
 
 // The 3 x 3 shelf as rviz markers, each cell shaded by its probability.

@@ -1,4 +1,5 @@
 #include "reachcast/train/run.h"
+#include "reachcast/core/samples.h"
 #include "reachcast/core/json_text.h"
 
 #include <algorithm>
@@ -284,6 +285,7 @@ void FitToDataset(model::ModelConfig* c, const dataset::DatasetInfo& info) {
   c->depth_width = info.depth_width;
   c->depth_height = info.depth_height;
   c->depth_crop = info.depth_crop;
+  c->imu_groups = info.imu_groups == reachcast::ImuGroupsToString(reachcast::kImuAllGroups) ? "" : info.imu_groups;
 }
 
 nlohmann::ordered_json FoldMeansJson(const RunSummary& s) {

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <array>
+#include <optional>
+#include <string>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -68,6 +70,19 @@ struct ImuSample {
   std::array<double, kImuChannels> channels{};
 };
 
+// The IMU's channel groups. Most IMUs a lab owns are 6-axis (acceleration and angular rate,
+// no magnetometer or barometer): a group a recording lacks is zero in every sample, and the
+// dataset and the model record which groups they hold (docs/dataset.md).
+enum ImuGroup : unsigned { kImuAccel = 1, kImuGyro = 2, kImuMag = 4, kImuPressure = 8 };
+inline constexpr unsigned kImuAllGroups = kImuAccel | kImuGyro | kImuMag | kImuPressure;
+inline constexpr unsigned kImuSixAxis = kImuAccel | kImuGyro;
+std::string ImuGroupsToString(unsigned groups);  // "accel,gyro,mag,pressure"
+// Parses ImuGroupsToString's form (any order); nothing when a name is unknown or accel and
+// gyro are not both there (the IMU branch needs them).
+std::optional<unsigned> ImuGroupsFromString(const std::string& text);
+// Zeroes the channels of the groups not in `groups`.
+void KeepImuGroups(ImuSample* s, unsigned groups);
+
 // A cue event of the protocol: the target region of one trial is shown on the display.
 struct CueEvent {
   TimeNs stamp = 0;  // when the message was published (the cue time)
@@ -93,8 +108,9 @@ struct Recording {
 
 // Joins the three IMU topics into 10-channel samples at the rate of the Imu topic: magnetic
 // field and pressure are taken from the latest message stamped at or before each Imu sample
-// (sample and hold; the first samples before any such message take the first one).
-// Returns an empty vector when any of the three streams is empty.
+// (sample and hold; the first samples before any such message take the first one). A field
+// or pressure stream that is empty (a 6-axis IMU) leaves its channels zero; an empty Imu
+// stream gives no samples.
 std::vector<ImuSample> MergeImu(const std::vector<ImuReading>& imu, const std::vector<MagReading>& mag,
                                 const std::vector<PressureReading>& pressure);
 
@@ -105,7 +121,10 @@ std::vector<ImuSample> MergeImu(const std::vector<ImuReading>& imu, const std::v
 // pressure message stamped at or before it may still come, and MergeImu would take it).
 class ImuJoiner {
  public:
-  explicit ImuJoiner(size_t max_pending = 10) : max_pending_(max_pending) {}
+  // groups: those to join; the field and pressure streams are waited for only when in it,
+  // and the channels of groups not in it stay zero.
+  explicit ImuJoiner(size_t max_pending = 10, unsigned groups = kImuAllGroups)
+      : max_pending_(max_pending), want_mag_(groups & kImuMag), want_press_(groups & kImuPressure) {}
   void AddImu(const ImuReading& r);
   void AddMag(const MagReading& m);
   void AddPressure(const PressureReading& p);
@@ -126,6 +145,7 @@ class ImuJoiner {
   std::vector<bool> done_held_;
   MagReading first_mag_{};
   PressureReading first_press_{};
+  bool want_mag_ = true, want_press_ = true;
   bool have_mag_ = false, have_press_ = false;
   bool flushing_ = false;
 };

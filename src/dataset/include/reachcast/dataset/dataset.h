@@ -63,6 +63,9 @@ struct DatasetInfo {
   // How the depth frames were cropped (features::DepthCropRule; "" before it was recorded).
   std::string depth_crop;
   int imu_channels = 0;
+  // The IMU channel groups the motions hold (ImuGroupsToString: "accel,gyro" from a 6-axis
+  // IMU); the channels of the others are zero. Datasets from before it was recorded: all.
+  std::string imu_groups = "accel,gyro,mag,pressure";
   // Nominal stream rates of the windows (row counts of a window of t seconds are
   // floor(t x rate), as features::CameraFramesInWindow): 15 and 100 Hz in the study.
   double camera_hz = 15.0, imu_hz = 100.0;

@@ -45,6 +45,13 @@ struct ExtractSummary {
 using ExtractProgress = std::function<void(size_t done, size_t total, const std::string& bag)>;
 ExtractSummary ExtractDataset(const ExtractOptions& options, const std::string& out, const ExtractProgress& progress = {});
 
+// The IMU channel groups a recording has (core/samples.h): acceleration and angular rate when
+// its IMU topic is there, the field and pressure where their topics are; 0 without an IMU.
+unsigned RecordingImuGroups(const std::string& path, const TopicMap& topics);
+// A recording's IMU stream, joined into 10-channel samples (groups: those to join; 0: the
+// recording's own), the channels of the other groups zero.
+std::vector<ImuSample> ReadImuStream(const std::string& path, const TopicMap& topics, unsigned groups = 0);
+
 // Online onset detection over each bag's IMU stream, evaluated against the annotations
 // (no dataset written).
 features::OnsetEvaluation EvaluateOnsetDetector(const std::string& recordings, const std::string& annotations,

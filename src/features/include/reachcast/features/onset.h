@@ -61,6 +61,16 @@ class OnsetDetector {
 // Runs the detector over a whole stream.
 std::vector<TimeNs> DetectOnsets(const std::vector<ImuSample>& samples, const OnsetOptions& o = {});
 
+// The motion's end (study.md section 5: the extended arm starts to retract at the reaching
+// position), offline, from the wrist IMU after a known onset: the hand first comes to rest at
+// the cell (angular rate back at its resting value, the gyroscope's bias taken from the
+// rest before the onset), and the end is where it leaves that rest again, dated back as
+// onsets are (the retraction's activity against the hold's specific force and the bias,
+// above the onset thresholds for confirm_samples, back to below backtrack_fraction of them).
+// Nothing when no rest and retraction come before `limit`.
+std::optional<TimeNs> DetectEnd(const std::vector<ImuSample>& samples, TimeNs onset, TimeNs limit,
+                                const OnsetOptions& o = {});
+
 // Error of detected onsets against annotated ones.
 struct OnsetEvaluation {
   size_t annotated = 0, matched = 0, misses = 0, false_starts = 0;

@@ -3,6 +3,11 @@
 //   bag,participant,set,trial,target,cue_s,onset_s,end_s
 //   p01_s1.bag,1,1,1,TL,1700000006.000000000,1700000006.412345678,1700000007.987654321
 //
+// A session recorded with `reachcast protocol` has onset_s and end_s empty until
+// `reachcast annotate` fills them from the recording; it then adds a column `detected`
+// naming what it filled in each row (onset, end or onset+end) for a person to review (who
+// corrects the value and clears the mark). A value a person entered is never overwritten.
+//
 // Times are seconds on the bag's clock (ROS time), written with exactly 9 fraction digits so
 // that they convert to nanoseconds without rounding; files with the columns cue_ns, onset_ns,
 // end_ns (integers) are read too. Definitions (study.md section 5): onset = the hand resting
@@ -26,6 +31,8 @@ struct Annotation {
   TimeNs cue = 0;
   TimeNs onset = 0;
   TimeNs end = 0;
+  bool has_onset = true, has_end = true;  // false: the field is empty (not annotated yet)
+  std::string detected;                   // "", "onset", "end" or "onset+end": filled by annotate
 
   double DurationSeconds() const { return ToSeconds(end - onset); }
 };
@@ -33,8 +40,10 @@ struct Annotation {
 // The motion's id in a dataset and a replay: "p01_s1_t03".
 std::string MotionId(int participant, int set, int trial);
 
+// The `detected` column is written when a row has a mark; empty onset/end stay empty.
 void WriteAnnotations(const std::string& path, const std::vector<Annotation>& rows);
-// InputError names the file, line and column of anything malformed.
-std::vector<Annotation> ReadAnnotations(const std::string& path);
+// InputError names the file, line and column of anything malformed. An empty onset_s or
+// end_s is an error (naming `reachcast annotate`) unless allow_unannotated.
+std::vector<Annotation> ReadAnnotations(const std::string& path, bool allow_unannotated = false);
 
 }  // namespace reachcast

@@ -85,7 +85,7 @@ struct BagReadOptions {
   TopicMap topics;
   bool depth = true;  // image and camera_info
   bool face = true;
-  bool imu = true;  // imu, mag and pressure
+  bool imu = true;  // imu, and mag and pressure where the recording has them (a 6-axis IMU has not)
   bool cues = true;
   TimeNs begin = std::numeric_limits<TimeNs>::min();
   TimeNs end = std::numeric_limits<TimeNs>::max();
@@ -93,7 +93,8 @@ struct BagReadOptions {
   // [begin, end]; chunks outside them are not decompressed.
   std::vector<std::pair<TimeNs, TimeNs>> ranges;
   // Requested streams whose topics are absent are skipped instead of an error; their
-  // topic-map keys are appended to *missing when given.
+  // topic-map keys are appended to *missing when given (mag and pressure always are: they
+  // are optional).
   bool tolerate_missing = false;
   std::vector<std::string>* missing = nullptr;
 };

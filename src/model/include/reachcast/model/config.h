@@ -77,6 +77,12 @@ struct ModelConfig {
   // rule and refuses a depth model of another; so does offline evaluation on a dataset of
   // another (DepthCropMatches).
   std::string depth_crop;
+  // The IMU channel groups the model learnt from (the dataset's imu_groups, e.g. "accel,gyro"
+  // from a 6-axis IMU; "": every group, as artefacts from before it was recorded). The
+  // predictor joins and feeds only those (the others zero, as in training), and a recording
+  // that lacks one of them is refused, naming it.
+  std::string imu_groups;
+  unsigned ImuGroups() const;
   int conv1_filters = 8, conv1_kernel = 16, pool1_h = 2, pool1_w = 3;
   int conv2_filters = 16, conv2_kernel = 8, pool2_h = 8, pool2_w = 8;
   double conv_dropout = 0.25;
