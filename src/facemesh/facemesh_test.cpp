@@ -13,6 +13,7 @@
 #include "reachcast/facemesh/face_mesh.h"
 #include "reachcast/facemesh/tflite.h"
 #include "reachcast/io/bag.h"
+#include "reachcast/io/msg_conversion.h"
 #include "test_util.h"
 #include "tflite_subset_generated.h"
 
@@ -183,6 +184,104 @@ TEST(FaceMesh, AddsTheFaceStreamToACopyOfARecording) {
   EXPECT_THROW(AddFaceMeshesToBag(out, dir / "again.bag", topics.colour, topics,
                                   [](const ColourImage&) { return FaceMesh(); }),
                InputError);
+}
+
+// A camera recorded as image_transport's compressed stream (sensor_msgs/CompressedImage): PNG
+// gives the raw stream's landmarks exactly, JPEG within its compression error (measured
+// here and printed); in a ROS 1 bag and in a rosbag2 recording alike.
+TEST(FaceMesh, ACompressedColourStreamGivesTheRawStreamsLandmarks) {
+  testing_util::ScratchDir dir("facemesh_compressed");
+  const cv::Mat face = ReadRgb("/usr/share/doc/opencv-doc/opencv4/html/face_swapped.jpg");
+  ASSERT_FALSE(face.empty());
+  const TopicMap topics;
+  auto record = [&](const std::string& path, const std::string& how, RecordingFormat format) {
+    BagWriterOptions wo;
+    wo.format = format;
+    BagWriter w(path, wo);
+    for (int k = 0; k < 3; ++k) {
+      cv::Mat frame(480, 640, CV_8UC3, cv::Scalar(100, 100, 100));
+      face.copyTo(frame(cv::Rect(150 + 10 * k, 80, face.cols, face.rows)));  // the head moves a little
+      ColourImage c;
+      c.stamp = SecondsToNs(10.0 + k / 15.0);
+      c.width = frame.cols;
+      c.height = frame.rows;
+      c.rgb.assign(frame.data, frame.data + frame.total() * 3);
+      if (how == "raw") {
+        w.Write(topics.colour, c);
+      } else {
+        w.WriteCompressed(topics.colour, c, how, 80);  // image_transport's default JPEG quality
+      }
+    }
+    w.Close();
+  };
+  auto meshes = [&](const std::string& in) {
+    FaceMesher mesher(Options());
+    const bool bag = in.size() > 4 && in.compare(in.size() - 4, 4, ".bag") == 0;
+    const std::string out = bag ? in.substr(0, in.size() - 4) + "_faces.bag" : in + "_faces";
+    AddFaceMeshesToBag(in, out, topics.colour, topics, [&](const ColourImage& c) {
+      const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
+      FaceMesh f;
+      f.xyz = mesher.Process(rgb).xyz;
+      return f;
+    });
+    BagReadOptions ro;
+    ro.depth = ro.cues = ro.imu = false;
+    return ReadBag(out, ro).face;
+  };
+  record(dir / "raw.bag", "raw", RecordingFormat::kRos1);
+  record(dir / "png.bag", "png", RecordingFormat::kRos1);
+  record(dir / "jpeg.bag", "jpeg", RecordingFormat::kRos1);
+  record(dir / "jpeg_mcap", "jpeg", RecordingFormat::kMcap);
+  const auto raw = meshes(dir / "raw.bag"), png = meshes(dir / "png.bag"), jpeg = meshes(dir / "jpeg.bag"),
+             jpeg2 = meshes(dir / "jpeg_mcap");
+  ASSERT_EQ(raw.size(), 3u);
+  ASSERT_EQ(png.size(), 3u);
+  ASSERT_EQ(jpeg.size(), 3u);
+  ASSERT_EQ(jpeg2.size(), 3u);
+  double max_err = 0, sum = 0;
+  int n = 0;
+  for (size_t k = 0; k < 3; ++k) {
+    ASSERT_TRUE(raw[k].detected() && png[k].detected() && jpeg[k].detected());
+    EXPECT_EQ(jpeg[k].stamp, raw[k].stamp);
+    for (size_t i = 0; i < raw[k].xyz.size(); ++i) {
+      ASSERT_NEAR(png[k].xyz[i], raw[k].xyz[i], 1e-6);
+      ASSERT_EQ(jpeg2[k].xyz[i], jpeg[k].xyz[i]);
+      if (i % 3 == 2) continue;  // x and y in pixels; z is relative depth
+      const double e = std::abs(jpeg[k].xyz[i] - raw[k].xyz[i]);
+      max_err = std::max(max_err, e);
+      sum += e;
+      ++n;
+    }
+  }
+  // How lossy the JPEG frames are: their pixels against the raw ones.
+  cv::Mat frame(480, 640, CV_8UC3, cv::Scalar(100, 100, 100));
+  face.copyTo(frame(cv::Rect(150, 80, face.cols, face.rows)));
+  ColourImage c{0, frame.cols, frame.rows, std::vector<uint8_t>(frame.data, frame.data + frame.total() * 3)};
+  const ColourImage back = FromRosCompressedColourImage(ToRosCompressedColourImage(c, "jpeg", 80), {"f", "/rgb"});
+  double pixel_err = 0;
+  for (size_t i = 0; i < c.rgb.size(); ++i) pixel_err += std::abs(static_cast<int>(back.rgb[i]) - static_cast<int>(c.rgb[i]));
+  pixel_err /= static_cast<double>(c.rgb.size());
+  std::printf("JPEG (quality 80, %.2f grey levels from the raw pixels on average): landmark x, y differ from the raw "
+              "frames' by %.3f px on average, %.3f px at most\n",
+              pixel_err, sum / n, max_err);
+  EXPECT_GT(pixel_err, 0.1);  // the JPEG frames are not the raw ones
+  EXPECT_LT(sum / n, 1.5);
+  EXPECT_LT(max_err, 6.0);
+  // Formats other than JPEG and PNG, and data that do not decode, are named.
+  sensor_msgs::CompressedImage bad = ToRosCompressedColourImage(ColourImage{1, 8, 8, std::vector<uint8_t>(192, 7)}, "png");
+  bad.format = "tiff";
+  auto field_of = [&] {
+    try {
+      FromRosCompressedColourImage(bad, {"f.bag", "/rgb"});
+    } catch (const InputError& x) {
+      return x.field();
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(field_of(), "/rgb format");
+  bad.format = "jpeg";
+  bad.data.resize(10);
+  EXPECT_EQ(field_of(), "/rgb data");
 }
 
 TEST(FaceMesh, AnchorsAndWeightedSuppression) {

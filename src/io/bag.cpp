@@ -278,6 +278,10 @@ void BagWriter::Write(const CueEvent& cue) {
   impl_->Put(impl_->options.topics.cue, cue.stamp, msg);
 }
 
+void BagWriter::WriteCompressed(const std::string& topic, const ColourImage& image, const std::string& format, int quality) {
+  impl_->Put(topic, image.stamp, ToRosCompressedColourImage(image, format, quality));
+}
+
 void BagWriter::Write(const std::string& topic, const ColourImage& image, const std::string& encoding) {
   const size_t n = static_cast<size_t>(image.width) * image.height;
   RC_CHECK(image.rgb.size() == n * 3, "colour image data does not match its size");
@@ -577,7 +581,7 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
   SafeBag src;
   OpenForReading(src, in);
   AddFacesSummary s;
-  bool has_colour = false;
+  bool has_colour = false, compressed = false;
   {
     rosbag::View all(src.get());
     for (const rosbag::ConnectionInfo* c : all.getConnections()) {
@@ -585,9 +589,11 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
         throw InputError(in, "topic", topics.face, "the bag already has a face mesh stream; refusing to add another");
       }
       if (c->topic == colour_topic) {
-        if (c->datatype != "sensor_msgs/Image") {
-          throw InputError(in, colour_topic, c->datatype, "the colour topic must carry sensor_msgs/Image");
+        if (c->datatype != "sensor_msgs/Image" && c->datatype != "sensor_msgs/CompressedImage") {
+          throw InputError(in, colour_topic, c->datatype,
+                           "the colour topic must carry sensor_msgs/Image or sensor_msgs/CompressedImage");
         }
+        compressed = c->datatype == "sensor_msgs/CompressedImage";
         has_colour = true;
       }
     }
@@ -621,9 +627,14 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
         put(m.getTopic(), m.getTime(), m, m.getConnectionHeader());
         ++s.messages;
         if (m.getTopic() != colour_topic) continue;
-        const auto img = recording::Decode<sensor_msgs::Image>(m, in, &raw);
-        FaceMesh f = mesh(FromRosColourImage(img, {in, colour_topic}));
-        f.stamp = static_cast<TimeNs>(img.header.stamp.toNSec());
+        ColourImage c;
+        if (compressed) {
+          c = FromRosCompressedColourImage(recording::Decode<sensor_msgs::CompressedImage>(m, in, &raw), {in, colour_topic});
+        } else {
+          c = FromRosColourImage(recording::Decode<sensor_msgs::Image>(m, in, &raw), {in, colour_topic});
+        }
+        FaceMesh f = mesh(c);
+        f.stamp = c.stamp;
         ++s.colour_frames;
         s.faces += f.detected();
         put(topics.face, m.getTime(), ToRosFaceCloud(f));

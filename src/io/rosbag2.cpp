@@ -400,8 +400,10 @@ AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string&
   }
   auto colour = present.find(colour_topic);
   if (colour == present.end()) throw InputError(in, "topic", colour_topic, "no such topic in the recording (the colour stream)");
-  if (colour->second != cdr::Type<sensor_msgs::Image>::kRos2) {
-    throw InputError(in, colour_topic, colour->second, "the colour topic must carry sensor_msgs/msg/Image");
+  const bool compressed = colour->second == cdr::Type<sensor_msgs::CompressedImage>::kRos2;
+  if (colour->second != cdr::Type<sensor_msgs::Image>::kRos2 && !compressed) {
+    throw InputError(in, colour_topic, colour->second,
+                     "the colour topic must carry sensor_msgs/msg/Image or sensor_msgs/msg/CompressedImage");
   }
   AddFacesSummary s;
   Rosbag2Writer w(out, BagCompression::kLZ4, BagWriterOptions{}.chunk_threshold_bytes);
@@ -414,9 +416,13 @@ AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string&
       ++s.messages;
       if (ch.topic != colour_topic) return;
       const std::string where = ch.topic + " @ " + FormatSecondsExact(static_cast<TimeNs>(m.log_time));
-      const auto img = cdr::Decode<sensor_msgs::Image>(m.data, m.size, r->path(), where);
-      FaceMesh f = mesh(FromRosColourImage(img, {r->path(), colour_topic}));
-      f.stamp = static_cast<TimeNs>(img.header.stamp.toNSec());
+      const ColourImage c =
+          compressed ? FromRosCompressedColourImage(cdr::Decode<sensor_msgs::CompressedImage>(m.data, m.size, r->path(), where),
+                                                    {r->path(), colour_topic})
+                     : FromRosColourImage(cdr::Decode<sensor_msgs::Image>(m.data, m.size, r->path(), where),
+                                          {r->path(), colour_topic});
+      FaceMesh f = mesh(c);
+      f.stamp = c.stamp;
       ++s.colour_frames;
       s.faces += f.detected();
       w.Write(topics.face, static_cast<TimeNs>(m.log_time), ToRosFaceCloud(f));

@@ -73,6 +73,10 @@ class BagWriter {
   // A colour image (sensor_msgs/Image) on a topic of its own, in the given encoding (rgb8,
   // bgr8, rgba8 or bgra8: the Azure Kinect driver's colour stream is bgra8).
   void Write(const std::string& topic, const ColourImage& image, const std::string& encoding = "rgb8");
+  // A colour image as sensor_msgs/CompressedImage (image_transport's compressed stream):
+  // format "jpeg" (quality 0..100) or "png".
+  void WriteCompressed(const std::string& topic, const ColourImage& image, const std::string& format = "jpeg",
+                       int quality = 90);
   void Close();
 
  private:
@@ -128,10 +132,11 @@ struct AddFacesSummary {
 // Copies every message of IN into OUT (LZ4; written to OUT.partial and renamed when whole; OUT
 // has IN's format: a rosbag2 recording's messages are copied byte for byte),
 // and for each image on colour_topic writes the face mesh `mesh` returns for it on
-// topics.face, stamped with the image's stamp, at the image's bag time. InputError (naming
+// topics.face, stamped with the image's stamp, at the image's bag time. The colour topic
+// carries sensor_msgs/Image or sensor_msgs/CompressedImage (JPEG or PNG). InputError (naming
 // the file, topic and value): IN unreadable, no colour_topic in it, IN already has a
-// topics.face stream, an image encoding other than rgb8, bgr8, rgba8, bgra8, mono8, or an
-// image whose data does not match its size.
+// topics.face stream, an image encoding other than rgb8, bgr8, rgba8, bgra8, mono8, a
+// compressed format other than JPEG or PNG, or an image whose data does not match its size.
 AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out, const std::string& colour_topic,
                                    const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh);
 
