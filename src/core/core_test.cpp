@@ -107,7 +107,13 @@ TEST(MergeImu, HoldsLatestMagAndPressure) {
   EXPECT_DOUBLE_EQ(s[2].channels[6], 2e-6);
   EXPECT_DOUBLE_EQ(s[1].channels[1], 2);
   EXPECT_DOUBLE_EQ(s[2].channels[9], 97000);
-  EXPECT_TRUE(MergeImu(imu, {}, p).empty());
+  // A 6-axis IMU: no field, no pressure; their channels stay zero. No Imu stream: no samples.
+  const std::vector<ImuSample> six = MergeImu(imu, {}, {});
+  ASSERT_EQ(six.size(), imu.size());
+  EXPECT_DOUBLE_EQ(six[1].channels[1], 2);
+  EXPECT_DOUBLE_EQ(six[1].channels[6], 0);
+  EXPECT_DOUBLE_EQ(six[1].channels[9], 0);
+  EXPECT_TRUE(MergeImu({}, {}, p).empty());
 }
 
 TEST(ImuJoiner, StreamingEqualsMergeImuWhateverTheArrivalOrder) {
@@ -154,6 +160,34 @@ TEST(ImuJoiner, StreamingEqualsMergeImuWhateverTheArrivalOrder) {
 
 // A field stream that lags the Imu stream beyond max_pending: those readings are completed
 // with the value at hand and said to be held; a stream in step holds none.
+// A 6-axis IMU: a joiner of acceleration and angular rate completes each reading at once,
+// not held, with the field and pressure zero even when such messages come (a model of a
+// 6-axis IMU run on a 9-axis one sees what it learnt from).
+TEST(ImuJoiner, ASixAxisJoinerWaitsForNoFieldOrPressure) {
+  ImuJoiner j(3, kImuSixAxis);
+  ImuReading r;
+  r.stamp = 10;
+  r.accel = {0, 0, 9.8};
+  r.gyro = {0.5, 0, 0};
+  MagReading m;
+  m.field_t = {1, 0, 0};
+  j.AddMag(m);
+  j.AddImu(r);
+  ImuSample s;
+  bool held = true;
+  ASSERT_TRUE(j.Pop(&s, &held));
+  EXPECT_FALSE(held);
+  EXPECT_EQ(s.channels[2], 9.8);
+  EXPECT_EQ(s.channels[3], 0.5);
+  EXPECT_EQ(s.channels[6], 0.0);
+  EXPECT_EQ(s.channels[9], 0.0);
+  EXPECT_EQ(ImuGroupsToString(kImuSixAxis), "accel,gyro");
+  EXPECT_EQ(ImuGroupsFromString("accel,gyro,mag,pressure"), std::optional<unsigned>(kImuAllGroups));
+  EXPECT_EQ(ImuGroupsFromString("gyro,accel"), std::optional<unsigned>(kImuSixAxis));
+  EXPECT_FALSE(ImuGroupsFromString("accel,mag"));  // the IMU branch needs both motion sensors
+  EXPECT_FALSE(ImuGroupsFromString("accel,gyro,compass"));
+}
+
 TEST(ImuJoiner, ReadingsCompletedWithoutALaggingStreamAreHeld) {
   ImuJoiner j(3);
   auto reading = [](TimeNs t) {

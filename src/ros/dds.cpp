@@ -286,6 +286,25 @@ struct Participant::Impl : public dds::DomainParticipantListener {
 
   dds::DataWriter* graph = nullptr;
 
+  // Runs queued callbacks in the calling thread: until *until (waiting for samples) or Stop,
+  // or, without until, those queued now.
+  long Run(const std::chrono::steady_clock::time_point* until) {
+    long n = 0;
+    for (;;) {
+      Item item;
+      {
+        std::unique_lock<std::mutex> l(mu);
+        if (until && !cv.wait_until(l, *until, [&] { return stop || !queue.empty(); })) return n;
+        if (stop || queue.empty()) return n;
+        item = std::move(queue.front());
+        queue.pop_front();
+        queued_bytes -= item.bytes.size();
+      }
+      readers[static_cast<size_t>(item.index)]->callback(item.bytes, item.t);
+      ++n;
+    }
+  }
+
   void Push(int index, std::vector<uint8_t>&& bytes, TimeNs t) {
     {
       std::lock_guard<std::mutex> l(mu);
@@ -463,38 +482,9 @@ int Participant::Matched(int subscription) const {
   return st.current_count;
 }
 
-long Participant::Spin(std::chrono::steady_clock::time_point until) {
-  long n = 0;
-  for (;;) {
-    Impl::Item item;
-    {
-      std::unique_lock<std::mutex> l(impl_->mu);
-      if (!impl_->cv.wait_until(l, until, [&] { return impl_->stop || !impl_->queue.empty(); })) return n;
-      if (impl_->stop) return n;
-      item = std::move(impl_->queue.front());
-      impl_->queue.pop_front();
-      impl_->queued_bytes -= item.bytes.size();
-    }
-    impl_->readers[static_cast<size_t>(item.index)]->callback(item.bytes, item.t);
-    ++n;
-  }
-}
+long Participant::Spin(std::chrono::steady_clock::time_point until) { return impl_->Run(&until); }
 
-long Participant::SpinSome() {
-  long n = 0;
-  for (;;) {
-    Impl::Item item;
-    {
-      std::lock_guard<std::mutex> l(impl_->mu);
-      if (impl_->queue.empty()) return n;
-      item = std::move(impl_->queue.front());
-      impl_->queue.pop_front();
-      impl_->queued_bytes -= item.bytes.size();
-    }
-    impl_->readers[static_cast<size_t>(item.index)]->callback(item.bytes, item.t);
-    ++n;
-  }
-}
+long Participant::SpinSome() { return impl_->Run(nullptr); }
 
 void Participant::Stop() {
   {

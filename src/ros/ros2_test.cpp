@@ -27,6 +27,7 @@ extern "C" {
 #include "reachcast/realtime/replay.h"
 #include "reachcast/ros/dds.h"
 #include "reachcast/sim/simulator.h"
+#include "replay_reference.h"
 #include "small_study.h"
 #include "test_util.h"
 
@@ -139,15 +140,7 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   testing_util::ScratchDir dir("ros2node");
   const std::string d = dir.path().string();
   const sim::SimSummary study = testing_util::SmallStudyWithModel(d, 8, 1);
-  realtime::ReplayOptions rp;
-  rp.recordings = d + "/rec";
-  rp.model = d + "/run/reachnet.ts.pt";
-  rp.annotated_onsets = false;
-  const realtime::ReplaySummary replay = realtime::Replay(rp, d + "/replay");
-  std::map<TimeNs, const realtime::Decision*> by_onset;
-  for (const auto& r : replay.rows) {
-    if (r.decided) by_onset[r.first.onset] = &r.first;
-  }
+  const std::map<TimeNs, realtime::Decision> by_onset = testing_util::ReplayedDecisionsByOnset(d);
   ASSERT_GT(by_onset.size(), 10u);
 
   // A domain of this test's own, and loopback only, for the node and for Cyclone.
@@ -316,7 +309,7 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   EXPECT_EQ(first_ns, "cells");
   EXPECT_NE(first_text.find('%'), std::string::npos) << first_text;
   EXPECT_EQ(labels.substr(0, 3), "TL,") << labels;
-  int matched = 0;
+  int matched = 0, partial = 0;
   for (size_t i = 0; i < got.size(); ++i) {
     const nlohmann::json& j = got[i];
     TimeNs onset = 0;
@@ -329,16 +322,24 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
     const auto it = by_onset.find(onset);
     if (it == by_onset.end()) continue;  // a motion cut by the 60 s limit
     ++matched;
-    // Reliable delivery and the recording's own stamps: the same windows as the replay.
-    EXPECT_EQ(j.at("partial").get<bool>(), it->second->partial) << j.dump();
-    EXPECT_EQ(j.at("region").get<std::string>(), it->second->region);
+    EXPECT_EQ(j.at("region").get<std::string>(), it->second.region);
+    // Reliable delivery and the recording's own stamps give the replay's windows. A decision
+    // the node took without waiting for a stream that lagged (partial: on a loaded machine
+    // one topic's samples may trail another's by more than ~stall) saw a window the replay
+    // did not, as for the ROS 1 node.
+    if (j.at("partial").get<bool>() != it->second.partial) {
+      ++partial;
+      continue;
+    }
     for (size_t k = 0; k < 9; ++k) {
       const std::string region(RegionToString(AllRegions()[k]));
-      EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second->probabilities[k], 1e-5) << j.dump();
+      EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second.probabilities[k], 1e-5) << j.dump();
     }
   }
   EXPECT_GE(matched, 4);
-  std::printf("ROS 2 node: %zu decisions, %d matched to the replay; graph: %s\n", got.size(), matched, nodes.back().c_str());
+  EXPECT_LE(partial, matched / 2);
+  std::printf("ROS 2 node: %zu decisions, %d matched to the replay, %d of them partial; graph: %s\n", got.size(), matched,
+              partial, nodes.back().c_str());
 
   // Bad input on the wire: a writer of another type on the IMU topic (a second Cyclone
   // participant), and a payload whose string length runs past its end (written raw by

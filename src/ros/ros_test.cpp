@@ -27,6 +27,7 @@
 #include "reachcast/realtime/replay.h"
 #include "reachcast/sim/simulator.h"
 #include "reachcast/train/run.h"
+#include "replay_reference.h"
 #include "small_study.h"
 #include "test_util.h"
 
@@ -40,15 +41,7 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
   const std::string d = dir.path().string();
   // A small study and a model (the test checks the plumbing, not the accuracy).
   const sim::SimSummary study = testing_util::SmallStudyWithModel(d, 8, 1);
-  realtime::ReplayOptions rp;
-  rp.recordings = d + "/rec";
-  rp.model = d + "/run/reachnet.ts.pt";
-  rp.annotated_onsets = false;
-  const realtime::ReplaySummary replay = realtime::Replay(rp, d + "/replay");
-  std::map<TimeNs, const realtime::Decision*> by_onset;
-  for (const auto& r : replay.rows) {
-    if (r.decided) by_onset[r.first.onset] = &r.first;
-  }
+  const std::map<TimeNs, realtime::Decision> by_onset = testing_util::ReplayedDecisionsByOnset(d);
   ASSERT_GT(by_onset.size(), 10u);
 
   const int port = 21000 + static_cast<int>(getpid() % 20000);
@@ -113,18 +106,18 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
       const auto it = by_onset.find(onset);
       if (it == by_onset.end()) continue;  // a motion cut by the 60 s limit, or a start the replay matched to none
       ++matched;
-      EXPECT_EQ(j.at("region").get<std::string>(), it->second->region);
+      EXPECT_EQ(j.at("region").get<std::string>(), it->second.region);
       // A decision the node took without waiting for a stream that lagged (partial: on a
       // loaded machine, one topic's messages may trail another's by more than ~stall) sees
       // a window the replay did not; the others are the same computation.
-      if (j.at("partial").get<bool>() != it->second->partial) {
+      if (j.at("partial").get<bool>() != it->second.partial) {
         ++partial;
         continue;
       }
       for (size_t k = 0; k < 9; ++k) {
         const std::string region(RegionToString(AllRegions()[k]));
-        EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second->probabilities[k], 1e-5)
-            << j.dump() << " gaps " << it->second->gaps;
+        EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second.probabilities[k], 1e-5)
+            << j.dump() << " gaps " << it->second.gaps;
       }
     }
     EXPECT_GE(matched, 4);
@@ -177,7 +170,7 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
       const auto it = by_onset.find(onset);
       if (it == by_onset.end()) continue;
       ++matched;
-      EXPECT_EQ(j.at("region").get<std::string>(), it->second->region);
+      EXPECT_EQ(j.at("region").get<std::string>(), it->second.region);
     }
     EXPECT_GE(matched, 2);
     std::printf("after the master restarted: %zu decisions, %d matched to the replay\n", after.size(), matched);
