@@ -11,6 +11,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 
+#include "reachcast/io/bag.h"
 #include "reachcast/io/csv.h"
 #include "reachcast/ros/protocol.h"
 #include "reachcast/study/facts.h"
@@ -112,6 +113,38 @@ TEST(ProtocolWindow, UnderXvfbPublishesTheSeededCues) {
   }
   EXPECT_FALSE(csv.Next(&row));
   EXPECT_TRUE(std::filesystem::exists(d + "/cue.png"));
+}
+
+// The same session on ROS 2: the cues on the DDS wire (loopback only), taken by `reachcast
+// record` into a rosbag2 recording that reads back as the simulator's cue events.
+TEST(ProtocolWindow, OnRos2TheCuesReachARecording) {
+  testing_util::ScratchDir dir("protocol2");
+  const std::string d = dir.path().string();
+  const int display = 50 + static_cast<int>((getpid() + 1) % 200);
+  Background x("exec Xvfb :" + std::to_string(display) + " -screen 0 1280x720x24 -nolisten tcp > " + d + "/xvfb.log 2>&1");
+  setenv("DISPLAY", (":" + std::to_string(display)).c_str(), 1);
+  setenv("QT_QPA_PLATFORM", "xcb", 1);
+  setenv("ROS_LOCALHOST_ONLY", "1", 1);
+  setenv("ROS_DOMAIN_ID", std::to_string(1 + (getpid() + 7) % 200).c_str(), 1);
+  const std::string bin = std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast";
+  Background rec(bin + " record --out " + d + "/cues --node /none --topics /experiment/cue --duration 14 > " + d +
+                 "/record.log 2>&1");
+  usleep(1500000);
+  Background session(bin + " protocol --ros2 --participant 2 --set 3 --seed 7 --trials 3 --countdown 2 --show 1 --out " + d +
+                     "/annotations.csv > " + d + "/protocol.log 2>&1");
+  ASSERT_EQ(session.Wait(), 0) << testing_util::ReadFileBytes(d + "/protocol.log");
+  ASSERT_EQ(rec.Wait(), 0) << testing_util::ReadFileBytes(d + "/record.log");
+  BagReadOptions ro;
+  ro.depth = ro.face = ro.imu = false;
+  const Recording r = ReadBag(d + "/cues", ro);
+  Rng rng = study::SetRng(7, 2, 3);
+  const std::vector<Region> order = study::TargetOrder(&rng, 4);
+  ASSERT_EQ(r.cues.size(), 3u) << testing_util::ReadFileBytes(d + "/record.log");
+  for (size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(r.cues[i].target, order[i]);
+    EXPECT_EQ(r.cues[i].trial, static_cast<int>(i) + 1);
+    EXPECT_EQ(r.cues[i].participant, 2);
+  }
 }
 
 TEST(ProtocolWindow, ScreenShowsTheTargetCell) {
