@@ -27,7 +27,8 @@ if(REACHCAST_BUILD_TESTS)
                 DEFAULT_EXTENSIBILITY final)
   reachcast_add_test(ros2_test SOURCES ros2_test.cpp
     DEPS reachcast_ros reachcast_realtime reachcast_train reachcast_dataset reachcast_sim reachcast_io
-         nlohmann_json::nlohmann_json reachcast_ros2_test_types CycloneDDS::ddsc PkgConfig::ROSMSGS LABELS slow TIMEOUT 600)
+         nlohmann_json::nlohmann_json reachcast_ros2_test_types CycloneDDS::ddsc PkgConfig::ROSMSGS opencv_core opencv_imgcodecs
+         LABELS slow TIMEOUT 600)
   target_include_directories(ros2_test PRIVATE ${PROJECT_SOURCE_DIR}/src/io)
   target_include_directories(ros2_test SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 endif()

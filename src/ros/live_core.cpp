@@ -151,21 +151,43 @@ void LiveCore::Pressure(const std::function<sensor_msgs::FluidPressure()>& read)
   Guarded([&] { predictor_.AddPressure(FromRosPressure(read(), {"live", topics_.pressure})); });
 }
 
-std::optional<sensor_msgs::PointCloud2> LiveCore::Colour(const std::function<sensor_msgs::Image()>& read) {
+bool LiveCore::IsCompressedTopic(const std::string& topic) {
+  const std::string tail = "/compressed";
+  return topic.size() > tail.size() && topic.compare(topic.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+std::optional<sensor_msgs::PointCloud2> LiveCore::Mesh(const std::function<ColourImage()>& read, const std::string& frame) {
   std::optional<sensor_msgs::PointCloud2> out;
   Guarded([&] {
-    const sensor_msgs::Image m = read();
-    const ColourImage c = FromRosColourImage(m, {"live", topics_.colour});
+    const ColourImage c = read();
     const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
     FaceMesh f;
     f.stamp = c.stamp;
     f.xyz = mesher_->Process(rgb).xyz;
     out = ToRosFaceCloud(f);
-    out->header.frame_id = m.header.frame_id;
+    out->header.frame_id = frame;
     if (wants_face()) predictor_.AddFace(f);
     last_face_ = Wall();
   });
   return out;
+}
+
+std::optional<sensor_msgs::PointCloud2> LiveCore::Colour(const std::function<sensor_msgs::Image()>& read) {
+  std::string frame;
+  return Mesh([&] {
+    const sensor_msgs::Image m = read();
+    frame = m.header.frame_id;
+    return FromRosColourImage(m, {"live", topics_.colour});
+  }, frame);
+}
+
+std::optional<sensor_msgs::PointCloud2> LiveCore::CompressedColour(const std::function<sensor_msgs::CompressedImage()>& read) {
+  std::string frame;
+  return Mesh([&] {
+    const sensor_msgs::CompressedImage m = read();
+    frame = m.header.frame_id;
+    return FromRosCompressedColourImage(m, {"live", topics_.colour});
+  }, frame);
 }
 
 void LiveCore::Publish() {

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <diagnostic_msgs/DiagnosticArray.h>
+#include <sensor_msgs/CompressedImage.h>
 #include <sensor_msgs/FluidPressure.h>
 #include <sensor_msgs/Image.h>
 #include <sensor_msgs/Imu.h>
@@ -22,6 +23,7 @@
 #include <vector>
 
 #include "reachcast/core/error.h"
+#include "reachcast/io/bag.h"
 #include "reachcast/model/deploy.h"
 #include "reachcast/realtime/latency_watch.h"
 #include "reachcast/ros/node.h"
@@ -62,8 +64,12 @@ class LiveCore {
   void Mag(const std::function<sensor_msgs::MagneticField()>& read);
   void Pressure(const std::function<sensor_msgs::FluidPressure()>& read);
   // --facemesh: a colour image through the face mesh; the mesh as the cloud to republish on
-  // the face topic (none when the image could not be read).
+  // the face topic (none when the image could not be read). The colour topic carries
+  // sensor_msgs/Image, or, when its name ends in /compressed (image_transport's compressed
+  // stream), sensor_msgs/CompressedImage in JPEG or PNG.
   std::optional<sensor_msgs::PointCloud2> Colour(const std::function<sensor_msgs::Image()>& read);
+  std::optional<sensor_msgs::PointCloud2> CompressedColour(const std::function<sensor_msgs::CompressedImage()>& read);
+  static bool IsCompressedTopic(const std::string& topic);
   void Bad(const InputError& e);  // a message the transport could not decode
 
   // Once a second: stream ages, counters, the deciding threads, the stretched decisions;
@@ -77,6 +83,7 @@ class LiveCore {
  private:
   template <typename F>
   void Guarded(F&& f);
+  std::optional<sensor_msgs::PointCloud2> Mesh(const std::function<ColourImage()>& read, const std::string& frame);
   void Publish();
 
   const NodeOptions o_;

@@ -294,9 +294,16 @@ class LiveNode {
     });
     if (core_.options().facemesh) {
       pub_face_ = nh_.advertise<sensor_msgs::PointCloud2>(t.face, 50);
-      s_colour_ = nh_.subscribe<sensor_msgs::Image>(t.colour, 30, [this](const sensor_msgs::ImageConstPtr& m) {
-        if (const auto cloud = core_.Colour([&] { return *m; })) pub_face_.publish(*cloud);
-      });
+      if (LiveCore::IsCompressedTopic(t.colour)) {
+        s_colour_ = nh_.subscribe<sensor_msgs::CompressedImage>(
+            t.colour, 30, [this](const sensor_msgs::CompressedImageConstPtr& m) {
+              if (const auto cloud = core_.CompressedColour([&] { return *m; })) pub_face_.publish(*cloud);
+            });
+      } else {
+        s_colour_ = nh_.subscribe<sensor_msgs::Image>(t.colour, 30, [this](const sensor_msgs::ImageConstPtr& m) {
+          if (const auto cloud = core_.Colour([&] { return *m; })) pub_face_.publish(*cloud);
+        });
+      }
     } else {
       s_face_ = nh_.subscribe<sensor_msgs::PointCloud2>(t.face, q, [this](const sensor_msgs::PointCloud2ConstPtr& m) {
         core_.Face([&] { return *m; });

@@ -190,9 +190,18 @@ class Ros2Node {
     }
     if (o.facemesh) {
       face_ = dds_.Advertise(face, TypeOf<sensor_msgs::PointCloud2>(), ros2::Qos::Default());
-      dds_.Subscribe(colour, TypeOf<sensor_msgs::Image>(), in, [this, colour](const std::vector<uint8_t>& b, TimeNs ts) {
-        if (const auto cloud = core_.Colour(Reading<sensor_msgs::Image>(b, colour, ts))) face_->Write(cdr::Encode(*cloud));
-      });
+      if (LiveCore::IsCompressedTopic(colour)) {
+        dds_.Subscribe(colour, TypeOf<sensor_msgs::CompressedImage>(), in,
+                       [this, colour](const std::vector<uint8_t>& b, TimeNs ts) {
+                         if (const auto cloud = core_.CompressedColour(Reading<sensor_msgs::CompressedImage>(b, colour, ts))) {
+                           face_->Write(cdr::Encode(*cloud));
+                         }
+                       });
+      } else {
+        dds_.Subscribe(colour, TypeOf<sensor_msgs::Image>(), in, [this, colour](const std::vector<uint8_t>& b, TimeNs ts) {
+          if (const auto cloud = core_.Colour(Reading<sensor_msgs::Image>(b, colour, ts))) face_->Write(cdr::Encode(*cloud));
+        });
+      }
     } else if (core_.wants_face()) {
       dds_.Subscribe(face, TypeOf<sensor_msgs::PointCloud2>(), in, [this, face](const std::vector<uint8_t>& b, TimeNs ts) {
         core_.Face(Reading<sensor_msgs::PointCloud2>(b, face, ts));

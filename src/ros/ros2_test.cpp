@@ -18,6 +18,7 @@ extern "C" {
 #include <map>
 #include <sstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <thread>
 
 #include "cdr.h"
@@ -366,6 +367,48 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   EXPECT_NE(log.find(topics.imu), std::string::npos);
   EXPECT_NE(log.find("header.frame_id"), std::string::npos) << log;
   EXPECT_NE(log.find(topics.pressure), std::string::npos);
+
+  // A node computing face meshes itself from a compressed colour stream (image_transport's
+  // /compressed topic, JPEG): each image comes back as a mesh of 468 points with its stamp.
+  {
+    const cv::Mat bgr = cv::imread("/usr/share/doc/opencv-doc/opencv4/html/face_swapped.jpg", cv::IMREAD_COLOR);
+    ASSERT_FALSE(bgr.empty());
+    std::vector<uint8_t> jpeg;
+    ASSERT_TRUE(cv::imencode(".jpg", bgr, jpeg, {cv::IMWRITE_JPEG_QUALITY, 80}));
+    const dds_entity_t w_jpeg = cy.Writer(&sensor_msgs_msg_dds__CompressedImage__desc, "rt/rgb/image_raw/compressed");
+    const dds_entity_t meshes = cy.Reader(&sensor_msgs_msg_dds__PointCloud2__desc, "rt" + topics.face);
+    ASSERT_GT(w_jpeg, 0);
+    Child mesh_node(bin + " node --ros-args -p model:=" + d + "/run -p facemesh:=true -r " + topics.colour +
+                    ":=/rgb/image_raw/compressed -r __node:=mesh_node > " + d + "/mesh_node.log 2>&1");
+    ASSERT_TRUE(wait([&] { return Cyclone::Matched(w_jpeg, true) > 0 && Cyclone::Matched(meshes, false) > 0; }, 60))
+        << testing_util::ReadFileBytes(d + "/mesh_node.log");
+    usleep(300000);
+    for (int k = 0; k < 3; ++k) {
+      sensor_msgs_msg_dds__CompressedImage_ m{};
+      m.header.stamp.sec = 50;
+      m.header.stamp.nanosec = static_cast<uint32_t>(k * 66666667);
+      m.header.frame_id = Dup("rgb_camera_link");
+      m.format = Dup("jpeg");
+      Fill(m.data, jpeg);
+      EXPECT_EQ(dds_write(w_jpeg, &m), DDS_RETCODE_OK);
+      dds_sample_free(&m, &sensor_msgs_msg_dds__CompressedImage__desc, DDS_FREE_CONTENTS);
+      usleep(200000);
+    }
+    std::vector<std::pair<uint32_t, uint32_t>> got_meshes;  // (nanosec, points)
+    wait([&] {
+      Cyclone::Take<sensor_msgs_msg_dds__PointCloud2_>(meshes, [&](const auto& c) {
+        got_meshes.emplace_back(c.header.stamp.nanosec, c.width * c.height);
+      });
+      return got_meshes.size() >= 3;
+    }, 20);
+    mesh_node.Stop();
+    ASSERT_EQ(got_meshes.size(), 3u) << testing_util::ReadFileBytes(d + "/mesh_node.log");
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(got_meshes[static_cast<size_t>(k)].first, static_cast<uint32_t>(k * 66666667));
+      EXPECT_EQ(got_meshes[static_cast<size_t>(k)].second, 468u);  // a face in every frame
+    }
+  }
+
   std::istringstream lines(log);
   for (std::string line; std::getline(lines, line);) {
     if (line.find("[warning]") != std::string::npos) std::printf("node: %s\n", line.c_str());
