@@ -120,12 +120,12 @@ TEST(ProtocolWindow, UnderXvfbPublishesTheSeededCues) {
 TEST(ProtocolWindow, OnRos2TheCuesReachARecording) {
   testing_util::ScratchDir dir("protocol2");
   const std::string d = dir.path().string();
-  const int display = 50 + static_cast<int>((getpid() + 1) % 200);
+  const int display = 260 + static_cast<int>(getpid() % 200);  // apart from the ROS 1 test's displays
   Background x("exec Xvfb :" + std::to_string(display) + " -screen 0 1280x720x24 -nolisten tcp > " + d + "/xvfb.log 2>&1");
   setenv("DISPLAY", (":" + std::to_string(display)).c_str(), 1);
   setenv("QT_QPA_PLATFORM", "xcb", 1);
   setenv("ROS_LOCALHOST_ONLY", "1", 1);
-  setenv("ROS_DOMAIN_ID", std::to_string(1 + (getpid() + 7) % 200).c_str(), 1);
+  setenv("ROS_DOMAIN_ID", std::to_string(101 + getpid() % 100).c_str(), 1);  // apart from ros2_test's domains
   const std::string bin = std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast";
   Background rec(bin + " record --out " + d + "/cues --node /none --topics /experiment/cue --duration 14 > " + d +
                  "/record.log 2>&1");

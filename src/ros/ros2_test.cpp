@@ -145,7 +145,7 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   ASSERT_GT(by_onset.size(), 10u);
 
   // A domain of this test's own, and loopback only, for the node and for Cyclone.
-  const int domain = 1 + static_cast<int>(getpid() % 200);
+  const int domain = 1 + static_cast<int>(getpid() % 100);  // 101 .. 200: the protocol test's
   setenv("ROS_DOMAIN_ID", std::to_string(domain).c_str(), 1);
   setenv("ROS_LOCALHOST_ONLY", "1", 1);
   const std::string bin = std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast";
