@@ -655,6 +655,60 @@ TEST(Rosbag2Oracle, FoxgloveReadsOurFilesAndDecodesEveryMessage) {
   }
 }
 
+// What `reachcast record` writes of the live node's outputs (SerializedWriter, each type with
+// the schema we wrote by hand): Foxglove decodes every message by that schema and its
+// serializer gives back the very bytes (a field out of place in a schema would not).
+TEST(Rosbag2Oracle, FoxgloveDecodesTheNodesOutputsByOurSchemas) {
+  if (!OracleInstalled()) GTEST_FAIL() << "tests/mcap_oracle is not installed: run scripts/fetch-assets.sh";
+  ScratchDir dir("oracle_outputs");
+  visualization_msgs::MarkerArray shelf;
+  shelf.markers.resize(2);
+  shelf.markers[0].ns = "cells";
+  shelf.markers[0].header.frame_id = "shelf";
+  shelf.markers[0].pose.orientation.w = 1;
+  shelf.markers[0].color.r = 0.25f;
+  shelf.markers[1].ns = "labels";
+  shelf.markers[1].type = visualization_msgs::Marker::TEXT_VIEW_FACING;
+  shelf.markers[1].text = "TL 42%";
+  shelf.markers[1].points.resize(1);
+  diagnostic_msgs::DiagnosticArray diag;
+  diag.status.resize(1);
+  diag.status[0].level = diagnostic_msgs::DiagnosticStatus::WARN;
+  diag.status[0].name = "reachcast: predictor";
+  diag.status[0].values.resize(1);
+  diag.status[0].values[0].key = "decisions";
+  diag.status[0].values[0].value = "7";
+  std_msgs::Float32MultiArray probs;
+  probs.layout.dim.resize(1);
+  probs.layout.dim[0].label = "TL,TC";
+  probs.layout.dim[0].size = probs.layout.dim[0].stride = 2;
+  probs.data = {0.25f, 0.75f};
+  std_msgs::String decision;
+  decision.data = "{\"region\":\"TC\"}";
+  {
+    SerializedWriter w(dir / "out.mcap");
+    auto put = [&](const std::string& topic, const auto& m, TimeNs t) {
+      const auto b = cdr::Encode(m);
+      w.Write(topic, cdr::Type<std::decay_t<decltype(m)>>::kRos2, t, b.data(), b.size());
+    };
+    put("/reachcast/shelf", shelf, SecondsToNs(1.0));
+    put("/diagnostics", diag, SecondsToNs(1.1));
+    put("/reachcast/probabilities", probs, SecondsToNs(1.2));
+    put("/reachcast/decision", decision, SecondsToNs(1.3));
+    w.Close();
+  }
+  std::string out;
+  ASSERT_EQ(testing_util::RunCommand("node " + Oracle() + " read " + (dir / "out.mcap") + " 2>&1", &out), 0) << out;
+  const nlohmann::json j = nlohmann::json::parse(out);
+  for (const char* t : {"/reachcast/shelf", "/diagnostics", "/reachcast/probabilities", "/reachcast/decision"}) {
+    EXPECT_EQ(j["topics"][t]["reencoded_identical"].get<uint64_t>(), 1u) << t << " " << out;
+  }
+  EXPECT_EQ(j["topics"]["/reachcast/shelf"]["first"]["markers"][1]["text"], "TL 42%");
+  EXPECT_EQ(j["topics"]["/reachcast/shelf"]["first"]["markers"][1]["type"].get<int>(), 9);
+  EXPECT_EQ(j["topics"]["/diagnostics"]["first"]["status"][0]["values"][0]["value"], "7");
+  EXPECT_EQ(j["topics"]["/reachcast/probabilities"]["first"]["data"][1].get<double>(), 0.75);
+}
+
 TEST(Rosbag2Oracle, WeReadWhatFoxgloveWrites) {
   if (!OracleInstalled()) GTEST_FAIL() << "tests/mcap_oracle is not installed: run scripts/fetch-assets.sh";
   ScratchDir dir("oracle");
