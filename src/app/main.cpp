@@ -1,4 +1,5 @@
 // reachcast: predicts, early in a seated reach, which of nine shelf cells the hand goes to.
+#include <spdlog/cfg/env.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -38,6 +39,15 @@ int main(int argc, char** argv) {
   namespace app = reachcast::app;
   CLI::App cli{"reachcast: early prediction of reaching targets (Takase & Yamazaki), end to end"};
   cli.require_subcommand(1);
+  // The log's level: SPDLOG_LEVEL (spdlog's own variable, e.g. SPDLOG_LEVEL=debug), or
+  // --log-level before or after the command, which wins.
+  spdlog::cfg::load_env_levels();
+  cli.add_option_function<std::string>(
+         "--log-level", [](const std::string& v) { spdlog::set_level(spdlog::level::from_str(v)); },
+         "log level: trace, debug, info, warn, error, critical or off (default info; or SPDLOG_LEVEL)")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
+      ->trigger_on_parse();
+  cli.fallthrough();
   cli.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION);
   reachcast::KeepLargeAllocationsOnTheHeap();  // tensor- and image-heavy commands: see allocator.h
   // The commands that need no network, then the network commands (or, in reachcast, their
@@ -74,11 +84,20 @@ int main(int argc, char** argv) {
   if (argc == 1) return ListCommands(cli);
   try {
 #if !REACHCAST_NETWORKS
-    if (argc > 1 && app::IsNetworkCommand(argv[1])) app::ExecNetworkCommands(argv);
+    // The command is the first argument that is not the global --log-level (and its value).
+    int first = 1;
+    while (first + 1 < argc && std::string(argv[first]) == "--log-level") first += 2;
+    if (first < argc && app::IsNetworkCommand(argv[first])) app::ExecNetworkCommands(argv);
 #endif
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return cli.exit(e);
+    // --help and --version print and exit 0; a usage error is one line naming the flag and
+    // exit status 2, as for every other error (and as argparse does).
+    if (e.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) return cli.exit(e);
+    std::string command;
+    for (const CLI::App* c : cli.get_subcommands()) command = " " + c->get_name();
+    std::fprintf(stderr, "reachcast: error: %s (reachcast%s --help lists the options)\n", e.what(), command.c_str());
+    return 2;
   } catch (const reachcast::InputError& e) {
     std::fprintf(stderr, "reachcast: error: %s\n", e.what());
     return 2;

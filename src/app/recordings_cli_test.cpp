@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <unistd.h>
 #include <fstream>
 #include <string>
 
@@ -242,6 +243,38 @@ TEST(RecordingsCli, AProtocolSessionOfASixAxisImuGoesThroughAnnotateExtractAndTr
   EXPECT_EQ(Cli("replay --recordings " + d + "/session --model " + d + "/run9 --out " + d + "/replay9 --fast", &out), 2)
       << out;
   EXPECT_NE(out.find("mag (/imu/mag), pressure (/imu/pressure)"), std::string::npos) << out;
+}
+
+// Usage errors as argparse reports them: one line naming the flag, exit status 2 (CLI11's own
+// codes, 104-109, are not what the README promises); --help and --version exit 0. The log's
+// level from --log-level (before or after the command) or SPDLOG_LEVEL.
+TEST(RecordingsCli, UsageErrorsExitTwoNamingTheFlag) {
+  std::string out;
+  EXPECT_EQ(Cli("simulate --participants abc --out /nonexistent/x", &out), 2);
+  EXPECT_NE(out.find("--participants"), std::string::npos) << out;
+  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
+  EXPECT_EQ(Cli("extract", &out), 2);
+  EXPECT_NE(out.find("--recordings is required"), std::string::npos) << out;
+  EXPECT_EQ(Cli("train --dataset d --out r --no-such-flag", &out), 2);  // a network command, in reachcast-nn
+  EXPECT_NE(out.find("--no-such-flag"), std::string::npos) << out;
+  EXPECT_NE(out.find("reachcast train --help"), std::string::npos) << out;
+  EXPECT_EQ(Cli("simulate --help", &out), 0);
+  EXPECT_EQ(Cli("--version", &out), 0);
+  EXPECT_EQ(Cli("--log-level loud bag-info x", &out), 2);
+  EXPECT_NE(out.find("--log-level"), std::string::npos) << out;
+  // record logs its start at info: shown by default, not at warn (flag or environment).
+  ScratchDir dir("loglevel");
+  const std::string env = "ROS_LOCALHOST_ONLY=1 ROS_DOMAIN_ID=" + std::to_string(201 + getpid() % 30) + " ";
+  const std::string rec = "record --duration 0.5 --out " + dir.path().string() + "/r";
+  ASSERT_EQ(RunCommand(env + Reachcast(rec) + " 2>&1", &out), 0) << out;
+  EXPECT_NE(out.find("[info] record into"), std::string::npos) << out;
+  ASSERT_EQ(RunCommand(env + Reachcast(rec + " --log-level warn") + " 2>&1", &out), 0) << out;
+  EXPECT_EQ(out.find("[info]"), std::string::npos) << out;
+  EXPECT_NE(out.find("[warning] nothing arrived"), std::string::npos) << out;
+  ASSERT_EQ(RunCommand(env + "SPDLOG_LEVEL=warn " + Reachcast("--log-level warn " + rec) + " 2>&1", &out), 0) << out;
+  EXPECT_EQ(out.find("[info]"), std::string::npos) << out;
+  ASSERT_EQ(RunCommand(env + "SPDLOG_LEVEL=error " + Reachcast(rec) + " 2>&1", &out), 0) << out;
+  EXPECT_EQ(out.find("[warning]"), std::string::npos) << out;
 }
 
 }  // namespace
