@@ -236,6 +236,26 @@ TEST(ImuJoiner, ReadingsCompletedWithoutALaggingStreamAreHeld) {
 }
 
 // The progress line's text: done of total, rate, time left; elapsed only without a total.
+// Not a terminal (a log, CI, nohup): whole lines, one per interval (here 0 s: each update),
+// never silent for the length of a long step; on the default interval, none in the first 30 s.
+TEST(ProgressLine, WritesWholeLinesWhenNotATerminal) {
+  testing::internal::CaptureStderr();
+  {
+    setenv("REACHCAST_PROGRESS_SECONDS", "0", 1);
+    ProgressLine p("training", 0, "");
+    p.Update(0, "face: epoch 1/40");
+    p.Update(0, "face: epoch 2/40");
+    unsetenv("REACHCAST_PROGRESS_SECONDS");
+    ProgressLine q("training", 0, "");
+    q.Update(0, "imu: epoch 1/40");
+  }
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("training: 0 s, face: epoch 1/40\n"), std::string::npos) << err;
+  EXPECT_NE(err.find("face: epoch 2/40\n"), std::string::npos) << err;
+  EXPECT_EQ(err.find("imu:"), std::string::npos) << err;
+  EXPECT_EQ(err.find('\r'), std::string::npos) << err;
+}
+
 TEST(ProgressLine, SaysWhatIsDoneTheRateAndTheTimeLeft) {
   EXPECT_EQ(ProgressLine::Text("extract", 3, 12, "bags", 7.2, "p01_s2.bag"),
             "extract: 3/12 bags, 0.42 bags/s, ~22 s left, p01_s2.bag");

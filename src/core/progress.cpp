@@ -4,12 +4,19 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 namespace reachcast {
 
 ProgressLine::ProgressLine(std::string what, size_t total, std::string unit)
     : what_(std::move(what)), unit_(std::move(unit)), total_(total), enabled_(isatty(STDERR_FILENO) == 1) {
   start_ = last_ = std::chrono::steady_clock::now();
+  plain_ = !enabled_;
+  if (const char* e = std::getenv("REACHCAST_PROGRESS_SECONDS")) {
+    char* end = nullptr;
+    const double v = std::strtod(e, &end);
+    if (end != e && *end == '\0' && v >= 0 && v < 1e6) plain_every_s = v;
+  }
 }
 
 ProgressLine::~ProgressLine() { Finish(); }
@@ -49,8 +56,16 @@ std::string ProgressLine::Text(const std::string& what, size_t done, size_t tota
 }
 
 void ProgressLine::Update(size_t done, const std::string& detail) {
-  if (!enabled_) return;
   const auto now = std::chrono::steady_clock::now();
+  if (plain_) {
+    if (std::chrono::duration<double>(now - last_).count() < plain_every_s) return;
+    last_ = now;
+    std::fprintf(stderr, "%s\n",
+                 Text(what_, done, total_, unit_, std::chrono::duration<double>(now - start_).count(), detail).c_str());
+    std::fflush(stderr);
+    return;
+  }
+  if (!enabled_) return;
   if (shown_ && done < total_ && now - last_ < std::chrono::milliseconds(200)) return;
   last_ = now;
   std::string line = Text(what_, done, total_, unit_, std::chrono::duration<double>(now - start_).count(), detail);

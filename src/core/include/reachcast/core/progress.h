@@ -1,7 +1,9 @@
 // A progress line for long steps (simulate, extract, replay, training in compare and demo):
 // what is done of how much, the rate and the time left, rewritten in place on standard
-// error at most five times a second. Quiet when standard error is not a terminal (logs and
-// CI keep their ordinary one-line-per-step messages).
+// error at most five times a second. When standard error is not a terminal (a log, CI,
+// nohup) the same text is written as an ordinary line every 30 s instead
+// (REACHCAST_PROGRESS_SECONDS sets the interval; 0: every update), so a long step is never
+// silent for minutes.
 #pragma once
 
 #include <chrono>
@@ -17,7 +19,7 @@ class ProgressLine {
   ~ProgressLine();
   ProgressLine(const ProgressLine&) = delete;
   ProgressLine& operator=(const ProgressLine&) = delete;
-  bool enabled() const { return enabled_; }
+  bool enabled() const { return enabled_; }  // a terminal (the line rewritten in place)
   void Update(size_t done, const std::string& detail = "");
   void Finish();  // ends the line (the destructor does too)
 
@@ -30,6 +32,8 @@ class ProgressLine {
   std::string what_, unit_;
   size_t total_ = 0;
   bool enabled_ = false, shown_ = false;
+  bool plain_ = false;       // not a terminal: whole lines every plain_every_s
+  double plain_every_s = 30;
   std::chrono::steady_clock::time_point start_, last_;
 };
 
