@@ -48,6 +48,19 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
       ->trigger_on_parse();
   cli.fallthrough();
+  // Options from a file (TOML: a [command] section per command, e.g. [train] epochs = 60), and
+  // --print-config: the options a command line gives, as such a file, without running it.
+  cli.set_config("--config", "", "read options from this TOML file ([command] sections; --print-config writes one)");
+  CLI::Option* print_config =
+      cli.add_flag("--print-config", "print the options as a --config file (defaults included) and exit without running");
+  // After parsing and before any command runs: print and stop (CLI::Success: exit status 0).
+  cli.parse_complete_callback([&cli, print_config] {
+    if (print_config->count() == 0) return;
+    std::string text;
+    for (const CLI::App* c : cli.get_subcommands()) text += "[" + c->get_name() + "]\n" + c->config_to_str(true, true);
+    std::printf("%s", text.c_str());
+    throw CLI::Success();
+  });
   cli.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION);
   reachcast::KeepLargeAllocationsOnTheHeap();  // tensor- and image-heavy commands: see allocator.h
   // The commands that need no network, then the network commands (or, in reachcast, their

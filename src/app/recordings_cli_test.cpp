@@ -275,6 +275,27 @@ TEST(RecordingsCli, UsageErrorsExitTwoNamingTheFlag) {
   EXPECT_EQ(out.find("[info]"), std::string::npos) << out;
   ASSERT_EQ(RunCommand(env + "SPDLOG_LEVEL=error " + Reachcast(rec) + " 2>&1", &out), 0) << out;
   EXPECT_EQ(out.find("[warning]"), std::string::npos) << out;
+
+  // --print-config writes a command line as a TOML file (defaults included) without running
+  // it; --config runs from it, the command line's flags over the file's.
+  const std::string d = dir.path().string();
+  ASSERT_EQ(RunCommand(Reachcast("simulate --participants 1 --sets 1 --seed 3 --out " + d + "/sim --print-config") + " > " +
+                           d + "/sim.toml 2>&1",
+                       &out),
+            0);
+  EXPECT_FALSE(fs::exists(d + "/sim"));
+  const std::string toml = ReadFileBytes(d + "/sim.toml");
+  EXPECT_EQ(toml.rfind("[simulate]\n", 0), 0u) << toml;
+  EXPECT_NE(toml.find("participants=1"), std::string::npos) << toml;
+  EXPECT_NE(toml.find("depth-mode="), std::string::npos) << toml;  // a default, written too
+  ASSERT_EQ(Cli("simulate --config " + d + "/sim.toml --seed 4 --print-config", &out), 0) << out;
+  EXPECT_NE(out.find("seed=4"), std::string::npos) << out;
+  EXPECT_NE(out.find("participants=1"), std::string::npos) << out;
+  EXPECT_EQ(Cli("simulate --config " + d + "/none.toml", &out), 2);
+  EXPECT_NE(out.find("none.toml"), std::string::npos) << out;
+  std::ofstream(d + "/bad.toml") << "[simulate]\nparticipants=\"many\"\nout=\"x\"\n";
+  EXPECT_EQ(Cli("simulate --config " + d + "/bad.toml", &out), 2);
+  EXPECT_NE(out.find("participants"), std::string::npos) << out;
 }
 
 }  // namespace
