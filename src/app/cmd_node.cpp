@@ -16,6 +16,7 @@ void AddNodeCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("node", NetworkCommandDescription("node"));
   cmd->allow_extras();
   cmd->prefix_command();  // everything after `node` is ROS's: remappings, or --ros-args
+  cmd->fallthrough(false);  // ... and stays the node's (not the top level's --log-level and --config)
   cmd->callback([cmd] {
     std::vector<std::string> ros_args = cmd->remaining();
     if (std::find(ros_args.begin(), ros_args.end(), "--ros-args") != ros_args.end()) {
