@@ -97,9 +97,18 @@ int main(int argc, char** argv) {
   if (argc == 1) return ListCommands(cli);
   try {
 #if !REACHCAST_NETWORKS
-    // The command is the first argument that is not the global --log-level (and its value).
+    // The command is the first argument that is not a top-level option (and its value).
     int first = 1;
-    while (first + 1 < argc && std::string(argv[first]) == "--log-level") first += 2;
+    while (first < argc) {
+      const std::string a = argv[first];
+      if ((a == "--log-level" || a == "--config") && first + 1 < argc) {
+        first += 2;
+      } else if (a == "--print-config") {
+        first += 1;
+      } else {
+        break;
+      }
+    }
     if (first < argc && app::IsNetworkCommand(argv[first])) app::ExecNetworkCommands(argv);
 #endif
     cli.parse(argc, argv);
