@@ -310,33 +310,16 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   EXPECT_EQ(first_ns, "cells");
   EXPECT_NE(first_text.find('%'), std::string::npos) << first_text;
   EXPECT_EQ(labels.substr(0, 3), "TL,") << labels;
-  int matched = 0, partial = 0;
-  for (size_t i = 0; i < got.size(); ++i) {
-    const nlohmann::json& j = got[i];
-    TimeNs onset = 0;
-    ASSERT_TRUE(ParseSecondsExact(j.at("onset").get<std::string>(), &onset));
-    if (i < prob_rows.size()) {
-      for (size_t k = 0; k < 9 && k < prob_rows[i].size(); ++k) {
-        EXPECT_NEAR(prob_rows[i][k], j.at("probabilities").at(std::string(RegionToString(AllRegions()[k]))).get<double>(), 1e-6);
-      }
-    }
-    const auto it = by_onset.find(onset);
-    if (it == by_onset.end()) continue;  // a motion cut by the 60 s limit
-    ++matched;
-    EXPECT_EQ(j.at("region").get<std::string>(), it->second.region);
-    // Reliable delivery and the recording's own stamps give the replay's windows. A decision
-    // the node took without waiting for a stream that lagged (partial: on a loaded machine
-    // one topic's samples may trail another's by more than ~stall) saw a window the replay
-    // did not, as for the ROS 1 node.
-    if (j.at("partial").get<bool>() != it->second.partial) {
-      ++partial;
-      continue;
-    }
-    for (size_t k = 0; k < 9; ++k) {
-      const std::string region(RegionToString(AllRegions()[k]));
-      EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second.probabilities[k], 1e-5) << j.dump();
+  // The probabilities message says what the JSON says.
+  for (size_t i = 0; i < got.size() && i < prob_rows.size(); ++i) {
+    for (size_t k = 0; k < 9 && k < prob_rows[i].size(); ++k) {
+      EXPECT_NEAR(prob_rows[i][k], got[i].at("probabilities").at(std::string(RegionToString(AllRegions()[k]))).get<double>(),
+                  1e-6);
     }
   }
+  // Reliable delivery and the recording's own stamps give the replay's windows.
+  const testing_util::ReplayMatch m = testing_util::ExpectAsReplayed(got, by_onset);
+  const int matched = m.matched, partial = m.partial;
   EXPECT_GE(matched, 4);
   EXPECT_LE(partial, matched / 2);
   std::printf("ROS 2 node: %zu decisions, %d matched to the replay, %d of them partial; graph: %s\n", got.size(), matched,

@@ -99,27 +99,8 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
     std::lock_guard<std::mutex> l(mu);
     EXPECT_GT(diagnostics, 0);
     ASSERT_GE(got.size(), 4u) << testing_util::ReadFileBytes(d + "/node.log");
-    int matched = 0, partial = 0;
-    for (const auto& j : got) {
-      TimeNs onset = 0;
-      ASSERT_TRUE(ParseSecondsExact(j.at("onset").get<std::string>(), &onset));
-      const auto it = by_onset.find(onset);
-      if (it == by_onset.end()) continue;  // a motion cut by the 60 s limit, or a start the replay matched to none
-      ++matched;
-      EXPECT_EQ(j.at("region").get<std::string>(), it->second.region);
-      // A decision the node took without waiting for a stream that lagged (partial: on a
-      // loaded machine, one topic's messages may trail another's by more than ~stall) sees
-      // a window the replay did not; the others are the same computation.
-      if (j.at("partial").get<bool>() != it->second.partial) {
-        ++partial;
-        continue;
-      }
-      for (size_t k = 0; k < 9; ++k) {
-        const std::string region(RegionToString(AllRegions()[k]));
-        EXPECT_NEAR(j.at("probabilities").at(region).get<double>(), it->second.probabilities[k], 1e-5)
-            << j.dump() << " gaps " << it->second.gaps;
-      }
-    }
+    const testing_util::ReplayMatch m = testing_util::ExpectAsReplayed(got, by_onset);
+    const int matched = m.matched, partial = m.partial;
     EXPECT_GE(matched, 4);
     EXPECT_LE(partial, matched / 2);
     std::printf("node: %zu decisions, %d matched to the replay, %d of them partial\n", got.size(), matched, partial);
