@@ -10,6 +10,7 @@
 #include "reachcast/core/json_text.h"
 #include "reachcast/facemesh/face_mesh.h"
 #include "reachcast/io/bag.h"
+#include "reachcast/io/image_codecs.h"
 #include "reachcast/io/files.h"
 #include "reachcast/io/topic_map.h"
 
@@ -53,7 +54,7 @@ void AddFacemeshCommand(CLI::App& app) {
         f.stamp = c.stamp;
         f.xyz = r.xyz;
         return f;
-      });
+      }, DecodeCompressedColour);
       std::printf("%s: %ld colour frames, %ld with a face, %.1f ms per frame; %ld messages copied; wrote %s (%s)\n",
                   a->bag.c_str(), s.colour_frames, s.faces, s.colour_frames ? ms / s.colour_frames : 0.0, s.messages,
                   a->out.c_str(), topics.face.c_str());

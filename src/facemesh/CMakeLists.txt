@@ -11,7 +11,7 @@ reachcast_add_library(reachcast_facemesh
   DEPS reachcast_core ${TORCH_LIBRARIES} ${OpenCV_LIBS})
 target_include_directories(reachcast_facemesh PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 target_compile_definitions(reachcast_facemesh PRIVATE REACHCAST_FACEMESH_MODELS_DIR="${REACHCAST_FACEMESH_MODELS_DIR}")
-reachcast_add_test(facemesh_test SOURCES facemesh_test.cpp DEPS reachcast_facemesh reachcast_io nlohmann_json::nlohmann_json PkgConfig::ROSMSGS)
+reachcast_add_test(facemesh_test SOURCES facemesh_test.cpp DEPS reachcast_facemesh reachcast_io reachcast_io_codecs nlohmann_json::nlohmann_json)
 # The fused ADD+PRELU step's plain loop (tflite.cpp), on machines whose AVX2 path the other
 # tests take: the fused graph against the operators one by one again, AVX2 switched off.
 reachcast_add_test_variant(Tflite.FusedStepsOnThePlainLoop facemesh_test Tflite.FusedAddAndPreluGiveTheOperatorsOwnValues ENVIRONMENT RC_NO_AVX2=1)

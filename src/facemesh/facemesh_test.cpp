@@ -13,7 +13,7 @@
 #include "reachcast/facemesh/face_mesh.h"
 #include "reachcast/facemesh/tflite.h"
 #include "reachcast/io/bag.h"
-#include "reachcast/io/msg_conversion.h"
+#include "reachcast/io/image_codecs.h"
 #include "test_util.h"
 #include "tflite_subset_generated.h"
 
@@ -209,7 +209,7 @@ TEST(FaceMesh, ACompressedColourStreamGivesTheRawStreamsLandmarks) {
       if (how == "raw") {
         w.Write(topics.colour, c);
       } else {
-        w.WriteCompressed(topics.colour, c, how, 80);  // image_transport's default JPEG quality
+        w.Write(topics.colour, EncodeCompressedColour(c, how, 80));  // 80: image_transport's default JPEG quality
       }
     }
     w.Close();
@@ -218,12 +218,15 @@ TEST(FaceMesh, ACompressedColourStreamGivesTheRawStreamsLandmarks) {
     FaceMesher mesher(Options());
     const bool bag = in.size() > 4 && in.compare(in.size() - 4, 4, ".bag") == 0;
     const std::string out = bag ? in.substr(0, in.size() - 4) + "_faces.bag" : in + "_faces";
-    AddFaceMeshesToBag(in, out, topics.colour, topics, [&](const ColourImage& c) {
-      const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
-      FaceMesh f;
-      f.xyz = mesher.Process(rgb).xyz;
-      return f;
-    });
+    AddFaceMeshesToBag(
+        in, out, topics.colour, topics,
+        [&](const ColourImage& c) {
+          const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
+          FaceMesh f;
+          f.xyz = mesher.Process(rgb).xyz;
+          return f;
+        },
+        DecodeCompressedColour);
     BagReadOptions ro;
     ro.depth = ro.cues = ro.imu = false;
     return ReadBag(out, ro).face;
@@ -257,7 +260,7 @@ TEST(FaceMesh, ACompressedColourStreamGivesTheRawStreamsLandmarks) {
   cv::Mat frame(480, 640, CV_8UC3, cv::Scalar(100, 100, 100));
   face.copyTo(frame(cv::Rect(150, 80, face.cols, face.rows)));
   ColourImage c{0, frame.cols, frame.rows, std::vector<uint8_t>(frame.data, frame.data + frame.total() * 3)};
-  const ColourImage back = FromRosCompressedColourImage(ToRosCompressedColourImage(c, "jpeg", 80), {"f", "/rgb"});
+  const ColourImage back = DecodeCompressedColour(EncodeCompressedColour(c, "jpeg", 80), "f", "/rgb");
   double pixel_err = 0;
   for (size_t i = 0; i < c.rgb.size(); ++i) pixel_err += std::abs(static_cast<int>(back.rgb[i]) - static_cast<int>(c.rgb[i]));
   pixel_err /= static_cast<double>(c.rgb.size());
@@ -268,11 +271,11 @@ TEST(FaceMesh, ACompressedColourStreamGivesTheRawStreamsLandmarks) {
   EXPECT_LT(sum / n, 1.5);
   EXPECT_LT(max_err, 6.0);
   // Formats other than JPEG and PNG, and data that do not decode, are named.
-  sensor_msgs::CompressedImage bad = ToRosCompressedColourImage(ColourImage{1, 8, 8, std::vector<uint8_t>(192, 7)}, "png");
+  CompressedColour bad = EncodeCompressedColour(ColourImage{1, 8, 8, std::vector<uint8_t>(192, 7)}, "png");
   bad.format = "tiff";
   auto field_of = [&] {
     try {
-      FromRosCompressedColourImage(bad, {"f.bag", "/rgb"});
+      DecodeCompressedColour(bad, "f.bag", "/rgb");
     } catch (const InputError& x) {
       return x.field();
     }

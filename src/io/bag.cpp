@@ -278,8 +278,8 @@ void BagWriter::Write(const CueEvent& cue) {
   impl_->Put(impl_->options.topics.cue, cue.stamp, msg);
 }
 
-void BagWriter::WriteCompressed(const std::string& topic, const ColourImage& image, const std::string& format, int quality) {
-  impl_->Put(topic, image.stamp, ToRosCompressedColourImage(image, format, quality));
+void BagWriter::Write(const std::string& topic, const CompressedColour& image) {
+  impl_->Put(topic, image.stamp, ToRosCompressedImage(image));
 }
 
 void BagWriter::Write(const std::string& topic, const ColourImage& image, const std::string& encoding) {
@@ -576,8 +576,11 @@ BagSummary SummarizeBag(const std::string& path) {
 namespace reachcast {
 
 AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out, const std::string& colour_topic,
-                                   const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh) {
-  if (DetectRecordingFormat(in) == RecordingFormat::kMcap) return AddFaceMeshesToRosbag2(in, out, colour_topic, topics, mesh);
+                                   const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh,
+                                   const CompressedDecoder& decode) {
+  if (DetectRecordingFormat(in) == RecordingFormat::kMcap) {
+    return AddFaceMeshesToRosbag2(in, out, colour_topic, topics, mesh, decode);
+  }
   SafeBag src;
   OpenForReading(src, in);
   AddFacesSummary s;
@@ -594,6 +597,7 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
                            "the colour topic must carry sensor_msgs/Image or sensor_msgs/CompressedImage");
         }
         compressed = c->datatype == "sensor_msgs/CompressedImage";
+        if (compressed && !decode) throw InputError(in, colour_topic, c->datatype, "no decoder for compressed images given");
         has_colour = true;
       }
     }
@@ -629,7 +633,7 @@ AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out
         if (m.getTopic() != colour_topic) continue;
         ColourImage c;
         if (compressed) {
-          c = FromRosCompressedColourImage(recording::Decode<sensor_msgs::CompressedImage>(m, in, &raw), {in, colour_topic});
+          c = decode(FromRosCompressedImage(recording::Decode<sensor_msgs::CompressedImage>(m, in, &raw)), in, colour_topic);
         } else {
           c = FromRosColourImage(recording::Decode<sensor_msgs::Image>(m, in, &raw), {in, colour_topic});
         }

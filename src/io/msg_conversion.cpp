@@ -1,8 +1,5 @@
 #include "reachcast/io/msg_conversion.h"
 
-#include <cctype>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include <cmath>
 #include <cstring>
@@ -363,54 +360,21 @@ ColourImage FromRosColourImage(const sensor_msgs::Image& msg, const MsgContext& 
   return c;
 }
 
-namespace {
-// "jpeg", "png", or image_transport's "<encoding>; jpeg compressed <encoding>": the codec.
-std::string CompressedCodec(const std::string& format) {
-  std::string f = format;
-  for (char& ch : f) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-  if (f.find("jpeg") != std::string::npos || f.find("jpg") != std::string::npos) return "jpeg";
-  if (f.find("png") != std::string::npos) return "png";
-  return "";
-}
-}  // namespace
-
-ColourImage FromRosCompressedColourImage(const sensor_msgs::CompressedImage& msg, const MsgContext& ctx) {
-  const std::string codec = CompressedCodec(msg.format);
-  if (codec.empty()) {
-    throw InputError(ctx.file, ctx.topic + " format", msg.format, "a compressed colour image must be JPEG or PNG");
-  }
-  cv::Mat bgr;
-  if (!msg.data.empty()) {
-    bgr = cv::imdecode(cv::Mat(1, static_cast<int>(msg.data.size()), CV_8UC1, const_cast<uint8_t*>(msg.data.data())),
-                       cv::IMREAD_COLOR);
-  }
-  if (bgr.empty()) {
-    throw InputError(ctx.file, ctx.topic + " data", std::to_string(msg.data.size()) + " bytes",
-                     "not a decodable " + codec + " image (truncated or another format than its format field says)");
-  }
-  ColourImage c;
+CompressedColour FromRosCompressedImage(const sensor_msgs::CompressedImage& msg) {
+  CompressedColour c;
   c.stamp = static_cast<TimeNs>(msg.header.stamp.toNSec());
-  c.width = bgr.cols;
-  c.height = bgr.rows;
-  c.rgb.resize(static_cast<size_t>(c.width) * c.height * 3);
-  cv::Mat rgb(c.height, c.width, CV_8UC3, c.rgb.data());
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  c.frame_id = msg.header.frame_id;
+  c.format = msg.format;
+  c.data = msg.data;
   return c;
 }
 
-sensor_msgs::CompressedImage ToRosCompressedColourImage(const ColourImage& image, const std::string& format, int quality) {
-  RC_CHECK(image.rgb.size() == static_cast<size_t>(image.width) * image.height * 3, "colour image data does not match its size");
-  RC_CHECK(format == "jpeg" || format == "png", "compressed format " + format);
-  const cv::Mat rgb(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
-  cv::Mat bgr;
-  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+sensor_msgs::CompressedImage ToRosCompressedImage(const CompressedColour& c) {
   sensor_msgs::CompressedImage msg;
-  msg.header.stamp.fromNSec(static_cast<uint64_t>(image.stamp));
-  msg.header.frame_id = "rgb_camera_link";
-  msg.format = format;
-  std::vector<int> params;
-  if (format == "jpeg") params = {cv::IMWRITE_JPEG_QUALITY, quality};
-  RC_CHECK(cv::imencode(format == "jpeg" ? ".jpg" : ".png", bgr, msg.data, params), "image encoding failed");
+  msg.header.stamp.fromNSec(static_cast<uint64_t>(c.stamp));
+  msg.header.frame_id = c.frame_id;
+  msg.format = c.format;
+  msg.data = c.data;
   return msg;
 }
 

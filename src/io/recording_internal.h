@@ -102,7 +102,8 @@ void VisitRosbag2(const std::string& path, const BagReadOptions& options, Record
 BagSummary SummarizeRosbag2(const std::string& path);
 std::pair<TimeNs, TimeNs> Rosbag2TimeRange(const std::string& path);
 AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string& out, const std::string& colour_topic,
-                                       const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh);
+                                       const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh,
+                                       const CompressedDecoder& decode);
 
 // Writes a rosbag2 recording: a folder PATH with PATH's name + "_0.mcap" and metadata.yaml,
 // or, when PATH ends in ".mcap", that one file. Built under PATH.partial and moved into

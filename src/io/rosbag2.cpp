@@ -387,7 +387,8 @@ std::pair<TimeNs, TimeNs> Rosbag2TimeRange(const std::string& path) {
 }
 
 AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string& out, const std::string& colour_topic,
-                                       const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh) {
+                                       const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh,
+                                       const CompressedDecoder& decode) {
   if (EndsWith(out, ".bag")) {
     throw InputError(out, "output", out,
                      "the input is a rosbag2 recording, and so is the copy: name a folder or a .mcap file "
@@ -405,6 +406,7 @@ AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string&
     throw InputError(in, colour_topic, colour->second,
                      "the colour topic must carry sensor_msgs/msg/Image or sensor_msgs/msg/CompressedImage");
   }
+  if (compressed && !decode) throw InputError(in, colour_topic, colour->second, "no decoder for compressed images given");
   AddFacesSummary s;
   Rosbag2Writer w(out, BagCompression::kLZ4, BagWriterOptions{}.chunk_threshold_bytes);
   for (const auto& r : files.readers) {
@@ -417,8 +419,8 @@ AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string&
       if (ch.topic != colour_topic) return;
       const std::string where = ch.topic + " @ " + FormatSecondsExact(static_cast<TimeNs>(m.log_time));
       const ColourImage c =
-          compressed ? FromRosCompressedColourImage(cdr::Decode<sensor_msgs::CompressedImage>(m.data, m.size, r->path(), where),
-                                                    {r->path(), colour_topic})
+          compressed ? decode(FromRosCompressedImage(cdr::Decode<sensor_msgs::CompressedImage>(m.data, m.size, r->path(), where)),
+                              r->path(), colour_topic)
                      : FromRosColourImage(cdr::Decode<sensor_msgs::Image>(m.data, m.size, r->path(), where),
                                           {r->path(), colour_topic});
       FaceMesh f = mesh(c);

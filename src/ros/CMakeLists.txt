@@ -3,7 +3,7 @@
 reachcast_add_library(reachcast_ros
   SOURCES node.cpp live_core.cpp protocol.cpp dds.cpp ros2.cpp
   DEPS reachcast_realtime reachcast_model reachcast_io reachcast_study reachcast_core
-  PRIVATE_DEPS reachcast_facemesh nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt opencv_core opencv_imgproc opencv_imgcodecs opencv_highgui ${roscpp_LIBRARIES} PkgConfig::ROSMSGS PkgConfig::ROSNODEMSGS fastrtps fastcdr)
+  PRIVATE_DEPS reachcast_facemesh reachcast_io_codecs nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt opencv_core opencv_imgproc opencv_imgcodecs opencv_highgui ${roscpp_LIBRARIES} PkgConfig::ROSMSGS PkgConfig::ROSNODEMSGS fastrtps fastcdr)
 target_include_directories(reachcast_ros SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 # io's CDR codec (io's private header cdr.h, shared with this layer): the ROS 2 node's messages.
 target_include_directories(reachcast_ros PRIVATE ${PROJECT_SOURCE_DIR}/src/io)

@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include "reachcast/facemesh/face_mesh.h"
+#include "reachcast/io/image_codecs.h"
 #include "reachcast/io/msg_conversion.h"
 
 namespace reachcast::rosnode {
@@ -186,7 +187,7 @@ std::optional<sensor_msgs::PointCloud2> LiveCore::CompressedColour(const std::fu
   return Mesh([&] {
     const sensor_msgs::CompressedImage m = read();
     frame = m.header.frame_id;
-    return FromRosCompressedColourImage(m, {"live", topics_.colour});
+    return DecodeCompressedColour(FromRosCompressedImage(m), "live", topics_.colour);
   }, frame);
 }
 

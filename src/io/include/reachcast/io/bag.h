@@ -45,6 +45,15 @@ struct ColourImage {
   std::vector<uint8_t> rgb;  // width * height * 3
 };
 
+// A compressed colour image as recorded (sensor_msgs/CompressedImage), not decoded.
+struct CompressedColour {
+  TimeNs stamp = 0;
+  std::string frame_id, format;  // format: "jpeg", "png", ...
+  std::vector<uint8_t> data;
+};
+// Decodes one (reachcast/io/image_codecs.h's DecodeCompressedColour); file and topic for errors.
+using CompressedDecoder = std::function<ColourImage(const CompressedColour&, const std::string& file, const std::string& topic)>;
+
 struct BagWriterOptions {
   TopicMap topics;
   RecordingFormat format = RecordingFormat::kRos1;
@@ -73,10 +82,9 @@ class BagWriter {
   // A colour image (sensor_msgs/Image) on a topic of its own, in the given encoding (rgb8,
   // bgr8, rgba8 or bgra8: the Azure Kinect driver's colour stream is bgra8).
   void Write(const std::string& topic, const ColourImage& image, const std::string& encoding = "rgb8");
-  // A colour image as sensor_msgs/CompressedImage (image_transport's compressed stream):
-  // format "jpeg" (quality 0..100) or "png".
-  void WriteCompressed(const std::string& topic, const ColourImage& image, const std::string& format = "jpeg",
-                       int quality = 90);
+  // A colour image as sensor_msgs/CompressedImage (image_transport's compressed stream;
+  // EncodeCompressedColour makes one).
+  void Write(const std::string& topic, const CompressedColour& image);
   void Close();
 
  private:
@@ -137,8 +145,10 @@ struct AddFacesSummary {
 // the file, topic and value): IN unreadable, no colour_topic in it, IN already has a
 // topics.face stream, an image encoding other than rgb8, bgr8, rgba8, bgra8, mono8, a
 // compressed format other than JPEG or PNG, or an image whose data does not match its size.
+// A compressed colour topic needs `decode` (an InputError says so without one).
 AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out, const std::string& colour_topic,
-                                   const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh);
+                                   const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh,
+                                   const CompressedDecoder& decode = {});
 
 struct BagTopicSummary {
   std::string topic;

@@ -31,12 +31,10 @@ sensor_msgs::Image ToRosImage(const DepthFrame& frame);
 // A colour image (rgb8, bgr8, rgba8, bgra8 or mono8) as RGB; InputError naming the file,
 // topic and encoding otherwise, or when the data does not hold the image.
 ColourImage FromRosColourImage(const sensor_msgs::Image& msg, const MsgContext& ctx);
-// A camera's compressed stream (image_transport's "compressed": JPEG or PNG; its format
-// field is "jpeg", "png", or "rgb8; jpeg compressed bgr8" and the like). InputError naming
-// the topic and the field for another format or data that do not decode.
-ColourImage FromRosCompressedColourImage(const sensor_msgs::CompressedImage& msg, const MsgContext& ctx);
-// The image compressed: format "jpeg" (quality 0..100) or "png".
-sensor_msgs::CompressedImage ToRosCompressedColourImage(const ColourImage& image, const std::string& format, int quality = 90);
+// A camera's compressed stream (sensor_msgs/CompressedImage) as it is, without decoding
+// (reachcast/io/image_codecs.h decodes it).
+CompressedColour FromRosCompressedImage(const sensor_msgs::CompressedImage& msg);
+sensor_msgs::CompressedImage ToRosCompressedImage(const CompressedColour& c);
 // Accepts 16UC1 / mono16 (millimetres) and 32FC1 (metres; NaN, inf, <= 0 -> 0 = no reading).
 DepthFrame FromRosImage(const sensor_msgs::Image& msg, const MsgContext& ctx);
 
