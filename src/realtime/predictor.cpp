@@ -656,4 +656,13 @@ const PredictorCounters& StreamingPredictor::counters() const { return impl_->co
 const ArrivalWork& StreamingPredictor::work_ms() const { return impl_->work_; }
 const std::vector<std::string>& StreamingPredictor::classes() const { return impl_->deployed_->classes(); }
 
+std::string LackingImuChannels(const model::ModelConfig& c, bool has_mag, bool has_pressure, const TopicMap& topics) {
+  if (!c.imu) return "";
+  const unsigned want = c.ImuGroups();
+  std::string lacking;
+  if ((want & kImuMag) && !has_mag) lacking += "mag (" + topics.mag + ")";
+  if ((want & kImuPressure) && !has_pressure) lacking += (lacking.empty() ? "" : ", ") + ("pressure (" + topics.pressure + ")");
+  return lacking;
+}
+
 }  // namespace reachcast::realtime

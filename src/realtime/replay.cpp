@@ -103,9 +103,7 @@ void CheckImuChannels(const model::DeployedModel& m, const std::string& path, co
   const unsigned want = m.config().ImuGroups();
   std::set<std::string> present;
   for (const BagTopicSummary& x : SummarizeBag(path).topics) present.insert(x.topic);
-  std::string lacking;
-  if ((want & kImuMag) && !present.count(t.mag)) lacking += "mag (" + t.mag + ")";
-  if ((want & kImuPressure) && !present.count(t.pressure)) lacking += (lacking.empty() ? "" : ", ") + ("pressure (" + t.pressure + ")");
+  const std::string lacking = LackingImuChannels(m.config(), present.count(t.mag) > 0, present.count(t.pressure) > 0, t);
   if (!lacking.empty()) {
     throw InputError(path, "IMU channels", lacking,
                      "the model (" + m.path() + ") reads these IMU channels (it learnt from " + ImuGroupsToString(want) +

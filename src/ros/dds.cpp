@@ -461,13 +461,10 @@ int Participant::Subscribe(const std::string& ros_topic, const std::string& ros2
   r->ros_topic = RosTopicName(topic);
   r->ros_type = ros2_type;
   r->callback = std::move(callback);
-  {
-    std::lock_guard<std::mutex> l(impl_->mu);
-    r->index = static_cast<int>(impl_->readers.size());
-  }
   Impl::Reader* raw = r.get();
   {
     std::lock_guard<std::mutex> l(impl_->mu);
+    r->index = static_cast<int>(impl_->readers.size());
     impl_->readers.push_back(std::move(r));
   }
   raw->reader = impl_->subscriber->create_datareader(t, rq, raw, dds::StatusMask::data_available());

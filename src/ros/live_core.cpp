@@ -128,10 +128,9 @@ void LiveCore::Imu(const std::function<sensor_msgs::Imu()>& read) {
     last_imu_ = Wall();
   });
   // A model of field or pressure channels cannot decide on a 6-axis IMU: said once, by name.
-  if (++imu_messages_ == 300 && model_->config().imu && lacking_.empty()) {
+  if (++imu_messages_ == 300 && lacking_.empty()) {
     const unsigned want = model_->config().ImuGroups();
-    if ((want & kImuMag) && !mag_seen_) lacking_ += "mag (" + topics_.mag + ")";
-    if ((want & kImuPressure) && !pressure_seen_) lacking_ += (lacking_.empty() ? "" : ", ") + ("pressure (" + topics_.pressure + ")");
+    lacking_ = realtime::LackingImuChannels(model_->config(), mag_seen_, pressure_seen_, topics_);
     if (!lacking_.empty()) {
       spdlog::error("{}", InputError(o_.model, "IMU channels", lacking_,
                                      "the model reads these IMU channels (it learnt from " + ImuGroupsToString(want) +

@@ -287,14 +287,26 @@ PlaySummary Play(const PlayOptions& o, const ros2::DomainOptions& domain, const 
   if (!o.IsValid(&err)) throw InvalidSetting(o.recording, err);
   CatchSignals();
   const auto [first, last] = BagTimeRange(o.recording);
-  // Topics and types first (one pass over the index would do for a bag; a pass over the
-  // messages' headers is what every format allows).
+  // Topics and types first: a ROS 1 bag's from its index (its study types under their ROS 2
+  // names, the others skipped), a rosbag2 recording's from a pass over its messages (which
+  // also skips channels that are not CDR).
   std::map<std::string, std::string> types;
   std::map<std::string, uint64_t> skipped;
-  VisitSerialized(o.recording, [&](const SerializedMessage& m) {
-    types.emplace(m.topic, m.type);
-    return true;
-  }, &skipped);
+  if (DetectRecordingFormat(o.recording) == RecordingFormat::kRos1) {
+    for (const BagTopicSummary& t : SummarizeBag(o.recording).topics) {
+      const std::string type = cdr::Ros2Name(t.type);
+      if (type.empty()) {
+        skipped[t.topic + " (" + t.type + ")"] += t.count;
+      } else {
+        types.emplace(t.topic, type);
+      }
+    }
+  } else {
+    VisitSerialized(o.recording, [&](const SerializedMessage& m) {
+      types.emplace(m.topic, m.type);
+      return true;
+    }, &skipped);
+  }
   for (const std::string& t : o.topics) {
     if (!types.count(t)) throw InputError(o.recording, "topic", t, "not in the recording (reachcast bag-info lists its topics)");
   }

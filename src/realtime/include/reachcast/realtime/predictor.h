@@ -45,6 +45,7 @@
 #include "reachcast/features/features.h"
 #include "reachcast/model/config.h"
 #include "reachcast/features/onset.h"
+#include "reachcast/io/topic_map.h"
 
 namespace reachcast::model {
 class DeployedModel;
@@ -135,5 +136,10 @@ class StreamingPredictor {
   struct Impl;  // the buffers, pending windows, caches and the steps (predictor.cpp)
   std::unique_ptr<Impl> impl_;
 };
+
+// The IMU channels a model reads (its imu_groups) that a source without the field or the
+// pressure lacks, as the refusals name them: "mag (/imu/mag), pressure (/imu/pressure)";
+// empty when it lacks none (or the model reads no IMU).
+std::string LackingImuChannels(const model::ModelConfig& c, bool has_mag, bool has_pressure, const TopicMap& topics);
 
 }  // namespace reachcast::realtime
