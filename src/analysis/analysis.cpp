@@ -2,6 +2,7 @@
 #include "reachcast/core/json_text.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -173,6 +174,32 @@ void WritePngFile(const std::string& path, const cv::Mat& image) {
 void WriteConfusionFigure(const std::vector<std::string>& names, const std::vector<std::vector<int>>& counts,
                           const std::vector<std::vector<double>>& pct, const std::string& path) {
   WritePngFile(path, ConfusionFigure(names, counts, pct));
+}
+
+void WriteLearningCurveFigure(const std::vector<Curve>& losses, const std::vector<Curve>& scores,
+                              const std::string& path) {
+  double x1 = 10, y_max = 0;  // at least ten epochs wide: whole-epoch ticks
+  auto series = [&](const std::vector<Curve>& curves) {
+    std::vector<Series> s;
+    for (const Curve& c : curves) {
+      s.push_back({c.name, c.x, c.y});
+      for (double x : c.x) x1 = std::max(x1, x);
+    }
+    return s;
+  };
+  const auto sl = series(losses), ss = series(scores);
+  for (const Curve& c : losses) {
+    for (double y : c.y) {
+      if (std::isfinite(y)) y_max = std::max(y_max, y);
+    }
+  }
+  // The loss axis up to the next half unit above the largest finite loss.
+  y_max = std::max(0.5, std::ceil(y_max * 2) / 2);
+  const cv::Mat a = LineChart("loss against the epoch", "epoch", "cross-entropy", sl, 1.0, x1, y_max);
+  const cv::Mat b = LineChart("validation score against the epoch", "epoch", "macro-F1", ss, 1.0, x1);
+  cv::Mat m;
+  cv::hconcat(a, b, m);
+  WritePngFile(path, m);
 }
 
 void WriteEarlyFigure(const std::string& score, const std::vector<Curve>& by_time, const std::vector<Curve>& by_fraction,

@@ -129,23 +129,30 @@ cv::Mat ConfusionFigure(const std::vector<std::string>& names, const std::vector
 }
 
 cv::Mat LineChart(const std::string& title, const std::string& x_label, const std::string& y_label,
-                  const std::vector<Series>& series, double x_min, double x_max) {
+                  const std::vector<Series>& series, double x_min, double x_max, double y_max) {
   const int w = 640, h = 430, left = 60, right = 150, top = 50, bottom = 50;
   cv::Mat m(h, w, CV_8UC3, kWhite);
   if (!(x_max > x_min)) x_max = x_min + 1;
   auto px = [&](double x) { return static_cast<int>(std::lround(left + (w - left - right) * (x - x_min) / (x_max - x_min))); };
-  auto py = [&](double y) { return static_cast<int>(std::lround(top + (h - top - bottom) * (1.0 - y))); };
+  if (!(y_max > 0)) y_max = 1;
+  auto py = [&](double y) { return static_cast<int>(std::lround(top + (h - top - bottom) * (1.0 - y / y_max))); };
   for (int i = 0; i <= 10; ++i) {
-    const double y = i / 10.0;
+    const double y = y_max * i / 10.0;
     cv::line(m, {left, py(y)}, {w - right, py(y)}, i % 5 == 0 ? kGrey : kLight, 1);
     if (i % 2 == 0) {
       char b[16];
-      std::snprintf(b, sizeof(b), "%.1f", y);
+      std::snprintf(b, sizeof(b), y_max >= 10 ? "%.0f" : "%.1f", y);
       Text(m, b, {left - 32, py(y) + 5}, 0.42);
     }
   }
   const double span = x_max - x_min;
-  const double tick = span > 2.5 ? 0.5 : span > 1.2 ? 0.25 : 0.1;
+  // Ticks of 0.1, 0.25 or 0.5 on the seconds and fractions of the early curves; a 1-2-5 step
+  // giving at most 10 ticks on longer axes (epochs).
+  double tick = span > 2.5 ? 0.5 : span > 1.2 ? 0.25 : 0.1;
+  if (span > 5) {
+    const double unit = std::pow(10.0, std::floor(std::log10(span / 10)));
+    tick = span / unit <= 10 ? unit : span / unit <= 20 ? 2 * unit : span / unit <= 50 ? 5 * unit : 10 * unit;
+  }
   for (double x = std::ceil(x_min / tick) * tick; x <= x_max + 1e-9; x += tick) {
     cv::line(m, {px(x), h - bottom}, {px(x), h - bottom + 5}, kBlack, 1);
     char b[16];
@@ -161,9 +168,9 @@ cv::Mat LineChart(const std::string& title, const std::string& x_label, const st
     const cv::Scalar c = palette[k % 6];
     const Series& s = series[k];
     for (size_t i = 0; i < s.x.size(); ++i) {
-      const cv::Point p(px(s.x[i]), py(std::clamp(s.y[i], 0.0, 1.0)));
+      const cv::Point p(px(s.x[i]), py(std::clamp(s.y[i], 0.0, y_max)));
       cv::circle(m, p, 3, c, cv::FILLED, cv::LINE_AA);
-      if (i > 0) cv::line(m, {px(s.x[i - 1]), py(std::clamp(s.y[i - 1], 0.0, 1.0))}, p, c, 2, cv::LINE_AA);
+      if (i > 0) cv::line(m, {px(s.x[i - 1]), py(std::clamp(s.y[i - 1], 0.0, y_max))}, p, c, 2, cv::LINE_AA);
     }
     const int ly = top + 16 + 22 * static_cast<int>(k);
     cv::line(m, {w - right + 10, ly - 4}, {w - right + 30, ly - 4}, c, 2, cv::LINE_AA);

@@ -27,7 +27,7 @@ struct Series {
   std::vector<double> x, y;
 };
 cv::Mat LineChart(const std::string& title, const std::string& x_label, const std::string& y_label,
-                  const std::vector<Series>& series, double x_min, double x_max);
+                  const std::vector<Series>& series, double x_min, double x_max, double y_max = 1.0);
 // Tiles images into rows x cols with captions.
 cv::Mat Montage(const std::vector<cv::Mat>& tiles, int cols);
 

@@ -169,6 +169,9 @@ void RunSection(Page& page, const fs::path& run, const std::string& name) {
     page.Raw(t.str());
   }
   if (fs::exists(run / "confusion.png")) page.Figure(run / "confusion.png", "confusion matrix, test split (" + name + ")");
+  if (fs::exists(run / "learning_curve.png")) {
+    page.Figure(run / "learning_curve.png", "learning curves of the deployed network's fit (" + name + ")");
+  }
   if (fs::exists(run / "early")) {
     page.Figure(run / "early" / "early.png", "early prediction (" + name + ")");
     page.Table(run / "early" / "early_time.csv", "against the time observed after onset (" + name + ")");

@@ -10,6 +10,7 @@
 
 #include "commands.h"
 #include "reachcast/core/allocator.h"
+#include "reachcast/core/build_info.h"
 #include "reachcast/core/error.h"
 
 namespace {
@@ -37,6 +38,7 @@ int ListCommands(const CLI::App& cli) {
 // others to reachcast-nn (commands.h), and as reachcast-nn, which runs all of them.
 int main(int argc, char** argv) {
   namespace app = reachcast::app;
+  reachcast::SetCommandLine(argc, argv);  // run.json's command_line
   CLI::App cli{"reachcast: early prediction of reaching targets (Takase & Yamazaki), end to end"};
   cli.require_subcommand(1);
   // The log's level: SPDLOG_LEVEL (spdlog's own variable, e.g. SPDLOG_LEVEL=debug), or

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "reachcast/analysis/analysis.h"
+#include "reachcast/core/build_info.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/rng.h"
 #include "reachcast/train/early.h"
@@ -77,6 +78,12 @@ InnerFolds ParticipantFolds(const dataset::DatasetInfo& info, const std::vector<
 
 namespace {
 
+// Where the fit checkpointed at RUN/NAME (RUN/NAME.ckpt) records its epochs: RUN/history/NAME.csv.
+std::string HistoryPath(const std::string& checkpoint) {
+  const fs::path c(checkpoint);
+  return (c.parent_path() / "history" / (c.filename().string() + ".csv")).string();
+}
+
 // Fits on tr, stopping early on va's validation macro-F1.
 TrainResult FitOnSplit(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainOptions o,
                        const std::vector<size_t>& tr, const std::vector<size_t>& va, const std::string& checkpoint,
@@ -87,13 +94,16 @@ TrainResult FitOnSplit(const dataset::DatasetInfo& info, const model::ModelConfi
   // sees the evaluation window only.
   if (o.anytime) limit = Observation{};
   const TensorSet train = LoadTensors(info, tr, c, limit), val = LoadTensors(info, va, c, limit);
-  return Train(c, o, train, val, info.normalization, checkpoint, [&](const EpochLog& e) {
+  TrainResult r = Train(c, o, train, val, info.normalization, checkpoint, [&](const EpochLog& e) {
     if (!log) return;
-    char b[160];
-    std::snprintf(b, sizeof(b), "%s epoch %d: loss %.4f, validation macro-F1 %.3f, %.1f s", tag.c_str(), e.epoch, e.loss,
-                  e.val_macro_f1, e.seconds);
+    char b[200];
+    std::snprintf(b, sizeof(b), "%s epoch %d: loss %.4f, validation loss %.4f, macro-F1 %.3f, %.1f s", tag.c_str(),
+                  e.epoch, e.loss, e.val_loss, e.val_macro_f1, e.seconds);
     log(b);
   });
+  // Every fit's epochs beside the checkpoints: RUN/history/<fit>.csv (rank 0 writes).
+  if (!checkpoint.empty() && o.distributed.rank == 0) WriteHistory(r.log, HistoryPath(checkpoint));
+  return r;
 }
 
 // Fits on `fit` with an inner validation part (InnerSplit) for early stopping.
@@ -103,6 +113,54 @@ TrainResult FitOnce(const dataset::DatasetInfo& info, const model::ModelConfig& 
   std::vector<size_t> tr, va;
   InnerSplit(info, fit, o, by_participant, &tr, &va);
   return FitOnSplit(info, c, o, tr, va, checkpoint, log, tag, limit);
+}
+
+// Every option a run was started with (run.json's "hyperparameters"; the recipe a search
+// chose is in "recipe"), the software that ran it and its command line.
+nlohmann::ordered_json HyperparametersJson(const RunOptions& o) {
+  const TrainOptions& t = o.train;
+  const AugmentOptions& a = t.augmentation;
+  return {{"preset", std::string(model::PresetName(o.preset))},
+          {"modalities", o.modalities.Text()},
+          {"protocol", std::string(ProtocolName(o.protocol))},
+          {"folds", o.folds},
+          {"validation", std::string(ValidationName(o.validation))},
+          {"model_choice", std::string(ModelChoiceName(o.model))},
+          {"observe_s", o.observe_s},
+          {"recipe_search", o.recipe_search},
+          {"face_relative", o.face_relative},
+          {"face_per_frame", o.face_per_frame},
+          {"depth_input_pool", o.depth_input_pool},
+          {"with_baseline", o.with_baseline},
+          {"epochs", t.epochs},
+          {"batch_size", t.batch_size},
+          {"learning_rate", t.learning_rate},
+          {"cosine_schedule", t.cosine_schedule},
+          {"weight_decay", t.weight_decay},
+          {"modality_dropout", t.modality_dropout},
+          {"augment", t.augment},
+          {"augmentation", {{"stretch", a.stretch}, {"shift_s", a.shift_s}, {"scale", a.scale}, {"noise", a.noise}}},
+          {"patience", t.patience},
+          {"min_epochs", t.min_epochs},
+          {"plateau_restarts", t.plateau_restarts},
+          {"val_fraction", t.val_fraction},
+          {"seed", t.seed},
+          {"threads", t.threads},
+          {"device", t.device},
+          {"anytime", t.anytime},
+          {"anytime_min_s", t.anytime_min_s},
+          {"world_size", t.distributed.world_size}};
+}
+
+nlohmann::ordered_json SoftwareJson() {
+  return {{"name", "reachcast"}, {"version", SoftwareVersion()}, {"git_revision", GitRevision()}};
+}
+
+// The run's provenance, into a run.json or metrics.json object.
+void AddProvenance(const RunOptions& o, nlohmann::ordered_json* j) {
+  (*j)["hyperparameters"] = HyperparametersJson(o);
+  (*j)["software"] = SoftwareJson();
+  (*j)["command_line"] = CommandLineText();
 }
 
 // What a fit was trained with, as run.json and metrics.json record it.
@@ -965,6 +1023,7 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
   }
   j["mean_sd"] = FoldMeansJson(*s);
   j["candidates"] = CandidatesJson(*s);
+  AddProvenance(p.o, &j);
   WriteFileAtomic(p.Path("metrics.json"), JsonText(j, p.Path("metrics.json"), 2) + "\n");
 }
 
@@ -1024,6 +1083,17 @@ double TrainedWindow(const ProtocolRun& p) {
     if (std::fabs(m.window_s - w) > 1e-6) return 0;
   }
   return std::max(0.0, w);
+}
+
+// A fit's learning curves (analysis::WriteLearningCurveFigure).
+void WriteLearningCurves(const std::vector<EpochLog>& log, const std::string& path) {
+  analysis::Curve train{"training", {}, {}}, val{"validation", {}, {}}, f1{"validation", {}, {}};
+  for (const EpochLog& e : log) {
+    train.x.push_back(e.epoch), train.y.push_back(e.loss);
+    val.x.push_back(e.epoch), val.y.push_back(e.val_loss);
+    f1.x.push_back(e.epoch), f1.y.push_back(e.val_macro_f1);
+  }
+  analysis::WriteLearningCurveFigure({train, val}, {f1}, path);
 }
 
 // The final fit on the whole training split, its deployed model chosen on validation folds of
@@ -1088,7 +1158,16 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv)
                                 {"best_epoch", r.net.best_epoch},
                                 {"plateau_restarts", r.net.restarts},
                                 {"torchscript", "reachnet.ts.pt"}};
-  if (r.net.net) run["weights"] = "model.pt";
+  if (r.net.net) {
+    run["weights"] = "model.pt";
+    // The deployed network's epochs, and its learning curves.
+    WriteHistory(r.net.log, p.Path("history.csv"));
+    WriteLearningCurves(r.net.log, p.Path("learning_curve.png"));
+    run["history"] = "history.csv";
+    run["epochs_run"] = r.net.log.size();
+  }
+  run["seed"] = o.train.seed;
+  AddProvenance(o, &run);
   WriteFileAtomic(p.Path("run.json"), JsonText(run, p.Path("run.json"), 2) + "\n");
 }
 

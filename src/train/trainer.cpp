@@ -262,15 +262,6 @@ std::pair<std::vector<double>, std::vector<double>> PerLandmarkFaceStats(const m
   return {mean, sd};
 }
 
-double MacroF1(model::ReachNet& net, const TensorSet& s) {
-  const auto p = PredictProbabilities(net, s).argmax(1);
-  std::vector<int> truth, pred;
-  for (int64_t i = 0; i < s.size(); ++i) {
-    truth.push_back(static_cast<int>(s.data.labels[i].item<int64_t>()));
-    pred.push_back(static_cast<int>(p[i].item<int64_t>()));
-  }
-  return Evaluate(truth, pred, std::vector<std::string>(static_cast<size_t>(net->config.num_classes), "")).macro_f1;
-}
 
 
 }  // namespace
@@ -303,7 +294,11 @@ struct Checkpoint {
     r->best_epoch = st.at("best_epoch");
     r->best_val_macro_f1 = st.at("best_val_macro_f1");
     *since_best = st.at("since_best");
-    for (const auto& e : st.at("log")) r->log.push_back({e[0], e[1], e[2], e[3]});
+    for (const auto& e : st.at("log")) {
+      EpochLog l{e.at(0), e.at(1), e.at(2), e.at(3)};
+      if (e.size() >= 6) l.val_loss = e[4], l.learning_rate = e[5];  // older checkpoints have four
+      r->log.push_back(l);
+    }
     r->resumed = true;
     return st.at("epoch").get<int>() + 1;
   }
@@ -317,7 +312,9 @@ struct Checkpoint {
     nlohmann::json st = {{"epoch", epoch}, {"best_epoch", r.best_epoch}, {"best_val_macro_f1", r.best_val_macro_f1},
                          {"since_best", since_best}, {"attempt", attempt}, {"config", config.ToJson()},
                          {"log", nlohmann::json::array()}};
-    for (const auto& l : r.log) st["log"].push_back({l.epoch, l.loss, l.val_macro_f1, l.seconds});
+    for (const auto& l : r.log) {
+      st["log"].push_back({l.epoch, l.loss, l.val_macro_f1, l.seconds, l.val_loss, l.learning_rate});
+    }
     WriteFileAtomic(out / "state.json", JsonText(st, out / "state.json", 1));
     out.Commit();
   }
@@ -398,17 +395,37 @@ double TrainStep(model::ReachNet& net, torch::optim::Adam& opt, const TensorSet&
 
 // The validation macro-F1 that picks the epoch; anytime models are judged on the mean over
 // four prefixes (a quarter of the window up to all of it).
-double ValidationMacroF1(model::ReachNet& net, const TensorSet& val, bool anytime) {
-  if (!val.size()) return 0.0;
-  if (!anytime) return MacroF1(net, val);
-  double sum = 0;
+// The validation part's macro-F1 and cross-entropy (anytime: the means over four observed
+// lengths, a quarter of the window to all of it).
+struct ValidationScore {
+  double macro_f1 = 0, loss = 0;
+};
+ValidationScore ScoreOn(model::ReachNet& net, const TensorSet& s) {
+  const torch::Tensor probs = PredictProbabilities(net, s);
+  const torch::Tensor p = probs.argmax(1);
+  std::vector<int> truth, pred;
+  for (int64_t i = 0; i < s.size(); ++i) {
+    truth.push_back(static_cast<int>(s.data.labels[i].item<int64_t>()));
+    pred.push_back(static_cast<int>(p[i].item<int64_t>()));
+  }
+  ValidationScore v;
+  v.macro_f1 = Evaluate(truth, pred, std::vector<std::string>(static_cast<size_t>(net->config.num_classes), "")).macro_f1;
+  v.loss = -probs.gather(1, s.data.labels.to(torch::kLong).reshape({-1, 1})).clamp_min(1e-12).log().mean().item<double>();
+  return v;
+}
+ValidationScore Validate(model::ReachNet& net, const TensorSet& val, bool anytime) {
+  if (!val.size()) return {};
+  if (!anytime) return ScoreOn(net, val);
+  ValidationScore sum;
   for (int q = 1; q <= 4; ++q) {
     Observation ob;
     ob.camera_rows = std::max<int>(1, static_cast<int>(val.camera_rows() * q / 4));
     ob.imu_rows = std::max<int>(1, static_cast<int>(val.imu_rows() * q / 4));
-    sum += MacroF1(net, val.Prefix(ob));
+    const ValidationScore v = ScoreOn(net, val.Prefix(ob));
+    sum.macro_f1 += v.macro_f1 / 4;
+    sum.loss += v.loss / 4;
   }
-  return sum / 4;
+  return sum;
 }
 
 // Every rank starts from rank 0's weights.
@@ -555,7 +572,10 @@ TrainResult TrainAttempt(const model::ModelConfig& config, const TrainOptions& o
     EpochLog e;
     e.epoch = epoch;
     e.loss = TrainEpoch(r.net, opt, train, o, noise_unit, weights, epoch, &order_rng, group.get());
-    e.val_macro_f1 = ValidationMacroF1(r.net, val, o.anytime);
+    e.learning_rate = static_cast<torch::optim::AdamOptions&>(opt.param_groups()[0].options()).lr();
+    const ValidationScore v = Validate(r.net, val, o.anytime);
+    e.val_macro_f1 = v.macro_f1;
+    e.val_loss = v.loss;
     e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     r.log.push_back(e);
     if (e.val_macro_f1 > r.best_val_macro_f1) {
@@ -611,6 +631,23 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
                  r.log.back().loss, r.log.size(), config.num_classes, PlateauLoss(config.num_classes), attempt + 1,
                  o.plateau_restarts);
   }
+}
+
+std::string HistoryCsv(const std::vector<EpochLog>& log) {
+  std::string out = "epoch,train_loss,val_loss,val_macro_f1,learning_rate,seconds\n";
+  for (const EpochLog& e : log) {
+    char b[200];
+    std::snprintf(b, sizeof(b), "%d,%.6f,%.6f,%.6f,%.6g,%.3f\n", e.epoch, e.loss, e.val_loss, e.val_macro_f1,
+                  e.learning_rate, e.seconds);
+    out += b;
+  }
+  return out;
+}
+
+void WriteHistory(const std::vector<EpochLog>& log, const std::string& path) {
+  const fs::path parent = fs::path(path).parent_path();
+  if (!parent.empty()) fs::create_directories(parent);
+  WriteFileAtomic(path, HistoryCsv(log));
 }
 
 }  // namespace reachcast::train

@@ -8,8 +8,10 @@
 
 #include <map>
 #include <set>
+#include <sstream>
 #include <thread>
 
+#include "reachcast/core/build_info.h"
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/model/deploy.h"
@@ -459,6 +461,46 @@ TEST(Protocol, CrossValidationThenTestWritesTheRun) {
   EXPECT_DOUBLE_EQ(again.macro_f1, s.test.macro_f1);
   EXPECT_EQ(testing_util::ReadFileBytes(dir / "eval/predictions.csv"), testing_util::ReadFileBytes(dir / "run/predictions.csv"));
   EXPECT_THROW(EvaluateRun(dir / "nothing", "", "test", dir / "e2"), InputError);
+}
+
+// The run's records: the deployed fit's epochs in history.csv (and every fit's under
+// history/), its learning curves, and run.json's hyperparameters, software and command line.
+TEST(Protocol, ARunRecordsItsEpochsHyperparametersAndSoftware) {
+  ScratchDir dir("records");
+  RunOptions o = ShortRun("imu", 2);
+  o.train.batch_size = 12;
+  RunProtocol(o, dir / "run");
+  std::ifstream h(dir / "run/history.csv");
+  std::string line;
+  std::getline(h, line);
+  EXPECT_EQ(line, "epoch,train_loss,val_loss,val_macro_f1,learning_rate,seconds");
+  int rows = 0;
+  while (std::getline(h, line)) {
+    ++rows;
+    std::vector<double> v;
+    std::stringstream ss(line);
+    for (std::string x; std::getline(ss, x, ',');) v.push_back(std::stod(x));
+    ASSERT_EQ(v.size(), 6u) << line;
+    EXPECT_EQ(v[0], rows);
+    EXPECT_GT(v[1], 0);
+    EXPECT_GT(v[2], 0);  // the validation part's cross-entropy
+    EXPECT_GE(v[3], 0);
+    EXPECT_LE(v[3], 1);
+    EXPECT_DOUBLE_EQ(v[4], PresetLearningRate(model::ModelConfig::For(o.preset)));
+  }
+  const auto run = nlohmann::json::parse(std::ifstream(dir / "run/run.json"));
+  EXPECT_EQ(rows, run.at("epochs_run").get<int>());
+  EXPECT_GE(rows, 1);
+  for (const char* f : {"history/final.csv", "history/fold1.csv", "history/fold2.csv", "learning_curve.png"}) {
+    EXPECT_TRUE(std::filesystem::exists(std::filesystem::path(dir / "run") / f)) << f;
+  }
+  EXPECT_EQ(run.at("hyperparameters").at("batch_size").get<int>(), 12);
+  EXPECT_EQ(run.at("hyperparameters").at("epochs").get<int>(), o.train.epochs);
+  EXPECT_EQ(run.at("hyperparameters").at("modalities").get<std::string>(), "imu");
+  EXPECT_EQ(run.at("seed").get<uint64_t>(), o.train.seed);
+  EXPECT_EQ(run.at("software").at("version").get<std::string>(), SoftwareVersion());
+  EXPECT_FALSE(run.at("software").at("git_revision").get<std::string>().empty());
+  EXPECT_TRUE(run.contains("command_line"));
 }
 
 TEST(Protocol, DepthPoolingOutOfRangeIsNamed) {

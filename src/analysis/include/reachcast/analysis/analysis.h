@@ -53,6 +53,11 @@ struct Curve {
 void WriteEarlyFigure(const std::string& score_name, const std::vector<Curve>& by_time,
                       const std::vector<Curve>& by_fraction, const std::string& path);
 
+// A fit's learning curves as a PNG: a panel of the losses against the epoch (training and
+// validation) and one of the validation scores (macro-F1), a curve each.
+void WriteLearningCurveFigure(const std::vector<Curve>& losses, const std::vector<Curve>& scores,
+                              const std::string& path);
+
 // Everything, written into out_dir.
 AnalysisResult RunAnalysis(const AnalyzeOptions& options, const std::string& out_dir);
 

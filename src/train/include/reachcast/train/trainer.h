@@ -101,10 +101,19 @@ struct TensorSet {
 TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const model::ModelConfig& c,
                       Observation limit = {});
 
+// One epoch of a fit: the mean training loss (class-weighted cross-entropy, as optimised),
+// the validation part's cross-entropy (unweighted) and macro-F1 (anytime models: the mean
+// over four observed lengths), the learning rate it ran at and its wall time.
 struct EpochLog {
   int epoch = 0;
   double loss = 0, val_macro_f1 = 0, seconds = 0;
+  double val_loss = 0, learning_rate = 0;
 };
+
+// A fit's epochs as CSV (epoch, train_loss, val_loss, val_macro_f1, learning_rate, seconds),
+// the form of RUN/history.csv and RUN/history/<fit>.csv; written atomically.
+std::string HistoryCsv(const std::vector<EpochLog>& log);
+void WriteHistory(const std::vector<EpochLog>& log, const std::string& path);
 
 struct TrainResult {
   model::ReachNet net{nullptr};
