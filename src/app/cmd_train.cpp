@@ -1,3 +1,4 @@
+#include <cstdlib>
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -112,12 +113,22 @@ void AddTrainCommand(CLI::App& app) {
   AddWindowFlags(cmd, o.get());
   cmd->add_option("--only-fold", o->only_fold, "fit this cross-validation fold alone (an independent job; 1-based)");
   auto& d = o->train.distributed;
-  cmd->add_option("--world-size", d.world_size, "data-parallel processes (Gloo all-reduce of gradients)")
-      ->capture_default_str();
-  cmd->add_option("--rank", d.rank, "this process's rank, 0..world-size-1")->capture_default_str();
-  cmd->add_option("--master", d.master, "host:port of rank 0's rendezvous store")->capture_default_str();
+  CLI::Option* world = cmd->add_option("--world-size", d.world_size,
+                                       "data-parallel processes (Gloo all-reduce of gradients); without --world-size, "
+                                       "--rank and --master: torchrun's or SLURM's environment (env://), if set")
+                           ->capture_default_str();
+  CLI::Option* rank = cmd->add_option("--rank", d.rank, "this process's rank, 0..world-size-1")->capture_default_str();
+  CLI::Option* master =
+      cmd->add_option("--master", d.master, "host:port of rank 0's rendezvous store")->capture_default_str();
   cmd->add_option("--dist-timeout", d.timeout_s, "seconds to wait for the other ranks")->capture_default_str();
-  cmd->callback([o, out] {
+  cmd->callback([o, out, world, rank, master] {
+    // Started by torchrun or srun: the ranks from the launcher's environment (flags win).
+    std::string launcher;
+    if (world->count() + rank->count() + master->count() == 0 &&
+        train::FromLauncherEnvironment([](const char* n) { return std::getenv(n); }, &o->train.distributed, &launcher)) {
+      spdlog::info("distributed: rank {} of {}, rendezvous at {} (from {})", o->train.distributed.rank,
+                   o->train.distributed.world_size, o->train.distributed.master, launcher);
+    }
     // Ranks other than 0 hold the same model; they write beside rank 0's folder, never into it.
     const std::string dir =
         o->train.distributed.rank > 0 ? *out + "_rank" + std::to_string(o->train.distributed.rank) : *out;

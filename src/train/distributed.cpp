@@ -3,7 +3,9 @@
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 
+#include <cerrno>
 #include <chrono>
+#include <cstdlib>
 
 #include "reachcast/core/error.h"
 
@@ -25,6 +27,45 @@ bool DistributedOptions::IsValid(std::string* error) const {
     return fail("master", master, "port is not a number");
   }
   if (timeout_s < 1) return fail("timeout_s", std::to_string(timeout_s), "at least 1");
+  return true;
+}
+
+namespace {
+int EnvironmentInt(const std::function<const char*(const char*)>& get, const char* name, int lo, int hi) {
+  const char* raw = get(name);
+  const std::string text = raw ? raw : "";
+  char* end = nullptr;
+  errno = 0;
+  const long v = std::strtol(text.c_str(), &end, 10);
+  if (text.empty() || *end != '\0' || errno != 0 || v < lo || v > hi) {
+    throw InputError("environment", name, text, "expected an integer in " + std::to_string(lo) + ".." + std::to_string(hi));
+  }
+  return static_cast<int>(v);
+}
+}  // namespace
+
+bool FromLauncherEnvironment(const std::function<const char*(const char*)>& get, DistributedOptions* o,
+                             std::string* source) {
+  const char *world = "WORLD_SIZE", *rank = "RANK";
+  if (get("WORLD_SIZE") && get("RANK")) {
+    *source = "torchrun's WORLD_SIZE, RANK, MASTER_ADDR, MASTER_PORT";
+  } else if (get("SLURM_NTASKS") && get("SLURM_PROCID")) {
+    world = "SLURM_NTASKS", rank = "SLURM_PROCID";
+    *source = "SLURM's SLURM_NTASKS, SLURM_PROCID with MASTER_ADDR, MASTER_PORT";
+  } else {
+    return false;
+  }
+  DistributedOptions d = *o;
+  d.world_size = EnvironmentInt(get, world, 1, 1024);
+  d.rank = EnvironmentInt(get, rank, 0, d.world_size - 1);
+  const char* addr = get("MASTER_ADDR");
+  if (d.world_size > 1 && (!addr || !*addr)) {
+    throw InputError("environment", "MASTER_ADDR", "", std::string(world) + " = " + std::to_string(d.world_size) +
+                                                           " asks for several ranks: set MASTER_ADDR to rank 0's host");
+  }
+  const int port = get("MASTER_PORT") ? EnvironmentInt(get, "MASTER_PORT", 1, 65535) : 29500;
+  if (addr && *addr) d.master = std::string(addr) + ":" + std::to_string(port);
+  *o = d;
   return true;
 }
 

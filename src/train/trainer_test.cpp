@@ -905,12 +905,71 @@ TEST(Distributed, TwoProcessesOnLoopbackStayIdentical) {
   }
   EXPECT_EQ(max_rank_gap, 0.0);
   EXPECT_GT(max_single_gap, 1e-6);
+  // Started as torchrun starts its workers (env://: WORLD_SIZE, RANK, MASTER_ADDR,
+  // MASTER_PORT, no flags): the same two ranks, the same weights as with the flags.
+  auto env_cmd = [&](int rank, const std::string& out) {
+    return "env WORLD_SIZE=2 RANK=" + std::to_string(rank) + " MASTER_ADDR=127.0.0.1 MASTER_PORT=" +
+           std::to_string(port + 1) + " " + bin + " train --dataset " + Data().dir +
+           " --modalities imu --folds 0 --epochs 3 --min-epochs 0 --threads 1 --out " + out + " 2>&1";
+  };
+  std::string env0, env1;
+  std::thread ea([&] { rc0 = testing_util::RunCommand(env_cmd(0, dir / "env"), &env0); });
+  std::thread eb([&] { rc1 = testing_util::RunCommand(env_cmd(1, dir / "env"), &env1); });
+  ea.join();
+  eb.join();
+  ASSERT_EQ(rc0, 0) << env0;
+  ASSERT_EQ(rc1, 0) << env1;
+  EXPECT_NE(env0.find("rank 0 of 2"), std::string::npos) << env0;
+  const auto e0 = load(dir / "env/model.pt"), e1 = load(dir / "env_rank1/model.pt");
+  for (const auto& p : r0->module().named_parameters()) {
+    EXPECT_TRUE(torch::equal(p.value, e0->module().attr(p.name).toTensor())) << p.name;
+    EXPECT_TRUE(torch::equal(p.value, e1->module().attr(p.name).toTensor())) << p.name;
+  }
   // A rank that cannot reach the others stops with the address named.
   std::string lone;
   const std::string bad = bin + " train --dataset " + Data().dir + " --modalities imu --folds 0 --epochs 1" +
                           " --world-size 2 --rank 1 --master 127.0.0.1:1 --dist-timeout 3 --out " + (dir / "lone");
   EXPECT_NE(testing_util::RunCommand("timeout 100 " + bad + " 2>&1", &lone), 0);
   EXPECT_NE(lone.find("--master"), std::string::npos) << lone;
+}
+
+// The launchers' environments: torchrun's variables, SLURM's, neither; malformed values
+// and several ranks without an address are named.
+TEST(Distributed, TheRanksFromTorchrunsOrSlurmsEnvironment) {
+  auto from = [](std::map<std::string, std::string> env, DistributedOptions* o, std::string* source) {
+    return FromLauncherEnvironment(
+        [&env](const char* n) { return env.count(n) ? env.at(n).c_str() : static_cast<const char*>(nullptr); }, o,
+        source);
+  };
+  DistributedOptions o;
+  std::string source;
+  EXPECT_FALSE(from({}, &o, &source));
+  EXPECT_EQ(o.world_size, 1);
+  ASSERT_TRUE(from({{"WORLD_SIZE", "4"}, {"RANK", "3"}, {"MASTER_ADDR", "node7"}, {"MASTER_PORT", "29600"}}, &o, &source));
+  EXPECT_EQ(o.world_size, 4);
+  EXPECT_EQ(o.rank, 3);
+  EXPECT_EQ(o.master, "node7:29600");
+  EXPECT_NE(source.find("torchrun"), std::string::npos);
+  DistributedOptions s;
+  ASSERT_TRUE(from({{"SLURM_NTASKS", "2"}, {"SLURM_PROCID", "1"}, {"MASTER_ADDR", "gpu01"}}, &s, &source));
+  EXPECT_EQ(s.world_size, 2);
+  EXPECT_EQ(s.rank, 1);
+  EXPECT_EQ(s.master, "gpu01:29500");
+  EXPECT_NE(source.find("SLURM"), std::string::npos);
+  auto message = [&](std::map<std::string, std::string> env) {
+    DistributedOptions d;
+    try {
+      from(env, &d, &source);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message({{"WORLD_SIZE", "two"}, {"RANK", "0"}, {"MASTER_ADDR", "h"}}).find("WORLD_SIZE"), std::string::npos);
+  EXPECT_NE(message({{"WORLD_SIZE", "2"}, {"RANK", "2"}, {"MASTER_ADDR", "h"}}).find("RANK"), std::string::npos);
+  EXPECT_NE(message({{"WORLD_SIZE", "2"}, {"RANK", "0"}}).find("MASTER_ADDR"), std::string::npos);
+  EXPECT_NE(message({{"WORLD_SIZE", "2"}, {"RANK", "0"}, {"MASTER_ADDR", "h"}, {"MASTER_PORT", "0"}}).find("MASTER_PORT"),
+            std::string::npos);
 }
 
 // A cross-validation fold run as an independent job leaves its checkpoint; the full run

@@ -6,6 +6,7 @@
 // ranks stay identical. Rank 0 writes the checkpoints and outputs.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -22,6 +23,16 @@ struct DistributedOptions {
   bool enabled() const { return world_size > 1; }
   bool IsValid(std::string* error) const;
 };
+
+// The rendezvous as a launcher gives it in the environment (PyTorch's env:// method):
+// torchrun's WORLD_SIZE, RANK, MASTER_ADDR and MASTER_PORT; or SLURM's SLURM_NTASKS and
+// SLURM_PROCID with MASTER_ADDR (and MASTER_PORT, default 29500) set in the job script.
+// `get` reads a variable (nullptr: unset; std::getenv in the command). Returns false and
+// leaves *o as it is when neither launcher's variables are set; *source names the launcher.
+// InputError naming the variable and its text when a value is malformed, or when a launcher
+// asks for several ranks without MASTER_ADDR.
+bool FromLauncherEnvironment(const std::function<const char*(const char*)>& get, DistributedOptions* o,
+                             std::string* source);
 
 class ProcessGroup {
  public:
