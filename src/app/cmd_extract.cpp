@@ -77,7 +77,9 @@ void AddExtractCommand(CLI::App& app) {
   cmd->add_flag("--allow-missing", f->options.allow_missing,
                 "a recording without a modality's topic: mark that modality missing instead of an error");
   cmd->add_option("--split-seed", f->options.split_seed, "seed of the paper's random test split")->capture_default_str();
-  cmd->add_option("--threads", f->options.threads, "bags extracted in parallel")->capture_default_str();
+  f->options.threads = DefaultThreads(8);
+  cmd->add_option("--threads", f->options.threads, "bags extracted in parallel (default: this machine's cores, at most 8)")
+      ->capture_default_str();
   cmd->callback([f] {
     ResolveExtract(f.get());
     spdlog::info("extracting {} -> {} (window {}, onset {})", f->options.recordings, f->out, f->window, f->onset);

@@ -109,7 +109,8 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split (0: none)")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed (deterministic on CPU)")->capture_default_str();
   AddRecipeFlags(cmd, o.get());
-  cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
+  o->train.threads = DefaultThreads();
+  cmd->add_option("--threads", o->train.threads, "LibTorch threads (default: this machine's cores)")->capture_default_str();
   AddWindowFlags(cmd, o.get());
   cmd->add_option("--only-fold", o->only_fold, "fit this cross-validation fold alone (an independent job; 1-based)");
   auto& d = o->train.distributed;
@@ -160,7 +161,8 @@ void AddBaselineCommand(CLI::App& app) {
   cmd->add_option("--max-depth", o->max_depth, "tree depth")->capture_default_str();
   cmd->add_option("--eta", o->eta, "learning rate")->capture_default_str();
   cmd->add_option("--seed", o->seed, "seed (the same folds as train with this seed)")->capture_default_str();
-  cmd->add_option("--threads", o->threads, "XGBoost threads")->capture_default_str();
+  o->threads = DefaultThreads();
+  cmd->add_option("--threads", o->threads, "XGBoost threads (default: this machine's cores)")->capture_default_str();
   cmd->callback([o, out] {
     const auto s = train::RunBaseline(*o, *out, [](const std::string& line) { spdlog::info("{}", line); });
     std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), out->c_str(),
@@ -205,7 +207,8 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed")->capture_default_str();
   AddRecipeFlags(cmd, o.get());
-  cmd->add_option("--threads", o->train.threads, "LibTorch threads")->capture_default_str();
+  o->train.threads = DefaultThreads();
+  cmd->add_option("--threads", o->train.threads, "LibTorch threads (default: this machine's cores)")->capture_default_str();
   AddWindowFlags(cmd, o.get());
   auto early = std::make_shared<bool>(false);
   cmd->add_flag("--early", *early, "also each model's early-prediction curves on the test split");

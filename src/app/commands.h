@@ -4,7 +4,10 @@
 
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <string_view>
+
+#include "reachcast/core/scheduling.h"
 
 namespace reachcast::app {
 
@@ -27,6 +30,11 @@ bool IsNetworkCommand(std::string_view name);
 // Replaces this process by reachcast-nn from this executable's folder with ARGV as given;
 // returns only by throwing InputError (reachcast-nn missing or not executable).
 [[noreturn]] void ExecNetworkCommands(char** argv);
+
+// The default of a command's --threads: the CPUs this process may use (AvailableCores, as
+// PyTorch and XGBoost default to the machine's cores), at most `cap` (bags processed in
+// parallel each hold a bag's buffers).
+inline int DefaultThreads(int cap = 64) { return std::max(1, std::min(cap, AvailableCores())); }
 
 void AddSimulateCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "commands.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/progress.h"
 #include "reachcast/io/topic_map.h"
@@ -30,7 +31,10 @@ void AddSimFlags(CLI::App* cmd, SimFlags* f) {
   cmd->add_option("--difficulty", f->difficulty,
                   "paper (people and sensors vary as in a real study, docs/simulator.md) or easy (the tidy study)")
       ->capture_default_str();
-  cmd->add_option("--threads", c.threads, "bags simulated in parallel")->capture_default_str();
+  c.threads = DefaultThreads(8);
+  cmd->add_option("--threads", c.threads, "bags simulated in parallel; the networks' and trees' threads in demo and "
+                                          "calibrate (default: this machine's cores, at most 8)")
+      ->capture_default_str();
   cmd->add_option("--mediapipe-dir", c.mediapipe_dir,
                   "folder of the @mediapipe/face_mesh npm package (default: the one the setup step installed)");
   cmd->add_option("--topic-map", f->topic_map, "JSON file with other topic names");

@@ -19,6 +19,11 @@ enum class Scheduling {
   kNormal,    // leave the thread as it is
 };
 
+// The CPUs this process may run on (its affinity mask, which a container's or a job's cpuset
+// limits), at least 1: the default of the commands' --threads, as PyTorch and XGBoost default
+// to the machine's cores.
+int AvailableCores();
+
 std::string SchedulingName(Scheduling s);
 std::optional<Scheduling> SchedulingFromName(const std::string& name);  // auto, realtime, nice, normal
 const char* SchedulingNames();  // "auto|realtime|nice|normal", for help texts
