@@ -9,7 +9,7 @@ target_link_libraries(reachcast_cli PUBLIC reachcast_analysis reachcast_dataset 
 target_include_directories(reachcast_cli SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 
 add_executable(reachcast-nn main.cpp cmd_demo.cpp cmd_calibrate.cpp cmd_model.cpp cmd_train.cpp cmd_replay.cpp cmd_node.cpp
-               cmd_facemesh.cpp)
+               cmd_facemesh.cpp completion.cpp)
 target_link_libraries(reachcast-nn PRIVATE reachcast_cli reachcast_facemesh reachcast_ros reachcast_realtime
                       reachcast_train reachcast_model reachcast_io_codecs)
 target_compile_definitions(reachcast-nn PRIVATE REACHCAST_VERSION="${PROJECT_VERSION}" REACHCAST_NETWORKS=1)

@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
+#include <string>
 #include <string_view>
 
 #include "reachcast/core/scheduling.h"
@@ -59,5 +60,9 @@ void AddProtocolCommand(CLI::App& app);
 void AddPlayCommand(CLI::App& app);
 void AddRecordCommand(CLI::App& app);
 void AddFacemeshCommand(CLI::App& app);
+// `completion bash`: the script of BashCompletion, from every command the app has (so it
+// runs in reachcast-nn, which has them all).
+void AddCompletionCommand(CLI::App& app);
+std::string BashCompletion(const CLI::App& root);
 
 }  // namespace reachcast::app

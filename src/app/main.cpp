@@ -91,6 +91,7 @@ int main(int argc, char** argv) {
   app::AddPlayCommand(cli);
   app::AddRecordCommand(cli);
   app::AddFacemeshCommand(cli);
+  app::AddCompletionCommand(cli);
 #else
   for (int i = 0; i < app::kNetworkCommandCount; ++i) {
     cli.add_subcommand(app::kNetworkCommands[i].name, app::kNetworkCommands[i].description);

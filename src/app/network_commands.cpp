@@ -35,6 +35,9 @@ const NetworkCommand kNetworkCommands[] = {
      "run the study's seeded schedule for a real participant: full-screen countdown and target, cues published on "
      "/experiment/cue (space: pause/resume, q or Esc: abort)"},
     {"facemesh", "MediaPipe's 468 face landmarks from a colour image, on MediaPipe's own models (docs/facemesh.md)"},
+    {"completion",
+     "a bash completion script of every command and flag: source <(reachcast completion bash) (run by reachcast-nn, "
+     "which knows every command's flags)"},
 };
 const int kNetworkCommandCount = static_cast<int>(sizeof(kNetworkCommands) / sizeof(kNetworkCommands[0]));
 

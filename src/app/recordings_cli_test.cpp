@@ -245,6 +245,27 @@ TEST(RecordingsCli, AProtocolSessionOfASixAxisImuGoesThroughAnnotateExtractAndTr
   EXPECT_NE(out.find("mag (/imu/mag), pressure (/imu/pressure)"), std::string::npos) << out;
 }
 
+// `reachcast completion bash` is generated from the command table: sourced in bash, it
+// completes commands, a command's flags (a network command's too, which only reachcast-nn
+// knows), subcommands, --log-level's values, and file names for a flag's value.
+TEST(RecordingsCli, BashCompletionFromTheCommandTable) {
+  ScratchDir dir("completion");
+  std::string script;
+  ASSERT_EQ(RunCommand(Reachcast("completion bash"), &script), 0) << script;
+  const std::string path = dir.path().string() + "/reachcast.bash";
+  std::ofstream(path) << script;
+  const std::string probe = dir.path().string() + "/probe.sh";
+  std::ofstream(probe) << "source " << path << "\n"
+                       << "c() { COMP_WORDS=(\"$@\"); COMP_CWORD=$(( ${#COMP_WORDS[@]} - 1 )); COMPREPLY=(); _reachcast;"
+                          " echo \"${COMPREPLY[*]}\"; }\n"
+                       << "c reachcast extr\nc reachcast train --epo\nc reachcast --log-level debug repl\n"
+                       << "c reachcast --log-level de\nc reachcast model exp\nc reachcast simulate --partic\n"
+                       << "c reachcast train --dataset " << dir.path().string() << "/reachcast.ba\n";
+  std::string out;
+  ASSERT_EQ(RunCommand("bash " + probe + " 2>&1", &out), 0) << out;
+  EXPECT_EQ(out, "extract\n--epochs\nreplay\ndebug\nexport\n--participants\n" + path + "\n");
+}
+
 // Usage errors as argparse reports them: one line naming the flag, exit status 2 (CLI11's own
 // codes, 104-109, are not what the README promises); --help and --version exit 0. The log's
 // level from --log-level (before or after the command) or SPDLOG_LEVEL.
