@@ -29,6 +29,8 @@ PKGS=(
   libgtest-dev libgmock-dev libbenchmark-dev opencv-doc
   # the protocol window's test runs under a virtual X server
   xvfb xauth
+  # the Python package (pybind11 module, numpy/pandas readers, pytest; matplotlib for its example)
+  pybind11-dev python3-dev python3-pytest python3-pandas python3-matplotlib
   # independent oracles used by tests (Debian's /usr/bin/python3)
   python3-rosbag python3-roslaunch python3-roslz4 python3-sensor-msgs python3-std-msgs python3-numpy python3-scipy python3-statsmodels python3-sklearn python3-torch
 )

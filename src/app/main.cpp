@@ -12,6 +12,7 @@
 #include "reachcast/core/allocator.h"
 #include "reachcast/core/build_info.h"
 #include "reachcast/core/error.h"
+#include "reachcast/core/install_paths.h"
 
 namespace {
 
@@ -63,7 +64,10 @@ int main(int argc, char** argv) {
     std::printf("%s", text.c_str());
     throw CLI::Success();
   });
-  cli.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION);
+  // The version, the revision it was built from, and where an installation's data are.
+  const std::string data_dir = reachcast::InstalledDataDir();
+  cli.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION + " (git " + reachcast::GitRevision() +
+                                        ")\ndata: " + (data_dir.empty() ? "the build tree's" : data_dir));
   reachcast::KeepLargeAllocationsOnTheHeap();  // tensor- and image-heavy commands: see allocator.h
   // The commands that need no network, then the network commands (or, in reachcast, their
   // names, for the help: their own flags and help come from reachcast-nn).

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "reachcast/core/error.h"
+#include "reachcast/core/install_paths.h"
 
 namespace reachcast::facemesh {
 
@@ -93,11 +94,6 @@ cv::Rect CropSource(const cv::Matx23d& m, cv::Size frame) {
   const int bottom = static_cast<int>(std::clamp(std::ceil(y1) + 3, 0.0, static_cast<double>(frame.height)));
   return cv::Rect(left, top, std::max(0, right - left), std::max(0, bottom - top));
 }
-
-std::string EnvOr(const char* name, const std::string& fallback) {
-  const char* v = std::getenv(name);
-  return v && *v ? std::string(v) : fallback;
-}
 }  // namespace
 
 bool FaceMeshOptions::IsValid(std::string* error) const {
@@ -114,7 +110,7 @@ bool FaceMeshOptions::IsValid(std::string* error) const {
 
 FaceMeshOptions DefaultFaceMeshOptions() {
   FaceMeshOptions o;
-  const std::string dir = EnvOr("REACHCAST_FACEMESH_MODELS", REACHCAST_FACEMESH_MODELS_DIR);
+  const std::string dir = DataPath("REACHCAST_FACEMESH_MODELS", "models", REACHCAST_FACEMESH_MODELS_DIR);
   o.detector = dir + "/face_detection_short_range.tflite";
   o.landmarks = dir + "/face_landmark.tflite";
   return o;

@@ -1,4 +1,5 @@
 #include "reachcast/sim/face_model.h"
+#include "reachcast/core/install_paths.h"
 
 #include <cmath>
 #include <cstdlib>
@@ -67,8 +68,7 @@ std::string ReadAll(const std::string& path) {
 }  // namespace
 
 std::string DefaultMediaPipeDir() {
-  if (const char* env = std::getenv("REACHCAST_MEDIAPIPE_DIR"); env && *env) return env;
-  return REACHCAST_MEDIAPIPE_DIR;
+  return DataPath("REACHCAST_MEDIAPIPE_DIR", "mediapipe/face_mesh", REACHCAST_MEDIAPIPE_DIR);
 }
 
 FaceGeometry ParseFaceGeometryProto(const std::string& bytes, const std::string& source) {

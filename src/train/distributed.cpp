@@ -1,6 +1,7 @@
 #include "reachcast/train/distributed.h"
 
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
+#include <torch/csrc/distributed/c10d/PrefixStore.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 
 #include <cerrno>
@@ -65,6 +66,8 @@ bool FromLauncherEnvironment(const std::function<const char*(const char*)>& get,
   }
   const int port = get("MASTER_PORT") ? EnvironmentInt(get, "MASTER_PORT", 1, 65535) : 29500;
   if (addr && *addr) d.master = std::string(addr) + ":" + std::to_string(port);
+  const char* agent = get("TORCHELASTIC_USE_AGENT_STORE");
+  d.store_hosted = agent && std::string(agent) == "True";
   *o = d;
   return true;
 }
@@ -82,12 +85,17 @@ ProcessGroup::ProcessGroup(const DistributedOptions& o) : impl_(std::make_unique
   const std::string host = o.master.substr(0, colon);
   c10d::TCPStoreOptions so;
   so.port = static_cast<std::uint16_t>(std::stoi(o.master.substr(colon + 1)));
-  so.isServer = o.rank == 0;
+  so.isServer = o.rank == 0 && !o.store_hosted;
   so.numWorkers = static_cast<std::size_t>(o.world_size);
   so.waitWorkers = true;
   so.timeout = std::chrono::seconds(o.timeout_s);
   try {
-    impl_->store = c10::make_intrusive<c10d::TCPStore>(host, so);
+    // Each process group of a run (one per fit) under keys of its own: a store that outlives
+    // them (torchrun's) still holds the earlier groups' keys. Every rank makes the same
+    // groups in the same order, so the counts agree.
+    static int groups = 0;
+    c10::intrusive_ptr<c10d::Store> tcp = c10::make_intrusive<c10d::TCPStore>(host, so);
+    impl_->store = c10::make_intrusive<c10d::PrefixStore>("reachcast/" + std::to_string(++groups), tcp);
     auto opts = c10d::ProcessGroupGloo::Options::create();
     opts->timeout = std::chrono::seconds(o.timeout_s);
     opts->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname(host));

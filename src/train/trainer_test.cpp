@@ -905,21 +905,21 @@ TEST(Distributed, TwoProcessesOnLoopbackStayIdentical) {
   }
   EXPECT_EQ(max_rank_gap, 0.0);
   EXPECT_GT(max_single_gap, 1e-6);
-  // Started as torchrun starts its workers (env://: WORLD_SIZE, RANK, MASTER_ADDR,
-  // MASTER_PORT, no flags): the same two ranks, the same weights as with the flags.
-  auto env_cmd = [&](int rank, const std::string& out) {
-    return "env WORLD_SIZE=2 RANK=" + std::to_string(rank) + " MASTER_ADDR=127.0.0.1 MASTER_PORT=" +
-           std::to_string(port + 1) + " " + bin + " train --dataset " + Data().dir +
-           " --modalities imu --folds 0 --epochs 3 --min-epochs 0 --threads 1 --out " + out + " 2>&1";
-  };
-  std::string env0, env1;
-  std::thread ea([&] { rc0 = testing_util::RunCommand(env_cmd(0, dir / "env"), &env0); });
-  std::thread eb([&] { rc1 = testing_util::RunCommand(env_cmd(1, dir / "env"), &env1); });
-  ea.join();
-  eb.join();
-  ASSERT_EQ(rc0, 0) << env0;
-  ASSERT_EQ(rc1, 0) << env1;
-  EXPECT_NE(env0.find("rank 0 of 2"), std::string::npos) << env0;
+  // Started by torchrun itself (Debian's python3-torch): its workers get WORLD_SIZE, RANK,
+  // MASTER_ADDR, MASTER_PORT and the store its agent hosts (env://, no flags): the same two
+  // ranks, the same weights as with the flags.
+  std::string launched;
+  // (--redirects/--tee 2: Debian's torch 1.13 on Python 3.11 fails on its default 0, an
+  // IntFlag change: `Std.from_str` finds no member for 0.)
+  const std::string torchrun = "torchrun --nnodes 1 --nproc_per_node 2 --redirects 2 --tee 2 --log_dir " +
+                               (dir / "torchrun_logs") +
+                               " --no_python --master_addr 127.0.0.1 --master_port " +
+                               std::to_string(port + 1) + " " + bin + " train --dataset " + Data().dir +
+                               " --modalities imu --folds 0 --epochs 3 --min-epochs 0 --threads 1 --out " +
+                               (dir / "env") + " 2>&1";
+  ASSERT_EQ(testing_util::RunCommand("timeout 300 " + torchrun, &launched), 0) << launched;
+  EXPECT_NE(launched.find("rank 1 of 2"), std::string::npos) << launched;
+  EXPECT_NE(launched.find("torchrun"), std::string::npos) << launched;
   const auto e0 = load(dir / "env/model.pt"), e1 = load(dir / "env_rank1/model.pt");
   for (const auto& p : r0->module().named_parameters()) {
     EXPECT_TRUE(torch::equal(p.value, e0->module().attr(p.name).toTensor())) << p.name;
@@ -945,7 +945,10 @@ TEST(Distributed, TheRanksFromTorchrunsOrSlurmsEnvironment) {
   std::string source;
   EXPECT_FALSE(from({}, &o, &source));
   EXPECT_EQ(o.world_size, 1);
-  ASSERT_TRUE(from({{"WORLD_SIZE", "4"}, {"RANK", "3"}, {"MASTER_ADDR", "node7"}, {"MASTER_PORT", "29600"}}, &o, &source));
+  ASSERT_TRUE(from({{"WORLD_SIZE", "4"}, {"RANK", "3"}, {"MASTER_ADDR", "node7"}, {"MASTER_PORT", "29600"},
+                    {"TORCHELASTIC_USE_AGENT_STORE", "True"}},
+                   &o, &source));
+  EXPECT_TRUE(o.store_hosted);  // torchrun's agent hosts the store
   EXPECT_EQ(o.world_size, 4);
   EXPECT_EQ(o.rank, 3);
   EXPECT_EQ(o.master, "node7:29600");
@@ -955,6 +958,7 @@ TEST(Distributed, TheRanksFromTorchrunsOrSlurmsEnvironment) {
   EXPECT_EQ(s.world_size, 2);
   EXPECT_EQ(s.rank, 1);
   EXPECT_EQ(s.master, "gpu01:29500");
+  EXPECT_FALSE(s.store_hosted);
   EXPECT_NE(source.find("SLURM"), std::string::npos);
   auto message = [&](std::map<std::string, std::string> env) {
     DistributedOptions d;

@@ -26,7 +26,8 @@ struct FaceMeshOptions {
   bool tracking = true;       // false: detect on every image (MediaPipe's static image mode)
   bool IsValid(std::string* error) const;
 };
-// The models from the setup step's folder ($REACHCAST_FACEMESH_MODELS or the build's).
+// The models from $REACHCAST_FACEMESH_MODELS, else an installation's share/reachcast/models
+// (core/install_paths.h), else the setup step's folder in the build tree.
 FaceMeshOptions DefaultFaceMeshOptions();
 
 // Normalised image coordinates.

@@ -24,8 +24,9 @@ struct FaceGeometry {
   std::string source;
 };
 
-// The folder of the installed npm package: $REACHCAST_MEDIAPIPE_DIR, else the path the build
-// was configured with (third_party/mediapipe/node_modules/@mediapipe/face_mesh).
+// The folder of the installed npm package: $REACHCAST_MEDIAPIPE_DIR, else an installation's
+// share/reachcast/mediapipe/face_mesh (core/install_paths.h), else the path the build was
+// configured with (third_party/mediapipe/node_modules/@mediapipe/face_mesh).
 std::string DefaultMediaPipeDir();
 // Reads geometry_pipeline_metadata_landmarks.binarypb out of
 // face_mesh_solution_packed_assets.data, at the byte range that the package's

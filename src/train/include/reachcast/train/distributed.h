@@ -20,6 +20,9 @@ struct DistributedOptions {
   int rank = 0;
   std::string master = "127.0.0.1:29500";  // host:port of rank 0's rendezvous store
   int timeout_s = 120;
+  // The rendezvous store runs outside (torchrun's agent hosts it on master: its workers see
+  // TORCHELASTIC_USE_AGENT_STORE=True); every rank, rank 0 too, is then a client of it.
+  bool store_hosted = false;
   bool enabled() const { return world_size > 1; }
   bool IsValid(std::string* error) const;
 };

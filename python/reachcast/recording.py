@@ -1,0 +1,93 @@
+"""Recordings and the streaming predictor: reachcast's C++ code (_reachcast), called from
+Python. `stream` feeds a recording's messages in the order the recording holds them, as
+`reachcast replay` does, so its decisions are replay's."""
+import csv
+import os
+
+import numpy as np
+
+from . import _reachcast
+
+IMU, MAG, PRESSURE, FACE, DEPTH = range(5)
+
+
+class Predictor(_reachcast.Predictor):
+    """The streaming predictor on a deployed artefact (RUN/reachnet.ts.pt).
+
+    window_s: None decides at the window the artefact was trained on; another window is
+    taken on purpose and its decisions are marked off_window. refine_s: further decisions of
+    an anytime model. detect_onsets: the online onset detector (False: onsets only from
+    set_onset, e.g. annotations). Add samples with add_imu / add_mag / add_pressure /
+    add_face / add_depth (stamps in nanoseconds), collect decisions with poll() and flush().
+    """
+
+    def __init__(self, artefact, window_s=None, refine_s=(), detect_onsets=True, threads=1):
+        super().__init__(os.fspath(artefact), 0.0 if window_s is None else float(window_s), list(refine_s),
+                         bool(detect_onsets), int(threads))
+
+
+def read_recording(path, topic_map=None, face=True, depth=True, imu=True):
+    """A ROS 1 bag or a rosbag2 folder's streams as numpy arrays (dict): imu (stamp_ns, accel,
+    gyro), mag (stamp_ns, field_t), pressure (stamp_ns, pascal), face (stamp_ns, landmarks
+    [N, 468, 3] with NaN where no face was found, detected), depth (stamp_ns, depth_mm
+    [N, H, W]), cues, and order_stream / order_index: every message in the recording's order."""
+    return _reachcast.read_recording(os.fspath(path), "" if topic_map is None else os.fspath(topic_map),
+                                     face, depth, imu)
+
+
+def annotations(path):
+    """An annotations.csv (`reachcast simulate`, `annotate`) as a list of dicts, with cue_ns,
+    onset_ns and end_ns as exact integers (nanoseconds) beside the seconds as written."""
+    rows = []
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            for k in ("cue", "onset", "end"):
+                text = r.get(k + "_s")
+                if text:
+                    sec, _, frac = text.partition(".")
+                    r[k + "_ns"] = int(sec) * 1_000_000_000 + int((frac + "000000000")[:9])
+            rows.append(r)
+    return rows
+
+
+def stream(predictor, recording, onsets=None):
+    """Feeds a recording (read_recording) through the predictor in the recording's order and
+    returns every decision. onsets (nanoseconds): announced as the stream reaches each (the
+    annotated onsets, as replay takes them); None leaves onsets to the detector. Streams the
+    model does not read are not fed, as replay does not read them."""
+    pending = sorted(int(t) for t in (onsets or []))
+    nxt = 0
+    out = []
+    imu, mag, pr, face, depth = (recording[k] for k in ("imu", "mag", "pressure", "face", "depth"))
+    feeds_face, feeds_depth = predictor.reads_face, predictor.reads_depth
+    for s, i in zip(recording["order_stream"].tolist(), recording["order_index"].tolist()):
+        if s == IMU:
+            t = int(imu["stamp_ns"][i])
+        elif s == MAG:
+            t = int(mag["stamp_ns"][i])
+        elif s == PRESSURE:
+            t = int(pr["stamp_ns"][i])
+        elif s == FACE:
+            if not feeds_face:
+                continue
+            t = int(face["stamp_ns"][i])
+        else:
+            if not feeds_depth:
+                continue
+            t = int(depth["stamp_ns"][i])
+        while nxt < len(pending) and pending[nxt] <= t:
+            predictor.set_onset(pending[nxt])
+            nxt += 1
+        if s == IMU:
+            predictor.add_imu(t, imu["accel"][i], imu["gyro"][i])
+        elif s == MAG:
+            predictor.add_mag(t, mag["field_t"][i])
+        elif s == PRESSURE:
+            predictor.add_pressure(t, float(pr["pascal"][i]))
+        elif s == FACE:
+            predictor.add_face(t, face["landmarks"][i] if face["detected"][i] else None)
+        else:
+            predictor.add_depth(t, depth["depth_mm"][i])
+        out.extend(predictor.poll())
+    out.extend(predictor.flush())
+    return out

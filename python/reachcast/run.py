@@ -1,0 +1,87 @@
+"""A run folder (`reachcast train`; each model's folder of `compare` and `demo`) as pandas."""
+import glob
+import json
+import os
+
+import numpy as np
+import pandas as pd
+
+
+class Run:
+    def __init__(self, path):
+        self.path = os.fspath(path)
+        self._metrics = self._json("metrics.json")
+        if self._metrics is None:
+            raise ValueError(f"{self.path}: not a run folder (no metrics.json; `reachcast train` writes one)")
+        self.run = self._json("run.json") or {}  # absent for leave-one-participant-out runs
+
+    def __repr__(self):
+        return f"reachcast.Run({self.path!r}: deployed {self.deployed})"
+
+    @property
+    def metrics(self):
+        return self._metrics
+
+    @property
+    def deployed(self):
+        return self.run.get("deployed", self._metrics.get("deployed"))
+
+    @property
+    def classes(self):
+        return list(self.run.get("classes", [c["name"] for c in self._metrics.get("test", {}).get("classes", [])]))
+
+    @property
+    def hyperparameters(self):
+        return dict(self.run.get("hyperparameters", self._metrics.get("hyperparameters", {})))
+
+    @property
+    def history(self):
+        """The deployed network's fit, one row per epoch (epoch, train_loss, val_loss,
+        val_macro_f1, learning_rate, seconds)."""
+        return self._csv("history.csv")
+
+    @property
+    def histories(self):
+        """Every fit's history (the folds', the recipe search's), by fit name."""
+        return {os.path.splitext(os.path.basename(p))[0]: pd.read_csv(p)
+                for p in sorted(glob.glob(os.path.join(self.path, "history", "*.csv")))}
+
+    @property
+    def predictions(self):
+        """The deployed model's test-split predictions, with the class probabilities."""
+        return self._csv("predictions.csv")
+
+    @property
+    def cv_folds(self):
+        return self._csv("cv_folds.csv")
+
+    @property
+    def confusion(self):
+        """The test split's confusion matrix: rows true, columns predicted."""
+        c = self._metrics.get("test", {}).get("confusion_counts")
+        if c is None:
+            return None
+        names = self.classes or [str(i) for i in range(len(c))]
+        return pd.DataFrame(np.array(c, dtype=np.int64), index=pd.Index(names, name="true"),
+                            columns=pd.Index(names, name="predicted"))
+
+    @property
+    def artefact(self):
+        """The deployed artefact (reachnet.ts.pt): reachcast.Predictor runs it; torch.jit.load
+        loads it (a network's TorchScript module)."""
+        return os.path.join(self.path, self.run.get("torchscript", "reachnet.ts.pt"))
+
+    def load_artefact(self):
+        import torch  # Debian's python3-torch, only when asked
+        return torch.jit.load(self.artefact, map_location="cpu")
+
+    def _json(self, name):
+        p = os.path.join(self.path, name)
+        if not os.path.exists(p):
+            return None
+        with open(p) as f:
+            return json.load(f)
+
+    def _csv(self, name):
+        p = os.path.join(self.path, name)
+        return pd.read_csv(p) if os.path.exists(p) else None
