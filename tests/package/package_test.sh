@@ -2,7 +2,8 @@
 # The Debian packages as a user gets them (CTest Package.DebInstallsAndRunsTheDemo, slow):
 # cpack builds reachcast and reachcast-dev; apt resolves their dependencies (--simulate: it
 # checks, installs nothing); both are unpacked into a clean prefix, away from the build
-# tree, where the demo runs on the installed executables and data, the Python package
+# tree, where the demo runs on the installed executables and data (one participant, 4 epochs,
+# 2 folds: the installation is under test, not the models), the Python package
 # imports, and a C++ project builds against the installed reachcastConfig.cmake.
 # Usage: package_test.sh BUILD_DIR SOURCE_DIR WORK_DIR
 set -euo pipefail
@@ -33,7 +34,7 @@ echo "$version"
 grep -q "data: $prefix/usr/share/reachcast" <<<"$version" || { echo "the data folder is not the installed one"; exit 1; }
 cd "$work"
 env -u REACHCAST_MEDIAPIPE_DIR -u REACHCAST_FACEMESH_MODELS PATH="$prefix/usr/bin:$PATH" \
-  reachcast demo --participants 1 --out "$work/demo" > "$work/demo.log" 2>&1 || { tail -30 "$work/demo.log"; exit 1; }
+  reachcast demo --participants 1 --epochs 4 --folds 2 --out "$work/demo" > "$work/demo.log" 2>&1 || { tail -30 "$work/demo.log"; exit 1; }
 tail -4 "$work/demo.log"
 [ -s "$work/demo/report.html" ] || { echo "the demo wrote no report"; exit 1; }
 PYTHONPATH="$prefix/usr/lib/python3/dist-packages" /usr/bin/python3 -c \
