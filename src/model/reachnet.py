@@ -1,4 +1,4 @@
-# reachcast's network, defined once (study.md section 7; the choices in docs/model.md).
+# reachcast's network, defined once (docs/study.md §7; the choices in docs/model.md).
 #
 # TorchScript source: the methods of one module whose parameters, buffers and attributes
 # src/model/networks.cpp registers (names as `face_lstm_weight_ih_l0`: the branch, the

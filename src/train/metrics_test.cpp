@@ -53,7 +53,7 @@ TEST(Metrics, EveryMetricEqualsScikitLearn) {
   EXPECT_NEAR(m.macro_recall, r["mr"].get<double>(), 1e-12);
   EXPECT_NEAR(m.macro_f1, r["mf"].get<double>(), 1e-12);
   EXPECT_NEAR(m.ovr_accuracy, r["ovr"].get<double>(), 1e-12);
-  EXPECT_NEAR(m.ovr_accuracy, 1.0 - 2.0 * (1.0 - m.top1) / 9.0, 1e-12);  // the identity of study.md
+  EXPECT_NEAR(m.ovr_accuracy, 1.0 - 2.0 * (1.0 - m.top1) / 9.0, 1e-12);  // the identity of docs/study.md
   EXPECT_NEAR(m.column_accuracy, r["col"].get<double>(), 1e-12);
   EXPECT_NEAR(m.row_accuracy, r["row"].get<double>(), 1e-12);
   for (int c = 0; c < 9; ++c) {

@@ -1,4 +1,4 @@
-// The nine shelf cells of the study (study.md section 1), row-major:
+// The nine shelf cells of the study (docs/study.md §1), row-major:
 // 0 TL, 1 TC, 2 TR, 3 CL, 4 C, 5 CR, 6 BL, 7 BC, 8 BR. Left and right are as seen by
 // the participant. This order is used everywhere: files, tensors, reports.
 #pragma once

@@ -1,4 +1,4 @@
-// Typed samples of the study's streams (study.md section 3), in SI units, each stamped with
+// Typed samples of the study's streams (docs/study.md §3), in SI units, each stamped with
 // its own clock: streams are not aligned.
 #pragma once
 

@@ -99,7 +99,7 @@ DatasetInfo LoadDatasetInfo(const std::string& dir);
 // Reads one motion's rows of a modality ("face", "imu" or "depth").
 std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, const std::string& modality);
 
-// The paper's random split (study.md section 8): a held-out test set of round(n * 197/1538)
+// The paper's random split (docs/study.md §8): a held-out test set of round(n * 197/1538)
 // motions, stratified by class, seeded; the rest is training data.
 void AssignPaperSplit(std::vector<MotionEntry>* motions, int num_classes, uint64_t seed);
 

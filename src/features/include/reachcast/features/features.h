@@ -1,4 +1,4 @@
-// Per-modality features exactly as the paper describes them (study.md section 6), and the
+// Per-modality features exactly as the paper describes them (docs/study.md §6), and the
 // window of a motion. These functions are the one feature path: offline extraction and the
 // real-time predictor both call them frame by frame.
 //   face:  468 x 3 landmarks + elapsed time since onset = 1405 per camera frame; zeros when

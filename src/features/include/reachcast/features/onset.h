@@ -61,7 +61,7 @@ class OnsetDetector {
 // Runs the detector over a whole stream.
 std::vector<TimeNs> DetectOnsets(const std::vector<ImuSample>& samples, const OnsetOptions& o = {});
 
-// The motion's end (study.md section 5: the extended arm starts to retract at the reaching
+// The motion's end (docs/study.md §5: the extended arm starts to retract at the reaching
 // position), offline, from the wrist IMU after a known onset: the hand first comes to rest at
 // the cell (angular rate back at its resting value, the gyroscope's bias taken from the
 // rest before the onset), and the end is where it leaves that rest again, dated back as

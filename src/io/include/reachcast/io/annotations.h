@@ -10,7 +10,7 @@
 //
 // Times are seconds on the bag's clock (ROS time), written with exactly 9 fraction digits so
 // that they convert to nanoseconds without rounding; files with the columns cue_ns, onset_ns,
-// end_ns (integers) are read too. Definitions (study.md section 5): onset = the hand resting
+// end_ns (integers) are read too. Definitions (docs/study.md §5): onset = the hand resting
 // on the knee begins to move; end = the extended arm starts to retract at the reaching position.
 #pragma once
 

@@ -1,4 +1,4 @@
-// Topic names of a recording. The defaults follow the real drivers (study.md section 3:
+// Topic names of a recording. The defaults follow the real drivers (docs/study.md §3:
 // Azure Kinect ROS driver, microstrain_inertial_driver, a MediaPipe publisher, the protocol);
 // a JSON file with any subset of the keys maps recordings that use other names.
 #pragma once

@@ -1,6 +1,6 @@
 // Network configuration (no LibTorch here: this header is cheap to include).
 // Presets (docs/model.md):
-//   paper:   the layer sizes the paper states (study.md section 7)
+//   paper:   the layer sizes the paper states (docs/study.md §7)
 //   compact: the same architecture small enough to train on 2 CPU cores in minutes
 #pragma once
 

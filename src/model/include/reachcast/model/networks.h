@@ -1,4 +1,4 @@
-// The paper's networks (study.md section 7; choices in docs/model.md), defined once as
+// The paper's networks (docs/study.md §7; choices in docs/model.md), defined once as
 // TorchScript source in src/model/reachnet.py: face and motion branches are a bidirectional
 // LSTM followed by multi-head self-attention (mean-pooled over time); the depth branch runs
 // the paper's CNN (Table 2) on every frame, joins the frame's elapsed time to its latent

@@ -1,4 +1,4 @@
-// The study's protocol for a real session (study.md section 2): the seeded schedule of one
+// The study's protocol for a real session (docs/study.md §2): the seeded schedule of one
 // participant's set, shown full screen (OpenCV highgui): a 3-second countdown, then the
 // target cell on the 3 x 3 layout. Each cue is published on the cue topic
 // (std_msgs/String, the JSON the simulator writes) so that `rosbag record` of a real session

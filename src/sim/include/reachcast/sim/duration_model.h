@@ -1,5 +1,5 @@
 // Reaching durations (onset to the start of the retraction) per region, calibrated to the
-// paper's Table 1 (study.md section 4; study::PaperTable1 in study/facts.h). See docs/simulator.md "Reaching durations".
+// paper's Table 1 (docs/study.md §4; study::PaperTable1 in study/facts.h). See docs/simulator.md "Reaching durations".
 //
 // D = f_p * (shift_r + Y + T), where
 //   f_p     = exp(sigma_p * u_p): the participant's speed habit; u_p is standard normal, centred

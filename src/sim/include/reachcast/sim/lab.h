@@ -11,7 +11,7 @@
 namespace reachcast::sim {
 
 struct Lab {
-  // Shelf: 3 x 3 open cells in front of the participant (study.md section 1). The wrist's
+  // Shelf: 3 x 3 open cells in front of the participant (docs/study.md §1). The wrist's
   // target is the centre of the cell's entry plane, the palm then reaches into the cell.
   double shelf_column_x[3] = {-0.20, 0.0, 0.20};  // left, centre, right (participant's view)
   double shelf_row_z[3] = {1.30, 1.07, 0.84};     // top, centre, bottom

@@ -1,4 +1,4 @@
-// The protocol of one set (study.md section 2) for one participant: 36 trials (each region
+// The protocol of one set (docs/study.md §2) for one participant: 36 trials (each region
 // 4 times) in random order, each with a 3 s countdown, the cue, the reaction, the reach, a
 // brief hold, the retraction and a pause. Every time is absolute, on the recording's clock.
 #pragma once
@@ -33,7 +33,7 @@ struct Trial {
   TimeNs head_on = 0;      // head starts turning
   TimeNs onset = 0;        // the hand leaves the knee
   TimeNs arrive = 0;       // the hand comes to rest at the cell
-  TimeNs end = 0;          // the retraction starts (study.md section 5)
+  TimeNs end = 0;          // the retraction starts (docs/study.md §5)
   TimeNs back = 0;         // the hand is back on the knee
   double head_turn_s = 0.4;
   bool slow_final_approach = false;

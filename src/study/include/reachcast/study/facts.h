@@ -1,4 +1,4 @@
-// The study's facts (study.md): the protocol's numbers, the seeded order of a set's targets,
+// The study's facts (docs/study.md): the protocol's numbers, the seeded order of a set's targets,
 // and the paper's published results (Table 1, the ANOVA, Table 3). One layer for what the
 // simulator is calibrated to, what the analysis and the calibration print beside ours, and
 // what a real session (`reachcast protocol`) shows, so none of them takes it from another.
@@ -16,7 +16,7 @@
 
 namespace reachcast::study {
 
-// The protocol (study.md section 2).
+// The protocol (docs/study.md §2).
 inline constexpr int kParticipants = 6;
 inline constexpr int kSetsPerParticipant = 7;
 inline constexpr int kRepeatsPerRegion = 4;  // per set: 36 trials

@@ -1,5 +1,5 @@
 // Early prediction: how good the decision is after only part of the motion has been seen
-// (study.md section 9: act on the column early, refine to the cell as more arrives).
+// (docs/study.md §9: act on the column early, refine to the cell as more arrives).
 //
 // A model is evaluated on prefixes of every motion's window: against the time observed
 // after onset (0.1 s, 0.2 s, ... and the full motion) and against the fraction of the motion

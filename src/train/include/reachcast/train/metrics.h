@@ -1,4 +1,4 @@
-// Honest classification metrics (study.md section 8). The paper's "accuracy" is the
+// Honest classification metrics (docs/study.md §8). The paper's "accuracy" is the
 // one-vs-rest accuracy averaged over classes, which for K classes equals
 // 1 - 2 (1 - top1) / K: always reported next to the ordinary top-1 accuracy, labelled.
 #pragma once
