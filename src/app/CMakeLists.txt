@@ -8,14 +8,14 @@ target_link_libraries(reachcast_cli PUBLIC reachcast_analysis reachcast_dataset 
                       opencv_core opencv_imgproc)
 target_include_directories(reachcast_cli SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 
-add_executable(reachcast-nn main.cpp cmd_demo.cpp cmd_calibrate.cpp cmd_model.cpp cmd_train.cpp cmd_replay.cpp cmd_node.cpp
+add_executable(reachcast-nn main.cpp command_table.cpp cmd_demo.cpp cmd_calibrate.cpp cmd_model.cpp cmd_train.cpp cmd_replay.cpp cmd_node.cpp
                cmd_facemesh.cpp completion.cpp)
 target_link_libraries(reachcast-nn PRIVATE reachcast_cli reachcast_facemesh reachcast_ros reachcast_realtime
                       reachcast_train reachcast_model reachcast_io_codecs)
 target_compile_definitions(reachcast-nn PRIVATE REACHCAST_VERSION="${PROJECT_VERSION}" REACHCAST_NETWORKS=1)
 target_include_directories(reachcast-nn SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 
-add_executable(reachcast main.cpp)
+add_executable(reachcast main.cpp command_table.cpp)
 target_link_libraries(reachcast PRIVATE reachcast_cli)
 target_compile_definitions(reachcast PRIVATE REACHCAST_VERSION="${PROJECT_VERSION}" REACHCAST_NETWORKS=0)
 add_dependencies(reachcast reachcast-nn)

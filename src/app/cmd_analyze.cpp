@@ -15,7 +15,7 @@ void AddAnalyzeCommand(CLI::App& app) {
   auto out = std::make_shared<std::string>();
   auto topic_map = std::make_shared<std::string>();
   auto no_sad = std::make_shared<bool>(false);
-  CLI::App* cmd = app.add_subcommand("analyze", "reaching-time statistics, ANOVA, Tukey HSD and SAD motion images");
+  CLI::App* cmd = app.add_subcommand("analyze", CommandDescription("analyze"));
   cmd->add_option("--recordings", o->recordings, "folder of the bags and annotations.csv")->required();
   cmd->add_option("--annotations", o->annotations, "annotation file (default: RECORDINGS/annotations.csv)");
   cmd->add_option("--out", *out, "output folder")->required();
@@ -46,7 +46,7 @@ namespace reachcast::app {
 void AddReportCommand(CLI::App& app) {
   auto o = std::make_shared<analysis::ReportOptions>();
   auto out = std::make_shared<std::string>();
-  CLI::App* cmd = app.add_subcommand("report", "one self-contained HTML page of the analysis and the evaluation");
+  CLI::App* cmd = app.add_subcommand("report", CommandDescription("report"));
   cmd->add_option("--run", o->run, "run folder (reachcast train) or comparison folder (reachcast compare / demo)")
       ->required();
   cmd->add_option("--analysis", o->analysis, "reachcast analyze output (default: RUN/../analysis when present)");

@@ -66,7 +66,7 @@ void AddBagInfoCommand(CLI::App& app) {
   auto path = std::make_shared<std::string>();
   auto png = std::make_shared<std::string>();
   auto at = std::make_shared<double>(0.0);
-  CLI::App* cmd = app.add_subcommand("bag-info", "topics, message counts and rates of a recording");
+  CLI::App* cmd = app.add_subcommand("bag-info", CommandDescription("bag-info"));
   cmd->add_option("bag", *path, "a ROS 1 bag, or a rosbag2 folder or .mcap file")->required();
   cmd->add_option("--depth-png", *png, "also write the depth frame nearest to --at as a colour PNG");
   cmd->add_option("--at", *at, "seconds after the bag's first message, for --depth-png")->capture_default_str();
@@ -100,8 +100,7 @@ void AddConvertCommand(CLI::App& app) {
     bool skip_unknown = false;
   };
   auto f = std::make_shared<Flags>();
-  CLI::App* cmd = app.add_subcommand(
-      "convert", "convert recordings between ROS 1 bags and ROS 2 rosbag2 MCAP, keeping stamps and payload bytes");
+  CLI::App* cmd = app.add_subcommand("convert", CommandDescription("convert"));
   cmd->add_option("in", f->in, "a ROS 1 bag, a rosbag2 folder or .mcap file, or a study folder (annotations.csv)")
       ->required();
   cmd->add_option("out", f->out, "where to write: a .bag, a rosbag2 folder (or NAME.mcap), or a study folder")

@@ -145,7 +145,7 @@ void AddCalibrateCommand(CLI::App& app) {
   // landmark coordinate): the study's difficulty is judged with the models users get.
   // Relative landmarks were the calibration's recipe while positions were standardised per
   // axis and did not learn (docs/simulator.md); --face-relative still gives them.
-  CLI::App* cmd = app.add_subcommand("calibrate", NetworkCommandDescription("calibrate"));
+  CLI::App* cmd = app.add_subcommand("calibrate", CommandDescription("calibrate"));
   cmd->add_option("--out", f->out, "output folder: study/, dataset/, runs/, calibration.md, calibration.json")
       ->required();
   AddSimFlags(cmd, &f->sim);

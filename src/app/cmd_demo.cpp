@@ -40,7 +40,7 @@ void AddDemoCommand(CLI::App& app) {
   flags->config.participants = 4;
   flags->config.sets = 1;
   flags->depth_mode = "nfov_binned";
-  CLI::App* cmd = app.add_subcommand("demo", NetworkCommandDescription("demo"));
+  CLI::App* cmd = app.add_subcommand("demo", CommandDescription("demo"));
   cmd->add_option("--out", *out, "output folder")->capture_default_str();
   cmd->add_option("--folds", *folds, "cross-validation folds on the training split")->capture_default_str();
   cmd->add_option("--epochs", *epochs, "maximum training epochs per fit")->capture_default_str();

@@ -64,7 +64,7 @@ void ResolveExtract(ExtractFlags* f) {
 
 void AddExtractCommand(CLI::App& app) {
   auto f = std::make_shared<ExtractFlags>();
-  CLI::App* cmd = app.add_subcommand("extract", "recordings + annotations -> dataset cache (features per motion)");
+  CLI::App* cmd = app.add_subcommand("extract", CommandDescription("extract"));
   cmd->add_option("--recordings", f->options.recordings, "folder of the bags and annotations.csv")->required();
   cmd->add_option("--annotations", f->options.annotations, "annotation file (default: RECORDINGS/annotations.csv)");
   cmd->add_option("--out", f->out, "dataset folder")->required();
@@ -101,7 +101,7 @@ void AddOnsetsCommand(CLI::App& app) {
   auto rec = std::make_shared<std::string>();
   auto ann = std::make_shared<std::string>();
   auto opt = std::make_shared<features::OnsetOptions>();
-  CLI::App* cmd = app.add_subcommand("onsets", "online onset detection from the IMU, measured against the annotations");
+  CLI::App* cmd = app.add_subcommand("onsets", CommandDescription("onsets"));
   cmd->add_option("--recordings", *rec, "folder of the bags and annotations.csv")->required();
   cmd->add_option("--annotations", *ann, "annotation file (default: RECORDINGS/annotations.csv)");
   cmd->add_option("--accel-threshold", opt->accel_threshold, "m/s^2 from the resting baseline")->capture_default_str();
@@ -125,7 +125,7 @@ void AddImportCommand(CLI::App& app) {
   auto o = std::make_shared<dataset::ImportOptions>();
   auto out = std::make_shared<std::string>();
   auto window = std::make_shared<std::string>("0.5s");
-  CLI::App* cmd = app.add_subcommand("import", "plain files of already-segmented motions (any shelf, any sensors) -> dataset");
+  CLI::App* cmd = app.add_subcommand("import", CommandDescription("import"));
   cmd->add_option("--from", o->from, "folder with labels.csv and any of imu/, landmarks/, depth/ (docs/formats.md)")
       ->required();
   cmd->add_option("--out", *out, "dataset folder")->required();
@@ -146,9 +146,7 @@ namespace reachcast::app {
 void AddAnnotateCommand(CLI::App& app) {
   auto o = std::make_shared<dataset::AnnotateOptions>();
   auto topic_map = std::make_shared<std::string>();
-  CLI::App* cmd = app.add_subcommand(
-      "annotate", "fills the empty onset_s and end_s of a session's annotation file from its wrist IMU, marked detected "
-                  "for review; a person's values are kept");
+  CLI::App* cmd = app.add_subcommand("annotate", CommandDescription("annotate"));
   cmd->add_option("--recordings", o->recordings, "the session's folder: recordings and annotations.csv")->required();
   cmd->add_option("--annotations", o->annotations, "annotation file (default: RECORDINGS/annotations.csv)");
   cmd->add_option("--out", o->out, "write here instead of back into the annotation file");

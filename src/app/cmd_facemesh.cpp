@@ -22,7 +22,7 @@ void AddFacemeshCommand(CLI::App& app) {
     facemesh::FaceMeshOptions o = facemesh::DefaultFaceMeshOptions();
   };
   auto a = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand("facemesh", NetworkCommandDescription("facemesh"));
+  CLI::App* cmd = app.add_subcommand("facemesh", CommandDescription("facemesh"));
   auto* image = cmd->add_option("--image", a->image, "image file (PNG, JPEG, ...)");
   auto* bag = cmd->add_option(
       "--bag", a->bag,

@@ -17,7 +17,7 @@ namespace reachcast::app {
 void AddModelCommand(CLI::App& app) {
   auto preset = std::make_shared<model::Preset>(model::Preset::kPaper);
   auto modalities = std::make_shared<model::ModalitySet>();
-  CLI::App* cmd = app.add_subcommand("model", NetworkCommandDescription("model"));
+  CLI::App* cmd = app.add_subcommand("model", CommandDescription("model"));
   CLI::App* info = cmd->add_subcommand("info", "parameter counts next to the paper's, FLOPs per prediction");
   CLI::App* exp = cmd->add_subcommand("export", "a trained run as TorchScript (LibTorch and Python torch load it)");
   auto run = std::make_shared<std::string>();

@@ -13,7 +13,7 @@
 namespace reachcast::app {
 
 void AddNodeCommand(CLI::App& app) {
-  CLI::App* cmd = app.add_subcommand("node", NetworkCommandDescription("node"));
+  CLI::App* cmd = app.add_subcommand("node", CommandDescription("node"));
   cmd->allow_extras();
   cmd->prefix_command();  // everything after `node` is ROS's: remappings, or --ros-args
   cmd->fallthrough(false);  // ... and stays the node's (not the top level's --log-level and --config)
@@ -58,7 +58,7 @@ void AddProtocolCommand(CLI::App& app) {
   auto o = std::make_shared<rosnode::ProtocolSessionOptions>();
   auto windowed = std::make_shared<bool>(false);
   auto no_ros = std::make_shared<bool>(false);
-  CLI::App* cmd = app.add_subcommand("protocol", NetworkCommandDescription("protocol"));
+  CLI::App* cmd = app.add_subcommand("protocol", CommandDescription("protocol"));
   cmd->add_option("--participant", o->participant, "participant number")->required();
   cmd->add_option("--set", o->set, "set number")->required();
   cmd->add_option("--seed", o->seed, "the study's seed (the simulator's schedule for the same seed)")->capture_default_str();
@@ -100,7 +100,7 @@ namespace reachcast::app {
 void AddPlayCommand(CLI::App& app) {
   auto o = std::make_shared<rosnode::PlayOptions>();
   auto best_effort = std::make_shared<bool>(false);
-  CLI::App* cmd = app.add_subcommand("play", NetworkCommandDescription("play"));
+  CLI::App* cmd = app.add_subcommand("play", CommandDescription("play"));
   cmd->add_option("recording", o->recording, "ROS 1 bag, rosbag2 folder or .mcap file")->required()->check(CLI::ExistingPath);
   cmd->add_option("--rate,-r", o->rate, "times the recording's own timing")->capture_default_str();
   cmd->add_flag("--loop,-l", o->loop, "play again from the start until stopped");
@@ -120,7 +120,7 @@ void AddPlayCommand(CLI::App& app) {
 
 void AddRecordCommand(CLI::App& app) {
   auto o = std::make_shared<rosnode::RecordOptions>();
-  CLI::App* cmd = app.add_subcommand("record", NetworkCommandDescription("record"));
+  CLI::App* cmd = app.add_subcommand("record", CommandDescription("record"));
   cmd->add_option("--out,-o", o->out, "rosbag2 folder (or .mcap file) to write")->required();
   cmd->add_option("--node", o->node, "the node whose outputs to record")->capture_default_str();
   cmd->add_option("--topics", o->topics, "further topics (their types as the graph announces them)");

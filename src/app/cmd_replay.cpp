@@ -36,7 +36,7 @@ void AddReplayCommand(CLI::App& app) {
   auto refine = std::make_shared<std::string>();
   auto topic_map = std::make_shared<std::string>();
   auto no_lock = std::make_shared<bool>(false);
-  CLI::App* cmd = app.add_subcommand("replay", NetworkCommandDescription("replay"));
+  CLI::App* cmd = app.add_subcommand("replay", CommandDescription("replay"));
   cmd->add_option("--recordings", o->recordings, "folder of the bags and annotations.csv")->required();
   cmd->add_option("--model", *run, "run folder (its reachnet.ts.pt) or a TorchScript artefact")->required();
   cmd->add_option("--out", *out, "output folder (default: RECORDINGS/../replay)");

@@ -11,7 +11,7 @@ namespace reachcast::app {
 void AddSimulateCommand(CLI::App& app) {
   auto flags = std::make_shared<SimFlags>();
   auto out = std::make_shared<std::string>();
-  CLI::App* cmd = app.add_subcommand("simulate", "run the virtual study: bags + annotations.csv + study.json");
+  CLI::App* cmd = app.add_subcommand("simulate", CommandDescription("simulate"));
   cmd->add_option("--out", *out, "output folder")->required();
   AddSimFlags(cmd, flags.get());
   cmd->callback([flags, out] {

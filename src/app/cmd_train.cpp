@@ -100,7 +100,7 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
 void AddTrainCommand(CLI::App& app) {
   auto o = std::make_shared<train::RunOptions>();
   auto out = std::make_shared<std::string>();
-  CLI::App* cmd = app.add_subcommand("train", NetworkCommandDescription("train"));
+  CLI::App* cmd = app.add_subcommand("train", CommandDescription("train"));
   cmd->add_option("--dataset", o->dataset, "dataset folder (reachcast extract or import)")->required();
   cmd->add_option("--out", *out, "run folder")->required();
   AddPresetFlag(cmd, &o->preset);
@@ -147,7 +147,7 @@ void AddTrainCommand(CLI::App& app) {
 void AddBaselineCommand(CLI::App& app) {
   auto o = std::make_shared<train::BaselineOptions>();
   auto out = std::make_shared<std::string>();
-  CLI::App* cmd = app.add_subcommand("baseline", NetworkCommandDescription("baseline"));
+  CLI::App* cmd = app.add_subcommand("baseline", CommandDescription("baseline"));
   cmd->add_option("--dataset", o->dataset, "dataset folder (reachcast extract or import)")->required();
   cmd->add_option("--out", *out, "output folder")->required();
   AddModalitiesFlag(cmd, &o->modalities, "face,imu,depth or a subset");
@@ -175,7 +175,7 @@ void AddEvaluateCommand(CLI::App& app) {
   auto ds = std::make_shared<std::string>();
   auto split = std::make_shared<std::string>("test");
   auto out = std::make_shared<std::string>();
-  CLI::App* cmd = app.add_subcommand("evaluate", NetworkCommandDescription("evaluate"));
+  CLI::App* cmd = app.add_subcommand("evaluate", CommandDescription("evaluate"));
   cmd->add_option("--run", *run, "run folder (reachcast train)")->required();
   cmd->add_option("--dataset", *ds, "dataset (default: the one the run was trained on)");
   cmd->add_option("--split", *split, "test, train or all")->capture_default_str();
@@ -199,7 +199,7 @@ void AddCompareCommand(CLI::App& app) {
   auto out = std::make_shared<std::string>();
   auto models = std::make_shared<std::string>("face;imu;depth;face,imu,depth");
   o->folds = 10;
-  CLI::App* cmd = app.add_subcommand("compare", NetworkCommandDescription("compare"));
+  CLI::App* cmd = app.add_subcommand("compare", CommandDescription("compare"));
   cmd->add_option("--dataset", o->dataset, "dataset folder")->required();
   cmd->add_option("--out", *out, "output folder (one run folder per model + comparison.csv)")->required();
   cmd->add_option("--models", *models, "modality sets separated by ';'")->capture_default_str();
@@ -239,7 +239,7 @@ void AddEarlyCommand(CLI::App& app) {
   auto ds = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   auto o = std::make_shared<train::EarlyOptions>();
-  CLI::App* cmd = app.add_subcommand("early", NetworkCommandDescription("early"));
+  CLI::App* cmd = app.add_subcommand("early", CommandDescription("early"));
   cmd->add_option("--run", *run, "run folder (reachcast train)")->required();
   cmd->add_option("--dataset", *ds, "dataset with windows as long as the motions (default: the run's)");
   cmd->add_option("--out", *out, "output folder (default: RUN/early)");

@@ -12,20 +12,28 @@
 
 namespace reachcast::app {
 
-// The commands that run networks (LibTorch) live in a second executable, reachcast-nn,
-// beside reachcast: loading LibTorch takes most of a second, and the commands that read,
-// simulate and analyse recordings should start at once. reachcast lists these commands
-// in its help with the descriptions below and hands them, arguments as given, to
-// reachcast-nn (exec: same process, same pid, same exit status).
-struct NetworkCommand {
+// The command table: every command once, with its description, whether it runs networks,
+// and the function that declares it (command_table.cpp). The commands that run networks
+// (LibTorch) live in a second executable, reachcast-nn, beside reachcast: loading LibTorch
+// takes most of a second, and the commands that read, simulate and analyse recordings
+// should start at once. reachcast lists those commands in its help with their descriptions
+// and hands them, arguments as given, to reachcast-nn (exec: same process, same pid, same
+// exit status). The table is compiled into each executable (command_table.cpp, with
+// REACHCAST_NETWORKS 0 or 1): in reachcast the network commands have no add function.
+using AddCommandFn = void (*)(CLI::App&);
+struct Command {
   const char* name;
   const char* description;
+  bool network;      // runs in reachcast-nn
+  AddCommandFn add;  // declares its flags and callback; null in reachcast for network commands
 };
-extern const NetworkCommand kNetworkCommands[];
-extern const int kNetworkCommandCount;
+extern const Command kCommands[];
+extern const int kCommandCount;
 
-// The description of the network command NAME (std::logic_error if NAME is not one).
-const char* NetworkCommandDescription(std::string_view name);
+// The command NAME's entry (nullptr if there is none).
+const Command* FindCommand(std::string_view name);
+// The description of the command NAME (std::logic_error if NAME is not one).
+const char* CommandDescription(std::string_view name);
 // Whether NAME is a network command.
 bool IsNetworkCommand(std::string_view name);
 // Replaces this process by reachcast-nn from this executable's folder with ARGV as given;

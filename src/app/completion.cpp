@@ -82,7 +82,7 @@ std::string BashCompletion(const CLI::App& root) {
 }
 
 void AddCompletionCommand(CLI::App& app) {
-  CLI::App* cmd = app.add_subcommand("completion", NetworkCommandDescription("completion"));
+  CLI::App* cmd = app.add_subcommand("completion", CommandDescription("completion"));
   auto shell = std::make_shared<std::string>("bash");
   cmd->add_option("shell", *shell, "the shell (bash)")->check(CLI::IsMember({"bash"}))->capture_default_str();
   const CLI::App* root = &app;

@@ -69,38 +69,16 @@ int main(int argc, char** argv) {
   cli.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION + " (git " + reachcast::GitRevision() +
                                         ")\ndata: " + (data_dir.empty() ? "the build tree's" : data_dir));
   reachcast::KeepLargeAllocationsOnTheHeap();  // tensor- and image-heavy commands: see allocator.h
-  // The commands that need no network, then the network commands (or, in reachcast, their
-  // names, for the help: their own flags and help come from reachcast-nn).
-  app::AddSimulateCommand(cli);
-  app::AddBagInfoCommand(cli);
-  app::AddConvertCommand(cli);
-  app::AddExtractCommand(cli);
-  app::AddAnnotateCommand(cli);
-  app::AddOnsetsCommand(cli);
-  app::AddAnalyzeCommand(cli);
-  app::AddImportCommand(cli);
-  app::AddReportCommand(cli);
-#if REACHCAST_NETWORKS
-  app::AddDemoCommand(cli);
-  app::AddCalibrateCommand(cli);
-  app::AddModelCommand(cli);
-  app::AddTrainCommand(cli);
-  app::AddEvaluateCommand(cli);
-  app::AddCompareCommand(cli);
-  app::AddBaselineCommand(cli);
-  app::AddEarlyCommand(cli);
-  app::AddReplayCommand(cli);
-  app::AddNodeCommand(cli);
-  app::AddProtocolCommand(cli);
-  app::AddPlayCommand(cli);
-  app::AddRecordCommand(cli);
-  app::AddFacemeshCommand(cli);
-  app::AddCompletionCommand(cli);
-#else
-  for (int i = 0; i < app::kNetworkCommandCount; ++i) {
-    cli.add_subcommand(app::kNetworkCommands[i].name, app::kNetworkCommands[i].description);
+  // Every command of the table (commands.h); in reachcast a network command is its name and
+  // description, for the help: its own flags and help come from reachcast-nn.
+  for (int i = 0; i < app::kCommandCount; ++i) {
+    const app::Command& c = app::kCommands[i];
+    if (c.add) {
+      c.add(cli);
+    } else {
+      cli.add_subcommand(c.name, c.description);
+    }
   }
-#endif
   if (argc == 1) return ListCommands(cli);
   try {
 #if !REACHCAST_NETWORKS
