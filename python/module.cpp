@@ -228,7 +228,6 @@ py::dict ReadRecording(const std::string& path, const std::string& topic_map, bo
   o.missing = &missing;
   Collector c;
   VisitBag(path, o, c);
-  auto n = [](const std::vector<int64_t>& t) { return static_cast<py::ssize_t>(t.size()); };
   py::dict out;
   out["source"] = path;
   const size_t ni = c.imu_t.size(), nm = c.mag_t.size(), np_ = c.pressure_t.size();
@@ -260,7 +259,6 @@ py::dict ReadRecording(const std::string& path, const std::string& topic_map, bo
   out["order_index"] = Array(std::move(c.order_index), {static_cast<py::ssize_t>(no)});
   out["cues"] = c.cues;
   out["missing_topics"] = missing;
-  (void)n;
   return out;
 }
 

@@ -59,35 +59,25 @@ def stream(predictor, recording, onsets=None):
     nxt = 0
     out = []
     imu, mag, pr, face, depth = (recording[k] for k in ("imu", "mag", "pressure", "face", "depth"))
-    feeds_face, feeds_depth = predictor.reads_face, predictor.reads_depth
+    # Per stream: its stamps and how one of its messages goes in (None: the model does not read it).
+    feeds = {
+        IMU: (imu["stamp_ns"], lambda t, i: predictor.add_imu(t, imu["accel"][i], imu["gyro"][i])),
+        MAG: (mag["stamp_ns"], lambda t, i: predictor.add_mag(t, mag["field_t"][i])),
+        PRESSURE: (pr["stamp_ns"], lambda t, i: predictor.add_pressure(t, float(pr["pascal"][i]))),
+        FACE: (face["stamp_ns"], (lambda t, i: predictor.add_face(t, face["landmarks"][i] if face["detected"][i] else None))
+               if predictor.reads_face else None),
+        DEPTH: (depth["stamp_ns"], (lambda t, i: predictor.add_depth(t, depth["depth_mm"][i]))
+                if predictor.reads_depth else None),
+    }
     for s, i in zip(recording["order_stream"].tolist(), recording["order_index"].tolist()):
-        if s == IMU:
-            t = int(imu["stamp_ns"][i])
-        elif s == MAG:
-            t = int(mag["stamp_ns"][i])
-        elif s == PRESSURE:
-            t = int(pr["stamp_ns"][i])
-        elif s == FACE:
-            if not feeds_face:
-                continue
-            t = int(face["stamp_ns"][i])
-        else:
-            if not feeds_depth:
-                continue
-            t = int(depth["stamp_ns"][i])
+        stamps, add = feeds[s]
+        if add is None:
+            continue
+        t = int(stamps[i])
         while nxt < len(pending) and pending[nxt] <= t:
             predictor.set_onset(pending[nxt])
             nxt += 1
-        if s == IMU:
-            predictor.add_imu(t, imu["accel"][i], imu["gyro"][i])
-        elif s == MAG:
-            predictor.add_mag(t, mag["field_t"][i])
-        elif s == PRESSURE:
-            predictor.add_pressure(t, float(pr["pascal"][i]))
-        elif s == FACE:
-            predictor.add_face(t, face["landmarks"][i] if face["detected"][i] else None)
-        else:
-            predictor.add_depth(t, depth["depth_mm"][i])
+        add(t, i)
         out.extend(predictor.poll())
     out.extend(predictor.flush())
     return out

@@ -176,18 +176,27 @@ void WriteConfusionFigure(const std::vector<std::string>& names, const std::vect
   WritePngFile(path, ConfusionFigure(names, counts, pct));
 }
 
+namespace {
+// Curves as the line chart's series, and the range of their x values (0..1 when empty).
+std::vector<Series> ToSeries(const std::vector<Curve>& curves, double* lo, double* hi) {
+  std::vector<Series> s;
+  *lo = 1e9;
+  *hi = -1e9;
+  for (const Curve& c : curves) {
+    s.push_back({c.name, c.x, c.y});
+    for (double x : c.x) *lo = std::min(*lo, x), *hi = std::max(*hi, x);
+  }
+  if (*lo > *hi) *lo = 0, *hi = 1;
+  return s;
+}
+}  // namespace
+
 void WriteLearningCurveFigure(const std::vector<Curve>& losses, const std::vector<Curve>& scores,
                               const std::string& path) {
-  double x1 = 10, y_max = 0;  // at least ten epochs wide: whole-epoch ticks
-  auto series = [&](const std::vector<Curve>& curves) {
-    std::vector<Series> s;
-    for (const Curve& c : curves) {
-      s.push_back({c.name, c.x, c.y});
-      for (double x : c.x) x1 = std::max(x1, x);
-    }
-    return s;
-  };
-  const auto sl = series(losses), ss = series(scores);
+  double l0, l1, s0, s1;
+  const auto sl = ToSeries(losses, &l0, &l1), ss = ToSeries(scores, &s0, &s1);
+  const double x1 = std::max({10.0, l1, s1});  // at least ten epochs wide: whole-epoch ticks
+  double y_max = 0;
   for (const Curve& c : losses) {
     for (double y : c.y) {
       if (std::isfinite(y)) y_max = std::max(y_max, y);
@@ -204,19 +213,8 @@ void WriteLearningCurveFigure(const std::vector<Curve>& losses, const std::vecto
 
 void WriteEarlyFigure(const std::string& score, const std::vector<Curve>& by_time, const std::vector<Curve>& by_fraction,
                       const std::string& path) {
-  auto series = [](const std::vector<Curve>& curves, double* lo, double* hi) {
-    std::vector<Series> s;
-    *lo = 1e9;
-    *hi = -1e9;
-    for (const Curve& c : curves) {
-      s.push_back({c.name, c.x, c.y});
-      for (double x : c.x) *lo = std::min(*lo, x), *hi = std::max(*hi, x);
-    }
-    if (*lo > *hi) *lo = 0, *hi = 1;
-    return s;
-  };
   double t0, t1, f0, f1;
-  const auto st = series(by_time, &t0, &t1), sf = series(by_fraction, &f0, &f1);
+  const auto st = ToSeries(by_time, &t0, &t1), sf = ToSeries(by_fraction, &f0, &f1);
   const cv::Mat a = LineChart(score + " against the time observed after onset", "observed time after onset, s", score,
                               st, 0.0, t1);
   const cv::Mat b = LineChart(score + " against the share of the motion observed", "fraction of the motion completed",

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <string>
 #include <filesystem>
+#include <functional>
 #include <new>
 
 #include "commands.h"
@@ -64,10 +65,13 @@ int main(int argc, char** argv) {
     std::printf("%s", text.c_str());
     throw CLI::Success();
   });
-  // The version, the revision it was built from, and where an installation's data are.
-  const std::string data_dir = reachcast::InstalledDataDir();
-  cli.set_version_flag("--version", std::string("reachcast ") + REACHCAST_VERSION + " (git " + reachcast::GitRevision() +
-                                        ")\ndata: " + (data_dir.empty() ? "the build tree's" : data_dir));
+  // The version, the revision it was built from, and where an installation's data are (looked
+  // up only when asked, not at every start).
+  cli.set_version_flag("--version", std::function<std::string()>([] {
+                         const std::string data_dir = reachcast::InstalledDataDir();
+                         return std::string("reachcast ") + REACHCAST_VERSION + " (git " + reachcast::GitRevision() +
+                                ")\ndata: " + (data_dir.empty() ? "the build tree's" : data_dir);
+                       }));
   reachcast::KeepLargeAllocationsOnTheHeap();  // tensor- and image-heavy commands: see allocator.h
   // Every command of the table (commands.h); in reachcast a network command is its name and
   // description, for the help: its own flags and help come from reachcast-nn.
