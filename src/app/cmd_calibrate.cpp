@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "commands.h"
+#include "reachcast/train/comparison.h"
 #include "reachcast/analysis/analysis.h"
 #include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"

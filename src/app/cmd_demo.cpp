@@ -10,6 +10,7 @@
 #include <memory>
 
 #include "commands.h"
+#include "reachcast/train/comparison.h"
 #include "reachcast/core/progress.h"
 #include "reachcast/analysis/analysis.h"
 #include "reachcast/analysis/report.h"

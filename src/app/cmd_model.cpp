@@ -4,6 +4,7 @@
 
 #include "commands.h"
 #include "train_flags.h"
+#include "reachcast/train/run_artefacts.h"
 #include "reachcast/core/error.h"
 #include "reachcast/model/config.h"
 #include "reachcast/model/deploy.h"

@@ -7,6 +7,8 @@
 
 #include "commands.h"
 #include "train_flags.h"
+#include "reachcast/train/run_artefacts.h"
+#include "reachcast/train/comparison.h"
 #include "reachcast/core/progress.h"
 #include "reachcast/train/baseline.h"
 #include "reachcast/train/early.h"

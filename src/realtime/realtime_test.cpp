@@ -6,6 +6,7 @@
 #include <deque>
 #include <random>
 
+#include "reachcast/train/run_artefacts.h"
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/io/csv.h"

@@ -13,7 +13,8 @@
 #include "reachcast/core/error.h"
 #include "reachcast/core/json_text.h"
 #include "reachcast/io/files.h"
-#include "protocol_util.h"
+#include "folds.h"
+#include "records.h"
 
 namespace fs = std::filesystem;
 
@@ -45,72 +46,97 @@ model::TreeParams BaselineOptions::Params() const {
   return p;
 }
 
-RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const LogFn& log) {
-  const auto t0 = std::chrono::steady_clock::now();
-  std::string err;
-  if (!o.IsValid(&err)) throw InvalidSetting("baseline", err);
-  model::ModelConfig c = model::ModelConfig::For(model::Preset::kCompact);
-  c.SetModalities(o.modalities);
-  c.face_per_frame = c.face && o.face_per_frame;
-  const dataset::DatasetInfo info = dataset::LoadDatasetInfo(o.dataset);
-  FitToDataset(&c, info);
-  const Observation limit = o.observe_s > 0 ? ObserveSeconds(info, o.observe_s) : Observation{};
-  const ProtocolPlan plan = PlanProtocol(info, o.protocol, o.folds, o.seed);
-  // Every motion's features once; folds pick their rows.
-  std::vector<size_t> all(info.motions.size());
-  for (size_t i = 0; i < all.size(); ++i) all[i] = i;
-  const TensorSet windows = LoadTensors(info, all, c, limit);
-  const model::TreeFeatureSpec spec = model::TreeFeatureSpec::For(c, windows.data);
-  const FeatureMatrix features = model::TreeFeatures(windows.data, spec);
-  auto evaluate = [&](const std::vector<size_t>& fit, const std::vector<size_t>& held, torch::Tensor* probs) {
-    const model::TreeModel trees =
-        model::TreeModel::Fit(features.Rows(fit), Labels(info, fit), c.num_classes, o.Params(), spec);
+namespace {
+
+// What every step of a baseline run shares: the dataset, the windows' features once (folds
+// pick their rows), and the folds.
+struct BaselineRun {
+  const BaselineOptions& o;
+  model::ModelConfig c;
+  dataset::DatasetInfo info;
+  ProtocolPlan plan;
+  model::TreeFeatureSpec spec;
+  FeatureMatrix features;
+
+  // The trees fitted on `fit`, their probabilities of `held` and the metrics.
+  Metrics Evaluate(const std::vector<size_t>& fit, const std::vector<size_t>& held, torch::Tensor* probs) const {
+    const model::TreeModel trees = model::TreeModel::Fit(features.Rows(fit), Labels(info, fit), c.num_classes,
+                                                         o.Params(), spec);
     *probs = trees.Predict(features.Rows(held));
     return EvaluateProbabilities(info, held, *probs);
-  };
+  }
+};
 
+BaselineRun PrepareBaseline(const BaselineOptions& o) {
+  std::string err;
+  if (!o.IsValid(&err)) throw InvalidSetting("baseline", err);
+  BaselineRun r{o, model::ModelConfig::For(model::Preset::kCompact), dataset::LoadDatasetInfo(o.dataset), {}, {}, {}};
+  r.c.SetModalities(o.modalities);
+  r.c.face_per_frame = r.c.face && o.face_per_frame;
+  FitToDataset(&r.c, r.info);
+  const Observation limit = o.observe_s > 0 ? ObserveSeconds(r.info, o.observe_s) : Observation{};
+  r.plan = PlanProtocol(r.info, o.protocol, o.folds, o.seed);
+  std::vector<size_t> all(r.info.motions.size());
+  for (size_t i = 0; i < all.size(); ++i) all[i] = i;
+  const TensorSet windows = LoadTensors(r.info, all, r.c, limit);
+  r.spec = model::TreeFeatureSpec::For(r.c, windows.data);
+  r.features = model::TreeFeatures(windows.data, r.spec);
+  return r;
+}
+
+// Each fold's trees on its held motions, into the summary; the folds' CSV (cv_folds.csv or lopo.csv).
+std::string RunBaselineFolds(const BaselineRun& r, const LogFn& log, RunSummary* s) {
+  const bool lopo = r.o.protocol == Protocol::kLopo;
+  FoldStats stats;
+  std::ostringstream csv;
+  csv << (lopo ? "participant" : "fold") << ",n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
+  for (const EvalFold& f : r.plan.folds) {
+    if (f.held.empty()) continue;
+    torch::Tensor probs;
+    const Metrics m = r.Evaluate(f.fit, f.held, &probs);
+    s->folds.push_back(m);
+    if (lopo) s->fold_participants.push_back(f.participant);
+    stats.Add(m);
+    csv << MetricsCsvRow(f.name, m);
+    if (log) {
+      log((lopo ? "participant " + f.name + " out" : "fold " + f.name) + ": top-1 " + std::to_string(m.top1) +
+          ", macro-F1 " + std::to_string(m.macro_f1));
+    }
+  }
+  stats.Into(s);
+  return csv.str();
+}
+
+}  // namespace
+
+RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const LogFn& log) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const BaselineRun r = PrepareBaseline(o);
   AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "metrics.json"); });
   RunSummary s;
   s.protocol = o.protocol;
-  FoldStats stats;
-  std::ostringstream folds_csv;
-  folds_csv << (o.protocol == Protocol::kLopo ? "participant" : "fold")
-            << ",n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
   nlohmann::ordered_json j;
   j["model"] = "gradient-boosted trees (XGBoost " + model::XGBoostVersionText() + ")";
-  j["modalities"] = c.Modalities().Text();
+  j["modalities"] = r.c.Modalities().Text();
   j["dataset"] = o.dataset;
   j["observe_s"] = o.observe_s;
-  j["face_per_frame"] = c.face_per_frame;
-  j["features"] = features.cols;
+  j["face_per_frame"] = r.c.face_per_frame;
+  j["features"] = r.features.cols;
   j["parameters"] = o.Params().ToJson();
-  for (const EvalFold& f : plan.folds) {
-    if (f.held.empty()) continue;
-    torch::Tensor probs;
-    const Metrics m = evaluate(f.fit, f.held, &probs);
-    s.folds.push_back(m);
-    if (o.protocol == Protocol::kLopo) s.fold_participants.push_back(f.participant);
-    stats.Add(m);
-    folds_csv << MetricsCsvRow(f.name, m);
-    if (log) {
-      log((o.protocol == Protocol::kLopo ? "participant " + f.name + " out" : "fold " + f.name) + ": top-1 " +
-          std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
-    }
-  }
-  stats.Into(&s);
+  const std::string folds_csv = RunBaselineFolds(r, log, &s);
   j["protocol"] = ProtocolDescription(o.protocol, o.folds);
   if (o.protocol == Protocol::kLopo) {
-    WriteFileAtomic(dir / "lopo.csv", folds_csv.str());
+    WriteFileAtomic(dir / "lopo.csv", folds_csv);
     j["participants"] = nlohmann::json::array();
     for (size_t i = 0; i < s.folds.size(); ++i) {
-      j["participants"].push_back({{"participant", plan.folds[i].name}, {"metrics", s.folds[i].ToJson()}});
+      j["participants"].push_back({{"participant", r.plan.folds[i].name}, {"metrics", s.folds[i].ToJson()}});
     }
   } else {
-    WriteFileAtomic(dir / "cv_folds.csv", folds_csv.str());
+    WriteFileAtomic(dir / "cv_folds.csv", folds_csv);
     torch::Tensor probs;
-    s.test = evaluate(plan.train, plan.test, &probs);
-    WritePredictions(info, plan.test, probs, dir / "predictions.csv");
-    analysis::WriteConfusionFigure(info.classes, s.test.confusion, s.test.precision_pct, dir / "confusion.png");
+    s.test = r.Evaluate(r.plan.train, r.plan.test, &probs);
+    WritePredictions(r.info, r.plan.test, probs, dir / "predictions.csv");
+    analysis::WriteConfusionFigure(r.info.classes, s.test.confusion, s.test.precision_pct, dir / "confusion.png");
     j["test"] = s.test.ToJson();
   }
   auto& means = j[o.protocol == Protocol::kLopo ? "mean_sd" : "cv"];

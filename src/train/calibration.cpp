@@ -1,3 +1,4 @@
+#include "reachcast/train/comparison.h"
 #include "reachcast/train/calibration.h"
 
 #include <cmath>
@@ -56,6 +57,87 @@ std::vector<std::string> Calibration::NotRun() const {
 
 bool CalibrationRow::Within(double tolerance) const { return std::abs(macro_f1 - paper.macro_f1) <= tolerance + 1e-12; }
 
+namespace {
+
+// A model's row: its network's scores (the folds' means, or the test split's without folds)
+// beside the paper's, and its trees' macro-F1.
+CalibrationRow RowFor(const study::PaperScores& p, const ComparisonRow& net, const ComparisonRow* trees) {
+  CalibrationRow row;
+  row.model = p.model;
+  row.paper = p;
+  const RunSummary& s = net.summary;
+  row.from_cv = !s.folds.empty();
+  row.test_macro_f1 = s.test.macro_f1;
+  if (row.from_cv) {
+    row.macro_f1 = s.cv_macro_f1.mean;
+    row.precision = s.cv_macro_precision.mean;
+    row.recall = s.cv_macro_recall.mean;
+    row.ovr_accuracy = s.cv_ovr.mean;
+    row.top1 = s.cv_top1.mean;
+  } else {
+    row.macro_f1 = s.test.macro_f1;
+    row.precision = s.test.macro_precision;
+    row.recall = s.test.macro_recall;
+    row.ovr_accuracy = s.test.ovr_accuracy;
+    row.top1 = s.test.top1;
+  }
+  if (trees) {
+    row.baseline_macro_f1 =
+        trees->summary.folds.empty() ? trees->summary.test.macro_f1 : trees->summary.cv_macro_f1.mean;
+  }
+  return row;
+}
+
+// Shared errors of the single modalities' networks (all but fusion, the last) on the test
+// split: the same motions in the same order, one protocol plan for the whole comparison.
+std::vector<SharedErrors> SharedErrorsOf(const std::vector<CalibrationRow>& rows,
+                                         const std::vector<const Metrics*>& tests) {
+  std::vector<SharedErrors> shared;
+  for (size_t i = 0; i + 1 < tests.size(); ++i) {
+    for (size_t j = i + 1; j + 1 < tests.size(); ++j) {
+      if (!tests[i] || !tests[j]) continue;  // not run
+      const Metrics &x = *tests[i], &y = *tests[j];
+      if (x.truth.empty() || x.truth != y.truth) continue;  // Evaluate keeps as many predictions
+      SharedErrors e;
+      e.a = rows[i].model;
+      e.b = rows[j].model;
+      e.n = static_cast<int>(x.truth.size());
+      int wa = 0, wb = 0, both = 0;
+      for (size_t k = 0; k < x.truth.size(); ++k) {
+        const bool a = x.predicted[k] != x.truth[k], b = y.predicted[k] != y.truth[k];
+        wa += a, wb += b, both += a && b;
+      }
+      e.wrong_a = static_cast<double>(wa) / e.n;
+      e.wrong_b = static_cast<double>(wb) / e.n;
+      e.both = static_cast<double>(both) / e.n;
+      shared.push_back(e);
+    }
+  }
+  return shared;
+}
+
+// The errors the single modalities share, as a Markdown section ("" without any).
+std::string SharedErrorsMarkdown(const std::vector<SharedErrors>& shared) {
+  std::string s;
+  char buf[512];
+  if (shared.empty()) return s;
+  std::snprintf(buf, sizeof(buf),
+                "\n## Errors shared between the modalities (test split, %d motions)\n\n"
+                "Fusion adds little where the single networks fail on the same motions, much where they fail "
+                "independently.\n\n| pair | wrong: first | wrong: second | wrong: both | both, if independent |\n"
+                "|---|---|---|---|---|\n",
+                shared.front().n);
+  s += buf;
+  for (const SharedErrors& e : shared) {
+    std::snprintf(buf, sizeof(buf), "| %s, %s | %.3f | %.3f | %.3f | %.3f |\n", e.a.c_str(), e.b.c_str(), e.wrong_a,
+                  e.wrong_b, e.both, e.Independent());
+    s += buf;
+  }
+  return s;
+}
+
+}  // namespace
+
 Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance, const std::vector<std::string>& models) {
   Calibration c;
   c.tolerance = tolerance;
@@ -73,9 +155,7 @@ Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance, 
     const ComparisonRow* net = nullptr;
     const ComparisonRow* trees = nullptr;
     for (const ComparisonRow& r : rows) {
-      if (r.name == (r.baseline ? BaselineRowName(p.model) : p.model)) {
-        (r.baseline ? trees : net) = &r;
-      }
+      if (r.name == (r.baseline ? BaselineRowName(p.model) : p.model)) (r.baseline ? trees : net) = &r;
     }
     if (!net) {
       throw InputError("comparison", "model", p.model,
@@ -83,51 +163,9 @@ Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance, 
                                       : "missing: the calibration was asked for it");
     }
     tests.push_back(&net->summary.test);
-    CalibrationRow row;
-    row.model = p.model;
-    row.paper = p;
-    const RunSummary& s = net->summary;
-    row.from_cv = !s.folds.empty();
-    row.test_macro_f1 = s.test.macro_f1;
-    if (row.from_cv) {
-      row.macro_f1 = s.cv_macro_f1.mean;
-      row.precision = s.cv_macro_precision.mean;
-      row.recall = s.cv_macro_recall.mean;
-      row.ovr_accuracy = s.cv_ovr.mean;
-      row.top1 = s.cv_top1.mean;
-    } else {
-      row.macro_f1 = s.test.macro_f1;
-      row.precision = s.test.macro_precision;
-      row.recall = s.test.macro_recall;
-      row.ovr_accuracy = s.test.ovr_accuracy;
-      row.top1 = s.test.top1;
-    }
-    if (trees) row.baseline_macro_f1 = trees->summary.folds.empty() ? trees->summary.test.macro_f1
-                                                                     : trees->summary.cv_macro_f1.mean;
-    c.rows.push_back(row);
+    c.rows.push_back(RowFor(p, *net, trees));
   }
-  // Shared errors of the single modalities' networks (all but fusion, the last) on the test
-  // split: the same motions in the same order, one protocol plan for the whole comparison.
-  for (size_t i = 0; i + 1 < tests.size(); ++i) {
-    for (size_t j = i + 1; j + 1 < tests.size(); ++j) {
-      if (!tests[i] || !tests[j]) continue;  // not run
-      const Metrics &x = *tests[i], &y = *tests[j];
-      if (x.truth.empty() || x.truth != y.truth) continue;  // Evaluate keeps as many predictions
-      SharedErrors e;
-      e.a = c.rows[i].model;
-      e.b = c.rows[j].model;
-      e.n = static_cast<int>(x.truth.size());
-      int wa = 0, wb = 0, both = 0;
-      for (size_t k = 0; k < x.truth.size(); ++k) {
-        const bool a = x.predicted[k] != x.truth[k], b = y.predicted[k] != y.truth[k];
-        wa += a, wb += b, both += a && b;
-      }
-      e.wrong_a = static_cast<double>(wa) / e.n;
-      e.wrong_b = static_cast<double>(wb) / e.n;
-      e.both = static_cast<double>(both) / e.n;
-      c.shared.push_back(e);
-    }
-  }
+  c.shared = SharedErrorsOf(c.rows, tests);
   c.all_within = true;
   for (const CalibrationRow& r : c.rows) c.all_within = c.all_within && r.ran && r.Within(tolerance);
   const CalibrationRow& fusion = c.rows.back();
@@ -185,20 +223,7 @@ std::string Calibration::Markdown() const {
                   list.c_str(), tolerance, tolerance, ran_within ? "yes" : "no", fusion_line.c_str());
     s += buf;
   }
-  if (!shared.empty()) {
-    std::snprintf(buf, sizeof(buf),
-                  "\n## Errors shared between the modalities (test split, %d motions)\n\n"
-                  "Fusion adds little where the single networks fail on the same motions, much where they fail "
-                  "independently.\n\n| pair | wrong: first | wrong: second | wrong: both | both, if independent |\n"
-                  "|---|---|---|---|---|\n",
-                  shared.front().n);
-    s += buf;
-    for (const SharedErrors& e : shared) {
-      std::snprintf(buf, sizeof(buf), "| %s, %s | %.3f | %.3f | %.3f | %.3f |\n", e.a.c_str(), e.b.c_str(), e.wrong_a,
-                    e.wrong_b, e.both, e.Independent());
-      s += buf;
-    }
-  }
+  s += SharedErrorsMarkdown(shared);
   return s;
 }
 

@@ -10,7 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "protocol_util.h"
+#include "folds.h"
+#include "records.h"
 #include "reachcast/model/deploy.h"
 #include "reachcast/model/trees.h"
 #include "reachcast/train/metrics.h"

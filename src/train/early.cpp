@@ -1,3 +1,4 @@
+#include "reachcast/train/run_artefacts.h"
 #include "reachcast/train/early.h"
 #include "reachcast/core/json_text.h"
 

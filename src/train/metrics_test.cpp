@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "reachcast/train/comparison.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/rng.h"
 #include "reachcast/train/calibration.h"

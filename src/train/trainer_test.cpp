@@ -11,6 +11,8 @@
 #include <sstream>
 #include <thread>
 
+#include "reachcast/train/run_artefacts.h"
+#include "reachcast/train/comparison.h"
 #include "reachcast/core/build_info.h"
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
@@ -25,7 +27,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include "test_util.h"
-#include "protocol_util.h"
+#include "folds.h"
+#include "records.h"
 
 namespace reachcast::train {
 namespace {

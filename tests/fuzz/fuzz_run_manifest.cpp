@@ -5,6 +5,7 @@
 
 #include "dataset_seed.h"
 #include "fuzz_util.h"
+#include "reachcast/train/run_artefacts.h"
 #include "reachcast/train/run.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/train/comparison.h"
 #include "reachcast/study/facts.h"
 #include "reachcast/train/run.h"
 

@@ -1,47 +1,19 @@
-// The paper's evaluation protocol on a dataset: 10-fold cross-validation on the training
-// split, then a model fit on the whole training split and tested on the held-out test split.
-// Writes RUN/metrics.json, RUN/predictions.csv, RUN/cv_folds.csv, RUN/model.pt, RUN/run.json.
+// A run of the evaluation protocol (protocol.h) on a dataset: the paper's 10-fold
+// cross-validation on the training split, then a fit on the whole training split tested on
+// the held-out test split (or leave one participant out), each fold's deployed model chosen
+// among the candidates by validation. Writes RUN/metrics.json, RUN/predictions.csv,
+// RUN/cv_folds.csv, RUN/model.pt, RUN/reachnet.ts.pt and RUN/run.json (docs/formats.md).
 #pragma once
 
 #include <functional>
 #include <string>
 
 #include "reachcast/model/config.h"
-#include "reachcast/train/early.h"
 #include "reachcast/train/metrics.h"
+#include "reachcast/train/protocol.h"
 #include "reachcast/train/trainer.h"
 
 namespace reachcast::train {
-
-// The evaluation protocol. kPaper: the random test split + k-fold CV on the rest; kLopo:
-// leave one participant out (a robot meets users it was not trained on), every motion used.
-enum class Protocol { kPaper, kLopo };
-std::string_view ProtocolName(Protocol p);  // "paper", "lopo"
-// "paper" or "lopo", else an InputError naming the source, field and value.
-Protocol ParseProtocol(const std::string& name, const std::string& source, const std::string& field);
-// The protocol as metrics.json describes it, for the networks and the trees alike.
-std::string ProtocolDescription(Protocol p, int folds);
-
-// The inner validation part of each fit (early stopping, the recipe search): a stratified
-// 15 % of the fitting motions, or 15 % of the fitting participants, whole (needs three or
-// more, else motions). kParticipantFolds: each fit stops early on motions, and the recipe
-// search scores a recipe by the mean validation macro-F1 over kInnerParticipantFolds inner
-// folds of whole participants (needs three or more, else the fit's own score): the choice is
-// made on people the recipe was not fitted on, as leave one participant out judges it.
-// docs/model.md has what each did on real recordings.
-enum class Validation { kMotions, kParticipants, kParticipantFolds };
-constexpr int kInnerParticipantFolds = 3;
-std::string_view ValidationName(Validation v);  // "motions", "participants", "participant-folds"
-// "motions" ("" says the same), "participants" or "participant-folds", else an InputError.
-Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field);
-
-// What `train` deploys (docs/model.md, "The deployed model"): kAuto chooses among the
-// network, the gradient-boosted trees and their blend by validation on folds of whole
-// participants inside each fit's motions; the others force one (a blend's weight still comes
-// from validation).
-enum class ModelChoice { kAuto, kNetwork, kTrees, kBlend };
-std::string_view ModelChoiceName(ModelChoice m);  // "auto", "network", "trees", "blend"
-ModelChoice ParseModelChoice(const std::string& name, const std::string& source, const std::string& field);
 
 struct RunOptions {
   std::string dataset;
@@ -109,64 +81,5 @@ struct RunSummary {
 
 using LogFn = std::function<void(const std::string&)>;
 RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log = {});
-
-// The folds a protocol evaluates on, the one place they are drawn (the networks and the
-// classical baseline use the same): paper: `folds` stratified folds of the training split
-// (seeded) and the final fit on the whole training split, tested on the test split; lopo:
-// one fold per participant, every motion used.
-struct EvalFold {
-  std::string name;     // "1".. for CV folds, the participant's name for lopo
-  int participant = 0;  // lopo
-  std::vector<size_t> fit, held;
-};
-struct ProtocolPlan {
-  std::vector<EvalFold> folds;
-  std::vector<size_t> train, test;  // paper
-};
-ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, Protocol protocol, int folds, uint64_t seed);
-
-// The paper's comparison: the same protocol for several modality sets (face, imu,
-// face+imu+depth, ...), each into OUT/<name> (name: the set with '+'), and
-// OUT/comparison.csv, each beside its classical peer (OUT/xgboost_<name>, baseline.h) unless
-// base.with_baseline is false. Table() renders the rows for a terminal.
-// With early options, each model's early-prediction curves on the test split too
-// (OUT/<name>/early/, OUT/early_comparison.csv, OUT/early_top1.png, OUT/early_column.png).
-struct ComparisonRow {
-  std::string name;
-  bool baseline = false;  // gradient-boosted trees (OUT/xgboost_<name>), not a network
-  RunSummary summary;
-  EarlyResult early;  // empty without early options
-};
-// The paper's four models (Table 3): face, imu, depth alone, and their fusion.
-std::vector<model::ModalitySet> PaperModels();
-// The name of a modality set's classical peer in a comparison ("xgboost face").
-inline std::string BaselineRowName(const std::string& name) { return "xgboost " + name; }
-std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<model::ModalitySet>& modality_sets,
-                                         const std::string& out, const LogFn& log = {},
-                                         const EarlyOptions* early = nullptr);
-std::string ComparisonTable(const std::vector<ComparisonRow>& rows);
-std::string EarlyComparisonTable(const std::vector<ComparisonRow>& rows);
-void WriteEarlyComparison(const std::vector<ComparisonRow>& rows, const std::string& out);
-
-// A trained run loaded back: RUN/run.json + RUN/model.pt, checked against the dataset
-// (the run's own dataset when `dataset` is empty). InputError names the file and field.
-struct LoadedRun {
-  std::string dir, dataset_dir;
-  model::ModelConfig config;
-  model::ReachNet net{nullptr};  // the network's weights (model.pt); null for a run that deployed trees
-  dataset::DatasetInfo info;
-  double observe_s = 0;
-  bool anytime = false;
-};
-LoadedRun LoadRun(const std::string& run, const std::string& dataset);
-// A depth model learnt from frames cropped by one rule (ModelConfig::depth_crop) and gives
-// nothing sound on frames cropped by another: InputError naming the dataset's dataset.json and
-// depth_image.crop when they differ (an empty rule is one recorded before rules were; such a
-// dataset or model was cropped by the old rule). Models without depth are not checked.
-void CheckDepthCrop(const model::ModelConfig& c, const dataset::DatasetInfo& info, const std::string& dataset_dir);
-
-// Loads RUN/run.json + RUN/model.pt and evaluates the motions of a dataset's split ("test",
-// "train" or "all"); writes OUT/predictions.csv and OUT/metrics.json.
-Metrics EvaluateRun(const std::string& run, const std::string& dataset, const std::string& split, const std::string& out);
 
 }  // namespace reachcast::train

@@ -1,5 +1,6 @@
-// Pieces of the evaluation protocol shared by the networks' runs (run.cpp) and the
-// classical baseline (baseline.cpp), so both write the same files the same way.
+// What a run writes (private to train/), shared by the networks' runs (run.cpp) and the
+// classical baseline (baseline.cpp) so that both write the same files the same way:
+// per-fold metrics and their means, predictions, run.json's provenance, learning curves.
 #pragma once
 
 #include <torch/torch.h>
@@ -15,23 +16,6 @@
 #include "reachcast/train/run.h"
 
 namespace reachcast::train {
-
-std::vector<int> Labels(const dataset::DatasetInfo& info, const std::vector<size_t>& idx);
-
-// The inner validation part of `fit` (early stopping, the recipe search): a stratified
-// val_fraction of its motions, or (by_participant, when `fit` has three or more
-// participants) that share of its participants, whole and seeded, so that the fit is judged
-// on people it has not seen.
-void InnerSplit(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, const TrainOptions& o,
-                bool by_participant, std::vector<size_t>* tr, std::vector<size_t>* va);
-
-// Inner folds: (training part, validation part) each.
-using InnerFolds = std::vector<std::pair<std::vector<size_t>, std::vector<size_t>>>;
-
-// `fit` in k inner folds of whole participants (seeded, as even as the people allow): each
-// fold's validation part is its people's motions, its training part everyone else's. Empty
-// when `fit` has fewer than three participants. The recipe search's participant folds.
-InnerFolds ParticipantFolds(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, int k, uint64_t seed);
 
 // The dataset's class count, row widths and depth image size into a model configuration.
 void FitToDataset(model::ModelConfig* c, const dataset::DatasetInfo& info);
@@ -56,5 +40,15 @@ void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t
 
 // The metrics of class probabilities [N, K] of the motions idx.
 Metrics EvaluateProbabilities(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs);
+
+// Every option a run was started with (run.json's "hyperparameters"), the software that ran
+// it and its command line, into a run.json or metrics.json object.
+void AddProvenance(const RunOptions& o, nlohmann::ordered_json* j);
+
+// Each candidate's fold means and test scores, as metrics.json and the artefact hold them.
+nlohmann::ordered_json CandidatesJson(const RunSummary& s);
+
+// A fit's learning curves (training and validation loss, validation macro-F1) as a figure.
+void WriteLearningCurves(const std::vector<EpochLog>& log, const std::string& path);
 
 }  // namespace reachcast::train

@@ -1,0 +1,34 @@
+// The paper's comparison of modality sets, each beside its tree baseline, and the tables
+// and figures that show it (Table 3, the early-prediction curves).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "reachcast/train/early.h"
+#include "reachcast/train/run.h"
+
+namespace reachcast::train {
+
+// The paper's comparison: the same protocol for several modality sets (face, imu,
+// face+imu+depth, ...), each into OUT/<name> (name: the set with '+'), and
+// OUT/comparison.csv, each beside its classical peer (OUT/xgboost_<name>, baseline.h) unless
+// base.with_baseline is false. Table() renders the rows for a terminal.
+// With early options, each model's early-prediction curves on the test split too
+// (OUT/<name>/early/, OUT/early_comparison.csv, OUT/early_top1.png, OUT/early_column.png).
+struct ComparisonRow {
+  std::string name;
+  bool baseline = false;  // gradient-boosted trees (OUT/xgboost_<name>), not a network
+  RunSummary summary;
+  EarlyResult early;  // empty without early options
+};
+// The name of a modality set's classical peer in a comparison ("xgboost face").
+inline std::string BaselineRowName(const std::string& name) { return "xgboost " + name; }
+std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<model::ModalitySet>& modality_sets,
+                                         const std::string& out, const LogFn& log = {},
+                                         const EarlyOptions* early = nullptr);
+std::string ComparisonTable(const std::vector<ComparisonRow>& rows);
+std::string EarlyComparisonTable(const std::vector<ComparisonRow>& rows);
+void WriteEarlyComparison(const std::vector<ComparisonRow>& rows, const std::string& out);
+
+}  // namespace reachcast::train

@@ -1,0 +1,64 @@
+// The evaluation protocol's vocabulary and its folds: which protocol, how each fit's
+// validation part is drawn, what a run may deploy, and the one place the folds are planned
+// (the networks' runs and the classical baseline use the same folds).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "reachcast/dataset/dataset.h"
+#include "reachcast/model/config.h"
+
+namespace reachcast::train {
+
+// The evaluation protocol. kPaper: the random test split + k-fold CV on the rest; kLopo:
+// leave one participant out (a robot meets users it was not trained on), every motion used.
+enum class Protocol { kPaper, kLopo };
+std::string_view ProtocolName(Protocol p);  // "paper", "lopo"
+// "paper" or "lopo", else an InputError naming the source, field and value.
+Protocol ParseProtocol(const std::string& name, const std::string& source, const std::string& field);
+// The protocol as metrics.json describes it, for the networks and the trees alike.
+std::string ProtocolDescription(Protocol p, int folds);
+
+// The inner validation part of each fit (early stopping, the recipe search): a stratified
+// 15 % of the fitting motions, or 15 % of the fitting participants, whole (needs three or
+// more, else motions). kParticipantFolds: each fit stops early on motions, and the recipe
+// search scores a recipe by the mean validation macro-F1 over kInnerParticipantFolds inner
+// folds of whole participants (needs three or more, else the fit's own score): the choice is
+// made on people the recipe was not fitted on, as leave one participant out judges it.
+// docs/model.md has what each did on real recordings.
+enum class Validation { kMotions, kParticipants, kParticipantFolds };
+constexpr int kInnerParticipantFolds = 3;
+std::string_view ValidationName(Validation v);  // "motions", "participants", "participant-folds"
+// "motions" ("" says the same), "participants" or "participant-folds", else an InputError.
+Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field);
+
+// What `train` deploys (docs/model.md, "The deployed model"): kAuto chooses among the
+// network, the gradient-boosted trees and their blend by validation on folds of whole
+// participants inside each fit's motions; the others force one (a blend's weight still comes
+// from validation).
+enum class ModelChoice { kAuto, kNetwork, kTrees, kBlend };
+std::string_view ModelChoiceName(ModelChoice m);  // "auto", "network", "trees", "blend"
+ModelChoice ParseModelChoice(const std::string& name, const std::string& source, const std::string& field);
+
+// The folds a protocol evaluates on, the one place they are drawn (the networks and the
+// classical baseline use the same): paper: `folds` stratified folds of the training split
+// (seeded) and the final fit on the whole training split, tested on the test split; lopo:
+// one fold per participant, every motion used.
+struct EvalFold {
+  std::string name;     // "1".. for CV folds, the participant's name for lopo
+  int participant = 0;  // lopo
+  std::vector<size_t> fit, held;
+};
+struct ProtocolPlan {
+  std::vector<EvalFold> folds;
+  std::vector<size_t> train, test;  // paper
+};
+ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, Protocol protocol, int folds, uint64_t seed);
+
+// The paper's four models (Table 3): face, imu, depth alone, and their fusion.
+std::vector<model::ModalitySet> PaperModels();
+
+}  // namespace reachcast::train

@@ -1,0 +1,169 @@
+// What a run writes (records.h): per-fold metrics, predictions, provenance and learning
+// curves, in one place for the networks' runs and the classical baseline.
+#include "records.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "folds.h"
+#include "reachcast/analysis/analysis.h"
+#include "reachcast/core/build_info.h"
+#include "reachcast/core/samples.h"
+#include "reachcast/io/files.h"
+
+namespace fs = std::filesystem;
+
+namespace reachcast::train {
+
+namespace {
+
+// Every option a run was started with (run.json's "hyperparameters"; the recipe a search
+// chose is in "recipe"), the software that ran it and its command line.
+nlohmann::ordered_json HyperparametersJson(const RunOptions& o) {
+  const TrainOptions& t = o.train;
+  const AugmentOptions& a = t.augmentation;
+  return {{"preset", std::string(model::PresetName(o.preset))},
+          {"modalities", o.modalities.Text()},
+          {"protocol", std::string(ProtocolName(o.protocol))},
+          {"folds", o.folds},
+          {"validation", std::string(ValidationName(o.validation))},
+          {"model_choice", std::string(ModelChoiceName(o.model))},
+          {"observe_s", o.observe_s},
+          {"recipe_search", o.recipe_search},
+          {"face_relative", o.face_relative},
+          {"face_per_frame", o.face_per_frame},
+          {"depth_input_pool", o.depth_input_pool},
+          {"with_baseline", o.with_baseline},
+          {"epochs", t.epochs},
+          {"batch_size", t.batch_size},
+          {"learning_rate", t.learning_rate},
+          {"cosine_schedule", t.cosine_schedule},
+          {"weight_decay", t.weight_decay},
+          {"modality_dropout", t.modality_dropout},
+          {"augment", t.augment},
+          {"augmentation", {{"stretch", a.stretch}, {"shift_s", a.shift_s}, {"scale", a.scale}, {"noise", a.noise}}},
+          {"patience", t.patience},
+          {"min_epochs", t.min_epochs},
+          {"plateau_restarts", t.plateau_restarts},
+          {"val_fraction", t.val_fraction},
+          {"seed", t.seed},
+          {"threads", t.threads},
+          {"device", t.device},
+          {"anytime", t.anytime},
+          {"anytime_min_s", t.anytime_min_s},
+          {"world_size", t.distributed.world_size}};
+}
+
+nlohmann::ordered_json SoftwareJson() {
+  return {{"name", "reachcast"}, {"version", SoftwareVersion()}, {"git_revision", GitRevision()}};
+}
+
+}  // namespace
+
+void AddProvenance(const RunOptions& o, nlohmann::ordered_json* j) {
+  (*j)["hyperparameters"] = HyperparametersJson(o);
+  (*j)["software"] = SoftwareJson();
+  (*j)["command_line"] = CommandLineText();
+}
+
+void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs,
+                      const std::string& path) {
+  std::ostringstream pcsv;
+  pcsv << "motion_id,participant,true,predicted";
+  for (const auto& n : info.classes) pcsv << ",p_" << n;
+  pcsv << '\n';
+  const auto pred = probs.argmax(1);
+  for (size_t i = 0; i < idx.size(); ++i) {
+    const auto& m = info.motions[idx[i]];
+    pcsv << m.id << ',' << m.ParticipantName() << ',' << info.classes[m.label] << ','
+         << info.classes[pred[static_cast<int64_t>(i)].item<int64_t>()];
+    for (int64_t k = 0; k < probs.size(1); ++k) pcsv << ',' << probs[static_cast<int64_t>(i)][k].item<float>();
+    pcsv << '\n';
+  }
+  WriteFileAtomic(path, pcsv.str());
+}
+
+nlohmann::ordered_json FoldMeansJson(const RunSummary& s) {
+  return {{"top1", {s.cv_top1.mean, s.cv_top1.sd}},
+          {"ovr_accuracy_paper", {s.cv_ovr.mean, s.cv_ovr.sd}},
+          {"macro_f1", {s.cv_macro_f1.mean, s.cv_macro_f1.sd}},
+          {"macro_precision", {s.cv_macro_precision.mean, s.cv_macro_precision.sd}},
+          {"macro_recall", {s.cv_macro_recall.mean, s.cv_macro_recall.sd}}};
+}
+
+void FoldStats::Add(const Metrics& m) {
+  top1.push_back(m.top1);
+  ovr.push_back(m.ovr_accuracy);
+  f1.push_back(m.macro_f1);
+  precision.push_back(m.macro_precision);
+  recall.push_back(m.macro_recall);
+}
+
+void FoldStats::Into(RunSummary* s) const {
+  s->cv_top1 = Summarize(top1);
+  s->cv_ovr = Summarize(ovr);
+  s->cv_macro_f1 = Summarize(f1);
+  s->cv_macro_precision = Summarize(precision);
+  s->cv_macro_recall = Summarize(recall);
+}
+
+std::string MetricsCsvRow(const std::string& key, const Metrics& m) {
+  std::ostringstream r;
+  r << key << ',' << m.n << ',' << m.top1 << ',' << m.ovr_accuracy << ',' << m.macro_precision << ',' << m.macro_recall
+    << ',' << m.macro_f1 << '\n';
+  return r.str();
+}
+
+Metrics EvaluateProbabilities(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs) {
+  const auto pred = probs.argmax(1);
+  std::vector<int> p;
+  for (int64_t i = 0; i < probs.size(0); ++i) p.push_back(static_cast<int>(pred[i].item<int64_t>()));
+  return Evaluate(Labels(info, idx), p, info.classes);
+}
+
+nlohmann::ordered_json CandidatesJson(const RunSummary& s) {
+  nlohmann::ordered_json j = nlohmann::json::object();
+  for (const CandidateSummary& c : s.candidates) {
+    nlohmann::ordered_json x;
+    if (!c.folds.empty()) {
+      x["folds"] = {{"top1", {c.cv_top1.mean, c.cv_top1.sd}}, {"macro_f1", {c.cv_macro_f1.mean, c.cv_macro_f1.sd}}};
+    }
+    if (c.test.n > 0) x["test"] = {{"top1", c.test.top1}, {"macro_f1", c.test.macro_f1}};
+    j[c.name] = x;
+  }
+  return j;
+}
+
+// Leave one participant out: a fold per participant, each choosing its deployed model on
+
+// A fit's learning curves (analysis::WriteLearningCurveFigure).
+void WriteLearningCurves(const std::vector<EpochLog>& log, const std::string& path) {
+  analysis::Curve train{"training", {}, {}}, val{"validation", {}, {}}, f1{"validation", {}, {}};
+  for (const EpochLog& e : log) {
+    train.x.push_back(e.epoch), train.y.push_back(e.loss);
+    val.x.push_back(e.epoch), val.y.push_back(e.val_loss);
+    f1.x.push_back(e.epoch), f1.y.push_back(e.val_macro_f1);
+  }
+  analysis::WriteLearningCurveFigure({train, val}, {f1}, path);
+}
+
+
+std::string HistoryCsv(const std::vector<EpochLog>& log) {
+  std::string out = "epoch,train_loss,val_loss,val_macro_f1,learning_rate,seconds\n";
+  for (const EpochLog& e : log) {
+    char b[200];
+    std::snprintf(b, sizeof(b), "%d,%.6f,%.6f,%.6f,%.6g,%.3f\n", e.epoch, e.loss, e.val_loss, e.val_macro_f1,
+                  e.learning_rate, e.seconds);
+    out += b;
+  }
+  return out;
+}
+
+void WriteHistory(const std::vector<EpochLog>& log, const std::string& path) {
+  const fs::path parent = fs::path(path).parent_path();
+  if (!parent.empty()) fs::create_directories(parent);
+  WriteFileAtomic(path, HistoryCsv(log));
+}
+
+}  // namespace reachcast::train

@@ -1,0 +1,256 @@
+// The comparison of modality sets (comparison.h) and the text a run reports: Table 3's rows
+// beside their tree baselines, the early-prediction curves and tables, and RunSummary's lines.
+#include "reachcast/train/comparison.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "reachcast/analysis/analysis.h"
+#include "reachcast/io/files.h"
+#include "reachcast/train/baseline.h"
+
+namespace fs = std::filesystem;
+
+namespace reachcast::train {
+
+std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vector<model::ModalitySet>& sets,
+                                         const std::string& out, const LogFn& log, const EarlyOptions* early) {
+  std::ostringstream csv;
+  csv << "model,cv_top1,cv_top1_sd,cv_ovr_accuracy,cv_macro_f1,cv_macro_f1_sd,cv_macro_precision,cv_macro_recall,"
+         "test_top1,test_ovr_accuracy,test_macro_f1,test_macro_precision,test_macro_recall,test_column_accuracy\n";
+  std::vector<ComparisonRow> rows;
+  for (const model::ModalitySet& m : sets) {
+    RunOptions r = base;
+    r.modalities = m;
+    const std::string name = m.Text('+');
+    if (log) log("model " + name);
+    const RunSummary s = RunProtocol(r, (fs::path(out) / name).string(), log);
+    rows.push_back({name, false, s, {}});
+    if (early) {
+      rows.back().early = EarlyRun((fs::path(out) / name).string(), "", (fs::path(out) / name / "early").string(), *early);
+    }
+    auto row = [&](const std::string& label, const RunSummary& x) {
+      csv << label << ',' << x.cv_top1.mean << ',' << x.cv_top1.sd << ',' << x.cv_ovr.mean << ',' << x.cv_macro_f1.mean
+          << ',' << x.cv_macro_f1.sd << ',' << x.cv_macro_precision.mean << ',' << x.cv_macro_recall.mean << ','
+          << x.test.top1 << ',' << x.test.ovr_accuracy << ',' << x.test.macro_f1 << ',' << x.test.macro_precision << ','
+          << x.test.macro_recall << ',' << x.test.column_accuracy << '\n';
+    };
+    row(name, s);
+    if (base.with_baseline) {
+      BaselineOptions b;
+      b.dataset = base.dataset;
+      b.protocol = base.protocol;
+      b.modalities = m;
+      b.folds = base.folds;
+      b.observe_s = base.observe_s;
+      b.face_per_frame = base.face_per_frame;  // the trees see the landmarks as the networks do
+      b.seed = base.train.seed;
+      b.threads = base.train.threads;
+      if (log) log("model " + BaselineRowName(name));
+      const RunSummary t = RunBaseline(b, (fs::path(out) / ("xgboost_" + name)).string(), log);
+      ComparisonRow br;
+      br.name = BaselineRowName(name);
+      br.baseline = true;
+      br.summary = t;
+      rows.push_back(br);
+      row(br.name, t);
+    }
+  }
+  WriteFileAtomic((fs::path(out) / "comparison.csv").string(), csv.str());
+  if (early) WriteEarlyComparison(rows, out);
+  return rows;
+}
+
+void WriteEarlyComparison(const std::vector<ComparisonRow>& rows, const std::string& out) {
+  std::vector<analysis::Curve> top1_t, top1_f, col_t, col_f;
+  std::ostringstream csv;
+  csv << "model,axis,at,n,mean_observed_s,top1,macro_f1,column_accuracy,row_accuracy\n";
+  for (const ComparisonRow& r : rows) {
+    if (r.early.by_time.empty()) continue;
+    analysis::Curve a{r.name, {}, {}}, b{r.name, {}, {}}, c{r.name, {}, {}}, d{r.name, {}, {}};
+    for (const EarlyPoint& p : r.early.by_time) {
+      csv << r.name << ",time," << (p.at < 0 ? std::string("full") : std::to_string(p.at)) << ',' << p.n << ','
+          << p.mean_observed_s << ',' << p.top1 << ',' << p.macro_f1 << ',' << p.column_accuracy << ',' << p.row_accuracy
+          << '\n';
+      if (p.at < 0) continue;
+      a.x.push_back(p.at), a.y.push_back(p.top1);
+      c.x.push_back(p.at), c.y.push_back(p.column_accuracy);
+    }
+    for (const EarlyPoint& p : r.early.by_fraction) {
+      csv << r.name << ",fraction," << p.at << ',' << p.n << ',' << p.mean_observed_s << ',' << p.top1 << ','
+          << p.macro_f1 << ',' << p.column_accuracy << ',' << p.row_accuracy << '\n';
+      b.x.push_back(p.at), b.y.push_back(p.top1);
+      d.x.push_back(p.at), d.y.push_back(p.column_accuracy);
+    }
+    top1_t.push_back(a), top1_f.push_back(b), col_t.push_back(c), col_f.push_back(d);
+  }
+  WriteFileAtomic((fs::path(out) / "early_comparison.csv").string(), csv.str());
+  analysis::WriteEarlyFigure("top-1 accuracy", top1_t, top1_f, (fs::path(out) / "early_top1.png").string());
+  analysis::WriteEarlyFigure("column accuracy", col_t, col_f, (fs::path(out) / "early_column.png").string());
+}
+
+std::string EarlyComparisonTable(const std::vector<ComparisonRow>& rows) {
+  std::ostringstream s;
+  char b[256];
+  if (rows.empty() || rows.front().early.by_time.empty()) return "";
+  s << "early prediction, top-1 accuracy on the test split against the time observed after onset\n";
+  std::snprintf(b, sizeof(b), "%-16s", "observed");
+  s << b;
+  for (const EarlyPoint& p : rows.front().early.by_time) {
+    if (p.at < 0) {
+      std::snprintf(b, sizeof(b), "   full");
+    } else {
+      std::snprintf(b, sizeof(b), " %5.1fs", p.at);
+    }
+    s << b;
+  }
+  s << '\n';
+  for (const ComparisonRow& r : rows) {
+    if (r.early.by_time.empty()) continue;
+    std::snprintf(b, sizeof(b), "%-16s", r.name.c_str());
+    s << b;
+    for (const EarlyPoint& p : r.early.by_time) {
+      std::snprintf(b, sizeof(b), "  %.3f", p.top1);
+      s << b;
+    }
+    s << '\n';
+  }
+  s << "confidence stopping (threshold: accuracy / earliness / harmonic mean)\n";
+  for (const ComparisonRow& r : rows) {
+    if (r.early.by_time.empty()) continue;
+    std::snprintf(b, sizeof(b), "%-16s", r.name.c_str());
+    s << b;
+    for (const StoppingPoint& p : r.early.stopping) {
+      if (p.threshold != 0.7 && p.threshold != 0.9 && p.threshold != 0.99) continue;
+      std::snprintf(b, sizeof(b), "  %.2f: %.3f / %.2f / %.3f", p.threshold, p.accuracy, p.earliness, p.harmonic_mean);
+      s << b;
+    }
+    s << '\n';
+  }
+  return s.str();
+}
+
+std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
+  std::ostringstream s;
+  char b[256];
+  // Leave one participant out has folds of people and no test split.
+  const bool lopo = !rows.empty() && rows.front().summary.protocol == Protocol::kLopo;
+  std::snprintf(b, sizeof(b), "%-26s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", lopo ? "LOPO top-1" : "CV top-1",
+                lopo ? "OvR" : "CV OvR", lopo ? "F1" : "CV F1", "test", "OvR", "F1", "column");
+  s << b;
+  auto line = [&](const std::string& name, const RunSummary& x) {
+    char cv[64];
+    std::snprintf(cv, sizeof(cv), "%-32s", "-");  // no cross-validation (--folds 0)
+    if (!x.folds.empty()) {
+      std::snprintf(cv, sizeof(cv), "%.3f +- %.3f   %.3f   %.3f  ", x.cv_top1.mean, x.cv_top1.sd, x.cv_ovr.mean,
+                    x.cv_macro_f1.mean);
+    }
+    char column[16] = "-";  // classes that are not the shelf's nine cells have no column
+    if (x.test.column_accuracy >= 0) std::snprintf(column, sizeof(column), "%.3f", x.test.column_accuracy);
+    if (x.test.n > 0) {
+      std::snprintf(b, sizeof(b), "%-26s | %s | %.3f  %.3f   %.3f  %s\n", name.c_str(), cv, x.test.top1,
+                    x.test.ovr_accuracy, x.test.macro_f1, column);
+    } else {
+      std::snprintf(b, sizeof(b), "%-26s | %s | -      -       -      -\n", name.c_str(), cv);  // no test split
+    }
+    s << b;
+  };
+  bool chose = false;
+  for (const ComparisonRow& r : rows) {
+    const RunSummary& x = r.summary;
+    line(x.deployed.empty() || r.baseline ? r.name : r.name + " (deployed)", x);
+    // The candidates the run fitted and chose among, each on the same folds and test split.
+    for (const CandidateSummary& c : x.candidates) {
+      RunSummary cs;
+      cs.protocol = x.protocol;
+      cs.folds = c.folds;
+      cs.cv_top1 = c.cv_top1;
+      cs.cv_macro_f1 = c.cv_macro_f1;
+      cs.cv_ovr = c.cv_ovr;
+      cs.test = c.test;
+      const bool deployed = x.protocol != Protocol::kLopo && x.deployed == c.name;
+      line(std::string(deployed ? "  * " : "    ") + c.name, cs);
+      chose = true;
+    }
+    if (!x.candidates.empty() && x.protocol == Protocol::kLopo) s << "    deployed per participant: " << x.deployed << '\n';
+  }
+  s << "(top-1: ordinary accuracy; OvR: the paper's one-vs-rest average = 1 - 2 (1 - top-1) / K; xgboost: gradient-"
+       "boosted trees on the same windows and folds)\n";
+  if (chose) {
+    s << "(under each model its candidates: the network, the gradient-boosted trees and their blend; * the one "
+         "deployed, chosen by validation on folds of whole participants of the training split, not by the test split)\n";
+  }
+  return s.str();
+}
+
+std::string RunSummary::CandidatesReport() const {
+  std::ostringstream s;
+  char b[256];
+  if (candidates.empty()) return "";
+  s << "candidates (" << (protocol == Protocol::kLopo ? "per left-out participant" : "cross-validation; test split")
+    << ", top-1 / macro-F1):";
+  for (const CandidateSummary& c : candidates) {
+    s << ' ' << c.name;
+    if (!c.folds.empty()) {
+      std::snprintf(b, sizeof(b), " %s %.3f / %.3f", protocol == Protocol::kLopo ? "LOPO" : "CV", c.cv_top1.mean,
+                    c.cv_macro_f1.mean);
+      s << b;
+    }
+    if (c.test.n > 0) {
+      std::snprintf(b, sizeof(b), "%s test %.3f / %.3f", c.folds.empty() ? "" : ",", c.test.top1, c.test.macro_f1);
+      s << b;
+    }
+    s << ';';
+  }
+  s << "\ndeployed: " << deployed;
+  if (!deployed_reason.empty()) s << " (" << deployed_reason << ")";
+  return s.str();
+}
+
+std::string RunSummary::Report() const {
+  std::ostringstream s;
+  char b[256];
+  if (protocol == Protocol::kLopo) {
+    for (size_t i = 0; i < folds.size(); ++i) {
+      std::snprintf(b, sizeof(b), "participant %d left out (%d motions): top-1 %.3f, one-vs-rest %.3f, macro-F1 %.3f\n",
+                    fold_participants[i], folds[i].n, folds[i].top1, folds[i].ovr_accuracy, folds[i].macro_f1);
+      s << b;
+    }
+    std::snprintf(b, sizeof(b),
+                  "leave-one-participant-out (%zu participants): top-1 %.3f +- %.3f, one-vs-rest (paper's) %.3f +- %.3f, "
+                  "macro-F1 %.3f +- %.3f",
+                  folds.size(), cv_top1.mean, cv_top1.sd, cv_ovr.mean, cv_ovr.sd, cv_macro_f1.mean, cv_macro_f1.sd);
+    s << b;
+    if (!candidates.empty()) s << '\n' << CandidatesReport();
+    return s.str();
+  }
+  if (!folds.empty()) {
+    std::snprintf(b, sizeof(b),
+                  "cross-validation (%zu folds): top-1 %.3f +- %.3f, one-vs-rest (paper's) %.3f +- %.3f, macro-F1 %.3f +- "
+                  "%.3f, precision %.3f, recall %.3f\n",
+                  folds.size(), cv_top1.mean, cv_top1.sd, cv_ovr.mean, cv_ovr.sd, cv_macro_f1.mean, cv_macro_f1.sd,
+                  cv_macro_precision.mean, cv_macro_recall.mean);
+    s << b;
+  }
+  std::snprintf(b, sizeof(b),
+                "test split (%d motions): top-1 %.3f, one-vs-rest (paper's) %.3f, macro-F1 %.3f, precision %.3f, recall "
+                "%.3f",
+                test.n, test.top1, test.ovr_accuracy, test.macro_f1, test.macro_precision, test.macro_recall);
+  s << b;
+  if (test.column_accuracy >= 0) {
+    std::snprintf(b, sizeof(b), ", column %.3f, row %.3f", test.column_accuracy, test.row_accuracy);
+    s << b;
+  }
+  if (!candidates.empty()) s << '\n' << CandidatesReport();
+  return s.str();
+}
+const CandidateSummary* RunSummary::Candidate(const std::string& name) const {
+  for (const CandidateSummary& c : candidates) {
+    if (c.name == name) return &c;
+  }
+  return nullptr;
+}
+
+
+}  // namespace reachcast::train
