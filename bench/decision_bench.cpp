@@ -30,10 +30,14 @@ int main(int argc, char** argv) {
   }
   int threads = 2, n = 300, frames = 7, samples = 50;
   for (int i = 2; i + 1 < argc; i += 2) {
-    if (!std::strcmp(argv[i], "--threads")) threads = std::stoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--n")) n = std::stoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--frames")) frames = std::stoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--samples")) samples = std::stoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--threads"))
+      threads = std::stoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--n"))
+      n = std::stoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--frames"))
+      frames = std::stoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--samples"))
+      samples = std::stoi(argv[i + 1]);
   }
   torch::set_num_threads(threads);
   torch::manual_seed(3);
@@ -54,7 +58,8 @@ int main(int argc, char** argv) {
   nlohmann::ordered_json arrival;
   auto one_row = [&](reachcast::model::Branch branch, int width) {
     const torch::Tensor raw = torch::rand({1, 1, width});
-    const torch::Tensor h = torch::rand({1, 1, branch == reachcast::model::Branch::kFace ? c.face_hidden : c.imu_hidden});
+    const torch::Tensor h =
+        torch::rand({1, 1, branch == reachcast::model::Branch::kFace ? c.face_hidden : c.imu_hidden});
     return reachcast::bench::MedianMs(30, [&] {
       const torch::Tensor x = m.Prepare(branch, raw);
       const auto f = m.Forward(branch, x, h, h);
@@ -96,7 +101,8 @@ int main(int argc, char** argv) {
     pieces["imu_contribution_ms"] = reachcast::bench::MedianMs(
         100, [&] { m.SequenceContribution(reachcast::model::Branch::kImu, s.imu_rev_in, s.imu_qkv); });
   }
-  if (c.depth) pieces["depth_contribution_ms"] = reachcast::bench::MedianMs(30, [&] { m.DepthContribution(s.depth_h); });
+  if (c.depth)
+    pieces["depth_contribution_ms"] = reachcast::bench::MedianMs(30, [&] { m.DepthContribution(s.depth_h); });
   {
     ScriptedReachNet::Streamed all_in = closing;
     if (c.imu) all_in.imu_part = m.SequenceContribution(reachcast::model::Branch::kImu, s.imu_rev_in, s.imu_qkv);

@@ -86,8 +86,8 @@ int main(int argc, char** argv) {
     const double floor_ms = m.Flops() / (gflops * 1e6);
     const std::string name = std::filesystem::path(path).stem().string();
     graphs[name] = {{"mflop", m.Flops() / 1e6}, {"ms", ms}, {"floor_ms", floor_ms}, {"times_floor", ms / floor_ms}};
-    std::printf("%s: %.1f MFLOP, %.2f ms (%.1f GFLOP/s), floor %.2f ms at %.0f GFLOP/s: %.1fx the floor\n", name.c_str(),
-                m.Flops() / 1e6, ms, m.Flops() / (ms * 1e6), floor_ms, gflops, ms / floor_ms);
+    std::printf("%s: %.1f MFLOP, %.2f ms (%.1f GFLOP/s), floor %.2f ms at %.0f GFLOP/s: %.1fx the floor\n",
+                name.c_str(), m.Flops() / 1e6, ms, m.Flops() / (ms * 1e6), floor_ms, gflops, ms / floor_ms);
   }
   nlohmann::ordered_json j;
   j["frame"] = "1280x720, one face (360x360)";
@@ -101,8 +101,9 @@ int main(int argc, char** argv) {
   j["detect_fps"] = 1000.0 / detect_ms;
   j["tracked_fps"] = 1000.0 / track_ms;
   std::printf("%s\n", j.dump().c_str());
-  std::printf("face mesh, 1280x720, one face, one core: detection + landmarks %.1f ms (%.0f frames/s), "
-              "tracked %.1f ms (%.0f frames/s); the face stream is 15 Hz (66.7 ms): %s\n",
-              detect_ms, 1000.0 / detect_ms, track_ms, 1000.0 / track_ms, detect_ms < 66.7 ? "keeps up" : "falls behind");
+  std::printf(
+      "face mesh, 1280x720, one face, one core: detection + landmarks %.1f ms (%.0f frames/s), "
+      "tracked %.1f ms (%.0f frames/s); the face stream is 15 Hz (66.7 ms): %s\n",
+      detect_ms, 1000.0 / detect_ms, track_ms, 1000.0 / track_ms, detect_ms < 66.7 ? "keeps up" : "falls behind");
   return found ? 0 : 1;
 }

@@ -55,10 +55,14 @@ int main(int argc, char** argv) {
   std::string preset = "compact", out;
   int reps = 50, train_steps = 20;
   for (int i = 1; i + 1 < argc; i += 2) {
-    if (!std::strcmp(argv[i], "--preset")) preset = argv[i + 1];
-    else if (!std::strcmp(argv[i], "--out")) out = argv[i + 1];
-    else if (!std::strcmp(argv[i], "--reps")) reps = std::stoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--train-steps")) train_steps = std::stoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--preset"))
+      preset = argv[i + 1];
+    else if (!std::strcmp(argv[i], "--out"))
+      out = argv[i + 1];
+    else if (!std::strcmp(argv[i], "--reps"))
+      reps = std::stoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--train-steps"))
+      train_steps = std::stoi(argv[i + 1]);
   }
   if (out.empty() || !reachcast::model::PresetFromName(preset) || reps < 1 || train_steps < 1) {
     std::fprintf(stderr, "usage: model_bench --preset compact|paper --out DIR [--reps N] [--train-steps N]\n");
@@ -79,7 +83,8 @@ int main(int argc, char** argv) {
   // The weights and a batch-1 input for the Python peer.
   std::ofstream(out + "/model.pt", std::ios::binary) << net->Serialized();
   std::ofstream(out + "/config.json") << c.ToJson();
-  reachcast::model::ExportTorchScript(net, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"}, out + "/reachnet.ts.pt");
+  reachcast::model::ExportTorchScript(net, {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"},
+                                      out + "/reachnet.ts.pt");
   const Batch one = Inputs(c, 1), many = Inputs(c, 32);
   reachcast::model::WriteBatchFiles(one, out);
   {

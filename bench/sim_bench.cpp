@@ -5,7 +5,7 @@
 
 #include <filesystem>
 
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/sim/simulator.h"
 
 namespace reachcast::sim {
@@ -49,9 +49,9 @@ void BM_WriteDepthFrame(benchmark::State& state) {
   DepthFrame frame;
   r.Render(BodyCapsules(f.plan.cohort[0], f.body->At(f.Mid(0))), 0, &frame);
   const std::string path = (std::filesystem::temp_directory_path() / "reachcast_bench.bag").string();
-  BagWriterOptions o;
-  o.compression = state.range(0) ? BagCompression::kLZ4 : BagCompression::kNone;
-  BagWriter w(path, o);
+  RecordingWriterOptions o;
+  o.compression = state.range(0) ? RecordingCompression::kLZ4 : RecordingCompression::kNone;
+  RecordingWriter w(path, o);
   TimeNs t = 1'700'000'000LL * kNsPerSecond;
   for (auto _ : state) {
     frame.stamp = t += 66'666'667;
@@ -59,7 +59,7 @@ void BM_WriteDepthFrame(benchmark::State& state) {
   }
   w.Close();
   std::filesystem::remove(path);
-  state.SetLabel(BagCompressionToString(o.compression));
+  state.SetLabel(RecordingCompressionToString(o.compression));
 }
 BENCHMARK(BM_WriteDepthFrame)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond);
 

@@ -32,7 +32,7 @@ namespace fs = std::filesystem;
 namespace {
 
 struct Outcome {
-  int status = 0;        // exit status, or 128 + signal
+  int status = 0;  // exit status, or 128 + signal
   bool timed_out = false;
   double seconds = 0;
   double peak_mb = 0;
@@ -93,16 +93,26 @@ int main(int argc, char** argv) {
   double timeout = 60, max_seconds = 10, max_mb = 1024;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
-    if (k == "--reachcast") reachcast = v;
-    else if (k == "--models") models = v;
-    else if (k == "--image") image = v;
-    else if (k == "--cases") cases = std::stoi(v);
-    else if (k == "--seed") seed = std::stoull(v);
-    else if (k == "--timeout") timeout = std::stod(v);
-    else if (k == "--max-seconds") max_seconds = std::stod(v);
-    else if (k == "--max-mb") max_mb = std::stod(v);
-    else if (k == "--keep") keep = v;  // a folder: each failing case's model is copied there
-    else if (k == "--only") only = v;  // one case, "detector:21" or "landmarks:7"
+    if (k == "--reachcast")
+      reachcast = v;
+    else if (k == "--models")
+      models = v;
+    else if (k == "--image")
+      image = v;
+    else if (k == "--cases")
+      cases = std::stoi(v);
+    else if (k == "--seed")
+      seed = std::stoull(v);
+    else if (k == "--timeout")
+      timeout = std::stod(v);
+    else if (k == "--max-seconds")
+      max_seconds = std::stod(v);
+    else if (k == "--max-mb")
+      max_mb = std::stod(v);
+    else if (k == "--keep")
+      keep = v;  // a folder: each failing case's model is copied there
+    else if (k == "--only")
+      only = v;  // one case, "detector:21" or "landmarks:7"
   }
   if (reachcast.empty() || models.empty() || image.empty() || cases < 1) {
     std::fprintf(stderr,
@@ -127,7 +137,8 @@ int main(int argc, char** argv) {
     const char* file;
     const char* flag;
   };
-  const Model kModels[] = {{"face_detection_short_range.tflite", "--detector"}, {"face_landmark.tflite", "--landmarks"}};
+  const Model kModels[] = {{"face_detection_short_range.tflite", "--detector"},
+                           {"face_landmark.tflite", "--landmarks"}};
   int failures = 0, refused = 0, ran = 0;
   double worst_s = 0, worst_mb = 0;
   std::string worst_s_case, worst_mb_case;

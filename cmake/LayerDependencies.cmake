@@ -6,7 +6,7 @@
 # (the test Docs.ArchitectureMatchesTheBuild), or with -DWRITE=1 puts it there:
 #   cmake -DTABLE=build/layer_table.md -DDOC=docs/architecture.md [-DWRITE=1] -P cmake/LayerDependencies.cmake
 
-set(_REACHCAST_LAYERS core study io sim stats features dataset analysis model train facemesh realtime ros app)
+set(_REACHCAST_LAYERS core study io sim stats features dataset analysis model train pipelines facemesh realtime ros app)
 set(_REACHCAST_BEGIN "<!-- layer-dependencies: generated from CMake by cmake/LayerDependencies.cmake; do not edit -->")
 set(_REACHCAST_END "<!-- layer-dependencies: end -->")
 

@@ -15,7 +15,7 @@
 #include "reachcast/core/build_info.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/region.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/model/deploy.h"
 #include "reachcast/realtime/predictor.h"
 
@@ -71,8 +71,7 @@ std::array<double, 3> Vec3(py::array_t<double, py::array::c_style | py::array::f
 // The streaming predictor on a deployed artefact (RUN/reachnet.ts.pt), as replay runs it.
 class Predictor {
  public:
-  Predictor(const std::string& artefact, double window_s, std::vector<double> refine_s, bool detect_onsets,
-            int threads)
+  Predictor(const std::string& artefact, double window_s, std::vector<double> refine_s, bool detect_onsets, int threads)
       : model_(std::make_shared<const model::DeployedModel>(artefact)) {
     if (threads < 1) throw InputError("Predictor", "threads", std::to_string(threads), "at least 1");
     at::set_num_threads(threads);
@@ -217,8 +216,8 @@ struct Collector : RecordingVisitor {
   }
 };
 
-py::dict ReadRecording(const std::string& path, const std::string& topic_map, bool face, bool depth, bool imu) {
-  BagReadOptions o;
+py::dict ReadRecordingArrays(const std::string& path, const std::string& topic_map, bool face, bool depth, bool imu) {
+  RecordingReadOptions o;
   if (!topic_map.empty()) o.topics = TopicMap::FromJsonFile(topic_map);
   o.face = face;
   o.depth = depth;
@@ -227,7 +226,7 @@ py::dict ReadRecording(const std::string& path, const std::string& topic_map, bo
   std::vector<std::string> missing;
   o.missing = &missing;
   Collector c;
-  VisitBag(path, o, c);
+  VisitRecording(path, o, c);
   py::dict out;
   out["source"] = path;
   const size_t ni = c.imu_t.size(), nm = c.mag_t.size(), np_ = c.pressure_t.size();
@@ -276,7 +275,7 @@ PYBIND11_MODULE(_reachcast, m) {
       PyErr_SetString(PyExc_ValueError, e.what());
     }
   });
-  m.def("read_recording", &ReadRecording, py::arg("path"), py::arg("topic_map") = "", py::arg("face") = true,
+  m.def("read_recording", &ReadRecordingArrays, py::arg("path"), py::arg("topic_map") = "", py::arg("face") = true,
         py::arg("depth") = true, py::arg("imu") = true,
         "A ROS 1 bag or rosbag2 recording's streams as numpy arrays, and the order its messages come in.");
   py::class_<Predictor>(m, "Predictor")

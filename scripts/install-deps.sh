@@ -31,6 +31,8 @@ PKGS=(
   xvfb xauth
   # the Python package (pybind11 module, numpy/pandas readers, pytest; matplotlib for its example)
   pybind11-dev python3-dev python3-pytest python3-pandas python3-matplotlib
+  # the house style, checked by the test Style.ClangFormat (.clang-format)
+  clang-format
   # independent oracles used by tests (Debian's /usr/bin/python3)
   python3-rosbag python3-roslaunch python3-roslz4 python3-sensor-msgs python3-std-msgs python3-numpy python3-scipy python3-statsmodels python3-sklearn python3-torch
 )

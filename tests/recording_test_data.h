@@ -7,7 +7,7 @@
 
 #include "reachcast/core/error.h"
 #include "reachcast/core/samples.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 
 namespace reachcast::testing_util {
 
@@ -49,7 +49,8 @@ inline Recording MakeTestRecording() {
     FaceMesh m;
     m.stamp = f.stamp + 1000;
     if (k != 1) {
-      for (int i = 0; i < kFaceLandmarks * 3; ++i) m.xyz.push_back(0.001f * static_cast<float>(i) + static_cast<float>(k));
+      for (int i = 0; i < kFaceLandmarks * 3; ++i)
+        m.xyz.push_back(0.001f * static_cast<float>(i) + static_cast<float>(k));
     }
     r.face.push_back(m);
   }
@@ -81,11 +82,12 @@ inline Recording MakeTestRecording() {
 }
 
 // In either format (a rosbag2 folder, or a bare file when path ends in .mcap).
-inline void WriteTestRecording(const std::string& path, const Recording& r, RecordingFormat format, BagCompression comp) {
-  BagWriterOptions o;
+inline void WriteTestRecording(const std::string& path, const Recording& r, RecordingFormat format,
+                               RecordingCompression comp) {
+  RecordingWriterOptions o;
   o.compression = comp;
   o.format = format;
-  BagWriter w(path, o);
+  RecordingWriter w(path, o);
   for (size_t k = 0; k < r.depth.size(); ++k) {
     w.Write(r.depth_info[k]);
     w.Write(r.depth[k]);

@@ -24,8 +24,8 @@ class ScratchDir {
   explicit ScratchDir(const std::string& name) {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
     path_ = std::filesystem::path(REACHCAST_BINARY_DIR) / "test_scratch" /
-            (std::string(info ? info->test_suite_name() : "t") + "." + (info ? info->name() : "t") + "." + name +
-             "_" + std::to_string(::getpid()));
+            (std::string(info ? info->test_suite_name() : "t") + "." + (info ? info->name() : "t") + "." + name + "_" +
+             std::to_string(::getpid()));
     std::filesystem::remove_all(path_);
     std::filesystem::create_directories(path_);
   }
@@ -42,8 +42,7 @@ class ScratchDir {
 // A folder for a fixture shared by the tests of one process (CTest runs the tests of a file
 // in parallel processes), removed when the process ends.
 inline std::string ProcessFixtureDir(const std::string& name) {
-  const std::string d =
-      std::string(REACHCAST_BINARY_DIR) + "/test_scratch/" + name + "_" + std::to_string(::getpid());
+  const std::string d = std::string(REACHCAST_BINARY_DIR) + "/test_scratch/" + name + "_" + std::to_string(::getpid());
   static struct Cleanup {
     std::vector<std::string> paths;
     ~Cleanup() {
@@ -105,6 +104,22 @@ class Background {
     return waitpid(pid_, &status, WNOHANG) == 0;
   }
   pid_t pid() const { return pid_; }
+  // Ctrl-C to the command (SIGINT to its group), as a user ends a recording; its exit status
+  // once it has ended, or -1 when it had not within 10 s (then it is killed).
+  int Interrupt() {
+    if (pid_ <= 0) return -1;
+    kill(-pid_, SIGINT);
+    int status = 0;
+    for (int i = 0; i < 100; ++i) {
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+      }
+      usleep(100000);
+    }
+    Kill();
+    return -1;
+  }
   // kill -9 of the command and its children, as a power cut or the OOM killer would.
   void Kill() {
     if (pid_ <= 0) return;

@@ -1,3 +1,5 @@
+// The motion analysis (analysis.h): Table 1's timing statistics, the one-way ANOVA, Tukey's HSD
+// and the SAD motion images, computed from a study's recordings and written as CSV, JSON and figures.
 #include "reachcast/analysis/analysis.h"
 #include "reachcast/core/json_text.h"
 
@@ -12,7 +14,7 @@
 
 #include "figures.h"
 #include "reachcast/core/error.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/study/facts.h"
 #include "reachcast/io/files.h"
 #include "reachcast/io/png.h"
@@ -51,8 +53,8 @@ std::string AnalysisResult::Table1Text() const {
   s << b;
   for (size_t i = 0; i < classes.size(); ++i) {
     const auto& d = table[i];
-    std::snprintf(b, sizeof(b), "  %-4s %5zu %6.2f %6.2f %6.2f %6.3f %6.3f\n", classes[i].c_str(), d.n, d.mean, d.median,
-                  d.max, d.min, d.sd);
+    std::snprintf(b, sizeof(b), "  %-4s %5zu %6.2f %6.2f %6.2f %6.3f %6.3f\n", classes[i].c_str(), d.n, d.mean,
+                  d.median, d.max, d.min, d.sd);
     s << b;
   }
   std::snprintf(b, sizeof(b), "  %-4s %5zu %6.2f\n", "all", all.n, all.mean);
@@ -113,23 +115,37 @@ void WriteCsvAndJson(const AnalysisResult& r, const std::string& out, std::vecto
                   d.min, d.sd);
     t1 << b;
     const study::RegionTiming& p = study::PaperTable1()[i];
-    j1.push_back({{"region", r.classes[i]}, {"n", d.n}, {"mean", d.mean}, {"median", d.median}, {"max", d.max},
-                  {"min", d.min}, {"sd", d.sd},
-                  {"paper", {{"n", p.n}, {"mean", p.mean}, {"median", p.median}, {"max", p.max}, {"min", p.min}, {"sd", p.sd}}}});
+    j1.push_back(
+        {{"region", r.classes[i]},
+         {"n", d.n},
+         {"mean", d.mean},
+         {"median", d.median},
+         {"max", d.max},
+         {"min", d.min},
+         {"sd", d.sd},
+         {"paper",
+          {{"n", p.n}, {"mean", p.mean}, {"median", p.median}, {"max", p.max}, {"min", p.min}, {"sd", p.sd}}}});
   }
   WriteFileAtomic((fs::path(out) / "table1.csv").string(), t1.str());
-  nlohmann::ordered_json t1j = {{"unit", "seconds, annotated onset to end"}, {"regions", j1},
+  nlohmann::ordered_json t1j = {{"unit", "seconds, annotated onset to end"},
+                                {"regions", j1},
                                 {"all", {{"n", r.all.n}, {"mean", r.all.mean}, {"sd", r.all.sd}}}};
-  WriteFileAtomic((fs::path(out) / "table1.json").string(), JsonText(t1j, (fs::path(out) / "table1.json").string(), 2) + "\n");
+  WriteFileAtomic((fs::path(out) / "table1.json").string(),
+                  JsonText(t1j, (fs::path(out) / "table1.json").string(), 2) + "\n");
   nlohmann::ordered_json a = {{"test", "one-way ANOVA of reaching time across regions"},
-                              {"F", r.anova.f}, {"df_between", r.anova.df_between}, {"df_within", r.anova.df_within},
-                              {"p", r.anova.p}, {"ss_between", r.anova.ss_between}, {"ss_within", r.anova.ss_within},
+                              {"F", r.anova.f},
+                              {"df_between", r.anova.df_between},
+                              {"df_within", r.anova.df_within},
+                              {"p", r.anova.p},
+                              {"ss_between", r.anova.ss_between},
+                              {"ss_within", r.anova.ss_within},
                               {"paper",
                                {{"F", study::PaperAnova::kF},
                                 {"df_between", study::PaperAnova::kDfBetween},
                                 {"df_within", study::PaperAnova::kDfWithin},
                                 {"p", "< .001"}}}};
-  WriteFileAtomic((fs::path(out) / "anova.json").string(), JsonText(a, (fs::path(out) / "anova.json").string(), 2) + "\n");
+  WriteFileAtomic((fs::path(out) / "anova.json").string(),
+                  JsonText(a, (fs::path(out) / "anova.json").string(), 2) + "\n");
   std::ostringstream tk;
   tk << "group1,group2,meandiff_s,p_adj,lower_s,upper_s,reject\n";
   nlohmann::ordered_json tj = nlohmann::json::array();
@@ -138,13 +154,22 @@ void WriteCsvAndJson(const AnalysisResult& r, const std::string& out, std::vecto
     std::snprintf(b, sizeof(b), "%s,%s,%.6f,%.6g,%.6f,%.6f,%s\n", r.classes[p.i].c_str(), r.classes[p.j].c_str(),
                   p.mean_diff, p.p_adj, p.ci_low, p.ci_high, p.reject ? "true" : "false");
     tk << b;
-    tj.push_back({{"group1", r.classes[p.i]}, {"group2", r.classes[p.j]}, {"meandiff", p.mean_diff}, {"p_adj", p.p_adj},
-                  {"lower", p.ci_low}, {"upper", p.ci_high}, {"reject", p.reject}});
+    tj.push_back({{"group1", r.classes[p.i]},
+                  {"group2", r.classes[p.j]},
+                  {"meandiff", p.mean_diff},
+                  {"p_adj", p.p_adj},
+                  {"lower", p.ci_low},
+                  {"upper", p.ci_high},
+                  {"reject", p.reject}});
   }
   WriteFileAtomic((fs::path(out) / "tukey.csv").string(), tk.str());
-  nlohmann::ordered_json tkj = {{"alpha", r.tukey.alpha}, {"q_critical", r.tukey.q_critical}, {"pairs", tj},
-                                {"note", "meandiff = mean(group1) - mean(group2); Tukey-Kramer; p from the studentized range"}};
-  WriteFileAtomic((fs::path(out) / "tukey.json").string(), JsonText(tkj, (fs::path(out) / "tukey.json").string(), 2) + "\n");
+  nlohmann::ordered_json tkj = {
+      {"alpha", r.tukey.alpha},
+      {"q_critical", r.tukey.q_critical},
+      {"pairs", tj},
+      {"note", "meandiff = mean(group1) - mean(group2); Tukey-Kramer; p from the studentized range"}};
+  WriteFileAtomic((fs::path(out) / "tukey.json").string(),
+                  JsonText(tkj, (fs::path(out) / "tukey.json").string(), 2) + "\n");
   for (const char* f : {"table1.csv", "table1.json", "anova.json", "tukey.csv", "tukey.json"}) files->push_back(f);
 }
 
@@ -211,12 +236,12 @@ void WriteLearningCurveFigure(const std::vector<Curve>& losses, const std::vecto
   WritePngFile(path, m);
 }
 
-void WriteEarlyFigure(const std::string& score, const std::vector<Curve>& by_time, const std::vector<Curve>& by_fraction,
-                      const std::string& path) {
+void WriteEarlyFigure(const std::string& score, const std::vector<Curve>& by_time,
+                      const std::vector<Curve>& by_fraction, const std::string& path) {
   double t0, t1, f0, f1;
   const auto st = ToSeries(by_time, &t0, &t1), sf = ToSeries(by_fraction, &f0, &f1);
-  const cv::Mat a = LineChart(score + " against the time observed after onset", "observed time after onset, s", score,
-                              st, 0.0, t1);
+  const cv::Mat a =
+      LineChart(score + " against the time observed after onset", "observed time after onset, s", score, st, 0.0, t1);
   const cv::Mat b = LineChart(score + " against the share of the motion observed", "fraction of the motion completed",
                               score, sf, 0.0, 1.0);
   cv::Mat m;
@@ -253,7 +278,7 @@ AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& final_out
     for (auto& [bag, motions] : by_bag) {
       SadCollector c;
       c.n = o.sad_frames;
-      BagReadOptions ro;
+      RecordingReadOptions ro;
       ro.topics = o.topics;
       ro.face = ro.imu = ro.cues = false;
       for (const Annotation& a : motions) {
@@ -262,7 +287,7 @@ AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& final_out
       }
       std::sort(ro.ranges.begin(), ro.ranges.end());
       c.frames.resize(motions.size());
-      VisitBag((fs::path(o.recordings) / bag).string(), ro, c);
+      VisitRecording((fs::path(o.recordings) / bag).string(), ro, c);
       for (size_t i = 0; i < motions.size(); ++i) {
         if (c.frames[i].size() < 2) continue;
         const cv::Mat sad = Sad(c.frames[i]);
@@ -284,8 +309,8 @@ AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& final_out
     }
     if (r.sad_motions > 0) {
       const cv::Mat mean = total / r.sad_motions;
-      WritePng(out, "sad_all.png", SadFigure(mean, "SAD, mean of " + std::to_string(r.sad_motions) + " motions",
-                                             Percentile(mean, 0.99)),
+      WritePng(out, "sad_all.png",
+               SadFigure(mean, "SAD, mean of " + std::to_string(r.sad_motions) + " motions", Percentile(mean, 0.99)),
                &r.files);
       std::vector<cv::Mat> tiles;
       double scale = 1;

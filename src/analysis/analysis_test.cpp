@@ -1,3 +1,5 @@
+// Tests of the motion analysis and the HTML report: the statistics against an independent
+// Python oracle (scipy, statsmodels), the figures and the report's self-contained page.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -37,7 +39,8 @@ t = tukey_hsd(*groups)
 print(json.dumps({"F": float(a.statistic), "p": float(a.pvalue), "tukey_p": t.pvalue.tolist()}))
 )";
   std::string out;
-  ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + script + " " + (dir / "rec/annotations.csv"), &out), 0) << out;
+  ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + script + " " + (dir / "rec/annotations.csv"), &out), 0)
+      << out;
   const auto ref = nlohmann::json::parse(out);
   EXPECT_NEAR(r.anova.f, ref["F"].get<double>(), 1e-6);
   EXPECT_NEAR(r.anova.p, ref["p"].get<double>(), 1e-6);
@@ -79,7 +82,8 @@ TEST(Analysis, WritesTablesAndFiguresFromRecordings) {
 TEST(Analysis, ConfusionFigureIsWritten) {
   ScratchDir dir("cm");
   const std::vector<std::string> names = {"a", "b", "c"};
-  WriteConfusionFigure(names, {{3, 1, 0}, {0, 2, 0}, {1, 0, 4}}, {{75, 33.3, 0}, {0, 66.7, 0}, {25, 0, 100}}, dir / "cm.png");
+  WriteConfusionFigure(names, {{3, 1, 0}, {0, 2, 0}, {1, 0, 4}}, {{75, 33.3, 0}, {0, 66.7, 0}, {25, 0, 100}},
+                       dir / "cm.png");
   const cv::Mat m = cv::imread(dir / "cm.png");
   EXPECT_GT(m.cols, 3 * 64);
   EXPECT_THROW(WriteConfusionFigure(names, {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}, {{100, 0, 0}, {0, 100, 0}, {0, 0, 100}},
@@ -125,7 +129,7 @@ TEST(Report, OnePageWithEmbeddedFiguresAndTables) {
   }
   EXPECT_EQ(embedded, 2u);
   EXPECT_EQ(html.find("src=\"http"), std::string::npos);
-  EXPECT_NE(html.find("0.818"), std::string::npos);       // the test top-1, 3 decimals
+  EXPECT_NE(html.find("0.818"), std::string::npos);         // the test top-1, 3 decimals
   EXPECT_NE(html.find("<td>imu</td>"), std::string::npos);  // the comparison table
   EXPECT_NE(html.find("one-vs-rest"), std::string::npos);
   // Analysis figures and the early tables were not there: named, not silently dropped.

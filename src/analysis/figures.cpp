@@ -1,3 +1,5 @@
+// The analysis' and the evaluation's figures (figures.h), drawn with OpenCV and written as PNG:
+// box plots, the Tukey map on the shelf, confusion matrices, early-prediction and learning curves.
 #include "figures.h"
 
 #include <algorithm>
@@ -8,8 +10,8 @@
 namespace reachcast::analysis {
 namespace {
 
-const cv::Scalar kBlack(0, 0, 0), kGrey(170, 170, 170), kLight(225, 225, 225), kRed(40, 40, 210),
-    kBlue(200, 90, 20), kWhite(255, 255, 255);
+const cv::Scalar kBlack(0, 0, 0), kGrey(170, 170, 170), kLight(225, 225, 225), kRed(40, 40, 210), kBlue(200, 90, 20),
+    kWhite(255, 255, 255);
 
 void Text(cv::Mat& m, const std::string& s, cv::Point p, double scale = 0.5, const cv::Scalar& c = kBlack,
           int thick = 1) {
@@ -133,7 +135,9 @@ cv::Mat LineChart(const std::string& title, const std::string& x_label, const st
   const int w = 640, h = 430, left = 60, right = 150, top = 50, bottom = 50;
   cv::Mat m(h, w, CV_8UC3, kWhite);
   if (!(x_max > x_min)) x_max = x_min + 1;
-  auto px = [&](double x) { return static_cast<int>(std::lround(left + (w - left - right) * (x - x_min) / (x_max - x_min))); };
+  auto px = [&](double x) {
+    return static_cast<int>(std::lround(left + (w - left - right) * (x - x_min) / (x_max - x_min)));
+  };
   if (!(y_max > 0)) y_max = 1;
   auto py = [&](double y) { return static_cast<int>(std::lround(top + (h - top - bottom) * (1.0 - y / y_max))); };
   for (int i = 0; i <= 10; ++i) {
@@ -163,7 +167,8 @@ cv::Mat LineChart(const std::string& title, const std::string& x_label, const st
   Text(m, title, {left, 20}, 0.55, kBlack, 1);
   Text(m, x_label, {left + (w - left - right) / 2 - 60, h - 10}, 0.45);
   Text(m, y_label, {4, top - 8}, 0.42);
-  const cv::Scalar palette[] = {{200, 90, 20}, {40, 140, 40}, {40, 40, 210}, {30, 30, 30}, {160, 60, 160}, {20, 160, 200}};
+  const cv::Scalar palette[] = {{200, 90, 20}, {40, 140, 40},  {40, 40, 210},
+                                {30, 30, 30},  {160, 60, 160}, {20, 160, 200}};
   for (size_t k = 0; k < series.size(); ++k) {
     const cv::Scalar c = palette[k % 6];
     const Series& s = series[k];

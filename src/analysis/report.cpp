@@ -1,3 +1,5 @@
+// The HTML report (report.h): one self-contained page of a study's analysis and its runs, with
+// the figures inlined, so that a result can be mailed or archived as one file.
 #include "reachcast/analysis/report.h"
 
 #include <algorithm>
@@ -37,8 +39,8 @@ std::string Base64(const std::string& in) {
   out.reserve((in.size() + 2) / 3 * 4);
   size_t i = 0;
   for (; i + 2 < in.size(); i += 3) {
-    const uint32_t v = (static_cast<uint8_t>(in[i]) << 16) | (static_cast<uint8_t>(in[i + 1]) << 8) |
-                       static_cast<uint8_t>(in[i + 2]);
+    const uint32_t v =
+        (static_cast<uint8_t>(in[i]) << 16) | (static_cast<uint8_t>(in[i + 1]) << 8) | static_cast<uint8_t>(in[i + 2]);
     out += k[v >> 18], out += k[(v >> 12) & 63], out += k[(v >> 6) & 63], out += k[v & 63];
   }
   if (i + 1 == in.size()) {
@@ -139,10 +141,11 @@ void RunSection(Page& page, const fs::path& run, const std::string& name) {
   if (m.contains("test")) {
     const auto& t = m["test"];
     std::ostringstream s;
-    s << "test split, " << t.value("n", 0) << " motions: <b>top-1 " << Num(t, "top1") << "</b>, one-vs-rest (the paper's "
+    s << "test split, " << t.value("n", 0) << " motions: <b>top-1 " << Num(t, "top1")
+      << "</b>, one-vs-rest (the paper's "
       << "accuracy) " << Num(t, "ovr_accuracy_paper") << ", macro precision " << Num(t, "macro_precision")
-      << ", recall " << Num(t, "macro_recall") << ", F1 " << Num(t, "macro_f1") << ", column " << Num(t, "column_accuracy")
-      << ", row " << Num(t, "row_accuracy");
+      << ", recall " << Num(t, "macro_recall") << ", F1 " << Num(t, "macro_f1") << ", column "
+      << Num(t, "column_accuracy") << ", row " << Num(t, "row_accuracy");
     page.P(s.str());
   }
   if (m.contains("cv") && m["cv"].value("folds", 0) > 0) {
@@ -168,7 +171,8 @@ void RunSection(Page& page, const fs::path& run, const std::string& name) {
     t << "</table>\n";
     page.Raw(t.str());
   }
-  if (fs::exists(run / "confusion.png")) page.Figure(run / "confusion.png", "confusion matrix, test split (" + name + ")");
+  if (fs::exists(run / "confusion.png"))
+    page.Figure(run / "confusion.png", "confusion matrix, test split (" + name + ")");
   if (fs::exists(run / "learning_curve.png")) {
     page.Figure(run / "learning_curve.png", "learning curves of the deployed network's fit (" + name + ")");
   }
@@ -204,10 +208,11 @@ ReportSummary WriteReport(const ReportOptions& o, const std::string& path) {
   page.H(1, o.title);
   page.P("written by reachcast " REACHCAST_VERSION " on " + std::string(when) + " from <code>" + Escape(o.run) +
          "</code>" + (fs::exists(an) ? " and <code>" + Escape(an.string()) + "</code>" : std::string()));
-  page.Raw("<p class=note>Top-1 is the ordinary accuracy. The paper's \"accuracy\" is the one-vs-rest accuracy averaged "
-           "over the classes, which for K classes equals 1 - 2 (1 - top-1) / K (0.802 at chance for nine classes); "
-           "both are given, labelled. Column and row: accuracy of the left / centre / right and top / middle / bottom "
-           "decisions.</p>\n");
+  page.Raw(
+      "<p class=note>Top-1 is the ordinary accuracy. The paper's \"accuracy\" is the one-vs-rest accuracy averaged "
+      "over the classes, which for K classes equals 1 - 2 (1 - top-1) / K (0.802 at chance for nine classes); "
+      "both are given, labelled. Column and row: accuracy of the left / centre / right and top / middle / bottom "
+      "decisions.</p>\n");
   if (fs::exists(an)) {
     page.H(2, "Motion analysis");
     page.Table(an / "table1.csv", "reaching time by region (Table 1), seconds");

@@ -11,7 +11,7 @@ target_include_directories(reachcast_cli SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 add_executable(reachcast-nn main.cpp command_table.cpp cmd_demo.cpp cmd_calibrate.cpp cmd_model.cpp cmd_train.cpp cmd_replay.cpp cmd_node.cpp
                cmd_facemesh.cpp completion.cpp)
 target_link_libraries(reachcast-nn PRIVATE reachcast_cli reachcast_facemesh reachcast_ros reachcast_realtime
-                      reachcast_train reachcast_model reachcast_io_codecs)
+                      reachcast_pipelines reachcast_train reachcast_model reachcast_io_codecs)
 target_compile_definitions(reachcast-nn PRIVATE REACHCAST_VERSION="${PROJECT_VERSION}" REACHCAST_NETWORKS=1)
 target_include_directories(reachcast-nn SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 

@@ -1,3 +1,5 @@
+// `reachcast analyze` and `report`: the paper's motion analysis of a folder of recordings (Table 1,
+// ANOVA, Tukey HSD, SAD images), and the self-contained HTML report of an analysis and its runs.
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -27,7 +29,8 @@ void AddAnalyzeCommand(CLI::App& app) {
     if (o->sad_frames < 2 || o->sad_frames > 100) {
       throw InputError("command line", "--sad-frames", std::to_string(o->sad_frames), "must be 2..100");
     }
-    if (!(o->alpha > 0 && o->alpha < 1)) throw InputError("command line", "--alpha", std::to_string(o->alpha), "must be in (0, 1)");
+    if (!(o->alpha > 0 && o->alpha < 1))
+      throw InputError("command line", "--alpha", std::to_string(o->alpha), "must be in (0, 1)");
     if (!topic_map->empty()) o->topics = TopicMap::FromJsonFile(*topic_map);
     o->sad = !*no_sad;
     const auto r = analysis::RunAnalysis(*o, *out);

@@ -1,13 +1,16 @@
+// `reachcast bag-info` and `reachcast convert`: a recording's topics, counts and rates (and a
+// depth frame as a PNG), and the conversion of a recording or a whole study between ROS 1 and MCAP.
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <opencv2/imgproc.hpp>
 
+#include "enum_flag.h"
 #include "commands.h"
 #include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/annotations.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/io/png.h"
 
 namespace reachcast::app {
@@ -16,12 +19,12 @@ namespace {
 // Writes the depth frame nearest to `at` (seconds after the bag's start) as a colour PNG,
 // with the face landmarks of the nearest face frame drawn on it when there are any.
 void ExportDepthPng(const std::string& bag, double at, const std::string& png) {
-  const BagSummary s = SummarizeBag(bag);
-  BagReadOptions o;
+  const RecordingSummary s = SummarizeRecording(bag);
+  RecordingReadOptions o;
   o.imu = o.cues = false;
   o.begin = s.begin + SecondsToNs(at) - SecondsToNs(0.5);
   o.end = s.begin + SecondsToNs(at) + SecondsToNs(0.5);
-  Recording r = ReadBag(bag, o);
+  Recording r = ReadRecording(bag, o);
   if (r.depth.empty()) throw InputError(bag, "--at", std::to_string(at), "no depth frame within 0.5 s of this time");
   const TimeNs want = s.begin + SecondsToNs(at);
   auto nearest = [&](const auto& v) {
@@ -71,7 +74,7 @@ void AddBagInfoCommand(CLI::App& app) {
   cmd->add_option("--depth-png", *png, "also write the depth frame nearest to --at as a colour PNG");
   cmd->add_option("--at", *at, "seconds after the bag's first message, for --depth-png")->capture_default_str();
   cmd->callback([path, png, at] {
-    const BagSummary s = SummarizeBag(*path);
+    const RecordingSummary s = SummarizeRecording(*path);
     const double span = ToSeconds(s.end - s.begin);
     std::printf("%s: %.1f MB, %.2f s (%s .. %s)\n", s.path.c_str(), s.file_bytes / 1e6, span,
                 FormatSecondsExact(s.begin).c_str(), FormatSecondsExact(s.end).c_str());
@@ -96,7 +99,9 @@ void PrintConversion(const std::string& in, const std::string& out, const Conver
 
 void AddConvertCommand(CLI::App& app) {
   struct Flags {
-    std::string in, out, to, compression = "lz4";
+    std::string in, out;
+    RecordingFormat to = RecordingFormat::kMcap;
+    RecordingCompression compression = RecordingCompression::kLZ4;
     bool skip_unknown = false;
   };
   auto f = std::make_shared<Flags>();
@@ -105,22 +110,20 @@ void AddConvertCommand(CLI::App& app) {
       ->required();
   cmd->add_option("out", f->out, "where to write: a .bag, a rosbag2 folder (or NAME.mcap), or a study folder")
       ->required();
-  cmd->add_option("--to", f->to, "ros1 or mcap (default: the other format than the input's)");
-  cmd->add_option("--compression", f->compression, "chunk compression: lz4 or none (zstd too for mcap)")
-      ->capture_default_str();
+  CLI::Option* to =
+      AddEnumFlag(cmd, "--to", &f->to, FormatChoices(), "ros1 or mcap (default: the other format than the input's)");
+  to->default_str("");
+  AddEnumFlag(cmd, "--compression", &f->compression, CompressionChoices(),
+              "chunk compression: lz4 or none (zstd too for mcap)");
   cmd->add_flag("--skip-unknown", f->skip_unknown, "leave out topics whose types are not the study's (listed)");
-  cmd->callback([f] {
+  cmd->callback([f, to] {
     namespace fs = std::filesystem;
     ConvertOptions o;
-    auto comp = BagCompressionFromString(f->compression);
-    if (!comp) throw InputError("command line", "--compression", f->compression, "expected lz4, zstd or none");
-    o.compression = *comp;
+    o.compression = f->compression;
     o.skip_unknown = f->skip_unknown;
     const bool study = fs::is_directory(f->in) && fs::exists(fs::path(f->in) / "annotations.csv");
-    if (!f->to.empty()) {
-      auto to = RecordingFormatFromString(f->to);
-      if (!to) throw InputError("command line", "--to", f->to, "expected ros1 or mcap");
-      o.to = *to;
+    if (to->count() > 0) {
+      o.to = f->to;
     } else if (study) {
       const std::vector<Annotation> rows = ReadAnnotations((fs::path(f->in) / "annotations.csv").string());
       if (rows.empty()) throw InputError(f->in + "/annotations.csv", "rows", "0", "no motions listed");
@@ -131,8 +134,9 @@ void AddConvertCommand(CLI::App& app) {
       o.to = DetectRecordingFormat(f->in) == RecordingFormat::kRos1 ? RecordingFormat::kMcap : RecordingFormat::kRos1;
     }
     if (study) {
-      const auto done = ConvertStudy(f->in, f->out, o, [](const std::string& in, const std::string& out,
-                                                          const ConvertSummary& s) { PrintConversion(in, out, s); });
+      const auto done = ConvertStudy(
+          f->in, f->out, o,
+          [](const std::string& in, const std::string& out, const ConvertSummary& s) { PrintConversion(in, out, s); });
       std::printf("wrote %zu recordings and annotations.csv into %s\n", done.size(), f->out.c_str());
       return;
     }

@@ -1,8 +1,11 @@
+// `reachcast extract`, `onsets`, `import` and `annotate`: from recordings (or other labs' plain
+// files) to a dataset, the onset detector against the annotations, and a session's annotation.
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
 #include <memory>
 
+#include "enum_flag.h"
 #include "commands.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/progress.h"
@@ -17,7 +20,6 @@ struct ExtractFlags {
   dataset::ExtractOptions options;
   std::string out;
   std::string window = "0.5s";
-  std::string onset = "annotated";
   std::string topic_map;
   bool no_depth = false;
 };
@@ -43,22 +45,16 @@ void ParseWindow(const std::string& text, features::FeatureOptions* f) {
     if (used != num.size()) throw std::invalid_argument(text);
     f->window_fraction = 0;
   } catch (const std::exception&) {
-    throw InputError("command line", "--window", text, "expected seconds (0.5s), a share of the motion (40%) or end (onset to end)");
+    throw InputError("command line", "--window", text,
+                     "expected seconds (0.5s), a share of the motion (40%) or end (onset to end)");
   }
 }
 
 void ResolveExtract(ExtractFlags* f) {
   ParseWindow(f->window, &f->options.features);
-  if (f->onset == "annotated") {
-    f->options.onset = dataset::OnsetSource::kAnnotated;
-  } else if (f->onset == "detected") {
-    f->options.onset = dataset::OnsetSource::kDetected;
-  } else {
-    throw InputError("command line", "--onset", f->onset, "expected annotated or detected");
-  }
   if (!f->topic_map.empty()) f->options.topics = TopicMap::FromJsonFile(f->topic_map);
   f->options.depth = !f->no_depth;
-  std::string err;
+  SettingProblem err;
   if (!f->options.IsValid(&err)) throw InvalidSetting("command line", err);
 }
 
@@ -70,28 +66,32 @@ void AddExtractCommand(CLI::App& app) {
   cmd->add_option("--out", f->out, "dataset folder")->required();
   cmd->add_option("--window", f->window, "window after onset: seconds (0.5s) or share of the motion (40%)")
       ->capture_default_str();
-  cmd->add_option("--onset", f->onset, "annotated (the paper's way) or detected (online, from the IMU)")
-      ->capture_default_str();
+  AddEnumFlag(cmd, "--onset", &f->options.onset, OnsetChoices(),
+              "annotated (the paper's way) or detected (online, from the IMU)");
   cmd->add_option("--topic-map", f->topic_map, "JSON file with other topic names");
   cmd->add_flag("--no-depth", f->no_depth, "leave out the depth modality (much smaller and faster)");
   cmd->add_flag("--allow-missing", f->options.allow_missing,
                 "a recording without a modality's topic: mark that modality missing instead of an error");
-  cmd->add_option("--split-seed", f->options.split_seed, "seed of the paper's random test split")->capture_default_str();
+  cmd->add_option("--split-seed", f->options.split_seed, "seed of the paper's random test split")
+      ->capture_default_str();
   f->options.threads = DefaultThreads(8);
-  cmd->add_option("--threads", f->options.threads, "bags extracted in parallel (default: this machine's cores, at most 8)")
+  cmd->add_option("--threads", f->options.threads,
+                  "bags extracted in parallel (default: this machine's cores, at most 8)")
       ->capture_default_str();
   cmd->callback([f] {
     ResolveExtract(f.get());
-    spdlog::info("extracting {} -> {} (window {}, onset {})", f->options.recordings, f->out, f->window, f->onset);
+    spdlog::info("extracting {} -> {} (window {}, onset {})", f->options.recordings, f->out, f->window,
+                 dataset::OnsetSourceName(f->options.onset));
     std::unique_ptr<ProgressLine> progress;
-    const auto s = dataset::ExtractDataset(f->options, f->out, [&progress](size_t done, size_t total, const std::string& bag) {
-      if (!progress) progress = std::make_unique<ProgressLine>("extract", total, "bags");
-      if (progress->enabled()) {  // a terminal: one line rewritten in place
-        progress->Update(done, bag);
-        return;
-      }
-      spdlog::info("[{}/{}] {}", done, total, bag);
-    });
+    const auto s =
+        dataset::ExtractDataset(f->options, f->out, [&progress](size_t done, size_t total, const std::string& bag) {
+          if (!progress) progress = std::make_unique<ProgressLine>("extract", total, "bags");
+          if (progress->enabled()) {  // a terminal: one line rewritten in place
+            progress->Update(done, bag);
+            return;
+          }
+          spdlog::info("[{}/{}] {}", done, total, bag);
+        });
     if (progress) progress->Finish();
     std::printf("%s\n", s.BriefReport().c_str());
   });
@@ -107,7 +107,7 @@ void AddOnsetsCommand(CLI::App& app) {
   cmd->add_option("--accel-threshold", opt->accel_threshold, "m/s^2 from the resting baseline")->capture_default_str();
   cmd->add_option("--gyro-threshold", opt->gyro_threshold, "rad/s from the resting baseline")->capture_default_str();
   cmd->callback([rec, ann, opt] {
-    std::string err;
+    SettingProblem err;
     if (!opt->IsValid(&err)) throw InvalidSetting("command line", err);
     const auto e = dataset::EvaluateOnsetDetector(*rec, *ann, *opt, TopicMap{});
     std::printf("onsets: %zu annotated, %zu matched, %zu misses, %zu false starts\n", e.annotated, e.matched, e.misses,

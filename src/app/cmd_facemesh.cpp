@@ -1,3 +1,5 @@
+// `reachcast facemesh`: MediaPipe's 468 face landmarks from a colour image, or added as a stream
+// to a copy of a recording that has colour but no landmarks.
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -9,7 +11,7 @@
 #include "reachcast/core/error.h"
 #include "reachcast/core/json_text.h"
 #include "reachcast/facemesh/face_mesh.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/io/image_codecs.h"
 #include "reachcast/io/files.h"
 #include "reachcast/io/topic_map.h"
@@ -28,8 +30,9 @@ void AddFacemeshCommand(CLI::App& app) {
       "--bag", a->bag,
       "a recording (ROS 1 bag or rosbag2) with a colour stream: writes --out, a copy with the face mesh stream");
   image->excludes(bag);
-  cmd->add_option("--out", a->out,
-                  "landmarks JSON (default: print it); with --bag the output recording, in the input's format (required)");
+  cmd->add_option(
+      "--out", a->out,
+      "landmarks JSON (default: print it); with --bag the output recording, in the input's format (required)");
   cmd->add_option("--topic-map", a->topics_file, "JSON file with other topic names (colour, face)");
   cmd->add_option("--colour-topic", a->colour_topic, "colour image topic (default: the topic map's, /rgb/image_raw)");
   cmd->add_option("--detector", a->o.detector, "face_detection_short_range.tflite")->capture_default_str();
@@ -45,16 +48,19 @@ void AddFacemeshCommand(CLI::App& app) {
       a->o.tracking = true;
       facemesh::FaceMesher mesher(a->o);
       double ms = 0;
-      const AddFacesSummary s = AddFaceMeshesToBag(a->bag, a->out, colour, topics, [&](const ColourImage& c) {
-        const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
-        const auto t0 = std::chrono::steady_clock::now();
-        const facemesh::FaceMeshResult r = mesher.Process(rgb);
-        ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-        FaceMesh f;
-        f.stamp = c.stamp;
-        f.xyz = r.xyz;
-        return f;
-      }, DecodeCompressedColour);
+      const AddFacesSummary s = AddFaceMeshes(
+          a->bag, a->out, colour, topics,
+          [&](const ColourImage& c) {
+            const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
+            const auto t0 = std::chrono::steady_clock::now();
+            const facemesh::FaceMeshResult r = mesher.Process(rgb);
+            ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+            FaceMesh f;
+            f.stamp = c.stamp;
+            f.xyz = r.xyz;
+            return f;
+          },
+          DecodeCompressedColour);
       std::printf("%s: %ld colour frames, %ld with a face, %.1f ms per frame; %ld messages copied; wrote %s (%s)\n",
                   a->bag.c_str(), s.colour_frames, s.faces, s.colour_frames ? ms / s.colour_frames : 0.0, s.messages,
                   a->out.c_str(), topics.face.c_str());
@@ -76,8 +82,11 @@ void AddFacemeshCommand(CLI::App& app) {
     j["found"] = r.found;
     j["detection_score"] = r.detection_score;
     j["presence"] = r.presence;
-    j["roi"] = {{"x_center", r.roi.x_center}, {"y_center", r.roi.y_center}, {"width", r.roi.width},
-                {"height", r.roi.height}, {"rotation", r.roi.rotation}};
+    j["roi"] = {{"x_center", r.roi.x_center},
+                {"y_center", r.roi.y_center},
+                {"width", r.roi.width},
+                {"height", r.roi.height},
+                {"rotation", r.roi.rotation}};
     nlohmann::json pts = nlohmann::json::array();
     for (size_t i = 0; i + 2 < r.xyz.size(); i += 3) pts.push_back({r.xyz[i], r.xyz[i + 1], r.xyz[i + 2]});
     j["landmarks"] = pts;  // normalised: x by width, y by height, z on the scale of x

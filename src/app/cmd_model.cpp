@@ -1,3 +1,5 @@
+// `reachcast model info|export`: the networks' sizes and FLOPs beside the paper's, and the
+// TorchScript artefact of a run written again.
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -34,12 +36,14 @@ void AddModelCommand(CLI::App& app) {
     std::unique_ptr<model::DeployedModel> m;
     if (std::filesystem::exists(deployed)) m = std::make_unique<model::DeployedModel>(deployed);
     if (m && m->described()) {
-      if (std::filesystem::absolute(path).lexically_normal() != std::filesystem::absolute(deployed).lexically_normal()) {
+      if (std::filesystem::absolute(path).lexically_normal() !=
+          std::filesystem::absolute(deployed).lexically_normal()) {
         WriteFileAtomic(path, ReadWholeFile(deployed));
       }
-      std::printf("wrote %s: the run's deployed model (%s, trained on %.2f s windows), classes and configuration "
-                  "attached\n",
-                  path.c_str(), std::string(model::DeployKindName(m->info().kind)).c_str(), m->info().window_s);
+      std::printf(
+          "wrote %s: the run's deployed model (%s, trained on %.2f s windows), classes and configuration "
+          "attached\n",
+          path.c_str(), std::string(model::DeployKindName(m->info().kind)).c_str(), m->info().window_s);
       if (m->info().HasNetwork()) {
         std::printf("  python: m = torch.jit.load('%s'); m(face, imu, depth) -> logits [B, %zu]%s\n", path.c_str(),
                     m->classes().size(), m->info().HasTrees() ? " (the network's part of the blend)" : "");
@@ -53,9 +57,10 @@ void AddModelCommand(CLI::App& app) {
     model::DeployInfo info;
     info.window_s = r.observe_s;
     model::ExportTorchScript(r.net, r.info.classes, path, info);
-    std::printf("wrote %s: forward(face, imu, depth) -> logits [B, %zu]; classes and configuration attached\n"
-                "  python: m = torch.jit.load('%s'); m(face, imu, depth)\n",
-                path.c_str(), r.info.classes.size(), path.c_str());
+    std::printf(
+        "wrote %s: forward(face, imu, depth) -> logits [B, %zu]; classes and configuration attached\n"
+        "  python: m = torch.jit.load('%s'); m(face, imu, depth)\n",
+        path.c_str(), r.info.classes.size(), path.c_str());
   });
   cmd->require_subcommand(1);
   AddPresetFlag(info, preset.get());

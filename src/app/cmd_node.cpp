@@ -1,3 +1,5 @@
+// `reachcast node`, `protocol`, `play` and `record`: the live node on ROS 1 (`_name:=value`) or
+// ROS 2 (`--ros-args -p name:=value`), the protocol window, and ROS 2's player and recorder.
 #include <ros/ros.h>
 
 #include <algorithm>
@@ -15,7 +17,7 @@ namespace reachcast::app {
 void AddNodeCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("node", CommandDescription("node"));
   cmd->allow_extras();
-  cmd->prefix_command();  // everything after `node` is ROS's: remappings, or --ros-args
+  cmd->prefix_command();    // everything after `node` is ROS's: remappings, or --ros-args
   cmd->fallthrough(false);  // ... and stays the node's (not the top level's --log-level and --config)
   cmd->callback([cmd] {
     std::vector<std::string> ros_args = cmd->remaining();
@@ -40,10 +42,12 @@ void AddNodeCommand(CLI::App& app) {
     int argc = static_cast<int>(argv.size());
     ros::init(argc, argv.data(), "reachcast");
     if (argc > 1) {
-      throw InputError("command line", "node", argv[1], "not a ROS remapping or parameter (name:=value, _param:=value)");
+      throw InputError("command line", "node", argv[1],
+                       "not a ROS remapping or parameter (name:=value, _param:=value)");
     }
     if (!ros::master::check()) {
-      throw InputError("ROS master", "ROS_MASTER_URI", ros::master::getURI(), "no ROS master answers there (run roscore)");
+      throw InputError("ROS master", "ROS_MASTER_URI", ros::master::getURI(),
+                       "no ROS master answers there (run roscore)");
     }
     const rosnode::NodeOptions o = rosnode::ReadNodeParameters();
     rosnode::RunNode(o);
@@ -61,7 +65,8 @@ void AddProtocolCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("protocol", CommandDescription("protocol"));
   cmd->add_option("--participant", o->participant, "participant number")->required();
   cmd->add_option("--set", o->set, "set number")->required();
-  cmd->add_option("--seed", o->seed, "the study's seed (the simulator's schedule for the same seed)")->capture_default_str();
+  cmd->add_option("--seed", o->seed, "the study's seed (the simulator's schedule for the same seed)")
+      ->capture_default_str();
   cmd->add_option("--out", o->out, "annotation file to write (cue column; onset and end left to annotate)");
   cmd->add_option("--screenshot", o->screenshot, "PNG of the first cue's screen");
   cmd->add_option("--trials", o->max_trials, "stop after this many trials (0: all 36)")->capture_default_str();
@@ -101,7 +106,9 @@ void AddPlayCommand(CLI::App& app) {
   auto o = std::make_shared<rosnode::PlayOptions>();
   auto best_effort = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("play", CommandDescription("play"));
-  cmd->add_option("recording", o->recording, "ROS 1 bag, rosbag2 folder or .mcap file")->required()->check(CLI::ExistingPath);
+  cmd->add_option("recording", o->recording, "ROS 1 bag, rosbag2 folder or .mcap file")
+      ->required()
+      ->check(CLI::ExistingPath);
   cmd->add_option("--rate,-r", o->rate, "times the recording's own timing")->capture_default_str();
   cmd->add_flag("--loop,-l", o->loop, "play again from the start until stopped");
   cmd->add_option("--delay,-d", o->delay_s, "seconds between making the writers and the first message (discovery)")
@@ -113,7 +120,8 @@ void AddPlayCommand(CLI::App& app) {
   cmd->callback([o, best_effort] {
     o->reliable = !*best_effort;
     const rosnode::PlaySummary s = rosnode::Play(*o, ros2::DomainOptions::FromEnvironment());
-    std::printf("played %ld messages in %.1f s (%ld pass%s)\n", s.messages, s.seconds, s.loops, s.loops == 1 ? "" : "es");
+    std::printf("played %ld messages in %.1f s (%ld pass%s)\n", s.messages, s.seconds, s.loops,
+                s.loops == 1 ? "" : "es");
     for (const auto& k : s.skipped) std::printf("  not played (not a study type): %s\n", k.c_str());
   });
 }

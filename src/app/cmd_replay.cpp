@@ -1,8 +1,11 @@
+// `reachcast replay`: recordings streamed through the streaming predictor with each decision's
+// latency, and the flags of the deciding threads' scheduling.
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <sstream>
 
+#include "enum_flag.h"
 #include "commands.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/scheduling.h"
@@ -13,17 +16,12 @@ namespace reachcast::app {
 namespace {
 // --scheduling and --priority: the deciding threads' scheduling (core/scheduling.h).
 void AddSchedulingOptions(CLI::App* cmd, SchedulingOptions* o) {
-  auto name = std::make_shared<std::string>(SchedulingName(o->policy));
-  cmd->add_option("--scheduling", *name,
-                  std::string("the deciding threads' scheduling: ") + SchedulingNames() +
-                      " (auto: SCHED_FIFO where permitted, else nice; with --fast nice only)")
-      ->capture_default_str()
-      ->each([o, name](const std::string& v) {
-        const auto s = SchedulingFromName(v);
-        if (!s) throw InputError("command line", "--scheduling", v, std::string("expected ") + SchedulingNames());
-        o->policy = *s;
-      });
-  cmd->add_option("--priority", o->priority, "SCHED_FIFO priority of the deciding threads (1..99)")->capture_default_str();
+  AddEnumFlag(
+      cmd, "--scheduling", &o->policy,
+      ChoicesOf({Scheduling::kAuto, Scheduling::kRealtime, Scheduling::kNice, Scheduling::kNormal}, SchedulingName),
+      "the deciding threads' scheduling (auto: SCHED_FIFO where permitted, else nice; with --fast nice only)");
+  cmd->add_option("--priority", o->priority, "SCHED_FIFO priority of the deciding threads (1..99)")
+      ->capture_default_str();
 }
 }  // namespace
 
@@ -32,7 +30,7 @@ void AddReplayCommand(CLI::App& app) {
   auto out = std::make_shared<std::string>();
   auto run = std::make_shared<std::string>();
   auto fast = std::make_shared<bool>(false);
-  auto onset = std::make_shared<std::string>("annotated");
+  auto onset = std::make_shared<dataset::OnsetSource>(dataset::OnsetSource::kAnnotated);
   auto refine = std::make_shared<std::string>();
   auto topic_map = std::make_shared<std::string>();
   auto no_lock = std::make_shared<bool>(false);
@@ -44,8 +42,8 @@ void AddReplayCommand(CLI::App& app) {
   cmd->add_flag("--fast", *fast, "as fast as possible (the default)");
   cmd->add_option("--rate", o->rate, "with --realtime: play the recording's timing this many times faster")
       ->capture_default_str();
-  cmd->add_option("--onset", *onset, "annotated (as the offline evaluation) or detected (the online detector)")
-      ->capture_default_str();
+  AddEnumFlag(cmd, "--onset", onset.get(), OnsetChoices(),
+              "annotated (as the offline evaluation) or detected (the online detector)");
   CLI::Option* window = cmd->add_option(
       "--window", o->window_s,
       "seconds after onset of the first decision (default: the window the model was trained on; another is "
@@ -63,10 +61,7 @@ void AddReplayCommand(CLI::App& app) {
     o->lock_memory = !*no_lock;
     o->window_on_purpose = window->count() > 0;
     if (*fast && o->realtime) throw InputError("command line", "--fast", "", "give --realtime or --fast, not both");
-    if (*onset != "annotated" && *onset != "detected") {
-      throw InputError("command line", "--onset", *onset, "expected annotated or detected");
-    }
-    o->annotated_onsets = *onset == "annotated";
+    o->annotated_onsets = *onset == dataset::OnsetSource::kAnnotated;
     std::stringstream list(*refine);
     for (std::string v; std::getline(list, v, ',');) {
       try {
@@ -78,7 +73,8 @@ void AddReplayCommand(CLI::App& app) {
     if (!topic_map->empty()) o->topics = TopicMap::FromJsonFile(*topic_map);
     const bool folder = std::filesystem::is_directory(*run);
     o->model = folder ? *run + "/reachnet.ts.pt" : *run;
-    const std::string dir = out->empty() ? (std::filesystem::path(o->recordings).parent_path() / "replay").string() : *out;
+    const std::string dir =
+        out->empty() ? (std::filesystem::path(o->recordings).parent_path() / "replay").string() : *out;
     const auto s = realtime::Replay(*o, dir);
     std::printf("%s\nwrote %s/replay.csv and replay.json\n", s.Report().c_str(), dir.c_str());
   });

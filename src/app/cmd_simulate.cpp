@@ -1,3 +1,5 @@
+// `reachcast simulate`: the virtual study written as a real session would be (one recording per
+// participant and set, annotations.csv, study.json).
 #include <spdlog/spdlog.h>
 
 #include <cstdio>

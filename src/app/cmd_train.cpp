@@ -1,3 +1,5 @@
+// `reachcast train`, `compare`, `baseline`, `evaluate` and `early`, and the flags every training
+// command shares (train_flags.h): the preset, modalities, protocol, window and recipe as their types.
 #include <cstdlib>
 #include <spdlog/spdlog.h>
 
@@ -5,6 +7,7 @@
 #include <memory>
 #include <sstream>
 
+#include "enum_flag.h"
 #include "commands.h"
 #include "train_flags.h"
 #include "reachcast/train/run_artefacts.h"
@@ -29,8 +32,8 @@ CLI::Option* AddParsedFlag(CLI::App* cmd, const std::string& flag, T* value,
 }  // namespace
 
 CLI::Option* AddPresetFlag(CLI::App* cmd, model::Preset* p) {
-  return AddParsedFlag(cmd, "--preset", p, model::ParsePreset, "paper or compact")
-      ->default_str(std::string(model::PresetName(*p)));
+  return AddEnumFlag(cmd, "--preset", p, ChoicesOf({model::Preset::kPaper, model::Preset::kCompact}, model::PresetName),
+                     "paper or compact");
 }
 
 CLI::Option* AddModalitiesFlag(CLI::App* cmd, model::ModalitySet* m, const std::string& help) {
@@ -38,9 +41,9 @@ CLI::Option* AddModalitiesFlag(CLI::App* cmd, model::ModalitySet* m, const std::
 }
 
 CLI::Option* AddProtocolFlag(CLI::App* cmd, train::Protocol* p) {
-  return AddParsedFlag(cmd, "--protocol", p, train::ParseProtocol,
-                       "paper (test split + k-fold CV) or lopo (leave one participant out)")
-      ->default_str(std::string(train::ProtocolName(*p)));
+  return AddEnumFlag(cmd, "--protocol", p,
+                     ChoicesOf({train::Protocol::kPaper, train::Protocol::kLopo}, train::ProtocolName),
+                     "paper (test split + k-fold CV) or lopo (leave one participant out)");
 }
 
 void AddWindowFlags(CLI::App* cmd, train::RunOptions* o) {
@@ -66,10 +69,12 @@ train::LogFn TrainingLog(ProgressLine* progress, bool debug_epochs) {
 // The training recipe's options, the same for train and compare (docs/model.md).
 void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   o->model = train::ModelChoice::kAuto;  // the commands' default
-  AddParsedFlag(cmd, "--model", &o->model, train::ParseModelChoice,
-                "what to deploy: auto (the network, the gradient-boosted trees or their blend, chosen by validation "
-                "on folds of whole participants), network, trees or blend")
-      ->default_str(std::string(train::ModelChoiceName(o->model)));
+  AddEnumFlag(cmd, "--model", &o->model,
+              ChoicesOf({train::ModelChoice::kAuto, train::ModelChoice::kNetwork, train::ModelChoice::kTrees,
+                         train::ModelChoice::kBlend},
+                        train::ModelChoiceName),
+              "what to deploy: auto (the network, the gradient-boosted trees or their blend, chosen by validation "
+              "on folds of whole participants), network, trees or blend");
   cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
   cmd->add_option("--batch-size", o->train.batch_size, "motions per step")->capture_default_str();
   cmd->add_option("--lr", o->train.learning_rate, "Adam learning rate (0: the preset's)")->capture_default_str();
@@ -88,12 +93,16 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
       ->capture_default_str();
   cmd->add_flag("--augment", o->train.augment,
                 "augment training windows (speed +-10 %, onset +-30 ms, excursions +-10 %, noise 0.05 SD)");
-  AddParsedFlag(cmd, "--validation", &o->validation, train::ParseValidation,
-                "inner validation part: motions (default), participants (whole people), or participant-folds "
-                "(the recipe search scores each recipe on 3 inner folds of whole people)");
-  cmd->add_flag("--recipe-search", o->recipe_search,
-                "choose the schedule, face-relative or face-per-frame, augmentation and fusion modality dropout per fit "
-                "on its inner validation part");
+  AddEnumFlag(
+      cmd, "--validation", &o->validation,
+      ChoicesOf({train::Validation::kMotions, train::Validation::kParticipants, train::Validation::kParticipantFolds},
+                train::ValidationName),
+      "inner validation part: motions (default), participants (whole people), or participant-folds "
+      "(the recipe search scores each recipe on 3 inner folds of whole people)");
+  cmd->add_flag(
+      "--recipe-search", o->recipe_search,
+      "choose the schedule, face-relative or face-per-frame, augmentation and fusion modality dropout per fit "
+      "on its inner validation part");
   AddParsedFlag(cmd, "--device", &o->train.device, train::ParseDevice,
                 "where the networks train: cpu, or cuda / cuda:N with a CUDA build of LibTorch (Debian's is CPU only)")
       ->default_str(o->train.device);
@@ -112,7 +121,8 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--seed", o->train.seed, "seed (deterministic on CPU)")->capture_default_str();
   AddRecipeFlags(cmd, o.get());
   o->train.threads = DefaultThreads();
-  cmd->add_option("--threads", o->train.threads, "LibTorch threads (default: this machine's cores)")->capture_default_str();
+  cmd->add_option("--threads", o->train.threads, "LibTorch threads (default: this machine's cores)")
+      ->capture_default_str();
   AddWindowFlags(cmd, o.get());
   cmd->add_option("--only-fold", o->only_fold, "fit this cross-validation fold alone (an independent job; 1-based)");
   auto& d = o->train.distributed;
@@ -128,7 +138,8 @@ void AddTrainCommand(CLI::App& app) {
     // Started by torchrun or srun: the ranks from the launcher's environment (flags win).
     std::string launcher;
     if (world->count() + rank->count() + master->count() == 0 &&
-        train::FromLauncherEnvironment([](const char* n) { return std::getenv(n); }, &o->train.distributed, &launcher)) {
+        train::FromLauncherEnvironment([](const char* n) { return std::getenv(n); }, &o->train.distributed,
+                                       &launcher)) {
       spdlog::info("distributed: rank {} of {}, rendezvous at {} (from {})", o->train.distributed.rank,
                    o->train.distributed.world_size, o->train.distributed.master, launcher);
     }
@@ -142,7 +153,9 @@ void AddTrainCommand(CLI::App& app) {
       return;
     }
     std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), dir.c_str(),
-                s.protocol == train::Protocol::kLopo ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png, reachnet.ts.pt", s.seconds);
+                s.protocol == train::Protocol::kLopo ? "lopo.csv"
+                                                     : "predictions.csv, cv_folds.csv, confusion.png, reachnet.ts.pt",
+                s.seconds);
   });
 }
 
@@ -168,7 +181,8 @@ void AddBaselineCommand(CLI::App& app) {
   cmd->callback([o, out] {
     const auto s = train::RunBaseline(*o, *out, [](const std::string& line) { spdlog::info("{}", line); });
     std::printf("%s\nwrote %s/metrics.json and %s (%.0f s)\n", s.Report().c_str(), out->c_str(),
-                s.protocol == train::Protocol::kLopo ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png", s.seconds);
+                s.protocol == train::Protocol::kLopo ? "lopo.csv" : "predictions.csv, cv_folds.csv, confusion.png",
+                s.seconds);
   });
 }
 
@@ -210,7 +224,8 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--seed", o->train.seed, "seed")->capture_default_str();
   AddRecipeFlags(cmd, o.get());
   o->train.threads = DefaultThreads();
-  cmd->add_option("--threads", o->train.threads, "LibTorch threads (default: this machine's cores)")->capture_default_str();
+  cmd->add_option("--threads", o->train.threads, "LibTorch threads (default: this machine's cores)")
+      ->capture_default_str();
   AddWindowFlags(cmd, o.get());
   auto early = std::make_shared<bool>(false);
   cmd->add_flag("--early", *early, "also each model's early-prediction curves on the test split");
@@ -221,7 +236,8 @@ void AddCompareCommand(CLI::App& app) {
     o->with_baseline = !*no_baseline;
     std::vector<model::ModalitySet> sets;
     std::stringstream list(*models);
-    for (std::string m; std::getline(list, m, ';');) sets.push_back(model::ParseModalities(m, "command line", "--models"));
+    for (std::string m; std::getline(list, m, ';');)
+      sets.push_back(model::ParseModalities(m, "command line", "--models"));
     const train::EarlyOptions eo;
     // One line per model; the epochs at debug level, and on a terminal as a progress line.
     ProgressLine progress("compare", 0, "");

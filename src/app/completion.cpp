@@ -56,7 +56,8 @@ std::string BashCompletion(const CLI::App& root) {
       "    COMPREPLY=($(compgen -W \"trace debug info warn error critical off\" -- \"$cur\")); return\n"
       "  fi\n"
       "  case \"$cmd\" in\n"
-      "    '') words=\"" + Words(Subcommands(root)) + " " + Flags(root) + "\" ;;\n";
+      "    '') words=\"" +
+      Words(Subcommands(root)) + " " + Flags(root) + "\" ;;\n";
   for (const CLI::App* c : Subcommands(root)) {
     const auto subs = Subcommands(*c);
     s += "    " + c->get_name() + ")\n";

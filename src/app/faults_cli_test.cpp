@@ -84,8 +84,12 @@ TEST(FaultsCli, FullDiskAndReadOnlyFolderExitTwoAndLeaveNothing) {
   const std::string sim = " --participants 1 --sets 1 --seed 2 --depth-mode nfov_binned";
   ASSERT_EQ(RunCommand(Bin() + "simulate --out " + d + "/rec" + sim + " 2>&1", &out), 0) << out;
   ASSERT_EQ(RunCommand(Bin() + "extract --recordings " + d + "/rec --out " + d + "/ds 2>&1", &out), 0) << out;
-  ASSERT_EQ(RunCommand(Bin() + "train --dataset " + d + "/ds --out " + d + "/run --folds 0 --epochs 1 --modalities imu"
-                       " 2>&1", &out), 0) << out;
+  ASSERT_EQ(RunCommand(Bin() + "train --dataset " + d + "/ds --out " + d +
+                           "/run --folds 0 --epochs 1 --modalities imu"
+                           " 2>&1",
+                       &out),
+            0)
+      << out;
   fs::create_directories(d + "/lab/imu");
   std::ofstream(d + "/lab/labels.csv") << "motion_id,participant,class,onset\nm0,1,a,10\nm1,2,b,20\n";
   for (const char* id : {"m0", "m1"}) {

@@ -62,7 +62,8 @@ TEST(InterruptedCli, KilledCommandsLeaveNothingThatLooksCompleteAndRerunCleanly)
   ASSERT_EQ(RunCommand(Bin() + "extract --recordings " + d + "/ref --out " + d + "/ref_ds 2>&1", &out), 0) << out;
 
   // simulate, killed once the first recording is being written.
-  KillWhen("simulate --out " + d + "/s" + sim, [&] { return fs::exists(d + "/s.partial/p01_s1.bag.partial"); }, 60);
+  KillWhen(
+      "simulate --out " + d + "/s" + sim, [&] { return fs::exists(d + "/s.partial/p01_s1.bag.partial"); }, 60);
   Report("simulate", d + "/s");
   if (fs::exists(d + "/s")) ExpectSameFiles(d + "/ref", d + "/s", "study.json");  // finished before the kill
   ASSERT_EQ(RunCommand(Bin() + "simulate --out " + d + "/s" + sim + " 2>&1", &out), 0) << out;
@@ -70,7 +71,8 @@ TEST(InterruptedCli, KilledCommandsLeaveNothingThatLooksCompleteAndRerunCleanly)
   ExpectSameFiles(d + "/ref", d + "/s", "study.json");  // the manifest records wall times
 
   // extract, killed as soon as it has begun writing.
-  KillWhen("extract --recordings " + d + "/s --out " + d + "/ds", [&] { return fs::exists(d + "/ds.partial"); }, 60);
+  KillWhen(
+      "extract --recordings " + d + "/s --out " + d + "/ds", [&] { return fs::exists(d + "/ds.partial"); }, 60);
   Report("extract", d + "/ds");
   if (fs::exists(d + "/ds")) ExpectSameFiles(d + "/ref_ds", d + "/ds", "dataset.json");  // finished before the kill
   ASSERT_EQ(RunCommand(Bin() + "extract --recordings " + d + "/s --out " + d + "/ds 2>&1", &out), 0) << out;
@@ -78,9 +80,11 @@ TEST(InterruptedCli, KilledCommandsLeaveNothingThatLooksCompleteAndRerunCleanly)
   ExpectSameFiles(d + "/ref_ds", d + "/ds", "dataset.json");
 
   // train, killed after its first checkpoint: the rerun resumes from it and finishes.
-  const std::string train = "train --dataset " + d + "/ds --out " + d + "/run --folds 0 --epochs 3 --min-epochs 3"
+  const std::string train = "train --dataset " + d + "/ds --out " + d +
+                            "/run --folds 0 --epochs 3 --min-epochs 3"
                             " --modalities imu";
-  KillWhen(train, [&] { return fs::exists(d + "/run/final.ckpt/state.json"); }, 120);
+  KillWhen(
+      train, [&] { return fs::exists(d + "/run/final.ckpt/state.json"); }, 120);
   Report("train (its checkpoint)", d + "/run/final.ckpt");
   if (fs::exists(d + "/run/final.ckpt")) {  // a checkpoint is whole or absent
     EXPECT_TRUE(fs::exists(d + "/run/final.ckpt/model.pt") && fs::exists(d + "/run/final.ckpt/best.pt"));
@@ -90,7 +94,8 @@ TEST(InterruptedCli, KilledCommandsLeaveNothingThatLooksCompleteAndRerunCleanly)
   EXPECT_TRUE(fs::exists(d + "/run/run.json"));
 
   // replay, killed at once.
-  KillWhen("replay --recordings " + d + "/s --model " + d + "/run --out " + d + "/rp", [] { return false; }, 1.5);
+  KillWhen(
+      "replay --recordings " + d + "/s --model " + d + "/run --out " + d + "/rp", [] { return false; }, 1.5);
   Report("replay", d + "/rp");
   if (fs::exists(d + "/rp")) EXPECT_TRUE(fs::exists(d + "/rp/replay.json")) << "a replay folder cut short";
   ASSERT_EQ(RunCommand(Bin() + "replay --recordings " + d + "/s --model " + d + "/run --out " + d + "/rp 2>&1", &out),

@@ -55,8 +55,8 @@ int main(int argc, char** argv) {
   // Options from a file (TOML: a [command] section per command, e.g. [train] epochs = 60), and
   // --print-config: the options a command line gives, as such a file, without running it.
   cli.set_config("--config", "", "read options from this TOML file ([command] sections; --print-config writes one)");
-  CLI::Option* print_config =
-      cli.add_flag("--print-config", "print the options as a --config file (defaults included) and exit without running");
+  CLI::Option* print_config = cli.add_flag(
+      "--print-config", "print the options as a --config file (defaults included) and exit without running");
   // After parsing and before any command runs: print and stop (CLI::Success: exit status 0).
   cli.parse_complete_callback([&cli, print_config] {
     if (print_config->count() == 0) return;
@@ -113,8 +113,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "reachcast: error: %s\n", e.what());
     return 2;
   } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "reachcast: error: out of memory (an input claims an impossible size, or the job needs more "
-                         "memory than this machine has)\n");
+    std::fprintf(stderr,
+                 "reachcast: error: out of memory (an input claims an impossible size, or the job needs more "
+                 "memory than this machine has)\n");
     return 2;
   } catch (const std::filesystem::filesystem_error& e) {
     std::fprintf(stderr, "reachcast: error: %s: %s (%s)\n", e.path1().string().c_str(), e.code().message().c_str(),

@@ -11,7 +11,7 @@
 #include <string>
 
 #include "reachcast/io/annotations.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "test_util.h"
 
 namespace {
@@ -52,7 +52,8 @@ TEST(RecordingsCli, Ros2StudyWorksLikeARos1Study) {
   EXPECT_NE(ReadFileBytes(d + "/mcap/annotations.csv").find("\np01_s1,1,1,"), std::string::npos);
   // The same annotations but for the recordings' names.
   std::string ann = ReadFileBytes(d + "/ros1/annotations.csv");
-  for (size_t at = ann.find("p01_s1.bag"); at != std::string::npos; at = ann.find("p01_s1.bag")) ann.replace(at, 10, "p01_s1");
+  for (size_t at = ann.find("p01_s1.bag"); at != std::string::npos; at = ann.find("p01_s1.bag"))
+    ann.replace(at, 10, "p01_s1");
   EXPECT_EQ(ann, ReadFileBytes(d + "/mcap/annotations.csv"));
 
   ASSERT_EQ(Cli("bag-info " + d + "/mcap/p01_s1", &out), 0) << out;
@@ -168,13 +169,14 @@ TEST(RecordingsCli, AProtocolSessionOfASixAxisImuGoesThroughAnnotateExtractAndTr
   ScratchDir dir("session");
   const std::string d = dir.path().string();
   std::string out;
-  ASSERT_EQ(Cli("simulate --out " + d + "/sim --participants 2 --sets 1 --seed 5 --depth-mode nfov_binned", &out), 0) << out;
+  ASSERT_EQ(Cli("simulate --out " + d + "/sim --participants 2 --sets 1 --seed 5 --depth-mode nfov_binned", &out), 0)
+      << out;
   fs::create_directories(d + "/session");
   // The recordings without depth and without the field and pressure topics, as a 6-axis IMU
   // records them.
   for (const char* bag : {"p01_s1.bag", "p02_s1.bag"}) {
-    const reachcast::Recording r = reachcast::ReadBag(d + "/sim/" + bag);
-    reachcast::BagWriter w(d + "/session/" + bag, {});
+    const reachcast::Recording r = reachcast::ReadRecording(d + "/sim/" + bag);
+    reachcast::RecordingWriter w(d + "/session/" + bag, {});
     for (const auto& x : r.face) w.Write(x);
     for (const auto& x : r.imu) w.Write(x);
     for (const auto& x : r.cues) w.Write(x);
@@ -223,8 +225,9 @@ TEST(RecordingsCli, AProtocolSessionOfASixAxisImuGoesThroughAnnotateExtractAndTr
 
   ASSERT_EQ(Cli("extract --recordings " + d + "/session --out " + d + "/ds --no-depth", &out), 0) << out;
   EXPECT_NE(ReadFileBytes(d + "/ds/dataset.json").find("\"imu_groups\": \"accel,gyro\""), std::string::npos);
-  ASSERT_EQ(Cli("train --dataset " + d + "/ds --out " + d + "/run --modalities imu --folds 0 --epochs 2 --min-epochs 0 "
-                "--model network --threads 1",
+  ASSERT_EQ(Cli("train --dataset " + d + "/ds --out " + d +
+                    "/run --modalities imu --folds 0 --epochs 2 --min-epochs 0 "
+                    "--model network --threads 1",
                 &out),
             0)
       << out;
@@ -234,9 +237,11 @@ TEST(RecordingsCli, AProtocolSessionOfASixAxisImuGoesThroughAnnotateExtractAndTr
       << out;
   // A model of a 9-axis IMU refuses the 6-axis recordings, naming the channels they lack.
   ASSERT_EQ(Cli("extract --recordings " + d + "/sim --out " + d + "/ds9 --no-depth", &out), 0) << out;
-  EXPECT_NE(ReadFileBytes(d + "/ds9/dataset.json").find("\"imu_groups\": \"accel,gyro,mag,pressure\""), std::string::npos);
-  ASSERT_EQ(Cli("train --dataset " + d + "/ds9 --out " + d + "/run9 --modalities imu --folds 0 --epochs 1 --min-epochs 0 "
-                "--model network --threads 1",
+  EXPECT_NE(ReadFileBytes(d + "/ds9/dataset.json").find("\"imu_groups\": \"accel,gyro,mag,pressure\""),
+            std::string::npos);
+  ASSERT_EQ(Cli("train --dataset " + d + "/ds9 --out " + d +
+                    "/run9 --modalities imu --folds 0 --epochs 1 --min-epochs 0 "
+                    "--model network --threads 1",
                 &out),
             0)
       << out;
@@ -255,12 +260,13 @@ TEST(RecordingsCli, BashCompletionFromTheCommandTable) {
   const std::string path = dir.path().string() + "/reachcast.bash";
   std::ofstream(path) << script;
   const std::string probe = dir.path().string() + "/probe.sh";
-  std::ofstream(probe) << "source " << path << "\n"
-                       << "c() { COMP_WORDS=(\"$@\"); COMP_CWORD=$(( ${#COMP_WORDS[@]} - 1 )); COMPREPLY=(); _reachcast;"
-                          " echo \"${COMPREPLY[*]}\"; }\n"
-                       << "c reachcast extr\nc reachcast train --epo\nc reachcast --log-level debug repl\n"
-                       << "c reachcast --log-level de\nc reachcast model exp\nc reachcast simulate --partic\n"
-                       << "c reachcast train --dataset " << dir.path().string() << "/reachcast.ba\n";
+  std::ofstream(probe)
+      << "source " << path << "\n"
+      << "c() { COMP_WORDS=(\"$@\"); COMP_CWORD=$(( ${#COMP_WORDS[@]} - 1 )); COMPREPLY=(); _reachcast;"
+         " echo \"${COMPREPLY[*]}\"; }\n"
+      << "c reachcast extr\nc reachcast train --epo\nc reachcast --log-level debug repl\n"
+      << "c reachcast --log-level de\nc reachcast model exp\nc reachcast simulate --partic\n"
+      << "c reachcast train --dataset " << dir.path().string() << "/reachcast.ba\n";
   std::string out;
   ASSERT_EQ(RunCommand("bash " + probe + " 2>&1", &out), 0) << out;
   EXPECT_EQ(out, "extract\n--epochs\nreplay\ndebug\nexport\n--participants\n" + path + "\n");
@@ -300,8 +306,8 @@ TEST(RecordingsCli, UsageErrorsExitTwoNamingTheFlag) {
   // --print-config writes a command line as a TOML file (defaults included) without running
   // it; --config runs from it, the command line's flags over the file's.
   const std::string d = dir.path().string();
-  ASSERT_EQ(RunCommand(Reachcast("simulate --participants 1 --sets 1 --seed 3 --out " + d + "/sim --print-config") + " > " +
-                           d + "/sim.toml 2>&1",
+  ASSERT_EQ(RunCommand(Reachcast("simulate --participants 1 --sets 1 --seed 3 --out " + d + "/sim --print-config") +
+                           " > " + d + "/sim.toml 2>&1",
                        &out),
             0);
   EXPECT_FALSE(fs::exists(d + "/sim"));

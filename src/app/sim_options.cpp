@@ -1,3 +1,6 @@
+// The simulator's flags, shared by `simulate`, `demo` and `calibrate` (sim_options.h), and the
+// progress lines of a simulation and an extraction.
+#include "enum_flag.h"
 #include "sim_options.h"
 
 #include <spdlog/spdlog.h>
@@ -17,23 +20,23 @@ void AddSimFlags(CLI::App* cmd, SimFlags* f) {
   cmd->add_option("--participants", c.participants, "virtual participants")->capture_default_str();
   cmd->add_option("--sets", c.sets, "sets of 36 trials per participant")->capture_default_str();
   cmd->add_option("--seed", c.seed, "seed: the same seed gives the same bytes")->capture_default_str();
-  cmd->add_option("--depth-mode", f->depth_mode,
-                  "nfov_unbinned (640x576, the paper's) or nfov_binned (320x288, 4x smaller)")
-      ->capture_default_str();
-  cmd->add_option("--depth-recording", f->depth_recording,
-                  "trials (depth only from before the cue to after the motion) or continuous")
-      ->capture_default_str();
-  cmd->add_option("--compression", f->compression, "chunk compression: lz4 or none (zstd too with --format mcap)")
-      ->capture_default_str();
-  cmd->add_option("--format", f->format,
-                  "ros1 (one .bag per set) or mcap (one rosbag2 folder per set, as ROS 2 records)")
-      ->capture_default_str();
-  cmd->add_option("--difficulty", f->difficulty,
-                  "paper (people and sensors vary as in a real study, docs/simulator.md) or easy (the tidy study)")
-      ->capture_default_str();
+  AddEnumFlag(cmd, "--depth-mode", &c.depth_mode,
+              ChoicesOf({sim::DepthMode::kNfovUnbinned, sim::DepthMode::kNfovBinned}, sim::DepthModeToString),
+              "nfov_unbinned (640x576, the paper's) or nfov_binned (320x288, 4x smaller)");
+  AddEnumFlag(cmd, "--depth-recording", &c.depth_recording,
+              ChoicesOf({sim::DepthRecording::kTrials, sim::DepthRecording::kContinuous}, sim::DepthRecordingToString),
+              "trials (depth only from before the cue to after the motion) or continuous");
+  AddEnumFlag(cmd, "--compression", &c.compression, CompressionChoices(),
+              "chunk compression: lz4 or none (zstd too with --format mcap)");
+  AddEnumFlag(cmd, "--format", &c.format, FormatChoices(),
+              "ros1 (one .bag per set) or mcap (one rosbag2 folder per set, as ROS 2 records)");
+  AddEnumFlag(cmd, "--difficulty", &f->difficulty,
+              ChoicesOf({sim::Difficulty::kPaper, sim::Difficulty::kEasy}, sim::DifficultyToString),
+              "paper (people and sensors vary as in a real study, docs/simulator.md) or easy (the tidy study)");
   c.threads = DefaultThreads(8);
-  cmd->add_option("--threads", c.threads, "bags simulated in parallel; the networks' and trees' threads in demo and "
-                                          "calibrate (default: this machine's cores, at most 8)")
+  cmd->add_option("--threads", c.threads,
+                  "bags simulated in parallel; the networks' and trees' threads in demo and "
+                  "calibrate (default: this machine's cores, at most 8)")
       ->capture_default_str();
   cmd->add_option("--mediapipe-dir", c.mediapipe_dir,
                   "folder of the @mediapipe/face_mesh npm package (default: the one the setup step installed)");
@@ -43,30 +46,17 @@ void AddSimFlags(CLI::App* cmd, SimFlags* f) {
 }
 
 void ResolveSimFlags(SimFlags* f) {
-  auto mode = sim::DepthModeFromString(f->depth_mode);
-  if (!mode) throw InputError("command line", "--depth-mode", f->depth_mode, "expected nfov_unbinned or nfov_binned");
-  f->config.depth_mode = *mode;
-  auto rec = sim::DepthRecordingFromString(f->depth_recording);
-  if (!rec) throw InputError("command line", "--depth-recording", f->depth_recording, "expected trials or continuous");
-  f->config.depth_recording = *rec;
-  auto comp = BagCompressionFromString(f->compression);
-  if (!comp) throw InputError("command line", "--compression", f->compression, "expected lz4, zstd or none");
-  f->config.compression = *comp;
-  auto format = RecordingFormatFromString(f->format);
-  if (!format) throw InputError("command line", "--format", f->format, "expected ros1 or mcap");
-  f->config.format = *format;
-  auto difficulty = sim::DifficultyFromString(f->difficulty);
-  if (!difficulty) throw InputError("command line", "--difficulty", f->difficulty, "expected paper or easy");
-  f->config.SetDifficulty(*difficulty);
+  f->config.SetDifficulty(f->difficulty);
   if (!f->topic_map.empty()) f->config.topics = TopicMap::FromJsonFile(f->topic_map);
-  std::string err;
+  SettingProblem err;
   if (!f->config.IsValid(&err)) throw InvalidSetting("command line", err);
 }
 
 sim::SimSummary RunStudyWithProgress(const sim::SimConfig& config, const std::string& out) {
   spdlog::info("simulating {} participants x {} sets (seed {}) into {}", config.participants, config.sets, config.seed,
                out);
-  ProgressLine progress("simulate", static_cast<size_t>(config.participants) * static_cast<size_t>(config.sets), "bags");
+  ProgressLine progress("simulate", static_cast<size_t>(config.participants) * static_cast<size_t>(config.sets),
+                        "bags");
   progress.Update(0);
   auto summary = sim::RunStudy(config, out, [&progress](int done, int total, const sim::BagResult& b) {
     if (progress.enabled()) {  // a terminal: one line rewritten in place

@@ -11,16 +11,13 @@ namespace reachcast::app {
 
 struct SimFlags {
   sim::SimConfig config;
-  std::string depth_mode = "nfov_unbinned";
-  std::string depth_recording = "trials";
-  std::string compression = "lz4";
-  std::string format = "ros1";
-  std::string difficulty = "paper";
+  sim::Difficulty difficulty = sim::Difficulty::kPaper;  // applied by ResolveSimFlags (SetDifficulty)
   std::string topic_map;
 };
 
 void AddSimFlags(CLI::App* cmd, SimFlags* f);
-// Copies the string flags into the config; InputError naming the flag on a bad value.
+// Applies the difficulty and the topic map to the config and checks it; InputError naming
+// the flag on a bad value.
 void ResolveSimFlags(SimFlags* f);
 // Runs the study with a progress line per bag, and prints the summary.
 sim::SimSummary RunStudyWithProgress(const sim::SimConfig& config, const std::string& out);

@@ -1,3 +1,5 @@
+// Tuning glibc's allocator for tensor work (allocator.h): large blocks kept on the heap instead
+// of mmapped and returned at every free, which costs each training step its page faults.
 #include "reachcast/core/allocator.h"
 
 #include <malloc.h>
@@ -36,7 +38,8 @@ bool CanLockWithoutLimit() {
 
 std::string LockMemory() {
   rlimit limit{};
-  if (getrlimit(RLIMIT_MEMLOCK, &limit) != 0) return std::string("memory not locked: getrlimit: ") + std::strerror(errno);
+  if (getrlimit(RLIMIT_MEMLOCK, &limit) != 0)
+    return std::string("memory not locked: getrlimit: ") + std::strerror(errno);
   const bool unlimited = limit.rlim_cur == RLIM_INFINITY || CanLockWithoutLimit();
   const int flags = unlimited ? (MCL_CURRENT | MCL_FUTURE) : MCL_CURRENT;
   if (mlockall(flags) != 0) {

@@ -1,3 +1,5 @@
+// Atomic outputs (atomic_file.h): files and folders built under NAME.partial, flushed and
+// renamed into place whole, so that nothing cut short ever looks complete.
 #include "reachcast/core/atomic_file.h"
 
 #include <fcntl.h>
@@ -77,7 +79,8 @@ void WriteFileAtomic(const std::string& path, const std::function<void(std::ostr
 }
 
 void WriteFileAtomic(const std::string& path, const std::string& content) {
-  WriteFileAtomic(path, [&](std::ostream& o) { o.write(content.data(), static_cast<std::streamsize>(content.size())); });
+  WriteFileAtomic(path,
+                  [&](std::ostream& o) { o.write(content.data(), static_cast<std::streamsize>(content.size())); });
 }
 
 void CommitAtomic(const std::string& temporary, const std::string& path) {
@@ -115,8 +118,9 @@ AtomicDirectory::AtomicDirectory(std::string path, const std::function<bool(cons
       throw InputError(path_, "output", "a file", "exists and is not a folder; refusing to replace it");
     }
     if (!fs::is_empty(path_, ec) && !(replaceable && replaceable(path_))) {
-      throw InputError(path_, "output", "a folder with other contents",
-                       "exists and is not an earlier output of this kind; refusing to replace it (choose another path)");
+      throw InputError(
+          path_, "output", "a folder with other contents",
+          "exists and is not an earlier output of this kind; refusing to replace it (choose another path)");
     }
   }
   fs::remove_all(staging_, ec);  // left by a killed run

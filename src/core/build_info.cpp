@@ -16,9 +16,7 @@ std::vector<std::string>& Args() {
 const char* SoftwareVersion() { return REACHCAST_VERSION; }
 const char* GitRevision() { return GitRevisionText(); }
 
-void SetCommandLine(int argc, const char* const* argv) {
-  Args().assign(argv, argv + argc);
-}
+void SetCommandLine(int argc, const char* const* argv) { Args().assign(argv, argv + argc); }
 
 const std::vector<std::string>& CommandLine() { return Args(); }
 

@@ -1,3 +1,5 @@
+// Tests of the core layer: regions, timestamps, the named random streams, the IMU joiner, the
+// progress line, JSON text and thread scheduling.
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -261,7 +263,8 @@ TEST(ProgressLine, SaysWhatIsDoneTheRateAndTheTimeLeft) {
             "extract: 3/12 bags, 0.42 bags/s, ~22 s left, p01_s2.bag");
   EXPECT_EQ(ProgressLine::Text("simulate", 0, 12, "bags", 0.0, ""), "simulate: 0/12 bags");
   EXPECT_EQ(ProgressLine::Text("simulate", 12, 12, "bags", 60.0, ""), "simulate: 12/12 bags, 0.20 bags/s");
-  EXPECT_EQ(ProgressLine::Text("replay", 1, 1000, "motions", 6.0, ""), "replay: 1/1000 motions, 0.17 motions/s, ~1.7 h left");
+  EXPECT_EQ(ProgressLine::Text("replay", 1, 1000, "motions", 6.0, ""),
+            "replay: 1/1000 motions, 0.17 motions/s, ~1.7 h left");
   EXPECT_EQ(ProgressLine::Text("compare", 0, 0, "", 125.0, "imu: epoch 3"), "compare: 2 min, imu: epoch 3");
 }
 
@@ -276,7 +279,8 @@ TEST(CpuClock, CountsTheThreadsWorkNotItsSleep) {
   while (b.thread_cpu_ns - a.thread_cpu_ns < 5000000) {
     for (int i = 0; i < 10000; ++i) sink = sink + 1e-9 * i;
     b = ReadCpuClock();
-    ASSERT_LT(std::chrono::steady_clock::now() - wall0, std::chrono::seconds(60)) << "the thread's CPU clock does not advance";
+    ASSERT_LT(std::chrono::steady_clock::now() - wall0, std::chrono::seconds(60))
+        << "the thread's CPU clock does not advance";
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
   const CpuClock c = ReadCpuClock();
@@ -296,11 +300,11 @@ TEST(Scheduling, NamesRoundTripAndAThreadRunsWithWhatItWasGranted) {
     EXPECT_EQ(SchedulingFromName(SchedulingName(s)), s);
   }
   EXPECT_FALSE(SchedulingFromName("fifo"));
-  std::string err;
+  SettingProblem err;
   SchedulingOptions bad;
   bad.priority = 0;
   EXPECT_FALSE(bad.IsValid(&err));
-  EXPECT_NE(err.find("priority = '0'"), std::string::npos) << err;
+  EXPECT_NE(err.Text().find("priority = '0'"), std::string::npos) << err.Text();
   bad = SchedulingOptions{};
   bad.nice = -21;
   EXPECT_FALSE(bad.IsValid(&err));
@@ -320,7 +324,7 @@ TEST(Scheduling, NamesRoundTripAndAThreadRunsWithWhatItWasGranted) {
     if (r.got == Scheduling::kNice) EXPECT_EQ(now, "SCHED_OTHER nice 5") << r.text;
     if (r.got == Scheduling::kNormal) EXPECT_EQ(now.rfind("SCHED_OTHER", 0), 0u) << r.text;
     if (policy == Scheduling::kNormal) EXPECT_EQ(r.got, Scheduling::kNormal);
-    if (policy == Scheduling::kNice) EXPECT_EQ(r.got, Scheduling::kNice) << r.text;   // nice 5 is always permitted
+    if (policy == Scheduling::kNice) EXPECT_EQ(r.got, Scheduling::kNice) << r.text;    // nice 5 is always permitted
     if (policy == Scheduling::kAuto) EXPECT_NE(r.got, Scheduling::kNormal) << r.text;  // at worst nice 5
   }
 }

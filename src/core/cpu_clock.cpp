@@ -1,3 +1,5 @@
+// What the scheduler did while work ran (cpu_clock.h): the thread's CPU time, the process's
+// involuntary switches and the host's steal, read from the kernel, so a slow decision can be explained.
 #include "reachcast/core/cpu_clock.h"
 
 #include <sys/resource.h>

@@ -1,3 +1,5 @@
+// InputError and InvalidSetting (error.h): every bad input named by its file, field and value,
+// and the one line the commands print for it.
 #include "reachcast/core/error.h"
 
 #include <cstdio>
@@ -23,15 +25,15 @@ InputError::InputError(std::string file, std::string field, std::string value, s
       value_(std::move(value)),
       problem_(std::move(problem)) {}
 
-InputError InvalidSetting(const std::string& file, const std::string& message, const std::string& field_prefix) {
-  const size_t eq = message.find(" = '");
-  const size_t end = eq == std::string::npos ? std::string::npos : message.find("': ", eq + 4);
-  if (eq == std::string::npos || end == std::string::npos) {
-    return InputError(file, field_prefix.empty() ? "settings" : field_prefix, "", message);
-  }
-  const std::string field = message.substr(0, eq);
-  return InputError(file, field_prefix.empty() ? field : field_prefix + "." + field, message.substr(eq + 4, end - eq - 4),
-                    message.substr(end + 3));
+std::string SettingProblem::Text() const { return field + " = '" + value + "': " + problem; }
+
+SettingProblem SettingProblem::Within(const std::string& prefix) const {
+  return {prefix.empty() ? field : prefix + "." + field, value, problem};
+}
+
+InputError InvalidSetting(const std::string& file, const SettingProblem& p, const std::string& field_prefix) {
+  const SettingProblem q = p.Within(field_prefix);
+  return InputError(file, q.field.empty() ? "settings" : q.field, q.value, q.problem);
 }
 
 void CheckFailed(const char* expr, const char* file, int line, const std::string& msg) {

@@ -1,3 +1,5 @@
+// The progress line (progress.h): rewritten in place on a terminal, one line every N seconds in
+// a log, so that long steps are never silent.
 #include "reachcast/core/progress.h"
 
 #include <unistd.h>

@@ -1,3 +1,5 @@
+// The nine shelf cells (region.h): names, indices, rows and columns, in the one order used by
+// files, tensors and reports.
 #include "reachcast/core/region.h"
 
 #include <cctype>
@@ -6,14 +8,12 @@
 
 namespace reachcast {
 namespace {
-constexpr std::array<std::string_view, kNumRegions> kNames = {"TL", "TC", "TR", "CL", "C",
-                                                              "CR", "BL", "BC", "BR"};
+constexpr std::array<std::string_view, kNumRegions> kNames = {"TL", "TC", "TR", "CL", "C", "CR", "BL", "BC", "BR"};
 }  // namespace
 
 const std::array<Region, kNumRegions>& AllRegions() {
-  static const std::array<Region, kNumRegions> all = {Region::TL, Region::TC, Region::TR,
-                                                      Region::CL, Region::C,  Region::CR,
-                                                      Region::BL, Region::BC, Region::BR};
+  static const std::array<Region, kNumRegions> all = {Region::TL, Region::TC, Region::TR, Region::CL, Region::C,
+                                                      Region::CR, Region::BL, Region::BC, Region::BR};
   return all;
 }
 

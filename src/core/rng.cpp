@@ -1,3 +1,5 @@
+// Deterministic random streams (rng.h): every stream seeded from the run's seed, its id and a
+// path of integers, so that results never depend on the order work is done in.
 #include "reachcast/core/rng.h"
 
 #include "reachcast/core/error.h"
@@ -6,10 +8,10 @@ namespace reachcast {
 
 std::initializer_list<Stream> AllStreams() {
   static constexpr std::initializer_list<Stream> kAll = {
-      Stream::kParticipants, Stream::kSchedule,   Stream::kImu,         Stream::kDepth,
-      Stream::kFaceMesh,     Stream::kFirstFrame, Stream::kTremor,      Stream::kHabits,
-      Stream::kSeating,      Stream::kTrialVariability, Stream::kSplit, Stream::kFolds,
-      Stream::kEpochOrder,   Stream::kTorchGenerator,   Stream::kPrefix, Stream::kAugment,
+      Stream::kParticipants,     Stream::kSchedule,         Stream::kImu,    Stream::kDepth,
+      Stream::kFaceMesh,         Stream::kFirstFrame,       Stream::kTremor, Stream::kHabits,
+      Stream::kSeating,          Stream::kTrialVariability, Stream::kSplit,  Stream::kFolds,
+      Stream::kEpochOrder,       Stream::kTorchGenerator,   Stream::kPrefix, Stream::kAugment,
       Stream::kValidationPeople, Stream::kRestart};
   return kAll;
 }

@@ -1,3 +1,5 @@
+// The study's typed samples (samples.h): IMU, field, pressure, depth, face mesh and cue events
+// in SI units, with the IMU's channel groups and the joining of its streams.
 #include "reachcast/core/samples.h"
 
 #include <algorithm>
@@ -123,7 +125,8 @@ bool ImuJoiner::Pop(ImuSample* out, bool* held) {
   while (Ready(flushing_)) {
     // At the streams' end nothing more can come: what is at hand is MergeImu's.
     const TimeNs t = pending_.front().stamp;
-    done_held_.push_back(!flushing_ && ((want_mag_ && mags_.back().stamp < t) || (want_press_ && press_.back().stamp < t)));
+    done_held_.push_back(!flushing_ &&
+                         ((want_mag_ && mags_.back().stamp < t) || (want_press_ && press_.back().stamp < t)));
     done_.push_back(Complete(pending_.front()));
     pending_.erase(pending_.begin());
     // Keep one held value at or before the next pending stamp.

@@ -64,13 +64,13 @@ std::optional<Scheduling> SchedulingFromName(const std::string& name) {
 
 const char* SchedulingNames() { return "auto|realtime|nice|normal"; }
 
-bool SchedulingOptions::IsValid(std::string* error) const {
+bool SchedulingOptions::IsValid(SettingProblem* error) const {
   if (priority < 1 || priority > 99) {
-    *error = "priority = '" + std::to_string(priority) + "': SCHED_FIFO priorities are 1..99";
+    *error = {"priority", std::to_string(priority), "SCHED_FIFO priorities are 1..99"};
     return false;
   }
   if (nice < -20 || nice > 19) {
-    *error = "nice = '" + std::to_string(nice) + "': nice values are -20..19";
+    *error = {"nice", std::to_string(nice), "nice values are -20..19"};
     return false;
   }
   return true;
@@ -103,7 +103,8 @@ SchedulingResult ApplyScheduling(const SchedulingOptions& o) {
       return r;
     }
     if (o.policy == Scheduling::kRealtime) {
-      r.text = "scheduling normal: " + why + "; a robot computer grants it in /etc/security/limits.conf (rtprio) or "
+      r.text = "scheduling normal: " + why +
+               "; a robot computer grants it in /etc/security/limits.conf (rtprio) or "
                "with CAP_SYS_NICE";
       return r;
     }

@@ -1,3 +1,5 @@
+// Timestamps (time.h): nanoseconds on a recording's clock, and their exact decimal text, so that
+// a stamp written to a file reads back to the same nanosecond.
 #include "reachcast/core/time.h"
 
 #include <cctype>

@@ -1,3 +1,5 @@
+// Annotating a recorded session (annotate.h): onsets and ends filled from the wrist IMU, each
+// marked `detected` for a person to review, never overwriting what a person entered.
 #include "reachcast/dataset/annotate.h"
 
 #include <algorithm>
@@ -13,9 +15,9 @@ namespace reachcast::dataset {
 
 namespace fs = std::filesystem;
 
-bool AnnotateOptions::IsValid(std::string* error) const {
+bool AnnotateOptions::IsValid(SettingProblem* error) const {
   if (recordings.empty()) {
-    if (error) *error = "recordings = '': the session's folder is required";
+    if (error) *error = {"recordings", "", "the session\'s folder is required"};
     return false;
   }
   return onset.IsValid(error) && topics.IsValid(error);
@@ -33,9 +35,10 @@ std::string AnnotateSummary::Report() const {
 }
 
 AnnotateSummary Annotate(const AnnotateOptions& o) {
-  std::string err;
+  SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting("annotate", err);
-  const std::string path = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
+  const std::string path =
+      o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
   std::vector<Annotation> rows = ReadAnnotations(path, true);
   AnnotateSummary s;
   s.out = o.out.empty() ? path : o.out;
@@ -44,14 +47,17 @@ AnnotateSummary Annotate(const AnnotateOptions& o) {
   for (size_t i = 0; i < rows.size(); ++i) by_bag[rows[i].bag].push_back(i);
   for (auto& [bag, idx] : by_bag) {
     std::sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return rows[a].cue < rows[b].cue; });
-    const bool needed = std::any_of(idx.begin(), idx.end(), [&](size_t i) { return !rows[i].has_onset || !rows[i].has_end; });
+    const bool needed =
+        std::any_of(idx.begin(), idx.end(), [&](size_t i) { return !rows[i].has_onset || !rows[i].has_end; });
     if (!needed) {
       s.kept += idx.size();
       continue;
     }
     const std::string rec = (fs::path(o.recordings) / bag).string();
     const std::vector<ImuSample> imu = ReadImuStream(rec, o.topics);
-    if (imu.empty()) throw InputError(rec, "topics.imu", o.topics.imu, "no IMU readings: onsets and ends are found from the wrist IMU");
+    if (imu.empty())
+      throw InputError(rec, "topics.imu", o.topics.imu,
+                       "no IMU readings: onsets and ends are found from the wrist IMU");
     const std::vector<TimeNs> onsets = features::DetectOnsets(imu, o.onset);
     for (size_t k = 0; k < idx.size(); ++k) {
       Annotation& a = rows[idx[k]];

@@ -1,7 +1,10 @@
+// The dataset cache (dataset.h): the flat float32 files and their manifests written once,
+// loaded and checked, and the enums a manifest spells as text (modality, split, onset source, window).
 #include "reachcast/dataset/dataset.h"
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <cmath>
 #include <filesystem>
@@ -9,6 +12,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "reachcast/core/enum_names.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/samples.h"
 #include "reachcast/core/json_text.h"
@@ -19,8 +23,6 @@ namespace fs = std::filesystem;
 
 namespace reachcast::dataset {
 namespace {
-
-const char* kModalities[3] = {"face", "imu", "depth"};
 
 struct Moments {
   std::vector<double> sum, sq;
@@ -83,7 +85,7 @@ DatasetWriter::DatasetWriter(const std::string& dir, DatasetInfo info) : impl_(s
   impl_->info.dir = dir;
   impl_->info.motions.clear();
   for (int k = 0; k < 3; ++k) {
-    const std::string path = *impl_->out / (std::string(kModalities[k]) + ".f32");
+    const std::string path = *impl_->out / (std::string(ModalityName(kModalities[k])) + ".f32");
     errno = 0;
     impl_->files[k].open(path, std::ios::binary | std::ios::trunc);
     if (!impl_->files[k]) {
@@ -110,12 +112,13 @@ void DatasetWriter::Add(MotionEntry m, const std::vector<float>& face, const std
     errno = 0;
     d.files[k].write(reinterpret_cast<const char*>(rows[k]->data()), static_cast<std::streamsize>(rows[k]->size() * 4));
     if (!d.files[k]) {
-      throw InputError(*d.out / (std::string(kModalities[k]) + ".f32"), "write", errno ? std::strerror(errno) : "failed",
+      throw InputError(*d.out / (std::string(ModalityName(kModalities[k])) + ".f32"), "write",
+                       errno ? std::strerror(errno) : "failed",
                        "cannot write the dataset (disk full?); nothing was left behind");
     }
     d.offsets[k] += rows[k]->size();
   }
-  if (m.split == "train") {
+  if (m.split == Split::kTrain) {
     ++d.train_motions;
     const int c = d.info.imu_channels;
     for (int r = 0; m.imu.present && r < m.imu.rows; ++r) {
@@ -151,7 +154,8 @@ DatasetInfo DatasetWriter::Finish() {
     errno = 0;
     d.files[k].close();
     if (!d.files[k]) {
-      throw InputError(*d.out / (std::string(kModalities[k]) + ".f32"), "close", errno ? std::strerror(errno) : "failed",
+      throw InputError(*d.out / (std::string(ModalityName(kModalities[k])) + ".f32"), "close",
+                       errno ? std::strerror(errno) : "failed",
                        "cannot write the dataset (disk full?); nothing was left behind");
     }
   }
@@ -184,40 +188,43 @@ DatasetInfo DatasetWriter::Finish() {
   j["format_version"] = 1;
   j["created_by"] = d.info.created_by;
   j["classes"] = d.info.classes;
-  j["window"] = d.info.window;
+  j["window"] = d.info.window.Text();
   j["split_seed"] = d.info.split_seed;
   j["feature_sizes"] = {{"face", d.info.face_size}, {"imu", d.info.imu_size}, {"depth", d.info.depth_size}};
   j["imu_channels"] = d.info.imu_channels;
   j["imu_groups"] = d.info.imu_groups;
   j["rates_hz"] = {{"camera", d.info.camera_hz}, {"imu", d.info.imu_hz}};
-  j["depth_image"] = {{"width", d.info.depth_width}, {"height", d.info.depth_height}, {"units", "metres, 0 = no reading"}};
+  j["depth_image"] = {
+      {"width", d.info.depth_width}, {"height", d.info.depth_height}, {"units", "metres, 0 = no reading"}};
   if (!d.info.depth_crop.empty()) j["depth_image"]["crop"] = d.info.depth_crop;
-  j["files"] = {{"face", "face.f32"}, {"imu", "imu.f32"}, {"depth", "depth.f32"}, {"normalization", "normalization.json"}};
-  j["row_layout"] = "float32 little-endian; each row is the feature vector of one sample, its last value the elapsed "
-                    "time since onset in seconds";
+  j["files"] = {
+      {"face", "face.f32"}, {"imu", "imu.f32"}, {"depth", "depth.f32"}, {"normalization", "normalization.json"}};
+  j["row_layout"] =
+      "float32 little-endian; each row is the feature vector of one sample, its last value the elapsed "
+      "time since onset in seconds";
   j["motions"] = nlohmann::json::array();
   for (const MotionEntry& m : d.info.motions) {
     nlohmann::ordered_json motion = {{"id", m.id},
-                            {"participant", m.participant},
-                            {"set", m.set},
-                            {"trial", m.trial},
-                            {"label", m.label},
-                            {"class", d.info.classes.at(static_cast<size_t>(m.label))},
-                            {"source", m.source},
-                            {"split", m.split},
-                            {"cue", FormatSecondsExact(m.cue)},
-                            {"onset", FormatSecondsExact(m.onset)},
-                            {"onset_source", m.onset_source},
-                            {"annotated_onset", FormatSecondsExact(m.annotated_onset)},
-                            {"end", FormatSecondsExact(m.end)},
-                            {"duration_s", m.duration_s},
-                            {"window_s", m.window_s},
-                            {"window_begin", FormatSecondsExact(m.onset)},
-                            {"window_end", FormatSecondsExact(m.onset + SecondsToNs(m.window_s))},
-                            {"face", StreamJson(m.face)},
-                            {"imu", StreamJson(m.imu)},
-                            {"depth", StreamJson(m.depth)},
-                            {"depth_crop", {m.crop[0], m.crop[1], m.crop[2], m.crop[3]}}};
+                                     {"participant", m.participant},
+                                     {"set", m.set},
+                                     {"trial", m.trial},
+                                     {"label", m.label},
+                                     {"class", d.info.classes.at(static_cast<size_t>(m.label))},
+                                     {"source", m.source},
+                                     {"split", std::string(SplitName(m.split))},
+                                     {"cue", FormatSecondsExact(m.cue)},
+                                     {"onset", FormatSecondsExact(m.onset)},
+                                     {"onset_source", std::string(OnsetSourceName(m.onset_source))},
+                                     {"annotated_onset", FormatSecondsExact(m.annotated_onset)},
+                                     {"end", FormatSecondsExact(m.end)},
+                                     {"duration_s", m.duration_s},
+                                     {"window_s", m.window_s},
+                                     {"window_begin", FormatSecondsExact(m.onset)},
+                                     {"window_end", FormatSecondsExact(m.onset + SecondsToNs(m.window_s))},
+                                     {"face", StreamJson(m.face)},
+                                     {"imu", StreamJson(m.imu)},
+                                     {"depth", StreamJson(m.depth)},
+                                     {"depth_crop", {m.crop[0], m.crop[1], m.crop[2], m.crop[3]}}};
     // An imported participant named by text ("P7") keeps the name beside its number.
     if (m.ParticipantName() != std::to_string(m.participant)) motion["participant_name"] = m.participant_name;
     j["motions"].push_back(std::move(motion));
@@ -234,7 +241,8 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
   DatasetInfo info;
   info.dir = dir;
   try {
-    if (j.at("format").get<std::string>() != "reachcast-dataset") throw InputError(path, "format", j["format"].dump(), "not a reachcast dataset");
+    if (j.at("format").get<std::string>() != "reachcast-dataset")
+      throw InputError(path, "format", j["format"].dump(), "not a reachcast dataset");
     info.classes = j.at("classes").get<std::vector<std::string>>();
     info.face_size = j.at("feature_sizes").at("face").get<int>();
     info.imu_size = j.at("feature_sizes").at("imu").get<int>();
@@ -242,12 +250,13 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
     info.imu_channels = j.at("imu_channels").get<int>();
     info.imu_groups = j.value("imu_groups", std::string("accel,gyro,mag,pressure"));
     if (!reachcast::ImuGroupsFromString(info.imu_groups)) {
-      throw InputError(path, "imu_groups", info.imu_groups, "expected IMU channel groups, e.g. accel,gyro,mag,pressure");
+      throw InputError(path, "imu_groups", info.imu_groups,
+                       "expected IMU channel groups, e.g. accel,gyro,mag,pressure");
     }
     info.depth_width = j.at("depth_image").at("width").get<int>();
     info.depth_height = j.at("depth_image").at("height").get<int>();
     info.depth_crop = j.at("depth_image").value("crop", "");
-    info.window = j.value("window", "");
+    info.window = DatasetWindow::Parse(j.value("window", ""), path, "window");
     if (j.contains("rates_hz")) {
       info.camera_hz = j["rates_hz"].at("camera").get<double>();
       info.imu_hz = j["rates_hz"].at("imu").get<double>();
@@ -269,7 +278,7 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
         throw InputError(path, "motions[" + e.id + "].label", std::to_string(e.label), "outside the class list");
       }
       e.source = m.value("source", "");
-      e.split = m.value("split", "train");
+      e.split = ParseSplit(m.value("split", "train"), path, "motions[" + e.id + "].split");
       auto t = [&](const char* key) {
         TimeNs v = 0;
         if (m.contains(key) && !ParseSecondsExact(m[key].get<std::string>(), &v)) {
@@ -281,7 +290,8 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
       e.onset = t("onset");
       e.annotated_onset = t("annotated_onset");
       e.end = t("end");
-      e.onset_source = m.value("onset_source", "annotated");
+      e.onset_source =
+          ParseOnsetSource(m.value("onset_source", "annotated"), path, "motions[" + e.id + "].onset_source");
       e.duration_s = m.value("duration_s", 0.0);
       e.window_s = m.value("window_s", 0.0);
       e.face = StreamFromJson(m.at("face"), path, "motions[" + e.id + "].face");
@@ -319,12 +329,12 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
   return info;
 }
 
-std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, const std::string& modality) {
-  const StreamRef& s = modality == "face" ? m.face : modality == "imu" ? m.imu : m.depth;
-  const int size = modality == "face" ? info.face_size : modality == "imu" ? info.imu_size : info.depth_size;
+std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, Modality modality) {
+  const StreamRef& s = m.Stream(modality);
+  const int size = info.RowSize(modality);
   std::vector<float> out;
   if (!s.present) return out;
-  const std::string path = (fs::path(info.dir) / (modality + ".f32")).string();
+  const std::string path = (fs::path(info.dir) / (std::string(ModalityName(modality)) + ".f32")).string();
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "file", "missing", "a dataset file is missing");
   out.resize(static_cast<size_t>(s.rows) * size);
@@ -332,6 +342,50 @@ std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, const
   in.read(reinterpret_cast<char*>(out.data()), static_cast<std::streamsize>(out.size() * 4));
   if (!in) throw InputError(path, "motion " + m.id, std::to_string(s.offset), "file ends before this motion's rows");
   return out;
+}
+
+namespace {
+constexpr EnumNames<Modality, 3> kModalityNames{
+    {{Modality::kFace, "face"}, {Modality::kImu, "imu"}, {Modality::kDepth, "depth"}}};
+constexpr EnumNames<Split, 2> kSplitNames{{{Split::kTrain, "train"}, {Split::kTest, "test"}}};
+constexpr EnumNames<OnsetSource, 2> kOnsetSourceNames{
+    {{OnsetSource::kAnnotated, "annotated"}, {OnsetSource::kDetected, "detected"}}};
+}  // namespace
+
+std::string_view ModalityName(Modality m) { return NameOf(kModalityNames, m); }
+Modality ParseModality(const std::string& name, const std::string& file, const std::string& field) {
+  return ParseName(kModalityNames, name, file, field);
+}
+std::string_view SplitName(Split s) { return NameOf(kSplitNames, s); }
+Split ParseSplit(const std::string& name, const std::string& file, const std::string& field) {
+  return ParseName(kSplitNames, name, file, field);
+}
+std::string_view OnsetSourceName(OnsetSource s) { return NameOf(kOnsetSourceNames, s); }
+OnsetSource ParseOnsetSource(const std::string& name, const std::string& file, const std::string& field) {
+  return ParseName(kOnsetSourceNames, name, file, field);
+}
+
+std::string DatasetWindow::Text() const {
+  if (fraction > 0) return std::to_string(static_cast<int>(std::lround(fraction * 100))) + " % of the motion";
+  if (seconds > 0) return std::to_string(seconds) + " s";
+  return "";
+}
+
+DatasetWindow DatasetWindow::Parse(const std::string& text, const std::string& file, const std::string& field) {
+  DatasetWindow w;
+  if (text.empty()) return w;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  const std::string rest = end ? std::string(end) : std::string();
+  if (v > 0 && std::isfinite(v) && rest == " % of the motion" && v <= 100) {
+    w.fraction = v / 100.0;
+  } else if (v > 0 && std::isfinite(v) && rest == " s") {
+    w.seconds = v;
+  } else {
+    throw InputError(file, field, text,
+                     "expected seconds (\"0.5 s\") or a share of the motion (\"40 % of the motion\")");
+  }
+  return w;
 }
 
 void AssignPaperSplit(std::vector<MotionEntry>* motions, int num_classes, uint64_t seed) {
@@ -344,7 +398,7 @@ void AssignPaperSplit(std::vector<MotionEntry>* motions, int num_classes, uint64
   for (auto& idx : by_class) {
     for (size_t i = idx.size(); i > 1; --i) std::swap(idx[i - 1], idx[rng.Below(i)]);
     const size_t test = static_cast<size_t>(std::lround(idx.size() * fraction));
-    for (size_t i = 0; i < idx.size(); ++i) (*motions)[idx[i]].split = i < test ? "test" : "train";
+    for (size_t i = 0; i < idx.size(); ++i) (*motions)[idx[i]].split = i < test ? Split::kTest : Split::kTrain;
   }
 }
 

@@ -1,3 +1,5 @@
+// Tests of features, onsets, extraction, datasets, import and PNG: rows read back exactly, both
+// formats giving the same dataset, the split's proportions, bad files named.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -17,7 +19,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include "reachcast/features/features.h"
 #include "reachcast/features/onset.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/io/png.h"
 #include "reachcast/sim/simulator.h"
 #include "test_util.h"
@@ -71,9 +73,9 @@ TEST(Features, ShapesAndElapsedTimeColumns) {
     EXPECT_EQ(m.face.rows, 7);  // 0.5 s = 7 camera frames and 50 IMU samples
     EXPECT_EQ(m.depth.rows, 7);
     EXPECT_EQ(m.imu.rows, 50);
-    const auto face = ReadRows(info, m, "face");
-    const auto imu = ReadRows(info, m, "imu");
-    const auto depth = ReadRows(info, m, "depth");
+    const auto face = ReadRows(info, m, Modality::kFace);
+    const auto imu = ReadRows(info, m, Modality::kImu);
+    const auto depth = ReadRows(info, m, Modality::kDepth);
     ASSERT_EQ(face.size(), 7u * 1405);
     ASSERT_EQ(imu.size(), 50u * 11);
     ASSERT_EQ(depth.size(), 7u * (256 * 188 + 1));
@@ -217,9 +219,9 @@ TEST(Features, CropFindsThePersonWhenTheRoomFillsMostOfTheView) {
 
   // A bad share is named.
   o.user_min_share = 0;
-  std::string error;
+  SettingProblem error;
   EXPECT_FALSE(o.IsValid(&error));
-  EXPECT_NE(error.find("user_min_share"), std::string::npos) << error;
+  EXPECT_NE(error.Text().find("user_min_share"), std::string::npos) << error.Text();
 }
 
 // The same messages, fed one at a time in another order than the bag's, give the very
@@ -228,7 +230,7 @@ TEST(Features, OfflineExtractionEqualsFrameByFrameAssembly) {
   ScratchDir dir("ds");
   ExtractDataset(Options(), dir / "ds");
   const DatasetInfo info = LoadDatasetInfo(dir / "ds");
-  const Recording rec = ReadBag(Recordings() + "/p01_s1.bag");
+  const Recording rec = ReadRecording(Recordings() + "/p01_s1.bag");
   features::FeatureOptions fo;
   for (const MotionEntry& m : info.motions) {
     features::WindowAssembler w(fo, m.onset, 0.5);
@@ -245,9 +247,9 @@ TEST(Features, OfflineExtractionEqualsFrameByFrameAssembly) {
     }
     EXPECT_TRUE(w.Complete());
     const features::MotionFeatures f = w.Finish();
-    EXPECT_EQ(f.face, ReadRows(info, m, "face")) << m.id;
-    EXPECT_EQ(f.imu, ReadRows(info, m, "imu")) << m.id;
-    EXPECT_EQ(f.depth, ReadRows(info, m, "depth")) << m.id;
+    EXPECT_EQ(f.face, ReadRows(info, m, Modality::kFace)) << m.id;
+    EXPECT_EQ(f.imu, ReadRows(info, m, Modality::kImu)) << m.id;
+    EXPECT_EQ(f.depth, ReadRows(info, m, Modality::kDepth)) << m.id;
   }
 }
 
@@ -281,11 +283,11 @@ TEST(Onset, AStillArmAtTheShelfDoesNotReArmTheDetector) {
   };
   const std::array<double, 3> knee{0.3, 0.0, 9.8}, shelf{6.9, 0.0, 6.9};  // 45 deg apart
   add(1.0, knee, 97000, false);
-  add(0.6, knee, 97000, true);      // the reach (onset at 1.0 s)
-  add(1.0, shelf, 96997, false);    // still at the shelf
-  add(0.6, shelf, 96997, true);     // the retraction
-  add(1.0, knee, 97000.1, false);   // back on the knee
-  add(0.6, knee, 97000.1, true);    // the next reach (onset at 4.2 s)
+  add(0.6, knee, 97000, true);     // the reach (onset at 1.0 s)
+  add(1.0, shelf, 96997, false);   // still at the shelf
+  add(0.6, shelf, 96997, true);    // the retraction
+  add(1.0, knee, 97000.1, false);  // back on the knee
+  add(0.6, knee, 97000.1, true);   // the next reach (onset at 4.2 s)
   features::OnsetOptions no_check;
   no_check.posture_check = false;
   EXPECT_EQ(features::DetectOnsets(s, no_check).size(), 3u);  // the retraction taken for an onset
@@ -317,16 +319,16 @@ TEST(Onset, OnlineDetectorUsesOnlyThePast) {
     found_at = k;
   }
   ASSERT_TRUE(found.has_value());
-  EXPECT_GT(found_at, 120);  // decided after the motion began
+  EXPECT_GT(found_at, 120);                                       // decided after the motion began
   EXPECT_LE(std::llabs(*found - 1'190'000'000LL), 20'000'000LL);  // dated back to its start
 }
 
 TEST(Extract, MissingStreamIsAnErrorOrMarkedMissing) {
   ScratchDir dir("missing");
   // Copy the fixture's bag without its face topic.
-  const Recording rec = ReadBag(Recordings() + "/p01_s1.bag");
+  const Recording rec = ReadRecording(Recordings() + "/p01_s1.bag");
   {
-    BagWriter w(dir / "p01_s1.bag", BagWriterOptions{});
+    RecordingWriter w(dir / "p01_s1.bag", RecordingWriterOptions{});
     for (size_t i = 0; i < rec.depth.size(); ++i) {
       w.Write(rec.depth_info[i]);
       w.Write(rec.depth[i]);
@@ -356,7 +358,7 @@ TEST(Extract, MissingStreamIsAnErrorOrMarkedMissing) {
   for (const MotionEntry& m : info.motions) {
     EXPECT_FALSE(m.face.present);
     EXPECT_TRUE(m.imu.present);
-    EXPECT_TRUE(ReadRows(info, m, "face").empty());
+    EXPECT_TRUE(ReadRows(info, m, Modality::kFace).empty());
   }
 }
 
@@ -366,7 +368,7 @@ TEST(Extract, Ros1AndMcapRecordingsGiveTheSameDatasetByteForByte) {
   ScratchDir dir("formats");
   sim::SimConfig c = FixtureConfig();
   c.format = RecordingFormat::kMcap;
-  c.compression = BagCompression::kZstd;
+  c.compression = RecordingCompression::kZstd;
   sim::RunStudy(c, dir / "mcap");
   ASSERT_TRUE(std::filesystem::is_directory(dir / "mcap/p01_s1"));
   ASSERT_TRUE(std::filesystem::exists(dir / "mcap/p01_s1/metadata.yaml"));
@@ -384,7 +386,8 @@ TEST(Extract, Ros1AndMcapRecordingsGiveTheSameDatasetByteForByte) {
       // Only the recordings' names and folder may differ.
       std::string ta = ja.dump(), tb = jb.dump();
       auto replace_all = [](std::string& s, const std::string& from, const std::string& to) {
-        for (size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
+        for (size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size()))
+          s.replace(at, from.size(), to);
       };
       replace_all(ta, "p01_s1.bag", "p01_s1");
       replace_all(ta, Recordings(), "REC");
@@ -413,12 +416,12 @@ TEST(Dataset, NormalisationComesFromTheTrainingSplitOnly) {
   int n = 0;
   for (size_t i = 0; i < motions.size(); ++i) {
     MotionEntry m = motions[i];
-    m.split = i % 2 ? "test" : "train";
-    const auto imu = ReadRows(info, motions[i], "imu");
-    if (m.split == "train") {
+    m.split = i % 2 ? Split::kTest : Split::kTrain;
+    const auto imu = ReadRows(info, motions[i], Modality::kImu);
+    if (m.split == Split::kTrain) {
       for (int r = 0; r < m.imu.rows; ++r) sum += imu[r * 11 + 9], ++n;  // pressure
     }
-    w.Add(m, ReadRows(info, motions[i], "face"), imu, {});
+    w.Add(m, ReadRows(info, motions[i], Modality::kFace), imu, {});
   }
   const DatasetInfo done = w.Finish();
   EXPECT_NEAR(done.normalization.imu_mean[9], sum / n, 1e-6);
@@ -439,7 +442,7 @@ TEST(Dataset, PaperSplitIsStratifiedAndSeeded) {
   std::map<int, int> test;
   int total = 0;
   for (const auto& e : m) {
-    if (e.split == "test") ++test[e.label], ++total;
+    if (e.split == Split::kTest) ++test[e.label], ++total;
   }
   EXPECT_NEAR(total, 197, 5);
   for (auto& [c, n] : test) EXPECT_NEAR(n, 197.0 / 9, 1.5);
@@ -508,13 +511,13 @@ TEST(Import, AnyClassesAndChannelCountsFromPlainFiles) {
     EXPECT_EQ(m.face.rows, 5);
     EXPECT_EQ(m.face.missing, 1);
     EXPECT_EQ(m.depth.rows, 3);
-    const auto imu = ReadRows(info, m, "imu");
-    EXPECT_FLOAT_EQ(imu[0], 0.0f);  // channel ax at onset
+    const auto imu = ReadRows(info, m, Modality::kImu);
+    EXPECT_FLOAT_EQ(imu[0], 0.0f);    // channel ax at onset
     EXPECT_NEAR(imu[4], 0.0f, 1e-6);  // elapsed
     EXPECT_NEAR(imu[5 * 49 + 4], 0.49f, 1e-5);
-    const auto face = ReadRows(info, m, "face");
+    const auto face = ReadRows(info, m, Modality::kFace);
     for (int k = 0; k < 15; ++k) EXPECT_EQ(face[2 * 16 + k], 0.0f);
-    const auto depth = ReadRows(info, m, "depth");
+    const auto depth = ReadRows(info, m, Modality::kDepth);
     EXPECT_NEAR(depth[94 * 256 + 128], 1.1f, 1e-4);  // centred on the near block
   }
 }
@@ -583,7 +586,7 @@ TEST(Import, LandmarksOnlyWithTextIdsMissedPointsAndMeasuredRates) {
     rows.insert(m.face.rows);
     // Frames from t = 1.0 (k = 9) on: k = 10 and 11 missed point 1, filled from k = 9.
     EXPECT_EQ(m.face.filled, 2);
-    const auto face = ReadRows(info, m, "face");
+    const auto face = ReadRows(info, m, Modality::kFace);
     const int w = 7;
     EXPECT_FLOAT_EQ(face[0 * w + 0], 109.0f);
     EXPECT_FLOAT_EQ(face[1 * w + 3], 209.0f);

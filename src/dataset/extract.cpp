@@ -1,3 +1,5 @@
+// Extraction (extract.h): every annotated motion cut out of its recording, in parallel over
+// recordings, and its features written into a dataset with the paper's split.
 #include "reachcast/dataset/extract.h"
 
 #include <algorithm>
@@ -10,7 +12,7 @@
 #include <thread>
 
 #include "reachcast/core/error.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 
 namespace fs = std::filesystem;
 
@@ -19,13 +21,13 @@ namespace reachcast::dataset {
 using features::MotionFeatures;
 using features::WindowAssembler;
 
-bool ExtractOptions::IsValid(std::string* error) const {
+bool ExtractOptions::IsValid(SettingProblem* error) const {
   if (recordings.empty()) {
-    if (error) *error = "recordings = '': a folder of bags is required";
+    if (error) *error = {"recordings", "", "a folder of bags is required"};
     return false;
   }
   if (threads < 1 || threads > 64) {
-    if (error) *error = "threads = '" + std::to_string(threads) + "': must be 1..64";
+    if (error) *error = {"threads", std::to_string(threads), "must be 1..64"};
     return false;
   }
   return features.IsValid(error) && onset_options.IsValid(error) && topics.IsValid(error);
@@ -71,7 +73,7 @@ struct ImuCollector : JoinedImuVisitor {
 
 unsigned RecordingImuGroups(const std::string& path, const TopicMap& topics) {
   unsigned groups = 0;
-  for (const BagTopicSummary& t : SummarizeBag(path).topics) {
+  for (const TopicSummary& t : SummarizeRecording(path).topics) {
     if (t.topic == topics.imu) groups |= kImuSixAxis;
     if (t.topic == topics.mag) groups |= kImuMag;
     if (t.topic == topics.pressure) groups |= kImuPressure;
@@ -81,11 +83,11 @@ unsigned RecordingImuGroups(const std::string& path, const TopicMap& topics) {
 
 std::vector<ImuSample> ReadImuStream(const std::string& bag, const TopicMap& topics, unsigned groups) {
   if (groups == 0) groups = RecordingImuGroups(bag, topics);
-  BagReadOptions o;
+  RecordingReadOptions o;
   o.topics = topics;
   o.depth = o.face = o.cues = false;
   ImuCollector c(groups == 0 ? kImuAllGroups : groups);
-  VisitBag(bag, o, c);
+  VisitRecording(bag, o, c);
   c.Finish();
   return c.samples;
 }
@@ -128,7 +130,7 @@ struct BagOutput {
 };
 
 // imu_groups: the dataset's (the groups every recording has); the others are left zero.
-BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<std::string, std::string>& splits,
+BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<std::string, Split>& splits,
                      const std::vector<std::string>& classes, unsigned imu_groups) {
   BagOutput out;
   const std::string path = (fs::path(o.recordings) / job.bag).string();
@@ -140,11 +142,12 @@ BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<
     out.detected = features::DetectOnsets(imu, o.onset_options);
     out.annotated = onsets;
     const auto match = features::MatchOnsets(onsets, out.detected);
-    for (size_t i = 0; i < onsets.size(); ++i) chosen[i] = match[i] ? std::optional<TimeNs>(out.detected[*match[i]]) : std::nullopt;
+    for (size_t i = 0; i < onsets.size(); ++i)
+      chosen[i] = match[i] ? std::optional<TimeNs>(out.detected[*match[i]]) : std::nullopt;
   }
   std::vector<WindowAssembler> windows;
   std::vector<size_t> which;  // annotation index per window
-  BagReadOptions ro;
+  RecordingReadOptions ro;
   ro.topics = o.topics;
   ro.depth = o.depth;
   ro.cues = false;
@@ -174,8 +177,8 @@ BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<
     }
   }
   ro.ranges = merged;
-  if (!windows.empty()) VisitBag(path, ro, router);
-  const auto [first, last] = BagTimeRange(path);
+  if (!windows.empty()) VisitRecording(path, ro, router);
+  const auto [first, last] = RecordingTimeRange(path);
   out.span_s = ToSeconds(last - first);
   router.Finish();
   const bool has_face = std::find(out.missing.begin(), out.missing.end(), "face") == out.missing.end();
@@ -200,7 +203,7 @@ BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<
     e.onset = *chosen[which[k]];
     e.annotated_onset = a.onset;
     e.end = a.end;
-    e.onset_source = o.onset == OnsetSource::kDetected ? "detected" : "annotated";
+    e.onset_source = o.onset;
     e.duration_s = a.DurationSeconds();
     e.window_s = ToSeconds(windows[k].window_end() - e.onset);
     e.split = splits.at(e.id);
@@ -224,15 +227,17 @@ BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<
 
 std::string ExtractSummary::BriefReport() const {
   char buf[512];
-  int n = std::snprintf(buf, sizeof(buf), "%zu motions (%zu train, %zu test) from %zu bags into %s in %.1f s (%.0fx real time)",
-                        motions, train, test, bags, out.c_str(), seconds, seconds > 0 ? recording_seconds / seconds : 0.0);
+  int n = std::snprintf(buf, sizeof(buf),
+                        "%zu motions (%zu train, %zu test) from %zu bags into %s in %.1f s (%.0fx real time)", motions,
+                        train, test, bags, out.c_str(), seconds, seconds > 0 ? recording_seconds / seconds : 0.0);
   std::string s(buf, static_cast<size_t>(n));
   if (detected) {
-    std::snprintf(buf, sizeof(buf),
-                  "\nonset detection vs annotation: %zu of %zu matched, %zu misses, %zu false starts; |error| median %.1f ms, "
-                  "p95 %.1f ms (signed median %.1f ms)",
-                  onsets.matched, onsets.annotated, onsets.misses, onsets.false_starts, onsets.median_abs_ms,
-                  onsets.p95_abs_ms, onsets.median_signed_ms);
+    std::snprintf(
+        buf, sizeof(buf),
+        "\nonset detection vs annotation: %zu of %zu matched, %zu misses, %zu false starts; |error| median %.1f ms, "
+        "p95 %.1f ms (signed median %.1f ms)",
+        onsets.matched, onsets.annotated, onsets.misses, onsets.false_starts, onsets.median_abs_ms, onsets.p95_abs_ms,
+        onsets.median_signed_ms);
     s += buf;
   }
   for (const std::string& m : missing) s += "\nmissing modality (marked missing): " + m;
@@ -240,10 +245,11 @@ std::string ExtractSummary::BriefReport() const {
 }
 
 ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, const ExtractProgress& progress) {
-  std::string err;
+  SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting("extract", err);
   const auto t0 = std::chrono::steady_clock::now();
-  const std::string ann_path = o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
+  const std::string ann_path =
+      o.annotations.empty() ? (fs::path(o.recordings) / "annotations.csv").string() : o.annotations;
   const std::vector<Annotation> rows = ReadAnnotations(ann_path);
   if (rows.empty()) throw InputError(ann_path, "rows", "0", "no motions in the annotation file");
   std::vector<std::string> classes;
@@ -258,7 +264,7 @@ ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, c
     all.push_back(e);
   }
   AssignPaperSplit(&all, static_cast<int>(classes.size()), o.split_seed);
-  std::map<std::string, std::string> splits;
+  std::map<std::string, Split> splits;
   for (const MotionEntry& e : all) {
     if (!splits.emplace(e.id, e.split).second) throw InputError(ann_path, "motion", e.id, "appears twice");
   }
@@ -298,11 +304,9 @@ ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, c
   info.depth_crop = features::DepthCropRule(fo);
   info.camera_hz = fo.camera_hz;
   info.imu_hz = fo.imu_hz;
-  info.window = fo.window_fraction > 0 ? std::to_string(static_cast<int>(std::lround(fo.window_fraction * 100))) +
-                                             " % of the motion"
-                                       : std::to_string(fo.window_s) + " s";
+  info.window = {fo.window_fraction > 0 ? 0.0 : fo.window_s, fo.window_fraction > 0 ? fo.window_fraction : 0.0};
   info.split_seed = o.split_seed;
-  info.created_by = "reachcast extract (onset " + std::string(o.onset == OnsetSource::kDetected ? "detected" : "annotated") + ")";
+  info.created_by = "reachcast extract (onset " + std::string(OnsetSourceName(o.onset)) + ")";
   DatasetWriter writer(out, info);
 
   ExtractSummary summary;
@@ -344,7 +348,7 @@ ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, c
     }
   }
   const DatasetInfo done = writer.Finish();
-  for (const MotionEntry& m : done.motions) (m.split == "test" ? summary.test : summary.train)++;
+  for (const MotionEntry& m : done.motions) (m.split == Split::kTest ? summary.test : summary.train)++;
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return summary;
 }

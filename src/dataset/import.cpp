@@ -1,3 +1,5 @@
+// The plain-file import (import.h): other labs' segmented motions (any classes, IMU channels,
+// landmarks and depth PNGs) into the same dataset the extraction writes.
 #include "reachcast/dataset/import.h"
 
 #include <algorithm>
@@ -80,7 +82,8 @@ Table ReadTable(const std::string& path, bool allow_empty_rows) {
   CsvReader csv(path);
   Table tb;
   tb.columns = csv.header();
-  if (tb.columns.size() < 2) throw InputError(path, "header", csv.header_line(), "needs timestamp and at least one column");
+  if (tb.columns.size() < 2)
+    throw InputError(path, "header", csv.header_line(), "needs timestamp and at least one column");
   tb.columns.erase(tb.columns.begin());
   std::vector<std::string> f;
   while (csv.Next(&f)) {
@@ -88,11 +91,13 @@ Table ReadTable(const std::string& path, bool allow_empty_rows) {
     const std::string where = "line " + std::to_string(csv.line());
     tb.t.push_back(Seconds(f[0], path, where + " timestamp"));
     std::vector<double> row;
-    const bool empty = f.size() == 1 || std::all_of(f.begin() + 1, f.end(), [](const std::string& x) { return x.empty(); });
+    const bool empty =
+        f.size() == 1 || std::all_of(f.begin() + 1, f.end(), [](const std::string& x) { return x.empty(); });
     if (!(empty && allow_empty_rows)) {
       if (f.size() != tb.columns.size() + 1) {
-        throw InputError(path, where, line.substr(0, 60),
-                         "has " + std::to_string(f.size()) + " fields, the header " + std::to_string(tb.columns.size() + 1));
+        throw InputError(
+            path, where, line.substr(0, 60),
+            "has " + std::to_string(f.size()) + " fields, the header " + std::to_string(tb.columns.size() + 1));
       }
       for (size_t k = 1; k < f.size(); ++k) row.push_back(Number(f[k], path, where + " column " + tb.columns[k - 1]));
     }
@@ -134,7 +139,8 @@ std::vector<LabelRow> ReadLabels(const std::string& labels) {
     // Names go into the dataset's JSON manifest, which holds UTF-8 only.
     if (!ValidUtf8(r.id)) throw InputError(labels, where + " motion_id", Hex(r.id), "not valid UTF-8");
     if (!ValidUtf8(r.cls)) throw InputError(labels, where + " class", Hex(r.cls), "not valid UTF-8");
-    if (!ValidUtf8(r.participant)) throw InputError(labels, where + " participant", Hex(r.participant), "not valid UTF-8");
+    if (!ValidUtf8(r.participant))
+      throw InputError(labels, where + " participant", Hex(r.participant), "not valid UTF-8");
     if (r.id.empty() || r.id.find('/') != std::string::npos || r.id == "." || r.id == "..") {
       throw InputError(labels, where + " motion_id", r.id, "not a file name");
     }
@@ -147,7 +153,8 @@ std::vector<LabelRow> ReadLabels(const std::string& labels) {
     if (col.count("end") && !f[col["end"]].empty()) {
       r.end = Seconds(f[col["end"]], labels, where + " end");
       r.has_end = true;
-      if (r.end <= r.onset) throw InputError(labels, where + " end", f[col["end"]], "the end must come after the onset");
+      if (r.end <= r.onset)
+        throw InputError(labels, where + " end", f[col["end"]], "the end must come after the onset");
     }
     rows.push_back(r);
   }
@@ -156,7 +163,8 @@ std::vector<LabelRow> ReadLabels(const std::string& labels) {
 }
 
 // Classes: classes.txt, else order of first appearance.
-std::vector<std::string> ReadClasses(const fs::path& from, const std::vector<LabelRow>& rows, const std::string& labels) {
+std::vector<std::string> ReadClasses(const fs::path& from, const std::vector<LabelRow>& rows,
+                                     const std::string& labels) {
   std::vector<std::string> classes;
   if (std::ifstream cf((from / "classes.txt").string()); cf) {
     std::string name;
@@ -244,7 +252,8 @@ std::string MotionFile(const fs::path& from, const char* modality, const LabelRo
   const fs::path p = std::string(modality) == "depth" ? from / "depth" / r.id : from / modality / (r.id + ".csv");
   if (!fs::exists(p)) {
     throw InputError(p.string(), "file", "missing",
-                     "motion '" + r.id + "' has no " + modality + " " + (std::string(modality) == "depth" ? "folder" : "file") +
+                     "motion '" + r.id + "' has no " + modality + " " +
+                         (std::string(modality) == "depth" ? "folder" : "file") +
                          " (every motion needs one for each modality folder present)");
   }
   return p.string();
@@ -303,7 +312,8 @@ void ImportLandmarks(const std::string& path, const Layout& l, const Window& w, 
                      std::vector<float>* face) {
   const Table lm = ReadTable(path, true);
   if (static_cast<int>(lm.columns.size()) != l.points * 3) {
-    throw InputError(path, "header", std::to_string(lm.columns.size()), "landmark count differs from the first motion's");
+    throw InputError(path, "header", std::to_string(lm.columns.size()),
+                     "landmark count differs from the first motion's");
   }
   const size_t width = static_cast<size_t>(l.points) * 3;
   std::vector<TimeNs> stamps;
@@ -422,7 +432,8 @@ void RequireEnds(const std::vector<LabelRow>& rows, const features::FeatureOptio
   if (fo.window_fraction <= 0) return;
   for (const LabelRow& r : rows) {
     if (!r.has_end) {
-      throw InputError(labels, "motion " + r.id + " end", "", "a window as a share of the motion needs each motion's end");
+      throw InputError(labels, "motion " + r.id + " end", "",
+                       "a window as a share of the motion needs each motion's end");
     }
   }
 }
@@ -438,9 +449,7 @@ DatasetInfo ImportedInfo(const ImportOptions& o, const Layout& layout, const std
   info.depth_height = fo.depth_height;
   info.depth_size = fo.DepthFeatureSize();
   if (layout.depth) info.depth_crop = features::DepthCropRule(fo);
-  info.window = fo.window_fraction > 0 ? std::to_string(static_cast<int>(std::lround(fo.window_fraction * 100))) +
-                                             " % of the motion"
-                                       : std::to_string(fo.window_s) + " s";
+  info.window = {fo.window_fraction > 0 ? 0.0 : fo.window_s, fo.window_fraction > 0 ? fo.window_fraction : 0.0};
   info.split_seed = o.split_seed;
   info.created_by = "reachcast import from " + o.from;
   return info;
@@ -500,7 +509,7 @@ void ImportMotion(const ImportOptions& o, const Layout& layout, const DatasetInf
 }  // namespace
 
 ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
-  std::string err;
+  SettingProblem err;
   if (!o.features.IsValid(&err)) throw InvalidSetting("import", err);
   const fs::path from(o.from);
   const std::string labels = (from / "labels.csv").string();
@@ -520,7 +529,8 @@ ImportSummary ImportDataset(const ImportOptions& o, const std::string& out) {
   const std::vector<MotionEntry> entries = SplitEntries(rows, participants, classes, o.split_seed);
   DatasetWriter writer(out, info);
   ImportRates rates;
-  for (size_t i = 0; i < rows.size(); ++i) ImportMotion(o, layout, info, rows[i], entries[i], &rates, &writer, &summary);
+  for (size_t i = 0; i < rows.size(); ++i)
+    ImportMotion(o, layout, info, rows[i], entries[i], &rates, &writer, &summary);
   // Rates measured from the stamps (the median spacing), not assumed: they turn seconds
   // into rows wherever a later stage observes part of a window.
   summary.camera_hz = rates.camera.Hz() > 0 ? rates.camera.Hz() : o.features.camera_hz;

@@ -1,3 +1,5 @@
+// MediaPipe's face mesh pipeline (face_mesh.h): detection, the region of interest, the landmark
+// model and tracking between frames, on MediaPipe's own models through our TFLite interpreter.
 #include "reachcast/facemesh/face_mesh.h"
 
 #include <torch/torch.h>
@@ -16,7 +18,10 @@ namespace {
 constexpr int kDetectorSize = 128, kLandmarkSize = 192, kBoxes = 896, kCoords = 16;
 constexpr float kRoiScale = 1.5f;
 
-float NormalizeRadians(float a) { return a - 2.0f * static_cast<float>(M_PI) * std::floor((a + static_cast<float>(M_PI)) / (2.0f * static_cast<float>(M_PI))); }
+float NormalizeRadians(float a) {
+  return a - 2.0f * static_cast<float>(M_PI) *
+                 std::floor((a + static_cast<float>(M_PI)) / (2.0f * static_cast<float>(M_PI)));
+}
 
 // The rect of a box with the rotation of the vector between two keypoints (pixels), made
 // square on its long side and scaled (MediaPipe's DetectionsToRects + RectTransformation).
@@ -51,7 +56,8 @@ cv::Mat ToFloat(const cv::Mat& rgb) {
 // centres), bilinear.
 cv::Mat Sample(const cv::Mat& f32, const cv::Matx23d& m, int size, int border) {
   cv::Mat out;
-  cv::warpAffine(f32, out, m, cv::Size(size, size), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, border, cv::Scalar::all(0));
+  cv::warpAffine(f32, out, m, cv::Size(size, size), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, border,
+                 cv::Scalar::all(0));
   return out;
 }
 
@@ -96,9 +102,9 @@ cv::Rect CropSource(const cv::Matx23d& m, cv::Size frame) {
 }
 }  // namespace
 
-bool FaceMeshOptions::IsValid(std::string* error) const {
+bool FaceMeshOptions::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, double v) {
-    if (error) *error = f + " = '" + std::to_string(v) + "': must be in [0, 1]";
+    if (error) *error = {f, std::to_string(v), "must be in [0, 1]"};
     return false;
   };
   if (!(min_detection_confidence >= 0 && min_detection_confidence <= 1)) {
@@ -140,7 +146,8 @@ std::vector<std::array<float, 2>> FaceDetectorAnchors() {
 }
 
 std::vector<FaceDetection> WeightedNms(std::vector<FaceDetection> d, float iou) {
-  std::stable_sort(d.begin(), d.end(), [](const FaceDetection& a, const FaceDetection& b) { return a.score > b.score; });
+  std::stable_sort(d.begin(), d.end(),
+                   [](const FaceDetection& a, const FaceDetection& b) { return a.score > b.score; });
   std::vector<FaceDetection> out;
   while (!d.empty()) {
     const FaceDetection top = d.front();
@@ -155,7 +162,7 @@ std::vector<FaceDetection> WeightedNms(std::vector<FaceDetection> d, float iou) 
         total += c.score;
         w.xmin += c.score * c.xmin;
         w.ymin += c.score * c.ymin;
-        w.width += c.score * (c.xmin + c.width);   // x max for now
+        w.width += c.score * (c.xmin + c.width);    // x max for now
         w.height += c.score * (c.ymin + c.height);  // y max for now
         for (size_t k = 0; k < w.keypoints.size(); ++k) w.keypoints[k] += c.score * c.keypoints[k];
       } else {
@@ -195,7 +202,7 @@ FaceRoi RoiFromLandmarks(const std::vector<float>& xyz, int width, int height) {
 }
 
 FaceMesher::FaceMesher(const FaceMeshOptions& o) : o_(o) {
-  std::string err;
+  SettingProblem err;
   if (!o_.IsValid(&err)) throw InvalidSetting("facemesh", err);
   detector_ = std::make_unique<TfliteModel>(o_.detector);
   landmarks_ = std::make_unique<TfliteModel>(o_.landmarks);
@@ -210,7 +217,8 @@ FaceMesher::FaceMesher(const FaceMeshOptions& o) : o_(o) {
     for (const auto& wanted : outputs) {
       const std::string& name = wanted.first;  // a named variable: lambdas cannot capture structured bindings in C++17
       const int64_t size = wanted.second;
-      const auto t = std::find_if(m.outputs().begin(), m.outputs().end(), [&](const auto& o) { return o.name == name; });
+      const auto t =
+          std::find_if(m.outputs().begin(), m.outputs().end(), [&](const auto& o) { return o.name == name; });
       if (t == m.outputs().end()) throw InputError(m.path(), "outputs", name, "the model has no output of this name");
       int64_t n = 1;
       for (int d : t->shape) n *= d;
@@ -220,7 +228,8 @@ FaceMesher::FaceMesher(const FaceMeshOptions& o) : o_(o) {
       }
     }
   };
-  expect(*detector_, {1, kDetectorSize, kDetectorSize, 3}, {{"regressors", kBoxes * kCoords}, {"classificators", kBoxes}});
+  expect(*detector_, {1, kDetectorSize, kDetectorSize, 3},
+         {{"regressors", kBoxes * kCoords}, {"classificators", kBoxes}});
   expect(*landmarks_, {1, kLandmarkSize, kLandmarkSize, 3}, {{"conv2d_21", 468 * 3}, {"conv2d_31", 1}});
   anchors_ = FaceDetectorAnchors();
 }

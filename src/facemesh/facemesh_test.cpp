@@ -1,3 +1,5 @@
+// Tests of the TFLite interpreter and the face mesh: operators against reference values,
+// malformed models refused, landmarks within MediaPipe's own by a golden file.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -12,7 +14,7 @@
 #include "reachcast/core/error.h"
 #include "reachcast/facemesh/face_mesh.h"
 #include "reachcast/facemesh/tflite.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/io/image_codecs.h"
 #include "test_util.h"
 #include "tflite_subset_generated.h"
@@ -117,7 +119,8 @@ TEST(FaceMesh, TracksFromThePreviousLandmarksAndReportsNoFace) {
   double mean = 0;
   for (size_t i = 0; i < 468; ++i) {
     mean += std::hypot((first.xyz[3 * i] - second.xyz[3 * i]) * rgb.cols,
-                       (first.xyz[3 * i + 1] - second.xyz[3 * i + 1]) * rgb.rows) / 468;
+                       (first.xyz[3 * i + 1] - second.xyz[3 * i + 1]) * rgb.rows) /
+            468;
   }
   EXPECT_LT(mean, 3.0);
   const cv::Mat blank(360, 640, CV_8UC3, cv::Scalar(90, 90, 90));
@@ -139,8 +142,8 @@ TEST(FaceMesh, AddsTheFaceStreamToACopyOfARecording) {
   const TopicMap topics;
   const std::string in = dir / "colour.bag", out = dir / "with_faces.bag";
   {
-    BagWriterOptions wo;
-    BagWriter w(in, wo);
+    RecordingWriterOptions wo;
+    RecordingWriter w(in, wo);
     for (int k = 0; k < 4; ++k) {
       ColourImage c;
       c.stamp = SecondsToNs(10.0 + k / 15.0);
@@ -158,7 +161,7 @@ TEST(FaceMesh, AddsTheFaceStreamToACopyOfARecording) {
   FaceMeshOptions o = Options();
   o.tracking = true;
   FaceMesher mesher(o);
-  const AddFacesSummary s = AddFaceMeshesToBag(in, out, topics.colour, topics, [&](const ColourImage& c) {
+  const AddFacesSummary s = AddFaceMeshes(in, out, topics.colour, topics, [&](const ColourImage& c) {
     const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
     FaceMesh f;
     f.xyz = mesher.Process(rgb).xyz;
@@ -167,10 +170,10 @@ TEST(FaceMesh, AddsTheFaceStreamToACopyOfARecording) {
   EXPECT_EQ(s.colour_frames, 4);
   EXPECT_EQ(s.faces, 4);
   EXPECT_EQ(s.messages, 8);
-  BagReadOptions ro;
+  RecordingReadOptions ro;
   ro.depth = ro.cues = false;
   ro.tolerate_missing = true;
-  const Recording r = ReadBag(out, ro);
+  const Recording r = ReadRecording(out, ro);
   ASSERT_EQ(r.face.size(), 4u);
   EXPECT_EQ(r.imu.size(), 4u);
   FaceMesher still(Options());
@@ -181,9 +184,9 @@ TEST(FaceMesh, AddsTheFaceStreamToACopyOfARecording) {
   }
   for (size_t i = 0; i < 468 * 3; ++i) ASSERT_NEAR(r.face[0].xyz[i], first.xyz[i], 1e-6);
   // The output already has faces: a second pass is refused.
-  EXPECT_THROW(AddFaceMeshesToBag(out, dir / "again.bag", topics.colour, topics,
-                                  [](const ColourImage&) { return FaceMesh(); }),
-               InputError);
+  EXPECT_THROW(
+      AddFaceMeshes(out, dir / "again.bag", topics.colour, topics, [](const ColourImage&) { return FaceMesh(); }),
+      InputError);
 }
 
 // A camera recorded as image_transport's compressed stream (sensor_msgs/CompressedImage): PNG
@@ -195,9 +198,9 @@ TEST(FaceMesh, ACompressedColourStreamGivesTheRawStreamsLandmarks) {
   ASSERT_FALSE(face.empty());
   const TopicMap topics;
   auto record = [&](const std::string& path, const std::string& how, RecordingFormat format) {
-    BagWriterOptions wo;
+    RecordingWriterOptions wo;
     wo.format = format;
-    BagWriter w(path, wo);
+    RecordingWriter w(path, wo);
     for (int k = 0; k < 3; ++k) {
       cv::Mat frame(480, 640, CV_8UC3, cv::Scalar(100, 100, 100));
       face.copyTo(frame(cv::Rect(150 + 10 * k, 80, face.cols, face.rows)));  // the head moves a little
@@ -218,7 +221,7 @@ TEST(FaceMesh, ACompressedColourStreamGivesTheRawStreamsLandmarks) {
     FaceMesher mesher(Options());
     const bool bag = in.size() > 4 && in.compare(in.size() - 4, 4, ".bag") == 0;
     const std::string out = bag ? in.substr(0, in.size() - 4) + "_faces.bag" : in + "_faces";
-    AddFaceMeshesToBag(
+    AddFaceMeshes(
         in, out, topics.colour, topics,
         [&](const ColourImage& c) {
           const cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.rgb.data()));
@@ -227,9 +230,9 @@ TEST(FaceMesh, ACompressedColourStreamGivesTheRawStreamsLandmarks) {
           return f;
         },
         DecodeCompressedColour);
-    BagReadOptions ro;
+    RecordingReadOptions ro;
     ro.depth = ro.cues = ro.imu = false;
-    return ReadBag(out, ro).face;
+    return ReadRecording(out, ro).face;
   };
   record(dir / "raw.bag", "raw", RecordingFormat::kRos1);
   record(dir / "png.bag", "png", RecordingFormat::kRos1);
@@ -262,11 +265,13 @@ TEST(FaceMesh, ACompressedColourStreamGivesTheRawStreamsLandmarks) {
   ColourImage c{0, frame.cols, frame.rows, std::vector<uint8_t>(frame.data, frame.data + frame.total() * 3)};
   const ColourImage back = DecodeCompressedColour(EncodeCompressedColour(c, "jpeg", 80), "f", "/rgb");
   double pixel_err = 0;
-  for (size_t i = 0; i < c.rgb.size(); ++i) pixel_err += std::abs(static_cast<int>(back.rgb[i]) - static_cast<int>(c.rgb[i]));
+  for (size_t i = 0; i < c.rgb.size(); ++i)
+    pixel_err += std::abs(static_cast<int>(back.rgb[i]) - static_cast<int>(c.rgb[i]));
   pixel_err /= static_cast<double>(c.rgb.size());
-  std::printf("JPEG (quality 80, %.2f grey levels from the raw pixels on average): landmark x, y differ from the raw "
-              "frames' by %.3f px on average, %.3f px at most\n",
-              pixel_err, sum / n, max_err);
+  std::printf(
+      "JPEG (quality 80, %.2f grey levels from the raw pixels on average): landmark x, y differ from the raw "
+      "frames' by %.3f px on average, %.3f px at most\n",
+      pixel_err, sum / n, max_err);
   EXPECT_GT(pixel_err, 0.1);  // the JPEG frames are not the raw ones
   EXPECT_LT(sum / n, 1.5);
   EXPECT_LT(max_err, 6.0);
@@ -291,7 +296,7 @@ TEST(FaceMesh, AnchorsAndWeightedSuppression) {
   const auto a = FaceDetectorAnchors();
   ASSERT_EQ(a.size(), 896u);
   EXPECT_FLOAT_EQ(a[0][0], 0.5f / 16);
-  EXPECT_FLOAT_EQ(a[1][0], 0.5f / 16);  // two anchors per cell at stride 8
+  EXPECT_FLOAT_EQ(a[1][0], 0.5f / 16);   // two anchors per cell at stride 8
   EXPECT_FLOAT_EQ(a[512][0], 0.5f / 8);  // then stride 16: six per cell
   EXPECT_FLOAT_EQ(a[895][1], 7.5f / 8);
   FaceDetection d1, d2, d3;
@@ -350,7 +355,8 @@ std::string OneOperatorModel(const std::string& path, int code, const std::strin
   const auto* bytes = reinterpret_cast<const uint8_t*>(weights.data());
   std::vector<flatbuffers::Offset<fb::Buffer>> buffers = {
       fb::CreateBuffer(b), fb::CreateBuffer(b, b.CreateVector(bytes, weights.size() * 4))};
-  fb::FinishModelBuffer(b, fb::CreateModel(b, 3, b.CreateVector(codes), b.CreateVector(graphs), 0, b.CreateVector(buffers)));
+  fb::FinishModelBuffer(
+      b, fb::CreateModel(b, 3, b.CreateVector(codes), b.CreateVector(graphs), 0, b.CreateVector(buffers)));
   std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(b.GetBufferPointer()), b.GetSize());
   return path;
 }
@@ -381,7 +387,8 @@ TEST(Tflite, SamePaddingIsAsymmetricAsInTensorFlow) {
 // models are almost all convolutions.
 TEST(Tflite, CountsTheArithmeticOfEachOperator) {
   testing_util::ScratchDir dir("tflite_flops");
-  TfliteModel conv(OneOperatorModel(dir / "conv.tflite", 3, "", std::vector<float>(9, 1.0f), {1, 3, 3, 1}, {1, 2, 2, 1}, 2));
+  TfliteModel conv(
+      OneOperatorModel(dir / "conv.tflite", 3, "", std::vector<float>(9, 1.0f), {1, 3, 3, 1}, {1, 2, 2, 1}, 2));
   EXPECT_DOUBLE_EQ(conv.Flops(), 72.0);
   EXPECT_DOUBLE_EQ(conv.FlopsByOperator().at("CONV_2D"), 72.0);
   for (const char* name : {"face_landmark.tflite", "face_detection_short_range.tflite"}) {
@@ -444,8 +451,9 @@ std::string ConvolutionModel(const std::string& path, int code, const std::vecto
                   .Union();
     type = fb::BuiltinOptions_Pool2DOptions;
   } else if (code == 4) {
-    options = fb::CreateDepthwiseConv2DOptions(b, static_cast<int8_t>(padding), stride, stride, 1, 0, dilation, dilation)
-                  .Union();
+    options =
+        fb::CreateDepthwiseConv2DOptions(b, static_cast<int8_t>(padding), stride, stride, 1, 0, dilation, dilation)
+            .Union();
     type = fb::BuiltinOptions_DepthwiseConv2DOptions;
   } else {
     options = fb::CreateConv2DOptions(b, static_cast<int8_t>(padding), stride, stride, 0, dilation, dilation).Union();
@@ -458,9 +466,11 @@ std::string ConvolutionModel(const std::string& path, int code, const std::vecto
   std::vector<flatbuffers::Offset<fb::OperatorCode>> codes = {
       fb::CreateOperatorCode(b, static_cast<int8_t>(code), 0, 1, code)};
   std::vector<flatbuffers::Offset<fb::Buffer>> buffers = {
-      fb::CreateBuffer(b), fb::CreateBuffer(b, b.CreateVector(reinterpret_cast<const uint8_t*>(w.data()), w.size() * 4)),
+      fb::CreateBuffer(b),
+      fb::CreateBuffer(b, b.CreateVector(reinterpret_cast<const uint8_t*>(w.data()), w.size() * 4)),
       fb::CreateBuffer(b, b.CreateVector(reinterpret_cast<const uint8_t*>(bias.data()), bias.size() * 4))};
-  fb::FinishModelBuffer(b, fb::CreateModel(b, 3, b.CreateVector(codes), b.CreateVector(graphs), 0, b.CreateVector(buffers)));
+  fb::FinishModelBuffer(
+      b, fb::CreateModel(b, 3, b.CreateVector(codes), b.CreateVector(graphs), 0, b.CreateVector(buffers)));
   std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(b.GetBufferPointer()), b.GetSize());
   return path;
 }
@@ -476,9 +486,9 @@ TEST(Tflite, DirectConvolutionsGiveATensValues) {
     int code, h, w, cin, cout, k, padding, stride, dilation;
   };
   const Case cases[] = {{4, 7, 9, 13, 13, 3, 0, 1, 1}, {4, 8, 10, 21, 21, 3, 0, 2, 1}, {4, 9, 7, 8, 8, 3, 1, 2, 1},
-                        {4, 11, 12, 5, 5, 3, 0, 1, 2}, {4, 6, 6, 32, 32, 3, 0, 2, 1}, {3, 5, 7, 13, 5, 1, 0, 1, 1},
-                        {3, 4, 4, 24, 40, 1, 1, 1, 1}, {17, 8, 8, 20, 20, 2, 0, 2, 1},
-                        {17, 7, 9, 11, 11, 3, 0, 2, 1}, {17, 7, 9, 11, 11, 2, 1, 2, 1}};
+                        {4, 11, 12, 5, 5, 3, 0, 1, 2}, {4, 6, 6, 32, 32, 3, 0, 2, 1},  {3, 5, 7, 13, 5, 1, 0, 1, 1},
+                        {3, 4, 4, 24, 40, 1, 1, 1, 1}, {17, 8, 8, 20, 20, 2, 0, 2, 1}, {17, 7, 9, 11, 11, 3, 0, 2, 1},
+                        {17, 7, 9, 11, 11, 2, 1, 2, 1}};
   auto out_size = [](int in, const Case& c) {
     return c.padding == 0 ? (in + c.stride - 1) / c.stride : (in - (c.k - 1) * c.dilation - 1) / c.stride + 1;
   };
@@ -486,9 +496,9 @@ TEST(Tflite, DirectConvolutionsGiveATensValues) {
   for (const Case& c : cases) {
     const std::vector<int> weights =
         c.code == 3 ? std::vector<int>{c.cout, c.k, c.k, c.cin} : std::vector<int>{1, c.k, c.k, c.cin};
-    const std::string path = ConvolutionModel(dir / ("conv" + std::to_string(n++) + ".tflite"), c.code,
-                                              {1, c.h, c.w, c.cin}, weights, c.padding, c.stride, c.dilation,
-                                              {1, out_size(c.h, c), out_size(c.w, c), c.cout}, 7 + n);
+    const std::string path =
+        ConvolutionModel(dir / ("conv" + std::to_string(n++) + ".tflite"), c.code, {1, c.h, c.w, c.cin}, weights,
+                         c.padding, c.stride, c.dilation, {1, out_size(c.h, c), out_size(c.w, c), c.cout}, 7 + n);
     const TfliteModel direct(path);
     setenv("RC_TFLITE_ATEN", "1", 1);
     const TfliteModel aten(path);
@@ -605,7 +615,8 @@ TEST(Tflite, MediaPipesModelsNeedATenthOfTheLimits) {
 TEST(Tflite, ADeclaredShapeTheOperatorDoesNotComputeIsRefused) {
   testing_util::ScratchDir dir("tflite_shapes");
   try {
-    TfliteModel m(OneOperatorModel(dir / "conv.tflite", 3, "", std::vector<float>(9, 1.0f), {1, 3, 3, 1}, {1, 3, 3, 1}, 2));
+    TfliteModel m(
+        OneOperatorModel(dir / "conv.tflite", 3, "", std::vector<float>(9, 1.0f), {1, 3, 3, 1}, {1, 3, 3, 1}, 2));
     ADD_FAILURE() << "no error";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("operators[0] (CONV_2D).outputs[0] tensors[2] (output)"), std::string::npos)
@@ -615,7 +626,8 @@ TEST(Tflite, ADeclaredShapeTheOperatorDoesNotComputeIsRefused) {
   }
   // Weights for two input channels on a one-channel input.
   try {
-    TfliteModel m(OneOperatorModel(dir / "channels.tflite", 3, "", std::vector<float>(18, 1.0f), {1, 3, 3, 2}, {1, 4, 4, 1}));
+    TfliteModel m(
+        OneOperatorModel(dir / "channels.tflite", 3, "", std::vector<float>(18, 1.0f), {1, 3, 3, 2}, {1, 4, 4, 1}));
     ADD_FAILURE() << "no error";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("operators[0] (CONV_2D).inputs[1]"), std::string::npos) << e.what();
@@ -627,7 +639,8 @@ TEST(Tflite, ADeclaredShapeTheOperatorDoesNotComputeIsRefused) {
 // graph past lowered limits, each naming what passes them.
 TEST(Tflite, WorkBeyondTheLimitsIsRefusedBeforeItRuns) {
   testing_util::ScratchDir dir("tflite_limits");
-  const std::string conv = OneOperatorModel(dir / "conv.tflite", 3, "", std::vector<float>(9, 1.0f), {1, 3, 3, 1}, {1, 4, 4, 1});
+  const std::string conv =
+      OneOperatorModel(dir / "conv.tflite", 3, "", std::vector<float>(9, 1.0f), {1, 3, 3, 1}, {1, 4, 4, 1});
   EXPECT_NO_THROW(TfliteModel{conv});
   auto refused = [](const std::function<void()>& f, const std::string& what) {
     try {

@@ -1,3 +1,5 @@
+// The TFLite interpreter (tflite.h): a model file read through flatbuffers and the operators
+// MediaPipe's face models use, run on LibTorch.
 #include "reachcast/facemesh/tflite.h"
 
 #include <torch/torch.h>
@@ -28,8 +30,8 @@ namespace {
 // LibTorch's messages carry a backtrace after the first line.
 std::string FirstLine(const std::string& s) { return s.substr(0, s.find('\n')); }
 const char* TypeName(int t) {
-  static const char* names[] = {"FLOAT32", "FLOAT16", "INT32", "UINT8", "INT64",  "STRING", "BOOL",
-                                "INT16",   "COMPLEX64", "INT8", "FLOAT64", "COMPLEX128", "UINT64"};
+  static const char* names[] = {"FLOAT32", "FLOAT16",   "INT32", "UINT8",   "INT64",      "STRING", "BOOL",
+                                "INT16",   "COMPLEX64", "INT8",  "FLOAT64", "COMPLEX128", "UINT64"};
   return t >= 0 && t < 13 ? names[t] : "UNKNOWN";
 }
 }  // namespace
@@ -75,7 +77,8 @@ void CheckWindow(const std::string& path, const std::string& where, const Step& 
                                            {"dilation_h", s.dilation_h}, {"dilation_w", s.dilation_w},
                                            {"filter_h", s.filter_h},     {"filter_w", s.filter_w}};
   for (const auto& [name, x] : v) {
-    if (x < 1 || x > 4096) throw InputError(path, where + ".builtin_options." + name, std::to_string(x), "must be 1..4096");
+    if (x < 1 || x > 4096)
+      throw InputError(path, where + ".builtin_options." + name, std::to_string(x), "must be 1..4096");
   }
 }
 
@@ -108,7 +111,8 @@ struct LoadContext {
   Graph& m;
   // A constant (weights) input, float16 expanded; InputError when the tensor holds no data.
   torch::Tensor Constant(int t) const {
-    if (t < 0) throw InputError(path, where, "tensor " + std::to_string(t), "expected a constant (weights) tensor, got none");
+    if (t < 0)
+      throw InputError(path, where, "tensor " + std::to_string(t), "expected a constant (weights) tensor, got none");
     const torch::Tensor& c = m.constants[static_cast<size_t>(t)];
     if (!c.defined()) {
       throw InputError(path, where, m.tensors[static_cast<size_t>(t)].name, "expected a constant (weights) tensor");
@@ -234,8 +238,9 @@ __attribute__((target("avx2,fma"))) inline void DepthwiseOne3x3(const float* con
 
 // One image's one block of 8 channels (from c0; mask m when fewer are left).
 template <bool kFull>
-__attribute__((target("avx2,fma"))) void DepthwiseBlock3x3(const float* xb, const DepthwiseShape& d, const __m256 tap[9],
-                                                           __m256 start, __m256i m, int64_t c0, float* ob) {
+__attribute__((target("avx2,fma"))) void DepthwiseBlock3x3(const float* xb, const DepthwiseShape& d,
+                                                           const __m256 tap[9], __m256 start, __m256i m, int64_t c0,
+                                                           float* ob) {
   const int64_t ch = d.ch;
   // The columns whose three taps all fall inside the input.
   const int64_t ox_lo = std::min(d.ow, (d.pl + d.sw - 1) / d.sw);
@@ -363,8 +368,8 @@ torch::Tensor RunConvolution(const RunContext& c, const Step& s) {
       x = torch::constant_pad_nd(x, {w.first, w.second, h.first, h.second});
     }
   }
-  const torch::Tensor y = torch::conv2d(x, s.weight, s.bias, {s.stride_h, s.stride_w}, {ph, pw},
-                                        {s.dilation_h, s.dilation_w}, s.groups);
+  const torch::Tensor y =
+      torch::conv2d(x, s.weight, s.bias, {s.stride_h, s.stride_w}, {ph, pw}, {s.dilation_h, s.dilation_w}, s.groups);
   return Activate(y, s.activation, c.where);
 }
 
@@ -387,8 +392,8 @@ bool LoadMaxPool(const LoadContext& c, Step* s) {
 // outside the input (TensorFlow's SAME padding: pt rows and pl columns before) left out, as
 // the -infinity padding of ATen's path leaves them. Exact: a maximum rounds nothing.
 __attribute__((target("avx2"))) void MaxPoolRows(const float* x, int64_t n, int64_t h, int64_t w, int64_t ch,
-                                                 int64_t fh, int64_t fw, int64_t sh, int64_t sw, int64_t pt,
-                                                 int64_t pl, float* out, int64_t oh, int64_t ow) {
+                                                 int64_t fh, int64_t fw, int64_t sh, int64_t sw, int64_t pt, int64_t pl,
+                                                 float* out, int64_t oh, int64_t ow) {
   const __m256 lowest = _mm256_set1_ps(-std::numeric_limits<float>::infinity());
   for (int64_t b = 0; b < n; ++b) {
     const float* xb = x + b * h * w * ch;
@@ -422,7 +427,8 @@ torch::Tensor RunMaxPool(const RunContext& c, const Step& s) {
     const Placement p = Place(s, h, w, 1, 1);
     // A window wholly in the padding keeps ATen's path.
     if (p.oh >= 1 && p.ow >= 1 && !p.window_in_padding) {
-      torch::Tensor out = torch::empty({n, ch, p.oh, p.ow}, x.options().memory_format(torch::MemoryFormat::ChannelsLast));
+      torch::Tensor out =
+          torch::empty({n, ch, p.oh, p.ow}, x.options().memory_format(torch::MemoryFormat::ChannelsLast));
       MaxPoolRows(x.data_ptr<float>(), n, h, w, ch, s.filter_h, s.filter_w, s.stride_h, s.stride_w, p.pt, p.pl,
                   out.data_ptr<float>(), p.oh, p.ow);
       return Activate(out, s.activation, c.where);
@@ -532,9 +538,12 @@ __attribute__((target("avx2"))) void AddPreluRowsAvx2(const float* a, const floa
     int64_t k = 0;
     for (; k + 8 <= channels; k += 8) {
       __m256 v = _mm256_loadu_ps(a + k);
-      if (k + 8 <= narrow) v = _mm256_add_ps(v, _mm256_loadu_ps(b + k));
-      else if (k < narrow) break;  // a row of b ending inside this block: the plain loop below
-      else v = _mm256_add_ps(v, zero);
+      if (k + 8 <= narrow)
+        v = _mm256_add_ps(v, _mm256_loadu_ps(b + k));
+      else if (k < narrow)
+        break;  // a row of b ending inside this block: the plain loop below
+      else
+        v = _mm256_add_ps(v, zero);
       const __m256 neg = _mm256_mul_ps(_mm256_loadu_ps(w + k), _mm256_min_ps(v, zero));
       _mm256_storeu_ps(out + k, _mm256_add_ps(_mm256_max_ps(v, zero), neg));
     }
@@ -709,7 +718,8 @@ const schema::SubGraph* VerifiedGraph(const std::string& path, const std::string
     throw InputError(path, "flatbuffer", "fails verification", "a TensorFlow Lite file that is truncated or corrupt");
   }
   *model = schema::GetModel(data);
-  if (!(*model)->subgraphs() || (*model)->subgraphs()->size() == 0) throw InputError(path, "subgraphs", "0", "no subgraph");
+  if (!(*model)->subgraphs() || (*model)->subgraphs()->size() == 0)
+    throw InputError(path, "subgraphs", "0", "no subgraph");
   const schema::SubGraph* g = (*model)->subgraphs()->Get(0);
   if (!g->tensors() || !g->operators() || !g->inputs() || !g->outputs()) {
     throw InputError(path, "subgraphs[0]", "", "missing tensors, operators, inputs or outputs");
@@ -775,8 +785,7 @@ void LoadGraphEnds(const std::string& path, const schema::SubGraph* g, Graph* m)
 }
 
 // Each operator found in the table, its tensors checked and its row's preparation run.
-void LoadOperators(const std::string& path, const schema::Model* model, const schema::SubGraph* g,
-                   Graph* m) {
+void LoadOperators(const std::string& path, const schema::Model* model, const schema::SubGraph* g, Graph* m) {
   const int n_tensors = static_cast<int>(m->tensors.size());
   const auto* codes = model->operator_codes();
   for (flatbuffers::uoffset_t k = 0; k < g->operators()->size(); ++k) {
@@ -804,7 +813,8 @@ void LoadOperators(const std::string& path, const schema::Model* model, const sc
     }
     s.kernel = FindOperator(code);
     if (!s.kernel) {
-      throw InputError(path, where, TfliteOperatorName(code), "operator not supported (supported: " + SupportedOperators() + ")");
+      throw InputError(path, where, TfliteOperatorName(code),
+                       "operator not supported (supported: " + SupportedOperators() + ")");
     }
     if (s.in.size() < s.kernel->min_inputs || s.out.empty()) {
       throw InputError(path, where, TfliteOperatorName(code), "too few inputs or outputs");
@@ -821,9 +831,9 @@ std::string TfliteOperatorName(int code) {
   if (const OperatorKernel* k = FindOperator(code)) return k->name;
   // Builtin operators this interpreter does not run, named in its messages.
   static const std::pair<int, const char*> kOthers[] = {
-      {1, "AVERAGE_POOL_2D"}, {9, "FULLY_CONNECTED"}, {14, "LOGISTIC"}, {18, "MUL"},       {23, "RESIZE_BILINEAR"},
-      {25, "SOFTMAX"},        {28, "TANH"},           {kCustom, "CUSTOM"}, {39, "TRANSPOSE"}, {40, "MEAN"},
-      {41, "SUB"}};
+      {1, "AVERAGE_POOL_2D"},  {9, "FULLY_CONNECTED"}, {14, "LOGISTIC"}, {18, "MUL"},
+      {23, "RESIZE_BILINEAR"}, {25, "SOFTMAX"},        {28, "TANH"},     {kCustom, "CUSTOM"},
+      {39, "TRANSPOSE"},       {40, "MEAN"},           {41, "SUB"}};
   for (const auto& [c, name] : kOthers) {
     if (c == code) return name;
   }
@@ -902,8 +912,8 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
     } catch (const std::exception& e) {  // c10::Error, and the std::runtime_error of a bad reshape
       std::string shapes;
       for (int t : s.in) shapes += (shapes.empty() ? "" : " ") + m.tensors[static_cast<size_t>(t)].name;
-      throw InputError(path_, "operators[" + std::to_string(s.index) + "] (" + s.kernel->name + ")",
-                       "inputs " + shapes, std::string("its tensors' shapes do not fit it: ") + FirstLine(e.what()));
+      throw InputError(path_, "operators[" + std::to_string(s.index) + "] (" + s.kernel->name + ")", "inputs " + shapes,
+                       std::string("its tensors' shapes do not fit it: ") + FirstLine(e.what()));
     }
     for (int t : s.release) v[static_cast<size_t>(t)].reset();
   }
@@ -914,4 +924,3 @@ std::map<std::string, torch::Tensor> TfliteModel::Run(const std::vector<torch::T
 }
 
 }  // namespace reachcast::facemesh
-

@@ -94,7 +94,8 @@ Shape Convolution(const StepShapes& c, double* scratch) {
   }
   const Shape y = WindowOutput(c, x, out_channels, s.dilation_h, s.dilation_w, scratch);
   // ATen's convolutions other than 1x1 may lay the input's windows out as columns (im2col).
-  if (s.filter_h * s.filter_w > 1) *scratch = std::max(*scratch, 4.0 * Count(y) / out_channels * per_group * s.filter_h * s.filter_w);
+  if (s.filter_h * s.filter_w > 1)
+    *scratch = std::max(*scratch, 4.0 * Count(y) / out_channels * per_group * s.filter_h * s.filter_w);
   return y;
 }
 
@@ -145,8 +146,8 @@ Shape Pad(const StepShapes& c) {
   const Shape& x = c.In(0);
   const std::vector<int64_t>& p = c.s.pads;
   if (p.size() != 2 * x.size()) {
-    c.Refuse("inputs[1]", std::to_string(p.size() / 2) + " axes of padding", "the input " + ShapeText(x) + " has " +
-                                                                                    std::to_string(x.size()));
+    c.Refuse("inputs[1]", std::to_string(p.size() / 2) + " axes of padding",
+             "the input " + ShapeText(x) + " has " + std::to_string(x.size()));
   }
   // The NHWC axis each pair pads: W, H, C, N for 4-D; otherwise the last axis first.
   static const size_t kNhwc[] = {2, 1, 3, 0};
@@ -171,7 +172,8 @@ Shape Prelu(const StepShapes& c) {
     const int64_t d = w.size(w.dim() - i), want = nchw[nchw.size() - static_cast<size_t>(i)];
     fits = d == 1 || d == want;
   }
-  if (!fits) c.Refuse("inputs[1]", ShapeText(w.sizes().vec()), "the slopes do not broadcast to the input " + ShapeText(x));
+  if (!fits)
+    c.Refuse("inputs[1]", ShapeText(w.sizes().vec()), "the slopes do not broadcast to the input " + ShapeText(x));
   return x;
 }
 
@@ -182,8 +184,10 @@ Shape Reshape(const StepShapes& c, const Shape& declared) {
   double known = 1;
   int unknown = 0;
   for (int64_t d : y) {
-    if (d < 0) ++unknown;
-    else known *= static_cast<double>(d);
+    if (d < 0)
+      ++unknown;
+    else
+      known *= static_cast<double>(d);
   }
   if (unknown == 1 && known > 0) {
     for (int64_t& d : y) {
@@ -191,8 +195,9 @@ Shape Reshape(const StepShapes& c, const Shape& declared) {
     }
   }
   if (unknown > 1 || Count(y) != Count(x)) {
-    c.Refuse("outputs[0]", ShapeText(declared), "a reshape of " + ShapeText(x) + " must keep its " +
-                                                    std::to_string(static_cast<int64_t>(Count(x))) + " values");
+    c.Refuse("outputs[0]", ShapeText(declared),
+             "a reshape of " + ShapeText(x) + " must keep its " + std::to_string(static_cast<int64_t>(Count(x))) +
+                 " values");
   }
   return y;
 }
@@ -202,8 +207,7 @@ double Operations(const Step& s, const Shape& y, const std::vector<Shape>& in) {
   const double out = Count(y);
   switch (StepCode(s)) {
     case kConv2d:
-    case kDepthwiseConv2d:
-      return out * (2.0 * static_cast<double>(s.weight.size(1)) * s.filter_h * s.filter_w + 1);
+    case kDepthwiseConv2d: return out * (2.0 * static_cast<double>(s.weight.size(1)) * s.filter_h * s.filter_w + 1);
     case kMaxPool2d: return out * s.filter_h * s.filter_w;
     case kPrelu: return 2 * out;
     case kAdd: return out;
@@ -227,7 +231,9 @@ TfliteWork CheckGraph(const std::string& path, const Graph& m, const TfliteLimit
     const auto& d = m.tensors[static_cast<size_t>(t)].shape;
     return Shape(d.begin(), d.end());
   };
-  auto tensor_name = [&](int t) { return "tensors[" + std::to_string(t) + "] (" + m.tensors[static_cast<size_t>(t)].name + ")"; };
+  auto tensor_name = [&](int t) {
+    return "tensors[" + std::to_string(t) + "] (" + m.tensors[static_cast<size_t>(t)].name + ")";
+  };
   auto add_bytes = [&](double bytes, const std::string& field, const Shape& s) {
     w.tensor_bytes += bytes;
     if (w.tensor_bytes > limits.max_tensor_bytes) {
@@ -244,7 +250,9 @@ TfliteWork CheckGraph(const std::string& path, const Graph& m, const TfliteLimit
   for (int t : m.inputs) {
     const Shape s = declared(t);
     for (int64_t d : s) {
-      if (d < 1) throw InputError(path, "inputs " + tensor_name(t) + ".shape", ShapeText(s), "the interpreter needs every dimension fixed and at least 1");
+      if (d < 1)
+        throw InputError(path, "inputs " + tensor_name(t) + ".shape", ShapeText(s),
+                         "the interpreter needs every dimension fixed and at least 1");
     }
     shape[static_cast<size_t>(t)] = s;
     add_bytes(4.0 * Count(s), "inputs " + tensor_name(t), s);
@@ -291,10 +299,10 @@ TfliteWork CheckGraph(const std::string& path, const Graph& m, const TfliteLimit
     }
     w.operations += Operations(s, y, c.in);
     if (w.operations > limits.max_operations) {
-      c.Refuse("", ShapeText(y), "the graph's operations reach " + std::to_string(static_cast<int64_t>(w.operations)) +
-                                     " here, beyond the limit of " +
-                                     std::to_string(static_cast<int64_t>(limits.max_operations)) +
-                                     " (ten times a face model's)");
+      c.Refuse("", ShapeText(y),
+               "the graph's operations reach " + std::to_string(static_cast<int64_t>(w.operations)) +
+                   " here, beyond the limit of " + std::to_string(static_cast<int64_t>(limits.max_operations)) +
+                   " (ten times a face model's)");
     }
   }
   for (int t : m.outputs) {

@@ -37,16 +37,16 @@ enum Type : int { kFloat32 = 0, kFloat16 = 1, kInt32 = 2 };
 struct OperatorKernel;
 struct Step {
   const OperatorKernel* kernel = nullptr;  // its row in the table: the operator's code and name
-  int index = 0;  // position in the graph, for messages
+  int index = 0;                           // position in the graph, for messages
   std::vector<int> in, out;
   int padding = 0, stride_h = 1, stride_w = 1, dilation_h = 1, dilation_w = 1, filter_h = 1, filter_w = 1;
   int activation = 0, axis = 0, groups = 1;  // groups: the input's channels for DEPTHWISE_CONV_2D
-  torch::Tensor weight, bias;  // convolutions (OIHW), PRELU's alpha (NCHW-broadcastable)
-  std::vector<int64_t> pads;   // PAD, in constant_pad_nd's order for NCHW
-  std::vector<int> release;    // values no later step reads, dropped after this one runs
-  torch::Tensor taps;          // DEPTHWISE_CONV_2D 3x3 run direct: the weights as [3 x 3, C]
-  torch::Tensor pointwise;     // CONV_2D 1x1, stride 1, run as one GEMM: the weights as [Cin, Cout]
-  bool direct = false;         // MAX_POOL_2D: our AVX2 loop (DirectKernels)
+  torch::Tensor weight, bias;                // convolutions (OIHW), PRELU's alpha (NCHW-broadcastable)
+  std::vector<int64_t> pads;                 // PAD, in constant_pad_nd's order for NCHW
+  std::vector<int> release;                  // values no later step reads, dropped after this one runs
+  torch::Tensor taps;                        // DEPTHWISE_CONV_2D 3x3 run direct: the weights as [3 x 3, C]
+  torch::Tensor pointwise;                   // CONV_2D 1x1, stride 1, run as one GEMM: the weights as [Cin, Cout]
+  bool direct = false;                       // MAX_POOL_2D: our AVX2 loop (DirectKernels)
 };
 
 // The loaded graph: its tensors, the constants' data, its ends and its steps.

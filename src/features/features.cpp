@@ -1,3 +1,5 @@
+// The paper's features (features.h): the face, depth and IMU rows of a motion's window, the
+// one feature path that extraction and the streaming predictor both use.
 #include "reachcast/features/features.h"
 
 #include <algorithm>
@@ -10,13 +12,14 @@
 
 namespace reachcast::features {
 
-bool FeatureOptions::IsValid(std::string* error) const {
+bool FeatureOptions::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, double v, const std::string& why) {
-    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    if (error) *error = {f, std::to_string(v), why};
     return false;
   };
   if (window_fraction < 0 || window_fraction > 1) return fail("window_fraction", window_fraction, "must be 0..1");
-  if (window_fraction == 0 && !(window_s > 0 && window_s <= 10)) return fail("window_s", window_s, "must be in (0, 10] s");
+  if (window_fraction == 0 && !(window_s > 0 && window_s <= 10))
+    return fail("window_s", window_s, "must be in (0, 10] s");
   if (depth_width < 8 || depth_height < 8) return fail("depth_width", depth_width, "the depth image is at least 8 x 8");
   if (!(crop_width_fraction > 0.05 && crop_width_fraction <= 1)) {
     return fail("crop_width_fraction", crop_width_fraction, "must be in (0.05, 1]");
@@ -94,7 +97,8 @@ CropBox FindUserCrop(const DepthFrame& f, const FeatureOptions& o) {
   CropBox box;
   box.width = std::min(f.width, std::max(1, static_cast<int>(std::lround(o.crop_width_fraction * f.width))));
   box.height = std::min(f.height, static_cast<int>(std::lround(box.width * double(o.depth_height) / o.depth_width)));
-  if (box.height == f.height) box.width = std::min(f.width, static_cast<int>(std::lround(box.height * double(o.depth_width) / o.depth_height)));
+  if (box.height == f.height)
+    box.width = std::min(f.width, static_cast<int>(std::lround(box.height * double(o.depth_width) / o.depth_height)));
   // The central region's readings: the person sits in front of the camera.
   std::vector<uint16_t> centre;
   for (int y = f.height / 5; y < f.height * 4 / 5; ++y) {
@@ -128,9 +132,8 @@ CropBox FindUserCrop(const DepthFrame& f, const FeatureOptions& o) {
 
 void DepthFeature(const DepthFrame& f, const CropBox& crop, TimeNs onset, const FeatureOptions& o, float* out) {
   // A frame of another size than the one the crop was found on gets its own crop.
-  const CropBox box = crop.x + crop.width <= f.width && crop.y + crop.height <= f.height && crop.width > 0
-                          ? crop
-                          : FindUserCrop(f, o);
+  const CropBox box =
+      crop.x + crop.width <= f.width && crop.y + crop.height <= f.height && crop.width > 0 ? crop : FindUserCrop(f, o);
   const cv::Mat mm(f.height, f.width, CV_16UC1, const_cast<uint16_t*>(f.depth_mm.data()));
   cv::Mat metres;
   mm(cv::Rect(box.x, box.y, box.width, box.height)).convertTo(metres, CV_32F, 1e-3);
@@ -242,8 +245,8 @@ int Lay(const std::vector<T>& got, int n, double hz, TimeNs onset, int size, std
 int WindowAssembler::FaceRows(std::vector<float>* out, int* gaps) const {
   int settled = 0;
   const int g = Lay(
-      face_, n_cam_, o_.camera_hz, onset_, kFaceFeature, out, [&](const FaceMesh& f, float* row) { FaceFeature(f, onset_, row); },
-      &settled);
+      face_, n_cam_, o_.camera_hz, onset_, kFaceFeature, out,
+      [&](const FaceMesh& f, float* row) { FaceFeature(f, onset_, row); }, &settled);
   if (gaps) *gaps = g;
   return settled;
 }
@@ -251,8 +254,8 @@ int WindowAssembler::FaceRows(std::vector<float>* out, int* gaps) const {
 int WindowAssembler::ImuRows(std::vector<float>* out, int* gaps) const {
   int settled = 0;
   const int g = Lay(
-      imu_, n_imu_, o_.imu_hz, onset_, kImuFeature, out, [&](const ImuSample& s, float* row) { ImuFeature(s, onset_, row); },
-      &settled);
+      imu_, n_imu_, o_.imu_hz, onset_, kImuFeature, out,
+      [&](const ImuSample& s, float* row) { ImuFeature(s, onset_, row); }, &settled);
   if (gaps) *gaps = g;
   return settled;
 }
@@ -278,7 +281,8 @@ std::vector<WindowAssembler::DepthSlot> WindowAssembler::DepthSlots() const {
 }
 
 bool WindowAssembler::HasDepth(TimeNs stamp) const {
-  auto it = std::lower_bound(depth_.begin(), depth_.end(), stamp, [](const DepthFrame& e, TimeNs t) { return e.stamp < t; });
+  auto it =
+      std::lower_bound(depth_.begin(), depth_.end(), stamp, [](const DepthFrame& e, TimeNs t) { return e.stamp < t; });
   return it != depth_.end() && it->stamp == stamp;
 }
 

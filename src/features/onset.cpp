@@ -1,3 +1,5 @@
+// The online onset and end detector (onset.h): the wrist leaving and returning to rest, from past
+// samples only, and its evaluation against annotations.
 #include "reachcast/features/onset.h"
 
 #include "reachcast/stats/stats.h"
@@ -7,9 +9,9 @@
 
 namespace reachcast::features {
 
-bool OnsetOptions::IsValid(std::string* error) const {
+bool OnsetOptions::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, double v) {
-    if (error) *error = f + " = '" + std::to_string(v) + "': must be positive";
+    if (error) *error = {f, std::to_string(v), "must be positive"};
     return false;
   };
   if (!(rest_s > 0)) return fail("rest_s", rest_s);
@@ -20,7 +22,7 @@ bool OnsetOptions::IsValid(std::string* error) const {
   if (confirm_samples < 1) return fail("confirm_samples", confirm_samples);
   if (!(backtrack_fraction > 0 && backtrack_fraction < 1)) return fail("backtrack_fraction", backtrack_fraction);
   if (!(rest_tilt_deg > 0 && rest_tilt_deg < 180)) {
-    if (error) *error = "rest_tilt_deg = '" + std::to_string(rest_tilt_deg) + "': must be 0..180";
+    if (error) *error = {"rest_tilt_deg", std::to_string(rest_tilt_deg), "must be 0..180"};
     return false;
   }
   if (!(rest_pressure_pa > 0)) return fail("rest_pressure_pa", rest_pressure_pa);
@@ -56,8 +58,8 @@ bool OnsetDetector::RestPosture(const double* mean, TimeNs now) {
   if (!o_.posture_check || !have_posture_) return learn();
   const double cos_tilt = g[0] * gravity_[0] + g[1] * gravity_[1] + g[2] * gravity_[2];
   const bool same_tilt = cos_tilt >= std::cos(o_.rest_tilt_deg * M_PI / 180.0);
-  const bool same_height = !std::isfinite(pressure) || !std::isfinite(pressure_) ||
-                           std::abs(pressure - pressure_) <= o_.rest_pressure_pa;
+  const bool same_height =
+      !std::isfinite(pressure) || !std::isfinite(pressure_) || std::abs(pressure - pressure_) <= o_.rest_pressure_pa;
   if (same_tilt && same_height) return learn();  // follows slow drift (weather, strap)
   if (other_still_since_ < 0) other_still_since_ = now;
   if (now - other_still_since_ >= SecondsToNs(o_.rest_relearn_s)) return learn();
@@ -141,8 +143,8 @@ void Quantiles(OnsetEvaluation* e) {
 }
 }  // namespace
 
-std::vector<std::optional<size_t>> MatchOnsets(const std::vector<TimeNs>& annotated, const std::vector<TimeNs>& detected,
-                                               double max_offset_s) {
+std::vector<std::optional<size_t>> MatchOnsets(const std::vector<TimeNs>& annotated,
+                                               const std::vector<TimeNs>& detected, double max_offset_s) {
   const TimeNs tol = SecondsToNs(max_offset_s);
   std::vector<std::optional<size_t>> out(annotated.size());
   std::vector<bool> used(detected.size(), false);
@@ -188,11 +190,12 @@ void Pool(OnsetEvaluation* a, const OnsetEvaluation& b) {
   Quantiles(a);
 }
 
-std::optional<TimeNs> DetectEnd(const std::vector<ImuSample>& samples, TimeNs onset, TimeNs limit, const OnsetOptions& o) {
+std::optional<TimeNs> DetectEnd(const std::vector<ImuSample>& samples, TimeNs onset, TimeNs limit,
+                                const OnsetOptions& o) {
   auto at = [&](TimeNs t) {
-    return static_cast<size_t>(std::lower_bound(samples.begin(), samples.end(), t,
-                                                [](const ImuSample& s, TimeNs x) { return s.stamp < x; }) -
-                               samples.begin());
+    return static_cast<size_t>(
+        std::lower_bound(samples.begin(), samples.end(), t, [](const ImuSample& s, TimeNs x) { return s.stamp < x; }) -
+        samples.begin());
   };
   // The gyroscope's bias: its mean over the rest before the onset.
   double bias[3] = {0, 0, 0};

@@ -1,5 +1,5 @@
 reachcast_add_library(reachcast_io
-  SOURCES topic_map.cpp bag.cpp msg_conversion.cpp annotations.cpp csv.cpp files.cpp
+  SOURCES topic_map.cpp recording.cpp ros1_bag.cpp msg_conversion.cpp annotations.cpp csv.cpp files.cpp
           mcap.cpp cdr.cpp rosbag2.cpp png.cpp
   DEPS reachcast_core nlohmann_json::nlohmann_json
   PRIVATE_DEPS ${rosbag_LIBRARIES} PkgConfig::ROSMSGS PkgConfig::ROSNODEMSGS PkgConfig::LZ4 PkgConfig::ZSTD ZLIB::ZLIB PNG::PNG yaml-cpp)

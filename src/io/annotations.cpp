@@ -1,3 +1,5 @@
+// The annotation file (annotations.h): one CSV row per motion, read with every field checked and
+// written with exact stamps.
 #include "reachcast/io/annotations.h"
 
 #include <algorithm>
@@ -107,7 +109,8 @@ std::vector<Annotation> ReadAnnotations(const std::string& path, bool allow_unan
       throw InputError(path, where("detected"), a.detected, "expected empty, onset, end or onset+end");
     }
     if (a.has_onset && a.has_end && a.end <= a.onset) {
-      throw InputError(path, where(ns ? "end_ns" : "end_s"), field(ns ? "end_ns" : "end_s"), "end must come after onset");
+      throw InputError(path, where(ns ? "end_ns" : "end_s"), field(ns ? "end_ns" : "end_s"),
+                       "end must come after onset");
     }
     rows.push_back(a);
   }

@@ -1,3 +1,5 @@
+// ROS 2's CDR serialisation (cdr.h) of the study's messages, and the bounded ROS 1 decoder that
+// checks every length before it allocates.
 #include "cdr.h"
 
 #include <array>
@@ -107,7 +109,8 @@ class Reader {
     // Each element takes at least element_bytes: a count the payload cannot hold is refused
     // before anything is allocated.
     if (static_cast<uint64_t>(n) * element_bytes > n_ - pos_) {
-      Fail(f, std::to_string(n) + " elements", "more than the payload's remaining " + std::to_string(n_ - pos_) + " bytes hold");
+      Fail(f, std::to_string(n) + " elements",
+           "more than the payload's remaining " + std::to_string(n_ - pos_) + " bytes hold");
     }
     return n;
   }
@@ -316,7 +319,8 @@ void Fields(IO& io, visualization_msgs::Marker& m) {
     sensor_msgs::CompressedImage texture;
     Fields(io, texture);
     std::vector<std::array<float, 2>> uv;
-    io.Structs(uv, "markers.uv_coordinates", [](IO& s, std::array<float, 2>& c) { s.Arr(c, "markers.uv_coordinates"); });
+    io.Structs(uv, "markers.uv_coordinates",
+               [](IO& s, std::array<float, 2>& c) { s.Arr(c, "markers.uv_coordinates"); });
   }
   io.Str(m.text, "markers.text");
   io.Str(m.mesh_resource, "markers.mesh_resource");
@@ -351,10 +355,10 @@ void Fields(IO& io, diagnostic_msgs::DiagnosticArray& m) {
 
 }  // namespace
 
-#define REACHCAST_CDR_SCHEMA(M, text)                 \
-  const std::string& Type<M>::Schema() {              \
-    static const std::string s = text;                \
-    return s;                                         \
+#define REACHCAST_CDR_SCHEMA(M, text)    \
+  const std::string& Type<M>::Schema() { \
+    static const std::string s = text;   \
+    return s;                            \
   }
 
 REACHCAST_CDR_SCHEMA(sensor_msgs::Image,
@@ -383,41 +387,43 @@ REACHCAST_CDR_SCHEMA(sensor_msgs::MagneticField,
                          HeaderDeps() + Dep("geometry_msgs/Vector3", kVector3Msg))
 REACHCAST_CDR_SCHEMA(sensor_msgs::FluidPressure,
                      std::string("std_msgs/Header header\nfloat64 fluid_pressure\nfloat64 variance\n") + HeaderDeps())
-REACHCAST_CDR_SCHEMA(sensor_msgs::PointCloud2,
-                     std::string("std_msgs/Header header\nuint32 height\nuint32 width\nsensor_msgs/PointField[] fields\n"
-                                 "bool is_bigendian\nuint32 point_step\nuint32 row_step\nuint8[] data\nbool is_dense\n") +
-                         HeaderDeps() +
-                         Dep("sensor_msgs/PointField",
-                             "uint8 INT8 = 1\nuint8 UINT8 = 2\nuint8 INT16 = 3\nuint8 UINT16 = 4\nuint8 INT32 = 5\n"
-                             "uint8 UINT32 = 6\nuint8 FLOAT32 = 7\nuint8 FLOAT64 = 8\n"
-                             "string name\nuint32 offset\nuint8 datatype\nuint32 count\n"))
+REACHCAST_CDR_SCHEMA(
+    sensor_msgs::PointCloud2,
+    std::string("std_msgs/Header header\nuint32 height\nuint32 width\nsensor_msgs/PointField[] fields\n"
+                "bool is_bigendian\nuint32 point_step\nuint32 row_step\nuint8[] data\nbool is_dense\n") +
+        HeaderDeps() +
+        Dep("sensor_msgs/PointField",
+            "uint8 INT8 = 1\nuint8 UINT8 = 2\nuint8 INT16 = 3\nuint8 UINT16 = 4\nuint8 INT32 = 5\n"
+            "uint8 UINT32 = 6\nuint8 FLOAT32 = 7\nuint8 FLOAT64 = 8\n"
+            "string name\nuint32 offset\nuint8 datatype\nuint32 count\n"))
 REACHCAST_CDR_SCHEMA(std_msgs::String, std::string("string data\n"))
 REACHCAST_CDR_SCHEMA(std_msgs::Float32MultiArray,
                      std::string("std_msgs/MultiArrayLayout layout\nfloat32[] data\n") +
                          Dep("std_msgs/MultiArrayLayout", "std_msgs/MultiArrayDimension[] dim\nuint32 data_offset\n") +
                          Dep("std_msgs/MultiArrayDimension", "string label\nuint32 size\nuint32 stride\n"))
-REACHCAST_CDR_SCHEMA(visualization_msgs::MarkerArray,
-                     std::string("visualization_msgs/Marker[] markers\n") +
-                         Dep("visualization_msgs/Marker",
-                             "int32 ARROW=0\nint32 CUBE=1\nint32 SPHERE=2\nint32 CYLINDER=3\nint32 LINE_STRIP=4\n"
-                             "int32 LINE_LIST=5\nint32 CUBE_LIST=6\nint32 SPHERE_LIST=7\nint32 POINTS=8\n"
-                             "int32 TEXT_VIEW_FACING=9\nint32 MESH_RESOURCE=10\nint32 TRIANGLE_LIST=11\n"
-                             "int32 ARROW_STRIP=12\nint32 ADD=0\nint32 MODIFY=0\nint32 DELETE=2\nint32 DELETEALL=3\n"
-                             "std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\n"
-                             "geometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\n"
-                             "builtin_interfaces/Duration lifetime\nbool frame_locked\ngeometry_msgs/Point[] points\n"
-                             "std_msgs/ColorRGBA[] colors\nstring texture_resource\nsensor_msgs/CompressedImage texture\n"
-                             "visualization_msgs/UVCoordinate[] uv_coordinates\nstring text\nstring mesh_resource\n"
-                             "visualization_msgs/MeshFile mesh_file\nbool mesh_use_embedded_materials\n") +
-                         HeaderDeps() +
-                         Dep("geometry_msgs/Pose", "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n") +
-                         Dep("geometry_msgs/Point", kVector3Msg) + Dep("geometry_msgs/Quaternion", kQuaternionMsg) +
-                         Dep("geometry_msgs/Vector3", kVector3Msg) +
-                         Dep("std_msgs/ColorRGBA", "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n") +
-                         Dep("builtin_interfaces/Duration", kTimeMsg) +
-                         Dep("sensor_msgs/CompressedImage", "std_msgs/Header header\nstring format\nuint8[] data\n") +
-                         Dep("visualization_msgs/UVCoordinate", "float32 u\nfloat32 v\n") +
-                         Dep("visualization_msgs/MeshFile", "string filename\nuint8[] data\n"))
+REACHCAST_CDR_SCHEMA(
+    visualization_msgs::MarkerArray,
+    std::string("visualization_msgs/Marker[] markers\n") +
+        Dep("visualization_msgs/Marker",
+            "int32 ARROW=0\nint32 CUBE=1\nint32 SPHERE=2\nint32 CYLINDER=3\nint32 LINE_STRIP=4\n"
+            "int32 LINE_LIST=5\nint32 CUBE_LIST=6\nint32 SPHERE_LIST=7\nint32 POINTS=8\n"
+            "int32 TEXT_VIEW_FACING=9\nint32 MESH_RESOURCE=10\nint32 TRIANGLE_LIST=11\n"
+            "int32 ARROW_STRIP=12\nint32 ADD=0\nint32 MODIFY=0\nint32 DELETE=2\nint32 DELETEALL=3\n"
+            "std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\n"
+            "geometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\n"
+            "builtin_interfaces/Duration lifetime\nbool frame_locked\ngeometry_msgs/Point[] points\n"
+            "std_msgs/ColorRGBA[] colors\nstring texture_resource\nsensor_msgs/CompressedImage texture\n"
+            "visualization_msgs/UVCoordinate[] uv_coordinates\nstring text\nstring mesh_resource\n"
+            "visualization_msgs/MeshFile mesh_file\nbool mesh_use_embedded_materials\n") +
+        HeaderDeps() +
+        Dep("geometry_msgs/Pose", "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n") +
+        Dep("geometry_msgs/Point", kVector3Msg) + Dep("geometry_msgs/Quaternion", kQuaternionMsg) +
+        Dep("geometry_msgs/Vector3", kVector3Msg) +
+        Dep("std_msgs/ColorRGBA", "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n") +
+        Dep("builtin_interfaces/Duration", kTimeMsg) +
+        Dep("sensor_msgs/CompressedImage", "std_msgs/Header header\nstring format\nuint8[] data\n") +
+        Dep("visualization_msgs/UVCoordinate", "float32 u\nfloat32 v\n") +
+        Dep("visualization_msgs/MeshFile", "string filename\nuint8[] data\n"))
 REACHCAST_CDR_SCHEMA(diagnostic_msgs::DiagnosticArray,
                      std::string("std_msgs/Header header\ndiagnostic_msgs/DiagnosticStatus[] status\n") + HeaderDeps() +
                          Dep("diagnostic_msgs/DiagnosticStatus",
@@ -461,8 +467,8 @@ M DecodeRos1(const uint8_t* data, size_t size, const std::string& file, const st
   return m;
 }
 
-#define REACHCAST_CDR_INSTANTIATE(M)              \
-  template std::vector<uint8_t> Encode<M>(const M&); \
+#define REACHCAST_CDR_INSTANTIATE(M)                                                    \
+  template std::vector<uint8_t> Encode<M>(const M&);                                    \
   template M Decode<M>(const uint8_t*, size_t, const std::string&, const std::string&); \
   template M DecodeRos1<M>(const uint8_t*, size_t, const std::string&, const std::string&);
 REACHCAST_CDR_INSTANTIATE(sensor_msgs::Image)

@@ -35,12 +35,12 @@ namespace cdr {
 template <typename M>
 struct Type;
 
-#define REACHCAST_CDR_TYPE(M, ros1, ros2)               \
-  template <>                                           \
-  struct Type<M> {                                      \
-    static constexpr const char* kRos1 = ros1;          \
-    static constexpr const char* kRos2 = ros2;          \
-    static const std::string& Schema();                 \
+#define REACHCAST_CDR_TYPE(M, ros1, ros2)      \
+  template <>                                  \
+  struct Type<M> {                             \
+    static constexpr const char* kRos1 = ros1; \
+    static constexpr const char* kRos2 = ros2; \
+    static const std::string& Schema();        \
   };
 REACHCAST_CDR_TYPE(sensor_msgs::Image, "sensor_msgs/Image", "sensor_msgs/msg/Image")
 REACHCAST_CDR_TYPE(sensor_msgs::CompressedImage, "sensor_msgs/CompressedImage", "sensor_msgs/msg/CompressedImage")
@@ -53,8 +53,10 @@ REACHCAST_CDR_TYPE(std_msgs::String, "std_msgs/String", "std_msgs/msg/String")
 // The live node's outputs. A ROS 2 Marker has fields ROS 1's lacks (texture_resource, texture,
 // uv_coordinates, mesh_file): written empty, and skipped when read into the ROS 1 struct.
 REACHCAST_CDR_TYPE(std_msgs::Float32MultiArray, "std_msgs/Float32MultiArray", "std_msgs/msg/Float32MultiArray")
-REACHCAST_CDR_TYPE(visualization_msgs::MarkerArray, "visualization_msgs/MarkerArray", "visualization_msgs/msg/MarkerArray")
-REACHCAST_CDR_TYPE(diagnostic_msgs::DiagnosticArray, "diagnostic_msgs/DiagnosticArray", "diagnostic_msgs/msg/DiagnosticArray")
+REACHCAST_CDR_TYPE(visualization_msgs::MarkerArray, "visualization_msgs/MarkerArray",
+                   "visualization_msgs/msg/MarkerArray")
+REACHCAST_CDR_TYPE(diagnostic_msgs::DiagnosticArray, "diagnostic_msgs/DiagnosticArray",
+                   "diagnostic_msgs/msg/DiagnosticArray")
 #undef REACHCAST_CDR_TYPE
 
 // Calls f(M{}) for the study type named (ROS 1 or ROS 2 name); false when it is not one.

@@ -1,3 +1,4 @@
+// The project's plain CSV reader (csv.h): a header and rows, without quoting.
 #include "reachcast/io/csv.h"
 
 #include <cerrno>

@@ -1,3 +1,5 @@
+// Reading and writing the project's files (files.h): whole files, JSON files with errors naming
+// the file, and atomic writes.
 #include "reachcast/io/files.h"
 
 #include <cerrno>

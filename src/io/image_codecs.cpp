@@ -1,3 +1,5 @@
+// JPEG and PNG colour frames through OpenCV's imgcodecs (image_codecs.h), kept in a library of
+// its own so that the light executable does not load imgcodecs.
 #include "reachcast/io/image_codecs.h"
 
 #include <cctype>
@@ -44,7 +46,8 @@ ColourImage DecodeCompressedColour(const CompressedColour& msg, const std::strin
 }
 
 CompressedColour EncodeCompressedColour(const ColourImage& image, const std::string& format, int quality) {
-  RC_CHECK(image.rgb.size() == static_cast<size_t>(image.width) * image.height * 3, "colour image data does not match its size");
+  RC_CHECK(image.rgb.size() == static_cast<size_t>(image.width) * image.height * 3,
+           "colour image data does not match its size");
   RC_CHECK(format == "jpeg" || format == "png", "compressed format " + format);
   const cv::Mat rgb(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
   cv::Mat bgr;

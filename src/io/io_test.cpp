@@ -1,3 +1,5 @@
+// Tests of ROS 1 recordings, message conversion, annotations and topic maps: round trips, the
+// Python rosbag oracle, and every corrupt or truncated bag an InputError.
 #include <gtest/gtest.h>
 #include <rosbag/bag.h>
 
@@ -9,7 +11,7 @@
 #include "reachcast/io/msg_conversion.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/annotations.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/io/topic_map.h"
 #include "recording_test_data.h"
 #include "test_util.h"
@@ -21,7 +23,8 @@ using testing_util::ScratchDir;
 constexpr TimeNs kT0 = testing_util::kTestT0;
 
 Recording MakeRecording() { return testing_util::MakeTestRecording(); }
-void WriteRecording(const std::string& path, const Recording& r, BagCompression comp = BagCompression::kLZ4) {
+void WriteRecording(const std::string& path, const Recording& r,
+                    RecordingCompression comp = RecordingCompression::kLZ4) {
   testing_util::WriteTestRecording(path, r, RecordingFormat::kRos1, comp);
 }
 using testing_util::ExpectSameRecording;
@@ -29,11 +32,11 @@ using testing_util::ExpectSameRecording;
 TEST(Bag, RoundTripKeepsEveryStampAndValue) {
   ScratchDir dir("bag");
   const Recording r = MakeRecording();
-  for (BagCompression comp : {BagCompression::kLZ4, BagCompression::kNone}) {
-    const std::string path = dir / ("r_" + BagCompressionToString(comp) + ".bag");
+  for (RecordingCompression comp : {RecordingCompression::kLZ4, RecordingCompression::kNone}) {
+    const std::string path = dir / ("r_" + RecordingCompressionToString(comp) + ".bag");
     WriteRecording(path, r, comp);
     EXPECT_FALSE(std::filesystem::exists(path + ".partial"));
-    ExpectSameRecording(r, ReadBag(path));
+    ExpectSameRecording(r, ReadRecording(path));
   }
 }
 
@@ -41,17 +44,17 @@ TEST(Bag, TimeRangeAndStreamSelection) {
   ScratchDir dir("bag");
   const std::string path = dir / "r.bag";
   WriteRecording(path, MakeRecording());
-  BagReadOptions o;
+  RecordingReadOptions o;
   o.depth = false;
   o.face = false;
   o.begin = kT0 + 20'000'000;
   o.end = kT0 + 50'000'017;
-  Recording got = ReadBag(path, o);
+  Recording got = ReadRecording(path, o);
   EXPECT_TRUE(got.depth.empty());
   ASSERT_EQ(got.imu.size(), 4u);  // samples 2..5 (stamps +17 ns), both ends inclusive
   EXPECT_EQ(got.imu.front().stamp, kT0 + 20'000'017);
   EXPECT_EQ(got.imu.back().stamp, kT0 + 50'000'017);
-  BagSummary s = SummarizeBag(path);
+  RecordingSummary s = SummarizeRecording(path);
   EXPECT_EQ(s.topics.size(), 7u);
   for (const auto& t : s.topics) {
     if (t.topic == "/imu/data") EXPECT_EQ(t.count, 10u);
@@ -66,23 +69,23 @@ TEST(Bag, OtherTopicNamesThroughATopicMap) {
   TopicMap map = TopicMap::FromJsonFile(map_path);
   EXPECT_EQ(map.imu, "/microstrain/imu");
   EXPECT_EQ(map.mag, "/imu/mag");
-  BagWriterOptions wo;
+  RecordingWriterOptions wo;
   wo.topics = map;
   {
-    BagWriter w(dir / "m.bag", wo);
+    RecordingWriter w(dir / "m.bag", wo);
     Recording r = MakeRecording();
     w.Write(r.imu[0]);
     w.Write(r.mag[0]);
     w.Write(r.pressure[0]);
     w.Close();
   }
-  BagReadOptions ro;
+  RecordingReadOptions ro;
   ro.topics = map;
   ro.depth = ro.face = ro.cues = false;
-  EXPECT_EQ(ReadBag(dir / "m.bag", ro).imu.size(), 1u);
+  EXPECT_EQ(ReadRecording(dir / "m.bag", ro).imu.size(), 1u);
   ro.topics = TopicMap{};
   try {
-    ReadBag(dir / "m.bag", ro);
+    ReadRecording(dir / "m.bag", ro);
     FAIL() << "expected a missing-topic error";
   } catch (const InputError& e) {
     EXPECT_EQ(e.field(), "topics.imu");
@@ -116,7 +119,7 @@ TEST(TopicMap, BadFilesNameKeyAndValue) {
 using testing_util::ExpectInputError;
 
 TEST(BagErrors, MissingFile) {
-  auto e = ExpectInputError([] { ReadBag("/nonexistent/x.bag"); });
+  auto e = ExpectInputError([] { ReadRecording("/nonexistent/x.bag"); });
   EXPECT_EQ(e.file(), "/nonexistent/x.bag");
   EXPECT_NE(std::string(e.what()).find("no such file"), std::string::npos);
 }
@@ -124,11 +127,11 @@ TEST(BagErrors, MissingFile) {
 TEST(BagErrors, TruncatedBagIsReportedAndLeftUntouched) {
   ScratchDir dir("bad");
   const std::string full = dir / "full.bag";
-  WriteRecording(full, MakeRecording(), BagCompression::kNone);
+  WriteRecording(full, MakeRecording(), RecordingCompression::kNone);
   const std::string bytes = testing_util::ReadFileBytes(full);
   const std::string cut = dir / "cut.bag";
   std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() * 2 / 3);
-  auto e = ExpectInputError([&] { ReadBag(cut); });
+  auto e = ExpectInputError([&] { ReadRecording(cut); });
   EXPECT_EQ(e.file(), cut);
   EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos) << e.what();
   EXPECT_EQ(std::filesystem::file_size(cut), bytes.size() * 2 / 3);  // no data lost
@@ -138,17 +141,18 @@ TEST(BagErrors, CorruptBytesAndNotABag) {
   ScratchDir dir("bad");
   const std::string junk = dir / "junk.bag";
   std::ofstream(junk, std::ios::binary) << "this is not a bag file at all, just text\n";
-  auto e = ExpectInputError([&] { ReadBag(junk); });
+  auto e = ExpectInputError([&] { ReadRecording(junk); });
   EXPECT_EQ(e.file(), junk);
 
   const std::string full = dir / "full.bag";
-  WriteRecording(full, MakeRecording(), BagCompression::kLZ4);
+  WriteRecording(full, MakeRecording(), RecordingCompression::kLZ4);
   std::string bytes = testing_util::ReadFileBytes(full);
   // Overwrite the middle of the file (chunk data) with garbage.
-  for (size_t i = bytes.size() / 3; i < bytes.size() / 3 + 256 && i < bytes.size(); ++i) bytes[i] = static_cast<char>(0xA5);
+  for (size_t i = bytes.size() / 3; i < bytes.size() / 3 + 256 && i < bytes.size(); ++i)
+    bytes[i] = static_cast<char>(0xA5);
   const std::string bad = dir / "corrupt.bag";
   std::ofstream(bad, std::ios::binary) << bytes;
-  auto e2 = ExpectInputError([&] { ReadBag(bad); });
+  auto e2 = ExpectInputError([&] { ReadRecording(bad); });
   EXPECT_EQ(e2.file(), bad);
 }
 
@@ -170,8 +174,8 @@ class RawBag {
   rosbag::Bag bag_;
 };
 
-BagReadOptions DepthOnly() {
-  BagReadOptions o;
+RecordingReadOptions DepthOnly() {
+  RecordingReadOptions o;
   o.face = o.imu = o.cues = false;
   return o;
 }
@@ -185,7 +189,7 @@ TEST(BagErrors, WrongImageEncoding) {
   b.Put("/depth/image_raw", img);
   b.Put("/depth/camera_info", ToRosCameraInfo(MakeRecording().depth_info[0]));
   const std::string path = b.Close();
-  auto e = ExpectInputError([&] { ReadBag(path, DepthOnly()); });
+  auto e = ExpectInputError([&] { ReadRecording(path, DepthOnly()); });
   EXPECT_EQ(e.value(), "rgb8");
   EXPECT_NE(e.field().find("encoding"), std::string::npos);
   EXPECT_NE(e.field().find("/depth/image_raw"), std::string::npos);
@@ -208,7 +212,7 @@ TEST(BagErrors, AddingFacesChecksTheColourStream) {
     img.data.assign(16, 0);
     b.Put(topics.colour, img);
     const std::string path = b.Close();
-    auto e = ExpectInputError([&] { AddFaceMeshesToBag(path, dir / "out.bag", topics.colour, topics, none); });
+    auto e = ExpectInputError([&] { AddFaceMeshes(path, dir / "out.bag", topics.colour, topics, none); });
     EXPECT_EQ(e.value(), "yuv422");
     EXPECT_NE(e.field().find(topics.colour), std::string::npos);
     EXPECT_FALSE(std::filesystem::exists(dir / "out.bag"));
@@ -218,14 +222,14 @@ TEST(BagErrors, AddingFacesChecksTheColourStream) {
     RawBag b(dir / "noface.bag");
     b.Put("/depth/camera_info", ToRosCameraInfo(MakeRecording().depth_info[0]));
     const std::string path = b.Close();
-    auto e = ExpectInputError([&] { AddFaceMeshesToBag(path, dir / "out.bag", topics.colour, topics, none); });
+    auto e = ExpectInputError([&] { AddFaceMeshes(path, dir / "out.bag", topics.colour, topics, none); });
     EXPECT_EQ(e.value(), topics.colour);  // no colour stream
   }
   {
     RawBag b(dir / "hasface.bag");
     b.Put(topics.face, ToRosFaceCloud(MakeRecording().face[0]));
     const std::string path = b.Close();
-    auto e = ExpectInputError([&] { AddFaceMeshesToBag(path, dir / "out.bag", topics.colour, topics, none); });
+    auto e = ExpectInputError([&] { AddFaceMeshes(path, dir / "out.bag", topics.colour, topics, none); });
     EXPECT_EQ(e.value(), topics.face);  // already has faces
   }
 }
@@ -238,7 +242,7 @@ TEST(BagErrors, ImageSizeThatDoesNotMatchItsStep) {
   b.Put("/depth/image_raw", img);
   b.Put("/depth/camera_info", ToRosCameraInfo(MakeRecording().depth_info[0]));
   const std::string path = b.Close();
-  auto e = ExpectInputError([&] { ReadBag(path, DepthOnly()); });
+  auto e = ExpectInputError([&] { ReadRecording(path, DepthOnly()); });
   EXPECT_NE(e.field().find("data size"), std::string::npos) << e.what();
   EXPECT_EQ(e.value(), std::to_string(img.data.size()));
 
@@ -248,7 +252,7 @@ TEST(BagErrors, ImageSizeThatDoesNotMatchItsStep) {
   b2.Put("/depth/image_raw", img);
   b2.Put("/depth/camera_info", ToRosCameraInfo(MakeRecording().depth_info[0]));
   const std::string path2 = b2.Close();
-  auto e2 = ExpectInputError([&] { ReadBag(path2, DepthOnly()); });
+  auto e2 = ExpectInputError([&] { ReadRecording(path2, DepthOnly()); });
   EXPECT_NE(e2.field().find("step"), std::string::npos);
 }
 
@@ -262,9 +266,9 @@ TEST(BagErrors, NanInAnImuMessage) {
   b.Put("/imu/mag", ToRosMag(r.mag[0]));
   b.Put("/imu/pressure", ToRosPressure(r.pressure[0]));
   const std::string path = b.Close();
-  BagReadOptions o;
+  RecordingReadOptions o;
   o.depth = o.face = o.cues = false;
-  auto e = ExpectInputError([&] { ReadBag(path, o); });
+  auto e = ExpectInputError([&] { ReadRecording(path, o); });
   EXPECT_EQ(e.file(), path);
   EXPECT_NE(e.field().find("linear_acceleration.y"), std::string::npos) << e.what();
   EXPECT_EQ(e.value(), "nan");
@@ -277,9 +281,9 @@ TEST(BagErrors, WrongMessageTypeOnATopic) {
   s.data = "x";
   b.Put("/imu/data", s);
   const std::string path = b.Close();
-  BagReadOptions o;
+  RecordingReadOptions o;
   o.depth = o.face = o.cues = false;
-  auto e = ExpectInputError([&] { ReadBag(path, o); });
+  auto e = ExpectInputError([&] { ReadRecording(path, o); });
   EXPECT_NE(std::string(e.what()).find("std_msgs/String"), std::string::npos);
 }
 
@@ -320,11 +324,11 @@ TEST(PythonInterop, PythonReadsTheBagWeWrote) {
   ScratchDir dir("py");
   const std::string path = dir / "ours.bag";
   const Recording r = MakeRecording();
-  WriteRecording(path, r, BagCompression::kLZ4);
+  WriteRecording(path, r, RecordingCompression::kLZ4);
   std::string out;
-  ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/rosbag_interop.py") +
-                                         " summarize " + path,
-                                     &out),
+  ASSERT_EQ(testing_util::RunCommand(
+                "/usr/bin/python3 " + testing_util::SourcePath("tests/python/rosbag_interop.py") + " summarize " + path,
+                &out),
             0)
       << out;
   auto j = nlohmann::json::parse(out);
@@ -361,12 +365,12 @@ TEST(PythonInterop, WeReadTheBagPythonWrote) {
   ScratchDir dir("py");
   const std::string path = dir / "python.bag";
   std::string out;
-  ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/rosbag_interop.py") +
-                                         " write " + path,
-                                     &out),
-            0)
+  ASSERT_EQ(
+      testing_util::RunCommand(
+          "/usr/bin/python3 " + testing_util::SourcePath("tests/python/rosbag_interop.py") + " write " + path, &out),
+      0)
       << out;
-  Recording r = ReadBag(path);
+  Recording r = ReadRecording(path);
   ASSERT_EQ(r.imu.size(), 7u);
   for (int k = 0; k < 7; ++k) {
     EXPECT_EQ(r.imu[k].stamp, kT0 + k * 10'000'000 + 123);

@@ -1,3 +1,5 @@
+// The MCAP container (mcap.h), read and written to its specification: chunks, indexes, summary
+// and CRCs, with every record's length checked against the file.
 #include "reachcast/io/mcap.h"
 
 #include <fcntl.h>
@@ -318,7 +320,7 @@ struct McapWriter::Impl {
   uint64_t chunk_start = 0, chunk_end = 0;
   bool chunk_has_message = false;
   std::map<uint16_t, std::vector<std::pair<uint64_t, uint64_t>>> chunk_index;  // channel -> (time, offset)
-  std::vector<std::vector<uint8_t>> chunk_indexes;                              // content of chunk index records
+  std::vector<std::vector<uint8_t>> chunk_indexes;                             // content of chunk index records
   bool open = false;
 
   [[noreturn]] void WriteFailed(const char* what) {
@@ -424,7 +426,8 @@ struct McapWriter::Impl {
     std::vector<uint8_t> offset_records;
     for (size_t i = 0; i < offsets.b.size(); i += 17) {
       AppendRecord(&offset_records, kSummaryOffset,
-                   std::vector<uint8_t>(offsets.b.begin() + static_cast<long>(i), offsets.b.begin() + static_cast<long>(i) + 17));
+                   std::vector<uint8_t>(offsets.b.begin() + static_cast<long>(i),
+                                        offsets.b.begin() + static_cast<long>(i) + 17));
     }
     const uint64_t summary_offset_start = summary_start + summary.size();
     Bytes footer;
@@ -497,7 +500,8 @@ uint16_t McapWriter::AddChannel(uint16_t schema_id, const std::string& topic, co
   return ch.id;
 }
 
-void McapWriter::Write(uint16_t channel_id, uint64_t log_time, uint64_t publish_time, const uint8_t* data, size_t size) {
+void McapWriter::Write(uint16_t channel_id, uint64_t log_time, uint64_t publish_time, const uint8_t* data,
+                       size_t size) {
   Impl& w = *impl_;
   RC_CHECK(w.open, "McapWriter used after Close()");
   RC_CHECK(channel_id < w.channels.size(), "unknown channel id");
@@ -548,7 +552,7 @@ const McapStatistics& McapWriter::statistics() const { return impl_->stats; }
 namespace {
 
 struct ChunkInfo {
-  uint64_t start = 0, end = 0;  // message log times
+  uint64_t start = 0, end = 0;      // message log times
   uint64_t offset = 0, length = 0;  // the chunk record (or a loose message record), whole
   std::map<uint16_t, uint64_t> index_offsets;
   uint64_t index_length = 0;
@@ -582,7 +586,8 @@ class File {
     while (done < b.size()) {
       const ssize_t r = ::pread(fd_, b.data() + done, b.size() - done, static_cast<off_t>(offset + done));
       if (r < 0 && errno == EINTR) continue;
-      if (r <= 0) throw InputError(path_, what, r < 0 ? std::strerror(errno) : "end of file", "cannot read the MCAP file");
+      if (r <= 0)
+        throw InputError(path_, what, r < 0 ? std::strerror(errno) : "end of file", "cannot read the MCAP file");
       done += static_cast<size_t>(r);
     }
     return b;
@@ -683,7 +688,8 @@ struct McapReader::Impl {
       ParseSummary(summary.data(), end - summary_start, summary_start);
     }
     if (chunks.empty() || schemas.empty() || channels.empty()) ScanDataSection(footer_at);
-    std::stable_sort(chunks.begin(), chunks.end(), [](const ChunkInfo& a, const ChunkInfo& b) { return a.start < b.start; });
+    std::stable_sort(chunks.begin(), chunks.end(),
+                     [](const ChunkInfo& a, const ChunkInfo& b) { return a.start < b.start; });
     for (const auto& [id, ch] : channels) {
       if (ch.schema_id != 0 && !schemas.count(ch.schema_id)) {
         throw InputError(path, "channel " + std::to_string(id) + " (" + ch.topic + ") schema_id",
@@ -696,7 +702,8 @@ struct McapReader::Impl {
   void ReadHeader(uint64_t footer_at) {
     const std::vector<uint8_t> h = file->Read(8, 9, "header");
     auto [op, len] = RecordHeader(h.data(), h.size(), 8, footer_at);
-    if (op != kHeader) throw InputError(path, "record at byte 8 opcode", Hex(op), "the first record must be a header (0x01)");
+    if (op != kHeader)
+      throw InputError(path, "record at byte 8 opcode", Hex(op), "the first record must be a header (0x01)");
     const std::vector<uint8_t> body = file->Read(17, len, RecordAt(kHeader, 8));
     Cursor c(body.data(), body.size(), At(kHeader, 8));
     profile = c.Str("profile");
@@ -844,31 +851,36 @@ struct McapReader::Impl {
       LZ4F_freeDecompressionContext(dctx);
       if (LZ4F_isError(ret)) c.Fail("records", "lz4", std::string("cannot decompress: ") + LZ4F_getErrorName(ret));
       if (ret != 0 || out_done != size) {
-        c.Fail("records", "lz4", "the LZ4 frame is incomplete or does not hold uncompressed_size = " +
-                                     std::to_string(size) + " bytes (got " + std::to_string(out_done) + ")");
+        c.Fail("records", "lz4",
+               "the LZ4 frame is incomplete or does not hold uncompressed_size = " + std::to_string(size) +
+                   " bytes (got " + std::to_string(out_done) + ")");
       }
       data = owned.data();
     } else if (compression == "zstd") {
       const unsigned long long content = ZSTD_getFrameContentSize(compressed, static_cast<size_t>(compressed_size));
       if (content == ZSTD_CONTENTSIZE_ERROR) c.Fail("records", "zstd", "not a Zstandard frame");
       if (content != ZSTD_CONTENTSIZE_UNKNOWN && content != size) {
-        c.Fail("uncompressed_size", std::to_string(size), "differs from the frame's content size " + std::to_string(content));
+        c.Fail("uncompressed_size", std::to_string(size),
+               "differs from the frame's content size " + std::to_string(content));
       }
       owned.resize(static_cast<size_t>(size));
       const size_t n = ZSTD_decompress(owned.data(), owned.size(), compressed, static_cast<size_t>(compressed_size));
       if (ZSTD_isError(n)) c.Fail("records", "zstd", std::string("cannot decompress: ") + ZSTD_getErrorName(n));
-      if (n != size) c.Fail("uncompressed_size", std::to_string(size), "the frame holds " + std::to_string(n) + " bytes");
+      if (n != size)
+        c.Fail("uncompressed_size", std::to_string(size), "the frame holds " + std::to_string(n) + " bytes");
       data = owned.data();
     } else {
       c.Fail("compression", compression, "unknown chunk compression (expected \"\", lz4 or zstd)");
     }
     if (crc != 0) {
       const uint32_t have = Crc32(0, data, static_cast<size_t>(size));
-      if (have != crc) c.Fail("uncompressed_crc", Hex(crc), "does not match the records' CRC-32 " + Hex(have) + ": corrupt");
+      if (have != crc)
+        c.Fail("uncompressed_crc", Hex(crc), "does not match the records' CRC-32 " + Hex(have) + ": corrupt");
     }
     uint64_t off = 0;
     while (off < size) {
-      const std::string where = "chunk at byte " + std::to_string(ci.offset) + ", record at byte " + std::to_string(off);
+      const std::string where =
+          "chunk at byte " + std::to_string(ci.offset) + ", record at byte " + std::to_string(off);
       if (size - off < 9) {
         throw InputError(path, where, std::to_string(size - off) + " bytes", "too short for a record header");
       }
@@ -944,7 +956,8 @@ struct Later {
 };
 }  // namespace
 
-void McapReader::ReadMessages(const std::set<uint16_t>& channels, const std::vector<std::pair<uint64_t, uint64_t>>& ranges,
+void McapReader::ReadMessages(const std::set<uint16_t>& channels,
+                              const std::vector<std::pair<uint64_t, uint64_t>>& ranges,
                               const std::function<void(const McapMessageView&)>& fn) const {
   const Impl& r = *impl_;
   std::priority_queue<Pending, std::vector<Pending>, Later> heap;
@@ -1005,7 +1018,8 @@ std::vector<uint64_t> McapReader::LogTimes(uint16_t channel) const {
   for (const ChunkInfo& ci : r.chunks) {
     auto it = ci.index_offsets.find(channel);
     if (it == ci.index_offsets.end()) continue;
-    const std::vector<uint8_t> head = r.file->Read(it->second, 9, "message index at byte " + std::to_string(it->second));
+    const std::vector<uint8_t> head =
+        r.file->Read(it->second, 9, "message index at byte " + std::to_string(it->second));
     auto [op, len] = r.RecordHeader(head.data(), head.size(), it->second, r.file->size());
     if (op != kMessageIndex) {
       throw InputError(r.path, "chunk index message_index_offsets", std::to_string(it->second),

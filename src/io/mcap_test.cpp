@@ -17,7 +17,7 @@
 #include "cdr.h"
 #include "reachcast/io/msg_conversion.h"
 #include "reachcast/core/error.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/io/mcap.h"
 #include "recording_test_data.h"
 #include "test_util.h"
@@ -36,9 +36,7 @@ std::vector<uint8_t> Payload(int k, size_t n) {
 
 using testing_util::ExpectInputError;
 
-void WriteBytes(const std::string& path, const std::string& bytes) {
-  std::ofstream(path, std::ios::binary) << bytes;
-}
+void WriteBytes(const std::string& path, const std::string& bytes) { std::ofstream(path, std::ios::binary) << bytes; }
 
 // ---------------------------------------------------------------- MCAP records
 
@@ -205,7 +203,7 @@ TEST(Mcap, MutatedFilesGiveInputErrorsNotCrashes) {
   ScratchDir dir("mcap");
   const std::string folder = dir / "rec";
   testing_util::WriteTestRecording(folder, testing_util::MakeTestRecording(), RecordingFormat::kMcap,
-                                   BagCompression::kLZ4);
+                                   RecordingCompression::kLZ4);
   const std::string file = Rosbag2Files(folder).front();
   const std::string bytes = testing_util::ReadFileBytes(file);
   std::mt19937 rng(7);
@@ -227,8 +225,8 @@ TEST(Mcap, MutatedFilesGiveInputErrorsNotCrashes) {
     const std::string p = dir / "m.mcap";
     WriteBytes(p, m);
     try {
-      ReadBag(p);
-      SummarizeBag(p);
+      ReadRecording(p);
+      SummarizeRecording(p);
       ++clean;
     } catch (const InputError&) {
       ++errors;
@@ -362,32 +360,33 @@ TEST(Cdr, ShortOrLyingPayloadsNameTheField) {
 TEST(Rosbag2, RecordingsReadAsTheSameSamplesAsBags) {
   ScratchDir dir("r2");
   const Recording r = testing_util::MakeTestRecording();
-  testing_util::WriteTestRecording(dir / "r.bag", r, RecordingFormat::kRos1, BagCompression::kLZ4);
-  const Recording from_bag = ReadBag(dir / "r.bag");
-  for (BagCompression comp : {BagCompression::kLZ4, BagCompression::kZstd, BagCompression::kNone}) {
-    const std::string folder = dir / ("r_" + BagCompressionToString(comp));
+  testing_util::WriteTestRecording(dir / "r.bag", r, RecordingFormat::kRos1, RecordingCompression::kLZ4);
+  const Recording from_bag = ReadRecording(dir / "r.bag");
+  for (RecordingCompression comp :
+       {RecordingCompression::kLZ4, RecordingCompression::kZstd, RecordingCompression::kNone}) {
+    const std::string folder = dir / ("r_" + RecordingCompressionToString(comp));
     testing_util::WriteTestRecording(folder, r, RecordingFormat::kMcap, comp);
     EXPECT_FALSE(fs::exists(folder + ".partial"));
     EXPECT_EQ(DetectRecordingFormat(folder), RecordingFormat::kMcap);
-    testing_util::ExpectSameRecording(r, ReadBag(folder));
-    testing_util::ExpectSameRecording(from_bag, ReadBag(folder));
+    testing_util::ExpectSameRecording(r, ReadRecording(folder));
+    testing_util::ExpectSameRecording(from_bag, ReadRecording(folder));
   }
   // A bare .mcap file, and the file inside the folder, read the same.
-  testing_util::WriteTestRecording(dir / "bare.mcap", r, RecordingFormat::kMcap, BagCompression::kLZ4);
+  testing_util::WriteTestRecording(dir / "bare.mcap", r, RecordingFormat::kMcap, RecordingCompression::kLZ4);
   EXPECT_EQ(DetectRecordingFormat(dir / "bare.mcap"), RecordingFormat::kMcap);
-  testing_util::ExpectSameRecording(r, ReadBag(dir / "bare.mcap"));
-  testing_util::ExpectSameRecording(r, ReadBag(dir / "r_lz4/r_lz4_0.mcap"));
+  testing_util::ExpectSameRecording(r, ReadRecording(dir / "bare.mcap"));
+  testing_util::ExpectSameRecording(r, ReadRecording(dir / "r_lz4/r_lz4_0.mcap"));
   EXPECT_EQ(DetectRecordingFormat(dir / "r.bag"), RecordingFormat::kRos1);
   // Time ranges select the same messages as in the bag.
-  BagReadOptions o;
+  RecordingReadOptions o;
   o.depth = o.face = false;
   o.begin = testing_util::kTestT0 + 20'000'000;
   o.end = testing_util::kTestT0 + 50'000'017;
-  EXPECT_EQ(ReadBag(dir / "r_lz4", o).imu.size(), ReadBag(dir / "r.bag", o).imu.size());
-  EXPECT_EQ(ReadBag(dir / "r_lz4", o).imu.size(), 4u);
-  EXPECT_EQ(BagTimeRange(dir / "r_lz4"), BagTimeRange(dir / "r.bag"));
+  EXPECT_EQ(ReadRecording(dir / "r_lz4", o).imu.size(), ReadRecording(dir / "r.bag", o).imu.size());
+  EXPECT_EQ(ReadRecording(dir / "r_lz4", o).imu.size(), 4u);
+  EXPECT_EQ(RecordingTimeRange(dir / "r_lz4"), RecordingTimeRange(dir / "r.bag"));
   // The summary names ROS 2 types, with the bag's counts.
-  const BagSummary s2 = SummarizeBag(dir / "r_lz4"), s1 = SummarizeBag(dir / "r.bag");
+  const RecordingSummary s2 = SummarizeRecording(dir / "r_lz4"), s1 = SummarizeRecording(dir / "r.bag");
   ASSERT_EQ(s2.topics.size(), s1.topics.size());
   for (size_t i = 0; i < s1.topics.size(); ++i) {
     EXPECT_EQ(s2.topics[i].topic, s1.topics[i].topic);
@@ -400,7 +399,7 @@ TEST(Rosbag2, RecordingsReadAsTheSameSamplesAsBags) {
 TEST(Rosbag2, MetadataYamlIsWhatRosbag2Writes) {
   ScratchDir dir("r2");
   const Recording r = testing_util::MakeTestRecording();
-  testing_util::WriteTestRecording(dir / "p01_s1", r, RecordingFormat::kMcap, BagCompression::kZstd);
+  testing_util::WriteTestRecording(dir / "p01_s1", r, RecordingFormat::kMcap, RecordingCompression::kZstd);
   const YAML::Node info = YAML::LoadFile(dir / "p01_s1/metadata.yaml")["rosbag2_bagfile_information"];
   ASSERT_TRUE(info.IsMap());
   EXPECT_EQ(info["version"].as<int>(), 5);
@@ -410,7 +409,7 @@ TEST(Rosbag2, MetadataYamlIsWhatRosbag2Writes) {
   const uint64_t total = r.depth.size() * 3 + r.imu.size() * 3 + r.cues.size();
   EXPECT_EQ(info["message_count"].as<uint64_t>(), total);
   EXPECT_EQ(info["files"][0]["message_count"].as<uint64_t>(), total);
-  const BagSummary s = SummarizeBag(dir / "p01_s1");
+  const RecordingSummary s = SummarizeRecording(dir / "p01_s1");
   EXPECT_EQ(info["starting_time"]["nanoseconds_since_epoch"].as<uint64_t>(), static_cast<uint64_t>(s.begin));
   EXPECT_EQ(info["duration"]["nanoseconds"].as<uint64_t>(), static_cast<uint64_t>(s.end - s.begin));
   EXPECT_EQ(info["compression_format"].as<std::string>(), "");
@@ -426,15 +425,15 @@ TEST(Rosbag2, MetadataYamlIsWhatRosbag2Writes) {
   EXPECT_EQ(types.at("/face_mesh/landmarks"), "sensor_msgs/msg/PointCloud2");
   EXPECT_EQ(types.at("/experiment/cue"), "std_msgs/msg/String");
   // A rewritten recording replaces the old one whole.
-  testing_util::WriteTestRecording(dir / "p01_s1", r, RecordingFormat::kMcap, BagCompression::kLZ4);
+  testing_util::WriteTestRecording(dir / "p01_s1", r, RecordingFormat::kMcap, RecordingCompression::kLZ4);
   EXPECT_FALSE(fs::exists(dir / "p01_s1.old"));
-  testing_util::ExpectSameRecording(r, ReadBag(dir / "p01_s1"));
+  testing_util::ExpectSameRecording(r, ReadRecording(dir / "p01_s1"));
 }
 
 TEST(Rosbag2, ConvertBothWaysIsLossless) {
   ScratchDir dir("r2");
   const Recording r = testing_util::MakeTestRecording();
-  testing_util::WriteTestRecording(dir / "a.bag", r, RecordingFormat::kRos1, BagCompression::kLZ4);
+  testing_util::WriteTestRecording(dir / "a.bag", r, RecordingFormat::kRos1, RecordingCompression::kLZ4);
   ConvertOptions to_mcap;
   to_mcap.to = RecordingFormat::kMcap;
   const ConvertSummary s1 = ConvertRecording(dir / "a.bag", dir / "a", to_mcap);
@@ -444,7 +443,7 @@ TEST(Rosbag2, ConvertBothWaysIsLossless) {
   const ConvertSummary s2 = ConvertRecording(dir / "a", dir / "b.bag", to_ros1);
   EXPECT_EQ(s1.messages, s2.messages);
   EXPECT_EQ(s1.messages, r.depth.size() * 3 + r.imu.size() * 3 + r.cues.size());
-  testing_util::ExpectSameRecording(r, ReadBag(dir / "a"));
+  testing_util::ExpectSameRecording(r, ReadRecording(dir / "a"));
   // Message by message, the ROS 1 bag that comes back equals the original: topics, record
   // times, every field (header.seq is 0 in both). rosbag orders messages of equal time by
   // connection, so both sides are compared in (time, topic) order.
@@ -521,34 +520,34 @@ TEST(Rosbag2, UnknownTypesAreNamedOrSkipped) {
 TEST(Rosbag2, MissingTopicsWrongTypesAndBadFolders) {
   ScratchDir dir("r2");
   testing_util::WriteTestRecording(dir / "r", testing_util::MakeTestRecording(), RecordingFormat::kMcap,
-                                   BagCompression::kLZ4);
-  BagReadOptions o;
+                                   RecordingCompression::kLZ4);
+  RecordingReadOptions o;
   o.topics.imu = "/microstrain/imu";
-  InputError e = ExpectInputError([&] { ReadBag(dir / "r", o); });
+  InputError e = ExpectInputError([&] { ReadRecording(dir / "r", o); });
   EXPECT_EQ(e.field(), "topics.imu");
   EXPECT_EQ(e.value(), "/microstrain/imu");
   EXPECT_NE(std::string(e.what()).find("/imu/data"), std::string::npos);
-  BagReadOptions swapped;
+  RecordingReadOptions swapped;
   swapped.topics.imu = "/imu/mag";
   swapped.topics.mag = "/imu/data";
-  e = ExpectInputError([&] { ReadBag(dir / "r", swapped); });
+  e = ExpectInputError([&] { ReadRecording(dir / "r", swapped); });
   EXPECT_NE(std::string(e.what()).find("sensor_msgs/msg/MagneticField"), std::string::npos) << e.what();
   // An empty folder, a folder whose metadata names a missing file or another storage.
   fs::create_directories(dir / "empty");
-  EXPECT_EQ(ExpectInputError([&] { ReadBag(dir / "empty"); }).file(), dir / "empty");
+  EXPECT_EQ(ExpectInputError([&] { ReadRecording(dir / "empty"); }).file(), dir / "empty");
   fs::create_directories(dir / "sq");
   std::ofstream(dir / "sq/metadata.yaml")
       << "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: sqlite3\n  relative_file_paths: [a.db3]\n";
-  e = ExpectInputError([&] { ReadBag(dir / "sq"); });
+  e = ExpectInputError([&] { ReadRecording(dir / "sq"); });
   EXPECT_EQ(e.field(), "storage_identifier");
   EXPECT_EQ(e.value(), "sqlite3");
-  std::ofstream(dir / "sq/metadata.yaml")
-      << "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  relative_file_paths: [gone_0.mcap]\n";
-  e = ExpectInputError([&] { ReadBag(dir / "sq"); });
+  std::ofstream(dir / "sq/metadata.yaml") << "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n "
+                                             " relative_file_paths: [gone_0.mcap]\n";
+  e = ExpectInputError([&] { ReadRecording(dir / "sq"); });
   EXPECT_EQ(e.value(), "gone_0.mcap");
   // Not a recording at all.
   std::ofstream(dir / "x.txt") << "hello world, this is text";
-  EXPECT_EQ(ExpectInputError([&] { ReadBag(dir / "x.txt"); }).field(), "format");
+  EXPECT_EQ(ExpectInputError([&] { ReadRecording(dir / "x.txt"); }).field(), "format");
 }
 
 TEST(Rosbag2, AddingFaceMeshesCopiesEveryMessageByteForByte) {
@@ -556,9 +555,9 @@ TEST(Rosbag2, AddingFaceMeshesCopiesEveryMessageByteForByte) {
   const std::string in = dir / "in";
   const TopicMap topics;
   {
-    BagWriterOptions o;
+    RecordingWriterOptions o;
     o.format = RecordingFormat::kMcap;
-    BagWriter w(in, o);
+    RecordingWriter w(in, o);
     Recording r = testing_util::MakeTestRecording();
     for (const auto& i : r.imu) w.Write(i);
     for (int k = 0; k < 3; ++k) {
@@ -572,7 +571,7 @@ TEST(Rosbag2, AddingFaceMeshesCopiesEveryMessageByteForByte) {
     w.Close();
   }
   int calls = 0;
-  const AddFacesSummary s = AddFaceMeshesToBag(in, dir / "out", topics.colour, topics, [&](const ColourImage& c) {
+  const AddFacesSummary s = AddFaceMeshes(in, dir / "out", topics.colour, topics, [&](const ColourImage& c) {
     EXPECT_EQ(c.width, 4);
     FaceMesh f;
     if (calls++ != 1) f.xyz.assign(kFaceLandmarks * 3, 0.25f);
@@ -581,9 +580,9 @@ TEST(Rosbag2, AddingFaceMeshesCopiesEveryMessageByteForByte) {
   EXPECT_EQ(s.colour_frames, 3);
   EXPECT_EQ(s.faces, 2);
   EXPECT_EQ(s.messages, 10 + 3);
-  BagReadOptions o;
+  RecordingReadOptions o;
   o.depth = o.imu = o.cues = false;
-  const Recording got = ReadBag(dir / "out", o);
+  const Recording got = ReadRecording(dir / "out", o);
   ASSERT_EQ(got.face.size(), 3u);
   EXPECT_FALSE(got.face[1].detected());
   EXPECT_EQ(got.face[2].stamp, testing_util::kTestT0 + 2 * 66'666'667);
@@ -611,8 +610,9 @@ TEST(Rosbag2Oracle, FoxgloveReadsOurFilesAndDecodesEveryMessage) {
   if (!OracleInstalled()) GTEST_FAIL() << "tests/mcap_oracle is not installed: run scripts/fetch-assets.sh";
   ScratchDir dir("oracle");
   const Recording r = testing_util::MakeTestRecording();
-  for (BagCompression comp : {BagCompression::kLZ4, BagCompression::kZstd, BagCompression::kNone}) {
-    const std::string folder = dir / ("r_" + BagCompressionToString(comp));
+  for (RecordingCompression comp :
+       {RecordingCompression::kLZ4, RecordingCompression::kZstd, RecordingCompression::kNone}) {
+    const std::string folder = dir / ("r_" + RecordingCompressionToString(comp));
     testing_util::WriteTestRecording(folder, r, RecordingFormat::kMcap, comp);
     std::string out;
     ASSERT_EQ(testing_util::RunCommand("node " + Oracle() + " read " + Rosbag2Files(folder).front() + " 2>&1", &out), 0)
@@ -624,9 +624,9 @@ TEST(Rosbag2Oracle, FoxgloveReadsOurFilesAndDecodesEveryMessage) {
     EXPECT_EQ(j["statistics"]["message_count"], std::to_string(total));
     EXPECT_EQ(j["streamed_messages"].get<uint64_t>(), total);
     EXPECT_NE(j["data_section_crc"].get<uint64_t>(), 0u);
-    const BagSummary s = SummarizeBag(folder);
+    const RecordingSummary s = SummarizeRecording(folder);
     ASSERT_EQ(j["topics"].size(), s.topics.size());
-    for (const BagTopicSummary& t : s.topics) {
+    for (const TopicSummary& t : s.topics) {
       const auto& o = j["topics"][t.topic];
       EXPECT_EQ(o["type"], t.type);
       EXPECT_EQ(o["schema_encoding"], "ros2msg");
@@ -713,7 +713,7 @@ TEST(Rosbag2Oracle, WeReadWhatFoxgloveWrites) {
   if (!OracleInstalled()) GTEST_FAIL() << "tests/mcap_oracle is not installed: run scripts/fetch-assets.sh";
   ScratchDir dir("oracle");
   const Recording r = testing_util::MakeTestRecording();
-  testing_util::WriteTestRecording(dir / "ours", r, RecordingFormat::kMcap, BagCompression::kLZ4);
+  testing_util::WriteTestRecording(dir / "ours", r, RecordingFormat::kMcap, RecordingCompression::kLZ4);
   for (const std::string comp : {"zstd", "none"}) {
     const std::string theirs = dir / ("theirs_" + comp + ".mcap");
     std::string out;
@@ -723,14 +723,14 @@ TEST(Rosbag2Oracle, WeReadWhatFoxgloveWrites) {
               0)
         << out;
     EXPECT_EQ(DetectRecordingFormat(theirs), RecordingFormat::kMcap);
-    testing_util::ExpectSameRecording(r, ReadBag(theirs));
+    testing_util::ExpectSameRecording(r, ReadRecording(theirs));
     McapReader m(theirs);
     EXPECT_EQ(m.library(), "foxglove mcap oracle");
     // Foxglove's file converts to a ROS 1 bag with the same samples.
     ConvertOptions o;
     o.to = RecordingFormat::kRos1;
     ConvertRecording(theirs, dir / ("theirs_" + comp + ".bag"), o);
-    testing_util::ExpectSameRecording(r, ReadBag(dir / ("theirs_" + comp + ".bag")));
+    testing_util::ExpectSameRecording(r, ReadRecording(dir / ("theirs_" + comp + ".bag")));
   }
 }
 

@@ -1,5 +1,6 @@
+// ROS messages to samples and back (msg_conversion.h): the one place that knows both, validating
+// every message (encodings, sizes, NaN) with errors naming the topic and stamp.
 #include "reachcast/io/msg_conversion.h"
-
 
 #include <cmath>
 #include <cstring>
@@ -17,9 +18,7 @@ ros::Time ToRosTime(TimeNs t) {
 }
 TimeNs FromRosTime(const ros::Time& t) { return static_cast<TimeNs>(t.toNSec()); }
 
-std::string Where(const MsgContext& ctx, TimeNs stamp) {
-  return ctx.topic + " @ " + FormatSecondsExact(stamp);
-}
+std::string Where(const MsgContext& ctx, TimeNs stamp) { return ctx.topic + " @ " + FormatSecondsExact(stamp); }
 
 std::string Num(double v) {
   if (std::isnan(v)) return "nan";
@@ -254,8 +253,9 @@ FaceMesh FromRosFaceCloud(const sensor_msgs::PointCloud2& msg, const MsgContext&
   }
   if (msg.is_bigendian) throw InputError(ctx.file, where + " is_bigendian", "1", "big-endian clouds are not supported");
   if (msg.row_step < msg.point_step * msg.width || msg.data.size() < static_cast<size_t>(msg.row_step) * msg.height) {
-    throw InputError(ctx.file, where + " data size", std::to_string(msg.data.size()),
-                     "shorter than row_step * height = " + std::to_string(static_cast<size_t>(msg.row_step) * msg.height));
+    throw InputError(
+        ctx.file, where + " data size", std::to_string(msg.data.size()),
+        "shorter than row_step * height = " + std::to_string(static_cast<size_t>(msg.row_step) * msg.height));
   }
   m.xyz.resize(n * 3);
   for (size_t i = 0; i < n; ++i) {
@@ -265,7 +265,8 @@ FaceMesh FromRosFaceCloud(const sensor_msgs::PointCloud2& msg, const MsgContext&
       float v;
       std::memcpy(&v, p + offsets[k], 4);
       if (!std::isfinite(v)) {
-        throw InputError(ctx.file, where + " point " + std::to_string(i) + "." + "xyz"[k], Num(v), "not a finite number");
+        throw InputError(ctx.file, where + " point " + std::to_string(i) + "." + "xyz"[k], Num(v),
+                         "not a finite number");
       }
       m.xyz[i * 3 + k] = v;
     }
@@ -297,7 +298,8 @@ CueEvent CueFromJson(const std::string& text, TimeNs stamp, const MsgContext& ct
   CueEvent c;
   c.stamp = stamp;
   auto need = [&](const char* key) -> const nlohmann::json& {
-    if (!j.is_object() || !j.contains(key)) throw InputError(ctx.file, where + " " + key, "", "missing in the cue event");
+    if (!j.is_object() || !j.contains(key))
+      throw InputError(ctx.file, where + " " + key, "", "missing in the cue event");
     return j[key];
   };
   auto integer = [&](const char* key) {
@@ -317,7 +319,8 @@ CueEvent CueFromJson(const std::string& text, TimeNs stamp, const MsgContext& ct
   c.trial = integer("trial");
   const auto& target = need("target");
   auto region = target.is_string() ? RegionFromString(target.get<std::string>()) : std::nullopt;
-  if (!region) throw InputError(ctx.file, where + " target", target.dump(), "not a region name (TL TC TR CL C CR BL BC BR)");
+  if (!region)
+    throw InputError(ctx.file, where + " target", target.dump(), "not a region name (TL TC TR CL C CR BL BC BR)");
   c.target = *region;
   c.countdown_start = time("countdown_start");
   c.cue_time = time("cue_time");
@@ -333,7 +336,8 @@ ColourImage FromRosColourImage(const sensor_msgs::Image& msg, const MsgContext& 
     throw InputError(file, topic + " encoding", e, "a colour image must be rgb8, bgr8, rgba8, bgra8 or mono8");
   }
   const size_t row = static_cast<size_t>(msg.width) * channels;
-  if (msg.width == 0 || msg.height == 0 || msg.step < row || msg.data.size() < static_cast<size_t>(msg.step) * msg.height) {
+  if (msg.width == 0 || msg.height == 0 || msg.step < row ||
+      msg.data.size() < static_cast<size_t>(msg.step) * msg.height) {
     throw InputError(file, topic + " data", std::to_string(msg.data.size()) + " bytes",
                      "does not hold a " + std::to_string(msg.width) + " x " + std::to_string(msg.height) + " " + e +
                          " image (step " + std::to_string(msg.step) + ")");

@@ -1,3 +1,5 @@
+// PNG files through libpng (png.h): figures, colourised depth frames and the 16-bit depth frames
+// an import reads.
 #include "reachcast/io/png.h"
 
 #include <png.h>
@@ -73,9 +75,11 @@ std::string EncodePng(const PngImage& im, const std::string& name) {
         static_cast<std::string*>(png_get_io_ptr(p))->append(reinterpret_cast<const char*>(data), n);
       },
       [](png_structp) {});
-  const int colour = im.channels == 1 ? PNG_COLOR_TYPE_GRAY : im.channels == 3 ? PNG_COLOR_TYPE_RGB : PNG_COLOR_TYPE_RGBA;
-  png_set_IHDR(png, info, static_cast<png_uint_32>(im.width), static_cast<png_uint_32>(im.height), im.bit_depth,
-               colour, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  const int colour = im.channels == 1   ? PNG_COLOR_TYPE_GRAY
+                     : im.channels == 3 ? PNG_COLOR_TYPE_RGB
+                                        : PNG_COLOR_TYPE_RGBA;
+  png_set_IHDR(png, info, static_cast<png_uint_32>(im.width), static_cast<png_uint_32>(im.height), im.bit_depth, colour,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   png_set_compression_level(png, 3);  // OpenCV's default: fast, a little larger than level 9
   png_write_info(png, info);
   if (im.channels >= 3) png_set_bgr(png);

@@ -1,9 +1,11 @@
-// What the two recording formats (ROS 1 bags in bag.cpp, rosbag2 MCAP in rosbag2.cpp) share:
-// the streams a read asks for, the check of their topics against a file, the conversion of
-// one message into a sample, and rosbag's thread-safe opening. io's private header.
+// What the two recording formats (ROS 1 bags in ros1_bag.cpp, rosbag2 MCAP in rosbag2.cpp)
+// share, and each format's side of recording.h, which recording.cpp dispatches to: the
+// streams a read asks for, the check of their topics against a file, the conversion of one
+// message into a sample, rosbag's thread-safe opening. io's private header.
 #pragma once
 
 #include <rosbag/bag.h>
+#include <rosbag/exceptions.h>
 #include <rosbag/message_instance.h>
 #include <ros/serialization.h>
 
@@ -14,8 +16,10 @@
 #include <vector>
 
 #include "cdr.h"
+#include "reachcast/core/error.h"
+#include "reachcast/core/time.h"
 #include "reachcast/io/msg_conversion.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 
 namespace reachcast {
 namespace recording {
@@ -68,13 +72,13 @@ struct Wanted {
   std::string ros1_type;
   bool optional = false;  // a 6-axis IMU has no field or pressure topic: absent is no error
 };
-std::vector<Wanted> WantedTopics(const BagReadOptions& o);
+std::vector<Wanted> WantedTopics(const RecordingReadOptions& o);
 
 // Checks every requested topic against the file's topics (topic -> type as the file names
 // it: ROS 1 names, or ROS 2 names when ros2) and returns the streams to read by topic. The
 // InputErrors of a missing topic or a wrong type; missing topics are recorded and skipped
 // when the options tolerate them.
-std::map<std::string, Stream> ResolveTopics(const std::string& path, const BagReadOptions& options,
+std::map<std::string, Stream> ResolveTopics(const std::string& path, const RecordingReadOptions& options,
                                             const std::map<std::string, std::string>& present, bool ros2);
 
 // Converts one message of stream s and hands it to the visitor. get(M{}) returns the message
@@ -93,13 +97,53 @@ void Deliver(Stream s, const MsgContext& ctx, TimeNs bag_time, Get&& get, Record
 }
 
 // The stamp ranges of a read (the options' ranges, or [begin, end]).
-std::vector<std::pair<TimeNs, TimeNs>> ReadRanges(const BagReadOptions& o);
+std::vector<std::pair<TimeNs, TimeNs>> ReadRanges(const RecordingReadOptions& o);
 
 }  // namespace recording
 
-// The rosbag2 (MCAP) side of bag.h's functions; bag.cpp dispatches to them by format.
-void VisitRosbag2(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor);
-BagSummary SummarizeRosbag2(const std::string& path);
+namespace recording {
+
+// The ROS 1 side of recording.h's functions (ros1_bag.cpp).
+void VisitRos1Bag(const std::string& path, const RecordingReadOptions& options, RecordingVisitor& visitor);
+RecordingSummary SummarizeRos1Bag(const std::string& path);
+std::pair<TimeNs, TimeNs> Ros1BagTimeRange(const std::string& path);
+AddFacesSummary AddFaceMeshesToRos1Bag(const std::string& in, const std::string& out, const std::string& colour_topic,
+                                       const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh,
+                                       const CompressedDecoder& decode);
+
+// Writes a ROS 1 bag under PATH.partial, moved into place whole on Close(); an unclosed
+// writer removes what it wrote.
+class Ros1BagWriter {
+ public:
+  Ros1BagWriter(const std::string& path, RecordingCompression compression, uint64_t chunk_threshold);
+  ~Ros1BagWriter();
+  Ros1BagWriter(const Ros1BagWriter&) = delete;
+  Ros1BagWriter& operator=(const Ros1BagWriter&) = delete;
+
+  template <typename M>
+  void Write(const std::string& topic, TimeNs stamp, const M& msg) {
+    ros::Time t;
+    t.fromNSec(static_cast<uint64_t>(stamp));
+    try {
+      bag_.get().write(topic, t, msg);
+    } catch (const rosbag::BagException& e) {
+      throw InputError(path_, topic, FormatSecondsExact(stamp),
+                       std::string("cannot write the bag (disk full or not writable?): ") + e.what());
+    }
+  }
+  void Close();
+
+ private:
+  std::string path_, partial_;
+  SafeBag bag_;
+  bool open_ = false;
+};
+
+}  // namespace recording
+
+// The rosbag2 (MCAP) side of recording.h's functions (rosbag2.cpp).
+void VisitRosbag2Recording(const std::string& path, const RecordingReadOptions& options, RecordingVisitor& visitor);
+RecordingSummary SummarizeRosbag2(const std::string& path);
 std::pair<TimeNs, TimeNs> Rosbag2TimeRange(const std::string& path);
 AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string& out, const std::string& colour_topic,
                                        const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh,
@@ -110,7 +154,7 @@ AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string&
 // place whole on Close(); an unclosed writer removes what it wrote.
 class Rosbag2Writer {
  public:
-  Rosbag2Writer(const std::string& path, BagCompression compression, uint64_t chunk_bytes);
+  Rosbag2Writer(const std::string& path, RecordingCompression compression, uint64_t chunk_bytes);
   ~Rosbag2Writer();
   Rosbag2Writer(const Rosbag2Writer&) = delete;
   Rosbag2Writer& operator=(const Rosbag2Writer&) = delete;

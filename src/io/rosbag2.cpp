@@ -33,11 +33,11 @@ const char* kOfferedQos =
     "    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n"
     "  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false";
 
-McapCompression ToMcap(BagCompression c) {
+McapCompression ToMcap(RecordingCompression c) {
   switch (c) {
-    case BagCompression::kLZ4: return McapCompression::kLZ4;
-    case BagCompression::kZstd: return McapCompression::kZstd;
-    case BagCompression::kNone: break;
+    case RecordingCompression::kLZ4: return McapCompression::kLZ4;
+    case RecordingCompression::kZstd: return McapCompression::kZstd;
+    case RecordingCompression::kNone: break;
   }
   return McapCompression::kNone;
 }
@@ -122,8 +122,8 @@ std::vector<std::string> Rosbag2Files(const std::string& path) {
 // ---------------------------------------------------------------- writing
 
 struct Rosbag2Writer::Impl {
-  std::string path;  // the recording: a folder, or a file ending in .mcap
-  std::string mcap;  // the MCAP file being written (its own .partial until closed)
+  std::string path;                         // the recording: a folder, or a file ending in .mcap
+  std::string mcap;                         // the MCAP file being written (its own .partial until closed)
   std::unique_ptr<AtomicDirectory> folder;  // PATH.partial/ until closed, for a folder
   std::unique_ptr<McapWriter> writer;
   struct Topic {
@@ -147,7 +147,8 @@ struct Rosbag2Writer::Impl {
     const uint64_t duration = messages > 0 ? last - first : 0;
     auto nanos = [&](const char* key, uint64_t v) {
       y << YAML::Key << key << YAML::Value << YAML::BeginMap;
-      y << YAML::Key << (std::string(key) == "duration" ? "nanoseconds" : "nanoseconds_since_epoch") << YAML::Value << v;
+      y << YAML::Key << (std::string(key) == "duration" ? "nanoseconds" : "nanoseconds_since_epoch") << YAML::Value
+        << v;
       y << YAML::EndMap;
     };
     const std::string file = fs::path(mcap).filename().string();  // relative to the folder
@@ -182,7 +183,7 @@ struct Rosbag2Writer::Impl {
   }
 };
 
-Rosbag2Writer::Rosbag2Writer(const std::string& path, BagCompression compression, uint64_t chunk_bytes)
+Rosbag2Writer::Rosbag2Writer(const std::string& path, RecordingCompression compression, uint64_t chunk_bytes)
     : impl_(new Impl) {
   Impl& w = *impl_;
   w.path = path;
@@ -294,7 +295,7 @@ std::map<std::string, std::string> TopicTypes(const Files& files) {
 
 }  // namespace
 
-void VisitRosbag2(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor) {
+void VisitRosbag2Recording(const std::string& path, const RecordingReadOptions& options, RecordingVisitor& visitor) {
   const Files files = OpenAll(path);
   const std::map<std::string, recording::Stream> by_topic =
       recording::ResolveTopics(path, options, TopicTypes(files), true);
@@ -331,17 +332,17 @@ void VisitRosbag2(const std::string& path, const BagReadOptions& options, Record
   }
 }
 
-BagSummary SummarizeRosbag2(const std::string& path) {
+RecordingSummary SummarizeRosbag2(const std::string& path) {
   const Files files = OpenAll(path);
-  BagSummary s;
+  RecordingSummary s;
   s.path = path;
   s.file_bytes = RecordingBytes(path);
   std::map<std::string, std::vector<uint64_t>> times;
-  std::map<std::string, BagTopicSummary> topics;
+  std::map<std::string, TopicSummary> topics;
   bool any = false;
   for (const auto& r : files.readers) {
     for (const auto& [id, ch] : r->channels()) {
-      BagTopicSummary& t = topics[ch.topic];
+      TopicSummary& t = topics[ch.topic];
       t.topic = ch.topic;
       auto sc = r->schemas().find(ch.schema_id);
       t.type = sc == r->schemas().end() ? "" : sc->second.name;
@@ -400,15 +401,17 @@ AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string&
     throw InputError(in, "topic", topics.face, "the recording already has a face mesh stream; refusing to add another");
   }
   auto colour = present.find(colour_topic);
-  if (colour == present.end()) throw InputError(in, "topic", colour_topic, "no such topic in the recording (the colour stream)");
+  if (colour == present.end())
+    throw InputError(in, "topic", colour_topic, "no such topic in the recording (the colour stream)");
   const bool compressed = colour->second == cdr::Type<sensor_msgs::CompressedImage>::kRos2;
   if (colour->second != cdr::Type<sensor_msgs::Image>::kRos2 && !compressed) {
     throw InputError(in, colour_topic, colour->second,
                      "the colour topic must carry sensor_msgs/msg/Image or sensor_msgs/msg/CompressedImage");
   }
-  if (compressed && !decode) throw InputError(in, colour_topic, colour->second, "no decoder for compressed images given");
+  if (compressed && !decode)
+    throw InputError(in, colour_topic, colour->second, "no decoder for compressed images given");
   AddFacesSummary s;
-  Rosbag2Writer w(out, BagCompression::kLZ4, BagWriterOptions{}.chunk_threshold_bytes);
+  Rosbag2Writer w(out, RecordingCompression::kLZ4, RecordingWriterOptions{}.chunk_threshold_bytes);
   for (const auto& r : files.readers) {
     r->ReadMessages({}, {}, [&](const McapMessageView& m) {
       const McapChannel& ch = r->channels().at(m.channel_id);
@@ -419,10 +422,12 @@ AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string&
       if (ch.topic != colour_topic) return;
       const std::string where = ch.topic + " @ " + FormatSecondsExact(static_cast<TimeNs>(m.log_time));
       const ColourImage c =
-          compressed ? decode(FromRosCompressedImage(cdr::Decode<sensor_msgs::CompressedImage>(m.data, m.size, r->path(), where)),
-                              r->path(), colour_topic)
-                     : FromRosColourImage(cdr::Decode<sensor_msgs::Image>(m.data, m.size, r->path(), where),
-                                          {r->path(), colour_topic});
+          compressed
+              ? decode(
+                    FromRosCompressedImage(cdr::Decode<sensor_msgs::CompressedImage>(m.data, m.size, r->path(), where)),
+                    r->path(), colour_topic)
+              : FromRosColourImage(cdr::Decode<sensor_msgs::Image>(m.data, m.size, r->path(), where),
+                                   {r->path(), colour_topic});
       FaceMesh f = mesh(c);
       f.stamp = c.stamp;
       ++s.colour_frames;
@@ -484,15 +489,15 @@ void VisitSerialized(const std::string& path, const std::function<bool(const Ser
 struct SerializedWriter::Impl {
   Rosbag2Writer w;
   uint64_t messages = 0;
-  Impl(const std::string& path, BagCompression c) : w(path, c, BagWriterOptions{}.chunk_threshold_bytes) {}
+  Impl(const std::string& path, RecordingCompression c) : w(path, c, RecordingWriterOptions{}.chunk_threshold_bytes) {}
 };
 
-SerializedWriter::SerializedWriter(const std::string& path, BagCompression compression)
+SerializedWriter::SerializedWriter(const std::string& path, RecordingCompression compression)
     : impl_(std::make_unique<Impl>(path, compression)) {}
 SerializedWriter::~SerializedWriter() = default;
 
-void SerializedWriter::Write(const std::string& topic, const std::string& ros2_type, TimeNs log_time, const uint8_t* data,
-                             size_t size) {
+void SerializedWriter::Write(const std::string& topic, const std::string& ros2_type, TimeNs log_time,
+                             const uint8_t* data, size_t size) {
   std::string schema;
   cdr::WithType(ros2_type, [&](auto tag) { schema = cdr::Type<decltype(tag)>::Schema(); });
   impl_->w.WriteRaw(topic, ros2_type, schema, log_time, log_time, data, size);
@@ -523,7 +528,7 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
   if (s.from == RecordingFormat::kRos1 && options.to == RecordingFormat::kMcap) {
     recording::SafeBag bag;
     recording::OpenForReading(bag, in);
-    Rosbag2Writer w(out, options.compression, BagWriterOptions{}.chunk_threshold_bytes);
+    Rosbag2Writer w(out, options.compression, RecordingWriterOptions{}.chunk_threshold_bytes);
     try {
       rosbag::View view(bag.get());
       std::vector<uint8_t> raw;
@@ -542,7 +547,7 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
     }
     w.Close();
   } else if (s.from == RecordingFormat::kMcap && options.to == RecordingFormat::kRos1) {
-    if (options.compression == BagCompression::kZstd) {
+    if (options.compression == RecordingCompression::kZstd) {
       throw InputError(out, "compression", "zstd", "ROS 1 bags are compressed with lz4 or none");
     }
     const Files files = OpenAll(in);
@@ -550,8 +555,8 @@ ConvertSummary ConvertRecording(const std::string& in, const std::string& out, c
     {
       recording::SafeBag bag;
       recording::OpenForWriting(bag, partial, out);
-      bag.get().setCompression(options.compression == BagCompression::kLZ4 ? rosbag::compression::LZ4
-                                                                        : rosbag::compression::Uncompressed);
+      bag.get().setCompression(options.compression == RecordingCompression::kLZ4 ? rosbag::compression::LZ4
+                                                                                 : rosbag::compression::Uncompressed);
       try {
         for (const auto& r : files.readers) {
           r->ReadMessages({}, {}, [&](const McapMessageView& m) {

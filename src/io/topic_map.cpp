@@ -1,3 +1,5 @@
+// The topic map (topic_map.h): the recording's topic names, the drivers' defaults or a JSON
+// file's, checked for empty and duplicate names.
 #include "reachcast/io/topic_map.h"
 
 #include <fstream>
@@ -13,9 +15,10 @@ namespace reachcast {
 namespace {
 
 std::vector<std::pair<const char*, std::string TopicMap::*>> Fields() {
-  return {{"depth", &TopicMap::depth}, {"depth_info", &TopicMap::depth_info}, {"imu", &TopicMap::imu},
-          {"mag", &TopicMap::mag},     {"pressure", &TopicMap::pressure},     {"face", &TopicMap::face}, {"colour", &TopicMap::colour},
-          {"cue", &TopicMap::cue}};
+  return {{"depth", &TopicMap::depth},       {"depth_info", &TopicMap::depth_info},
+          {"imu", &TopicMap::imu},           {"mag", &TopicMap::mag},
+          {"pressure", &TopicMap::pressure}, {"face", &TopicMap::face},
+          {"colour", &TopicMap::colour},     {"cue", &TopicMap::cue}};
 }
 
 bool ValidName(const std::string& n) {
@@ -28,16 +31,16 @@ bool ValidName(const std::string& n) {
 
 }  // namespace
 
-bool TopicMap::IsValid(std::string* error) const {
+bool TopicMap::IsValid(SettingProblem* error) const {
   std::set<std::string> seen;
   for (const auto& [key, member] : Fields()) {
     const std::string& name = this->*member;
     if (!ValidName(name)) {
-      if (error) *error = std::string("topics.") + key + " = '" + name + "': not a ROS topic name (e.g. /imu/data)";
+      if (error) *error = {std::string("topics.") + key, name, "not a ROS topic name (e.g. /imu/data)"};
       return false;
     }
     if (!seen.insert(name).second) {
-      if (error) *error = std::string("topics.") + key + " = '" + name + "': the same topic is mapped twice";
+      if (error) *error = {std::string("topics.") + key, name, "the same topic is mapped twice"};
       return false;
     }
   }
@@ -46,7 +49,8 @@ bool TopicMap::IsValid(std::string* error) const {
 
 TopicMap TopicMap::FromJsonFile(const std::string& path) {
   const nlohmann::json j = ReadJsonFile(path, "cannot open topic map file");
-  if (!j.is_object()) throw InputError(path, "json", j.type_name(), "a topic map is a JSON object {\"imu\": \"/imu/data\", ...}");
+  if (!j.is_object())
+    throw InputError(path, "json", j.type_name(), "a topic map is a JSON object {\"imu\": \"/imu/data\", ...}");
   TopicMap map;
   auto fields = Fields();
   for (auto it = j.begin(); it != j.end(); ++it) {
@@ -62,7 +66,7 @@ TopicMap TopicMap::FromJsonFile(const std::string& path) {
                        "unknown key (known: depth, depth_info, imu, mag, pressure, face, colour, cue)");
     }
   }
-  std::string err;
+  SettingProblem err;
   if (!map.IsValid(&err)) throw InvalidSetting(path, err);
   return map;
 }

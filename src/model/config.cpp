@@ -1,3 +1,5 @@
+// The network's configuration (config.h): presets, modality sets and their JSON form, checked
+// so that a bad value names its field.
 #include "reachcast/model/config.h"
 
 #include "reachcast/core/samples.h"
@@ -145,24 +147,36 @@ int ModelConfig::FusionWidth() const {
   return (face ? 2 * face_hidden : 0) + (imu ? 2 * imu_hidden : 0) + (depth ? depth_lstm_hidden : 0);
 }
 
-bool ModelConfig::IsValid(std::string* error) const {
+bool ModelConfig::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, long long v, const std::string& why) {
-    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    if (error) *error = {f, std::to_string(v), why};
     return false;
   };
   if (num_classes < 2 || num_classes > 10000) return fail("num_classes", num_classes, "must be 2..10000");
   // Sizes from a file (a run's manifest, an artefact) are bounded before any layer is made.
   constexpr int kMaxWidth = 1 << 16;
-  const std::pair<const char*, int> sizes[] = {
-      {"face_hidden", face_hidden}, {"face_heads", face_heads}, {"imu_hidden", imu_hidden}, {"imu_heads", imu_heads},
-      {"depth_input_pool", depth_input_pool}, {"conv1_filters", conv1_filters}, {"conv1_kernel", conv1_kernel},
-      {"pool1_h", pool1_h}, {"pool1_w", pool1_w}, {"conv2_filters", conv2_filters}, {"conv2_kernel", conv2_kernel},
-      {"pool2_h", pool2_h}, {"pool2_w", pool2_w}, {"depth_latent", depth_latent},
-      {"depth_lstm_hidden", depth_lstm_hidden}, {"depth_width", depth_width}, {"depth_height", depth_height}};
+  const std::pair<const char*, int> sizes[] = {{"face_hidden", face_hidden},
+                                               {"face_heads", face_heads},
+                                               {"imu_hidden", imu_hidden},
+                                               {"imu_heads", imu_heads},
+                                               {"depth_input_pool", depth_input_pool},
+                                               {"conv1_filters", conv1_filters},
+                                               {"conv1_kernel", conv1_kernel},
+                                               {"pool1_h", pool1_h},
+                                               {"pool1_w", pool1_w},
+                                               {"conv2_filters", conv2_filters},
+                                               {"conv2_kernel", conv2_kernel},
+                                               {"pool2_h", pool2_h},
+                                               {"pool2_w", pool2_w},
+                                               {"depth_latent", depth_latent},
+                                               {"depth_lstm_hidden", depth_lstm_hidden},
+                                               {"depth_width", depth_width},
+                                               {"depth_height", depth_height}};
   for (const auto& [name, v] : sizes) {
     if (v < 1 || v > kMaxWidth) return fail(name, v, "must be 1..65536");
   }
-  if (face_in > (1 << 24) || imu_in > (1 << 24)) return fail("inputs", std::max(face_in, imu_in), "at most 2^24 features");
+  if (face_in > (1 << 24) || imu_in > (1 << 24))
+    return fail("inputs", std::max(face_in, imu_in), "at most 2^24 features");
   for (int h : classifier_hidden) {
     if (h < 1 || h > kMaxWidth) return fail("classifier_hidden", h, "must be 1..65536");
   }

@@ -90,7 +90,8 @@ class Expander {
         std::istringstream words(line.substr(5));
         std::string var, in, list;
         words >> var >> in >> list;
-        RC_CHECK(in == "in" && !list.empty(), "reachnet.py line " + std::to_string(i_) + ": expected #for NAME in LIST");
+        RC_CHECK(in == "in" && !list.empty(),
+                 "reachnet.py line " + std::to_string(i_) + ": expected #for NAME in LIST");
         const size_t body = i_;
         const std::vector<std::string> items = List(list);
         if (items.empty()) Block(false, names, "#end");

@@ -165,8 +165,9 @@ DeployedModel::DeployedModel(const std::string& path) : path_(path) {
   }
   if (info_.HasTrees()) {
     if (!module->hasattr(kTreesAttr) || !module->attr(kTreesAttr).isTensor()) {
-      throw InputError(path, kTreesAttr, "missing", "the artefact says it holds trees (" +
-                                                        std::string(DeployKindName(info_.kind)) + ") but has none");
+      throw InputError(
+          path, kTreesAttr, "missing",
+          "the artefact says it holds trees (" + std::string(DeployKindName(info_.kind)) + ") but has none");
     }
     const torch::Tensor t = module->attr(kTreesAttr).toTensor().contiguous();
     const std::string bytes(reinterpret_cast<const char*>(t.data_ptr<uint8_t>()), static_cast<size_t>(t.numel()));

@@ -273,9 +273,9 @@ __attribute__((target("avx512f"))) void FewRowsAvx512(const float* x, int64_t k,
 
 using FewRowsKernel = void (*)(const float*, int64_t, const float*, int64_t, const float*, bool, float*, int64_t,
                                int64_t);
-constexpr FewRowsKernel kFewRows[] = {nullptr,         FewRowsAvx2<1>, FewRowsAvx2<2>, FewRowsAvx2<3>, FewRowsAvx2<4>,
+constexpr FewRowsKernel kFewRows[] = {nullptr,        FewRowsAvx2<1>, FewRowsAvx2<2>, FewRowsAvx2<3>, FewRowsAvx2<4>,
                                       FewRowsAvx2<5>, FewRowsAvx2<6>, FewRowsAvx2<7>, FewRowsAvx2<8>};
-constexpr FewRowsKernel kFewRows512[] = {nullptr,           FewRowsAvx512<1>, FewRowsAvx512<2>,
+constexpr FewRowsKernel kFewRows512[] = {nullptr,          FewRowsAvx512<1>, FewRowsAvx512<2>,
                                          FewRowsAvx512<3>, FewRowsAvx512<4>, FewRowsAvx512<5>,
                                          FewRowsAvx512<6>, FewRowsAvx512<7>, FewRowsAvx512<8>};
 
@@ -325,8 +325,8 @@ torch::Tensor Linear(const torch::Tensor& x, const torch::Tensor& w, const torch
 // two intra-op threads and the few-rows kernel. RC_NO_RECUR_HALVES set in the environment
 // keeps one thread (read at each call: the test compares the two).
 bool RecurInHalves(int64_t t_len, int64_t h_len) {
-  return t_len >= 8 && h_len >= 128 && h_len <= 256 && h_len % 16 == 0 && HasAvx2Fma() &&
-         at::get_num_threads() >= 2 && !at::in_parallel_region() && std::getenv("RC_NO_RECUR_HALVES") == nullptr;
+  return t_len >= 8 && h_len >= 128 && h_len <= 256 && h_len % 16 == 0 && HasAvx2Fma() && at::get_num_threads() >= 2 &&
+         !at::in_parallel_region() && std::getenv("RC_NO_RECUR_HALVES") == nullptr;
 }
 
 // A step's two halves done: the waiting thread spins a little (a half takes microseconds, and
@@ -530,8 +530,7 @@ torch::Tensor ScriptedReachNet::DepthFrames(const torch::Tensor& pixels, const t
   return Linear(x.contiguous().flatten(1), d.fc_w, d.fc_b).relu_();
 }
 
-ScriptedReachNet::Projected ScriptedReachNet::Project(Branch branch, const torch::Tensor& x,
-                                                      const torch::Tensor& fwd) {
+ScriptedReachNet::Projected ScriptedReachNet::Project(Branch branch, const torch::Tensor& x, const torch::Tensor& fwd) {
   torch::NoGradGuard guard;
   const Direct::Sequence& w = direct_->Get(branch);
   const torch::Tensor x2 = x.reshape({-1, x.size(-1)}), f2 = fwd.reshape({-1, fwd.size(-1)});
@@ -553,7 +552,8 @@ torch::Tensor ScriptedReachNet::DepthContribution(const torch::Tensor& h) {
 torch::Tensor ScriptedReachNet::LogitsDirect(const Streamed& s) {
   torch::NoGradGuard guard;
   torch::Tensor x = direct_->classifier.front().second.clone();
-  if (config_.face) x += s.face_part.defined() ? s.face_part : SequenceContribution(Branch::kFace, s.face_rev_in, s.face_qkv);
+  if (config_.face)
+    x += s.face_part.defined() ? s.face_part : SequenceContribution(Branch::kFace, s.face_rev_in, s.face_qkv);
   if (config_.imu) x += s.imu_part.defined() ? s.imu_part : SequenceContribution(Branch::kImu, s.imu_rev_in, s.imu_qkv);
   if (config_.depth) x += s.depth_part.defined() ? s.depth_part : DepthContribution(s.depth_h);
   for (size_t i = 1; i < direct_->classifier.size(); ++i) {

@@ -32,15 +32,13 @@ struct ScriptedReachNet::Direct {
   // connected layer [latent, flatten], the normalisation (mean, sd).
   torch::Tensor conv1_w, conv1_b, conv2_w, conv2_b, fc_w, fc_b;
   float depth_mean = 0, depth_sd = 1;
-  torch::Tensor w_depth;  // W1[:, depth] [L1, depth hidden]
+  torch::Tensor w_depth;                                            // W1[:, depth] [L1, depth hidden]
   std::vector<std::pair<torch::Tensor, torch::Tensor>> classifier;  // (W [out, in], b [out])
   const Sequence& Get(Branch branch) const {
     RC_CHECK(branch != Branch::kDepth, "not a sequence branch: depth");
     return branch == Branch::kFace ? face : imu;
   }
-  const Lstm& Forward(Branch branch) const {
-    return branch == Branch::kDepth ? depth : Get(branch).fwd;
-  }
+  const Lstm& Forward(Branch branch) const { return branch == Branch::kDepth ? depth : Get(branch).fwd; }
 };
 
 }  // namespace reachcast::model

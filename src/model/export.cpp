@@ -1,3 +1,5 @@
+// The deployment artefact (export.h): the network, the trees or their blend written as one
+// TorchScript module with the classes, the window and the choice that made it.
 #include "reachcast/model/export.h"
 #include "reachcast/core/json_text.h"
 
@@ -25,7 +27,8 @@ void ExportTorchScript(ReachNet& net, const std::vector<std::string>& classes, c
 
 void WriteBatchFiles(const Batch& b, const std::string& dir) {
   nlohmann::json shapes = nlohmann::json::object();
-  for (auto [name, t] : {std::pair<std::string, torch::Tensor>{"face", b.face_lengths}, {"imu", b.imu_lengths},
+  for (auto [name, t] : {std::pair<std::string, torch::Tensor>{"face", b.face_lengths},
+                         {"imu", b.imu_lengths},
                          {"depth", b.depth_lengths}}) {
     if (!t.defined()) continue;
     const auto v = t.to(torch::kLong).contiguous().cpu();
@@ -92,8 +95,8 @@ torch::Tensor ScriptedReachNet::Prepare(Branch branch, const torch::Tensor& rows
 torch::Tensor ScriptedReachNet::LogitsStreamed(const Streamed& s) {
   torch::NoGradGuard guard;
   return module_
-      ->get_method("forward_streamed")({OrEmpty(s.face_x), OrEmpty(s.face_fwd), OrEmpty(s.imu_x), OrEmpty(s.imu_fwd),
-                                        OrEmpty(s.depth_h)})
+      ->get_method("forward_streamed")(
+          {OrEmpty(s.face_x), OrEmpty(s.face_fwd), OrEmpty(s.imu_x), OrEmpty(s.imu_fwd), OrEmpty(s.depth_h)})
       .toTensor();
 }
 

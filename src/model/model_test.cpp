@@ -1,3 +1,5 @@
+// Tests of the networks: sizes beside the paper's, the TorchScript module against the eager
+// network and an independent Python implementation, the artefact's metadata.
 #include <gtest/gtest.h>
 #include <torch/script.h>
 
@@ -15,8 +17,8 @@ namespace {
 
 // tests/python/reachnet.py (the independent Python implementation) with these arguments.
 int RunReachnetPy(const std::string& args, std::string* out) {
-  return testing_util::RunCommand("/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") + " " + args,
-                                  out);
+  return testing_util::RunCommand(
+      "/usr/bin/python3 " + testing_util::SourcePath("tests/python/reachnet.py") + " " + args, out);
 }
 
 TEST(Model, PaperFaceBranchHasTheStatedLayerSizes) {
@@ -120,8 +122,8 @@ TEST(Model, PythonTorchReadsTheWeightsAndAgreesOnTheLogits) {
   std::ofstream(dir / "config.json") << c.ToJson();
   WriteBatchFiles(b, dir.path().string());
   std::string out;
-  ASSERT_EQ(RunReachnetPy("logits " + (dir / "config.json") + " " + (dir / "model.pt") + " " + dir.path().string(), &out),
-            0)
+  ASSERT_EQ(
+      RunReachnetPy("logits " + (dir / "config.json") + " " + (dir / "model.pt") + " " + dir.path().string(), &out), 0)
       << out;
   const auto ref = nlohmann::json::parse(out);
   ASSERT_EQ(ref.size(), 3u);
@@ -243,8 +245,7 @@ void PaddedWindowsAlone(const FaceInput& in) {
   for (const std::string mode : {"logits", "scripted"}) {
     std::string out;
     const std::string args = mode == "logits" ? (dir / "config.json") + " " + (dir / "model.pt") : path;
-    ASSERT_EQ(RunReachnetPy(mode + " " + args + " " + dir.path().string(), &out), 0)
-        << out;
+    ASSERT_EQ(RunReachnetPy(mode + " " + args + " " + dir.path().string(), &out), 0) << out;
     auto ref = nlohmann::json::parse(out);
     if (mode == "scripted") ref = ref["logits"];
     for (int i = 0; i < 3; ++i)
@@ -285,12 +286,12 @@ TEST(Model, ExportedTorchScriptAgreesInLibTorchAndPython) {
 
     WriteBatchFiles(b, dir.path().string());
     std::string out;
-    ASSERT_EQ(RunReachnetPy("scripted " + path + " " + dir.path().string(), &out), 0)
-        << out;
+    ASSERT_EQ(RunReachnetPy("scripted " + path + " " + dir.path().string(), &out), 0) << out;
     const auto ref = nlohmann::json::parse(out);
     EXPECT_EQ(ref["classes"].get<std::vector<std::string>>(), classes);
     for (int i = 0; i < 2; ++i)
-      for (int k = 0; k < 9; ++k) EXPECT_NEAR(logits[i][k].item<float>(), ref["logits"][i][k].get<float>(), 1e-4) << mods;
+      for (int k = 0; k < 9; ++k)
+        EXPECT_NEAR(logits[i][k].item<float>(), ref["logits"][i][k].get<float>(), 1e-4) << mods;
   }
 }
 
@@ -323,7 +324,7 @@ void StreamedPiecesWhole(const FaceInput& in) {
   const int hw = c.depth_width * c.depth_height;
   Batch b;
   b.face = torch::rand({1, 7, c.face_in});
-  b.face[0][3].zero_();  // a frame without a face
+  b.face[0][3].zero_();                              // a frame without a face
   b.face[0][0].narrow(0, 0, c.face_in - 1).zero_();  // nor in the first: a face_relative model's reference is row 1
   b.imu = torch::randn({1, 50, c.imu_in});
   b.depth = torch::rand({1, 7, hw + 1}) * 3.0;
@@ -418,7 +419,8 @@ TEST(Model, ARecurrenceInHalvesGivesOneThreadsValues) {
 TEST(Model, AnArtefactWithoutTheStreamingMethodsSaysToExportAgain) {
   testing_util::ScratchDir dir("ts_old");
   torch::jit::Module old("reachcast.ReachNet");
-  old.register_attribute("reachcast_config", c10::StringType::get(), ModelConfig::For(Preset::kCompact).ToJson().dump());
+  old.register_attribute("reachcast_config", c10::StringType::get(),
+                         ModelConfig::For(Preset::kCompact).ToJson().dump());
   old.register_attribute("reachcast_classes", c10::StringType::get(), std::string("[\"TL\"]"));
   old.define("def forward(self, face, imu, depth):\n    return imu\n");
   old.save(dir / "old.ts.pt");
@@ -446,12 +448,10 @@ TEST(Model, ParametersStartAsLibTorchsLayersStartThem) {
   nn::Conv2d conv2(nn::Conv2dOptions(c.conv1_filters, c.conv2_filters, c.conv2_kernel));
   nn::Linear fc(c.DepthFlatten(), c.depth_latent);
   nn::LSTM depth_lstm(nn::LSTMOptions(c.depth_latent + 1, c.depth_lstm_hidden).batch_first(true));
-  std::vector<std::pair<std::string, nn::Module*>> layers = {{"imu_lstm", lstm.ptr().get()},
-                                                             {"imu_attention", attention.ptr().get()},
-                                                             {"depth_conv1", conv1.ptr().get()},
-                                                             {"depth_conv2", conv2.ptr().get()},
-                                                             {"depth_fc", fc.ptr().get()},
-                                                             {"depth_lstm", depth_lstm.ptr().get()}};
+  std::vector<std::pair<std::string, nn::Module*>> layers = {
+      {"imu_lstm", lstm.ptr().get()},     {"imu_attention", attention.ptr().get()},
+      {"depth_conv1", conv1.ptr().get()}, {"depth_conv2", conv2.ptr().get()},
+      {"depth_fc", fc.ptr().get()},       {"depth_lstm", depth_lstm.ptr().get()}};
   std::vector<nn::Linear> head;
   int in = c.FusionWidth();
   for (size_t i = 0; i <= c.classifier_hidden.size(); ++i) {
@@ -459,7 +459,8 @@ TEST(Model, ParametersStartAsLibTorchsLayersStartThem) {
     head.emplace_back(in, out);
     in = out;
   }
-  for (size_t i = 0; i < head.size(); ++i) layers.push_back({"classifier_" + std::to_string(3 * i), head[i].ptr().get()});
+  for (size_t i = 0; i < head.size(); ++i)
+    layers.push_back({"classifier_" + std::to_string(3 * i), head[i].ptr().get()});
   size_t compared = 0;
   for (const auto& [prefix, layer] : layers) {
     for (const auto& p : layer->named_parameters()) {

@@ -1,3 +1,5 @@
+// The networks (networks.h): the parameters made and initialised for the TorchScript source in
+// reachnet.py, their FLOP counts, and loading and saving weights.
 #include "reachcast/model/networks.h"
 
 #include <torch/csrc/jit/runtime/graph_executor.h>
@@ -89,11 +91,13 @@ torch::Tensor ForwardBatch(torch::jit::Module& module, const Batch& b, const std
   }
   if (!padded) return module.forward({OrEmpty(b.face), OrEmpty(b.imu), OrEmpty(b.depth)}).toTensor();
   if (!module.find_method("forward_lengths")) {
-    throw InputError(source, "forward_lengths", "", "the artefact predates windows of different lengths; export it again");
+    throw InputError(source, "forward_lengths", "",
+                     "the artefact predates windows of different lengths; export it again");
   }
   for (int k = 0; k < 3; ++k) {
     if (!lengths[k].defined() && data[k]->defined() && data[k]->numel() > 0) {
-      lengths[k] = torch::full({data[k]->size(0)}, data[k]->size(1), torch::TensorOptions(torch::kLong).device(data[k]->device()));
+      lengths[k] = torch::full({data[k]->size(0)}, data[k]->size(1),
+                               torch::TensorOptions(torch::kLong).device(data[k]->device()));
     }
   }
   return module
@@ -131,9 +135,10 @@ class Initializer {
     const double stdv = 1.0 / std::sqrt(static_cast<double>(hidden));
     for (const std::string& sfx : {std::string(), std::string("_reverse")}) {
       if (!sfx.empty() && !bidirectional) break;
-      const std::pair<const char*, std::vector<int64_t>> shapes[] = {
-          {"weight_ih_l0", {4 * hidden, in}}, {"weight_hh_l0", {4 * hidden, hidden}},
-          {"bias_ih_l0", {4 * hidden}}, {"bias_hh_l0", {4 * hidden}}};
+      const std::pair<const char*, std::vector<int64_t>> shapes[] = {{"weight_ih_l0", {4 * hidden, in}},
+                                                                     {"weight_hh_l0", {4 * hidden, hidden}},
+                                                                     {"bias_ih_l0", {4 * hidden}},
+                                                                     {"bias_hh_l0", {4 * hidden}}};
       for (const auto& [param, shape] : shapes) {
         auto t = torch::empty(shape);
         t.uniform_(-stdv, stdv);
@@ -178,8 +183,8 @@ void Attribute(torch::jit::Module* m, const std::string& name, std::vector<int64
 }  // namespace
 
 ReachNetImpl::ReachNetImpl(const ModelConfig& c) : config(c), module_("reachcast.ReachNet") {
-  std::string err;
-  RC_CHECK(c.IsValid(&err), err);
+  SettingProblem err;
+  RC_CHECK(c.IsValid(&err), err.Text());
   torch::NoGradGuard no_grad;
   module_.register_attribute("training", c10::BoolType::get(), true);  // a new module trains, as nn::Module's
   Initializer init(&module_);
@@ -259,7 +264,8 @@ torch::Tensor ReachNetImpl::forward(const Batch& b) {
 }
 
 void ReachNetImpl::SetNormalization(const std::vector<double>& im, const std::vector<double>& is,
-                                    const std::vector<double>& fm, const std::vector<double>& fs, double dm, double ds) {
+                                    const std::vector<double>& fm, const std::vector<double>& fs, double dm,
+                                    double ds) {
   torch::NoGradGuard g;
   auto t = [](const std::vector<double>& v) { return torch::tensor(std::vector<float>(v.begin(), v.end())); };
   auto set = [&](const char* name, const torch::Tensor& v) { module_.attr(name).toTensor().copy_(v); };

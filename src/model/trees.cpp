@@ -127,7 +127,8 @@ void DepthColumns(const Laid& x, const TreeFeatureSpec& spec, Columns* c) {
     const int64_t len = std::max<int64_t>(1, x.lengths[static_cast<size_t>(i)]);
     for (int64_t r : steps) {
       for (int64_t q = 0; q < k; ++q) {
-        c->Add("depth.row" + std::to_string(r) + ".block" + std::to_string(q), r < len ? b[(i * t + r) * k + q] : kMissing);
+        c->Add("depth.row" + std::to_string(r) + ".block" + std::to_string(q),
+               r < len ? b[(i * t + r) * k + q] : kMissing);
       }
     }
     for (int64_t q = 0; q < k; ++q) {
@@ -170,10 +171,16 @@ TreeFeatureSpec TreeFeatureSpec::For(const ModelConfig& c, const Batch& b) {
 }
 
 nlohmann::ordered_json TreeFeatureSpec::ToJson() const {
-  return {{"face", face},           {"imu", imu},           {"depth", depth},
+  return {{"face", face},
+          {"imu", imu},
+          {"depth", depth},
           {"face_per_frame", face_per_frame},
-          {"face_rows", face_rows}, {"imu_rows", imu_rows}, {"depth_rows", depth_rows},
-          {"face_in", face_in},     {"imu_in", imu_in},     {"depth_width", depth_width},
+          {"face_rows", face_rows},
+          {"imu_rows", imu_rows},
+          {"depth_rows", depth_rows},
+          {"face_in", face_in},
+          {"imu_in", imu_in},
+          {"depth_width", depth_width},
           {"depth_height", depth_height}};
 }
 
@@ -198,7 +205,8 @@ TreeFeatureSpec TreeFeatureSpec::FromJson(const nlohmann::json& j, const std::st
                                               {"imu_rows", s.imu ? s.imu_rows : 1},
                                               {"depth_rows", s.depth ? s.depth_rows : 1}};
   for (const auto& [name, v] : rows) {
-    if (v < 1 || v > 100000) throw InputError(file, std::string("trees.features.") + name, std::to_string(v), "must be 1..100000");
+    if (v < 1 || v > 100000)
+      throw InputError(file, std::string("trees.features.") + name, std::to_string(v), "must be 1..100000");
   }
   if (!s.face && !s.imu && !s.depth) throw InputError(file, "trees.features", "", "no modality");
   return s;
@@ -230,7 +238,7 @@ FeatureMatrix TreeFeatures(const Batch& b, const TreeFeatureSpec& spec) {
     const int64_t coords = b.face.size(2) - 1, points = coords / 3;
     std::vector<std::pair<std::string, std::vector<int64_t>>> ch;
     for (int64_t p : Spread(points, kMaxPoints)) {
-      for (int64_t a = 0; a < 3; ++a) ch.push_back({"p" + std::to_string(p) + "xyz"[a], {3 * p + a}});
+      for (int64_t a = 0; a < 3; ++a) ch.push_back({"p" + std::to_string(p) + "xyz" [a], { 3 * p + a }});
     }
     for (int64_t a = 0; a < 3; ++a) {
       std::vector<int64_t> all;
@@ -264,9 +272,9 @@ FeatureMatrix TreeFeatures(const Batch& b, const TreeFeatureSpec& spec) {
   return m;
 }
 
-bool TreeParams::IsValid(std::string* error) const {
+bool TreeParams::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, double v, const std::string& why) {
-    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    if (error) *error = {f, std::to_string(v), why};
     return false;
   };
   if (threads < 1) return fail("threads", threads, "at least 1");
@@ -359,7 +367,8 @@ TreeModel TreeModel::FromBytes(const std::string& bytes, const TreeFeatureSpec& 
     const auto cfg = nlohmann::json::parse(std::string(text, len));
     const int k = std::stoi(cfg.at("learner").at("learner_model_param").at("num_class").get<std::string>());
     if (k != classes) {
-      throw InputError(file, "trees.num_class", std::to_string(k), "the artefact has " + std::to_string(classes) + " classes");
+      throw InputError(file, "trees.num_class", std::to_string(k),
+                       "the artefact has " + std::to_string(classes) + " classes");
     }
   } catch (const nlohmann::json::exception& e) {
     throw InputError(file, "trees", e.what(), "an XGBoost model without its number of classes");

@@ -33,7 +33,8 @@ LatencyWatch::Period LatencyWatch::Take() {
 
 std::string LatencyWatch::Describe(const Period& p) {
   char b[192];
-  std::snprintf(b, sizeof(b), "decisions stretched by the host: %ld of %ld (slowest %.1f ms for %.1f ms of CPU, %ld preemptions)",
+  std::snprintf(b, sizeof(b),
+                "decisions stretched by the host: %ld of %ld (slowest %.1f ms for %.1f ms of CPU, %ld preemptions)",
                 p.stretched, p.decisions, p.max_total_ms, p.max_cpu_ms, p.preemptions);
   return b;
 }

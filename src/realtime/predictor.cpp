@@ -1,3 +1,5 @@
+// The streaming predictor (predictor.h): inputs buffered by their own stamps, the per-frame work
+// run as frames arrive, a decision at each window's end with its latency.
 #include "reachcast/realtime/predictor.h"
 
 #include <algorithm>
@@ -17,12 +19,13 @@
 
 namespace reachcast::realtime {
 
-bool PredictorOptions::IsValid(std::string* error) const {
+bool PredictorOptions::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, double v, const std::string& why) {
-    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    if (error) *error = {f, std::to_string(v), why};
     return false;
   };
-  if (!(features.window_s > 0 && features.window_s <= 10)) return fail("window_s", features.window_s, "must be in (0, 10] s");
+  if (!(features.window_s > 0 && features.window_s <= 10))
+    return fail("window_s", features.window_s, "must be in (0, 10] s");
   double last = features.window_s;
   for (double r : refine_s) {
     if (!(r > last && r <= 10)) return fail("refine_s", r, "must rise above the window and stay <= 10 s");
@@ -113,8 +116,8 @@ struct StreamingPredictor::Impl {
   std::map<std::array<long long, 6>, std::vector<float>> latents_;
   std::array<long long, 6> first_key_{};  // the first frame whose pixels first_pixels_ holds
   std::vector<float> first_pixels_;
-  std::vector<float> zero_latent_;  // a gap's (a zero row's) latent
-  std::vector<float> scratch_;      // one depth row
+  std::vector<float> zero_latent_;                 // a gap's (a zero row's) latent
+  std::vector<float> scratch_;                     // one depth row
   std::chrono::steady_clock::time_point arrived_;  // entry of the latest Add call
   CpuClock arrived_cpu_;                           // and the scheduler's counters then
   bool arrived_since_poll_ = false;
@@ -169,8 +172,11 @@ size_t JoinerPending(const PredictorOptions& o) {
 }  // namespace
 
 StreamingPredictor::Impl::Impl(std::shared_ptr<const model::DeployedModel> model, const PredictorOptions& o)
-    : deployed_(std::move(model)), o_(o), detector_(o.onset), joiner_(JoinerPending(o), deployed_->config().ImuGroups()) {
-  std::string err;
+    : deployed_(std::move(model)),
+      o_(o),
+      detector_(o.onset),
+      joiner_(JoinerPending(o), deployed_->config().ImuGroups()) {
+  SettingProblem err;
   if (!o_.IsValid(&err)) throw InvalidSetting("predictor", err);
   RC_CHECK(deployed_ != nullptr, "no model");
   model_ = deployed_->network();
@@ -295,13 +301,14 @@ void StreamingPredictor::Impl::RecordWork(std::vector<double>* log, bool was_ope
 }
 
 void StreamingPredictor::Impl::Advance(Sequence* s, model::Branch branch, const std::vector<float>& rows, int upto,
-                                 int width) {
+                                       int width) {
   // Rows already run that no longer match (an out-of-order arrival filled a gap, or came
   // before them): back to the last chunk before the first change.
   const size_t w = static_cast<size_t>(width);
   int same = 0;
   const int limit = std::min(s->done, upto);
-  while (same < limit && std::equal(rows.begin() + same * w, rows.begin() + (same + 1) * w, s->rows.begin() + same * w)) {
+  while (same < limit &&
+         std::equal(rows.begin() + same * w, rows.begin() + (same + 1) * w, s->rows.begin() + same * w)) {
     ++same;
   }
   if (same < s->done) {
@@ -372,7 +379,7 @@ void StreamingPredictor::Impl::AdvanceImu(Pending& p) {
 }
 
 const std::vector<float>& StreamingPredictor::Impl::Latent(const DepthFrame& f, const DepthFrame* first,
-                                                     const features::CropBox& crop, int* computed) {
+                                                           const features::CropBox& crop, int* computed) {
   const bool relative = model_->config().depth_relative;
   const auto key = LatentKey(f.stamp, relative && first ? first->stamp : -1, crop);
   auto it = latents_.find(key);
@@ -521,7 +528,8 @@ void StreamingPredictor::Impl::StartWindows(TimeNs onset) {
   std::vector<double> windows = {o_.features.window_s};
   windows.insert(windows.end(), o_.refine_s.begin(), o_.refine_s.end());
   for (size_t k = 0; k < windows.size(); ++k) {
-    auto p = std::make_unique<Pending>(o_.features, onset, windows[k], static_cast<int>(k), want_depth_, want_face_, want_imu_);
+    auto p = std::make_unique<Pending>(o_.features, onset, windows[k], static_cast<int>(k), want_depth_, want_face_,
+                                       want_imu_);
     for (const auto& m : face_) p->assembler.AddFace(m);
     for (const auto& f : depth_) p->assembler.AddDepth(f);
     for (const auto& s : imu_) p->assembler.AddImu(s);
@@ -551,7 +559,8 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
     // A sample stamped before the window's last slot (N periods, less half a period) that
     // arrives from now on is late.
     const auto& fo = o_.features;
-    const int n_cam = features::CameraFramesInWindow(fo, p.window_s), n_imu = features::ImuSamplesInWindow(fo, p.window_s);
+    const int n_cam = features::CameraFramesInWindow(fo, p.window_s),
+              n_imu = features::ImuSamplesInWindow(fo, p.window_s);
     const TimeNs imu_until = p.onset + SecondsToNs((n_imu - 0.5) / fo.imu_hz);
     closed_.push_back({p.onset, p.onset + SecondsToNs((n_cam - 0.5) / fo.camera_hz), imu_until});
     // IMU rows completed with the field or pressure at hand, not waited for (they lagged by
@@ -661,7 +670,8 @@ std::string LackingImuChannels(const model::ModelConfig& c, bool has_mag, bool h
   const unsigned want = c.ImuGroups();
   std::string lacking;
   if ((want & kImuMag) && !has_mag) lacking += "mag (" + topics.mag + ")";
-  if ((want & kImuPressure) && !has_pressure) lacking += (lacking.empty() ? "" : ", ") + ("pressure (" + topics.pressure + ")");
+  if ((want & kImuPressure) && !has_pressure)
+    lacking += (lacking.empty() ? "" : ", ") + ("pressure (" + topics.pressure + ")");
   return lacking;
 }
 

@@ -1,3 +1,5 @@
+// Tests of the streaming predictor and replay: decisions equal the offline evaluation's (network,
+// trees and blend), late, dropped and missing streams, clock jumps, and the latency watch.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -18,7 +20,7 @@
 #include "reachcast/sim/simulator.h"
 #include "reachcast/train/run.h"
 #include "small_study.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "test_util.h"
 
 namespace reachcast::realtime {
@@ -85,7 +87,8 @@ void Deliver(StreamingPredictor& p, const Msg& m, bool with_pressure = true) {
     d.height = 288;
     d.depth_mm.assign(320 * 288, 2500);
     for (int y = 80; y < 220; ++y)
-      for (int x = 120; x < 200; ++x) d.depth_mm[static_cast<size_t>(y) * 320 + x] = static_cast<uint16_t>(1400 + 200 * u(rng));
+      for (int x = 120; x < 200; ++x)
+        d.depth_mm[static_cast<size_t>(y) * 320 + x] = static_cast<uint16_t>(1400 + 200 * u(rng));
     p.AddDepth(d);
   } else {
     ImuReading r;
@@ -137,9 +140,9 @@ TEST(LatencyWatch, CountsTheDecisionsTheHostStretched) {
     x.preemptions = preemptions;
     return x;
   };
-  EXPECT_FALSE(LatencyWatch::Stretched(d(2.0, 1.9, 3)));   // its own work
-  EXPECT_FALSE(LatencyWatch::Stretched(d(9.0, 2.0, 0)));   // no preemption: waited for something else
-  EXPECT_FALSE(LatencyWatch::Stretched(d(0.9, 0.5, 1)));   // off the CPU under 0.5 ms
+  EXPECT_FALSE(LatencyWatch::Stretched(d(2.0, 1.9, 3)));  // its own work
+  EXPECT_FALSE(LatencyWatch::Stretched(d(9.0, 2.0, 0)));  // no preemption: waited for something else
+  EXPECT_FALSE(LatencyWatch::Stretched(d(0.9, 0.5, 1)));  // off the CPU under 0.5 ms
   EXPECT_TRUE(LatencyWatch::Stretched(d(7.0, 2.0, 2)));
   LatencyWatch w;
   w.Add(d(2.0, 1.9, 0));
@@ -290,7 +293,7 @@ TEST(Predictor, StallThenBurstAndLateMessagesAreCounted) {
     for (auto& d : p.Poll()) out.push_back(d);
   }
   ASSERT_EQ(out.size(), 1u);
-  EXPECT_TRUE(out[0].partial);  // did not wait for the stalled stream beyond stall_s
+  EXPECT_TRUE(out[0].partial);              // did not wait for the stalled stream beyond stall_s
   EXPECT_GT(p.counters().late_dropped, 0);  // the burst's in-window frames came after the decision
 }
 
@@ -328,7 +331,7 @@ TEST(Predictor, ImuRowsNotWaitedForMakeTheDecisionPartial) {
   ASSERT_EQ(lagging.size(), 1u);
   EXPECT_FALSE(in_step[0].partial);
   EXPECT_TRUE(lagging[0].partial);  // (this untrained model's gates saturate on raw pascals:
-                                     // its probabilities barely move; the joiner's test checks the values)
+                                    // its probabilities barely move; the joiner's test checks the values)
   // A lag within stall_s is waited for: the recording's window, not partial.
   const auto waited = run(0.2);
   ASSERT_EQ(waited.size(), 1u);

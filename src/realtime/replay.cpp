@@ -1,3 +1,5 @@
+// Replay (replay.h): a folder of recordings streamed through the predictor in bag-time order,
+// with the decisions, their latencies and the grace time written per motion.
 #include "reachcast/realtime/replay.h"
 
 #include "reachcast/core/allocator.h"
@@ -21,7 +23,7 @@
 #include "reachcast/core/progress.h"
 #include "reachcast/features/onset.h"
 #include "reachcast/io/annotations.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/io/files.h"
 #include "reachcast/model/deploy.h"
 #include "reachcast/model/export.h"
@@ -51,7 +53,8 @@ struct Feeder : RecordingVisitor {
         first_stamp = t;
         start = std::chrono::steady_clock::now();
       }
-      const auto due = start + std::chrono::nanoseconds(static_cast<int64_t>(static_cast<double>(t - first_stamp) / rate));
+      const auto due =
+          start + std::chrono::nanoseconds(static_cast<int64_t>(static_cast<double>(t - first_stamp) / rate));
       std::this_thread::sleep_until(due);
     }
     while (next < onsets.size() && onsets[next] <= t) p->SetOnset(onsets[next++]);
@@ -102,13 +105,15 @@ void CheckImuChannels(const model::DeployedModel& m, const std::string& path, co
   if (!m.config().imu) return;
   const unsigned want = m.config().ImuGroups();
   std::set<std::string> present;
-  for (const BagTopicSummary& x : SummarizeBag(path).topics) present.insert(x.topic);
-  const std::string lacking = LackingImuChannels(m.config(), present.count(t.mag) > 0, present.count(t.pressure) > 0, t);
+  for (const TopicSummary& x : SummarizeRecording(path).topics) present.insert(x.topic);
+  const std::string lacking =
+      LackingImuChannels(m.config(), present.count(t.mag) > 0, present.count(t.pressure) > 0, t);
   if (!lacking.empty()) {
-    throw InputError(path, "IMU channels", lacking,
-                     "the model (" + m.path() + ") reads these IMU channels (it learnt from " + ImuGroupsToString(want) +
-                         "), which the recording lacks: train a model on recordings of this IMU (a 6-axis IMU's dataset "
-                         "holds accel,gyro)");
+    throw InputError(
+        path, "IMU channels", lacking,
+        "the model (" + m.path() + ") reads these IMU channels (it learnt from " + ImuGroupsToString(want) +
+            "), which the recording lacks: train a model on recordings of this IMU (a 6-axis IMU's dataset "
+            "holds accel,gyro)");
   }
 }
 
@@ -129,12 +134,12 @@ std::vector<Decision> ReplayBag(const std::shared_ptr<const model::DeployedModel
     for (const Annotation& a : motions) f.onsets.push_back(a.onset);
   }
   CheckImuChannels(*model, (fs::path(o.recordings) / bag).string(), o.topics);
-  BagReadOptions ro;
+  RecordingReadOptions ro;
   ro.topics = o.topics;
   ro.cues = false;
   ro.depth = model->config().depth;
   ro.face = model->config().face;
-  VisitBag((fs::path(o.recordings) / bag).string(), ro, f);
+  VisitRecording((fs::path(o.recordings) / bag).string(), ro, f);
   for (Decision& d : predictor.Flush()) f.decisions.push_back(std::move(d));
   const PredictorCounters& c = predictor.counters();
   s->counters.messages += c.messages;
@@ -278,8 +283,12 @@ nlohmann::ordered_json ReplayJson(const ReplaySummary& s, const ReplayOptions& o
   nlohmann::json slowest = nlohmann::json::array();
   for (size_t i : s.slowest) {
     const ReplayRow& r = s.rows[i];
-    slowest.push_back({{"motion_id", r.id}, {"total_ms", r.first.total_ms}, {"arrival_ms", r.first.arrival_ms},
-                       {"infer_ms", r.first.infer_ms}, {"cpu_ms", r.first.cpu_ms}, {"preemptions", r.first.preemptions}});
+    slowest.push_back({{"motion_id", r.id},
+                       {"total_ms", r.first.total_ms},
+                       {"arrival_ms", r.first.arrival_ms},
+                       {"infer_ms", r.first.infer_ms},
+                       {"cpu_ms", r.first.cpu_ms},
+                       {"preemptions", r.first.preemptions}});
   }
   j["slowest"] = slowest;
   j["scheduler"] = {{"involuntary_switches", s.involuntary_switches},
@@ -291,9 +300,12 @@ nlohmann::ordered_json ReplayJson(const ReplaySummary& s, const ReplayOptions& o
                           {"camera_period", s.camera_period_ms},
                           {"imu_period", s.imu_period_ms}};
   j["grace_s"] = {{"mean", s.grace_mean_s}, {"min", s.grace_min_s}};
-  j["counters"] = {{"messages", s.counters.messages}, {"late_dropped", s.counters.late_dropped},
-                   {"clock_jumps", s.counters.clock_jumps}, {"onsets_detected", s.counters.onsets_detected},
-                   {"onsets_ignored", s.counters.onsets_ignored}, {"recomputed_rows", s.counters.recomputed}};
+  j["counters"] = {{"messages", s.counters.messages},
+                   {"late_dropped", s.counters.late_dropped},
+                   {"clock_jumps", s.counters.clock_jumps},
+                   {"onsets_detected", s.counters.onsets_detected},
+                   {"onsets_ignored", s.counters.onsets_ignored},
+                   {"recomputed_rows", s.counters.recomputed}};
   j["memory"] = s.memory;
   j["threads"] = s.threads;
   j["scheduling"] = s.scheduling;
@@ -320,9 +332,10 @@ ReplaySummary Replay(const ReplayOptions& options, const std::string& out) {
   const std::vector<Annotation> rows = ReadAnnotations(ann);
   if (rows.empty()) throw InputError(ann, "rows", "0", "no motions in the annotation file");
   if (o.threads < 0) throw InputError("replay", "--threads", std::to_string(o.threads), "0 (auto) or more");
-  std::string why;
+  SettingProblem why;
   if (!o.scheduling.IsValid(&why)) throw InvalidSetting("replay", why);
-  if (!(o.rate > 0 && o.rate <= 1000)) throw InputError("replay", "--rate", std::to_string(o.rate), "must be in (0, 1000]");
+  if (!(o.rate > 0 && o.rate <= 1000))
+    throw InputError("replay", "--rate", std::to_string(o.rate), "must be in (0, 1000]");
   auto model = std::make_shared<const model::DeployedModel>(o.model);
   ReplaySummary s;
   // The window: the artefact's, or one given on purpose (its decisions marked off-window).
@@ -342,7 +355,8 @@ ReplaySummary Replay(const ReplayOptions& options, const std::string& out) {
   size_t bags_done = 0;
   for (auto& [bag, motions] : by_bag) {
     progress.Update(bags_done++, bag);
-    std::sort(motions.begin(), motions.end(), [](const Annotation& a, const Annotation& b) { return a.onset < b.onset; });
+    std::sort(motions.begin(), motions.end(),
+              [](const Annotation& a, const Annotation& b) { return a.onset < b.onset; });
     const std::vector<Decision> decisions = ReplayBag(model, o, bag, motions, &s, &lat);
     MatchDecisions(motions, decisions, &s, &lat);
     s.stream_seconds += ToSeconds(motions.back().end - motions.front().cue);
@@ -377,23 +391,24 @@ std::string TwoDecimals(double v) {
 std::string ReplaySummary::Report() const {
   char b[1536];
   const double camera_work = face_work.p99 + depth_work.p99;
-  std::snprintf(b, sizeof(b),
-                "%zu motions, %d decided (%d correct, %d partial), %d decisions matching no motion\n"
-                "latency, window's last input in to decision (ms): mean %.2f, SD %.2f, p50 %.2f, p99 %.2f, max %.2f\n"
-                "  that input's arrival work: mean %.2f, p99 %.2f; conversion and trimming: mean %.2f, p99 %.2f;\n"
-                "  the rest of the network: mean %.2f, p99 %.2f\n"
-                "arrival work per message (ms, p99 / max): face %.2f / %.2f, depth %.2f / %.2f (camera period %.1f: %s),\n"
-                "  imu %.2f / %.2f (period %.1f: %s)\n"
-                "grace time left to the robot (motion end - decision): mean %.3f s, min %.3f s\n"
-                "  [paper: 8.6 ms mean, 3.6 SD, 22 ms max over 100 inputs (RTX A5000, TensorRT); grace about 0.96 s]\n"
-                "messages %ld, late %ld, clock jumps %ld, rows rerun %ld; %.1f s of recording replayed in %.1f s; "
-                "major page faults %ld",
-                rows.size(), decided, correct, partial, unmatched_decisions, total.mean, total.sd, total.p50, total.p99,
-                total.max, arrival.mean, arrival.p99, convert.mean, convert.p99, infer.mean, infer.p99, face_work.p99,
-                face_work.max, depth_work.p99, depth_work.max, camera_period_ms,
-                camera_work < camera_period_ms ? "keeps up" : "falls behind", imu_work.p99, imu_work.max, imu_period_ms,
-                imu_work.p99 < imu_period_ms ? "keeps up" : "falls behind", grace_mean_s, grace_min_s, counters.messages,
-                counters.late_dropped, counters.clock_jumps, counters.recomputed, stream_seconds, seconds, major_faults);
+  std::snprintf(
+      b, sizeof(b),
+      "%zu motions, %d decided (%d correct, %d partial), %d decisions matching no motion\n"
+      "latency, window's last input in to decision (ms): mean %.2f, SD %.2f, p50 %.2f, p99 %.2f, max %.2f\n"
+      "  that input's arrival work: mean %.2f, p99 %.2f; conversion and trimming: mean %.2f, p99 %.2f;\n"
+      "  the rest of the network: mean %.2f, p99 %.2f\n"
+      "arrival work per message (ms, p99 / max): face %.2f / %.2f, depth %.2f / %.2f (camera period %.1f: %s),\n"
+      "  imu %.2f / %.2f (period %.1f: %s)\n"
+      "grace time left to the robot (motion end - decision): mean %.3f s, min %.3f s\n"
+      "  [paper: 8.6 ms mean, 3.6 SD, 22 ms max over 100 inputs (RTX A5000, TensorRT); grace about 0.96 s]\n"
+      "messages %ld, late %ld, clock jumps %ld, rows rerun %ld; %.1f s of recording replayed in %.1f s; "
+      "major page faults %ld",
+      rows.size(), decided, correct, partial, unmatched_decisions, total.mean, total.sd, total.p50, total.p99,
+      total.max, arrival.mean, arrival.p99, convert.mean, convert.p99, infer.mean, infer.p99, face_work.p99,
+      face_work.max, depth_work.p99, depth_work.max, camera_period_ms,
+      camera_work < camera_period_ms ? "keeps up" : "falls behind", imu_work.p99, imu_work.max, imu_period_ms,
+      imu_work.p99 < imu_period_ms ? "keeps up" : "falls behind", grace_mean_s, grace_min_s, counters.messages,
+      counters.late_dropped, counters.clock_jumps, counters.recomputed, stream_seconds, seconds, major_faults);
   std::string text(b);
   // Where the slowest decisions' time went: on the deciding thread's CPU, or off it.
   text += "\nthe deciding thread's own CPU time (ms): p99 " + TwoDecimals(cpu.p99) + ", max " + TwoDecimals(cpu.max) +
@@ -405,7 +420,8 @@ std::string ReplaySummary::Report() const {
   }
   text += "\nscheduler over the replay: " + std::to_string(involuntary_switches) + " involuntary context switches";
   if (host_steal_s >= 0) {
-    text += ", host steal " + TwoDecimals(host_steal_s) + " s (" + TwoDecimals(100 * host_steal_share) + " % of the CPUs' time)";
+    text += ", host steal " + TwoDecimals(host_steal_s) + " s (" + TwoDecimals(100 * host_steal_share) +
+            " % of the CPUs' time)";
   }
   text += "\n" + std::to_string(threads) + " thread" + (threads == 1 ? "" : "s") + ", " + scheduling;
   return memory.empty() ? text : text + "\n" + memory;

@@ -1,3 +1,5 @@
+// ROS 2's wire on Fast DDS (dds.h): participants, topics and types named as ROS 2 names them,
+// so that ROS 2 nodes on any middleware talk to ours.
 #include "reachcast/ros/dds.h"
 
 #include <fastdds/dds/domain/DomainParticipant.hpp>
@@ -50,7 +52,8 @@ std::string DdsTypeName(const std::string& ros2_type) {
   // pkg/msg/T -> pkg::msg::dds_::T_
   const size_t a = ros2_type.find('/'), b = ros2_type.rfind('/');
   if (a == std::string::npos || a == b) return ros2_type;
-  return ros2_type.substr(0, a) + "::" + ros2_type.substr(a + 1, b - a - 1) + "::dds_::" + ros2_type.substr(b + 1) + "_";
+  return ros2_type.substr(0, a) + "::" + ros2_type.substr(a + 1, b - a - 1) + "::dds_::" + ros2_type.substr(b + 1) +
+         "_";
 }
 
 std::string RosTypeName(const std::string& dds_type) {
@@ -63,8 +66,9 @@ std::string RosTypeName(const std::string& dds_type) {
 }
 
 std::string Qos::Describe() const {
-  return std::string(reliable ? "reliable" : "best effort") + ", " + (transient_local ? "transient local" : "volatile") +
-         ", " + (keep_all ? std::string("keep all") : "keep last " + std::to_string(depth));
+  return std::string(reliable ? "reliable" : "best effort") + ", " +
+         (transient_local ? "transient local" : "volatile") + ", " +
+         (keep_all ? std::string("keep all") : "keep last " + std::to_string(depth));
 }
 
 // ---------------------------------------------------------------- the environment
@@ -122,19 +126,19 @@ DomainOptions DomainOptions::FromEnvironment() {
   return o;
 }
 
-bool DomainOptions::IsValid(std::string* error) const {
-  auto fail = [&](const std::string& e) {
-    if (error) *error = e;
+bool DomainOptions::IsValid(SettingProblem* error) const {
+  auto fail = [&](const std::string& field, const std::string& value, const std::string& why) {
+    if (error) *error = {field, value, why};
     return false;
   };
-  if (domain_id < 0 || domain_id > 232) return fail("domain = '" + std::to_string(domain_id) + "': expected 0 .. 232");
+  if (domain_id < 0 || domain_id > 232) return fail("domain", std::to_string(domain_id), "expected 0 .. 232");
   if (node_name.empty() || node_name.find('/') != std::string::npos) {
-    return fail("node name = '" + node_name + "': a ROS 2 node name has no '/' and is not empty");
+    return fail("node name", node_name, "a ROS 2 node name has no '/' and is not empty");
   }
   if (node_namespace.empty() || node_namespace[0] != '/') {
-    return fail("namespace = '" + node_namespace + "': a ROS 2 namespace starts with '/'");
+    return fail("namespace", node_namespace, "a ROS 2 namespace starts with '/'");
   }
-  if (gid_bytes != 16 && gid_bytes != 24) return fail("gid bytes = '" + std::to_string(gid_bytes) + "': 16 or 24");
+  if (gid_bytes != 16 && gid_bytes != 24) return fail("gid bytes", std::to_string(gid_bytes), "16 or 24");
   return true;
 }
 
@@ -228,8 +232,8 @@ struct Participant::Impl : public dds::DomainParticipantListener {
   dds::DomainParticipant* participant = nullptr;
   dds::Publisher* publisher = nullptr;
   dds::Subscriber* subscriber = nullptr;
-  std::map<std::string, dds::Topic*> topics;        // by DDS name
-  std::map<std::string, std::string> topic_types;   // DDS topic -> DDS type
+  std::map<std::string, dds::Topic*> topics;       // by DDS name
+  std::map<std::string, std::string> topic_types;  // DDS topic -> DDS type
   std::set<std::string> registered_types;
 
   struct Reader : public dds::DataReaderListener {
@@ -257,7 +261,8 @@ struct Participant::Impl : public dds::DomainParticipantListener {
     std::string topic;
     void Write(const std::vector<uint8_t>& cdr) override {
       RawSample s{cdr};
-      if (!w->write(&s)) throw InputError("DDS", topic, std::to_string(cdr.size()) + " bytes", "the DDS writer refused the sample");
+      if (!w->write(&s))
+        throw InputError("DDS", topic, std::to_string(cdr.size()) + " bytes", "the DDS writer refused the sample");
     }
     int Matched() const override {
       dds::PublicationMatchedStatus st;
@@ -326,7 +331,8 @@ struct Participant::Impl : public dds::DomainParticipantListener {
     std::lock_guard<std::mutex> l(mu);
     discovered[topic] = type.empty() ? info.info.typeName().to_string() : type;
     for (const auto& r : readers) {
-      if (r->ros_topic == topic && r->ros_type != discovered[topic] && warned.insert(topic + discovered[topic]).second) {
+      if (r->ros_topic == topic && r->ros_type != discovered[topic] &&
+          warned.insert(topic + discovered[topic]).second) {
         spdlog::warn("{}", InputError("ROS 2 graph", topic, discovered[topic],
                                       "a writer on this topic publishes this type, the node reads " + r->ros_type +
                                           ": DDS does not match them, and nothing of it arrives")
@@ -374,7 +380,7 @@ struct Participant::Impl : public dds::DomainParticipantListener {
 };
 
 Participant::Participant(const DomainOptions& options) : impl_(std::make_unique<Impl>()) {
-  std::string err;
+  SettingProblem err;
   if (!options.IsValid(&err)) throw InvalidSetting("ROS 2 node", err);
   impl_->o = options;
   auto* factory = dds::DomainParticipantFactory::get_instance();
@@ -417,7 +423,8 @@ Participant::Participant(const DomainOptions& options) : impl_(std::make_unique<
   }
   impl_->publisher = impl_->participant->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
   impl_->subscriber = impl_->participant->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
-  if (!impl_->publisher || !impl_->subscriber) throw InputError("DDS", "participant", options.node_name, "no publisher or subscriber");
+  if (!impl_->publisher || !impl_->subscriber)
+    throw InputError("DDS", "participant", options.node_name, "no publisher or subscriber");
   // The ROS 2 graph: ros_discovery_info, reliable and transient local, keep last 1 (rmw_dds_common).
   dds::Topic* t = impl_->TopicFor("ros_discovery_info", "rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_");
   dds::DataWriterQos wq = impl_->publisher->get_default_datawriter_qos();
@@ -444,13 +451,15 @@ std::shared_ptr<Participant::Writer> Participant::Advertise(const std::string& r
   auto w = std::make_shared<Impl::WriterImpl>();
   w->topic = RosTopicName(topic);
   w->w = impl_->publisher->create_datawriter(t, wq);
-  if (!w->w) throw InputError("DDS", w->topic, ros2_type, "Fast DDS could not create the writer (" + qos.Describe() + ")");
+  if (!w->w)
+    throw InputError("DDS", w->topic, ros2_type, "Fast DDS could not create the writer (" + qos.Describe() + ")");
   impl_->writers.push_back(w);
   impl_->PublishGraph();
   return w;
 }
 
-int Participant::Subscribe(const std::string& ros_topic, const std::string& ros2_type, const Qos& qos, Callback callback) {
+int Participant::Subscribe(const std::string& ros_topic, const std::string& ros2_type, const Qos& qos,
+                           Callback callback) {
   const std::string topic = DdsTopicName(ros_topic, impl_->o.node_namespace);
   dds::Topic* t = impl_->TopicFor(topic, DdsTypeName(ros2_type));
   dds::DataReaderQos rq = impl_->subscriber->get_default_datareader_qos();
@@ -468,7 +477,8 @@ int Participant::Subscribe(const std::string& ros_topic, const std::string& ros2
     impl_->readers.push_back(std::move(r));
   }
   raw->reader = impl_->subscriber->create_datareader(t, rq, raw, dds::StatusMask::data_available());
-  if (!raw->reader) throw InputError("DDS", raw->ros_topic, ros2_type, "Fast DDS could not create the reader (" + qos.Describe() + ")");
+  if (!raw->reader)
+    throw InputError("DDS", raw->ros_topic, ros2_type, "Fast DDS could not create the reader (" + qos.Describe() + ")");
   impl_->PublishGraph();
   return raw->index;
 }
@@ -504,8 +514,9 @@ long Participant::Dropped() const {
 const DomainOptions& Participant::options() const { return impl_->o; }
 
 std::string Participant::Describe() const {
-  std::string s = "ROS 2 (Fast DDS " + std::string("2.9") + "), domain " + std::to_string(impl_->o.domain_id) + ", node " +
-                  (impl_->o.node_namespace == "/" ? "/" : impl_->o.node_namespace + "/") + impl_->o.node_name;
+  std::string s = "ROS 2 (Fast DDS " + std::string("2.9") + "), domain " + std::to_string(impl_->o.domain_id) +
+                  ", node " + (impl_->o.node_namespace == "/" ? "/" : impl_->o.node_namespace + "/") +
+                  impl_->o.node_name;
   if (impl_->o.localhost_only) s += ", loopback only (unicast on 127.0.0.1)";
   for (const auto& p : impl_->o.static_peers) s += ", peer " + p;
   return s;
@@ -516,7 +527,9 @@ std::string Participant::Describe() const {
 RosArgs RosArgs::Parse(const std::vector<std::string>& args) {
   RosArgs r;
   if (args.empty()) return r;
-  auto bad = [](const std::string& arg, const std::string& why) { return InputError("command line", "--ros-args", arg, why); };
+  auto bad = [](const std::string& arg, const std::string& why) {
+    return InputError("command line", "--ros-args", arg, why);
+  };
   if (args[0] != "--ros-args") throw bad(args[0], "ROS 2 arguments start with --ros-args");
   auto split = [&](const std::string& kv, const std::string& flag) {
     const size_t eq = kv.find(":=");

@@ -1,3 +1,5 @@
+// What both live nodes share (live_core.h): the model and predictor, the face mesh, the counters,
+// and the decision, marker and diagnostics messages.
 #include "live_core.h"
 
 #include <cstdio>
@@ -156,7 +158,8 @@ bool LiveCore::IsCompressedTopic(const std::string& topic) {
   return topic.size() > tail.size() && topic.compare(topic.size() - tail.size(), tail.size(), tail) == 0;
 }
 
-std::optional<sensor_msgs::PointCloud2> LiveCore::Mesh(const std::function<ColourImage()>& read, const std::string& frame) {
+std::optional<sensor_msgs::PointCloud2> LiveCore::Mesh(const std::function<ColourImage()>& read,
+                                                       const std::string& frame) {
   std::optional<sensor_msgs::PointCloud2> out;
   Guarded([&] {
     const ColourImage c = read();
@@ -174,20 +177,25 @@ std::optional<sensor_msgs::PointCloud2> LiveCore::Mesh(const std::function<Colou
 
 std::optional<sensor_msgs::PointCloud2> LiveCore::Colour(const std::function<sensor_msgs::Image()>& read) {
   std::string frame;
-  return Mesh([&] {
-    const sensor_msgs::Image m = read();
-    frame = m.header.frame_id;
-    return FromRosColourImage(m, {"live", topics_.colour});
-  }, frame);
+  return Mesh(
+      [&] {
+        const sensor_msgs::Image m = read();
+        frame = m.header.frame_id;
+        return FromRosColourImage(m, {"live", topics_.colour});
+      },
+      frame);
 }
 
-std::optional<sensor_msgs::PointCloud2> LiveCore::CompressedColour(const std::function<sensor_msgs::CompressedImage()>& read) {
+std::optional<sensor_msgs::PointCloud2> LiveCore::CompressedColour(
+    const std::function<sensor_msgs::CompressedImage()>& read) {
   std::string frame;
-  return Mesh([&] {
-    const sensor_msgs::CompressedImage m = read();
-    frame = m.header.frame_id;
-    return DecodeCompressedColour(FromRosCompressedImage(m), "live", topics_.colour);
-  }, frame);
+  return Mesh(
+      [&] {
+        const sensor_msgs::CompressedImage m = read();
+        frame = m.header.frame_id;
+        return DecodeCompressedColour(FromRosCompressedImage(m), "live", topics_.colour);
+      },
+      frame);
 }
 
 void LiveCore::Publish() {
@@ -228,7 +236,8 @@ diagnostic_msgs::DiagnosticArray LiveCore::Diagnostics(const std::vector<std::pa
   check("imu", last_imu_, true);
   const realtime::LatencyWatch::Period lat = watch_latency_.Take();
   const bool stretched = lat.stretched > 0;
-  s.level = stale.empty() && !stretched ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
+  s.level =
+      stale.empty() && !stretched ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN;
   s.message = stale.empty() ? "streams live" : "stale or absent: ";
   for (size_t i = 0; i < stale.size(); ++i) s.message += (i ? ", " : "") + stale[i];
   if (!lacking_.empty()) {
@@ -265,10 +274,11 @@ diagnostic_msgs::DiagnosticArray LiveCore::Diagnostics(const std::vector<std::pa
 
 std::string LiveCore::StartLine(const std::string& transport) const {
   const auto& info = model_->info();
-  return fmt::format("reachcast node ({}): model {} ({}, trained on {:.2f} s), window {:.2f} s{}, listening on {}, {}, {}",
-                     transport, o_.model, model::DeployKindName(info.kind), info.window_s, window_s(),
-                     o_.window_on_purpose && !info.TrainedOn(window_s()) ? " (off the trained window)" : "", topics_.imu,
-                     o_.facemesh ? topics_.colour : topics_.face, topics_.depth);
+  return fmt::format(
+      "reachcast node ({}): model {} ({}, trained on {:.2f} s), window {:.2f} s{}, listening on {}, {}, {}", transport,
+      o_.model, model::DeployKindName(info.kind), info.window_s, window_s(),
+      o_.window_on_purpose && !info.TrainedOn(window_s()) ? " (off the trained window)" : "", topics_.imu,
+      o_.facemesh ? topics_.colour : topics_.face, topics_.depth);
 }
 
 }  // namespace reachcast::rosnode

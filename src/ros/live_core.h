@@ -23,7 +23,7 @@
 #include <vector>
 
 #include "reachcast/core/error.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/model/deploy.h"
 #include "reachcast/realtime/latency_watch.h"
 #include "reachcast/ros/node.h"

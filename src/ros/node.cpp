@@ -1,3 +1,5 @@
+// The ROS 1 live node (node.h) on roscpp: subscriptions, decisions published, diagnostics, and
+// registering again when the master restarts.
 #include "reachcast/core/allocator.h"
 #include "reachcast/ros/node.h"
 
@@ -45,9 +47,11 @@ std::string DecisionJson(const realtime::Decision& d, const std::vector<std::str
   j["partial"] = d.partial;
   j["off_window"] = d.off_window;
   j["gaps"] = d.gaps;
-  j["latency_ms"] = {
-      {"arrival", d.arrival_ms}, {"convert", d.convert_ms}, {"infer", d.infer_ms}, {"total", d.total_ms},
-      {"cpu", d.cpu_ms}};
+  j["latency_ms"] = {{"arrival", d.arrival_ms},
+                     {"convert", d.convert_ms},
+                     {"infer", d.infer_ms},
+                     {"total", d.total_ms},
+                     {"cpu", d.cpu_ms}};
   j["preemptions"] = d.preemptions;
   return j.dump();
 }
@@ -58,8 +62,8 @@ NodeOptions ReadNodeParameters(const NodeParameters& p) {
     return InputError("ROS parameters", p.Where(name), value, why);
   };
   static const std::vector<std::string> known = {
-      "model", "window", "refine", "stall", "stale", "threads", "scheduling", "priority", "lock_memory", "topic_map",
-      "frame_id", "facemesh", "facemesh_models", "onset", "sensor_qos", "use_sim_time"};
+      "model",       "window",    "refine",   "stall",    "stale",           "threads", "scheduling", "priority",
+      "lock_memory", "topic_map", "frame_id", "facemesh", "facemesh_models", "onset",   "sensor_qos", "use_sim_time"};
   for (const std::string& name : p.Given()) {
     if (std::find(known.begin(), known.end(), name) == known.end()) {
       std::string list;
@@ -109,11 +113,11 @@ NodeOptions ReadNodeParameters(const NodeParameters& p) {
   if (sim_time) throw bad("use_sim_time", "true", "the node decides on the messages' own stamps: no clock is needed");
   if (o.threads < 0 || o.threads > 64) throw bad("threads", std::to_string(o.threads), "must be 0 (auto) .. 64");
   if (!(o.stale_s > 0)) throw bad("stale", std::to_string(o.stale_s), "must be positive seconds");
-  std::string err;
-  if (!o.scheduling.IsValid(&err)) throw bad("priority", std::to_string(o.scheduling.priority), err);
+  SettingProblem err;
+  if (!o.scheduling.IsValid(&err)) throw bad(err.field, err.value, err.problem);
   realtime::PredictorOptions check = o.predictor;
   if (o.window_on_purpose) check.features.window_s = o.window_s;  // else the artefact's, checked at load
-  if (!check.IsValid(&err)) throw bad("window/refine/stall", "", err);
+  if (!check.IsValid(&err)) throw bad(err.field, err.value, err.problem);
   return o;
 }
 
@@ -268,7 +272,9 @@ namespace {
 class LiveNode {
  public:
   explicit LiveNode(const NodeOptions& o)
-      : core_(o, [] { return ros::Time::now(); }, [this](const DecisionMessages& m) { Publish(m); }), pn_("~") {
+      : core_(
+            o, [] { return ros::Time::now(); }, [this](const DecisionMessages& m) { Publish(m); }),
+        pn_("~") {
     pub_json_ = pn_.advertise<std_msgs::String>("decision", 50);
     pub_probs_ = pn_.advertise<std_msgs::Float32MultiArray>("probabilities", 50);
     pub_shelf_ = pn_.advertise<visualization_msgs::MarkerArray>("shelf", 5, true);
@@ -289,9 +295,8 @@ class LiveNode {
   void Subscribe() {
     const std::size_t q = 1000;  // replayed bags arrive in bursts: keep them all
     const TopicMap& t = core_.topics();
-    s_depth_ = nh_.subscribe<sensor_msgs::Image>(t.depth, q, [this](const sensor_msgs::ImageConstPtr& m) {
-      core_.Depth([&] { return *m; });
-    });
+    s_depth_ = nh_.subscribe<sensor_msgs::Image>(
+        t.depth, q, [this](const sensor_msgs::ImageConstPtr& m) { core_.Depth([&] { return *m; }); });
     if (core_.options().facemesh) {
       pub_face_ = nh_.advertise<sensor_msgs::PointCloud2>(t.face, 50);
       if (LiveCore::IsCompressedTopic(t.colour)) {
@@ -305,19 +310,15 @@ class LiveNode {
         });
       }
     } else {
-      s_face_ = nh_.subscribe<sensor_msgs::PointCloud2>(t.face, q, [this](const sensor_msgs::PointCloud2ConstPtr& m) {
-        core_.Face([&] { return *m; });
-      });
+      s_face_ = nh_.subscribe<sensor_msgs::PointCloud2>(
+          t.face, q, [this](const sensor_msgs::PointCloud2ConstPtr& m) { core_.Face([&] { return *m; }); });
     }
-    s_imu_ = nh_.subscribe<sensor_msgs::Imu>(t.imu, q, [this](const sensor_msgs::ImuConstPtr& m) {
-      core_.Imu([&] { return *m; });
-    });
-    s_mag_ = nh_.subscribe<sensor_msgs::MagneticField>(t.mag, q, [this](const sensor_msgs::MagneticFieldConstPtr& m) {
-      core_.Mag([&] { return *m; });
-    });
-    s_press_ = nh_.subscribe<sensor_msgs::FluidPressure>(t.pressure, q, [this](const sensor_msgs::FluidPressureConstPtr& m) {
-      core_.Pressure([&] { return *m; });
-    });
+    s_imu_ = nh_.subscribe<sensor_msgs::Imu>(
+        t.imu, q, [this](const sensor_msgs::ImuConstPtr& m) { core_.Imu([&] { return *m; }); });
+    s_mag_ = nh_.subscribe<sensor_msgs::MagneticField>(
+        t.mag, q, [this](const sensor_msgs::MagneticFieldConstPtr& m) { core_.Mag([&] { return *m; }); });
+    s_press_ = nh_.subscribe<sensor_msgs::FluidPressure>(
+        t.pressure, q, [this](const sensor_msgs::FluidPressureConstPtr& m) { core_.Pressure([&] { return *m; }); });
   }
 
   void Publish(const DecisionMessages& m) {

@@ -1,3 +1,5 @@
+// The protocol window for a real session (protocol.h): the seeded schedule shown full screen and
+// each cue published, so that recording it gives the simulator's layout.
 #include "reachcast/ros/protocol.h"
 
 #include <ros/ros.h>
@@ -20,9 +22,9 @@
 
 namespace reachcast::rosnode {
 
-bool ProtocolSessionOptions::IsValid(std::string* error) const {
+bool ProtocolSessionOptions::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, double v, const std::string& why) {
-    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    if (error) *error = {f, std::to_string(v), why};
     return false;
   };
   if (participant < 1 || participant > 999) return fail("participant", participant, "must be 1..999");
@@ -64,11 +66,12 @@ TimeNs Now(bool ros) {
 }  // namespace
 
 ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
-  std::string err;
+  SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting("protocol", err);
   Rng rng = study::SetRng(o.seed, o.participant, o.set);
   const std::vector<Region> order = study::TargetOrder(&rng, o.repeats_per_region);
-  const int n = o.max_trials > 0 ? std::min<int>(o.max_trials, static_cast<int>(order.size())) : static_cast<int>(order.size());
+  const int n =
+      o.max_trials > 0 ? std::min<int>(o.max_trials, static_cast<int>(order.size())) : static_cast<int>(order.size());
   std::unique_ptr<::ros::NodeHandle> nh;
   ::ros::Publisher pub;
   if (o.ros) {
@@ -98,13 +101,15 @@ ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
   using Clock = std::chrono::steady_clock;
   // Shows `screen` for `seconds` (longer while paused); false when aborted.
   auto show = [&](const cv::Mat& screen, double seconds) {
-    const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+    const auto until =
+        Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
     auto deadline = until;
     while (Clock::now() < deadline || paused) {
       cv::Mat frame = screen;
       if (paused) {
         frame = screen.clone();
-        cv::putText(frame, "paused (space to resume)", {20, 40}, cv::FONT_HERSHEY_SIMPLEX, 1.0, cv::Scalar(0, 0, 255), 2);
+        cv::putText(frame, "paused (space to resume)", {20, 40}, cv::FONT_HERSHEY_SIMPLEX, 1.0, cv::Scalar(0, 0, 255),
+                    2);
       }
       cv::imshow(win, frame);
       const auto before = Clock::now();
@@ -139,10 +144,12 @@ ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
     }
     csv << bag << ',' << o.participant << ',' << o.set << ',' << cue.trial << ',' << RegionToString(target) << ','
         << FormatSecondsExact(cue.cue_time) << ",,\n";
-    const cv::Mat screen = ProtocolScreen(o.width, o.height, target, true, "reach: " + std::string(RegionToString(target)));
+    const cv::Mat screen =
+        ProtocolScreen(o.width, o.height, target, true, "reach: " + std::string(RegionToString(target)));
     if (!shot && !o.screenshot.empty()) {
       std::vector<uchar> png;
-      if (!cv::imencode(".png", screen, png)) throw InputError(o.screenshot, "encode", "png", "cannot encode the screenshot");
+      if (!cv::imencode(".png", screen, png))
+        throw InputError(o.screenshot, "encode", "png", "cannot encode the screenshot");
       WriteFileAtomic(o.screenshot, std::string(png.begin(), png.end()));
       shot = true;
     }

@@ -11,7 +11,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/io/csv.h"
 #include "reachcast/ros/protocol.h"
 #include "reachcast/study/facts.h"
@@ -54,8 +54,8 @@ TEST(ProtocolWindow, UnderXvfbPublishesTheSeededCues) {
   testing_util::ScratchDir dir("protocol");
   const std::string d = dir.path().string();
   const int display = 50 + static_cast<int>(getpid() % 200);
-  Background x("exec Xvfb :" + std::to_string(display) + " -screen 0 1280x720x24 -fbdir " + d + " -nolisten tcp > " + d +
-               "/xvfb.log 2>&1");
+  Background x("exec Xvfb :" + std::to_string(display) + " -screen 0 1280x720x24 -fbdir " + d + " -nolisten tcp > " +
+               d + "/xvfb.log 2>&1");
   const int port = 22000 + static_cast<int>(getpid() % 20000);
   const std::string uri = "http://127.0.0.1:" + std::to_string(port);
   setenv("ROS_MASTER_URI", uri.c_str(), 1);
@@ -80,9 +80,10 @@ TEST(ProtocolWindow, UnderXvfbPublishesTheSeededCues) {
   ros::AsyncSpinner spinner(1);
   spinner.start();
 
-  Background session(std::string(REACHCAST_BINARY_DIR) +
-                     "/bin/reachcast protocol --participant 2 --set 3 --seed 7 --trials 3 --countdown 1 --show 2 --out " +
-                     d + "/annotations.csv --screenshot " + d + "/cue.png > " + d + "/protocol.log 2>&1");
+  Background session(
+      std::string(REACHCAST_BINARY_DIR) +
+      "/bin/reachcast protocol --participant 2 --set 3 --seed 7 --trials 3 --countdown 1 --show 2 --out " + d +
+      "/annotations.csv --screenshot " + d + "/cue.png > " + d + "/protocol.log 2>&1");
   // While the first target is on screen (1 s countdown, then 2 s), read the X framebuffer
   // (again while it is being drawn: a read can catch a frame half painted on a busy machine).
   long lit = -1;
@@ -121,22 +122,28 @@ TEST(ProtocolWindow, OnRos2TheCuesReachARecording) {
   testing_util::ScratchDir dir("protocol2");
   const std::string d = dir.path().string();
   const int display = 260 + static_cast<int>(getpid() % 200);  // apart from the ROS 1 test's displays
-  Background x("exec Xvfb :" + std::to_string(display) + " -screen 0 1280x720x24 -nolisten tcp > " + d + "/xvfb.log 2>&1");
+  Background x("exec Xvfb :" + std::to_string(display) + " -screen 0 1280x720x24 -nolisten tcp > " + d +
+               "/xvfb.log 2>&1");
   setenv("DISPLAY", (":" + std::to_string(display)).c_str(), 1);
   setenv("QT_QPA_PLATFORM", "xcb", 1);
   setenv("ROS_LOCALHOST_ONLY", "1", 1);
   setenv("ROS_DOMAIN_ID", std::to_string(101 + getpid() % 100).c_str(), 1);  // apart from ros2_test's domains
   const std::string bin = std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast";
-  Background rec(bin + " record --out " + d + "/cues --node /none --topics /experiment/cue --duration 14 > " + d +
-                 "/record.log 2>&1");
+  // The recorder runs until Ctrl-C, a second after the session ends; it subscribes to the cue
+  // topic once discovery announces its writer, which the countdown before the first cue leaves
+  // time for even on a loaded machine.
+  Background rec("exec " + bin + " record --out " + d + "/cues --node /none --topics /experiment/cue --duration 0 > " +
+                 d + "/record.log 2>&1");
   usleep(1500000);
-  Background session(bin + " protocol --ros2 --participant 2 --set 3 --seed 7 --trials 3 --countdown 2 --show 1 --out " + d +
+  Background session(bin +
+                     " protocol --ros2 --participant 2 --set 3 --seed 7 --trials 3 --countdown 3 --show 1 --out " + d +
                      "/annotations.csv > " + d + "/protocol.log 2>&1");
   ASSERT_EQ(session.Wait(), 0) << testing_util::ReadFileBytes(d + "/protocol.log");
-  ASSERT_EQ(rec.Wait(), 0) << testing_util::ReadFileBytes(d + "/record.log");
-  BagReadOptions ro;
+  usleep(1000000);
+  ASSERT_EQ(rec.Interrupt(), 0) << testing_util::ReadFileBytes(d + "/record.log");
+  RecordingReadOptions ro;
   ro.depth = ro.face = ro.imu = false;
-  const Recording r = ReadBag(d + "/cues", ro);
+  const Recording r = ReadRecording(d + "/cues", ro);
   Rng rng = study::SetRng(7, 2, 3);
   const std::vector<Region> order = study::TargetOrder(&rng, 4);
   ASSERT_EQ(r.cues.size(), 3u) << testing_util::ReadFileBytes(d + "/record.log");
@@ -153,9 +160,9 @@ TEST(ProtocolWindow, ScreenShowsTheTargetCell) {
   EXPECT_GT(cv::norm(a, b, cv::NORM_L1), 1e5);
   ProtocolSessionOptions o;
   o.participant = 0;
-  std::string err;
+  SettingProblem err;
   EXPECT_FALSE(o.IsValid(&err));
-  EXPECT_NE(err.find("participant"), std::string::npos);
+  EXPECT_NE(err.Text().find("participant"), std::string::npos);
 }
 
 }  // namespace

@@ -1,3 +1,5 @@
+// reachcast on ROS 2 (ros2.h): the live node, `play` and `record` over DDS, with ROS 2's QoS
+// profiles and topic names.
 #include "reachcast/ros/ros2.h"
 
 #include <signal.h>
@@ -15,7 +17,7 @@
 #include "live_core.h"
 #include "reachcast/core/allocator.h"
 #include "reachcast/core/error.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/model/threads.h"
 
 namespace reachcast::rosnode {
@@ -63,7 +65,8 @@ class Ros2Parameters : public NodeParameters {
     const std::string* t = Text(name);
     if (!t) return false;
     std::string s = *t;
-    if (s.size() >= 2 && (s.front() == '"' || s.front() == '\'') && s.back() == s.front()) s = s.substr(1, s.size() - 2);
+    if (s.size() >= 2 && (s.front() == '"' || s.front() == '\'') && s.back() == s.front())
+      s = s.substr(1, s.size() - 2);
     *v = s;
     return true;
   }
@@ -97,7 +100,8 @@ class Ros2Parameters : public NodeParameters {
   bool Get(const std::string& name, std::vector<double>* v) const override {
     const std::string* t = Text(name);
     if (!t) return false;
-    if (t->size() < 2 || t->front() != '[' || t->back() != ']') throw Wrong(name, *t, "a list of seconds, e.g. [0.8, 1.1]");
+    if (t->size() < 2 || t->front() != '[' || t->back() != ']')
+      throw Wrong(name, *t, "a list of seconds, e.g. [0.8, 1.1]");
     v->clear();
     const std::string body = t->substr(1, t->size() - 2);
     size_t start = 0;
@@ -145,7 +149,9 @@ std::string NodePath(const ros2::DomainOptions& d) {
 // the field and the bytes when the payload does not hold an M.
 template <typename M>
 std::function<M()> Reading(const std::vector<uint8_t>& b, const std::string& topic, TimeNs t) {
-  return [&b, &topic, t] { return cdr::Decode<M>(b.data(), b.size(), "ROS 2 topic", topic + " @ " + FormatSecondsExact(t)); };
+  return [&b, &topic, t] {
+    return cdr::Decode<M>(b.data(), b.size(), "ROS 2 topic", topic + " @ " + FormatSecondsExact(t));
+  };
 }
 
 template <typename M>
@@ -171,8 +177,8 @@ class Ros2Node {
   ros2::Participant& dds() { return dds_; }
 
   void PublishDiagnostics() {
-    diag_->Write(cdr::Encode(core_.Diagnostics({{"middleware", "ROS 2, " + dds_.Describe()},
-                                               {"queue_dropped", std::to_string(dds_.Dropped())}})));
+    diag_->Write(cdr::Encode(core_.Diagnostics(
+        {{"middleware", "ROS 2, " + dds_.Describe()}, {"queue_dropped", std::to_string(dds_.Dropped())}})));
   }
 
  private:
@@ -191,28 +197,33 @@ class Ros2Node {
     if (o.facemesh) {
       face_ = dds_.Advertise(face, TypeOf<sensor_msgs::PointCloud2>(), ros2::Qos::Default());
       if (LiveCore::IsCompressedTopic(colour)) {
-        dds_.Subscribe(colour, TypeOf<sensor_msgs::CompressedImage>(), in,
-                       [this, colour](const std::vector<uint8_t>& b, TimeNs ts) {
-                         if (const auto cloud = core_.CompressedColour(Reading<sensor_msgs::CompressedImage>(b, colour, ts))) {
-                           face_->Write(cdr::Encode(*cloud));
-                         }
-                       });
+        dds_.Subscribe(
+            colour, TypeOf<sensor_msgs::CompressedImage>(), in,
+            [this, colour](const std::vector<uint8_t>& b, TimeNs ts) {
+              if (const auto cloud = core_.CompressedColour(Reading<sensor_msgs::CompressedImage>(b, colour, ts))) {
+                face_->Write(cdr::Encode(*cloud));
+              }
+            });
       } else {
-        dds_.Subscribe(colour, TypeOf<sensor_msgs::Image>(), in, [this, colour](const std::vector<uint8_t>& b, TimeNs ts) {
-          if (const auto cloud = core_.Colour(Reading<sensor_msgs::Image>(b, colour, ts))) face_->Write(cdr::Encode(*cloud));
-        });
+        dds_.Subscribe(colour, TypeOf<sensor_msgs::Image>(), in,
+                       [this, colour](const std::vector<uint8_t>& b, TimeNs ts) {
+                         if (const auto cloud = core_.Colour(Reading<sensor_msgs::Image>(b, colour, ts)))
+                           face_->Write(cdr::Encode(*cloud));
+                       });
       }
     } else if (core_.wants_face()) {
-      dds_.Subscribe(face, TypeOf<sensor_msgs::PointCloud2>(), in, [this, face](const std::vector<uint8_t>& b, TimeNs ts) {
-        core_.Face(Reading<sensor_msgs::PointCloud2>(b, face, ts));
-      });
+      dds_.Subscribe(face, TypeOf<sensor_msgs::PointCloud2>(), in,
+                     [this, face](const std::vector<uint8_t>& b, TimeNs ts) {
+                       core_.Face(Reading<sensor_msgs::PointCloud2>(b, face, ts));
+                     });
     }
     dds_.Subscribe(imu, TypeOf<sensor_msgs::Imu>(), in, [this, imu](const std::vector<uint8_t>& b, TimeNs ts) {
       core_.Imu(Reading<sensor_msgs::Imu>(b, imu, ts));
     });
-    dds_.Subscribe(mag, TypeOf<sensor_msgs::MagneticField>(), in, [this, mag](const std::vector<uint8_t>& b, TimeNs ts) {
-      core_.Mag(Reading<sensor_msgs::MagneticField>(b, mag, ts));
-    });
+    dds_.Subscribe(mag, TypeOf<sensor_msgs::MagneticField>(), in,
+                   [this, mag](const std::vector<uint8_t>& b, TimeNs ts) {
+                     core_.Mag(Reading<sensor_msgs::MagneticField>(b, mag, ts));
+                   });
     dds_.Subscribe(pressure, TypeOf<sensor_msgs::FluidPressure>(), in,
                    [this, pressure](const std::vector<uint8_t>& b, TimeNs ts) {
                      core_.Pressure(Reading<sensor_msgs::FluidPressure>(b, pressure, ts));
@@ -239,7 +250,7 @@ Ros2NodeSetup ReadRos2Node(const std::vector<std::string>& args) {
   s.domain = ros2::DomainOptions::FromEnvironment();
   if (!s.args.node_name.empty()) s.domain.node_name = s.args.node_name;
   if (!s.args.node_namespace.empty()) s.domain.node_namespace = s.args.node_namespace;
-  std::string err;
+  SettingProblem err;
   if (!s.domain.IsValid(&err)) throw InvalidSetting("--ros-args", err);
   s.node = ReadNodeParameters(Ros2Parameters(s.args, NodePath(s.domain)));
   return s;
@@ -270,30 +281,30 @@ void RunRos2Node(const Ros2NodeSetup& setup, const std::atomic<bool>* stop) {
 
 // ---------------------------------------------------------------- play
 
-bool PlayOptions::IsValid(std::string* error) const {
-  auto fail = [&](const std::string& e) {
-    if (error) *error = e;
+bool PlayOptions::IsValid(SettingProblem* error) const {
+  auto fail = [&](const std::string& field, const std::string& value, const std::string& why) {
+    if (error) *error = {field, value, why};
     return false;
   };
-  if (!(rate > 0) || rate > 1000) return fail("rate = '" + std::to_string(rate) + "': must be > 0 and <= 1000");
-  if (!(delay_s >= 0) || delay_s > 600) return fail("delay = '" + std::to_string(delay_s) + "': 0 .. 600 seconds");
-  if (!(start_s >= 0)) return fail("start = '" + std::to_string(start_s) + "': must be >= 0");
-  if (!(duration_s >= 0)) return fail("duration = '" + std::to_string(duration_s) + "': must be >= 0 (0: to the end)");
+  if (!(rate > 0) || rate > 1000) return fail("rate", std::to_string(rate), "must be > 0 and <= 1000");
+  if (!(delay_s >= 0) || delay_s > 600) return fail("delay", std::to_string(delay_s), "0 .. 600 seconds");
+  if (!(start_s >= 0)) return fail("start", std::to_string(start_s), "must be >= 0");
+  if (!(duration_s >= 0)) return fail("duration", std::to_string(duration_s), "must be >= 0 (0: to the end)");
   return true;
 }
 
 PlaySummary Play(const PlayOptions& o, const ros2::DomainOptions& domain, const std::atomic<bool>* stop) {
-  std::string err;
+  SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting(o.recording, err);
   CatchSignals();
-  const auto [first, last] = BagTimeRange(o.recording);
+  const auto [first, last] = RecordingTimeRange(o.recording);
   // Topics and types first: a ROS 1 bag's from its index (its study types under their ROS 2
   // names, the others skipped), a rosbag2 recording's from a pass over its messages (which
   // also skips channels that are not CDR).
   std::map<std::string, std::string> types;
   std::map<std::string, uint64_t> skipped;
   if (DetectRecordingFormat(o.recording) == RecordingFormat::kRos1) {
-    for (const BagTopicSummary& t : SummarizeBag(o.recording).topics) {
+    for (const TopicSummary& t : SummarizeRecording(o.recording).topics) {
       const std::string type = cdr::Ros2Name(t.type);
       if (type.empty()) {
         skipped[t.topic + " (" + t.type + ")"] += t.count;
@@ -302,13 +313,17 @@ PlaySummary Play(const PlayOptions& o, const ros2::DomainOptions& domain, const 
       }
     }
   } else {
-    VisitSerialized(o.recording, [&](const SerializedMessage& m) {
-      types.emplace(m.topic, m.type);
-      return true;
-    }, &skipped);
+    VisitSerialized(
+        o.recording,
+        [&](const SerializedMessage& m) {
+          types.emplace(m.topic, m.type);
+          return true;
+        },
+        &skipped);
   }
   for (const std::string& t : o.topics) {
-    if (!types.count(t)) throw InputError(o.recording, "topic", t, "not in the recording (reachcast bag-info lists its topics)");
+    if (!types.count(t))
+      throw InputError(o.recording, "topic", t, "not in the recording (reachcast bag-info lists its topics)");
   }
   ros2::DomainOptions d = domain;
   if (d.node_name == "reachcast") d.node_name = "reachcast_play";
@@ -320,8 +335,10 @@ PlaySummary Play(const PlayOptions& o, const ros2::DomainOptions& domain, const 
       writers[topic] = dds.Advertise(topic, type, qos);
     }
   }
-  spdlog::info("play {}: {} topics on {}, {} at {}x", o.recording, writers.size(), dds.Describe(), qos.Describe(), o.rate);
-  const auto wait_until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.delay_s));
+  spdlog::info("play {}: {} topics on {}, {} at {}x", o.recording, writers.size(), dds.Describe(), qos.Describe(),
+               o.rate);
+  const auto wait_until =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.delay_s));
   while (Clock::now() < wait_until && !Stopping(stop)) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   PlaySummary s;
   const auto t_start = Clock::now();
@@ -354,22 +371,22 @@ PlaySummary Play(const PlayOptions& o, const ros2::DomainOptions& domain, const 
 
 // ---------------------------------------------------------------- record
 
-bool RecordOptions::IsValid(std::string* error) const {
-  auto fail = [&](const std::string& e) {
-    if (error) *error = e;
+bool RecordOptions::IsValid(SettingProblem* error) const {
+  auto fail = [&](const std::string& field, const std::string& value, const std::string& why) {
+    if (error) *error = {field, value, why};
     return false;
   };
-  if (out.empty()) return fail("out = '': name the rosbag2 folder to write");
-  if (node.empty() || node[0] != '/') return fail("node = '" + node + "': the node's full name, e.g. /reachcast");
-  if (!(duration_s >= 0)) return fail("duration = '" + std::to_string(duration_s) + "': must be >= 0 (0: until Ctrl-C)");
+  if (out.empty()) return fail("out", "", "name the rosbag2 folder to write");
+  if (node.empty() || node[0] != '/') return fail("node", node, "the node's full name, e.g. /reachcast");
+  if (!(duration_s >= 0)) return fail("duration", std::to_string(duration_s), "must be >= 0 (0: until Ctrl-C)");
   for (const auto& t : topics) {
-    if (t.empty() || t[0] != '/') return fail("topics = '" + t + "': full topic names, starting with '/'");
+    if (t.empty() || t[0] != '/') return fail("topics", t, "full topic names, starting with '/'");
   }
   return true;
 }
 
 RecordSummary Record(const RecordOptions& o, const ros2::DomainOptions& domain, const std::atomic<bool>* stop) {
-  std::string err;
+  SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting(o.out, err);
   CatchSignals();
   SerializedWriter out(o.out);
@@ -395,7 +412,8 @@ RecordSummary Record(const RecordOptions& o, const ros2::DomainOptions& domain, 
   std::set<std::string> waiting(o.topics.begin(), o.topics.end());
   const auto t0 = Clock::now();
   spdlog::info("record into {}: {} and {} more topic(s), on {}", o.out, o.node, o.topics.size(), dds.Describe());
-  while (!Stopping(stop) && (o.duration_s <= 0 || std::chrono::duration<double>(Clock::now() - t0).count() < o.duration_s)) {
+  while (!Stopping(stop) &&
+         (o.duration_s <= 0 || std::chrono::duration<double>(Clock::now() - t0).count() < o.duration_s)) {
     dds.Spin(Clock::now() + std::chrono::milliseconds(100));
     if (waiting.empty()) continue;
     for (const auto& [topic, type] : dds.DiscoveredTopics()) {

@@ -24,7 +24,7 @@ extern "C" {
 #include "cdr.h"
 #include "reachcast/core/region.h"
 #include "reachcast/core/time.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/realtime/replay.h"
 #include "reachcast/ros/dds.h"
 #include "reachcast/sim/simulator.h"
@@ -155,7 +155,8 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   EXPECT_NE(out.find("windw"), std::string::npos) << out;
   EXPECT_EQ(testing_util::RunCommand(bin + " node --ros-args -p model:=" + d + "/run -p window:=half 2>&1", &out), 2);
   EXPECT_NE(out.find("window"), std::string::npos) << out;
-  EXPECT_EQ(testing_util::RunCommand("ROS_DOMAIN_ID=300 " + bin + " node --ros-args -p model:=" + d + "/run 2>&1", &out), 2);
+  EXPECT_EQ(
+      testing_util::RunCommand("ROS_DOMAIN_ID=300 " + bin + " node --ros-args -p model:=" + d + "/run 2>&1", &out), 2);
   EXPECT_NE(out.find("ROS_DOMAIN_ID"), std::string::npos) << out;
 
   Cyclone cy(domain);
@@ -164,7 +165,8 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   const dds_entity_t probs = cy.Reader(&std_msgs_msg_dds__Float32MultiArray__desc, "rt/reachcast_node/probabilities");
   const dds_entity_t shelf = cy.Reader(&visualization_msgs_msg_dds__MarkerArray__desc, "rt/reachcast_node/shelf", true);
   const dds_entity_t diag = cy.Reader(&diagnostic_msgs_msg_dds__DiagnosticArray__desc, "rt/diagnostics");
-  const dds_entity_t graph = cy.Reader(&rmw_dds_common_msg_dds__ParticipantEntitiesInfo__desc, "ros_discovery_info", true);
+  const dds_entity_t graph =
+      cy.Reader(&rmw_dds_common_msg_dds__ParticipantEntitiesInfo__desc, "ros_discovery_info", true);
   const TopicMap topics;
   const dds_entity_t w_depth = cy.Writer(&sensor_msgs_msg_dds__Image__desc, "rt" + topics.depth);
   const dds_entity_t w_face = cy.Writer(&sensor_msgs_msg_dds__PointCloud2__desc, "rt" + topics.face);
@@ -179,29 +181,33 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
     for (int i = 0; i < seconds * 20 && !ready(); ++i) usleep(50000);
     return ready();
   };
-  ASSERT_TRUE(wait([&] { return Cyclone::Matched(decisions, false) > 0; }, 60)) << testing_util::ReadFileBytes(d + "/node.log");
+  ASSERT_TRUE(wait([&] { return Cyclone::Matched(decisions, false) > 0; }, 60))
+      << testing_util::ReadFileBytes(d + "/node.log");
   ASSERT_TRUE(wait([&] { return Cyclone::Matched(w_imu, true) > 0 && Cyclone::Matched(w_mag, true) > 0; }, 30))
       << testing_util::ReadFileBytes(d + "/node.log");
   usleep(500000);
 
   // The node in ROS 2's graph: its name and namespace on ros_discovery_info.
   std::vector<std::string> nodes;
-  wait([&] {
-    Cyclone::Take<rmw_dds_common_msg_dds__ParticipantEntitiesInfo_>(graph, [&](const auto& p) {
-      for (uint32_t i = 0; i < p.node_entities_info_seq._length; ++i) {
-        const auto& n = p.node_entities_info_seq._buffer[i];
-        nodes.push_back(std::string(n.node_namespace) + " " + n.node_name + " " + std::to_string(n.reader_gid_seq._length) +
-                        " readers " + std::to_string(n.writer_gid_seq._length) + " writers");
-      }
-    });
-    return !nodes.empty();
-  }, 10);
+  wait(
+      [&] {
+        Cyclone::Take<rmw_dds_common_msg_dds__ParticipantEntitiesInfo_>(graph, [&](const auto& p) {
+          for (uint32_t i = 0; i < p.node_entities_info_seq._length; ++i) {
+            const auto& n = p.node_entities_info_seq._buffer[i];
+            nodes.push_back(std::string(n.node_namespace) + " " + n.node_name + " " +
+                            std::to_string(n.reader_gid_seq._length) + " readers " +
+                            std::to_string(n.writer_gid_seq._length) + " writers");
+          }
+        });
+        return !nodes.empty();
+      },
+      10);
   ASSERT_FALSE(nodes.empty());
   EXPECT_EQ(nodes.back().rfind("/ reachcast_node ", 0), 0u) << nodes.back();
 
   // 60 s of the first recording at 4x, each message converted into Cyclone's C type.
   const std::string rec = d + "/rec/" + study.bags.at(0).file;
-  const auto [first, last] = BagTimeRange(rec);
+  const auto [first, last] = RecordingTimeRange(rec);
   const auto t0 = std::chrono::steady_clock::now();
   long sent = 0;
   VisitSerialized(rec, [&](const SerializedMessage& m) {
@@ -281,7 +287,8 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   usleep(3000000);
 
   std::vector<nlohmann::json> got;
-  Cyclone::Take<std_msgs_msg_dds__String_>(decisions, [&](const auto& s) { got.push_back(nlohmann::json::parse(s.data)); });
+  Cyclone::Take<std_msgs_msg_dds__String_>(decisions,
+                                           [&](const auto& s) { got.push_back(nlohmann::json::parse(s.data)); });
   std::vector<std::vector<float>> prob_rows;
   std::string labels;
   Cyclone::Take<std_msgs_msg_dds__Float32MultiArray_>(probs, [&](const auto& p) {
@@ -300,7 +307,8 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   });
   int predictor_status = 0;
   Cyclone::Take<diagnostic_msgs_msg_dds__DiagnosticArray_>(diag, [&](const auto& a) {
-    for (uint32_t i = 0; i < a.status._length; ++i) predictor_status += std::string(a.status._buffer[i].name) == "reachcast: predictor";
+    for (uint32_t i = 0; i < a.status._length; ++i)
+      predictor_status += std::string(a.status._buffer[i].name) == "reachcast: predictor";
   });
   EXPECT_GT(predictor_status, 0);
   ASSERT_GE(got.size(), 4u) << testing_util::ReadFileBytes(d + "/node.log");
@@ -313,8 +321,8 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   // The probabilities message says what the JSON says.
   for (size_t i = 0; i < got.size() && i < prob_rows.size(); ++i) {
     for (size_t k = 0; k < 9 && k < prob_rows[i].size(); ++k) {
-      EXPECT_NEAR(prob_rows[i][k], got[i].at("probabilities").at(std::string(RegionToString(AllRegions()[k]))).get<double>(),
-                  1e-6);
+      EXPECT_NEAR(prob_rows[i][k],
+                  got[i].at("probabilities").at(std::string(RegionToString(AllRegions()[k]))).get<double>(), 1e-6);
     }
   }
   // Reliable delivery and the recording's own stamps give the replay's windows.
@@ -322,8 +330,8 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   const int matched = m.matched, partial = m.partial;
   EXPECT_GE(matched, 4);
   EXPECT_LE(partial, matched / 2);
-  std::printf("ROS 2 node: %zu decisions, %d matched to the replay, %d of them partial; graph: %s\n", got.size(), matched,
-              partial, nodes.back().c_str());
+  std::printf("ROS 2 node: %zu decisions, %d matched to the replay, %d of them partial; graph: %s\n", got.size(),
+              matched, partial, nodes.back().c_str());
 
   // Bad input on the wire: a writer of another type on the IMU topic (a second Cyclone
   // participant), and a payload whose string length runs past its end (written raw by
@@ -339,7 +347,8 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
     ros2::Participant liar(o);
     auto w = liar.Advertise(topics.pressure, "sensor_msgs/msg/FluidPressure", ros2::Qos::Default());
     ASSERT_TRUE(wait([&] { return w->Matched() > 0; }, 20));
-    std::vector<uint8_t> lie = {0x00, 0x01, 0x00, 0x00, 0, 0, 0, 0, 0, 0, 0, 0, 0xff, 0xff, 0x00, 0x00};  // frame_id of 65535 bytes
+    std::vector<uint8_t> lie = {0x00, 0x01, 0x00, 0x00, 0,    0,    0,    0,
+                                0,    0,    0,    0,    0xff, 0xff, 0x00, 0x00};  // frame_id of 65535 bytes
     w->Write(lie);
     usleep(2500000);
   }
@@ -378,12 +387,13 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
       usleep(200000);
     }
     std::vector<std::pair<uint32_t, uint32_t>> got_meshes;  // (nanosec, points)
-    wait([&] {
-      Cyclone::Take<sensor_msgs_msg_dds__PointCloud2_>(meshes, [&](const auto& c) {
-        got_meshes.emplace_back(c.header.stamp.nanosec, c.width * c.height);
-      });
-      return got_meshes.size() >= 3;
-    }, 20);
+    wait(
+        [&] {
+          Cyclone::Take<sensor_msgs_msg_dds__PointCloud2_>(
+              meshes, [&](const auto& c) { got_meshes.emplace_back(c.header.stamp.nanosec, c.width * c.height); });
+          return got_meshes.size() >= 3;
+        },
+        20);
     mesh_node.Stop();
     ASSERT_EQ(got_meshes.size(), 3u) << testing_util::ReadFileBytes(d + "/mesh_node.log");
     for (int k = 0; k < 3; ++k) {

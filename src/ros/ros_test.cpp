@@ -72,10 +72,11 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
   std::mutex mu;
   std::vector<nlohmann::json> got;
   int diagnostics = 0;
-  ros::Subscriber sub = nh.subscribe<std_msgs::String>("/reachcast_node/decision", 100, [&](const std_msgs::StringConstPtr& m) {
-    std::lock_guard<std::mutex> l(mu);
-    got.push_back(nlohmann::json::parse(m->data));
-  });
+  ros::Subscriber sub =
+      nh.subscribe<std_msgs::String>("/reachcast_node/decision", 100, [&](const std_msgs::StringConstPtr& m) {
+        std::lock_guard<std::mutex> l(mu);
+        got.push_back(nlohmann::json::parse(m->data));
+      });
   ros::Subscriber dsub = nh.subscribe<diagnostic_msgs::DiagnosticArray>(
       "/diagnostics", 10, [&](const diagnostic_msgs::DiagnosticArrayConstPtr& m) {
         std::lock_guard<std::mutex> l(mu);
@@ -126,10 +127,11 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
   for (int i = 0; i < 300 && !ros::master::check(); ++i) usleep(100000);
   ASSERT_TRUE(ros::master::check()) << "no ROS master after the restart";
   std::vector<nlohmann::json> after;
-  ros::Subscriber sub2 = nh.subscribe<std_msgs::String>("/reachcast_node/decision", 100, [&](const std_msgs::StringConstPtr& m) {
-    std::lock_guard<std::mutex> l(mu);
-    after.push_back(nlohmann::json::parse(m->data));
-  });
+  ros::Subscriber sub2 =
+      nh.subscribe<std_msgs::String>("/reachcast_node/decision", 100, [&](const std_msgs::StringConstPtr& m) {
+        std::lock_guard<std::mutex> l(mu);
+        after.push_back(nlohmann::json::parse(m->data));
+      });
   ros::AsyncSpinner spinner_after(1);
   spinner_after.start();
   // The node's publication reaches this new subscription only once the node has registered
@@ -166,11 +168,11 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
   ASSERT_FALSE(bgr.empty());
   std::mutex mesh_mu;
   std::vector<sensor_msgs::PointCloud2> meshes;
-  ros::Subscriber msub = nh.subscribe<sensor_msgs::PointCloud2>(
-      "/face_mesh/landmarks", 10, [&](const sensor_msgs::PointCloud2ConstPtr& m) {
-        std::lock_guard<std::mutex> ml(mesh_mu);
-        meshes.push_back(*m);
-      });
+  ros::Subscriber msub = nh.subscribe<sensor_msgs::PointCloud2>("/face_mesh/landmarks", 10,
+                                                                [&](const sensor_msgs::PointCloud2ConstPtr& m) {
+                                                                  std::lock_guard<std::mutex> ml(mesh_mu);
+                                                                  meshes.push_back(*m);
+                                                                });
   ros::Publisher colour = nh.advertise<sensor_msgs::Image>("/rgb/image_raw", 10);
   ros::AsyncSpinner spinner2(1);
   spinner2.start();

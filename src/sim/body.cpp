@@ -1,3 +1,5 @@
+// The seated body's kinematics (body.h): minimum-jerk hand paths, the arm's inverse kinematics,
+// head and trunk motion, at any instant of a set.
 #include "reachcast/sim/body.h"
 
 #include <algorithm>
@@ -56,7 +58,7 @@ BodyState BodyModel::At(TimeNs t) const {
   Eigen::Vector3d wrist = i < 0 ? s_.trials.front().wrist_start : s_.trials[i].wrist_start;
   double swivel = p_.elbow_swivel_rad, roll = 0.0, head_w = 0.0;
   double head_yaw = 0.0, head_pitch = 0.0;  // from the display's direction
-  double moving = 0.0;  // 1 while the arm is off the knee
+  double moving = 0.0;                      // 1 while the arm is off the knee
   if (i >= 0) {
     const Trial& tr = s_.trials[i];
     const double sec = ToSeconds(t - tr.onset);

@@ -1,3 +1,5 @@
+// The depth camera rendered (depth_renderer.h): capsules and planes ray-cast per pixel, with the
+// Azure Kinect's noise, range limits and invalid pixels.
 #include "reachcast/sim/depth_renderer.h"
 
 #include <algorithm>
@@ -111,8 +113,8 @@ std::vector<Capsule> BodyCapsules(const Participant& p, const BodyState& b) {
   // Pelvis and trunk (two capsules side by side make a broad torso).
   c.push_back({p.hip_left + Eigen::Vector3d(0, -0.02, 0.03), p.hip_right + Eigen::Vector3d(0, -0.02, 0.03), 0.11 * g});
   for (double x : {-0.075, 0.075}) {
-    c.push_back({{x + mx, -0.02 + my, hip_z + 0.06}, Eigen::Vector3d(x * 1.1 + mxs, sh_y - 0.01, sh_z - 0.07) + l,
-                 0.105 * g});
+    c.push_back(
+        {{x + mx, -0.02 + my, hip_z + 0.06}, Eigen::Vector3d(x * 1.1 + mxs, sh_y - 0.01, sh_z - 0.07) + l, 0.105 * g});
   }
   c.push_back({p.shoulder_left + l, p.shoulder_right + l, 0.06 * g});
   c.push_back({p.neck_base + l, b.head_centre - Eigen::Vector3d(0, 0.01, 0.06), 0.05});

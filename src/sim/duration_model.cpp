@@ -1,3 +1,4 @@
+// Reaching durations per region (duration_model.h), calibrated to the paper's Table 1.
 #include "reachcast/sim/duration_model.h"
 
 #include <algorithm>

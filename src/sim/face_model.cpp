@@ -1,3 +1,5 @@
+// The face mesh stream (face_model.h): MediaPipe's canonical face posed by the head, projected
+// and with the tracker's noise and dropouts.
 #include "reachcast/sim/face_model.h"
 #include "reachcast/core/install_paths.h"
 
@@ -169,8 +171,8 @@ FaceMesh FaceMeshModel::Observe(const Participant& p, const BodyState& b, TimeNs
   const Eigen::Vector3d facing_c = rot_ * (b.head * Eigen::Vector3d(0, 1, 0));
   const Eigen::Vector3d to_cam = -centre_c.normalized();
   // Face turned away from the line of sight, horizontally and vertically (camera frame).
-  const double yaw = std::remainder(std::atan2(facing_c.x(), facing_c.z()) - std::atan2(to_cam.x(), to_cam.z()),
-                                    2.0 * M_PI);
+  const double yaw =
+      std::remainder(std::atan2(facing_c.x(), facing_c.z()) - std::atan2(to_cam.x(), to_cam.z()), 2.0 * M_PI);
   const double pitch = std::asin(std::clamp(facing_c.y(), -1.0, 1.0)) - std::asin(std::clamp(to_cam.y(), -1.0, 1.0));
   // The arm in front of the face: landmarks whose line of sight hits an arm segment first.
   std::vector<Capsule> arm = RightArmCapsules(p, b);

@@ -1,3 +1,5 @@
+// The wrist IMU (imu_model.h): specific force, angular rate, field and pressure in the sensor's
+// frame, with its noise and biases.
 #include "reachcast/sim/imu_model.h"
 
 #include <cmath>

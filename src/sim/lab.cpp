@@ -1,3 +1,5 @@
+// The laboratory (lab.h): the room, the chair, the shelf and the camera, fixed for every
+// participant.
 #include "reachcast/sim/lab.h"
 
 #include <cmath>

@@ -1,3 +1,5 @@
+// Virtual participants (participant.h): body sizes and the habits that make one person's
+// reaches differ from another's, drawn from the cohort's seed.
 #include "reachcast/sim/participant.h"
 
 #include <cmath>
@@ -41,8 +43,8 @@ Participant SeatedForSet(const Participant& p, int set, uint64_t seed, const Var
   const Eigen::Vector3d seat(rng.Normal(0, v.seat_shift_sd_m), rng.Normal(0, v.seat_shift_sd_m), 0.0);
   const Eigen::Vector3d slouch(0.0, rng.Normal(0, v.slouch_sd_m), 0.0);
   const Eigen::Vector3d rest(rng.Normal(0, v.rest_shift_sd_m), rng.Normal(0, v.rest_shift_sd_m), 0.0);
-  for (Eigen::Vector3d* q : {&s.hip_right, &s.hip_left, &s.knee_right, &s.knee_left, &s.ankle_right, &s.ankle_left,
-                             &s.wrist_rest}) {
+  for (Eigen::Vector3d* q :
+       {&s.hip_right, &s.hip_left, &s.knee_right, &s.knee_left, &s.ankle_right, &s.ankle_left, &s.wrist_rest}) {
     *q += seat;
   }
   for (Eigen::Vector3d* q : {&s.shoulder_right, &s.shoulder_left, &s.neck_base, &s.head_centre}) *q += seat + slouch;
@@ -106,9 +108,9 @@ std::vector<Participant> MakeCohort(int n, uint64_t seed, const Lab& lab, double
     // IMU strapped by hand: a few degrees off the nominal mount; biases of a
     // 3DM-GX5-45-class sensor after factory calibration.
     p.imu_misalignment = SmallRotation(rng, 4.0 * M_PI / 180.0);
-    p.accel_bias = {rng.Normal(0, 0.02), rng.Normal(0, 0.02), rng.Normal(0, 0.02)};          // m/s^2
-    p.gyro_bias = {rng.Normal(0, 0.0015), rng.Normal(0, 0.0015), rng.Normal(0, 0.0015)};     // rad/s
-    p.hard_iron = {rng.Normal(0, 2e-6), rng.Normal(0, 2e-6), rng.Normal(0, 2e-6)};           // tesla
+    p.accel_bias = {rng.Normal(0, 0.02), rng.Normal(0, 0.02), rng.Normal(0, 0.02)};       // m/s^2
+    p.gyro_bias = {rng.Normal(0, 0.0015), rng.Normal(0, 0.0015), rng.Normal(0, 0.0015)};  // rad/s
+    p.hard_iron = {rng.Normal(0, 2e-6), rng.Normal(0, 2e-6), rng.Normal(0, 2e-6)};        // tesla
     if (v.enabled) DrawVariableHabits(v, StreamSeed(seed, Stream::kHabits, {static_cast<uint64_t>(i + 1)}), &p);
     cohort.push_back(p);
   }

@@ -1,3 +1,5 @@
+// A set's protocol (schedule.h): 36 trials in a seeded order with their countdown, cue, reaction,
+// reach, hold, retraction and pause times.
 #include "reachcast/sim/schedule.h"
 
 #include <algorithm>

@@ -1,3 +1,5 @@
+// Tests of the simulator: physics of the IMU, kinematics, depth and face geometry, variability,
+// the configuration, and byte-identical studies from the same seed.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -7,7 +9,7 @@
 #include <numeric>
 
 #include "reachcast/core/error.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/sim/body.h"
 #include "reachcast/sim/depth_renderer.h"
 #include "reachcast/sim/duration_model.h"
@@ -83,7 +85,8 @@ std::map<Region, std::vector<double>> AnnotatedDurations(const SimConfig& c) {
   const StudyPlan plan = PlanStudy(c);
   std::map<Region, std::vector<double>> d;
   for (const SetSchedule& s : plan.sets) {
-    for (const Trial& t : s.trials) d[t.target].push_back(Annotate(t, s, s.begin + 12345678, "x.bag").DurationSeconds());
+    for (const Trial& t : s.trials)
+      d[t.target].push_back(Annotate(t, s, s.begin + 12345678, "x.bag").DurationSeconds());
   }
   return d;
 }
@@ -165,47 +168,47 @@ TEST(Kinematics, ElbowKeepsSegmentLengths) {
 
 TEST(Kinematics, HandPathIsSmoothAndStartsByLifting) {
   for (Difficulty d : {Difficulty::kEasy, Difficulty::kPaper}) {
-  SCOPED_TRACE(DifficultyToString(d));
-  SimConfig c;
-  c.participants = 1;
-  c.sets = 1;
-  c.SetDifficulty(d);
-  const StudyPlan plan = PlanStudy(c);
-  BodyModel body(plan.SeatedIn(0), plan.sets[0], plan.lab, c.seed);
-  double lifting = 0;  // mean share of the first 150 ms that goes upwards
-  for (const Trial& t : plan.sets[0].trials) {
-    const BodyState b0 = body.At(t.onset);
-    const BodyState b1 = body.At(t.onset + 150 * kNsPerMillisecond);
-    const Eigen::Vector3d early = b1.wrist - b0.wrist;
-    const Eigen::Vector3d chord = t.wrist_target - t.wrist_start;
-    lifting += early.z() / early.norm() / 36.0;
-    // The hand first lifts off the knee: the first 150 ms go mostly upwards (in the tidy
-    // study every time; real people lift some reaches less, and correct some in flight).
-    if (d == Difficulty::kEasy) {
-      EXPECT_GT(early.z() / early.norm(), 0.5) << RegionToString(t.target);
-      EXPECT_GT(early.z() / early.norm(), chord.z() / chord.norm() - 0.05) << RegionToString(t.target);
-    }
-    // Bell-shaped speed: peak in the middle third of the movement, near zero at its ends.
-    const TimeNs dur = t.arrive - t.onset;
-    double vmax = 0, tmax = 0;
-    for (int k = 1; k < 100; ++k) {
-      const TimeNs tk = t.onset + dur * k / 100;
-      const double v = (body.At(tk + 1000000).wrist - body.At(tk - 1000000).wrist).norm() / 0.002;
-      if (v > vmax) {
-        vmax = v;
-        tmax = k / 100.0;
+    SCOPED_TRACE(DifficultyToString(d));
+    SimConfig c;
+    c.participants = 1;
+    c.sets = 1;
+    c.SetDifficulty(d);
+    const StudyPlan plan = PlanStudy(c);
+    BodyModel body(plan.SeatedIn(0), plan.sets[0], plan.lab, c.seed);
+    double lifting = 0;  // mean share of the first 150 ms that goes upwards
+    for (const Trial& t : plan.sets[0].trials) {
+      const BodyState b0 = body.At(t.onset);
+      const BodyState b1 = body.At(t.onset + 150 * kNsPerMillisecond);
+      const Eigen::Vector3d early = b1.wrist - b0.wrist;
+      const Eigen::Vector3d chord = t.wrist_target - t.wrist_start;
+      lifting += early.z() / early.norm() / 36.0;
+      // The hand first lifts off the knee: the first 150 ms go mostly upwards (in the tidy
+      // study every time; real people lift some reaches less, and correct some in flight).
+      if (d == Difficulty::kEasy) {
+        EXPECT_GT(early.z() / early.norm(), 0.5) << RegionToString(t.target);
+        EXPECT_GT(early.z() / early.norm(), chord.z() / chord.norm() - 0.05) << RegionToString(t.target);
       }
+      // Bell-shaped speed: peak in the middle third of the movement, near zero at its ends.
+      const TimeNs dur = t.arrive - t.onset;
+      double vmax = 0, tmax = 0;
+      for (int k = 1; k < 100; ++k) {
+        const TimeNs tk = t.onset + dur * k / 100;
+        const double v = (body.At(tk + 1000000).wrist - body.At(tk - 1000000).wrist).norm() / 0.002;
+        if (v > vmax) {
+          vmax = v;
+          tmax = k / 100.0;
+        }
+      }
+      EXPECT_GT(vmax, 0.3);
+      EXPECT_LT(vmax, 3.0);
+      if (!t.slow_final_approach && t.hand_switch_s == 0) {  // one sub-movement
+        // (earlier in some paper trials: peak speed at 35-60 % of the time, and a high lift)
+        EXPECT_GT(tmax, d == Difficulty::kEasy ? 0.3 : 0.25);
+        EXPECT_LT(tmax, 0.7);
+      }
+      EXPECT_NEAR((body.At(t.arrive).wrist - t.wrist_target).norm(), 0.0, 0.01);
     }
-    EXPECT_GT(vmax, 0.3);
-    EXPECT_LT(vmax, 3.0);
-    if (!t.slow_final_approach && t.hand_switch_s == 0) {  // one sub-movement
-      // (earlier in some paper trials: peak speed at 35-60 % of the time, and a high lift)
-      EXPECT_GT(tmax, d == Difficulty::kEasy ? 0.3 : 0.25);
-      EXPECT_LT(tmax, 0.7);
-    }
-    EXPECT_NEAR((body.At(t.arrive).wrist - t.wrist_target).norm(), 0.0, 0.01);
-  }
-  EXPECT_GT(lifting, 0.6);
+    EXPECT_GT(lifting, 0.6);
   }
 }
 
@@ -236,7 +239,8 @@ TEST(ImuPhysics, AtRestSpecificForceIsGravityAndRateIsZero) {
     ASSERT_LT(r.stamp, s.trial(0).onset);
     norms.push_back(std::sqrt(r.accel[0] * r.accel[0] + r.accel[1] * r.accel[1] + r.accel[2] * r.accel[2]));
     rates.push_back(std::sqrt(r.gyro[0] * r.gyro[0] + r.gyro[1] * r.gyro[1] + r.gyro[2] * r.gyro[2]));
-    const double field = std::sqrt(m.field_t[0] * m.field_t[0] + m.field_t[1] * m.field_t[1] + m.field_t[2] * m.field_t[2]);
+    const double field =
+        std::sqrt(m.field_t[0] * m.field_t[0] + m.field_t[1] * m.field_t[1] + m.field_t[2] * m.field_t[2]);
     EXPECT_NEAR(field, 47e-6, 8e-6);  // Earth's field plus distortion and hard iron
     EXPECT_NEAR(p.pascal, 97100.0 - 1.18 * 9.7976 * 0.6, 40.0);
   }
@@ -260,7 +264,8 @@ TEST(ImuPhysics, IntegratedRateMatchesTheWristsOrientationChange) {
       if (a > 0) r = r * Eigen::AngleAxisd(a, w.normalized()).toRotationMatrix();
     }
     const Participant& pp = s.plan.SeatedIn(0);
-    const Eigen::Matrix3d truth = ImuPose(s.body->At(t.onset), pp).rotation.transpose() * ImuPose(s.body->At(t.arrive), pp).rotation;
+    const Eigen::Matrix3d truth =
+        ImuPose(s.body->At(t.onset), pp).rotation.transpose() * ImuPose(s.body->At(t.arrive), pp).rotation;
     const double err = Eigen::AngleAxisd(r.transpose() * truth).angle();
     const double total = Eigen::AngleAxisd(truth).angle();
     EXPECT_GT(total, 0.3) << "the wrist turns during a reach";
@@ -443,7 +448,7 @@ TEST(Simulator, BagsHoldEveryStreamAtItsRateAndTheAnnotationsFit) {
   const SimSummary s = RunStudy(c, dir.path().string());
   ASSERT_EQ(s.bags.size(), 1u);
   ASSERT_EQ(s.annotations.size(), 9u);
-  Recording r = ReadBag(dir / "p01_s1.bag");
+  Recording r = ReadRecording(dir / "p01_s1.bag");
   EXPECT_EQ(r.depth.size(), s.bags[0].depth_frames);
   EXPECT_EQ(r.face.size(), s.bags[0].face_frames);
   EXPECT_EQ(r.imu.size(), s.bags[0].imu_samples);
@@ -487,22 +492,22 @@ TEST(Simulator, ScheduleOnlyGivesTheSameAnnotationsAsAFullRun) {
 TEST(SimConfig, BadValuesNameTheField) {
   SimConfig c;
   c.participants = 0;
-  std::string err;
+  SettingProblem err;
   EXPECT_FALSE(c.IsValid(&err));
-  EXPECT_NE(err.find("participants"), std::string::npos);
+  EXPECT_NE(err.Text().find("participants"), std::string::npos);
   c = SimConfig{};
   c.depth_before_cue_s = -1;
   EXPECT_FALSE(c.IsValid(&err));
-  EXPECT_NE(err.find("depth_before_cue_s"), std::string::npos);
+  EXPECT_NE(err.Text().find("depth_before_cue_s"), std::string::npos);
   EXPECT_THROW(RunStudy(c, "/tmp/never"), InputError);
   c = SimConfig{};
   c.variability.head_gain_max = 2.0;
   EXPECT_FALSE(c.IsValid(&err));
-  EXPECT_NE(err.find("variability.head_gain_max = '2.0"), std::string::npos) << err;
+  EXPECT_NE(err.Text().find("variability.head_gain_max = '2.0"), std::string::npos) << err.Text();
   c = SimConfig{};
   c.variability.annotation_sd_s = -0.01;
   EXPECT_FALSE(c.IsValid(&err));
-  EXPECT_NE(err.find("variability.annotation_sd_s"), std::string::npos) << err;
+  EXPECT_NE(err.Text().find("variability.annotation_sd_s"), std::string::npos) << err.Text();
 }
 
 TEST(Variability, TheEasyStudyIsTheTidyModelAndThePaperOneVaries) {
@@ -555,8 +560,9 @@ TEST(Variability, TheEasyStudyIsTheTidyModelAndThePaperOneVaries) {
         EXPECT_LE(after_cue, paper.variability.anticipation_s_max + 1e-9);
         if (t.target != Region::C) {
           EXPECT_GT(t.hand_switch_s, 0.0);
-          EXPECT_NEAR((t.wrist_first - q.lab.CellTarget(Region::C) - (t.wrist_target - q.lab.CellTarget(t.target))).norm(),
-                      0.0, 1e-12);
+          EXPECT_NEAR(
+              (t.wrist_first - q.lab.CellTarget(Region::C) - (t.wrist_target - q.lab.CellTarget(t.target))).norm(), 0.0,
+              1e-12);
         }
         // Earlier than the choice reaction would have left; Table 1's duration runs from the
         // earlier onset, so the motion keeps its length.

@@ -1,3 +1,5 @@
+// The virtual study (simulator.h): every participant's sets run in parallel and written as
+// recordings, annotations.csv and study.json.
 #include "reachcast/sim/simulator.h"
 
 #include <atomic>
@@ -27,9 +29,9 @@ std::optional<DepthRecording> DepthRecordingFromString(const std::string& s) {
   return std::nullopt;
 }
 
-bool SimConfig::IsValid(std::string* error) const {
+bool SimConfig::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& field, const std::string& value, const std::string& why) {
-    if (error) *error = field + " = '" + value + "': " + why;
+    if (error) *error = {field, value, why};
     return false;
   };
   if (participants < 1 || participants > 99) return fail("participants", std::to_string(participants), "must be 1..99");
@@ -44,17 +46,14 @@ bool SimConfig::IsValid(std::string* error) const {
   if (!(depth_after_end_s >= 0 && depth_after_end_s <= 5.0)) {
     return fail("depth_after_end_s", std::to_string(depth_after_end_s), "must be 0..5 s");
   }
-  if (!(sigma_speed >= 0 && sigma_speed < 0.3)) return fail("sigma_speed", std::to_string(sigma_speed), "must be 0..0.3");
+  if (!(sigma_speed >= 0 && sigma_speed < 0.3))
+    return fail("sigma_speed", std::to_string(sigma_speed), "must be 0..0.3");
   if (start_time <= 0) return fail("start_time", std::to_string(start_time), "must be a positive ROS time");
-  if (compression == BagCompression::kZstd && format == RecordingFormat::kRos1) {
+  if (compression == RecordingCompression::kZstd && format == RecordingFormat::kRos1) {
     return fail("compression", "zstd", "ROS 1 bags take lz4 or none (zstd is for --format mcap)");
   }
-  std::string terr;
-  if (!topics.IsValid(&terr)) return fail("topics", "", terr);
-  if (!variability.IsValid(&terr)) {
-    if (error) *error = terr;
-    return false;
-  }
+  // The topic map's and the variability's fields name themselves (topics.imu, variability.*).
+  if (!topics.IsValid(error) || !variability.IsValid(error)) return false;
   return true;
 }
 
@@ -67,7 +66,7 @@ nlohmann::ordered_json SimConfig::ToJson() const {
   j["depth_recording"] = DepthRecordingToString(depth_recording);
   j["depth_before_cue_s"] = depth_before_cue_s;
   j["depth_after_end_s"] = depth_after_end_s;
-  j["compression"] = BagCompressionToString(compression);
+  j["compression"] = RecordingCompressionToString(compression);
   j["format"] = RecordingFormatToString(format);
   j["start_time"] = FormatSecondsExact(start_time);
   j["sigma_speed"] = sigma_speed;
@@ -108,9 +107,12 @@ nlohmann::ordered_json SimConfig::ToJson() const {
                    {"pause_after_return_s", protocol.pause_after_return_s},
                    {"lead_in_s", protocol.lead_in_s},
                    {"lead_out_s", protocol.lead_out_s}};
-  j["imu"] = {{"accel_sd", imu.accel_sd},           {"gyro_sd", imu.gyro_sd},
-              {"mag_sd", imu.mag_sd},               {"pressure_sd", imu.pressure_sd},
-              {"stamp_jitter_ns", imu.stamp_jitter_ns}, {"clock_drift_ppm_sd", imu.clock_drift_ppm_sd},
+  j["imu"] = {{"accel_sd", imu.accel_sd},
+              {"gyro_sd", imu.gyro_sd},
+              {"mag_sd", imu.mag_sd},
+              {"pressure_sd", imu.pressure_sd},
+              {"stamp_jitter_ns", imu.stamp_jitter_ns},
+              {"clock_drift_ppm_sd", imu.clock_drift_ppm_sd},
               {"weather_pa_per_hour_sd", imu.weather_pa_per_hour_sd}};
   j["depth"] = {{"noise_mm_at_0", depth.noise_mm_at_0}, {"noise_mm_per_m2", depth.noise_mm_per_m2},
                 {"edge_jump_m", depth.edge_jump_m},     {"edge_invalid_p", depth.edge_invalid_p},
@@ -159,7 +161,8 @@ TimeNs FirstFrameAtOrAfter(TimeNs first, TimeNs t) {
 }  // namespace
 
 TimeNs FirstCameraFrame(const SimConfig& config, const SetSchedule& set) {
-  Rng rng(StreamSeed(config.seed, Stream::kFirstFrame, {static_cast<uint64_t>(set.participant), static_cast<uint64_t>(set.set)}));
+  Rng rng(StreamSeed(config.seed, Stream::kFirstFrame,
+                     {static_cast<uint64_t>(set.participant), static_cast<uint64_t>(set.set)}));
   return set.begin + static_cast<TimeNs>(rng.Uniform(0, 1e9 / kCameraHz));
 }
 
@@ -200,14 +203,15 @@ BagResult SimulateSet(const SimConfig& config, const StudyPlan& plan, size_t set
     face_options.jitter_px = config.variability.face_jitter_px;
     face_options.frame_jitter_px = config.variability.face_frame_jitter_px;
   }
-  FaceMeshModel face(geometry, PinholeCamera::Colour(), lab, face_options, StreamSeed(config.seed, Stream::kFaceMesh, {pid, sid}));
+  FaceMeshModel face(geometry, PinholeCamera::Colour(), lab, face_options,
+                     StreamSeed(config.seed, Stream::kFaceMesh, {pid, sid}));
   const TimeNs first_frame = FirstCameraFrame(config, sched);
 
-  BagWriterOptions wo;
+  RecordingWriterOptions wo;
   wo.topics = config.topics;
   wo.compression = config.compression;
   wo.format = config.format;
-  BagWriter writer((fs::path(out_dir) / res.file).string(), wo);
+  RecordingWriter writer((fs::path(out_dir) / res.file).string(), wo);
 
   auto depth_wanted = [&](TimeNs t) {
     if (config.depth_recording == DepthRecording::kContinuous) return true;
@@ -366,7 +370,7 @@ std::string ManifestJson(const SimConfig& config, const StudyPlan& plan, const S
 }  // namespace
 
 SimSummary RunStudy(const SimConfig& config, const std::string& out_dir, const ProgressFn& progress) {
-  std::string err;
+  SettingProblem err;
   if (!config.IsValid(&err)) throw InvalidSetting("simulate", err);
   const std::string mp_dir = config.mediapipe_dir.empty() ? DefaultMediaPipeDir() : config.mediapipe_dir;
   const FaceGeometry geometry = config.schedule_only ? FaceGeometry{} : LoadMediaPipeFaceGeometry(mp_dir);

@@ -1,3 +1,5 @@
+// The analysis' statistics (stats.h): descriptive statistics, the one-way ANOVA, the studentized
+// range distribution and Tukey's HSD.
 #include "reachcast/stats/stats.h"
 
 #include <algorithm>

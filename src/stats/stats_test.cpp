@@ -1,3 +1,5 @@
+// Tests of the statistics against Debian's scipy: quantiles, descriptive statistics, the ANOVA,
+// the studentized range and Tukey's HSD.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -67,12 +69,12 @@ TEST(Quantile, InterpolatesLikeNumpy) {
 TEST(StudentizedRange, MatchesScipyIncludingTheFarTail) {
   const std::vector<std::tuple<double, int, double>> cases = {
       {3.5, 9, 1529}, {4.39, 9, 1529}, {6.0, 9, 1529}, {8.0, 9, 1529}, {1.0, 9, 30},
-      {3.0, 3, 10},   {5.0, 5, 20},    {2.0, 2, 5},    {7.5, 9, 100}, {4.0, 9, 0}};
+      {3.0, 3, 10},   {5.0, 5, 20},    {2.0, 2, 5},    {7.5, 9, 100},  {4.0, 9, 0}};
   std::ostringstream code;
   code << "import json\nfrom scipy.stats import studentized_range as sr\nimport numpy as np\nout=[]\n";
   for (auto [q, k, df] : cases) {
-    code << "out.append([float(sr.cdf(" << q << "," << k << "," << (df > 0 ? df : 1e9) << ")), float(sr.sf(" << q
-         << "," << k << "," << (df > 0 ? df : 1e9) << "))])\n";
+    code << "out.append([float(sr.cdf(" << q << "," << k << "," << (df > 0 ? df : 1e9) << ")), float(sr.sf(" << q << ","
+         << k << "," << (df > 0 ? df : 1e9) << "))])\n";
   }
   code << "print(json.dumps(out))\n";
   const auto ref = Python(code.str());
@@ -101,10 +103,10 @@ TEST(Anova, EqualsScipyFOneway) {
 
 TEST(Tukey, EqualsScipyTukeyHsd) {
   const auto g = Groups(9, 30, 9);
-  const auto ref = Python(
-      "import json\nfrom scipy.stats import tukey_hsd\nr=tukey_hsd(*" + ToPython(g) +
-      ")\nci=r.confidence_interval(0.95)\nprint(json.dumps({'p': r.pvalue.tolist(), 's': r.statistic.tolist(), "
-      "'lo': ci.low.tolist(), 'hi': ci.high.tolist()}))\n");
+  const auto ref =
+      Python("import json\nfrom scipy.stats import tukey_hsd\nr=tukey_hsd(*" + ToPython(g) +
+             ")\nci=r.confidence_interval(0.95)\nprint(json.dumps({'p': r.pvalue.tolist(), 's': r.statistic.tolist(), "
+             "'lo': ci.low.tolist(), 'hi': ci.high.tolist()}))\n");
   const TukeyResult t = TukeyHsd(g);
   ASSERT_EQ(t.pairs.size(), 36u);
   int rejected = 0;

@@ -1,3 +1,5 @@
+// The study's facts (facts.h): the protocol's numbers, the seeded target order, and the paper's
+// published results.
 #include "reachcast/study/facts.h"
 
 namespace reachcast::study {

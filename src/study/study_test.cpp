@@ -1,3 +1,4 @@
+// Tests of the study's facts: the protocol's counts and timings, the seeded order of targets.
 #include <gtest/gtest.h>
 
 #include <map>

@@ -1,3 +1,5 @@
+// Training-time augmentation (augment.h): time warp, onset shift, excursion scaling and noise,
+// the same for every modality of a motion so that they stay in step.
 #include "augment.h"
 
 #include <algorithm>
@@ -7,9 +9,9 @@
 
 namespace reachcast::train {
 
-bool AugmentOptions::IsValid(std::string* error) const {
+bool AugmentOptions::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, double v, const std::string& why) {
-    if (error) *error = "augment." + f + " = '" + std::to_string(v) + "': " + why;
+    if (error) *error = {"augment." + f, std::to_string(v), why};
     return false;
   };
   if (!(stretch >= 0 && stretch < 0.5)) return fail("stretch", stretch, "must be in [0, 0.5)");
@@ -35,8 +37,7 @@ torch::Tensor Present(const torch::Tensor& x) { return x.narrow(2, 0, x.size(2) 
 torch::Tensor Resample(const torch::Tensor& x, torch::Tensor* lengths, const std::vector<Draw>& d, double hz,
                        bool nearest) {
   const int64_t B = x.size(0), T = x.size(1), F = x.size(2);
-  const torch::Tensor len =
-      lengths->defined() ? *lengths : torch::full({B}, T, torch::kLong);
+  const torch::Tensor len = lengths->defined() ? *lengths : torch::full({B}, T, torch::kLong);
   std::vector<float> src(static_cast<size_t>(B * T));
   std::vector<int64_t> n(static_cast<size_t>(B));
   for (int64_t b = 0; b < B; ++b) {
@@ -66,8 +67,8 @@ torch::Tensor Resample(const torch::Tensor& x, torch::Tensor* lengths, const std
   // past the original window's end.
   const torch::Tensor steps = torch::arange(T).unsqueeze(0).expand({B, T});
   const torch::Tensor upto = torch::minimum(steps, (len - 1).unsqueeze(1));
-  const torch::Tensor elapsed = x.narrow(2, F - 1, 1).squeeze(2).gather(1, upto) +
-                                (steps - upto).to(torch::kFloat) / static_cast<float>(hz);
+  const torch::Tensor elapsed =
+      x.narrow(2, F - 1, 1).squeeze(2).gather(1, upto) + (steps - upto).to(torch::kFloat) / static_cast<float>(hz);
   y.narrow(2, F - 1, 1).copy_(elapsed.unsqueeze(2));
   const torch::Tensor nl = torch::tensor(n, torch::kLong);
   y = y * (steps < nl.unsqueeze(1)).unsqueeze(2).to(y.dtype());

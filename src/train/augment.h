@@ -13,7 +13,6 @@
 
 namespace reachcast::train {
 
-
 // A new batch; `b` is not changed. Rates convert the shift into rows; `norm` scales the noise
 // (the network's own: RunNormalization).
 model::Batch Augment(const model::Batch& b, const AugmentOptions& o, const dataset::Normalization& norm,

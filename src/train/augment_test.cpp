@@ -1,3 +1,5 @@
+// Tests of augmentation: nothing drawn leaves a batch as it is, excursions scale, padding stays
+// zero and the modalities in step on the new timelines, bad options are named.
 #include <gtest/gtest.h>
 
 #include "augment.h"
@@ -107,15 +109,15 @@ TEST(Augment, NewTimelinesKeepPaddingZeroAndTheModalitiesInStep) {
 
 TEST(Augment, OptionsOutOfRangeAreNamed) {
   AugmentOptions o;
-  std::string err;
+  SettingProblem err;
   EXPECT_TRUE(o.IsValid(&err));
   o.stretch = 0.7;
   EXPECT_FALSE(o.IsValid(&err));
-  EXPECT_NE(err.find("augment.stretch"), std::string::npos) << err;
+  EXPECT_NE(err.Text().find("augment.stretch"), std::string::npos) << err.Text();
   o = AugmentOptions{};
   o.noise = -1;
   EXPECT_FALSE(o.IsValid(&err));
-  EXPECT_NE(err.find("augment.noise"), std::string::npos) << err;
+  EXPECT_NE(err.Text().find("augment.noise"), std::string::npos) << err.Text();
 }
 
 }  // namespace

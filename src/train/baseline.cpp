@@ -1,3 +1,5 @@
+// The tree baseline (baseline.h): gradient-boosted trees on the same windows, folds and metrics
+// as the networks, written as a run of its own.
 #include "reachcast/train/baseline.h"
 
 #include <algorithm>
@@ -20,9 +22,9 @@ namespace fs = std::filesystem;
 
 namespace reachcast::train {
 
-bool BaselineOptions::IsValid(std::string* error) const {
+bool BaselineOptions::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, double v, const std::string& why) {
-    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    if (error) *error = {f, std::to_string(v), why};
     return false;
   };
   if (folds < 0 || folds == 1 || folds > 50) return fail("folds", folds, "0 or 2..50");
@@ -60,15 +62,15 @@ struct BaselineRun {
 
   // The trees fitted on `fit`, their probabilities of `held` and the metrics.
   Metrics Evaluate(const std::vector<size_t>& fit, const std::vector<size_t>& held, torch::Tensor* probs) const {
-    const model::TreeModel trees = model::TreeModel::Fit(features.Rows(fit), Labels(info, fit), c.num_classes,
-                                                         o.Params(), spec);
+    const model::TreeModel trees =
+        model::TreeModel::Fit(features.Rows(fit), Labels(info, fit), c.num_classes, o.Params(), spec);
     *probs = trees.Predict(features.Rows(held));
     return EvaluateProbabilities(info, held, *probs);
   }
 };
 
 BaselineRun PrepareBaseline(const BaselineOptions& o) {
-  std::string err;
+  SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting("baseline", err);
   BaselineRun r{o, model::ModelConfig::For(model::Preset::kCompact), dataset::LoadDatasetInfo(o.dataset), {}, {}, {}};
   r.c.SetModalities(o.modalities);

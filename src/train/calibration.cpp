@@ -1,3 +1,5 @@
+// The simulator's calibration against the paper's Table 3 (calibration.h): each model's scores
+// beside the paper's, errors shared between modalities, and the means over cohorts.
 #include "reachcast/train/comparison.h"
 #include "reachcast/train/calibration.h"
 
@@ -138,7 +140,8 @@ std::string SharedErrorsMarkdown(const std::vector<SharedErrors>& shared) {
 
 }  // namespace
 
-Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance, const std::vector<std::string>& models) {
+Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance,
+                      const std::vector<std::string>& models) {
   Calibration c;
   c.tolerance = tolerance;
   std::vector<const Metrics*> tests;  // each model's network on the test split, in the table's order
@@ -191,22 +194,23 @@ std::string Calibration::Markdown() const {
     const std::string table_name = TableName(r.model);
     const char* name = table_name.c_str();
     if (!r.ran) {
-      std::snprintf(buf, sizeof(buf), "| %s | %.2f / not run | %.2f / - | %.2f / - | %.2f / - | - | - | - | - |\n", name,
-                    r.paper.macro_f1, r.paper.precision, r.paper.recall, r.paper.ovr_accuracy);
+      std::snprintf(buf, sizeof(buf), "| %s | %.2f / not run | %.2f / - | %.2f / - | %.2f / - | - | - | - | - |\n",
+                    name, r.paper.macro_f1, r.paper.precision, r.paper.recall, r.paper.ovr_accuracy);
       s += buf;
       continue;
     }
     char trees[32] = "-";
     if (r.baseline_macro_f1 >= 0) std::snprintf(trees, sizeof(trees), "%.3f", r.baseline_macro_f1);
-    std::snprintf(buf, sizeof(buf), "| %s | %.2f / %.3f | %.2f / %.3f | %.2f / %.3f | %.2f / %.3f | %.3f | %.3f | %s | %s |\n",
-                  name, r.paper.macro_f1, r.macro_f1,
-                  r.paper.precision, r.precision, r.paper.recall, r.recall, r.paper.ovr_accuracy, r.ovr_accuracy,
-                  r.top1, r.test_macro_f1, trees, r.Within(tolerance) ? "yes" : "no");
+    std::snprintf(
+        buf, sizeof(buf), "| %s | %.2f / %.3f | %.2f / %.3f | %.2f / %.3f | %.2f / %.3f | %.3f | %.3f | %s | %s |\n",
+        name, r.paper.macro_f1, r.macro_f1, r.paper.precision, r.precision, r.paper.recall, r.recall,
+        r.paper.ovr_accuracy, r.ovr_accuracy, r.top1, r.test_macro_f1, trees, r.Within(tolerance) ? "yes" : "no");
     s += buf;
   }
   const std::vector<std::string> skipped = NotRun();
   if (skipped.empty()) {
-    std::snprintf(buf, sizeof(buf), "\nEvery model within %.2f of the paper's macro-F1: %s. Fusion the best of the four: %s.\n",
+    std::snprintf(buf, sizeof(buf),
+                  "\nEvery model within %.2f of the paper's macro-F1: %s. Fusion the best of the four: %s.\n",
                   tolerance, all_within ? "yes" : "no", fusion_best ? "yes" : "no");
     s += buf;
   } else {
@@ -214,9 +218,9 @@ std::string Calibration::Markdown() const {
     for (const std::string& m : skipped) list += (list.empty() ? "" : ", ") + m;
     bool ran_within = true;
     for (const CalibrationRow& r : rows) ran_within = ran_within && (!r.ran || r.Within(tolerance));
-    const std::string fusion_line =
-        rows.back().ran ? std::string(" Fusion at or above the single models that ran: ") + (fusion_best ? "yes." : "no.")
-                        : "";
+    const std::string fusion_line = rows.back().ran ? std::string(" Fusion at or above the single models that ran: ") +
+                                                          (fusion_best ? "yes." : "no.")
+                                                    : "";
     std::snprintf(buf, sizeof(buf),
                   "\nNot run: %s, so the target (every model within %.2f, fusion the best) is not judged. The models "
                   "that ran within %.2f of the paper's macro-F1: %s.%s\n",
@@ -243,8 +247,8 @@ std::string Calibration::Json() const {
                   {"recall", r.paper.recall},
                   {"ovr_accuracy", r.paper.ovr_accuracy}};
     if (r.ran) {
-      m["ours"] = {{"macro_f1", r.macro_f1}, {"precision", r.precision},         {"recall", r.recall},
-                   {"ovr_accuracy", r.ovr_accuracy}, {"top1", r.top1}, {"test_macro_f1", r.test_macro_f1}};
+      m["ours"] = {{"macro_f1", r.macro_f1},         {"precision", r.precision}, {"recall", r.recall},
+                   {"ovr_accuracy", r.ovr_accuracy}, {"top1", r.top1},           {"test_macro_f1", r.test_macro_f1}};
       if (r.baseline_macro_f1 >= 0) m["trees_macro_f1"] = r.baseline_macro_f1;
       m["within"] = r.Within(tolerance);
     } else {
@@ -318,9 +322,10 @@ std::string CohortCalibration::Markdown() const {
     fusion_best += c.fusion_best;
     all_within += c.all_within;
   }
-  std::snprintf(buf, sizeof(buf),
-                "\nEvery model within %.2f of the paper's macro-F1 in %d of %zu cohorts; fusion the best in %d of %zu.\n",
-                tol, all_within, cohorts.size(), fusion_best, cohorts.size());
+  std::snprintf(
+      buf, sizeof(buf),
+      "\nEvery model within %.2f of the paper's macro-F1 in %d of %zu cohorts; fusion the best in %d of %zu.\n", tol,
+      all_within, cohorts.size(), fusion_best, cohorts.size());
   s += buf;
   return s;
 }
@@ -339,7 +344,8 @@ std::string CohortCalibration::Json() const {
         if (c.rows.at(i).baseline_macro_f1 >= 0) trees.push_back(c.rows.at(i).baseline_macro_f1);
       }
       const MeanSd o = Summarize(ours);
-      nlohmann::ordered_json x = {{"paper_macro_f1", first.paper.macro_f1}, {"macro_f1", ours}, {"mean", o.mean}, {"sd", o.sd}};
+      nlohmann::ordered_json x = {
+          {"paper_macro_f1", first.paper.macro_f1}, {"macro_f1", ours}, {"mean", o.mean}, {"sd", o.sd}};
       if (!trees.empty()) {
         const MeanSd t = Summarize(trees);
         x["trees"] = {{"macro_f1", trees}, {"mean", t.mean}, {"sd", t.sd}};

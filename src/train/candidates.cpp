@@ -43,7 +43,8 @@ nlohmann::ordered_json Choice::ToJson() const {
   if (kind == model::DeployKind::kBlend) j["network_weight"] = network_weight;
   j["forced"] = forced;
   j["validation"] = validation;
-  j["validation_scores"] = {{"network", Scores(val_network)}, {"trees", Scores(val_trees)}, {"blend", Scores(val_blend)}};
+  j["validation_scores"] = {
+      {"network", Scores(val_network)}, {"trees", Scores(val_trees)}, {"blend", Scores(val_blend)}};
   if (!std::isnan(network_gain)) {
     j["gain_over_trees"] = {{"blend", {{"mean", blend_gain}, {"se", blend_gain_se}}},
                             {"network", {{"mean", network_gain}, {"se", network_gain_se}}}};
@@ -106,8 +107,7 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
       c.kind = model::DeployKind::kBlend;
       c.reason = "--model blend (weight from validation)";
       return c;
-    case ModelChoice::kAuto:
-      break;
+    case ModelChoice::kAuto: break;
   }
   RC_CHECK(c.val_trees.n > 0 && c.val_network.n > 0, "the choice needs both candidates' validation");
   size_t total = 0;

@@ -31,10 +31,10 @@ torch::Tensor Blend(const CandidateProbs& p, double network_weight);
 // What was chosen, from which validation scores.
 struct Choice {
   model::DeployKind kind = model::DeployKind::kNetwork;
-  double network_weight = 1.0;  // blend's
-  bool forced = false;          // --model network|trees|blend
+  double network_weight = 1.0;                // blend's
+  bool forced = false;                        // --model network|trees|blend
   Metrics val_network, val_trees, val_blend;  // on the validation motions (empty where not fitted)
-  std::string validation;  // how the validation motions were held out
+  std::string validation;                     // how the validation motions were held out
   // Per candidate other than the trees: the mean and standard error over the validation folds
   // of its macro-F1 minus the trees' (the one-standard-error rule); NaN where not computed.
   double blend_gain = NAN, blend_gain_se = NAN, network_gain = NAN, network_gain_se = NAN;

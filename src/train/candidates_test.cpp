@@ -1,3 +1,5 @@
+// Tests of the deployed model's choice: the trees are replaced only by a candidate better on
+// validation by more than one standard error.
 #include <gtest/gtest.h>
 
 #include <torch/torch.h>

@@ -1,3 +1,5 @@
+// Data-parallel training (distributed.h): the rendezvous store, the Gloo process group and the
+// launcher's environment (torchrun, SLURM).
 #include "reachcast/train/distributed.h"
 
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
@@ -12,9 +14,9 @@
 
 namespace reachcast::train {
 
-bool DistributedOptions::IsValid(std::string* error) const {
+bool DistributedOptions::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, const std::string& v, const std::string& why) {
-    if (error) *error = f + " = '" + v + "': " + why;
+    if (error) *error = {f, v, why};
     return false;
   };
   if (world_size < 1 || world_size > 1024) return fail("world_size", std::to_string(world_size), "must be 1..1024");
@@ -39,7 +41,8 @@ int EnvironmentInt(const std::function<const char*(const char*)>& get, const cha
   errno = 0;
   const long v = std::strtol(text.c_str(), &end, 10);
   if (text.empty() || *end != '\0' || errno != 0 || v < lo || v > hi) {
-    throw InputError("environment", name, text, "expected an integer in " + std::to_string(lo) + ".." + std::to_string(hi));
+    throw InputError("environment", name, text,
+                     "expected an integer in " + std::to_string(lo) + ".." + std::to_string(hi));
   }
   return static_cast<int>(v);
 }
@@ -61,8 +64,9 @@ bool FromLauncherEnvironment(const std::function<const char*(const char*)>& get,
   d.rank = EnvironmentInt(get, rank, 0, d.world_size - 1);
   const char* addr = get("MASTER_ADDR");
   if (d.world_size > 1 && (!addr || !*addr)) {
-    throw InputError("environment", "MASTER_ADDR", "", std::string(world) + " = " + std::to_string(d.world_size) +
-                                                           " asks for several ranks: set MASTER_ADDR to rank 0's host");
+    throw InputError("environment", "MASTER_ADDR", "",
+                     std::string(world) + " = " + std::to_string(d.world_size) +
+                         " asks for several ranks: set MASTER_ADDR to rank 0's host");
   }
   const int port = get("MASTER_PORT") ? EnvironmentInt(get, "MASTER_PORT", 1, 65535) : 29500;
   if (addr && *addr) d.master = std::string(addr) + ":" + std::to_string(port);
@@ -79,7 +83,7 @@ struct ProcessGroup::Impl {
 };
 
 ProcessGroup::ProcessGroup(const DistributedOptions& o) : impl_(std::make_unique<Impl>()) {
-  std::string err;
+  SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting("distributed training", err);
   const auto colon = o.master.rfind(':');
   const std::string host = o.master.substr(0, colon);

@@ -1,3 +1,5 @@
+// Early prediction (early.h): a run's model along the observed time and the fraction of the
+// motion, and a confidence stopping rule.
 #include "reachcast/train/run_artefacts.h"
 #include "reachcast/train/early.h"
 #include "reachcast/core/json_text.h"
@@ -23,9 +25,9 @@ namespace fs = std::filesystem;
 
 namespace reachcast::train {
 
-bool EarlyOptions::IsValid(std::string* error) const {
+bool EarlyOptions::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, double v, const std::string& why) {
-    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    if (error) *error = {f, std::to_string(v), why};
     return false;
   };
   if (!(step_s > 0.0 && step_s <= 5.0)) return fail("step_s", step_s, "must be in (0, 5] seconds");
@@ -46,7 +48,8 @@ namespace {
 torch::Tensor ProbabilitiesAt(const SetProbabilities& probabilities, int classes, const TensorSet& all,
                               const std::vector<Observation>& obs) {
   std::map<std::pair<int, int>, std::vector<int64_t>> groups;
-  for (size_t i = 0; i < obs.size(); ++i) groups[{obs[i].camera_rows, obs[i].imu_rows}].push_back(static_cast<int64_t>(i));
+  for (size_t i = 0; i < obs.size(); ++i)
+    groups[{obs[i].camera_rows, obs[i].imu_rows}].push_back(static_cast<int64_t>(i));
   torch::Tensor out = torch::zeros({all.size(), classes});
   for (const auto& [key, rows] : groups) {
     Observation o;
@@ -86,13 +89,13 @@ Observation Clamp(Observation o, const TensorSet& s) {
 
 EarlyResult EvaluateEarly(model::ReachNet& net, const dataset::DatasetInfo& info, const std::vector<size_t>& motions,
                           const EarlyOptions& o) {
-  return EvaluateEarly([&](const TensorSet& s) { return PredictProbabilities(net, s, o.batch_size); }, net->config, info,
-                       motions, o);
+  return EvaluateEarly([&](const TensorSet& s) { return PredictProbabilities(net, s, o.batch_size); }, net->config,
+                       info, motions, o);
 }
 
 EarlyResult EvaluateEarly(const SetProbabilities& probabilities, const model::ModelConfig& config,
                           const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const EarlyOptions& o) {
-  std::string err;
+  SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting("early", err);
   if (motions.empty()) throw InputError(info.dir, "motions", "0", "no motions to evaluate");
   const TensorSet all = LoadTensors(info, motions, config);
@@ -141,8 +144,8 @@ EarlyResult EvaluateEarly(const SetProbabilities& probabilities, const model::Mo
   for (double f : o.fractions) {
     std::vector<double> seen(n);
     for (size_t i = 0; i < n; ++i) seen[i] = std::min(f * duration[i], r.horizon_s);
-    r.by_fraction.push_back(Score(ProbabilitiesAt(probabilities, config.num_classes, all, observe(seen)), truth, info.classes, f,
-                                  mean(seen)));
+    r.by_fraction.push_back(Score(ProbabilitiesAt(probabilities, config.num_classes, all, observe(seen)), truth,
+                                  info.classes, f, mean(seen)));
   }
 
   // Confidence stopping: the first grid time (before the motion ends) whose top probability
@@ -209,8 +212,8 @@ std::string EarlyResult::Table() const {
   }
   s << "  fraction of motion   | top-1   macro-F1  column  row\n";
   for (const EarlyPoint& p : by_fraction) {
-    std::snprintf(b, sizeof(b), "  %3.0f %%  (%.2f s)     | %.3f   %.3f     %.3f   %.3f\n", 100 * p.at, p.mean_observed_s,
-                  p.top1, p.macro_f1, p.column_accuracy, p.row_accuracy);
+    std::snprintf(b, sizeof(b), "  %3.0f %%  (%.2f s)     | %.3f   %.3f     %.3f   %.3f\n", 100 * p.at,
+                  p.mean_observed_s, p.top1, p.macro_f1, p.column_accuracy, p.row_accuracy);
     s << b;
   }
   s << "  stop when top p >=   | accuracy earliness harmonic-mean decision  grace  at-full\n";
@@ -226,7 +229,8 @@ std::string EarlyResult::Table() const {
 void EarlyResult::Write(const std::string& out) const {
   std::error_code ec;
   fs::create_directories(out, ec);
-  if (ec) throw InputError(out, "mkdir", ec.message(), "cannot create the output folder");  // atomic: EarlyRun stages it
+  if (ec)
+    throw InputError(out, "mkdir", ec.message(), "cannot create the output folder");  // atomic: EarlyRun stages it
   auto points = [](const std::vector<EarlyPoint>& v, const std::string& key) {
     std::ostringstream c;
     c << key << ",n,mean_observed_s,top1,macro_f1,column_accuracy,row_accuracy\n";
@@ -236,8 +240,8 @@ void EarlyResult::Write(const std::string& out) const {
       } else {
         c << p.at;
       }
-      c << ',' << p.n << ',' << p.mean_observed_s << ',' << p.top1 << ',' << p.macro_f1 << ',' << p.column_accuracy << ','
-        << p.row_accuracy << '\n';
+      c << ',' << p.n << ',' << p.mean_observed_s << ',' << p.top1 << ',' << p.macro_f1 << ',' << p.column_accuracy
+        << ',' << p.row_accuracy << '\n';
     }
     return c.str();
   };
@@ -254,30 +258,40 @@ void EarlyResult::Write(const std::string& out) const {
   for (const StoppingPoint& p : stopping) {
     c << p.threshold << ',' << p.n << ',' << p.accuracy << ',' << p.earliness << ',' << p.harmonic_mean << ','
       << p.mean_decision_s << ',' << p.mean_grace_s << ',' << p.at_full << '\n';
-    j["stopping"].push_back({{"threshold", p.threshold}, {"accuracy", p.accuracy}, {"earliness", p.earliness},
-                             {"harmonic_mean", p.harmonic_mean}, {"mean_decision_s", p.mean_decision_s},
-                             {"mean_grace_s", p.mean_grace_s}, {"decided_at_full", p.at_full}});
+    j["stopping"].push_back({{"threshold", p.threshold},
+                             {"accuracy", p.accuracy},
+                             {"earliness", p.earliness},
+                             {"harmonic_mean", p.harmonic_mean},
+                             {"mean_decision_s", p.mean_decision_s},
+                             {"mean_grace_s", p.mean_grace_s},
+                             {"decided_at_full", p.at_full}});
   }
   WriteFileAtomic((fs::path(out) / "early_stopping.csv").string(), c.str());
   auto json_points = [](const std::vector<EarlyPoint>& v) {
     nlohmann::json a = nlohmann::json::array();
     for (const EarlyPoint& p : v) {
-      a.push_back({{"at", p.at < 0 ? nlohmann::json("full") : nlohmann::json(p.at)}, {"n", p.n},
-                   {"mean_observed_s", p.mean_observed_s}, {"top1", p.top1}, {"macro_f1", p.macro_f1},
-                   {"column_accuracy", p.column_accuracy}, {"row_accuracy", p.row_accuracy}});
+      a.push_back({{"at", p.at < 0 ? nlohmann::json("full") : nlohmann::json(p.at)},
+                   {"n", p.n},
+                   {"mean_observed_s", p.mean_observed_s},
+                   {"top1", p.top1},
+                   {"macro_f1", p.macro_f1},
+                   {"column_accuracy", p.column_accuracy},
+                   {"row_accuracy", p.row_accuracy}});
     }
     return a;
   };
   j["by_time"] = json_points(by_time);
   j["by_fraction"] = json_points(by_fraction);
-  WriteFileAtomic((fs::path(out) / "early.json").string(), JsonText(j, (fs::path(out) / "early.json").string(), 2) + "\n");
+  WriteFileAtomic((fs::path(out) / "early.json").string(),
+                  JsonText(j, (fs::path(out) / "early.json").string(), 2) + "\n");
 }
 
-EarlyResult EarlyRun(const std::string& run, const std::string& dataset, const std::string& out, const EarlyOptions& o) {
+EarlyResult EarlyRun(const std::string& run, const std::string& dataset, const std::string& out,
+                     const EarlyOptions& o) {
   LoadedRun lr = LoadRun(run, dataset);
   std::vector<size_t> test;
   for (size_t i = 0; i < lr.info.motions.size(); ++i) {
-    if (lr.info.motions[i].split == "test") test.push_back(i);
+    if (lr.info.motions[i].split == dataset::Split::kTest) test.push_back(i);
   }
   if (test.empty()) throw InputError(lr.dataset_dir, "split", "test", "no test motions");
   // The deployed model (network, trees or blend), as evaluate and replay run it.

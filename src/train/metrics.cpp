@@ -1,3 +1,5 @@
+// Classification metrics (metrics.h): top-1 beside the paper's one-vs-rest accuracy, macro
+// precision, recall and F1, confusion, column and row accuracy.
 #include "reachcast/train/metrics.h"
 
 #include <cmath>

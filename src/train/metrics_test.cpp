@@ -1,3 +1,4 @@
+// Tests of the metrics against scikit-learn, and of the calibration's tables.
 #include <gtest/gtest.h>
 
 #include <tuple>
@@ -23,8 +24,10 @@ TEST(Metrics, EveryMetricEqualsScikitLearn) {
     const int t = static_cast<int>(rng.Below(9));
     int p = t;
     const double u = rng.Uniform();
-    if (u < 0.25) p = (t / 3) * 3 + static_cast<int>(rng.Below(3));  // same row
-    else if (u < 0.4) p = static_cast<int>(rng.Below(9));
+    if (u < 0.25)
+      p = (t / 3) * 3 + static_cast<int>(rng.Below(3));  // same row
+    else if (u < 0.4)
+      p = static_cast<int>(rng.Below(9));
     if (p == 8 && u < 0.7) p = 7;  // class 8 rarely predicted
     truth.push_back(t);
     pred.push_back(p);
@@ -44,7 +47,8 @@ TEST(Metrics, EveryMetricEqualsScikitLearn) {
        << "import numpy as np\novr=np.mean([accuracy_score(np.array(t)==c, np.array(p)==c) for c in range(9)])\n"
        << "print(json.dumps({'acc':accuracy_score(t,p),'mp':mp,'mr':mr,'mf':mf,'pr':pr.tolist(),'rc':rc.tolist(),"
        << "'f1':f1.tolist(),'cm':cm.tolist(),'ovr':float(ovr),"
-       << "'col':accuracy_score([x%3 for x in t],[x%3 for x in p]),'row':accuracy_score([x//3 for x in t],[x//3 for x in p])}))\n";
+       << "'col':accuracy_score([x%3 for x in t],[x%3 for x in p]),'row':accuracy_score([x//3 for x in t],[x//3 for x "
+          "in p])}))\n";
   std::ofstream(dir / "sk.py") << code.str();
   std::string out;
   ASSERT_EQ(testing_util::RunCommand("/usr/bin/python3 " + (dir / "sk.py"), &out), 0) << out;
@@ -82,8 +86,8 @@ TEST(Metrics, MeanAndSdOverFolds) {
 TEST(Calibration, CohortsGiveEachModelsMeanAndSd) {
   auto cohort = [](double face, double fusion) {
     Calibration c;
-    for (const auto& [name, f1, paper] : {std::tuple<std::string, double, double>{"face", face, 0.59},
-                                          {"face+imu+depth", fusion, 0.69}}) {
+    for (const auto& [name, f1, paper] :
+         {std::tuple<std::string, double, double>{"face", face, 0.59}, {"face+imu+depth", fusion, 0.69}}) {
       CalibrationRow r;
       r.model = name;
       r.paper.macro_f1 = paper;
@@ -122,9 +126,9 @@ TEST(Calibration, TableSetsOursBesideThePapersAndJudgesTheTarget) {
     r.summary.test.macro_f1 = test_f1;
     return r;
   };
-  std::vector<ComparisonRow> rows = {row("face", 0.55, 0.9, false),           row("xgboost face", 0.5, 0.5, true),
-                                     row("imu", 0.70, 0.1, false),            row("depth", 0.60, 0.1, false),
-                                     row("face+imu+depth", 0.72, 0.1, false), row("imu,depth", 0.99, 0.9, false)};
+  std::vector<ComparisonRow> rows = {
+      row("face", 0.55, 0.9, false),  row("xgboost face", 0.5, 0.5, true),     row("imu", 0.70, 0.1, false),
+      row("depth", 0.60, 0.1, false), row("face+imu+depth", 0.72, 0.1, false), row("imu,depth", 0.99, 0.9, false)};
   Calibration c = Calibrate(rows);
   ASSERT_EQ(c.rows.size(), 4u);
   EXPECT_EQ(c.rows[0].model, "face");
@@ -207,7 +211,8 @@ TEST(Calibration, TableSetsOursBesideThePapersAndJudgesTheTarget) {
   EXPECT_TRUE(CalibrationModalities("imu").imu);
   c = Calibrate(rows, 0.07, {"imu", "face+imu+depth"});
   EXPECT_TRUE(c.fusion_best);  // 0.1 against the IMU's 0.1: the face did not run
-  EXPECT_NE(c.Markdown().find("Fusion at or above the single models that ran: yes."), std::string::npos) << c.Markdown();
+  EXPECT_NE(c.Markdown().find("Fusion at or above the single models that ran: yes."), std::string::npos)
+      << c.Markdown();
   c = Calibrate(rows, 0.07, {"face", "imu"});
   EXPECT_FALSE(c.fusion_best);  // fusion did not run
   // A model asked for but missing from the comparison, and bad lists, are named.

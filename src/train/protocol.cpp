@@ -7,6 +7,7 @@
 #include <map>
 
 #include "folds.h"
+#include "reachcast/core/enum_names.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/rng.h"
 #include "reachcast/train/metrics.h"
@@ -65,12 +66,28 @@ std::vector<model::ModalitySet> PaperModels() {
   return {{true, false, false}, {false, true, false}, {false, false, true}, {true, true, true}};
 }
 
-std::string_view ProtocolName(Protocol p) { return p == Protocol::kLopo ? "lopo" : "paper"; }
+namespace {
+constexpr EnumNames<Protocol, 2> kProtocolNames{{{Protocol::kPaper, "paper"}, {Protocol::kLopo, "lopo"}}};
+constexpr EnumNames<Validation, 3> kValidationNames{{{Validation::kMotions, "motions"},
+                                                     {Validation::kParticipants, "participants"},
+                                                     {Validation::kParticipantFolds, "participant-folds"}}};
+constexpr EnumNames<ModelChoice, 4> kModelChoiceNames{{{ModelChoice::kAuto, "auto"},
+                                                       {ModelChoice::kNetwork, "network"},
+                                                       {ModelChoice::kTrees, "trees"},
+                                                       {ModelChoice::kBlend, "blend"}}};
+}  // namespace
 
+std::string_view ProtocolName(Protocol p) { return NameOf(kProtocolNames, p); }
 Protocol ParseProtocol(const std::string& name, const std::string& source, const std::string& field) {
-  if (name == "paper") return Protocol::kPaper;
-  if (name == "lopo") return Protocol::kLopo;
-  throw InputError(source, field, name, "expected paper or lopo");
+  return ParseName(kProtocolNames, name, source, field);
+}
+std::string_view ValidationName(Validation v) { return NameOf(kValidationNames, v); }
+Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field) {
+  return name.empty() ? Validation::kMotions : ParseName(kValidationNames, name, source, field);  // "": the default
+}
+std::string_view ModelChoiceName(ModelChoice m) { return NameOf(kModelChoiceNames, m); }
+ModelChoice ParseModelChoice(const std::string& name, const std::string& source, const std::string& field) {
+  return ParseName(kModelChoiceNames, name, source, field);
 }
 
 std::string ProtocolDescription(Protocol p, int folds) {
@@ -79,32 +96,14 @@ std::string ProtocolDescription(Protocol p, int folds) {
          "-fold cross-validation on the training split";
 }
 
-std::string_view ValidationName(Validation v) {
-  switch (v) {
-    case Validation::kParticipants:
-      return "participants";
-    case Validation::kParticipantFolds:
-      return "participant-folds";
-    case Validation::kMotions:
-      break;
-  }
-  return "motions";
-}
-
-Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field) {
-  if (name.empty() || name == "motions") return Validation::kMotions;
-  if (name == "participants") return Validation::kParticipants;
-  if (name == "participant-folds") return Validation::kParticipantFolds;
-  throw InputError(source, field, name, "expected motions, participants or participant-folds");
-}
-
 ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, Protocol protocol, int folds, uint64_t seed) {
   ProtocolPlan plan;
   if (protocol == Protocol::kLopo) {
     std::map<int, std::vector<size_t>> by_participant;
     for (size_t i = 0; i < info.motions.size(); ++i) by_participant[info.motions[i].participant].push_back(i);
     if (by_participant.size() < 2) {
-      throw InputError(info.dir, "participants", std::to_string(by_participant.size()), "leave-one-out needs two or more");
+      throw InputError(info.dir, "participants", std::to_string(by_participant.size()),
+                       "leave-one-out needs two or more");
     }
     for (const auto& [pid, held] : by_participant) {
       EvalFold f;
@@ -118,7 +117,8 @@ ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, Protocol protocol, i
     }
     return plan;
   }
-  for (size_t i = 0; i < info.motions.size(); ++i) (info.motions[i].split == "test" ? plan.test : plan.train).push_back(i);
+  for (size_t i = 0; i < info.motions.size(); ++i)
+    (info.motions[i].split == dataset::Split::kTest ? plan.test : plan.train).push_back(i);
   if (plan.test.empty()) throw InputError(info.dir, "split", "", "the dataset has no test motions");
   if (folds >= 2) {
     const std::vector<int> fold = StratifiedFolds(Labels(info, plan.train), folds, seed);
@@ -130,23 +130,6 @@ ProtocolPlan PlanProtocol(const dataset::DatasetInfo& info, Protocol protocol, i
     }
   }
   return plan;
-}
-
-std::string_view ModelChoiceName(ModelChoice m) {
-  switch (m) {
-    case ModelChoice::kNetwork: return "network";
-    case ModelChoice::kTrees: return "trees";
-    case ModelChoice::kBlend: return "blend";
-    case ModelChoice::kAuto: break;
-  }
-  return "auto";
-}
-
-ModelChoice ParseModelChoice(const std::string& name, const std::string& source, const std::string& field) {
-  for (ModelChoice m : {ModelChoice::kAuto, ModelChoice::kNetwork, ModelChoice::kTrees, ModelChoice::kBlend}) {
-    if (ModelChoiceName(m) == name) return m;
-  }
-  throw InputError(source, field, name, "expected auto, network, trees or blend");
 }
 
 }  // namespace reachcast::train

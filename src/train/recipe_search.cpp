@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "folds.h"
+#include "reachcast/core/enum_names.h"
 
 namespace fs = std::filesystem;
 
@@ -126,16 +127,15 @@ TrainResult FitOnSplit(const dataset::DatasetInfo& info, const model::ModelConfi
   return r;
 }
 
-std::string_view RecipeChangeName(RecipeChange c) {
-  switch (c) {
-    case RecipeChange::kSlowCosineLr: return "slow_cosine_lr";
-    case RecipeChange::kFaceRelative: return "face_relative";
-    case RecipeChange::kFacePerFrame: return "face_per_frame";
-    case RecipeChange::kAugment: return "augment";
-    case RecipeChange::kModalityDropout: break;
-  }
-  return "modality_dropout";
-}
+namespace {
+constexpr EnumNames<RecipeChange, 5> kRecipeChangeNames{{{RecipeChange::kSlowCosineLr, "slow_cosine_lr"},
+                                                         {RecipeChange::kFaceRelative, "face_relative"},
+                                                         {RecipeChange::kFacePerFrame, "face_per_frame"},
+                                                         {RecipeChange::kAugment, "augment"},
+                                                         {RecipeChange::kModalityDropout, "modality_dropout"}}};
+}  // namespace
+
+std::string_view RecipeChangeName(RecipeChange c) { return NameOf(kRecipeChangeNames, c); }
 
 std::string RecipeTrialName(const RecipeTrial& t) {
   std::string name;
@@ -182,9 +182,9 @@ void Recipe::Into(const model::ModelConfig& base, const TrainOptions& train, mod
 }
 
 nlohmann::ordered_json Recipe::Json() const {
-  nlohmann::ordered_json j = {{"face_relative", face_relative},   {"face_per_frame", face_per_frame},
-                              {"augment", augment},               {"modality_dropout", modality_dropout},
-                              {"learning_rate", learning_rate},   {"cosine_schedule", cosine}};
+  nlohmann::ordered_json j = {
+      {"face_relative", face_relative},       {"face_per_frame", face_per_frame}, {"augment", augment},
+      {"modality_dropout", modality_dropout}, {"learning_rate", learning_rate},   {"cosine_schedule", cosine}};
   if (!trials.empty()) j["chosen_by"] = chosen_by, j["trials"] = trials;
   return j;
 }

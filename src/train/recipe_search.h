@@ -40,7 +40,7 @@ std::string RecipeTrialName(const RecipeTrial& t);
 // What a fit was trained with, as run.json and metrics.json record it.
 struct Recipe {
   bool face_relative = false, face_per_frame = false, augment = false, cosine = false;
-  double modality_dropout = 0, learning_rate = 0;  // 0: the preset's
+  double modality_dropout = 0, learning_rate = 0;           // 0: the preset's
   nlohmann::ordered_json trials = nlohmann::json::array();  // the search's steps (empty without one)
   std::string chosen_by;                                    // what judged the trials
 

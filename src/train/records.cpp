@@ -115,7 +115,8 @@ std::string MetricsCsvRow(const std::string& key, const Metrics& m) {
   return r.str();
 }
 
-Metrics EvaluateProbabilities(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs) {
+Metrics EvaluateProbabilities(const dataset::DatasetInfo& info, const std::vector<size_t>& idx,
+                              const torch::Tensor& probs) {
   const auto pred = probs.argmax(1);
   std::vector<int> p;
   for (int64_t i = 0; i < probs.size(0); ++i) p.push_back(static_cast<int>(pred[i].item<int64_t>()));
@@ -147,7 +148,6 @@ void WriteLearningCurves(const std::vector<EpochLog>& log, const std::string& pa
   }
   analysis::WriteLearningCurveFigure({train, val}, {f1}, path);
 }
-
 
 std::string HistoryCsv(const std::vector<EpochLog>& log) {
   std::string out = "epoch,train_loss,val_loss,val_macro_f1,learning_rate,seconds\n";

@@ -39,7 +39,8 @@ void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t
                       const std::string& path);
 
 // The metrics of class probabilities [N, K] of the motions idx.
-Metrics EvaluateProbabilities(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs);
+Metrics EvaluateProbabilities(const dataset::DatasetInfo& info, const std::vector<size_t>& idx,
+                              const torch::Tensor& probs);
 
 // Every option a run was started with (run.json's "hyperparameters"), the software that ran
 // it and its command line, into a run.json or metrics.json object.

@@ -26,9 +26,10 @@ std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vect
     const std::string name = m.Text('+');
     if (log) log("model " + name);
     const RunSummary s = RunProtocol(r, (fs::path(out) / name).string(), log);
-    rows.push_back({name, false, s, {}});
+    rows.push_back({name, false, m, s, {}});
     if (early) {
-      rows.back().early = EarlyRun((fs::path(out) / name).string(), "", (fs::path(out) / name / "early").string(), *early);
+      rows.back().early =
+          EarlyRun((fs::path(out) / name).string(), "", (fs::path(out) / name / "early").string(), *early);
     }
     auto row = [&](const std::string& label, const RunSummary& x) {
       csv << label << ',' << x.cv_top1.mean << ',' << x.cv_top1.sd << ',' << x.cv_ovr.mean << ',' << x.cv_macro_f1.mean
@@ -52,6 +53,7 @@ std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vect
       ComparisonRow br;
       br.name = BaselineRowName(name);
       br.baseline = true;
+      br.modalities = m;
       br.summary = t;
       rows.push_back(br);
       row(br.name, t);
@@ -71,8 +73,8 @@ void WriteEarlyComparison(const std::vector<ComparisonRow>& rows, const std::str
     analysis::Curve a{r.name, {}, {}}, b{r.name, {}, {}}, c{r.name, {}, {}}, d{r.name, {}, {}};
     for (const EarlyPoint& p : r.early.by_time) {
       csv << r.name << ",time," << (p.at < 0 ? std::string("full") : std::to_string(p.at)) << ',' << p.n << ','
-          << p.mean_observed_s << ',' << p.top1 << ',' << p.macro_f1 << ',' << p.column_accuracy << ',' << p.row_accuracy
-          << '\n';
+          << p.mean_observed_s << ',' << p.top1 << ',' << p.macro_f1 << ',' << p.column_accuracy << ','
+          << p.row_accuracy << '\n';
       if (p.at < 0) continue;
       a.x.push_back(p.at), a.y.push_back(p.top1);
       c.x.push_back(p.at), c.y.push_back(p.column_accuracy);
@@ -136,8 +138,9 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
   char b[256];
   // Leave one participant out has folds of people and no test split.
   const bool lopo = !rows.empty() && rows.front().summary.protocol == Protocol::kLopo;
-  std::snprintf(b, sizeof(b), "%-26s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model", lopo ? "LOPO top-1" : "CV top-1",
-                lopo ? "OvR" : "CV OvR", lopo ? "F1" : "CV F1", "test", "OvR", "F1", "column");
+  std::snprintf(b, sizeof(b), "%-26s | %-15s %-7s %-7s | %-6s %-7s %-6s %-6s\n", "model",
+                lopo ? "LOPO top-1" : "CV top-1", lopo ? "OvR" : "CV OvR", lopo ? "F1" : "CV F1", "test", "OvR", "F1",
+                "column");
   s << b;
   auto line = [&](const std::string& name, const RunSummary& x) {
     char cv[64];
@@ -173,13 +176,15 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
       line(std::string(deployed ? "  * " : "    ") + c.name, cs);
       chose = true;
     }
-    if (!x.candidates.empty() && x.protocol == Protocol::kLopo) s << "    deployed per participant: " << x.deployed << '\n';
+    if (!x.candidates.empty() && x.protocol == Protocol::kLopo)
+      s << "    deployed per participant: " << x.deployed << '\n';
   }
   s << "(top-1: ordinary accuracy; OvR: the paper's one-vs-rest average = 1 - 2 (1 - top-1) / K; xgboost: gradient-"
        "boosted trees on the same windows and folds)\n";
   if (chose) {
     s << "(under each model its candidates: the network, the gradient-boosted trees and their blend; * the one "
-         "deployed, chosen by validation on folds of whole participants of the training split, not by the test split)\n";
+         "deployed, chosen by validation on folds of whole participants of the training split, not by the test "
+         "split)\n";
   }
   return s.str();
 }
@@ -217,26 +222,29 @@ std::string RunSummary::Report() const {
                     fold_participants[i], folds[i].n, folds[i].top1, folds[i].ovr_accuracy, folds[i].macro_f1);
       s << b;
     }
-    std::snprintf(b, sizeof(b),
-                  "leave-one-participant-out (%zu participants): top-1 %.3f +- %.3f, one-vs-rest (paper's) %.3f +- %.3f, "
-                  "macro-F1 %.3f +- %.3f",
-                  folds.size(), cv_top1.mean, cv_top1.sd, cv_ovr.mean, cv_ovr.sd, cv_macro_f1.mean, cv_macro_f1.sd);
+    std::snprintf(
+        b, sizeof(b),
+        "leave-one-participant-out (%zu participants): top-1 %.3f +- %.3f, one-vs-rest (paper's) %.3f +- %.3f, "
+        "macro-F1 %.3f +- %.3f",
+        folds.size(), cv_top1.mean, cv_top1.sd, cv_ovr.mean, cv_ovr.sd, cv_macro_f1.mean, cv_macro_f1.sd);
     s << b;
     if (!candidates.empty()) s << '\n' << CandidatesReport();
     return s.str();
   }
   if (!folds.empty()) {
-    std::snprintf(b, sizeof(b),
-                  "cross-validation (%zu folds): top-1 %.3f +- %.3f, one-vs-rest (paper's) %.3f +- %.3f, macro-F1 %.3f +- "
-                  "%.3f, precision %.3f, recall %.3f\n",
-                  folds.size(), cv_top1.mean, cv_top1.sd, cv_ovr.mean, cv_ovr.sd, cv_macro_f1.mean, cv_macro_f1.sd,
-                  cv_macro_precision.mean, cv_macro_recall.mean);
+    std::snprintf(
+        b, sizeof(b),
+        "cross-validation (%zu folds): top-1 %.3f +- %.3f, one-vs-rest (paper's) %.3f +- %.3f, macro-F1 %.3f +- "
+        "%.3f, precision %.3f, recall %.3f\n",
+        folds.size(), cv_top1.mean, cv_top1.sd, cv_ovr.mean, cv_ovr.sd, cv_macro_f1.mean, cv_macro_f1.sd,
+        cv_macro_precision.mean, cv_macro_recall.mean);
     s << b;
   }
-  std::snprintf(b, sizeof(b),
-                "test split (%d motions): top-1 %.3f, one-vs-rest (paper's) %.3f, macro-F1 %.3f, precision %.3f, recall "
-                "%.3f",
-                test.n, test.top1, test.ovr_accuracy, test.macro_f1, test.macro_precision, test.macro_recall);
+  std::snprintf(
+      b, sizeof(b),
+      "test split (%d motions): top-1 %.3f, one-vs-rest (paper's) %.3f, macro-F1 %.3f, precision %.3f, recall "
+      "%.3f",
+      test.n, test.top1, test.ovr_accuracy, test.macro_f1, test.macro_precision, test.macro_recall);
   s << b;
   if (test.column_accuracy >= 0) {
     std::snprintf(b, sizeof(b), ", column %.3f, row %.3f", test.column_accuracy, test.row_accuracy);
@@ -251,6 +259,5 @@ const CandidateSummary* RunSummary::Candidate(const std::string& name) const {
   }
   return nullptr;
 }
-
 
 }  // namespace reachcast::train

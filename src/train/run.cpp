@@ -47,7 +47,8 @@ struct ProtocolRun {
 
 // Step 1: the options checked against each other and the dataset, the model fitted to it.
 ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, const LogFn& log) {
-  if (o.folds < 0 || o.folds == 1 || o.folds > 50) throw InputError("train", "--folds", std::to_string(o.folds), "0 or 2..50");
+  if (o.folds < 0 || o.folds == 1 || o.folds > 50)
+    throw InputError("train", "--folds", std::to_string(o.folds), "0 or 2..50");
   if (!(o.observe_s >= 0)) throw InputError("train", "--observe", std::to_string(o.observe_s), "must be >= 0 seconds");
   if (o.protocol == Protocol::kPaper && o.only_fold > 0 && o.folds < 2) {
     throw InputError("train", "--only-fold", std::to_string(o.only_fold), "needs --folds 2 or more");
@@ -62,7 +63,7 @@ ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, cons
   }
   if (o.depth_input_pool > 0) r.c.depth_input_pool = o.depth_input_pool;
   FitToDataset(&r.c, r.info);
-  std::string err;
+  SettingProblem err;
   if (!r.c.IsValid(&err)) throw InvalidSetting("train", err, "model");
   r.limit = o.observe_s > 0 ? ObserveSeconds(r.info, o.observe_s) : Observation{};
   r.plan = PlanProtocol(r.info, o.protocol, o.folds, o.train.seed);
@@ -80,11 +81,11 @@ ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, cons
 // One fold's candidates on its held motions, and what it deployed.
 struct FoldResult {
   Choice choice;
-  CandidateProbs held;       // each candidate's probabilities of the held motions
-  torch::Tensor deployed;    // the chosen candidate's
-  Metrics metrics;           // the deployed model's on the held motions
+  CandidateProbs held;            // each candidate's probabilities of the held motions
+  torch::Tensor deployed;         // the chosen candidate's
+  Metrics metrics;                // the deployed model's on the held motions
   nlohmann::ordered_json recipe;  // the network's
-  TrainResult net;           // the fits, for the final export
+  TrainResult net;                // the fits, for the final export
   model::TreeModel trees;
 };
 
@@ -105,8 +106,8 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
     const std::string gs = ".val" + std::to_string(g + 1);
     if (p.fits_network) {
       Recipe recipe;
-      TrainResult r = FitWithRecipe(p.info, p.c, inner, tr, checkpoint.empty() ? checkpoint : checkpoint + gs, p.log, tag + gs,
-                          p.limit, &recipe);
+      TrainResult r = FitWithRecipe(p.info, p.c, inner, tr, checkpoint.empty() ? checkpoint : checkpoint + gs, p.log,
+                                    tag + gs, p.limit, &recipe);
       net.push_back(PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit)));
     }
     if (p.fits_trees) trees.push_back(FitTrees(p.trees, p.info, tr).Predict(p.trees.features.Rows(va)));
@@ -134,8 +135,8 @@ bool NeedsValidation(ModelChoice m) { return m == ModelChoice::kAuto || m == Mod
 
 // One fold: the candidates fitted on its motions and tested on the held ones; with `choose`,
 // the deployed one chosen on validation folds of its own motions (else the caller chooses).
-FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::string& checkpoint, const std::string& tag,
-                          bool choose) {
+FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::string& checkpoint,
+                          const std::string& tag, bool choose) {
   FoldResult r;
   if (choose && NeedsValidation(p.o.model)) {
     std::vector<size_t> motions;
@@ -217,8 +218,9 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
   lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1,deployed\n";
   for (size_t i = 0; i < p.plan.folds.size(); ++i) {
     const EvalFold& f = p.plan.folds[i];
-    const FoldResult r = FitAndTestFold(p, f, "lopo_p" + std::to_string(f.participant), "participant " + f.name + " out",
-                                        /*choose=*/true);
+    const FoldResult r =
+        FitAndTestFold(p, f, "lopo_p" + std::to_string(f.participant), "participant " + f.name + " out",
+                       /*choose=*/true);
     recipes[i] = r.recipe;
     choices[i] = r.choice.ToJson();
     ++chosen[std::string(model::DeployKindName(r.choice.kind))];
@@ -236,7 +238,8 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
   }
   stats.Into(s);
   tally.Into(s, {});
-  for (const auto& [kind, n] : chosen) s->deployed += (s->deployed.empty() ? "" : ", ") + kind + " " + std::to_string(n);
+  for (const auto& [kind, n] : chosen)
+    s->deployed += (s->deployed.empty() ? "" : ", ") + kind + " " + std::to_string(n);
   s->deployed_reason = "chosen per left-out participant on validation folds of the others";
   WriteFileAtomic(p.Path("lopo.csv"), lp.str());
   nlohmann::ordered_json j;
@@ -296,7 +299,8 @@ void WriteCrossValidation(const ProtocolRun& p, const CrossValidation& cv, const
     tally->Add(p.info, cv.folds[i]->held, cv.held[i], choice.network_weight);
     csv << MetricsCsvRow(cv.folds[i]->name, m);
     if (p.log) {
-      p.log("fold " + cv.folds[i]->name + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
+      p.log("fold " + cv.folds[i]->name + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " +
+            std::to_string(m.macro_f1));
     }
   }
   if (!cv.folds.empty()) stats.Into(s);
@@ -377,7 +381,8 @@ model::DeployInfo DeployedInfo(const ProtocolRun& p, const FoldResult& r, const 
   deploy.window_s = TrainedWindow(p);
   if (p.o.train.anytime) {
     deploy.anytime_min_s = p.o.train.anytime_min_s;
-    for (const dataset::MotionEntry& m : p.info.motions) deploy.anytime_max_s = std::max(deploy.anytime_max_s, m.window_s);
+    for (const dataset::MotionEntry& m : p.info.motions)
+      deploy.anytime_max_s = std::max(deploy.anytime_max_s, m.window_s);
   }
   deploy.trees_features = p.trees.spec;
   deploy.chosen = r.choice.ToJson();

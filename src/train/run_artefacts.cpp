@@ -54,13 +54,14 @@ LoadedRun LoadRun(const std::string& run, const std::string& dataset_dir) {
     r.anytime = j.value("anytime", false);
     r.info = dataset::LoadDatasetInfo(r.dataset_dir);
     if (r.info.classes != j.at("classes").get<std::vector<std::string>>()) {
-      throw InputError(r.dataset_dir + "/dataset.json", "classes", "", "differ from the classes the model was trained on");
+      throw InputError(r.dataset_dir + "/dataset.json", "classes", "",
+                       "differ from the classes the model was trained on");
     }
   } catch (const nlohmann::json::exception& e) {
     throw InputError(rj, "json", e.what(), "malformed run manifest");
   }
   const model::ModelConfig& c = r.config;
-  std::string err;
+  SettingProblem err;
   if (!c.IsValid(&err)) throw InvalidSetting(rj, err, "model");
   if (r.info.face_size != c.face_in || r.info.imu_size != c.imu_in || r.info.depth_width != c.depth_width ||
       r.info.depth_height != c.depth_height) {
@@ -98,9 +99,11 @@ Metrics EvaluateRun(const std::string& run, const std::string& dataset_dir, cons
   if (split != "test" && split != "train" && split != "all") {
     throw InputError("evaluate", "--split", split, "expected test, train or all");
   }
+  const bool all = split == "all";
+  const dataset::Split part = all ? dataset::Split::kTrain : dataset::ParseSplit(split, "evaluate", "--split");
   std::vector<size_t> idx;
   for (size_t i = 0; i < info.motions.size(); ++i) {
-    if (split == "all" || info.motions[i].split == split) idx.push_back(i);
+    if (all || info.motions[i].split == part) idx.push_back(i);
   }
   if (idx.empty()) throw InputError(ds, "split", split, "no motions in this split");
   const double observe = j.value("observe_s", 0.0);

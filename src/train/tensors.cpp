@@ -32,7 +32,8 @@ TensorSet TensorSet::Prefix(Observation o) const {
   TensorSet s = *this;
   auto cut = [](torch::Tensor& t, torch::Tensor& lengths, int rows) {
     if (!t.defined() || rows <= 0) return;
-    RC_CHECK(rows <= t.size(1), "prefix of " + std::to_string(rows) + " rows from windows of " + std::to_string(t.size(1)));
+    RC_CHECK(rows <= t.size(1),
+             "prefix of " + std::to_string(rows) + " rows from windows of " + std::to_string(t.size(1)));
     t = t.narrow(1, 0, rows);
     if (lengths.defined()) lengths = model::NormalizeLengths(lengths.clamp_max(rows), rows);
   };
@@ -72,26 +73,27 @@ TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t
   std::vector<int64_t> labels;
   // Windows of different lengths are padded with zero rows to the longest one (cut to the
   // observation asked for) and their lengths kept.
-  auto load = [&](const std::string& modality, int size, torch::Tensor* lengths) {
-    const int keep = modality == "imu" ? limit.imu_rows : limit.camera_rows;
+  auto load = [&](dataset::Modality modality, torch::Tensor* lengths) {
+    const int size = info.RowSize(modality);
+    const std::string name(dataset::ModalityName(modality));
+    const int keep = modality == dataset::Modality::kImu ? limit.imu_rows : limit.camera_rows;
     std::vector<int64_t> rows;
     int longest = 0;
     for (size_t i : motions) {
       const dataset::MotionEntry& m = info.motions[i];
-      const dataset::StreamRef& ref = modality == "face" ? m.face : modality == "imu" ? m.imu : m.depth;
+      const dataset::StreamRef& ref = m.Stream(modality);
       if (!ref.present) {
-        throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + modality, "missing",
+        throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + name, "missing",
                          "the model needs this modality; train with --modalities without it");
       }
       if (ref.rows < 1) {
-        throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + modality + ".rows", "0",
-                         "an empty window");
+        throw InputError(info.dir + "/dataset.json", "motions[" + m.id + "]." + name + ".rows", "0", "an empty window");
       }
       rows.push_back(keep > 0 ? std::min(ref.rows, keep) : ref.rows);
       longest = std::max(longest, ref.rows);
     }
     if (keep > longest) {
-      throw InputError(info.dir + "/dataset.json", modality + " rows", std::to_string(longest),
+      throw InputError(info.dir + "/dataset.json", name + " rows", std::to_string(longest),
                        "the longest window holds fewer rows than the " + std::to_string(keep) +
                            " asked for (extract a longer --window)");
     }
@@ -105,9 +107,9 @@ TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t
     *lengths = model::NormalizeLengths(torch::tensor(rows, torch::kLong), width);
     return torch::from_blob(all.data(), {static_cast<int64_t>(motions.size()), width, size}, torch::kFloat).clone();
   };
-  if (c.face) s.data.face = load("face", info.face_size, &s.data.face_lengths);
-  if (c.imu) s.data.imu = load("imu", info.imu_size, &s.data.imu_lengths);
-  if (c.depth) s.data.depth = load("depth", info.depth_size, &s.data.depth_lengths);
+  if (c.face) s.data.face = load(dataset::Modality::kFace, &s.data.face_lengths);
+  if (c.imu) s.data.imu = load(dataset::Modality::kImu, &s.data.imu_lengths);
+  if (c.depth) s.data.depth = load(dataset::Modality::kDepth, &s.data.depth_lengths);
   for (size_t i : motions) labels.push_back(info.motions[i].label);
   s.data.labels = torch::tensor(labels, torch::kLong);
   return s;

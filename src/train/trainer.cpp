@@ -49,9 +49,9 @@ std::string ParseDevice(const std::string& text, const std::string& file, const 
   return text;
 }
 
-bool TrainOptions::IsValid(std::string* error) const {
+bool TrainOptions::IsValid(SettingProblem* error) const {
   auto fail = [&](const std::string& f, double v, const std::string& why) {
-    if (error) *error = f + " = '" + std::to_string(v) + "': " + why;
+    if (error) *error = {f, std::to_string(v), why};
     return false;
   };
   if (epochs < 1) return fail("epochs", epochs, "at least 1");
@@ -59,7 +59,8 @@ bool TrainOptions::IsValid(std::string* error) const {
   if (!(learning_rate >= 0)) return fail("learning_rate", learning_rate, "must be positive (0: the preset's)");
   if (min_epochs < 0) return fail("min_epochs", min_epochs, "must be >= 0");
   if (!(weight_decay >= 0)) return fail("weight_decay", weight_decay, "must be >= 0");
-  if (!(modality_dropout >= 0 && modality_dropout < 1)) return fail("modality_dropout", modality_dropout, "must be in [0, 1)");
+  if (!(modality_dropout >= 0 && modality_dropout < 1))
+    return fail("modality_dropout", modality_dropout, "must be in [0, 1)");
   if (patience < 1) return fail("patience", patience, "at least 1");
   if (plateau_restarts < 0) return fail("plateau_restarts", plateau_restarts, "must be >= 0");
   if (!(val_fraction > 0 && val_fraction < 0.5)) return fail("val_fraction", val_fraction, "must be in (0, 0.5)");
@@ -68,19 +69,18 @@ bool TrainOptions::IsValid(std::string* error) const {
   if (!(camera_hz > 0) || !(imu_hz > 0)) return fail("camera_hz/imu_hz", camera_hz, "rates must be positive");
   if (augment && !augmentation.IsValid(error)) return false;
   if (const std::string why = DeviceProblem(device, distributed.enabled()); !why.empty()) {
-    if (error) *error = "device = '" + device + "': " + why;
+    if (error) *error = {"device", device, why};
     return false;
   }
-  std::string derr;
+  SettingProblem derr;
   if (!distributed.IsValid(&derr)) {
-    if (error) *error = "distributed." + derr;
+    if (error) *error = derr.Within("distributed");
     return false;
   }
   return true;
 }
 
 double PresetLearningRate(const model::ModelConfig& c) { return c.preset == model::Preset::kCompact ? 3e-3 : 1e-3; }
-
 
 namespace {
 
@@ -119,7 +119,7 @@ std::vector<double> RelativeFaceSd(const model::Batch& b) {
 // per coordinate, the head's turn is what varies. A coordinate that does not vary keeps the
 // dataset's SD for its axis.
 std::pair<std::vector<double>, std::vector<double>> PerLandmarkFaceStats(const model::Batch& b,
-                                                                          const std::vector<double>& axis_sd) {
+                                                                         const std::vector<double>& axis_sd) {
   const int64_t B = b.face.size(0), T = b.face.size(1), coords = b.face.size(2) - 1;
   const auto xyz = b.face.narrow(2, 0, coords);
   const auto present = RowsWithLandmarks(b);
@@ -136,8 +136,6 @@ std::pair<std::vector<double>, std::vector<double>> PerLandmarkFaceStats(const m
   }
   return {mean, sd};
 }
-
-
 
 }  // namespace
 
@@ -163,8 +161,8 @@ struct Checkpoint {
     try {
       torch::load(*opt, In("optim.pt"));
     } catch (const c10::Error& e) {
-      throw InputError(In("optim.pt"), "optimizer", "", std::string("cannot load the checkpoint (of another network?): ") +
-                                                e.what_without_backtrace());
+      throw InputError(In("optim.pt"), "optimizer", "",
+                       std::string("cannot load the checkpoint (of another network?): ") + e.what_without_backtrace());
     }
     r->best_epoch = st.at("best_epoch");
     r->best_val_macro_f1 = st.at("best_val_macro_f1");
@@ -184,8 +182,12 @@ struct Checkpoint {
     WriteFileAtomic(out / "model.pt", r.net->Serialized());
     WriteFileAtomic(out / "optim.pt", model::Serialized(opt));
     WriteFileAtomic(out / "best.pt", best->Serialized());
-    nlohmann::json st = {{"epoch", epoch}, {"best_epoch", r.best_epoch}, {"best_val_macro_f1", r.best_val_macro_f1},
-                         {"since_best", since_best}, {"attempt", attempt}, {"config", config.ToJson()},
+    nlohmann::json st = {{"epoch", epoch},
+                         {"best_epoch", r.best_epoch},
+                         {"best_val_macro_f1", r.best_val_macro_f1},
+                         {"since_best", since_best},
+                         {"attempt", attempt},
+                         {"config", config.ToJson()},
                          {"log", nlohmann::json::array()}};
     for (const auto& l : r.log) {
       st["log"].push_back({l.epoch, l.loss, l.val_macro_f1, l.seconds, l.val_loss, l.learning_rate});
@@ -284,8 +286,10 @@ ValidationScore ScoreOn(model::ReachNet& net, const TensorSet& s) {
     pred.push_back(static_cast<int>(p[i].item<int64_t>()));
   }
   ValidationScore v;
-  v.macro_f1 = Evaluate(truth, pred, std::vector<std::string>(static_cast<size_t>(net->config.num_classes), "")).macro_f1;
-  v.loss = -probs.gather(1, s.data.labels.to(torch::kLong).reshape({-1, 1})).clamp_min(1e-12).log().mean().item<double>();
+  v.macro_f1 =
+      Evaluate(truth, pred, std::vector<std::string>(static_cast<size_t>(net->config.num_classes), "")).macro_f1;
+  v.loss =
+      -probs.gather(1, s.data.labels.to(torch::kLong).reshape({-1, 1})).clamp_min(1e-12).log().mean().item<double>();
   return v;
 }
 ValidationScore Validate(model::ReachNet& net, const TensorSet& val, bool anytime) {
@@ -478,7 +482,7 @@ TrainResult TrainAttempt(const model::ModelConfig& config, const TrainOptions& o
 
 TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const TensorSet& train, const TensorSet& val,
                   const dataset::Normalization& norm, const std::string& checkpoint, const EpochFn& on_epoch) {
-  std::string err;
+  SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting("train", err);
   if (train.size() == 0) throw InputError("train", "motions", "0", "no training motions");
   torch::set_num_threads(o.threads);
@@ -501,12 +505,12 @@ TrainResult Train(const model::ModelConfig& config, const TrainOptions& o, const
       r.restarts = attempt;
       return r;
     }
-    spdlog::warn("training loss {:.4f} after {} epochs: still on the initial plateau (0.99 ln {} = {:.4f}); starting "
-                 "over from a new initialisation ({} of at most {})",
-                 r.log.back().loss, r.log.size(), config.num_classes, PlateauLoss(config.num_classes), attempt + 1,
-                 o.plateau_restarts);
+    spdlog::warn(
+        "training loss {:.4f} after {} epochs: still on the initial plateau (0.99 ln {} = {:.4f}); starting "
+        "over from a new initialisation ({} of at most {})",
+        r.log.back().loss, r.log.size(), config.num_classes, PlateauLoss(config.num_classes), attempt + 1,
+        o.plateau_restarts);
   }
 }
-
 
 }  // namespace reachcast::train

@@ -1,3 +1,5 @@
+// Tests of training and the protocol: folds, the recipe search, resumed runs, the tree baseline,
+// early prediction and two-rank distributed training.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -324,7 +326,7 @@ TEST(Baseline, FeaturesOfWindowsOfDifferentLengths) {
   TensorSet s;
   s.data.imu = torch::zeros({2, 4, 3});
   for (int64_t r = 0; r < 4; ++r) {
-    s.data.imu[0][r][0] = static_cast<float>(r);      // 0 1 2 3
+    s.data.imu[0][r][0] = static_cast<float>(r);       // 0 1 2 3
     s.data.imu[1][r][0] = static_cast<float>(10 * r);  // 0 10 | padding
     s.data.imu[0][r][2] = s.data.imu[1][r][2] = 0.01f * static_cast<float>(r);
   }
@@ -462,7 +464,8 @@ TEST(Protocol, CrossValidationThenTestWritesTheRun) {
   const Metrics again = EvaluateRun(dir / "run", "", "test", dir / "eval");
   EXPECT_EQ(again.confusion, s.test.confusion);
   EXPECT_DOUBLE_EQ(again.macro_f1, s.test.macro_f1);
-  EXPECT_EQ(testing_util::ReadFileBytes(dir / "eval/predictions.csv"), testing_util::ReadFileBytes(dir / "run/predictions.csv"));
+  EXPECT_EQ(testing_util::ReadFileBytes(dir / "eval/predictions.csv"),
+            testing_util::ReadFileBytes(dir / "run/predictions.csv"));
   EXPECT_THROW(EvaluateRun(dir / "nothing", "", "test", dir / "e2"), InputError);
 }
 
@@ -564,8 +567,9 @@ TEST(Protocol, RecipeSearchChoosesOnValidationAndRecordsIt) {
   for (const auto& t : trials) changes.push_back(t.at("change"));
   // Stage 1: the schedule and the representation together; then augmentation; then (fusion)
   // modality dropout.
-  EXPECT_EQ(changes, (std::vector<std::string>{"none", "slow_cosine_lr", "face_relative", "slow_cosine_lr+face_relative",
-                                               "face_per_frame", "augment", "modality_dropout"}));
+  EXPECT_EQ(changes,
+            (std::vector<std::string>{"none", "slow_cosine_lr", "face_relative", "slow_cosine_lr+face_relative",
+                                      "face_per_frame", "augment", "modality_dropout"}));
   // Per stage, the best alternative is kept when it beats the best before the stage.
   double best = trials[0].at("val_macro_f1");
   bool relative = false, per_frame = false, augment = false, cosine = false;
@@ -896,7 +900,8 @@ TEST(Distributed, TwoProcessesOnLoopbackStayIdentical) {
   ASSERT_EQ(testing_util::RunCommand(cmd(1, 0, dir / "single"), &single), 0) << single;
   model::ModelConfig c = Compact("imu");
   auto load = [&](const std::string& path) { return model::ReachNetImpl::Load(path); };
-  const auto r0 = load(dir / "run/model.pt"), r1 = load(dir / "run_rank1/model.pt"), one = load(dir / "single/model.pt");
+  const auto r0 = load(dir / "run/model.pt"), r1 = load(dir / "run_rank1/model.pt"),
+             one = load(dir / "single/model.pt");
   EXPECT_EQ(r0->config.ToJson(), c.ToJson());
   double max_rank_gap = 0, max_single_gap = 0;
   for (const auto& p : r0->module().named_parameters()) {
@@ -915,8 +920,7 @@ TEST(Distributed, TwoProcessesOnLoopbackStayIdentical) {
   // (--redirects/--tee 2: Debian's torch 1.13 on Python 3.11 fails on its default 0, an
   // IntFlag change: `Std.from_str` finds no member for 0.)
   const std::string torchrun = "torchrun --nnodes 1 --nproc_per_node 2 --redirects 2 --tee 2 --log_dir " +
-                               (dir / "torchrun_logs") +
-                               " --no_python --master_addr 127.0.0.1 --master_port " +
+                               (dir / "torchrun_logs") + " --no_python --master_addr 127.0.0.1 --master_port " +
                                std::to_string(port + 1) + " " + bin + " train --dataset " + Data().dir +
                                " --modalities imu --folds 0 --epochs 3 --min-epochs 0 --threads 1 --out " +
                                (dir / "env") + " 2>&1";
@@ -948,7 +952,10 @@ TEST(Distributed, TheRanksFromTorchrunsOrSlurmsEnvironment) {
   std::string source;
   EXPECT_FALSE(from({}, &o, &source));
   EXPECT_EQ(o.world_size, 1);
-  ASSERT_TRUE(from({{"WORLD_SIZE", "4"}, {"RANK", "3"}, {"MASTER_ADDR", "node7"}, {"MASTER_PORT", "29600"},
+  ASSERT_TRUE(from({{"WORLD_SIZE", "4"},
+                    {"RANK", "3"},
+                    {"MASTER_ADDR", "node7"},
+                    {"MASTER_PORT", "29600"},
                     {"TORCHELASTIC_USE_AGENT_STORE", "True"}},
                    &o, &source));
   EXPECT_TRUE(o.store_hosted);  // torchrun's agent hosts the store
@@ -972,11 +979,13 @@ TEST(Distributed, TheRanksFromTorchrunsOrSlurmsEnvironment) {
     }
     return std::string();
   };
-  EXPECT_NE(message({{"WORLD_SIZE", "two"}, {"RANK", "0"}, {"MASTER_ADDR", "h"}}).find("WORLD_SIZE"), std::string::npos);
+  EXPECT_NE(message({{"WORLD_SIZE", "two"}, {"RANK", "0"}, {"MASTER_ADDR", "h"}}).find("WORLD_SIZE"),
+            std::string::npos);
   EXPECT_NE(message({{"WORLD_SIZE", "2"}, {"RANK", "2"}, {"MASTER_ADDR", "h"}}).find("RANK"), std::string::npos);
   EXPECT_NE(message({{"WORLD_SIZE", "2"}, {"RANK", "0"}}).find("MASTER_ADDR"), std::string::npos);
-  EXPECT_NE(message({{"WORLD_SIZE", "2"}, {"RANK", "0"}, {"MASTER_ADDR", "h"}, {"MASTER_PORT", "0"}}).find("MASTER_PORT"),
-            std::string::npos);
+  EXPECT_NE(
+      message({{"WORLD_SIZE", "2"}, {"RANK", "0"}, {"MASTER_ADDR", "h"}, {"MASTER_PORT", "0"}}).find("MASTER_PORT"),
+      std::string::npos);
 }
 
 // A cross-validation fold run as an independent job leaves its checkpoint; the full run

@@ -15,7 +15,7 @@ void Load(const std::filesystem::path& dir) {
   using namespace reachcast;
   const dataset::DatasetInfo info = dataset::LoadDatasetInfo(dir.string());
   for (const dataset::MotionEntry& m : info.motions) {
-    for (const char* k : {"face", "imu", "depth"}) dataset::ReadRows(info, m, k);
+    for (dataset::Modality k : dataset::kModalities) dataset::ReadRows(info, m, k);
   }
 }
 

@@ -63,14 +63,15 @@ int main(int argc, char** argv) {
   r.imu.resize(3);
   r.mag.resize(3);
   r.pressure.resize(3);
-  testing_util::WriteTestRecording((tmp / "r.bag").string(), r, RecordingFormat::kRos1, BagCompression::kLZ4);
+  testing_util::WriteTestRecording((tmp / "r.bag").string(), r, RecordingFormat::kRos1, RecordingCompression::kLZ4);
   PutFile("recording", "ros1_lz4.bag", (tmp / "r.bag").string());
-  testing_util::WriteTestRecording((tmp / "n.bag").string(), r, RecordingFormat::kRos1, BagCompression::kNone);
+  testing_util::WriteTestRecording((tmp / "n.bag").string(), r, RecordingFormat::kRos1, RecordingCompression::kNone);
   PutFile("recording", "ros1_none.bag", (tmp / "n.bag").string());
-  for (BagCompression c : {BagCompression::kLZ4, BagCompression::kZstd, BagCompression::kNone}) {
-    const std::string p = (tmp / ("r_" + BagCompressionToString(c) + ".mcap")).string();
+  for (RecordingCompression c :
+       {RecordingCompression::kLZ4, RecordingCompression::kZstd, RecordingCompression::kNone}) {
+    const std::string p = (tmp / ("r_" + RecordingCompressionToString(c) + ".mcap")).string();
     testing_util::WriteTestRecording(p, r, RecordingFormat::kMcap, c);
-    PutFile("recording", "mcap_" + BagCompressionToString(c) + ".mcap", p);
+    PutFile("recording", "mcap_" + RecordingCompressionToString(c) + ".mcap", p);
   }
   // Payloads.
   Put("cdr", "image", Cdr(ToRosImage(r.depth[0])));

@@ -17,8 +17,8 @@ struct AnalyzeOptions {
   std::string recordings;   // folder of bags + annotations.csv
   std::string annotations;  // default RECORDINGS/annotations.csv
   TopicMap topics;
-  int sad_frames = 10;      // camera frames after onset
-  bool sad = true;          // compute SAD images (reads depth from the bags)
+  int sad_frames = 10;  // camera frames after onset
+  bool sad = true;      // compute SAD images (reads depth from the bags)
   bool sad_per_motion = true;
   double alpha = 0.05;
 };

@@ -7,7 +7,7 @@
 namespace reachcast {
 
 struct CpuClock {
-  long long thread_cpu_ns = 0;   // CLOCK_THREAD_CPUTIME_ID of the calling thread
+  long long thread_cpu_ns = 0;    // CLOCK_THREAD_CPUTIME_ID of the calling thread
   long involuntary_switches = 0;  // getrusage(RUSAGE_SELF): every thread of the process
 };
 

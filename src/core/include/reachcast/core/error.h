@@ -22,18 +22,25 @@ class InputError : public std::runtime_error {
   std::string file_, field_, value_, problem_;
 };
 
-// The InputError for a failed IsValid(): options report "field = 'value': problem", which
-// becomes the error's field, value and problem (prefix + field; the whole text as the problem
-// when it has another shape).
-InputError InvalidSetting(const std::string& file, const std::string& validation_message,
-                          const std::string& field_prefix = "");
+// A setting an options struct cannot accept, as its IsValid() reports it: the field (dotted
+// where nested: "augment.stretch"), its value as text, and what is wrong with it.
+struct SettingProblem {
+  std::string field, value, problem;
+  std::string Text() const;  // "field = 'value': problem"
+  // The same problem one level down: field "prefix.field".
+  SettingProblem Within(const std::string& prefix) const;
+};
+
+// The InputError of a failed IsValid(): the file (or command) the settings came from, and the
+// problem's field (under field_prefix when given), value and problem.
+InputError InvalidSetting(const std::string& file, const SettingProblem& p, const std::string& field_prefix = "");
 
 [[noreturn]] void CheckFailed(const char* expr, const char* file, int line, const std::string& msg);
 
 }  // namespace reachcast
 
 // Aborts with a message on a violated invariant (programmer error, never bad input).
-#define RC_CHECK(cond, msg)                                              \
-  do {                                                                   \
+#define RC_CHECK(cond, msg)                                                \
+  do {                                                                     \
     if (!(cond)) ::reachcast::CheckFailed(#cond, __FILE__, __LINE__, msg); \
   } while (0)

@@ -17,7 +17,8 @@ std::string JsonText(const Json& j, const std::string& file, int indent = -1) {
   } catch (const nlohmann::json::type_error& e) {
     throw InputError(file, "text", "not UTF-8",
                      std::string("a name to be written into it (a file, folder, topic or label) is not valid UTF-8, "
-                                 "which JSON requires (") + e.what() + ")");
+                                 "which JSON requires (") +
+                         e.what() + ")");
   }
 }
 

@@ -25,14 +25,14 @@ class ProgressLine {
 
   // The line's text after `elapsed_s` seconds, e.g. "extract: 3/12 bags, 0.40 bags/s, ~23 s
   // left, p01_s2.bag".
-  static std::string Text(const std::string& what, size_t done, size_t total, const std::string& unit,
-                          double elapsed_s, const std::string& detail);
+  static std::string Text(const std::string& what, size_t done, size_t total, const std::string& unit, double elapsed_s,
+                          const std::string& detail);
 
  private:
   std::string what_, unit_;
   size_t total_ = 0;
   bool enabled_ = false, shown_ = false;
-  bool plain_ = false;       // not a terminal: whole lines every plain_every_s
+  bool plain_ = false;  // not a terminal: whole lines every plain_every_s
   double plain_every_s = 30;
   std::chrono::steady_clock::time_point start_, last_;
 };

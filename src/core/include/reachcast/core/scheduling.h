@@ -10,6 +10,8 @@
 #include <optional>
 #include <string>
 
+#include "reachcast/core/error.h"
+
 namespace reachcast {
 
 enum class Scheduling {
@@ -26,7 +28,7 @@ int AvailableCores();
 
 std::string SchedulingName(Scheduling s);
 std::optional<Scheduling> SchedulingFromName(const std::string& name);  // auto, realtime, nice, normal
-const char* SchedulingNames();  // "auto|realtime|nice|normal", for help texts
+const char* SchedulingNames();                                          // "auto|realtime|nice|normal", for help texts
 
 struct SchedulingOptions {
   Scheduling policy = Scheduling::kAuto;
@@ -34,7 +36,7 @@ struct SchedulingOptions {
   // devices that bring the inputs still run first.
   int priority = 10;
   int nice = -10;  // -20..19
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 // What a thread got.

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/features/onset.h"
 #include "reachcast/io/topic_map.h"
 
@@ -21,14 +22,14 @@ struct AnnotateOptions {
   std::string out;          // default: the annotation file itself (written whole, atomically)
   TopicMap topics;
   features::OnsetOptions onset;
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 struct AnnotateSummary {
   std::string out;
   size_t rows = 0;
   size_t onsets_filled = 0, ends_filled = 0;
-  size_t kept = 0;                 // rows a person had annotated whole: left as they were
+  size_t kept = 0;                    // rows a person had annotated whole: left as they were
   std::vector<std::string> unfilled;  // "p01_s1_t03: onset" where nothing was detected
   std::string Report() const;
 };

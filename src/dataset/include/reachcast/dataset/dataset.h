@@ -16,11 +16,40 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "reachcast/core/time.h"
 
 namespace reachcast::dataset {
+
+// The streams a dataset holds, each in its own flat file (DATASET/<name>.f32).
+enum class Modality { kFace, kImu, kDepth };
+constexpr Modality kModalities[] = {Modality::kFace, Modality::kImu, Modality::kDepth};
+std::string_view ModalityName(Modality m);  // "face", "imu", "depth"
+// "face", "imu" or "depth", else an InputError naming the file, field and value.
+Modality ParseModality(const std::string& name, const std::string& file, const std::string& field);
+
+// Which part of the paper's split a motion belongs to.
+enum class Split { kTrain, kTest };
+std::string_view SplitName(Split s);  // "train", "test"
+Split ParseSplit(const std::string& name, const std::string& file, const std::string& field);
+
+// Where a motion's onset came from: the annotation (the paper's way) or the online detector.
+enum class OnsetSource { kAnnotated, kDetected };
+std::string_view OnsetSourceName(OnsetSource s);  // "annotated", "detected"
+OnsetSource ParseOnsetSource(const std::string& name, const std::string& file, const std::string& field);
+
+// The observation window a dataset was extracted with: seconds after onset, or a fraction of
+// each motion's duration. dataset.json keeps it as text ("0.500000 s", "40 % of the motion").
+struct DatasetWindow {
+  double seconds = 0;   // > 0: a fixed window
+  double fraction = 0;  // > 0: a share of the motion
+  bool known() const { return seconds > 0 || fraction > 0; }
+  std::string Text() const;  // "" when not known (datasets from before it was recorded)
+  // The text Text() writes, else an InputError naming the file and field.
+  static DatasetWindow Parse(const std::string& text, const std::string& file, const std::string& field);
+};
 
 struct StreamRef {
   bool present = false;
@@ -33,18 +62,21 @@ struct StreamRef {
 
 struct MotionEntry {
   // The participant's name: participant_name, else the number as text.
-  std::string ParticipantName() const { return participant_name.empty() ? std::to_string(participant) : participant_name; }
+  std::string ParticipantName() const {
+    return participant_name.empty() ? std::to_string(participant) : participant_name;
+  }
   std::string id;  // "p01_s1_t03"
   int participant = 0, set = 0, trial = 0;
   std::string participant_name;  // as the source names them ("7", "P7", "A"); empty: the number
-  int label = 0;  // index into classes
-  std::string source;  // recording it came from
+  int label = 0;                 // index into classes
+  std::string source;            // recording it came from
   TimeNs cue = 0, onset = 0, annotated_onset = 0, end = 0;
-  std::string onset_source = "annotated";  // or "detected"
+  OnsetSource onset_source = OnsetSource::kAnnotated;
   double duration_s = 0;  // annotated onset to end
   double window_s = 0;
-  std::string split = "train";  // "train" or "test"
+  Split split = Split::kTrain;
   StreamRef face, imu, depth;
+  const StreamRef& Stream(Modality m) const { return m == Modality::kFace ? face : m == Modality::kImu ? imu : depth; }
   int crop[4] = {0, 0, 0, 0};  // depth crop x, y, width, height in the source image
 };
 
@@ -69,11 +101,15 @@ struct DatasetInfo {
   // Nominal stream rates of the windows (row counts of a window of t seconds are
   // floor(t x rate), as features::CameraFramesInWindow): 15 and 100 Hz in the study.
   double camera_hz = 15.0, imu_hz = 100.0;
-  std::string window;  // human-readable: "0.5 s" or "40 % of the motion"
+  DatasetWindow window;
   uint64_t split_seed = 0;
   std::string created_by;
   std::vector<MotionEntry> motions;
   Normalization normalization;
+  // Floats per row of a modality's file (elapsed time included).
+  int RowSize(Modality m) const {
+    return m == Modality::kFace ? face_size : m == Modality::kImu ? imu_size : depth_size;
+  }
 };
 
 // Append-only writer of the three flat files and, on Finish, the manifests.
@@ -96,8 +132,8 @@ class DatasetWriter {
 
 // Reads the manifests (InputError on anything malformed, naming the field).
 DatasetInfo LoadDatasetInfo(const std::string& dir);
-// Reads one motion's rows of a modality ("face", "imu" or "depth").
-std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, const std::string& modality);
+// Reads one motion's rows of a modality.
+std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, Modality modality);
 
 // The paper's random split (docs/study.md §8): a held-out test set of round(n * 197/1538)
 // motions, stratified by class, seeded; the rest is training data.

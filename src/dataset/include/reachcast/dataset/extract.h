@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/dataset/dataset.h"
 #include "reachcast/features/features.h"
 #include "reachcast/features/onset.h"
@@ -13,8 +14,6 @@
 #include "reachcast/io/topic_map.h"
 
 namespace reachcast::dataset {
-
-enum class OnsetSource { kAnnotated, kDetected };
 
 struct ExtractOptions {
   std::string recordings;   // folder of the bags
@@ -27,7 +26,7 @@ struct ExtractOptions {
   bool allow_missing = false;  // a recording without a modality's topic: mark it missing instead of an error
   uint64_t split_seed = 1;
   int threads = 2;
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 struct ExtractSummary {
@@ -43,7 +42,8 @@ struct ExtractSummary {
 };
 
 using ExtractProgress = std::function<void(size_t done, size_t total, const std::string& bag)>;
-ExtractSummary ExtractDataset(const ExtractOptions& options, const std::string& out, const ExtractProgress& progress = {});
+ExtractSummary ExtractDataset(const ExtractOptions& options, const std::string& out,
+                              const ExtractProgress& progress = {});
 
 // The IMU channel groups a recording has (core/samples.h): acceleration and angular rate when
 // its IMU topic is there, the field and pressure where their topics are; 0 without an IMU.

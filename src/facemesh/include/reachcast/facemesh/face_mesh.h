@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/facemesh/tflite.h"
 
 namespace reachcast::facemesh {
@@ -24,7 +25,7 @@ struct FaceMeshOptions {
   float min_detection_confidence = 0.5f;
   float min_presence = 0.5f;  // face-present probability to keep tracking
   bool tracking = true;       // false: detect on every image (MediaPipe's static image mode)
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 // The models from $REACHCAST_FACEMESH_MODELS, else an installation's share/reachcast/models
 // (core/install_paths.h), else the setup step's folder in the build tree.
@@ -43,7 +44,7 @@ struct FaceMeshResult {
   std::vector<float> xyz;  // 468 x 3 when found
   float presence = 0;      // the landmark model's face-present probability
   float detection_score = 0;
-  bool tracked = false;    // the region came from the previous frame's landmarks
+  bool tracked = false;  // the region came from the previous frame's landmarks
   FaceRoi roi;
 };
 

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/core/samples.h"
 
 namespace reachcast::features {
@@ -42,7 +43,7 @@ struct FeatureOptions {
   double user_band_m = 0.45;
   double user_min_share = 0.2;
 
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
   int DepthFeatureSize() const { return depth_width * depth_height + 1; }
 };
 
@@ -72,7 +73,7 @@ void DepthFeature(const DepthFrame& frame, const CropBox& box, TimeNs onset, con
 // The features of one motion's window.
 struct MotionFeatures {
   int face_frames = 0, depth_frames = 0, imu_samples = 0;
-  int face_missing = 0;  // frames without a face (zero rows)
+  int face_missing = 0;                             // frames without a face (zero rows)
   int face_gaps = 0, depth_gaps = 0, imu_gaps = 0;  // expected samples absent from the stream (padded)
   CropBox crop;
   std::vector<float> face, depth, imu;  // frames x feature size, row-major

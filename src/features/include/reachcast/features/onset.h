@@ -11,28 +11,29 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/core/samples.h"
 
 namespace reachcast::features {
 
 struct OnsetOptions {
-  double rest_s = 0.5;              // rest needed to (re)arm, and the baseline's span
-  double rest_accel = 0.15;         // m/s^2: deviation that still counts as rest
-  double rest_gyro = 0.10;          // rad/s
-  double accel_threshold = 0.6;     // m/s^2 from the baseline
-  double gyro_threshold = 0.35;     // rad/s from the baseline
-  int confirm_samples = 3;          // consecutive samples above threshold
-  double backtrack_fraction = 0.25; // date the onset back to where activity was below this share
+  double rest_s = 0.5;               // rest needed to (re)arm, and the baseline's span
+  double rest_accel = 0.15;          // m/s^2: deviation that still counts as rest
+  double rest_gyro = 0.10;           // rad/s
+  double accel_threshold = 0.6;      // m/s^2 from the baseline
+  double gyro_threshold = 0.35;      // rad/s from the baseline
+  int confirm_samples = 3;           // consecutive samples above threshold
+  double backtrack_fraction = 0.25;  // date the onset back to where activity was below this share
   // Rest check before re-arming: a still arm counts as rest only in the posture of the hand on
   // the knee (the first rest of the recording), judged by the gravity direction in the sensor
   // frame and the pressure (the sensor's height). A still arm at the shelf (a slow approach,
   // a long hold) does not re-arm, so its retraction is not taken for an onset. A still posture
   // that lasts longer than rest_relearn_s becomes the new rest posture (the person moved).
   bool posture_check = true;
-  double rest_tilt_deg = 20.0;      // gravity direction from the knee posture's
-  double rest_pressure_pa = 1.5;    // pressure from the knee posture's (about 13 cm of height)
+  double rest_tilt_deg = 20.0;    // gravity direction from the knee posture's
+  double rest_pressure_pa = 1.5;  // pressure from the knee posture's (about 13 cm of height)
   double rest_relearn_s = 5.0;
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 class OnsetDetector {
@@ -75,12 +76,12 @@ std::optional<TimeNs> DetectEnd(const std::vector<ImuSample>& samples, TimeNs on
 struct OnsetEvaluation {
   size_t annotated = 0, matched = 0, misses = 0, false_starts = 0;
   double median_abs_ms = 0, p95_abs_ms = 0, median_signed_ms = 0;  // detected - annotated
-  std::vector<double> errors_ms;  // per matched motion
+  std::vector<double> errors_ms;                                   // per matched motion
 };
 // For each annotated onset, in order, the index of the nearest still unused detection within
 // +-max_offset_s (each detection is used once), or nothing.
-std::vector<std::optional<size_t>> MatchOnsets(const std::vector<TimeNs>& annotated, const std::vector<TimeNs>& detected,
-                                               double max_offset_s = 0.3);
+std::vector<std::optional<size_t>> MatchOnsets(const std::vector<TimeNs>& annotated,
+                                               const std::vector<TimeNs>& detected, double max_offset_s = 0.3);
 
 // A detection matches as MatchOnsets decides; annotations
 // without one are misses, detections matching none are false starts.

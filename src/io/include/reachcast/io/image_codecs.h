@@ -5,7 +5,7 @@
 
 #include <string>
 
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 
 namespace reachcast {
 

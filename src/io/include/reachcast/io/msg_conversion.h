@@ -17,7 +17,7 @@
 #include <string>
 
 #include "reachcast/core/samples.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 
 namespace reachcast {
 

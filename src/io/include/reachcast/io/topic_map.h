@@ -6,10 +6,12 @@
 #include <nlohmann/json_fwd.hpp>
 #include <string>
 
+#include "reachcast/core/error.h"
+
 namespace reachcast {
 
 struct TopicMap {
-  std::string depth = "/depth/image_raw";        // sensor_msgs/Image, 16UC1 mm or 32FC1 m
+  std::string depth = "/depth/image_raw";         // sensor_msgs/Image, 16UC1 mm or 32FC1 m
   std::string depth_info = "/depth/camera_info";  // sensor_msgs/CameraInfo
   std::string imu = "/imu/data";                  // sensor_msgs/Imu
   std::string mag = "/imu/mag";                   // sensor_msgs/MagneticField
@@ -19,7 +21,7 @@ struct TopicMap {
   std::string cue = "/experiment/cue";            // std_msgs/String, JSON event
 
   // Each name must be a valid ROS graph resource name starting with '/', and names distinct.
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 
   // Reads {"depth": "/k4a/depth/image_raw", ...}; unknown keys and bad names are InputErrors
   // naming the file and key.

@@ -10,6 +10,8 @@
 #include <string_view>
 #include <vector>
 
+#include "reachcast/core/error.h"
+
 namespace reachcast::model {
 
 // The network's three branches, one per modality.
@@ -95,7 +97,7 @@ struct ModelConfig {
   static ModelConfig For(model::Preset p);
   void SetModalities(const ModalitySet& m);
   ModalitySet Modalities() const;
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
   // Flattened size of the depth CNN's output for the configured image.
   int DepthFlatten() const;
   int FusionWidth() const;

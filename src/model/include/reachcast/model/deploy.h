@@ -41,7 +41,7 @@ struct DeployInfo {
   // Anytime models: the prefixes they learnt from, [anytime_min_s, anytime_max_s]; refined
   // decisions are sound within it. 0, 0: a fixed-window model.
   double anytime_min_s = 0, anytime_max_s = 0;
-  TreeFeatureSpec trees_features;  // trees and blend: what the trees' columns are made of
+  TreeFeatureSpec trees_features;                            // trees and blend: what the trees' columns are made of
   nlohmann::ordered_json chosen = nlohmann::json::object();  // the candidates' scores, and why
   // A window (s) is the one trained on; or, for an anytime model, within the prefixes it
   // learnt from. False for an artefact that does not record its window.
@@ -97,7 +97,6 @@ class DeployedModel {
 // A window other than the artefact's is refused, naming both, unless `on_purpose` (the user
 // gave --window or ~window); *off_window then says the decisions are off the trained window.
 // An artefact without a window needs one asked for.
-double DeployedWindow(const DeployInfo& info, const std::string& file, double asked, bool on_purpose,
-                      bool* off_window);
+double DeployedWindow(const DeployInfo& info, const std::string& file, double asked, bool on_purpose, bool* off_window);
 
 }  // namespace reachcast::model

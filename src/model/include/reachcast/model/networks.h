@@ -24,9 +24,9 @@ namespace reachcast::model {
 // the time mean, each window's own last step in the LSTMs): a padded window gets the logits
 // it gets alone.
 struct Batch {
-  torch::Tensor face;   // [B, T_cam, face_in]
-  torch::Tensor imu;    // [B, T_imu, imu_in]
-  torch::Tensor depth;  // [B, T_cam, H * W + 1]
+  torch::Tensor face;    // [B, T_cam, face_in]
+  torch::Tensor imu;     // [B, T_imu, imu_in]
+  torch::Tensor depth;   // [B, T_cam, H * W + 1]
   torch::Tensor labels;  // [B] int64
   // [B] int64, each in 1..T; undefined: every window holds all T rows.
   torch::Tensor face_lengths, imu_lengths, depth_lengths;

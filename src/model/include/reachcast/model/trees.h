@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/model/networks.h"
 
 namespace reachcast::model {
@@ -56,7 +57,7 @@ struct TreeParams {
   double subsample = 0.8, colsample = 0.5;
   uint64_t seed = 1;
   int threads = 2;
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
   nlohmann::ordered_json ToJson() const;
 };
 

@@ -18,11 +18,10 @@
 // it is computed once that window is complete (the face and depth windows close with their
 // last camera frame, before the IMU's last sample; their contributions run in the next IMU
 // sample's work): the reverse recurrence, the reverse half of the q/k/v projection, the
-// attention, and the output projection folded into the classifier's first layer. At the decision what is left is the branches not
-// complete before it (the model's LogitsDirect) and the classifier's other layers. An
-// out-of-order arrival that changes rows already run is caught by comparing rows: the
-// forward direction is rerun from before the change (counted in recomputed), and the
-// branch's contribution computed again.
+// attention, and the output projection folded into the classifier's first layer. At the decision what is left is the
+// branches not complete before it (the model's LogitsDirect) and the classifier's other layers. An out-of-order arrival
+// that changes rows already run is caught by comparing rows: the forward direction is rerun from before the change
+// (counted in recomputed), and the branch's contribution computed again.
 //
 // Defined behaviour in the stream:
 // - out of order within a stream: accepted (each stamp decides its slot);
@@ -41,6 +40,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/core/samples.h"
 #include "reachcast/features/features.h"
 #include "reachcast/model/config.h"
@@ -56,40 +56,40 @@ namespace reachcast::realtime {
 struct PredictorOptions {
   features::FeatureOptions features;  // window_s: the first decision's window (the paper: 0.5 s)
   features::OnsetOptions onset;
-  bool detect_onsets = true;          // false: onsets only from SetOnset
-  std::vector<double> refine_s;       // further decisions at these observed times (ascending)
-  double keep_s = 3.0;                // history kept before the newest stamp
-  double stall_s = 0.3;               // waiting for a silent stream past the window's end
-  double jump_s = 5.0;                // a stamp this far from the newest: a clock jump
-  bool record_work = false;           // keep each message's arrival work time (work_ms())
-  bool IsValid(std::string* error) const;
+  bool detect_onsets = true;     // false: onsets only from SetOnset
+  std::vector<double> refine_s;  // further decisions at these observed times (ascending)
+  double keep_s = 3.0;           // history kept before the newest stamp
+  double stall_s = 0.3;          // waiting for a silent stream past the window's end
+  double jump_s = 5.0;           // a stamp this far from the newest: a clock jump
+  bool record_work = false;      // keep each message's arrival work time (work_ms())
+  bool IsValid(SettingProblem* error) const;
 };
 
 struct Decision {
   TimeNs onset = 0;
-  double observed_s = 0;      // window length
-  int refinement = 0;         // 0: the first decision, then 1, 2, ... for refine_s
+  double observed_s = 0;  // window length
+  int refinement = 0;     // 0: the first decision, then 1, 2, ... for refine_s
   // Decided at a window the model was not trained on (a window given on purpose, or a
   // refinement outside an anytime model's range): the artefact's window_s and anytime_s.
   bool off_window = false;
-  TimeNs window_end = 0;      // stamp of the window's end
-  TimeNs last_input = 0;      // newest stamp seen when the window closed
+  TimeNs window_end = 0;  // stamp of the window's end
+  TimeNs last_input = 0;  // newest stamp seen when the window closed
   std::vector<float> probabilities;
   int top = 0;
   std::string region;
-  float confidence = 0;       // top probability
+  float confidence = 0;         // top probability
   float column[3] = {0, 0, 0};  // left, centre, right (nine classes in the 3 x 3 order)
   float row[3] = {0, 0, 0};     // top, middle, bottom
-  bool partial = false;       // decided without a stalled or absent stream
-  int gaps = 0;               // zero rows for samples absent from the streams
+  bool partial = false;         // decided without a stalled or absent stream
+  int gaps = 0;                 // zero rows for samples absent from the streams
   int face_missing = 0;
   int depth_at_decision = 0;  // depth frames whose CNN ran at the decision (not on arrival)
   // Latency, measured from the moment the window's last input is in (wall clock: the entry
   // of the Add call that brought it; 0 for arrival_ms when the window was decided by Flush):
-  double arrival_ms = 0;      // that input's own work on arrival (its CNN or LSTM step)
-  double convert_ms = 0;      // features and trimming into the model's input
-  double infer_ms = 0;        // the network: what is left of it
-  double total_ms = 0;        // all of it, input in to decision out
+  double arrival_ms = 0;  // that input's own work on arrival (its CNN or LSTM step)
+  double convert_ms = 0;  // features and trimming into the model's input
+  double infer_ms = 0;    // the network: what is left of it
+  double total_ms = 0;    // all of it, input in to decision out
   // Over the same span: the deciding thread's own CPU time, and how often the scheduler took
   // a CPU from the process (involuntary context switches, every thread). total_ms far above
   // cpu_ms with preemptions > 0: the time went to another process or the host, not the work.

@@ -21,8 +21,8 @@ struct ReplayOptions {
   std::string annotations;  // default RECORDINGS/annotations.csv
   std::string model;        // TorchScript artefact (RUN/reachnet.ts.pt)
   TopicMap topics;
-  bool realtime = false;    // sleep to the recording's timing
-  double rate = 1.0;        // with realtime: the recording's timing sped up this many times (ros2 bag play --rate)
+  bool realtime = false;         // sleep to the recording's timing
+  double rate = 1.0;             // with realtime: the recording's timing sped up this many times (ros2 bag play --rate)
   bool annotated_onsets = true;  // onsets from the annotations (as the offline evaluation); else the detector's
   // LibTorch threads; 0 (auto): two where the deciding threads got real-time scheduling
   // (they then hold their latency on a busy machine), else one (two threads that share busy
@@ -54,7 +54,7 @@ struct ReplayRow {
 struct ReplaySummary {
   std::vector<ReplayRow> rows;
   stats::LatencySummary total, arrival, convert, infer;
-  stats::LatencySummary cpu;  // the deciding thread's CPU time over total's span
+  stats::LatencySummary cpu;    // the deciding thread's CPU time over total's span
   std::vector<size_t> slowest;  // rows' indices: the decisions of largest total, slowest first
   // Each message's work on arrival (its depth CNN, its LSTM step), by stream, against the
   // stream's period: the predictor keeps up while this stays under it.
@@ -64,13 +64,13 @@ struct ReplaySummary {
   int decided = 0, correct = 0, partial = 0, unmatched_decisions = 0;
   PredictorCounters counters;
   double seconds = 0, stream_seconds = 0;
-  std::string memory;      // what LockMemory did ("" when not asked)
-  std::string scheduling;  // what the deciding threads got (ScheduleDecisionThreads)
-  int threads = 1;         // LibTorch threads it ran on
-  std::string deployed;    // the artefact's kind: network, trees or blend
-  double trained_window_s = 0;  // the window it was trained on (0: not recorded)
-  bool off_window = false;      // decided at another window, on purpose
-  long major_faults = -1;  // major page faults during the replay, after the model was loaded
+  std::string memory;             // what LockMemory did ("" when not asked)
+  std::string scheduling;         // what the deciding threads got (ScheduleDecisionThreads)
+  int threads = 1;                // LibTorch threads it ran on
+  std::string deployed;           // the artefact's kind: network, trees or blend
+  double trained_window_s = 0;    // the window it was trained on (0: not recorded)
+  bool off_window = false;        // decided at another window, on purpose
+  long major_faults = -1;         // major page faults during the replay, after the model was loaded
   long involuntary_switches = 0;  // the process's, over the replay
   double host_steal_s = -1;       // the host's steal time over the replay, all CPUs (-1: unknown)
   double host_steal_share = 0;    // as a share of the CPUs' time

@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/core/time.h"
 
 namespace reachcast::ros2 {
@@ -39,15 +40,15 @@ struct Qos {
   bool transient_local = false;  // late joiners get the last `depth` samples
   bool keep_all = false;
   int depth = 10;
-  static Qos Default() { return {}; }                          // reliable, volatile, keep last 10
+  static Qos Default() { return {}; }                           // reliable, volatile, keep last 10
   static Qos SensorData() { return {false, false, false, 5}; }  // best effort, keep last 5
   static Qos Latched() { return {true, true, false, 1}; }       // a map or a shelf: the last one
   std::string Describe() const;
 };
 
 struct DomainOptions {
-  int domain_id = 0;            // ROS_DOMAIN_ID
-  bool localhost_only = false;  // ROS_LOCALHOST_ONLY=1 / ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+  int domain_id = 0;                      // ROS_DOMAIN_ID
+  bool localhost_only = false;            // ROS_LOCALHOST_ONLY=1 / ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
   std::vector<std::string> static_peers;  // ROS_STATIC_PEERS (';'-separated addresses)
   std::string node_name = "reachcast", node_namespace = "/";
   // rmw_dds_common's Gid: 24 bytes up to Humble, 16 from Iron (ROS_DISTRO picks).
@@ -55,7 +56,7 @@ struct DomainOptions {
   // From the environment; InputError naming the variable and its value when one is not valid
   // (a domain outside 0..232, an unknown discovery range).
   static DomainOptions FromEnvironment();
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 // One DDS participant: the node's presence on a ROS 2 domain. Samples of every subscription

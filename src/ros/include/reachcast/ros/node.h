@@ -24,12 +24,12 @@ struct NodeOptions {
   std::string model;      // TorchScript artefact (or a run folder holding reachnet.ts.pt)
   std::string topic_map;  // JSON file; empty: the defaults
   std::string frame_id = "shelf";
-  double stale_s = 1.0;   // a stream silent this long is reported stale
+  double stale_s = 1.0;  // a stream silent this long is reported stale
   // LibTorch threads; 0 (auto): two where the deciding threads got real-time scheduling,
   // else one (docs/realtime.md: two threads sharing busy cores wait on each other).
   int threads = 0;
   SchedulingOptions scheduling;  // the deciding threads' (core/scheduling.h): auto tries SCHED_FIFO
-  bool lock_memory = true;  // mlockall once the model is loaded (core/allocator.h's LockMemory)
+  bool lock_memory = true;       // mlockall once the model is loaded (core/allocator.h's LockMemory)
   // Face meshes computed in the node from the colour topic (docs/facemesh.md) instead of
   // taken from the face topic; each is also published on the face topic, so that
   // `rosbag record` keeps it.

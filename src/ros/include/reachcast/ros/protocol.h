@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "reachcast/core/error.h"
 #include "reachcast/core/region.h"
 #include "reachcast/ros/dds.h"
 #include "reachcast/study/facts.h"
@@ -18,20 +19,20 @@ namespace reachcast::rosnode {
 
 struct ProtocolSessionOptions {
   int participant = 1, set = 1;
-  uint64_t seed = 1;                 // the study's seed: the simulator's schedule for the same seed
+  uint64_t seed = 1;                                  // the study's seed: the simulator's schedule for the same seed
   int repeats_per_region = study::kRepeatsPerRegion;  // 36 trials
-  int max_trials = 0;                // 0: all
+  int max_trials = 0;                                 // 0: all
   double countdown_s = study::kCountdownS;
-  double show_s = 4.0;               // target on screen after the cue, before the next countdown
-  std::string out;                   // annotation file (CSV); empty: none
-  std::string screenshot;            // PNG of the first cue's screen; empty: none
+  double show_s = 4.0;     // target on screen after the cue, before the next countdown
+  std::string out;         // annotation file (CSV); empty: none
+  std::string screenshot;  // PNG of the first cue's screen; empty: none
   bool fullscreen = true;
-  bool ros = true;                   // publish the cues on ROS 1 (needs a ROS master)
-  bool ros2 = false;                 // publish the cues on ROS 2's wire (DDS, dds.h)
-  ros2::DomainOptions domain;        // ROS 2's domain (from the environment)
+  bool ros = true;             // publish the cues on ROS 1 (needs a ROS master)
+  bool ros2 = false;           // publish the cues on ROS 2's wire (DDS, dds.h)
+  ros2::DomainOptions domain;  // ROS 2's domain (from the environment)
   std::string cue_topic = "/experiment/cue";
   int width = 1280, height = 720;
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 struct ProtocolSessionResult {

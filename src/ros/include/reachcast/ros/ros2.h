@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/ros/dds.h"
 #include "reachcast/ros/node.h"
 
@@ -32,18 +33,18 @@ Ros2NodeSetup ReadRos2Node(const std::vector<std::string>& args);
 void RunRos2Node(const Ros2NodeSetup& setup, const std::atomic<bool>* stop = nullptr);
 
 struct PlayOptions {
-  std::string recording;       // ROS 1 bag or rosbag2 folder / .mcap
-  double rate = 1.0;           // times the recording's own timing
+  std::string recording;  // ROS 1 bag or rosbag2 folder / .mcap
+  double rate = 1.0;      // times the recording's own timing
   bool loop = false;
-  double delay_s = 1.0;        // after the writers are made, before the first message (discovery)
+  double delay_s = 1.0;                // after the writers are made, before the first message (discovery)
   double start_s = 0, duration_s = 0;  // from the recording's first message; 0: to the end
-  std::vector<std::string> topics;  // empty: all
-  bool reliable = true;        // QoS of the writers: reliable (keep last 1000), or best effort
-  bool IsValid(std::string* error) const;
+  std::vector<std::string> topics;     // empty: all
+  bool reliable = true;                // QoS of the writers: reliable (keep last 1000), or best effort
+  bool IsValid(SettingProblem* error) const;
 };
 struct PlaySummary {
   long messages = 0, loops = 0;
-  double seconds = 0;  // wall time
+  double seconds = 0;                // wall time
   std::vector<std::string> skipped;  // "topic (type): N" a ROS 1 bag holds of other types
 };
 // Plays a recording onto ROS 2's wire with its timing, as `ros2 bag play` does; stops early
@@ -55,12 +56,13 @@ struct RecordOptions {
   std::string node = "/reachcast";  // whose outputs: NODE/decision, NODE/probabilities, NODE/shelf, /diagnostics
   std::vector<std::string> topics;  // further topics; their types as the graph announces them
   double duration_s = 0;            // 0: until SIGINT or SIGTERM
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 struct RecordSummary {
   uint64_t messages = 0;
   std::vector<std::string> topics;  // "topic (type): N"
 };
-RecordSummary Record(const RecordOptions& o, const ros2::DomainOptions& domain, const std::atomic<bool>* stop = nullptr);
+RecordSummary Record(const RecordOptions& o, const ros2::DomainOptions& domain,
+                     const std::atomic<bool>* stop = nullptr);
 
 }  // namespace reachcast::rosnode

@@ -38,11 +38,11 @@ struct Capsule {  // a == b is a sphere
 };
 
 struct DepthArtefacts {
-  double noise_mm_at_0 = 0.8;     // SD = noise_mm_at_0 + noise_mm_per_m2 * Z^2
+  double noise_mm_at_0 = 0.8;  // SD = noise_mm_at_0 + noise_mm_per_m2 * Z^2
   double noise_mm_per_m2 = 1.2;
-  double edge_jump_m = 0.04;      // a neighbour this much farther or nearer makes an edge pixel
-  double edge_invalid_p = 0.35;   // an edge pixel reads 0 with this probability
-  double edge_flying_p = 0.20;    // or lies between the two surfaces with this one
+  double edge_jump_m = 0.04;     // a neighbour this much farther or nearer makes an edge pixel
+  double edge_invalid_p = 0.35;  // an edge pixel reads 0 with this probability
+  double edge_flying_p = 0.20;   // or lies between the two surfaces with this one
   double random_invalid_p = 0.001;
 };
 

@@ -37,9 +37,9 @@ FaceGeometry LoadMediaPipeFaceGeometry(const std::string& package_dir);
 FaceGeometry ParseFaceGeometryProto(const std::string& bytes, const std::string& source);
 
 struct FaceOptions {
-  double jitter_px = 1.0;         // per landmark, SD (colour pixels)
-  double frame_jitter_px = 0.5;   // common to all landmarks of a frame
-  double max_yaw_deg = 50.0;      // beyond this, relative to the camera, no detection
+  double jitter_px = 1.0;        // per landmark, SD (colour pixels)
+  double frame_jitter_px = 0.5;  // common to all landmarks of a frame
+  double max_yaw_deg = 50.0;     // beyond this, relative to the camera, no detection
   double max_pitch_deg = 40.0;
   double occluded_miss_fraction = 0.3;  // more landmarks than this behind the arm: no detection
   double random_miss_p = 0.005;

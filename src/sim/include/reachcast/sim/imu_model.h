@@ -13,10 +13,10 @@
 namespace reachcast::sim {
 
 struct ImuNoise {
-  double accel_sd = 0.0020;      // m/s^2 per sample (25 ug/sqrt(Hz) x sqrt(50 Hz), plus quantisation)
-  double gyro_sd = 0.00065;      // rad/s per sample (0.005 deg/s/sqrt(Hz) x sqrt(50 Hz))
-  double mag_sd = 0.3e-6;        // tesla per sample
-  double pressure_sd = 1.2;      // Pa per sample
+  double accel_sd = 0.0020;          // m/s^2 per sample (25 ug/sqrt(Hz) x sqrt(50 Hz), plus quantisation)
+  double gyro_sd = 0.00065;          // rad/s per sample (0.005 deg/s/sqrt(Hz) x sqrt(50 Hz))
+  double mag_sd = 0.3e-6;            // tesla per sample
+  double pressure_sd = 1.2;          // Pa per sample
   double stamp_jitter_ns = 150'000;  // host receive-time jitter, SD
   double clock_drift_ppm_sd = 20.0;
   double weather_pa_per_hour_sd = 30.0;

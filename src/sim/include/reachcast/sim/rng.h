@@ -4,8 +4,8 @@
 #include "reachcast/core/rng.h"
 
 namespace reachcast::sim {
-using reachcast::Stream;
-using reachcast::StreamSeed;
 using reachcast::Rng;
 using reachcast::SplitMix64;
+using reachcast::Stream;
+using reachcast::StreamSeed;
 }  // namespace reachcast::sim

@@ -29,12 +29,12 @@ struct Trial {
   Region target = Region::C;
   TimeNs countdown_start = 0, cue = 0;
   // Continuous (true) times of the motion, seconds after the cue converted to ns.
-  TimeNs gaze_on = 0;      // eyes start towards the cell
-  TimeNs head_on = 0;      // head starts turning
-  TimeNs onset = 0;        // the hand leaves the knee
-  TimeNs arrive = 0;       // the hand comes to rest at the cell
-  TimeNs end = 0;          // the retraction starts (docs/study.md §5)
-  TimeNs back = 0;         // the hand is back on the knee
+  TimeNs gaze_on = 0;  // eyes start towards the cell
+  TimeNs head_on = 0;  // head starts turning
+  TimeNs onset = 0;    // the hand leaves the knee
+  TimeNs arrive = 0;   // the hand comes to rest at the cell
+  TimeNs end = 0;      // the retraction starts (docs/study.md §5)
+  TimeNs back = 0;     // the hand is back on the knee
   double head_turn_s = 0.4;
   bool slow_final_approach = false;
   // Motion parameters of this trial.
@@ -74,9 +74,10 @@ struct SetSchedule {
 void LookAngles(const Eigen::Vector3d& from, const Eigen::Vector3d& to, double* yaw, double* pitch);
 
 // Plans one set; its targets come first from study::SetRng (study/facts.h). start: clock
-// time of the recording's first instant. p: the participant as seated in this set. The variability's trial draws come from their own stream, so the easy
-// study's schedule is that of the tidy model.
+// time of the recording's first instant. p: the participant as seated in this set. The variability's trial draws come
+// from their own stream, so the easy study's schedule is that of the tidy model.
 SetSchedule PlanSet(const Participant& p, int set, TimeNs start, const Lab& lab, const DurationModel& durations,
-                    const ProtocolOptions& options, uint64_t seed, const Variability& variability = Variability::Easy());
+                    const ProtocolOptions& options, uint64_t seed,
+                    const Variability& variability = Variability::Easy());
 
 }  // namespace reachcast::sim

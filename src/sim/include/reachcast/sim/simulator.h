@@ -8,8 +8,9 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/io/annotations.h"
-#include "reachcast/io/bag.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/sim/depth_renderer.h"
 #include "reachcast/sim/face_model.h"
 #include "reachcast/sim/imu_model.h"
@@ -34,12 +35,12 @@ struct SimConfig {
   DepthRecording depth_recording = DepthRecording::kTrials;
   double depth_before_cue_s = 1.0;
   double depth_after_end_s = 0.5;
-  BagCompression compression = BagCompression::kLZ4;
+  RecordingCompression compression = RecordingCompression::kLZ4;
   // ROS 1 bags (p01_s1.bag) or rosbag2 MCAP folders (p01_s1/ with metadata.yaml).
   RecordingFormat format = RecordingFormat::kRos1;
   int threads = 2;
   TimeNs start_time = 1'700'000'000LL * kNsPerSecond;  // first session's clock
-  std::string mediapipe_dir;  // empty: DefaultMediaPipeDir()
+  std::string mediapipe_dir;                           // empty: DefaultMediaPipeDir()
   TopicMap topics;
   double sigma_speed = 0.06;  // SD of log speed between participants
   // How much people and sensors vary (variability.h): the paper difficulty by default, the
@@ -55,7 +56,7 @@ struct SimConfig {
   DepthArtefacts depth;
   FaceOptions face;
 
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
   // The full configuration, for the manifest: an object (keys in a stable order).
   nlohmann::ordered_json ToJson() const;
 };
@@ -64,7 +65,7 @@ struct SimConfig {
 struct StudyPlan {
   Lab lab;
   std::vector<Participant> cohort;
-  std::vector<SetSchedule> sets;  // participant-major
+  std::vector<SetSchedule> sets;    // participant-major
   std::vector<Participant> seated;  // per set: the participant as seated in it (SeatedForSet)
   const Participant& SeatedIn(size_t set_index) const { return seated[set_index]; }
 };

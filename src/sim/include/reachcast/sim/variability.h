@@ -8,6 +8,8 @@
 #include <optional>
 #include <string>
 
+#include "reachcast/core/error.h"
+
 namespace reachcast::sim {
 
 enum class Difficulty { kPaper, kEasy };
@@ -26,9 +28,9 @@ struct Variability {
   // The head takes less of vertical gaze shifts than of horizontal ones (Freedman & Sparks
   // 1997): its gain on the vertical part, relative to the horizontal, per participant.
   double vertical_head_min = 0.3, vertical_head_max = 0.8;
-  double head_latency_sd_s = 0.05;                  // head delay after the eyes, between people
+  double head_latency_sd_s = 0.05;  // head delay after the eyes, between people
   // A first gaze (and reach plan) towards a neighbouring cell, corrected in flight.
-  double wrong_first_p_max = 0.12;                  // per participant U(0, max)
+  double wrong_first_p_max = 0.12;                                    // per participant U(0, max)
   double gaze_correction_s_min = 0.15, gaze_correction_s_max = 0.30;  // after the first gaze
   // The hand follows the corrected gaze this long after it (when the reach has begun).
   double hand_correction_s_min = 0.10, hand_correction_s_max = 0.25;
@@ -38,19 +40,19 @@ struct Variability {
   // to the cell once the target is processed (timed-response reaches: Ghez et al. 1997, Exp
   // Brain Res 115:217; initial paths to the spatial average of the potential targets: Chapman
   // et al. 2010, Cognition 116:168). How often people do so in this protocol is our assumption.
-  double anticipation_p_max = 0.5;                          // per participant U(0, max)
+  double anticipation_p_max = 0.5;                              // per participant U(0, max)
   double anticipation_s_min = 0.10, anticipation_s_max = 0.25;  // the hand leaves this long after the cue
 
   // Posture (per set): where the participant sits and rests the hand.
-  double seat_shift_sd_m = 0.02;    // the whole body, sideways and forward
-  double slouch_sd_m = 0.015;       // shoulders and head forward or back
-  double rest_shift_sd_m = 0.03;    // the hand's start on the thigh, per set
-  double rest_trial_sd_m = 0.012;   // and trial to trial beyond the tidy model's scatter
+  double seat_shift_sd_m = 0.02;   // the whole body, sideways and forward
+  double slouch_sd_m = 0.015;      // shoulders and head forward or back
+  double rest_shift_sd_m = 0.03;   // the hand's start on the thigh, per set
+  double rest_trial_sd_m = 0.012;  // and trial to trial beyond the tidy model's scatter
 
   // Hand paths (per trial, and per participant for the speed profile).
-  double lift_extra_cv = 0.3;         // on top of the tidy model's 0.2
-  double bow_extra_sd_m = 0.02;       // on top of the tidy model's 0.01 m
-  double peak_velocity_mean = 0.45;   // fraction of the movement time at peak speed
+  double lift_extra_cv = 0.3;        // on top of the tidy model's 0.2
+  double bow_extra_sd_m = 0.02;      // on top of the tidy model's 0.01 m
+  double peak_velocity_mean = 0.45;  // fraction of the movement time at peak speed
   double peak_velocity_person_sd = 0.03, peak_velocity_trial_sd = 0.04;
 
   // Body size beyond stature: limb and trunk girth (clothing included).
@@ -67,7 +69,7 @@ struct Variability {
   double annotation_sd_s = 0.035;
 
   static Variability Easy();
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 Variability VariabilityFor(Difficulty d);

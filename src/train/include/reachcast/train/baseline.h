@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/model/trees.h"
 #include "reachcast/train/run.h"
 
@@ -19,7 +20,7 @@ struct BaselineOptions {
   Protocol protocol = Protocol::kPaper;
   model::ModalitySet modalities;
   int folds = 10;
-  double observe_s = 0;  // seconds after onset the trees see (0: the dataset's whole window)
+  double observe_s = 0;         // seconds after onset the trees see (0: the dataset's whole window)
   bool face_per_frame = false;  // landmarks in each row's own reference (ModelConfig::face_per_frame)
   uint64_t seed = 1;
   int threads = 2;
@@ -27,7 +28,7 @@ struct BaselineOptions {
   int max_depth = 4;
   double eta = 0.1;
   double subsample = 0.8, colsample = 0.5;
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
   model::TreeParams Params() const;
 };
 

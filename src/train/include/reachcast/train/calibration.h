@@ -30,8 +30,8 @@ struct CalibrationRow {
 // where their errors are independent.
 struct SharedErrors {
   std::string a, b;
-  int n = 0;  // test motions
-  double wrong_a = 0, wrong_b = 0, both = 0;  // shares of the motions
+  int n = 0;                                                // test motions
+  double wrong_a = 0, wrong_b = 0, both = 0;                // shares of the motions
   double Independent() const { return wrong_a * wrong_b; }  // `both` if the errors were independent
 };
 

@@ -18,7 +18,8 @@ namespace reachcast::train {
 // (OUT/<name>/early/, OUT/early_comparison.csv, OUT/early_top1.png, OUT/early_column.png).
 struct ComparisonRow {
   std::string name;
-  bool baseline = false;  // gradient-boosted trees (OUT/xgboost_<name>), not a network
+  bool baseline = false;          // gradient-boosted trees (OUT/xgboost_<name>), not a network
+  model::ModalitySet modalities;  // the streams the row's models see
   RunSummary summary;
   EarlyResult early;  // empty without early options
 };

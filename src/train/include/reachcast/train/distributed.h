@@ -13,6 +13,8 @@
 
 #include <torch/types.h>
 
+#include "reachcast/core/error.h"
+
 namespace reachcast::train {
 
 struct DistributedOptions {
@@ -24,7 +26,7 @@ struct DistributedOptions {
   // TORCHELASTIC_USE_AGENT_STORE=True); every rank, rank 0 too, is then a client of it.
   bool store_hosted = false;
   bool enabled() const { return world_size > 1; }
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 // The rendezvous as a launcher gives it in the environment (PyTorch's env:// method):

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/dataset/dataset.h"
 
 namespace at {
@@ -25,7 +26,7 @@ class Tensor;  // torch::Tensor (kept out of this header: <torch/torch.h> is cos
 namespace reachcast::model {
 class ReachNet;
 struct ModelConfig;
-}
+}  // namespace reachcast::model
 
 namespace reachcast::train {
 
@@ -34,11 +35,11 @@ struct EarlyOptions {
   std::vector<double> fractions = {0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0};
   std::vector<double> thresholds = {0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99};
   int batch_size = 64;
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 struct EarlyPoint {
-  double at = 0;               // seconds (time axis; -1 = the full motion) or fraction
+  double at = 0;  // seconds (time axis; -1 = the full motion) or fraction
   int n = 0;
   double mean_observed_s = 0;  // mean time observed over the motions (capped at each motion's end)
   double top1 = 0, macro_f1 = 0, column_accuracy = -1, row_accuracy = -1;
@@ -47,12 +48,12 @@ struct EarlyPoint {
 struct StoppingPoint {
   double threshold = 0;
   int n = 0;
-  int at_full = 0;               // motions never confident enough, decided at the full motion
-  double accuracy = 0;           // top-1 of the decisions
-  double earliness = 0;          // mean (decision time / motion duration)
-  double harmonic_mean = 0;      // 2 a (1 - e) / (a + 1 - e)
-  double mean_decision_s = 0;    // after onset
-  double mean_grace_s = 0;       // motion end minus decision time (inference not counted)
+  int at_full = 0;             // motions never confident enough, decided at the full motion
+  double accuracy = 0;         // top-1 of the decisions
+  double earliness = 0;        // mean (decision time / motion duration)
+  double harmonic_mean = 0;    // 2 a (1 - e) / (a + 1 - e)
+  double mean_decision_s = 0;  // after onset
+  double mean_grace_s = 0;     // motion end minus decision time (inference not counted)
 };
 
 struct EarlyResult {
@@ -74,7 +75,8 @@ EarlyResult EvaluateEarly(model::ReachNet& net, const dataset::DatasetInfo& info
 struct TensorSet;
 using SetProbabilities = std::function<at::Tensor(const TensorSet&)>;
 EarlyResult EvaluateEarly(const SetProbabilities& probabilities, const model::ModelConfig& config,
-                          const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const EarlyOptions& o = {});
+                          const dataset::DatasetInfo& info, const std::vector<size_t>& motions,
+                          const EarlyOptions& o = {});
 
 // The curves of a trained run (RUN/run.json + RUN/model.pt) on a dataset's test split (the
 // run's dataset by default), written into OUT with a figure (early.png).

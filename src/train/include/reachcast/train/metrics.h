@@ -17,12 +17,12 @@ struct ClassMetrics {
 
 struct Metrics {
   int n = 0, k = 0;
-  double top1 = 0;               // ordinary accuracy
-  double ovr_accuracy = 0;       // the paper's: one-vs-rest accuracy averaged over classes
+  double top1 = 0;          // ordinary accuracy
+  double ovr_accuracy = 0;  // the paper's: one-vs-rest accuracy averaged over classes
   double macro_precision = 0, macro_recall = 0, macro_f1 = 0;  // one-vs-rest per class, averaged
   std::vector<ClassMetrics> classes;
-  std::vector<std::vector<int>> confusion;          // [true][predicted] counts
-  std::vector<std::vector<double>> precision_pct;   // [true][predicted] % of each predicted column (the paper's view)
+  std::vector<std::vector<int>> confusion;         // [true][predicted] counts
+  std::vector<std::vector<double>> precision_pct;  // [true][predicted] % of each predicted column (the paper's view)
   // Each motion's true and predicted class, in the order evaluated (not in ToJson).
   std::vector<int> truth, predicted;
   // Shelf layouts (9 classes in the 3 x 3 order): accuracy of the column (left / centre /
@@ -32,7 +32,8 @@ struct Metrics {
 };
 
 // Undefined precision (a class never predicted) counts as 0, as scikit-learn's zero_division=0.
-Metrics Evaluate(const std::vector<int>& truth, const std::vector<int>& predicted, const std::vector<std::string>& names);
+Metrics Evaluate(const std::vector<int>& truth, const std::vector<int>& predicted,
+                 const std::vector<std::string>& names);
 
 struct MeanSd {
   double mean = 0, sd = 0;

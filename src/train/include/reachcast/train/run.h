@@ -23,7 +23,7 @@ struct RunOptions {
   ModelChoice model = ModelChoice::kNetwork;
   model::Preset preset = model::Preset::kCompact;
   model::ModalitySet modalities;  // all three: the fusion
-  int folds = 10;  // 0 or 1: no cross-validation
+  int folds = 10;                 // 0 or 1: no cross-validation
   Protocol protocol = Protocol::kPaper;
   // Seconds after onset the models see (0: the dataset's whole window). A dataset
   // extracted with a long window serves every shorter one: its first rows are the shorter
@@ -63,7 +63,7 @@ struct CandidateSummary {
 struct RunSummary {
   Protocol protocol = Protocol::kPaper;
   // The deployed model's (what --model chose, per fold where the protocol chooses per fold):
-  std::vector<Metrics> folds;  // paper: CV folds; lopo: one per participant
+  std::vector<Metrics> folds;          // paper: CV folds; lopo: one per participant
   std::vector<int> fold_participants;  // lopo
   Metrics test;
   MeanSd cv_top1, cv_ovr, cv_macro_f1, cv_macro_precision, cv_macro_recall;

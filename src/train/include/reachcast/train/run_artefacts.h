@@ -30,6 +30,7 @@ void CheckDepthCrop(const model::ModelConfig& c, const dataset::DatasetInfo& inf
 
 // Loads RUN/run.json + RUN/model.pt and evaluates the motions of a dataset's split ("test",
 // "train" or "all"); writes OUT/predictions.csv and OUT/metrics.json.
-Metrics EvaluateRun(const std::string& run, const std::string& dataset, const std::string& split, const std::string& out);
+Metrics EvaluateRun(const std::string& run, const std::string& dataset, const std::string& split,
+                    const std::string& out);
 
 }  // namespace reachcast::train

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/error.h"
 #include "reachcast/dataset/dataset.h"
 #include "reachcast/model/networks.h"
 #include "reachcast/train/distributed.h"
@@ -22,13 +23,13 @@ struct AugmentOptions {
   double shift_s = 0.03;  // onset moved by up to this many seconds either way
   double scale = 0.1;     // excursions from the first row scaled by [1 - scale, 1 + scale]
   double noise = 0.05;    // Gaussian noise, in units of the network's SD per channel (RunNormalization)
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 struct TrainOptions {
   int epochs = 40;
   int batch_size = 16;
-  double learning_rate = 0;     // 0: the preset's (compact 3e-3, paper 1e-3)
+  double learning_rate = 0;  // 0: the preset's (compact 3e-3, paper 1e-3)
   // Cosine annealing of the learning rate from its value at epoch 1 to 0 after `epochs`
   // (a stable last stretch on small data), every epoch run (no early stop; the best epoch on
   // validation is kept); false: constant.
@@ -39,14 +40,14 @@ struct TrainOptions {
   double modality_dropout = 0.0;
   bool augment = false;
   AugmentOptions augmentation;
-  int patience = 8;             // epochs without a better validation macro-F1 before stopping
-  int min_epochs = 20;          // no early stop before (small models sit on a plateau first)
+  int patience = 8;     // epochs without a better validation macro-F1 before stopping
+  int min_epochs = 20;  // no early stop before (small models sit on a plateau first)
   // A fit whose training loss has not once gone below 0.99 ln(classes) by epoch min_epochs
   // never left the initial plateau (the depth branch does so from some initialisations:
   // docs/model.md); it starts over from a new initialisation (seed StreamSeed(seed, restart,
   // {attempt})), at most this many times. 0: never. Not with distributed training.
   int plateau_restarts = 2;
-  double val_fraction = 0.15;   // of the training motions, stratified, for early stopping
+  double val_fraction = 0.15;  // of the training motions, stratified, for early stopping
   uint64_t seed = 1;
   int threads = 2;
   // Where the network trains: "cpu", or "cuda" / "cuda:N" with a LibTorch built with CUDA
@@ -61,7 +62,7 @@ struct TrainOptions {
   double camera_hz = 15.0, imu_hz = 100.0;
   // Data-parallel across processes (distributed.h); world size 1: one process.
   DistributedOptions distributed;
-  bool IsValid(std::string* error) const;
+  bool IsValid(SettingProblem* error) const;
 };
 
 // Why a device name cannot be trained on here ("" when it can): cpu, or cuda / cuda:N with

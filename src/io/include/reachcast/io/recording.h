@@ -20,9 +20,9 @@
 namespace reachcast {
 
 // ROS 1 bags: none or LZ4; MCAP also Zstandard.
-enum class BagCompression { kNone, kLZ4, kZstd };
-std::string BagCompressionToString(BagCompression c);
-std::optional<BagCompression> BagCompressionFromString(const std::string& s);
+enum class RecordingCompression { kNone, kLZ4, kZstd };
+std::string RecordingCompressionToString(RecordingCompression c);
+std::optional<RecordingCompression> RecordingCompressionFromString(const std::string& s);
 
 // A ROS 1 bag, or a rosbag2 recording in MCAP: a folder with metadata.yaml and NAME_0.mcap
 // (what `ros2 bag record -s mcap` writes) or a bare .mcap file.
@@ -52,25 +52,26 @@ struct CompressedColour {
   std::vector<uint8_t> data;
 };
 // Decodes one (reachcast/io/image_codecs.h's DecodeCompressedColour); file and topic for errors.
-using CompressedDecoder = std::function<ColourImage(const CompressedColour&, const std::string& file, const std::string& topic)>;
+using CompressedDecoder =
+    std::function<ColourImage(const CompressedColour&, const std::string& file, const std::string& topic)>;
 
-struct BagWriterOptions {
+struct RecordingWriterOptions {
   TopicMap topics;
   RecordingFormat format = RecordingFormat::kRos1;
   // LZ4 by default: BZ2 (rosbag's other choice) is far too slow to read back.
-  BagCompression compression = BagCompression::kLZ4;
+  RecordingCompression compression = RecordingCompression::kLZ4;
   uint32_t chunk_threshold_bytes = 768 * 1024;
 };
 
 // Writes to PATH.partial and renames to PATH on Close(), so a crash never leaves a bag that
 // looks complete. Message stamps are used as bag times (MCAP: log and publish times). With
 // format kMcap, PATH is a rosbag2 folder (or a bare file when it ends in .mcap).
-class BagWriter {
+class RecordingWriter {
  public:
-  BagWriter(const std::string& path, const BagWriterOptions& options);
-  ~BagWriter();  // closes if Close() was not called
-  BagWriter(const BagWriter&) = delete;
-  BagWriter& operator=(const BagWriter&) = delete;
+  RecordingWriter(const std::string& path, const RecordingWriterOptions& options);
+  ~RecordingWriter();  // without Close(), removes what it wrote: a recording cut short never looks complete
+  RecordingWriter(const RecordingWriter&) = delete;
+  RecordingWriter& operator=(const RecordingWriter&) = delete;
 
   void Write(const CameraIntrinsics& info);
   void Write(const DepthFrame& frame);
@@ -93,7 +94,7 @@ class BagWriter {
 };
 
 // Which streams to read, and a time range on message stamps (inclusive).
-struct BagReadOptions {
+struct RecordingReadOptions {
   TopicMap topics;
   bool depth = true;  // image and camera_info
   bool face = true;
@@ -126,10 +127,10 @@ class RecordingVisitor {
 
 // Streams without holding the bag in memory. A requested stream whose topic is absent, or has
 // another message type, is an InputError before any message is delivered.
-void VisitBag(const std::string& path, const BagReadOptions& options, RecordingVisitor& visitor);
+void VisitRecording(const std::string& path, const RecordingReadOptions& options, RecordingVisitor& visitor);
 
 // Reads the requested streams into memory.
-Recording ReadBag(const std::string& path, const BagReadOptions& options = {});
+Recording ReadRecording(const std::string& path, const RecordingReadOptions& options = {});
 
 // Face meshes computed from a recording's colour stream, added to a copy of it.
 struct AddFacesSummary {
@@ -146,27 +147,27 @@ struct AddFacesSummary {
 // topics.face stream, an image encoding other than rgb8, bgr8, rgba8, bgra8, mono8, a
 // compressed format other than JPEG or PNG, or an image whose data does not match its size.
 // A compressed colour topic needs `decode` (an InputError says so without one).
-AddFacesSummary AddFaceMeshesToBag(const std::string& in, const std::string& out, const std::string& colour_topic,
-                                   const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh,
-                                   const CompressedDecoder& decode = {});
+AddFacesSummary AddFaceMeshes(const std::string& in, const std::string& out, const std::string& colour_topic,
+                              const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh,
+                              const CompressedDecoder& decode = {});
 
-struct BagTopicSummary {
+struct TopicSummary {
   std::string topic;
   std::string type;
   uint64_t count = 0;
   double median_interval_s = 0;  // between consecutive messages (bag time); 0 with fewer than 2
 };
-struct BagSummary {
+struct RecordingSummary {
   std::string path;
-  std::vector<BagTopicSummary> topics;
+  std::vector<TopicSummary> topics;
   TimeNs begin = 0, end = 0;
   uint64_t file_bytes = 0;
   // One line per topic: name, type, count, rate from the median interval.
   std::string TopicTable() const;
 };
-BagSummary SummarizeBag(const std::string& path);  // types as the file names them
-// First and last message time of a bag, from its index (cheaper than SummarizeBag).
-std::pair<TimeNs, TimeNs> BagTimeRange(const std::string& path);
+RecordingSummary SummarizeRecording(const std::string& path);  // types as the file names them
+// First and last message time of a bag, from its index (cheaper than SummarizeRecording).
+std::pair<TimeNs, TimeNs> RecordingTimeRange(const std::string& path);
 
 // Converts a recording between the formats (ROS 1 bag <-> rosbag2 MCAP), message by message:
 // the same topics, record times and stamps, and the payloads' bytes (image data, clouds,
@@ -176,7 +177,7 @@ std::pair<TimeNs, TimeNs> BagTimeRange(const std::string& path);
 // or skipped and listed when skip_unknown.
 struct ConvertOptions {
   RecordingFormat to = RecordingFormat::kMcap;
-  BagCompression compression = BagCompression::kLZ4;
+  RecordingCompression compression = RecordingCompression::kLZ4;
   bool skip_unknown = false;
 };
 struct ConvertSummary {
@@ -214,7 +215,7 @@ void VisitSerialized(const std::string& path, const std::function<bool(const Ser
 // PATH.partial and moved into place whole on Close(): `record` loses nothing it closed.
 class SerializedWriter {
  public:
-  SerializedWriter(const std::string& path, BagCompression compression = BagCompression::kLZ4);
+  SerializedWriter(const std::string& path, RecordingCompression compression = RecordingCompression::kLZ4);
   ~SerializedWriter();
   SerializedWriter(const SerializedWriter&) = delete;
   SerializedWriter& operator=(const SerializedWriter&) = delete;

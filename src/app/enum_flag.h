@@ -1,0 +1,79 @@
+// The one way a command takes an enum flag: the type's values and the function that names
+// them (the same names the library writes into its files), so that a flag, its help, its
+// default and its completion all come from the type. An unknown value is an InputError naming
+// the flag, the value and the choices: status 2 and one line, as every usage error.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <initializer_list>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "reachcast/core/error.h"
+#include "reachcast/dataset/dataset.h"
+#include "reachcast/io/recording.h"
+
+namespace reachcast::app {
+
+template <typename E>
+using EnumChoices = std::vector<std::pair<std::string, E>>;
+
+// The choices of an enum: each value with its name (name(value) may return any string type).
+template <typename E, typename NameFn>
+EnumChoices<E> ChoicesOf(std::initializer_list<E> values, NameFn name) {
+  EnumChoices<E> c;
+  for (E v : values) c.emplace_back(std::string(name(v)), v);
+  return c;
+}
+
+// "a, b or c"
+template <typename E>
+std::string ChoiceList(const EnumChoices<E>& c) {
+  std::string s;
+  for (size_t i = 0; i < c.size(); ++i) s += (i == 0 ? "" : i + 1 == c.size() ? " or " : ", ") + c[i].first;
+  return s;
+}
+
+// Adds `flag` setting *value to the choice it names; the help lists the choices and the
+// default is *value's name.
+template <typename E>
+CLI::Option* AddEnumFlag(CLI::App* cmd, const std::string& flag, E* value, const EnumChoices<E>& choices,
+                         const std::string& help) {
+  std::string shown;
+  std::string names;
+  for (const auto& [n, v] : choices) {
+    names += (names.empty() ? "" : ",") + n;
+    if (v == *value) shown = n;
+  }
+  return cmd
+      ->add_option_function<std::string>(
+          flag,
+          [value, choices, flag](const std::string& text) {
+            for (const auto& [n, v] : choices) {
+              if (n == text) {
+                *value = v;
+                return;
+              }
+            }
+            throw InputError("command line", flag, text, "expected " + ChoiceList(choices));
+          },
+          help)
+      ->type_name("{" + names + "}")
+      ->default_str(shown);
+}
+
+// The choices the commands share.
+inline EnumChoices<RecordingFormat> FormatChoices() {
+  return ChoicesOf({RecordingFormat::kRos1, RecordingFormat::kMcap}, RecordingFormatToString);
+}
+inline EnumChoices<RecordingCompression> CompressionChoices() {
+  return ChoicesOf({RecordingCompression::kLZ4, RecordingCompression::kZstd, RecordingCompression::kNone},
+                   RecordingCompressionToString);
+}
+inline EnumChoices<dataset::OnsetSource> OnsetChoices() {
+  return ChoicesOf({dataset::OnsetSource::kAnnotated, dataset::OnsetSource::kDetected}, dataset::OnsetSourceName);
+}
+
+}  // namespace reachcast::app

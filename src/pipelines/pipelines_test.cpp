@@ -1,0 +1,112 @@
+// Tests of the pipelines without the command line: the demo's steps in order, each from the
+// one before, and a calibration cohort's Table 3 beside the paper's, its reuse of a study, and
+// its refusals.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <vector>
+
+#include "reachcast/core/error.h"
+#include "reachcast/pipelines/calibrate.h"
+#include "reachcast/pipelines/demo.h"
+#include "test_util.h"
+
+namespace reachcast::pipelines {
+namespace {
+
+namespace fs = std::filesystem;
+using testing_util::ReadFileBytes;
+using testing_util::ScratchDir;
+
+TEST(Pipelines, TheDemoRunsEveryStepInOrderEachFromTheOneBefore) {
+  ScratchDir dir("demo");
+  DemoOptions o;  // the demo's study, of one participant and with one epoch per fit
+  o.study.participants = 1;
+  o.study.threads = 2;
+  o.out = dir / "demo";
+  o.folds = 0;
+  o.epochs = 1;
+  std::vector<DemoStep> steps;
+  DemoHooks hooks;
+  hooks.after = [&](DemoStep s, const DemoResult& r) {
+    steps.push_back(s);
+    if (s == DemoStep::kSimulated) {
+      // The dataset's window runs past the study's longest motion.
+      EXPECT_GT(r.extract.features.window_s, r.longest_motion_s);
+      EXPECT_TRUE(fs::exists(fs::path(r.paths.recordings) / "annotations.csv"));
+    }
+    if (s == DemoStep::kExtracted) EXPECT_EQ(r.dataset.motions, r.study.annotations.size());
+  };
+  const DemoResult r = RunDemo(o, hooks);
+  EXPECT_EQ(steps, (std::vector<DemoStep>{DemoStep::kSimulated, DemoStep::kExtracted, DemoStep::kAnalysed,
+                                          DemoStep::kTrained, DemoStep::kReported}));
+  EXPECT_EQ(r.study.annotations.size(), 36u);  // one set of 36 trials
+  EXPECT_EQ(r.analysis.classes.size(), 9u);
+  // The paper's four models, each beside its trees, each deploying an artefact.
+  ASSERT_EQ(r.comparison.size(), 8u);
+  for (const auto& row : r.comparison) {
+    EXPECT_GT(row.summary.test.n, 0) << row.name;
+    if (!row.baseline) {
+      EXPECT_TRUE(fs::exists(fs::path(r.paths.runs) / row.name / "reachnet.ts.pt")) << row.name;
+      EXPECT_FALSE(row.summary.deployed.empty()) << row.name;
+    }
+  }
+  EXPECT_TRUE(fs::exists(fs::path(r.paths.runs) / "comparison.csv"));
+  EXPECT_EQ(r.report.path, r.paths.report);
+  EXPECT_GT(r.report.figures, 0);
+  EXPECT_TRUE(r.report.missing.empty());
+}
+
+TEST(Pipelines, ACalibrationCohortWritesTable3BesideThePapersAndReusesItsStudy) {
+  ScratchDir dir("calibrate");
+  CalibrationOptions o;
+  o.study.participants = 2;
+  o.study.sets = 1;
+  o.study.threads = 2;
+  o.run.folds = 0;
+  o.run.train.epochs = 2;
+  o.run.train.min_epochs = 1;
+  o.models = {"face", "imu"};
+  std::vector<std::string> notes;
+  CalibrationHooks hooks;
+  hooks.note = [&](const std::string& line) { notes.push_back(line); };
+  const CohortResult r = CalibrateCohort(o, dir / "cal", hooks);
+  ASSERT_EQ(r.calibration.rows.size(), 4u);  // Table 3's four models, two of them not run
+  EXPECT_TRUE(r.calibration.rows[0].ran);
+  EXPECT_TRUE(r.calibration.rows[1].ran);
+  EXPECT_FALSE(r.calibration.rows[2].ran);
+  EXPECT_FALSE(r.calibration.rows[3].ran);
+  EXPECT_EQ(ReadFileBytes(dir / "cal/calibration.md"), r.markdown);
+  EXPECT_NE(r.markdown.find("--models face,imu"), std::string::npos) << r.markdown;
+  EXPECT_NE(r.markdown.find("## Table 1"), std::string::npos);
+  EXPECT_TRUE(fs::exists(dir / "cal/calibration.json"));
+
+  // A rerun with reuse keeps the study and the dataset, and says so.
+  o.reuse = true;
+  notes.clear();
+  const auto study_time = fs::last_write_time(dir / "cal/study/annotations.csv");
+  CalibrateCohort(o, dir / "cal", hooks);
+  EXPECT_EQ(fs::last_write_time(dir / "cal/study/annotations.csv"), study_time);
+  ASSERT_GE(notes.size(), 3u);
+  EXPECT_NE(notes[1].find("reusing the study"), std::string::npos) << notes[1];
+  EXPECT_NE(notes[2].find("reusing the dataset"), std::string::npos) << notes[2];
+}
+
+TEST(Pipelines, CalibrationOptionsOutOfRangeAreNamed) {
+  CalibrationOptions o;
+  o.tolerance = 2;
+  EXPECT_THROW(o.Check(), InputError);
+  o.tolerance = 0.07;
+  o.models = {"face", "smell"};
+  EXPECT_THROW(o.Check(), InputError);
+  o.models = {"face"};
+  try {
+    CalibrateCohorts(o, {1}, "1", "unused");
+    FAIL() << "one seed was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.field(), "--seeds");
+  }
+}
+
+}  // namespace
+}  // namespace reachcast::pipelines
