@@ -105,12 +105,12 @@ class Background {
   }
   pid_t pid() const { return pid_; }
   // Ctrl-C to the command (SIGINT to its group), as a user ends a recording; its exit status
-  // once it has ended, or -1 when it had not within 10 s (then it is killed).
-  int Interrupt() {
+  // once it has ended, or -1 when it had not within `tenths` of a second (then it is killed).
+  int Interrupt(int tenths = 100) {
     if (pid_ <= 0) return -1;
     kill(-pid_, SIGINT);
     int status = 0;
-    for (int i = 0; i < 100; ++i) {
+    for (int i = 0; i < tenths; ++i) {
       if (waitpid(pid_, &status, WNOHANG) == pid_) {
         pid_ = -1;
         return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -127,14 +127,8 @@ class Background {
     waitpid(pid_, nullptr, 0);
     pid_ = -1;
   }
-  void Stop() {
-    if (pid_ <= 0) return;
-    kill(-pid_, SIGINT);
-    for (int i = 0; i < 50 && waitpid(pid_, nullptr, WNOHANG) == 0; ++i) usleep(100000);
-    kill(-pid_, SIGKILL);
-    waitpid(pid_, nullptr, 0);
-    pid_ = -1;
-  }
+  // Ctrl-C, then kill -9 after 5 s.
+  void Stop() { Interrupt(50); }
 
  private:
   pid_t pid_ = -1;

@@ -75,9 +75,7 @@ void AddCalibrateCommand(CLI::App& app) {
     pipelines::CalibrationOptions& o = f->options;
     o.study = f->sim.config;
     o.models = train::ParseCalibrationModels(f->models, "command line", "--models");
-    if (!(o.tolerance > 0 && o.tolerance < 1)) {
-      throw InputError("command line", "--tolerance", std::to_string(o.tolerance), "must be between 0 and 1");
-    }
+    o.Check("command line");
     ProgressLine progress("training", 0, "");
     pipelines::CalibrationHooks hooks;
     hooks.simulate = RunStudyWithProgress;

@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "reachcast/core/enum_names.h"
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/dataset.h"
 #include "reachcast/io/recording.h"
@@ -28,12 +29,12 @@ EnumChoices<E> ChoicesOf(std::initializer_list<E> values, NameFn name) {
   return c;
 }
 
-// "a, b or c"
+// "a, b or c" (OneOf, the same list every unknown name's error gives)
 template <typename E>
 std::string ChoiceList(const EnumChoices<E>& c) {
-  std::string s;
-  for (size_t i = 0; i < c.size(); ++i) s += (i == 0 ? "" : i + 1 == c.size() ? " or " : ", ") + c[i].first;
-  return s;
+  std::vector<std::string> names;
+  for (const auto& entry : c) names.push_back(entry.first);
+  return OneOf(names);
 }
 
 // Adds `flag` setting *value to the choice it names; the help lists the choices and the

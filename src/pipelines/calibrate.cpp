@@ -109,11 +109,11 @@ train::RunOptions CalibrationOptions::DefaultRun() {
   return r;
 }
 
-void CalibrationOptions::Check() const {
+void CalibrationOptions::Check(const std::string& source) const {
   if (!(tolerance > 0 && tolerance < 1)) {
-    throw InputError("calibrate", "--tolerance", std::to_string(tolerance), "must be between 0 and 1");
+    throw InputError(source, "--tolerance", std::to_string(tolerance), "must be between 0 and 1");
   }
-  train::ParseCalibrationModels(ModelsText(models), "calibrate", "--models");
+  train::ParseCalibrationModels(ModelsText(models), source, "--models");
 }
 
 std::string Table1Markdown(const analysis::AnalysisResult& a) {

@@ -30,10 +30,6 @@ TrainResult FitOnce(const dataset::DatasetInfo& info, const model::ModelConfig& 
   return FitOnSplit(info, c, o, tr, va, checkpoint, log, tag, limit);
 }
 
-std::string WithSuffix(const std::string& checkpoint, const std::string& suffix) {
-  return checkpoint.empty() ? checkpoint : checkpoint + suffix;
-}
-
 // The search over one fit's motions: how a recipe is fitted and scored.
 class RecipeSearch {
  public:
@@ -105,6 +101,10 @@ class RecipeSearch {
 };
 
 }  // namespace
+
+std::string WithSuffix(const std::string& checkpoint, const std::string& suffix) {
+  return checkpoint.empty() ? checkpoint : checkpoint + suffix;
+}
 
 TrainResult FitOnSplit(const dataset::DatasetInfo& info, const model::ModelConfig& c, TrainOptions o,
                        const std::vector<size_t>& tr, const std::vector<size_t>& va, const std::string& checkpoint,

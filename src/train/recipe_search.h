@@ -22,6 +22,9 @@ TrainResult FitOnSplit(const dataset::DatasetInfo& info, const model::ModelConfi
                        const std::vector<size_t>& tr, const std::vector<size_t>& va, const std::string& checkpoint,
                        const LogFn& log, const std::string& tag, Observation limit);
 
+// A fit's checkpoint path with a suffix for a sub-fit; "" (no checkpoint) stays "".
+std::string WithSuffix(const std::string& checkpoint, const std::string& suffix);
+
 // One change the recipe search can make to a recipe (docs/model.md, "The recipe search").
 enum class RecipeChange {
   kSlowCosineLr,     // a third of the learning rate, annealed to 0 by a cosine

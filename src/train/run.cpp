@@ -106,8 +106,8 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
     const std::string gs = ".val" + std::to_string(g + 1);
     if (p.fits_network) {
       Recipe recipe;
-      TrainResult r = FitWithRecipe(p.info, p.c, inner, tr, checkpoint.empty() ? checkpoint : checkpoint + gs, p.log,
-                                    tag + gs, p.limit, &recipe);
+      TrainResult r =
+          FitWithRecipe(p.info, p.c, inner, tr, WithSuffix(checkpoint, gs), p.log, tag + gs, p.limit, &recipe);
       net.push_back(PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit)));
     }
     if (p.fits_trees) trees.push_back(FitTrees(p.trees, p.info, tr).Predict(p.trees.features.Rows(va)));

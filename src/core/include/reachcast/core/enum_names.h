@@ -7,6 +7,7 @@
 #include <string>
 #include <string_view>
 #include <utility>
+#include <vector>
 
 #include "reachcast/core/error.h"
 
@@ -15,12 +16,19 @@ namespace reachcast {
 template <typename E, size_t N>
 using EnumNames = std::array<std::pair<E, const char*>, N>;
 
-// "a, b or c": the names in the table's order.
+// "a, b or c": the choices an error for an unknown name lists.
+inline std::string OneOf(const std::vector<std::string>& names) {
+  std::string s;
+  for (size_t i = 0; i < names.size(); ++i) s += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + names[i];
+  return s;
+}
+
+// The table's names in its order, as OneOf lists them.
 template <typename E, size_t N>
 std::string NameChoices(const EnumNames<E, N>& names) {
-  std::string s;
-  for (size_t i = 0; i < N; ++i) s += (i == 0 ? "" : i + 1 == N ? " or " : ", ") + std::string(names[i].second);
-  return s;
+  std::vector<std::string> n;
+  for (const auto& entry : names) n.emplace_back(entry.second);
+  return OneOf(n);
 }
 
 // The value's name (the table holds every value).

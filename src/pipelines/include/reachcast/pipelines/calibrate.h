@@ -25,8 +25,9 @@ struct CalibrationOptions {
   std::vector<std::string> models = {"face", "imu", "depth", "fusion"};
   static sim::SimConfig DefaultStudy();
   static train::RunOptions DefaultRun();
-  // InputError naming the option when the tolerance or the models are out of range.
-  void Check() const;
+  // InputError naming the option (as given by `source`: "command line" for the command) when
+  // the tolerance or the models are out of range.
+  void Check(const std::string& source = "calibrate") const;
 };
 
 struct CalibrationHooks {
