@@ -1,12 +1,12 @@
-# The network's one definition (reachnet.py, TorchScript source) compiled into the library as
+# The network's one definition (reachnet.ts.in, TorchScript source) compiled into the library as
 # a string, so that no file is read at run time; editing it reruns this step.
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/reachnet.py)
-file(READ ${CMAKE_CURRENT_SOURCE_DIR}/reachnet.py REACHNET_SOURCE)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/reachnet.ts.in)
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/reachnet.ts.in REACHNET_SOURCE)
 file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/reachnet_source.cpp
-     CONTENT "// Generated from src/model/reachnet.py by src/model/CMakeLists.txt: edit that file.\n#include \"definition.h\"\nnamespace reachcast::model {\nconst char* const kReachNetSource = R\"reachnet(@REACHNET_SOURCE@)reachnet\";\n}  // namespace reachcast::model\n"
+     CONTENT "// Generated from src/model/reachnet.ts.in by src/model/CMakeLists.txt: edit that file.\n#include \"definition.h\"\nnamespace reachcast::model {\nconst char* const kReachNetSource = R\"reachnet(@REACHNET_SOURCE@)reachnet\";\n}  // namespace reachcast::model\n"
      @ONLY)
 reachcast_add_library(reachcast_model
-  SOURCES config.cpp definition.cpp networks.cpp export.cpp direct.cpp threads.cpp trees.cpp deploy.cpp ${CMAKE_CURRENT_BINARY_DIR}/reachnet_source.cpp
+  SOURCES config.cpp parameters.cpp describe.cpp definition.cpp networks.cpp export.cpp direct.cpp threads.cpp trees.cpp deploy.cpp ${CMAKE_CURRENT_BINARY_DIR}/reachnet_source.cpp
   DEPS reachcast_core ${TORCH_LIBRARIES}
   PRIVATE_DEPS nlohmann_json::nlohmann_json xgboost::xgboost)
 # direct.cpp splits its products over the intra-op threads with at::parallel_for, a header

@@ -1,4 +1,5 @@
-// reachnet.py's directives (its header says what they are), applied for one configuration.
+// reachnet.ts.in's template directives (its header says what they are and why the network
+// needs them), applied for one configuration.
 #include "definition.h"
 
 #include <map>
@@ -28,9 +29,8 @@ class Expander {
   }
 
   std::string Run() {
-    // {classifier_out}: the output layer's index in the Sequential it was, everywhere.
-    std::string out = Block(true, {{"classifier_out", std::to_string(3 * c_.classifier_hidden.size())}}, "");
-    RC_CHECK(i_ == lines_.size(), "reachnet.py line " + std::to_string(i_) + ": a directive closes nothing");
+    std::string out = Block(true, {}, "");
+    RC_CHECK(i_ == lines_.size(), "reachnet.ts.in line " + std::to_string(i_) + ": a directive closes nothing");
     return out;
   }
 
@@ -44,7 +44,7 @@ class Expander {
     if (name == "face_relative") return c_.face && c_.face_relative;
     if (name == "face_per_frame") return c_.face && c_.face_per_frame;
     if (name == "depth_relative") return c_.depth && c_.depth_relative;
-    RC_CHECK(false, "reachnet.py line " + std::to_string(i_) + ": unknown #if flag '" + name + "'");
+    RC_CHECK(false, "reachnet.ts.in line " + std::to_string(i_) + ": unknown #if flag '" + name + "'");
     return false;
   }
 
@@ -54,9 +54,9 @@ class Expander {
       if (c_.face) items.push_back("face");
       if (c_.imu) items.push_back("imu");
     } else if (name == "classifier_hidden") {
-      for (size_t k = 0; k < c_.classifier_hidden.size(); ++k) items.push_back(std::to_string(3 * k));
+      for (size_t k = 0; k < c_.classifier_hidden.size(); ++k) items.push_back(std::to_string(k));
     } else {
-      RC_CHECK(false, "reachnet.py line " + std::to_string(i_) + ": unknown #for list '" + name + "'");
+      RC_CHECK(false, "reachnet.ts.in line " + std::to_string(i_) + ": unknown #for list '" + name + "'");
     }
     return items;
   }
@@ -77,7 +77,7 @@ class Expander {
     while (i_ < lines_.size()) {
       const std::string& line = lines_[i_++];
       if (line == "#endif" || line == "#end") {
-        RC_CHECK(line == until, "reachnet.py line " + std::to_string(i_) + ": " + line + " where " +
+        RC_CHECK(line == until, "reachnet.ts.in line " + std::to_string(i_) + ": " + line + " where " +
                                     (until.empty() ? std::string("nothing is open") : until + " was expected"));
         return out;
       }
@@ -91,7 +91,7 @@ class Expander {
         std::string var, in, list;
         words >> var >> in >> list;
         RC_CHECK(in == "in" && !list.empty(),
-                 "reachnet.py line " + std::to_string(i_) + ": expected #for NAME in LIST");
+                 "reachnet.ts.in line " + std::to_string(i_) + ": expected #for NAME in LIST");
         const size_t body = i_;
         const std::vector<std::string> items = List(list);
         if (items.empty()) Block(false, names, "#end");
@@ -102,12 +102,12 @@ class Expander {
           out += Block(emit, inner, "#end");
         }
       } else if (emit && IsComment(line)) {
-        continue;  // for the reader of reachnet.py, not for the compiler
+        continue;  // for the reader of reachnet.ts.in, not for the compiler
       } else if (emit) {
         out += Substitute(line, names) + "\n";
       }
     }
-    RC_CHECK(until.empty(), "reachnet.py: " + until + " missing at the end");
+    RC_CHECK(until.empty(), "reachnet.ts.in: " + until + " missing at the end");
     return out;
   }
 

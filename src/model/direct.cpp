@@ -18,6 +18,7 @@
 
 #include "direct.h"
 #include "reachcast/core/error.h"
+#include "reachcast/model/parameters.h"
 
 // ThreadSanitizer (scripts/test-sanitized.sh --thread) does not see libgomp's own fork and
 // join (Debian's libgomp is not instrumented), so under it each parallel region's parts run
@@ -62,18 +63,24 @@ void ParallelFor(int64_t begin, int64_t end, int64_t grain, const F& f) {
 #endif
 }
 
-torch::Tensor Param(torch::jit::Module& m, const std::string& name) {
+// A tensor of the table (parameters.h) from the artefact, under its name or the name an
+// artefact of before the table gave it.
+torch::Tensor Param(torch::jit::Module& m, const ModelConfig& c, const TensorKey& k) {
+  std::string name = TensorName(k);
+  const std::string legacy = LegacyTensorName(k, c);
+  if (!m.hasattr(name) && !legacy.empty() && m.hasattr(legacy)) name = legacy;
   RC_CHECK(m.hasattr(name), "the artefact has no " + name);
   return m.attr(name).toTensor().detach().to(torch::kFloat).contiguous();
 }
 
-ScriptedReachNet::Direct::Lstm LoadLstm(torch::jit::Module& m, const std::string& name, int hidden, bool reverse) {
+ScriptedReachNet::Direct::Lstm LoadLstm(torch::jit::Module& m, const ModelConfig& c, Block b, int hidden,
+                                        bool reverse) {
+  auto param = [&](Role role) { return Param(m, c, {b, Layer::kLstm, role, 0, reverse}); };
   ScriptedReachNet::Direct::Lstm l;
-  const std::string p = name + "_lstm_", r = reverse ? "_reverse" : "";
   l.hidden = hidden;
-  l.w_ih = Param(m, p + "weight_ih_l0" + r);
-  l.w_hh = Param(m, p + "weight_hh_l0" + r);
-  l.b = Param(m, p + "bias_ih_l0" + r) + Param(m, p + "bias_hh_l0" + r);
+  l.w_ih = param(Role::kWeightIh);
+  l.w_hh = param(Role::kWeightHh);
+  l.b = param(Role::kBiasIh) + param(Role::kBiasHh);
   return l;
 }
 
@@ -83,19 +90,20 @@ torch::Tensor Fold(const torch::Tensor& w1, int64_t at, int64_t width, const tor
   return at::matmul(w1.narrow(1, at, width).to(torch::kDouble), w.to(torch::kDouble)).to(torch::kFloat).contiguous();
 }
 
-ScriptedReachNet::Direct::Sequence LoadSequence(torch::jit::Module& m, const std::string& name, int hidden, int heads,
-                                                const torch::Tensor& w1, int64_t at) {
+ScriptedReachNet::Direct::Sequence LoadSequence(torch::jit::Module& m, const ModelConfig& c, Block b, int hidden,
+                                                int heads, const torch::Tensor& w1, int64_t at) {
+  auto param = [&](Role role) { return Param(m, c, {b, Layer::kAttention, role}); };
   ScriptedReachNet::Direct::Sequence s;
   s.hidden = hidden;
   s.heads = heads;
-  s.fwd = LoadLstm(m, name, hidden, false);
-  s.rev = LoadLstm(m, name, hidden, true);
-  const torch::Tensor w_in = Param(m, name + "_attention_in_proj_weight");  // [3E, E]: forward half, reverse half
+  s.fwd = LoadLstm(m, c, b, hidden, false);
+  s.rev = LoadLstm(m, c, b, hidden, true);
+  const torch::Tensor w_in = param(Role::kInProjWeight);  // [3E, E]: forward half, reverse half
   s.w_qkv_fwd = w_in.narrow(1, 0, hidden).contiguous();
   s.w_qkv_rev = w_in.narrow(1, hidden, hidden).contiguous();
-  s.b_qkv = Param(m, name + "_attention_in_proj_bias");
-  s.w_fused = Fold(w1, at, 2 * hidden, Param(m, name + "_attention_out_proj_weight"));
-  s.b_fused = Fold(w1, at, 2 * hidden, Param(m, name + "_attention_out_proj_bias").unsqueeze(1)).reshape({-1});
+  s.b_qkv = param(Role::kInProjBias);
+  s.w_fused = Fold(w1, at, 2 * hidden, param(Role::kOutProjWeight));
+  s.b_fused = Fold(w1, at, 2 * hidden, param(Role::kOutProjBias).unsqueeze(1)).reshape({-1});
   return s;
 }
 
@@ -456,33 +464,38 @@ ScriptedReachNet::~ScriptedReachNet() = default;
 void ScriptedReachNet::LoadDirect() {
   direct_ = std::make_unique<Direct>();
   torch::jit::Module& m = *module_;
-  for (size_t i = 0, layer = 0; i <= config_.classifier_hidden.size(); ++i, layer += 3) {
-    const std::string n = "classifier_" + std::to_string(layer) + "_";
-    direct_->classifier.emplace_back(Param(m, n + "weight"), Param(m, n + "bias"));
+  const ModelConfig& c = config_;
+  for (size_t i = 0; i <= c.classifier_hidden.size(); ++i) {
+    TensorKey k{Block::kClassifier, i < c.classifier_hidden.size() ? Layer::kHidden : Layer::kOutput, Role::kWeight,
+                static_cast<int>(i)};
+    const torch::Tensor w = Param(m, c, k);
+    k.role = Role::kBias;
+    direct_->classifier.emplace_back(w, Param(m, c, k));
   }
   // The branches' columns of the classifier's first layer, in the fusion's order.
   const torch::Tensor& w1 = direct_->classifier.front().first;
   int64_t at = 0;
   if (config_.face) {
-    direct_->face = LoadSequence(m, "face", config_.face_hidden, config_.face_heads, w1, at);
+    direct_->face = LoadSequence(m, c, Block::kFace, config_.face_hidden, config_.face_heads, w1, at);
     at += 2 * config_.face_hidden;
   }
   if (config_.imu) {
-    direct_->imu = LoadSequence(m, "imu", config_.imu_hidden, config_.imu_heads, w1, at);
+    direct_->imu = LoadSequence(m, c, Block::kImu, config_.imu_hidden, config_.imu_heads, w1, at);
     at += 2 * config_.imu_hidden;
   }
   if (config_.depth) {
     Direct& d = *direct_;
-    d.conv1_w = Param(m, "depth_conv1_weight").contiguous(at::MemoryFormat::ChannelsLast);
-    d.conv1_b = Param(m, "depth_conv1_bias");
-    d.conv2_w = Param(m, "depth_conv2_weight").contiguous(at::MemoryFormat::ChannelsLast);
-    d.conv2_b = Param(m, "depth_conv2_bias");
-    d.fc_w = Param(m, "depth_fc_weight");
-    d.fc_b = Param(m, "depth_fc_bias");
-    const torch::Tensor stats = Param(m, "depth_stats");
+    auto param = [&](Layer layer, Role role) { return Param(m, c, {Block::kDepth, layer, role}); };
+    d.conv1_w = param(Layer::kConv1, Role::kWeight).contiguous(at::MemoryFormat::ChannelsLast);
+    d.conv1_b = param(Layer::kConv1, Role::kBias);
+    d.conv2_w = param(Layer::kConv2, Role::kWeight).contiguous(at::MemoryFormat::ChannelsLast);
+    d.conv2_b = param(Layer::kConv2, Role::kBias);
+    d.fc_w = param(Layer::kFc, Role::kWeight);
+    d.fc_b = param(Layer::kFc, Role::kBias);
+    const torch::Tensor stats = param(Layer::kNone, Role::kStats);
     d.depth_mean = stats[0].item<float>();
     d.depth_sd = stats[1].item<float>();
-    d.depth = LoadLstm(m, "depth", config_.depth_lstm_hidden, false);
+    d.depth = LoadLstm(m, c, Block::kDepth, config_.depth_lstm_hidden, false);
     d.w_depth = w1.narrow(1, at, config_.depth_lstm_hidden).contiguous();
     at += config_.depth_lstm_hidden;
   }

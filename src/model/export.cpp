@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "reachcast/core/atomic_file.h"
+#include "reachcast/model/parameters.h"
 #include "reachcast/core/error.h"
 #include "direct.h"
 #include "module_file.h"
@@ -73,9 +74,8 @@ std::vector<std::string> ScriptedReachNet::StreamingMethods(const ModelConfig& c
   std::vector<std::string> m = {"forward_streamed", "classify"};
   for (Branch b : kAllBranches) {
     if (!c.Modalities().Has(b)) continue;
-    const std::string name(BranchName(b));
-    if (b != Branch::kDepth) m.push_back(name + "_prepare");
-    m.push_back(name + "_fwd");
+    if (b != Branch::kDepth) m.push_back(MethodName(b, BranchMethod::kPrepare));
+    m.push_back(MethodName(b, BranchMethod::kFwd));
   }
   if (c.face && c.face_relative) m.push_back("face_prepare_from");
   if (c.depth) m.push_back(c.depth_relative ? "depth_frames_relative" : "depth_frames");
@@ -89,7 +89,7 @@ torch::Tensor ScriptedReachNet::Prepare(Branch branch, const torch::Tensor& rows
     RC_CHECK(first.defined(), "a face_relative model's rows need the window's first row with landmarks");
     return module_->get_method("face_prepare_from")({rows, first}).toTensor();
   }
-  return module_->get_method(std::string(BranchName(branch)) + "_prepare")({rows}).toTensor();
+  return module_->get_method(MethodName(branch, BranchMethod::kPrepare))({rows}).toTensor();
 }
 
 torch::Tensor ScriptedReachNet::LogitsStreamed(const Streamed& s) {

@@ -6,10 +6,13 @@
 #include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <regex>
+#include <set>
 
 #include "reachcast/core/error.h"
 #include "reachcast/model/export.h"
 #include "reachcast/model/networks.h"
+#include "reachcast/model/parameters.h"
 #include "test_util.h"
 
 namespace reachcast::model {
@@ -26,7 +29,8 @@ TEST(Model, PaperFaceBranchHasTheStatedLayerSizes) {
   c.SetModalities(ParseModalities("face"));
   ReachNet net(c);
   // BiLSTM 1405 -> 2 x 1024 and 8-head attention over 2048: 19,914,752 + 16,785,408.
-  EXPECT_EQ(net->CountParameters("face_"), 36700160);
+  EXPECT_EQ(net->CountParameters(Block::kFace), 36700160);
+  EXPECT_EQ(ParameterCount(c, Block::kFace), 36700160);
   EXPECT_EQ(c.DepthFlatten(), 1296);  // the stated CNN on 256 x 188: 16 x 9 x 9, not 25,088
 }
 
@@ -75,9 +79,9 @@ TEST(Model, UnimodalBaselinesHaveOnlyTheirBranch) {
   std::string err;
   c.SetModalities(ParseModalities("imu"));
   ReachNet net(c);
-  EXPECT_EQ(net->CountParameters("face_"), 0);
-  EXPECT_EQ(net->CountParameters("depth_"), 0);
-  EXPECT_GT(net->CountParameters("imu_"), 0);
+  EXPECT_EQ(net->CountParameters(Block::kFace), 0);
+  EXPECT_EQ(net->CountParameters(Block::kDepth), 0);
+  EXPECT_GT(net->CountParameters(Block::kImu), 0);
   // The definition for this configuration: no method of the other branches.
   EXPECT_EQ(TorchScriptSource(c).find("face_prepare"), std::string::npos);
   EXPECT_EQ(TorchScriptSource(c).find("depth_cnn"), std::string::npos);
@@ -133,7 +137,7 @@ TEST(Model, PythonTorchReadsTheWeightsAndAgreesOnTheLogits) {
 
 // A row's landmarks in their own reference: centred on their mean, unit RMS spread, the same
 // wherever the person sits and however large they appear; rows without landmarks stay zero;
-// the network's face_in_frame (reachnet.py) computes what LandmarksInOwnFrame does.
+// the network's face_in_frame (reachnet.ts.in) computes what LandmarksInOwnFrame does.
 TEST(Model, LandmarksInTheirOwnFrameLoseWhereAndHowLargeThePersonIs) {
   torch::manual_seed(4);
   const int64_t L = 24;
@@ -434,7 +438,8 @@ TEST(Model, AnArtefactWithoutTheStreamingMethodsSaysToExportAgain) {
 }
 
 // A new network's parameters are those LibTorch's own layers (nn::LSTM,
-// nn::MultiheadAttention, nn::Conv2d, nn::Linear) get from the same seed, bit for bit.
+// nn::MultiheadAttention, nn::Conv2d, nn::Linear) get from the same seed, bit for bit, in the
+// tensor table's order (parameters.h) layer by layer.
 TEST(Model, ParametersStartAsLibTorchsLayersStartThem) {
   namespace nn = torch::nn;
   ModelConfig c = ModelConfig::For(Preset::kCompact);
@@ -448,31 +453,121 @@ TEST(Model, ParametersStartAsLibTorchsLayersStartThem) {
   nn::Conv2d conv2(nn::Conv2dOptions(c.conv1_filters, c.conv2_filters, c.conv2_kernel));
   nn::Linear fc(c.DepthFlatten(), c.depth_latent);
   nn::LSTM depth_lstm(nn::LSTMOptions(c.depth_latent + 1, c.depth_lstm_hidden).batch_first(true));
-  std::vector<std::pair<std::string, nn::Module*>> layers = {
-      {"imu_lstm", lstm.ptr().get()},     {"imu_attention", attention.ptr().get()},
-      {"depth_conv1", conv1.ptr().get()}, {"depth_conv2", conv2.ptr().get()},
-      {"depth_fc", fc.ptr().get()},       {"depth_lstm", depth_lstm.ptr().get()}};
+  struct Part {
+    Block block;
+    Layer layer;
+    int index;
+    nn::Module* module;
+  };
+  std::vector<Part> layers = {
+      {Block::kImu, Layer::kLstm, 0, lstm.ptr().get()},     {Block::kImu, Layer::kAttention, 0, attention.ptr().get()},
+      {Block::kDepth, Layer::kConv1, 0, conv1.ptr().get()}, {Block::kDepth, Layer::kConv2, 0, conv2.ptr().get()},
+      {Block::kDepth, Layer::kFc, 0, fc.ptr().get()},       {Block::kDepth, Layer::kLstm, 0, depth_lstm.ptr().get()}};
   std::vector<nn::Linear> head;
   int in = c.FusionWidth();
   for (size_t i = 0; i <= c.classifier_hidden.size(); ++i) {
-    const int out = i < c.classifier_hidden.size() ? c.classifier_hidden[i] : c.num_classes;
+    const bool hidden = i < c.classifier_hidden.size();
+    const int out = hidden ? c.classifier_hidden[i] : c.num_classes;
     head.emplace_back(in, out);
     in = out;
+    layers.push_back({Block::kClassifier, hidden ? Layer::kHidden : Layer::kOutput, hidden ? static_cast<int>(i) : 0,
+                      head.back().ptr().get()});
   }
-  for (size_t i = 0; i < head.size(); ++i)
-    layers.push_back({"classifier_" + std::to_string(3 * i), head[i].ptr().get()});
+  const std::vector<TensorSpec> table = NetworkTensors(c);
   size_t compared = 0;
-  for (const auto& [prefix, layer] : layers) {
-    for (const auto& p : layer->named_parameters()) {
-      if (!p.value().defined()) continue;
-      std::string name = prefix + "_" + p.key();
-      std::replace(name.begin(), name.end(), '.', '_');
+  for (const Part& part : layers) {
+    std::vector<const TensorSpec*> specs;
+    for (const TensorSpec& s : table) {
+      if (s.key.block == part.block && s.key.layer == part.layer && s.key.index == part.index) specs.push_back(&s);
+    }
+    std::vector<torch::Tensor> theirs;
+    for (const auto& p : part.module->named_parameters()) {
+      if (p.value().defined()) theirs.push_back(p.value());
+    }
+    ASSERT_EQ(specs.size(), theirs.size()) << BlockName(part.block) << " layer " << static_cast<int>(part.layer);
+    for (size_t k = 0; k < specs.size(); ++k) {
+      const std::string& name = specs[k]->name;
       ASSERT_TRUE(net->module().hasattr(name)) << name;
-      EXPECT_TRUE(torch::equal(net->module().attr(name).toTensor(), p.value())) << name;
+      EXPECT_EQ(specs[k]->shape, theirs[k].sizes().vec()) << name;
+      EXPECT_TRUE(torch::equal(net->module().attr(name).toTensor(), theirs[k])) << name;
       ++compared;
     }
   }
   EXPECT_EQ(static_cast<long long>(compared), static_cast<long long>(net->parameters().size()));
+  EXPECT_EQ(net->CountParameters(), ParameterCount(c));
+}
+
+// The definition reads the table's tensors and attributes and nothing else: every `self.x` of
+// the compiled source is a method, a tensor or an attribute of the table (or the module's
+// own flags), and every parameter of the table is read, for each set of modalities.
+TEST(Model, DefinitionReadsTheTensorTable) {
+  for (const char* modalities : {"face", "imu", "depth", "face,imu", "face,imu,depth"}) {
+    for (bool options : {false, true}) {
+      ModelConfig c = ModelConfig::For(Preset::kCompact);
+      c.SetModalities(ParseModalities(modalities));
+      c.face_relative = c.face_per_frame = options;
+      c.depth_relative = !options;
+      const std::string source = TorchScriptSource(c);
+      std::set<std::string> known = {"training", "modality_dropout"};
+      for (const TensorSpec& s : NetworkTensors(c)) known.insert(s.name);
+      for (const AttributeSpec& a : NetworkAttributes(c)) known.insert(a.name);
+      const std::regex def("def ([a-z_0-9]+)\\("), self("self\\.([a-z_0-9]+)");
+      for (auto it = std::sregex_iterator(source.begin(), source.end(), def); it != std::sregex_iterator(); ++it) {
+        known.insert((*it)[1]);
+      }
+      std::set<std::string> read;
+      for (auto it = std::sregex_iterator(source.begin(), source.end(), self); it != std::sregex_iterator(); ++it) {
+        read.insert((*it)[1]);
+        EXPECT_TRUE(known.count((*it)[1])) << modalities << ": the definition reads " << (*it)[1];
+      }
+      for (const TensorSpec& s : NetworkTensors(c)) {
+        if (!s.buffer) EXPECT_TRUE(read.count(s.name)) << modalities << ": " << s.name << " is never read";
+      }
+      for (const AttributeSpec& a : NetworkAttributes(c)) {
+        EXPECT_TRUE(read.count(a.name)) << modalities << ": " << a.name << " is never read";
+      }
+    }
+  }
+}
+
+// Names are the table's, each once; an artefact written before the table named the
+// classifier's layers as the nn::Sequential they had been, and those names still load.
+TEST(Model, TensorNamesAreUniqueAndTheOldClassifierNamesMap) {
+  ModelConfig c = ModelConfig::For(Preset::kCompact);
+  std::set<std::string> names;
+  for (const TensorSpec& s : NetworkTensors(c)) EXPECT_TRUE(names.insert(s.name).second) << s.name;
+  for (const AttributeSpec& a : NetworkAttributes(c)) EXPECT_TRUE(names.insert(a.name).second) << a.name;
+  EXPECT_EQ(TensorName({Block::kFace, Layer::kLstm, Role::kWeightIh, 0, true}), "face_lstm_weight_ih_l0_reverse");
+  EXPECT_EQ(TensorName({Block::kClassifier, Layer::kHidden, Role::kDropout, 1}), "classifier_1_dropout");
+  ASSERT_EQ(c.classifier_hidden.size(), 3u);
+  EXPECT_EQ(LegacyTensorName({Block::kClassifier, Layer::kHidden, Role::kWeight, 1}, c), "classifier_3_weight");
+  EXPECT_EQ(LegacyTensorName({Block::kClassifier, Layer::kOutput, Role::kBias}, c), "classifier_9_bias");
+  EXPECT_EQ(LegacyTensorName({Block::kImu, Layer::kLstm, Role::kWeightIh}, c), "");
+  // A checkpoint of the old names copies into a network of the new ones.
+  c.SetModalities(ParseModalities("imu"));
+  ReachNet net(c), other(c);
+  torch::jit::Module old("reachcast.Old");
+  for (const TensorSpec& s : NetworkTensors(c)) {
+    const std::string legacy = LegacyTensorName(s.key, c);
+    const torch::Tensor t = other->module().attr(s.name).toTensor();
+    if (s.buffer) {
+      old.register_buffer(legacy.empty() ? s.name : legacy, t);
+    } else {
+      old.register_parameter(legacy.empty() ? s.name : legacy, t, false);
+    }
+  }
+  old.register_attribute("modality_dropout", c10::FloatType::get(), 0.0);
+  old.register_attribute("reachcast_config", c10::StringType::get(), c.ToJson().dump());
+  old.define("def fuse(self, parts: List[Tensor]):\n    return torch.cat(parts, 1)\n");
+  testing_util::ScratchDir dir("legacy_names");
+  old.save(dir / "old.pt");
+  const auto loaded = ReachNetImpl::Load(dir / "old.pt");
+  ASSERT_TRUE(loaded->module().hasattr("classifier_9_weight"));
+  EXPECT_EQ(loaded->CountParameters(), ParameterCount(c));
+  net->CopyFrom(*loaded, "old.pt");
+  for (const TensorSpec& s : NetworkTensors(c)) {
+    EXPECT_TRUE(torch::equal(net->module().attr(s.name).toTensor(), other->module().attr(s.name).toTensor())) << s.name;
+  }
 }
 
 // A checkpoint or model.pt that torch::save wrote from the C++ modules of earlier versions

@@ -1,5 +1,5 @@
-// The networks (networks.h): the parameters made and initialised for the TorchScript source in
-// reachnet.py, their FLOP counts, and loading and saving weights.
+// The networks (networks.h): the module made from the tensor table (parameters.h) and the
+// definition (reachnet.ts.in), trained, loaded and saved.
 #include "reachcast/model/networks.h"
 
 #include <torch/csrc/jit/runtime/graph_executor.h>
@@ -7,10 +7,13 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
+#include <numeric>
 #include <nlohmann/json.hpp>
 
 #include "reachcast/core/error.h"
 #include "module_file.h"
+#include "reachcast/model/parameters.h"
 
 namespace fs = std::filesystem;
 
@@ -108,77 +111,59 @@ torch::Tensor ForwardBatch(torch::jit::Module& module, const Batch& b, const std
 
 namespace {
 
-// The parameters as LibTorch's layers create and initialise them (their reset_parameters),
-// drawing from torch's generator in the order the layers were constructed, and registered
-// under the names of the definition (layer path with '_' for '.') in the order the layers'
-// named_parameters() list them.
-class Initializer {
- public:
-  explicit Initializer(torch::jit::Module* m) : m_(m) {}
-
-  // nn::Linear and nn::Conv2d: Kaiming-uniform weights (a = sqrt 5), biases uniform in
-  // +-1/sqrt(fan_in).
-  std::pair<torch::Tensor, torch::Tensor> LinearLike(std::vector<int64_t> weight_shape) {
-    auto w = torch::empty(weight_shape), b = torch::empty({weight_shape[0]});
-    torch::nn::init::kaiming_uniform_(w, std::sqrt(5));
-    const int64_t fan_in = std::get<0>(torch::nn::init::_calculate_fan_in_and_fan_out(w));
-    const auto bound = 1 / std::sqrt(fan_in);
-    torch::nn::init::uniform_(b, -bound, bound);
-    return {w, b};
-  }
-  void Linear(const std::string& name, int64_t in, int64_t out) { Register(name, LinearLike({out, in})); }
-  void Conv2d(const std::string& name, int64_t in, int64_t out, int64_t kernel) {
-    Register(name, LinearLike({out, in, kernel, kernel}));
-  }
-  // nn::LSTM, one layer: every parameter uniform in +-1/sqrt(hidden), direction by direction.
-  void Lstm(const std::string& name, int64_t in, int64_t hidden, bool bidirectional) {
-    const double stdv = 1.0 / std::sqrt(static_cast<double>(hidden));
-    for (const std::string& sfx : {std::string(), std::string("_reverse")}) {
-      if (!sfx.empty() && !bidirectional) break;
-      const std::pair<const char*, std::vector<int64_t>> shapes[] = {{"weight_ih_l0", {4 * hidden, in}},
-                                                                     {"weight_hh_l0", {4 * hidden, hidden}},
-                                                                     {"bias_ih_l0", {4 * hidden}},
-                                                                     {"bias_hh_l0", {4 * hidden}}};
-      for (const auto& [param, shape] : shapes) {
-        auto t = torch::empty(shape);
-        t.uniform_(-stdv, stdv);
-        Parameter(name + "_" + param + sfx, t);
+// A tensor of the table (parameters.h) made as LibTorch's layer makes it (its
+// reset_parameters), drawing from torch's generator as that layer does.
+torch::Tensor Make(const TensorSpec& s) {
+  torch::Tensor t = torch::empty(s.shape);
+  switch (s.init) {
+    case Init::kUniform: torch::nn::init::uniform_(t, -s.bound, s.bound); break;
+    case Init::kKaimingUniform: torch::nn::init::kaiming_uniform_(t, std::sqrt(5)); break;
+    case Init::kXavierUniform: torch::nn::init::xavier_uniform_(t); break;
+    case Init::kUniformThenZero:
+      torch::nn::init::uniform_(t, -s.bound, s.bound);
+      torch::nn::init::constant_(t, 0.0);
+      break;
+    case Init::kValues:
+      if (s.values.empty()) {
+        t.fill_(s.value);
+      } else {
+        t = torch::tensor(s.values).view(s.shape);
       }
+      break;
+  }
+  return t;
+}
+
+// The table's tensors made in the order of the generator's draws, registered in the table's
+// order (the order LibTorch's layers list their named_parameters()).
+void MakeTensors(const std::vector<TensorSpec>& specs, torch::jit::Module* m) {
+  std::vector<size_t> order(specs.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return specs[a].draw >= 0 && (specs[b].draw < 0 || specs[a].draw < specs[b].draw);
+  });
+  std::vector<torch::Tensor> made(specs.size());
+  for (size_t i : order) made[i] = Make(specs[i]);
+  for (size_t i = 0; i < specs.size(); ++i) {
+    if (specs[i].buffer) {
+      m->register_buffer(specs[i].name, made[i]);
+    } else {
+      m->register_parameter(specs[i].name, made[i].set_requires_grad(true), false);
     }
   }
-  // nn::MultiheadAttention: its output projection is a Linear made first (drawn, then its
-  // bias zeroed); the input projection Xavier-uniform with a zero bias.
-  void Attention(const std::string& name, int64_t embed) {
-    auto out = LinearLike({embed, embed});
-    auto in_w = torch::empty({3 * embed, embed}), in_b = torch::empty({3 * embed});
-    torch::nn::init::xavier_uniform_(in_w);
-    torch::nn::init::constant_(in_b, 0.0);
-    torch::nn::init::constant_(out.second, 0.0);
-    Parameter(name + "_in_proj_weight", in_w);
-    Parameter(name + "_in_proj_bias", in_b);
-    Register(name + "_out_proj", out);
-  }
+}
 
- private:
-  void Register(const std::string& name, const std::pair<torch::Tensor, torch::Tensor>& wb) {
-    Parameter(name + "_weight", wb.first);
-    Parameter(name + "_bias", wb.second);
+void SetAttribute(const AttributeSpec& a, torch::jit::Module* m) {
+  switch (a.type) {
+    case AttributeSpec::Type::kInt: m->register_attribute(a.name, c10::IntType::get(), a.integer); break;
+    case AttributeSpec::Type::kFloat: m->register_attribute(a.name, c10::FloatType::get(), a.real); break;
+    case AttributeSpec::Type::kInts:
+      m->register_attribute(a.name, c10::ListType::ofInts(), c10::List<int64_t>(a.integers));
+      break;
   }
-  void Parameter(const std::string& name, const torch::Tensor& t) {
-    m_->register_parameter(name, t.set_requires_grad(true), false);
-  }
-  torch::jit::Module* m_;
-};
+}
 
-void Attribute(torch::jit::Module* m, const std::string& name, int64_t v) {
-  m->register_attribute(name, c10::IntType::get(), v);
-}
-void Attribute(torch::jit::Module* m, const std::string& name, double v) {
-  m->register_attribute(name, c10::FloatType::get(), v);
-}
-void Attribute(torch::jit::Module* m, const std::string& name, std::vector<int64_t> v) {
-  m->register_attribute(name, c10::ListType::ofInts(), c10::List<int64_t>(v));
-}
+std::string BufferName(Block b, Role r) { return TensorName({b, Layer::kNone, r}); }
 
 }  // namespace
 
@@ -187,53 +172,15 @@ ReachNetImpl::ReachNetImpl(const ModelConfig& c) : config(c), module_("reachcast
   RC_CHECK(c.IsValid(&err), err.Text());
   torch::NoGradGuard no_grad;
   module_.register_attribute("training", c10::BoolType::get(), true);  // a new module trains, as nn::Module's
-  Initializer init(&module_);
-  auto sequence = [&](const std::string& name, int in, int hidden, int heads) {
-    init.Lstm(name + "_lstm", in, hidden, true);
-    init.Attention(name + "_attention", 2 * hidden);
-    Attribute(&module_, name + "_heads", static_cast<int64_t>(heads));
-    // torch.nn.MultiheadAttention's query scale, 1/sqrt(head size), in double.
-    Attribute(&module_, name + "_attention_scale", 1.0 / std::sqrt(static_cast<double>(2 * hidden / heads)));
-  };
-  if (c.face) sequence("face", c.face_in, c.face_hidden, c.face_heads);
-  if (c.imu) sequence("imu", c.imu_in, c.imu_hidden, c.imu_heads);
-  if (c.depth) {
-    init.Conv2d("depth_conv1", 1, c.conv1_filters, c.conv1_kernel);
-    init.Conv2d("depth_conv2", c.conv1_filters, c.conv2_filters, c.conv2_kernel);
-    init.Linear("depth_fc", c.DepthFlatten(), c.depth_latent);
-    init.Lstm("depth_lstm", c.depth_latent + 1, c.depth_lstm_hidden, false);
-    Attribute(&module_, "depth_height", static_cast<int64_t>(c.depth_height));
-    Attribute(&module_, "depth_width", static_cast<int64_t>(c.depth_width));
-    Attribute(&module_, "depth_input_pool", static_cast<int64_t>(c.depth_input_pool));
-    Attribute(&module_, "depth_pool1", std::vector<int64_t>{c.pool1_h, c.pool1_w});
-    Attribute(&module_, "depth_pool2", std::vector<int64_t>{c.pool2_h, c.pool2_w});
-    Attribute(&module_, "depth_conv_dropout", c.conv_dropout);
-  }
-  // The classifier as the Sequential it was: Linear, ReLU, Dropout per hidden layer (indices
-  // 0, 3, 6, ...), then the output Linear.
-  int in = c.FusionWidth();
-  for (size_t i = 0; i < c.classifier_hidden.size(); ++i) {
-    init.Linear("classifier_" + std::to_string(3 * i), in, c.classifier_hidden[i]);
-    Attribute(&module_, "classifier_" + std::to_string(3 * i) + "_dropout", c.classifier_dropout[i]);
-    in = c.classifier_hidden[i];
-  }
-  init.Linear("classifier_" + std::to_string(3 * c.classifier_hidden.size()), in, c.num_classes);
-  const int64_t imu_ch = c.imu_in - 1;
-  module_.register_buffer("imu_mean", torch::zeros({imu_ch}));
-  module_.register_buffer("imu_sd", torch::ones({imu_ch}));
-  // Per landmark and coordinate [landmarks, 3] (broadcast over the rows' landmarks; models
-  // saved before held [3], per coordinate only, which broadcast the same way).
-  const int64_t landmarks = std::max<int64_t>(1, (c.face_in - 1) / 3);
-  module_.register_buffer("face_mean", torch::zeros({landmarks, 3}));
-  module_.register_buffer("face_sd", torch::ones({landmarks, 3}));
-  module_.register_buffer("depth_stats", torch::tensor({0.0f, 1.0f}));
-  Attribute(&module_, "modality_dropout", 0.0);
+  MakeTensors(NetworkTensors(c), &module_);
+  for (const AttributeSpec& a : NetworkAttributes(c)) SetAttribute(a, &module_);
+  module_.register_attribute("modality_dropout", c10::FloatType::get(), 0.0);
   module_.register_attribute("reachcast_config", c10::StringType::get(), c.ToJson().dump(2));
   module_.register_attribute("reachcast_classes", c10::StringType::get(), std::string("[]"));
   try {
     module_.define(TorchScriptSource(c));
   } catch (const c10::Error& e) {
-    RC_CHECK(false, std::string("TorchScript compilation of the network (src/model/reachnet.py) failed: ") +
+    RC_CHECK(false, std::string("TorchScript compilation of the network (src/model/reachnet.ts.in) failed: ") +
                         e.what_without_backtrace());
   }
 }
@@ -241,14 +188,15 @@ ReachNetImpl::ReachNetImpl(const ModelConfig& c) : config(c), module_("reachcast
 std::shared_ptr<ReachNetImpl> ReachNetImpl::Load(const std::string& path) {
   torch::jit::Module m = LoadModuleFile(path, "a saved reachcast network");
   if (!m.hasattr("reachcast_config")) {
-    throw InputError(path, "reachcast_config", "",
-                     "a LibTorch archive without the network's configuration: written by a reachcast older than the "
-                     "network's single definition (src/model/reachnet.py); train again (a run's reachnet.ts.pt still "
-                     "replays)");
+    throw InputError(
+        path, "reachcast_config", "",
+        "a LibTorch archive without the network's configuration: written by a reachcast older than the "
+        "network's single definition (src/model/reachnet.ts.in); train again (a run's reachnet.ts.pt still "
+        "replays)");
   }
   if (!m.find_method("fuse") || !m.hasattr("modality_dropout")) {
     throw InputError(path, "fuse", "",
-                     "a network exported before its single definition (src/model/reachnet.py); train again");
+                     "a network exported before its single definition (src/model/reachnet.ts.in); train again");
   }
   ModelConfig c = ModelConfig::FromJson(m.attr("reachcast_config").toStringRef());
   for (const auto& p : m.parameters()) p.set_requires_grad(true);
@@ -268,11 +216,11 @@ void ReachNetImpl::SetNormalization(const std::vector<double>& im, const std::ve
                                     double ds) {
   torch::NoGradGuard g;
   auto t = [](const std::vector<double>& v) { return torch::tensor(std::vector<float>(v.begin(), v.end())); };
-  auto set = [&](const char* name, const torch::Tensor& v) { module_.attr(name).toTensor().copy_(v); };
-  if (!im.empty()) set("imu_mean", t(im));
-  if (!is.empty()) set("imu_sd", t(is));
+  auto set = [&](const std::string& name, const torch::Tensor& v) { module_.attr(name).toTensor().copy_(v); };
+  if (!im.empty()) set(BufferName(Block::kImu, Role::kMean), t(im));
+  if (!is.empty()) set(BufferName(Block::kImu, Role::kSd), t(is));
   // Landmarks: 3 values repeated for every landmark, or 3 per landmark.
-  auto face = [&](const char* name, const std::vector<double>& v) {
+  auto face = [&](const std::string& name, const std::vector<double>& v) {
     if (v.empty()) return;
     torch::Tensor dst = module_.attr(name).toTensor();
     if (v.size() == 3) {
@@ -284,9 +232,9 @@ void ReachNetImpl::SetNormalization(const std::vector<double>& im, const std::ve
                        "expected 3 (x, y, z) or 3 per landmark (" + std::to_string(dst.numel()) + ")");
     }
   };
-  face("face_mean", fm);
-  face("face_sd", fs);
-  set("depth_stats", torch::tensor({static_cast<float>(dm), static_cast<float>(ds)}));
+  face(BufferName(Block::kFace, Role::kMean), fm);
+  face(BufferName(Block::kFace, Role::kSd), fs);
+  set(BufferName(Block::kDepth, Role::kStats), torch::tensor({static_cast<float>(dm), static_cast<float>(ds)}));
 }
 
 std::vector<torch::Tensor> ReachNetImpl::parameters() const {
@@ -295,10 +243,13 @@ std::vector<torch::Tensor> ReachNetImpl::parameters() const {
   return out;
 }
 
-long long ReachNetImpl::CountParameters(const std::string& prefix) const {
+long long ReachNetImpl::CountParameters(std::optional<Block> block) const {
   long long n = 0;
-  for (const auto& p : module_.named_parameters()) {
-    if (p.name.compare(0, prefix.size(), prefix) == 0) n += p.value.numel();
+  for (const TensorSpec& s : NetworkTensors(config)) {
+    if (s.buffer || (block && s.key.block != *block)) continue;
+    const std::string legacy = LegacyTensorName(s.key, config);
+    const std::string& name = module_.hasattr(s.name) || legacy.empty() ? s.name : legacy;
+    if (module_.hasattr(name)) n += module_.attr(name).toTensor().numel();
   }
   return n;
 }
@@ -314,9 +265,15 @@ torch::Device ReachNetImpl::device() const {
 
 void ReachNetImpl::CopyFrom(const ReachNetImpl& other, const std::string& source) {
   torch::NoGradGuard g;
+  // The other's tensor of each name, or of its name before the table (a checkpoint written
+  // by an earlier version).
+  std::map<std::string, std::string> legacy;
+  for (const TensorSpec& s : NetworkTensors(config)) legacy[s.name] = LegacyTensorName(s.key, config);
   auto copy = [&](const std::string& name, torch::Tensor dst) {
-    if (!other.module_.hasattr(name)) throw InputError(source, name, "", "missing: a network of another configuration");
-    const torch::Tensor src = other.module_.attr(name).toTensor();
+    const std::string& old = legacy[name];
+    const std::string& from = other.module_.hasattr(name) || old.empty() ? name : old;
+    if (!other.module_.hasattr(from)) throw InputError(source, name, "", "missing: a network of another configuration");
+    const torch::Tensor src = other.module_.attr(from).toTensor();
     if (!src.sizes().equals(dst.sizes())) {
       throw InputError(source, name, c10::str(src.sizes()),
                        "a network of another configuration (expected " + c10::str(dst.sizes()) + ")");
@@ -328,80 +285,5 @@ void ReachNetImpl::CopyFrom(const ReachNetImpl& other, const std::string& source
 }
 
 std::string ReachNetImpl::Serialized() const { return ModuleBytes(module_, "network"); }
-
-namespace {
-double LstmMacs(int in, int hidden, int steps, int directions) {
-  return static_cast<double>(directions) * steps * 4.0 * hidden * (in + hidden);
-}
-double AttentionMacs(int e, int t) { return 4.0 * t * e * e + 2.0 * t * t * e; }
-}  // namespace
-
-ModelInfo DescribeModel(const ModelConfig& c, int frames, int samples) {
-  ModelInfo info;
-  ReachNet net(c);
-  long long total = net->CountParameters();
-  double macs = 0;
-  auto add = [&](const std::string& name, const std::string& prefix, long long paper) {
-    info.branches.push_back({name, net->CountParameters(prefix), paper});
-  };
-  const bool paper = c.preset == Preset::kPaper;
-  // The streaming predictor's decision when the IMU's last sample closes the window (export.h's
-  // LogitsDirect; the face and depth contributions ran when their windows completed, the
-  // rows' input projections on arrival): the IMU's reverse recurrence (W_hh h, a step per
-  // row), the reverse half of its q/k/v projection, the attention, its time mean through
-  // the output projection folded into the classifier's first layer, then the classifier's
-  // other layers. (Without an IMU branch a camera frame closes the window, and the camera
-  // branches' contributions are the decision's.)
-  double decision_macs = 0, decision_params = 0;
-  const double l1 = c.classifier_hidden.empty() ? c.num_classes : c.classifier_hidden.front();
-  auto sequence = [&](int in, int hidden, int steps, bool at_decision) {
-    const double attention = AttentionMacs(2 * hidden, steps);
-    macs += LstmMacs(in, hidden, steps, 2) + attention;
-    if (!at_decision) return;
-    const double h = hidden, e = 2.0 * hidden;
-    decision_macs += steps * 4.0 * h * h + steps * 3.0 * e * h + 2.0 * steps * steps * e + l1 * e;
-    decision_params += 4.0 * h * h + 4.0 * h + 3.0 * e * h + 3.0 * e + l1 * e + l1;
-  };
-  if (c.face) {
-    add("face", "face_", paper ? 44554241 : 0);
-    sequence(c.face_in, c.face_hidden, frames, !c.imu);
-  }
-  if (c.imu) {
-    add("motion", "imu_", paper ? 2139137 : 0);
-    sequence(c.imu_in, c.imu_hidden, samples, true);
-  }
-  if (c.depth) {
-    add("depth", "depth_", paper ? 204509720 : 0);
-    int h = c.depth_height / c.depth_input_pool, w = c.depth_width / c.depth_input_pool;
-    const int h1 = h - c.conv1_kernel + 1, w1 = w - c.conv1_kernel + 1;
-    double per_frame = static_cast<double>(h1) * w1 * c.conv1_filters * c.conv1_kernel * c.conv1_kernel;
-    const int h2 = h1 / c.pool1_h - c.conv2_kernel + 1, w2 = w1 / c.pool1_w - c.conv2_kernel + 1;
-    per_frame += static_cast<double>(h2) * w2 * c.conv2_filters * c.conv1_filters * c.conv2_kernel * c.conv2_kernel;
-    per_frame += static_cast<double>(c.DepthFlatten()) * c.depth_latent;
-    macs += frames * per_frame + LstmMacs(c.depth_latent + 1, c.depth_lstm_hidden, frames, 1);
-    if (!c.imu) {  // a camera frame closes the window: the depth contribution is the decision's
-      decision_macs += l1 * c.depth_lstm_hidden;
-      decision_params += l1 * c.depth_lstm_hidden;
-    }
-  }
-  add("classifier", "classifier_", 0);
-  int in = c.FusionWidth();
-  double classifier_macs = 0;
-  for (int hdim : c.classifier_hidden) {
-    classifier_macs += static_cast<double>(in) * hdim;
-    in = hdim;
-  }
-  classifier_macs += static_cast<double>(in) * c.num_classes;
-  macs += classifier_macs;
-  // The first layer's share is the branches' (above); the other layers run at the decision.
-  decision_macs += classifier_macs - static_cast<double>(c.FusionWidth()) * l1;
-  decision_params += static_cast<double>(net->CountParameters("classifier_")) - (c.FusionWidth() + 1.0) * l1;
-  info.decision_flops = 2.0 * decision_macs;
-  info.decision_weight_bytes = 4.0 * decision_params;
-  info.branches.push_back({"total", total, paper && c.face && c.imu && c.depth ? 282930211 : 0});
-  info.flops_per_prediction = 2.0 * macs;
-  info.weight_bytes = 4.0 * total;
-  return info;
-}
 
 }  // namespace reachcast::model

@@ -143,12 +143,22 @@ def load(config_path, model_path):
     saved = torch.jit.load(model_path)
     tensors = {k: v for k, v in saved.named_parameters()}
     tensors.update({k: v for k, v in saved.named_buffers()})
-    # The saved module names each tensor by its layer path with '_' for '.' (src/model/reachnet.py);
-    # the classifier's layers keep the indices of a Sequential (0, 3, 6, ...), as here.
+    # The saved module names each tensor by its layer path with '_' for '.' (the tensor table,
+    # src/model/parameters.cpp), except the classifier's layers: hidden layer i is
+    # `classifier_<i>`, the output layer `classifier_out`, where this Sequential has 3i and 3n.
     # The landmarks' normalisation as saved: [landmarks, 3] (or [3] in models saved before).
     for name in ("face_mean", "face_sd"):
         net.register_buffer(name, tensors[name].clone())
-    state = {k: tensors[k.replace(".", "_")] for k in net.state_dict()}
+    hidden = len(c["classifier_hidden"])
+
+    def saved_name(k):
+        parts = k.split(".")
+        if parts[0] == "classifier":
+            j = int(parts[1])
+            parts[1] = "out" if j == 3 * hidden else str(j // 3)
+        return "_".join(parts)
+
+    state = {k: tensors[saved_name(k)] for k in net.state_dict()}
     if len(state) != len(tensors):
         raise SystemExit("model.pt holds %d tensors, this network %d" % (len(tensors), len(state)))
     missing = net.load_state_dict(state, strict=True)

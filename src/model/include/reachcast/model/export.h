@@ -1,7 +1,7 @@
 // The deployment artefact: a trained ReachNet as a TorchScript module that LibTorch
 // (torch::jit::load) and Python's torch (torch.jit.load) both run without our code.
 //
-// The network is a TorchScript module already (src/model/reachnet.py, its one definition,
+// The network is a TorchScript module already (src/model/reachnet.ts.in, its one definition,
 // compiled with the weights and the normalisation as parameters and buffers; networks.h), so
 // the artefact is that module as it is, on the CPU, in inference mode, with the class names
 // (docs/model.md). The module's forward(face, imu, depth) takes the window rows as

@@ -1,5 +1,5 @@
 // The paper's networks (docs/study.md §7; choices in docs/model.md), defined once as
-// TorchScript source in src/model/reachnet.py: face and motion branches are a bidirectional
+// TorchScript source in src/model/reachnet.ts.in: face and motion branches are a bidirectional
 // LSTM followed by multi-head self-attention (mean-pooled over time); the depth branch runs
 // the paper's CNN (Table 2) on every frame, joins the frame's elapsed time to its latent
 // vector and runs an LSTM over the frames; the late-fusion classifier concatenates the
@@ -15,6 +15,7 @@
 #include <string>
 
 #include "reachcast/model/config.h"
+#include "reachcast/model/parameters.h"
 
 namespace reachcast::model {
 
@@ -42,15 +43,15 @@ torch::Tensor NormalizeLengths(const torch::Tensor& lengths, int64_t rows);
 torch::Tensor FirstRowWithReading(const torch::Tensor& values);
 // Landmark rows xyz [B, T, 3L] (no elapsed-time column) in each row's own reference: the
 // row's landmarks centred on their mean and divided by their RMS distance from it
-// (ModelConfig::face_per_frame; the network's face_in_frame, reachnet.py, computes the
+// (ModelConfig::face_per_frame; the network's face_in_frame, reachnet.ts.in, computes the
 // same). Rows without landmarks stay zero.
 torch::Tensor LandmarksInOwnFrame(const torch::Tensor& xyz);
 // Landmark rows as the dataset stores them ([B, T, 3L + 1], elapsed time last), copied with
 // their coordinates in each row's own reference (LandmarksInOwnFrame); elapsed time as is.
 torch::Tensor FaceRowsInOwnFrame(const torch::Tensor& rows);
 
-// The TorchScript source of the network for a configuration: src/model/reachnet.py, the
-// network's one definition, with its directives applied (definition.cpp).
+// The TorchScript source of the network for a configuration: src/model/reachnet.ts.in, the
+// network's one definition, with its template directives applied (definition.cpp).
 std::string TorchScriptSource(const ModelConfig& c);
 
 // Logits [B, K] of a batch through a module of that definition: its forward, or
@@ -82,8 +83,8 @@ class ReachNetImpl {
                         const std::vector<double>& face_mean, const std::vector<double>& face_sd, double depth_mean,
                         double depth_sd);
   std::vector<torch::Tensor> parameters() const;
-  // Parameters whose name starts with `prefix` ("face_", "imu_", "depth_", "classifier_").
-  long long CountParameters(const std::string& prefix = "") const;
+  // The module's parameters of one block of the tensor table (parameters.h), or of all.
+  long long CountParameters(std::optional<Block> block = std::nullopt) const;
   void train(bool on = true);
   void eval() { train(false); }
   bool is_training() const;

@@ -32,6 +32,8 @@ struct BaselineOptions {
   model::TreeParams Params() const;
 };
 
+struct TensorSet;  // trainer.h (LibTorch's tensors: kept out of this header)
+
 using model::FeatureMatrix;
 // The trees' features of a set of windows (model::TreeFeatures, every row they hold).
 FeatureMatrix BaselineFeatures(const TensorSet& s, const model::ModelConfig& c);

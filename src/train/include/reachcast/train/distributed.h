@@ -14,30 +14,9 @@
 #include <torch/types.h>
 
 #include "reachcast/core/error.h"
+#include "reachcast/train/options.h"
 
 namespace reachcast::train {
-
-struct DistributedOptions {
-  int world_size = 1;  // 1: not distributed
-  int rank = 0;
-  std::string master = "127.0.0.1:29500";  // host:port of rank 0's rendezvous store
-  int timeout_s = 120;
-  // The rendezvous store runs outside (torchrun's agent hosts it on master: its workers see
-  // TORCHELASTIC_USE_AGENT_STORE=True); every rank, rank 0 too, is then a client of it.
-  bool store_hosted = false;
-  bool enabled() const { return world_size > 1; }
-  bool IsValid(SettingProblem* error) const;
-};
-
-// The rendezvous as a launcher gives it in the environment (PyTorch's env:// method):
-// torchrun's WORLD_SIZE, RANK, MASTER_ADDR and MASTER_PORT; or SLURM's SLURM_NTASKS and
-// SLURM_PROCID with MASTER_ADDR (and MASTER_PORT, default 29500) set in the job script.
-// `get` reads a variable (nullptr: unset; std::getenv in the command). Returns false and
-// leaves *o as it is when neither launcher's variables are set; *source names the launcher.
-// InputError naming the variable and its text when a value is malformed, or when a launcher
-// asks for several ranks without MASTER_ADDR.
-bool FromLauncherEnvironment(const std::function<const char*(const char*)>& get, DistributedOptions* o,
-                             std::string* source);
 
 class ProcessGroup {
  public:

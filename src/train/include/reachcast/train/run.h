@@ -11,7 +11,7 @@
 #include "reachcast/model/config.h"
 #include "reachcast/train/metrics.h"
 #include "reachcast/train/protocol.h"
-#include "reachcast/train/trainer.h"
+#include "reachcast/train/options.h"
 
 namespace reachcast::train {
 
