@@ -16,10 +16,8 @@ namespace reachcast::app {
 namespace {
 // --scheduling and --priority: the deciding threads' scheduling (core/scheduling.h).
 void AddSchedulingOptions(CLI::App* cmd, SchedulingOptions* o) {
-  AddEnumFlag(
-      cmd, "--scheduling", &o->policy,
-      ChoicesOf({Scheduling::kAuto, Scheduling::kRealtime, Scheduling::kNice, Scheduling::kNormal}, SchedulingName),
-      "the deciding threads' scheduling (auto: SCHED_FIFO where permitted, else nice; with --fast nice only)");
+  AddEnumFlag(cmd, "--scheduling", &o->policy, ChoicesOf(kSchedulingNames),
+              "the deciding threads' scheduling (auto: SCHED_FIFO where permitted, else nice; with --fast nice only)");
   cmd->add_option("--priority", o->priority, "SCHED_FIFO priority of the deciding threads (1..99)")
       ->capture_default_str();
 }

@@ -32,8 +32,7 @@ CLI::Option* AddParsedFlag(CLI::App* cmd, const std::string& flag, T* value,
 }  // namespace
 
 CLI::Option* AddPresetFlag(CLI::App* cmd, model::Preset* p) {
-  return AddEnumFlag(cmd, "--preset", p, ChoicesOf({model::Preset::kPaper, model::Preset::kCompact}, model::PresetName),
-                     "paper or compact");
+  return AddEnumFlag(cmd, "--preset", p, ChoicesOf(model::kPresetNames), "paper or compact");
 }
 
 CLI::Option* AddModalitiesFlag(CLI::App* cmd, model::ModalitySet* m, const std::string& help) {
@@ -41,8 +40,7 @@ CLI::Option* AddModalitiesFlag(CLI::App* cmd, model::ModalitySet* m, const std::
 }
 
 CLI::Option* AddProtocolFlag(CLI::App* cmd, train::Protocol* p) {
-  return AddEnumFlag(cmd, "--protocol", p,
-                     ChoicesOf({train::Protocol::kPaper, train::Protocol::kLopo}, train::ProtocolName),
+  return AddEnumFlag(cmd, "--protocol", p, ChoicesOf(train::kProtocolNames),
                      "paper (test split + k-fold CV) or lopo (leave one participant out)");
 }
 
@@ -69,10 +67,7 @@ train::LogFn TrainingLog(ProgressLine* progress, bool debug_epochs) {
 // The training recipe's options, the same for train and compare (docs/model.md).
 void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   o->model = train::ModelChoice::kAuto;  // the commands' default
-  AddEnumFlag(cmd, "--model", &o->model,
-              ChoicesOf({train::ModelChoice::kAuto, train::ModelChoice::kNetwork, train::ModelChoice::kTrees,
-                         train::ModelChoice::kBlend},
-                        train::ModelChoiceName),
+  AddEnumFlag(cmd, "--model", &o->model, ChoicesOf(train::kModelChoiceNames),
               "what to deploy: auto (the network, the gradient-boosted trees or their blend, chosen by validation "
               "on folds of whole participants), network, trees or blend");
   cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
@@ -93,12 +88,9 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
       ->capture_default_str();
   cmd->add_flag("--augment", o->train.augment,
                 "augment training windows (speed +-10 %, onset +-30 ms, excursions +-10 %, noise 0.05 SD)");
-  AddEnumFlag(
-      cmd, "--validation", &o->validation,
-      ChoicesOf({train::Validation::kMotions, train::Validation::kParticipants, train::Validation::kParticipantFolds},
-                train::ValidationName),
-      "inner validation part: motions (default), participants (whole people), or participant-folds "
-      "(the recipe search scores each recipe on 3 inner folds of whole people)");
+  AddEnumFlag(cmd, "--validation", &o->validation, ChoicesOf(train::kValidationNames),
+              "inner validation part: motions (default), participants (whole people), or participant-folds "
+              "(the recipe search scores each recipe on 3 inner folds of whole people)");
   cmd->add_flag(
       "--recipe-search", o->recipe_search,
       "choose the schedule, face-relative or face-per-frame, augmentation and fusion modality dropout per fit "

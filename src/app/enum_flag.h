@@ -1,12 +1,11 @@
-// The one way a command takes an enum flag: the type's values and the function that names
-// them (the same names the library writes into its files), so that a flag, its help, its
-// default and its completion all come from the type. An unknown value is an InputError naming
+// The one way a command takes an enum flag: the type's name table (core/enum_names.h, beside
+// the enum in its header: the same names the library writes into its files), so that a flag,
+// its help, its default and its completion all come from the type. An unknown value is an InputError naming
 // the flag, the value and the choices: status 2 and one line, as every usage error.
 #pragma once
 
 #include <CLI/CLI.hpp>
 
-#include <initializer_list>
 #include <string>
 #include <utility>
 #include <vector>
@@ -21,11 +20,11 @@ namespace reachcast::app {
 template <typename E>
 using EnumChoices = std::vector<std::pair<std::string, E>>;
 
-// The choices of an enum: each value with its name (name(value) may return any string type).
-template <typename E, typename NameFn>
-EnumChoices<E> ChoicesOf(std::initializer_list<E> values, NameFn name) {
+// The choices of an enum: each value of its name table with its name, in the table's order.
+template <typename E, size_t N>
+EnumChoices<E> ChoicesOf(const EnumNames<E, N>& names) {
   EnumChoices<E> c;
-  for (E v : values) c.emplace_back(std::string(name(v)), v);
+  for (const auto& [v, n] : names) c.emplace_back(n, v);
   return c;
 }
 
@@ -66,15 +65,8 @@ CLI::Option* AddEnumFlag(CLI::App* cmd, const std::string& flag, E* value, const
 }
 
 // The choices the commands share.
-inline EnumChoices<RecordingFormat> FormatChoices() {
-  return ChoicesOf({RecordingFormat::kRos1, RecordingFormat::kMcap}, RecordingFormatToString);
-}
-inline EnumChoices<RecordingCompression> CompressionChoices() {
-  return ChoicesOf({RecordingCompression::kLZ4, RecordingCompression::kZstd, RecordingCompression::kNone},
-                   RecordingCompressionToString);
-}
-inline EnumChoices<dataset::OnsetSource> OnsetChoices() {
-  return ChoicesOf({dataset::OnsetSource::kAnnotated, dataset::OnsetSource::kDetected}, dataset::OnsetSourceName);
-}
+inline EnumChoices<RecordingFormat> FormatChoices() { return ChoicesOf(kRecordingFormatNames); }
+inline EnumChoices<RecordingCompression> CompressionChoices() { return ChoicesOf(kRecordingCompressionNames); }
+inline EnumChoices<dataset::OnsetSource> OnsetChoices() { return ChoicesOf(dataset::kOnsetSourceNames); }
 
 }  // namespace reachcast::app

@@ -20,18 +20,15 @@ void AddSimFlags(CLI::App* cmd, SimFlags* f) {
   cmd->add_option("--participants", c.participants, "virtual participants")->capture_default_str();
   cmd->add_option("--sets", c.sets, "sets of 36 trials per participant")->capture_default_str();
   cmd->add_option("--seed", c.seed, "seed: the same seed gives the same bytes")->capture_default_str();
-  AddEnumFlag(cmd, "--depth-mode", &c.depth_mode,
-              ChoicesOf({sim::DepthMode::kNfovUnbinned, sim::DepthMode::kNfovBinned}, sim::DepthModeToString),
+  AddEnumFlag(cmd, "--depth-mode", &c.depth_mode, ChoicesOf(sim::kDepthModeNames),
               "nfov_unbinned (640x576, the paper's) or nfov_binned (320x288, 4x smaller)");
-  AddEnumFlag(cmd, "--depth-recording", &c.depth_recording,
-              ChoicesOf({sim::DepthRecording::kTrials, sim::DepthRecording::kContinuous}, sim::DepthRecordingToString),
+  AddEnumFlag(cmd, "--depth-recording", &c.depth_recording, ChoicesOf(sim::kDepthRecordingNames),
               "trials (depth only from before the cue to after the motion) or continuous");
   AddEnumFlag(cmd, "--compression", &c.compression, CompressionChoices(),
               "chunk compression: lz4 or none (zstd too with --format mcap)");
   AddEnumFlag(cmd, "--format", &c.format, FormatChoices(),
               "ros1 (one .bag per set) or mcap (one rosbag2 folder per set, as ROS 2 records)");
-  AddEnumFlag(cmd, "--difficulty", &f->difficulty,
-              ChoicesOf({sim::Difficulty::kPaper, sim::Difficulty::kEasy}, sim::DifficultyToString),
+  AddEnumFlag(cmd, "--difficulty", &f->difficulty, ChoicesOf(sim::kDifficultyNames),
               "paper (people and sensors vary as in a real study, docs/simulator.md) or easy (the tidy study)");
   c.threads = DefaultThreads(8);
   cmd->add_option("--threads", c.threads,

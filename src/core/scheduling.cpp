@@ -45,24 +45,9 @@ std::string TryNice(int nice) {
 
 }  // namespace
 
-std::string SchedulingName(Scheduling s) {
-  switch (s) {
-    case Scheduling::kAuto: return "auto";
-    case Scheduling::kRealtime: return "realtime";
-    case Scheduling::kNice: return "nice";
-    case Scheduling::kNormal: return "normal";
-  }
-  return "normal";
-}
+std::string SchedulingName(Scheduling s) { return std::string(NameOf(kSchedulingNames, s)); }
 
-std::optional<Scheduling> SchedulingFromName(const std::string& name) {
-  for (Scheduling s : {Scheduling::kAuto, Scheduling::kRealtime, Scheduling::kNice, Scheduling::kNormal}) {
-    if (SchedulingName(s) == name) return s;
-  }
-  return std::nullopt;
-}
-
-const char* SchedulingNames() { return "auto|realtime|nice|normal"; }
+std::optional<Scheduling> SchedulingFromName(const std::string& name) { return FindName(kSchedulingNames, name); }
 
 bool SchedulingOptions::IsValid(SettingProblem* error) const {
   if (priority < 1 || priority > 99) {

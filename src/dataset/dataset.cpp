@@ -344,14 +344,6 @@ std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, Modal
   return out;
 }
 
-namespace {
-constexpr EnumNames<Modality, 3> kModalityNames{
-    {{Modality::kFace, "face"}, {Modality::kImu, "imu"}, {Modality::kDepth, "depth"}}};
-constexpr EnumNames<Split, 2> kSplitNames{{{Split::kTrain, "train"}, {Split::kTest, "test"}}};
-constexpr EnumNames<OnsetSource, 2> kOnsetSourceNames{
-    {{OnsetSource::kAnnotated, "annotated"}, {OnsetSource::kDetected, "detected"}}};
-}  // namespace
-
 std::string_view ModalityName(Modality m) { return NameOf(kModalityNames, m); }
 Modality ParseModality(const std::string& name, const std::string& file, const std::string& field) {
   return ParseName(kModalityNames, name, file, field);

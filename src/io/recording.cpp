@@ -69,22 +69,17 @@ std::vector<std::pair<TimeNs, TimeNs>> ReadRanges(const RecordingReadOptions& o)
 }  // namespace recording
 
 std::string RecordingCompressionToString(RecordingCompression c) {
-  return c == RecordingCompression::kLZ4 ? "lz4" : c == RecordingCompression::kZstd ? "zstd" : "none";
+  return std::string(NameOf(kRecordingCompressionNames, c));
 }
 
 std::optional<RecordingCompression> RecordingCompressionFromString(const std::string& s) {
-  if (s == "lz4") return RecordingCompression::kLZ4;
-  if (s == "zstd") return RecordingCompression::kZstd;
-  if (s == "none") return RecordingCompression::kNone;
-  return std::nullopt;
+  return FindName(kRecordingCompressionNames, s);
 }
 
-std::string RecordingFormatToString(RecordingFormat f) { return f == RecordingFormat::kMcap ? "mcap" : "ros1"; }
+std::string RecordingFormatToString(RecordingFormat f) { return std::string(NameOf(kRecordingFormatNames, f)); }
 
 std::optional<RecordingFormat> RecordingFormatFromString(const std::string& s) {
-  if (s == "ros1") return RecordingFormat::kRos1;
-  if (s == "mcap") return RecordingFormat::kMcap;
-  return std::nullopt;
+  return FindName(kRecordingFormatNames, s);
 }
 
 std::string RecordingFileName(const std::string& stem, RecordingFormat f) {

@@ -77,18 +77,12 @@ ModalitySet ParseModalities(const std::string& list, const std::string& source, 
   return m;
 }
 
-std::string_view PresetName(Preset p) { return p == Preset::kPaper ? "paper" : "compact"; }
+std::string_view PresetName(Preset p) { return NameOf(kPresetNames, p); }
 
-std::optional<Preset> PresetFromName(std::string_view name) {
-  if (name == "compact") return Preset::kCompact;
-  if (name == "paper") return Preset::kPaper;
-  return std::nullopt;
-}
+std::optional<Preset> PresetFromName(std::string_view name) { return FindName(kPresetNames, name); }
 
 Preset ParsePreset(const std::string& name, const std::string& source, const std::string& field) {
-  const std::optional<Preset> p = PresetFromName(name);
-  if (!p) throw InputError(source, field, name, "expected paper or compact");
-  return *p;
+  return ParseName(kPresetNames, name, source, field);
 }
 
 ModelConfig ModelConfig::For(model::Preset p) {

@@ -90,7 +90,7 @@ NodeOptions ReadNodeParameters(const NodeParameters& p) {
   if (const auto policy = SchedulingFromName(scheduling)) {
     o.scheduling.policy = *policy;
   } else {
-    throw bad("scheduling", scheduling, std::string("expected ") + SchedulingNames());
+    throw bad("scheduling", scheduling, "expected " + NameChoices(kSchedulingNames));
   }
   p.Get("priority", &o.scheduling.priority);
   p.Get("lock_memory", &o.lock_memory);

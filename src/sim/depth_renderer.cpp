@@ -14,12 +14,8 @@ constexpr size_t kUniformTable = 1 << 16;
 constexpr float kInf = std::numeric_limits<float>::infinity();
 }  // namespace
 
-std::string DepthModeToString(DepthMode m) { return m == DepthMode::kNfovUnbinned ? "nfov_unbinned" : "nfov_binned"; }
-std::optional<DepthMode> DepthModeFromString(const std::string& s) {
-  if (s == "nfov_unbinned") return DepthMode::kNfovUnbinned;
-  if (s == "nfov_binned") return DepthMode::kNfovBinned;
-  return std::nullopt;
-}
+std::string DepthModeToString(DepthMode m) { return std::string(NameOf(kDepthModeNames, m)); }
+std::optional<DepthMode> DepthModeFromString(const std::string& s) { return FindName(kDepthModeNames, s); }
 
 PinholeCamera PinholeCamera::FromFov(int width, int height, double hfov_deg, double vfov_deg) {
   PinholeCamera c;

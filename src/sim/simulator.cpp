@@ -22,11 +22,9 @@ namespace fs = std::filesystem;
 
 namespace reachcast::sim {
 
-std::string DepthRecordingToString(DepthRecording r) { return r == DepthRecording::kTrials ? "trials" : "continuous"; }
+std::string DepthRecordingToString(DepthRecording r) { return std::string(NameOf(kDepthRecordingNames, r)); }
 std::optional<DepthRecording> DepthRecordingFromString(const std::string& s) {
-  if (s == "trials") return DepthRecording::kTrials;
-  if (s == "continuous") return DepthRecording::kContinuous;
-  return std::nullopt;
+  return FindName(kDepthRecordingNames, s);
 }
 
 bool SimConfig::IsValid(SettingProblem* error) const {

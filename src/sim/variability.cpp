@@ -6,13 +6,9 @@
 
 namespace reachcast::sim {
 
-std::string DifficultyToString(Difficulty d) { return d == Difficulty::kEasy ? "easy" : "paper"; }
+std::string DifficultyToString(Difficulty d) { return std::string(NameOf(kDifficultyNames, d)); }
 
-std::optional<Difficulty> DifficultyFromString(const std::string& s) {
-  if (s == "paper") return Difficulty::kPaper;
-  if (s == "easy") return Difficulty::kEasy;
-  return std::nullopt;
-}
+std::optional<Difficulty> DifficultyFromString(const std::string& s) { return FindName(kDifficultyNames, s); }
 
 Variability Variability::Easy() {
   Variability v;

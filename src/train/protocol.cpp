@@ -66,17 +66,6 @@ std::vector<model::ModalitySet> PaperModels() {
   return {{true, false, false}, {false, true, false}, {false, false, true}, {true, true, true}};
 }
 
-namespace {
-constexpr EnumNames<Protocol, 2> kProtocolNames{{{Protocol::kPaper, "paper"}, {Protocol::kLopo, "lopo"}}};
-constexpr EnumNames<Validation, 3> kValidationNames{{{Validation::kMotions, "motions"},
-                                                     {Validation::kParticipants, "participants"},
-                                                     {Validation::kParticipantFolds, "participant-folds"}}};
-constexpr EnumNames<ModelChoice, 4> kModelChoiceNames{{{ModelChoice::kAuto, "auto"},
-                                                       {ModelChoice::kNetwork, "network"},
-                                                       {ModelChoice::kTrees, "trees"},
-                                                       {ModelChoice::kBlend, "blend"}}};
-}  // namespace
-
 std::string_view ProtocolName(Protocol p) { return NameOf(kProtocolNames, p); }
 Protocol ParseProtocol(const std::string& name, const std::string& source, const std::string& field) {
   return ParseName(kProtocolNames, name, source, field);

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -38,6 +39,15 @@ std::string_view NameOf(const EnumNames<E, N>& names, E value) {
     if (v == value) return n;
   }
   return names.front().second;
+}
+
+// The value a name stands for, if the table has the name.
+template <typename E, size_t N>
+std::optional<E> FindName(const EnumNames<E, N>& names, std::string_view text) {
+  for (const auto& [v, n] : names) {
+    if (text == n) return v;
+  }
+  return std::nullopt;
 }
 
 // The value a name stands for, else an InputError naming the file, the field, the text and the choices.

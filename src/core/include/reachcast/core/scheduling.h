@@ -10,6 +10,7 @@
 #include <optional>
 #include <string>
 
+#include "reachcast/core/enum_names.h"
 #include "reachcast/core/error.h"
 
 namespace reachcast {
@@ -20,6 +21,10 @@ enum class Scheduling {
   kNice,      // SCHED_OTHER at SchedulingOptions::nice; refused if not permitted
   kNormal,    // leave the thread as it is
 };
+inline constexpr EnumNames<Scheduling, 4> kSchedulingNames{{{Scheduling::kAuto, "auto"},
+                                                            {Scheduling::kRealtime, "realtime"},
+                                                            {Scheduling::kNice, "nice"},
+                                                            {Scheduling::kNormal, "normal"}}};
 
 // The CPUs this process may run on (its affinity mask, which a container's or a job's cpuset
 // limits), at least 1: the default of the commands' --threads, as PyTorch and XGBoost default
@@ -28,7 +33,6 @@ int AvailableCores();
 
 std::string SchedulingName(Scheduling s);
 std::optional<Scheduling> SchedulingFromName(const std::string& name);  // auto, realtime, nice, normal
-const char* SchedulingNames();                                          // "auto|realtime|nice|normal", for help texts
 
 struct SchedulingOptions {
   Scheduling policy = Scheduling::kAuto;

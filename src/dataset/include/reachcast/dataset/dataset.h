@@ -19,12 +19,15 @@
 #include <string_view>
 #include <vector>
 
+#include "reachcast/core/enum_names.h"
 #include "reachcast/core/time.h"
 
 namespace reachcast::dataset {
 
 // The streams a dataset holds, each in its own flat file (DATASET/<name>.f32).
 enum class Modality { kFace, kImu, kDepth };
+inline constexpr EnumNames<Modality, 3> kModalityNames{
+    {{Modality::kFace, "face"}, {Modality::kImu, "imu"}, {Modality::kDepth, "depth"}}};
 constexpr Modality kModalities[] = {Modality::kFace, Modality::kImu, Modality::kDepth};
 std::string_view ModalityName(Modality m);  // "face", "imu", "depth"
 // "face", "imu" or "depth", else an InputError naming the file, field and value.
@@ -32,11 +35,14 @@ Modality ParseModality(const std::string& name, const std::string& file, const s
 
 // Which part of the paper's split a motion belongs to.
 enum class Split { kTrain, kTest };
+inline constexpr EnumNames<Split, 2> kSplitNames{{{Split::kTrain, "train"}, {Split::kTest, "test"}}};
 std::string_view SplitName(Split s);  // "train", "test"
 Split ParseSplit(const std::string& name, const std::string& file, const std::string& field);
 
 // Where a motion's onset came from: the annotation (the paper's way) or the online detector.
 enum class OnsetSource { kAnnotated, kDetected };
+inline constexpr EnumNames<OnsetSource, 2> kOnsetSourceNames{
+    {{OnsetSource::kAnnotated, "annotated"}, {OnsetSource::kDetected, "detected"}}};
 std::string_view OnsetSourceName(OnsetSource s);  // "annotated", "detected"
 OnsetSource ParseOnsetSource(const std::string& name, const std::string& file, const std::string& field);
 

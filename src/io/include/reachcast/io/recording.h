@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/enum_names.h"
 #include "reachcast/core/samples.h"
 #include "reachcast/io/topic_map.h"
 
@@ -21,12 +22,17 @@ namespace reachcast {
 
 // ROS 1 bags: none or LZ4; MCAP also Zstandard.
 enum class RecordingCompression { kNone, kLZ4, kZstd };
+inline constexpr EnumNames<RecordingCompression, 3> kRecordingCompressionNames{{{RecordingCompression::kLZ4, "lz4"},
+                                                                                {RecordingCompression::kZstd, "zstd"},
+                                                                                {RecordingCompression::kNone, "none"}}};
 std::string RecordingCompressionToString(RecordingCompression c);
 std::optional<RecordingCompression> RecordingCompressionFromString(const std::string& s);
 
 // A ROS 1 bag, or a rosbag2 recording in MCAP: a folder with metadata.yaml and NAME_0.mcap
 // (what `ros2 bag record -s mcap` writes) or a bare .mcap file.
 enum class RecordingFormat { kRos1, kMcap };
+inline constexpr EnumNames<RecordingFormat, 2> kRecordingFormatNames{
+    {{RecordingFormat::kRos1, "ros1"}, {RecordingFormat::kMcap, "mcap"}}};
 std::string RecordingFormatToString(RecordingFormat f);  // ros1 | mcap
 std::optional<RecordingFormat> RecordingFormatFromString(const std::string& s);
 // What PATH holds, by its content (a ROS 1 bag's "#ROSBAG V2.0" line, MCAP's magic, a

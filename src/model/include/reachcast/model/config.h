@@ -10,6 +10,7 @@
 #include <string_view>
 #include <vector>
 
+#include "reachcast/core/enum_names.h"
 #include "reachcast/core/error.h"
 
 namespace reachcast::model {
@@ -39,6 +40,7 @@ ModalitySet ParseModalities(const std::string& list, const std::string& source =
 
 // The two sizes of the network (docs/model.md).
 enum class Preset { kCompact, kPaper };
+inline constexpr EnumNames<Preset, 2> kPresetNames{{{Preset::kPaper, "paper"}, {Preset::kCompact, "compact"}}};
 std::string_view PresetName(Preset p);  // "compact", "paper"
 std::optional<Preset> PresetFromName(std::string_view name);
 // PresetFromName, or an InputError naming the source, the field and the value.
@@ -126,7 +128,8 @@ struct ModelInfo {
   std::string Report() const;
 };
 
-// Builds the network (LibTorch) and counts; window: camera frames and IMU samples.
+// The network's size (from the tensor table, parameters.h: nothing is made) and its
+// arithmetic per prediction; window: camera frames and IMU samples.
 ModelInfo DescribeModel(const ModelConfig& config, int camera_frames = 7, int imu_samples = 50);
 
 }  // namespace reachcast::model

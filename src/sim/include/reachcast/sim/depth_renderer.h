@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/enum_names.h"
 #include "reachcast/core/samples.h"
 #include "reachcast/sim/body.h"
 #include "reachcast/sim/lab.h"
@@ -19,6 +20,8 @@ namespace reachcast::sim {
 
 // NFOV unbinned: 640 x 576, 0.5-3.86 m; NFOV 2x2 binned: 320 x 288, 0.5-5.46 m; both 75 x 65 deg.
 enum class DepthMode { kNfovUnbinned, kNfovBinned };
+inline constexpr EnumNames<DepthMode, 2> kDepthModeNames{
+    {{DepthMode::kNfovUnbinned, "nfov_unbinned"}, {DepthMode::kNfovBinned, "nfov_binned"}}};
 std::string DepthModeToString(DepthMode m);
 std::optional<DepthMode> DepthModeFromString(const std::string& s);
 

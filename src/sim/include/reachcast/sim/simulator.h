@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "reachcast/core/enum_names.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/annotations.h"
 #include "reachcast/io/recording.h"
@@ -24,6 +25,8 @@ namespace reachcast::sim {
 // Depth frames for the whole set, or only around each trial (from before the cue to after
 // the end of the motion); the IMU, face and cue streams are always continuous.
 enum class DepthRecording { kContinuous, kTrials };
+inline constexpr EnumNames<DepthRecording, 2> kDepthRecordingNames{
+    {{DepthRecording::kTrials, "trials"}, {DepthRecording::kContinuous, "continuous"}}};
 std::string DepthRecordingToString(DepthRecording r);
 std::optional<DepthRecording> DepthRecordingFromString(const std::string& s);
 

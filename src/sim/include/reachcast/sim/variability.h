@@ -8,11 +8,14 @@
 #include <optional>
 #include <string>
 
+#include "reachcast/core/enum_names.h"
 #include "reachcast/core/error.h"
 
 namespace reachcast::sim {
 
 enum class Difficulty { kPaper, kEasy };
+inline constexpr EnumNames<Difficulty, 2> kDifficultyNames{
+    {{Difficulty::kPaper, "paper"}, {Difficulty::kEasy, "easy"}}};
 std::string DifficultyToString(Difficulty d);
 std::optional<Difficulty> DifficultyFromString(const std::string& s);
 

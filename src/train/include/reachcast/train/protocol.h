@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "reachcast/core/enum_names.h"
 #include "reachcast/dataset/dataset.h"
 #include "reachcast/model/config.h"
 
@@ -16,6 +17,7 @@ namespace reachcast::train {
 // The evaluation protocol. kPaper: the random test split + k-fold CV on the rest; kLopo:
 // leave one participant out (a robot meets users it was not trained on), every motion used.
 enum class Protocol { kPaper, kLopo };
+inline constexpr EnumNames<Protocol, 2> kProtocolNames{{{Protocol::kPaper, "paper"}, {Protocol::kLopo, "lopo"}}};
 std::string_view ProtocolName(Protocol p);  // "paper", "lopo"
 // "paper" or "lopo", else an InputError naming the source, field and value.
 Protocol ParseProtocol(const std::string& name, const std::string& source, const std::string& field);
@@ -30,6 +32,9 @@ std::string ProtocolDescription(Protocol p, int folds);
 // made on people the recipe was not fitted on, as leave one participant out judges it.
 // docs/model.md has what each did on real recordings.
 enum class Validation { kMotions, kParticipants, kParticipantFolds };
+inline constexpr EnumNames<Validation, 3> kValidationNames{{{Validation::kMotions, "motions"},
+                                                            {Validation::kParticipants, "participants"},
+                                                            {Validation::kParticipantFolds, "participant-folds"}}};
 constexpr int kInnerParticipantFolds = 3;
 std::string_view ValidationName(Validation v);  // "motions", "participants", "participant-folds"
 // "motions" ("" says the same), "participants" or "participant-folds", else an InputError.
@@ -40,6 +45,10 @@ Validation ParseValidation(const std::string& name, const std::string& source, c
 // participants inside each fit's motions; the others force one (a blend's weight still comes
 // from validation).
 enum class ModelChoice { kAuto, kNetwork, kTrees, kBlend };
+inline constexpr EnumNames<ModelChoice, 4> kModelChoiceNames{{{ModelChoice::kAuto, "auto"},
+                                                              {ModelChoice::kNetwork, "network"},
+                                                              {ModelChoice::kTrees, "trees"},
+                                                              {ModelChoice::kBlend, "blend"}}};
 std::string_view ModelChoiceName(ModelChoice m);  // "auto", "network", "trees", "blend"
 ModelChoice ParseModelChoice(const std::string& name, const std::string& source, const std::string& field);
 
