@@ -92,6 +92,14 @@ add_subdirectory(src/facemesh)
 add_subdirectory(src/realtime)
 add_subdirectory(src/ros)
 add_subdirectory(src/app)
+# LibTorch's headers precompiled for the libraries whose sources include them (most of the
+# build's time): one for the model layer (compiled with OpenMP), one shared by the others,
+# made in the one whose definitions are the fewest (GCC takes a header made with fewer macros).
+option(REACHCAST_PRECOMPILE_TORCH "Precompile LibTorch's headers for the libraries that include them" ON)
+if(REACHCAST_PRECOMPILE_TORCH)
+  reachcast_precompile_torch(FIRST reachcast_model)
+  reachcast_precompile_torch(FIRST reachcast_realtime OTHERS reachcast_train reachcast_ros reachcast_facemesh)
+endif()
 if(REACHCAST_BUILD_PYTHON)
   add_subdirectory(python)
 endif()

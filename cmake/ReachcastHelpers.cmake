@@ -64,3 +64,19 @@ function(reachcast_add_test_variant name executable filter)
   add_test(NAME ${name} COMMAND ${executable} --gtest_filter=${filter} WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "${ARG_ENVIRONMENT}" LABELS unit TIMEOUT ${timeout})
 endfunction()
+
+# reachcast_precompile_torch(FIRST target [OTHERS target...])
+#   LibTorch's headers (<torch/torch.h>, <torch/script.h>) precompiled once, in FIRST, and the
+#   same precompiled header used by OTHERS: a translation unit that includes them spends most
+#   of its compile time parsing them. Only targets whose flags match FIRST's may share it
+#   (GCC refuses a header built with other macros, e.g. OpenMP's _REENTRANT, and then parses
+#   the text again: -Winvalid-pch says so in the build log).
+function(reachcast_precompile_torch)
+  cmake_parse_arguments(ARG "" "FIRST" "OTHERS" ${ARGN})
+  target_precompile_headers(${ARG_FIRST} PRIVATE <torch/torch.h> <torch/script.h>)
+  target_compile_options(${ARG_FIRST} PRIVATE -Winvalid-pch)
+  foreach(t ${ARG_OTHERS})
+    target_precompile_headers(${t} REUSE_FROM ${ARG_FIRST})
+    target_compile_options(${t} PRIVATE -Winvalid-pch)
+  endforeach()
+endfunction()

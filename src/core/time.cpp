@@ -13,8 +13,8 @@ std::string FormatSecondsExact(TimeNs t) {
   const bool negative = t < 0;
   const uint64_t mag = negative ? static_cast<uint64_t>(-(t + 1)) + 1 : static_cast<uint64_t>(t);
   char buf[48];
-  std::snprintf(buf, sizeof(buf), "%s%" PRIu64 ".%09" PRIu64, negative ? "-" : "", mag / 1000000000ULL,
-                mag % 1000000000ULL);
+  std::snprintf(buf, sizeof(buf), "%s%" PRIu64 ".%09" PRIu64, negative ? "-" : "", mag / uint64_t{1000000000},
+                mag % uint64_t{1000000000});
   return buf;
 }
 
