@@ -95,10 +95,17 @@ add_subdirectory(src/app)
 # LibTorch's headers precompiled for the libraries whose sources include them (most of the
 # build's time): one for the model layer (compiled with OpenMP), one shared by the others,
 # made in the one whose definitions are the fewest (GCC takes a header made with fewer macros).
+# Their sources that include no LibTorch skip it (loading it costs them more than their own
+# text; a source left off the list still compiles, only slower). reachcast-nn has two LibTorch
+# sources among ten and is left as it is; the tests are executables (-fpie), which GCC refuses
+# a header made for the libraries (-fpic).
 option(REACHCAST_PRECOMPILE_TORCH "Precompile LibTorch's headers for the libraries that include them" ON)
 if(REACHCAST_PRECOMPILE_TORCH)
-  reachcast_precompile_torch(FIRST reachcast_model)
-  reachcast_precompile_torch(FIRST reachcast_realtime OTHERS reachcast_train reachcast_ros reachcast_facemesh)
+  reachcast_precompile_torch(FIRST reachcast_model SKIP model/config.cpp model/parameters.cpp model/describe.cpp
+                             ${PROJECT_BINARY_DIR}/src/model/reachnet_source.cpp)
+  reachcast_precompile_torch(FIRST reachcast_realtime OTHERS reachcast_train reachcast_ros reachcast_facemesh
+                             SKIP realtime/latency_watch.cpp train/metrics.cpp train/calibration.cpp ros/protocol.cpp
+                             ros/dds.cpp)
 endif()
 if(REACHCAST_BUILD_PYTHON)
   add_subdirectory(python)

@@ -65,18 +65,26 @@ function(reachcast_add_test_variant name executable filter)
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "${ARG_ENVIRONMENT}" LABELS unit TIMEOUT ${timeout})
 endfunction()
 
-# reachcast_precompile_torch(FIRST target [OTHERS target...])
+# reachcast_precompile_torch(FIRST target [OTHERS target...] [SKIP source...])
 #   LibTorch's headers (<torch/torch.h>, <torch/script.h>) precompiled once, in FIRST, and the
 #   same precompiled header used by OTHERS: a translation unit that includes them spends most
 #   of its compile time parsing them. Only targets whose flags match FIRST's may share it
 #   (GCC refuses a header built with other macros, e.g. OpenMP's _REENTRANT, and then parses
-#   the text again: -Winvalid-pch says so in the build log).
+#   the text again: -Winvalid-pch says so in the build log). SKIP: sources of these targets
+#   (relative to src/, or absolute) that include no LibTorch and compile without the header.
 function(reachcast_precompile_torch)
-  cmake_parse_arguments(ARG "" "FIRST" "OTHERS" ${ARGN})
+  cmake_parse_arguments(ARG "" "FIRST" "OTHERS;SKIP" ${ARGN})
   target_precompile_headers(${ARG_FIRST} PRIVATE <torch/torch.h> <torch/script.h>)
-  target_compile_options(${ARG_FIRST} PRIVATE -Winvalid-pch)
-  foreach(t ${ARG_OTHERS})
-    target_precompile_headers(${t} REUSE_FROM ${ARG_FIRST})
+  foreach(t ${ARG_FIRST} ${ARG_OTHERS})
+    if(NOT t STREQUAL ARG_FIRST)
+      target_precompile_headers(${t} REUSE_FROM ${ARG_FIRST})
+    endif()
     target_compile_options(${t} PRIVATE -Winvalid-pch)
+  endforeach()
+  foreach(s ${ARG_SKIP})
+    if(NOT IS_ABSOLUTE "${s}")
+      set(s "${PROJECT_SOURCE_DIR}/src/${s}")
+    endif()
+    set_source_files_properties("${s}" TARGET_DIRECTORY ${ARG_FIRST} ${ARG_OTHERS} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
   endforeach()
 endfunction()
