@@ -23,8 +23,8 @@ install(FILES ${REACHCAST_FACEMESH_MODELS_DIR}/face_detection_short_range.tflite
 set(REACHCAST_COMPLETION ${PROJECT_BINARY_DIR}/share/bash-completion/completions/reachcast)
 add_custom_command(OUTPUT ${REACHCAST_COMPLETION}
   COMMAND ${CMAKE_COMMAND} -E make_directory ${PROJECT_BINARY_DIR}/share/bash-completion/completions
-  COMMAND $<TARGET_FILE:reachcast-nn> completion bash > ${REACHCAST_COMPLETION}
-  DEPENDS reachcast-nn
+  COMMAND ${PROJECT_SOURCE_DIR}/cmake/completion.sh $<TARGET_FILE:reachcast-nn> ${REACHCAST_COMPLETION}
+  DEPENDS reachcast-nn ${PROJECT_SOURCE_DIR}/cmake/completion.sh
   COMMENT "bash completion from the command table")
 add_custom_target(reachcast_completion ALL DEPENDS ${REACHCAST_COMPLETION})
 install(FILES ${REACHCAST_COMPLETION} DESTINATION ${CMAKE_INSTALL_DATADIR}/bash-completion/completions COMPONENT Runtime)
