@@ -1,11 +1,9 @@
 #!/bin/sh
-# Writes the bash completion (OUT) by running the built reachcast-nn (EXE): `completion bash`.
-# One retry: the build saw this command end once in a general protection fault inside libc's
-# memset (kernel log) and could not make it happen again in 360 runs, idle or beside two busy
-# loops; until that is found, a second run keeps one rare crash from failing the build, and
-# says so.
+# Writes the bash completion (OUT) by running the built reachcast-nn (EXE): `completion bash`,
+# whole or not at all (a failed run leaves no file for the build to take as done).
 exe="$1" out="$2"
-"$exe" completion bash > "$out.partial" || {
-  echo "completion: '$exe completion bash' ended with status $?; running it once more" >&2
-  "$exe" completion bash > "$out.partial"
-} && mv "$out.partial" "$out" || { status=$?; rm -f "$out.partial"; exit "$status"; }
+"$exe" completion bash > "$out.partial" && mv "$out.partial" "$out" || {
+  status=$?
+  rm -f "$out.partial"
+  exit "$status"
+}

@@ -87,7 +87,10 @@ void AddCompletionCommand(CLI::App& app) {
   auto shell = std::make_shared<std::string>("bash");
   cmd->add_option("shell", *shell, "the shell (bash)")->check(CLI::IsMember({"bash"}))->capture_default_str();
   const CLI::App* root = &app;
-  cmd->callback([root] { std::fputs(BashCompletion(*root).c_str(), stdout); });
+  // The callback owns the shell's value: CLI11 writes "bash" into it at every parse, long after
+  // this function returned (without the capture that was freed memory, and the command crashed
+  // depending on the heap's layout: under ninja, in the build, every time).
+  cmd->callback([root, shell] { std::fputs(BashCompletion(*root).c_str(), stdout); });
 }
 
 }  // namespace reachcast::app
