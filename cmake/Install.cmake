@@ -68,8 +68,7 @@ include(CPack)
 if(REACHCAST_BUILD_TESTS)
   # The packages built, resolved by apt, unpacked into a clean prefix and used from there.
   # Run alone (RUN_SERIAL): its demo trains on both cores, and beside the other tests' training
-  # it took 1020 s instead of 67 s (OpenMP's workers of both processes on two cores), which
-  # held the whole suite's end back.
+  # it once took 1020 s instead of 67 s, which held the whole suite's end back.
   add_test(NAME Package.DebInstallsAndRunsTheDemo
            COMMAND ${PROJECT_SOURCE_DIR}/tests/package/package_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
                    ${PROJECT_BINARY_DIR}/package_test)
