@@ -1,10 +1,16 @@
 #!/usr/bin/env bash
 # Installs every build, run and test dependency of reachcast from Debian 12's archive.
 # Idempotent: packages already present are skipped by apt. Needs root (or sudo).
+#   install-deps.sh          everything
+#   install-deps.sh build    what configuring, building and `reachcast demo` need (and npm)
+#   install-deps.sh oracles  the rest: the tests' independent oracles and tools, which nothing
+#                            in the build looks for (setup.sh installs them during the build)
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-PKGS=(
+group=${1:-all}
+case "$group" in all | build | oracles) ;; *) echo "install-deps: unknown group '$group' (all, build, oracles)" >&2; exit 2 ;; esac
+BUILD_PKGS=(
   # toolchain
   build-essential cmake ninja-build ccache pkg-config git
   # networks (LibTorch) and a fast BLAS for it; gloo headers for c10d
@@ -25,29 +31,38 @@ PKGS=(
   libfastrtps-dev libfastcdr-dev cyclonedds-dev cyclonedds-tools
   # the classical baseline (gradient-boosted trees, XGBoost's C API)
   libxgboost-dev
-  # tests and benchmarks (opencv-doc: the face images of the face mesh golden test)
-  libgtest-dev libgmock-dev libbenchmark-dev opencv-doc
+  # tests and benchmarks, found when the build is configured
+  libgtest-dev libgmock-dev libbenchmark-dev
+  # the Python package (the pybind11 module, found when the build is configured)
+  pybind11-dev python3-dev
+)
+ORACLE_PKGS=(
+  # the face mesh golden test's face images
+  opencv-doc
   # the protocol window's test runs under a virtual X server
   xvfb xauth
-  # the Python package (pybind11 module, numpy/pandas readers, pytest; matplotlib for its example)
-  pybind11-dev python3-dev python3-pytest python3-pandas python3-matplotlib
+  # the Python package's tests and example (numpy/pandas readers, pytest; matplotlib)
+  python3-pytest python3-pandas python3-matplotlib
   # the house style, checked by the test Style.ClangFormat (.clang-format)
   clang-format
   # independent oracles used by tests (Debian's /usr/bin/python3)
   python3-rosbag python3-roslaunch python3-roslz4 python3-sensor-msgs python3-std-msgs python3-numpy python3-scipy python3-statsmodels python3-sklearn python3-torch
 )
+PKGS=()
+if [ "$group" != oracles ]; then PKGS+=("${BUILD_PKGS[@]}"); fi
+if [ "$group" != build ]; then PKGS+=("${ORACLE_PKGS[@]}"); fi
 # npm (for MediaPipe's canonical face geometry) comes from Debian only where no Node.js is present:
 # a machine with another Node.js build conflicts with Debian's npm package.
-command -v npm >/dev/null 2>&1 || PKGS+=(npm)
+if [ "$group" != oracles ]; then command -v npm >/dev/null 2>&1 || PKGS+=(npm); fi
 export DEBIAN_FRONTEND=noninteractive
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 if [ ${#missing[@]} -gt 0 ]; then
-  echo "[install-deps] installing ${#missing[@]} packages: ${missing[*]}"
+  echo "[install-deps] $group: installing ${#missing[@]} packages: ${missing[*]}"
   $SUDO apt-get update -q
   $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
 else
-  echo "[install-deps] all ${#PKGS[@]} Debian packages present"
+  echo "[install-deps] $group: all ${#PKGS[@]} Debian packages present"
 fi

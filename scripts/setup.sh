@@ -1,16 +1,25 @@
 #!/usr/bin/env bash
 # Quick start, step 1: install everything, build, and run the main job on the simulated default.
-# The assets (npm) download while the executables build; the tests, benchmarks and the Python
-# package are built by step 2 (scripts/test.sh), which the demo does not need.
+# What the build needs is installed first; the tests' oracles (Debian packages nothing in the
+# build looks for) install and the assets (npm) download while the executables build. The
+# tests, benchmarks and the Python package are built by step 2 (scripts/test.sh), which the
+# demo does not need.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
-./scripts/install-deps.sh
+./scripts/install-deps.sh build
+./scripts/install-deps.sh oracles > build-oracles.log 2>&1 &
+oracles=$!
 ./scripts/fetch-assets.sh > build-assets.log 2>&1 &
 assets=$!
+# Each background step's log is shown once it has ended; a failure ends setup with its log.
+finish() {  # PID LOG
+  if ! wait "$1"; then cat "$2" >&2; echo "setup: $2 above failed" >&2; exit 1; fi
+  cat "$2" && rm -f "$2"
+}
 ./scripts/build.sh reachcast
-if ! wait "$assets"; then cat build-assets.log >&2; exit 1; fi
-cat build-assets.log && rm -f build-assets.log
+finish "$assets" build-assets.log
 echo "[setup] dependencies and build: $(( $(date +%s) - start )) s"
 ./build/bin/reachcast demo --out demo_out
+finish "$oracles" build-oracles.log
 echo "[setup] done in $(( $(date +%s) - start )) s"

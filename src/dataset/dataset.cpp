@@ -329,18 +329,31 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
   return info;
 }
 
+RowReader::RowReader(const DatasetInfo& info, Modality modality)
+    : modality_(modality),
+      size_(info.RowSize(modality)),
+      path_((fs::path(info.dir) / (std::string(ModalityName(modality)) + ".f32")).string()),
+      in_(path_, std::ios::binary) {
+  if (!in_) throw InputError(path_, "file", "missing", "a dataset file is missing");
+}
+
+void RowReader::Read(const MotionEntry& m, int rows, float* dst) {
+  const StreamRef& s = m.Stream(modality_);
+  RC_CHECK(s.present && rows >= 0 && rows <= s.rows,
+           "motion " + m.id + ": " + std::to_string(rows) + " rows asked of " + std::to_string(s.rows));
+  in_.clear();
+  in_.seekg(static_cast<std::streamoff>(s.offset * 4));
+  in_.read(reinterpret_cast<char*>(dst), static_cast<std::streamsize>(static_cast<size_t>(rows) * size_ * 4));
+  if (!in_) throw InputError(path_, "motion " + m.id, std::to_string(s.offset), "file ends before this motion's rows");
+}
+
 std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, Modality modality) {
   const StreamRef& s = m.Stream(modality);
-  const int size = info.RowSize(modality);
   std::vector<float> out;
   if (!s.present) return out;
-  const std::string path = (fs::path(info.dir) / (std::string(ModalityName(modality)) + ".f32")).string();
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path, "file", "missing", "a dataset file is missing");
-  out.resize(static_cast<size_t>(s.rows) * size);
-  in.seekg(static_cast<std::streamoff>(s.offset * 4));
-  in.read(reinterpret_cast<char*>(out.data()), static_cast<std::streamsize>(out.size() * 4));
-  if (!in) throw InputError(path, "motion " + m.id, std::to_string(s.offset), "file ends before this motion's rows");
+  RowReader reader(info, modality);
+  out.resize(static_cast<size_t>(s.rows) * reader.row_size());
+  reader.Read(m, s.rows, out.data());
   return out;
 }
 

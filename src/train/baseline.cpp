@@ -60,12 +60,11 @@ struct BaselineRun {
   model::TreeFeatureSpec spec;
   FeatureMatrix features;
 
-  // The trees fitted on `fit`, their probabilities of `held` and the metrics.
-  Metrics Evaluate(const std::vector<size_t>& fit, const std::vector<size_t>& held, torch::Tensor* probs) const {
+  // The trees fitted on `fit` and their probabilities of `held`.
+  torch::Tensor Fit(const std::vector<size_t>& fit, const std::vector<size_t>& held) const {
     const model::TreeModel trees =
         model::TreeModel::Fit(features.Rows(fit), Labels(info, fit), c.num_classes, o.Params(), spec);
-    *probs = trees.Predict(features.Rows(held));
-    return EvaluateProbabilities(info, held, *probs);
+    return trees.Predict(features.Rows(held));
   }
 };
 
@@ -86,66 +85,84 @@ BaselineRun PrepareBaseline(const BaselineOptions& o) {
   return r;
 }
 
-// Each fold's trees on its held motions, into the summary; the folds' CSV (cv_folds.csv or lopo.csv).
-std::string RunBaselineFolds(const BaselineRun& r, const LogFn& log, RunSummary* s) {
-  const bool lopo = r.o.protocol == Protocol::kLopo;
+}  // namespace
+
+BaselineOptions BaselineFor(const RunOptions& r) {
+  BaselineOptions b;
+  b.dataset = r.dataset;
+  b.protocol = r.protocol;
+  b.modalities = r.modalities;
+  b.folds = r.folds;
+  b.observe_s = r.observe_s;
+  b.face_per_frame = r.face_per_frame;  // the trees see the landmarks as the networks do
+  b.seed = r.train.seed;
+  b.threads = r.train.threads;
+  return b;
+}
+
+RunSummary WriteBaselineRun(const BaselineOptions& o, const dataset::DatasetInfo& info, const ProtocolPlan& plan,
+                            const BaselineFits& fits, const std::string& out, const LogFn& log) {
+  AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "metrics.json"); });
+  const bool lopo = o.protocol == Protocol::kLopo;
+  RunSummary s;
+  s.protocol = o.protocol;
+  // Each fold's trees on its held motions: the folds' CSV (cv_folds.csv or lopo.csv).
   FoldStats stats;
   std::ostringstream csv;
   csv << (lopo ? "participant" : "fold") << ",n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
-  for (const EvalFold& f : r.plan.folds) {
-    if (f.held.empty()) continue;
-    torch::Tensor probs;
-    const Metrics m = r.Evaluate(f.fit, f.held, &probs);
-    s->folds.push_back(m);
-    if (lopo) s->fold_participants.push_back(f.participant);
+  for (const BaselineFits::Fold& f : fits.folds) {
+    const Metrics m = EvaluateProbabilities(info, f.fold->held, f.probs);
+    s.folds.push_back(m);
+    if (lopo) s.fold_participants.push_back(f.fold->participant);
     stats.Add(m);
-    csv << MetricsCsvRow(f.name, m);
+    csv << MetricsCsvRow(f.fold->name, m);
     if (log) {
-      log((lopo ? "participant " + f.name + " out" : "fold " + f.name) + ": top-1 " + std::to_string(m.top1) +
-          ", macro-F1 " + std::to_string(m.macro_f1));
+      log((lopo ? "participant " + f.fold->name + " out" : "fold " + f.fold->name) + ": top-1 " +
+          std::to_string(m.top1) + ", macro-F1 " + std::to_string(m.macro_f1));
     }
   }
-  stats.Into(s);
-  return csv.str();
-}
-
-}  // namespace
-
-RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const LogFn& log) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const BaselineRun r = PrepareBaseline(o);
-  AtomicDirectory dir(out, [](const std::string& p) { return fs::exists(fs::path(p) / "metrics.json"); });
-  RunSummary s;
-  s.protocol = o.protocol;
+  stats.Into(&s);
   nlohmann::ordered_json j;
   j["model"] = "gradient-boosted trees (XGBoost " + model::XGBoostVersionText() + ")";
-  j["modalities"] = r.c.Modalities().Text();
+  j["modalities"] = o.modalities.Text();
   j["dataset"] = o.dataset;
   j["observe_s"] = o.observe_s;
-  j["face_per_frame"] = r.c.face_per_frame;
-  j["features"] = r.features.cols;
+  j["face_per_frame"] = o.modalities.face && o.face_per_frame;
+  j["features"] = fits.features;
   j["parameters"] = o.Params().ToJson();
-  const std::string folds_csv = RunBaselineFolds(r, log, &s);
   j["protocol"] = ProtocolDescription(o.protocol, o.folds);
-  if (o.protocol == Protocol::kLopo) {
-    WriteFileAtomic(dir / "lopo.csv", folds_csv);
+  if (lopo) {
+    WriteFileAtomic(dir / "lopo.csv", csv.str());
     j["participants"] = nlohmann::json::array();
     for (size_t i = 0; i < s.folds.size(); ++i) {
-      j["participants"].push_back({{"participant", r.plan.folds[i].name}, {"metrics", s.folds[i].ToJson()}});
+      j["participants"].push_back({{"participant", fits.folds[i].fold->name}, {"metrics", s.folds[i].ToJson()}});
     }
   } else {
-    WriteFileAtomic(dir / "cv_folds.csv", folds_csv);
-    torch::Tensor probs;
-    s.test = r.Evaluate(r.plan.train, r.plan.test, &probs);
-    WritePredictions(r.info, r.plan.test, probs, dir / "predictions.csv");
-    analysis::WriteConfusionFigure(r.info.classes, s.test.confusion, s.test.precision_pct, dir / "confusion.png");
+    WriteFileAtomic(dir / "cv_folds.csv", csv.str());
+    s.test = EvaluateProbabilities(info, plan.test, fits.test);
+    WritePredictions(info, plan.test, fits.test, dir / "predictions.csv");
+    analysis::WriteConfusionFigure(info.classes, s.test.confusion, s.test.precision_pct, dir / "confusion.png");
     j["test"] = s.test.ToJson();
   }
-  auto& means = j[o.protocol == Protocol::kLopo ? "mean_sd" : "cv"];
+  auto& means = j[lopo ? "mean_sd" : "cv"];
   means = {{"folds", s.folds.size()}};
   means.update(FoldMeansJson(s));
   WriteFileAtomic(dir / "metrics.json", JsonText(j, dir / "metrics.json", 2) + "\n");
   dir.Commit();
+  return s;
+}
+
+RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const LogFn& log) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const BaselineRun r = PrepareBaseline(o);
+  BaselineFits fits;
+  fits.features = r.features.cols;
+  for (const EvalFold& f : r.plan.folds) {
+    if (f.held.empty()) continue;
+    fits.folds.push_back({&f, r.Fit(f.fit, f.held)});
+  }
+  if (o.protocol != Protocol::kLopo) fits.test = r.Fit(r.plan.train, r.plan.test);
+  RunSummary s = WriteBaselineRun(o, r.info, r.plan, fits, out, log);
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return s;
 }

@@ -147,16 +147,16 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
   return c;
 }
 
-TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig& c, Observation limit, uint64_t seed,
-                      int threads) {
+TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig& c, Observation limit,
+                      const model::TreeParams& params) {
   std::vector<size_t> all(info.motions.size());
   for (size_t i = 0; i < all.size(); ++i) all[i] = i;
   const TensorSet windows = LoadTensors(info, all, c, limit);
   TreeData t;
   t.spec = model::TreeFeatureSpec::For(c, windows.data);
   t.features = model::TreeFeatures(windows.data, t.spec);
-  t.params.seed = seed;
-  t.params.threads = std::max(1, threads);
+  t.params = params;
+  t.params.threads = std::max(1, params.threads);
   return t;
 }
 

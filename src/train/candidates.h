@@ -54,14 +54,15 @@ struct Choice {
 Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const CandidateProbs& val,
                        ModelChoice forced, const std::string& validation, const std::vector<size_t>& fold_sizes = {});
 
-// The trees' features of every motion of the dataset (at the run's window), once per run.
+// The trees' features of every motion of the dataset (at the run's window), once per run, and
+// their parameters (the tree baseline's: BaselineFor).
 struct TreeData {
   model::TreeFeatureSpec spec;
   model::FeatureMatrix features;
   model::TreeParams params;
 };
-TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig& c, Observation limit, uint64_t seed,
-                      int threads);
+TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig& c, Observation limit,
+                      const model::TreeParams& params);
 model::TreeModel FitTrees(const TreeData& t, const dataset::DatasetInfo& info, const std::vector<size_t>& fit);
 
 // How a fit part's validation folds hold motions out: kInnerParticipantFolds folds of whole

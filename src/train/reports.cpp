@@ -24,6 +24,10 @@ std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vect
     RunOptions r = base;
     r.modalities = m;
     const std::string name = m.Text('+');
+    const std::string baseline_dir = (fs::path(out) / ("xgboost_" + name)).string();
+    // The run's trees candidate is the baseline (the same features, parameters and folds):
+    // written by the run, not fitted a second time.
+    if (base.with_baseline) r.trees_run = baseline_dir;
     if (log) log("model " + name);
     const RunSummary s = RunProtocol(r, (fs::path(out) / name).string(), log);
     rows.push_back({name, false, m, s, {}});
@@ -39,17 +43,14 @@ std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vect
     };
     row(name, s);
     if (base.with_baseline) {
-      BaselineOptions b;
-      b.dataset = base.dataset;
-      b.protocol = base.protocol;
-      b.modalities = m;
-      b.folds = base.folds;
-      b.observe_s = base.observe_s;
-      b.face_per_frame = base.face_per_frame;  // the trees see the landmarks as the networks do
-      b.seed = base.train.seed;
-      b.threads = base.train.threads;
-      if (log) log("model " + BaselineRowName(name));
-      const RunSummary t = RunBaseline(b, (fs::path(out) / ("xgboost_" + name)).string(), log);
+      RunSummary t;
+      if (s.trees_run) {
+        t = *s.trees_run;
+        if (log) log("model " + BaselineRowName(name) + ": the run's trees candidate, in " + baseline_dir);
+      } else {
+        if (log) log("model " + BaselineRowName(name));
+        t = RunBaseline(BaselineFor(r), baseline_dir, log);
+      }
       ComparisonRow br;
       br.name = BaselineRowName(name);
       br.baseline = true;

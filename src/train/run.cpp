@@ -8,9 +8,11 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <future>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <tuple>
 
 #include "candidates.h"
 #include "folds.h"
@@ -42,7 +44,25 @@ struct ProtocolRun {
   ProtocolPlan plan;
   TreeData trees;
   bool fits_network = true, fits_trees = true;
+  bool writes_trees_run = false;  // the trees candidate as the tree baseline's run (o.trees_run)
+  // The trees fitted on `fit` and their probabilities of `held`, in a thread of their own beside
+  // the network's fit: XGBoost draws on no LibTorch generator, so the results are the same as
+  // one after the other, and the trees use the cores the network's small operations leave idle.
+  std::future<std::pair<model::TreeModel, torch::Tensor>> FitTreesAsync(const std::vector<size_t>& fit,
+                                                                        const std::vector<size_t>& held) const {
+    return std::async(std::launch::async, [this, &fit, &held] {
+      model::TreeModel m = FitTrees(trees, info, fit);
+      torch::Tensor probs = m.Predict(trees.features.Rows(held));
+      return std::make_pair(std::move(m), probs);
+    });
+  }
   std::string Path(const std::string& name) const { return (fs::path(out) / name).string(); }
+  // The trees candidate's fits written as the baseline's run folder, when asked for.
+  void WriteTreesRun(BaselineFits fits, RunSummary* s) const {
+    if (!writes_trees_run) return;
+    fits.features = trees.features.cols;
+    s->trees_run = std::make_shared<RunSummary>(WriteBaselineRun(BaselineFor(o), info, plan, fits, o.trees_run));
+  }
 };
 
 // Step 1: the options checked against each other and the dataset, the model fitted to it.
@@ -69,11 +89,12 @@ ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, cons
   r.plan = PlanProtocol(r.info, o.protocol, o.folds, o.train.seed);
   r.fits_network = o.model != ModelChoice::kTrees;
   r.fits_trees = o.model != ModelChoice::kNetwork;
+  r.writes_trees_run = r.fits_trees && !o.trees_run.empty() && o.only_fold == 0;
   if (r.fits_trees) {
     // The trees see the landmarks as the network's recipe starts (per frame or not).
     model::ModelConfig tc = r.c;
     tc.face_per_frame = r.c.face && o.face_per_frame;
-    r.trees = PrepareTrees(r.info, tc, r.limit, o.train.seed, o.train.threads);
+    r.trees = PrepareTrees(r.info, tc, r.limit, BaselineFor(o).Params());
   }
   return r;
 }
@@ -104,13 +125,15 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
   for (size_t g = 0; g < vf.folds.size(); ++g) {
     const auto& [tr, va] = vf.folds[g];
     const std::string gs = ".val" + std::to_string(g + 1);
+    std::future<std::pair<model::TreeModel, torch::Tensor>> fold_trees;
+    if (p.fits_trees) fold_trees = p.FitTreesAsync(tr, va);
     if (p.fits_network) {
       Recipe recipe;
       TrainResult r =
           FitWithRecipe(p.info, p.c, inner, tr, WithSuffix(checkpoint, gs), p.log, tag + gs, p.limit, &recipe);
       net.push_back(PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit)));
     }
-    if (p.fits_trees) trees.push_back(FitTrees(p.trees, p.info, tr).Predict(p.trees.features.Rows(va)));
+    if (p.fits_trees) trees.push_back(fold_trees.get().second);
     motions->insert(motions->end(), va.begin(), va.end());
     fold_sizes->push_back(va.size());
   }
@@ -149,16 +172,15 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
     r.choice.forced = p.o.model != ModelChoice::kAuto;
     r.choice.reason = r.choice.forced ? "--model " + std::string(ModelChoiceName(p.o.model)) : "";
   }
+  std::future<std::pair<model::TreeModel, torch::Tensor>> fold_trees;
+  if (p.fits_trees) fold_trees = p.FitTreesAsync(f.fit, f.held);
   if (p.fits_network) {
     Recipe recipe;
     r.net = FitWithRecipe(p.info, p.c, p.o, f.fit, p.Path(checkpoint), p.log, tag, p.limit, &recipe);
     r.recipe = recipe.Json();
     r.held.network = PredictProbabilities(r.net.net, LoadTensors(p.info, f.held, p.c, p.limit));
   }
-  if (p.fits_trees) {
-    r.trees = FitTrees(p.trees, p.info, f.fit);
-    r.held.trees = r.trees.Predict(p.trees.features.Rows(f.held));
-  }
+  if (p.fits_trees) std::tie(r.trees, r.held.trees) = fold_trees.get();
   if (choose) {
     r.deployed = Deployed(r.held, r.choice);
     r.metrics = EvaluateProbabilities(p.info, f.held, r.deployed);
@@ -214,6 +236,7 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
   CandidateTally tally;
   std::vector<nlohmann::ordered_json> recipes(p.plan.folds.size()), choices(p.plan.folds.size());
   std::map<std::string, int> chosen;
+  BaselineFits trees;
   std::ostringstream lp;
   lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1,deployed\n";
   for (size_t i = 0; i < p.plan.folds.size(); ++i) {
@@ -225,6 +248,7 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
     choices[i] = r.choice.ToJson();
     ++chosen[std::string(model::DeployKindName(r.choice.kind))];
     tally.Add(p.info, f.held, r.held, r.choice.network_weight);
+    if (r.held.trees.defined()) trees.folds.push_back({&f, r.held.trees});
     s->folds.push_back(r.metrics);
     s->fold_participants.push_back(f.participant);
     stats.Add(r.metrics);
@@ -260,6 +284,7 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
   j["candidates"] = CandidatesJson(*s);
   AddProvenance(p.o, &j);
   WriteFileAtomic(p.Path("metrics.json"), JsonText(j, p.Path("metrics.json"), 2) + "\n");
+  p.WriteTreesRun(trees, s);
 }
 
 // The paper's cross-validation folds on the training split (or the one --only-fold asks
@@ -415,6 +440,10 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv)
   analysis::WriteConfusionFigure(p.info.classes, s->test.confusion, s->test.precision_pct, p.Path("confusion.png"));
   WriteFinalMetrics(p, *s, r, fc, cv);
   WriteRunManifest(p, r, fc, deploy.window_s);
+  BaselineFits trees;
+  for (size_t i = 0; i < cv.folds.size(); ++i) trees.folds.push_back({cv.folds[i], cv.held[i].trees});
+  trees.test = r.held.trees;
+  p.WriteTreesRun(trees, s);
 }
 
 }  // namespace

@@ -98,14 +98,20 @@ TensorSet LoadTensors(const dataset::DatasetInfo& info, const std::vector<size_t
                            " asked for (extract a longer --window)");
     }
     const int64_t width = *std::max_element(rows.begin(), rows.end());
-    std::vector<float> all(motions.size() * static_cast<size_t>(width) * static_cast<size_t>(size), 0.0f);
+    // Each window read straight into its slot of the tensor and only its padding zeroed: one
+    // pass over the rows (a vector per window, a padded copy and a clone were five, about
+    // 1 GB of depth per fit on the demo's dataset).
+    torch::Tensor t = torch::empty({static_cast<int64_t>(motions.size()), width, size}, torch::kFloat);
+    float* base = t.data_ptr<float>();
+    const size_t slot = static_cast<size_t>(width) * static_cast<size_t>(size);
+    dataset::RowReader reader(info, modality);
     for (size_t j = 0; j < motions.size(); ++j) {
-      const auto r = dataset::ReadRows(info, info.motions[motions[j]], modality);
-      std::copy(r.begin(), r.begin() + static_cast<long>(rows[j] * size),
-                all.begin() + static_cast<long>(j * static_cast<size_t>(width) * static_cast<size_t>(size)));
+      float* dst = base + j * slot;
+      reader.Read(info.motions[motions[j]], static_cast<int>(rows[j]), dst);
+      std::fill(dst + rows[j] * size, dst + slot, 0.0f);
     }
     *lengths = model::NormalizeLengths(torch::tensor(rows, torch::kLong), width);
-    return torch::from_blob(all.data(), {static_cast<int64_t>(motions.size()), width, size}, torch::kFloat).clone();
+    return t;
   };
   if (c.face) s.data.face = load(dataset::Modality::kFace, &s.data.face_lengths);
   if (c.imu) s.data.imu = load(dataset::Modality::kImu, &s.data.imu_lengths);

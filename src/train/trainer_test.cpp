@@ -442,6 +442,46 @@ TEST(Protocol, AutoChoosesAmongTheCandidatesAndRecordsWhy) {
   EXPECT_EQ(EvaluateRun(dir / "run", "", "test", dir / "eval").confusion, s.test.confusion);
 }
 
+// A run asked for its trees as the baseline's run (what a comparison does) writes the files
+// RunBaseline writes for the same options, byte for byte, in both protocols: the trees are
+// fitted once, not a second time beside the network.
+TEST(Protocol, TheRunsTreesAreTheBaselineFoldForFold) {
+  ScratchDir dir("trees_run");
+  for (Protocol protocol : {Protocol::kPaper, Protocol::kLopo}) {
+    RunOptions o = ShortRun("imu", 2);
+    o.train.epochs = 1;
+    o.observe_s = 0.5;
+    o.protocol = protocol;
+    o.model = ModelChoice::kAuto;
+    const std::string tag(ProtocolName(protocol));
+    o.trees_run = dir / ("written_" + tag);
+    const RunSummary s = RunProtocol(o, dir / ("run_" + tag));
+    ASSERT_TRUE(s.trees_run) << tag;
+    const RunSummary b = RunBaseline(BaselineFor(o), dir / ("fitted_" + tag));
+    EXPECT_EQ(s.trees_run->folds.size(), b.folds.size()) << tag;
+    for (size_t i = 0; i < b.folds.size(); ++i) EXPECT_EQ(s.trees_run->folds[i].confusion, b.folds[i].confusion);
+    EXPECT_EQ(s.trees_run->test.confusion, b.test.confusion) << tag;
+    EXPECT_DOUBLE_EQ(s.trees_run->cv_macro_f1.mean, b.cv_macro_f1.mean) << tag;
+    // ... and the run's trees candidate is that baseline.
+    ASSERT_NE(s.Candidate("trees"), nullptr);
+    EXPECT_EQ(s.Candidate("trees")->folds.size(), b.folds.size());
+    const std::vector<std::string> files =
+        protocol == Protocol::kLopo ? std::vector<std::string>{"metrics.json", "lopo.csv"}
+                                    : std::vector<std::string>{"metrics.json", "cv_folds.csv", "predictions.csv"};
+    for (const std::string& f : files) {
+      EXPECT_EQ(testing_util::ReadFileBytes(dir / ("written_" + tag + "/" + f)),
+                testing_util::ReadFileBytes(dir / ("fitted_" + tag + "/" + f)))
+          << tag << " " << f;
+    }
+  }
+  // Without trees (--model network) nothing is written.
+  RunOptions o = ShortRun("imu", 0);
+  o.train.epochs = 1;
+  o.trees_run = dir / "none";
+  EXPECT_FALSE(RunProtocol(o, dir / "run_network").trees_run);
+  EXPECT_FALSE(std::filesystem::exists(dir / "none"));
+}
+
 TEST(Protocol, CrossValidationThenTestWritesTheRun) {
   ScratchDir dir("run");
   RunOptions o = ShortRun("imu", 2);

@@ -15,6 +15,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <fstream>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -140,6 +141,21 @@ class DatasetWriter {
 DatasetInfo LoadDatasetInfo(const std::string& dir);
 // Reads one motion's rows of a modality.
 std::vector<float> ReadRows(const DatasetInfo& info, const MotionEntry& m, Modality modality);
+// Reads many motions' rows of one modality from its file, opened once: each straight into the
+// caller's memory (a tensor's), without a buffer between (LoadTensors reads a fit's windows so).
+class RowReader {
+ public:
+  RowReader(const DatasetInfo& info, Modality modality);
+  // The first `rows` rows of the motion (at most its own) into dst, rows * RowSize floats.
+  void Read(const MotionEntry& m, int rows, float* dst);
+  int row_size() const { return size_; }
+
+ private:
+  Modality modality_;
+  int size_;
+  std::string path_;
+  std::ifstream in_;
+};
 
 // The paper's random split (docs/study.md §8): a held-out test set of round(n * 197/1538)
 // motions, stratified by class, seeded; the rest is training data.

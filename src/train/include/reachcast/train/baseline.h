@@ -39,7 +39,27 @@ using model::FeatureMatrix;
 FeatureMatrix BaselineFeatures(const TensorSet& s, const model::ModelConfig& c);
 
 // Writes OUT/metrics.json, OUT/predictions.csv (paper: test split), OUT/cv_folds.csv or
-// OUT/lopo.csv, OUT/confusion.png and OUT/baseline.json (parameters and features).
+// OUT/lopo.csv and OUT/confusion.png (paper: test split).
 RunSummary RunBaseline(const BaselineOptions& o, const std::string& out, const LogFn& log = {});
+
+// The baseline beside a network run: the same dataset, protocol, folds, window, landmarks, seed
+// and threads. The run's trees candidate is this baseline fold for fold (the same features,
+// parameters and fits), so a run given RunOptions::trees_run writes it instead of a second fit.
+BaselineOptions BaselineFor(const RunOptions& r);
+
+// A baseline's fits, however made (RunBaseline's own, or a network run's trees candidate): the
+// trees' probabilities of each fold's held motions and (paper's protocol) of the test split.
+struct BaselineFits {
+  struct Fold {
+    const EvalFold* fold;
+    torch::Tensor probs;
+  };
+  std::vector<Fold> folds;
+  torch::Tensor test;
+  size_t features = 0;  // columns of the feature matrix
+};
+// The baseline's run folder from its fits (RunBaseline's files) and its summary.
+RunSummary WriteBaselineRun(const BaselineOptions& o, const dataset::DatasetInfo& info, const ProtocolPlan& plan,
+                            const BaselineFits& fits, const std::string& out, const LogFn& log = {});
 
 }  // namespace reachcast::train

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <functional>
+#include <memory>
 #include <string>
 
 #include "reachcast/model/config.h"
@@ -35,6 +36,10 @@ struct RunOptions {
   int only_fold = 0;
   // In a comparison: each modality set's classical peer (baseline.h) beside its network.
   bool with_baseline = true;
+  // Where the run also writes its trees candidate as that peer's run folder (WriteBaselineRun;
+  // a comparison's OUT/xgboost_<name>): the trees fitted once. Empty, or a run without trees
+  // (--model network) or a single fold's job: nothing written.
+  std::string trees_run;
   // Landmarks as displacements from the window's first row (ModelConfig::face_relative).
   bool face_relative = false;
   // Each landmark row in its own reference, centred and scaled (ModelConfig::face_per_frame).
@@ -73,6 +78,8 @@ struct RunSummary {
   std::string deployed;
   std::string deployed_reason;
   double seconds = 0;
+  // The trees candidate written as the tree baseline's run (RunOptions::trees_run): its summary.
+  std::shared_ptr<const RunSummary> trees_run;
   std::string Report() const;
   // The candidates' scores and what was deployed, why (two lines; "" without candidates).
   std::string CandidatesReport() const;
