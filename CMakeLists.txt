@@ -96,9 +96,8 @@ add_subdirectory(src/app)
 # build's time): one for the model layer (compiled with OpenMP), one shared by the others,
 # made in the one whose definitions are the fewest (GCC takes a header made with fewer macros).
 # Their sources that include no LibTorch skip it (loading it costs them more than their own
-# text; a source left off the list still compiles, only slower). reachcast-nn has two LibTorch
-# sources among ten and is left as it is; the tests are executables (-fpie), which GCC refuses
-# a header made for the libraries (-fpic).
+# text; a source left off the list still compiles, only slower). The executables that include
+# LibTorch take the shared one too, at the end of this file.
 option(REACHCAST_PRECOMPILE_TORCH "Precompile LibTorch's headers for the libraries that include them" ON)
 if(REACHCAST_PRECOMPILE_TORCH)
   reachcast_precompile_torch(FIRST reachcast_model SKIP model/config.cpp model/parameters.cpp model/describe.cpp
@@ -128,4 +127,28 @@ add_subdirectory(tests/fuzz)
 if(REACHCAST_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+
+# The executables whose sources include LibTorch (reachcast-nn, the tests, benchmarks and fuzz
+# replays of the networks, the Python module) take the libraries' shared precompiled header:
+# they compile position-independent (-fPIC) as the libraries do, since GCC refuses a header
+# made with -fPIC to an executable's default -fPIE (-Winvalid-pch: "created and used with
+# different settings of -fpie"). Their sources without LibTorch skip it.
+if(REACHCAST_PRECOMPILE_TORCH)
+  set(torch_executables reachcast-nn)
+  foreach(t model_test realtime_test facemesh_test augment_test candidates_test trainer_test model_bench
+            decision_bench facemesh_bench fuzz_replay_run_manifest fuzz_replay_tflite _reachcast)
+    if(TARGET ${t})
+      list(APPEND torch_executables ${t})
+    endif()
+  endforeach()
+  # CMake gives an executable -fPIE for POSITION_INDEPENDENT_CODE; these get -fPIC itself.
+  set_target_properties(${torch_executables} PROPERTIES POSITION_INDEPENDENT_CODE OFF)
+  foreach(t ${torch_executables})
+    target_compile_options(${t} PRIVATE -fPIC)
+  endforeach()
+  reachcast_precompile_torch(FROM reachcast_realtime OTHERS ${torch_executables}
+                             SKIP app/main.cpp app/command_table.cpp app/cmd_demo.cpp app/cmd_calibrate.cpp
+                             app/cmd_replay.cpp app/cmd_node.cpp app/completion.cpp
+                             ${PROJECT_SOURCE_DIR}/tests/fuzz/replay_main.cpp)
 endif()

@@ -65,19 +65,26 @@ function(reachcast_add_test_variant name executable filter)
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "${ARG_ENVIRONMENT}" LABELS unit TIMEOUT ${timeout})
 endfunction()
 
-# reachcast_precompile_torch(FIRST target [OTHERS target...] [SKIP source...])
+# reachcast_precompile_torch(FIRST target | FROM target [OTHERS target...] [SKIP source...])
 #   LibTorch's headers (<torch/torch.h>, <torch/script.h>) precompiled once, in FIRST, and the
-#   same precompiled header used by OTHERS: a translation unit that includes them spends most
-#   of its compile time parsing them. Only targets whose flags match FIRST's may share it
-#   (GCC refuses a header built with other macros, e.g. OpenMP's _REENTRANT, and then parses
-#   the text again: -Winvalid-pch says so in the build log). SKIP: sources of these targets
-#   (relative to src/, or absolute) that include no LibTorch and compile without the header.
+#   same precompiled header used by OTHERS (FROM: a header another call made in that target).
+#   A translation unit that includes them spends most of its compile time parsing them. Only
+#   targets whose flags match its maker's may share it (GCC refuses a header built with other
+#   macros, e.g. OpenMP's _REENTRANT, or for other code: an executable's -fPIE against the
+#   libraries' -fPIC; then it parses the text again, and -Winvalid-pch says so in the build
+#   log). SKIP: sources of these targets (relative to src/, or absolute) that include no
+#   LibTorch and compile without the header.
 function(reachcast_precompile_torch)
-  cmake_parse_arguments(ARG "" "FIRST" "OTHERS;SKIP" ${ARGN})
-  target_precompile_headers(${ARG_FIRST} PRIVATE <torch/torch.h> <torch/script.h>)
+  cmake_parse_arguments(ARG "" "FIRST;FROM" "OTHERS;SKIP" ${ARGN})
+  if(ARG_FIRST)
+    target_precompile_headers(${ARG_FIRST} PRIVATE <torch/torch.h> <torch/script.h>)
+    set(maker ${ARG_FIRST})
+  else()
+    set(maker ${ARG_FROM})
+  endif()
   foreach(t ${ARG_FIRST} ${ARG_OTHERS})
-    if(NOT t STREQUAL ARG_FIRST)
-      target_precompile_headers(${t} REUSE_FROM ${ARG_FIRST})
+    if(NOT t STREQUAL maker)
+      target_precompile_headers(${t} REUSE_FROM ${maker})
     endif()
     target_compile_options(${t} PRIVATE -Winvalid-pch)
   endforeach()
