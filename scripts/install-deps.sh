@@ -2,14 +2,15 @@
 # Installs every build, run and test dependency of reachcast from Debian 12's archive.
 # Idempotent: packages already present are skipped by apt. Needs root (or sudo).
 #   install-deps.sh          everything
-#   install-deps.sh build    what configuring, building and `reachcast demo` need (and npm)
+#   install-deps.sh build    what configuring, building and `reachcast demo` need
+#   install-deps.sh assets   npm, for scripts/fetch-assets.sh (setup.sh: during the build)
 #   install-deps.sh oracles  the rest: the tests' independent oracles and tools, which nothing
-#                            in the build looks for (setup.sh installs them during the build)
+#                            in the build looks for (setup.sh: during the demo)
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 group=${1:-all}
-case "$group" in all | build | oracles) ;; *) echo "install-deps: unknown group '$group' (all, build, oracles)" >&2; exit 2 ;; esac
+case "$group" in all | build | assets | oracles) ;; *) echo "install-deps: unknown group '$group' (all, build, assets, oracles)" >&2; exit 2 ;; esac
 BUILD_PKGS=(
   # toolchain
   build-essential cmake ninja-build ccache pkg-config git
@@ -49,11 +50,11 @@ ORACLE_PKGS=(
   python3-rosbag python3-roslaunch python3-roslz4 python3-sensor-msgs python3-std-msgs python3-numpy python3-scipy python3-statsmodels python3-sklearn python3-torch
 )
 PKGS=()
-if [ "$group" != oracles ]; then PKGS+=("${BUILD_PKGS[@]}"); fi
-if [ "$group" != build ]; then PKGS+=("${ORACLE_PKGS[@]}"); fi
+if [ "$group" = all ] || [ "$group" = build ]; then PKGS+=("${BUILD_PKGS[@]}"); fi
+if [ "$group" = all ] || [ "$group" = oracles ]; then PKGS+=("${ORACLE_PKGS[@]}"); fi
 # npm (for MediaPipe's canonical face geometry) comes from Debian only where no Node.js is present:
 # a machine with another Node.js build conflicts with Debian's npm package.
-if [ "$group" != oracles ]; then command -v npm >/dev/null 2>&1 || PKGS+=(npm); fi
+if [ "$group" = all ] || [ "$group" = assets ]; then command -v npm >/dev/null 2>&1 || PKGS+=(npm); fi
 export DEBIAN_FRONTEND=noninteractive
 missing=()
 for p in "${PKGS[@]}"; do
