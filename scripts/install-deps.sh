@@ -67,3 +67,17 @@ if [ ${#missing[@]} -gt 0 ]; then
 else
   echo "[install-deps] $group: all ${#PKGS[@]} Debian packages present"
 fi
+# LibTorch's BLAS: OpenBLAS built for OpenMP, as LibTorch is. Debian's alternatives rank the
+# pthread build above it (100 against 95), and the oracles pull that one in on a fresh machine
+# (python3-scipy -> python3-pythran -> libopenblas-dev -> libopenblas0-pthread), which would
+# then serve every later run; the OpenMP build is chosen explicitly wherever it is installed.
+openmp=/usr/lib/x86_64-linux-gnu/openblas-openmp
+for lib in libblas.so.3 liblapack.so.3 libopenblas.so.0; do
+  name=$lib-x86_64-linux-gnu
+  target=$openmp/$lib
+  [ -e "$target" ] || continue
+  if [ "$(readlink -f "/etc/alternatives/$name" 2>/dev/null)" != "$(readlink -f "$target")" ]; then
+    echo "[install-deps] $name: the OpenMP build of OpenBLAS ($target)"
+    $SUDO update-alternatives --set "$name" "$target"
+  fi
+done
