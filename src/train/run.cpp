@@ -8,7 +8,6 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <future>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -45,16 +44,12 @@ struct ProtocolRun {
   TreeData trees;
   bool fits_network = true, fits_trees = true;
   bool writes_trees_run = false;  // the trees candidate as the tree baseline's run (o.trees_run)
-  // The trees fitted on `fit` and their probabilities of `held`, in a thread of their own beside
-  // the network's fit: XGBoost draws on no LibTorch generator, so the results are the same as
-  // one after the other, and the trees use the cores the network's small operations leave idle.
-  std::future<std::pair<model::TreeModel, torch::Tensor>> FitTreesAsync(const std::vector<size_t>& fit,
-                                                                        const std::vector<size_t>& held) const {
-    return std::async(std::launch::async, [this, &fit, &held] {
-      model::TreeModel m = FitTrees(trees, info, fit);
-      torch::Tensor probs = m.Predict(trees.features.Rows(held));
-      return std::make_pair(std::move(m), probs);
-    });
+  // The trees fitted on `fit` and their probabilities of `held`.
+  std::pair<model::TreeModel, torch::Tensor> FitTreesOn(const std::vector<size_t>& fit,
+                                                        const std::vector<size_t>& held) const {
+    model::TreeModel m = FitTrees(trees, info, fit);
+    torch::Tensor probs = m.Predict(trees.features.Rows(held));
+    return std::make_pair(std::move(m), probs);
   }
   std::string Path(const std::string& name) const { return (fs::path(out) / name).string(); }
   // The trees candidate's fits written as the baseline's run folder, when asked for.
@@ -125,15 +120,13 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
   for (size_t g = 0; g < vf.folds.size(); ++g) {
     const auto& [tr, va] = vf.folds[g];
     const std::string gs = ".val" + std::to_string(g + 1);
-    std::future<std::pair<model::TreeModel, torch::Tensor>> fold_trees;
-    if (p.fits_trees) fold_trees = p.FitTreesAsync(tr, va);
     if (p.fits_network) {
       Recipe recipe;
       TrainResult r =
           FitWithRecipe(p.info, p.c, inner, tr, WithSuffix(checkpoint, gs), p.log, tag + gs, p.limit, &recipe);
       net.push_back(PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit)));
     }
-    if (p.fits_trees) trees.push_back(fold_trees.get().second);
+    if (p.fits_trees) trees.push_back(p.FitTreesOn(tr, va).second);
     motions->insert(motions->end(), va.begin(), va.end());
     fold_sizes->push_back(va.size());
   }
@@ -172,15 +165,13 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
     r.choice.forced = p.o.model != ModelChoice::kAuto;
     r.choice.reason = r.choice.forced ? "--model " + std::string(ModelChoiceName(p.o.model)) : "";
   }
-  std::future<std::pair<model::TreeModel, torch::Tensor>> fold_trees;
-  if (p.fits_trees) fold_trees = p.FitTreesAsync(f.fit, f.held);
   if (p.fits_network) {
     Recipe recipe;
     r.net = FitWithRecipe(p.info, p.c, p.o, f.fit, p.Path(checkpoint), p.log, tag, p.limit, &recipe);
     r.recipe = recipe.Json();
     r.held.network = PredictProbabilities(r.net.net, LoadTensors(p.info, f.held, p.c, p.limit));
   }
-  if (p.fits_trees) std::tie(r.trees, r.held.trees) = fold_trees.get();
+  if (p.fits_trees) std::tie(r.trees, r.held.trees) = p.FitTreesOn(f.fit, f.held);
   if (choose) {
     r.deployed = Deployed(r.held, r.choice);
     r.metrics = EvaluateProbabilities(p.info, f.held, r.deployed);
