@@ -11,7 +11,6 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
-#include <tuple>
 
 #include "candidates.h"
 #include "folds.h"
@@ -44,13 +43,6 @@ struct ProtocolRun {
   TreeData trees;
   bool fits_network = true, fits_trees = true;
   bool writes_trees_run = false;  // the trees candidate as the tree baseline's run (o.trees_run)
-  // The trees fitted on `fit` and their probabilities of `held`.
-  std::pair<model::TreeModel, torch::Tensor> FitTreesOn(const std::vector<size_t>& fit,
-                                                        const std::vector<size_t>& held) const {
-    model::TreeModel m = FitTrees(trees, info, fit);
-    torch::Tensor probs = m.Predict(trees.features.Rows(held));
-    return std::make_pair(std::move(m), probs);
-  }
   std::string Path(const std::string& name) const { return (fs::path(out) / name).string(); }
   // The trees candidate's fits written as the baseline's run folder, when asked for.
   void WriteTreesRun(BaselineFits fits, RunSummary* s) const {
@@ -126,7 +118,7 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
           FitWithRecipe(p.info, p.c, inner, tr, WithSuffix(checkpoint, gs), p.log, tag + gs, p.limit, &recipe);
       net.push_back(PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit)));
     }
-    if (p.fits_trees) trees.push_back(p.FitTreesOn(tr, va).second);
+    if (p.fits_trees) trees.push_back(FitTrees(p.trees, p.info, tr).Predict(p.trees.features.Rows(va)));
     motions->insert(motions->end(), va.begin(), va.end());
     fold_sizes->push_back(va.size());
   }
@@ -171,7 +163,10 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
     r.recipe = recipe.Json();
     r.held.network = PredictProbabilities(r.net.net, LoadTensors(p.info, f.held, p.c, p.limit));
   }
-  if (p.fits_trees) std::tie(r.trees, r.held.trees) = p.FitTreesOn(f.fit, f.held);
+  if (p.fits_trees) {
+    r.trees = FitTrees(p.trees, p.info, f.fit);
+    r.held.trees = r.trees.Predict(p.trees.features.Rows(f.held));
+  }
   if (choose) {
     r.deployed = Deployed(r.held, r.choice);
     r.metrics = EvaluateProbabilities(p.info, f.held, r.deployed);
