@@ -63,7 +63,9 @@ done
 if [ ${#missing[@]} -gt 0 ]; then
   echo "[install-deps] $group: installing ${#missing[@]} packages: ${missing[*]}"
   $SUDO apt-get update -q
-  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+  # dpkg without an fsync per unpacked file (as Debian's container images set it): some 100 000
+  # files on a fresh machine; an install that is cut off is run again, not recovered file by file.
+  $SUDO apt-get install -y -q --no-install-recommends -o Dpkg::Options::=--force-unsafe-io "${missing[@]}"
 else
   echo "[install-deps] $group: all ${#PKGS[@]} Debian packages present"
 fi

@@ -129,6 +129,7 @@ void AddDemoCommand(CLI::App& app) {
     const auto t_start = std::chrono::steady_clock::now();
     ResolveSimFlags(flags.get());
     o->study = flags->config;
+    o->job_executable = FitWorkerProgram();
     std::printf("reachcast demo: a virtual study of %d participants x %d set(s), simulated into %s\n",
                 o->study.participants, o->study.sets, pipelines::DemoPaths::In(o->out).recordings.c_str());
     ProgressLine progress("training", 0, "");  // on a terminal: the latest epoch, in place

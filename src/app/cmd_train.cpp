@@ -44,6 +44,24 @@ CLI::Option* AddProtocolFlag(CLI::App* cmd, train::Protocol* p) {
                      "paper (test split + k-fold CV) or lopo (leave one participant out)");
 }
 
+std::string FitWorkerProgram() {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string() : self.string();
+}
+
+void AddThreadFlags(CLI::App* cmd, train::RunOptions* o) {
+  o->job_executable = FitWorkerProgram();
+  o->train.threads = DefaultThreads();
+  cmd->add_option("--threads", o->train.threads, "LibTorch threads per fit (default: this machine's cores)")
+      ->capture_default_str();
+  cmd->add_option("--jobs", o->jobs,
+                  "fits made in this many processes side by side, each on --threads threads: on two cores --jobs 2 "
+                  "--threads 1 finishes sooner than one process on both (the results are the same for any --jobs)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+}
+
 void AddWindowFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_option("--observe", o->observe_s,
                   "seconds after onset the decision sees (0: the dataset's whole window; the paper: 0.5)")
@@ -112,9 +130,7 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split (0: none)")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed (deterministic on CPU)")->capture_default_str();
   AddRecipeFlags(cmd, o.get());
-  o->train.threads = DefaultThreads();
-  cmd->add_option("--threads", o->train.threads, "LibTorch threads (default: this machine's cores)")
-      ->capture_default_str();
+  AddThreadFlags(cmd, o.get());
   AddWindowFlags(cmd, o.get());
   cmd->add_option("--only-fold", o->only_fold, "fit this cross-validation fold alone (an independent job; 1-based)");
   auto& d = o->train.distributed;
@@ -215,9 +231,7 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed")->capture_default_str();
   AddRecipeFlags(cmd, o.get());
-  o->train.threads = DefaultThreads();
-  cmd->add_option("--threads", o->train.threads, "LibTorch threads (default: this machine's cores)")
-      ->capture_default_str();
+  AddThreadFlags(cmd, o.get());
   AddWindowFlags(cmd, o.get());
   auto early = std::make_shared<bool>(false);
   cmd->add_flag("--early", *early, "also each model's early-prediction curves on the test split");

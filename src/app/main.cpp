@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 #include <filesystem>
 #include <functional>
@@ -14,6 +15,9 @@
 #include "reachcast/core/build_info.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/install_paths.h"
+#if REACHCAST_NETWORKS
+#include "reachcast/train/jobs.h"
+#endif
 
 namespace {
 
@@ -40,6 +44,14 @@ int ListCommands(const CLI::App& cli) {
 // others to reachcast-nn (commands.h), and as reachcast-nn, which runs all of them.
 int main(int argc, char** argv) {
   namespace app = reachcast::app;
+#if REACHCAST_NETWORKS
+  // A child that makes a comparison's fits beside its parent (reachcast/train/jobs.h): not a
+  // command (a user never types it), the job folder and the parent's process id.
+  if (argc == 4 && std::string(argv[1]) == "--fit-worker") {
+    reachcast::KeepLargeAllocationsOnTheHeap();
+    return reachcast::train::FitWorkerMain(argv[2], std::atol(argv[3]));
+  }
+#endif
   reachcast::SetCommandLine(argc, argv);  // run.json's command_line
   CLI::App cli{"reachcast: early prediction of reaching targets (Takase & Yamazaki), end to end"};
   cli.require_subcommand(1);

@@ -16,6 +16,11 @@ CLI::Option* AddModalitiesFlag(CLI::App* cmd, model::ModalitySet* m, const std::
 CLI::Option* AddProtocolFlag(CLI::App* cmd, train::Protocol* p);
 void AddWindowFlags(CLI::App* cmd, train::RunOptions* o);
 void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o);
+// --threads (LibTorch's, per fit; default: this machine's cores) and --jobs (fits side by side
+// in that many processes, jobs.h, whose children run this program: FitWorkerProgram).
+void AddThreadFlags(CLI::App* cmd, train::RunOptions* o);
+// The running reachcast-nn, which answers --fit-worker (main.cpp); "" where it cannot be read.
+std::string FitWorkerProgram();
 // A comparison's log: each model's line logged, the epochs on the progress line (a terminal)
 // and, with debug_epochs, at debug level too.
 train::LogFn TrainingLog(ProgressLine* progress, bool debug_epochs = false);

@@ -32,7 +32,8 @@ dataset::ExtractOptions DemoExtractOptions(const std::string& recordings, double
   return eo;
 }
 
-train::RunOptions DemoTrainingOptions(const std::string& dataset, int folds, int epochs, int threads) {
+train::RunOptions DemoTrainingOptions(const std::string& dataset, int folds, int epochs, int threads,
+                                      const std::string& job_executable) {
   train::RunOptions ro;
   ro.dataset = dataset;
   ro.folds = folds;
@@ -45,7 +46,11 @@ train::RunOptions DemoTrainingOptions(const std::string& dataset, int folds, int
   ro.face_relative = true;
   ro.train.epochs = epochs;
   ro.train.min_epochs = std::min(20, epochs);
-  ro.train.threads = threads;
+  // Each fit on one thread, as many side by side as the machine has cores (jobs.h): sooner
+  // than one fit on every core, and the figures do not depend on the machine's core count.
+  ro.train.threads = 1;
+  ro.jobs = std::max(1, threads);
+  ro.job_executable = job_executable;
   return ro;
 }
 
@@ -72,7 +77,7 @@ DemoResult RunDemo(const DemoOptions& o, const DemoHooks& hooks) {
   r.analysis = analysis::RunAnalysis(ao, r.paths.analysis);
   after(DemoStep::kAnalysed);
 
-  r.training = DemoTrainingOptions(r.paths.dataset, o.folds, o.epochs, o.study.threads);
+  r.training = DemoTrainingOptions(r.paths.dataset, o.folds, o.epochs, o.study.threads, o.job_executable);
   const train::EarlyOptions early;
   r.comparison = train::RunComparison(r.training, train::PaperModels(), r.paths.runs, hooks.training_log, &early);
   after(DemoStep::kTrained);

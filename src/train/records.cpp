@@ -5,10 +5,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
+#include <type_traits>
 
 #include "folds.h"
+#include "options_json.h"
 #include "reachcast/analysis/analysis.h"
 #include "reachcast/core/build_info.h"
+#include "reachcast/core/error.h"
 #include "reachcast/core/samples.h"
 #include "reachcast/io/files.h"
 
@@ -16,10 +19,8 @@ namespace fs = std::filesystem;
 
 namespace reachcast::train {
 
-namespace {
-
 // Every option a run was started with (run.json's "hyperparameters"; the recipe a search
-// chose is in "recipe"), the software that ran it and its command line.
+// chose is in "recipe").
 nlohmann::ordered_json HyperparametersJson(const RunOptions& o) {
   const TrainOptions& t = o.train;
   const AugmentOptions& a = t.augmentation;
@@ -54,6 +55,66 @@ nlohmann::ordered_json HyperparametersJson(const RunOptions& o) {
           {"anytime_min_s", t.anytime_min_s},
           {"world_size", t.distributed.world_size}};
 }
+
+RunOptions RunOptionsFromHyperparameters(const nlohmann::json& j, const std::string& file, RunOptions o) {
+  auto get = [&](const nlohmann::json& from, const char* key, auto* to, const std::string& prefix = "") {
+    using T = std::remove_pointer_t<decltype(to)>;
+    const std::string field = "hyperparameters." + prefix + key;
+    if (!from.contains(key)) throw InputError(file, field, "", "missing");
+    try {
+      *to = from.at(key).get<T>();
+    } catch (const nlohmann::json::exception& e) {
+      throw InputError(file, field, from.at(key).dump(), e.what());
+    }
+  };
+  auto name = [&](const char* key) {
+    std::string v;
+    get(j, key, &v);
+    return v;
+  };
+  const std::string source = file;
+  o.preset = model::ParsePreset(name("preset"), source, "hyperparameters.preset");
+  o.modalities = model::ParseModalities(name("modalities"), source, "hyperparameters.modalities");
+  o.protocol = ParseProtocol(name("protocol"), source, "hyperparameters.protocol");
+  get(j, "folds", &o.folds);
+  o.validation = ParseValidation(name("validation"), source, "hyperparameters.validation");
+  o.model = ParseModelChoice(name("model_choice"), source, "hyperparameters.model_choice");
+  get(j, "observe_s", &o.observe_s);
+  get(j, "recipe_search", &o.recipe_search);
+  get(j, "face_relative", &o.face_relative);
+  get(j, "face_per_frame", &o.face_per_frame);
+  get(j, "depth_input_pool", &o.depth_input_pool);
+  get(j, "with_baseline", &o.with_baseline);
+  TrainOptions& t = o.train;
+  get(j, "epochs", &t.epochs);
+  get(j, "batch_size", &t.batch_size);
+  get(j, "learning_rate", &t.learning_rate);
+  get(j, "cosine_schedule", &t.cosine_schedule);
+  get(j, "weight_decay", &t.weight_decay);
+  get(j, "modality_dropout", &t.modality_dropout);
+  get(j, "augment", &t.augment);
+  if (!j.contains("augmentation") || !j.at("augmentation").is_object()) {
+    throw InputError(file, "hyperparameters.augmentation", "", "missing");
+  }
+  const nlohmann::json& a = j.at("augmentation");
+  get(a, "stretch", &t.augmentation.stretch, "augmentation.");
+  get(a, "shift_s", &t.augmentation.shift_s, "augmentation.");
+  get(a, "scale", &t.augmentation.scale, "augmentation.");
+  get(a, "noise", &t.augmentation.noise, "augmentation.");
+  get(j, "patience", &t.patience);
+  get(j, "min_epochs", &t.min_epochs);
+  get(j, "plateau_restarts", &t.plateau_restarts);
+  get(j, "val_fraction", &t.val_fraction);
+  get(j, "seed", &t.seed);
+  get(j, "threads", &t.threads);
+  get(j, "device", &t.device);
+  get(j, "anytime", &t.anytime);
+  get(j, "anytime_min_s", &t.anytime_min_s);
+  get(j, "world_size", &t.distributed.world_size);
+  return o;
+}
+
+namespace {
 
 nlohmann::ordered_json SoftwareJson() {
   return {{"name", "reachcast"}, {"version", SoftwareVersion()}, {"git_revision", GitRevision()}};

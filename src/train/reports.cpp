@@ -9,6 +9,7 @@
 #include "reachcast/analysis/analysis.h"
 #include "reachcast/io/files.h"
 #include "reachcast/train/baseline.h"
+#include "reachcast/train/jobs.h"
 
 namespace fs = std::filesystem;
 
@@ -20,16 +21,26 @@ std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vect
   csv << "model,cv_top1,cv_top1_sd,cv_ovr_accuracy,cv_macro_f1,cv_macro_f1_sd,cv_macro_precision,cv_macro_recall,"
          "test_top1,test_ovr_accuracy,test_macro_f1,test_macro_precision,test_macro_recall,test_column_accuracy\n";
   std::vector<ComparisonRow> rows;
+  // Each modality set's run options; with jobs, every fit made first in processes side by side.
+  std::vector<JobRun> runs;
   for (const model::ModalitySet& m : sets) {
     RunOptions r = base;
     r.modalities = m;
+    runs.push_back({r, (fs::path(out) / m.Text('+')).string()});
+  }
+  const std::string job_dir = (fs::path(out) / ".fit_jobs").string();
+  if (base.FitsInProcesses()) FitSideBySide(&runs, base.jobs, job_dir, base.job_executable, log);
+  for (const JobRun& run : runs) {
+    RunOptions r = run.options;
+    r.jobs = 1;  // made above
+    const model::ModalitySet& m = r.modalities;
     const std::string name = m.Text('+');
     const std::string baseline_dir = (fs::path(out) / ("xgboost_" + name)).string();
     // The run's trees candidate is the baseline (the same features, parameters and folds):
     // written by the run, not fitted a second time.
     if (base.with_baseline) r.trees_run = baseline_dir;
     if (log) log("model " + name);
-    const RunSummary s = RunProtocol(r, (fs::path(out) / name).string(), log);
+    const RunSummary s = RunProtocol(r, run.out, log);
     rows.push_back({name, false, m, s, {}});
     if (early) {
       rows.back().early =
@@ -60,6 +71,7 @@ std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vect
       row(br.name, t);
     }
   }
+  if (base.FitsInProcesses()) fs::remove_all(job_dir);
   WriteFileAtomic((fs::path(out) / "comparison.csv").string(), csv.str());
   if (early) WriteEarlyComparison(rows, out);
   return rows;

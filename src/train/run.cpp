@@ -9,12 +9,14 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "candidates.h"
 #include "folds.h"
 #include "recipe_search.h"
+#include "run_fits.h"
 #include "records.h"
 #include "reachcast/analysis/analysis.h"
 #include "reachcast/core/error.h"
@@ -23,6 +25,7 @@
 #include "reachcast/model/deploy.h"
 #include "reachcast/model/export.h"
 #include "reachcast/train/baseline.h"
+#include "reachcast/train/jobs.h"
 
 namespace fs = std::filesystem;
 
@@ -44,6 +47,18 @@ struct ProtocolRun {
   bool fits_network = true, fits_trees = true;
   bool writes_trees_run = false;  // the trees candidate as the tree baseline's run (o.trees_run)
   std::string Path(const std::string& name) const { return (fs::path(out) / name).string(); }
+  // The trees of the fit called `name` (its checkpoint's name) on `fit`: read where a fit job
+  // left them (RunOptions::fit_cache, jobs.h), else fitted.
+  model::TreeModel Trees(const std::vector<size_t>& fit, const std::string& name) const {
+    if (!o.fit_cache.empty()) {
+      const std::string file = CachedTreesPath(o.fit_cache, name);
+      if (fs::exists(file)) {
+        return model::TreeModel::FromBytes(ReadWholeFile(file), trees.spec, static_cast<int>(info.classes.size()),
+                                           file);
+      }
+    }
+    return FitTrees(trees, info, fit);
+  }
   // The trees candidate's fits written as the baseline's run folder, when asked for.
   void WriteTreesRun(BaselineFits fits, RunSummary* s) const {
     if (!writes_trees_run) return;
@@ -52,8 +67,16 @@ struct ProtocolRun {
   }
 };
 
-// Step 1: the options checked against each other and the dataset, the model fitted to it.
-ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, const LogFn& log) {
+// The trees' features, which the trees see as the network's recipe starts (per frame or not).
+void PrepareRunTrees(ProtocolRun* r) {
+  model::ModelConfig tc = r->c;
+  tc.face_per_frame = r->c.face && r->o.face_per_frame;
+  r->trees = PrepareTrees(r->info, tc, r->limit, BaselineFor(r->o).Params());
+}
+
+// Step 1: the options checked against each other and the dataset, the model fitted to it (and
+// the trees' features, unless !trees_now: a fit job prepares them when it fits trees).
+ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, const LogFn& log, bool trees_now = true) {
   if (o.folds < 0 || o.folds == 1 || o.folds > 50)
     throw InputError("train", "--folds", std::to_string(o.folds), "0 or 2..50");
   if (!(o.observe_s >= 0)) throw InputError("train", "--observe", std::to_string(o.observe_s), "must be >= 0 seconds");
@@ -77,12 +100,7 @@ ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, cons
   r.fits_network = o.model != ModelChoice::kTrees;
   r.fits_trees = o.model != ModelChoice::kNetwork;
   r.writes_trees_run = r.fits_trees && !o.trees_run.empty() && o.only_fold == 0;
-  if (r.fits_trees) {
-    // The trees see the landmarks as the network's recipe starts (per frame or not).
-    model::ModelConfig tc = r.c;
-    tc.face_per_frame = r.c.face && o.face_per_frame;
-    r.trees = PrepareTrees(r.info, tc, r.limit, BaselineFor(o).Params());
-  }
+  if (r.fits_trees && trees_now) PrepareRunTrees(&r);
   return r;
 }
 
@@ -97,28 +115,37 @@ struct FoldResult {
   model::TreeModel trees;
 };
 
+// The options of a validation fold's network: the run's recipe (a recipe search is not
+// repeated in every validation fold).
+RunOptions ValidationFitOptions(const RunOptions& o) {
+  RunOptions inner = o;
+  inner.recipe_search = false;
+  return inner;
+}
+
+// A validation fold's fits are called after the fit they choose for: NAME.val<g + 1>.
+std::string ValidationSuffix(size_t g) { return ".val" + std::to_string(g + 1); }
+
 // The candidates' probabilities of the motions each validation fold of `fit` holds out, each
 // fitted on the rest (the network with the run's recipe: a recipe search is not repeated in
 // every validation fold), in the order of the folds' motions (*motions; *fold_sizes: each
 // fold's count).
-CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& fit, const std::string& checkpoint,
+CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& fit, const std::string& name,
                                const std::string& tag, std::vector<size_t>* motions, std::string* by,
                                std::vector<size_t>* fold_sizes) {
   const ValidationFolds vf = CandidateFolds(p.info, fit, p.o.train.seed);
   *by = vf.by;
-  RunOptions inner = p.o;
-  inner.recipe_search = false;
+  const RunOptions inner = ValidationFitOptions(p.o);
   std::vector<torch::Tensor> net, trees;
   for (size_t g = 0; g < vf.folds.size(); ++g) {
     const auto& [tr, va] = vf.folds[g];
-    const std::string gs = ".val" + std::to_string(g + 1);
+    const std::string gs = ValidationSuffix(g);
     if (p.fits_network) {
       Recipe recipe;
-      TrainResult r =
-          FitWithRecipe(p.info, p.c, inner, tr, WithSuffix(checkpoint, gs), p.log, tag + gs, p.limit, &recipe);
+      TrainResult r = FitWithRecipe(p.info, p.c, inner, tr, p.Path(name + gs), p.log, tag + gs, p.limit, &recipe);
       net.push_back(PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit)));
     }
-    if (p.fits_trees) trees.push_back(FitTrees(p.trees, p.info, tr).Predict(p.trees.features.Rows(va)));
+    if (p.fits_trees) trees.push_back(p.Trees(tr, name + gs).Predict(p.trees.features.Rows(va)));
     motions->insert(motions->end(), va.begin(), va.end());
     fold_sizes->push_back(va.size());
   }
@@ -141,6 +168,26 @@ torch::Tensor Deployed(const CandidateProbs& c, const Choice& choice) {
 // The choice without validation folds: a forced network or trees (nothing to weigh).
 bool NeedsValidation(ModelChoice m) { return m == ModelChoice::kAuto || m == ModelChoice::kBlend; }
 
+// The protocol's fold fits, named by their checkpoints (RUN/NAME.ckpt) and logged by their tags:
+// a left-out participant's, a cross-validation fold's, and the final fit on the training split.
+std::string LopoName(const EvalFold& f) { return "lopo_p" + std::to_string(f.participant); }
+std::string LopoTag(const EvalFold& f) { return "participant " + f.name + " out"; }
+std::string FoldName(const EvalFold& f) { return "fold" + f.name; }
+std::string FoldTag(const ProtocolRun& p, const EvalFold& f) {
+  return "fold " + f.name + "/" + std::to_string(p.o.folds);
+}
+// Whether the cross-validation fold i is fitted (all of them, or --only-fold's; not an empty one).
+bool FitsFold(const ProtocolRun& p, size_t i) {
+  return (p.o.only_fold == 0 || static_cast<int>(i) + 1 == p.o.only_fold) && !p.plan.folds[i].held.empty();
+}
+EvalFold FinalFold(const ProtocolRun& p) {
+  EvalFold f;
+  f.name = "final";
+  f.fit = p.plan.train;
+  f.held = p.plan.test;
+  return f;
+}
+
 // One fold: the candidates fitted on its motions and tested on the held ones; with `choose`,
 // the deployed one chosen on validation folds of its own motions (else the caller chooses).
 FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::string& checkpoint,
@@ -150,7 +197,7 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
     std::vector<size_t> motions;
     std::string by;
     std::vector<size_t> sizes;
-    const CandidateProbs v = ValidationProbs(p, f.fit, p.Path(checkpoint), tag, &motions, &by, &sizes);
+    const CandidateProbs v = ValidationProbs(p, f.fit, checkpoint, tag, &motions, &by, &sizes);
     r.choice = ChooseCandidate(p.info, motions, v, p.o.model, by, sizes);
   } else {
     r.choice.kind = p.o.model == ModelChoice::kTrees ? model::DeployKind::kTrees : model::DeployKind::kNetwork;
@@ -164,7 +211,7 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
     r.held.network = PredictProbabilities(r.net.net, LoadTensors(p.info, f.held, p.c, p.limit));
   }
   if (p.fits_trees) {
-    r.trees = FitTrees(p.trees, p.info, f.fit);
+    r.trees = p.Trees(f.fit, checkpoint);
     r.held.trees = r.trees.Predict(p.trees.features.Rows(f.held));
   }
   if (choose) {
@@ -227,9 +274,7 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
   lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1,deployed\n";
   for (size_t i = 0; i < p.plan.folds.size(); ++i) {
     const EvalFold& f = p.plan.folds[i];
-    const FoldResult r =
-        FitAndTestFold(p, f, "lopo_p" + std::to_string(f.participant), "participant " + f.name + " out",
-                       /*choose=*/true);
+    const FoldResult r = FitAndTestFold(p, f, LopoName(f), LopoTag(f), /*choose=*/true);
     recipes[i] = r.recipe;
     choices[i] = r.choice.ToJson();
     ++chosen[std::string(model::DeployKindName(r.choice.kind))];
@@ -284,11 +329,9 @@ struct CrossValidation {
 CrossValidation RunCrossValidationFits(const ProtocolRun& p) {
   CrossValidation cv;
   for (size_t f = 0; f < p.plan.folds.size(); ++f) {
+    if (!FitsFold(p, f)) continue;
     const EvalFold& fold = p.plan.folds[f];
-    if (p.o.only_fold > 0 && static_cast<int>(f) + 1 != p.o.only_fold) continue;
-    if (fold.held.empty()) continue;
-    FoldResult r = FitAndTestFold(p, fold, "fold" + fold.name, "fold " + fold.name + "/" + std::to_string(p.o.folds),
-                                  /*choose=*/false);
+    FoldResult r = FitAndTestFold(p, fold, FoldName(fold), FoldTag(p, fold), /*choose=*/false);
     cv.folds.push_back(&fold);
     cv.held.push_back(r.held);
     cv.recipes.push_back(r.recipe);
@@ -405,11 +448,8 @@ model::DeployInfo DeployedInfo(const ProtocolRun& p, const FoldResult& r, const 
 // whole participants of the training split, tested on the test split: the weights, the
 // deployed artefact, predictions, the confusion figure, metrics.json and run.json.
 void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv) {
-  EvalFold final_fold;
-  final_fold.name = "final";
-  final_fold.fit = p.plan.train;
-  final_fold.held = p.plan.test;
-  FoldResult r = FitAndTestFold(p, final_fold, "final", "final", /*choose=*/true);
+  const EvalFold final_fold = FinalFold(p);
+  FoldResult r = FitAndTestFold(p, final_fold, final_fold.name, final_fold.name, /*choose=*/true);
   s->test = r.metrics;
   s->deployed = std::string(model::DeployKindName(r.choice.kind));
   s->deployed_reason = r.choice.reason;
@@ -432,9 +472,87 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv)
   p.WriteTreesRun(trees, s);
 }
 
+// Every fit a run makes, in its order (FitAndTestFold's): for each fold fit, its validation
+// folds' fits (where the fold chooses its deployed model) and then its own; each a network and
+// trees fit, as the run fits them.
+std::vector<PlannedFit> PlanFits(const ProtocolRun& p) {
+  std::vector<PlannedFit> v;
+  auto add = [&](const std::vector<size_t>& motions, const std::string& name, const std::string& tag, bool validation) {
+    if (p.fits_network) v.push_back({name, tag, false, motions, validation});
+    if (p.fits_trees) v.push_back({name, tag, true, motions, validation});
+  };
+  auto fold = [&](const EvalFold& f, const std::string& name, const std::string& tag, bool choose) {
+    if (choose && NeedsValidation(p.o.model)) {
+      const ValidationFolds vf = CandidateFolds(p.info, f.fit, p.o.train.seed);
+      for (size_t g = 0; g < vf.folds.size(); ++g) {
+        add(vf.folds[g].first, name + ValidationSuffix(g), tag + ValidationSuffix(g), true);
+      }
+    }
+    add(f.fit, name, tag, false);
+  };
+  if (p.o.protocol == Protocol::kLopo) {
+    for (const EvalFold& f : p.plan.folds) fold(f, LopoName(f), LopoTag(f), true);
+    return v;
+  }
+  for (size_t i = 0; i < p.plan.folds.size(); ++i) {
+    if (FitsFold(p, i)) fold(p.plan.folds[i], FoldName(p.plan.folds[i]), FoldTag(p, p.plan.folds[i]), false);
+  }
+  if (p.o.only_fold == 0) {
+    const EvalFold f = FinalFold(p);
+    fold(f, f.name, f.name, true);
+  }
+  return v;
+}
+
 }  // namespace
 
+std::string CachedTreesPath(const std::string& cache, const std::string& name) {
+  return (fs::path(cache) / (name + ".trees.ubj")).string();
+}
+
+struct RunFits::State {
+  RunOptions o;
+  std::string out;
+  LogFn log;
+  std::optional<ProtocolRun> p;
+  bool trees_ready = false;
+};
+
+RunFits::RunFits(const RunOptions& o, const std::string& out, const LogFn& log) : state_(new State{o, out, log, {}}) {
+  state_->p.emplace(PrepareProtocolRun(state_->o, state_->out, state_->log, /*trees_now=*/false));
+  fits_ = PlanFits(*state_->p);
+}
+
+RunFits::~RunFits() = default;
+
+void RunFits::Fit(size_t i) {
+  ProtocolRun& p = *state_->p;
+  const PlannedFit& f = fits_.at(i);
+  if (f.trees) {
+    if (p.o.fit_cache.empty()) throw std::logic_error("RunFits::Fit: trees need RunOptions::fit_cache");
+    if (!state_->trees_ready) PrepareRunTrees(&p), state_->trees_ready = true;
+    fs::create_directories(p.o.fit_cache);
+    WriteFileAtomic(CachedTreesPath(p.o.fit_cache, f.name), FitTrees(p.trees, p.info, f.motions).Bytes());
+    return;
+  }
+  fs::create_directories(p.out);
+  Recipe recipe;
+  FitWithRecipe(p.info, p.c, f.validation ? ValidationFitOptions(p.o) : p.o, f.motions, p.Path(f.name), p.log, f.tag,
+                p.limit, &recipe);
+}
+
 RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log) {
+  if (o.FitsInProcesses()) {
+    // Every fit made first, in processes side by side (jobs.h); then the run, which finds them.
+    std::vector<JobRun> runs = {{o, out}};
+    const std::string job_dir = (fs::path(out) / ".fit_jobs").string();
+    FitSideBySide(&runs, o.jobs, job_dir, o.job_executable, log);
+    RunOptions single = runs.front().options;
+    single.jobs = 1;
+    const RunSummary s = RunProtocol(single, out, log);
+    fs::remove_all(job_dir);
+    return s;
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const ProtocolRun p = PrepareProtocolRun(o, out, log);
   // Each output is written atomically; checkpoints survive a failure for a later resume, and

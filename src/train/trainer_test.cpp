@@ -31,6 +31,7 @@
 #include "test_util.h"
 #include "folds.h"
 #include "records.h"
+#include "options_json.h"
 
 namespace reachcast::train {
 namespace {
@@ -480,6 +481,97 @@ TEST(Protocol, TheRunsTreesAreTheBaselineFoldForFold) {
   o.trees_run = dir / "none";
   EXPECT_FALSE(RunProtocol(o, dir / "run_network").trees_run);
   EXPECT_FALSE(std::filesystem::exists(dir / "none"));
+}
+
+// A comparison whose fits are made in two processes side by side (jobs.h) writes what one
+// process writes, byte for byte but for the seconds; the child made some of the fits (its
+// log), the job folder is gone afterwards, and a child that cannot start or fails leaves its
+// fits to the runs, with the same results.
+TEST(Protocol, FitsInTwoProcessesGiveTheSameRuns) {
+  ScratchDir dir("jobs");
+  const std::vector<model::ModalitySet> sets = {model::ParseModalities("imu"), model::ParseModalities("face,imu")};
+  const std::string worker = std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast-nn";
+  ASSERT_TRUE(std::filesystem::exists(worker)) << worker;
+  auto same = [&](const std::string& a, const std::string& b, const std::vector<std::string>& files) {
+    for (const char* f : {"comparison.csv"}) {
+      EXPECT_EQ(testing_util::ReadFileBytes(dir / (a + "/" + f)), testing_util::ReadFileBytes(dir / (b + "/" + f)))
+          << b << " " << f;
+    }
+    for (const model::ModalitySet& m : sets) {
+      for (const std::string& f : files) {
+        const std::string rel = "/" + m.Text('+') + "/" + f;
+        EXPECT_EQ(testing_util::ReadFileBytes(dir / (a + rel)), testing_util::ReadFileBytes(dir / (b + rel)))
+            << b << rel;
+      }
+    }
+    EXPECT_FALSE(std::filesystem::exists(dir / (b + "/.fit_jobs"))) << b;
+  };
+  for (Protocol protocol : {Protocol::kPaper, Protocol::kLopo}) {
+    RunOptions o = ShortRun("imu", 2);
+    o.train.epochs = 1;
+    o.observe_s = 0.5;
+    o.protocol = protocol;
+    o.model = ModelChoice::kAuto;
+    o.train.threads = 1;
+    const std::string tag(ProtocolName(protocol));
+    RunComparison(o, sets, dir / ("one_" + tag), {});
+    o.jobs = 2;
+    o.job_executable = worker;
+    RunComparison(o, sets, dir / ("two_" + tag), {});
+    const std::vector<std::string> files =
+        protocol == Protocol::kLopo ? std::vector<std::string>{"metrics.json", "lopo.csv"}
+                                    : std::vector<std::string>{"metrics.json", "cv_folds.csv", "predictions.csv"};
+    same("one_" + tag, "two_" + tag, files);
+    const std::string log = testing_util::ReadFileBytes(dir / ("two_" + tag + "/fit_worker1.log"));
+    EXPECT_NE(log.find(" epoch "), std::string::npos) << tag << ": the child made no network fit\n" << log;
+    if (protocol == Protocol::kLopo) continue;
+    // A child that fails at once, and one that cannot be started.
+    for (const std::string& bad : {std::string("/bin/false"), dir / "no_such_program"}) {
+      o.job_executable = bad;
+      const std::string name = "bad_" + std::to_string(bad.size());
+      RunComparison(o, sets, dir / name, {});
+      same("one_" + tag, name, files);
+    }
+  }
+}
+
+// The options a fit job hands to its child (run.json's hyperparameters) read back as they were
+// written, and a missing or mistyped one is an error naming the file and the field.
+TEST(Protocol, TheHyperparametersReadBackAsWritten) {
+  RunOptions o;
+  o.preset = model::Preset::kPaper;
+  o.modalities = model::ParseModalities("face,depth");
+  o.protocol = Protocol::kLopo;
+  o.folds = 4;
+  o.validation = Validation::kParticipantFolds;
+  o.model = ModelChoice::kBlend;
+  o.observe_s = 0.3;
+  o.recipe_search = o.face_relative = o.face_per_frame = true;
+  o.depth_input_pool = 3;
+  o.with_baseline = false;
+  o.train.epochs = 7, o.train.batch_size = 5, o.train.learning_rate = 2e-3, o.train.cosine_schedule = true;
+  o.train.weight_decay = 0.01, o.train.modality_dropout = 0.2, o.train.augment = true;
+  o.train.augmentation = {0.2, 0.05, 0.15, 0.1};
+  o.train.patience = 3, o.train.min_epochs = 2, o.train.plateau_restarts = 1, o.train.val_fraction = 0.2;
+  o.train.seed = 1234567890123ULL, o.train.threads = 3, o.train.anytime = true, o.train.anytime_min_s = 0.2;
+  const nlohmann::ordered_json j = HyperparametersJson(o);
+  EXPECT_EQ(HyperparametersJson(RunOptionsFromHyperparameters(j, "jobs.json")).dump(), j.dump());
+  EXPECT_NE(j.dump(), HyperparametersJson(RunOptions{}).dump());
+  nlohmann::json missing = j;
+  missing.erase("patience");
+  try {
+    RunOptionsFromHyperparameters(missing, "jobs.json");
+    ADD_FAILURE() << "a missing field was read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("jobs.json"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("hyperparameters.patience"), std::string::npos) << e.what();
+  }
+  nlohmann::json wrong = j;
+  wrong["augmentation"]["noise"] = "loud";
+  EXPECT_THROW(RunOptionsFromHyperparameters(wrong, "jobs.json"), InputError);
+  wrong = j;
+  wrong["protocol"] = "kfold";
+  EXPECT_THROW(RunOptionsFromHyperparameters(wrong, "jobs.json"), InputError);
 }
 
 TEST(Protocol, CrossValidationThenTestWritesTheRun) {

@@ -24,6 +24,9 @@ struct DemoOptions {
   std::string out = "reachcast_demo";
   int folds = 5;    // cross-validation folds on the training split
   int epochs = 25;  // the most per fit
+  // The program that makes fits beside this process (a reachcast-nn, train/jobs.h), one per
+  // core beyond the first; empty: every fit in this process (the same figures, later).
+  std::string job_executable;
   static sim::SimConfig DefaultStudy();
 };
 
@@ -64,7 +67,9 @@ struct DemoHooks {
 dataset::ExtractOptions DemoExtractOptions(const std::string& recordings, double longest_motion_s, int threads);
 // The comparison's options: the compact preset, anytime training judged at the paper's 0.5 s,
 // each modality set deploying what validation on whole participants supports (--model auto).
-train::RunOptions DemoTrainingOptions(const std::string& dataset, int folds, int epochs, int threads);
+// Each fit on one thread, `threads` of them side by side where job_executable is given.
+train::RunOptions DemoTrainingOptions(const std::string& dataset, int folds, int epochs, int threads,
+                                      const std::string& job_executable = "");
 
 DemoResult RunDemo(const DemoOptions& o, const DemoHooks& hooks = {});
 

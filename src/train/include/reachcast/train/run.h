@@ -55,6 +55,16 @@ struct RunOptions {
   Validation validation = Validation::kMotions;
   bool ValidationByParticipant() const { return validation == Validation::kParticipants; }
   TrainOptions train;
+  // A run's (or comparison's) fits made in this many processes side by side, each fit on
+  // train.threads threads (jobs.h): this process and jobs - 1 children of job_executable, a
+  // reachcast-nn (which answers --fit-worker), before the runs, which then find every fit
+  // done. 1, or no job_executable: every fit in this process.
+  int jobs = 1;
+  std::string job_executable;
+  bool FitsInProcesses() const { return jobs > 1 && !job_executable.empty(); }
+  // Where fit jobs left the trees they fitted (jobs.h): a fit reads its trees from there
+  // instead of fitting them again. Empty: none.
+  std::string fit_cache;
 };
 
 // One candidate's scores in a run: per fold and on the test split.
