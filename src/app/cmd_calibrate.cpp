@@ -61,6 +61,11 @@ void AddCalibrateCommand(CLI::App& app) {
   cmd->get_option("--model")->default_str(std::string(train::ModelChoiceName(o.run.model)));
   cmd->add_option("--tolerance", o.tolerance, "how close each model's macro-F1 must come to the paper's")
       ->capture_default_str();
+  o.run.job_executable = FitWorkerProgram();
+  cmd->add_option("--jobs", o.run.jobs,
+                  "fits made in this many processes side by side (train/jobs.h), the threads shared among them")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_flag("--reuse", o.reuse, "keep OUT/study and OUT/dataset when they are there (a rerun after training only)");
   cmd->add_option("--models", f->models,
                   "the models to train, a subset of face,imu,depth,fusion (the others are reported as not run; "

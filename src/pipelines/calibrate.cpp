@@ -2,6 +2,7 @@
 // and the loop over cohorts, callable and tested without the command line.
 #include "reachcast/pipelines/calibrate.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -155,7 +156,8 @@ CohortResult CalibrateCohort(const CalibrationOptions& o, const std::string& out
   for (const std::string& m : o.models) sets.push_back(train::CalibrationModalities(m));
   train::RunOptions ro = o.run;
   ro.dataset = ds;
-  ro.train.threads = o.study.threads;
+  // With fit jobs (--jobs), the threads shared among the processes.
+  ro.train.threads = std::max(1, o.study.threads / std::max(1, ro.jobs));
   const auto rows = train::RunComparison(ro, sets, runs, h.training_log);
   CohortResult r;
   r.calibration = train::Calibrate(rows, o.tolerance, o.models);
