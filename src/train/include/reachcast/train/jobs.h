@@ -2,8 +2,8 @@
 // fit on train.threads threads, the processes taking the fits one at a time until none is
 // left. A fit of these small networks gains little from a second thread (small matrices,
 // the LSTM's steps one after another): two one-thread fits side by side finished 1.5-2.0x
-// sooner than the same two one after the other on two threads. Threads cannot share one process (dropout and initialisation draw from
-// LibTorch's one generator per process). The runs then find every fit done: a network fit's
+// sooner than the same two one after the other on two threads. Threads cannot share one process (dropout and
+// initialisation draw from LibTorch's one generator per process). The runs then find every fit done: a network fit's
 // checkpoint (resumed as finished), a trees fit's booster in fit_cache. What the runs report
 // is the same as without jobs, fit for fit (the test Protocol.FitsInTwoProcessesGiveTheSameRuns).
 #pragma once
