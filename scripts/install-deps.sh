@@ -3,14 +3,20 @@
 # Idempotent: packages already present are skipped by apt. Needs root (or sudo).
 #   install-deps.sh          everything
 #   install-deps.sh build    what configuring, building and `reachcast demo` need
-#   install-deps.sh assets   npm, for scripts/fetch-assets.sh (setup.sh: during the build)
+#   install-deps.sh assets   npm, for scripts/fetch-assets.sh (setup.sh: with the build's)
 #   install-deps.sh oracles  the rest: the tests' independent oracles and tools, which nothing
 #                            in the build looks for (setup.sh: during the demo)
+#   install-deps.sh build assets   several groups in one apt transaction
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-group=${1:-all}
-case "$group" in all | build | assets | oracles) ;; *) echo "install-deps: unknown group '$group' (all, build, assets, oracles)" >&2; exit 2 ;; esac
+groups=("$@")
+[ ${#groups[@]} -gt 0 ] || groups=(all)
+for g in "${groups[@]}"; do
+  case "$g" in all | build | assets | oracles) ;; *) echo "install-deps: unknown group '$g' (all, build, assets, oracles)" >&2; exit 2 ;; esac
+done
+group="${groups[*]}"
+wants() { [[ " $group " == *" all "* || " $group " == *" $1 "* ]]; }
 BUILD_PKGS=(
   # toolchain
   build-essential cmake ninja-build ccache pkg-config git
@@ -50,11 +56,11 @@ ORACLE_PKGS=(
   python3-rosbag python3-roslaunch python3-roslz4 python3-sensor-msgs python3-std-msgs python3-numpy python3-scipy python3-statsmodels python3-sklearn python3-torch
 )
 PKGS=()
-if [ "$group" = all ] || [ "$group" = build ]; then PKGS+=("${BUILD_PKGS[@]}"); fi
-if [ "$group" = all ] || [ "$group" = oracles ]; then PKGS+=("${ORACLE_PKGS[@]}"); fi
+if wants build; then PKGS+=("${BUILD_PKGS[@]}"); fi
+if wants oracles; then PKGS+=("${ORACLE_PKGS[@]}"); fi
 # npm (for MediaPipe's canonical face geometry) comes from Debian only where no Node.js is present:
 # a machine with another Node.js build conflicts with Debian's npm package.
-if [ "$group" = all ] || [ "$group" = assets ]; then command -v npm >/dev/null 2>&1 || PKGS+=(npm); fi
+if wants assets; then command -v npm >/dev/null 2>&1 || PKGS+=(npm); fi
 export DEBIAN_FRONTEND=noninteractive
 missing=()
 for p in "${PKGS[@]}"; do

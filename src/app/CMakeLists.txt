@@ -15,9 +15,13 @@ target_link_libraries(reachcast-nn PRIVATE reachcast_cli reachcast_facemesh reac
 target_compile_definitions(reachcast-nn PRIVATE REACHCAST_VERSION="${PROJECT_VERSION}" REACHCAST_NETWORKS=1)
 target_include_directories(reachcast-nn SYSTEM PRIVATE ${roscpp_INCLUDE_DIRS})
 
-add_executable(reachcast main.cpp command_table.cpp)
-target_link_libraries(reachcast PRIVATE reachcast_cli)
-target_compile_definitions(reachcast PRIVATE REACHCAST_VERSION="${PROJECT_VERSION}" REACHCAST_NETWORKS=0)
+# reachcast's own objects in a library of their own, so that they compile beside reachcast-nn's
+# (an executable's dependency holds back its objects' compiling too, not only its link).
+add_library(reachcast_light OBJECT main.cpp command_table.cpp)
+target_link_libraries(reachcast_light PUBLIC reachcast_cli)
+target_compile_definitions(reachcast_light PRIVATE REACHCAST_VERSION="${PROJECT_VERSION}" REACHCAST_NETWORKS=0)
+add_executable(reachcast)
+target_link_libraries(reachcast PRIVATE reachcast_light reachcast_cli)
 add_dependencies(reachcast reachcast-nn)
 if(REACHCAST_BUILD_TESTS)
   # No LibTorch may reach reachcast, even through a dependency. (roscpp comes with rosbag's
