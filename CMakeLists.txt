@@ -103,7 +103,7 @@ if(REACHCAST_PRECOMPILE_TORCH)
   reachcast_precompile_torch(FIRST reachcast_model SKIP model/config.cpp model/parameters.cpp model/describe.cpp
                              ${PROJECT_BINARY_DIR}/src/model/reachnet_source.cpp)
   reachcast_precompile_torch(FIRST reachcast_realtime OTHERS reachcast_train reachcast_ros reachcast_facemesh
-                             SKIP realtime/latency_watch.cpp train/metrics.cpp train/calibration.cpp ros/protocol.cpp
+                             SKIP realtime/latency_watch.cpp train/metrics.cpp train/calibration.cpp train/jobs.cpp ros/protocol.cpp
                              ros/dds.cpp)
 endif()
 if(REACHCAST_BUILD_PYTHON)

@@ -3,7 +3,7 @@
 # Idempotent: packages already present are skipped by apt. Needs root (or sudo).
 #   install-deps.sh          everything
 #   install-deps.sh build    what configuring, building and `reachcast demo` need
-#   install-deps.sh assets   npm, for scripts/fetch-assets.sh (setup.sh: with the build's)
+#   install-deps.sh assets   npm, for scripts/fetch-assets.sh (setup.sh: during the build)
 #   install-deps.sh oracles  the rest: the tests' independent oracles and tools, which nothing
 #                            in the build looks for (setup.sh: during the demo)
 #   install-deps.sh build assets   several groups in one apt transaction
