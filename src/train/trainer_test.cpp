@@ -408,6 +408,22 @@ RunOptions ShortRun(const std::string& modalities, int folds) {
   return o;
 }
 
+// One epoch of --model auto on the imu fixture with 2 folds, decisions at 0.5 s, in `protocol`.
+RunOptions ShortAutoRun(Protocol protocol) {
+  RunOptions o = ShortRun("imu", 2);
+  o.train.epochs = 1;
+  o.observe_s = 0.5;
+  o.protocol = protocol;
+  o.model = ModelChoice::kAuto;
+  return o;
+}
+
+// The files a run of `protocol` writes its folds' and test figures to.
+std::vector<std::string> FoldFiles(Protocol protocol) {
+  return protocol == Protocol::kLopo ? std::vector<std::string>{"metrics.json", "lopo.csv"}
+                                     : std::vector<std::string>{"metrics.json", "cv_folds.csv", "predictions.csv"};
+}
+
 // --model auto: the network, the trees and their blend fitted, one chosen on validation folds
 // of the training split; every candidate's scores and the reason recorded, and the artefact
 // holds what the run says it deployed, at the window it was trained on.
@@ -449,11 +465,7 @@ TEST(Protocol, AutoChoosesAmongTheCandidatesAndRecordsWhy) {
 TEST(Protocol, TheRunsTreesAreTheBaselineFoldForFold) {
   ScratchDir dir("trees_run");
   for (Protocol protocol : {Protocol::kPaper, Protocol::kLopo}) {
-    RunOptions o = ShortRun("imu", 2);
-    o.train.epochs = 1;
-    o.observe_s = 0.5;
-    o.protocol = protocol;
-    o.model = ModelChoice::kAuto;
+    RunOptions o = ShortAutoRun(protocol);
     const std::string tag(ProtocolName(protocol));
     o.trees_run = dir / ("written_" + tag);
     const RunSummary s = RunProtocol(o, dir / ("run_" + tag));
@@ -466,10 +478,7 @@ TEST(Protocol, TheRunsTreesAreTheBaselineFoldForFold) {
     // ... and the run's trees candidate is that baseline.
     ASSERT_NE(s.Candidate("trees"), nullptr);
     EXPECT_EQ(s.Candidate("trees")->folds.size(), b.folds.size());
-    const std::vector<std::string> files =
-        protocol == Protocol::kLopo ? std::vector<std::string>{"metrics.json", "lopo.csv"}
-                                    : std::vector<std::string>{"metrics.json", "cv_folds.csv", "predictions.csv"};
-    for (const std::string& f : files) {
+    for (const std::string& f : FoldFiles(protocol)) {
       EXPECT_EQ(testing_util::ReadFileBytes(dir / ("written_" + tag + "/" + f)),
                 testing_util::ReadFileBytes(dir / ("fitted_" + tag + "/" + f)))
           << tag << " " << f;
@@ -507,20 +516,14 @@ TEST(Protocol, FitsInTwoProcessesGiveTheSameRuns) {
     EXPECT_FALSE(std::filesystem::exists(dir / (b + "/.fit_jobs"))) << b;
   };
   for (Protocol protocol : {Protocol::kPaper, Protocol::kLopo}) {
-    RunOptions o = ShortRun("imu", 2);
-    o.train.epochs = 1;
-    o.observe_s = 0.5;
-    o.protocol = protocol;
-    o.model = ModelChoice::kAuto;
+    RunOptions o = ShortAutoRun(protocol);
     o.train.threads = 1;
     const std::string tag(ProtocolName(protocol));
     RunComparison(o, sets, dir / ("one_" + tag), {});
     o.jobs = 2;
     o.job_executable = worker;
     RunComparison(o, sets, dir / ("two_" + tag), {});
-    const std::vector<std::string> files =
-        protocol == Protocol::kLopo ? std::vector<std::string>{"metrics.json", "lopo.csv"}
-                                    : std::vector<std::string>{"metrics.json", "cv_folds.csv", "predictions.csv"};
+    const std::vector<std::string> files = FoldFiles(protocol);
     same("one_" + tag, "two_" + tag, files);
     const std::string log = testing_util::ReadFileBytes(dir / ("two_" + tag + "/fit_worker1.log"));
     EXPECT_NE(log.find(" epoch "), std::string::npos) << tag << ": the child made no network fit\n" << log;
