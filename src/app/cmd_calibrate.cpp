@@ -64,7 +64,7 @@ void AddCalibrateCommand(CLI::App& app) {
   o.run.job_executable = FitWorkerProgram();
   cmd->add_option("--jobs", o.run.jobs,
                   "fits made in this many processes side by side (train/jobs.h), the threads shared among them")
-      ->check(CLI::PositiveNumber)
+      ->check(CLI::Range(1, 256))
       ->capture_default_str();
   cmd->add_flag("--reuse", o.reuse, "keep OUT/study and OUT/dataset when they are there (a rerun after training only)");
   cmd->add_option("--models", f->models,

@@ -58,7 +58,7 @@ void AddThreadFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_option("--jobs", o->jobs,
                   "fits made in this many processes side by side, each on --threads threads: on two cores --jobs 2 "
                   "--threads 1 finishes sooner than one process on both (the results are the same for any --jobs)")
-      ->check(CLI::PositiveNumber)
+      ->check(CLI::Range(1, 256))
       ->capture_default_str();
 }
 
