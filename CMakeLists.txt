@@ -27,6 +27,22 @@ option(REACHCAST_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(REACHCAST_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(REACHCAST_FUZZ "Also build the libFuzzer targets (clang; scripts/fuzz.sh)" OFF)
 option(REACHCAST_BUILD_PYTHON "Build the Python package (pybind11; python/)" ON)
+# Each target's sources compiled in batches (CMake's unity build): a source that includes
+# LibTorch spends about 6 s instantiating the header's templates again even with the
+# precompiled header (g++ -ftime-report on an empty source: 5.7 s of its 6.4 s), and one that
+# includes CLI11 or roscpp a few seconds parsing them. Measured on the demo's two executables
+# (scripts/build.sh reachcast, ccache off): 868 compiler core-seconds one source at a time,
+# 586 in batches of 8. Turn it off (-DREACHCAST_UNITY_BUILD=OFF) to rebuild one edited
+# source alone.
+option(REACHCAST_UNITY_BUILD "Compile each target's sources in batches of 8 (CMake's unity build)" ON)
+if(REACHCAST_UNITY_BUILD)
+  set(CMAKE_UNITY_BUILD ON)
+  set(CMAKE_UNITY_BUILD_BATCH_SIZE 8)
+  # A batch includes its sources, so GCC takes every source but the first for a header and
+  # warns of a class in it holding a type of the source's own anonymous namespace (a pimpl's
+  # Impl does): true of headers, not of these sources.
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-Wno-subobject-linkage>)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)

@@ -85,7 +85,7 @@ std::string Hex(uint64_t v) {
 }
 
 // Where a record is, for error messages.
-struct Where {
+struct RecordPlace {
   const std::string* file;
   std::string record;  // "chunk record at byte 1234"
 };
@@ -97,7 +97,7 @@ std::string RecordAt(uint8_t op, uint64_t offset) {
 // Little-endian fields of one record's content, each read checked against what is left.
 class Cursor {
  public:
-  Cursor(const uint8_t* p, size_t n, Where where) : p_(p), end_(p + n), where_(std::move(where)) {}
+  Cursor(const uint8_t* p, size_t n, RecordPlace where) : p_(p), end_(p + n), where_(std::move(where)) {}
 
   size_t remaining() const { return static_cast<size_t>(end_ - p_); }
   const uint8_t* position() const { return p_; }
@@ -138,14 +138,14 @@ class Cursor {
   Cursor Sub(const char* field) {
     const uint32_t n = U32(field);
     const uint8_t* q = Bytes(n, field);
-    return Cursor(q, n, Where{where_.file, where_.record + " " + field});
+    return Cursor(q, n, RecordPlace{where_.file, where_.record + " " + field});
   }
-  const Where& where() const { return where_; }
+  const RecordPlace& where() const { return where_; }
 
  private:
   const uint8_t* p_;
   const uint8_t* end_;
-  Where where_;
+  RecordPlace where_;
 };
 
 std::map<std::string, std::string> StringMap(Cursor c) {
@@ -611,7 +611,7 @@ struct McapReader::Impl {
   bool have_stats = false;
   std::vector<ChunkInfo> chunks;  // sorted by start time
 
-  Where At(uint8_t op, uint64_t offset) const { return Where{&path, RecordAt(op, offset)}; }
+  RecordPlace At(uint8_t op, uint64_t offset) const { return RecordPlace{&path, RecordAt(op, offset)}; }
 
   // Keeps a schema or channel record (wherever it stands: summary, data section, chunk).
   void Register(uint8_t op, Cursor& c) {
@@ -630,7 +630,7 @@ struct McapReader::Impl {
       throw InputError(path, "record at byte " + std::to_string(offset), std::to_string(avail) + " bytes",
                        "too short for a record header (9 bytes): truncated or corrupt");
     }
-    Cursor c(p, 9, Where{&path, "record at byte " + std::to_string(offset)});
+    Cursor c(p, 9, RecordPlace{&path, "record at byte " + std::to_string(offset)});
     const uint8_t op = c.U8("opcode");
     const uint64_t len = c.U64("length");
     if (len > limit - offset - 9 || offset + 9 > limit) {
@@ -884,14 +884,14 @@ struct McapReader::Impl {
       if (size - off < 9) {
         throw InputError(path, where, std::to_string(size - off) + " bytes", "too short for a record header");
       }
-      Cursor h(data + off, 9, Where{&path, where});
+      Cursor h(data + off, 9, RecordPlace{&path, where});
       const uint8_t rop = h.U8("opcode");
       const uint64_t rlen = h.U64("length");
       if (rlen > size - off - 9) {
         throw InputError(path, where + " length", std::to_string(rlen), "runs past the end of the chunk: corrupt");
       }
       Cursor rc(data + off + 9, static_cast<size_t>(rlen),
-                Where{&path, "chunk at byte " + std::to_string(ci.offset) + ", " + RecordAt(rop, off)});
+                RecordPlace{&path, "chunk at byte " + std::to_string(ci.offset) + ", " + RecordAt(rop, off)});
       fn(rop, rc, off);
       off += 9 + rlen;
     }
