@@ -19,41 +19,65 @@ namespace fs = std::filesystem;
 
 namespace reachcast::train {
 
+namespace {
+
+// The hyperparameters held as plain values (numbers, flags, text), as (key, member) pairs in
+// run.json's order: the one list that both writing and reading walk. `O` is RunOptions or
+// const RunOptions; `f(key, member)`.
+template <typename O, typename F>
+void ForEachPlainHyperparameter(O& o, F&& f) {
+  auto& t = o.train;
+  f("folds", o.folds);
+  f("observe_s", o.observe_s);
+  f("recipe_search", o.recipe_search);
+  f("face_relative", o.face_relative);
+  f("face_per_frame", o.face_per_frame);
+  f("depth_input_pool", o.depth_input_pool);
+  f("with_baseline", o.with_baseline);
+  f("epochs", t.epochs);
+  f("batch_size", t.batch_size);
+  f("learning_rate", t.learning_rate);
+  f("cosine_schedule", t.cosine_schedule);
+  f("weight_decay", t.weight_decay);
+  f("modality_dropout", t.modality_dropout);
+  f("augment", t.augment);
+  f("patience", t.patience);
+  f("min_epochs", t.min_epochs);
+  f("plateau_restarts", t.plateau_restarts);
+  f("val_fraction", t.val_fraction);
+  f("seed", t.seed);
+  f("threads", t.threads);
+  f("device", t.device);
+  f("anytime", t.anytime);
+  f("anytime_min_s", t.anytime_min_s);
+  f("world_size", t.distributed.world_size);
+}
+
+// The augmentation's values, run.json's "augmentation" object.
+template <typename O, typename F>
+void ForEachAugmentationHyperparameter(O& o, F&& f) {
+  auto& a = o.train.augmentation;
+  f("stretch", a.stretch);
+  f("shift_s", a.shift_s);
+  f("scale", a.scale);
+  f("noise", a.noise);
+}
+
+}  // namespace
+
 // Every option a run was started with (run.json's "hyperparameters"; the recipe a search
-// chose is in "recipe").
+// chose is in "recipe"): the named choices first, then the plain values and the augmentation.
 nlohmann::ordered_json HyperparametersJson(const RunOptions& o) {
-  const TrainOptions& t = o.train;
-  const AugmentOptions& a = t.augmentation;
-  return {{"preset", std::string(model::PresetName(o.preset))},
-          {"modalities", o.modalities.Text()},
-          {"protocol", std::string(ProtocolName(o.protocol))},
-          {"folds", o.folds},
-          {"validation", std::string(ValidationName(o.validation))},
-          {"model_choice", std::string(ModelChoiceName(o.model))},
-          {"observe_s", o.observe_s},
-          {"recipe_search", o.recipe_search},
-          {"face_relative", o.face_relative},
-          {"face_per_frame", o.face_per_frame},
-          {"depth_input_pool", o.depth_input_pool},
-          {"with_baseline", o.with_baseline},
-          {"epochs", t.epochs},
-          {"batch_size", t.batch_size},
-          {"learning_rate", t.learning_rate},
-          {"cosine_schedule", t.cosine_schedule},
-          {"weight_decay", t.weight_decay},
-          {"modality_dropout", t.modality_dropout},
-          {"augment", t.augment},
-          {"augmentation", {{"stretch", a.stretch}, {"shift_s", a.shift_s}, {"scale", a.scale}, {"noise", a.noise}}},
-          {"patience", t.patience},
-          {"min_epochs", t.min_epochs},
-          {"plateau_restarts", t.plateau_restarts},
-          {"val_fraction", t.val_fraction},
-          {"seed", t.seed},
-          {"threads", t.threads},
-          {"device", t.device},
-          {"anytime", t.anytime},
-          {"anytime_min_s", t.anytime_min_s},
-          {"world_size", t.distributed.world_size}};
+  nlohmann::ordered_json j = {{"preset", std::string(model::PresetName(o.preset))},
+                              {"modalities", o.modalities.Text()},
+                              {"protocol", std::string(ProtocolName(o.protocol))},
+                              {"validation", std::string(ValidationName(o.validation))},
+                              {"model_choice", std::string(ModelChoiceName(o.model))}};
+  ForEachPlainHyperparameter(o, [&](const char* key, const auto& value) { j[key] = value; });
+  nlohmann::ordered_json augmentation = nlohmann::ordered_json::object();
+  ForEachAugmentationHyperparameter(o, [&](const char* key, const auto& value) { augmentation[key] = value; });
+  j["augmentation"] = std::move(augmentation);
+  return j;
 }
 
 RunOptions RunOptionsFromHyperparameters(const nlohmann::json& j, const std::string& file, RunOptions o) {
@@ -76,41 +100,14 @@ RunOptions RunOptionsFromHyperparameters(const nlohmann::json& j, const std::str
   o.preset = model::ParsePreset(name("preset"), source, "hyperparameters.preset");
   o.modalities = model::ParseModalities(name("modalities"), source, "hyperparameters.modalities");
   o.protocol = ParseProtocol(name("protocol"), source, "hyperparameters.protocol");
-  get(j, "folds", &o.folds);
   o.validation = ParseValidation(name("validation"), source, "hyperparameters.validation");
   o.model = ParseModelChoice(name("model_choice"), source, "hyperparameters.model_choice");
-  get(j, "observe_s", &o.observe_s);
-  get(j, "recipe_search", &o.recipe_search);
-  get(j, "face_relative", &o.face_relative);
-  get(j, "face_per_frame", &o.face_per_frame);
-  get(j, "depth_input_pool", &o.depth_input_pool);
-  get(j, "with_baseline", &o.with_baseline);
-  TrainOptions& t = o.train;
-  get(j, "epochs", &t.epochs);
-  get(j, "batch_size", &t.batch_size);
-  get(j, "learning_rate", &t.learning_rate);
-  get(j, "cosine_schedule", &t.cosine_schedule);
-  get(j, "weight_decay", &t.weight_decay);
-  get(j, "modality_dropout", &t.modality_dropout);
-  get(j, "augment", &t.augment);
+  ForEachPlainHyperparameter(o, [&](const char* key, auto& value) { get(j, key, &value); });
   if (!j.contains("augmentation") || !j.at("augmentation").is_object()) {
     throw InputError(file, "hyperparameters.augmentation", "", "missing");
   }
   const nlohmann::json& a = j.at("augmentation");
-  get(a, "stretch", &t.augmentation.stretch, "augmentation.");
-  get(a, "shift_s", &t.augmentation.shift_s, "augmentation.");
-  get(a, "scale", &t.augmentation.scale, "augmentation.");
-  get(a, "noise", &t.augmentation.noise, "augmentation.");
-  get(j, "patience", &t.patience);
-  get(j, "min_epochs", &t.min_epochs);
-  get(j, "plateau_restarts", &t.plateau_restarts);
-  get(j, "val_fraction", &t.val_fraction);
-  get(j, "seed", &t.seed);
-  get(j, "threads", &t.threads);
-  get(j, "device", &t.device);
-  get(j, "anytime", &t.anytime);
-  get(j, "anytime_min_s", &t.anytime_min_s);
-  get(j, "world_size", &t.distributed.world_size);
+  ForEachAugmentationHyperparameter(o, [&](const char* key, auto& value) { get(a, key, &value, "augmentation."); });
   return o;
 }
 
