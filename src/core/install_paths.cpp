@@ -3,18 +3,38 @@
 #include "reachcast/core/install_paths.h"
 
 #include <dlfcn.h>
+#include <sys/auxv.h>
 
 #include <cstdlib>
 #include <filesystem>
 
 namespace reachcast {
 
-std::string InstalledDataDir() {
-  namespace fs = std::filesystem;
+namespace {
+
+// The file this code was loaded from. For the main program glibc's dladdr gives argv[0], only a
+// name when the program was started through PATH (`reachcast demo`), which would then be looked
+// for in the working folder; the kernel's /proc/self/exe names the running executable whole.
+// The main program is the object holding its own program headers (AT_PHDR).
+std::string LoadedFrom() {
   Dl_info info{};
   if (dladdr(reinterpret_cast<void*>(&InstalledDataDir), &info) == 0 || !info.dli_fname) return "";
+  Dl_info main_program{};
+  const auto headers = reinterpret_cast<void*>(getauxval(AT_PHDR));
+  if (headers && dladdr(headers, &main_program) != 0 && main_program.dli_fbase == info.dli_fbase) {
+    return "/proc/self/exe";
+  }
+  return info.dli_fname;
+}
+
+}  // namespace
+
+std::string InstalledDataDir() {
+  namespace fs = std::filesystem;
+  const std::string file = LoadedFrom();
+  if (file.empty()) return "";
   std::error_code ec;
-  fs::path p = fs::canonical(info.dli_fname, ec);
+  fs::path p = fs::canonical(file, ec);
   if (ec) return "";
   // bin/reachcast: one level up; lib/python3/dist-packages/reachcast/_reachcast.so: four.
   for (int up = 0; up < 5 && p.has_parent_path() && p != p.parent_path(); ++up) {

@@ -28,10 +28,16 @@ for f in usr/bin/reachcast usr/bin/reachcast-nn usr/share/reachcast/models/face_
   [ -e "$prefix/$f" ] || { echo "not installed: $f"; exit 1; }
 done
 ls "$prefix"/usr/lib/python3/dist-packages/reachcast/_reachcast*.so > /dev/null
-# The installed executable finds its data beside itself, not in the build tree.
-version=$(env -u REACHCAST_MEDIAPIPE_DIR -u REACHCAST_FACEMESH_MODELS "$prefix/usr/bin/reachcast" --version)
+# The installed executables find their data beside themselves, not in the build tree, started
+# by their whole path or, as a user starts them, by name through PATH from another folder
+# (glibc's dladdr then names the program only as argv[0]).
+for program in "$prefix/usr/bin/reachcast" reachcast reachcast-nn; do
+  version=$(cd "$work" && env -u REACHCAST_MEDIAPIPE_DIR -u REACHCAST_FACEMESH_MODELS PATH="$prefix/usr/bin:$PATH" \
+            "$program" --version)
+  grep -q "data: $prefix/usr/share/reachcast" <<<"$version" ||
+    { echo "$program: the data folder is not the installed one: $version"; exit 1; }
+done
 echo "$version"
-grep -q "data: $prefix/usr/share/reachcast" <<<"$version" || { echo "the data folder is not the installed one"; exit 1; }
 cd "$work"
 env -u REACHCAST_MEDIAPIPE_DIR -u REACHCAST_FACEMESH_MODELS PATH="$prefix/usr/bin:$PATH" \
   reachcast demo --participants 1 --epochs 4 --folds 2 --out "$work/demo" > "$work/demo.log" 2>&1 || { tail -30 "$work/demo.log"; exit 1; }
