@@ -47,6 +47,17 @@ struct ProtocolRun {
   bool fits_network = true, fits_trees = true;
   bool writes_trees_run = false;  // the trees candidate as the tree baseline's run (o.trees_run)
   std::string Path(const std::string& name) const { return (fs::path(out) / name).string(); }
+  // The validation fits named so far, by the motions each is fitted on (in their order).
+  mutable std::map<std::vector<size_t>, std::string> validation_fits;
+  // The name of the validation fit on `motions`: `name`, unless an earlier validation fold of
+  // this run is fitted on the same motions, in which case it is that fit (the same options on
+  // the same motions give the same weights and trees), made once. Leave-one-participant-out
+  // runs have such folds: the others of two people next to each other in order differ in one
+  // person, so the inner fold that holds out that person trains both on the same people (8 of
+  // 24 validation fits repeated on reach-to-grasp's 8 people).
+  std::string ValidationFitName(const std::vector<size_t>& motions, const std::string& name) const {
+    return validation_fits.emplace(motions, name).first->second;
+  }
   // The trees of the fit called `name` (its checkpoint's name) on `fit`: read where a fit job
   // left them (RunOptions::fit_cache, jobs.h), else fitted.
   model::TreeModel Trees(const std::vector<size_t>& fit, const std::string& name) const {
@@ -140,12 +151,14 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
   for (size_t g = 0; g < vf.folds.size(); ++g) {
     const auto& [tr, va] = vf.folds[g];
     const std::string gs = ValidationSuffix(g);
+    const std::string fit_name = p.ValidationFitName(tr, name + gs);
+    if (fit_name != name + gs) p.log(tag + gs + ": the same motions as " + fit_name + ", one fit for both");
     if (p.fits_network) {
       Recipe recipe;
-      TrainResult r = FitWithRecipe(p.info, p.c, inner, tr, p.Path(name + gs), p.log, tag + gs, p.limit, &recipe);
+      TrainResult r = FitWithRecipe(p.info, p.c, inner, tr, p.Path(fit_name), p.log, tag + gs, p.limit, &recipe);
       net.push_back(PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit)));
     }
-    if (p.fits_trees) trees.push_back(p.Trees(tr, name + gs).Predict(p.trees.features.Rows(va)));
+    if (p.fits_trees) trees.push_back(p.Trees(tr, fit_name).Predict(p.trees.features.Rows(va)));
     motions->insert(motions->end(), va.begin(), va.end());
     fold_sizes->push_back(va.size());
   }
@@ -485,7 +498,9 @@ std::vector<PlannedFit> PlanFits(const ProtocolRun& p) {
     if (choose && NeedsValidation(p.o.model)) {
       const ValidationFolds vf = CandidateFolds(p.info, f.fit, p.o.train.seed);
       for (size_t g = 0; g < vf.folds.size(); ++g) {
-        add(vf.folds[g].first, name + ValidationSuffix(g), tag + ValidationSuffix(g), true);
+        const std::string own = name + ValidationSuffix(g);
+        if (p.ValidationFitName(vf.folds[g].first, own) == own)
+          add(vf.folds[g].first, own, tag + ValidationSuffix(g), true);
       }
     }
     add(f.fit, name, tag, false);

@@ -32,6 +32,7 @@
 #include "folds.h"
 #include "records.h"
 #include "options_json.h"
+#include "recipe_search.h"
 
 namespace reachcast::train {
 namespace {
@@ -536,6 +537,79 @@ TEST(Protocol, FitsInTwoProcessesGiveTheSameRuns) {
       same("one_" + tag, name, files);
     }
   }
+}
+
+// A simulated study of four people (imu only), made once per test process.
+const dataset::DatasetInfo& FourPeople() {
+  static const dataset::DatasetInfo info = [] {
+    const std::string d = testing_util::ProcessFixtureDir("four_people");
+    sim::SimConfig c;
+    c.participants = 4;
+    c.sets = 1;
+    c.seed = 9;
+    c.depth_mode = sim::DepthMode::kNfovBinned;
+    sim::RunStudy(c, d + "/rec");
+    dataset::ExtractOptions o;
+    o.recordings = d + "/rec";
+    o.depth = false;
+    dataset::ExtractDataset(o, d + "/ds");
+    return dataset::LoadDatasetInfo(d + "/ds");
+  }();
+  return info;
+}
+
+// Leave one of four people out: each left-out person's three inner folds hold out one of the
+// other three and train on the remaining two, so the 12 validation fits train on only 6
+// different pairs of people (person 1's fold holding out 2 and person 2's holding out 1 both
+// train on 3 and 4). Each pair is fitted once: 6 validation checkpoints, 6 log lines naming
+// the fit that serves both; the same with a fit job beside the run, whose plan leaves the
+// repeats out too. That a fit depends on its options and motions, not on its name, is checked
+// by fitting the same motions under two names.
+TEST(Protocol, ALopoRunFitsEachInnerFoldsPeopleOnce) {
+  ScratchDir dir("inner_once");
+  const dataset::DatasetInfo& info = FourPeople();
+  RunOptions o = ShortAutoRun(Protocol::kLopo);
+  o.dataset = info.dir;
+  o.train.threads = 1;
+  auto validation_checkpoints = [](const std::string& run) {
+    size_t n = 0;
+    for (const auto& e : std::filesystem::directory_iterator(run)) {
+      const std::string name = e.path().filename().string();
+      if (name.find(".val") != std::string::npos && e.path().extension() == ".ckpt") ++n;
+    }
+    return n;
+  };
+  size_t repeats = 0;
+  RunProtocol(o, dir / "one", [&](const std::string& line) {
+    if (line.find("one fit for both") != std::string::npos) ++repeats;
+  });
+  EXPECT_EQ(validation_checkpoints(dir / "one"), 6u);
+  EXPECT_EQ(repeats, 6u);
+  o.jobs = 2;
+  o.job_executable = std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast-nn";
+  const LogFn quiet = [](const std::string&) {};
+  RunProtocol(o, dir / "two", quiet);
+  EXPECT_EQ(validation_checkpoints(dir / "two"), 6u);
+  for (const char* f : {"metrics.json", "lopo.csv"}) {
+    EXPECT_EQ(testing_util::ReadFileBytes(dir / (std::string("one/") + f)),
+              testing_util::ReadFileBytes(dir / (std::string("two/") + f)))
+        << f;
+  }
+
+  model::ModelConfig c = model::ModelConfig::For(o.preset);
+  c.SetModalities(o.modalities);
+  FitToDataset(&c, info);
+  std::vector<size_t> pair;  // people 3 and 4
+  for (size_t i = 0; i < info.motions.size(); ++i) {
+    if (info.motions[i].participant >= 3) pair.push_back(i);
+  }
+  const Observation limit = ObserveSeconds(info, o.observe_s);
+  o.jobs = 1;
+  Recipe recipe;
+  TrainResult a = FitWithRecipe(info, c, o, pair, dir / "a.ckpt", quiet, "a", limit, &recipe);
+  TrainResult b = FitWithRecipe(info, c, o, pair, dir / "b.ckpt", quiet, "b", limit, &recipe);
+  const TensorSet all = LoadTensors(info, pair, c, limit);
+  EXPECT_TRUE(torch::equal(PredictProbabilities(a.net, all), PredictProbabilities(b.net, all)));
 }
 
 // The options a fit job hands to its child (run.json's hyperparameters) read back as they were
