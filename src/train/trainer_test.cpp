@@ -39,22 +39,26 @@ namespace {
 
 using testing_util::ScratchDir;
 
-// A small simulated dataset without depth (fast): 2 participants x 1 set.
+// A simulated study of `participants` people x 1 set, extracted without depth (fast) into the
+// test process's fixture folder `name` (its recordings in rec/, the dataset in ds/).
+dataset::DatasetInfo SimulatedFixture(const std::string& name, int participants) {
+  const std::string d = testing_util::ProcessFixtureDir(name);
+  sim::SimConfig c;
+  c.participants = participants;
+  c.sets = 1;
+  c.seed = 9;
+  c.depth_mode = sim::DepthMode::kNfovBinned;
+  sim::RunStudy(c, d + "/rec");
+  dataset::ExtractOptions o;
+  o.recordings = d + "/rec";
+  o.depth = false;
+  dataset::ExtractDataset(o, d + "/ds");
+  return dataset::LoadDatasetInfo(d + "/ds");
+}
+
+// A small simulated dataset: 2 participants x 1 set.
 const dataset::DatasetInfo& Data() {
-  static const dataset::DatasetInfo info = [] {
-    const std::string d = testing_util::ProcessFixtureDir("trainer_fixture");
-    sim::SimConfig c;
-    c.participants = 2;
-    c.sets = 1;
-    c.seed = 9;
-    c.depth_mode = sim::DepthMode::kNfovBinned;
-    sim::RunStudy(c, d + "/rec");
-    dataset::ExtractOptions o;
-    o.recordings = d + "/rec";
-    o.depth = false;
-    dataset::ExtractDataset(o, d + "/ds");
-    return dataset::LoadDatasetInfo(d + "/ds");
-  }();
+  static const dataset::DatasetInfo info = SimulatedFixture("trainer_fixture", 2);
   return info;
 }
 
@@ -539,22 +543,9 @@ TEST(Protocol, FitsInTwoProcessesGiveTheSameRuns) {
   }
 }
 
-// A simulated study of four people (imu only), made once per test process.
+// Four people, made once per test process.
 const dataset::DatasetInfo& FourPeople() {
-  static const dataset::DatasetInfo info = [] {
-    const std::string d = testing_util::ProcessFixtureDir("four_people");
-    sim::SimConfig c;
-    c.participants = 4;
-    c.sets = 1;
-    c.seed = 9;
-    c.depth_mode = sim::DepthMode::kNfovBinned;
-    sim::RunStudy(c, d + "/rec");
-    dataset::ExtractOptions o;
-    o.recordings = d + "/rec";
-    o.depth = false;
-    dataset::ExtractDataset(o, d + "/ds");
-    return dataset::LoadDatasetInfo(d + "/ds");
-  }();
+  static const dataset::DatasetInfo info = SimulatedFixture("four_people", 4);
   return info;
 }
 
