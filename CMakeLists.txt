@@ -32,8 +32,8 @@ option(REACHCAST_BUILD_PYTHON "Build the Python package (pybind11; python/)" ON)
 # precompiled header (g++ -ftime-report on an empty source: 5.7 s of its 6.4 s), and one that
 # includes CLI11 or roscpp a few seconds parsing them. Measured on the demo's two executables
 # (scripts/build.sh reachcast, no compiler cache hits; the steps' times in .ninja_log): 868
-# compiler core-seconds one source at a time, 586 in batches of 8. Turn it off (-DREACHCAST_UNITY_BUILD=OFF) to rebuild one edited
-# source alone.
+# compiler core-seconds one source at a time, 586 in batches of 8. Turn it off
+# (-DREACHCAST_UNITY_BUILD=OFF) to rebuild one edited source alone.
 option(REACHCAST_UNITY_BUILD "Compile each target's sources in batches of 8 (CMake's unity build)" ON)
 if(REACHCAST_UNITY_BUILD)
   set(CMAKE_UNITY_BUILD ON)

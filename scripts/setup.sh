@@ -2,7 +2,8 @@
 # Quick start, step 1: install everything, build, and run the main job on the simulated default.
 # What the build needs is installed first; npm installs and the assets download beside the
 # build (npm's 339 small packages in the build's own apt transaction made setup 36 s longer on
-# a fresh Debian 12: their unpacking alone takes longer than what it takes from the build). The tests' oracles (Debian packages nothing in the build looks for) install during the
+# a fresh Debian 12: their unpacking alone takes longer than what it takes from the build).
+# The tests' oracles (Debian packages nothing in the build looks for) install during the
 # demo, at a lower priority: its training leaves part of the two cores idle, the build's two
 # compilers none. The tests, benchmarks and the Python package are built by step 2
 # (scripts/test.sh), which the demo does not need.
