@@ -48,8 +48,21 @@ class Run:
 
     @property
     def predictions(self):
-        """The deployed model's test-split predictions, with the class probabilities."""
+        """The deployed model's predictions, with the class probabilities: of the test split,
+        or (leave one participant out) of every left-out person's motions."""
         return self._csv("predictions.csv")
+
+    @property
+    def candidate_predictions(self):
+        """The same for every candidate the run fitted (column `candidate`: network, trees,
+        blend)."""
+        return self._csv("candidate_predictions.csv")
+
+    @property
+    def participants(self):
+        """Leave one participant out: the left-out people's metrics and what each deployed
+        (lopo.csv); None for the paper protocol."""
+        return self._csv("lopo.csv")
 
     @property
     def cv_folds(self):

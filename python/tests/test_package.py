@@ -69,6 +69,11 @@ def test_run_records_as_dataframes(study):
     assert list(c.index) == run.classes
     assert (p["true"] == p["predicted"]).mean() == pytest.approx(run.metrics["test"]["top1_accuracy"])
     assert run.deployed == "network"
+    # Every fitted candidate's probabilities of the same motions: here the network alone.
+    cp = run.candidate_predictions
+    assert set(cp["candidate"]) == {"network"}
+    assert cp.drop(columns="candidate").equals(p)
+    assert run.participants is None  # the paper protocol
 
 
 def test_the_artefact_loads_with_torch(study):

@@ -17,6 +17,49 @@ torch::Tensor Blend(const CandidateProbs& p, double network_weight) {
 }
 
 namespace {
+// The motions' positions (rows of `motions`) grouped by participant, in order of first appearance.
+std::vector<std::vector<int64_t>> RowsByParticipant(const dataset::DatasetInfo& info,
+                                                    const std::vector<size_t>& motions) {
+  std::vector<int> people;
+  std::vector<std::vector<int64_t>> rows;
+  for (size_t i = 0; i < motions.size(); ++i) {
+    const int who = info.motions[motions[i]].participant;
+    const auto it = std::find(people.begin(), people.end(), who);
+    if (it == people.end()) {
+      people.push_back(who);
+      rows.push_back({static_cast<int64_t>(i)});
+    } else {
+      rows[static_cast<size_t>(it - people.begin())].push_back(static_cast<int64_t>(i));
+    }
+  }
+  return rows;
+}
+
+Metrics OfRows(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const torch::Tensor& probs,
+               const std::vector<int64_t>& rows) {
+  std::vector<size_t> m;
+  for (int64_t r : rows) m.push_back(motions[static_cast<size_t>(r)]);
+  return EvaluateProbabilities(info, m, probs.index_select(0, torch::tensor(rows, torch::kLong)));
+}
+}  // namespace
+
+Metrics ScoreValidation(const dataset::DatasetInfo& info, const std::vector<size_t>& motions,
+                        const torch::Tensor& probs, ValidationScoring scoring) {
+  Metrics pooled = EvaluateProbabilities(info, motions, probs);
+  if (scoring == ValidationScoring::kPooled || motions.empty()) return pooled;
+  double top1 = 0, f1 = 0;
+  const auto groups = RowsByParticipant(info, motions);
+  for (const auto& rows : groups) {
+    const Metrics m = OfRows(info, motions, probs, rows);
+    top1 += m.top1;
+    f1 += m.macro_f1;
+  }
+  pooled.top1 = top1 / static_cast<double>(groups.size());
+  pooled.macro_f1 = f1 / static_cast<double>(groups.size());
+  return pooled;
+}
+
+namespace {
 
 // a better than b on validation: macro-F1, then top-1.
 bool Better(const Metrics& a, const Metrics& b) {
@@ -43,6 +86,7 @@ nlohmann::ordered_json Choice::ToJson() const {
   if (kind == model::DeployKind::kBlend) j["network_weight"] = network_weight;
   j["forced"] = forced;
   j["validation"] = validation;
+  j["scored"] = scoring == ValidationScoring::kPerParticipant ? "per participant" : "pooled";
   j["validation_scores"] = {
       {"network", Scores(val_network)}, {"trees", Scores(val_trees)}, {"blend", Scores(val_blend)}};
   if (!std::isnan(network_gain)) {
@@ -54,38 +98,45 @@ nlohmann::ordered_json Choice::ToJson() const {
 }
 
 namespace {
-// The mean and standard error over folds of candidate's macro-F1 minus the trees', each fold
-// scored on its own motions.
+// The mean and standard error of candidate's macro-F1 minus the trees', over units of the
+// validation motions: the folds (their sizes in order), or the participants.
 std::pair<double, double> GainOverTrees(const dataset::DatasetInfo& info, const std::vector<size_t>& motions,
                                         const torch::Tensor& candidate, const torch::Tensor& trees,
-                                        const std::vector<size_t>& fold_sizes) {
+                                        const std::vector<std::vector<int64_t>>& units) {
   std::vector<double> d;
-  size_t at = 0;
-  for (size_t n : fold_sizes) {
-    const std::vector<size_t> m(motions.begin() + static_cast<std::ptrdiff_t>(at),
-                                motions.begin() + static_cast<std::ptrdiff_t>(at + n));
-    const auto rows = torch::arange(static_cast<int64_t>(at), static_cast<int64_t>(at + n), torch::kLong);
-    d.push_back(EvaluateProbabilities(info, m, candidate.index_select(0, rows)).macro_f1 -
-                EvaluateProbabilities(info, m, trees.index_select(0, rows)).macro_f1);
-    at += n;
+  for (const auto& rows : units) {
+    d.push_back(OfRows(info, motions, candidate, rows).macro_f1 - OfRows(info, motions, trees, rows).macro_f1);
   }
   const MeanSd s = Summarize(d);
   return {s.mean, d.size() > 1 ? s.sd / std::sqrt(static_cast<double>(d.size())) : 0.0};
 }
+
+std::vector<std::vector<int64_t>> FoldRows(const std::vector<size_t>& fold_sizes) {
+  std::vector<std::vector<int64_t>> units;
+  int64_t at = 0;
+  for (size_t n : fold_sizes) {
+    units.emplace_back();
+    for (size_t k = 0; k < n; ++k) units.back().push_back(at++);
+  }
+  return units;
+}
 }  // namespace
 
 Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const CandidateProbs& val,
-                       ModelChoice forced, const std::string& validation, const std::vector<size_t>& fold_sizes) {
+                       ModelChoice forced, const std::string& validation, const std::vector<size_t>& fold_sizes,
+                       ValidationScoring scoring) {
   Choice c;
   c.validation = validation;
+  c.scoring = scoring;
   c.forced = forced != ModelChoice::kAuto;
-  if (val.network.defined()) c.val_network = EvaluateProbabilities(info, motions, val.network);
-  if (val.trees.defined()) c.val_trees = EvaluateProbabilities(info, motions, val.trees);
+  auto score = [&](const torch::Tensor& p) { return ScoreValidation(info, motions, p, scoring); };
+  if (val.network.defined()) c.val_network = score(val.network);
+  if (val.trees.defined()) c.val_trees = score(val.trees);
   if (val.network.defined() && val.trees.defined()) {
     // The blend's weight: the best of 0.1 .. 0.9 on validation (the nearest to 0.5 on a tie).
     for (int k = 1; k <= 9; ++k) {
       const double w = 0.1 * k;
-      const Metrics m = EvaluateProbabilities(info, motions, Blend(val, w));
+      const Metrics m = score(Blend(val, w));
       const bool nearer = std::fabs(w - 0.5) < std::fabs(c.network_weight - 0.5);
       if (c.val_blend.n == 0 || Better(m, c.val_blend) || (!Better(c.val_blend, m) && nearer)) {
         c.val_blend = m;
@@ -112,11 +163,17 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
   RC_CHECK(c.val_trees.n > 0 && c.val_network.n > 0, "the choice needs both candidates' validation");
   size_t total = 0;
   for (size_t n : fold_sizes) total += n;
-  const bool by_folds = fold_sizes.size() > 1 && total == motions.size();
-  // A candidate replaces the trees only when better by more than a standard error per fold.
+  // The units the gain over the trees is averaged over: the validation participants (scored per
+  // participant), else (or with one participant) the folds.
+  std::vector<std::vector<int64_t>> units;
+  if (scoring == ValidationScoring::kPerParticipant) units = RowsByParticipant(info, motions);
+  const bool per_person = units.size() > 1;
+  if (!per_person && total == motions.size()) units = FoldRows(fold_sizes);
+  const bool by_units = units.size() > 1;
+  // A candidate replaces the trees only when better by more than a standard error per unit.
   auto clearly_better = [&](const torch::Tensor& probs, double* gain, double* se) {
-    if (!by_folds) return true;
-    std::tie(*gain, *se) = GainOverTrees(info, motions, probs, val.trees, fold_sizes);
+    if (!by_units) return true;
+    std::tie(*gain, *se) = GainOverTrees(info, motions, probs, val.trees, units);
     return *gain > *se;
   };
   const bool blend_ok = clearly_better(Blend(val, c.network_weight), &c.blend_gain, &c.blend_gain_se);
@@ -133,15 +190,17 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
   }
   char w[32];
   std::snprintf(w, sizeof(w), "%.1f", c.network_weight);
-  c.reason = "highest validation macro-F1 (then top-1) on " + validation + ": network " + Text(c.val_network) +
+  const std::string scored = scoring == ValidationScoring::kPerParticipant ? ", per participant" : "";
+  c.reason = "highest validation macro-F1 (then top-1) on " + validation + scored + ": network " + Text(c.val_network) +
              ", trees " + Text(c.val_trees) + ", blend (network weight " + w + ") " + Text(c.val_blend) +
              " (top-1 / macro-F1)";
-  if (by_folds) {
-    char g[200];
+  if (by_units) {
+    char g[220];
     std::snprintf(g, sizeof(g),
-                  "; over the trees per fold, macro-F1 gain (mean, standard error): blend %+.3f (%.3f), network %+.3f "
+                  "; over the trees per %s, macro-F1 gain (mean, standard error): blend %+.3f (%.3f), network %+.3f "
                   "(%.3f); one replaces the trees only above one standard error",
-                  c.blend_gain, c.blend_gain_se, c.network_gain, c.network_gain_se);
+                  per_person ? "participant" : "fold", c.blend_gain, c.blend_gain_se, c.network_gain,
+                  c.network_gain_se);
     c.reason += g;
   }
   return c;

@@ -28,6 +28,17 @@ struct CandidateProbs {
 // p = w network + (1 - w) trees.
 torch::Tensor Blend(const CandidateProbs& p, double network_weight);
 
+// How validation motions are scored, as the protocol scores what it holds out: pooled (the
+// paper's test split: every motion counts once), or per participant (leave one participant
+// out: each person's top-1 and macro-F1, averaged over the people; a candidate that gives one
+// person a single class loses there what pooling would hide among the others' motions).
+enum class ValidationScoring { kPooled, kPerParticipant };
+
+// A candidate's validation score of the motions: pooled, or the mean over their participants
+// of each one's metrics (top1 and macro_f1 averaged; n the motions, the rest pooled).
+Metrics ScoreValidation(const dataset::DatasetInfo& info, const std::vector<size_t>& motions,
+                        const torch::Tensor& probs, ValidationScoring scoring);
+
 // What was chosen, from which validation scores.
 struct Choice {
   model::DeployKind kind = model::DeployKind::kNetwork;
@@ -35,8 +46,10 @@ struct Choice {
   bool forced = false;                        // --model network|trees|blend
   Metrics val_network, val_trees, val_blend;  // on the validation motions (empty where not fitted)
   std::string validation;                     // how the validation motions were held out
+  ValidationScoring scoring = ValidationScoring::kPooled;
   // Per candidate other than the trees: the mean and standard error over the validation folds
-  // of its macro-F1 minus the trees' (the one-standard-error rule); NaN where not computed.
+  // (over the validation participants when scored per participant) of its macro-F1 minus the
+  // trees' (the one-standard-error rule); NaN where not computed.
   double blend_gain = NAN, blend_gain_se = NAN, network_gain = NAN, network_gain_se = NAN;
   std::string reason;
   nlohmann::ordered_json ToJson() const;
@@ -45,14 +58,16 @@ struct Choice {
 // The blend weights tried (0.1 .. 0.9) and the choice. The trees are the reference (the
 // cheapest and fastest to decide); the blend or the network replaces them only when it is
 // better by more than one standard error: its macro-F1 minus the trees', per validation fold
-// (`fold_sizes`: the motions of each fold, in `motions`' order), must average above the
-// standard error of that mean (the one-standard-error rule of model selection, Hastie,
-// Tibshirani & Friedman, The Elements of Statistical Learning, 7.10). Among those that pass,
-// the highest validation macro-F1 over all folds (top-1 breaks a tie). With one fold the
-// differences have no spread: the highest macro-F1 alone. `forced` other than kAuto takes that
-// kind (a blend still gets its weight from validation).
+// (`fold_sizes`: the motions of each fold, in `motions`' order), or per validation participant
+// when `scoring` is per participant, must average above the standard error of that mean (the
+// one-standard-error rule of model selection, Hastie, Tibshirani & Friedman, The Elements of
+// Statistical Learning, 7.10). Among those that pass, the highest validation macro-F1 as
+// `scoring` scores it (top-1 breaks a tie). With one fold (pooled) the differences have no
+// spread: the highest macro-F1 alone. `forced` other than kAuto takes that kind (a blend still
+// gets its weight from validation).
 Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_t>& motions, const CandidateProbs& val,
-                       ModelChoice forced, const std::string& validation, const std::vector<size_t>& fold_sizes = {});
+                       ModelChoice forced, const std::string& validation, const std::vector<size_t>& fold_sizes = {},
+                       ValidationScoring scoring = ValidationScoring::kPooled);
 
 // The trees' features of every motion of the dataset (at the run's window), once per run, and
 // their parameters (the tree baseline's: BaselineFor).

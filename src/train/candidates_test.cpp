@@ -67,5 +67,54 @@ TEST(Candidates, TheTreesAreReplacedOnlyByACandidateBetterByMoreThanOneStandardE
   EXPECT_TRUE(c.forced);
 }
 
+// Leave one participant out scores each person on their own: a network right for half the
+// people and one class for the other half beats the trees pooled (its errors are spread over
+// the classes of everyone's motions) but not per participant, where those people score near
+// chance. The choice scored per participant keeps the trees; pooled it would not.
+TEST(Candidates, ScoredPerParticipantAPersonGivenOneClassCountsAsThatPersonsFailure) {
+  dataset::DatasetInfo info;
+  info.classes = {"S", "M", "L"};
+  std::vector<size_t> motions;
+  // Six people of 15 motions (5 per class); three validation folds of two people each: 1 and
+  // 4, 2 and 5, 3 and 6, in that order.
+  for (int person : {1, 4, 2, 5, 3, 6}) {
+    for (int i = 0; i < 15; ++i) {
+      dataset::MotionEntry m;
+      m.participant = person;
+      m.label = i % 3;
+      motions.push_back(info.motions.size());
+      info.motions.push_back(m);
+    }
+  }
+  const std::vector<size_t> sizes = {30, 30, 30};
+  CandidateProbs v;
+  v.trees = torch::full({90, 3}, 0.1);
+  v.network = torch::full({90, 3}, 0.1);
+  for (int64_t i = 0; i < 90; ++i) {
+    const auto& m = info.motions[motions[static_cast<size_t>(i)]];
+    // The trees: 9 of each person's 15 right (3 per class), the others one class off.
+    v.trees[i][i % 15 % 5 < 3 ? m.label : (m.label + 1) % 3] = 0.8;
+    // The network: right for people 1-3, class S for every motion of people 4-6.
+    v.network[i][m.participant <= 3 ? m.label : 0] = 0.8;
+  }
+  const Choice pooled = ChooseCandidate(info, motions, v, ModelChoice::kAuto, "3 folds", sizes);
+  EXPECT_GT(pooled.val_network.macro_f1, pooled.val_trees.macro_f1 + 0.05);
+  EXPECT_NE(pooled.kind, model::DeployKind::kTrees) << pooled.reason;
+  const Choice per_person =
+      ChooseCandidate(info, motions, v, ModelChoice::kAuto, "3 folds", sizes, ValidationScoring::kPerParticipant);
+  EXPECT_LT(per_person.val_network.macro_f1, per_person.val_trees.macro_f1);
+  EXPECT_NEAR(per_person.val_trees.macro_f1, 0.6, 1e-9);
+  EXPECT_EQ(per_person.kind, model::DeployKind::kTrees) << per_person.reason;
+  EXPECT_NE(per_person.reason.find("per participant"), std::string::npos) << per_person.reason;
+  EXPECT_EQ(per_person.ToJson().at("scored"), "per participant");
+  // The per-participant score is the mean of each person's own metrics.
+  double f1 = 0;
+  for (int k = 0; k < 6; ++k) {
+    std::vector<size_t> one(motions.begin() + 15 * k, motions.begin() + 15 * (k + 1));
+    f1 += EvaluateProbabilities(info, one, v.network.slice(0, 15 * k, 15 * (k + 1))).macro_f1 / 6;
+  }
+  EXPECT_NEAR(ScoreValidation(info, motions, v.network, ValidationScoring::kPerParticipant).macro_f1, f1, 1e-12);
+}
+
 }  // namespace
 }  // namespace reachcast::train

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <optional>
 
+#include "candidates.h"
 #include "folds.h"
 #include "reachcast/core/enum_names.h"
 
@@ -38,9 +39,13 @@ class RecipeSearch {
                Observation limit)
       : info_(info), base_(base), o_(o), fit_(fit), checkpoint_(checkpoint), log_(log), tag_(tag), limit_(limit) {
     // A recipe's score: the validation macro-F1 of its fit on `fit` (which is kept), or
-    // (participant folds) the mean over inner folds of whole people, each fitted without its
-    // people and judged on them: what the recipe does for people it has not seen. Then only
-    // the chosen recipe is fitted on the whole of `fit`, at the end.
+    // (participant folds) the mean over inner folds of whole people of its macro-F1 on each
+    // fold's people, fitted without them: what the recipe does for people it has not seen.
+    // Such a fit stops early on a part of its own motions (InnerSplit), not on the people it
+    // is scored on: the best epoch's macro-F1 on the motions that chose the epoch is the
+    // largest of some 40 noisy scores and favours the recipes whose scores jump most. Scored
+    // as the protocol scores (per participant when it leaves one out). Then only the chosen
+    // recipe is fitted on the whole of `fit`, at the end.
     if (o.validation == Validation::kParticipantFolds) {
       people_folds_ = ParticipantFolds(info, fit, kInnerParticipantFolds, o.train.seed);
     }
@@ -64,20 +69,25 @@ class RecipeSearch {
     model::ModelConfig c;
     TrainOptions t;
     r.Into(base_, o_.train, &c, &t);
+    const ValidationScoring scoring =
+        o_.protocol == Protocol::kLopo ? ValidationScoring::kPerParticipant : ValidationScoring::kPooled;
     double sum = 0;
     for (size_t g = 0; g < people_folds_.size(); ++g) {
       const std::string gs = suffix + ".people" + std::to_string(g + 1);
-      sum += FitOnSplit(info_, c, t, people_folds_[g].first, people_folds_[g].second, WithSuffix(checkpoint_, gs), log_,
-                        tag_ + gs, limit_)
-                 .best_val_macro_f1;
+      const auto& [train, held] = people_folds_[g];
+      TrainResult fitted =
+          FitOnce(info_, c, t, train, /*by_participant=*/false, WithSuffix(checkpoint_, gs), log_, tag_ + gs, limit_);
+      const torch::Tensor probs = PredictProbabilities(fitted.net, LoadTensors(info_, held, c, limit_));
+      sum += ScoreValidation(info_, held, probs, scoring).macro_f1;
     }
     return sum / static_cast<double>(people_folds_.size());
   }
 
   std::string JudgedBy() const {
     return people_folds_.empty() ? "inner validation macro-F1"
-                                 : "mean validation macro-F1 over " + std::to_string(people_folds_.size()) +
-                                       " inner folds of whole participants";
+                                 : "mean macro-F1 on the held-out people of " + std::to_string(people_folds_.size()) +
+                                       " inner folds of whole participants" +
+                                       (o_.protocol == Protocol::kLopo ? " (per participant)" : "");
   }
 
   void Log(const std::string& trial, double score, double to_beat) const {

@@ -125,19 +125,46 @@ void AddProvenance(const RunOptions& o, nlohmann::ordered_json* j) {
   (*j)["command_line"] = CommandLineText();
 }
 
+namespace {
+void PredictionsHeader(const dataset::DatasetInfo& info, std::ostringstream* out) {
+  *out << "motion_id,participant,true,predicted";
+  for (const auto& n : info.classes) *out << ",p_" << n;
+  *out << '\n';
+}
+void PredictionRows(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs,
+                    const std::string& lead, std::ostringstream* out) {
+  if (idx.empty()) return;
+  RC_CHECK(probs.dim() == 2 && probs.size(0) == static_cast<int64_t>(idx.size()),
+           "predictions: one row of probabilities per motion");
+  const torch::Tensor p = probs.to(torch::kFloat).contiguous();
+  const auto pred = p.argmax(1);
+  for (size_t i = 0; i < idx.size(); ++i) {
+    const auto& m = info.motions[idx[i]];
+    *out << lead << m.id << ',' << m.ParticipantName() << ',' << info.classes[m.label] << ','
+         << info.classes[pred[static_cast<int64_t>(i)].item<int64_t>()];
+    const float* row = p.data_ptr<float>() + static_cast<int64_t>(i) * p.size(1);
+    for (int64_t k = 0; k < p.size(1); ++k) *out << ',' << row[k];
+    *out << '\n';
+  }
+}
+}  // namespace
+
 void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs,
                       const std::string& path) {
   std::ostringstream pcsv;
-  pcsv << "motion_id,participant,true,predicted";
-  for (const auto& n : info.classes) pcsv << ",p_" << n;
-  pcsv << '\n';
-  const auto pred = probs.argmax(1);
-  for (size_t i = 0; i < idx.size(); ++i) {
-    const auto& m = info.motions[idx[i]];
-    pcsv << m.id << ',' << m.ParticipantName() << ',' << info.classes[m.label] << ','
-         << info.classes[pred[static_cast<int64_t>(i)].item<int64_t>()];
-    for (int64_t k = 0; k < probs.size(1); ++k) pcsv << ',' << probs[static_cast<int64_t>(i)][k].item<float>();
-    pcsv << '\n';
+  PredictionsHeader(info, &pcsv);
+  PredictionRows(info, idx, probs, "", &pcsv);
+  WriteFileAtomic(path, pcsv.str());
+}
+
+void WriteCandidatePredictions(const dataset::DatasetInfo& info, const std::vector<size_t>& idx,
+                               const std::vector<std::pair<std::string, torch::Tensor>>& candidates,
+                               const std::string& path) {
+  std::ostringstream pcsv;
+  pcsv << "candidate,";
+  PredictionsHeader(info, &pcsv);
+  for (const auto& [name, probs] : candidates) {
+    if (probs.defined()) PredictionRows(info, idx, probs, name + ",", &pcsv);
   }
   WriteFileAtomic(path, pcsv.str());
 }

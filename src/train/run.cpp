@@ -48,7 +48,7 @@ struct ProtocolRun {
   bool writes_trees_run = false;  // the trees candidate as the tree baseline's run (o.trees_run)
   std::string Path(const std::string& name) const { return (fs::path(out) / name).string(); }
   // The validation fits named so far, by the motions each is fitted on (in their order).
-  mutable std::map<std::vector<size_t>, std::string> validation_fits;
+  mutable std::map<std::vector<size_t>, std::string> validation_fits = {};
   // The name of the validation fit on `motions`: `name`, unless an earlier validation fold of
   // this run is fitted on the same motions, in which case it is that fit (the same options on
   // the same motions give the same weights and trees), made once. Leave-one-participant-out
@@ -211,7 +211,10 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
     std::string by;
     std::vector<size_t> sizes;
     const CandidateProbs v = ValidationProbs(p, f.fit, checkpoint, tag, &motions, &by, &sizes);
-    r.choice = ChooseCandidate(p.info, motions, v, p.o.model, by, sizes);
+    // Scored as the protocol scores what it holds out: per participant when it leaves one out.
+    const ValidationScoring scoring =
+        p.o.protocol == Protocol::kLopo ? ValidationScoring::kPerParticipant : ValidationScoring::kPooled;
+    r.choice = ChooseCandidate(p.info, motions, v, p.o.model, by, sizes, scoring);
   } else {
     r.choice.kind = p.o.model == ModelChoice::kTrees ? model::DeployKind::kTrees : model::DeployKind::kNetwork;
     r.choice.forced = p.o.model != ModelChoice::kAuto;
@@ -283,11 +286,20 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
   std::vector<nlohmann::ordered_json> recipes(p.plan.folds.size()), choices(p.plan.folds.size());
   std::map<std::string, int> chosen;
   BaselineFits trees;
+  // Every left-out motion's probabilities, by the deployed model and by each candidate (the
+  // blend at its fold's weight), in the folds' order.
+  std::vector<size_t> held;
+  std::vector<torch::Tensor> deployed, network, tree_probs, blend;
   std::ostringstream lp;
   lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1,deployed\n";
   for (size_t i = 0; i < p.plan.folds.size(); ++i) {
     const EvalFold& f = p.plan.folds[i];
     const FoldResult r = FitAndTestFold(p, f, LopoName(f), LopoTag(f), /*choose=*/true);
+    held.insert(held.end(), f.held.begin(), f.held.end());
+    deployed.push_back(r.deployed);
+    if (r.held.network.defined()) network.push_back(r.held.network);
+    if (r.held.trees.defined()) tree_probs.push_back(r.held.trees);
+    if (r.held.network.defined() && r.held.trees.defined()) blend.push_back(Blend(r.held, r.choice.network_weight));
     recipes[i] = r.recipe;
     choices[i] = r.choice.ToJson();
     ++chosen[std::string(model::DeployKindName(r.choice.kind))];
@@ -310,6 +322,13 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
     s->deployed += (s->deployed.empty() ? "" : ", ") + kind + " " + std::to_string(n);
   s->deployed_reason = "chosen per left-out participant on validation folds of the others";
   WriteFileAtomic(p.Path("lopo.csv"), lp.str());
+  auto joined = [](const std::vector<torch::Tensor>& v) { return v.empty() ? torch::Tensor() : torch::cat(v, 0); };
+  if (!held.empty()) {
+    WritePredictions(p.info, held, joined(deployed), p.Path("predictions.csv"));
+    WriteCandidatePredictions(p.info, held,
+                              {{"network", joined(network)}, {"trees", joined(tree_probs)}, {"blend", joined(blend)}},
+                              p.Path("candidate_predictions.csv"));
+  }
   nlohmann::ordered_json j;
   j["protocol"] = ProtocolDescription(Protocol::kLopo, p.o.folds);
   j["model_choice"] = std::string(ModelChoiceName(p.o.model));
@@ -476,6 +495,15 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv)
   model::ExportDeployed(r.net.net ? &r.net.net : nullptr, r.trees.defined() ? &r.trees : nullptr, fc, p.info.classes,
                         deploy, p.Path("reachnet.ts.pt"));
   WritePredictions(p.info, p.plan.test, r.deployed, p.Path("predictions.csv"));
+  if (!p.plan.test.empty()) {
+    WriteCandidatePredictions(
+        p.info, p.plan.test,
+        {{"network", r.held.network},
+         {"trees", r.held.trees},
+         {"blend", r.held.network.defined() && r.held.trees.defined() ? Blend(r.held, r.choice.network_weight)
+                                                                      : torch::Tensor()}},
+        p.Path("candidate_predictions.csv"));
+  }
   analysis::WriteConfusionFigure(p.info.classes, s->test.confusion, s->test.precision_pct, p.Path("confusion.png"));
   WriteFinalMetrics(p, *s, r, fc, cv);
   WriteRunManifest(p, r, fc, deploy.window_s);

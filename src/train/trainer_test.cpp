@@ -19,6 +19,7 @@
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
 #include "reachcast/model/deploy.h"
+#include "reachcast/model/export.h"
 #include "reachcast/sim/simulator.h"
 #include "reachcast/train/baseline.h"
 #include "reachcast/train/early.h"
@@ -825,10 +826,44 @@ TEST(Protocol, RecipeSearchOnParticipantFoldsJudgesOnUnseenPeople) {
   std::ifstream(dir / "run/metrics.json") >> m;
   std::ifstream(dir / "run/run.json") >> run;
   const auto& r = m.at("recipe");
-  EXPECT_EQ(r.at("chosen_by"), "mean validation macro-F1 over 3 inner folds of whole participants") << r.dump();
+  EXPECT_EQ(r.at("chosen_by"), "mean macro-F1 on the held-out people of 3 inner folds of whole participants")
+      << r.dump();
   std::vector<std::string> changes;
   for (const auto& t : r.at("trials")) changes.push_back(t.at("change"));
   EXPECT_EQ(changes, (std::vector<std::string>{"none", "slow_cosine_lr", "augment"}));
+  // A recipe's score is what its fits do for the people they did not see: each inner fold's fit
+  // (stopped early on its own motions) predicts the fold's people, and their macro-F1 is
+  // averaged over the folds; not the best epoch's score on the motions that chose the epoch.
+  {
+    const dataset::DatasetInfo info = dataset::LoadDatasetInfo(dir / "ds");
+    const ProtocolPlan plan = PlanProtocol(info, Protocol::kPaper, o.folds, o.train.seed);
+    const InnerFolds people = ParticipantFolds(info, plan.train, kInnerParticipantFolds, o.train.seed);
+    ASSERT_EQ(people.size(), 3u);
+    double sum = 0;
+    for (size_t g = 0; g < people.size(); ++g) {
+      const std::filesystem::path ckpt =
+          std::filesystem::path(dir / "run") / ("final.people" + std::to_string(g + 1) + ".ckpt") / "best.pt";
+      ASSERT_TRUE(std::filesystem::exists(ckpt)) << ckpt;
+      model::ScriptedReachNet net(ckpt.string());
+      const TensorSet held = LoadTensors(info, people[g].second, net.config(), Observation{});
+      const torch::Tensor probs = torch::softmax(net.Logits(held.data), 1);
+      sum += EvaluateProbabilities(info, people[g].second, probs).macro_f1;
+      // The fit stopped on motions of its own people: its best epoch's validation loss is not
+      // the loss on the held-out people (it was, when they chose the epoch).
+      nlohmann::json st;
+      std::ifstream(ckpt.parent_path() / "state.json") >> st;
+      const int best = st.at("best_epoch");
+      ASSERT_GE(best, 1);
+      const double stop_loss = st.at("log").at(best - 1).at(4);
+      const double held_loss = -probs.gather(1, held.data.labels.to(torch::kLong).reshape({-1, 1}))
+                                    .clamp_min(1e-12)
+                                    .log()
+                                    .mean()
+                                    .item<double>();
+      EXPECT_GT(std::fabs(stop_loss - held_loss), 1e-4) << "fold " << g + 1 << " stopped on the people it is scored on";
+    }
+    EXPECT_NEAR(r.at("trials").at(0).at("val_macro_f1").get<double>(), sum / 3, 1e-6);
+  }
   EXPECT_EQ(m.at("validation"), "participant-folds");
   EXPECT_EQ(run.at("recipe"), r);
   const Metrics again = EvaluateRun(dir / "run", "", "test", dir / "eval");
