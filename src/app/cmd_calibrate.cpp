@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "commands.h"
+#include "reachcast/train/seeds.h"
 #include "reachcast/core/error.h"
 #include "reachcast/core/progress.h"
 #include "reachcast/pipelines/calibrate.h"
@@ -23,23 +24,6 @@ struct CalibrateFlags {
   std::string models = "face,imu,depth,fusion";
   std::string seeds;
 };
-
-// "1,2,3" as seeds; InputError naming --seeds otherwise.
-std::vector<uint64_t> ParseSeeds(const std::string& text) {
-  std::vector<uint64_t> seeds;
-  std::stringstream list(text);
-  for (std::string v; std::getline(list, v, ',');) {
-    try {
-      size_t used = 0;
-      const unsigned long long n = std::stoull(v, &used);
-      if (used != v.size()) throw std::invalid_argument(v);
-      seeds.push_back(n);
-    } catch (const std::exception&) {
-      throw InputError("command line", "--seeds", text, "expected seeds separated by commas, e.g. 1,2,3");
-    }
-  }
-  return seeds;
-}
 
 }  // namespace
 
@@ -94,9 +78,7 @@ void AddCalibrateCommand(CLI::App& app) {
     if (f->seeds.empty()) {
       md = pipelines::CalibrateCohort(o, f->out, hooks).markdown;
     } else {
-      const std::vector<uint64_t> seeds = ParseSeeds(f->seeds);
-      if (seeds.size() < 2)
-        throw InputError("command line", "--seeds", f->seeds, "give two seeds or more (one: --seed)");
+      const std::vector<uint64_t> seeds = train::ParseSeedList(f->seeds, "--seeds");
       md = pipelines::CalibrateCohorts(o, seeds, f->seeds, f->out, hooks).markdown;
     }
     progress.Finish();

@@ -16,6 +16,7 @@
 #include "reachcast/train/baseline.h"
 #include "reachcast/train/early.h"
 #include "reachcast/train/run.h"
+#include "reachcast/train/seeds.h"
 
 namespace reachcast::app {
 
@@ -129,6 +130,10 @@ void AddTrainCommand(CLI::App& app) {
   AddProtocolFlag(cmd, &o->protocol);
   cmd->add_option("--folds", o->folds, "cross-validation folds on the training split (0: none)")->capture_default_str();
   cmd->add_option("--seed", o->train.seed, "seed (deterministic on CPU)")->capture_default_str();
+  auto seeds = std::make_shared<std::string>();
+  cmd->add_option("--seeds", *seeds,
+                  "several seeds, e.g. 1,2,3: the run once per seed (OUT/seed<N>/) and each model's mean and SD over "
+                  "them (OUT/seeds.csv, seeds.json)");
   AddRecipeFlags(cmd, o.get());
   AddThreadFlags(cmd, o.get());
   AddWindowFlags(cmd, o.get());
@@ -142,7 +147,7 @@ void AddTrainCommand(CLI::App& app) {
   CLI::Option* master =
       cmd->add_option("--master", d.master, "host:port of rank 0's rendezvous store")->capture_default_str();
   cmd->add_option("--dist-timeout", d.timeout_s, "seconds to wait for the other ranks")->capture_default_str();
-  cmd->callback([o, out, world, rank, master] {
+  cmd->callback([o, out, seeds, world, rank, master] {
     // Started by torchrun or srun: the ranks from the launcher's environment (flags win).
     std::string launcher;
     if (world->count() + rank->count() + master->count() == 0 &&
@@ -154,6 +159,13 @@ void AddTrainCommand(CLI::App& app) {
     // Ranks other than 0 hold the same model; they write beside rank 0's folder, never into it.
     const std::string dir =
         o->train.distributed.rank > 0 ? *out + "_rank" + std::to_string(o->train.distributed.rank) : *out;
+    if (!seeds->empty()) {
+      const auto r = train::RunSeeds(*o, train::ParseSeedList(*seeds, "--seeds"), dir,
+                                     [](const std::string& line) { spdlog::info("{}", line); });
+      std::printf("%swrote %s/seeds.csv and seeds.json, and a run folder per seed (seed<N>/)\n", r.Table().c_str(),
+                  dir.c_str());
+      return;
+    }
     const auto s = train::RunProtocol(*o, dir, [](const std::string& line) { spdlog::info("{}", line); });
     if (o->only_fold > 0) {
       std::printf("fold %d: %s\nwrote its checkpoint into %s; run without --only-fold to complete the protocol\n",

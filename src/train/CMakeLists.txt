@@ -1,5 +1,5 @@
 reachcast_add_library(reachcast_train
-  SOURCES metrics.cpp trainer.cpp augment.cpp protocol.cpp recipe_search.cpp records.cpp tensors.cpp run.cpp jobs.cpp run_artefacts.cpp reports.cpp early.cpp distributed.cpp baseline.cpp calibration.cpp candidates.cpp
+  SOURCES metrics.cpp trainer.cpp augment.cpp protocol.cpp recipe_search.cpp records.cpp tensors.cpp run.cpp jobs.cpp run_artefacts.cpp reports.cpp early.cpp distributed.cpp baseline.cpp calibration.cpp candidates.cpp seeds.cpp
   DEPS reachcast_core reachcast_study reachcast_io reachcast_dataset reachcast_model
   PRIVATE_DEPS reachcast_analysis nlohmann_json::nlohmann_json xgboost::xgboost spdlog::spdlog fmt::fmt)
 reachcast_add_test(augment_test SOURCES augment_test.cpp DEPS reachcast_train)

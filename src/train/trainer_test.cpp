@@ -25,6 +25,7 @@
 #include "reachcast/train/early.h"
 #include "reachcast/train/metrics.h"
 #include "reachcast/train/run.h"
+#include "reachcast/train/seeds.h"
 #include "reachcast/train/trainer.h"
 #include "augment.h"
 #include <fstream>
@@ -737,6 +738,19 @@ TEST(Protocol, LeaveOneParticipantOut) {
   EXPECT_EQ(s.fold_participants, (std::vector<int>{1, 2}));
   EXPECT_EQ(s.folds[0].n + s.folds[1].n, static_cast<int>(Data().motions.size()));
   EXPECT_TRUE(std::filesystem::exists(dir / "run/lopo.csv"));
+  // Every left-out person's motions with the probabilities of the model fitted without them:
+  // one row each, by the deployed model and (here the network alone) by each candidate.
+  auto lines = [](const std::string& file) {
+    std::ifstream in(file);
+    std::vector<std::string> v;
+    for (std::string l; std::getline(in, l);) v.push_back(l);
+    return v;
+  };
+  const auto pred = lines(dir / "run/predictions.csv"), cand = lines(dir / "run/candidate_predictions.csv");
+  ASSERT_EQ(pred.size(), Data().motions.size() + 1);
+  ASSERT_EQ(cand.size(), pred.size());
+  EXPECT_EQ(cand[0], "candidate," + pred[0]);
+  for (size_t i = 1; i < pred.size(); ++i) EXPECT_EQ(cand[i], "network," + pred[i]);
   EXPECT_THROW(ParseProtocol("bogus", "train", "--protocol"), InputError);
   // A comparison's table names the folds as people and shows no test split (there is none).
   ComparisonRow row;
@@ -745,6 +759,49 @@ TEST(Protocol, LeaveOneParticipantOut) {
   const std::string table = ComparisonTable({row});
   EXPECT_NE(table.find("LOPO top-1"), std::string::npos) << table;
   EXPECT_NE(table.find("| -      -       -      -"), std::string::npos) << table;
+}
+
+// --seeds: the run once per seed into its own folder, the same run as --seed gives, and each
+// model's scores per seed with their mean and SD.
+TEST(Protocol, SeedsRunOncePerSeedAndSummariseEachModel) {
+  ScratchDir dir("seeds");
+  RunOptions o;
+  o.dataset = Data().dir;
+  o.modalities = model::ParseModalities("imu");
+  o.protocol = Protocol::kLopo;
+  o.train.epochs = 2;
+  const SeedRuns r = RunSeeds(o, {3, 1}, dir / "runs");
+  ASSERT_EQ(r.runs.size(), 2u);
+  o.train.seed = 1;
+  const RunSummary one = RunProtocol(o, dir / "one");
+  std::ifstream a(dir / "runs/seed1/lopo.csv"), b(dir / "one/lopo.csv");
+  const std::string sa((std::istreambuf_iterator<char>(a)), {}), sb((std::istreambuf_iterator<char>(b)), {});
+  EXPECT_FALSE(sa.empty());
+  EXPECT_EQ(sa, sb);
+  EXPECT_TRUE(std::filesystem::exists(dir / "runs/seed3/lopo.csv"));
+  nlohmann::json j;
+  std::ifstream(dir / "runs/seeds.json") >> j;
+  EXPECT_EQ(j.at("seeds"), (std::vector<uint64_t>{3, 1}));
+  ASSERT_EQ(j.at("models").size(), 2u) << j.dump();  // the deployed model and the network
+  const auto& deployed = j.at("models").at(0);
+  EXPECT_EQ(deployed.at("model"), "deployed");
+  EXPECT_EQ(deployed.at("scored_on"), "lopo");
+  EXPECT_NEAR(deployed.at("macro_f1").at(1).get<double>(), one.cv_macro_f1.mean, 1e-12);
+  const double m = (r.runs[0].cv_macro_f1.mean + r.runs[1].cv_macro_f1.mean) / 2;
+  EXPECT_NEAR(deployed.at("mean").at("macro_f1").get<double>(), m, 1e-12);
+  std::ifstream csv(dir / "runs/seeds.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "seed,model,scored_on,top1,macro_f1");
+  int rows = 0;
+  for (std::string l; std::getline(csv, l);) ++rows;
+  EXPECT_EQ(rows, 4);
+  EXPECT_NE(r.Table().find("mean"), std::string::npos) << r.Table();
+  EXPECT_THROW(ParseSeedList("1", "--seeds"), InputError);
+  EXPECT_THROW(ParseSeedList("1,1", "--seeds"), InputError);
+  EXPECT_THROW(ParseSeedList("1,x", "--seeds"), InputError);
+  EXPECT_THROW(ParseSeedList("1,-2", "--seeds"), InputError);
+  EXPECT_EQ(ParseSeedList("2,7", "--seeds"), (std::vector<uint64_t>{2, 7}));
 }
 
 // The recipe search tries each stage's alternatives on the fit's own validation part, keeps
