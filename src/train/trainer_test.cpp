@@ -726,13 +726,16 @@ TEST(Protocol, DepthPoolingOutOfRangeIsNamed) {
   }
 }
 
+// Two epochs of the imu network on the fixture, leaving one participant out.
+RunOptions ShortLopoRun() {
+  RunOptions o = ShortRun("imu", 10);
+  o.protocol = Protocol::kLopo;
+  return o;
+}
+
 TEST(Protocol, LeaveOneParticipantOut) {
   ScratchDir dir("lopo");
-  RunOptions o;
-  o.dataset = Data().dir;
-  o.modalities = model::ParseModalities("imu");
-  o.protocol = Protocol::kLopo;
-  o.train.epochs = 2;
+  const RunOptions o = ShortLopoRun();
   const RunSummary s = RunProtocol(o, dir / "run");
   ASSERT_EQ(s.folds.size(), 2u);  // the fixture's two participants
   EXPECT_EQ(s.fold_participants, (std::vector<int>{1, 2}));
@@ -765,11 +768,7 @@ TEST(Protocol, LeaveOneParticipantOut) {
 // model's scores per seed with their mean and SD.
 TEST(Protocol, SeedsRunOncePerSeedAndSummariseEachModel) {
   ScratchDir dir("seeds");
-  RunOptions o;
-  o.dataset = Data().dir;
-  o.modalities = model::ParseModalities("imu");
-  o.protocol = Protocol::kLopo;
-  o.train.epochs = 2;
+  RunOptions o = ShortLopoRun();
   const SeedRuns r = RunSeeds(o, {3, 1}, dir / "runs");
   ASSERT_EQ(r.runs.size(), 2u);
   o.train.seed = 1;
