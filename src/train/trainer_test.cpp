@@ -482,6 +482,14 @@ TEST(Protocol, TheRunsTreesAreTheBaselineFoldForFold) {
     for (size_t i = 0; i < b.folds.size(); ++i) EXPECT_EQ(s.trees_run->folds[i].confusion, b.folds[i].confusion);
     EXPECT_EQ(s.trees_run->test.confusion, b.test.confusion) << tag;
     EXPECT_DOUBLE_EQ(s.trees_run->cv_macro_f1.mean, b.cv_macro_f1.mean) << tag;
+    // The choice is scored as the protocol scores: per participant when leaving one out.
+    nlohmann::json m;
+    std::ifstream(dir / ("run_" + tag + "/metrics.json")) >> m;
+    if (protocol == Protocol::kLopo) {
+      for (const auto& p : m.at("participants")) EXPECT_EQ(p.at("choice").at("scored"), "per participant");
+    } else {
+      EXPECT_EQ(m.at("deployed").at("scored"), "pooled");
+    }
     // ... and the run's trees candidate is that baseline.
     ASSERT_NE(s.Candidate("trees"), nullptr);
     EXPECT_EQ(s.Candidate("trees")->folds.size(), b.folds.size());
