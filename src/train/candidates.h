@@ -33,6 +33,10 @@ torch::Tensor Blend(const CandidateProbs& p, double network_weight);
 // out: each person's top-1 and macro-F1, averaged over the people; a candidate that gives one
 // person a single class loses there what pooling would hide among the others' motions).
 enum class ValidationScoring { kPooled, kPerParticipant };
+// The protocol's scoring: per participant when it leaves one out, else pooled.
+inline ValidationScoring ScoringFor(Protocol p) {
+  return p == Protocol::kLopo ? ValidationScoring::kPerParticipant : ValidationScoring::kPooled;
+}
 
 // A candidate's validation score of the motions: pooled, or the mean over their participants
 // of each one's metrics (top1 and macro_f1 averaged; n the motions, the rest pooled).

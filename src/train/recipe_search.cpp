@@ -69,8 +69,7 @@ class RecipeSearch {
     model::ModelConfig c;
     TrainOptions t;
     r.Into(base_, o_.train, &c, &t);
-    const ValidationScoring scoring =
-        o_.protocol == Protocol::kLopo ? ValidationScoring::kPerParticipant : ValidationScoring::kPooled;
+    const ValidationScoring scoring = ScoringFor(o_.protocol);
     double sum = 0;
     for (size_t g = 0; g < people_folds_.size(); ++g) {
       const std::string gs = suffix + ".people" + std::to_string(g + 1);
@@ -84,10 +83,11 @@ class RecipeSearch {
   }
 
   std::string JudgedBy() const {
-    return people_folds_.empty() ? "inner validation macro-F1"
-                                 : "mean macro-F1 on the held-out people of " + std::to_string(people_folds_.size()) +
-                                       " inner folds of whole participants" +
-                                       (o_.protocol == Protocol::kLopo ? " (per participant)" : "");
+    return people_folds_.empty()
+               ? "inner validation macro-F1"
+               : "mean macro-F1 on the held-out people of " + std::to_string(people_folds_.size()) +
+                     " inner folds of whole participants" +
+                     (ScoringFor(o_.protocol) == ValidationScoring::kPerParticipant ? " (per participant)" : "");
   }
 
   void Log(const std::string& trial, double score, double to_beat) const {

@@ -164,7 +164,7 @@ void WriteCandidatePredictions(const dataset::DatasetInfo& info, const std::vect
   pcsv << "candidate,";
   PredictionsHeader(info, &pcsv);
   for (const auto& [name, probs] : candidates) {
-    if (probs.defined()) PredictionRows(info, idx, probs, name + ",", &pcsv);
+    PredictionRows(info, idx, probs, name + ",", &pcsv);
   }
   WriteFileAtomic(path, pcsv.str());
 }

@@ -38,8 +38,7 @@ std::string MetricsCsvRow(const std::string& key, const Metrics& m);
 void WritePredictions(const dataset::DatasetInfo& info, const std::vector<size_t>& idx, const torch::Tensor& probs,
                       const std::string& path);
 // The same rows for each candidate's probabilities of the motions idx, a leading column naming
-// it: candidate,motion_id,participant,true,predicted,p_<class>... (candidates not fitted,
-// undefined tensors, are left out).
+// it: candidate,motion_id,participant,true,predicted,p_<class>...
 void WriteCandidatePredictions(const dataset::DatasetInfo& info, const std::vector<size_t>& idx,
                                const std::vector<std::pair<std::string, torch::Tensor>>& candidates,
                                const std::string& path);

@@ -212,9 +212,7 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
     std::vector<size_t> sizes;
     const CandidateProbs v = ValidationProbs(p, f.fit, checkpoint, tag, &motions, &by, &sizes);
     // Scored as the protocol scores what it holds out: per participant when it leaves one out.
-    const ValidationScoring scoring =
-        p.o.protocol == Protocol::kLopo ? ValidationScoring::kPerParticipant : ValidationScoring::kPooled;
-    r.choice = ChooseCandidate(p.info, motions, v, p.o.model, by, sizes, scoring);
+    r.choice = ChooseCandidate(p.info, motions, v, p.o.model, by, sizes, ScoringFor(p.o.protocol));
   } else {
     r.choice.kind = p.o.model == ModelChoice::kTrees ? model::DeployKind::kTrees : model::DeployKind::kNetwork;
     r.choice.forced = p.o.model != ModelChoice::kAuto;
@@ -237,23 +235,32 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
   return r;
 }
 
-// Each candidate's metrics over the folds (the blend's at each fold's own weight, or at
-// `weight` when the folds do not choose), and on the test split.
-// Each fitted candidate's metrics on the held motions (the blend's at `weight`), by name.
+// Each fitted candidate's probabilities of the same motions, by name, in the order the run's
+// files list them: the network, the trees, and their blend at `weight` (a fold's chosen one).
+using NamedProbs = std::vector<std::pair<std::string, torch::Tensor>>;
+NamedProbs NamedCandidates(const CandidateProbs& c, double weight) {
+  NamedProbs v;
+  if (c.network.defined()) v.emplace_back("network", c.network);
+  if (c.trees.defined()) v.emplace_back("trees", c.trees);
+  if (c.network.defined() && c.trees.defined()) v.emplace_back("blend", Blend(c, weight));
+  return v;
+}
+
+// Each candidate's metrics on the held motions, by name.
 std::map<std::string, Metrics> CandidateMetrics(const dataset::DatasetInfo& info, const std::vector<size_t>& held,
-                                                const CandidateProbs& c, double weight) {
+                                                const NamedProbs& c) {
   std::map<std::string, Metrics> m;
-  if (c.network.defined()) m["network"] = EvaluateProbabilities(info, held, c.network);
-  if (c.trees.defined()) m["trees"] = EvaluateProbabilities(info, held, c.trees);
-  if (c.network.defined() && c.trees.defined()) m["blend"] = EvaluateProbabilities(info, held, Blend(c, weight));
+  for (const auto& [name, probs] : c) m[name] = EvaluateProbabilities(info, held, probs);
   return m;
 }
 
+// Each candidate's metrics over the folds (the blend's at each fold's own weight, or at the
+// final fit's when the folds do not choose), and on the test split.
 struct CandidateTally {
   std::map<std::string, FoldStats> stats;
   std::map<std::string, std::vector<Metrics>> folds;
-  void Add(const dataset::DatasetInfo& info, const std::vector<size_t>& held, const CandidateProbs& c, double weight) {
-    for (const auto& [name, m] : CandidateMetrics(info, held, c, weight)) {
+  void Add(const dataset::DatasetInfo& info, const std::vector<size_t>& held, const NamedProbs& c) {
+    for (const auto& [name, m] : CandidateMetrics(info, held, c)) {
       stats[name].Add(m);
       folds[name].push_back(m);
     }
@@ -289,7 +296,8 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
   // Every left-out motion's probabilities, by the deployed model and by each candidate (the
   // blend at its fold's weight), in the folds' order.
   std::vector<size_t> held;
-  std::vector<torch::Tensor> deployed, network, tree_probs, blend;
+  std::vector<torch::Tensor> deployed;
+  std::vector<NamedProbs> fold_candidates;
   std::ostringstream lp;
   lp << "participant,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1,deployed\n";
   for (size_t i = 0; i < p.plan.folds.size(); ++i) {
@@ -297,13 +305,11 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
     const FoldResult r = FitAndTestFold(p, f, LopoName(f), LopoTag(f), /*choose=*/true);
     held.insert(held.end(), f.held.begin(), f.held.end());
     deployed.push_back(r.deployed);
-    if (r.held.network.defined()) network.push_back(r.held.network);
-    if (r.held.trees.defined()) tree_probs.push_back(r.held.trees);
-    if (r.held.network.defined() && r.held.trees.defined()) blend.push_back(Blend(r.held, r.choice.network_weight));
+    fold_candidates.push_back(NamedCandidates(r.held, r.choice.network_weight));
     recipes[i] = r.recipe;
     choices[i] = r.choice.ToJson();
     ++chosen[std::string(model::DeployKindName(r.choice.kind))];
-    tally.Add(p.info, f.held, r.held, r.choice.network_weight);
+    tally.Add(p.info, f.held, fold_candidates.back());
     if (r.held.trees.defined()) trees.folds.push_back({&f, r.held.trees});
     s->folds.push_back(r.metrics);
     s->fold_participants.push_back(f.participant);
@@ -322,12 +328,16 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
     s->deployed += (s->deployed.empty() ? "" : ", ") + kind + " " + std::to_string(n);
   s->deployed_reason = "chosen per left-out participant on validation folds of the others";
   WriteFileAtomic(p.Path("lopo.csv"), lp.str());
-  auto joined = [](const std::vector<torch::Tensor>& v) { return v.empty() ? torch::Tensor() : torch::cat(v, 0); };
   if (!held.empty()) {
-    WritePredictions(p.info, held, joined(deployed), p.Path("predictions.csv"));
-    WriteCandidatePredictions(p.info, held,
-                              {{"network", joined(network)}, {"trees", joined(tree_probs)}, {"blend", joined(blend)}},
-                              p.Path("candidate_predictions.csv"));
+    WritePredictions(p.info, held, torch::cat(deployed, 0), p.Path("predictions.csv"));
+    // Every fold fits the same candidates: each one's folds joined in order.
+    NamedProbs all;
+    for (size_t k = 0; k < fold_candidates.front().size(); ++k) {
+      std::vector<torch::Tensor> parts;
+      for (const NamedProbs& fold : fold_candidates) parts.push_back(fold.at(k).second);
+      all.emplace_back(fold_candidates.front()[k].first, torch::cat(parts, 0));
+    }
+    WriteCandidatePredictions(p.info, held, all, p.Path("candidate_predictions.csv"));
   }
   nlohmann::ordered_json j;
   j["protocol"] = ProtocolDescription(Protocol::kLopo, p.o.folds);
@@ -382,7 +392,7 @@ void WriteCrossValidation(const ProtocolRun& p, const CrossValidation& cv, const
     const Metrics m = EvaluateProbabilities(p.info, cv.folds[i]->held, Deployed(cv.held[i], choice));
     s->folds.push_back(m);
     stats.Add(m);
-    tally->Add(p.info, cv.folds[i]->held, cv.held[i], choice.network_weight);
+    tally->Add(p.info, cv.folds[i]->held, NamedCandidates(cv.held[i], choice.network_weight));
     csv << MetricsCsvRow(cv.folds[i]->name, m);
     if (p.log) {
       p.log("fold " + cv.folds[i]->name + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " +
@@ -487,7 +497,8 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv)
   s->deployed_reason = r.choice.reason;
   CandidateTally tally;
   WriteCrossValidation(p, cv, r.choice, s, &tally);
-  tally.Into(s, CandidateMetrics(p.info, p.plan.test, r.held, r.choice.network_weight));
+  const NamedProbs test = NamedCandidates(r.held, r.choice.network_weight);
+  tally.Into(s, CandidateMetrics(p.info, p.plan.test, test));
 
   const model::DeployInfo deploy = DeployedInfo(p, r, *s);
   const model::ModelConfig fc = r.net.net ? r.net.net->config : p.c;  // the chosen recipe's
@@ -495,15 +506,7 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv)
   model::ExportDeployed(r.net.net ? &r.net.net : nullptr, r.trees.defined() ? &r.trees : nullptr, fc, p.info.classes,
                         deploy, p.Path("reachnet.ts.pt"));
   WritePredictions(p.info, p.plan.test, r.deployed, p.Path("predictions.csv"));
-  if (!p.plan.test.empty()) {
-    WriteCandidatePredictions(
-        p.info, p.plan.test,
-        {{"network", r.held.network},
-         {"trees", r.held.trees},
-         {"blend", r.held.network.defined() && r.held.trees.defined() ? Blend(r.held, r.choice.network_weight)
-                                                                      : torch::Tensor()}},
-        p.Path("candidate_predictions.csv"));
-  }
+  if (!p.plan.test.empty()) WriteCandidatePredictions(p.info, p.plan.test, test, p.Path("candidate_predictions.csv"));
   analysis::WriteConfusionFigure(p.info.classes, s->test.confusion, s->test.precision_pct, p.Path("confusion.png"));
   WriteFinalMetrics(p, *s, r, fc, cv);
   WriteRunManifest(p, r, fc, deploy.window_s);
