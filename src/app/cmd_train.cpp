@@ -12,6 +12,7 @@
 #include "train_flags.h"
 #include "reachcast/train/run_artefacts.h"
 #include "reachcast/train/comparison.h"
+#include "reachcast/core/install_paths.h"
 #include "reachcast/core/progress.h"
 #include "reachcast/train/baseline.h"
 #include "reachcast/train/early.h"
@@ -45,11 +46,7 @@ CLI::Option* AddProtocolFlag(CLI::App* cmd, train::Protocol* p) {
                      "paper (test split + k-fold CV) or lopo (leave one participant out)");
 }
 
-std::string FitWorkerProgram() {
-  std::error_code ec;
-  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
-  return ec ? std::string() : self.string();
-}
+std::string FitWorkerProgram() { return RunningExecutable(); }
 
 void AddThreadFlags(CLI::App* cmd, train::RunOptions* o) {
   o->job_executable = FitWorkerProgram();

@@ -10,6 +10,7 @@
 
 #include "commands.h"
 #include "reachcast/core/error.h"
+#include "reachcast/core/install_paths.h"
 
 namespace reachcast::app {
 
@@ -31,10 +32,10 @@ bool IsNetworkCommand(std::string_view name) {
 }
 
 void ExecNetworkCommands(char** argv) {
-  std::error_code ec;
-  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
-  if (ec) throw InputError("/proc/self/exe", "path", "", "cannot find this executable's folder: " + ec.message());
-  const std::string nn = (self.parent_path() / "reachcast-nn").string();
+  std::string error;
+  const std::string self = RunningExecutable(&error);
+  if (self.empty()) throw InputError("/proc/self/exe", "path", "", "cannot find this executable's folder: " + error);
+  const std::string nn = (std::filesystem::path(self).parent_path() / "reachcast-nn").string();
   ::execv(nn.c_str(), argv);
   const int err = errno;
   throw InputError(nn, "executable", argv[1] ? argv[1] : "",

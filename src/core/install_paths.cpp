@@ -10,6 +10,16 @@
 
 namespace reachcast {
 
+std::string RunningExecutable(std::string* error) {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) {
+    if (error) *error = ec.message();
+    return "";
+  }
+  return self.string();
+}
+
 namespace {
 
 // The file this code was loaded from. For the main program glibc's dladdr gives argv[0], only a
@@ -22,7 +32,7 @@ std::string LoadedFrom() {
   Dl_info main_program{};
   const auto headers = reinterpret_cast<void*>(getauxval(AT_PHDR));
   if (headers && dladdr(headers, &main_program) != 0 && main_program.dli_fbase == info.dli_fbase) {
-    return "/proc/self/exe";
+    return RunningExecutable();
   }
   return info.dli_fname;
 }

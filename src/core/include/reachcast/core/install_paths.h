@@ -12,6 +12,10 @@ namespace reachcast {
 // PREFIX/share/reachcast of the running installation; "" when not run from one (a build tree).
 std::string InstalledDataDir();
 
+// The running executable's whole path, as the kernel names it (/proc/self/exe); "" when it
+// cannot be read, with the reason in *error.
+std::string RunningExecutable(std::string* error = nullptr);
+
 // The first that is set: the environment variable `env`, InstalledDataDir()/`installed` when
 // that folder exists, then `built` (the build tree's path, compiled in).
 std::string DataPath(const char* env, const std::string& installed, const std::string& built);
