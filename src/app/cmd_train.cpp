@@ -96,6 +96,10 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_option("--modality-dropout", o->train.modality_dropout,
                   "fusion: probability of dropping each branch per training sample")
       ->capture_default_str();
+  AddEnumFlag(cmd, "--recipe-for", &o->recipe_for, ChoicesOf(train::kRecipeForNames),
+              "whom the network's recipe is for: new-people (a face's landmarks as displacements from the window's "
+              "first row, a third of the learning rate, cosine-annealed), seen-people (positions, the preset's rate), "
+              "or auto: new-people when --protocol lopo, else seen-people");
   cmd->add_flag("--face-relative", o->face_relative, "landmarks as displacements from the window's first row");
   cmd->add_flag("--face-per-frame", o->face_per_frame,
                 "each frame's landmarks centred on their mean and divided by their RMS distance from it");

@@ -67,6 +67,8 @@ std::string CohortHead(const CalibrationOptions& o, const std::string& out, size
                                       : "no cross-validation (judged on the test split alone)";
   std::string flags;
   if (r.recipe_search) flags += " --recipe-search";
+  if (r.recipe_for != train::RecipeFor::kAuto)
+    flags += " --recipe-for " + std::string(train::RecipeForName(r.recipe_for));
   if (r.face_relative) flags += " --face-relative";
   if (r.face_per_frame) flags += " --face-per-frame";
   if (r.depth_input_pool > 0) flags += " --depth-pool " + std::to_string(r.depth_input_pool);

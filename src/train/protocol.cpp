@@ -74,6 +74,14 @@ std::string_view ValidationName(Validation v) { return NameOf(kValidationNames, 
 Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field) {
   return name.empty() ? Validation::kMotions : ParseName(kValidationNames, name, source, field);  // "": the default
 }
+std::string_view RecipeForName(RecipeFor r) { return NameOf(kRecipeForNames, r); }
+RecipeFor ParseRecipeFor(const std::string& name, const std::string& source, const std::string& field) {
+  return ParseName(kRecipeForNames, name, source, field);
+}
+RecipeFor ResolveRecipeFor(RecipeFor r, Protocol p) {
+  if (r != RecipeFor::kAuto) return r;
+  return p == Protocol::kLopo ? RecipeFor::kNewPeople : RecipeFor::kSeenPeople;
+}
 std::string_view ModelChoiceName(ModelChoice m) { return NameOf(kModelChoiceNames, m); }
 ModelChoice ParseModelChoice(const std::string& name, const std::string& source, const std::string& field) {
   return ParseName(kModelChoiceNames, name, source, field);

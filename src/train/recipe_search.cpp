@@ -155,12 +155,18 @@ std::string RecipeTrialName(const RecipeTrial& t) {
 
 Recipe Recipe::From(const RunOptions& o, const model::ModelConfig& base) {
   Recipe r;
+  r.made_for = ResolveRecipeFor(o.recipe_for, o.protocol);
   r.face_relative = base.face && o.face_relative;
   r.face_per_frame = base.face && o.face_per_frame;
   r.augment = o.train.augment;
   r.modality_dropout = o.train.modality_dropout;
   r.learning_rate = o.train.learning_rate;
   r.cosine = o.train.cosine_schedule;
+  if (base.face && r.made_for == RecipeFor::kNewPeople) {
+    // The recipe search's "slow_cosine_lr+face_relative", which these two need together.
+    r.Apply(RecipeChange::kFaceRelative, PresetLearningRate(base));
+    if (!r.cosine) r.Apply(RecipeChange::kSlowCosineLr, PresetLearningRate(base));
+  }
   return r;
 }
 
@@ -192,9 +198,13 @@ void Recipe::Into(const model::ModelConfig& base, const TrainOptions& train, mod
 }
 
 nlohmann::ordered_json Recipe::Json() const {
-  nlohmann::ordered_json j = {
-      {"face_relative", face_relative},       {"face_per_frame", face_per_frame}, {"augment", augment},
-      {"modality_dropout", modality_dropout}, {"learning_rate", learning_rate},   {"cosine_schedule", cosine}};
+  nlohmann::ordered_json j = {{"for", std::string(RecipeForName(made_for))},
+                              {"face_relative", face_relative},
+                              {"face_per_frame", face_per_frame},
+                              {"augment", augment},
+                              {"modality_dropout", modality_dropout},
+                              {"learning_rate", learning_rate},
+                              {"cosine_schedule", cosine}};
   if (!trials.empty()) j["chosen_by"] = chosen_by, j["trials"] = trials;
   return j;
 }

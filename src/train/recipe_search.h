@@ -44,10 +44,12 @@ std::string RecipeTrialName(const RecipeTrial& t);
 struct Recipe {
   bool face_relative = false, face_per_frame = false, augment = false, cosine = false;
   double modality_dropout = 0, learning_rate = 0;           // 0: the preset's
+  RecipeFor made_for = RecipeFor::kSeenPeople;              // the starting recipe's (resolved)
   nlohmann::ordered_json trials = nlohmann::json::array();  // the search's steps (empty without one)
   std::string chosen_by;                                    // what judged the trials
 
-  // The run's options for a network `base`.
+  // The run's options for a network `base`, from the starting recipe for the people
+  // o.recipe_for names (for a face, new people: relative landmarks, the slow schedule).
   static Recipe From(const RunOptions& o, const model::ModelConfig& base);
   // The change made (preset_learning_rate: the rate a 0 stands for).
   void Apply(RecipeChange c, double preset_learning_rate);

@@ -72,7 +72,8 @@ nlohmann::ordered_json HyperparametersJson(const RunOptions& o) {
                               {"modalities", o.modalities.Text()},
                               {"protocol", std::string(ProtocolName(o.protocol))},
                               {"validation", std::string(ValidationName(o.validation))},
-                              {"model_choice", std::string(ModelChoiceName(o.model))}};
+                              {"model_choice", std::string(ModelChoiceName(o.model))},
+                              {"recipe_for", std::string(RecipeForName(o.recipe_for))}};
   ForEachPlainHyperparameter(o, [&](const char* key, const auto& value) { j[key] = value; });
   nlohmann::ordered_json augmentation = nlohmann::ordered_json::object();
   ForEachAugmentationHyperparameter(o, [&](const char* key, const auto& value) { augmentation[key] = value; });
@@ -102,6 +103,9 @@ RunOptions RunOptionsFromHyperparameters(const nlohmann::json& j, const std::str
   o.protocol = ParseProtocol(name("protocol"), source, "hyperparameters.protocol");
   o.validation = ParseValidation(name("validation"), source, "hyperparameters.validation");
   o.model = ParseModelChoice(name("model_choice"), source, "hyperparameters.model_choice");
+  // Runs before the recipe for new people started from the recipe for seen people.
+  o.recipe_for = j.contains("recipe_for") ? ParseRecipeFor(name("recipe_for"), source, "hyperparameters.recipe_for")
+                                          : RecipeFor::kSeenPeople;
   ForEachPlainHyperparameter(o, [&](const char* key, auto& value) { get(j, key, &value); });
   if (!j.contains("augmentation") || !j.at("augmentation").is_object()) {
     throw InputError(file, "hyperparameters.augmentation", "", "missing");

@@ -625,6 +625,7 @@ TEST(Protocol, TheHyperparametersReadBackAsWritten) {
   o.model = ModelChoice::kBlend;
   o.observe_s = 0.3;
   o.recipe_search = o.face_relative = o.face_per_frame = true;
+  o.recipe_for = RecipeFor::kNewPeople;
   o.depth_input_pool = 3;
   o.with_baseline = false;
   o.train.epochs = 7, o.train.batch_size = 5, o.train.learning_rate = 2e-3, o.train.cosine_schedule = true;
@@ -644,7 +645,14 @@ TEST(Protocol, TheHyperparametersReadBackAsWritten) {
     EXPECT_NE(std::string(e.what()).find("jobs.json"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("hyperparameters.patience"), std::string::npos) << e.what();
   }
+  // A run from before the recipe for new people started from the recipe for seen people.
+  missing = j;
+  missing.erase("recipe_for");
+  EXPECT_EQ(RunOptionsFromHyperparameters(missing, "jobs.json").recipe_for, RecipeFor::kSeenPeople);
   nlohmann::json wrong = j;
+  wrong["recipe_for"] = "everyone";
+  EXPECT_THROW(RunOptionsFromHyperparameters(wrong, "jobs.json"), InputError);
+  wrong = j;
   wrong["augmentation"]["noise"] = "loud";
   EXPECT_THROW(RunOptionsFromHyperparameters(wrong, "jobs.json"), InputError);
   wrong = j;
@@ -770,6 +778,58 @@ TEST(Protocol, LeaveOneParticipantOut) {
   const std::string table = ComparisonTable({row});
   EXPECT_NE(table.find("LOPO top-1"), std::string::npos) << table;
   EXPECT_NE(table.find("| -      -       -      -"), std::string::npos) << table;
+}
+
+// The network's starting recipe follows whom the model is for: leaving one participant out
+// (new people) a face's landmarks are displacements from the window's first row, trained at a
+// third of the learning rate with a cosine schedule; the paper's split (people seen in
+// training) keeps positions at the preset's rate. --recipe-for overrides the protocol's, an
+// explicit rate is divided as the recipe search's slow schedule divides it, and a model
+// without a face is the same for both.
+TEST(Protocol, TheRecipeForNewPeopleTakesTheFacesDisplacementsAndTheSlowSchedule) {
+  auto recipe = [](const std::string& modalities, Protocol p, RecipeFor f = RecipeFor::kAuto, double lr = 0) {
+    RunOptions o = ShortRun(modalities, 0);
+    o.protocol = p;
+    o.recipe_for = f;
+    o.train.learning_rate = lr;
+    model::ModelConfig c = model::ModelConfig::For(o.preset);
+    c.SetModalities(o.modalities);
+    return Recipe::From(o, c);
+  };
+  const double preset = PresetLearningRate(model::ModelConfig::For(model::Preset::kCompact));
+  const Recipe lopo = recipe("face", Protocol::kLopo);
+  EXPECT_EQ(lopo.made_for, RecipeFor::kNewPeople);
+  EXPECT_TRUE(lopo.face_relative);
+  EXPECT_TRUE(lopo.cosine);
+  EXPECT_DOUBLE_EQ(lopo.learning_rate, preset / 3);
+  EXPECT_EQ(lopo.Json().at("for"), "new-people");
+  const Recipe paper = recipe("face", Protocol::kPaper);
+  EXPECT_EQ(paper.made_for, RecipeFor::kSeenPeople);
+  EXPECT_FALSE(paper.face_relative);
+  EXPECT_FALSE(paper.cosine);
+  EXPECT_EQ(paper.learning_rate, 0);
+  EXPECT_EQ(paper.Json().at("for"), "seen-people");
+  EXPECT_FALSE(recipe("face", Protocol::kLopo, RecipeFor::kSeenPeople).face_relative);
+  EXPECT_TRUE(recipe("face", Protocol::kPaper, RecipeFor::kNewPeople).face_relative);
+  EXPECT_DOUBLE_EQ(recipe("face", Protocol::kLopo, RecipeFor::kAuto, 6e-3).learning_rate, 2e-3);
+  const Recipe imu = recipe("imu", Protocol::kLopo);
+  EXPECT_FALSE(imu.face_relative);
+  EXPECT_FALSE(imu.cosine);
+  EXPECT_EQ(imu.learning_rate, 0);
+  EXPECT_THROW(ParseRecipeFor("everyone", "train", "--recipe-for"), InputError);
+  // A run leaving one participant out records and trains each fit with it.
+  ScratchDir dir("new_people");
+  RunOptions o = ShortRun("face", 0);
+  o.protocol = Protocol::kLopo;
+  RunProtocol(o, dir / "run");
+  nlohmann::json m;
+  std::ifstream(dir / "run/metrics.json") >> m;
+  for (const auto& person : m.at("participants")) {
+    EXPECT_EQ(person.at("recipe").at("for"), "new-people") << person.dump();
+    EXPECT_TRUE(person.at("recipe").at("face_relative").get<bool>()) << person.dump();
+    EXPECT_TRUE(person.at("recipe").at("cosine_schedule").get<bool>()) << person.dump();
+  }
+  EXPECT_EQ(m.at("hyperparameters").at("recipe_for"), "auto");
 }
 
 // --seeds: the run once per seed into its own folder, the same run as --seed gives, and each

@@ -40,6 +40,24 @@ std::string_view ValidationName(Validation v);  // "motions", "participants", "p
 // "motions" ("" says the same), "participants" or "participant-folds", else an InputError.
 Validation ParseValidation(const std::string& name, const std::string& source, const std::string& field);
 
+// Whom the network's starting recipe is for (docs/model.md, "Recipes for new people"):
+// kNewPeople, people the fit never saw: a face's landmarks as displacements from the window's
+// first row, with the slow schedule (a third of the learning rate, cosine-annealed), because
+// where a person sits and how their head and arm are built move every landmark position
+// while a reach's displacements stay alike across people (measured on reach-to-grasp and on
+// the simulated study, both left one participant out); kSeenPeople, the people it was trained
+// on (the paper's test split): positions, standardised per coordinate, at the preset's rate.
+// kAuto: the protocol's (new people when it leaves one participant out, else seen people).
+// Only a model with a face branch differs; --face-relative, --lr and --cosine still apply on
+// top, and the recipe search starts from it.
+enum class RecipeFor { kAuto, kNewPeople, kSeenPeople };
+inline constexpr EnumNames<RecipeFor, 3> kRecipeForNames{
+    {{RecipeFor::kAuto, "auto"}, {RecipeFor::kNewPeople, "new-people"}, {RecipeFor::kSeenPeople, "seen-people"}}};
+std::string_view RecipeForName(RecipeFor r);  // "auto", "new-people", "seen-people"
+RecipeFor ParseRecipeFor(const std::string& name, const std::string& source, const std::string& field);
+// kAuto resolved by the protocol: kNewPeople for kLopo, else kSeenPeople.
+RecipeFor ResolveRecipeFor(RecipeFor r, Protocol p);
+
 // What `train` deploys (docs/model.md, "The deployed model"): kAuto chooses among the
 // network, the gradient-boosted trees and their blend by validation on folds of whole
 // participants inside each fit's motions; the others force one (a blend's weight still comes

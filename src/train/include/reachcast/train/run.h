@@ -40,7 +40,11 @@ struct RunOptions {
   // a comparison's OUT/xgboost_<name>): the trees fitted once. Empty, or a run without trees
   // (--model network) or a single fold's job: nothing written.
   std::string trees_run;
-  // Landmarks as displacements from the window's first row (ModelConfig::face_relative).
+  // Whom the network's starting recipe is for (RecipeFor, protocol.h): kAuto, the protocol's
+  // (new people when it leaves one participant out).
+  RecipeFor recipe_for = RecipeFor::kAuto;
+  // Landmarks as displacements from the window's first row (ModelConfig::face_relative), in
+  // any recipe (the new-people recipe has them already).
   bool face_relative = false;
   // Each landmark row in its own reference, centred and scaled (ModelConfig::face_per_frame).
   bool face_per_frame = false;
