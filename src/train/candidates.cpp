@@ -12,8 +12,14 @@
 
 namespace reachcast::train {
 
-torch::Tensor Blend(const CandidateProbs& p, double network_weight) {
-  return (p.network * network_weight + p.trees * (1.0 - network_weight)).contiguous();
+const torch::Tensor& CandidateProbs::TreesOf(int stream) const {
+  if (stream < 0) return trees;
+  RC_CHECK(static_cast<size_t>(stream) < stream_trees.size(), "no trees of that stream");
+  return stream_trees[static_cast<size_t>(stream)];
+}
+
+torch::Tensor Blend(const CandidateProbs& p, double network_weight, int stream) {
+  return (p.network * network_weight + p.TreesOf(stream) * (1.0 - network_weight)).contiguous();
 }
 
 namespace {
@@ -89,6 +95,12 @@ nlohmann::ordered_json Choice::ToJson() const {
   j["scored"] = scoring == ValidationScoring::kPerParticipant ? "per participant" : "pooled";
   j["validation_scores"] = {
       {"network", Scores(val_network)}, {"trees", Scores(val_trees)}, {"blend", Scores(val_blend)}};
+  if (!val_trees_streams.empty()) {
+    j["trees_streams"] = trees_stream < 0 ? std::string("all") : val_trees_streams[size_t(trees_stream) + 1].first;
+    nlohmann::ordered_json by = nlohmann::ordered_json::object();
+    for (const auto& [name, m] : val_trees_streams) by[name] = Scores(m);
+    j["trees_streams_validation"] = by;
+  }
   if (!std::isnan(network_gain)) {
     j["gain_over_trees"] = {{"blend", {{"mean", blend_gain}, {"se", blend_gain_se}}},
                             {"network", {{"mean", network_gain}, {"se", network_gain_se}}}};
@@ -132,11 +144,22 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
   auto score = [&](const torch::Tensor& p) { return ScoreValidation(info, motions, p, scoring); };
   if (val.network.defined()) c.val_network = score(val.network);
   if (val.trees.defined()) c.val_trees = score(val.trees);
+  if (val.trees.defined() && !val.stream_trees.empty() && forced != ModelChoice::kTrees) {
+    // The trees' streams: a stream's trees alone replace the fusion's where they score higher.
+    RC_CHECK(val.stream_names.size() == val.stream_trees.size(), "a name per stream's trees");
+    c.val_trees_streams.emplace_back("all", c.val_trees);
+    for (size_t k = 0; k < val.stream_trees.size(); ++k) {
+      const Metrics m = score(val.stream_trees[k]);
+      c.val_trees_streams.emplace_back(val.stream_names[k], m);
+      if (Better(m, c.val_trees)) c.val_trees = m, c.trees_stream = static_cast<int>(k);
+    }
+  }
+  const torch::Tensor& trees = val.TreesOf(c.trees_stream);
   if (val.network.defined() && val.trees.defined()) {
     // The blend's weight: the best of 0.1 .. 0.9 on validation (the nearest to 0.5 on a tie).
     for (int k = 1; k <= 9; ++k) {
       const double w = 0.1 * k;
-      const Metrics m = score(Blend(val, w));
+      const Metrics m = score(Blend(val, w, c.trees_stream));
       const bool nearer = std::fabs(w - 0.5) < std::fabs(c.network_weight - 0.5);
       if (c.val_blend.n == 0 || Better(m, c.val_blend) || (!Better(c.val_blend, m) && nearer)) {
         c.val_blend = m;
@@ -173,10 +196,10 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
   // A candidate replaces the trees only when better by more than a standard error per unit.
   auto clearly_better = [&](const torch::Tensor& probs, double* gain, double* se) {
     if (!by_units) return true;
-    std::tie(*gain, *se) = GainOverTrees(info, motions, probs, val.trees, units);
+    std::tie(*gain, *se) = GainOverTrees(info, motions, probs, trees, units);
     return *gain > *se;
   };
-  const bool blend_ok = clearly_better(Blend(val, c.network_weight), &c.blend_gain, &c.blend_gain_se);
+  const bool blend_ok = clearly_better(Blend(val, c.network_weight, c.trees_stream), &c.blend_gain, &c.blend_gain_se);
   const bool network_ok = clearly_better(val.network, &c.network_gain, &c.network_gain_se);
   c.kind = model::DeployKind::kTrees;
   const Metrics* best = &c.val_trees;
@@ -191,8 +214,12 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
   char w[32];
   std::snprintf(w, sizeof(w), "%.1f", c.network_weight);
   const std::string scored = scoring == ValidationScoring::kPerParticipant ? ", per participant" : "";
+  const std::string trees_name = c.trees_stream < 0
+                                     ? "trees"
+                                     : "trees of " + val.stream_names[static_cast<size_t>(c.trees_stream)] +
+                                           " alone (all streams " + Text(c.val_trees_streams.front().second) + ")";
   c.reason = "highest validation macro-F1 (then top-1) on " + validation + scored + ": network " + Text(c.val_network) +
-             ", trees " + Text(c.val_trees) + ", blend (network weight " + w + ") " + Text(c.val_blend) +
+             ", " + trees_name + " " + Text(c.val_trees) + ", blend (network weight " + w + ") " + Text(c.val_blend) +
              " (top-1 / macro-F1)";
   if (by_units) {
     char g[220];
@@ -207,7 +234,7 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
 }
 
 TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig& c, Observation limit,
-                      const model::TreeParams& params) {
+                      const model::TreeParams& params, StreamTrees* streams) {
   std::vector<size_t> all(info.motions.size());
   for (size_t i = 0; i < all.size(); ++i) all[i] = i;
   const TensorSet windows = LoadTensors(info, all, c, limit);
@@ -216,6 +243,22 @@ TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig
   t.features = model::TreeFeatures(windows.data, t.spec);
   t.params = params;
   t.params.threads = std::max(1, params.threads);
+  if (streams != nullptr && c.Modalities().Count() > 1) {
+    for (const char* name : {"face", "imu", "depth"}) {
+      TreeData s = t;
+      const std::string n = name;
+      s.spec.face = n == "face" && t.spec.face;
+      s.spec.imu = n == "imu" && t.spec.imu;
+      s.spec.depth = n == "depth" && t.spec.depth;
+      if (!s.spec.face && !s.spec.imu && !s.spec.depth) continue;
+      s.spec.face_per_frame = s.spec.face && t.spec.face_per_frame;
+      if (!s.spec.face) s.spec.face_rows = 0;
+      if (!s.spec.imu) s.spec.imu_rows = 0;
+      if (!s.spec.depth) s.spec.depth_rows = 0;
+      s.features = model::TreeFeatures(windows.data, s.spec);
+      streams->emplace_back(n, std::move(s));
+    }
+  }
   return t;
 }
 

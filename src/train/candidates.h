@@ -23,10 +23,16 @@ namespace reachcast::train {
 // candidate was not fitted.
 struct CandidateProbs {
   torch::Tensor network, trees;
+  // A run on more than one stream: the trees fitted on each stream alone (stream_names[k]'s
+  // features only), so that a fusion can fall back to its best branch's trees; else empty.
+  std::vector<torch::Tensor> stream_trees;
+  std::vector<std::string> stream_names;
+  // The trees a choice deploys: every stream's (stream < 0) or stream_trees[stream].
+  const torch::Tensor& TreesOf(int stream) const;
 };
 
-// p = w network + (1 - w) trees.
-torch::Tensor Blend(const CandidateProbs& p, double network_weight);
+// p = w network + (1 - w) trees (TreesOf(stream)).
+torch::Tensor Blend(const CandidateProbs& p, double network_weight, int stream = -1);
 
 // How validation motions are scored, as the protocol scores what it holds out: pooled (the
 // paper's test split: every motion counts once), or per participant (leave one participant
@@ -49,7 +55,13 @@ struct Choice {
   double network_weight = 1.0;                // blend's
   bool forced = false;                        // --model network|trees|blend
   Metrics val_network, val_trees, val_blend;  // on the validation motions (empty where not fitted)
-  std::string validation;                     // how the validation motions were held out
+  // The trees deployed (alone or in the blend), in a run on more than one stream: every
+  // stream's (-1, "all"), or the one stream whose trees alone score highest on validation
+  // (macro-F1, then top-1; every stream's on a tie); val_trees is theirs. Each stream's
+  // validation, by name, beside the fusion's ("all").
+  int trees_stream = -1;
+  std::vector<std::pair<std::string, Metrics>> val_trees_streams;
+  std::string validation;  // how the validation motions were held out
   ValidationScoring scoring = ValidationScoring::kPooled;
   // Per candidate other than the trees: the mean and standard error over the validation folds
   // (over the validation participants when scored per participant) of its macro-F1 minus the
@@ -80,8 +92,11 @@ struct TreeData {
   model::FeatureMatrix features;
   model::TreeParams params;
 };
+// With `streams` and more than one stream in `c`: also each stream's alone, by name, from the
+// same windows (the fusion's fallback, CandidateProbs::stream_trees).
+using StreamTrees = std::vector<std::pair<std::string, TreeData>>;
 TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig& c, Observation limit,
-                      const model::TreeParams& params);
+                      const model::TreeParams& params, StreamTrees* streams = nullptr);
 model::TreeModel FitTrees(const TreeData& t, const dataset::DatasetInfo& info, const std::vector<size_t>& fit);
 
 // How a fit part's validation folds hold motions out: kInnerParticipantFolds folds of whole

@@ -67,6 +67,40 @@ TEST(Candidates, TheTreesAreReplacedOnlyByACandidateBetterByMoreThanOneStandardE
   EXPECT_TRUE(c.forced);
 }
 
+// A fusion whose trees on every stream are worse than one stream's trees alone (the other
+// streams' features only noise) falls back to that stream's trees, alone and in the blend, and
+// says so; with no stream better it keeps every stream's.
+TEST(Candidates, AFusionFallsBackToItsBestStreamsTrees) {
+  std::vector<size_t> motions, sizes;
+  const dataset::DatasetInfo info = ThreeFolds(&motions, &sizes);
+  CandidateProbs v;
+  v.trees = Probs(info, [](int i) { return i % 10 < 5; });  // every stream's: 50 % right
+  v.network = Probs(info, [](int i) { return i % 10 < 4; });
+  v.stream_names = {"face", "imu"};
+  v.stream_trees = {Probs(info, [](int i) { return i % 10 < 8; }),   // the face alone: 80 %
+                    Probs(info, [](int i) { return i % 10 < 3; })};  // the imu alone: 30 %
+  Choice c = ChooseCandidate(info, motions, v, ModelChoice::kAuto, "3 folds", sizes);
+  EXPECT_EQ(c.trees_stream, 0);
+  EXPECT_EQ(c.kind, model::DeployKind::kTrees) << c.reason;
+  EXPECT_DOUBLE_EQ(c.val_trees.top1, 0.8);
+  EXPECT_NE(c.reason.find("trees of face alone"), std::string::npos) << c.reason;
+  const auto j = c.ToJson();
+  EXPECT_EQ(j.at("trees_streams"), "face") << j.dump();
+  EXPECT_DOUBLE_EQ(j.at("trees_streams_validation").at("all").at("top1").get<double>(), 0.5);
+  EXPECT_DOUBLE_EQ(j.at("trees_streams_validation").at("imu").at("top1").get<double>(), 0.3);
+  // The blend is weighed with the stream's trees: a forced blend's validation is theirs mixed.
+  const Choice b = ChooseCandidate(info, motions, v, ModelChoice::kBlend, "3 folds", sizes);
+  EXPECT_EQ(b.trees_stream, 0);
+  EXPECT_TRUE(torch::equal(Blend(v, b.network_weight, 0),
+                           v.network * b.network_weight + v.stream_trees[0] * (1 - b.network_weight)));
+  EXPECT_GE(b.val_blend.macro_f1, c.val_trees.macro_f1 - 1e-9);  // weight 0.1 is near the face's
+  // No stream better than all of them: every stream's trees.
+  v.stream_trees[0] = Probs(info, [](int i) { return i % 10 < 5; });
+  c = ChooseCandidate(info, motions, v, ModelChoice::kAuto, "3 folds", sizes);
+  EXPECT_EQ(c.trees_stream, -1);
+  EXPECT_EQ(c.ToJson().at("trees_streams"), "all");
+}
+
 // Leave one participant out scores each person on their own: a network right for half the
 // people and one class for the other half beats the trees pooled (its errors are spread over
 // the classes of everyone's motions) but not per participant, where those people score near

@@ -44,6 +44,7 @@ struct ProtocolRun {
   Observation limit;
   ProtocolPlan plan;
   TreeData trees;
+  StreamTrees stream_trees;  // each stream's alone, in a run on more than one (PrepareTrees)
   bool fits_network = true, fits_trees = true;
   bool writes_trees_run = false;  // the trees candidate as the tree baseline's run (o.trees_run)
   std::string Path(const std::string& name) const { return (fs::path(out) / name).string(); }
@@ -70,6 +71,16 @@ struct ProtocolRun {
     }
     return FitTrees(trees, info, fit);
   }
+  // Each stream's trees alone, fitted on `fit`, predicting `held` (in the order of stream_trees).
+  void StreamTreesInto(const std::vector<size_t>& fit, const std::vector<size_t>& held, CandidateProbs* c,
+                       std::vector<model::TreeModel>* models = nullptr) const {
+    for (const auto& [name, data] : stream_trees) {
+      model::TreeModel m = FitTrees(data, info, fit);
+      c->stream_trees.push_back(m.Predict(data.features.Rows(held)));
+      c->stream_names.push_back(name);
+      if (models != nullptr) models->push_back(std::move(m));
+    }
+  }
   // The trees candidate's fits written as the baseline's run folder, when asked for.
   void WriteTreesRun(BaselineFits fits, RunSummary* s) const {
     if (!writes_trees_run) return;
@@ -82,7 +93,7 @@ struct ProtocolRun {
 void PrepareRunTrees(ProtocolRun* r) {
   model::ModelConfig tc = r->c;
   tc.face_per_frame = r->c.face && r->o.face_per_frame;
-  r->trees = PrepareTrees(r->info, tc, r->limit, BaselineFor(r->o).Params());
+  r->trees = PrepareTrees(r->info, tc, r->limit, BaselineFor(r->o).Params(), &r->stream_trees);
 }
 
 // Step 1: the options checked against each other and the dataset, the model fitted to it (and
@@ -148,6 +159,7 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
   *by = vf.by;
   const RunOptions inner = ValidationFitOptions(p.o);
   std::vector<torch::Tensor> net, trees;
+  std::vector<std::vector<torch::Tensor>> streams(p.fits_trees ? p.stream_trees.size() : 0);
   for (size_t g = 0; g < vf.folds.size(); ++g) {
     const auto& [tr, va] = vf.folds[g];
     const std::string gs = ValidationSuffix(g);
@@ -158,13 +170,22 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
       TrainResult r = FitWithRecipe(p.info, p.c, inner, tr, p.Path(fit_name), p.log, tag + gs, p.limit, &recipe);
       net.push_back(PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit)));
     }
-    if (p.fits_trees) trees.push_back(p.Trees(tr, fit_name).Predict(p.trees.features.Rows(va)));
+    if (p.fits_trees) {
+      trees.push_back(p.Trees(tr, fit_name).Predict(p.trees.features.Rows(va)));
+      CandidateProbs s;
+      p.StreamTreesInto(tr, va, &s);
+      for (size_t k = 0; k < streams.size(); ++k) streams[k].push_back(s.stream_trees[k]);
+    }
     motions->insert(motions->end(), va.begin(), va.end());
     fold_sizes->push_back(va.size());
   }
   CandidateProbs v;
   if (!net.empty()) v.network = torch::cat(net, 0);
   if (!trees.empty()) v.trees = torch::cat(trees, 0);
+  for (size_t k = 0; k < streams.size(); ++k) {
+    v.stream_trees.push_back(torch::cat(streams[k], 0));
+    v.stream_names.push_back(p.stream_trees[k].first);
+  }
   return v;
 }
 
@@ -172,8 +193,8 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
 torch::Tensor Deployed(const CandidateProbs& c, const Choice& choice) {
   switch (choice.kind) {
     case model::DeployKind::kNetwork: return c.network;
-    case model::DeployKind::kTrees: return c.trees;
-    case model::DeployKind::kBlend: return Blend(c, choice.network_weight);
+    case model::DeployKind::kTrees: return c.TreesOf(choice.trees_stream);
+    case model::DeployKind::kBlend: return Blend(c, choice.network_weight, choice.trees_stream);
   }
   return c.network;
 }
@@ -227,6 +248,10 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
   if (p.fits_trees) {
     r.trees = p.Trees(f.fit, checkpoint);
     r.held.trees = r.trees.Predict(p.trees.features.Rows(f.held));
+    std::vector<model::TreeModel> streams;
+    p.StreamTreesInto(f.fit, f.held, &r.held, &streams);
+    // The trees deployed are one stream's where the choice took them.
+    if (choose && r.choice.trees_stream >= 0) r.trees = std::move(streams.at(size_t(r.choice.trees_stream)));
   }
   if (choose) {
     r.deployed = Deployed(r.held, r.choice);
@@ -236,13 +261,14 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
 }
 
 // Each fitted candidate's probabilities of the same motions, by name, in the order the run's
-// files list them: the network, the trees, and their blend at `weight` (a fold's chosen one).
+// files list them: the network, the trees (every stream's), and their blend at `weight` with the trees
+// of `stream` (a fold's chosen ones; CandidateProbs::TreesOf).
 using NamedProbs = std::vector<std::pair<std::string, torch::Tensor>>;
-NamedProbs NamedCandidates(const CandidateProbs& c, double weight) {
+NamedProbs NamedCandidates(const CandidateProbs& c, double weight, int stream) {
   NamedProbs v;
   if (c.network.defined()) v.emplace_back("network", c.network);
   if (c.trees.defined()) v.emplace_back("trees", c.trees);
-  if (c.network.defined() && c.trees.defined()) v.emplace_back("blend", Blend(c, weight));
+  if (c.network.defined() && c.trees.defined()) v.emplace_back("blend", Blend(c, weight, stream));
   return v;
 }
 
@@ -305,7 +331,7 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
     const FoldResult r = FitAndTestFold(p, f, LopoName(f), LopoTag(f), /*choose=*/true);
     held.insert(held.end(), f.held.begin(), f.held.end());
     deployed.push_back(r.deployed);
-    fold_candidates.push_back(NamedCandidates(r.held, r.choice.network_weight));
+    fold_candidates.push_back(NamedCandidates(r.held, r.choice.network_weight, r.choice.trees_stream));
     recipes[i] = r.recipe;
     choices[i] = r.choice.ToJson();
     ++chosen[std::string(model::DeployKindName(r.choice.kind))];
@@ -392,7 +418,7 @@ void WriteCrossValidation(const ProtocolRun& p, const CrossValidation& cv, const
     const Metrics m = EvaluateProbabilities(p.info, cv.folds[i]->held, Deployed(cv.held[i], choice));
     s->folds.push_back(m);
     stats.Add(m);
-    tally->Add(p.info, cv.folds[i]->held, NamedCandidates(cv.held[i], choice.network_weight));
+    tally->Add(p.info, cv.folds[i]->held, NamedCandidates(cv.held[i], choice.network_weight, choice.trees_stream));
     csv << MetricsCsvRow(cv.folds[i]->name, m);
     if (p.log) {
       p.log("fold " + cv.folds[i]->name + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " +
@@ -480,7 +506,7 @@ model::DeployInfo DeployedInfo(const ProtocolRun& p, const FoldResult& r, const 
     for (const dataset::MotionEntry& m : p.info.motions)
       deploy.anytime_max_s = std::max(deploy.anytime_max_s, m.window_s);
   }
-  deploy.trees_features = p.trees.spec;
+  deploy.trees_features = r.trees.defined() ? r.trees.spec() : p.trees.spec;
   deploy.chosen = r.choice.ToJson();
   deploy.chosen["candidates"] = CandidatesJson(s);
   return deploy;
@@ -497,7 +523,7 @@ void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv)
   s->deployed_reason = r.choice.reason;
   CandidateTally tally;
   WriteCrossValidation(p, cv, r.choice, s, &tally);
-  const NamedProbs test = NamedCandidates(r.held, r.choice.network_weight);
+  const NamedProbs test = NamedCandidates(r.held, r.choice.network_weight, r.choice.trees_stream);
   tally.Into(s, CandidateMetrics(p.info, p.plan.test, test));
 
   const model::DeployInfo deploy = DeployedInfo(p, r, *s);

@@ -466,6 +466,40 @@ TEST(Protocol, AutoChoosesAmongTheCandidatesAndRecordsWhy) {
   EXPECT_EQ(EvaluateRun(dir / "run", "", "test", dir / "eval").confusion, s.test.confusion);
 }
 
+// A fusion whose first stream says nothing of the class (the fixture's face windows dealt to
+// other motions) falls back to its IMU's trees alone, which validate better than the trees on
+// both streams: the choice says so, the artefact's trees read the IMU alone, and evaluate,
+// running the artefact, gives the run's test figures.
+TEST(Protocol, AFusionDeploysItsBestStreamsTreesWhenTheyValidateBetter) {
+  ScratchDir dir("streams");
+  std::filesystem::copy(Data().dir, dir / "ds", std::filesystem::copy_options::recursive);
+  nlohmann::json ds;
+  std::ifstream(dir / "ds/dataset.json") >> ds;
+  auto& motions = ds.at("motions");
+  std::vector<nlohmann::json> face;
+  for (const auto& m : motions) face.push_back(m.at("face"));
+  for (size_t i = 0; i < motions.size(); ++i) motions[i]["face"] = face[(i * 7 + 3) % face.size()];
+  std::ofstream(dir / "ds/dataset.json") << ds.dump(1);
+  RunOptions o = ShortRun("face,imu", 0);
+  o.dataset = dir / "ds";
+  o.observe_s = 0.5;
+  o.train.epochs = 1;
+  o.model = ModelChoice::kAuto;
+  const RunSummary s = RunProtocol(o, dir / "run");
+  nlohmann::json m;
+  std::ifstream(dir / "run/metrics.json") >> m;
+  const auto& chosen = m.at("deployed");
+  ASSERT_EQ(chosen.at("trees_streams"), "imu") << chosen.dump();
+  const auto& by = chosen.at("trees_streams_validation");
+  EXPECT_GT(by.at("imu").at("macro_f1").get<double>(), by.at("all").at("macro_f1").get<double>()) << by.dump();
+  EXPECT_NE(chosen.at("reason").get<std::string>().find("trees of imu alone"), std::string::npos);
+  const model::DeployedModel a(dir / "run/reachnet.ts.pt");
+  ASSERT_NE(a.trees(), nullptr) << s.deployed;
+  EXPECT_FALSE(a.trees()->spec().face);
+  EXPECT_TRUE(a.trees()->spec().imu);
+  EXPECT_EQ(EvaluateRun(dir / "run", "", "test", dir / "eval").confusion, s.test.confusion);
+}
+
 // A run asked for its trees as the baseline's run (what a comparison does) writes the files
 // RunBaseline writes for the same options, byte for byte, in both protocols: the trees are
 // fitted once, not a second time beside the network.
