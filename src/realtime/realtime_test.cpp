@@ -453,7 +453,8 @@ TEST(Replay, DecisionsEqualTheOfflineEvaluation) {
 }
 
 // A trees or a blend artefact replays, through the streaming predictor, to the offline
-// evaluation's decisions on the same windows (the trees' features from the rows as they came);
+// evaluation's decisions on the same windows (the trees' features from the rows as they came;
+// the blend's trees, a fusion's, are the face's alone, the streams its choice took);
 // a window other than the trained one is refused, naming both, unless asked for on purpose,
 // and then every decision is marked off the window.
 TEST(Replay, TreesAndBlendDecideAsTheOfflineEvaluationAtTheirWindow) {
@@ -471,6 +472,13 @@ TEST(Replay, TreesAndBlendDecideAsTheOfflineEvaluationAtTheirWindow) {
     const model::DeployedModel m(run + "/reachnet.ts.pt");
     EXPECT_EQ(m.info().kind, run == d + "/run" ? model::DeployKind::kTrees : model::DeployKind::kBlend);
     EXPECT_DOUBLE_EQ(m.info().window_s, 0.5);
+    // The fusion's trees read the streams the choice took (the blend here takes the face's
+    // trees alone: the replay then computes the face's features only).
+    const std::string streams = m.info().chosen.value("trees_streams", std::string("all"));
+    ASSERT_NE(m.trees(), nullptr);
+    EXPECT_EQ(m.trees()->spec().face, streams == "all" || streams == "face") << streams;
+    EXPECT_EQ(m.trees()->spec().imu, streams == "all" || streams == "imu") << streams;
+    EXPECT_EQ(m.trees()->spec().depth, streams == "all" || streams == "depth") << streams;
     train::EvaluateRun(run, "", "all", run + "/eval");
     ReplayOptions o;
     o.recordings = d + "/rec";
