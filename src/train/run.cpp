@@ -71,15 +71,16 @@ struct ProtocolRun {
     }
     return FitTrees(trees, info, fit);
   }
-  // Each stream's trees alone, fitted on `fit`, predicting `held` (in the order of stream_trees).
-  void StreamTreesInto(const std::vector<size_t>& fit, const std::vector<size_t>& held, CandidateProbs* c,
-                       std::vector<model::TreeModel>* models = nullptr) const {
-    for (const auto& [name, data] : stream_trees) {
-      model::TreeModel m = FitTrees(data, info, fit);
-      c->stream_trees.push_back(m.Predict(data.features.Rows(held)));
-      c->stream_names.push_back(name);
-      if (models != nullptr) models->push_back(std::move(m));
-    }
+  // Stream k's trees alone, fitted on `fit`, their probabilities of `held` into c's
+  // stream_trees[k] (the others left undefined until fitted); the model returned.
+  model::TreeModel StreamTreesInto(size_t k, const std::vector<size_t>& fit, const std::vector<size_t>& held,
+                                   CandidateProbs* c) const {
+    c->stream_trees.resize(stream_trees.size());
+    c->stream_names.clear();
+    for (const auto& st : stream_trees) c->stream_names.push_back(st.first);
+    model::TreeModel m = FitTrees(stream_trees[k].second, info, fit);
+    c->stream_trees[k] = m.Predict(stream_trees[k].second.features.Rows(held));
+    return m;
   }
   // The trees candidate's fits written as the baseline's run folder, when asked for.
   void WriteTreesRun(BaselineFits fits, RunSummary* s) const {
@@ -89,11 +90,16 @@ struct ProtocolRun {
   }
 };
 
+// The choice without validation folds: a forced network or trees (nothing to weigh).
+bool NeedsValidation(ModelChoice m) { return m == ModelChoice::kAuto || m == ModelChoice::kBlend; }
+
 // The trees' features, which the trees see as the network's recipe starts (per frame or not).
 void PrepareRunTrees(ProtocolRun* r) {
   model::ModelConfig tc = r->c;
   tc.face_per_frame = r->c.face && r->o.face_per_frame;
-  r->trees = PrepareTrees(r->info, tc, r->limit, BaselineFor(r->o).Params(), &r->stream_trees);
+  // Each stream's trees too where the choice may take them (a fusion's fallback).
+  r->trees = PrepareTrees(r->info, tc, r->limit, BaselineFor(r->o).Params(),
+                          NeedsValidation(r->o.model) ? &r->stream_trees : nullptr);
 }
 
 // Step 1: the options checked against each other and the dataset, the model fitted to it (and
@@ -173,8 +179,10 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
     if (p.fits_trees) {
       trees.push_back(p.Trees(tr, fit_name).Predict(p.trees.features.Rows(va)));
       CandidateProbs s;
-      p.StreamTreesInto(tr, va, &s);
-      for (size_t k = 0; k < streams.size(); ++k) streams[k].push_back(s.stream_trees[k]);
+      for (size_t k = 0; k < streams.size(); ++k) {
+        p.StreamTreesInto(k, tr, va, &s);
+        streams[k].push_back(s.stream_trees[k]);
+      }
     }
     motions->insert(motions->end(), va.begin(), va.end());
     fold_sizes->push_back(va.size());
@@ -198,9 +206,6 @@ torch::Tensor Deployed(const CandidateProbs& c, const Choice& choice) {
   }
   return c.network;
 }
-
-// The choice without validation folds: a forced network or trees (nothing to weigh).
-bool NeedsValidation(ModelChoice m) { return m == ModelChoice::kAuto || m == ModelChoice::kBlend; }
 
 // The protocol's fold fits, named by their checkpoints (RUN/NAME.ckpt) and logged by their tags:
 // a left-out participant's, a cross-validation fold's, and the final fit on the training split.
@@ -248,10 +253,10 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
   if (p.fits_trees) {
     r.trees = p.Trees(f.fit, checkpoint);
     r.held.trees = r.trees.Predict(p.trees.features.Rows(f.held));
-    std::vector<model::TreeModel> streams;
-    p.StreamTreesInto(f.fit, f.held, &r.held, &streams);
-    // The trees deployed are one stream's where the choice took them.
-    if (choose && r.choice.trees_stream >= 0) r.trees = std::move(streams.at(size_t(r.choice.trees_stream)));
+    // The trees deployed are one stream's where the choice took them (a cross-validation fold,
+    // which does not choose, gets them once the final fit has: RunFinalFit).
+    if (choose && r.choice.trees_stream >= 0)
+      r.trees = p.StreamTreesInto(static_cast<size_t>(r.choice.trees_stream), f.fit, f.held, &r.held);
   }
   if (choose) {
     r.deployed = Deployed(r.held, r.choice);
@@ -515,9 +520,15 @@ model::DeployInfo DeployedInfo(const ProtocolRun& p, const FoldResult& r, const 
 // The final fit on the whole training split, its deployed model chosen on validation folds of
 // whole participants of the training split, tested on the test split: the weights, the
 // deployed artefact, predictions, the confusion figure, metrics.json and run.json.
-void RunFinalFit(const ProtocolRun& p, RunSummary* s, const CrossValidation& cv) {
+void RunFinalFit(const ProtocolRun& p, RunSummary* s, CrossValidation cv) {
   const EvalFold final_fold = FinalFold(p);
   FoldResult r = FitAndTestFold(p, final_fold, final_fold.name, final_fold.name, /*choose=*/true);
+  // The cross-validation folds report the chosen kind: with one stream's trees, theirs too.
+  if (r.choice.trees_stream >= 0) {
+    for (size_t i = 0; i < cv.folds.size(); ++i) {
+      p.StreamTreesInto(static_cast<size_t>(r.choice.trees_stream), cv.folds[i]->fit, cv.folds[i]->held, &cv.held[i]);
+    }
+  }
   s->test = r.metrics;
   s->deployed = std::string(model::DeployKindName(r.choice.kind));
   s->deployed_reason = r.choice.reason;

@@ -480,7 +480,7 @@ TEST(Protocol, AFusionDeploysItsBestStreamsTreesWhenTheyValidateBetter) {
   for (const auto& m : motions) face.push_back(m.at("face"));
   for (size_t i = 0; i < motions.size(); ++i) motions[i]["face"] = face[(i * 7 + 3) % face.size()];
   std::ofstream(dir / "ds/dataset.json") << ds.dump(1);
-  RunOptions o = ShortRun("face,imu", 0);
+  RunOptions o = ShortRun("face,imu", 2);  // its cross-validation folds report the same trees
   o.dataset = dir / "ds";
   o.observe_s = 0.5;
   o.train.epochs = 1;
@@ -493,6 +493,13 @@ TEST(Protocol, AFusionDeploysItsBestStreamsTreesWhenTheyValidateBetter) {
   const auto& by = chosen.at("trees_streams_validation");
   EXPECT_GT(by.at("imu").at("macro_f1").get<double>(), by.at("all").at("macro_f1").get<double>()) << by.dump();
   EXPECT_NE(chosen.at("reason").get<std::string>().find("trees of imu alone"), std::string::npos);
+  ASSERT_EQ(s.folds.size(), 2u);
+  if (s.deployed == "trees") {
+    // The folds' deployed figures are the IMU trees', not the trees on both streams.
+    bool differs = false;
+    for (size_t i = 0; i < 2; ++i) differs |= s.folds[i].confusion != s.Candidate("trees")->folds[i].confusion;
+    EXPECT_TRUE(differs);
+  }
   const model::DeployedModel a(dir / "run/reachnet.ts.pt");
   ASSERT_NE(a.trees(), nullptr) << s.deployed;
   EXPECT_FALSE(a.trees()->spec().face);
