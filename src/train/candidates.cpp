@@ -243,20 +243,20 @@ TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig
   t.features = model::TreeFeatures(windows.data, t.spec);
   t.params = params;
   t.params.threads = std::max(1, params.threads);
-  if (streams != nullptr && c.Modalities().Count() > 1) {
-    for (const char* name : {"face", "imu", "depth"}) {
+  const model::ModalitySet present = c.Modalities();
+  if (streams != nullptr && present.Count() > 1) {
+    for (model::Branch b : model::kAllBranches) {
+      if (!present.Has(b)) continue;
       TreeData s = t;
-      const std::string n = name;
-      s.spec.face = n == "face" && t.spec.face;
-      s.spec.imu = n == "imu" && t.spec.imu;
-      s.spec.depth = n == "depth" && t.spec.depth;
-      if (!s.spec.face && !s.spec.imu && !s.spec.depth) continue;
+      s.spec.face = b == model::Branch::kFace;
+      s.spec.imu = b == model::Branch::kImu;
+      s.spec.depth = b == model::Branch::kDepth;
       s.spec.face_per_frame = s.spec.face && t.spec.face_per_frame;
       if (!s.spec.face) s.spec.face_rows = 0;
       if (!s.spec.imu) s.spec.imu_rows = 0;
       if (!s.spec.depth) s.spec.depth_rows = 0;
       s.features = model::TreeFeatures(windows.data, s.spec);
-      streams->emplace_back(n, std::move(s));
+      streams->emplace_back(std::string(model::BranchName(b)), std::move(s));
     }
   }
   return t;
