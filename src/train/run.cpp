@@ -93,13 +93,14 @@ struct ProtocolRun {
 // The choice without validation folds: a forced network or trees (nothing to weigh).
 bool NeedsValidation(ModelChoice m) { return m == ModelChoice::kAuto || m == ModelChoice::kBlend; }
 
-// The trees' features, which the trees see as the network's recipe starts (per frame or not).
-void PrepareRunTrees(ProtocolRun* r) {
+// The trees' features, which the trees see as the network's recipe starts (per frame or not);
+// with `streams`, each stream's too where the choice may take them (a fusion's fallback). A fit
+// job fits only the trees on all streams (the run fits each stream's itself), so it asks for none.
+void PrepareRunTrees(ProtocolRun* r, bool streams) {
   model::ModelConfig tc = r->c;
   tc.face_per_frame = r->c.face && r->o.face_per_frame;
-  // Each stream's trees too where the choice may take them (a fusion's fallback).
   r->trees = PrepareTrees(r->info, tc, r->limit, BaselineFor(r->o).Params(),
-                          NeedsValidation(r->o.model) ? &r->stream_trees : nullptr);
+                          streams && NeedsValidation(r->o.model) ? &r->stream_trees : nullptr);
 }
 
 // Step 1: the options checked against each other and the dataset, the model fitted to it (and
@@ -128,7 +129,7 @@ ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, cons
   r.fits_network = o.model != ModelChoice::kTrees;
   r.fits_trees = o.model != ModelChoice::kNetwork;
   r.writes_trees_run = r.fits_trees && !o.trees_run.empty() && o.only_fold == 0;
-  if (r.fits_trees && trees_now) PrepareRunTrees(&r);
+  if (r.fits_trees && trees_now) PrepareRunTrees(&r, /*streams=*/true);
   return r;
 }
 
@@ -613,7 +614,7 @@ void RunFits::Fit(size_t i) {
   const PlannedFit& f = fits_.at(i);
   if (f.trees) {
     if (p.o.fit_cache.empty()) throw std::logic_error("RunFits::Fit: trees need RunOptions::fit_cache");
-    if (!state_->trees_ready) PrepareRunTrees(&p), state_->trees_ready = true;
+    if (!state_->trees_ready) PrepareRunTrees(&p, /*streams=*/false), state_->trees_ready = true;
     fs::create_directories(p.o.fit_cache);
     WriteFileAtomic(CachedTreesPath(p.o.fit_cache, f.name), FitTrees(p.trees, p.info, f.motions).Bytes());
     return;
