@@ -84,8 +84,9 @@ train::LogFn TrainingLog(ProgressLine* progress, bool debug_epochs) {
 void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   o->model = train::ModelChoice::kAuto;  // the commands' default
   AddEnumFlag(cmd, "--model", &o->model, ChoicesOf(train::kModelChoiceNames),
-              "what to deploy: auto (the network, the gradient-boosted trees or their blend, chosen by validation "
-              "on folds of whole participants), network, trees or blend");
+              "what to deploy: auto (the network, the gradient-boosted trees or their blend, chosen by validation: "
+              "on folds of whole participants for new people, on the cross-validation folds for the people trained "
+              "on), network, trees or blend");
   cmd->add_option("--epochs", o->train.epochs, "maximum epochs")->capture_default_str();
   cmd->add_option("--batch-size", o->train.batch_size, "motions per step")->capture_default_str();
   cmd->add_option("--lr", o->train.learning_rate, "Adam learning rate (0: the preset's)")->capture_default_str();
@@ -97,9 +98,10 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
                   "fusion: probability of dropping each branch per training sample")
       ->capture_default_str();
   AddEnumFlag(cmd, "--recipe-for", &o->recipe_for, ChoicesOf(train::kRecipeForNames),
-              "whom the network's recipe is for: new-people (a face's landmarks as displacements from the window's "
-              "first row, a third of the learning rate, cosine-annealed), seen-people (positions, the preset's rate), "
-              "or auto: new-people when --protocol lopo, else seen-people");
+              "whom the model is for: new-people (a face's landmarks as displacements from the window's first row, a "
+              "third of the learning rate, cosine-annealed; the deployed model chosen on folds of whole "
+              "participants), seen-people (positions, the preset's rate; with --protocol paper chosen on its "
+              "cross-validation folds), or auto: new-people when --protocol lopo, else seen-people");
   cmd->add_flag("--face-relative", o->face_relative, "landmarks as displacements from the window's first row");
   cmd->add_flag("--face-per-frame", o->face_per_frame,
                 "each frame's landmarks centred on their mean and divided by their RMS distance from it");

@@ -1,6 +1,7 @@
 // The candidates a fit chooses its deployed model from (docs/model.md, "The deployed model"):
-// the network, the gradient-boosted trees and their blend, judged on validation folds of whole
-// participants inside the fit's own motions. Internal to the train layer (run.cpp).
+// the network, the gradient-boosted trees and their blend, judged on validation folds (of whole
+// participants inside the fit's own motions, or the paper protocol's cross-validation folds
+// for the people it was trained on). Internal to the train layer (run.cpp).
 #pragma once
 
 #include <torch/torch.h>

@@ -1,5 +1,6 @@
 // One run of the protocol (run.h): the options checked, the folds fitted with every candidate,
-// the deployed model chosen by validation on whole participants, and the run's files written.
+// the deployed model chosen by validation (on whole participants, or, for the people it was
+// trained on, on the paper protocol's cross-validation folds), and the run's files written.
 // The pieces it uses live by job: protocol.cpp (folds), recipe_search.cpp (the network's fits),
 // candidates.cpp (the choice), records.cpp (what is written), run_artefacts.cpp (reading back).
 #include "reachcast/train/run.h"
@@ -220,6 +221,18 @@ std::string FoldTag(const ProtocolRun& p, const EvalFold& f) {
 bool FitsFold(const ProtocolRun& p, size_t i) {
   return (p.o.only_fold == 0 || static_cast<int>(i) + 1 == p.o.only_fold) && !p.plan.folds[i].held.empty();
 }
+// Whether the paper protocol's final fit chooses its deployed model on the run's own
+// cross-validation folds of the training split rather than on folds of whole participants:
+// when the model is for the people it was trained on (RecipeFor kSeenPeople, the paper
+// protocol's default), as the test split holds other motions of those people; it needs two or
+// more folds fitted (not an --only-fold job) and a choice to make.
+bool ChoosesOnCrossValidation(const ProtocolRun& p) {
+  if (p.o.protocol != Protocol::kPaper || !NeedsValidation(p.o.model) || p.o.only_fold != 0) return false;
+  if (ResolveRecipeFor(p.o.recipe_for, p.o.protocol) != RecipeFor::kSeenPeople) return false;
+  size_t fitted = 0;
+  for (size_t i = 0; i < p.plan.folds.size(); ++i) fitted += FitsFold(p, i) ? 1 : 0;
+  return fitted >= 2;
+}
 EvalFold FinalFold(const ProtocolRun& p) {
   EvalFold f;
   f.name = "final";
@@ -229,11 +242,14 @@ EvalFold FinalFold(const ProtocolRun& p) {
 }
 
 // One fold: the candidates fitted on its motions and tested on the held ones; with `choose`,
-// the deployed one chosen on validation folds of its own motions (else the caller chooses).
+// the deployed one `chosen` (made on the run's cross-validation folds) or, without it, chosen on
+// validation folds of its own motions (else the caller chooses).
 FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::string& checkpoint,
-                          const std::string& tag, bool choose) {
+                          const std::string& tag, bool choose, const Choice* chosen = nullptr) {
   FoldResult r;
-  if (choose && NeedsValidation(p.o.model)) {
+  if (choose && chosen) {
+    r.choice = *chosen;
+  } else if (choose && NeedsValidation(p.o.model)) {
     std::vector<size_t> motions;
     std::string by;
     std::vector<size_t> sizes;
@@ -406,11 +422,41 @@ CrossValidation RunCrossValidationFits(const ProtocolRun& p) {
     if (!FitsFold(p, f)) continue;
     const EvalFold& fold = p.plan.folds[f];
     FoldResult r = FitAndTestFold(p, fold, FoldName(fold), FoldTag(p, fold), /*choose=*/false);
+    // Each stream's trees alone too where these folds make the choice (a fusion's fallback).
+    if (p.fits_trees && ChoosesOnCrossValidation(p)) {
+      for (size_t k = 0; k < p.stream_trees.size(); ++k) p.StreamTreesInto(k, fold.fit, fold.held, &r.held);
+    }
     cv.folds.push_back(&fold);
     cv.held.push_back(r.held);
     cv.recipes.push_back(r.recipe);
   }
   return cv;
+}
+
+// The deployed model chosen on the cross-validation folds' held motions (ChoosesOnCrossValidation):
+// each candidate's predictions of them, joined in the folds' order, scored pooled as the test
+// split is, the one-standard-error rule taken over the folds.
+Choice ChooseOnCrossValidation(const ProtocolRun& p, const CrossValidation& cv) {
+  std::vector<size_t> motions, sizes;
+  std::vector<torch::Tensor> net, trees;
+  std::vector<std::vector<torch::Tensor>> streams(cv.held.front().stream_trees.size());
+  for (size_t i = 0; i < cv.folds.size(); ++i) {
+    const CandidateProbs& h = cv.held[i];
+    motions.insert(motions.end(), cv.folds[i]->held.begin(), cv.folds[i]->held.end());
+    sizes.push_back(cv.folds[i]->held.size());
+    if (h.network.defined()) net.push_back(h.network);
+    if (h.trees.defined()) trees.push_back(h.trees);
+    for (size_t k = 0; k < streams.size(); ++k) streams[k].push_back(h.stream_trees.at(k));
+  }
+  CandidateProbs v;
+  if (!net.empty()) v.network = torch::cat(net, 0);
+  if (!trees.empty()) v.trees = torch::cat(trees, 0);
+  for (size_t k = 0; k < streams.size(); ++k) v.stream_trees.push_back(torch::cat(streams[k], 0));
+  v.stream_names = cv.held.front().stream_names;
+  const std::string by = std::to_string(cv.folds.size()) +
+                         " cross-validation folds of the training split (other motions of the same people, as the "
+                         "test split holds)";
+  return ChooseCandidate(p.info, motions, v, p.o.model, by, sizes, ValidationScoring::kPooled);
 }
 
 // The deployed model's folds (OUT/cv_folds.csv, or OUT/fold<k>_metrics.csv for an
@@ -518,16 +564,24 @@ model::DeployInfo DeployedInfo(const ProtocolRun& p, const FoldResult& r, const 
   return deploy;
 }
 
-// The final fit on the whole training split, its deployed model chosen on validation folds of
-// whole participants of the training split, tested on the test split: the weights, the
-// deployed artefact, predictions, the confusion figure, metrics.json and run.json.
+// The final fit on the whole training split, tested on the test split, its deployed model
+// chosen on the run's cross-validation folds (a model for the people it was trained on:
+// ChoosesOnCrossValidation) or else on validation folds of whole participants of the training
+// split: the weights, the deployed artefact, predictions, the confusion figure, metrics.json
+// and run.json.
 void RunFinalFit(const ProtocolRun& p, RunSummary* s, CrossValidation cv) {
   const EvalFold final_fold = FinalFold(p);
-  FoldResult r = FitAndTestFold(p, final_fold, final_fold.name, final_fold.name, /*choose=*/true);
-  // The cross-validation folds report the chosen kind: with one stream's trees, theirs too.
+  std::optional<Choice> on_cv;
+  if (ChoosesOnCrossValidation(p)) on_cv = ChooseOnCrossValidation(p, cv);
+  FoldResult r =
+      FitAndTestFold(p, final_fold, final_fold.name, final_fold.name, /*choose=*/true, on_cv ? &*on_cv : nullptr);
+  // The cross-validation folds report the chosen kind: with one stream's trees, theirs too
+  // (already fitted where the folds made the choice).
   if (r.choice.trees_stream >= 0) {
+    const auto k = static_cast<size_t>(r.choice.trees_stream);
     for (size_t i = 0; i < cv.folds.size(); ++i) {
-      p.StreamTreesInto(static_cast<size_t>(r.choice.trees_stream), cv.folds[i]->fit, cv.folds[i]->held, &cv.held[i]);
+      const auto& st = cv.held[i].stream_trees;
+      if (k >= st.size() || !st[k].defined()) p.StreamTreesInto(k, cv.folds[i]->fit, cv.folds[i]->held, &cv.held[i]);
     }
   }
   s->test = r.metrics;
@@ -583,7 +637,7 @@ std::vector<PlannedFit> PlanFits(const ProtocolRun& p) {
   }
   if (p.o.only_fold == 0) {
     const EvalFold f = FinalFold(p);
-    fold(f, f.name, f.name, true);
+    fold(f, f.name, f.name, /*choose=*/!ChoosesOnCrossValidation(p));  // the folds above choose
   }
   return v;
 }

@@ -64,6 +64,12 @@ const dataset::DatasetInfo& Data() {
   return info;
 }
 
+// Four people, made once per test process.
+const dataset::DatasetInfo& FourPeople() {
+  static const dataset::DatasetInfo info = SimulatedFixture("four_people", 4);
+  return info;
+}
+
 // Data()'s recordings extracted again with other windows, into ds_<name>.
 dataset::DatasetInfo ExtractAgain(const std::string& name, double window_s, double window_fraction) {
   const std::string d = testing_util::ProcessFixtureDir("trainer_fixture");
@@ -461,9 +467,59 @@ TEST(Protocol, AutoChoosesAmongTheCandidatesAndRecordsWhy) {
   const model::DeployedModel a(dir / "run/reachnet.ts.pt");
   EXPECT_EQ(std::string(model::DeployKindName(a.info().kind)), s.deployed);
   EXPECT_DOUBLE_EQ(a.info().window_s, 0.5);
-  EXPECT_EQ(std::filesystem::exists(dir / "run/model.pt"), a.info().HasNetwork());
+  // The artefact holds a network where it deploys one; model.pt is the final fit's network
+  // candidate, written whether deployed or not.
+  EXPECT_EQ(a.info().HasNetwork(), s.deployed != "trees") << s.deployed;
+  EXPECT_TRUE(std::filesystem::exists(dir / "run/model.pt"));
   // evaluate runs the artefact: the test split's figures again.
   EXPECT_EQ(EvaluateRun(dir / "run", "", "test", dir / "eval").confusion, s.test.confusion);
+}
+
+// The paper protocol's model is for the people it was trained on (its test split holds their
+// other motions): its choice is made on the run's own cross-validation folds, as that split is
+// drawn, from the candidates' predictions of those folds (pooled, the same figures the folds
+// report), and the final fit makes no validation fits of its own. For new people
+// (--recipe-for new-people) it chooses on validation folds of its own (of whole participants
+// where there are three or more), with their fits.
+TEST(Protocol, ThePaperProtocolChoosesOnItsCrossValidationFoldsForTheSamePeople) {
+  ScratchDir dir("choice_cv");
+  auto final_validation_checkpoints = [](const std::filesystem::path& run) {
+    size_t n = 0;
+    for (const auto& e : std::filesystem::directory_iterator(run)) {
+      const std::string name = e.path().filename().string();
+      if (name.rfind("final.val", 0) == 0 && e.path().extension() == ".ckpt") ++n;
+    }
+    return n;
+  };
+  RunOptions o = ShortAutoRun(Protocol::kPaper);
+  const RunSummary s = RunProtocol(o, dir / "seen");
+  nlohmann::json m;
+  std::ifstream(dir / "seen/metrics.json") >> m;
+  const auto& chosen = m.at("deployed");
+  EXPECT_EQ(chosen.at("validation"),
+            "2 cross-validation folds of the training split (other motions of the same people, as the test split "
+            "holds)");
+  EXPECT_EQ(chosen.at("scored"), "pooled");
+  // Each candidate's validation is its folds' predictions pooled.
+  for (const char* name : {"network", "trees"}) {
+    const CandidateSummary* c = s.Candidate(name);
+    ASSERT_NE(c, nullptr) << name;
+    std::vector<int> truth, predicted;
+    for (const Metrics& f : c->folds) {
+      truth.insert(truth.end(), f.truth.begin(), f.truth.end());
+      predicted.insert(predicted.end(), f.predicted.begin(), f.predicted.end());
+    }
+    const Metrics pooled = Evaluate(truth, predicted, Data().classes);
+    EXPECT_DOUBLE_EQ(chosen.at("validation_scores").at(name).at("macro_f1").get<double>(), pooled.macro_f1) << name;
+    EXPECT_DOUBLE_EQ(chosen.at("validation_scores").at(name).at("top1").get<double>(), pooled.top1) << name;
+  }
+  EXPECT_EQ(final_validation_checkpoints(dir / "seen"), 0u);
+  o.recipe_for = RecipeFor::kNewPeople;
+  RunProtocol(o, dir / "new");
+  std::ifstream(dir / "new/metrics.json") >> m;
+  // (the fixture's two people are too few for folds of whole participants: folds of motions)
+  EXPECT_EQ(m.at("deployed").at("validation"), "3 stratified folds of motions (fewer than three participants)");
+  EXPECT_EQ(final_validation_checkpoints(dir / "new"), 3u);
 }
 
 // A fusion whose first stream says nothing of the class (the fixture's face windows dealt to
@@ -592,12 +648,6 @@ TEST(Protocol, FitsInTwoProcessesGiveTheSameRuns) {
       same("one_" + tag, name, files);
     }
   }
-}
-
-// Four people, made once per test process.
-const dataset::DatasetInfo& FourPeople() {
-  static const dataset::DatasetInfo info = SimulatedFixture("four_people", 4);
-  return info;
 }
 
 // Leave one of four people out: each left-out person's three inner folds hold out one of the

@@ -49,7 +49,10 @@ Validation ParseValidation(const std::string& name, const std::string& source, c
 // on (the paper's test split): positions, standardised per coordinate, at the preset's rate.
 // kAuto: the protocol's (new people when it leaves one participant out, else seen people).
 // Only a model with a face branch differs; --face-relative, --lr and --cosine still apply on
-// top, and the recipe search starts from it.
+// top, and the recipe search starts from it. It also says how the deployed model is
+// validated: for new people on folds of whole participants; for seen people, in the paper
+// protocol, on the run's cross-validation folds of the training split (other motions of the
+// same people, as its test split is drawn), where there are two or more.
 enum class RecipeFor { kAuto, kNewPeople, kSeenPeople };
 inline constexpr EnumNames<RecipeFor, 3> kRecipeForNames{
     {{RecipeFor::kAuto, "auto"}, {RecipeFor::kNewPeople, "new-people"}, {RecipeFor::kSeenPeople, "seen-people"}}};
@@ -59,9 +62,10 @@ RecipeFor ParseRecipeFor(const std::string& name, const std::string& source, con
 RecipeFor ResolveRecipeFor(RecipeFor r, Protocol p);
 
 // What `train` deploys (docs/model.md, "The deployed model"): kAuto chooses among the
-// network, the gradient-boosted trees and their blend by validation on folds of whole
-// participants inside each fit's motions; the others force one (a blend's weight still comes
-// from validation).
+// network, the gradient-boosted trees and their blend by validation (on folds of whole
+// participants inside each fit's motions, or on the paper protocol's cross-validation folds
+// for the people it was trained on: RecipeFor); the others force one (a blend's weight still
+// comes from validation).
 enum class ModelChoice { kAuto, kNetwork, kTrees, kBlend };
 inline constexpr EnumNames<ModelChoice, 4> kModelChoiceNames{{{ModelChoice::kAuto, "auto"},
                                                               {ModelChoice::kNetwork, "network"},

@@ -20,7 +20,8 @@ struct RunOptions {
   std::string dataset;
   // The commands (train, compare, calibrate, demo) default to kAuto (--model auto); a caller of
   // the library gets the network alone unless it asks (auto fits three more networks per
-  // choice, on the validation folds).
+  // choice, on the validation folds; none in the paper protocol for seen people, whose choice
+  // is made on its cross-validation folds' fits).
   ModelChoice model = ModelChoice::kNetwork;
   model::Preset preset = model::Preset::kCompact;
   model::ModalitySet modalities;  // all three: the fusion
@@ -40,8 +41,9 @@ struct RunOptions {
   // a comparison's OUT/xgboost_<name>): the trees fitted once. Empty, or a run without trees
   // (--model network) or a single fold's job: nothing written.
   std::string trees_run;
-  // Whom the network's starting recipe is for (RecipeFor, protocol.h): kAuto, the protocol's
-  // (new people when it leaves one participant out).
+  // Whom the model is for (RecipeFor, protocol.h): the network's starting recipe and the
+  // folds its deployed model is chosen on. kAuto, the protocol's (new people when it leaves
+  // one participant out).
   RecipeFor recipe_for = RecipeFor::kAuto;
   // Landmarks as displacements from the window's first row (ModelConfig::face_relative), in
   // any recipe (the new-people recipe has them already).
