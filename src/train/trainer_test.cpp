@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <unistd.h>
 
 #include <map>
@@ -29,6 +30,7 @@
 #include "reachcast/train/trainer.h"
 #include "augment.h"
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include "test_util.h"
 #include "folds.h"
@@ -68,6 +70,15 @@ const dataset::DatasetInfo& Data() {
 const dataset::DatasetInfo& FourPeople() {
   static const dataset::DatasetInfo info = SimulatedFixture("four_people", 4);
   return info;
+}
+
+// A copy of Data()'s dataset in `to`, its dataset.json's motions rewritten by `rewrite`.
+void CopyOfDataWithMotions(const std::filesystem::path& to, const std::function<void(nlohmann::json*)>& rewrite) {
+  std::filesystem::copy(Data().dir, to, std::filesystem::copy_options::recursive);
+  nlohmann::json ds;
+  std::ifstream(to / "dataset.json") >> ds;
+  rewrite(&ds.at("motions"));
+  std::ofstream(to / "dataset.json") << ds.dump(1);
 }
 
 // Data()'s recordings extracted again with other windows, into ds_<name>.
@@ -528,14 +539,11 @@ TEST(Protocol, ThePaperProtocolChoosesOnItsCrossValidationFoldsForTheSamePeople)
 // running the artefact, gives the run's test figures.
 TEST(Protocol, AFusionDeploysItsBestStreamsTreesWhenTheyValidateBetter) {
   ScratchDir dir("streams");
-  std::filesystem::copy(Data().dir, dir / "ds", std::filesystem::copy_options::recursive);
-  nlohmann::json ds;
-  std::ifstream(dir / "ds/dataset.json") >> ds;
-  auto& motions = ds.at("motions");
-  std::vector<nlohmann::json> face;
-  for (const auto& m : motions) face.push_back(m.at("face"));
-  for (size_t i = 0; i < motions.size(); ++i) motions[i]["face"] = face[(i * 7 + 3) % face.size()];
-  std::ofstream(dir / "ds/dataset.json") << ds.dump(1);
+  CopyOfDataWithMotions(dir / "ds", [](nlohmann::json* motions) {
+    std::vector<nlohmann::json> face;
+    for (const auto& m : *motions) face.push_back(m.at("face"));
+    for (size_t i = 0; i < motions->size(); ++i) (*motions)[i]["face"] = face[(i * 7 + 3) % face.size()];
+  });
   RunOptions o = ShortRun("face,imu", 2);  // its cross-validation folds report the same trees
   o.dataset = dir / "ds";
   o.observe_s = 0.5;
@@ -1024,13 +1032,11 @@ TEST(Protocol, RecipeSearchChoosesOnValidationAndRecordsIt) {
 // training part, and records what judged it; the exported model is that fit.
 TEST(Protocol, RecipeSearchOnParticipantFoldsJudgesOnUnseenPeople) {
   ScratchDir dir("recipe_people");
-  std::filesystem::copy(Data().dir, dir / "ds", std::filesystem::copy_options::recursive);
-  nlohmann::json ds;
-  std::ifstream(dir / "ds/dataset.json") >> ds;
-  for (auto& m : ds.at("motions")) {
-    m["participant"] = (m.at("participant").get<int>() - 1) * 2 + m.at("trial").get<int>() % 2 + 1;
-  }
-  std::ofstream(dir / "ds/dataset.json") << ds.dump(1);
+  CopyOfDataWithMotions(dir / "ds", [](nlohmann::json* motions) {
+    for (auto& m : *motions) {
+      m["participant"] = (m.at("participant").get<int>() - 1) * 2 + m.at("trial").get<int>() % 2 + 1;
+    }
+  });
   RunOptions o = ShortRun("imu", 0);
   o.dataset = dir / "ds";
   o.train.min_epochs = 0;
