@@ -196,8 +196,8 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
        "boosted trees on the same windows and folds)\n";
   if (chose) {
     s << "(under each model its candidates: the network, the gradient-boosted trees and their blend; * the one "
-         "deployed, chosen by validation on the training split, not by the test split: for the people trained on "
-         "on its cross-validation folds, for new people on folds of whole participants)\n";
+         "deployed, chosen by validation on the training split, not by the test split: on its cross-validation "
+         "folds for a model of the people it was trained on, on folds of whole participants for new people)\n";
   }
   return s.str();
 }
