@@ -156,6 +156,25 @@ RunOptions ValidationFitOptions(const RunOptions& o) {
 // A validation fold's fits are called after the fit they choose for: NAME.val<g + 1>.
 std::string ValidationSuffix(size_t g) { return ".val" + std::to_string(g + 1); }
 
+// Each candidate's probabilities of several folds' held motions, joined in the folds' order
+// (every fold holds the same candidates).
+CandidateProbs JoinFolds(const std::vector<CandidateProbs>& folds) {
+  CandidateProbs v;
+  if (folds.empty()) return v;
+  auto join = [&](const auto& part) {
+    std::vector<torch::Tensor> parts;
+    for (const CandidateProbs& f : folds) parts.push_back(part(f));
+    return torch::cat(parts, 0);
+  };
+  const CandidateProbs& first = folds.front();
+  if (first.network.defined()) v.network = join([](const CandidateProbs& f) { return f.network; });
+  if (first.trees.defined()) v.trees = join([](const CandidateProbs& f) { return f.trees; });
+  for (size_t k = 0; k < first.stream_trees.size(); ++k)
+    v.stream_trees.push_back(join([k](const CandidateProbs& f) { return f.stream_trees.at(k); }));
+  v.stream_names = first.stream_names;
+  return v;
+}
+
 // The candidates' probabilities of the motions each validation fold of `fit` holds out, each
 // fitted on the rest (the network with the run's recipe: a recipe search is not repeated in
 // every validation fold), in the order of the folds' motions (*motions; *fold_sizes: each
@@ -166,37 +185,27 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
   const ValidationFolds vf = CandidateFolds(p.info, fit, p.o.train.seed);
   *by = vf.by;
   const RunOptions inner = ValidationFitOptions(p.o);
-  std::vector<torch::Tensor> net, trees;
-  std::vector<std::vector<torch::Tensor>> streams(p.fits_trees ? p.stream_trees.size() : 0);
+  std::vector<CandidateProbs> held;
   for (size_t g = 0; g < vf.folds.size(); ++g) {
     const auto& [tr, va] = vf.folds[g];
     const std::string gs = ValidationSuffix(g);
     const std::string fit_name = p.ValidationFitName(tr, name + gs);
     if (fit_name != name + gs) p.log(tag + gs + ": the same motions as " + fit_name + ", one fit for both");
+    CandidateProbs h;
     if (p.fits_network) {
       Recipe recipe;
       TrainResult r = FitWithRecipe(p.info, p.c, inner, tr, p.Path(fit_name), p.log, tag + gs, p.limit, &recipe);
-      net.push_back(PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit)));
+      h.network = PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit));
     }
     if (p.fits_trees) {
-      trees.push_back(p.Trees(tr, fit_name).Predict(p.trees.features.Rows(va)));
-      CandidateProbs s;
-      for (size_t k = 0; k < streams.size(); ++k) {
-        p.StreamTreesInto(k, tr, va, &s);
-        streams[k].push_back(s.stream_trees[k]);
-      }
+      h.trees = p.Trees(tr, fit_name).Predict(p.trees.features.Rows(va));
+      for (size_t k = 0; k < p.stream_trees.size(); ++k) p.StreamTreesInto(k, tr, va, &h);
     }
+    held.push_back(std::move(h));
     motions->insert(motions->end(), va.begin(), va.end());
     fold_sizes->push_back(va.size());
   }
-  CandidateProbs v;
-  if (!net.empty()) v.network = torch::cat(net, 0);
-  if (!trees.empty()) v.trees = torch::cat(trees, 0);
-  for (size_t k = 0; k < streams.size(); ++k) {
-    v.stream_trees.push_back(torch::cat(streams[k], 0));
-    v.stream_names.push_back(p.stream_trees[k].first);
-  }
-  return v;
+  return JoinFolds(held);
 }
 
 // The deployed probabilities of a choice.
@@ -438,21 +447,11 @@ CrossValidation RunCrossValidationFits(const ProtocolRun& p) {
 // split is, the one-standard-error rule taken over the folds.
 Choice ChooseOnCrossValidation(const ProtocolRun& p, const CrossValidation& cv) {
   std::vector<size_t> motions, sizes;
-  std::vector<torch::Tensor> net, trees;
-  std::vector<std::vector<torch::Tensor>> streams(cv.held.front().stream_trees.size());
-  for (size_t i = 0; i < cv.folds.size(); ++i) {
-    const CandidateProbs& h = cv.held[i];
-    motions.insert(motions.end(), cv.folds[i]->held.begin(), cv.folds[i]->held.end());
-    sizes.push_back(cv.folds[i]->held.size());
-    if (h.network.defined()) net.push_back(h.network);
-    if (h.trees.defined()) trees.push_back(h.trees);
-    for (size_t k = 0; k < streams.size(); ++k) streams[k].push_back(h.stream_trees.at(k));
+  for (const EvalFold* f : cv.folds) {
+    motions.insert(motions.end(), f->held.begin(), f->held.end());
+    sizes.push_back(f->held.size());
   }
-  CandidateProbs v;
-  if (!net.empty()) v.network = torch::cat(net, 0);
-  if (!trees.empty()) v.trees = torch::cat(trees, 0);
-  for (size_t k = 0; k < streams.size(); ++k) v.stream_trees.push_back(torch::cat(streams[k], 0));
-  v.stream_names = cv.held.front().stream_names;
+  const CandidateProbs v = JoinFolds(cv.held);
   const std::string by = std::to_string(cv.folds.size()) +
                          " cross-validation folds of the training split (other motions of the same people, as the "
                          "test split holds)";

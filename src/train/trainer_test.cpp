@@ -30,7 +30,6 @@
 #include "reachcast/train/trainer.h"
 #include "augment.h"
 #include <fstream>
-#include <functional>
 #include <nlohmann/json.hpp>
 #include "test_util.h"
 #include "folds.h"
