@@ -116,7 +116,7 @@ ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, cons
   if (o.only_fold < 0 || (o.folds >= 2 && o.only_fold > o.folds)) {
     throw InputError("train", "--only-fold", std::to_string(o.only_fold), "must be 1.." + std::to_string(o.folds));
   }
-  ProtocolRun r{o, out, log, dataset::LoadDatasetInfo(o.dataset), model::ModelConfig::For(o.preset), {}, {}, {}};
+  ProtocolRun r{o, out, log, dataset::LoadDatasetInfo(o.dataset), model::ModelConfig::For(o.preset), {}, {}, {}, {}};
   r.c.SetModalities(o.modalities);
   if (o.depth_input_pool < 0 || o.depth_input_pool > 16) {
     throw InputError("train", "--depth-pool", std::to_string(o.depth_input_pool), "must be 1..16 (0: the preset's)");
