@@ -232,6 +232,11 @@ ReportSummary WriteReport(const ReportOptions& o, const std::string& path) {
   page.H(2, "Evaluation");
   if (comparison) {
     page.Table(run / "comparison.csv", "the paper's comparison: unimodal baselines and late fusion, same protocol");
+    if (fs::exists(run / "paired_test.csv")) {
+      page.Table(run / "paired_test.csv",
+                 "paired on the test split: each model against its tree baseline, each fusion against its best single "
+                 "branch (motions right, motions only one got right, exact McNemar p)");
+    }
     if (fs::exists(run / "early_top1.png")) {
       page.Figure(run / "early_top1.png", "early prediction: top-1 accuracy of every model");
       page.Figure(run / "early_column.png", "early prediction: column accuracy of every model");

@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
 #include <vector>
 
 #include "reachcast/core/error.h"
@@ -52,6 +55,21 @@ TEST(Pipelines, TheDemoRunsEveryStepInOrderEachFromTheOneBefore) {
     }
   }
   EXPECT_TRUE(fs::exists(fs::path(r.paths.runs) / "comparison.csv"));
+  // Paired on the test split: each of the four against its trees, the fusion against its best
+  // branch; the same pairs in the file, the table and the report.
+  const std::vector<train::PairedTest> paired = train::PairedOnTestSplit(r.comparison);
+  ASSERT_EQ(paired.size(), 5u);
+  EXPECT_EQ(paired.back().model, "face+imu+depth (deployed)");
+  EXPECT_EQ(paired.back().relation, "its best single branch");
+  std::ifstream csv(fs::path(r.paths.runs) / "paired_test.csv");
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(csv, l);) lines.push_back(l);
+  ASSERT_EQ(lines.size(), 6u);
+  EXPECT_EQ(lines.back().rfind("face+imu+depth (deployed),", 0), 0u) << lines.back();
+  EXPECT_NE(train::ComparisonTable(r.comparison).find("paired on the test split"), std::string::npos);
+  std::ifstream html(r.paths.report);
+  const std::string page((std::istreambuf_iterator<char>(html)), std::istreambuf_iterator<char>());
+  EXPECT_NE(page.find("exact McNemar p"), std::string::npos);
   EXPECT_EQ(r.report.path, r.paths.report);
   EXPECT_GT(r.report.figures, 0);
   EXPECT_TRUE(r.report.missing.empty());

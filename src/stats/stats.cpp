@@ -3,6 +3,7 @@
 #include "reachcast/stats/stats.h"
 
 #include <algorithm>
+#include <boost/math/distributions/binomial.hpp>
 #include <boost/math/distributions/fisher_f.hpp>
 #include <boost/math/distributions/normal.hpp>
 #include <boost/math/quadrature/gauss.hpp>
@@ -207,6 +208,14 @@ LatencySummary SummarizeLatency(const std::vector<double>& values) {
   s.p99 = Quantile(values, 0.99);
   s.max = d.max;
   return s;
+}
+
+double McNemarExact(int only_a, int only_b) {
+  RC_CHECK(only_a >= 0 && only_b >= 0, "McNemar: negative counts");
+  const int n = only_a + only_b;
+  if (n == 0) return 1.0;
+  const boost::math::binomial_distribution<double> x(n, 0.5);
+  return std::min(1.0, 2.0 * boost::math::cdf(x, std::min(only_a, only_b)));
 }
 
 }  // namespace reachcast::stats

@@ -121,5 +121,28 @@ TEST(Tukey, EqualsScipyTukeyHsd) {
   EXPECT_LT(rejected, 36);
 }
 
+// McNemar's exact test equals scipy's two-sided binomial test of the discordant cases, and is
+// symmetric in the two models; by hand: 1 against 9 of 10 is 2 (1 + 10) / 1024.
+TEST(McNemar, EqualsScipyBinomtestOfTheDiscordantCases) {
+  const std::vector<std::pair<int, int>> cases = {{0, 0}, {2, 3}, {0, 6}, {1, 9}, {7, 7}, {3, 20}, {40, 61}, {0, 1}};
+  std::ostringstream code;
+  code << "import json\nfrom scipy.stats import binomtest\nout=[]\n";
+  for (const auto& [a, b] : cases) {
+    code << "out.append(1.0 if " << a + b << " == 0 else float(binomtest(" << std::min(a, b) << ", " << a + b
+         << ", 0.5).pvalue))\n";
+  }
+  code << "print(json.dumps(out))\n";
+  const auto ref = Python(code.str());
+  ASSERT_EQ(ref.size(), cases.size());
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const auto [a, b] = cases[i];
+    EXPECT_NEAR(McNemarExact(a, b), ref[i].get<double>(), 1e-12) << a << " against " << b;
+    EXPECT_DOUBLE_EQ(McNemarExact(a, b), McNemarExact(b, a));
+  }
+  EXPECT_DOUBLE_EQ(McNemarExact(1, 9), 2.0 * 11 / 1024);
+  EXPECT_DOUBLE_EQ(McNemarExact(2, 3), 1.0);
+  EXPECT_DOUBLE_EQ(McNemarExact(0, 0), 1.0);
+}
+
 }  // namespace
 }  // namespace reachcast::stats

@@ -232,5 +232,61 @@ TEST(Calibration, TableSetsOursBesideThePapersAndJudgesTheTarget) {
   }
 }
 
+// The paired comparison on the test split: each model against its tree baseline, each fusion
+// against the best of its single streams (here the face, by top-1; the depth is not one of the
+// fusion's streams and scores higher), counted motion by motion; rows of other motions, or
+// without a test split, are left out. p is McNemar's exact test of the motions only one got.
+TEST(Comparison, PairsEachModelWithItsTreesAndEachFusionWithItsBestBranch) {
+  const std::vector<int> truth = {0, 1, 2, 3, 0, 1, 2, 3, 0, 1};
+  auto row = [&](const std::string& name, const std::string& streams, bool trees, const std::vector<int>& pred) {
+    ComparisonRow r;
+    r.name = trees ? BaselineRowName(name) : name;
+    r.baseline = trees;
+    r.modalities = model::ParseModalities(streams, "test", "--modalities");
+    r.summary.test = Evaluate(truth, pred, {"a", "b", "c", "d"});
+    if (!trees) r.summary.deployed = "blend";
+    return r;
+  };
+  std::vector<ComparisonRow> rows = {
+      row("face", "face", false, {0, 1, 2, 3, 0, 1, 2, 0, 0, 0}),          // 8 right
+      row("face", "face", true, {0, 1, 2, 3, 0, 1, 2, 3, 0, 1}),           // 10
+      row("imu", "imu", false, {1, 1, 2, 3, 0, 1, 2, 3, 1, 0}),            // 7
+      row("depth", "depth", false, {0, 1, 2, 3, 0, 1, 2, 3, 0, 1}),        // 10, not the fusion's
+      row("face+imu", "face,imu", false, {0, 1, 2, 3, 0, 1, 0, 0, 1, 1}),  // 7
+  };
+  const std::vector<PairedTest> p = PairedOnTestSplit(rows);
+  ASSERT_EQ(p.size(), 2u);  // the face with its trees, the fusion with the face (no trees rows for the others)
+  EXPECT_EQ(p[0].model, "face (deployed)");
+  EXPECT_EQ(p[0].against, "xgboost face");
+  EXPECT_EQ(p[0].relation, "its tree baseline");
+  EXPECT_EQ(p[0].n, 10);
+  EXPECT_EQ(p[0].right, 8);
+  EXPECT_EQ(p[0].right_against, 10);
+  EXPECT_EQ(p[0].only_model, 0);
+  EXPECT_EQ(p[0].only_against, 2);
+  EXPECT_DOUBLE_EQ(p[0].p, 0.5);  // 2 of 2 one way: 2 (1/4)
+  EXPECT_EQ(p[1].model, "face+imu (deployed)");
+  EXPECT_EQ(p[1].against, "face (deployed)");
+  EXPECT_EQ(p[1].relation, "its best single branch");
+  EXPECT_EQ(p[1].right, 7);
+  EXPECT_EQ(p[1].right_against, 8);
+  // Only the fusion: motion 9; only the face: motions 6 and 8.
+  EXPECT_EQ(p[1].only_model, 1);
+  EXPECT_EQ(p[1].only_against, 2);
+  EXPECT_DOUBLE_EQ(p[1].p, 1.0);
+  const std::string table = ComparisonTable(rows);
+  EXPECT_NE(table.find("face+imu (deployed) against face (deployed) (its best single branch)"), std::string::npos)
+      << table;
+  EXPECT_NE(table.find("  7 and   8 of  10; only one:   1 and   2; p = 1.000"), std::string::npos) << table;
+  EXPECT_NE(table.find("one motion is 0.100 of top-1"), std::string::npos) << table;
+  // Other motions in one row (another split): that pair is not made; no test split: no table.
+  rows[1].summary.test = Evaluate({0, 1, 2, 3, 0, 1, 2, 3, 0, 2}, {0, 1, 2, 3, 0, 1, 2, 3, 0, 1}, {"a", "b", "c", "d"});
+  ASSERT_EQ(PairedOnTestSplit(rows).size(), 1u);
+  EXPECT_EQ(PairedOnTestSplit(rows)[0].against, "face (deployed)");
+  for (ComparisonRow& r : rows) r.summary.test = Metrics{};
+  EXPECT_TRUE(PairedOnTestSplit(rows).empty());
+  EXPECT_EQ(ComparisonTable(rows).find("paired on the test split"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace reachcast::train

@@ -2,12 +2,14 @@
 // beside their tree baselines, the early-prediction curves and tables, and RunSummary's lines.
 #include "reachcast/train/comparison.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
 
 #include "reachcast/analysis/analysis.h"
 #include "reachcast/io/files.h"
+#include "reachcast/stats/stats.h"
 #include "reachcast/train/baseline.h"
 #include "reachcast/train/jobs.h"
 
@@ -73,6 +75,14 @@ std::vector<ComparisonRow> RunComparison(const RunOptions& base, const std::vect
   }
   if (base.FitsInProcesses()) fs::remove_all(job_dir);
   WriteFileAtomic((fs::path(out) / "comparison.csv").string(), csv.str());
+  std::ostringstream paired;
+  paired.precision(6);
+  paired << "model,against,relation,n,right,right_against,only_model,only_against,mcnemar_exact_p\n";
+  for (const PairedTest& t : PairedOnTestSplit(rows)) {
+    paired << t.model << ',' << t.against << ',' << t.relation << ',' << t.n << ',' << t.right << ',' << t.right_against
+           << ',' << t.only_model << ',' << t.only_against << ',' << t.p << '\n';
+  }
+  WriteFileAtomic((fs::path(out) / "paired_test.csv").string(), paired.str());
   if (early) WriteEarlyComparison(rows, out);
   return rows;
 }
@@ -146,6 +156,90 @@ std::string EarlyComparisonTable(const std::vector<ComparisonRow>& rows) {
   return s.str();
 }
 
+namespace {
+
+bool HasTestDecisions(const ComparisonRow& r) {
+  const Metrics& t = r.summary.test;
+  return t.n > 0 && t.predicted.size() == static_cast<size_t>(t.n) && t.truth.size() == t.predicted.size();
+}
+
+// Every stream of `part` is one of `whole`'s.
+bool StreamsWithin(const model::ModalitySet& part, const model::ModalitySet& whole) {
+  for (model::Branch b : model::kAllBranches) {
+    if (part.Has(b) && !whole.Has(b)) return false;
+  }
+  return true;
+}
+
+std::string DeployedName(const ComparisonRow& r) {
+  return r.summary.deployed.empty() || r.baseline ? r.name : r.name + " (deployed)";
+}
+
+}  // namespace
+
+std::vector<PairedTest> PairedOnTestSplit(const std::vector<ComparisonRow>& rows) {
+  std::vector<PairedTest> out;
+  auto pair = [&](const ComparisonRow& a, const ComparisonRow& b, const std::string& relation) {
+    const Metrics &x = a.summary.test, &y = b.summary.test;
+    if (x.truth != y.truth) return;  // not the same motions
+    PairedTest t;
+    t.model = DeployedName(a);
+    t.against = DeployedName(b);
+    t.relation = relation;
+    t.n = x.n;
+    for (size_t i = 0; i < x.truth.size(); ++i) {
+      const bool ra = x.predicted[i] == x.truth[i], rb = y.predicted[i] == y.truth[i];
+      t.right += ra;
+      t.right_against += rb;
+      t.only_model += ra && !rb;
+      t.only_against += rb && !ra;
+    }
+    t.p = stats::McNemarExact(t.only_model, t.only_against);
+    out.push_back(t);
+  };
+  for (const ComparisonRow& r : rows) {
+    if (r.baseline || !HasTestDecisions(r)) continue;
+    for (const ComparisonRow& b : rows) {
+      if (b.baseline && b.name == BaselineRowName(r.name) && HasTestDecisions(b)) pair(r, b, "its tree baseline");
+    }
+    if (r.modalities.Count() < 2) continue;
+    const ComparisonRow* best = nullptr;
+    for (const ComparisonRow& s : rows) {
+      if (s.baseline || !HasTestDecisions(s) || s.modalities.Count() != 1 || !StreamsWithin(s.modalities, r.modalities))
+        continue;
+      const Metrics& m = s.summary.test;
+      if (best == nullptr || m.top1 > best->summary.test.top1 ||
+          (m.top1 == best->summary.test.top1 && m.macro_f1 > best->summary.test.macro_f1))
+        best = &s;
+    }
+    if (best != nullptr) pair(r, *best, "its best single branch");
+  }
+  return out;
+}
+
+std::string PairedTable(const std::vector<PairedTest>& tests) {
+  if (tests.empty()) return "";
+  std::ostringstream s;
+  char b[320];
+  s << "paired on the test split: motions right of n, and those only one of the two got right (exact McNemar "
+       "test, p)\n";
+  size_t width = 0;
+  for (const PairedTest& t : tests) width = std::max(width, t.model.size() + t.against.size() + t.relation.size());
+  for (const PairedTest& t : tests) {
+    const std::string who = t.model + " against " + t.against + " (" + t.relation + ")";
+    std::snprintf(b, sizeof(b), "  %-*s  %3d and %3d of %3d; only one: %3d and %3d; p = %.3f\n",
+                  static_cast<int>(width + 12), who.c_str(), t.right, t.right_against, t.n, t.only_model,
+                  t.only_against, t.p);
+    s << b;
+  }
+  std::snprintf(b, sizeof(b),
+                "(p: how often two equally accurate models would split the motions only one gets right at least this "
+                "unevenly; on %d test motions one motion is %.3f of top-1)\n",
+                tests.front().n, 1.0 / std::max(1, tests.front().n));
+  s << b;
+  return s.str();
+}
+
 std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
   std::ostringstream s;
   char b[256];
@@ -199,6 +293,7 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
          "deployed, chosen by validation on the training split, not by the test split: on its cross-validation "
          "folds for a model of the people it was trained on, on folds of whole participants for new people)\n";
   }
+  s << PairedTable(PairedOnTestSplit(rows));
   return s.str();
 }
 

@@ -1,4 +1,5 @@
-// Statistics of the motion analysis (paper: Table 1, one-way ANOVA, Tukey HSD).
+// Statistics of the motion analysis (paper: Table 1, one-way ANOVA, Tukey HSD), and the paired
+// comparison of two models on one test split (McNemar's exact test).
 // Distributions: Boost.Math (F), and the studentized range, which no C++ library here
 // offers, by numerical integration (Boost.Math quadrature); checked against
 // scipy.stats.studentized_range.
@@ -57,5 +58,14 @@ struct TukeyResult {
 // Tukey's honestly significant difference (Tukey-Kramer for unequal sizes), as
 // scipy.stats.tukey_hsd computes it.
 TukeyResult TukeyHsd(const std::vector<std::vector<double>>& groups, double alpha = 0.05);
+
+// Two classifiers decided the same cases: the exact (binomial) McNemar test of whether they
+// are equally accurate, from the cases only the first got right (`only_a`) and only the second
+// (`only_b`); the cases both got right or both wrong say nothing about which is better. The
+// two-sided p-value min(1, 2 P(X <= min(only_a, only_b))), X ~ Binomial(only_a + only_b, 1/2),
+// as scipy.stats.binomtest gives it (Dietterich 1998, Neural Computation 10(7), recommends it
+// for comparing two learners on one test set); 1 with no such case. Counts are never negative
+// (RC_CHECK).
+double McNemarExact(int only_a, int only_b);
 
 }  // namespace reachcast::stats
