@@ -169,6 +169,13 @@ Calibration Calibrate(const std::vector<ComparisonRow>& rows, double tolerance,
     c.rows.push_back(RowFor(p, *net, trees));
   }
   c.shared = SharedErrorsOf(c.rows, tests);
+  std::vector<ComparisonRow> ran;  // the rows of the models that ran, with their trees
+  for (const ComparisonRow& r : rows) {
+    for (const CalibrationRow& m : c.rows) {
+      if (m.ran && r.name == (r.baseline ? BaselineRowName(m.model) : m.model)) ran.push_back(r);
+    }
+  }
+  c.paired = PairedOnTestSplit(ran);
   c.all_within = true;
   for (const CalibrationRow& r : c.rows) c.all_within = c.all_within && r.ran && r.Within(tolerance);
   const CalibrationRow& fusion = c.rows.back();
@@ -228,6 +235,21 @@ std::string Calibration::Markdown() const {
     s += buf;
   }
   s += SharedErrorsMarkdown(shared);
+  if (!paired.empty()) {
+    std::snprintf(buf, sizeof(buf),
+                  "\n## Paired on the test split (%d motions)\n\n"
+                  "Motion by motion: each model against its trees, the fusion against its best single branch. "
+                  "McNemar's exact test asks whether the motions only one of the two got right split more unevenly "
+                  "than chance would.\n\n| model | against | right | right, against | only the model | only the "
+                  "other | McNemar exact p |\n|---|---|---|---|---|---|---|\n",
+                  paired.front().n);
+    s += buf;
+    for (const PairedTest& t : paired) {
+      std::snprintf(buf, sizeof(buf), "| %s | %s (%s) | %d | %d | %d | %d | %.3g |\n", t.model.c_str(),
+                    t.against.c_str(), t.relation.c_str(), t.right, t.right_against, t.only_model, t.only_against, t.p);
+      s += buf;
+    }
+  }
   return s;
 }
 
@@ -266,6 +288,18 @@ std::string Calibration::Json() const {
                                   {"wrong_b", e.wrong_b},
                                   {"wrong_both", e.both},
                                   {"both_if_independent", e.Independent()}});
+  }
+  j["paired_test"] = nlohmann::json::array();
+  for (const PairedTest& t : paired) {
+    j["paired_test"].push_back({{"model", t.model},
+                                {"against", t.against},
+                                {"relation", t.relation},
+                                {"test_motions", t.n},
+                                {"right", t.right},
+                                {"right_against", t.right_against},
+                                {"only_model", t.only_model},
+                                {"only_against", t.only_against},
+                                {"mcnemar_exact_p", t.p}});
   }
   return j.dump(2) + "\n";
 }

@@ -173,6 +173,11 @@ TEST(Calibration, TableSetsOursBesideThePapersAndJudgesTheTarget) {
   EXPECT_DOUBLE_EQ(c.shared[2].both, 0.0);
   EXPECT_NE(c.Markdown().find("| face, imu | 0.500 | 0.500 | 0.250 | 0.250 |"), std::string::npos) << c.Markdown();
   EXPECT_EQ(nlohmann::json::parse(c.Json())["shared_errors"].size(), 3u);
+  // The face against its trees, motion by motion (the fusion's row has no test decisions).
+  ASSERT_EQ(c.paired.size(), 1u);
+  EXPECT_NE(c.Markdown().find("| face | xgboost face (its tree baseline) | 2 | 1 | 1 | 0 | 1 |"), std::string::npos)
+      << c.Markdown();
+  EXPECT_EQ(nlohmann::json::parse(c.Json())["paired_test"][0]["only_model"], 1);
   // Beyond the tolerance, or fusion below a branch, and the verdicts say so.
   rows[2].summary.cv_macro_f1.mean = 0.80;
   c = Calibrate(rows);

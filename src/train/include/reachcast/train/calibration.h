@@ -39,6 +39,9 @@ struct Calibration {
   std::vector<CalibrationRow> rows;
   // Per pair of the single modalities, on the test split (empty when a run has none).
   std::vector<SharedErrors> shared;
+  // The models that ran, paired motion by motion on the test split: each against its trees,
+  // the fusion against its best single branch (PairedOnTestSplit; empty without a test split).
+  std::vector<PairedTest> paired;
   double tolerance = 0.07;
   bool all_within = false;   // every one of the four ran and is within the tolerance
   bool fusion_best = false;  // fusion ran, and its macro-F1 is at or above every single modality's that ran
