@@ -291,7 +291,8 @@ std::string ComparisonTable(const std::vector<ComparisonRow>& rows) {
   if (chose) {
     s << "(under each model its candidates: the network, the gradient-boosted trees and their blend; * the one "
          "deployed, chosen by validation on the training split, not by the test split: on its cross-validation "
-         "folds for a model of the people it was trained on, on folds of whole participants for new people)\n";
+         "folds for a model of the people it was trained on, each fold's row then judged by the choice the other "
+         "folds make; on folds of whole participants for new people)\n";
   }
   s << PairedTable(PairedOnTestSplit(rows));
   return s.str();

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <map>
 #include <optional>
@@ -216,6 +217,20 @@ torch::Tensor Deployed(const CandidateProbs& c, const Choice& choice) {
     case model::DeployKind::kBlend: return Blend(c, choice.network_weight, choice.trees_stream);
   }
   return c.network;
+}
+
+// What a choice deploys, in words for a table: "network", "trees", "trees of face" (one
+// stream's), "blend (network weight 0.2)", "blend (network weight 0.2, trees of face)".
+std::string DeployedText(const CandidateProbs& c, const Choice& choice) {
+  std::string stream;
+  if (choice.kind != model::DeployKind::kNetwork && choice.trees_stream >= 0 &&
+      static_cast<size_t>(choice.trees_stream) < c.stream_names.size())
+    stream = "trees of " + c.stream_names[static_cast<size_t>(choice.trees_stream)];
+  if (choice.kind == model::DeployKind::kNetwork) return "network";
+  if (choice.kind == model::DeployKind::kTrees) return stream.empty() ? "trees" : stream;
+  char w[48];
+  std::snprintf(w, sizeof(w), "blend (network weight %.1f", choice.network_weight);
+  return std::string(w) + (stream.empty() ? "" : ", " + stream) + ")";
 }
 
 // The protocol's fold fits, named by their checkpoints (RUN/NAME.ckpt) and logged by their tags:
@@ -458,19 +473,41 @@ Choice ChooseOnCrossValidation(const ProtocolRun& p, const CrossValidation& cv) 
   return ChooseCandidate(p.info, motions, v, p.o.model, by, sizes, ValidationScoring::kPooled);
 }
 
+// The choice the cross-validation folds other than fold i make (ChooseOnCrossValidation on them).
+Choice ChoiceWithoutFold(const ProtocolRun& p, const CrossValidation& cv, size_t i) {
+  CrossValidation others;
+  for (size_t j = 0; j < cv.folds.size(); ++j) {
+    if (j == i) continue;
+    others.folds.push_back(cv.folds[j]);
+    others.held.push_back(cv.held[j]);
+  }
+  return ChooseOnCrossValidation(p, others);
+}
+
 // The deployed model's folds (OUT/cv_folds.csv, or OUT/fold<k>_metrics.csv for an
-// independent fold job) and every candidate's.
+// independent fold job) and every candidate's. Where the run chose on these folds
+// (ChoosesOnCrossValidation), fold i is judged by the choice the other folds make (kind, blend
+// weight and trees), so the deployed row's figures are those of the choosing procedure on motions
+// it did not choose on, not of a choice made on them (nested cross-validation of the choice);
+// each candidate's blend too is at the weight the other folds chose. Else every fold is judged
+// by `choice`, the final fit's.
 void WriteCrossValidation(const ProtocolRun& p, const CrossValidation& cv, const Choice& choice, RunSummary* s,
                           CandidateTally* tally) {
   std::ostringstream csv;
-  csv << "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1\n";
+  csv << "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1,deployed\n";
   FoldStats stats;
+  const bool nested = ChoosesOnCrossValidation(p) && cv.folds.size() >= 2;
   for (size_t i = 0; i < cv.folds.size(); ++i) {
-    const Metrics m = EvaluateProbabilities(p.info, cv.folds[i]->held, Deployed(cv.held[i], choice));
+    const Choice fold_choice = nested ? ChoiceWithoutFold(p, cv, i) : choice;
+    const Metrics m = EvaluateProbabilities(p.info, cv.folds[i]->held, Deployed(cv.held[i], fold_choice));
     s->folds.push_back(m);
+    s->fold_deployed.push_back(DeployedText(cv.held[i], fold_choice));
     stats.Add(m);
-    tally->Add(p.info, cv.folds[i]->held, NamedCandidates(cv.held[i], choice.network_weight, choice.trees_stream));
-    csv << MetricsCsvRow(cv.folds[i]->name, m);
+    tally->Add(p.info, cv.folds[i]->held,
+               NamedCandidates(cv.held[i], fold_choice.network_weight, fold_choice.trees_stream));
+    std::string row = MetricsCsvRow(cv.folds[i]->name, m);
+    row.pop_back();
+    csv << row << ',' << s->fold_deployed.back() << '\n';
     if (p.log) {
       p.log("fold " + cv.folds[i]->name + ": top-1 " + std::to_string(m.top1) + ", macro-F1 " +
             std::to_string(m.macro_f1));
@@ -512,6 +549,15 @@ void WriteFinalMetrics(const ProtocolRun& p, const RunSummary& s, const FoldResu
   j["test"] = s.test.ToJson();
   j["cv"] = {{"folds", s.folds.size()}};
   j["cv"].update(FoldMeansJson(s));
+  // What each fold deployed: the choice of the other folds where the run chose on them.
+  if (!s.fold_deployed.empty()) {
+    j["cv"]["deployed_per_fold"] = s.fold_deployed;
+    j["cv"]["deployed_chosen"] =
+        ChoosesOnCrossValidation(p) && s.folds.size() >= 2
+            ? "each fold's on the other folds (nested: the folds the final choice was made on, "
+              "each judged by a choice made without it)"
+            : "the final fit's choice on every fold";
+  }
   if (!cv.recipes.empty()) j["cv"]["recipes"] = cv.recipes;
   WriteFileAtomic(p.Path("metrics.json"), JsonText(j, p.Path("metrics.json"), 2) + "\n");
 }

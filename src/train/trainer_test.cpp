@@ -488,9 +488,10 @@ TEST(Protocol, AutoChoosesAmongTheCandidatesAndRecordsWhy) {
 // The paper protocol's model is for the people it was trained on (its test split holds their
 // other motions): its choice is made on the run's own cross-validation folds, as that split is
 // drawn, from the candidates' predictions of those folds (pooled, the same figures the folds
-// report), and the final fit makes no validation fits of its own. For new people
-// (--recipe-for new-people) it chooses on validation folds of its own (of whole participants
-// where there are three or more), with their fits.
+// report), and the final fit makes no validation fits of its own; each cross-validation fold is
+// then judged by the choice the other folds make (nested). For new people (--recipe-for
+// new-people) it chooses on validation folds of its own (of whole participants where there are
+// three or more), with their fits, and every fold reports that choice.
 TEST(Protocol, ThePaperProtocolChoosesOnItsCrossValidationFoldsForTheSamePeople) {
   ScratchDir dir("choice_cv");
   auto final_validation_checkpoints = [](const std::filesystem::path& run) {
@@ -524,12 +525,29 @@ TEST(Protocol, ThePaperProtocolChoosesOnItsCrossValidationFoldsForTheSamePeople)
     EXPECT_DOUBLE_EQ(chosen.at("validation_scores").at(name).at("top1").get<double>(), pooled.top1) << name;
   }
   EXPECT_EQ(final_validation_checkpoints(dir / "seen"), 0u);
+  // Each fold is judged by the choice the other fold made (nested), recorded per fold; its
+  // figures are those of the candidate it deployed on that fold (the blend at that choice's weight).
+  EXPECT_NE(m.at("cv").at("deployed_chosen").get<std::string>().find("nested"), std::string::npos);
+  ASSERT_EQ(s.fold_deployed.size(), 2u);
+  EXPECT_EQ(m.at("cv").at("deployed_per_fold"), s.fold_deployed);
+  for (size_t i = 0; i < 2; ++i) {
+    const std::string kind = s.fold_deployed[i].substr(0, s.fold_deployed[i].find(' '));
+    const CandidateSummary* c = s.Candidate(kind);
+    ASSERT_NE(c, nullptr) << s.fold_deployed[i];
+    EXPECT_EQ(s.folds[i].confusion, c->folds[i].confusion) << s.fold_deployed[i];
+  }
+  std::ifstream folds_csv(dir / "seen/cv_folds.csv");
+  std::string header;
+  std::getline(folds_csv, header);
+  EXPECT_EQ(header, "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1,deployed");
   o.recipe_for = RecipeFor::kNewPeople;
   RunProtocol(o, dir / "new");
   std::ifstream(dir / "new/metrics.json") >> m;
   // (the fixture's two people are too few for folds of whole participants: folds of motions)
   EXPECT_EQ(m.at("deployed").at("validation"), "3 stratified folds of motions (fewer than three participants)");
   EXPECT_EQ(final_validation_checkpoints(dir / "new"), 3u);
+  // Chosen on folds of whole participants, every cross-validation fold deploys that choice.
+  EXPECT_EQ(m.at("cv").at("deployed_chosen"), "the final fit's choice on every fold");
 }
 
 // A fusion whose first stream says nothing of the class (the fixture's face windows dealt to

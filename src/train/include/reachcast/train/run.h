@@ -86,6 +86,9 @@ struct RunSummary {
   // The deployed model's (what --model chose, per fold where the protocol chooses per fold):
   std::vector<Metrics> folds;          // paper: CV folds; lopo: one per participant
   std::vector<int> fold_participants;  // lopo
+  // paper: what each cross-validation fold deployed ("blend", "trees (trees of face)", ...): the
+  // choice of the other folds where the final fit chose on the folds, else the final fit's.
+  std::vector<std::string> fold_deployed;
   Metrics test;
   MeanSd cv_top1, cv_ovr, cv_macro_f1, cv_macro_precision, cv_macro_recall;
   // Every candidate fitted, and what was deployed: the final fit's choice (paper), or how
