@@ -220,7 +220,8 @@ torch::Tensor Deployed(const CandidateProbs& c, const Choice& choice) {
 }
 
 // What a choice deploys, in words for a table: "network", "trees", "trees of face" (one
-// stream's), "blend (network weight 0.2)", "blend (network weight 0.2, trees of face)".
+// stream's), "blend (network weight 0.2)", "blend (network weight 0.2; trees of face)" (no comma:
+// it is a CSV field).
 std::string DeployedText(const CandidateProbs& c, const Choice& choice) {
   std::string stream;
   if (choice.kind != model::DeployKind::kNetwork && choice.trees_stream >= 0 &&
@@ -230,7 +231,7 @@ std::string DeployedText(const CandidateProbs& c, const Choice& choice) {
   if (choice.kind == model::DeployKind::kTrees) return stream.empty() ? "trees" : stream;
   char w[48];
   std::snprintf(w, sizeof(w), "blend (network weight %.1f", choice.network_weight);
-  return std::string(w) + (stream.empty() ? "" : ", " + stream) + ")";
+  return std::string(w) + (stream.empty() ? "" : "; " + stream) + ")";
 }
 
 // The protocol's fold fits, named by their checkpoints (RUN/NAME.ckpt) and logged by their tags:

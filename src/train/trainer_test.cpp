@@ -581,6 +581,15 @@ TEST(Protocol, AFusionDeploysItsBestStreamsTreesWhenTheyValidateBetter) {
     for (size_t i = 0; i < 2; ++i) differs |= s.folds[i].confusion != s.Candidate("trees")->folds[i].confusion;
     EXPECT_TRUE(differs);
   }
+  // What each fold deployed is one CSV field, its stream named where its trees are one stream's.
+  std::ifstream folds_csv(dir / "run/cv_folds.csv");
+  size_t rows = 0;
+  for (std::string line; std::getline(folds_csv, line); ++rows)
+    EXPECT_EQ(std::count(line.begin(), line.end(), ','), 7) << line;
+  EXPECT_EQ(rows, 3u);
+  for (const std::string& d : s.fold_deployed) {
+    if (d.find("trees of") != std::string::npos) EXPECT_NE(d.find("trees of imu"), std::string::npos) << d;
+  }
   const model::DeployedModel a(dir / "run/reachnet.ts.pt");
   ASSERT_NE(a.trees(), nullptr) << s.deployed;
   EXPECT_FALSE(a.trees()->spec().face);
