@@ -261,24 +261,19 @@ TEST(Comparison, PairsEachModelWithItsTreesAndEachFusionWithItsBestBranch) {
   };
   const std::vector<PairedTest> p = PairedOnTestSplit(rows);
   ASSERT_EQ(p.size(), 2u);  // the face with its trees, the fusion with the face (no trees rows for the others)
-  EXPECT_EQ(p[0].model, "face (deployed)");
-  EXPECT_EQ(p[0].against, "xgboost face");
-  EXPECT_EQ(p[0].relation, "its tree baseline");
-  EXPECT_EQ(p[0].n, 10);
-  EXPECT_EQ(p[0].right, 8);
-  EXPECT_EQ(p[0].right_against, 10);
-  EXPECT_EQ(p[0].only_model, 0);
-  EXPECT_EQ(p[0].only_against, 2);
-  EXPECT_DOUBLE_EQ(p[0].p, 0.5);  // 2 of 2 one way: 2 (1/4)
-  EXPECT_EQ(p[1].model, "face+imu (deployed)");
-  EXPECT_EQ(p[1].against, "face (deployed)");
-  EXPECT_EQ(p[1].relation, "its best single branch");
-  EXPECT_EQ(p[1].right, 7);
-  EXPECT_EQ(p[1].right_against, 8);
+  auto expect = [](const PairedTest& t, const std::string& model, const std::string& against,
+                   const std::string& relation, std::vector<int> counts, double pvalue) {
+    EXPECT_EQ(t.model, model);
+    EXPECT_EQ(t.against, against);
+    EXPECT_EQ(t.relation, relation);
+    EXPECT_EQ(t.n, 10);
+    EXPECT_EQ((std::vector<int>{t.right, t.right_against, t.only_model, t.only_against}), counts) << model;
+    EXPECT_DOUBLE_EQ(t.p, pvalue) << model;
+  };
+  // The face's trees got the two motions it missed: 2 of 2 one way, p = 2 (1/4).
+  expect(p[0], "face (deployed)", "xgboost face", "its tree baseline", {8, 10, 0, 2}, 0.5);
   // Only the fusion: motion 9; only the face: motions 6 and 8.
-  EXPECT_EQ(p[1].only_model, 1);
-  EXPECT_EQ(p[1].only_against, 2);
-  EXPECT_DOUBLE_EQ(p[1].p, 1.0);
+  expect(p[1], "face+imu (deployed)", "face (deployed)", "its best single branch", {7, 8, 1, 2}, 1.0);
   const std::string table = ComparisonTable(rows);
   EXPECT_NE(table.find("face+imu (deployed) against face (deployed) (its best single branch)"), std::string::npos)
       << table;
