@@ -474,6 +474,10 @@ Choice ChooseOnCrossValidation(const ProtocolRun& p, const CrossValidation& cv) 
   return ChooseCandidate(p.info, motions, v, p.o.model, by, sizes, ValidationScoring::kPooled);
 }
 
+// Whether the deployed model's cross-validation folds are each judged by the choice the other
+// folds make: where the run chose on them, with `folds` (two or more) to judge.
+bool NestsTheChoice(const ProtocolRun& p, size_t folds) { return ChoosesOnCrossValidation(p) && folds >= 2; }
+
 // The choice the cross-validation folds other than fold i make (ChooseOnCrossValidation on them).
 Choice ChoiceWithoutFold(const ProtocolRun& p, const CrossValidation& cv, size_t i) {
   CrossValidation others;
@@ -497,7 +501,7 @@ void WriteCrossValidation(const ProtocolRun& p, const CrossValidation& cv, const
   std::ostringstream csv;
   csv << "fold,n,top1,ovr_accuracy,macro_precision,macro_recall,macro_f1,deployed\n";
   FoldStats stats;
-  const bool nested = ChoosesOnCrossValidation(p) && cv.folds.size() >= 2;
+  const bool nested = NestsTheChoice(p, cv.folds.size());
   for (size_t i = 0; i < cv.folds.size(); ++i) {
     const Choice fold_choice = nested ? ChoiceWithoutFold(p, cv, i) : choice;
     const Metrics m = EvaluateProbabilities(p.info, cv.folds[i]->held, Deployed(cv.held[i], fold_choice));
@@ -554,7 +558,7 @@ void WriteFinalMetrics(const ProtocolRun& p, const RunSummary& s, const FoldResu
   if (!s.fold_deployed.empty()) {
     j["cv"]["deployed_per_fold"] = s.fold_deployed;
     j["cv"]["deployed_chosen"] =
-        ChoosesOnCrossValidation(p) && s.folds.size() >= 2
+        NestsTheChoice(p, s.folds.size())
             ? "each fold's on the other folds (nested: the folds the final choice was made on, "
               "each judged by a choice made without it)"
             : "the final fit's choice on every fold";
