@@ -66,6 +66,9 @@ class Run:
 
     @property
     def cv_folds(self):
+        """The deployed model's cross-validation folds (cv_folds.csv): each fold's metrics and
+        what it deployed (column `deployed`; where the run chose on these folds, the choice the
+        other folds made). None without cross-validation."""
         return self._csv("cv_folds.csv")
 
     @property
