@@ -223,13 +223,17 @@ std::string PairedTable(const std::vector<PairedTest>& tests) {
   char b[320];
   s << "paired on the test split: motions right of n, and those only one of the two got right (exact McNemar "
        "test, p)\n";
+  std::vector<std::string> who;
   size_t width = 0;
-  for (const PairedTest& t : tests) width = std::max(width, t.model.size() + t.against.size() + t.relation.size());
   for (const PairedTest& t : tests) {
-    const std::string who = t.model + " against " + t.against + " (" + t.relation + ")";
+    who.push_back(t.model + " against " + t.against + " (" + t.relation + ")");
+    width = std::max(width, who.back().size());
+  }
+  for (size_t i = 0; i < tests.size(); ++i) {
+    const PairedTest& t = tests[i];
     std::snprintf(b, sizeof(b), "  %-*s  %3d and %3d of %3d; only one: %3d and %3d; p = %.3f\n",
-                  static_cast<int>(width + 12), who.c_str(), t.right, t.right_against, t.n, t.only_model,
-                  t.only_against, t.p);
+                  static_cast<int>(width), who[i].c_str(), t.right, t.right_against, t.n, t.only_model, t.only_against,
+                  t.p);
     s << b;
   }
   std::snprintf(b, sizeof(b),

@@ -86,8 +86,9 @@ struct RunSummary {
   // The deployed model's (what --model chose, per fold where the protocol chooses per fold):
   std::vector<Metrics> folds;          // paper: CV folds; lopo: one per participant
   std::vector<int> fold_participants;  // lopo
-  // paper: what each cross-validation fold deployed ("blend", "trees (trees of face)", ...): the
-  // choice of the other folds where the final fit chose on the folds, else the final fit's.
+  // paper: what each cross-validation fold deployed ("network", "trees", "trees of face",
+  // "blend (network weight 0.2; trees of face)", ...): the choice of the other folds where the
+  // final fit chose on the folds, else the final fit's.
   std::vector<std::string> fold_deployed;
   Metrics test;
   MeanSd cv_top1, cv_ovr, cv_macro_f1, cv_macro_precision, cv_macro_recall;
