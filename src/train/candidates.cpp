@@ -100,6 +100,7 @@ nlohmann::ordered_json Choice::ToJson() const {
     nlohmann::ordered_json by = nlohmann::ordered_json::object();
     for (const auto& [name, m] : val_trees_streams) by[name] = Scores(m);
     j["trees_streams_validation"] = by;
+    if (!std::isnan(streams_gain)) j["trees_streams_gain"] = {{"mean", streams_gain}, {"se", streams_gain_se}};
   }
   if (!std::isnan(network_gain)) {
     j["gain_over_trees"] = {{"blend", {{"mean", blend_gain}, {"se", blend_gain_se}}},
@@ -110,8 +111,8 @@ nlohmann::ordered_json Choice::ToJson() const {
 }
 
 namespace {
-// The mean and standard error of candidate's macro-F1 minus the trees', over units of the
-// validation motions: the folds (their sizes in order), or the participants.
+// The mean and standard error of candidate's macro-F1 minus the reference's (the trees'), over
+// units of the validation motions: the folds (their sizes in order), or the participants.
 std::pair<double, double> GainOverTrees(const dataset::DatasetInfo& info, const std::vector<size_t>& motions,
                                         const torch::Tensor& candidate, const torch::Tensor& trees,
                                         const std::vector<std::vector<int64_t>>& units) {
@@ -144,15 +145,39 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
   auto score = [&](const torch::Tensor& p) { return ScoreValidation(info, motions, p, scoring); };
   if (val.network.defined()) c.val_network = score(val.network);
   if (val.trees.defined()) c.val_trees = score(val.trees);
+  size_t total = 0;
+  for (size_t n : fold_sizes) total += n;
+  // The units a gain is averaged over: the validation participants (scored per participant),
+  // else (or with one participant) the folds.
+  std::vector<std::vector<int64_t>> units;
+  if (scoring == ValidationScoring::kPerParticipant) units = RowsByParticipant(info, motions);
+  const bool per_person = units.size() > 1;
+  if (!per_person && total == motions.size()) units = FoldRows(fold_sizes);
+  const bool by_units = units.size() > 1;
+  // A candidate replaces a reference only when better by more than a standard error per unit
+  // (with one unit: when better at all).
+  auto clearly_better = [&](const torch::Tensor& probs, const torch::Tensor& reference, double* gain, double* se) {
+    if (!by_units) return true;
+    std::tie(*gain, *se) = GainOverTrees(info, motions, probs, reference, units);
+    return *gain > *se;
+  };
   if (val.trees.defined() && !val.stream_trees.empty() && forced != ModelChoice::kTrees) {
-    // The trees' streams: a stream's trees alone replace the fusion's where they score higher.
+    // The trees' streams. The reference is the one stream whose trees alone score highest (the
+    // fusion's best branch: fewer sensors, fewer features); every stream's trees replace it
+    // only when clearly better, as any candidate replaces the trees.
     RC_CHECK(val.stream_names.size() == val.stream_trees.size(), "a name per stream's trees");
-    c.val_trees_streams.emplace_back("all", c.val_trees);
+    const Metrics all = c.val_trees;
+    c.val_trees_streams.emplace_back("all", all);
+    int best = -1;
     for (size_t k = 0; k < val.stream_trees.size(); ++k) {
       const Metrics m = score(val.stream_trees[k]);
       c.val_trees_streams.emplace_back(val.stream_names[k], m);
-      if (Better(m, c.val_trees)) c.val_trees = m, c.trees_stream = static_cast<int>(k);
+      if (best < 0 || Better(m, c.val_trees_streams[static_cast<size_t>(best) + 1].second)) best = static_cast<int>(k);
     }
+    const Metrics& one = c.val_trees_streams[static_cast<size_t>(best) + 1].second;
+    const bool all_ok =
+        clearly_better(val.trees, val.stream_trees[static_cast<size_t>(best)], &c.streams_gain, &c.streams_gain_se);
+    if (!(all_ok && Better(all, one))) c.val_trees = one, c.trees_stream = best;
   }
   const torch::Tensor& trees = val.TreesOf(c.trees_stream);
   if (val.network.defined() && val.trees.defined()) {
@@ -184,23 +209,9 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
     case ModelChoice::kAuto: break;
   }
   RC_CHECK(c.val_trees.n > 0 && c.val_network.n > 0, "the choice needs both candidates' validation");
-  size_t total = 0;
-  for (size_t n : fold_sizes) total += n;
-  // The units the gain over the trees is averaged over: the validation participants (scored per
-  // participant), else (or with one participant) the folds.
-  std::vector<std::vector<int64_t>> units;
-  if (scoring == ValidationScoring::kPerParticipant) units = RowsByParticipant(info, motions);
-  const bool per_person = units.size() > 1;
-  if (!per_person && total == motions.size()) units = FoldRows(fold_sizes);
-  const bool by_units = units.size() > 1;
-  // A candidate replaces the trees only when better by more than a standard error per unit.
-  auto clearly_better = [&](const torch::Tensor& probs, double* gain, double* se) {
-    if (!by_units) return true;
-    std::tie(*gain, *se) = GainOverTrees(info, motions, probs, trees, units);
-    return *gain > *se;
-  };
-  const bool blend_ok = clearly_better(Blend(val, c.network_weight, c.trees_stream), &c.blend_gain, &c.blend_gain_se);
-  const bool network_ok = clearly_better(val.network, &c.network_gain, &c.network_gain_se);
+  const bool blend_ok =
+      clearly_better(Blend(val, c.network_weight, c.trees_stream), trees, &c.blend_gain, &c.blend_gain_se);
+  const bool network_ok = clearly_better(val.network, trees, &c.network_gain, &c.network_gain_se);
   c.kind = model::DeployKind::kTrees;
   const Metrics* best = &c.val_trees;
   if (blend_ok && Better(c.val_blend, *best)) {
@@ -229,6 +240,11 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
                   per_person ? "participant" : "fold", c.blend_gain, c.blend_gain_se, c.network_gain,
                   c.network_gain_se);
     c.reason += g;
+    if (!std::isnan(c.streams_gain)) {
+      std::snprintf(g, sizeof(g), "; every stream's trees over the best stream's alone %+.3f (%.3f)", c.streams_gain,
+                    c.streams_gain_se);
+      c.reason += g;
+    }
   }
   return c;
 }

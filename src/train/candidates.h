@@ -56,12 +56,16 @@ struct Choice {
   double network_weight = 1.0;                // blend's
   bool forced = false;                        // --model network|trees|blend
   Metrics val_network, val_trees, val_blend;  // on the validation motions (empty where not fitted)
-  // The trees deployed (alone or in the blend), in a run on more than one stream: every
-  // stream's (-1, "all"), or the one stream whose trees alone score highest on validation
-  // (macro-F1, then top-1; every stream's on a tie); val_trees is theirs. Each stream's
-  // validation, by name, beside the fusion's ("all").
+  // The trees deployed (alone or in the blend), in a run on more than one stream: the one
+  // stream whose trees alone score highest on validation (macro-F1, then top-1), or every
+  // stream's (-1, "all") where those are clearly better than that stream's (by the
+  // one-standard-error rule below: the single stream is the simpler model, and a fusion falls
+  // back to its best branch's trees unless the other streams' features clearly help; with one
+  // fold, where strictly better); val_trees is theirs. Each stream's validation, by name, beside
+  // the fusion's ("all"), and every stream's gain over the best stream's (NaN where not computed).
   int trees_stream = -1;
   std::vector<std::pair<std::string, Metrics>> val_trees_streams;
+  double streams_gain = NAN, streams_gain_se = NAN;
   std::string validation;  // how the validation motions were held out
   ValidationScoring scoring = ValidationScoring::kPooled;
   // Per candidate other than the trees: the mean and standard error over the validation folds

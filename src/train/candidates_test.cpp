@@ -69,7 +69,8 @@ TEST(Candidates, TheTreesAreReplacedOnlyByACandidateBetterByMoreThanOneStandardE
 
 // A fusion whose trees on every stream are worse than one stream's trees alone (the other
 // streams' features only noise) falls back to that stream's trees, alone and in the blend, and
-// says so; with no stream better it keeps every stream's.
+// says so; every stream's trees replace the best stream's only when better by more than one
+// standard error.
 TEST(Candidates, AFusionFallsBackToItsBestStreamsTrees) {
   std::vector<size_t> motions, sizes;
   const dataset::DatasetInfo info = ThreeFolds(&motions, &sizes);
@@ -94,11 +95,25 @@ TEST(Candidates, AFusionFallsBackToItsBestStreamsTrees) {
   EXPECT_TRUE(torch::equal(Blend(v, b.network_weight, 0),
                            v.network * b.network_weight + v.stream_trees[0] * (1 - b.network_weight)));
   EXPECT_GE(b.val_blend.macro_f1, c.val_trees.macro_f1 - 1e-9);  // weight 0.1 is near the face's
-  // No stream better than all of them: every stream's trees.
+  // Every stream's trees level with the face's alone: the single stream, the simpler model.
   v.stream_trees[0] = Probs(info, [](int i) { return i % 10 < 5; });
+  c = ChooseCandidate(info, motions, v, ModelChoice::kAuto, "3 folds", sizes);
+  EXPECT_EQ(c.trees_stream, 0);
+  EXPECT_NEAR(c.ToJson().at("trees_streams_gain").at("mean").get<double>(), 0.0, 1e-9);
+  // Every stream's clearly better, on every fold: they are deployed.
+  v.trees = Probs(info, [](int i) { return i % 10 < 8; });
   c = ChooseCandidate(info, motions, v, ModelChoice::kAuto, "3 folds", sizes);
   EXPECT_EQ(c.trees_stream, -1);
   EXPECT_EQ(c.ToJson().at("trees_streams"), "all");
+  EXPECT_GT(c.streams_gain, c.streams_gain_se);
+  EXPECT_NE(c.reason.find("every stream's trees over the best stream's alone +"), std::string::npos) << c.reason;
+  // Better on average but not by a standard error (better on the first fold, level on the
+  // second, worse on the third): the face's alone.
+  v.trees = Probs(info, [](int i) { return i < 30 ? i % 10 < 8 : i < 60 ? i % 10 < 5 : i % 10 < 4; });
+  c = ChooseCandidate(info, motions, v, ModelChoice::kAuto, "3 folds", sizes);
+  EXPECT_GT(c.streams_gain, 0.0);
+  EXPECT_LE(c.streams_gain, c.streams_gain_se);
+  EXPECT_EQ(c.trees_stream, 0) << c.reason;
 }
 
 // Leave one participant out scores each person on their own: a network right for half the
