@@ -389,7 +389,7 @@ void RunLeaveOneOut(const ProtocolRun& p, RunSummary* s) {
     stats.Add(r.metrics);
     std::string row = MetricsCsvRow(f.name, r.metrics);
     row.pop_back();
-    lp << row << ',' << model::DeployKindName(r.choice.kind) << '\n';
+    lp << row << ',' << DeployedText(r.held, r.choice) << '\n';
     if (p.log) {
       p.log("participant " + f.name + " out: deployed " + std::string(model::DeployKindName(r.choice.kind)) +
             ", top-1 " + std::to_string(r.metrics.top1) + ", macro-F1 " + std::to_string(r.metrics.macro_f1));

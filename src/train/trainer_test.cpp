@@ -618,6 +618,19 @@ TEST(Protocol, TheRunsTreesAreTheBaselineFoldForFold) {
     std::ifstream(dir / ("run_" + tag + "/metrics.json")) >> m;
     if (protocol == Protocol::kLopo) {
       for (const auto& p : m.at("participants")) EXPECT_EQ(p.at("choice").at("scored"), "per participant");
+      // lopo.csv says what each person's model deployed in cv_folds.csv's words (a blend with
+      // its weight), one field per row.
+      std::ifstream csv(dir / ("run_" + tag + "/lopo.csv"));
+      std::string line;
+      std::getline(csv, line);
+      for (const auto& p : m.at("participants")) {
+        ASSERT_TRUE(std::getline(csv, line));
+        EXPECT_EQ(std::count(line.begin(), line.end(), ','), 7) << line;
+        const std::string field = line.substr(line.rfind(',') + 1);
+        const std::string kind = p.at("choice").at("deployed");
+        EXPECT_EQ(field.rfind(kind, 0), 0u) << field;
+        if (kind == "blend") EXPECT_NE(field.find("network weight 0."), std::string::npos) << field;
+      }
     } else {
       EXPECT_EQ(m.at("deployed").at("scored"), "pooled");
     }
