@@ -168,16 +168,15 @@ Choice ChooseCandidate(const dataset::DatasetInfo& info, const std::vector<size_
     RC_CHECK(val.stream_names.size() == val.stream_trees.size(), "a name per stream's trees");
     const Metrics all = c.val_trees;
     c.val_trees_streams.emplace_back("all", all);
-    int best = -1;
+    size_t best = 0;
+    Metrics one;  // the best stream's
     for (size_t k = 0; k < val.stream_trees.size(); ++k) {
       const Metrics m = score(val.stream_trees[k]);
       c.val_trees_streams.emplace_back(val.stream_names[k], m);
-      if (best < 0 || Better(m, c.val_trees_streams[static_cast<size_t>(best) + 1].second)) best = static_cast<int>(k);
+      if (k == 0 || Better(m, one)) best = k, one = m;
     }
-    const Metrics& one = c.val_trees_streams[static_cast<size_t>(best) + 1].second;
-    const bool all_ok =
-        clearly_better(val.trees, val.stream_trees[static_cast<size_t>(best)], &c.streams_gain, &c.streams_gain_se);
-    if (!(all_ok && Better(all, one))) c.val_trees = one, c.trees_stream = best;
+    const bool all_ok = clearly_better(val.trees, val.stream_trees[best], &c.streams_gain, &c.streams_gain_se);
+    if (!(all_ok && Better(all, one))) c.val_trees = one, c.trees_stream = static_cast<int>(best);
   }
   const torch::Tensor& trees = val.TreesOf(c.trees_stream);
   if (val.network.defined() && val.trees.defined()) {

@@ -19,6 +19,7 @@
 #include "reachcast/core/build_info.h"
 #include "reachcast/core/error.h"
 #include "reachcast/dataset/extract.h"
+#include "reachcast/io/csv.h"
 #include "reachcast/model/deploy.h"
 #include "reachcast/model/export.h"
 #include "reachcast/sim/simulator.h"
@@ -620,13 +621,13 @@ TEST(Protocol, TheRunsTreesAreTheBaselineFoldForFold) {
       for (const auto& p : m.at("participants")) EXPECT_EQ(p.at("choice").at("scored"), "per participant");
       // lopo.csv says what each person's model deployed in cv_folds.csv's words (a blend with
       // its weight), one field per row.
-      std::ifstream csv(dir / ("run_" + tag + "/lopo.csv"));
-      std::string line;
-      std::getline(csv, line);
+      CsvReader csv(dir / ("run_" + tag + "/lopo.csv"));
+      EXPECT_EQ(csv.header().back(), "deployed");
+      std::vector<std::string> row;
       for (const auto& p : m.at("participants")) {
-        ASSERT_TRUE(std::getline(csv, line));
-        EXPECT_EQ(std::count(line.begin(), line.end(), ','), 7) << line;
-        const std::string field = line.substr(line.rfind(',') + 1);
+        ASSERT_TRUE(csv.Next(&row));
+        EXPECT_EQ(row.size(), 8u) << csv.line();
+        const std::string& field = row.back();
         const std::string kind = p.at("choice").at("deployed");
         EXPECT_EQ(field.rfind(kind, 0), 0u) << field;
         if (kind == "blend") EXPECT_NE(field.find("network weight 0."), std::string::npos) << field;
