@@ -14,6 +14,7 @@
 
 #include "figures.h"
 #include "reachcast/core/error.h"
+#include "reachcast/io/annotations.h"
 #include "reachcast/io/recording.h"
 #include "reachcast/study/facts.h"
 #include "reachcast/io/files.h"
@@ -287,7 +288,7 @@ AnalysisResult RunAnalysis(const AnalyzeOptions& o, const std::string& final_out
       }
       std::sort(ro.ranges.begin(), ro.ranges.end());
       c.frames.resize(motions.size());
-      VisitRecording((fs::path(o.recordings) / bag).string(), ro, c);
+      VisitRecording(SessionRecordingPath(o.recordings, bag), ro, c);
       for (size_t i = 0; i < motions.size(); ++i) {
         if (c.frames[i].size() < 2) continue;
         const cv::Mat sad = Sad(c.frames[i]);

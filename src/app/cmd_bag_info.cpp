@@ -127,7 +127,7 @@ void AddConvertCommand(CLI::App& app) {
     } else if (study) {
       const std::vector<Annotation> rows = ReadAnnotations((fs::path(f->in) / "annotations.csv").string());
       if (rows.empty()) throw InputError(f->in + "/annotations.csv", "rows", "0", "no motions listed");
-      o.to = DetectRecordingFormat((fs::path(f->in) / rows.front().bag).string()) == RecordingFormat::kRos1
+      o.to = DetectRecordingFormat(SessionRecordingPath(f->in, rows.front().bag)) == RecordingFormat::kRos1
                  ? RecordingFormat::kMcap
                  : RecordingFormat::kRos1;
     } else {

@@ -73,12 +73,18 @@ void AddProtocolCommand(CLI::App& app) {
   cmd->add_option("--countdown", o->countdown_s, "countdown seconds")->capture_default_str();
   cmd->add_option("--show", o->show_s, "seconds the target stays on screen")->capture_default_str();
   cmd->add_option("--cue-topic", o->cue_topic, "topic of the cue events")->capture_default_str();
+  auto no_window = std::make_shared<bool>(false);
   cmd->add_flag("--windowed", *windowed, "a window instead of full screen");
+  cmd->add_flag("--no-window", *no_window,
+                "no window: the schedule on the clock alone, each cue printed (a lab that cues by sound or a second "
+                "screen)");
   cmd->add_flag("--no-ros", *no_ros, "do not publish the cues (no ROS master needed)");
   cmd->add_flag("--ros2", o->ros2,
                 "publish the cues on ROS 2 (DDS: ROS_DOMAIN_ID, ROS_LOCALHOST_ONLY) instead of ROS 1");
-  cmd->callback([o, windowed, no_ros] {
+  cmd->callback([o, windowed, no_ros, no_window] {
     o->fullscreen = !*windowed;
+    o->window = !*no_window;
+    if (*windowed && *no_window) throw InputError("command line", "--windowed", "--no-window", "give one of them");
     o->ros = !*no_ros && !o->ros2;
     if (o->ros2 && *no_ros) throw InputError("command line", "--ros2", "--no-ros", "give one of them");
     if (o->ros2) o->domain = ros2::DomainOptions::FromEnvironment();

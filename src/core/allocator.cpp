@@ -41,16 +41,29 @@ std::string LockMemory() {
   if (getrlimit(RLIMIT_MEMLOCK, &limit) != 0)
     return std::string("memory not locked: getrlimit: ") + std::strerror(errno);
   const bool unlimited = limit.rlim_cur == RLIM_INFINITY || CanLockWithoutLimit();
-  const int flags = unlimited ? (MCL_CURRENT | MCL_FUTURE) : MCL_CURRENT;
-  if (mlockall(flags) != 0) {
+  // MCL_ONFAULT: a page is locked once it is touched, not when it is mapped. LibTorch maps
+  // about a gigabyte of code and data the node never runs; locking all of it made the node's
+  // resident memory 1 GiB, where locking what it touches keeps what decisions use.
+  int flags = (unlimited ? (MCL_CURRENT | MCL_FUTURE) : MCL_CURRENT) | MCL_ONFAULT;
+  bool on_fault = true;
+  int rc = mlockall(flags);
+  if (rc != 0 && errno == EINVAL) {  // a kernel before 4.4: no MCL_ONFAULT
+    flags &= ~MCL_ONFAULT;
+    on_fault = false;
+    rc = mlockall(flags);
+  }
+  if (rc != 0) {
     const int err = errno;
     const std::string lim =
         limit.rlim_cur == RLIM_INFINITY ? "unlimited" : std::to_string(limit.rlim_cur / 1024) + " KiB";
     return "memory not locked (mlockall: " + std::string(std::strerror(err)) + "; RLIMIT_MEMLOCK " + lim +
            "): a page the kernel reclaims can delay a decision; `ulimit -l unlimited` or CAP_IPC_LOCK allows it";
   }
-  return unlimited ? "memory locked (mlockall: current and future pages)"
-                   : "memory locked (mlockall: the pages mapped now; RLIMIT_MEMLOCK is finite, later ones are not)";
+  const std::string how = on_fault ? "each page once touched" : "every mapped page";
+  return unlimited ? "memory locked (mlockall: " + how + ", now and later)"
+                   : "memory locked (mlockall: " + how +
+                         " of those mapped now; RLIMIT_MEMLOCK is finite, later ones "
+                         "are not)";
 }
 
 long MajorPageFaults() {

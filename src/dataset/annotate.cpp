@@ -53,7 +53,7 @@ AnnotateSummary Annotate(const AnnotateOptions& o) {
       s.kept += idx.size();
       continue;
     }
-    const std::string rec = (fs::path(o.recordings) / bag).string();
+    const std::string rec = SessionRecordingPath(o.recordings, bag);
     const std::vector<ImuSample> imu = ReadImuStream(rec, o.topics);
     if (imu.empty())
       throw InputError(rec, "topics.imu", o.topics.imu,

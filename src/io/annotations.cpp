@@ -118,3 +118,28 @@ std::vector<Annotation> ReadAnnotations(const std::string& path, bool allow_unan
 }
 
 }  // namespace reachcast
+
+namespace reachcast {
+
+std::string SessionRecordingPath(const std::string& folder, const std::string& bag) {
+  namespace fs = std::filesystem;
+  const fs::path named = fs::path(folder) / bag;
+  std::error_code ec;
+  if (fs::exists(named, ec)) return named.string();
+  // The other format's name for the same session: p01_s1.bag <-> p01_s1 (rosbag2 folder) or
+  // p01_s1.mcap.
+  const fs::path stem =
+      named.extension() == ".bag" || named.extension() == ".mcap" ? fs::path(named).replace_extension() : named;
+  std::vector<fs::path> tried{named};
+  for (const fs::path& p : {stem, fs::path(stem.string() + ".bag"), fs::path(stem.string() + ".mcap")}) {
+    if (p == named) continue;
+    if (fs::exists(p, ec)) return p.string();
+    tried.push_back(p);
+  }
+  std::string looked;
+  for (size_t i = 1; i < tried.size(); ++i) looked += (i > 1 ? ", " : "") + tried[i].filename().string();
+  throw InputError(named.string(), "file", "missing",
+                   "no such recording in the session's folder (nor " + looked + ", the other format's name for it)");
+}
+
+}  // namespace reachcast

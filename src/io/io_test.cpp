@@ -432,5 +432,24 @@ TEST(Annotations, NanosecondColumnsAndErrors) {
   EXPECT_NE(std::string(e3.what()).find("end_s"), std::string::npos);
 }
 
+// A session's annotation file names its recordings in one format's words; the other format's
+// recording of the same session is found: `p01_s1.bag` <-> `ros2 bag record -o p01_s1`.
+TEST(Annotations, SessionRecordingPathFindsEitherFormatsName) {
+  ScratchDir dir("session_names");
+  const std::string d = dir.path().string();
+  std::filesystem::create_directories(dir / "p01_s1");  // rosbag2's folder
+  std::ofstream(dir / "p02_s1.bag") << "#ROSBAG V2.0\n";
+  std::ofstream(dir / "p03_s1.mcap") << "x";
+  EXPECT_EQ(SessionRecordingPath(d, "p01_s1"), dir / "p01_s1");
+  EXPECT_EQ(SessionRecordingPath(d, "p01_s1.bag"), dir / "p01_s1");
+  EXPECT_EQ(SessionRecordingPath(d, "p02_s1"), dir / "p02_s1.bag");
+  EXPECT_EQ(SessionRecordingPath(d, "p02_s1.bag"), dir / "p02_s1.bag");
+  EXPECT_EQ(SessionRecordingPath(d, "p03_s1.bag"), dir / "p03_s1.mcap");
+  auto e = ExpectInputError([&] { SessionRecordingPath(d, "p04_s1.bag"); });
+  EXPECT_EQ(e.file(), dir / "p04_s1.bag");
+  EXPECT_EQ(e.value(), "missing");
+  EXPECT_NE(std::string(e.what()).find("p04_s1.mcap"), std::string::npos) << e.what();
+}
+
 }  // namespace
 }  // namespace reachcast

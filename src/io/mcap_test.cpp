@@ -709,6 +709,38 @@ TEST(Rosbag2Oracle, FoxgloveDecodesTheNodesOutputsByOurSchemas) {
   EXPECT_EQ(j["topics"]["/reachcast/probabilities"]["first"]["data"][1].get<double>(), 0.75);
 }
 
+// A recorded topic keeps the QoS its writer offered: the node's shelf is transient local in
+// metadata.yaml and in the MCAP channel, its decisions volatile.
+TEST(Rosbag2, SerializedWriterRecordsTheOfferedQos) {
+  ScratchDir dir("offered_qos");
+  std_msgs::String decision;
+  decision.data = "{}";
+  visualization_msgs::MarkerArray shelf;
+  {
+    SerializedWriter w(dir / "rec");
+    const auto a = cdr::Encode(decision);
+    const auto b = cdr::Encode(shelf);
+    w.Write("/reachcast/decision", "std_msgs/msg/String", SecondsToNs(1.0), a.data(), a.size());
+    w.Write("/reachcast/shelf", "visualization_msgs/msg/MarkerArray", SecondsToNs(1.1), b.data(), b.size(),
+            Rosbag2OfferedQos(true, true));
+    w.Close();
+  }
+  const YAML::Node info = YAML::LoadFile(dir / "rec/metadata.yaml")["rosbag2_bagfile_information"];
+  std::map<std::string, YAML::Node> qos;
+  for (const YAML::Node& t : info["topics_with_message_count"]) {
+    const YAML::Node m = t["topic_metadata"];
+    qos[m["name"].as<std::string>()] = YAML::Load(m["offered_qos_profiles"].as<std::string>())[0];
+  }
+  EXPECT_EQ(qos.at("/reachcast/shelf")["durability"].as<int>(), 1);  // transient local
+  EXPECT_EQ(qos.at("/reachcast/shelf")["reliability"].as<int>(), 1);
+  EXPECT_EQ(qos.at("/reachcast/decision")["durability"].as<int>(), 2);  // volatile
+  McapReader r(Rosbag2Files(dir / "rec").front());
+  for (const auto& [id, c] : r.channels()) {
+    const int durability = YAML::Load(c.metadata.at("offered_qos_profiles"))[0]["durability"].as<int>();
+    EXPECT_EQ(durability, c.topic == "/reachcast/shelf" ? 1 : 2) << c.topic;
+  }
+}
+
 TEST(Rosbag2Oracle, WeReadWhatFoxgloveWrites) {
   if (!OracleInstalled()) GTEST_FAIL() << "tests/mcap_oracle is not installed: run scripts/fetch-assets.sh";
   ScratchDir dir("oracle");

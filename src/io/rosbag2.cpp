@@ -24,14 +24,22 @@ namespace fs = std::filesystem;
 
 namespace reachcast {
 
+std::string Rosbag2OfferedQos(bool reliable, bool transient_local) {
+  // rmw's enums: reliability 1 reliable, 2 best effort; durability 1 transient local, 2
+  // volatile; history 3 unknown (the writer's depth is not announced).
+  return std::string("- history: 3\n  depth: 0\n  reliability: ") + (reliable ? "1" : "2") +
+         "\n  durability: " + (transient_local ? "1" : "2") +
+         "\n  deadline:\n    sec: 9223372036\n"
+         "    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n"
+         "  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: "
+         "false";
+}
+
 namespace {
 
 // The QoS rosbag2 records for a sensor topic when the publisher's is unknown (reliable,
 // volatile, infinite deadline and lifespan), as the YAML list it stores per topic.
-const char* kOfferedQos =
-    "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n"
-    "    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n"
-    "  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false";
+const std::string kOfferedQos = Rosbag2OfferedQos(true, false);
 
 McapCompression ToMcap(RecordingCompression c) {
   switch (c) {
@@ -130,6 +138,7 @@ struct Rosbag2Writer::Impl {
     uint16_t channel;
     std::string type;
     uint64_t count = 0;
+    std::string offered_qos;  // the YAML list metadata.yaml and the channel carry
   };
   std::map<std::string, Topic> topics;
   std::map<std::string, uint16_t> schemas;  // by type name
@@ -164,7 +173,7 @@ struct Rosbag2Writer::Impl {
       y << YAML::Key << "name" << YAML::Value << name;
       y << YAML::Key << "type" << YAML::Value << t.type;
       y << YAML::Key << "serialization_format" << YAML::Value << "cdr";
-      y << YAML::Key << "offered_qos_profiles" << YAML::Value << YAML::DoubleQuoted << kOfferedQos;
+      y << YAML::Key << "offered_qos_profiles" << YAML::Value << YAML::DoubleQuoted << t.offered_qos;
       y << YAML::EndMap;
       y << YAML::Key << "message_count" << YAML::Value << t.count << YAML::EndMap;
     }
@@ -226,7 +235,10 @@ void Rosbag2Writer::WriteRaw(const std::string& topic, const std::string& type, 
       if (s == w.schemas.end()) s = w.schemas.emplace(type, w.writer->AddSchema(type, "ros2msg", schema)).first;
       std::map<std::string, std::string> meta = channel_metadata;
       if (!meta.count("offered_qos_profiles")) meta["offered_qos_profiles"] = kOfferedQos;
-      it = w.topics.emplace(topic, Impl::Topic{w.writer->AddChannel(s->second, topic, "cdr", meta), type}).first;
+      it = w.topics
+               .emplace(topic, Impl::Topic{w.writer->AddChannel(s->second, topic, "cdr", meta), type, 0,
+                                           meta["offered_qos_profiles"]})
+               .first;
     } else if (it->second.type != type) {
       throw InputError(w.path, topic, type, "the topic already carries " + it->second.type);
     }
@@ -497,10 +509,12 @@ SerializedWriter::SerializedWriter(const std::string& path, RecordingCompression
 SerializedWriter::~SerializedWriter() = default;
 
 void SerializedWriter::Write(const std::string& topic, const std::string& ros2_type, TimeNs log_time,
-                             const uint8_t* data, size_t size) {
+                             const uint8_t* data, size_t size, const std::string& offered_qos) {
   std::string schema;
   cdr::WithType(ros2_type, [&](auto tag) { schema = cdr::Type<decltype(tag)>::Schema(); });
-  impl_->w.WriteRaw(topic, ros2_type, schema, log_time, log_time, data, size);
+  std::map<std::string, std::string> meta;
+  if (!offered_qos.empty()) meta["offered_qos_profiles"] = offered_qos;
+  impl_->w.WriteRaw(topic, ros2_type, schema, log_time, log_time, data, size, meta);
   ++impl_->messages;
 }
 
@@ -610,7 +624,7 @@ std::vector<ConvertSummary> ConvertStudy(
       const std::string stem =
           p.extension() == ".bag" || p.extension() == ".mcap" ? p.stem().string() : p.filename().string();
       const std::string name = RecordingFileName(stem, options.to);
-      out.push_back(ConvertRecording((fs::path(in_dir) / a.bag).string(), stage / name, options));
+      out.push_back(ConvertRecording(SessionRecordingPath(in_dir, a.bag), stage / name, options));
       if (done) done(a.bag, name, out.back());
       it = renamed.emplace(a.bag, name).first;
     }

@@ -133,13 +133,13 @@ std::vector<Decision> ReplayBag(const std::shared_ptr<const model::DeployedModel
   if (o.annotated_onsets) {
     for (const Annotation& a : motions) f.onsets.push_back(a.onset);
   }
-  CheckImuChannels(*model, (fs::path(o.recordings) / bag).string(), o.topics);
+  CheckImuChannels(*model, SessionRecordingPath(o.recordings, bag), o.topics);
   RecordingReadOptions ro;
   ro.topics = o.topics;
   ro.cues = false;
   ro.depth = model->config().depth;
   ro.face = model->config().face;
-  VisitRecording((fs::path(o.recordings) / bag).string(), ro, f);
+  VisitRecording(SessionRecordingPath(o.recordings, bag), ro, f);
   for (Decision& d : predictor.Flush()) f.decisions.push_back(std::move(d));
   const PredictorCounters& c = predictor.counters();
   s->counters.messages += c.messages;

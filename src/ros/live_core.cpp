@@ -224,7 +224,7 @@ diagnostic_msgs::DiagnosticArray LiveCore::Diagnostics(const std::vector<std::pa
   diagnostic_msgs::DiagnosticArray a;
   a.header.stamp = now_();
   diagnostic_msgs::DiagnosticStatus s;
-  s.name = "reachcast: predictor";
+  s.name = (o_.node_name.rfind('/', 0) == 0 ? o_.node_name.substr(1) : o_.node_name) + ": predictor";
   s.hardware_id = o_.model;
   const TimeNs now = Wall();
   std::vector<std::string> stale;

@@ -157,7 +157,11 @@ class Ros1Parameters : public NodeParameters {
 
 }  // namespace
 
-NodeOptions ReadNodeParameters() { return ReadNodeParameters(Ros1Parameters()); }
+NodeOptions ReadNodeParameters() {
+  NodeOptions o = ReadNodeParameters(Ros1Parameters());
+  o.node_name = ros::this_node::getName();
+  return o;
+}
 
 namespace {
 

@@ -8,13 +8,24 @@
 #include "reachcast/ros/dds.h"
 #include <std_msgs/String.h>
 
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
 #include <chrono>
+#include <csignal>
+#include <cstddef>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <opencv2/highgui.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
+#include <thread>
 
 #include "reachcast/io/msg_conversion.h"
+#include "reachcast/io/recording.h"
 #include "reachcast/core/atomic_file.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/files.h"
@@ -55,7 +66,57 @@ cv::Mat ProtocolScreen(int width, int height, Region target, bool target_shown, 
   return m;
 }
 
+std::string SessionRecordingName(int participant, int set, bool ros2) {
+  char stem[32];
+  std::snprintf(stem, sizeof(stem), "p%02d_s%d", participant, set);
+  return RecordingFileName(stem, ros2 ? RecordingFormat::kMcap : RecordingFormat::kRos1);
+}
+
 namespace {
+
+// Whether something listens on the Unix socket at `path` (abstract: Linux's abstract namespace).
+bool Listens(const std::string& path, bool abstract) {
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return false;
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  const size_t off = abstract ? 1 : 0;
+  const size_t n = std::min(path.size(), sizeof(a.sun_path) - 1 - off);
+  std::memcpy(a.sun_path + off, path.data(), n);
+  const socklen_t len = static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + off + n + (abstract ? 0 : 1));
+  const bool ok = ::connect(fd, reinterpret_cast<const sockaddr*>(&a), len) == 0;
+  ::close(fd);
+  return ok;
+}
+
+}  // namespace
+
+std::string NoDisplayReason() {
+  const char* wayland = std::getenv("WAYLAND_DISPLAY");
+  if (wayland && *wayland) return "";
+  const char* qpa = std::getenv("QT_QPA_PLATFORM");
+  if (qpa && (std::string(qpa) == "offscreen" || std::string(qpa) == "minimal")) return "";
+  const char* display = std::getenv("DISPLAY");
+  if (!display || !*display) return "DISPLAY is not set";
+  const std::string d(display);
+  // ":N", ":N.S" and "unix:N" are the local server's socket /tmp/.X11-unix/XN; a remote
+  // "host:N" is left to the X library.
+  const size_t colon = d.rfind(':');
+  const std::string host = colon == std::string::npos ? d : d.substr(0, colon);
+  if (colon == std::string::npos || !(host.empty() || host == "unix")) return "";
+  const std::string number =
+      d.substr(colon + 1, d.find('.', colon) == std::string::npos ? std::string::npos : d.find('.', colon) - colon - 1);
+  const std::string socket = "/tmp/.X11-unix/X" + number;
+  if (Listens(socket, false) || Listens(socket, true)) return "";
+  return "no X server answers on DISPLAY " + d + " (" + socket + ")";
+}
+
+namespace {
+
+// Ctrl-C in a session without a window (ROS 1 has its own handler, ros::ok()): the session
+// stops as `q` stops it in the window, and the cues shown so far are written.
+volatile std::sig_atomic_t g_interrupted = 0;
+void OnInterrupt(int) { g_interrupted = 1; }
 
 TimeNs Now(bool ros) {
   if (ros) return static_cast<TimeNs>(::ros::Time::now().toNSec());
@@ -68,6 +129,14 @@ TimeNs Now(bool ros) {
 ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
   SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting("protocol", err);
+  if (o.window) {
+    const std::string why = NoDisplayReason();
+    if (!why.empty())
+      throw InputError("environment", "DISPLAY", std::getenv("DISPLAY") ? std::getenv("DISPLAY") : "",
+                       "no display to show the cues on (" + why +
+                           "): run it on the lab's screen or under Xvfb, or give --no-window to cue by sound "
+                           "or a second screen");
+  }
   Rng rng = study::SetRng(o.seed, o.participant, o.set);
   const std::vector<Region> order = study::TargetOrder(&rng, o.repeats_per_region);
   const int n =
@@ -89,11 +158,21 @@ ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
     cue_writer = dds->Advertise(o.cue_topic, cdr::Type<std_msgs::String>::kRos2, ros2::Qos{true, true, false, 50});
   }
   const std::string win = "reachcast protocol";
-  cv::namedWindow(win, cv::WINDOW_NORMAL);
-  cv::resizeWindow(win, o.width, o.height);
-  if (o.fullscreen) cv::setWindowProperty(win, cv::WND_PROP_FULLSCREEN, cv::WINDOW_FULLSCREEN);
-  char bag[64];
-  std::snprintf(bag, sizeof(bag), "p%02d_s%d.bag", o.participant, o.set);
+  if (o.window) {
+    cv::namedWindow(win, cv::WINDOW_NORMAL);
+    cv::resizeWindow(win, o.width, o.height);
+    if (o.fullscreen) cv::setWindowProperty(win, cv::WND_PROP_FULLSCREEN, cv::WINDOW_FULLSCREEN);
+  }
+  const std::string bag = SessionRecordingName(o.participant, o.set, o.ros2);
+  g_interrupted = 0;
+  struct sigaction interrupt {
+  }, previous_int{}, previous_term{};
+  if (!o.window && !o.ros) {
+    interrupt.sa_handler = OnInterrupt;
+    sigemptyset(&interrupt.sa_mask);
+    sigaction(SIGINT, &interrupt, &previous_int);
+    sigaction(SIGTERM, &interrupt, &previous_term);
+  }
   std::ostringstream csv;
   csv << "bag,participant,set,trial,target,cue_s,onset_s,end_s\n";
   ProtocolSessionResult r;
@@ -104,6 +183,13 @@ ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
     const auto until =
         Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
     auto deadline = until;
+    if (!o.window) {  // on the clock alone; Ctrl-C (or the ROS master going) aborts
+      while (Clock::now() < deadline) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        if (g_interrupted || (o.ros && !::ros::ok())) return false;
+      }
+      return true;
+    }
     while (Clock::now() < deadline || paused) {
       cv::Mat frame = screen;
       if (paused) {
@@ -142,6 +228,10 @@ ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
       if (o.ros) pub.publish(m);
       if (cue_writer) cue_writer->Write(cdr::Encode(m));
     }
+    if (!o.window) {
+      std::printf("trial %d: reach %s\n", cue.trial, std::string(RegionToString(target)).c_str());
+      std::fflush(stdout);
+    }
     csv << bag << ',' << o.participant << ',' << o.set << ',' << cue.trial << ',' << RegionToString(target) << ','
         << FormatSecondsExact(cue.cue_time) << ",,\n";
     const cv::Mat screen =
@@ -156,7 +246,11 @@ ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
     ++r.shown;
     r.aborted = !show(screen, o.show_s);
   }
-  cv::destroyWindow(win);
+  if (o.window) cv::destroyWindow(win);
+  if (!o.window && !o.ros) {
+    sigaction(SIGINT, &previous_int, nullptr);
+    sigaction(SIGTERM, &previous_term, nullptr);
+  }
   if (!o.out.empty()) WriteFileAtomic(o.out, csv.str());
   return r;
 }

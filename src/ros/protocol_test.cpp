@@ -6,7 +6,9 @@
 #include <ros/ros.h>
 #include <std_msgs/String.h>
 
+#include <algorithm>
 #include <cstdint>
+#include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -152,6 +154,59 @@ TEST(ProtocolWindow, OnRos2TheCuesReachARecording) {
     EXPECT_EQ(r.cues[i].trial, static_cast<int>(i) + 1);
     EXPECT_EQ(r.cues[i].participant, 2);
   }
+  // The annotation file names the recording as `ros2 bag record -o p02_s3` makes it: a folder.
+  CsvReader csv(d + "/annotations.csv");
+  std::vector<std::string> row;
+  ASSERT_TRUE(csv.Next(&row));
+  EXPECT_EQ(row[0], "p02_s3");
+}
+
+// Without a display the session stops before any cue, with status 2 and one line saying why
+// (not Qt's abort); with --no-window it runs on the clock alone and prints each cue.
+TEST(ProtocolWindow, WithoutADisplayItSaysSoOrRunsWithoutAWindow) {
+  testing_util::ScratchDir dir("protocol_nodisplay");
+  const std::string d = dir.path().string();
+  const std::string bin = std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast";
+  std::string out;
+  const int unset = testing_util::RunCommand(
+      "env -u DISPLAY -u WAYLAND_DISPLAY -u QT_QPA_PLATFORM " + bin +
+          " protocol --no-ros --participant 1 --set 1 --trials 1 --countdown 0 --show 0.1 --out " + d + "/a.csv 2>&1",
+      &out);
+  EXPECT_EQ(unset, 2) << out;
+  EXPECT_NE(out.find("DISPLAY"), std::string::npos) << out;
+  EXPECT_NE(out.find("--no-window"), std::string::npos) << out;
+  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
+  EXPECT_FALSE(std::filesystem::exists(d + "/a.csv"));
+  // A display number nobody serves is refused the same way.
+  const int stale = testing_util::RunCommand(
+      "env -u WAYLAND_DISPLAY -u QT_QPA_PLATFORM DISPLAY=:987 " + bin +
+          " protocol --no-ros --participant 1 --set 1 --trials 1 --countdown 0 --show 0.1 2>&1",
+      &out);
+  EXPECT_EQ(stale, 2) << out;
+  EXPECT_NE(out.find(":987"), std::string::npos) << out;
+
+  const int clock = testing_util::RunCommand(
+      "env -u DISPLAY -u WAYLAND_DISPLAY " + bin +
+          " protocol --no-ros --no-window --participant 1 --set 2 --seed 7 --trials 2 --countdown 0.1 --show 0.1 "
+          "--out " +
+          d + "/b.csv 2>&1",
+      &out);
+  ASSERT_EQ(clock, 0) << out;
+  Rng rng = study::SetRng(7, 1, 2);
+  const std::vector<Region> order = study::TargetOrder(&rng, 4);
+  for (int i = 0; i < 2; ++i) {
+    const std::string line =
+        "trial " + std::to_string(i + 1) + ": reach " + std::string(RegionToString(order[static_cast<size_t>(i)]));
+    EXPECT_NE(out.find(line), std::string::npos) << out;
+  }
+  CsvReader csv(d + "/b.csv");
+  std::vector<std::string> row;
+  for (int i = 0; i < 2; ++i) {
+    ASSERT_TRUE(csv.Next(&row));
+    EXPECT_EQ(row[0], "p01_s2.bag");
+    EXPECT_EQ(row[4], std::string(RegionToString(order[static_cast<size_t>(i)])));
+  }
+  EXPECT_FALSE(csv.Next(&row));
 }
 
 TEST(ProtocolWindow, ScreenShowsTheTargetCell) {

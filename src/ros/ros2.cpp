@@ -253,6 +253,7 @@ Ros2NodeSetup ReadRos2Node(const std::vector<std::string>& args) {
   SettingProblem err;
   if (!s.domain.IsValid(&err)) throw InvalidSetting("--ros-args", err);
   s.node = ReadNodeParameters(Ros2Parameters(s.args, NodePath(s.domain)));
+  s.node.node_name = NodePath(s.domain);
   return s;
 }
 
@@ -395,10 +396,13 @@ RecordSummary Record(const RecordOptions& o, const ros2::DomainOptions& domain, 
   ros2::Participant dds(d);
   std::map<std::string, uint64_t> counts;
   std::map<std::string, std::string> types;
+  // What each topic's writer offers goes into the recording's metadata (the node's shelf is
+  // transient local), so that `ros2 bag play` offers the same.
   auto take = [&](const std::string& topic, const std::string& type, const ros2::Qos& q) {
     types[topic] = type;
-    dds.Subscribe(topic, type, q, [&out, &counts, topic, type](const std::vector<uint8_t>& b, TimeNs) {
-      out.Write(topic, type, WallNs(), b.data(), b.size());
+    const std::string offered = Rosbag2OfferedQos(q.reliable, q.transient_local);
+    dds.Subscribe(topic, type, q, [&out, &counts, topic, type, offered](const std::vector<uint8_t>& b, TimeNs) {
+      out.Write(topic, type, WallNs(), b.data(), b.size(), offered);
       ++counts[topic];
     });
   };

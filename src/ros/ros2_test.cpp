@@ -308,7 +308,7 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   int predictor_status = 0;
   Cyclone::Take<diagnostic_msgs_msg_dds__DiagnosticArray_>(diag, [&](const auto& a) {
     for (uint32_t i = 0; i < a.status._length; ++i)
-      predictor_status += std::string(a.status._buffer[i].name) == "reachcast: predictor";
+      predictor_status += std::string(a.status._buffer[i].name) == "reachcast_node: predictor";  // by the node
   });
   EXPECT_GT(predictor_status, 0);
   ASSERT_GE(got.size(), 4u) << testing_util::ReadFileBytes(d + "/node.log");

@@ -80,7 +80,7 @@ TEST(RosNode, DecisionsFromAPlayedBagEqualTheReplay) {
   ros::Subscriber dsub = nh.subscribe<diagnostic_msgs::DiagnosticArray>(
       "/diagnostics", 10, [&](const diagnostic_msgs::DiagnosticArrayConstPtr& m) {
         std::lock_guard<std::mutex> l(mu);
-        for (const auto& s : m->status) diagnostics += s.name == "reachcast: predictor";
+        for (const auto& s : m->status) diagnostics += s.name == "reachcast_node: predictor";  // named by the node
       });
   ros::AsyncSpinner spinner(1);
   spinner.start();

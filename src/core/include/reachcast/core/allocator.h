@@ -17,6 +17,8 @@ void KeepLargeAllocationsOnTheHeap();
 // memory limit (RLIMIT_MEMLOCK) is unlimited or lifted (`ulimit -l unlimited`, CAP_IPC_LOCK),
 // the pages mapped later are locked too; under a finite limit only those mapped now, and
 // only when they fit (a finite limit with MCL_FUTURE would make later allocations fail).
+// Pages are locked as they are touched (MCL_ONFAULT, where the kernel has it), so what is
+// locked is what the process uses, not every page LibTorch maps.
 // Call it after the model is loaded. Returns one line for the log: what was locked, or why
 // nothing was (the limit, the error), which is not an error: the program runs on unlocked.
 std::string LockMemory();

@@ -23,7 +23,7 @@
 namespace reachcast {
 
 struct Annotation {
-  std::string bag;  // file name of the recording, relative to the annotation file's folder
+  std::string bag;  // the recording's name, relative to the session's folder (SessionRecordingPath)
   int participant = 0;
   int set = 0;
   int trial = 0;
@@ -45,5 +45,12 @@ void WriteAnnotations(const std::string& path, const std::vector<Annotation>& ro
 // InputError names the file, line and column of anything malformed. An empty onset_s or
 // end_s is an error (naming `reachcast annotate`) unless allow_unannotated.
 std::vector<Annotation> ReadAnnotations(const std::string& path, bool allow_unannotated = false);
+
+// The recording an annotation's `bag` names in the session's folder: `folder/bag` where that
+// exists; otherwise the same recording as the other tool names it: a ROS 1 bag `p01_s1.bag` and
+// the rosbag2 recording `ros2 bag record -o p01_s1` makes (the folder `p01_s1`, or a lone
+// `p01_s1.mcap`) name one session, so an annotation file written for either format finds the
+// other. InputError naming every place looked at when none exists.
+std::string SessionRecordingPath(const std::string& folder, const std::string& bag);
 
 }  // namespace reachcast

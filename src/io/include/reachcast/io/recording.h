@@ -219,14 +219,21 @@ void VisitSerialized(const std::string& path, const std::function<bool(const Ser
 // Writes serialised messages into a rosbag2 recording (a folder, or a file ending .mcap),
 // with each study type's schema (ros2msg; an empty schema for other types). Built under
 // PATH.partial and moved into place whole on Close(): `record` loses nothing it closed.
+// The offered_qos_profiles rosbag2 stores per topic (metadata.yaml and the MCAP channel): a
+// YAML list of one profile, reliable or best effort, transient local or volatile.
+std::string Rosbag2OfferedQos(bool reliable, bool transient_local);
+
 class SerializedWriter {
  public:
   SerializedWriter(const std::string& path, RecordingCompression compression = RecordingCompression::kLZ4);
   ~SerializedWriter();
   SerializedWriter(const SerializedWriter&) = delete;
   SerializedWriter& operator=(const SerializedWriter&) = delete;
-  // InputError naming the topic when it already carries another type.
-  void Write(const std::string& topic, const std::string& ros2_type, TimeNs log_time, const uint8_t* data, size_t size);
+  // InputError naming the topic when it already carries another type. offered_qos: the QoS
+  // the topic's writer offers (Rosbag2OfferedQos), recorded with the topic's first message;
+  // empty: reliable and volatile.
+  void Write(const std::string& topic, const std::string& ros2_type, TimeNs log_time, const uint8_t* data, size_t size,
+             const std::string& offered_qos = "");
   uint64_t messages() const;
   void Close();
 

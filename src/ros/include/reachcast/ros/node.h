@@ -21,7 +21,11 @@
 namespace reachcast::rosnode {
 
 struct NodeOptions {
-  std::string model;      // TorchScript artefact (or a run folder holding reachnet.ts.pt)
+  std::string model;  // TorchScript artefact (or a run folder holding reachnet.ts.pt)
+  // The node's full name (/ns/name), set where the node is made: its diagnostic status is
+  // "name: predictor" (without the leading slash, as diagnostic_updater names it), so two
+  // nodes stay apart in an aggregator.
+  std::string node_name = "/reachcast";
   std::string topic_map;  // JSON file; empty: the defaults
   std::string frame_id = "shelf";
   double stale_s = 1.0;  // a stream silent this long is reported stale

@@ -27,6 +27,7 @@ struct ProtocolSessionOptions {
   std::string out;         // annotation file (CSV); empty: none
   std::string screenshot;  // PNG of the first cue's screen; empty: none
   bool fullscreen = true;
+  bool window = true;          // false: no window (the lab cues by sound or a second screen); cues printed
   bool ros = true;             // publish the cues on ROS 1 (needs a ROS master)
   bool ros2 = false;           // publish the cues on ROS 2's wire (DDS, dds.h)
   ros2::DomainOptions domain;  // ROS 2's domain (from the environment)
@@ -43,7 +44,17 @@ struct ProtocolSessionResult {
 // The screen: the 3 x 3 layout, the target cell filled when `target_shown`, a caption.
 cv::Mat ProtocolScreen(int width, int height, Region target, bool target_shown, const std::string& caption);
 
-// Runs the session in a window; ros::init must have been called when options.ros.
+// The recording's name the annotation file gives a session: what `rosbag record -O p01_s1.bag`
+// writes on ROS 1, and what `ros2 bag record -o p01_s1` makes on ROS 2 (a folder).
+std::string SessionRecordingName(int participant, int set, bool ros2);
+
+// Why no window can be shown here, or empty: no DISPLAY (nor WAYLAND_DISPLAY), or a local X
+// display nobody serves (Qt would abort the process on it).
+std::string NoDisplayReason();
+
+// Runs the session in a window (or, with options.window false, on the clock alone); ros::init
+// must have been called when options.ros. InputError when a window is asked for and there is
+// no display.
 ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& options);
 
 }  // namespace reachcast::rosnode
