@@ -114,8 +114,17 @@ TEST(Report, OnePageWithEmbeddedFiguresAndTables) {
   WriteEarlyFigure("top-1", {{"imu", {0.1, 0.2}, {0.3, 0.5}}}, {{"imu", {0.5, 1.0}, {0.4, 0.6}}},
                    dir / "runs/imu/early/early.png");
   std::ofstream(dir / "runs/imu/metrics.json")
-      << R"({"test": {"n": 11, "top1": 0.8181, "ovr_accuracy_paper": 0.8787, "macro_f1": 0.8, "classes": [{"name": "A", "support": 4, "precision": 0.75, "recall": 0.75, "f1": 0.75}]},
-             "cv": {"folds": 2, "top1": [0.5, 0.1], "ovr_accuracy_paper": [0.6, 0.1], "macro_f1": [0.4, 0.1]}})";
+      << R"({"test": {"n": 11, "top1_accuracy": 0.8181, "ovr_accuracy_paper": 0.8787, "macro_f1": 0.8, "classes": [{"name": "A", "support": 4, "precision": 0.75, "recall": 0.75, "f1": 0.75}]},
+             "cv": {"folds": 2, "top1": [0.5, 0.1], "ovr_accuracy_paper": [0.6, 0.1], "macro_f1": [0.4, 0.1]},
+             "deployed": {"deployed": "trees", "reason": "trees validate higher"},
+             "hyperparameters": {"dataset": ")"
+      << (dir / "ds") << R"(", "modalities": "imu", "protocol": "paper", "preset": "compact", "seed": 1},
+             "software": {"version": "0.1.0", "git_revision": "abc1234"}, "command_line": "reachcast train --modalities imu"})";
+  std::filesystem::create_directories(dir / "ds");
+  std::ofstream(dir / "ds/dataset.json")
+      << R"j({"study": "simulated study (paper difficulty)", "window": "0.5s", "motions": [{"participant": 1}, {"participant": 2}, {"participant": 2}]})j";
+  std::ofstream(dir / "runs/imu/predictions.csv")
+      << "motion_id,participant,true,predicted,p_A\np01_s1_t01,p01,A,A,1\np02_s1_t01,p02,A,B,0\np02_s1_t02,p02,B,B,1\n";
   std::ofstream(dir / "runs/imu/cv_folds.csv") << "fold,n,top1\n1,5,0.4\n2,6,0.6\n";
   std::ofstream(dir / "runs/comparison.csv") << "model,test_top1\nimu,0.8181\n";
   std::ofstream(dir / "analysis/table1.csv") << "region,n,mean\nA,3,1.5\n";
@@ -129,7 +138,29 @@ TEST(Report, OnePageWithEmbeddedFiguresAndTables) {
   }
   EXPECT_EQ(embedded, 2u);
   EXPECT_EQ(html.find("src=\"http"), std::string::npos);
-  EXPECT_NE(html.find("0.818"), std::string::npos);         // the test top-1, 3 decimals
+  EXPECT_NE(html.find("<b>top-1 0.818</b>"), std::string::npos);  // the headline: metrics.json's top1_accuracy
+  EXPECT_EQ(html.find("top-1 -"), std::string::npos);
+  // The summary first: what was trained on what, each model's figures, the paper's Table 3 beside.
+  EXPECT_LT(html.find("id=summary"), html.find("id=evaluation"));
+  EXPECT_NE(html.find("simulated study (paper difficulty): 3 motions of 2 participants"), std::string::npos);
+  EXPECT_NE(html.find("<tr data-model=\"imu\">"), std::string::npos);
+  EXPECT_NE(html.find("<td data-key=test-top1>0.818</td>"), std::string::npos);
+  EXPECT_NE(html.find("<td data-key=cv-top1>0.500 &plusmn; 0.100</td>"), std::string::npos);
+  EXPECT_NE(html.find("<td data-key=paper-macro-f1>0.660</td>"), std::string::npos);  // Table 3's IMU
+  EXPECT_NE(html.find("title=\"trees validate higher\">trees</td>"), std::string::npos);
+  EXPECT_NE(html.find("<nav><h2>Contents</h2>"), std::string::npos);
+  EXPECT_NE(html.find("href=\"#model-imu\""), std::string::npos);
+  EXPECT_NE(html.find("<td>p02</td><td>0.500 (1 / 2)</td>"), std::string::npos);  // per participant
+  EXPECT_NE(html.find("revision <code>abc1234</code>"), std::string::npos);       // the run's settings
+  EXPECT_NE(html.find("reachcast train --modalities imu"), std::string::npos);
+  // Every table scrolls inside the page rather than running off it.
+  auto count = [&](const std::string& what) {
+    size_t n = 0;
+    for (size_t at = html.find(what); at != std::string::npos; at = html.find(what, at + 1)) ++n;
+    return n;
+  };
+  EXPECT_GT(count("<table"), 3u);
+  EXPECT_EQ(count("<table"), count("<div class=scroll><table"));
   EXPECT_NE(html.find("<td>imu</td>"), std::string::npos);  // the comparison table
   EXPECT_NE(html.find("one-vs-rest"), std::string::npos);
   // Analysis figures and the early tables were not there: named, not silently dropped.

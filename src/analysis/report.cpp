@@ -3,6 +3,8 @@
 #include "reachcast/analysis/report.h"
 
 #include <algorithm>
+#include <cctype>
+#include <map>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -10,9 +12,11 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "reachcast/core/build_info.h"
 #include "reachcast/core/error.h"
 #include "reachcast/io/csv.h"
 #include "reachcast/io/files.h"
+#include "reachcast/study/facts.h"
 
 namespace fs = std::filesystem;
 
@@ -30,6 +34,13 @@ std::string Escape(const std::string& s) {
       default: o += c;
     }
   }
+  return o;
+}
+
+// An id for an anchor: letters, digits and '-' kept, anything else '-'.
+std::string Anchor(const std::string& s) {
+  std::string o;
+  for (char c : s) o += std::isalnum(static_cast<unsigned char>(c)) ? c : '-';
   return o;
 }
 
@@ -94,7 +105,7 @@ class Page {
   void Table(const fs::path& p, const std::string& caption, size_t max_rows = 200) {
     if (!fs::exists(p)) return Missing(p);
     CsvReader csv(p.string());
-    o_ << "<table><caption>" << Escape(caption) << "</caption>\n<tr>";
+    o_ << "<div class=scroll><table><caption>" << Escape(caption) << "</caption>\n<tr>";
     for (const std::string& h : csv.header()) o_ << "<th>" << Escape(h) << "</th>";
     o_ << "</tr>\n";
     std::vector<std::string> row;
@@ -109,7 +120,7 @@ class Page {
       for (const std::string& v : row) o_ << "<td>" << Cell(v) << "</td>";
       o_ << "</tr>\n";
     }
-    o_ << "</table>\n";
+    o_ << "</table></div>\n";
     ++s_->tables;
   }
   void Raw(const std::string& html) { o_ << html; }
@@ -134,6 +145,7 @@ std::string Num(const nlohmann::json& j, const char* key) {
 }
 
 void RunSection(Page& page, const fs::path& run, const std::string& name) {
+  page.Raw("<section id=\"" + Anchor("model-" + name) + "\">");
   page.H(3, "model " + name);
   const nlohmann::json m = ReadJson(run / "metrics.json");
   if (m.is_null()) return page.Missing(run / "metrics.json");
@@ -141,7 +153,7 @@ void RunSection(Page& page, const fs::path& run, const std::string& name) {
   if (m.contains("test")) {
     const auto& t = m["test"];
     std::ostringstream s;
-    s << "test split, " << t.value("n", 0) << " motions: <b>top-1 " << Num(t, "top1")
+    s << "test split, " << t.value("n", 0) << " motions: <b>top-1 " << Num(t, "top1_accuracy")
       << "</b>, one-vs-rest (the paper's "
       << "accuracy) " << Num(t, "ovr_accuracy_paper") << ", macro precision " << Num(t, "macro_precision")
       << ", recall " << Num(t, "macro_recall") << ", F1 " << Num(t, "macro_f1") << ", column "
@@ -162,13 +174,14 @@ void RunSection(Page& page, const fs::path& run, const std::string& name) {
   if (fs::exists(run / "lopo.csv")) page.Table(run / "lopo.csv", "leave one participant out (" + name + ")");
   if (m.contains("test") && m["test"].contains("classes")) {
     std::ostringstream t;
-    t << "<table><caption>per class, test split (" << Escape(name) << ")</caption><tr><th>class</th><th>support</th>"
+    t << "<div class=scroll><table><caption>per class, test split (" << Escape(name)
+      << ")</caption><tr><th>class</th><th>support</th>"
       << "<th>precision</th><th>recall</th><th>F1</th></tr>\n";
     for (const auto& c : m["test"]["classes"]) {
       t << "<tr><td>" << Escape(c.value("name", "")) << "</td><td>" << c.value("support", 0) << "</td><td>"
         << Num(c, "precision") << "</td><td>" << Num(c, "recall") << "</td><td>" << Num(c, "f1") << "</td></tr>\n";
     }
-    t << "</table>\n";
+    t << "</table></div>\n";
     page.Raw(t.str());
   }
   if (fs::exists(run / "confusion.png"))
@@ -182,6 +195,212 @@ void RunSection(Page& page, const fs::path& run, const std::string& name) {
     page.Table(run / "early" / "early_fraction.csv", "against the fraction of the motion (" + name + ")");
     page.Table(run / "early" / "early_stopping.csv", "confidence stopping rule (" + name + ")");
   }
+  page.Raw("</section>\n");
+}
+
+// One model of the page: its folder, its name and its metrics.json (null when missing).
+struct ModelRun {
+  fs::path dir;
+  std::string name;
+  nlohmann::json metrics;
+};
+
+std::string Fixed3(double v) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.3f", v);
+  return b;
+}
+
+// "0.512 ± 0.034" from a [mean, sd] pair; "-" when absent.
+std::string MeanSd(const nlohmann::json& cv, const char* key) {
+  if (!cv.contains(key) || !cv[key].is_array() || cv[key].size() != 2 || !cv[key][0].is_number()) return "-";
+  return Fixed3(cv[key][0].get<double>()) + " &plusmn; " + Fixed3(cv[key][1].get<double>());
+}
+
+const nlohmann::json& Field(const nlohmann::json& j, const char* key) {
+  static const nlohmann::json kNull;
+  return j.is_object() && j.contains(key) ? j[key] : kNull;
+}
+
+std::string Text(const nlohmann::json& j, const char* key) {
+  const nlohmann::json& v = Field(j, key);
+  if (v.is_string()) return v.get<std::string>();
+  if (v.is_number() || v.is_boolean()) return v.dump();
+  return "";
+}
+
+// What a run deployed, in words ("blend (network weight 0.8)"), and why (metrics.json's choice).
+std::pair<std::string, std::string> Deployed(const nlohmann::json& m) {
+  const nlohmann::json& d = Field(m, "deployed");
+  if (d.is_string()) return {d.get<std::string>(), ""};
+  std::string kind = Text(d, "deployed");
+  if (kind == "blend" && Field(d, "network_weight").is_number()) {
+    char b[48];
+    std::snprintf(b, sizeof(b), " (network weight %.2g)", Field(d, "network_weight").get<double>());
+    kind += b;
+  }
+  return {kind.empty() ? "network" : kind, Text(d, "reason")};
+}
+
+// The dataset a run was trained on, read back for the summary (null when it is not there).
+nlohmann::json DatasetOf(const nlohmann::json& m) {
+  const std::string dir = Text(Field(m, "hyperparameters"), "dataset");
+  if (dir.empty()) return nlohmann::json();
+  return ReadJson(fs::path(dir) / "dataset.json");
+}
+
+// The summary: what was trained on what, and one row per model with its test and
+// cross-validation figures; the paper's Table 3 beside them where the data is the simulated study.
+void Summary(Page& page, const std::vector<ModelRun>& runs) {
+  page.Raw("<section id=summary>");
+  page.H(2, "Summary");
+  const nlohmann::json* first = nullptr;
+  for (const ModelRun& r : runs) {
+    if (r.metrics.is_object()) {
+      first = &r.metrics;
+      break;
+    }
+  }
+  std::string study;
+  if (first) {
+    const nlohmann::json& h = Field(*first, "hyperparameters");
+    const nlohmann::json ds = DatasetOf(*first);
+    std::ostringstream t;
+    t << "Trained on <code>" << Escape(Text(h, "dataset")) << "</code>";
+    if (ds.is_object()) {
+      study = Text(ds, "study");
+      std::vector<int> people;
+      size_t motions = 0;
+      for (const auto& mo : Field(ds, "motions")) {
+        ++motions;
+        if (mo.contains("participant") && mo["participant"].is_number_integer()) people.push_back(mo["participant"]);
+      }
+      std::sort(people.begin(), people.end());
+      people.erase(std::unique(people.begin(), people.end()), people.end());
+      t << " (" << (study.empty() ? "recordings" : Escape(study)) << ": " << motions << " motions of " << people.size()
+        << " participant" << (people.size() == 1 ? "" : "s") << ", " << Escape(Text(ds, "window")) << " windows)";
+    }
+    t << "; protocol " << Escape(Text(h, "protocol")) << ", preset " << Escape(Text(h, "preset")) << ", seed "
+      << Escape(Text(h, "seed")) << ". Each model deploys what its validation chose (network, trees or a blend).";
+    page.P(t.str());
+  }
+  const bool paper = study.rfind("simulated study (paper", 0) == 0;
+  std::ostringstream t;
+  t << "<div class=scroll><table id=summary-table><caption>the models: test split and cross-validation";
+  if (paper) t << ", beside the paper's Table 3 (macro-F1 and one-vs-rest accuracy, 0.5 s windows)";
+  t << "</caption>\n<tr><th>model</th><th>sensors</th><th>deployed</th><th>test motions</th><th>test top-1</th>"
+    << "<th>test macro-F1</th><th>cross-validation top-1</th><th>cross-validation macro-F1</th>";
+  if (paper) t << "<th>paper macro-F1</th><th>test one-vs-rest</th><th>paper accuracy</th>";
+  t << "</tr>\n";
+  for (const ModelRun& r : runs) {
+    const nlohmann::json& m = r.metrics;
+    const nlohmann::json& test = Field(m, "test");
+    const nlohmann::json& cv = Field(m, "cv");
+    const auto [kind, reason] = Deployed(m);
+    t << "<tr data-model=\"" << Escape(r.name) << "\"><td><a href=\"#" << Anchor("model-" + r.name) << "\">"
+      << Escape(r.name) << "</a></td><td>" << Escape(Text(Field(m, "hyperparameters"), "modalities")) << "</td><td"
+      << (reason.empty() ? "" : " title=\"" + Escape(reason) + "\"") << ">" << Escape(kind) << "</td><td>"
+      << Text(test, "n") << "</td><td data-key=test-top1>" << Num(test, "top1_accuracy")
+      << "</td><td data-key=test-macro-f1>" << Num(test, "macro_f1") << "</td><td data-key=cv-top1>"
+      << (Field(cv, "folds").is_number() && cv["folds"].get<int>() > 0 ? MeanSd(cv, "top1") : "-")
+      << "</td><td data-key=cv-macro-f1>"
+      << (Field(cv, "folds").is_number() && cv["folds"].get<int>() > 0 ? MeanSd(cv, "macro_f1") : "-") << "</td>";
+    if (paper) {
+      std::string key = Text(Field(m, "hyperparameters"), "modalities");
+      std::replace(key.begin(), key.end(), ',', '+');
+      const study::PaperScores* ps = nullptr;
+      for (const study::PaperScores& p : study::PaperTable3()) {
+        if (p.model == key) ps = &p;
+      }
+      t << "<td data-key=paper-macro-f1>" << (ps ? Fixed3(ps->macro_f1) : "-") << "</td><td>"
+        << Num(test, "ovr_accuracy_paper") << "</td><td>" << (ps ? Fixed3(ps->ovr_accuracy) : "-") << "</td>";
+    }
+    t << "</tr>\n";
+  }
+  t << "</table></div>\n";
+  page.Raw(t.str());
+  if (!study.empty() && !paper) {
+    page.P("The data is a " + Escape(study) +
+           ", not the paper's difficulty: its figures are not the paper's Table 3's.");
+  }
+  page.Raw("</section>\n");
+}
+
+// Per participant: each model's test-split top-1 on each person's motions (predictions.csv).
+void Participants(Page& page, const std::vector<ModelRun>& runs) {
+  std::map<std::string, std::map<std::string, std::pair<int, int>>> right;  // participant -> model -> (right, n)
+  std::vector<std::string> models;
+  for (const ModelRun& r : runs) {
+    const fs::path p = r.dir / "predictions.csv";
+    if (!fs::exists(p)) continue;
+    CsvReader csv(p.string());
+    const auto& h = csv.header();
+    const auto col = [&](const char* name) {
+      return static_cast<size_t>(std::find(h.begin(), h.end(), name) - h.begin());
+    };
+    const size_t who = col("participant"), truth = col("true"), said = col("predicted");
+    if (who >= h.size() || truth >= h.size() || said >= h.size()) continue;
+    models.push_back(r.name);
+    std::vector<std::string> row;
+    while (csv.Next(&row)) {
+      auto& c = right[row[who]][r.name];
+      c.first += row[truth] == row[said];
+      ++c.second;
+    }
+  }
+  page.Raw("<section id=participants>");
+  page.H(2, "Per participant");
+  if (models.empty()) {
+    page.P("No model wrote predictions of its test split (predictions.csv).");
+    return page.Raw("</section>\n");
+  }
+  std::ostringstream t;
+  t << "<div class=scroll><table id=participants-table><caption>test-split top-1 on each participant's motions "
+       "(right / motions)</caption>\n<tr><th>participant</th>";
+  for (const std::string& m : models) t << "<th>" << Escape(m) << "</th>";
+  t << "</tr>\n";
+  for (const auto& [who, by] : right) {
+    t << "<tr><td>" << Escape(who) << "</td>";
+    for (const std::string& m : models) {
+      const auto it = by.find(m);
+      if (it == by.end()) {
+        t << "<td>-</td>";
+      } else {
+        t << "<td>" << Fixed3(static_cast<double>(it->second.first) / it->second.second) << " (" << it->second.first
+          << " / " << it->second.second << ")</td>";
+      }
+    }
+    t << "</tr>\n";
+  }
+  t << "</table></div>\n";
+  page.Raw(t.str());
+  page.Raw("</section>\n");
+}
+
+// The runs' settings and provenance: hyperparameters, software revision and command line.
+void Settings(Page& page, const std::vector<ModelRun>& runs) {
+  page.Raw("<section id=settings>");
+  page.H(2, "Run settings");
+  for (const ModelRun& r : runs) {
+    if (!r.metrics.is_object()) continue;
+    const nlohmann::json& h = Field(r.metrics, "hyperparameters");
+    const nlohmann::json& sw = Field(r.metrics, "software");
+    std::ostringstream t;
+    t << "<details><summary>" << Escape(r.name) << ": reachcast " << Escape(Text(sw, "version")) << ", revision <code>"
+      << Escape(Text(sw, "git_revision")) << "</code></summary>\n";
+    if (!Text(r.metrics, "command_line").empty())
+      t << "<p><code>" << Escape(Text(r.metrics, "command_line")) << "</code></p>\n";
+    t << "<div class=scroll><table class=settings><tr><th>setting</th><th>value</th></tr>\n";
+    if (h.is_object()) {
+      for (const auto& [k, v] : h.items()) {
+        t << "<tr><td>" << Escape(k) << "</td><td>" << Escape(v.is_string() ? v.get<std::string>() : v.dump())
+          << "</td></tr>\n";
+      }
+    }
+    t << "</table></div></details>\n";
+    page.Raw(t.str());
+  }
+  page.Raw("</section>\n");
 }
 
 }  // namespace
@@ -193,27 +412,56 @@ ReportSummary WriteReport(const ReportOptions& o, const std::string& path) {
     throw InputError(o.run, "folder", "no metrics.json, no comparison.csv", "neither a run nor a comparison");
   }
   fs::path an = o.analysis.empty() ? run.parent_path() / "analysis" : fs::path(o.analysis);
+  const bool analysis = fs::exists(an);
+  std::vector<ModelRun> runs;
+  if (comparison) {
+    for (const auto& e : fs::directory_iterator(run)) {
+      if (e.is_directory() && fs::exists(e.path() / "metrics.json"))
+        runs.push_back({e.path(), e.path().filename().string(), {}});
+    }
+    std::sort(runs.begin(), runs.end(), [](const ModelRun& a, const ModelRun& b) { return a.name < b.name; });
+  } else {
+    runs.push_back({run, run.filename().string(), {}});
+  }
+  for (ModelRun& r : runs) r.metrics = ReadJson(r.dir / "metrics.json");
   ReportSummary s;
   s.path = path;
   Page page(&s);
   char when[64];
   const std::time_t now = std::time(nullptr);
   std::strftime(when, sizeof(when), "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
-  page.Raw("<!doctype html>\n<html lang=en><head><meta charset=utf-8><title>" + Escape(o.title) +
-           "</title>\n<style>body{font-family:sans-serif;max-width:1400px;margin:1em auto;padding:0 1em;color:#222}"
-           "table{border-collapse:collapse;margin:0.6em 0 1.2em}td,th{border:1px solid #bbb;padding:2px 8px;"
-           "text-align:right}th{background:#eee}caption{text-align:left;font-weight:bold;padding:4px 0}"
-           "figure{display:inline-block;margin:0.5em}img{max-width:100%;border:1px solid #ddd}"
-           ".missing{color:#a00}.note{color:#555;font-size:90%}</style></head><body>\n");
+  page.Raw(
+      "<!doctype html>\n<html lang=en><head><meta charset=utf-8>"
+      "<meta name=viewport content=\"width=device-width, initial-scale=1\"><title>" +
+      Escape(o.title) +
+      "</title>\n<style>body{font-family:sans-serif;max-width:1400px;margin:1em auto;padding:0 1em;color:#222}"
+      "table{border-collapse:collapse;margin:0.6em 0 1.2em;font-size:90%}td,th{border:1px solid #bbb;"
+      "padding:2px 6px;text-align:right}th{background:#eee}caption{text-align:left;font-weight:bold;"
+      "padding:4px 0}.scroll{max-width:100%;overflow-x:auto}"
+      "figure{display:inline-block;margin:0.5em;max-width:100%}img{max-width:100%;border:1px solid #ddd}"
+      "nav ol{columns:2}details{margin:0.4em 0}summary{cursor:pointer}table.settings td{text-align:left}"
+      ".missing{color:#a00}.note{color:#555;font-size:90%}</style></head><body>\n");
   page.H(1, o.title);
-  page.P("written by reachcast " REACHCAST_VERSION " on " + std::string(when) + " from <code>" + Escape(o.run) +
-         "</code>" + (fs::exists(an) ? " and <code>" + Escape(an.string()) + "</code>" : std::string()));
+  page.P("written by reachcast " REACHCAST_VERSION " (revision <code>" + Escape(GitRevision()) + "</code>) on " +
+         std::string(when) + " from <code>" + Escape(o.run) + "</code>" +
+         (analysis ? " and <code>" + Escape(an.string()) + "</code>" : std::string()));
+  std::ostringstream nav;
+  nav << "<nav><h2>Contents</h2><ol><li><a href=\"#summary\">Summary</a></li>";
+  if (analysis) nav << "<li><a href=\"#analysis\">Motion analysis</a></li>";
+  nav << "<li><a href=\"#evaluation\">Evaluation</a></li><li><a href=\"#participants\">Per participant</a></li>";
+  for (const ModelRun& r : runs) {
+    nav << "<li><a href=\"#" << Anchor("model-" + r.name) << "\">model " << Escape(r.name) << "</a></li>";
+  }
+  nav << "<li><a href=\"#settings\">Run settings</a></li></ol></nav>\n";
+  page.Raw(nav.str());
+  Summary(page, runs);
   page.Raw(
       "<p class=note>Top-1 is the ordinary accuracy. The paper's \"accuracy\" is the one-vs-rest accuracy averaged "
       "over the classes, which for K classes equals 1 - 2 (1 - top-1) / K (0.802 at chance for nine classes); "
       "both are given, labelled. Column and row: accuracy of the left / centre / right and top / middle / bottom "
       "decisions.</p>\n");
-  if (fs::exists(an)) {
+  if (analysis) {
+    page.Raw("<section id=analysis>");
     page.H(2, "Motion analysis");
     page.Table(an / "table1.csv", "reaching time by region (Table 1), seconds");
     const nlohmann::json a = ReadJson(an / "anova.json");
@@ -225,10 +473,14 @@ ReportSummary WriteReport(const ReportOptions& o, const std::string& path) {
     }
     page.Figure(an / "reaching_times.png", "reaching times by region");
     page.Figure(an / "tukey_shelf.png", "Tukey HSD: which regions differ");
+    page.Raw("<details><summary>Tukey HSD, every pair</summary>");
     page.Table(an / "tukey.csv", "Tukey HSD, every pair", 40);
+    page.Raw("</details>\n");
     page.Figure(an / "sad_all.png", "SAD motion image, all motions");
     page.Figure(an / "sad_by_region.png", "SAD motion images by region");
+    page.Raw("</section>\n");
   }
+  page.Raw("<section id=evaluation>");
   page.H(2, "Evaluation");
   if (comparison) {
     page.Table(run / "comparison.csv", "the paper's comparison: unimodal baselines and late fusion, same protocol");
@@ -241,15 +493,11 @@ ReportSummary WriteReport(const ReportOptions& o, const std::string& path) {
       page.Figure(run / "early_top1.png", "early prediction: top-1 accuracy of every model");
       page.Figure(run / "early_column.png", "early prediction: column accuracy of every model");
     }
-    std::vector<fs::path> runs;
-    for (const auto& e : fs::directory_iterator(run)) {
-      if (e.is_directory() && fs::exists(e.path() / "metrics.json")) runs.push_back(e.path());
-    }
-    std::sort(runs.begin(), runs.end());
-    for (const fs::path& r : runs) RunSection(page, r, r.filename().string());
-  } else {
-    RunSection(page, run, run.filename().string());
   }
+  page.Raw("</section>\n");
+  Participants(page, runs);
+  for (const ModelRun& r : runs) RunSection(page, r.dir, r.name);
+  Settings(page, runs);
   page.Raw("</body></html>\n");
   WriteFileAtomic(path, page.str());
   return s;

@@ -187,6 +187,7 @@ DatasetInfo DatasetWriter::Finish() {
   j["format"] = "reachcast-dataset";
   j["format_version"] = 1;
   j["created_by"] = d.info.created_by;
+  if (!d.info.study.empty()) j["study"] = d.info.study;
   j["classes"] = d.info.classes;
   j["window"] = d.info.window.Text();
   j["split_seed"] = d.info.split_seed;
@@ -266,6 +267,7 @@ DatasetInfo LoadDatasetInfo(const std::string& dir) {
     }
     info.split_seed = j.value("split_seed", 0ULL);
     info.created_by = j.value("created_by", "");
+    info.study = j.value("study", "");
     for (const auto& m : j.at("motions")) {
       MotionEntry e;
       e.id = m.at("id").get<std::string>();

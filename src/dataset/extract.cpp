@@ -9,9 +9,12 @@
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "reachcast/core/error.h"
+#include "reachcast/io/annotations.h"
+#include "reachcast/io/files.h"
 #include "reachcast/io/recording.h"
 
 namespace fs = std::filesystem;
@@ -133,7 +136,7 @@ struct BagOutput {
 BagOutput ExtractBag(const ExtractOptions& o, const BagJob& job, const std::map<std::string, Split>& splits,
                      const std::vector<std::string>& classes, unsigned imu_groups) {
   BagOutput out;
-  const std::string path = (fs::path(o.recordings) / job.bag).string();
+  const std::string path = SessionRecordingPath(o.recordings, job.bag);
   std::vector<TimeNs> onsets;
   for (const Annotation& a : job.rows) onsets.push_back(a.onset);
   std::vector<std::optional<TimeNs>> chosen(onsets.begin(), onsets.end());
@@ -244,6 +247,23 @@ std::string ExtractSummary::BriefReport() const {
   return s;
 }
 
+namespace {
+
+// "simulated study (paper difficulty)" where the recordings are the simulator's: its study.json
+// beside them says so; "" otherwise.
+std::string StudyOfRecordings(const std::string& recordings) {
+  const fs::path p = fs::path(recordings) / "study.json";
+  std::error_code ec;
+  if (!fs::exists(p, ec)) return "";
+  const nlohmann::json j = ReadJsonFile(p.string(), "cannot read the study's manifest");
+  if (!j.is_object() || j.value("kind", "") != "simulated study") return "";
+  const nlohmann::json config = j.value("config", nlohmann::json::object());
+  const std::string difficulty = config.is_object() ? config.value("difficulty", "") : "";
+  return difficulty.empty() ? "simulated study" : "simulated study (" + difficulty + " difficulty)";
+}
+
+}  // namespace
+
 ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, const ExtractProgress& progress) {
   SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting("extract", err);
@@ -287,7 +307,7 @@ ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, c
   // pressure): the dataset holds those, the others are zero in every motion.
   unsigned imu_groups = kImuAllGroups;
   for (const BagJob& j : jobs) {
-    const unsigned g = RecordingImuGroups((fs::path(o.recordings) / j.bag).string(), o.topics);
+    const unsigned g = RecordingImuGroups(SessionRecordingPath(o.recordings, j.bag), o.topics);
     if (g) imu_groups &= g;
   }
 
@@ -307,6 +327,7 @@ ExtractSummary ExtractDataset(const ExtractOptions& o, const std::string& out, c
   info.window = {fo.window_fraction > 0 ? 0.0 : fo.window_s, fo.window_fraction > 0 ? fo.window_fraction : 0.0};
   info.split_seed = o.split_seed;
   info.created_by = "reachcast extract (onset " + std::string(OnsetSourceName(o.onset)) + ")";
+  info.study = StudyOfRecordings(o.recordings);
   DatasetWriter writer(out, info);
 
   ExtractSummary summary;

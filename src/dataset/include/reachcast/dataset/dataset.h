@@ -111,6 +111,9 @@ struct DatasetInfo {
   DatasetWindow window;
   uint64_t split_seed = 0;
   std::string created_by;
+  // What the recordings were: "simulated study (paper difficulty)" where they are the
+  // simulator's (its study.json beside them), "" for a lab's recordings and older datasets.
+  std::string study;
   std::vector<MotionEntry> motions;
   Normalization normalization;
   // Floats per row of a modality's file (elapsed time included).
