@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -36,6 +37,30 @@ int ListCommands(const CLI::App& cli) {
   }
   std::printf("\nStart with `reachcast demo --out demo_out` (a simulated study, end to end; README.md).\n");
   return 1;
+}
+
+// " in the config file F" when the usage error names an option the command line does not
+// give (so the value came from --config's file), " (options from the config file F too)"
+// when the file was read but the option is on the command line too; "" without --config.
+std::string ConfigFileOfError(const CLI::App& cli, const std::string& what, int argc, char** argv) {
+  const CLI::Option* config = cli.get_config_ptr();
+  if (config == nullptr || config->count() == 0) return "";
+  const std::string file = config->as<std::string>();
+  // The options the message names: --name tokens.
+  bool on_command_line = false, named = false;
+  for (size_t at = what.find("--"); at != std::string::npos; at = what.find("--", at + 2)) {
+    size_t end = at + 2;
+    while (end < what.size() && (std::isalnum(static_cast<unsigned char>(what[end])) || what[end] == '-')) ++end;
+    const std::string flag = what.substr(at, end - at);
+    if (flag.size() <= 2) continue;
+    named = true;
+    for (int i = 1; i < argc; ++i) {
+      const std::string a = argv[i];
+      on_command_line |= a == flag || a.rfind(flag + "=", 0) == 0;
+    }
+  }
+  if (named && !on_command_line) return " in the config file " + file;
+  return " (options from the config file " + file + " too)";
 }
 
 }  // namespace
@@ -119,7 +144,8 @@ int main(int argc, char** argv) {
     if (e.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) return cli.exit(e);
     std::string command;
     for (const CLI::App* c : cli.get_subcommands()) command = " " + c->get_name();
-    std::fprintf(stderr, "reachcast: error: %s (reachcast%s --help lists the options)\n", e.what(), command.c_str());
+    std::fprintf(stderr, "reachcast: error: %s%s (reachcast%s --help lists the options)\n", e.what(),
+                 ConfigFileOfError(cli, e.what(), argc, argv).c_str(), command.c_str());
     return 2;
   } catch (const reachcast::InputError& e) {
     std::fprintf(stderr, "reachcast: error: %s\n", e.what());

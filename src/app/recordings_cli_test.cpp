@@ -323,6 +323,8 @@ TEST(RecordingsCli, UsageErrorsExitTwoNamingTheFlag) {
   std::ofstream(d + "/bad.toml") << "[simulate]\nparticipants=\"many\"\nout=\"x\"\n";
   EXPECT_EQ(Cli("simulate --config " + d + "/bad.toml", &out), 2);
   EXPECT_NE(out.find("participants"), std::string::npos) << out;
+  EXPECT_NE(out.find("in the config file " + d + "/bad.toml"), std::string::npos) << out;  // the file named
+  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
 }
 
 }  // namespace
