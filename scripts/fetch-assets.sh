@@ -46,3 +46,11 @@ if ! [ -f "$oracle/node_modules/@mcap/core/package.json" ] || ! [ -f "$oracle/no
   npm ci --prefix "$oracle" --no-audit --no-fund --loglevel=error
 fi
 echo "[fetch-assets] MCAP oracle (@mcap/core, @foxglove/rosmsg2-serialization) present"
+# The report's browser test: Playwright's client for Debian's Chromium (tests/report_browser;
+# no browser of its own is downloaded), exactly as pinned by its package-lock.json.
+browser=tests/report_browser
+if ! [ -f "$browser/node_modules/playwright-core/package.json" ]; then
+  echo "[fetch-assets] npm ci in $browser"
+  PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --prefix "$browser" --no-audit --no-fund --loglevel=error
+fi
+echo "[fetch-assets] report browser driver (playwright-core) present"

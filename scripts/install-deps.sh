@@ -48,6 +48,8 @@ ORACLE_PKGS=(
   opencv-doc
   # the protocol window's test runs under a virtual X server
   xvfb xauth
+  # the HTML report's test renders it in headless Chromium (tests/report_browser)
+  chromium
   # the Python package's tests and example (numpy/pandas readers, pytest; matplotlib)
   python3-pytest python3-pandas python3-matplotlib
   # the house style, checked by the test Style.ClangFormat (.clang-format)

@@ -117,12 +117,14 @@ TEST(Report, OnePageWithEmbeddedFiguresAndTables) {
       << R"({"test": {"n": 11, "top1_accuracy": 0.8181, "ovr_accuracy_paper": 0.8787, "macro_f1": 0.8, "classes": [{"name": "A", "support": 4, "precision": 0.75, "recall": 0.75, "f1": 0.75}]},
              "cv": {"folds": 2, "top1": [0.5, 0.1], "ovr_accuracy_paper": [0.6, 0.1], "macro_f1": [0.4, 0.1]},
              "deployed": {"deployed": "trees", "reason": "trees validate higher"},
-             "hyperparameters": {"dataset": ")"
-      << (dir / "ds") << R"(", "modalities": "imu", "protocol": "paper", "preset": "compact", "seed": 1},
+             "dataset": ")"
+      << (dir / "ds") << R"(", "protocol": "paper", "seed": 1, "model": {"preset": "compact", "modalities": "imu"}})";
+  std::ofstream(dir / "runs/imu/run.json")
+      << R"({"hyperparameters": {"preset": "compact", "modalities": "imu", "epochs": 40},
              "software": {"version": "0.1.0", "git_revision": "abc1234"}, "command_line": "reachcast train --modalities imu"})";
   std::filesystem::create_directories(dir / "ds");
   std::ofstream(dir / "ds/dataset.json")
-      << R"j({"study": "simulated study (paper difficulty)", "window": "0.5s", "motions": [{"participant": 1}, {"participant": 2}, {"participant": 2}]})j";
+      << R"j({"study": "simulated study (paper difficulty)", "window": "0.500000 s", "motions": [{"participant": 1}, {"participant": 2}, {"participant": 2}]})j";
   std::ofstream(dir / "runs/imu/predictions.csv")
       << "motion_id,participant,true,predicted,p_A\np01_s1_t01,p01,A,A,1\np02_s1_t01,p02,A,B,0\np02_s1_t02,p02,B,B,1\n";
   std::ofstream(dir / "runs/imu/cv_folds.csv") << "fold,n,top1\n1,5,0.4\n2,6,0.6\n";
@@ -153,6 +155,8 @@ TEST(Report, OnePageWithEmbeddedFiguresAndTables) {
   EXPECT_NE(html.find("<td>p02</td><td>0.500 (1 / 2)</td>"), std::string::npos);  // per participant
   EXPECT_NE(html.find("revision <code>abc1234</code>"), std::string::npos);       // the run's settings
   EXPECT_NE(html.find("reachcast train --modalities imu"), std::string::npos);
+  EXPECT_NE(html.find("<td>epochs</td><td>40</td>"), std::string::npos);
+  EXPECT_NE(html.find("protocol paper, preset compact, seed 1"), std::string::npos);
   // Every table scrolls inside the page rather than running off it.
   auto count = [&](const std::string& what) {
     size_t n = 0;

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <map>
 #include <cstdio>
 #include <ctime>
@@ -144,6 +145,148 @@ std::string Num(const nlohmann::json& j, const char* key) {
   return b;
 }
 
+// ---------------------------------------------------------------- interactive figures
+
+// One line of an interactive chart.
+struct Series {
+  std::string name;
+  std::vector<double> x, y;
+};
+
+// The page's one script: every <div class=chart> holds its data as JSON and is drawn as an
+// SVG line chart; a point shows its values on hover (and in its <title>), a legend entry
+// hides and shows its series. Inline, so the page works offline from the one file.
+const char* kChartScript = R"js(
+(function () {
+  var NS = 'http://www.w3.org/2000/svg';
+  var colours = ['#1f77b4', '#d62728', '#2ca02c', '#9467bd', '#ff7f0e', '#8c564b', '#e377c2', '#17becf', '#7f7f7f'];
+  function el(name, attrs, parent) {
+    var e = document.createElementNS(NS, name);
+    for (var k in attrs) e.setAttribute(k, attrs[k]);
+    if (parent) parent.appendChild(e);
+    return e;
+  }
+  function fmt(v) { return Math.abs(v) >= 100 ? v.toFixed(0) : v.toFixed(3); }
+  document.querySelectorAll('div.chart').forEach(function (box) {
+    var spec = JSON.parse(box.querySelector('script').textContent);
+    var W = 640, H = 320, L = 56, R = 16, T = 28, B = 44;
+    var xs = [], ys = [];
+    spec.series.forEach(function (s) { xs = xs.concat(s.x); ys = ys.concat(s.y); });
+    var x0 = Math.min.apply(null, xs), x1 = Math.max.apply(null, xs);
+    var y0 = Math.min(0, Math.min.apply(null, ys)), y1 = Math.max.apply(null, ys);
+    if (spec.ymax !== undefined) y1 = Math.max(y1, spec.ymax);
+    if (x1 === x0) x1 = x0 + 1;
+    if (y1 === y0) y1 = y0 + 1;
+    var px = function (v) { return L + (v - x0) / (x1 - x0) * (W - L - R); };
+    var py = function (v) { return H - B - (v - y0) / (y1 - y0) * (H - T - B); };
+    var svg = el('svg', {viewBox: '0 0 ' + W + ' ' + H, width: W, height: H, role: 'img'});
+    el('text', {x: L, y: 16, 'font-weight': 'bold', 'font-size': 13}, svg).textContent = spec.title;
+    for (var i = 0; i <= 4; ++i) {
+      var yv = y0 + (y1 - y0) * i / 4, xv = x0 + (x1 - x0) * i / 4;
+      el('line', {x1: L, x2: W - R, y1: py(yv), y2: py(yv), stroke: '#ddd'}, svg);
+      el('text', {x: L - 6, y: py(yv) + 4, 'text-anchor': 'end', 'font-size': 11}, svg).textContent = fmt(yv);
+      el('text', {x: px(xv), y: H - B + 16, 'text-anchor': 'middle', 'font-size': 11}, svg).textContent = fmt(xv);
+    }
+    el('text', {x: (L + W - R) / 2, y: H - 8, 'text-anchor': 'middle', 'font-size': 12}, svg).textContent = spec.xlabel;
+    el('text', {x: 14, y: (T + H - B) / 2, 'text-anchor': 'middle', 'font-size': 12,
+                transform: 'rotate(-90 14 ' + (T + H - B) / 2 + ')'}, svg).textContent = spec.ylabel;
+    var tip = document.createElement('div');
+    tip.className = 'tip';
+    var legend = document.createElement('div');
+    legend.className = 'legend';
+    spec.series.forEach(function (s, k) {
+      var c = colours[k % colours.length];
+      var g = el('g', {'class': 'series', 'data-series': s.name}, svg);
+      el('polyline', {fill: 'none', stroke: c, 'stroke-width': 2,
+                      points: s.x.map(function (x, j) { return px(x) + ',' + py(s.y[j]); }).join(' ')}, g);
+      s.x.forEach(function (x, j) {
+        var text = s.name + ': ' + spec.xlabel + ' ' + fmt(x) + ', ' + spec.ylabel + ' ' + fmt(s.y[j]);
+        var p = el('circle', {cx: px(x), cy: py(s.y[j]), r: 4, fill: c, 'class': 'point', 'data-value': text}, g);
+        el('title', {}, p).textContent = text;
+        p.addEventListener('mouseenter', function () { tip.textContent = text; tip.style.visibility = 'visible'; });
+        p.addEventListener('mouseleave', function () { tip.style.visibility = 'hidden'; });
+      });
+      var b = document.createElement('button');
+      b.type = 'button';
+      b.setAttribute('aria-pressed', 'true');
+      b.setAttribute('data-series', s.name);
+      b.innerHTML = '<span style="background:' + c + '"></span>';
+      b.appendChild(document.createTextNode(s.name));
+      b.addEventListener('click', function () {
+        var shown = b.getAttribute('aria-pressed') === 'true';
+        b.setAttribute('aria-pressed', shown ? 'false' : 'true');
+        g.style.display = shown ? 'none' : '';
+      });
+      legend.appendChild(b);
+    });
+    box.appendChild(svg);
+    box.appendChild(legend);
+    box.appendChild(tip);
+    box.setAttribute('data-drawn', spec.series.length);
+  });
+})();
+)js";
+
+std::string JsonNumbers(const std::vector<double>& v) {
+  std::string o = "[";
+  for (size_t i = 0; i < v.size(); ++i) {
+    char b[32];
+    std::snprintf(b, sizeof(b), "%s%.6g", i ? "," : "", v[i]);
+    o += b;
+  }
+  return o + "]";
+}
+
+// A chart's box: its data as JSON, drawn by kChartScript (a note where scripts do not run).
+void Chart(Page& page, const std::string& id, const std::string& title, const std::string& xlabel,
+           const std::string& ylabel, const std::vector<Series>& series, double ymax = 1.0) {
+  if (series.empty()) return;
+  std::ostringstream o;
+  o << "<div class=chart id=\"" << Anchor(id)
+    << "\"><script type=\"application/json\">{\"title\":" << nlohmann::json(title).dump()
+    << ",\"xlabel\":" << nlohmann::json(xlabel).dump() << ",\"ylabel\":" << nlohmann::json(ylabel).dump()
+    << ",\"ymax\":" << ymax << ",\"series\":[";
+  for (size_t i = 0; i < series.size(); ++i) {
+    o << (i ? "," : "") << "{\"name\":" << nlohmann::json(series[i].name).dump()
+      << ",\"x\":" << JsonNumbers(series[i].x) << ",\"y\":" << JsonNumbers(series[i].y) << "}";
+  }
+  std::string text = o.str();
+  // "</" inside the data would end its <script> element early.
+  for (size_t at = text.find("</", text.find("application/json")); at != std::string::npos;
+       at = text.find("</", at + 2))
+    text.replace(at, 2, "<\\/");
+  page.Raw(text + "]}</script><noscript>" + Escape(title) + ": the page's script draws this figure</noscript></div>\n");
+}
+
+// Series from a CSV: one per distinct value of `by` (all rows in one when by is empty), x and
+// y from the named columns, rows kept where `where` (column, value) holds.
+std::vector<Series> CsvSeries(const fs::path& p, const std::string& by, const std::string& x, const std::string& y,
+                              const std::pair<std::string, std::string>& where = {}) {
+  std::vector<Series> out;
+  if (!fs::exists(p)) return out;
+  CsvReader csv(p.string());
+  const auto& h = csv.header();
+  auto col = [&](const std::string& n) { return static_cast<size_t>(std::find(h.begin(), h.end(), n) - h.begin()); };
+  const size_t cb = by.empty() ? 0 : col(by), cx = col(x), cy = col(y), cw = where.first.empty() ? 0 : col(where.first);
+  if (cx >= h.size() || cy >= h.size() || (!by.empty() && cb >= h.size()) || (!where.first.empty() && cw >= h.size()))
+    return out;
+  std::vector<std::string> row;
+  while (csv.Next(&row)) {
+    if (!where.first.empty() && row[cw] != where.second) continue;
+    // A row whose x or y is not a number (early's "full" motion) is not a point of the line.
+    char *ex = nullptr, *ey = nullptr;
+    const double vx = std::strtod(row[cx].c_str(), &ex), vy = std::strtod(row[cy].c_str(), &ey);
+    if (row[cx].empty() || row[cy].empty() || *ex != '\0' || *ey != '\0' || !std::isfinite(vx) || !std::isfinite(vy))
+      continue;
+    const std::string name = by.empty() ? y : row[cb];
+    auto it = std::find_if(out.begin(), out.end(), [&](const Series& s) { return s.name == name; });
+    if (it == out.end()) it = out.insert(out.end(), Series{name, {}, {}});
+    it->x.push_back(vx);
+    it->y.push_back(vy);
+  }
+  return out;
+}
+
 void RunSection(Page& page, const fs::path& run, const std::string& name) {
   page.Raw("<section id=\"" + Anchor("model-" + name) + "\">");
   page.H(3, "model " + name);
@@ -186,7 +329,15 @@ void RunSection(Page& page, const fs::path& run, const std::string& name) {
   }
   if (fs::exists(run / "confusion.png"))
     page.Figure(run / "confusion.png", "confusion matrix, test split (" + name + ")");
-  if (fs::exists(run / "learning_curve.png")) {
+  if (fs::exists(run / "history.csv")) {
+    std::vector<Series> loss = CsvSeries(run / "history.csv", "", "epoch", "train_loss");
+    std::vector<Series> val = CsvSeries(run / "history.csv", "", "epoch", "val_loss");
+    for (Series& c : loss) c.name = "training";
+    for (Series& c : val) c.name = "validation";
+    loss.insert(loss.end(), val.begin(), val.end());
+    Chart(page, "learning-" + name, "learning curves of the deployed network's fit (" + name + ")", "epoch", "loss",
+          loss, 0.0);
+  } else if (fs::exists(run / "learning_curve.png")) {
     page.Figure(run / "learning_curve.png", "learning curves of the deployed network's fit (" + name + ")");
   }
   if (fs::exists(run / "early")) {
@@ -198,11 +349,12 @@ void RunSection(Page& page, const fs::path& run, const std::string& name) {
   page.Raw("</section>\n");
 }
 
-// One model of the page: its folder, its name and its metrics.json (null when missing).
+// One model of the page: its folder, its name, its metrics.json and run.json (null when
+// missing: a baseline writes no run.json).
 struct ModelRun {
   fs::path dir;
   std::string name;
-  nlohmann::json metrics;
+  nlohmann::json metrics, run;
 };
 
 std::string Fixed3(double v) {
@@ -225,12 +377,19 @@ const nlohmann::json& Field(const nlohmann::json& j, const char* key) {
 std::string Text(const nlohmann::json& j, const char* key) {
   const nlohmann::json& v = Field(j, key);
   if (v.is_string()) return v.get<std::string>();
+  if (v.is_number_float()) {
+    char b[32];
+    std::snprintf(b, sizeof(b), "%g", v.get<double>());
+    return b;
+  }
   if (v.is_number() || v.is_boolean()) return v.dump();
   return "";
 }
 
-// What a run deployed, in words ("blend (network weight 0.8)"), and why (metrics.json's choice).
+// What a run deployed, in words ("blend (network weight 0.8)"), and why (metrics.json's
+// choice); a baseline's metrics.json names its model ("gradient-boosted trees (XGBoost ...)").
 std::pair<std::string, std::string> Deployed(const nlohmann::json& m) {
+  if (Field(m, "model").is_string()) return {m["model"].get<std::string>(), ""};
   const nlohmann::json& d = Field(m, "deployed");
   if (d.is_string()) return {d.get<std::string>(), ""};
   std::string kind = Text(d, "deployed");
@@ -242,9 +401,15 @@ std::pair<std::string, std::string> Deployed(const nlohmann::json& m) {
   return {kind.empty() ? "network" : kind, Text(d, "reason")};
 }
 
+// The sensors a run used: "face,imu,depth" (a network run's model config, a baseline's own).
+std::string Sensors(const nlohmann::json& m) {
+  const std::string own = Text(m, "modalities");
+  return own.empty() ? Text(Field(m, "model"), "modalities") : own;
+}
+
 // The dataset a run was trained on, read back for the summary (null when it is not there).
 nlohmann::json DatasetOf(const nlohmann::json& m) {
-  const std::string dir = Text(Field(m, "hyperparameters"), "dataset");
+  const std::string dir = Text(m, "dataset");
   if (dir.empty()) return nlohmann::json();
   return ReadJson(fs::path(dir) / "dataset.json");
 }
@@ -263,10 +428,9 @@ void Summary(Page& page, const std::vector<ModelRun>& runs) {
   }
   std::string study;
   if (first) {
-    const nlohmann::json& h = Field(*first, "hyperparameters");
     const nlohmann::json ds = DatasetOf(*first);
     std::ostringstream t;
-    t << "Trained on <code>" << Escape(Text(h, "dataset")) << "</code>";
+    t << "Trained on <code>" << Escape(Text(*first, "dataset")) << "</code>";
     if (ds.is_object()) {
       study = Text(ds, "study");
       std::vector<int> people;
@@ -278,10 +442,12 @@ void Summary(Page& page, const std::vector<ModelRun>& runs) {
       std::sort(people.begin(), people.end());
       people.erase(std::unique(people.begin(), people.end()), people.end());
       t << " (" << (study.empty() ? "recordings" : Escape(study)) << ": " << motions << " motions of " << people.size()
-        << " participant" << (people.size() == 1 ? "" : "s") << ", " << Escape(Text(ds, "window")) << " windows)";
+        << " participant" << (people.size() == 1 ? "" : "s") << ", windows of " << Escape(Text(ds, "window")) << ")";
     }
-    t << "; protocol " << Escape(Text(h, "protocol")) << ", preset " << Escape(Text(h, "preset")) << ", seed "
-      << Escape(Text(h, "seed")) << ". Each model deploys what its validation chose (network, trees or a blend).";
+    t << "; protocol " << Escape(Text(*first, "protocol")) << ", preset "
+      << Escape(Text(Field(*first, "model"), "preset")) << ", seed " << Escape(Text(*first, "seed"))
+      << ". Each model deploys what its validation chose (network, trees or a blend); the xgboost_ rows are the "
+         "tree baselines.";
     page.P(t.str());
   }
   const bool paper = study.rfind("simulated study (paper", 0) == 0;
@@ -298,7 +464,7 @@ void Summary(Page& page, const std::vector<ModelRun>& runs) {
     const nlohmann::json& cv = Field(m, "cv");
     const auto [kind, reason] = Deployed(m);
     t << "<tr data-model=\"" << Escape(r.name) << "\"><td><a href=\"#" << Anchor("model-" + r.name) << "\">"
-      << Escape(r.name) << "</a></td><td>" << Escape(Text(Field(m, "hyperparameters"), "modalities")) << "</td><td"
+      << Escape(r.name) << "</a></td><td>" << Escape(Sensors(m)) << "</td><td"
       << (reason.empty() ? "" : " title=\"" + Escape(reason) + "\"") << ">" << Escape(kind) << "</td><td>"
       << Text(test, "n") << "</td><td data-key=test-top1>" << Num(test, "top1_accuracy")
       << "</td><td data-key=test-macro-f1>" << Num(test, "macro_f1") << "</td><td data-key=cv-top1>"
@@ -306,7 +472,7 @@ void Summary(Page& page, const std::vector<ModelRun>& runs) {
       << "</td><td data-key=cv-macro-f1>"
       << (Field(cv, "folds").is_number() && cv["folds"].get<int>() > 0 ? MeanSd(cv, "macro_f1") : "-") << "</td>";
     if (paper) {
-      std::string key = Text(Field(m, "hyperparameters"), "modalities");
+      std::string key = Sensors(m);
       std::replace(key.begin(), key.end(), ',', '+');
       const study::PaperScores* ps = nullptr;
       for (const study::PaperScores& p : study::PaperTable3()) {
@@ -382,14 +548,19 @@ void Settings(Page& page, const std::vector<ModelRun>& runs) {
   page.Raw("<section id=settings>");
   page.H(2, "Run settings");
   for (const ModelRun& r : runs) {
-    if (!r.metrics.is_object()) continue;
-    const nlohmann::json& h = Field(r.metrics, "hyperparameters");
-    const nlohmann::json& sw = Field(r.metrics, "software");
+    // A run's settings are in its run.json; a baseline's in its metrics.json.
+    const nlohmann::json& from = r.run.is_object() ? r.run : r.metrics;
+    if (!from.is_object()) continue;
+    const nlohmann::json& h = r.run.is_object() ? Field(r.run, "hyperparameters") : Field(r.metrics, "parameters");
+    const nlohmann::json& sw = Field(from, "software");
     std::ostringstream t;
-    t << "<details><summary>" << Escape(r.name) << ": reachcast " << Escape(Text(sw, "version")) << ", revision <code>"
-      << Escape(Text(sw, "git_revision")) << "</code></summary>\n";
-    if (!Text(r.metrics, "command_line").empty())
-      t << "<p><code>" << Escape(Text(r.metrics, "command_line")) << "</code></p>\n";
+    t << "<details><summary>" << Escape(r.name);
+    if (sw.is_object()) {
+      t << ": reachcast " << Escape(Text(sw, "version")) << ", revision <code>" << Escape(Text(sw, "git_revision"))
+        << "</code>";
+    }
+    t << "</summary>\n";
+    if (!Text(from, "command_line").empty()) t << "<p><code>" << Escape(Text(from, "command_line")) << "</code></p>\n";
     t << "<div class=scroll><table class=settings><tr><th>setting</th><th>value</th></tr>\n";
     if (h.is_object()) {
       for (const auto& [k, v] : h.items()) {
@@ -423,7 +594,10 @@ ReportSummary WriteReport(const ReportOptions& o, const std::string& path) {
   } else {
     runs.push_back({run, run.filename().string(), {}});
   }
-  for (ModelRun& r : runs) r.metrics = ReadJson(r.dir / "metrics.json");
+  for (ModelRun& r : runs) {
+    r.metrics = ReadJson(r.dir / "metrics.json");
+    r.run = ReadJson(r.dir / "run.json");
+  }
   ReportSummary s;
   s.path = path;
   Page page(&s);
@@ -439,8 +613,13 @@ ReportSummary WriteReport(const ReportOptions& o, const std::string& path) {
       "padding:2px 6px;text-align:right}th{background:#eee}caption{text-align:left;font-weight:bold;"
       "padding:4px 0}.scroll{max-width:100%;overflow-x:auto}"
       "figure{display:inline-block;margin:0.5em;max-width:100%}img{max-width:100%;border:1px solid #ddd}"
-      "nav ol{columns:2}details{margin:0.4em 0}summary{cursor:pointer}table.settings td{text-align:left}"
-      ".missing{color:#a00}.note{color:#555;font-size:90%}</style></head><body>\n");
+      "nav ol{columns:2}details{margin:0.4em 0}summary{cursor:pointer}table.settings td,td:first-child{text-align:left}"
+      ".missing{color:#a00}.note{color:#555;font-size:90%}"
+      "div.chart{display:inline-block;position:relative;margin:0.5em;max-width:100%}div.chart svg{max-width:100%;"
+      "height:auto}.legend button{margin:2px;border:1px solid #bbb;background:#fff;cursor:pointer}"
+      ".legend button[aria-pressed=false]{opacity:0.4}.legend span{display:inline-block;width:10px;height:10px;"
+      "margin-right:4px}.tip{visibility:hidden;position:absolute;top:0;right:0;background:#333;color:#fff;"
+      "padding:2px 6px;font-size:12px}</style></head><body>\n");
   page.H(1, o.title);
   page.P("written by reachcast " REACHCAST_VERSION " (revision <code>" + Escape(GitRevision()) + "</code>) on " +
          std::string(when) + " from <code>" + Escape(o.run) + "</code>" +
@@ -489,7 +668,13 @@ ReportSummary WriteReport(const ReportOptions& o, const std::string& path) {
                  "paired on the test split: each model against its tree baseline, each fusion against its best single "
                  "branch (motions right, motions only one got right, exact McNemar p)");
     }
-    if (fs::exists(run / "early_top1.png")) {
+    if (fs::exists(run / "early_comparison.csv")) {
+      const fs::path early = run / "early_comparison.csv";
+      Chart(page, "early-top1", "early prediction: top-1 accuracy of every model", "seconds observed after onset",
+            "top-1", CsvSeries(early, "model", "at", "top1", {"axis", "time"}));
+      Chart(page, "early-column", "early prediction: column accuracy of every model", "seconds observed after onset",
+            "column accuracy", CsvSeries(early, "model", "at", "column_accuracy", {"axis", "time"}));
+    } else if (fs::exists(run / "early_top1.png")) {
       page.Figure(run / "early_top1.png", "early prediction: top-1 accuracy of every model");
       page.Figure(run / "early_column.png", "early prediction: column accuracy of every model");
     }
@@ -498,7 +683,7 @@ ReportSummary WriteReport(const ReportOptions& o, const std::string& path) {
   Participants(page, runs);
   for (const ModelRun& r : runs) RunSection(page, r.dir, r.name);
   Settings(page, runs);
-  page.Raw("</body></html>\n");
+  page.Raw(std::string("<script>") + kChartScript + "</script>\n</body></html>\n");
   WriteFileAtomic(path, page.str());
   return s;
 }

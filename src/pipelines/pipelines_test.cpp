@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,52 @@ namespace {
 namespace fs = std::filesystem;
 using testing_util::ReadFileBytes;
 using testing_util::ScratchDir;
+
+// The demo's report as a person sees it, in Debian's headless Chromium driven by
+// tests/report_browser: the summary's figures are each run's metrics.json's, every chart is
+// drawn by the page's script, hovering a point shows its values, a legend entry hides and
+// shows its series, every table fits the page, and nothing is fetched from outside the file.
+void ExpectTheReportReadsInABrowser(const std::string& report, const std::string& runs, const std::string& shot) {
+  const std::string script = testing_util::SourcePath("tests/report_browser/report_check.js");
+  if (!fs::exists(testing_util::SourcePath("tests/report_browser/node_modules/playwright-core/package.json")))
+    GTEST_FAIL() << "tests/report_browser is not installed: run scripts/fetch-assets.sh";
+  if (!fs::exists("/usr/bin/chromium")) GTEST_FAIL() << "Chromium is not installed: run scripts/install-deps.sh";
+  std::string out;
+  ASSERT_EQ(testing_util::RunCommand("node " + script + " " + report + " " + shot + " 2>&1", &out), 0) << out;
+  const nlohmann::json page = nlohmann::json::parse(out);
+  EXPECT_TRUE(page["errors"].empty()) << page["errors"].dump();
+  auto three = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof(b), "%.3f", v);
+    return std::string(b);
+  };
+  size_t models = 0;
+  for (const auto& e : fs::directory_iterator(runs)) {
+    if (!fs::exists(e.path() / "metrics.json")) continue;
+    const std::string name = e.path().filename().string();
+    const nlohmann::json m = nlohmann::json::parse(ReadFileBytes((e.path() / "metrics.json").string()));
+    ASSERT_TRUE(page["summary"].contains(name)) << name << " " << out;
+    const nlohmann::json& row = page["summary"][name];
+    EXPECT_EQ(row["test-top1"], three(m["test"]["top1_accuracy"].get<double>())) << name;
+    EXPECT_EQ(row["test-macro-f1"], three(m["test"]["macro_f1"].get<double>())) << name;
+    ++models;
+  }
+  EXPECT_EQ(models, 8u);
+  EXPECT_EQ(page["summary"]["face"]["paper-macro-f1"], "0.590");  // Table 3 beside the simulated study's
+  ASSERT_GE(page["charts"].size(), 2u);
+  for (const auto& c : page["charts"]) {
+    EXPECT_GT(c["drawn"].get<int>(), 0) << c.dump();
+    EXPECT_EQ(c["drawn"].get<size_t>(), c["series"].size()) << c.dump();
+  }
+  EXPECT_EQ(page["charts"][0]["series"].size(), 4u);  // the four models' early curves
+  EXPECT_EQ(page["hover"]["shown"], page["hover"]["expected"]);
+  EXPECT_TRUE(page["toggle"]["hidden"].get<bool>());
+  EXPECT_EQ(page["toggle"]["pressed"], "false");
+  EXPECT_TRUE(page["toggle"]["shown_again"].get<bool>());
+  EXPECT_EQ(page["tables_outside_scroll"].get<int>(), 0);
+  EXPECT_LE(page["page_width"].get<int>(), 1400);  // nothing runs off a 1400-pixel page
+  EXPECT_EQ(page["sections"][0], "summary");
+}
 
 TEST(Pipelines, TheDemoRunsEveryStepInOrderEachFromTheOneBefore) {
   ScratchDir dir("demo");
@@ -73,6 +120,7 @@ TEST(Pipelines, TheDemoRunsEveryStepInOrderEachFromTheOneBefore) {
   EXPECT_EQ(r.report.path, r.paths.report);
   EXPECT_GT(r.report.figures, 0);
   EXPECT_TRUE(r.report.missing.empty());
+  ExpectTheReportReadsInABrowser(r.paths.report, r.paths.runs, dir / "report.png");
 }
 
 TEST(Pipelines, ACalibrationCohortWritesTable3BesideThePapersAndReusesItsStudy) {
