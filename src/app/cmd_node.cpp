@@ -119,8 +119,16 @@ void AddPlayCommand(CLI::App& app) {
   cmd->add_flag("--loop,-l", o->loop, "play again from the start until stopped");
   cmd->add_option("--delay,-d", o->delay_s, "seconds between making the writers and the first message (discovery)")
       ->capture_default_str();
-  cmd->add_option("--start", o->start_s, "start this many seconds into the recording")->capture_default_str();
-  cmd->add_option("--duration", o->duration_s, "play this many seconds of it (0: to the end)")->capture_default_str();
+  cmd->add_option("--start,--start-offset", o->start_s, "start this many seconds into the recording")
+      ->capture_default_str();
+  cmd->add_option("--duration,--playback-duration", o->duration_s, "play this many seconds of it (0: to the end)")
+      ->capture_default_str();
+  cmd->add_option("--clock", o->clock_hz,
+                  "publish the recording's time on /clock (rosgraph_msgs/msg/Clock) this many times a "
+                  "second (--clock alone: 40, as ros2 bag play; default: none)")
+      ->expected(0, 1)
+      ->default_str("40")     // what --clock alone gives
+      ->configurable(false);  // a config file would read the 40 as given
   cmd->add_option("--topics", o->topics, "only these topics");
   cmd->add_flag("--best-effort", *best_effort, "best-effort writers (default: reliable, keep last 1000)");
   cmd->callback([o, best_effort] {
@@ -138,6 +146,7 @@ void AddRecordCommand(CLI::App& app) {
   cmd->add_option("--out,-o", o->out, "rosbag2 folder (or .mcap file) to write")->required();
   cmd->add_option("--node", o->node, "the node whose outputs to record")->capture_default_str();
   cmd->add_option("--topics", o->topics, "further topics (their types as the graph announces them)");
+  cmd->add_flag("--all,-a", o->all, "every topic the graph announces, as it is announced (ros2 bag record -a)");
   cmd->add_option("--duration", o->duration_s, "seconds to record (0: until Ctrl-C)")->capture_default_str();
   cmd->callback([o] {
     const rosnode::RecordSummary s = rosnode::Record(*o, ros2::DomainOptions::FromEnvironment());

@@ -353,6 +353,63 @@ void Fields(IO& io, diagnostic_msgs::DiagnosticArray& m) {
   });
 }
 
+template <typename IO>
+void Fields(IO& io, rosgraph_msgs::Clock& m) {
+  int32_t sec = static_cast<int32_t>(m.clock.sec);
+  uint32_t nsec = m.clock.nsec;
+  io.Prim(sec, "clock.sec");
+  io.Prim(nsec, "clock.nanosec");
+  m.clock.sec = static_cast<uint32_t>(sec);
+  m.clock.nsec = nsec;
+}
+
+template <typename IO>
+void Stamp(IO& io, Ros2Time& t) {
+  io.Prim(t.sec, "stamp.sec");
+  io.Prim(t.nanosec, "stamp.nanosec");
+}
+
+template <typename IO>
+void Strings(IO& io, std::vector<std::string>& v, const char* f) {
+  io.Structs(v, f, [f](IO& s, std::string& x) { s.Str(x, f); });
+}
+
+template <typename IO>
+void Fields(IO& io, Log& m) {
+  Stamp(io, m.stamp);
+  io.Prim(m.level, "level");
+  io.Str(m.name, "name");
+  io.Str(m.msg, "msg");
+  io.Str(m.file, "file");
+  io.Str(m.function, "function");
+  io.Prim(m.line, "line");
+}
+
+template <typename IO>
+void Fields(IO& io, Parameter& p) {
+  io.Str(p.name, "parameter.name");
+  ParameterValue& v = p.value;
+  io.Prim(v.type, "parameter.value.type");
+  io.Prim(v.bool_value, "parameter.value.bool_value");
+  io.Prim(v.integer_value, "parameter.value.integer_value");
+  io.Prim(v.double_value, "parameter.value.double_value");
+  io.Str(v.string_value, "parameter.value.string_value");
+  io.Blob(v.byte_array_value, "parameter.value.byte_array_value");
+  io.Blob(v.bool_array_value, "parameter.value.bool_array_value");
+  io.Seq(v.integer_array_value, "parameter.value.integer_array_value");
+  io.Seq(v.double_array_value, "parameter.value.double_array_value");
+  Strings(io, v.string_array_value, "parameter.value.string_array_value");
+}
+
+template <typename IO>
+void Fields(IO& io, ParameterEvent& m) {
+  Stamp(io, m.stamp);
+  io.Str(m.node, "node");
+  for (auto* list : {&m.new_parameters, &m.changed_parameters, &m.deleted_parameters}) {
+    io.Structs(*list, "parameters", [](IO& s, Parameter& p) { Fields(s, p); });
+  }
+}
+
 }  // namespace
 
 #define REACHCAST_CDR_SCHEMA(M, text)    \
@@ -430,6 +487,22 @@ REACHCAST_CDR_SCHEMA(diagnostic_msgs::DiagnosticArray,
                              "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\nbyte level\nstring name\n"
                              "string message\nstring hardware_id\ndiagnostic_msgs/KeyValue[] values\n") +
                          Dep("diagnostic_msgs/KeyValue", "string key\nstring value\n"))
+REACHCAST_CDR_SCHEMA(rosgraph_msgs::Clock,
+                     std::string("builtin_interfaces/Time clock\n") + Dep("builtin_interfaces/Time", kTimeMsg))
+REACHCAST_CDR_SCHEMA(Log, std::string("byte DEBUG=10\nbyte INFO=20\nbyte WARN=30\nbyte ERROR=40\nbyte FATAL=50\n"
+                                      "builtin_interfaces/Time stamp\nuint8 level\nstring name\nstring msg\n"
+                                      "string file\nstring function\nuint32 line\n") +
+                              Dep("builtin_interfaces/Time", kTimeMsg))
+REACHCAST_CDR_SCHEMA(
+    ParameterEvent,
+    std::string("builtin_interfaces/Time stamp\nstring node\nParameter[] new_parameters\n"
+                "Parameter[] changed_parameters\nParameter[] deleted_parameters\n") +
+        Dep("builtin_interfaces/Time", kTimeMsg) +
+        Dep("rcl_interfaces/Parameter", "string name\nParameterValue value\n") +
+        Dep("rcl_interfaces/ParameterValue",
+            "uint8 type\nbool bool_value\nint64 integer_value\nfloat64 double_value\nstring string_value\n"
+            "byte[] byte_array_value\nbool[] bool_array_value\nint64[] integer_array_value\n"
+            "float64[] double_array_value\nstring[] string_array_value\n"))
 #undef REACHCAST_CDR_SCHEMA
 
 std::string Ros2Name(const std::string& ros1) {
@@ -482,6 +555,9 @@ REACHCAST_CDR_INSTANTIATE(std_msgs::String)
 REACHCAST_CDR_INSTANTIATE(std_msgs::Float32MultiArray)
 REACHCAST_CDR_INSTANTIATE(visualization_msgs::MarkerArray)
 REACHCAST_CDR_INSTANTIATE(diagnostic_msgs::DiagnosticArray)
+REACHCAST_CDR_INSTANTIATE(rosgraph_msgs::Clock)
+REACHCAST_CDR_INSTANTIATE(Log)
+REACHCAST_CDR_INSTANTIATE(ParameterEvent)
 #undef REACHCAST_CDR_INSTANTIATE
 
 }  // namespace cdr

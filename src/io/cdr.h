@@ -18,6 +18,7 @@
 #include <sensor_msgs/MagneticField.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <diagnostic_msgs/DiagnosticArray.h>
+#include <rosgraph_msgs/Clock.h>
 #include <std_msgs/Float32MultiArray.h>
 #include <std_msgs/String.h>
 #include <visualization_msgs/MarkerArray.h>
@@ -28,6 +29,45 @@
 
 namespace reachcast {
 namespace cdr {
+
+// ROS 2 types with no ROS 1 struct of the same fields: a node's log (/rosout) and its
+// parameter events (/parameter_events), from ros2/rcl_interfaces' .msg files.
+struct Ros2Time {
+  int32_t sec = 0;
+  uint32_t nanosec = 0;
+};
+struct ParameterValue {
+  // rcl_interfaces/msg/ParameterType: 0 not set, 1 bool, 2 integer, 3 double, 4 string,
+  // 5 byte array, 6 bool array, 7 integer array, 8 double array, 9 string array.
+  uint8_t type = 0;
+  bool bool_value = false;
+  int64_t integer_value = 0;
+  double double_value = 0;
+  std::string string_value;
+  std::vector<uint8_t> byte_array_value;
+  std::vector<uint8_t> bool_array_value;  // bool[]: one byte each
+  std::vector<int64_t> integer_array_value;
+  std::vector<double> double_array_value;
+  std::vector<std::string> string_array_value;
+};
+struct Parameter {
+  std::string name;
+  ParameterValue value;
+};
+struct ParameterEvent {
+  Ros2Time stamp;
+  std::string node;  // the node's full name
+  std::vector<Parameter> new_parameters, changed_parameters, deleted_parameters;
+};
+struct Log {
+  // rcl_interfaces/msg/Log's levels
+  static constexpr uint8_t kDebug = 10, kInfo = 20, kWarn = 30, kError = 40, kFatal = 50;
+  Ros2Time stamp;
+  uint8_t level = kInfo;
+  std::string name;  // the logger's: the node's name
+  std::string msg, file, function;
+  uint32_t line = 0;
+};
 
 // The names ROS 2 gives a type ("sensor_msgs/msg/Image") and its schema as rosbag2 stores it
 // (encoding ros2msg: the definition, then each dependency after a line of 80 '=' and
@@ -57,6 +97,11 @@ REACHCAST_CDR_TYPE(visualization_msgs::MarkerArray, "visualization_msgs/MarkerAr
                    "visualization_msgs/msg/MarkerArray")
 REACHCAST_CDR_TYPE(diagnostic_msgs::DiagnosticArray, "diagnostic_msgs/DiagnosticArray",
                    "diagnostic_msgs/msg/DiagnosticArray")
+// `play --clock`'s simulated time (the same fields on both: a builtin time).
+REACHCAST_CDR_TYPE(rosgraph_msgs::Clock, "rosgraph_msgs/Clock", "rosgraph_msgs/msg/Clock")
+// ROS 2 only (not in WithType: no ROS 1 type converts to them).
+REACHCAST_CDR_TYPE(Log, "", "rcl_interfaces/msg/Log")
+REACHCAST_CDR_TYPE(ParameterEvent, "", "rcl_interfaces/msg/ParameterEvent")
 #undef REACHCAST_CDR_TYPE
 
 // Calls f(M{}) for the study type named (ROS 1 or ROS 2 name); false when it is not one.
@@ -82,6 +127,7 @@ bool WithType(const std::string& name, F&& f) {
   REACHCAST_CDR_TRY(std_msgs::Float32MultiArray)
   REACHCAST_CDR_TRY(visualization_msgs::MarkerArray)
   REACHCAST_CDR_TRY(diagnostic_msgs::DiagnosticArray)
+  REACHCAST_CDR_TRY(rosgraph_msgs::Clock)
 #undef REACHCAST_CDR_TRY
   return false;
 }

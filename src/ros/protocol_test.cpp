@@ -119,7 +119,8 @@ TEST(ProtocolWindow, UnderXvfbPublishesTheSeededCues) {
 }
 
 // The same session on ROS 2: the cues on the DDS wire (loopback only), taken by `reachcast
-// record` into a rosbag2 recording that reads back as the simulator's cue events.
+// record -a` (every topic announced, as ros2 bag record -a) into a rosbag2 recording that
+// reads back as the simulator's cue events.
 TEST(ProtocolWindow, OnRos2TheCuesReachARecording) {
   testing_util::ScratchDir dir("protocol2");
   const std::string d = dir.path().string();
@@ -134,8 +135,8 @@ TEST(ProtocolWindow, OnRos2TheCuesReachARecording) {
   // The recorder runs until Ctrl-C, a second after the session ends; it subscribes to the cue
   // topic once discovery announces its writer, which the countdown before the first cue leaves
   // time for even on a loaded machine.
-  Background rec("exec " + bin + " record --out " + d + "/cues --node /none --topics /experiment/cue --duration 0 > " +
-                 d + "/record.log 2>&1");
+  Background rec("exec " + bin + " record --out " + d + "/cues --node /none -a --duration 0 > " + d +
+                 "/record.log 2>&1");
   usleep(1500000);
   Background session(bin +
                      " protocol --ros2 --participant 2 --set 3 --seed 7 --trials 3 --countdown 3 --show 1 --out " + d +

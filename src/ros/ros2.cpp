@@ -7,10 +7,14 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
+#include <cmath>
 #include <map>
+#include <mutex>
+#include <sstream>
 #include <set>
 #include <thread>
 
+#include <spdlog/sinks/base_sink.h>
 #include <spdlog/spdlog.h>
 
 #include "cdr.h"
@@ -159,6 +163,94 @@ std::string TypeOf() {
   return cdr::Type<M>::kRos2;
 }
 
+// A parameter's text as ROS 2 types it (YAML scalars, as Ros2Parameters reads them): true and
+// false are bools, 2 an integer, 0.5 a double, [0.8, 1.1] a list of doubles, the rest strings.
+cdr::ParameterValue ParameterValueOf(const std::string& text) {
+  cdr::ParameterValue v;
+  auto number = [](const std::string& s, double* x) {
+    char* end = nullptr;
+    *x = std::strtod(s.c_str(), &end);
+    return !s.empty() && *end == '\0' && std::isfinite(*x);
+  };
+  double x = 0;
+  if (text == "true" || text == "True" || text == "false" || text == "False") {
+    v.type = 1;
+    v.bool_value = text[0] == 't' || text[0] == 'T';
+  } else if (!text.empty() && text.find_first_not_of("+-0123456789") == std::string::npos && number(text, &x)) {
+    v.type = 2;
+    v.integer_value = std::strtoll(text.c_str(), nullptr, 10);
+  } else if (number(text, &x)) {
+    v.type = 3;
+    v.double_value = x;
+  } else if (text.size() >= 2 && text.front() == '[' && text.back() == ']') {
+    v.type = 8;
+    std::string body = text.substr(1, text.size() - 2);
+    for (char& c : body) c = c == ',' ? ' ' : c;
+    std::istringstream items(body);
+    for (std::string item; items >> item;) {
+      if (!number(item, &x)) {  // not numbers: a list of strings
+        v.type = 9;
+        v.double_array_value.clear();
+        break;
+      }
+      v.double_array_value.push_back(x);
+    }
+    if (v.type == 9) {
+      std::istringstream words(body);
+      for (std::string item; words >> item;) v.string_array_value.push_back(item);
+    }
+  } else {
+    v.type = 4;
+    v.string_value = text;
+    if (text.size() >= 2 && (text.front() == '"' || text.front() == '\'') && text.back() == text.front())
+      v.string_value = text.substr(1, text.size() - 2);
+  }
+  return v;
+}
+
+cdr::Ros2Time Ros2Now() {
+  const TimeNs t = WallNs();
+  return {static_cast<int32_t>(t / 1000000000), static_cast<uint32_t>(t % 1000000000)};
+}
+
+// The node's log on /rosout (rcl_interfaces/msg/Log, named by the node as rclcpp names its
+// logger), beside the terminal: rqt_console and `ros2 topic echo /rosout` see it.
+class RosoutSink : public spdlog::sinks::base_sink<std::mutex> {
+ public:
+  RosoutSink(std::shared_ptr<ros2::Participant::Writer> writer, std::string name)
+      : writer_(std::move(writer)), name_(std::move(name)) {}
+
+ protected:
+  void sink_it_(const spdlog::details::log_msg& m) override {
+    cdr::Log log;
+    const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(m.time.time_since_epoch()).count();
+    log.stamp = {static_cast<int32_t>(ns / 1000000000), static_cast<uint32_t>(ns % 1000000000)};
+    switch (m.level) {
+      case spdlog::level::trace:
+      case spdlog::level::debug: log.level = cdr::Log::kDebug; break;
+      case spdlog::level::warn: log.level = cdr::Log::kWarn; break;
+      case spdlog::level::err: log.level = cdr::Log::kError; break;
+      case spdlog::level::critical: log.level = cdr::Log::kFatal; break;
+      default: log.level = cdr::Log::kInfo;
+    }
+    log.name = name_;
+    log.msg.assign(m.payload.data(), m.payload.size());
+    if (m.source.filename) log.file = m.source.filename;
+    if (m.source.funcname) log.function = m.source.funcname;
+    log.line = static_cast<uint32_t>(std::max(0, m.source.line));
+    try {
+      writer_->Write(cdr::Encode(log));
+    } catch (const std::exception&) {
+      // A line /rosout refused is still on the terminal; the log never stops the node.
+    }
+  }
+  void flush_() override {}
+
+ private:
+  std::shared_ptr<ros2::Participant::Writer> writer_;
+  std::string name_;
+};
+
 // The ROS 2 node: LiveCore between DDS subscriptions and DDS writers.
 class Ros2Node {
  public:
@@ -170,7 +262,34 @@ class Ros2Node {
     probs_ = dds_.Advertise(me + "/probabilities", TypeOf<std_msgs::Float32MultiArray>(), out);
     shelf_ = dds_.Advertise(me + "/shelf", TypeOf<visualization_msgs::MarkerArray>(), ros2::Qos::Latched());
     diag_ = dds_.Advertise("/diagnostics", TypeOf<diagnostic_msgs::DiagnosticArray>(), out);
+    // ROS 2's standard topics of every node (rcl's QoS): its log, and its parameters as they
+    // were set at start.
+    rosout_ = dds_.Advertise("/rosout", TypeOf<cdr::Log>(), ros2::Qos{true, true, false, 1000});
+    parameter_events_ =
+        dds_.Advertise("/parameter_events", TypeOf<cdr::ParameterEvent>(), ros2::Qos{true, false, false, 1000});
     Subscribe(o);
+  }
+
+  // The sink that copies the log to /rosout; its logger name is the node's, without the
+  // leading slash and with dots for the namespace's slashes (as rcl names a node's logger).
+  std::shared_ptr<RosoutSink> RosoutLog() const {
+    std::string name = core_.options().node_name;
+    if (!name.empty() && name[0] == '/') name.erase(0, 1);
+    std::replace(name.begin(), name.end(), '/', '.');
+    return std::make_shared<RosoutSink>(rosout_, name);
+  }
+
+  // The node's parameters, as given, in one event (new_parameters), once a reader of
+  // /parameter_events has matched (the topic is volatile: an event before that reaches no one);
+  // true once sent.
+  bool PublishParameters() {
+    if (parameters_sent_ || parameter_events_->Matched() == 0) return parameters_sent_;
+    cdr::ParameterEvent e;
+    e.stamp = Ros2Now();
+    e.node = core_.options().node_name;
+    for (const auto& [name, text] : args_.params) e.new_parameters.push_back({name, ParameterValueOf(text)});
+    parameter_events_->Write(cdr::Encode(e));
+    return parameters_sent_ = true;
   }
 
   LiveCore& core() { return core_; }
@@ -239,7 +358,8 @@ class Ros2Node {
   LiveCore core_;
   ros2::Participant dds_;
   ros2::RosArgs args_;
-  std::shared_ptr<ros2::Participant::Writer> json_, probs_, shelf_, diag_, face_;
+  std::shared_ptr<ros2::Participant::Writer> json_, probs_, shelf_, diag_, face_, rosout_, parameter_events_;
+  bool parameters_sent_ = false;
 };
 
 }  // namespace
@@ -266,11 +386,23 @@ void RunRos2Node(const Ros2NodeSetup& setup, const std::atomic<bool>* stop) {
   spdlog::info("{} thread{}, {}", run.threads, run.threads == 1 ? "" : "s", scheduling);
   Ros2Node node(run, setup.domain, setup.args);
   node.core().scheduling = scheduling;
+  const std::shared_ptr<spdlog::logger> logger = spdlog::default_logger();
+  const std::shared_ptr<RosoutSink> rosout = node.RosoutLog();
+  logger->sinks().push_back(rosout);
+  struct Unhook {  // the sink goes with the node, however the loop ends
+    std::shared_ptr<spdlog::logger> logger;
+    std::shared_ptr<RosoutSink> sink;
+    ~Unhook() {
+      auto& v = logger->sinks();
+      v.erase(std::remove(v.begin(), v.end(), sink), v.end());
+    }
+  } unhook{logger, rosout};
   if (setup.node.lock_memory) spdlog::info("{}", LockMemory());
   spdlog::info("{}", node.core().StartLine(node.dds().Describe()));
   auto next = Clock::now() + std::chrono::seconds(1);
   while (!Stopping(stop)) {
     node.dds().Spin(std::min(next, Clock::now() + std::chrono::milliseconds(100)));
+    node.PublishParameters();
     if (Clock::now() >= next) {
       node.PublishDiagnostics();
       next += std::chrono::seconds(1);
@@ -291,6 +423,7 @@ bool PlayOptions::IsValid(SettingProblem* error) const {
   if (!(delay_s >= 0) || delay_s > 600) return fail("delay", std::to_string(delay_s), "0 .. 600 seconds");
   if (!(start_s >= 0)) return fail("start", std::to_string(start_s), "must be >= 0");
   if (!(duration_s >= 0)) return fail("duration", std::to_string(duration_s), "must be >= 0 (0: to the end)");
+  if (!(clock_hz >= 0) || clock_hz > 10000) return fail("clock", std::to_string(clock_hz), "0 .. 10000 Hz (0: none)");
   return true;
 }
 
@@ -345,8 +478,38 @@ PlaySummary Play(const PlayOptions& o, const ros2::DomainOptions& domain, const 
   const auto t_start = Clock::now();
   const TimeNs begin = first + SecondsToNs(o.start_s);
   const TimeNs end = o.duration_s > 0 ? begin + SecondsToNs(o.duration_s) : last;
+  // The recording's time on /clock, from a thread of its own at clock_hz (ros2 bag play's
+  // ClockQoS: best effort, keep last 1), while the messages play.
+  std::atomic<int64_t> pass_start{Clock::now().time_since_epoch().count()};
+  std::atomic<bool> playing{true};
+  std::thread clock;
+  if (o.clock_hz > 0) {
+    std::shared_ptr<ros2::Participant::Writer> w =
+        dds.Advertise("/clock", TypeOf<rosgraph_msgs::Clock>(), ros2::Qos{false, false, false, 1});
+    clock = std::thread([&, w] {
+      const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / o.clock_hz));
+      for (auto next = Clock::now(); playing.load() && !Stopping(stop); next += period) {
+        const auto since = Clock::now() - Clock::time_point(Clock::duration(pass_start.load()));
+        const TimeNs now =
+            std::min(end, begin + static_cast<TimeNs>(std::chrono::duration<double>(since).count() * o.rate * 1e9));
+        rosgraph_msgs::Clock c;
+        c.clock.fromNSec(static_cast<uint64_t>(std::max<TimeNs>(0, now)));
+        w->Write(cdr::Encode(c));
+        std::this_thread::sleep_until(next + period);
+      }
+    });
+  }
+  struct JoinClock {
+    std::atomic<bool>& playing;
+    std::thread& t;
+    ~JoinClock() {
+      playing.store(false);
+      if (t.joinable()) t.join();
+    }
+  } join_clock{playing, clock};
   do {
     const auto loop_start = Clock::now();
+    pass_start.store(loop_start.time_since_epoch().count());
     VisitSerialized(o.recording, [&](const SerializedMessage& m) {
       if (Stopping(stop)) return false;
       if (m.log_time < begin) return true;
@@ -414,16 +577,18 @@ RecordSummary Record(const RecordOptions& o, const ros2::DomainOptions& domain, 
   // Further topics: subscribed once the graph says which type they carry (best effort, which
   // matches every writer).
   std::set<std::string> waiting(o.topics.begin(), o.topics.end());
+  std::set<std::string> foreign;  // announced with a type that is not ROS 2's
   const auto t0 = Clock::now();
   spdlog::info("record into {}: {} and {} more topic(s), on {}", o.out, o.node, o.topics.size(), dds.Describe());
   while (!Stopping(stop) &&
          (o.duration_s <= 0 || std::chrono::duration<double>(Clock::now() - t0).count() < o.duration_s)) {
     dds.Spin(Clock::now() + std::chrono::milliseconds(100));
-    if (waiting.empty()) continue;
+    if (waiting.empty() && !o.all) continue;
     for (const auto& [topic, type] : dds.DiscoveredTopics()) {
-      if (waiting.erase(topic) && !types.count(topic)) {
+      if ((waiting.erase(topic) || o.all) && !types.count(topic) && !foreign.count(topic)) {
         if (type.find('/') == std::string::npos) {
           spdlog::warn("{}: type {} is not a ROS 2 type; not recorded", topic, type);
+          foreign.insert(topic);
           continue;
         }
         take(topic, type, ros2::Qos{false, false, true, 1000});

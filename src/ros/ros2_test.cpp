@@ -15,6 +15,8 @@ extern "C" {
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <map>
 #include <sstream>
 #include <nlohmann/json.hpp>
@@ -93,9 +95,10 @@ class Cyclone {
     dds_delete_qos(q);
     return w;
   }
-  dds_entity_t Reader(const dds_topic_descriptor_t* desc, const std::string& topic, bool transient_local = false) {
+  dds_entity_t Reader(const dds_topic_descriptor_t* desc, const std::string& topic, bool transient_local = false,
+                      bool reliable = true) {
     dds_qos_t* q = dds_create_qos();
-    dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
+    dds_qset_reliability(q, reliable ? DDS_RELIABILITY_RELIABLE : DDS_RELIABILITY_BEST_EFFORT, DDS_SECS(1));
     dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
     if (transient_local) dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
     dds_data_representation_id_t xcdr1 = DDS_DATA_REPRESENTATION_XCDR1;
@@ -137,6 +140,23 @@ class Cyclone {
   dds_entity_t domain_ = 0, participant_ = 0;
 };
 
+// The resident memory (VmRSS, KiB) of the largest process in a process group: the node that
+// `sh -c` started there.
+long GroupResidentKiB(pid_t group) {
+  long most = -1;
+  for (const auto& e : std::filesystem::directory_iterator("/proc")) {
+    const std::string name = e.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    const pid_t pid = static_cast<pid_t>(std::stol(name));
+    if (getpgid(pid) != group) continue;
+    std::ifstream status(e.path() / "status");
+    for (std::string line; std::getline(status, line);) {
+      if (line.rfind("VmRSS:", 0) == 0) most = std::max(most, std::stol(line.substr(6)));
+    }
+  }
+  return most;
+}
+
 TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   testing_util::ScratchDir dir("ros2node");
   const std::string d = dir.path().string();
@@ -167,13 +187,18 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   const dds_entity_t diag = cy.Reader(&diagnostic_msgs_msg_dds__DiagnosticArray__desc, "rt/diagnostics");
   const dds_entity_t graph =
       cy.Reader(&rmw_dds_common_msg_dds__ParticipantEntitiesInfo__desc, "ros_discovery_info", true);
+  // ROS 2's standard topics of a node: its log and its parameters (rcl_interfaces' types).
+  const dds_entity_t rosout = cy.Reader(&rcl_interfaces_msg_dds__Log__desc, "rt/rosout", true);
+  const dds_entity_t parameter_events = cy.Reader(&rcl_interfaces_msg_dds__ParameterEvent__desc, "rt/parameter_events");
   const TopicMap topics;
   const dds_entity_t w_depth = cy.Writer(&sensor_msgs_msg_dds__Image__desc, "rt" + topics.depth);
   const dds_entity_t w_face = cy.Writer(&sensor_msgs_msg_dds__PointCloud2__desc, "rt" + topics.face);
   const dds_entity_t w_imu = cy.Writer(&sensor_msgs_msg_dds__Imu__desc, "rt" + topics.imu);
   const dds_entity_t w_mag = cy.Writer(&sensor_msgs_msg_dds__MagneticField__desc, "rt" + topics.mag);
   const dds_entity_t w_press = cy.Writer(&sensor_msgs_msg_dds__FluidPressure__desc, "rt" + topics.pressure);
-  for (dds_entity_t e : {decisions, probs, shelf, diag, graph, w_depth, w_face, w_imu, w_mag, w_press}) ASSERT_GT(e, 0);
+  for (dds_entity_t e :
+       {decisions, probs, shelf, diag, graph, rosout, parameter_events, w_depth, w_face, w_imu, w_mag, w_press})
+    ASSERT_GT(e, 0);
 
   Child node(bin + " node --ros-args -p model:=" + d + "/run -p sensor_qos:=reliable -r __node:=reachcast_node > " + d +
              "/node.log 2>&1");
@@ -353,8 +378,65 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
     usleep(2500000);
   }
   ASSERT_TRUE(node.Running()) << testing_util::ReadFileBytes(d + "/node.log");
+  // Its memory locked (the default) is what it touches, not every page LibTorch maps
+  // (MCL_ONFAULT; locking them all made it 1 GiB).
+  const long rss = GroupResidentKiB(node.pid());
+  std::printf("ROS 2 node: resident memory %.0f MiB, memory locked\n", rss / 1024.0);
+  EXPECT_GT(rss, 0);
+  EXPECT_LT(rss, 350 * 1024);
+  EXPECT_NE(testing_util::ReadFileBytes(d + "/node.log").find("memory locked"), std::string::npos);
   node.Stop();
   const std::string log = testing_util::ReadFileBytes(d + "/node.log");
+  // The node's log on /rosout, named by the node, its levels as rcl's; its parameters on
+  // /parameter_events, typed as ROS 2 types them.
+  std::vector<std::string> log_lines;
+  int warnings = 0;
+  Cyclone::Take<rcl_interfaces_msg_dds__Log_>(rosout, [&](const auto& m) {
+    EXPECT_EQ(std::string(m.name), "reachcast_node");
+    log_lines.push_back(m.msg);
+    warnings += m.level == 30;
+    EXPECT_GT(m.stamp.sec, 1600000000);
+  });
+  ASSERT_GE(log_lines.size(), 4u) << log;
+  EXPECT_TRUE(
+      std::any_of(log_lines.begin(), log_lines.end(), [](const std::string& l) { return l.find("decision ") == 0; }));
+  EXPECT_GE(warnings, 1);  // the wrong type on the IMU topic
+  std::map<std::string, std::string> given;
+  std::string event_node;
+  Cyclone::Take<rcl_interfaces_msg_dds__ParameterEvent_>(parameter_events, [&](const auto& e) {
+    event_node = e.node;
+    for (uint32_t i = 0; i < e.new_parameters._length; ++i) {
+      const auto& p = e.new_parameters._buffer[i];
+      given[p.name] = std::to_string(p.value.type) + " " + (p.value.type == 4 ? std::string(p.value.string_value) : "");
+    }
+  });
+  EXPECT_EQ(event_node, "/reachcast_node");
+  EXPECT_EQ(given["model"], "4 " + d + "/run");  // a string
+  EXPECT_EQ(given["sensor_qos"], "4 reliable");
+
+  // play --clock: the recording's time on /clock while it plays (best effort, as ClockQoS).
+  {
+    const dds_entity_t clock = cy.Reader(&rosgraph_msgs_msg_dds__Clock__desc, "rt/clock", false, false);
+    ASSERT_GT(clock, 0);
+    const std::string bag = d + "/rec/" + study.bags.at(0).file;
+    const auto [first, last] = RecordingTimeRange(bag);
+    ASSERT_EQ(testing_util::RunCommand(bin + " play " + bag +
+                                           " --clock 50 --start-offset 10 --playback-duration 2 --topics " +
+                                           topics.imu + " --delay 1.5 2>&1",
+                                       &out),
+              0)
+        << out;
+    std::vector<int64_t> ticks;
+    Cyclone::Take<rosgraph_msgs_msg_dds__Clock_>(clock, [&](const auto& c) {
+      ticks.push_back(static_cast<int64_t>(c.clock.sec) * 1000000000 + c.clock.nanosec);
+    });
+    ASSERT_GE(ticks.size(), 60u) << out;  // 50 Hz over the 1.5 s delay and 2 s of playing
+    EXPECT_TRUE(std::is_sorted(ticks.begin(), ticks.end()));
+    EXPECT_GE(ticks.front(), first + SecondsToNs(10) - 1);
+    EXPECT_LE(ticks.back(), first + SecondsToNs(12) + 1);
+    EXPECT_GE(ticks.back(), first + SecondsToNs(11.5));
+    (void)last;
+  }
   EXPECT_NE(log.find("sensor_msgs/msg/MagneticField"), std::string::npos) << log;
   EXPECT_NE(log.find(topics.imu), std::string::npos);
   EXPECT_NE(log.find("header.frame_id"), std::string::npos) << log;

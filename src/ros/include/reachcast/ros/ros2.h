@@ -40,6 +40,9 @@ struct PlayOptions {
   double start_s = 0, duration_s = 0;  // from the recording's first message; 0: to the end
   std::vector<std::string> topics;     // empty: all
   bool reliable = true;                // QoS of the writers: reliable (keep last 1000), or best effort
+  // Publishes the recording's time on /clock (rosgraph_msgs/msg/Clock) this many times a
+  // second while it plays, for nodes on simulated time (use_sim_time); 0: none.
+  double clock_hz = 0;
   bool IsValid(SettingProblem* error) const;
 };
 struct PlaySummary {
@@ -55,6 +58,7 @@ struct RecordOptions {
   std::string out;                  // rosbag2 folder (or .mcap file)
   std::string node = "/reachcast";  // whose outputs: NODE/decision, NODE/probabilities, NODE/shelf, /diagnostics
   std::vector<std::string> topics;  // further topics; their types as the graph announces them
+  bool all = false;                 // every topic the graph announces (ros2 bag record -a)
   double duration_s = 0;            // 0: until SIGINT or SIGTERM
   bool IsValid(SettingProblem* error) const;
 };
