@@ -1,5 +1,6 @@
-// `reachcast bag-info` and `reachcast convert`: a recording's topics, counts and rates (and a
-// depth frame as a PNG), and the conversion of a recording or a whole study between ROS 1 and MCAP.
+// `reachcast bag-info`, `check` and `convert`: a recording's topics, counts and rates (and a
+// depth frame as a PNG), every record of it read and checked, and the conversion of a recording
+// or a whole study between ROS 1 and MCAP.
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -79,8 +80,18 @@ void AddBagInfoCommand(CLI::App& app) {
     std::printf("%s: %.1f MB, %.2f s (%s .. %s)\n", s.path.c_str(), s.file_bytes / 1e6, span,
                 FormatSecondsExact(s.begin).c_str(), FormatSecondsExact(s.end).c_str());
     std::printf("%s  (rates from the median interval between messages)\n", s.TopicTable().c_str());
+    std::printf("read from the recording's %s, not every record: `reachcast check %s` reads them all\n",
+                DetectRecordingFormat(*path) == RecordingFormat::kMcap ? "summary and message indexes" : "index",
+                path->c_str());
     if (!png->empty()) ExportDepthPng(*path, *at, *png);
   });
+}
+
+void AddCheckCommand(CLI::App& app) {
+  auto path = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand("check", CommandDescription("check"));
+  cmd->add_option("recording", *path, "a ROS 1 bag, or a rosbag2 folder or .mcap file")->required();
+  cmd->callback([path] { std::printf("%s\n", CheckRecording(*path).Report().c_str()); });
 }
 
 }  // namespace reachcast::app

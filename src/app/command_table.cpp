@@ -14,7 +14,12 @@ namespace reachcast::app {
 
 const Command kCommands[] = {
     {"simulate", "run the virtual study: bags + annotations.csv + study.json", false, AddSimulateCommand},
-    {"bag-info", "topics, message counts and rates of a recording", false, AddBagInfoCommand},
+    {"bag-info", "topics, message counts and rates of a recording (from its summary and index)", false,
+     AddBagInfoCommand},
+    {"check",
+     "reads every record of a recording (lengths, chunk CRCs and sizes, the index); exits 2 naming the first bad "
+     "byte offset",
+     false, AddCheckCommand},
     {"convert", "convert recordings between ROS 1 bags and ROS 2 rosbag2 MCAP, keeping stamps and payload bytes", false,
      AddConvertCommand},
     {"extract", "recordings + annotations -> dataset cache (features per motion)", false, AddExtractCommand},

@@ -49,6 +49,7 @@ void AddSimulateCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
 void AddCalibrateCommand(CLI::App& app);
 void AddBagInfoCommand(CLI::App& app);
+void AddCheckCommand(CLI::App& app);
 void AddConvertCommand(CLI::App& app);
 void AddExtractCommand(CLI::App& app);
 void AddAnnotateCommand(CLI::App& app);

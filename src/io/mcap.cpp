@@ -1006,6 +1006,85 @@ void McapReader::ReadMessages(const std::set<uint16_t>& channels,
   }
 }
 
+McapReader::Check McapReader::CheckEveryRecord() const {
+  const Impl& r = *impl_;
+  Check out;
+  const uint64_t footer_at = r.file->size() - 8 - kFooterRecordBytes;
+  uint32_t crc = Crc32(0, kMagic, 8);
+  std::map<uint64_t, uint64_t> chunk_length;  // by offset
+  std::map<uint16_t, uint64_t> per_channel;
+  auto message = [&](Cursor& c) {
+    const uint16_t ch = c.U16("channel_id");
+    if (!r.channels.count(ch)) c.Fail("channel_id", std::to_string(ch), "no channel with this id in the file");
+    ++per_channel[ch];
+    ++out.messages;
+  };
+  bool data_end = false;
+  uint64_t off = 8;
+  while (off < footer_at) {
+    const std::vector<uint8_t> head = r.file->Read(off, 9, "record at byte " + std::to_string(off));
+    const auto [op, len] = r.RecordHeader(head.data(), head.size(), off, footer_at);
+    const std::vector<uint8_t> body = r.file->Read(off + 9, len, RecordAt(op, off));
+    Cursor c(body.data(), body.size(), r.At(op, off));
+    if (op == kDataEnd) {
+      const uint32_t want = c.U32("data_section_crc");
+      if (want != 0 && want != crc) {
+        c.Fail("data_section_crc", Hex(want),
+               "does not match the CRC-32 " + Hex(crc) + " of bytes 0 .. " + std::to_string(off) +
+                   ": the data section is corrupt");
+      }
+      out.data_crc = want != 0;
+      data_end = true;
+      ++out.records;
+      break;
+    }
+    crc = Crc32(crc, head.data(), head.size());
+    crc = Crc32(crc, body.data(), body.size());
+    ++out.records;
+    if (op == kChunk) {
+      ChunkInfo ci;
+      ci.offset = off;
+      ci.length = 9 + len;
+      r.ForEachChunkRecord(ci, [&](uint8_t rop, Cursor& rc, uint64_t) {
+        ++out.records;
+        if (rop == kMessage) message(rc);
+      });
+      chunk_length[off] = 9 + len;
+      ++out.chunks;
+    } else if (op == kMessage) {
+      message(c);
+    }
+    off += 9 + len;
+  }
+  if (!data_end) {
+    throw InputError(r.path, "record at byte " + std::to_string(off), "no data end",
+                     "the data section runs into the footer without its data end record: corrupt");
+  }
+  // The summary's index and counts against the records.
+  for (const ChunkInfo& ci : r.chunks) {
+    if (ci.loose) continue;
+    const auto it = chunk_length.find(ci.offset);
+    if (it == chunk_length.end() || it->second != ci.length) {
+      throw InputError(r.path, "chunk index chunk_start_offset", std::to_string(ci.offset),
+                       "no chunk of " + std::to_string(ci.length) +
+                           " bytes starts there in the data section: the summary's index is corrupt");
+    }
+  }
+  if (r.have_stats && r.stats.message_count != out.messages) {
+    throw InputError(r.path, "statistics message_count", std::to_string(r.stats.message_count),
+                     "the data section holds " + std::to_string(out.messages) + " messages");
+  }
+  for (const auto& [ch, n] : r.stats.channel_message_counts) {
+    const auto it = per_channel.find(ch);
+    const uint64_t have = it == per_channel.end() ? 0 : it->second;
+    if (r.have_stats && have != n) {
+      throw InputError(r.path, "statistics channel_message_counts[" + std::to_string(ch) + "]", std::to_string(n),
+                       "the data section holds " + std::to_string(have) + " messages of this channel");
+    }
+  }
+  return out;
+}
+
 std::vector<uint64_t> McapReader::LogTimes(uint16_t channel) const {
   const Impl& r = *impl_;
   std::vector<uint64_t> times;

@@ -196,6 +196,53 @@ TEST(Mcap, TruncatedAndCorruptFilesNameTheFileAndTheRecord) {
   EXPECT_NE(e.field().find("summary_crc"), std::string::npos) << e.what();
 }
 
+// `reachcast check`: every record read, where opening the file (its footer and summary) finds
+// nothing wrong; the first bad record is named by its byte offset.
+TEST(Mcap, CheckReadsEveryRecordAndNamesTheFirstBadOne) {
+  ScratchDir dir("mcap_check");
+  const std::string good = dir / "g.mcap";
+  {
+    McapWriter w(good, McapWriterOptions{});
+    const uint16_t schema = w.AddSchema("std_msgs/msg/String", "ros2msg", "string data\n");
+    const uint16_t c = w.AddChannel(schema, "/x", "cdr", {});
+    for (int k = 0; k < 20; ++k) {
+      const auto p = Payload(k, 100);
+      w.Write(c, static_cast<uint64_t>(k), 0, p.data(), p.size());
+    }
+    w.Close();
+  }
+  const McapReader::Check c = McapReader(good).CheckEveryRecord();
+  EXPECT_EQ(c.messages, 20u);
+  EXPECT_GE(c.chunks, 1u);
+  EXPECT_GT(c.records, c.messages);
+  EXPECT_TRUE(c.data_crc);
+  const std::string bytes = testing_util::ReadFileBytes(good);
+  std::string flipped = bytes;
+  flipped[120] = static_cast<char>(flipped[120] ^ 0x5a);  // inside the first chunk's records
+  const std::string bad = dir / "bad.mcap";
+  WriteBytes(bad, flipped);
+  EXPECT_NO_THROW(McapReader{bad});  // its footer and summary are sound
+  const InputError e = ExpectInputError([&] { CheckRecording(bad); });
+  EXPECT_EQ(e.file(), bad);
+  EXPECT_NE(e.field().find("chunk record (opcode 0x6) at byte "), std::string::npos) << e.what();
+
+  // A rosbag2 folder: each file; a ROS 1 bag: every message read whole.
+  const Recording r = testing_util::MakeTestRecording();
+  testing_util::WriteTestRecording(dir / "rec", r, RecordingFormat::kMcap, RecordingCompression::kZstd);
+  testing_util::WriteTestRecording(dir / "rec.bag", r, RecordingFormat::kRos1, RecordingCompression::kLZ4);
+  const RecordingCheck a = CheckRecording(dir / "rec");
+  const RecordingCheck b = CheckRecording(dir / "rec.bag");
+  EXPECT_EQ(a.files, 1u);
+  EXPECT_EQ(a.data_crcs, 1u);
+  EXPECT_GT(a.messages, 0u);
+  EXPECT_EQ(a.messages, b.messages);
+  EXPECT_NE(a.Report().find("sound (MCAP)"), std::string::npos) << a.Report();
+  const std::string bag = testing_util::ReadFileBytes(dir / "rec.bag");
+  WriteBytes(dir / "cut.bag", bag.substr(0, bag.size() * 2 / 3));
+  const InputError f = ExpectInputError([&] { CheckRecording(dir / "cut.bag"); });
+  EXPECT_NE(std::string(f.what()).find("at byte "), std::string::npos) << f.what();
+}
+
 // Random mutations of a valid recording (truncation, flipped bytes, 4-byte fields set to 0
 // or 0xFFFFFFFF) through every reading entry point: an InputError or a clean read, never a
 // crash, another exception, or an allocation the file cannot need.
@@ -227,6 +274,7 @@ TEST(Mcap, MutatedFilesGiveInputErrorsNotCrashes) {
     try {
       ReadRecording(p);
       SummarizeRecording(p);
+      CheckRecording(p);
       ++clean;
     } catch (const InputError&) {
       ++errors;

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <map>
+#include <sstream>
 
 #include "recording_internal.h"
 #include "reachcast/core/error.h"
@@ -255,6 +256,24 @@ std::string RecordingSummary::TopicTable() const {
 std::pair<TimeNs, TimeNs> RecordingTimeRange(const std::string& path) {
   if (DetectRecordingFormat(path) == RecordingFormat::kMcap) return Rosbag2TimeRange(path);
   return recording::Ros1BagTimeRange(path);
+}
+
+RecordingCheck CheckRecording(const std::string& path) {
+  if (DetectRecordingFormat(path) == RecordingFormat::kMcap) return CheckRosbag2(path);
+  return recording::CheckRos1Bag(path);
+}
+
+std::string RecordingCheck::Report() const {
+  std::ostringstream s;
+  if (format == RecordingFormat::kMcap) {
+    s << path << ": sound (MCAP): " << files << " file" << (files == 1 ? "" : "s") << ", " << records << " records, "
+      << chunks << " chunks decompressed with their CRCs and sizes, " << messages << " messages; the data section's "
+      << "CRC checked in " << data_crcs << " of " << files << "; the summary's index and counts match the records";
+  } else {
+    s << path << ": sound (ROS 1 bag): every record's lengths checked, every chunk decompressed, " << messages
+      << " messages read whole";
+  }
+  return s.str();
 }
 
 RecordingSummary SummarizeRecording(const std::string& path) {

@@ -106,6 +106,7 @@ namespace recording {
 // The ROS 1 side of recording.h's functions (ros1_bag.cpp).
 void VisitRos1Bag(const std::string& path, const RecordingReadOptions& options, RecordingVisitor& visitor);
 RecordingSummary SummarizeRos1Bag(const std::string& path);
+RecordingCheck CheckRos1Bag(const std::string& path);
 std::pair<TimeNs, TimeNs> Ros1BagTimeRange(const std::string& path);
 AddFacesSummary AddFaceMeshesToRos1Bag(const std::string& in, const std::string& out, const std::string& colour_topic,
                                        const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh,
@@ -144,6 +145,7 @@ class Ros1BagWriter {
 // The rosbag2 (MCAP) side of recording.h's functions (rosbag2.cpp).
 void VisitRosbag2Recording(const std::string& path, const RecordingReadOptions& options, RecordingVisitor& visitor);
 RecordingSummary SummarizeRosbag2(const std::string& path);
+RecordingCheck CheckRosbag2(const std::string& path);
 std::pair<TimeNs, TimeNs> Rosbag2TimeRange(const std::string& path);
 AddFacesSummary AddFaceMeshesToRosbag2(const std::string& in, const std::string& out, const std::string& colour_topic,
                                        const TopicMap& topics, const std::function<FaceMesh(const ColourImage&)>& mesh,

@@ -267,6 +267,35 @@ void VisitRos1Bag(const std::string& path, const RecordingReadOptions& options, 
   }
 }
 
+RecordingCheck CheckRos1Bag(const std::string& path) {
+  RecordingCheck out;
+  out.path = path;
+  out.format = RecordingFormat::kRos1;
+  out.files = 1;
+  SafeBag safe;
+  OpenForReading(safe, path);  // every top-level record's lengths walked first (CheckBagRecords)
+  std::string topic = "(none yet)";
+  TimeNs at = 0;
+  try {
+    rosbag::View all(safe.get());
+    std::vector<uint8_t> raw;
+    for (const rosbag::MessageInstance& m : all) {
+      topic = m.getTopic();
+      at = static_cast<TimeNs>(m.getTime().toNSec());
+      raw.resize(m.size());
+      ros::serialization::OStream s(raw.data(), static_cast<uint32_t>(raw.size()));
+      m.write(s);  // the chunk decompressed, the message's bytes read whole
+      ++out.messages;
+    }
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw InputError(path, "message after " + topic + " @ " + FormatSecondsExact(at), e.what(),
+                     "corrupt bag: this message's chunk or record cannot be read");
+  }
+  return out;
+}
+
 std::pair<TimeNs, TimeNs> Ros1BagTimeRange(const std::string& path) {
   SafeBag safe;
   OpenForReading(safe, path);

@@ -344,6 +344,22 @@ void VisitRosbag2Recording(const std::string& path, const RecordingReadOptions& 
   }
 }
 
+RecordingCheck CheckRosbag2(const std::string& path) {
+  RecordingCheck out;
+  out.path = path;
+  out.format = RecordingFormat::kMcap;
+  for (const std::string& file : Rosbag2Files(path)) {  // metadata.yaml read, every file named there
+    const McapReader r(file);
+    const McapReader::Check c = r.CheckEveryRecord();
+    ++out.files;
+    out.records += c.records;
+    out.chunks += c.chunks;
+    out.messages += c.messages;
+    out.data_crcs += c.data_crc;
+  }
+  return out;
+}
+
 RecordingSummary SummarizeRosbag2(const std::string& path) {
   const Files files = OpenAll(path);
   RecordingSummary s;

@@ -125,6 +125,19 @@ class McapReader {
   // the file has them (no chunk is decompressed then).
   std::vector<uint64_t> LogTimes(uint16_t channel) const;
 
+  // Reads the whole file, record by record (reachcast check): every record's length against
+  // its section, every chunk decompressed against its size and CRC, every message's channel,
+  // the data section against its CRC (where the data end record carries one), and the summary's
+  // chunk index and statistics against what the data section holds. InputError naming the
+  // first bad record by its byte offset.
+  struct Check {
+    uint64_t records = 0;  // top-level and inside chunks
+    uint64_t chunks = 0;
+    uint64_t messages = 0;
+    bool data_crc = false;  // the data section's CRC was there and matched
+  };
+  Check CheckEveryRecord() const;
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;

@@ -172,6 +172,24 @@ struct RecordingSummary {
   std::string TopicTable() const;
 };
 RecordingSummary SummarizeRecording(const std::string& path);  // types as the file names them
+// What `reachcast check` found reading a whole recording (CheckRecording).
+struct RecordingCheck {
+  std::string path;
+  RecordingFormat format = RecordingFormat::kRos1;
+  uint64_t files = 0;      // a rosbag2 folder's MCAP files; 1 for a bag or an .mcap file
+  uint64_t records = 0;    // MCAP records, top-level and inside chunks (ROS 1: the bag's records)
+  uint64_t chunks = 0;     // MCAP chunks
+  uint64_t messages = 0;   // every message read, its payload whole
+  uint64_t data_crcs = 0;  // MCAP data sections whose CRC was there and matched
+  std::string Report() const;
+};
+// Reads every record and message of a recording: a ROS 1 bag's records walked with every length
+// checked, then every chunk decompressed and every message read out; an MCAP file's (or each of
+// a rosbag2 folder's) records one by one with lengths, chunk CRCs and sizes, the data section's
+// CRC and the summary's index and counts (McapReader::CheckEveryRecord). InputError naming the
+// file and the first bad record (its byte offset) or message.
+RecordingCheck CheckRecording(const std::string& path);
+
 // First and last message time of a bag, from its index (cheaper than SummarizeRecording).
 std::pair<TimeNs, TimeNs> RecordingTimeRange(const std::string& path);
 
