@@ -40,8 +40,9 @@ BUILD_PKGS=(
   libxgboost-dev
   # tests and benchmarks, found when the build is configured
   libgtest-dev libgmock-dev libbenchmark-dev
-  # the Python package (the pybind11 module, found when the build is configured)
-  pybind11-dev python3-dev
+  # the Python package (the pybind11 module, found when the build is configured) and its wheel
+  # (built by Debian's pip and setuptools, installed by the test into a venv)
+  pybind11-dev python3-dev python3-pip python3-setuptools python3-wheel python3-venv
 )
 ORACLE_PKGS=(
   # the face mesh golden test's face images

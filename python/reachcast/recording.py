@@ -1,12 +1,24 @@
 """Recordings and the streaming predictor: reachcast's C++ code (_reachcast), called from
 Python. `stream` feeds a recording's messages in the order the recording holds them, as
 `reachcast replay` does, so its decisions are replay's."""
+from __future__ import annotations
+
 import csv
 import os
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
 
 import numpy as np
 
 from . import _reachcast
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+def _existing(path: PathLike, what: str) -> str:
+    p = os.fspath(path)
+    if not os.path.exists(p):
+        raise FileNotFoundError(2, f"no such {what}", p)
+    return p
 
 IMU, MAG, PRESSURE, FACE, DEPTH = range(5)
 
@@ -21,26 +33,32 @@ class Predictor(_reachcast.Predictor):
     add_face / add_depth (stamps in nanoseconds), collect decisions with poll() and flush().
     """
 
-    def __init__(self, artefact, window_s=None, refine_s=(), detect_onsets=True, threads=1):
-        super().__init__(os.fspath(artefact), 0.0 if window_s is None else float(window_s), list(refine_s),
-                         bool(detect_onsets), int(threads))
+    def __init__(self, artefact: PathLike, window_s: Optional[float] = None, refine_s: Sequence[float] = (),
+                 detect_onsets: bool = True, threads: int = 1) -> None:
+        super().__init__(_existing(artefact, "artefact"), 0.0 if window_s is None else float(window_s),
+                         list(refine_s), bool(detect_onsets), int(threads))
 
 
-def read_recording(path, topic_map=None, face=True, depth=True, imu=True):
+def read_recording(path: PathLike, topic_map: Optional[PathLike] = None, face: bool = True, depth: bool = True,
+                   imu: bool = True) -> Dict[str, Any]:
     """A ROS 1 bag or a rosbag2 folder's streams as numpy arrays (dict): imu (stamp_ns, accel,
     gyro), mag (stamp_ns, field_t), pressure (stamp_ns, pascal), face (stamp_ns, landmarks
     [N, 468, 3] with NaN where no face was found, detected), depth (stamp_ns, depth_mm
     [N, H, W]), cues, and order_stream / order_index: every message in the recording's order."""
-    return _reachcast.read_recording(os.fspath(path), "" if topic_map is None else os.fspath(topic_map),
-                                     face, depth, imu)
+    return _reachcast.read_recording(_existing(path, "recording"),
+                                     "" if topic_map is None else _existing(topic_map, "topic map"), face, depth, imu)
 
 
-def annotations(path):
-    """An annotations.csv (`reachcast simulate`, `annotate`) as a list of dicts, with cue_ns,
-    onset_ns and end_ns as exact integers (nanoseconds) beside the seconds as written."""
-    rows = []
-    with open(path) as f:
+def annotations(path: PathLike) -> List[Dict[str, Any]]:
+    """An annotations.csv (`reachcast simulate`, `annotate`) as a list of dicts: participant,
+    set and trial as integers, cue_ns, onset_ns and end_ns as exact integers (nanoseconds)
+    beside the seconds as written."""
+    rows: List[Dict[str, Any]] = []
+    with open(_existing(path, "annotation file")) as f:
         for r in csv.DictReader(f):
+            for k in ("participant", "set", "trial"):
+                if r.get(k, "").strip().isdigit():
+                    r[k] = int(r[k])  # type: ignore[assignment]
             for k in ("cue", "onset", "end"):
                 text = r.get(k + "_s")
                 if text:
@@ -50,7 +68,8 @@ def annotations(path):
     return rows
 
 
-def stream(predictor, recording, onsets=None):
+def stream(predictor: Predictor, recording: Dict[str, Any],
+           onsets: Optional[Iterable[int]] = None) -> List[Dict[str, Any]]:
     """Feeds a recording (read_recording) through the predictor in the recording's order and
     returns every decision. onsets (nanoseconds): announced as the stream reaches each (the
     annotated onsets, as replay takes them); None leaves onsets to the detector. Streams the

@@ -125,3 +125,88 @@ def test_the_example_script_draws_and_streams(study, tmp_path):
     assert (tmp_path / "learning_curve.png").stat().st_size > 1000
     assert (tmp_path / "confusion.png").stat().st_size > 1000
     assert "decisions at 0.50 s" in r.stdout
+
+
+def test_missing_paths_raise_file_not_found(study, tmp_path):
+    missing = str(tmp_path / "nowhere")
+    for make in (reachcast.Dataset, reachcast.Run, reachcast.read_recording, reachcast.Predictor,
+                 reachcast.annotations):
+        with pytest.raises(FileNotFoundError) as e:
+            make(missing)
+        assert e.value.filename == missing
+    with pytest.raises(ValueError, match="metrics.json"):  # there, but not a run
+        reachcast.Run(study["recordings"])
+
+
+def test_columns_are_typed(study):
+    m = reachcast.Dataset(study["dataset"]).manifest
+    assert m["participant"].dtype == np.int64 and m["trial"].dtype == np.int64
+    assert m["onset"].dtype == np.float64 and m["cue"].dtype == np.float64
+    rows = reachcast.annotations(os.path.join(study["recordings"], "annotations.csv"))
+    by_id = {f"p{r['participant']:02d}_s{r['set']}_t{r['trial']:02d}": r for r in rows}
+    for _, row in m.head(5).iterrows():
+        assert int(row["onset_ns"]) == by_id[row["id"]]["onset_ns"]  # exact nanoseconds
+        assert row["onset"] == pytest.approx(row["onset_ns"] / 1e9, abs=1e-6)
+    assert isinstance(rows[0]["participant"], int)
+    p = reachcast.Run(study["run"]).predictions
+    assert p["participant"].dtype == np.int64
+    assert set(p["participant"]) <= {1, 2}
+
+
+def test_documented_and_typed():
+    import inspect
+    import typing
+    for obj in (reachcast.Dataset, reachcast.Run, reachcast.Predictor, reachcast.read_recording, reachcast.stream,
+                reachcast.annotations, reachcast.Dataset.window, reachcast.Run.history):
+        assert inspect.getdoc(obj), obj
+    assert typing.get_type_hints(reachcast.Dataset.window)["return"] == typing.Optional[np.ndarray]
+    assert "motion" in typing.get_type_hints(reachcast.Dataset.window)
+    package = os.path.dirname(reachcast.__file__)
+    assert os.path.exists(os.path.join(package, "py.typed"))
+    assert os.path.exists(os.path.join(package, "_reachcast.pyi"))
+
+
+def test_window_dataset_feeds_a_dataloader(study):
+    torch = pytest.importorskip("torch")  # Debian's python3-torch: installed with the tests' oracles
+    from torch.utils.data import DataLoader
+    from reachcast.torch import WindowDataset, pad_collate
+    ds = reachcast.Dataset(study["dataset"])
+    train = WindowDataset(ds, modalities=("face", "imu"), split="train")
+    assert len(train) == len(ds.splits["train"])
+    item = train[0]
+    assert item["imu"].dtype == torch.float32
+    assert torch.equal(item["imu"], torch.from_numpy(np.array(ds.window(train.indices[0], "imu"))))
+    batch = next(iter(DataLoader(train, batch_size=5, shuffle=False, collate_fn=pad_collate)))
+    assert batch["imu"].shape[0] == 5 and batch["imu"].shape[2] == ds.feature_sizes["imu"]
+    assert batch["imu_mask"].sum(1).tolist() == [int(train[k]["imu"].shape[0]) for k in range(5)]
+    assert batch["label"].tolist() == [int(ds.motions[i]["label"]) for i in train.indices[:5]]
+    with pytest.raises(ValueError, match="split"):
+        WindowDataset(ds, split="validation")
+
+
+def test_the_wheel_installs_into_a_fresh_venv(study, tmp_path):
+    """The wheel the build makes, pip-installed into a new venv (numpy and pandas from Debian's
+    site packages, nothing from an index): the package, its module and its metadata, outside
+    the build tree."""
+    wheels = os.environ.get("REACHCAST_WHEELS", "")
+    found = [f for f in os.listdir(wheels) if f.endswith(".whl")] if wheels and os.path.isdir(wheels) else []
+    assert len(found) == 1, f"no wheel in {wheels!r}: the build makes it (target reachcast_wheel)"
+    venv = tmp_path / "venv"
+    subprocess.run(["/usr/bin/python3", "-m", "venv", "--system-site-packages", str(venv)], check=True)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env.update(PIP_NO_INDEX="1", PIP_DISABLE_PIP_VERSION_CHECK="1", PIP_ROOT_USER_ACTION="ignore")
+    r = subprocess.run([str(venv / "bin" / "pip"), "install", "-q", os.path.join(wheels, found[0])],
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    code = ("import importlib.metadata as md, os, reachcast\n"
+            "print(md.version('reachcast'), reachcast.__version__, reachcast.__file__)\n"
+            f"print(len(reachcast.Dataset({study['dataset']!r})))\n"
+            f"print(reachcast.Predictor({os.path.join(study['run'], 'reachnet.ts.pt')!r}).window_s)\n")
+    r = subprocess.run([str(venv / "bin" / "python"), "-c", code], capture_output=True, text=True, env=env,
+                       cwd=str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    version, module_version, path = r.stdout.splitlines()[0].split()
+    assert version == module_version == reachcast.__version__
+    assert path.startswith(str(venv))
+    assert r.stdout.splitlines()[1] == "72"
+    assert float(r.stdout.splitlines()[2]) == pytest.approx(0.5)
