@@ -169,7 +169,29 @@ void AddTrainCommand(CLI::App& app) {
                   dir.c_str());
       return;
     }
-    const auto s = train::RunProtocol(*o, dir, [](const std::string& line) { spdlog::info("{}", line); });
+    // A progress line (a bar on a terminal, a line every 30 s in a log): the fit, k of n, its
+    // latest epoch, the time used and left. Epoch lines go to it (and the debug log); the rest
+    // to the log as before.
+    auto progress = std::make_shared<std::unique_ptr<ProgressLine>>();
+    const auto s = train::RunProtocol(
+        *o, dir,
+        [progress](const std::string& line) {
+          if (line.find(" epoch ") != std::string::npos && *progress) {
+            spdlog::debug("{}", line);
+            return;
+          }
+          if (*progress) (*progress)->Finish();  // the log line below the progress line, not through it
+          spdlog::info("{}", line);
+        },
+        [progress](const train::RunProgress& r) {
+          if (!*progress) *progress = std::make_unique<ProgressLine>("train", r.fits, "fits");
+          std::string detail = r.what;
+          // "fold 3/5 epoch 12: loss ..." -> "epoch 12: loss ..." beside the fit's name.
+          const size_t at = r.detail.find("epoch ");
+          detail += ": " + (at == std::string::npos ? r.detail : r.detail.substr(at));
+          (*progress)->Update(r.fit > 0 ? r.fit - 1 : 0, detail);
+        });
+    if (*progress) (*progress)->Finish();
     if (o->only_fold > 0) {
       std::printf("fold %d: %s\nwrote its checkpoint into %s; run without --only-fold to complete the protocol\n",
                   o->only_fold, s.Report().c_str(), dir.c_str());

@@ -266,6 +266,9 @@ TEST(ProgressLine, SaysWhatIsDoneTheRateAndTheTimeLeft) {
   EXPECT_EQ(ProgressLine::Text("replay", 1, 1000, "motions", 6.0, ""),
             "replay: 1/1000 motions, 0.17 motions/s, ~1.7 h left");
   EXPECT_EQ(ProgressLine::Text("compare", 0, 0, "", 125.0, "imu: epoch 3"), "compare: 2 min, imu: epoch 3");
+  EXPECT_EQ(ProgressLine::Bar(3, 12, 8), "[##......] ");
+  EXPECT_EQ(ProgressLine::Bar(12, 12, 4), "[####] ");
+  EXPECT_EQ(ProgressLine::Bar(1, 0, 4), "");
 }
 
 // The thread's CPU clock advances with its own work and not while it sleeps; the process's

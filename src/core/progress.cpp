@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -57,20 +58,28 @@ std::string ProgressLine::Text(const std::string& what, size_t done, size_t tota
   return s;
 }
 
+std::string ProgressLine::Bar(size_t done, size_t total, int width) {
+  if (total == 0 || width <= 0) return "";
+  const size_t filled = std::min<size_t>(static_cast<size_t>(width), done * static_cast<size_t>(width) / total);
+  return "[" + std::string(filled, '#') + std::string(static_cast<size_t>(width) - filled, '.') + "] ";
+}
+
 void ProgressLine::Update(size_t done, const std::string& detail) {
   const auto now = std::chrono::steady_clock::now();
+  const double elapsed = std::chrono::duration<double>(now - start_).count();
+  // With a known total, the time used beside the time left.
+  const std::string used = total_ > 0 && elapsed >= 1 ? " (" + Duration(elapsed) + " so far)" : "";
   if (plain_) {
     if (std::chrono::duration<double>(now - last_).count() < plain_every_s) return;
     last_ = now;
-    std::fprintf(stderr, "%s\n",
-                 Text(what_, done, total_, unit_, std::chrono::duration<double>(now - start_).count(), detail).c_str());
+    std::fprintf(stderr, "%s%s\n", Text(what_, done, total_, unit_, elapsed, detail).c_str(), used.c_str());
     std::fflush(stderr);
     return;
   }
   if (!enabled_) return;
   if (shown_ && done < total_ && now - last_ < std::chrono::milliseconds(200)) return;
   last_ = now;
-  std::string line = Text(what_, done, total_, unit_, std::chrono::duration<double>(now - start_).count(), detail);
+  std::string line = Bar(done, total_, 20) + Text(what_, done, total_, unit_, elapsed, detail) + used;
   if (line.size() > 150) line.resize(150);
   // \r and clear to the end of the line: the line is rewritten in place.
   std::fprintf(stderr, "\r%s\033[K", line.c_str());

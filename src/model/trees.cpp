@@ -315,7 +315,7 @@ TreeModel& TreeModel::operator=(TreeModel&& o) noexcept {
 }
 
 TreeModel TreeModel::Fit(const FeatureMatrix& x, const std::vector<int>& labels, int classes, const TreeParams& p,
-                         const TreeFeatureSpec& spec) {
+                         const TreeFeatureSpec& spec, const std::function<void(int, int)>& round_done) {
   RC_CHECK(labels.size() == x.rows && x.rows > 0, "one label per feature row");
   // Class weights: inverse frequency, mean 1 (as the networks' loss weights).
   std::vector<double> count(static_cast<size_t>(classes), 0.0);
@@ -345,7 +345,10 @@ TreeModel TreeModel::Fit(const FeatureMatrix& x, const std::vector<int>& labels,
   set("seed", std::to_string(p.seed));
   set("nthread", std::to_string(p.threads));
   set("verbosity", "0");
-  for (int i = 0; i < p.rounds; ++i) Check(XGBoosterUpdateOneIter(m.booster_, i, train.h), "training");
+  for (int i = 0; i < p.rounds; ++i) {
+    Check(XGBoosterUpdateOneIter(m.booster_, i, train.h), "training");
+    if (round_done) round_done(i + 1, p.rounds);
+  }
   return m;
 }
 

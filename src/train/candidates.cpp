@@ -277,9 +277,10 @@ TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig
   return t;
 }
 
-model::TreeModel FitTrees(const TreeData& t, const dataset::DatasetInfo& info, const std::vector<size_t>& fit) {
+model::TreeModel FitTrees(const TreeData& t, const dataset::DatasetInfo& info, const std::vector<size_t>& fit,
+                          const std::function<void(int, int)>& round_done) {
   return model::TreeModel::Fit(t.features.Rows(fit), Labels(info, fit), static_cast<int>(info.classes.size()), t.params,
-                               t.spec);
+                               t.spec, round_done);
 }
 
 ValidationFolds CandidateFolds(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, uint64_t seed) {

@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <nlohmann/json.hpp>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -102,7 +103,8 @@ struct TreeData {
 using StreamTrees = std::vector<std::pair<std::string, TreeData>>;
 TreeData PrepareTrees(const dataset::DatasetInfo& info, const model::ModelConfig& c, Observation limit,
                       const model::TreeParams& params, StreamTrees* streams = nullptr);
-model::TreeModel FitTrees(const TreeData& t, const dataset::DatasetInfo& info, const std::vector<size_t>& fit);
+model::TreeModel FitTrees(const TreeData& t, const dataset::DatasetInfo& info, const std::vector<size_t>& fit,
+                          const std::function<void(int, int)>& round_done = {});
 
 // How a fit part's validation folds hold motions out: kInnerParticipantFolds folds of whole
 // participants (ParticipantFolds), or, with fewer than three participants, as many stratified

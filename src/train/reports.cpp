@@ -323,6 +323,9 @@ std::string RunSummary::CandidatesReport() const {
   }
   s << "\ndeployed: " << deployed;
   if (!deployed_reason.empty()) s << " (" << deployed_reason << ")";
+  // The learning curves are a network's: say whose, where the network is not what deployed.
+  if (deployed != "network" && Candidate("network") != nullptr)
+    s << "; the learning curves (history.csv, learning_curve.png) are the network candidate's fit";
   return s.str();
 }
 

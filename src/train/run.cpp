@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <map>
 #include <optional>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -37,6 +38,30 @@ namespace {
 
 // What every step of a protocol run shares: the options, the dataset, the fitted model
 // configuration, the window limit, the folds, and the trees' features (when the run fits them).
+// The progress a run reports (RunProgress): fits counted as they start, once each.
+struct ProgressState {
+  ProgressFn fn;
+  RunProgress now;
+  std::set<std::string> started;
+  void Started(const std::string& name, bool trees, const std::string& tag) {
+    if (!fn || !started.insert(name + (trees ? " trees" : " network")).second) return;
+    ++now.fit;
+    now.what = (trees ? "trees " : "network ") + tag;
+    now.detail = trees ? "fitting the gradient-boosted trees" : "starting";
+    fn(now);
+  }
+  void Detail(const std::string& detail) {
+    if (!fn) return;
+    now.detail = detail;
+    fn(now);
+  }
+  // A trees fit's rounds as its detail ("trees of face: round 40/200").
+  std::function<void(int, int)> Rounds(const std::string& what) {
+    if (!fn) return {};
+    return [this, what](int k, int n) { Detail(what + ": round " + std::to_string(k) + "/" + std::to_string(n)); };
+  }
+};
+
 struct ProtocolRun {
   const RunOptions& o;
   const std::string& out;
@@ -49,6 +74,7 @@ struct ProtocolRun {
   StreamTrees stream_trees;  // each stream's alone, in a run on more than one (PrepareTrees)
   bool fits_network = true, fits_trees = true;
   bool writes_trees_run = false;  // the trees candidate as the tree baseline's run (o.trees_run)
+  std::shared_ptr<ProgressState> progress = std::make_shared<ProgressState>();  // RunProtocol's, or none
   std::string Path(const std::string& name) const { return (fs::path(out) / name).string(); }
   // The validation fits named so far, by the motions each is fitted on (in their order).
   mutable std::map<std::vector<size_t>, std::string> validation_fits = {};
@@ -71,7 +97,7 @@ struct ProtocolRun {
                                            file);
       }
     }
-    return FitTrees(trees, info, fit);
+    return FitTrees(trees, info, fit, progress->Rounds("trees on " + std::to_string(fit.size()) + " motions"));
   }
   // Stream k's trees alone, fitted on `fit`, their probabilities of `held` into c's
   // stream_trees[k] (the others left undefined until fitted); the model returned.
@@ -80,7 +106,8 @@ struct ProtocolRun {
     c->stream_trees.resize(stream_trees.size());
     c->stream_names.clear();
     for (const auto& st : stream_trees) c->stream_names.push_back(st.first);
-    model::TreeModel m = FitTrees(stream_trees[k].second, info, fit);
+    model::TreeModel m =
+        FitTrees(stream_trees[k].second, info, fit, progress->Rounds("trees of " + stream_trees[k].first));
     c->stream_trees[k] = m.Predict(stream_trees[k].second.features.Rows(held));
     return m;
   }
@@ -194,11 +221,13 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
     if (fit_name != name + gs) p.log(tag + gs + ": the same motions as " + fit_name + ", one fit for both");
     CandidateProbs h;
     if (p.fits_network) {
+      p.progress->Started(fit_name, false, tag + gs);
       Recipe recipe;
       TrainResult r = FitWithRecipe(p.info, p.c, inner, tr, p.Path(fit_name), p.log, tag + gs, p.limit, &recipe);
       h.network = PredictProbabilities(r.net, LoadTensors(p.info, va, p.c, p.limit));
     }
     if (p.fits_trees) {
+      p.progress->Started(fit_name, true, tag + gs);
       h.trees = p.Trees(tr, fit_name).Predict(p.trees.features.Rows(va));
       for (size_t k = 0; k < p.stream_trees.size(); ++k) p.StreamTreesInto(k, tr, va, &h);
     }
@@ -287,12 +316,14 @@ FoldResult FitAndTestFold(const ProtocolRun& p, const EvalFold& f, const std::st
     r.choice.reason = r.choice.forced ? "--model " + std::string(ModelChoiceName(p.o.model)) : "";
   }
   if (p.fits_network) {
+    p.progress->Started(checkpoint, false, tag);
     Recipe recipe;
     r.net = FitWithRecipe(p.info, p.c, p.o, f.fit, p.Path(checkpoint), p.log, tag, p.limit, &recipe);
     r.recipe = recipe.Json();
     r.held.network = PredictProbabilities(r.net.net, LoadTensors(p.info, f.held, p.c, p.limit));
   }
   if (p.fits_trees) {
+    p.progress->Started(checkpoint, true, tag);
     r.trees = p.Trees(f.fit, checkpoint);
     r.held.trees = r.trees.Predict(p.trees.features.Rows(f.held));
     // The trees deployed are one stream's where the choice took them (a cross-validation fold,
@@ -729,20 +760,61 @@ void RunFits::Fit(size_t i) {
                 p.limit, &recipe);
 }
 
-RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log) {
+std::string CandidatesPlanLine(const RunOptions& o) {
+  const bool lopo = o.protocol == Protocol::kLopo;
+  const bool seen = ResolveRecipeFor(o.recipe_for, o.protocol) == RecipeFor::kSeenPeople;
+  switch (o.model) {
+    case ModelChoice::kNetwork: return "deploying the network (--model network): no candidates compared";
+    case ModelChoice::kTrees: return "deploying the gradient-boosted trees (--model trees): no candidates compared";
+    case ModelChoice::kBlend:
+    case ModelChoice::kAuto: break;
+  }
+  std::string line = o.model == ModelChoice::kBlend
+                         ? "comparing blends of the network and the gradient-boosted trees (--model blend)"
+                         : "comparing the network, the gradient-boosted trees and their blend (--model auto)";
+  line += ", each fitted and scored on validation folds ";
+  if (lopo) {
+    line += "of whole participants, for each left-out person (the model is for new people)";
+  } else if (seen && o.folds >= 2 && o.only_fold == 0) {
+    line += "(the run's " + std::to_string(o.folds) +
+            " cross-validation folds of the training split: the model is for the people it was trained on)";
+  } else {
+    line += seen ? "of the training split's motions" : "of whole participants of the training split (new people)";
+  }
+  return line + "; the trees are deployed unless another beats them by more than one standard error";
+}
+
+RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log, const ProgressFn& progress) {
   if (o.FitsInProcesses()) {
     // Every fit made first, in processes side by side (jobs.h); then the run, which finds them.
+    if (log && o.only_fold == 0) log(CandidatesPlanLine(o));
     std::vector<JobRun> runs = {{o, out}};
     const std::string job_dir = (fs::path(out) / ".fit_jobs").string();
     FitSideBySide(&runs, o.jobs, job_dir, o.job_executable, log);
     RunOptions single = runs.front().options;
     single.jobs = 1;
-    const RunSummary s = RunProtocol(single, out, log);
+    const RunSummary s = RunProtocol(
+        single, out,
+        [&log](const std::string& line) {
+          // The plan was said above; the run that gathers the fits says the rest.
+          if (log && line.rfind("comparing ", 0) != 0 && line.rfind("deploying ", 0) != 0) log(line);
+        },
+        progress);
     fs::remove_all(job_dir);
     return s;
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const ProtocolRun p = PrepareProtocolRun(o, out, log);
+  // Epoch lines update the progress beside the log.
+  std::shared_ptr<ProgressState> state = std::make_shared<ProgressState>();
+  state->fn = progress;
+  const LogFn logged = [&log, state](const std::string& line) {
+    if (state->fn && line.find(" epoch ") != std::string::npos) state->Detail(line);
+    if (log) log(line);
+  };
+  ProtocolRun p = PrepareProtocolRun(o, out, logged);
+  p.progress = state;
+  if (progress) state->now.fits = PlanFits(p).size();
+  if (o.only_fold == 0) logged(CandidatesPlanLine(o));
   // Each output is written atomically; checkpoints survive a failure for a later resume, and
   // a run folder this run created is removed again if the run fails before writing anything.
   OutputFolder folder(out);

@@ -456,7 +456,33 @@ TEST(Protocol, AutoChoosesAmongTheCandidatesAndRecordsWhy) {
   RunOptions o = ShortRun("imu", 2);
   o.observe_s = 0.5;
   o.model = ModelChoice::kAuto;
-  const RunSummary s = RunProtocol(o, dir / "run");
+  // The run says first what it compares, and reports each fit as it starts (k of the n it
+  // planned: a network and trees per fold and validation fold), its epochs and its trees'
+  // rounds.
+  std::vector<std::string> lines;
+  std::vector<RunProgress> events;
+  const RunSummary s = RunProtocol(
+      o, dir / "run", [&](const std::string& l) { lines.push_back(l); },
+      [&](const RunProgress& p) { events.push_back(p); });
+  ASSERT_FALSE(lines.empty());
+  EXPECT_EQ(lines.front().rfind("comparing the network, the gradient-boosted trees and their blend", 0), 0u)
+      << lines.front();
+  ASSERT_FALSE(events.empty());
+  const size_t fits = events.front().fits;
+  EXPECT_GE(fits, 6u);  // two folds and the final fit, each a network and trees
+  size_t last = 0;
+  bool epochs = false, rounds = false;
+  for (const RunProgress& e : events) {
+    EXPECT_EQ(e.fits, fits);
+    EXPECT_GE(e.fit, last);  // counted up, once each
+    EXPECT_LE(e.fit, fits);
+    last = e.fit;
+    epochs |= e.what.rfind("network ", 0) == 0 && e.detail.find(" epoch ") != std::string::npos;
+    rounds |= e.what.rfind("trees ", 0) == 0 && e.detail.find("round 200/200") != std::string::npos;
+  }
+  EXPECT_EQ(last, fits);  // every planned fit made
+  EXPECT_TRUE(epochs);
+  EXPECT_TRUE(rounds);
   ASSERT_EQ(s.candidates.size(), 3u);
   for (const char* name : {"network", "trees", "blend"}) {
     const CandidateSummary* c = s.Candidate(name);

@@ -1,5 +1,5 @@
-// A progress line for long steps (simulate, extract, replay, training in compare and demo):
-// what is done of how much, the rate and the time left, rewritten in place on standard
+// A progress line for long steps (simulate, extract, replay, train, training in compare and
+// demo): what is done of how much (a bar), the rate, the time used and the time left, rewritten in place on standard
 // error at most five times a second. When standard error is not a terminal (a log, CI,
 // nohup) the same text is written as an ordinary line every 30 s instead
 // (REACHCAST_PROGRESS_SECONDS sets the interval; 0: every update), so a long step is never
@@ -27,6 +27,8 @@ class ProgressLine {
   // left, p01_s2.bag".
   static std::string Text(const std::string& what, size_t done, size_t total, const std::string& unit, double elapsed_s,
                           const std::string& detail);
+  // The bar a terminal shows before the text, e.g. "[#####...............] " (total 0: none).
+  static std::string Bar(size_t done, size_t total, int width);
 
  private:
   std::string what_, unit_;

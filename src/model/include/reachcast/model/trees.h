@@ -16,6 +16,7 @@
 
 #include <memory>
 #include <nlohmann/json_fwd.hpp>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -70,8 +71,9 @@ class TreeModel {
   TreeModel(TreeModel&&) noexcept;
   TreeModel& operator=(TreeModel&&) noexcept;
 
+  // round_done(k, rounds): after each boosting round (a progress line's; may be empty).
   static TreeModel Fit(const FeatureMatrix& x, const std::vector<int>& labels, int classes, const TreeParams& p,
-                       const TreeFeatureSpec& spec);
+                       const TreeFeatureSpec& spec, const std::function<void(int, int)>& round_done = {});
   // From the bytes Bytes() wrote (XGBoost's UBJSON model); InputError naming `file` when they
   // are not a booster of `classes` classes.
   static TreeModel FromBytes(const std::string& bytes, const TreeFeatureSpec& spec, int classes,

@@ -107,6 +107,19 @@ struct RunSummary {
 };
 
 using LogFn = std::function<void(const std::string&)>;
-RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log = {});
+// How far a run is, for a progress line: the fit being made, k of n as the run plans them (a
+// network or a trees fit per fold, validation fold and final fit; a fusion's single-stream
+// trees are part of its trees fit), what it is, and its latest epoch line.
+struct RunProgress {
+  size_t fit = 0, fits = 0;
+  std::string what;    // "network fold 3/5", "trees final.val2"
+  std::string detail;  // the fit's latest epoch line, or what the trees fit is doing
+};
+using ProgressFn = std::function<void(const RunProgress&)>;
+// progress: called as each fit starts and at each epoch (from the run's thread).
+RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log = {},
+                       const ProgressFn& progress = {});
+// One line for the start of a run: which candidates it compares, and how it chooses.
+std::string CandidatesPlanLine(const RunOptions& o);
 
 }  // namespace reachcast::train
