@@ -13,6 +13,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 
+#include "reachcast/io/annotations.h"
 #include "reachcast/io/recording.h"
 #include "reachcast/io/csv.h"
 #include "reachcast/ros/protocol.h"
@@ -208,6 +209,63 @@ TEST(ProtocolWindow, WithoutADisplayItSaysSoOrRunsWithoutAWindow) {
     EXPECT_EQ(row[4], std::string(RegionToString(order[static_cast<size_t>(i)])));
   }
   EXPECT_FALSE(csv.Next(&row));
+}
+
+// README's "Your own recordings" on ROS 2, step by step with the commands a lab runs: the
+// session's annotation file names the recording as the other format does (`p01_s1.bag`, where
+// `ros2 bag record -o session/p01_s1` made a folder), and annotate, extract, train and the node
+// take it. The session's streams are the simulator's (no one reaches here); the protocol's own
+// step, its cues recorded by `record -a`, is ProtocolWindow.OnRos2TheCuesReachARecording.
+TEST(ProtocolWindow, TheReadmeSessionStepsRunInOrderOnRos2) {
+  testing_util::ScratchDir dir("readme_ros2");
+  const std::string d = dir.path().string();
+  setenv("ROS_LOCALHOST_ONLY", "1", 1);
+  setenv("ROS_DOMAIN_ID", std::to_string(202 + getpid() % 30).c_str(), 1);  // apart from the other tests' domains
+  const std::string bin = std::string(REACHCAST_BINARY_DIR) + "/bin/reachcast";
+  std::string out;
+  auto run = [&](const std::string& args) {
+    const int rc = testing_util::RunCommand(bin + " " + args + " 2>&1", &out);
+    EXPECT_EQ(rc, 0) << args << "\n" << out;
+    return rc == 0;
+  };
+  // 1. record: the session's rosbag2 folder, and its annotation file with onsets and ends empty
+  //    (as protocol writes it), naming the recording in ROS 1's words.
+  ASSERT_TRUE(
+      run("simulate --participants 1 --sets 1 --seed 3 --format mcap --depth-mode nfov_binned --out " + d + "/sim"));
+  std::filesystem::create_directories(d + "/session");
+  std::filesystem::copy(d + "/sim/p01_s1", d + "/session/p01_s1", std::filesystem::copy_options::recursive);
+  std::vector<Annotation> rows = ReadAnnotations(d + "/sim/annotations.csv");
+  ASSERT_EQ(rows.size(), 36u);
+  for (Annotation& a : rows) {
+    a.bag = "p01_s1.bag";
+    a.has_onset = a.has_end = false;
+  }
+  WriteAnnotations(d + "/session/annotations.csv", rows);
+  // 2. annotate: onsets and ends from the wrist IMU, marked detected.
+  ASSERT_TRUE(run("annotate --recordings " + d + "/session"));
+  const std::vector<Annotation> annotated = ReadAnnotations(d + "/session/annotations.csv");
+  const long filled = std::count_if(annotated.begin(), annotated.end(), [](const Annotation& a) {
+    return a.has_onset && a.has_end && a.detected == "onset+end";
+  });
+  EXPECT_GE(filled, 34) << out;
+  // 4. extract and train.
+  ASSERT_TRUE(run("extract --recordings " + d + "/session --out " + d + "/session_ds"));
+  ASSERT_TRUE(run("train --dataset " + d + "/session_ds --out " + d +
+                  "/session_run --folds 0 --epochs 2 --model network --threads 2"));
+  // 5. deploy live: the node on the run, the session played to it, its decisions recorded.
+  Background node("exec " + bin + " node --ros-args -p model:=" + d + "/session_run -p sensor_qos:=reliable > " + d +
+                  "/node.log 2>&1");
+  Background rec("exec " + bin + " record --out " + d + "/session_decisions --duration 0 > " + d + "/record.log 2>&1");
+  usleep(3000000);  // both discover each other, and the player next
+  ASSERT_TRUE(run("play " + d + "/session/p01_s1 --rate 4 --playback-duration 40 --delay 2"));
+  usleep(2000000);
+  ASSERT_EQ(rec.Interrupt(), 0) << testing_util::ReadFileBytes(d + "/record.log");
+  ASSERT_TRUE(node.Running()) << testing_util::ReadFileBytes(d + "/node.log");
+  node.Stop();
+  ASSERT_TRUE(run("bag-info " + d + "/session_decisions"));
+  EXPECT_NE(out.find("/reachcast/decision"), std::string::npos) << out;
+  const std::string log = testing_util::ReadFileBytes(d + "/node.log");
+  EXPECT_NE(log.find("decision "), std::string::npos) << log;
 }
 
 TEST(ProtocolWindow, ScreenShowsTheTargetCell) {
