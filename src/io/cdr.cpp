@@ -386,9 +386,7 @@ void Fields(IO& io, Log& m) {
 }
 
 template <typename IO>
-void Fields(IO& io, Parameter& p) {
-  io.Str(p.name, "parameter.name");
-  ParameterValue& v = p.value;
+void ValueFields(IO& io, ParameterValue& v) {
   io.Prim(v.type, "parameter.value.type");
   io.Prim(v.bool_value, "parameter.value.bool_value");
   io.Prim(v.integer_value, "parameter.value.integer_value");
@@ -399,6 +397,82 @@ void Fields(IO& io, Parameter& p) {
   io.Seq(v.integer_array_value, "parameter.value.integer_array_value");
   io.Seq(v.double_array_value, "parameter.value.double_array_value");
   Strings(io, v.string_array_value, "parameter.value.string_array_value");
+}
+
+template <typename IO>
+void Fields(IO& io, Parameter& p) {
+  io.Str(p.name, "parameter.name");
+  ValueFields(io, p.value);
+}
+
+template <typename IO>
+void Fields(IO& io, ParameterNames& m) {
+  Strings(io, m.names, "names");
+}
+
+template <typename IO>
+void Fields(IO& io, ParameterValues& m) {
+  io.Structs(m.values, "values", [](IO& s, ParameterValue& v) { ValueFields(s, v); });
+}
+
+template <typename IO>
+void Fields(IO& io, ParameterTypes& m) {
+  io.Blob(m.types, "types");
+}
+
+template <typename IO>
+void Fields(IO& io, ParameterList& m) {
+  io.Structs(m.parameters, "parameters", [](IO& s, Parameter& p) { Fields(s, p); });
+}
+
+template <typename IO>
+void ResultFields(IO& io, SetParametersResult& r) {
+  io.Prim(r.successful, "result.successful");
+  io.Str(r.reason, "result.reason");
+}
+
+template <typename IO>
+void Fields(IO& io, SetParametersResults& m) {
+  io.Structs(m.results, "results", [](IO& s, SetParametersResult& r) { ResultFields(s, r); });
+}
+
+template <typename IO>
+void Fields(IO& io, SetParametersResult& m) {  // SetParametersAtomically response
+  ResultFields(io, m);
+}
+
+template <typename IO>
+void Fields(IO& io, ListParametersRequest& m) {
+  Strings(io, m.prefixes, "prefixes");
+  io.Prim(m.depth, "depth");
+}
+
+template <typename IO>
+void Fields(IO& io, ListParametersResult& m) {
+  Strings(io, m.names, "result.names");
+  Strings(io, m.prefixes, "result.prefixes");
+}
+
+template <typename IO>
+void Fields(IO& io, ParameterDescriptors& m) {
+  io.Structs(m.descriptors, "descriptors", [](IO& s, ParameterDescriptor& d) {
+    s.Str(d.name, "descriptor.name");
+    s.Prim(d.type, "descriptor.type");
+    s.Str(d.description, "descriptor.description");
+    s.Str(d.additional_constraints, "descriptor.additional_constraints");
+    s.Prim(d.read_only, "descriptor.read_only");
+    s.Prim(d.dynamic_typing, "descriptor.dynamic_typing");
+    s.Structs(d.floating_point_range, "descriptor.floating_point_range", [](IO& t, FloatingPointRange& r) {
+      t.Prim(r.from_value, "from_value");
+      t.Prim(r.to_value, "to_value");
+      t.Prim(r.step, "step");
+    });
+    s.Structs(d.integer_range, "descriptor.integer_range", [](IO& t, IntegerRange& r) {
+      t.Prim(r.from_value, "from_value");
+      t.Prim(r.to_value, "to_value");
+      t.Prim(r.step, "step");
+    });
+  });
 }
 
 template <typename IO>
@@ -558,6 +632,15 @@ REACHCAST_CDR_INSTANTIATE(diagnostic_msgs::DiagnosticArray)
 REACHCAST_CDR_INSTANTIATE(rosgraph_msgs::Clock)
 REACHCAST_CDR_INSTANTIATE(Log)
 REACHCAST_CDR_INSTANTIATE(ParameterEvent)
+REACHCAST_CDR_INSTANTIATE(ParameterNames)
+REACHCAST_CDR_INSTANTIATE(ParameterValues)
+REACHCAST_CDR_INSTANTIATE(ParameterTypes)
+REACHCAST_CDR_INSTANTIATE(ParameterList)
+REACHCAST_CDR_INSTANTIATE(SetParametersResults)
+REACHCAST_CDR_INSTANTIATE(SetParametersResult)
+REACHCAST_CDR_INSTANTIATE(ListParametersRequest)
+REACHCAST_CDR_INSTANTIATE(ListParametersResult)
+REACHCAST_CDR_INSTANTIATE(ParameterDescriptors)
 #undef REACHCAST_CDR_INSTANTIATE
 
 }  // namespace cdr

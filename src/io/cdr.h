@@ -59,6 +59,53 @@ struct ParameterEvent {
   std::string node;  // the node's full name
   std::vector<Parameter> new_parameters, changed_parameters, deleted_parameters;
 };
+// rcl_interfaces' parameter services (srv/GetParameters, GetParameterTypes, SetParameters,
+// SetParametersAtomically, ListParameters, DescribeParameters): their requests and responses,
+// named by what they hold (several services share a shape).
+struct FloatingPointRange {
+  double from_value = 0, to_value = 0, step = 0;
+};
+struct IntegerRange {
+  int64_t from_value = 0, to_value = 0;
+  uint64_t step = 0;
+};
+struct ParameterDescriptor {
+  std::string name;
+  uint8_t type = 0;
+  std::string description, additional_constraints;
+  bool read_only = false, dynamic_typing = false;
+  std::vector<FloatingPointRange> floating_point_range;
+  std::vector<IntegerRange> integer_range;
+};
+struct SetParametersResult {
+  bool successful = false;
+  std::string reason;
+};
+struct ParameterNames {  // GetParameters, GetParameterTypes and DescribeParameters requests
+  std::vector<std::string> names;
+};
+struct ParameterValues {  // GetParameters response
+  std::vector<ParameterValue> values;
+};
+struct ParameterTypes {  // GetParameterTypes response
+  std::vector<uint8_t> types;
+};
+struct ParameterList {  // SetParameters and SetParametersAtomically requests
+  std::vector<Parameter> parameters;
+};
+struct SetParametersResults {  // SetParameters response
+  std::vector<SetParametersResult> results;
+};
+struct ListParametersRequest {
+  std::vector<std::string> prefixes;
+  uint64_t depth = 0;  // 0: recursive
+};
+struct ListParametersResult {  // ListParameters response
+  std::vector<std::string> names, prefixes;
+};
+struct ParameterDescriptors {  // DescribeParameters response
+  std::vector<ParameterDescriptor> descriptors;
+};
 struct Log {
   // rcl_interfaces/msg/Log's levels
   static constexpr uint8_t kDebug = 10, kInfo = 20, kWarn = 30, kError = 40, kFatal = 50;

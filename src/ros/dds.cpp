@@ -14,6 +14,8 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TopicDataType.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
+#include <fastdds/rtps/common/SampleIdentity.h>
+#include <fastdds/rtps/common/WriteParams.h>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
 
@@ -24,6 +26,7 @@
 #include <map>
 #include <mutex>
 #include <set>
+#include <thread>
 
 #include <spdlog/spdlog.h>
 
@@ -236,12 +239,16 @@ struct Participant::Impl : public dds::DomainParticipantListener {
   std::map<std::string, std::string> topic_types;  // DDS topic -> DDS type
   std::set<std::string> registered_types;
 
+  struct WriterImpl;
   struct Reader : public dds::DataReaderListener {
     Impl* owner = nullptr;
     int index = 0;
     std::string ros_topic, ros_type;
     dds::DataReader* reader = nullptr;
     Callback callback;
+    // A service's request reader: its handler and the writer of its replies.
+    ServiceHandler handler;
+    std::shared_ptr<WriterImpl> reply;
     void on_data_available(dds::DataReader* r) override {
       RawSample s;
       dds::SampleInfo info;
@@ -249,14 +256,19 @@ struct Participant::Impl : public dds::DomainParticipantListener {
         if (!info.valid_data) continue;
         const TimeNs t = static_cast<TimeNs>(info.source_timestamp.seconds()) * 1000000000LL +
                          static_cast<TimeNs>(info.source_timestamp.nanosec());
-        owner->Push(index, std::move(s.bytes), t);
+        // A request's identity, as rmw_fastrtps's service takes it: the client's reply
+        // reader where the request names it (related_sample_identity), with the request's
+        // sequence number.
+        rtps::SampleIdentity id = info.sample_identity;
+        if (info.related_sample_identity.writer_guid() != rtps::GUID_t::unknown())
+          id.writer_guid(info.related_sample_identity.writer_guid());
+        owner->Push(index, std::move(s.bytes), t, id);
       }
     }
   };
   std::vector<std::unique_ptr<Reader>> readers;
 
-  class WriterImpl : public Writer {
-   public:
+  struct WriterImpl : public Writer {
     dds::DataWriter* w = nullptr;
     std::string topic;
     void Write(const std::vector<uint8_t>& cdr) override {
@@ -277,6 +289,7 @@ struct Participant::Impl : public dds::DomainParticipantListener {
     int index;
     std::vector<uint8_t> bytes;
     TimeNs t;
+    rtps::SampleIdentity id;
   };
   std::mutex mu;
   std::condition_variable cv;
@@ -305,12 +318,36 @@ struct Participant::Impl : public dds::DomainParticipantListener {
         queue.pop_front();
         queued_bytes -= item.bytes.size();
       }
-      readers[static_cast<size_t>(item.index)]->callback(item.bytes, item.t);
+      Reader& r = *readers[static_cast<size_t>(item.index)];
+      if (r.handler) {
+        Answer(r, item);
+      } else {
+        r.callback(item.bytes, item.t);
+      }
       ++n;
     }
   }
 
-  void Push(int index, std::vector<uint8_t>&& bytes, TimeNs t) {
+  // A service's reply to one request, with the request's identity (rmw_fastrtps's
+  // convention); a request the handler refuses is logged and left unanswered.
+  void Answer(Reader& r, const Item& item) {
+    std::vector<uint8_t> reply;
+    try {
+      reply = r.handler(item.bytes);
+    } catch (const InputError& e) {
+      spdlog::warn("{}", e.what());
+      return;
+    }
+    // A client's reply reader may not have matched the reply writer yet (discovery of the two
+    // topics races): wait for it a moment, as rmw_fastrtps's service does, or the reply is lost.
+    for (int i = 0; i < 20 && r.reply->Matched() == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    RawSample s{std::move(reply)};
+    rtps::WriteParams params;
+    params.related_sample_identity(item.id);
+    if (!r.reply->w->write(&s, params)) spdlog::warn("DDS: {}: the reply writer refused the reply", r.ros_topic);
+  }
+
+  void Push(int index, std::vector<uint8_t>&& bytes, TimeNs t, const rtps::SampleIdentity& id = {}) {
     {
       std::lock_guard<std::mutex> l(mu);
       if (queued_bytes + bytes.size() > kMaxQueuedBytes) {
@@ -318,7 +355,7 @@ struct Participant::Impl : public dds::DomainParticipantListener {
         return;
       }
       queued_bytes += bytes.size();
-      queue.push_back({index, std::move(bytes), t});
+      queue.push_back({index, std::move(bytes), t, id});
     }
     cv.notify_one();
   }
@@ -481,6 +518,42 @@ int Participant::Subscribe(const std::string& ros_topic, const std::string& ros2
     throw InputError("DDS", raw->ros_topic, ros2_type, "Fast DDS could not create the reader (" + qos.Describe() + ")");
   impl_->PublishGraph();
   return raw->index;
+}
+
+void Participant::Serve(const std::string& service, const std::string& srv_type, ServiceHandler handler) {
+  const std::string name = DdsTopicName(service, impl_->o.node_namespace).substr(2);  // "/ns/srv"
+  const std::string request = "rq" + name + "Request", reply = "rr" + name + "Reply";
+  // rmw_qos_profile_services_default: reliable, volatile, keep last 10.
+  const Qos q = Qos::Default();
+  dds::Topic* tw = impl_->TopicFor(reply, DdsTypeName(srv_type + "_Response"));
+  dds::DataWriterQos wq = impl_->publisher->get_default_datawriter_qos();
+  ApplyQos(q, &wq.reliability(), &wq.durability(), &wq.history());
+  wq.endpoint().history_memory_policy = rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  auto w = std::make_shared<Impl::WriterImpl>();
+  w->topic = reply;
+  w->w = impl_->publisher->create_datawriter(tw, wq);
+  if (!w->w) throw InputError("DDS", reply, srv_type, "Fast DDS could not create the service's reply writer");
+  impl_->writers.push_back(w);
+  dds::Topic* tr = impl_->TopicFor(request, DdsTypeName(srv_type + "_Request"));
+  dds::DataReaderQos rq = impl_->subscriber->get_default_datareader_qos();
+  ApplyQos(q, &rq.reliability(), &rq.durability(), &rq.history());
+  rq.endpoint().history_memory_policy = rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  auto r = std::make_unique<Impl::Reader>();
+  r->owner = impl_.get();
+  r->ros_topic = request;
+  r->ros_type = srv_type + "_Request";
+  r->handler = std::move(handler);
+  r->reply = w;
+  Impl::Reader* raw = r.get();
+  {
+    std::lock_guard<std::mutex> l(impl_->mu);
+    r->index = static_cast<int>(impl_->readers.size());
+    impl_->readers.push_back(std::move(r));
+  }
+  raw->reader = impl_->subscriber->create_datareader(tr, rq, raw, dds::StatusMask::data_available());
+  if (!raw->reader)
+    throw InputError("DDS", request, srv_type, "Fast DDS could not create the service's request reader");
+  impl_->PublishGraph();
 }
 
 int Participant::Matched(int subscription) const {

@@ -69,6 +69,7 @@ visualization_msgs::MarkerArray ShelfMarkers(const realtime::Decision& d, const 
 
 LiveCore::LiveCore(const NodeOptions& o, std::function<ros::Time()> now, Sink sink)
     : o_(o),
+      stale_s_(o.stale_s),
       topics_(o.topic_map.empty() ? TopicMap{} : TopicMap::FromJsonFile(o.topic_map)),
       model_(std::make_shared<const model::DeployedModel>(o.model)),
       predictor_(model_, AtWindow(o, *model_)),
@@ -229,7 +230,7 @@ diagnostic_msgs::DiagnosticArray LiveCore::Diagnostics(const std::vector<std::pa
   const TimeNs now = Wall();
   std::vector<std::string> stale;
   auto check = [&](const char* name, TimeNs last, bool wanted) {
-    if (wanted && (last == 0 || now - last > SecondsToNs(o_.stale_s))) stale.push_back(name);
+    if (wanted && (last == 0 || now - last > SecondsToNs(stale_s_))) stale.push_back(name);
   };
   check("face", last_face_, wants_face());
   check("depth", last_depth_, wants_depth());

@@ -79,6 +79,10 @@ class LiveCore {
   std::string StartLine(const std::string& transport) const;
 
   std::string scheduling;  // what the deciding threads got
+  // The parameter that can change while the node runs (`ros2 param set NODE stale 2.0`): how
+  // long a silent stream is before the diagnostics call it stale.
+  double stale_s() const { return stale_s_; }
+  void set_stale_s(double s) { stale_s_ = s; }
 
  private:
   template <typename F>
@@ -87,6 +91,7 @@ class LiveCore {
   void Publish();
 
   const NodeOptions o_;
+  double stale_s_;
   const TopicMap topics_;
   std::shared_ptr<const model::DeployedModel> model_;
   realtime::StreamingPredictor predictor_;

@@ -251,6 +251,69 @@ class RosoutSink : public spdlog::sinks::base_sink<std::mutex> {
   std::string name_;
 };
 
+// One parameter as the node's parameter services serve it: the value it runs with, and
+// whether `ros2 param set` may change it while it runs (the others are read at start).
+struct NodeParameter {
+  std::string name, description;
+  cdr::ParameterValue value;
+  bool live = false;
+  std::string constraints;
+};
+
+cdr::ParameterValue BoolValue(bool b) {
+  cdr::ParameterValue v;
+  v.type = 1;
+  v.bool_value = b;
+  return v;
+}
+cdr::ParameterValue IntValue(int64_t i) {
+  cdr::ParameterValue v;
+  v.type = 2;
+  v.integer_value = i;
+  return v;
+}
+cdr::ParameterValue DoubleValue(double d) {
+  cdr::ParameterValue v;
+  v.type = 3;
+  v.double_value = d;
+  return v;
+}
+cdr::ParameterValue StringValue(const std::string& s) {
+  cdr::ParameterValue v;
+  v.type = 4;
+  v.string_value = s;
+  return v;
+}
+cdr::ParameterValue DoublesValue(const std::vector<double>& d) {
+  cdr::ParameterValue v;
+  v.type = 8;
+  v.double_array_value = d;
+  return v;
+}
+
+// Every parameter of the node (ReadNodeParameters' list) with the value it runs with.
+std::vector<NodeParameter> NodeParameters(const NodeOptions& o, double window_s) {
+  return {
+      {"model", "the deployed artefact", StringValue(o.model)},
+      {"window", "seconds after onset the first decision sees", DoubleValue(window_s)},
+      {"refine", "further decisions of an anytime model, seconds", DoublesValue(o.predictor.refine_s)},
+      {"stall", "seconds a stream may lag before a decision goes on without it", DoubleValue(o.predictor.stall_s)},
+      {"stale", "seconds a silent stream may be before the diagnostics call it stale", DoubleValue(o.stale_s), true,
+       "> 0 seconds"},
+      {"threads", "LibTorch threads (0: auto)", IntValue(o.threads)},
+      {"scheduling", "the deciding threads' scheduling", StringValue(SchedulingName(o.scheduling.policy))},
+      {"priority", "their SCHED_FIFO priority", IntValue(o.scheduling.priority)},
+      {"lock_memory", "pages locked as touched", BoolValue(o.lock_memory)},
+      {"topic_map", "the topic map's file", StringValue(o.topic_map)},
+      {"frame_id", "the shelf markers' frame", StringValue(o.frame_id)},
+      {"facemesh", "face meshes computed from the colour topic", BoolValue(o.facemesh)},
+      {"facemesh_models", "the face mesh models' folder", StringValue(o.facemesh_models)},
+      {"onset", "where onsets come from", StringValue("detected")},
+      {"sensor_qos", "the sensor subscriptions' QoS", StringValue(o.sensor_reliable ? "reliable" : "sensor_data")},
+      {"use_sim_time", "the node decides on the messages' own stamps", BoolValue(false)},
+  };
+}
+
 // The ROS 2 node: LiveCore between DDS subscriptions and DDS writers.
 class Ros2Node {
  public:
@@ -268,6 +331,7 @@ class Ros2Node {
     parameter_events_ =
         dds_.Advertise("/parameter_events", TypeOf<cdr::ParameterEvent>(), ros2::Qos{true, false, false, 1000});
     Subscribe(o);
+    ServeParameters(me);
   }
 
   // The sink that copies the log to /rosout; its logger name is the node's, without the
@@ -277,6 +341,121 @@ class Ros2Node {
     if (!name.empty() && name[0] == '/') name.erase(0, 1);
     std::replace(name.begin(), name.end(), '/', '.');
     return std::make_shared<RosoutSink>(rosout_, name);
+  }
+
+  // ROS 2's parameter services on the node's name (rcl_interfaces/srv/*), so that `ros2 param
+  // list|get|describe|set` work: every parameter with the value the node runs with; `set`
+  // changes `stale` live and refuses the others with the reason.
+  void ServeParameters(const std::string& me) {
+    params_ = NodeParameters(core_.options(), core_.window_s());
+    ServeOne<cdr::ParameterNames>(me, "get_parameters", "GetParameters", [this](const cdr::ParameterNames& r) {
+      cdr::ParameterValues out;
+      for (const std::string& n : r.names) {
+        const NodeParameter* p = Find(n);
+        out.values.push_back(p ? p->value : cdr::ParameterValue{});  // not set: type 0
+      }
+      return out;
+    });
+    ServeOne<cdr::ParameterNames>(me, "get_parameter_types", "GetParameterTypes", [this](const cdr::ParameterNames& r) {
+      cdr::ParameterTypes out;
+      for (const std::string& n : r.names) out.types.push_back(Find(n) ? Find(n)->value.type : 0);
+      return out;
+    });
+    ServeOne<cdr::ParameterNames>(me, "describe_parameters", "DescribeParameters",
+                                  [this](const cdr::ParameterNames& r) {
+                                    cdr::ParameterDescriptors out;
+                                    for (const std::string& n : r.names) {
+                                      cdr::ParameterDescriptor d;
+                                      d.name = n;
+                                      if (const NodeParameter* p = Find(n)) {
+                                        d.type = p->value.type;
+                                        d.description = p->description;
+                                        d.additional_constraints = p->constraints;
+                                        d.read_only = !p->live;
+                                      }
+                                      out.descriptors.push_back(d);
+                                    }
+                                    return out;
+                                  });
+    ServeOne<cdr::ListParametersRequest>(
+        me, "list_parameters", "ListParameters", [this](const cdr::ListParametersRequest& r) {
+          cdr::ListParametersResult out;
+          for (const NodeParameter& p : params_) {
+            const bool wanted =
+                r.prefixes.empty() || std::any_of(r.prefixes.begin(), r.prefixes.end(), [&](const auto& x) {
+                  return p.name == x || p.name.rfind(x + ".", 0) == 0;
+                });
+            if (wanted) out.names.push_back(p.name);
+          }
+          return out;
+        });
+    ServeOne<cdr::ParameterList>(me, "set_parameters", "SetParameters", [this](const cdr::ParameterList& r) {
+      cdr::SetParametersResults out;
+      std::vector<cdr::Parameter> changed;
+      for (const cdr::Parameter& p : r.parameters) {
+        out.results.push_back(Set(p, /*apply=*/true));
+        if (out.results.back().successful) changed.push_back(p);
+      }
+      Changed(changed);
+      return out;
+    });
+    ServeOne<cdr::ParameterList>(me, "set_parameters_atomically", "SetParametersAtomically",
+                                 [this](const cdr::ParameterList& r) {
+                                   cdr::SetParametersResult out{true, ""};
+                                   for (const cdr::Parameter& p : r.parameters) {
+                                     const cdr::SetParametersResult one = Set(p, /*apply=*/false);
+                                     if (!one.successful) return one;  // none applied
+                                   }
+                                   for (const cdr::Parameter& p : r.parameters) Set(p, /*apply=*/true);
+                                   Changed(r.parameters);
+                                   return out;
+                                 });
+  }
+
+  template <typename Request, typename F>
+  void ServeOne(const std::string& me, const std::string& name, const std::string& type, F fn) {
+    const std::string where = me + "/" + name;
+    dds_.Serve(where, "rcl_interfaces/srv/" + type, [fn, where](const std::vector<uint8_t>& b) {
+      return cdr::Encode(fn(cdr::Decode<Request>(b.data(), b.size(), "ROS 2 service", where)));
+    });
+  }
+
+  const NodeParameter* Find(const std::string& name) const {
+    for (const NodeParameter& p : params_) {
+      if (p.name == name) return &p;
+    }
+    return nullptr;
+  }
+
+  // One parameter set (or, without apply, only checked): why not, where it cannot be.
+  cdr::SetParametersResult Set(const cdr::Parameter& p, bool apply) {
+    const auto it =
+        std::find_if(params_.begin(), params_.end(), [&](const NodeParameter& x) { return x.name == p.name; });
+    if (it == params_.end()) return {false, "no parameter " + p.name + " on this node"};
+    NodeParameter* mine = &*it;
+    if (!mine->live) {
+      return {false, p.name + " is read when the node starts: restart it with -p " + p.name + ":=VALUE"};
+    }
+    // stale: a positive number of seconds (an integer is taken as seconds too).
+    const double v = p.value.type == 3   ? p.value.double_value
+                     : p.value.type == 2 ? static_cast<double>(p.value.integer_value)
+                                         : std::nan("");
+    if (!(v > 0)) return {false, p.name + " must be a positive number of seconds"};
+    if (apply) {
+      core_.set_stale_s(v);
+      mine->value = DoubleValue(v);
+      spdlog::info("parameter {} set to {} s", p.name, v);
+    }
+    return {true, ""};
+  }
+
+  void Changed(const std::vector<cdr::Parameter>& changed) {
+    if (changed.empty()) return;
+    cdr::ParameterEvent e;
+    e.stamp = Ros2Now();
+    e.node = core_.options().node_name;
+    for (const cdr::Parameter& p : changed) e.changed_parameters.push_back({p.name, Find(p.name)->value});
+    parameter_events_->Write(cdr::Encode(e));
   }
 
   // The node's parameters, as given, in one event (new_parameters), once a reader of
@@ -360,6 +539,7 @@ class Ros2Node {
   ros2::RosArgs args_;
   std::shared_ptr<ros2::Participant::Writer> json_, probs_, shelf_, diag_, face_, rosout_, parameter_events_;
   bool parameters_sent_ = false;
+  std::vector<NodeParameter> params_;
 };
 
 }  // namespace

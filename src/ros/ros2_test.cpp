@@ -378,6 +378,111 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
     usleep(2500000);
   }
   ASSERT_TRUE(node.Running()) << testing_util::ReadFileBytes(d + "/node.log");
+  // `ros2 param` as rclcpp's clients on Fast DDS call it (requests on rq/NODE/<srv>Request,
+  // replies on rr/NODE/<srv>Reply, rcl_interfaces' types): get, set (live for stale, refused
+  // with the reason for window), get again, list.
+  {
+    const dds_entity_t get_rq =
+        cy.Writer(&rcl_interfaces_srv_dds__GetParameters_Request__desc, "rq/reachcast_node/get_parametersRequest");
+    const dds_entity_t get_rr =
+        cy.Reader(&rcl_interfaces_srv_dds__GetParameters_Response__desc, "rr/reachcast_node/get_parametersReply");
+    const dds_entity_t set_rq =
+        cy.Writer(&rcl_interfaces_srv_dds__SetParameters_Request__desc, "rq/reachcast_node/set_parametersRequest");
+    const dds_entity_t set_rr =
+        cy.Reader(&rcl_interfaces_srv_dds__SetParameters_Response__desc, "rr/reachcast_node/set_parametersReply");
+    const dds_entity_t list_rq =
+        cy.Writer(&rcl_interfaces_srv_dds__ListParameters_Request__desc, "rq/reachcast_node/list_parametersRequest");
+    const dds_entity_t list_rr =
+        cy.Reader(&rcl_interfaces_srv_dds__ListParameters_Response__desc, "rr/reachcast_node/list_parametersReply");
+    for (dds_entity_t e : {get_rq, get_rr, set_rq, set_rr, list_rq, list_rr}) ASSERT_GT(e, 0);
+    ASSERT_TRUE(wait(
+        [&] {
+          return Cyclone::Matched(get_rq, true) > 0 && Cyclone::Matched(get_rr, false) > 0 &&
+                 Cyclone::Matched(set_rq, true) > 0 && Cyclone::Matched(set_rr, false) > 0 &&
+                 Cyclone::Matched(list_rq, true) > 0 && Cyclone::Matched(list_rr, false) > 0;
+        },
+        30));
+    auto strings = [](rcl_interfaces_msg_dds__string_seq& seq, const std::vector<std::string>& v) {
+      seq._length = seq._maximum = static_cast<uint32_t>(v.size());
+      seq._buffer = static_cast<char**>(dds_alloc(sizeof(char*) * std::max<size_t>(1, v.size())));
+      seq._release = true;
+      for (size_t i = 0; i < v.size(); ++i) seq._buffer[i] = Dup(v[i]);
+    };
+    auto get = [&](const std::vector<std::string>& names) {
+      rcl_interfaces_srv_dds__GetParameters_Request_ rq{};
+      strings(rq.names, names);
+      EXPECT_EQ(dds_write(get_rq, &rq), DDS_RETCODE_OK);
+      dds_sample_free(&rq, &rcl_interfaces_srv_dds__GetParameters_Request__desc, DDS_FREE_CONTENTS);
+      std::vector<std::string> values;  // "type value"
+      wait(
+          [&] {
+            Cyclone::Take<rcl_interfaces_srv_dds__GetParameters_Response_>(get_rr, [&](const auto& r) {
+              for (uint32_t i = 0; i < r.values._length; ++i) {
+                const auto& v = r.values._buffer[i];
+                values.push_back(std::to_string(v.type) + " " +
+                                 (v.type == 4   ? std::string(v.string_value)
+                                  : v.type == 3 ? std::to_string(v.double_value)
+                                                : std::string()));
+              }
+            });
+            return !values.empty();
+          },
+          10);
+      return values;
+    };
+    const std::vector<std::string> before = get({"model", "stale", "window", "nope"});
+    ASSERT_EQ(before.size(), 4u);
+    EXPECT_EQ(before[0], "4 " + d + "/run/reachnet.ts.pt");
+    EXPECT_EQ(before[1], "3 " + std::to_string(1.0));
+    EXPECT_EQ(before[2], "3 " + std::to_string(0.5));
+    EXPECT_EQ(before[3], "0 ");  // not a parameter: not set
+    rcl_interfaces_srv_dds__SetParameters_Request_ set{};
+    set.parameters._length = set.parameters._maximum = 2;
+    set.parameters._buffer =
+        static_cast<rcl_interfaces_msg_dds__Parameter_*>(dds_alloc(sizeof(rcl_interfaces_msg_dds__Parameter_) * 2));
+    set.parameters._release = true;
+    std::memset(set.parameters._buffer, 0, sizeof(rcl_interfaces_msg_dds__Parameter_) * 2);
+    const char* names[] = {"stale", "window"};
+    for (int k = 0; k < 2; ++k) {
+      auto& p = set.parameters._buffer[k];
+      p.name = Dup(names[k]);
+      p.value.type = 3;
+      p.value.double_value = k == 0 ? 2.5 : 0.3;
+      p.value.string_value = Dup("");
+    }
+    EXPECT_EQ(dds_write(set_rq, &set), DDS_RETCODE_OK);
+    dds_sample_free(&set, &rcl_interfaces_srv_dds__SetParameters_Request__desc, DDS_FREE_CONTENTS);
+    std::vector<std::pair<bool, std::string>> results;
+    wait(
+        [&] {
+          Cyclone::Take<rcl_interfaces_srv_dds__SetParameters_Response_>(set_rr, [&](const auto& r) {
+            for (uint32_t i = 0; i < r.results._length; ++i)
+              results.emplace_back(r.results._buffer[i].successful, r.results._buffer[i].reason);
+          });
+          return !results.empty();
+        },
+        10);
+    ASSERT_EQ(results.size(), 2u);
+    EXPECT_TRUE(results[0].first) << results[0].second;
+    EXPECT_FALSE(results[1].first);
+    EXPECT_NE(results[1].second.find("restart"), std::string::npos) << results[1].second;
+    EXPECT_EQ(get({"stale"}), std::vector<std::string>{"3 " + std::to_string(2.5)});
+    rcl_interfaces_srv_dds__ListParameters_Request_ list{};
+    strings(list.prefixes, {});
+    EXPECT_EQ(dds_write(list_rq, &list), DDS_RETCODE_OK);
+    dds_sample_free(&list, &rcl_interfaces_srv_dds__ListParameters_Request__desc, DDS_FREE_CONTENTS);
+    std::vector<std::string> listed;
+    wait(
+        [&] {
+          Cyclone::Take<rcl_interfaces_srv_dds__ListParameters_Response_>(list_rr, [&](const auto& r) {
+            for (uint32_t i = 0; i < r.result.names._length; ++i) listed.push_back(r.result.names._buffer[i]);
+          });
+          return !listed.empty();
+        },
+        10);
+    for (const char* n : {"model", "window", "stale", "sensor_qos", "use_sim_time"})
+      EXPECT_NE(std::find(listed.begin(), listed.end(), n), listed.end()) << n;
+  }
   // Its memory locked (the default) is what it touches, not every page LibTorch maps
   // (MCL_ONFAULT; locking them all made it 1 GiB).
   const long rss = GroupResidentKiB(node.pid());
@@ -403,8 +508,13 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   EXPECT_GE(warnings, 1);  // the wrong type on the IMU topic
   std::map<std::string, std::string> given;
   std::string event_node;
+  std::string changed;
   Cyclone::Take<rcl_interfaces_msg_dds__ParameterEvent_>(parameter_events, [&](const auto& e) {
     event_node = e.node;
+    for (uint32_t i = 0; i < e.changed_parameters._length; ++i) {
+      const auto& p = e.changed_parameters._buffer[i];
+      changed += std::string(p.name) + " " + std::to_string(p.value.double_value);
+    }
     for (uint32_t i = 0; i < e.new_parameters._length; ++i) {
       const auto& p = e.new_parameters._buffer[i];
       given[p.name] = std::to_string(p.value.type) + " " + (p.value.type == 4 ? std::string(p.value.string_value) : "");
@@ -413,6 +523,7 @@ TEST(Ros2Node, DecisionsThroughCycloneDdsEqualTheReplay) {
   EXPECT_EQ(event_node, "/reachcast_node");
   EXPECT_EQ(given["model"], "4 " + d + "/run");  // a string
   EXPECT_EQ(given["sensor_qos"], "4 reliable");
+  EXPECT_EQ(changed, "stale 2.500000");  // ros2 param set's change, announced
 
   // play --clock: the recording's time on /clock while it plays (best effort, as ClockQoS).
   {

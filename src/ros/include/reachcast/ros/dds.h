@@ -88,6 +88,16 @@ class Participant {
   int Subscribe(const std::string& ros_topic, const std::string& ros2_type, const Qos& qos, Callback callback);
   int Matched(int subscription) const;  // writers matched
 
+  // A ROS 2 service as rmw_fastrtps (ROS 2's default middleware) maps it: requests on
+  // rq<service>Request (type pkg::srv::dds_::T_Request_), replies on rr<service>Reply, each
+  // reply carrying its request's sample identity (related_sample_identity), by which rclcpp's
+  // clients (`ros2 param`, `ros2 service call`) match it to their request. service: the full
+  // name ("/reachcast/get_parameters"); srv_type "rcl_interfaces/srv/GetParameters".
+  // handler: the request's CDR -> the reply's, run in Spin's thread; an InputError from it is
+  // logged and the request gets no reply.
+  using ServiceHandler = std::function<std::vector<uint8_t>(const std::vector<uint8_t>& request)>;
+  void Serve(const std::string& service, const std::string& srv_type, ServiceHandler handler);
+
   // Runs queued callbacks until `until` (steady clock) or Stop(); returns the number run.
   long Spin(std::chrono::steady_clock::time_point until);
   long SpinSome();  // what is queued now
