@@ -27,8 +27,13 @@ int Cli(const std::string& args, std::string* out) { return RunCommand(Reachcast
 
 // bag-info's topic lines (after the first line, which names the file and its size), spaces
 // squeezed, ROS 2 type names ("sensor_msgs/msg/Image") written as ROS 1's when ros2.
+// The table of topics bag-info prints: between its first line (the file) and its last (what it
+// read, naming the file again).
 std::string TopicTable(const std::string& info, bool ros2) {
   std::string t = info.substr(info.find('\n'));
+  const size_t read_from = t.find("read from the recording's ");
+  EXPECT_NE(read_from, std::string::npos) << info;  // bag-info says it read the summary only
+  t = t.substr(0, read_from);
   if (ros2) {
     for (size_t at = t.find("/msg/"); at != std::string::npos; at = t.find("/msg/", at)) t.replace(at, 5, "/");
   }

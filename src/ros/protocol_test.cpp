@@ -228,14 +228,36 @@ TEST(ProtocolWindow, TheReadmeSessionStepsRunInOrderOnRos2) {
     EXPECT_EQ(rc, 0) << args << "\n" << out;
     return rc == 0;
   };
-  // 1. record: the session's rosbag2 folder, and its annotation file with onsets and ends empty
-  //    (as protocol writes it), naming the recording in ROS 1's words.
+  // 1. record: the protocol's window and cues, recorded as `ros2 bag record -o session/p01_s1`.
+  const int display = 480 + static_cast<int>(getpid() % 200);  // apart from the other tests' displays
+  Background x("exec Xvfb :" + std::to_string(display) + " -screen 0 1280x720x24 -nolisten tcp > " + d +
+               "/xvfb.log 2>&1");
+  setenv("DISPLAY", (":" + std::to_string(display)).c_str(), 1);
+  setenv("QT_QPA_PLATFORM", "xcb", 1);
+  std::filesystem::create_directories(d + "/session");
+  {
+    Background cues("exec " + bin + " record -a --node /none --out " + d + "/session/p01_s1 --duration 0 > " + d +
+                    "/cues.log 2>&1");
+    usleep(1500000);
+    ASSERT_TRUE(run("protocol --ros2 --participant 1 --set 1 --seed 3 --trials 2 --countdown 2 --show 0.5 --out " + d +
+                    "/session/annotations.csv"));
+    usleep(1000000);
+    ASSERT_EQ(cues.Interrupt(), 0) << testing_util::ReadFileBytes(d + "/cues.log");
+  }
+  RecordingReadOptions ro;
+  ro.depth = ro.face = ro.imu = false;
+  ASSERT_EQ(ReadRecording(d + "/session/p01_s1", ro).cues.size(), 2u);
+  const std::vector<Annotation> cued = ReadAnnotations(d + "/session/annotations.csv", true);
+  ASSERT_EQ(cued.size(), 2u);
+  EXPECT_EQ(cued[0].bag, "p01_s1");  // the folder ros2 bag record -o makes
+  // The session's streams: the simulator's for the same seed, its schedule the protocol's.
   ASSERT_TRUE(
       run("simulate --participants 1 --sets 1 --seed 3 --format mcap --depth-mode nfov_binned --out " + d + "/sim"));
-  std::filesystem::create_directories(d + "/session");
+  std::filesystem::remove_all(d + "/session/p01_s1");
   std::filesystem::copy(d + "/sim/p01_s1", d + "/session/p01_s1", std::filesystem::copy_options::recursive);
   std::vector<Annotation> rows = ReadAnnotations(d + "/sim/annotations.csv");
   ASSERT_EQ(rows.size(), 36u);
+  for (size_t i = 0; i < cued.size(); ++i) EXPECT_EQ(rows[i].target, cued[i].target) << i;
   for (Annotation& a : rows) {
     a.bag = "p01_s1.bag";
     a.has_onset = a.has_end = false;
