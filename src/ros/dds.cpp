@@ -400,6 +400,48 @@ struct Participant::Impl : public dds::DomainParticipantListener {
     return t;
   }
 
+  // A writer of the DDS topic (its ROS name `name` in errors), listed in the node's graph.
+  std::shared_ptr<WriterImpl> MakeWriter(const std::string& dds_topic, const std::string& dds_type, const Qos& qos,
+                                         const std::string& name) {
+    dds::Topic* t = TopicFor(dds_topic, dds_type);
+    dds::DataWriterQos wq = publisher->get_default_datawriter_qos();
+    ApplyQos(qos, &wq.reliability(), &wq.durability(), &wq.history());
+    wq.endpoint().history_memory_policy = rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+    auto w = std::make_shared<WriterImpl>();
+    w->topic = name;
+    w->w = publisher->create_datawriter(t, wq);
+    if (!w->w) {
+      throw InputError("DDS", name, RosTypeName(dds_type),
+                       "Fast DDS could not create the writer (" + qos.Describe() + ")");
+    }
+    writers.push_back(w);
+    PublishGraph();
+    return w;
+  }
+
+  // A reader of the DDS topic for `r` (its callback or service handler set), listed in the
+  // node's graph; its index.
+  int MakeReader(const std::string& dds_topic, const std::string& dds_type, const Qos& qos, std::unique_ptr<Reader> r) {
+    dds::Topic* t = TopicFor(dds_topic, dds_type);
+    dds::DataReaderQos rq = subscriber->get_default_datareader_qos();
+    ApplyQos(qos, &rq.reliability(), &rq.durability(), &rq.history());
+    rq.endpoint().history_memory_policy = rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+    r->owner = this;
+    Reader* raw = r.get();
+    {
+      std::lock_guard<std::mutex> l(mu);
+      r->index = static_cast<int>(readers.size());
+      readers.push_back(std::move(r));
+    }
+    raw->reader = subscriber->create_datareader(t, rq, raw, dds::StatusMask::data_available());
+    if (!raw->reader) {
+      throw InputError("DDS", raw->ros_topic, raw->ros_type,
+                       "Fast DDS could not create the reader (" + qos.Describe() + ")");
+    }
+    PublishGraph();
+    return raw->index;
+  }
+
   void PublishGraph() {
     if (!graph) return;
     GraphWriter w;
@@ -481,79 +523,30 @@ Participant::~Participant() {
 std::shared_ptr<Participant::Writer> Participant::Advertise(const std::string& ros_topic, const std::string& ros2_type,
                                                             const Qos& qos) {
   const std::string topic = DdsTopicName(ros_topic, impl_->o.node_namespace);
-  dds::Topic* t = impl_->TopicFor(topic, DdsTypeName(ros2_type));
-  dds::DataWriterQos wq = impl_->publisher->get_default_datawriter_qos();
-  ApplyQos(qos, &wq.reliability(), &wq.durability(), &wq.history());
-  wq.endpoint().history_memory_policy = rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
-  auto w = std::make_shared<Impl::WriterImpl>();
-  w->topic = RosTopicName(topic);
-  w->w = impl_->publisher->create_datawriter(t, wq);
-  if (!w->w)
-    throw InputError("DDS", w->topic, ros2_type, "Fast DDS could not create the writer (" + qos.Describe() + ")");
-  impl_->writers.push_back(w);
-  impl_->PublishGraph();
-  return w;
+  return impl_->MakeWriter(topic, DdsTypeName(ros2_type), qos, RosTopicName(topic));
 }
 
 int Participant::Subscribe(const std::string& ros_topic, const std::string& ros2_type, const Qos& qos,
                            Callback callback) {
   const std::string topic = DdsTopicName(ros_topic, impl_->o.node_namespace);
-  dds::Topic* t = impl_->TopicFor(topic, DdsTypeName(ros2_type));
-  dds::DataReaderQos rq = impl_->subscriber->get_default_datareader_qos();
-  ApplyQos(qos, &rq.reliability(), &rq.durability(), &rq.history());
-  rq.endpoint().history_memory_policy = rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
   auto r = std::make_unique<Impl::Reader>();
-  r->owner = impl_.get();
   r->ros_topic = RosTopicName(topic);
   r->ros_type = ros2_type;
   r->callback = std::move(callback);
-  Impl::Reader* raw = r.get();
-  {
-    std::lock_guard<std::mutex> l(impl_->mu);
-    r->index = static_cast<int>(impl_->readers.size());
-    impl_->readers.push_back(std::move(r));
-  }
-  raw->reader = impl_->subscriber->create_datareader(t, rq, raw, dds::StatusMask::data_available());
-  if (!raw->reader)
-    throw InputError("DDS", raw->ros_topic, ros2_type, "Fast DDS could not create the reader (" + qos.Describe() + ")");
-  impl_->PublishGraph();
-  return raw->index;
+  return impl_->MakeReader(topic, DdsTypeName(ros2_type), qos, std::move(r));
 }
 
 void Participant::Serve(const std::string& service, const std::string& srv_type, ServiceHandler handler) {
   const std::string name = DdsTopicName(service, impl_->o.node_namespace).substr(2);  // "/ns/srv"
   const std::string request = "rq" + name + "Request", reply = "rr" + name + "Reply";
   // rmw_qos_profile_services_default: reliable, volatile, keep last 10.
-  const Qos q = Qos::Default();
-  dds::Topic* tw = impl_->TopicFor(reply, DdsTypeName(srv_type + "_Response"));
-  dds::DataWriterQos wq = impl_->publisher->get_default_datawriter_qos();
-  ApplyQos(q, &wq.reliability(), &wq.durability(), &wq.history());
-  wq.endpoint().history_memory_policy = rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
-  auto w = std::make_shared<Impl::WriterImpl>();
-  w->topic = reply;
-  w->w = impl_->publisher->create_datawriter(tw, wq);
-  if (!w->w) throw InputError("DDS", reply, srv_type, "Fast DDS could not create the service's reply writer");
-  impl_->writers.push_back(w);
-  dds::Topic* tr = impl_->TopicFor(request, DdsTypeName(srv_type + "_Request"));
-  dds::DataReaderQos rq = impl_->subscriber->get_default_datareader_qos();
-  ApplyQos(q, &rq.reliability(), &rq.durability(), &rq.history());
-  rq.endpoint().history_memory_policy = rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
   auto r = std::make_unique<Impl::Reader>();
-  r->owner = impl_.get();
   r->ros_topic = request;
   r->ros_type = srv_type + "_Request";
   r->handler = std::move(handler);
-  r->reply = w;
-  Impl::Reader* raw = r.get();
-  {
-    std::lock_guard<std::mutex> l(impl_->mu);
-    r->index = static_cast<int>(impl_->readers.size());
-    impl_->readers.push_back(std::move(r));
-  }
-  raw->reader = impl_->subscriber->create_datareader(tr, rq, raw, dds::StatusMask::data_available());
-  if (!raw->reader)
-    throw InputError("DDS", request, srv_type, "Fast DDS could not create the service's request reader");
-  impl_->PublishGraph();
+  r->reply = impl_->MakeWriter(reply, DdsTypeName(srv_type + "_Response"), Qos::Default(), reply);
+  const std::string request_type = DdsTypeName(r->ros_type);
+  impl_->MakeReader(request, request_type, Qos::Default(), std::move(r));
 }
 
 int Participant::Matched(int subscription) const {
