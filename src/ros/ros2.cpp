@@ -55,6 +55,13 @@ ros::Time WallStamp() {
   return t;
 }
 
+// A whole finite number ("0.5", "2", "1e-3"), as a ROS 2 parameter's text gives one.
+bool ParseNumber(const std::string& s, double* v) {
+  char* end = nullptr;
+  *v = std::strtod(s.c_str(), &end);
+  return !s.empty() && *end == '\0' && std::isfinite(*v);
+}
+
 // ROS 2's parameters as --ros-args gave them, read by type as ROS 2 reads them (YAML
 // scalars): 0.5 is a double, 2 an integer (a double where one is asked for), true a bool,
 // [0.8, 1.1] a list, anything else a string (quotes removed).
@@ -133,11 +140,7 @@ class Ros2Parameters : public NodeParameters {
     auto it = values_.find(name);
     return it == values_.end() ? nullptr : &it->second;
   }
-  static bool Number(const std::string& s, double* v) {
-    char* end = nullptr;
-    *v = std::strtod(s.c_str(), &end);
-    return !s.empty() && *end == '\0' && std::isfinite(*v);
-  }
+  static bool Number(const std::string& s, double* v) { return ParseNumber(s, v); }
   InputError Wrong(const std::string& name, const std::string& value, const std::string& expected) const {
     return InputError("ROS parameters", Where(name), value, "expected " + expected);
   }
@@ -167,19 +170,14 @@ std::string TypeOf() {
 // false are bools, 2 an integer, 0.5 a double, [0.8, 1.1] a list of doubles, the rest strings.
 cdr::ParameterValue ParameterValueOf(const std::string& text) {
   cdr::ParameterValue v;
-  auto number = [](const std::string& s, double* x) {
-    char* end = nullptr;
-    *x = std::strtod(s.c_str(), &end);
-    return !s.empty() && *end == '\0' && std::isfinite(*x);
-  };
   double x = 0;
   if (text == "true" || text == "True" || text == "false" || text == "False") {
     v.type = 1;
     v.bool_value = text[0] == 't' || text[0] == 'T';
-  } else if (!text.empty() && text.find_first_not_of("+-0123456789") == std::string::npos && number(text, &x)) {
+  } else if (!text.empty() && text.find_first_not_of("+-0123456789") == std::string::npos && ParseNumber(text, &x)) {
     v.type = 2;
     v.integer_value = std::strtoll(text.c_str(), nullptr, 10);
-  } else if (number(text, &x)) {
+  } else if (ParseNumber(text, &x)) {
     v.type = 3;
     v.double_value = x;
   } else if (text.size() >= 2 && text.front() == '[' && text.back() == ']') {
@@ -188,7 +186,7 @@ cdr::ParameterValue ParameterValueOf(const std::string& text) {
     for (char& c : body) c = c == ',' ? ' ' : c;
     std::istringstream items(body);
     for (std::string item; items >> item;) {
-      if (!number(item, &x)) {  // not numbers: a list of strings
+      if (!ParseNumber(item, &x)) {  // not numbers: a list of strings
         v.type = 9;
         v.double_array_value.clear();
         break;
@@ -208,8 +206,7 @@ cdr::ParameterValue ParameterValueOf(const std::string& text) {
   return v;
 }
 
-cdr::Ros2Time Ros2Now() {
-  const TimeNs t = WallNs();
+cdr::Ros2Time Ros2TimeOf(TimeNs t) {
   return {static_cast<int32_t>(t / 1000000000), static_cast<uint32_t>(t % 1000000000)};
 }
 
@@ -223,8 +220,7 @@ class RosoutSink : public spdlog::sinks::base_sink<std::mutex> {
  protected:
   void sink_it_(const spdlog::details::log_msg& m) override {
     cdr::Log log;
-    const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(m.time.time_since_epoch()).count();
-    log.stamp = {static_cast<int32_t>(ns / 1000000000), static_cast<uint32_t>(ns % 1000000000)};
+    log.stamp = Ros2TimeOf(std::chrono::duration_cast<std::chrono::nanoseconds>(m.time.time_since_epoch()).count());
     switch (m.level) {
       case spdlog::level::trace:
       case spdlog::level::debug: log.level = cdr::Log::kDebug; break;
@@ -292,7 +288,7 @@ cdr::ParameterValue DoublesValue(const std::vector<double>& d) {
 }
 
 // Every parameter of the node (ReadNodeParameters' list) with the value it runs with.
-std::vector<NodeParameter> NodeParameters(const NodeOptions& o, double window_s) {
+std::vector<NodeParameter> ParameterTable(const NodeOptions& o, double window_s) {
   return {
       {"model", "the deployed artefact", StringValue(o.model)},
       {"window", "seconds after onset the first decision sees", DoubleValue(window_s)},
@@ -347,7 +343,7 @@ class Ros2Node {
   // list|get|describe|set` work: every parameter with the value the node runs with; `set`
   // changes `stale` live and refuses the others with the reason.
   void ServeParameters(const std::string& me) {
-    params_ = NodeParameters(core_.options(), core_.window_s());
+    params_ = ParameterTable(core_.options(), core_.window_s());
     ServeOne<cdr::ParameterNames>(me, "get_parameters", "GetParameters", [this](const cdr::ParameterNames& r) {
       cdr::ParameterValues out;
       for (const std::string& n : r.names) {
@@ -420,8 +416,8 @@ class Ros2Node {
     });
   }
 
-  const NodeParameter* Find(const std::string& name) const {
-    for (const NodeParameter& p : params_) {
+  NodeParameter* Find(const std::string& name) {
+    for (NodeParameter& p : params_) {
       if (p.name == name) return &p;
     }
     return nullptr;
@@ -429,10 +425,8 @@ class Ros2Node {
 
   // One parameter set (or, without apply, only checked): why not, where it cannot be.
   cdr::SetParametersResult Set(const cdr::Parameter& p, bool apply) {
-    const auto it =
-        std::find_if(params_.begin(), params_.end(), [&](const NodeParameter& x) { return x.name == p.name; });
-    if (it == params_.end()) return {false, "no parameter " + p.name + " on this node"};
-    NodeParameter* mine = &*it;
+    NodeParameter* mine = Find(p.name);
+    if (!mine) return {false, "no parameter " + p.name + " on this node"};
     if (!mine->live) {
       return {false, p.name + " is read when the node starts: restart it with -p " + p.name + ":=VALUE"};
     }
@@ -449,11 +443,17 @@ class Ros2Node {
     return {true, ""};
   }
 
+  // A parameter event of this node, stamped now.
+  cdr::ParameterEvent Event() const {
+    cdr::ParameterEvent e;
+    e.stamp = Ros2TimeOf(WallNs());
+    e.node = core_.options().node_name;
+    return e;
+  }
+
   void Changed(const std::vector<cdr::Parameter>& changed) {
     if (changed.empty()) return;
-    cdr::ParameterEvent e;
-    e.stamp = Ros2Now();
-    e.node = core_.options().node_name;
+    cdr::ParameterEvent e = Event();
     for (const cdr::Parameter& p : changed) e.changed_parameters.push_back({p.name, Find(p.name)->value});
     parameter_events_->Write(cdr::Encode(e));
   }
@@ -463,9 +463,7 @@ class Ros2Node {
   // true once sent.
   bool PublishParameters() {
     if (parameters_sent_ || parameter_events_->Matched() == 0) return parameters_sent_;
-    cdr::ParameterEvent e;
-    e.stamp = Ros2Now();
-    e.node = core_.options().node_name;
+    cdr::ParameterEvent e = Event();
     for (const auto& [name, text] : args_.params) e.new_parameters.push_back({name, ParameterValueOf(text)});
     parameter_events_->Write(cdr::Encode(e));
     return parameters_sent_ = true;

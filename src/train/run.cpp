@@ -36,8 +36,6 @@ namespace reachcast::train {
 
 namespace {
 
-// What every step of a protocol run shares: the options, the dataset, the fitted model
-// configuration, the window limit, the folds, and the trees' features (when the run fits them).
 // The progress a run reports (RunProgress): fits counted as they start, once each.
 struct ProgressState {
   ProgressFn fn;
@@ -62,6 +60,8 @@ struct ProgressState {
   }
 };
 
+// What every step of a protocol run shares: the options, the dataset, the fitted model
+// configuration, the window limit, the folds, and the trees' features (when the run fits them).
 struct ProtocolRun {
   const RunOptions& o;
   const std::string& out;
@@ -784,25 +784,12 @@ std::string CandidatesPlanLine(const RunOptions& o) {
   return line + "; the trees are deployed unless another beats them by more than one standard error";
 }
 
-RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log, const ProgressFn& progress) {
-  if (o.FitsInProcesses()) {
-    // Every fit made first, in processes side by side (jobs.h); then the run, which finds them.
-    if (log && o.only_fold == 0) log(CandidatesPlanLine(o));
-    std::vector<JobRun> runs = {{o, out}};
-    const std::string job_dir = (fs::path(out) / ".fit_jobs").string();
-    FitSideBySide(&runs, o.jobs, job_dir, o.job_executable, log);
-    RunOptions single = runs.front().options;
-    single.jobs = 1;
-    const RunSummary s = RunProtocol(
-        single, out,
-        [&log](const std::string& line) {
-          // The plan was said above; the run that gathers the fits says the rest.
-          if (log && line.rfind("comparing ", 0) != 0 && line.rfind("deploying ", 0) != 0) log(line);
-        },
-        progress);
-    fs::remove_all(job_dir);
-    return s;
-  }
+namespace {
+
+// The run in this process (its fits made here, or found where fit jobs left them); `announce`:
+// it says first what it compares (a run whose fits were made in jobs has said so already).
+RunSummary RunInProcess(const RunOptions& o, const std::string& out, const LogFn& log, const ProgressFn& progress,
+                        bool announce) {
   const auto t0 = std::chrono::steady_clock::now();
   // Epoch lines update the progress beside the log.
   std::shared_ptr<ProgressState> state = std::make_shared<ProgressState>();
@@ -814,7 +801,7 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   ProtocolRun p = PrepareProtocolRun(o, out, logged);
   p.progress = state;
   if (progress) state->now.fits = PlanFits(p).size();
-  if (o.only_fold == 0) logged(CandidatesPlanLine(o));
+  if (announce && o.only_fold == 0) logged(CandidatesPlanLine(o));
   // Each output is written atomically; checkpoints survive a failure for a later resume, and
   // a run folder this run created is removed again if the run fails before writing anything.
   OutputFolder folder(out);
@@ -837,6 +824,22 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
   }
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   folder.Keep();
+  return s;
+}
+
+}  // namespace
+
+RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn& log, const ProgressFn& progress) {
+  if (!o.FitsInProcesses()) return RunInProcess(o, out, log, progress, /*announce=*/true);
+  // Every fit made first, in processes side by side (jobs.h); then the run, which finds them.
+  if (log && o.only_fold == 0) log(CandidatesPlanLine(o));
+  std::vector<JobRun> runs = {{o, out}};
+  const std::string job_dir = (fs::path(out) / ".fit_jobs").string();
+  FitSideBySide(&runs, o.jobs, job_dir, o.job_executable, log);
+  RunOptions single = runs.front().options;
+  single.jobs = 1;
+  const RunSummary s = RunInProcess(single, out, log, progress, /*announce=*/false);
+  fs::remove_all(job_dir);
   return s;
 }
 
