@@ -138,11 +138,21 @@ nlohmann::json ReadJson(const fs::path& p) {
   return ReadJsonFile(p.string(), "cannot open");
 }
 
+std::string Fixed3(double v) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.3f", v);
+  return b;
+}
+
+// "0.512 ± 0.034" from a [mean, sd] pair; "-" when absent.
+std::string MeanSd(const nlohmann::json& cv, const char* key) {
+  if (!cv.contains(key) || !cv[key].is_array() || cv[key].size() != 2 || !cv[key][0].is_number()) return "-";
+  return Fixed3(cv[key][0].get<double>()) + " &plusmn; " + Fixed3(cv[key][1].get<double>());
+}
+
 std::string Num(const nlohmann::json& j, const char* key) {
   if (!j.contains(key) || !j[key].is_number()) return "-";
-  char b[32];
-  std::snprintf(b, sizeof(b), "%.3f", j[key].get<double>());
-  return b;
+  return Fixed3(j[key].get<double>());
 }
 
 // ---------------------------------------------------------------- interactive figures
@@ -305,13 +315,8 @@ void RunSection(Page& page, const fs::path& run, const std::string& name) {
   }
   if (m.contains("cv") && m["cv"].value("folds", 0) > 0) {
     const auto& cv = m["cv"];
-    auto ms = [&](const char* k) {
-      char b[64];
-      std::snprintf(b, sizeof(b), "%.3f &plusmn; %.3f", cv[k][0].get<double>(), cv[k][1].get<double>());
-      return std::string(b);
-    };
-    page.P("cross-validation, " + std::to_string(cv["folds"].get<int>()) + " folds: top-1 " + ms("top1") +
-           ", one-vs-rest " + ms("ovr_accuracy_paper") + ", macro-F1 " + ms("macro_f1"));
+    page.P("cross-validation, " + std::to_string(cv["folds"].get<int>()) + " folds: top-1 " + MeanSd(cv, "top1") +
+           ", one-vs-rest " + MeanSd(cv, "ovr_accuracy_paper") + ", macro-F1 " + MeanSd(cv, "macro_f1"));
     page.Table(run / "cv_folds.csv", "cross-validation folds (" + name + ")");
   }
   if (fs::exists(run / "lopo.csv")) page.Table(run / "lopo.csv", "leave one participant out (" + name + ")");
@@ -356,18 +361,6 @@ struct ModelRun {
   std::string name;
   nlohmann::json metrics, run;
 };
-
-std::string Fixed3(double v) {
-  char b[32];
-  std::snprintf(b, sizeof(b), "%.3f", v);
-  return b;
-}
-
-// "0.512 ± 0.034" from a [mean, sd] pair; "-" when absent.
-std::string MeanSd(const nlohmann::json& cv, const char* key) {
-  if (!cv.contains(key) || !cv[key].is_array() || cv[key].size() != 2 || !cv[key][0].is_number()) return "-";
-  return Fixed3(cv[key][0].get<double>()) + " &plusmn; " + Fixed3(cv[key][1].get<double>());
-}
 
 const nlohmann::json& Field(const nlohmann::json& j, const char* key) {
   static const nlohmann::json kNull;
@@ -462,15 +455,15 @@ void Summary(Page& page, const std::vector<ModelRun>& runs) {
     const nlohmann::json& m = r.metrics;
     const nlohmann::json& test = Field(m, "test");
     const nlohmann::json& cv = Field(m, "cv");
+    const bool folds = Field(cv, "folds").is_number() && cv["folds"].get<int>() > 0;  // cross-validated
     const auto [kind, reason] = Deployed(m);
     t << "<tr data-model=\"" << Escape(r.name) << "\"><td><a href=\"#" << Anchor("model-" + r.name) << "\">"
       << Escape(r.name) << "</a></td><td>" << Escape(Sensors(m)) << "</td><td"
       << (reason.empty() ? "" : " title=\"" + Escape(reason) + "\"") << ">" << Escape(kind) << "</td><td>"
       << Text(test, "n") << "</td><td data-key=test-top1>" << Num(test, "top1_accuracy")
       << "</td><td data-key=test-macro-f1>" << Num(test, "macro_f1") << "</td><td data-key=cv-top1>"
-      << (Field(cv, "folds").is_number() && cv["folds"].get<int>() > 0 ? MeanSd(cv, "top1") : "-")
-      << "</td><td data-key=cv-macro-f1>"
-      << (Field(cv, "folds").is_number() && cv["folds"].get<int>() > 0 ? MeanSd(cv, "macro_f1") : "-") << "</td>";
+      << (folds ? MeanSd(cv, "top1") : "-") << "</td><td data-key=cv-macro-f1>"
+      << (folds ? MeanSd(cv, "macro_f1") : "-") << "</td>";
     if (paper) {
       std::string key = Sensors(m);
       std::replace(key.begin(), key.end(), ',', '+');
