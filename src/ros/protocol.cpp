@@ -104,8 +104,8 @@ std::string NoDisplayReason() {
   const size_t colon = d.rfind(':');
   const std::string host = colon == std::string::npos ? d : d.substr(0, colon);
   if (colon == std::string::npos || !(host.empty() || host == "unix")) return "";
-  const std::string number =
-      d.substr(colon + 1, d.find('.', colon) == std::string::npos ? std::string::npos : d.find('.', colon) - colon - 1);
+  const size_t dot = d.find('.', colon);  // ":N.S": the screen
+  const std::string number = d.substr(colon + 1, dot == std::string::npos ? std::string::npos : dot - colon - 1);
   const std::string socket = "/tmp/.X11-unix/X" + number;
   if (Listens(socket, false) || Listens(socket, true)) return "";
   return "no X server answers on DISPLAY " + d + " (" + socket + ")";
@@ -129,6 +129,7 @@ TimeNs Now(bool ros) {
 ProtocolSessionResult RunProtocolSession(const ProtocolSessionOptions& o) {
   SettingProblem err;
   if (!o.IsValid(&err)) throw InvalidSetting("protocol", err);
+  // No display: said before anything is advertised or shown.
   if (o.window) {
     const std::string why = NoDisplayReason();
     if (!why.empty())
