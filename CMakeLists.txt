@@ -153,7 +153,7 @@ endif()
 if(REACHCAST_PRECOMPILE_TORCH)
   set(torch_executables reachcast-nn)
   foreach(t model_test realtime_test facemesh_test augment_test candidates_test trainer_test model_bench
-            decision_bench facemesh_bench fuzz_replay_run_manifest fuzz_replay_tflite _reachcast)
+            decision_bench trees_bench facemesh_bench fuzz_replay_run_manifest fuzz_replay_tflite _reachcast)
     if(TARGET ${t})
       list(APPEND torch_executables ${t})
     endif()

@@ -9,3 +9,6 @@ target_link_libraries(decision_bench PRIVATE reachcast_model reachcast_core nloh
 # Mutated face models through `reachcast facemesh`: each case's time and memory (docs/facemesh.md).
 add_executable(tflite_mutations tflite_mutations.cpp)
 target_link_libraries(tflite_mutations PRIVATE reachcast_core ${OpenCV_LIBS})
+# A trees or blend artefact's decision work piece by piece (docs/model.md, "The deployed model").
+add_executable(trees_bench trees_bench.cpp)
+target_link_libraries(trees_bench PRIVATE reachcast_model reachcast_core nlohmann_json::nlohmann_json)

@@ -180,15 +180,38 @@ DeployedModel::DeployedModel(const std::string& path) : path_(path) {
 DeployedModel::~DeployedModel() = default;
 
 torch::Tensor DeployedModel::Combine(const torch::Tensor& network_probs, const Batch& window) const {
+  return Mix(network_probs, trees_ ? trees_->Predict(window) : torch::Tensor());
+}
+
+torch::Tensor DeployedModel::Mix(const torch::Tensor& network_probs, const torch::Tensor& trees_probs) const {
   switch (info_.kind) {
     case DeployKind::kNetwork: return network_probs;
-    case DeployKind::kTrees: return trees_->Predict(window);
-    case DeployKind::kBlend: {
-      const double w = info_.network_weight;
-      return (network_probs * w + trees_->Predict(window) * (1.0 - w)).contiguous();
-    }
+    case DeployKind::kTrees: return trees_probs;
+    case DeployKind::kBlend: break;
   }
-  return network_probs;
+  RC_CHECK(network_probs.sizes() == trees_probs.sizes() && network_probs.dim() == 2, "two [B, K] probabilities");
+  const torch::Tensor a = network_probs.to(torch::kFloat).contiguous(), b = trees_probs.to(torch::kFloat).contiguous();
+  torch::Tensor out = torch::empty_like(a);
+  const int64_t k = a.size(1);
+  for (int64_t i = 0; i < a.size(0); ++i) {
+    MixOne(a.data_ptr<float>() + i * k, b.data_ptr<float>() + i * k, out.data_ptr<float>() + i * k);
+  }
+  return out;
+}
+
+void DeployedModel::MixOne(const float* network_probs, const float* trees_probs, float* out) const {
+  const size_t k = classes_.size();
+  switch (info_.kind) {
+    case DeployKind::kNetwork: std::copy(network_probs, network_probs + k, out); return;
+    case DeployKind::kTrees: std::copy(trees_probs, trees_probs + k, out); return;
+    case DeployKind::kBlend: break;
+  }
+  // w p_network + (1 - w) p_trees, each product and the sum rounded to float.
+  const float w = static_cast<float>(info_.network_weight), v = static_cast<float>(1.0 - info_.network_weight);
+  for (size_t i = 0; i < k; ++i) {
+    const float a = network_probs[i] * w, b = trees_probs[i] * v;
+    out[i] = a + b;
+  }
 }
 
 torch::Tensor DeployedModel::Probabilities(const Batch& b) const {

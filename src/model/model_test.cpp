@@ -13,6 +13,7 @@
 #include "reachcast/model/export.h"
 #include "reachcast/model/networks.h"
 #include "reachcast/model/parameters.h"
+#include "reachcast/model/trees.h"
 #include "test_util.h"
 
 namespace reachcast::model {
@@ -614,6 +615,102 @@ TEST(Model, LoadingSomethingElseAsAnArtefactNamesTheFile) {
     FAIL() << "no error";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("junk.pt"), std::string::npos) << e.what();
+  }
+}
+
+// A trees spec of every stream with small inputs: 4 landmarks, 3 IMU channels, 32 x 24 depth.
+TreeFeatureSpec SmallTreeSpec(bool per_frame) {
+  TreeFeatureSpec s;
+  s.face = s.imu = s.depth = true;
+  s.face_per_frame = per_frame;
+  s.face_rows = 5;
+  s.imu_rows = 30;
+  s.depth_rows = 5;
+  s.face_in = 4 * 3 + 1;
+  s.imu_in = 4;
+  s.depth_width = 32;
+  s.depth_height = 24;
+  return s;
+}
+
+// Windows of the spec's rows with an elapsed column, some rows zero (gaps).
+Batch SmallWindows(const TreeFeatureSpec& s, int64_t n, int face_rows, int imu_rows, int depth_rows) {
+  Batch b;
+  b.face = torch::randn({n, face_rows, s.face_in});
+  b.imu = torch::randn({n, imu_rows, s.imu_in});
+  b.depth = torch::rand({n, depth_rows, s.depth_width * s.depth_height + 1});
+  b.face.index_put_({torch::indexing::Slice(), 1}, 0.0f);   // a face frame lost
+  b.depth.index_put_({torch::indexing::Slice(), 2}, 0.0f);  // a depth gap
+  return b;
+}
+
+// The trees' own walk (what every prediction uses) gives XGBoost's probabilities, on features
+// with missing values, before and after the booster's bytes are read back.
+TEST(Trees, TheirWalkPredictsAsXGBoostDoes) {
+  torch::manual_seed(3);
+  const TreeFeatureSpec spec = SmallTreeSpec(false);
+  const Batch b = SmallWindows(spec, 120, spec.face_rows, spec.imu_rows, spec.depth_rows);
+  FeatureMatrix x = TreeFeatures(b, spec);
+  for (size_t i = 0; i < x.values.size(); i += 7) x.values[i] = std::numeric_limits<float>::quiet_NaN();
+  std::vector<int> labels;
+  for (size_t i = 0; i < x.rows; ++i) {
+    // Classes from the features, so that the trees split.
+    labels.push_back((x.values[i * x.cols + 3] > 0 ? 1 : 0) + (x.values[i * x.cols + 40] > 0 ? 2 : 0) +
+                     static_cast<int>(i % 2) * 4);
+  }
+  TreeParams p;
+  p.rounds = 30;
+  p.threads = 1;
+  const TreeModel m = TreeModel::Fit(x, labels, 9, p, spec);
+  EXPECT_GT(m.NodeCount(), m.TreeCount());
+  const torch::Tensor walk = m.Predict(x), xgb = m.PredictWithXGBoost(x);
+  ASSERT_EQ(walk.sizes(), xgb.sizes());
+  EXPECT_LT((walk - xgb).abs().max().item<float>(), 1e-6f);
+  EXPECT_TRUE(walk.argmax(1).equal(xgb.argmax(1)));
+  const TreeModel back = TreeModel::FromBytes(m.Bytes(), spec, 9, "trees.ubj");
+  EXPECT_TRUE(back.Predict(x).equal(walk));
+  EXPECT_EQ(back.TreeCount(), m.TreeCount());
+}
+
+// A live window's features kept as its rows arrive (some rows given before a gap among them
+// was filled, then every slot at the decision) are the columns of the whole window as a batch,
+// with landmarks as they are or in their own frame, and with fewer slots than the trees were
+// fitted with.
+TEST(Trees, AWindowsFeaturesKeptAsItsRowsArriveAreTheWholeWindows) {
+  torch::manual_seed(4);
+  for (const bool per_frame : {false, true}) {
+    for (const int slots : {5, 4}) {
+      const TreeFeatureSpec spec = SmallTreeSpec(per_frame);
+      const int imu_slots = slots == 5 ? 30 : 24;
+      const Batch b = SmallWindows(spec, 1, slots, imu_slots, slots);
+      const FeatureMatrix whole = TreeFeatures(b, spec);
+      auto rows = [](const torch::Tensor& t) {
+        return std::vector<float>(t.data_ptr<float>(), t.data_ptr<float>() + t.numel());
+      };
+      const std::vector<float> face = rows(b.face[0].contiguous()), imu = rows(b.imu[0].contiguous());
+      TreeWindowFeatures w(spec);
+      // Two face rows, then a third with the second changed (an out-of-order arrival).
+      std::vector<float> early = face;
+      std::fill(early.begin() + spec.face_in, early.begin() + 2 * spec.face_in, 0.5f);
+      w.Face(early, 3);
+      w.Imu(imu, imu_slots / 2);
+      w.Face(face, slots);
+      w.Imu(imu, imu_slots);
+      std::vector<std::vector<float>> blocks(static_cast<size_t>(slots), std::vector<float>(kTreeDepthBlocks));
+      std::vector<const float*> depth;
+      for (int k = 0; k < slots; ++k) {
+        TreeDepthBlocks(b.depth[0][k].contiguous().data_ptr<float>(), spec.depth_width, spec.depth_height,
+                        blocks[static_cast<size_t>(k)].data());
+        depth.push_back(k == 2 ? nullptr : blocks[static_cast<size_t>(k)].data());  // slot 2: the gap, zeros
+      }
+      w.Depth(depth);
+      const FeatureMatrix& kept = w.Features();
+      ASSERT_EQ(kept.cols, whole.cols) << per_frame << " " << slots;
+      for (size_t i = 0; i < whole.cols; ++i) {
+        const float a = kept.values[i], c = whole.values[i];
+        EXPECT_TRUE(a == c || (std::isnan(a) && std::isnan(c))) << whole.names[i] << ": " << a << " vs " << c;
+      }
+    }
   }
 }
 

@@ -37,29 +37,37 @@ struct Columns {
   std::vector<std::string>* names;
   bool first;  // the first window names the columns
   size_t window;
-  void Add(const std::string& name, float v) {
+  // name(): the column's name, made only for the first window.
+  template <typename Name>
+  void Add(const Name& name, float v) {
     (*rows)[window].push_back(v);
-    if (first) names->push_back(name);
+    if (first && names != nullptr) names->push_back(name());
   }
 };
 
 // mean, SD, minimum, maximum, last minus first of one channel over a window's own rows.
-void Summaries(const std::string& name, const std::vector<float>& x, Columns* c) {
+// base(): the channel's name, made only for the first window.
+// x: the channel's values, `rows` of them `stride` apart.
+template <typename Base>
+void Summaries(const Base& base, const float* x, int64_t rows, size_t stride, Columns* c) {
   double sum = 0, sq = 0;
-  float lo = x.empty() ? kMissing : x[0], hi = lo;
-  for (float v : x) {
+  float lo = rows == 0 ? kMissing : x[0], hi = lo;
+  for (int64_t r = 0; r < rows; ++r) {
+    const float v = x[static_cast<size_t>(r) * stride];
     sum += v;
     sq += static_cast<double>(v) * v;
     lo = std::min(lo, v);
     hi = std::max(hi, v);
   }
-  const double n = static_cast<double>(x.size());
+  const double n = static_cast<double>(rows);
   const double mean = n > 0 ? sum / n : 0.0;
-  c->Add(name + ".mean", n > 0 ? static_cast<float>(mean) : kMissing);
-  c->Add(name + ".sd", n > 1 ? static_cast<float>(std::sqrt(std::max(0.0, sq / n - mean * mean))) : kMissing);
-  c->Add(name + ".min", lo);
-  c->Add(name + ".max", hi);
-  c->Add(name + ".last_minus_first", n > 0 ? x.back() - x.front() : kMissing);
+  c->Add([&] { return base() + ".mean"; }, n > 0 ? static_cast<float>(mean) : kMissing);
+  c->Add([&] { return base() + ".sd"; },
+         n > 1 ? static_cast<float>(std::sqrt(std::max(0.0, sq / n - mean * mean))) : kMissing);
+  c->Add([&] { return base() + ".min"; }, lo);
+  c->Add([&] { return base() + ".max"; }, hi);
+  c->Add([&] { return base() + ".last_minus_first"; },
+         n > 0 ? x[static_cast<size_t>(rows - 1) * stride] - x[0] : kMissing);
 }
 
 // A modality's rows as the trees were fitted: cut or padded to `rows`, with each window's
@@ -83,57 +91,102 @@ Laid Lay(const torch::Tensor& data, const torch::Tensor& lengths, int64_t rows) 
   return l;
 }
 
-// A sequence modality whose row is `channels` values (picked as `pick` lists) plus elapsed.
-void SequenceColumns(const std::string& modality, const Laid& x,
-                     const std::vector<std::pair<std::string, std::vector<int64_t>>>& channels, Columns* c) {
+// The channels of a sequence modality: each a name and the row's columns it averages.
+using Channels = std::vector<std::pair<std::string, std::vector<int64_t>>>;
+
+Channels FaceChannels(int64_t width) {
+  const int64_t coords = width - 1, points = coords / 3;
+  Channels ch;
+  for (int64_t p : Spread(points, kMaxPoints)) {
+    for (int64_t a = 0; a < 3; ++a) ch.push_back({"p" + std::to_string(p) + "xyz" [a], { 3 * p + a }});
+  }
+  for (int64_t a = 0; a < 3; ++a) {
+    std::vector<int64_t> all;
+    for (int64_t p = 0; p < points; ++p) all.push_back(3 * p + a);
+    ch.push_back({std::string("mean_") + "xyz"[a], all});
+  }
+  ch.push_back({"elapsed", {coords}});
+  return ch;
+}
+
+Channels ImuChannels(int64_t width) {
+  Channels ch;
+  for (int64_t k = 0; k + 1 < width; ++k) ch.push_back({"ch" + std::to_string(k), {k}});
+  ch.push_back({"elapsed", {width - 1}});
+  return ch;
+}
+
+// One row's channel values (each the mean of its columns), into out[channels].
+void RowValues(const float* row, const Channels& ch, float* out) {
+  for (size_t k = 0; k < ch.size(); ++k) {
+    double v = 0;
+    for (int64_t col : ch[k].second) v += row[col];
+    out[k] = static_cast<float>(v / static_cast<double>(ch[k].second.size()));
+  }
+}
+
+// A window's columns of a sequence modality from its rows' channel values (`len` rows of
+// ch.size() values, row-major) laid to `t` rows: the picked rows, then each channel's
+// summaries.
+void SequenceWindowColumns(const std::string& modality, const Channels& ch, const float* values, int64_t len, int64_t t,
+                           Columns* c) {
+  const size_t k = ch.size();
+  for (int64_t r : Spread(t, kMaxRows)) {
+    for (size_t q = 0; q < k; ++q) {
+      c->Add([&] { return modality + ".row" + std::to_string(r) + "." + ch[q].first; },
+             r < len ? values[static_cast<size_t>(r) * k + q] : kMissing);
+    }
+  }
+  for (size_t q = 0; q < k; ++q) Summaries([&] { return modality + "." + ch[q].first; }, values + q, len, k, c);
+}
+
+// A sequence modality's columns for every window of a batch.
+void SequenceColumns(const std::string& modality, const Laid& x, const Channels& ch, Columns* c) {
   const int64_t n = x.data.size(0), t = x.data.size(1), w = x.data.size(2);
   const float* p = x.data.data_ptr<float>();
-  const std::vector<int64_t> steps = Spread(t, kMaxRows);
+  std::vector<float> values;
   for (int64_t i = 0; i < n; ++i) {
     c->window = static_cast<size_t>(i);
     c->first = i == 0;
     const int64_t len = x.lengths[static_cast<size_t>(i)];
-    std::vector<std::vector<float>> series(channels.size());
-    for (int64_t r = 0; r < len; ++r) {
-      const float* row = p + (i * t + r) * w;
-      for (size_t k = 0; k < channels.size(); ++k) {
-        double v = 0;
-        for (int64_t col : channels[k].second) v += row[col];
-        series[k].push_back(static_cast<float>(v / static_cast<double>(channels[k].second.size())));
-      }
-    }
-    for (int64_t r : steps) {
-      for (size_t k = 0; k < channels.size(); ++k) {
-        c->Add(modality + ".row" + std::to_string(r) + "." + channels[k].first,
-               r < len ? series[k][static_cast<size_t>(r)] : kMissing);
-      }
-    }
-    for (size_t k = 0; k < channels.size(); ++k) Summaries(modality + "." + channels[k].first, series[k], c);
+    values.resize(static_cast<size_t>(len) * ch.size());
+    for (int64_t r = 0; r < len; ++r) RowValues(p + (i * t + r) * w, ch, values.data() + r * ch.size());
+    SequenceWindowColumns(modality, ch, values.data(), len, t, c);
   }
+}
+
+// A window's depth columns from its frames' block averages (`len` frames of kBlocks values)
+// laid to `t` rows.
+constexpr int64_t kBlocks = kBlocksH * kBlocksW;
+void DepthWindowColumns(const float* b, int64_t len, int64_t t, Columns* c) {
+  len = std::max<int64_t>(1, len);
+  for (int64_t r : Spread(t, kMaxRows)) {
+    for (int64_t q = 0; q < kBlocks; ++q) {
+      c->Add([&] { return "depth.row" + std::to_string(r) + ".block" + std::to_string(q); },
+             r < len ? b[r * kBlocks + q] : kMissing);
+    }
+  }
+  for (int64_t q = 0; q < kBlocks; ++q) {
+    c->Add([&] { return "depth.last_minus_first.block" + std::to_string(q); }, b[(len - 1) * kBlocks + q] - b[q]);
+  }
+}
+
+// Area averages of frames [n, hw] over the blocks (invalid zeros average in, as the features do).
+torch::Tensor Blocks(const torch::Tensor& frames, int width, int height) {
+  return torch::adaptive_avg_pool2d(frames.reshape({-1, 1, height, width}), {kBlocksH, kBlocksW})
+      .reshape({-1, kBlocks})
+      .contiguous();
 }
 
 void DepthColumns(const Laid& x, const TreeFeatureSpec& spec, Columns* c) {
   const int64_t n = x.data.size(0), t = x.data.size(1), hw = static_cast<int64_t>(spec.depth_width) * spec.depth_height;
-  // Area averages of each frame over the blocks (invalid zeros average in, as the features do).
-  const auto images = x.data.narrow(2, 0, hw).reshape({n * t, 1, spec.depth_height, spec.depth_width});
-  const auto blocks =
-      torch::adaptive_avg_pool2d(images, {kBlocksH, kBlocksW}).reshape({n, t, kBlocksH * kBlocksW}).contiguous();
+  const auto blocks = Blocks(x.data.narrow(2, 0, hw).reshape({n * t, hw}), spec.depth_width, spec.depth_height);
   const float* b = blocks.data_ptr<float>();
-  const std::vector<int64_t> steps = Spread(t, kMaxRows);
-  const int64_t k = kBlocksH * kBlocksW;
   for (int64_t i = 0; i < n; ++i) {
     c->window = static_cast<size_t>(i);
     c->first = i == 0;
-    const int64_t len = std::max<int64_t>(1, x.lengths[static_cast<size_t>(i)]);
-    for (int64_t r : steps) {
-      for (int64_t q = 0; q < k; ++q) {
-        c->Add("depth.row" + std::to_string(r) + ".block" + std::to_string(q),
-               r < len ? b[(i * t + r) * k + q] : kMissing);
-      }
-    }
-    for (int64_t q = 0; q < k; ++q) {
-      c->Add("depth.last_minus_first.block" + std::to_string(q), b[(i * t + len - 1) * k + q] - b[(i * t) * k + q]);
-    }
+    // Rows past the window's own (padding) are never read: len is at most the data's rows.
+    DepthWindowColumns(b + i * t * kBlocks, x.lengths[static_cast<size_t>(i)], t, c);
   }
 }
 
@@ -235,27 +288,13 @@ FeatureMatrix TreeFeatures(const Batch& b, const TreeFeatureSpec& spec) {
   Columns c{&rows, &m.names, true, 0};
   if (spec.face) {
     RC_CHECK(b.face.defined() && b.face.size(2) == spec.face_in, "face rows of the trees' width");
-    const int64_t coords = b.face.size(2) - 1, points = coords / 3;
-    std::vector<std::pair<std::string, std::vector<int64_t>>> ch;
-    for (int64_t p : Spread(points, kMaxPoints)) {
-      for (int64_t a = 0; a < 3; ++a) ch.push_back({"p" + std::to_string(p) + "xyz" [a], { 3 * p + a }});
-    }
-    for (int64_t a = 0; a < 3; ++a) {
-      std::vector<int64_t> all;
-      for (int64_t p = 0; p < points; ++p) all.push_back(3 * p + a);
-      ch.push_back({std::string("mean_") + "xyz"[a], all});
-    }
-    ch.push_back({"elapsed", {coords}});
     const torch::Tensor face = spec.face_per_frame ? FaceRowsInOwnFrame(b.face) : b.face;
-    SequenceColumns("face", Lay(face.to(torch::kFloat), b.face_lengths, spec.face_rows), ch, &c);
+    SequenceColumns("face", Lay(face.to(torch::kFloat), b.face_lengths, spec.face_rows), FaceChannels(spec.face_in),
+                    &c);
   }
   if (spec.imu) {
     RC_CHECK(b.imu.defined() && b.imu.size(2) == spec.imu_in, "IMU rows of the trees' width");
-    const int64_t channels = b.imu.size(2) - 1;
-    std::vector<std::pair<std::string, std::vector<int64_t>>> ch;
-    for (int64_t k = 0; k < channels; ++k) ch.push_back({"ch" + std::to_string(k), {k}});
-    ch.push_back({"elapsed", {channels}});
-    SequenceColumns("imu", Lay(b.imu.to(torch::kFloat), b.imu_lengths, spec.imu_rows), ch, &c);
+    SequenceColumns("imu", Lay(b.imu.to(torch::kFloat), b.imu_lengths, spec.imu_rows), ImuChannels(spec.imu_in), &c);
   }
   if (spec.depth) {
     RC_CHECK(b.depth.defined() && b.depth.size(2) == int64_t{spec.depth_width} * spec.depth_height + 1,
@@ -270,6 +309,95 @@ FeatureMatrix TreeFeatures(const Batch& b, const TreeFeatureSpec& spec) {
     m.values.insert(m.values.end(), r.begin(), r.end());
   }
   return m;
+}
+
+void TreeDepthBlocks(const float* pixels, int width, int height, float* out) {
+  const torch::Tensor frame =
+      torch::from_blob(const_cast<float*>(pixels), {1, static_cast<int64_t>(width) * height}, torch::kFloat);
+  const torch::Tensor b = Blocks(frame, width, height);
+  std::copy(b.data_ptr<float>(), b.data_ptr<float>() + kBlocks, out);
+}
+
+TreeWindowFeatures::TreeWindowFeatures(const TreeFeatureSpec& spec) : spec_(spec) {
+  static_assert(kTreeDepthBlocks == kBlocks, "one block count");
+  face_.width = spec.face_in;
+  imu_.width = spec.imu_in;
+  if (spec.face) face_.channels = FaceChannels(spec.face_in);
+  if (spec.imu) imu_.channels = ImuChannels(spec.imu_in);
+  out_.rows = 1;
+  scratch_.resize(1);
+}
+
+void TreeWindowFeatures::Update(Sequence* s, const std::vector<float>& rows, int count, bool own_frame) {
+  const size_t w = static_cast<size_t>(s->width), k = s->channels.size();
+  RC_CHECK(count >= 0 && rows.size() >= static_cast<size_t>(count) * w, "the window's rows, of the trees' width");
+  // Rows given before that are the same keep their values; from the first that changed on,
+  // computed again.
+  int same = 0;
+  const int limit = std::min(s->done, count);
+  while (same < limit &&
+         std::equal(rows.begin() + same * w, rows.begin() + (same + 1) * w, s->raw.begin() + same * w)) {
+    ++same;
+  }
+  s->given = count;
+  s->done = same;
+  if (count <= same) return;
+  s->raw.resize(static_cast<size_t>(count) * w);
+  std::copy(rows.begin() + same * w, rows.begin() + count * w, s->raw.begin() + same * w);
+  s->values.resize(static_cast<size_t>(count) * k);
+  const float* from = rows.data() + same * w;
+  torch::Tensor own;
+  if (own_frame) {
+    own = FaceRowsInOwnFrame(torch::from_blob(const_cast<float*>(from), {1, count - same, s->width}, torch::kFloat))
+              .contiguous();
+    from = own.data_ptr<float>();
+  }
+  for (int r = same; r < count; ++r) {
+    RowValues(from + (r - same) * w, s->channels, s->values.data() + static_cast<size_t>(r) * k);
+  }
+  s->done = count;
+}
+
+void TreeWindowFeatures::Face(const std::vector<float>& rows, int count) {
+  if (spec_.face) Update(&face_, rows, count, spec_.face_per_frame);
+}
+
+void TreeWindowFeatures::Imu(const std::vector<float>& rows, int count) {
+  if (spec_.imu) Update(&imu_, rows, count, false);
+}
+
+void TreeWindowFeatures::Depth(const std::vector<const float*>& slots) {
+  if (!spec_.depth) return;
+  depth_slots_ = static_cast<int>(slots.size());
+  depth_.assign(slots.size() * kBlocks, 0.0f);
+  for (size_t i = 0; i < slots.size(); ++i) {
+    if (slots[i] != nullptr) std::copy(slots[i], slots[i] + kBlocks, depth_.begin() + i * kBlocks);
+  }
+}
+
+const FeatureMatrix& TreeWindowFeatures::Features() {
+  std::vector<float>& row = scratch_[0];
+  row.clear();
+  Columns c{&scratch_, nullptr, false, 0};
+  // As TreeFeatures lays a batch of one: each modality's rows up to the spec's count.
+  if (spec_.face) {
+    RC_CHECK(face_.done == face_.given, "every face row given");
+    const int len = std::min(face_.given, spec_.face_rows);
+    SequenceWindowColumns("face", face_.channels, face_.values.data(), len, spec_.face_rows, &c);
+  }
+  if (spec_.imu) {
+    RC_CHECK(imu_.done == imu_.given, "every IMU row given");
+    const int len = std::min(imu_.given, spec_.imu_rows);
+    SequenceWindowColumns("imu", imu_.channels, imu_.values.data(), len, spec_.imu_rows, &c);
+  }
+  if (spec_.depth) {
+    RC_CHECK(depth_slots_ > 0, "the window's depth slots");
+    DepthWindowColumns(depth_.data(), std::min(depth_slots_, spec_.depth_rows), spec_.depth_rows, &c);
+  }
+  // The columns' buffer becomes the output; the output's before, the next call's buffer.
+  out_.values.swap(row);
+  out_.cols = out_.values.size();
+  return out_;
 }
 
 bool TreeParams::IsValid(SettingProblem* error) const {
@@ -300,13 +428,15 @@ TreeModel::TreeModel() = default;
 TreeModel::~TreeModel() {
   if (booster_) XGBoosterFree(booster_);
 }
-TreeModel::TreeModel(TreeModel&& o) noexcept : booster_(o.booster_), spec_(o.spec_), classes_(o.classes_) {
+TreeModel::TreeModel(TreeModel&& o) noexcept
+    : booster_(o.booster_), forest_(std::move(o.forest_)), spec_(o.spec_), classes_(o.classes_) {
   o.booster_ = nullptr;
 }
 TreeModel& TreeModel::operator=(TreeModel&& o) noexcept {
   if (this != &o) {
     if (booster_) XGBoosterFree(booster_);
     booster_ = o.booster_;
+    forest_ = std::move(o.forest_);
     spec_ = o.spec_;
     classes_ = o.classes_;
     o.booster_ = nullptr;
@@ -349,6 +479,7 @@ TreeModel TreeModel::Fit(const FeatureMatrix& x, const std::vector<int>& labels,
     Check(XGBoosterUpdateOneIter(m.booster_, i, train.h), "training");
     if (round_done) round_done(i + 1, p.rounds);
   }
+  m.ReadForest();
   return m;
 }
 
@@ -377,6 +508,7 @@ TreeModel TreeModel::FromBytes(const std::string& bytes, const TreeFeatureSpec& 
     throw InputError(file, "trees", e.what(), "an XGBoost model without its number of classes");
   }
   Check(XGBoosterSetParam(m.booster_, "nthread", "1"), "nthread");
+  m.ReadForest();
   return m;
 }
 
@@ -388,7 +520,131 @@ std::string TreeModel::Bytes() const {
   return std::string(out, len);
 }
 
+// The booster's trees as flat arrays, each tree's nodes laid so that a node's children are
+// next to each other (right = left + 1): per node its feature (kLeaf at a leaf) with the
+// missing value's direction in the top bit, its threshold (its value at a leaf) and its
+// left child. A tree of one leaf is not walked: its value joins its class's constant.
+struct TreeModel::Forest {
+  static constexpr uint32_t kLeaf = 0x7fffffffu, kDefaultLeft = 0x80000000u;
+  struct Node {
+    uint32_t feature;
+    float value;
+    int32_t left;
+  };
+  std::vector<Node> nodes;
+  std::vector<int32_t> roots, tree_class;
+  std::vector<float> constant;  // per class: the base score and the one-leaf trees' values
+  size_t features = 0, booster_trees = 0;
+};
+
+void TreeModel::ReadForest() {
+  bst_ulong len = 0;
+  const char* out = nullptr;
+  Check(XGBoosterSaveModelToBuffer(booster_, R"({"format": "json"})", &len, &out), "saving the model as JSON");
+  auto f = std::make_shared<Forest>();
+  try {
+    const auto j = nlohmann::json::parse(out, out + len);
+    const auto& learner = j.at("learner");
+    const auto& param = learner.at("learner_model_param");
+    f->constant.assign(static_cast<size_t>(classes_), std::stof(param.at("base_score").get<std::string>()));
+    f->features = std::stoul(param.at("num_feature").get<std::string>());
+    const auto& model = learner.at("gradient_booster").at("model");
+    const auto& info = model.at("tree_info");
+    const auto& trees = model.at("trees");
+    RC_CHECK(info.size() == trees.size(), "a class per tree");
+    f->booster_trees = trees.size();
+    for (size_t t = 0; t < trees.size(); ++t) {
+      const auto& tr = trees[t];
+      const std::vector<int32_t> left = tr.at("left_children").get<std::vector<int32_t>>();
+      const std::vector<int32_t> right = tr.at("right_children").get<std::vector<int32_t>>();
+      const std::vector<int64_t> feature = tr.at("split_indices").get<std::vector<int64_t>>();
+      const std::vector<float> cond = tr.at("split_conditions").get<std::vector<float>>();
+      const auto& dl = tr.at("default_left");
+      const int cls = info[t].get<int>();
+      RC_CHECK(cls >= 0 && cls < classes_, "a tree of a class the booster does not have");
+      RC_CHECK(!left.empty() && right.size() == left.size() && feature.size() == left.size() &&
+                   cond.size() == left.size() && dl.size() == left.size(),
+               "a tree's arrays of one length");
+      if (left[0] < 0) {
+        f->constant[static_cast<size_t>(cls)] += cond[0];
+        continue;
+      }
+      // Breadth first from the root, each node's children placed side by side.
+      const int32_t base = static_cast<int32_t>(f->nodes.size());
+      f->roots.push_back(base);
+      f->tree_class.push_back(cls);
+      std::vector<int32_t> order = {0};
+      f->nodes.push_back({});
+      for (size_t q = 0; q < order.size(); ++q) {
+        const int32_t k = order[q];
+        RC_CHECK(k >= 0 && static_cast<size_t>(k) < left.size(), "a tree's child out of range");
+        Forest::Node& n = f->nodes[static_cast<size_t>(base) + q];
+        n.value = cond[static_cast<size_t>(k)];
+        if (left[static_cast<size_t>(k)] < 0) {
+          n.feature = Forest::kLeaf;
+          n.left = -1;
+          continue;
+        }
+        const int64_t fi = feature[static_cast<size_t>(k)];
+        RC_CHECK(fi >= 0 && static_cast<size_t>(fi) < f->features, "a split on a feature out of range");
+        const auto& d = dl[static_cast<size_t>(k)];
+        const bool to_left = d.is_boolean() ? d.get<bool>() : d.get<int>() != 0;
+        n.feature = static_cast<uint32_t>(fi) | (to_left ? Forest::kDefaultLeft : 0u);
+        n.left = base + static_cast<int32_t>(order.size());
+        order.push_back(left[static_cast<size_t>(k)]);
+        order.push_back(right[static_cast<size_t>(k)]);
+        f->nodes.push_back({});
+        f->nodes.push_back({});
+        RC_CHECK(order.size() <= left.size(), "a tree's nodes reached twice");
+      }
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(std::string("XGBoost model JSON: ") + e.what());
+  }
+  forest_ = std::move(f);
+}
+
+size_t TreeModel::TreeCount() const { return forest_ ? forest_->roots.size() : 0; }
+size_t TreeModel::NodeCount() const { return forest_ ? forest_->nodes.size() : 0; }
+
+void TreeModel::PredictOne(const float* x, size_t cols, float* out) const {
+  RC_CHECK(forest_, "no booster");
+  const Forest& f = *forest_;
+  RC_CHECK(cols == f.features,
+           "the trees were fitted on " + std::to_string(f.features) + " features, given " + std::to_string(cols));
+  // As XGBoost's CPU predictor: each class's margin, its trees' leaves added in order
+  // (float; the one-leaf trees' values first, in the constant), then the softmax (the sum
+  // in double).
+  std::copy(f.constant.begin(), f.constant.end(), out);
+  const Forest::Node* nodes = f.nodes.data();
+  for (size_t t = 0; t < f.roots.size(); ++t) {
+    const Forest::Node* n = nodes + f.roots[t];
+    while (n->feature != Forest::kLeaf) {
+      const float v = x[n->feature & Forest::kLeaf];
+      const bool left = std::isnan(v) ? (n->feature & Forest::kDefaultLeft) != 0 : v < n->value;
+      n = nodes + n->left + (left ? 0 : 1);
+    }
+    out[f.tree_class[t]] += n->value;
+  }
+  float top = out[0];
+  for (int k = 1; k < classes_; ++k) top = std::max(top, out[k]);
+  double sum = 0;
+  for (int k = 0; k < classes_; ++k) {
+    out[k] = std::exp(out[k] - top);
+    sum += out[k];
+  }
+  for (int k = 0; k < classes_; ++k) out[k] /= static_cast<float>(sum);
+}
+
 torch::Tensor TreeModel::Predict(const FeatureMatrix& x) const {
+  RC_CHECK(forest_, "no booster");
+  torch::Tensor p = torch::empty({static_cast<int64_t>(x.rows), classes_}, torch::kFloat);
+  float* out = p.data_ptr<float>();
+  for (size_t i = 0; i < x.rows; ++i) PredictOne(x.values.data() + i * x.cols, x.cols, out + i * classes_);
+  return p;
+}
+
+torch::Tensor TreeModel::PredictWithXGBoost(const FeatureMatrix& x) const {
   RC_CHECK(booster_, "no booster");
   Matrix m(x);
   bst_ulong len = 0;

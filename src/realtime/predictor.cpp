@@ -37,22 +37,6 @@ bool PredictorOptions::IsValid(SettingProblem* error) const {
   return features.IsValid(error) && onset.IsValid(error);
 }
 
-namespace {
-// One window's features as a batch of one, as the dataset stores them (the trees' input).
-torch::Tensor Rows(const std::vector<float>& v, int rows) {
-  if (v.empty() || rows <= 0) return {};
-  const int64_t width = static_cast<int64_t>(v.size()) / rows;
-  return torch::from_blob(const_cast<float*>(v.data()), {1, rows, width}, torch::kFloat).clone();
-}
-model::Batch WindowBatch(const features::MotionFeatures& f) {
-  model::Batch b;
-  b.face = Rows(f.face, f.face_frames);
-  b.imu = Rows(f.imu, f.imu_samples);
-  b.depth = Rows(f.depth, f.depth_frames);
-  return b;
-}
-}  // namespace
-
 // Everything the predictor holds, and its steps.
 struct StreamingPredictor::Impl {
   Impl(std::shared_ptr<const model::DeployedModel> model, const PredictorOptions& o);
@@ -69,6 +53,11 @@ struct StreamingPredictor::Impl {
   void AdvanceFace(Pending& p);
   void AdvanceImu(Pending& p);
   void AdvanceDepth(Pending& p);
+  // The trees' blocks of a depth frame for a crop, from the cache or computed now (counted in
+  // *computed).
+  const std::vector<float>& TreeBlocks(const DepthFrame& f, const features::CropBox& crop, int* computed = nullptr);
+  // The trees' depth slots of a window: each slot's blocks (nullptr for a gap).
+  void TreeDepth(Pending& p, int* computed);
   // The branch's contribution, once `rows` (the window's count) have been run and it is not known yet.
   void Contribute(Sequence* s, model::Branch branch, int rows);
   // The depth LSTM's rows [latent, elapsed] per slot; returns the settled count; counts in
@@ -110,13 +99,16 @@ struct StreamingPredictor::Impl {
   PredictorCounters counters_;
   bool want_face_, want_imu_, want_depth_;  // the streams the model reads (the windows assemble them)
   bool net_face_, net_imu_, net_depth_;     // and those the network runs on as they arrive
-  bool tree_depth_ = false;                 // the trees read depth pixels (Finish with them)
+  bool tree_face_ = false, tree_imu_ = false, tree_depth_ = false;  // the streams the trees read
   // Depth latents by (frame stamp, first frame's stamp or -1, crop x, y, width, height),
   // shared by every window.
   std::map<std::array<long long, 6>, std::vector<float>> latents_;
   std::array<long long, 6> first_key_{};  // the first frame whose pixels first_pixels_ holds
   std::vector<float> first_pixels_;
-  std::vector<float> zero_latent_;                 // a gap's (a zero row's) latent
+  std::vector<float> zero_latent_;  // a gap's (a zero row's) latent
+  std::vector<float> tree_probs_;   // the trees' probabilities of a decision
+  // The trees' blocks of depth frames by (frame stamp, -1, crop), shared by every window.
+  std::map<std::array<long long, 6>, std::vector<float>> tree_blocks_;
   std::vector<float> scratch_;                     // one depth row
   std::chrono::steady_clock::time_point arrived_;  // entry of the latest Add call
   CpuClock arrived_cpu_;                           // and the scheduler's counters then
@@ -160,6 +152,9 @@ struct StreamingPredictor::Impl::Pending {
   int refinement;
   features::WindowAssembler assembler;
   Sequence face, imu, depth;  // depth: the LSTM over [latent, elapsed] rows
+  // The trees' features of the window as its rows arrive (trees and blend); else null.
+  std::unique_ptr<model::TreeWindowFeatures> trees;
+  std::vector<float> rows;  // scratch: the face or IMU rows laid for the trees alone
 };
 
 namespace {
@@ -187,7 +182,11 @@ StreamingPredictor::Impl::Impl(std::shared_ptr<const model::DeployedModel> model
   net_face_ = model_ && c.face;
   net_imu_ = model_ && c.imu;
   net_depth_ = model_ && c.depth;
-  tree_depth_ = deployed_->trees() && deployed_->trees()->spec().depth;
+  if (const model::TreeModel* t = deployed_->trees()) {
+    tree_face_ = t->spec().face;
+    tree_imu_ = t->spec().imu;
+    tree_depth_ = t->spec().depth;
+  }
   const std::string crop = c.depth ? features::DepthCropRule(o_.features) : std::string();
   if (!c.DepthCropMatches(crop)) {
     throw InputError(deployed_->path(), "depth_crop", model::ModelConfig::DepthCropText(c.depth_crop),
@@ -205,10 +204,19 @@ StreamingPredictor::Impl::Impl(std::shared_ptr<const model::DeployedModel> model
 // preparation methods over their first calls; buffers and thread pools start): make them
 // now, with the shapes of a window, not on the first motion.
 void StreamingPredictor::Impl::Warm() {
-  if (deployed_->trees()) {
-    // The trees' first prediction allocates XGBoost's buffers.
+  if (const model::TreeModel* t = deployed_->trees()) {
+    // The trees' features and walk of an empty window, a few times (first allocations).
     Pending p(o_.features, 0, o_.features.window_s, 0, want_depth_, want_face_, want_imu_);
-    for (int round = 0; round < 3; ++round) deployed_->trees()->Predict(WindowBatch(p.assembler.Finish(tree_depth_)));
+    std::vector<float> probs(static_cast<size_t>(t->classes()));
+    for (int round = 0; round < 3; ++round) {
+      model::TreeWindowFeatures w(t->spec());
+      const features::MotionFeatures f = p.assembler.Finish(/*depth_pixels=*/false);
+      w.Face(f.face, f.face_frames);
+      w.Imu(f.imu, f.imu_samples);
+      w.Depth(std::vector<const float*>(static_cast<size_t>(f.depth_frames), nullptr));
+      const model::FeatureMatrix& x = w.Features();
+      t->PredictOne(x.values.data(), x.cols, probs.data());
+    }
   }
   if (!model_) {
     counters_ = PredictorCounters();
@@ -264,6 +272,7 @@ void StreamingPredictor::Impl::Observe(TimeNs t) {
     decided_onsets_.clear();
     closed_.clear();
     latents_.clear();
+    tree_blocks_.clear();
     detector_ = features::OnsetDetector(o_.onset);
     joiner_ = ImuJoiner(JoinerPending(o_), deployed_->config().ImuGroups());
     held_.clear();
@@ -369,13 +378,38 @@ void StreamingPredictor::Impl::Contribute(Sequence* s, model::Branch branch, int
 
 void StreamingPredictor::Impl::AdvanceFace(Pending& p) {
   const int settled = p.assembler.FaceRows(&p.face.laid);
-  Advance(&p.face, model::Branch::kFace, p.face.laid, settled, features::kFaceFeature);
+  if (net_face_) Advance(&p.face, model::Branch::kFace, p.face.laid, settled, features::kFaceFeature);
+  if (tree_face_) p.trees->Face(p.face.laid, settled);
 }
 
 void StreamingPredictor::Impl::AdvanceImu(Pending& p) {
   const int settled = p.assembler.ImuRows(&p.imu.laid);
+  if (tree_imu_) p.trees->Imu(p.imu.laid, settled);
+  if (!net_imu_) return;
   Advance(&p.imu, model::Branch::kImu, p.imu.laid, settled, features::kImuFeature);
   Contribute(&p.imu, model::Branch::kImu, features::ImuSamplesInWindow(o_.features, p.window_s));
+}
+
+const std::vector<float>& StreamingPredictor::Impl::TreeBlocks(const DepthFrame& f, const features::CropBox& crop,
+                                                               int* computed) {
+  const auto key = LatentKey(f.stamp, -1, crop);
+  auto it = tree_blocks_.find(key);
+  if (it != tree_blocks_.end()) return it->second;
+  if (computed) ++*computed;
+  const features::FeatureOptions& fo = o_.features;
+  scratch_.resize(static_cast<size_t>(fo.DepthFeatureSize()));
+  features::DepthFeature(f, crop, f.stamp, fo, scratch_.data());
+  std::vector<float> blocks(model::kTreeDepthBlocks);
+  model::TreeDepthBlocks(scratch_.data(), fo.depth_width, fo.depth_height, blocks.data());
+  return tree_blocks_.emplace(key, std::move(blocks)).first->second;
+}
+
+void StreamingPredictor::Impl::TreeDepth(Pending& p, int* computed) {
+  const features::CropBox crop = p.assembler.Crop();
+  std::vector<const float*> slots;
+  for (const auto& s : p.assembler.DepthSlots())
+    slots.push_back(s.frame ? TreeBlocks(*s.frame, crop, computed).data() : nullptr);
+  p.trees->Depth(slots);
 }
 
 const std::vector<float>& StreamingPredictor::Impl::Latent(const DepthFrame& f, const DepthFrame* first,
@@ -438,7 +472,7 @@ void StreamingPredictor::Impl::AddFace(const FaceMesh& m) {
   Trim(&face_, newest_ - SecondsToNs(o_.keep_s));
   for (auto& p : pending_) {
     p->assembler.AddFace(m);
-    if (net_face_ && m.stamp >= p->onset) AdvanceFace(*p);
+    if ((net_face_ || tree_face_) && m.stamp >= p->onset) AdvanceFace(*p);
   }
   RecordWork(&work_.face, open);
 }
@@ -452,9 +486,13 @@ void StreamingPredictor::Impl::AddDepth(const DepthFrame& f) {
   const TimeNs cutoff = newest_ - SecondsToNs(o_.keep_s);
   Trim(&depth_, cutoff);
   while (!latents_.empty() && latents_.begin()->first[0] < cutoff) latents_.erase(latents_.begin());
+  while (!tree_blocks_.empty() && tree_blocks_.begin()->first[0] < cutoff) tree_blocks_.erase(tree_blocks_.begin());
   for (auto& p : pending_) {
     p->assembler.AddDepth(f);
-    if (net_depth_ && p->assembler.HasDepth(f.stamp)) AdvanceDepth(*p);
+    if (!p->assembler.HasDepth(f.stamp)) continue;
+    if (net_depth_) AdvanceDepth(*p);
+    // The trees' blocks of the frame now, on its arrival, not at the decision.
+    if (tree_depth_) TreeBlocks(f, p->assembler.Crop());
   }
   RecordWork(&work_.depth, open);
 }
@@ -465,7 +503,7 @@ void StreamingPredictor::Impl::OnImuSample(const ImuSample& s) {
   Trim(&imu_, newest_ - SecondsToNs(o_.keep_s));
   for (auto& p : pending_) {
     p->assembler.AddImu(s);
-    if (net_imu_ && s.stamp >= p->onset) AdvanceImu(*p);
+    if ((net_imu_ || tree_imu_) && s.stamp >= p->onset) AdvanceImu(*p);
     // The camera branches' contributions once their windows are complete: here, in the next
     // IMU sample's work (every 10 ms), not in the camera frame's, which already carries the
     // frame's CNN and LSTM steps; the decision computes any still missing.
@@ -533,10 +571,13 @@ void StreamingPredictor::Impl::StartWindows(TimeNs onset) {
     for (const auto& m : face_) p->assembler.AddFace(m);
     for (const auto& f : depth_) p->assembler.AddDepth(f);
     for (const auto& s : imu_) p->assembler.AddImu(s);
+    if (const model::TreeModel* t = deployed_->trees())
+      p->trees = std::make_unique<model::TreeWindowFeatures>(t->spec());
     // What arrived before the onset was known runs now, not at the decision.
-    if (net_face_) AdvanceFace(*p);
-    if (net_imu_) AdvanceImu(*p);
+    if (net_face_ || tree_face_) AdvanceFace(*p);
+    if (net_imu_ || tree_imu_) AdvanceImu(*p);
     if (net_depth_) AdvanceDepth(*p);
+    if (tree_depth_) TreeDepth(*p, nullptr);
     pending_.push_back(std::move(p));
   }
 }
@@ -571,8 +612,9 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
     }
   }
   if (closed_.size() > 64) closed_.erase(closed_.begin());
-  // Depth pixels only for trees that read them (the network's depth rows are its latents).
-  const features::MotionFeatures f = p.assembler.Finish(/*depth_pixels=*/tree_depth_);
+  // No depth pixels: the network's depth rows are its latents, the trees' their blocks, both
+  // computed as the frames arrived.
+  const features::MotionFeatures f = p.assembler.Finish(/*depth_pixels=*/false);
   d.gaps = f.face_gaps + f.depth_gaps + f.imu_gaps;
   d.face_missing = f.face_missing;
   const auto& c = deployed_->config();
@@ -597,12 +639,29 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
   }
   torch::Tensor net_probs;
   if (model_) net_probs = torch::softmax(model_->LogitsDirect(s), 1);
-  // Trees and blend: the trees on the window's features, computed now from its rows.
-  const torch::Tensor probs =
-      (deployed_->trees() ? deployed_->Combine(net_probs, WindowBatch(f)) : net_probs).to(torch::kFloat).contiguous();
+  // Trees and blend: the trees on the window's features, kept as its rows came (what changed
+  // or is left is computed now: the rows laid at the decision are every slot's).
+  // Trees and blend: the trees on the window's features, kept as its rows came (what changed
+  // or is left is computed now: the rows laid at the decision are every slot's).
+  d.probabilities.resize(deployed_->classes().size());
+  const float* net = nullptr;
+  torch::Tensor net_float;
+  if (net_probs.defined()) {
+    net_float = net_probs.to(torch::kFloat).contiguous();
+    net = net_float.data_ptr<float>();
+  }
+  if (const model::TreeModel* t = deployed_->trees()) {
+    if (tree_face_) p.trees->Face(f.face, f.face_frames);
+    if (tree_imu_) p.trees->Imu(f.imu, f.imu_samples);
+    if (tree_depth_) TreeDepth(p, &d.depth_at_decision);
+    const model::FeatureMatrix& x = p.trees->Features();
+    tree_probs_.resize(d.probabilities.size());
+    t->PredictOne(x.values.data(), x.cols, tree_probs_.data());
+    deployed_->MixOne(net, tree_probs_.data(), d.probabilities.data());
+  } else {
+    std::copy(net, net + d.probabilities.size(), d.probabilities.begin());
+  }
   const auto t2 = Clock::now();
-  const float* pp = probs.data_ptr<float>();
-  d.probabilities.assign(pp, pp + probs.size(1));
   d.top = static_cast<int>(std::max_element(d.probabilities.begin(), d.probabilities.end()) - d.probabilities.begin());
   d.region = deployed_->classes().at(static_cast<size_t>(d.top));
   d.confidence = d.probabilities[static_cast<size_t>(d.top)];

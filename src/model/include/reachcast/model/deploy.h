@@ -82,6 +82,12 @@ class DeployedModel {
   // The network's probabilities (undefined without one) combined with the trees' on the same
   // window, as the artefact's kind says.
   torch::Tensor Combine(const torch::Tensor& network_probs, const Batch& window) const;
+  // The network's probabilities combined with the trees' probabilities of the same windows
+  // (each undefined where the kind has none), as the kind says.
+  torch::Tensor Mix(const torch::Tensor& network_probs, const torch::Tensor& trees_probs) const;
+  // The same for one window's K probabilities (network null where the kind has none; the
+  // same float arithmetic as Mix), into out.
+  void MixOne(const float* network_probs, const float* trees_probs, float* out) const;
 
  private:
   std::string path_;

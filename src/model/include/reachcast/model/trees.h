@@ -49,6 +49,46 @@ struct FeatureMatrix {
 // The windows' features; each modality's rows padded (missing) or cut to the spec's count.
 FeatureMatrix TreeFeatures(const Batch& b, const TreeFeatureSpec& spec);
 
+// What the trees read of a depth frame: its pixels (width x height, as the dataset stores a
+// depth row without its elapsed column) area-averaged to kTreeDepthBlocks blocks, into out.
+inline constexpr int kTreeDepthBlocks = 16 * 12;
+void TreeDepthBlocks(const float* pixels, int width, int height, float* out);
+
+// The trees' features of one live window, kept as its rows arrive (the streaming predictor),
+// so that a decision lays the columns and takes the summaries only: each face or IMU row's
+// channel values are computed once when it is given (a row given again changed, an
+// out-of-order arrival filling a gap, is computed again from there), each depth frame's
+// blocks come from the caller, who computes them when the frame arrives (TreeDepthBlocks).
+// Features() gives the columns TreeFeatures gives for the window as a batch of one (every
+// slot of the window, its gaps as zero rows).
+class TreeWindowFeatures {
+ public:
+  explicit TreeWindowFeatures(const TreeFeatureSpec& spec);
+  // The window's face (IMU) rows as laid so far: `count` rows of the spec's width; at the
+  // decision, every slot of the window.
+  void Face(const std::vector<float>& rows, int count);
+  void Imu(const std::vector<float>& rows, int count);
+  // The window's depth slots, each its frame's blocks (kTreeDepthBlocks values; nullptr: a
+  // gap, a zero frame).
+  void Depth(const std::vector<const float*>& slots);
+  // The window's features, one row, from what was given last.
+  const FeatureMatrix& Features();
+
+ private:
+  struct Sequence {
+    int width = 0, done = 0, given = 0;
+    std::vector<float> raw, values;  // done rows: as given, and their channel values
+    std::vector<std::pair<std::string, std::vector<int64_t>>> channels;
+  };
+  void Update(Sequence* s, const std::vector<float>& rows, int count, bool own_frame);
+  TreeFeatureSpec spec_;
+  Sequence face_, imu_;
+  std::vector<float> depth_;  // slots x kTreeDepthBlocks
+  int depth_slots_ = 0;
+  FeatureMatrix out_;
+  std::vector<std::vector<float>> scratch_;
+};
+
 // XGBoost's parameters (its common defaults for small tabular data; nothing tuned on a test
 // split): multi:softprob, hist, inverse-frequency class weights (as the networks' loss).
 struct TreeParams {
@@ -83,12 +123,25 @@ class TreeModel {
   bool defined() const { return booster_ != nullptr; }
   const TreeFeatureSpec& spec() const { return spec_; }
   int classes() const { return classes_; }
-  // Class probabilities [N, K].
+  // Class probabilities [N, K]: the booster's trees walked in reachcast (the same sums and
+  // softmax as XGBoost's prediction, in microseconds for one window where XGBoost's own call
+  // costs a millisecond; test Trees.TheirWalkPredictsAsXGBoostDoes).
   torch::Tensor Predict(const FeatureMatrix& x) const;
+  // The probabilities of one window's features (cols values) into out[classes()].
+  void PredictOne(const float* x, size_t cols, float* out) const;
+  // The walk's trees (the booster's, less those that are one leaf: their values are added as
+  // each class's constant) and their nodes.
+  size_t TreeCount() const;
+  size_t NodeCount() const;
+  // XGBoost's own prediction of the same (the reference the walk is tested against).
+  torch::Tensor PredictWithXGBoost(const FeatureMatrix& x) const;
   torch::Tensor Predict(const Batch& b) const { return Predict(TreeFeatures(b, spec_)); }
 
  private:
   void* booster_ = nullptr;  // BoosterHandle
+  struct Forest;             // the booster's trees as flat arrays, read from its JSON
+  std::shared_ptr<const Forest> forest_;
+  void ReadForest();
   TreeFeatureSpec spec_;
   int classes_ = 0;
 };
