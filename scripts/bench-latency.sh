@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Decision latency, window closed to decision, side by side in one run.
 #
-#   scripts/bench-latency.sh [--load N] [--rate R] [--threads "1 2"] RECORDINGS DATASET RUN [PAPER_TS]
+#   scripts/bench-latency.sh [--load N] [--rate R] [--threads "1 2"] [--kinds "RUN ..."]
+#                            [--paper-kinds "RUN ..."] [--rounds R] RECORDINGS DATASET RUN [PAPER_TS]
 #
 # Always: the C++ streaming predictor (reachcast replay, one thread, as fast as possible) and
 # the same model run the straightforward way in Python torch on the same inputs
@@ -16,23 +17,32 @@
 # replayed with its timestamps"), every replay with the deciding threads' default scheduling
 # (real-time where permitted: run as root or with an rtprio limit to measure that; the table
 # says what each got).
+# --kinds / --paper-kinds: other deployed kinds of the same study (runs or artefacts deployed as
+# trees or blend: `reachcast train --model trees|blend`, compact and --preset paper), each
+# replayed on the same recordings in the same run as RUN (compact, one thread) or PAPER_TS
+# (paper, two threads), in a table of every kind's decision latency and its p99 against the
+# network's of its preset (docs/model.md, "The deployed model": within 1.2x), each the median of
+# --rounds R (default 3) interleaved replays.
 # e.g. after `reachcast demo`: scripts/bench-latency.sh --load 2 demo_out/recordings
 #        demo_out/dataset "demo_out/runs/face+imu+depth"
 set -euo pipefail
 cd "$(dirname "$0")/.."
-load=0; rate=2; thread_counts="1 2"
+load=0; rate=2; thread_counts="1 2"; kinds=""; paper_kinds=""; rounds=3
 while [ $# -gt 0 ]; do
   case "$1" in
     --load) load="$2"; shift 2 ;;
     --rate) rate="$2"; shift 2 ;;
     --threads) thread_counts="$2"; shift 2 ;;
+    --kinds) kinds="$2"; shift 2 ;;
+    --paper-kinds) paper_kinds="$2"; shift 2 ;;
+    --rounds) rounds="$2"; shift 2 ;;
     --) shift; break ;;
     -*) echo "bench-latency.sh: unknown option $1" >&2; exit 2 ;;
     *) break ;;
   esac
 done
 if [ $# -lt 3 ]; then
-  echo "usage: scripts/bench-latency.sh [--load N] [--rate R] [--threads \"1 2\"] RECORDINGS DATASET RUN [PAPER_TS]" >&2
+  echo "usage: scripts/bench-latency.sh [--load N] [--rate R] [--threads \"1 2\"] [--kinds \"RUN ...\"] [--paper-kinds \"RUN ...\"] RECORDINGS DATASET RUN [PAPER_TS]" >&2
   exit 2
 fi
 case "$load" in ''|*[!0-9]*) echo "bench-latency.sh: --load takes a count of busy processes, not '$load'" >&2; exit 2 ;; esac
@@ -52,6 +62,31 @@ if [ -n "$paper" ]; then
   # The paper preset's decisions against its whole-window forward in Python torch (same rows).
   /usr/bin/python3 bench/artefact_agreement.py "$ds" "$paper" "$tmp/paper/replay.csv" > "$tmp/paper_agree.json"
 fi
+# The other deployed kinds, each beside its preset's network (compact: one thread, paper: two),
+# in --rounds interleaved rounds (a p99 of one replay is its motions' second-slowest or so).
+kind_runs=()
+if [ -n "$paper_kinds" ] && [ -z "$paper" ]; then
+  echo "bench-latency.sh: --paper-kinds needs PAPER_TS (the paper preset's network) to compare with" >&2
+  exit 2
+fi
+if [ -n "$kinds$paper_kinds" ]; then
+  for ((r = 1; r <= rounds; r++)); do
+    i=0
+    for k in "$run" $kinds; do
+      i=$((i + 1))
+      ./build/bin/reachcast replay --recordings "$rec" --model "$k" --out "$tmp/kind_${r}_$i" --threads 1 > /dev/null
+      kind_runs+=("compact:$i:$tmp/kind_${r}_$i/replay.json")
+    done
+    if [ -n "$paper_kinds" ]; then
+      for k in "$paper" $paper_kinds; do
+        i=$((i + 1))
+        ./build/bin/reachcast replay --recordings "$rec" --model "$k" --out "$tmp/kind_${r}_$i" --threads 2 > /dev/null
+        kind_runs+=("paper:$i:$tmp/kind_${r}_$i/replay.json")
+      done
+    fi
+  done
+fi
+printf '%s\n' "${kind_runs[@]}" > "$tmp/kinds.txt"
 # Quiet, then with `load` busy processes, per thread count: one replay each, paced.
 loaded_runs=()
 if [ "$load" -gt 0 ]; then
@@ -65,7 +100,7 @@ if [ "$load" -gt 0 ]; then
     done
   done
 fi
-/usr/bin/python3 - "$tmp/cpp/replay.json" "$tmp/py.json" "$tmp/paper/replay.json" "$tmp/paper_agree.json" "$rate" "${loaded_runs[@]}" <<'PY'
+/usr/bin/python3 - "$tmp/cpp/replay.json" "$tmp/py.json" "$tmp/paper/replay.json" "$tmp/paper_agree.json" "$rate" "$tmp/kinds.txt" "${loaded_runs[@]}" <<'PY'
 import json, os, sys
 c = json.load(open(sys.argv[1]))["latency_ms"]["total"]
 p = json.load(open(sys.argv[2]))
@@ -92,8 +127,26 @@ if os.path.exists(sys.argv[3]):
     a = json.load(open(sys.argv[4]))
     print(f"  paper preset against its whole-window forward (Python torch): regions {a['regions_agreeing']}/{a['n']}, "
           f"largest probability difference {a['max_abs_probability_difference']:.1e}")
+kinds = [line.strip().split(":", 2) for line in open(sys.argv[6]) if line.strip()]
+if kinds:
+    import statistics
+    by = {}
+    for preset, i, path in kinds:
+        by.setdefault((preset, int(i)), []).append(json.load(open(path)))
+    rounds = max(len(v) for v in by.values())
+    print(f"decision latency by deployed kind, ms (the same recordings, {rounds} interleaved rounds of replays, "
+          "each figure the median over the rounds; p99 against the network's of its preset)")
+    print(f"  {'preset':8s} {'kind':8s} {'mean':>7s} {'p99':>7s} {'max':>7s} {'p99 / network':>14s}  artefact")
+    med = lambda js, key: statistics.median(j["latency_ms"]["total"][key] for j in js)
+    first = {}
+    for (preset, i), js in sorted(by.items(), key=lambda kv: kv[0][1]):
+        first.setdefault(preset, js)
+        kind = js[0].get("deployed", "network")
+        ref = med(first[preset], "p99")
+        ratio = f"{med(js, 'p99') / ref:.2f}x" if js is not first[preset] else ("" if kind == "network" else "(not a network)")
+        print(f"  {preset:8s} {kind:8s} {med(js, 'mean'):7.3f} {med(js, 'p99'):7.3f} {med(js, 'max'):7.3f} {ratio:>14s}  {js[0]['model']}")
 runs = {}
-for spec in sys.argv[6:]:
+for spec in sys.argv[7:]:
     t, n, path = spec.split(":", 2)
     runs[(int(t), int(n))] = json.load(open(path))
 if runs:

@@ -694,6 +694,7 @@ TEST(Trees, AWindowsFeaturesKeptAsItsRowsArriveAreTheWholeWindows) {
       std::fill(early.begin() + spec.face_in, early.begin() + 2 * spec.face_in, 0.5f);
       w.Face(early, 3);
       w.Imu(imu, imu_slots / 2);
+      w.Prepare();  // columns made from the rows so far (depth not yet given): made again below
       w.Face(face, slots);
       w.Imu(imu, imu_slots);
       std::vector<std::vector<float>> blocks(static_cast<size_t>(slots), std::vector<float>(kTreeDepthBlocks));

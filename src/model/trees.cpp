@@ -325,10 +325,9 @@ TreeWindowFeatures::TreeWindowFeatures(const TreeFeatureSpec& spec) : spec_(spec
   if (spec.face) face_.channels = FaceChannels(spec.face_in);
   if (spec.imu) imu_.channels = ImuChannels(spec.imu_in);
   out_.rows = 1;
-  scratch_.resize(1);
 }
 
-void TreeWindowFeatures::Update(Sequence* s, const std::vector<float>& rows, int count, bool own_frame) {
+void TreeWindowFeatures::Update(Sequence* s, Part* part, const std::vector<float>& rows, int count, bool own_frame) {
   const size_t w = static_cast<size_t>(s->width), k = s->channels.size();
   RC_CHECK(count >= 0 && rows.size() >= static_cast<size_t>(count) * w, "the window's rows, of the trees' width");
   // Rows given before that are the same keep their values; from the first that changed on,
@@ -339,6 +338,8 @@ void TreeWindowFeatures::Update(Sequence* s, const std::vector<float>& rows, int
          std::equal(rows.begin() + same * w, rows.begin() + (same + 1) * w, s->raw.begin() + same * w)) {
     ++same;
   }
+  if (same == s->done && count == s->given) return;  // nothing changed
+  part->valid = false;
   s->given = count;
   s->done = same;
   if (count <= same) return;
@@ -359,43 +360,58 @@ void TreeWindowFeatures::Update(Sequence* s, const std::vector<float>& rows, int
 }
 
 void TreeWindowFeatures::Face(const std::vector<float>& rows, int count) {
-  if (spec_.face) Update(&face_, rows, count, spec_.face_per_frame);
+  if (spec_.face) Update(&face_, &face_part_, rows, count, spec_.face_per_frame);
 }
 
 void TreeWindowFeatures::Imu(const std::vector<float>& rows, int count) {
-  if (spec_.imu) Update(&imu_, rows, count, false);
+  if (spec_.imu) Update(&imu_, &imu_part_, rows, count, false);
 }
 
 void TreeWindowFeatures::Depth(const std::vector<const float*>& slots) {
   if (!spec_.depth) return;
+  bool same = static_cast<int>(slots.size()) == depth_slots_;
+  for (size_t i = 0; same && i < slots.size(); ++i) {
+    const auto at = depth_.begin() + static_cast<long>(i * kBlocks);
+    same = slots[i] == nullptr ? std::all_of(at, at + kBlocks, [](float v) { return v == 0.0f; })
+                               : std::equal(slots[i], slots[i] + kBlocks, at);
+  }
+  if (same) return;
+  depth_part_.valid = false;
   depth_slots_ = static_cast<int>(slots.size());
   depth_.assign(slots.size() * kBlocks, 0.0f);
   for (size_t i = 0; i < slots.size(); ++i) {
-    if (slots[i] != nullptr) std::copy(slots[i], slots[i] + kBlocks, depth_.begin() + i * kBlocks);
+    if (slots[i] != nullptr) std::copy(slots[i], slots[i] + kBlocks, depth_.begin() + static_cast<long>(i * kBlocks));
+  }
+}
+
+void TreeWindowFeatures::Prepare() {
+  // As TreeFeatures lays a batch of one: each modality's rows up to the spec's count.
+  auto sequence = [](const char* name, const Sequence& s, int rows, Part* part) {
+    if (part->valid) return;
+    RC_CHECK(s.done == s.given, "every row given");
+    std::vector<float>& cols = part->columns[0];
+    cols.clear();
+    Columns c{&part->columns, nullptr, false, 0};
+    SequenceWindowColumns(name, s.channels, s.values.data(), std::min(s.given, rows), rows, &c);
+    part->valid = true;
+  };
+  if (spec_.face) sequence("face", face_, spec_.face_rows, &face_part_);
+  if (spec_.imu) sequence("imu", imu_, spec_.imu_rows, &imu_part_);
+  if (spec_.depth && !depth_part_.valid && depth_slots_ > 0) {
+    depth_part_.columns[0].clear();
+    Columns c{&depth_part_.columns, nullptr, false, 0};
+    DepthWindowColumns(depth_.data(), std::min(depth_slots_, spec_.depth_rows), spec_.depth_rows, &c);
+    depth_part_.valid = true;
   }
 }
 
 const FeatureMatrix& TreeWindowFeatures::Features() {
-  std::vector<float>& row = scratch_[0];
-  row.clear();
-  Columns c{&scratch_, nullptr, false, 0};
-  // As TreeFeatures lays a batch of one: each modality's rows up to the spec's count.
-  if (spec_.face) {
-    RC_CHECK(face_.done == face_.given, "every face row given");
-    const int len = std::min(face_.given, spec_.face_rows);
-    SequenceWindowColumns("face", face_.channels, face_.values.data(), len, spec_.face_rows, &c);
+  Prepare();
+  RC_CHECK(!spec_.depth || depth_part_.valid, "the window's depth slots");
+  out_.values.clear();
+  for (const Part* part : {&face_part_, &imu_part_, &depth_part_}) {
+    if (part->valid) out_.values.insert(out_.values.end(), part->columns[0].begin(), part->columns[0].end());
   }
-  if (spec_.imu) {
-    RC_CHECK(imu_.done == imu_.given, "every IMU row given");
-    const int len = std::min(imu_.given, spec_.imu_rows);
-    SequenceWindowColumns("imu", imu_.channels, imu_.values.data(), len, spec_.imu_rows, &c);
-  }
-  if (spec_.depth) {
-    RC_CHECK(depth_slots_ > 0, "the window's depth slots");
-    DepthWindowColumns(depth_.data(), std::min(depth_slots_, spec_.depth_rows), spec_.depth_rows, &c);
-  }
-  // The columns' buffer becomes the output; the output's before, the next call's buffer.
-  out_.values.swap(row);
   out_.cols = out_.values.size();
   return out_;
 }

@@ -379,12 +379,16 @@ void StreamingPredictor::Impl::Contribute(Sequence* s, model::Branch branch, int
 void StreamingPredictor::Impl::AdvanceFace(Pending& p) {
   const int settled = p.assembler.FaceRows(&p.face.laid);
   if (net_face_) Advance(&p.face, model::Branch::kFace, p.face.laid, settled, features::kFaceFeature);
-  if (tree_face_) p.trees->Face(p.face.laid, settled);
+  if (tree_face_) {
+    // Every slot (those to come laid as the decision lays them), and the columns made now.
+    p.trees->Face(p.face.laid, features::CameraFramesInWindow(o_.features, p.window_s));
+    p.trees->Prepare();
+  }
 }
 
 void StreamingPredictor::Impl::AdvanceImu(Pending& p) {
   const int settled = p.assembler.ImuRows(&p.imu.laid);
-  if (tree_imu_) p.trees->Imu(p.imu.laid, settled);
+  if (tree_imu_) p.trees->Imu(p.imu.laid, features::ImuSamplesInWindow(o_.features, p.window_s));
   if (!net_imu_) return;
   Advance(&p.imu, model::Branch::kImu, p.imu.laid, settled, features::kImuFeature);
   Contribute(&p.imu, model::Branch::kImu, features::ImuSamplesInWindow(o_.features, p.window_s));
@@ -491,8 +495,11 @@ void StreamingPredictor::Impl::AddDepth(const DepthFrame& f) {
     p->assembler.AddDepth(f);
     if (!p->assembler.HasDepth(f.stamp)) continue;
     if (net_depth_) AdvanceDepth(*p);
-    // The trees' blocks of the frame now, on its arrival, not at the decision.
-    if (tree_depth_) TreeBlocks(f, p->assembler.Crop());
+    // The trees' blocks of the frame and the depth columns now, on its arrival, not at the decision.
+    if (tree_depth_) {
+      TreeDepth(*p, nullptr);
+      p->trees->Prepare();
+    }
   }
   RecordWork(&work_.depth, open);
 }

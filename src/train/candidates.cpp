@@ -288,10 +288,28 @@ ValidationFolds CandidateFolds(const dataset::DatasetInfo& info, const std::vect
   v.folds = ParticipantFolds(info, fit, kInnerParticipantFolds, seed);
   if (!v.folds.empty()) {
     v.by = std::to_string(v.folds.size()) + " folds of whole participants";
+    v.across_people = true;
     return v;
   }
-  // Fewer than three participants: stratified folds of the motions (people are then seen in
-  // fitting and validation both; the choice says so).
+  std::vector<int> people;
+  for (size_t i : fit) {
+    if (std::find(people.begin(), people.end(), info.motions[i].participant) == people.end())
+      people.push_back(info.motions[i].participant);
+  }
+  if (people.size() == 2) {
+    // Two participants: each validates the candidates fitted on the other alone.
+    v.folds.resize(2);
+    for (size_t i : fit) {
+      const size_t g = info.motions[i].participant == people[0] ? 0 : 1;
+      v.folds[g].second.push_back(i);
+      v.folds[1 - g].first.push_back(i);
+    }
+    v.by = "2 folds of whole participants (one person each: two training participants)";
+    v.across_people = true;
+    return v;
+  }
+  // One participant: no validation across people is possible. Stratified folds of the
+  // motions (the same person in fitting and validation; the choice says so).
   const std::vector<int> fold = StratifiedFolds(Labels(info, fit), kInnerParticipantFolds, seed + 11);
   v.folds.resize(kInnerParticipantFolds);
   for (size_t i = 0; i < fit.size(); ++i) {
@@ -299,7 +317,9 @@ ValidationFolds CandidateFolds(const dataset::DatasetInfo& info, const std::vect
       (fold[i] == g ? v.folds[static_cast<size_t>(g)].second : v.folds[static_cast<size_t>(g)].first).push_back(fit[i]);
     }
   }
-  v.by = std::to_string(kInnerParticipantFolds) + " stratified folds of motions (fewer than three participants)";
+  v.by = std::to_string(kInnerParticipantFolds) +
+         " stratified folds of one participant's motions (one training participant: not across people)";
+  v.across_people = false;
   return v;
 }
 

@@ -107,11 +107,13 @@ model::TreeModel FitTrees(const TreeData& t, const dataset::DatasetInfo& info, c
                           const std::function<void(int, int)>& round_done = {});
 
 // How a fit part's validation folds hold motions out: kInnerParticipantFolds folds of whole
-// participants (ParticipantFolds), or, with fewer than three participants, as many stratified
-// folds of motions.
+// participants (ParticipantFolds); with two participants, two folds of one person each; with
+// one, as many stratified folds of that person's motions (not across people: across_people
+// false, and the run says so in its log and report).
 struct ValidationFolds {
   InnerFolds folds;
   std::string by;  // "3 folds of whole participants", ...
+  bool across_people = true;
 };
 ValidationFolds CandidateFolds(const dataset::DatasetInfo& info, const std::vector<size_t>& fit, uint64_t seed);
 

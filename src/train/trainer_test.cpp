@@ -570,9 +570,10 @@ TEST(Protocol, ThePaperProtocolChoosesOnItsCrossValidationFoldsForTheSamePeople)
   o.recipe_for = RecipeFor::kNewPeople;
   RunProtocol(o, dir / "new");
   std::ifstream(dir / "new/metrics.json") >> m;
-  // (the fixture's two people are too few for folds of whole participants: folds of motions)
-  EXPECT_EQ(m.at("deployed").at("validation"), "3 stratified folds of motions (fewer than three participants)");
-  EXPECT_EQ(final_validation_checkpoints(dir / "new"), 3u);
+  // (the fixture's two people: each validates the candidates fitted on the other)
+  EXPECT_EQ(m.at("deployed").at("validation"),
+            "2 folds of whole participants (one person each: two training participants)");
+  EXPECT_EQ(final_validation_checkpoints(dir / "new"), 2u);
   // Chosen on folds of whole participants, every cross-validation fold deploys that choice.
   EXPECT_EQ(m.at("cv").at("deployed_chosen"), "the final fit's choice on every fold");
 }

@@ -64,13 +64,17 @@ void TreeDepthBlocks(const float* pixels, int width, int height, float* out);
 class TreeWindowFeatures {
  public:
   explicit TreeWindowFeatures(const TreeFeatureSpec& spec);
-  // The window's face (IMU) rows as laid so far: `count` rows of the spec's width; at the
-  // decision, every slot of the window.
+  // The window's face (IMU) rows as laid so far: `count` rows of the spec's width (every slot
+  // of the window, the ones still to come laid as Finish lays them, keeps the columns of the
+  // rows that came from being made again at the decision).
   void Face(const std::vector<float>& rows, int count);
   void Imu(const std::vector<float>& rows, int count);
   // The window's depth slots, each its frame's blocks (kTreeDepthBlocks values; nullptr: a
   // gap, a zero frame).
   void Depth(const std::vector<const float*>& slots);
+  // Each stream's columns made now where its rows changed since they were last made (on a
+  // camera frame's arrival: the decision then makes the IMU's alone).
+  void Prepare();
   // The window's features, one row, from what was given last.
   const FeatureMatrix& Features();
 
@@ -80,13 +84,18 @@ class TreeWindowFeatures {
     std::vector<float> raw, values;  // done rows: as given, and their channel values
     std::vector<std::pair<std::string, std::vector<int64_t>>> channels;
   };
-  void Update(Sequence* s, const std::vector<float>& rows, int count, bool own_frame);
+  // A stream's columns, made again only when its rows changed.
+  struct Part {
+    std::vector<std::vector<float>> columns{1};
+    bool valid = false;
+  };
+  void Update(Sequence* s, Part* part, const std::vector<float>& rows, int count, bool own_frame);
   TreeFeatureSpec spec_;
   Sequence face_, imu_;
   std::vector<float> depth_;  // slots x kTreeDepthBlocks
   int depth_slots_ = 0;
+  Part face_part_, imu_part_, depth_part_;
   FeatureMatrix out_;
-  std::vector<std::vector<float>> scratch_;
 };
 
 // XGBoost's parameters (its common defaults for small tabular data; nothing tuned on a test
