@@ -21,8 +21,8 @@
 # trees or blend: `reachcast train --model trees|blend`, compact and --preset paper), each
 # replayed on the same recordings in the same run as RUN (compact, one thread) or PAPER_TS
 # (paper, two threads), in a table of every kind's decision latency and its p99 against the
-# network's of its preset (docs/model.md, "The deployed model": within 1.2x), each the median of
-# --rounds R (default 3) interleaved replays.
+# network's of its preset (docs/model.md, "The deployed model": within 1.2x), over --rounds R
+# (default 3) interleaved replays, their decisions pooled.
 # e.g. after `reachcast demo`: scripts/bench-latency.sh --load 2 demo_out/recordings
 #        demo_out/dataset "demo_out/runs/face+imu+depth"
 set -euo pipefail
@@ -132,19 +132,30 @@ if kinds:
     import statistics
     by = {}
     for preset, i, path in kinds:
-        by.setdefault((preset, int(i)), []).append(json.load(open(path)))
+        j = json.load(open(path))
+        j["_path"] = path
+        by.setdefault((preset, int(i)), []).append(j)
     rounds = max(len(v) for v in by.values())
     print(f"decision latency by deployed kind, ms (the same recordings, {rounds} interleaved rounds of replays, "
-          "each figure the median over the rounds; p99 against the network's of its preset)")
-    print(f"  {'preset':8s} {'kind':8s} {'mean':>7s} {'p99':>7s} {'max':>7s} {'p99 / network':>14s}  artefact")
-    med = lambda js, key: statistics.median(j["latency_ms"]["total"][key] for j in js)
+          "every round's decisions pooled; p99 against the network's of its preset)")
+    print(f"  {'preset':8s} {'kind':8s} {'n':>5s} {'mean':>7s} {'p50':>7s} {'p99':>7s} {'max':>7s} {'p99 / network':>14s}  artefact")
+    import csv
+    def pooled(js):
+        t = []
+        for j in js:
+            with open(os.path.join(os.path.dirname(j["_path"]), "replay.csv")) as f:
+                t += [float(r["total_ms"]) for r in csv.DictReader(f) if r["decided"] == "1"]
+        t.sort()
+        q = lambda p: t[min(len(t) - 1, int(p * (len(t) - 1) + 0.5))]
+        return {"n": len(t), "mean": sum(t) / len(t), "p50": q(0.5), "p99": q(0.99), "max": t[-1]}
     first = {}
     for (preset, i), js in sorted(by.items(), key=lambda kv: kv[0][1]):
         first.setdefault(preset, js)
+        x, ref = pooled(js), pooled(first[preset])
         kind = js[0].get("deployed", "network")
-        ref = med(first[preset], "p99")
-        ratio = f"{med(js, 'p99') / ref:.2f}x" if js is not first[preset] else ("" if kind == "network" else "(not a network)")
-        print(f"  {preset:8s} {kind:8s} {med(js, 'mean'):7.3f} {med(js, 'p99'):7.3f} {med(js, 'max'):7.3f} {ratio:>14s}  {js[0]['model']}")
+        ratio = f"{x['p99'] / ref['p99']:.2f}x" if js is not first[preset] else ("" if kind == "network" else "(not a network)")
+        print(f"  {preset:8s} {kind:8s} {x['n']:5d} {x['mean']:7.3f} {x['p50']:7.3f} {x['p99']:7.3f} {x['max']:7.3f} "
+              f"{ratio:>14s}  {js[0]['model']}")
 runs = {}
 for spec in sys.argv[7:]:
     t, n, path = spec.split(":", 2)

@@ -116,7 +116,8 @@ TEST(Report, OnePageWithEmbeddedFiguresAndTables) {
   std::ofstream(dir / "runs/imu/metrics.json")
       << R"({"test": {"n": 11, "top1_accuracy": 0.8181, "ovr_accuracy_paper": 0.8787, "macro_f1": 0.8, "classes": [{"name": "A", "support": 4, "precision": 0.75, "recall": 0.75, "f1": 0.75}]},
              "cv": {"folds": 2, "top1": [0.5, 0.1], "ovr_accuracy_paper": [0.6, 0.1], "macro_f1": [0.4, 0.1]},
-             "deployed": {"deployed": "trees", "reason": "trees validate higher"},
+             "deployed": {"deployed": "trees", "reason": "trees validate higher", "validation": "3 folds of whole participants"},
+             "participants": [{"participant": 1, "choice": {"validation": "3 stratified folds of one participant's motions, not across people"}}],
              "dataset": ")"
       << (dir / "ds") << R"(", "protocol": "paper", "seed": 1, "model": {"preset": "compact", "modalities": "imu"}})";
   std::ofstream(dir / "runs/imu/run.json")
@@ -157,6 +158,8 @@ TEST(Report, OnePageWithEmbeddedFiguresAndTables) {
   EXPECT_NE(html.find("reachcast train --modalities imu"), std::string::npos);
   EXPECT_NE(html.find("<td>epochs</td><td>40</td>"), std::string::npos);
   EXPECT_NE(html.find("protocol paper, preset compact, seed 1"), std::string::npos);
+  // A choice that could not be made across people (one training participant) is said to be so.
+  EXPECT_NE(html.find("<b>imu</b>: 1 of 2 deployed-model choices had one training participant"), std::string::npos);
   // Every table scrolls inside the page rather than running off it.
   auto count = [&](const std::string& what) {
     size_t n = 0;

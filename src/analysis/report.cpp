@@ -482,6 +482,23 @@ void Summary(Page& page, const std::vector<ModelRun>& runs) {
     page.P("The data is a " + Escape(study) +
            ", not the paper's difficulty: its figures are not the paper's Table 3's.");
   }
+  // Choices for new people that could not be made across people (one training participant).
+  for (const ModelRun& r : runs) {
+    int within = 0, choices = 0;
+    auto count = [&](const nlohmann::json& choice) {
+      const std::string v = Text(choice, "validation");
+      if (v.empty()) return;
+      ++choices;
+      within += v.find("not across people") != std::string::npos ? 1 : 0;
+    };
+    count(Field(r.metrics, "deployed"));
+    for (const auto& person : Field(r.metrics, "participants")) count(Field(person, "choice"));
+    if (within > 0) {
+      page.P("<b>" + Escape(r.name) + "</b>: " + std::to_string(within) + " of " + std::to_string(choices) +
+             " deployed-model choices had one training participant, so they were made on folds of that person's "
+             "own motions, not across people: they cannot show how a candidate does on someone else.");
+    }
+  }
   page.Raw("</section>\n");
 }
 

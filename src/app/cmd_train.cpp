@@ -92,6 +92,10 @@ void AddRecipeFlags(CLI::App* cmd, train::RunOptions* o) {
   cmd->add_option("--lr", o->train.learning_rate, "Adam learning rate (0: the preset's)")->capture_default_str();
   cmd->add_flag("--cosine", o->train.cosine_schedule, "cosine annealing of the learning rate to 0 at --epochs");
   cmd->add_option("--min-epochs", o->train.min_epochs, "epochs before early stopping may stop")->capture_default_str();
+  cmd->add_option("--validation-epochs", o->validation_epochs,
+                  "epochs of each validation network the deployed model's choice fits (0: those of --epochs)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--patience", o->train.patience, "early stopping: epochs without a better validation macro-F1")
       ->capture_default_str();
   cmd->add_option("--modality-dropout", o->train.modality_dropout,
@@ -219,6 +223,10 @@ void AddBaselineCommand(CLI::App& app) {
                 "each frame's landmarks centred on their mean and divided by their RMS distance from it");
   cmd->add_option("--rounds", o->rounds, "boosting rounds")->capture_default_str();
   cmd->add_option("--max-depth", o->max_depth, "tree depth")->capture_default_str();
+  cmd->add_option("--forest", o->forest,
+                  "a random forest of this many trees per class instead of boosting (XGBoost's random-forest mode; "
+                  "0: boosting)")
+      ->capture_default_str();
   cmd->add_option("--eta", o->eta, "learning rate")->capture_default_str();
   cmd->add_option("--seed", o->seed, "seed (the same folds as train with this seed)")->capture_default_str();
   o->threads = DefaultThreads();

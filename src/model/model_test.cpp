@@ -670,6 +670,12 @@ TEST(Trees, TheirWalkPredictsAsXGBoostDoes) {
   const TreeModel back = TreeModel::FromBytes(m.Bytes(), spec, 9, "trees.ubj");
   EXPECT_TRUE(back.Predict(x).equal(walk));
   EXPECT_EQ(back.TreeCount(), m.TreeCount());
+  // A random forest (XGBoost's mode: one round of parallel trees) walks alike.
+  p.forest = 20;
+  p.max_depth = 6;
+  const TreeModel f = TreeModel::Fit(x, labels, 9, p, spec);
+  EXPECT_GT(f.TreeCount(), 20u);
+  EXPECT_LT((f.Predict(x) - f.PredictWithXGBoost(x)).abs().max().item<float>(), 1e-6f);
 }
 
 // A live window's features kept as its rows arrive (some rows given before a gap among them

@@ -427,6 +427,7 @@ bool TreeParams::IsValid(SettingProblem* error) const {
   if (!(eta > 0 && eta <= 1)) return fail("eta", eta, "must be in (0, 1]");
   if (!(subsample > 0 && subsample <= 1)) return fail("subsample", subsample, "must be in (0, 1]");
   if (!(colsample > 0 && colsample <= 1)) return fail("colsample", colsample, "must be in (0, 1]");
+  if (forest < 0 || forest > 10000) return fail("forest", forest, "0 (boosting) or 1..10000 trees");
   return true;
 }
 
@@ -436,6 +437,7 @@ nlohmann::ordered_json TreeParams::ToJson() const {
           {"eta", eta},
           {"subsample", subsample},
           {"colsample_bytree", colsample},
+          {"forest", forest},
           {"seed", seed},
           {"class_weights", "inverse frequency, mean 1"}};
 }
@@ -485,15 +487,26 @@ TreeModel TreeModel::Fit(const FeatureMatrix& x, const std::vector<int>& labels,
   set("num_class", std::to_string(classes));
   set("tree_method", "hist");
   set("max_depth", std::to_string(p.max_depth));
-  set("eta", std::to_string(p.eta));
-  set("subsample", std::to_string(p.subsample));
-  set("colsample_bytree", std::to_string(p.colsample));
+  int rounds = p.rounds;
+  if (p.forest > 0) {
+    // XGBoost's random forest: one round of parallel trees, each on a subsample of the motions
+    // with sqrt(features) tried per split, the full step.
+    rounds = 1;
+    set("num_parallel_tree", std::to_string(p.forest));
+    set("eta", "1");
+    set("subsample", "0.632");
+    set("colsample_bynode", std::to_string(std::sqrt(static_cast<double>(x.cols)) / static_cast<double>(x.cols)));
+  } else {
+    set("eta", std::to_string(p.eta));
+    set("subsample", std::to_string(p.subsample));
+    set("colsample_bytree", std::to_string(p.colsample));
+  }
   set("seed", std::to_string(p.seed));
   set("nthread", std::to_string(p.threads));
   set("verbosity", "0");
-  for (int i = 0; i < p.rounds; ++i) {
+  for (int i = 0; i < rounds; ++i) {
     Check(XGBoosterUpdateOneIter(m.booster_, i, train.h), "training");
-    if (round_done) round_done(i + 1, p.rounds);
+    if (round_done) round_done(i + 1, rounds);
   }
   m.ReadForest();
   return m;

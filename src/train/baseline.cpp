@@ -43,6 +43,7 @@ model::TreeParams BaselineOptions::Params() const {
   p.eta = eta;
   p.subsample = subsample;
   p.colsample = colsample;
+  p.forest = forest;
   p.seed = seed;
   p.threads = threads;
   return p;

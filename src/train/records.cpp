@@ -78,6 +78,7 @@ nlohmann::ordered_json HyperparametersJson(const RunOptions& o) {
   nlohmann::ordered_json augmentation = nlohmann::ordered_json::object();
   ForEachAugmentationHyperparameter(o, [&](const char* key, const auto& value) { augmentation[key] = value; });
   j["augmentation"] = std::move(augmentation);
+  j["validation_epochs"] = o.validation_epochs;
   return j;
 }
 
@@ -112,6 +113,9 @@ RunOptions RunOptionsFromHyperparameters(const nlohmann::json& j, const std::str
   }
   const nlohmann::json& a = j.at("augmentation");
   ForEachAugmentationHyperparameter(o, [&](const char* key, auto& value) { get(a, key, &value, "augmentation."); });
+  // Runs before it fitted their validation networks for the deployed one's epochs (0).
+  o.validation_epochs = 0;
+  if (j.contains("validation_epochs")) get(j, "validation_epochs", &o.validation_epochs);
   return o;
 }
 

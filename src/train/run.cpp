@@ -138,6 +138,10 @@ ProtocolRun PrepareProtocolRun(const RunOptions& o, const std::string& out, cons
   if (o.folds < 0 || o.folds == 1 || o.folds > 50)
     throw InputError("train", "--folds", std::to_string(o.folds), "0 or 2..50");
   if (!(o.observe_s >= 0)) throw InputError("train", "--observe", std::to_string(o.observe_s), "must be >= 0 seconds");
+  if (o.validation_epochs < 0 || o.validation_epochs > 10000) {
+    throw InputError("train", "--validation-epochs", std::to_string(o.validation_epochs),
+                     "0 (those of --epochs) or 1..10000");
+  }
   if (o.protocol == Protocol::kPaper && o.only_fold > 0 && o.folds < 2) {
     throw InputError("train", "--only-fold", std::to_string(o.only_fold), "needs --folds 2 or more");
   }
@@ -174,10 +178,11 @@ struct FoldResult {
 };
 
 // The options of a validation fold's network: the run's recipe (a recipe search is not
-// repeated in every validation fold).
+// repeated in every validation fold), with the validation fits' epochs.
 RunOptions ValidationFitOptions(const RunOptions& o) {
   RunOptions inner = o;
   inner.recipe_search = false;
+  inner.train = ValidationTrainOptions(o);
   return inner;
 }
 
@@ -212,6 +217,11 @@ CandidateProbs ValidationProbs(const ProtocolRun& p, const std::vector<size_t>& 
                                std::vector<size_t>* fold_sizes) {
   const ValidationFolds vf = CandidateFolds(p.info, fit, p.o.train.seed);
   *by = vf.by;
+  if (!vf.across_people && ResolveRecipeFor(p.o.recipe_for, p.o.protocol) == RecipeFor::kNewPeople) {
+    // The model is for new people, but one person cannot be held out from one person.
+    p.log(tag + ": one training participant: the deployed model is chosen on " + vf.by +
+          ", which cannot show how a candidate does on someone else");
+  }
   const RunOptions inner = ValidationFitOptions(p.o);
   std::vector<CandidateProbs> held;
   for (size_t g = 0; g < vf.folds.size(); ++g) {
@@ -760,6 +770,16 @@ void RunFits::Fit(size_t i) {
                 p.limit, &recipe);
 }
 
+TrainOptions ValidationTrainOptions(const RunOptions& o) {
+  TrainOptions t = o.train;
+  t.epochs = o.validation_epochs > 0 ? o.validation_epochs : o.train.epochs;
+  if (o.train.epochs > 0 && t.epochs < o.train.epochs) {
+    t.min_epochs = static_cast<int>(std::lround(static_cast<double>(o.train.min_epochs) * t.epochs / o.train.epochs));
+  }
+  t.min_epochs = std::min(t.min_epochs, t.epochs);
+  return t;
+}
+
 std::string CandidatesPlanLine(const RunOptions& o) {
   const bool lopo = o.protocol == Protocol::kLopo;
   const bool seen = ResolveRecipeFor(o.recipe_for, o.protocol) == RecipeFor::kSeenPeople;
@@ -780,6 +800,11 @@ std::string CandidatesPlanLine(const RunOptions& o) {
             " cross-validation folds of the training split: the model is for the people it was trained on)";
   } else {
     line += seen ? "of the training split's motions" : "of whole participants of the training split (new people)";
+  }
+  const bool on_cv = !lopo && seen && o.folds >= 2 && o.only_fold == 0;
+  if (!on_cv && o.model != ModelChoice::kTrees && ValidationTrainOptions(o).epochs != o.train.epochs) {
+    line += ", the validation networks fitted for " + std::to_string(ValidationTrainOptions(o).epochs) +
+            " epochs (the deployed one " + std::to_string(o.train.epochs) + ")";
   }
   return line + "; the trees are deployed unless another beats them by more than one standard error";
 }

@@ -634,7 +634,8 @@ TEST(Protocol, TheRunsTreesAreTheBaselineFoldForFold) {
     RunOptions o = ShortAutoRun(protocol);
     const std::string tag(ProtocolName(protocol));
     o.trees_run = dir / ("written_" + tag);
-    const RunSummary s = RunProtocol(o, dir / ("run_" + tag));
+    std::vector<std::string> log;
+    const RunSummary s = RunProtocol(o, dir / ("run_" + tag), [&](const std::string& l) { log.push_back(l); });
     ASSERT_TRUE(s.trees_run) << tag;
     const RunSummary b = RunBaseline(BaselineFor(o), dir / ("fitted_" + tag));
     EXPECT_EQ(s.trees_run->folds.size(), b.folds.size()) << tag;
@@ -646,6 +647,16 @@ TEST(Protocol, TheRunsTreesAreTheBaselineFoldForFold) {
     std::ifstream(dir / ("run_" + tag + "/metrics.json")) >> m;
     if (protocol == Protocol::kLopo) {
       for (const auto& p : m.at("participants")) EXPECT_EQ(p.at("choice").at("scored"), "per participant");
+      // The fixture's two people: each left-out person's model is chosen on the other one's
+      // motions alone, which the choice, metrics.json and the log say is not across people.
+      for (const auto& p : m.at("participants")) {
+        EXPECT_NE(p.at("choice").at("validation").get<std::string>().find("not across people"), std::string::npos);
+      }
+      EXPECT_EQ(
+          std::count_if(log.begin(), log.end(),
+                        [](const std::string& l) { return l.find("one training participant") != std::string::npos; }),
+          2)
+          << tag;
       // lopo.csv says what each person's model deployed in cv_folds.csv's words (a blend with
       // its weight), one field per row.
       CsvReader csv(dir / ("run_" + tag + "/lopo.csv"));
@@ -799,6 +810,7 @@ TEST(Protocol, TheHyperparametersReadBackAsWritten) {
   o.train.augmentation = {0.2, 0.05, 0.15, 0.1};
   o.train.patience = 3, o.train.min_epochs = 2, o.train.plateau_restarts = 1, o.train.val_fraction = 0.2;
   o.train.seed = 1234567890123ULL, o.train.threads = 3, o.train.anytime = true, o.train.anytime_min_s = 0.2;
+  o.validation_epochs = 4;
   const nlohmann::ordered_json j = HyperparametersJson(o);
   EXPECT_EQ(HyperparametersJson(RunOptionsFromHyperparameters(j, "jobs.json")).dump(), j.dump());
   EXPECT_NE(j.dump(), HyperparametersJson(RunOptions{}).dump());
@@ -815,6 +827,19 @@ TEST(Protocol, TheHyperparametersReadBackAsWritten) {
   missing = j;
   missing.erase("recipe_for");
   EXPECT_EQ(RunOptionsFromHyperparameters(missing, "jobs.json").recipe_for, RecipeFor::kSeenPeople);
+  // One from before the validation fits' own epochs fitted them for the deployed fit's (0).
+  missing = j;
+  missing.erase("validation_epochs");
+  EXPECT_EQ(RunOptionsFromHyperparameters(missing, "jobs.json").validation_epochs, 0);
+  // The deployed fit's epochs by default; fewer on request, the minimum scaled alike.
+  RunOptions half;
+  half.train.epochs = 40;
+  half.train.min_epochs = 20;
+  EXPECT_EQ(ValidationTrainOptions(half).epochs, 40);
+  EXPECT_EQ(ValidationTrainOptions(half).min_epochs, 20);
+  half.validation_epochs = 20;
+  EXPECT_EQ(ValidationTrainOptions(half).epochs, 20);
+  EXPECT_EQ(ValidationTrainOptions(half).min_epochs, 10);
   nlohmann::json wrong = j;
   wrong["recipe_for"] = "everyone";
   EXPECT_THROW(RunOptionsFromHyperparameters(wrong, "jobs.json"), InputError);

@@ -105,6 +105,11 @@ struct TreeParams {
   int max_depth = 4;
   double eta = 0.1;
   double subsample = 0.8, colsample = 0.5;
+  // 0: boosting. N > 0: a random forest instead (XGBoost's random-forest mode): one round of N
+  // trees per class grown side by side, each on 63 % of the motions with the square root of
+  // the features tried at each split, learning rate 1, max_depth as given; rounds, eta,
+  // subsample and colsample are then not used.
+  int forest = 0;
   uint64_t seed = 1;
   int threads = 2;
   bool IsValid(SettingProblem* error) const;

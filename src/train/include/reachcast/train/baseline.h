@@ -28,6 +28,7 @@ struct BaselineOptions {
   int max_depth = 4;
   double eta = 0.1;
   double subsample = 0.8, colsample = 0.5;
+  int forest = 0;  // model::TreeParams::forest: 0 boosting, N a random forest of N trees
   bool IsValid(SettingProblem* error) const;
   model::TreeParams Params() const;
 };

@@ -58,6 +58,12 @@ struct RunOptions {
   // modality dropout 0.3 is tried in turn and kept when the validation macro-F1 rises.
   // Each fold's choice is in metrics.json, the final fit's in run.json.
   bool recipe_search = false;
+  // The epochs of each validation network the deployed model's choice fits (ModelChoice kAuto
+  // and kBlend, on folds of whole participants): 0, the deployed fit's (train.epochs). Fewer
+  // cost less and judge a less trained network: on reach-to-grasp half the epochs saved a
+  // tenth of the run's time and lowered what it deployed (docs/model.md, "What the choice
+  // costs"), so the default stays the full schedule.
+  int validation_epochs = 0;
   Validation validation = Validation::kMotions;
   bool ValidationByParticipant() const { return validation == Validation::kParticipants; }
   TrainOptions train;
@@ -121,5 +127,8 @@ RunSummary RunProtocol(const RunOptions& o, const std::string& out, const LogFn&
                        const ProgressFn& progress = {});
 // One line for the start of a run: which candidates it compares, and how it chooses.
 std::string CandidatesPlanLine(const RunOptions& o);
+// The training options of the choice's validation fits (RunOptions::validation_epochs): the
+// run's, with epochs validation_epochs (0: train.epochs) and min_epochs scaled by the same share.
+TrainOptions ValidationTrainOptions(const RunOptions& o);
 
 }  // namespace reachcast::train
