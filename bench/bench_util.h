@@ -10,10 +10,10 @@
 
 namespace reachcast::bench {
 
-// Median wall time of REPS calls of F, in ms, after up to 3 warm-up calls.
+// The wall times of REPS calls of F, in ms, sorted, after up to WARM warm-up calls.
 template <typename F>
-double MedianMs(int reps, F&& f) {
-  for (int i = 0; i < std::min(3, reps); ++i) f();
+std::vector<double> SortedTimesMs(int reps, F&& f, int warm = 3) {
+  for (int i = 0; i < std::min(warm, reps); ++i) f();
   std::vector<double> t;
   for (int i = 0; i < reps; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -21,6 +21,13 @@ double MedianMs(int reps, F&& f) {
     t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   std::sort(t.begin(), t.end());
+  return t;
+}
+
+// Median wall time of REPS calls of F, in ms, after up to 3 warm-up calls.
+template <typename F>
+double MedianMs(int reps, F&& f) {
+  const std::vector<double> t = SortedTimesMs(reps, f);
   return t[t.size() / 2];
 }
 

@@ -6,7 +6,6 @@
 // and XGBoost's own prediction of them. Prints one JSON object (ms: median, p99).
 //   trees_bench ARTEFACT.ts.pt [--n 500]
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <nlohmann/json.hpp>
@@ -15,21 +14,16 @@
 
 #include <torch/torch.h>
 
+#include "bench_util.h"
 #include "reachcast/core/allocator.h"
 #include "reachcast/model/deploy.h"
 #include "reachcast/model/trees.h"
 
 namespace {
+// Median and p99 of N calls of F (ms), after 5 warm-up calls.
 template <typename F>
 nlohmann::ordered_json Time(int n, F&& f) {
-  for (int i = 0; i < 5; ++i) f();
-  std::vector<double> t;
-  for (int i = 0; i < n; ++i) {
-    const auto t0 = std::chrono::steady_clock::now();
-    f();
-    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-  }
-  std::sort(t.begin(), t.end());
+  const std::vector<double> t = reachcast::bench::SortedTimesMs(n, f, 5);
   return {{"median_ms", t[t.size() / 2]}, {"p99_ms", t[std::min(t.size() - 1, static_cast<size_t>(0.99 * t.size()))]}};
 }
 }  // namespace
