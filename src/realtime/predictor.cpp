@@ -53,6 +53,9 @@ struct StreamingPredictor::Impl {
   void AdvanceFace(Pending& p);
   void AdvanceImu(Pending& p);
   void AdvanceDepth(Pending& p);
+  // A depth frame's pixels in a crop as the dataset stores them, into scratch_ (the network's
+  // latent and the trees' blocks are made from them).
+  const float* FramePixels(const DepthFrame& f, const features::CropBox& crop);
   // The trees' blocks of a depth frame for a crop, from the cache or computed now (counted in
   // *computed).
   const std::vector<float>& TreeBlocks(const DepthFrame& f, const features::CropBox& crop, int* computed = nullptr);
@@ -154,7 +157,6 @@ struct StreamingPredictor::Impl::Pending {
   Sequence face, imu, depth;  // depth: the LSTM over [latent, elapsed] rows
   // The trees' features of the window as its rows arrive (trees and blend); else null.
   std::unique_ptr<model::TreeWindowFeatures> trees;
-  std::vector<float> rows;  // scratch: the face or IMU rows laid for the trees alone
 };
 
 namespace {
@@ -394,17 +396,21 @@ void StreamingPredictor::Impl::AdvanceImu(Pending& p) {
   Contribute(&p.imu, model::Branch::kImu, features::ImuSamplesInWindow(o_.features, p.window_s));
 }
 
+const float* StreamingPredictor::Impl::FramePixels(const DepthFrame& f, const features::CropBox& crop) {
+  const features::FeatureOptions& fo = o_.features;
+  scratch_.resize(static_cast<size_t>(fo.DepthFeatureSize()));
+  features::DepthFeature(f, crop, f.stamp, fo, scratch_.data());
+  return scratch_.data();
+}
+
 const std::vector<float>& StreamingPredictor::Impl::TreeBlocks(const DepthFrame& f, const features::CropBox& crop,
                                                                int* computed) {
   const auto key = LatentKey(f.stamp, -1, crop);
   auto it = tree_blocks_.find(key);
   if (it != tree_blocks_.end()) return it->second;
   if (computed) ++*computed;
-  const features::FeatureOptions& fo = o_.features;
-  scratch_.resize(static_cast<size_t>(fo.DepthFeatureSize()));
-  features::DepthFeature(f, crop, f.stamp, fo, scratch_.data());
   std::vector<float> blocks(model::kTreeDepthBlocks);
-  model::TreeDepthBlocks(scratch_.data(), fo.depth_width, fo.depth_height, blocks.data());
+  model::TreeDepthBlocks(FramePixels(f, crop), o_.features.depth_width, o_.features.depth_height, blocks.data());
   return tree_blocks_.emplace(key, std::move(blocks)).first->second;
 }
 
@@ -425,9 +431,7 @@ const std::vector<float>& StreamingPredictor::Impl::Latent(const DepthFrame& f, 
   if (computed) ++*computed;
   const features::FeatureOptions& fo = o_.features;
   const int64_t hw = static_cast<int64_t>(fo.depth_width) * fo.depth_height;
-  scratch_.resize(static_cast<size_t>(fo.DepthFeatureSize()));
-  features::DepthFeature(f, crop, f.stamp, fo, scratch_.data());
-  const torch::Tensor pixels = torch::from_blob(scratch_.data(), {1, hw}, torch::kFloat);
+  const torch::Tensor pixels = torch::from_blob(const_cast<float*>(FramePixels(f, crop)), {1, hw}, torch::kFloat);
   torch::Tensor reference;
   if (relative && first) {
     const auto fk = LatentKey(first->stamp, -1, crop);
@@ -646,8 +650,6 @@ Decision StreamingPredictor::Impl::Decide(Pending& p) {
   }
   torch::Tensor net_probs;
   if (model_) net_probs = torch::softmax(model_->LogitsDirect(s), 1);
-  // Trees and blend: the trees on the window's features, kept as its rows came (what changed
-  // or is left is computed now: the rows laid at the decision are every slot's).
   // Trees and blend: the trees on the window's features, kept as its rows came (what changed
   // or is left is computed now: the rows laid at the decision are every slot's).
   d.probabilities.resize(deployed_->classes().size());

@@ -793,18 +793,19 @@ std::string CandidatesPlanLine(const RunOptions& o) {
                          ? "comparing blends of the network and the gradient-boosted trees (--model blend)"
                          : "comparing the network, the gradient-boosted trees and their blend (--model auto)";
   line += ", each fitted and scored on validation folds ";
+  const bool on_cv = !lopo && seen && o.folds >= 2 && o.only_fold == 0;  // ChoosesOnCrossValidation's case
   if (lopo) {
     line += "of whole participants, for each left-out person (the model is for new people)";
-  } else if (seen && o.folds >= 2 && o.only_fold == 0) {
+  } else if (on_cv) {
     line += "(the run's " + std::to_string(o.folds) +
             " cross-validation folds of the training split: the model is for the people it was trained on)";
   } else {
     line += seen ? "of the training split's motions" : "of whole participants of the training split (new people)";
   }
-  const bool on_cv = !lopo && seen && o.folds >= 2 && o.only_fold == 0;
-  if (!on_cv && o.model != ModelChoice::kTrees && ValidationTrainOptions(o).epochs != o.train.epochs) {
-    line += ", the validation networks fitted for " + std::to_string(ValidationTrainOptions(o).epochs) +
-            " epochs (the deployed one " + std::to_string(o.train.epochs) + ")";
+  const int validation_epochs = ValidationTrainOptions(o).epochs;
+  if (!on_cv && validation_epochs != o.train.epochs) {
+    line += ", the validation networks fitted for " + std::to_string(validation_epochs) + " epochs (the deployed one " +
+            std::to_string(o.train.epochs) + ")";
   }
   return line + "; the trees are deployed unless another beats them by more than one standard error";
 }
